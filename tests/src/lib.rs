@@ -1,0 +1,1 @@
+//! End-to-end and reproduction tests for icc live in `tests/`.
