@@ -81,7 +81,10 @@ impl SourceMap {
             .iter()
             .rposition(|&b| b == b'\n')
             .map_or(0, |p| p + 1);
-        let col = String::from_utf8_lossy(&before[line_start..]).chars().count() + 1;
+        let col = String::from_utf8_lossy(&before[line_start..])
+            .chars()
+            .count()
+            + 1;
         (line, col)
     }
 }
@@ -172,11 +175,7 @@ fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
         if span.file == primary.file {
             let start = (span.start as usize).min(text.len());
             let len = (span.end.saturating_sub(span.start) as usize).min(text.len() - start);
-            labels.push(miette::LabeledSpan::new(
-                Some(label.clone()),
-                start,
-                len,
-            ));
+            labels.push(miette::LabeledSpan::new(Some(label.clone()), start, len));
         } else {
             let (line, col) = map.line_col(*span);
             let path = map
@@ -253,7 +252,12 @@ mod tests {
 
     #[test]
     fn edit_distance_table() {
-        for (a, b, d) in [("", "", 0), ("l_p", "l_p", 0), ("lp", "l_p", 1), ("kitten", "sitting", 3)] {
+        for (a, b, d) in [
+            ("", "", 0),
+            ("l_p", "l_p", 0),
+            ("lp", "l_p", 1),
+            ("kitten", "sitting", 3),
+        ] {
             assert_eq!(edit_distance(a, b), d, "{a} vs {b}");
         }
     }

@@ -1,5 +1,33 @@
 //! icc compiles `.icm` controller models into specialised, fixed-size, `no_std` Rust crates.
+//!
+//! The pipeline, one module per stage:
+//! ```text
+//! source ──syntax──▶ AST ──check──▶ ir::Model ──mechanics──▶ equations ──design──▶ numbers ──codegen──▶ crate
+//! ```
 #![deny(missing_docs)]
 
+pub mod check;
 pub mod diag;
+pub mod ir;
+
+pub mod json;
 pub mod syntax;
+
+use std::path::Path;
+
+pub use check::CheckError;
+pub use diag::{Diagnostic, SourceMap};
+
+/// Parses and checks a model file and its imports.
+pub fn load(path: &Path) -> (SourceMap, Result<ir::Model, CheckError>) {
+    let mut map = SourceMap::default();
+    let result = check::check_file(&mut map, path);
+    (map, result)
+}
+
+/// Parses and checks model text held in memory (imports resolve relative to `path`).
+pub fn load_str(path: &Path, text: &str) -> (SourceMap, Result<ir::Model, CheckError>) {
+    let mut map = SourceMap::default();
+    let result = check::check_bytes(&mut map, path, text.as_bytes().to_vec());
+    (map, result)
+}

@@ -1,1 +1,103 @@
-fn main(){}
+//! The `icc` command line.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// icc — a compiler for (adaptive) intermittent controllers.
+///
+/// A `.icm` file describes a plant (Lagrangian, state-space or kinematic chain), controllers on it
+/// and scenarios that exercise them. icc derives the mathematics and emits a no_std Rust crate.
+#[derive(Parser)]
+#[command(
+    name = "icc",
+    version,
+    after_help = "Example:\n  icc check models/rotpen.icm\n  icc check models/rotpen.icm --json"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse and check a model; exit 0 if it is valid, 1 with diagnostics if not.
+    #[command(
+        after_help = "Example:\n  icc check models/rotpen.icm\n  icc check models/standing.icm --json | jq '.controllers[].name'"
+    )]
+    Check {
+        /// The .icm file.
+        file: PathBuf,
+        /// Print the plants, controllers and scenarios as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Exit code for a user error (bad model or arguments).
+const USER_ERROR: u8 = 1;
+/// Exit code for an internal error.
+const INTERNAL_ERROR: u8 = 2;
+
+fn run(cli: Cli) -> u8 {
+    match cli.command {
+        Command::Check { file, json } => {
+            let (map, result) = icc::load(&file);
+            match result {
+                Ok(model) => {
+                    if json {
+                        println!("{}", icc::json::check_json(&model));
+                    } else {
+                        println!(
+                            "{}: ok — {} plant(s), {} controller(s), {} scenario(s)",
+                            file.display(),
+                            model.plants.len(),
+                            model.controllers.len(),
+                            model.scenarios.len()
+                        );
+                    }
+                    0
+                }
+                Err(e) => report(&map, e),
+            }
+        }
+    }
+}
+
+fn report(map: &icc::SourceMap, err: icc::CheckError) -> u8 {
+    match err {
+        icc::CheckError::Io(msg) => eprintln!("error: {msg}"),
+        icc::CheckError::Invalid(diags) => {
+            let color = std::io::stderr().is_terminal();
+            eprint!("{}", icc::diag::render(map, &diags, color));
+            eprintln!("{} error(s)", diags.len());
+        }
+    }
+    USER_ERROR
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { USER_ERROR } else { 0 });
+        }
+    };
+    // The front end is iterative where input size matters, but a roomy stack keeps the
+    // remaining recursion (bounded by the nesting limits) far from the edge.
+    let worker = std::thread::Builder::new()
+        .stack_size(256 << 20)
+        .spawn(move || run(cli));
+    match worker.map(|h| h.join()) {
+        Ok(Ok(code)) => ExitCode::from(code),
+        _ => {
+            eprintln!(
+                "internal error: icc stopped unexpectedly; please report this with the model file"
+            );
+            ExitCode::from(INTERNAL_ERROR)
+        }
+    }
+}

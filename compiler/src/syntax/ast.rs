@@ -130,14 +130,20 @@ pub enum PlantStmt {
         estimate: Option<Span>,
         bounds: Option<(Expr, Expr)>,
     },
-    Const { name: Ident, value: Expr },
+    Const {
+        name: Ident,
+        value: Expr,
+    },
     Coord(Vec<Ident>),
     State(Vec<Ident>),
     Input(Vec<Ident>),
     Output(Vec<Ident>),
     Kinetic(Expr),
     Potential(Expr),
-    Force { coord: Ident, value: Expr },
+    Force {
+        coord: Ident,
+        value: Expr,
+    },
     Equilibrium(Vec<Assign>),
     Actuator {
         name: Ident,
@@ -145,16 +151,28 @@ pub enum PlantStmt {
         value: Expr,
         limit: Option<(Expr, Expr)>,
     },
-    Matrix { name: Ident, value: Expr },
-    Series { from: Ident, to: Ident },
-    Params { name: Ident, values: Vec<Assign> },
+    Matrix {
+        name: Ident,
+        value: Expr,
+    },
+    Series {
+        from: Ident,
+        to: Ident,
+    },
+    Params {
+        name: Ident,
+        values: Vec<Assign>,
+    },
     Gravity(Expr),
     Joint {
         name: Ident,
         axis: Ident,
         limit: Option<(Expr, Expr)>,
     },
-    Link { name: Ident, props: Vec<Assign> },
+    Link {
+        name: Ident,
+        props: Vec<Assign>,
+    },
     Actuated(Vec<Ident>),
     Unknown(Ident),
 }
@@ -164,7 +182,10 @@ pub enum PlantStmt {
 #[allow(missing_docs)]
 pub enum ControllerStmt {
     Sample(Expr),
-    Params { name: Ident, overrides: Vec<Assign> },
+    Params {
+        name: Ident,
+        overrides: Vec<Assign>,
+    },
     Lqr(Vec<Assign>),
     Continuous,
     Hold(Expr),
@@ -177,7 +198,10 @@ pub enum ControllerStmt {
     Redesign(Ident),
     DesignModel(Ident),
     SafeOutput(Expr),
-    Estimator { kind: Expr, items: Vec<Stmt<EstimatorItem>> },
+    Estimator {
+        kind: Expr,
+        items: Vec<Stmt<EstimatorItem>>,
+    },
     Unknown(Ident),
 }
 
@@ -185,7 +209,10 @@ pub enum ControllerStmt {
 #[derive(Clone, Debug, PartialEq)]
 #[allow(missing_docs)]
 pub enum EstimatorItem {
-    Estimate { names: Vec<Ident>, reading: Option<Ident> },
+    Estimate {
+        names: Vec<Ident>,
+        reading: Option<Ident>,
+    },
     Assign(Assign),
     Unknown(Ident),
 }
@@ -195,17 +222,52 @@ pub enum EstimatorItem {
 #[allow(missing_docs)]
 pub enum ScenarioStmt {
     Duration(Expr),
-    Params { name: Ident, overrides: Vec<Assign> },
-    Reference { output: Ident, value: Expr },
-    At { time: Expr, target: Ident, op: String, value: Expr },
+    Params {
+        name: Ident,
+        overrides: Vec<Assign>,
+    },
+    Reference {
+        output: Ident,
+        value: Expr,
+    },
+    At {
+        time: Expr,
+        target: Ident,
+        op: String,
+        value: Expr,
+    },
     Noise(Vec<(Ident, Expr)>),
-    Disturbance { input: Ident, value: Expr },
-    Pulse { input: Ident, value: Expr, from: Expr, duration: Expr },
-    Pull { link: Ident, point: Expr, force: Expr, from: Expr, duration: Expr },
+    Disturbance {
+        input: Ident,
+        value: Expr,
+    },
+    Pulse {
+        input: Ident,
+        value: Expr,
+        from: Expr,
+        duration: Expr,
+    },
+    Pull {
+        link: Ident,
+        point: Expr,
+        force: Expr,
+        from: Expr,
+        duration: Expr,
+    },
     Adapt(Expr),
     Initial(Vec<Assign>),
-    Window { name: Ident, from: Expr, to: Expr },
-    Friction { joint: Ident, value: Expr },
-    Backlash { joint: Ident, value: Expr },
+    Window {
+        name: Ident,
+        from: Expr,
+        to: Expr,
+    },
+    Friction {
+        joint: Ident,
+        value: Expr,
+    },
+    Backlash {
+        joint: Ident,
+        value: Expr,
+    },
     Unknown(Ident),
 }

@@ -22,7 +22,8 @@ type Result<T> = std::result::Result<T, Diagnostic>;
 /// Parses one file's text. `file` is its index in the source map, used in every span.
 pub fn parse_file(file: u32, text: &str) -> std::result::Result<File, Vec<Diagnostic>> {
     check_nesting(file, text).map_err(|d| vec![d])?;
-    let mut pairs = IcmParser::parse(Rule::file, text).map_err(|e| vec![pest_error(file, text, e)])?;
+    let mut pairs =
+        IcmParser::parse(Rule::file, text).map_err(|e| vec![pest_error(file, text, e)])?;
     let Some(top) = pairs.next() else {
         return Ok(File::default());
     };
@@ -86,7 +87,7 @@ fn rule_name(rule: &Rule) -> String {
         Rule::expr | Rule::number | Rule::quantity => "an expression".into(),
         Rule::add | Rule::sub | Rule::mul | Rule::div | Rule::pow => "an operator".into(),
         Rule::string => "a quoted path".into(),
-        Rule::matrix_name => "`A`, `B`, `C` or `D`".into(),
+        Rule::matrix_name => "`A`, `B`, `C`, `D`, `M` or `K`".into(),
         Rule::set_op => "`=`, `*=` or `+=`".into(),
         Rule::trigger_key => "`threshold`, `min_interval`, `sampling_delay` or `weights`".into(),
         Rule::noise_key => "`input`, `output` or `seed`".into(),
@@ -336,9 +337,9 @@ impl Ctx {
                 coord: self.ident(next()?),
                 value: self.parse_expr(next()?)?,
             },
-            Rule::equilibrium_stmt => {
-                PlantStmt::Equilibrium(self.assignments(std::iter::from_fn(|| next().ok()).collect())?)
-            }
+            Rule::equilibrium_stmt => PlantStmt::Equilibrium(
+                self.assignments(std::iter::from_fn(|| next().ok()).collect())?,
+            ),
             Rule::actuator_stmt => {
                 let name = self.ident(next()?);
                 let input = self.ident(next()?);
@@ -595,7 +596,11 @@ impl Ctx {
         }
     }
 
-    fn apply(&self, operands: &mut Vec<(Expr, usize)>, operators: &mut Vec<(Op, Span)>) -> Result<()> {
+    fn apply(
+        &self,
+        operands: &mut Vec<(Expr, usize)>,
+        operators: &mut Vec<(Op, Span)>,
+    ) -> Result<()> {
         let Some((op, op_span)) = operators.pop() else {
             return unreachable_shape();
         };
@@ -650,11 +655,17 @@ impl Ctx {
             }
             Rule::ident => ExprKind::Var(self.ident(pair)),
             Rule::velocity => {
-                let id = pair.into_inner().next().map_or_else(unreachable_shape, Ok)?;
+                let id = pair
+                    .into_inner()
+                    .next()
+                    .map_or_else(unreachable_shape, Ok)?;
                 ExprKind::Velocity(self.ident(id))
             }
             Rule::paren => {
-                let e = pair.into_inner().next().map_or_else(unreachable_shape, Ok)?;
+                let e = pair
+                    .into_inner()
+                    .next()
+                    .map_or_else(unreachable_shape, Ok)?;
                 return self.parse_expr(e).map(|mut e| {
                     e.span = span;
                     e
@@ -763,9 +774,14 @@ mod tests {
             ExprKind::Call(f, args) => format!(
                 "{}({})",
                 f.name,
-                args.iter().map(|a| show(&a.value)).collect::<Vec<_>>().join(", ")
+                args.iter()
+                    .map(|a| show(&a.value))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
-            ExprKind::Tuple(v) => format!("({})", v.iter().map(show).collect::<Vec<_>>().join(", ")),
+            ExprKind::Tuple(v) => {
+                format!("({})", v.iter().map(show).collect::<Vec<_>>().join(", "))
+            }
             ExprKind::Matrix(rows) => format!(
                 "[{}]",
                 rows.iter()
@@ -779,8 +795,12 @@ mod tests {
     fn parse_const(src: &str) -> String {
         let text = format!("plant p {{ const c = {src} }}");
         let file = parse_file(0, &text).expect("parses");
-        let Item::Plant(b) = &file.items[0] else { panic!() };
-        let PlantStmt::Const { value, .. } = &b.stmts[0].kind else { panic!() };
+        let Item::Plant(b) = &file.items[0] else {
+            panic!()
+        };
+        let PlantStmt::Const { value, .. } = &b.stmts[0].kind else {
+            panic!()
+        };
         show(value)
     }
 
@@ -812,14 +832,22 @@ mod tests {
     fn unit_on_next_line_is_not_a_unit() {
         let text = "plant p {\n params s { c = 0.85\n V = 2.9 }\n}";
         let file = parse_file(0, text).expect("parses");
-        let Item::Plant(b) = &file.items[0] else { panic!() };
-        let PlantStmt::Params { values, .. } = &b.stmts[0].kind else { panic!() };
+        let Item::Plant(b) = &file.items[0] else {
+            panic!()
+        };
+        let PlantStmt::Params { values, .. } = &b.stmts[0].kind else {
+            panic!()
+        };
         assert_eq!(values.len(), 2);
     }
 
     #[test]
     fn deep_inputs_are_diagnostics() {
-        let deep = format!("plant p {{ const c = {}1{} }}", "(".repeat(100_000), ")".repeat(100_000));
+        let deep = format!(
+            "plant p {{ const c = {}1{} }}",
+            "(".repeat(100_000),
+            ")".repeat(100_000)
+        );
         assert!(parse_file(0, &deep).is_err());
         let long_pow = format!("plant p {{ const c = 2{} }}", "^2".repeat(10_000));
         assert!(parse_file(0, &long_pow).is_err());

@@ -1,0 +1,339 @@
+//! Source → typed model: loads a file and its imports, resolves names, converts units to SI and
+//! checks shapes and properties. Every problem becomes a [`Diagnostic`]; all are collected.
+
+mod controller;
+mod expr;
+mod plant;
+mod scenario;
+mod series;
+pub mod units;
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use crate::diag::{suggest, Diagnostic, SourceMap, Span};
+use crate::ir::{Mat, Model};
+use crate::syntax::{self, ast};
+
+pub use expr::{Binding, Scope};
+
+/// Largest source file accepted, bytes.
+pub const MAX_FILE_BYTES: usize = 64 << 20;
+
+/// Why a model could not be checked.
+#[derive(Debug)]
+pub enum CheckError {
+    /// The root file could not be read at all.
+    Io(String),
+    /// The model has problems; every one is listed.
+    Invalid(Vec<Diagnostic>),
+}
+
+/// Loads `path` (and everything it imports) into `map` and checks it.
+pub fn check_file(map: &mut SourceMap, path: &Path) -> Result<Model, CheckError> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| CheckError::Io(format!("cannot read {}: {e}", path.display())))?;
+    check_bytes(map, path, bytes)
+}
+
+/// Checks source given in memory, as if it had been read from `path` (imports resolve relative
+/// to `path`).
+pub fn check_bytes(map: &mut SourceMap, path: &Path, bytes: Vec<u8>) -> Result<Model, CheckError> {
+    let mut loader = Loader {
+        map,
+        seen: BTreeSet::new(),
+        diags: Vec::new(),
+        items: Vec::new(),
+    };
+    loader.load(path, bytes, None);
+    let Loader { diags, items, .. } = loader;
+    if !diags.is_empty() {
+        return Err(CheckError::Invalid(diags));
+    }
+    let mut checker = Checker::default();
+    checker.check_items(&items);
+    if checker.diags.is_empty() {
+        Ok(checker.model)
+    } else {
+        checker.diags.sort_by_key(|d| d.span());
+        Err(CheckError::Invalid(checker.diags))
+    }
+}
+
+struct Loader<'a> {
+    map: &'a mut SourceMap,
+    seen: BTreeSet<PathBuf>,
+    diags: Vec<Diagnostic>,
+    items: Vec<ast::Item>,
+}
+
+impl Loader<'_> {
+    fn load(&mut self, path: &Path, bytes: Vec<u8>, from: Option<Span>) {
+        let key = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        if !self.seen.insert(key) {
+            return;
+        }
+        let (text, bad) = match String::from_utf8(bytes) {
+            Ok(t) => (t, None),
+            Err(e) => {
+                let at = e.utf8_error().valid_up_to();
+                let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
+                (text, Some(at))
+            }
+        };
+        let too_big = text.len() > MAX_FILE_BYTES;
+        let file = self
+            .map
+            .add(path, if too_big { String::new() } else { text });
+        if too_big {
+            let span = from.unwrap_or(Span::new(file, 0, 0));
+            self.diags.push(Diagnostic::error(
+                span,
+                format!(
+                    "{} is larger than {} MiB",
+                    path.display(),
+                    MAX_FILE_BYTES >> 20
+                ),
+                "too large",
+            ));
+            return;
+        }
+        if let Some(at) = bad {
+            // Lossy decoding keeps the prefix byte-identical, so `at` is a valid offset.
+            let end = (at + 1).min(self.map.files[file as usize].text.len());
+            self.diags.push(
+                Diagnostic::error(
+                    Span::new(file, at, end),
+                    "the file is not valid UTF-8 text",
+                    "invalid byte here",
+                )
+                .with_note(".icm files are UTF-8 text"),
+            );
+            return;
+        }
+        let text = self.map.files[file as usize].text.clone();
+        let parsed = match syntax::parse_file(file, &text) {
+            Ok(f) => f,
+            Err(d) => {
+                self.diags.extend(d);
+                return;
+            }
+        };
+        for item in parsed.items {
+            if let ast::Item::Import(rel, span) = &item {
+                let target = path.parent().unwrap_or(Path::new("")).join(rel);
+                match std::fs::read(&target) {
+                    Ok(bytes) => self.load(&target, bytes, Some(*span)),
+                    Err(e) => self.diags.push(Diagnostic::error(
+                        *span,
+                        format!("cannot import `{rel}`: {e}"),
+                        "imported here",
+                    )),
+                }
+            } else {
+                self.items.push(item);
+            }
+        }
+    }
+}
+
+/// Accumulates the model and the diagnostics.
+#[derive(Default)]
+pub(crate) struct Checker {
+    pub(crate) diags: Vec<Diagnostic>,
+    pub(crate) model: Model,
+    /// Spans of declared plants, controllers, scenarios (for duplicate reports).
+    plant_spans: Vec<Span>,
+    controller_spans: Vec<Span>,
+}
+
+impl Checker {
+    fn check_items(&mut self, items: &[ast::Item]) {
+        let mut names: Vec<(String, Span, &'static str)> = Vec::new();
+        for item in items {
+            let (name, kind) = match item {
+                ast::Item::Plant(b) => (&b.name, "plant"),
+                ast::Item::Controller(b) => (&b.name, "controller"),
+                ast::Item::Scenario(b) => (&b.name, "scenario"),
+                ast::Item::Unknown(id) => {
+                    let mut d = Diagnostic::error(
+                        id.span,
+                        format!(
+                            "expected `plant`, `controller`, `scenario` or `import`, found `{}`",
+                            id.name
+                        ),
+                        "not an item",
+                    );
+                    if let Some(s) =
+                        suggest(&id.name, ["plant", "controller", "scenario", "import"])
+                    {
+                        d = d.with_note(format!("did you mean `{s}`?"));
+                    }
+                    self.diags.push(d);
+                    continue;
+                }
+                ast::Item::Import(..) => continue,
+            };
+            if let Some((_, first, k)) =
+                names.iter().find(|(n, _, k)| n == &name.name && *k == kind)
+            {
+                self.diags.push(
+                    Diagnostic::error(
+                        name.span,
+                        format!("{k} `{}` is defined twice", name.name),
+                        "second definition",
+                    )
+                    .with_label(*first, "first defined here"),
+                );
+                continue;
+            }
+            names.push((name.name.clone(), name.span, kind));
+        }
+        for item in items {
+            if let ast::Item::Plant(b) = item {
+                if self.model.plant(&b.name.name).is_some() {
+                    continue;
+                }
+                if let Some(p) = self.check_plant(b) {
+                    self.model.plants.push(p);
+                    self.plant_spans.push(b.name.span);
+                }
+            }
+        }
+        for item in items {
+            if let ast::Item::Controller(b) = item {
+                if self.model.controller(&b.name.name).is_some() {
+                    continue;
+                }
+                if let Some(c) = self.check_controller(b) {
+                    self.model.controllers.push(c);
+                    self.controller_spans.push(b.name.span);
+                }
+            }
+        }
+        for item in items {
+            if let ast::Item::Scenario(b) = item {
+                if self.model.scenario(&b.name.name).is_some() {
+                    continue;
+                }
+                if let Some(s) = self.check_scenario(b) {
+                    self.model.scenarios.push(s);
+                }
+            }
+        }
+    }
+
+    /// Reports `name` as unknown among `candidates`, with a near-miss suggestion.
+    pub(crate) fn unknown(&mut self, what: &str, id: &ast::Ident, candidates: &[&str]) {
+        let mut d = Diagnostic::error(
+            id.span,
+            format!("unknown {what} `{}`", id.name),
+            format!("no such {what}"),
+        );
+        if let Some(s) = suggest(&id.name, candidates.iter().copied()) {
+            d = d.with_note(format!("did you mean `{s}`?"));
+        } else if !candidates.is_empty() && candidates.len() <= 12 {
+            d = d.with_note(format!("expected one of: {}", candidates.join(", ")));
+        }
+        self.diags.push(d);
+    }
+
+    /// Reports a statement word that is not a statement of this block.
+    pub(crate) fn unknown_statement(
+        &mut self,
+        id: &ast::Ident,
+        block: &str,
+        known: &[(&str, &str)],
+    ) {
+        if let Some((_, usage)) = known.iter().find(|(k, _)| *k == id.name) {
+            self.diags.push(
+                Diagnostic::error(
+                    id.span,
+                    format!("malformed `{}` statement", id.name),
+                    "cannot read this statement",
+                )
+                .with_note(format!("expected: {usage}")),
+            );
+            return;
+        }
+        let mut d = Diagnostic::error(
+            id.span,
+            format!("unknown statement `{}` in a {block}", id.name),
+            "not a statement here",
+        );
+        let words: Vec<&str> = known.iter().map(|(k, _)| *k).collect();
+        if let Some(s) = suggest(&id.name, words.iter().copied()) {
+            d = d.with_note(format!("did you mean `{s}`?"));
+        } else {
+            d = d.with_note(format!("{block} statements are: {}", words.join(", ")));
+        }
+        self.diags.push(d);
+    }
+
+    /// Reports a statement that may appear only once.
+    pub(crate) fn once<T>(
+        &mut self,
+        slot: &mut Option<(T, Span)>,
+        value: T,
+        span: Span,
+        what: &str,
+    ) {
+        if let Some((_, first)) = slot {
+            self.diags.push(
+                Diagnostic::error(span, format!("{what} is given twice"), "second time")
+                    .with_label(*first, "first given here"),
+            );
+        } else {
+            *slot = Some((value, span));
+        }
+    }
+
+    /// Checks that a matrix is symmetric and positive semi-definite (or definite if `strict`).
+    pub(crate) fn check_covariance(
+        &mut self,
+        m: &Mat,
+        span: Span,
+        what: &str,
+        strict: bool,
+    ) -> bool {
+        let n = m.len();
+        let norm = m
+            .iter()
+            .flatten()
+            .fold(0.0f64, |a, x| a.max(x.abs()))
+            .max(1e-300);
+        for i in 0..n {
+            for j in 0..i {
+                if (m[i][j] - m[j][i]).abs() > 1e-9 * norm {
+                    self.diags.push(Diagnostic::error(
+                        span,
+                        format!("{what} must be symmetric"),
+                        format!("entry ({},{}) ≠ ({},{})", i + 1, j + 1, j + 1, i + 1),
+                    ));
+                    return false;
+                }
+            }
+        }
+        let dm = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
+        let min = dm
+            .symmetric_eigenvalues()
+            .iter()
+            .fold(f64::INFINITY, |a, &x| a.min(x));
+        let tol = 1e-12 * norm;
+        let bad = if strict { min <= tol } else { min < -tol };
+        if bad {
+            let need = if strict {
+                "positive definite"
+            } else {
+                "positive semi-definite"
+            };
+            self.diags.push(Diagnostic::error(
+                span,
+                format!("{what} must be {need}"),
+                format!("smallest eigenvalue is {min:.3e}"),
+            ));
+            return false;
+        }
+        true
+    }
+}

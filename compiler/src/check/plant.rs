@@ -1,0 +1,1065 @@
+//! Checking `plant` blocks: Lagrangian, state-space (and series connections) and chains.
+
+use std::collections::BTreeMap;
+
+use super::expr::{Binding, Scope};
+use super::Checker;
+use crate::diag::{Diagnostic, Span};
+use crate::ir::{self, PlantKind};
+use crate::syntax::ast::{self, Expr, ExprKind, Ident, PlantStmt};
+
+const PLANT_STATEMENTS: &[(&str, &str)] = &[
+    ("param", "param NAME = VALUE [estimate] [in (LOW, HIGH)]"),
+    ("const", "const NAME = VALUE"),
+    ("coord", "coord NAME, NAME, ..."),
+    ("state", "state NAME, NAME, ..."),
+    ("input", "input NAME, NAME, ..."),
+    ("output", "output NAME, NAME, ..."),
+    ("kinetic", "kinetic = EXPRESSION"),
+    ("potential", "potential = EXPRESSION"),
+    ("force", "force COORD = EXPRESSION"),
+    ("equilibrium", "equilibrium COORD = VALUE, ..."),
+    (
+        "actuator",
+        "actuator NAME for INPUT = EXPRESSION [limit (LOW, HIGH)]",
+    ),
+    ("A", "A = [a, b; c, d]"),
+    ("B", "B = [b1; b2]"),
+    ("C", "C = [c1, c2]"),
+    ("D", "D = [d]"),
+    (
+        "M",
+        "M = [m11, m12; m21, m22]  (with K: M q'' + K q = u, thesis (4.3))",
+    ),
+    ("K", "K = [k11, k12; k21, k22]"),
+    ("series", "series FIRST -> SECOND"),
+    ("params", "params NAME { PARAM = VALUE, ... }"),
+    ("gravity", "gravity = (gx, gy, gz)"),
+    ("joint", "joint NAME revolute x|y|z [limit (LOW, HIGH)]"),
+    (
+        "link",
+        "link NAME { mass = M, length = L, com = (x, y, z), inertia = (Ixx, Iyy, Izz) | rod }",
+    ),
+    ("actuated", "actuated JOINT, JOINT, ..."),
+];
+
+/// The declarations of a plant block, gathered before anything is lowered.
+#[derive(Default)]
+struct Decls<'a> {
+    params: Vec<(&'a Ident, &'a Expr, Option<Span>, Option<&'a (Expr, Expr)>)>,
+    consts: Vec<(&'a Ident, &'a Expr)>,
+    coords: Vec<&'a Ident>,
+    states: Option<(Vec<&'a Ident>, Span)>,
+    inputs: Vec<&'a Ident>,
+    outputs: Option<(Vec<&'a Ident>, Span)>,
+    kinetic: Option<(&'a Expr, Span)>,
+    potential: Option<(&'a Expr, Span)>,
+    forces: Vec<(&'a Ident, &'a Expr)>,
+    equilibrium: Vec<&'a ast::Assign>,
+    actuator: Option<(&'a PlantStmt, Span)>,
+    matrices: BTreeMap<String, (&'a Expr, Span)>,
+    series: Option<((&'a Ident, &'a Ident), Span)>,
+    sets: Vec<(&'a Ident, &'a [ast::Assign])>,
+    gravity: Option<(&'a Expr, Span)>,
+    joints: Vec<(&'a Ident, &'a Ident, Option<&'a (Expr, Expr)>)>,
+    links: Vec<(&'a Ident, &'a [ast::Assign], Span)>,
+    actuated: Option<(Vec<&'a Ident>, Span)>,
+}
+
+impl Checker {
+    pub(crate) fn check_plant(&mut self, block: &ast::Block<PlantStmt>) -> Option<ir::Plant> {
+        let before = self.diags.len();
+        let d = self.gather(block);
+        let consts = self.consts(&d);
+        let mut scope = Scope::new(format!("plant `{}`", block.name.name));
+        for (name, v) in &consts {
+            scope.bind(name, Binding::Value(*v));
+        }
+        let params = self.params(&d, &scope);
+        for (i, p) in params.iter().enumerate() {
+            scope.bind(&p.name, Binding::Param(i));
+        }
+        let param_sets = self.param_sets(&d, &params, &scope);
+        let plant = if let Some(((from, to), span)) = d.series {
+            self.series_plant(block, &d, from, to, span)
+        } else {
+            let kinds = [
+                d.kinetic.map(|k| ("kinetic", k.1)),
+                d.matrices
+                    .get("A")
+                    .or(d.matrices.get("M"))
+                    .map(|a| ("A", a.1)),
+                d.joints.first().map(|j| ("joint", j.0.span)),
+            ];
+            let present: Vec<(&str, Span)> = kinds.into_iter().flatten().collect();
+            if present.len() > 1 {
+                self.diags.push(
+                    Diagnostic::error(present[1].1, format!("plant `{}` mixes two kinds of dynamics", block.name.name), format!("`{}` here", present[1].0))
+                        .with_label(present[0].1, format!("`{}` here", present[0].0))
+                        .with_note("a plant is Lagrangian (`kinetic`), state-space (`A`, `B`, `C`), a chain (`joint`, `link`) or a `series` connection"),
+                );
+                return None;
+            }
+            match present.first().map(|p| p.0) {
+                Some("kinetic") => self.lagrangian(block, &d, &mut scope, params, param_sets),
+                Some("A") if d.matrices.contains_key("M") => {
+                    self.second_order(block, &d, &scope, params, param_sets)
+                }
+                Some("A") => self.state_space(block, &d, &mut scope, params, param_sets),
+                Some(_) => self.chain(block, &d, &mut scope, params, param_sets),
+                None => {
+                    self.diags.push(
+                        Diagnostic::error(block.name.span, format!("plant `{}` has no dynamics", block.name.name), "nothing to simulate")
+                            .with_note("give `kinetic` (and `potential`), state-space matrices `A`, `B`, `C`, a chain of `joint`/`link`, or `series A -> B`"),
+                    );
+                    None
+                }
+            }
+        };
+        (self.diags.len() == before).then_some(plant).flatten()
+    }
+
+    fn gather<'a>(&mut self, block: &'a ast::Block<PlantStmt>) -> Decls<'a> {
+        let mut d = Decls::default();
+        let mut declared: BTreeMap<&str, Span> = BTreeMap::new();
+        let mut declare = |this: &mut Self, id: &'a Ident| {
+            if let Some(first) = declared.get(id.name.as_str()) {
+                this.diags.push(
+                    Diagnostic::error(
+                        id.span,
+                        format!(
+                            "`{}` is declared twice in plant `{}`",
+                            id.name, block.name.name
+                        ),
+                        "second declaration",
+                    )
+                    .with_label(*first, "first declared here"),
+                );
+            } else {
+                declared.insert(&id.name, id.span);
+            }
+        };
+        for stmt in &block.stmts {
+            let span = stmt.span;
+            match &stmt.kind {
+                PlantStmt::Param {
+                    name,
+                    value,
+                    estimate,
+                    bounds,
+                } => {
+                    declare(self, name);
+                    d.params.push((name, value, *estimate, bounds.as_ref()));
+                }
+                PlantStmt::Const { name, value } => {
+                    declare(self, name);
+                    d.consts.push((name, value));
+                }
+                PlantStmt::Coord(ids) => ids.iter().for_each(|id| {
+                    declare(self, id);
+                    d.coords.push(id);
+                }),
+                PlantStmt::State(ids) => {
+                    let v: Vec<&Ident> = ids.iter().collect();
+                    self.once(&mut d.states, v, span, "`state`");
+                }
+                PlantStmt::Input(ids) => ids.iter().for_each(|id| {
+                    declare(self, id);
+                    d.inputs.push(id);
+                }),
+                PlantStmt::Output(ids) => {
+                    let v: Vec<&Ident> = ids.iter().collect();
+                    self.once(&mut d.outputs, v, span, "`output`");
+                }
+                PlantStmt::Kinetic(e) => self.once(&mut d.kinetic, e, span, "`kinetic`"),
+                PlantStmt::Potential(e) => self.once(&mut d.potential, e, span, "`potential`"),
+                PlantStmt::Force { coord, value } => d.forces.push((coord, value)),
+                PlantStmt::Equilibrium(a) => d.equilibrium.extend(a.iter()),
+                PlantStmt::Actuator { .. } => {
+                    self.once(&mut d.actuator, &stmt.kind, span, "`actuator`")
+                }
+                PlantStmt::Matrix { name, value } => {
+                    if let Some((_, first)) = d.matrices.get(&name.name) {
+                        self.diags.push(
+                            Diagnostic::error(
+                                span,
+                                format!("matrix `{}` is given twice", name.name),
+                                "second time",
+                            )
+                            .with_label(*first, "first given here"),
+                        );
+                    } else {
+                        d.matrices.insert(name.name.clone(), (value, span));
+                    }
+                }
+                PlantStmt::Series { from, to } => {
+                    self.once(&mut d.series, (from, to), span, "`series`")
+                }
+                PlantStmt::Params { name, values } => d.sets.push((name, values)),
+                PlantStmt::Gravity(e) => self.once(&mut d.gravity, e, span, "`gravity`"),
+                PlantStmt::Joint { name, axis, limit } => {
+                    declare(self, name);
+                    d.joints.push((name, axis, limit.as_ref()));
+                }
+                PlantStmt::Link { name, props } => d.links.push((name, props, span)),
+                PlantStmt::Actuated(ids) => {
+                    let v: Vec<&Ident> = ids.iter().collect();
+                    self.once(&mut d.actuated, v, span, "`actuated`");
+                }
+                PlantStmt::Unknown(id) => self.unknown_statement(id, "plant", PLANT_STATEMENTS),
+            }
+        }
+        d
+    }
+
+    fn consts(&mut self, d: &Decls<'_>) -> Vec<(String, f64)> {
+        let mut scope = Scope::new("a constant");
+        let mut out = Vec::new();
+        for (name, value) in &d.consts {
+            if let Some(v) = self.constant(value, &scope) {
+                scope.bind(&name.name, Binding::Value(v));
+                out.push((name.name.clone(), v));
+            }
+        }
+        out
+    }
+
+    fn params(&mut self, d: &Decls<'_>, scope: &Scope) -> Vec<ir::Param> {
+        let mut scope = scope.clone();
+        scope.what = "a parameter value".into();
+        let mut out = Vec::new();
+        for (name, value, estimate, bounds) in &d.params {
+            let v = self.constant(value, &scope).unwrap_or(f64::NAN);
+            let bounds = bounds.and_then(|(lo, hi)| {
+                let (l, h) = (self.constant(lo, &scope)?, self.constant(hi, &scope)?);
+                if l >= h {
+                    self.diags.push(Diagnostic::error(
+                        lo.span.to(hi.span),
+                        format!("bounds of `{}` are empty", name.name),
+                        format!("{l} ≥ {h}"),
+                    ));
+                    return None;
+                }
+                if !(l < v && v < h) && v.is_finite() {
+                    self.diags.push(
+                        Diagnostic::error(
+                            value.span,
+                            format!("nominal value of `{}` lies outside its bounds", name.name),
+                            format!("{v} is not in ({l}, {h})"),
+                        )
+                        .with_label(lo.span.to(hi.span), "bounds"),
+                    );
+                }
+                Some((l, h))
+            });
+            out.push(ir::Param {
+                name: name.name.clone(),
+                value: v,
+                estimable: estimate.is_some(),
+                bounds,
+                span: name.span,
+            });
+        }
+        out
+    }
+
+    fn param_sets(
+        &mut self,
+        d: &Decls<'_>,
+        params: &[ir::Param],
+        scope: &Scope,
+    ) -> BTreeMap<String, Vec<(usize, f64)>> {
+        let mut sets = BTreeMap::new();
+        let mut first: BTreeMap<&str, Span> = BTreeMap::new();
+        for (name, values) in &d.sets {
+            if let Some(f) = first.get(name.name.as_str()) {
+                self.diags.push(
+                    Diagnostic::error(
+                        name.span,
+                        format!("parameter set `{}` is defined twice", name.name),
+                        "second definition",
+                    )
+                    .with_label(*f, "first defined here"),
+                );
+                continue;
+            }
+            first.insert(&name.name, name.span);
+            let overrides = self.overrides(values, params, scope);
+            sets.insert(name.name.clone(), overrides);
+        }
+        sets
+    }
+
+    /// `NAME = VALUE` overrides of parameter values, checked against `params`.
+    pub(crate) fn overrides(
+        &mut self,
+        values: &[ast::Assign],
+        params: &[ir::Param],
+        scope: &Scope,
+    ) -> Vec<(usize, f64)> {
+        let names: Vec<&str> = params.iter().map(|p| p.name.as_str()).collect();
+        let mut out = Vec::new();
+        for a in values {
+            let Some(i) = names.iter().position(|n| *n == a.name.name) else {
+                self.unknown("parameter", &a.name, &names);
+                continue;
+            };
+            let mut s = scope.clone();
+            s.what = "a parameter value".into();
+            if let Some(v) = self.constant(&a.value, &s) {
+                out.push((i, v));
+            }
+        }
+        out
+    }
+
+    fn outputs_as(
+        &mut self,
+        d: &Decls<'_>,
+        block: &ast::Block<PlantStmt>,
+        names: &[String],
+        what: &str,
+    ) -> (Vec<String>, Vec<usize>) {
+        let Some((outs, _)) = &d.outputs else {
+            self.diags.push(
+                Diagnostic::error(
+                    block.name.span,
+                    format!("plant `{}` declares no outputs", block.name.name),
+                    "no `output`",
+                )
+                .with_note(format!(
+                    "add `output {}` to say what is measured",
+                    names.first().map_or("y", String::as_str)
+                )),
+            );
+            return (Vec::new(), Vec::new());
+        };
+        let candidates: Vec<&str> = names.iter().map(String::as_str).collect();
+        let mut idx = Vec::new();
+        for o in outs {
+            match names.iter().position(|n| *n == o.name) {
+                Some(i) => idx.push(i),
+                None => self.unknown(what, o, &candidates),
+            }
+        }
+        (outs.iter().map(|o| o.name.clone()).collect(), idx)
+    }
+
+    fn equilibrium(&mut self, d: &Decls<'_>, coords: &[String], scope: &Scope) -> Vec<f64> {
+        let mut eq = vec![0.0; coords.len()];
+        let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
+        for a in &d.equilibrium {
+            match coords.iter().position(|c| *c == a.name.name) {
+                Some(i) => {
+                    if let Some(v) = self.constant(&a.value, scope) {
+                        eq[i] = v;
+                    }
+                }
+                None => self.unknown("coordinate", &a.name, &candidates),
+            }
+        }
+        eq
+    }
+
+    fn lagrangian(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &mut Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let coords: Vec<String> = d.coords.iter().map(|c| c.name.clone()).collect();
+        if coords.is_empty() {
+            self.diags.push(
+                Diagnostic::error(
+                    block.name.span,
+                    format!(
+                        "Lagrangian plant `{}` declares no coordinates",
+                        block.name.name
+                    ),
+                    "no `coord`",
+                )
+                .with_note("add `coord q1, q2` naming the generalised coordinates"),
+            );
+            return None;
+        }
+        for (i, c) in coords.iter().enumerate() {
+            scope.bind(c, Binding::Coord(i));
+        }
+        let inputs: Vec<String> = d.inputs.iter().map(|c| c.name.clone()).collect();
+        for (i, u) in inputs.iter().enumerate() {
+            scope.bind(u, Binding::Input(i));
+        }
+        let kinetic = d.kinetic.and_then(|(e, _)| self.lower(e, scope));
+        let potential = match d.potential {
+            Some((e, _)) => self.lower(e, scope),
+            None => Some(ir::Expr::Num(0.0)),
+        };
+        let mut forces = vec![ir::Expr::Num(0.0); coords.len()];
+        let mut force_spans: Vec<Option<Span>> = vec![None; coords.len()];
+        let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
+        for (coord, value) in &d.forces {
+            let Some(i) = coords.iter().position(|c| *c == coord.name) else {
+                self.unknown("coordinate", coord, &candidates);
+                continue;
+            };
+            if let Some(first) = force_spans[i] {
+                self.diags.push(
+                    Diagnostic::error(
+                        coord.span,
+                        format!("force on `{}` is given twice", coord.name),
+                        "second time",
+                    )
+                    .with_label(first, "first given here")
+                    .with_note("write the sum of all generalised forces in one `force` statement"),
+                );
+                continue;
+            }
+            force_spans[i] = Some(coord.span);
+            if let Some(f) = self.lower(value, scope) {
+                forces[i] = f;
+            }
+        }
+        let equilibrium = self.equilibrium(d, &coords, scope);
+        let (outputs, output_coords) = self.outputs_as(d, block, &coords, "coordinate");
+        let states: Vec<String> = coords
+            .iter()
+            .cloned()
+            .chain(coords.iter().map(|c| format!("{c}_dot")))
+            .collect();
+        let actuator = self.actuator(d, &inputs, scope);
+        if d.states.is_some()
+            || !d.matrices.is_empty()
+            || d.gravity.is_some()
+            || !d.links.is_empty()
+        {
+            let span = d
+                .states
+                .as_ref()
+                .map(|s| s.1)
+                .or(d.matrices.values().next().map(|m| m.1))
+                .or(d.gravity.map(|g| g.1))
+                .unwrap_or(block.name.span);
+            self.diags.push(Diagnostic::error(
+                span,
+                "this statement does not belong in a Lagrangian plant",
+                "not Lagrangian",
+            ));
+        }
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::Lagrangian(ir::Lagrangian {
+                coords,
+                kinetic: kinetic?,
+                potential: potential?,
+                forces,
+                equilibrium,
+                output_coords,
+            }),
+            actuator,
+            span: block.name.span,
+        })
+    }
+
+    fn actuator(
+        &mut self,
+        d: &Decls<'_>,
+        inputs: &[String],
+        scope: &Scope,
+    ) -> Option<ir::Actuator> {
+        let (
+            PlantStmt::Actuator {
+                name,
+                input,
+                value,
+                limit,
+            },
+            _,
+        ) = d.actuator?
+        else {
+            return None;
+        };
+        let candidates: Vec<&str> = inputs.iter().map(String::as_str).collect();
+        let Some(i) = inputs.iter().position(|u| *u == input.name) else {
+            self.unknown("input", input, &candidates);
+            return None;
+        };
+        let expr = self.lower(value, scope)?;
+        if !expr_mentions(&expr, &ir::Expr::Input(i)) {
+            self.diags.push(Diagnostic::error(
+                value.span,
+                format!(
+                    "actuator map `{}` does not depend on input `{}`",
+                    name.name, input.name
+                ),
+                "input not used",
+            ));
+            return None;
+        }
+        let limit = match limit {
+            Some((lo, hi)) => {
+                let (l, h) = (self.constant(lo, scope)?, self.constant(hi, scope)?);
+                if l >= h {
+                    self.diags.push(Diagnostic::error(
+                        lo.span.to(hi.span),
+                        "actuator limits are empty",
+                        format!("{l} ≥ {h}"),
+                    ));
+                    return None;
+                }
+                Some((l, h))
+            }
+            None => None,
+        };
+        Some(ir::Actuator {
+            name: name.name.clone(),
+            input: i,
+            expr,
+            limit,
+        })
+    }
+
+    fn symbolic_matrix(
+        &mut self,
+        e: &Expr,
+        rows: usize,
+        cols: usize,
+        scope: &Scope,
+        what: &str,
+    ) -> Option<Vec<Vec<ir::Expr>>> {
+        let m: Vec<Vec<ir::Expr>> = match &e.kind {
+            ExprKind::Matrix(r) => {
+                let mut out = Vec::new();
+                for row in r {
+                    let lowered: Option<Vec<ir::Expr>> =
+                        row.iter().map(|x| self.lower(x, scope)).collect();
+                    out.push(lowered?);
+                }
+                out
+            }
+            ExprKind::Tuple(items) => {
+                let lowered: Option<Vec<ir::Expr>> =
+                    items.iter().map(|x| self.lower(x, scope)).collect();
+                lowered?.into_iter().map(|x| vec![x]).collect()
+            }
+            _ => vec![vec![self.lower(e, scope)?]],
+        };
+        let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
+        if m.iter().any(|row| row.len() != c) {
+            self.diags.push(Diagnostic::error(
+                e.span,
+                format!("rows of {what} have different lengths"),
+                "ragged matrix",
+            ));
+            return None;
+        }
+        if (r, c) != (rows, cols) {
+            self.diags.push(Diagnostic::error(
+                e.span,
+                format!("{what} must be {rows}×{cols}, found {r}×{c}"),
+                format!("this is {r}×{c}"),
+            ));
+            return None;
+        }
+        Some(m)
+    }
+
+    fn state_space(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &mut Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let Some((states, _)) = &d.states else {
+            self.diags.push(
+                Diagnostic::error(
+                    block.name.span,
+                    format!("state-space plant `{}` names no states", block.name.name),
+                    "no `state`",
+                )
+                .with_note("add `state x1, x2` in the order of the rows of A"),
+            );
+            return None;
+        };
+        let states: Vec<String> = states.iter().map(|s| s.name.clone()).collect();
+        let inputs: Vec<String> = d.inputs.iter().map(|c| c.name.clone()).collect();
+        let outputs: Vec<String> = d
+            .outputs
+            .as_ref()
+            .map(|o| o.0.iter().map(|i| i.name.clone()).collect())
+            .unwrap_or_default();
+        let (n, m, p) = (states.len(), inputs.len(), outputs.len());
+        if p == 0 {
+            self.diags.push(Diagnostic::error(
+                block.name.span,
+                format!("plant `{}` declares no outputs", block.name.name),
+                "no `output`",
+            ));
+        }
+        let get = |this: &mut Self,
+                   name: &str,
+                   r: usize,
+                   c: usize,
+                   required: bool|
+         -> Option<Vec<Vec<ir::Expr>>> {
+            match d.matrices.get(name) {
+                Some((e, _)) => this.symbolic_matrix(e, r, c, scope, &format!("`{name}`")),
+                None if required => {
+                    this.diags.push(Diagnostic::error(
+                        block.name.span,
+                        format!(
+                            "state-space plant `{}` has no `{name}` matrix",
+                            block.name.name
+                        ),
+                        format!("`{name}` missing"),
+                    ));
+                    None
+                }
+                None => Some(vec![vec![ir::Expr::Num(0.0); c]; r]),
+            }
+        };
+        let a = get(self, "A", n, n, true);
+        let b = get(self, "B", n, m, true);
+        let c = get(self, "C", p, n, true);
+        let dd = get(self, "D", p, m, false);
+        if d.kinetic.is_some() || !d.forces.is_empty() || !d.coords.is_empty() {
+            self.diags.push(Diagnostic::error(
+                block.name.span,
+                "a state-space plant takes no `coord`, `kinetic` or `force`",
+                "mixed plant kinds",
+            ));
+        }
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::StateSpace(ir::StateSpace {
+                a: a?,
+                b: b?,
+                c: c?,
+                d: dd?,
+            }),
+            actuator: None,
+            span: block.name.span,
+        })
+    }
+
+    /// M q̈ + K q = u as ẋ = [0 I; −M⁻¹K 0]x + [0; M⁻¹]u (4.3), (4.9), with constant M, K.
+    fn second_order(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let coords: Vec<String> = d.coords.iter().map(|c| c.name.clone()).collect();
+        let n = coords.len();
+        let inputs: Vec<String> = d.inputs.iter().map(|c| c.name.clone()).collect();
+        if n == 0 || inputs.len() != n {
+            self.diags.push(
+                Diagnostic::error(
+                    block.name.span,
+                    "a second-order plant needs `coord` names and one `input` per coordinate",
+                    "M q'' + K q = u",
+                )
+                .with_note(format!("found {n} coordinates and {} inputs", inputs.len())),
+            );
+            return None;
+        }
+        let none = BTreeMap::new();
+        let get = |this: &mut Self, key: &str| -> Option<crate::ir::Mat> {
+            let Some((e, _)) = d.matrices.get(key) else {
+                this.diags.push(Diagnostic::error(
+                    block.name.span,
+                    format!("second-order plant `{}` has no `{key}`", block.name.name),
+                    format!("`{key}` missing"),
+                ));
+                return None;
+            };
+            this.matrix(e, n, n, scope, &none, &format!("`{key}`"))
+        };
+        let (m, k) = (get(self, "M")?, get(self, "K")?);
+        let mm = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
+        let Some(minv) = mm.try_inverse() else {
+            let span = d.matrices.get("M").map_or(block.name.span, |x| x.1);
+            self.diags.push(Diagnostic::error(
+                span,
+                "the mass matrix `M` is singular",
+                "not invertible",
+            ));
+            return None;
+        };
+        let kk = nalgebra::DMatrix::from_fn(n, n, |i, j| k[i][j]);
+        let mk = -(&minv * kk);
+        let num = |v: f64| ir::Expr::Num(v);
+        let a = (0..2 * n)
+            .map(|i| {
+                (0..2 * n)
+                    .map(|j| {
+                        num(if i < n {
+                            f64::from(u8::from(j == i + n))
+                        } else if j < n {
+                            mk[(i - n, j)]
+                        } else {
+                            0.0
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let b = (0..2 * n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| num(if i < n { 0.0 } else { minv[(i - n, j)] }))
+                    .collect()
+            })
+            .collect();
+        let (outputs, idx) = self.outputs_as(d, block, &coords, "coordinate");
+        let c = idx
+            .iter()
+            .map(|&o| {
+                (0..2 * n)
+                    .map(|j| num(f64::from(u8::from(j == o))))
+                    .collect()
+            })
+            .collect();
+        let dd = vec![vec![num(0.0); n]; outputs.len()];
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states: coords
+                .iter()
+                .cloned()
+                .chain(coords.iter().map(|c| format!("{c}_dot")))
+                .collect(),
+            inputs,
+            outputs,
+            kind: PlantKind::StateSpace(ir::StateSpace { a, b, c, d: dd }),
+            actuator: None,
+            span: block.name.span,
+        })
+    }
+
+    fn series_plant(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        from: &Ident,
+        to: &Ident,
+        span: Span,
+    ) -> Option<ir::Plant> {
+        let mut parts = Vec::new();
+        for id in [from, to] {
+            let names: Vec<&str> = self.model.plants.iter().map(|p| p.name.as_str()).collect();
+            match self.model.plant(&id.name) {
+                Some(p) if matches!(p.kind, PlantKind::StateSpace(_)) => parts.push(p.clone()),
+                Some(_) => {
+                    self.diags.push(Diagnostic::error(
+                        id.span,
+                        format!("`{}` is not a state-space plant", id.name),
+                        "series needs state-space plants",
+                    ));
+                }
+                None => {
+                    let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+                    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+                    self.unknown("plant", id, &refs);
+                    self.diags.last_mut().map(|d| {
+                        d.notes
+                            .push("plants used in `series` must be defined before it".into())
+                    });
+                }
+            }
+        }
+        let [first, second] = <[ir::Plant; 2]>::try_from(parts).ok()?;
+        if first.outputs.len() != second.inputs.len() {
+            self.diags.push(Diagnostic::error(
+                span,
+                format!(
+                    "`{}` has {} outputs but `{}` has {} inputs",
+                    first.name,
+                    first.outputs.len(),
+                    second.name,
+                    second.inputs.len()
+                ),
+                "sizes do not match",
+            ));
+            return None;
+        }
+        let combined = super::series::connect(&first, &second, &block.name.name);
+        let Some(combined) = combined else {
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    "the two plants share a state or parameter name",
+                    "name clash",
+                )
+                .with_note("rename the states or parameters of one of the plants"),
+            );
+            return None;
+        };
+        let combined = match &d.states {
+            Some((order, order_span)) => {
+                let names: Vec<String> = order.iter().map(|s| s.name.clone()).collect();
+                let mut perm = Vec::new();
+                for id in order {
+                    match combined.states.iter().position(|s| *s == id.name) {
+                        Some(i) => perm.push(i),
+                        None => {
+                            let c: Vec<&str> = combined.states.iter().map(String::as_str).collect();
+                            self.unknown("state", id, &c);
+                        }
+                    }
+                }
+                let mut sorted = perm.clone();
+                sorted.sort_unstable();
+                sorted.dedup();
+                if sorted.len() != combined.states.len() || perm.len() != names.len() {
+                    self.diags.push(Diagnostic::error(
+                        *order_span,
+                        "`state` must list every state of the series connection once",
+                        format!("states are {}", combined.states.join(", ")),
+                    ));
+                    return None;
+                }
+                super::series::permute(combined, &perm)
+            }
+            None => combined,
+        };
+        Some(ir::Plant {
+            span: block.name.span,
+            ..combined
+        })
+    }
+
+    fn chain(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &mut Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let mut joints = Vec::new();
+        for (name, axis, limit) in &d.joints {
+            let axis = match axis.name.as_str() {
+                "x" => 0,
+                "y" => 1,
+                _ => 2,
+            };
+            let limit = limit
+                .and_then(|(lo, hi)| Some((self.constant(lo, scope)?, self.constant(hi, scope)?)));
+            joints.push(ir::Joint {
+                name: name.name.clone(),
+                axis,
+                limit,
+            });
+        }
+        let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
+        if d.links.len() != joints.len() {
+            let span = d.links.last().map_or(block.name.span, |l| l.2);
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    format!(
+                        "chain `{}` has {} joints but {} links",
+                        block.name.name,
+                        joints.len(),
+                        d.links.len()
+                    ),
+                    "one link per joint",
+                )
+                .with_note("each `joint` moves the `link` declared after it"),
+            );
+            return None;
+        }
+        let mut links = Vec::new();
+        for (name, props, span) in &d.links {
+            links.push(self.link(name, props, *span, scope)?);
+        }
+        let gravity = match d.gravity {
+            Some((e, _)) => {
+                let v = self.vector(e, 3, scope, &BTreeMap::new(), "gravity")?;
+                [v[0], v[1], v[2]]
+            }
+            None => [0.0, 0.0, -9.81],
+        };
+        let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
+        let mut actuated = Vec::new();
+        if let Some((ids, _)) = &d.actuated {
+            for id in ids {
+                match coords.iter().position(|c| *c == id.name) {
+                    Some(i) => actuated.push(i),
+                    None => self.unknown("joint", id, &candidates),
+                }
+            }
+        } else {
+            actuated = (0..coords.len()).collect();
+        }
+        let inputs: Vec<String> = if d.inputs.is_empty() {
+            actuated
+                .iter()
+                .map(|&i| format!("tau_{}", coords[i]))
+                .collect()
+        } else {
+            d.inputs.iter().map(|i| i.name.clone()).collect()
+        };
+        if inputs.len() != actuated.len() {
+            self.diags.push(Diagnostic::error(
+                d.inputs[0].span,
+                format!(
+                    "{} inputs declared for {} actuated joints",
+                    inputs.len(),
+                    actuated.len()
+                ),
+                "one input per actuated joint",
+            ));
+            return None;
+        }
+        let equilibrium = self.equilibrium(d, &coords, scope);
+        let (outputs, output_joints) = self.outputs_as(d, block, &coords, "joint");
+        let states = coords
+            .iter()
+            .cloned()
+            .chain(coords.iter().map(|c| format!("{c}_dot")))
+            .collect();
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::Chain(ir::Chain {
+                gravity,
+                joints,
+                links,
+                actuated,
+                equilibrium,
+                output_joints,
+            }),
+            actuator: None,
+            span: block.name.span,
+        })
+    }
+
+    fn link(
+        &mut self,
+        name: &Ident,
+        props: &[ast::Assign],
+        span: Span,
+        scope: &Scope,
+    ) -> Option<ir::Link> {
+        let get = |key: &str| props.iter().find(|a| a.name.name == key);
+        for a in props {
+            if !["mass", "length", "com", "inertia"].contains(&a.name.name.as_str()) {
+                self.unknown(
+                    "link property",
+                    &a.name,
+                    &["mass", "length", "com", "inertia"],
+                );
+            }
+        }
+        let need = |this: &mut Self, key: &str| {
+            this.diags.push(Diagnostic::error(
+                span,
+                format!("link `{}` has no `{key}`", name.name),
+                format!("`{key}` missing"),
+            ));
+        };
+        let Some(mass) = get("mass") else {
+            need(self, "mass");
+            return None;
+        };
+        let mass = self.lower(&mass.value, scope)?;
+        let length = match get("length") {
+            Some(a) => self.lower(&a.value, scope)?,
+            None => {
+                need(self, "length");
+                return None;
+            }
+        };
+        let com = match get("com") {
+            Some(a) => self.expr_triple(&a.value, scope, "com")?,
+            None => [
+                ir::Expr::Num(0.0),
+                ir::Expr::Num(0.0),
+                mul_num(&length, 0.5),
+            ],
+        };
+        let inertia = match get("inertia") {
+            Some(a) if matches!(&a.value.kind, ExprKind::Var(v) if v.name == "rod") => {
+                let rod = ir::Expr::Div(
+                    Box::new(ir::Expr::Mul(
+                        Box::new(mass.clone()),
+                        Box::new(ir::Expr::Pow(
+                            Box::new(length.clone()),
+                            Box::new(ir::Expr::Num(2.0)),
+                        )),
+                    )),
+                    Box::new(ir::Expr::Num(12.0)),
+                );
+                [rod.clone(), rod, ir::Expr::Num(0.0)]
+            }
+            Some(a) if matches!(a.value.kind, ExprKind::Tuple(_)) => {
+                self.expr_triple(&a.value, scope, "inertia")?
+            }
+            Some(a) => {
+                let s = self.lower(&a.value, scope)?;
+                [s.clone(), s.clone(), s]
+            }
+            None => [ir::Expr::Num(0.0), ir::Expr::Num(0.0), ir::Expr::Num(0.0)],
+        };
+        Some(ir::Link {
+            name: name.name.clone(),
+            mass,
+            length,
+            com,
+            inertia,
+        })
+    }
+
+    fn expr_triple(&mut self, e: &Expr, scope: &Scope, what: &str) -> Option<[ir::Expr; 3]> {
+        match &e.kind {
+            ExprKind::Tuple(items) if items.len() == 3 => {
+                let (a, b, c) = (
+                    self.lower(&items[0], scope),
+                    self.lower(&items[1], scope),
+                    self.lower(&items[2], scope),
+                );
+                Some([a?, b?, c?])
+            }
+            _ => {
+                self.diags.push(Diagnostic::error(
+                    e.span,
+                    format!("`{what}` must be a triple (x, y, z)"),
+                    "expected (x, y, z)",
+                ));
+                None
+            }
+        }
+    }
+}
+
+fn mul_num(e: &ir::Expr, k: f64) -> ir::Expr {
+    ir::Expr::Mul(Box::new(ir::Expr::Num(k)), Box::new(e.clone()))
+}
+
+fn expr_mentions(e: &ir::Expr, leaf: &ir::Expr) -> bool {
+    let mut found = false;
+    e.for_each_leaf(&mut |l| found |= l == leaf);
+    found
+}

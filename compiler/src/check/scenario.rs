@@ -1,0 +1,474 @@
+//! Checking `scenario` blocks: duration, references, parameter schedules, noise, disturbances.
+
+use std::collections::BTreeMap;
+
+use super::controller::equilibrium_state;
+use super::expr::Scope;
+use super::Checker;
+use crate::diag::Diagnostic;
+use crate::ir::{self, PlantKind, Signal};
+use crate::syntax::ast::{self, Expr, ExprKind, ScenarioStmt};
+
+const SCENARIO_STATEMENTS: &[(&str, &str)] = &[
+    ("duration", "duration T"),
+    ("params", "params SET [{ PARAM = VALUE, ... }]"),
+    ("reference", "reference OUTPUT = VALUE | step(BEFORE, AFTER, at = T) | square(LOW, HIGH, period = T) | sine(AMPLITUDE, frequency = F)"),
+    ("at", "at T set PARAM = | *= | += VALUE"),
+    ("noise", "noise input SIGMA, output SIGMA, seed N"),
+    ("disturbance", "disturbance INPUT = SIGNAL"),
+    ("pulse", "pulse INPUT = VALUE from T for DURATION"),
+    ("pull", "pull LINK at (x, y, z) force (fx, fy, fz) from T for DURATION"),
+    ("adapt", "adapt from T"),
+    ("initial", "initial STATE = VALUE, ..."),
+    ("window", "window NAME from T to T"),
+    ("friction", "friction COORD = TORQUE"),
+    ("backlash", "backlash COORD = WIDTH"),
+];
+
+impl Checker {
+    pub(crate) fn check_scenario(
+        &mut self,
+        block: &ast::Block<ScenarioStmt>,
+    ) -> Option<ir::Scenario> {
+        let before = self.diags.len();
+        let mut controllers = Vec::new();
+        let names: Vec<String> = self
+            .model
+            .controllers
+            .iter()
+            .map(|c| c.name.clone())
+            .collect();
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        for t in &block.targets {
+            match self.model.controllers.iter().position(|c| c.name == t.name) {
+                Some(i) => controllers.push(i),
+                None => self.unknown("controller", t, &refs),
+            }
+        }
+        let first = *controllers.first()?;
+        let plant_idx = self.model.controllers[first].plant;
+        for (&c, t) in controllers.iter().zip(&block.targets) {
+            if self.model.controllers[c].plant != plant_idx {
+                self.diags.push(
+                    Diagnostic::error(
+                        t.span,
+                        "controllers compared in one scenario must control the same plant",
+                        "another plant",
+                    )
+                    .with_note(format!(
+                        "`{}` controls `{}`",
+                        t.name, self.model.plants[self.model.controllers[c].plant].name
+                    )),
+                );
+            }
+        }
+        let plant = self.model.plants[plant_idx].clone();
+        let scope = self.numeric_scope(&plant, &format!("scenario `{}`", block.name.name));
+        let mut duration = None;
+        let mut params = plant.param_values(self.model.controllers[first].param_set.as_deref());
+        let mut references = vec![Signal::Constant(0.0); plant.outputs.len()];
+        let mut ref_set = vec![None; plant.outputs.len()];
+        let mut changes = Vec::new();
+        let mut noise = ir::Noise::default();
+        let mut disturbances = Vec::new();
+        let mut pulses = Vec::new();
+        let mut pulls = Vec::new();
+        let mut adapt_from = 0.0;
+        let mut initial = equilibrium_state(&plant);
+        let mut windows: Vec<ir::Window> = Vec::new();
+        let mut friction = Vec::new();
+        let mut backlash = Vec::new();
+        let out_names: Vec<&str> = plant.outputs.iter().map(String::as_str).collect();
+        let in_names: Vec<&str> = plant.inputs.iter().map(String::as_str).collect();
+        let par_names: Vec<&str> = plant.params.iter().map(|p| p.name.as_str()).collect();
+        let state_names: Vec<&str> = plant.states.iter().map(String::as_str).collect();
+        let coords: Vec<&str> = state_names[..coord_count(&plant)].to_vec();
+        let mut times = Vec::new();
+        for stmt in &block.stmts {
+            match &stmt.kind {
+                ScenarioStmt::Duration(e) => duration = self.time(e, &scope, "the duration", true),
+                ScenarioStmt::Params { name, overrides } => {
+                    if !plant.param_sets.contains_key(&name.name) {
+                        let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
+                        self.unknown("parameter set", name, &sets);
+                    }
+                    params = plant.param_values(Some(&name.name));
+                    for (i, v) in self.overrides(overrides, &plant.params, &scope) {
+                        params[i] = v;
+                    }
+                }
+                ScenarioStmt::Reference { output, value } => {
+                    match out_names.iter().position(|o| *o == output.name) {
+                        Some(i) => {
+                            if let Some(first) = ref_set[i] {
+                                self.diags.push(
+                                    Diagnostic::error(
+                                        output.span,
+                                        format!("reference for `{}` is given twice", output.name),
+                                        "second time",
+                                    )
+                                    .with_label(first, "first given here"),
+                                );
+                            }
+                            ref_set[i] = Some(output.span);
+                            if let Some(s) = self.signal(value, &scope) {
+                                references[i] = s;
+                            }
+                        }
+                        None => self.unknown("output", output, &out_names),
+                    }
+                }
+                ScenarioStmt::At {
+                    time,
+                    target,
+                    op,
+                    value,
+                } => {
+                    let t = self.time(time, &scope, "the time of a change", false);
+                    let Some(i) = par_names.iter().position(|p| *p == target.name) else {
+                        self.unknown("parameter", target, &par_names);
+                        continue;
+                    };
+                    let op = match op.as_str() {
+                        "*=" => ir::ChangeOp::Scale,
+                        "+=" => ir::ChangeOp::Add,
+                        _ => ir::ChangeOp::Set,
+                    };
+                    if let (Some(t), Some(v)) = (t, self.constant(value, &scope)) {
+                        times.push((t, time.span));
+                        changes.push(ir::ParamChange {
+                            time: t,
+                            param: i,
+                            op,
+                            value: v,
+                        });
+                    }
+                }
+                ScenarioStmt::Noise(items) => {
+                    for (key, value) in items {
+                        match key.name.as_str() {
+                            "input" => {
+                                noise.input = self
+                                    .positive(value, &scope, "the input noise", false)
+                                    .unwrap_or(0.0)
+                            }
+                            "output" => {
+                                noise.output = self
+                                    .positive(value, &scope, "the output noise", false)
+                                    .unwrap_or(0.0)
+                            }
+                            _ => {
+                                let s = self
+                                    .positive(value, &scope, "the seed", false)
+                                    .unwrap_or(0.0);
+                                if s.fract() != 0.0 || s > 9.0e15 {
+                                    self.diags.push(Diagnostic::error(
+                                        value.span,
+                                        "the seed must be a whole number",
+                                        format!("= {s}"),
+                                    ));
+                                }
+                                noise.seed = s as u64;
+                            }
+                        }
+                    }
+                }
+                ScenarioStmt::Disturbance { input, value } => {
+                    match in_names.iter().position(|u| *u == input.name) {
+                        Some(i) => {
+                            if let Some(s) = self.signal(value, &scope) {
+                                disturbances.push((i, s));
+                            }
+                        }
+                        None => self.unknown("input", input, &in_names),
+                    }
+                }
+                ScenarioStmt::Pulse {
+                    input,
+                    value,
+                    from,
+                    duration: d,
+                } => {
+                    let i = in_names.iter().position(|u| *u == input.name);
+                    if i.is_none() {
+                        self.unknown("input", input, &in_names);
+                    }
+                    let (v, f, d) = (
+                        self.constant(value, &scope),
+                        self.time(from, &scope, "the pulse start", false),
+                        self.time(d, &scope, "the pulse length", true),
+                    );
+                    let from_span = from.span;
+                    if let (Some(input), Some(value), Some(from), Some(duration)) = (i, v, f, d) {
+                        times.push((from, from_span));
+                        pulses.push(ir::Pulse {
+                            input,
+                            value,
+                            from,
+                            duration,
+                        });
+                    }
+                }
+                ScenarioStmt::Pull {
+                    link,
+                    point,
+                    force,
+                    from,
+                    duration: d,
+                } => {
+                    let PlantKind::Chain(chain) = &plant.kind else {
+                        self.diags.push(Diagnostic::error(
+                            stmt.span,
+                            "`pull` applies a force to a chain link; this plant is not a chain",
+                            "not a chain",
+                        ));
+                        continue;
+                    };
+                    let links: Vec<&str> = chain.links.iter().map(|l| l.name.as_str()).collect();
+                    let li = links.iter().position(|l| *l == link.name);
+                    if li.is_none() {
+                        self.unknown("link", link, &links);
+                    }
+                    let none = BTreeMap::new();
+                    let p = self.vector(point, 3, &scope, &none, "the point");
+                    let fv = self.vector(force, 3, &scope, &none, "the force");
+                    let (f, d) = (
+                        self.time(from, &scope, "the pull start", false),
+                        self.time(d, &scope, "the pull length", true),
+                    );
+                    if let (Some(link), Some(p), Some(fv), Some(from), Some(duration)) =
+                        (li, p, fv, f, d)
+                    {
+                        pulls.push(ir::Pull {
+                            link,
+                            point: [p[0], p[1], p[2]],
+                            force: [fv[0], fv[1], fv[2]],
+                            from,
+                            duration,
+                        });
+                    }
+                }
+                ScenarioStmt::Adapt(e) => {
+                    adapt_from = self
+                        .time(e, &scope, "the adaptation start", false)
+                        .unwrap_or(0.0)
+                }
+                ScenarioStmt::Initial(assigns) => {
+                    for a in assigns {
+                        match state_names.iter().position(|s| *s == a.name.name) {
+                            Some(i) => {
+                                if let Some(v) = self.constant(&a.value, &scope) {
+                                    initial[i] = v;
+                                }
+                            }
+                            None => self.unknown("state", &a.name, &state_names),
+                        }
+                    }
+                }
+                ScenarioStmt::Window { name, from, to } => {
+                    let (f, t) = (
+                        self.time(from, &scope, "the window start", false),
+                        self.time(to, &scope, "the window end", true),
+                    );
+                    if let Some(w) = windows.iter().find(|w| w.name == name.name) {
+                        self.diags.push(Diagnostic::error(
+                            name.span,
+                            format!("window `{}` is defined twice", w.name),
+                            "second definition",
+                        ));
+                    } else if let (Some(f), Some(t)) = (f, t) {
+                        if f >= t {
+                            self.diags.push(Diagnostic::error(
+                                from.span.to(to.span),
+                                format!("window `{}` is empty", name.name),
+                                format!("{f} s ≥ {t} s"),
+                            ));
+                        } else {
+                            times.push((t, to.span));
+                            windows.push(ir::Window {
+                                name: name.name.clone(),
+                                from: f,
+                                to: t,
+                            });
+                        }
+                    }
+                }
+                ScenarioStmt::Friction { joint, value }
+                | ScenarioStmt::Backlash { joint, value } => {
+                    let is_friction = matches!(stmt.kind, ScenarioStmt::Friction { .. });
+                    let Some(i) = coords.iter().position(|c| *c == joint.name) else {
+                        self.unknown("coordinate", joint, &coords);
+                        continue;
+                    };
+                    let what = if is_friction {
+                        "the Coulomb friction"
+                    } else {
+                        "the backlash width"
+                    };
+                    if let Some(v) = self.positive(value, &scope, what, false) {
+                        if is_friction {
+                            friction.push((i, v))
+                        } else {
+                            backlash.push((i, v))
+                        }
+                    }
+                }
+                ScenarioStmt::Unknown(id) => {
+                    self.unknown_statement(id, "scenario", SCENARIO_STATEMENTS)
+                }
+            }
+        }
+        let Some(duration) = duration else {
+            if !block
+                .stmts
+                .iter()
+                .any(|s| matches!(s.kind, ScenarioStmt::Duration(_)))
+            {
+                self.diags.push(
+                    Diagnostic::error(
+                        block.name.span,
+                        format!("scenario `{}` has no duration", block.name.name),
+                        "no `duration`",
+                    )
+                    .with_note("add e.g. `duration 30 s`"),
+                );
+            }
+            return None;
+        };
+        for (t, span) in times {
+            if t > duration {
+                self.diags.push(Diagnostic::error(
+                    span,
+                    format!("{t} s lies after the end of the scenario ({duration} s)"),
+                    "after the end",
+                ));
+            }
+        }
+        changes.sort_by(|a, b| a.time.total_cmp(&b.time));
+        if self.diags.len() != before {
+            return None;
+        }
+        Some(ir::Scenario {
+            name: block.name.name.clone(),
+            controllers,
+            duration,
+            params,
+            references,
+            changes,
+            noise,
+            disturbances,
+            pulses,
+            pulls,
+            adapt_from,
+            initial,
+            windows,
+            friction,
+            backlash,
+            span: block.name.span,
+        })
+    }
+
+    fn signal(&mut self, e: &Expr, scope: &Scope) -> Option<Signal> {
+        let ExprKind::Call(f, args) = &e.kind else {
+            return self.constant(e, scope).map(Signal::Constant);
+        };
+        let (pos, named): (Vec<&ast::Arg>, Vec<&ast::Arg>) =
+            args.iter().partition(|a| a.name.is_none());
+        let spec: (&[&str], &[&str]) = match f.name.as_str() {
+            "step" => (&["before", "after"], &["at"]),
+            "square" => (&["low", "high"], &["period"]),
+            "sine" => (&["amplitude"], &["frequency"]),
+            "noise" => (&["sigma"], &[]),
+            _ => {
+                let mut d = Diagnostic::error(
+                    f.span,
+                    format!("unknown signal `{}`", f.name),
+                    "not a signal",
+                )
+                .with_note(
+                    "signals are a constant, step(...), square(...), sine(...) and noise(...)",
+                );
+                if let Some(s) = crate::diag::suggest(&f.name, ["step", "square", "sine", "noise"])
+                {
+                    d = d.with_note(format!("did you mean `{s}`?"));
+                }
+                self.diags.push(d);
+                return None;
+            }
+        };
+        let mut values: BTreeMap<&str, &Expr> = BTreeMap::new();
+        for (a, key) in pos.iter().zip(spec.0.iter().chain(spec.1)) {
+            values.insert(key, &a.value);
+        }
+        for a in &named {
+            let Some(n) = &a.name else { continue };
+            match spec.0.iter().chain(spec.1).find(|k| **k == n.name) {
+                Some(k) => {
+                    values.insert(k, &a.value);
+                }
+                None => {
+                    let keys: Vec<&str> = spec.0.iter().chain(spec.1).copied().collect();
+                    self.unknown(&format!("argument of `{}`", f.name), n, &keys);
+                    return None;
+                }
+            }
+        }
+        let all: Vec<&str> = spec.0.iter().chain(spec.1).copied().collect();
+        if pos.len() > all.len() {
+            self.diags.push(Diagnostic::error(
+                e.span,
+                format!("`{}` takes {} arguments", f.name, all.len()),
+                "too many arguments",
+            ));
+            return None;
+        }
+        for k in &all {
+            if !values.contains_key(k) {
+                self.diags.push(
+                    Diagnostic::error(
+                        e.span,
+                        format!("`{}` needs `{k}`", f.name),
+                        format!("no `{k}`"),
+                    )
+                    .with_note(format!(
+                        "write `{}({})`",
+                        f.name,
+                        all.iter()
+                            .map(|a| format!("{a} = ..."))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )),
+                );
+                return None;
+            }
+        }
+        let num = |this: &mut Self, k: &str| this.constant(values[k], scope);
+        Some(match f.name.as_str() {
+            "step" => Signal::Step {
+                before: num(self, "before")?,
+                after: num(self, "after")?,
+                at: self.time(values["at"], scope, "the step time", false)?,
+            },
+            "square" => Signal::Square {
+                low: num(self, "low")?,
+                high: num(self, "high")?,
+                period: self.time(values["period"], scope, "the period", true)?,
+            },
+            "sine" => Signal::Sine {
+                amplitude: num(self, "amplitude")?,
+                frequency: self.positive(values["frequency"], scope, "the frequency", true)?,
+            },
+            _ => Signal::Noise {
+                sigma: self.positive(values["sigma"], scope, "the noise level", false)?,
+            },
+        })
+    }
+}
+
+fn coord_count(plant: &ir::Plant) -> usize {
+    match &plant.kind {
+        PlantKind::Lagrangian(l) => l.coords.len(),
+        PlantKind::Chain(c) => c.joints.len(),
+        PlantKind::StateSpace(_) => plant.states.len(),
+    }
+}

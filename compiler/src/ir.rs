@@ -1,0 +1,661 @@
+//! The typed model (IR) that `check` produces and every later stage consumes. All numbers are
+//! SI (angles in rad, times in s); all names are resolved to indices.
+
+use std::collections::BTreeMap;
+
+use crate::diag::Span;
+
+/// A dense matrix of numbers, by rows.
+pub type Mat = Vec<Vec<f64>>;
+
+/// Elementary functions of the expression language.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[allow(missing_docs)]
+pub enum Func {
+    Sin,
+    Cos,
+    Tan,
+    Exp,
+    Log,
+    Sqrt,
+    Abs,
+}
+
+impl Func {
+    /// The function's name in the language.
+    pub fn name(self) -> &'static str {
+        match self {
+            Func::Sin => "sin",
+            Func::Cos => "cos",
+            Func::Tan => "tan",
+            Func::Exp => "exp",
+            Func::Log => "log",
+            Func::Sqrt => "sqrt",
+            Func::Abs => "abs",
+        }
+    }
+
+    /// Looks a function up by name.
+    pub fn from_name(name: &str) -> Option<Func> {
+        Some(match name {
+            "sin" => Func::Sin,
+            "cos" => Func::Cos,
+            "tan" => Func::Tan,
+            "exp" => Func::Exp,
+            "log" => Func::Log,
+            "sqrt" => Func::Sqrt,
+            "abs" => Func::Abs,
+            _ => return None,
+        })
+    }
+
+    /// Evaluates the function.
+    pub fn apply(self, x: f64) -> f64 {
+        match self {
+            Func::Sin => x.sin(),
+            Func::Cos => x.cos(),
+            Func::Tan => x.tan(),
+            Func::Exp => x.exp(),
+            Func::Log => x.ln(),
+            Func::Sqrt => x.sqrt(),
+            Func::Abs => x.abs(),
+        }
+    }
+}
+
+/// A resolved scalar expression of a plant: constants are folded to numbers, names are indices.
+#[derive(Clone, Debug, PartialEq)]
+#[allow(missing_docs)]
+pub enum Expr {
+    Num(f64),
+    /// Parameter φ_i of the plant.
+    Param(usize),
+    /// Generalised coordinate q_i (Lagrangian plants and chains).
+    Coord(usize),
+    /// Generalised velocity q̇_i.
+    Vel(usize),
+    /// State x_i (state-space plants).
+    State(usize),
+    /// Input u_i.
+    Input(usize),
+    Neg(Box<Expr>),
+    Add(Box<Expr>, Box<Expr>),
+    Sub(Box<Expr>, Box<Expr>),
+    Mul(Box<Expr>, Box<Expr>),
+    Div(Box<Expr>, Box<Expr>),
+    Pow(Box<Expr>, Box<Expr>),
+    Call(Func, Box<Expr>),
+}
+
+/// Values of the leaves an [`Expr`] may refer to, for numeric evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Env<'a> {
+    /// Parameters φ.
+    pub params: &'a [f64],
+    /// Coordinates q.
+    pub coords: &'a [f64],
+    /// Velocities q̇.
+    pub vels: &'a [f64],
+    /// States x.
+    pub states: &'a [f64],
+    /// Inputs u.
+    pub inputs: &'a [f64],
+}
+
+impl Expr {
+    /// Evaluates numerically; a leaf missing from `env` counts as 0.
+    pub fn eval(&self, env: &Env<'_>) -> f64 {
+        let get = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(0.0);
+        match self {
+            Expr::Num(v) => *v,
+            Expr::Param(i) => get(env.params, *i),
+            Expr::Coord(i) => get(env.coords, *i),
+            Expr::Vel(i) => get(env.vels, *i),
+            Expr::State(i) => get(env.states, *i),
+            Expr::Input(i) => get(env.inputs, *i),
+            Expr::Neg(a) => -a.eval(env),
+            Expr::Add(a, b) => a.eval(env) + b.eval(env),
+            Expr::Sub(a, b) => a.eval(env) - b.eval(env),
+            Expr::Mul(a, b) => a.eval(env) * b.eval(env),
+            Expr::Div(a, b) => a.eval(env) / b.eval(env),
+            Expr::Pow(a, b) => a.eval(env).powf(b.eval(env)),
+            Expr::Call(f, a) => f.apply(a.eval(env)),
+        }
+    }
+
+    /// Calls `visit` on every leaf.
+    pub fn for_each_leaf(&self, visit: &mut impl FnMut(&Expr)) {
+        match self {
+            Expr::Neg(a) | Expr::Call(_, a) => a.for_each_leaf(visit),
+            Expr::Add(a, b)
+            | Expr::Sub(a, b)
+            | Expr::Mul(a, b)
+            | Expr::Div(a, b)
+            | Expr::Pow(a, b) => {
+                a.for_each_leaf(visit);
+                b.for_each_leaf(visit);
+            }
+            leaf => visit(leaf),
+        }
+    }
+
+    /// Whether parameter `i` occurs in the expression.
+    pub fn mentions_param(&self, i: usize) -> bool {
+        let mut found = false;
+        self.for_each_leaf(&mut |e| found |= *e == Expr::Param(i));
+        found
+    }
+}
+
+/// The whole checked model: every plant, controller and scenario of a file and its imports.
+#[derive(Clone, Debug, Default)]
+pub struct Model {
+    /// Plants in source order.
+    pub plants: Vec<Plant>,
+    /// Controllers in source order.
+    pub controllers: Vec<Controller>,
+    /// Scenarios in source order.
+    pub scenarios: Vec<Scenario>,
+}
+
+impl Model {
+    /// Finds a plant by name.
+    pub fn plant(&self, name: &str) -> Option<&Plant> {
+        self.plants.iter().find(|p| p.name == name)
+    }
+    /// Finds a controller by name.
+    pub fn controller(&self, name: &str) -> Option<&Controller> {
+        self.controllers.iter().find(|c| c.name == name)
+    }
+    /// Finds a scenario by name.
+    pub fn scenario(&self, name: &str) -> Option<&Scenario> {
+        self.scenarios.iter().find(|s| s.name == name)
+    }
+}
+
+/// A parameter φ_i.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    /// Its name.
+    pub name: String,
+    /// Nominal value, SI.
+    pub value: f64,
+    /// Marked `estimate`: may be joint-estimated by a filter.
+    pub estimable: bool,
+    /// Declared open bounds `in (lo, hi)`.
+    pub bounds: Option<(f64, f64)>,
+    /// Where it was declared.
+    pub span: Span,
+}
+
+/// A plant: parameters, signals and one of three kinds of dynamics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plant {
+    /// Its name.
+    pub name: String,
+    /// Parameters φ (constants are already folded into expressions).
+    pub params: Vec<Param>,
+    /// Named parameter sets: overrides of nominal values.
+    pub param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    /// State names in order. Lagrangian plants and chains: coordinates, then `<coord>_dot`.
+    pub states: Vec<String>,
+    /// Input names.
+    pub inputs: Vec<String>,
+    /// Output names.
+    pub outputs: Vec<String>,
+    /// The dynamics.
+    pub kind: PlantKind,
+    /// The optional actuator map (5.13): the physical command as a function of the input.
+    pub actuator: Option<Actuator>,
+    /// The declaration.
+    pub span: Span,
+}
+
+impl Plant {
+    /// Nominal parameter values, optionally with a named set and overrides applied.
+    pub fn param_values(&self, set: Option<&str>) -> Vec<f64> {
+        let mut values: Vec<f64> = self.params.iter().map(|p| p.value).collect();
+        if let Some(overrides) = set.and_then(|s| self.param_sets.get(s)) {
+            for &(i, v) in overrides {
+                values[i] = v;
+            }
+        }
+        values
+    }
+
+    /// Index of a parameter by name.
+    pub fn param_index(&self, name: &str) -> Option<usize> {
+        self.params.iter().position(|p| p.name == name)
+    }
+
+    /// A short name for the kind of dynamics.
+    pub fn kind_name(&self) -> &'static str {
+        match self.kind {
+            PlantKind::Lagrangian(_) => "lagrangian",
+            PlantKind::StateSpace(_) => "state_space",
+            PlantKind::Chain(_) => "chain",
+        }
+    }
+}
+
+/// The dynamics of a plant.
+#[derive(Clone, Debug, PartialEq)]
+#[allow(missing_docs)]
+pub enum PlantKind {
+    Lagrangian(Lagrangian),
+    StateSpace(StateSpace),
+    Chain(Chain),
+}
+
+/// T(q, q̇), V(q) and the generalised forces Q(q, q̇, u).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lagrangian {
+    /// Coordinate names.
+    pub coords: Vec<String>,
+    /// Kinetic energy T.
+    pub kinetic: Expr,
+    /// Potential energy V.
+    pub potential: Expr,
+    /// Generalised force on each coordinate (0 where none is declared).
+    pub forces: Vec<Expr>,
+    /// The equilibrium coordinates to linearise about.
+    pub equilibrium: Vec<f64>,
+    /// Output i measures coordinate `output_coords[i]`.
+    pub output_coords: Vec<usize>,
+}
+
+/// ẋ = A(φ)x + B(φ)u, y = C(φ)x + D(φ)u.
+#[derive(Clone, Debug, PartialEq)]
+#[allow(missing_docs)]
+pub struct StateSpace {
+    pub a: Vec<Vec<Expr>>,
+    pub b: Vec<Vec<Expr>>,
+    pub c: Vec<Vec<Expr>>,
+    pub d: Vec<Vec<Expr>>,
+}
+
+/// A serial kinematic chain of revolute joints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Chain {
+    /// Gravity vector in the base frame, m/s².
+    pub gravity: [f64; 3],
+    /// Joints from the base outwards; joint i moves link i.
+    pub joints: Vec<Joint>,
+    /// Links, one per joint.
+    pub links: Vec<Link>,
+    /// Which joints carry an input, in input order.
+    pub actuated: Vec<usize>,
+    /// Equilibrium joint angles.
+    pub equilibrium: Vec<f64>,
+    /// Output i measures joint `output_joints[i]`.
+    pub output_joints: Vec<usize>,
+}
+
+/// A revolute joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    /// Its name (also the coordinate name).
+    pub name: String,
+    /// Rotation axis in the parent link frame: 0 = x, 1 = y, 2 = z.
+    pub axis: usize,
+    /// Joint limits, rad.
+    pub limit: Option<(f64, f64)>,
+}
+
+/// A rigid link; its frame sits at its joint, with the link running along +z.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Link {
+    /// Its name.
+    pub name: String,
+    /// Mass, kg.
+    pub mass: Expr,
+    /// Length along +z to the next joint, m.
+    pub length: Expr,
+    /// Centre of mass in the link frame, m.
+    pub com: [Expr; 3],
+    /// Principal inertia about the CoM (Ixx, Iyy, Izz), kg m².
+    pub inertia: [Expr; 3],
+}
+
+/// The actuator map: the physical command `name` (e.g. motor voltage) for input `input`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Actuator {
+    /// The physical command's name.
+    pub name: String,
+    /// Which input it realises.
+    pub input: usize,
+    /// The command as an expression of the input, states and parameters.
+    pub expr: Expr,
+    /// Saturation of the physical command.
+    pub limit: Option<(f64, f64)>,
+}
+
+/// How the control law runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Law {
+    /// Continuous (every-sample) LQR with a predictor for the delay: CC.
+    Continuous,
+    /// Intermittent control with a hold and a trigger.
+    Intermittent {
+        /// The generalised hold.
+        hold: Hold,
+        /// The event trigger.
+        trigger: Trigger,
+    },
+}
+
+/// The generalised hold (3.30)–(3.31).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Hold {
+    /// System-matched hold (3.32)–(3.34).
+    SystemMatched,
+    /// Tapping hold with Laguerre basis (3.35)–(3.40).
+    Tapping {
+        /// Laguerre pole p.
+        p: f64,
+        /// Number of Laguerre functions per input.
+        n: usize,
+        /// Optimisation horizon τ1, s.
+        horizon: f64,
+        /// Which cost gives K_h.
+        cost: HoldCost,
+    },
+}
+
+/// The hold-gain cost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HoldCost {
+    /// Terminal cost only (3.42).
+    Terminal,
+    /// Terminal plus integral cost (3.41).
+    Full,
+}
+
+/// What the trigger compares with the threshold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TriggerKind {
+    /// Prediction error (3.62).
+    PredictionError,
+    /// Closed-loop error, for the tapping hold.
+    ClosedLoopError,
+    /// Clock-driven: an event every Δmin (q = 0).
+    Clock,
+}
+
+/// Event condition eᵀQ_t e ≥ q² and τ ≥ Δmin (3.62)–(3.65).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trigger {
+    /// What is compared.
+    pub kind: TriggerKind,
+    /// Q_t, n×n.
+    pub weights: Mat,
+    /// Threshold q (0 for clock-driven).
+    pub threshold: f64,
+    /// Minimum open-loop interval Δmin, s.
+    pub min_interval: f64,
+    /// Sampling delay Δs, s.
+    pub sampling_delay: f64,
+}
+
+/// When the controller redesigns itself.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Redesign {
+    /// Never: a fixed design.
+    Never,
+    /// At each event, from the estimated parameters (adaptive IC).
+    AtEvents,
+    /// Every sample (adaptive CC baseline).
+    EverySample,
+}
+
+impl Redesign {
+    /// The keyword.
+    pub fn name(self) -> &'static str {
+        match self {
+            Redesign::Never => "never",
+            Redesign::AtEvents => "at_events",
+            Redesign::EverySample => "every_sample",
+        }
+    }
+}
+
+/// Which filter estimates the state (and parameters).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EstimatorKind {
+    /// Luenberger observer, gain by LQR on the dual (3.12)–(3.15).
+    Luenberger,
+    /// Linear Kalman filter (3.16)–(3.23).
+    Kalman,
+    /// Extended Kalman filter (3.78)–(3.84).
+    Ekf,
+    /// Unscented Kalman filter (3.85)–(3.99).
+    Ukf {
+        /// Spread α.
+        alpha: f64,
+        /// Prior β.
+        beta: f64,
+        /// Secondary scaling κ.
+        kappa: f64,
+    },
+}
+
+impl EstimatorKind {
+    /// The keyword.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EstimatorKind::Luenberger => "luenberger",
+            EstimatorKind::Kalman => "kalman",
+            EstimatorKind::Ekf => "ekf",
+            EstimatorKind::Ukf { .. } => "ukf",
+        }
+    }
+}
+
+/// How an estimated parameter is held in the augmented state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParamReading {
+    /// In physical units.
+    Value,
+    /// As a factor of its nominal value (the filter starts at 1 for the nominal).
+    Factor,
+}
+
+/// The estimator block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimator {
+    /// The filter.
+    pub kind: EstimatorKind,
+    /// Parameters joint-estimated with the state (3.76)–(3.77), in augmented-state order.
+    pub estimated: Vec<usize>,
+    /// How the estimated parameters are held.
+    pub reading: ParamReading,
+    /// Initial covariance, n_aug × n_aug.
+    pub p0: Mat,
+    /// Process noise covariance (Luenberger: Q_o), n_aug × n_aug.
+    pub q: Mat,
+    /// Measurement noise covariance (Luenberger: R_o), n_y × n_y.
+    pub r: Mat,
+    /// Initial estimate, n_aug.
+    pub x0: Vec<f64>,
+}
+
+/// A controller block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Controller {
+    /// Its name.
+    pub name: String,
+    /// The plant it controls (index into [`Model::plants`]).
+    pub plant: usize,
+    /// The plant used for the design (the same as `plant` unless `design_model` is given).
+    pub design_plant: usize,
+    /// The named parameter set the design starts from.
+    pub param_set: Option<String>,
+    /// Design parameter values φ (set and overrides applied).
+    pub params: Vec<f64>,
+    /// Sample period, s.
+    pub sample: f64,
+    /// LQR state weight Q_c.
+    pub lqr_q: Mat,
+    /// LQR input weight R_c.
+    pub lqr_r: Mat,
+    /// CC or IC.
+    pub law: Law,
+    /// Time delay t_d, s.
+    pub delay: f64,
+    /// Redesign policy.
+    pub redesign: Redesign,
+    /// The state (and parameter) estimator; `None` means full state feedback.
+    pub estimator: Option<Estimator>,
+    /// Output applied when measurements go stale.
+    pub safe_output: Vec<f64>,
+    /// The declaration.
+    pub span: Span,
+}
+
+/// A scalar signal of time.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Signal {
+    /// A constant.
+    Constant(f64),
+    /// `before` until `at`, then `after`.
+    Step {
+        /// Value before.
+        before: f64,
+        /// Value after.
+        after: f64,
+        /// Switch time, s.
+        at: f64,
+    },
+    /// A square wave starting at `low`.
+    Square {
+        /// First level.
+        low: f64,
+        /// Second level.
+        high: f64,
+        /// Period, s.
+        period: f64,
+    },
+    /// A sine `amplitude·sin(2π·frequency·t)`.
+    Sine {
+        /// Amplitude.
+        amplitude: f64,
+        /// Frequency, Hz.
+        frequency: f64,
+    },
+    /// Zero-mean Gaussian noise drawn every sample.
+    Noise {
+        /// Standard deviation.
+        sigma: f64,
+    },
+}
+
+/// How a scheduled change acts on a parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChangeOp {
+    /// `=`
+    Set,
+    /// `*=`
+    Scale,
+    /// `+=`
+    Add,
+}
+
+/// `at T set p op v`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamChange {
+    /// When, s.
+    pub time: f64,
+    /// Which parameter of the true plant.
+    pub param: usize,
+    /// How.
+    pub op: ChangeOp,
+    /// By what.
+    pub value: f64,
+}
+
+/// A rectangular pulse on an input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pulse {
+    /// Which input.
+    pub input: usize,
+    /// Amplitude.
+    pub value: f64,
+    /// Start, s.
+    pub from: f64,
+    /// Length, s.
+    pub duration: f64,
+}
+
+/// A force pulse at a point of a chain link.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pull {
+    /// Which link.
+    pub link: usize,
+    /// Point in the link frame, m.
+    pub point: [f64; 3],
+    /// Force in the base frame, N.
+    pub force: [f64; 3],
+    /// Start, s.
+    pub from: f64,
+    /// Length, s.
+    pub duration: f64,
+}
+
+/// Measurement and actuation noise.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Noise {
+    /// Input noise standard deviation.
+    pub input: f64,
+    /// Output noise standard deviation.
+    pub output: f64,
+    /// Seed of the generator.
+    pub seed: u64,
+}
+
+/// A named analysis window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Window {
+    /// Its name.
+    pub name: String,
+    /// Start, s.
+    pub from: f64,
+    /// End, s.
+    pub to: f64,
+}
+
+/// A scenario block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// Its name.
+    pub name: String,
+    /// The controllers it runs (compared when several).
+    pub controllers: Vec<usize>,
+    /// Run length, s.
+    pub duration: f64,
+    /// True plant parameter values at t = 0.
+    pub params: Vec<f64>,
+    /// The reference for each output.
+    pub references: Vec<Signal>,
+    /// Scheduled changes of the true plant, sorted by time.
+    pub changes: Vec<ParamChange>,
+    /// Noise.
+    pub noise: Noise,
+    /// Additive input disturbances per input.
+    pub disturbances: Vec<(usize, Signal)>,
+    /// Input pulses.
+    pub pulses: Vec<Pulse>,
+    /// Force pulls on chain links.
+    pub pulls: Vec<Pull>,
+    /// Redesign is enabled from this time (default 0).
+    pub adapt_from: f64,
+    /// Initial true state.
+    pub initial: Vec<f64>,
+    /// Analysis windows.
+    pub windows: Vec<Window>,
+    /// Coulomb friction torque per state-coordinate (index, value).
+    pub friction: Vec<(usize, f64)>,
+    /// Backlash width per coordinate (index, value).
+    pub backlash: Vec<(usize, f64)>,
+    /// The declaration.
+    pub span: Span,
+}
