@@ -46,7 +46,13 @@ pub fn check_bytes(map: &mut SourceMap, path: &Path, bytes: Vec<u8>) -> Result<M
         items: Vec::new(),
     };
     loader.load(path, bytes, None);
-    let Loader { diags, items, .. } = loader;
+    let Loader { mut diags, items, .. } = loader;
+    if diags.is_empty() && items.is_empty() {
+        diags.push(
+            Diagnostic::error(Span::new(0, 0, 0), "the file defines no plant, controller or scenario", "empty model")
+                .with_note("start with `plant NAME { ... }`; see docs/language.md"),
+        );
+    }
     if !diags.is_empty() {
         return Err(CheckError::Invalid(diags));
     }
@@ -142,9 +148,8 @@ impl Loader<'_> {
 pub(crate) struct Checker {
     pub(crate) diags: Vec<Diagnostic>,
     pub(crate) model: Model,
-    /// Spans of declared plants, controllers, scenarios (for duplicate reports).
-    plant_spans: Vec<Span>,
-    controller_spans: Vec<Span>,
+    /// Names of blocks that failed to check: references to them are not reported again.
+    pub(crate) failed: BTreeSet<String>,
 }
 
 impl Checker {
@@ -196,7 +201,8 @@ impl Checker {
                 }
                 if let Some(p) = self.check_plant(b) {
                     self.model.plants.push(p);
-                    self.plant_spans.push(b.name.span);
+                } else {
+                    self.failed.insert(b.name.name.clone());
                 }
             }
         }
@@ -207,7 +213,8 @@ impl Checker {
                 }
                 if let Some(c) = self.check_controller(b) {
                     self.model.controllers.push(c);
-                    self.controller_spans.push(b.name.span);
+                } else {
+                    self.failed.insert(b.name.name.clone());
                 }
             }
         }
@@ -225,6 +232,9 @@ impl Checker {
 
     /// Reports `name` as unknown among `candidates`, with a near-miss suggestion.
     pub(crate) fn unknown(&mut self, what: &str, id: &ast::Ident, candidates: &[&str]) {
+        if (what == "plant" || what == "controller") && self.failed.contains(&id.name) {
+            return; // already reported where it is defined
+        }
         let mut d = Diagnostic::error(
             id.span,
             format!("unknown {what} `{}`", id.name),

@@ -125,6 +125,11 @@ fn pest_error(file: u32, text: &str, err: pest::error::Error<Rule>) -> Diagnosti
         format!("`{}`", found.escape_debug())
     };
     let expected = match &err.variant {
+        pest::error::ErrorVariant::ParsingError { positives, .. }
+            if positives.iter().filter(|r| format!("{r:?}").starts_with("kw_")).count() >= 5 =>
+        {
+            "a statement or `}`".to_string()
+        }
         pest::error::ErrorVariant::ParsingError { positives, .. } => {
             let mut names: Vec<String> = positives.iter().map(rule_name).collect();
             names.sort();
@@ -140,11 +145,19 @@ fn pest_error(file: u32, text: &str, err: pest::error::Error<Rule>) -> Diagnosti
         }
         pest::error::ErrorVariant::CustomError { message } => message.clone(),
     };
-    Diagnostic::error(
+    if text[start..].starts_with("/*") {
+        return Diagnostic::error(Span::new(file, start, start + 2), "unterminated block comment", "this comment is never closed")
+            .with_note("close it with `*/`");
+    }
+    let mut d = Diagnostic::error(
         Span::new(file, start, end),
         format!("syntax error: expected {expected}, found {found}"),
         format!("expected {expected}"),
-    )
+    );
+    if expected.starts_with("a statement") && found == "end of file" {
+        d = d.with_note("a block is missing its closing `}`");
+    }
+    d
 }
 
 struct Ctx {
