@@ -193,6 +193,9 @@ fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
     }
 }
 
+/// At most this many diagnostics are rendered; the rest are counted.
+pub const MAX_RENDERED: usize = 50;
+
 /// Renders diagnostics for a terminal or a snapshot: `file:line:col`, the snippet and a caret.
 /// With `color = false` the output is plain text and stable across machines.
 pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
@@ -205,7 +208,7 @@ pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
         .with_width(100)
         .with_context_lines(1);
     let mut out = String::new();
-    for diag in diags {
+    for diag in diags.iter().take(MAX_RENDERED) {
         let (line, col) = map.line_col(diag.span());
         let path = map
             .files
@@ -216,6 +219,12 @@ pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
         if handler.render_report(&mut out, &view).is_err() {
             out.push_str("  (could not render the snippet)\n");
         }
+    }
+    if diags.len() > MAX_RENDERED {
+        out.push_str(&format!(
+            "... and {} more errors\n",
+            diags.len() - MAX_RENDERED
+        ));
     }
     out
 }

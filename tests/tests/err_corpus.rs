@@ -6,7 +6,11 @@ use std::path::Path;
 fn render(path: &Path) -> String {
     let (map, result) = icc::load(path);
     match result {
-        Ok(model) => panic!("{} was accepted: {} plants", path.display(), model.plants.len()),
+        Ok(model) => panic!(
+            "{} was accepted: {} plants",
+            path.display(),
+            model.plants.len()
+        ),
         Err(icc::CheckError::Io(msg)) => msg,
         Err(icc::CheckError::Invalid(diags)) => {
             assert!(!diags.is_empty());
@@ -29,7 +33,11 @@ fn malformed_models_are_diagnosed() {
         let text = render(&rel);
         // Every diagnostic names file:line:col.
         assert!(text.contains("err/"), "{text}");
-        let name = rel.file_stem().and_then(|s| s.to_str()).expect("utf-8 name").to_string();
+        let name = rel
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .expect("utf-8 name")
+            .to_string();
         insta::with_settings!({ snapshot_path => "snapshots/err", prepend_module_to_snapshot => false }, {
             insta::assert_snapshot!(name, text);
         });

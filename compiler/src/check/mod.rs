@@ -46,11 +46,17 @@ pub fn check_bytes(map: &mut SourceMap, path: &Path, bytes: Vec<u8>) -> Result<M
         items: Vec::new(),
     };
     loader.load(path, bytes, None);
-    let Loader { mut diags, items, .. } = loader;
+    let Loader {
+        mut diags, items, ..
+    } = loader;
     if diags.is_empty() && items.is_empty() {
         diags.push(
-            Diagnostic::error(Span::new(0, 0, 0), "the file defines no plant, controller or scenario", "empty model")
-                .with_note("start with `plant NAME { ... }`; see docs/language.md"),
+            Diagnostic::error(
+                Span::new(0, 0, 0),
+                "the file defines no plant, controller or scenario",
+                "empty model",
+            )
+            .with_note("start with `plant NAME { ... }`; see docs/language.md"),
         );
     }
     if !diags.is_empty() {

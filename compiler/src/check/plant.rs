@@ -43,10 +43,13 @@ const PLANT_STATEMENTS: &[(&str, &str)] = &[
     ("actuated", "actuated JOINT, JOINT, ..."),
 ];
 
+type ParamDecl<'a> = (&'a Ident, &'a Expr, Option<Span>, Option<&'a (Expr, Expr)>);
+type JointDecl<'a> = (&'a Ident, &'a Ident, Option<&'a (Expr, Expr)>);
+
 /// The declarations of a plant block, gathered before anything is lowered.
 #[derive(Default)]
 struct Decls<'a> {
-    params: Vec<(&'a Ident, &'a Expr, Option<Span>, Option<&'a (Expr, Expr)>)>,
+    params: Vec<ParamDecl<'a>>,
     consts: Vec<(&'a Ident, &'a Expr)>,
     coords: Vec<&'a Ident>,
     states: Option<(Vec<&'a Ident>, Span)>,
@@ -61,7 +64,7 @@ struct Decls<'a> {
     series: Option<((&'a Ident, &'a Ident), Span)>,
     sets: Vec<(&'a Ident, &'a [ast::Assign])>,
     gravity: Option<(&'a Expr, Span)>,
-    joints: Vec<(&'a Ident, &'a Ident, Option<&'a (Expr, Expr)>)>,
+    joints: Vec<JointDecl<'a>>,
     links: Vec<(&'a Ident, &'a [ast::Assign], Span)>,
     actuated: Option<(Vec<&'a Ident>, Span)>,
 }
@@ -777,10 +780,10 @@ impl Checker {
                     let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
                     let refs: Vec<&str> = names.iter().map(String::as_str).collect();
                     self.unknown("plant", id, &refs);
-                    self.diags.last_mut().map(|d| {
+                    if let Some(d) = self.diags.last_mut() {
                         d.notes
-                            .push("plants used in `series` must be defined before it".into())
-                    });
+                            .push("plants used in `series` must be defined before it".into());
+                    }
                 }
             }
         }

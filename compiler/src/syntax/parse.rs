@@ -126,7 +126,11 @@ fn pest_error(file: u32, text: &str, err: pest::error::Error<Rule>) -> Diagnosti
     };
     let expected = match &err.variant {
         pest::error::ErrorVariant::ParsingError { positives, .. }
-            if positives.iter().filter(|r| format!("{r:?}").starts_with("kw_")).count() >= 5 =>
+            if positives
+                .iter()
+                .filter(|r| format!("{r:?}").starts_with("kw_"))
+                .count()
+                >= 5 =>
         {
             "a statement or `}`".to_string()
         }
@@ -146,8 +150,12 @@ fn pest_error(file: u32, text: &str, err: pest::error::Error<Rule>) -> Diagnosti
         pest::error::ErrorVariant::CustomError { message } => message.clone(),
     };
     if text[start..].starts_with("/*") {
-        return Diagnostic::error(Span::new(file, start, start + 2), "unterminated block comment", "this comment is never closed")
-            .with_note("close it with `*/`");
+        return Diagnostic::error(
+            Span::new(file, start, start + 2),
+            "unterminated block comment",
+            "this comment is never closed",
+        )
+        .with_note("close it with `*/`");
     }
     let mut d = Diagnostic::error(
         Span::new(file, start, end),

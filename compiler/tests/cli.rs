@@ -1,0 +1,144 @@
+//! The `icc` binary as a user runs it: exit codes, JSON contract, and hostile input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn icc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("icc runs")
+}
+
+fn temp_file(name: &str, bytes: &[u8]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("icc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).expect("write temp file");
+    path
+}
+
+fn code(out: &Output) -> i32 {
+    out.status.code().expect("exited normally")
+}
+
+#[test]
+fn thesis_models_check() {
+    for model in [
+        "models/rotpen.icm",
+        "models/standing.icm",
+        "models/tulip.icm",
+    ] {
+        let out = icc(&["check", model]);
+        assert_eq!(
+            code(&out),
+            0,
+            "{model}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn check_json_lists_plants_controllers_and_scenarios() {
+    let out = icc(&["check", "models/rotpen.icm", "--json"]);
+    assert_eq!(code(&out), 0);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["plants"][0]["name"], "rotpen");
+    assert_eq!(
+        v["plants"][0]["states"],
+        serde_json::json!(["theta", "alpha", "theta_dot", "alpha_dot"])
+    );
+    let smh = v["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "smh_ukf")
+        .expect("smh_ukf");
+    assert_eq!(smh["plant"], "rotpen");
+    assert_eq!(smh["hold"]["kind"], "system_matched");
+    assert_eq!(smh["trigger"]["kind"], "prediction_error");
+    assert_eq!(smh["estimator"]["kind"], "ukf");
+    assert_eq!(
+        smh["estimator"]["estimates"],
+        serde_json::json!(["m_p", "l_p"])
+    );
+    assert_eq!(smh["redesign"], "at_events");
+    let deg = std::f64::consts::PI / 180.0;
+    assert!((smh["trigger"]["threshold"].as_f64().unwrap() - 0.5 * deg).abs() < 1e-15);
+    let tracking = v["scenarios"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "tracking")
+        .unwrap();
+    assert_eq!(tracking["controller"], "cc_ekf");
+}
+
+#[test]
+fn bad_model_exits_1_with_location() {
+    let path = temp_file(
+        "typo.icm",
+        b"plant p {\n  param l_p = 1\n  coord a\n  kinetic = l_pp*a'^2\n  output a\n}\n",
+    );
+    let out = icc(&["check", path.to_str().unwrap()]);
+    assert_eq!(code(&out), 1);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("typo.icm:4:13"), "{err}");
+    assert!(err.contains("did you mean `l_p`?"), "{err}");
+}
+
+#[test]
+fn missing_file_and_bad_arguments_exit_1() {
+    assert_eq!(code(&icc(&["check", "no/such/file.icm"])), 1);
+    assert_eq!(code(&icc(&["frobnicate"])), 1);
+    assert_eq!(code(&icc(&["--help"])), 0);
+    assert_eq!(code(&icc(&["check", "--help"])), 0);
+}
+
+#[test]
+fn hostile_inputs_never_panic() {
+    let deep = format!(
+        "plant p {{ const c = {}1{} }}",
+        "(".repeat(100_000),
+        ")".repeat(100_000)
+    );
+    let mut big = String::from("plant p {\n");
+    while big.len() < 10 << 20 {
+        big.push_str("    param a_very_long_parameter_name_to_fill_space = 1.0 kg // padding\n");
+    }
+    big.push_str("}\n");
+    let long_sum = format!("plant p {{ const c = 1{} }}", "+1".repeat(5 << 20));
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("empty.icm", Vec::new()),
+        (
+            "garbage.icm",
+            (0..4096u32)
+                .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+                .collect(),
+        ),
+        ("deep.icm", deep.into_bytes()),
+        ("big.icm", big.into_bytes()),
+        ("long_sum.icm", long_sum.into_bytes()),
+        ("overflow.icm", b"plant p { param m = 1e999 }".to_vec()),
+        ("nul.icm", b"plant p {\0}".to_vec()),
+    ];
+    for (name, bytes) in cases {
+        let path = temp_file(name, &bytes);
+        let out = icc(&["check", path.to_str().unwrap()]);
+        assert_eq!(
+            code(&out),
+            1,
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+                .chars()
+                .take(500)
+                .collect::<String>()
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("error"),
+            "{name}"
+        );
+    }
+}
