@@ -11,6 +11,7 @@ pub mod diag;
 pub mod ir;
 
 pub mod json;
+pub mod sym;
 pub mod syntax;
 
 use std::path::Path;
