@@ -9,8 +9,9 @@
 pub mod check;
 pub mod diag;
 pub mod ir;
-
 pub mod json;
+pub mod mechanics;
+
 pub mod sym;
 pub mod syntax;
 

@@ -56,7 +56,11 @@ fn mutate(rng: &mut Rng, text: &str) -> String {
 fn random_edits_never_panic() {
     let mut rng = Rng(0x1cc);
     let mut rejected = 0;
-    for model in ["../models/rotpen.icm", "../models/standing.icm", "../models/tulip.icm"] {
+    for model in [
+        "../models/rotpen.icm",
+        "../models/standing.icm",
+        "../models/tulip.icm",
+    ] {
         let text = std::fs::read_to_string(model).expect("model exists");
         for _ in 0..400 {
             let edited = mutate(&mut rng, &text);
@@ -78,5 +82,8 @@ fn random_edits_never_panic() {
         }
     }
     // Most random edits break a model; if none did, the mutator is not doing its job.
-    assert!(rejected > 600, "only {rejected} of 1200 edits were rejected");
+    assert!(
+        rejected > 600,
+        "only {rejected} of 1200 edits were rejected"
+    );
 }

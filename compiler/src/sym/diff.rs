@@ -16,7 +16,12 @@ impl Graph {
         let mut memos: Vec<HashMap<Id, Id>> = vars.iter().map(|_| HashMap::new()).collect();
         exprs
             .iter()
-            .map(|&e| vars.iter().zip(memos.iter_mut()).map(|(&v, memo)| self.diff_memo(e, v, memo)).collect())
+            .map(|&e| {
+                vars.iter()
+                    .zip(memos.iter_mut())
+                    .map(|(&v, memo)| self.diff_memo(e, v, memo))
+                    .collect()
+            })
             .collect()
     }
 
@@ -38,7 +43,12 @@ impl Graph {
                     if self.is_num(df, 0.0) {
                         continue;
                     }
-                    let mut parts: Vec<Id> = fs.iter().enumerate().filter(|&(j, _)| j != k).map(|(_, &x)| x).collect();
+                    let mut parts: Vec<Id> = fs
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != k)
+                        .map(|(_, &x)| x)
+                        .collect();
                     parts.push(df);
                     terms.push(self.mul(&parts));
                 }

@@ -84,7 +84,10 @@ impl Graph {
     /// [`Graph::subst`] over several roots sharing one memo.
     pub fn subst_many(&mut self, roots: &[Id], map: &HashMap<Var, Id>) -> Vec<Id> {
         let mut memo = HashMap::new();
-        roots.iter().map(|&r| self.subst_memo(r, map, &mut memo)).collect()
+        roots
+            .iter()
+            .map(|&r| self.subst_memo(r, map, &mut memo))
+            .collect()
     }
 
     fn subst_memo(&mut self, e: Id, map: &HashMap<Var, Id>, memo: &mut HashMap<Id, Id>) -> Id {

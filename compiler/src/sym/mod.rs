@@ -162,7 +162,11 @@ impl Graph {
             Node::Num(bits) => (f64::from_bits(bits), None),
             Node::Mul(fs) => match self.as_num(fs[0]) {
                 Some(c) => {
-                    let rest = if fs.len() == 2 { fs[1] } else { self.intern(Node::Mul(fs[1..].into())) };
+                    let rest = if fs.len() == 2 {
+                        fs[1]
+                    } else {
+                        self.intern(Node::Mul(fs[1..].into()))
+                    };
                     (c, Some(rest))
                 }
                 None => (1.0, Some(t)),
@@ -176,7 +180,9 @@ impl Graph {
         let mut flat = Vec::with_capacity(terms.len());
         for &t in terms {
             match self.node(t) {
-                Node::Add(ts) if ts.len() <= FLATTEN_LIMIT || terms.len() == 1 => flat.extend(ts.iter().copied()),
+                Node::Add(ts) if ts.len() <= FLATTEN_LIMIT || terms.len() == 1 => {
+                    flat.extend(ts.iter().copied())
+                }
                 _ => flat.push(t),
             }
         }
@@ -223,7 +229,11 @@ impl Graph {
             let (rest, c) = terms[i];
             if let Some((others, arg)) = self.strip_square(rest, Func::Sin) {
                 let partner = (0..terms.len()).find(|&j| {
-                    j != i && terms[j].1 == c && self.strip_square(terms[j].0, Func::Cos).is_some_and(|(o, a)| o == others && a == arg)
+                    j != i
+                        && terms[j].1 == c
+                        && self
+                            .strip_square(terms[j].0, Func::Cos)
+                            .is_some_and(|(o, a)| o == others && a == arg)
                 });
                 if let Some(j) = partner {
                     let replacement = match others {
@@ -278,8 +288,17 @@ impl Graph {
         };
         let pos = fs.iter().position(|&x| is_sq(self, x).is_some())?;
         let x = is_sq(self, fs[pos])?;
-        let others: Vec<Id> = fs.iter().enumerate().filter(|&(k, _)| k != pos).map(|(_, &v)| v).collect();
-        let rest = if others.len() == 1 { others[0] } else { self.intern(Node::Mul(others.into())) };
+        let others: Vec<Id> = fs
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| k != pos)
+            .map(|(_, &v)| v)
+            .collect();
+        let rest = if others.len() == 1 {
+            others[0]
+        } else {
+            self.intern(Node::Mul(others.into()))
+        };
         Some((Some(rest), x))
     }
 
@@ -454,3 +473,9 @@ pub fn ir_leaf(e: &crate::ir::Expr) -> Var {
 
 #[cfg(test)]
 mod tests;
+
+/// Random points and finite differences for tests across modules.
+#[cfg(test)]
+pub(crate) mod tests_support {
+    pub(crate) use super::tests::random_points;
+}

@@ -78,12 +78,20 @@ impl Graph {
                 Node::Pow(b, e) if self.as_num(*e).is_some_and(|x| x < 0.0) => {
                     let k = -self.as_num(*e).unwrap_or(-1.0);
                     let base = self.fmt(*b, name, 2);
-                    den.push(if k == 1.0 { base } else { format!("{base}^{}", format_number(k)) });
+                    den.push(if k == 1.0 {
+                        base
+                    } else {
+                        format!("{base}^{}", format_number(k))
+                    });
                 }
                 _ => num.push(self.fmt(f, name, 1)),
             }
         }
-        let mut s = if num.is_empty() { "1".to_string() } else { num.join("*") };
+        let mut s = if num.is_empty() {
+            "1".to_string()
+        } else {
+            num.join("*")
+        };
         if !den.is_empty() {
             if den.len() == 1 {
                 s = format!("{s}/{}", den[0]);

@@ -10,14 +10,18 @@ struct Fixture {
 
 impl Fixture {
     fn new() -> Fixture {
-        Fixture { graph: Graph::new() }
+        Fixture {
+            graph: Graph::new(),
+        }
     }
 
     fn expr(&mut self, src: &str) -> Id {
         let text = format!("plant p {{ param x = 1; param y = 2; param z = 3; coord q; kinetic = {src}; output q }}");
         let (_, model) = crate::load_str(std::path::Path::new("t.icm"), &text);
         let model = model.unwrap_or_else(|e| panic!("{src}: {e:?}"));
-        let ir::PlantKind::Lagrangian(l) = &model.plants[0].kind else { panic!() };
+        let ir::PlantKind::Lagrangian(l) = &model.plants[0].kind else {
+            panic!()
+        };
         self.graph.from_ir(&l.kinetic, &ir_leaf)
     }
 
@@ -65,7 +69,13 @@ fn identity_table() {
         ("x - 2*x", "-x"),
     ] {
         let (a, b) = (f.expr(lhs), f.expr(rhs));
-        assert_eq!(a, b, "{lhs} = {} but expected {rhs} = {}", f.show(a), f.show(b));
+        assert_eq!(
+            a,
+            b,
+            "{lhs} = {} but expected {rhs} = {}",
+            f.show(a),
+            f.show(b)
+        );
     }
 }
 
@@ -90,7 +100,13 @@ fn derivative_table() {
 }
 
 /// SplitMix64 for reproducible random points.
-pub(crate) fn random_points(seed: u64, count: usize, dims: usize, lo: f64, hi: f64) -> Vec<Vec<f64>> {
+pub(crate) fn random_points(
+    seed: u64,
+    count: usize,
+    dims: usize,
+    lo: f64,
+    hi: f64,
+) -> Vec<Vec<f64>> {
     let mut s = seed;
     let mut next = move || {
         s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -99,7 +115,9 @@ pub(crate) fn random_points(seed: u64, count: usize, dims: usize, lo: f64, hi: f
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     };
-    (0..count).map(|_| (0..dims).map(|_| lo + (hi - lo) * next()).collect()).collect()
+    (0..count)
+        .map(|_| (0..dims).map(|_| lo + (hi - lo) * next()).collect())
+        .collect()
 }
 
 fn slot(vals: &mut Values, v: Var) -> &mut f64 {
@@ -132,7 +150,13 @@ fn derivatives_match_finite_differences() {
         "tan(q/3)*sqrt(x + y) + abs(q - 5)",
         "(x + q')^-2 * (y*q - z)^3",
     ];
-    let vars = [Var::Param(0), Var::Param(1), Var::Param(2), Var::Coord(0), Var::Vel(0)];
+    let vars = [
+        Var::Param(0),
+        Var::Param(1),
+        Var::Param(2),
+        Var::Coord(0),
+        Var::Vel(0),
+    ];
     for src in exprs {
         let e = f.expr(src);
         let jac = f.graph.jacobian(&[e], &vars);
@@ -147,7 +171,10 @@ fn derivatives_match_finite_differences() {
                 let exact = f.graph.eval(jac[0][k], &values);
                 let fd = central_difference(&f.graph, e, v, &values);
                 let scale = 1.0 + exact.abs();
-                assert!((exact - fd).abs() < 1e-6 * scale, "{src} d/d{v:?} at {p:?}: {exact} vs {fd}");
+                assert!(
+                    (exact - fd).abs() < 1e-6 * scale,
+                    "{src} d/d{v:?} at {p:?}: {exact} vs {fd}"
+                );
             }
         }
     }
@@ -159,7 +186,12 @@ fn cse_schedule_shares_repeated_subexpressions() {
     let a = f.expr("sin(x*y)^2 + sin(x*y)");
     let b = f.expr("sin(x*y)*z");
     let s = schedule(&f.graph, &[a, b]);
-    let shared: Vec<String> = s.steps.iter().filter(|st| st.shared).map(|st| f.show(st.id)).collect();
+    let shared: Vec<String> = s
+        .steps
+        .iter()
+        .filter(|st| st.shared)
+        .map(|st| f.show(st.id))
+        .collect();
     assert!(shared.contains(&"sin(x*y)".to_string()), "{shared:?}");
     // Children come before parents.
     for (k, st) in s.steps.iter().enumerate() {

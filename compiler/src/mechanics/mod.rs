@@ -1,0 +1,248 @@
+//! Equations of motion: Lagrangian plants by Euler–Lagrange, chains by recursive Newton–Euler,
+//! state-space plants passed through. Everything lands in one [`Dynamics`] over state symbols.
+
+mod chain;
+mod lagrange;
+
+use std::collections::HashMap;
+
+use crate::ir::{self, PlantKind};
+use crate::sym::{ir_leaf, Graph, Id, Values, Var};
+
+pub use chain::{chain_lagrangian, rnea};
+pub use lagrange::euler_lagrange;
+
+/// M(q) q̈ = rhs(q, q̇, u): the second-order form of a mechanical plant, in coordinate symbols.
+#[derive(Clone, Debug)]
+pub struct Mechanical {
+    /// Number of coordinates n.
+    pub n: usize,
+    /// Mass matrix M(q), n×n.
+    pub mass: Vec<Vec<Id>>,
+    /// Velocity terms C(q, q̇)q̇, n.
+    pub coriolis: Vec<Id>,
+    /// Gravity G(q), n.
+    pub gravity: Vec<Id>,
+    /// Generalised forces 𝒯(q, q̇, u), n.
+    pub forces: Vec<Id>,
+    /// rhs = 𝒯 − C q̇ − G, n.
+    pub rhs: Vec<Id>,
+}
+
+/// ẋ = f(x, u, φ), y = h(x, u, φ) over [`Var::State`], [`Var::Input`], [`Var::Param`].
+#[derive(Clone, Debug)]
+pub struct Dynamics {
+    /// The graph holding every expression below.
+    pub graph: Graph,
+    /// States, inputs, outputs, parameters.
+    pub sizes: Sizes,
+    /// The second-order form, for Lagrangian plants and chains (in Coord/Vel/Input symbols).
+    pub mechanical: Option<Mechanical>,
+    /// ẋ = f, when it is explicit (state-space, and mechanical plants with n ≤ 3 through the
+    /// adjugate inverse); `None` for larger chains, whose accelerations come from a solve.
+    pub f: Option<Vec<Id>>,
+    /// y = h.
+    pub h: Vec<Id>,
+}
+
+/// Sizes of a plant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sizes {
+    /// States n_x.
+    pub states: usize,
+    /// Inputs n_u.
+    pub inputs: usize,
+    /// Outputs n_y.
+    pub outputs: usize,
+    /// Parameters n_φ.
+    pub params: usize,
+}
+
+/// Coordinates and velocities as states: q_i → x_i, q̇_i → x_{n+i}.
+pub fn state_map(graph: &mut Graph, n: usize) -> HashMap<Var, Id> {
+    let mut map = HashMap::new();
+    for i in 0..n as u32 {
+        map.insert(Var::Coord(i), graph.var(Var::State(i)));
+        map.insert(Var::Vel(i), graph.var(Var::State(n as u32 + i)));
+    }
+    map
+}
+
+/// Derives the dynamics of a checked plant.
+pub fn derive(plant: &ir::Plant) -> Dynamics {
+    let mut graph = Graph::new();
+    let sizes = Sizes {
+        states: plant.states.len(),
+        inputs: plant.inputs.len(),
+        outputs: plant.outputs.len(),
+        params: plant.params.len(),
+    };
+    let (mechanical, f, h) = match &plant.kind {
+        PlantKind::StateSpace(ss) => {
+            let (f, h) = state_space(&mut graph, ss);
+            (None, Some(f), h)
+        }
+        PlantKind::Lagrangian(l) => {
+            let mech = euler_lagrange(&mut graph, l);
+            let h = l
+                .output_coords
+                .iter()
+                .map(|&i| graph.var(Var::State(i as u32)))
+                .collect();
+            let f = explicit_f(&mut graph, &mech);
+            (Some(mech), f, h)
+        }
+        PlantKind::Chain(c) => {
+            let mech = chain::chain_mechanics(&mut graph, c, plant.inputs.len());
+            let h = c
+                .output_joints
+                .iter()
+                .map(|&i| graph.var(Var::State(i as u32)))
+                .collect();
+            let f = explicit_f(&mut graph, &mech);
+            (Some(mech), f, h)
+        }
+    };
+    Dynamics {
+        graph,
+        sizes,
+        mechanical,
+        f,
+        h,
+    }
+}
+
+fn state_space(graph: &mut Graph, ss: &ir::StateSpace) -> (Vec<Id>, Vec<Id>) {
+    let affine = |graph: &mut Graph, m: &[Vec<ir::Expr>], d: &[Vec<ir::Expr>]| -> Vec<Id> {
+        m.iter()
+            .zip(d)
+            .map(|(row, drow)| {
+                let mut terms = Vec::new();
+                for (j, e) in row.iter().enumerate() {
+                    let a = graph.from_ir(e, &ir_leaf);
+                    let x = graph.var(Var::State(j as u32));
+                    terms.push(graph.mul2(a, x));
+                }
+                for (j, e) in drow.iter().enumerate() {
+                    let b = graph.from_ir(e, &ir_leaf);
+                    let u = graph.var(Var::Input(j as u32));
+                    terms.push(graph.mul2(b, u));
+                }
+                graph.add(&terms)
+            })
+            .collect()
+    };
+    let f = affine(graph, &ss.a, &ss.b);
+    let h = affine(graph, &ss.c, &ss.d);
+    (f, h)
+}
+
+/// The largest system whose accelerations are written out through the adjugate inverse.
+pub const MAX_EXPLICIT: usize = 3;
+
+/// ẋ = [q̇; M⁻¹ rhs] with the inverse written out (n ≤ 3), in state symbols.
+fn explicit_f(graph: &mut Graph, mech: &Mechanical) -> Option<Vec<Id>> {
+    let n = mech.n;
+    if n > MAX_EXPLICIT {
+        return None;
+    }
+    let accel = solve_adjugate(graph, &mech.mass, &mech.rhs);
+    let map = state_map(graph, n);
+    let mut f: Vec<Id> = (0..n)
+        .map(|i| graph.var(Var::State((n + i) as u32)))
+        .collect();
+    f.extend(graph.subst_many(&accel, &map));
+    Some(f)
+}
+
+/// M⁻¹ r by the adjugate: det(M)⁻¹ · adj(M) · r, for n ≤ 3.
+pub fn solve_adjugate(g: &mut Graph, m: &[Vec<Id>], r: &[Id]) -> Vec<Id> {
+    let n = m.len();
+    let cof = |g: &mut Graph, i: usize, j: usize| -> Id {
+        // Cofactor C_ij of M.
+        if n == 1 {
+            return g.num(1.0);
+        }
+        let rows: Vec<usize> = (0..n).filter(|&k| k != i).collect();
+        let cols: Vec<usize> = (0..n).filter(|&k| k != j).collect();
+        let minor = if n == 2 {
+            m[rows[0]][cols[0]]
+        } else {
+            let a = g.mul2(m[rows[0]][cols[0]], m[rows[1]][cols[1]]);
+            let b = g.mul2(m[rows[0]][cols[1]], m[rows[1]][cols[0]]);
+            g.sub(a, b)
+        };
+        if (i + j) % 2 == 0 {
+            minor
+        } else {
+            g.neg(minor)
+        }
+    };
+    let cofactors: Vec<Vec<Id>> = (0..n)
+        .map(|i| (0..n).map(|j| cof(g, i, j)).collect())
+        .collect();
+    let det_terms: Vec<Id> = (0..n).map(|j| g.mul2(m[0][j], cofactors[0][j])).collect();
+    let det = g.add(&det_terms);
+    let inv_det = g.powi(det, -1.0);
+    (0..n)
+        .map(|i| {
+            // (adj M)_ij = C_ji
+            let terms: Vec<Id> = (0..n).map(|j| g.mul2(cofactors[j][i], r[j])).collect();
+            let s = g.add(&terms);
+            g.mul2(inv_det, s)
+        })
+        .collect()
+}
+
+impl Dynamics {
+    /// ẋ at a numeric point, solving for the accelerations when f is not explicit.
+    pub fn eval_f(&self, x: &[f64], u: &[f64], params: &[f64]) -> Vec<f64> {
+        let values = Values {
+            params: params.to_vec(),
+            states: x.to_vec(),
+            inputs: u.to_vec(),
+            ..Values::default()
+        };
+        if let Some(f) = &self.f {
+            return self.graph.eval_many(f, &values);
+        }
+        let Some(mech) = &self.mechanical else {
+            return vec![f64::NAN; x.len()];
+        };
+        let n = mech.n;
+        let values = Values {
+            params: params.to_vec(),
+            coords: x[..n].to_vec(),
+            vels: x[n..].to_vec(),
+            inputs: u.to_vec(),
+            ..Values::default()
+        };
+        let flat: Vec<Id> = mech.mass.iter().flatten().copied().collect();
+        let mvals = self.graph.eval_many(&flat, &values);
+        let rvals = self.graph.eval_many(&mech.rhs, &values);
+        let mm = nalgebra::DMatrix::from_row_slice(n, n, &mvals);
+        let rr = nalgebra::DVector::from_vec(rvals);
+        let acc = mm
+            .lu()
+            .solve(&rr)
+            .map_or(vec![f64::NAN; n], |v| v.iter().copied().collect());
+        x[n..].iter().copied().chain(acc).collect()
+    }
+
+    /// Expression size: distinct nodes of f (or of M and rhs) and h.
+    pub fn size(&self) -> usize {
+        let mut roots: Vec<Id> = self.h.clone();
+        match (&self.f, &self.mechanical) {
+            (Some(f), _) => roots.extend(f),
+            (None, Some(m)) => {
+                roots.extend(m.mass.iter().flatten());
+                roots.extend(&m.rhs);
+            }
+            _ => {}
+        }
+        self.graph.dag_size(&roots)
+    }
+}
+
+#[cfg(test)]
+mod tests;
