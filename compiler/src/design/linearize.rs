@@ -1,0 +1,183 @@
+//! Linearisation ẋ ≈ A(φ)(x − x_eq) + B(φ)(u − u_eq) about the declared equilibrium.
+
+use std::collections::HashMap;
+
+use crate::ir::{self, Mat, PlantKind};
+use crate::mechanics::Dynamics;
+use crate::sym::{Id, Values, Var};
+
+/// The operating point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Equilibrium {
+    /// x_eq.
+    pub x: Vec<f64>,
+    /// u_eq: the input that holds x_eq (e.g. gravity-compensating torques (4.14)).
+    pub u: Vec<f64>,
+}
+
+/// A, B, C, D at the equilibrium: numbers at the given parameters, and the symbolic A(φ), B(φ)
+/// (entries over parameter symbols) when they can be written out.
+#[derive(Clone, Debug)]
+pub struct Linearization {
+    /// The operating point.
+    pub equilibrium: Equilibrium,
+    /// Numeric matrices.
+    pub a: Mat,
+    /// Input matrix.
+    pub b: Mat,
+    /// Output matrix.
+    pub c: Mat,
+    /// Feed-through.
+    pub d: Mat,
+    /// A(φ) in the dynamics' graph.
+    pub a_sym: Option<Vec<Vec<Id>>>,
+    /// B(φ) in the dynamics' graph.
+    pub b_sym: Option<Vec<Vec<Id>>>,
+}
+
+/// x_eq from the plant and u_eq solving rhs(x_eq, u) = 0 (rhs is affine in u for every plant
+/// the language can express; the least-squares solution is taken).
+pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Equilibrium {
+    let n = plant.states.len();
+    let m = plant.inputs.len();
+    let mut x = vec![0.0; n];
+    let eq = match &plant.kind {
+        PlantKind::Lagrangian(l) => l.equilibrium.clone(),
+        PlantKind::Chain(c) => c.equilibrium.clone(),
+        PlantKind::StateSpace(_) => Vec::new(),
+    };
+    x[..eq.len()].copy_from_slice(&eq);
+    let Some(mech) = &dynamics.mechanical else {
+        return Equilibrium { x, u: vec![0.0; m] };
+    };
+    let k = mech.n;
+    let values = |u: Vec<f64>| Values {
+        params: params.to_vec(),
+        coords: x[..k].to_vec(),
+        vels: vec![0.0; k],
+        inputs: u,
+        ..Values::default()
+    };
+    let r0 = dynamics.graph.eval_many(&mech.rhs, &values(vec![0.0; m]));
+    let mut bmat = nalgebra::DMatrix::zeros(k, m);
+    for j in 0..m {
+        let mut e = vec![0.0; m];
+        e[j] = 1.0;
+        let rj = dynamics.graph.eval_many(&mech.rhs, &values(e));
+        for i in 0..k {
+            bmat[(i, j)] = rj[i] - r0[i];
+        }
+    }
+    let rhs = nalgebra::DVector::from_iterator(k, r0.iter().map(|v| -v));
+    let u = bmat
+        .svd(true, true)
+        .solve(&rhs, 1e-12)
+        .map_or(vec![0.0; m], |v| v.iter().copied().collect());
+    Equilibrium { x, u }
+}
+
+/// Linearises the plant about its equilibrium at parameters `params`.
+pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> Linearization {
+    let eq = equilibrium(plant, dynamics, params);
+    let (n, m) = (plant.states.len(), plant.inputs.len());
+    let g = &mut dynamics.graph;
+    // The operating point as a substitution: states and inputs become numbers.
+    let mut at: HashMap<Var, Id> = HashMap::new();
+    for (i, &v) in eq.x.iter().enumerate() {
+        at.insert(Var::State(i as u32), g.num(v));
+    }
+    for (j, &v) in eq.u.iter().enumerate() {
+        at.insert(Var::Input(j as u32), g.num(v));
+    }
+    let states: Vec<Var> = (0..n as u32).map(Var::State).collect();
+    let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();
+    let (a_sym, b_sym) = match (&dynamics.f, &dynamics.mechanical) {
+        (Some(f), _) => {
+            let ja = g.jacobian(f, &states);
+            let jb = g.jacobian(f, &inputs);
+            let a: Vec<Vec<Id>> = ja.iter().map(|r| g.subst_many(r, &at)).collect();
+            let b: Vec<Vec<Id>> = jb.iter().map(|r| g.subst_many(r, &at)).collect();
+            (Some(a), Some(b))
+        }
+        (None, Some(mech)) => {
+            // q̈ = M⁻¹ rhs and rhs = 0 at the equilibrium, so ∂q̈/∂z = M⁻¹ ∂rhs/∂z.
+            let k = mech.n;
+            let map = crate::mechanics::state_map(g, k);
+            let rhs = g.subst_many(&mech.rhs, &map);
+            let mass: Vec<Vec<Id>> = mech.mass.iter().map(|r| g.subst_many(r, &map)).collect();
+            let mass: Vec<Vec<Id>> = mass.iter().map(|r| g.subst_many(r, &at)).collect();
+            let jr = g.jacobian(&rhs, &states);
+            let jr: Vec<Vec<Id>> = jr.iter().map(|r| g.subst_many(r, &at)).collect();
+            let ju = g.jacobian(&rhs, &inputs);
+            let ju: Vec<Vec<Id>> = ju.iter().map(|r| g.subst_many(r, &at)).collect();
+            let values = Values {
+                params: params.to_vec(),
+                ..Values::default()
+            };
+            let ev = |g: &crate::sym::Graph, rows: &[Vec<Id>]| -> nalgebra::DMatrix<f64> {
+                let cols = rows.first().map_or(0, Vec::len);
+                nalgebra::DMatrix::from_fn(rows.len(), cols, |i, j| g.eval(rows[i][j], &values))
+            };
+            let minv = ev(g, &mass).try_inverse().unwrap_or_else(|| nalgebra::DMatrix::from_element(k, k, f64::NAN));
+            let lower_a = &minv * ev(g, &jr);
+            let lower_b = &minv * ev(g, &ju);
+            let mut a = vec![vec![0.0; n]; n];
+            let mut b = vec![vec![0.0; m]; n];
+            for i in 0..k {
+                a[i][k + i] = 1.0;
+                for j in 0..n {
+                    a[k + i][j] = lower_a[(i, j)];
+                }
+                for j in 0..m {
+                    b[k + i][j] = lower_b[(i, j)];
+                }
+            }
+            let (c, d) = numeric_output(dynamics, &eq, params, n, m);
+            return Linearization { equilibrium: eq, a, b, c, d, a_sym: None, b_sym: None };
+        }
+        _ => (None, None),
+    };
+    let values = Values {
+        params: params.to_vec(),
+        ..Values::default()
+    };
+    let num = |g: &crate::sym::Graph, rows: &Option<Vec<Vec<Id>>>| -> Mat {
+        rows.as_ref().map_or(Vec::new(), |r| r.iter().map(|row| g.eval_many(row, &values)).collect())
+    };
+    let a = num(&dynamics.graph, &a_sym);
+    let b = num(&dynamics.graph, &b_sym);
+    let (c, d) = numeric_output(dynamics, &eq, params, n, m);
+    Linearization {
+        equilibrium: eq,
+        a,
+        b,
+        c,
+        d,
+        a_sym,
+        b_sym,
+    }
+}
+
+fn numeric_output(dynamics: &mut Dynamics, eq: &Equilibrium, params: &[f64], n: usize, m: usize) -> (Mat, Mat) {
+    let g = &mut dynamics.graph;
+    let states: Vec<Var> = (0..n as u32).map(Var::State).collect();
+    let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();
+    let jc = g.jacobian(&dynamics.h, &states);
+    let jd = g.jacobian(&dynamics.h, &inputs);
+    let values = Values {
+        params: params.to_vec(),
+        states: eq.x.clone(),
+        inputs: eq.u.clone(),
+        ..Values::default()
+    };
+    let ev = |rows: &[Vec<Id>]| -> Mat { rows.iter().map(|r| g.eval_many(r, &values)).collect() };
+    (ev(&jc), ev(&jd))
+}
+
+/// Numerical rank by SVD with a tolerance relative to the largest singular value.
+pub fn rank(m: &nalgebra::DMatrix<f64>) -> usize {
+    let sv = m.singular_values();
+    let max = sv.iter().fold(0.0f64, |a, &x| a.max(x));
+    let tol = max * 1e-10 * (m.nrows().max(m.ncols()) as f64);
+    sv.iter().filter(|&&s| s > tol).count()
+}

@@ -1,0 +1,11 @@
+//! From equations to design models: linearisation about the equilibrium with A(φ), B(φ) kept
+//! symbolic, and the augmented models for joint state–parameter estimation.
+
+mod augment;
+mod linearize;
+
+pub use augment::{augment, Augmented};
+pub use linearize::{equilibrium, linearize, rank, Equilibrium, Linearization};
+
+#[cfg(test)]
+mod tests;
