@@ -12,6 +12,7 @@ pub mod diag;
 pub mod ir;
 pub mod json;
 pub mod mechanics;
+pub mod report;
 
 pub mod sym;
 pub mod syntax;

@@ -34,6 +34,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Linearise a plant about its equilibrium at the nominal parameters: A, B, C, D, the
+    /// symbolic A(φ), B(φ), eigenvalues, controllability and observability.
+    #[command(
+        after_help = "Example:\n  icc linearize models/rotpen.icm\n  icc linearize models/standing.icm --plant standing --json"
+    )]
+    Linearize {
+        /// The .icm file.
+        file: PathBuf,
+        /// Which plant (default: the first).
+        #[arg(long)]
+        plant: Option<String>,
+        /// Print one JSON object: names and matrices as arrays of rows.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Exit code for a user error (bad model or arguments).
@@ -62,6 +77,34 @@ fn run(cli: Cli) -> u8 {
                 }
                 Err(e) => report(&map, e),
             }
+        }
+        Command::Linearize { file, plant, json } => {
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let chosen = match &plant {
+                Some(name) => model.plant(name),
+                None => model.plants.first(),
+            };
+            let Some(chosen) = chosen else {
+                let names: Vec<&str> = model.plants.iter().map(|p| p.name.as_str()).collect();
+                eprintln!(
+                    "error: no plant `{}` in {} (plants: {})",
+                    plant.unwrap_or_default(),
+                    file.display(),
+                    names.join(", ")
+                );
+                return USER_ERROR;
+            };
+            let r = icc::report::linear_report(chosen);
+            if json {
+                println!("{}", r.json());
+            } else {
+                print!("{}", r.text());
+            }
+            0
         }
     }
 }

@@ -142,3 +142,39 @@ fn hostile_inputs_never_panic() {
         );
     }
 }
+
+#[test]
+fn linearize_json_follows_the_contract() {
+    let out = icc(&["linearize", "models/rotpen.icm", "--json"]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(
+        v["states"],
+        serde_json::json!(["theta", "alpha", "theta_dot", "alpha_dot"])
+    );
+    assert_eq!(v["inputs"], serde_json::json!(["tau"]));
+    assert_eq!(v["A"].as_array().unwrap().len(), 4);
+    assert_eq!(v["B"][2].as_array().unwrap().len(), 1);
+    assert_eq!(v["controllable"], true);
+    let out = icc(&[
+        "linearize",
+        "models/standing.icm",
+        "--plant",
+        "standing",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(
+        v["states"],
+        serde_json::json!(["theta_dot", "theta", "bias_rate", "bias"])
+    );
+    assert_eq!(
+        code(&icc(&[
+            "linearize",
+            "models/standing.icm",
+            "--plant",
+            "nope"
+        ])),
+        1
+    );
+}

@@ -31,7 +31,11 @@ pub struct Augmented {
 
 /// Builds the augmented model; `nominal` are the design values (the scale of `as factor`).
 /// Returns `None` when f is not explicit (chains beyond [`crate::mechanics::MAX_EXPLICIT`]).
-pub fn augment(dynamics: &mut Dynamics, estimator: &ir::Estimator, nominal: &[f64]) -> Option<Augmented> {
+pub fn augment(
+    dynamics: &mut Dynamics,
+    estimator: &ir::Estimator,
+    nominal: &[f64],
+) -> Option<Augmented> {
     let f = dynamics.f.clone()?;
     let n = dynamics.sizes.states;
     let m = dynamics.sizes.inputs;

@@ -118,7 +118,9 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
                 let cols = rows.first().map_or(0, Vec::len);
                 nalgebra::DMatrix::from_fn(rows.len(), cols, |i, j| g.eval(rows[i][j], &values))
             };
-            let minv = ev(g, &mass).try_inverse().unwrap_or_else(|| nalgebra::DMatrix::from_element(k, k, f64::NAN));
+            let minv = ev(g, &mass)
+                .try_inverse()
+                .unwrap_or_else(|| nalgebra::DMatrix::from_element(k, k, f64::NAN));
             let lower_a = &minv * ev(g, &jr);
             let lower_b = &minv * ev(g, &ju);
             let mut a = vec![vec![0.0; n]; n];
@@ -133,7 +135,15 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
                 }
             }
             let (c, d) = numeric_output(dynamics, &eq, params, n, m);
-            return Linearization { equilibrium: eq, a, b, c, d, a_sym: None, b_sym: None };
+            return Linearization {
+                equilibrium: eq,
+                a,
+                b,
+                c,
+                d,
+                a_sym: None,
+                b_sym: None,
+            };
         }
         _ => (None, None),
     };
@@ -142,7 +152,9 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
         ..Values::default()
     };
     let num = |g: &crate::sym::Graph, rows: &Option<Vec<Vec<Id>>>| -> Mat {
-        rows.as_ref().map_or(Vec::new(), |r| r.iter().map(|row| g.eval_many(row, &values)).collect())
+        rows.as_ref().map_or(Vec::new(), |r| {
+            r.iter().map(|row| g.eval_many(row, &values)).collect()
+        })
     };
     let a = num(&dynamics.graph, &a_sym);
     let b = num(&dynamics.graph, &b_sym);
@@ -158,7 +170,13 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
     }
 }
 
-fn numeric_output(dynamics: &mut Dynamics, eq: &Equilibrium, params: &[f64], n: usize, m: usize) -> (Mat, Mat) {
+fn numeric_output(
+    dynamics: &mut Dynamics,
+    eq: &Equilibrium,
+    params: &[f64],
+    n: usize,
+    m: usize,
+) -> (Mat, Mat) {
     let g = &mut dynamics.graph;
     let states: Vec<Var> = (0..n as u32).map(Var::State).collect();
     let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();

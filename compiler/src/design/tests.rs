@@ -6,35 +6,62 @@ use crate::mechanics::derive;
 use crate::sym::{Values, Var};
 
 fn load(path: &str) -> ir::Model {
-    let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(path);
-    crate::load(&full).1.unwrap_or_else(|e| panic!("{path}: {e:?}"))
+    let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(path);
+    crate::load(&full)
+        .1
+        .unwrap_or_else(|e| panic!("{path}: {e:?}"))
 }
 
 fn load_text(text: &str) -> ir::Model {
-    crate::load_str(std::path::Path::new("t.icm"), text).1.expect("valid model")
+    crate::load_str(std::path::Path::new("t.icm"), text)
+        .1
+        .expect("valid model")
 }
 
+type Nudge<'a> = &'a dyn Fn(&mut Vec<f64>, &mut Vec<f64>, f64);
+
 /// Central-difference Jacobian of ẋ = f(x, u) at (x, u).
-fn fd_jacobian(d: &crate::mechanics::Dynamics, x: &[f64], u: &[f64], phi: &[f64]) -> (ir::Mat, ir::Mat) {
+fn fd_jacobian(
+    d: &crate::mechanics::Dynamics,
+    x: &[f64],
+    u: &[f64],
+    phi: &[f64],
+) -> (ir::Mat, ir::Mat) {
     let h = 1e-6;
     let n = x.len();
-    let col = |dx: &dyn Fn(&mut Vec<f64>, &mut Vec<f64>, f64)| -> Vec<f64> {
+    let col = |dx: Nudge<'_>| -> Vec<f64> {
         let (mut xp, mut up, mut xm, mut um) = (x.to_vec(), u.to_vec(), x.to_vec(), u.to_vec());
         dx(&mut xp, &mut up, h);
         dx(&mut xm, &mut um, -h);
         let (fp, fm) = (d.eval_f(&xp, &up, phi), d.eval_f(&xm, &um, phi));
-        fp.iter().zip(&fm).map(|(a, b)| (a - b) / (2.0 * h)).collect()
+        fp.iter()
+            .zip(&fm)
+            .map(|(a, b)| (a - b) / (2.0 * h))
+            .collect()
     };
-    let a_cols: Vec<Vec<f64>> = (0..n).map(|j| col(&|x: &mut Vec<f64>, _: &mut Vec<f64>, s| x[j] += s)).collect();
-    let b_cols: Vec<Vec<f64>> = (0..u.len()).map(|j| col(&|_: &mut Vec<f64>, u: &mut Vec<f64>, s| u[j] += s)).collect();
-    let t = |cols: Vec<Vec<f64>>| (0..n).map(|i| cols.iter().map(|c| c[i]).collect()).collect();
+    let a_cols: Vec<Vec<f64>> = (0..n)
+        .map(|j| col(&|x: &mut Vec<f64>, _: &mut Vec<f64>, s| x[j] += s))
+        .collect();
+    let b_cols: Vec<Vec<f64>> = (0..u.len())
+        .map(|j| col(&|_: &mut Vec<f64>, u: &mut Vec<f64>, s| u[j] += s))
+        .collect();
+    let t = |cols: Vec<Vec<f64>>| {
+        (0..n)
+            .map(|i| cols.iter().map(|c| c[i]).collect())
+            .collect()
+    };
     (t(a_cols), t(b_cols))
 }
 
 fn assert_close(a: &ir::Mat, b: &ir::Mat, tol: f64, what: &str) {
     for (i, (ra, rb)) in a.iter().zip(b).enumerate() {
         for (j, (x, y)) in ra.iter().zip(rb).enumerate() {
-            assert!((x - y).abs() <= tol * (1.0 + y.abs()), "{what}[{i}][{j}]: {x} vs {y}");
+            assert!(
+                (x - y).abs() <= tol * (1.0 + y.abs()),
+                "{what}[{i}][{j}]: {x} vs {y}"
+            );
         }
     }
 }
@@ -50,7 +77,10 @@ fn rotpen_linearisation_is_the_jacobian_of_f() {
         let (fa, fb) = fd_jacobian(&d, &lin.equilibrium.x, &lin.equilibrium.u, &phi);
         assert_close(&lin.a, &fa, 1e-6, "A");
         assert_close(&lin.b, &fb, 1e-6, "B");
-        assert_eq!(lin.c, vec![vec![1.0, 0.0, 0.0, 0.0], vec![0.0, 1.0, 0.0, 0.0]]);
+        assert_eq!(
+            lin.c,
+            vec![vec![1.0, 0.0, 0.0, 0.0], vec![0.0, 1.0, 0.0, 0.0]]
+        );
     }
 }
 
@@ -63,14 +93,23 @@ fn rotpen_upright_is_unstable_with_eigenvalue_8_17() {
     let mut d = derive(plant);
     let lin = linearize(plant, &mut d, &phi);
     let a = nalgebra::DMatrix::from_fn(4, 4, |i, j| lin.a[i][j]);
-    let max_re = a.complex_eigenvalues().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+    let max_re = a
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max);
     assert!((max_re - 8.17).abs() < 0.01, "largest eigenvalue {max_re}");
 }
 
 #[test]
 fn printed_5_11_is_the_linearisation_about_the_hanging_position() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/rotpen.icm")).unwrap();
-    let hanging = text.replace("equilibrium theta = 0, alpha = 0", "equilibrium theta = 0, alpha = pi");
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/rotpen.icm"))
+            .unwrap();
+    let hanging = text.replace(
+        "equilibrium theta = 0, alpha = 0",
+        "equilibrium theta = 0, alpha = pi",
+    );
     assert_ne!(text, hanging);
     let m = load_text(&hanging);
     let plant = m.plant("rotpen").unwrap();
@@ -78,15 +117,39 @@ fn printed_5_11_is_the_linearisation_about_the_hanging_position() {
     let mut d = derive(plant);
     let lin = linearize(plant, &mut d, &phi);
     let p = |name: &str| phi[plant.param_index(name).unwrap()];
-    let (mp, lp, lr, jp, jr, dr, dp, g) = (p("m_p"), p("l_p"), p("L_r"), p("J_p"), p("J_r"), p("D_r"), p("D_p"), 9.81);
+    let (mp, lp, lr, jp, jr, dr, dp, g) = (
+        p("m_p"),
+        p("l_p"),
+        p("L_r"),
+        p("J_p"),
+        p("J_r"),
+        p("D_r"),
+        p("D_p"),
+        9.81,
+    );
     let jt = jp * mp * lr * lr + jr * jp + jr * mp * lp * lp; // (5.8)
     let printed_a = vec![
         vec![0.0, 0.0, 1.0, 0.0],
         vec![0.0, 0.0, 0.0, 1.0],
-        vec![0.0, mp * mp * lp * lp * lr * g / jt, -(jp + mp * lp * lp) * dr / jt, mp * lp * lr * dp / jt],
-        vec![0.0, -mp * lp * g * (jr + mp * lr * lr) / jt, mp * lp * lr * dr / jt, -(jr + mp * lr * lr) * dp / jt],
+        vec![
+            0.0,
+            mp * mp * lp * lp * lr * g / jt,
+            -(jp + mp * lp * lp) * dr / jt,
+            mp * lp * lr * dp / jt,
+        ],
+        vec![
+            0.0,
+            -mp * lp * g * (jr + mp * lr * lr) / jt,
+            mp * lp * lr * dr / jt,
+            -(jr + mp * lr * lr) * dp / jt,
+        ],
     ];
-    let printed_b = vec![vec![0.0], vec![0.0], vec![(jp + mp * lp * lp) / jt], vec![-mp * lp * lr / jt]];
+    let printed_b = vec![
+        vec![0.0],
+        vec![0.0],
+        vec![(jp + mp * lp * lp) / jt],
+        vec![-mp * lp * lr / jt],
+    ];
     assert_close(&lin.a, &printed_a, 1e-12, "A(α = π) vs (5.11)");
     assert_close(&lin.b, &printed_b, 1e-12, "B(α = π) vs (5.12)");
 }
@@ -103,8 +166,14 @@ fn symbolic_a_of_phi_matches_numeric_at_other_parameters() {
     phi[1] *= 2.0;
     let mut d2 = derive(plant);
     let lin2 = linearize(plant, &mut d2, &phi);
-    let values = Values { params: phi, ..Values::default() };
-    let a_eval: ir::Mat = a_sym.iter().map(|r| d.graph.eval_many(r, &values)).collect();
+    let values = Values {
+        params: phi,
+        ..Values::default()
+    };
+    let a_eval: ir::Mat = a_sym
+        .iter()
+        .map(|r| d.graph.eval_many(r, &values))
+        .collect();
     assert_close(&a_eval, &lin2.a, 1e-12, "A(φ)");
 }
 
@@ -123,7 +192,12 @@ fn augmented_jacobians_match_finite_differences() {
         let mut x: Vec<f64> = p[..6].to_vec();
         x[4] = 0.1 + x[4].abs() * 0.5; // m_p > 0
         x[5] = 0.1 + x[5].abs() * 0.5; // l_p > 0
-        let vals = |x: &[f64]| Values { params: phi.clone(), states: x.to_vec(), inputs: vec![p[6]], ..Values::default() };
+        let vals = |x: &[f64]| Values {
+            params: phi.clone(),
+            states: x.to_vec(),
+            inputs: vec![p[6]],
+            ..Values::default()
+        };
         for j in 0..6 {
             let h = 1e-6;
             let (mut xp, mut xm) = (x.clone(), x.clone());
@@ -134,7 +208,10 @@ fn augmented_jacobians_match_finite_differences() {
             for i in 0..6 {
                 let exact = g.eval(aug.f_x[i][j], &vals(&x));
                 let fd = (fp[i] - fm[i]) / (2.0 * h);
-                assert!((exact - fd).abs() < 1e-5 * (1.0 + fd.abs()), "∂f{i}/∂x{j}: {exact} vs {fd}");
+                assert!(
+                    (exact - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "∂f{i}/∂x{j}: {exact} vs {fd}"
+                );
             }
         }
         // With x_aug = [x; φ], f_aug equals f of the plant at those parameters.
@@ -163,7 +240,12 @@ fn factor_reading_scales_by_the_design_value() {
     let x = [0.0, 0.1, 0.0, 0.0, 2.0];
     let mut phi = ctrl.params.clone();
     phi[0] = 0.14;
-    let vals = Values { params: ctrl.params.clone(), states: x.to_vec(), inputs: vec![0.0], ..Values::default() };
+    let vals = Values {
+        params: ctrl.params.clone(),
+        states: x.to_vec(),
+        inputs: vec![0.0],
+        ..Values::default()
+    };
     let f_aug = d.graph.eval_many(&aug.f, &vals);
     let f_plant = d.eval_f(&x[..4], &[0.0], &phi);
     assert!((f_aug[3] - f_plant[3]).abs() < 1e-12);
@@ -177,10 +259,19 @@ fn standing_series_model_matches_3_69_and_3_72() {
     let mut d = derive(plant);
     let lin = linearize(plant, &mut d, &phi);
     // (3.69) to the printed precision, and the scaled NMS of THESIS.md (gain 4, coupling 17.45).
-    let want_a = [[-0.037, 1.231, 0.0, 17.45], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -10.0, 0.0], [0.0, 0.0, 1.0, 0.0]];
+    let want_a = [
+        [-0.037, 1.231, 0.0, 17.45],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, -10.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
     for i in 0..4 {
         for j in 0..4 {
-            assert!((lin.a[i][j] - want_a[i][j]).abs() < 0.02 * want_a[i][j].abs().max(0.05), "A[{i}][{j}] = {}", lin.a[i][j]);
+            assert!(
+                (lin.a[i][j] - want_a[i][j]).abs() < 0.02 * want_a[i][j].abs().max(0.05),
+                "A[{i}][{j}] = {}",
+                lin.a[i][j]
+            );
         }
     }
     assert_eq!(lin.b, vec![vec![0.0], vec![0.0], vec![4.0], vec![0.0]]);
@@ -197,7 +288,11 @@ fn tulip_chain_linearisation_is_the_jacobian_and_compensates_gravity() {
     // u_eq holds the upright pose: f(x_eq, u_eq) = 0.
     let f = d.eval_f(&lin.equilibrium.x, &lin.equilibrium.u, &phi);
     assert!(f.iter().all(|v| v.abs() < 1e-12), "{f:?}");
-    assert!(lin.equilibrium.u.iter().any(|u| u.abs() > 0.1), "CoM offsets need torque: {:?}", lin.equilibrium.u);
+    assert!(
+        lin.equilibrium.u.iter().any(|u| u.abs() > 0.1),
+        "CoM offsets need torque: {:?}",
+        lin.equilibrium.u
+    );
     let (fa, fb) = fd_jacobian(&d, &lin.equilibrium.x, &lin.equilibrium.u, &phi);
     assert_close(&lin.a, &fa, 1e-5, "A");
     assert_close(&lin.b, &fb, 1e-5, "B");

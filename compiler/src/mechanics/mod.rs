@@ -172,7 +172,7 @@ pub fn solve_adjugate(g: &mut Graph, m: &[Vec<Id>], r: &[Id]) -> Vec<Id> {
             let b = g.mul2(m[rows[0]][cols[1]], m[rows[1]][cols[0]]);
             g.sub(a, b)
         };
-        if (i + j) % 2 == 0 {
+        if (i + j).is_multiple_of(2) {
             minor
         } else {
             g.neg(minor)

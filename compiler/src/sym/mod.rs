@@ -179,9 +179,20 @@ impl Graph {
     pub fn add(&mut self, terms: &[Id]) -> Id {
         let mut flat = Vec::with_capacity(terms.len());
         for &t in terms {
-            match self.node(t) {
+            match self.node(t).clone() {
                 Node::Add(ts) if ts.len() <= FLATTEN_LIMIT || terms.len() == 1 => {
                     flat.extend(ts.iter().copied())
+                }
+                // c·(a + b) inside a sum is distributed, so that −(a + b) cancels against a and b.
+                Node::Mul(fs) if fs.len() == 2 && self.as_num(fs[0]).is_some() => {
+                    match self.node(fs[1]).clone() {
+                        Node::Add(ts) if ts.len() <= FLATTEN_LIMIT => {
+                            for x in ts.iter() {
+                                flat.push(self.mul(&[fs[0], *x]));
+                            }
+                        }
+                        _ => flat.push(t),
+                    }
                 }
                 _ => flat.push(t),
             }

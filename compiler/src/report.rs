@@ -1,0 +1,181 @@
+//! Human-readable and JSON reports of derived results (`icc linearize`).
+
+use serde_json::{json, Value};
+
+use crate::design::{linearize, rank, Linearization};
+use crate::ir::{self, Mat};
+use crate::mechanics::{derive, Dynamics};
+use crate::sym::Var;
+
+/// Everything `icc linearize` prints for one plant.
+pub struct LinearReport {
+    /// The plant's name.
+    pub plant: String,
+    /// Names.
+    pub states: Vec<String>,
+    /// Input names.
+    pub inputs: Vec<String>,
+    /// Output names.
+    pub outputs: Vec<String>,
+    /// The linearisation at the nominal parameters.
+    pub lin: Linearization,
+    /// Rank of the controllability matrix.
+    pub controllable_rank: usize,
+    /// Rank of the observability matrix.
+    pub observable_rank: usize,
+    /// Open-loop eigenvalues (re, im).
+    pub eigenvalues: Vec<(f64, f64)>,
+    /// Symbolic A(φ) and B(φ) entries that are not zero, rendered.
+    pub symbolic: Vec<String>,
+}
+
+fn dm(m: &Mat, rows: usize, cols: usize) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_fn(rows, cols, |i, j| m[i][j])
+}
+
+/// Derives and linearises `plant` at its nominal parameters.
+pub fn linear_report(plant: &ir::Plant) -> LinearReport {
+    let mut dynamics = derive(plant);
+    let params = plant.param_values(None);
+    let lin = linearize(plant, &mut dynamics, &params);
+    let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
+    let a = dm(&lin.a, n, n);
+    let b = dm(&lin.b, n, m);
+    let c = dm(&lin.c, p, n);
+    let mut ctrb = nalgebra::DMatrix::zeros(n, n * m);
+    let mut obsv = nalgebra::DMatrix::zeros(n * p, n);
+    let (mut ab, mut ca) = (b.clone(), c.clone());
+    for k in 0..n {
+        ctrb.view_mut((0, k * m), (n, m)).copy_from(&ab);
+        obsv.view_mut((k * p, 0), (p, n)).copy_from(&ca);
+        ab = &a * ab;
+        ca *= &a;
+    }
+    let eigenvalues = a
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| (z.re, z.im))
+        .collect();
+    let symbolic = symbolic_entries(plant, &dynamics, &lin);
+    LinearReport {
+        plant: plant.name.clone(),
+        states: plant.states.clone(),
+        inputs: plant.inputs.clone(),
+        outputs: plant.outputs.clone(),
+        controllable_rank: rank(&ctrb),
+        observable_rank: rank(&obsv),
+        eigenvalues,
+        symbolic,
+        lin,
+    }
+}
+
+fn symbolic_entries(plant: &ir::Plant, d: &Dynamics, lin: &Linearization) -> Vec<String> {
+    let name = |v: Var| match v {
+        Var::Param(i) => plant
+            .params
+            .get(i as usize)
+            .map_or("?".into(), |p| p.name.clone()),
+        other => format!("{other:?}"),
+    };
+    let mut out = Vec::new();
+    for (label, mat) in [("A", &lin.a_sym), ("B", &lin.b_sym)] {
+        let Some(mat) = mat else { continue };
+        for (i, row) in mat.iter().enumerate() {
+            for (j, &e) in row.iter().enumerate() {
+                if !d.graph.is_num(e, 0.0) {
+                    out.push(format!(
+                        "{label}[{},{}] = {}",
+                        i + 1,
+                        j + 1,
+                        d.graph.display(e, &name)
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn fmt_matrix(name: &str, m: &Mat, rows: &[String], cols: &[String]) -> String {
+    let mut s = format!(
+        "{name} (rows {}, columns {}):\n",
+        rows.join(", "),
+        cols.join(", ")
+    );
+    for row in m {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:>12.6}")).collect();
+        s.push_str(&format!("  [{}]\n", cells.join(" ")));
+    }
+    s
+}
+
+impl LinearReport {
+    /// The human format.
+    pub fn text(&self) -> String {
+        let n = self.states.len();
+        let mut s = format!(
+            "plant {} linearised about x = {:?}, u = {:?}\n\n",
+            self.plant, self.lin.equilibrium.x, self.lin.equilibrium.u
+        );
+        s.push_str(&fmt_matrix("A", &self.lin.a, &self.states, &self.states));
+        s.push_str(&fmt_matrix("B", &self.lin.b, &self.states, &self.inputs));
+        s.push_str(&fmt_matrix("C", &self.lin.c, &self.outputs, &self.states));
+        s.push_str(&fmt_matrix("D", &self.lin.d, &self.outputs, &self.inputs));
+        let eig: Vec<String> = self
+            .eigenvalues
+            .iter()
+            .map(|(re, im)| {
+                if *im == 0.0 {
+                    format!("{re:.4}")
+                } else {
+                    format!("{re:.4}{im:+.4}i")
+                }
+            })
+            .collect();
+        s.push_str(&format!("\nopen-loop eigenvalues: {}\n", eig.join(", ")));
+        let verdict = |r: usize| {
+            if r == n {
+                "full rank"
+            } else {
+                "rank deficient"
+            }
+        };
+        s.push_str(&format!(
+            "controllability rank {} of {n} ({})\n",
+            self.controllable_rank,
+            verdict(self.controllable_rank)
+        ));
+        s.push_str(&format!(
+            "observability rank {} of {n} ({})\n",
+            self.observable_rank,
+            verdict(self.observable_rank)
+        ));
+        if !self.symbolic.is_empty() {
+            s.push_str("\nA(φ), B(φ) at the equilibrium (non-zero entries):\n");
+            for e in &self.symbolic {
+                s.push_str(&format!("  {e}\n"));
+            }
+        }
+        s
+    }
+
+    /// The JSON contract: matrices as arrays of rows plus the names in order.
+    pub fn json(&self) -> Value {
+        json!({
+            "plant": self.plant,
+            "states": self.states,
+            "inputs": self.inputs,
+            "outputs": self.outputs,
+            "A": self.lin.a,
+            "B": self.lin.b,
+            "C": self.lin.c,
+            "D": self.lin.d,
+            "x_eq": self.lin.equilibrium.x,
+            "u_eq": self.lin.equilibrium.u,
+            "eigenvalues": self.eigenvalues.iter().map(|(r, i)| [r, i]).collect::<Vec<_>>(),
+            "controllable": self.controllable_rank == self.states.len(),
+            "observable": self.observable_rank == self.states.len(),
+        })
+    }
+}
