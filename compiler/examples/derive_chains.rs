@@ -13,7 +13,13 @@ fn planar_chain(n: usize) -> Chain {
     let num = Expr::Num;
     Chain {
         gravity: [0.0, 0.0, -9.81],
-        joints: (0..n).map(|i| Joint { name: format!("q{i}"), axis: 1, limit: None }).collect(),
+        joints: (0..n)
+            .map(|i| Joint {
+                name: format!("q{i}"),
+                axis: 1,
+                limit: None,
+            })
+            .collect(),
         links: (0..n)
             .map(|i| Link {
                 name: format!("l{i}"),
@@ -51,8 +57,13 @@ fn main() {
         let _ = icc::design::linearize(plant, &mut d, &plant.param_values(None));
         d.size()
     });
-    println!("rotpen: check + derive + linearise {:.2} ms, f/h size {size} nodes\n", t.as_secs_f64() * 1e3);
-    println!("| N | RNEA τ(q,q̇,q̈) ms | RNEA nodes | nodes/N | Lagrangian M,C,G ms | Lagrangian nodes |");
+    println!(
+        "rotpen: check + derive + linearise {:.2} ms, f/h size {size} nodes\n",
+        t.as_secs_f64() * 1e3
+    );
+    println!(
+        "| N | RNEA τ(q,q̇,q̈) ms | RNEA nodes | nodes/N | Lagrangian M,C,G ms | Lagrangian nodes |"
+    );
     println!("|---|---|---|---|---|---|");
     let mut lagrange_too_slow = false;
     for n in 1..=12 {
@@ -68,13 +79,22 @@ fn main() {
             let (t, size) = best_of(1, || {
                 let mut g = Graph::new();
                 let m = chain_lagrangian(&mut g, &chain);
-                let roots: Vec<_> = m.mass.iter().flatten().chain(&m.coriolis).chain(&m.gravity).copied().collect();
+                let roots: Vec<_> = m
+                    .mass
+                    .iter()
+                    .flatten()
+                    .chain(&m.coriolis)
+                    .chain(&m.gravity)
+                    .copied()
+                    .collect();
                 g.dag_size(&roots)
             });
             lagrange_too_slow = t > Duration::from_secs(20);
             Some((t, size))
         };
-        let (lt, ls) = lagrange.map_or(("skipped".into(), "-".into()), |(t, s)| (format!("{:.1}", t.as_secs_f64() * 1e3), s.to_string()));
+        let (lt, ls) = lagrange.map_or(("skipped".into(), "-".into()), |(t, s)| {
+            (format!("{:.1}", t.as_secs_f64() * 1e3), s.to_string())
+        });
         println!(
             "| {n} | {:.2} | {size_rnea} | {:.0} | {lt} | {ls} |",
             t_rnea.as_secs_f64() * 1e3,

@@ -49,6 +49,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The offline design of a controller: k, x_ss, u_ss, observer/Kalman gain L, A_h, K_h,
+    /// E_pp, E_ph and the closed-loop poles, computed with the runtime's routines.
+    #[command(
+        after_help = "Example:\n  icc design models/standing.icm --controller itc_luenberger\n  icc design models/rotpen.icm --controller smh_ukf --json"
+    )]
+    Design {
+        /// The .icm file.
+        file: PathBuf,
+        /// Which controller.
+        #[arg(long)]
+        controller: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Exit code for a user error (bad model or arguments).
@@ -103,6 +118,37 @@ fn run(cli: Cli) -> u8 {
                 println!("{}", r.json());
             } else {
                 print!("{}", r.text());
+            }
+            0
+        }
+        Command::Design {
+            file,
+            controller,
+            json,
+        } => {
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let Some(ctrl) = model.controller(&controller) else {
+                let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
+                let hint = icc::diag::suggest(&controller, names.iter().copied())
+                    .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+                eprintln!(
+                    "error: no controller `{controller}` in {}{hint}\ncontrollers: {}",
+                    file.display(),
+                    names.join(", ")
+                );
+                return USER_ERROR;
+            };
+            match icc::design::offline(&model, ctrl) {
+                Ok(d) if json => println!("{}", d.json(ctrl)),
+                Ok(d) => print!("{}", d.text(ctrl)),
+                Err(e) => {
+                    eprintln!("error: controller `{controller}`: {e}");
+                    return USER_ERROR;
+                }
             }
             0
         }

@@ -178,3 +178,33 @@ fn linearize_json_follows_the_contract() {
         1
     );
 }
+
+#[test]
+fn design_json_follows_the_contract() {
+    let out = icc(&[
+        "design",
+        "models/rotpen.icm",
+        "--controller",
+        "itc_ekf",
+        "--json",
+    ]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in [
+        "states", "k", "x_ss", "u_ss", "L", "A_h", "K_h", "E_pp", "E_ph", "poles",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["k"][0].as_array().unwrap().len(), 4);
+    assert_eq!(v["A_h"].as_array().unwrap().len(), 2); // N = 2 Laguerre functions
+    assert_eq!(v["A_h"][1][0], -30.0); // (5.21)
+    assert_eq!(
+        code(&icc(&[
+            "design",
+            "models/rotpen.icm",
+            "--controller",
+            "smh_ekff"
+        ])),
+        1
+    );
+}

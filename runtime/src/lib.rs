@@ -1,1 +1,36 @@
+//! ic-runtime: what runs on the target. Numerics for design at events (matrix exponential,
+//! Riccati and Lyapunov solvers), estimators (Luenberger, Kalman, EKF, UKF) and the
+//! (adaptive) intermittent controller. `#![no_std]`, no heap, no panicking arithmetic: every
+//! fallible routine returns a [`Error`] and NaN/∞ are detected.
 #![no_std]
+#![deny(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod care;
+pub mod control;
+pub mod dense;
+pub mod design;
+pub mod estimate;
+pub mod expm;
+
+/// Why a numeric routine could not deliver its result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Error {
+    /// An input or intermediate value was NaN or infinite.
+    NonFinite,
+    /// A matrix that must be inverted is singular to working precision.
+    Singular,
+    /// An iteration hit its cap without converging.
+    NotConverged,
+    /// The pair (A, B) is not stabilisable or (A, C) not detectable: no stabilising solution.
+    NotStabilizable,
+    /// A covariance or weight that must be positive definite is not.
+    NotPositiveDefinite,
+    /// Sizes do not fit the fixed capacity or each other.
+    BadDimensions,
+}
+
+/// Result of a runtime routine.
+pub type Result<T> = core::result::Result<T, Error>;

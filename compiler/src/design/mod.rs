@@ -7,5 +7,7 @@ mod linearize;
 pub use augment::{augment, Augmented};
 pub use linearize::{equilibrium, linearize, rank, Equilibrium, Linearization};
 
+mod offline;
 #[cfg(test)]
 mod tests;
+pub use offline::{offline, Offline};

@@ -1,0 +1,257 @@
+//! The offline design of a controller block, computed by the runtime's own routines (the same
+//! numerics the controller runs at events).
+
+use ic_runtime::dense::Mat;
+use ic_runtime::design::{design, observer_gain, HoldSpec, Problem};
+use ic_runtime::expm::zoh;
+use serde_json::{json, Value};
+
+use super::linearize;
+use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law};
+use crate::mechanics::derive;
+
+/// Capacity of the dense matrices used offline (twice the largest augmented hold system).
+pub const CAPACITY: usize = 40;
+type M = Mat<CAPACITY>;
+
+/// The numbers of one controller's design.
+#[derive(Clone, Debug)]
+pub struct Offline {
+    /// State names.
+    pub states: Vec<String>,
+    /// The linear design model.
+    pub a: ir::Mat,
+    /// Input matrix.
+    pub b: ir::Mat,
+    /// Output matrix.
+    pub c: ir::Mat,
+    /// State feedback gain k (m × n).
+    pub k: ir::Mat,
+    /// Riccati solution P.
+    pub p: ir::Mat,
+    /// Steady state per output reference (n × p) and input (m × p).
+    pub x_ss: ir::Mat,
+    /// Steady-state input.
+    pub u_ss: ir::Mat,
+    /// Input at the equilibrium (gravity compensation for chains).
+    pub u_eq: Vec<f64>,
+    /// Observer (Luenberger) or steady-state Kalman gain, when the controller has a linear estimator.
+    pub l: Option<ir::Mat>,
+    /// Hold matrix, gain and output (u = −hold_out x_h).
+    pub a_h: ir::Mat,
+    /// Hold gain.
+    pub k_h: ir::Mat,
+    /// Hold output.
+    pub hold_out: ir::Mat,
+    /// Predictor blocks of E = e^{A_ph t_d}.
+    pub e_pp: ir::Mat,
+    /// Predictor hold block.
+    pub e_ph: ir::Mat,
+    /// Closed-loop poles of A − Bk (re, im).
+    pub poles: Vec<(f64, f64)>,
+}
+
+fn to_mat(m: &ir::Mat) -> Result<M, String> {
+    let cols = m.first().map_or(0, Vec::len);
+    M::from_fn(m.len(), cols, |i, j| m[i][j]).map_err(|e| format!("{e:?}"))
+}
+
+fn from_mat(m: &M) -> ir::Mat {
+    (0..m.rows())
+        .map(|i| (0..m.cols()).map(|j| m.at(i, j)).collect())
+        .collect()
+}
+
+fn err(what: &str) -> impl Fn(ic_runtime::Error) -> String + '_ {
+    move |e| format!("{what}: {e:?}")
+}
+
+/// Designs `controller` at its design parameters.
+pub fn offline(model: &ir::Model, controller: &ir::Controller) -> Result<Offline, String> {
+    let plant = &model.plants[controller.design_plant];
+    let params = if controller.design_plant == controller.plant {
+        controller.params.clone()
+    } else {
+        plant.param_values(controller.param_set.as_deref())
+    };
+    let mut dynamics = derive(plant);
+    let lin = linearize(plant, &mut dynamics, &params);
+    let (a, b, c) = (to_mat(&lin.a)?, to_mat(&lin.b)?, to_mat(&lin.c)?);
+    let hold = match &controller.law {
+        Law::Continuous => HoldSpec::SystemMatched,
+        Law::Intermittent {
+            hold: Hold::SystemMatched,
+            ..
+        } => HoldSpec::SystemMatched,
+        Law::Intermittent {
+            hold:
+                Hold::Tapping {
+                    p,
+                    n,
+                    horizon,
+                    cost,
+                },
+            ..
+        } => HoldSpec::Tapping {
+            pole: *p,
+            n: *n,
+            horizon: *horizon,
+            full: *cost == HoldCost::Full,
+        },
+    };
+    let problem = Problem {
+        a,
+        b,
+        c,
+        q: to_mat(&controller.lqr_q)?,
+        r: to_mat(&controller.lqr_r)?,
+        hold,
+        delay: controller.delay,
+    };
+    let d = design(&problem, None).map_err(err("the design failed"))?;
+    let (e_pp, e_ph) = d.e_blocks().map_err(err("predictor"))?;
+    let l = match &controller.estimator {
+        Some(est) if est.kind == EstimatorKind::Luenberger => Some(from_mat(
+            &observer_gain(&a, &c, &to_mat(&est.q)?, &to_mat(&est.r)?)
+                .map_err(err("the observer design failed"))?,
+        )),
+        Some(est) if est.kind == EstimatorKind::Kalman => Some(kalman_gain(
+            &a,
+            &b,
+            &c,
+            &to_mat(&est.q)?,
+            &to_mat(&est.r)?,
+            controller.sample,
+        )?),
+        _ => None,
+    };
+    let n = plant.states.len();
+    let closed = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+        lin.a[i][j]
+            - (0..plant.inputs.len())
+                .map(|k| lin.b[i][k] * d.lqr.k.at(k, j))
+                .sum::<f64>()
+    });
+    let poles = closed
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| (z.re, z.im))
+        .collect();
+    Ok(Offline {
+        states: plant.states.clone(),
+        a: lin.a.clone(),
+        b: lin.b.clone(),
+        c: lin.c.clone(),
+        k: from_mat(&d.lqr.k),
+        p: from_mat(&d.lqr.p),
+        x_ss: from_mat(&d.x_ss),
+        u_ss: from_mat(&d.u_ss),
+        u_eq: lin.equilibrium.u.clone(),
+        l,
+        a_h: from_mat(&d.a_h),
+        k_h: from_mat(&d.k_h),
+        hold_out: from_mat(&d.hold_out),
+        e_pp: from_mat(&e_pp),
+        e_ph: from_mat(&e_ph),
+        poles,
+    })
+}
+
+/// The steady-state gain of the discrete Kalman filter (3.18)–(3.22) on the ZOH model, by
+/// iterating the Riccati recursion to convergence (capped).
+fn kalman_gain(a: &M, b: &M, c: &M, q: &M, r: &M, h: f64) -> Result<ir::Mat, String> {
+    let (phi, _) = zoh(a, b, h).map_err(err("discretisation"))?;
+    let n = a.rows();
+    let mut p = M::identity(n).map_err(err("size"))?;
+    let mut gain = M::zeros(n, c.rows()).map_err(err("size"))?;
+    for _ in 0..20_000 {
+        let pm = phi
+            .mul(&p)
+            .and_then(|x| x.mul(&phi.transpose()))
+            .and_then(|x| x.add(q))
+            .map_err(err("Kalman"))?;
+        let s = c
+            .mul(&pm)
+            .and_then(|x| x.mul(&c.transpose()))
+            .and_then(|x| x.add(r))
+            .map_err(err("Kalman"))?;
+        let k = s
+            .solve(&c.mul(&pm).map_err(err("Kalman"))?)
+            .map_err(err("Kalman"))?
+            .transpose();
+        let next = M::identity(n)
+            .and_then(|i| i.sub(&k.mul(c)?))
+            .and_then(|x| x.mul(&pm))
+            .map_err(err("Kalman"))?
+            .symmetrize();
+        let change = next.sub(&p).map_err(err("Kalman"))?.max_abs();
+        p = next;
+        gain = k;
+        if change <= 1e-13 * p.max_abs() {
+            break;
+        }
+    }
+    Ok(from_mat(&gain))
+}
+
+impl Offline {
+    /// The JSON contract of `icc design --json`.
+    pub fn json(&self, controller: &ir::Controller) -> Value {
+        json!({
+            "controller": controller.name,
+            "states": self.states,
+            "A": self.a, "B": self.b, "C": self.c,
+            "k": self.k,
+            "P": self.p,
+            "x_ss": self.x_ss,
+            "u_ss": self.u_ss,
+            "u_eq": self.u_eq,
+            "L": self.l,
+            "A_h": self.a_h,
+            "K_h": self.k_h,
+            "hold_output": self.hold_out,
+            "E_pp": self.e_pp,
+            "E_ph": self.e_ph,
+            "poles": self.poles.iter().map(|(r, i)| [r, i]).collect::<Vec<_>>(),
+        })
+    }
+
+    /// The human format.
+    pub fn text(&self, controller: &ir::Controller) -> String {
+        let mut s = format!(
+            "controller {} — states {}\n",
+            controller.name,
+            self.states.join(", ")
+        );
+        let mut mat = |name: &str, m: &ir::Mat| {
+            s.push_str(&format!("{name}:\n"));
+            for row in m {
+                let cells: Vec<String> = row.iter().map(|v| format!("{v:>12.6}")).collect();
+                s.push_str(&format!("  [{}]\n", cells.join(" ")));
+            }
+        };
+        mat("k", &self.k);
+        mat("x_ss", &self.x_ss);
+        mat("u_ss", &self.u_ss);
+        if let Some(l) = &self.l {
+            mat("L", l);
+        }
+        mat("A_h", &self.a_h);
+        mat("K_h", &self.k_h);
+        mat("E_pp", &self.e_pp);
+        mat("E_ph", &self.e_ph);
+        let poles: Vec<String> = self
+            .poles
+            .iter()
+            .map(|(r, i)| {
+                if *i == 0.0 {
+                    format!("{r:.4}")
+                } else {
+                    format!("{r:.4}{i:+.4}i")
+                }
+            })
+            .collect();
+        s.push_str(&format!("closed-loop poles: {}\n", poles.join(", ")));
+        s
+    }
+}

@@ -1,0 +1,258 @@
+//! Continuous algebraic Riccati and Lyapunov equations for small dense systems, by the matrix
+//! sign function (no reordered Schur form needed), with a warm-started Newton–Kleinman
+//! refinement for redesign at events. Every iteration is capped, so the work is bounded.
+
+use crate::dense::Mat;
+use crate::{Error, Result};
+
+/// Cap on sign-function iterations (quadratic convergence needs far fewer).
+const MAX_SIGN_ITERATIONS: usize = 100;
+/// Cap on Newton–Kleinman steps.
+const MAX_NEWTON_STEPS: usize = 30;
+
+/// sign(Z) by the scaled Newton iteration Z ← (Z/c + c·Z⁻¹)/2. Fails with `NotConverged` when Z
+/// has eigenvalues on (or numerically near) the imaginary axis.
+pub fn sign<const S: usize>(z: &Mat<S>) -> Result<Mat<S>> {
+    let mut z = z.finite()?;
+    for _ in 0..MAX_SIGN_ITERATIONS {
+        let inv = z.inverse()?;
+        let (nz, ni) = (frobenius(&z), frobenius(&inv));
+        let c = if nz > 0.0 { libm::sqrt(ni / nz) } else { 1.0 };
+        let next = z.scale(0.5 * c).add(&inv.scale(0.5 / c))?.finite()?;
+        let change = next.sub(&z)?.norm1();
+        z = next;
+        if change <= 1e-13 * z.norm1() {
+            return Ok(z);
+        }
+    }
+    Err(Error::NotConverged)
+}
+
+fn frobenius<const S: usize>(m: &Mat<S>) -> f64 {
+    let mut s = 0.0;
+    for i in 0..m.rows() {
+        for j in 0..m.cols() {
+            s += m.at(i, j) * m.at(i, j);
+        }
+    }
+    libm::sqrt(s)
+}
+
+/// Solves Fᵀ X + X F + Q = 0 for Hurwitz F: sign([[Fᵀ, Q], [0, −F]]) = [[−I, 2X], [0, I]].
+/// `NotStabilizable` if F is not Hurwitz.
+pub fn lyapunov<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    let n = f.rows();
+    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
+    h.set_block(0, 0, &f.transpose())?;
+    h.set_block(0, n, q)?;
+    h.set_block(n, n, &f.scale(-1.0))?;
+    let w = sign(&h).map_err(|e| {
+        if e == Error::NotConverged {
+            Error::NotStabilizable
+        } else {
+            e
+        }
+    })?;
+    let minus_i = w.block(0, 0, n, n)?.add(&Mat::identity(n)?)?;
+    if minus_i.max_abs() > 1e-6 {
+        return Err(Error::NotStabilizable);
+    }
+    Ok(w.block(0, n, n, n)?.scale(0.5).symmetrize())
+}
+
+/// The stabilising solution of Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0 and the gain K = R⁻¹ Bᵀ P.
+#[derive(Clone, Copy, Debug)]
+pub struct Riccati<const S: usize> {
+    /// P.
+    pub p: Mat<S>,
+    /// K = R⁻¹ Bᵀ P.
+    pub k: Mat<S>,
+}
+
+/// Relative residual ‖AᵀP + PA − PBR⁻¹BᵀP + Q‖₁ / (‖Q‖₁ + ‖AᵀP‖₁).
+pub fn residual<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    p: &Mat<S>,
+) -> Result<f64> {
+    let atp = a.transpose().mul(p)?;
+    let brb = b.mul(&r.solve(&b.transpose())?)?;
+    let res = atp
+        .add(&atp.transpose())?
+        .sub(&p.mul(&brb)?.mul(p)?)?
+        .add(q)?;
+    Ok(res.norm1() / (q.norm1() + atp.norm1()).max(f64::MIN_POSITIVE))
+}
+
+/// Cold-start CARE by the sign function of the Hamiltonian
+/// H = [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]], then Newton–Kleinman polishing.
+pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> Result<Riccati<S>> {
+    let n = a.rows();
+    if a.cols() != n || b.rows() != n || q.rows() != n || r.rows() != b.cols() {
+        return Err(Error::BadDimensions);
+    }
+    r.cholesky()?;
+    let g = b.mul(&r.solve(&b.transpose())?)?;
+    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
+    h.set_block(0, 0, a)?;
+    h.set_block(0, n, &g.scale(-1.0))?;
+    h.set_block(n, 0, &q.scale(-1.0))?;
+    h.set_block(n, n, &a.transpose().scale(-1.0))?;
+    let w = sign(&h).map_err(|e| {
+        if e == Error::NotConverged {
+            Error::NotStabilizable
+        } else {
+            e
+        }
+    })?;
+    // [W12; W22 + I] P = −[W11 + I; W21], solved in the least-squares sense.
+    let id = Mat::<S>::identity(n)?;
+    let mut lhs = Mat::<S>::zeros(2 * n, n)?;
+    lhs.set_block(0, 0, &w.block(0, n, n, n)?)?;
+    lhs.set_block(n, 0, &w.block(n, n, n, n)?.add(&id)?)?;
+    let mut rhs = Mat::<S>::zeros(2 * n, n)?;
+    rhs.set_block(0, 0, &w.block(0, 0, n, n)?.add(&id)?.scale(-1.0))?;
+    rhs.set_block(n, 0, &w.block(n, 0, n, n)?.scale(-1.0))?;
+    let lt = lhs.transpose();
+    let p = lt
+        .mul(&lhs)?
+        .solve(&lt.mul(&rhs)?)
+        .map_err(|_| Error::NotStabilizable)?
+        .symmetrize();
+    newton_kleinman(a, b, q, r, &p)
+}
+
+/// CARE from a previous solution `p0` (the last event's design): Newton–Kleinman steps, each a
+/// Lyapunov solve; falls back to [`care`] if `p0` does not stabilise the new (A, B).
+pub fn care_warm<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    p0: &Mat<S>,
+) -> Result<Riccati<S>> {
+    match newton_kleinman(a, b, q, r, p0) {
+        Ok(sol) => Ok(sol),
+        Err(Error::NotStabilizable) | Err(Error::NotConverged) | Err(Error::Singular) => {
+            care(a, b, q, r)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+fn newton_kleinman<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    p0: &Mat<S>,
+) -> Result<Riccati<S>> {
+    let mut p = *p0;
+    for _ in 0..MAX_NEWTON_STEPS {
+        let k = r.solve(&b.transpose().mul(&p)?)?;
+        let ac = a.sub(&b.mul(&k)?)?;
+        let rhs = q.add(&k.transpose().mul(&r.mul(&k)?)?)?;
+        let next = lyapunov(&ac, &rhs)?;
+        let change = next.sub(&p)?.norm1();
+        p = next;
+        if change <= 1e-12 * p.norm1().max(1e-300) {
+            let k = r.solve(&b.transpose().mul(&p)?)?;
+            if residual(a, b, q, r, &p)? > 1e-8 {
+                return Err(Error::NotConverged);
+            }
+            return Ok(Riccati { p, k: k.finite()? });
+        }
+    }
+    Err(Error::NotConverged)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    type M = Mat<16>;
+
+    fn m(rows: &[&[f64]]) -> M {
+        M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
+    }
+
+    #[test]
+    fn double_integrator_closed_form() {
+        // A = [[0,1],[0,0]], B = [0;1], Q = I, R = 1: P = [[√3, 1], [1, √3]], K = [1, √3].
+        let sol = care(
+            &m(&[&[0.0, 1.0], &[0.0, 0.0]]),
+            &m(&[&[0.0], &[1.0]]),
+            &M::identity(2).unwrap(),
+            &m(&[&[1.0]]),
+        )
+        .unwrap();
+        let s3 = libm::sqrt(3.0);
+        assert!(sol.p.sub(&m(&[&[s3, 1.0], &[1.0, s3]])).unwrap().max_abs() < 1e-12);
+        assert!(sol.k.sub(&m(&[&[1.0, s3]])).unwrap().max_abs() < 1e-12);
+    }
+
+    #[test]
+    fn scalar_closed_form_for_unstable_plant() {
+        // 2aP − b²P²/r + q = 0 → P = r(a + √(a² + b²q/r))/b².
+        let (a, b, q, r) = (3.0, 0.5, 2.0, 0.1);
+        let sol = care(&m(&[&[a]]), &m(&[&[b]]), &m(&[&[q]]), &m(&[&[r]])).unwrap();
+        let want = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
+        assert!((sol.p.at(0, 0) - want).abs() < 1e-10 * want);
+    }
+
+    #[test]
+    fn warm_start_agrees_with_cold_start() {
+        let a = m(&[
+            &[0.0, 0.0, 1.0, 0.0],
+            &[0.0, 0.0, 0.0, 1.0],
+            &[0.0, 97.77, -0.645, -0.325],
+            &[0.0, 72.15, -0.325, -0.24],
+        ]);
+        let b = m(&[&[0.0], &[0.0], &[268.76], &[135.42]]);
+        let q = M::from_fn(4, 4, |i, j| if i == j && i < 2 { 1.0 } else { 0.0 }).unwrap();
+        let r = m(&[&[1.0]]);
+        let cold = care(&a, &b, &q, &r).unwrap();
+        assert!(residual(&a, &b, &q, &r, &cold.p).unwrap() < 1e-10);
+        let a2 = a.scale(1.01);
+        let warm = care_warm(&a2, &b, &q, &r, &cold.p).unwrap();
+        let cold2 = care(&a2, &b, &q, &r).unwrap();
+        assert!(warm.p.sub(&cold2.p).unwrap().max_abs() < 1e-8 * cold2.p.max_abs());
+    }
+
+    #[test]
+    fn uncontrollable_unstable_mode_is_reported() {
+        // The unstable mode x2 is not reachable from u.
+        let a = m(&[&[-1.0, 0.0], &[0.0, 2.0]]);
+        let b = m(&[&[1.0], &[0.0]]);
+        let got = care(&a, &b, &M::identity(2).unwrap(), &m(&[&[1.0]]));
+        assert!(
+            matches!(got, Err(Error::NotStabilizable) | Err(Error::Singular)),
+            "{got:?}"
+        );
+    }
+
+    #[test]
+    fn lyapunov_closed_form_and_unstable_rejected() {
+        // Scalar: 2fX + q = 0 → X = −q/(2f).
+        let x = lyapunov(&m(&[&[-2.0]]), &m(&[&[3.0]])).unwrap();
+        assert!((x.at(0, 0) - 0.75).abs() < 1e-14);
+        assert_eq!(
+            lyapunov(&m(&[&[1.0]]), &m(&[&[1.0]])),
+            Err(Error::NotStabilizable)
+        );
+    }
+
+    #[test]
+    fn bad_weights_are_errors() {
+        let a = m(&[&[0.0]]);
+        assert_eq!(
+            care(&a, &a, &a, &m(&[&[-1.0]])).map(|_| ()),
+            Err(Error::NotPositiveDefinite)
+        );
+        assert_eq!(
+            care(&a, &a, &m(&[&[f64::NAN]]), &m(&[&[1.0]])).map(|_| ()),
+            Err(Error::NonFinite)
+        );
+    }
+}

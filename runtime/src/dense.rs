@@ -1,0 +1,355 @@
+//! A small dense matrix with fixed capacity `S×S` and runtime size, for the design routines that
+//! run at events (their block sizes, such as 2n or n + n_h, are not expressible as const generics).
+//! Invariant: `rows ≤ S` and `cols ≤ S`, enforced by every constructor, so loops over `rows` and
+//! `cols` stay in bounds.
+
+use crate::{Error, Result};
+
+/// A `rows × cols` matrix stored in an `S × S` array.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mat<const S: usize> {
+    rows: usize,
+    cols: usize,
+    d: [[f64; S]; S],
+}
+
+impl<const S: usize> Mat<S> {
+    /// A zero matrix, or `BadDimensions` beyond the capacity.
+    pub fn zeros(rows: usize, cols: usize) -> Result<Self> {
+        if rows > S || cols > S {
+            return Err(Error::BadDimensions);
+        }
+        Ok(Mat {
+            rows,
+            cols,
+            d: [[0.0; S]; S],
+        })
+    }
+
+    /// The n×n identity.
+    pub fn identity(n: usize) -> Result<Self> {
+        let mut m = Self::zeros(n, n)?;
+        for i in 0..n {
+            m.d[i][i] = 1.0;
+        }
+        Ok(m)
+    }
+
+    /// Builds from a function of (row, column).
+    pub fn from_fn(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) -> Result<Self> {
+        let mut m = Self::zeros(rows, cols)?;
+        for i in 0..rows {
+            for j in 0..cols {
+                m.d[i][j] = f(i, j);
+            }
+        }
+        Ok(m)
+    }
+
+    /// Copies a nalgebra matrix in.
+    pub fn from_matrix<const R: usize, const C: usize>(
+        m: &nalgebra::SMatrix<f64, R, C>,
+    ) -> Result<Self> {
+        Self::from_fn(R, C, |i, j| m[(i, j)])
+    }
+
+    /// Copies out into a nalgebra matrix of matching size.
+    pub fn to_matrix<const R: usize, const C: usize>(
+        &self,
+    ) -> Result<nalgebra::SMatrix<f64, R, C>> {
+        if self.rows != R || self.cols != C {
+            return Err(Error::BadDimensions);
+        }
+        Ok(nalgebra::SMatrix::<f64, R, C>::from_fn(|i, j| self.d[i][j]))
+    }
+
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of columns.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Entry (i, j), or 0 outside the matrix.
+    pub fn at(&self, i: usize, j: usize) -> f64 {
+        if i < self.rows && j < self.cols {
+            self.d[i][j]
+        } else {
+            0.0
+        }
+    }
+
+    /// Sets entry (i, j); ignored outside the matrix.
+    pub fn set(&mut self, i: usize, j: usize, v: f64) {
+        if i < self.rows && j < self.cols {
+            self.d[i][j] = v;
+        }
+    }
+
+    /// self · o.
+    pub fn mul(&self, o: &Self) -> Result<Self> {
+        if self.cols != o.rows {
+            return Err(Error::BadDimensions);
+        }
+        let mut out = Self::zeros(self.rows, o.cols)?;
+        for i in 0..self.rows {
+            for k in 0..self.cols {
+                let a = self.d[i][k];
+                if a == 0.0 {
+                    continue;
+                }
+                for j in 0..o.cols {
+                    out.d[i][j] += a * o.d[k][j];
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn zip(&self, o: &Self, f: impl Fn(f64, f64) -> f64) -> Result<Self> {
+        if self.rows != o.rows || self.cols != o.cols {
+            return Err(Error::BadDimensions);
+        }
+        Self::from_fn(self.rows, self.cols, |i, j| f(self.d[i][j], o.d[i][j]))
+    }
+
+    /// self + o.
+    pub fn add(&self, o: &Self) -> Result<Self> {
+        self.zip(o, |a, b| a + b)
+    }
+
+    /// self − o.
+    pub fn sub(&self, o: &Self) -> Result<Self> {
+        self.zip(o, |a, b| a - b)
+    }
+
+    /// k · self.
+    pub fn scale(&self, k: f64) -> Self {
+        let mut out = *self;
+        for i in 0..self.rows {
+            for j in 0..self.cols {
+                out.d[i][j] *= k;
+            }
+        }
+        out
+    }
+
+    /// selfᵀ.
+    pub fn transpose(&self) -> Self {
+        let mut out = Mat {
+            rows: self.cols,
+            cols: self.rows,
+            d: [[0.0; S]; S],
+        };
+        for i in 0..self.rows {
+            for j in 0..self.cols {
+                out.d[j][i] = self.d[i][j];
+            }
+        }
+        out
+    }
+
+    /// (self + selfᵀ)/2.
+    pub fn symmetrize(&self) -> Self {
+        let mut out = *self;
+        for i in 0..self.rows.min(self.cols) {
+            for j in 0..i {
+                let m = 0.5 * (self.d[i][j] + self.d[j][i]);
+                out.d[i][j] = m;
+                out.d[j][i] = m;
+            }
+        }
+        out
+    }
+
+    /// The `r × c` block at (r0, c0).
+    pub fn block(&self, r0: usize, c0: usize, r: usize, c: usize) -> Result<Self> {
+        if r0 + r > self.rows || c0 + c > self.cols {
+            return Err(Error::BadDimensions);
+        }
+        Self::from_fn(r, c, |i, j| self.d[r0 + i][c0 + j])
+    }
+
+    /// Writes `b` at (r0, c0).
+    pub fn set_block(&mut self, r0: usize, c0: usize, b: &Self) -> Result<()> {
+        if r0 + b.rows > self.rows || c0 + b.cols > self.cols {
+            return Err(Error::BadDimensions);
+        }
+        for i in 0..b.rows {
+            for j in 0..b.cols {
+                self.d[r0 + i][c0 + j] = b.d[i][j];
+            }
+        }
+        Ok(())
+    }
+
+    /// The 1-norm (largest column sum).
+    pub fn norm1(&self) -> f64 {
+        let mut best = 0.0f64;
+        for j in 0..self.cols {
+            let mut s = 0.0;
+            for i in 0..self.rows {
+                s += libm::fabs(self.d[i][j]);
+            }
+            best = best.max(s);
+        }
+        best
+    }
+
+    /// The largest absolute entry.
+    pub fn max_abs(&self) -> f64 {
+        let mut best = 0.0f64;
+        for i in 0..self.rows {
+            for j in 0..self.cols {
+                best = best.max(libm::fabs(self.d[i][j]));
+            }
+        }
+        best
+    }
+
+    /// Whether every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        (0..self.rows).all(|i| (0..self.cols).all(|j| self.d[i][j].is_finite()))
+    }
+
+    /// Errors with `NonFinite` unless every entry is finite.
+    pub fn finite(self) -> Result<Self> {
+        if self.is_finite() {
+            Ok(self)
+        } else {
+            Err(Error::NonFinite)
+        }
+    }
+
+    /// Solves self · X = b by LU with partial pivoting.
+    pub fn solve(&self, b: &Self) -> Result<Self> {
+        let n = self.rows;
+        if self.cols != n || b.rows != n {
+            return Err(Error::BadDimensions);
+        }
+        let (mut a, mut x) = (*self, *b);
+        let scale = self.max_abs();
+        if !scale.is_finite() || !b.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        for k in 0..n {
+            let mut p = k;
+            for i in k + 1..n {
+                if libm::fabs(a.d[i][k]) > libm::fabs(a.d[p][k]) {
+                    p = i;
+                }
+            }
+            if libm::fabs(a.d[p][k]) <= 1e-14 * scale || scale == 0.0 {
+                return Err(Error::Singular);
+            }
+            a.d.swap(k, p);
+            x.d.swap(k, p);
+            for i in k + 1..n {
+                let f = a.d[i][k] / a.d[k][k];
+                if f == 0.0 {
+                    continue;
+                }
+                for j in k..n {
+                    a.d[i][j] -= f * a.d[k][j];
+                }
+                for j in 0..x.cols {
+                    x.d[i][j] -= f * x.d[k][j];
+                }
+            }
+        }
+        for k in (0..n).rev() {
+            for j in 0..x.cols {
+                let mut s = x.d[k][j];
+                for i in k + 1..n {
+                    s -= a.d[k][i] * x.d[i][j];
+                }
+                x.d[k][j] = s / a.d[k][k];
+            }
+        }
+        x.finite()
+    }
+
+    /// self⁻¹.
+    pub fn inverse(&self) -> Result<Self> {
+        self.solve(&Self::identity(self.rows)?)
+    }
+
+    /// The lower Cholesky factor L with L Lᵀ = self; `NotPositiveDefinite` if a pivot is ≤ 0.
+    pub fn cholesky(&self) -> Result<Self> {
+        let n = self.rows;
+        if self.cols != n {
+            return Err(Error::BadDimensions);
+        }
+        let mut l = Self::zeros(n, n)?;
+        for j in 0..n {
+            let mut s = self.d[j][j];
+            for k in 0..j {
+                s -= l.d[j][k] * l.d[j][k];
+            }
+            if s.is_nan() {
+                return Err(Error::NonFinite);
+            }
+            if s <= 0.0 {
+                return Err(Error::NotPositiveDefinite);
+            }
+            let r = libm::sqrt(s);
+            l.d[j][j] = r;
+            for i in j + 1..n {
+                let mut t = self.d[i][j];
+                for k in 0..j {
+                    t -= l.d[i][k] * l.d[j][k];
+                }
+                l.d[i][j] = t / r;
+            }
+        }
+        l.finite()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    type M = Mat<8>;
+
+    #[test]
+    fn solve_recovers_a_known_solution() {
+        let a = M::from_fn(4, 4, |i, j| {
+            if i == j {
+                4.0
+            } else {
+                1.0 / (1.0 + (i + j) as f64)
+            }
+        })
+        .unwrap();
+        let x = M::from_fn(4, 2, |i, j| (i as f64) - 2.0 * (j as f64)).unwrap();
+        let b = a.mul(&x).unwrap();
+        let got = a.solve(&b).unwrap();
+        assert!(got.sub(&x).unwrap().max_abs() < 1e-12);
+    }
+
+    #[test]
+    fn singular_and_non_finite_are_errors_not_panics() {
+        let a = M::from_fn(3, 3, |i, j| (i * 3 + j) as f64).unwrap(); // rank 2
+        assert_eq!(a.inverse(), Err(Error::Singular));
+        let mut b = M::identity(3).unwrap();
+        b.set(1, 1, f64::NAN);
+        assert_eq!(b.inverse(), Err(Error::NonFinite));
+        assert_eq!(M::zeros(9, 1), Err(Error::BadDimensions));
+    }
+
+    #[test]
+    fn cholesky_factors_and_rejects_indefinite() {
+        let a = M::from_fn(3, 3, |i, j| {
+            [[4.0, 2.0, 0.4], [2.0, 5.0, 1.0], [0.4, 1.0, 3.0]][i][j]
+        })
+        .unwrap();
+        let l = a.cholesky().unwrap();
+        assert!(l.mul(&l.transpose()).unwrap().sub(&a).unwrap().max_abs() < 1e-12);
+        let mut bad = a;
+        bad.set(2, 2, -1.0);
+        assert_eq!(bad.cholesky(), Err(Error::NotPositiveDefinite));
+    }
+}

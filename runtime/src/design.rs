@@ -1,0 +1,215 @@
+//! The offline (and at-event) design of an intermittent controller: LQR, steady state, observer
+//! gain, hold (system-matched or tapping) and intermittent predictor, thesis §3.2 and §3.6.
+
+use crate::care::{care, care_warm, Riccati};
+use crate::dense::Mat;
+use crate::expm::{expm, gramian};
+use crate::{Error, Result};
+
+/// Which generalised hold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HoldSpec {
+    /// A_h = A − Bk, K_h = I (3.32)–(3.34).
+    SystemMatched,
+    /// Laguerre hold (3.35)–(3.40) with K_h from (3.41) (`full`) or (3.42).
+    Tapping {
+        /// Laguerre pole p.
+        pole: f64,
+        /// Functions per input N.
+        n: usize,
+        /// Horizon τ1, s.
+        horizon: f64,
+        /// Include the integral term of (3.41).
+        full: bool,
+    },
+}
+
+/// A linear design problem: ẋ = Ax + Bu, y = Cx, with LQR weights.
+#[derive(Clone, Copy, Debug)]
+pub struct Problem<const S: usize> {
+    /// A.
+    pub a: Mat<S>,
+    /// B.
+    pub b: Mat<S>,
+    /// C.
+    pub c: Mat<S>,
+    /// Q_c.
+    pub q: Mat<S>,
+    /// R_c.
+    pub r: Mat<S>,
+    /// The hold.
+    pub hold: HoldSpec,
+    /// Delay t_d, s.
+    pub delay: f64,
+}
+
+/// Everything the controller needs from one design.
+#[derive(Clone, Copy, Debug)]
+pub struct Design<const S: usize> {
+    /// Riccati solution and state feedback gain k (3.10)–(3.11).
+    pub lqr: Riccati<S>,
+    /// Steady state per reference: x_ss (n × p) and u_ss (m × p) of (3.6).
+    pub x_ss: Mat<S>,
+    /// Steady-state input.
+    pub u_ss: Mat<S>,
+    /// Hold matrix A_h (n_h × n_h).
+    pub a_h: Mat<S>,
+    /// Hold gain K_h (n_h × n): x_h(t_i) = K_h x_p.
+    pub k_h: Mat<S>,
+    /// Hold output: u = −hold_out · x_h (k for the SMH, ones per input for tapping).
+    pub hold_out: Mat<S>,
+    /// E = e^{A_ph t_d} (3.61), (n + n_h) square.
+    pub e: Mat<S>,
+}
+
+/// k and P of the LQR (3.9)–(3.11).
+pub fn lqr<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> Result<Riccati<S>> {
+    care(a, b, q, r)
+}
+
+/// Observer gain by LQR on the dual (3.12)–(3.15): L = P Cᵀ R_o⁻¹ with P from CARE(Aᵀ, Cᵀ, Q_o, R_o).
+pub fn observer_gain<const S: usize>(
+    a: &Mat<S>,
+    c: &Mat<S>,
+    q_o: &Mat<S>,
+    r_o: &Mat<S>,
+) -> Result<Mat<S>> {
+    let dual = care(&a.transpose(), &c.transpose(), q_o, r_o)?;
+    Ok(dual.k.transpose())
+}
+
+/// Steady state (3.5)–(3.8), MIMO form (4.11)–(4.13): [[A, B], [C, 0]] [X; U] = [0; I].
+/// Requires as many inputs as outputs.
+pub fn steady_state<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    c: &Mat<S>,
+) -> Result<(Mat<S>, Mat<S>)> {
+    let (n, m, p) = (a.rows(), b.cols(), c.rows());
+    if m != p {
+        return Err(Error::BadDimensions);
+    }
+    let mut big = Mat::<S>::zeros(n + m, n + m)?;
+    big.set_block(0, 0, a)?;
+    big.set_block(0, n, b)?;
+    big.set_block(n, 0, c)?;
+    let mut rhs = Mat::<S>::zeros(n + m, p)?;
+    rhs.set_block(n, 0, &Mat::identity(p)?)?;
+    let sol = big.solve(&rhs)?;
+    Ok((sol.block(0, 0, n, p)?, sol.block(n, 0, m, p)?))
+}
+
+/// The Laguerre matrix A_p of (3.39): −p on the diagonal, −2p below it.
+pub fn laguerre<const S: usize>(pole: f64, n: usize) -> Result<Mat<S>> {
+    Mat::from_fn(n, n, |i, j| {
+        if i == j {
+            -pole
+        } else if i > j {
+            -2.0 * pole
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The tapping hold for m inputs: A_h = blockdiag(A_p), hold output blockdiag(1ᵀ), and
+/// K_h = J_UU⁻¹ J_Ux (3.51) from J_XX of (3.49) (terminal cost) or with the integral of (3.41)
+/// added by a Van Loan block exponential (full cost).
+pub fn tapping<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    lqr: &Riccati<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    spec: HoldSpec,
+) -> Result<(Mat<S>, Mat<S>, Mat<S>)> {
+    let HoldSpec::Tapping {
+        pole,
+        n: nl,
+        horizon,
+        full,
+    } = spec
+    else {
+        return Err(Error::BadDimensions);
+    };
+    let (n, m) = (a.rows(), b.cols());
+    let nh = m * nl;
+    let ap = laguerre::<S>(pole, nl)?;
+    let mut a_h = Mat::<S>::zeros(nh, nh)?;
+    let mut out = Mat::<S>::zeros(m, nh)?;
+    for k in 0..m {
+        a_h.set_block(k * nl, k * nl, &ap)?;
+        for j in 0..nl {
+            out.set(k, k * nl + j, 1.0);
+        }
+    }
+    // A_xu = [[A, B·out], [0, A_h]] (3.44); P_xu = blockdiag(P, 0) (3.47).
+    let mut axu = Mat::<S>::zeros(n + nh, n + nh)?;
+    axu.set_block(0, 0, a)?;
+    axu.set_block(0, n, &b.mul(&out)?)?;
+    axu.set_block(n, n, &a_h)?;
+    let mut pxu = Mat::<S>::zeros(n + nh, n + nh)?;
+    pxu.set_block(0, 0, &lqr.p)?;
+    let e = expm(&axu.scale(horizon))?;
+    let mut jxx = e.transpose().mul(&pxu)?.mul(&e)?;
+    if full {
+        let mut qx = Mat::<S>::zeros(n + nh, n + nh)?;
+        qx.set_block(0, 0, q)?;
+        qx.set_block(n, n, &out.transpose().mul(r)?.mul(&out)?)?;
+        jxx = jxx.add(&gramian(&axu, &qx, horizon)?)?;
+    }
+    let juu = jxx.block(n, n, nh, nh)?;
+    let jux = jxx.block(n, 0, nh, n)?;
+    let k_h = juu.solve(&jux)?;
+    Ok((a_h, k_h, out))
+}
+
+/// E = e^{A_ph t_d} with A_ph = [[A, −B·hold_out], [0, A_h]] (3.57), (3.61).
+pub fn predictor<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    hold_out: &Mat<S>,
+    a_h: &Mat<S>,
+    delay: f64,
+) -> Result<Mat<S>> {
+    let (n, nh) = (a.rows(), a_h.rows());
+    let mut aph = Mat::<S>::zeros(n + nh, n + nh)?;
+    aph.set_block(0, 0, a)?;
+    aph.set_block(0, n, &b.mul(hold_out)?.scale(-1.0))?;
+    aph.set_block(n, n, a_h)?;
+    expm(&aph.scale(delay))
+}
+
+/// The whole design; with `warm` the Riccati equation starts from a previous P (at events).
+pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<Design<S>> {
+    let lqr = match warm {
+        Some(p0) => care_warm(&pr.a, &pr.b, &pr.q, &pr.r, p0)?,
+        None => care(&pr.a, &pr.b, &pr.q, &pr.r)?,
+    };
+    let (x_ss, u_ss) = steady_state(&pr.a, &pr.b, &pr.c)?;
+    let (a_h, k_h, hold_out) = match pr.hold {
+        HoldSpec::SystemMatched => {
+            let a_c = pr.a.sub(&pr.b.mul(&lqr.k)?)?;
+            (a_c, Mat::identity(pr.a.rows())?, lqr.k)
+        }
+        spec => tapping(&pr.a, &pr.b, &lqr, &pr.q, &pr.r, spec)?,
+    };
+    let e = predictor(&pr.a, &pr.b, &hold_out, &a_h, pr.delay)?;
+    Ok(Design {
+        lqr,
+        x_ss,
+        u_ss,
+        a_h,
+        k_h,
+        hold_out,
+        e,
+    })
+}
+
+impl<const S: usize> Design<S> {
+    /// E_pp and E_ph of (3.59)–(3.60).
+    pub fn e_blocks(&self) -> Result<(Mat<S>, Mat<S>)> {
+        let (n, nh) = (self.lqr.p.rows(), self.a_h.rows());
+        Ok((self.e.block(0, 0, n, n)?, self.e.block(0, n, n, nh)?))
+    }
+}

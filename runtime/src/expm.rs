@@ -1,0 +1,164 @@
+//! The matrix exponential by scaling and squaring with the [13/13] Padé approximant
+//! (Higham 2005), and the block exponentials built on it (Van Loan integrals, ZOH discretisation).
+
+use crate::dense::Mat;
+use crate::{Error, Result};
+
+const B: [f64; 14] = [
+    64764752532480000.0,
+    32382376266240000.0,
+    7771770303897600.0,
+    1187353796428800.0,
+    129060195264000.0,
+    10559470521600.0,
+    670442572800.0,
+    33522128640.0,
+    1323241920.0,
+    40840800.0,
+    960960.0,
+    16380.0,
+    182.0,
+    1.0,
+];
+const THETA_13: f64 = 5.371920351148152;
+/// Cap on the squarings: ‖A‖₁ up to θ₁₃·2⁶⁰.
+const MAX_SQUARINGS: i32 = 60;
+
+/// e^A.
+pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
+    let n = a.rows();
+    if a.cols() != n {
+        return Err(Error::BadDimensions);
+    }
+    let norm = a.norm1();
+    if !norm.is_finite() {
+        return Err(Error::NonFinite);
+    }
+    let mut s = 0;
+    if norm > THETA_13 {
+        s = libm::ceil(libm::log2(norm / THETA_13)) as i32;
+        if s > MAX_SQUARINGS {
+            return Err(Error::NonFinite);
+        }
+    }
+    let a = a.scale(libm::exp2(-f64::from(s)));
+    let id = Mat::<S>::identity(n)?;
+    let a2 = a.mul(&a)?;
+    let a4 = a2.mul(&a2)?;
+    let a6 = a4.mul(&a2)?;
+    let lin = |c: [f64; 4]| -> Result<Mat<S>> {
+        // c0·A6 + c1·A4 + c2·A2 + c3·I
+        a6.scale(c[0])
+            .add(&a4.scale(c[1]))?
+            .add(&a2.scale(c[2]))?
+            .add(&id.scale(c[3]))
+    };
+    let u_inner = a6
+        .mul(&lin([B[13], B[11], B[9], 0.0])?)?
+        .add(&lin([B[7], B[5], B[3], B[1]])?)?;
+    let u = a.mul(&u_inner)?;
+    let v = a6
+        .mul(&lin([B[12], B[10], B[8], 0.0])?)?
+        .add(&lin([B[6], B[4], B[2], B[0]])?)?;
+    let mut r = v.sub(&u)?.solve(&v.add(&u)?)?;
+    for _ in 0..s {
+        r = r.mul(&r)?;
+    }
+    r.finite()
+}
+
+/// (Φ, Γ) of the zero-order-hold discretisation: Φ = e^{Ah}, Γ = ∫₀ʰ e^{As} ds B, from one
+/// exponential of [[A, B], [0, 0]]·h.
+pub fn zoh<const S: usize>(a: &Mat<S>, b: &Mat<S>, h: f64) -> Result<(Mat<S>, Mat<S>)> {
+    let (n, m) = (a.rows(), b.cols());
+    let mut big = Mat::<S>::zeros(n + m, n + m)?;
+    big.set_block(0, 0, &a.scale(h))?;
+    big.set_block(0, n, &b.scale(h))?;
+    let e = expm(&big)?;
+    Ok((e.block(0, 0, n, n)?, e.block(0, n, n, m)?))
+}
+
+/// ∫₀ᵀ e^{Fᵀs} Q e^{Fs} ds by Van Loan's block exponential: with
+/// G = exp([[−Fᵀ, Q], [0, F]]·T), the integral is G₂₂ᵀ G₁₂.
+pub fn gramian<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result<Mat<S>> {
+    let n = f.rows();
+    let mut big = Mat::<S>::zeros(2 * n, 2 * n)?;
+    big.set_block(0, 0, &f.transpose().scale(-t))?;
+    big.set_block(0, n, &q.scale(t))?;
+    big.set_block(n, n, &f.scale(t))?;
+    let g = expm(&big)?;
+    let g12 = g.block(0, n, n, n)?;
+    let g22 = g.block(n, n, n, n)?;
+    Ok(g22.transpose().mul(&g12)?.symmetrize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    type M = Mat<16>;
+
+    fn m(rows: &[&[f64]]) -> M {
+        M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
+    }
+
+    #[test]
+    fn rotation_generator_gives_cos_sin() {
+        for t in [0.1, 1.0, 3.0, 40.0] {
+            let e = expm(&m(&[&[0.0, -t], &[t, 0.0]])).unwrap();
+            let want = m(&[
+                &[libm::cos(t), -libm::sin(t)],
+                &[libm::sin(t), libm::cos(t)],
+            ]);
+            assert!(
+                e.sub(&want).unwrap().max_abs() < 1e-12 * (1.0 + t),
+                "t = {t}"
+            );
+        }
+    }
+
+    #[test]
+    fn nilpotent_and_diagonal_closed_forms() {
+        // exp([[0,1,0],[0,0,1],[0,0,0]]) = [[1,1,1/2],[0,1,1],[0,0,1]]
+        let e = expm(&m(&[&[0.0, 1.0, 0.0], &[0.0, 0.0, 1.0], &[0.0, 0.0, 0.0]])).unwrap();
+        let want = m(&[&[1.0, 1.0, 0.5], &[0.0, 1.0, 1.0], &[0.0, 0.0, 1.0]]);
+        assert!(e.sub(&want).unwrap().max_abs() < 1e-15);
+        let e = expm(&m(&[&[-30.0, 0.0], &[0.0, 2.5]])).unwrap();
+        assert!((e.at(0, 0) - libm::exp(-30.0)).abs() < 1e-25);
+        assert!((e.at(1, 1) / libm::exp(2.5) - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn agrees_with_a_long_taylor_series() {
+        let a = m(&[&[-0.3, 1.2, 0.1], &[-0.7, 0.2, 0.5], &[0.05, -0.4, -1.1]]);
+        let mut term = M::identity(3).unwrap();
+        let mut sum = term;
+        for k in 1..40 {
+            term = term.mul(&a).unwrap().scale(1.0 / k as f64);
+            sum = sum.add(&term).unwrap();
+        }
+        assert!(expm(&a).unwrap().sub(&sum).unwrap().max_abs() < 1e-14);
+    }
+
+    #[test]
+    fn non_finite_input_is_reported() {
+        assert_eq!(expm(&m(&[&[f64::NAN]])), Err(Error::NonFinite));
+        assert_eq!(expm(&m(&[&[1e300]])), Err(Error::NonFinite));
+    }
+
+    #[test]
+    fn zoh_of_a_double_integrator() {
+        let h = 0.01;
+        let (phi, gamma) = zoh(&m(&[&[0.0, 1.0], &[0.0, 0.0]]), &m(&[&[0.0], &[1.0]]), h).unwrap();
+        assert!(phi.sub(&m(&[&[1.0, h], &[0.0, 1.0]])).unwrap().max_abs() < 1e-15);
+        assert!(gamma.sub(&m(&[&[h * h / 2.0], &[h]])).unwrap().max_abs() < 1e-15);
+    }
+
+    #[test]
+    fn van_loan_gramian_of_a_scalar() {
+        // ∫₀ᵀ e^{2as} q ds = q (e^{2aT} − 1)/(2a)
+        let (a, q, t) = (-1.7, 3.0, 0.8);
+        let g = gramian(&m(&[&[a]]), &m(&[&[q]]), t).unwrap();
+        let want = q * (libm::exp(2.0 * a * t) - 1.0) / (2.0 * a);
+        assert!((g.at(0, 0) - want).abs() < 1e-14);
+    }
+}
