@@ -79,24 +79,41 @@ pub fn observer_gain<const S: usize>(
 }
 
 /// Steady state (3.5)–(3.8), MIMO form (4.11)–(4.13): [[A, B], [C, 0]] [X; U] = [0; I].
-/// Requires as many inputs as outputs.
-pub fn steady_state<const S: usize>(
-    a: &Mat<S>,
-    b: &Mat<S>,
-    c: &Mat<S>,
-) -> Result<(Mat<S>, Mat<S>)> {
+/// With as many inputs as outputs the whole system is solved at once. A single-input plant with
+/// several outputs (the rotational pendulum tracks θ while α is regulated) gets one column per
+/// output from that output's row alone; an output that no constant input can hold (a singular
+/// system, such as α ≠ 0 for the pendulum) gets a zero column, so its reference is not followed.
+pub fn steady_state<const S: usize>(a: &Mat<S>, b: &Mat<S>, c: &Mat<S>) -> Result<(Mat<S>, Mat<S>)> {
     let (n, m, p) = (a.rows(), b.cols(), c.rows());
-    if m != p {
+    let solve = |c: &Mat<S>| -> Result<(Mat<S>, Mat<S>)> {
+        let k = c.rows();
+        let mut big = Mat::<S>::zeros(n + m, n + m)?;
+        big.set_block(0, 0, a)?;
+        big.set_block(0, n, b)?;
+        big.set_block(n, 0, c)?;
+        let mut rhs = Mat::<S>::zeros(n + m, k)?;
+        rhs.set_block(n, 0, &Mat::identity(k)?)?;
+        let sol = big.solve(&rhs)?;
+        Ok((sol.block(0, 0, n, k)?, sol.block(n, 0, m, k)?))
+    };
+    if m == p {
+        return solve(c);
+    }
+    if m != 1 {
         return Err(Error::BadDimensions);
     }
-    let mut big = Mat::<S>::zeros(n + m, n + m)?;
-    big.set_block(0, 0, a)?;
-    big.set_block(0, n, b)?;
-    big.set_block(n, 0, c)?;
-    let mut rhs = Mat::<S>::zeros(n + m, p)?;
-    rhs.set_block(n, 0, &Mat::identity(p)?)?;
-    let sol = big.solve(&rhs)?;
-    Ok((sol.block(0, 0, n, p)?, sol.block(n, 0, m, p)?))
+    let (mut xs, mut us) = (Mat::<S>::zeros(n, p)?, Mat::<S>::zeros(m, p)?);
+    for j in 0..p {
+        match solve(&c.block(j, 0, 1, n)?) {
+            Ok((x, u)) => {
+                xs.set_block(0, j, &x)?;
+                us.set_block(0, j, &u)?;
+            }
+            Err(Error::Singular) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((xs, us))
 }
 
 /// The Laguerre matrix A_p of (3.39): −p on the diagonal, −2p below it.
