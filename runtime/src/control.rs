@@ -1,1 +1,373 @@
-//! Controllers.
+//! The controllers, in discrete time at the sample period with a zero-order hold: continuous
+//! LQR with a predictor for the delay (CC, (3.8), (5.19)), and the intermittent controller with
+//! its time frames (3.25)–(3.29), generalised hold (3.30)–(3.31), intermittent predictor
+//! (3.52)–(3.61) and event trigger (3.62)–(3.65). No heap; every step is bounded.
+//!
+//! All states here are deviations x_w = x̂ − x_ss·w from the steady state of the reference w;
+//! the plant's equilibrium input u_eq is added to every command.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::dense::Mat;
+use crate::design::{design, Design, Problem};
+use crate::expm::{expm, zoh};
+use crate::{Error, Result};
+
+/// What the trigger compares (3.62)–(3.64).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Trigger {
+    /// e = x_p − x_w: the open-loop model prediction against the estimate (for the SMH).
+    PredictionError,
+    /// e = x_c − x_w with ẋ_c = A_c x_c (for the tapping hold).
+    ClosedLoopError,
+}
+
+/// Timing of the intermittent controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Timing {
+    /// Sample period h, s.
+    pub sample: f64,
+    /// Minimum open-loop interval Δmin, in samples (≥ 1).
+    pub min_steps: u32,
+    /// Threshold q; 0 gives clock-driven IC (an event every Δmin).
+    pub threshold: f64,
+    /// Delay t_d, in samples (at most the delay-line capacity `D`).
+    pub delay_steps: usize,
+    /// Which error triggers events.
+    pub trigger: Trigger,
+}
+
+/// The discrete-time matrices one design gives the controller (N states, M inputs, P
+/// references, H hold states).
+#[derive(Clone, Copy, Debug)]
+pub struct Matrices<const N: usize, const M: usize, const P: usize, const H: usize> {
+    /// State feedback gain k.
+    pub k: SMatrix<f64, M, N>,
+    /// Φ = e^{Ah}.
+    pub phi: SMatrix<f64, N, N>,
+    /// Γ = ∫ e^{As} ds B.
+    pub gamma: SMatrix<f64, N, M>,
+    /// Discrete closed loop Φ − Γk (the SMH's hold dynamics in discrete time).
+    pub phi_c: SMatrix<f64, N, N>,
+    /// Hold dynamics per sample.
+    pub phi_h: SMatrix<f64, H, H>,
+    /// Hold gain K_h.
+    pub k_h: SMatrix<f64, H, N>,
+    /// Hold output: u = −hold_out·x_h.
+    pub hold_out: SMatrix<f64, M, H>,
+    /// Discrete predictor over the delay: x_p = E_pp x_w + E_ph x_h.
+    pub e_pp: SMatrix<f64, N, N>,
+    /// Predictor hold block.
+    pub e_ph: SMatrix<f64, N, H>,
+    /// Steady state per reference.
+    pub x_ss: SMatrix<f64, N, P>,
+    /// Steady-state input per reference.
+    pub u_ss: SMatrix<f64, M, P>,
+    /// Riccati solution, kept for warm starts.
+    pub p: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N, M, P, H> {
+    /// Discretises a design: Φ, Γ by ZOH, the hold per sample (Φ − Γk for the system-matched
+    /// hold, so that SMH without disturbance reproduces discrete CC exactly; e^{A_h h} for the
+    /// tapping hold) and the predictor over `delay_steps` samples of the ZOH model.
+    pub fn from_design<const S: usize>(
+        d: &Design<S>,
+        a: &Mat<S>,
+        b: &Mat<S>,
+        sample: f64,
+        delay_steps: usize,
+        system_matched: bool,
+    ) -> Result<Self> {
+        let (phi, gamma) = zoh(a, b, sample)?;
+        let phi_c = phi.sub(&gamma.mul(&d.lqr.k)?)?;
+        let phi_h = if system_matched {
+            phi_c
+        } else {
+            expm(&d.a_h.scale(sample))?
+        };
+        let (n, nh) = (a.rows(), d.a_h.rows());
+        if n != N || nh != H || b.cols() != M || d.x_ss.cols() != P {
+            return Err(Error::BadDimensions);
+        }
+        // [x_p; x_h](k+1) = [[Φ, −Γ·hold_out], [0, Φ_h]] [x_p; x_h](k), raised to the delay.
+        let mut step = Mat::<S>::zeros(n + nh, n + nh)?;
+        step.set_block(0, 0, &phi)?;
+        step.set_block(0, n, &gamma.mul(&d.hold_out)?.scale(-1.0))?;
+        step.set_block(n, n, &phi_h)?;
+        let mut e = Mat::<S>::identity(n + nh)?;
+        for _ in 0..delay_steps {
+            e = step.mul(&e)?;
+        }
+        Ok(Matrices {
+            k: d.lqr.k.to_matrix()?,
+            phi: phi.to_matrix()?,
+            gamma: gamma.to_matrix()?,
+            phi_c: phi_c.to_matrix()?,
+            phi_h: phi_h.to_matrix()?,
+            k_h: d.k_h.to_matrix()?,
+            hold_out: d.hold_out.to_matrix()?,
+            e_pp: e.block(0, 0, n, n)?.to_matrix()?,
+            e_ph: e.block(0, n, n, nh)?.to_matrix()?,
+            x_ss: d.x_ss.to_matrix()?,
+            u_ss: d.u_ss.to_matrix()?,
+            p: d.lqr.p.to_matrix()?,
+        })
+    }
+}
+
+/// The result of one controller step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Output<const M: usize> {
+    /// The command to apply now.
+    pub u: SVector<f64, M>,
+    /// Whether an event happened at this sample.
+    pub event: bool,
+    /// The current open-loop interval τ (time since the last event), s.
+    pub open_loop_interval: f64,
+}
+
+/// The intermittent controller. `D` is the capacity of the delay line, in samples.
+#[derive(Clone, Copy, Debug)]
+pub struct Intermittent<
+    const N: usize,
+    const M: usize,
+    const P: usize,
+    const H: usize,
+    const D: usize,
+> {
+    /// The current design.
+    pub m: Matrices<N, M, P, H>,
+    /// Timing and trigger.
+    pub timing: Timing,
+    /// Trigger weight Q_t.
+    pub q_t: SMatrix<f64, N, N>,
+    /// The equilibrium input u_eq.
+    pub u_eq: SVector<f64, M>,
+    x_h: SVector<f64, H>,
+    x_pred: SVector<f64, N>,
+    x_cl: SVector<f64, N>,
+    steps_since_event: u32,
+    started: bool,
+    /// Delay line of hold states: `hold_line[(head + D − d) % D]` is x_h d samples ago.
+    hold_line: [SVector<f64, H>; D],
+    /// Delay line of commands (deviation from u_eq).
+    u_line: [SVector<f64, M>; D],
+    head: usize,
+    /// Number of events so far.
+    pub events: u64,
+}
+
+impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: usize>
+    Intermittent<N, M, P, H, D>
+{
+    /// A controller with no event yet (the first step is always an event).
+    pub fn new(
+        m: Matrices<N, M, P, H>,
+        timing: Timing,
+        q_t: SMatrix<f64, N, N>,
+        u_eq: SVector<f64, M>,
+    ) -> Result<Self> {
+        if timing.delay_steps > D || timing.min_steps == 0 || timing.threshold.is_nan() || timing.threshold < 0.0 {
+            return Err(Error::BadDimensions);
+        }
+        Ok(Intermittent {
+            m,
+            timing,
+            q_t,
+            u_eq,
+            x_h: SVector::zeros(),
+            x_pred: SVector::zeros(),
+            x_cl: SVector::zeros(),
+            steps_since_event: 0,
+            started: false,
+            hold_line: [SVector::zeros(); D],
+            u_line: [SVector::zeros(); D],
+            head: 0,
+            events: 0,
+        })
+    }
+
+    fn delayed_hold(&self) -> SVector<f64, H> {
+        let d = self.timing.delay_steps;
+        if d == 0 || D == 0 {
+            return self.x_h;
+        }
+        self.hold_line[(self.head + D - d) % D]
+    }
+
+    /// The trigger error e_x of (3.62) or (3.64) at the current sample.
+    pub fn error(&self, x_w: &SVector<f64, N>) -> SVector<f64, N> {
+        match self.timing.trigger {
+            Trigger::PredictionError => self.x_pred - x_w,
+            Trigger::ClosedLoopError => self.x_cl - x_w,
+        }
+    }
+
+    /// One sample: estimate x̂ and reference w in, command out. A non-finite estimate makes
+    /// the controller hold its open-loop trajectory (no event) — the hold is still defined.
+    pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
+        let x_w = x_hat - self.m.x_ss * w;
+        let usable = x_w.iter().all(|v| v.is_finite()) && w.iter().all(|v| v.is_finite());
+        let e = self.error(&x_w);
+        let big =
+            (e.transpose() * self.q_t * e)[0] >= self.timing.threshold * self.timing.threshold;
+        let event =
+            usable && (!self.started || (self.steps_since_event >= self.timing.min_steps && big));
+        if event {
+            // (3.59): predict t_d ahead from the hold state that drives the delayed input.
+            let x_p = self.m.e_pp * x_w + self.m.e_ph * self.delayed_hold();
+            self.x_h = self.m.k_h * x_p; // (3.33)–(3.34)
+            self.x_pred = x_w;
+            self.x_cl = x_w;
+            self.steps_since_event = 0;
+            self.started = true;
+            self.events += 1;
+        }
+        let w_term = if w.iter().all(|v| v.is_finite()) {
+            self.m.u_ss * w
+        } else {
+            SVector::zeros()
+        };
+        let u_now = -self.m.hold_out * self.x_h + w_term;
+        let (u_applied, xh_applied) = self.push(u_now);
+        let interval = f64::from(self.steps_since_event) * self.timing.sample;
+        // Advance to the next sample: hold, open-loop prediction and closed-loop reference.
+        self.x_pred = self.m.phi * self.x_pred - self.m.gamma * (self.m.hold_out * xh_applied);
+        self.x_cl = self.m.phi_c * self.x_cl;
+        self.x_h = self.m.phi_h * self.x_h;
+        self.steps_since_event = self.steps_since_event.saturating_add(1);
+        Output {
+            u: u_applied + self.u_eq,
+            event,
+            open_loop_interval: interval,
+        }
+    }
+
+    /// Pushes the new command and hold state into the delay lines and returns those `d`
+    /// samples old (before the lines fill, zero deviation: the equilibrium input).
+    fn push(&mut self, u_now: SVector<f64, M>) -> (SVector<f64, M>, SVector<f64, H>) {
+        let d = self.timing.delay_steps;
+        if d == 0 || D == 0 {
+            return (u_now, self.x_h);
+        }
+        let old = (self.head + D - d) % D;
+        let (u_old, xh_old) = (self.u_line[old], self.hold_line[old]);
+        self.u_line[self.head] = u_now;
+        self.hold_line[self.head] = self.x_h;
+        self.head = (self.head + 1) % D;
+        (u_old, xh_old)
+    }
+
+    /// Replaces the design (adaptive IC, at an event). The old one stays if `m` is `Err`.
+    pub fn set_design(&mut self, m: Result<Matrices<N, M, P, H>>) -> Result<()> {
+        self.m = m?;
+        Ok(())
+    }
+}
+
+/// Continuous (every-sample) LQR with a predictor over the delay: u = −k x_p + u_ss w, x_p the
+/// ZOH model's prediction t_d ahead from the commands already in the delay line.
+#[derive(Clone, Copy, Debug)]
+pub struct Continuous<const N: usize, const M: usize, const P: usize, const D: usize> {
+    /// Gains and discrete model (the hold fields are unused).
+    pub k: SMatrix<f64, M, N>,
+    /// Φ.
+    pub phi: SMatrix<f64, N, N>,
+    /// Γ.
+    pub gamma: SMatrix<f64, N, M>,
+    /// Steady state.
+    pub x_ss: SMatrix<f64, N, P>,
+    /// Steady-state input.
+    pub u_ss: SMatrix<f64, M, P>,
+    /// Delay in samples.
+    pub delay_steps: usize,
+    /// Equilibrium input.
+    pub u_eq: SVector<f64, M>,
+    line: [SVector<f64, M>; D],
+    head: usize,
+}
+
+impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<N, M, P, D> {
+    /// From the discrete matrices of a design.
+    pub fn new<const H: usize>(
+        m: &Matrices<N, M, P, H>,
+        delay_steps: usize,
+        u_eq: SVector<f64, M>,
+    ) -> Result<Self> {
+        if delay_steps > D {
+            return Err(Error::BadDimensions);
+        }
+        Ok(Continuous {
+            k: m.k,
+            phi: m.phi,
+            gamma: m.gamma,
+            x_ss: m.x_ss,
+            u_ss: m.u_ss,
+            delay_steps,
+            u_eq,
+            line: [SVector::zeros(); D],
+            head: 0,
+        })
+    }
+
+    /// Replaces the gains and model (adaptive CC redesigns every sample).
+    pub fn set_design<const H: usize>(&mut self, m: &Matrices<N, M, P, H>) {
+        self.k = m.k;
+        self.phi = m.phi;
+        self.gamma = m.gamma;
+        self.x_ss = m.x_ss;
+        self.u_ss = m.u_ss;
+    }
+
+    /// One sample.
+    pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
+        let d = self.delay_steps;
+        let mut x_p = x_hat - self.x_ss * w;
+        if !x_p.iter().all(|v| v.is_finite()) {
+            x_p = SVector::zeros();
+        }
+        // Commands issued in the last d samples reach the plant during the next d samples.
+        let uw = self.u_ss * w;
+        for j in 0..d {
+            let idx = (self.head + D - d + j) % D.max(1);
+            x_p = self.phi * x_p + self.gamma * (self.line[idx] - uw);
+        }
+        let u_now = -self.k * x_p + uw;
+        let u_applied = if d == 0 || D == 0 {
+            u_now
+        } else {
+            let old = (self.head + D - d) % D;
+            let out = self.line[old];
+            self.line[self.head] = u_now;
+            self.head = (self.head + 1) % D;
+            out
+        };
+        Output {
+            u: u_applied + self.u_eq,
+            event: true,
+            open_loop_interval: 0.0,
+        }
+    }
+}
+
+/// Redesign at an event (adaptive IC, §3.6.3): LQR warm-started from the previous P, steady
+/// state, hold and predictor for the new (A, B). On any failure the caller keeps the old design.
+pub fn redesign<const S: usize, const N: usize, const M: usize, const P: usize, const H: usize>(
+    problem: &Problem<S>,
+    previous: &Matrices<N, M, P, H>,
+    sample: f64,
+    delay_steps: usize,
+) -> Result<Matrices<N, M, P, H>> {
+    let p0 = Mat::<S>::from_matrix(&previous.p)?;
+    let d = design(problem, Some(&p0))?;
+    let system_matched = matches!(problem.hold, crate::design::HoldSpec::SystemMatched);
+    Matrices::from_design(
+        &d,
+        &problem.a,
+        &problem.b,
+        sample,
+        delay_steps,
+        system_matched,
+    )
+}

@@ -83,7 +83,11 @@ pub fn observer_gain<const S: usize>(
 /// several outputs (the rotational pendulum tracks θ while α is regulated) gets one column per
 /// output from that output's row alone; an output that no constant input can hold (a singular
 /// system, such as α ≠ 0 for the pendulum) gets a zero column, so its reference is not followed.
-pub fn steady_state<const S: usize>(a: &Mat<S>, b: &Mat<S>, c: &Mat<S>) -> Result<(Mat<S>, Mat<S>)> {
+pub fn steady_state<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    c: &Mat<S>,
+) -> Result<(Mat<S>, Mat<S>)> {
     let (n, m, p) = (a.rows(), b.cols(), c.rows());
     let solve = |c: &Mat<S>| -> Result<(Mat<S>, Mat<S>)> {
         let k = c.rows();

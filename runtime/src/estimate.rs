@@ -1,1 +1,374 @@
-//! Estimators.
+//! Estimators over a [`Model`]: linear Kalman (3.16)–(3.23), Luenberger (3.12)–(3.15), EKF
+//! (3.78)–(3.84) and UKF (3.85)–(3.99). Covariance updates are Joseph-form or symmetrised; a
+//! measurement with NaN/∞ is rejected without touching the state; estimated parameters are kept
+//! in their bounds; a step that produces a non-finite number is undone.
+
+use nalgebra::{SMatrix, SVector};
+
+/// A model for estimation: continuous dynamics ẋ = f(x, u) and outputs y = h(x).
+pub trait Model<const N: usize, const M: usize, const P: usize> {
+    /// ẋ = f(x, u).
+    fn f(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SVector<f64, N>;
+    /// y = h(x).
+    fn h(&self, x: &SVector<f64, N>) -> SVector<f64, P>;
+    /// ∂f/∂x; the default is a central finite difference (generated models supply the exact one).
+    fn f_x(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SMatrix<f64, N, N> {
+        let mut j = SMatrix::<f64, N, N>::zeros();
+        for k in 0..N {
+            let step = 1e-6 * (1.0 + libm::fabs(x[k]));
+            let (mut xp, mut xm) = (*x, *x);
+            xp[k] += step;
+            xm[k] -= step;
+            j.set_column(k, &((self.f(&xp, u) - self.f(&xm, u)) / (2.0 * step)));
+        }
+        j
+    }
+    /// ∂h/∂x; default by central differences.
+    fn h_x(&self, x: &SVector<f64, N>) -> SMatrix<f64, P, N> {
+        let mut j = SMatrix::<f64, P, N>::zeros();
+        for k in 0..N {
+            let step = 1e-6 * (1.0 + libm::fabs(x[k]));
+            let (mut xp, mut xm) = (*x, *x);
+            xp[k] += step;
+            xm[k] -= step;
+            j.set_column(k, &((self.h(&xp) - self.h(&xm)) / (2.0 * step)));
+        }
+        j
+    }
+    /// Open bounds for state `i` (estimated parameters); estimates are clamped inside.
+    fn bounds(&self, _i: usize) -> Option<(f64, f64)> {
+        None
+    }
+}
+
+/// What happened in an estimator step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Predicted and corrected.
+    Ok,
+    /// The measurement was not finite: prediction only.
+    MeasurementRejected,
+    /// The covariance lost positive definiteness and was repaired.
+    CovarianceRepaired,
+    /// The step produced a non-finite number; the previous estimate was kept.
+    NumericFailure,
+}
+
+/// One RK4 step of ẋ = f(x, u) over `h`, and its exact Jacobian ∂x⁺/∂x by the chain rule
+/// through the four stages.
+pub fn rk4_with_jacobian<const N: usize, const M: usize, const P: usize>(
+    model: &impl Model<N, M, P>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    h: f64,
+) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+    let id = SMatrix::<f64, N, N>::identity();
+    let k1 = model.f(x, u);
+    let j1 = model.f_x(x, u);
+    let x2 = x + k1 * (h / 2.0);
+    let k2 = model.f(&x2, u);
+    let j2 = model.f_x(&x2, u) * (id + j1 * (h / 2.0));
+    let x3 = x + k2 * (h / 2.0);
+    let k3 = model.f(&x3, u);
+    let j3 = model.f_x(&x3, u) * (id + j2 * (h / 2.0));
+    let x4 = x + k3 * h;
+    let k4 = model.f(&x4, u);
+    let j4 = model.f_x(&x4, u) * (id + j3 * h);
+    let next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    let jac = id + (j1 + j2 * 2.0 + j3 * 2.0 + j4) * (h / 6.0);
+    (next, jac)
+}
+
+/// One RK4 step without the Jacobian.
+pub fn rk4<const N: usize, const M: usize, const P: usize>(
+    model: &impl Model<N, M, P>,
+    x: &SVector<f64, N>,
+    u: &SVector<f64, M>,
+    h: f64,
+) -> SVector<f64, N> {
+    let k1 = model.f(x, u);
+    let k2 = model.f(&(x + k1 * (h / 2.0)), u);
+    let k3 = model.f(&(x + k2 * (h / 2.0)), u);
+    let k4 = model.f(&(x + k3 * h), u);
+    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+}
+
+fn finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+    (p + p.transpose()) * 0.5
+}
+
+/// A covariance's Cholesky factor, repairing it when it is no longer positive definite: first
+/// with a small diagonal jitter, then by resetting to the absolute diagonal.
+fn chol_repaired<const N: usize>(p: &mut SMatrix<f64, N, N>) -> Option<(SMatrix<f64, N, N>, bool)> {
+    if let Some(c) = nalgebra::Cholesky::new(*p) {
+        return Some((c.l(), false));
+    }
+    let scale = p
+        .diagonal()
+        .iter()
+        .fold(0.0f64, |a, x| a.max(libm::fabs(*x)))
+        .max(1e-12);
+    let jittered = *p + SMatrix::<f64, N, N>::identity() * (1e-9 * scale);
+    if let Some(c) = nalgebra::Cholesky::new(jittered) {
+        *p = jittered;
+        return Some((c.l(), true));
+    }
+    let reset =
+        SMatrix::<f64, N, N>::from_diagonal(&p.diagonal().map(|d| libm::fabs(d).max(1e-12)));
+    *p = reset;
+    nalgebra::Cholesky::new(reset).map(|c| (c.l(), true))
+}
+
+/// The common state of the Kalman-type filters.
+#[derive(Clone, Copy, Debug)]
+pub struct Filter<const N: usize, const P: usize> {
+    /// Estimate x̂.
+    pub x: SVector<f64, N>,
+    /// Covariance P.
+    pub p: SMatrix<f64, N, N>,
+    /// Process noise Q (per step).
+    pub q: SMatrix<f64, N, N>,
+    /// Measurement noise R.
+    pub r: SMatrix<f64, P, P>,
+}
+
+impl<const N: usize, const P: usize> Filter<N, P> {
+    fn clamp<const M: usize>(&mut self, model: &impl Model<N, M, P>) {
+        for i in 0..N {
+            if let Some((lo, hi)) = model.bounds(i) {
+                let eps = 1e-9 * (hi - lo);
+                self.x[i] = self.x[i].clamp(lo + eps, hi - eps);
+            }
+        }
+    }
+
+    /// The measurement update with gain from S = H P Hᵀ + R, Joseph form.
+    fn correct(&mut self, h_x: &SMatrix<f64, P, N>, innovation: &SVector<f64, P>) -> bool {
+        let s = h_x * self.p * h_x.transpose() + self.r;
+        let Some(s_inv) = nalgebra::Cholesky::new(symmetrize(&s)).map(|c| c.inverse()) else {
+            return false;
+        };
+        let k = self.p * h_x.transpose() * s_inv;
+        let ikh = SMatrix::<f64, N, N>::identity() - k * h_x;
+        self.x += k * innovation;
+        self.p = symmetrize(&(ikh * self.p * ikh.transpose() + k * self.r * k.transpose()));
+        true
+    }
+
+    /// EKF step: RK4 prediction with its exact Jacobian, P⁻ = F P Fᵀ + Q, Joseph update.
+    pub fn ekf_step<const M: usize>(
+        &mut self,
+        model: &impl Model<N, M, P>,
+        u: &SVector<f64, M>,
+        y: &SVector<f64, P>,
+        h: f64,
+    ) -> Status {
+        let saved = *self;
+        let (x_pred, f) = rk4_with_jacobian(model, &self.x, u, h);
+        self.x = x_pred;
+        self.p = symmetrize(&(f * self.p * f.transpose() + self.q));
+        let mut status = Status::Ok;
+        if finite(y) {
+            let innovation = y - model.h(&self.x);
+            if !self.correct(&model.h_x(&self.x), &innovation) {
+                status = Status::CovarianceRepaired;
+                let _ = chol_repaired(&mut self.p);
+            }
+        } else {
+            status = Status::MeasurementRejected;
+        }
+        self.clamp(model);
+        self.finish(saved, status)
+    }
+
+    fn finish(&mut self, saved: Self, status: Status) -> Status {
+        if finite(&self.x) && finite(&self.p) {
+            status
+        } else {
+            *self = saved;
+            Status::NumericFailure
+        }
+    }
+
+    /// UKF step (3.85)–(3.99) with spread α, prior β and scaling κ.
+    pub fn ukf_step<const M: usize>(
+        &mut self,
+        model: &impl Model<N, M, P>,
+        u: &SVector<f64, M>,
+        y: &SVector<f64, P>,
+        h: f64,
+        ukf: &Ukf,
+    ) -> Status {
+        let saved = *self;
+        let mut status = Status::Ok;
+        let (wm0, wc0, wi, gamma) = ukf.weights(N);
+        // Prediction through the dynamics.
+        let Some((l, repaired)) = chol_repaired(&mut self.p) else {
+            return Status::NumericFailure;
+        };
+        if repaired {
+            status = Status::CovarianceRepaired;
+        }
+        let center = rk4(model, &self.x, u, h);
+        let mut plus = [SVector::<f64, N>::zeros(); N];
+        let mut minus = [SVector::<f64, N>::zeros(); N];
+        for k in 0..N {
+            let d = l.column(k) * gamma;
+            plus[k] = rk4(model, &(self.x + d), u, h);
+            minus[k] = rk4(model, &(self.x - d), u, h);
+        }
+        // Mean relative to the centre point, for accuracy when wm0 is large and negative.
+        let mut dmean = SVector::<f64, N>::zeros();
+        for k in 0..N {
+            dmean += (plus[k] - center) * wi + (minus[k] - center) * wi;
+        }
+        let mean = center + dmean;
+        let mut p = self.q + (center - mean) * (center - mean).transpose() * wc0;
+        for k in 0..N {
+            let (a, b) = (plus[k] - mean, minus[k] - mean);
+            p += (a * a.transpose() + b * b.transpose()) * wi;
+        }
+        let _ = wm0;
+        self.x = mean;
+        self.p = symmetrize(&p);
+        if !finite(y) {
+            self.clamp(model);
+            return self.finish(saved, Status::MeasurementRejected);
+        }
+        // Correction from sigma points redrawn around the prediction.
+        let Some((l, repaired)) = chol_repaired(&mut self.p) else {
+            *self = saved;
+            return Status::NumericFailure;
+        };
+        if repaired {
+            status = Status::CovarianceRepaired;
+        }
+        let yc = model.h(&self.x);
+        let mut yp = [SVector::<f64, P>::zeros(); N];
+        let mut ym = [SVector::<f64, P>::zeros(); N];
+        let mut dx = [SVector::<f64, N>::zeros(); N];
+        let mut dy = SVector::<f64, P>::zeros();
+        for k in 0..N {
+            dx[k] = l.column(k) * gamma;
+            yp[k] = model.h(&(self.x + dx[k]));
+            ym[k] = model.h(&(self.x - dx[k]));
+            dy += (yp[k] - yc) * wi + (ym[k] - yc) * wi;
+        }
+        let ymean = yc + dy;
+        let mut pyy = self.r + (yc - ymean) * (yc - ymean).transpose() * wc0;
+        let mut pxy = SMatrix::<f64, N, P>::zeros();
+        for k in 0..N {
+            let (a, b) = (yp[k] - ymean, ym[k] - ymean);
+            pyy += (a * a.transpose() + b * b.transpose()) * wi;
+            pxy += (dx[k] * a.transpose() - dx[k] * b.transpose()) * wi;
+        }
+        let Some(pyy_inv) = nalgebra::Cholesky::new(symmetrize(&pyy)).map(|c| c.inverse()) else {
+            *self = saved;
+            return Status::NumericFailure;
+        };
+        let k = pxy * pyy_inv;
+        self.x += k * (y - ymean);
+        self.p = symmetrize(&(self.p - k * pyy * k.transpose()));
+        self.clamp(model);
+        self.finish(saved, status)
+    }
+}
+
+/// UKF parameters (α, β, κ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ukf {
+    /// Spread α.
+    pub alpha: f64,
+    /// Prior β (2 for Gaussians).
+    pub beta: f64,
+    /// Secondary scaling κ.
+    pub kappa: f64,
+}
+
+impl Ukf {
+    /// (W_m0, W_c0, W_i, γ = √(n + λ)) with λ = α²(n + κ) − n.
+    pub fn weights(&self, n: usize) -> (f64, f64, f64, f64) {
+        let n = n as f64;
+        let lambda = self.alpha * self.alpha * (n + self.kappa) - n;
+        let wm0 = lambda / (n + lambda);
+        let wc0 = wm0 + 1.0 - self.alpha * self.alpha + self.beta;
+        let wi = 1.0 / (2.0 * (n + lambda));
+        (wm0, wc0, wi, libm::sqrt(n + lambda))
+    }
+}
+
+/// A discrete linear model x⁺ = Φx + Γu, y = Cx, for the linear Kalman filter.
+#[derive(Clone, Copy, Debug)]
+pub struct Linear<const N: usize, const M: usize, const P: usize> {
+    /// Φ.
+    pub phi: SMatrix<f64, N, N>,
+    /// Γ.
+    pub gamma: SMatrix<f64, N, M>,
+    /// C.
+    pub c: SMatrix<f64, P, N>,
+}
+
+impl<const N: usize, const P: usize> Filter<N, P> {
+    /// Linear Kalman step (3.18)–(3.22), Joseph-form update.
+    pub fn kalman_step<const M: usize>(
+        &mut self,
+        model: &Linear<N, M, P>,
+        u: &SVector<f64, M>,
+        y: &SVector<f64, P>,
+    ) -> Status {
+        let saved = *self;
+        self.x = model.phi * self.x + model.gamma * u;
+        self.p = symmetrize(&(model.phi * self.p * model.phi.transpose() + self.q));
+        if !finite(y) {
+            return self.finish(saved, Status::MeasurementRejected);
+        }
+        let innovation = y - model.c * self.x;
+        let status = if self.correct(&model.c, &innovation) {
+            Status::Ok
+        } else {
+            Status::CovarianceRepaired
+        };
+        self.finish(saved, status)
+    }
+}
+
+/// A Luenberger observer discretised exactly under ZOH:
+/// x̂⁺ = Φ_o x̂ + Γ_u u + Γ_y y with Φ_o = e^{(A − LC)h}.
+#[derive(Clone, Copy, Debug)]
+pub struct Luenberger<const N: usize, const M: usize, const P: usize> {
+    /// Estimate.
+    pub x: SVector<f64, N>,
+    /// Φ_o.
+    pub phi: SMatrix<f64, N, N>,
+    /// Input gain.
+    pub gamma_u: SMatrix<f64, N, M>,
+    /// Output gain.
+    pub gamma_y: SMatrix<f64, N, P>,
+}
+
+impl<const N: usize, const M: usize, const P: usize> Luenberger<N, M, P> {
+    /// One step; a non-finite measurement is replaced by the observer's own output prediction.
+    pub fn step(
+        &mut self,
+        u: &SVector<f64, M>,
+        y: &SVector<f64, P>,
+        c: &SMatrix<f64, P, N>,
+    ) -> Status {
+        let (y, status) = if finite(y) {
+            (*y, Status::Ok)
+        } else {
+            (c * self.x, Status::MeasurementRejected)
+        };
+        let next = self.phi * self.x + self.gamma_u * u + self.gamma_y * y;
+        if finite(&next) {
+            self.x = next;
+            status
+        } else {
+            Status::NumericFailure
+        }
+    }
+}
