@@ -168,7 +168,11 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         q_t: SMatrix<f64, N, N>,
         u_eq: SVector<f64, M>,
     ) -> Result<Self> {
-        if timing.delay_steps > D || timing.min_steps == 0 || timing.threshold.is_nan() || timing.threshold < 0.0 {
+        if timing.delay_steps > D
+            || timing.min_steps == 0
+            || timing.threshold.is_nan()
+            || timing.threshold < 0.0
+        {
             return Err(Error::BadDimensions);
         }
         Ok(Intermittent {
