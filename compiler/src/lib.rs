@@ -7,6 +7,7 @@
 #![deny(missing_docs)]
 
 pub mod check;
+pub mod codegen;
 pub mod design;
 pub mod diag;
 pub mod ir;

@@ -49,6 +49,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Generate the controller crate: a no_std, allocation-free Rust crate with the model's
+    /// equations, Jacobians, augmented estimation models and design constants.
+    #[command(
+        after_help = "Example:\n  icc build models/rotpen.icm            # writes generated/rotpen\n  icc build models/rotpen.icm -o /tmp/rotpen"
+    )]
+    Build {
+        /// The .icm file.
+        file: PathBuf,
+        /// Output directory (default: generated/<plant>).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
     /// The offline design of a controller: k, x_ss, u_ss, observer/Kalman gain L, A_h, K_h,
     /// E_pp, E_ph and the closed-loop poles, computed with the runtime's routines.
     #[command(
@@ -119,6 +131,41 @@ fn run(cli: Cli) -> u8 {
             } else {
                 print!("{}", r.text());
             }
+            0
+        }
+        Command::Build { file, out } => {
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let Some(plant) = icc::codegen::main_plant(&model) else {
+                eprintln!(
+                    "error: {} defines no plant to generate code for",
+                    file.display()
+                );
+                return USER_ERROR;
+            };
+            let dir =
+                out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
+            if let Err(e) = std::fs::create_dir_all(&dir) {
+                eprintln!("error: cannot create {}: {e}", dir.display());
+                return USER_ERROR;
+            }
+            let runtime = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
+            let rel = icc::codegen::relative_path(&dir, &runtime);
+            let generated = match icc::codegen::generate(&model, &file, &rel) {
+                Ok(g) => g,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return INTERNAL_ERROR;
+                }
+            };
+            if let Err(e) = icc::codegen::write(&generated, &dir) {
+                eprintln!("error: cannot write {}: {e}", dir.display());
+                return USER_ERROR;
+            }
+            println!("wrote {} to {}", generated.package, dir.display());
             0
         }
         Command::Design {

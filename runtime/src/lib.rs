@@ -12,6 +12,9 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub use libm;
+pub use nalgebra;
+
 pub mod care;
 pub mod control;
 pub mod dense;

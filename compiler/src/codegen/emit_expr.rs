@@ -1,0 +1,200 @@
+//! Straight-line Rust from symbolic expressions: shared subexpressions become `let` bindings
+//! (the CSE schedule), integer powers become products, structural zeros are never computed.
+
+use std::collections::HashMap;
+
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::sym::{schedule, Func, Graph, Id, Node, Var};
+
+/// Turns a symbol into the expression that reads it (`x[2]`, `u[0]`, `p.m_p`).
+pub type Leaf<'a> = &'a dyn Fn(Var) -> TokenStream;
+
+/// A number literal; negative numbers are parenthesised.
+pub fn number(v: f64) -> TokenStream {
+    let lit = Literal::f64_unsuffixed(v.abs());
+    if v < 0.0 || (v == 0.0 && v.is_sign_negative()) {
+        quote!((-#lit))
+    } else {
+        quote!(#lit)
+    }
+}
+
+/// `(a * b * c)`.
+fn product(items: &[TokenStream]) -> TokenStream {
+    let mut it = items.iter();
+    let Some(first) = it.next() else {
+        return quote!(1.0);
+    };
+    let mut out = first.clone();
+    for x in it {
+        out = quote!(#out * #x);
+    }
+    quote!((#out))
+}
+
+struct Emitter<'a> {
+    graph: &'a Graph,
+    leaf: Leaf<'a>,
+    temps: HashMap<Id, proc_macro2::Ident>,
+}
+
+impl Emitter<'_> {
+    fn expr(&self, id: Id) -> TokenStream {
+        if let Some(t) = self.temps.get(&id) {
+            return quote!(#t);
+        }
+        self.build(id)
+    }
+
+    /// The expression of a node, its children through `expr`.
+    fn build(&self, id: Id) -> TokenStream {
+        let g = self.graph;
+        match g.node(id) {
+            Node::Num(bits) => number(f64::from_bits(*bits)),
+            Node::Var(v) => (self.leaf)(*v),
+            Node::Add(ts) => {
+                let mut out = TokenStream::new();
+                for (k, &t) in ts.iter().enumerate() {
+                    match self.negated(t) {
+                        Some(body) if k > 0 => out.extend(quote!(- #body)),
+                        _ => {
+                            let e = self.expr(t);
+                            if k == 0 {
+                                out.extend(e);
+                            } else {
+                                out.extend(quote!(+ #e));
+                            }
+                        }
+                    }
+                }
+                quote!((#out))
+            }
+            Node::Mul(fs) => {
+                let (mut num, mut den) = (Vec::new(), Vec::new());
+                for &f in fs.iter() {
+                    match g.node(f) {
+                        Node::Pow(..) if self.temps.contains_key(&f) => num.push(self.expr(f)),
+                        Node::Pow(b, e)
+                            if g.as_num(*e).is_some_and(|k| k < 0.0 && k.fract() == 0.0) =>
+                        {
+                            let k = -g.as_num(*e).unwrap_or(-1.0);
+                            den.push(self.int_pow(*b, k));
+                        }
+                        _ => num.push(self.expr(f)),
+                    }
+                }
+                let num = if num.is_empty() {
+                    quote!(1.0)
+                } else {
+                    product(&num)
+                };
+                if den.is_empty() {
+                    quote!((#num))
+                } else {
+                    {
+                        let den = product(&den);
+                        quote!((#num / #den))
+                    }
+                }
+            }
+            Node::Pow(b, e) => match g.as_num(*e) {
+                Some(k) if k.fract() == 0.0 && k.abs() <= 4.0 => {
+                    if k < 0.0 {
+                        let d = self.int_pow(*b, -k);
+                        quote!((1.0 / #d))
+                    } else {
+                        self.int_pow(*b, k)
+                    }
+                }
+                Some(0.5) => {
+                    let b = self.expr(*b);
+                    quote!(ic_runtime::libm::sqrt(#b))
+                }
+                _ => {
+                    let (b, e) = (self.expr(*b), self.expr(*e));
+                    quote!(ic_runtime::libm::pow(#b, #e))
+                }
+            },
+            Node::Call(f, x) => {
+                let x = self.expr(*x);
+                let name = format_ident!(
+                    "{}",
+                    match f {
+                        Func::Sin => "sin",
+                        Func::Cos => "cos",
+                        Func::Tan => "tan",
+                        Func::Exp => "exp",
+                        Func::Log => "log",
+                        Func::Sqrt => "sqrt",
+                        Func::Abs => "fabs",
+                    }
+                );
+                quote!(ic_runtime::libm::#name(#x))
+            }
+        }
+    }
+
+    /// b^k for a positive integer k as a product (the base is a temporary or a leaf).
+    fn int_pow(&self, b: Id, k: f64) -> TokenStream {
+        let base = self.expr(b);
+        let parts: Vec<TokenStream> = (0..k as usize).map(|_| base.clone()).collect();
+        product(&parts)
+    }
+
+    /// If `t` is −1 · rest, the expression of rest.
+    fn negated(&self, t: Id) -> Option<TokenStream> {
+        if self.temps.contains_key(&t) {
+            return None;
+        }
+        let Node::Mul(fs) = self.graph.node(t) else {
+            return None;
+        };
+        if !self.graph.is_num(fs[0], -1.0) {
+            return None;
+        }
+        let rest: Vec<TokenStream> = fs[1..].iter().map(|&f| self.expr(f)).collect();
+        Some(product(&rest))
+    }
+}
+
+/// `let` bindings for the shared subexpressions of `roots`, and one expression per root.
+pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let plan = schedule(graph, roots);
+    let mut em = Emitter {
+        graph,
+        leaf,
+        temps: HashMap::new(),
+    };
+    // Bases of small integer powers are bound too, so that x^2 → t * t evaluates x once.
+    let mut bind: Vec<Id> = plan
+        .steps
+        .iter()
+        .filter(|s| s.shared)
+        .map(|s| s.id)
+        .collect();
+    for s in &plan.steps {
+        if let Node::Pow(b, e) = graph.node(s.id) {
+            let leafish = matches!(graph.node(*b), Node::Var(_) | Node::Num(_));
+            if !leafish
+                && graph
+                    .as_num(*e)
+                    .is_some_and(|k| k.fract() == 0.0 && k.abs() <= 4.0)
+            {
+                bind.push(*b);
+            }
+        }
+    }
+    bind.sort_unstable();
+    bind.dedup();
+    let mut lets = Vec::new();
+    for (k, id) in bind.into_iter().enumerate() {
+        let e = em.build(id);
+        let name = format_ident!("t{}", k);
+        lets.push(quote!(let #name = #e;));
+        em.temps.insert(id, name);
+    }
+    let exprs = roots.iter().map(|&r| em.expr(r)).collect();
+    (lets, exprs)
+}

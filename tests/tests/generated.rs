@@ -1,0 +1,259 @@
+//! The generated crates against the compiler's own evaluation of the IR (the oracle), the
+//! checked-in copies against a fresh regeneration, and the generated EKF model against the
+//! runtime's generic one with finite-difference Jacobians.
+
+use std::path::Path;
+
+use icc::mechanics::derive;
+use icc::sym::{Values, Var};
+
+fn model(name: &str) -> icc::ir::Model {
+    icc::load(Path::new(&format!("../models/{name}.icm")))
+        .1
+        .expect("valid model")
+}
+
+fn points(seed: u64, count: usize, dims: usize) -> Vec<Vec<f64>> {
+    let mut s = seed;
+    (0..count)
+        .map(|_| {
+            (0..dims)
+                .map(|_| {
+                    s = s
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * (1.0 + b.abs())
+}
+
+#[test]
+fn checked_in_crates_are_up_to_date() {
+    for name in ["rotpen", "standing", "tulip"] {
+        let m = model(name);
+        let dir = Path::new("../generated").join(name);
+        let rel = icc::codegen::relative_path(&dir, Path::new("../runtime"));
+        let fresh = icc::codegen::generate(&m, Path::new(&format!("models/{name}.icm")), &rel)
+            .expect("generates");
+        let again = icc::codegen::generate(&m, Path::new(&format!("models/{name}.icm")), &rel)
+            .expect("generates");
+        assert_eq!(fresh, again, "generation is deterministic");
+        for (file, text) in &fresh.files {
+            let on_disk = std::fs::read_to_string(dir.join(file)).unwrap_or_default();
+            assert!(
+                on_disk == *text,
+                "generated/{name}/{} is stale: run `cargo run -p icc -- build models/{name}.icm`",
+                file.display()
+            );
+        }
+        assert!(fresh.files.iter().any(|(_, t)| t.contains("#![no_std]")));
+    }
+}
+
+#[test]
+fn rotpen_functions_match_the_oracle() {
+    use icc_gen_rotpen as g;
+    let m = model("rotpen");
+    let plant = m.plant("rotpen").unwrap();
+    let mut d = derive(plant);
+    let n = 4;
+    let xs: Vec<Var> = (0..n as u32).map(Var::State).collect();
+    let f = d.f.clone().unwrap();
+    let fx = d.graph.jacobian(&f, &xs);
+    for (set, p) in [
+        (None, g::Params::NOMINAL),
+        (Some("realtime"), g::Params::REALTIME),
+    ] {
+        let phi = plant.param_values(set);
+        assert_eq!(p.to_array().to_vec(), phi);
+        for pt in points(1, 300, 5) {
+            let x = [pt[0], pt[1] * 3.0, pt[2] * 5.0, pt[3] * 5.0];
+            let u = [pt[4]];
+            let oracle = d.eval_f(&x, &u, &phi);
+            let got = g::f(&x, &u, &p);
+            for i in 0..n {
+                assert!(
+                    close(got[i], oracle[i]),
+                    "f[{i}] at {x:?}: {} vs {}",
+                    got[i],
+                    oracle[i]
+                );
+            }
+            let values = Values {
+                params: phi.clone(),
+                states: x.to_vec(),
+                inputs: u.to_vec(),
+                ..Values::default()
+            };
+            let jac = g::f_x(&x, &u, &p);
+            for i in 0..n {
+                for j in 0..n {
+                    assert!(
+                        close(jac[i][j], d.graph.eval(fx[i][j], &values)),
+                        "f_x[{i}][{j}]"
+                    );
+                }
+            }
+        }
+        let lin = icc::design::linearize(plant, &mut d, &phi);
+        let a = g::a_matrix(&p);
+        for i in 0..n {
+            for j in 0..n {
+                assert!(close(a[i][j], lin.a[i][j]), "A[{i}][{j}]");
+            }
+        }
+    }
+}
+
+#[test]
+fn rotpen_augmented_models_match_the_oracle() {
+    use icc_gen_rotpen as g;
+    let m = model("rotpen");
+    for (name, f_aug, f_aug_x) in [
+        (
+            "smh_ukf",
+            g::smh_ukf::f_aug as fn(&[f64; 6], &[f64; 1], &g::Params) -> [f64; 6],
+            g::smh_ukf::f_aug_x as fn(&[f64; 6], &[f64; 1], &g::Params) -> [[f64; 6]; 6],
+        ),
+        ("cc_ekf", g::cc_ekf::f_aug, g::cc_ekf::f_aug_x),
+    ] {
+        let c = m.controller(name).unwrap();
+        let plant = &m.plants[c.plant];
+        let mut d = derive(plant);
+        let aug = icc::design::augment(&mut d, c.estimator.as_ref().unwrap(), &c.params).unwrap();
+        for pt in points(2, 300, 7) {
+            let x = [
+                pt[0],
+                pt[1],
+                pt[2] * 4.0,
+                pt[3] * 4.0,
+                0.2 + pt[4].abs(),
+                0.2 + pt[5].abs(),
+            ];
+            let u = [pt[6]];
+            let values = Values {
+                params: c.params.clone(),
+                states: x.to_vec(),
+                inputs: u.to_vec(),
+                ..Values::default()
+            };
+            let got = f_aug(
+                &x,
+                &u,
+                &g::Params::from_array(&c.params.clone().try_into().unwrap()),
+            );
+            let jac = f_aug_x(
+                &x,
+                &u,
+                &g::Params::from_array(&c.params.clone().try_into().unwrap()),
+            );
+            for i in 0..6 {
+                assert!(
+                    close(got[i], d.graph.eval(aug.f[i], &values)),
+                    "{name} f_aug[{i}]"
+                );
+                for j in 0..6 {
+                    assert!(
+                        close(jac[i][j], d.graph.eval(aug.f_x[i][j], &values)),
+                        "{name} f_aug_x[{i}][{j}]"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn standing_and_tulip_match_the_oracle() {
+    let m = model("standing");
+    let plant = m.plant("standing").unwrap();
+    let mut d = derive(plant);
+    let phi = plant.param_values(None);
+    let lin = icc::design::linearize(plant, &mut d, &phi);
+    let a = icc_gen_standing::a_matrix(&icc_gen_standing::Params::NOMINAL);
+    for i in 0..4 {
+        for j in 0..4 {
+            assert!(close(a[i][j], lin.a[i][j]));
+        }
+    }
+    let m = model("tulip");
+    let plant = m.plant("tulip").unwrap();
+    let d = derive(plant);
+    let phi = plant.param_values(None);
+    for pt in points(3, 100, 9) {
+        let x = [pt[0] * 0.5, pt[1] * 0.5, pt[2] * 0.5, pt[3], pt[4], pt[5]];
+        let u = [pt[6] * 10.0, pt[7] * 10.0, pt[8] * 10.0];
+        let oracle = d.eval_f(&x, &u, &phi);
+        let got = icc_gen_tulip::f(&x, &u, &icc_gen_tulip::Params::NOMINAL);
+        for i in 0..6 {
+            assert!(
+                (got[i] - oracle[i]).abs() <= 1e-10 * (1.0 + oracle[i].abs()),
+                "tulip f[{i}]: {} vs {}",
+                got[i],
+                oracle[i]
+            );
+        }
+    }
+    // u_eq compensates gravity at the upright pose.
+    let f = icc_gen_tulip::f(
+        &icc_gen_tulip::X_EQ,
+        &icc_gen_tulip::U_EQ,
+        &icc_gen_tulip::Params::NOMINAL,
+    );
+    assert!(f.iter().all(|v| v.abs() < 1e-12), "{f:?}");
+}
+
+/// The generated model with the runtime's finite-difference Jacobians instead of the exact ones.
+struct FiniteDifference(icc_gen_rotpen::smh_ekf::Model);
+impl ic_runtime::estimate::Model<6, 1, 2> for FiniteDifference {
+    fn f(
+        &self,
+        x: &nalgebra::SVector<f64, 6>,
+        u: &nalgebra::SVector<f64, 1>,
+    ) -> nalgebra::SVector<f64, 6> {
+        self.0.f(x, u)
+    }
+    fn h(&self, x: &nalgebra::SVector<f64, 6>) -> nalgebra::SVector<f64, 2> {
+        self.0.h(x)
+    }
+}
+
+#[test]
+fn generated_ekf_agrees_with_the_generic_finite_difference_ekf() {
+    use ic_runtime::estimate::{Filter, Model};
+    use icc_gen_rotpen::smh_ekf as c;
+    let exact = c::Model {
+        params: c::DESIGN_PARAMS,
+    };
+    let generic = FiniteDifference(exact);
+    let mat = |m: [[f64; 6]; 6]| nalgebra::SMatrix::<f64, 6, 6>::from_fn(|i, j| m[i][j]);
+    // Start near the truth: from the printed x0 (1 kg, 1 m) the filter's transient is so sensitive
+    // that rounding-level Jacobian differences separate the two runs.
+    let start = Filter {
+        x: nalgebra::SVector::from([0.0, 0.04, 0.0, 0.0, 0.25, 0.3]),
+        p: mat(c::P0),
+        q: mat(c::Q),
+        r: nalgebra::SMatrix::<f64, 2, 2>::from_fn(|i, j| c::R[i][j]),
+    };
+    let (mut a, mut b) = (start, start);
+    let mut truth = nalgebra::SVector::<f64, 6>::from([0.0, 0.05, 0.0, 0.0, 0.23, 0.32]);
+    for k in 0..2000 {
+        let u = nalgebra::SVector::<f64, 1>::new(0.02 * (k as f64 * 0.01).sin());
+        truth = ic_runtime::estimate::rk4(&exact, &truth, &u, c::SAMPLE);
+        let y = exact.h(&truth);
+        a.ekf_step(&exact, &u, &y, c::SAMPLE);
+        b.ekf_step(&generic, &u, &y, c::SAMPLE);
+        assert!(
+            (a.x - b.x).norm() < 1e-5 * (1.0 + a.x.norm()),
+            "step {k}: {} vs {}",
+            a.x,
+            b.x
+        );
+    }
+}
