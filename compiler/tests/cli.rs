@@ -208,3 +208,38 @@ fn design_json_follows_the_contract() {
         1
     );
 }
+
+#[test]
+fn build_writes_a_deterministic_crate_and_nothing_for_a_bad_model() {
+    let dir = std::env::temp_dir().join(format!("icc-build-{}", std::process::id()));
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for out in [&a, &b] {
+        let res = icc(&["build", "models/standing.icm", "-o", out.to_str().unwrap()]);
+        assert_eq!(code(&res), 0, "{}", String::from_utf8_lossy(&res.stderr));
+    }
+    for file in ["Cargo.toml", "src/lib.rs"] {
+        let (x, y) = (
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(b.join(file)).unwrap(),
+        );
+        assert_eq!(x, y, "{file} differs between runs");
+    }
+    let lib = std::fs::read_to_string(a.join("src/lib.rs")).unwrap();
+    assert!(lib.contains("#![no_std]") && lib.contains("DO NOT EDIT"));
+    assert!(
+        !lib.contains(env!("CARGO_MANIFEST_DIR")),
+        "no absolute paths in generated code"
+    );
+    let bad = temp_file(
+        "bad_build.icm",
+        b"plant p { coord q; kinetic = q'^2; output qq }",
+    );
+    let out = dir.join("bad");
+    let res = icc(&["build", bad.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(code(&res), 1);
+    assert!(
+        String::from_utf8_lossy(&res.stderr).contains("bad_build.icm:1:"),
+        "same diagnostics as check"
+    );
+    assert!(!out.exists(), "nothing is written for a bad model");
+}

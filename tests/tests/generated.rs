@@ -257,3 +257,12 @@ fn generated_ekf_agrees_with_the_generic_finite_difference_ekf() {
         );
     }
 }
+
+#[test]
+fn emitted_rust_for_the_standing_model() {
+    // The smallest of the three crates, reviewed as a snapshot; the other two are covered by
+    // `checked_in_crates_are_up_to_date` against their checked-in copies.
+    let m = model("standing");
+    let g = icc::codegen::generate(&m, Path::new("models/standing.icm"), "../../runtime").unwrap();
+    insta::assert_snapshot!("standing_lib_rs", &g.files[1].1);
+}
