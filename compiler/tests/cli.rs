@@ -217,14 +217,15 @@ fn build_writes_a_deterministic_crate_and_nothing_for_a_bad_model() {
         let res = icc(&["build", "models/standing.icm", "-o", out.to_str().unwrap()]);
         assert_eq!(code(&res), 0, "{}", String::from_utf8_lossy(&res.stderr));
     }
-    for file in ["Cargo.toml", "src/lib.rs"] {
+    for file in ["Cargo.toml", "src/lib.rs", "src/model.rs"] {
         let (x, y) = (
             std::fs::read(a.join(file)).unwrap(),
             std::fs::read(b.join(file)).unwrap(),
         );
         assert_eq!(x, y, "{file} differs between runs");
     }
-    let lib = std::fs::read_to_string(a.join("src/lib.rs")).unwrap();
+    let lib = std::fs::read_to_string(a.join("src/lib.rs")).unwrap()
+        + &std::fs::read_to_string(a.join("src/model.rs")).unwrap();
     assert!(lib.contains("#![no_std]") && lib.contains("DO NOT EDIT"));
     assert!(
         !lib.contains(env!("CARGO_MANIFEST_DIR")),

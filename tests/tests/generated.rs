@@ -265,4 +265,5 @@ fn emitted_rust_for_the_standing_model() {
     let m = model("standing");
     let g = icc::codegen::generate(&m, Path::new("models/standing.icm"), "../../runtime").unwrap();
     insta::assert_snapshot!("standing_lib_rs", &g.files[1].1);
+    insta::assert_snapshot!("standing_model_rs", &g.files[2].1);
 }

@@ -127,8 +127,12 @@ fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
     quote!(p.#name)
 }
 
-/// The whole `lib.rs`.
-pub fn crate_tokens(model: &Model, plant_idx: usize, source: &str) -> Result<TokenStream, String> {
+/// The crate's header text and its items (for `src/model.rs`).
+pub fn crate_tokens(
+    model: &Model,
+    plant_idx: usize,
+    source: &str,
+) -> Result<(String, TokenStream), String> {
     let plant = &model.plants[plant_idx];
     let mut ctx = Ctx {
         model,
@@ -155,17 +159,14 @@ pub fn crate_tokens(model: &Model, plant_idx: usize, source: &str) -> Result<Tok
         .filter(|c| c.plant == plant_idx)
         .map(|c| controller_module(&mut ctx, c))
         .collect::<Result<_, _>>()?;
-    Ok(quote! {
-        #![doc = #header]
-        #![no_std]
-        #![deny(warnings)]
-        #![allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]
+    let items = quote! {
         #sizes
         #params
         #dynamics
         #linear
         #(#controllers)*
-    })
+    };
+    Ok((header, items))
 }
 
 fn sizes(plant: &ir::Plant) -> TokenStream {
