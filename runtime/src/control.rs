@@ -31,8 +31,12 @@ pub struct Timing {
     pub min_steps: u32,
     /// Threshold q; 0 gives clock-driven IC (an event every Δmin).
     pub threshold: f64,
-    /// Delay t_d, in samples (at most the delay-line capacity `D`).
+    /// Delay t_d, in samples.
     pub delay_steps: usize,
+    /// Sampling delay Δs (3.26), in samples: at an event the estimate taken Δs earlier is used
+    /// and predicted over Δs + t_d. The design's predictor must span `delay_steps +
+    /// sampling_delay_steps` samples, and their sum must not exceed the delay-line capacity `D`.
+    pub sampling_delay_steps: usize,
     /// Which error triggers events.
     pub trigger: Trigger,
 }
@@ -145,14 +149,18 @@ pub struct Intermittent<
     /// The equilibrium input u_eq.
     pub u_eq: SVector<f64, M>,
     x_h: SVector<f64, H>,
-    x_pred: SVector<f64, N>,
     x_cl: SVector<f64, N>,
     steps_since_event: u32,
+    samples_seen: usize,
     started: bool,
     /// Delay line of hold states: `hold_line[(head + D − d) % D]` is x_h d samples ago.
     hold_line: [SVector<f64, H>; D],
     /// Delay line of commands (deviation from u_eq).
     u_line: [SVector<f64, M>; D],
+    /// Delay line of estimates x_w, for the sampling delay.
+    xw_line: [SVector<f64, N>; D],
+    /// Delay line of the closed-loop reference x_c.
+    xcl_line: [SVector<f64, N>; D],
     head: usize,
     /// Number of events so far.
     pub events: u64,
@@ -168,7 +176,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         q_t: SMatrix<f64, N, N>,
         u_eq: SVector<f64, M>,
     ) -> Result<Self> {
-        if timing.delay_steps > D
+        if timing.delay_steps + timing.sampling_delay_steps > D
             || timing.min_steps == 0
             || timing.threshold.is_nan()
             || timing.threshold < 0.0
@@ -181,31 +189,57 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             q_t,
             u_eq,
             x_h: SVector::zeros(),
-            x_pred: SVector::zeros(),
             x_cl: SVector::zeros(),
             steps_since_event: 0,
+            samples_seen: 0,
             started: false,
             hold_line: [SVector::zeros(); D],
             u_line: [SVector::zeros(); D],
+            xw_line: [SVector::zeros(); D],
+            xcl_line: [SVector::zeros(); D],
             head: 0,
             events: 0,
         })
     }
 
-    fn delayed_hold(&self) -> SVector<f64, H> {
-        let d = self.timing.delay_steps;
-        if d == 0 || D == 0 {
+    /// The hold state `lag` samples ago (the current one for `lag = 0`).
+    fn hold_ago(&self, lag: usize) -> SVector<f64, H> {
+        if lag == 0 || D == 0 {
             return self.x_h;
         }
-        self.hold_line[(self.head + D - d) % D]
+        self.hold_line[(self.head + D - lag) % D]
     }
 
-    /// The trigger error e_x of (3.62) or (3.64) at the current sample.
-    pub fn error(&self, x_w: &SVector<f64, N>) -> SVector<f64, N> {
-        match self.timing.trigger {
-            Trigger::PredictionError => self.x_pred - x_w,
-            Trigger::ClosedLoopError => self.x_cl - x_w,
+    /// The estimate `lag` samples ago (the current one for `lag = 0`).
+    fn estimate_ago(&self, lag: usize, now: &SVector<f64, N>) -> SVector<f64, N> {
+        if lag == 0 || D == 0 {
+            return *now;
         }
+        self.xw_line[(self.head + D - lag) % D]
+    }
+
+    /// The current hold state x_h (for SMH: the predicted state the hold tracks).
+    pub fn hold_state(&self) -> SVector<f64, H> {
+        self.x_h
+    }
+
+    /// The trigger error e_x at the current sample. Prediction error (3.62), for the
+    /// system-matched hold: the hold state issued t_d ago — the state the plant should be in
+    /// now — minus the estimate. Closed-loop error (3.63)–(3.64), and the fallback for holds whose
+    /// states are not plant states: the closed-loop reference x_c (reset to x_p at events and
+    /// advanced by the closed loop), also read t_d ago.
+    pub fn error(&self, x_w: &SVector<f64, N>) -> SVector<f64, N> {
+        let d = self.timing.delay_steps;
+        if self.timing.trigger == Trigger::PredictionError && H == N {
+            let xh = self.hold_ago(d);
+            return SVector::<f64, N>::from_fn(|i, _| xh[i]) - x_w;
+        }
+        let xc = if d == 0 || D == 0 {
+            self.x_cl
+        } else {
+            self.xcl_line[(self.head + D - d) % D]
+        };
+        xc - x_w
     }
 
     /// One sample: estimate x̂ and reference w in, command out. A non-finite estimate makes
@@ -216,14 +250,20 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         let e = self.error(&x_w);
         let big =
             (e.transpose() * self.q_t * e)[0] >= self.timing.threshold * self.timing.threshold;
-        let event =
-            usable && (!self.started || (self.steps_since_event >= self.timing.min_steps && big));
+        // The first sample is usable Δs after the start (there is no older estimate to use).
+        let sampled_yet = self.samples_seen >= self.timing.sampling_delay_steps;
+        let event = usable
+            && sampled_yet
+            && (!self.started || (self.steps_since_event >= self.timing.min_steps && big));
         if event {
-            // (3.59): predict t_d ahead from the hold state that drives the delayed input.
-            let x_p = self.m.e_pp * x_w + self.m.e_ph * self.delayed_hold();
+            // (3.26), (3.59): from the estimate sampled Δs ago, predict Δs + t_d ahead, starting
+            // from the hold state that drove the input applied at that time.
+            let s = self.timing.sampling_delay_steps;
+            let sampled = self.estimate_ago(s, &x_w);
+            let x_p =
+                self.m.e_pp * sampled + self.m.e_ph * self.hold_ago(s + self.timing.delay_steps);
             self.x_h = self.m.k_h * x_p; // (3.33)–(3.34)
-            self.x_pred = x_w;
-            self.x_cl = x_w;
+            self.x_cl = x_p;
             self.steps_since_event = 0;
             self.started = true;
             self.events += 1;
@@ -234,13 +274,13 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             SVector::zeros()
         };
         let u_now = -self.m.hold_out * self.x_h + w_term;
-        let (u_applied, xh_applied) = self.push(u_now);
+        let u_applied = self.push(u_now, x_w);
         let interval = f64::from(self.steps_since_event) * self.timing.sample;
-        // Advance to the next sample: hold, open-loop prediction and closed-loop reference.
-        self.x_pred = self.m.phi * self.x_pred - self.m.gamma * (self.m.hold_out * xh_applied);
+        // Advance to the next sample: hold and closed-loop reference.
         self.x_cl = self.m.phi_c * self.x_cl;
         self.x_h = self.m.phi_h * self.x_h;
         self.steps_since_event = self.steps_since_event.saturating_add(1);
+        self.samples_seen = self.samples_seen.saturating_add(1);
         Output {
             u: u_applied + self.u_eq,
             event,
@@ -248,19 +288,25 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         }
     }
 
-    /// Pushes the new command and hold state into the delay lines and returns those `d`
-    /// samples old (before the lines fill, zero deviation: the equilibrium input).
-    fn push(&mut self, u_now: SVector<f64, M>) -> (SVector<f64, M>, SVector<f64, H>) {
+    /// Pushes the new command, hold state, estimate and closed-loop reference into the delay
+    /// lines and returns the command `d` samples old (before the line fills, zero deviation:
+    /// the equilibrium input).
+    fn push(&mut self, u_now: SVector<f64, M>, x_w: SVector<f64, N>) -> SVector<f64, M> {
         let d = self.timing.delay_steps;
-        if d == 0 || D == 0 {
-            return (u_now, self.x_h);
+        if D == 0 {
+            return u_now;
         }
-        let old = (self.head + D - d) % D;
-        let (u_old, xh_old) = (self.u_line[old], self.hold_line[old]);
+        let u_old = if d == 0 {
+            u_now
+        } else {
+            self.u_line[(self.head + D - d) % D]
+        };
         self.u_line[self.head] = u_now;
         self.hold_line[self.head] = self.x_h;
+        self.xw_line[self.head] = x_w;
+        self.xcl_line[self.head] = self.x_cl;
         self.head = (self.head + 1) % D;
-        (u_old, xh_old)
+        u_old
     }
 
     /// Replaces the design (adaptive IC, at an event). The old one stays if `m` is `Err`.

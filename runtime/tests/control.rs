@@ -50,6 +50,7 @@ fn timing(min_steps: u32, threshold: f64, delay_steps: usize, trigger: Trigger) 
         min_steps,
         threshold,
         delay_steps,
+        sampling_delay_steps: 0,
         trigger,
     }
 }
@@ -253,4 +254,43 @@ fn warm_redesign_after_a_parameter_change_matches_a_cold_design() {
         .set_design(ic_runtime::control::redesign(&broken, &m, H, 2))
         .is_err());
     assert_eq!(ic.m.k, before);
+}
+
+#[test]
+fn sampling_delay_is_bridged_by_the_predictor() {
+    // Δs = 3 and t_d = 2 samples: at each event the SMH hold is reset to the prediction of the
+    // state t_d ahead made from the estimate Δs old, which must equal the true state then.
+    for (d, s) in [(0, 3), (2, 0), (2, 3)] {
+        check_sampling_delay(d, s);
+    }
+}
+
+fn check_sampling_delay(d: usize, s: usize) {
+    let pr = problem(HoldSpec::SystemMatched, 0.0);
+    let m = matrices::<3>(&pr, d + s);
+    let mut t = timing(10, 0.0, d, Trigger::PredictionError);
+    t.sampling_delay_steps = s;
+    let mut ic =
+        Intermittent::<3, 1, 1, 3, 8>::new(m, t, SMatrix::identity(), SVector::zeros()).unwrap();
+    let mut x = SVector::<f64, 3>::new(0.05, 0.0, 0.0);
+    let mut states = Vec::new();
+    let mut resets = Vec::new();
+    for k in 0..400 {
+        states.push(x);
+        // After the step the hold has advanced one sample: x_h(k + 1), which must be x(k + 1 + d).
+        let out = ic.step(&x, &SVector::zeros());
+        if out.event {
+            resets.push((k, ic.hold_state()));
+        }
+        x = m.phi * x + m.gamma * out.u;
+    }
+    assert_eq!(resets[0].0, s, "the first usable sample arrives Δs late");
+    for &(k, x_h) in &resets[1..] {
+        assert!(
+            (x_h - states[k + 1 + d]).norm() < 1e-10,
+            "d {d} s {s} event at {k}: {x_h} vs {}",
+            states[k + 1 + d]
+        );
+    }
+    assert!(resets.len() > 30);
 }
