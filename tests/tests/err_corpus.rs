@@ -43,3 +43,24 @@ fn malformed_models_are_diagnosed() {
         });
     }
 }
+
+#[test]
+fn import_lets_a_scenario_file_reuse_a_plant_file() {
+    let dir = std::env::temp_dir().join(format!("icc-import-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("plant.icm"), "plant pend { param m = 1 kg; coord q; input u; kinetic = m*q'^2/2; force q = u; output q }\n").unwrap();
+    std::fs::write(
+        dir.join("study.icm"),
+        "import \"plant.icm\"\ncontroller cc for pend { sample 1 ms; lqr Q = diag(1, 1), R = 1; continuous }\nscenario s for cc { duration 1 s; at 0.5 s set m *= 2 }\n",
+    )
+    .unwrap();
+    let (_, result) = icc::load(&dir.join("study.icm"));
+    let model = result.expect("the import resolves");
+    assert_eq!(model.plants[0].name, "pend");
+    assert_eq!(model.scenarios[0].changes[0].value, 2.0);
+    // A missing import is a diagnostic at the import statement.
+    std::fs::write(dir.join("broken.icm"), "import \"nope.icm\"\n").unwrap();
+    let (map, result) = icc::load(&dir.join("broken.icm"));
+    let Err(icc::CheckError::Invalid(d)) = result else { panic!("accepted") };
+    assert!(icc::diag::render(&map, &d, false).contains("broken.icm:1:1"));
+}
