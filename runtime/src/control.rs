@@ -242,9 +242,8 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         xc - x_w
     }
 
-    /// One sample: estimate x̂ and reference w in, command out. A non-finite estimate makes
-    /// the controller hold its open-loop trajectory (no event) — the hold is still defined.
-    pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
+    /// Whether [`Intermittent::step`] with these arguments takes an event.
+    pub fn would_trigger(&self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> bool {
         let x_w = x_hat - self.m.x_ss * w;
         let usable = x_w.iter().all(|v| v.is_finite()) && w.iter().all(|v| v.is_finite());
         let e = self.error(&x_w);
@@ -252,9 +251,16 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             (e.transpose() * self.q_t * e)[0] >= self.timing.threshold * self.timing.threshold;
         // The first sample is usable Δs after the start (there is no older estimate to use).
         let sampled_yet = self.samples_seen >= self.timing.sampling_delay_steps;
-        let event = usable
+        usable
             && sampled_yet
-            && (!self.started || (self.steps_since_event >= self.timing.min_steps && big));
+            && (!self.started || (self.steps_since_event >= self.timing.min_steps && big))
+    }
+
+    /// One sample: estimate x̂ and reference w in, command out. A non-finite estimate makes
+    /// the controller hold its open-loop trajectory (no event) — the hold is still defined.
+    pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
+        let event = self.would_trigger(x_hat, w);
+        let x_w = x_hat - self.m.x_ss * w;
         if event {
             // (3.26), (3.59): from the estimate sampled Δs ago, predict Δs + t_d ahead, starting
             // from the hold state that drove the input applied at that time.
@@ -334,6 +340,8 @@ pub struct Continuous<const N: usize, const M: usize, const P: usize, const D: u
     pub delay_steps: usize,
     /// Equilibrium input.
     pub u_eq: SVector<f64, M>,
+    /// Riccati solution of the current design (for warm starts).
+    pub p: SMatrix<f64, N, N>,
     line: [SVector<f64, M>; D],
     head: usize,
 }
@@ -356,6 +364,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
             u_ss: m.u_ss,
             delay_steps,
             u_eq,
+            p: m.p,
             line: [SVector::zeros(); D],
             head: 0,
         })
@@ -368,6 +377,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
         self.gamma = m.gamma;
         self.x_ss = m.x_ss;
         self.u_ss = m.u_ss;
+        self.p = m.p;
     }
 
     /// One sample.
@@ -420,4 +430,25 @@ pub fn redesign<const S: usize, const N: usize, const M: usize, const P: usize, 
         delay_steps,
         system_matched,
     )
+}
+
+/// The matrices of a continuous controller in the form [`redesign`] takes (the hold blocks are
+/// unused: CC has no hold).
+pub fn matrices_for_continuous<const N: usize, const M: usize, const P: usize, const D: usize>(
+    cc: &Continuous<N, M, P, D>,
+) -> Matrices<N, M, P, N> {
+    Matrices {
+        k: cc.k,
+        phi: cc.phi,
+        gamma: cc.gamma,
+        phi_c: cc.phi - cc.gamma * cc.k,
+        phi_h: SMatrix::identity(),
+        k_h: SMatrix::identity(),
+        hold_out: cc.k,
+        e_pp: SMatrix::identity(),
+        e_ph: SMatrix::zeros(),
+        x_ss: cc.x_ss,
+        u_ss: cc.u_ss,
+        p: cc.p,
+    }
 }

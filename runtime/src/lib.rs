@@ -15,6 +15,7 @@ extern crate std;
 pub use libm;
 pub use nalgebra;
 
+pub mod adaptive;
 pub mod care;
 pub mod control;
 pub mod dense;

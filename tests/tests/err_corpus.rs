@@ -61,6 +61,8 @@ fn import_lets_a_scenario_file_reuse_a_plant_file() {
     // A missing import is a diagnostic at the import statement.
     std::fs::write(dir.join("broken.icm"), "import \"nope.icm\"\n").unwrap();
     let (map, result) = icc::load(&dir.join("broken.icm"));
-    let Err(icc::CheckError::Invalid(d)) = result else { panic!("accepted") };
+    let Err(icc::CheckError::Invalid(d)) = result else {
+        panic!("accepted")
+    };
     assert!(icc::diag::render(&map, &d, false).contains("broken.icm:1:1"));
 }
