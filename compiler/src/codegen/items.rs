@@ -522,7 +522,9 @@ fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStrea
         }
         _ => TokenStream::new(),
     };
-    let _ = ctx.model;
+    let has_aug = !estimator.is_empty();
+    let has_a_of_phi = ctx.dynamics.f.is_some();
+    let ready = super::controller::controller_items(ctx.model, c, has_aug, has_a_of_phi)?;
     Ok(quote! {
         #[doc = #doc]
         pub mod #name {
@@ -535,6 +537,7 @@ fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStrea
             /// The parameters the design starts from.
             pub const DESIGN_PARAMS: super::Params = #design_params;
             #estimator
+            #ready
         }
     })
 }

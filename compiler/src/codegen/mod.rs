@@ -2,6 +2,7 @@
 //! by prettyplease. The same input gives byte-identical output; no path, time or hash order
 //! reaches it.
 
+mod controller;
 mod emit_expr;
 mod items;
 

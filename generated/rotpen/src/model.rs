@@ -601,6 +601,114 @@ pub mod cc_ekf {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize];
+        p.l_p = x[5usize];
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::EverySample,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `cc_ukf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 pub mod cc_ukf {
@@ -868,6 +976,114 @@ pub mod cc_ukf {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize];
+        p.l_p = x[5usize];
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::EverySample,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 pub mod smh_ekf {
@@ -1128,6 +1344,131 @@ pub mod smh_ekf {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize];
+        p.l_p = x[5usize];
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.008726646259971648,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
@@ -1396,6 +1737,131 @@ pub mod smh_ukf {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize];
+        p.l_p = x[5usize];
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.008726646259971648,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `itc_ekf`: intermittent control with a tapping hold; redesign at_events.
 pub mod itc_ekf {
@@ -1656,6 +2122,136 @@ pub mod itc_ekf {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize];
+        p.l_p = x[5usize];
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 15.0,
+                n: 2usize,
+                horizon: 0.05,
+                full: false,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.008726646259971648,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `itc_ukf`: intermittent control with a tapping hold; redesign at_events.
@@ -1924,6 +2520,136 @@ pub mod itc_ukf {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize];
+        p.l_p = x[5usize];
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 15.0,
+                n: 2usize,
+                horizon: 0.05,
+                full: false,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.008726646259971648,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `cc_fixed`: continuous LQR with a delay predictor (CC); redesign never.
 pub mod cc_fixed {
@@ -2142,6 +2868,103 @@ pub mod cc_fixed {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `smh_fixed`: intermittent control with a system-matched hold; redesign never.
@@ -2362,6 +3185,120 @@ pub mod smh_fixed {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.008726646259971648,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `itc_fixed`: intermittent control with a tapping hold; redesign never.
 pub mod itc_fixed {
@@ -2580,6 +3517,125 @@ pub mod itc_fixed {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
+        [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [268.7585861008744],
+        [135.4150766479862],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 15.0,
+                n: 2usize,
+                horizon: 0.05,
+                full: false,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.008726646259971648,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `rt_cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
@@ -2826,6 +3882,113 @@ pub mod rt_cc_ekf {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::EverySample,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `rt_cc_ukf`: continuous LQR with a delay predictor (CC); redesign every_sample.
@@ -3079,6 +4242,113 @@ pub mod rt_cc_ukf {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::EverySample,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `rt_smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 pub mod rt_smh_ekf {
@@ -3324,6 +4594,130 @@ pub mod rt_smh_ekf {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `rt_smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
@@ -3577,6 +4971,130 @@ pub mod rt_smh_ukf {
             }
         }
     }
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `rt_itc_ekf`: intermittent control with a tapping hold; redesign at_events.
 pub mod rt_itc_ekf {
@@ -3822,6 +5340,135 @@ pub mod rt_itc_ekf {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 15.0,
+                n: 2usize,
+                horizon: 0.01,
+                full: false,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }
 /// Controller `rt_itc_ukf`: intermittent control with a tapping hold; redesign at_events.
@@ -4074,5 +5721,134 @@ pub mod rt_itc_ukf {
                 _ => None,
             }
         }
+    }
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f64, N_AUG>,
+    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 15.0,
+                n: 2usize,
+                horizon: 0.01,
+                full: false,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::AtEvents,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
     }
 }

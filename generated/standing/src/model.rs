@@ -151,6 +151,154 @@ pub mod smh_luenberger {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
         &[2.5, 0.85, 77.0, 2.9, 70.0, 0.92],
     );
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 11usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, (-10.0), 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 10usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 250u32,
+                    threshold: 0.01,
+                    delay_steps: 10usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        /// A design constant.
+        pub const P0: [[f64; 4usize]; 4usize] = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        /// A design constant.
+        pub const Q: [[f64; 4usize]; 4usize] = [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 160.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0],
+        ];
+        /// A design constant.
+        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+        /// Initial estimate.
+        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = {
+            let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+            let l = ic_runtime::design::observer_gain(&a, &c, &dense(&Q)?, &dense(&R)?)?;
+            let a_o = a.sub(&l.mul(&c)?)?;
+            let mut inputs = ic_runtime::dense::Mat::<
+                S,
+            >::zeros(4usize, super::N_INPUTS + 1usize)?;
+            inputs.set_block(0, 0, &b)?;
+            inputs.set_block(0, super::N_INPUTS, &l)?;
+            let (phi, gamma) = ic_runtime::expm::zoh(&a_o, &inputs, SAMPLE)?;
+            let g = gamma.to_matrix::<4usize, { super::N_INPUTS + 1usize }>()?;
+            let obs = ic_runtime::estimate::Luenberger {
+                x: nalgebra::SVector::from(X0),
+                phi: phi.to_matrix()?,
+                gamma_u: g.fixed_view::<4usize, { super::N_INPUTS }>(0, 0).into_owned(),
+                gamma_y: g.fixed_view::<4usize, 1usize>(0, super::N_INPUTS).into_owned(),
+            };
+            ic_runtime::adaptive::Estimator::Luenberger(obs, c.to_matrix()?)
+        };
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `smh_kalman`: intermittent control with a system-matched hold; redesign never.
 pub mod smh_kalman {
@@ -171,6 +319,147 @@ pub mod smh_kalman {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
         &[2.5, 0.85, 77.0, 2.9, 70.0, 0.92],
     );
+    /// Capacity of the design matrices.
+    pub const S: usize = 16usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 11usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, (-10.0), 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 10usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 250u32,
+                    threshold: 0.01,
+                    delay_steps: 10usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        /// A design constant.
+        pub const P0: [[f64; 4usize]; 4usize] = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        /// A design constant.
+        pub const Q: [[f64; 4usize]; 4usize] = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        /// A design constant.
+        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+        /// Initial estimate.
+        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = {
+            let (phi, gamma) = ic_runtime::expm::zoh(
+                &dense(&A0)?,
+                &dense(&B0)?,
+                SAMPLE,
+            )?;
+            ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
+                phi: phi.to_matrix()?,
+                gamma: gamma.to_matrix()?,
+                c: dense(&C0)?.to_matrix()?,
+            })
+        };
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `itc_luenberger`: intermittent control with a tapping hold; redesign never.
 pub mod itc_luenberger {
@@ -191,6 +480,166 @@ pub mod itc_luenberger {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
         &[2.5, 0.85, 77.0, 2.9, 70.0, 0.92],
     );
+    /// Capacity of the design matrices.
+    pub const S: usize = 10usize;
+    /// Hold states.
+    pub const H: usize = 1usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 11usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, (-10.0), 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 10.0,
+                n: 1usize,
+                horizon: 0.25,
+                full: true,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(
+            &design,
+            &problem.a,
+            &problem.b,
+            SAMPLE,
+            10usize + 0usize,
+            false,
+        )?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 250u32,
+                    threshold: 0.01,
+                    delay_steps: 10usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        /// A design constant.
+        pub const P0: [[f64; 4usize]; 4usize] = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        /// A design constant.
+        pub const Q: [[f64; 4usize]; 4usize] = [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 160.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0],
+        ];
+        /// A design constant.
+        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+        /// Initial estimate.
+        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = {
+            let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+            let l = ic_runtime::design::observer_gain(&a, &c, &dense(&Q)?, &dense(&R)?)?;
+            let a_o = a.sub(&l.mul(&c)?)?;
+            let mut inputs = ic_runtime::dense::Mat::<
+                S,
+            >::zeros(4usize, super::N_INPUTS + 1usize)?;
+            inputs.set_block(0, 0, &b)?;
+            inputs.set_block(0, super::N_INPUTS, &l)?;
+            let (phi, gamma) = ic_runtime::expm::zoh(&a_o, &inputs, SAMPLE)?;
+            let g = gamma.to_matrix::<4usize, { super::N_INPUTS + 1usize }>()?;
+            let obs = ic_runtime::estimate::Luenberger {
+                x: nalgebra::SVector::from(X0),
+                phi: phi.to_matrix()?,
+                gamma_u: g.fixed_view::<4usize, { super::N_INPUTS }>(0, 0).into_owned(),
+                gamma_y: g.fixed_view::<4usize, 1usize>(0, super::N_INPUTS).into_owned(),
+            };
+            ic_runtime::adaptive::Estimator::Luenberger(obs, c.to_matrix()?)
+        };
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `itc_kalman`: intermittent control with a tapping hold; redesign never.
 pub mod itc_kalman {
@@ -211,4 +660,157 @@ pub mod itc_kalman {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
         &[2.5, 0.85, 77.0, 2.9, 70.0, 0.92],
     );
+    /// Capacity of the design matrices.
+    pub const S: usize = 10usize;
+    /// Hold states.
+    pub const H: usize = 1usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 11usize;
+    /// A design constant.
+    pub const A0: [[f64; 4usize]; 4usize] = [
+        [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, (-10.0), 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
+    /// A design constant.
+    pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
+    /// A design constant.
+    pub const QT: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 10.0,
+                n: 1usize,
+                horizon: 0.25,
+                full: true,
+            },
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(
+            &design,
+            &problem.a,
+            &problem.b,
+            SAMPLE,
+            10usize + 0usize,
+            false,
+        )?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 250u32,
+                    threshold: 0.01,
+                    delay_steps: 10usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        /// A design constant.
+        pub const P0: [[f64; 4usize]; 4usize] = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        /// A design constant.
+        pub const Q: [[f64; 4usize]; 4usize] = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        /// A design constant.
+        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+        /// Initial estimate.
+        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = {
+            let (phi, gamma) = ic_runtime::expm::zoh(
+                &dense(&A0)?,
+                &dense(&B0)?,
+                SAMPLE,
+            )?;
+            ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
+                phi: phi.to_matrix()?,
+                gamma: gamma.to_matrix()?,
+                c: dense(&C0)?.to_matrix()?,
+            })
+        };
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }

@@ -732,6 +732,119 @@ pub mod cc_medium {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 7usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `icc_medium`: intermittent control with a system-matched hold; redesign never.
 pub mod icc_medium {
@@ -756,6 +869,136 @@ pub mod icc_medium {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 16u32,
+                    threshold: 0.0,
+                    delay_steps: 7usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `ice_medium`: intermittent control with a system-matched hold; redesign never.
 pub mod ice_medium {
@@ -780,6 +1023,136 @@ pub mod ice_medium {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 16u32,
+                    threshold: 0.03490658503988659,
+                    delay_steps: 7usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `cc_high`: continuous LQR with a delay predictor (CC); redesign never.
 pub mod cc_high {
@@ -804,6 +1177,119 @@ pub mod cc_high {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 7usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `icc_high`: intermittent control with a system-matched hold; redesign never.
 pub mod icc_high {
@@ -828,6 +1314,136 @@ pub mod icc_high {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 16u32,
+                    threshold: 0.0,
+                    delay_steps: 7usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `ice_high`: intermittent control with a system-matched hold; redesign never.
 pub mod ice_high {
@@ -852,6 +1468,136 @@ pub mod ice_high {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 16u32,
+                    threshold: 0.03490658503988659,
+                    delay_steps: 7usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `cc_low`: continuous LQR with a delay predictor (CC); redesign never.
 pub mod cc_low {
@@ -876,6 +1622,119 @@ pub mod cc_low {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize, true)?;
+        let law = ic_runtime::adaptive::Law::Continuous(
+            ic_runtime::control::Continuous::new(&m, 7usize, u_eq)?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `icc_low`: intermittent control with a system-matched hold; redesign never.
 pub mod icc_low {
@@ -900,6 +1759,136 @@ pub mod icc_low {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 16u32,
+                    threshold: 0.0,
+                    delay_steps: 7usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }
 /// Controller `ice_low`: intermittent control with a system-matched hold; redesign never.
 pub mod ice_low {
@@ -924,4 +1913,134 @@ pub mod ice_low {
     ];
     /// The parameters the design starts from.
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8usize;
+    /// A design constant.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, (-126.96874904959105), 9.20574726557291, 0.0, 0.0, 0.0],
+        [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
+        [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, (-9.089701339495344), 5.82673531907395],
+        [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
+        [5.82673531907395, (-19.45790435056082), 21.402631906789964],
+    ];
+    /// A design constant.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// A design constant.
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let design = ic_runtime::design::design(&problem, None)?;
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
+        let m = ic_runtime::control::Matrices::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            H,
+        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
+        let q_t = nalgebra::SMatrix::<
+            f64,
+            { super::N_STATES },
+            { super::N_STATES },
+        >::from_fn(|i, j| QT[i][j]);
+        let law = ic_runtime::adaptive::Law::Intermittent(
+            ic_runtime::control::Intermittent::new(
+                m,
+                ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 16u32,
+                    threshold: 0.03490658503988659,
+                    delay_steps: 7usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t,
+                u_eq,
+            )?,
+        );
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
 }

@@ -1,0 +1,289 @@
+//! The ready controller type of a `controller` block: constants for the design problem, the
+//! estimator and the law, a `new()` that designs at start-up with the runtime's routines, a
+//! `rebuild` that turns the estimated parameters into A(φ̂), B(φ̂) for redesign at events, and the
+//! firmware entry `step(t, y, w) -> u`.
+
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
+use super::emit_expr::number;
+use crate::design::linearize;
+use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law, ParamReading, Redesign, TriggerKind};
+use crate::mechanics::derive;
+
+fn mat_const(name: &str, m: &ir::Mat) -> TokenStream {
+    let name = format_ident!("{}", name);
+    let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
+    let rows = m.iter().map(|row| {
+        let vals = row.iter().map(|&v| number(v));
+        quote!([#(#vals),*])
+    });
+    quote!(#[doc = " A design constant."] pub const #name: [[f64; #c]; #r] = [#(#rows),*];)
+}
+
+/// The controller items for block `c` of the model, inside its module. `has_aug` says whether
+/// the module already defines the augmented `Model` (EKF/UKF blocks).
+pub fn controller_items(
+    model: &ir::Model,
+    c: &ir::Controller,
+    has_aug: bool,
+    has_a_of_phi: bool,
+) -> Result<TokenStream, String> {
+    let plant = &model.plants[c.plant];
+    let design_plant = &model.plants[c.design_plant];
+    let design_params = if c.design_plant == c.plant {
+        c.params.clone()
+    } else {
+        design_plant.param_values(c.param_set.as_deref())
+    };
+    let mut d = derive(design_plant);
+    let lin = linearize(design_plant, &mut d, &design_params);
+    let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
+    let (hold_spec, nh, system_matched) = match &c.law {
+        Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n, true),
+        Law::Intermittent {
+            hold: Hold::SystemMatched,
+            ..
+        } => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n, true),
+        Law::Intermittent {
+            hold:
+                Hold::Tapping {
+                    p: pole,
+                    n: nl,
+                    horizon,
+                    cost,
+                },
+            ..
+        } => {
+            let (pole, horizon, full) = (number(*pole), number(*horizon), *cost == HoldCost::Full);
+            (
+                quote!(ic_runtime::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
+                m * nl,
+                false,
+            )
+        }
+    };
+    let delay_steps = (c.delay / c.sample).round() as usize;
+    let (timing, trigger_weights) = match &c.law {
+        Law::Intermittent { trigger, .. } => {
+            let min_steps = ((trigger.min_interval / c.sample).round() as u32).max(1);
+            let s_steps = (trigger.sampling_delay / c.sample).round() as usize;
+            let threshold = number(trigger.threshold);
+            let kind = match trigger.kind {
+                TriggerKind::ClosedLoopError => {
+                    quote!(ic_runtime::control::Trigger::ClosedLoopError)
+                }
+                _ => quote!(ic_runtime::control::Trigger::PredictionError),
+            };
+            (
+                Some((
+                    quote!(ic_runtime::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind }),
+                    s_steps,
+                )),
+                trigger.weights.clone(),
+            )
+        }
+        Law::Continuous => (None, vec![vec![0.0; n]; n]),
+    };
+    let s_steps = timing.as_ref().map_or(0, |t| t.1);
+    let cap = (2 * n).max(2 * (n + nh)).max(n + m + 1);
+    let dcap = delay_steps + s_steps + 1;
+    let consts = [
+        mat_const("A0", &lin.a),
+        mat_const("B0", &lin.b),
+        mat_const("C0", &lin.c),
+        mat_const("QT", &trigger_weights),
+    ];
+    // u_eq holds the *controlled* plant at its equilibrium (the RNEA torques of (4.14) for a
+    // chain), whatever model the design uses.
+    let plant_dynamics = derive(plant);
+    let plant_eq = crate::design::equilibrium(plant, &plant_dynamics, &c.params);
+    let ueq = plant_eq.u.iter().map(|&v| number(v));
+    let est = c.estimator.as_ref();
+    let (na, model_ty) = if has_aug {
+        (quote!(N_AUG), quote!(Model))
+    } else {
+        (
+            quote!({ super::N_STATES }),
+            quote!(ic_runtime::adaptive::NoModel),
+        )
+    };
+    let (model_val, filter, estimator) = estimator_parts(est, has_aug, n, p);
+    let policy = match c.redesign {
+        Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
+        Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
+        Redesign::EverySample => quote!(ic_runtime::adaptive::Policy::EverySample),
+    };
+    let rebuild = rebuild_fn(
+        plant,
+        c,
+        has_aug && has_a_of_phi && c.design_plant == c.plant,
+    );
+    let has_rebuild = !rebuild.is_empty();
+    let rebuild_arg = if has_rebuild {
+        quote!(Some(rebuild))
+    } else {
+        quote!(None)
+    };
+    let law = match &timing {
+        Some((t, _)) => quote! {
+            let m = ic_runtime::control::Matrices::<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, H>::from_design(&design, &problem.a, &problem.b, SAMPLE, #delay_steps + #s_steps, #system_matched)?;
+            let q_t = nalgebra::SMatrix::<f64, { super::N_STATES }, { super::N_STATES }>::from_fn(|i, j| QT[i][j]);
+            let law = ic_runtime::adaptive::Law::Intermittent(ic_runtime::control::Intermittent::new(m, #t, q_t, u_eq)?);
+        },
+        None => quote! {
+            let m = ic_runtime::control::Matrices::<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, H>::from_design(&design, &problem.a, &problem.b, SAMPLE, #delay_steps, true)?;
+            let law = ic_runtime::adaptive::Law::Continuous(ic_runtime::control::Continuous::new(&m, #delay_steps, u_eq)?);
+        },
+    };
+    let _ = (m, p);
+    Ok(quote! {
+        /// Capacity of the design matrices.
+        pub const S: usize = #cap;
+        /// Hold states.
+        pub const H: usize = #nh;
+        /// Capacity of the delay lines, samples.
+        pub const D: usize = #dcap;
+        #(#consts)*
+        /// The ready controller: estimator, design and law wired together.
+        pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S>;
+        fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+            ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+        }
+        #rebuild
+        /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+        /// and assembles it; every failure is an error, never a panic.
+        pub fn new() -> ic_runtime::Result<Controller> {
+            let problem = ic_runtime::design::Problem { a: dense(&A0)?, b: dense(&B0)?, c: dense(&C0)?, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY };
+            let design = ic_runtime::design::design(&problem, None)?;
+            let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([#(#ueq),*]);
+            #law
+            #filter
+            let estimator = #estimator;
+            Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE))
+        }
+        /// The firmware entry: call once per sample period from the timer interrupt.
+        pub fn step(controller: &mut Controller, t: f64, y: &[f64; super::N_OUTPUTS], w: &[f64; super::N_OUTPUTS]) -> [f64; super::N_INPUTS] {
+            controller.step_array(t, y, w)
+        }
+    })
+}
+
+fn estimator_parts(
+    est: Option<&ir::Estimator>,
+    has_aug: bool,
+    n: usize,
+    p: usize,
+) -> (TokenStream, TokenStream, TokenStream) {
+    let filter_from = |dim: TokenStream| {
+        quote! {
+            let filter = ic_runtime::estimate::Filter::<#dim, { super::N_OUTPUTS }> {
+                x: nalgebra::SVector::from(X0),
+                p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+                q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+                r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+            };
+        }
+    };
+    match est {
+        Some(e) if has_aug => {
+            let estimator = match e.kind {
+                EstimatorKind::Ukf { .. } => quote!(ic_runtime::adaptive::Estimator::Ukf(UKF)),
+                _ => quote!(ic_runtime::adaptive::Estimator::Ekf),
+            };
+            (
+                quote!(Model {
+                    params: DESIGN_PARAMS
+                }),
+                filter_from(quote!(N_AUG)),
+                estimator,
+            )
+        }
+        Some(e) => {
+            let consts = [
+                mat_const("P0", &e.p0),
+                mat_const("Q", &e.q),
+                mat_const("R", &e.r),
+            ];
+            let x0 = e.x0.iter().map(|&v| number(v));
+            let filter = filter_from(quote!({ super::N_STATES }));
+            let head = quote! {
+                #(#consts)*
+                /// Initial estimate.
+                pub const X0: [f64; #n] = [#(#x0),*];
+            };
+            let estimator = match e.kind {
+                EstimatorKind::Luenberger => quote! {{
+                    let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+                    let l = ic_runtime::design::observer_gain(&a, &c, &dense(&Q)?, &dense(&R)?)?;
+                    let a_o = a.sub(&l.mul(&c)?)?;
+                    let mut inputs = ic_runtime::dense::Mat::<S>::zeros(#n, super::N_INPUTS + #p)?;
+                    inputs.set_block(0, 0, &b)?;
+                    inputs.set_block(0, super::N_INPUTS, &l)?;
+                    let (phi, gamma) = ic_runtime::expm::zoh(&a_o, &inputs, SAMPLE)?;
+                    let g = gamma.to_matrix::<#n, { super::N_INPUTS + #p }>()?;
+                    let obs = ic_runtime::estimate::Luenberger {
+                        x: nalgebra::SVector::from(X0),
+                        phi: phi.to_matrix()?,
+                        gamma_u: g.fixed_view::<#n, { super::N_INPUTS }>(0, 0).into_owned(),
+                        gamma_y: g.fixed_view::<#n, #p>(0, super::N_INPUTS).into_owned(),
+                    };
+                    ic_runtime::adaptive::Estimator::Luenberger(obs, c.to_matrix()?)
+                }},
+                _ => quote! {{
+                    let (phi, gamma) = ic_runtime::expm::zoh(&dense(&A0)?, &dense(&B0)?, SAMPLE)?;
+                    ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear { phi: phi.to_matrix()?, gamma: gamma.to_matrix()?, c: dense(&C0)?.to_matrix()? })
+                }},
+            };
+            (
+                quote!(ic_runtime::adaptive::NoModel),
+                quote!(#head #filter),
+                estimator,
+            )
+        }
+        None => {
+            let filter = quote! {
+                let filter = ic_runtime::estimate::Filter::<{ super::N_STATES }, { super::N_OUTPUTS }> {
+                    x: nalgebra::SVector::from(super::X_EQ),
+                    p: nalgebra::SMatrix::identity(),
+                    q: nalgebra::SMatrix::zeros(),
+                    r: nalgebra::SMatrix::identity(),
+                };
+            };
+            (
+                quote!(ic_runtime::adaptive::NoModel),
+                filter,
+                quote!(ic_runtime::adaptive::Estimator::None),
+            )
+        }
+    }
+}
+
+fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStream {
+    let Some(e) = c
+        .estimator
+        .as_ref()
+        .filter(|e| enabled && !e.estimated.is_empty())
+    else {
+        return TokenStream::new();
+    };
+    let n = plant.states.len();
+    let sets = e.estimated.iter().enumerate().map(|(k, &pi)| {
+        let field = format_ident!("{}", plant.params[pi].name);
+        let idx = n + k;
+        match e.reading {
+            ParamReading::Value => quote!(p.#field = x[#idx];),
+            ParamReading::Factor => quote!(p.#field = x[#idx] * DESIGN_PARAMS.#field;),
+        }
+    });
+    quote! {
+        /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+        fn rebuild(x: &nalgebra::SVector<f64, N_AUG>) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+            let mut p = DESIGN_PARAMS;
+            #(#sets)*
+            let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+            let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+            Some((a, b))
+        }
+    }
+}
