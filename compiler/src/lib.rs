@@ -6,6 +6,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod builder;
 pub mod check;
 pub mod codegen;
 pub mod design;
@@ -20,6 +21,7 @@ pub mod syntax;
 
 use std::path::Path;
 
+pub use builder::Builder;
 pub use check::CheckError;
 pub use diag::{Diagnostic, SourceMap};
 
