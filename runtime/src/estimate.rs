@@ -1,5 +1,5 @@
 //! Estimators over a [`Model`]: linear Kalman (3.16)–(3.23), Luenberger (3.12)–(3.15), EKF
-//! (3.78)–(3.84) and UKF (3.85)–(3.99). Covariance updates are Joseph-form or symmetrised; a
+//! (3.78)–(3.84) and UKF (3.85)–(3.99). Covariance updates are symmetrised; a
 //! measurement with NaN/∞ is rejected without touching the state; estimated parameters are kept
 //! in their bounds; a step that produces a non-finite number is undone.
 
@@ -35,6 +35,19 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
         }
         j
     }
+    /// f and ∂f/∂x at one point; generated models override this with one fused evaluation.
+    fn f_and_f_x(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, M>,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        (self.f(x, u), self.f_x(x, u))
+    }
+    /// F P Fᵀ for the one-step Jacobian F; generated augmented models override this with
+    /// [`propagate_identity_tail`], since their parameter rows of F are identity rows.
+    fn propagate(&self, f: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+        f * p * f.transpose()
+    }
     /// Open bounds for state `i` (estimated parameters); estimates are clamped inside.
     fn bounds(&self, _i: usize) -> Option<(f64, f64)> {
         None
@@ -63,20 +76,41 @@ pub fn rk4_with_jacobian<const N: usize, const M: usize, const P: usize>(
     h: f64,
 ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
     let id = SMatrix::<f64, N, N>::identity();
-    let k1 = model.f(x, u);
-    let j1 = model.f_x(x, u);
+    let (k1, j1) = model.f_and_f_x(x, u);
     let x2 = x + k1 * (h / 2.0);
-    let k2 = model.f(&x2, u);
-    let j2 = model.f_x(&x2, u) * (id + j1 * (h / 2.0));
+    let (k2, a2) = model.f_and_f_x(&x2, u);
+    let j2 = a2 * (id + j1 * (h / 2.0));
     let x3 = x + k2 * (h / 2.0);
-    let k3 = model.f(&x3, u);
-    let j3 = model.f_x(&x3, u) * (id + j2 * (h / 2.0));
+    let (k3, a3) = model.f_and_f_x(&x3, u);
+    let j3 = a3 * (id + j2 * (h / 2.0));
     let x4 = x + k3 * h;
-    let k4 = model.f(&x4, u);
-    let j4 = model.f_x(&x4, u) * (id + j3 * h);
+    let (k4, a4) = model.f_and_f_x(&x4, u);
+    let j4 = a4 * (id + j3 * h);
     let next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
     let jac = id + (j1 + j2 * 2.0 + j3 * 2.0 + j4) * (h / 6.0);
     (next, jac)
+}
+
+/// F P Fᵀ when the rows of F after the first K are identity rows (F = [[F₁₁, F₁₂], [0, I]]), as
+/// for an augmented model whose parameters have φ̇ = 0: K·N² + K²·N multiplications, not 2N³.
+pub fn propagate_identity_tail<const N: usize, const K: usize>(
+    f: &SMatrix<f64, N, N>,
+    p: &SMatrix<f64, N, N>,
+) -> SMatrix<f64, N, N> {
+    let top: SMatrix<f64, K, N> = f.fixed_rows::<K>(0).into_owned();
+    let t = top * p; // K × N
+    let corner = t * top.transpose(); // K × K
+    let mut out = *p;
+    for i in 0..K {
+        for j in 0..K {
+            out[(i, j)] = corner[(i, j)];
+        }
+        for j in K..N {
+            out[(i, j)] = t[(i, j)];
+            out[(j, i)] = t[(i, j)];
+        }
+    }
+    out
 }
 
 /// One RK4 step without the Jacobian.
@@ -146,16 +180,18 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
     }
 
-    /// The measurement update with gain from S = H P Hᵀ + R, Joseph form.
+    /// The measurement update with gain K = P Hᵀ S⁻¹, S = H P Hᵀ + R, and the symmetrised
+    /// covariance update P⁺ = sym(P − K S Kᵀ) (equal to the Joseph form for the optimal gain, at
+    /// a third of the cost; a covariance that loses definiteness is repaired by the next step).
     fn correct(&mut self, h_x: &SMatrix<f64, P, N>, innovation: &SVector<f64, P>) -> bool {
-        let s = h_x * self.p * h_x.transpose() + self.r;
-        let Some(s_inv) = nalgebra::Cholesky::new(symmetrize(&s)).map(|c| c.inverse()) else {
+        let pht = self.p * h_x.transpose();
+        let s = symmetrize(&(h_x * pht + self.r));
+        let Some(chol) = nalgebra::Cholesky::new(s) else {
             return false;
         };
-        let k = self.p * h_x.transpose() * s_inv;
-        let ikh = SMatrix::<f64, N, N>::identity() - k * h_x;
+        let k = pht * chol.inverse();
         self.x += k * innovation;
-        self.p = symmetrize(&(ikh * self.p * ikh.transpose() + k * self.r * k.transpose()));
+        self.p = symmetrize(&(self.p - k * pht.transpose()));
         true
     }
 
@@ -170,7 +206,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         let saved = *self;
         let (x_pred, f) = rk4_with_jacobian(model, &self.x, u, h);
         self.x = x_pred;
-        self.p = symmetrize(&(f * self.p * f.transpose() + self.q));
+        self.p = symmetrize(&(model.propagate(&f, &self.p) + self.q));
         let mut status = Status::Ok;
         if finite(y) {
             let innovation = y - model.h(&self.x);

@@ -88,5 +88,22 @@ fn main() {
         }
         black_box(f.ukf_step(&exact, &u(k), &y(k), c::SAMPLE, &params));
     });
+    let xs = SVector::<f64, 6>::from([0.01, 0.04, 0.1, -0.2, 0.25, 0.3]);
+    let us = SVector::<f64, 1>::new(0.01);
+    time("component: f_aug", |k| {
+        black_box(exact.f(&black_box(xs), &SVector::<f64, 1>::new(k as f64 * 1e-9)));
+    });
+    time("component: f_aug_x", |k| {
+        black_box(exact.f_x(&black_box(xs), &SVector::<f64, 1>::new(k as f64 * 1e-9)));
+    });
+    time("component: RK4 step with exact Jacobian", |k| {
+        black_box(ic_runtime::estimate::rk4_with_jacobian(
+            &exact,
+            &black_box(xs),
+            &SVector::<f64, 1>::new(k as f64 * 1e-9),
+            c::SAMPLE,
+        ));
+    });
+    let _ = us;
     println!("\nEKF speed-up of the generated model over the generic baseline: {:.1}×; UKF/EKF cost ratio {:.1}", g / e, uk / e);
 }

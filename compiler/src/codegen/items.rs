@@ -641,6 +641,36 @@ fn estimator_items(
         let idx = n + k;
         Some(quote!(#idx => Some((#lo, #hi)),))
     });
+    // f_aug and its Jacobian from one straight-line block, sharing every subexpression.
+    let fused = {
+        let mut roots = f.clone();
+        let mut places = Vec::new();
+        for (i, row) in f_x.iter().enumerate() {
+            for (j, &e) in row.iter().enumerate() {
+                if !g.is_num(e, 0.0) {
+                    places.push((i, j));
+                    roots.push(e);
+                }
+            }
+        }
+        let (lets, exprs) = block(g, &roots, &leaf);
+        let (fv, jv) = exprs.split_at(f.len());
+        let sets = places
+            .iter()
+            .zip(jv)
+            .map(|(&(i, j), e)| quote!(m[#i][#j] = #e;));
+        quote! {
+            /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+            #[inline]
+            pub fn f_aug_and_jacobian(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+                let _ = (x, u, p);
+                #(#lets)*
+                let mut m = [[0.0; N_AUG]; N_AUG];
+                #(#sets)*
+                ([#(#fv),*], m)
+            }
+        }
+    };
     let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
     let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
     let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
@@ -679,6 +709,7 @@ fn estimator_items(
         #ukf
         #f_fn
         #fx_fn
+        #fused
         #h_fn
         #hx_fn
         /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
@@ -698,6 +729,13 @@ fn estimator_items(
             fn f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
                 let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
                 nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+            }
+            fn f_and_f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+                let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+                (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+            }
+            fn propagate(&self, f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+                ic_runtime::estimate::propagate_identity_tail::<N_AUG, { super::N_STATES }>(f, p)
             }
             fn h_x(&self, x: &nalgebra::SVector<f64, N_AUG>) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
                 let u = [0.0; super::N_INPUTS];

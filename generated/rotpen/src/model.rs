@@ -532,6 +532,104 @@ pub mod cc_ekf {
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let t2 = (t1 * t1);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (t3 * t3);
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = (x[5usize] * x[5usize]);
+        let t7 = (p.J_p + ((x[4usize] * t6)));
+        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t9 = (x[4usize] * x[4usize]);
+        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+            + ((9.81 * t1 * x[4usize] * x[5usize])));
+        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
+            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
+            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
+            + ((9.81 * t3 * x[4usize] * x[5usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
+        let t22 = (t0 + ((t2 * t6)));
+        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
+        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+            + ((p.L_r * x[3usize] * t1 * x[5usize])));
+        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
+            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
+            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
+        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+            + ((p.L_r * x[3usize] * t1 * x[4usize])));
+        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+            + ((9.81 * t1 * x[4usize])));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t7 * t18))
+                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t7 * t20))
+                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
+                    * (x[5usize] * x[5usize] * x[5usize]))))));
+        m[2usize][3usize] = ((t11
+            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((t6 * t12)) - (x[3usize] * t7 * t24)
+                    + ((p.L_r * t3 * x[5usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
+            + ((t11
+                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
+                    + ((p.L_r * t3 * x[4usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+        m[3usize][3usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((p.L_r * t3 * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                    + ((t13 * t22)) + ((t8 * t25))))));
+        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
+            + ((t11
+                * (((p.L_r * t3 * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -584,6 +682,24 @@ pub mod cc_ekf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -907,6 +1023,104 @@ pub mod cc_ukf {
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let t2 = (t1 * t1);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (t3 * t3);
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = (x[5usize] * x[5usize]);
+        let t7 = (p.J_p + ((x[4usize] * t6)));
+        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t9 = (x[4usize] * x[4usize]);
+        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+            + ((9.81 * t1 * x[4usize] * x[5usize])));
+        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
+            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
+            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
+            + ((9.81 * t3 * x[4usize] * x[5usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
+        let t22 = (t0 + ((t2 * t6)));
+        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
+        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+            + ((p.L_r * x[3usize] * t1 * x[5usize])));
+        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
+            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
+            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
+        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+            + ((p.L_r * x[3usize] * t1 * x[4usize])));
+        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+            + ((9.81 * t1 * x[4usize])));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t7 * t18))
+                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t7 * t20))
+                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
+                    * (x[5usize] * x[5usize] * x[5usize]))))));
+        m[2usize][3usize] = ((t11
+            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((t6 * t12)) - (x[3usize] * t7 * t24)
+                    + ((p.L_r * t3 * x[5usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
+            + ((t11
+                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
+                    + ((p.L_r * t3 * x[4usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+        m[3usize][3usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((p.L_r * t3 * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                    + ((t13 * t22)) + ((t8 * t25))))));
+        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
+            + ((t11
+                * (((p.L_r * t3 * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -959,6 +1173,24 @@ pub mod cc_ukf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -1276,6 +1508,104 @@ pub mod smh_ekf {
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let t2 = (t1 * t1);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (t3 * t3);
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = (x[5usize] * x[5usize]);
+        let t7 = (p.J_p + ((x[4usize] * t6)));
+        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t9 = (x[4usize] * x[4usize]);
+        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+            + ((9.81 * t1 * x[4usize] * x[5usize])));
+        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
+            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
+            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
+            + ((9.81 * t3 * x[4usize] * x[5usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
+        let t22 = (t0 + ((t2 * t6)));
+        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
+        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+            + ((p.L_r * x[3usize] * t1 * x[5usize])));
+        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
+            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
+            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
+        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+            + ((p.L_r * x[3usize] * t1 * x[4usize])));
+        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+            + ((9.81 * t1 * x[4usize])));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t7 * t18))
+                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t7 * t20))
+                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
+                    * (x[5usize] * x[5usize] * x[5usize]))))));
+        m[2usize][3usize] = ((t11
+            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((t6 * t12)) - (x[3usize] * t7 * t24)
+                    + ((p.L_r * t3 * x[5usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
+            + ((t11
+                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
+                    + ((p.L_r * t3 * x[4usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+        m[3usize][3usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((p.L_r * t3 * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                    + ((t13 * t22)) + ((t8 * t25))))));
+        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
+            + ((t11
+                * (((p.L_r * t3 * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -1328,6 +1658,24 @@ pub mod smh_ekf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -1668,6 +2016,104 @@ pub mod smh_ukf {
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let t2 = (t1 * t1);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (t3 * t3);
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = (x[5usize] * x[5usize]);
+        let t7 = (p.J_p + ((x[4usize] * t6)));
+        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t9 = (x[4usize] * x[4usize]);
+        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+            + ((9.81 * t1 * x[4usize] * x[5usize])));
+        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
+            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
+            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
+            + ((9.81 * t3 * x[4usize] * x[5usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
+        let t22 = (t0 + ((t2 * t6)));
+        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
+        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+            + ((p.L_r * x[3usize] * t1 * x[5usize])));
+        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
+            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
+            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
+        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+            + ((p.L_r * x[3usize] * t1 * x[4usize])));
+        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+            + ((9.81 * t1 * x[4usize])));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t7 * t18))
+                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t7 * t20))
+                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
+                    * (x[5usize] * x[5usize] * x[5usize]))))));
+        m[2usize][3usize] = ((t11
+            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((t6 * t12)) - (x[3usize] * t7 * t24)
+                    + ((p.L_r * t3 * x[5usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
+            + ((t11
+                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
+                    + ((p.L_r * t3 * x[4usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+        m[3usize][3usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((p.L_r * t3 * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                    + ((t13 * t22)) + ((t8 * t25))))));
+        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
+            + ((t11
+                * (((p.L_r * t3 * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -1720,6 +2166,24 @@ pub mod smh_ukf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -2054,6 +2518,104 @@ pub mod itc_ekf {
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let t2 = (t1 * t1);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (t3 * t3);
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = (x[5usize] * x[5usize]);
+        let t7 = (p.J_p + ((x[4usize] * t6)));
+        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t9 = (x[4usize] * x[4usize]);
+        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+            + ((9.81 * t1 * x[4usize] * x[5usize])));
+        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
+            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
+            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
+            + ((9.81 * t3 * x[4usize] * x[5usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
+        let t22 = (t0 + ((t2 * t6)));
+        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
+        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+            + ((p.L_r * x[3usize] * t1 * x[5usize])));
+        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
+            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
+            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
+        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+            + ((p.L_r * x[3usize] * t1 * x[4usize])));
+        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+            + ((9.81 * t1 * x[4usize])));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t7 * t18))
+                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t7 * t20))
+                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
+                    * (x[5usize] * x[5usize] * x[5usize]))))));
+        m[2usize][3usize] = ((t11
+            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((t6 * t12)) - (x[3usize] * t7 * t24)
+                    + ((p.L_r * t3 * x[5usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
+            + ((t11
+                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
+                    + ((p.L_r * t3 * x[4usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+        m[3usize][3usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((p.L_r * t3 * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                    + ((t13 * t22)) + ((t8 * t25))))));
+        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
+            + ((t11
+                * (((p.L_r * t3 * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -2106,6 +2668,24 @@ pub mod itc_ekf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -2451,6 +3031,104 @@ pub mod itc_ukf {
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let t2 = (t1 * t1);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (t3 * t3);
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = (x[5usize] * x[5usize]);
+        let t7 = (p.J_p + ((x[4usize] * t6)));
+        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t9 = (x[4usize] * x[4usize]);
+        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+            + ((9.81 * t1 * x[4usize] * x[5usize])));
+        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
+            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
+            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
+            + ((9.81 * t3 * x[4usize] * x[5usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
+        let t22 = (t0 + ((t2 * t6)));
+        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
+        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+            + ((p.L_r * x[3usize] * t1 * x[5usize])));
+        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
+            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
+            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
+        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+            + ((p.L_r * x[3usize] * t1 * x[4usize])));
+        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+            + ((9.81 * t1 * x[4usize])));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t7 * t18))
+                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t7 * t20))
+                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
+                    * (x[5usize] * x[5usize] * x[5usize]))))));
+        m[2usize][3usize] = ((t11
+            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((t6 * t12)) - (x[3usize] * t7 * t24)
+                    + ((p.L_r * t3 * x[5usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
+            + ((t11
+                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
+                    + ((p.L_r * t3 * x[4usize] * t13))
+                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+        m[3usize][3usize] = ((t11
+            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((p.L_r * t3 * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                    + ((t13 * t22)) + ((t8 * t25))))));
+        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
+            + ((t11
+                * (((p.L_r * t3 * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -2503,6 +3181,24 @@ pub mod itc_ukf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -2802,6 +3498,70 @@ pub mod cc_fixed {
             * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t3 = (p.m_p * p.m_p);
+        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
+        let t7 = ic_runtime::libm::cos(x[1usize]);
+        let t8 = (t7 * t7);
+        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
+        let t10 = (1.0 / (t9));
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+            + ((9.81 * p.m_p * p.l_p * t4)));
+        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
+        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
+        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
+            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t17 = (1.0 / (t9 * t9));
+        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
+            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
+            + ((9.81 * p.m_p * p.l_p * t7)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
+        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
+                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
+        m[2usize][2usize] = ((t10
+            * (((t2 * t20))
+                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+                    * (p.l_p * p.l_p * p.l_p))))));
+        m[2usize][3usize] = ((t10
+            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
+                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
+        m[3usize][2usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+        m[3usize][3usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
+        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -2854,6 +3614,24 @@ pub mod cc_fixed {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -3118,6 +3896,70 @@ pub mod smh_fixed {
             * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t3 = (p.m_p * p.m_p);
+        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
+        let t7 = ic_runtime::libm::cos(x[1usize]);
+        let t8 = (t7 * t7);
+        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
+        let t10 = (1.0 / (t9));
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+            + ((9.81 * p.m_p * p.l_p * t4)));
+        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
+        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
+        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
+            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t17 = (1.0 / (t9 * t9));
+        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
+            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
+            + ((9.81 * p.m_p * p.l_p * t7)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
+        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
+                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
+        m[2usize][2usize] = ((t10
+            * (((t2 * t20))
+                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+                    * (p.l_p * p.l_p * p.l_p))))));
+        m[2usize][3usize] = ((t10
+            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
+                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
+        m[3usize][2usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+        m[3usize][3usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
+        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -3170,6 +4012,24 @@ pub mod smh_fixed {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -3451,6 +4311,70 @@ pub mod itc_fixed {
             * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t3 = (p.m_p * p.m_p);
+        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
+        let t7 = ic_runtime::libm::cos(x[1usize]);
+        let t8 = (t7 * t7);
+        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
+        let t10 = (1.0 / (t9));
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+            + ((9.81 * p.m_p * p.l_p * t4)));
+        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
+        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
+        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
+            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t17 = (1.0 / (t9 * t9));
+        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
+            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
+            + ((9.81 * p.m_p * p.l_p * t7)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
+        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
+                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
+        m[2usize][2usize] = ((t10
+            * (((t2 * t20))
+                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+                    * (p.l_p * p.l_p * p.l_p))))));
+        m[2usize][3usize] = ((t10
+            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
+                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
+        m[3usize][2usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+        m[3usize][3usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
+        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -3503,6 +4427,24 @@ pub mod itc_fixed {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -3815,6 +4757,90 @@ pub mod rt_cc_ekf {
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -3867,6 +4893,24 @@ pub mod rt_cc_ekf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -4174,6 +5218,90 @@ pub mod rt_cc_ukf {
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -4226,6 +5354,24 @@ pub mod rt_cc_ukf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -4527,6 +5673,90 @@ pub mod rt_smh_ekf {
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -4579,6 +5809,24 @@ pub mod rt_smh_ekf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -4903,6 +6151,90 @@ pub mod rt_smh_ukf {
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -4955,6 +6287,24 @@ pub mod rt_smh_ukf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -5273,6 +6623,90 @@ pub mod rt_itc_ekf {
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -5325,6 +6759,24 @@ pub mod rt_itc_ekf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
@@ -5654,6 +7106,90 @@ pub mod rt_itc_ukf {
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
     /// y = h(x_aug).
     #[inline]
     pub fn h_aug(
@@ -5706,6 +7242,24 @@ pub mod rt_itc_ukf {
         ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
             let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
             nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
         }
         fn h_x(
             &self,
