@@ -43,6 +43,16 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
     ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
         (self.f(x, u), self.f_x(x, u))
     }
+    /// f and ∂f/∂x · m at one point; generated models skip the Jacobian's structural zeros.
+    fn f_and_f_x_mul(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, M>,
+        m: &SMatrix<f64, N, N>,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        let (f, j) = self.f_and_f_x(x, u);
+        (f, j * m)
+    }
     /// F P Fᵀ for the one-step Jacobian F; generated augmented models override this with
     /// [`propagate_identity_tail`], since their parameter rows of F are identity rows.
     fn propagate(&self, f: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
@@ -78,14 +88,11 @@ pub fn rk4_with_jacobian<const N: usize, const M: usize, const P: usize>(
     let id = SMatrix::<f64, N, N>::identity();
     let (k1, j1) = model.f_and_f_x(x, u);
     let x2 = x + k1 * (h / 2.0);
-    let (k2, a2) = model.f_and_f_x(&x2, u);
-    let j2 = a2 * (id + j1 * (h / 2.0));
+    let (k2, j2) = model.f_and_f_x_mul(&x2, u, &(id + j1 * (h / 2.0)));
     let x3 = x + k2 * (h / 2.0);
-    let (k3, a3) = model.f_and_f_x(&x3, u);
-    let j3 = a3 * (id + j2 * (h / 2.0));
+    let (k3, j3) = model.f_and_f_x_mul(&x3, u, &(id + j2 * (h / 2.0)));
     let x4 = x + k3 * h;
-    let (k4, a4) = model.f_and_f_x(&x4, u);
-    let j4 = a4 * (id + j3 * h);
+    let (k4, j4) = model.f_and_f_x_mul(&x4, u, &(id + j3 * h));
     let next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
     let jac = id + (j1 + j2 * 2.0 + j3 * 2.0 + j4) * (h / 6.0);
     (next, jac)

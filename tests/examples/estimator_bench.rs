@@ -31,7 +31,7 @@ fn filter() -> Filter<6, 2> {
 }
 
 fn time(name: &str, mut step: impl FnMut(usize)) -> f64 {
-    let iters = 20_000;
+    let iters = 100_000;
     for k in 0..2000 {
         step(k);
     }
@@ -104,6 +104,16 @@ fn main() {
             c::SAMPLE,
         ));
     });
-    let _ = us;
+    let (_, fj) = ic_runtime::estimate::rk4_with_jacobian(&exact, &xs, &us, c::SAMPLE);
+    let p0 = filter().p;
+    time("component: F P Fᵀ (identity tail)", |_| {
+        black_box(exact.propagate(&black_box(fj), &black_box(p0)));
+    });
+    time("component: F P Fᵀ (dense)", |_| {
+        black_box(black_box(fj) * black_box(p0) * black_box(fj).transpose());
+    });
+    time("component: h_aug_x", |_| {
+        black_box(exact.h_x(&black_box(xs)));
+    });
     println!("\nEKF speed-up of the generated model over the generic baseline: {:.1}×; UKF/EKF cost ratio {:.1}", g / e, uk / e);
 }

@@ -641,6 +641,26 @@ fn estimator_items(
         let idx = n + k;
         Some(quote!(#idx => Some((#lo, #hi)),))
     });
+    // (∂f/∂x · m)[i][c] over the structural non-zeros of ∂f/∂x only; unit entries need no multiply.
+    let sparse_products: Vec<TokenStream> = f_x
+        .iter()
+        .enumerate()
+        .filter_map(|(i, row)| {
+            let terms: Vec<TokenStream> = row
+                .iter()
+                .enumerate()
+                .filter(|(_, &e)| !g.is_num(e, 0.0))
+                .map(|(k, &e)| {
+                    if g.is_num(e, 1.0) {
+                        quote!(m[(#k, c)])
+                    } else {
+                        quote!(j[#i][#k] * m[(#k, c)])
+                    }
+                })
+                .collect();
+            (!terms.is_empty()).then(|| quote!(out[(#i, c)] = #(#terms)+*;))
+        })
+        .collect();
     // f_aug and its Jacobian from one straight-line block, sharing every subexpression.
     let fused = {
         let mut roots = f.clone();
@@ -733,6 +753,14 @@ fn estimator_items(
             fn f_and_f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
                 let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
                 (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+            }
+            fn f_and_f_x_mul(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>, m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+                let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+                let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+                for c in 0..N_AUG {
+                    #(#sparse_products)*
+                }
+                (nalgebra::SVector::from(f), out)
             }
             fn propagate(&self, f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
                 ic_runtime::estimate::propagate_identity_tail::<N_AUG, { super::N_STATES }>(f, p)

@@ -691,6 +691,30 @@ pub mod cc_ekf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)]
+                    + j[2usize][5usize] * m[(5usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)]
+                    + j[3usize][5usize] * m[(5usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -1182,6 +1206,30 @@ pub mod cc_ukf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)]
+                    + j[2usize][5usize] * m[(5usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)]
+                    + j[3usize][5usize] * m[(5usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -1666,6 +1714,30 @@ pub mod smh_ekf {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)]
+                    + j[2usize][5usize] * m[(5usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)]
+                    + j[3usize][5usize] * m[(5usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
@@ -2175,6 +2247,30 @@ pub mod smh_ukf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)]
+                    + j[2usize][5usize] * m[(5usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)]
+                    + j[3usize][5usize] * m[(5usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -2676,6 +2772,30 @@ pub mod itc_ekf {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)]
+                    + j[2usize][5usize] * m[(5usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)]
+                    + j[3usize][5usize] * m[(5usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
@@ -3190,6 +3310,30 @@ pub mod itc_ukf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)]
+                    + j[2usize][5usize] * m[(5usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)]
+                    + j[3usize][5usize] * m[(5usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -3623,6 +3767,26 @@ pub mod cc_fixed {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -4020,6 +4184,26 @@ pub mod smh_fixed {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
@@ -4435,6 +4619,26 @@ pub mod itc_fixed {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
@@ -4902,6 +5106,28 @@ pub mod rt_cc_ekf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -5363,6 +5589,28 @@ pub mod rt_cc_ukf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -5817,6 +6065,28 @@ pub mod rt_smh_ekf {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
@@ -6296,6 +6566,28 @@ pub mod rt_smh_ukf {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
         }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -6767,6 +7059,28 @@ pub mod rt_itc_ekf {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
@@ -7250,6 +7564,28 @@ pub mod rt_itc_ukf {
         ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
             let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
             (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
         }
         fn propagate(
             &self,
