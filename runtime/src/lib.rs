@@ -16,6 +16,7 @@ pub use libm;
 pub use nalgebra;
 
 pub mod adaptive;
+pub mod backend;
 pub mod care;
 pub mod control;
 pub mod dense;

@@ -240,3 +240,84 @@ fn a_nan_measurement_does_not_reach_the_command() {
     assert!(u.iter().all(|v| v.is_finite()));
     let _ = c.model.f(&c.filter.x, &nalgebra::SVector::zeros());
 }
+
+/// The generated rotational pendulum as a backend: RK4 sub-steps between ticks.
+struct SimulatedRig {
+    x: [f64; 4],
+    u: [f64; 1],
+    t: f64,
+    end: f64,
+    worst_alpha: f64,
+}
+
+impl ic_runtime::backend::Backend<1, 2> for SimulatedRig {
+    fn tick(&mut self) -> Option<f64> {
+        let h = icc_gen_rotpen::smh_ekf::SAMPLE;
+        if self.t > 0.0 {
+            let u = self.u;
+            advance(
+                |x, u| icc_gen_rotpen::f(x, u, &icc_gen_rotpen::Params::NOMINAL),
+                &mut self.x,
+                &u,
+                h,
+                10,
+            );
+            self.worst_alpha = self.worst_alpha.max(self.x[1].abs());
+        }
+        self.t += h;
+        (self.t < self.end).then_some(self.t)
+    }
+    fn read(&mut self) -> [f64; 2] {
+        icc_gen_rotpen::h(&self.x, &self.u, &icc_gen_rotpen::Params::NOMINAL)
+    }
+    fn write(&mut self, u: &[f64; 1]) {
+        self.u = *u;
+    }
+}
+
+#[test]
+fn the_backend_runner_drives_a_generated_controller() {
+    let mut ctrl = icc_gen_rotpen::smh_ekf::new().unwrap();
+    ctrl.filter.x = nalgebra::SVector::from([0.0, 0.05, 0.0, 0.0, 0.23, 0.32]);
+    let mut rig = SimulatedRig {
+        x: [0.0, 0.05, 0.0, 0.0],
+        u: [0.0],
+        t: 0.0,
+        end: 5.0,
+        worst_alpha: 0.0,
+    };
+    // Track a 5° step of the arm after 1 s.
+    let samples = ic_runtime::backend::run(&mut ctrl, &mut rig, |t| {
+        [if t > 1.0 { 5f64.to_radians() } else { 0.0 }, 0.0]
+    });
+    assert_eq!(samples, 4999);
+    assert!(rig.worst_alpha < 10f64.to_radians(), "{}", rig.worst_alpha);
+    assert!(
+        (rig.x[0] - 5f64.to_radians()).abs() < 1f64.to_radians(),
+        "θ = {}",
+        rig.x[0].to_degrees()
+    );
+}
+
+#[test]
+fn generated_rnea_gives_the_gravity_compensating_torques() {
+    use icc_gen_tulip as g;
+    let tau = g::rnea(&[0.0; 3], &[0.0; 3], &[0.0; 3], &g::Params::NOMINAL);
+    for i in 0..3 {
+        assert!(
+            (tau[i] - g::U_EQ[i]).abs() < 1e-12,
+            "{tau:?} vs {:?}",
+            g::U_EQ
+        );
+    }
+    // τ = M q̈ + C q̇ + G at a random state, against the mass matrix and rhs.
+    let (q, qd, qdd) = ([0.1, -0.2, 0.3], [0.4, 0.1, -0.5], [1.0, -2.0, 0.5]);
+    let x = [q[0], q[1], q[2], qd[0], qd[1], qd[2]];
+    let m = g::mass_matrix(&x, &[0.0; 3], &g::Params::NOMINAL);
+    let rhs0 = g::rhs(&x, &[0.0; 3], &g::Params::NOMINAL); // −(C q̇ + G) with u = 0
+    let tau = g::rnea(&q, &qd, &qdd, &g::Params::NOMINAL);
+    for i in 0..3 {
+        let want: f64 = (0..3).map(|j| m[i][j] * qdd[j]).sum::<f64>() - rhs0[i];
+        assert!((tau[i] - want).abs() < 1e-10, "joint {i}");
+    }
+}

@@ -352,6 +352,39 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
             &leaf,
         ));
     }
+    if let ir::PlantKind::Chain(chain) = &plant.kind {
+        // τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (App. B), unrolled.
+        let mut g2 = ctx.dynamics.graph.clone();
+        let tau = crate::mechanics::rnea(&mut g2, chain);
+        let k = chain.joints.len();
+        let rnea_leaf = |v: Var| -> TokenStream {
+            match v {
+                Var::Coord(i) => {
+                    let i = i as usize;
+                    quote!(q[#i])
+                }
+                Var::Vel(i) => {
+                    let i = i as usize;
+                    quote!(qd[#i])
+                }
+                Var::Acc(i) => {
+                    let i = i as usize;
+                    quote!(qdd[#i])
+                }
+                Var::Param(j) => param_leaf(plant, j),
+                _ => quote!(0.0),
+            }
+        };
+        let rargs = quote!(q: &[f64; #k], qd: &[f64; #k], qdd: &[f64; #k], p: &Params);
+        let ruses = quote!((q, qd, qdd, p));
+        out.extend(vector_fn(
+            Sig { name: "rnea", doc: " Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).", args: &rargs, uses: &ruses },
+            &quote!(#k),
+            &g2,
+            &tau,
+            &rnea_leaf,
+        ));
+    }
     match &ctx.dynamics.f {
         Some(f) => {
             out.extend(vector_fn(

@@ -173,6 +173,71 @@ pub fn gravity(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 3u
         (t7 + t9 + t10 + t11),
     ]
 }
+/// Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).
+#[inline]
+pub fn rnea(
+    q: &[f64; 3usize],
+    qd: &[f64; 3usize],
+    qdd: &[f64; 3usize],
+    p: &Params,
+) -> [f64; 3usize] {
+    let _ = (q, qd, qdd, p);
+    let t0 = ic_runtime::libm::cos(q[0usize]);
+    let t1 = ic_runtime::libm::sin(q[0usize]);
+    let t2 = (qd[0usize] * qd[0usize]);
+    let t3 = ic_runtime::libm::cos(q[1usize]);
+    let t4 = ic_runtime::libm::sin(q[1usize]);
+    let t5 = ((((-9.81) * t1)) + ((0.32 * qdd[0usize])));
+    let t6 = (((9.81 * t0)) + (((-0.32) * t2)));
+    let t7 = (qd[0usize] + qd[1usize]);
+    let t8 = (((0.178 * qd[0usize])) + ((0.178 * qd[1usize])));
+    let t9 = ((((-0.05) * qd[0usize])) + (((-0.05) * qd[1usize])));
+    let t10 = ic_runtime::libm::cos(q[2usize]);
+    let t11 = ic_runtime::libm::sin(q[2usize]);
+    let t12 = ((((-1.0) * t4 * t6)) + ((t3 * t5)) + ((0.275 * qdd[0usize]))
+        + ((0.275 * qdd[1usize])));
+    let t13 = (((t3 * t6)) + ((t4 * t5))
+        - (t7 * (((0.275 * qd[0usize])) + ((0.275 * qd[1usize])))));
+    let t14 = (qd[0usize] + qd[1usize] + qd[2usize]);
+    let t15 = (((0.298 * qd[0usize])) + ((0.298 * qd[1usize])) + ((0.298 * qd[2usize])));
+    let t16 = ((((-0.06) * qd[0usize])) + (((-0.06) * qd[1usize]))
+        + (((-0.06) * qd[2usize])));
+    let t17 = ((0.24279166666666666 * qdd[2usize]));
+    let t18 = ((((-11.654) * t11 * t13)) + ((11.654 * t10 * t12))
+        + ((3.472892 * qdd[0usize])) + ((3.472892 * qdd[1usize]))
+        + ((3.472892 * qdd[2usize])) + ((11.654 * t14 * t16)));
+    let t19 = (((11.654 * t10 * t13)) + ((11.654 * t11 * t12))
+        + (((-0.69924) * qdd[0usize])) + (((-0.69924) * qdd[1usize]))
+        + (((-0.69924) * qdd[2usize])) + (((-11.654) * t14 * t15)));
+    let t20 = ((((-3.472892) * t11 * t13)) + ((3.472892 * t10 * t12))
+        + ((3.472892 * t14 * t16)) + (((-0.69924) * t10 * t13))
+        + (((-0.69924) * t11 * t12)) + ((0.69924 * t14 * t15))
+        + ((1.076876216 * qdd[0usize])) + ((1.076876216 * qdd[1usize]))
+        + ((1.076876216 * qdd[2usize])));
+    let t21 = (t17 + t20
+        + ((((-0.76184) * t4 * t6)) + ((0.76184 * t3 * t5)) + ((0.76184 * t7 * t9))
+            + (((-0.21400000000000002) * t3 * t6)) + (((-0.21400000000000002) * t4 * t5))
+            + ((0.21400000000000002 * t7 * t8)) + ((0.14630751999999997 * qdd[0usize]))
+            + ((0.14630751999999997 * qdd[1usize]))) + ((0.275 * t11 * t19))
+        + ((0.275 * t10 * t18)) + ((0.2697645833333333 * qdd[0usize]))
+        + ((0.2697645833333333 * qdd[1usize])));
+    [
+        (t21 + (((-3.4121142000000004) * t1)) + (((-0.7526722499999999) * t0))
+            + (((-0.000000000000000001734723475976807) * t2))
+            + ((0.32 * t4
+                * (((t10 * t19)) - (t11 * t18) + ((4.28 * t3 * t6)) + ((4.28 * t4 * t5))
+                    + (((-0.21400000000000002) * qdd[0usize]))
+                    + (((-0.21400000000000002) * qdd[1usize])) + (((-4.28) * t7 * t8)))))
+            + ((0.32 * t3
+                * (((t11 * t19)) + ((t10 * t18)) + (((-4.28) * t4 * t6))
+                    + ((4.28 * t3 * t5)) + ((0.76184 * qdd[0usize]))
+                    + ((0.76184 * qdd[1usize])) + ((4.28 * t7 * t9)))))
+            + ((0.0794657875 * qdd[0usize]))),
+        t21,
+        (((0.24279166666666666 * qdd[0usize])) + ((0.24279166666666666 * qdd[1usize]))
+            + t17 + t20),
+    ]
+}
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {

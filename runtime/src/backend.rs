@@ -1,0 +1,56 @@
+//! The one interface between a controller and the world — wait for the tick, read y, write u —
+//! so the same controller runs against the simulator, a device protocol or firmware peripherals.
+
+use crate::adaptive::Loop;
+use crate::estimate::Model;
+
+/// Where measurements come from and commands go.
+pub trait Backend<const M: usize, const P: usize> {
+    /// Waits for the next sample and returns its time, or `None` to stop.
+    fn tick(&mut self) -> Option<f64>;
+    /// The latest measurement; channels that are missing or stale are NaN (the estimators reject
+    /// them).
+    fn read(&mut self) -> [f64; P];
+    /// Applies a command.
+    fn write(&mut self, u: &[f64; M]);
+}
+
+/// A discrete-time controller: one command per sample.
+pub trait Controller<const M: usize, const P: usize> {
+    /// The command for time `t`, measurement `y` and reference `w`.
+    fn control(&mut self, t: f64, y: &[f64; P], w: &[f64; P]) -> [f64; M];
+}
+
+impl<
+        Mo,
+        const N: usize,
+        const NA: usize,
+        const M: usize,
+        const P: usize,
+        const H: usize,
+        const D: usize,
+        const S: usize,
+    > Controller<M, P> for Loop<Mo, N, NA, M, P, H, D, S>
+where
+    Mo: Model<NA, M, P>,
+{
+    fn control(&mut self, t: f64, y: &[f64; P], w: &[f64; P]) -> [f64; M] {
+        self.step_array(t, y, w)
+    }
+}
+
+/// Drives `controller` against `backend` until the backend stops; returns the number of samples.
+pub fn run<const M: usize, const P: usize>(
+    controller: &mut impl Controller<M, P>,
+    backend: &mut impl Backend<M, P>,
+    mut reference: impl FnMut(f64) -> [f64; P],
+) -> u64 {
+    let mut samples = 0;
+    while let Some(t) = backend.tick() {
+        let y = backend.read();
+        let u = controller.control(t, &y, &reference(t));
+        backend.write(&u);
+        samples += 1;
+    }
+    samples
+}
