@@ -341,67 +341,10 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[3usize][0usize] = ((p.m_p * p.L_r * p.l_p * t4));
     m
 }
-/// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
-pub mod cc_ekf {
-    /// Sample period, s.
-    pub const SAMPLE: f64 = 0.001;
-    /// Delay t_d, s.
-    pub const DELAY: f64 = 0.003;
-    /// LQR state weight Q_c.
-    pub const LQR_Q: [[f64; 4usize]; 4usize] = [
-        [1.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0],
-    ];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
-    /// The parameters the design starts from.
-    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
-        &[
-            0.23,
-            0.32,
-            0.216,
-            0.008,
-            0.001,
-            0.0024,
-            0.0024,
-            0.9,
-            0.69,
-            70.0,
-            0.0077,
-            0.0077,
-            2.6,
-        ],
-    );
+/// The augmented model (3.77) estimating m_p, l_p (held as value), shared by the controllers that use it.
+pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 6usize;
-    /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
-    /// How they are held: `value` (physical units) or `factor` (of the design value).
-    pub const READING: &str = "value";
-    /// Initial covariance P0.
-    pub const P0: [[f64; 6usize]; 6usize] = [
-        [0.1, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.1, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.1, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    ];
-    /// Process noise covariance Q.
-    pub const Q: [[f64; 6usize]; 6usize] = [
-        [0.00000001, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.00000001, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.00000001, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.00000001, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0000001, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0000001],
-    ];
-    /// Measurement noise covariance R.
-    pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
-    pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
     #[inline]
     pub fn f_aug(
@@ -741,6 +684,650 @@ pub mod cc_ekf {
             }
         }
     }
+}
+/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+pub mod estimation_1 {
+    /// Size of the augmented state [x; φ_est].
+    pub const N_AUG: usize = 4usize;
+    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
+    #[inline]
+    pub fn f_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; N_AUG] {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t3 = ic_runtime::libm::sin(x[1usize]);
+        let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
+        let t5 = ic_runtime::libm::cos(x[1usize]);
+        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t5 * t5)));
+        let t7 = (1.0 / (t6));
+        let t8 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t5))
+                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
+        let t9 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((p.m_p * t1 * t3 * t5 * (x[2usize] * x[2usize])))
+            + ((9.81 * p.m_p * p.l_p * t3)));
+        [
+            x[2usize],
+            x[3usize],
+            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t5 * t9))))),
+            ((t7 * (((p.m_p * p.L_r * p.l_p * t5 * t8)) + ((t4 * t9))))),
+        ]
+    }
+    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
+    #[inline]
+    pub fn f_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; N_AUG] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t3 = (p.m_p * p.m_p);
+        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
+        let t7 = ic_runtime::libm::cos(x[1usize]);
+        let t8 = (t7 * t7);
+        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
+        let t10 = (1.0 / (t9));
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+            + ((9.81 * p.m_p * p.l_p * t4)));
+        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
+            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t15 = (1.0 / (t9 * t9));
+        let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
+            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+        let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
+            + ((9.81 * p.m_p * p.l_p * t7)));
+        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
+        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0)
+            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13))) * t14 * t15))
+            + ((t10
+                * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
+                    + ((p.m_p * p.L_r * p.l_p * t7 * t17))))));
+        m[2usize][2usize] = ((t10
+            * (((t2 * t18))
+                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+                    * (p.l_p * p.l_p * p.l_p))))));
+        m[2usize][3usize] = ((t10
+            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+        m[3usize][1usize] = ((((-1.0)
+            * (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13))) * t14 * t15))
+            + ((t10
+                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t16)
+                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t17))))));
+        m[3usize][2usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t18))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+        m[3usize][3usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
+        m
+    }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t3 = (p.m_p * p.m_p);
+        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
+        let t7 = ic_runtime::libm::cos(x[1usize]);
+        let t8 = (t7 * t7);
+        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
+        let t10 = (1.0 / (t9));
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+            + ((9.81 * p.m_p * p.l_p * t4)));
+        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
+        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
+        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
+            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t17 = (1.0 / (t9 * t9));
+        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
+            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
+            + ((9.81 * p.m_p * p.l_p * t7)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
+        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
+                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
+        m[2usize][2usize] = ((t10
+            * (((t2 * t20))
+                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+                    * (p.l_p * p.l_p * p.l_p))))));
+        m[2usize][3usize] = ((t10
+            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t10
+                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
+                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
+        m[3usize][2usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+        m[3usize][3usize] = ((t10
+            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
+        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
+    }
+    /// y = h(x_aug).
+    #[inline]
+    pub fn h_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        [x[0usize], x[1usize]]
+    }
+    /// ∂h/∂x_aug.
+    #[inline]
+    pub fn h_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
+        m[0usize][0usize] = 1.0;
+        m[1usize][1usize] = 1.0;
+        m
+    }
+    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Model {
+        /// Values of the parameters that are not estimated.
+        pub params: super::Params,
+    }
+    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
+    for Model {
+        fn f(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SVector<f64, N_AUG> {
+            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
+        }
+        fn h(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
+            let u = [0.0; super::N_INPUTS];
+            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
+        }
+        fn f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
+        }
+        fn h_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
+            let u = [0.0; super::N_INPUTS];
+            let m = h_aug_x(&(*x).into(), &u, &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+            match i {
+                _ => None,
+            }
+        }
+    }
+}
+/// The augmented model (3.77) estimating m_p (held as factor), shared by the controllers that use it.
+pub mod estimation_2 {
+    /// Size of the augmented state [x; φ_est].
+    pub const N_AUG: usize = 5usize;
+    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
+    #[inline]
+    pub fn f_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; N_AUG] {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
+            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
+        let t6 = (((t4 * t5))
+            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
+                * (x[4usize] * x[4usize]))));
+        let t7 = (1.0 / (t6));
+        let t8 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t9 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        [
+            x[2usize],
+            x[3usize],
+            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
+            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
+            0.0,
+        ]
+    }
+    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
+    #[inline]
+    pub fn f_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; N_AUG] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        m
+    }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (p.L_r * p.L_r);
+        let t1 = (p.l_p * p.l_p);
+        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let t3 = (t2 * t2);
+        let t4 = ic_runtime::libm::cos(x[1usize]);
+        let t5 = (t4 * t4);
+        let t6 = (x[2usize] * x[2usize]);
+        let t7 = (x[4usize] * x[4usize]);
+        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
+        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
+        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
+        let t11 = (1.0 / (t10));
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize]
+                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+        let t13 = ((((-1.0) * p.D_p * x[3usize]))
+            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t17 = (1.0 / (t10 * t10));
+        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
+            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
+            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let t20 = ((((-1.0) * p.D_r))
+            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
+        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
+        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
+            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
+        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][2usize] = 1.0;
+        m[1usize][3usize] = 1.0;
+        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
+            + ((t11
+                * ((((-1.0) * x[3usize] * t8 * t18))
+                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+        m[2usize][2usize] = ((t11
+            * (((t8 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
+                    * (p.l_p * p.l_p * p.l_p) * t7)))));
+        m[2usize][3usize] = ((t11
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
+            + ((t11
+                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
+                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
+                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
+            + ((t11
+                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+        m[3usize][2usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+        m[3usize][3usize] = ((t11
+            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
+            + ((t11
+                * (((0.07 * p.L_r * p.l_p * t4 * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                    + ((t13 * t22)) + ((t9 * t25))))));
+        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+    }
+    /// y = h(x_aug).
+    #[inline]
+    pub fn h_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        [x[0usize], x[1usize]]
+    }
+    /// ∂h/∂x_aug.
+    #[inline]
+    pub fn h_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
+        m[0usize][0usize] = 1.0;
+        m[1usize][1usize] = 1.0;
+        m
+    }
+    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Model {
+        /// Values of the parameters that are not estimated.
+        pub params: super::Params,
+    }
+    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
+    for Model {
+        fn f(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SVector<f64, N_AUG> {
+            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
+        }
+        fn h(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
+            let u = [0.0; super::N_INPUTS];
+            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
+        }
+        fn f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(2usize, c)];
+                out[(1usize, c)] = m[(3usize, c)];
+                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
+                    + j[2usize][2usize] * m[(2usize, c)]
+                    + j[2usize][3usize] * m[(3usize, c)]
+                    + j[2usize][4usize] * m[(4usize, c)];
+                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
+                    + j[3usize][2usize] * m[(2usize, c)]
+                    + j[3usize][3usize] * m[(3usize, c)]
+                    + j[3usize][4usize] * m[(4usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
+        }
+        fn h_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
+            let u = [0.0; super::N_INPUTS];
+            let m = h_aug_x(&(*x).into(), &u, &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+            match i {
+                4usize => Some((0.0, 71.42857142857142)),
+                _ => None,
+            }
+        }
+    }
+}
+/// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
+pub mod cc_ekf {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.003;
+    /// LQR state weight Q_c.
+    pub const LQR_Q: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[
+            0.23,
+            0.32,
+            0.216,
+            0.008,
+            0.001,
+            0.0024,
+            0.0024,
+            0.9,
+            0.69,
+            70.0,
+            0.0077,
+            0.0077,
+            2.6,
+        ],
+    );
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 6usize]; 6usize] = [
+        [0.1, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.1, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.1, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 6usize]; 6usize] = [
+        [0.00000001, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.00000001, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.00000001, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.00000001, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0000001, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0000001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
+    /// Initial estimate x0.
+    pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -883,8 +1470,7 @@ pub mod cc_ukf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 6usize;
+    pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -917,345 +1503,6 @@ pub mod cc_ukf {
         beta: 2.0,
         kappa: 0.0,
     };
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = ic_runtime::libm::cos(x[1usize]);
-        let t3 = (x[5usize] * x[5usize]);
-        let t4 = (p.J_p + ((x[4usize] * t3)));
-        let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t2 * t2) * t3 * (x[4usize] * x[4usize])));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t2 * x[4usize] * t3))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t2 * (x[2usize] * x[2usize]) * x[4usize] * t3))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t2 * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t2 * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
-            0.0,
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)]
-                    + j[2usize][5usize] * m[(5usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)]
-                    + j[3usize][5usize] * m[(5usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 5.0)),
-                5usize => Some((0.0, 2.0)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -1398,8 +1645,7 @@ pub mod smh_ekf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 6usize;
+    pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -1426,345 +1672,6 @@ pub mod smh_ekf {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = ic_runtime::libm::cos(x[1usize]);
-        let t3 = (x[5usize] * x[5usize]);
-        let t4 = (p.J_p + ((x[4usize] * t3)));
-        let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t2 * t2) * t3 * (x[4usize] * x[4usize])));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t2 * x[4usize] * t3))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t2 * (x[2usize] * x[2usize]) * x[4usize] * t3))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t2 * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t2 * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
-            0.0,
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)]
-                    + j[2usize][5usize] * m[(5usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)]
-                    + j[3usize][5usize] * m[(5usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 5.0)),
-                5usize => Some((0.0, 2.0)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -1924,8 +1831,7 @@ pub mod smh_ukf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 6usize;
+    pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -1958,345 +1864,6 @@ pub mod smh_ukf {
         beta: 2.0,
         kappa: 0.0,
     };
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = ic_runtime::libm::cos(x[1usize]);
-        let t3 = (x[5usize] * x[5usize]);
-        let t4 = (p.J_p + ((x[4usize] * t3)));
-        let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t2 * t2) * t3 * (x[4usize] * x[4usize])));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t2 * x[4usize] * t3))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t2 * (x[2usize] * x[2usize]) * x[4usize] * t3))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t2 * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t2 * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
-            0.0,
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)]
-                    + j[2usize][5usize] * m[(5usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)]
-                    + j[3usize][5usize] * m[(5usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 5.0)),
-                5usize => Some((0.0, 2.0)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -2456,8 +2023,7 @@ pub mod itc_ekf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 6usize;
+    pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -2484,345 +2050,6 @@ pub mod itc_ekf {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = ic_runtime::libm::cos(x[1usize]);
-        let t3 = (x[5usize] * x[5usize]);
-        let t4 = (p.J_p + ((x[4usize] * t3)));
-        let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t2 * t2) * t3 * (x[4usize] * x[4usize])));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t2 * x[4usize] * t3))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t2 * (x[2usize] * x[2usize]) * x[4usize] * t3))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t2 * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t2 * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
-            0.0,
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)]
-                    + j[2usize][5usize] * m[(5usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)]
-                    + j[3usize][5usize] * m[(5usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 5.0)),
-                5usize => Some((0.0, 2.0)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
     /// Hold states.
@@ -2987,8 +2214,7 @@ pub mod itc_ukf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 6usize;
+    pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -3021,345 +2247,6 @@ pub mod itc_ukf {
         beta: 2.0,
         kappa: 0.0,
     };
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = ic_runtime::libm::cos(x[1usize]);
-        let t3 = (x[5usize] * x[5usize]);
-        let t4 = (p.J_p + ((x[4usize] * t3)));
-        let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t2 * t2) * t3 * (x[4usize] * x[4usize])));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t2 * x[4usize] * t3))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t2 * (x[2usize] * x[2usize]) * x[4usize] * t3))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t2 * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t2 * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
-            0.0,
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)]
-                    + j[2usize][5usize] * m[(5usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)]
-                    + j[3usize][5usize] * m[(5usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 5.0)),
-                5usize => Some((0.0, 2.0)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
     /// Hold states.
@@ -3524,8 +2411,7 @@ pub mod cc_fixed {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 4usize;
+    pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 4usize - super::N_STATES] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -3548,269 +2434,6 @@ pub mod cc_fixed {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = ic_runtime::libm::sin(x[1usize]);
-        let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-        let t5 = ic_runtime::libm::cos(x[1usize]);
-        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t5 * t5)));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t5))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((p.m_p * t1 * t3 * t5 * (x[2usize] * x[2usize])))
-            + ((9.81 * p.m_p * p.l_p * t3)));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t5 * t9))))),
-            ((t7 * (((p.m_p * p.L_r * p.l_p * t5 * t8)) + ((t4 * t9))))),
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
-        let t15 = (1.0 / (t9 * t9));
-        let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
-        let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0)
-            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t17))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t18))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
-                    * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-        m[3usize][1usize] = ((((-1.0)
-            * (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t16)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t17))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t18))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
-        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
-        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
-        let t17 = (1.0 / (t9 * t9));
-        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
-        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t20))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
-                    * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
-        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -3942,8 +2565,7 @@ pub mod smh_fixed {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 4usize;
+    pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 4usize - super::N_STATES] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -3966,269 +2588,6 @@ pub mod smh_fixed {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = ic_runtime::libm::sin(x[1usize]);
-        let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-        let t5 = ic_runtime::libm::cos(x[1usize]);
-        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t5 * t5)));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t5))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((p.m_p * t1 * t3 * t5 * (x[2usize] * x[2usize])))
-            + ((9.81 * p.m_p * p.l_p * t3)));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t5 * t9))))),
-            ((t7 * (((p.m_p * p.L_r * p.l_p * t5 * t8)) + ((t4 * t9))))),
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
-        let t15 = (1.0 / (t9 * t9));
-        let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
-        let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0)
-            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t17))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t18))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
-                    * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-        m[3usize][1usize] = ((((-1.0)
-            * (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t16)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t17))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t18))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
-        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
-        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
-        let t17 = (1.0 / (t9 * t9));
-        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
-        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t20))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
-                    * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
-        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -4377,8 +2736,7 @@ pub mod itc_fixed {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 4usize;
+    pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 4usize - super::N_STATES] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -4401,269 +2759,6 @@ pub mod itc_fixed {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = ic_runtime::libm::sin(x[1usize]);
-        let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-        let t5 = ic_runtime::libm::cos(x[1usize]);
-        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t5 * t5)));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t5))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((p.m_p * t1 * t3 * t5 * (x[2usize] * x[2usize])))
-            + ((9.81 * p.m_p * p.l_p * t3)));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t5 * t9))))),
-            ((t7 * (((p.m_p * p.L_r * p.l_p * t5 * t8)) + ((t4 * t9))))),
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
-        let t15 = (1.0 / (t9 * t9));
-        let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
-        let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0)
-            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t17))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t18))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
-                    * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-        m[3usize][1usize] = ((((-1.0)
-            * (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t16)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t17))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t18))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
-        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
-        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
-        let t17 = (1.0 / (t9 * t9));
-        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
-        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t20))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
-                    * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
-        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
     /// Hold states.
@@ -4817,8 +2912,7 @@ pub mod rt_cc_ekf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 5usize;
+    pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -4843,316 +2937,6 @@ pub mod rt_cc_ekf {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
-                * (x[4usize] * x[4usize]))));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 71.42857142857142)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -5294,8 +3078,7 @@ pub mod rt_cc_ukf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 5usize;
+    pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -5326,316 +3109,6 @@ pub mod rt_cc_ukf {
         beta: 2.0,
         kappa: 0.0,
     };
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
-                * (x[4usize] * x[4usize]))));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 71.42857142857142)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -5777,8 +3250,7 @@ pub mod rt_smh_ekf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 5usize;
+    pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -5803,316 +3275,6 @@ pub mod rt_smh_ekf {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
-                * (x[4usize] * x[4usize]))));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 71.42857142857142)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -6271,8 +3433,7 @@ pub mod rt_smh_ukf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 5usize;
+    pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -6303,316 +3464,6 @@ pub mod rt_smh_ukf {
         beta: 2.0,
         kappa: 0.0,
     };
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
-                * (x[4usize] * x[4usize]))));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 71.42857142857142)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 16usize;
     /// Hold states.
@@ -6771,8 +3622,7 @@ pub mod rt_itc_ekf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 5usize;
+    pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -6797,316 +3647,6 @@ pub mod rt_itc_ekf {
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
-                * (x[4usize] * x[4usize]))));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 71.42857142857142)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
     /// Hold states.
@@ -7270,8 +3810,7 @@ pub mod rt_itc_ukf {
             2.6,
         ],
     );
-    /// Size of the augmented state [x; φ_est].
-    pub const N_AUG: usize = 5usize;
+    pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
     pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
@@ -7302,316 +3841,6 @@ pub mod rt_itc_ukf {
         beta: 2.0,
         kappa: 0.0,
     };
-    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
-    #[inline]
-    pub fn f_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; N_AUG] {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
-                * (x[4usize] * x[4usize]))));
-        let t7 = (1.0 / (t6));
-        let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        [
-            x[2usize],
-            x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
-            0.0,
-        ]
-    }
-    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
-    #[inline]
-    pub fn f_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; N_AUG] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        m
-    }
-    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-    #[inline]
-    pub fn f_aug_and_jacobian(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-        let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
-        let t17 = (1.0 / (t10 * t10));
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
-        let mut m = [[0.0; N_AUG]; N_AUG];
-        m[0usize][2usize] = 1.0;
-        m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
-    }
-    /// y = h(x_aug).
-    #[inline]
-    pub fn h_aug(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [f64; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        [x[0usize], x[1usize]]
-    }
-    /// ∂h/∂x_aug.
-    #[inline]
-    pub fn h_aug_x(
-        x: &[f64; N_AUG],
-        u: &[f64; super::N_INPUTS],
-        p: &super::Params,
-    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
-        let _ = (x, u, p);
-        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
-        m[0usize][0usize] = 1.0;
-        m[1usize][1usize] = 1.0;
-        m
-    }
-    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
-    #[derive(Clone, Copy, Debug)]
-    pub struct Model {
-        /// Values of the parameters that are not estimated.
-        pub params: super::Params,
-    }
-    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
-    for Model {
-        fn f(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SVector<f64, N_AUG> {
-            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
-        }
-        fn h(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
-            let u = [0.0; super::N_INPUTS];
-            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
-        }
-        fn f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn f_and_f_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
-        }
-        fn f_and_f_x_mul(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
-            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
-            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
-            for c in 0..N_AUG {
-                out[(0usize, c)] = m[(2usize, c)];
-                out[(1usize, c)] = m[(3usize, c)];
-                out[(2usize, c)] = j[2usize][1usize] * m[(1usize, c)]
-                    + j[2usize][2usize] * m[(2usize, c)]
-                    + j[2usize][3usize] * m[(3usize, c)]
-                    + j[2usize][4usize] * m[(4usize, c)];
-                out[(3usize, c)] = j[3usize][1usize] * m[(1usize, c)]
-                    + j[3usize][2usize] * m[(2usize, c)]
-                    + j[3usize][3usize] * m[(3usize, c)]
-                    + j[3usize][4usize] * m[(4usize, c)];
-            }
-            (nalgebra::SVector::from(f), out)
-        }
-        fn propagate(
-            &self,
-            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-            ic_runtime::estimate::propagate_identity_tail::<
-                N_AUG,
-                { super::N_STATES },
-            >(f, p)
-        }
-        fn h_x(
-            &self,
-            x: &nalgebra::SVector<f64, N_AUG>,
-        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
-            let u = [0.0; super::N_INPUTS];
-            let m = h_aug_x(&(*x).into(), &u, &self.params);
-            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
-        }
-        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
-            match i {
-                4usize => Some((0.0, 71.42857142857142)),
-                _ => None,
-            }
-        }
-    }
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
     /// Hold states.
