@@ -321,3 +321,49 @@ fn generated_rnea_gives_the_gravity_compensating_torques() {
         assert!((tau[i] - want).abs() < 1e-10, "joint {i}");
     }
 }
+
+/// One §5.3-style regulation run of smh_ekf on the runtime's simulated rig: input and output
+/// noise, m_p × 2.5 at 2 s. Returns the final true state and the worst |α|.
+fn noisy_run(seed: u64) -> ([f64; 4], f64) {
+    use icc_gen_rotpen as g;
+    let mut ctrl = g::smh_ekf::new().unwrap();
+    ctrl.filter.x = nalgebra::SVector::from([0.0, 0.02, 0.0, 0.0, 0.23, 0.32]);
+    let mut rig = ic_runtime::sim::Rig::new(
+        |x: &[f64; 4], u: &[f64; 1], p: &g::Params| g::f(x, u, p),
+        |x: &[f64; 4], u: &[f64; 1], p: &g::Params| g::h(x, u, p),
+        |t: f64, p: &mut g::Params| {
+            if t >= 2.0 {
+                p.m_p = 2.5 * g::Params::NOMINAL.m_p;
+            }
+        },
+        g::Params::NOMINAL,
+        [0.0, 0.02, 0.0, 0.0],
+        g::smh_ekf::SAMPLE,
+        4.0,
+    );
+    rig.input_noise = 0.01;
+    rig.output_noise = 0.001;
+    rig.rng = ic_runtime::sim::Rng::new(seed);
+    let mut worst: f64 = 0.0;
+    while let Some(t) = ic_runtime::backend::Backend::tick(&mut rig) {
+        let y = ic_runtime::backend::Backend::read(&mut rig);
+        let u = ic_runtime::backend::Controller::control(&mut ctrl, t, &y, &[0.0, 0.0]);
+        ic_runtime::backend::Backend::write(&mut rig, &u);
+        worst = worst.max(rig.x[1].abs());
+    }
+    (rig.x, worst)
+}
+
+#[test]
+fn simulated_rig_runs_are_deterministic_and_stay_up_under_noise() {
+    let (a, worst) = noisy_run(1);
+    let (b, _) = noisy_run(1);
+    let (c, _) = noisy_run(2);
+    assert_eq!(
+        a.map(f64::to_bits),
+        b.map(f64::to_bits),
+        "same seed, bit-identical run"
+    );
+    assert_ne!(a, c, "another seed, another run");
+    assert!(worst < 10f64.to_radians(), "the pendulum fell: {worst}");
+}
