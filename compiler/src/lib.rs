@@ -15,6 +15,7 @@ pub mod ir;
 pub mod json;
 pub mod mechanics;
 pub mod report;
+pub mod simulate;
 
 pub mod sym;
 pub mod syntax;

@@ -61,6 +61,24 @@ enum Command {
         #[arg(short, long)]
         out: Option<PathBuf>,
     },
+    /// Run a scenario against the simulated nonlinear plant: writes trace.csv (trace.<controller>.csv
+    /// when several), summary.json and SVG plots.
+    #[command(
+        after_help = "Example:\n  icc sim models/rotpen.icm --scenario regulation -o out/regulation"
+    )]
+    Sim {
+        /// The .icm file.
+        file: PathBuf,
+        /// Which scenario.
+        #[arg(long)]
+        scenario: String,
+        /// Output directory (default: out/<scenario>).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// No progress messages.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The offline design of a controller: k, x_ss, u_ss, observer/Kalman gain L, A_h, K_h,
     /// E_pp, E_ph and the closed-loop poles, computed with the runtime's routines.
     #[command(
@@ -166,6 +184,88 @@ fn run(cli: Cli) -> u8 {
                 return USER_ERROR;
             }
             println!("wrote {} to {}", generated.package, dir.display());
+            0
+        }
+        Command::Sim {
+            file,
+            scenario,
+            out,
+            quiet,
+        } => {
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let Some(sc) = model.scenario(&scenario) else {
+                let names: Vec<&str> = model.scenarios.iter().map(|s| s.name.as_str()).collect();
+                let hint = icc::diag::suggest(&scenario, names.iter().copied())
+                    .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+                eprintln!(
+                    "error: no scenario `{scenario}` in {}{hint}\nscenarios: {}",
+                    file.display(),
+                    names.join(", ")
+                );
+                return USER_ERROR;
+            };
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+            let outcome = match icc::simulate::run(&model, sc, &file, &dir, quiet) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return INTERNAL_ERROR;
+                }
+            };
+            for what in &outcome.ignored {
+                eprintln!("warning: scenario `{}` declares {what}, which the simulator does not model yet", sc.name);
+            }
+            let mut traces = Vec::new();
+            let mut summaries = Vec::new();
+            for (&ci, path) in sc.controllers.iter().zip(&outcome.traces) {
+                let trace = match icc::simulate::Trace::read(path) {
+                    Ok(t) => t,
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return INTERNAL_ERROR;
+                    }
+                };
+                summaries.push(icc::simulate::summarize(&model, sc, ci, &trace));
+                traces.push((ci, trace));
+            }
+            let summary = if summaries.len() == 1 {
+                summaries[0].clone()
+            } else {
+                serde_json::Value::Array(summaries.clone())
+            };
+            if let Err(e) = std::fs::write(dir.join("summary.json"), format!("{summary:#}\n")) {
+                eprintln!("error: cannot write summary.json: {e}");
+                return USER_ERROR;
+            }
+            let plots = match icc::simulate::plot(&model, sc, &traces, &dir) {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("error: plotting failed: {e}");
+                    return INTERNAL_ERROR;
+                }
+            };
+            for s in &summaries {
+                println!(
+                    "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {:.4}",
+                    s["controller"].as_str().unwrap_or("?"),
+                    s["rms"],
+                    s["events"],
+                    s["open_loop_interval"]["median"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN),
+                    s["control_energy"].as_f64().unwrap_or(f64::NAN)
+                );
+            }
+            println!(
+                "wrote {} trace(s), summary.json and {} plot(s) to {}",
+                traces.len(),
+                plots.len(),
+                dir.display()
+            );
             0
         }
         Command::Design {

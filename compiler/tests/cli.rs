@@ -244,3 +244,102 @@ fn build_writes_a_deterministic_crate_and_nothing_for_a_bad_model() {
     );
     assert!(!out.exists(), "nothing is written for a bad model");
 }
+
+#[test]
+fn sim_writes_traces_summary_and_plots_per_the_contract() {
+    let dir = std::env::temp_dir().join(format!("icc-sim-{}", std::process::id()));
+    let out = icc(&[
+        "sim",
+        "models/standing.icm",
+        "--scenario",
+        "balance",
+        "-o",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    let trace = std::fs::read_to_string(dir.join("trace.smh_kalman.csv"))
+        .expect("one trace per controller");
+    let header = trace.lines().next().unwrap();
+    for col in [
+        "t",
+        "ref.theta",
+        "y.theta",
+        "ym.theta",
+        "u.u",
+        "xhat.theta_dot",
+        "xhat.bias",
+        "event",
+        "open_loop_interval",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "missing column {col}: {header}"
+        );
+    }
+    assert_eq!(
+        trace.lines().count(),
+        30_000 + 1,
+        "one row per 1 ms sample over 30 s"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let all = summary.as_array().expect("one object per controller");
+    assert_eq!(all.len(), 4);
+    for s in all {
+        for key in [
+            "controller",
+            "rms",
+            "rms_param",
+            "windows",
+            "events",
+            "redesigns",
+            "open_loop_interval",
+            "control_energy",
+            "compute_ns_per_step",
+        ] {
+            assert!(s.get(key).is_some(), "summary lacks {key}");
+        }
+        // §3.3: the pendulum stays up, and events are spaced at least Δmin = 0.25 s apart.
+        assert_eq!(s["fell"], false, "{s}");
+        assert!(s["rms"]["theta"].as_f64().unwrap() < 0.06, "{s}"); // the initial lean is 0.05 rad
+        assert!(
+            s["open_loop_interval"]["min"].as_f64().unwrap() >= 0.25 - 1e-9,
+            "{s}"
+        );
+        assert!(s["events"].as_u64().unwrap() >= 2);
+    }
+    assert!(dir.join("output_theta.svg").exists() && dir.join("open_loop_interval.svg").exists());
+    // Deterministic: the same scenario again gives the same trace.
+    let again = dir.join("again");
+    let out = icc(&[
+        "sim",
+        "models/standing.icm",
+        "--scenario",
+        "balance",
+        "-o",
+        again.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code(&out), 0);
+    let strip = |s: &str| -> Vec<String> {
+        s.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+            .collect()
+    };
+    let second = std::fs::read_to_string(again.join("trace.smh_kalman.csv")).unwrap();
+    assert_eq!(
+        strip(&trace),
+        strip(&second),
+        "bit-identical apart from the compute-time column"
+    );
+    assert_eq!(
+        code(&icc(&[
+            "sim",
+            "models/standing.icm",
+            "--scenario",
+            "balanse"
+        ])),
+        1
+    );
+}

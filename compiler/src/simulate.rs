@@ -1,0 +1,643 @@
+//! `icc sim`: a scenario runs as a small generated host program that links the model's
+//! generated crate and the runtime's simulated rig, so what is simulated is exactly the code that
+//! would run on the target. The program writes the traces; this module then computes the summary
+//! metrics and draws the plots.
+
+use std::path::{Path, PathBuf};
+
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
+use crate::codegen::{number, relative_path};
+use crate::ir::{self, ChangeOp, Model, ParamReading, Scenario, Signal};
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct Outcome {
+    /// Trace files written, one per controller.
+    pub traces: Vec<PathBuf>,
+    /// Scenario features that were declared but are not simulated yet.
+    pub ignored: Vec<String>,
+}
+
+fn signal(s: &Signal, noise_index: usize) -> TokenStream {
+    match s {
+        Signal::Constant(v) => number(*v),
+        Signal::Step { before, after, at } => {
+            let (b, a, at) = (number(*before), number(*after), number(*at));
+            quote!(if t < #at { #b } else { #a })
+        }
+        Signal::Square { low, high, period } => {
+            let (l, h, p) = (number(*low), number(*high), number(*period));
+            quote!(if (t / #p).fract() < 0.5 { #l } else { #h })
+        }
+        Signal::Sine {
+            amplitude,
+            frequency,
+        } => {
+            let (a, f) = (number(*amplitude), number(*frequency));
+            quote!(#a * (std::f64::consts::TAU * #f * t).sin())
+        }
+        Signal::Noise { sigma } => {
+            let s = number(*sigma);
+            let _ = noise_index;
+            quote!(#s * disturbance_rng.gaussian())
+        }
+    }
+}
+
+fn csv_header(model: &Model, sc: &Scenario, c: &ir::Controller) -> String {
+    let p = &model.plants[c.plant];
+    let mut cols = vec!["t".to_string()];
+    cols.extend(p.outputs.iter().map(|o| format!("ref.{o}")));
+    cols.extend(p.outputs.iter().map(|o| format!("y.{o}")));
+    cols.extend(p.outputs.iter().map(|o| format!("ym.{o}")));
+    cols.extend(p.inputs.iter().map(|u| format!("u.{u}")));
+    cols.extend(p.states.iter().map(|s| format!("xhat.{s}")));
+    let est: Vec<usize> = c
+        .estimator
+        .as_ref()
+        .map(|e| e.estimated.clone())
+        .unwrap_or_default();
+    cols.extend(est.iter().map(|&i| format!("phat.{}", p.params[i].name)));
+    cols.extend(
+        tracked_params(sc, c)
+            .iter()
+            .map(|&i| format!("p.{}", p.params[i].name)),
+    );
+    cols.extend(["event", "open_loop_interval", "redesign", "compute_ns"].map(String::from));
+    cols.join(",")
+}
+
+/// True parameters written to the trace: the estimated ones and the scheduled ones.
+fn tracked_params(sc: &Scenario, c: &ir::Controller) -> Vec<usize> {
+    let mut v: Vec<usize> = c
+        .estimator
+        .as_ref()
+        .map(|e| e.estimated.clone())
+        .unwrap_or_default();
+    v.extend(sc.changes.iter().map(|ch| ch.param));
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
+    let c = &model.controllers[ci];
+    let p = &model.plants[c.plant];
+    let module = format_ident!("{}", c.name);
+    let fname = format_ident!("run_{}", c.name);
+    let header = csv_header(model, sc, c);
+    let n = p.states.len();
+    let true_params = {
+        let vals = sc.params.iter().map(|&v| number(v));
+        quote!(g::Params::from_array(&[#(#vals),*]))
+    };
+    let x0 = sc.initial.iter().map(|&v| number(v));
+    let refs = sc.references.iter().map(|s| signal(s, 0));
+    let changes = sc.changes.iter().map(|ch| {
+        let (t, i, v) = (number(ch.time), ch.param, number(ch.value));
+        let apply = match ch.op {
+            ChangeOp::Set => quote!(a[#i] = #v),
+            ChangeOp::Scale => quote!(a[#i] *= #v),
+            ChangeOp::Add => quote!(a[#i] += #v),
+        };
+        quote!((#t, |a: &mut [f64; g::N_PARAMS]| #apply))
+    });
+    let n_changes = sc.changes.len();
+    let (input_noise, output_noise, seed) = (
+        number(sc.noise.input),
+        number(sc.noise.output),
+        sc.noise.seed,
+    );
+    let adapt_from = number(sc.adapt_from);
+    let duration = number(sc.duration);
+    let disturb = sc.disturbances.iter().map(|(j, s)| {
+        let e = signal(s, 0);
+        quote!(u[#j] += #e;)
+    });
+    let pulses = sc.pulses.iter().map(|pl| {
+        let (j, v, from, to) = (
+            pl.input,
+            number(pl.value),
+            number(pl.from),
+            number(pl.from + pl.duration),
+        );
+        quote!(if t >= #from && t < #to { u[#j] += #v; })
+    });
+    let full_state = c.estimator.is_none();
+    let set_state = if full_state {
+        quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
+    } else {
+        quote!()
+    };
+    let est: Vec<(usize, TokenStream)> = c
+        .estimator
+        .as_ref()
+        .map(|e| {
+            e.estimated
+                .iter()
+                .enumerate()
+                .map(|(k, &pi)| {
+                    let idx = n + k;
+                    let scale = if e.reading == ParamReading::Factor {
+                        c.params[pi]
+                    } else {
+                        1.0
+                    };
+                    let s = number(scale);
+                    (pi, quote!(ctrl.filter.x[#idx] * #s))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let phat = est.iter().map(|(_, e)| quote!(row.push(#e);));
+    let tracked = tracked_params(sc, c);
+    let ptrue = tracked
+        .iter()
+        .map(|&i| quote!(row.push(rig.params.to_array()[#i]);));
+    let f_call = if crate::mechanics::derive(p).f.is_some() {
+        quote!(g::f(x, u, p))
+    } else {
+        quote!(g::f(x, u, p).unwrap_or([f64::NAN; g::N_STATES]))
+    };
+    quote! {
+        fn #fname(out: &std::path::Path) -> std::io::Result<()> {
+            let mut ctrl = match g::#module::new() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("controller {}: the design failed: {e:?}", stringify!(#module));
+                    std::process::exit(1);
+                }
+            };
+            ctrl.adapt_from = #adapt_from;
+            let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
+            let mut next_change = 0;
+            let schedule = move |t: f64, p: &mut g::Params| {
+                let mut a = p.to_array();
+                while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
+                    (changes[next_change].1)(&mut a);
+                    next_change += 1;
+                }
+                *p = g::Params::from_array(&a);
+            };
+            let mut rig = ic_runtime::sim::Rig::new(
+                |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
+                |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| g::h(x, u, p),
+                schedule,
+                #true_params,
+                [#(#x0),*],
+                g::#module::SAMPLE,
+                #duration,
+            );
+            rig.input_noise = #input_noise;
+            rig.output_noise = #output_noise;
+            rig.rng = ic_runtime::sim::Rng::new(#seed);
+            let mut disturbance_rng = ic_runtime::sim::Rng::new(#seed ^ 0xD157);
+            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
+            writeln!(w, "{}", #header)?;
+            let mut row: Vec<f64> = Vec::new();
+            while let Some(t) = rig.tick() {
+                let ym = rig.read();
+                let y = g::h(&rig.x, &rig.u, &rig.params);
+                let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
+                #set_state
+                let start = std::time::Instant::now();
+                let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
+                let ns = start.elapsed().as_nanos() as f64;
+                let mut u: [f64; g::N_INPUTS] = report.output.u.into();
+                let command = u;
+                #(#disturb)*
+                #(#pulses)*
+                rig.write(&u);
+                row.clear();
+                row.push(t);
+                row.extend_from_slice(&r);
+                row.extend_from_slice(&y);
+                row.extend_from_slice(&ym);
+                row.extend_from_slice(&command);
+                row.extend((0..g::N_STATES).map(|i| ctrl.filter.x[i]));
+                #(#phat)*
+                #(#ptrue)*
+                row.push(if report.output.event { 1.0 } else { 0.0 });
+                row.push(report.output.open_loop_interval);
+                row.push(if report.redesigned { 1.0 } else { 0.0 });
+                row.push(ns);
+                let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+                writeln!(w, "{}", text.join(","))?;
+            }
+            w.flush()
+        }
+    }
+}
+
+/// The runner's `main.rs`.
+pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<String, String> {
+    let krate = format_ident!("{}", package.replace('-', "_"));
+    let several = sc.controllers.len() > 1;
+    let mut fns = Vec::new();
+    let mut calls = Vec::new();
+    for &ci in &sc.controllers {
+        let name = &model.controllers[ci].name;
+        let file = if several {
+            format!("trace.{name}.csv")
+        } else {
+            "trace.csv".to_string()
+        };
+        fns.push(controller_fn(model, sc, ci, &file));
+        let f = format_ident!("run_{}", name);
+        calls.push(quote!(#f(&out)?;));
+    }
+    let tokens = quote! {
+        //! Generated by `icc sim`; runs one scenario and writes its traces.
+        use std::io::Write;
+        use ic_runtime::backend::Backend;
+        use #krate as g;
+        #(#fns)*
+        fn main() -> std::io::Result<()> {
+            let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| ".".into()));
+            #(#calls)*
+            Ok(())
+        }
+    };
+    let file: syn::File = syn::parse2(tokens)
+        .map_err(|e| format!("internal error: the runner does not parse: {e}"))?;
+    Ok(prettyplease::unparse(&file))
+}
+
+/// Generates the crate and the runner, builds and runs it with cargo, and returns the traces.
+pub fn run(
+    model: &Model,
+    scenario: &Scenario,
+    source: &Path,
+    out: &Path,
+    quiet: bool,
+) -> Result<Outcome, String> {
+    let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
+    let mut ignored = Vec::new();
+    if !scenario.pulls.is_empty() {
+        ignored.push("pull (force on a chain link)".to_string());
+    }
+    if !scenario.friction.is_empty() || !scenario.backlash.is_empty() {
+        ignored.push("friction/backlash".to_string());
+    }
+    let gen_dir = PathBuf::from("generated").join(&plant.name);
+    std::fs::create_dir_all(&gen_dir)
+        .map_err(|e| format!("cannot create {}: {e}", gen_dir.display()))?;
+    let runtime = Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
+    let generated = crate::codegen::generate(model, source, &relative_path(&gen_dir, &runtime))?;
+    crate::codegen::write(&generated, &gen_dir)
+        .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
+    let runner = PathBuf::from("target/icc-sim").join(format!("{}-{}", plant.name, scenario.name));
+    std::fs::create_dir_all(runner.join("src"))
+        .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
+    let cargo = format!(
+        "[package]\nname = \"icc-sim-runner\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        relative_path(&runner, &runtime),
+        generated.package,
+        relative_path(&runner, &gen_dir)
+    );
+    crate::codegen::write(
+        &crate::codegen::Generated {
+            package: "icc-sim-runner".into(),
+            dir: String::new(),
+            files: vec![
+                (PathBuf::from("Cargo.toml"), cargo),
+                (
+                    PathBuf::from("src/main.rs"),
+                    runner_source(model, scenario, &generated.package)?,
+                ),
+            ],
+        },
+        &runner,
+    )
+    .map_err(|e| format!("cannot write the runner: {e}"))?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let out_abs = std::fs::canonicalize(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    if !quiet {
+        eprintln!(
+            "building and running scenario `{}` ({} controller(s), {} s simulated)…",
+            scenario.name,
+            scenario.controllers.len(),
+            scenario.duration
+        );
+    }
+    let mut cmd =
+        std::process::Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cmd.args(["run", "-q", "--release", "--manifest-path"])
+        .arg(runner.join("Cargo.toml"))
+        .arg("--")
+        .arg(&out_abs);
+    cmd.env("CARGO_TARGET_DIR", PathBuf::from("target/icc-sim/target"));
+    let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !result.status.success() {
+        return Err(format!(
+            "the simulation failed:\n{}",
+            String::from_utf8_lossy(&result.stderr)
+        ));
+    }
+    let several = scenario.controllers.len() > 1;
+    let traces = scenario
+        .controllers
+        .iter()
+        .map(|&ci| {
+            out.join(if several {
+                format!("trace.{}.csv", model.controllers[ci].name)
+            } else {
+                "trace.csv".into()
+            })
+        })
+        .collect();
+    Ok(Outcome { traces, ignored })
+}
+
+/// A trace read back: column names and rows.
+pub struct Trace {
+    /// Column names.
+    pub columns: Vec<String>,
+    /// Rows of numbers.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Trace {
+    /// Reads a trace CSV.
+    pub fn read(path: &Path) -> Result<Trace, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut lines = text.lines();
+        let columns: Vec<String> = lines
+            .next()
+            .unwrap_or_default()
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        Ok(Trace { columns, rows })
+    }
+
+    /// A column by name.
+    pub fn col(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.columns.iter().position(|c| c == name)?;
+        Some(
+            self.rows
+                .iter()
+                .map(|r| r.get(i).copied().unwrap_or(f64::NAN))
+                .collect(),
+        )
+    }
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in v {
+        s += x * x;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The summary of one controller's trace (the `summary.json` contract of DESIGN.md).
+pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serde_json::Value {
+    use serde_json::json;
+    let c = &model.controllers[ci];
+    let p = &model.plants[c.plant];
+    let t = trace.col("t").unwrap_or_default();
+    let within = |from: f64, to: f64| -> Vec<usize> {
+        (0..t.len())
+            .filter(|&i| t[i] >= from && t[i] < to)
+            .collect()
+    };
+    let all: Vec<usize> = (0..t.len()).collect();
+    let output_rms = |idx: &[usize]| -> serde_json::Map<String, serde_json::Value> {
+        p.outputs
+            .iter()
+            .map(|o| {
+                let (y, r) = (
+                    trace.col(&format!("y.{o}")).unwrap_or_default(),
+                    trace.col(&format!("ref.{o}")).unwrap_or_default(),
+                );
+                (o.clone(), json!(rms(idx.iter().map(|&i| y[i] - r[i]))))
+            })
+            .collect()
+    };
+    let param_rms = |idx: &[usize]| -> serde_json::Map<String, serde_json::Value> {
+        c.estimator
+            .iter()
+            .flat_map(|e| e.estimated.iter())
+            .filter_map(|&pi| {
+                let name = &p.params[pi].name;
+                let (est, truth) = (
+                    trace.col(&format!("phat.{name}"))?,
+                    trace.col(&format!("p.{name}"))?,
+                );
+                Some((
+                    name.clone(),
+                    json!(rms(idx.iter().map(|&i| truth[i] - est[i]))),
+                ))
+            })
+            .collect()
+    };
+    let windows: serde_json::Map<String, serde_json::Value> = sc
+        .windows
+        .iter()
+        .map(|w| {
+            let idx = within(w.from, w.to);
+            (
+                w.name.clone(),
+                json!({"rms": output_rms(&idx), "rms_param": param_rms(&idx)}),
+            )
+        })
+        .collect();
+    let events = trace.col("event").unwrap_or_default();
+    let event_times: Vec<f64> = (0..t.len())
+        .filter(|&i| events[i] > 0.5)
+        .map(|i| t[i])
+        .collect();
+    let intervals: Vec<f64> = event_times.windows(2).map(|w| w[1] - w[0]).collect();
+    let h = c.sample;
+    let energy: f64 = p
+        .inputs
+        .iter()
+        .map(|u| {
+            trace
+                .col(&format!("u.{u}"))
+                .unwrap_or_default()
+                .iter()
+                .map(|v| v * v * h)
+                .sum::<f64>()
+        })
+        .sum();
+    let ns = trace.col("compute_ns").unwrap_or_default();
+    json!({
+        "controller": c.name,
+        "scenario": sc.name,
+        "rms": output_rms(&all),
+        "rms_param": param_rms(&all),
+        "windows": windows,
+        "events": event_times.len(),
+        "redesigns": trace.col("redesign").unwrap_or_default().iter().filter(|&&v| v > 0.5).count(),
+        "open_loop_interval": {
+            "min": intervals.iter().copied().fold(f64::INFINITY, f64::min),
+            "median": median(intervals.clone()),
+            "max": intervals.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        },
+        "control_energy": energy,
+        "compute_ns_per_step": {"median": median(ns.clone()), "max": ns.iter().copied().fold(0.0, f64::max)},
+        "fell": t.is_empty() || p.outputs.iter().any(|o| trace.col(&format!("y.{o}")).unwrap_or_default().iter().any(|v| !v.is_finite())),
+    })
+}
+
+/// One SVG per quantity, all controllers overlaid: outputs with references and event marks,
+/// inputs, estimated vs true parameters, open-loop intervals.
+pub fn plot(
+    model: &Model,
+    sc: &Scenario,
+    traces: &[(usize, Trace)],
+    out: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    use plotters::prelude::*;
+    let p = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let mut figures: Vec<(String, Vec<(String, String)>)> = Vec::new(); // (file stem, [(label, column)])
+    for o in &p.outputs {
+        figures.push((
+            format!("output_{o}"),
+            vec![
+                ("reference".into(), format!("ref.{o}")),
+                ("".into(), format!("y.{o}")),
+            ],
+        ));
+    }
+    for u in &p.inputs {
+        figures.push((format!("input_{u}"), vec![("".into(), format!("u.{u}"))]));
+    }
+    let estimated: Vec<usize> = sc
+        .controllers
+        .iter()
+        .flat_map(|&ci| {
+            model.controllers[ci]
+                .estimator
+                .iter()
+                .flat_map(|e| e.estimated.clone())
+        })
+        .collect();
+    let mut seen = Vec::new();
+    for pi in estimated {
+        if seen.contains(&pi) {
+            continue;
+        }
+        seen.push(pi);
+        let name = &p.params[pi].name;
+        figures.push((
+            format!("param_{name}"),
+            vec![
+                ("true".into(), format!("p.{name}")),
+                ("".into(), format!("phat.{name}")),
+            ],
+        ));
+    }
+    figures.push((
+        "open_loop_interval".into(),
+        vec![("".into(), "open_loop_interval".into())],
+    ));
+    let colours = [
+        RGBColor(0, 114, 178),
+        RGBColor(213, 94, 0),
+        RGBColor(0, 158, 115),
+        RGBColor(204, 121, 167),
+        RGBColor(230, 159, 0),
+        RGBColor(86, 180, 233),
+    ];
+    let mut written = Vec::new();
+    for (stem, series) in figures {
+        let path = out.join(format!("{stem}.svg"));
+        let svg_path = path.clone();
+        let root = SVGBackend::new(&svg_path, (900, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for (_, tr) in traces {
+            for (_, col) in &series {
+                for v in tr.col(col).unwrap_or_default() {
+                    if v.is_finite() {
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+            }
+        }
+        if !lo.is_finite() {
+            continue;
+        }
+        let pad = ((hi - lo) * 0.05).max(1e-9);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{} — {stem}", sc.name), ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..sc.duration, (lo - pad)..(hi + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("t [s]")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (k, (ci, tr)) in traces.iter().enumerate() {
+            let t = tr.col("t").unwrap_or_default();
+            // At most ~2,000 points per series keep the figures small and readable.
+            let stride = (t.len() / 2000).max(1);
+            let colour = colours[k % colours.len()];
+            for (label, col) in &series {
+                let v = tr.col(col).unwrap_or_default();
+                let name = if label.is_empty() {
+                    model.controllers[*ci].name.clone()
+                } else {
+                    format!("{label} ({})", model.controllers[*ci].name)
+                };
+                let style = if label.is_empty() {
+                    colour.stroke_width(1)
+                } else {
+                    BLACK.stroke_width(1)
+                };
+                chart
+                    .draw_series(LineSeries::new(
+                        t.iter()
+                            .zip(&v)
+                            .step_by(stride)
+                            .filter(|(_, y)| y.is_finite())
+                            .map(|(&a, &b)| (a, b)),
+                        style,
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], colour));
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+        written.push(path);
+    }
+    Ok(written)
+}
