@@ -312,6 +312,12 @@ pub fn run(
         &runner,
     )
     .map_err(|e| format!("cannot write the runner: {e}"))?;
+    // Pin the runner's dependencies to the workspace's versions when run from the workspace.
+    if let Ok(lock) = std::fs::read_to_string("Cargo.lock") {
+        if std::fs::read_to_string(runner.join("Cargo.lock")).is_err() {
+            let _ = std::fs::write(runner.join("Cargo.lock"), lock);
+        }
+    }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let out_abs = std::fs::canonicalize(out).map_err(|e| format!("{}: {e}", out.display()))?;
     if !quiet {
