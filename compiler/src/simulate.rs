@@ -281,16 +281,18 @@ pub fn run(
     if !scenario.friction.is_empty() || !scenario.backlash.is_empty() {
         ignored.push("friction/backlash".to_string());
     }
-    let gen_dir = PathBuf::from("generated").join(&plant.name);
+    // The runner links its own copy of the generated crate, so a simulation never rewrites the
+    // checked-in `generated/` tree.
+    let runner = PathBuf::from("target/icc-sim").join(format!("{}-{}", plant.name, scenario.name));
+    let gen_dir = runner.join("model");
+    std::fs::create_dir_all(runner.join("src"))
+        .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
     std::fs::create_dir_all(&gen_dir)
         .map_err(|e| format!("cannot create {}: {e}", gen_dir.display()))?;
     let runtime = Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
     let generated = crate::codegen::generate(model, source, &relative_path(&gen_dir, &runtime))?;
     crate::codegen::write(&generated, &gen_dir)
         .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
-    let runner = PathBuf::from("target/icc-sim").join(format!("{}-{}", plant.name, scenario.name));
-    std::fs::create_dir_all(runner.join("src"))
-        .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
     let cargo = format!(
         "[package]\nname = \"icc-sim-runner\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(&runner, &runtime),
