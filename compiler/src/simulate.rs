@@ -20,7 +20,7 @@ pub struct Outcome {
     pub ignored: Vec<String>,
 }
 
-fn signal(s: &Signal, noise_index: usize) -> TokenStream {
+fn signal(s: &Signal) -> TokenStream {
     match s {
         Signal::Constant(v) => number(*v),
         Signal::Step { before, after, at } => {
@@ -40,7 +40,6 @@ fn signal(s: &Signal, noise_index: usize) -> TokenStream {
         }
         Signal::Noise { sigma } => {
             let s = number(*sigma);
-            let _ = noise_index;
             quote!(#s * disturbance_rng.gaussian())
         }
     }
@@ -94,7 +93,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         quote!(g::Params::from_array(&[#(#vals),*]))
     };
     let x0 = sc.initial.iter().map(|&v| number(v));
-    let refs = sc.references.iter().map(|s| signal(s, 0));
+    let refs = sc.references.iter().map(signal);
     let changes = sc.changes.iter().map(|ch| {
         let (t, i, v) = (number(ch.time), ch.param, number(ch.value));
         let apply = match ch.op {
@@ -113,7 +112,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
     let adapt_from = number(sc.adapt_from);
     let duration = number(sc.duration);
     let disturb = sc.disturbances.iter().map(|(j, s)| {
-        let e = signal(s, 0);
+        let e = signal(s);
         quote!(u[#j] += #e;)
     });
     let pulses = sc.pulses.iter().map(|pl| {

@@ -248,7 +248,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     ) -> Status {
         let saved = *self;
         let mut status = Status::Ok;
-        let (wm0, wc0, wi, gamma) = ukf.weights(N);
+        let (_, wc0, wi, gamma) = ukf.weights(N);
         // Prediction through the dynamics.
         let Some((l, repaired)) = chol_repaired(&mut self.p) else {
             return Status::NumericFailure;
@@ -275,7 +275,6 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             let (a, b) = (plus[k] - mean, minus[k] - mean);
             p += (a * a.transpose() + b * b.transpose()) * wi;
         }
-        let _ = wm0;
         self.x = mean;
         self.p = symmetrize(&p);
         if !finite(y) {

@@ -136,7 +136,6 @@ pub fn controller_items(
             let law = ic_runtime::adaptive::Law::Continuous(ic_runtime::control::Continuous::new(&m, #delay_steps, u_eq)?);
         },
     };
-    let _ = (m, p);
     Ok(quote! {
         /// Capacity of the design matrices.
         pub const S: usize = #cap;

@@ -3,7 +3,7 @@
 use super::*;
 use crate::ir;
 use crate::mechanics::derive;
-use crate::sym::{Values, Var};
+use crate::sym::Values;
 
 fn load(path: &str) -> ir::Model {
     let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -225,7 +225,6 @@ fn augmented_jacobians_match_finite_differences() {
         }
         assert_eq!(g.eval(aug.f[4], &vals(&x)), 0.0);
     }
-    let _ = Var::State(0);
 }
 
 #[test]

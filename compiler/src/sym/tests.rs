@@ -211,11 +211,9 @@ fn substitution_rebuilds_canonically() {
         let y = f.graph.var(Var::Param(1));
         f.graph.neg(y)
     };
-    let q = f.graph.var(Var::Coord(0));
     let x = f.graph.var(Var::Param(0));
     let qx = f.graph.div(minus_y, x);
     let map = std::collections::HashMap::from([(Var::Coord(0), qx)]);
-    let _ = q;
     let r = f.graph.subst(e, &map);
     assert!(f.graph.is_num(r, 0.0), "{}", f.show(r));
 }
