@@ -124,6 +124,30 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         );
         quote!(if t >= #from && t < #to { u[#j] += #v; })
     });
+    // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives: the
+    // map is affine in its input, so the limit is inverted at the current state.
+    let saturate = match &p.actuator {
+        Some(act) if act.limit.is_some() => {
+            let j = act.input;
+            quote! {
+                {
+                    let x = rig.x;
+                    let mut zero = u;
+                    zero[#j] = 0.0;
+                    let mut one = u;
+                    one[#j] = 1.0;
+                    let (v0, v1) = (g::actuator(&x, &zero, &rig.params)[0], g::actuator(&x, &one, &rig.params)[0]);
+                    let gain = v1 - v0;
+                    let v = g::actuator(&x, &u, &rig.params)[0];
+                    let (lo, hi) = g::ACTUATOR_LIMIT;
+                    if gain != 0.0 && v.is_finite() && !(lo..=hi).contains(&v) {
+                        u[#j] = (v.clamp(lo, hi) - v0) / gain;
+                    }
+                }
+            }
+        }
+        _ => quote!(),
+    };
     let full_state = c.estimator.is_none();
     let set_state = if full_state {
         quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
@@ -208,6 +232,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 let command = u;
                 #(#disturb)*
                 #(#pulses)*
+                #saturate
                 rig.write(&u);
                 row.clear();
                 row.push(t);
@@ -508,7 +533,7 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         },
         "control_energy": energy,
         "compute_ns_per_step": {"median": median(ns.clone()), "max": ns.iter().copied().fold(0.0, f64::max)},
-        "fell": t.is_empty() || p.outputs.iter().any(|o| trace.col(&format!("y.{o}")).unwrap_or_default().iter().any(|v| !v.is_finite())),
+        "non_finite": t.is_empty() || p.outputs.iter().any(|o| trace.col(&format!("y.{o}")).unwrap_or_default().iter().any(|v| !v.is_finite())),
     })
 }
 

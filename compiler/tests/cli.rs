@@ -301,7 +301,7 @@ fn sim_writes_traces_summary_and_plots_per_the_contract() {
             assert!(s.get(key).is_some(), "summary lacks {key}");
         }
         // §3.3: the pendulum stays up, and events are spaced at least Δmin = 0.25 s apart.
-        assert_eq!(s["fell"], false, "{s}");
+        assert_eq!(s["non_finite"], false, "{s}");
         assert!(s["rms"]["theta"].as_f64().unwrap() < 0.06, "{s}"); // the initial lean is 0.05 rad
         assert!(
             s["open_loop_interval"]["min"].as_f64().unwrap() >= 0.25 - 1e-9,
