@@ -1,6 +1,7 @@
 //! Source → typed model: loads a file and its imports, resolves names, converts units to SI and
 //! checks shapes and properties. Every problem becomes a [`Diagnostic`]; all are collected.
 
+mod chain;
 mod controller;
 mod expr;
 mod plant;

@@ -1,0 +1,224 @@
+//! Checking kinematic-chain plants: joints, links with mass, CoM, length and inertia.
+
+use std::collections::BTreeMap;
+
+use super::expr::Scope;
+use super::plant::Decls;
+use super::Checker;
+use crate::diag::{Diagnostic, Span};
+use crate::ir::{self, PlantKind};
+use crate::syntax::ast::{self, Expr, ExprKind, Ident, PlantStmt};
+
+impl Checker {
+    pub(super) fn chain(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &mut Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let mut joints = Vec::new();
+        for (name, axis, limit) in &d.joints {
+            let axis = match axis.name.as_str() {
+                "x" => 0,
+                "y" => 1,
+                _ => 2,
+            };
+            let limit = limit
+                .and_then(|(lo, hi)| Some((self.constant(lo, scope)?, self.constant(hi, scope)?)));
+            joints.push(ir::Joint {
+                name: name.name.clone(),
+                axis,
+                limit,
+            });
+        }
+        let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
+        if d.links.len() != joints.len() {
+            let span = d.links.last().map_or(block.name.span, |l| l.2);
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    format!(
+                        "chain `{}` has {} joints but {} links",
+                        block.name.name,
+                        joints.len(),
+                        d.links.len()
+                    ),
+                    "one link per joint",
+                )
+                .with_note("each `joint` moves the `link` declared after it"),
+            );
+            return None;
+        }
+        let mut links = Vec::new();
+        for (name, props, span) in &d.links {
+            links.push(self.link(name, props, *span, scope)?);
+        }
+        let gravity = match d.gravity {
+            Some((e, _)) => {
+                let v = self.vector(e, 3, scope, &BTreeMap::new(), "gravity")?;
+                [v[0], v[1], v[2]]
+            }
+            None => [0.0, 0.0, -9.81],
+        };
+        let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
+        let mut actuated = Vec::new();
+        if let Some((ids, _)) = &d.actuated {
+            for id in ids {
+                match coords.iter().position(|c| *c == id.name) {
+                    Some(i) => actuated.push(i),
+                    None => self.unknown("joint", id, &candidates),
+                }
+            }
+        } else {
+            actuated = (0..coords.len()).collect();
+        }
+        let inputs: Vec<String> = if d.inputs.is_empty() {
+            actuated
+                .iter()
+                .map(|&i| format!("tau_{}", coords[i]))
+                .collect()
+        } else {
+            d.inputs.iter().map(|i| i.name.clone()).collect()
+        };
+        if inputs.len() != actuated.len() {
+            self.diags.push(Diagnostic::error(
+                d.inputs[0].span,
+                format!(
+                    "{} inputs declared for {} actuated joints",
+                    inputs.len(),
+                    actuated.len()
+                ),
+                "one input per actuated joint",
+            ));
+            return None;
+        }
+        let equilibrium = self.equilibrium(d, &coords, scope);
+        let (outputs, output_joints) = self.outputs_as(d, block, &coords, "joint");
+        let states = coords
+            .iter()
+            .cloned()
+            .chain(coords.iter().map(|c| format!("{c}_dot")))
+            .collect();
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::Chain(ir::Chain {
+                gravity,
+                joints,
+                links,
+                actuated,
+                equilibrium,
+                output_joints,
+            }),
+            actuator: None,
+            span: block.name.span,
+        })
+    }
+
+    fn link(
+        &mut self,
+        name: &Ident,
+        props: &[ast::Assign],
+        span: Span,
+        scope: &Scope,
+    ) -> Option<ir::Link> {
+        let get = |key: &str| props.iter().find(|a| a.name.name == key);
+        for a in props {
+            if !["mass", "length", "com", "inertia"].contains(&a.name.name.as_str()) {
+                self.unknown(
+                    "link property",
+                    &a.name,
+                    &["mass", "length", "com", "inertia"],
+                );
+            }
+        }
+        let need = |this: &mut Self, key: &str| {
+            this.diags.push(Diagnostic::error(
+                span,
+                format!("link `{}` has no `{key}`", name.name),
+                format!("`{key}` missing"),
+            ));
+        };
+        let Some(mass) = get("mass") else {
+            need(self, "mass");
+            return None;
+        };
+        let mass = self.lower(&mass.value, scope)?;
+        let length = match get("length") {
+            Some(a) => self.lower(&a.value, scope)?,
+            None => {
+                need(self, "length");
+                return None;
+            }
+        };
+        let com = match get("com") {
+            Some(a) => self.expr_triple(&a.value, scope, "com")?,
+            None => [
+                ir::Expr::Num(0.0),
+                ir::Expr::Num(0.0),
+                mul_num(&length, 0.5),
+            ],
+        };
+        let inertia = match get("inertia") {
+            Some(a) if matches!(&a.value.kind, ExprKind::Var(v) if v.name == "rod") => {
+                let rod = ir::Expr::Div(
+                    Box::new(ir::Expr::Mul(
+                        Box::new(mass.clone()),
+                        Box::new(ir::Expr::Pow(
+                            Box::new(length.clone()),
+                            Box::new(ir::Expr::Num(2.0)),
+                        )),
+                    )),
+                    Box::new(ir::Expr::Num(12.0)),
+                );
+                [rod.clone(), rod, ir::Expr::Num(0.0)]
+            }
+            Some(a) if matches!(a.value.kind, ExprKind::Tuple(_)) => {
+                self.expr_triple(&a.value, scope, "inertia")?
+            }
+            Some(a) => {
+                let s = self.lower(&a.value, scope)?;
+                [s.clone(), s.clone(), s]
+            }
+            None => [ir::Expr::Num(0.0), ir::Expr::Num(0.0), ir::Expr::Num(0.0)],
+        };
+        Some(ir::Link {
+            name: name.name.clone(),
+            mass,
+            length,
+            com,
+            inertia,
+        })
+    }
+
+    fn expr_triple(&mut self, e: &Expr, scope: &Scope, what: &str) -> Option<[ir::Expr; 3]> {
+        match &e.kind {
+            ExprKind::Tuple(items) if items.len() == 3 => {
+                let (a, b, c) = (
+                    self.lower(&items[0], scope),
+                    self.lower(&items[1], scope),
+                    self.lower(&items[2], scope),
+                );
+                Some([a?, b?, c?])
+            }
+            _ => {
+                self.diags.push(Diagnostic::error(
+                    e.span,
+                    format!("`{what}` must be a triple (x, y, z)"),
+                    "expected (x, y, z)",
+                ));
+                None
+            }
+        }
+    }
+}
+
+fn mul_num(e: &ir::Expr, k: f64) -> ir::Expr {
+    ir::Expr::Mul(Box::new(ir::Expr::Num(k)), Box::new(e.clone()))
+}
