@@ -220,7 +220,16 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
             let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
             writeln!(w, "{}", #header)?;
             let mut row: Vec<f64> = Vec::new();
+            let progress = std::env::var_os("ICC_SIM_PROGRESS").is_some();
+            let mut shown = 0;
             while let Some(t) = rig.tick() {
+                if progress && (t / #duration * 20.0) as usize > shown {
+                    shown = (t / #duration * 20.0) as usize;
+                    eprint!("\r  {:<16} [{:<20}] {:3.0} %", stringify!(#module), "#".repeat(shown), 100.0 * t / #duration);
+                    if shown >= 19 {
+                        eprintln!();
+                    }
+                }
                 let ym = rig.read();
                 let y = g::h(&rig.x, &rig.u, &rig.params);
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
@@ -361,12 +370,23 @@ pub fn run(
         .arg("--")
         .arg(&out_abs);
     cmd.env("CARGO_TARGET_DIR", PathBuf::from("target/icc-sim/target"));
-    let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
-    if !result.status.success() {
-        return Err(format!(
-            "the simulation failed:\n{}",
-            String::from_utf8_lossy(&result.stderr)
-        ));
+    if quiet {
+        let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !result.status.success() {
+            return Err(format!(
+                "the simulation failed:\n{}",
+                String::from_utf8_lossy(&result.stderr)
+            ));
+        }
+    } else {
+        // Progress bars and any compiler messages go straight to the terminal.
+        let status = cmd
+            .env("ICC_SIM_PROGRESS", "1")
+            .status()
+            .map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !status.success() {
+            return Err("the simulation failed (see the messages above)".into());
+        }
     }
     let several = scenario.controllers.len() > 1;
     let traces = scenario
