@@ -4,10 +4,11 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::control::{redesign, Continuous, Intermittent, Matrices, Output};
+use crate::control::{redesign, Continuous, Intermittent, Matrices, Output, Timing};
 use crate::dense::Mat;
-use crate::design::Problem;
+use crate::design::{design, observer_gain, HoldSpec, Problem};
 use crate::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
+use crate::expm::zoh;
 use crate::Result;
 
 /// How often the design is redone from the estimated parameters.
@@ -34,6 +35,63 @@ pub enum Estimator<const NA: usize, const M: usize, const P: usize> {
     Kalman(Linear<NA, M, P>),
     /// Luenberger observer (and the output matrix for its fallback).
     Luenberger(Luenberger<NA, M, P>, SMatrix<f64, P, NA>),
+}
+
+impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
+    /// A Luenberger observer designed by LQR on the dual (3.12)–(3.15) with weights Q_o, R_o and
+    /// discretised exactly under ZOH: x̂⁺ = e^{(A−LC)h} x̂ + Γ_u u + Γ_y y.
+    pub fn luenberger<const S: usize>(
+        a: &Mat<S>,
+        b: &Mat<S>,
+        c: &Mat<S>,
+        q_o: &Mat<S>,
+        r_o: &Mat<S>,
+        sample: f64,
+        x0: SVector<f64, NA>,
+    ) -> Result<Self> {
+        let l = observer_gain(a, c, q_o, r_o)?;
+        let a_o = a.sub(&l.mul(c)?)?;
+        let mut inputs = Mat::<S>::zeros(NA, M + P)?;
+        inputs.set_block(0, 0, b)?;
+        inputs.set_block(0, M, &l)?;
+        let (phi, gamma) = zoh(&a_o, &inputs, sample)?;
+        let gamma_u = gamma.block(0, 0, NA, M)?.to_matrix()?;
+        let gamma_y = gamma.block(0, M, NA, P)?.to_matrix()?;
+        let obs = Luenberger {
+            x: x0,
+            phi: phi.to_matrix()?,
+            gamma_u,
+            gamma_y,
+        };
+        Ok(Estimator::Luenberger(obs, c.to_matrix()?))
+    }
+
+    /// A linear Kalman filter on the ZOH discretisation of (A, B, C) (3.16)–(3.22).
+    pub fn kalman<const S: usize>(a: &Mat<S>, b: &Mat<S>, c: &Mat<S>, sample: f64) -> Result<Self> {
+        let (phi, gamma) = zoh(a, b, sample)?;
+        Ok(Estimator::Kalman(Linear {
+            phi: phi.to_matrix()?,
+            gamma: gamma.to_matrix()?,
+            c: c.to_matrix()?,
+        }))
+    }
+}
+
+/// How to build the law from a design.
+#[derive(Clone, Copy, Debug)]
+pub enum LawSpec<const N: usize> {
+    /// Intermittent control with this timing and trigger weight Q_t.
+    Intermittent {
+        /// Timing and trigger.
+        timing: Timing,
+        /// Q_t.
+        q_t: SMatrix<f64, N, N>,
+    },
+    /// Continuous LQR with a predictor over this many samples of delay.
+    Continuous {
+        /// Delay, samples.
+        delay_steps: usize,
+    },
 }
 
 /// The control law of a loop.
@@ -101,6 +159,40 @@ pub struct Loop<
     last_u: SVector<f64, M>,
 }
 
+impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: usize>
+    Law<N, M, P, H, D>
+{
+    /// Designs `problem` (LQR, steady state, hold, predictor) and builds the law around it; the
+    /// predictor spans the delay and, for IC, the sampling delay.
+    pub fn designed<const S: usize>(
+        problem: &Problem<S>,
+        spec: LawSpec<N>,
+        sample: f64,
+        u_eq: SVector<f64, M>,
+    ) -> Result<Self> {
+        let d = design(problem, None)?;
+        let system_matched = matches!(problem.hold, HoldSpec::SystemMatched);
+        match spec {
+            LawSpec::Intermittent { timing, q_t } => {
+                let m = Matrices::from_design(
+                    &d,
+                    &problem.a,
+                    &problem.b,
+                    sample,
+                    timing.delay_steps + timing.sampling_delay_steps,
+                    system_matched,
+                )?;
+                Ok(Law::Intermittent(Intermittent::new(m, timing, q_t, u_eq)?))
+            }
+            LawSpec::Continuous { delay_steps } => {
+                let m: Matrices<N, M, P, H> =
+                    Matrices::from_design(&d, &problem.a, &problem.b, sample, delay_steps, true)?;
+                Ok(Law::Continuous(Continuous::new(&m, delay_steps, u_eq)?))
+            }
+        }
+    }
+}
+
 impl<
         Mo,
         const N: usize,
@@ -160,7 +252,7 @@ where
         let status = self.estimate(y);
         let x = self.state();
         let event_now = match &self.law {
-            Law::Intermittent(ic) => ic_would_trigger(ic, &x, w),
+            Law::Intermittent(ic) => ic.would_trigger(&x, w),
             Law::Continuous(_) => true,
         };
         let wants = match self.policy {
@@ -176,7 +268,8 @@ where
             }
         }
         let output = match &mut self.law {
-            Law::Intermittent(ic) => ic.step(&x, w),
+            // The event was decided above (before a redesign changed x_ss), so it is not recomputed.
+            Law::Intermittent(ic) => ic.step_with_event(&x, w, event_now),
             Law::Continuous(cc) => cc.step(&x, w),
         };
         self.last_u = output.u;
@@ -263,22 +356,6 @@ where
             }
         }
     }
-}
-
-/// Whether the intermittent controller will take an event at this sample (so the redesign can
-/// happen first and the event use the new design).
-fn ic_would_trigger<
-    const N: usize,
-    const M: usize,
-    const P: usize,
-    const H: usize,
-    const D: usize,
->(
-    ic: &Intermittent<N, M, P, H, D>,
-    x: &SVector<f64, N>,
-    w: &SVector<f64, P>,
-) -> bool {
-    ic.would_trigger(x, w)
 }
 
 /// A placeholder model for loops whose estimator is linear or absent.

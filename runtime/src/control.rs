@@ -260,6 +260,17 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     /// the controller hold its open-loop trajectory (no event) — the hold is still defined.
     pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
         let event = self.would_trigger(x_hat, w);
+        self.step_with_event(x_hat, w, event)
+    }
+
+    /// [`Intermittent::step`] with the event already decided by [`Intermittent::would_trigger`]
+    /// (the adaptive loop decides first, to redesign before the event uses the design).
+    pub fn step_with_event(
+        &mut self,
+        x_hat: &SVector<f64, N>,
+        w: &SVector<f64, P>,
+        event: bool,
+    ) -> Output<M> {
         let x_w = x_hat - self.m.x_ss * w;
         if event {
             // (3.26), (3.59): from the estimate sampled Δs ago, predict Δs + t_d ahead, starting

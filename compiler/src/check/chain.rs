@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use super::expr::Scope;
-use super::plant::Decls;
+use super::plant::{mechanical_states, Decls};
 use super::Checker;
 use crate::diag::{Diagnostic, Span};
 use crate::ir::{self, PlantKind};
@@ -96,11 +96,7 @@ impl Checker {
         }
         let equilibrium = self.equilibrium(d, &coords, scope);
         let (outputs, output_joints) = self.outputs_as(d, block, &coords, "joint");
-        let states = coords
-            .iter()
-            .cloned()
-            .chain(coords.iter().map(|c| format!("{c}_dot")))
-            .collect();
+        let states = mechanical_states(&coords);
         Some(ir::Plant {
             name: block.name.name.clone(),
             params,

@@ -431,11 +431,7 @@ impl Checker {
         }
         let equilibrium = self.equilibrium(d, &coords, scope);
         let (outputs, output_coords) = self.outputs_as(d, block, &coords, "coordinate");
-        let states: Vec<String> = coords
-            .iter()
-            .cloned()
-            .chain(coords.iter().map(|c| format!("{c}_dot")))
-            .collect();
+        let states: Vec<String> = mechanical_states(&coords);
         let actuator = self.actuator(d, &inputs, scope);
         if d.states.is_some()
             || !d.matrices.is_empty()
@@ -748,11 +744,7 @@ impl Checker {
             name: block.name.name.clone(),
             params,
             param_sets,
-            states: coords
-                .iter()
-                .cloned()
-                .chain(coords.iter().map(|c| format!("{c}_dot")))
-                .collect(),
+            states: mechanical_states(&coords),
             inputs,
             outputs,
             kind: PlantKind::StateSpace(ir::StateSpace { a, b, c, d: dd }),
@@ -858,4 +850,13 @@ fn expr_mentions(e: &ir::Expr, leaf: &ir::Expr) -> bool {
     let mut found = false;
     e.for_each_leaf(&mut |l| found |= l == leaf);
     found
+}
+
+/// The states of a mechanical plant: the coordinates, then their velocities `<coord>_dot`.
+pub(super) fn mechanical_states(coords: &[String]) -> Vec<String> {
+    coords
+        .iter()
+        .cloned()
+        .chain(coords.iter().map(|c| format!("{c}_dot")))
+        .collect()
 }

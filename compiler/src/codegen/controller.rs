@@ -7,19 +7,10 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use super::emit_expr::number;
+use super::items::matrix_const;
 use crate::design::linearize;
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law, ParamReading, Redesign, TriggerKind};
 use crate::mechanics::derive;
-
-fn mat_const(name: &str, m: &ir::Mat) -> TokenStream {
-    let name = format_ident!("{}", name);
-    let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
-    let rows = m.iter().map(|row| {
-        let vals = row.iter().map(|&v| number(v));
-        quote!([#(#vals),*])
-    });
-    quote!(#[doc = " A design constant."] pub const #name: [[f64; #c]; #r] = [#(#rows),*];)
-}
 
 /// The controller items for block `c` of the model, inside its module. `has_aug` says whether
 /// the module already defines the augmented `Model` (EKF/UKF blocks).
@@ -38,13 +29,13 @@ pub fn controller_items(
     };
     let mut d = derive(design_plant);
     let lin = linearize(design_plant, &mut d, &design_params);
-    let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
-    let (hold_spec, nh, system_matched) = match &c.law {
-        Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n, true),
+    let (n, m) = (plant.states.len(), plant.inputs.len());
+    let (hold_spec, nh) = match &c.law {
+        Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
         Law::Intermittent {
             hold: Hold::SystemMatched,
             ..
-        } => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n, true),
+        } => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
         Law::Intermittent {
             hold:
                 Hold::Tapping {
@@ -59,7 +50,6 @@ pub fn controller_items(
             (
                 quote!(ic_runtime::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
                 m * nl,
-                false,
             )
         }
     };
@@ -89,10 +79,14 @@ pub fn controller_items(
     let cap = (2 * n).max(2 * (n + nh)).max(n + m + 1);
     let dcap = delay_steps + s_steps + 1;
     let consts = [
-        mat_const("A0", &lin.a),
-        mat_const("B0", &lin.b),
-        mat_const("C0", &lin.c),
-        mat_const("QT", &trigger_weights),
+        matrix_const(
+            "A0",
+            " A of the design model at the design parameters.",
+            &lin.a,
+        ),
+        matrix_const("B0", " B of the design model.", &lin.b),
+        matrix_const("C0", " C of the design model.", &lin.c),
+        matrix_const("QT", " The trigger weight Q_t (3.65).", &trigger_weights),
     ];
     // u_eq holds the *controlled* plant at its equilibrium (the RNEA torques of (4.14) for a
     // chain), whatever model the design uses.
@@ -108,7 +102,7 @@ pub fn controller_items(
             quote!(ic_runtime::adaptive::NoModel),
         )
     };
-    let (model_val, filter, estimator) = estimator_parts(est, has_aug, n, p);
+    let (model_val, estimator_consts, filter, estimator) = estimator_parts(est, has_aug, n);
     let policy = match c.redesign {
         Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
         Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
@@ -125,16 +119,11 @@ pub fn controller_items(
     } else {
         quote!(None)
     };
-    let law = match &timing {
-        Some((t, _)) => quote! {
-            let m = ic_runtime::control::Matrices::<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, H>::from_design(&design, &problem.a, &problem.b, SAMPLE, #delay_steps + #s_steps, #system_matched)?;
-            let q_t = nalgebra::SMatrix::<f64, { super::N_STATES }, { super::N_STATES }>::from_fn(|i, j| QT[i][j]);
-            let law = ic_runtime::adaptive::Law::Intermittent(ic_runtime::control::Intermittent::new(m, #t, q_t, u_eq)?);
-        },
-        None => quote! {
-            let m = ic_runtime::control::Matrices::<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, H>::from_design(&design, &problem.a, &problem.b, SAMPLE, #delay_steps, true)?;
-            let law = ic_runtime::adaptive::Law::Continuous(ic_runtime::control::Continuous::new(&m, #delay_steps, u_eq)?);
-        },
+    let law_spec = match &timing {
+        Some((t, _)) => {
+            quote!(ic_runtime::adaptive::LawSpec::Intermittent { timing: #t, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) })
+        }
+        None => quote!(ic_runtime::adaptive::LawSpec::Continuous { delay_steps: #delay_steps }),
     };
     Ok(quote! {
         /// Capacity of the design matrices.
@@ -144,6 +133,7 @@ pub fn controller_items(
         /// Capacity of the delay lines, samples.
         pub const D: usize = #dcap;
         #(#consts)*
+        #estimator_consts
         /// The ready controller: estimator, design and law wired together.
         pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S>;
         fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
@@ -154,9 +144,8 @@ pub fn controller_items(
         /// and assembles it; every failure is an error, never a panic.
         pub fn new() -> ic_runtime::Result<Controller> {
             let problem = ic_runtime::design::Problem { a: dense(&A0)?, b: dense(&B0)?, c: dense(&C0)?, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY };
-            let design = ic_runtime::design::design(&problem, None)?;
             let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([#(#ueq),*]);
-            #law
+            let law = ic_runtime::adaptive::Law::designed(&problem, #law_spec, SAMPLE, u_eq)?;
             #filter
             let estimator = #estimator;
             Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE))
@@ -168,12 +157,12 @@ pub fn controller_items(
     })
 }
 
+/// (model value, module-level constants, filter construction, estimator construction).
 fn estimator_parts(
     est: Option<&ir::Estimator>,
     has_aug: bool,
     n: usize,
-    p: usize,
-) -> (TokenStream, TokenStream, TokenStream) {
+) -> (TokenStream, TokenStream, TokenStream, TokenStream) {
     let filter_from = |dim: TokenStream| {
         quote! {
             let filter = ic_runtime::estimate::Filter::<#dim, { super::N_OUTPUTS }> {
@@ -194,49 +183,44 @@ fn estimator_parts(
                 quote!(Model {
                     params: DESIGN_PARAMS
                 }),
+                TokenStream::new(),
                 filter_from(quote!(N_AUG)),
                 estimator,
             )
         }
         Some(e) => {
             let consts = [
-                mat_const("P0", &e.p0),
-                mat_const("Q", &e.q),
-                mat_const("R", &e.r),
+                matrix_const("P0", " Initial covariance P0.", &e.p0),
+                matrix_const("Q", " Process noise Q (Luenberger: Q_o).", &e.q),
+                matrix_const("R", " Measurement noise R (Luenberger: R_o).", &e.r),
             ];
             let x0 = e.x0.iter().map(|&v| number(v));
-            let filter = filter_from(quote!({ super::N_STATES }));
             let head = quote! {
                 #(#consts)*
                 /// Initial estimate.
                 pub const X0: [f64; #n] = [#(#x0),*];
             };
             let estimator = match e.kind {
-                EstimatorKind::Luenberger => quote! {{
-                    let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
-                    let l = ic_runtime::design::observer_gain(&a, &c, &dense(&Q)?, &dense(&R)?)?;
-                    let a_o = a.sub(&l.mul(&c)?)?;
-                    let mut inputs = ic_runtime::dense::Mat::<S>::zeros(#n, super::N_INPUTS + #p)?;
-                    inputs.set_block(0, 0, &b)?;
-                    inputs.set_block(0, super::N_INPUTS, &l)?;
-                    let (phi, gamma) = ic_runtime::expm::zoh(&a_o, &inputs, SAMPLE)?;
-                    let g = gamma.to_matrix::<#n, { super::N_INPUTS + #p }>()?;
-                    let obs = ic_runtime::estimate::Luenberger {
-                        x: nalgebra::SVector::from(X0),
-                        phi: phi.to_matrix()?,
-                        gamma_u: g.fixed_view::<#n, { super::N_INPUTS }>(0, 0).into_owned(),
-                        gamma_y: g.fixed_view::<#n, #p>(0, super::N_INPUTS).into_owned(),
-                    };
-                    ic_runtime::adaptive::Estimator::Luenberger(obs, c.to_matrix()?)
-                }},
-                _ => quote! {{
-                    let (phi, gamma) = ic_runtime::expm::zoh(&dense(&A0)?, &dense(&B0)?, SAMPLE)?;
-                    ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear { phi: phi.to_matrix()?, gamma: gamma.to_matrix()?, c: dense(&C0)?.to_matrix()? })
-                }},
+                EstimatorKind::Luenberger => quote!(ic_runtime::adaptive::Estimator::luenberger(
+                    &dense(&A0)?,
+                    &dense(&B0)?,
+                    &dense(&C0)?,
+                    &dense(&Q)?,
+                    &dense(&R)?,
+                    SAMPLE,
+                    nalgebra::SVector::from(X0)
+                )?),
+                _ => quote!(ic_runtime::adaptive::Estimator::kalman(
+                    &dense(&A0)?,
+                    &dense(&B0)?,
+                    &dense(&C0)?,
+                    SAMPLE
+                )?),
             };
             (
                 quote!(ic_runtime::adaptive::NoModel),
-                quote!(#head #filter),
+                head,
+                filter_from(quote!({ super::N_STATES })),
                 estimator,
             )
         }
@@ -251,13 +235,13 @@ fn estimator_parts(
             };
             (
                 quote!(ic_runtime::adaptive::NoModel),
+                TokenStream::new(),
                 filter,
                 quote!(ic_runtime::adaptive::Estimator::None),
             )
         }
     }
 }
-
 fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStream {
     let Some(e) = c
         .estimator

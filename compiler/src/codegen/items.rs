@@ -124,6 +124,13 @@ struct Ctx<'a> {
     shared: Vec<(String, TokenStream)>,
 }
 
+/// `array[i + offset]`, the emitted read of an indexed symbol.
+fn at(array: &str, i: u32, offset: usize) -> TokenStream {
+    let array = format_ident!("{}", array);
+    let i = i as usize + offset;
+    quote!(#array[#i])
+}
+
 fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
     let name = ident(&plant.params[i as usize].name);
     quote!(p.#name)
@@ -283,23 +290,11 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
     });
     let leaf = |v: Var| -> TokenStream {
         match v {
-            Var::State(i) => {
-                let i = i as usize;
-                quote!(x[#i])
-            }
-            Var::Input(j) => {
-                let j = j as usize;
-                quote!(u[#j])
-            }
+            Var::State(i) => at("x", i, 0),
+            Var::Input(j) => at("u", j, 0),
             Var::Param(k) => param_leaf(plant, k),
-            Var::Coord(i) => {
-                let i = i as usize;
-                quote!(x[#i])
-            }
-            Var::Vel(i) => {
-                let i = i as usize + n / 2;
-                quote!(x[#i])
-            }
+            Var::Coord(i) => at("x", i, 0),
+            Var::Vel(i) => at("x", i, n / 2),
             Var::Acc(_) => quote!(0.0),
         }
     };
@@ -364,18 +359,9 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
         let k = chain.joints.len();
         let rnea_leaf = |v: Var| -> TokenStream {
             match v {
-                Var::Coord(i) => {
-                    let i = i as usize;
-                    quote!(q[#i])
-                }
-                Var::Vel(i) => {
-                    let i = i as usize;
-                    quote!(qd[#i])
-                }
-                Var::Acc(i) => {
-                    let i = i as usize;
-                    quote!(qdd[#i])
-                }
+                Var::Coord(i) => at("q", i, 0),
+                Var::Vel(i) => at("qd", i, 0),
+                Var::Acc(i) => at("qdd", i, 0),
                 Var::Param(j) => param_leaf(plant, j),
                 _ => quote!(0.0),
             }
@@ -519,7 +505,7 @@ fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
     out
 }
 
-fn matrix_const(name: &str, doc: &str, m: &ir::Mat) -> TokenStream {
+pub(super) fn matrix_const(name: &str, doc: &str, m: &ir::Mat) -> TokenStream {
     let name = format_ident!("{}", name);
     let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
     let rows = m.iter().map(|row| {
@@ -601,18 +587,9 @@ fn estimator_items(
     let uses = quote!((x, u, p));
     let leaf = |v: Var| -> TokenStream {
         match v {
-            Var::State(i) => {
-                let i = i as usize;
-                quote!(x[#i])
-            }
-            Var::Input(j) => {
-                let j = j as usize;
-                quote!(u[#j])
-            }
-            Var::Param(k) => {
-                let name = ident(&plant.params[k as usize].name);
-                quote!(p.#name)
-            }
+            Var::State(i) => at("x", i, 0),
+            Var::Input(j) => at("u", j, 0),
+            Var::Param(k) => param_leaf(plant, k),
             _ => quote!(0.0),
         }
     };

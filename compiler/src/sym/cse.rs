@@ -54,10 +54,3 @@ pub fn schedule(graph: &Graph, roots: &[Id]) -> Schedule {
         roots: roots.to_vec(),
     }
 }
-
-impl Schedule {
-    /// Number of temporaries.
-    pub fn temporaries(&self) -> usize {
-        self.steps.iter().filter(|s| s.shared).count()
-    }
-}

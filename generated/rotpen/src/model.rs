@@ -1334,23 +1334,23 @@ pub mod cc_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
@@ -1396,17 +1396,15 @@ pub mod cc_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 3usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -1509,23 +1507,23 @@ pub mod cc_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
@@ -1571,17 +1569,15 @@ pub mod cc_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 3usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -1678,23 +1674,23 @@ pub mod smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -1740,23 +1736,11 @@ pub mod smh_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 50u32,
                     threshold: 0.008726646259971648,
@@ -1764,10 +1748,11 @@ pub mod smh_ekf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -1870,23 +1855,23 @@ pub mod smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -1932,23 +1917,11 @@ pub mod smh_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 50u32,
                     threshold: 0.008726646259971648,
@@ -1956,10 +1929,11 @@ pub mod smh_ukf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -2056,23 +2030,23 @@ pub mod itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -2123,23 +2097,11 @@ pub mod itc_ekf {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 50u32,
                     threshold: 0.008726646259971648,
@@ -2147,10 +2109,11 @@ pub mod itc_ekf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -2253,23 +2216,23 @@ pub mod itc_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -2320,23 +2283,11 @@ pub mod itc_ukf {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 50u32,
                     threshold: 0.008726646259971648,
@@ -2344,10 +2295,11 @@ pub mod itc_ukf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -2440,23 +2392,23 @@ pub mod cc_fixed {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
@@ -2491,17 +2443,15 @@ pub mod cc_fixed {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 3usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -2594,23 +2544,23 @@ pub mod smh_fixed {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -2645,23 +2595,11 @@ pub mod smh_fixed {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 50u32,
                     threshold: 0.008726646259971648,
@@ -2669,10 +2607,11 @@ pub mod smh_fixed {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -2765,23 +2704,23 @@ pub mod itc_fixed {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 97.77185198107242, (-0.6450206066420985), (-0.32499618395516683)],
         [0.0, 72.14610148498657, (-0.32499618395516683), (-0.2398155214897838)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [268.7585861008744],
         [135.4150766479862],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -2821,23 +2760,11 @@ pub mod itc_fixed {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 50u32,
                     threshold: 0.008726646259971648,
@@ -2845,10 +2772,11 @@ pub mod itc_fixed {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -2943,23 +2871,23 @@ pub mod rt_cc_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
         [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [460.8842639057632],
         [399.3449896994349],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
@@ -3004,17 +2932,15 @@ pub mod rt_cc_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 3usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -3115,23 +3041,23 @@ pub mod rt_cc_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
         [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [460.8842639057632],
         [399.3449896994349],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
@@ -3176,17 +3102,15 @@ pub mod rt_cc_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 3usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 3usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -3281,23 +3205,23 @@ pub mod rt_smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
         [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [460.8842639057632],
         [399.3449896994349],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -3342,23 +3266,11 @@ pub mod rt_smh_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 10u32,
                     threshold: 0.017453292519943295,
@@ -3366,10 +3278,11 @@ pub mod rt_smh_ekf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -3470,23 +3383,23 @@ pub mod rt_smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
         [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [460.8842639057632],
         [399.3449896994349],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -3531,23 +3444,11 @@ pub mod rt_smh_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 10u32,
                     threshold: 0.017453292519943295,
@@ -3555,10 +3456,11 @@ pub mod rt_smh_ukf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -3653,23 +3555,23 @@ pub mod rt_itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
         [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [460.8842639057632],
         [399.3449896994349],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -3719,23 +3621,11 @@ pub mod rt_itc_ekf {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 10u32,
                     threshold: 0.017453292519943295,
@@ -3743,10 +3633,11 @@ pub mod rt_itc_ekf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
@@ -3847,23 +3738,23 @@ pub mod rt_itc_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
         [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
         [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [
         [0.0],
         [0.0],
         [460.8842639057632],
         [399.3449896994349],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -3913,23 +3804,11 @@ pub mod rt_itc_ukf {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 3usize + 0usize, false)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 10u32,
                     threshold: 0.017453292519943295,
@@ -3937,10 +3816,11 @@ pub mod rt_itc_ukf {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
             p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),

@@ -157,24 +157,42 @@ pub mod smh_luenberger {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, (-10.0), 0.0],
         [0.0, 0.0, 1.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// Initial covariance P0.
+    pub const P0: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise Q (Luenberger: Q_o).
+    pub const Q: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 160.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// Measurement noise R (Luenberger: R_o).
+    pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// Initial estimate.
+    pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -203,23 +221,11 @@ pub mod smh_luenberger {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 10usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 250u32,
                     threshold: 0.01,
@@ -227,28 +233,11 @@ pub mod smh_luenberger {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
-        /// A design constant.
-        pub const P0: [[f64; 4usize]; 4usize] = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        /// A design constant.
-        pub const Q: [[f64; 4usize]; 4usize] = [
-            [0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 160.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0],
-        ];
-        /// A design constant.
-        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-        /// Initial estimate.
-        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -258,25 +247,15 @@ pub mod smh_luenberger {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = {
-            let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
-            let l = ic_runtime::design::observer_gain(&a, &c, &dense(&Q)?, &dense(&R)?)?;
-            let a_o = a.sub(&l.mul(&c)?)?;
-            let mut inputs = ic_runtime::dense::Mat::<
-                S,
-            >::zeros(4usize, super::N_INPUTS + 1usize)?;
-            inputs.set_block(0, 0, &b)?;
-            inputs.set_block(0, super::N_INPUTS, &l)?;
-            let (phi, gamma) = ic_runtime::expm::zoh(&a_o, &inputs, SAMPLE)?;
-            let g = gamma.to_matrix::<4usize, { super::N_INPUTS + 1usize }>()?;
-            let obs = ic_runtime::estimate::Luenberger {
-                x: nalgebra::SVector::from(X0),
-                phi: phi.to_matrix()?,
-                gamma_u: g.fixed_view::<4usize, { super::N_INPUTS }>(0, 0).into_owned(),
-                gamma_y: g.fixed_view::<4usize, 1usize>(0, super::N_INPUTS).into_owned(),
-            };
-            ic_runtime::adaptive::Estimator::Luenberger(obs, c.to_matrix()?)
-        };
+        let estimator = ic_runtime::adaptive::Estimator::luenberger(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &dense(&Q)?,
+            &dense(&R)?,
+            SAMPLE,
+            nalgebra::SVector::from(X0),
+        )?;
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -325,24 +304,42 @@ pub mod smh_kalman {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, (-10.0), 0.0],
         [0.0, 0.0, 1.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// Initial covariance P0.
+    pub const P0: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise Q (Luenberger: Q_o).
+    pub const Q: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Measurement noise R (Luenberger: R_o).
+    pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// Initial estimate.
+    pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -371,23 +368,11 @@ pub mod smh_kalman {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 10usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 250u32,
                     threshold: 0.01,
@@ -395,28 +380,11 @@ pub mod smh_kalman {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
-        /// A design constant.
-        pub const P0: [[f64; 4usize]; 4usize] = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        /// A design constant.
-        pub const Q: [[f64; 4usize]; 4usize] = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        /// A design constant.
-        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-        /// Initial estimate.
-        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -426,18 +394,12 @@ pub mod smh_kalman {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = {
-            let (phi, gamma) = ic_runtime::expm::zoh(
-                &dense(&A0)?,
-                &dense(&B0)?,
-                SAMPLE,
-            )?;
-            ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
-                phi: phi.to_matrix()?,
-                gamma: gamma.to_matrix()?,
-                c: dense(&C0)?.to_matrix()?,
-            })
-        };
+        let estimator = ic_runtime::adaptive::Estimator::kalman(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            SAMPLE,
+        )?;
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -486,24 +448,42 @@ pub mod itc_luenberger {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, (-10.0), 0.0],
         [0.0, 0.0, 1.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// Initial covariance P0.
+    pub const P0: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise Q (Luenberger: Q_o).
+    pub const Q: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 160.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// Measurement noise R (Luenberger: R_o).
+    pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// Initial estimate.
+    pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -537,30 +517,11 @@ pub mod itc_luenberger {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(
-            &design,
-            &problem.a,
-            &problem.b,
-            SAMPLE,
-            10usize + 0usize,
-            false,
-        )?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 250u32,
                     threshold: 0.01,
@@ -568,28 +529,11 @@ pub mod itc_luenberger {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
-        /// A design constant.
-        pub const P0: [[f64; 4usize]; 4usize] = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        /// A design constant.
-        pub const Q: [[f64; 4usize]; 4usize] = [
-            [0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 160.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0],
-        ];
-        /// A design constant.
-        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-        /// Initial estimate.
-        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -599,25 +543,15 @@ pub mod itc_luenberger {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = {
-            let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
-            let l = ic_runtime::design::observer_gain(&a, &c, &dense(&Q)?, &dense(&R)?)?;
-            let a_o = a.sub(&l.mul(&c)?)?;
-            let mut inputs = ic_runtime::dense::Mat::<
-                S,
-            >::zeros(4usize, super::N_INPUTS + 1usize)?;
-            inputs.set_block(0, 0, &b)?;
-            inputs.set_block(0, super::N_INPUTS, &l)?;
-            let (phi, gamma) = ic_runtime::expm::zoh(&a_o, &inputs, SAMPLE)?;
-            let g = gamma.to_matrix::<4usize, { super::N_INPUTS + 1usize }>()?;
-            let obs = ic_runtime::estimate::Luenberger {
-                x: nalgebra::SVector::from(X0),
-                phi: phi.to_matrix()?,
-                gamma_u: g.fixed_view::<4usize, { super::N_INPUTS }>(0, 0).into_owned(),
-                gamma_y: g.fixed_view::<4usize, 1usize>(0, super::N_INPUTS).into_owned(),
-            };
-            ic_runtime::adaptive::Estimator::Luenberger(obs, c.to_matrix()?)
-        };
+        let estimator = ic_runtime::adaptive::Estimator::luenberger(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &dense(&Q)?,
+            &dense(&R)?,
+            SAMPLE,
+            nalgebra::SVector::from(X0),
+        )?;
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -666,24 +600,42 @@ pub mod itc_kalman {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, (-10.0), 0.0],
         [0.0, 0.0, 1.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 1usize]; 4usize] = [[0.0], [0.0], [4.0], [0.0]];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 4usize]; 1usize] = [[0.0, 1.0, 0.0, 0.0]];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// Initial covariance P0.
+    pub const P0: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise Q (Luenberger: Q_o).
+    pub const Q: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Measurement noise R (Luenberger: R_o).
+    pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// Initial estimate.
+    pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -717,30 +669,11 @@ pub mod itc_kalman {
             },
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(
-            &design,
-            &problem.a,
-            &problem.b,
-            SAMPLE,
-            10usize + 0usize,
-            false,
-        )?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 250u32,
                     threshold: 0.01,
@@ -748,28 +681,11 @@ pub mod itc_kalman {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::ClosedLoopError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
-        /// A design constant.
-        pub const P0: [[f64; 4usize]; 4usize] = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        /// A design constant.
-        pub const Q: [[f64; 4usize]; 4usize] = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        /// A design constant.
-        pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-        /// Initial estimate.
-        pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -779,18 +695,12 @@ pub mod itc_kalman {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = {
-            let (phi, gamma) = ic_runtime::expm::zoh(
-                &dense(&A0)?,
-                &dense(&B0)?,
-                SAMPLE,
-            )?;
-            ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
-                phi: phi.to_matrix()?,
-                gamma: gamma.to_matrix()?,
-                c: dense(&C0)?.to_matrix()?,
-            })
-        };
+        let estimator = ic_runtime::adaptive::Estimator::kalman(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            SAMPLE,
+        )?;
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,

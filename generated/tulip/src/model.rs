@@ -803,7 +803,7 @@ pub mod cc_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -812,7 +812,7 @@ pub mod cc_medium {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -821,13 +821,13 @@ pub mod cc_medium {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -864,20 +864,18 @@ pub mod cc_medium {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 7usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 7usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -940,7 +938,7 @@ pub mod icc_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -949,7 +947,7 @@ pub mod icc_medium {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -958,13 +956,13 @@ pub mod icc_medium {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1001,26 +999,14 @@ pub mod icc_medium {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 16u32,
                     threshold: 0.0,
@@ -1028,10 +1014,11 @@ pub mod icc_medium {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1094,7 +1081,7 @@ pub mod ice_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1103,7 +1090,7 @@ pub mod ice_medium {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -1112,13 +1099,13 @@ pub mod ice_medium {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1155,26 +1142,14 @@ pub mod ice_medium {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 16u32,
                     threshold: 0.03490658503988659,
@@ -1182,10 +1157,11 @@ pub mod ice_medium {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1248,7 +1224,7 @@ pub mod cc_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1257,7 +1233,7 @@ pub mod cc_high {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -1266,13 +1242,13 @@ pub mod cc_high {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -1309,20 +1285,18 @@ pub mod cc_high {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 7usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 7usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1385,7 +1359,7 @@ pub mod icc_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1394,7 +1368,7 @@ pub mod icc_high {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -1403,13 +1377,13 @@ pub mod icc_high {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1446,26 +1420,14 @@ pub mod icc_high {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 16u32,
                     threshold: 0.0,
@@ -1473,10 +1435,11 @@ pub mod icc_high {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1539,7 +1502,7 @@ pub mod ice_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1548,7 +1511,7 @@ pub mod ice_high {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -1557,13 +1520,13 @@ pub mod ice_high {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1600,26 +1563,14 @@ pub mod ice_high {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 16u32,
                     threshold: 0.03490658503988659,
@@ -1627,10 +1578,11 @@ pub mod ice_high {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1693,7 +1645,7 @@ pub mod cc_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1702,7 +1654,7 @@ pub mod cc_low {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -1711,13 +1663,13 @@ pub mod cc_low {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -1754,20 +1706,18 @@ pub mod cc_low {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize, true)?;
-        let law = ic_runtime::adaptive::Law::Continuous(
-            ic_runtime::control::Continuous::new(&m, 7usize, u_eq)?,
-        );
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 7usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1830,7 +1780,7 @@ pub mod icc_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1839,7 +1789,7 @@ pub mod icc_low {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -1848,13 +1798,13 @@ pub mod icc_low {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1891,26 +1841,14 @@ pub mod icc_low {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 16u32,
                     threshold: 0.0,
@@ -1918,10 +1856,11 @@ pub mod icc_low {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
@@ -1984,7 +1923,7 @@ pub mod ice_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
-    /// A design constant.
+    /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -1993,7 +1932,7 @@ pub mod ice_low {
         [(-42.46601779649893), 339.6922956199037, (-61.781919098118635), 0.0, 0.0, 0.0],
         [7.555975119441882, (-237.41745790038414), 118.11069277885642, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// B of the design model.
     pub const B0: [[f64; 3usize]; 6usize] = [
         [0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0],
@@ -2002,13 +1941,13 @@ pub mod ice_low {
         [(-9.089701339495344), 24.48247086322904, (-19.45790435056082)],
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
-    /// A design constant.
+    /// C of the design model.
     pub const C0: [[f64; 6usize]; 3usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ];
-    /// A design constant.
+    /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -2045,26 +1984,14 @@ pub mod ice_low {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let design = ic_runtime::design::design(&problem, None)?;
         let u_eq = nalgebra::SVector::<
             f64,
             { super::N_INPUTS },
         >::from([(-9.71155665), (-8.9588844), (-6.8595444)]);
-        let m = ic_runtime::control::Matrices::<
-            { super::N_STATES },
-            { super::N_INPUTS },
-            { super::N_OUTPUTS },
-            H,
-        >::from_design(&design, &problem.a, &problem.b, SAMPLE, 7usize + 0usize, true)?;
-        let q_t = nalgebra::SMatrix::<
-            f64,
-            { super::N_STATES },
-            { super::N_STATES },
-        >::from_fn(|i, j| QT[i][j]);
-        let law = ic_runtime::adaptive::Law::Intermittent(
-            ic_runtime::control::Intermittent::new(
-                m,
-                ic_runtime::control::Timing {
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
                     min_steps: 16u32,
                     threshold: 0.03490658503988659,
@@ -2072,10 +1999,11 @@ pub mod ice_low {
                     sampling_delay_steps: 0usize,
                     trigger: ic_runtime::control::Trigger::PredictionError,
                 },
-                q_t,
-                u_eq,
-            )?,
-        );
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
