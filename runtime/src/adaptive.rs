@@ -312,7 +312,10 @@ where
         }
     }
 
-    fn redesign_now(&mut self) -> Result<()> {
+    /// Redesigns now from the current estimate (what the loop does at an event under
+    /// `redesign at_events`): A(φ̂), B(φ̂), then LQR warm-started from the last P, steady state,
+    /// hold and predictor. On failure the previous design stays and the error is returned.
+    pub fn redesign_now(&mut self) -> Result<()> {
         let Some(rebuild) = self.rebuild else {
             return Ok(());
         };

@@ -38,9 +38,104 @@ fn frobenius<const S: usize>(m: &Mat<S>) -> f64 {
     libm::sqrt(s)
 }
 
-/// Solves Fᵀ X + X F + Q = 0 for Hurwitz F: sign([[Fᵀ, Q], [0, −F]]) = [[−I, 2X], [0, I]].
-/// `NotStabilizable` if F is not Hurwitz.
+/// Largest n solved by the direct (Kronecker) Lyapunov method; larger systems use the sign
+/// function.
+pub const DIRECT_LYAPUNOV_MAX: usize = 6;
+/// Unknowns of a symmetric n × n solution for n = `DIRECT_LYAPUNOV_MAX`.
+const SYM_MAX: usize = DIRECT_LYAPUNOV_MAX * (DIRECT_LYAPUNOV_MAX + 1) / 2;
+
+/// Solves Fᵀ X + X F + Q = 0 for Hurwitz F; `NotStabilizable` if F is not Hurwitz. For
+/// n ≤ [`DIRECT_LYAPUNOV_MAX`] by [`lyapunov_direct`], otherwise by [`lyapunov_sign`].
 pub fn lyapunov<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    if f.rows() <= DIRECT_LYAPUNOV_MAX {
+        lyapunov_direct(f, q)
+    } else {
+        lyapunov_sign(f, q)
+    }
+}
+
+/// The direct method: the n(n+1)/2 equations of the symmetric solution solved by LU with
+/// partial pivoting. The same factorisation also solves Fᵀ Y + Y F + I = 0, and F is Hurwitz
+/// exactly when that Y is positive definite (Lyapunov's theorem), which certifies the result.
+pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    let n = f.rows();
+    if f.cols() != n || q.rows() != n || q.cols() != n || n > DIRECT_LYAPUNOV_MAX {
+        return Err(Error::BadDimensions);
+    }
+    let idx = |i: usize, j: usize| {
+        let (a, b) = if i <= j { (i, j) } else { (j, i) };
+        a * n - a * (a + 1) / 2 + b
+    };
+    let m = n * (n + 1) / 2;
+    let mut a = [[0.0f64; SYM_MAX]; SYM_MAX];
+    // Right-hand sides: −Q and −I.
+    let mut rhs = [[0.0f64; 2]; SYM_MAX];
+    for i in 0..n {
+        for j in i..n {
+            let row = idx(i, j);
+            for k in 0..n {
+                a[row][idx(k, j)] += f.at(k, i);
+                a[row][idx(i, k)] += f.at(k, j);
+            }
+            rhs[row][0] = -0.5 * (q.at(i, j) + q.at(j, i));
+            rhs[row][1] = if i == j { -1.0 } else { 0.0 };
+        }
+    }
+    let mut scale = 0.0f64;
+    for row in a.iter().take(m) {
+        for v in row.iter().take(m) {
+            scale = scale.max(libm::fabs(*v));
+        }
+    }
+    if !scale.is_finite() {
+        return Err(Error::NonFinite);
+    }
+    for k in 0..m {
+        let mut p = k;
+        for i in k + 1..m {
+            if libm::fabs(a[i][k]) > libm::fabs(a[p][k]) {
+                p = i;
+            }
+        }
+        // A (numerically) singular operator means λᵢ + λⱼ = 0 for two eigenvalues of F.
+        if libm::fabs(a[p][k]) <= 1e-13 * scale || scale == 0.0 {
+            return Err(Error::NotStabilizable);
+        }
+        a.swap(k, p);
+        rhs.swap(k, p);
+        for i in k + 1..m {
+            let g = a[i][k] / a[k][k];
+            if g == 0.0 {
+                continue;
+            }
+            for j in k..m {
+                a[i][j] -= g * a[k][j];
+            }
+            for c in 0..2 {
+                rhs[i][c] -= g * rhs[k][c];
+            }
+        }
+    }
+    for k in (0..m).rev() {
+        for c in 0..2 {
+            let mut s = rhs[k][c];
+            for i in k + 1..m {
+                s -= a[k][i] * rhs[i][c];
+            }
+            rhs[k][c] = s / a[k][k];
+        }
+    }
+    let x = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][0])?.finite()?;
+    let certificate = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][1])?;
+    match certificate.cholesky() {
+        Ok(_) => Ok(x),
+        Err(Error::NonFinite) => Err(Error::NonFinite),
+        Err(_) => Err(Error::NotStabilizable),
+    }
+}
+
+/// The sign-function method: sign([[Fᵀ, Q], [0, −F]]) = [[−I, 2X], [0, I]].
+pub fn lyapunov_sign<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
     let n = f.rows();
     let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
     h.set_block(0, 0, &f.transpose())?;
@@ -239,6 +334,64 @@ mod tests {
         assert!((x.at(0, 0) - 0.75).abs() < 1e-14);
         assert_eq!(
             lyapunov(&m(&[&[1.0]]), &m(&[&[1.0]])),
+            Err(Error::NotStabilizable)
+        );
+    }
+
+    #[test]
+    fn direct_and_sign_lyapunov_agree() {
+        // Two algorithms on random Hurwitz matrices (shifted left of their spectral bound) of
+        // every size the direct method takes.
+        let mut seed = 7u64;
+        let mut rand = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 1..=DIRECT_LYAPUNOV_MAX {
+            let mut raw = M::zeros(n, n).unwrap();
+            let mut g = M::zeros(n, n).unwrap();
+            for i in 0..n {
+                for j in 0..n {
+                    raw.set(i, j, rand());
+                    g.set(i, j, rand());
+                }
+            }
+            let shift = raw.norm1() + 0.5;
+            let f = raw.sub(&M::identity(n).unwrap().scale(shift)).unwrap();
+            let q = g.mul(&g.transpose()).unwrap();
+            let direct = lyapunov_direct(&f, &q).unwrap();
+            let sign = lyapunov_sign(&f, &q).unwrap();
+            assert!(
+                direct.sub(&sign).unwrap().max_abs() < 1e-10 * (1.0 + sign.max_abs()),
+                "n = {n}"
+            );
+            // And the residual of the equation itself.
+            let res = f
+                .transpose()
+                .mul(&direct)
+                .unwrap()
+                .add(&direct.mul(&f).unwrap())
+                .unwrap()
+                .add(&q)
+                .unwrap();
+            assert!(res.max_abs() < 1e-11 * (1.0 + q.max_abs()), "n = {n}");
+        }
+    }
+
+    #[test]
+    fn direct_lyapunov_rejects_unstable_and_marginal() {
+        // Unstable but with a unique (indefinite) solution: rejected by the certificate.
+        let f = m(&[&[1.0, 0.0], &[0.0, -2.0]]);
+        assert_eq!(
+            lyapunov_direct(&f, &M::identity(2).unwrap()),
+            Err(Error::NotStabilizable)
+        );
+        // λ₁ + λ₂ = 0: singular operator.
+        let f = m(&[&[1.0, 0.0], &[0.0, -1.0]]);
+        assert_eq!(
+            lyapunov_direct(&f, &M::identity(2).unwrap()),
             Err(Error::NotStabilizable)
         );
     }

@@ -1,7 +1,9 @@
 //! A small dense matrix with fixed capacity `S×S` and runtime size, for the design routines that
 //! run at events (their block sizes, such as 2n or n + n_h, are not expressible as const generics).
-//! Invariant: `rows ≤ S` and `cols ≤ S`, enforced by every constructor, so loops over `rows` and
-//! `cols` stay in bounds.
+//! Invariants: `rows ≤ S` and `cols ≤ S`, enforced by every constructor, so loops over `rows` and
+//! `cols` stay in bounds; and every entry outside `rows × cols` is zero (constructors start from
+//! zeros and every operation writes only inside), so a product may run its inner loop over the
+//! whole capacity, a fixed trip count the compiler vectorises.
 
 use crate::{Error, Result};
 
@@ -101,7 +103,8 @@ impl<const S: usize> Mat<S> {
                 if a == 0.0 {
                     continue;
                 }
-                for j in 0..o.cols {
+                // Columns ≥ o.cols of o are zero (the invariant), so this leaves them zero in out.
+                for j in 0..S {
                     out.d[i][j] += a * o.d[k][j];
                 }
             }
@@ -124,6 +127,19 @@ impl<const S: usize> Mat<S> {
     /// self − o.
     pub fn sub(&self, o: &Self) -> Result<Self> {
         self.zip(o, |a, b| a - b)
+    }
+
+    /// self += k · o, in place.
+    pub fn add_scaled(&mut self, k: f64, o: &Self) -> Result<()> {
+        if self.rows != o.rows || self.cols != o.cols {
+            return Err(Error::BadDimensions);
+        }
+        for i in 0..self.rows {
+            for j in 0..self.cols {
+                self.d[i][j] += k * o.d[i][j];
+            }
+        }
+        Ok(())
     }
 
     /// k · self.
@@ -252,21 +268,23 @@ impl<const S: usize> Mat<S> {
                 if f == 0.0 {
                     continue;
                 }
-                for j in k..n {
+                // Whole rows: the padding is zero (the invariant) and stays zero.
+                for j in 0..S {
                     a.d[i][j] -= f * a.d[k][j];
-                }
-                for j in 0..x.cols {
                     x.d[i][j] -= f * x.d[k][j];
                 }
             }
         }
         for k in (0..n).rev() {
-            for j in 0..x.cols {
-                let mut s = x.d[k][j];
-                for i in k + 1..n {
-                    s -= a.d[k][i] * x.d[i][j];
+            for i in k + 1..n {
+                let f = a.d[k][i];
+                for j in 0..S {
+                    x.d[k][j] -= f * x.d[i][j];
                 }
-                x.d[k][j] = s / a.d[k][k];
+            }
+            let inv = 1.0 / a.d[k][k];
+            for j in 0..S {
+                x.d[k][j] *= inv;
             }
         }
         x.finite()

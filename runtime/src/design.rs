@@ -58,8 +58,6 @@ pub struct Design<const S: usize> {
     pub k_h: Mat<S>,
     /// Hold output: u = −hold_out · x_h (k for the SMH, ones per input for tapping).
     pub hold_out: Mat<S>,
-    /// E = e^{A_ph t_d} (3.61), (n + n_h) square.
-    pub e: Mat<S>,
 }
 
 /// k and P of the LQR (3.9)–(3.11).
@@ -215,7 +213,6 @@ pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<
         }
         spec => tapping(&pr.a, &pr.b, &lqr, &pr.q, &pr.r, spec)?,
     };
-    let e = predictor(&pr.a, &pr.b, &hold_out, &a_h, pr.delay)?;
     Ok(Design {
         lqr,
         x_ss,
@@ -223,14 +220,17 @@ pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<
         a_h,
         k_h,
         hold_out,
-        e,
     })
 }
 
 impl<const S: usize> Design<S> {
-    /// E_pp and E_ph of (3.59)–(3.60).
-    pub fn e_blocks(&self) -> Result<(Mat<S>, Mat<S>)> {
+    /// E_pp and E_ph of (3.59)–(3.60) from the continuous predictor E = e^{A_ph t_d} (3.61).
+    /// The controller itself uses the exact discrete counterpart that
+    /// [`Matrices::from_design`](crate::control::Matrices::from_design) forms from Φ and Γ, so
+    /// this is computed only on request (for reports).
+    pub fn e_blocks(&self, pr: &Problem<S>) -> Result<(Mat<S>, Mat<S>)> {
+        let e = predictor(&pr.a, &pr.b, &self.hold_out, &self.a_h, pr.delay)?;
         let (n, nh) = (self.lqr.p.rows(), self.a_h.rows());
-        Ok((self.e.block(0, 0, n, n)?, self.e.block(0, n, n, nh)?))
+        Ok((e.block(0, 0, n, n)?, e.block(0, n, n, nh)?))
     }
 }

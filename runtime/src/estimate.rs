@@ -187,9 +187,10 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
     }
 
-    /// The measurement update with gain K = P Hᵀ S⁻¹, S = H P Hᵀ + R, and the symmetrised
-    /// covariance update P⁺ = sym(P − K S Kᵀ) (equal to the Joseph form for the optimal gain, at
-    /// a third of the cost; a covariance that loses definiteness is repaired by the next step).
+    /// The measurement update with gain K = P Hᵀ S⁻¹, S = H P Hᵀ + R, and the Joseph form
+    /// P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ, expanded as P − K H P − (K H P)ᵀ + K S Kᵀ (it holds
+    /// for any gain, so the rounding in S⁻¹ cannot make P⁺ lose symmetry or its meaning) and
+    /// evaluated on one triangle: P⁺ is symmetric by construction.
     fn correct(&mut self, h_x: &SMatrix<f64, P, N>, innovation: &SVector<f64, P>) -> bool {
         let pht = self.p * h_x.transpose();
         let s = symmetrize(&(h_x * pht + self.r));
@@ -197,12 +198,22 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             return false;
         };
         let k = pht * chol.inverse();
+        let ks = k * s;
         self.x += k * innovation;
-        self.p = symmetrize(&(self.p - k * pht.transpose()));
+        for i in 0..N {
+            for j in i..N {
+                let mut v = self.p[(i, j)];
+                for c in 0..P {
+                    v -= k[(i, c)] * pht[(j, c)] + k[(j, c)] * pht[(i, c)] - ks[(i, c)] * k[(j, c)];
+                }
+                self.p[(i, j)] = v;
+                self.p[(j, i)] = v;
+            }
+        }
         true
     }
 
-    /// EKF step: RK4 prediction with its exact Jacobian, P⁻ = F P Fᵀ + Q, Joseph update.
+    /// EKF step: RK4 prediction with its exact Jacobian, P⁻ = F P Fᵀ + Q, Joseph-form update.
     pub fn ekf_step<const M: usize>(
         &mut self,
         model: &impl Model<N, M, P>,

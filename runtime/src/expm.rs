@@ -24,7 +24,39 @@ const THETA_13: f64 = 5.371920351148152;
 /// Cap on the squarings: ‖A‖₁ up to θ₁₃·2⁶⁰.
 const MAX_SQUARINGS: i32 = 60;
 
-/// e^A.
+/// The lower-degree [m/m] Padé approximants and the largest ‖A‖₁ for which each is accurate to
+/// double precision without scaling (Higham 2005, Table 2.3): m = 3, 5, 7, 9.
+const LOW_DEGREES: [(f64, &[f64]); 4] = [
+    (1.495585217958292e-2, &[120.0, 60.0, 12.0, 1.0]),
+    (
+        2.53939833006323e-1,
+        &[30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0],
+    ),
+    (
+        9.504178996162932e-1,
+        &[
+            17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0,
+        ],
+    ),
+    (
+        2.097847961257068,
+        &[
+            17643225600.0,
+            8821612800.0,
+            2075673600.0,
+            302702400.0,
+            30270240.0,
+            2162160.0,
+            110880.0,
+            3960.0,
+            90.0,
+            1.0,
+        ],
+    ),
+];
+
+/// e^A by the Padé degree Higham's algorithm picks for ‖A‖₁ (3, 5, 7, 9, or 13 with scaling and
+/// squaring): the small exponentials of a redesign (A·t_d, A·Δmin) need only degree 5–9.
 pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
     let n = a.rows();
     if a.cols() != n {
@@ -34,6 +66,38 @@ pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
     if !norm.is_finite() {
         return Err(Error::NonFinite);
     }
+    for (theta, b) in LOW_DEGREES {
+        if norm <= theta {
+            return pade_low(a, b);
+        }
+    }
+    expm13(a, norm)
+}
+
+/// The [m/m] approximant for m ≤ 9 from the even powers A², A⁴, A⁶, A⁸.
+fn pade_low<const S: usize>(a: &Mat<S>, b: &[f64]) -> Result<Mat<S>> {
+    let n = a.rows();
+    let m = b.len() - 1;
+    let mut power = Mat::<S>::identity(n)?;
+    let a2 = a.mul(a)?;
+    let mut u_inner = Mat::<S>::zeros(n, n)?;
+    let mut v = Mat::<S>::zeros(n, n)?;
+    for k in 0..=m / 2 {
+        if k > 0 {
+            power = power.mul(&a2)?;
+        }
+        v.add_scaled(b[2 * k], &power)?;
+        if 2 * k < m {
+            u_inner.add_scaled(b[2 * k + 1], &power)?;
+        }
+    }
+    let u = a.mul(&u_inner)?;
+    v.sub(&u)?.solve(&v.add(&u)?)?.finite()
+}
+
+/// The [13/13] approximant with scaling and squaring.
+fn expm13<const S: usize>(a: &Mat<S>, norm: f64) -> Result<Mat<S>> {
+    let n = a.rows();
     let mut s = 0;
     if norm > THETA_13 {
         s = libm::ceil(libm::log2(norm / THETA_13)) as i32;
@@ -48,10 +112,11 @@ pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
     let a6 = a4.mul(&a2)?;
     let lin = |c: [f64; 4]| -> Result<Mat<S>> {
         // c0·A6 + c1·A4 + c2·A2 + c3·I
-        a6.scale(c[0])
-            .add(&a4.scale(c[1]))?
-            .add(&a2.scale(c[2]))?
-            .add(&id.scale(c[3]))
+        let mut out = id.scale(c[3]);
+        out.add_scaled(c[0], &a6)?;
+        out.add_scaled(c[1], &a4)?;
+        out.add_scaled(c[2], &a2)?;
+        Ok(out)
     };
     let u_inner = a6
         .mul(&lin([B[13], B[11], B[9], 0.0])?)?
@@ -128,15 +193,22 @@ mod tests {
     }
 
     #[test]
-    fn agrees_with_a_long_taylor_series() {
-        let a = m(&[&[-0.3, 1.2, 0.1], &[-0.7, 0.2, 0.5], &[0.05, -0.4, -1.1]]);
-        let mut term = M::identity(3).unwrap();
-        let mut sum = term;
-        for k in 1..40 {
-            term = term.mul(&a).unwrap().scale(1.0 / k as f64);
-            sum = sum.add(&term).unwrap();
+    fn agrees_with_a_long_taylor_series_at_every_degree() {
+        // Norms inside each band of the degree selection (m = 3, 5, 7, 9, 13), against a Taylor
+        // series summed far past convergence (a second algorithm; the squaring path is checked
+        // by the closed forms above, where a long Taylor sum would lose digits to cancellation).
+        let base = m(&[&[-0.3, 1.2, 0.1], &[-0.7, 0.2, 0.5], &[0.05, -0.4, -1.1]]);
+        for target in [0.01, 0.2, 0.9, 2.0, 4.0] {
+            let a = base.scale(target / base.norm1());
+            let mut term = M::identity(3).unwrap();
+            let mut sum = term;
+            for k in 1..80 {
+                term = term.mul(&a).unwrap().scale(1.0 / k as f64);
+                sum = sum.add(&term).unwrap();
+            }
+            let err = expm(&a).unwrap().sub(&sum).unwrap().max_abs();
+            assert!(err < 2e-14 * sum.max_abs(), "‖A‖₁ = {target}: {err:e}");
         }
-        assert!(expm(&a).unwrap().sub(&sum).unwrap().max_abs() < 1e-14);
     }
 
     #[test]

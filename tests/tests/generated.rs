@@ -33,11 +33,23 @@ fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-12 * (1.0 + b.abs())
 }
 
+/// Every model with a checked-in crate: its path under `models/` and the crate's directory.
+const CRATES: [(&str, &str); 8] = [
+    ("rotpen", "rotpen"),
+    ("standing", "standing"),
+    ("tulip", "tulip"),
+    ("bench/tulip3", "tulip3"),
+    ("bench/chain3", "chain3"),
+    ("bench/chain6", "chain6"),
+    ("bench/chain12", "chain12"),
+    ("bench/chain24", "chain24"),
+];
+
 #[test]
 fn checked_in_crates_are_up_to_date() {
-    for name in ["rotpen", "standing", "tulip"] {
+    for (name, dir) in CRATES {
         let m = model(name);
-        let dir = Path::new("../generated").join(name);
+        let dir = Path::new("../generated").join(dir);
         let rel = icc::codegen::relative_path(&dir, Path::new("../runtime"));
         let fresh = icc::codegen::generate(&m, Path::new(&format!("models/{name}.icm")), &rel)
             .expect("generates");
@@ -48,7 +60,8 @@ fn checked_in_crates_are_up_to_date() {
             let on_disk = std::fs::read_to_string(dir.join(file)).unwrap_or_default();
             assert!(
                 on_disk == *text,
-                "generated/{name}/{} is stale: run `cargo run -p icc -- build models/{name}.icm`",
+                "{}/{} is stale: run `cargo run -p icc -- build models/{name}.icm`",
+                dir.display(),
                 file.display()
             );
         }
@@ -207,6 +220,50 @@ fn standing_and_tulip_match_the_oracle() {
         &icc_gen_tulip::Params::NOMINAL,
     );
     assert!(f.iter().all(|v| v.abs() < 1e-12), "{f:?}");
+}
+
+#[test]
+fn large_chain_mass_matrix_and_dynamics_match_the_oracle() {
+    // Six links: the generated M comes from RNEA columns (τ(q, 0, e_j) − G), the oracle from the
+    // symbolic ∂τ/∂q̈; f solves M q̈ = rhs by LU in both, with different M's.
+    let m = model("bench/chain6");
+    let plant = m.plant("chain6").unwrap();
+    let d = derive(plant);
+    let mech = d.mechanical.as_ref().expect("a chain is mechanical");
+    let phi = plant.param_values(None);
+    let p = icc_gen_chain6::Params::NOMINAL;
+    for pt in points(11, 50, 18) {
+        let x: [f64; 12] = std::array::from_fn(|i| pt[i] * if i < 6 { 1.5 } else { 2.0 });
+        let u: [f64; 6] = std::array::from_fn(|i| pt[12 + i] * 5.0);
+        let values = Values {
+            params: phi.clone(),
+            coords: x[..6].to_vec(),
+            vels: x[6..].to_vec(),
+            inputs: u.to_vec(),
+            ..Values::default()
+        };
+        let got = icc_gen_chain6::mass_matrix(&x, &u, &p);
+        for i in 0..6 {
+            for j in 0..6 {
+                let want = d.graph.eval(mech.mass[i][j], &values);
+                assert!(
+                    (got[i][j] - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                    "M[{i}][{j}]: {} vs {want}",
+                    got[i][j]
+                );
+            }
+        }
+        let f = icc_gen_chain6::f(&x, &u, &p).expect("M is regular");
+        let oracle = d.eval_f(&x, &u, &phi);
+        for i in 0..12 {
+            assert!(
+                (f[i] - oracle[i]).abs() <= 1e-9 * (1.0 + oracle[i].abs()),
+                "f[{i}]: {} vs {}",
+                f[i],
+                oracle[i]
+            );
+        }
+    }
 }
 
 /// The generated model with the runtime's finite-difference Jacobians instead of the exact ones.

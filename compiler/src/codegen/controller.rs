@@ -76,7 +76,24 @@ pub fn controller_items(
         Law::Continuous => (None, vec![vec![0.0; n]; n]),
     };
     let s_steps = timing.as_ref().map_or(0, |t| t.1);
-    let cap = (2 * n).max(2 * (n + nh)).max(n + m + 1);
+    // The largest block the design routines form: the Hamiltonian (2n), the hold and predictor
+    // blocks (n + n_h), the ZOH exponential (n + m), and for a tapping hold with the full cost
+    // (3.41) the Van Loan gramian (2(n + n_h)). A tight capacity keeps every copy small.
+    let full_tapping = matches!(
+        &c.law,
+        Law::Intermittent {
+            hold: Hold::Tapping {
+                cost: HoldCost::Full,
+                ..
+            },
+            ..
+        }
+    );
+    let cap = (2 * n)
+        .max(n + nh)
+        .max(n + m)
+        .max(plant.outputs.len())
+        .max(if full_tapping { 2 * (n + nh) } else { 0 });
     let dcap = delay_steps + s_steps + 1;
     let consts = [
         matrix_const(

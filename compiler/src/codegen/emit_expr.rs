@@ -186,12 +186,47 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
             }
         }
     }
+    // sin x and cos x of the same argument come from one `sincos` (one range reduction).
+    let mut trig: HashMap<Id, (Option<Id>, Option<Id>)> = HashMap::new();
+    for s in &plan.steps {
+        match graph.node(s.id) {
+            Node::Call(Func::Sin, x) => trig.entry(*x).or_default().0 = Some(s.id),
+            Node::Call(Func::Cos, x) => trig.entry(*x).or_default().1 = Some(s.id),
+            _ => {}
+        }
+    }
+    let mut partner: HashMap<Id, (Id, Id)> = HashMap::new();
+    for (&x, &(sin, cos)) in &trig {
+        if let (Some(sin), Some(cos)) = (sin, cos) {
+            bind.push(sin);
+            bind.push(cos);
+            partner.insert(sin, (x, cos));
+            partner.insert(cos, (x, sin));
+        }
+    }
     bind.sort_unstable();
     bind.dedup();
     let mut lets = Vec::new();
     for (k, id) in bind.into_iter().enumerate() {
-        let e = em.build(id);
         let name = format_ident!("t{}", k);
+        if let Some(&(x, other)) = partner.get(&id) {
+            // The first of the pair binds both: `t<k>` for this one, `t<k>_` for its partner.
+            if em.temps.contains_key(&id) {
+                continue;
+            }
+            let arg = em.expr(x);
+            let twin = format_ident!("t{}_", k);
+            let (s_name, c_name) = if matches!(graph.node(id), Node::Call(Func::Sin, _)) {
+                (name.clone(), twin.clone())
+            } else {
+                (twin.clone(), name.clone())
+            };
+            lets.push(quote!(let (#s_name, #c_name) = ic_runtime::libm::sincos(#arg);));
+            em.temps.insert(id, name);
+            em.temps.insert(other, twin);
+            continue;
+        }
+        let e = em.build(id);
         lets.push(quote!(let #name = #e;));
         em.temps.insert(id, name);
     }

@@ -315,18 +315,46 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
     if let Some(mech) = &ctx.dynamics.mechanical {
         let k = mech.n;
         let kk = quote!(#k);
-        out.extend(matrix_fn(
-            Sig {
-                name: "mass_matrix",
-                doc: " M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1), (5.1)).",
-                args: &args,
-                uses: &uses,
-            },
-            (&kk, &kk),
-            g,
-            &mech.mass,
-            &leaf,
-        ));
+        let is_chain = matches!(plant.kind, ir::PlantKind::Chain(_));
+        if is_chain && ctx.dynamics.f.is_none() {
+            // A large chain: M written out symbolically grows like N³ in code (and overflows
+            // rustc's debug-info pass near N = 24); its columns from the unrolled RNEA,
+            // M e_j = τ(q, 0, e_j) − G(q), keep the code linear in N at O(N²) work.
+            out.extend(quote! {
+                /// M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1)), column by column from the
+                /// recursive Newton–Euler algorithm: M e_j = τ(q, 0, e_j) − τ(q, 0, 0).
+                pub fn mass_matrix(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [[f64; #k]; #k] {
+                    let _ = u;
+                    let mut q = [0.0; #k];
+                    q.copy_from_slice(&x[..#k]);
+                    let zero = [0.0; #k];
+                    let g = rnea(&q, &zero, &zero, p);
+                    let mut m = [[0.0; #k]; #k];
+                    for j in 0..#k {
+                        let mut e = [0.0; #k];
+                        e[j] = 1.0;
+                        let col = rnea(&q, &zero, &e, p);
+                        for i in 0..#k {
+                            m[i][j] = col[i] - g[i];
+                        }
+                    }
+                    m
+                }
+            });
+        } else {
+            out.extend(matrix_fn(
+                Sig {
+                    name: "mass_matrix",
+                    doc: " M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1), (5.1)).",
+                    args: &args,
+                    uses: &uses,
+                },
+                (&kk, &kk),
+                g,
+                &mech.mass,
+                &leaf,
+            ));
+        }
         out.extend(vector_fn(
             Sig {
                 name: "rhs",

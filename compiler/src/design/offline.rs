@@ -109,7 +109,7 @@ pub fn offline(model: &ir::Model, controller: &ir::Controller) -> Result<Offline
         delay: controller.delay,
     };
     let d = design(&problem, None).map_err(err("the design failed"))?;
-    let (e_pp, e_ph) = d.e_blocks().map_err(err("predictor"))?;
+    let (e_pp, e_ph) = d.e_blocks(&problem).map_err(err("predictor"))?;
     let l = match &controller.estimator {
         Some(est) if est.kind == EstimatorKind::Luenberger => Some(from_mat(
             &observer_gain(&a, &c, &to_mat(&est.q)?, &to_mat(&est.r)?)

@@ -145,12 +145,12 @@ pub fn mass_matrix(
     let _ = (x, u, p);
     let mut m = [[0.0; 2usize]; 2usize];
     let t0 = (p.l_p * p.l_p);
-    let t1 = ic_runtime::libm::sin(x[1usize]);
-    let t2 = (((-1.0) * p.m_p * p.L_r * p.l_p * ic_runtime::libm::cos(x[1usize])));
+    let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
+    let t3 = (((-1.0) * p.m_p * p.L_r * p.l_p * t1_));
     m[0usize][0usize] = (p.J_r + ((p.m_p * (p.L_r * p.L_r)))
         + ((p.m_p * t0 * (t1 * t1))));
-    m[0usize][1usize] = t2;
-    m[1usize][0usize] = t2;
+    m[0usize][1usize] = t3;
+    m[1usize][0usize] = t3;
     m[1usize][1usize] = (((p.m_p * t0)) + p.J_p);
     m
 }
@@ -159,15 +159,14 @@ pub fn mass_matrix(
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 2usize] {
     let _ = (x, u, p);
     let t0 = (p.l_p * p.l_p);
-    let t1 = ic_runtime::libm::sin(x[1usize]);
-    let t2 = ic_runtime::libm::cos(x[1usize]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
     [
         (u[0usize] - (x[2usize] * p.D_r)
             - (x[3usize]
-                * (((2.0 * p.m_p * t0 * t1 * x[2usize] * t2))
+                * (((2.0 * p.m_p * t0 * t1 * x[2usize] * t1_))
                     + ((p.m_p * p.L_r * p.l_p * t1 * x[3usize]))))),
         ((((-1.0) * x[3usize] * p.D_p))
-            + ((p.m_p * t0 * t1 * (x[2usize] * x[2usize]) * t2))
+            + ((p.m_p * t0 * t1 * (x[2usize] * x[2usize]) * t1_))
             + ((9.81 * p.m_p * p.l_p * t1))),
     ]
 }
@@ -184,23 +183,22 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t0 = (p.L_r * p.L_r);
     let t1 = (p.l_p * p.l_p);
     let t2 = (((p.m_p * t1)) + p.J_p);
-    let t3 = ic_runtime::libm::sin(x[1usize]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
     let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-    let t5 = ic_runtime::libm::cos(x[1usize]);
-    let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t5 * t5)));
+    let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t3_ * t3_)));
     let t7 = (1.0 / (t6));
     let t8 = (u[0usize] - (p.D_r * x[2usize])
         - (x[3usize]
-            * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t5))
+            * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t3_))
                 + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
     let t9 = ((((-1.0) * p.D_p * x[3usize]))
-        + ((p.m_p * t1 * t3 * t5 * (x[2usize] * x[2usize])))
+        + ((p.m_p * t1 * t3 * t3_ * (x[2usize] * x[2usize])))
         + ((9.81 * p.m_p * p.l_p * t3)));
     [
         x[2usize],
         x[3usize],
-        ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t5 * t9))))),
-        ((t7 * (((p.m_p * p.L_r * p.l_p * t5 * t8)) + ((t4 * t9))))),
+        ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t3_ * t9))))),
+        ((t7 * (((p.m_p * p.L_r * p.l_p * t3_ * t8)) + ((t4 * t9))))),
     ]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
@@ -216,51 +214,50 @@ pub fn f_x(
     let t1 = (p.l_p * p.l_p);
     let t2 = (((p.m_p * t1)) + p.J_p);
     let t3 = (p.m_p * p.m_p);
-    let t4 = ic_runtime::libm::sin(x[1usize]);
+    let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
     let t5 = (t4 * t4);
     let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-    let t7 = ic_runtime::libm::cos(x[1usize]);
-    let t8 = (t7 * t7);
+    let t8 = (t4_ * t4_);
     let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
     let t10 = (1.0 / (t9));
     let t11 = (u[0usize] - (p.D_r * x[2usize])
         - (x[3usize]
-            * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+            * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t4_))
                 + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
     let t12 = (x[2usize] * x[2usize]);
-    let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+    let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
         + ((9.81 * p.m_p * p.l_p * t4)));
-    let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t7)) + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+    let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_)) + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
     let t15 = (1.0 / (t9 * t9));
     let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
         + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-        + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+        + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
     let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-        + ((9.81 * p.m_p * p.l_p * t7)));
-    let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-    let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+        + ((9.81 * p.m_p * p.l_p * t4_)));
+    let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t4_)));
+    let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t4_))
         + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
     m[0usize][2usize] = 1.0;
     m[1usize][3usize] = 1.0;
-    m[2usize][1usize] = ((((-1.0) * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)))
-        * t14 * t15))
+    m[2usize][1usize] = ((((-1.0)
+        * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t4_ * t13))) * t14 * t15))
         + ((t10
             * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                + ((p.m_p * p.L_r * p.l_p * t7 * t17))))));
+                + ((p.m_p * p.L_r * p.l_p * t4_ * t17))))));
     m[2usize][2usize] = ((t10
         * (((t2 * t18))
             + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8 * (p.l_p * p.l_p * p.l_p))))));
-    m[2usize][3usize] = ((t10 * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
-    m[3usize][1usize] = ((((-1.0) * (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)))
-        * t14 * t15))
+    m[2usize][3usize] = ((t10 * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t4_))));
+    m[3usize][1usize] = ((((-1.0)
+        * (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13))) * t14 * t15))
         + ((t10
             * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t16)
-                + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t17))))));
+                - (p.m_p * p.L_r * p.l_p * x[3usize] * t4_ * t16)
+                + ((2.0 * p.m_p * t1 * t4 * t4_ * t13)) + ((t6 * t17))))));
     m[3usize][2usize] = ((t10
-        * (((p.m_p * p.L_r * p.l_p * t7 * t18))
-            + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
-    m[3usize][3usize] = ((t10 * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
+        * (((p.m_p * p.L_r * p.l_p * t4_ * t18))
+            + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t4_)))));
+    m[3usize][3usize] = ((t10 * (((p.m_p * p.L_r * p.l_p * t4_ * t19)) - (p.D_p * t6))));
     m
 }
 /// ∂f/∂u, row-major.
@@ -275,13 +272,12 @@ pub fn f_u(
     let t0 = (p.L_r * p.L_r);
     let t1 = (p.l_p * p.l_p);
     let t2 = (((p.m_p * t1)) + p.J_p);
-    let t3 = ic_runtime::libm::sin(x[1usize]);
-    let t4 = ic_runtime::libm::cos(x[1usize]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
     let t5 = (((t2 * (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))))))
-        - (t0 * t1 * (p.m_p * p.m_p) * (t4 * t4)));
+        - (t0 * t1 * (p.m_p * p.m_p) * (t3_ * t3_)));
     let t6 = (1.0 / (t5));
     m[2usize][0usize] = ((t2 * t6));
-    m[3usize][0usize] = ((p.m_p * p.L_r * p.l_p * t4 * t6));
+    m[3usize][0usize] = ((p.m_p * p.L_r * p.l_p * t3_ * t6));
     m
 }
 /// y = h(x, u, φ): the measured outputs.
@@ -354,25 +350,24 @@ pub mod estimation_0 {
     ) -> [f64; N_AUG] {
         let _ = (x, u, p);
         let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
-        let t2 = ic_runtime::libm::cos(x[1usize]);
+        let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
         let t3 = (x[5usize] * x[5usize]);
         let t4 = (p.J_p + ((x[4usize] * t3)));
         let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t2 * t2) * t3 * (x[4usize] * x[4usize])));
+        let t6 = (((t4 * t5)) - (t0 * (t1_ * t1_) * t3 * (x[4usize] * x[4usize])));
         let t7 = (1.0 / (t6));
         let t8 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t2 * x[4usize] * t3))
+                * (((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t3))
                     + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
         let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t2 * (x[2usize] * x[2usize]) * x[4usize] * t3))
+            + ((t1 * t1_ * (x[2usize] * x[2usize]) * x[4usize] * t3))
             + ((9.81 * t1 * x[4usize] * x[5usize])));
         [
             x[2usize],
             x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t2 * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t2 * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
+            ((t7 * (((t4 * t8)) + ((p.L_r * t1_ * x[4usize] * x[5usize] * t9))))),
+            ((t7 * (((p.L_r * t1_ * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
             0.0,
             0.0,
         ]
@@ -387,10 +382,9 @@ pub mod estimation_0 {
         let _ = (x, u, p);
         let mut m = [[0.0; N_AUG]; N_AUG];
         let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
         let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
+        let t4 = (t1_ * t1_);
         let t5 = (x[2usize] * x[2usize]);
         let t6 = (x[5usize] * x[5usize]);
         let t7 = (p.J_p + ((x[4usize] * t6)));
@@ -400,35 +394,35 @@ pub mod estimation_0 {
         let t11 = (1.0 / (t10));
         let t12 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                * (((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6))
                     + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t1_ * t5 * x[4usize] * t6))
             + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t14 = (((t7 * t12)) + ((p.L_r * t1_ * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t1_ * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t1_ * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t1_ * t6 * t9)));
         let t17 = (1.0 / (t10 * t10));
         let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
             + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+            + ((p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize])));
         let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
+            + ((9.81 * t1_ * x[4usize] * x[5usize])));
         let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * x[3usize] * t1 * t1_ * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t1_ * x[4usize] * t6))
             + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
         let t22 = (t0 + ((t2 * t6)));
         let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+        let t24 = (((2.0 * x[2usize] * t1 * t1_ * t6))
             + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t25 = (((t1 * t1_ * t5 * t6)) + ((9.81 * t1 * x[5usize])));
         let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
             + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
             + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+        let t27 = (((4.0 * x[2usize] * t1 * t1_ * x[4usize] * x[5usize]))
             + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+        let t28 = (((2.0 * t1 * t1_ * t5 * x[4usize] * x[5usize]))
             + ((9.81 * t1 * x[4usize])));
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
@@ -436,42 +430,42 @@ pub mod estimation_0 {
             + ((t11
                 * ((((-1.0) * x[3usize] * t7 * t18))
                     - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t19))))));
         m[2usize][2usize] = ((t11
             * (((t7 * t20))
                 + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
                     * (x[5usize] * x[5usize] * x[5usize]))))));
         m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+            * (((t7 * t21)) - (p.L_r * p.D_p * t1_ * x[4usize] * x[5usize]))));
         m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
             + ((t11
                 * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+                    + ((p.L_r * t1_ * x[5usize] * t13))
+                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t25))))));
         m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
             + ((t11
                 * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+                    + ((p.L_r * t1_ * x[4usize] * t13))
+                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t28))))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
             + ((t11
                 * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t1_ * x[4usize] * t6 * t13)) + ((t8 * t19))))));
         m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6 * t8)))));
         m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
         m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
             + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                * (((p.L_r * t1_ * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t24)
                     + ((t13 * t22)) + ((t8 * t25))))));
         m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
             + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                * (((p.L_r * t1_ * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t27)
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         m
     }
@@ -484,10 +478,9 @@ pub mod estimation_0 {
     ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
         let _ = (x, u, p);
         let t0 = (p.L_r * p.L_r);
-        let t1 = ic_runtime::libm::sin(x[1usize]);
+        let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
         let t2 = (t1 * t1);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
-        let t4 = (t3 * t3);
+        let t4 = (t1_ * t1_);
         let t5 = (x[2usize] * x[2usize]);
         let t6 = (x[5usize] * x[5usize]);
         let t7 = (p.J_p + ((x[4usize] * t6)));
@@ -497,35 +490,35 @@ pub mod estimation_0 {
         let t11 = (1.0 / (t10));
         let t12 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6))
+                * (((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6))
                     + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t3 * t5 * x[4usize] * t6))
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t1_ * t5 * x[4usize] * t6))
             + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t3 * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t3 * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t3 * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t3 * t6 * t9)));
+        let t14 = (((t7 * t12)) + ((p.L_r * t1_ * x[4usize] * x[5usize] * t13)));
+        let t15 = (((p.L_r * t1_ * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
+        let t16 = (((2.0 * t1 * t1_ * x[4usize] * t6 * t7))
+            + ((2.0 * t0 * t1 * t1_ * t6 * t9)));
         let t17 = (1.0 / (t10 * t10));
         let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
             + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t3 * x[4usize] * x[5usize])));
+            + ((p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize])));
         let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t3 * x[4usize] * x[5usize])));
+            + ((9.81 * t1_ * x[4usize] * x[5usize])));
         let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t3 * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t3 * x[4usize] * t6))
+            + (((-2.0) * x[3usize] * t1 * t1_ * x[4usize] * t6)));
+        let t21 = ((((-2.0) * x[2usize] * t1 * t1_ * x[4usize] * t6))
             + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
         let t22 = (t0 + ((t2 * t6)));
         let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t3 * t6))
+        let t24 = (((2.0 * x[2usize] * t1 * t1_ * t6))
             + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t3 * t5 * t6)) + ((9.81 * t1 * x[5usize])));
+        let t25 = (((t1 * t1_ * t5 * t6)) + ((9.81 * t1 * x[5usize])));
         let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
             + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
             + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t3 * x[4usize] * x[5usize]))
+        let t27 = (((4.0 * x[2usize] * t1 * t1_ * x[4usize] * x[5usize]))
             + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t3 * t5 * x[4usize] * x[5usize]))
+        let t28 = (((2.0 * t1 * t1_ * t5 * x[4usize] * x[5usize]))
             + ((9.81 * t1 * x[4usize])));
         let mut m = [[0.0; N_AUG]; N_AUG];
         m[0usize][2usize] = 1.0;
@@ -534,42 +527,42 @@ pub mod estimation_0 {
             + ((t11
                 * ((((-1.0) * x[3usize] * t7 * t18))
                     - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t19))))));
+                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t19))))));
         m[2usize][2usize] = ((t11
             * (((t7 * t20))
                 + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
                     * (x[5usize] * x[5usize] * x[5usize]))))));
         m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t3 * x[4usize] * x[5usize]))));
+            * (((t7 * t21)) - (p.L_r * p.D_p * t1_ * x[4usize] * x[5usize]))));
         m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
             + ((t11
                 * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t3 * x[5usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t25))))));
+                    + ((p.L_r * t1_ * x[5usize] * t13))
+                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t25))))));
         m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
             + ((t11
                 * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t3 * x[4usize] * t13))
-                    + ((p.L_r * t3 * x[4usize] * x[5usize] * t28))))));
+                    + ((p.L_r * t1_ * x[4usize] * t13))
+                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t28))))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
             + ((t11
                 * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t3 * x[4usize] * t6 * t13)) + ((t8 * t19))))));
+                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t18)
+                    + ((2.0 * t1 * t1_ * x[4usize] * t6 * t13)) + ((t8 * t19))))));
         m[3usize][2usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t3 * x[4usize] * t6 * t8)))));
+            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t20))
+                + ((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6 * t8)))));
         m[3usize][3usize] = ((t11
-            * (((p.L_r * t3 * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
         m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
             + ((t11
-                * (((p.L_r * t3 * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t24)
+                * (((p.L_r * t1_ * x[5usize] * t12))
+                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t24)
                     + ((t13 * t22)) + ((t8 * t25))))));
         m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
             + ((t11
-                * (((p.L_r * t3 * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t3 * x[4usize] * x[5usize] * t27)
+                * (((p.L_r * t1_ * x[4usize] * t12))
+                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t27)
                     + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
         ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
     }
@@ -700,23 +693,22 @@ pub mod estimation_1 {
         let t0 = (p.L_r * p.L_r);
         let t1 = (p.l_p * p.l_p);
         let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = ic_runtime::libm::sin(x[1usize]);
+        let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
         let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-        let t5 = ic_runtime::libm::cos(x[1usize]);
-        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t5 * t5)));
+        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t3_ * t3_)));
         let t7 = (1.0 / (t6));
         let t8 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t5))
+                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t3_))
                     + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
         let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((p.m_p * t1 * t3 * t5 * (x[2usize] * x[2usize])))
+            + ((p.m_p * t1 * t3 * t3_ * (x[2usize] * x[2usize])))
             + ((9.81 * p.m_p * p.l_p * t3)));
         [
             x[2usize],
             x[3usize],
-            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t5 * t9))))),
-            ((t7 * (((p.m_p * p.L_r * p.l_p * t5 * t8)) + ((t4 * t9))))),
+            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t3_ * t9))))),
+            ((t7 * (((p.m_p * p.L_r * p.l_p * t3_ * t8)) + ((t4 * t9))))),
         ]
     }
     /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
@@ -732,55 +724,54 @@ pub mod estimation_1 {
         let t1 = (p.l_p * p.l_p);
         let t2 = (((p.m_p * t1)) + p.J_p);
         let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
         let t5 = (t4 * t4);
         let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
+        let t8 = (t4_ * t4_);
         let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
         let t10 = (1.0 / (t9));
         let t11 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t4_))
                     + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
         let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
             + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_))
+            + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
         let t15 = (1.0 / (t9 * t9));
         let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
             + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
         let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + ((9.81 * p.m_p * p.l_p * t4_)));
+        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t4_)));
+        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t4_))
             + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
         m[2usize][1usize] = ((((-1.0)
-            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13))) * t14 * t15))
+            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t4_ * t13))) * t14 * t15))
             + ((t10
                 * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t17))))));
+                    + ((p.m_p * p.L_r * p.l_p * t4_ * t17))))));
         m[2usize][2usize] = ((t10
             * (((t2 * t18))
                 + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
                     * (p.l_p * p.l_p * p.l_p))))));
         m[2usize][3usize] = ((t10
-            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t4_))));
         m[3usize][1usize] = ((((-1.0)
-            * (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13))) * t14 * t15))
+            * (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13))) * t14 * t15))
             + ((t10
                 * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t16)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t17))))));
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t4_ * t16)
+                    + ((2.0 * p.m_p * t1 * t4 * t4_ * t13)) + ((t6 * t17))))));
         m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t18))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+            * (((p.m_p * p.L_r * p.l_p * t4_ * t18))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t4_)))));
         m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t19)) - (p.D_p * t6))));
+            * (((p.m_p * p.L_r * p.l_p * t4_ * t19)) - (p.D_p * t6))));
         m
     }
     /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -795,32 +786,31 @@ pub mod estimation_1 {
         let t1 = (p.l_p * p.l_p);
         let t2 = (((p.m_p * t1)) + p.J_p);
         let t3 = (p.m_p * p.m_p);
-        let t4 = ic_runtime::libm::sin(x[1usize]);
+        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
         let t5 = (t4 * t4);
         let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t7 = ic_runtime::libm::cos(x[1usize]);
-        let t8 = (t7 * t7);
+        let t8 = (t4_ * t4_);
         let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
         let t10 = (1.0 / (t9));
         let t11 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t7))
+                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t4_))
                     + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
         let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t7 * t12))
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
             + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t7 * t13)));
-        let t15 = (((p.m_p * p.L_r * p.l_p * t7 * t11)) + ((t6 * t13)));
-        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t7))
-            + ((2.0 * t0 * t1 * t3 * t4 * t7)));
+        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t4_ * t13)));
+        let t15 = (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13)));
+        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_))
+            + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
         let t17 = (1.0 / (t9 * t9));
         let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
             + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t7)));
+            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
         let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t7)));
-        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t7)));
-        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t7))
+            + ((9.81 * p.m_p * p.l_p * t4_)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t4_)));
+        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t4_))
             + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
         let mut m = [[0.0; N_AUG]; N_AUG];
         m[0usize][2usize] = 1.0;
@@ -828,23 +818,23 @@ pub mod estimation_1 {
         m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
             + ((t10
                 * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t7 * t19))))));
+                    + ((p.m_p * p.L_r * p.l_p * t4_ * t19))))));
         m[2usize][2usize] = ((t10
             * (((t2 * t20))
                 + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
                     * (p.l_p * p.l_p * p.l_p))))));
         m[2usize][3usize] = ((t10
-            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t7))));
+            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t4_))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
             + ((t10
                 * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t7 * t18)
-                    + ((2.0 * p.m_p * t1 * t4 * t7 * t13)) + ((t6 * t19))))));
+                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t4_ * t18)
+                    + ((2.0 * p.m_p * t1 * t4 * t4_ * t13)) + ((t6 * t19))))));
         m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t20))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t7)))));
+            * (((p.m_p * p.L_r * p.l_p * t4_ * t20))
+                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t4_)))));
         m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t7 * t21)) - (p.D_p * t6))));
+            * (((p.m_p * p.L_r * p.l_p * t4_ * t21)) - (p.D_p * t6))));
         ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
     }
     /// y = h(x_aug).
@@ -967,27 +957,26 @@ pub mod estimation_2 {
         let _ = (x, u, p);
         let t0 = (p.L_r * p.L_r);
         let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
-        let t3 = ic_runtime::libm::cos(x[1usize]);
+        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
         let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
         let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
             + ((0.07 * t1 * (t2 * t2) * x[4usize])));
         let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t3 * t3)
+            + (((-0.004900000000000001) * t0 * t1 * (t2_ * t2_)
                 * (x[4usize] * x[4usize]))));
         let t7 = (1.0 / (t6));
         let t8 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t3 * x[4usize]))
+                * (((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize]))
                     + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
         let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t3 * (x[2usize] * x[2usize]) * x[4usize]))
+            + ((0.07 * t1 * t2 * t2_ * (x[2usize] * x[2usize]) * x[4usize]))
             + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
         [
             x[2usize],
             x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t3 * x[4usize] * t8)) + ((t5 * t9))))),
+            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t9))))),
+            ((t7 * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t8)) + ((t5 * t9))))),
             0.0,
         ]
     }
@@ -1002,10 +991,9 @@ pub mod estimation_2 {
         let mut m = [[0.0; N_AUG]; N_AUG];
         let t0 = (p.L_r * p.L_r);
         let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
         let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
+        let t5 = (t2_ * t2_);
         let t6 = (x[2usize] * x[2usize]);
         let t7 = (x[4usize] * x[4usize]);
         let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
@@ -1014,64 +1002,64 @@ pub mod estimation_2 {
         let t11 = (1.0 / (t10));
         let t12 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                * (((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize]))
                     + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
         let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.07 * t1 * t2 * t2_ * t6 * x[4usize]))
             + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t2_ * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t2_ * t7)));
         let t17 = (1.0 / (t10 * t10));
         let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
             + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize])));
         let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
             + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+            + ((0.6867000000000001 * p.l_p * t2_ * x[4usize])));
         let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * t1 * x[3usize] * t2 * t2_ * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t2_ * x[4usize]))
             + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
         let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
         let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
             + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t2_))
             + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let t25 = (((0.07 * t1 * t2 * t2_ * t6)) + ((0.6867000000000001 * p.l_p * t2)));
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
         m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
             + ((t11
                 * ((((-1.0) * x[3usize] * t8 * t18))
                     + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t19))))));
         m[2usize][2usize] = ((t11
             * (((t8 * t20))
                 + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
                     * (p.l_p * p.l_p * p.l_p) * t7)))));
         m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t2_ * x[4usize])))));
         m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
             + ((t11
                 * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+                    + ((0.07 * p.L_r * p.l_p * t2_ * t13))
+                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t25))))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
             + ((t11
                 * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t2_ * x[4usize] * t13)) + ((t9 * t19))))));
         m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize] * t9)))));
         m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t21)) - (p.D_p * t9))));
         m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
             + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                * (((0.07 * p.L_r * p.l_p * t2_ * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t24))
                     + ((t13 * t22)) + ((t9 * t25))))));
         m
     }
@@ -1085,10 +1073,9 @@ pub mod estimation_2 {
         let _ = (x, u, p);
         let t0 = (p.L_r * p.L_r);
         let t1 = (p.l_p * p.l_p);
-        let t2 = ic_runtime::libm::sin(x[1usize]);
+        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
         let t3 = (t2 * t2);
-        let t4 = ic_runtime::libm::cos(x[1usize]);
-        let t5 = (t4 * t4);
+        let t5 = (t2_ * t2_);
         let t6 = (x[2usize] * x[2usize]);
         let t7 = (x[4usize] * x[4usize]);
         let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
@@ -1097,32 +1084,32 @@ pub mod estimation_2 {
         let t11 = (1.0 / (t10));
         let t12 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize]))
+                * (((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize]))
                     + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
         let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t4 * t6 * x[4usize]))
+            + ((0.07 * t1 * t2 * t2_ * t6 * x[4usize]))
             + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t4 * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t4 * t7)));
+        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t13)));
+        let t15 = (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t12)) + ((t9 * t13)));
+        let t16 = (((0.14 * t1 * t2 * t2_ * x[4usize] * t8))
+            + ((0.009800000000000001 * t0 * t1 * t2 * t2_ * t7)));
         let t17 = (1.0 / (t10 * t10));
         let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
             + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t4 * x[4usize])));
+            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize])));
         let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
             + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+            + ((0.6867000000000001 * p.l_p * t2_ * x[4usize])));
         let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t4 * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t4 * x[4usize]))
+            + (((-0.14) * t1 * x[3usize] * t2 * t2_ * x[4usize])));
+        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t2_ * x[4usize]))
             + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
         let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
         let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
             + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t4))
+        let t24 = (((0.14 * t1 * x[2usize] * t2 * t2_))
             + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t4 * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let t25 = (((0.07 * t1 * t2 * t2_ * t6)) + ((0.6867000000000001 * p.l_p * t2)));
         let mut m = [[0.0; N_AUG]; N_AUG];
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
@@ -1130,32 +1117,32 @@ pub mod estimation_2 {
             + ((t11
                 * ((((-1.0) * x[3usize] * t8 * t18))
                     + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t19))))));
+                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t19))))));
         m[2usize][2usize] = ((t11
             * (((t8 * t20))
                 + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
                     * (p.l_p * p.l_p * p.l_p) * t7)))));
         m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t4 * x[4usize])))));
+            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t2_ * x[4usize])))));
         m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
             + ((t11
                 * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t4 * t13))
-                    + ((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t25))))));
+                    + ((0.07 * p.L_r * p.l_p * t2_ * t13))
+                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t25))))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
             + ((t11
                 * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t4 * x[4usize] * t13)) + ((t9 * t19))))));
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t18))
+                    + ((0.14 * t1 * t2 * t2_ * x[4usize] * t13)) + ((t9 * t19))))));
         m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t4 * x[4usize] * t9)))));
+            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t20))
+                + ((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize] * t9)))));
         m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t4 * x[4usize] * t21)) - (p.D_p * t9))));
+            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t21)) - (p.D_p * t9))));
         m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
             + ((t11
-                * (((0.07 * p.L_r * p.l_p * t4 * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t4 * x[4usize] * t24))
+                * (((0.07 * p.L_r * p.l_p * t2_ * t12))
+                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t24))
                     + ((t13 * t22)) + ((t9 * t25))))));
         ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
     }
@@ -1329,7 +1316,7 @@ pub mod cc_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -1502,7 +1489,7 @@ pub mod cc_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -1669,7 +1656,7 @@ pub mod smh_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -1850,7 +1837,7 @@ pub mod smh_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -2025,7 +2012,7 @@ pub mod itc_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 12usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -2211,7 +2198,7 @@ pub mod itc_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 12usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -2387,7 +2374,7 @@ pub mod cc_fixed {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -2539,7 +2526,7 @@ pub mod smh_fixed {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -2699,7 +2686,7 @@ pub mod itc_fixed {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 12usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -2866,7 +2853,7 @@ pub mod rt_cc_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -3036,7 +3023,7 @@ pub mod rt_cc_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -3200,7 +3187,7 @@ pub mod rt_smh_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -3378,7 +3365,7 @@ pub mod rt_smh_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -3550,7 +3537,7 @@ pub mod rt_itc_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 12usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -3733,7 +3720,7 @@ pub mod rt_itc_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 12usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.

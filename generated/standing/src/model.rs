@@ -152,7 +152,7 @@ pub mod smh_luenberger {
         &[2.5, 0.85, 77.0, 2.9, 70.0, 0.92],
     );
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
@@ -299,7 +299,7 @@ pub mod smh_kalman {
         &[2.5, 0.85, 77.0, 2.9, 70.0, 0.92],
     );
     /// Capacity of the design matrices.
-    pub const S: usize = 16usize;
+    pub const S: usize = 8usize;
     /// Hold states.
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.

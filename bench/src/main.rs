@@ -1,0 +1,569 @@
+//! `icc-bench`: what icc's generated code and runtime cost per call.
+//!
+//! Run `cargo run --release -p icc-bench -- --json` for one JSON object
+//! `{"ops": {"<name>": {"median_ns": x, "min_ns": y, "iters": n}, ...}}` on stdout; without
+//! `--json` it prints a table. `--filter NAME` runs the ops whose name contains NAME; `--quick`
+//! runs each op once (the test suite uses it to check that every op runs).
+//!
+//! Each op is timed in batches after a warm-up: the batch is sized to take about 100 µs, the
+//! inputs vary from call to call (so nothing folds away) and pass through `black_box`, and the
+//! per-call time of each batch is recorded; `median_ns` and `min_ns` are over batches.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use ic_runtime::care::{care, care_warm};
+use ic_runtime::dense::Mat;
+use ic_runtime::estimate::{rk4_with_jacobian, Filter, Model, Ukf};
+use icc_gen_rotpen as rotpen;
+use icc_gen_rotpen::smh_ekf as aug;
+use nalgebra::{SMatrix, SVector};
+
+/// One op's result.
+struct Timing {
+    median_ns: f64,
+    min_ns: f64,
+    iters: u64,
+}
+
+struct Options {
+    json: bool,
+    quick: bool,
+    filter: Option<String>,
+    plot: Option<std::path::PathBuf>,
+}
+
+fn options() -> Result<Options, String> {
+    let mut o = Options {
+        json: false,
+        quick: false,
+        filter: None,
+        plot: None,
+    };
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--json" => o.json = true,
+            "--quick" => o.quick = true,
+            "--filter" => o.filter = Some(args.next().ok_or("--filter needs a NAME")?),
+            "--plot" => o.plot = Some(args.next().ok_or("--plot needs a PATH")?.into()),
+            "-h" | "--help" => {
+                println!("usage: icc-bench [--json] [--quick] [--filter NAME] [--plot FILE.svg]");
+                println!("  --plot  also draws the chainN.rnea cost against N (an SVG)");
+                std::process::exit(0);
+            }
+            other => return Err(format!("unknown argument `{other}` (try --help)")),
+        }
+    }
+    Ok(o)
+}
+
+/// Times `op(k)` (k counts calls, for varying inputs).
+fn measure(quick: bool, mut op: impl FnMut(u64)) -> Timing {
+    if quick {
+        let t = Instant::now();
+        op(0);
+        let ns = t.elapsed().as_secs_f64() * 1e9;
+        return Timing {
+            median_ns: ns,
+            min_ns: ns,
+            iters: 1,
+        };
+    }
+    let mut k = 0u64;
+    let warm = Instant::now();
+    while warm.elapsed() < Duration::from_millis(30) {
+        op(k);
+        k += 1;
+    }
+    let per_call = warm.elapsed().as_secs_f64() / k as f64;
+    let batch = ((100e-6 / per_call) as u64).max(1);
+    let batches = ((0.3 / (per_call * batch as f64)) as usize).clamp(30, 400);
+    let mut per = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let t = Instant::now();
+        for _ in 0..batch {
+            op(k);
+            k += 1;
+        }
+        per.push(t.elapsed().as_secs_f64() * 1e9 / batch as f64);
+    }
+    per.sort_by(f64::total_cmp);
+    Timing {
+        median_ns: per[per.len() / 2],
+        min_ns: per[0],
+        iters: batch * batches as u64,
+    }
+}
+
+/// Number of precomputed inputs the ops cycle through.
+const TABLE: usize = 1024;
+
+/// A small deterministic wobble in [-1, 1] for call k and channel c (precomputed in the tables
+/// below, so that computing inputs is not timed).
+fn wobble(k: u64, c: usize) -> f64 {
+    ((k as f64) * (0.013 + 0.007 * c as f64)).sin()
+}
+
+/// `TABLE` precomputed inputs; call k uses entry k mod `TABLE`.
+struct Table<T>(Vec<T>);
+impl<T> Table<T> {
+    fn new(f: impl Fn(u64) -> T) -> Self {
+        Table((0..TABLE as u64).map(f).collect())
+    }
+    fn at(&self, k: u64) -> &T {
+        &self.0[k as usize % TABLE]
+    }
+}
+
+/// The augmented pendulum state [θ, α, θ̇, α̇, m_p, l_p] near the upright, varied with k.
+fn aug_state(k: u64) -> [f64; 6] {
+    [
+        0.1 * wobble(k, 0),
+        0.05 * wobble(k, 1),
+        0.5 * wobble(k, 2),
+        0.5 * wobble(k, 3),
+        0.23 * (1.0 + 0.1 * wobble(k, 4)),
+        0.32 * (1.0 + 0.1 * wobble(k, 5)),
+    ]
+}
+
+/// The measurement y = [θ, α] for call k.
+fn measurement(k: u64) -> SVector<f64, 2> {
+    SVector::from([0.001 * wobble(k, 0), 0.04 + 0.001 * wobble(k, 1)])
+}
+
+/// The runtime's generic EKF path: the same model with the trait's finite-difference Jacobians.
+struct FiniteDifference(aug::Model);
+impl Model<6, 1, 2> for FiniteDifference {
+    fn f(&self, x: &SVector<f64, 6>, u: &SVector<f64, 1>) -> SVector<f64, 6> {
+        self.0.f(x, u)
+    }
+    fn h(&self, x: &SVector<f64, 6>) -> SVector<f64, 2> {
+        self.0.h(x)
+    }
+}
+
+/// The filter of §5.3.1 (P0, Q, R = 0.002 I of the `smh_ekf` controller).
+fn rotpen_filter() -> Filter<6, 2> {
+    Filter {
+        x: SVector::from([0.0, 0.04, 0.0, 0.0, 0.25, 0.3]),
+        p: SMatrix::from_fn(|i, j| aug::P0[i][j]),
+        q: SMatrix::from_fn(|i, j| aug::Q[i][j]),
+        r: SMatrix::from_fn(|i, j| aug::R[i][j]),
+    }
+}
+
+/// A filter step on call k, restarting the filter every 1000 calls so the covariance stays in
+/// the range a running estimator sees.
+fn filter_op<const N: usize, const P: usize>(
+    init: fn() -> Filter<N, P>,
+    mut step: impl FnMut(&mut Filter<N, P>, u64),
+) -> impl FnMut(u64) {
+    let mut f = init();
+    move |k| {
+        if k % 1000 == 0 {
+            f = init();
+        }
+        step(&mut f, k);
+        black_box(&f);
+    }
+}
+
+type D = Mat<{ aug::S }>;
+
+fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> D {
+    D::from_fn(R, C, |i, j| m[i][j]).unwrap_or_else(|e| fail(&format!("matrix: {e:?}")))
+}
+
+fn fail(msg: &str) -> ! {
+    eprintln!("icc-bench: {msg}");
+    std::process::exit(1)
+}
+
+/// (A, B) of the pendulum at the design parameters with m_p scaled by `scale`.
+fn pendulum_ab(scale: f64) -> (D, D) {
+    let mut p = rotpen::Params::NOMINAL;
+    p.m_p *= scale;
+    (dense(&rotpen::a_matrix(&p)), dense(&rotpen::b_matrix(&p)))
+}
+
+/// τ(q, q̇, q̈) of an N-link chain.
+type Rnea<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
+
+fn chain_op<const N: usize>(rnea: Rnea<N>) -> impl FnMut(u64) {
+    let inputs = Table::new(|k| {
+        let q: [f64; N] = std::array::from_fn(|i| 0.3 * wobble(k, i));
+        let qd: [f64; N] = std::array::from_fn(|i| 0.5 * wobble(k, i + N));
+        let qdd: [f64; N] = std::array::from_fn(|i| wobble(k, i + 2 * N));
+        (q, qd, qdd)
+    });
+    move |k| {
+        let (q, qd, qdd) = inputs.at(k);
+        black_box(rnea(black_box(q), black_box(qd), black_box(qdd)));
+    }
+}
+
+type Op = (&'static str, Box<dyn FnMut(u64)>);
+
+/// Inputs of the pendulum ops: augmented state, command and measurement.
+struct PendulumInput {
+    x: [f64; 6],
+    u: [f64; 1],
+    y: SVector<f64, 2>,
+}
+
+fn pendulum_inputs() -> Table<PendulumInput> {
+    Table::new(|k| PendulumInput {
+        x: aug_state(k),
+        u: [0.01 * wobble(k, 7)],
+        y: measurement(k),
+    })
+}
+
+fn ops() -> Vec<Op> {
+    let params = rotpen::Params::NOMINAL;
+    let model = aug::Model { params };
+    let mut v: Vec<Op> = Vec::new();
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.f",
+        Box::new(move |k| {
+            let i = inp.at(k);
+            black_box(aug::f_aug(black_box(&i.x), &i.u, &params));
+        }),
+    ));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.f_jac",
+        Box::new(move |k| {
+            let i = inp.at(k);
+            black_box(aug::f_aug_and_jacobian(black_box(&i.x), &i.u, &params));
+        }),
+    ));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.rk4_jac",
+        Box::new(move |k| {
+            let i = inp.at(k);
+            let x = SVector::from(i.x);
+            black_box(rk4_with_jacobian(
+                &model,
+                black_box(&x),
+                &SVector::from(i.u),
+                0.001,
+            ));
+        }),
+    ));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.ekf_step",
+        Box::new(filter_op(rotpen_filter, move |f, k| {
+            let i = inp.at(k);
+            black_box(f.ekf_step(&model, &SVector::from(i.u), black_box(&i.y), 0.001));
+        })),
+    ));
+    let ukf = Ukf {
+        alpha: 1e-4,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.ukf_step",
+        Box::new(filter_op(rotpen_filter, move |f, k| {
+            let i = inp.at(k);
+            black_box(f.ukf_step(&model, &SVector::from(i.u), black_box(&i.y), 0.001, &ukf));
+        })),
+    ));
+    let generic = FiniteDifference(model);
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.ekf_step_generic_fd",
+        Box::new(filter_op(rotpen_filter, move |f, k| {
+            let i = inp.at(k);
+            black_box(f.ekf_step(&generic, &SVector::from(i.u), black_box(&i.y), 0.001));
+        })),
+    ));
+    let mut smh = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.redesign_smh",
+        Box::new(move |k| {
+            let i = inp.at(k);
+            smh.filter.x[4] = i.x[4];
+            smh.filter.x[5] = i.x[5];
+            if let Err(e) = smh.redesign_now() {
+                fail(&format!("smh redesign: {e:?}"));
+            }
+        }),
+    ));
+    let mut itc =
+        rotpen::itc_ekf::new().unwrap_or_else(|e| fail(&format!("itc_ekf design: {e:?}")));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.redesign_tapping",
+        Box::new(move |k| {
+            let i = inp.at(k);
+            itc.filter.x[4] = i.x[4];
+            itc.filter.x[5] = i.x[5];
+            if let Err(e) = itc.redesign_now() {
+                fail(&format!("itc redesign: {e:?}"));
+            }
+        }),
+    ));
+    let mut ctrl = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.controller_step_smh_ekf",
+        Box::new(move |k| {
+            let t = k as f64 * aug::SAMPLE;
+            let y = inp.at(k).y;
+            black_box(aug::step(&mut ctrl, t, &[y[0], y[1]], &[0.0, 0.0]));
+        }),
+    ));
+    let (q, r) = (dense(&aug::LQR_Q), dense(&aug::LQR_R));
+    let problems: Vec<(D, D)> = (0..8)
+        .map(|i| pendulum_ab(1.0 + 0.001 * i as f64))
+        .collect();
+    v.push((
+        "care4",
+        Box::new(move |k| {
+            let (a, b) = &problems[(k % 8) as usize];
+            black_box(care(black_box(a), b, &q, &r).unwrap_or_else(|e| fail(&format!("{e:?}"))));
+        }),
+    ));
+    let (a0, b0) = pendulum_ab(1.0);
+    let first = care(&a0, &b0, &q, &r).unwrap_or_else(|e| fail(&format!("care: {e:?}")));
+    let changed: Vec<(D, D)> = (0..8)
+        .map(|i| pendulum_ab(1.01 + 0.0001 * i as f64))
+        .collect();
+    let p0 = first.p;
+    v.push((
+        "care4_warm",
+        Box::new(move |k| {
+            let (a, b) = &changed[(k % 8) as usize];
+            black_box(
+                care_warm(black_box(a), b, &q, &r, &p0).unwrap_or_else(|e| fail(&format!("{e:?}"))),
+            );
+        }),
+    ));
+    // The predictor exponent of the SMH design over Δmin: [[A, −BK], [0, A − BK]]·50 ms.
+    let bk = b0.mul(&first.k).unwrap_or_else(|e| fail(&format!("{e:?}")));
+    let expm_args: Vec<D> = (0..8)
+        .map(|i| {
+            D::from_fn(8, 8, |r, c| {
+                let v = match (r < 4, c < 4) {
+                    (true, true) => a0.at(r, c),
+                    (true, false) => -bk.at(r, c - 4),
+                    (false, false) => a0.at(r - 4, c - 4) - bk.at(r - 4, c - 4),
+                    (false, true) => 0.0,
+                };
+                v * 0.05 * (1.0 + 0.01 * i as f64)
+            })
+            .unwrap_or_else(|e| fail(&format!("{e:?}")))
+        })
+        .collect();
+    v.push((
+        "expm8",
+        Box::new(move |k| {
+            black_box(
+                ic_runtime::expm::expm(black_box(&expm_args[(k % 8) as usize]))
+                    .unwrap_or_else(|e| fail(&format!("{e:?}"))),
+            );
+        }),
+    ));
+    v.push((
+        "tulip3.rnea",
+        Box::new(chain_op::<3>(|q, qd, qdd| {
+            icc_gen_tulip3::rnea(q, qd, qdd, &icc_gen_tulip3::Params::NOMINAL)
+        })),
+    ));
+    let states = Table::new(|k| -> [f64; 6] { std::array::from_fn(|i| 0.3 * wobble(k, i)) });
+    v.push((
+        "tulip3.crba",
+        Box::new(move |k| {
+            black_box(icc_gen_tulip3::mass_matrix(
+                black_box(states.at(k)),
+                &[0.0; 3],
+                &icc_gen_tulip3::Params::NOMINAL,
+            ));
+        }),
+    ));
+    v.push((
+        "chain3.rnea",
+        Box::new(chain_op::<3>(|q, qd, qdd| {
+            icc_gen_chain3::rnea(q, qd, qdd, &icc_gen_chain3::Params::NOMINAL)
+        })),
+    ));
+    v.push((
+        "chain6.rnea",
+        Box::new(chain_op::<6>(|q, qd, qdd| {
+            icc_gen_chain6::rnea(q, qd, qdd, &icc_gen_chain6::Params::NOMINAL)
+        })),
+    ));
+    v.push((
+        "chain12.rnea",
+        Box::new(chain_op::<12>(|q, qd, qdd| {
+            icc_gen_chain12::rnea(q, qd, qdd, &icc_gen_chain12::Params::NOMINAL)
+        })),
+    ));
+    v.push((
+        "chain24.rnea",
+        Box::new(chain_op::<24>(|q, qd, qdd| {
+            icc_gen_chain24::rnea(q, qd, qdd, &icc_gen_chain24::Params::NOMINAL)
+        })),
+    ));
+    use icc_gen_chain3::cc_ekf as chain_ekf;
+    let chain_model = chain_ekf::Model {
+        params: icc_gen_chain3::Params::NOMINAL,
+    };
+    let chain_inputs = Table::new(|k| {
+        let y = SVector::from([
+            0.01 * wobble(k, 0),
+            0.01 * wobble(k, 1),
+            0.01 * wobble(k, 2),
+        ]);
+        let u = SVector::from([0.1 * wobble(k, 3), 0.1 * wobble(k, 4), 0.1 * wobble(k, 5)]);
+        (u, y)
+    });
+    v.push((
+        "chain3.ekf_step",
+        Box::new(filter_op(
+            || Filter::<6, 3> {
+                x: SVector::zeros(),
+                p: SMatrix::from_fn(|i, j| chain_ekf::P0[i][j]),
+                q: SMatrix::from_fn(|i, j| chain_ekf::Q[i][j]),
+                r: SMatrix::from_fn(|i, j| chain_ekf::R[i][j]),
+            },
+            move |f, k| {
+                let (u, y) = chain_inputs.at(k);
+                black_box(f.ekf_step(&chain_model, u, black_box(y), 0.001));
+            },
+        )),
+    ));
+    v
+}
+
+/// `--filter NAME`: the op named exactly NAME if there is one, else every op whose name contains
+/// NAME (`rotpen.` selects the pendulum ops, `chain` the chains).
+fn selected(name: &str, filter: &str) -> bool {
+    if OP_NAMES.contains(&filter) {
+        name == filter
+    } else {
+        name.contains(filter)
+    }
+}
+
+/// Every op, in the order they run.
+const OP_NAMES: [&str; 19] = [
+    "rotpen.f",
+    "rotpen.f_jac",
+    "rotpen.rk4_jac",
+    "rotpen.ekf_step",
+    "rotpen.ukf_step",
+    "rotpen.ekf_step_generic_fd",
+    "rotpen.redesign_smh",
+    "rotpen.redesign_tapping",
+    "rotpen.controller_step_smh_ekf",
+    "care4",
+    "care4_warm",
+    "expm8",
+    "tulip3.rnea",
+    "tulip3.crba",
+    "chain3.rnea",
+    "chain6.rnea",
+    "chain12.rnea",
+    "chain24.rnea",
+    "chain3.ekf_step",
+];
+
+fn main() {
+    let o = options().unwrap_or_else(|e| fail(&e));
+    let mut results = serde_json::Map::new();
+    if !o.json {
+        println!("| op | median ns | min ns | calls |");
+        println!("|---|---|---|---|");
+    }
+    for (name, mut op) in ops() {
+        if o.filter.as_deref().is_some_and(|f| !selected(name, f)) {
+            continue;
+        }
+        let t = measure(o.quick, &mut op);
+        if !o.json {
+            println!(
+                "| {name} | {:.1} | {:.1} | {} |",
+                t.median_ns, t.min_ns, t.iters
+            );
+        }
+        results.insert(
+            name.into(),
+            serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters}),
+        );
+    }
+    if let Some(path) = &o.plot {
+        if let Err(e) = plot_chains(&results, path) {
+            fail(&format!("plot: {e}"));
+        }
+    }
+    if o.json {
+        println!("{}", serde_json::json!({ "ops": results }));
+    }
+}
+
+/// The median cost of `chainN.rnea` against N, with the least-squares line through the origin
+/// (the linear growth the unrolled RNEA should show).
+fn plot_chains(
+    results: &serde_json::Map<String, serde_json::Value>,
+    path: &std::path::Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let points: Vec<(f64, f64)> = [3, 6, 12, 24]
+        .iter()
+        .filter_map(|n| {
+            let t = results.get(&format!("chain{n}.rnea"))?["median_ns"].as_f64()?;
+            Some((f64::from(*n), t))
+        })
+        .collect();
+    if points.is_empty() {
+        return Err("no chainN.rnea ops ran (check --filter)".into());
+    }
+    let slope = points.iter().map(|(n, t)| n * t).sum::<f64>()
+        / points.iter().map(|(n, _)| n * n).sum::<f64>();
+    let top = points.iter().map(|p| p.1).fold(0.0, f64::max) * 1.15;
+    let root = SVGBackend::new(path, (640, 400)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "generated RNEA: time per call against chain length",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..26.0, 0.0..top)?;
+    chart
+        .configure_mesh()
+        .x_desc("links N")
+        .y_desc("median ns per call")
+        .draw()?;
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, 0.0), (26.0, 26.0 * slope)],
+            BLACK.stroke_width(1),
+        ))?
+        .label(format!("{slope:.1} ns per link"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLACK));
+    let blue = RGBColor(0, 114, 178);
+    chart
+        .draw_series(points.iter().map(|&p| Circle::new(p, 4, blue.filled())))?
+        .label("measured")
+        .legend(move |(x, y)| Circle::new((x + 7, y), 4, blue.filled()));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,68 @@
+//! The benchmark program builds and runs one short iteration of every op (the timings
+//! themselves are not part of the test suite).
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_icc-bench"))
+        .args(args)
+        .output()
+        .expect("icc-bench runs")
+}
+
+#[test]
+fn every_op_runs_once_and_reports_json() {
+    let out = run(&["--quick", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let ops = v["ops"].as_object().expect("an `ops` object");
+    for name in [
+        "rotpen.f",
+        "rotpen.f_jac",
+        "rotpen.rk4_jac",
+        "rotpen.ekf_step",
+        "rotpen.ukf_step",
+        "rotpen.ekf_step_generic_fd",
+        "rotpen.redesign_smh",
+        "rotpen.redesign_tapping",
+        "care4",
+        "care4_warm",
+        "expm8",
+        "tulip3.rnea",
+        "tulip3.crba",
+        "chain3.rnea",
+        "chain6.rnea",
+        "chain12.rnea",
+        "chain24.rnea",
+        "chain3.ekf_step",
+    ] {
+        let op = &ops[name];
+        assert_eq!(op["iters"], 1, "{name}");
+        for key in ["median_ns", "min_ns"] {
+            let t = op[key].as_f64().unwrap_or(f64::NAN);
+            assert!(t.is_finite() && t > 0.0, "{name}.{key} = {t}");
+        }
+    }
+}
+
+#[test]
+fn filter_selects_exact_names_or_substrings() {
+    let out = run(&["--quick", "--json", "--filter", "rotpen.ekf_step"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let names: Vec<&String> = v["ops"].as_object().expect("ops").keys().collect();
+    assert_eq!(names, ["rotpen.ekf_step"]);
+    let out = run(&["--quick", "--json", "--filter", "chain"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["ops"].as_object().expect("ops").len(), 5);
+}
+
+#[test]
+fn a_bad_argument_is_an_error_not_a_panic() {
+    let out = run(&["--frobnicate"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown argument"));
+}
