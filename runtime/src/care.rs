@@ -17,7 +17,11 @@ pub fn sign<const S: usize>(z: &Mat<S>) -> Result<Mat<S>> {
     for _ in 0..MAX_SIGN_ITERATIONS {
         let inv = z.inverse()?;
         let (nz, ni) = (frobenius(&z), frobenius(&inv));
-        let c = if nz > 0.0 { libm::sqrt(ni / nz) } else { 1.0 };
+        let c = if nz > 0.0 {
+            crate::math::sqrt(ni / nz)
+        } else {
+            1.0
+        };
         let next = z.scale(0.5 * c).add(&inv.scale(0.5 / c))?.finite()?;
         let change = next.sub(&z)?.norm1();
         z = next;
@@ -35,7 +39,7 @@ fn frobenius<const S: usize>(m: &Mat<S>) -> f64 {
             s += m.at(i, j) * m.at(i, j);
         }
     }
-    libm::sqrt(s)
+    crate::math::sqrt(s)
 }
 
 /// Largest n solved by the direct (Kronecker) Lyapunov method; larger systems use the sign

@@ -313,7 +313,7 @@ impl<const S: usize> Mat<S> {
             if s <= 0.0 {
                 return Err(Error::NotPositiveDefinite);
             }
-            let r = libm::sqrt(s);
+            let r = crate::math::sqrt(s);
             l.d[j][j] = r;
             for i in j + 1..n {
                 let mut t = self.d[i][j];

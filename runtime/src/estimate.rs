@@ -53,10 +53,15 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
         let (f, j) = self.f_and_f_x(x, u);
         (f, j * m)
     }
-    /// F P Fᵀ for the one-step Jacobian F; generated augmented models override this with
-    /// [`propagate_identity_tail`], since their parameter rows of F are identity rows.
+    /// F P Fᵀ for the one-step Jacobian F, symmetric; generated augmented models override this
+    /// with [`propagate_identity_tail`], since their parameter rows of F are identity rows.
     fn propagate(&self, f: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
-        f * p * f.transpose()
+        symmetrize(&(f * p * f.transpose()))
+    }
+    /// `Some(idx)` when the outputs are states, y = x[idx] (H selects rows of the identity):
+    /// the update then reads P's columns instead of forming P Hᵀ.
+    fn output_states(&self) -> Option<[usize; P]> {
+        None
     }
     /// Open bounds for state `i` (estimated parameters); estimates are clamped inside.
     fn bounds(&self, _i: usize) -> Option<(f64, f64)> {
@@ -104,13 +109,26 @@ pub fn propagate_identity_tail<const N: usize, const K: usize>(
     f: &SMatrix<f64, N, N>,
     p: &SMatrix<f64, N, N>,
 ) -> SMatrix<f64, N, N> {
-    let top: SMatrix<f64, K, N> = f.fixed_rows::<K>(0).into_owned();
-    let t = top * p; // K × N
-    let corner = t * top.transpose(); // K × K
+    // t = F[..K, :] · P (K × N), accumulated column by column of P (nalgebra is column-major).
+    let mut t = SMatrix::<f64, K, N>::zeros();
+    for c in 0..N {
+        for k in 0..N {
+            let pkc = p[(k, c)];
+            for i in 0..K {
+                t[(i, c)] += f[(i, k)] * pkc;
+            }
+        }
+    }
     let mut out = *p;
     for i in 0..K {
-        for j in 0..K {
-            out[(i, j)] = corner[(i, j)];
+        // The K × K corner t·F[..K, :]ᵀ on one triangle, so the result is exactly symmetric.
+        for j in i..K {
+            let mut v = 0.0;
+            for c in 0..N {
+                v += t[(i, c)] * f[(j, c)];
+            }
+            out[(i, j)] = v;
+            out[(j, i)] = v;
         }
         for j in K..N {
             out[(i, j)] = t[(i, j)];
@@ -142,11 +160,53 @@ fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     (p + p.transpose()) * 0.5
 }
 
+/// The lower Cholesky factor L (L Lᵀ = S) of a symmetric positive definite S, in loops the
+/// compiler unrolls for these small sizes; `None` unless S is positive definite.
+fn cholesky<const N: usize>(s: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
+    let mut l = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        let mut d = s[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 0.0 || !d.is_finite() {
+            return None;
+        }
+        let r = crate::math::sqrt(d);
+        l[(j, j)] = r;
+        for i in j + 1..N {
+            let mut t = s[(i, j)];
+            for k in 0..j {
+                t -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = t / r;
+        }
+    }
+    Some(l)
+}
+
+/// S⁻¹ = L⁻ᵀ L⁻¹ for a symmetric positive definite S; `None` unless S is positive definite.
+fn spd_inverse<const P: usize>(s: &SMatrix<f64, P, P>) -> Option<SMatrix<f64, P, P>> {
+    let l = cholesky(s)?;
+    let mut li = SMatrix::<f64, P, P>::zeros();
+    for j in 0..P {
+        li[(j, j)] = 1.0 / l[(j, j)];
+        for i in j + 1..P {
+            let mut t = 0.0;
+            for k in j..i {
+                t -= l[(i, k)] * li[(k, j)];
+            }
+            li[(i, j)] = t / l[(i, i)];
+        }
+    }
+    Some(li.transpose() * li)
+}
+
 /// A covariance's Cholesky factor, repairing it when it is no longer positive definite: first
 /// with a small diagonal jitter, then by resetting to the absolute diagonal.
 fn chol_repaired<const N: usize>(p: &mut SMatrix<f64, N, N>) -> Option<(SMatrix<f64, N, N>, bool)> {
-    if let Some(c) = nalgebra::Cholesky::new(*p) {
-        return Some((c.l(), false));
+    if let Some(l) = cholesky(p) {
+        return Some((l, false));
     }
     let scale = p
         .diagonal()
@@ -154,14 +214,14 @@ fn chol_repaired<const N: usize>(p: &mut SMatrix<f64, N, N>) -> Option<(SMatrix<
         .fold(0.0f64, |a, x| a.max(libm::fabs(*x)))
         .max(1e-12);
     let jittered = *p + SMatrix::<f64, N, N>::identity() * (1e-9 * scale);
-    if let Some(c) = nalgebra::Cholesky::new(jittered) {
+    if let Some(l) = cholesky(&jittered) {
         *p = jittered;
-        return Some((c.l(), true));
+        return Some((l, true));
     }
     let reset =
         SMatrix::<f64, N, N>::from_diagonal(&p.diagonal().map(|d| libm::fabs(d).max(1e-12)));
     *p = reset;
-    nalgebra::Cholesky::new(reset).map(|c| (c.l(), true))
+    cholesky(&reset).map(|l| (l, true))
 }
 
 /// The common state of the Kalman-type filters.
@@ -194,10 +254,29 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     fn correct(&mut self, h_x: &SMatrix<f64, P, N>, innovation: &SVector<f64, P>) -> bool {
         let pht = self.p * h_x.transpose();
         let s = symmetrize(&(h_x * pht + self.r));
-        let Some(chol) = nalgebra::Cholesky::new(s) else {
+        self.update(&pht, &s, innovation)
+    }
+
+    /// [`correct`](Self::correct) for y = x[idx]: P Hᵀ is a choice of P's columns.
+    fn correct_selected(&mut self, idx: &[usize; P], innovation: &SVector<f64, P>) -> bool {
+        let pht = SMatrix::<f64, N, P>::from_fn(|i, c| self.p[(i, idx[c])]);
+        let s = SMatrix::<f64, P, P>::from_fn(|a, b| {
+            0.5 * (self.p[(idx[a], idx[b])] + self.p[(idx[b], idx[a])]) + self.r[(a, b)]
+        });
+        self.update(&pht, &s, innovation)
+    }
+
+    /// The gain and Joseph-form update from P Hᵀ and S.
+    fn update(
+        &mut self,
+        pht: &SMatrix<f64, N, P>,
+        s: &SMatrix<f64, P, P>,
+        innovation: &SVector<f64, P>,
+    ) -> bool {
+        let Some(s_inv) = spd_inverse(s) else {
             return false;
         };
-        let k = pht * chol.inverse();
+        let k = pht * s_inv;
         let ks = k * s;
         self.x += k * innovation;
         for i in 0..N {
@@ -221,14 +300,19 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         y: &SVector<f64, P>,
         h: f64,
     ) -> Status {
-        let saved = *self;
+        let saved = (self.x, self.p);
         let (x_pred, f) = rk4_with_jacobian(model, &self.x, u, h);
         self.x = x_pred;
-        self.p = symmetrize(&(model.propagate(&f, &self.p) + self.q));
+        // Symmetric: propagate is, and Q is (checked by the compiler).
+        self.p = model.propagate(&f, &self.p) + self.q;
         let mut status = Status::Ok;
         if finite(y) {
             let innovation = y - model.h(&self.x);
-            if !self.correct(&model.h_x(&self.x), &innovation) {
+            let corrected = match model.output_states() {
+                Some(idx) => self.correct_selected(&idx, &innovation),
+                None => self.correct(&model.h_x(&self.x), &innovation),
+            };
+            if !corrected {
                 status = Status::CovarianceRepaired;
                 let _ = chol_repaired(&mut self.p);
             }
@@ -239,11 +323,12 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         self.finish(saved, status)
     }
 
-    fn finish(&mut self, saved: Self, status: Status) -> Status {
+    /// Keeps the step if it is finite, else restores the saved estimate and covariance.
+    fn finish(&mut self, saved: (SVector<f64, N>, SMatrix<f64, N, N>), status: Status) -> Status {
         if finite(&self.x) && finite(&self.p) {
             status
         } else {
-            *self = saved;
+            (self.x, self.p) = saved;
             Status::NumericFailure
         }
     }
@@ -257,7 +342,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         h: f64,
         ukf: &Ukf,
     ) -> Status {
-        let saved = *self;
+        let saved = (self.x, self.p);
         let mut status = Status::Ok;
         let (_, wc0, wi, gamma) = ukf.weights(N);
         // Prediction through the dynamics.
@@ -294,7 +379,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
         // Correction from sigma points redrawn around the prediction.
         let Some((l, repaired)) = chol_repaired(&mut self.p) else {
-            *self = saved;
+            (self.x, self.p) = saved;
             return Status::NumericFailure;
         };
         if repaired {
@@ -319,8 +404,8 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             pyy += (a * a.transpose() + b * b.transpose()) * wi;
             pxy += (dx[k] * a.transpose() - dx[k] * b.transpose()) * wi;
         }
-        let Some(pyy_inv) = nalgebra::Cholesky::new(symmetrize(&pyy)).map(|c| c.inverse()) else {
-            *self = saved;
+        let Some(pyy_inv) = spd_inverse(&symmetrize(&pyy)) else {
+            (self.x, self.p) = saved;
             return Status::NumericFailure;
         };
         let k = pxy * pyy_inv;
@@ -350,7 +435,7 @@ impl Ukf {
         let wm0 = lambda / (n + lambda);
         let wc0 = wm0 + 1.0 - self.alpha * self.alpha + self.beta;
         let wi = 1.0 / (2.0 * (n + lambda));
-        (wm0, wc0, wi, libm::sqrt(n + lambda))
+        (wm0, wc0, wi, crate::math::sqrt(n + lambda))
     }
 }
 
@@ -373,7 +458,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         u: &SVector<f64, M>,
         y: &SVector<f64, P>,
     ) -> Status {
-        let saved = *self;
+        let saved = (self.x, self.p);
         self.x = model.phi * self.x + model.gamma * u;
         self.p = symmetrize(&(model.phi * self.p * model.phi.transpose() + self.q));
         if !finite(y) {

@@ -23,6 +23,7 @@ pub mod dense;
 pub mod design;
 pub mod estimate;
 pub mod expm;
+pub mod math;
 pub mod sim;
 
 /// Why a numeric routine could not deliver its result.

@@ -37,7 +37,7 @@ impl Rng {
         }
         let u1 = self.uniform().max(f64::MIN_POSITIVE);
         let u2 = self.uniform();
-        let r = libm::sqrt(-2.0 * libm::log(u1));
+        let r = crate::math::sqrt(-2.0 * libm::log(u1));
         let (s, c) = (
             libm::sin(core::f64::consts::TAU * u2),
             libm::cos(core::f64::consts::TAU * u2),

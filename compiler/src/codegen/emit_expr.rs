@@ -38,6 +38,9 @@ struct Emitter<'a> {
     graph: &'a Graph,
     leaf: Leaf<'a>,
     temps: HashMap<Id, proc_macro2::Ident>,
+    /// Bases whose reciprocal 1/b is already a temporary: b⁻ᵏ becomes a product of it, with no
+    /// further division.
+    reciprocals: HashMap<Id, proc_macro2::Ident>,
 }
 
 impl Emitter<'_> {
@@ -80,7 +83,10 @@ impl Emitter<'_> {
                             if g.as_num(*e).is_some_and(|k| k < 0.0 && k.fract() == 0.0) =>
                         {
                             let k = -g.as_num(*e).unwrap_or(-1.0);
-                            den.push(self.int_pow(*b, k));
+                            match self.reciprocal_power(*b, k) {
+                                Some(p) => num.push(p),
+                                None => den.push(self.int_pow(*b, k)),
+                            }
                         }
                         _ => num.push(self.expr(f)),
                     }
@@ -101,7 +107,9 @@ impl Emitter<'_> {
             }
             Node::Pow(b, e) => match g.as_num(*e) {
                 Some(k) if k.fract() == 0.0 && k.abs() <= 4.0 => {
-                    if k < 0.0 {
+                    if let Some(p) = (k < 0.0).then(|| self.reciprocal_power(*b, -k)).flatten() {
+                        p
+                    } else if k < 0.0 {
                         let d = self.int_pow(*b, -k);
                         quote!((1.0 / #d))
                     } else {
@@ -110,7 +118,7 @@ impl Emitter<'_> {
                 }
                 Some(0.5) => {
                     let b = self.expr(*b);
-                    quote!(ic_runtime::libm::sqrt(#b))
+                    quote!(ic_runtime::math::sqrt(#b))
                 }
                 _ => {
                     let (b, e) = (self.expr(*b), self.expr(*e));
@@ -134,6 +142,13 @@ impl Emitter<'_> {
                 quote!(ic_runtime::libm::#name(#x))
             }
         }
+    }
+
+    /// b^(−k) as k factors of the temporary 1/b, if there is one.
+    fn reciprocal_power(&self, b: Id, k: f64) -> Option<TokenStream> {
+        let r = self.reciprocals.get(&b)?;
+        let parts: Vec<TokenStream> = (0..k as usize).map(|_| quote!(#r)).collect();
+        Some(product(&parts))
     }
 
     /// b^k for a positive integer k as a product (the base is a temporary or a leaf).
@@ -166,6 +181,7 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
         graph,
         leaf,
         temps: HashMap::new(),
+        reciprocals: HashMap::new(),
     };
     // Bases of small integer powers are bound too, so that x^2 → t * t evaluates x once.
     let mut bind: Vec<Id> = plan
@@ -228,6 +244,11 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
         }
         let e = em.build(id);
         lets.push(quote!(let #name = #e;));
+        if let Node::Pow(b, x) = graph.node(id) {
+            if graph.is_num(*x, -1.0) {
+                em.reciprocals.insert(*b, name.clone());
+            }
+        }
         em.temps.insert(id, name);
     }
     let exprs = roots.iter().map(|&r| em.expr(r)).collect();

@@ -672,6 +672,21 @@ fn estimator_items(
         &h_x,
         &leaf,
     );
+    // y = x[idx]: the update can read P's columns instead of multiplying by H.
+    let selection: Option<Vec<usize>> = h
+        .iter()
+        .map(|&id| match g.node(id) {
+            crate::sym::Node::Var(Var::State(i)) => Some(*i as usize),
+            _ => None,
+        })
+        .collect();
+    let output_states = selection.map(|idx| {
+        quote! {
+            fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+                Some([#(#idx),*])
+            }
+        }
+    });
     let n = plant.states.len();
     let bounds = e.estimated.iter().enumerate().filter_map(|(k, &pi)| {
         let (lo, hi) = plant.params[pi].bounds?;
@@ -826,6 +841,7 @@ fn estimator_items(
                     _ => None,
                 }
             }
+            #output_states
         }
                 }
             }));

@@ -334,7 +334,7 @@ pub fn f_x(
     let t62 = (t58 + (((-0.03) * t0_)));
     let t63 = (((t14 * t60)) - (t0 * t2 * t13 * t15) - (t2 * t0_ * t13 * t61)
         - (t19 * t20 * t62) + ((t0_ * t16 * t18 * t20)));
-    let t64 = (1.0 / (t21 * t21));
+    let t64 = (t22 * t22);
     let t65 = ((((-1.0) * t0_ * t26)) + ((0.6 * t0 * t0_ * t25)));
     let t66 = (((t2_ * t65)) + ((x[3usize] * t0 * t2 * t30))
         + (((-0.15) * x[3usize] * t0 * t2 * t29)) + ((x[3usize] * t0_ * t32))
@@ -788,7 +788,7 @@ pub mod estimation_0 {
         let t62 = (t58 + (((-0.03) * t0_)));
         let t63 = (((t14 * t60)) - (t0 * t2 * t13 * t15) - (t2 * t0_ * t13 * t61)
             - (t19 * t20 * t62) + ((t0_ * t16 * t18 * t20)));
-        let t64 = (1.0 / (t21 * t21));
+        let t64 = (t22 * t22);
         let t65 = ((((-1.0) * t0_ * t26)) + ((0.6 * t0 * t0_ * t25)));
         let t66 = (((t2_ * t65)) + ((x[3usize] * t0 * t2 * t30))
             + (((-0.15) * x[3usize] * t0 * t2 * t29)) + ((x[3usize] * t0_ * t32))
@@ -1085,7 +1085,7 @@ pub mod estimation_0 {
         let t62 = (t58 + (((-0.03) * t0_)));
         let t63 = (((t14 * t60)) - (t0 * t2 * t13 * t15) - (t2 * t0_ * t13 * t61)
             - (t19 * t20 * t62) + ((t0_ * t16 * t18 * t20)));
-        let t64 = (1.0 / (t21 * t21));
+        let t64 = (t22 * t22);
         let t65 = ((((-1.0) * t0_ * t26)) + ((0.6 * t0 * t0_ * t25)));
         let t66 = (((t2_ * t65)) + ((x[3usize] * t0 * t2 * t30))
             + (((-0.15) * x[3usize] * t0 * t2 * t29)) + ((x[3usize] * t0_ * t32))
@@ -1417,6 +1417,9 @@ pub mod estimation_0 {
             match i {
                 _ => None,
             }
+        }
+        fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+            Some([0usize, 1usize, 2usize])
         }
     }
 }

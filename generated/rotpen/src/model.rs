@@ -228,7 +228,7 @@ pub fn f_x(
     let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
         + ((9.81 * p.m_p * p.l_p * t4)));
     let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_)) + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
-    let t15 = (1.0 / (t9 * t9));
+    let t15 = (t10 * t10);
     let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
         + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
         + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
@@ -402,7 +402,7 @@ pub mod estimation_0 {
         let t15 = (((p.L_r * t1_ * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
         let t16 = (((2.0 * t1 * t1_ * x[4usize] * t6 * t7))
             + ((2.0 * t0 * t1 * t1_ * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
+        let t17 = (t11 * t11);
         let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
             + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
             + ((p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize])));
@@ -498,7 +498,7 @@ pub mod estimation_0 {
         let t15 = (((p.L_r * t1_ * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
         let t16 = (((2.0 * t1 * t1_ * x[4usize] * t6 * t7))
             + ((2.0 * t0 * t1 * t1_ * t6 * t9)));
-        let t17 = (1.0 / (t10 * t10));
+        let t17 = (t11 * t11);
         let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
             + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
             + ((p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize])));
@@ -676,6 +676,9 @@ pub mod estimation_0 {
                 _ => None,
             }
         }
+        fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+            Some([0usize, 1usize])
+        }
     }
 }
 /// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
@@ -739,7 +742,7 @@ pub mod estimation_1 {
             + ((9.81 * p.m_p * p.l_p * t4)));
         let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_))
             + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
-        let t15 = (1.0 / (t9 * t9));
+        let t15 = (t10 * t10);
         let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
             + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
             + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
@@ -803,7 +806,7 @@ pub mod estimation_1 {
         let t15 = (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13)));
         let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_))
             + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
-        let t17 = (1.0 / (t9 * t9));
+        let t17 = (t10 * t10);
         let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
             + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
             + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
@@ -941,6 +944,9 @@ pub mod estimation_1 {
                 _ => None,
             }
         }
+        fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+            Some([0usize, 1usize])
+        }
     }
 }
 /// The augmented model (3.77) estimating m_p (held as factor), shared by the controllers that use it.
@@ -1011,7 +1017,7 @@ pub mod estimation_2 {
         let t15 = (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t12)) + ((t9 * t13)));
         let t16 = (((0.14 * t1 * t2 * t2_ * x[4usize] * t8))
             + ((0.009800000000000001 * t0 * t1 * t2 * t2_ * t7)));
-        let t17 = (1.0 / (t10 * t10));
+        let t17 = (t11 * t11);
         let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
             + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
             + ((0.07 * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize])));
@@ -1093,7 +1099,7 @@ pub mod estimation_2 {
         let t15 = (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t12)) + ((t9 * t13)));
         let t16 = (((0.14 * t1 * t2 * t2_ * x[4usize] * t8))
             + ((0.009800000000000001 * t0 * t1 * t2 * t2_ * t7)));
-        let t17 = (1.0 / (t10 * t10));
+        let t17 = (t11 * t11);
         let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
             + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
             + ((0.07 * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize])));
@@ -1252,6 +1258,9 @@ pub mod estimation_2 {
                 4usize => Some((0.0, 71.42857142857142)),
                 _ => None,
             }
+        }
+        fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+            Some([0usize, 1usize])
         }
     }
 }
