@@ -14,6 +14,7 @@ pub mod diag;
 pub mod ir;
 pub mod json;
 pub mod mechanics;
+pub mod plotting;
 pub mod report;
 pub mod simulate;
 

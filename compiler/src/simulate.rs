@@ -179,11 +179,54 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
     let ptrue = tracked
         .iter()
         .map(|&i| quote!(row.push(rig.params.to_array()[#i]);));
-    let f_call = if crate::mechanics::derive(p).f.is_some() {
+    let dynamics = crate::mechanics::derive(p);
+    let f_plain = if dynamics.f.is_some() {
         quote!(g::f(x, u, p))
     } else {
         quote!(g::f(x, u, p).unwrap_or([f64::NAN; g::N_STATES]))
     };
+    // Coulomb friction the controller does not know: τ_f = −F·tanh(q̇/ε) on the joint (ε =
+    // 1 mrad/s smooths the sign so that RK4 stays accurate), entering as M(q)⁻¹ τ_f.
+    let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
+    let f_call = if sc.friction.is_empty() || k == 0 {
+        f_plain
+    } else {
+        let terms = sc.friction.iter().map(|&(i, v)| {
+            let v = number(v);
+            quote!(tau[#i] = -#v * (x[#k + #i] / 1e-3).tanh();)
+        });
+        quote!({
+            let mut dx = #f_plain;
+            let mut tau = [0.0; #k];
+            #(#terms)*
+            let m = g::mass_matrix(x, u, p);
+            let mm = nalgebra::SMatrix::<f64, #k, #k>::from_fn(|i, j| m[i][j]);
+            if let Some(acc) = mm.lu().solve(&nalgebra::SVector::<f64, #k>::from(tau)) {
+                for i in 0..#k {
+                    dx[#k + i] += acc[i];
+                }
+            }
+            dx
+        })
+    };
+    // Backlash as play between a joint and its sensor: the measured angle stays put until the
+    // joint has moved half the width past it (a geared joint read on its motor side).
+    let plays = sc.backlash.iter().map(|&(i, w)| {
+        let half = number(w / 2.0);
+        quote!({
+            let mut q = play[#i].get();
+            if x[#i] - q > #half { q = x[#i] - #half; }
+            if q - x[#i] > #half { q = x[#i] + #half; }
+            play[#i].set(q);
+            xm[#i] = q;
+        })
+    });
+    let n_coords = k.max(1);
+    let h_call = quote!({
+        let mut xm = *x;
+        #(#plays)*
+        g::h(&xm, u, p)
+    });
     quote! {
         fn #fname(out: &std::path::Path) -> std::io::Result<()> {
             let mut ctrl = match g::#module::new() {
@@ -204,12 +247,14 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 }
                 *p = g::Params::from_array(&a);
             };
+            let x0: [f64; g::N_STATES] = [#(#x0),*];
+            let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
             let mut rig = ic_runtime::sim::Rig::new(
                 |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
-                |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| g::h(x, u, p),
+                |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
                 schedule,
                 #true_params,
-                [#(#x0),*],
+                x0,
                 g::#module::SAMPLE,
                 #duration,
             );
@@ -311,8 +356,9 @@ pub fn run(
     if !scenario.pulls.is_empty() {
         ignored.push("pull (force on a chain link)".to_string());
     }
-    if !scenario.friction.is_empty() || !scenario.backlash.is_empty() {
-        ignored.push("friction/backlash".to_string());
+    let mechanical = crate::mechanics::derive(plant).mechanical.is_some();
+    if !mechanical && (!scenario.friction.is_empty() || !scenario.backlash.is_empty()) {
+        ignored.push("friction/backlash (the plant has no joints)".to_string());
     }
     // The runner links its own copy of the generated crate, so a simulation never rewrites the
     // checked-in `generated/` tree.
@@ -609,20 +655,9 @@ pub fn plot(
         "open_loop_interval".into(),
         vec![("".into(), "open_loop_interval".into())],
     ));
-    let colours = [
-        RGBColor(0, 114, 178),
-        RGBColor(213, 94, 0),
-        RGBColor(0, 158, 115),
-        RGBColor(204, 121, 167),
-        RGBColor(230, 159, 0),
-        RGBColor(86, 180, 233),
-    ];
+    crate::plotting::register_fonts();
     let mut written = Vec::new();
     for (stem, series) in figures {
-        let path = out.join(format!("{stem}.svg"));
-        let svg_path = path.clone();
-        let root = SVGBackend::new(&svg_path, (900, 420)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
         for (_, tr) in traces {
@@ -638,36 +673,89 @@ pub fn plot(
         if !lo.is_finite() {
             continue;
         }
+        let figure = Figure {
+            title: format!("{} — {stem}", sc.name),
+            duration: sc.duration,
+            range: (lo, hi),
+            series: &series,
+            traces,
+            model,
+            event_marks: stem.starts_with("output_"),
+        };
+        let svg = out.join(format!("{stem}.svg"));
+        figure
+            .draw(SVGBackend::new(&svg, (900, 420)).into_drawing_area())
+            .map_err(|e| format!("{}: {e}", svg.display()))?;
+        written.push(svg);
+        let png = out.join(format!("{stem}.png"));
+        figure
+            .draw(BitMapBackend::new(&png, (900, 420)).into_drawing_area())
+            .map_err(|e| format!("{}: {e}", png.display()))?;
+        written.push(png);
+    }
+    Ok(written)
+}
+
+/// One figure: every controller's trace of the given columns over the scenario.
+struct Figure<'a> {
+    title: String,
+    duration: f64,
+    range: (f64, f64),
+    series: &'a [(String, String)],
+    traces: &'a [(usize, Trace)],
+    model: &'a Model,
+    /// Whether to mark each controller's events along the bottom.
+    event_marks: bool,
+}
+
+impl Figure<'_> {
+    /// Draws on any plotters backend (the SVG and the PNG share this).
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        use plotters::prelude::*;
+        let colours = [
+            RGBColor(0, 114, 178),
+            RGBColor(213, 94, 0),
+            RGBColor(0, 158, 115),
+            RGBColor(204, 121, 167),
+            RGBColor(230, 159, 0),
+            RGBColor(86, 180, 233),
+        ];
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        let (lo, hi) = self.range;
         let pad = ((hi - lo) * 0.05).max(1e-9);
         let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{} — {stem}", sc.name), ("sans-serif", 18))
+            .caption(&self.title, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..sc.duration, (lo - pad)..(hi + pad))
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("t [s]")
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (k, (ci, tr)) in traces.iter().enumerate() {
+            .build_cartesian_2d(0.0..self.duration, (lo - pad)..(hi + pad))
+            .map_err(err)?;
+        chart.configure_mesh().x_desc("t [s]").draw().map_err(err)?;
+        for (k, (ci, tr)) in self.traces.iter().enumerate() {
             let t = tr.col("t").unwrap_or_default();
             // At most ~2,000 points per series keep the figures small and readable.
             let stride = (t.len() / 2000).max(1);
             let colour = colours[k % colours.len()];
-            for (label, col) in &series {
+            for (label, col) in self.series {
+                // A labelled series (the reference, the true parameter) is common to every
+                // controller of the scenario: drawn once, in black.
+                if !label.is_empty() && k > 0 {
+                    continue;
+                }
                 let v = tr.col(col).unwrap_or_default();
-                let name = if label.is_empty() {
-                    model.controllers[*ci].name.clone()
+                let (name, style) = if label.is_empty() {
+                    (
+                        self.model.controllers[*ci].name.clone(),
+                        colour.stroke_width(1),
+                    )
                 } else {
-                    format!("{label} ({})", model.controllers[*ci].name)
+                    (label.clone(), BLACK.stroke_width(1))
                 };
-                let style = if label.is_empty() {
-                    colour.stroke_width(1)
-                } else {
-                    BLACK.stroke_width(1)
-                };
+                let key = if label.is_empty() { colour } else { BLACK };
                 chart
                     .draw_series(LineSeries::new(
                         t.iter()
@@ -677,9 +765,30 @@ pub fn plot(
                             .map(|(&a, &b)| (a, b)),
                         style,
                     ))
-                    .map_err(|e| e.to_string())?
+                    .map_err(err)?
                     .label(name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], colour));
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], key));
+            }
+            // Event marks: a short tick at the bottom per event (not for CC, whose every sample
+            // is an event).
+            let events = tr.col("event").unwrap_or_default();
+            let count = events.iter().filter(|&&e| e > 0.5).count();
+            if self.event_marks && count > 0 && count < 2000 {
+                let (y0, h) = (lo - pad, (hi - lo + 2.0 * pad) * 0.04);
+                let y0 = y0 + h * k as f64 * 0.5;
+                chart
+                    .draw_series(
+                        t.iter()
+                            .zip(&events)
+                            .filter(|(_, &e)| e > 0.5)
+                            .map(|(&te, _)| {
+                                PathElement::new(
+                                    vec![(te, y0), (te, y0 + h)],
+                                    colour.stroke_width(1),
+                                )
+                            }),
+                    )
+                    .map_err(err)?;
             }
         }
         chart
@@ -687,9 +796,8 @@ pub fn plot(
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
-        written.push(path);
+            .map_err(err)?;
+        root.present().map_err(err)?;
+        Ok(())
     }
-    Ok(written)
 }

@@ -2021,7 +2021,7 @@ pub mod itc_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 8usize;
+    pub const S: usize = 12usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -2089,7 +2089,7 @@ pub mod itc_ekf {
                 pole: 15.0,
                 n: 2usize,
                 horizon: 0.05,
-                full: false,
+                full: true,
             },
             delay: DELAY,
         };
@@ -2207,7 +2207,7 @@ pub mod itc_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 8usize;
+    pub const S: usize = 12usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -2275,7 +2275,7 @@ pub mod itc_ukf {
                 pole: 15.0,
                 n: 2usize,
                 horizon: 0.05,
-                full: false,
+                full: true,
             },
             delay: DELAY,
         };
@@ -2695,7 +2695,7 @@ pub mod itc_fixed {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 8usize;
+    pub const S: usize = 12usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -2752,7 +2752,7 @@ pub mod itc_fixed {
                 pole: 15.0,
                 n: 2usize,
                 horizon: 0.05,
-                full: false,
+                full: true,
             },
             delay: DELAY,
         };
@@ -3546,7 +3546,7 @@ pub mod rt_itc_ekf {
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
-    pub const S: usize = 8usize;
+    pub const S: usize = 12usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -3613,7 +3613,7 @@ pub mod rt_itc_ekf {
                 pole: 15.0,
                 n: 2usize,
                 horizon: 0.01,
-                full: false,
+                full: true,
             },
             delay: DELAY,
         };
@@ -3729,7 +3729,7 @@ pub mod rt_itc_ukf {
         kappa: 0.0,
     };
     /// Capacity of the design matrices.
-    pub const S: usize = 8usize;
+    pub const S: usize = 12usize;
     /// Hold states.
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
@@ -3796,7 +3796,7 @@ pub mod rt_itc_ukf {
                 pole: 15.0,
                 n: 2usize,
                 horizon: 0.01,
-                full: false,
+                full: true,
             },
             delay: DELAY,
         };
