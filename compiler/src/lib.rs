@@ -17,6 +17,7 @@ pub mod mechanics;
 pub mod plotting;
 pub mod report;
 pub mod simulate;
+pub mod sweep;
 
 pub mod sym;
 pub mod syntax;

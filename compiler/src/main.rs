@@ -79,6 +79,33 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Runs a scenario over a grid of settings in parallel: a CSV of the summary metrics per
+    /// point and controller, and heatmaps of the RMS tracking error.
+    #[command(
+        after_help = "Settings: q (trigger threshold), min_interval (Δmin), pole and horizon (tapping hold),\nseed, input_noise, actuator_noise, output_noise.\n\nExamples:\n  icc sweep models/rotpen.icm --scenario fixed_model --vary q=0.1deg..2deg:10 --vary min_interval=10ms..100ms:10\n  icc sweep models/rotpen.icm --scenario tracking --vary seed=1..20:20 --shard 0/4"
+    )]
+    Sweep {
+        /// The .icm file.
+        file: PathBuf,
+        /// Which scenario.
+        #[arg(long)]
+        scenario: String,
+        /// An axis: NAME=LO..HI:COUNT (units such as deg, ms allowed) or NAME=A,B,C. Repeatable.
+        #[arg(long = "vary", required = true)]
+        vary: Vec<String>,
+        /// Run only the points whose index is i mod N (for spreading a sweep over machines).
+        #[arg(long)]
+        shard: Option<String>,
+        /// Parallel runs (default: one per core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output directory (default: out/<scenario>-sweep).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// No progress messages.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The offline design of a controller: k, x_ss, u_ss, observer/Kalman gain L, A_h, K_h,
     /// E_pp, E_ph and the closed-loop poles, computed with the runtime's routines.
     #[command(
@@ -197,15 +224,7 @@ fn run(cli: Cli) -> u8 {
                 Ok(m) => m,
                 Err(e) => return report(&map, e),
             };
-            let Some(sc) = model.scenario(&scenario) else {
-                let names: Vec<&str> = model.scenarios.iter().map(|s| s.name.as_str()).collect();
-                let hint = icc::diag::suggest(&scenario, names.iter().copied())
-                    .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
-                eprintln!(
-                    "error: no scenario `{scenario}` in {}{hint}\nscenarios: {}",
-                    file.display(),
-                    names.join(", ")
-                );
+            let Some(sc) = find_scenario(&model, &file, &scenario) else {
                 return USER_ERROR;
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
@@ -267,6 +286,58 @@ fn run(cli: Cli) -> u8 {
                 dir.display()
             );
             0
+        }
+        Command::Sweep {
+            file,
+            scenario,
+            vary,
+            shard,
+            jobs,
+            out,
+            quiet,
+        } => {
+            let axes: Result<Vec<_>, String> =
+                vary.iter().map(|v| icc::sweep::parse_axis(v)).collect();
+            let axes = match axes {
+                Ok(a) => a,
+                Err(e) => {
+                    eprintln!("error: --vary {e}");
+                    return USER_ERROR;
+                }
+            };
+            let shard = match shard.as_deref().map(icc::sweep::parse_shard).transpose() {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: --shard {e}");
+                    return USER_ERROR;
+                }
+            };
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let Some(sc) = find_scenario(&model, &file, &scenario) else {
+                return USER_ERROR;
+            };
+            let dir =
+                out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-sweep", sc.name)));
+            match icc::sweep::run(&model, sc, &file, &axes, shard, &dir, jobs, quiet) {
+                Ok(r) => {
+                    println!(
+                        "{} point(s): wrote {} and {} figure(s) to {}",
+                        r.points,
+                        r.csv.display(),
+                        r.figures.len(),
+                        dir.display()
+                    );
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    INTERNAL_ERROR
+                }
+            }
         }
         Command::Design {
             file,
@@ -336,4 +407,24 @@ fn main() -> ExitCode {
             ExitCode::from(INTERNAL_ERROR)
         }
     }
+}
+
+/// The scenario named `name`, or an error message with a suggestion.
+fn find_scenario<'m>(
+    model: &'m icc::ir::Model,
+    file: &std::path::Path,
+    name: &str,
+) -> Option<&'m icc::ir::Scenario> {
+    let found = model.scenario(name);
+    if found.is_none() {
+        let names: Vec<&str> = model.scenarios.iter().map(|s| s.name.as_str()).collect();
+        let hint = icc::diag::suggest(name, names.iter().copied())
+            .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+        eprintln!(
+            "error: no scenario `{name}` in {}{hint}\nscenarios: {}",
+            file.display(),
+            names.join(", ")
+        );
+    }
+    found
 }

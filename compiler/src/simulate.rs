@@ -104,9 +104,10 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         quote!((#t, |a: &mut [f64; g::N_PARAMS]| #apply))
     });
     let n_changes = sc.changes.len();
-    let (input_noise, output_noise, seed) = (
+    let (input_noise, output_noise, actuator_noise, seed) = (
         number(sc.noise.input),
         number(sc.noise.output),
+        number(sc.noise.actuator),
         sc.noise.seed,
     );
     let adapt_from = number(sc.adapt_from);
@@ -126,9 +127,15 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
     });
     // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives: the
     // map is affine in its input, so the limit is inverted at the current state.
+    // Actuator noise (`noise actuator σ`) is added to that physical command before the limit.
     let saturate = match &p.actuator {
-        Some(act) if act.limit.is_some() => {
+        Some(act) => {
             let j = act.input;
+            let clamp = if act.limit.is_some() {
+                quote!(let (lo, hi) = g::ACTUATOR_LIMIT; let v = v.clamp(lo, hi);)
+            } else {
+                quote!()
+            };
             quote! {
                 {
                     let x = rig.x;
@@ -138,16 +145,18 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                     one[#j] = 1.0;
                     let (v0, v1) = (g::actuator(&x, &zero, &rig.params)[0], g::actuator(&x, &one, &rig.params)[0]);
                     let gain = v1 - v0;
-                    let v = g::actuator(&x, &u, &rig.params)[0];
-                    let (lo, hi) = g::ACTUATOR_LIMIT;
-                    if gain != 0.0 && v.is_finite() && !(lo..=hi).contains(&v) {
-                        u[#j] = (v.clamp(lo, hi) - v0) / gain;
+                    let noise = if actuator_noise > 0.0 { actuator_noise * actuator_rng.gaussian() } else { 0.0 };
+                    let v = g::actuator(&x, &u, &rig.params)[0] + noise;
+                    #clamp
+                    if gain != 0.0 && v.is_finite() {
+                        u[#j] = (v - v0) / gain;
                     }
                 }
             }
         }
         _ => quote!(),
     };
+    let delay_samples = (c.delay / c.sample).round() as usize;
     let full_state = c.estimator.is_none();
     let set_state = if full_state {
         quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
@@ -237,6 +246,20 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 }
             };
             ctrl.adapt_from = #adapt_from;
+            // Sweep settings (`icc sweep`): trigger and hold of an intermittent law; a
+            // continuous law has neither, so they do not apply to it.
+            let (q, dmin, pole, horizon) = (setting("q"), setting("min_interval"), setting("pole"), setting("horizon"));
+            if q.is_some() || dmin.is_some() || pole.is_some() || horizon.is_some() {
+                match ctrl.retune(q, dmin, (pole, horizon)) {
+                    Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
+                    Err(e) => {
+                        eprintln!("controller {}: the sweep settings failed: {e:?}", stringify!(#module));
+                        std::process::exit(1);
+                    }
+                }
+            }
+            let seed: u64 = setting("seed").map_or(#seed, |s| s as u64);
+            let actuator_noise = setting("actuator_noise").unwrap_or(#actuator_noise);
             let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
             let mut next_change = 0;
             let schedule = move |t: f64, p: &mut g::Params| {
@@ -258,13 +281,16 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 g::#module::SAMPLE,
                 #duration,
             );
-            rig.input_noise = #input_noise;
-            rig.output_noise = #output_noise;
-            rig.rng = ic_runtime::sim::Rng::new(#seed);
-            let mut disturbance_rng = ic_runtime::sim::Rng::new(#seed ^ 0xD157);
+            rig.input_noise = setting("input_noise").unwrap_or(#input_noise);
+            rig.output_noise = setting("output_noise").unwrap_or(#output_noise);
+            rig.rng = ic_runtime::sim::Rng::new(seed);
+            let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
+            let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
             let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
             writeln!(w, "{}", #header)?;
             let mut row: Vec<f64> = Vec::new();
+            let mut delay_line: std::collections::VecDeque<[f64; g::N_INPUTS]> = std::collections::VecDeque::new();
+            let u_first = [0.0; g::N_INPUTS];
             let progress = std::env::var_os("ICC_SIM_PROGRESS").is_some();
             let mut shown = 0;
             while let Some(t) = rig.tick() {
@@ -287,6 +313,14 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 #(#disturb)*
                 #(#pulses)*
                 #saturate
+                // The loop's transport delay t_d (the one the controller's predictor
+                // compensates): the plant receives the command issued t_d ago.
+                delay_line.push_back(u);
+                let u = if delay_line.len() > #delay_samples {
+                    delay_line.pop_front().unwrap_or(u)
+                } else {
+                    u_first
+                };
                 rig.write(&u);
                 row.clear();
                 row.push(t);
@@ -331,6 +365,14 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         use std::io::Write;
         use ic_runtime::backend::Backend;
         use #krate as g;
+        /// A sweep setting from `ICC_SIM_SET` ("name=value,name=value").
+        fn setting(name: &str) -> Option<f64> {
+            let all = std::env::var("ICC_SIM_SET").ok()?;
+            all.split(',').find_map(|kv| {
+                let (k, v) = kv.split_once('=')?;
+                if k.trim() == name { v.trim().parse().ok() } else { None }
+            })
+        }
         #(#fns)*
         fn main() -> std::io::Result<()> {
             let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| ".".into()));
@@ -343,14 +385,8 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
     Ok(prettyplease::unparse(&file))
 }
 
-/// Generates the crate and the runner, builds and runs it with cargo, and returns the traces.
-pub fn run(
-    model: &Model,
-    scenario: &Scenario,
-    source: &Path,
-    out: &Path,
-    quiet: bool,
-) -> Result<Outcome, String> {
+/// What the simulator was asked for but does not model, as warnings.
+fn unmodelled(model: &Model, scenario: &Scenario) -> Vec<String> {
     let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
     let mut ignored = Vec::new();
     if !scenario.pulls.is_empty() {
@@ -360,6 +396,18 @@ pub fn run(
     if !mechanical && (!scenario.friction.is_empty() || !scenario.backlash.is_empty()) {
         ignored.push("friction/backlash (the plant has no joints)".to_string());
     }
+    ignored
+}
+
+/// Generates the crate and the runner for `scenario` and builds it with cargo (release); returns
+/// the runner's binary, copied beside its sources so that several runs can use it at once.
+pub fn build_runner(
+    model: &Model,
+    scenario: &Scenario,
+    source: &Path,
+    quiet: bool,
+) -> Result<PathBuf, String> {
+    let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
     // The runner links its own copy of the generated crate, so a simulation never rewrites the
     // checked-in `generated/` tree.
     let runner = PathBuf::from("target/icc-sim").join(format!("{}-{}", plant.name, scenario.name));
@@ -399,43 +447,66 @@ pub fn run(
             let _ = std::fs::write(runner.join("Cargo.lock"), lock);
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let out_abs = std::fs::canonicalize(out).map_err(|e| format!("{}: {e}", out.display()))?;
     if !quiet {
         eprintln!(
-            "building and running scenario `{}` ({} controller(s), {} s simulated)…",
+            "building scenario `{}` ({} controller(s), {} s simulated)…",
             scenario.name,
             scenario.controllers.len(),
             scenario.duration
         );
     }
+    let target = PathBuf::from("target/icc-sim/target");
     let mut cmd =
         std::process::Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-    cmd.args(["run", "-q", "--release", "--manifest-path"])
+    cmd.args(["build", "-q", "--release", "--manifest-path"])
         .arg(runner.join("Cargo.toml"))
-        .arg("--")
-        .arg(&out_abs);
-    cmd.env("CARGO_TARGET_DIR", PathBuf::from("target/icc-sim/target"));
-    if quiet {
-        let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+        .env("CARGO_TARGET_DIR", &target);
+    let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !result.status.success() {
+        return Err(format!(
+            "building the simulation failed:\n{}",
+            String::from_utf8_lossy(&result.stderr)
+        ));
+    }
+    let exe = format!("icc-sim-runner{}", std::env::consts::EXE_SUFFIX);
+    let binary = runner.join(&exe);
+    std::fs::copy(target.join("release").join(&exe), &binary)
+        .map_err(|e| format!("cannot copy the runner: {e}"))?;
+    Ok(binary)
+}
+
+/// Runs a built runner into `out` with sweep `settings` ("name=value,…", empty for none).
+pub fn execute(binary: &Path, out: &Path, settings: &str, progress: bool) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut cmd = std::process::Command::new(binary);
+    cmd.arg(out).env("ICC_SIM_SET", settings);
+    if progress {
+        // Progress bars go straight to the terminal.
+        let status = cmd
+            .env("ICC_SIM_PROGRESS", "1")
+            .status()
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+        if !status.success() {
+            return Err("the simulation failed (see the messages above)".into());
+        }
+    } else {
+        let result = cmd
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
         if !result.status.success() {
             return Err(format!(
                 "the simulation failed:\n{}",
                 String::from_utf8_lossy(&result.stderr)
             ));
         }
-    } else {
-        // Progress bars and any compiler messages go straight to the terminal.
-        let status = cmd
-            .env("ICC_SIM_PROGRESS", "1")
-            .status()
-            .map_err(|e| format!("cannot run cargo: {e}"))?;
-        if !status.success() {
-            return Err("the simulation failed (see the messages above)".into());
-        }
     }
+    Ok(())
+}
+
+/// The trace files a run of `scenario` writes into `out`.
+pub fn trace_paths(model: &Model, scenario: &Scenario, out: &Path) -> Vec<PathBuf> {
     let several = scenario.controllers.len() > 1;
-    let traces = scenario
+    scenario
         .controllers
         .iter()
         .map(|&ci| {
@@ -445,8 +516,23 @@ pub fn run(
                 "trace.csv".into()
             })
         })
-        .collect();
-    Ok(Outcome { traces, ignored })
+        .collect()
+}
+
+/// Generates the crate and the runner, builds and runs it with cargo, and returns the traces.
+pub fn run(
+    model: &Model,
+    scenario: &Scenario,
+    source: &Path,
+    out: &Path,
+    quiet: bool,
+) -> Result<Outcome, String> {
+    let binary = build_runner(model, scenario, source, quiet)?;
+    execute(&binary, out, "", !quiet)?;
+    Ok(Outcome {
+        traces: trace_paths(model, scenario, out),
+        ignored: unmodelled(model, scenario),
+    })
 }
 
 /// A trace read back: column names and rows.
@@ -584,7 +670,27 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         })
         .sum();
     let ns = trace.col("compute_ns").unwrap_or_default();
+    let max_abs_error: serde_json::Map<String, serde_json::Value> = p
+        .outputs
+        .iter()
+        .map(|o| {
+            let (y, r) = (
+                trace.col(&format!("y.{o}")).unwrap_or_default(),
+                trace.col(&format!("ref.{o}")).unwrap_or_default(),
+            );
+            let m = y
+                .iter()
+                .zip(&r)
+                .map(|(a, b)| (a - b).abs())
+                .fold(
+                    0.0f64,
+                    |m, e| if e.is_nan() { f64::INFINITY } else { m.max(e) },
+                );
+            (o.clone(), json!(m))
+        })
+        .collect();
     json!({
+        "max_abs_error": max_abs_error,
         "controller": c.name,
         "scenario": sc.name,
         "rms": output_rms(&all),

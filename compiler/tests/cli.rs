@@ -343,3 +343,90 @@ fn sim_writes_traces_summary_and_plots_per_the_contract() {
         1
     );
 }
+
+#[test]
+fn sweep_runs_a_sharded_grid_and_agrees_with_sim() {
+    let dir = std::env::temp_dir().join(format!("icc-sweep-{}", std::process::id()));
+    let out = icc(&[
+        "sweep",
+        "models/standing.icm",
+        "--scenario",
+        "balance",
+        "--vary",
+        "q=0.01rad,0.04rad",
+        "--vary",
+        "seed=1,2",
+        "--shard",
+        "0/2",
+        "--jobs",
+        "2",
+        "-o",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("sweep.shard-0-of-2.csv")).expect("the shard's CSV");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], ["point", "q", "seed", "controller"]);
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // Shard 0 of 2 holds the even points of the 2 × 2 grid: (q 0.01, seed 1) and (q 0.04, seed 1).
+    assert_eq!(rows.len(), 2 * 4);
+    assert!(rows
+        .iter()
+        .all(|r| r[col("point")] == "0" || r[col("point")] == "2"));
+    assert!(rows.iter().all(|r| r[col("seed")] == "1"));
+    // A four times larger threshold gives fewer events for every controller.
+    for c in [
+        "smh_luenberger",
+        "smh_kalman",
+        "itc_luenberger",
+        "itc_kalman",
+    ] {
+        let events = |q: &str| -> f64 {
+            rows.iter()
+                .find(|r| r[col("controller")] == c && r[col("q")].starts_with(q))
+                .map(|r| r[col("events")].parse().unwrap())
+                .unwrap()
+        };
+        assert!(events("0.04") < events("0.01"), "{c}");
+    }
+    // The point with the model's own settings (q = 0.01 rad; the scenario's seed is 1) is the
+    // plain simulation.
+    let sim_dir = dir.join("sim");
+    assert_eq!(
+        code(&icc(&[
+            "sim",
+            "models/standing.icm",
+            "--scenario",
+            "balance",
+            "-o",
+            sim_dir.to_str().unwrap(),
+            "--quiet",
+        ])),
+        0
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim_dir.join("summary.json")).unwrap())
+            .unwrap();
+    for s in summary.as_array().unwrap() {
+        let c = s["controller"].as_str().unwrap();
+        let row = rows
+            .iter()
+            .find(|r| r[col("controller")] == c && r[col("point")] == "0")
+            .unwrap();
+        let rms: f64 = row[col("rms.theta")].parse().unwrap();
+        assert_eq!(rms, s["rms"]["theta"].as_f64().unwrap(), "{c}");
+    }
+    // Bad axes and shards are user errors.
+    for bad in [
+        ["--vary", "qq=1,2", "--shard", "0/1"],
+        ["--vary", "q=1ms,2ms", "--shard", "0/1"],
+        ["--vary", "q=1,2", "--shard", "3/2"],
+    ] {
+        let mut args = vec!["sweep", "models/standing.icm", "--scenario", "balance"];
+        args.extend(bad);
+        assert_eq!(code(&icc(&args)), 1, "{bad:?}");
+    }
+}

@@ -312,6 +312,53 @@ where
         }
     }
 
+    /// Retunes an intermittent law at run time (for sweeps and tuning on the rig): the trigger
+    /// threshold q, the minimum open-loop interval Δmin (s, rounded to whole samples, at least
+    /// one) and, for a tapping hold, its Laguerre pole p and horizon τ1 (s), which redesign the
+    /// hold from the current (A, B). `None` leaves a setting alone. A continuous law, or a hold
+    /// change asked of a system-matched hold, is `BadDimensions`; bad numbers are `NonFinite`;
+    /// on any error nothing changes.
+    pub fn retune(
+        &mut self,
+        threshold: Option<f64>,
+        min_interval: Option<f64>,
+        hold: (Option<f64>, Option<f64>),
+    ) -> Result<()> {
+        let sample = self.sample;
+        let Law::Intermittent(ic) = &mut self.law else {
+            return Err(crate::Error::BadDimensions);
+        };
+        let finite = |v: Option<f64>| v.is_none_or(|v| v.is_finite() && v >= 0.0);
+        if !finite(threshold) || !finite(min_interval) || !finite(hold.0) || !finite(hold.1) {
+            return Err(crate::Error::NonFinite);
+        }
+        if hold.0.is_some() || hold.1.is_some() {
+            let mut problem = self.problem;
+            match &mut problem.hold {
+                HoldSpec::Tapping { pole, horizon, .. } => {
+                    *pole = hold.0.unwrap_or(*pole);
+                    *horizon = hold.1.unwrap_or(*horizon);
+                }
+                HoldSpec::SystemMatched => return Err(crate::Error::BadDimensions),
+            }
+            let next = redesign::<S, N, M, P, H>(
+                &problem,
+                &ic.m,
+                sample,
+                ic.timing.delay_steps + ic.timing.sampling_delay_steps,
+            );
+            ic.set_design(next)?;
+            self.problem = problem;
+        }
+        if let Some(q) = threshold {
+            ic.timing.threshold = q;
+        }
+        if let Some(d) = min_interval {
+            ic.timing.min_steps = (libm::round(d / sample) as u32).max(1);
+        }
+        Ok(())
+    }
+
     /// Redesigns now from the current estimate (what the loop does at an event under
     /// `redesign at_events`): A(φ̂), B(φ̂), then LQR warm-started from the last P, steady state,
     /// hold and predictor. On failure the previous design stays and the error is returned.

@@ -367,3 +367,72 @@ fn simulated_rig_runs_are_deterministic_and_stay_up_under_noise() {
     assert_ne!(a, c, "another seed, another run");
     assert!(worst < 10f64.to_radians(), "the pendulum fell: {worst}");
 }
+
+#[test]
+fn retune_changes_trigger_and_redesigns_the_tapping_hold() {
+    use ic_runtime::adaptive::Law;
+    use ic_runtime::control::Matrices;
+    use ic_runtime::design::{design, HoldSpec};
+    use icc_gen_rotpen::itc_ekf as c;
+    let mut ctrl = c::new().expect("designs");
+    ctrl.retune(Some(0.02), Some(0.02), (Some(10.0), Some(0.04)))
+        .expect("retunes");
+    let Law::Intermittent(ic) = &ctrl.law else {
+        panic!("ITC is intermittent")
+    };
+    assert_eq!(ic.timing.threshold, 0.02);
+    assert_eq!(ic.timing.min_steps, 20);
+    // The hold equals a cold design of the same problem with p = 10 and τ1 = 40 ms (the retune
+    // warm-starts the Riccati equation, so the two agree to its tolerance).
+    let mut problem = ctrl.problem;
+    assert_eq!(
+        problem.hold,
+        HoldSpec::Tapping {
+            pole: 10.0,
+            n: 2,
+            horizon: 0.04,
+            full: true
+        }
+    );
+    problem.hold = HoldSpec::Tapping {
+        pole: 10.0,
+        n: 2,
+        horizon: 0.04,
+        full: true,
+    };
+    let cold = design(&problem, None).expect("designs");
+    let want: Matrices<4, 1, 2, 2> = Matrices::from_design(
+        &cold,
+        &problem.a,
+        &problem.b,
+        c::SAMPLE,
+        ic.timing.delay_steps,
+        false,
+    )
+    .expect("fits");
+    let diff = (ic.m.k_h - want.k_h).abs().max();
+    assert!(
+        diff < 1e-8 * want.k_h.abs().max(),
+        "K_h differs by {diff:e}"
+    );
+    let before = ic.m.k_h;
+    // A bad value, a hold change for a system-matched hold and a continuous law change nothing.
+    assert_eq!(
+        ctrl.retune(Some(f64::NAN), None, (None, None)),
+        Err(ic_runtime::Error::NonFinite)
+    );
+    let Law::Intermittent(ic) = &ctrl.law else {
+        unreachable!()
+    };
+    assert_eq!((ic.timing.threshold, ic.m.k_h), (0.02, before));
+    let mut smh = icc_gen_rotpen::smh_ekf::new().expect("designs");
+    assert_eq!(
+        smh.retune(None, None, (Some(10.0), None)),
+        Err(ic_runtime::Error::BadDimensions)
+    );
+    let mut cc = icc_gen_rotpen::cc_ekf::new().expect("designs");
+    assert_eq!(
+        cc.retune(Some(0.1), None, (None, None)),
+        Err(ic_runtime::Error::BadDimensions)
+    );
+}

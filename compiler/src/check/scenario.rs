@@ -14,7 +14,7 @@ const SCENARIO_STATEMENTS: &[(&str, &str)] = &[
     ("params", "params SET [{ PARAM = VALUE, ... }]"),
     ("reference", "reference OUTPUT = VALUE | step(BEFORE, AFTER, at = T) | square(LOW, HIGH, period = T) | sine(AMPLITUDE, frequency = F)"),
     ("at", "at T set PARAM = | *= | += VALUE"),
-    ("noise", "noise input SIGMA, output SIGMA, seed N"),
+    ("noise", "noise input SIGMA, actuator SIGMA, output SIGMA, seed N"),
     ("disturbance", "disturbance INPUT = SIGNAL"),
     ("pulse", "pulse INPUT = VALUE from T for DURATION"),
     ("pull", "pull LINK at (x, y, z) force (fx, fy, fz) from T for DURATION"),
@@ -156,6 +156,21 @@ impl Checker {
                                 noise.output = self
                                     .positive(value, &scope, "the output noise", false)
                                     .unwrap_or(0.0)
+                            }
+                            "actuator" => {
+                                noise.actuator = self
+                                    .positive(value, &scope, "the actuator noise", false)
+                                    .unwrap_or(0.0);
+                                if plant.actuator.is_none() {
+                                    self.diags.push(
+                                        Diagnostic::error(
+                                            key.span,
+                                            "actuator noise needs an `actuator` map on the plant",
+                                            "no actuator here",
+                                        )
+                                        .with_note("use `noise input SIGMA` for noise on the model input u"),
+                                    );
+                                }
                             }
                             _ => {
                                 let s = self

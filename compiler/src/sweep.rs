@@ -1,0 +1,510 @@
+//! `icc sweep`: one scenario over a grid of run-time settings, run in parallel (rayon, one
+//! process per point), with the summary metrics of every point and controller in a CSV and
+//! heatmaps of the tracking error. `--shard i/N` runs every N-th point so that a batch scheduler
+//! can spread a large grid over machines; the shards' CSVs concatenate (after their headers) into
+//! the whole grid.
+//!
+//! The settings are the ones a built runner can change without regenerating code: the trigger
+//! threshold q and minimum interval Δmin, the tapping hold's pole p and horizon τ1 (redesigned
+//! at start), the noise seed and the noise levels.
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+
+use crate::ir::{Model, Scenario};
+use crate::simulate::{build_runner, execute, summarize, trace_paths, Trace};
+
+/// What a sweep axis varies, with the unit kind its values take.
+const SETTINGS: [(&str, Kind, &str); 8] = [
+    ("q", Kind::Angle, "trigger threshold q"),
+    (
+        "min_interval",
+        Kind::Time,
+        "minimum open-loop interval Δmin",
+    ),
+    ("pole", Kind::Rate, "tapping-hold Laguerre pole p"),
+    ("horizon", Kind::Time, "tapping-hold horizon τ1"),
+    ("seed", Kind::Count, "noise seed"),
+    ("input_noise", Kind::Plain, "input noise σ"),
+    ("actuator_noise", Kind::Plain, "actuator noise σ"),
+    ("output_noise", Kind::Plain, "output noise σ"),
+];
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Angle,
+    Time,
+    Rate,
+    Count,
+    Plain,
+}
+
+/// One axis of the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axis {
+    /// The setting's name (`q`, `min_interval`, …).
+    pub name: String,
+    /// Its values, in SI units.
+    pub values: Vec<f64>,
+}
+
+/// A value with an optional unit: `0.5deg`, `10ms`, `2`.
+fn quantity(text: &str, kind: Kind) -> Result<f64, String> {
+    let t = text.trim();
+    let split = t
+        .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{t}` is not a number"))?;
+    let scale = match (unit.trim(), kind) {
+        ("", _) => 1.0,
+        ("deg", Kind::Angle) => std::f64::consts::PI / 180.0,
+        ("rad", Kind::Angle) => 1.0,
+        ("ms", Kind::Time) => 1e-3,
+        ("s", Kind::Time) => 1.0,
+        ("us", Kind::Time) => 1e-6,
+        ("rad/s" | "1/s", Kind::Rate) => 1.0,
+        (u, k) => {
+            let expected = match k {
+                Kind::Angle => "deg or rad",
+                Kind::Time => "s, ms or us",
+                Kind::Rate => "rad/s",
+                Kind::Count | Kind::Plain => "no unit",
+            };
+            return Err(format!("unit `{u}` in `{t}`: expected {expected}"));
+        }
+    };
+    let v = v * scale;
+    if !v.is_finite() || v < 0.0 {
+        return Err(format!("`{t}` must be a finite, non-negative value"));
+    }
+    Ok(v)
+}
+
+/// Parses `NAME=LO..HI:COUNT` (COUNT values, evenly spaced, ends included) or `NAME=A,B,C`.
+pub fn parse_axis(spec: &str) -> Result<Axis, String> {
+    let (name, range) = spec
+        .split_once('=')
+        .ok_or_else(|| format!("`{spec}`: expected NAME=LO..HI:COUNT or NAME=A,B,C"))?;
+    let name = name.trim();
+    let Some(&(_, kind, _)) = SETTINGS.iter().find(|(n, _, _)| *n == name) else {
+        let names: Vec<&str> = SETTINGS.iter().map(|s| s.0).collect();
+        let hint = crate::diag::suggest(name, names.iter().copied())
+            .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+        return Err(format!(
+            "`{name}` cannot be swept{hint}; the settings are {}",
+            names.join(", ")
+        ));
+    };
+    let values = if let Some((lo, rest)) = range.split_once("..") {
+        let (hi, count) = rest
+            .split_once(':')
+            .ok_or_else(|| format!("`{spec}`: a range needs a count, as in LO..HI:10"))?;
+        let (lo, hi) = (quantity(lo, kind)?, quantity(hi, kind)?);
+        let count: usize = count
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{count}` is not a whole number of points"))?;
+        if count == 0 || count > 10_000 {
+            return Err(format!("`{spec}`: between 1 and 10,000 points per axis"));
+        }
+        if count == 1 {
+            vec![lo]
+        } else {
+            (0..count)
+                .map(|k| lo + (hi - lo) * k as f64 / (count - 1) as f64)
+                .collect()
+        }
+    } else {
+        range
+            .split(',')
+            .map(|v| quantity(v, kind))
+            .collect::<Result<_, _>>()?
+    };
+    let values = if kind == Kind::Count {
+        values.iter().map(|v| v.round()).collect()
+    } else {
+        values
+    };
+    Ok(Axis {
+        name: name.to_string(),
+        values,
+    })
+}
+
+/// Parses `i/N` (0 ≤ i < N).
+pub fn parse_shard(spec: &str) -> Result<(usize, usize), String> {
+    let (i, n) = spec
+        .split_once('/')
+        .ok_or_else(|| format!("`{spec}`: expected i/N"))?;
+    let (i, n): (usize, usize) = (
+        i.trim()
+            .parse()
+            .map_err(|_| format!("`{i}` is not a shard index"))?,
+        n.trim()
+            .parse()
+            .map_err(|_| format!("`{n}` is not a shard count"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("shard {i}/{n}: need 0 ≤ i < N"));
+    }
+    Ok((i, n))
+}
+
+/// Every point of the grid (the last axis varies fastest), numbered.
+pub fn grid(axes: &[Axis]) -> Vec<(usize, Vec<f64>)> {
+    let mut points: Vec<Vec<f64>> = vec![Vec::new()];
+    for axis in axes {
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                axis.values.iter().map(move |&v| {
+                    let mut q = p.clone();
+                    q.push(v);
+                    q
+                })
+            })
+            .collect();
+    }
+    points.into_iter().enumerate().collect()
+}
+
+/// The result of a sweep.
+pub struct Report {
+    /// The CSV written.
+    pub csv: PathBuf,
+    /// Figures written.
+    pub figures: Vec<PathBuf>,
+    /// Points run (this shard's).
+    pub points: usize,
+}
+
+/// The metric columns of the CSV for one controller's summary.
+fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, f64)> {
+    let p = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let mut out = Vec::new();
+    for o in &p.outputs {
+        out.push((format!("rms.{o}"), num(&s["rms"][o])));
+    }
+    for o in &p.outputs {
+        out.push((format!("max_abs_error.{o}"), num(&s["max_abs_error"][o])));
+    }
+    for key in ["min", "median", "max"] {
+        out.push((
+            format!("interval_{key}"),
+            num(&s["open_loop_interval"][key]),
+        ));
+    }
+    out.push(("events".into(), num(&s["events"])));
+    out.push(("redesigns".into(), num(&s["redesigns"])));
+    out.push(("control_energy".into(), num(&s["control_energy"])));
+    out.push((
+        "non_finite".into(),
+        if s["non_finite"].as_bool().unwrap_or(true) {
+            1.0
+        } else {
+            0.0
+        },
+    ));
+    out
+}
+
+/// Runs the sweep and writes `sweep.csv` (or `sweep.shard-i-of-N.csv`) and the figures.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    model: &Model,
+    sc: &Scenario,
+    source: &Path,
+    axes: &[Axis],
+    shard: Option<(usize, usize)>,
+    out: &Path,
+    jobs: Option<usize>,
+    quiet: bool,
+) -> Result<Report, String> {
+    let binary = build_runner(model, sc, source, quiet)?;
+    let (i, n) = shard.unwrap_or((0, 1));
+    let points: Vec<(usize, Vec<f64>)> =
+        grid(axes).into_iter().filter(|(k, _)| k % n == i).collect();
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| format!("cannot start the worker threads: {e}"))?;
+    if !quiet {
+        eprintln!(
+            "running {} point(s) × {} controller(s) on {} thread(s)…",
+            points.len(),
+            sc.controllers.len(),
+            pool.current_num_threads()
+        );
+    }
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<Result<Row, String>> = pool.install(|| {
+        points
+            .par_iter()
+            .map(|(k, values)| {
+                let dir = out.join(format!("point-{k}"));
+                let settings: Vec<String> = axes
+                    .iter()
+                    .zip(values)
+                    .map(|(a, v)| format!("{}={v}", a.name))
+                    .collect();
+                execute(&binary, &dir, &settings.join(","), false)
+                    .map_err(|e| format!("point {k} ({}): {e}", settings.join(", ")))?;
+                let mut summaries = Vec::new();
+                for (&ci, path) in sc.controllers.iter().zip(trace_paths(model, sc, &dir)) {
+                    let trace = Trace::read(&path)?;
+                    summaries.push(summarize(model, sc, ci, &trace));
+                }
+                let _ = std::fs::remove_dir_all(&dir);
+                let finished = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if !quiet {
+                    eprint!("\r  {finished}/{} points", points.len());
+                }
+                Ok((*k, values.clone(), summaries))
+            })
+            .collect()
+    });
+    if !quiet {
+        eprintln!();
+    }
+    let mut rows = Vec::new();
+    for r in results {
+        rows.push(r?);
+    }
+    rows.sort_by_key(|r| r.0);
+    let name = match shard {
+        Some((i, n)) => format!("sweep.shard-{i}-of-{n}.csv"),
+        None => "sweep.csv".into(),
+    };
+    let csv = out.join(name);
+    let mut text = String::new();
+    let mut header_done = false;
+    for (k, values, summaries) in &rows {
+        for s in summaries {
+            let m = metrics(model, sc, s);
+            if !header_done {
+                let mut cols = vec!["point".to_string()];
+                cols.extend(axes.iter().map(|a| a.name.clone()));
+                cols.push("controller".into());
+                cols.extend(m.iter().map(|(c, _)| c.clone()));
+                text.push_str(&cols.join(","));
+                text.push('\n');
+                header_done = true;
+            }
+            let mut cells = vec![k.to_string()];
+            cells.extend(values.iter().map(|v| format!("{v}")));
+            cells.push(s["controller"].as_str().unwrap_or("?").to_string());
+            cells.extend(m.iter().map(|(_, v)| format!("{v}")));
+            text.push_str(&cells.join(","));
+            text.push('\n');
+        }
+    }
+    std::fs::write(&csv, text).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    let figures = figures(model, sc, axes, &rows, out)?;
+    Ok(Report {
+        csv,
+        figures,
+        points: rows.len(),
+    })
+}
+
+type Row = (usize, Vec<f64>, Vec<serde_json::Value>);
+
+/// Per controller, the RMS error of the first output over the grid: a heatmap for two axes, a
+/// curve for one (log scale, as errors span decades when a setting destabilises the loop).
+fn figures(
+    model: &Model,
+    sc: &Scenario,
+    axes: &[Axis],
+    rows: &[Row],
+    out: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    use plotters::prelude::*;
+    let p = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let Some(output) = p.outputs.first() else {
+        return Ok(Vec::new());
+    };
+    if axes.is_empty() || axes.len() > 2 || rows.is_empty() {
+        return Ok(Vec::new());
+    }
+    crate::plotting::register_fonts();
+    let mut written = Vec::new();
+    let value = |s: &serde_json::Value| s["rms"][output].as_f64().unwrap_or(f64::NAN);
+    for (k, &ci) in sc.controllers.iter().enumerate() {
+        let name = &model.controllers[ci].name;
+        let path = out.join(format!("sweep_rms_{output}_{name}.svg"));
+        let cells: Vec<(Vec<f64>, f64)> = rows
+            .iter()
+            .map(|(_, v, s)| (v.clone(), s.get(k).map_or(f64::NAN, value)))
+            .collect();
+        let finite: Vec<f64> = cells
+            .iter()
+            .map(|c| c.1)
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .collect();
+        if finite.is_empty() {
+            continue;
+        }
+        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min).log10();
+        let hi = finite
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .log10()
+            .max(lo + 1e-9);
+        let svg_path = path.clone();
+        let root = SVGBackend::new(&svg_path, (720, 480)).into_drawing_area();
+        let err = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        let title = format!("{} — {name}: log₁₀ RMS error of {output}", sc.name);
+        if axes.len() == 1 {
+            let xs = &axes[0].values;
+            let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
+            let mut chart = ChartBuilder::on(&root)
+                .caption(&title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1.max(x0 + 1e-12), (lo - 0.1)..(hi + 0.1))
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc(axes[0].name.as_str())
+                .y_desc("log10 rms")
+                .draw()
+                .map_err(err)?;
+            let pts: Vec<(f64, f64)> = cells
+                .iter()
+                .filter(|c| c.1.is_finite() && c.1 > 0.0)
+                .map(|c| (c.0[0], c.1.log10()))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), RGBColor(0, 114, 178)))
+                .map_err(err)?;
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, 3, RGBColor(0, 114, 178).filled())),
+                )
+                .map_err(err)?;
+        } else {
+            let (nx, ny) = (axes[0].values.len(), axes[1].values.len());
+            let mut chart = ChartBuilder::on(&root)
+                .caption(&title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(70)
+                .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+                .map_err(err)?;
+            let (ax, ay) = (axes[0].values.clone(), axes[1].values.clone());
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(axes[0].name.as_str())
+                .y_desc(axes[1].name.as_str())
+                .x_labels(nx.min(10))
+                .y_labels(ny.min(10))
+                .x_label_formatter(&|v| {
+                    ax.get(*v as usize)
+                        .map_or(String::new(), |x| format!("{x:.3}"))
+                })
+                .y_label_formatter(&|v| {
+                    ay.get(*v as usize)
+                        .map_or(String::new(), |y| format!("{y:.3}"))
+                })
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(cells.iter().enumerate().map(|(idx, c)| {
+                    let (ix, iy) = ((idx / ny) as f64, (idx % ny) as f64);
+                    let colour = if c.1.is_finite() && c.1 > 0.0 {
+                        ramp((c.1.log10() - lo) / (hi - lo))
+                    } else {
+                        RGBColor(120, 120, 120)
+                    };
+                    Rectangle::new([(ix, iy), (ix + 1.0, iy + 1.0)], colour.filled())
+                }))
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// A perceptually ordered ramp from dark blue (0) through green to yellow (1).
+fn ramp(t: f64) -> plotters::style::RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let stops = [
+        (68.0, 1.0, 84.0),
+        (33.0, 145.0, 140.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let (a, b, f) = if t < 0.5 {
+        (stops[0], stops[1], t * 2.0)
+    } else {
+        (stops[1], stops[2], (t - 0.5) * 2.0)
+    };
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    plotters::style::RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_parse_with_units_counts_and_lists() {
+        let a = parse_axis("q=0.1deg..2deg:20").unwrap();
+        assert_eq!(a.values.len(), 20);
+        assert!((a.values[0] - 0.1f64.to_radians()).abs() < 1e-15);
+        assert!((a.values[19] - 2f64.to_radians()).abs() < 1e-15);
+        let d = parse_axis("min_interval=10ms..100ms:10").unwrap();
+        assert!((d.values[1] - 0.02).abs() < 1e-15);
+        assert_eq!(
+            parse_axis("seed=1..5:5").unwrap().values,
+            [1.0, 2.0, 3.0, 4.0, 5.0]
+        );
+        assert_eq!(
+            parse_axis("pole=5,10,15").unwrap().values,
+            [5.0, 10.0, 15.0]
+        );
+        assert!(parse_axis("qq=1..2:3")
+            .unwrap_err()
+            .contains("did you mean `q`"));
+        assert!(parse_axis("q=1ms..2ms:3")
+            .unwrap_err()
+            .contains("deg or rad"));
+        assert!(parse_axis("q=1..2").unwrap_err().contains("count"));
+        assert!(parse_axis("q=-1..2:3").is_err());
+        assert!(parse_axis("q").is_err());
+    }
+
+    #[test]
+    fn grid_and_shards_cover_every_point_once() {
+        let axes = [
+            parse_axis("q=1,2,3").unwrap(),
+            parse_axis("seed=1..4:4").unwrap(),
+        ];
+        let all = grid(&axes);
+        assert_eq!(all.len(), 12);
+        assert_eq!(all[1].1, [1.0, 2.0]);
+        let mut seen = [0; 12];
+        for i in 0..5 {
+            for (k, _) in all.iter().filter(|(k, _)| k % 5 == i) {
+                seen[*k] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1));
+        assert_eq!(parse_shard("2/5").unwrap(), (2, 5));
+        assert!(
+            parse_shard("5/5").is_err() && parse_shard("1/0").is_err() && parse_shard("x").is_err()
+        );
+    }
+}
