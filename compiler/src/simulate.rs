@@ -156,7 +156,6 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         }
         _ => quote!(),
     };
-    let delay_samples = (c.delay / c.sample).round() as usize;
     let full_state = c.estimator.is_none();
     let set_state = if full_state {
         quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
@@ -289,8 +288,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
             let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
             writeln!(w, "{}", #header)?;
             let mut row: Vec<f64> = Vec::new();
-            let mut delay_line: std::collections::VecDeque<[f64; g::N_INPUTS]> = std::collections::VecDeque::new();
-            let u_first = [0.0; g::N_INPUTS];
+
             let progress = std::env::var_os("ICC_SIM_PROGRESS").is_some();
             let mut shown = 0;
             while let Some(t) = rig.tick() {
@@ -313,14 +311,8 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 #(#disturb)*
                 #(#pulses)*
                 #saturate
-                // The loop's transport delay t_d (the one the controller's predictor
-                // compensates): the plant receives the command issued t_d ago.
-                delay_line.push_back(u);
-                let u = if delay_line.len() > #delay_samples {
-                    delay_line.pop_front().unwrap_or(u)
-                } else {
-                    u_first
-                };
+                // The controller's output is already the command the plant receives: the laws
+                // emulate the loop's delay t_d (and compensate it with their predictor).
                 rig.write(&u);
                 row.clear();
                 row.push(t);
@@ -420,15 +412,18 @@ pub fn build_runner(
     let generated = crate::codegen::generate(model, source, &relative_path(&gen_dir, &runtime))?;
     crate::codegen::write(&generated, &gen_dir)
         .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
+    // Each runner has its own package (and so binary) name: runners of different scenarios
+    // share one target directory (their dependencies build once) and may build concurrently.
+    let package = format!("icc-sim-{}-{}", plant.name, scenario.name).replace('_', "-");
     let cargo = format!(
-        "[package]\nname = \"icc-sim-runner\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(&runner, &runtime),
         generated.package,
         relative_path(&runner, &gen_dir)
     );
     crate::codegen::write(
         &crate::codegen::Generated {
-            package: "icc-sim-runner".into(),
+            package: package.clone(),
             dir: String::new(),
             files: vec![
                 (PathBuf::from("Cargo.toml"), cargo),
@@ -468,7 +463,7 @@ pub fn build_runner(
             String::from_utf8_lossy(&result.stderr)
         ));
     }
-    let exe = format!("icc-sim-runner{}", std::env::consts::EXE_SUFFIX);
+    let exe = format!("{package}{}", std::env::consts::EXE_SUFFIX);
     let binary = runner.join(&exe);
     std::fs::copy(target.join("release").join(&exe), &binary)
         .map_err(|e| format!("cannot copy the runner: {e}"))?;
@@ -689,8 +684,41 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
             (o.clone(), json!(m))
         })
         .collect();
+    // After the start and after each scheduled change: how long each estimate takes to come
+    // within 5 % of the true value and stay there for a second (or until the next change).
+    let mut epochs: Vec<f64> = std::iter::once(0.0)
+        .chain(sc.changes.iter().map(|ch| ch.time))
+        .collect();
+    epochs.sort_by(f64::total_cmp);
+    epochs.dedup();
+    let convergence: serde_json::Map<String, serde_json::Value> = c
+        .estimator
+        .iter()
+        .flat_map(|e| e.estimated.iter())
+        .filter_map(|&pi| {
+            let name = &p.params[pi].name;
+            let est = trace.col(&format!("phat.{name}"))?;
+            let truth = trace.col(&format!("p.{name}"))?;
+            let list: Vec<serde_json::Value> = epochs
+                .iter()
+                .enumerate()
+                .map(|(k, &from)| {
+                    let until = epochs.get(k + 1).copied().unwrap_or(f64::INFINITY);
+                    let close = |i: usize| (est[i] - truth[i]).abs() <= 0.05 * truth[i].abs();
+                    let idx: Vec<usize> = (0..t.len()).filter(|&i| t[i] >= from && t[i] < until).collect();
+                    let settled = idx.iter().position(|&i| {
+                        let hold_to = (t[i] + 1.0).min(until);
+                        idx.iter().filter(|&&j| t[j] >= t[i] && t[j] < hold_to).all(|&j| close(j))
+                    });
+                    json!({"change_at": from, "within_5pct_after": settled.map(|s| t[idx[s]] - from)})
+                })
+                .collect();
+            Some((name.clone(), json!(list)))
+        })
+        .collect();
     json!({
         "max_abs_error": max_abs_error,
+        "convergence": convergence,
         "controller": c.name,
         "scenario": sc.name,
         "rms": output_rms(&all),

@@ -200,6 +200,15 @@ fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, 
             num(&s["open_loop_interval"][key]),
         ));
     }
+    // Seconds each estimate took to settle within 5 % after the start and after each change
+    // (NaN: it did not).
+    if let Some(conv) = s["convergence"].as_object() {
+        for (param, list) in conv {
+            for (k, e) in list.as_array().into_iter().flatten().enumerate() {
+                out.push((format!("settle.{param}.{k}"), num(&e["within_5pct_after"])));
+            }
+        }
+    }
     out.push(("events".into(), num(&s["events"])));
     out.push(("redesigns".into(), num(&s["redesigns"])));
     out.push(("control_energy".into(), num(&s["control_energy"])));

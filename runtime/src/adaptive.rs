@@ -156,6 +156,9 @@ pub struct Loop<
     pub redesigns: u64,
     /// Number of failed redesigns.
     pub redesign_failures: u64,
+    /// The last command, which the plant receives over the next sample: the laws emulate the
+    /// loop's delay t_d themselves (their output is the command issued t_d ago), so this is
+    /// already the delayed one.
     last_u: SVector<f64, M>,
 }
 

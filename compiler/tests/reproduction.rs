@@ -1,0 +1,135 @@
+//! The thesis' simulation studies as a user runs them (`icc sim` on the scenarios in `models/`),
+//! against what the thesis reports. docs/reproduction.md has the figures and the comparison; a
+//! test here fails if a controller that the thesis reports as stable, and that icc reproduces as
+//! stable, falls over. Where icc does not reproduce the thesis (most adaptive IC runs of §5.3),
+//! the test asserts only what holds and the docs say so.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use serde_json::Value;
+
+/// Runs `icc sim FILE --scenario S` and returns its summaries by controller.
+fn sim(file: &str, scenario: &str) -> Vec<Value> {
+    let dir = std::env::temp_dir().join(format!("icc-repro-{}-{scenario}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(["sim", file, "--scenario", scenario, "--quiet", "-o"])
+        .arg(&dir)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("icc runs");
+    assert!(
+        out.status.success(),
+        "{scenario}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(PathBuf::from(&dir).join("summary.json")).expect("summary");
+    let v: Value = serde_json::from_str(&text).expect("JSON");
+    let _ = std::fs::remove_dir_all(&dir);
+    match v {
+        Value::Array(a) => a,
+        one => vec![one],
+    }
+}
+
+fn by<'a>(all: &'a [Value], name: &str) -> &'a Value {
+    all.iter()
+        .find(|s| s["controller"] == name)
+        .unwrap_or_else(|| panic!("no controller {name}"))
+}
+
+fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+/// Stayed up: the pendulum angle never left ±`limit` rad of its reference.
+fn stayed_up(s: &Value, output: &str, limit: f64) -> bool {
+    !s["non_finite"].as_bool().unwrap_or(true) && num(&s["max_abs_error"][output]) < limit
+}
+
+#[test]
+fn standing_balance_section_3_3() {
+    // SMH and ITC × Luenberger and Kalman with Table 3.1 timing (Δmin = 0.25 s): all balance,
+    // and the open-loop intervals start at Δmin and grow well beyond it (Figs. 3.5–3.7), the
+    // SMH's longer than the ITC's (the thesis: 0.5–3.5 s against 0.5–2.5 s).
+    let all = sim("models/standing.icm", "balance");
+    for s in &all {
+        let name = s["controller"].as_str().unwrap_or("?");
+        assert!(stayed_up(s, "theta", 0.15), "{name} fell: {s}");
+        let iv = &s["open_loop_interval"];
+        assert!((num(&iv["min"]) - 0.25).abs() < 1e-9, "{name}: {iv}");
+        assert!(num(&iv["median"]) > 2.0 * 0.25, "{name}: {iv}");
+    }
+    for est in ["luenberger", "kalman"] {
+        let smh = num(&by(&all, &format!("smh_{est}"))["open_loop_interval"]["median"]);
+        let itc = num(&by(&all, &format!("itc_{est}"))["open_loop_interval"]["median"]);
+        assert!(smh > itc, "{est}: SMH {smh} s vs ITC {itc} s");
+    }
+}
+
+#[test]
+fn rotpen_non_adaptive_fig_5_2() {
+    // Fixed model: all three follow the square reference. m_p 0.230 → 0.345 kg at 17.5 s: the
+    // thesis reports CC least affected and SMH oscillating but following; both reproduce. (It
+    // reports ITC unstable; in icc ITC oscillates and stays up, see docs/reproduction.md.)
+    let fixed = sim("models/rotpen.icm", "fixed_model");
+    for s in &fixed {
+        assert!(stayed_up(s, "alpha", 0.1), "{s}");
+        assert!(num(&s["rms"]["theta"]) < 0.08, "{s}");
+    }
+    let varying = sim("models/rotpen.icm", "varying_mass");
+    let (cc, smh) = (by(&varying, "cc_fixed"), by(&varying, "smh_fixed"));
+    assert!(stayed_up(cc, "alpha", 0.1), "{cc}");
+    assert!(stayed_up(smh, "alpha", 0.5), "{smh}");
+    let rms = |s: &Value| num(&s["rms"]["theta"]);
+    let fixed_cc = rms(by(&fixed, "cc_fixed"));
+    assert!(
+        rms(cc) < 1.1 * fixed_cc,
+        "CC is barely affected: {} vs {fixed_cc}",
+        rms(cc)
+    );
+    assert!(rms(cc) < rms(smh), "CC is the least affected");
+    // SMH oscillates after the change: its α error is far above the fixed-model run's.
+    assert!(
+        num(&smh["max_abs_error"]["alpha"])
+            > 3.0 * num(&by(&fixed, "smh_fixed")["max_abs_error"]["alpha"])
+    );
+}
+
+#[test]
+fn rotpen_adaptive_section_5_3_what_reproduces() {
+    // Of the six adaptive controllers only CC with the EKF balances through both parameter
+    // changes for every noise seed icc has tried (docs/reproduction.md has the survival rates
+    // over seeds for all six: the adaptive IC runs are not reproduced).
+    for scenario in ["tracking", "regulation"] {
+        let all = sim("models/rotpen.icm", scenario);
+        assert!(
+            stayed_up(by(&all, "cc_ekf"), "alpha", 0.5),
+            "{scenario}: {}",
+            by(&all, "cc_ekf")
+        );
+    }
+}
+
+#[test]
+fn rotpen_real_time_protocol_section_5_4() {
+    // Against the simulated rig, all six controllers recover from the 12° release and follow
+    // the ±10° square wave for 60 s, before and after adaptation is enabled at t_a = 30 s; the
+    // mass estimate (started at 2 × 0.07 kg) comes within 5 % of the true 0.127 kg.
+    let all = sim("models/rotpen.icm", "realtime_protocol");
+    assert_eq!(all.len(), 6);
+    for s in &all {
+        let name = s["controller"].as_str().unwrap_or("?");
+        assert!(stayed_up(s, "alpha", 0.25), "{name}: {s}");
+        for w in ["before", "after"] {
+            let rms = num(&s["windows"][w]["rms"]["theta"]);
+            assert!(rms < 0.2, "{name} {w}: RMS θ {rms}");
+        }
+        let settled = &s["convergence"]["m_p"][0]["within_5pct_after"];
+        assert!(settled.is_number(), "{name}: m_p never within 5 %: {s}");
+        assert!(
+            num(&s["windows"]["after"]["rms_param"]["m_p"]) < 0.01,
+            "{name}: {s}"
+        );
+    }
+}
