@@ -367,11 +367,55 @@ fn figures(
             .fold(f64::NEG_INFINITY, f64::max)
             .log10()
             .max(lo + 1e-9);
-        let svg_path = path.clone();
-        let root = SVGBackend::new(&svg_path, (720, 480)).into_drawing_area();
-        let err = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+        let title = if axes.len() == 2 {
+            format!(
+                "{} — {name}: RMS error of {output}, {:.3} (dark) to {:.3} (yellow), log scale",
+                sc.name,
+                10f64.powf(lo),
+                10f64.powf(hi)
+            )
+        } else {
+            format!("{} — {name}: log₁₀ RMS error of {output}", sc.name)
+        };
+        let cells = Cells {
+            title: &title,
+            axes,
+            cells: &cells,
+            range: (lo, hi),
+        };
+        cells
+            .draw(SVGBackend::new(&path, (720, 480)).into_drawing_area())
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let png = path.with_extension("png");
+        cells
+            .draw(BitMapBackend::new(&png, (720, 480)).into_drawing_area())
+            .map_err(|e| format!("{}: {e}", png.display()))?;
+        written.push(path);
+        written.push(png);
+    }
+    Ok(written)
+}
+
+/// The values of one controller over the grid, ready to draw.
+struct Cells<'a> {
+    title: &'a str,
+    axes: &'a [Axis],
+    cells: &'a [(Vec<f64>, f64)],
+    /// log₁₀ of the smallest and largest finite value.
+    range: (f64, f64),
+}
+
+impl Cells<'_> {
+    /// A curve (one axis) or a heatmap (two axes) on any plotters backend.
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        use plotters::prelude::*;
+        let (axes, cells, title) = (self.axes, self.cells, self.title);
+        let (lo, hi) = self.range;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(err)?;
-        let title = format!("{} — {name}: log₁₀ RMS error of {output}", sc.name);
         if axes.len() == 1 {
             let xs = &axes[0].values;
             let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
@@ -442,9 +486,8 @@ fn figures(
                 .map_err(err)?;
         }
         root.present().map_err(err)?;
-        written.push(path);
+        Ok(())
     }
-    Ok(written)
 }
 
 /// A perceptually ordered ramp from dark blue (0) through green to yellow (1).
