@@ -420,7 +420,7 @@ impl Cells<'_> {
             let xs = &axes[0].values;
             let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
             let mut chart = ChartBuilder::on(&root)
-                .caption(&title, ("sans-serif", 16))
+                .caption(title, ("sans-serif", 16))
                 .margin(12)
                 .x_label_area_size(36)
                 .y_label_area_size(60)
@@ -449,7 +449,7 @@ impl Cells<'_> {
         } else {
             let (nx, ny) = (axes[0].values.len(), axes[1].values.len());
             let mut chart = ChartBuilder::on(&root)
-                .caption(&title, ("sans-serif", 16))
+                .caption(title, ("sans-serif", 16))
                 .margin(12)
                 .x_label_area_size(36)
                 .y_label_area_size(70)
