@@ -196,7 +196,41 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
     // Coulomb friction the controller does not know: τ_f = −F·tanh(q̇/ε) on the joint (ε =
     // 1 mrad/s smooths the sign so that RK4 stays accurate), entering as M(q)⁻¹ τ_f.
     let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
-    let f_call = if sc.friction.is_empty() || k == 0 {
+    // A pull (a force at a point of a chain link) enters as Jᵀ F (virtual work), while active.
+    let pull_terms: Vec<TokenStream> = match &p.kind {
+        ir::PlantKind::Chain(chain) => sc
+            .pulls
+            .iter()
+            .enumerate()
+            .map(|(n_pull, pl)| {
+                let mut graph = crate::sym::Graph::new();
+                let tau = crate::mechanics::point_force_torques(
+                    &mut graph, chain, pl.link, pl.point, pl.force,
+                );
+                let leaf = |v: crate::sym::Var| match v {
+                    crate::sym::Var::Coord(i) => {
+                        let i = i as usize;
+                        quote!(x[#i])
+                    }
+                    crate::sym::Var::Param(j) => crate::codegen::param_leaf(p, j),
+                    _ => quote!(0.0),
+                };
+                let (lets, exprs) = crate::codegen::block(&graph, &tau, &leaf);
+                quote!(if pulls[#n_pull].get() {
+                    #(#lets)*
+                    let add: [f64; #k] = [#(#exprs),*];
+                    for i in 0..#k { tau[i] += add[i]; }
+                })
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    let n_pulls = pull_terms.len();
+    let pull_windows = sc.pulls.iter().enumerate().map(|(n_pull, pl)| {
+        let (from, to) = (number(pl.from), number(pl.from + pl.duration));
+        quote!(pulls[#n_pull].set(t >= #from && t < #to);)
+    });
+    let f_call = if (sc.friction.is_empty() && pull_terms.is_empty()) || k == 0 {
         f_plain
     } else {
         let terms = sc.friction.iter().map(|&(i, v)| {
@@ -207,6 +241,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
             let mut dx = #f_plain;
             let mut tau = [0.0; #k];
             #(#terms)*
+            #(#pull_terms)*
             let m = g::mass_matrix(x, u, p);
             let mm = nalgebra::SMatrix::<f64, #k, #k>::from_fn(|i, j| m[i][j]);
             if let Some(acc) = mm.lu().solve(&nalgebra::SVector::<f64, #k>::from(tau)) {
@@ -271,6 +306,8 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
             };
             let x0: [f64; g::N_STATES] = [#(#x0),*];
             let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
+            // Whether each pull acts over the coming sample.
+            let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
             let mut rig = ic_runtime::sim::Rig::new(
                 |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
                 |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
@@ -314,6 +351,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 // The controller's output is already the command the plant receives: the laws
                 // emulate the loop's delay t_d (and compensate it with their predictor).
                 rig.write(&u);
+                #(#pull_windows)*
                 row.clear();
                 row.push(t);
                 row.extend_from_slice(&r);
@@ -381,9 +419,6 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
 fn unmodelled(model: &Model, scenario: &Scenario) -> Vec<String> {
     let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
     let mut ignored = Vec::new();
-    if !scenario.pulls.is_empty() {
-        ignored.push("pull (force on a chain link)".to_string());
-    }
     let mechanical = crate::mechanics::derive(plant).mechanical.is_some();
     if !mechanical && (!scenario.friction.is_empty() || !scenario.backlash.is_empty()) {
         ignored.push("friction/backlash (the plant has no joints)".to_string());
@@ -634,6 +669,28 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
             })
             .collect()
     };
+    // Per output over a window: the mean (4.18), and the mean and variance of |y − w| ((4.20),
+    // (4.21)), the thesis' steady-state measures for the TUlip experiments.
+    let output_stats = |idx: &[usize]| -> serde_json::Map<String, serde_json::Value> {
+        p.outputs
+            .iter()
+            .map(|o| {
+                let (y, r) = (
+                    trace.col(&format!("y.{o}")).unwrap_or_default(),
+                    trace.col(&format!("ref.{o}")).unwrap_or_default(),
+                );
+                let m = idx.len() as f64;
+                let mean = idx.iter().map(|&i| y[i]).sum::<f64>() / m;
+                let e: Vec<f64> = idx.iter().map(|&i| (y[i] - r[i]).abs()).collect();
+                let e_w = e.iter().sum::<f64>() / m;
+                let var = e.iter().map(|v| (v - e_w) * (v - e_w)).sum::<f64>() / (m - 1.0);
+                (
+                    o.clone(),
+                    json!({"mean": mean, "mean_abs_error": e_w, "var_abs_error": var}),
+                )
+            })
+            .collect()
+    };
     let windows: serde_json::Map<String, serde_json::Value> = sc
         .windows
         .iter()
@@ -641,10 +698,26 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
             let idx = within(w.from, w.to);
             (
                 w.name.clone(),
-                json!({"rms": output_rms(&idx), "rms_param": param_rms(&idx)}),
+                json!({"rms": output_rms(&idx), "rms_param": param_rms(&idx), "outputs": output_stats(&idx)}),
             )
         })
         .collect();
+    // The joint-angle shift (4.19) from the first window to the second.
+    let shift: serde_json::Map<String, serde_json::Value> = match sc.windows.as_slice() {
+        [a, b, ..] => p
+            .outputs
+            .iter()
+            .map(|o| {
+                let m = |w: &str| {
+                    windows[w]["outputs"][o]["mean"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN)
+                };
+                (o.clone(), json!(m(&b.name) - m(&a.name)))
+            })
+            .collect(),
+        _ => serde_json::Map::new(),
+    };
     let events = trace.col("event").unwrap_or_default();
     let event_times: Vec<f64> = (0..t.len())
         .filter(|&i| events[i] > 0.5)
@@ -717,6 +790,7 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         })
         .collect();
     json!({
+        "shift": shift,
         "max_abs_error": max_abs_error,
         "convergence": convergence,
         "controller": c.name,

@@ -133,3 +133,36 @@ fn rotpen_real_time_protocol_section_5_4() {
         );
     }
 }
+
+#[test]
+fn tulip_perturbation_section_4_3() {
+    // The chain of models/tulip.icm (Table 4.1 made consistent with (4.10)), a 0.5 s pull at the
+    // trunk: CC, ICc and ICe recover, and without unmodelled friction CC and ICc return to the
+    // set point; ICe's open-loop intervals rise above Δmin = 32 ms.
+    let all = sim("models/tulip.icm", "perturbation_medium");
+    for s in &all {
+        let name = s["controller"].as_str().unwrap_or("?");
+        for joint in ["ankle", "knee", "hip"] {
+            assert!(stayed_up(s, joint, 0.5), "{name} {joint}: {s}");
+            let e = num(&s["windows"]["after"]["outputs"][joint]["mean_abs_error"]);
+            let bound = if name.starts_with("ice") {
+                2f64.to_radians()
+            } else {
+                1e-4
+            };
+            assert!(e < bound, "{name} {joint}: e_w {e}");
+        }
+    }
+    let ice = num(&by(&all, "ice_medium")["open_loop_interval"]["median"]);
+    assert!(ice > 0.032 * 2.0, "ICe median interval {ice}");
+    // Unmodelled Coulomb friction leaves the joint-angle shift (4.19) that the robot shows.
+    let friction = sim("models/tulip.icm", "perturbation_friction");
+    for s in &friction {
+        let shift = num(&s["shift"]["knee"]).abs();
+        assert!(
+            shift > 0.5f64.to_radians(),
+            "{}: knee shift {shift}",
+            s["controller"]
+        );
+    }
+}

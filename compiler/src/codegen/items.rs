@@ -131,7 +131,8 @@ fn at(array: &str, i: u32, offset: usize) -> TokenStream {
     quote!(#array[#i])
 }
 
-fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
+/// `p.<name>`: how generated code reads parameter i.
+pub fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
     let name = ident(&plant.params[i as usize].name);
     quote!(p.#name)
 }

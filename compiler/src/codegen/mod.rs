@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use crate::ir::Model;
 
 pub use emit_expr::{block, number};
+pub use items::param_leaf;
 
 /// A generated crate: its name and files (relative path, contents).
 #[derive(Clone, Debug, PartialEq)]

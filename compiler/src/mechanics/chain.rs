@@ -210,21 +210,13 @@ pub(crate) fn chain_mechanics(g: &mut Graph, chain: &ir::Chain, n_inputs: usize)
     }
 }
 
-/// The same chain through its energies and Euler–Lagrange (an independent derivation, used to
-/// cross-check [`rnea`] and to compare derivation costs).
-pub fn chain_lagrangian(g: &mut Graph, chain: &ir::Chain) -> Mechanical {
-    let links = link_syms(g, chain);
-    let n = chain.joints.len();
-    let mut o = Ops { g };
-    // Orientation as the images of the frame axes in the base frame (columns of R_0i).
+/// Forward kinematics: for every link, its frame's origin and axes (the columns of R_0i) in the
+/// base frame, as expressions of the joint coordinates.
+fn link_frames(o: &mut Ops<'_>, chain: &ir::Chain, links: &[LinkSym]) -> Vec<(V3, [V3; 3])> {
     let one = o.g.num(1.0);
     let mut cols: [V3; 3] = [o.unit(0, one), o.unit(1, one), o.unit(2, one)];
     let mut origin = o.zero();
-    let mut w = o.zero();
-    let mut kinetic = Vec::new();
-    let mut potential = Vec::new();
-    let gravity = chain.gravity.map(|x| o.g.num(x));
-    let qs: Vec<Var> = (0..n as u32).map(Var::Coord).collect();
+    let mut frames = Vec::with_capacity(chain.joints.len());
     for (i, joint) in chain.joints.iter().enumerate() {
         if i > 0 {
             let step = o.scale(links[i - 1].length, cols[2]);
@@ -243,6 +235,61 @@ pub fn chain_lagrangian(g: &mut Graph, chain: &ir::Chain) -> Mechanical {
         let new_b = o.add(nsa, cb);
         cols[a] = new_a;
         cols[b] = new_b;
+        frames.push((origin, cols));
+    }
+    frames
+}
+
+/// The generalised forces Jᵀ F of a force F (base frame) at `point` of link `link` (link
+/// frame): τ_j = Σ_k ∂p_k/∂q_j F_k, by virtual work, in Coord symbols.
+pub fn point_force_torques(
+    g: &mut Graph,
+    chain: &ir::Chain,
+    link: usize,
+    point: [f64; 3],
+    force: [f64; 3],
+) -> Vec<Id> {
+    let links = link_syms(g, chain);
+    let mut o = Ops { g };
+    let frames = link_frames(&mut o, chain, &links);
+    let (origin, cols) = frames[link];
+    let mut p = origin;
+    for k in 0..3 {
+        let c = o.g.num(point[k]);
+        let part = o.scale(c, cols[k]);
+        p = o.add(p, part);
+    }
+    (0..chain.joints.len() as u32)
+        .map(|j| {
+            let terms: Vec<Id> = (0..3)
+                .map(|k| {
+                    let d = o.g.diff(p[k], Var::Coord(j));
+                    let f = o.g.num(force[k]);
+                    o.g.mul2(d, f)
+                })
+                .collect();
+            o.g.add(&terms)
+        })
+        .collect()
+}
+
+/// The same chain through its energies and Euler–Lagrange (an independent derivation, used to
+/// cross-check [`rnea`] and to compare derivation costs).
+pub fn chain_lagrangian(g: &mut Graph, chain: &ir::Chain) -> Mechanical {
+    let links = link_syms(g, chain);
+    let n = chain.joints.len();
+    let mut o = Ops { g };
+    let frames = link_frames(&mut o, chain, &links);
+    let mut w = o.zero();
+    let mut kinetic = Vec::new();
+    let mut potential = Vec::new();
+    let gravity = chain.gravity.map(|x| o.g.num(x));
+    let qs: Vec<Var> = (0..n as u32).map(Var::Coord).collect();
+    for (i, joint) in chain.joints.iter().enumerate() {
+        let (origin, cols) = frames[i];
+        let axis = joint.axis;
+        let q = o.g.var(Var::Coord(i as u32));
+        let (c, s) = (o.g.call(Func::Cos, q), o.g.call(Func::Sin, q));
         // Angular velocity in the link frame.
         let w_in = o.rotate(axis, c, s, w, true);
         let qd = o.g.var(Var::Vel(i as u32));

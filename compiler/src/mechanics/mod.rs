@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use crate::ir::{self, PlantKind};
 use crate::sym::{ir_leaf, Graph, Id, Values, Var};
 
-pub use chain::{chain_lagrangian, rnea};
+pub use chain::{chain_lagrangian, point_force_torques, rnea};
 pub use lagrange::euler_lagrange;
 
 /// M(q) q̈ = rhs(q, q̇, u): the second-order form of a mechanical plant, in coordinate symbols.
