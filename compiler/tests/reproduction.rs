@@ -166,3 +166,18 @@ fn tulip_perturbation_section_4_3() {
         );
     }
 }
+
+#[test]
+fn a_twelve_link_chain_is_balanced_by_generated_cc_and_ic() {
+    // Scale: the generated controller of a 12-DoF spatial chain (24 states) designs itself at
+    // start-up and recovers from a push on the last link.
+    let all = sim("models/bench/chain12.icm", "push");
+    assert_eq!(all.len(), 2);
+    for s in &all {
+        for j in 1..=12 {
+            assert!(stayed_up(s, &format!("j{j}"), 0.3), "{s}");
+        }
+    }
+    // IC acts at events only: far fewer than the 2,500 samples.
+    assert!(by(&all, "ic")["events"].as_u64().unwrap_or(u64::MAX) < 250);
+}

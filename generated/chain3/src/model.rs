@@ -1583,3 +1583,275 @@ pub mod cc_ekf {
         controller.step_array(t, y, w)
     }
 }
+/// Controller `cc`: continuous LQR with a delay predictor (CC); redesign never.
+pub mod cc {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.002;
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c.
+    pub const LQR_Q: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [22.29545454545455, 0.0, (-13.377272727272729), 0.0, 0.0, 0.0],
+        [0.0, 24.524999999999995, 0.0, 0.0, 0.0, 0.0],
+        [(-40.131818181818204), 0.0, 102.55909090909091, 0.0, 0.0, 0.0],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.0303030303030307, 0.0, (-12.121212121212123)],
+        [0.0, 4.166666666666666, 0.0],
+        [(-12.121212121212123), 0.0, 81.81818181818183],
+    ];
+    /// C of the design model.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0, 0.0, 0.0]);
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `ic`: intermittent control with a system-matched hold; redesign never.
+pub mod ic {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.002;
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c.
+    pub const LQR_Q: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 12usize;
+    /// Hold states.
+    pub const H: usize = 6usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 6usize]; 6usize] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [22.29545454545455, 0.0, (-13.377272727272729), 0.0, 0.0, 0.0],
+        [0.0, 24.524999999999995, 0.0, 0.0, 0.0, 0.0],
+        [(-40.131818181818204), 0.0, 102.55909090909091, 0.0, 0.0, 0.0],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 3usize]; 6usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.0303030303030307, 0.0, (-12.121212121212123)],
+        [0.0, 4.166666666666666, 0.0],
+        [(-12.121212121212123), 0.0, 81.81818181818183],
+    ];
+    /// C of the design model.
+    pub const C0: [[f64; 6usize]; 3usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0, 0.0, 0.0]);
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}

@@ -4,7 +4,7 @@ pub const N_STATES: usize = 12usize;
 /// Number of inputs.
 pub const N_INPUTS: usize = 6usize;
 /// Number of outputs.
-pub const N_OUTPUTS: usize = 1usize;
+pub const N_OUTPUTS: usize = 6usize;
 /// Number of parameters φ.
 pub const N_PARAMS: usize = 0usize;
 /// State names, in order.
@@ -32,7 +32,7 @@ pub const INPUT_NAMES: [&str; 6usize] = [
     "tau_j6",
 ];
 /// Output names.
-pub const OUTPUT_NAMES: [&str; 1usize] = ["j1"];
+pub const OUTPUT_NAMES: [&str; 6usize] = ["j1", "j2", "j3", "j4", "j5", "j6"];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
@@ -567,7 +567,7 @@ pub fn f(
 #[inline]
 pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUTS] {
     let _ = (x, u, p);
-    [x[0usize]]
+    [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
 }
 /// The equilibrium state x_eq.
 pub const X_EQ: [f64; N_STATES] = [
@@ -586,3 +586,497 @@ pub const X_EQ: [f64; N_STATES] = [
 ];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+/// Controller `cc`: continuous LQR with a delay predictor (CC); redesign never.
+pub mod cc {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.002;
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c.
+    pub const LQR_Q: [[f64; 12usize]; 12usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 12usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 12usize]; 12usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [
+            20.751923076923106,
+            0.0,
+            (-45.27692307692298),
+            0.0,
+            5.659615384615379,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            20.846250000000044,
+            0.0,
+            (-33.10875000000014),
+            0.0,
+            3.6787500000000293,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            (-26.411538461538537),
+            0.0,
+            124.51153846153832,
+            0.0,
+            (-33.957692307692305),
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            (-26.977500000000116),
+            0.0,
+            100.55250000000036,
+            0.0,
+            (-22.07250000000007),
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            7.546153846153932,
+            0.0,
+            (-105.64615384615392),
+            0.0,
+            86.78076923076927,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            11.036250000000125,
+            0.0,
+            (-121.39875000000048),
+            0.0,
+            111.58875000000006,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 6usize]; 12usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [2.24358974358974, 0.0, (-5.128205128205118), 0.0, 3.8461538461538383, 0.0],
+        [0.0, 2.291666666666675, 0.0, (-5.416666666666689), 0.0, 5.625000000000034],
+        [(-5.128205128205123), 0.0, 14.102564102564088, 0.0, (-14.743589743589734), 0.0],
+        [0.0, (-5.416666666666688), 0.0, 15.83333333333339, 0.0, (-25.41666666666675)],
+        [3.846153846153849, 0.0, (-14.74358974358975), 0.0, 25.64102564102565, 0.0],
+        [0.0, 5.625000000000027, 0.0, (-25.416666666666735), 0.0, 95.62500000000009],
+    ];
+    /// C of the design model.
+    pub const C0: [[f64; 12usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 12usize]; 12usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+            SAMPLE,
+            u_eq,
+        )?;
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `ic`: intermittent control with a system-matched hold; redesign never.
+pub mod ic {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.002;
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c.
+    pub const LQR_Q: [[f64; 12usize]; 12usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 6usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
+    /// Capacity of the design matrices.
+    pub const S: usize = 24usize;
+    /// Hold states.
+    pub const H: usize = 12usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 12usize]; 12usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [
+            20.751923076923106,
+            0.0,
+            (-45.27692307692298),
+            0.0,
+            5.659615384615379,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            20.846250000000044,
+            0.0,
+            (-33.10875000000014),
+            0.0,
+            3.6787500000000293,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            (-26.411538461538537),
+            0.0,
+            124.51153846153832,
+            0.0,
+            (-33.957692307692305),
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            (-26.977500000000116),
+            0.0,
+            100.55250000000036,
+            0.0,
+            (-22.07250000000007),
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            7.546153846153932,
+            0.0,
+            (-105.64615384615392),
+            0.0,
+            86.78076923076927,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            11.036250000000125,
+            0.0,
+            (-121.39875000000048),
+            0.0,
+            111.58875000000006,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 6usize]; 12usize] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [2.24358974358974, 0.0, (-5.128205128205118), 0.0, 3.8461538461538383, 0.0],
+        [0.0, 2.291666666666675, 0.0, (-5.416666666666689), 0.0, 5.625000000000034],
+        [(-5.128205128205123), 0.0, 14.102564102564088, 0.0, (-14.743589743589734), 0.0],
+        [0.0, (-5.416666666666688), 0.0, 15.83333333333339, 0.0, (-25.41666666666675)],
+        [3.846153846153849, 0.0, (-14.74358974358975), 0.0, 25.64102564102565, 0.0],
+        [0.0, 5.625000000000027, 0.0, (-25.416666666666735), 0.0, 95.62500000000009],
+    ];
+    /// C of the design model.
+    pub const C0: [[f64; 12usize]; 6usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 12usize]; 12usize] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        ic_runtime::adaptive::NoModel,
+        { super::N_STATES },
+        { super::N_STATES },
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
+    /// and assembles it; every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let problem = ic_runtime::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let u_eq = nalgebra::SVector::<
+            f64,
+            { super::N_INPUTS },
+        >::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let law = ic_runtime::adaptive::Law::designed(
+            &problem,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            SAMPLE,
+            u_eq,
+        )?;
+        let filter = ic_runtime::estimate::Filter::<
+            { super::N_STATES },
+            { super::N_OUTPUTS },
+        > {
+            x: nalgebra::SVector::from(super::X_EQ),
+            p: nalgebra::SMatrix::identity(),
+            q: nalgebra::SMatrix::zeros(),
+            r: nalgebra::SMatrix::identity(),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::None;
+        Ok(
+            ic_runtime::adaptive::Loop::new(
+                ic_runtime::adaptive::NoModel,
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::adaptive::Policy::Never,
+                None,
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
