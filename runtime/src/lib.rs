@@ -24,6 +24,7 @@ pub mod design;
 pub mod estimate;
 pub mod expm;
 pub mod math;
+pub mod protocol;
 pub mod sim;
 
 /// Why a numeric routine could not deliver its result.

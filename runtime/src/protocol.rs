@@ -1,0 +1,441 @@
+//! icc's UDP device protocol (docs/protocol.md): versioned frames with a sequence number, a
+//! timestamp and a CRC-32, encoded without allocation, and the receiver's link monitor that
+//! drops duplicated, reordered and corrupt frames, counts losses and reports a stale link.
+//!
+//! Frame (all integers and floats big-endian, network order):
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 0–1 | magic `b"IC"` |
+//! | 2 | version, [`VERSION`] |
+//! | 3 | kind ([`Kind`]) |
+//! | 4–7 | sequence number, u32, +1 per frame from each sender (wrapping) |
+//! | 8–15 | timestamp, u64 µs on the sender's clock |
+//! | 16 | channel count n ≤ [`MAX_CHANNELS`] |
+//! | 17 … 17 + 8n − 1 | n × f64 |
+//! | last 4 | CRC-32 (IEEE 802.3) of every byte before it |
+
+/// Protocol version carried in every frame.
+pub const VERSION: u8 = 1;
+/// Most channels a frame carries.
+pub const MAX_CHANNELS: usize = 32;
+/// Bytes of a frame with no channels.
+pub const OVERHEAD: usize = 17 + 4;
+/// Bytes of the largest frame.
+pub const MAX_FRAME: usize = OVERHEAD + 8 * MAX_CHANNELS;
+
+const MAGIC: [u8; 2] = *b"IC";
+
+/// What a frame carries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// Rig → controller: the measurements y.
+    Measurement = 1,
+    /// Controller → rig: the command u.
+    Command = 2,
+    /// Either side, at start: announces the channel count; no values needed.
+    Hello = 3,
+    /// Either side, at a clean stop.
+    Bye = 4,
+}
+
+impl Kind {
+    fn from_byte(b: u8) -> Option<Kind> {
+        match b {
+            1 => Some(Kind::Measurement),
+            2 => Some(Kind::Command),
+            3 => Some(Kind::Hello),
+            4 => Some(Kind::Bye),
+            _ => None,
+        }
+    }
+}
+
+/// A decoded frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    /// What it carries.
+    pub kind: Kind,
+    /// Sender's sequence number.
+    pub seq: u32,
+    /// Sender's timestamp, µs.
+    pub stamp_us: u64,
+    /// Number of valid entries in `values`.
+    pub len: usize,
+    /// The channels (entries past `len` are zero).
+    pub values: [f64; MAX_CHANNELS],
+}
+
+impl Frame {
+    /// A frame of `values` (at most [`MAX_CHANNELS`]; more is `TooManyChannels`).
+    pub fn new(kind: Kind, seq: u32, stamp_us: u64, values: &[f64]) -> Result<Frame, FrameError> {
+        if values.len() > MAX_CHANNELS {
+            return Err(FrameError::TooManyChannels);
+        }
+        let mut v = [0.0; MAX_CHANNELS];
+        v[..values.len()].copy_from_slice(values);
+        Ok(Frame {
+            kind,
+            seq,
+            stamp_us,
+            len: values.len(),
+            values: v,
+        })
+    }
+
+    /// The valid channels.
+    pub fn channels(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+
+    /// Encodes into `out`; returns the number of bytes written (`BufferTooSmall` if it does not
+    /// fit).
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, FrameError> {
+        let n = OVERHEAD + 8 * self.len;
+        if self.len > MAX_CHANNELS {
+            return Err(FrameError::TooManyChannels);
+        }
+        if out.len() < n {
+            return Err(FrameError::BufferTooSmall);
+        }
+        out[0..2].copy_from_slice(&MAGIC);
+        out[2] = VERSION;
+        out[3] = self.kind as u8;
+        out[4..8].copy_from_slice(&self.seq.to_be_bytes());
+        out[8..16].copy_from_slice(&self.stamp_us.to_be_bytes());
+        out[16] = self.len as u8;
+        for (k, v) in self.channels().iter().enumerate() {
+            out[17 + 8 * k..25 + 8 * k].copy_from_slice(&v.to_be_bytes());
+        }
+        let crc = crc32(&out[..n - 4]);
+        out[n - 4..n].copy_from_slice(&crc.to_be_bytes());
+        Ok(n)
+    }
+
+    /// Decodes one datagram; every malformed input is an error, never a panic.
+    pub fn decode(bytes: &[u8]) -> Result<Frame, FrameError> {
+        if bytes.len() < OVERHEAD {
+            return Err(FrameError::TooShort);
+        }
+        if bytes[0..2] != MAGIC {
+            return Err(FrameError::BadMagic);
+        }
+        let n = bytes[16] as usize;
+        if n > MAX_CHANNELS {
+            return Err(FrameError::TooManyChannels);
+        }
+        if bytes.len() != OVERHEAD + 8 * n {
+            return Err(FrameError::BadLength);
+        }
+        let body = bytes.len() - 4;
+        let crc = u32::from_be_bytes([
+            bytes[body],
+            bytes[body + 1],
+            bytes[body + 2],
+            bytes[body + 3],
+        ]);
+        if crc != crc32(&bytes[..body]) {
+            return Err(FrameError::BadCrc);
+        }
+        if bytes[2] != VERSION {
+            return Err(FrameError::BadVersion);
+        }
+        let kind = Kind::from_byte(bytes[3]).ok_or(FrameError::BadKind)?;
+        let mut word = [0u8; 8];
+        word.copy_from_slice(&bytes[8..16]);
+        let stamp_us = u64::from_be_bytes(word);
+        let seq = u32::from_be_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
+        let mut values = [0.0; MAX_CHANNELS];
+        for (k, v) in values.iter_mut().enumerate().take(n) {
+            word.copy_from_slice(&bytes[17 + 8 * k..25 + 8 * k]);
+            *v = f64::from_be_bytes(word);
+        }
+        Ok(Frame {
+            kind,
+            seq,
+            stamp_us,
+            len: n,
+            values,
+        })
+    }
+}
+
+/// Why a datagram is not a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameError {
+    /// Shorter than the smallest frame.
+    TooShort,
+    /// Not an icc frame.
+    BadMagic,
+    /// A protocol version this runtime does not speak.
+    BadVersion,
+    /// An unknown kind byte.
+    BadKind,
+    /// More than [`MAX_CHANNELS`] channels.
+    TooManyChannels,
+    /// The length does not match the channel count.
+    BadLength,
+    /// The checksum does not match: corrupted in transit.
+    BadCrc,
+    /// The output buffer is too small.
+    BufferTooSmall,
+}
+
+const CRC_TABLE: [u32; 256] = {
+    let mut table = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+            k += 1;
+        }
+        table[i] = c;
+        i += 1;
+    }
+    table
+};
+
+/// CRC-32 (IEEE 802.3, reflected, as in zlib and Ethernet).
+pub fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = 0xFFFF_FFFFu32;
+    for &b in bytes {
+        c = CRC_TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8);
+    }
+    !c
+}
+
+/// What the monitor made of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Newer than anything seen: use it.
+    Fresh,
+    /// A frame already seen (same sequence number): dropped.
+    Duplicate,
+    /// Older than the newest seen (arrived out of order): dropped.
+    Late,
+    /// The sender restarted (a `Hello` frame, or its sequence jumped back by more than the
+    /// reorder window): accepted as fresh, and the count restarts.
+    Restarted,
+}
+
+/// Counters a link keeps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    /// Frames accepted.
+    pub fresh: u64,
+    /// Frames never seen (gaps in the sequence).
+    pub lost: u64,
+    /// Duplicates dropped.
+    pub duplicated: u64,
+    /// Late (reordered) frames dropped.
+    pub late: u64,
+    /// Datagrams that failed to decode (corrupt, truncated, foreign).
+    pub corrupt: u64,
+    /// Sender restarts seen.
+    pub restarts: u64,
+}
+
+/// The receiving side of a link: which frames to use, and whether the data is stale.
+#[derive(Clone, Copy, Debug)]
+pub struct LinkMonitor {
+    newest: Option<u32>,
+    last_fresh_us: Option<u64>,
+    /// A frame older than the newest by more than this many sequence numbers means the sender
+    /// restarted, not reordering.
+    pub reorder_window: u32,
+    /// Data older than this (µs on the receiver's clock) is stale: apply the safe output.
+    pub watchdog_us: u64,
+    /// The counters.
+    pub stats: LinkStats,
+}
+
+impl LinkMonitor {
+    /// A monitor with a watchdog of `watchdog_us` µs and a reorder window of 64 frames.
+    pub fn new(watchdog_us: u64) -> LinkMonitor {
+        LinkMonitor {
+            newest: None,
+            last_fresh_us: None,
+            reorder_window: 64,
+            watchdog_us,
+            stats: LinkStats::default(),
+        }
+    }
+
+    /// Judges a decoded frame received at `now_us` (receiver's clock).
+    pub fn accept(&mut self, frame: &Frame, now_us: u64) -> Verdict {
+        let verdict = match self.newest {
+            _ if frame.kind == Kind::Hello && self.newest.is_some() => Verdict::Restarted,
+            None => Verdict::Fresh,
+            Some(newest) => {
+                // Sequence arithmetic modulo 2³²: ahead when the forward distance is below 2³¹.
+                let ahead = frame.seq.wrapping_sub(newest);
+                if ahead == 0 {
+                    Verdict::Duplicate
+                } else if ahead < 1 << 31 {
+                    self.stats.lost += u64::from(ahead - 1);
+                    Verdict::Fresh
+                } else if newest.wrapping_sub(frame.seq) <= self.reorder_window {
+                    Verdict::Late
+                } else {
+                    Verdict::Restarted
+                }
+            }
+        };
+        match verdict {
+            Verdict::Fresh | Verdict::Restarted => {
+                if verdict == Verdict::Restarted {
+                    self.stats.restarts += 1;
+                }
+                self.stats.fresh += 1;
+                self.newest = Some(frame.seq);
+                self.last_fresh_us = Some(now_us);
+            }
+            Verdict::Duplicate => self.stats.duplicated += 1,
+            Verdict::Late => self.stats.late += 1,
+        }
+        verdict
+    }
+
+    /// Counts a datagram that did not decode.
+    pub fn corrupt(&mut self) {
+        self.stats.corrupt += 1;
+    }
+
+    /// Whether the newest accepted data is older than the watchdog (or there is none yet).
+    pub fn stale(&self, now_us: u64) -> bool {
+        self.last_fresh_us
+            .is_none_or(|t| now_us.saturating_sub(t) > self.watchdog_us)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(seq: u32) -> Frame {
+        Frame::new(
+            Kind::Measurement,
+            seq,
+            1_000 * u64::from(seq),
+            &[0.1, -2.5, 3e-9],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn round_trip_and_the_crc_check_value() {
+        // The standard check value of CRC-32/IEEE.
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+        let f = frame(7);
+        let mut buf = [0u8; MAX_FRAME];
+        let n = f.encode(&mut buf).unwrap();
+        assert_eq!(n, OVERHEAD + 24);
+        assert_eq!(Frame::decode(&buf[..n]), Ok(f));
+        let big = Frame::new(Kind::Command, u32::MAX, u64::MAX, &[1.0; MAX_CHANNELS]).unwrap();
+        let n = big.encode(&mut buf).unwrap();
+        assert_eq!(n, MAX_FRAME);
+        assert_eq!(Frame::decode(&buf[..n]), Ok(big));
+        assert_eq!(
+            Frame::new(Kind::Command, 0, 0, &[0.0; MAX_CHANNELS + 1]),
+            Err(FrameError::TooManyChannels)
+        );
+        assert_eq!(f.encode(&mut buf[..10]), Err(FrameError::BufferTooSmall));
+    }
+
+    #[test]
+    fn every_single_bit_flip_and_truncation_is_rejected() {
+        let mut buf = [0u8; MAX_FRAME];
+        let n = frame(42).encode(&mut buf).unwrap();
+        for byte in 0..n {
+            for bit in 0..8 {
+                let mut bad = buf;
+                bad[byte] ^= 1 << bit;
+                assert!(
+                    Frame::decode(&bad[..n]).is_err(),
+                    "flip {byte}:{bit} accepted"
+                );
+            }
+        }
+        for len in 0..n {
+            assert!(
+                Frame::decode(&buf[..len]).is_err(),
+                "truncated to {len} accepted"
+            );
+        }
+        assert!(Frame::decode(&[0xFF; MAX_FRAME + 100]).is_err());
+    }
+
+    #[test]
+    fn the_monitor_drops_duplicates_and_late_frames_and_counts_losses() {
+        let mut m = LinkMonitor::new(100_000);
+        assert!(m.stale(0), "no data yet");
+        assert_eq!(m.accept(&frame(1), 1_000), Verdict::Fresh);
+        assert_eq!(m.accept(&frame(1), 1_100), Verdict::Duplicate);
+        assert_eq!(m.accept(&frame(4), 2_000), Verdict::Fresh); // 2 and 3 lost so far
+        assert_eq!(m.accept(&frame(3), 2_100), Verdict::Late); // 3 arrives late: dropped
+        assert_eq!(m.accept(&frame(5), 3_000), Verdict::Fresh);
+        assert_eq!(
+            m.stats,
+            LinkStats {
+                fresh: 3,
+                lost: 2,
+                duplicated: 1,
+                late: 1,
+                corrupt: 0,
+                restarts: 0
+            }
+        );
+        assert!(!m.stale(3_000 + 100_000));
+        assert!(m.stale(3_000 + 100_001), "a 100 ms watchdog");
+        // A sender restarting from sequence 0 a few frames in looks like reordering unless it
+        // says Hello; far into a run, the jump back is a restart by itself.
+        assert_eq!(m.accept(&frame(0), 4_000), Verdict::Late);
+        let hello = Frame::new(Kind::Hello, 0, 0, &[]).unwrap();
+        assert_eq!(m.accept(&hello, 5_000), Verdict::Restarted);
+        assert_eq!(m.accept(&frame(1), 6_000), Verdict::Fresh);
+        assert_eq!(m.accept(&frame(1000), 7_000), Verdict::Fresh);
+        assert_eq!(m.accept(&frame(3), 8_000), Verdict::Restarted);
+        assert_eq!(m.stats.restarts, 2);
+        // Wrapping sequence numbers are in order.
+        let mut w = LinkMonitor::new(1);
+        assert_eq!(w.accept(&frame(u32::MAX), 0), Verdict::Fresh);
+        assert_eq!(w.accept(&frame(0), 1), Verdict::Fresh);
+        assert_eq!(w.stats.lost, 0);
+    }
+
+    #[test]
+    fn random_datagrams_never_panic_and_rarely_pass() {
+        let mut seed = 0x1234_5678_9ABC_DEF0u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as u32
+        };
+        let mut passed = 0;
+        for _ in 0..100_000 {
+            let len = (next() as usize) % (MAX_FRAME + 8);
+            let mut buf = [0u8; MAX_FRAME + 8];
+            for b in buf.iter_mut().take(len) {
+                *b = next() as u8;
+            }
+            // Half the time, a valid header so that the CRC is what has to catch it.
+            if len >= OVERHEAD && next() % 2 == 0 {
+                buf[0..2].copy_from_slice(&MAGIC);
+                buf[2] = VERSION;
+                buf[3] = 1;
+                buf[16] = ((len - OVERHEAD) / 8) as u8;
+            }
+            if Frame::decode(&buf[..len]).is_ok() {
+                passed += 1;
+            }
+        }
+        assert_eq!(passed, 0, "random bytes decoded as frames");
+    }
+}
