@@ -226,11 +226,33 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         _ => Vec::new(),
     };
     let n_pulls = pull_terms.len();
+    // Joint limits as stiff end stops (1000 N·m/rad, damped while pressing in): the TUlip knee is
+    // "locked via software while allowing small rotations" (§4.4.2); the controller is not told.
+    let stops: Vec<TokenStream> = match &p.kind {
+        ir::PlantKind::Chain(chain) => chain
+            .joints
+            .iter()
+            .enumerate()
+            .filter_map(|(i, j)| {
+                let (lo, hi) = j.limit?;
+                let (lo, hi) = (number(lo), number(hi));
+                Some(quote! {
+                    if x[#i] > #hi {
+                        tau[#i] -= 1000.0 * (x[#i] - #hi) + 50.0 * x[#k + #i].max(0.0);
+                    } else if x[#i] < #lo {
+                        tau[#i] += 1000.0 * (#lo - x[#i]) - 50.0 * x[#k + #i].min(0.0);
+                    }
+                })
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
     let pull_windows = sc.pulls.iter().enumerate().map(|(n_pull, pl)| {
         let (from, to) = (number(pl.from), number(pl.from + pl.duration));
         quote!(pulls[#n_pull].set(t >= #from && t < #to);)
     });
-    let f_call = if (sc.friction.is_empty() && pull_terms.is_empty()) || k == 0 {
+    let f_call = if (sc.friction.is_empty() && pull_terms.is_empty() && stops.is_empty()) || k == 0
+    {
         f_plain
     } else {
         let terms = sc.friction.iter().map(|&(i, v)| {
@@ -242,6 +264,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
             let mut tau = [0.0; #k];
             #(#terms)*
             #(#pull_terms)*
+            #(#stops)*
             let m = g::mass_matrix(x, u, p);
             let mm = nalgebra::SMatrix::<f64, #k, #k>::from_fn(|i, j| m[i][j]);
             if let Some(acc) = mm.lu().solve(&nalgebra::SVector::<f64, #k>::from(tau)) {
