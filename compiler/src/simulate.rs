@@ -924,7 +924,148 @@ pub fn plot(
             .map_err(|e| format!("{}: {e}", png.display()))?;
         written.push(png);
     }
+    // Box plots of |y − w| per output over each named window, one box per controller and
+    // window (the steady-state error distributions of Figs. 4.17–4.19).
+    if !sc.windows.is_empty() {
+        for o in &p.outputs {
+            let mut boxes = Vec::new();
+            for (ci, tr) in traces {
+                let (t, y, r) = (
+                    tr.col("t").unwrap_or_default(),
+                    tr.col(&format!("y.{o}")).unwrap_or_default(),
+                    tr.col(&format!("ref.{o}")).unwrap_or_default(),
+                );
+                for w in &sc.windows {
+                    let e: Vec<f64> = (0..t.len())
+                        .filter(|&i| t[i] >= w.from && t[i] < w.to)
+                        .map(|i| (y[i] - r[i]).abs())
+                        .filter(|v| v.is_finite())
+                        .collect();
+                    if let Some(q) = Spread::of(e) {
+                        boxes.push((format!("{} {}", model.controllers[*ci].name, w.name), q));
+                    }
+                }
+            }
+            if boxes.is_empty() {
+                continue;
+            }
+            let chart = BoxChart {
+                title: format!("{} — |{o} − reference| per window", sc.name),
+                boxes: &boxes,
+            };
+            let svg = out.join(format!("box_{o}.svg"));
+            chart
+                .draw(SVGBackend::new(&svg, (900, 420)).into_drawing_area())
+                .map_err(|e| format!("{}: {e}", svg.display()))?;
+            written.push(svg);
+            let png = out.join(format!("box_{o}.png"));
+            chart
+                .draw(BitMapBackend::new(&png, (900, 420)).into_drawing_area())
+                .map_err(|e| format!("{}: {e}", png.display()))?;
+            written.push(png);
+        }
+    }
     Ok(written)
+}
+
+/// Minimum, quartiles and maximum of a sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Spread {
+    min: f64,
+    q1: f64,
+    median: f64,
+    q3: f64,
+    max: f64,
+}
+
+impl Spread {
+    /// Of a non-empty sample (linear interpolation between order statistics).
+    fn of(mut v: Vec<f64>) -> Option<Spread> {
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| {
+            let x = p * (v.len() - 1) as f64;
+            let (i, f) = (x.floor() as usize, x.fract());
+            v[i] + f * (v[(i + 1).min(v.len() - 1)] - v[i])
+        };
+        Some(Spread {
+            min: v[0],
+            q1: at(0.25),
+            median: at(0.5),
+            q3: at(0.75),
+            max: v[v.len() - 1],
+        })
+    }
+}
+
+/// Box plots side by side: box from Q1 to Q3, a line at the median, whiskers to min and max.
+struct BoxChart<'a> {
+    title: String,
+    boxes: &'a [(String, Spread)],
+}
+
+impl BoxChart<'_> {
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        use plotters::prelude::*;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        let top = self
+            .boxes
+            .iter()
+            .map(|b| b.1.max)
+            .fold(0.0f64, f64::max)
+            .max(1e-12)
+            * 1.05;
+        let n = self.boxes.len();
+        let labels: Vec<String> = self.boxes.iter().map(|b| b.0.clone()).collect();
+        let mut chart = ChartBuilder::on(&root)
+            .caption(&self.title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..top * 1.08)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_label_formatter(&|_| String::new())
+            .draw()
+            .map_err(err)?;
+        // Each box's name above it.
+        chart
+            .draw_series(labels.iter().enumerate().map(|(k, l)| {
+                Text::new(
+                    l.clone(),
+                    (k as f64 - 0.45, top * 1.06),
+                    ("sans-serif", 12).into_font(),
+                )
+            }))
+            .map_err(err)?;
+        let blue = RGBColor(0, 114, 178);
+        for (k, (_, q)) in self.boxes.iter().enumerate() {
+            let (l, c, r) = (k as f64 - 0.25, k as f64, k as f64 + 0.25);
+            chart
+                .draw_series([
+                    Rectangle::new([(l, q.q1), (r, q.q3)], blue.mix(0.3).filled()),
+                    Rectangle::new([(l, q.q1), (r, q.q3)], blue.stroke_width(1)),
+                ])
+                .map_err(err)?;
+            chart
+                .draw_series([
+                    PathElement::new(vec![(l, q.median), (r, q.median)], BLACK.stroke_width(2)),
+                    PathElement::new(vec![(c, q.q3), (c, q.max)], BLACK.stroke_width(1)),
+                    PathElement::new(vec![(c, q.q1), (c, q.min)], BLACK.stroke_width(1)),
+                ])
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+        Ok(())
+    }
 }
 
 /// One figure: every controller's trace of the given columns over the scenario.
@@ -1030,5 +1171,24 @@ impl Figure<'_> {
             .map_err(err)?;
         root.present().map_err(err)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Spread;
+
+    #[test]
+    fn quartiles_of_a_known_sample() {
+        // 1..=9: median 5, quartiles at positions 2 and 6 of 0..8, i.e. 3 and 7.
+        let q = Spread::of((1..=9).map(f64::from).collect()).unwrap();
+        assert_eq!(
+            (q.min, q.q1, q.median, q.q3, q.max),
+            (1.0, 3.0, 5.0, 7.0, 9.0)
+        );
+        // Interpolated: 1, 2, 3, 4 → Q1 = 1.75, median 2.5, Q3 = 3.25.
+        let q = Spread::of(vec![4.0, 1.0, 3.0, 2.0]).unwrap();
+        assert_eq!((q.q1, q.median, q.q3), (1.75, 2.5, 3.25));
+        assert!(Spread::of(Vec::new()).is_none());
     }
 }
