@@ -522,8 +522,12 @@ pub fn build_runner(
         ));
     }
     let exe = format!("{package}{}", std::env::consts::EXE_SUFFIX);
+    // Copy, then rename into place: another icc may be running the previous copy (overwriting
+    // a running executable fails with "text file busy"; replacing its directory entry does not).
     let binary = runner.join(&exe);
-    std::fs::copy(target.join("release").join(&exe), &binary)
+    let staging = runner.join(format!("{exe}.{}", std::process::id()));
+    std::fs::copy(target.join("release").join(&exe), &staging)
+        .and_then(|_| std::fs::rename(&staging, &binary))
         .map_err(|e| format!("cannot copy the runner: {e}"))?;
     Ok(binary)
 }
