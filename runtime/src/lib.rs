@@ -26,6 +26,8 @@ pub mod expm;
 pub mod math;
 pub mod protocol;
 pub mod sim;
+#[cfg(feature = "std")]
+pub mod udp;
 
 /// Why a numeric routine could not deliver its result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
