@@ -66,3 +66,29 @@ fn a_bad_argument_is_an_error_not_a_panic() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown argument"));
 }
+
+#[test]
+fn the_chain_cost_figure_is_written_as_svg_and_png() {
+    let dir = std::env::temp_dir().join(format!("icc-bench-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let svg = dir.join("cost.svg");
+    let out = run(&[
+        "--quick",
+        "--json",
+        "--filter",
+        "chain",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for file in ["cost.svg", "cost.png"] {
+        let len = std::fs::metadata(dir.join(file))
+            .map(|m| m.len())
+            .unwrap_or(0);
+        assert!(len > 1000, "{file}: {len} bytes");
+    }
+}

@@ -7,7 +7,7 @@ use std::sync::Once;
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Registers the embedded font as plotters' `sans-serif` (once per process).
-pub fn register_fonts() {
+fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         for style in [
@@ -19,4 +19,33 @@ pub fn register_fonts() {
             let _ = plotters::style::register_font("sans-serif", style, FONT);
         }
     });
+}
+
+/// A figure that draws itself on any plotters backend (so SVG and PNG share one drawing).
+pub trait Draw {
+    /// Draws on `root`.
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String>;
+}
+
+/// Writes `figure` as `<stem>.svg` and `<stem>.png` in `out`; returns both paths.
+pub fn save(
+    figure: &impl Draw,
+    out: &std::path::Path,
+    stem: &str,
+    size: (u32, u32),
+) -> Result<[std::path::PathBuf; 2], String> {
+    use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend};
+    register_fonts();
+    let svg = out.join(format!("{stem}.svg"));
+    figure
+        .draw(SVGBackend::new(&svg, size).into_drawing_area())
+        .map_err(|e| format!("{}: {e}", svg.display()))?;
+    let png = out.join(format!("{stem}.png"));
+    figure
+        .draw(BitMapBackend::new(&png, size).into_drawing_area())
+        .map_err(|e| format!("{}: {e}", png.display()))?;
+    Ok([svg, png])
 }

@@ -846,7 +846,6 @@ pub fn plot(
     traces: &[(usize, Trace)],
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
-    use plotters::prelude::*;
     let p = &model.plants[model.controllers[sc.controllers[0]].plant];
     let mut figures: Vec<(String, Vec<(String, String)>)> = Vec::new(); // (file stem, [(label, column)])
     for o in &p.outputs {
@@ -890,7 +889,6 @@ pub fn plot(
         "open_loop_interval".into(),
         vec![("".into(), "open_loop_interval".into())],
     ));
-    crate::plotting::register_fonts();
     let mut written = Vec::new();
     for (stem, series) in figures {
         let mut lo = f64::INFINITY;
@@ -917,16 +915,7 @@ pub fn plot(
             model,
             event_marks: stem.starts_with("output_"),
         };
-        let svg = out.join(format!("{stem}.svg"));
-        figure
-            .draw(SVGBackend::new(&svg, (900, 420)).into_drawing_area())
-            .map_err(|e| format!("{}: {e}", svg.display()))?;
-        written.push(svg);
-        let png = out.join(format!("{stem}.png"));
-        figure
-            .draw(BitMapBackend::new(&png, (900, 420)).into_drawing_area())
-            .map_err(|e| format!("{}: {e}", png.display()))?;
-        written.push(png);
+        written.extend(crate::plotting::save(&figure, out, &stem, (900, 420))?);
     }
     // Box plots of |y − w| per output over each named window, one box per controller and
     // window (the steady-state error distributions of Figs. 4.17–4.19).
@@ -957,16 +946,12 @@ pub fn plot(
                 title: format!("{} — |{o} − reference| per window", sc.name),
                 boxes: &boxes,
             };
-            let svg = out.join(format!("box_{o}.svg"));
-            chart
-                .draw(SVGBackend::new(&svg, (900, 420)).into_drawing_area())
-                .map_err(|e| format!("{}: {e}", svg.display()))?;
-            written.push(svg);
-            let png = out.join(format!("box_{o}.png"));
-            chart
-                .draw(BitMapBackend::new(&png, (900, 420)).into_drawing_area())
-                .map_err(|e| format!("{}: {e}", png.display()))?;
-            written.push(png);
+            written.extend(crate::plotting::save(
+                &chart,
+                out,
+                &format!("box_{o}"),
+                (900, 420),
+            )?);
         }
     }
     Ok(written)
@@ -1010,7 +995,7 @@ struct BoxChart<'a> {
     boxes: &'a [(String, Spread)],
 }
 
-impl BoxChart<'_> {
+impl crate::plotting::Draw for BoxChart<'_> {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
@@ -1084,8 +1069,7 @@ struct Figure<'a> {
     event_marks: bool,
 }
 
-impl Figure<'_> {
-    /// Draws on any plotters backend (the SVG and the PNG share this).
+impl crate::plotting::Draw for Figure<'_> {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,

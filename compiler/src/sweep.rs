@@ -334,7 +334,6 @@ fn figures(
     rows: &[Row],
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
-    use plotters::prelude::*;
     let p = &model.plants[model.controllers[sc.controllers[0]].plant];
     let Some(output) = p.outputs.first() else {
         return Ok(Vec::new());
@@ -342,12 +341,11 @@ fn figures(
     if axes.is_empty() || axes.len() > 2 || rows.is_empty() {
         return Ok(Vec::new());
     }
-    crate::plotting::register_fonts();
     let mut written = Vec::new();
     let value = |s: &serde_json::Value| s["rms"][output].as_f64().unwrap_or(f64::NAN);
     for (k, &ci) in sc.controllers.iter().enumerate() {
         let name = &model.controllers[ci].name;
-        let path = out.join(format!("sweep_rms_{output}_{name}.svg"));
+        let stem = format!("sweep_rms_{output}_{name}");
         let cells: Vec<(Vec<f64>, f64)> = rows
             .iter()
             .map(|(_, v, s)| (v.clone(), s.get(k).map_or(f64::NAN, value)))
@@ -383,15 +381,7 @@ fn figures(
             cells: &cells,
             range: (lo, hi),
         };
-        cells
-            .draw(SVGBackend::new(&path, (720, 480)).into_drawing_area())
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        let png = path.with_extension("png");
-        cells
-            .draw(BitMapBackend::new(&png, (720, 480)).into_drawing_area())
-            .map_err(|e| format!("{}: {e}", png.display()))?;
-        written.push(path);
-        written.push(png);
+        written.extend(crate::plotting::save(&cells, out, &stem, (720, 480))?);
     }
     Ok(written)
 }
@@ -405,8 +395,8 @@ struct Cells<'a> {
     range: (f64, f64),
 }
 
-impl Cells<'_> {
-    /// A curve (one axis) or a heatmap (two axes) on any plotters backend.
+/// A curve (one axis) or a heatmap (two axes).
+impl crate::plotting::Draw for Cells<'_> {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
