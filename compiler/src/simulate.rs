@@ -621,6 +621,14 @@ impl Trace {
         Ok(Trace { columns, rows })
     }
 
+    /// An output's true value and its reference, `y.<o>` and `ref.<o>` (empty if absent).
+    pub fn output(&self, o: &str) -> (Vec<f64>, Vec<f64>) {
+        (
+            self.col(&format!("y.{o}")).unwrap_or_default(),
+            self.col(&format!("ref.{o}")).unwrap_or_default(),
+        )
+    }
+
     /// A column by name.
     pub fn col(&self, name: &str) -> Option<Vec<f64>> {
         let i = self.columns.iter().position(|c| c == name)?;
@@ -667,16 +675,19 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
             .collect()
     };
     let all: Vec<usize> = (0..t.len()).collect();
+    // Each output's (name, y, reference), read from the trace once.
+    let outputs: Vec<(&String, Vec<f64>, Vec<f64>)> = p
+        .outputs
+        .iter()
+        .map(|o| {
+            let (y, r) = trace.output(o);
+            (o, y, r)
+        })
+        .collect();
     let output_rms = |idx: &[usize]| -> serde_json::Map<String, serde_json::Value> {
-        p.outputs
+        outputs
             .iter()
-            .map(|o| {
-                let (y, r) = (
-                    trace.col(&format!("y.{o}")).unwrap_or_default(),
-                    trace.col(&format!("ref.{o}")).unwrap_or_default(),
-                );
-                (o.clone(), json!(rms(idx.iter().map(|&i| y[i] - r[i]))))
-            })
+            .map(|(o, y, r)| (o.to_string(), json!(rms(idx.iter().map(|&i| y[i] - r[i])))))
             .collect()
     };
     let param_rms = |idx: &[usize]| -> serde_json::Map<String, serde_json::Value> {
@@ -699,20 +710,16 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
     // Per output over a window: the mean (4.18), and the mean and variance of |y − w| ((4.20),
     // (4.21)), the thesis' steady-state measures for the TUlip experiments.
     let output_stats = |idx: &[usize]| -> serde_json::Map<String, serde_json::Value> {
-        p.outputs
+        outputs
             .iter()
-            .map(|o| {
-                let (y, r) = (
-                    trace.col(&format!("y.{o}")).unwrap_or_default(),
-                    trace.col(&format!("ref.{o}")).unwrap_or_default(),
-                );
+            .map(|(o, y, r)| {
                 let m = idx.len() as f64;
                 let mean = idx.iter().map(|&i| y[i]).sum::<f64>() / m;
                 let e: Vec<f64> = idx.iter().map(|&i| (y[i] - r[i]).abs()).collect();
                 let e_w = e.iter().sum::<f64>() / m;
                 let var = e.iter().map(|v| (v - e_w) * (v - e_w)).sum::<f64>() / (m - 1.0);
                 (
-                    o.clone(),
+                    o.to_string(),
                     json!({"mean": mean, "mean_abs_error": e_w, "var_abs_error": var}),
                 )
             })
@@ -765,23 +772,18 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         })
         .sum();
     let ns = trace.col("compute_ns").unwrap_or_default();
-    let max_abs_error: serde_json::Map<String, serde_json::Value> = p
-        .outputs
+    let max_abs_error: serde_json::Map<String, serde_json::Value> = outputs
         .iter()
-        .map(|o| {
-            let (y, r) = (
-                trace.col(&format!("y.{o}")).unwrap_or_default(),
-                trace.col(&format!("ref.{o}")).unwrap_or_default(),
-            );
+        .map(|(o, y, r)| {
             let m = y
                 .iter()
-                .zip(&r)
+                .zip(r)
                 .map(|(a, b)| (a - b).abs())
                 .fold(
                     0.0f64,
                     |m, e| if e.is_nan() { f64::INFINITY } else { m.max(e) },
                 );
-            (o.clone(), json!(m))
+            (o.to_string(), json!(m))
         })
         .collect();
     // After the start and after each scheduled change: how long each estimate takes to come
@@ -834,7 +836,7 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         },
         "control_energy": energy,
         "compute_ns_per_step": {"median": median(ns.clone()), "max": ns.iter().copied().fold(0.0, f64::max)},
-        "non_finite": t.is_empty() || p.outputs.iter().any(|o| trace.col(&format!("y.{o}")).unwrap_or_default().iter().any(|v| !v.is_finite())),
+        "non_finite": t.is_empty() || outputs.iter().any(|(_, y, _)| y.iter().any(|v| !v.is_finite())),
     })
 }
 
@@ -923,11 +925,8 @@ pub fn plot(
         for o in &p.outputs {
             let mut boxes = Vec::new();
             for (ci, tr) in traces {
-                let (t, y, r) = (
-                    tr.col("t").unwrap_or_default(),
-                    tr.col(&format!("y.{o}")).unwrap_or_default(),
-                    tr.col(&format!("ref.{o}")).unwrap_or_default(),
-                );
+                let t = tr.col("t").unwrap_or_default();
+                let (y, r) = tr.output(o);
                 for w in &sc.windows {
                     let e: Vec<f64> = (0..t.len())
                         .filter(|&i| t[i] >= w.from && t[i] < w.to)

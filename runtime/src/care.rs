@@ -59,7 +59,9 @@ pub fn lyapunov<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
 }
 
 /// The direct method: the n(n+1)/2 equations of the symmetric solution solved by LU with
-/// partial pivoting. The same factorisation also solves Fᵀ Y + Y F + I = 0, and F is Hurwitz
+/// partial pivoting, on arrays sized to the unknowns (not [`Mat::solve`]: a `Mat` large enough
+/// for 21 unknowns makes every copy and whole-capacity row operation 2–4× larger than the
+/// system, and measured 40 % slower in the warm-started CARE at events). The same factorisation also solves Fᵀ Y + Y F + I = 0, and F is Hurwitz
 /// exactly when that Y is positive definite (Lyapunov's theorem), which certifies the result.
 pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
     let n = f.rows();

@@ -3,7 +3,7 @@
 
 use crate::care::{care, care_warm, Riccati};
 use crate::dense::Mat;
-use crate::expm::{expm, gramian};
+use crate::expm::{expm, gramian_and_exp};
 use crate::{Error, Result};
 
 /// Which generalised hold.
@@ -169,13 +169,20 @@ pub fn tapping<const S: usize>(
     axu.set_block(n, n, &a_h)?;
     let mut pxu = Mat::<S>::zeros(n + nh, n + nh)?;
     pxu.set_block(0, 0, &lqr.p)?;
-    let e = expm(&axu.scale(horizon))?;
-    let mut jxx = e.transpose().mul(&pxu)?.mul(&e)?;
-    if full {
+    // J_xx = e^{A_xuᵀτ} P_xu e^{A_xu τ} (+ the running cost's gramian for (3.41)); the full cost's
+    // block exponential already contains e^{A_xu τ}.
+    let (running, e) = if full {
         let mut qx = Mat::<S>::zeros(n + nh, n + nh)?;
         qx.set_block(0, 0, q)?;
         qx.set_block(n, n, &out.transpose().mul(r)?.mul(&out)?)?;
-        jxx = jxx.add(&gramian(&axu, &qx, horizon)?)?;
+        let (g, e) = gramian_and_exp(&axu, &qx, horizon)?;
+        (Some(g), e)
+    } else {
+        (None, expm(&axu.scale(horizon))?)
+    };
+    let mut jxx = e.transpose().mul(&pxu)?.mul(&e)?;
+    if let Some(g) = running {
+        jxx = jxx.add(&g)?;
     }
     let juu = jxx.block(n, n, nh, nh)?;
     let jux = jxx.block(n, 0, nh, n)?;

@@ -146,6 +146,12 @@ pub fn zoh<const S: usize>(a: &Mat<S>, b: &Mat<S>, h: f64) -> Result<(Mat<S>, Ma
 /// ∫₀ᵀ e^{Fᵀs} Q e^{Fs} ds by Van Loan's block exponential: with
 /// G = exp([[−Fᵀ, Q], [0, F]]·T), the integral is G₂₂ᵀ G₁₂.
 pub fn gramian<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result<Mat<S>> {
+    Ok(gramian_and_exp(f, q, t)?.0)
+}
+
+/// [`gramian`] and e^{FT} together: the block exponential's G₂₂ is e^{FT}, so a caller that
+/// needs both computes one exponential, not two.
+pub fn gramian_and_exp<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result<(Mat<S>, Mat<S>)> {
     let n = f.rows();
     let mut big = Mat::<S>::zeros(2 * n, 2 * n)?;
     big.set_block(0, 0, &f.transpose().scale(-t))?;
@@ -154,7 +160,7 @@ pub fn gramian<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result<Mat<S>>
     let g = expm(&big)?;
     let g12 = g.block(0, n, n, n)?;
     let g22 = g.block(n, n, n, n)?;
-    Ok(g22.transpose().mul(&g12)?.symmetrize())
+    Ok((g22.transpose().mul(&g12)?.symmetrize(), g22))
 }
 
 #[cfg(test)]
