@@ -23,8 +23,12 @@ pub mod dense;
 pub mod design;
 pub mod estimate;
 pub mod expm;
+#[cfg(feature = "std")]
+pub mod link;
 pub mod math;
 pub mod protocol;
+#[cfg(feature = "std")]
+pub mod quarc;
 pub mod sim;
 #[cfg(feature = "std")]
 pub mod udp;

@@ -7,7 +7,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use ic_runtime::backend::Backend;
-use ic_runtime::udp::{serve, Endpoint, Faults, LoopStats, UdpBackend};
+use ic_runtime::link::{serve, Faults, LinkBackend, LoopStats};
+use ic_runtime::udp::{Endpoint, UdpLink};
 use icc_gen_rotpen as g;
 
 /// Wraps the rig to record the largest |α| the real plant reaches.
@@ -62,12 +63,16 @@ fn hil(seconds: f64, to_plant: Faults, to_controller: Faults) -> Outcome {
             rig,
             max_alpha: watched,
         };
-        serve(&mut plant, &mut plant_link, sample, [0.0])
+        serve(&mut plant, UdpLink::plant(plant_link), sample, [0.0]).0
     });
     let mut link = Endpoint::bind("127.0.0.1:0", Some(plant_addr), watchdog).expect("bind");
     link.set_faults(to_plant);
-    let mut backend: UdpBackend<1, 2> =
-        UdpBackend::new(link, sample, Duration::from_secs_f64(seconds), [0.0]);
+    let mut backend: LinkBackend<UdpLink, 1, 2> = LinkBackend::new(
+        UdpLink::controller(link),
+        sample,
+        Duration::from_secs_f64(seconds),
+        [0.0],
+    );
     let mut ctrl = g::rt_smh_ekf::new().expect("designs");
     ctrl.filter.x[1] = 3f64.to_radians();
     ic_runtime::backend::run(&mut ctrl, &mut backend, |_| [0.0, 0.0]);

@@ -1,0 +1,655 @@
+//! The Quanser QUARC stream (`std` feature): a QUARC model on the rig's target holds a Stream
+//! Server block (URI `tcpip://0.0.0.0:PORT`); a third-party client connects over TCP and each
+//! sample both sides write one packed vector of f64 (big-endian by default, the block's byte-order
+//! setting). The stream has no header, sequence number or checksum: a sample is the next
+//! `8·n` bytes. [`QuarcClient`] is the controller's end, with a channel [`Layout`] mapping the
+//! model's signal vectors to the controller's outputs and inputs (index, scale and offset per
+//! channel, e.g. encoder counts to radians); [`QuarcServer`] is the plant's end, the part of a
+//! QUARC model icc's plant server emulates.
+//!
+//! What the link can and cannot tell (docs/hardware.md): TCP delivers bytes intact and in order,
+//! so there is no corruption, duplication or reordering to detect; a sample that does not come
+//! is noticed only by its absence, and a peer that goes away by the connection closing. Samples
+//! that are not all finite are rejected. The client reconnects (every 50 ms) whenever it has no
+//! connection — so it may start before the server, and survives the server restarting.
+
+use std::format;
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
+use std::string::String;
+use std::time::{Duration, Instant};
+use std::vec::Vec;
+
+use crate::link::{FaultQueue, Faults, Link};
+use crate::protocol::LinkStats;
+
+/// One channel: `value = scale · raw[index] + offset` on the way in, and
+/// `raw[index] = scale · value + offset` on the way out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Channel {
+    /// Position in the stream's vector.
+    pub index: usize,
+    /// Scale.
+    pub scale: f64,
+    /// Offset.
+    pub offset: f64,
+}
+
+/// How the QUARC model's vectors map to the controller's outputs y and inputs u.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    /// Width of the vector the model sends each sample.
+    pub receive: usize,
+    /// Width of the vector the model expects each sample.
+    pub send: usize,
+    /// One channel per controller output y.
+    pub outputs: Vec<Channel>,
+    /// One channel per controller input u (the other positions are sent as 0).
+    pub inputs: Vec<Channel>,
+    /// Big-endian (the default) or little-endian f64.
+    pub big_endian: bool,
+}
+
+impl Layout {
+    /// The identity layout: y and u in order, unscaled.
+    pub fn identity(outputs: usize, inputs: usize) -> Layout {
+        let ch = |index| Channel {
+            index,
+            scale: 1.0,
+            offset: 0.0,
+        };
+        Layout {
+            receive: outputs,
+            send: inputs,
+            outputs: (0..outputs).map(ch).collect(),
+            inputs: (0..inputs).map(ch).collect(),
+            big_endian: true,
+        }
+    }
+
+    /// Parses the query of a `quarc://HOST:PORT?…` address, e.g.
+    /// `recv=3&send=2&y=0*0.001534,2*0.001534&u=1*1+0&order=be`: `recv`/`send` are the vectors'
+    /// widths, `y` and `u` one `INDEX[*SCALE][+OFFSET]` per output and input. What is not given
+    /// is the identity layout for `outputs` outputs and `inputs` inputs.
+    pub fn parse(query: &str, outputs: usize, inputs: usize) -> Result<Layout, String> {
+        let mut l = Layout::identity(outputs, inputs);
+        let mut widths = (None, None);
+        for kv in query.split('&').filter(|s| !s.is_empty()) {
+            let (k, v) = kv
+                .split_once('=')
+                .ok_or_else(|| format!("`{kv}` is not KEY=VALUE"))?;
+            let width = || {
+                v.parse::<usize>()
+                    .map_err(|_| format!("`{k}={v}`: not a width"))
+            };
+            match k {
+                "recv" => widths.0 = Some(width()?),
+                "send" => widths.1 = Some(width()?),
+                "y" => l.outputs = channels(v, outputs, "y")?,
+                "u" => l.inputs = channels(v, inputs, "u")?,
+                "order" => {
+                    l.big_endian = match v {
+                        "be" | "big" => true,
+                        "le" | "little" => false,
+                        _ => return Err(format!("`order={v}`: say be or le")),
+                    }
+                }
+                _ => return Err(format!("unknown setting `{k}` (recv, send, y, u, order)")),
+            }
+        }
+        let need = |chs: &[Channel]| chs.iter().map(|c| c.index + 1).max().unwrap_or(0);
+        l.receive = widths.0.unwrap_or(need(&l.outputs).max(outputs));
+        l.send = widths.1.unwrap_or(need(&l.inputs).max(inputs));
+        if need(&l.outputs) > l.receive || need(&l.inputs) > l.send {
+            return Err(format!(
+                "a channel index is outside the vectors (recv={}, send={})",
+                l.receive, l.send
+            ));
+        }
+        if l.receive > 256 || l.send > 256 {
+            return Err("vectors wider than 256 values".into());
+        }
+        Ok(l)
+    }
+
+    fn to_bytes(&self, v: f64) -> [u8; 8] {
+        if self.big_endian {
+            v.to_be_bytes()
+        } else {
+            v.to_le_bytes()
+        }
+    }
+
+    fn from_bytes(&self, b: &[u8]) -> f64 {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&b[..8]);
+        if self.big_endian {
+            f64::from_be_bytes(a)
+        } else {
+            f64::from_le_bytes(a)
+        }
+    }
+}
+
+fn channels(spec: &str, count: usize, what: &str) -> Result<Vec<Channel>, String> {
+    let chs = spec
+        .split(',')
+        .map(|c| {
+            let (rest, offset) = match c.split_once('+') {
+                Some((r, o)) => (r, o.parse::<f64>().ok()),
+                None => (c, Some(0.0)),
+            };
+            let (index, scale) = match rest.split_once('*') {
+                Some((i, s)) => (i.parse::<usize>().ok(), s.parse::<f64>().ok()),
+                None => (rest.parse::<usize>().ok(), Some(1.0)),
+            };
+            match (index, scale, offset) {
+                (Some(index), Some(scale), Some(offset))
+                    if scale.is_finite() && offset.is_finite() =>
+                {
+                    Ok(Channel {
+                        index,
+                        scale,
+                        offset,
+                    })
+                }
+                _ => Err(format!("`{c}` in {what}=…: say INDEX[*SCALE][+OFFSET]")),
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if chs.len() != count {
+        return Err(format!(
+            "{what}=… lists {} channels; the controller has {count}",
+            chs.len()
+        ));
+    }
+    Ok(chs)
+}
+
+/// The byte stream of one connection: what has been read but not yet used, what is still to
+/// be written, and the faults on sending.
+struct Stream {
+    socket: Option<TcpStream>,
+    inbox: Vec<u8>,
+    outbox: Vec<u8>,
+    queue: FaultQueue,
+}
+
+impl Stream {
+    fn new(faults: Faults) -> Stream {
+        Stream {
+            socket: None,
+            inbox: Vec::new(),
+            outbox: Vec::new(),
+            queue: FaultQueue::new(faults),
+        }
+    }
+
+    fn attach(&mut self, socket: TcpStream) {
+        let _ = socket.set_nodelay(true);
+        if socket.set_nonblocking(true).is_ok() {
+            self.socket = Some(socket);
+        }
+        self.inbox.clear();
+        self.outbox.clear();
+        self.queue.clear();
+    }
+
+    fn drop_connection(&mut self) {
+        self.socket = None;
+        self.inbox.clear();
+        self.outbox.clear();
+        self.queue.clear();
+    }
+
+    /// Queues one sample and writes what is due; a peer that stops reading (more than a second
+    /// of samples backed up) is dropped.
+    fn send(&mut self, bytes: Vec<u8>) {
+        if self.socket.is_none() {
+            return;
+        }
+        self.queue.push(bytes);
+        self.flush();
+    }
+
+    fn flush(&mut self) {
+        while let Some(b) = self.queue.pop_due() {
+            self.outbox.extend_from_slice(&b);
+        }
+        let Some(s) = self.socket.as_mut() else {
+            return;
+        };
+        while !self.outbox.is_empty() {
+            match s.write(&self.outbox) {
+                Ok(0) => return self.drop_connection(),
+                Ok(n) => {
+                    self.outbox.drain(..n);
+                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(_) => return self.drop_connection(),
+            }
+        }
+        if self.outbox.len() > 1 << 20 {
+            self.drop_connection();
+        }
+    }
+
+    /// Reads what has arrived; returns false if the connection closed.
+    fn fill(&mut self) -> bool {
+        self.flush();
+        let Some(s) = self.socket.as_mut() else {
+            return false;
+        };
+        let mut buf = [0u8; 4096];
+        loop {
+            match s.read(&mut buf) {
+                Ok(0) => {
+                    self.drop_connection();
+                    return false;
+                }
+                Ok(n) => self.inbox.extend_from_slice(&buf[..n]),
+                Err(e) if e.kind() == ErrorKind::WouldBlock => return true,
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(_) => {
+                    self.drop_connection();
+                    return false;
+                }
+            }
+        }
+    }
+}
+
+/// What both ends share: the stream, the freshness clock and the counters.
+struct End {
+    stream: Stream,
+    layout: Layout,
+    start: Instant,
+    last_fresh: Option<Instant>,
+    watchdog: Duration,
+    stats: LinkStats,
+}
+
+impl End {
+    /// Takes every complete vector of `width` values that has arrived; the newest finite one
+    /// is returned.
+    fn take(&mut self, width: usize) -> Option<Vec<f64>> {
+        self.stream.fill();
+        let size = 8 * width;
+        let mut newest = None;
+        if size == 0 {
+            return None;
+        }
+        while self.stream.inbox.len() >= size {
+            let raw: Vec<f64> = self.stream.inbox[..size]
+                .chunks(8)
+                .map(|b| self.layout.from_bytes(b))
+                .collect();
+            self.stream.inbox.drain(..size);
+            if raw.iter().all(|v| v.is_finite()) {
+                if newest.is_some() {
+                    // Superseded within one sample: the older one is never used.
+                    self.stats.late += 1;
+                }
+                self.stats.fresh += 1;
+                newest = Some(raw);
+            } else {
+                self.stats.corrupt += 1;
+            }
+        }
+        if newest.is_some() {
+            self.last_fresh = Some(Instant::now());
+        }
+        newest
+    }
+
+    fn pack(&self, raw: &[f64]) -> Vec<u8> {
+        raw.iter().flat_map(|&v| self.layout.to_bytes(v)).collect()
+    }
+
+    fn stale(&self) -> bool {
+        self.stream.socket.is_none() || self.last_fresh.is_none_or(|t| t.elapsed() > self.watchdog)
+    }
+}
+
+fn faults_on_tcp(faults: Faults) -> Result<Faults, String> {
+    if faults.corrupt > 0.0 || faults.duplicate > 0.0 || faults.reorder > 0.0 {
+        return Err(
+            "a TCP stream is delivered intact, once and in order: corruption, \
+                    duplication and reordering cannot happen on the QUARC stream (test them \
+                    on the UDP protocol); loss, delay and outages can"
+                .into(),
+        );
+    }
+    Ok(faults)
+}
+
+/// The controller's end of a QUARC stream.
+pub struct QuarcClient {
+    addr: SocketAddr,
+    end: End,
+    next_attempt: Instant,
+    connected_once: bool,
+}
+
+impl QuarcClient {
+    /// A client for the Stream Server at `addr` (`HOST:PORT`) with `layout`; it connects on
+    /// first use and again whenever the connection is lost. `watchdog` bounds how old data may
+    /// get before the safe command is applied.
+    pub fn new(addr: &str, layout: Layout, watchdog: Duration) -> Result<QuarcClient, String> {
+        let addr = addr
+            .to_socket_addrs()
+            .map_err(|e| format!("`{addr}`: {e}"))?
+            .next()
+            .ok_or_else(|| format!("`{addr}` resolves to no address"))?;
+        Ok(QuarcClient {
+            addr,
+            end: End {
+                stream: Stream::new(Faults::default()),
+                layout,
+                start: Instant::now(),
+                last_fresh: None,
+                watchdog,
+                stats: LinkStats::default(),
+            },
+            next_attempt: Instant::now(),
+            connected_once: false,
+        })
+    }
+
+    /// Faults on what this end sends (loss, delay, outage; a TCP stream cannot corrupt,
+    /// duplicate or reorder).
+    pub fn set_faults(&mut self, faults: Faults) -> Result<(), String> {
+        self.end.stream.queue = FaultQueue::new(faults_on_tcp(faults)?);
+        Ok(())
+    }
+
+    /// Whether a connection is up.
+    pub fn connected(&self) -> bool {
+        self.end.stream.socket.is_some()
+    }
+
+    fn ensure_connected(&mut self) {
+        if self.end.stream.socket.is_some() || Instant::now() < self.next_attempt {
+            return;
+        }
+        self.next_attempt = Instant::now() + Duration::from_millis(50);
+        if let Ok(s) = TcpStream::connect_timeout(&self.addr, Duration::from_millis(2)) {
+            if self.connected_once {
+                self.end.stats.restarts += 1;
+            }
+            self.connected_once = true;
+            self.end.stream.attach(s);
+        }
+    }
+
+    /// µs since the client was made.
+    pub fn now_us(&self) -> u64 {
+        self.end.start.elapsed().as_micros() as u64
+    }
+}
+
+impl Link for QuarcClient {
+    fn send(&mut self, u: &[f64]) {
+        self.ensure_connected();
+        let l = &self.end.layout;
+        let mut raw = std::vec![0.0; l.send];
+        for (c, &v) in l.inputs.iter().zip(u) {
+            raw[c.index] = c.scale * v + c.offset;
+        }
+        let bytes = self.end.pack(&raw);
+        self.end.stream.send(bytes);
+    }
+
+    fn receive(&mut self, y: &mut [f64]) -> bool {
+        self.ensure_connected();
+        let width = self.end.layout.receive;
+        let Some(raw) = self.end.take(width) else {
+            return false;
+        };
+        if self.end.layout.outputs.len() != y.len() {
+            return false;
+        }
+        for (out, c) in y.iter_mut().zip(&self.end.layout.outputs) {
+            *out = c.scale * raw[c.index] + c.offset;
+        }
+        true
+    }
+
+    fn stale(&self) -> bool {
+        self.end.stale()
+    }
+
+    fn stats(&self) -> LinkStats {
+        self.end.stats
+    }
+
+    fn open(&mut self) {
+        self.ensure_connected();
+    }
+}
+
+/// The plant's end of a QUARC stream: the Stream Server block. It accepts one client at a time
+/// (a new connection replaces the old one, so a client that restarts is served again) and uses
+/// the identity layout.
+pub struct QuarcServer {
+    listener: TcpListener,
+    end: End,
+}
+
+impl QuarcServer {
+    /// Listens on `addr` (e.g. `127.0.0.1:18000`); `watchdog` bounds how old commands may get.
+    pub fn bind(addr: &str, watchdog: Duration) -> std::io::Result<QuarcServer> {
+        let listener = TcpListener::bind(addr)?;
+        listener.set_nonblocking(true)?;
+        Ok(QuarcServer {
+            listener,
+            end: End {
+                stream: Stream::new(Faults::default()),
+                layout: Layout::identity(0, 0),
+                start: Instant::now(),
+                last_fresh: None,
+                watchdog,
+                stats: LinkStats::default(),
+            },
+        })
+    }
+
+    /// The bound address.
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.listener.local_addr()
+    }
+
+    /// Faults on what this end sends (loss, delay, outage).
+    pub fn set_faults(&mut self, faults: Faults) -> Result<(), String> {
+        self.end.stream.queue = FaultQueue::new(faults_on_tcp(faults)?);
+        Ok(())
+    }
+
+    fn accept(&mut self) {
+        while let Ok((s, _)) = self.listener.accept() {
+            if self.end.stream.socket.is_some() {
+                self.end.stats.restarts += 1;
+            }
+            self.end.stream.attach(s);
+            self.end.last_fresh = None;
+        }
+    }
+}
+
+impl Link for QuarcServer {
+    fn send(&mut self, y: &[f64]) {
+        self.accept();
+        let bytes = self.end.pack(y);
+        self.end.stream.send(bytes);
+    }
+
+    fn receive(&mut self, u: &mut [f64]) -> bool {
+        self.accept();
+        match self.end.take(u.len()) {
+            Some(raw) => {
+                u.copy_from_slice(&raw);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn stale(&self) -> bool {
+        self.end.stale()
+    }
+
+    fn stats(&self) -> LinkStats {
+        self.end.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::string::ToString;
+
+    #[test]
+    fn layouts_parse_and_reject_what_does_not_fit() {
+        let l = Layout::parse("recv=3&send=2&y=0*0.5,2*2+1&u=1*10", 2, 1).expect("parses");
+        assert_eq!((l.receive, l.send), (3, 2));
+        assert_eq!(
+            l.outputs[1],
+            Channel {
+                index: 2,
+                scale: 2.0,
+                offset: 1.0
+            }
+        );
+        assert_eq!(l.inputs[0].index, 1);
+        assert_eq!(
+            Layout::parse("", 2, 1).expect("identity"),
+            Layout::identity(2, 1)
+        );
+        for bad in [
+            "y=0",
+            "y=0,5&recv=3",
+            "u=x",
+            "recv=two",
+            "colour=red",
+            "order=middle",
+            "y=0*nan,1",
+        ] {
+            assert!(Layout::parse(bad, 2, 1).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn samples_cross_in_both_byte_orders_with_the_layout_applied() {
+        for order in ["be", "le"] {
+            let mut server =
+                QuarcServer::bind("127.0.0.1:0", Duration::from_millis(50)).expect("bind");
+            server.end.layout.big_endian = order == "be";
+            let addr = server.local_addr().expect("addr").to_string();
+            let layout = Layout::parse(
+                &format!("recv=3&send=2&y=2*0.5,0+1&u=1*2&order={order}"),
+                2,
+                1,
+            )
+            .expect("layout");
+            let mut client =
+                QuarcClient::new(&addr, layout, Duration::from_millis(50)).expect("client");
+            client.open();
+            let deadline = Instant::now() + Duration::from_secs(2);
+            let mut y = [0.0; 2];
+            let mut u = [0.0; 2];
+            let (mut got_y, mut got_u) = (false, false);
+            while Instant::now() < deadline && !(got_y && got_u) {
+                server.send(&[4.0, 5.0, 6.0]);
+                client.send(&[3.0]);
+                std::thread::sleep(Duration::from_millis(1));
+                got_y |= client.receive(&mut y);
+                got_u |= server.receive(&mut u);
+            }
+            assert!(got_y && got_u, "{order}: nothing crossed");
+            assert_eq!(y, [3.0, 5.0], "{order}");
+            assert_eq!(u, [0.0, 6.0], "{order}");
+            assert!(!client.stale());
+        }
+    }
+
+    #[test]
+    fn split_writes_are_reassembled_and_non_finite_samples_rejected() {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let addr = listener.local_addr().expect("addr").to_string();
+        let mut client = QuarcClient::new(&addr, Layout::identity(2, 1), Duration::from_secs(1))
+            .expect("client");
+        client.open();
+        let (mut raw, _) = listener.accept().expect("accept");
+        let mut bytes: Vec<u8> = [1.5f64, -2.0]
+            .iter()
+            .flat_map(|v| v.to_be_bytes())
+            .collect();
+        bytes.extend([f64::NAN, 1.0].iter().flat_map(|v| v.to_be_bytes()));
+        // The first sample in two pieces, then a NaN sample.
+        raw.write_all(&bytes[..5]).expect("write");
+        raw.flush().expect("flush");
+        std::thread::sleep(Duration::from_millis(20));
+        let mut y = [0.0; 2];
+        assert!(!client.receive(&mut y), "half a sample is not a sample");
+        raw.write_all(&bytes[5..16]).expect("write");
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(client.receive(&mut y));
+        assert_eq!(y, [1.5, -2.0]);
+        raw.write_all(&bytes[16..]).expect("write");
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(!client.receive(&mut y), "a NaN sample is rejected");
+        assert_eq!(client.stats().corrupt, 1);
+    }
+
+    #[test]
+    fn a_client_before_its_server_and_across_a_restart_reconnects() {
+        // Reserve a port, then free it: nobody listens there yet.
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("port")
+            .port();
+        let addr = format!("127.0.0.1:{port}");
+        let mut client = QuarcClient::new(&addr, Layout::identity(1, 1), Duration::from_millis(20))
+            .expect("client");
+        let mut y = [0.0];
+        client.open();
+        client.send(&[0.0]);
+        assert!(!client.receive(&mut y) && client.stale(), "no server yet");
+        for round in 0..2 {
+            let mut server = QuarcServer::bind(&addr, Duration::from_millis(20)).expect("bind");
+            let deadline = Instant::now() + Duration::from_secs(2);
+            let mut got = false;
+            while Instant::now() < deadline && !got {
+                server.send(&[round as f64 + 1.0]);
+                client.send(&[0.0]);
+                std::thread::sleep(Duration::from_millis(5));
+                got = client.receive(&mut y);
+            }
+            assert!(got, "round {round}: no data after (re)connecting");
+            assert_eq!(y, [round as f64 + 1.0]);
+            drop(server);
+            std::thread::sleep(Duration::from_millis(30));
+            client.receive(&mut y);
+            assert!(client.stale(), "round {round}: the server is gone");
+        }
+        assert_eq!(client.stats().restarts, 1);
+    }
+
+    #[test]
+    fn corruption_is_refused_on_a_tcp_stream() {
+        let mut server = QuarcServer::bind("127.0.0.1:0", Duration::from_millis(20)).expect("bind");
+        assert!(server
+            .set_faults(Faults {
+                corrupt: 0.01,
+                ..Faults::default()
+            })
+            .is_err());
+        assert!(server
+            .set_faults(Faults {
+                loss: 0.05,
+                ..Faults::default()
+            })
+            .is_ok());
+    }
+}
