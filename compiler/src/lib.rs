@@ -11,6 +11,7 @@ pub mod check;
 pub mod codegen;
 pub mod design;
 pub mod diag;
+pub mod hardware;
 pub mod ir;
 pub mod json;
 pub mod mechanics;

@@ -106,6 +106,68 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run a controller on this host against a rig (or `icc serve-plant`) in real time, through
+    /// icc's UDP protocol or a Quanser QUARC stream: writes trace.csv, summary.json (with the
+    /// loop statistics under "loop"), loop.json and plots.
+    #[command(
+        after_help = "The controller needs an estimator (a rig sends outputs, not the state). Its command goes out\nthrough the plant's actuator map and limit (e.g. volts); the safe output is a zero physical command.\n\nQUARC channel layout: quarc://HOST:PORT?recv=N&send=M&y=IDX*SCALE+OFFSET,...&u=IDX*SCALE&order=be|le\n\nExamples:\n  icc run models/rotpen.icm --controller rt_smh_ekf --backend udp://127.0.0.1:18000 --scenario realtime_protocol --duration 20s\n  icc run models/rotpen.icm --controller rt_smh_ekf --backend 'quarc://192.168.0.10:18000?recv=2&y=0*0.001534,1*0.001534'"
+    )]
+    Run {
+        /// The .icm file.
+        file: PathBuf,
+        /// Which controller.
+        #[arg(long)]
+        controller: String,
+        /// The rig: udp://HOST:PORT or quarc://HOST:PORT[?layout].
+        #[arg(long)]
+        backend: String,
+        /// Take the references and the adaptation start from this scenario (default: zero
+        /// references, adaptation from the start).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// How long to run, e.g. 20s (default: the scenario's duration, or 10 s).
+        #[arg(long)]
+        duration: Option<String>,
+        /// Output directory (default: out/run-<controller>).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        faults: FaultArgs,
+        /// No build messages.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Serve a scenario's simulated nonlinear plant in real time behind a device protocol, as if
+    /// it were hardware; it starts when the first command arrives. Writes plant.csv (true outputs,
+    /// applied inputs, stale flags) and plant_loop.json.
+    #[command(
+        name = "serve-plant",
+        after_help = "Examples:\n  icc serve-plant models/rotpen.icm --scenario realtime_protocol --listen 127.0.0.1:18000 --protocol udp --loss 0.05\n  icc serve-plant models/rotpen.icm --scenario realtime_protocol --listen 127.0.0.1:18000 --protocol quarc --outage 100ms@5s"
+    )]
+    ServePlant {
+        /// The .icm file.
+        file: PathBuf,
+        /// Which scenario (true parameters, initial state, noise, imperfections).
+        #[arg(long)]
+        scenario: String,
+        /// Where to listen, HOST:PORT.
+        #[arg(long)]
+        listen: String,
+        /// udp or quarc.
+        #[arg(long, default_value = "udp")]
+        protocol: String,
+        /// How long to run once a controller is there (default: the scenario's duration).
+        #[arg(long)]
+        duration: Option<String>,
+        /// Output directory (default: out/<scenario>-plant).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        faults: FaultArgs,
+        /// No build messages.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The offline design of a controller: k, x_ss, u_ss, observer/Kalman gain L, A_h, K_h,
     /// E_pp, E_ph and the closed-loop poles, computed with the runtime's routines.
     #[command(
@@ -121,6 +183,65 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// Faults injected on what this end sends.
+#[derive(clap::Args)]
+struct FaultArgs {
+    /// Probability a frame is dropped, e.g. 0.05.
+    #[arg(long, default_value_t = 0.0)]
+    loss: f64,
+    /// Probability a frame has a bit flipped (UDP only: a TCP stream cannot corrupt).
+    #[arg(long, default_value_t = 0.0)]
+    corrupt: f64,
+    /// Probability a frame is sent twice (UDP only).
+    #[arg(long, default_value_t = 0.0)]
+    duplicate: f64,
+    /// Probability a frame is overtaken by later ones (UDP only).
+    #[arg(long, default_value_t = 0.0)]
+    reorder: f64,
+    /// Extra latency on every frame, e.g. 2ms.
+    #[arg(long)]
+    delay: Option<String>,
+    /// A link outage LENGTH@START, e.g. 100ms@5s.
+    #[arg(long)]
+    outage: Option<String>,
+    /// Data older than this is stale and the safe output is applied (default 20ms).
+    #[arg(long)]
+    watchdog: Option<String>,
+    /// Seed of the fault generator.
+    #[arg(long)]
+    fault_seed: Option<u64>,
+}
+
+impl FaultArgs {
+    fn faults(&self) -> icc::hardware::LinkFaults {
+        icc::hardware::LinkFaults {
+            loss: self.loss,
+            corrupt: self.corrupt,
+            duplicate: self.duplicate,
+            reorder: self.reorder,
+            delay: self.delay.clone(),
+            outage: self.outage.clone(),
+            watchdog: self.watchdog.clone(),
+            seed: self.fault_seed,
+        }
+    }
+}
+
+/// A duration such as `20s` or `500ms`, or the default.
+fn duration_arg(text: &Option<String>, default: f64) -> Result<f64, String> {
+    match text {
+        None => Ok(default),
+        Some(t) => {
+            let v = icc::sweep::duration(t).map_err(|e| format!("--duration: {e}"))?;
+            if v > 0.0 {
+                Ok(v)
+            } else {
+                Err(format!("--duration {t}: must be positive"))
+            }
+        }
+    }
 }
 
 /// Exit code for a user error (bad model or arguments).
@@ -286,6 +407,138 @@ fn run(cli: Cli) -> u8 {
                 dir.display()
             );
             0
+        }
+        Command::Run {
+            file,
+            controller,
+            backend,
+            scenario,
+            duration,
+            out,
+            faults,
+            quiet,
+        } => {
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let Some(ci) = model.controllers.iter().position(|c| c.name == controller) else {
+                let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
+                let hint = icc::diag::suggest(&controller, names.iter().copied())
+                    .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+                eprintln!(
+                    "error: no controller `{controller}` in {}{hint}",
+                    file.display()
+                );
+                return USER_ERROR;
+            };
+            let sc = match &scenario {
+                Some(name) => {
+                    let Some(sc) = find_scenario(&model, &file, name) else {
+                        return USER_ERROR;
+                    };
+                    let mut sc = sc.clone();
+                    sc.controllers = vec![ci];
+                    sc
+                }
+                None => icc::hardware::bare_scenario(&model, ci, 10.0),
+            };
+            let seconds = match duration_arg(&duration, sc.duration) {
+                Ok(d) => d,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
+            let outcome = match icc::hardware::run_controller(
+                &model,
+                &sc,
+                ci,
+                &file,
+                &backend,
+                seconds,
+                &dir,
+                &faults.faults(),
+                quiet,
+            ) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
+            let s = &outcome.summary;
+            let l = &s["loop"];
+            println!(
+                "{:<16} rms {}  events {}  samples {}  deadline misses {}  safe outputs {}  jitter p50/p99/max {}/{}/{} µs  link {}",
+                controller,
+                s["rms"],
+                s["events"],
+                l["samples"],
+                l["deadline_misses"],
+                l["safe_outputs"],
+                l["jitter_us"]["p50"],
+                l["jitter_us"]["p99"],
+                l["jitter_us"]["max"],
+                l["link"]
+            );
+            println!(
+                "wrote {}, summary.json, loop.json and {} plot(s) to {}",
+                outcome.trace.display(),
+                outcome.plots.len(),
+                dir.display()
+            );
+            0
+        }
+        Command::ServePlant {
+            file,
+            scenario,
+            listen,
+            protocol,
+            duration,
+            out,
+            faults,
+            quiet,
+        } => {
+            let (map, result) = icc::load(&file);
+            let model = match result {
+                Ok(m) => m,
+                Err(e) => return report(&map, e),
+            };
+            let Some(sc) = find_scenario(&model, &file, &scenario) else {
+                return USER_ERROR;
+            };
+            let seconds = match duration_arg(&duration, sc.duration) {
+                Ok(d) => d,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
+            let url = format!("{protocol}://{listen}");
+            match icc::hardware::serve_plant(
+                &model,
+                sc,
+                &file,
+                &url,
+                seconds,
+                &dir,
+                &faults.faults(),
+                quiet,
+            ) {
+                Ok(stats) => {
+                    println!("plant served: {stats}");
+                    println!("wrote plant.csv and plant_loop.json to {}", dir.display());
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    USER_ERROR
+                }
+            }
         }
         Command::Sweep {
             file,

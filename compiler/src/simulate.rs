@@ -45,7 +45,8 @@ fn signal(s: &Signal) -> TokenStream {
     }
 }
 
-fn csv_header(model: &Model, sc: &Scenario, c: &ir::Controller) -> String {
+/// The trace's columns; with `truth`, the true parameters (which only a simulation knows).
+fn csv_header(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> String {
     let p = &model.plants[c.plant];
     let mut cols = vec!["t".to_string()];
     cols.extend(p.outputs.iter().map(|o| format!("ref.{o}")));
@@ -59,11 +60,13 @@ fn csv_header(model: &Model, sc: &Scenario, c: &ir::Controller) -> String {
         .map(|e| e.estimated.clone())
         .unwrap_or_default();
     cols.extend(est.iter().map(|&i| format!("phat.{}", p.params[i].name)));
-    cols.extend(
-        tracked_params(sc, c)
-            .iter()
-            .map(|&i| format!("p.{}", p.params[i].name)),
-    );
+    if truth {
+        cols.extend(
+            tracked_params(sc, c)
+                .iter()
+                .map(|&i| format!("p.{}", p.params[i].name)),
+        );
+    }
     cols.extend(["event", "open_loop_interval", "redesign", "compute_ns"].map(String::from));
     cols.join(",")
 }
@@ -81,19 +84,75 @@ fn tracked_params(sc: &Scenario, c: &ir::Controller) -> Vec<usize> {
     v
 }
 
-fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
-    let c = &model.controllers[ci];
-    let p = &model.plants[c.plant];
-    let module = format_ident!("{}", c.name);
-    let fname = format_ident!("run_{}", c.name);
-    let header = csv_header(model, sc, c);
-    let n = p.states.len();
+/// The pieces of a runner that simulate a scenario's true plant.
+struct PlantParts {
+    /// Statements that make `rig` (period `sample`, an `f64` in scope) and what it needs: the
+    /// seed, noise generators, parameter schedule, pull and play cells.
+    setup: TokenStream,
+    /// Statements that turn the command `u` (in the model's input units) into what the plant
+    /// receives at time `t`: disturbances, pulses, actuator noise and saturation.
+    apply: TokenStream,
+    /// Statements after the rig was written (which pulls act over the coming sample).
+    after: TokenStream,
+}
+
+/// The runner's actuator helpers: `physical` (what the actuator takes for the command u at state
+/// x), `from_physical` (the command that gives a physical command, after actuator noise and the
+/// limit) and `limit` (the physical limit). Without an actuator map all three are the identity.
+fn actuator_fns(p: &ir::Plant) -> TokenStream {
+    let sig = quote!(x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], p: &g::Params);
+    match &p.actuator {
+        Some(act) => {
+            let j = act.input;
+            let clamp = if act.limit.is_some() {
+                quote!(let (lo, hi) = g::ACTUATOR_LIMIT; v.clamp(lo, hi))
+            } else {
+                quote!(v)
+            };
+            quote! {
+                /// What the actuator takes for the command `v` at state `x`.
+                fn physical(#sig) -> [f64; g::N_INPUTS] {
+                    let mut out = *v;
+                    out[#j] = g::actuator(x, v, p)[0];
+                    out
+                }
+                /// The actuator's limit on a physical command.
+                fn limit(v: &[f64; g::N_INPUTS]) -> [f64; g::N_INPUTS] {
+                    let mut out = *v;
+                    out[#j] = { let v = out[#j]; #clamp };
+                    out
+                }
+                /// The command that gives the physical command `v` (plus `noise`, then limited)
+                /// at state `x`: the map is affine in its input, so it is inverted at `x`.
+                fn from_physical(#sig, noise: f64) -> [f64; g::N_INPUTS] {
+                    let mut u = *v;
+                    let (mut zero, mut one) = (*v, *v);
+                    zero[#j] = 0.0;
+                    one[#j] = 1.0;
+                    let (v0, v1) = (g::actuator(x, &zero, p)[0], g::actuator(x, &one, p)[0]);
+                    let gain = v1 - v0;
+                    let target = limit(&{ let mut w = *v; w[#j] += noise; w })[#j];
+                    if gain != 0.0 && target.is_finite() {
+                        u[#j] = (target - v0) / gain;
+                    }
+                    u
+                }
+            }
+        }
+        None => quote! {
+            fn physical(_x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], _p: &g::Params) -> [f64; g::N_INPUTS] { *v }
+            fn limit(v: &[f64; g::N_INPUTS]) -> [f64; g::N_INPUTS] { *v }
+            fn from_physical(_x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], _p: &g::Params, _noise: f64) -> [f64; g::N_INPUTS] { *v }
+        },
+    }
+}
+
+fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
     let true_params = {
         let vals = sc.params.iter().map(|&v| number(v));
         quote!(g::Params::from_array(&[#(#vals),*]))
     };
     let x0 = sc.initial.iter().map(|&v| number(v));
-    let refs = sc.references.iter().map(signal);
     let changes = sc.changes.iter().map(|ch| {
         let (t, i, v) = (number(ch.time), ch.param, number(ch.value));
         let apply = match ch.op {
@@ -110,7 +169,6 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         number(sc.noise.actuator),
         sc.noise.seed,
     );
-    let adapt_from = number(sc.adapt_from);
     let duration = number(sc.duration);
     let disturb = sc.disturbances.iter().map(|(j, s)| {
         let e = signal(s);
@@ -125,68 +183,6 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         );
         quote!(if t >= #from && t < #to { u[#j] += #v; })
     });
-    // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives: the
-    // map is affine in its input, so the limit is inverted at the current state.
-    // Actuator noise (`noise actuator σ`) is added to that physical command before the limit.
-    let saturate = match &p.actuator {
-        Some(act) => {
-            let j = act.input;
-            let clamp = if act.limit.is_some() {
-                quote!(let (lo, hi) = g::ACTUATOR_LIMIT; let v = v.clamp(lo, hi);)
-            } else {
-                quote!()
-            };
-            quote! {
-                {
-                    let x = rig.x;
-                    let mut zero = u;
-                    zero[#j] = 0.0;
-                    let mut one = u;
-                    one[#j] = 1.0;
-                    let (v0, v1) = (g::actuator(&x, &zero, &rig.params)[0], g::actuator(&x, &one, &rig.params)[0]);
-                    let gain = v1 - v0;
-                    let noise = if actuator_noise > 0.0 { actuator_noise * actuator_rng.gaussian() } else { 0.0 };
-                    let v = g::actuator(&x, &u, &rig.params)[0] + noise;
-                    #clamp
-                    if gain != 0.0 && v.is_finite() {
-                        u[#j] = (v - v0) / gain;
-                    }
-                }
-            }
-        }
-        _ => quote!(),
-    };
-    let full_state = c.estimator.is_none();
-    let set_state = if full_state {
-        quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
-    } else {
-        quote!()
-    };
-    let est: Vec<(usize, TokenStream)> = c
-        .estimator
-        .as_ref()
-        .map(|e| {
-            e.estimated
-                .iter()
-                .enumerate()
-                .map(|(k, &pi)| {
-                    let idx = n + k;
-                    let scale = if e.reading == ParamReading::Factor {
-                        c.params[pi]
-                    } else {
-                        1.0
-                    };
-                    let s = number(scale);
-                    (pi, quote!(ctrl.filter.x[#idx] * #s))
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let phat = est.iter().map(|(_, e)| quote!(row.push(#e);));
-    let tracked = tracked_params(sc, c);
-    let ptrue = tracked
-        .iter()
-        .map(|&i| quote!(row.push(rig.params.to_array()[#i]);));
     let dynamics = crate::mechanics::derive(p);
     let f_plain = if dynamics.f.is_some() {
         quote!(g::f(x, u, p))
@@ -293,58 +289,151 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         #(#plays)*
         g::h(&xm, u, p)
     });
+    let setup = quote! {
+        let seed: u64 = setting("seed").map_or(#seed, |s| s as u64);
+        let actuator_noise = setting("actuator_noise").unwrap_or(#actuator_noise);
+        let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
+        let mut next_change = 0;
+        let schedule = move |t: f64, p: &mut g::Params| {
+            let mut a = p.to_array();
+            while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
+                (changes[next_change].1)(&mut a);
+                next_change += 1;
+            }
+            *p = g::Params::from_array(&a);
+        };
+        let x0: [f64; g::N_STATES] = [#(#x0),*];
+        let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
+        // Whether each pull acts over the coming sample.
+        let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
+        let mut rig = ic_runtime::sim::Rig::new(
+            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
+            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
+            schedule,
+            #true_params,
+            x0,
+            sample,
+            #duration,
+        );
+        rig.input_noise = setting("input_noise").unwrap_or(#input_noise);
+        rig.output_noise = setting("output_noise").unwrap_or(#output_noise);
+        rig.rng = ic_runtime::sim::Rng::new(seed);
+        let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
+        let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
+    };
+    // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives;
+    // actuator noise (`noise actuator σ`) is added to that physical command before the limit.
+    let apply = quote! {
+        #(#disturb)*
+        #(#pulses)*
+        let noise = if actuator_noise > 0.0 { actuator_noise * actuator_rng.gaussian() } else { 0.0 };
+        let u = from_physical(&rig.x, &physical(&rig.x, &u, &rig.params), &rig.params, noise);
+    };
+    PlantParts {
+        setup,
+        apply,
+        after: quote!(#(#pull_windows)*),
+    }
+}
+
+/// Statements that design controller `c` into `ctrl` (exiting with a message if the design
+/// fails) and apply the sweep settings.
+fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
+    let module = format_ident!("{}", c.name);
+    let adapt_from = number(sc.adapt_from);
     quote! {
-        fn #fname(out: &std::path::Path) -> std::io::Result<()> {
-            let mut ctrl = match g::#module::new() {
-                Ok(c) => c,
+        let mut ctrl = match g::#module::new() {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("controller {}: the design failed: {e:?}", stringify!(#module));
+                std::process::exit(1);
+            }
+        };
+        ctrl.adapt_from = #adapt_from;
+        // Sweep settings (`icc sweep`): trigger and hold of an intermittent law; a
+        // continuous law has neither, so they do not apply to it.
+        let (q, dmin, pole, horizon) = (setting("q"), setting("min_interval"), setting("pole"), setting("horizon"));
+        if q.is_some() || dmin.is_some() || pole.is_some() || horizon.is_some() {
+            match ctrl.retune(q, dmin, (pole, horizon)) {
+                Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
                 Err(e) => {
-                    eprintln!("controller {}: the design failed: {e:?}", stringify!(#module));
+                    eprintln!("controller {}: the sweep settings failed: {e:?}", stringify!(#module));
                     std::process::exit(1);
                 }
-            };
-            ctrl.adapt_from = #adapt_from;
-            // Sweep settings (`icc sweep`): trigger and hold of an intermittent law; a
-            // continuous law has neither, so they do not apply to it.
-            let (q, dmin, pole, horizon) = (setting("q"), setting("min_interval"), setting("pole"), setting("horizon"));
-            if q.is_some() || dmin.is_some() || pole.is_some() || horizon.is_some() {
-                match ctrl.retune(q, dmin, (pole, horizon)) {
-                    Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
-                    Err(e) => {
-                        eprintln!("controller {}: the sweep settings failed: {e:?}", stringify!(#module));
-                        std::process::exit(1);
-                    }
-                }
             }
-            let seed: u64 = setting("seed").map_or(#seed, |s| s as u64);
-            let actuator_noise = setting("actuator_noise").unwrap_or(#actuator_noise);
-            let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
-            let mut next_change = 0;
-            let schedule = move |t: f64, p: &mut g::Params| {
-                let mut a = p.to_array();
-                while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
-                    (changes[next_change].1)(&mut a);
-                    next_change += 1;
-                }
-                *p = g::Params::from_array(&a);
+        }
+    }
+}
+
+/// Statements that write one trace row (`t`, `r`, `y`, `ym`, `command`, `report`, `ns` in
+/// scope; with `truth`, the true parameters from `rig`).
+fn trace_row(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> TokenStream {
+    let n = model.plants[c.plant].states.len();
+    let phat = c.estimator.iter().flat_map(|e| {
+        e.estimated.iter().enumerate().map(move |(k, &pi)| {
+            let idx = n + k;
+            let scale = if e.reading == ParamReading::Factor {
+                c.params[pi]
+            } else {
+                1.0
             };
-            let x0: [f64; g::N_STATES] = [#(#x0),*];
-            let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
-            // Whether each pull acts over the coming sample.
-            let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
-            let mut rig = ic_runtime::sim::Rig::new(
-                |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
-                |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
-                schedule,
-                #true_params,
-                x0,
-                g::#module::SAMPLE,
-                #duration,
-            );
-            rig.input_noise = setting("input_noise").unwrap_or(#input_noise);
-            rig.output_noise = setting("output_noise").unwrap_or(#output_noise);
-            rig.rng = ic_runtime::sim::Rng::new(seed);
-            let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
-            let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
+            let s = number(scale);
+            quote!(row.push(ctrl.filter.x[#idx] * #s);)
+        })
+    });
+    let ptrue: Vec<TokenStream> = if truth {
+        tracked_params(sc, c)
+            .iter()
+            .map(|&i| quote!(row.push(rig.params.to_array()[#i]);))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    quote! {
+        row.clear();
+        row.push(t);
+        row.extend_from_slice(&r);
+        row.extend_from_slice(&y);
+        row.extend_from_slice(&ym);
+        row.extend_from_slice(&command);
+        row.extend((0..g::N_STATES).map(|i| ctrl.filter.x[i]));
+        #(#phat)*
+        #(#ptrue)*
+        row.push(if report.output.event { 1.0 } else { 0.0 });
+        row.push(report.output.open_loop_interval);
+        row.push(if report.redesigned { 1.0 } else { 0.0 });
+        row.push(ns);
+        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+        writeln!(w, "{}", text.join(","))?;
+    }
+}
+
+/// The simulation of controller `ci` in scenario `sc`, writing `file`.
+fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
+    let c = &model.controllers[ci];
+    let p = &model.plants[c.plant];
+    let module = format_ident!("{}", c.name);
+    let fname = format_ident!("run_{}", c.name);
+    let header = csv_header(model, sc, c, true);
+    let refs = sc.references.iter().map(signal);
+    let duration = number(sc.duration);
+    let PlantParts {
+        setup,
+        apply,
+        after,
+    } = plant_parts(sc, p);
+    let set_state = if c.estimator.is_none() {
+        quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
+    } else {
+        quote!()
+    };
+    let controller = controller_setup(c, sc);
+    let row = trace_row(model, sc, c, true);
+    quote! {
+        fn #fname(out: &std::path::Path) -> std::io::Result<()> {
+            #controller
+            let sample = g::#module::SAMPLE;
+            #setup
             let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
             writeln!(w, "{}", #header)?;
             let mut row: Vec<f64> = Vec::new();
@@ -366,32 +455,127 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 let start = std::time::Instant::now();
                 let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
                 let ns = start.elapsed().as_nanos() as f64;
-                let mut u: [f64; g::N_INPUTS] = report.output.u.into();
+                let u: [f64; g::N_INPUTS] = report.output.u.into();
                 let command = u;
-                #(#disturb)*
-                #(#pulses)*
-                #saturate
+                #apply
                 // The controller's output is already the command the plant receives: the laws
                 // emulate the loop's delay t_d (and compensate it with their predictor).
                 rig.write(&u);
-                #(#pull_windows)*
-                row.clear();
-                row.push(t);
-                row.extend_from_slice(&r);
-                row.extend_from_slice(&y);
-                row.extend_from_slice(&ym);
-                row.extend_from_slice(&command);
-                row.extend((0..g::N_STATES).map(|i| ctrl.filter.x[i]));
-                #(#phat)*
-                #(#ptrue)*
-                row.push(if report.output.event { 1.0 } else { 0.0 });
-                row.push(report.output.open_loop_interval);
-                row.push(if report.redesigned { 1.0 } else { 0.0 });
-                row.push(ns);
-                let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-                writeln!(w, "{}", text.join(","))?;
+                #after
+                #row
             }
             w.flush()
+        }
+    }
+}
+
+/// Controller `ci` against a device link in real time (`icc run`): writes `trace.csv` (the
+/// measurement stands in for the true output, which a rig does not send) and `loop.json`.
+fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
+    let c = &model.controllers[ci];
+    let module = format_ident!("{}", c.name);
+    let fname = format_ident!("link_{}", c.name);
+    let header = csv_header(model, sc, c, false);
+    let refs = sc.references.iter().map(signal);
+    let controller = controller_setup(c, sc);
+    let row = trace_row(model, sc, c, false);
+    quote! {
+        fn #fname<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+            #controller
+            // References may be noise signals.
+            #[allow(unused_mut, unused_variables)]
+            let mut disturbance_rng = ic_runtime::sim::Rng::new(0xD157);
+            let sample = std::time::Duration::from_secs_f64(g::#module::SAMPLE);
+            // The safe output is a zero physical command (0 V on a motor).
+            let mut backend = ic_runtime::link::LinkBackend::<L, { g::N_INPUTS }, { g::N_OUTPUTS }>::new(
+                link, sample, std::time::Duration::from_secs_f64(duration), [0.0; g::N_INPUTS],
+            );
+            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("trace.csv"))?);
+            writeln!(w, "{}", #header)?;
+            let mut row: Vec<f64> = Vec::new();
+            while let Some(t) = backend.tick() {
+                let ym = backend.read();
+                let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
+                let start = std::time::Instant::now();
+                let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
+                let ns = start.elapsed().as_nanos() as f64;
+                let command: [f64; g::N_INPUTS] = report.output.u.into();
+                // What the rig's actuator takes, at the estimated state, within its limit.
+                let xh: [f64; g::N_STATES] = std::array::from_fn(|i| ctrl.filter.x[i]);
+                backend.write(&limit(&physical(&xh, &command, &g::#module::DESIGN_PARAMS)));
+                // The trace starts with the first measurement; `y` holds the newest one (the
+                // rig's output as far as anyone here knows), `ym` what the controller was given
+                // (NaN while the data is stale).
+                let Some(y) = backend.last() else { continue };
+                #row
+            }
+            w.flush()?;
+            let link_stats = backend.link_stats();
+            write_loop(&out.join("loop.json"), &backend.stats, Some(&link_stats))
+        }
+    }
+}
+
+/// The plant of scenario `sc` served behind a device link in real time (`icc serve-plant`); it
+/// starts when the first command arrives and writes `plant.csv` and `plant_loop.json`.
+fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
+    let c = &model.controllers[sc.controllers[0]];
+    let p = &model.plants[c.plant];
+    let module = format_ident!("{}", c.name);
+    let PlantParts {
+        setup,
+        apply,
+        after,
+    } = plant_parts(sc, p);
+    let outputs = p.outputs.iter().map(|o| format!("y.{o}"));
+    let inputs = p.inputs.iter().map(|u| format!("u.{u}"));
+    let header = std::iter::once("t".to_string())
+        .chain(outputs)
+        .chain(inputs)
+        .chain(["stale".to_string()])
+        .collect::<Vec<_>>()
+        .join(",");
+    quote! {
+        fn serve<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+            let sample = g::#module::SAMPLE;
+            #setup
+            rig.end = duration;
+            let mut server = ic_runtime::link::Server::<L, { g::N_INPUTS }>::new(
+                link, std::time::Duration::from_secs_f64(sample), [0.0; g::N_INPUTS],
+            );
+            // Like a rig whose model is started with its controller: the plant waits (at most
+            // ten minutes) for the first command.
+            let y0 = g::h(&rig.x, &rig.u, &rig.params);
+            eprintln!("plant ready; waiting for a controller");
+            let mut waited = 0u64;
+            while server.link.stale() {
+                server.exchange(&y0);
+                waited += 1;
+                if waited > 600_000 {
+                    eprintln!("no controller came");
+                    return Ok(());
+                }
+            }
+            eprintln!("controller connected; running {duration} s");
+            server.stats = Default::default();
+            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("plant.csv"))?);
+            writeln!(w, "{}", #header)?;
+            while let Some(t) = rig.tick() {
+                let ym = rig.read();
+                let y = g::h(&rig.x, &rig.u, &rig.params);
+                let v = server.exchange(&ym);
+                let stale = server.link.stale();
+                let u = from_physical(&rig.x, &v, &rig.params, 0.0);
+                #apply
+                rig.write(&u);
+                #after
+                let text: Vec<String> = std::iter::once(t).chain(y).chain(rig.u).chain([if stale { 1.0 } else { 0.0 }]).map(|v| format!("{v}")).collect();
+                writeln!(w, "{}", text.join(","))?;
+            }
+            server.link.close();
+            w.flush()?;
+            let link_stats = server.link.stats();
+            write_loop(&out.join("plant_loop.json"), &server.stats, Some(&link_stats))
         }
     }
 }
@@ -402,6 +586,7 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
     let several = sc.controllers.len() > 1;
     let mut fns = Vec::new();
     let mut calls = Vec::new();
+    let mut links = Vec::new();
     for &ci in &sc.controllers {
         let name = &model.controllers[ci].name;
         let file = if several {
@@ -412,13 +597,24 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         fns.push(controller_fn(model, sc, ci, &file));
         let f = format_ident!("run_{}", name);
         calls.push(quote!(#f(&out)?;));
+        if model.controllers[ci].estimator.is_some() {
+            fns.push(link_controller_fn(model, sc, ci));
+            let f = format_ident!("link_{}", name);
+            links.push(quote!(#name => #f(link, out, duration),));
+        }
     }
+    let plant = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let actuator = actuator_fns(plant);
+    let serve = serve_fn(model, sc);
     let tokens = quote! {
-        //! Generated by `icc sim`; runs one scenario and writes its traces.
+        //! Generated by icc; runs one scenario and writes its traces (`icc sim`), serves its plant
+        //! behind a device link (`icc serve-plant`), or runs one of its controllers against one
+        //! (`icc run`).
         use std::io::Write;
         use ic_runtime::backend::Backend;
+        use ic_runtime::link::Link;
         use #krate as g;
-        /// A sweep setting from `ICC_SIM_SET` ("name=value,name=value").
+        /// A setting from `ICC_SIM_SET` ("name=value,name=value").
         fn setting(name: &str) -> Option<f64> {
             let all = std::env::var("ICC_SIM_SET").ok()?;
             all.split(',').find_map(|kv| {
@@ -426,11 +622,137 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
                 if k.trim() == name { v.trim().parse().ok() } else { None }
             })
         }
+        #actuator
         #(#fns)*
+        #serve
+        /// Loop statistics as JSON.
+        fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, link: Option<&ic_runtime::protocol::LinkStats>) -> std::io::Result<()> {
+            let link = link.map_or("null".to_string(), |l| format!(
+                "{{\"fresh\": {}, \"lost\": {}, \"duplicated\": {}, \"late\": {}, \"corrupt\": {}, \"restarts\": {}}}",
+                l.fresh, l.lost, l.duplicated, l.late, l.corrupt, l.restarts
+            ));
+            std::fs::write(path, format!(
+                "{{\"samples\": {}, \"deadline_misses\": {}, \"safe_outputs\": {}, \"no_data\": {}, \"jitter_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"compute_us\": {{\"p50\": {:.2}, \"p99\": {:.2}, \"max\": {:.2}}}, \"link\": {}}}\n",
+                s.samples, s.deadline_misses, s.safe_outputs, s.no_data,
+                s.jitter(0.5), s.jitter(0.99), s.jitter(1.0),
+                s.compute(0.5), s.compute(0.99), s.compute(1.0), link
+            ))
+        }
+        /// The link's faults and watchdog from the settings.
+        fn faults() -> (ic_runtime::link::Faults, std::time::Duration) {
+            let secs = |k: &str| setting(k).map(std::time::Duration::from_secs_f64);
+            let faults = ic_runtime::link::Faults {
+                loss: setting("loss").unwrap_or(0.0),
+                corrupt: setting("corrupt").unwrap_or(0.0),
+                duplicate: setting("duplicate").unwrap_or(0.0),
+                reorder: setting("reorder").unwrap_or(0.0),
+                reorder_lag: secs("reorder_lag").unwrap_or(std::time::Duration::from_millis(2)),
+                delay: secs("delay").unwrap_or_default(),
+                outage: secs("outage_at").zip(secs("outage_for")),
+                seed: setting("fault_seed").map_or(1, |s| s as u64),
+            };
+            (faults, secs("watchdog").unwrap_or(std::time::Duration::from_millis(20)))
+        }
         fn main() -> std::io::Result<()> {
-            let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| ".".into()));
-            #(#calls)*
-            Ok(())
+            let args: Vec<String> = std::env::args().collect();
+            let fail = |what: String| -> std::io::Result<()> {
+                eprintln!("error: {what}");
+                std::process::exit(1)
+            };
+            match args.get(1).map(String::as_str) {
+                Some(mode @ ("--serve" | "--run")) => {
+                    // --serve URL DURATION OUT | --run CONTROLLER URL DURATION OUT
+                    let rest = &args[2..];
+                    let (controller, rest) = if mode == "--run" {
+                        (rest.first().cloned().unwrap_or_default(), rest.get(1..).unwrap_or(&[]))
+                    } else {
+                        (String::new(), rest)
+                    };
+                    let [url, duration, out] = rest else {
+                        return fail(format!("usage: {mode} [CONTROLLER] URL DURATION OUT"));
+                    };
+                    let Ok(duration) = duration.parse::<f64>() else {
+                        return fail(format!("`{duration}` is not a duration in seconds"));
+                    };
+                    let out = std::path::Path::new(out);
+                    let (mut faults, watchdog) = faults();
+                    let Some((protocol, addr)) = url.split_once("://") else {
+                        return fail(format!("`{url}`: say udp://HOST:PORT or quarc://HOST:PORT"));
+                    };
+                    let listen = mode == "--serve";
+                    if !listen && setting("fault_seed").is_none() {
+                        // Faults on the two directions are independent.
+                        faults.seed = 2;
+                    }
+                    match protocol {
+                        "udp" => {
+                            let endpoint = if listen {
+                                ic_runtime::udp::Endpoint::bind(addr, None, watchdog)
+                            } else {
+                                match addr.parse::<std::net::SocketAddr>() {
+                                    Ok(peer) => {
+                                        let local = if peer.ip().is_loopback() { "127.0.0.1:0" } else { "0.0.0.0:0" };
+                                        ic_runtime::udp::Endpoint::bind(local, Some(peer), watchdog)
+                                    }
+                                    Err(e) => return fail(format!("`{addr}`: {e}")),
+                                }
+                            };
+                            let mut endpoint = match endpoint {
+                                Ok(e) => e,
+                                Err(e) => return fail(format!("cannot bind for `{url}`: {e}")),
+                            };
+                            endpoint.set_faults(faults);
+                            if listen {
+                                serve(ic_runtime::udp::UdpLink::plant(endpoint), out, duration)
+                            } else {
+                                run_on(&controller, ic_runtime::udp::UdpLink::controller(endpoint), out, duration)
+                            }
+                        }
+                        "quarc" => {
+                            let (host, query) = addr.split_once('?').unwrap_or((addr, ""));
+                            if listen {
+                                let mut server = match ic_runtime::quarc::QuarcServer::bind(host, watchdog) {
+                                    Ok(s) => s,
+                                    Err(e) => return fail(format!("cannot listen on `{host}`: {e}")),
+                                };
+                                if let Err(e) = server.set_faults(faults) {
+                                    return fail(e);
+                                }
+                                serve(server, out, duration)
+                            } else {
+                                let layout = match ic_runtime::quarc::Layout::parse(query, g::N_OUTPUTS, g::N_INPUTS) {
+                                    Ok(l) => l,
+                                    Err(e) => return fail(format!("`{url}`: {e}")),
+                                };
+                                let mut client = match ic_runtime::quarc::QuarcClient::new(host, layout, watchdog) {
+                                    Ok(c) => c,
+                                    Err(e) => return fail(e),
+                                };
+                                if let Err(e) = client.set_faults(faults) {
+                                    return fail(e);
+                                }
+                                run_on(&controller, client, out, duration)
+                            }
+                        }
+                        other => fail(format!("unknown protocol `{other}` (udp, quarc)")),
+                    }
+                }
+                _ => {
+                    let out = std::path::PathBuf::from(args.get(1).cloned().unwrap_or_else(|| ".".into()));
+                    #(#calls)*
+                    Ok(())
+                }
+            }
+        }
+        /// Runs the named controller against `link`.
+        fn run_on<L: Link>(name: &str, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+            match name {
+                #(#links)*
+                _ => {
+                    eprintln!("error: no controller `{name}` with an estimator in this scenario");
+                    std::process::exit(1)
+                }
+            }
         }
     };
     let file: syn::File = syn::parse2(tokens)
@@ -474,7 +796,7 @@ pub fn build_runner(
     // share one target directory (their dependencies build once) and may build concurrently.
     let package = format!("icc-sim-{}-{}", plant.name, scenario.name).replace('_', "-");
     let cargo = format!(
-        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\", features = [\"std\"] }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(&runner, &runtime),
         generated.package,
         relative_path(&runner, &gen_dir)

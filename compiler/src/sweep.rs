@@ -32,7 +32,7 @@ const SETTINGS: [(&str, Kind, &str); 8] = [
 ];
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Kind {
+pub(crate) enum Kind {
     Angle,
     Time,
     Rate,
@@ -49,8 +49,13 @@ pub struct Axis {
     pub values: Vec<f64>,
 }
 
+/// A duration with an optional unit (`20s`, `500ms`, `3`), in seconds.
+pub fn duration(text: &str) -> Result<f64, String> {
+    quantity(text, Kind::Time)
+}
+
 /// A value with an optional unit: `0.5deg`, `10ms`, `2`.
-fn quantity(text: &str, kind: Kind) -> Result<f64, String> {
+pub(crate) fn quantity(text: &str, kind: Kind) -> Result<f64, String> {
     let t = text.trim();
     let split = t
         .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')

@@ -213,6 +213,7 @@ pub struct LinkBackend<L: Link, const M: usize, const P: usize> {
     next: Instant,
     read_at: Instant,
     y: [f64; P],
+    heard: bool,
 }
 
 impl<L: Link, const M: usize, const P: usize> LinkBackend<L, M, P> {
@@ -228,6 +229,7 @@ impl<L: Link, const M: usize, const P: usize> LinkBackend<L, M, P> {
             next: Instant::now(),
             read_at: Instant::now(),
             y: [f64::NAN; P],
+            heard: false,
         }
     }
 
@@ -236,9 +238,14 @@ impl<L: Link, const M: usize, const P: usize> LinkBackend<L, M, P> {
         self.link.stats()
     }
 
-    /// Whether the last command sent was the safe one.
+    /// Whether the data is stale (the safe command goes out).
     pub fn stale(&self) -> bool {
         self.link.stale()
+    }
+
+    /// The newest fresh measurement ever received, stale or not; `None` before the first.
+    pub fn last(&self) -> Option<[f64; P]> {
+        self.heard.then_some(self.y)
     }
 }
 
@@ -273,6 +280,7 @@ impl<L: Link, const M: usize, const P: usize> Backend<M, P> for LinkBackend<L, M
         let mut fresh = [0.0; P];
         if self.link.receive(&mut fresh) {
             self.y = fresh;
+            self.heard = true;
         } else {
             self.stats.no_data += 1;
         }

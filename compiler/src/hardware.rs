@@ -1,0 +1,273 @@
+//! `icc run` and `icc serve-plant`: a scenario's runner (see [`crate::simulate`]) also runs one of
+//! its controllers against a device link in real time, or serves the scenario's simulated plant
+//! behind one. This module builds the runner, passes it the link and its faults, and turns what
+//! it wrote into the same summary and plots as `icc sim`, plus the loop statistics.
+
+use std::path::{Path, PathBuf};
+
+use crate::ir::{Model, Scenario, Signal};
+use crate::sweep::{quantity, Kind};
+
+/// Faults to inject on what one end sends, and its watchdog (as the command line gives them).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LinkFaults {
+    /// Probability a frame is dropped.
+    pub loss: f64,
+    /// Probability a frame has one bit flipped (UDP only).
+    pub corrupt: f64,
+    /// Probability a frame is sent twice (UDP only).
+    pub duplicate: f64,
+    /// Probability a frame is held back so that later ones overtake it (UDP only).
+    pub reorder: f64,
+    /// Extra latency on every frame, e.g. `2ms`.
+    pub delay: Option<String>,
+    /// An outage `LENGTH@START`, e.g. `100ms@5s`.
+    pub outage: Option<String>,
+    /// Data older than this is stale (default 20 ms).
+    pub watchdog: Option<String>,
+    /// Seed of the fault generator.
+    pub seed: Option<u64>,
+}
+
+impl LinkFaults {
+    /// The runner's settings string (`name=value,…`), or why the faults are malformed.
+    pub fn settings(&self) -> Result<String, String> {
+        let mut out = Vec::new();
+        for (name, p) in [
+            ("loss", self.loss),
+            ("corrupt", self.corrupt),
+            ("duplicate", self.duplicate),
+            ("reorder", self.reorder),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(format!("--{name} {p}: a probability is between 0 and 1"));
+            }
+            if p > 0.0 {
+                out.push(format!("{name}={p}"));
+            }
+        }
+        let time = |flag: &str, text: &str| -> Result<f64, String> {
+            let v = quantity(text, Kind::Time).map_err(|e| format!("--{flag}: {e}"))?;
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(format!("--{flag} {text}: a duration is not negative"));
+            }
+            Ok(v)
+        };
+        if let Some(d) = &self.delay {
+            out.push(format!("delay={}", time("delay", d)?));
+        }
+        if let Some(w) = &self.watchdog {
+            let w = time("watchdog", w)?;
+            if w <= 0.0 {
+                return Err("--watchdog must be positive".into());
+            }
+            out.push(format!("watchdog={w}"));
+        }
+        if let Some(o) = &self.outage {
+            let (len, at) = o
+                .split_once('@')
+                .ok_or_else(|| format!("--outage {o}: say LENGTH@START, e.g. 100ms@5s"))?;
+            out.push(format!("outage_for={}", time("outage", len)?));
+            out.push(format!("outage_at={}", time("outage", at)?));
+        }
+        if let Some(s) = self.seed {
+            out.push(format!("fault_seed={s}"));
+        }
+        Ok(out.join(","))
+    }
+}
+
+/// Checks a device address: `udp://HOST:PORT` or `quarc://HOST:PORT[?layout]`.
+pub fn check_url(url: &str) -> Result<(), String> {
+    let (protocol, rest) = url
+        .split_once("://")
+        .ok_or_else(|| format!("`{url}`: say udp://HOST:PORT or quarc://HOST:PORT"))?;
+    if !matches!(protocol, "udp" | "quarc") {
+        return Err(format!(
+            "`{url}`: unknown protocol `{protocol}` (udp, quarc)"
+        ));
+    }
+    let host = rest.split_once('?').map_or(rest, |(h, _)| h);
+    if host
+        .rsplit_once(':')
+        .is_none_or(|(_, p)| p.parse::<u16>().is_err())
+    {
+        return Err(format!("`{url}`: no port (HOST:PORT)"));
+    }
+    Ok(())
+}
+
+/// The scenario `icc run` uses when none is named: controller `ci` alone, zero references,
+/// adaptation from the start.
+pub fn bare_scenario(model: &Model, ci: usize, duration: f64) -> Scenario {
+    let c = &model.controllers[ci];
+    let p = &model.plants[c.plant];
+    Scenario {
+        name: format!("run_{}", c.name),
+        controllers: vec![ci],
+        duration,
+        params: c.params.clone(),
+        references: vec![Signal::Constant(0.0); p.outputs.len()],
+        changes: Vec::new(),
+        noise: Default::default(),
+        disturbances: Vec::new(),
+        pulses: Vec::new(),
+        pulls: Vec::new(),
+        adapt_from: 0.0,
+        initial: vec![0.0; p.states.len()],
+        windows: Vec::new(),
+        friction: Vec::new(),
+        backlash: Vec::new(),
+        span: Default::default(),
+    }
+}
+
+/// Runs the built runner `binary` with `args` and `settings`, its messages going to the terminal.
+fn launch(binary: &Path, args: &[String], settings: &str) -> Result<(), String> {
+    let status = std::process::Command::new(binary)
+        .args(args)
+        .env("ICC_SIM_SET", settings)
+        .status()
+        .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err("the run failed (see the messages above)".into())
+    }
+}
+
+/// `icc serve-plant`: serves scenario `sc`'s plant at `url` (the listening address) for
+/// `duration` s; writes `plant.csv` and `plant_loop.json` into `out`.
+pub fn serve_plant(
+    model: &Model,
+    sc: &Scenario,
+    source: &Path,
+    url: &str,
+    duration: f64,
+    out: &Path,
+    faults: &LinkFaults,
+    quiet: bool,
+) -> Result<serde_json::Value, String> {
+    check_url(url)?;
+    let settings = faults.settings()?;
+    let binary = crate::simulate::build_runner(model, sc, source, quiet)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let args = [
+        "--serve".to_string(),
+        url.to_string(),
+        duration.to_string(),
+        out.display().to_string(),
+    ];
+    launch(&binary, &args, &settings)?;
+    read_json(&out.join("plant_loop.json"))
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// What `icc run` produced.
+pub struct RunOutcome {
+    /// The trace.
+    pub trace: PathBuf,
+    /// summary.json's content (with the loop statistics under `loop`).
+    pub summary: serde_json::Value,
+    /// Plots written.
+    pub plots: Vec<PathBuf>,
+}
+
+/// `icc run`: controller `ci` of scenario `sc` (references and adaptation start from it) against
+/// the rig at `url` for `duration` s; writes trace.csv, loop.json, summary.json and plots.
+pub fn run_controller(
+    model: &Model,
+    sc: &Scenario,
+    ci: usize,
+    source: &Path,
+    url: &str,
+    duration: f64,
+    out: &Path,
+    faults: &LinkFaults,
+    quiet: bool,
+) -> Result<RunOutcome, String> {
+    check_url(url)?;
+    let c = &model.controllers[ci];
+    if c.estimator.is_none() {
+        return Err(format!(
+            "controller `{}` has no estimator: it needs the full state, which a rig does not send",
+            c.name
+        ));
+    }
+    let settings = faults.settings()?;
+    let binary = crate::simulate::build_runner(model, sc, source, quiet)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let args = [
+        "--run".to_string(),
+        c.name.clone(),
+        url.to_string(),
+        duration.to_string(),
+        out.display().to_string(),
+    ];
+    launch(&binary, &args, &settings)?;
+    let trace_path = out.join("trace.csv");
+    let trace = crate::simulate::Trace::read(&trace_path)?;
+    let mut summary = crate::simulate::summarize(model, sc, ci, &trace);
+    summary["loop"] = read_json(&out.join("loop.json"))?;
+    std::fs::write(out.join("summary.json"), format!("{summary:#}\n"))
+        .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    let plots = crate::simulate::plot(model, sc, &[(ci, trace)], out)?;
+    Ok(RunOutcome {
+        trace: trace_path,
+        summary,
+        plots,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_become_runner_settings_and_bad_ones_are_refused() {
+        let f = LinkFaults {
+            loss: 0.05,
+            delay: Some("2ms".into()),
+            outage: Some("100ms@5s".into()),
+            ..LinkFaults::default()
+        };
+        assert_eq!(
+            f.settings().unwrap(),
+            "loss=0.05,delay=0.002,outage_for=0.1,outage_at=5"
+        );
+        for bad in [
+            LinkFaults {
+                loss: 1.5,
+                ..LinkFaults::default()
+            },
+            LinkFaults {
+                outage: Some("100ms".into()),
+                ..LinkFaults::default()
+            },
+            LinkFaults {
+                delay: Some("2 parsecs".into()),
+                ..LinkFaults::default()
+            },
+            LinkFaults {
+                watchdog: Some("0ms".into()),
+                ..LinkFaults::default()
+            },
+        ] {
+            assert!(bad.settings().is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn device_addresses_are_checked() {
+        assert!(check_url("udp://127.0.0.1:18000").is_ok());
+        assert!(check_url("quarc://10.0.0.2:18000?recv=3&y=0,1").is_ok());
+        for bad in ["127.0.0.1:18000", "tcp://h:1", "udp://host", "quarc://h:x"] {
+            assert!(check_url(bad).is_err(), "{bad}");
+        }
+    }
+}

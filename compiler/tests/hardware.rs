@@ -1,0 +1,333 @@
+//! Hardware in the loop as a user runs it: `icc serve-plant` serves the §5.4 rig (the nonlinear
+//! pendulum, real-time parameter set) on 127.0.0.1 and `icc run` drives it with the generated
+//! SMH/EKF controller at 1 kHz in real time, through each protocol: 20 s clean and 20 s with 5 %
+//! of the frames lost each way; then a client started before its server, and a server that
+//! restarts under a running client (UDP with corrupted, duplicated and reordered frames too).
+//! Every process is bounded in time and killed on failure.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+
+/// Real-time runs take turns: two at once on a 2-core machine would measure each other.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn turn() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A child process killed when dropped (a failing test leaves nothing running).
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+impl Proc {
+    /// Waits at most `limit` for the process to exit; its exit code.
+    fn finish(&mut self, limit: Duration) -> i32 {
+        let end = Instant::now() + limit;
+        while Instant::now() < end {
+            if let Ok(Some(status)) = self.0.try_wait() {
+                return status.code().unwrap_or(-1);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("process did not finish within {limit:?}");
+    }
+}
+
+fn icc(args: &[String]) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_icc"));
+    cmd.args(args).current_dir(ROOT);
+    cmd
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+/// Starts `icc serve-plant` and waits until its plant is ready (built and listening).
+fn serve(protocol: &str, port: u16, seconds: u32, out: &Path, faults: &[&str]) -> Proc {
+    let mut args = strings(&[
+        "serve-plant",
+        "models/rotpen.icm",
+        "--scenario",
+        "realtime_protocol",
+        "--protocol",
+        protocol,
+        "--quiet",
+    ]);
+    args.extend([
+        "--listen".into(),
+        format!("127.0.0.1:{port}"),
+        "--duration".into(),
+        format!("{seconds}s"),
+        "-o".into(),
+        out.display().to_string(),
+    ]);
+    args.extend(strings(faults));
+    let mut child = icc(&args)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("serve-plant starts");
+    let stderr = child.stderr.take().expect("stderr");
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let proc = Proc(child);
+    let end = Instant::now() + Duration::from_secs(600);
+    loop {
+        let left = end.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(line) if line.contains("plant ready") => return proc,
+            Ok(_) => {}
+            Err(e) => panic!("the plant server did not come up: {e}"),
+        }
+    }
+}
+
+/// Starts `icc run` with the §5.4 SMH/EKF controller.
+fn run(protocol: &str, port: u16, seconds: u32, out: &Path, faults: &[&str]) -> Proc {
+    let mut args = strings(&[
+        "run",
+        "models/rotpen.icm",
+        "--controller",
+        "rt_smh_ekf",
+        "--scenario",
+        "realtime_protocol",
+        "--quiet",
+    ]);
+    args.extend([
+        "--backend".into(),
+        format!("{protocol}://127.0.0.1:{port}"),
+        "--duration".into(),
+        format!("{seconds}s"),
+        "-o".into(),
+        out.display().to_string(),
+    ]);
+    args.extend(strings(faults));
+    Proc(
+        icc(&args)
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("run starts"),
+    )
+}
+
+/// Column `name` of a CSV file, with the time column.
+fn column(path: &Path, name: &str) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(path).expect("csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let i = header.iter().position(|h| *h == name).expect("column");
+    lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("number")).collect();
+            (v[0], v[i])
+        })
+        .collect()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("json")).expect("valid json")
+}
+
+/// The largest |α| of the served (true) plant after its first second (the scenario starts the
+/// pendulum at 12°), up to `until`.
+fn max_alpha_deg(plant: &Path, until: f64) -> f64 {
+    column(&plant.join("plant.csv"), "y.alpha")
+        .iter()
+        .filter(|(t, _)| *t >= 1.0 && *t <= until)
+        .map(|(_, a)| a.abs().to_degrees())
+        .fold(0.0, f64::max)
+}
+
+struct Hil {
+    max_alpha_deg: f64,
+    rms_theta: f64,
+    summary: serde_json::Value,
+}
+
+/// 20 s of the §5.4 protocol through `protocol` with `faults` on both ends.
+fn hil(protocol: &str, dir: &Path, faults: &[&str]) -> Hil {
+    let port = free_port();
+    let (plant_dir, run_dir) = (dir.join("plant"), dir.join("run"));
+    let mut server = serve(protocol, port, 21, &plant_dir, faults);
+    let mut client = run(protocol, port, 20, &run_dir, faults);
+    assert_eq!(client.finish(Duration::from_secs(120)), 0, "icc run failed");
+    assert_eq!(
+        server.finish(Duration::from_secs(30)),
+        0,
+        "serve-plant failed"
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    Hil {
+        max_alpha_deg: max_alpha_deg(&plant_dir, 20.0),
+        rms_theta: summary["rms"]["theta"].as_f64().expect("rms θ"),
+        summary,
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("icc-hil-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+#[test]
+fn twenty_seconds_at_1_khz_through_each_protocol_with_five_percent_loss() {
+    let _turn = turn();
+    let dir = scratch("20s");
+    for protocol in ["udp", "quarc"] {
+        let clean = hil(protocol, &dir.join(format!("{protocol}-clean")), &[]);
+        let lossy = hil(
+            protocol,
+            &dir.join(format!("{protocol}-lossy")),
+            &["--loss", "0.05"],
+        );
+        let (l, c) = (&lossy.summary["loop"], &clean.summary["loop"]);
+        println!(
+            "{protocol}: clean rms θ {:.4} rad, max |α| {:.2}°; 5 % loss rms θ {:.4} rad ({:.2}×), max |α| {:.2}°; \
+             no-data samples {} vs {}; jitter p50/p99/max {}/{}/{} µs; deadline misses {}; compute p50/p99 {}/{} µs",
+            clean.rms_theta,
+            clean.max_alpha_deg,
+            lossy.rms_theta,
+            lossy.rms_theta / clean.rms_theta,
+            lossy.max_alpha_deg,
+            l["no_data"],
+            c["no_data"],
+            l["jitter_us"]["p50"],
+            l["jitter_us"]["p99"],
+            l["jitter_us"]["max"],
+            l["deadline_misses"],
+            l["compute_us"]["p50"],
+            l["compute_us"]["p99"],
+        );
+        for (what, r) in [("clean", &clean), ("lossy", &lossy)] {
+            assert!(
+                r.max_alpha_deg < 10.0,
+                "{protocol} {what}: |α| reached {:.2}°",
+                r.max_alpha_deg
+            );
+            assert!(
+                r.summary["loop"]["samples"].as_u64().unwrap_or(0) >= 19_900,
+                "{protocol} {what}: {}",
+                r.summary["loop"]
+            );
+        }
+        assert!(
+            lossy.rms_theta <= 1.5 * clean.rms_theta,
+            "{protocol}: tracking error {:.4} with 5 % loss against {:.4} without",
+            lossy.rms_theta,
+            clean.rms_theta
+        );
+        // The loss happened: about 5 % of the samples brought no fresh measurement.
+        let missing = l["no_data"].as_f64().unwrap_or(0.0) / 20_000.0;
+        assert!(
+            (0.03..0.15).contains(&missing),
+            "{protocol}: {missing} of the samples without data"
+        );
+        if protocol == "udp" {
+            let lost = l["link"]["lost"].as_u64().unwrap_or(0);
+            assert!((600..1_600).contains(&lost), "udp: {lost} frames lost");
+        }
+    }
+}
+
+#[test]
+fn a_client_before_its_server_waits_safely_and_a_restarted_server_is_picked_up() {
+    let _turn = turn();
+    let dir = scratch("restart");
+    for protocol in ["udp", "quarc"] {
+        let faults: &[&str] = if protocol == "udp" {
+            &[
+                "--corrupt",
+                "0.01",
+                "--duplicate",
+                "0.01",
+                "--reorder",
+                "0.01",
+            ]
+        } else {
+            &[]
+        };
+        let port = free_port();
+        // Build the runner first so that the client can start before any server exists.
+        let warm = dir.join(format!("{protocol}-warm"));
+        drop(serve(protocol, free_port(), 1, &warm, &[]));
+
+        let run_dir = dir.join(format!("{protocol}-run"));
+        let mut client = run(protocol, port, 16, &run_dir, faults);
+        std::thread::sleep(Duration::from_secs(1));
+        // The first server serves 3 s, then goes away; the second comes up 0.3 s later.
+        let first = dir.join(format!("{protocol}-first"));
+        let mut server = serve(protocol, port, 3, &first, faults);
+        assert_eq!(server.finish(Duration::from_secs(60)), 0);
+        std::thread::sleep(Duration::from_millis(300));
+        let second = dir.join(format!("{protocol}-second"));
+        let mut server = serve(protocol, port, 3, &second, faults);
+        assert_eq!(server.finish(Duration::from_secs(60)), 0);
+        assert_eq!(
+            client.finish(Duration::from_secs(60)),
+            0,
+            "{protocol}: the client failed"
+        );
+        for plant in [&first, &second] {
+            let a = max_alpha_deg(plant, 3.0);
+            assert!(
+                a < 10.0,
+                "{protocol} {}: |α| reached {a:.2}°",
+                plant.display()
+            );
+        }
+        let l = json(&run_dir.join("loop.json"));
+        // Safe output before the first server, and between the two.
+        let safe = l["safe_outputs"].as_u64().unwrap_or(0);
+        assert!(safe >= 1_000, "{protocol}: {safe} safe outputs");
+        if protocol == "udp" {
+            let link = &l["link"];
+            assert!(
+                link["corrupt"].as_u64().unwrap_or(0) > 0
+                    && link["restarts"].as_u64().unwrap_or(0) >= 1,
+                "udp: {link}"
+            );
+        } else {
+            assert!(
+                l["link"]["restarts"].as_u64().unwrap_or(0) >= 1,
+                "quarc: {l}"
+            );
+        }
+        // The controller was given NaN (not old data) while the data was stale, and its trace
+        // starts with the first measurement.
+        let ym = column(&run_dir.join("trace.csv"), "ym.alpha");
+        let stale = ym.iter().filter(|(_, v)| v.is_nan()).count();
+        assert!(
+            stale >= 200,
+            "{protocol}: {stale} stale samples in the trace"
+        );
+        assert!(
+            ym[0].1.is_finite(),
+            "{protocol}: the trace starts before any data"
+        );
+    }
+}
