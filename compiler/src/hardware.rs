@@ -77,6 +77,64 @@ impl LinkFaults {
     }
 }
 
+/// One real-time session: where, how long, what to write, what to break.
+#[derive(Clone, Debug)]
+pub struct Session {
+    /// The device address (`udp://…`, `quarc://…`); for a server, where to listen.
+    pub url: String,
+    /// How long to run, s.
+    pub duration: f64,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Faults on what this end sends.
+    pub faults: LinkFaults,
+    /// No build messages.
+    pub quiet: bool,
+}
+
+impl Session {
+    /// Checks the session, builds the runner and runs it in `mode` (`--serve` or `--run NAME`).
+    fn launch(
+        &self,
+        model: &Model,
+        sc: &Scenario,
+        source: &Path,
+        mode: &[&str],
+    ) -> Result<(), String> {
+        check_url(&self.url)?;
+        let settings = self.faults.settings()?;
+        let f = &self.faults;
+        if self.url.starts_with("quarc://")
+            && (f.corrupt > 0.0 || f.duplicate > 0.0 || f.reorder > 0.0)
+        {
+            return Err(
+                "--corrupt, --duplicate and --reorder do not apply to the QUARC stream: TCP \
+                        delivers bytes intact, once and in order (test them on udp://)"
+                    .into(),
+            );
+        }
+        let binary = crate::simulate::build_runner(model, sc, source, self.quiet)?;
+        std::fs::create_dir_all(&self.out)
+            .map_err(|e| format!("cannot create {}: {e}", self.out.display()))?;
+        let mut args: Vec<String> = mode.iter().map(|s| s.to_string()).collect();
+        args.extend([
+            self.url.clone(),
+            self.duration.to_string(),
+            self.out.display().to_string(),
+        ]);
+        let status = std::process::Command::new(&binary)
+            .args(&args)
+            .env("ICC_SIM_SET", settings)
+            .status()
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+        if status.success() {
+            Ok(())
+        } else {
+            Err("the run failed (see the messages above)".into())
+        }
+    }
+}
+
 /// Checks a device address: `udp://HOST:PORT` or `quarc://HOST:PORT[?layout]`.
 pub fn check_url(url: &str) -> Result<(), String> {
     let (protocol, rest) = url
@@ -122,44 +180,16 @@ pub fn bare_scenario(model: &Model, ci: usize, duration: f64) -> Scenario {
     }
 }
 
-/// Runs the built runner `binary` with `args` and `settings`, its messages going to the terminal.
-fn launch(binary: &Path, args: &[String], settings: &str) -> Result<(), String> {
-    let status = std::process::Command::new(binary)
-        .args(args)
-        .env("ICC_SIM_SET", settings)
-        .status()
-        .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err("the run failed (see the messages above)".into())
-    }
-}
-
-/// `icc serve-plant`: serves scenario `sc`'s plant at `url` (the listening address) for
-/// `duration` s; writes `plant.csv` and `plant_loop.json` into `out`.
+/// `icc serve-plant`: serves scenario `sc`'s plant at the session's (listening) address; writes
+/// `plant.csv` and `plant_loop.json`, and returns the latter.
 pub fn serve_plant(
     model: &Model,
     sc: &Scenario,
     source: &Path,
-    url: &str,
-    duration: f64,
-    out: &Path,
-    faults: &LinkFaults,
-    quiet: bool,
+    session: &Session,
 ) -> Result<serde_json::Value, String> {
-    check_url(url)?;
-    let settings = faults.settings()?;
-    let binary = crate::simulate::build_runner(model, sc, source, quiet)?;
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let args = [
-        "--serve".to_string(),
-        url.to_string(),
-        duration.to_string(),
-        out.display().to_string(),
-    ];
-    launch(&binary, &args, &settings)?;
-    read_json(&out.join("plant_loop.json"))
+    session.launch(model, sc, source, &["--serve"])?;
+    read_json(&session.out.join("plant_loop.json"))
 }
 
 fn read_json(path: &Path) -> Result<serde_json::Value, String> {
@@ -179,19 +209,14 @@ pub struct RunOutcome {
 }
 
 /// `icc run`: controller `ci` of scenario `sc` (references and adaptation start from it) against
-/// the rig at `url` for `duration` s; writes trace.csv, loop.json, summary.json and plots.
+/// the rig at the session's address; writes trace.csv, loop.json, summary.json and plots.
 pub fn run_controller(
     model: &Model,
     sc: &Scenario,
     ci: usize,
     source: &Path,
-    url: &str,
-    duration: f64,
-    out: &Path,
-    faults: &LinkFaults,
-    quiet: bool,
+    session: &Session,
 ) -> Result<RunOutcome, String> {
-    check_url(url)?;
     let c = &model.controllers[ci];
     if c.estimator.is_none() {
         return Err(format!(
@@ -199,17 +224,8 @@ pub fn run_controller(
             c.name
         ));
     }
-    let settings = faults.settings()?;
-    let binary = crate::simulate::build_runner(model, sc, source, quiet)?;
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let args = [
-        "--run".to_string(),
-        c.name.clone(),
-        url.to_string(),
-        duration.to_string(),
-        out.display().to_string(),
-    ];
-    launch(&binary, &args, &settings)?;
+    session.launch(model, sc, source, &["--run", &c.name])?;
+    let out = &session.out;
     let trace_path = out.join("trace.csv");
     let trace = crate::simulate::Trace::read(&trace_path)?;
     let mut summary = crate::simulate::summarize(model, sc, ci, &trace);

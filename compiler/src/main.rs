@@ -423,14 +423,7 @@ fn run(cli: Cli) -> u8 {
                 Ok(m) => m,
                 Err(e) => return report(&map, e),
             };
-            let Some(ci) = model.controllers.iter().position(|c| c.name == controller) else {
-                let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
-                let hint = icc::diag::suggest(&controller, names.iter().copied())
-                    .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
-                eprintln!(
-                    "error: no controller `{controller}` in {}{hint}",
-                    file.display()
-                );
+            let Some(ci) = find_controller(&model, &file, &controller) else {
                 return USER_ERROR;
             };
             let sc = match &scenario {
@@ -452,17 +445,14 @@ fn run(cli: Cli) -> u8 {
                 }
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
-            let outcome = match icc::hardware::run_controller(
-                &model,
-                &sc,
-                ci,
-                &file,
-                &backend,
-                seconds,
-                &dir,
-                &faults.faults(),
+            let session = icc::hardware::Session {
+                url: backend,
+                duration: seconds,
+                out: dir.clone(),
+                faults: faults.faults(),
                 quiet,
-            ) {
+            };
+            let outcome = match icc::hardware::run_controller(&model, &sc, ci, &file, &session) {
                 Ok(o) => o,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -518,17 +508,14 @@ fn run(cli: Cli) -> u8 {
                 }
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
-            let url = format!("{protocol}://{listen}");
-            match icc::hardware::serve_plant(
-                &model,
-                sc,
-                &file,
-                &url,
-                seconds,
-                &dir,
-                &faults.faults(),
+            let session = icc::hardware::Session {
+                url: format!("{protocol}://{listen}"),
+                duration: seconds,
+                out: dir.clone(),
+                faults: faults.faults(),
                 quiet,
-            ) {
+            };
+            match icc::hardware::serve_plant(&model, sc, &file, &session) {
                 Ok(stats) => {
                     println!("plant served: {stats}");
                     println!("wrote plant.csv and plant_loop.json to {}", dir.display());
@@ -602,17 +589,10 @@ fn run(cli: Cli) -> u8 {
                 Ok(m) => m,
                 Err(e) => return report(&map, e),
             };
-            let Some(ctrl) = model.controller(&controller) else {
-                let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
-                let hint = icc::diag::suggest(&controller, names.iter().copied())
-                    .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
-                eprintln!(
-                    "error: no controller `{controller}` in {}{hint}\ncontrollers: {}",
-                    file.display(),
-                    names.join(", ")
-                );
+            let Some(ci) = find_controller(&model, &file, &controller) else {
                 return USER_ERROR;
             };
+            let ctrl = &model.controllers[ci];
             match icc::design::offline(&model, ctrl) {
                 Ok(d) if json => println!("{}", d.json(ctrl)),
                 Ok(d) => print!("{}", d.text(ctrl)),
@@ -663,6 +643,22 @@ fn main() -> ExitCode {
 }
 
 /// The scenario named `name`, or an error message with a suggestion.
+/// The index of controller `name`, or a message with a suggestion.
+fn find_controller(model: &icc::ir::Model, file: &std::path::Path, name: &str) -> Option<usize> {
+    let found = model.controllers.iter().position(|c| c.name == name);
+    if found.is_none() {
+        let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
+        let hint = icc::diag::suggest(name, names.iter().copied())
+            .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+        eprintln!(
+            "error: no controller `{name}` in {}{hint}\ncontrollers: {}",
+            file.display(),
+            names.join(", ")
+        );
+    }
+    found
+}
+
 fn find_scenario<'m>(
     model: &'m icc::ir::Model,
     file: &std::path::Path,

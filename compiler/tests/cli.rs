@@ -430,3 +430,100 @@ fn sweep_runs_a_sharded_grid_and_agrees_with_sim() {
         assert_eq!(code(&icc(&args)), 1, "{bad:?}");
     }
 }
+
+#[test]
+fn run_and_serve_plant_refuse_bad_requests_before_building_anything() {
+    for (args, says) in [
+        (
+            &[
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekf",
+                "--backend",
+                "tcp://127.0.0.1:1",
+            ][..],
+            "unknown protocol",
+        ),
+        (
+            &[
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekf",
+                "--backend",
+                "udp://127.0.0.1",
+            ],
+            "no port",
+        ),
+        (
+            &[
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekg",
+                "--backend",
+                "udp://127.0.0.1:1",
+            ],
+            "did you mean",
+        ),
+        (
+            &[
+                "run",
+                "models/tulip.icm",
+                "--controller",
+                "cc_medium",
+                "--backend",
+                "udp://127.0.0.1:1",
+            ],
+            "no estimator",
+        ),
+        (
+            &[
+                "serve-plant",
+                "models/rotpen.icm",
+                "--scenario",
+                "realtime_protocol",
+                "--listen",
+                "127.0.0.1:1",
+                "--protocol",
+                "quarc",
+                "--corrupt",
+                "0.01",
+            ],
+            "TCP",
+        ),
+        (
+            &[
+                "serve-plant",
+                "models/rotpen.icm",
+                "--scenario",
+                "realtime_protocol",
+                "--listen",
+                "127.0.0.1:1",
+                "--outage",
+                "100ms",
+            ],
+            "LENGTH@START",
+        ),
+        (
+            &[
+                "serve-plant",
+                "models/rotpen.icm",
+                "--scenario",
+                "realtime_protocol",
+                "--listen",
+                "127.0.0.1:1",
+                "--loss",
+                "2",
+            ],
+            "probability",
+        ),
+    ] {
+        let out = icc(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(code(&out), 1, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

@@ -112,7 +112,7 @@ impl Layout {
         Ok(l)
     }
 
-    fn to_bytes(&self, v: f64) -> [u8; 8] {
+    fn encode(&self, v: f64) -> [u8; 8] {
         if self.big_endian {
             v.to_be_bytes()
         } else {
@@ -120,7 +120,7 @@ impl Layout {
         }
     }
 
-    fn from_bytes(&self, b: &[u8]) -> f64 {
+    fn decode(&self, b: &[u8]) -> f64 {
         let mut a = [0u8; 8];
         a.copy_from_slice(&b[..8]);
         if self.big_endian {
@@ -283,7 +283,7 @@ impl End {
         while self.stream.inbox.len() >= size {
             let raw: Vec<f64> = self.stream.inbox[..size]
                 .chunks(8)
-                .map(|b| self.layout.from_bytes(b))
+                .map(|b| self.layout.decode(b))
                 .collect();
             self.stream.inbox.drain(..size);
             if raw.iter().all(|v| v.is_finite()) {
@@ -304,7 +304,7 @@ impl End {
     }
 
     fn pack(&self, raw: &[f64]) -> Vec<u8> {
-        raw.iter().flat_map(|&v| self.layout.to_bytes(v)).collect()
+        raw.iter().flat_map(|&v| self.layout.encode(v)).collect()
     }
 
     fn stale(&self) -> bool {

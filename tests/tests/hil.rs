@@ -1,6 +1,7 @@
 //! Hardware in the loop over loopback: the rotational pendulum's nonlinear model served in real
-//! time behind icc's UDP protocol (`ic_runtime::udp::serve`), the generated §5.4 SMH/EKF
-//! controller on the other end through `UdpBackend`, with faults injected on both directions.
+//! time behind icc's UDP protocol (`ic_runtime::link::serve`), the generated §5.4 SMH/EKF
+//! controller on the other end through `LinkBackend`, with faults injected on both directions
+//! (loss, corruption, duplication, reordering, an outage).
 //! Binds only 127.0.0.1, runs a few seconds, and joins its threads.
 
 use std::sync::{Arc, Mutex};
@@ -110,6 +111,8 @@ fn the_pendulum_stays_up_over_a_lossy_corrupting_link_and_through_an_outage() {
         loss: 0.05,
         corrupt: 0.01,
         duplicate: 0.01,
+        reorder: 0.01,
+        reorder_lag: Duration::from_millis(3),
         seed: 2,
         ..Faults::default()
     };
@@ -120,7 +123,10 @@ fn the_pendulum_stays_up_over_a_lossy_corrupting_link_and_through_an_outage() {
         run.max_alpha
     );
     let s = run.link;
-    assert!(s.lost > 50 && s.corrupt > 5 && s.duplicated > 5, "{s:?}");
+    assert!(
+        s.lost > 50 && s.corrupt > 5 && s.duplicated > 5 && s.late > 5,
+        "{s:?}"
+    );
     // A 100 ms outage of the measurements at 1 s: the controller applies its safe output while
     // the data is stale (beyond the 20 ms watchdog) and recovers when the link returns.
     let outage = Faults {

@@ -64,7 +64,7 @@ impl OutputPin for Dir {
 }
 
 fn square(t: f64) -> [f64; 2] {
-    let level = if (t / 5.0) as u64 % 2 == 0 {
+    let level = if ((t / 5.0) as u64).is_multiple_of(2) {
         -10.0
     } else {
         10.0
