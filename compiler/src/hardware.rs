@@ -27,6 +27,8 @@ pub struct LinkFaults {
     pub watchdog: Option<String>,
     /// Seed of the fault generator.
     pub seed: Option<u64>,
+    /// How long a plant server waits for its first command (default 60 s).
+    pub wait: Option<String>,
 }
 
 impl LinkFaults {
@@ -69,6 +71,9 @@ impl LinkFaults {
                 .ok_or_else(|| format!("--outage {o}: say LENGTH@START, e.g. 100ms@5s"))?;
             out.push(format!("outage_for={}", time("outage", len)?));
             out.push(format!("outage_at={}", time("outage", at)?));
+        }
+        if let Some(w) = &self.wait {
+            out.push(format!("wait={}", time("wait", w)?));
         }
         if let Some(s) = self.seed {
             out.push(format!("fault_seed={s}"));

@@ -159,6 +159,9 @@ enum Command {
         /// How long to run once a controller is there (default: the scenario's duration).
         #[arg(long)]
         duration: Option<String>,
+        /// How long to wait for the first command before giving up with exit code 1.
+        #[arg(long, default_value = "60s")]
+        wait: String,
         /// Output directory (default: out/<scenario>-plant).
         #[arg(short, long)]
         out: Option<PathBuf>,
@@ -225,6 +228,7 @@ impl FaultArgs {
             outage: self.outage.clone(),
             watchdog: self.watchdog.clone(),
             seed: self.fault_seed,
+            wait: None,
         }
     }
 }
@@ -488,6 +492,7 @@ fn run(cli: Cli) -> u8 {
             listen,
             protocol,
             duration,
+            wait,
             out,
             faults,
             quiet,
@@ -512,7 +517,10 @@ fn run(cli: Cli) -> u8 {
                 url: format!("{protocol}://{listen}"),
                 duration: seconds,
                 out: dir.clone(),
-                faults: faults.faults(),
+                faults: icc::hardware::LinkFaults {
+                    wait: Some(wait),
+                    ..faults.faults()
+                },
                 quiet,
             };
             match icc::hardware::serve_plant(&model, sc, &file, &session) {

@@ -544,17 +544,17 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
             let mut server = ic_runtime::link::Server::<L, { g::N_INPUTS }>::new(
                 link, std::time::Duration::from_secs_f64(sample), [0.0; g::N_INPUTS],
             );
-            // Like a rig whose model is started with its controller: the plant waits (at most
-            // ten minutes) for the first command.
+            // Like a rig whose model is started with its controller: the plant waits (`wait`
+            // seconds at most, default 60) for the first command.
             let y0 = g::h(&rig.x, &rig.u, &rig.params);
             eprintln!("plant ready; waiting for a controller");
-            let mut waited = 0u64;
+            let patience = std::time::Duration::from_secs_f64(setting("wait").unwrap_or(60.0));
+            let waiting = std::time::Instant::now();
             while server.link.stale() {
                 server.exchange(&y0);
-                waited += 1;
-                if waited > 600_000 {
-                    eprintln!("no controller came");
-                    return Ok(());
+                if waiting.elapsed() > patience {
+                    eprintln!("error: no controller came within {patience:?}");
+                    std::process::exit(1);
                 }
             }
             eprintln!("controller connected; running {duration} s");

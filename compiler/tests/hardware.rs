@@ -241,11 +241,17 @@ fn twenty_seconds_at_1_khz_through_each_protocol_with_five_percent_loss() {
             lossy.rms_theta,
             clean.rms_theta
         );
-        // The loss happened: about 5 % of the samples brought no fresh measurement.
-        let missing = l["no_data"].as_f64().unwrap_or(0.0) / 20_000.0;
+        // The loss happened: about 5 % fewer measurements arrived than on the clean link.
+        let fresh = |r: &Hil| r.summary["loop"]["link"]["fresh"].as_f64().unwrap_or(0.0);
+        let arrived = fresh(&lossy) / fresh(&clean);
+        println!(
+            "{protocol}: measurements received clean {} lossy {} ({arrived:.3})",
+            fresh(&clean),
+            fresh(&lossy)
+        );
         assert!(
-            (0.03..0.15).contains(&missing),
-            "{protocol}: {missing} of the samples without data"
+            (0.90..0.98).contains(&arrived),
+            "{protocol}: {arrived} of the clean run's measurements arrived"
         );
         if protocol == "udp" {
             let lost = l["link"]["lost"].as_u64().unwrap_or(0);
@@ -274,7 +280,7 @@ fn a_client_before_its_server_waits_safely_and_a_restarted_server_is_picked_up()
         let port = free_port();
         // Build the runner first so that the client can start before any server exists.
         let warm = dir.join(format!("{protocol}-warm"));
-        drop(serve(protocol, free_port(), 1, &warm, &[]));
+        drop(serve(protocol, free_port(), 1, &warm, &["--wait", "1s"]));
 
         let run_dir = dir.join(format!("{protocol}-run"));
         let mut client = run(protocol, port, 16, &run_dir, faults);

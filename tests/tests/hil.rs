@@ -8,7 +8,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use ic_runtime::backend::Backend;
-use ic_runtime::link::{serve, Faults, LinkBackend, LoopStats};
+use ic_runtime::link::{serve, Faults, Link, LinkBackend, LoopStats};
+use ic_runtime::quarc::{Layout, QuarcClient, QuarcServer};
 use ic_runtime::udp::{Endpoint, UdpLink};
 use icc_gen_rotpen as g;
 
@@ -34,6 +35,9 @@ impl<B: Backend<1, 2>> Backend<1, 2> for Watched<B> {
     }
 }
 
+/// Real-time runs take turns (two at once on two cores would measure each other).
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
 struct Outcome {
     max_alpha: f64,
     controller: LoopStats,
@@ -41,13 +45,39 @@ struct Outcome {
     link: ic_runtime::protocol::LinkStats,
 }
 
-/// Runs `seconds` of the §5.4 controller against the served plant from α = 3°.
+/// Runs `seconds` of the §5.4 controller against the served plant from α = 3°, over UDP.
 fn hil(seconds: f64, to_plant: Faults, to_controller: Faults) -> Outcome {
-    let sample = Duration::from_millis(1);
     let watchdog = Duration::from_millis(20);
     let mut plant_link = Endpoint::bind("127.0.0.1:0", None, watchdog).expect("bind");
     plant_link.set_faults(to_controller);
     let plant_addr = plant_link.local_addr().expect("address");
+    let mut link = Endpoint::bind("127.0.0.1:0", Some(plant_addr), watchdog).expect("bind");
+    link.set_faults(to_plant);
+    hil_on(
+        seconds,
+        UdpLink::plant(plant_link),
+        UdpLink::controller(link),
+    )
+}
+
+/// The same over a QUARC stream (the client against icc's Stream Server emulation).
+fn hil_quarc(seconds: f64, to_plant: Faults, to_controller: Faults) -> Outcome {
+    let watchdog = Duration::from_millis(20);
+    let mut server = QuarcServer::bind("127.0.0.1:0", watchdog).expect("bind");
+    server
+        .set_faults(to_controller)
+        .expect("faults a TCP stream can have");
+    let addr = server.local_addr().expect("address").to_string();
+    let mut client = QuarcClient::new(&addr, Layout::identity(2, 1), watchdog).expect("client");
+    client
+        .set_faults(to_plant)
+        .expect("faults a TCP stream can have");
+    hil_on(seconds, server, client)
+}
+
+fn hil_on<Lp: Link + Send + 'static, Lc: Link>(seconds: f64, plant_link: Lp, link: Lc) -> Outcome {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let sample = Duration::from_millis(1);
     let max_alpha = Arc::new(Mutex::new(0.0f64));
     let watched = Arc::clone(&max_alpha);
     let server = std::thread::spawn(move || {
@@ -64,16 +94,10 @@ fn hil(seconds: f64, to_plant: Faults, to_controller: Faults) -> Outcome {
             rig,
             max_alpha: watched,
         };
-        serve(&mut plant, UdpLink::plant(plant_link), sample, [0.0]).0
+        serve(&mut plant, plant_link, sample, [0.0]).0
     });
-    let mut link = Endpoint::bind("127.0.0.1:0", Some(plant_addr), watchdog).expect("bind");
-    link.set_faults(to_plant);
-    let mut backend: LinkBackend<UdpLink, 1, 2> = LinkBackend::new(
-        UdpLink::controller(link),
-        sample,
-        Duration::from_secs_f64(seconds),
-        [0.0],
-    );
+    let mut backend: LinkBackend<Lc, 1, 2> =
+        LinkBackend::new(link, sample, Duration::from_secs_f64(seconds), [0.0]);
     let mut ctrl = g::rt_smh_ekf::new().expect("designs");
     ctrl.filter.x[1] = 3f64.to_radians();
     ic_runtime::backend::run(&mut ctrl, &mut backend, |_| [0.0, 0.0]);
@@ -151,5 +175,50 @@ fn the_pendulum_stays_up_over_a_lossy_corrupting_link_and_through_an_outage() {
         clean.controller.jitter(1.0),
         clean.controller.deadline_misses,
         clean.plant.deadline_misses
+    );
+}
+
+#[test]
+fn a_delayed_link_and_the_quarc_stream_through_loss_and_an_outage() {
+    // 2 ms of extra latency each way on UDP: the controller's predictor covers 3 ms of loop
+    // delay, the link adds to it; the pendulum must still stay up.
+    let delay = Faults {
+        delay: Duration::from_millis(2),
+        ..Faults::default()
+    };
+    let run = hil(3.0, delay, delay);
+    assert!(
+        run.max_alpha < 10f64.to_radians(),
+        "2 ms delay: α reached {}",
+        run.max_alpha
+    );
+    // The QUARC stream: 5 % of the samples lost each way, then a 100 ms outage of the
+    // measurements at 1 s; the safe output covers the outage and control resumes.
+    let lossy = Faults {
+        loss: 0.05,
+        seed: 5,
+        ..Faults::default()
+    };
+    let run = hil_quarc(3.0, lossy, lossy);
+    assert!(
+        run.max_alpha < 10f64.to_radians(),
+        "quarc, lossy: α reached {}",
+        run.max_alpha
+    );
+    assert!(run.controller.no_data > 60, "{:?}", run.controller.no_data);
+    let outage = Faults {
+        outage: Some((Duration::from_millis(1000), Duration::from_millis(100))),
+        ..Faults::default()
+    };
+    let run = hil_quarc(3.0, Faults::default(), outage);
+    assert!(
+        run.controller.safe_outputs >= 40 && run.controller.safe_outputs <= 200,
+        "quarc: safe outputs {}",
+        run.controller.safe_outputs
+    );
+    assert!(
+        run.max_alpha < 20f64.to_radians(),
+        "quarc outage: α reached {}",
+        run.max_alpha
     );
 }
