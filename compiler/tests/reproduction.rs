@@ -1,8 +1,9 @@
 //! The thesis' simulation studies as a user runs them (`icc sim` on the scenarios in `models/`),
 //! against what the thesis reports. docs/reproduction.md has the figures and the comparison; a
 //! test here fails if a controller that the thesis reports as stable, and that icc reproduces as
-//! stable, falls over. Where icc does not reproduce the thesis (most adaptive IC runs of §5.3),
-//! the test asserts only what holds and the docs say so.
+//! stable, falls over, or an adaptive estimate the thesis reports converging does not. Where
+//! icc departs from the printed settings (the process noise of §5.3) the model file and the docs
+//! say so.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -96,18 +97,43 @@ fn rotpen_non_adaptive_fig_5_2() {
     );
 }
 
+/// Seconds after parameter change `k` (0: the start) until the estimate of `param` stayed within
+/// 5 % of the truth for 1 s; NaN if it never did.
+fn settle(s: &Value, param: &str, k: usize) -> f64 {
+    num(&s["convergence"][param][k]["within_5pct_after"])
+}
+
 #[test]
-fn rotpen_adaptive_section_5_3_what_reproduces() {
-    // Of the six adaptive controllers only CC with the EKF balances through both parameter
-    // changes for every noise seed icc has tried (docs/reproduction.md has the survival rates
-    // over seeds for all six: the adaptive IC runs are not reproduced).
-    for scenario in ["tracking", "regulation"] {
-        let all = sim("models/rotpen.icm", scenario);
-        assert!(
-            stayed_up(by(&all, "cc_ekf"), "alpha", 0.5),
-            "{scenario}: {}",
-            by(&all, "cc_ekf")
-        );
+fn rotpen_adaptive_section_5_3() {
+    // With the process noise of (5.22) × 100 (models/rotpen.icm says why) all six adaptive
+    // controllers balance through the ×2.5 mass and ×2 length changes, and in tracking every
+    // estimate comes within 5 % of the changed value before the next change: the thesis reports
+    // ≈2.5 s (m_p) and ≈5 s (l_p) for IC, the CC estimates waiting for the next reference step.
+    let controllers = [
+        "cc_ekf", "smh_ekf", "itc_ekf", "cc_ukf", "smh_ukf", "itc_ukf",
+    ];
+    let tracking = sim("models/rotpen.icm", "tracking");
+    for c in controllers {
+        let s = by(&tracking, c);
+        assert!(stayed_up(s, "alpha", 0.5), "tracking {c}: {s}");
+        let (m, l) = (settle(s, "m_p", 1), settle(s, "l_p", 2));
+        assert!(m < 10.0, "tracking {c}: m_p within 5 % after {m} s");
+        assert!(l < 12.5, "tracking {c}: l_p within 5 % after {l} s");
+        if c != "cc_ekf" {
+            assert!(l < 5.0, "tracking {c}: l_p within 5 % after {l} s");
+        }
+    }
+    // Regulation: all six balance; without a reference to excite the plant the EKF-based ICs'
+    // estimates still converge after each change (the UKF-based ones and CC do not always).
+    let regulation = sim("models/rotpen.icm", "regulation");
+    for c in controllers {
+        let s = by(&regulation, c);
+        assert!(stayed_up(s, "alpha", 0.5), "regulation {c}: {s}");
+    }
+    for c in ["smh_ekf", "itc_ekf"] {
+        let s = by(&regulation, c);
+        let (m, l) = (settle(s, "m_p", 1), settle(s, "l_p", 2));
+        assert!(m < 10.0 && l < 12.5, "regulation {c}: m_p {m} s, l_p {l} s");
     }
 }
 
