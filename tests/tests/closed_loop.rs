@@ -248,6 +248,8 @@ struct SimulatedRig {
     t: f64,
     end: f64,
     worst_alpha: f64,
+    /// θ over the last 2 s.
+    tail: Vec<f64>,
 }
 
 impl ic_runtime::backend::Backend<1, 2> for SimulatedRig {
@@ -263,6 +265,9 @@ impl ic_runtime::backend::Backend<1, 2> for SimulatedRig {
                 10,
             );
             self.worst_alpha = self.worst_alpha.max(self.x[1].abs());
+            if self.t > self.end - 2.0 {
+                self.tail.push(self.x[0]);
+            }
         }
         self.t += h;
         (self.t < self.end).then_some(self.t)
@@ -283,19 +288,36 @@ fn the_backend_runner_drives_a_generated_controller() {
         x: [0.0, 0.05, 0.0, 0.0],
         u: [0.0],
         t: 0.0,
-        end: 5.0,
+        end: 8.0,
         worst_alpha: 0.0,
+        tail: Vec::new(),
     };
     // Track a 5° step of the arm after 1 s.
     let samples = ic_runtime::backend::run(&mut ctrl, &mut rig, |t| {
         [if t > 1.0 { 5f64.to_radians() } else { 0.0 }, 0.0]
     });
-    assert_eq!(samples, 4999);
+    assert_eq!(samples, 7999);
     assert!(rig.worst_alpha < 10f64.to_radians(), "{}", rig.worst_alpha);
+    // Noise-free, the intermittent loop settles into a small limit cycle about the reference
+    // (its trigger threshold is 0.5° on θ and α): over the last 2 s the arm's mean is within 1°
+    // of 5° and its swing below 2°.
+    let n = rig.tail.len() as f64;
+    let mean = rig.tail.iter().sum::<f64>() / n;
+    let (lo, hi) = rig
+        .tail
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     assert!(
-        (rig.x[0] - 5f64.to_radians()).abs() < 1f64.to_radians(),
-        "θ = {}",
-        rig.x[0].to_degrees()
+        (mean - 5f64.to_radians()).abs() < 1f64.to_radians(),
+        "mean θ = {}°",
+        mean.to_degrees()
+    );
+    assert!(
+        (hi - lo) < 2f64.to_radians(),
+        "θ swings {}°",
+        (hi - lo).to_degrees()
     );
 }
 
