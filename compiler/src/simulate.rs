@@ -559,6 +559,8 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
             }
             eprintln!("controller connected; running {duration} s");
             server.stats = Default::default();
+            // Faults are timed from here (`--outage 100ms@5s`: 5 s into the run).
+            server.link.restart_fault_clock();
             let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("plant.csv"))?);
             writeln!(w, "{}", #header)?;
             while let Some(t) = rig.tick() {

@@ -29,6 +29,8 @@ pub trait Link {
     fn open(&mut self) {}
     /// Called once after the last sample (saying goodbye).
     fn close(&mut self) {}
+    /// Starts the faults' clock (an outage's `at`) again from now.
+    fn restart_fault_clock(&mut self) {}
 }
 
 /// Faults injected on the frames a link sends (a misbehaving network, for tests).
@@ -46,7 +48,8 @@ pub struct Faults {
     pub reorder_lag: Duration,
     /// Extra latency on every frame.
     pub delay: Duration,
-    /// No frame leaves during [at, at + length) after the link started.
+    /// No frame leaves during [at, at + length) after the first frame was sent (or since
+    /// [`Link::restart_fault_clock`]).
     pub outage: Option<(Duration, Duration)>,
     /// Seed of the fault generator.
     pub seed: u64,
@@ -70,20 +73,25 @@ impl Faults {
 pub struct FaultQueue {
     faults: Faults,
     rng: Rng,
-    start: Instant,
+    start: Option<Instant>,
     /// (due, bytes), sorted by due time (stable: equal times keep their order).
     queued: Vec<(Instant, Vec<u8>)>,
 }
 
 impl FaultQueue {
-    /// A queue with `faults`, whose outage clock starts now.
+    /// A queue with `faults`, whose outage clock starts with the first frame.
     pub fn new(faults: Faults) -> FaultQueue {
         FaultQueue {
             faults,
             rng: Rng::new(faults.seed),
-            start: Instant::now(),
+            start: None,
             queued: Vec::new(),
         }
+    }
+
+    /// Starts the outage clock again from now.
+    pub fn restart_clock(&mut self) {
+        self.start = Some(Instant::now());
     }
 
     /// The faults.
@@ -94,7 +102,7 @@ impl FaultQueue {
     /// Queues one frame through the faults.
     pub fn push(&mut self, mut bytes: Vec<u8>) {
         let f = self.faults;
-        let elapsed = self.start.elapsed();
+        let elapsed = self.start.get_or_insert_with(Instant::now).elapsed();
         let out = f
             .outage
             .is_some_and(|(at, len)| elapsed >= at && elapsed < at + len);

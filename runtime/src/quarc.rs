@@ -424,6 +424,10 @@ impl Link for QuarcClient {
         self.end.stats
     }
 
+    fn restart_fault_clock(&mut self) {
+        self.end.stream.queue.restart_clock();
+    }
+
     fn open(&mut self) {
         self.ensure_connected();
     }
@@ -501,6 +505,10 @@ impl Link for QuarcServer {
 
     fn stats(&self) -> LinkStats {
         self.end.stats
+    }
+
+    fn restart_fault_clock(&mut self) {
+        self.end.stream.queue.restart_clock();
     }
 }
 

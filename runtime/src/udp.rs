@@ -192,4 +192,8 @@ impl Link for UdpLink {
     fn close(&mut self) {
         let _ = self.endpoint.send(Kind::Bye, &[]);
     }
+
+    fn restart_fault_clock(&mut self) {
+        self.endpoint.queue.restart_clock();
+    }
 }
