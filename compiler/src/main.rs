@@ -82,7 +82,7 @@ enum Command {
     /// Runs a scenario over a grid of settings in parallel: a CSV of the summary metrics per
     /// point and controller, and heatmaps of the RMS tracking error.
     #[command(
-        after_help = "Settings: q (trigger threshold), min_interval (Δmin), pole and horizon (tapping hold),\nseed, input_noise, actuator_noise, output_noise.\n\nExamples:\n  icc sweep models/rotpen.icm --scenario fixed_model --vary q=0.1deg..2deg:10 --vary min_interval=10ms..100ms:10\n  icc sweep models/rotpen.icm --scenario tracking --vary seed=1..20:20 --shard 0/4"
+        after_help = "Settings: q (trigger threshold), min_interval (Δmin), pole and horizon (tapping hold),\nseed, input_noise, actuator_noise, output_noise, process_noise_scale (a factor on the filters' Q).\n\nExamples:\n  icc sweep models/rotpen.icm --scenario fixed_model --vary q=0.1deg..2deg:10 --vary min_interval=10ms..100ms:10\n  icc sweep models/rotpen.icm --scenario tracking --vary seed=1..20:20 --shard 0/4"
     )]
     Sweep {
         /// The .icm file.

@@ -363,6 +363,14 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
                 }
             }
         }
+        // A factor on the estimator's process noise Q (`process_noise_scale`).
+        if let Some(s) = setting("process_noise_scale") {
+            if !(s > 0.0 && s.is_finite()) {
+                eprintln!("process_noise_scale {s}: must be positive");
+                std::process::exit(1);
+            }
+            ctrl.filter.q *= s;
+        }
     }
 }
 

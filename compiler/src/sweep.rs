@@ -16,7 +16,7 @@ use crate::ir::{Model, Scenario};
 use crate::simulate::{build_runner, execute, summarize, trace_paths, Trace};
 
 /// What a sweep axis varies, with the unit kind its values take.
-const SETTINGS: [(&str, Kind, &str); 8] = [
+const SETTINGS: [(&str, Kind, &str); 9] = [
     ("q", Kind::Angle, "trigger threshold q"),
     (
         "min_interval",
@@ -29,6 +29,11 @@ const SETTINGS: [(&str, Kind, &str); 8] = [
     ("input_noise", Kind::Plain, "input noise σ"),
     ("actuator_noise", Kind::Plain, "actuator noise σ"),
     ("output_noise", Kind::Plain, "output noise σ"),
+    (
+        "process_noise_scale",
+        Kind::Plain,
+        "factor on the estimators' process noise Q",
+    ),
 ];
 
 #[derive(Clone, Copy, Debug, PartialEq)]

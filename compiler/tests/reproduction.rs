@@ -138,6 +138,49 @@ fn rotpen_adaptive_section_5_3() {
 }
 
 #[test]
+fn rotpen_section_5_3_with_the_printed_process_noise_is_not_reproduced() {
+    // The other side of the × 100: back at the printed Q (a factor 0.01 on the model's), the
+    // same seed loses some of the adaptive IC controllers — so the factor is what makes §5.3.
+    let dir = std::env::temp_dir().join(format!("icc-repro-printed-q-{}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args([
+            "sweep",
+            "models/rotpen.icm",
+            "--scenario",
+            "tracking",
+            "--vary",
+            "process_noise_scale=0.01",
+            "--quiet",
+            "-o",
+        ])
+        .arg(&dir)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("icc runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).expect("sweep.csv");
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (ci, ai) = (col("controller"), col("max_abs_error.alpha"));
+    let fell: Vec<String> = lines
+        .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>())
+        .filter(|r| !(r[ai].parse::<f64>().unwrap_or(f64::INFINITY) < 0.5))
+        .map(|r| r[ci].clone())
+        .collect();
+    assert!(
+        fell.iter()
+            .any(|c| c.starts_with("smh") || c.starts_with("itc")),
+        "with the printed Q every IC balanced: {fell:?}"
+    );
+}
+
+#[test]
 fn rotpen_real_time_protocol_section_5_4() {
     // Against the simulated rig, all six controllers recover from the 12° release and follow
     // the ±10° square wave for 60 s, before and after adaptation is enabled at t_a = 30 s; the
