@@ -110,7 +110,7 @@ enum Command {
     /// icc's UDP protocol or a Quanser QUARC stream: writes trace.csv, summary.json (with the
     /// loop statistics under "loop"), loop.json and plots.
     #[command(
-        after_help = "The controller needs an estimator (a rig sends outputs, not the state). Its command goes out\nthrough the plant's actuator map and limit (e.g. volts); the safe output is a zero physical command.\n\nQUARC channel layout: quarc://HOST:PORT?recv=N&send=M&y=IDX*SCALE+OFFSET,...&u=IDX*SCALE&order=be|le\n\nExamples:\n  icc run models/rotpen.icm --controller rt_smh_ekf --backend udp://127.0.0.1:18000 --scenario realtime_protocol --duration 20s\n  icc run models/rotpen.icm --controller rt_smh_ekf --backend 'quarc://192.168.0.10:18000?recv=2&y=0*0.001534,1*0.001534'"
+        after_help = "The controller needs an estimator (a rig sends outputs, not the state). Its command goes out\nthrough the plant's actuator map and limit (e.g. volts); the safe output is a zero physical command.\n\nQUARC channel layout: quarc://HOST:PORT?recv=N&send=M&y=IDX*SCALE+OFFSET,...&u=IDX*SCALE&order=be|le\n\nExamples:\n  icc run models/rotpen.icm --controller rt_smh_ekf --backend udp://127.0.0.1:18000 --scenario realtime_protocol --duration 20s\n  icc run models/rotpen.icm --controller rt_smh_ekf --backend 'quarc://192.168.0.10:18000?recv=2&y=0*0.0015339808,1*0.0015339808+-3.14159265'"
     )]
     Run {
         /// The .icm file.

@@ -837,10 +837,9 @@ pub fn build_runner(
     }
     if !quiet {
         eprintln!(
-            "building scenario `{}` ({} controller(s), {} s simulated)…",
+            "building the runner of scenario `{}` ({} controller(s))…",
             scenario.name,
-            scenario.controllers.len(),
-            scenario.duration
+            scenario.controllers.len()
         );
     }
     let target = PathBuf::from("target/icc-sim/target");
