@@ -170,7 +170,7 @@ fn rotpen_section_5_3_with_the_printed_process_noise_is_not_reproduced() {
     let (ci, ai) = (col("controller"), col("max_abs_error.alpha"));
     let fell: Vec<String> = lines
         .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>())
-        .filter(|r| !(r[ai].parse::<f64>().unwrap_or(f64::INFINITY) < 0.5))
+        .filter(|r| !matches!(r[ai].parse::<f64>(), Ok(a) if a < 0.5))
         .map(|r| r[ci].clone())
         .collect();
     assert!(
