@@ -490,7 +490,18 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
     let row = trace_row(model, sc, c, false);
     quote! {
         fn #fname<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
-            #controller
+            let make = || {
+                #controller
+                ctrl
+            };
+            let mut ctrl = make();
+            // After the data has been stale this long, the controller's state estimate (predicted
+            // open loop all the while, its covariance growing with the unstable dynamics) and
+            // its law's memory are worthless: it restarts from its start-up design and initial
+            // estimate, keeping its parameter estimates, when the data returns.
+            let reset_after = setting("reset_after").unwrap_or(0.1);
+            let mut stale_from: Option<f64> = None;
+            let mut resets = 0u64;
             // References may be noise signals.
             #[allow(unused_mut, unused_variables)]
             let mut disturbance_rng = ic_runtime::sim::Rng::new(0xD157);
@@ -505,6 +516,26 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
             while let Some(t) = backend.tick() {
                 let ym = backend.read();
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
+                // Until the first measurement the controller does not run: the safe output goes
+                // out (and tells the rig where this controller is).
+                if backend.last().is_none() {
+                    backend.write(&[0.0; g::N_INPUTS]);
+                    continue;
+                }
+                if backend.stale() {
+                    stale_from.get_or_insert(t);
+                } else if let Some(since) = stale_from.take() {
+                    if t - since > reset_after {
+                        let kept = ctrl.filter.x;
+                        ctrl = make();
+                        for i in g::N_STATES..kept.len() {
+                            if kept[i].is_finite() {
+                                ctrl.filter.x[i] = kept[i];
+                            }
+                        }
+                        resets += 1;
+                    }
+                }
                 let start = std::time::Instant::now();
                 let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
                 let ns = start.elapsed().as_nanos() as f64;
@@ -520,7 +551,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
             }
             w.flush()?;
             let link_stats = backend.link_stats();
-            write_loop(&out.join("loop.json"), &backend.stats, Some(&link_stats))
+            write_loop(&out.join("loop.json"), &backend.stats, Some(&link_stats), Some(resets))
         }
     }
 }
@@ -586,7 +617,7 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
             server.link.close();
             w.flush()?;
             let link_stats = server.link.stats();
-            write_loop(&out.join("plant_loop.json"), &server.stats, Some(&link_stats))
+            write_loop(&out.join("plant_loop.json"), &server.stats, Some(&link_stats), None)
         }
     }
 }
@@ -639,16 +670,17 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         #(#fns)*
         #serve
         /// Loop statistics as JSON.
-        fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, link: Option<&ic_runtime::protocol::LinkStats>) -> std::io::Result<()> {
+        fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, link: Option<&ic_runtime::protocol::LinkStats>, resets: Option<u64>) -> std::io::Result<()> {
+            let resets = resets.map_or(String::new(), |r| format!(", \"controller_resets\": {r}"));
             let link = link.map_or("null".to_string(), |l| format!(
                 "{{\"fresh\": {}, \"lost\": {}, \"duplicated\": {}, \"late\": {}, \"corrupt\": {}, \"restarts\": {}}}",
                 l.fresh, l.lost, l.duplicated, l.late, l.corrupt, l.restarts
             ));
             std::fs::write(path, format!(
-                "{{\"samples\": {}, \"deadline_misses\": {}, \"safe_outputs\": {}, \"no_data\": {}, \"jitter_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"compute_us\": {{\"p50\": {:.2}, \"p99\": {:.2}, \"max\": {:.2}}}, \"link\": {}}}\n",
+                "{{\"samples\": {}, \"deadline_misses\": {}, \"safe_outputs\": {}, \"no_data\": {}, \"jitter_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"compute_us\": {{\"p50\": {:.2}, \"p99\": {:.2}, \"max\": {:.2}}}, \"link\": {}{}}}\n",
                 s.samples, s.deadline_misses, s.safe_outputs, s.no_data,
                 s.jitter(0.5), s.jitter(0.99), s.jitter(1.0),
-                s.compute(0.5), s.compute(0.99), s.compute(1.0), link
+                s.compute(0.5), s.compute(0.99), s.compute(1.0), link, resets
             ))
         }
         /// The link's faults and watchdog from the settings.

@@ -310,6 +310,10 @@ fn a_client_before_its_server_waits_safely_and_a_restarted_server_is_picked_up()
         // Safe output before the first server, and between the two.
         let safe = l["safe_outputs"].as_u64().unwrap_or(0);
         assert!(safe >= 1_000, "{protocol}: {safe} safe outputs");
+        // The gap between the two servers is longer than the reset time (0.1 s): the controller
+        // restarted from its start-up design when the second came.
+        let resets = l["controller_resets"].as_u64().unwrap_or(0);
+        assert!(resets >= 1, "{protocol}: {resets} controller resets");
         if protocol == "udp" {
             let link = &l["link"];
             assert!(

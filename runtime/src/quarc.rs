@@ -11,7 +11,8 @@
 //! so there is no corruption, duplication or reordering to detect; a sample that does not come
 //! is noticed only by its absence, and a peer that goes away by the connection closing. Samples
 //! that are not all finite are rejected. The client reconnects (every 50 ms) whenever it has no
-//! connection — so it may start before the server, and survives the server restarting.
+//! connection (on its own thread, so a slow handshake never stalls the loop) — so it may start
+//! before the server, and survives the server restarting.
 
 use std::format;
 use std::io::{ErrorKind, Read, Write};
@@ -330,6 +331,9 @@ pub struct QuarcClient {
     end: End,
     next_attempt: Instant,
     connected_once: bool,
+    /// A connection attempt under way on its own thread (a TCP handshake may take longer than
+    /// a sample; the loop must not wait for it).
+    pending: Option<std::sync::mpsc::Receiver<std::io::Result<TcpStream>>>,
 }
 
 impl QuarcClient {
@@ -354,6 +358,7 @@ impl QuarcClient {
             },
             next_attempt: Instant::now(),
             connected_once: false,
+            pending: None,
         })
     }
 
@@ -369,18 +374,40 @@ impl QuarcClient {
         self.end.stream.socket.is_some()
     }
 
+    /// Starts a connection attempt if there is no connection (at most every 50 ms, one at a
+    /// time, each given a second) and takes up one that has succeeded.
     fn ensure_connected(&mut self) {
-        if self.end.stream.socket.is_some() || Instant::now() < self.next_attempt {
+        if self.end.stream.socket.is_some() {
             return;
         }
-        self.next_attempt = Instant::now() + Duration::from_millis(50);
-        if let Ok(s) = TcpStream::connect_timeout(&self.addr, Duration::from_millis(2)) {
-            if self.connected_once {
-                self.end.stats.restarts += 1;
+        if let Some(attempt) = &self.pending {
+            match attempt.try_recv() {
+                Ok(Ok(s)) => {
+                    if self.connected_once {
+                        self.end.stats.restarts += 1;
+                    }
+                    self.connected_once = true;
+                    self.end.stream.attach(s);
+                    self.end.last_fresh = None;
+                    self.pending = None;
+                }
+                Ok(Err(_)) | Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    self.pending = None;
+                    self.next_attempt = Instant::now() + Duration::from_millis(50);
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => {}
             }
-            self.connected_once = true;
-            self.end.stream.attach(s);
+            return;
         }
+        if Instant::now() < self.next_attempt {
+            return;
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let addr = self.addr;
+        std::thread::spawn(move || {
+            let _ = tx.send(TcpStream::connect_timeout(&addr, Duration::from_secs(1)));
+        });
+        self.pending = Some(rx);
     }
 
     /// µs since the client was made.
