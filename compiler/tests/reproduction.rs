@@ -10,24 +10,34 @@ use std::process::Command;
 
 use serde_json::Value;
 
-/// Runs `icc sim FILE --scenario S` and returns its summaries by controller.
-fn sim(file: &str, scenario: &str) -> Vec<Value> {
-    let dir = std::env::temp_dir().join(format!("icc-repro-{}-{scenario}", std::process::id()));
+/// Runs `icc ARGS -o DIR --quiet` from the workspace root and returns the file `name` it wrote.
+fn icc_output(args: &[&str], name: &str) -> String {
+    let dir = std::env::temp_dir().join(format!(
+        "icc-repro-{}-{}",
+        std::process::id(),
+        args.join("-").replace('/', "_")
+    ));
     let out = Command::new(env!("CARGO_BIN_EXE_icc"))
-        .args(["sim", file, "--scenario", scenario, "--quiet", "-o"])
+        .args(args)
+        .args(["--quiet", "-o"])
         .arg(&dir)
         .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .output()
         .expect("icc runs");
     assert!(
         out.status.success(),
-        "{scenario}: {}",
+        "{args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let text = std::fs::read_to_string(PathBuf::from(&dir).join("summary.json")).expect("summary");
-    let v: Value = serde_json::from_str(&text).expect("JSON");
+    let text = std::fs::read_to_string(PathBuf::from(&dir).join(name)).expect(name);
     let _ = std::fs::remove_dir_all(&dir);
-    match v {
+    text
+}
+
+/// Runs `icc sim FILE --scenario S` and returns its summaries by controller.
+fn sim(file: &str, scenario: &str) -> Vec<Value> {
+    let text = icc_output(&["sim", file, "--scenario", scenario], "summary.json");
+    match serde_json::from_str(&text).expect("JSON") {
         Value::Array(a) => a,
         one => vec![one],
     }
@@ -141,29 +151,17 @@ fn rotpen_adaptive_section_5_3() {
 fn rotpen_section_5_3_with_the_printed_process_noise_is_not_reproduced() {
     // The other side of the × 100: back at the printed Q (a factor 0.01 on the model's), the
     // same seed loses some of the adaptive IC controllers — so the factor is what makes §5.3.
-    let dir = std::env::temp_dir().join(format!("icc-repro-printed-q-{}", std::process::id()));
-    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
-        .args([
+    let csv = icc_output(
+        &[
             "sweep",
             "models/rotpen.icm",
             "--scenario",
             "tracking",
             "--vary",
             "process_noise_scale=0.01",
-            "--quiet",
-            "-o",
-        ])
-        .arg(&dir)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("icc runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
+        "sweep.csv",
     );
-    let csv = std::fs::read_to_string(dir.join("sweep.csv")).expect("sweep.csv");
-    let _ = std::fs::remove_dir_all(&dir);
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
