@@ -8,27 +8,43 @@ use std::path::{Path, PathBuf};
 use crate::ir::{Model, Scenario, Signal};
 use crate::sweep::{quantity, Kind};
 
-/// Faults to inject on what one end sends, and its watchdog (as the command line gives them).
-#[derive(Clone, Debug, Default, PartialEq)]
+/// Faults to inject on what one end sends, and its watchdog, as the command line gives them
+/// (the `icc run` and `icc serve-plant` options).
+#[derive(Clone, Debug, Default, PartialEq, clap::Args)]
 pub struct LinkFaults {
-    /// Probability a frame is dropped.
+    /// Probability a frame is dropped, e.g. 0.05.
+    #[arg(long, default_value_t = 0.0)]
     pub loss: f64,
-    /// Probability a frame has one bit flipped (UDP only).
+    /// Probability a frame has a bit flipped (UDP only: a TCP stream cannot corrupt).
+    #[arg(long, default_value_t = 0.0)]
     pub corrupt: f64,
     /// Probability a frame is sent twice (UDP only).
+    #[arg(long, default_value_t = 0.0)]
     pub duplicate: f64,
-    /// Probability a frame is held back so that later ones overtake it (UDP only).
+    /// Probability a frame is overtaken by later ones (UDP only).
+    #[arg(long, default_value_t = 0.0)]
     pub reorder: f64,
-    /// Extra latency on every frame, e.g. `2ms`.
+    /// Extra latency on every frame, e.g. 2ms.
+    #[arg(long)]
     pub delay: Option<String>,
-    /// An outage `LENGTH@START`, e.g. `100ms@5s`.
+    /// A link outage LENGTH@START, e.g. 100ms@5s.
+    #[arg(long)]
     pub outage: Option<String>,
-    /// Data older than this is stale (default 20 ms).
+    /// Data older than this is stale and the safe output is applied (default 20ms).
+    #[arg(long)]
     pub watchdog: Option<String>,
     /// Seed of the fault generator.
+    #[arg(long = "fault-seed")]
     pub seed: Option<u64>,
-    /// How long a plant server waits for its first command (default 60 s).
-    pub wait: Option<String>,
+}
+
+/// A non-negative duration option such as `2ms`, in seconds.
+fn seconds(flag: &str, text: &str) -> Result<f64, String> {
+    let v = quantity(text, Kind::Time).map_err(|e| format!("--{flag}: {e}"))?;
+    if !(v >= 0.0 && v.is_finite()) {
+        return Err(format!("--{flag} {text}: a duration is not negative"));
+    }
+    Ok(v)
 }
 
 impl LinkFaults {
@@ -48,18 +64,11 @@ impl LinkFaults {
                 out.push(format!("{name}={p}"));
             }
         }
-        let time = |flag: &str, text: &str| -> Result<f64, String> {
-            let v = quantity(text, Kind::Time).map_err(|e| format!("--{flag}: {e}"))?;
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(format!("--{flag} {text}: a duration is not negative"));
-            }
-            Ok(v)
-        };
         if let Some(d) = &self.delay {
-            out.push(format!("delay={}", time("delay", d)?));
+            out.push(format!("delay={}", seconds("delay", d)?));
         }
         if let Some(w) = &self.watchdog {
-            let w = time("watchdog", w)?;
+            let w = seconds("watchdog", w)?;
             if w <= 0.0 {
                 return Err("--watchdog must be positive".into());
             }
@@ -69,11 +78,8 @@ impl LinkFaults {
             let (len, at) = o
                 .split_once('@')
                 .ok_or_else(|| format!("--outage {o}: say LENGTH@START, e.g. 100ms@5s"))?;
-            out.push(format!("outage_for={}", time("outage", len)?));
-            out.push(format!("outage_at={}", time("outage", at)?));
-        }
-        if let Some(w) = &self.wait {
-            out.push(format!("wait={}", time("wait", w)?));
+            out.push(format!("outage_for={}", seconds("outage", len)?));
+            out.push(format!("outage_at={}", seconds("outage", at)?));
         }
         if let Some(s) = self.seed {
             out.push(format!("fault_seed={s}"));
@@ -93,6 +99,9 @@ pub struct Session {
     pub out: PathBuf,
     /// Faults on what this end sends.
     pub faults: LinkFaults,
+    /// How long a plant server waits for its first command, e.g. `60s` (the runner's default
+    /// when `None`).
+    pub wait: Option<String>,
     /// No build messages.
     pub quiet: bool,
 }
@@ -107,16 +116,20 @@ impl Session {
         mode: &[&str],
     ) -> Result<(), String> {
         check_url(&self.url)?;
-        let settings = self.faults.settings()?;
+        let mut settings = self.faults.settings()?;
+        if let Some(w) = &self.wait {
+            let w = seconds("wait", w)?;
+            settings = [settings, format!("wait={w}")].join(",");
+        }
         let f = &self.faults;
-        if self.url.starts_with("quarc://")
-            && (f.corrupt > 0.0 || f.duplicate > 0.0 || f.reorder > 0.0)
-        {
-            return Err(
-                "--corrupt, --duplicate and --reorder do not apply to the QUARC stream: TCP \
-                        delivers bytes intact, once and in order (test them on udp://)"
-                    .into(),
-            );
+        if self.url.starts_with("quarc://") {
+            // The runtime's own rule, checked before anything is built.
+            ic_runtime::quarc::tcp_faults(ic_runtime::link::Faults {
+                corrupt: f.corrupt,
+                duplicate: f.duplicate,
+                reorder: f.reorder,
+                ..Default::default()
+            })?;
         }
         let binary = crate::simulate::build_runner(model, sc, source, self.quiet)?;
         std::fs::create_dir_all(&self.out)

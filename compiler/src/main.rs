@@ -132,7 +132,7 @@ enum Command {
         #[arg(short, long)]
         out: Option<PathBuf>,
         #[command(flatten)]
-        faults: FaultArgs,
+        faults: icc::hardware::LinkFaults,
         /// No build messages.
         #[arg(long)]
         quiet: bool,
@@ -166,7 +166,7 @@ enum Command {
         #[arg(short, long)]
         out: Option<PathBuf>,
         #[command(flatten)]
-        faults: FaultArgs,
+        faults: icc::hardware::LinkFaults,
         /// No build messages.
         #[arg(long)]
         quiet: bool,
@@ -186,51 +186,6 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-}
-
-/// Faults injected on what this end sends.
-#[derive(clap::Args)]
-struct FaultArgs {
-    /// Probability a frame is dropped, e.g. 0.05.
-    #[arg(long, default_value_t = 0.0)]
-    loss: f64,
-    /// Probability a frame has a bit flipped (UDP only: a TCP stream cannot corrupt).
-    #[arg(long, default_value_t = 0.0)]
-    corrupt: f64,
-    /// Probability a frame is sent twice (UDP only).
-    #[arg(long, default_value_t = 0.0)]
-    duplicate: f64,
-    /// Probability a frame is overtaken by later ones (UDP only).
-    #[arg(long, default_value_t = 0.0)]
-    reorder: f64,
-    /// Extra latency on every frame, e.g. 2ms.
-    #[arg(long)]
-    delay: Option<String>,
-    /// A link outage LENGTH@START, e.g. 100ms@5s.
-    #[arg(long)]
-    outage: Option<String>,
-    /// Data older than this is stale and the safe output is applied (default 20ms).
-    #[arg(long)]
-    watchdog: Option<String>,
-    /// Seed of the fault generator.
-    #[arg(long)]
-    fault_seed: Option<u64>,
-}
-
-impl FaultArgs {
-    fn faults(&self) -> icc::hardware::LinkFaults {
-        icc::hardware::LinkFaults {
-            loss: self.loss,
-            corrupt: self.corrupt,
-            duplicate: self.duplicate,
-            reorder: self.reorder,
-            delay: self.delay.clone(),
-            outage: self.outage.clone(),
-            watchdog: self.watchdog.clone(),
-            seed: self.fault_seed,
-            wait: None,
-        }
-    }
 }
 
 /// A duration such as `20s` or `500ms`, or the default.
@@ -453,7 +408,8 @@ fn run(cli: Cli) -> u8 {
                 url: backend,
                 duration: seconds,
                 out: dir.clone(),
-                faults: faults.faults(),
+                faults,
+                wait: None,
                 quiet,
             };
             let outcome = match icc::hardware::run_controller(&model, &sc, ci, &file, &session) {
@@ -517,10 +473,8 @@ fn run(cli: Cli) -> u8 {
                 url: format!("{protocol}://{listen}"),
                 duration: seconds,
                 out: dir.clone(),
-                faults: icc::hardware::LinkFaults {
-                    wait: Some(wait),
-                    ..faults.faults()
-                },
+                faults,
+                wait: Some(wait),
                 quiet,
             };
             match icc::hardware::serve_plant(&model, sc, &file, &session) {

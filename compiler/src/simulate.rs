@@ -503,7 +503,6 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
             let mut stale_from: Option<f64> = None;
             let mut resets = 0u64;
             // References may be noise signals.
-            #[allow(unused_mut, unused_variables)]
             let mut disturbance_rng = ic_runtime::sim::Rng::new(0xD157);
             let sample = std::time::Duration::from_secs_f64(g::#module::SAMPLE);
             // The safe output is a zero physical command (0 V on a motor).
@@ -550,8 +549,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
                 #row
             }
             w.flush()?;
-            let link_stats = backend.link_stats();
-            write_loop(&out.join("loop.json"), &backend.stats, Some(&link_stats), Some(resets))
+            write_loop(&out.join("loop.json"), &backend.stats, &backend.link_stats(), Some(resets))
         }
     }
 }
@@ -616,8 +614,7 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
             }
             server.link.close();
             w.flush()?;
-            let link_stats = server.link.stats();
-            write_loop(&out.join("plant_loop.json"), &server.stats, Some(&link_stats), None)
+            write_loop(&out.join("plant_loop.json"), &server.stats, &server.link.stats(), None)
         }
     }
 }
@@ -670,12 +667,12 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         #(#fns)*
         #serve
         /// Loop statistics as JSON.
-        fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, link: Option<&ic_runtime::protocol::LinkStats>, resets: Option<u64>) -> std::io::Result<()> {
+        fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, l: &ic_runtime::protocol::LinkStats, resets: Option<u64>) -> std::io::Result<()> {
             let resets = resets.map_or(String::new(), |r| format!(", \"controller_resets\": {r}"));
-            let link = link.map_or("null".to_string(), |l| format!(
+            let link = format!(
                 "{{\"fresh\": {}, \"lost\": {}, \"duplicated\": {}, \"late\": {}, \"corrupt\": {}, \"restarts\": {}}}",
                 l.fresh, l.lost, l.duplicated, l.late, l.corrupt, l.restarts
-            ));
+            );
             std::fs::write(path, format!(
                 "{{\"samples\": {}, \"deadline_misses\": {}, \"safe_outputs\": {}, \"no_data\": {}, \"jitter_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"compute_us\": {{\"p50\": {:.2}, \"p99\": {:.2}, \"max\": {:.2}}}, \"link\": {}{}}}\n",
                 s.samples, s.deadline_misses, s.safe_outputs, s.no_data,

@@ -220,8 +220,8 @@ pub struct LinkBackend<L: Link, const M: usize, const P: usize> {
     start: Option<Instant>,
     next: Instant,
     read_at: Instant,
-    y: [f64; P],
-    heard: bool,
+    /// The newest fresh measurement, once one has come.
+    last: Option<[f64; P]>,
 }
 
 impl<L: Link, const M: usize, const P: usize> LinkBackend<L, M, P> {
@@ -236,8 +236,7 @@ impl<L: Link, const M: usize, const P: usize> LinkBackend<L, M, P> {
             start: None,
             next: Instant::now(),
             read_at: Instant::now(),
-            y: [f64::NAN; P],
-            heard: false,
+            last: None,
         }
     }
 
@@ -253,7 +252,7 @@ impl<L: Link, const M: usize, const P: usize> LinkBackend<L, M, P> {
 
     /// The newest fresh measurement ever received, stale or not; `None` before the first.
     pub fn last(&self) -> Option<[f64; P]> {
-        self.heard.then_some(self.y)
+        self.last
     }
 }
 
@@ -287,16 +286,14 @@ impl<L: Link, const M: usize, const P: usize> Backend<M, P> for LinkBackend<L, M
     fn read(&mut self) -> [f64; P] {
         let mut fresh = [0.0; P];
         if self.link.receive(&mut fresh) {
-            self.y = fresh;
-            self.heard = true;
+            self.last = Some(fresh);
         } else {
             self.stats.no_data += 1;
         }
         self.read_at = Instant::now();
-        if self.link.stale() {
-            [f64::NAN; P]
-        } else {
-            self.y
+        match self.last {
+            Some(y) if !self.link.stale() => y,
+            _ => [f64::NAN; P],
         }
     }
 

@@ -186,21 +186,19 @@ impl Stream {
         }
     }
 
-    fn attach(&mut self, socket: TcpStream) {
-        let _ = socket.set_nodelay(true);
-        if socket.set_nonblocking(true).is_ok() {
-            self.socket = Some(socket);
-        }
+    /// Takes up a new connection (or none), with nothing of the old one left over.
+    fn attach(&mut self, socket: Option<TcpStream>) {
+        self.socket = socket.filter(|s| {
+            let _ = s.set_nodelay(true);
+            s.set_nonblocking(true).is_ok()
+        });
         self.inbox.clear();
         self.outbox.clear();
         self.queue.clear();
     }
 
     fn drop_connection(&mut self) {
-        self.socket = None;
-        self.inbox.clear();
-        self.outbox.clear();
-        self.queue.clear();
+        self.attach(None);
     }
 
     /// Queues one sample and writes what is due; a peer that stops reading (more than a second
@@ -313,7 +311,8 @@ impl End {
     }
 }
 
-fn faults_on_tcp(faults: Faults) -> Result<Faults, String> {
+/// `faults` if a TCP stream can have them (loss, delay, outages), or why not.
+pub fn tcp_faults(faults: Faults) -> Result<Faults, String> {
     if faults.corrupt > 0.0 || faults.duplicate > 0.0 || faults.reorder > 0.0 {
         return Err(
             "a TCP stream is delivered intact, once and in order: corruption, \
@@ -365,7 +364,7 @@ impl QuarcClient {
     /// Faults on what this end sends (loss, delay, outage; a TCP stream cannot corrupt,
     /// duplicate or reorder).
     pub fn set_faults(&mut self, faults: Faults) -> Result<(), String> {
-        self.end.stream.queue = FaultQueue::new(faults_on_tcp(faults)?);
+        self.end.stream.queue = FaultQueue::new(tcp_faults(faults)?);
         Ok(())
     }
 
@@ -387,7 +386,7 @@ impl QuarcClient {
                         self.end.stats.restarts += 1;
                     }
                     self.connected_once = true;
-                    self.end.stream.attach(s);
+                    self.end.stream.attach(Some(s));
                     self.end.last_fresh = None;
                     self.pending = None;
                 }
@@ -493,7 +492,7 @@ impl QuarcServer {
 
     /// Faults on what this end sends (loss, delay, outage).
     pub fn set_faults(&mut self, faults: Faults) -> Result<(), String> {
-        self.end.stream.queue = FaultQueue::new(faults_on_tcp(faults)?);
+        self.end.stream.queue = FaultQueue::new(tcp_faults(faults)?);
         Ok(())
     }
 
@@ -502,7 +501,7 @@ impl QuarcServer {
             if self.end.stream.socket.is_some() {
                 self.end.stats.restarts += 1;
             }
-            self.end.stream.attach(s);
+            self.end.stream.attach(Some(s));
             self.end.last_fresh = None;
         }
     }
