@@ -69,7 +69,17 @@ impl SourceMap {
             .unwrap_or("")
     }
 
-    /// 1-based line and column of the span start.
+    /// `path:line:col` of the span start.
+    pub fn place(&self, span: Span) -> String {
+        let (line, col) = self.line_col(span);
+        let path = self
+            .files
+            .get(span.file as usize)
+            .map_or("<unknown>".into(), |f| f.path.display().to_string());
+        format!("{path}:{line}:{col}")
+    }
+
+    /// 1-based line and column (in characters) of the span start.
     pub fn line_col(&self, span: Span) -> (usize, usize) {
         let Some(file) = self.files.get(span.file as usize) else {
             return (1, 1);
@@ -132,7 +142,7 @@ impl Diagnostic {
 /// labels in other files are turned into notes).
 struct MietteView<'a> {
     diag: &'a Diagnostic,
-    source: miette::NamedSource<String>,
+    source: Excerpt,
     labels: Vec<miette::LabeledSpan>,
     help: Option<String>,
 }
@@ -162,32 +172,128 @@ impl miette::Diagnostic for MietteView<'_> {
     }
 }
 
+/// The text miette draws from: the whole file, or a window of one long line, whose line numbers
+/// start at `first_line`. Its name carries the location, counted in characters by
+/// [`SourceMap::line_col`] (miette counts bytes, which disagrees after non-ASCII text).
+struct Excerpt {
+    name: String,
+    text: String,
+    first_line: usize,
+}
+
+impl miette::SourceCode for Excerpt {
+    fn read_span<'a>(
+        &'a self,
+        span: &miette::SourceSpan,
+        before: usize,
+        after: usize,
+    ) -> Result<Box<dyn miette::SpanContents<'a> + 'a>, miette::MietteError> {
+        let inner = self.text.read_span(span, before, after)?;
+        Ok(Box::new(miette::MietteSpanContents::new_named(
+            self.name.clone(),
+            inner.data(),
+            *inner.span(),
+            inner.line() + self.first_line,
+            inner.column(),
+            inner.line_count(),
+        )))
+    }
+}
+
+/// Lines longer than this many bytes are shown as a window around the primary label.
+pub const MAX_SNIPPET_LINE: usize = 200;
+/// Characters of context either side of the primary label in such a window.
+const WINDOW_CONTEXT: usize = 40;
+
+/// The byte range of the line holding `at`.
+fn line_bounds(text: &str, at: usize) -> (usize, usize) {
+    let bytes = text.as_bytes();
+    let start = bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+    let end = bytes[at..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .map_or(text.len(), |p| at + p);
+    (start, end)
+}
+
+/// The nearest char boundary at or below `i`.
+fn floor_boundary(text: &str, mut i: usize) -> usize {
+    i = i.min(text.len());
+    while !text.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
 fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
     let primary = diag.span();
-    let file = map.files.get(primary.file as usize);
-    let (name, text) = file.map_or_else(
-        || ("<unknown>".to_string(), String::new()),
-        |f| (f.path.display().to_string(), f.text.clone()),
+    let (line, col) = map.line_col(primary);
+    let (path, text) = map.files.get(primary.file as usize).map_or_else(
+        || ("<unknown>".to_string(), ""),
+        |f| (f.path.display().to_string(), f.text.as_str()),
     );
+    let name = format!("{path}:{line}:{col}");
+    let clamp = |span: &Span| {
+        let start = floor_boundary(text, span.start as usize);
+        let end = floor_boundary(text, (span.end as usize).max(start));
+        (start, end)
+    };
+    let long_line = diag.labels.iter().any(|(span, _)| {
+        span.file == primary.file && {
+            let (a, b) = line_bounds(text, clamp(span).0);
+            b - a > MAX_SNIPPET_LINE
+        }
+    });
     let mut notes = diag.notes.clone();
     let mut labels = Vec::new();
-    for (span, label) in &diag.labels {
-        if span.file == primary.file {
-            let start = (span.start as usize).min(text.len());
-            let len = (span.end.saturating_sub(span.start) as usize).min(text.len() - start);
-            labels.push(miette::LabeledSpan::new(Some(label.clone()), start, len));
-        } else {
-            let (line, col) = map.line_col(*span);
-            let path = map
-                .files
-                .get(span.file as usize)
-                .map_or("<unknown>".into(), |f| f.path.display().to_string());
-            notes.push(format!("{label} ({path}:{line}:{col})"));
+    let source = if long_line {
+        // One window of the primary line; every other label becomes a note with its place.
+        let (s, e) = clamp(&primary);
+        let (ls, le) = line_bounds(text, s);
+        let ws = floor_boundary(text, s.saturating_sub(WINDOW_CONTEXT).max(ls));
+        let e = e.min(s + MAX_SNIPPET_LINE / 2).min(le);
+        let we = floor_boundary(text, (e + WINDOW_CONTEXT).min(le));
+        let lead = if ws > ls { "…" } else { "" };
+        let tail = if we < le { "…" } else { "" };
+        let window = format!("{lead}{}{tail}", &text[ws..we]);
+        if let Some((_, label)) = diag.labels.first() {
+            let at = lead.len() + (s - ws);
+            labels.push(miette::LabeledSpan::new(
+                Some(label.clone()),
+                at,
+                e.saturating_sub(s).min(window.len() - at),
+            ));
         }
-    }
+        for (span, label) in diag.labels.iter().skip(1) {
+            notes.push(format!("{label} ({})", map.place(*span)));
+        }
+        Excerpt {
+            name,
+            text: window,
+            first_line: line - 1,
+        }
+    } else {
+        for (span, label) in &diag.labels {
+            if span.file == primary.file {
+                let (start, end) = clamp(span);
+                labels.push(miette::LabeledSpan::new(
+                    Some(label.clone()),
+                    start,
+                    end - start,
+                ));
+            } else {
+                notes.push(format!("{label} ({})", map.place(*span)));
+            }
+        }
+        Excerpt {
+            name,
+            text: text.to_string(),
+            first_line: 0,
+        }
+    };
     MietteView {
         diag,
-        source: miette::NamedSource::new(name, text),
+        source,
         labels,
         help: (!notes.is_empty()).then(|| notes.join("\n")),
     }
@@ -196,28 +302,29 @@ fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
 /// At most this many diagnostics are rendered; the rest are counted.
 pub const MAX_RENDERED: usize = 50;
 
-/// Renders diagnostics for a terminal or a snapshot: `file:line:col`, the snippet and a caret.
-/// With `color = false` the output is plain text and stable across machines.
+/// Renders diagnostics for a terminal or a snapshot, each once: `error: message`, then the
+/// snippet under a `file:line:col` header (columns in characters) with a caret. With
+/// `color = false` the output is plain text and stable across machines.
 pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
-    let theme = if color {
+    let mut theme = if color {
         miette::GraphicalTheme::unicode()
     } else {
         miette::GraphicalTheme::unicode_nocolor()
     };
+    theme.characters.error = "error:".into();
     let handler = miette::GraphicalReportHandler::new_themed(theme)
         .with_width(100)
-        .with_context_lines(1);
+        .with_context_lines(1)
+        .without_primary_span_start();
     let mut out = String::new();
     for diag in diags.iter().take(MAX_RENDERED) {
-        let (line, col) = map.line_col(diag.span());
-        let path = map
-            .files
-            .get(diag.span().file as usize)
-            .map_or("<unknown>".into(), |f| f.path.display().to_string());
-        out.push_str(&format!("error: {path}:{line}:{col}: {}\n", diag.message));
         let view = miette_view(map, diag);
         if handler.render_report(&mut out, &view).is_err() {
-            out.push_str("  (could not render the snippet)\n");
+            out.push_str(&format!(
+                "error: {}: {}\n  (could not render the snippet)\n",
+                map.place(diag.span()),
+                diag.message
+            ));
         }
     }
     if diags.len() > MAX_RENDERED {
@@ -230,15 +337,27 @@ pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
 }
 
 /// The closest candidate to `name` by edit distance, if it is close enough to be a likely typo.
+///
+/// Bounded: names longer than [`MAX_SUGGEST_CHARS`] get no suggestion, and a candidate whose
+/// length differs by more than the allowed distance is skipped before any distance is computed,
+/// so the search costs at most `MAX_SUGGEST_CHARS`² per candidate.
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let limit = (name.chars().count() / 3).max(1);
+    let len = name.chars().count();
+    if len > MAX_SUGGEST_CHARS {
+        return None;
+    }
+    let limit = (len / 3).max(1);
     candidates
         .into_iter()
+        .filter(|c| c.chars().count().abs_diff(len) <= limit)
         .map(|c| (edit_distance(name, c), c))
         .filter(|(d, _)| *d <= limit)
         .min_by_key(|(d, c)| (*d, *c))
         .map(|(_, c)| c)
 }
+
+/// Names longer than this get no "did you mean" suggestion.
+pub const MAX_SUGGEST_CHARS: usize = 64;
 
 /// Levenshtein distance over chars.
 pub fn edit_distance(a: &str, b: &str) -> usize {

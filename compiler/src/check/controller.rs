@@ -478,6 +478,9 @@ impl Checker {
             weights = Some(w);
         }
         let (mut threshold, mut min_interval, mut sampling_delay) = (None, None, 0.0);
+        // A clause that is given but invalid has been reported; it is not also "missing".
+        let given = |k: &str| clauses.iter().any(|(key, _)| key.name == k);
+        let (has_threshold, has_min_interval) = (given("threshold"), given("min_interval"));
         for (key, value) in clauses {
             match key.name.as_str() {
                 "threshold" => threshold = self.positive(value, scope, "the threshold q", false),
@@ -516,6 +519,7 @@ impl Checker {
             }
             (ir::TriggerKind::Clock, None) => 0.0,
             (_, Some(q)) => q,
+            (_, None) if has_threshold => return None,
             (_, None) => {
                 self.diags.push(
                     Diagnostic::error(
@@ -529,6 +533,9 @@ impl Checker {
             }
         };
         let Some(min_interval) = min_interval else {
+            if has_min_interval {
+                return None;
+            }
             self.diags.push(Diagnostic::error(
                 kind.span,
                 "the trigger needs a `min_interval` (Δmin)",

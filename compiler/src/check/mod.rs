@@ -12,14 +12,43 @@ pub mod units;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use crate::codegen::names;
 use crate::diag::{suggest, Diagnostic, SourceMap, Span};
 use crate::ir::{Mat, Model};
 use crate::syntax::{self, ast};
 
 pub use expr::{Binding, Scope};
 
-/// Largest source file accepted, bytes.
-pub const MAX_FILE_BYTES: usize = 64 << 20;
+/// Largest source file accepted, bytes (documented in docs/language.md).
+pub const MAX_FILE_BYTES: usize = 16 << 20;
+
+/// Reads a model source: only a regular file (never a device, FIFO or directory, which could
+/// block or never end), and never more than [`MAX_FILE_BYTES`] + 1 bytes, so an oversized file is
+/// reported without being held in memory whole.
+pub fn read_source(path: &Path) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        let kind = if meta.is_dir() { "a directory" } else { "not a regular file" };
+        return Err(format!("it is {kind}; icc reads model text from regular files only"));
+    }
+    if meta.len() > MAX_FILE_BYTES as u64 {
+        return Err(format!(
+            "it has {} bytes, more than the limit of {} MiB",
+            meta.len(),
+            MAX_FILE_BYTES >> 20
+        ));
+    }
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() > MAX_FILE_BYTES {
+        return Err(format!("it is larger than {} MiB", MAX_FILE_BYTES >> 20));
+    }
+    Ok(bytes)
+}
 
 /// Why a model could not be checked.
 #[derive(Debug)]
@@ -32,7 +61,7 @@ pub enum CheckError {
 
 /// Loads `path` (and everything it imports) into `map` and checks it.
 pub fn check_file(map: &mut SourceMap, path: &Path) -> Result<Model, CheckError> {
-    let bytes = std::fs::read(path)
+    let bytes = read_source(path)
         .map_err(|e| CheckError::Io(format!("cannot read {}: {e}", path.display())))?;
     check_bytes(map, path, bytes)
 }
@@ -86,6 +115,11 @@ impl Loader<'_> {
         if !self.seen.insert(key) {
             return;
         }
+        // A UTF-8 byte-order mark (written by some Windows editors) is not part of the text.
+        let bytes = match bytes.strip_prefix(b"\xEF\xBB\xBF") {
+            Some(rest) => rest.to_vec(),
+            None => bytes,
+        };
         let (text, bad) = match String::from_utf8(bytes) {
             Ok(t) => (t, None),
             Err(e) => {
@@ -135,7 +169,7 @@ impl Loader<'_> {
         for item in parsed.items {
             if let ast::Item::Import(rel, span) = &item {
                 let target = path.parent().unwrap_or(Path::new("")).join(rel);
-                match std::fs::read(&target) {
+                match read_source(&target) {
                     Ok(bytes) => self.load(&target, bytes, Some(*span)),
                     Err(e) => self.diags.push(Diagnostic::error(
                         *span,
@@ -200,6 +234,12 @@ impl Checker {
                 continue;
             }
             names.push((name.name.clone(), name.span, kind));
+            let role = if kind == "controller" {
+                names::Role::Controller
+            } else {
+                names::Role::Other
+            };
+            self.emittable(name, role);
         }
         for item in items {
             if let ast::Item::Plant(b) = item {
@@ -234,6 +274,20 @@ impl Checker {
                     self.model.scenarios.push(s);
                 }
             }
+        }
+    }
+
+    /// Reports a name that the generated crate cannot carry in `role` (see `codegen::names`).
+    pub(crate) fn emittable(&mut self, id: &ast::Ident, role: names::Role) {
+        if let Some(why) = names::refusal(&id.name, role) {
+            self.diags.push(
+                Diagnostic::error(
+                    id.span,
+                    format!("`{}` cannot be used as a name here", id.name),
+                    "choose another name",
+                )
+                .with_note(why),
+            );
         }
     }
 

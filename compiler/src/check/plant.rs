@@ -4,6 +4,7 @@ use std::collections::BTreeMap;
 
 use super::expr::{Binding, Scope};
 use super::Checker;
+use crate::codegen::names;
 use crate::diag::{Diagnostic, Span};
 use crate::ir::{self, PlantKind};
 use crate::syntax::ast::{self, Expr, ExprKind, Ident, PlantStmt};
@@ -110,6 +111,8 @@ impl Checker {
                 }
                 Some("A") => self.state_space(block, &d, &mut scope, params, param_sets),
                 Some(_) => self.chain(block, &d, &mut scope, params, param_sets),
+                // A statement that failed to read may have been the dynamics: say only that.
+                None if self.diags.len() > before => return None,
                 None => {
                     self.diags.push(
                         Diagnostic::error(block.name.span, format!("plant `{}` has no dynamics", block.name.name), "nothing to simulate")
@@ -140,6 +143,7 @@ impl Checker {
                 );
             } else {
                 declared.insert(&id.name, id.span);
+                this.emittable(id, names::Role::Other);
             }
         };
         for stmt in &block.stmts {
@@ -286,7 +290,26 @@ impl Checker {
                 );
                 continue;
             }
+            if let Some((other, f)) = first
+                .iter()
+                .find(|(n, _)| n.to_uppercase() == name.name.to_uppercase())
+            {
+                self.diags.push(
+                    Diagnostic::error(
+                        name.span,
+                        format!(
+                            "parameter sets `{other}` and `{}` both become `Params::{}` in the generated crate",
+                            name.name,
+                            name.name.to_uppercase()
+                        ),
+                        "same name in capitals",
+                    )
+                    .with_label(*f, "the other set"),
+                );
+                continue;
+            }
             first.insert(&name.name, name.span);
+            self.emittable(name, names::Role::ParamSet);
             let overrides = self.overrides(values, params, scope);
             sets.insert(name.name.clone(), overrides);
         }

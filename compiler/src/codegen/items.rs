@@ -9,22 +9,7 @@ use crate::ir::{self, EstimatorKind, Model, ParamReading};
 use crate::mechanics::{derive, Dynamics};
 use crate::sym::{Graph, Id, Var};
 
-const KEYWORDS: &[&str] = &[
-    "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for",
-    "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return",
-    "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while",
-    "async", "await", "dyn", "abstract", "become", "box", "do", "final", "macro", "override",
-    "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
-];
-
-/// A Rust identifier for a model name (raw if it is a keyword).
-fn ident(name: &str) -> proc_macro2::Ident {
-    if KEYWORDS.contains(&name) {
-        proc_macro2::Ident::new_raw(name, proc_macro2::Span::call_site())
-    } else {
-        format_ident!("{}", name)
-    }
-}
+use super::names::ident;
 
 fn names(list: &[String]) -> TokenStream {
     quote!([#(#list),*])
@@ -247,6 +232,7 @@ fn params_struct(plant: &ir::Plant) -> TokenStream {
         quote!(#[doc = #doc] pub const #c: Params = #v;)
     });
     let n = plant.params.len();
+    let indices = (0..n).map(proc_macro2::Literal::usize_unsuffixed);
     quote! {
         /// The plant's parameters φ, in SI units.
         #[derive(Clone, Copy, Debug, PartialEq)]
@@ -263,8 +249,7 @@ fn params_struct(plant: &ir::Plant) -> TokenStream {
             }
             /// From values in declaration order.
             pub const fn from_array(a: &[f64; #n]) -> Params {
-                let [#(#fields),*] = *a;
-                Params { #(#fields),* }
+                Params { #(#fields: a[#indices]),* }
             }
         }
         impl Default for Params {

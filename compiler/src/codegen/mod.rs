@@ -5,6 +5,7 @@
 mod controller;
 mod emit_expr;
 mod items;
+pub mod names;
 
 use std::path::{Path, PathBuf};
 

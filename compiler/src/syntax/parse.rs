@@ -21,7 +21,7 @@ type Result<T> = std::result::Result<T, Diagnostic>;
 
 /// Parses one file's text. `file` is its index in the source map, used in every span.
 pub fn parse_file(file: u32, text: &str) -> std::result::Result<File, Vec<Diagnostic>> {
-    check_nesting(file, text).map_err(|d| vec![d])?;
+    pre_scan(file, text).map_err(|d| vec![d])?;
     let mut pairs =
         IcmParser::parse(Rule::file, text).map_err(|e| vec![pest_error(file, text, e)])?;
     let Some(top) = pairs.next() else {
@@ -46,7 +46,10 @@ pub fn parse_file(file: u32, text: &str) -> std::result::Result<File, Vec<Diagno
     }
 }
 
-fn check_nesting(file: u32, text: &str) -> Result<()> {
+/// One pass over the text before pest sees it, outside comments and strings: brackets nest at
+/// most [`MAX_NESTING`] deep, and the text is ASCII (names, numbers and operators are; a Greek
+/// letter in a name would otherwise be read as an unknown statement).
+fn pre_scan(file: u32, text: &str) -> Result<()> {
     let bytes = text.as_bytes();
     let mut depth = 0usize;
     let mut i = 0;
@@ -54,6 +57,19 @@ fn check_nesting(file: u32, text: &str) -> Result<()> {
         match bytes[i] {
             b'/' if bytes.get(i + 1) == Some(&b'/') => {
                 while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'*') => {
+                i += 2;
+                while i < bytes.len() && !(bytes[i] == b'*' && bytes.get(i + 1) == Some(&b'/')) {
+                    i += 1;
+                }
+                i += 1;
+            }
+            b'"' => {
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' && bytes[i] != b'\n' {
                     i += 1;
                 }
             }
@@ -69,11 +85,46 @@ fn check_nesting(file: u32, text: &str) -> Result<()> {
                 }
             }
             b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            b if b >= 0x80 => return Err(non_ascii(file, text, i)),
             _ => {}
         }
         i += 1;
     }
     Ok(())
+}
+
+/// The diagnostic for a non-ASCII character at byte `at` (a char boundary: everything before
+/// it was ASCII or skipped whole).
+fn non_ascii(file: u32, text: &str, at: usize) -> Diagnostic {
+    let c = text[at..].chars().next().unwrap_or('?');
+    let span = Span::new(file, at, at + c.len_utf8());
+    let mut d = Diagnostic::error(
+        span,
+        format!("`{c}` (U+{:04X}) cannot appear outside a comment", c as u32),
+        "not ASCII",
+    );
+    const GREEK: [(char, &str); 24] = [
+        ('α', "alpha"), ('β', "beta"), ('γ', "gamma"), ('δ', "delta"), ('ε', "epsilon"),
+        ('ζ', "zeta"), ('η', "eta"), ('θ', "theta"), ('ι', "iota"), ('κ', "kappa"),
+        ('λ', "lambda"), ('μ', "mu"), ('ν', "nu"), ('ξ', "xi"), ('π', "pi"), ('ρ', "rho"),
+        ('σ', "sigma"), ('τ', "tau"), ('υ', "upsilon"), ('φ', "phi"), ('χ', "chi"),
+        ('ψ', "psi"), ('ω', "omega"), ('Δ', "Delta"),
+    ];
+    let note = match GREEK.iter().find(|(g, _)| *g == c) {
+        Some((_, word)) => format!("names are ASCII letters, digits and `_`: write `{word}`"),
+        None => match c {
+            '·' | '×' => "write `*` for a product and `.` between unit atoms".to_string(),
+            '−' | '–' => "write `-` for a minus".to_string(),
+            '′' | '’' => "write `'` for a velocity".to_string(),
+            'Ω' => "write `ohm`".to_string(),
+            'µ' => "write `u` (e.g. `us`) for micro".to_string(),
+            '\u{a0}' => "a no-break space; use a plain space".to_string(),
+            _ => "names, numbers and operators are ASCII; non-ASCII text belongs in comments"
+                .to_string(),
+        },
+    };
+    d = d.with_note(note);
+    d
 }
 
 fn rule_name(rule: &Rule) -> String {
@@ -682,21 +733,19 @@ impl Ctx {
                     .map_or_else(unreachable_shape, Ok)?;
                 ExprKind::Velocity(self.ident(id))
             }
-            Rule::paren => {
-                let e = pair
+            Rule::group => {
+                let mut parts: Vec<Expr> = pair
                     .into_inner()
-                    .next()
-                    .map_or_else(unreachable_shape, Ok)?;
-                return self.parse_expr(e).map(|mut e| {
-                    e.span = span;
-                    e
-                });
-            }
-            Rule::tuple => ExprKind::Tuple(
-                pair.into_inner()
                     .map(|p| self.parse_expr(p))
-                    .collect::<Result<_>>()?,
-            ),
+                    .collect::<Result<_>>()?;
+                if parts.len() == 1 {
+                    // A bracketed expression: it spans its brackets.
+                    let mut e = parts.pop().map_or_else(unreachable_shape, Ok)?;
+                    e.span = span;
+                    return Ok(e);
+                }
+                ExprKind::Tuple(parts)
+            }
             Rule::matrix => ExprKind::Matrix(
                 pair.into_inner()
                     .map(|row| row.into_inner().map(|p| self.parse_expr(p)).collect())
@@ -874,5 +923,29 @@ mod tests {
         assert!(parse_file(0, &long_pow).is_err());
         let negs = format!("plant p {{ const c = {}1 }}", "-".repeat(10_000));
         assert!(parse_file(0, &negs).is_err());
+    }
+
+    /// Every bracket form nested to the documented limit parses at once: no rule re-parses a
+    /// bracketed group (two alternatives sharing `"(" ~ expr` once made this 2^depth).
+    #[test]
+    fn nesting_to_the_limit_is_linear() {
+        let d = MAX_NESTING - 4; // the plant's braces and one spare
+        let forms = [
+            format!("{}q{}", "(".repeat(d), ")".repeat(d)),
+            format!("{}q{}", "(".repeat(d), ")^2".repeat(d)),
+            format!("{}q{}", "sin(".repeat(d), ")".repeat(d)),
+            format!("{}q{}", "[".repeat(d), "]".repeat(d)),
+            format!("{}q{}", "(1, ".repeat(d), ")".repeat(d)),
+            format!("{}q{}", "[1, ".repeat(d), "]".repeat(d)),
+            format!("{}q{}", "f(x = ".repeat(d), ")".repeat(d)),
+            format!("{}q{}", "(q + (".repeat(d / 2), "))".repeat(d / 2)),
+        ];
+        for form in &forms {
+            let text = format!("plant p {{ potential = {form} }}");
+            let start = std::time::Instant::now();
+            assert!(parse_file(0, &text).is_ok(), "{form}");
+            // A hang guard, not a speed goal: exponential backtracking takes hours here.
+            assert!(start.elapsed().as_secs() < 5, "{form}");
+        }
     }
 }
