@@ -154,7 +154,7 @@ impl fmt::Debug for MietteView<'_> {
 }
 impl fmt::Display for MietteView<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.diag.message)
+        f.write_str(&shorten(&self.diag.message))
     }
 }
 impl std::error::Error for MietteView<'_> {}
@@ -198,6 +198,36 @@ impl miette::SourceCode for Excerpt {
             inner.line_count(),
         )))
     }
+}
+
+/// Runs of name characters longer than this are shown by their ends in messages.
+const MAX_WORD: usize = 48;
+
+/// `text` with every run of name characters longer than [`MAX_WORD`] cut to its first and last
+/// 16 characters around `…` (a 100,000-character identifier stays one line).
+fn shorten(text: &str) -> String {
+    let mut out = String::with_capacity(text.len().min(1024));
+    let mut word: Vec<char> = Vec::new();
+    let flush = |word: &mut Vec<char>, out: &mut String| {
+        if word.len() > MAX_WORD {
+            out.extend(&word[..16]);
+            out.push('…');
+            out.extend(&word[word.len() - 16..]);
+        } else {
+            out.extend(word.iter());
+        }
+        word.clear();
+    };
+    for c in text.chars() {
+        if c.is_alphanumeric() || c == '_' {
+            word.push(c);
+        } else {
+            flush(&mut word, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut word, &mut out);
+    out
 }
 
 /// Lines longer than this many bytes are shown as a window around the primary label.
@@ -259,7 +289,7 @@ fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
         if let Some((_, label)) = diag.labels.first() {
             let at = lead.len() + (s - ws);
             labels.push(miette::LabeledSpan::new(
-                Some(label.clone()),
+                Some(shorten(label)),
                 at,
                 e.saturating_sub(s).min(window.len() - at),
             ));
@@ -277,7 +307,7 @@ fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
             if span.file == primary.file {
                 let (start, end) = clamp(span);
                 labels.push(miette::LabeledSpan::new(
-                    Some(label.clone()),
+                    Some(shorten(label)),
                     start,
                     end - start,
                 ));
@@ -295,7 +325,7 @@ fn miette_view<'a>(map: &SourceMap, diag: &'a Diagnostic) -> MietteView<'a> {
         diag,
         source,
         labels,
-        help: (!notes.is_empty()).then(|| notes.join("\n")),
+        help: (!notes.is_empty()).then(|| shorten(&notes.join("\n"))),
     }
 }
 
@@ -402,5 +432,36 @@ mod tests {
         map.add(Path::new("a.icm"), "ab\ncd".into());
         assert_eq!(map.line_col(Span::new(0, 0, 1)), (1, 1));
         assert_eq!(map.line_col(Span::new(0, 4, 5)), (2, 2));
+    }
+
+    /// A diagnostic far along one long line renders a bounded window with the right column,
+    /// and a huge name in the message is shortened (miette once panicked past column 65,535).
+    #[test]
+    fn long_lines_and_names_render_bounded() {
+        let name = "a".repeat(100_000);
+        let text = format!("/* é */ x = 1+{}+{name} ", "1+".repeat(40_000));
+        let at = text.find(&name).unwrap();
+        let mut map = SourceMap::default();
+        map.add(Path::new("long.icm"), text.clone());
+        let d = Diagnostic::error(
+            Span::new(0, at, at + name.len()),
+            format!("unknown name `{name}`"),
+            "not declared",
+        )
+        .with_label(Span::new(0, 8, 9), "first");
+        let out = render(&map, &[d], false);
+        let col = text[..at].chars().count() + 1;
+        assert!(out.contains(&format!("long.icm:1:{col}")), "{out}");
+        assert!(out.len() < 4_000, "{} bytes", out.len());
+        assert!(out.contains("aaaaaaaaaaaaaaaa…aaaaaaaaaaaaaaaa"), "{out}");
+        assert!(out.contains("first (long.icm:1:8)"), "{out}");
+    }
+
+    #[test]
+    fn suggestion_search_is_bounded() {
+        let long = "b".repeat(100_000);
+        let near = format!("{long}c");
+        assert_eq!(suggest(&long, [near.as_str(), "b"]), None);
+        assert_eq!(suggest("lenght", ["length", &long]), Some("length"));
     }
 }

@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 
 use crate::ir::{Model, Scenario, Signal};
-use crate::sweep::{quantity, Kind};
 
 /// Faults to inject on what one end sends, and its watchdog, as the command line gives them
 /// (the `icc run` and `icc serve-plant` options).
@@ -40,8 +39,8 @@ pub struct LinkFaults {
 
 /// A non-negative duration option such as `2ms`, in seconds.
 fn seconds(flag: &str, text: &str) -> Result<f64, String> {
-    let v = quantity(text, Kind::Time).map_err(|e| format!("--{flag}: {e}"))?;
-    if !(v >= 0.0 && v.is_finite()) {
+    let v = crate::sweep::duration(text).map_err(|e| format!("--{flag}: {e}"))?;
+    if v < 0.0 {
         return Err(format!("--{flag} {text}: a duration is not negative"));
     }
     Ok(v)

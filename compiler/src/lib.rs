@@ -15,6 +15,7 @@ pub mod hardware;
 pub mod ir;
 pub mod json;
 pub mod mechanics;
+pub mod output;
 pub mod plotting;
 pub mod report;
 pub mod simulate;
@@ -29,16 +30,26 @@ pub use builder::Builder;
 pub use check::CheckError;
 pub use diag::{Diagnostic, SourceMap};
 
-/// Parses and checks a model file and its imports.
+/// Parses and checks a model file and its imports, then its plants' operating points
+/// ([`design::sanity`]).
 pub fn load(path: &Path) -> (SourceMap, Result<ir::Model, CheckError>) {
     let mut map = SourceMap::default();
-    let result = check::check_file(&mut map, path);
+    let result = check::check_file(&mut map, path).and_then(sane);
     (map, result)
 }
 
 /// Parses and checks model text held in memory (imports resolve relative to `path`).
 pub fn load_str(path: &Path, text: &str) -> (SourceMap, Result<ir::Model, CheckError>) {
     let mut map = SourceMap::default();
-    let result = check::check_bytes(&mut map, path, text.as_bytes().to_vec());
+    let result = check::check_bytes(&mut map, path, text.as_bytes().to_vec()).and_then(sane);
     (map, result)
+}
+
+fn sane(model: ir::Model) -> Result<ir::Model, CheckError> {
+    let diags = design::sanity::check_model(&model);
+    if diags.is_empty() {
+        Ok(model)
+    } else {
+        Err(CheckError::Invalid(diags))
+    }
 }

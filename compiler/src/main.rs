@@ -60,6 +60,9 @@ enum Command {
         /// Output directory (default: generated/<plant>).
         #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Replace the output directory even if icc did not write it.
+        #[arg(long)]
+        force: bool,
     },
     /// Run a scenario against the simulated nonlinear plant: writes trace.csv (trace.<controller>.csv
     /// when several), summary.json and SVG plots.
@@ -75,6 +78,9 @@ enum Command {
         /// Output directory (default: out/<scenario>).
         #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Replace the output directory even if icc did not write it.
+        #[arg(long)]
+        force: bool,
         /// No progress messages.
         #[arg(long)]
         quiet: bool,
@@ -102,6 +108,9 @@ enum Command {
         /// Output directory (default: out/<scenario>-sweep).
         #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Replace the output directory even if icc did not write it.
+        #[arg(long)]
+        force: bool,
         /// No progress messages.
         #[arg(long)]
         quiet: bool,
@@ -131,6 +140,9 @@ enum Command {
         /// Output directory (default: out/run-<controller>).
         #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Replace the output directory even if icc did not write it.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         faults: icc::hardware::LinkFaults,
         /// No build messages.
@@ -165,6 +177,9 @@ enum Command {
         /// Output directory (default: out/<scenario>-plant).
         #[arg(short, long)]
         out: Option<PathBuf>,
+        /// Replace the output directory even if icc did not write it.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         faults: icc::hardware::LinkFaults,
         /// No build messages.
@@ -258,7 +273,7 @@ fn run(cli: Cli) -> u8 {
             }
             0
         }
-        Command::Build { file, out } => {
+        Command::Build { file, out, force } => {
             let (map, result) = icc::load(&file);
             let model = match result {
                 Ok(m) => m,
@@ -273,21 +288,25 @@ fn run(cli: Cli) -> u8 {
             };
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
-            if let Err(e) = std::fs::create_dir_all(&dir) {
-                eprintln!("error: cannot create {}: {e}", dir.display());
+            if !force && !icc::output::owned(&dir) {
+                eprintln!("error: {} exists and was not written by icc; choose another directory or pass --force to replace it", dir.display());
                 return USER_ERROR;
             }
             let runtime = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
             let rel = icc::codegen::relative_path(&dir, &runtime);
             let generated = match icc::codegen::generate(&model, &file, &rel) {
                 Ok(g) => g,
-                Err(e) => {
-                    eprintln!("error: {e}");
+                Err(e @ icc::codegen::GenError::Bug(_)) => {
+                    eprintln!("{e}");
                     return INTERNAL_ERROR;
                 }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
             };
-            if let Err(e) = icc::codegen::write(&generated, &dir) {
-                eprintln!("error: cannot write {}: {e}", dir.display());
+            if let Err(e) = icc::codegen::write_crate(&generated, &dir, force) {
+                eprintln!("error: {e}");
                 return USER_ERROR;
             }
             println!("wrote {} to {}", generated.package, dir.display());
@@ -297,6 +316,7 @@ fn run(cli: Cli) -> u8 {
             file,
             scenario,
             out,
+            force,
             quiet,
         } => {
             let (map, result) = icc::load(&file);
@@ -307,12 +327,20 @@ fn run(cli: Cli) -> u8 {
             let Some(sc) = find_scenario(&model, &file, &scenario) else {
                 return USER_ERROR;
             };
-            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+            let target = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
+            let dir = staging.dir().to_path_buf();
             let outcome = match icc::simulate::run(&model, sc, &file, &dir, quiet) {
                 Ok(o) => o,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return INTERNAL_ERROR;
+                    return exit_code(&e);
                 }
             };
             for what in &outcome.ignored {
@@ -359,11 +387,15 @@ fn run(cli: Cli) -> u8 {
                     s["control_energy"].as_f64().unwrap_or(f64::NAN)
                 );
             }
+            if let Err(e) = staging.commit() {
+                eprintln!("error: {e}");
+                return USER_ERROR;
+            }
             println!(
                 "wrote {} trace(s), summary.json and {} plot(s) to {}",
                 traces.len(),
                 plots.len(),
-                dir.display()
+                target.display()
             );
             0
         }
@@ -374,6 +406,7 @@ fn run(cli: Cli) -> u8 {
             scenario,
             duration,
             out,
+            force,
             faults,
             quiet,
         } => {
@@ -403,11 +436,19 @@ fn run(cli: Cli) -> u8 {
                     return USER_ERROR;
                 }
             };
-            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
+            let target =
+                out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
             let session = icc::hardware::Session {
                 url: backend,
                 duration: seconds,
-                out: dir.clone(),
+                out: staging.dir().to_path_buf(),
                 faults,
                 wait: None,
                 quiet,
@@ -434,11 +475,18 @@ fn run(cli: Cli) -> u8 {
                 l["jitter_us"]["max"],
                 l["link"]
             );
+            if let Err(e) = staging.commit() {
+                eprintln!("error: {e}");
+                return USER_ERROR;
+            }
             println!(
                 "wrote {}, summary.json, loop.json and {} plot(s) to {}",
-                outcome.trace.display(),
+                outcome
+                    .trace
+                    .file_name()
+                    .map_or("the trace".into(), |n| n.to_string_lossy()),
                 outcome.plots.len(),
-                dir.display()
+                target.display()
             );
             0
         }
@@ -450,6 +498,7 @@ fn run(cli: Cli) -> u8 {
             duration,
             wait,
             out,
+            force,
             faults,
             quiet,
         } => {
@@ -468,19 +517,31 @@ fn run(cli: Cli) -> u8 {
                     return USER_ERROR;
                 }
             };
-            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
+            let target =
+                out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
             let session = icc::hardware::Session {
                 url: format!("{protocol}://{listen}"),
                 duration: seconds,
-                out: dir.clone(),
+                out: staging.dir().to_path_buf(),
                 faults,
                 wait: Some(wait),
                 quiet,
             };
             match icc::hardware::serve_plant(&model, sc, &file, &session) {
                 Ok(stats) => {
+                    if let Err(e) = staging.commit() {
+                        eprintln!("error: {e}");
+                        return USER_ERROR;
+                    }
                     println!("plant served: {stats}");
-                    println!("wrote plant.csv and plant_loop.json to {}", dir.display());
+                    println!("wrote plant.csv and plant_loop.json to {}", target.display());
                     0
                 }
                 Err(e) => {
@@ -496,6 +557,7 @@ fn run(cli: Cli) -> u8 {
             shard,
             jobs,
             out,
+            force,
             quiet,
         } => {
             let axes: Result<Vec<_>, String> =
@@ -522,22 +584,34 @@ fn run(cli: Cli) -> u8 {
             let Some(sc) = find_scenario(&model, &file, &scenario) else {
                 return USER_ERROR;
             };
-            let dir =
+            let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-sweep", sc.name)));
-            match icc::sweep::run(&model, sc, &file, &axes, shard, &dir, jobs, quiet) {
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return USER_ERROR;
+                }
+            };
+            match icc::sweep::run(&model, sc, &file, &axes, shard, staging.dir(), jobs, quiet) {
                 Ok(r) => {
+                    if let Err(e) = staging.commit() {
+                        eprintln!("error: {e}");
+                        return USER_ERROR;
+                    }
+                    let csv = r.csv.file_name().map_or(PathBuf::new(), |n| target.join(n));
                     println!(
                         "{} point(s): wrote {} and {} figure(s) to {}",
                         r.points,
-                        r.csv.display(),
+                        csv.display(),
                         r.figures.len(),
-                        dir.display()
+                        target.display()
                     );
                     0
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    INTERNAL_ERROR
+                    exit_code(&e)
                 }
             }
         }
@@ -565,6 +639,15 @@ fn run(cli: Cli) -> u8 {
             }
             0
         }
+    }
+}
+
+/// The exit code for an error message from a later stage: 2 only for icc's own bugs.
+fn exit_code(message: &str) -> u8 {
+    if message.starts_with("internal error") {
+        INTERNAL_ERROR
+    } else {
+        USER_ERROR
     }
 }
 

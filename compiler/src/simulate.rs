@@ -813,6 +813,17 @@ fn unmodelled(model: &Model, scenario: &Scenario) -> Vec<String> {
     ignored
 }
 
+/// FNV-1a over the texts (stable across runs and machines, unlike `std`'s hasher).
+fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for t in texts {
+        for b in t.bytes().chain([0xff]) {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
 /// Generates the crate and the runner for `scenario` and builds it with cargo (release); returns
 /// the runner's binary, copied beside its sources so that several runs can use it at once.
 pub fn build_runner(
@@ -823,20 +834,42 @@ pub fn build_runner(
 ) -> Result<PathBuf, String> {
     let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
     // The runner links its own copy of the generated crate, so a simulation never rewrites the
-    // checked-in `generated/` tree.
-    let runner = PathBuf::from("target/icc-sim").join(format!("{}-{}", plant.name, scenario.name));
+    // checked-in `generated/` tree. Its directory and package are named by the hash of what is
+    // generated, so runs of different models that share plant and scenario names never build
+    // or run each other's runner; runs of the same model share one.
+    let runtime = Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
+    // Every runner directory sits at the same depth, so the runtime's relative path is known
+    // before the directory's name.
+    let rel_runtime = relative_path(Path::new("target/icc-sim/runner/model"), &runtime);
+    let generated = crate::codegen::generate(model, source, &rel_runtime)?;
+    let main_rs = runner_source(model, scenario, &generated.package)?;
+    let key = content_hash(
+        generated
+            .files
+            .iter()
+            .map(|(_, t)| t.as_str())
+            .chain([main_rs.as_str()]),
+    );
+    let runner = PathBuf::from("target/icc-sim").join(format!(
+        "{}-{}-{key:016x}",
+        plant.name, scenario.name
+    ));
     let gen_dir = runner.join("model");
     std::fs::create_dir_all(runner.join("src"))
         .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
     std::fs::create_dir_all(&gen_dir)
         .map_err(|e| format!("cannot create {}: {e}", gen_dir.display()))?;
-    let runtime = Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
-    let generated = crate::codegen::generate(model, source, &relative_path(&gen_dir, &runtime))?;
     crate::codegen::write(&generated, &gen_dir)
         .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
-    // Each runner has its own package (and so binary) name: runners of different scenarios
-    // share one target directory (their dependencies build once) and may build concurrently.
-    let package = format!("icc-sim-{}-{}", plant.name, scenario.name).replace('_', "-");
+    // Each runner has its own package (and so binary) name: runners share one target directory
+    // (their dependencies build once) and may build concurrently.
+    let package = format!(
+        "icc-sim-{}-{}-{:08x}",
+        plant.name,
+        scenario.name,
+        key & 0xffff_ffff
+    )
+    .replace('_', "-");
     let cargo = format!(
         "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\", features = [\"std\"] }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(&runner, &runtime),
@@ -849,10 +882,7 @@ pub fn build_runner(
             dir: String::new(),
             files: vec![
                 (PathBuf::from("Cargo.toml"), cargo),
-                (
-                    PathBuf::from("src/main.rs"),
-                    runner_source(model, scenario, &generated.package)?,
-                ),
+                (PathBuf::from("src/main.rs"), main_rs),
             ],
         },
         &runner,

@@ -55,8 +55,14 @@ pub struct Axis {
 }
 
 /// A duration with an optional unit (`20s`, `500ms`, `3`), in seconds.
+/// Bounded by [`crate::check::scenario::MAX_DURATION_S`].
 pub fn duration(text: &str) -> Result<f64, String> {
-    quantity(text, Kind::Time)
+    let v = quantity(text, Kind::Time)?;
+    let max = crate::check::scenario::MAX_DURATION_S;
+    if v > max {
+        return Err(format!("`{text}` is longer than the limit of {max:e} s"));
+    }
+    Ok(v)
 }
 
 /// A value with an optional unit: `0.5deg`, `10ms`, `2`.
@@ -70,6 +76,9 @@ pub(crate) fn quantity(text: &str, kind: Kind) -> Result<f64, String> {
         .trim()
         .parse()
         .map_err(|_| format!("`{t}` is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("`{t}` is not a finite number"));
+    }
     let scale = match (unit.trim(), kind) {
         ("", _) => 1.0,
         ("deg", Kind::Angle) => std::f64::consts::PI / 180.0,

@@ -9,6 +9,10 @@ use crate::diag::{Diagnostic, Span};
 use crate::ir::{self, PlantKind};
 use crate::syntax::ast::{self, Expr, ExprKind, Ident, PlantStmt};
 
+/// Most joints (and links) a chain may have: derivation and generation stay within seconds and
+/// a few hundred MB up to here (docs/language.md, Limits).
+pub const MAX_CHAIN_LINKS: usize = 128;
+
 impl Checker {
     pub(super) fn chain(
         &mut self,
@@ -34,6 +38,21 @@ impl Checker {
             });
         }
         let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
+        if joints.len() > MAX_CHAIN_LINKS {
+            self.diags.push(
+                Diagnostic::error(
+                    d.joints[MAX_CHAIN_LINKS].0.span,
+                    format!(
+                        "chain `{}` has {} joints; at most {MAX_CHAIN_LINKS} are supported",
+                        block.name.name,
+                        joints.len()
+                    ),
+                    "beyond the limit",
+                )
+                .with_note("the limit bounds derivation time and memory (docs/language.md, Limits)"),
+            );
+            return None;
+        }
         if d.links.len() != joints.len() {
             let span = d.links.last().map_or(block.name.span, |l| l.2);
             self.diags.push(

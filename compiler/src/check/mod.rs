@@ -5,7 +5,7 @@ mod chain;
 mod controller;
 mod expr;
 mod plant;
-mod scenario;
+pub mod scenario;
 mod series;
 pub mod units;
 

@@ -25,6 +25,13 @@ const SCENARIO_STATEMENTS: &[(&str, &str)] = &[
     ("backlash", "backlash COORD = WIDTH"),
 ];
 
+/// Longest scenario, s (about 11.6 days): every duration icc accepts, on the command line too.
+pub const MAX_DURATION_S: f64 = 1e6;
+/// Largest total size of a scenario's traces, bytes, estimated before the run.
+pub const MAX_TRACE_BYTES: f64 = 2e9;
+/// Bytes per value in a trace CSV, for the estimate (a value and its comma).
+const TRACE_BYTES_PER_VALUE: f64 = 12.0;
+
 impl Checker {
     pub(crate) fn check_scenario(
         &mut self,
@@ -350,6 +357,47 @@ impl Checker {
             }
             return None;
         };
+        let duration_span = block
+            .stmts
+            .iter()
+            .find(|s| matches!(s.kind, ScenarioStmt::Duration(_)))
+            .map_or(block.name.span, |s| s.span);
+        if duration > MAX_DURATION_S {
+            self.diags.push(
+                Diagnostic::error(
+                    duration_span,
+                    format!("a scenario lasts at most {MAX_DURATION_S:e} s"),
+                    format!("{duration:e} s"),
+                )
+                .with_note("the limit keeps every simulated time and sample count exact"),
+            );
+            return None;
+        }
+        // Estimate the traces before anything runs: one row per controller sample.
+        let trace_bytes: f64 = controllers
+            .iter()
+            .map(|&c| {
+                let ctrl = &self.model.controllers[c];
+                let p = &self.model.plants[ctrl.plant];
+                let columns = 8 + 3 * p.states.len() + 2 * p.inputs.len() + 2 * p.outputs.len();
+                duration / ctrl.sample.max(1e-9) * columns as f64 * TRACE_BYTES_PER_VALUE
+            })
+            .sum();
+        if trace_bytes > MAX_TRACE_BYTES {
+            self.diags.push(
+                Diagnostic::error(
+                    duration_span,
+                    format!(
+                        "the traces of this scenario would take about {:.1} GB, more than the limit of {:.0} GB",
+                        trace_bytes / 1e9,
+                        MAX_TRACE_BYTES / 1e9
+                    ),
+                    "too long for the sample period",
+                )
+                .with_note("shorten the duration, or lengthen the controllers' sample period"),
+            );
+            return None;
+        }
         for (t, span) in times {
             if t > duration {
                 self.diags.push(Diagnostic::error(

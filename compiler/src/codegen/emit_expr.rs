@@ -12,7 +12,21 @@ use crate::sym::{schedule, Func, Graph, Id, Node, Var};
 pub type Leaf<'a> = &'a dyn Fn(Var) -> TokenStream;
 
 /// A number literal; negative numbers are parenthesised.
+///
+/// A non-finite value (which `design::sanity` keeps out of checked models) is spelled as the
+/// `f64` constant rather than panicking in the printer; `codegen::generate` refuses a crate
+/// that contains one.
 pub fn number(v: f64) -> TokenStream {
+    if v.is_nan() {
+        return quote!(f64::NAN);
+    }
+    if v.is_infinite() {
+        return if v > 0.0 {
+            quote!(f64::INFINITY)
+        } else {
+            quote!(f64::NEG_INFINITY)
+        };
+    }
     let lit = Literal::f64_unsuffixed(v.abs());
     if v < 0.0 || (v == 0.0 && v.is_sign_negative()) {
         quote!((-#lit))

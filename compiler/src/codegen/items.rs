@@ -249,6 +249,7 @@ fn params_struct(plant: &ir::Plant) -> TokenStream {
             }
             /// From values in declaration order.
             pub const fn from_array(a: &[f64; #n]) -> Params {
+                let _ = a;
                 Params { #(#fields: a[#indices]),* }
             }
         }

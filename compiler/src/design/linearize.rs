@@ -68,6 +68,16 @@ pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Eq
             bmat[(i, j)] = rj[i] - r0[i];
         }
     }
+    if m == 0 || k == 0 {
+        return Equilibrium { x, u: vec![0.0; m] };
+    }
+    if r0.iter().chain(bmat.iter()).any(|v| !v.is_finite()) {
+        // An SVD of non-finite numbers need not terminate; design::sanity reports this.
+        return Equilibrium {
+            x,
+            u: vec![f64::NAN; m],
+        };
+    }
     let rhs = nalgebra::DVector::from_iterator(k, r0.iter().map(|v| -v));
     let u = bmat
         .svd(true, true)
@@ -100,29 +110,32 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
             (Some(a), Some(b))
         }
         (None, Some(mech)) => {
-            // q̈ = M⁻¹ rhs and rhs = 0 at the equilibrium, so ∂q̈/∂z = M⁻¹ ∂rhs/∂z.
+            // q̈ = M⁻¹ rhs and rhs = 0 at the equilibrium, so ∂q̈/∂z = M⁻¹ ∂rhs/∂z, with
+            // ∂rhs/∂z by forward-mode evaluation at the equilibrium (no symbolic Jacobian).
             let k = mech.n;
-            let map = crate::mechanics::state_map(g, k);
-            let rhs = g.subst_many(&mech.rhs, &map);
-            let mass: Vec<Vec<Id>> = mech.mass.iter().map(|r| g.subst_many(r, &map)).collect();
-            let mass: Vec<Vec<Id>> = mass.iter().map(|r| g.subst_many(r, &at)).collect();
-            let jr = g.jacobian(&rhs, &states);
-            let jr: Vec<Vec<Id>> = jr.iter().map(|r| g.subst_many(r, &at)).collect();
-            let ju = g.jacobian(&rhs, &inputs);
-            let ju: Vec<Vec<Id>> = ju.iter().map(|r| g.subst_many(r, &at)).collect();
             let values = Values {
                 params: params.to_vec(),
+                coords: eq.x[..k].to_vec(),
+                vels: vec![0.0; k],
+                inputs: eq.u.clone(),
                 ..Values::default()
             };
-            let ev = |g: &crate::sym::Graph, rows: &[Vec<Id>]| -> nalgebra::DMatrix<f64> {
-                let cols = rows.first().map_or(0, Vec::len);
-                nalgebra::DMatrix::from_fn(rows.len(), cols, |i, j| g.eval(rows[i][j], &values))
+            let z: Vec<Var> = (0..k as u32)
+                .map(Var::Coord)
+                .chain((0..k as u32).map(Var::Vel))
+                .collect();
+            let jr = g.eval_jacobian(&mech.rhs, &z, &values);
+            let ju = g.eval_jacobian(&mech.rhs, &inputs, &values);
+            let flat: Vec<Id> = mech.mass.iter().flatten().copied().collect();
+            let mv = g.eval_many(&flat, &values);
+            let dm = |rows: &Vec<Vec<f64>>, cols: usize| {
+                nalgebra::DMatrix::from_fn(k, cols, |i, j| rows[i][j])
             };
-            let minv = ev(g, &mass)
+            let minv = nalgebra::DMatrix::from_fn(k, k, |i, j| mv[i * k + j])
                 .try_inverse()
                 .unwrap_or_else(|| nalgebra::DMatrix::from_element(k, k, f64::NAN));
-            let lower_a = &minv * ev(g, &jr);
-            let lower_b = &minv * ev(g, &ju);
+            let lower_a = &minv * dm(&jr, n);
+            let lower_b = &minv * dm(&ju, m);
             let mut a = vec![vec![0.0; n]; n];
             let mut b = vec![vec![0.0; m]; n];
             for i in 0..k {
@@ -193,7 +206,11 @@ fn numeric_output(
 }
 
 /// Numerical rank by SVD with a tolerance relative to the largest singular value.
+/// A matrix with a non-finite entry has rank 0 (its SVD need not terminate).
 pub fn rank(m: &nalgebra::DMatrix<f64>) -> usize {
+    if m.is_empty() || m.iter().any(|v| !v.is_finite()) {
+        return 0;
+    }
     let sv = m.singular_values();
     let max = sv.iter().fold(0.0f64, |a, &x| a.max(x));
     let tol = max * 1e-10 * (m.nrows().max(m.ncols()) as f64);

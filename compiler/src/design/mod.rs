@@ -8,6 +8,7 @@ pub use augment::{augment, Augmented};
 pub use linearize::{equilibrium, linearize, rank, Equilibrium, Linearization};
 
 mod offline;
+pub mod sanity;
 #[cfg(test)]
 mod tests;
 pub use offline::{offline, Offline};

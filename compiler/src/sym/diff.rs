@@ -1,19 +1,18 @@
 //! Symbolic differentiation, memoised per call.
 
-use std::collections::HashMap;
 
 use super::{Func, Graph, Id, Node, Var};
 
 impl Graph {
     /// ∂e/∂v.
     pub fn diff(&mut self, e: Id, v: Var) -> Id {
-        let mut memo = HashMap::new();
+        let mut memo = super::FastMap::default();
         self.diff_memo(e, v, &mut memo)
     }
 
     /// ∂e_i/∂v_j for every pair: the Jacobian, by rows.
     pub fn jacobian(&mut self, exprs: &[Id], vars: &[Var]) -> Vec<Vec<Id>> {
-        let mut memos: Vec<HashMap<Id, Id>> = vars.iter().map(|_| HashMap::new()).collect();
+        let mut memos: Vec<super::FastMap<Id, Id>> = vars.iter().map(|_| super::FastMap::default()).collect();
         exprs
             .iter()
             .map(|&e| {
@@ -25,7 +24,7 @@ impl Graph {
             .collect()
     }
 
-    fn diff_memo(&mut self, e: Id, v: Var, memo: &mut HashMap<Id, Id>) -> Id {
+    fn diff_memo(&mut self, e: Id, v: Var, memo: &mut super::FastMap<Id, Id>) -> Id {
         if let Some(&d) = memo.get(&e) {
             return d;
         }

@@ -2,7 +2,7 @@
 
 use std::collections::HashMap;
 
-use super::{Graph, Id, Node, Var};
+use super::{Func, Graph, Id, Node, Var};
 
 /// Values for the symbols of an evaluation; a missing symbol is NaN, so a forgotten input shows.
 #[derive(Clone, Debug, Default)]
@@ -39,8 +39,14 @@ impl Values {
 impl Graph {
     /// Evaluates several roots at once, each shared node once.
     pub fn eval_many(&self, roots: &[Id], values: &Values) -> Vec<f64> {
+        let (_, val) = self.eval_all(roots, values);
+        roots.iter().map(|r| val[r.0 as usize]).collect()
+    }
+
+    /// Which nodes up to the largest root the roots need, and their values (0 where unneeded).
+    fn eval_all(&self, roots: &[Id], values: &Values) -> (Vec<bool>, Vec<f64>) {
         let Some(max) = roots.iter().map(|r| r.0).max() else {
-            return Vec::new();
+            return (Vec::new(), Vec::new());
         };
         let mut needed = vec![false; max as usize + 1];
         for r in roots {
@@ -67,7 +73,81 @@ impl Graph {
                 Node::Call(f, x) => f.apply(val[x.0 as usize]),
             };
         }
-        roots.iter().map(|r| val[r.0 as usize]).collect()
+        (needed, val)
+    }
+
+    /// ∂roots/∂vars at `values` by forward-mode differentiation: one pass over the graph per
+    /// variable, creating no nodes (the symbolic Jacobian followed by substitution rebuilt the
+    /// graph once per entry row, which made a chain's linearisation grow as N³ and worse).
+    /// Row i, column j is ∂roots[i]/∂vars[j].
+    pub fn eval_jacobian(&self, roots: &[Id], vars: &[Var], values: &Values) -> Vec<Vec<f64>> {
+        let (needed, val) = self.eval_all(roots, values);
+        let mut out = vec![vec![0.0; vars.len()]; roots.len()];
+        let mut dot = vec![0.0; val.len()];
+        for (j, &var) in vars.iter().enumerate() {
+            for i in 0..val.len() {
+                if !needed[i] {
+                    continue;
+                }
+                let d = |k: &Id| dot[k.0 as usize];
+                let v = |k: &Id| val[k.0 as usize];
+                dot[i] = match self.node(Id(i as u32)) {
+                    Node::Num(_) => 0.0,
+                    Node::Var(x) => f64::from(u8::from(*x == var)),
+                    Node::Add(ts) => ts.iter().map(d).sum(),
+                    Node::Mul(fs) => {
+                        // Σ_k f_k' Π_{l≠k} f_l, without dividing by a factor that may be 0.
+                        let mut sum = 0.0;
+                        for (k, f) in fs.iter().enumerate() {
+                            let df = d(f);
+                            if df != 0.0 {
+                                let rest: f64 = fs
+                                    .iter()
+                                    .enumerate()
+                                    .filter(|&(l, _)| l != k)
+                                    .map(|(_, g)| v(g))
+                                    .product();
+                                sum += df * rest;
+                            }
+                        }
+                        sum
+                    }
+                    Node::Pow(b, e) => {
+                        let (db, de) = (d(b), d(e));
+                        let mut r = 0.0;
+                        if db != 0.0 {
+                            r += v(e) * pow(v(b), v(e) - 1.0) * db;
+                        }
+                        if de != 0.0 {
+                            r += val[i] * v(b).ln() * de;
+                        }
+                        r
+                    }
+                    Node::Call(f, x) => {
+                        let dx = d(x);
+                        if dx == 0.0 {
+                            0.0
+                        } else {
+                            let x = v(x);
+                            let df = match f {
+                                Func::Sin => x.cos(),
+                                Func::Cos => -x.sin(),
+                                Func::Tan => 1.0 + x.tan() * x.tan(),
+                                Func::Exp => x.exp(),
+                                Func::Log => 1.0 / x,
+                                Func::Sqrt => 0.5 / x.sqrt(),
+                                Func::Abs => x.signum(),
+                            };
+                            df * dx
+                        }
+                    }
+                };
+            }
+            for (r, root) in roots.iter().enumerate() {
+                out[r][j] = dot[root.0 as usize];
+            }
+        }
+        out
     }
 
     /// Evaluates one root.
@@ -77,20 +157,20 @@ impl Graph {
 
     /// Replaces symbols by expressions, rebuilding through the simplifying constructors.
     pub fn subst(&mut self, root: Id, map: &HashMap<Var, Id>) -> Id {
-        let mut memo = HashMap::new();
+        let mut memo = super::FastMap::default();
         self.subst_memo(root, map, &mut memo)
     }
 
     /// [`Graph::subst`] over several roots sharing one memo.
     pub fn subst_many(&mut self, roots: &[Id], map: &HashMap<Var, Id>) -> Vec<Id> {
-        let mut memo = HashMap::new();
+        let mut memo = super::FastMap::default();
         roots
             .iter()
             .map(|&r| self.subst_memo(r, map, &mut memo))
             .collect()
     }
 
-    fn subst_memo(&mut self, e: Id, map: &HashMap<Var, Id>, memo: &mut HashMap<Id, Id>) -> Id {
+    fn subst_memo(&mut self, e: Id, map: &HashMap<Var, Id>, memo: &mut super::FastMap<Id, Id>) -> Id {
         if let Some(&r) = memo.get(&e) {
             return r;
         }

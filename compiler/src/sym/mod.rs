@@ -12,6 +12,7 @@ mod eval;
 mod print;
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 pub use crate::ir::Func;
 pub use cse::{schedule, Schedule, Step};
@@ -63,8 +64,49 @@ const FLATTEN_LIMIT: usize = 6;
 #[derive(Clone, Debug, Default)]
 pub struct Graph {
     nodes: Vec<Node>,
-    index: HashMap<Node, Id>,
+    index: FastMap<Node, Id>,
+    /// Set once a construction would pass [`MAX_NODES`]; from then on new nodes are NaN.
+    exhausted: bool,
 }
+
+/// The derivation budget: a graph holds at most this many distinct nodes (about 0.5 GB). Past
+/// it every new node is NaN and [`Graph::exhausted`] is set, which the pipeline turns into a
+/// diagnostic naming this limit instead of growing without bound.
+pub const MAX_NODES: usize = 4_000_000;
+
+/// A multiply-rotate hasher (the scheme of rustc's FxHasher): hash-consing and memo tables hash
+/// small integer keys millions of times, where SipHash's DoS resistance buys nothing (keys are
+/// node ids, not user strings) and costs a third of the derivation time.
+#[derive(Default, Clone, Copy)]
+pub struct FastHasher(u64);
+
+impl Hasher for FastHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+    }
+    fn write_u8(&mut self, i: u8) {
+        self.write_u64(u64::from(i));
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.write_u64(u64::from(i));
+    }
+    fn write_usize(&mut self, i: usize) {
+        self.write_u64(i as u64);
+    }
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// A `HashMap` with [`FastHasher`]. Never iterated into any output.
+pub type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<FastHasher>>;
 
 impl Graph {
     /// An empty graph.
@@ -87,9 +129,18 @@ impl Graph {
         self.nodes.is_empty()
     }
 
+    /// Whether a construction ran past [`MAX_NODES`] (its results are then meaningless).
+    pub fn exhausted(&self) -> bool {
+        self.exhausted
+    }
+
     fn intern(&mut self, node: Node) -> Id {
         if let Some(&id) = self.index.get(&node) {
             return id;
+        }
+        if self.nodes.len() >= MAX_NODES && !matches!(node, Node::Num(_)) {
+            self.exhausted = true;
+            return self.intern(Node::Num(f64::NAN.to_bits()));
         }
         let id = Id(self.nodes.len() as u32);
         self.nodes.push(node.clone());

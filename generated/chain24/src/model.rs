@@ -101,7 +101,7 @@ impl Params {
     }
     /// From values in declaration order.
     pub const fn from_array(a: &[f64; 0usize]) -> Params {
-        let [] = *a;
+        let _ = a;
         Params {}
     }
 }

@@ -112,21 +112,21 @@ impl Params {
     }
     /// From values in declaration order.
     pub const fn from_array(a: &[f64; 13usize]) -> Params {
-        let [m_p, l_p, L_r, J_p, J_r, D_r, D_p, eta_g, eta_m, K_g, k_t, k_m, R_m] = *a;
+        let _ = a;
         Params {
-            m_p,
-            l_p,
-            L_r,
-            J_p,
-            J_r,
-            D_r,
-            D_p,
-            eta_g,
-            eta_m,
-            K_g,
-            k_t,
-            k_m,
-            R_m,
+            m_p: a[0],
+            l_p: a[1],
+            L_r: a[2],
+            J_p: a[3],
+            J_r: a[4],
+            D_r: a[5],
+            D_p: a[6],
+            eta_g: a[7],
+            eta_m: a[8],
+            K_g: a[9],
+            k_t: a[10],
+            k_m: a[11],
+            R_m: a[12],
         }
     }
 }

@@ -47,8 +47,15 @@ impl Params {
     }
     /// From values in declaration order.
     pub const fn from_array(a: &[f64; 6usize]) -> Params {
-        let [nms_scale, c, J, V, m, h] = *a;
-        Params { nms_scale, c, J, V, m, h }
+        let _ = a;
+        Params {
+            nms_scale: a[0],
+            c: a[1],
+            J: a[2],
+            V: a[3],
+            m: a[4],
+            h: a[5],
+        }
     }
 }
 impl Default for Params {

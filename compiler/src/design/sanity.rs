@@ -1,0 +1,156 @@
+//! The numeric sanity of a plant at its operating point, checked before anything is designed or
+//! emitted: the mass matrix at the equilibrium is finite and invertible, and the linearisation,
+//! the equilibrium input and the output map are finite. A zero mass, a length in the wrong unit
+//! or an expression that overflows ends here as a diagnostic at the plant, never as a panic in
+//! an SVD or in the code printer, or as an SVD that never converges.
+
+use crate::design::{linearize, Linearization};
+use crate::diag::Diagnostic;
+use crate::ir::{self, Model};
+use crate::mechanics::{derive, Dynamics};
+use crate::sym::Values;
+
+/// Relative size of the smallest eigenvalue of M(q_eq) below which it counts as singular.
+pub const SINGULAR_MASS: f64 = 1e-12;
+
+/// Checks every plant at its nominal parameters and at each named set, and each controller's
+/// design plant at the controller's own design parameters.
+pub fn check_model(model: &Model) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
+    for (pi, plant) in model.plants.iter().enumerate() {
+        let mut dynamics = derive(plant);
+        if dynamics.graph.exhausted() {
+            diags.push(budget_exceeded(plant, "derive its equations of motion"));
+            continue;
+        }
+        let mut points = vec![("the nominal parameters".to_string(), plant.param_values(None))];
+        for set in plant.param_sets.keys() {
+            points.push((format!("parameter set `{set}`"), plant.param_values(Some(set))));
+        }
+        for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
+            points.push((format!("the design parameters of controller `{}`", c.name), c.params.clone()));
+        }
+        points.dedup_by(|a, b| a.1 == b.1);
+        for (what, params) in &points {
+            if let Err(problem) = check_point(plant, &mut dynamics, params) {
+                diags.push(
+                    Diagnostic::error(
+                        plant.span,
+                        format!("plant `{}` has no usable operating point at {what}", plant.name),
+                        "this plant",
+                    )
+                    .with_note(problem)
+                    .with_note(
+                        "check the parameter values and their units (a zero mass or inertia, a length in degrees?)",
+                    ),
+                );
+                break;
+            }
+        }
+    }
+    diags
+}
+
+/// The diagnostic for a plant whose `what` needs more than the symbolic budget.
+pub fn budget_exceeded(plant: &ir::Plant, what: &str) -> Diagnostic {
+    Diagnostic::error(
+        plant.span,
+        format!(
+            "plant `{}` is too large to {what}: it needs more than {} symbolic nodes",
+            plant.name,
+            crate::sym::MAX_NODES
+        ),
+        "this plant",
+    )
+    .with_note("the derivation budget is `icc::sym::MAX_NODES` (docs/language.md, Limits); split the model or reduce its size")
+}
+
+/// The linearisation at `params`, or what makes it unusable.
+pub fn check_point(
+    plant: &ir::Plant,
+    dynamics: &mut Dynamics,
+    params: &[f64],
+) -> Result<Linearization, String> {
+    if let Some(i) = params.iter().position(|v| !v.is_finite()) {
+        return Err(format!("parameter `{}` is not finite", plant.params[i].name));
+    }
+    if let Some(mech) = &dynamics.mechanical {
+        let eq = crate::design::equilibrium(plant, dynamics, params);
+        let k = mech.n;
+        // M(q) is over the coordinates: evaluate it there, nothing substituted.
+        let values = Values {
+            params: params.to_vec(),
+            coords: eq.x[..k].to_vec(),
+            ..Values::default()
+        };
+        let flat: Vec<_> = mech.mass.iter().flatten().copied().collect();
+        let v = dynamics.graph.eval_many(&flat, &values);
+        let m = nalgebra::DMatrix::from_fn(k, k, |i, j| v[i * k + j]);
+        if let Some((i, j)) = first_non_finite(&m) {
+            return Err(format!(
+                "the mass matrix M(q) at the equilibrium has a non-finite entry ({}, {})",
+                i + 1,
+                j + 1
+            ));
+        }
+        let sym = (&m + m.transpose()) * 0.5;
+        let eig = sym.symmetric_eigen();
+        let scale = eig.eigenvalues.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+        let (at, min) = eig
+            .eigenvalues
+            .iter()
+            .enumerate()
+            .fold((0, f64::INFINITY), |a, (i, &x)| if x < a.1 { (i, x) } else { a });
+        if scale == 0.0 || min <= SINGULAR_MASS * scale {
+            let v = eig.eigenvectors.column(at);
+            let along: Vec<String> = (0..k)
+                .filter(|&i| v[i].abs() > 1e-6)
+                .map(|i| format!("{} {:+.3}", plant.states[i], v[i]))
+                .collect();
+            return Err(format!(
+                "the mass matrix M(q) at the equilibrium is singular (smallest eigenvalue {min:.3e}, largest {scale:.3e}): the motion ({}) carries no kinetic energy",
+                along.join(", ")
+            ));
+        }
+    }
+    let lin = linearize(plant, dynamics, params);
+    let named = |what: &str, m: &ir::Mat, rows: &[String], cols: &[String]| {
+        first_non_finite_rows(m).map(|(i, j)| {
+            format!(
+                "{what} at the equilibrium has a non-finite entry ({}, {}) = {}",
+                rows.get(i).map_or("?", String::as_str),
+                cols.get(j).map_or("?", String::as_str),
+                m[i][j]
+            )
+        })
+    };
+    let (x, u, y) = (&plant.states, &plant.inputs, &plant.outputs);
+    let checks = [
+        named("A = ∂f/∂x", &lin.a, x, x),
+        named("B = ∂f/∂u", &lin.b, x, u),
+        named("C = ∂h/∂x", &lin.c, y, x),
+        named("D = ∂h/∂u", &lin.d, y, u),
+    ];
+    if let Some(problem) = checks.into_iter().flatten().next() {
+        return Err(problem);
+    }
+    if let Some(j) = lin.equilibrium.u.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "the input `{}` that holds the equilibrium is not finite",
+            u[j]
+        ));
+    }
+    Ok(lin)
+}
+
+fn first_non_finite(m: &nalgebra::DMatrix<f64>) -> Option<(usize, usize)> {
+    (0..m.nrows())
+        .flat_map(|i| (0..m.ncols()).map(move |j| (i, j)))
+        .find(|&(i, j)| !m[(i, j)].is_finite())
+}
+
+fn first_non_finite_rows(m: &ir::Mat) -> Option<(usize, usize)> {
+    m.iter()
+        .enumerate()
+        .find_map(|(i, r)| r.iter().position(|v| !v.is_finite()).map(|j| (i, j)))
+}
