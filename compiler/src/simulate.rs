@@ -67,7 +67,16 @@ fn csv_header(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> 
                 .map(|&i| format!("p.{}", p.params[i].name)),
         );
     }
-    cols.extend(["event", "open_loop_interval", "redesign", "compute_ns"].map(String::from));
+    cols.extend(
+        [
+            "event",
+            "open_loop_interval",
+            "redesign",
+            "compute_ns",
+            "redesign_failed",
+        ]
+        .map(String::from),
+    );
     cols.join(",")
 }
 
@@ -183,7 +192,22 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
         );
         quote!(if t >= #from && t < #to { u[#j] += #v; })
     });
-    let dynamics = crate::mechanics::derive(p);
+    let mut dynamics = crate::mechanics::derive(p);
+    // RK4 is stable for |λ h| below about 2.8: the sub-steps are chosen from the spectral radius
+    // of A at the scenario's true parameters (twice it, for schedules and margin), so a stiff
+    // but stable plant stays stable in simulation.
+    let rho = {
+        let lin = crate::design::linearize(p, &mut dynamics, &sc.params);
+        let n = p.states.len();
+        let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
+        if a.iter().all(|v| v.is_finite()) && n > 0 {
+            a.complex_eigenvalues().iter().fold(0.0f64, |r, z| r.max(z.norm()))
+        } else {
+            0.0
+        }
+    };
+    let rho = number(2.0 * rho);
+    let max_substeps = MAX_SUBSTEPS;
     let f_plain = if dynamics.f.is_some() {
         quote!(g::f(x, u, p))
     } else {
@@ -315,6 +339,7 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
             sample,
             #duration,
         );
+        rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
         rig.input_noise = setting("input_noise").unwrap_or(#input_noise);
         rig.output_noise = setting("output_noise").unwrap_or(#output_noise);
         rig.rng = ic_runtime::sim::Rng::new(seed);
@@ -412,6 +437,7 @@ fn trace_row(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> T
         row.push(report.output.open_loop_interval);
         row.push(if report.redesigned { 1.0 } else { 0.0 });
         row.push(ns);
+        row.push(if report.redesign_failed { 1.0 } else { 0.0 });
         let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
         writeln!(w, "{}", text.join(","))?;
     }
@@ -472,6 +498,13 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 rig.write(&u);
                 #after
                 #row
+                if let Some(i) = rig.x.iter().position(|v| !v.is_finite()) {
+                    w.flush()?;
+                    return Err(std::io::Error::other(format!(
+                        "controller `{}`: the simulated plant went non-finite at t = {t} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
+                        stringify!(#module), g::STATE_NAMES[i], rig.x[i], rig.substeps
+                    )));
+                }
             }
             w.flush()
         }
@@ -635,7 +668,10 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         };
         fns.push(controller_fn(model, sc, ci, &file));
         let f = format_ident!("run_{}", name);
-        calls.push(quote!(#f(&out)?;));
+        calls.push(quote!(if let Err(e) = #f(&out) {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }));
         if model.controllers[ci].estimator.is_some() {
             fns.push(link_controller_fn(model, sc, ci));
             let f = format_ident!("link_{}", name);
@@ -812,6 +848,10 @@ fn unmodelled(model: &Model, scenario: &Scenario) -> Vec<String> {
     }
     ignored
 }
+
+/// Most RK4 sub-steps per sample the simulated plant takes (stiffer plants are refused at run
+/// time when they diverge, with this number in the message).
+pub const MAX_SUBSTEPS: usize = 100_000;
 
 /// FNV-1a over the texts (stable across runs and machines, unlike `std`'s hasher).
 fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
@@ -1211,7 +1251,7 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
             Some((name.clone(), json!(list)))
         })
         .collect();
-    json!({
+    let mut summary = json!({
         "shift": shift,
         "max_abs_error": max_abs_error,
         "convergence": convergence,
@@ -1222,6 +1262,7 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         "windows": windows,
         "events": event_times.len(),
         "redesigns": trace.col("redesign").unwrap_or_default().iter().filter(|&&v| v > 0.5).count(),
+        "redesign_failures": trace.col("redesign_failed").unwrap_or_default().iter().filter(|&&v| v > 0.5).count(),
         "open_loop_interval": {
             "min": intervals.iter().copied().fold(f64::INFINITY, f64::min),
             "median": median(intervals.clone()),
@@ -1230,7 +1271,13 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         "control_energy": energy,
         "compute_ns_per_step": {"median": median(ns.clone()), "max": ns.iter().copied().fold(0.0, f64::max)},
         "non_finite": t.is_empty() || outputs.iter().any(|(_, y, _)| y.iter().any(|v| !v.is_finite())),
-    })
+    });
+    // A metric that overflowed (a reference of 1e300 squares to infinity) is JSON null: say so.
+    let overflowed = |v: &serde_json::Value| v.as_object().is_some_and(|o| o.values().any(|x| !x.as_f64().is_some_and(f64::is_finite)));
+    if overflowed(&summary["rms"]) || !summary["control_energy"].as_f64().is_some_and(f64::is_finite) {
+        summary["non_finite"] = json!(true);
+    }
+    summary
 }
 
 /// One SVG per quantity, all controllers overlaid: outputs with references and event marks,

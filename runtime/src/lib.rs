@@ -50,5 +50,22 @@ pub enum Error {
     BadDimensions,
 }
 
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Error::NonFinite => "a value became NaN or infinite",
+            Error::Singular => "a matrix that must be inverted is singular",
+            Error::NotConverged => "an iteration did not converge",
+            Error::NotStabilizable => {
+                "no stabilising solution: a mode is not stabilisable from the inputs (or not detectable from the outputs)"
+            }
+            Error::NotPositiveDefinite => "a weight or covariance is not positive definite",
+            Error::BadDimensions => {
+                "the sizes exceed the runtime's fixed capacity (20 states) or do not fit each other"
+            }
+        })
+    }
+}
+
 /// Result of a runtime routine.
 pub type Result<T> = core::result::Result<T, Error>;

@@ -53,7 +53,7 @@ pub struct Offline {
 
 fn to_mat(m: &ir::Mat) -> Result<M, String> {
     let cols = m.first().map_or(0, Vec::len);
-    M::from_fn(m.len(), cols, |i, j| m[i][j]).map_err(|e| format!("{e:?}"))
+    M::from_fn(m.len(), cols, |i, j| m[i][j]).map_err(|e| format!("{e}"))
 }
 
 fn from_mat(m: &M) -> ir::Mat {
@@ -63,7 +63,7 @@ fn from_mat(m: &M) -> ir::Mat {
 }
 
 fn err(what: &str) -> impl Fn(ic_runtime::Error) -> String + '_ {
-    move |e| format!("{what}: {e:?}")
+    move |e| format!("{what}: {e}")
 }
 
 /// Designs `controller` at its design parameters.
@@ -164,7 +164,8 @@ fn kalman_gain(a: &M, b: &M, c: &M, q: &M, r: &M, h: f64) -> Result<ir::Mat, Str
     let n = a.rows();
     let mut p = M::identity(n).map_err(err("size"))?;
     let mut gain = M::zeros(n, c.rows()).map_err(err("size"))?;
-    for _ in 0..20_000 {
+    let mut converged = false;
+    for _ in 0..KALMAN_ITERATIONS {
         let pm = phi
             .mul(&p)
             .and_then(|x| x.mul(&phi.transpose()))
@@ -187,12 +188,25 @@ fn kalman_gain(a: &M, b: &M, c: &M, q: &M, r: &M, h: f64) -> Result<ir::Mat, Str
         let change = next.sub(&p).map_err(err("Kalman"))?.max_abs();
         p = next;
         gain = k;
+        if !change.is_finite() || !p.max_abs().is_finite() {
+            break;
+        }
         if change <= 1e-13 * p.max_abs() {
+            converged = true;
             break;
         }
     }
+    if !converged {
+        return Err(format!(
+            "the Kalman filter's Riccati recursion did not converge in {KALMAN_ITERATIONS} iterations (largest covariance entry {:.3e}): the pair (A, C) is probably not detectable — an unstable mode the outputs cannot see",
+            p.max_abs()
+        ));
+    }
     Ok(from_mat(&gain))
 }
+
+/// Most iterations of the discrete Riccati recursion for a Kalman gain.
+const KALMAN_ITERATIONS: usize = 20_000;
 
 impl Offline {
     /// The JSON contract of `icc design --json`.
