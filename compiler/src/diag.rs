@@ -238,7 +238,10 @@ const WINDOW_CONTEXT: usize = 40;
 /// The byte range of the line holding `at`.
 fn line_bounds(text: &str, at: usize) -> (usize, usize) {
     let bytes = text.as_bytes();
-    let start = bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+    let start = bytes[..at]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |p| p + 1);
     let end = bytes[at..]
         .iter()
         .position(|&b| b == b'\n')

@@ -163,13 +163,19 @@ pub fn check_url(url: &str) -> Result<(), String> {
         ));
     }
     let host = rest.split_once('?').map_or(rest, |(h, _)| h);
-    if host
-        .rsplit_once(':')
-        .is_none_or(|(_, p)| p.parse::<u16>().is_err())
-    {
-        return Err(format!("`{url}`: no port (HOST:PORT)"));
+    let Some((name, port)) = host.rsplit_once(':').filter(|(n, _)| !n.is_empty()) else {
+        return Err(format!("`{url}`: no port (HOST:PORT, or [IPv6]:PORT)"));
+    };
+    if name.contains(':') && !(name.starts_with('[') && name.ends_with(']')) {
+        return Err(format!(
+            "`{url}`: write an IPv6 address in brackets, e.g. [::1]:{port}"
+        ));
     }
-    Ok(())
+    match port.parse::<u32>() {
+        Ok(p) if (1..=65535).contains(&p) => Ok(()),
+        Ok(p) => Err(format!("`{url}`: port {p} is outside 1–65535")),
+        Err(_) => Err(format!("`{url}`: `{port}` is not a port number")),
+    }
 }
 
 /// The scenario `icc run` uses when none is named: controller `ci` alone, zero references,
@@ -223,6 +229,32 @@ pub struct RunOutcome {
     pub summary: serde_json::Value,
     /// Plots written.
     pub plots: Vec<PathBuf>,
+    /// The fraction of samples at which fresh data had arrived.
+    pub data_fraction: f64,
+}
+
+/// `icc run` fails (exit 1, its output kept) when fewer samples than this had fresh data.
+pub const MIN_DATA_FRACTION: f64 = 0.5;
+
+impl RunOutcome {
+    /// Why the run does not count as a success: no or too little data from the rig.
+    pub fn problem(&self, url: &str) -> Option<String> {
+        let l = &self.summary["loop"];
+        let samples = l["samples"].as_u64().unwrap_or(0);
+        let without = l["no_data"].as_u64().unwrap_or(samples);
+        let fresh = l["link"]["fresh"].as_u64().unwrap_or(0);
+        if samples == 0 || fresh == 0 || without >= samples {
+            Some(format!("no measurement arrived from {url}: is the rig (or `icc serve-plant`) running, and sending to this host?"))
+        } else if self.data_fraction < MIN_DATA_FRACTION {
+            Some(format!(
+                "only {:.0} % of the samples had fresh data from {url} ({} of {samples}); the run is kept but does not count as a success",
+                100.0 * self.data_fraction,
+                samples - without
+            ))
+        } else {
+            None
+        }
+    }
 }
 
 /// `icc run`: controller `ci` of scenario `sc` (references and adaptation start from it) against
@@ -250,10 +282,17 @@ pub fn run_controller(
     std::fs::write(out.join("summary.json"), format!("{summary:#}\n"))
         .map_err(|e| format!("cannot write summary.json: {e}"))?;
     let plots = crate::simulate::plot(model, sc, &[(ci, trace)], out)?;
+    let samples = summary["loop"]["samples"].as_f64().unwrap_or(0.0);
+    let without = summary["loop"]["no_data"].as_f64().unwrap_or(samples);
     Ok(RunOutcome {
         trace: trace_path,
         summary,
         plots,
+        data_fraction: if samples > 0.0 {
+            1.0 - without / samples
+        } else {
+            0.0
+        },
     })
 }
 

@@ -6,6 +6,23 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// `println!` that ends quietly on a closed pipe (`icc linearize … | head -1`) instead of
+/// panicking; any other write error is ignored too, as stdout is icc's report, not its output.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `print!` with the same rule as [`say!`].
+macro_rules! say_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+
 /// icc — a compiler for (adaptive) intermittent controllers.
 ///
 /// A `.icm` file describes a plant (Lagrangian, state-space or kinematic chain), controllers on it
@@ -230,9 +247,9 @@ fn run(cli: Cli) -> u8 {
             match result {
                 Ok(model) => {
                     if json {
-                        println!("{}", icc::json::check_json(&model));
+                        say!("{}", icc::json::check_json(&model));
                     } else {
-                        println!(
+                        say!(
                             "{}: ok — {} plant(s), {} controller(s), {} scenario(s)",
                             file.display(),
                             model.plants.len(),
@@ -267,9 +284,9 @@ fn run(cli: Cli) -> u8 {
             };
             let r = icc::report::linear_report(chosen);
             if json {
-                println!("{}", r.json());
+                say!("{}", r.json());
             } else {
-                print!("{}", r.text());
+                say_raw!("{}", r.text());
             }
             0
         }
@@ -309,7 +326,7 @@ fn run(cli: Cli) -> u8 {
                 eprintln!("error: {e}");
                 return USER_ERROR;
             }
-            println!("wrote {} to {}", generated.package, dir.display());
+            say!("wrote {} to {}", generated.package, dir.display());
             0
         }
         Command::Sim {
@@ -328,7 +345,8 @@ fn run(cli: Cli) -> u8 {
                 return USER_ERROR;
             };
             let target = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
+            {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -376,7 +394,7 @@ fn run(cli: Cli) -> u8 {
                 }
             };
             for s in &summaries {
-                println!(
+                say!(
                     "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {:.4}",
                     s["controller"].as_str().unwrap_or("?"),
                     s["rms"],
@@ -391,7 +409,7 @@ fn run(cli: Cli) -> u8 {
                 eprintln!("error: {e}");
                 return USER_ERROR;
             }
-            println!(
+            say!(
                 "wrote {} trace(s), summary.json and {} plot(s) to {}",
                 traces.len(),
                 plots.len(),
@@ -438,7 +456,8 @@ fn run(cli: Cli) -> u8 {
             };
             let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
+            {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -446,7 +465,7 @@ fn run(cli: Cli) -> u8 {
                 }
             };
             let session = icc::hardware::Session {
-                url: backend,
+                url: backend.clone(),
                 duration: seconds,
                 out: staging.dir().to_path_buf(),
                 faults,
@@ -462,7 +481,7 @@ fn run(cli: Cli) -> u8 {
             };
             let s = &outcome.summary;
             let l = &s["loop"];
-            println!(
+            say!(
                 "{:<16} rms {}  events {}  samples {}  deadline misses {}  safe outputs {}  jitter p50/p99/max {}/{}/{} µs  link {}",
                 controller,
                 s["rms"],
@@ -479,7 +498,15 @@ fn run(cli: Cli) -> u8 {
                 eprintln!("error: {e}");
                 return USER_ERROR;
             }
-            println!(
+            if let Some(problem) = outcome.problem(&backend) {
+                eprintln!("error: {problem}");
+                eprintln!(
+                    "(the trace and loop statistics are in {})",
+                    target.display()
+                );
+                return USER_ERROR;
+            }
+            say!(
                 "wrote {}, summary.json, loop.json and {} plot(s) to {}",
                 outcome
                     .trace
@@ -519,7 +546,8 @@ fn run(cli: Cli) -> u8 {
             };
             let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
+            {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -540,8 +568,11 @@ fn run(cli: Cli) -> u8 {
                         eprintln!("error: {e}");
                         return USER_ERROR;
                     }
-                    println!("plant served: {stats}");
-                    println!("wrote plant.csv and plant_loop.json to {}", target.display());
+                    say!("plant served: {stats}");
+                    say!(
+                        "wrote plant.csv and plant_loop.json to {}",
+                        target.display()
+                    );
                     0
                 }
                 Err(e) => {
@@ -586,7 +617,8 @@ fn run(cli: Cli) -> u8 {
             };
             let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-sweep", sc.name)));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop) {
+            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
+            {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -600,7 +632,7 @@ fn run(cli: Cli) -> u8 {
                         return USER_ERROR;
                     }
                     let csv = r.csv.file_name().map_or(PathBuf::new(), |n| target.join(n));
-                    println!(
+                    say!(
                         "{} point(s): wrote {} and {} figure(s) to {}",
                         r.points,
                         csv.display(),
@@ -630,8 +662,8 @@ fn run(cli: Cli) -> u8 {
             };
             let ctrl = &model.controllers[ci];
             match icc::design::offline(&model, ctrl) {
-                Ok(d) if json => println!("{}", d.json(ctrl)),
-                Ok(d) => print!("{}", d.text(ctrl)),
+                Ok(d) if json => say!("{}", d.json(ctrl)),
+                Ok(d) => say_raw!("{}", d.text(ctrl)),
                 Err(e) => {
                     eprintln!("error: controller `{controller}`: {e}");
                     return USER_ERROR;

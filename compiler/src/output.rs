@@ -65,7 +65,10 @@ impl Staging {
     /// Starts writing `target`: refuses a directory icc did not write unless `force`.
     pub fn new(target: &Path, force: bool, extra: Extra) -> Result<Staging, String> {
         if target.exists() && !target.is_dir() {
-            return Err(format!("{} exists and is not a directory", target.display()));
+            return Err(format!(
+                "{} exists and is not a directory",
+                target.display()
+            ));
         }
         if !force && !owned(target) {
             return Err(format!(
@@ -101,7 +104,8 @@ impl Staging {
     /// Puts the output in place: the old directory (if any) is moved aside, the new one renamed
     /// in, and the old one removed. On a failed rename the old directory is put back.
     pub fn commit(mut self) -> Result<(), String> {
-        let io = |what: &str, p: &Path, e: std::io::Error| format!("cannot {what} {}: {e}", p.display());
+        let io =
+            |what: &str, p: &Path, e: std::io::Error| format!("cannot {what} {}: {e}", p.display());
         // A crate is known by its generated header; other outputs carry the marker.
         if self.extra == Extra::Drop {
             std::fs::write(
@@ -112,7 +116,8 @@ impl Staging {
         }
         if self.target.exists() {
             if self.extra == Extra::Keep {
-                let entries = std::fs::read_dir(&self.target).map_err(|e| io("read", &self.target, e))?;
+                let entries =
+                    std::fs::read_dir(&self.target).map_err(|e| io("read", &self.target, e))?;
                 for entry in entries.flatten() {
                     let into = self.tmp.join(entry.file_name());
                     if !into.exists() {
@@ -186,7 +191,10 @@ mod tests {
             std::fs::write(s.dir().join("trace.csv"), "half").unwrap();
             // dropped: the run failed
         }
-        assert_eq!(std::fs::read_to_string(target.join("summary.json")).unwrap(), "old");
+        assert_eq!(
+            std::fs::read_to_string(target.join("summary.json")).unwrap(),
+            "old"
+        );
         assert!(!target.join("trace.csv").exists());
         let left: Vec<_> = std::fs::read_dir(&root).unwrap().collect();
         assert_eq!(left.len(), 1, "no temporary directory is left behind");

@@ -72,8 +72,8 @@ fn csv_header(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> 
             "event",
             "open_loop_interval",
             "redesign",
-            "compute_ns",
             "redesign_failed",
+            "compute_ns",
         ]
         .map(String::from),
     );
@@ -201,7 +201,9 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
         let n = p.states.len();
         let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
         if a.iter().all(|v| v.is_finite()) && n > 0 {
-            a.complex_eigenvalues().iter().fold(0.0f64, |r, z| r.max(z.norm()))
+            a.complex_eigenvalues()
+                .iter()
+                .fold(0.0f64, |r, z| r.max(z.norm()))
         } else {
             0.0
         }
@@ -371,7 +373,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
         let mut ctrl = match g::#module::new() {
             Ok(c) => c,
             Err(e) => {
-                eprintln!("controller {}: the design failed: {e:?}", stringify!(#module));
+                eprintln!("controller {}: the design failed: {e}", stringify!(#module));
                 std::process::exit(1);
             }
         };
@@ -383,7 +385,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
             match ctrl.retune(q, dmin, (pole, horizon)) {
                 Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
                 Err(e) => {
-                    eprintln!("controller {}: the sweep settings failed: {e:?}", stringify!(#module));
+                    eprintln!("controller {}: the sweep settings failed: {e}", stringify!(#module));
                     std::process::exit(1);
                 }
             }
@@ -436,8 +438,8 @@ fn trace_row(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> T
         row.push(if report.output.event { 1.0 } else { 0.0 });
         row.push(report.output.open_loop_interval);
         row.push(if report.redesigned { 1.0 } else { 0.0 });
-        row.push(ns);
         row.push(if report.redesign_failed { 1.0 } else { 0.0 });
+        row.push(ns);
         let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
         writeln!(w, "{}", text.join(","))?;
     }
@@ -501,7 +503,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 if let Some(i) = rig.x.iter().position(|v| !v.is_finite()) {
                     w.flush()?;
                     return Err(std::io::Error::other(format!(
-                        "controller `{}`: the simulated plant went non-finite at t = {t} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
+                        "controller `{}`: the simulated plant went non-finite at t = {t:.6} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
                         stringify!(#module), g::STATE_NAMES[i], rig.x[i], rig.substeps
                     )));
                 }
@@ -618,7 +620,7 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
             // seconds at most, default 60) for the first command.
             let y0 = g::h(&rig.x, &rig.u, &rig.params);
             eprintln!("plant ready; waiting for a controller");
-            let patience = std::time::Duration::from_secs_f64(setting("wait").unwrap_or(60.0));
+            let patience = std::time::Duration::try_from_secs_f64(setting("wait").unwrap_or(60.0)).unwrap_or(std::time::Duration::from_secs(60));
             let waiting = std::time::Instant::now();
             while server.link.stale() {
                 server.exchange(&y0);
@@ -718,7 +720,7 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         }
         /// The link's faults and watchdog from the settings.
         fn faults() -> (ic_runtime::link::Faults, std::time::Duration) {
-            let secs = |k: &str| setting(k).map(std::time::Duration::from_secs_f64);
+            let secs = |k: &str| setting(k).and_then(|v| std::time::Duration::try_from_secs_f64(v).ok());
             let faults = ic_runtime::link::Faults {
                 loss: setting("loss").unwrap_or(0.0),
                 corrupt: setting("corrupt").unwrap_or(0.0),
@@ -767,11 +769,20 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
                             let endpoint = if listen {
                                 ic_runtime::udp::Endpoint::bind(addr, None, watchdog)
                             } else {
-                                match addr.parse::<std::net::SocketAddr>() {
-                                    Ok(peer) => {
-                                        let local = if peer.ip().is_loopback() { "127.0.0.1:0" } else { "0.0.0.0:0" };
+                                use std::net::ToSocketAddrs;
+                                match addr.to_socket_addrs().map(|mut a| a.next()) {
+                                    Ok(Some(peer)) => {
+                                        // Bind the peer's address family (an IPv4 socket cannot
+                                        // reach [::1]).
+                                        let local = match (peer.is_ipv6(), peer.ip().is_loopback()) {
+                                            (false, true) => "127.0.0.1:0",
+                                            (false, false) => "0.0.0.0:0",
+                                            (true, true) => "[::1]:0",
+                                            (true, false) => "[::]:0",
+                                        };
                                         ic_runtime::udp::Endpoint::bind(local, Some(peer), watchdog)
                                     }
+                                    Ok(None) => return fail(format!("`{addr}` names no address")),
                                     Err(e) => return fail(format!("`{addr}`: {e}")),
                                 }
                             };
@@ -890,10 +901,8 @@ pub fn build_runner(
             .map(|(_, t)| t.as_str())
             .chain([main_rs.as_str()]),
     );
-    let runner = PathBuf::from("target/icc-sim").join(format!(
-        "{}-{}-{key:016x}",
-        plant.name, scenario.name
-    ));
+    let runner = PathBuf::from("target/icc-sim")
+        .join(format!("{}-{}-{key:016x}", plant.name, scenario.name));
     let gen_dir = runner.join("model");
     std::fs::create_dir_all(runner.join("src"))
         .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
@@ -1273,8 +1282,15 @@ pub fn summarize(model: &Model, sc: &Scenario, ci: usize, trace: &Trace) -> serd
         "non_finite": t.is_empty() || outputs.iter().any(|(_, y, _)| y.iter().any(|v| !v.is_finite())),
     });
     // A metric that overflowed (a reference of 1e300 squares to infinity) is JSON null: say so.
-    let overflowed = |v: &serde_json::Value| v.as_object().is_some_and(|o| o.values().any(|x| !x.as_f64().is_some_and(f64::is_finite)));
-    if overflowed(&summary["rms"]) || !summary["control_energy"].as_f64().is_some_and(f64::is_finite) {
+    let overflowed = |v: &serde_json::Value| {
+        v.as_object()
+            .is_some_and(|o| o.values().any(|x| !x.as_f64().is_some_and(f64::is_finite)))
+    };
+    if overflowed(&summary["rms"])
+        || !summary["control_energy"]
+            .as_f64()
+            .is_some_and(f64::is_finite)
+    {
         summary["non_finite"] = json!(true);
     }
     summary

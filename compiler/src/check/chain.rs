@@ -49,7 +49,9 @@ impl Checker {
                     ),
                     "beyond the limit",
                 )
-                .with_note("the limit bounds derivation time and memory (docs/language.md, Limits)"),
+                .with_note(
+                    "the limit bounds derivation time and memory (docs/language.md, Limits)",
+                ),
             );
             return None;
         }

@@ -29,8 +29,14 @@ pub fn read_source(path: &Path) -> Result<Vec<u8>, String> {
     use std::io::Read;
     let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
     if !meta.is_file() {
-        let kind = if meta.is_dir() { "a directory" } else { "not a regular file" };
-        return Err(format!("it is {kind}; icc reads model text from regular files only"));
+        let kind = if meta.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file"
+        };
+        return Err(format!(
+            "it is {kind}; icc reads model text from regular files only"
+        ));
     }
     if meta.len() > MAX_FILE_BYTES as u64 {
         return Err(format!(

@@ -7,9 +7,9 @@
 pub const KEYWORDS: &[&str] = &[
     "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for",
     "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return",
-    "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe", "use",
-    "where", "while", "async", "await", "dyn", "abstract", "become", "box", "do", "final",
-    "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen", "_",
+    "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where",
+    "while", "async", "await", "dyn", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen", "_",
 ];
 
 /// Keywords that cannot be raw identifiers either.
@@ -24,8 +24,28 @@ pub const ESTIMATION_PREFIX: &str = "estimation_";
 
 /// Names a root module would shadow in the paths and types the generated code uses.
 pub const PATH_ROOTS: &[&str] = &[
-    "core", "std", "alloc", "ic_runtime", "nalgebra", "libm", "bool", "char", "str", "f32",
-    "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16", "u32", "u64", "u128",
+    "core",
+    "std",
+    "alloc",
+    "ic_runtime",
+    "nalgebra",
+    "libm",
+    "bool",
+    "char",
+    "str",
+    "f32",
+    "f64",
+    "i8",
+    "i16",
+    "i32",
+    "i64",
+    "i128",
+    "isize",
+    "u8",
+    "u16",
+    "u32",
+    "u64",
+    "u128",
     "usize",
 ];
 
@@ -80,7 +100,9 @@ pub fn refusal(name: &str, role: Role) -> Option<String> {
         Role::ParamSet => {
             let upper = name.to_uppercase();
             PARAMS_CONSTS.contains(&upper.as_str()).then(|| {
-                format!("the set becomes `Params::{upper}`, which the generated crate defines itself")
+                format!(
+                    "the set becomes `Params::{upper}`, which the generated crate defines itself"
+                )
             })
         }
         Role::Other => None,
@@ -123,9 +145,9 @@ mod tests {
                         syn::Item::Mod(m) => {
                             let body = m.content.as_ref().map(|(_, items)| items);
                             let is_controller = body.is_some_and(|items| {
-                                items.iter().any(|i| {
-                                    matches!(i, syn::Item::Type(t) if t.ident == "Controller")
-                                })
+                                items.iter().any(
+                                    |i| matches!(i, syn::Item::Type(t) if t.ident == "Controller"),
+                                )
                             });
                             if is_controller {
                                 continue;

@@ -23,12 +23,21 @@ pub fn check_model(model: &Model) -> Vec<Diagnostic> {
             diags.push(budget_exceeded(plant, "derive its equations of motion"));
             continue;
         }
-        let mut points = vec![("the nominal parameters".to_string(), plant.param_values(None))];
+        let mut points = vec![(
+            "the nominal parameters".to_string(),
+            plant.param_values(None),
+        )];
         for set in plant.param_sets.keys() {
-            points.push((format!("parameter set `{set}`"), plant.param_values(Some(set))));
+            points.push((
+                format!("parameter set `{set}`"),
+                plant.param_values(Some(set)),
+            ));
         }
         for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
-            points.push((format!("the design parameters of controller `{}`", c.name), c.params.clone()));
+            points.push((
+                format!("the design parameters of controller `{}`", c.name),
+                c.params.clone(),
+            ));
         }
         points.dedup_by(|a, b| a.1 == b.1);
         for (what, params) in &points {
@@ -72,7 +81,10 @@ pub fn check_point(
     params: &[f64],
 ) -> Result<Linearization, String> {
     if let Some(i) = params.iter().position(|v| !v.is_finite()) {
-        return Err(format!("parameter `{}` is not finite", plant.params[i].name));
+        return Err(format!(
+            "parameter `{}` is not finite",
+            plant.params[i].name
+        ));
     }
     if let Some(mech) = &dynamics.mechanical {
         let eq = crate::design::equilibrium(plant, dynamics, params);
@@ -96,11 +108,14 @@ pub fn check_point(
         let sym = (&m + m.transpose()) * 0.5;
         let eig = sym.symmetric_eigen();
         let scale = eig.eigenvalues.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
-        let (at, min) = eig
-            .eigenvalues
-            .iter()
-            .enumerate()
-            .fold((0, f64::INFINITY), |a, (i, &x)| if x < a.1 { (i, x) } else { a });
+        let (at, min) =
+            eig.eigenvalues
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, f64::INFINITY),
+                    |a, (i, &x)| if x < a.1 { (i, x) } else { a },
+                );
         if scale == 0.0 || min <= SINGULAR_MASS * scale {
             let v = eig.eigenvectors.column(at);
             let along: Vec<String> = (0..k)

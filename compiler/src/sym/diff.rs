@@ -1,6 +1,5 @@
 //! Symbolic differentiation, memoised per call.
 
-
 use super::{Func, Graph, Id, Node, Var};
 
 impl Graph {
@@ -12,7 +11,8 @@ impl Graph {
 
     /// ∂e_i/∂v_j for every pair: the Jacobian, by rows.
     pub fn jacobian(&mut self, exprs: &[Id], vars: &[Var]) -> Vec<Vec<Id>> {
-        let mut memos: Vec<super::FastMap<Id, Id>> = vars.iter().map(|_| super::FastMap::default()).collect();
+        let mut memos: Vec<super::FastMap<Id, Id>> =
+            vars.iter().map(|_| super::FastMap::default()).collect();
         exprs
             .iter()
             .map(|&e| {

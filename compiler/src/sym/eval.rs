@@ -170,7 +170,12 @@ impl Graph {
             .collect()
     }
 
-    fn subst_memo(&mut self, e: Id, map: &HashMap<Var, Id>, memo: &mut super::FastMap<Id, Id>) -> Id {
+    fn subst_memo(
+        &mut self,
+        e: Id,
+        map: &HashMap<Var, Id>,
+        memo: &mut super::FastMap<Id, Id>,
+    ) -> Id {
         if let Some(&r) = memo.get(&e) {
             return r;
         }

@@ -1,0 +1,257 @@
+//! Hostile use of the `icc` binary (issue #15): every case ends in a diagnostic or a defined
+//! status with exit code 1 — never a panic (2), a hang or lost output.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn icc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("icc runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("icc-hard-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+fn code(out: &Output) -> i32 {
+    out.status.code().expect("exited normally")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn only_regular_files_are_read() {
+    let dir = scratch("files");
+    let fifo = dir.join("fifo.icm");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    let mut paths = vec!["/dev/zero".to_string(), "/dev/null".to_string()];
+    if made.is_ok_and(|s| s.success()) {
+        paths.push(s(&fifo).to_string());
+    }
+    let import = dir.join("import.icm");
+    std::fs::write(&import, "import \"/dev/zero\"\n").unwrap();
+    paths.push(s(&import).to_string());
+    for p in &paths {
+        let out = icc(&["check", p]);
+        assert_eq!(code(&out), 1, "{p}: {}", stderr(&out));
+        assert!(
+            stderr(&out).contains("regular file"),
+            "{p}: {}",
+            stderr(&out)
+        );
+    }
+}
+
+#[test]
+fn a_closed_pipe_ends_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(["linearize", "models/rotpen.icm"])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("icc starts");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("icc ends");
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
+}
+
+#[test]
+fn bad_addresses_and_durations_are_user_errors() {
+    for (args, says) in [
+        (
+            vec![
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekf",
+                "--backend",
+                "quarc://127.0.0.1:99999",
+            ],
+            "outside 1–65535",
+        ),
+        (
+            vec![
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekf",
+                "--backend",
+                "udp://::1:5000",
+            ],
+            "brackets",
+        ),
+        (
+            vec![
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekf",
+                "--backend",
+                "udp://127.0.0.1:5000",
+                "--duration",
+                "1e300s",
+            ],
+            "limit",
+        ),
+        (
+            vec![
+                "serve-plant",
+                "models/rotpen.icm",
+                "--scenario",
+                "realtime_protocol",
+                "--listen",
+                "127.0.0.1:5000",
+                "--wait",
+                "1e300s",
+            ],
+            "limit",
+        ),
+        (
+            vec![
+                "run",
+                "models/rotpen.icm",
+                "--controller",
+                "rt_smh_ekf",
+                "--backend",
+                "udp://127.0.0.1:5000",
+                "--watchdog",
+                "1e400s",
+            ],
+            "finite",
+        ),
+    ] {
+        let out = icc(&args);
+        assert_eq!(code(&out), 1, "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(says), "{args:?}: {}", stderr(&out));
+    }
+}
+
+#[test]
+fn a_scenario_too_long_for_its_traces_is_refused_at_check() {
+    let dir = scratch("long");
+    let m = dir.join("long.icm");
+    std::fs::write(
+        &m,
+        "plant p { state x; input u; output x; A = [-1]; B = [1]; C = [1] }\n\
+         controller c for p { sample 1 ms; lqr Q = 1, R = 1; continuous }\n\
+         scenario forever for c { duration 1e9 s }\n",
+    )
+    .unwrap();
+    let out = icc(&["check", s(&m)]);
+    assert_eq!(code(&out), 1);
+    assert!(stderr(&out).contains("long.icm:3:"), "{}", stderr(&out));
+}
+
+#[test]
+fn build_never_overwrites_a_directory_icc_did_not_write() {
+    let dir = scratch("build");
+    let project = dir.join("project");
+    std::fs::create_dir_all(project.join("src")).unwrap();
+    std::fs::write(project.join("Cargo.toml"), "[package]\nname = \"mine\"\n").unwrap();
+    std::fs::write(project.join("src/lib.rs"), "// mine\n").unwrap();
+    let out = icc(&["build", "models/standing.icm", "-o", s(&project)]);
+    assert_eq!(code(&out), 1, "{}", stderr(&out));
+    assert!(stderr(&out).contains("--force"));
+    assert_eq!(
+        std::fs::read_to_string(project.join("src/lib.rs")).unwrap(),
+        "// mine\n"
+    );
+    // Its own output it replaces, keeping what it does not generate.
+    let mine = dir.join("crate");
+    assert_eq!(
+        code(&icc(&["build", "models/standing.icm", "-o", s(&mine)])),
+        0
+    );
+    std::fs::write(mine.join("Cargo.lock"), "# kept\n").unwrap();
+    let out = icc(&["build", "models/rotpen.icm", "-o", s(&mine)]);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    assert!(std::fs::read_to_string(mine.join("Cargo.toml"))
+        .unwrap()
+        .contains("icc-gen-rotpen"));
+    assert_eq!(
+        std::fs::read_to_string(mine.join("Cargo.lock")).unwrap(),
+        "# kept\n"
+    );
+    let out = icc(&["build", "models/standing.icm", "-o", s(&project), "--force"]);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert_eq!(left.len(), 2, "no staging directory left behind: {left:?}");
+}
+
+/// A controller designed on a stable model runs an unstable plant: the simulation diverges.
+const DIVERGES: &str = "plant real { state x; input u; output x; A = [300]; B = [1]; C = [1] }\n\
+    plant model { state x; input u; output x; A = [-1]; B = [1]; C = [1] }\n\
+    controller c for real { sample 10 ms; design_model model; lqr Q = 1, R = 1; continuous }\n\
+    scenario go for c { duration 5 s; initial x = 1 }\n";
+
+/// A stable plant with a fast mode at -1e6 rad/s sampled at 1 ms (|λ h| = 1000).
+const STIFF: &str = "plant s { state a, b; input u; output a, b; A = [-1e6, 0; 0, -1]; B = [1; 1]; C = [1, 0; 0, 1] }\n\
+    controller c for s { sample 1 ms; lqr Q = diag(1, 1), R = 1; continuous }\n\
+    scenario go for c { duration 1 s; initial a = 1, b = 1 }\n";
+
+#[test]
+fn simulations_stop_on_non_finite_numbers_and_keep_stiff_plants_stable() {
+    let dir = scratch("sim");
+    let (bad, stiff) = (dir.join("diverges.icm"), dir.join("stiff.icm"));
+    std::fs::write(&bad, DIVERGES).unwrap();
+    std::fs::write(&stiff, STIFF).unwrap();
+    let out_dir = dir.join("out");
+    let ok = icc(&[
+        "sim",
+        s(&stiff),
+        "--scenario",
+        "go",
+        "-o",
+        s(&out_dir),
+        "--quiet",
+    ]);
+    assert_eq!(code(&ok), 0, "{}", stderr(&ok));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["non_finite"], false, "{summary}");
+    // The fast state decays within the first sample: its RMS over 1 s is that of one sample of
+    // 1 (sqrt(1/1000)); the slow one stays below its initial value.
+    let rms_a = summary["rms"]["a"].as_f64().unwrap();
+    assert!((rms_a - (1e-3f64).sqrt()).abs() < 1e-3, "{summary}");
+    assert!(summary["rms"]["b"].as_f64().unwrap() < 1.0, "{summary}");
+    assert_eq!(summary["redesign_failures"], 0);
+    let before = std::fs::read(out_dir.join("summary.json")).unwrap();
+    // The diverging run fails with exit 1, says when and which state, and leaves the previous
+    // output in that directory whole.
+    let bad_run = icc(&[
+        "sim",
+        s(&bad),
+        "--scenario",
+        "go",
+        "-o",
+        s(&out_dir),
+        "--quiet",
+    ]);
+    assert_eq!(code(&bad_run), 1, "{}", stderr(&bad_run));
+    let msg = stderr(&bad_run);
+    assert!(
+        msg.contains("non-finite at t =") && msg.contains("state `x`"),
+        "{msg}"
+    );
+    assert_eq!(std::fs::read(out_dir.join("summary.json")).unwrap(), before);
+    assert!(out_dir.join("trace.csv").exists());
+}
