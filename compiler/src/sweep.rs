@@ -174,22 +174,116 @@ pub fn parse_shard(spec: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
-/// Every point of the grid (the last axis varies fastest), numbered.
-pub fn grid(axes: &[Axis]) -> Vec<(usize, Vec<f64>)> {
-    let mut points: Vec<Vec<f64>> = vec![Vec::new()];
-    for axis in axes {
-        points = points
-            .into_iter()
-            .flat_map(|p| {
-                axis.values.iter().map(move |&v| {
-                    let mut q = p.clone();
-                    q.push(v);
-                    q
-                })
-            })
-            .collect();
+/// Most points a sweep's grid may have (all shards together).
+pub const MAX_POINTS: usize = 1_000_000;
+
+/// The grid of `axes`, addressed by index without materialising it.
+#[derive(Clone, Debug)]
+pub struct Grid<'a> {
+    axes: &'a [Axis],
+    /// Number of points.
+    pub len: usize,
+}
+
+impl<'a> Grid<'a> {
+    /// The grid, or why it cannot be run: a repeated axis, or more than [`MAX_POINTS`] points.
+    pub fn new(axes: &'a [Axis]) -> Result<Grid<'a>, String> {
+        for (i, a) in axes.iter().enumerate() {
+            if axes[..i].iter().any(|b| b.name == a.name) {
+                return Err(format!("`{}` is varied twice; give one --vary per setting", a.name));
+            }
+        }
+        let len = axes
+            .iter()
+            .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+            .filter(|&n| n <= MAX_POINTS)
+            .ok_or_else(|| format!("the grid has more than {MAX_POINTS} points"))?;
+        Ok(Grid { axes, len })
     }
-    points.into_iter().enumerate().collect()
+
+    /// Point `k` (the last axis varies fastest).
+    pub fn point(&self, mut k: usize) -> Vec<f64> {
+        let mut values = vec![0.0; self.axes.len()];
+        for (v, axis) in values.iter_mut().zip(self.axes).rev() {
+            let n = axis.values.len();
+            *v = axis.values[k % n];
+            k /= n;
+        }
+        values
+    }
+}
+
+/// Every point of the grid (the last axis varies fastest), numbered. Materialises the grid: for
+/// tests and small grids; [`run`] goes through [`Grid::point`].
+pub fn grid(axes: &[Axis]) -> Vec<(usize, Vec<f64>)> {
+    match Grid::new(axes) {
+        Ok(g) => (0..g.len).map(|k| (k, g.point(k))).collect(),
+        Err(_) => Vec::new(),
+    }
+}
+
+/// Whether setting `name` changes anything in controller `c`.
+fn applies(name: &str, c: &crate::ir::Controller) -> bool {
+    use crate::ir::{EstimatorKind, Hold, Law, TriggerKind};
+    match (name, &c.law) {
+        ("q", Law::Intermittent { trigger, .. }) => trigger.kind != TriggerKind::Clock,
+        ("min_interval", Law::Intermittent { .. }) => true,
+        ("pole" | "horizon", Law::Intermittent { hold, .. }) => matches!(hold, Hold::Tapping { .. }),
+        ("process_noise_scale", _) => c
+            .estimator
+            .as_ref()
+            .is_some_and(|e| !matches!(e.kind, EstimatorKind::Luenberger)),
+        ("seed" | "input_noise" | "actuator_noise" | "output_noise", _) => true,
+        _ => false,
+    }
+}
+
+/// Refuses an axis that changes none of the scenario's controllers, and values that `check`
+/// would refuse in the model (Δmin below a controller's sample period or not above its delay, a
+/// non-positive pole or horizon).
+pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), String> {
+    let controllers: Vec<&crate::ir::Controller> =
+        sc.controllers.iter().map(|&c| &model.controllers[c]).collect();
+    for axis in axes {
+        let users: Vec<&&crate::ir::Controller> =
+            controllers.iter().filter(|c| applies(&axis.name, c)).collect();
+        if users.is_empty() {
+            let names: Vec<&str> = controllers.iter().map(|c| c.name.as_str()).collect();
+            return Err(format!(
+                "`{}` changes none of the scenario's controllers ({}): {}",
+                axis.name,
+                names.join(", "),
+                match axis.name.as_str() {
+                    "q" => "it needs an event trigger",
+                    "min_interval" => "it needs an intermittent controller",
+                    "pole" | "horizon" => "it needs a tapping hold",
+                    _ => "it needs a Kalman, EKF or UKF estimator",
+                }
+            ));
+        }
+        for &v in &axis.values {
+            for c in &users {
+                let bad = match axis.name.as_str() {
+                    "min_interval" if v < c.sample * (1.0 - 1e-9) => Some(format!(
+                        "Δmin = {v} s is shorter than the sample period {} s of `{}`",
+                        c.sample, c.name
+                    )),
+                    "min_interval" if v <= c.delay => Some(format!(
+                        "Δmin = {v} s is not longer than the delay {} s of `{}`",
+                        c.delay, c.name
+                    )),
+                    "pole" | "horizon" if v <= 0.0 => {
+                        Some(format!("{} = {v} must be positive", axis.name))
+                    }
+                    _ => None,
+                };
+                if let Some(why) = bad {
+                    return Err(format!("--vary {}: {why}", axis.name));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The result of a sweep.
@@ -254,10 +348,12 @@ pub fn run(
     jobs: Option<usize>,
     quiet: bool,
 ) -> Result<Report, String> {
+    let grid = Grid::new(axes)?;
+    validate(model, sc, axes)?;
     let binary = build_runner(model, sc, source, quiet)?;
     let (i, n) = shard.unwrap_or((0, 1));
-    let points: Vec<(usize, Vec<f64>)> =
-        grid(axes).into_iter().filter(|(k, _)| k % n == i).collect();
+    // This shard's point indices i, i + n, i + 2n, …, decoded one at a time.
+    let indices: Vec<usize> = (i..grid.len).step_by(n).collect();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.unwrap_or(0))
@@ -266,20 +362,21 @@ pub fn run(
     if !quiet {
         eprintln!(
             "running {} point(s) × {} controller(s) on {} thread(s)…",
-            points.len(),
+            indices.len(),
             sc.controllers.len(),
             pool.current_num_threads()
         );
     }
     let done = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<Result<Row, String>> = pool.install(|| {
-        points
+        indices
             .par_iter()
-            .map(|(k, values)| {
+            .map(|&k| {
+                let values = grid.point(k);
                 let dir = out.join(format!("point-{k}"));
                 let settings: Vec<String> = axes
                     .iter()
-                    .zip(values)
+                    .zip(&values)
                     .map(|(a, v)| format!("{}={v}", a.name))
                     .collect();
                 execute(&binary, &dir, &settings.join(","), false)
@@ -292,9 +389,9 @@ pub fn run(
                 let _ = std::fs::remove_dir_all(&dir);
                 let finished = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !quiet {
-                    eprint!("\r  {finished}/{} points", points.len());
+                    eprint!("\r  {finished}/{} points", indices.len());
                 }
-                Ok((*k, values.clone(), summaries))
+                Ok((k, values, summaries))
             })
             .collect()
     });
@@ -567,5 +664,63 @@ mod tests {
         assert!(
             parse_shard("5/5").is_err() && parse_shard("1/0").is_err() && parse_shard("x").is_err()
         );
+    }
+
+    /// Indexing agrees with nested loops (last axis fastest); a grid too large to hold is refused
+    /// by arithmetic alone; a repeated axis is refused.
+    #[test]
+    fn grids_are_indexed_lazily_and_bounded() {
+        let axes = [
+            parse_axis("q=1,2,3").unwrap(),
+            parse_axis("seed=1..4:4").unwrap(),
+            parse_axis("input_noise=0,0.5").unwrap(),
+        ];
+        let g = Grid::new(&axes).unwrap();
+        let mut k = 0;
+        for a in &axes[0].values {
+            for b in &axes[1].values {
+                for c in &axes[2].values {
+                    assert_eq!(g.point(k), [*a, *b, *c]);
+                    k += 1;
+                }
+            }
+        }
+        assert_eq!(g.len, k);
+        let huge = [
+            parse_axis("q=0..1:10000").unwrap(),
+            parse_axis("seed=0..9999:10000").unwrap(),
+            parse_axis("input_noise=0..1:10000").unwrap(),
+        ];
+        assert!(Grid::new(&huge).unwrap_err().contains("more than"));
+        let twice = [parse_axis("q=1,2").unwrap(), parse_axis("q=3").unwrap()];
+        assert!(Grid::new(&twice).unwrap_err().contains("twice"));
+    }
+
+    /// An axis must change a controller of the scenario, and its values must pass `check`.
+    #[test]
+    fn axes_are_validated_against_the_controllers() {
+        let (_, model) = crate::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../models/rotpen.icm"
+        )));
+        let model = model.expect("rotpen checks");
+        let sc = |name: &str| model.scenario(name).expect("scenario");
+        let axis = |spec: &str| vec![parse_axis(spec).unwrap()];
+        let fixed = sc("fixed_model"); // CC, SMH and ITC
+        assert!(validate(&model, fixed, &axis("q=1deg,2deg")).is_ok());
+        assert!(validate(&model, fixed, &axis("pole=5,15")).is_ok());
+        let err = validate(&model, fixed, &axis("min_interval=0ms,10ms")).unwrap_err();
+        assert!(err.contains("shorter than the sample period"), "{err}");
+        assert!(validate(&model, fixed, &axis("pole=0,5")).unwrap_err().contains("positive"));
+        // The fixed-model controllers have no stochastic estimator to scale.
+        let tracking = sc("tracking");
+        assert!(validate(&model, tracking, &axis("process_noise_scale=1,10")).is_ok());
+        let err = validate(&model, fixed, &axis("process_noise_scale=1,10"));
+        let has_filter = fixed.controllers.iter().any(|&c| {
+            model.controllers[c].estimator.as_ref().is_some_and(|e| {
+                !matches!(e.kind, crate::ir::EstimatorKind::Luenberger)
+            })
+        });
+        assert_eq!(err.is_ok(), has_filter, "{err:?}");
     }
 }
