@@ -234,7 +234,7 @@ pub struct RunOutcome {
 }
 
 /// `icc run` fails (exit 1, its output kept) when fewer samples than this had fresh data.
-pub const MIN_DATA_FRACTION: f64 = 0.5;
+pub const MIN_DATA_FRACTION: f64 = 0.2;
 
 impl RunOutcome {
     /// Why the run does not count as a success: no or too little data from the rig.

@@ -708,8 +708,8 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
         fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, l: &ic_runtime::protocol::LinkStats, resets: Option<u64>) -> std::io::Result<()> {
             let resets = resets.map_or(String::new(), |r| format!(", \"controller_resets\": {r}"));
             let link = format!(
-                "{{\"fresh\": {}, \"lost\": {}, \"duplicated\": {}, \"late\": {}, \"corrupt\": {}, \"restarts\": {}}}",
-                l.fresh, l.lost, l.duplicated, l.late, l.corrupt, l.restarts
+                "{{\"fresh\": {}, \"lost\": {}, \"duplicated\": {}, \"late\": {}, \"corrupt\": {}, \"restarts\": {}, \"rejected\": {}, \"refused\": {}, \"send_errors\": {}}}",
+                l.fresh, l.lost, l.duplicated, l.late, l.corrupt, l.restarts, l.rejected, l.refused, l.send_errors
             );
             std::fs::write(path, format!(
                 "{{\"samples\": {}, \"deadline_misses\": {}, \"safe_outputs\": {}, \"no_data\": {}, \"jitter_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"compute_us\": {{\"p50\": {:.2}, \"p99\": {:.2}, \"max\": {:.2}}}, \"link\": {}{}}}\n",

@@ -190,7 +190,10 @@ impl<'a> Grid<'a> {
     pub fn new(axes: &'a [Axis]) -> Result<Grid<'a>, String> {
         for (i, a) in axes.iter().enumerate() {
             if axes[..i].iter().any(|b| b.name == a.name) {
-                return Err(format!("`{}` is varied twice; give one --vary per setting", a.name));
+                return Err(format!(
+                    "`{}` is varied twice; give one --vary per setting",
+                    a.name
+                ));
             }
         }
         let len = axes
@@ -228,7 +231,9 @@ fn applies(name: &str, c: &crate::ir::Controller) -> bool {
     match (name, &c.law) {
         ("q", Law::Intermittent { trigger, .. }) => trigger.kind != TriggerKind::Clock,
         ("min_interval", Law::Intermittent { .. }) => true,
-        ("pole" | "horizon", Law::Intermittent { hold, .. }) => matches!(hold, Hold::Tapping { .. }),
+        ("pole" | "horizon", Law::Intermittent { hold, .. }) => {
+            matches!(hold, Hold::Tapping { .. })
+        }
         ("process_noise_scale", _) => c
             .estimator
             .as_ref()
@@ -242,11 +247,16 @@ fn applies(name: &str, c: &crate::ir::Controller) -> bool {
 /// would refuse in the model (Δmin below a controller's sample period or not above its delay, a
 /// non-positive pole or horizon).
 pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), String> {
-    let controllers: Vec<&crate::ir::Controller> =
-        sc.controllers.iter().map(|&c| &model.controllers[c]).collect();
+    let controllers: Vec<&crate::ir::Controller> = sc
+        .controllers
+        .iter()
+        .map(|&c| &model.controllers[c])
+        .collect();
     for axis in axes {
-        let users: Vec<&&crate::ir::Controller> =
-            controllers.iter().filter(|c| applies(&axis.name, c)).collect();
+        let users: Vec<&&crate::ir::Controller> = controllers
+            .iter()
+            .filter(|c| applies(&axis.name, c))
+            .collect();
         if users.is_empty() {
             let names: Vec<&str> = controllers.iter().map(|c| c.name.as_str()).collect();
             return Err(format!(
@@ -711,15 +721,18 @@ mod tests {
         assert!(validate(&model, fixed, &axis("pole=5,15")).is_ok());
         let err = validate(&model, fixed, &axis("min_interval=0ms,10ms")).unwrap_err();
         assert!(err.contains("shorter than the sample period"), "{err}");
-        assert!(validate(&model, fixed, &axis("pole=0,5")).unwrap_err().contains("positive"));
+        assert!(validate(&model, fixed, &axis("pole=0,5"))
+            .unwrap_err()
+            .contains("positive"));
         // The fixed-model controllers have no stochastic estimator to scale.
         let tracking = sc("tracking");
         assert!(validate(&model, tracking, &axis("process_noise_scale=1,10")).is_ok());
         let err = validate(&model, fixed, &axis("process_noise_scale=1,10"));
         let has_filter = fixed.controllers.iter().any(|&c| {
-            model.controllers[c].estimator.as_ref().is_some_and(|e| {
-                !matches!(e.kind, crate::ir::EstimatorKind::Luenberger)
-            })
+            model.controllers[c]
+                .estimator
+                .as_ref()
+                .is_some_and(|e| !matches!(e.kind, crate::ir::EstimatorKind::Luenberger))
         });
         assert_eq!(err.is_ok(), has_filter, "{err:?}");
     }

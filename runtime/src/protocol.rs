@@ -9,18 +9,24 @@
 //! | 0–1 | magic `b"IC"` |
 //! | 2 | version, [`VERSION`] |
 //! | 3 | kind ([`Kind`]) |
-//! | 4–7 | sequence number, u32, +1 per frame from each sender (wrapping) |
-//! | 8–15 | timestamp, u64 µs on the sender's clock |
-//! | 16 | channel count n ≤ [`MAX_CHANNELS`] |
-//! | 17 … 17 + 8n − 1 | n × f64 |
+//! | 4–11 | session, u64: the sender's start time, µs since the Unix epoch (a restart is a larger one) |
+//! | 12–15 | sequence number, u32, +1 per frame from each sender (wrapping) |
+//! | 16–23 | timestamp, u64 µs on the sender's clock |
+//! | 24 | channel count n ≤ [`MAX_CHANNELS`] |
+//! | 25 … 25 + 8n − 1 | n × f64 |
 //! | last 4 | CRC-32 (IEEE 802.3) of every byte before it |
+//!
+//! Version 2 added the session: a receiver follows one session, and only a sender with a larger
+//! session id can replace it, so no frame of an earlier run, however valid, is ever taken again.
 
 /// Protocol version carried in every frame.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// Most channels a frame carries.
 pub const MAX_CHANNELS: usize = 32;
 /// Bytes of a frame with no channels.
-pub const OVERHEAD: usize = 17 + 4;
+pub const OVERHEAD: usize = HEADER + 4;
+/// Bytes before the channels.
+const HEADER: usize = 25;
 /// Bytes of the largest frame.
 pub const MAX_FRAME: usize = OVERHEAD + 8 * MAX_CHANNELS;
 
@@ -56,6 +62,8 @@ impl Kind {
 pub struct Frame {
     /// What it carries.
     pub kind: Kind,
+    /// The sender's session (its start time, µs since the Unix epoch).
+    pub session: u64,
     /// Sender's sequence number.
     pub seq: u32,
     /// Sender's timestamp, µs.
@@ -76,11 +84,18 @@ impl Frame {
         v[..values.len()].copy_from_slice(values);
         Ok(Frame {
             kind,
+            session: 0,
             seq,
             stamp_us,
             len: values.len(),
             values: v,
         })
+    }
+
+    /// The same frame from session `session`.
+    pub fn in_session(mut self, session: u64) -> Frame {
+        self.session = session;
+        self
     }
 
     /// The valid channels.
@@ -101,11 +116,12 @@ impl Frame {
         out[0..2].copy_from_slice(&MAGIC);
         out[2] = VERSION;
         out[3] = self.kind as u8;
-        out[4..8].copy_from_slice(&self.seq.to_be_bytes());
-        out[8..16].copy_from_slice(&self.stamp_us.to_be_bytes());
-        out[16] = self.len as u8;
+        out[4..12].copy_from_slice(&self.session.to_be_bytes());
+        out[12..16].copy_from_slice(&self.seq.to_be_bytes());
+        out[16..24].copy_from_slice(&self.stamp_us.to_be_bytes());
+        out[24] = self.len as u8;
         for (k, v) in self.channels().iter().enumerate() {
-            out[17 + 8 * k..25 + 8 * k].copy_from_slice(&v.to_be_bytes());
+            out[HEADER + 8 * k..HEADER + 8 + 8 * k].copy_from_slice(&v.to_be_bytes());
         }
         let crc = crc32(&out[..n - 4]);
         out[n - 4..n].copy_from_slice(&crc.to_be_bytes());
@@ -120,7 +136,7 @@ impl Frame {
         if bytes[0..2] != MAGIC {
             return Err(FrameError::BadMagic);
         }
-        let n = bytes[16] as usize;
+        let n = bytes[24] as usize;
         if n > MAX_CHANNELS {
             return Err(FrameError::TooManyChannels);
         }
@@ -142,16 +158,19 @@ impl Frame {
         }
         let kind = Kind::from_byte(bytes[3]).ok_or(FrameError::BadKind)?;
         let mut word = [0u8; 8];
-        word.copy_from_slice(&bytes[8..16]);
+        word.copy_from_slice(&bytes[4..12]);
+        let session = u64::from_be_bytes(word);
+        word.copy_from_slice(&bytes[16..24]);
         let stamp_us = u64::from_be_bytes(word);
-        let seq = u32::from_be_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
+        let seq = u32::from_be_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]);
         let mut values = [0.0; MAX_CHANNELS];
         for (k, v) in values.iter_mut().enumerate().take(n) {
-            word.copy_from_slice(&bytes[17 + 8 * k..25 + 8 * k]);
+            word.copy_from_slice(&bytes[HEADER + 8 * k..HEADER + 8 + 8 * k]);
             *v = f64::from_be_bytes(word);
         }
         Ok(Frame {
             kind,
+            session,
             seq,
             stamp_us,
             len: n,
@@ -219,9 +238,15 @@ pub enum Verdict {
     Duplicate,
     /// Older than the newest seen (arrived out of order): dropped.
     Late,
-    /// The sender restarted (a `Hello` frame, or its sequence jumped back by more than the
-    /// reorder window): accepted as fresh, and the count restarts.
+    /// The sender restarted: a frame of a newer session. Accepted as fresh; the sequence count
+    /// restarts with it.
     Restarted,
+    /// Not data this receiver can use: a frame of an earlier session (a replay), of the wrong
+    /// kind or width, or with a non-finite value. Dropped, and it does not keep the link fresh.
+    Rejected,
+    /// A `Hello`: its session is followed from now on (a newer one counts as a restart); it
+    /// carries no data and does not keep the link fresh.
+    Hello,
 }
 
 /// Counters a link keeps.
@@ -239,16 +264,21 @@ pub struct LinkStats {
     pub corrupt: u64,
     /// Sender restarts seen.
     pub restarts: u64,
+    /// Well-formed frames refused: an earlier session, the wrong kind or width, a non-finite
+    /// value (and, on a QUARC server, a second client while one is connected).
+    pub rejected: u64,
+    /// A second client refused while one was connected (QUARC server).
+    pub refused: u64,
+    /// Sends that failed (other than a full socket buffer).
+    pub send_errors: u64,
 }
 
 /// The receiving side of a link: which frames to use, and whether the data is stale.
 #[derive(Clone, Copy, Debug)]
 pub struct LinkMonitor {
     newest: Option<u32>,
+    session: Option<u64>,
     last_fresh_us: Option<u64>,
-    /// A frame older than the newest by more than this many sequence numbers means the sender
-    /// restarted, not reordering.
-    pub reorder_window: u32,
     /// Data older than this (µs on the receiver's clock) is stale: apply the safe output.
     pub watchdog_us: u64,
     /// The counters.
@@ -256,49 +286,71 @@ pub struct LinkMonitor {
 }
 
 impl LinkMonitor {
-    /// A monitor with a watchdog of `watchdog_us` µs and a reorder window of 64 frames.
+    /// A monitor with a watchdog of `watchdog_us` µs.
     pub fn new(watchdog_us: u64) -> LinkMonitor {
         LinkMonitor {
             newest: None,
+            session: None,
             last_fresh_us: None,
-            reorder_window: 64,
             watchdog_us,
             stats: LinkStats::default(),
         }
     }
 
-    /// Judges a decoded frame received at `now_us` (receiver's clock).
-    pub fn accept(&mut self, frame: &Frame, now_us: u64) -> Verdict {
+    /// Judges a decoded frame received at `now_us` (receiver's clock), expecting data frames of
+    /// `kind` with `width` channels. Only those, all finite, of the current or a newer session,
+    /// and newer than anything seen, are fresh and keep the link alive; a `Hello` of a newer
+    /// session starts following it (without refreshing the watchdog).
+    pub fn judge(&mut self, frame: &Frame, kind: Kind, width: usize, now_us: u64) -> Verdict {
+        let data = frame.kind == kind
+            && frame.len == width
+            && frame.channels().iter().all(|v| v.is_finite());
+        let hello = frame.kind == Kind::Hello;
+        if !data && !hello {
+            self.stats.rejected += 1;
+            return Verdict::Rejected;
+        }
+        let newer_session = match self.session {
+            None => true,
+            Some(s) if frame.session > s => true,
+            Some(s) if frame.session < s => {
+                self.stats.rejected += 1;
+                return Verdict::Rejected;
+            }
+            Some(_) => false,
+        };
+        if newer_session {
+            if self.session.is_some() {
+                self.stats.restarts += 1;
+            }
+            self.session = Some(frame.session);
+            self.newest = None;
+        }
+        if hello {
+            return Verdict::Hello;
+        }
         let verdict = match self.newest {
-            _ if frame.kind == Kind::Hello && self.newest.is_some() => Verdict::Restarted,
+            None if newer_session && self.stats.restarts > 0 => Verdict::Restarted,
             None => Verdict::Fresh,
             Some(newest) => {
                 // Sequence arithmetic modulo 2³²: ahead when the forward distance is below 2³¹.
                 let ahead = frame.seq.wrapping_sub(newest);
                 if ahead == 0 {
-                    Verdict::Duplicate
+                    self.stats.duplicated += 1;
+                    return Verdict::Duplicate;
                 } else if ahead < 1 << 31 {
                     self.stats.lost += u64::from(ahead - 1);
                     Verdict::Fresh
-                } else if newest.wrapping_sub(frame.seq) <= self.reorder_window {
-                    Verdict::Late
                 } else {
-                    Verdict::Restarted
+                    // Behind: reordered in transit, or replayed. Never taken.
+                    self.stats.late += 1;
+                    return Verdict::Late;
                 }
             }
         };
-        match verdict {
-            Verdict::Fresh | Verdict::Restarted => {
-                if verdict == Verdict::Restarted {
-                    self.stats.restarts += 1;
-                }
-                self.stats.fresh += 1;
-                self.newest = Some(frame.seq);
-                self.last_fresh_us = Some(now_us);
-            }
-            Verdict::Duplicate => self.stats.duplicated += 1,
-            Verdict::Late => self.stats.late += 1,
-        }
+        self.stats.fresh += 1;
+        self.newest = Some(frame.seq);
+        self.last_fresh_us = Some(now_us);
         verdict
     }
 
@@ -374,12 +426,13 @@ mod tests {
     #[test]
     fn the_monitor_drops_duplicates_and_late_frames_and_counts_losses() {
         let mut m = LinkMonitor::new(100_000);
+        let judge = |m: &mut LinkMonitor, f: &Frame, t| m.judge(f, Kind::Measurement, 3, t);
         assert!(m.stale(0), "no data yet");
-        assert_eq!(m.accept(&frame(1), 1_000), Verdict::Fresh);
-        assert_eq!(m.accept(&frame(1), 1_100), Verdict::Duplicate);
-        assert_eq!(m.accept(&frame(4), 2_000), Verdict::Fresh); // 2 and 3 lost so far
-        assert_eq!(m.accept(&frame(3), 2_100), Verdict::Late); // 3 arrives late: dropped
-        assert_eq!(m.accept(&frame(5), 3_000), Verdict::Fresh);
+        assert_eq!(judge(&mut m, &frame(1), 1_000), Verdict::Fresh);
+        assert_eq!(judge(&mut m, &frame(1), 1_100), Verdict::Duplicate);
+        assert_eq!(judge(&mut m, &frame(4), 2_000), Verdict::Fresh); // 2 and 3 lost so far
+        assert_eq!(judge(&mut m, &frame(3), 2_100), Verdict::Late); // 3 arrives late: dropped
+        assert_eq!(judge(&mut m, &frame(5), 3_000), Verdict::Fresh);
         assert_eq!(
             m.stats,
             LinkStats {
@@ -387,26 +440,71 @@ mod tests {
                 lost: 2,
                 duplicated: 1,
                 late: 1,
-                corrupt: 0,
-                restarts: 0
+                ..LinkStats::default()
             }
         );
         assert!(!m.stale(3_000 + 100_000));
         assert!(m.stale(3_000 + 100_001), "a 100 ms watchdog");
-        // A sender restarting from sequence 0 a few frames in looks like reordering unless it
-        // says Hello; far into a run, the jump back is a restart by itself.
-        assert_eq!(m.accept(&frame(0), 4_000), Verdict::Late);
-        let hello = Frame::new(Kind::Hello, 0, 0, &[]).unwrap();
-        assert_eq!(m.accept(&hello, 5_000), Verdict::Restarted);
-        assert_eq!(m.accept(&frame(1), 6_000), Verdict::Fresh);
-        assert_eq!(m.accept(&frame(1000), 7_000), Verdict::Fresh);
-        assert_eq!(m.accept(&frame(3), 8_000), Verdict::Restarted);
-        assert_eq!(m.stats.restarts, 2);
         // Wrapping sequence numbers are in order.
         let mut w = LinkMonitor::new(1);
-        assert_eq!(w.accept(&frame(u32::MAX), 0), Verdict::Fresh);
-        assert_eq!(w.accept(&frame(0), 1), Verdict::Fresh);
+        assert_eq!(
+            w.judge(&frame(u32::MAX), Kind::Measurement, 3, 0),
+            Verdict::Fresh
+        );
+        assert_eq!(w.judge(&frame(0), Kind::Measurement, 3, 1), Verdict::Fresh);
         assert_eq!(w.stats.lost, 0);
+    }
+
+    /// Only well-formed data of the followed session keeps a link alive; a replay from far back
+    /// or from an earlier session is never taken; a restart needs a newer session.
+    #[test]
+    fn only_fresh_data_of_the_current_session_is_taken() {
+        let mut m = LinkMonitor::new(100_000);
+        let s1 = |seq| frame(seq).in_session(10);
+        let judge = |m: &mut LinkMonitor, f: &Frame, t| m.judge(f, Kind::Measurement, 3, t);
+        // A Hello announces the session but is not data.
+        let hello = Frame::new(Kind::Hello, 0, 0, &[]).unwrap().in_session(10);
+        assert_eq!(judge(&mut m, &hello, 0), Verdict::Hello);
+        assert!(m.stale(0), "a Hello does not make the link fresh");
+        for seq in 1..=1_000 {
+            assert_eq!(judge(&mut m, &s1(seq), u64::from(seq)), Verdict::Fresh);
+        }
+        // Wrong kind, wrong width, non-finite values: rejected, and the watchdog runs on.
+        let command = Frame::new(Kind::Command, 1_001, 0, &[0.1, 0.2, 0.3])
+            .unwrap()
+            .in_session(10);
+        let narrow = Frame::new(Kind::Measurement, 1_002, 0, &[0.1])
+            .unwrap()
+            .in_session(10);
+        let inf = Frame::new(Kind::Measurement, 1_003, 0, &[f64::INFINITY, 0.0, 0.0]).unwrap();
+        let nan = Frame::new(Kind::Measurement, 1_004, 0, &[f64::NAN, 0.0, 0.0]).unwrap();
+        for bad in [command, narrow, inf.in_session(10), nan.in_session(10)] {
+            assert_eq!(judge(&mut m, &bad, 200_000), Verdict::Rejected, "{bad:?}");
+        }
+        assert!(m.stale(200_000), "bad frames never keep the link alive");
+        // A frame replayed from 900 frames ago is late, not a restart.
+        assert_eq!(judge(&mut m, &s1(100), 200_001), Verdict::Late);
+        assert_eq!(m.stats.restarts, 0);
+        assert_eq!(m.stats.lost, 0, "no jump in the loss count");
+        // An earlier session is rejected; a newer one is a restart and its count starts over.
+        assert_eq!(
+            judge(&mut m, &frame(5_000).in_session(9), 200_002),
+            Verdict::Rejected
+        );
+        assert_eq!(
+            judge(&mut m, &frame(0).in_session(11), 200_003),
+            Verdict::Restarted
+        );
+        assert_eq!(
+            judge(&mut m, &frame(1).in_session(11), 200_004),
+            Verdict::Fresh
+        );
+        assert_eq!(
+            judge(&mut m, &s1(1_001), 200_005),
+            Verdict::Rejected,
+            "the old session is over"
+        );
+        assert_eq!((m.stats.restarts, m.stats.rejected), (1, 6));
     }
 
     #[test]

@@ -167,6 +167,56 @@ fn channels(spec: &str, count: usize, what: &str) -> Result<Vec<Channel>, String
     Ok(chs)
 }
 
+/// What one pass over received bytes found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scan {
+    /// The newest vector whose values are all finite, decoded through the layout.
+    pub newest: Option<Vec<f64>>,
+    /// Complete vectors with every value finite.
+    pub finite: u64,
+    /// Complete vectors with a non-finite value (dropped).
+    pub non_finite: u64,
+    /// Bytes of complete vectors (a partial vector at the end waits for the rest).
+    pub consumed: usize,
+}
+
+/// Reads the complete vectors of `width` values in `bytes` in one linear pass (decoding each
+/// value once to judge it, and the newest finite vector once more to return it).
+pub fn scan(layout: &Layout, bytes: &[u8], width: usize) -> Scan {
+    let size = 8 * width;
+    let mut out = Scan {
+        newest: None,
+        finite: 0,
+        non_finite: 0,
+        consumed: 0,
+    };
+    if size == 0 {
+        return out;
+    }
+    let complete = bytes.len() / size;
+    let mut newest = None;
+    for k in 0..complete {
+        let vector = &bytes[k * size..(k + 1) * size];
+        if vector.chunks(8).all(|b| layout.decode(b).is_finite()) {
+            out.finite += 1;
+            newest = Some(k);
+        } else {
+            out.non_finite += 1;
+        }
+    }
+    out.newest = newest.map(|k| {
+        bytes[k * size..(k + 1) * size]
+            .chunks(8)
+            .map(|b| layout.decode(b))
+            .collect()
+    });
+    out.consumed = complete * size;
+    out
+}
+
+/// Most bytes one `fill` reads from the socket.
+const MAX_READ_PER_CALL: usize = 256 << 10;
+
 /// The byte stream of one connection: what has been read but not yet used, what is still to
 /// be written, and the faults on sending.
 struct Stream {
@@ -241,13 +291,22 @@ impl Stream {
             return false;
         };
         let mut buf = [0u8; 4096];
+        let mut read = 0;
         loop {
+            if read >= MAX_READ_PER_CALL {
+                // A flood waits in the kernel (and TCP slows its sender); each sample does a
+                // bounded amount of work.
+                return true;
+            }
             match s.read(&mut buf) {
                 Ok(0) => {
                     self.drop_connection();
                     return false;
                 }
-                Ok(n) => self.inbox.extend_from_slice(&buf[..n]),
+                Ok(n) => {
+                    read += n;
+                    self.inbox.extend_from_slice(&buf[..n]);
+                }
                 Err(e) if e.kind() == ErrorKind::WouldBlock => return true,
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
                 Err(_) => {
@@ -267,6 +326,8 @@ struct End {
     last_fresh: Option<Instant>,
     watchdog: Duration,
     stats: LinkStats,
+    /// Whether a client was ever attached (a later one is a restart).
+    had_client: bool,
 }
 
 impl End {
@@ -274,32 +335,15 @@ impl End {
     /// is returned.
     fn take(&mut self, width: usize) -> Option<Vec<f64>> {
         self.stream.fill();
-        let size = 8 * width;
-        let mut newest = None;
-        if size == 0 {
-            return None;
-        }
-        while self.stream.inbox.len() >= size {
-            let raw: Vec<f64> = self.stream.inbox[..size]
-                .chunks(8)
-                .map(|b| self.layout.decode(b))
-                .collect();
-            self.stream.inbox.drain(..size);
-            if raw.iter().all(|v| v.is_finite()) {
-                if newest.is_some() {
-                    // Superseded within one sample: the older one is never used.
-                    self.stats.late += 1;
-                }
-                self.stats.fresh += 1;
-                newest = Some(raw);
-            } else {
-                self.stats.corrupt += 1;
-            }
-        }
-        if newest.is_some() {
+        let scan = scan(&self.layout, &self.stream.inbox, width);
+        self.stats.fresh += scan.finite;
+        self.stats.late += scan.finite.saturating_sub(1);
+        self.stats.corrupt += scan.non_finite;
+        self.stream.inbox.drain(..scan.consumed);
+        if scan.newest.is_some() {
             self.last_fresh = Some(Instant::now());
         }
-        newest
+        scan.newest
     }
 
     fn pack(&self, raw: &[f64]) -> Vec<u8> {
@@ -354,6 +398,7 @@ impl QuarcClient {
                 last_fresh: None,
                 watchdog,
                 stats: LinkStats::default(),
+                had_client: false,
             },
             next_attempt: Instant::now(),
             connected_once: false,
@@ -481,6 +526,7 @@ impl QuarcServer {
                 last_fresh: None,
                 watchdog,
                 stats: LinkStats::default(),
+                had_client: false,
             },
         })
     }
@@ -496,11 +542,24 @@ impl QuarcServer {
         Ok(())
     }
 
+    /// Takes a client if none is connected. Like the Stream Server block, it keeps its client
+    /// until that connection is lost: a second client is refused (closed at once, counted in
+    /// `refused`), so nobody can evict a running controller.
     fn accept(&mut self) {
+        if self.end.stream.socket.is_some() {
+            // Notice a client that has gone (its data stays queued for `take`).
+            self.end.stream.fill();
+        }
         while let Ok((s, _)) = self.listener.accept() {
             if self.end.stream.socket.is_some() {
+                self.end.stats.refused += 1;
+                drop(s);
+                continue;
+            }
+            if self.end.had_client {
                 self.end.stats.restarts += 1;
             }
+            self.end.had_client = true;
             self.end.stream.attach(Some(s));
             self.end.last_fresh = None;
         }
@@ -685,5 +744,79 @@ mod tests {
                 ..Faults::default()
             })
             .is_ok());
+    }
+
+    /// Like the Stream Server block, the server keeps its client: a second connection is closed
+    /// at once and counted, and the first is still served; once the first goes, the next is
+    /// taken.
+    #[test]
+    fn a_second_client_cannot_evict_the_first() {
+        let mut server = QuarcServer::bind("127.0.0.1:0", Duration::from_secs(1)).expect("bind");
+        let addr = server.local_addr().expect("addr");
+        let mut first = TcpStream::connect(addr).expect("first");
+        let mut u = [0.0];
+        let send = |s: &mut TcpStream, v: f64| s.write_all(&v.to_be_bytes()).expect("write");
+        send(&mut first, 1.0);
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(server.receive(&mut u) && u == [1.0]);
+        let mut second = TcpStream::connect(addr).expect("second");
+        std::thread::sleep(Duration::from_millis(20));
+        let _ = server.receive(&mut u);
+        second
+            .set_read_timeout(Some(Duration::from_secs(1)))
+            .expect("timeout");
+        let mut byte = [0u8; 1];
+        assert!(
+            matches!(second.read(&mut byte), Ok(0) | Err(_)),
+            "the newcomer is closed"
+        );
+        assert_eq!(server.stats().refused, 1);
+        send(&mut first, 2.0);
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(
+            server.receive(&mut u) && u == [2.0],
+            "the first client is still served"
+        );
+        drop(first);
+        std::thread::sleep(Duration::from_millis(20));
+        let _ = server.receive(&mut u);
+        let mut third = TcpStream::connect(addr).expect("third");
+        send(&mut third, 3.0);
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(
+            server.receive(&mut u) && u == [3.0],
+            "a new client once the first has gone"
+        );
+        assert_eq!(server.stats().restarts, 1);
+    }
+
+    /// A flood is read in bounded pieces and parsed in one linear pass per sample: memory stays
+    /// bounded and every vector is counted exactly once.
+    #[test]
+    fn a_flood_is_bounded_and_fully_counted() {
+        let mut server = QuarcServer::bind("127.0.0.1:0", Duration::from_secs(1)).expect("bind");
+        let addr = server.local_addr().expect("addr");
+        let mut flood = TcpStream::connect(addr).expect("connect");
+        let vectors = 256 << 10; // 2 MiB of one-value commands
+        let bytes: Vec<u8> = (0..vectors)
+            .flat_map(|k| f64::from(k).to_be_bytes())
+            .collect();
+        let writer = std::thread::spawn(move || {
+            flood.write_all(&bytes).expect("flood");
+            flood
+        });
+        let mut u = [0.0];
+        let mut last = -1.0;
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while server.stats().fresh < vectors as u64 && Instant::now() < deadline {
+            if server.receive(&mut u) {
+                assert!(u[0] > last, "vectors arrive in order");
+                last = u[0];
+            }
+            assert!(server.end.stream.inbox.len() < MAX_READ_PER_CALL + 8);
+        }
+        let _flood = writer.join().expect("writer");
+        assert_eq!(server.stats().fresh, vectors as u64);
+        assert_eq!(last, f64::from(vectors - 1));
     }
 }

@@ -10,17 +10,39 @@ use std::time::{Duration, Instant};
 
 pub use crate::link::Faults;
 use crate::link::{FaultQueue, Link};
-use crate::protocol::{Frame, Kind, LinkMonitor, LinkStats, MAX_FRAME};
+use crate::protocol::{Frame, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME};
 
 /// One side of a link.
 pub struct Endpoint {
     socket: UdpSocket,
     peer: Option<SocketAddr>,
+    /// A server (bound without a peer) answers whoever sent the newest fresh data.
+    answers_sender: bool,
+    /// This endpoint's session id, in every frame it sends.
+    session: u64,
     seq: u32,
     start: Instant,
     queue: FaultQueue,
     /// What arrived, judged.
     pub monitor: LinkMonitor,
+}
+
+/// A session id for a new endpoint: its start time in µs since the Unix epoch, and larger than
+/// any this process handed out before (so a restart within one process is newer too).
+fn new_session() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static LAST: AtomicU64 = AtomicU64::new(0);
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_micros() as u64);
+    let mut prev = LAST.load(Ordering::Relaxed);
+    loop {
+        let next = now.max(prev + 1);
+        match LAST.compare_exchange(prev, next, Ordering::Relaxed, Ordering::Relaxed) {
+            Ok(_) => return next,
+            Err(p) => prev = p,
+        }
+    }
 }
 
 impl Endpoint {
@@ -35,6 +57,8 @@ impl Endpoint {
         socket.set_nonblocking(true)?;
         Ok(Endpoint {
             socket,
+            answers_sender: peer.is_none(),
+            session: new_session(),
             peer,
             seq: 0,
             start: Instant::now(),
@@ -70,7 +94,8 @@ impl Endpoint {
             return Ok(());
         };
         let frame = Frame::new(kind, self.seq, self.now_us(), values)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("{e:?}")))?;
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("{e:?}")))?
+            .in_session(self.session);
         self.seq = self.seq.wrapping_add(1);
         let mut buf = [0u8; MAX_FRAME];
         let n = frame
@@ -96,9 +121,11 @@ impl Endpoint {
 
     /// Drains the socket and returns the newest fresh frame that arrived (and its sender), if
     /// any; everything else is judged and counted by the monitor.
-    pub fn receive(&mut self) -> Option<Frame> {
+    pub fn receive(&mut self, kind: Kind, width: usize) -> Option<Frame> {
         if let Some(peer) = self.peer {
-            let _ = self.flush(peer);
+            if self.flush(peer).is_err() {
+                self.monitor.stats.send_errors += 1;
+            }
         }
         let mut newest = None;
         let mut buf = [0u8; MAX_FRAME + 1];
@@ -107,14 +134,14 @@ impl Endpoint {
                 Ok((n, from)) => match Frame::decode(&buf[..n]) {
                     Ok(frame) => {
                         let now = self.now_us();
-                        match self.monitor.accept(&frame, now) {
-                            crate::protocol::Verdict::Fresh
-                            | crate::protocol::Verdict::Restarted => {
-                                if self.peer.is_none() || frame.kind == Kind::Hello {
+                        match self.monitor.judge(&frame, kind, width, now) {
+                            Verdict::Fresh | Verdict::Restarted => {
+                                if self.answers_sender {
                                     self.peer = Some(from);
                                 }
                                 newest = Some(frame);
                             }
+                            Verdict::Hello if self.answers_sender => self.peer = Some(from),
                             _ => {}
                         }
                     }
@@ -164,16 +191,18 @@ impl UdpLink {
 
 impl Link for UdpLink {
     fn send(&mut self, values: &[f64]) {
-        let _ = self.endpoint.send(self.outgoing, values);
+        if self.endpoint.send(self.outgoing, values).is_err() {
+            self.endpoint.monitor.stats.send_errors += 1;
+        }
     }
 
     fn receive(&mut self, out: &mut [f64]) -> bool {
-        match self.endpoint.receive() {
-            Some(frame) if frame.kind == self.incoming && frame.len == out.len() => {
+        match self.endpoint.receive(self.incoming, out.len()) {
+            Some(frame) => {
                 out.copy_from_slice(frame.channels());
                 true
             }
-            _ => false,
+            None => false,
         }
     }
 
