@@ -341,3 +341,97 @@ fn a_client_before_its_server_waits_safely_and_a_restarted_server_is_picked_up()
         );
     }
 }
+
+/// A soak over loopback (issue #15): while `icc run` holds the served pendulum, a second client
+/// floods the plant server with garbage, replays of valid command frames from an earlier
+/// session (a +10 V command), wrong-width commands, hellos and measurement frames. The pendulum
+/// stays up, no hostile frame restarts the link or counts as data, and every one is counted.
+#[test]
+fn a_hostile_second_client_cannot_disturb_a_running_loop() {
+    use ic_runtime::protocol::{Frame, Kind, MAX_FRAME};
+    let _turn = turn();
+    let dir = scratch("soak");
+    let port = free_port();
+    let (plant_dir, run_dir) = (dir.join("plant"), dir.join("run"));
+    let mut server = serve("udp", port, 13, &plant_dir, &[]);
+    let mut client = run("udp", port, 12, &run_dir, &[]);
+    let hostile = std::thread::spawn(move || {
+        let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+        let to = format!("127.0.0.1:{port}");
+        let mut buf = [0u8; MAX_FRAME];
+        let mut send = |f: Frame, buf: &mut [u8; MAX_FRAME]| {
+            let n = f.encode(buf).expect("encode");
+            let _ = socket.send_to(&buf[..n], &to);
+        };
+        let (mut garbage, mut well_formed) = (0u64, 0u64);
+        let start = Instant::now();
+        let mut k = 0u32;
+        while start.elapsed() < Duration::from_secs(10) {
+            k += 1;
+            // A replayed command of an earlier run (session 1, valid CRC), +10 V.
+            send(
+                Frame::new(Kind::Command, k, 0, &[10.0])
+                    .unwrap()
+                    .in_session(1),
+                &mut buf,
+            );
+            // Wrong width, a hello and a measurement sent to the rig, all of an earlier session.
+            send(
+                Frame::new(Kind::Command, k, 0, &[1.0, 2.0, 3.0])
+                    .unwrap()
+                    .in_session(1),
+                &mut buf,
+            );
+            send(
+                Frame::new(Kind::Hello, k, 0, &[]).unwrap().in_session(1),
+                &mut buf,
+            );
+            send(
+                Frame::new(Kind::Measurement, k, 0, &[0.0, 0.0])
+                    .unwrap()
+                    .in_session(1),
+                &mut buf,
+            );
+            well_formed += 4;
+            // Garbage, and every 100th round a burst of it.
+            let burst = if k % 100 == 0 { 200 } else { 1 };
+            for j in 0..burst {
+                let junk: Vec<u8> = (0..(7 + (k + j) % 60))
+                    .map(|b| (b * 31 + k) as u8)
+                    .collect();
+                let _ = socket.send_to(&junk, &to);
+                garbage += 1;
+            }
+            std::thread::sleep(Duration::from_micros(700));
+        }
+        (garbage, well_formed)
+    });
+    let (garbage, well_formed) = hostile.join().expect("hostile client");
+    assert_eq!(client.finish(Duration::from_secs(120)), 0, "icc run failed");
+    assert_eq!(
+        server.finish(Duration::from_secs(30)),
+        0,
+        "serve-plant failed"
+    );
+    let link = json(&plant_dir.join("plant_loop.json"))["link"].clone();
+    let n = |k: &str| link[k].as_u64().unwrap_or(0);
+    println!("soak: {garbage} garbage, {well_formed} well-formed hostile frames; link {link}");
+    assert_eq!(n("restarts"), 0, "a replay restarted the link: {link}");
+    assert!(
+        n("corrupt") >= garbage * 99 / 100,
+        "garbage not counted: {link}"
+    );
+    assert!(
+        n("rejected") >= well_formed * 99 / 100,
+        "hostile frames not counted: {link}"
+    );
+    assert!(n("lost") < 200, "replays inflated the loss count: {link}");
+    let alpha = max_alpha_deg(&plant_dir, 12.0);
+    assert!(alpha < 15.0, "the pendulum fell: max |α| {alpha:.1}°");
+    let stale = column(&plant_dir.join("plant.csv"), "stale");
+    let stale_after_start = stale.iter().filter(|(t, s)| *t > 0.5 && *s > 0.5).count();
+    assert!(
+        stale_after_start < 20,
+        "{stale_after_start} stale samples under attack"
+    );
+}
