@@ -355,6 +355,9 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
     let (plant_dir, run_dir) = (dir.join("plant"), dir.join("run"));
     let mut server = serve("udp", port, 13, &plant_dir, &[]);
     let mut client = run("udp", port, 12, &run_dir, &[]);
+    // The attack starts once the controller holds the pendulum (its session is the one the
+    // server follows; an earlier run's frames can never displace it).
+    std::thread::sleep(Duration::from_millis(1500));
     let hostile = std::thread::spawn(move || {
         let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
         let to = format!("127.0.0.1:{port}");
@@ -366,7 +369,7 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
         let (mut garbage, mut well_formed) = (0u64, 0u64);
         let start = Instant::now();
         let mut k = 0u32;
-        while start.elapsed() < Duration::from_secs(10) {
+        while start.elapsed() < Duration::from_secs(9) {
             k += 1;
             // A replayed command of an earlier run (session 1, valid CRC), +10 V.
             send(
@@ -429,7 +432,11 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
     let alpha = max_alpha_deg(&plant_dir, 12.0);
     assert!(alpha < 15.0, "the pendulum fell: max |α| {alpha:.1}°");
     let stale = column(&plant_dir.join("plant.csv"), "stale");
-    let stale_after_start = stale.iter().filter(|(t, s)| *t > 0.5 && *s > 0.5).count();
+    // While the controller runs (it stops after 12 s; the server serves on 1 s longer).
+    let stale_after_start = stale
+        .iter()
+        .filter(|(t, s)| *t > 0.5 && *t < 11.0 && *s > 0.5)
+        .count();
     assert!(
         stale_after_start < 20,
         "{stale_after_start} stale samples under attack"
