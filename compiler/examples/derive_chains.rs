@@ -101,4 +101,30 @@ fn main() {
             size_rnea as f64 / n as f64
         );
     }
+    // Spatial chains (axes alternating y, x) through the whole plant path: derivation (RNEA,
+    // M(q), the chain's energies) and the linearisation at the equilibrium, timed apart.
+    println!("\n| N | derive ms | linearise ms | linearise / N² µs |");
+    println!("|---|---|---|---|");
+    for n in [12, 24, 48, 96] {
+        let mut text = String::from("plant chain {\n    gravity = (0, 0, -9.81)\n");
+        for i in 1..=n {
+            let axis = if i % 2 == 1 { "y" } else { "x" };
+            text.push_str(&format!(
+                "    joint j{i} revolute {axis}\n    link l{i} {{ mass = 1 kg, length = 0.3 m, inertia = rod }}\n"
+            ));
+        }
+        text.push_str("    output j1\n}\n");
+        let (_, model) = icc::load_str(std::path::Path::new("chain.icm"), &text);
+        let model = model.expect("the chain checks");
+        let plant = &model.plants[0];
+        let params = plant.param_values(None);
+        let (t_derive, mut d) = best_of(3, || icc::mechanics::derive(plant));
+        let (t_lin, _) = best_of(3, || icc::design::linearize(plant, &mut d, &params));
+        println!(
+            "| {n} | {:.1} | {:.1} | {:.2} |",
+            t_derive.as_secs_f64() * 1e3,
+            t_lin.as_secs_f64() * 1e3,
+            t_lin.as_secs_f64() * 1e6 / (n * n) as f64
+        );
+    }
 }

@@ -58,16 +58,13 @@ pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Eq
         inputs: u,
         ..Values::default()
     };
-    let r0 = dynamics.graph.eval_many(&mech.rhs, &values(vec![0.0; m]));
-    let mut bmat = nalgebra::DMatrix::zeros(k, m);
-    for j in 0..m {
-        let mut e = vec![0.0; m];
-        e[j] = 1.0;
-        let rj = dynamics.graph.eval_many(&mech.rhs, &values(e));
-        for i in 0..k {
-            bmat[(i, j)] = rj[i] - r0[i];
-        }
-    }
+    let at_zero = values(vec![0.0; m]);
+    let r0 = dynamics.graph.eval_many(&mech.rhs, &at_zero);
+    // rhs is affine in u: its Jacobian in u, by one forward-mode pass per input over rhs's own
+    // subgraph (an evaluation per input walked the whole graph each time).
+    let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();
+    let ju = dynamics.graph.eval_jacobian(&mech.rhs, &inputs, &at_zero);
+    let bmat = nalgebra::DMatrix::from_fn(k, m, |i, j| ju[i][j]);
     if m == 0 || k == 0 {
         return Equilibrium { x, u: vec![0.0; m] };
     }

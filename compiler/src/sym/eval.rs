@@ -82,13 +82,13 @@ impl Graph {
     /// Row i, column j is ∂roots[i]/∂vars[j].
     pub fn eval_jacobian(&self, roots: &[Id], vars: &[Var], values: &Values) -> Vec<Vec<f64>> {
         let (needed, val) = self.eval_all(roots, values);
+        // Only the nodes the roots need, in topological order: each pass costs the roots' own
+        // subgraph, not the whole graph (which also holds, e.g., the mass matrix).
+        let order: Vec<usize> = (0..val.len()).filter(|&i| needed[i]).collect();
         let mut out = vec![vec![0.0; vars.len()]; roots.len()];
         let mut dot = vec![0.0; val.len()];
         for (j, &var) in vars.iter().enumerate() {
-            for i in 0..val.len() {
-                if !needed[i] {
-                    continue;
-                }
+            for &i in &order {
                 let d = |k: &Id| dot[k.0 as usize];
                 let v = |k: &Id| val[k.0 as usize];
                 dot[i] = match self.node(Id(i as u32)) {
