@@ -345,13 +345,8 @@ fn run(cli: Cli) -> u8 {
                 return USER_ERROR;
             };
             let target = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
-            {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return USER_ERROR;
-                }
+            let Some(staging) = stage(&target, force) else {
+                return USER_ERROR;
             };
             let dir = staging.dir().to_path_buf();
             let outcome = match icc::simulate::run(&model, sc, &file, &dir, quiet) {
@@ -405,8 +400,7 @@ fn run(cli: Cli) -> u8 {
                     s["control_energy"].as_f64().unwrap_or(f64::NAN)
                 );
             }
-            if let Err(e) = staging.commit() {
-                eprintln!("error: {e}");
+            if !commit(staging) {
                 return USER_ERROR;
             }
             say!(
@@ -456,13 +450,8 @@ fn run(cli: Cli) -> u8 {
             };
             let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
-            {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return USER_ERROR;
-                }
+            let Some(staging) = stage(&target, force) else {
+                return USER_ERROR;
             };
             let session = icc::hardware::Session {
                 url: backend.clone(),
@@ -494,8 +483,7 @@ fn run(cli: Cli) -> u8 {
                 l["jitter_us"]["max"],
                 l["link"]
             );
-            if let Err(e) = staging.commit() {
-                eprintln!("error: {e}");
+            if !commit(staging) {
                 return USER_ERROR;
             }
             if let Some(problem) = outcome.problem(&backend) {
@@ -546,13 +534,8 @@ fn run(cli: Cli) -> u8 {
             };
             let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
-            {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return USER_ERROR;
-                }
+            let Some(staging) = stage(&target, force) else {
+                return USER_ERROR;
             };
             let session = icc::hardware::Session {
                 url: format!("{protocol}://{listen}"),
@@ -564,8 +547,7 @@ fn run(cli: Cli) -> u8 {
             };
             match icc::hardware::serve_plant(&model, sc, &file, &session) {
                 Ok(stats) => {
-                    if let Err(e) = staging.commit() {
-                        eprintln!("error: {e}");
+                    if !commit(staging) {
                         return USER_ERROR;
                     }
                     say!("plant served: {stats}");
@@ -617,18 +599,12 @@ fn run(cli: Cli) -> u8 {
             };
             let target =
                 out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-sweep", sc.name)));
-            let staging = match icc::output::Staging::new(&target, force, icc::output::Extra::Drop)
-            {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return USER_ERROR;
-                }
+            let Some(staging) = stage(&target, force) else {
+                return USER_ERROR;
             };
             match icc::sweep::run(&model, sc, &file, &axes, shard, staging.dir(), jobs, quiet) {
                 Ok(r) => {
-                    if let Err(e) = staging.commit() {
-                        eprintln!("error: {e}");
+                    if !commit(staging) {
                         return USER_ERROR;
                     }
                     let csv = r.csv.file_name().map_or(PathBuf::new(), |n| target.join(n));
@@ -672,6 +648,21 @@ fn run(cli: Cli) -> u8 {
             0
         }
     }
+}
+
+/// Starts an output directory (see `icc::output`), or says why not.
+fn stage(target: &std::path::Path, force: bool) -> Option<icc::output::Staging> {
+    icc::output::Staging::new(target, force, icc::output::Extra::Drop)
+        .map_err(|e| eprintln!("error: {e}"))
+        .ok()
+}
+
+/// Puts a staged output in place, or says why not.
+fn commit(staging: icc::output::Staging) -> bool {
+    staging
+        .commit()
+        .map_err(|e| eprintln!("error: {e}"))
+        .is_ok()
 }
 
 /// The exit code for an error message from a later stage: 2 only for icc's own bugs.

@@ -1,15 +1,9 @@
 //! The `icc` binary as a user runs it: exit codes, JSON contract, and hostile input.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
-fn icc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_icc"))
-        .args(args)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("icc runs")
-}
+mod common;
+use common::{code, icc};
 
 fn temp_file(name: &str, bytes: &[u8]) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("icc-cli-{}", std::process::id()));
@@ -17,10 +11,6 @@ fn temp_file(name: &str, bytes: &[u8]) -> PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, bytes).expect("write temp file");
     path
-}
-
-fn code(out: &Output) -> i32 {
-    out.status.code().expect("exited normally")
 }
 
 #[test]

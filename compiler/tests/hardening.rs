@@ -4,23 +4,14 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-fn icc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_icc"))
-        .args(args)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("icc runs")
-}
+mod common;
+use common::{code, icc};
 
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("icc-hard-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("scratch dir");
     d
-}
-
-fn code(out: &Output) -> i32 {
-    out.status.code().expect("exited normally")
 }
 
 fn stderr(out: &Output) -> String {
@@ -71,69 +62,43 @@ fn a_closed_pipe_ends_quietly() {
 
 #[test]
 fn bad_addresses_and_durations_are_user_errors() {
-    for (args, says) in [
+    let run = [
+        "run",
+        "models/rotpen.icm",
+        "--controller",
+        "rt_smh_ekf",
+        "--backend",
+    ];
+    let serve = [
+        "serve-plant",
+        "models/rotpen.icm",
+        "--scenario",
+        "realtime_protocol",
+    ];
+    for (head, tail, says) in [
         (
-            vec![
-                "run",
-                "models/rotpen.icm",
-                "--controller",
-                "rt_smh_ekf",
-                "--backend",
-                "quarc://127.0.0.1:99999",
-            ],
+            &run[..],
+            &["quarc://127.0.0.1:99999"][..],
             "outside 1–65535",
         ),
+        (&run, &["udp://::1:5000"], "brackets"),
         (
-            vec![
-                "run",
-                "models/rotpen.icm",
-                "--controller",
-                "rt_smh_ekf",
-                "--backend",
-                "udp://::1:5000",
-            ],
-            "brackets",
-        ),
-        (
-            vec![
-                "run",
-                "models/rotpen.icm",
-                "--controller",
-                "rt_smh_ekf",
-                "--backend",
-                "udp://127.0.0.1:5000",
-                "--duration",
-                "1e300s",
-            ],
+            &run,
+            &["udp://127.0.0.1:5000", "--duration", "1e300s"],
             "limit",
         ),
         (
-            vec![
-                "serve-plant",
-                "models/rotpen.icm",
-                "--scenario",
-                "realtime_protocol",
-                "--listen",
-                "127.0.0.1:5000",
-                "--wait",
-                "1e300s",
-            ],
-            "limit",
-        ),
-        (
-            vec![
-                "run",
-                "models/rotpen.icm",
-                "--controller",
-                "rt_smh_ekf",
-                "--backend",
-                "udp://127.0.0.1:5000",
-                "--watchdog",
-                "1e400s",
-            ],
+            &run,
+            &["udp://127.0.0.1:5000", "--watchdog", "1e400s"],
             "finite",
         ),
+        (
+            &serve,
+            &["--listen", "127.0.0.1:5000", "--wait", "1e300s"],
+            "limit",
+        ),
     ] {
+        let args: Vec<&str> = head.iter().chain(tail).copied().collect();
         let out = icc(&args);
         assert_eq!(code(&out), 1, "{args:?}: {}", stderr(&out));
         assert!(stderr(&out).contains(says), "{args:?}: {}", stderr(&out));

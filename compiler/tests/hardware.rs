@@ -362,7 +362,7 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
         let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
         let to = format!("127.0.0.1:{port}");
         let mut buf = [0u8; MAX_FRAME];
-        let mut send = |f: Frame, buf: &mut [u8; MAX_FRAME]| {
+        let send = |f: Frame, buf: &mut [u8; MAX_FRAME]| {
             let n = f.encode(buf).expect("encode");
             let _ = socket.send_to(&buf[..n], &to);
         };
@@ -397,7 +397,7 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
             );
             well_formed += 4;
             // Garbage, and every 100th round a burst of it.
-            let burst = if k % 100 == 0 { 200 } else { 1 };
+            let burst = if k.is_multiple_of(100) { 200 } else { 1 };
             for j in 0..burst {
                 let junk: Vec<u8> = (0..(7 + (k + j) % 60))
                     .map(|b| (b * 31 + k) as u8)
