@@ -303,6 +303,10 @@ fn run(cli: Cli) -> u8 {
                 );
                 return USER_ERROR;
             };
+            let failed = icc::design::sanity::check_designs(&model);
+            if !failed.is_empty() {
+                return report(&map, icc::CheckError::Invalid(failed));
+            }
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
             if !force && !icc::output::owned(&dir) {
@@ -641,8 +645,8 @@ fn run(cli: Cli) -> u8 {
                 Ok(d) if json => say!("{}", d.json(ctrl)),
                 Ok(d) => say_raw!("{}", d.text(ctrl)),
                 Err(e) => {
-                    eprintln!("error: controller `{controller}`: {e}");
-                    return USER_ERROR;
+                    let d = icc::design::sanity::design_failed(ctrl, e);
+                    return report(&map, icc::CheckError::Invalid(vec![d]));
                 }
             }
             0

@@ -220,3 +220,32 @@ fn simulations_stop_on_non_finite_numbers_and_keep_stiff_plants_stable() {
     assert_eq!(std::fs::read(out_dir.join("summary.json")).unwrap(), before);
     assert!(out_dir.join("trace.csv").exists());
 }
+
+/// A controller whose design fails (its unstable mode at +2 is not reachable from the input) is
+/// a diagnostic at the controller for `design` and `build`, with exit 1, and nothing is built.
+#[test]
+fn a_design_that_cannot_succeed_is_refused_before_anything_is_built() {
+    let dir = scratch("design");
+    let m = dir.join("unstabilisable.icm");
+    std::fs::write(
+        &m,
+        "plant p { state x, y; input u; output x, y; A = [1, 0; 0, 2]; B = [1; 0]; C = [1, 0; 0, 1] }\n\
+         controller c for p { sample 1 ms; lqr Q = 1 * I, R = 1; continuous }\n",
+    )
+    .unwrap();
+    let out = dir.join("crate");
+    for args in [
+        vec!["design", s(&m), "--controller", "c"],
+        vec!["build", s(&m), "-o", s(&out)],
+    ] {
+        let res = icc(&args);
+        assert_eq!(code(&res), 1, "{args:?}: {}", stderr(&res));
+        assert!(
+            stderr(&res).contains("unstabilisable.icm:2:12"),
+            "{}",
+            stderr(&res)
+        );
+        assert!(stderr(&res).contains("stabilis"), "{}", stderr(&res));
+    }
+    assert!(!out.exists());
+}

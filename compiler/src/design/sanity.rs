@@ -60,6 +60,32 @@ pub fn check_model(model: &Model) -> Vec<Diagnostic> {
     diags
 }
 
+/// Designs every controller offline, as its generated `new()` will at start-up: a design that
+/// fails (no stabilising solution, a singular matrix, an unconverged Kalman recursion) is a
+/// diagnostic at the controller, so no crate is built whose controller cannot start.
+pub fn check_designs(model: &Model) -> Vec<Diagnostic> {
+    model
+        .controllers
+        .iter()
+        .filter_map(|c| {
+            crate::design::offline(model, c)
+                .err()
+                .map(|why| design_failed(c, why))
+        })
+        .collect()
+}
+
+/// The diagnostic for a controller whose offline design failed with `why`.
+pub fn design_failed(c: &ir::Controller, why: String) -> Diagnostic {
+    Diagnostic::error(
+        c.span,
+        format!("controller `{}` cannot be designed", c.name),
+        "this controller",
+    )
+    .with_note(why)
+    .with_note("check the weights, the sample period and whether every unstable mode is reachable from the inputs and visible in the outputs")
+}
+
 /// The diagnostic for a plant whose `what` needs more than the symbolic budget.
 pub fn budget_exceeded(plant: &ir::Plant, what: &str) -> Diagnostic {
     Diagnostic::error(
