@@ -31,7 +31,7 @@ macro_rules! say_raw {
 #[command(
     name = "icc",
     version,
-    after_help = "Example:\n  icc check models/rotpen.icm\n  icc check models/rotpen.icm --json"
+    after_help = "Exit codes: 0 success, 1 the model, the arguments or the environment (diagnostics say which), 2 a bug in icc.\nThe full contract: docs/cli.md.\n\nExample:\n  icc check models/rotpen.icm\n  icc check models/rotpen.icm --json"
 )]
 struct Cli {
     #[command(subcommand)]
