@@ -367,13 +367,14 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
 /// Statements that design controller `c` into `ctrl` (exiting with a message if the design
 /// fails) and apply the sweep settings.
 fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
-    let module = format_ident!("{}", c.name);
+    let module = crate::codegen::names::ident(&c.name);
+    let cname = c.name.as_str();
     let adapt_from = number(sc.adapt_from);
     quote! {
         let mut ctrl = match g::#module::new() {
             Ok(c) => c,
             Err(e) => {
-                eprintln!("controller {}: the design failed: {e}", stringify!(#module));
+                eprintln!("controller {}: the design failed: {e}", #cname);
                 std::process::exit(1);
             }
         };
@@ -385,7 +386,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
             match ctrl.retune(q, dmin, (pole, horizon)) {
                 Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
                 Err(e) => {
-                    eprintln!("controller {}: the sweep settings failed: {e}", stringify!(#module));
+                    eprintln!("controller {}: the sweep settings failed: {e}", #cname);
                     std::process::exit(1);
                 }
             }
@@ -449,7 +450,8 @@ fn trace_row(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> T
 fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
     let c = &model.controllers[ci];
     let p = &model.plants[c.plant];
-    let module = format_ident!("{}", c.name);
+    let module = crate::codegen::names::ident(&c.name);
+    let cname = c.name.as_str();
     let fname = format_ident!("run_{}", c.name);
     let header = csv_header(model, sc, c, true);
     let refs = sc.references.iter().map(signal);
@@ -480,7 +482,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
             while let Some(t) = rig.tick() {
                 if progress && (t / #duration * 20.0) as usize > shown {
                     shown = (t / #duration * 20.0) as usize;
-                    eprint!("\r  {:<16} [{:<20}] {:3.0} %", stringify!(#module), "#".repeat(shown), 100.0 * t / #duration);
+                    eprint!("\r  {:<16} [{:<20}] {:3.0} %", #cname, "#".repeat(shown), 100.0 * t / #duration);
                     if shown >= 19 {
                         eprintln!();
                     }
@@ -504,7 +506,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                     w.flush()?;
                     return Err(std::io::Error::other(format!(
                         "controller `{}`: the simulated plant went non-finite at t = {t:.6} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
-                        stringify!(#module), g::STATE_NAMES[i], rig.x[i], rig.substeps
+                        #cname, g::STATE_NAMES[i], rig.x[i], rig.substeps
                     )));
                 }
             }
@@ -517,7 +519,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
 /// measurement stands in for the true output, which a rig does not send) and `loop.json`.
 fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
     let c = &model.controllers[ci];
-    let module = format_ident!("{}", c.name);
+    let module = crate::codegen::names::ident(&c.name);
     let fname = format_ident!("link_{}", c.name);
     let header = csv_header(model, sc, c, false);
     let refs = sc.references.iter().map(signal);
@@ -594,7 +596,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
 fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
     let c = &model.controllers[sc.controllers[0]];
     let p = &model.plants[c.plant];
-    let module = format_ident!("{}", c.name);
+    let module = crate::codegen::names::ident(&c.name);
     let PlantParts {
         setup,
         apply,

@@ -115,8 +115,15 @@ pub fn random_model<C: Choices>(c: &mut C) -> String {
         }
     }
     text.push_str("plant p {\n");
-    for p in &params {
-        text.push_str(&format!("    param {p} = {}\n", pick(c, VALUES)));
+    // The first parameter may be estimated (then its name reaches the estimator's code).
+    let estimated = !params.is_empty() && c.below(2) == 0;
+    for (k, p) in params.iter().enumerate() {
+        let mark = if k == 0 && estimated {
+            " estimate in (0, 10)"
+        } else {
+            ""
+        };
+        text.push_str(&format!("    param {p} = {}{mark}\n", pick(c, VALUES)));
     }
     if c.below(4) == 0 && !params.is_empty() {
         let set = pick(c, &["fast", "nominal", "heavy", "Heavy", "self"]);
@@ -195,14 +202,21 @@ pub fn random_model<C: Choices>(c: &mut C) -> String {
             )),
             _ => body.push_str("    hold system_matched\n    trigger clock min_interval 50 ms\n"),
         }
-        if c.below(2) == 0 {
-            let n_out = outputs.len();
-            body.push_str(&format!(
-                "    estimator kalman {{ Q = {} * I, R = {} * I }}\n",
+        let lagrangian = outputs[0] == "q";
+        match c.below(3) {
+            0 => body.push_str(&format!(
+                "    estimator kalman {{\n        Q = {} * I\n        R = {} * I\n    }}\n",
                 pick(c, &["1e-3", "1", "0"]),
                 pick(c, &["1e-4", "1"])
-            ));
-            let _ = n_out;
+            )),
+            1 if lagrangian && estimated => body.push_str(&format!(
+                "    redesign {}\n    estimator {} {{\n        estimate {} as {}\n        P0 = 0.1 * I\n        Q = 1e-6 * I\n        R = 1e-3 * I\n    }}\n",
+                pick(c, &["at_events", "every_sample", "never"]),
+                pick(c, &["ekf", "ukf"]),
+                params[0],
+                pick(c, &["value", "factor"])
+            )),
+            _ => {}
         }
         text.push_str(&format!("controller {name} for p {{\n{body}}}\n"));
         controllers.push(name);
@@ -229,7 +243,7 @@ pub enum Reached {
     Generated,
 }
 
-/// Runs a model through every stage. Every stage may refuse the model; none may panic or
+/// Runs a model through every stage (and generates each scenario's simulation runner). Every stage may refuse the model; none may panic or
 /// produce code that does not parse.
 pub fn pipeline(text: &str) -> Result<Reached, String> {
     let path = std::path::Path::new("gen.icm");
@@ -250,6 +264,13 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
     }
     for c in &model.controllers {
         let _ = icc::design::offline(&model, c);
+    }
+    for sc in &model.scenarios {
+        if let Err(e) = icc::simulate::runner_source(&model, sc, "icc-gen-p") {
+            if e.starts_with("internal error") {
+                return Err(e);
+            }
+        }
     }
     match icc::codegen::generate(&model, path, "ic-runtime") {
         Ok(_) => Ok(Reached::Generated),

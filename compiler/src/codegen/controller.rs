@@ -4,7 +4,7 @@
 //! firmware entry `step(t, y, w) -> u`.
 
 use proc_macro2::TokenStream;
-use quote::{format_ident, quote};
+use quote::quote;
 
 use super::emit_expr::number;
 use super::items::matrix_const;
@@ -269,7 +269,7 @@ fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStre
     };
     let n = plant.states.len();
     let sets = e.estimated.iter().enumerate().map(|(k, &pi)| {
-        let field = format_ident!("{}", plant.params[pi].name);
+        let field = super::names::ident(&plant.params[pi].name);
         let idx = n + k;
         match e.reading {
             ParamReading::Value => quote!(p.#field = x[#idx];),
