@@ -51,11 +51,8 @@ pub fn linear_report(plant: &ir::Plant) -> LinearReport {
         ab = &a * ab;
         ca *= &a;
     }
-    let eigenvalues = a
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| (z.re, z.im))
-        .collect();
+    // Empty when they cannot be computed (the report says so).
+    let eigenvalues = crate::design::linalg::eigenvalues(&a).unwrap_or_default();
     let symbolic = symbolic_entries(plant, &dynamics, &lin);
     LinearReport {
         plant: plant.name.clone(),

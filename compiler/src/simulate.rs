@@ -200,13 +200,9 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
         let lin = crate::design::linearize(p, &mut dynamics, &sc.params);
         let n = p.states.len();
         let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
-        if a.iter().all(|v| v.is_finite()) && n > 0 {
-            a.complex_eigenvalues()
-                .iter()
-                .fold(0.0f64, |r, z| r.max(z.norm()))
-        } else {
-            0.0
-        }
+        crate::design::linalg::eigenvalues(&a).map_or(0.0, |ev| {
+            ev.iter().fold(0.0f64, |r, &(re, im)| r.max(re.hypot(im)))
+        })
     };
     let rho = number(2.0 * rho);
     let max_substeps = MAX_SUBSTEPS;

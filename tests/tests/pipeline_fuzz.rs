@@ -24,3 +24,21 @@ fn random_models_never_break_the_pipeline() {
     println!("{reached:?}");
     assert!(generated >= 300, "{reached:?}");
 }
+
+/// Models cargo-fuzz found (fuzz/fuzz_targets/pipeline.rs), kept as regressions: each hung or
+/// panicked before its fix.
+#[test]
+fn fuzz_findings_stay_fixed() {
+    let findings = [
+        // The zero 3×3 state-space plant: nalgebra's uncapped Schur iteration
+        // (complex_eigenvalues) never ended on the zero matrix in `icc linearize`.
+        "plant p {\n    param l = 0\n    state x0, x1, x2\n    input u\n    output x0, x1, x2\n    \
+         A = [0, 0, 0; 0, 0, 0; 0, 0, 0]\n    B = [0; 0; 0]\n    C = [0, 0, 0; 0, 0, 0; 0, 0, 0]\n}\n",
+    ];
+    for text in findings {
+        let start = std::time::Instant::now();
+        assert!(pipeline(text).is_ok(), "{text}");
+        // A hang guard, not a speed goal: the unfixed case never ends.
+        assert!(start.elapsed().as_secs() < 30, "{text}");
+    }
+}

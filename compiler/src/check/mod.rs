@@ -392,12 +392,12 @@ impl Checker {
             }
         }
         let dm = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
-        let min = dm
-            .symmetric_eigenvalues()
-            .iter()
-            .fold(f64::INFINITY, |a, &x| a.min(x));
+        // NaN when the eigenvalues cannot be computed, which fails both tests below.
+        let min = crate::design::linalg::symmetric_eigen(&dm).map_or(f64::NAN, |e| {
+            e.eigenvalues.iter().fold(f64::INFINITY, |a, &x| a.min(x))
+        });
         let tol = 1e-12 * norm;
-        let bad = if strict { min <= tol } else { min < -tol };
+        let bad = min.is_nan() || if strict { min <= tol } else { min < -tol };
         if bad {
             let need = if strict {
                 "positive definite"

@@ -76,10 +76,8 @@ pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Eq
         };
     }
     let rhs = nalgebra::DVector::from_iterator(k, r0.iter().map(|v| -v));
-    let u = bmat
-        .svd(true, true)
-        .solve(&rhs, 1e-12)
-        .map_or(vec![0.0; m], |v| v.iter().copied().collect());
+    let u = super::linalg::svd_solve(&bmat, &rhs, 1e-12)
+        .map_or(vec![f64::NAN; m], |v| v.iter().copied().collect());
     Equilibrium { x, u }
 }
 
@@ -205,10 +203,9 @@ fn numeric_output(
 /// Numerical rank by SVD with a tolerance relative to the largest singular value.
 /// A matrix with a non-finite entry has rank 0 (its SVD need not terminate).
 pub fn rank(m: &nalgebra::DMatrix<f64>) -> usize {
-    if m.is_empty() || m.iter().any(|v| !v.is_finite()) {
+    let Some(sv) = super::linalg::singular_values(m) else {
         return 0;
-    }
-    let sv = m.singular_values();
+    };
     let max = sv.iter().fold(0.0f64, |a, &x| a.max(x));
     let tol = max * 1e-10 * (m.nrows().max(m.ncols()) as f64);
     sv.iter().filter(|&&s| s > tol).count()

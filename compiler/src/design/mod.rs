@@ -2,6 +2,7 @@
 //! symbolic, and the augmented models for joint state–parameter estimation.
 
 mod augment;
+pub mod linalg;
 mod linearize;
 
 pub use augment::{augment, Augmented};

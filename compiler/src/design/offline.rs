@@ -132,11 +132,8 @@ pub fn offline(model: &ir::Model, controller: &ir::Controller) -> Result<Offline
                 .map(|k| lin.b[i][k] * d.lqr.k.at(k, j))
                 .sum::<f64>()
     });
-    let poles = closed
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| (z.re, z.im))
-        .collect();
+    let poles = super::linalg::eigenvalues(&closed)
+        .ok_or("the closed-loop poles could not be computed (the loop matrix is not finite, or its eigenvalue iteration did not converge)")?;
     Ok(Offline {
         states: plant.states.clone(),
         a: lin.a.clone(),

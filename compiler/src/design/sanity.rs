@@ -131,8 +131,12 @@ pub fn check_point(
                 j + 1
             ));
         }
-        let sym = (&m + m.transpose()) * 0.5;
-        let eig = sym.symmetric_eigen();
+        let Some(eig) = crate::design::linalg::symmetric_eigen(&m) else {
+            return Err(
+                "the eigenvalues of the mass matrix M(q) at the equilibrium could not be computed"
+                    .into(),
+            );
+        };
         let scale = eig.eigenvalues.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
         let (at, min) =
             eig.eigenvalues
