@@ -65,8 +65,10 @@ const FLATTEN_LIMIT: usize = 6;
 pub struct Graph {
     nodes: Vec<Node>,
     index: FastMap<Node, Id>,
-    /// Set once a construction would pass [`MAX_NODES`]; from then on new nodes are NaN.
+    /// Set once a construction would pass the budget; from then on new nodes are NaN.
     exhausted: bool,
+    /// The budget, if not [`MAX_NODES`] (tests).
+    limit: Option<usize>,
 }
 
 /// The derivation budget: a graph holds at most this many distinct nodes (about 0.5 GB). Past
@@ -114,6 +116,14 @@ impl Graph {
         Graph::default()
     }
 
+    /// An empty graph with a smaller budget than [`MAX_NODES`].
+    pub fn with_limit(limit: usize) -> Graph {
+        Graph {
+            limit: Some(limit.min(MAX_NODES)),
+            ..Graph::default()
+        }
+    }
+
     /// The node behind an id.
     pub fn node(&self, id: Id) -> &Node {
         &self.nodes[id.0 as usize]
@@ -138,7 +148,7 @@ impl Graph {
         if let Some(&id) = self.index.get(&node) {
             return id;
         }
-        if self.nodes.len() >= MAX_NODES && !matches!(node, Node::Num(_)) {
+        if self.nodes.len() >= self.limit.unwrap_or(MAX_NODES) && !matches!(node, Node::Num(_)) {
             self.exhausted = true;
             return self.intern(Node::Num(f64::NAN.to_bits()));
         }

@@ -220,3 +220,35 @@ fn substitution_rebuilds_canonically() {
     let r = f.graph.subst(e, &map);
     assert!(f.graph.is_num(r, 0.0), "{}", f.show(r));
 }
+
+/// Past its budget a graph stops growing: new nodes are NaN and the graph says it is exhausted.
+#[test]
+fn the_node_budget_ends_growth() {
+    let mut g = Graph::with_limit(50);
+    let q = g.var(Var::Coord(0));
+    let mut sum = g.num(0.0);
+    for k in 1..200 {
+        let c = g.num(k as f64);
+        let term = g.mul(&[c, q]);
+        let sin = g.call(Func::Sin, term);
+        sum = g.add(&[sum, sin]);
+    }
+    assert!(g.exhausted());
+    assert!(
+        g.len() <= 50 + 200,
+        "only numbers may pass the budget: {}",
+        g.len()
+    );
+    let v = g.eval(
+        sum,
+        &Values {
+            coords: vec![0.3],
+            ..Values::default()
+        },
+    );
+    assert!(v.is_nan());
+    let mut fresh = Graph::new();
+    let q = fresh.var(Var::Coord(0));
+    let _ = fresh.call(Func::Sin, q);
+    assert!(!fresh.exhausted());
+}
