@@ -249,3 +249,76 @@ fn a_design_that_cannot_succeed_is_refused_before_anything_is_built() {
     }
     assert!(!out.exists());
 }
+
+/// A Kalman filter on a plant whose unstable mode (+2) the output cannot see has no
+/// steady-state gain: an error naming detectability, not a gain after 20,000 iterations.
+#[test]
+fn an_undetectable_kalman_filter_is_an_error() {
+    let dir = scratch("kalman");
+    let m = dir.join("undetectable.icm");
+    std::fs::write(
+        &m,
+        "plant p { state x, y; input u; output x; A = [1, 0; 0, 2]; B = [1; 1]; C = [1, 0] }\n\
+         controller c for p {\n    sample 10 ms\n    lqr Q = 1 * I, R = 1\n    continuous\n    \
+         estimator kalman {\n        Q = 1e-3 * I\n        R = 1e-4 * I\n    }\n}\n",
+    )
+    .unwrap();
+    let out = icc(&["design", s(&m), "--controller", "c"]);
+    assert_eq!(code(&out), 1, "{}", stderr(&out));
+    assert!(stderr(&out).contains("detectable"), "{}", stderr(&out));
+}
+
+/// A byte-order mark (some Windows editors write one) is not part of the text.
+#[test]
+fn a_byte_order_mark_is_skipped() {
+    let dir = scratch("bom");
+    let m = dir.join("bom.icm");
+    let mut bytes = b"\xEF\xBB\xBF".to_vec();
+    bytes.extend_from_slice(
+        b"plant p { param m = 1 kg; coord q; input u; kinetic = 1/2*m*q'^2; force q = u; output q }\n",
+    );
+    std::fs::write(&m, bytes).unwrap();
+    let out = icc(&["check", s(&m)]);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+}
+
+/// `icc run` with nobody at the address (IPv4 or IPv6) fails with exit 1 and says so, and
+/// keeps what it wrote.
+#[test]
+fn a_run_without_a_rig_is_not_a_success() {
+    let dir = scratch("norig");
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("a port")
+        .port();
+    for host in ["127.0.0.1", "[::1]"] {
+        if host.starts_with('[') && std::net::UdpSocket::bind("[::1]:0").is_err() {
+            continue; // no IPv6 loopback on this machine
+        }
+        let out_dir = dir.join(if host.starts_with('[') { "v6" } else { "v4" });
+        let url = format!("udp://{host}:{port}");
+        let out = icc(&[
+            "run",
+            "models/rotpen.icm",
+            "--controller",
+            "rt_smh_ekf",
+            "--backend",
+            &url,
+            "--duration",
+            "300ms",
+            "-o",
+            s(&out_dir),
+            "--quiet",
+        ]);
+        assert_eq!(code(&out), 1, "{url}: {}", stderr(&out));
+        assert!(
+            stderr(&out).contains("no measurement arrived"),
+            "{url}: {}",
+            stderr(&out)
+        );
+        assert!(
+            out_dir.join("loop.json").exists(),
+            "{url}: the output is kept"
+        );
+    }
+}
