@@ -173,12 +173,31 @@ pub fn write_crate(generated: &Generated, dir: &Path, force: bool) -> Result<(),
 
 /// The relative path from `from` (a directory) to `to`, both made absolute first.
 pub fn relative_path(from: &Path, to: &Path) -> String {
+    // The canonical form of the longest existing ancestor, then the rest as written: the
+    // output directory need not exist yet (it is staged and renamed into place).
     let abs = |p: &Path| {
-        std::fs::canonicalize(p).unwrap_or_else(|_| {
-            std::env::current_dir()
-                .map(|c| c.join(p))
-                .unwrap_or_else(|_| p.to_path_buf())
-        })
+        let p = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            std::env::current_dir().map_or_else(|_| p.to_path_buf(), |c| c.join(p))
+        };
+        let mut rest = Vec::new();
+        let mut base = p.as_path();
+        loop {
+            if let Ok(c) = std::fs::canonicalize(base) {
+                return rest
+                    .iter()
+                    .rev()
+                    .fold(c, |acc: PathBuf, part| acc.join(part));
+            }
+            match (base.parent(), base.file_name()) {
+                (Some(parent), Some(name)) => {
+                    rest.push(name.to_os_string());
+                    base = parent;
+                }
+                _ => return p.clone(),
+            }
+        }
     };
     let (from, to) = (abs(from), abs(to));
     let (fc, tc): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
@@ -193,5 +212,31 @@ pub fn relative_path(from: &Path, to: &Path) -> String {
         ".".into()
     } else {
         parts.join("/")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The path from a directory that does not exist yet (an output about to be staged) is
+    /// computed from its existing ancestor, `..` included, and leads to the target.
+    #[test]
+    fn relative_paths_from_directories_not_yet_written() {
+        let root = std::env::temp_dir().join(format!("icc-rel-{}", std::process::id()));
+        let target = root.join("runtime");
+        std::fs::create_dir_all(&target).unwrap();
+        std::fs::create_dir_all(root.join("here")).unwrap();
+        let from = root.join("here/../out/deep/crate");
+        let rel = relative_path(&from, &target);
+        assert_eq!(rel, "../../../runtime");
+        std::fs::create_dir_all(root.join("out/deep/crate")).unwrap();
+        assert!(
+            root.join("out/deep/crate")
+                .join(&rel)
+                .canonicalize()
+                .unwrap()
+                == target.canonicalize().unwrap()
+        );
     }
 }
