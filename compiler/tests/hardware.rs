@@ -63,6 +63,17 @@ fn strings(v: &[&str]) -> Vec<String> {
 
 /// Starts `icc serve-plant` and waits until its plant is ready (built and listening).
 fn serve(protocol: &str, port: u16, seconds: u32, out: &Path, faults: &[&str]) -> Proc {
+    serve_with_log(protocol, port, seconds, out, faults).0
+}
+
+/// [`serve`], with the server's later stderr lines.
+fn serve_with_log(
+    protocol: &str,
+    port: u16,
+    seconds: u32,
+    out: &Path,
+    faults: &[&str],
+) -> (Proc, mpsc::Receiver<String>) {
     let mut args = strings(&[
         "serve-plant",
         "models/rotpen.icm",
@@ -98,7 +109,7 @@ fn serve(protocol: &str, port: u16, seconds: u32, out: &Path, faults: &[&str]) -
     loop {
         let left = end.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left) {
-            Ok(line) if line.contains("plant ready") => return proc,
+            Ok(line) if line.contains("plant ready") => return (proc, rx),
             Ok(_) => {}
             Err(e) => panic!("the plant server did not come up: {e}"),
         }
@@ -353,11 +364,20 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
     let dir = scratch("soak");
     let port = free_port();
     let (plant_dir, run_dir) = (dir.join("plant"), dir.join("run"));
-    let mut server = serve("udp", port, 13, &plant_dir, &[]);
+    let (mut server, log) = serve_with_log("udp", port, 13, &plant_dir, &[]);
     let mut client = run("udp", port, 12, &run_dir, &[]);
     // The attack starts once the controller holds the pendulum (its session is the one the
-    // server follows; an earlier run's frames can never displace it).
-    std::thread::sleep(Duration::from_millis(1500));
+    // server follows; an earlier run's frames can never displace it). Before that, the first
+    // sender is whoever comes first: the protocol has no authentication (docs/protocol.md).
+    let end = Instant::now() + Duration::from_secs(300);
+    loop {
+        match log.recv_timeout(end.saturating_duration_since(Instant::now())) {
+            Ok(line) if line.contains("controller connected") => break,
+            Ok(_) => {}
+            Err(e) => panic!("no controller reached the server: {e}"),
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
     let hostile = std::thread::spawn(move || {
         let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
         let to = format!("127.0.0.1:{port}");
