@@ -229,8 +229,6 @@ pub struct RunOutcome {
     pub summary: serde_json::Value,
     /// Plots written.
     pub plots: Vec<PathBuf>,
-    /// The fraction of samples at which fresh data had arrived.
-    pub data_fraction: f64,
 }
 
 /// `icc run` fails (exit 1, its output kept) when fewer samples than this had fresh data.
@@ -241,14 +239,19 @@ impl RunOutcome {
     pub fn problem(&self, url: &str) -> Option<String> {
         let l = &self.summary["loop"];
         let samples = l["samples"].as_u64().unwrap_or(0);
-        let without = l["no_data"].as_u64().unwrap_or(samples);
+        let without = l["no_data"].as_u64().unwrap_or(samples).min(samples);
         let fresh = l["link"]["fresh"].as_u64().unwrap_or(0);
-        if samples == 0 || fresh == 0 || without >= samples {
+        let fraction = if samples > 0 {
+            1.0 - without as f64 / samples as f64
+        } else {
+            0.0
+        };
+        if fresh == 0 || fraction == 0.0 {
             Some(format!("no measurement arrived from {url}: is the rig (or `icc serve-plant`) running, and sending to this host?"))
-        } else if self.data_fraction < MIN_DATA_FRACTION {
+        } else if fraction < MIN_DATA_FRACTION {
             Some(format!(
                 "only {:.0} % of the samples had fresh data from {url} ({} of {samples}); the run is kept but does not count as a success",
-                100.0 * self.data_fraction,
+                100.0 * fraction,
                 samples - without
             ))
         } else {
@@ -282,17 +285,10 @@ pub fn run_controller(
     std::fs::write(out.join("summary.json"), format!("{summary:#}\n"))
         .map_err(|e| format!("cannot write summary.json: {e}"))?;
     let plots = crate::simulate::plot(model, sc, &[(ci, trace)], out)?;
-    let samples = summary["loop"]["samples"].as_f64().unwrap_or(0.0);
-    let without = summary["loop"]["no_data"].as_f64().unwrap_or(samples);
     Ok(RunOutcome {
         trace: trace_path,
         summary,
         plots,
-        data_fraction: if samples > 0.0 {
-            1.0 - without / samples
-        } else {
-            0.0
-        },
     })
 }
 

@@ -309,10 +309,6 @@ fn run(cli: Cli) -> u8 {
             }
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
-            if !force && !icc::output::owned(&dir) {
-                eprintln!("error: {} exists and was not written by icc; choose another directory or pass --force to replace it", dir.display());
-                return USER_ERROR;
-            }
             let runtime = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
             let rel = icc::codegen::relative_path(&dir, &runtime);
             let generated = match icc::codegen::generate(&model, &file, &rel) {

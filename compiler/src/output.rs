@@ -113,11 +113,6 @@ impl Staging {
         &self.tmp
     }
 
-    /// The directory this becomes.
-    pub fn target(&self) -> &Path {
-        &self.target
-    }
-
     /// Puts the output in place: the old directory (if any) is moved aside, the new one renamed
     /// in, and the old one removed. On a failed rename the old directory is put back.
     pub fn commit(mut self) -> Result<(), String> {

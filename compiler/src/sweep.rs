@@ -216,15 +216,6 @@ impl<'a> Grid<'a> {
     }
 }
 
-/// Every point of the grid (the last axis varies fastest), numbered. Materialises the grid: for
-/// tests and small grids; [`run`] goes through [`Grid::point`].
-pub fn grid(axes: &[Axis]) -> Vec<(usize, Vec<f64>)> {
-    match Grid::new(axes) {
-        Ok(g) => (0..g.len).map(|k| (k, g.point(k))).collect(),
-        Err(_) => Vec::new(),
-    }
-}
-
 /// Whether setting `name` changes anything in controller `c`.
 fn applies(name: &str, c: &crate::ir::Controller) -> bool {
     use crate::ir::{EstimatorKind, Hold, Law, TriggerKind};
@@ -660,7 +651,8 @@ mod tests {
             parse_axis("q=1,2,3").unwrap(),
             parse_axis("seed=1..4:4").unwrap(),
         ];
-        let all = grid(&axes);
+        let g = Grid::new(&axes).unwrap();
+        let all: Vec<(usize, Vec<f64>)> = (0..g.len).map(|k| (k, g.point(k))).collect();
         assert_eq!(all.len(), 12);
         assert_eq!(all[1].1, [1.0, 2.0]);
         let mut seen = [0; 12];

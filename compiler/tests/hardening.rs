@@ -14,6 +14,13 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// A model file `name` with `text` in a fresh scratch directory of its own.
+fn model_file(name: &str, text: &str) -> PathBuf {
+    let m = scratch(name.trim_end_matches(".icm")).join(name);
+    std::fs::write(&m, text).expect("model file");
+    m
+}
+
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
@@ -107,15 +114,12 @@ fn bad_addresses_and_durations_are_user_errors() {
 
 #[test]
 fn a_scenario_too_long_for_its_traces_is_refused_at_check() {
-    let dir = scratch("long");
-    let m = dir.join("long.icm");
-    std::fs::write(
-        &m,
+    let m = model_file(
+        "long.icm",
         "plant p { state x; input u; output x; A = [-1]; B = [1]; C = [1] }\n\
          controller c for p { sample 1 ms; lqr Q = 1, R = 1; continuous }\n\
          scenario forever for c { duration 1e9 s }\n",
-    )
-    .unwrap();
+    );
     let out = icc(&["check", s(&m)]);
     assert_eq!(code(&out), 1);
     assert!(stderr(&out).contains("long.icm:3:"), "{}", stderr(&out));
@@ -225,15 +229,11 @@ fn simulations_stop_on_non_finite_numbers_and_keep_stiff_plants_stable() {
 /// a diagnostic at the controller for `design` and `build`, with exit 1, and nothing is built.
 #[test]
 fn a_design_that_cannot_succeed_is_refused_before_anything_is_built() {
-    let dir = scratch("design");
-    let m = dir.join("unstabilisable.icm");
-    std::fs::write(
-        &m,
+    let m = model_file("unstabilisable.icm",
         "plant p { state x, y; input u; output x, y; A = [1, 0; 0, 2]; B = [1; 0]; C = [1, 0; 0, 1] }\n\
          controller c for p { sample 1 ms; lqr Q = 1 * I, R = 1; continuous }\n",
-    )
-    .unwrap();
-    let out = dir.join("crate");
+    );
+    let out = m.with_file_name("crate");
     for args in [
         vec!["design", s(&m), "--controller", "c"],
         vec!["build", s(&m), "-o", s(&out)],
@@ -254,15 +254,12 @@ fn a_design_that_cannot_succeed_is_refused_before_anything_is_built() {
 /// steady-state gain: an error naming detectability, not a gain after 20,000 iterations.
 #[test]
 fn an_undetectable_kalman_filter_is_an_error() {
-    let dir = scratch("kalman");
-    let m = dir.join("undetectable.icm");
-    std::fs::write(
-        &m,
+    let m = model_file(
+        "undetectable.icm",
         "plant p { state x, y; input u; output x; A = [1, 0; 0, 2]; B = [1; 1]; C = [1, 0] }\n\
          controller c for p {\n    sample 10 ms\n    lqr Q = 1 * I, R = 1\n    continuous\n    \
          estimator kalman {\n        Q = 1e-3 * I\n        R = 1e-4 * I\n    }\n}\n",
-    )
-    .unwrap();
+    );
     let out = icc(&["design", s(&m), "--controller", "c"]);
     assert_eq!(code(&out), 1, "{}", stderr(&out));
     assert!(stderr(&out).contains("detectable"), "{}", stderr(&out));

@@ -546,11 +546,12 @@ impl QuarcServer {
     /// until that connection is lost: a second client is refused (closed at once, counted in
     /// `refused`), so nobody can evict a running controller.
     fn accept(&mut self) {
-        if self.end.stream.socket.is_some() {
-            // Notice a client that has gone (its data stays queued for `take`).
-            self.end.stream.fill();
-        }
         while let Ok((s, _)) = self.listener.accept() {
+            if self.end.stream.socket.is_some() {
+                // Only with a newcomer waiting: notice a client that has gone (its data stays
+                // queued for `take`), so that the per-sample path reads the socket once.
+                self.end.stream.fill();
+            }
             if self.end.stream.socket.is_some() {
                 self.end.stats.refused += 1;
                 drop(s);

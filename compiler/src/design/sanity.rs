@@ -112,8 +112,11 @@ pub fn check_point(
             plant.params[i].name
         ));
     }
+    // The linearisation holds the equilibrium; M(q) is checked there first, since a singular
+    // M makes A non-finite and the mass matrix is the clearer message.
+    let lin = linearize(plant, dynamics, params);
     if let Some(mech) = &dynamics.mechanical {
-        let eq = crate::design::equilibrium(plant, dynamics, params);
+        let eq = &lin.equilibrium;
         let k = mech.n;
         // M(q) is over the coordinates: evaluate it there, nothing substituted.
         let values = Values {
@@ -158,7 +161,6 @@ pub fn check_point(
             ));
         }
     }
-    let lin = linearize(plant, dynamics, params);
     let named = |what: &str, m: &ir::Mat, rows: &[String], cols: &[String]| {
         first_non_finite_rows(m).map(|(i, j)| {
             format!(
