@@ -419,10 +419,15 @@ fn ops() -> Vec<Op> {
         params: icc_gen_chain3::Params::NOMINAL,
     };
     let chain_inputs = Table::new(|k| {
+        // chain3 measures its full state (angles, then velocities): `cc` and `ic` have no
+        // estimator.
         let y = SVector::from([
             0.01 * wobble(k, 0),
             0.01 * wobble(k, 1),
             0.01 * wobble(k, 2),
+            0.1 * wobble(k, 6),
+            0.1 * wobble(k, 7),
+            0.1 * wobble(k, 8),
         ]);
         let u = SVector::from([0.1 * wobble(k, 3), 0.1 * wobble(k, 4), 0.1 * wobble(k, 5)]);
         (u, y)
@@ -430,7 +435,7 @@ fn ops() -> Vec<Op> {
     v.push((
         "chain3.ekf_step",
         Box::new(filter_op(
-            || Filter::<6, 3> {
+            || Filter::<6, 6> {
                 x: SVector::zeros(),
                 p: SMatrix::from_fn(|i, j| chain_ekf::P0[i][j]),
                 q: SMatrix::from_fn(|i, j| chain_ekf::Q[i][j]),

@@ -99,9 +99,21 @@ impl SourceMap {
     }
 }
 
+/// How serious a diagnostic is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Level {
+    /// The model is refused.
+    #[default]
+    Error,
+    /// The model is accepted, but probably not what was meant (`--deny-warnings` refuses it).
+    Warning,
+}
+
 /// A problem found in a model, with the places it concerns.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostic {
+    /// Error or warning.
+    pub level: Level,
     /// One sentence saying what is wrong.
     pub message: String,
     /// The primary place first, then any related places.
@@ -114,10 +126,33 @@ impl Diagnostic {
     /// A diagnostic with one labelled span.
     pub fn error(span: Span, message: impl Into<String>, label: impl Into<String>) -> Diagnostic {
         Diagnostic {
+            level: Level::Error,
             message: message.into(),
             labels: vec![(span, label.into())],
             notes: Vec::new(),
         }
+    }
+
+    /// A warning with one labelled span.
+    pub fn warning(span: Span, message: impl Into<String>, label: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            level: Level::Warning,
+            ..Diagnostic::error(span, message, label)
+        }
+    }
+
+    /// The same diagnostic as an error (for `--deny-warnings`).
+    pub fn denied(self) -> Diagnostic {
+        Diagnostic {
+            level: Level::Error,
+            ..self
+        }
+        .with_note("this is a warning, refused because of --deny-warnings")
+    }
+
+    /// Whether this is a warning.
+    pub fn is_warning(&self) -> bool {
+        self.level == Level::Warning
     }
 
     /// Adds a secondary label.
@@ -164,6 +199,12 @@ impl miette::Diagnostic for MietteView<'_> {
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = miette::LabeledSpan> + '_>> {
         Some(Box::new(self.labels.iter().cloned()))
+    }
+    fn severity(&self) -> Option<miette::Severity> {
+        Some(match self.diag.level {
+            Level::Error => miette::Severity::Error,
+            Level::Warning => miette::Severity::Warning,
+        })
     }
     fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
         self.help
@@ -345,6 +386,7 @@ pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
         miette::GraphicalTheme::unicode_nocolor()
     };
     theme.characters.error = "error:".into();
+    theme.characters.warning = "warning:".into();
     let handler = miette::GraphicalReportHandler::new_themed(theme)
         .with_width(100)
         .with_context_lines(1)
@@ -354,7 +396,12 @@ pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
         let view = miette_view(map, diag);
         if handler.render_report(&mut out, &view).is_err() {
             out.push_str(&format!(
-                "error: {}: {}\n  (could not render the snippet)\n",
+                "{}: {}: {}\n  (could not render the snippet)\n",
+                if diag.is_warning() {
+                    "warning"
+                } else {
+                    "error"
+                },
                 map.place(diag.span()),
                 diag.message
             ));
@@ -362,7 +409,7 @@ pub fn render(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
     }
     if diags.len() > MAX_RENDERED {
         out.push_str(&format!(
-            "... and {} more errors\n",
+            "... and {} more diagnostics\n",
             diags.len() - MAX_RENDERED
         ));
     }

@@ -156,6 +156,9 @@ pub struct Model {
     pub controllers: Vec<Controller>,
     /// Scenarios in source order.
     pub scenarios: Vec<Scenario>,
+    /// What the checks accepted but a control engineer should look at (the model is valid;
+    /// `--deny-warnings` refuses it).
+    pub warnings: Vec<crate::diag::Diagnostic>,
 }
 
 impl Model {
@@ -226,6 +229,31 @@ impl Plant {
     /// Index of a parameter by name.
     pub fn param_index(&self, name: &str) -> Option<usize> {
         self.params.iter().position(|p| p.name == name)
+    }
+
+    /// For each output, the state it measures when its row of C is a unit vector (and D's row is
+    /// zero); `None` for an output that mixes states or inputs.
+    pub fn state_of_outputs(&self, params: &[f64]) -> Vec<Option<usize>> {
+        match &self.kind {
+            PlantKind::Lagrangian(l) => l.output_coords.iter().map(|&i| Some(i)).collect(),
+            PlantKind::Chain(c) => c.output_joints.iter().map(|&i| Some(i)).collect(),
+            PlantKind::StateSpace(ss) => {
+                let env = Env {
+                    params,
+                    ..Default::default()
+                };
+                ss.c.iter()
+                    .zip(&ss.d)
+                    .map(|(row, drow)| {
+                        let v: Vec<f64> = row.iter().map(|e| e.eval(&env)).collect();
+                        let ones: Vec<usize> = (0..v.len()).filter(|&j| v[j] == 1.0).collect();
+                        let rest_zero = v.iter().filter(|&&x| x != 0.0).count() == 1;
+                        let d_zero = drow.iter().all(|e| e.eval(&env) == 0.0);
+                        (ones.len() == 1 && rest_zero && d_zero).then(|| ones[0])
+                    })
+                    .collect()
+            }
+        }
     }
 
     /// A short name for the kind of dynamics.

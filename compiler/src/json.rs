@@ -98,3 +98,27 @@ pub fn check_json(model: &Model) -> Value {
         }).collect::<Vec<_>>(),
     })
 }
+
+/// Diagnostics as JSON: `[{"level", "message", "file", "line", "column", "notes"}]`.
+pub fn diagnostics_json(map: &crate::SourceMap, diags: &[crate::Diagnostic]) -> Value {
+    Value::Array(
+        diags
+            .iter()
+            .map(|d| {
+                let (line, column) = map.line_col(d.span());
+                let file = map
+                    .files
+                    .get(d.span().file as usize)
+                    .map(|f| f.path.display().to_string());
+                json!({
+                    "level": if d.is_warning() { "warning" } else { "error" },
+                    "message": d.message,
+                    "file": file,
+                    "line": line,
+                    "column": column,
+                    "notes": d.notes,
+                })
+            })
+            .collect(),
+    )
+}

@@ -45,11 +45,14 @@ pub fn load_str(path: &Path, text: &str) -> (SourceMap, Result<ir::Model, CheckE
     (map, result)
 }
 
-fn sane(model: ir::Model) -> Result<ir::Model, CheckError> {
-    let diags = design::sanity::check_model(&model);
-    if diags.is_empty() {
+fn sane(mut model: ir::Model) -> Result<ir::Model, CheckError> {
+    let (warnings, errors): (Vec<_>, Vec<_>) = design::sanity::check_model(&model)
+        .into_iter()
+        .partition(Diagnostic::is_warning);
+    if errors.is_empty() {
+        model.warnings = warnings;
         Ok(model)
     } else {
-        Err(CheckError::Invalid(diags))
+        Err(CheckError::Invalid(errors))
     }
 }

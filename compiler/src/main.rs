@@ -36,6 +36,9 @@ macro_rules! say_raw {
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Treat warnings (accepted but probably unintended models) as errors.
+    #[arg(long, global = true)]
+    deny_warnings: bool,
 }
 
 #[derive(Subcommand)]
@@ -62,6 +65,9 @@ enum Command {
         /// Which plant (default: the first).
         #[arg(long)]
         plant: Option<String>,
+        /// Linearise at a named parameter set of the plant (`nominal`: the nominal values).
+        #[arg(long)]
+        params: Option<String>,
         /// Print one JSON object: names and matrices as arrays of rows.
         #[arg(long)]
         json: bool,
@@ -214,10 +220,33 @@ enum Command {
         /// Which controller.
         #[arg(long)]
         controller: String,
+        /// Design at a named parameter set of the plant (`nominal`: the nominal values) instead
+        /// of the controller's own parameters.
+        #[arg(long)]
+        params: Option<String>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
     },
+}
+
+/// The parameter set `name` of `plant` (`nominal` = no set), or an error naming the sets.
+fn param_set<'a>(plant: &icc::ir::Plant, name: &'a str) -> Result<Option<&'a str>, u8> {
+    if name == "nominal" {
+        return Ok(None);
+    }
+    if plant.param_sets.contains_key(name) {
+        return Ok(Some(name));
+    }
+    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
+    let hint = icc::diag::suggest(name, sets.iter().copied())
+        .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+    eprintln!(
+        "error: plant `{}` has no parameter set `{name}`{hint}\nsets: nominal{}",
+        plant.name,
+        sets.iter().map(|s| format!(", {s}")).collect::<String>()
+    );
+    Err(USER_ERROR)
 }
 
 /// A duration such as `20s` or `500ms`, or the default.
@@ -240,33 +269,66 @@ const USER_ERROR: u8 = 1;
 /// Exit code for an internal error.
 const INTERNAL_ERROR: u8 = 2;
 
+/// Loads a model: prints its warnings (refusing it under `--deny-warnings`) or its errors.
+fn load(
+    file: &std::path::Path,
+    deny_warnings: bool,
+) -> Result<(icc::SourceMap, icc::ir::Model), u8> {
+    let (map, result) = icc::load(file);
+    let model = result.map_err(|e| report(&map, e))?;
+    if !model.warnings.is_empty() {
+        if deny_warnings {
+            let denied = model
+                .warnings
+                .iter()
+                .cloned()
+                .map(icc::Diagnostic::denied)
+                .collect();
+            return Err(report(&map, icc::CheckError::Invalid(denied)));
+        }
+        let color = std::io::stderr().is_terminal();
+        eprint!("{}", icc::diag::render(&map, &model.warnings, color));
+        eprintln!("{} warning(s)", model.warnings.len());
+    }
+    Ok((map, model))
+}
+
 fn run(cli: Cli) -> u8 {
+    let deny = cli.deny_warnings;
     match cli.command {
         Command::Check { file, json } => {
-            let (map, result) = icc::load(&file);
-            match result {
-                Ok(model) => {
-                    if json {
-                        say!("{}", icc::json::check_json(&model));
-                    } else {
-                        say!(
-                            "{}: ok — {} plant(s), {} controller(s), {} scenario(s)",
-                            file.display(),
-                            model.plants.len(),
-                            model.controllers.len(),
-                            model.scenarios.len()
-                        );
+            let (map, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
+            };
+            if json {
+                let mut v = icc::json::check_json(&model);
+                v["warnings"] = icc::json::diagnostics_json(&map, &model.warnings);
+                say!("{v}");
+            } else {
+                say!(
+                    "{}: ok — {} plant(s), {} controller(s), {} scenario(s){}",
+                    file.display(),
+                    model.plants.len(),
+                    model.controllers.len(),
+                    model.scenarios.len(),
+                    match model.warnings.len() {
+                        0 => String::new(),
+                        n => format!(", {n} warning(s)"),
                     }
-                    0
-                }
-                Err(e) => report(&map, e),
+                );
             }
+            0
         }
-        Command::Linearize { file, plant, json } => {
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+        Command::Linearize {
+            file,
+            plant,
+            params,
+            json,
+        } => {
+            let (_, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let chosen = match &plant {
                 Some(name) => model.plant(name),
@@ -282,7 +344,11 @@ fn run(cli: Cli) -> u8 {
                 );
                 return USER_ERROR;
             };
-            let r = icc::report::linear_report(chosen);
+            let set = match params.as_deref().map(|p| param_set(chosen, p)).transpose() {
+                Ok(set) => set.flatten(),
+                Err(code) => return code,
+            };
+            let r = icc::report::linear_report(chosen, set);
             if json {
                 say!("{}", r.json());
             } else {
@@ -291,10 +357,9 @@ fn run(cli: Cli) -> u8 {
             0
         }
         Command::Build { file, out, force } => {
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+            let (map, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let Some(plant) = icc::codegen::main_plant(&model) else {
                 eprintln!(
@@ -336,10 +401,9 @@ fn run(cli: Cli) -> u8 {
             force,
             quiet,
         } => {
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+            let (_, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let Some(sc) = find_scenario(&model, &file, &scenario) else {
                 return USER_ERROR;
@@ -422,10 +486,9 @@ fn run(cli: Cli) -> u8 {
             faults,
             quiet,
         } => {
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+            let (_, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let Some(ci) = find_controller(&model, &file, &controller) else {
                 return USER_ERROR;
@@ -517,10 +580,9 @@ fn run(cli: Cli) -> u8 {
             faults,
             quiet,
         } => {
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+            let (_, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let Some(sc) = find_scenario(&model, &file, &scenario) else {
                 return USER_ERROR;
@@ -589,10 +651,9 @@ fn run(cli: Cli) -> u8 {
                     return USER_ERROR;
                 }
             };
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+            let (_, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let Some(sc) = find_scenario(&model, &file, &scenario) else {
                 return USER_ERROR;
@@ -626,17 +687,27 @@ fn run(cli: Cli) -> u8 {
         Command::Design {
             file,
             controller,
+            params,
             json,
         } => {
-            let (map, result) = icc::load(&file);
-            let model = match result {
-                Ok(m) => m,
-                Err(e) => return report(&map, e),
+            let (map, model) = match load(&file, deny) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
             };
             let Some(ci) = find_controller(&model, &file, &controller) else {
                 return USER_ERROR;
             };
-            let ctrl = &model.controllers[ci];
+            let mut ctrl = model.controllers[ci].clone();
+            if let Some(name) = &params {
+                let plant = &model.plants[ctrl.plant];
+                let set = match param_set(plant, name) {
+                    Ok(set) => set,
+                    Err(code) => return code,
+                };
+                ctrl.params = plant.param_values(set);
+                ctrl.param_set = set.map(str::to_string);
+            }
+            let ctrl = &ctrl;
             match icc::design::offline(&model, ctrl) {
                 Ok(d) if json => say!("{}", d.json(ctrl)),
                 Ok(d) => say_raw!("{}", d.text(ctrl)),

@@ -34,9 +34,9 @@ fn dm(m: &Mat, rows: usize, cols: usize) -> nalgebra::DMatrix<f64> {
 }
 
 /// Derives and linearises `plant` at its nominal parameters.
-pub fn linear_report(plant: &ir::Plant) -> LinearReport {
+pub fn linear_report(plant: &ir::Plant, set: Option<&str>) -> LinearReport {
     let mut dynamics = derive(plant);
-    let params = plant.param_values(None);
+    let params = plant.param_values(set);
     let lin = linearize(plant, &mut dynamics, &params);
     let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
     let a = dm(&lin.a, n, n);

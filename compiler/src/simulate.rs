@@ -457,11 +457,6 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         apply,
         after,
     } = plant_parts(sc, p);
-    let set_state = if c.estimator.is_none() {
-        quote!(ctrl.filter.x = nalgebra::SVector::from(rig.x);)
-    } else {
-        quote!()
-    };
     let controller = controller_setup(c, sc);
     let row = trace_row(model, sc, c, true);
     quote! {
@@ -486,7 +481,6 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
                 let ym = rig.read();
                 let y = g::h(&rig.x, &rig.u, &rig.params);
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
-                #set_state
                 let start = std::time::Instant::now();
                 let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
                 let ns = start.elapsed().as_nanos() as f64;

@@ -27,6 +27,8 @@ pub enum Policy {
 pub enum Estimator<const NA: usize, const M: usize, const P: usize> {
     /// The measured output is the state (full state feedback, P = NA).
     None,
+    /// The measured outputs are the states in another order: output i is state `order[i]`.
+    Measured([usize; P]),
     /// Extended Kalman filter on the model.
     Ekf,
     /// Unscented Kalman filter on the model.
@@ -291,6 +293,18 @@ where
                 if y.iter().all(|v| v.is_finite()) {
                     for i in 0..NA.min(P) {
                         self.filter.x[i] = y[i];
+                    }
+                    Status::Ok
+                } else {
+                    Status::MeasurementRejected
+                }
+            }
+            Estimator::Measured(order) => {
+                if y.iter().all(|v| v.is_finite()) {
+                    for (i, &s) in order.iter().enumerate() {
+                        if s < NA {
+                            self.filter.x[s] = y[i];
+                        }
                     }
                     Status::Ok
                 } else {

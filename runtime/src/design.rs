@@ -81,6 +81,8 @@ pub fn observer_gain<const S: usize>(
 /// several outputs (the rotational pendulum tracks θ while α is regulated) gets one column per
 /// output from that output's row alone; an output that no constant input can hold (a singular
 /// system, such as α ≠ 0 for the pendulum) gets a zero column, so its reference is not followed.
+/// With several inputs and more outputs than inputs, the first m outputs are tracked jointly and
+/// the others get zero columns (their references are not followed).
 pub fn steady_state<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
@@ -100,6 +102,15 @@ pub fn steady_state<const S: usize>(
     };
     if m == p {
         return solve(c);
+    }
+    if m > 1 && p > m {
+        // More outputs than inputs (a full-state output of a mechanical plant: positions, then
+        // velocities): the first m outputs are tracked together, the rest get zero columns.
+        let (x, u) = solve(&c.block(0, 0, m, n)?)?;
+        let (mut xs, mut us) = (Mat::<S>::zeros(n, p)?, Mat::<S>::zeros(m, p)?);
+        xs.set_block(0, 0, &x)?;
+        us.set_block(0, 0, &u)?;
+        return Ok((xs, us));
     }
     if m != 1 {
         return Err(Error::BadDimensions);

@@ -260,7 +260,7 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         Err(icc::CheckError::Io(e)) => return Err(format!("I/O error on text: {e}")),
     };
     for plant in &model.plants {
-        let _ = icc::report::linear_report(plant).json();
+        let _ = icc::report::linear_report(plant, None).json();
     }
     for c in &model.controllers {
         let _ = icc::design::offline(&model, c);

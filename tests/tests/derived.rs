@@ -85,7 +85,7 @@ fn linearisations() {
         ("tulip", "tulip"),
     ] {
         let m = model(file);
-        let r = icc::report::linear_report(m.plant(plant).unwrap());
+        let r = icc::report::linear_report(m.plant(plant).unwrap(), None);
         insta::assert_snapshot!(format!("linearize_{plant}"), r.text());
     }
 }

@@ -116,7 +116,12 @@ impl Checker {
             return None;
         }
         let equilibrium = self.equilibrium(d, &coords, scope);
-        let (outputs, output_joints) = self.outputs_as(d, block, &coords, "joint");
+        let (outputs, output_joints) = self.outputs_as(
+            d,
+            block,
+            &mechanical_states(&coords),
+            "joint or joint velocity",
+        );
         let states = mechanical_states(&coords);
         Some(ir::Plant {
             name: block.name.name.clone(),

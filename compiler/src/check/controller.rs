@@ -119,6 +119,26 @@ impl Checker {
             Some((e, _)) => self.vector(e, m, &scope, &mats, "the safe output")?,
             None => vec![0.0; m],
         };
+        if let (Some(delay), Some((e, _)), Some(ir::Law::Intermittent { trigger, .. })) =
+            (delay, s.delay, law.as_ref())
+        {
+            if delay >= trigger.min_interval {
+                self.diags.push(
+                    Diagnostic::error(
+                        e.span,
+                        format!(
+                            "the delay t_d = {delay} s is not shorter than the minimum open-loop interval Δmin = {} s",
+                            trigger.min_interval
+                        ),
+                        "t_d ≥ Δmin",
+                    )
+                    .with_note("the intermittent predictor (3.114) needs t_d < Δmin: the open-loop interval must outlast the delay it predicts across; lengthen `min_interval` or reduce the delay"),
+                );
+            }
+        }
+        if estimator.is_none() && s.estimator.is_none() {
+            self.full_state_outputs(block, &plant, &params);
+        }
         if self.diags.len() != before {
             return None;
         }
@@ -551,6 +571,21 @@ impl Checker {
             ));
             return None;
         }
+        if let Some((_, value)) = clauses.iter().find(|(k, _)| k.name == "sampling_delay") {
+            if sampling_delay >= min_interval {
+                self.diags.push(
+                    Diagnostic::error(
+                        value.span,
+                        format!(
+                            "the sampling delay Δs = {sampling_delay} s is not shorter than Δmin = {min_interval} s"
+                        ),
+                        "Δs ≥ Δmin",
+                    )
+                    .with_note("the sample that closes the loop is taken Δs after an event, inside the open-loop interval: Δs < Δmin"),
+                );
+                return None;
+            }
+        }
         let weights = weights.unwrap_or_else(|| {
             (0..n)
                 .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
@@ -837,6 +872,59 @@ fn plant_mentions(plant: &ir::Plant, i: usize) -> bool {
                 || l.length.mentions_param(i)
                 || l.com.iter().chain(&l.inertia).any(|e| e.mentions_param(i))
         }),
+    }
+}
+
+impl Checker {
+    /// A controller without an estimator feeds its law the measured outputs as the state, so
+    /// they must be the whole state: C a permutation of the identity and D = 0.
+    fn full_state_outputs(
+        &mut self,
+        block: &ast::Block<ControllerStmt>,
+        plant: &ir::Plant,
+        params: &[f64],
+    ) {
+        let order = plant.state_of_outputs(params);
+        let n = plant.states.len();
+        let mut seen = vec![false; n];
+        let covered = order.len() == n
+            && order.iter().all(|o| match o {
+                Some(i) if !seen[*i] => {
+                    seen[*i] = true;
+                    true
+                }
+                _ => false,
+            });
+        if covered {
+            return;
+        }
+        let missing: Vec<&str> = (0..n)
+            .filter(|&i| !order.contains(&Some(i)))
+            .map(|i| plant.states[i].as_str())
+            .collect();
+        let mut d = Diagnostic::error(
+            block.name.span,
+            format!(
+                "controller `{}` has no estimator, but plant `{}`'s outputs are not its whole state",
+                block.name.name, plant.name
+            ),
+            "no estimator",
+        )
+        .with_note(format!(
+            "without an estimator the measured outputs ({}) are used as the state ({}); on a rig the missing states ({}) would stay at zero",
+            plant.outputs.join(", "),
+            plant.states.join(", "),
+            if missing.is_empty() { "outputs that mix states".to_string() } else { missing.join(", ") }
+        ));
+        d = d.with_note(if matches!(plant.kind, PlantKind::StateSpace(_)) {
+            "add an estimator (`estimator kalman { ... }`, `luenberger`, `ekf` or `ukf`), or measure every state (C a permutation of I, D = 0)".to_string()
+        } else {
+            format!(
+                "add an estimator (`estimator ekf {{ P0 = 0.01 * I; Q = 1e-8 * I; R = 1e-4 * I }}`, or `kalman`, `luenberger`, `ukf`), or measure every state: `output {}`",
+                plant.states.join(", ")
+            )
+        });
+        self.diags.push(d);
     }
 }
 

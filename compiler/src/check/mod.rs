@@ -3,8 +3,10 @@
 
 mod chain;
 mod controller;
+pub mod dims;
 mod expr;
 mod plant;
+pub mod plant_dims;
 pub mod scenario;
 mod series;
 pub mod units;
@@ -197,6 +199,11 @@ pub(crate) struct Checker {
     pub(crate) model: Model,
     /// Names of blocks that failed to check: references to them are not reported again.
     pub(crate) failed: BTreeSet<String>,
+    /// What the dimensional analysis found per plant, by name.
+    pub(crate) dims: std::collections::BTreeMap<String, plant_dims::PlantDims>,
+    /// Diagnostics before the statement the dimensional analysis is in: one mismatch per
+    /// statement is reported, not its consequences.
+    pub(crate) dim_mark: usize,
 }
 
 impl Checker {

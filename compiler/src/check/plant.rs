@@ -122,7 +122,13 @@ impl Checker {
                 }
             }
         };
-        (self.diags.len() == before).then_some(plant).flatten()
+        let plant = (self.diags.len() == before).then_some(plant).flatten()?;
+        let dims = self.plant_dims(&d, &plant);
+        if self.diags.len() != before {
+            return None;
+        }
+        self.dims.insert(plant.name.clone(), dims);
+        Some(plant)
     }
 
     fn gather<'a>(&mut self, block: &'a ast::Block<PlantStmt>) -> Decls<'a> {
@@ -453,7 +459,12 @@ impl Checker {
             }
         }
         let equilibrium = self.equilibrium(d, &coords, scope);
-        let (outputs, output_coords) = self.outputs_as(d, block, &coords, "coordinate");
+        let (outputs, output_coords) = self.outputs_as(
+            d,
+            block,
+            &mechanical_states(&coords),
+            "coordinate or velocity",
+        );
         let states: Vec<String> = mechanical_states(&coords);
         let actuator = self.actuator(d, &inputs, scope);
         if d.states.is_some()
@@ -753,7 +764,12 @@ impl Checker {
                     .collect()
             })
             .collect();
-        let (outputs, idx) = self.outputs_as(d, block, &coords, "coordinate");
+        let (outputs, idx) = self.outputs_as(
+            d,
+            block,
+            &mechanical_states(&coords),
+            "coordinate or velocity",
+        );
         let c = idx
             .iter()
             .map(|&o| {

@@ -22,13 +22,12 @@ pub fn controller_items(
 ) -> Result<TokenStream, String> {
     let plant = &model.plants[c.plant];
     let design_plant = &model.plants[c.design_plant];
-    let design_params = if c.design_plant == c.plant {
-        c.params.clone()
-    } else {
-        design_plant.param_values(c.param_set.as_deref())
-    };
     let mut d = derive(design_plant);
-    let lin = linearize(design_plant, &mut d, &design_params);
+    let lin = linearize(
+        design_plant,
+        &mut d,
+        &crate::design::design_params(model, c),
+    );
     let (n, m) = (plant.states.len(), plant.inputs.len());
     let (hold_spec, nh) = match &c.law {
         Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
@@ -76,24 +75,7 @@ pub fn controller_items(
         Law::Continuous => (None, vec![vec![0.0; n]; n]),
     };
     let s_steps = timing.as_ref().map_or(0, |t| t.1);
-    // The largest block the design routines form: the Hamiltonian (2n), the hold and predictor
-    // blocks (n + n_h), the ZOH exponential (n + m), and for a tapping hold with the full cost
-    // (3.41) the Van Loan gramian (2(n + n_h)). A tight capacity keeps every copy small.
-    let full_tapping = matches!(
-        &c.law,
-        Law::Intermittent {
-            hold: Hold::Tapping {
-                cost: HoldCost::Full,
-                ..
-            },
-            ..
-        }
-    );
-    let cap = (2 * n)
-        .max(n + nh)
-        .max(n + m)
-        .max(plant.outputs.len())
-        .max(if full_tapping { 2 * (n + nh) } else { 0 });
+    let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = [
         matrix_const(
@@ -119,7 +101,13 @@ pub fn controller_items(
             quote!(ic_runtime::adaptive::NoModel),
         )
     };
-    let (model_val, estimator_consts, filter, estimator) = estimator_parts(est, has_aug, n);
+    let order: Vec<usize> = plant
+        .state_of_outputs(&c.params)
+        .into_iter()
+        .map(|o| o.unwrap_or(0))
+        .collect();
+    let (model_val, estimator_consts, filter, estimator) =
+        estimator_parts(est, has_aug, n, &order);
     let policy = match c.redesign {
         Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
         Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
@@ -179,6 +167,7 @@ fn estimator_parts(
     est: Option<&ir::Estimator>,
     has_aug: bool,
     n: usize,
+    order: &[usize],
 ) -> (TokenStream, TokenStream, TokenStream, TokenStream) {
     let filter_from = |dim: TokenStream| {
         quote! {
@@ -254,7 +243,11 @@ fn estimator_parts(
                 quote!(ic_runtime::adaptive::NoModel),
                 TokenStream::new(),
                 filter,
-                quote!(ic_runtime::adaptive::Estimator::None),
+                if order.iter().enumerate().all(|(i, &s)| i == s) {
+                    quote!(ic_runtime::adaptive::Estimator::None)
+                } else {
+                    quote!(ic_runtime::adaptive::Estimator::Measured([#(#order),*]))
+                },
             )
         }
     }

@@ -12,4 +12,7 @@ mod offline;
 pub mod sanity;
 #[cfg(test)]
 mod tests;
-pub use offline::{offline, Offline};
+pub mod verify;
+pub use offline::{
+    capacity, design_params, hold_states, offline, offline_at, Offline, CAPACITY, MAX_CAPACITY,
+};

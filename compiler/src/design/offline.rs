@@ -6,13 +6,66 @@ use ic_runtime::design::{design, observer_gain, HoldSpec, Problem};
 use ic_runtime::expm::zoh;
 use serde_json::{json, Value};
 
-use super::linearize;
+use super::{linearize, Linearization};
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law};
 use crate::mechanics::derive;
 
-/// Capacity of the dense matrices used offline (twice the largest augmented hold system).
+/// Capacity of the dense matrices of an ordinary offline design (twice the largest augmented
+/// hold system it can hold): designs that fit run on the stack of the calling thread.
 pub const CAPACITY: usize = 40;
-type M = Mat<CAPACITY>;
+/// The largest capacity an offline design may need ([`capacity`]); designs above
+/// [`CAPACITY`] run on a thread of their own with a stack sized for the larger matrices. A
+/// generated crate sizes its own matrices per model; this bounds what icc designs at build time.
+pub const MAX_CAPACITY: usize = 128;
+
+/// The parameter values `c` is designed at: its own (set and overrides applied), or, with a
+/// `design_model`, that plant's values in the same parameter set.
+pub fn design_params(model: &ir::Model, c: &ir::Controller) -> Vec<f64> {
+    if c.design_plant == c.plant {
+        c.params.clone()
+    } else {
+        model.plants[c.design_plant].param_values(c.param_set.as_deref())
+    }
+}
+
+/// Hold states n_h of `c`'s law (the system-matched hold and CC hold the n plant states).
+pub fn hold_states(model: &ir::Model, c: &ir::Controller) -> usize {
+    let plant = &model.plants[c.design_plant];
+    match &c.law {
+        Law::Intermittent {
+            hold: Hold::Tapping { n, .. },
+            ..
+        } => plant.inputs.len() * n,
+        _ => plant.states.len(),
+    }
+}
+
+/// The matrix capacity `c`'s design routines need: the Hamiltonian (2n), the hold and
+/// predictor blocks (n + n_h), the ZOH exponential (n + m), the outputs, and for a tapping hold
+/// with the full cost (3.41) the Van Loan gramian (2(n + n_h)).
+pub fn capacity(model: &ir::Model, c: &ir::Controller) -> usize {
+    let plant = &model.plants[c.design_plant];
+    let (n, m, nh) = (
+        plant.states.len(),
+        plant.inputs.len(),
+        hold_states(model, c),
+    );
+    let full_tapping = matches!(
+        &c.law,
+        Law::Intermittent {
+            hold: Hold::Tapping {
+                cost: HoldCost::Full,
+                ..
+            },
+            ..
+        }
+    );
+    (2 * n)
+        .max(n + nh)
+        .max(n + m)
+        .max(model.plants[c.plant].outputs.len())
+        .max(if full_tapping { 2 * (n + nh) } else { 0 })
+}
 
 /// The numbers of one controller's design.
 #[derive(Clone, Debug)]
@@ -51,12 +104,12 @@ pub struct Offline {
     pub poles: Vec<(f64, f64)>,
 }
 
-fn to_mat(m: &ir::Mat) -> Result<M, String> {
+fn to_mat<const S: usize>(m: &ir::Mat) -> Result<Mat<S>, String> {
     let cols = m.first().map_or(0, Vec::len);
-    M::from_fn(m.len(), cols, |i, j| m[i][j]).map_err(|e| format!("{e}"))
+    Mat::<S>::from_fn(m.len(), cols, |i, j| m[i][j]).map_err(|e| format!("{e}"))
 }
 
-fn from_mat(m: &M) -> ir::Mat {
+fn from_mat<const S: usize>(m: &Mat<S>) -> ir::Mat {
     (0..m.rows())
         .map(|i| (0..m.cols()).map(|j| m.at(i, j)).collect())
         .collect()
@@ -69,14 +122,51 @@ fn err(what: &str) -> impl Fn(ic_runtime::Error) -> String + '_ {
 /// Designs `controller` at its design parameters.
 pub fn offline(model: &ir::Model, controller: &ir::Controller) -> Result<Offline, String> {
     let plant = &model.plants[controller.design_plant];
-    let params = if controller.design_plant == controller.plant {
-        controller.params.clone()
-    } else {
-        plant.param_values(controller.param_set.as_deref())
-    };
     let mut dynamics = derive(plant);
-    let lin = linearize(plant, &mut dynamics, &params);
-    let (a, b, c) = (to_mat(&lin.a)?, to_mat(&lin.b)?, to_mat(&lin.c)?);
+    let lin = linearize(plant, &mut dynamics, &design_params(model, controller));
+    offline_at(model, controller, &lin)
+}
+
+/// Designs `controller` on `lin`, the linearisation of its design plant at its design
+/// parameters, with the smallest capacity that holds it.
+pub fn offline_at(
+    model: &ir::Model,
+    controller: &ir::Controller,
+    lin: &Linearization,
+) -> Result<Offline, String> {
+    let need = capacity(model, controller);
+    if need <= CAPACITY {
+        return design_with::<CAPACITY>(model, controller, lin);
+    }
+    if need > MAX_CAPACITY {
+        return Err(format!(
+            "the design needs matrices of {need} rows, more than icc's offline design holds ({MAX_CAPACITY}, `icc::design::MAX_CAPACITY`)"
+        ));
+    }
+    // 128² doubles are 128 KiB a matrix: the routines' temporaries want a stack of their own.
+    std::thread::scope(|scope| {
+        std::thread::Builder::new()
+            .stack_size(256 << 20)
+            .spawn_scoped(scope, || {
+                design_with::<MAX_CAPACITY>(model, controller, lin)
+            })
+            .map_err(|e| format!("cannot start the design thread: {e}"))?
+            .join()
+            .unwrap_or_else(|_| Err("internal error: the offline design panicked".into()))
+    })
+}
+
+fn design_with<const S: usize>(
+    model: &ir::Model,
+    controller: &ir::Controller,
+    lin: &Linearization,
+) -> Result<Offline, String> {
+    let plant = &model.plants[controller.design_plant];
+    let (a, b, c) = (
+        to_mat::<S>(&lin.a)?,
+        to_mat::<S>(&lin.b)?,
+        to_mat::<S>(&lin.c)?,
+    );
     let hold = match &controller.law {
         Law::Continuous => HoldSpec::SystemMatched,
         Law::Intermittent {
@@ -156,11 +246,18 @@ pub fn offline(model: &ir::Model, controller: &ir::Controller) -> Result<Offline
 
 /// The steady-state gain of the discrete Kalman filter (3.18)–(3.22) on the ZOH model, by
 /// iterating the Riccati recursion to convergence (capped).
-fn kalman_gain(a: &M, b: &M, c: &M, q: &M, r: &M, h: f64) -> Result<ir::Mat, String> {
+fn kalman_gain<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    c: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    h: f64,
+) -> Result<ir::Mat, String> {
     let (phi, _) = zoh(a, b, h).map_err(err("discretisation"))?;
     let n = a.rows();
-    let mut p = M::identity(n).map_err(err("size"))?;
-    let mut gain = M::zeros(n, c.rows()).map_err(err("size"))?;
+    let mut p = Mat::<S>::identity(n).map_err(err("size"))?;
+    let mut gain = Mat::<S>::zeros(n, c.rows()).map_err(err("size"))?;
     let mut converged = false;
     for _ in 0..KALMAN_ITERATIONS {
         let pm = phi
@@ -177,7 +274,7 @@ fn kalman_gain(a: &M, b: &M, c: &M, q: &M, r: &M, h: f64) -> Result<ir::Mat, Str
             .solve(&c.mul(&pm).map_err(err("Kalman"))?)
             .map_err(err("Kalman"))?
             .transpose();
-        let next = M::identity(n)
+        let next = Mat::<S>::identity(n)
             .and_then(|i| i.sub(&k.mul(c)?))
             .and_then(|x| x.mul(&pm))
             .map_err(err("Kalman"))?

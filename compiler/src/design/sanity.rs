@@ -14,7 +14,9 @@ use crate::sym::Values;
 pub const SINGULAR_MASS: f64 = 1e-12;
 
 /// Checks every plant at its nominal parameters and at each named set, and each controller's
-/// design plant at the controller's own design parameters.
+/// design plant at the controller's own design parameters; then each controller's
+/// control-theoretic checks and offline design ([`crate::design::verify`]). Errors and
+/// warnings come together; [`crate::load`] separates them.
 pub fn check_model(model: &Model) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     for (pi, plant) in model.plants.iter().enumerate() {
@@ -40,8 +42,10 @@ pub fn check_model(model: &Model) -> Vec<Diagnostic> {
             ));
         }
         points.dedup_by(|a, b| a.1 == b.1);
+        let mut usable = true;
         for (what, params) in &points {
             if let Err(problem) = check_point(plant, &mut dynamics, params) {
+                usable = false;
                 diags.push(
                     Diagnostic::error(
                         plant.span,
@@ -56,7 +60,18 @@ pub fn check_model(model: &Model) -> Vec<Diagnostic> {
                 break;
             }
         }
+        if usable {
+            for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
+                let lin = linearize(
+                    plant,
+                    &mut dynamics,
+                    &crate::design::design_params(model, c),
+                );
+                diags.extend(crate::design::verify::controller(model, c, &lin));
+            }
+        }
     }
+    diags.extend(crate::design::verify::scenarios(model));
     diags
 }
 

@@ -4,7 +4,7 @@ pub const N_STATES: usize = 6usize;
 /// Number of inputs.
 pub const N_INPUTS: usize = 3usize;
 /// Number of outputs.
-pub const N_OUTPUTS: usize = 3usize;
+pub const N_OUTPUTS: usize = 6usize;
 /// Number of parameters φ.
 pub const N_PARAMS: usize = 0usize;
 /// State names, in order.
@@ -12,7 +12,14 @@ pub const STATE_NAMES: [&str; 6usize] = ["j1", "j2", "j3", "j1_dot", "j2_dot", "
 /// Input names.
 pub const INPUT_NAMES: [&str; 3usize] = ["tau_j1", "tau_j2", "tau_j3"];
 /// Output names.
-pub const OUTPUT_NAMES: [&str; 3usize] = ["j1", "j2", "j3"];
+pub const OUTPUT_NAMES: [&str; 6usize] = [
+    "j1",
+    "j2",
+    "j3",
+    "j1_dot",
+    "j2_dot",
+    "j3_dot",
+];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
@@ -578,7 +585,7 @@ pub fn f_u(
 #[inline]
 pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUTS] {
     let _ = (x, u, p);
-    [x[0usize], x[1usize], x[2usize]]
+    [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
 }
 /// The equilibrium state x_eq.
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -1308,7 +1315,7 @@ pub mod estimation_0 {
         p: &super::Params,
     ) -> [f64; super::N_OUTPUTS] {
         let _ = (x, u, p);
-        [x[0usize], x[1usize], x[2usize]]
+        [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
     }
     /// ∂h/∂x_aug.
     #[inline]
@@ -1322,6 +1329,9 @@ pub mod estimation_0 {
         m[0usize][0usize] = 1.0;
         m[1usize][1usize] = 1.0;
         m[2usize][2usize] = 1.0;
+        m[3usize][3usize] = 1.0;
+        m[4usize][4usize] = 1.0;
+        m[5usize][5usize] = 1.0;
         m
     }
     /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
@@ -1419,7 +1429,7 @@ pub mod estimation_0 {
             }
         }
         fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
-            Some([0usize, 1usize, 2usize])
+            Some([0usize, 1usize, 2usize, 3usize, 4usize, 5usize])
         }
     }
 }
@@ -1470,10 +1480,13 @@ pub mod cc_ekf {
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.00000001],
     ];
     /// Measurement noise covariance R.
-    pub const R: [[f64; 3usize]; 3usize] = [
-        [0.0001, 0.0, 0.0],
-        [0.0, 0.0001, 0.0],
-        [0.0, 0.0, 0.0001],
+    pub const R: [[f64; 6usize]; 6usize] = [
+        [0.0001, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0001, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0001, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0001, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0001, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0001],
     ];
     /// Initial estimate x0.
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -1502,10 +1515,13 @@ pub mod cc_ekf {
         [(-12.121212121212123), 0.0, 81.81818181818183],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1631,10 +1647,13 @@ pub mod cc {
         [(-12.121212121212123), 0.0, 81.81818181818183],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1763,10 +1782,13 @@ pub mod ic {
         [(-12.121212121212123), 0.0, 81.81818181818183],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [

@@ -4,7 +4,7 @@ pub const N_STATES: usize = 6usize;
 /// Number of inputs.
 pub const N_INPUTS: usize = 3usize;
 /// Number of outputs.
-pub const N_OUTPUTS: usize = 3usize;
+pub const N_OUTPUTS: usize = 6usize;
 /// Number of parameters φ.
 pub const N_PARAMS: usize = 0usize;
 /// State names, in order.
@@ -19,7 +19,14 @@ pub const STATE_NAMES: [&str; 6usize] = [
 /// Input names.
 pub const INPUT_NAMES: [&str; 3usize] = ["tau_ankle", "tau_knee", "tau_hip"];
 /// Output names.
-pub const OUTPUT_NAMES: [&str; 3usize] = ["ankle", "knee", "hip"];
+pub const OUTPUT_NAMES: [&str; 6usize] = [
+    "ankle",
+    "knee",
+    "hip",
+    "ankle_dot",
+    "knee_dot",
+    "hip_dot",
+];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
@@ -721,7 +728,7 @@ pub fn f_u(
 #[inline]
 pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUTS] {
     let _ = (x, u, p);
-    [x[0usize], x[1usize], x[2usize]]
+    [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
 }
 /// The equilibrium state x_eq.
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -814,10 +821,13 @@ pub mod cc_medium {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -949,10 +959,13 @@ pub mod icc_medium {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1092,10 +1105,13 @@ pub mod ice_medium {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1235,10 +1251,13 @@ pub mod cc_high {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1370,10 +1389,13 @@ pub mod icc_high {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1513,10 +1535,13 @@ pub mod ice_high {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1656,10 +1681,13 @@ pub mod cc_low {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1791,10 +1819,13 @@ pub mod icc_low {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [
@@ -1934,10 +1965,13 @@ pub mod ice_low {
         [5.82673531907395, (-19.45790435056082), 21.402631906789964],
     ];
     /// C of the design model.
-    pub const C0: [[f64; 6usize]; 3usize] = [
+    pub const C0: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6usize]; 6usize] = [

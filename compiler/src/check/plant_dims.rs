@@ -1,0 +1,255 @@
+//! The dimensions of a plant's quantities ([`super::dims`] applied to each kind of dynamics):
+//! T and V are energies and each generalised force an energy per unit of its coordinate
+//! (Lagrangian plants); a link's mass, length, centre of mass and inertia, gravity, and joint
+//! angles (chains); ẋ = A x + B u and y = C x + D u row by row (state-space plants). Series
+//! connections and `M q'' + K q = u` plants stay unchecked.
+
+use super::dims::{written_dim, Dim, DimBinding, DimScope, Solver, Term};
+use super::plant::Decls;
+use super::Checker;
+use crate::ir::{self, PlantKind};
+use crate::syntax::ast::{Expr, ExprKind};
+
+/// What is known of a plant's dimensions after its own checks (`None`: unknown, unchecked).
+#[derive(Clone, Debug, Default)]
+pub struct PlantDims {
+    /// Per parameter.
+    pub params: Vec<Option<Dim>>,
+    /// Per state.
+    pub states: Vec<Option<Dim>>,
+    /// Per input.
+    pub inputs: Vec<Option<Dim>>,
+    /// Per output.
+    pub outputs: Vec<Option<Dim>>,
+    /// The actuator command (e.g. a voltage).
+    pub actuator: Option<Dim>,
+}
+
+impl PlantDims {
+    /// The common dimension of a group (all outputs, all inputs), if they share one.
+    pub fn common(group: &[Option<Dim>]) -> Option<Dim> {
+        let first = (*group.first()?)?;
+        group
+            .iter()
+            .all(|d| d.is_some_and(|d| d.same(first)))
+            .then_some(first)
+    }
+}
+
+fn entries(e: &Expr) -> Vec<Vec<&Expr>> {
+    match &e.kind {
+        ExprKind::Matrix(rows) => rows.iter().map(|r| r.iter().collect()).collect(),
+        _ => vec![vec![e]],
+    }
+}
+
+impl Checker {
+    /// Infers and checks the dimensions of `plant` (already checked otherwise) from its
+    /// declarations `d`.
+    pub(super) fn plant_dims(&mut self, d: &Decls<'_>, plant: &ir::Plant) -> PlantDims {
+        let mut s = Solver::default();
+        let mut scope = DimScope::new();
+        scope.insert("pi".into(), DimBinding::Quantity(Term::known(Dim::NONE), None));
+        let declared = |s: &mut Solver, e: &Expr| match (written_dim(e), unit_text(e)) {
+            (Some(dim), unit) => (Term::known(dim), unit),
+            (None, _) => (s.fresh(), None),
+        };
+        for (name, value) in &d.consts {
+            let (t, u) = declared(&mut s, value);
+            scope.insert(name.name.clone(), DimBinding::Quantity(t, u));
+        }
+        let mut params = Vec::new();
+        for (name, value, _, bounds) in &d.params {
+            let (t, u) = declared(&mut s, value);
+            if let Some((lo, hi)) = bounds {
+                for b in [lo, hi] {
+                    if let Some(bd) = written_dim(b) {
+                        let what = format!("the bound and the value of `{}`", name.name);
+                        self.dim_mark = self.diags.len();
+                        self.agree(&mut s, &Term::known(bd), &t, b.span, &scope, b, &what, None);
+                    }
+                }
+            }
+            scope.insert(name.name.clone(), DimBinding::Quantity(t.clone(), u));
+            params.push(t);
+        }
+        for (_, values) in &d.sets {
+            for a in values.iter() {
+                if let (Some(i), Some(vd)) = (plant.param_index(&a.name.name), written_dim(&a.value)) {
+                    let what = format!("the value in the set and parameter `{}`", a.name.name);
+                    self.dim_mark = self.diags.len();
+                    self.agree(&mut s, &Term::known(vd), &params[i], a.value.span, &scope, &a.value, &what, None);
+                }
+            }
+        }
+        let inputs: Vec<Term> = plant.inputs.iter().map(|_| s.fresh()).collect();
+        for (name, t) in plant.inputs.iter().zip(&inputs) {
+            scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
+        }
+        let time = Term::known(Dim::TIME);
+        let (states, outputs): (Vec<Term>, Vec<Term>) = match &plant.kind {
+            PlantKind::Lagrangian(l) => {
+                let coords: Vec<Term> = l.coords.iter().map(|_| s.fresh()).collect();
+                for (c, t) in l.coords.iter().zip(&coords) {
+                    scope.insert(c.clone(), DimBinding::Coord(t.clone()));
+                }
+                let energy = Term::known(Dim::ENERGY);
+                for (e, what) in [
+                    (d.kinetic.map(|k| k.0), "the kinetic energy T and an energy"),
+                    (d.potential.map(|p| p.0), "the potential energy V and an energy"),
+                ] {
+                    if let Some(e) = e {
+                        self.expect(&mut s, e, None, &energy, &scope, what);
+                    }
+                }
+                for (coord, value) in &d.forces {
+                    let Some(i) = l.coords.iter().position(|c| *c == coord.name) else {
+                        continue;
+                    };
+                    let want = energy.plus(&coords[i], -1.0);
+                    let what = format!(
+                        "the force on `{}` and an energy per unit of `{}`",
+                        coord.name, coord.name
+                    );
+                    self.expect(&mut s, value, None, &want, &scope, &what);
+                }
+                let velocities: Vec<Term> =
+                    coords.iter().map(|t| t.plus(&time, -1.0)).collect();
+                let states: Vec<Term> = coords.iter().chain(&velocities).cloned().collect();
+                let outputs = l.output_coords.iter().map(|&i| states[i].clone()).collect();
+                (states, outputs)
+            }
+            PlantKind::Chain(c) => {
+                let angle = Term::known(Dim::NONE);
+                let rate = Term::known(Dim([0.0, 0.0, -1.0, 0.0]));
+                for (name, _, limit) in &d.joints {
+                    scope.insert(name.name.clone(), DimBinding::Coord(angle.clone()));
+                    if let Some((lo, hi)) = limit {
+                        for b in [lo, hi] {
+                            self.slot(b, Some(Dim::NONE), &format!("the limit of joint `{}`", name.name));
+                        }
+                    }
+                }
+                if let Some((g, _)) = d.gravity {
+                    self.each_entry(g, Some(Dim::ACCELERATION), "gravity");
+                }
+                for (link, props, _) in &d.links {
+                    for a in props.iter() {
+                        let want = match a.name.name.as_str() {
+                            "mass" => Dim::MASS,
+                            "length" | "com" => Dim::LENGTH,
+                            "inertia" => Dim::INERTIA,
+                            _ => continue,
+                        };
+                        let what = format!("the {} of link `{}` and {want}", a.name.name, link.name);
+                        let parts: Vec<&Expr> = match &a.value.kind {
+                            ExprKind::Tuple(items) => items.iter().collect(),
+                            _ => vec![&a.value],
+                        };
+                        for p in parts {
+                            self.expect(&mut s, p, None, &Term::known(want), &scope, &what);
+                        }
+                    }
+                }
+                let torque = Term::known(Dim::ENERGY);
+                for t in &inputs {
+                    let _ = s.unify(t, &torque);
+                }
+                let n = c.joints.len();
+                let states: Vec<Term> = (0..2 * n)
+                    .map(|i| if i < n { angle.clone() } else { rate.clone() })
+                    .collect();
+                let outputs = c.output_joints.iter().map(|&i| states[i].clone()).collect();
+                (states, outputs)
+            }
+            PlantKind::StateSpace(_) if d.matrices.contains_key("A") && !d.matrices.contains_key("M") && d.series.is_none() => {
+                let states: Vec<Term> = plant.states.iter().map(|_| s.fresh()).collect();
+                for (name, t) in plant.states.iter().zip(&states) {
+                    scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
+                }
+                let outputs: Vec<Term> = plant.outputs.iter().map(|_| s.fresh()).collect();
+                let rates: Vec<Term> = states.iter().map(|t| t.plus(&time, -1.0)).collect();
+                for (name, rows, cols) in [
+                    ("A", &rates, &states),
+                    ("B", &rates, &inputs),
+                    ("C", &outputs, &states),
+                    ("D", &outputs, &inputs),
+                ] {
+                    let Some((m, _)) = d.matrices.get(name) else {
+                        continue;
+                    };
+                    for (i, row) in entries(m).into_iter().enumerate() {
+                        for (j, e) in row.into_iter().enumerate() {
+                            let (Some(lhs), Some(col)) = (rows.get(i), cols.get(j)) else {
+                                continue;
+                            };
+                            let what = format!(
+                                "{name}[{}, {}] times its column's quantity and its row's",
+                                i + 1,
+                                j + 1
+                            );
+                            self.expect(&mut s, e, Some(col), lhs, &scope, &what);
+                        }
+                    }
+                }
+                (states, outputs)
+            }
+            PlantKind::StateSpace(_) => (
+                plant.states.iter().map(|_| s.fresh()).collect(),
+                plant.outputs.iter().map(|_| s.fresh()).collect(),
+            ),
+        };
+        let mut actuator = None;
+        if let (Some(_), Some((crate::syntax::ast::PlantStmt::Actuator { value, limit, .. }, _))) =
+            (&plant.actuator, d.actuator)
+        {
+            let t = self.infer_stmt(&mut s, value, &scope);
+            if let (Some(t), Some((lo, hi))) = (&t, limit) {
+                for b in [lo, hi] {
+                    if let Some(bd) = written_dim(b) {
+                        self.dim_mark = self.diags.len();
+                        self.agree(&mut s, &Term::known(bd), t, b.span, &scope, b, "the actuator limit and the actuator command", None);
+                    }
+                }
+            }
+            actuator = t;
+        }
+        let known = |s: &Solver, ts: &[Term]| ts.iter().map(|t| s.known(t)).collect::<Vec<_>>();
+        let dims = PlantDims {
+            params: known(&s, &params),
+            states: known(&s, &states),
+            inputs: known(&s, &inputs),
+            outputs: known(&s, &outputs),
+            actuator: actuator.and_then(|t| s.known(&t)),
+        };
+        for a in &d.equilibrium {
+            if let Some(i) = plant.states.iter().position(|x| *x == a.name.name) {
+                self.slot(&a.value, dims.states[i], &format!("the equilibrium of `{}`", a.name.name));
+            }
+        }
+        dims
+    }
+
+    /// Checks each entry of a tuple (or the value) against `want`.
+    pub(crate) fn each_entry(&mut self, e: &Expr, want: Option<Dim>, what: &str) {
+        match &e.kind {
+            ExprKind::Tuple(items) => {
+                for x in items {
+                    self.slot(x, want, what);
+                }
+            }
+            _ => {
+                self.slot(e, want, what);
+            }
+        }
+    }
+}
+
+/// The unit written on a number (`0.3 m` → `m`).
+fn unit_text(e: &Expr) -> Option<String> {
+    match &e.kind {
+        ExprKind::Quantity(_, u) => Some(u.clone()),
+        ExprKind::Neg(a) => unit_text(a),
+        _ => None,
+    }
+}

@@ -1,0 +1,387 @@
+//! The control-theoretic checks of `icc check`, at each controller's design point: every
+//! unstable mode reachable from the inputs (stabilisability) and, for a controller with an
+//! estimator, visible in the outputs (detectability), both by the PBH test; the offline design
+//! itself, exactly as the generated `new()` runs it; and the warnings a control engineer wants
+//! before a simulation says it (a poorly controllable or unobservable mode, a sample period slow
+//! against the closed loop, an interval longer than the scenario, a threshold below the noise).
+
+use nalgebra::{Complex, DMatrix};
+
+use crate::design::{linalg, Linearization};
+use crate::diag::Diagnostic;
+use crate::ir::{self, Law, Model};
+
+/// A mode whose PBH margin (the smallest singular value of [A − λI, B], relative to ‖[A, B]‖)
+/// is below this is taken as uncontrollable (or, on the dual, unobservable).
+pub const UNREACHABLE: f64 = 1e-9;
+/// A margin below this (and above [`UNREACHABLE`]) is reported as poorly conditioned.
+pub const POORLY_CONDITIONED: f64 = 1e-6;
+/// A mode with a real part above `−STABILITY_MARGIN · ‖A‖` counts as unstable (marginal modes
+/// — integrators, undamped oscillations — must be reachable and visible too).
+pub const STABILITY_MARGIN: f64 = 1e-9;
+/// The sample period should be at most this fraction of the fastest closed-loop time constant.
+pub const SAMPLE_FRACTION: f64 = 0.1;
+
+/// One eigenvalue λ of A with its PBH margin and the direction it lives in.
+#[derive(Clone, Debug)]
+pub struct Mode {
+    /// λ = (re, im).
+    pub eigenvalue: (f64, f64),
+    /// σ_min([A − λI, B]) / ‖[A, B]‖_F.
+    pub margin: f64,
+    /// |w_i| of the unit left singular vector for σ_min: the state combination the inputs
+    /// reach least.
+    pub direction: Vec<f64>,
+}
+
+/// The PBH margins of every eigenvalue of `a` with respect to `b` (n × m). For observability,
+/// pass Aᵀ and Cᵀ. `None` if the eigenvalues or singular values could not be computed.
+pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
+    let n = a.nrows();
+    let eig = linalg::eigenvalues(a)?;
+    let scale = a.norm().hypot(b.norm());
+    let mut modes = Vec::with_capacity(n);
+    for &(re, im) in &eig {
+        if im < 0.0 {
+            continue; // its conjugate gives the same margin
+        }
+        let m = DMatrix::from_fn(n, n + b.ncols(), |i, j| {
+            if j < n {
+                Complex::new(
+                    a[(i, j)] - if i == j { re } else { 0.0 },
+                    if i == j { -im } else { 0.0 },
+                )
+            } else {
+                Complex::new(b[(i, j - n)], 0.0)
+            }
+        });
+        if !m.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
+            return None;
+        }
+        let svd = m.try_svd(true, false, f64::EPSILON, linalg::MAX_ITERATIONS)?;
+        let (at, smin) =
+            svd.singular_values
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, f64::INFINITY),
+                    |acc, (i, &s)| if s < acc.1 { (i, s) } else { acc },
+                );
+        let u = svd.u?;
+        let direction = (0..n).map(|i| u[(i, at)].norm()).collect();
+        let margin = if scale > 0.0 { smin / scale } else { 0.0 };
+        modes.push(Mode {
+            eigenvalue: (re, im),
+            margin,
+            direction,
+        });
+    }
+    Some(modes)
+}
+
+fn to_dmatrix(m: &ir::Mat, rows: usize, cols: usize) -> DMatrix<f64> {
+    DMatrix::from_fn(rows, cols, |i, j| m[i][j])
+}
+
+fn show_eigenvalue((re, im): (f64, f64)) -> String {
+    if im == 0.0 {
+        format!("{re:.4}")
+    } else {
+        format!("{re:.4} ± {im:.4}i")
+    }
+}
+
+/// The states a mode's direction mostly lives in.
+fn living_in(states: &[String], direction: &[f64]) -> String {
+    let top = direction.iter().fold(0.0f64, |a, &x| a.max(x));
+    let names: Vec<&str> = direction
+        .iter()
+        .enumerate()
+        .filter(|&(_, &v)| v >= 0.1 * top && v > 0.0)
+        .map(|(i, _)| states.get(i).map_or("?", String::as_str))
+        .collect();
+    names.join(", ")
+}
+
+/// The checks of controller `c` at its design point, whose linearisation is `lin`: errors stop
+/// the model; warnings go with it. The offline design runs only when no error was found.
+pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec<Diagnostic> {
+    let plant = &model.plants[c.design_plant];
+    let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
+    let mut diags = Vec::new();
+    let need = crate::design::capacity(model, c);
+    if need > crate::design::MAX_CAPACITY {
+        diags.push(
+            Diagnostic::error(
+                c.span,
+                format!(
+                    "controller `{}` is too large for icc's offline design: it needs matrices of {need} rows, the limit is {}",
+                    c.name,
+                    crate::design::MAX_CAPACITY
+                ),
+                "this controller",
+            )
+            .with_note(format!(
+                "with n = {n} states, m = {m} inputs and n_h = {} hold states the design forms blocks of max(2n, n + n_h, n + m, 2(n + n_h) for a full-cost tapping hold) rows; the limit is `icc::design::MAX_CAPACITY` (docs/language.md, Limits) — reduce the model or the tapping hold's N",
+                crate::design::hold_states(model, c)
+            )),
+        );
+        return diags;
+    }
+    let (a, b, cm) = (
+        to_dmatrix(&lin.a, n, n),
+        to_dmatrix(&lin.b, n, m),
+        to_dmatrix(&lin.c, p, n),
+    );
+    let point = match &c.param_set {
+        Some(set) => format!("at its design parameters (set `{set}`)"),
+        None => "at its design parameters".to_string(),
+    };
+    let unstable = |mode: &Mode| mode.eigenvalue.0 >= -STABILITY_MARGIN * a.norm().max(1e-300);
+    let Some(reach) = pbh(&a, &b) else {
+        diags.push(
+            Diagnostic::error(
+                c.span,
+                format!(
+                    "the modes of controller `{}`'s design model could not be computed",
+                    c.name
+                ),
+                "this controller",
+            )
+            .with_note("A or B is not finite, or the eigenvalue iteration did not converge"),
+        );
+        return diags;
+    };
+    for mode in &reach {
+        let ev = show_eigenvalue(mode.eigenvalue);
+        let states = living_in(&plant.states, &mode.direction);
+        if mode.margin < UNREACHABLE && unstable(mode) {
+            diags.push(
+                Diagnostic::error(
+                    c.span,
+                    format!(
+                        "controller `{}` cannot stabilise plant `{}` {point}: the mode λ = {ev} is not reachable from the inputs",
+                        c.name, plant.name
+                    ),
+                    "this controller",
+                )
+                .with_label(plant.span, "the plant")
+                .with_note(format!(
+                    "the mode lives in {states}; no input ({}) moves it (PBH test: σ_min[A − λI, B] / ‖[A, B]‖ = {:.1e} < {UNREACHABLE:.0e}), so no gain makes the loop stable",
+                    plant.inputs.join(", "),
+                    mode.margin
+                ))
+                .with_note("check the force or B entries that should connect the inputs to these states, and the parameter values"),
+            );
+        } else if mode.margin < UNREACHABLE {
+            diags.push(
+                Diagnostic::warning(
+                    c.span,
+                    format!("plant `{}` has a stable mode λ = {ev} that no input reaches", plant.name),
+                    "this controller",
+                )
+                .with_note(format!(
+                    "the mode lives in {states}; the controller cannot change how it decays (PBH margin {:.1e})",
+                    mode.margin
+                )),
+            );
+        } else if mode.margin < POORLY_CONDITIONED {
+            diags.push(
+                Diagnostic::warning(
+                    c.span,
+                    format!(
+                        "the mode λ = {ev} of plant `{}` is barely reachable from the inputs {point}",
+                        plant.name
+                    ),
+                    "this controller",
+                )
+                .with_note(format!(
+                    "PBH margin σ_min[A − λI, B] / ‖[A, B]‖ = {:.1e}, below {POORLY_CONDITIONED:.0e}: the gains for {states} will be large and sensitive to model error",
+                    mode.margin
+                )),
+            );
+        }
+    }
+    if c.estimator.is_some() {
+        let Some(see) = pbh(&a.transpose(), &cm.transpose()) else {
+            return diags;
+        };
+        for mode in &see {
+            let ev = show_eigenvalue(mode.eigenvalue);
+            let states = living_in(&plant.states, &mode.direction);
+            if mode.margin < UNREACHABLE && unstable(mode) {
+                diags.push(
+                    Diagnostic::error(
+                        c.span,
+                        format!(
+                            "the estimator of controller `{}` cannot track plant `{}` {point}: the mode λ = {ev} is not visible in the outputs",
+                            c.name, plant.name
+                        ),
+                        "this controller",
+                    )
+                    .with_label(plant.span, "the plant")
+                    .with_note(format!(
+                        "the mode moves {states}, which no output ({}) sees (PBH test on (A, C): margin {:.1e} < {UNREACHABLE:.0e}); an estimate of it drifts without bound",
+                        plant.outputs.join(", "),
+                        mode.margin
+                    ))
+                    .with_note("measure one of these states (add it to `output`) or remove the mode from the model"),
+                );
+            } else if mode.margin < UNREACHABLE {
+                diags.push(
+                    Diagnostic::warning(
+                        c.span,
+                        format!(
+                            "plant `{}` has a stable mode λ = {ev} that no output sees",
+                            plant.name
+                        ),
+                        "this controller",
+                    )
+                    .with_note(format!(
+                        "the estimator runs open loop on {states} (PBH margin {:.1e})",
+                        mode.margin
+                    )),
+                );
+            } else if mode.margin < POORLY_CONDITIONED {
+                diags.push(
+                    Diagnostic::warning(
+                        c.span,
+                        format!(
+                            "the mode λ = {ev} of plant `{}` is barely visible in the outputs {point}",
+                            plant.name
+                        ),
+                        "this controller",
+                    )
+                    .with_note(format!(
+                        "PBH margin on (A, C) = {:.1e}, below {POORLY_CONDITIONED:.0e}: the estimate of {states} will be noisy and slow",
+                        mode.margin
+                    )),
+                );
+            }
+        }
+    }
+    if diags.iter().any(|d| !d.is_warning()) {
+        return diags;
+    }
+    match crate::design::offline_at(model, c, lin) {
+        Err(why) => diags.push(crate::design::sanity::design_failed(c, why)),
+        Ok(design) => {
+            let fastest = design
+                .poles
+                .iter()
+                .map(|&(re, im)| re.hypot(im))
+                .fold(0.0f64, f64::max);
+            if fastest > 0.0 && c.sample > SAMPLE_FRACTION / fastest {
+                diags.push(
+                    Diagnostic::warning(
+                        c.span,
+                        format!(
+                            "controller `{}` samples every {} but its fastest closed-loop pole has a time constant of {}",
+                            c.name,
+                            seconds(c.sample),
+                            seconds(1.0 / fastest)
+                        ),
+                        "this controller",
+                    )
+                    .with_note(format!(
+                        "the sample period should be at most a tenth of it ({}): sample faster, or weight the inputs more (larger R)",
+                        seconds(SAMPLE_FRACTION / fastest)
+                    )),
+                );
+            }
+        }
+    }
+    diags
+}
+
+/// A time for messages: `3 ms`, `0.25 s`.
+fn seconds(t: f64) -> String {
+    if t < 1e-3 {
+        format!("{:.3} ms", t * 1e3)
+    } else if t < 1.0 {
+        format!("{:.3} ms", t * 1e3).replace(".000 ms", " ms")
+    } else {
+        format!("{t:.3} s")
+    }
+}
+
+/// Warnings about scenarios: an intermittent controller whose Δmin is at least the scenario's
+/// duration (it never leaves its first interval), and a trigger threshold below the output
+/// noise (events come from the noise, not from the plant).
+pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
+    for sc in &model.scenarios {
+        for &ci in &sc.controllers {
+            let c = &model.controllers[ci];
+            let Law::Intermittent { trigger, .. } = &c.law else {
+                continue;
+            };
+            if trigger.min_interval >= sc.duration {
+                diags.push(
+                    Diagnostic::warning(
+                        sc.span,
+                        format!(
+                            "scenario `{}` lasts {}, no longer than controller `{}`'s minimum open-loop interval Δmin = {}",
+                            sc.name,
+                            seconds(sc.duration),
+                            c.name,
+                            seconds(trigger.min_interval)
+                        ),
+                        "this scenario",
+                    )
+                    .with_label(c.span, "the controller")
+                    .with_note("the controller cannot act on an event before the run ends: lengthen the scenario or shorten Δmin"),
+                );
+            }
+            let noise = sc.noise.output;
+            if trigger.threshold > 0.0 && noise > 0.0 && trigger.threshold < noise {
+                diags.push(
+                    Diagnostic::warning(
+                        sc.span,
+                        format!(
+                            "controller `{}`'s event threshold q = {:.4e} is below scenario `{}`'s output noise σ = {:.4e}",
+                            c.name, trigger.threshold, sc.name, noise
+                        ),
+                        "this scenario",
+                    )
+                    .with_label(c.span, "the controller")
+                    .with_note("events will be triggered by measurement noise at nearly every Δmin: raise the threshold above the noise level, or lower the noise"),
+                );
+            }
+        }
+    }
+    diags
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Closed forms: a double integrator driven at its velocity is controllable; with the input
+    /// on a decoupled third state it is not, and the unreachable modes are λ = 0 in (x, v).
+    #[test]
+    fn pbh_against_closed_forms() {
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let modes = pbh(&a, &b).unwrap();
+        assert!(modes.iter().all(|m| m.margin > 1e-3), "{modes:?}");
+        // Input on the position only of x'' = 0 is still controllable; B = 0 is not.
+        let none = pbh(&a, &DMatrix::zeros(2, 1)).unwrap();
+        assert!(none.iter().all(|m| m.margin < UNREACHABLE));
+        // A diagonal system with an input on the first state: λ = 2 (second state) unreachable,
+        // living in that state only.
+        let a = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, 2.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
+        let modes = pbh(&a, &b).unwrap();
+        let bad: Vec<&Mode> = modes.iter().filter(|m| m.margin < UNREACHABLE).collect();
+        assert_eq!(bad.len(), 1);
+        assert!((bad[0].eigenvalue.0 - 2.0).abs() < 1e-12);
+        assert!(bad[0].direction[1] > 0.99 && bad[0].direction[0] < 1e-9);
+        // An oscillator ±i reached by its input: complex modes are tested once (conjugates
+        // give the same margin).
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]);
+        let modes = pbh(&a, &DMatrix::from_row_slice(2, 1, &[0.0, 1.0])).unwrap();
+        assert_eq!(modes.len(), 1);
+        assert!((modes[0].eigenvalue.1 - 1.0).abs() < 1e-12 && modes[0].margin > 1e-3);
+    }
+}
