@@ -196,15 +196,14 @@ fn tulip_controllers_hold_the_design_model_upright() {
             let u_eq = g::U_EQ;
             let mut x = [0.02, 0.0, -0.02, 0.0, 0.0, 0.0];
             for k in 0..5000 {
-                let y = [x[0], x[1], x[2]];
+                // The outputs are the full state (angles, then velocities).
+                let y = x;
                 let out = c.step(
                     k as f64 * h,
                     &nalgebra::SVector::from(y),
                     &nalgebra::SVector::zeros(),
                 );
                 let u: [f64; 3] = out.output.u.into();
-                // Full state feedback: the velocities are given too.
-                c.filter.x = nalgebra::SVector::from(x);
                 let du: [f64; 3] = core::array::from_fn(|j| u[j] - u_eq[j]);
                 advance(
                     |x: &[f64; 6], du: &[f64; 3]| {

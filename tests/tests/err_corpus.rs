@@ -48,7 +48,7 @@ fn malformed_models_are_diagnosed() {
 fn import_lets_a_scenario_file_reuse_a_plant_file() {
     let dir = std::env::temp_dir().join(format!("icc-import-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("plant.icm"), "plant pend { param m = 1 kg; coord q; input u; kinetic = m*q'^2/2; force q = u; output q }\n").unwrap();
+    std::fs::write(dir.join("plant.icm"), "plant pend { param m = 1 kg; coord q; input u; kinetic = m*q'^2/2; force q = u; output q, q_dot }\n").unwrap();
     std::fs::write(
         dir.join("study.icm"),
         "import \"plant.icm\"\ncontroller cc for pend { sample 1 ms; lqr Q = diag(1, 1), R = 1; continuous }\nscenario s for cc { duration 1 s; at 0.5 s set m *= 2 }\n",

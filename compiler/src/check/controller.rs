@@ -107,6 +107,7 @@ impl Checker {
         let delay = s
             .delay
             .map_or(Some(0.0), |(e, _)| self.time(e, &scope, "the delay", false));
+        self.controlled = plant.name.clone();
         let law = self.law(block, &s, &design, sample.unwrap_or(0.0), &scope, &mats);
         let estimator = s
             .estimator
@@ -498,12 +499,30 @@ impl Checker {
             weights = Some(w);
         }
         let (mut threshold, mut min_interval, mut sampling_delay) = (None, None, 0.0);
+        let mut per_state: Option<(Vec<f64>, &[Expr], Span)> = None;
+        let mut scalar_threshold: Option<&Expr> = None;
+        let explicit_weights = clauses.iter().any(|(k, _)| k.name == "weights");
         // A clause that is given but invalid has been reported; it is not also "missing".
         let given = |k: &str| clauses.iter().any(|(key, _)| key.name == k);
         let (has_threshold, has_min_interval) = (given("threshold"), given("min_interval"));
         for (key, value) in clauses {
             match key.name.as_str() {
-                "threshold" => threshold = self.positive(value, scope, "the threshold q", false),
+                "threshold" => {
+                    threshold = match &value.kind {
+                        ExprKind::Tuple(items) => {
+                            let q: Option<Vec<f64>> = items
+                                .iter()
+                                .map(|x| self.positive(x, scope, "a threshold", true))
+                                .collect();
+                            per_state = q.map(|q| (q, items.as_slice(), value.span));
+                            per_state.as_ref().map(|p| p.0[0])
+                        }
+                        _ => {
+                            scalar_threshold = Some(value);
+                            self.positive(value, scope, "the threshold q", false)
+                        }
+                    }
+                }
                 "min_interval" => {
                     min_interval = self.time(value, scope, "the minimum open-loop interval", true)
                 }
@@ -586,11 +605,87 @@ impl Checker {
                 return None;
             }
         }
-        let weights = weights.unwrap_or_else(|| {
+        let mut weights = weights.unwrap_or_else(|| {
             (0..n)
                 .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
                 .collect()
         });
+        // The states the trigger compares, and what the dimensional analysis knows of them.
+        let compared: Vec<usize> = (0..n).filter(|&i| weights[i][i] != 0.0).collect();
+        let dims = self.dims.get(&self.controlled).cloned().unwrap_or_default();
+        let state_dim = |i: usize| dims.states.get(i).copied().flatten();
+        if let Some((q, items, span)) = &per_state {
+            if explicit_weights || q.len() != compared.len() {
+                self.diags.push(
+                    Diagnostic::error(
+                        *span,
+                        format!(
+                            "{} thresholds given for the {} states the trigger compares ({})",
+                            q.len(),
+                            compared.len(),
+                            compared.iter().map(|&i| plant.states[i].as_str()).collect::<Vec<_>>().join(", ")
+                        ),
+                        "one threshold per state",
+                    )
+                    .with_note("per-state thresholds go with `on (STATES)` (or all states), not with `weights`"),
+                );
+                return None;
+            }
+            let mut ok = true;
+            for ((&i, e), &qi) in compared.iter().zip(items.iter()).zip(q) {
+                ok &= self.slot(
+                    e,
+                    state_dim(i),
+                    &format!("the threshold for `{}`", plant.states[i]),
+                );
+                // eᵀ Q_t e ≥ q₁² with Q_t = diag((q₁/q_i)²): the same events as Σ (e_i/q_i)² ≥ 1.
+                weights[i][i] = (q[0] / qi).powi(2);
+            }
+            if !ok {
+                return None;
+            }
+        } else if let (Some(e), false) = (scalar_threshold, explicit_weights) {
+            let known: Vec<(usize, crate::check::dims::Dim)> = compared
+                .iter()
+                .filter_map(|&i| state_dim(i).map(|d| (i, d)))
+                .collect();
+            if let Some(&(i0, d0)) = known.first() {
+                if let Some(&(i1, d1)) = known.iter().find(|(_, d)| !d.same(d0)) {
+                    let spell = |i: usize, d: crate::check::dims::Dim| {
+                        format!("`{}` ({})", plant.states[i], d.unit().unwrap_or("?"))
+                    };
+                    self.diags.push(
+                        Diagnostic::error(
+                            e.span,
+                            format!(
+                                "one threshold for states of different dimensions: {} is {d0}, {} is {d1}",
+                                plant.states[i0], plant.states[i1]
+                            ),
+                            "one threshold for all",
+                        )
+                        .with_note(format!(
+                            "give one threshold per compared state, in their units, e.g. `threshold ({})` for {}",
+                            compared
+                                .iter()
+                                .map(|&i| match state_dim(i).and_then(|d| d.unit()) {
+                                    Some("rad") => "1 deg".to_string(),
+                                    Some("rad/s") => "1 deg/s".to_string(),
+                                    Some(u) => format!("0.01 {u}"),
+                                    None => "0.01".to_string(),
+                                })
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            compared.iter().map(|&i| plant.states[i].as_str()).collect::<Vec<_>>().join(", ")
+                        ))
+                        .with_note(format!("or compare only states of one dimension with `on (...)` ({} and {})", spell(i0, d0), spell(i1, d1))),
+                    );
+                    return None;
+                }
+                if !self.slot(e, Some(d0), "the threshold") {
+                    return None;
+                }
+            }
+        }
         Some(ir::Trigger {
             kind: kind_v,
             weights,
@@ -753,7 +848,27 @@ impl Checker {
         );
         let r = cov(self, "R", p, ident(p, 1.0), true, "the measurement noise R");
         let x0 = match assigns.get("x0") {
-            Some(e) => self.vector(e, n_aug, scope, mats, "the initial estimate x0"),
+            Some(e) => {
+                if let ExprKind::Tuple(items) = &e.kind {
+                    let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
+                    for (k, item) in items.iter().enumerate() {
+                        let (name, want) = match k.checked_sub(plant.states.len()) {
+                            None => (&plant.states[k], dims.states[k]),
+                            Some(j) if j < estimated.len() => {
+                                let i = estimated[j];
+                                let want = match reading {
+                                    ir::ParamReading::Value => dims.params[i],
+                                    ir::ParamReading::Factor => Some(crate::check::dims::Dim::NONE),
+                                };
+                                (&plant.params[i].name, want)
+                            }
+                            Some(_) => break,
+                        };
+                        self.slot(item, want, &format!("the initial estimate of `{name}`"));
+                    }
+                }
+                self.vector(e, n_aug, scope, mats, "the initial estimate x0")
+            }
             None => Some(x0_default),
         };
         Some(ir::Estimator {

@@ -185,11 +185,7 @@ impl Solver {
     /// Requires `a = b`; on a contradiction returns both sides as far as they are known.
     pub fn unify(&mut self, a: &Term, b: &Term) -> Result<(), (Term, Term)> {
         let d = self.resolve(&a.plus(b, -1.0));
-        let Some(&(v, c)) = d
-            .vars
-            .iter()
-            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
-        else {
+        let Some(&(v, c)) = d.vars.iter().max_by(|x, y| x.1.abs().total_cmp(&y.1.abs())) else {
             return if d.base.same(Dim::NONE) {
                 Ok(())
             } else {
@@ -295,7 +291,16 @@ impl Checker {
                             self.agree(s, &tb, &none, b.span, scope, b, "an exponent", Some(&none));
                         }
                         if let Some(ta) = &ta {
-                            self.agree(s, ta, &none, a.span, scope, a, "the base of a power with a non-constant exponent", Some(&none));
+                            self.agree(
+                                s,
+                                ta,
+                                &none,
+                                a.span,
+                                scope,
+                                a,
+                                "the base of a power with a non-constant exponent",
+                                Some(&none),
+                            );
                         }
                         ta.map(|_| none)
                     }
@@ -329,7 +334,12 @@ impl Checker {
     }
 
     /// [`Checker::infer`] for a statement's expression: one mismatch per statement is reported.
-    pub(crate) fn infer_stmt(&mut self, s: &mut Solver, e: &Expr, scope: &DimScope) -> Option<Term> {
+    pub(crate) fn infer_stmt(
+        &mut self,
+        s: &mut Solver,
+        e: &Expr,
+        scope: &DimScope,
+    ) -> Option<Term> {
         self.dim_mark = self.diags.len();
         self.infer(s, e, scope)
     }
@@ -357,7 +367,11 @@ impl Checker {
 
     /// Runs one statement's checks; if it reports a mismatch, what it taught the solver is
     /// forgotten, so that one mistake does not spread into the statements after it.
-    pub(crate) fn statement<T>(&mut self, s: &mut Solver, f: impl FnOnce(&mut Checker, &mut Solver) -> T) -> T {
+    pub(crate) fn statement<T>(
+        &mut self,
+        s: &mut Solver,
+        f: impl FnOnce(&mut Checker, &mut Solver) -> T,
+    ) -> T {
         let (saved, before) = (s.clone(), self.diags.len());
         self.dim_mark = before;
         let out = f(self, s);
@@ -415,9 +429,14 @@ impl Checker {
         if found.same(want) {
             return true;
         }
+        let need = if want.same(Dim::NONE) {
+            "dimensionless (an angle in rad or deg, or a plain number)".to_string()
+        } else {
+            format!("in {want}")
+        };
         let mut d = Diagnostic::error(
             e.span,
-            format!("{what} must be in {want}, but is written in {found}"),
+            format!("{what} must be {need}, but is written in {found}"),
             format!("expected {want}"),
         );
         if let Some(u) = want.unit() {
@@ -458,8 +477,16 @@ fn culprit(s: &Solver, e: &Expr, scope: &DimScope, whole: Option<&Term>) -> Opti
                 (Some(w), Some(t)) => s.unify(&t, w).is_ok(),
                 _ => true,
             };
-        if let (true, Some(meant)) = (fits, s.known(&free).filter(|d| d.unit().is_some())) {
-            let was = Dim::of_unit(unit).unwrap_or_default();
+        let was = Dim::of_unit(unit).unwrap_or_default();
+        // Only the common slips: an angle unit on a quantity that has a dimension, or a base
+        // unit (m, kg, s, A) in place of another.
+        let base = |d: Dim| {
+            d.0.iter().filter(|x| x.abs() > TOL).count() == 1
+                && d.0.iter().all(|x| x.abs() < TOL || (x - 1.0).abs() < TOL)
+        };
+        let plausible =
+            |d: &Dim| d.unit().is_some() && (was.same(Dim::NONE) || base(*d) && base(was));
+        if let (true, Some(meant)) = (fits, s.known(&free).filter(plausible)) {
             let spell = meant.unit().map_or(String::new(), |u| format!(" (`{u}`)"));
             found.push(format!(
                 "`{name}` is written in {unit} ({was}); this expression is consistent if it is in {meant}{spell}"
@@ -530,7 +557,10 @@ mod tests {
         // y = m contradicts
         assert!(s.unify(&y, &Term::known(Dim::LENGTH)).is_err());
         // sqrt: half exponents
-        assert!(Term::known(Dim::INERTIA).scale(0.5).base.same(Dim([1.0, 0.5, 0.0, 0.0])));
+        assert!(Term::known(Dim::INERTIA)
+            .scale(0.5)
+            .base
+            .same(Dim([1.0, 0.5, 0.0, 0.0])));
         assert_eq!(Dim::ENERGY.to_string(), "m^2·kg·s^-2 = N.m");
         assert_eq!(Dim::of_unit("V.s/rad").unwrap().unit(), None);
     }

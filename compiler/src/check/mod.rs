@@ -77,6 +77,17 @@ pub fn check_file(map: &mut SourceMap, path: &Path) -> Result<Model, CheckError>
 /// Checks source given in memory, as if it had been read from `path` (imports resolve relative
 /// to `path`).
 pub fn check_bytes(map: &mut SourceMap, path: &Path, bytes: Vec<u8>) -> Result<Model, CheckError> {
+    check_bytes_with(map, path, bytes, true)
+}
+
+/// [`check_bytes`], optionally without the dimensional analysis (for tests of the symbolic
+/// layer, whose energies are arbitrary expressions).
+pub(crate) fn check_bytes_with(
+    map: &mut SourceMap,
+    path: &Path,
+    bytes: Vec<u8>,
+    dimensions: bool,
+) -> Result<Model, CheckError> {
     let mut loader = Loader {
         map,
         seen: BTreeSet::new(),
@@ -100,7 +111,10 @@ pub fn check_bytes(map: &mut SourceMap, path: &Path, bytes: Vec<u8>) -> Result<M
     if !diags.is_empty() {
         return Err(CheckError::Invalid(diags));
     }
-    let mut checker = Checker::default();
+    let mut checker = Checker {
+        skip_dims: !dimensions,
+        ..Checker::default()
+    };
     checker.check_items(&items);
     if checker.diags.is_empty() {
         Ok(checker.model)
@@ -204,6 +218,11 @@ pub(crate) struct Checker {
     /// Diagnostics before the statement the dimensional analysis is in: one mismatch per
     /// statement is reported, not its consequences.
     pub(crate) dim_mark: usize,
+    /// The plant the controller being checked controls (its trigger and estimator compare that
+    /// plant's states, whatever model the design uses).
+    pub(crate) controlled: String,
+    /// Skip the dimensional analysis ([`check_bytes_with`]).
+    pub(crate) skip_dims: bool,
 }
 
 impl Checker {

@@ -123,7 +123,11 @@ impl Checker {
             }
         };
         let plant = (self.diags.len() == before).then_some(plant).flatten()?;
-        let dims = self.plant_dims(&d, &plant);
+        let dims = if self.skip_dims {
+            Default::default()
+        } else {
+            self.plant_dims(&d, &plant)
+        };
         if self.diags.len() != before {
             return None;
         }

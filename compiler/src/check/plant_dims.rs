@@ -49,7 +49,10 @@ impl Checker {
     pub(super) fn plant_dims(&mut self, d: &Decls<'_>, plant: &ir::Plant) -> PlantDims {
         let mut s = Solver::default();
         let mut scope = DimScope::new();
-        scope.insert("pi".into(), DimBinding::Quantity(Term::known(Dim::NONE), None));
+        scope.insert(
+            "pi".into(),
+            DimBinding::Quantity(Term::known(Dim::NONE), None),
+        );
         let declared = |s: &mut Solver, e: &Expr| match (written_dim(e), unit_text(e)) {
             (Some(dim), unit) => (Term::known(dim), unit),
             (None, _) => (s.fresh(), None),
@@ -75,10 +78,21 @@ impl Checker {
         }
         for (_, values) in &d.sets {
             for a in values.iter() {
-                if let (Some(i), Some(vd)) = (plant.param_index(&a.name.name), written_dim(&a.value)) {
+                if let (Some(i), Some(vd)) =
+                    (plant.param_index(&a.name.name), written_dim(&a.value))
+                {
                     let what = format!("the value in the set and parameter `{}`", a.name.name);
                     self.dim_mark = self.diags.len();
-                    self.agree(&mut s, &Term::known(vd), &params[i], a.value.span, &scope, &a.value, &what, None);
+                    self.agree(
+                        &mut s,
+                        &Term::known(vd),
+                        &params[i],
+                        a.value.span,
+                        &scope,
+                        &a.value,
+                        &what,
+                        None,
+                    );
                 }
             }
         }
@@ -93,10 +107,30 @@ impl Checker {
                 for (c, t) in l.coords.iter().zip(&coords) {
                     scope.insert(c.clone(), DimBinding::Coord(t.clone()));
                 }
+                // A coordinate that is the argument of sin, cos or tan is an angle: known
+                // first, so that a mistake elsewhere is blamed where it is made.
+                let mut angles = Vec::new();
+                for e in d
+                    .kinetic
+                    .map(|k| k.0)
+                    .into_iter()
+                    .chain(d.potential.map(|p| p.0))
+                    .chain(d.forces.iter().map(|f| f.1))
+                {
+                    trig_arguments(e, &mut angles);
+                }
+                for (c, t) in l.coords.iter().zip(&coords) {
+                    if angles.contains(&c.as_str()) {
+                        let _ = s.unify(t, &Term::known(Dim::NONE));
+                    }
+                }
                 let energy = Term::known(Dim::ENERGY);
                 for (e, what) in [
                     (d.kinetic.map(|k| k.0), "the kinetic energy T and an energy"),
-                    (d.potential.map(|p| p.0), "the potential energy V and an energy"),
+                    (
+                        d.potential.map(|p| p.0),
+                        "the potential energy V and an energy",
+                    ),
                 ] {
                     if let Some(e) = e {
                         self.expect(&mut s, e, None, &energy, &scope, what);
@@ -113,8 +147,7 @@ impl Checker {
                     );
                     self.expect(&mut s, value, None, &want, &scope, &what);
                 }
-                let velocities: Vec<Term> =
-                    coords.iter().map(|t| t.plus(&time, -1.0)).collect();
+                let velocities: Vec<Term> = coords.iter().map(|t| t.plus(&time, -1.0)).collect();
                 let states: Vec<Term> = coords.iter().chain(&velocities).cloned().collect();
                 let outputs = l.output_coords.iter().map(|&i| states[i].clone()).collect();
                 (states, outputs)
@@ -126,7 +159,11 @@ impl Checker {
                     scope.insert(name.name.clone(), DimBinding::Coord(angle.clone()));
                     if let Some((lo, hi)) = limit {
                         for b in [lo, hi] {
-                            self.slot(b, Some(Dim::NONE), &format!("the limit of joint `{}`", name.name));
+                            self.slot(
+                                b,
+                                Some(Dim::NONE),
+                                &format!("the limit of joint `{}`", name.name),
+                            );
                         }
                     }
                 }
@@ -141,7 +178,8 @@ impl Checker {
                             "inertia" => Dim::INERTIA,
                             _ => continue,
                         };
-                        let what = format!("the {} of link `{}` and {want}", a.name.name, link.name);
+                        let what =
+                            format!("the {} of link `{}` and {want}", a.name.name, link.name);
                         let parts: Vec<&Expr> = match &a.value.kind {
                             ExprKind::Tuple(items) => items.iter().collect(),
                             _ => vec![&a.value],
@@ -162,7 +200,11 @@ impl Checker {
                 let outputs = c.output_joints.iter().map(|&i| states[i].clone()).collect();
                 (states, outputs)
             }
-            PlantKind::StateSpace(_) if d.matrices.contains_key("A") && !d.matrices.contains_key("M") && d.series.is_none() => {
+            PlantKind::StateSpace(_)
+                if d.matrices.contains_key("A")
+                    && !d.matrices.contains_key("M")
+                    && d.series.is_none() =>
+            {
                 let states: Vec<Term> = plant.states.iter().map(|_| s.fresh()).collect();
                 for (name, t) in plant.states.iter().zip(&states) {
                     scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
@@ -208,7 +250,16 @@ impl Checker {
                 for b in [lo, hi] {
                     if let Some(bd) = written_dim(b) {
                         self.dim_mark = self.diags.len();
-                        self.agree(&mut s, &Term::known(bd), t, b.span, &scope, b, "the actuator limit and the actuator command", None);
+                        self.agree(
+                            &mut s,
+                            &Term::known(bd),
+                            t,
+                            b.span,
+                            &scope,
+                            b,
+                            "the actuator limit and the actuator command",
+                            None,
+                        );
                     }
                 }
             }
@@ -224,7 +275,11 @@ impl Checker {
         };
         for a in &d.equilibrium {
             if let Some(i) = plant.states.iter().position(|x| *x == a.name.name) {
-                self.slot(&a.value, dims.states[i], &format!("the equilibrium of `{}`", a.name.name));
+                self.slot(
+                    &a.value,
+                    dims.states[i],
+                    &format!("the equilibrium of `{}`", a.name.name),
+                );
             }
         }
         dims
@@ -251,5 +306,31 @@ fn unit_text(e: &Expr) -> Option<String> {
         ExprKind::Quantity(_, u) => Some(u.clone()),
         ExprKind::Neg(a) => unit_text(a),
         _ => None,
+    }
+}
+
+/// Names that stand alone (or negated) as the argument of `sin`, `cos` or `tan` in `e`.
+fn trig_arguments<'a>(e: &'a Expr, out: &mut Vec<&'a str>) {
+    match &e.kind {
+        ExprKind::Call(f, args) => {
+            for a in args {
+                if ["sin", "cos", "tan"].contains(&f.name.as_str()) {
+                    let mut v = &a.value;
+                    while let ExprKind::Neg(inner) = &v.kind {
+                        v = inner;
+                    }
+                    if let ExprKind::Var(id) = &v.kind {
+                        out.push(&id.name);
+                    }
+                }
+                trig_arguments(&a.value, out);
+            }
+        }
+        ExprKind::Neg(a) => trig_arguments(a, out),
+        ExprKind::Binary(_, a, b) => {
+            trig_arguments(a, out);
+            trig_arguments(b, out);
+        }
+        _ => {}
     }
 }

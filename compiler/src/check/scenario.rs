@@ -3,7 +3,9 @@
 use std::collections::BTreeMap;
 
 use super::controller::equilibrium_state;
+use super::dims::Dim;
 use super::expr::Scope;
+use super::plant_dims::PlantDims;
 use super::Checker;
 use crate::diag::Diagnostic;
 use crate::ir::{self, PlantKind, Signal};
@@ -90,6 +92,7 @@ impl Checker {
         let par_names: Vec<&str> = plant.params.iter().map(|p| p.name.as_str()).collect();
         let state_names: Vec<&str> = plant.states.iter().map(String::as_str).collect();
         let coords: Vec<&str> = state_names[..coord_count(&plant)].to_vec();
+        let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
         let mut times = Vec::new();
         for stmt in &block.stmts {
             match &stmt.kind {
@@ -118,6 +121,8 @@ impl Checker {
                                 );
                             }
                             ref_set[i] = Some(output.span);
+                            let what = format!("the reference for `{}`", output.name);
+                            self.signal_dims(value, dims.outputs.get(i).copied().flatten(), &what);
                             if let Some(s) = self.signal(value, &scope) {
                                 references[i] = s;
                             }
@@ -141,6 +146,11 @@ impl Checker {
                         "+=" => ir::ChangeOp::Add,
                         _ => ir::ChangeOp::Set,
                     };
+                    let want = match op {
+                        ir::ChangeOp::Scale => Some(Dim::NONE),
+                        _ => dims.params.get(i).copied().flatten(),
+                    };
+                    self.slot(value, want, &format!("the change of `{}`", target.name));
                     if let (Some(t), Some(v)) = (t, self.constant(value, &scope)) {
                         times.push((t, time.span));
                         changes.push(ir::ParamChange {
@@ -155,16 +165,27 @@ impl Checker {
                     for (key, value) in items {
                         match key.name.as_str() {
                             "input" => {
+                                self.slot(
+                                    value,
+                                    PlantDims::common(&dims.inputs),
+                                    "the input noise (every input shares it)",
+                                );
                                 noise.input = self
                                     .positive(value, &scope, "the input noise", false)
                                     .unwrap_or(0.0)
                             }
                             "output" => {
+                                self.slot(
+                                    value,
+                                    PlantDims::common(&dims.outputs),
+                                    "the output noise (every output shares it)",
+                                );
                                 noise.output = self
                                     .positive(value, &scope, "the output noise", false)
                                     .unwrap_or(0.0)
                             }
                             "actuator" => {
+                                self.slot(value, dims.actuator, "the actuator noise");
                                 noise.actuator = self
                                     .positive(value, &scope, "the actuator noise", false)
                                     .unwrap_or(0.0);
@@ -198,6 +219,8 @@ impl Checker {
                 ScenarioStmt::Disturbance { input, value } => {
                     match in_names.iter().position(|u| *u == input.name) {
                         Some(i) => {
+                            let what = format!("the disturbance on `{}`", input.name);
+                            self.signal_dims(value, dims.inputs.get(i).copied().flatten(), &what);
                             if let Some(s) = self.signal(value, &scope) {
                                 disturbances.push((i, s));
                             }
@@ -212,8 +235,12 @@ impl Checker {
                     duration: d,
                 } => {
                     let i = in_names.iter().position(|u| *u == input.name);
-                    if i.is_none() {
-                        self.unknown("input", input, &in_names);
+                    match i {
+                        None => self.unknown("input", input, &in_names),
+                        Some(i) => {
+                            let what = format!("the pulse on `{}`", input.name);
+                            self.slot(value, dims.inputs[i], &what);
+                        }
                     }
                     let (v, f, d) = (
                         self.constant(value, &scope),
@@ -252,6 +279,8 @@ impl Checker {
                         self.unknown("link", link, &links);
                     }
                     let none = BTreeMap::new();
+                    self.each_entry(point, Some(Dim::LENGTH), "the point of a pull");
+                    self.each_entry(force, Some(Dim::FORCE), "the force of a pull");
                     let p = self.vector(point, 3, &scope, &none, "the point");
                     let fv = self.vector(force, 3, &scope, &none, "the force");
                     let (f, d) = (
@@ -279,6 +308,8 @@ impl Checker {
                     for a in assigns {
                         match state_names.iter().position(|s| *s == a.name.name) {
                             Some(i) => {
+                                let what = format!("the initial value of `{}`", a.name.name);
+                                self.slot(&a.value, dims.states[i], &what);
                                 if let Some(v) = self.constant(&a.value, &scope) {
                                     initial[i] = v;
                                 }
@@ -429,6 +460,21 @@ impl Checker {
             backlash,
             span: block.name.span,
         })
+    }
+
+    /// The levels of a signal (`square(LOW, HIGH, ...)`, `step(BEFORE, AFTER, ...)`, the
+    /// amplitude of `sine` and `noise`, or a constant) must have the dimension `want`.
+    fn signal_dims(&mut self, e: &Expr, want: Option<Dim>, what: &str) {
+        match &e.kind {
+            ExprKind::Call(_, args) => {
+                for a in args.iter().filter(|a| a.name.is_none()) {
+                    self.slot(&a.value, want, what);
+                }
+            }
+            _ => {
+                self.slot(e, want, what);
+            }
+        }
     }
 
     fn signal(&mut self, e: &Expr, scope: &Scope) -> Option<Signal> {

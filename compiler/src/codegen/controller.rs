@@ -106,8 +106,7 @@ pub fn controller_items(
         .into_iter()
         .map(|o| o.unwrap_or(0))
         .collect();
-    let (model_val, estimator_consts, filter, estimator) =
-        estimator_parts(est, has_aug, n, &order);
+    let (model_val, estimator_consts, filter, estimator) = estimator_parts(est, has_aug, n, &order);
     let policy = match c.redesign {
         Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
         Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),

@@ -19,8 +19,12 @@ impl Fixture {
         let text = format!("plant p {{ param x = 1; param y = 2; param z = 3; coord q; kinetic = {src}; output q }}");
         // The checker alone: these energies are expressions to lower, not plants to run.
         let mut map = crate::SourceMap::default();
-        let model =
-            crate::check::check_bytes(&mut map, std::path::Path::new("t.icm"), text.into_bytes());
+        let model = crate::check::check_bytes_with(
+            &mut map,
+            std::path::Path::new("t.icm"),
+            text.into_bytes(),
+            false,
+        );
         let model = model.unwrap_or_else(|e| panic!("{src}: {e:?}"));
         let ir::PlantKind::Lagrangian(l) = &model.plants[0].kind else {
             panic!()
