@@ -357,7 +357,7 @@ fn run(cli: Cli) -> u8 {
             0
         }
         Command::Build { file, out, force } => {
-            let (map, model) = match load(&file, deny) {
+            let (_, model) = match load(&file, deny) {
                 Ok(loaded) => loaded,
                 Err(code) => return code,
             };
@@ -368,10 +368,8 @@ fn run(cli: Cli) -> u8 {
                 );
                 return USER_ERROR;
             };
-            let failed = icc::design::sanity::check_designs(&model);
-            if !failed.is_empty() {
-                return report(&map, icc::CheckError::Invalid(failed));
-            }
+            // Every controller was designed by `load` (design::verify): no crate whose
+            // controller cannot start is written.
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
             let runtime = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");

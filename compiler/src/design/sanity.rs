@@ -75,21 +75,6 @@ pub fn check_model(model: &Model) -> Vec<Diagnostic> {
     diags
 }
 
-/// Designs every controller offline, as its generated `new()` will at start-up: a design that
-/// fails (no stabilising solution, a singular matrix, an unconverged Kalman recursion) is a
-/// diagnostic at the controller, so no crate is built whose controller cannot start.
-pub fn check_designs(model: &Model) -> Vec<Diagnostic> {
-    model
-        .controllers
-        .iter()
-        .filter_map(|c| {
-            crate::design::offline(model, c)
-                .err()
-                .map(|why| design_failed(c, why))
-        })
-        .collect()
-}
-
 /// The diagnostic for a controller whose offline design failed with `why`.
 pub fn design_failed(c: &ir::Controller, why: String) -> Diagnostic {
     Diagnostic::error(
