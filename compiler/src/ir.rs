@@ -632,13 +632,13 @@ pub struct Pull {
 /// Measurement and actuation noise.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Noise {
-    /// Input noise standard deviation, on the model input u.
-    pub input: f64,
+    /// Input noise standard deviation per input, on the model input u.
+    pub input: Vec<f64>,
     /// Noise standard deviation on the physical actuator command (the plant's `actuator` map,
     /// e.g. the motor voltage of (5.13)), in that command's units.
     pub actuator: f64,
-    /// Output noise standard deviation.
-    pub output: f64,
+    /// Output noise standard deviation per output.
+    pub output: Vec<f64>,
     /// Seed of the generator.
     pub seed: u64,
 }

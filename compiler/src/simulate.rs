@@ -173,8 +173,8 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
     });
     let n_changes = sc.changes.len();
     let (input_noise, output_noise, actuator_noise, seed) = (
-        number(sc.noise.input),
-        number(sc.noise.output),
+        sc.noise.input.iter().map(|&v| number(v)),
+        sc.noise.output.iter().map(|&v| number(v)),
         number(sc.noise.actuator),
         sc.noise.seed,
     );
@@ -338,8 +338,9 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
             #duration,
         );
         rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
-        rig.input_noise = setting("input_noise").unwrap_or(#input_noise);
-        rig.output_noise = setting("output_noise").unwrap_or(#output_noise);
+        // A swept noise level is one σ for every channel.
+        rig.input_noise = setting("input_noise").map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
+        rig.output_noise = setting("output_noise").map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
         rig.rng = ic_runtime::sim::Rng::new(seed);
         let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
         let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);

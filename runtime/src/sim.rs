@@ -74,10 +74,10 @@ where
     pub substeps: usize,
     /// End time, s.
     pub end: f64,
-    /// Input noise standard deviation.
-    pub input_noise: f64,
-    /// Output noise standard deviation.
-    pub output_noise: f64,
+    /// Input noise standard deviation per input.
+    pub input_noise: [f64; M],
+    /// Output noise standard deviation per output.
+    pub output_noise: [f64; P],
     /// Input saturation per channel.
     pub limits: [(f64, f64); M],
     /// The noise generator.
@@ -106,8 +106,8 @@ where
             sample,
             substeps: 10,
             end,
-            input_noise: 0.0,
-            output_noise: 0.0,
+            input_noise: [0.0; M],
+            output_noise: [0.0; P],
             limits: [(f64::NEG_INFINITY, f64::INFINITY); M],
             rng: Rng::new(0),
             last_y: [0.0; P],
@@ -152,8 +152,9 @@ where
 
     fn read(&mut self) -> [f64; P] {
         let y = (self.h)(&self.x, &self.u, &self.params);
-        let sigma = self.output_noise;
+        // A draw only for a noisy channel: the generator's sequence depends on which are.
         self.last_y = core::array::from_fn(|i| {
+            let sigma = self.output_noise[i];
             y[i] + if sigma > 0.0 {
                 sigma * self.rng.gaussian()
             } else {
@@ -164,8 +165,8 @@ where
     }
 
     fn write(&mut self, u: &[f64; M]) {
-        let sigma = self.input_noise;
         self.u = core::array::from_fn(|j| {
+            let sigma = self.input_noise[j];
             let v = u[j]
                 + if sigma > 0.0 {
                     sigma * self.rng.gaussian()
@@ -204,6 +205,33 @@ mod tests {
             mean.abs() < 0.01 && (var - 1.0).abs() < 0.01,
             "mean {mean}, var {var}"
         );
+    }
+
+    #[test]
+    fn noise_is_per_channel() {
+        // A plant at rest with two outputs, noise only on the second: the first reads the state
+        // exactly, the second scatters with the given σ.
+        let mut rig: Rig<(), _, _, _, 1, 1, 2> = Rig::new(
+            |_x: &[f64; 1], _u: &[f64; 1], _: &()| [0.0],
+            |x, _, _| [x[0], 2.0 * x[0]],
+            |_, _| {},
+            (),
+            [0.5],
+            1e-3,
+            1e9,
+        );
+        rig.output_noise = [0.0, 0.25];
+        let n = 50_000;
+        let (mut s, mut s2) = (0.0, 0.0);
+        for _ in 0..n {
+            let y = rig.read();
+            assert_eq!(y[0], 0.5);
+            let e = y[1] - 1.0;
+            s += e;
+            s2 += e * e;
+        }
+        let sd = (s2 / n as f64 - (s / n as f64).powi(2)).sqrt();
+        assert!((sd - 0.25).abs() < 0.005, "σ = {sd}");
     }
 
     #[test]

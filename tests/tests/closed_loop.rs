@@ -362,8 +362,8 @@ fn noisy_run(seed: u64) -> ([f64; 4], f64) {
         g::smh_ekf::SAMPLE,
         4.0,
     );
-    rig.input_noise = 0.01;
-    rig.output_noise = 0.001;
+    rig.input_noise = [0.01; 1];
+    rig.output_noise = [0.001; 2];
     rig.rng = ic_runtime::sim::Rng::new(seed);
     let mut worst: f64 = 0.0;
     while let Some(t) = ic_runtime::backend::Backend::tick(&mut rig) {

@@ -34,3 +34,63 @@ fn meaning_level_warnings_are_reported_and_can_be_denied() {
         });
     }
 }
+
+/// Every model under `models/` (the thesis models, the benchmark chains, the examples) checks
+/// with no errors, and a model that draws a warning says so in a comment (`// ... warns ...`)
+/// naming the controller it is about.
+#[test]
+fn every_shipped_model_checks_and_explains_its_warnings() {
+    let mut files = Vec::new();
+    let mut dirs = vec![Path::new("../models").to_path_buf()];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).expect("models/ exists").flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|x| x == "icm") {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 9, "{} models", files.len());
+    for path in files {
+        let (map, result) = icc::load(&path);
+        let model = result.unwrap_or_else(|e| match e {
+            icc::CheckError::Invalid(d) => {
+                panic!(
+                    "{}:\n{}",
+                    path.display(),
+                    icc::diag::render(&map, &d, false)
+                )
+            }
+            icc::CheckError::Io(e) => panic!("{e}"),
+        });
+        let text = std::fs::read_to_string(&path).expect("readable");
+        let comments: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.split_once("//").map(|(_, c)| c))
+            .collect();
+        for w in &model.warnings {
+            let rendered = icc::diag::render(&map, std::slice::from_ref(w), false);
+            let about = model
+                .controllers
+                .iter()
+                .map(|c| c.name.as_str())
+                .find(|c| rendered.contains(&format!("`{c}`")));
+            let words = |c: &str| -> Vec<String> {
+                c.split(|ch: char| !(ch.is_alphanumeric() || ch == '_'))
+                    .map(str::to_string)
+                    .collect()
+            };
+            let explained = comments.iter().any(|c| {
+                c.contains("warn") && about.is_none_or(|name| words(c).iter().any(|w| w == name))
+            });
+            assert!(
+                explained,
+                "{}: this warning is not explained in a comment:\n{rendered}",
+                path.display()
+            );
+        }
+    }
+}

@@ -217,8 +217,8 @@ impl Solver {
 pub enum DimBinding {
     /// A quantity of this (possibly unknown) dimension, with the unit it was written in, if any.
     Quantity(Term, Option<String>),
-    /// A coordinate; `q'` is its dimension over time.
-    Coord(Term),
+    /// A coordinate, with its declared unit, if any; `q'` is its dimension over time.
+    Coord(Term, Option<String>),
 }
 
 /// Names visible to the inference.
@@ -252,12 +252,12 @@ impl Checker {
             ExprKind::Number(_) => None,
             ExprKind::Quantity(_, u) => Dim::of_unit(u).map(Term::known),
             ExprKind::Var(id) => match scope.get(&id.name) {
-                Some(DimBinding::Quantity(t, _) | DimBinding::Coord(t)) => Some(t.clone()),
+                Some(DimBinding::Quantity(t, _) | DimBinding::Coord(t, _)) => Some(t.clone()),
                 // Keywords of a slot (`rod`, `I`) and names reported elsewhere.
                 None => None,
             },
             ExprKind::Velocity(id) => match scope.get(&id.name) {
-                Some(DimBinding::Coord(t)) => Some(t.plus(&Term::known(Dim::TIME), -1.0)),
+                Some(DimBinding::Coord(t, _)) => Some(t.plus(&Term::known(Dim::TIME), -1.0)),
                 _ => None,
             },
             ExprKind::Neg(a) => self.infer(s, a, scope),
@@ -434,12 +434,19 @@ impl Checker {
         } else {
             format!("in {want}")
         };
+        let written = if found.same(Dim::NONE) {
+            "as an angle, which is dimensionless".to_string()
+        } else {
+            format!("in {found}")
+        };
         let mut d = Diagnostic::error(
             e.span,
-            format!("{what} must be {need}, but is written in {found}"),
+            format!("{what} must be {need}, but is written {written}"),
             format!("expected {want}"),
         );
-        if let Some(u) = want.unit() {
+        if want.same(Dim::NONE) {
+            d = d.with_note("write it in `rad` or `deg`, or as a plain number");
+        } else if let Some(u) = want.unit() {
             d = d.with_note(format!("write it in `{u}` (or another unit of {want})"));
         }
         self.diags.push(d);
@@ -514,13 +521,17 @@ fn units_written(e: &Expr, scope: &DimScope) -> Vec<String> {
     let mut stack = vec![e];
     while let Some(e) = stack.pop() {
         match &e.kind {
-            ExprKind::Var(id) => {
-                if let Some(DimBinding::Quantity(_, Some(u))) = scope.get(&id.name) {
-                    let what = Dim::of_unit(u).map_or(String::new(), |d| format!(" ({d})"));
-                    let item = format!("`{}` in {u}{what}", id.name);
-                    if !out.contains(&item) {
-                        out.push(item);
+            ExprKind::Var(id) | ExprKind::Velocity(id) => {
+                let item = match scope.get(&id.name) {
+                    Some(DimBinding::Quantity(_, Some(u))) => {
+                        let what = Dim::of_unit(u).map_or(String::new(), |d| format!(" ({d})"));
+                        format!("`{}` in {u}{what}", id.name)
                     }
+                    Some(DimBinding::Coord(_, Some(u))) => format!("`{}` declared in {u}", id.name),
+                    _ => continue,
+                };
+                if !out.contains(&item) {
+                    out.push(item);
                 }
             }
             ExprKind::Quantity(_, u) => {

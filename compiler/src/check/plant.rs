@@ -53,6 +53,8 @@ pub(super) struct Decls<'a> {
     pub(super) params: Vec<ParamDecl<'a>>,
     pub(super) consts: Vec<(&'a Ident, &'a Expr)>,
     pub(super) coords: Vec<&'a Ident>,
+    /// Units declared on coordinates and states (`coord x : m`).
+    pub(super) units: Vec<(&'a Ident, &'a (String, Span))>,
     pub(super) states: Option<(Vec<&'a Ident>, Span)>,
     pub(super) inputs: Vec<&'a Ident>,
     pub(super) outputs: Option<(Vec<&'a Ident>, Span)>,
@@ -173,11 +175,18 @@ impl Checker {
                     d.consts.push((name, value));
                 }
                 PlantStmt::Coord(ids) => ids.iter().for_each(|id| {
-                    declare(self, id);
-                    d.coords.push(id);
+                    declare(self, &id.name);
+                    d.coords.push(&id.name);
+                    d.units.extend(id.unit.as_ref().map(|u| (&id.name, u)));
                 }),
                 PlantStmt::State(ids) => {
-                    let v: Vec<&Ident> = ids.iter().collect();
+                    let v: Vec<&Ident> = ids.iter().map(|id| &id.name).collect();
+                    if d.states.is_none() {
+                        d.units.extend(
+                            ids.iter()
+                                .filter_map(|id| Some((&id.name, id.unit.as_ref()?))),
+                        );
+                    }
                     self.once(&mut d.states, v, span, "`state`");
                 }
                 PlantStmt::Input(ids) => ids.iter().for_each(|id| {

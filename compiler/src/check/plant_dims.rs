@@ -101,11 +101,19 @@ impl Checker {
             scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
         }
         let time = Term::known(Dim::TIME);
+        let declared_units = self.declared_units(d);
+        // Fixes a declared quantity's dimension; returns the unit it was declared in.
+        let pin = |s: &mut Solver, name: &str, t: &Term| {
+            let (_, dim, unit) = declared_units.iter().find(|(n, ..)| *n == name)?;
+            let _ = s.unify(t, &Term::known(*dim));
+            Some(unit.to_string())
+        };
         let (states, outputs): (Vec<Term>, Vec<Term>) = match &plant.kind {
             PlantKind::Lagrangian(l) => {
                 let coords: Vec<Term> = l.coords.iter().map(|_| s.fresh()).collect();
                 for (c, t) in l.coords.iter().zip(&coords) {
-                    scope.insert(c.clone(), DimBinding::Coord(t.clone()));
+                    let unit = pin(&mut s, c, t);
+                    scope.insert(c.clone(), DimBinding::Coord(t.clone(), unit));
                 }
                 // A coordinate that is the argument of sin, cos or tan is an angle: known
                 // first, so that a mistake elsewhere is blamed where it is made.
@@ -156,7 +164,7 @@ impl Checker {
                 let angle = Term::known(Dim::NONE);
                 let rate = Term::known(Dim([0.0, 0.0, -1.0, 0.0]));
                 for (name, _, limit) in &d.joints {
-                    scope.insert(name.name.clone(), DimBinding::Coord(angle.clone()));
+                    scope.insert(name.name.clone(), DimBinding::Coord(angle.clone(), None));
                     if let Some((lo, hi)) = limit {
                         for b in [lo, hi] {
                             self.slot(
@@ -207,7 +215,8 @@ impl Checker {
             {
                 let states: Vec<Term> = plant.states.iter().map(|_| s.fresh()).collect();
                 for (name, t) in plant.states.iter().zip(&states) {
-                    scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
+                    let unit = pin(&mut s, name, t);
+                    scope.insert(name.clone(), DimBinding::Quantity(t.clone(), unit));
                 }
                 let outputs: Vec<Term> = plant.outputs.iter().map(|_| s.fresh()).collect();
                 let rates: Vec<Term> = states.iter().map(|t| t.plus(&time, -1.0)).collect();
@@ -236,10 +245,13 @@ impl Checker {
                 }
                 (states, outputs)
             }
-            PlantKind::StateSpace(_) => (
-                plant.states.iter().map(|_| s.fresh()).collect(),
-                plant.outputs.iter().map(|_| s.fresh()).collect(),
-            ),
+            PlantKind::StateSpace(_) => {
+                let states: Vec<Term> = plant.states.iter().map(|_| s.fresh()).collect();
+                for (name, t) in plant.states.iter().zip(&states) {
+                    let _ = pin(&mut s, name, t);
+                }
+                (states, plant.outputs.iter().map(|_| s.fresh()).collect())
+            }
         };
         let mut actuator = None;
         if let (Some(_), Some((crate::syntax::ast::PlantStmt::Actuator { value, limit, .. }, _))) =
@@ -283,6 +295,45 @@ impl Checker {
             }
         }
         dims
+    }
+
+    /// The dimensions of the units declared on coordinates and states (`coord x : m`). A
+    /// declaration names the quantity's SI unit: icc computes in SI, so a scaled unit (`mm`,
+    /// `deg`) would misstate what the numbers are, and is refused.
+    fn declared_units<'a>(&mut self, d: &Decls<'a>) -> Vec<(&'a str, Dim, &'a str)> {
+        let mut out = Vec::new();
+        for (name, (text, span)) in &d.units {
+            let Some(u) = super::units::parse_unit(text) else {
+                continue;
+            };
+            if (u.scale - 1.0).abs() > 1e-12 {
+                let dim = Dim(u.dim.0.map(f64::from));
+                let si = if u.angle { Some("rad") } else { dim.unit() };
+                let mut diag = crate::diag::Diagnostic::error(
+                    *span,
+                    format!(
+                        "`{}` is declared in `{text}`, a scaled unit; icc computes in SI units",
+                        name.name
+                    ),
+                    "not an SI unit",
+                );
+                if let Some(si) = si {
+                    diag = diag.with_note(format!(
+                        "declare `{} : {si}`; values may still be written in `{text}` \
+                         wherever a number is given",
+                        name.name
+                    ));
+                }
+                self.diags.push(diag);
+                continue;
+            }
+            out.push((
+                name.name.as_str(),
+                Dim(u.dim.0.map(f64::from)),
+                text.as_str(),
+            ));
+        }
+        out
     }
 
     /// Checks each entry of a tuple (or the value) against `want`.

@@ -5,7 +5,6 @@ use std::collections::BTreeMap;
 use super::controller::equilibrium_state;
 use super::dims::Dim;
 use super::expr::Scope;
-use super::plant_dims::PlantDims;
 use super::Checker;
 use crate::diag::Diagnostic;
 use crate::ir::{self, PlantKind, Signal};
@@ -35,6 +34,62 @@ pub const MAX_TRACE_BYTES: f64 = 2e9;
 const TRACE_BYTES_PER_VALUE: f64 = 12.0;
 
 impl Checker {
+    /// The standard deviations of `noise input|output VALUE`, one per channel: one value for
+    /// every channel (which must then share a dimension), or a tuple with one per channel
+    /// (`noise output (1 mm, 0.1 deg)`), each checked against its channel's dimension.
+    fn noise_levels(
+        &mut self,
+        value: &Expr,
+        dims: &[Option<Dim>],
+        names: &[&str],
+        scope: &Scope,
+        which: &str,
+    ) -> Vec<f64> {
+        let n = names.len();
+        let ExprKind::Tuple(items) = &value.kind else {
+            // One value stands for every channel, so it must fit each.
+            for (d, name) in dims.iter().zip(names) {
+                let what = format!(
+                    "one {which} noise for every {which} (here `{name}`; write one per {which} as a tuple, `({})`, where they differ)",
+                    vec!["σ"; n].join(", ")
+                );
+                if !self.slot(value, *d, &what) {
+                    break;
+                }
+            }
+            let what = format!("the {which} noise");
+            let v = self.positive(value, scope, &what, false).unwrap_or(0.0);
+            return vec![v; n];
+        };
+        if items.len() != n {
+            self.diags.push(
+                Diagnostic::error(
+                    value.span,
+                    format!(
+                        "the {which} noise has {} entries, but the plant has {n} {which}s",
+                        items.len()
+                    ),
+                    format!("expected {n}"),
+                )
+                .with_note(format!(
+                    "one standard deviation per {which}, in order: {}",
+                    names.join(", ")
+                )),
+            );
+            return vec![0.0; n];
+        }
+        items
+            .iter()
+            .zip(names)
+            .enumerate()
+            .map(|(i, (e, name))| {
+                let what = format!("the noise on {which} `{name}`");
+                self.slot(e, dims.get(i).copied().flatten(), &what);
+                self.positive(e, scope, &what, false).unwrap_or(0.0)
+            })
+            .collect()
+    }
+
     pub(crate) fn check_scenario(
         &mut self,
         block: &ast::Block<ScenarioStmt>,
@@ -78,7 +133,11 @@ impl Checker {
         let mut references = vec![Signal::Constant(0.0); plant.outputs.len()];
         let mut ref_set = vec![None; plant.outputs.len()];
         let mut changes = Vec::new();
-        let mut noise = ir::Noise::default();
+        let mut noise = ir::Noise {
+            input: vec![0.0; plant.inputs.len()],
+            output: vec![0.0; plant.outputs.len()],
+            ..Default::default()
+        };
         let mut disturbances = Vec::new();
         let mut pulses = Vec::new();
         let mut pulls = Vec::new();
@@ -165,24 +224,22 @@ impl Checker {
                     for (key, value) in items {
                         match key.name.as_str() {
                             "input" => {
-                                self.slot(
+                                noise.input = self.noise_levels(
                                     value,
-                                    PlantDims::common(&dims.inputs),
-                                    "the input noise (every input shares it)",
-                                );
-                                noise.input = self
-                                    .positive(value, &scope, "the input noise", false)
-                                    .unwrap_or(0.0)
+                                    &dims.inputs,
+                                    &in_names,
+                                    &scope,
+                                    "input",
+                                )
                             }
                             "output" => {
-                                self.slot(
+                                noise.output = self.noise_levels(
                                     value,
-                                    PlantDims::common(&dims.outputs),
-                                    "the output noise (every output shares it)",
-                                );
-                                noise.output = self
-                                    .positive(value, &scope, "the output noise", false)
-                                    .unwrap_or(0.0)
+                                    &dims.outputs,
+                                    &out_names,
+                                    &scope,
+                                    "output",
+                                )
                             }
                             "actuator" => {
                                 self.slot(value, dims.actuator, "the actuator noise");

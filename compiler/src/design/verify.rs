@@ -333,14 +333,27 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
                     .with_note("the controller cannot act on an event before the run ends: lengthen the scenario or shorten Δmin"),
                 );
             }
-            let noise = sc.noise.output;
-            if trigger.threshold > 0.0 && noise > 0.0 && trigger.threshold < noise {
+            // The threshold each measured state meets: q/√w_ii with w_ii of Q_t (a per-state
+            // threshold), q itself for an output that is not a state.
+            let plant = &model.plants[c.plant];
+            let states = plant.state_of_outputs(&sc.params);
+            let below = sc.noise.output.iter().enumerate().find_map(|(j, &sigma)| {
+                let q = match states.get(j).copied().flatten() {
+                    Some(i) => {
+                        let w = trigger.weights.get(i).and_then(|r| r.get(i)).copied()?;
+                        (w > 0.0).then(|| trigger.threshold / w.sqrt())?
+                    }
+                    None => trigger.threshold,
+                };
+                (q > 0.0 && sigma > 0.0 && q < sigma).then_some((j, q, sigma))
+            });
+            if let Some((j, q, sigma)) = below {
                 diags.push(
                     Diagnostic::warning(
                         sc.span,
                         format!(
-                            "controller `{}`'s event threshold q = {:.4e} is below scenario `{}`'s output noise σ = {:.4e}",
-                            c.name, trigger.threshold, sc.name, noise
+                            "controller `{}`'s event threshold on `{}`, {q:.4e}, is below scenario `{}`'s noise on that output, σ = {sigma:.4e}",
+                            c.name, plant.outputs[j], sc.name
                         ),
                         "this scenario",
                     )

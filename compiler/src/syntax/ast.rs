@@ -120,6 +120,15 @@ pub struct Block<K> {
     pub span: Span,
 }
 
+/// A coordinate or state name with its optional declared unit (`x : m`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decl {
+    /// The name.
+    pub name: Ident,
+    /// The unit as written, with where it was written.
+    pub unit: Option<(String, Span)>,
+}
+
 /// Statements of a `plant` block.
 #[derive(Clone, Debug, PartialEq)]
 #[allow(missing_docs)]
@@ -134,8 +143,8 @@ pub enum PlantStmt {
         name: Ident,
         value: Expr,
     },
-    Coord(Vec<Ident>),
-    State(Vec<Ident>),
+    Coord(Vec<Decl>),
+    State(Vec<Decl>),
     Input(Vec<Ident>),
     Output(Vec<Ident>),
     Kinetic(Expr),

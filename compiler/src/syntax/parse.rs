@@ -247,9 +247,12 @@ fn inner(pair: Pair<'_, Rule>) -> Vec<Pair<'_, Rule>> {
 }
 
 impl Ctx {
+    /// Where `pair` was written, without the whitespace an implicit skip before a trailing
+    /// optional part (`ident ~ (":" ~ unit)?`) leaves inside a rule's match.
     fn span(&self, pair: &Pair<'_, Rule>) -> Span {
         let s = pair.as_span();
-        Span::new(self.file, s.start(), s.end())
+        let trailing = s.as_str().len() - s.as_str().trim_end().len();
+        Span::new(self.file, s.start(), s.end() - trailing)
     }
 
     fn ident(&self, pair: Pair<'_, Rule>) -> Ident {
@@ -262,6 +265,19 @@ impl Ctx {
     /// `ident_list = { ident ~ ("," ~ ident)* }`
     fn parse_ident_list(&self, pair: Pair<'_, Rule>) -> Vec<Ident> {
         pair.into_inner().map(|p| self.ident(p)).collect()
+    }
+
+    /// `decl ~ ("," ~ decl)*` after the statement's keyword.
+    fn parse_decls(&self, pair: Pair<'_, Rule>) -> Result<Vec<Decl>> {
+        pair.into_inner()
+            .filter(|p| p.as_rule() == Rule::decl)
+            .map(|p| {
+                let mut it = p.into_inner();
+                let name = self.ident(it.next().map_or_else(unreachable_shape, Ok)?);
+                let unit = it.next().map(|u| (u.as_str().to_string(), self.span(&u)));
+                Ok(Decl { name, unit })
+            })
+            .collect()
     }
 
     /// `item = _{ import | plant | controller | scenario | unknown_item }`
@@ -386,6 +402,12 @@ impl Ctx {
         if rule == Rule::unknown_stmt {
             return Ok(PlantStmt::Unknown(self.unknown(pair)));
         }
+        if rule == Rule::coord_stmt {
+            return Ok(PlantStmt::Coord(self.parse_decls(pair)?));
+        }
+        if rule == Rule::state_stmt {
+            return Ok(PlantStmt::State(self.parse_decls(pair)?));
+        }
         let mut a = self.args(pair).into_iter();
         let mut next = || a.next().map_or_else(unreachable_shape, Ok);
         Ok(match rule {
@@ -417,8 +439,6 @@ impl Ctx {
                 name: self.ident(next()?),
                 value: self.parse_expr(next()?)?,
             },
-            Rule::coord_stmt => PlantStmt::Coord(self.parse_ident_list(next()?)),
-            Rule::state_stmt => PlantStmt::State(self.parse_ident_list(next()?)),
             Rule::input_stmt => PlantStmt::Input(self.parse_ident_list(next()?)),
             Rule::output_stmt => PlantStmt::Output(self.parse_ident_list(next()?)),
             Rule::kinetic_stmt => PlantStmt::Kinetic(self.parse_expr(next()?)?),

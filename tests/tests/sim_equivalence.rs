@@ -1,0 +1,102 @@
+//! What `icc sim` simulates is what the generated code does on a rig: a scenario is simulated by
+//! `icc sim`'s runner, and the measurements and references it recorded are then fed, sample by
+//! sample, to the firmware entry point `step(&mut ctrl, t, y, w)` of the checked-in crate
+//! `generated/rotpen` (what a user links into their firmware). The commands must be identical,
+//! bit for bit, for a CC, an SMH and an ITC controller: the simulated controller is given
+//! nothing else (no true state, no true parameters) and computes nothing differently.
+//!
+//! The runner is built in `target/icc-sim` of the workspace, as `icc sim` does.
+
+use std::path::Path;
+
+use icc_gen_rotpen as g;
+
+/// The §5.3 scenario, shortened: a reference square wave, a mass change, actuator and output
+/// noise; the CSV trace keeps every number exactly (Rust's shortest round-trip formatting).
+const SCENARIO: &str = "
+scenario equivalence for cc_ekf, smh_ekf, itc_ekf {
+    duration 4 s
+    reference theta = square(0 deg, 11.5 deg, period = 2 s)
+    at 1.5 s set m_p *= 2.5
+    noise actuator 0.01, output 0.001, seed 3
+}
+";
+
+fn column(trace: &icc::simulate::Trace, name: &str) -> Vec<f64> {
+    trace
+        .col(name)
+        .unwrap_or_else(|| panic!("the trace has no column {name}: {:?}", trace.columns))
+}
+
+/// Replays `trace` through `step` and returns the number of samples compared.
+fn replay<C>(
+    trace: &icc::simulate::Trace,
+    mut ctrl: C,
+    step: impl Fn(&mut C, f64, &[f64; 2], &[f64; 2]) -> [f64; 1],
+) -> usize {
+    let t = column(trace, "t");
+    let (y0, y1) = (column(trace, "ym.theta"), column(trace, "ym.alpha"));
+    let (r0, r1) = (column(trace, "ref.theta"), column(trace, "ref.alpha"));
+    let u = column(trace, "u.tau");
+    for k in 0..t.len() {
+        let out = step(&mut ctrl, t[k], &[y0[k], y1[k]], &[r0[k], r1[k]]);
+        assert_eq!(
+            out[0].to_bits(),
+            u[k].to_bits(),
+            "sample {k} (t = {} s): step gives {}, icc sim commanded {}",
+            t[k],
+            out[0],
+            u[k]
+        );
+    }
+    t.len()
+}
+
+#[test]
+fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    // The runner's build directory is relative to the working directory, as for `icc sim`.
+    std::env::set_current_dir(&root).expect("the workspace root");
+    let source = root.join("models/rotpen.icm");
+    let text = std::fs::read_to_string(&source).expect("models/rotpen.icm") + SCENARIO;
+    let (map, result) = icc::load_str(&source, &text);
+    let model = result.unwrap_or_else(|e| match e {
+        icc::CheckError::Invalid(d) => panic!("{}", icc::diag::render(&map, &d, false)),
+        icc::CheckError::Io(e) => panic!("{e}"),
+    });
+    let sc = model
+        .scenarios
+        .iter()
+        .find(|s| s.name == "equivalence")
+        .expect("the scenario");
+    let out = std::env::temp_dir().join(format!("icc-equivalence-{}", std::process::id()));
+    let outcome = icc::simulate::run(&model, sc, &source, &out, true).expect("icc sim runs");
+    let trace = |name: &str| {
+        let path = outcome
+            .traces
+            .iter()
+            .find(|p| p.to_string_lossy().contains(&format!("trace.{name}.")))
+            .unwrap_or_else(|| panic!("no trace for {name}: {:?}", outcome.traces));
+        icc::simulate::Trace::read(path).expect("the trace reads")
+    };
+    let n = replay(
+        &trace("cc_ekf"),
+        g::cc_ekf::new().expect("design"),
+        g::cc_ekf::step,
+    );
+    assert_eq!(n, 4000);
+    let smh = trace("smh_ekf");
+    replay(&smh, g::smh_ekf::new().expect("design"), |c, t, y, w| {
+        g::smh_ekf::step(c, t, y, w)
+    });
+    let itc = trace("itc_ekf");
+    replay(&itc, g::itc_ekf::new().expect("design"), |c, t, y, w| {
+        g::itc_ekf::step(c, t, y, w)
+    });
+    // The intermittent controllers did run intermittently (so the holds were exercised).
+    for (name, tr) in [("smh_ekf", &smh), ("itc_ekf", &itc)] {
+        let events = column(tr, "event").iter().filter(|&&e| e > 0.5).count();
+        assert!(events > 10 && events < 1000, "{name}: {events} events");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
