@@ -269,13 +269,9 @@ pub fn run_controller(
     source: &Path,
     session: &Session,
 ) -> Result<RunOutcome, String> {
+    // A controller without an estimator measures its whole state (`icc check` refuses it
+    // otherwise), so it runs on a rig like any other.
     let c = &model.controllers[ci];
-    if c.estimator.is_none() {
-        return Err(format!(
-            "controller `{}` has no estimator: it needs the full state, which a rig does not send",
-            c.name
-        ));
-    }
     session.launch(model, sc, source, &["--run", &c.name])?;
     let out = &session.out;
     let trace_path = out.join("trace.csv");
