@@ -196,6 +196,42 @@ pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
     }
     r.cholesky()?;
     let g = b.mul(&r.solve(&b.transpose())?)?;
+    match care_sign(a, b, q, r, &g) {
+        Ok(sol) => Ok(sol),
+        Err(Error::NotConverged | Error::NotStabilizable | Error::Singular) => {
+            // The sign function stalls near the imaginary axis: the ordered Schur method does
+            // not. Newton–Kleinman then polishes (a step can only lower the residual), and the
+            // Schur solution stands where Newton cannot run (a loop too close to marginal).
+            let p = crate::schur::care_schur(a, &g, q)?;
+            match newton_kleinman(a, b, q, r, &p) {
+                Ok(sol) => Ok(sol),
+                Err(_) if residual(a, b, q, r, &p)? <= SCHUR_ACCEPTED_RESIDUAL => {
+                    let k = r.solve(&b.transpose().mul(&p)?)?.finite()?;
+                    Ok(Riccati { p, k })
+                }
+                Err(e) => Err(e),
+            }
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// The largest relative residual ([`residual`]) a Newton-polished solution may keep.
+pub const ACCEPTED_RESIDUAL: f64 = 1e-8;
+/// The largest relative residual of an ordered-Schur solution that Newton–Kleinman could not
+/// polish (its closed loop too close to marginal for the Lyapunov steps): the best solution
+/// there is (CAREX 17 ends at 4.7e-7, where scipy's residual is as large in absolute terms).
+pub const SCHUR_ACCEPTED_RESIDUAL: f64 = 1e-6;
+
+/// The sign-function path of [`care`] (G = B R⁻¹ Bᵀ).
+fn care_sign<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    g: &Mat<S>,
+) -> Result<Riccati<S>> {
+    let n = a.rows();
     let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
     h.set_block(0, 0, a)?;
     h.set_block(0, n, &g.scale(-1.0))?;
@@ -260,13 +296,66 @@ fn newton_kleinman<const S: usize>(
         p = next;
         if change <= 1e-12 * p.norm1().max(1e-300) {
             let k = r.solve(&b.transpose().mul(&p)?)?;
-            if residual(a, b, q, r, &p)? > 1e-8 {
+            if residual(a, b, q, r, &p)? > ACCEPTED_RESIDUAL {
                 return Err(Error::NotConverged);
             }
             return Ok(Riccati { p, k: k.finite()? });
         }
     }
     Err(Error::NotConverged)
+}
+
+/// Cap on doubling steps (quadratic convergence: each squares the contraction).
+const MAX_DOUBLING_STEPS: usize = 80;
+
+/// The stabilising solution X of the discrete algebraic Riccati equation
+/// X = Aᵀ X A − Aᵀ X B (R + Bᵀ X B)⁻¹ Bᵀ X A + Q (R ≻ 0), by the structure-preserving doubling
+/// algorithm (Chu, Fan, Lin & Wang 2004): A₀ = A, G₀ = B R⁻¹ Bᵀ, H₀ = Q and, with W = I + G H,
+/// A ← A W⁻¹ A, G ← G + A W⁻¹ G Aᵀ, H ← H + Aᵀ H W⁻¹ A; H converges quadratically to X when
+/// (A, B) is stabilisable and (Q, A) has no unobservable mode on the unit circle. For the
+/// Kalman filter pass (Φᵀ, Cᵀ, Q, R): X is then the predicted covariance. Checked on the
+/// residual; `NotStabilizable` if the iteration does not settle.
+pub fn dare<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> Result<Mat<S>> {
+    let n = a.rows();
+    if a.cols() != n || b.rows() != n || q.rows() != n || r.rows() != b.cols() {
+        return Err(Error::BadDimensions);
+    }
+    r.cholesky()?;
+    let id = Mat::<S>::identity(n)?;
+    let mut ak = a.finite()?;
+    let mut g = b.mul(&r.solve(&b.transpose())?)?.symmetrize();
+    let mut h = q.finite()?.symmetrize();
+    for _ in 0..MAX_DOUBLING_STEPS {
+        let w = id.add(&g.mul(&h)?)?;
+        let (wa, wg) = (w.solve(&ak)?, w.solve(&g)?);
+        let next_h = h
+            .add(&ak.transpose().mul(&h)?.mul(&wa)?)?
+            .symmetrize()
+            .finite()?;
+        g = g
+            .add(&ak.mul(&wg)?.mul(&ak.transpose())?)?
+            .symmetrize()
+            .finite()?;
+        ak = ak.mul(&wa)?.finite()?;
+        let change = next_h.sub(&h)?.norm1();
+        h = next_h;
+        if change <= 1e-15 * h.norm1() || ak.norm1() <= 1e-300 {
+            let xb = h.mul(b)?;
+            let at = a.transpose();
+            let res = at.mul(&h)?.mul(a)?.sub(&h)?.add(q)?.sub(
+                &at.mul(&xb)?.mul(
+                    &r.add(&b.transpose().mul(&xb)?)?
+                        .solve(&xb.transpose().mul(a)?)?,
+                )?,
+            )?;
+            let scale = q.norm1() + at.mul(&h)?.mul(a)?.norm1();
+            if res.norm1() > ACCEPTED_RESIDUAL * scale.max(f64::MIN_POSITIVE) {
+                return Err(Error::NotConverged);
+            }
+            return Ok(h);
+        }
+    }
+    Err(Error::NotStabilizable)
 }
 
 #[cfg(test)]
@@ -276,6 +365,25 @@ mod tests {
 
     fn m(rows: &[&[f64]]) -> M {
         M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
+    }
+
+    #[test]
+    fn dare_scalar_closed_form() {
+        // x = a²x − a²b²x²/(r + b²x) + q with a = 2, b = r = q = 1: x² − 4x − 1 = 0, x = 2 + √5.
+        let x = dare(&m(&[&[2.0]]), &m(&[&[1.0]]), &m(&[&[1.0]]), &m(&[&[1.0]])).unwrap();
+        assert!(
+            (x.at(0, 0) - (2.0 + libm::sqrt(5.0))).abs() < 1e-13,
+            "{}",
+            x.at(0, 0)
+        );
+        // An unstable mode B cannot reach: no stabilising solution.
+        let e = dare(
+            &m(&[&[2.0, 0.0], &[0.0, 0.5]]),
+            &m(&[&[0.0], &[1.0]]),
+            &M::identity(2).unwrap(),
+            &m(&[&[1.0]]),
+        );
+        assert!(e.is_err(), "{e:?}");
     }
 
     #[test]

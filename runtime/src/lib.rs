@@ -29,6 +29,7 @@ pub mod math;
 pub mod protocol;
 #[cfg(feature = "std")]
 pub mod quarc;
+pub mod schur;
 pub mod sim;
 #[cfg(feature = "std")]
 pub mod udp;
@@ -61,7 +62,7 @@ impl core::fmt::Display for Error {
             }
             Error::NotPositiveDefinite => "a weight or covariance is not positive definite",
             Error::BadDimensions => {
-                "the sizes exceed the runtime's fixed capacity (20 states) or do not fit each other"
+                "the sizes exceed the capacity the matrices were generated with, or do not fit each other"
             }
         })
     }

@@ -430,11 +430,17 @@ impl Checker {
             } else {
                 "positive semi-definite"
             };
-            self.diags.push(Diagnostic::error(
+            let mut d = Diagnostic::error(
                 span,
                 format!("{what} must be {need}"),
                 format!("smallest eigenvalue is {min:.3e}"),
-            ));
+            );
+            if !strict && what.contains("LQR weight") {
+                d = d.with_note(format!(
+                    "with its smallest eigenvalue at {min:.3e} this is not a cost to minimise; the Riccati equation may still have a stabilising solution, but an LQR design needs Q ⪰ 0 (a tiny negative eigenvalue from rounding: symmetrise Q or clip it at 0)"
+                ));
+            }
+            self.diags.push(d);
             return false;
         }
         true

@@ -244,8 +244,10 @@ fn design_with<const S: usize>(
     })
 }
 
-/// The steady-state gain of the discrete Kalman filter (3.18)–(3.22) on the ZOH model, by
-/// iterating the Riccati recursion to convergence (capped).
+/// The steady-state gain of the discrete Kalman filter (3.18)–(3.22) on the ZOH model: the
+/// predicted covariance P⁻ is the stabilising solution of the filter's discrete Riccati equation,
+/// P⁻ = Φ P⁻ Φᵀ − Φ P⁻ Cᵀ (C P⁻ Cᵀ + R)⁻¹ C P⁻ Φᵀ + Q, i.e. [`ic_runtime::care::dare`] on the
+/// dual pair (Φᵀ, Cᵀ); the a-posteriori gain is K = P⁻ Cᵀ (C P⁻ Cᵀ + R)⁻¹.
 fn kalman_gain<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
@@ -255,52 +257,20 @@ fn kalman_gain<const S: usize>(
     h: f64,
 ) -> Result<ir::Mat, String> {
     let (phi, _) = zoh(a, b, h).map_err(err("discretisation"))?;
-    let n = a.rows();
-    let mut p = Mat::<S>::identity(n).map_err(err("size"))?;
-    let mut gain = Mat::<S>::zeros(n, c.rows()).map_err(err("size"))?;
-    let mut converged = false;
-    for _ in 0..KALMAN_ITERATIONS {
-        let pm = phi
-            .mul(&p)
-            .and_then(|x| x.mul(&phi.transpose()))
-            .and_then(|x| x.add(q))
-            .map_err(err("Kalman"))?;
-        let s = c
-            .mul(&pm)
-            .and_then(|x| x.mul(&c.transpose()))
-            .and_then(|x| x.add(r))
-            .map_err(err("Kalman"))?;
-        let k = s
-            .solve(&c.mul(&pm).map_err(err("Kalman"))?)
-            .map_err(err("Kalman"))?
-            .transpose();
-        let next = Mat::<S>::identity(n)
-            .and_then(|i| i.sub(&k.mul(c)?))
-            .and_then(|x| x.mul(&pm))
-            .map_err(err("Kalman"))?
-            .symmetrize();
-        let change = next.sub(&p).map_err(err("Kalman"))?.max_abs();
-        p = next;
-        gain = k;
-        if !change.is_finite() || !p.max_abs().is_finite() {
-            break;
-        }
-        if change <= 1e-13 * p.max_abs() {
-            converged = true;
-            break;
-        }
-    }
-    if !converged {
-        return Err(format!(
-            "the Kalman filter's Riccati recursion did not converge in {KALMAN_ITERATIONS} iterations (largest covariance entry {:.3e}): the pair (A, C) is probably not detectable — an unstable mode the outputs cannot see",
-            p.max_abs()
-        ));
-    }
+    let p = ic_runtime::care::dare(&phi.transpose(), &c.transpose(), q, r).map_err(|e| {
+        format!(
+            "the Kalman filter's discrete Riccati equation has no stabilising solution ({e}): the pair (A, C) is probably not detectable — an unstable mode the outputs cannot see"
+        )
+    })?;
+    let gain = c
+        .mul(&p)
+        .and_then(|cp| cp.mul(&c.transpose()))
+        .and_then(|s| s.add(r))
+        .and_then(|s| s.solve(&c.mul(&p)?))
+        .map(|k| k.transpose())
+        .map_err(err("Kalman gain"))?;
     Ok(from_mat(&gain))
 }
-
-/// Most iterations of the discrete Riccati recursion for a Kalman gain.
-const KALMAN_ITERATIONS: usize = 20_000;
 
 impl Offline {
     /// The JSON contract of `icc design --json`.

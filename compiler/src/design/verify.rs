@@ -264,7 +264,19 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
         return diags;
     }
     match crate::design::offline_at(model, c, lin) {
-        Err(why) => diags.push(crate::design::sanity::design_failed(c, why)),
+        Err(why) => {
+            let mut d = crate::design::sanity::design_failed(c, why);
+            if let Some((re, im, rel)) = nearest_axis(lin, c) {
+                if rel < 1e-8 {
+                    d = d.with_note(format!(
+                        "the LQR Hamiltonian has an eigenvalue {} within {:.1e} of the imaginary axis ({rel:.1e} of ‖H‖): a mode that Q does not weight sits on (or next to) the axis, so no stabilising solution can be told apart from a marginal one",
+                        show_eigenvalue((re, im.abs())),
+                        re.abs()
+                    ));
+                }
+            }
+            diags.push(d)
+        }
         Ok(design) => {
             let fastest = design
                 .poles
@@ -303,6 +315,28 @@ fn seconds(t: f64) -> String {
     } else {
         format!("{t:.3} s")
     }
+}
+
+/// The eigenvalue of the LQR Hamiltonian [[A, −B R⁻¹ Bᵀ], [−Q, −Aᵀ]] nearest the imaginary
+/// axis, with its distance relative to ‖H‖ (for the message of a failed design).
+fn nearest_axis(lin: &Linearization, c: &ir::Controller) -> Option<(f64, f64, f64)> {
+    let n = lin.a.len();
+    let m = lin.b.first().map_or(0, Vec::len);
+    let a = to_dmatrix(&lin.a, n, n);
+    let b = to_dmatrix(&lin.b, n, m);
+    let q = to_dmatrix(&c.lqr_q, n, n);
+    let r = to_dmatrix(&c.lqr_r, m, m);
+    let g = &b * r.lu().solve(&b.transpose())?;
+    let mut h = DMatrix::zeros(2 * n, 2 * n);
+    h.view_mut((0, 0), (n, n)).copy_from(&a);
+    h.view_mut((0, n), (n, n)).copy_from(&(-g));
+    h.view_mut((n, 0), (n, n)).copy_from(&(-q));
+    h.view_mut((n, n), (n, n)).copy_from(&(-a.transpose()));
+    let norm = h.norm();
+    let eig = linalg::eigenvalues(&h)?;
+    eig.into_iter()
+        .map(|(re, im)| (re, im, re.abs() / norm.max(f64::MIN_POSITIVE)))
+        .min_by(|x, y| x.2.total_cmp(&y.2))
 }
 
 /// Warnings about scenarios: an intermittent controller whose Δmin is at least the scenario's

@@ -1,0 +1,394 @@
+//! The stabilising solution of the continuous algebraic Riccati equation by the ordered Schur
+//! method (Laub 1979), in complex arithmetic: the Hamiltonian H = [[A, −G], [−Q, −Aᵀ]] is reduced
+//! to Hessenberg form by Householder reflections and to complex Schur form T = Zᴴ H Z by the
+//! shifted QR iteration (Wilkinson shifts, Givens rotations); the eigenvalues in the open left
+//! half plane are moved to the top by swapping adjacent diagonal entries (each swap one Givens
+//! rotation, as LAPACK's `ztrexc`), and the first n Schur vectors [U₁; U₂] span the stable
+//! invariant subspace, so P = U₂ U₁⁻¹. Unlike the sign function this does not slow down or stall
+//! when eigenvalues come close to the imaginary axis: it only needs their real parts' signs,
+//! which the QR iteration resolves to about ε‖H‖.
+//!
+//! It is the fallback of [`crate::care::care`], used when the sign function fails. Storage is
+//! two S × S complex arrays (S the capacity, at least 2n); every iteration is capped.
+
+use crate::dense::Mat;
+use crate::{Error, Result};
+
+/// A complex number (the runtime has no complex type of its own).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Cx {
+    re: f64,
+    im: f64,
+}
+
+impl Cx {
+    const ZERO: Cx = Cx { re: 0.0, im: 0.0 };
+    fn new(re: f64, im: f64) -> Cx {
+        Cx { re, im }
+    }
+    fn abs(self) -> f64 {
+        libm::hypot(self.re, self.im)
+    }
+    fn conj(self) -> Cx {
+        Cx::new(self.re, -self.im)
+    }
+    fn add(self, o: Cx) -> Cx {
+        Cx::new(self.re + o.re, self.im + o.im)
+    }
+    fn sub(self, o: Cx) -> Cx {
+        Cx::new(self.re - o.re, self.im - o.im)
+    }
+    fn mul(self, o: Cx) -> Cx {
+        Cx::new(
+            self.re * o.re - self.im * o.im,
+            self.re * o.im + self.im * o.re,
+        )
+    }
+    fn scale(self, k: f64) -> Cx {
+        Cx::new(self.re * k, self.im * k)
+    }
+    /// self / o by Smith's method (no overflow for large |o|).
+    fn div(self, o: Cx) -> Cx {
+        if libm::fabs(o.re) >= libm::fabs(o.im) {
+            let r = o.im / o.re;
+            let d = o.re + o.im * r;
+            Cx::new((self.re + self.im * r) / d, (self.im - self.re * r) / d)
+        } else {
+            let r = o.re / o.im;
+            let d = o.re * r + o.im;
+            Cx::new((self.re * r + self.im) / d, (self.im * r - self.re) / d)
+        }
+    }
+    fn sqrt(self) -> Cx {
+        let m = self.abs();
+        let re = crate::math::sqrt(0.5 * (m + self.re).max(0.0));
+        let im = crate::math::sqrt(0.5 * (m - self.re).max(0.0));
+        Cx::new(re, if self.im < 0.0 { -im } else { im })
+    }
+}
+
+/// A plane rotation [c, s; −s̄, c] (c real) with [c, s; −s̄, c] [f; g] = [r; 0].
+fn givens(f: Cx, g: Cx) -> (f64, Cx) {
+    let (af, ag) = (f.abs(), g.abs());
+    if ag == 0.0 {
+        return (1.0, Cx::ZERO);
+    }
+    if af == 0.0 {
+        return (0.0, g.conj().scale(1.0 / ag));
+    }
+    let norm = libm::hypot(af, ag);
+    (af / norm, f.scale(1.0 / af).mul(g.conj()).scale(1.0 / norm))
+}
+
+/// Rows `i`, `i + 1` of `m`, columns `cols`, times the rotation from the left.
+fn rotate_rows<const S: usize>(
+    m: &mut [[Cx; S]; S],
+    i: usize,
+    (c, s): (f64, Cx),
+    cols: core::ops::Range<usize>,
+) {
+    for j in cols {
+        let (x, y) = (m[i][j], m[i + 1][j]);
+        m[i][j] = x.scale(c).add(s.mul(y));
+        m[i + 1][j] = y.scale(c).sub(s.conj().mul(x));
+    }
+}
+
+/// Columns `j`, `j + 1` of `m`, rows `rows`, times the rotation's conjugate transpose from the
+/// right (so that a similarity G M Gᴴ is completed).
+fn rotate_cols<const S: usize>(
+    m: &mut [[Cx; S]; S],
+    j: usize,
+    (c, s): (f64, Cx),
+    rows: core::ops::Range<usize>,
+) {
+    for row in m.iter_mut().take(rows.end).skip(rows.start) {
+        let (x, y) = (row[j], row[j + 1]);
+        row[j] = x.scale(c).add(s.conj().mul(y));
+        row[j + 1] = y.scale(c).sub(s.mul(x));
+    }
+}
+
+/// Most QR iterations per eigenvalue.
+const ITERATIONS_PER_EIGENVALUE: usize = 60;
+
+/// Complex Schur form of the real `h` (N × N, N ≤ S): returns (T, Z) with H = Z T Zᴴ, T upper
+/// triangular.
+#[allow(clippy::type_complexity)]
+fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
+    let n = h.rows();
+    let mut t = [[Cx::ZERO; S]; S];
+    let mut z = [[Cx::ZERO; S]; S];
+    for i in 0..n {
+        z[i][i] = Cx::new(1.0, 0.0);
+        for j in 0..n {
+            t[i][j] = Cx::new(h.at(i, j), 0.0);
+        }
+    }
+    // Hessenberg form by Householder reflections (real data, kept in the complex arrays).
+    for k in 0..n.saturating_sub(2) {
+        let alpha = libm::sqrt((k + 1..n).map(|i| t[i][k].re * t[i][k].re).sum::<f64>());
+        if alpha == 0.0 {
+            continue;
+        }
+        let mut v = [0.0f64; S];
+        let x0 = t[k + 1][k].re;
+        let a = if x0 > 0.0 { -alpha } else { alpha };
+        for i in k + 1..n {
+            v[i] = t[i][k].re;
+        }
+        v[k + 1] -= a;
+        let vv: f64 = (k + 1..n).map(|i| v[i] * v[i]).sum();
+        if vv == 0.0 {
+            continue;
+        }
+        // T ← (I − 2vvᵀ/vᵀv) T (I − 2vvᵀ/vᵀv), Z ← Z (I − 2vvᵀ/vᵀv).
+        for j in 0..n {
+            let d: f64 = (k + 1..n).map(|i| v[i] * t[i][j].re).sum::<f64>() * 2.0 / vv;
+            for i in k + 1..n {
+                t[i][j].re -= d * v[i];
+            }
+        }
+        for row in t.iter_mut().take(n) {
+            let d: f64 = (k + 1..n).map(|j| row[j].re * v[j]).sum::<f64>() * 2.0 / vv;
+            for j in k + 1..n {
+                row[j].re -= d * v[j];
+            }
+        }
+        for row in z.iter_mut().take(n) {
+            let d: f64 = (k + 1..n).map(|j| row[j].re * v[j]).sum::<f64>() * 2.0 / vv;
+            for j in k + 1..n {
+                row[j].re -= d * v[j];
+            }
+        }
+        for row in t.iter_mut().take(n).skip(k + 2) {
+            row[k] = Cx::ZERO;
+        }
+    }
+    // Shifted QR on the active window [lo, hi], deflating from the bottom.
+    let mut hi = n;
+    let mut budget = ITERATIONS_PER_EIGENVALUE * n.max(1);
+    let mut since = 0;
+    while hi > 1 {
+        // The lowest negligible subdiagonal entry above hi − 1 starts the window.
+        let mut lo = hi - 1;
+        while lo > 0 {
+            let scale = t[lo - 1][lo - 1].abs() + t[lo][lo].abs();
+            if t[lo][lo - 1].abs() <= f64::EPSILON * scale.max(f64::MIN_POSITIVE) {
+                t[lo][lo - 1] = Cx::ZERO;
+                break;
+            }
+            lo -= 1;
+        }
+        if lo == hi - 1 {
+            hi -= 1;
+            since = 0;
+            continue;
+        }
+        if budget == 0 {
+            return Err(Error::NotConverged);
+        }
+        budget -= 1;
+        since += 1;
+        // Wilkinson shift: the eigenvalue of the trailing 2 × 2 block closer to its last entry;
+        // an exceptional shift every tenth iteration without deflation.
+        let (a, b, c, d) = (
+            t[hi - 2][hi - 2],
+            t[hi - 2][hi - 1],
+            t[hi - 1][hi - 2],
+            t[hi - 1][hi - 1],
+        );
+        let mu = if since % 10 == 0 {
+            d.add(Cx::new(0.75 * t[hi - 1][hi - 2].abs(), 0.0))
+        } else {
+            let half = a.sub(d).scale(0.5);
+            let disc = half.mul(half).add(b.mul(c)).sqrt();
+            let (l1, l2) = (d.add(half).add(disc), d.add(half).sub(disc));
+            if l1.sub(d).abs() < l2.sub(d).abs() {
+                l1
+            } else {
+                l2
+            }
+        };
+        for i in lo..hi {
+            t[i][i] = t[i][i].sub(mu);
+        }
+        let mut rots = [(1.0, Cx::ZERO); S];
+        for k in lo..hi - 1 {
+            let g = givens(t[k][k], t[k + 1][k]);
+            rots[k] = g;
+            rotate_rows(&mut t, k, g, k..n);
+            t[k + 1][k] = Cx::ZERO;
+        }
+        for k in lo..hi - 1 {
+            rotate_cols(&mut t, k, rots[k], 0..(k + 2).min(hi));
+            rotate_cols(&mut z, k, rots[k], 0..n);
+        }
+        for i in lo..hi {
+            t[i][i] = t[i][i].add(mu);
+        }
+    }
+    for (i, row) in t.iter_mut().enumerate().take(n) {
+        for x in row.iter_mut().take(i) {
+            *x = Cx::ZERO;
+        }
+    }
+    if t.iter()
+        .take(n)
+        .flatten()
+        .any(|x| !(x.re.is_finite() && x.im.is_finite()))
+    {
+        return Err(Error::NonFinite);
+    }
+    Ok((t, z))
+}
+
+/// The stabilising solution P of Aᵀ P + P A − P G P + Q = 0 (G = B R⁻¹ Bᵀ given), by the
+/// ordered Schur method. `NotStabilizable` when the Hamiltonian has an eigenvalue within
+/// 100 ε‖H‖ of the imaginary axis (no stabilising solution, or none that can be told apart from
+/// a marginal one) or its stable subspace is not a graph over the first n coordinates.
+pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    let n = a.rows();
+    if 2 * n > S || g.rows() != n || q.rows() != n {
+        return Err(Error::BadDimensions);
+    }
+    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
+    h.set_block(0, 0, a)?;
+    h.set_block(0, n, &g.scale(-1.0))?;
+    h.set_block(n, 0, &q.scale(-1.0))?;
+    h.set_block(n, n, &a.transpose().scale(-1.0))?;
+    let h = h.finite()?;
+    let norm = h.norm1();
+    let (mut t, mut z) = schur(&h)?;
+    let m = 2 * n;
+    let axis = 100.0 * f64::EPSILON * norm;
+    if (0..m).any(|i| libm::fabs(t[i][i].re) <= axis) {
+        return Err(Error::NotStabilizable);
+    }
+    // Bubble each stable eigenvalue up to the next free place at the top.
+    let mut top = 0;
+    for j in 0..m {
+        if t[j][j].re >= 0.0 {
+            continue;
+        }
+        for k in (top..j).rev() {
+            let (t11, t22) = (t[k][k], t[k + 1][k + 1]);
+            let g = givens(t[k][k + 1], t22.sub(t11));
+            rotate_rows(&mut t, k, g, k..m);
+            rotate_cols(&mut t, k, g, 0..k + 2);
+            rotate_cols(&mut z, k, g, 0..m);
+            t[k][k] = t22;
+            t[k + 1][k + 1] = t11;
+            t[k + 1][k] = Cx::ZERO;
+        }
+        top += 1;
+    }
+    if top != n {
+        return Err(Error::NotStabilizable);
+    }
+    // P = U₂ U₁⁻¹: solve U₁ᵀ Pᵀ = U₂ᵀ by Gaussian elimination with partial pivoting.
+    let mut lhs = [[Cx::ZERO; S]; S];
+    let mut rhs = [[Cx::ZERO; S]; S];
+    for i in 0..n {
+        for j in 0..n {
+            lhs[i][j] = z[j][i];
+            rhs[i][j] = z[n + j][i];
+        }
+    }
+    let scale = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .fold(0.0f64, |s, (i, j)| s.max(lhs[i][j].abs()));
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&x, &y| lhs[x][col].abs().total_cmp(&lhs[y][col].abs()))
+            .unwrap_or(col);
+        if lhs[pivot][col].abs() <= 1e3 * f64::EPSILON * scale {
+            return Err(Error::NotStabilizable);
+        }
+        lhs.swap(col, pivot);
+        rhs.swap(col, pivot);
+        for i in col + 1..n {
+            let f = lhs[i][col].div(lhs[col][col]);
+            for j in col..n {
+                lhs[i][j] = lhs[i][j].sub(f.mul(lhs[col][j]));
+            }
+            for j in 0..n {
+                rhs[i][j] = rhs[i][j].sub(f.mul(rhs[col][j]));
+            }
+        }
+    }
+    for col in (0..n).rev() {
+        for j in 0..n {
+            let mut s = rhs[col][j];
+            for k in col + 1..n {
+                s = s.sub(lhs[col][k].mul(rhs[k][j]));
+            }
+            rhs[col][j] = s.div(lhs[col][col]);
+        }
+    }
+    // rhs holds Pᵀ; P is real (the stable subspace is closed under conjugation).
+    Mat::<S>::from_fn(n, n, |i, j| rhs[j][i].re)?
+        .symmetrize()
+        .finite()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    type M = Mat<16>;
+
+    fn m(rows: &[&[f64]]) -> M {
+        M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
+    }
+
+    #[test]
+    fn schur_form_reproduces_the_matrix_and_its_eigenvalues() {
+        // A real matrix with a complex pair: eigenvalues 2, 1 ± 2i (companion of
+        // (s − 2)(s² − 2s + 5) = s³ − 4s² + 9s − 10).
+        let h = m(&[&[4.0, -9.0, 10.0], &[1.0, 0.0, 0.0], &[0.0, 1.0, 0.0]]);
+        let (t, z) = schur(&h).unwrap();
+        let n = 3;
+        // Z T Zᴴ = H.
+        for i in 0..n {
+            for j in 0..n {
+                let mut s = Cx::ZERO;
+                for k in 0..n {
+                    for l in 0..n {
+                        s = s.add(z[i][k].mul(t[k][l]).mul(z[j][l].conj()));
+                    }
+                }
+                assert!((s.re - h.at(i, j)).abs() < 1e-12 && s.im.abs() < 1e-12);
+            }
+        }
+        let mut eig: [(f64, f64); 3] = core::array::from_fn(|i| (t[i][i].re, t[i][i].im));
+        eig.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let want = [(1.0, -2.0), (1.0, 2.0), (2.0, 0.0)];
+        for (g, w) in eig.iter().zip(&want) {
+            assert!(
+                (g.0 - w.0).abs() < 1e-12 && (g.1 - w.1).abs() < 1e-12,
+                "{eig:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn care_near_the_imaginary_axis() {
+        // CAREX 14 (Benner, Laub & Mehrmann): modes at ±1e-6 ± i, Q = 1 1ᵀ, R = 1. The
+        // Hamiltonian's eigenvalues nearest the axis are ±5e-13 ± i, where the sign function
+        // stalls; the residual must be at rounding level.
+        let e = 1e-6;
+        let a = m(&[
+            &[-e, 1.0, 0.0, 0.0],
+            &[-1.0, -e, 0.0, 0.0],
+            &[0.0, 0.0, e, 1.0],
+            &[0.0, 0.0, -1.0, e],
+        ]);
+        let b = m(&[&[1.0], &[1.0], &[1.0], &[1.0]]);
+        let q = M::from_fn(4, 4, |_, _| 1.0).unwrap();
+        let r = m(&[&[1.0]]);
+        let g = b.mul(&b.transpose()).unwrap();
+        let p = care_schur(&a, &g, &q).unwrap();
+        let res = crate::care::residual(&a, &b, &q, &r, &p).unwrap();
+        assert!(res < 1e-13, "relative residual {res}");
+    }
+}
