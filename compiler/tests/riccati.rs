@@ -38,6 +38,16 @@ fn dm(v: &Value) -> DMatrix<f64> {
     DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
 }
 
+/// A case's (A, B, Q, R).
+fn matrices(case: &Value) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    (
+        dm(&case["a"]),
+        dm(&case["b"]),
+        dm(&case["q"]),
+        dm(&case["r"]),
+    )
+}
+
 fn to_mat(m: &DMatrix<f64>) -> Mat<S> {
     Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)]).expect("fits")
 }
@@ -79,12 +89,7 @@ fn carex_cases_reach_scipys_accuracy() {
     println!("| CAREX | n | m | decimals icc | scipy requires | scipy reaches | time |");
     println!("|---|---|---|---|---|---|---|");
     for case in &cases {
-        let (a, b, q, r) = (
-            dm(&case["a"]),
-            dm(&case["b"]),
-            dm(&case["q"]),
-            dm(&case["r"]),
-        );
+        let (a, b, q, r) = matrices(case);
         let id = case["case"].as_u64().unwrap_or(0);
         let n = a.nrows();
         if min_eig(&q) < -1e-12 * q.norm().max(1.0) {
@@ -142,12 +147,7 @@ fn darex_cases_reach_scipys_accuracy() {
     println!("| DARE | n | m | max abs residual icc | scipy requires | scipy reaches | time |");
     println!("|---|---|---|---|---|---|---|");
     for case in &cases {
-        let (a, b, q, r) = (
-            dm(&case["a"]),
-            dm(&case["b"]),
-            dm(&case["q"]),
-            dm(&case["r"]),
-        );
+        let (a, b, q, r) = matrices(case);
         let id = case["case"].as_u64().unwrap_or(0);
         if min_eig(&r) <= 0.0 || min_eig(&q) < -1e-12 * q.norm().max(1.0) {
             // R ⪰̸ 0 or an indefinite Q: not a covariance pair; icc check refuses it.
@@ -196,12 +196,7 @@ fn darex_cases_reach_scipys_accuracy() {
 /// A case written as a user would write it: a state-space plant with C = I and a continuous LQR
 /// controller, through `icc check` and the offline design `icc design` runs.
 fn as_model(case: &Value) -> String {
-    let (a, b, q, r) = (
-        dm(&case["a"]),
-        dm(&case["b"]),
-        dm(&case["q"]),
-        dm(&case["r"]),
-    );
+    let (a, b, q, r) = matrices(case);
     let (n, m) = (a.nrows(), b.ncols());
     let mat = |x: &DMatrix<f64>| {
         let rows: Vec<String> = (0..x.nrows())
@@ -245,12 +240,7 @@ fn carex_14_and_16_through_icc_design() {
             icc::CheckError::Io(e) => panic!("{e}"),
         });
         let d = icc::design::offline(&model, &model.controllers[0]).expect("designed");
-        let (a, b, q, r) = (
-            dm(&case["a"]),
-            dm(&case["b"]),
-            dm(&case["q"]),
-            dm(&case["r"]),
-        );
+        let (a, b, q, r) = matrices(case);
         let n = a.nrows();
         let x = DMatrix::from_fn(n, n, |i, j| d.p[i][j]);
         let xb = &x * &b;

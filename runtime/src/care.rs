@@ -361,11 +361,8 @@ pub fn dare<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dense::rows as m;
     type M = Mat<16>;
-
-    fn m(rows: &[&[f64]]) -> M {
-        M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
-    }
 
     #[test]
     fn dare_scalar_closed_form() {

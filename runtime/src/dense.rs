@@ -327,6 +327,12 @@ impl<const S: usize> Mat<S> {
     }
 }
 
+/// Test matrices written by rows (capacity 16), shared by the routines' tests.
+#[cfg(test)]
+pub(crate) fn rows(rows: &[&[f64]]) -> Mat<16> {
+    Mat::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).expect("fits")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -166,11 +166,8 @@ pub fn gramian_and_exp<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dense::rows as m;
     type M = Mat<16>;
-
-    fn m(rows: &[&[f64]]) -> M {
-        M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
-    }
 
     #[test]
     fn rotation_generator_gives_cos_sin() {

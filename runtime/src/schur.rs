@@ -335,11 +335,8 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dense::rows as m;
     type M = Mat<16>;
-
-    fn m(rows: &[&[f64]]) -> M {
-        M::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).unwrap()
-    }
 
     #[test]
     fn schur_form_reproduces_the_matrix_and_its_eigenvalues() {
