@@ -203,7 +203,7 @@ pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
             // not. Newton–Kleinman then polishes (a step can only lower the residual), and the
             // Schur solution stands where Newton cannot run (a loop too close to marginal).
             let p = crate::schur::care_schur(a, &g, q)?;
-            match newton_kleinman(a, b, q, r, &p) {
+            match newton_kleinman(a, b, q, r, &p, true) {
                 Ok(sol) => Ok(sol),
                 Err(_) if residual(a, b, q, r, &p)? <= SCHUR_ACCEPTED_RESIDUAL => {
                     let k = r.solve(&b.transpose().mul(&p)?)?.finite()?;
@@ -258,7 +258,7 @@ fn care_sign<const S: usize>(
         .solve(&lt.mul(&rhs)?)
         .map_err(|_| Error::NotStabilizable)?
         .symmetrize();
-    newton_kleinman(a, b, q, r, &p)
+    newton_kleinman(a, b, q, r, &p, true)
 }
 
 /// CARE from a previous solution `p0` (the last event's design): Newton–Kleinman steps, each a
@@ -270,7 +270,7 @@ pub fn care_warm<const S: usize>(
     r: &Mat<S>,
     p0: &Mat<S>,
 ) -> Result<Riccati<S>> {
-    match newton_kleinman(a, b, q, r, p0) {
+    match newton_kleinman(a, b, q, r, p0, false) {
         Ok(sol) => Ok(sol),
         Err(Error::NotStabilizable) | Err(Error::NotConverged) | Err(Error::Singular) => {
             care(a, b, q, r)
@@ -279,19 +279,43 @@ pub fn care_warm<const S: usize>(
     }
 }
 
+/// Newton–Kleinman from `p0`: each step solves the Lyapunov equation of the closed loop. With
+/// `line_search` (cold starts), the step N is scaled by the exact line search of Benner & Byers
+/// (1998): R(P + tN) = (1 − t) R(P) − t² N G N, so ‖R(P + tN)‖_F² is a quartic in t, minimised
+/// over [0, 2]; far from the solution this keeps a first step from overshooting, near it t → 1
+/// and the convergence stays quadratic. Warm starts at events take the plain step.
 fn newton_kleinman<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
     q: &Mat<S>,
     r: &Mat<S>,
     p0: &Mat<S>,
+    line_search: bool,
 ) -> Result<Riccati<S>> {
     let mut p = *p0;
+    let g = if line_search {
+        Some(b.mul(&r.solve(&b.transpose())?)?)
+    } else {
+        None
+    };
     for _ in 0..MAX_NEWTON_STEPS {
         let k = r.solve(&b.transpose().mul(&p)?)?;
         let ac = a.sub(&b.mul(&k)?)?;
         let rhs = q.add(&k.transpose().mul(&r.mul(&k)?)?)?;
-        let next = lyapunov(&ac, &rhs)?;
+        let mut next = lyapunov(&ac, &rhs)?;
+        if let Some(g) = &g {
+            let step = next.sub(&p)?;
+            let atp = a.transpose().mul(&p)?;
+            let res = atp
+                .add(&atp.transpose())?
+                .sub(&p.mul(g)?.mul(&p)?)?
+                .add(q)?;
+            let v = step.mul(g)?.mul(&step)?;
+            let t = exact_line_search(&res, &v)?;
+            if t != 1.0 {
+                next = p.add(&step.scale(t))?.symmetrize();
+            }
+        }
         let change = next.sub(&p)?.norm1();
         p = next;
         if change <= 1e-12 * p.norm1().max(1e-300) {
@@ -303,6 +327,51 @@ fn newton_kleinman<const S: usize>(
         }
     }
     Err(Error::NotConverged)
+}
+
+/// The t in [0, 2] minimising f(t) = ‖(1 − t) R − t² V‖_F² = α(1 − t)² − 2β(1 − t)t² + γt⁴
+/// (α = ‖R‖², β = ⟨R, V⟩, γ = ‖V‖²): the best of a grid, refined by Newton steps on f′.
+fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<f64> {
+    let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
+    for i in 0..res.rows() {
+        for j in 0..res.cols() {
+            let (x, y) = (res.at(i, j), v.at(i, j));
+            alpha += x * x;
+            beta += x * y;
+            gamma += y * y;
+        }
+    }
+    if !(alpha.is_finite() && beta.is_finite() && gamma.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    let f = |t: f64| {
+        alpha * (1.0 - t) * (1.0 - t) - 2.0 * beta * (1.0 - t) * t * t + gamma * t * t * t * t
+    };
+    let df = |t: f64| {
+        -2.0 * alpha * (1.0 - t) - 2.0 * beta * (2.0 * t - 3.0 * t * t) + 4.0 * gamma * t * t * t
+    };
+    let ddf = |t: f64| 2.0 * alpha - 2.0 * beta * (2.0 - 6.0 * t) + 12.0 * gamma * t * t;
+    let mut best = 1.0;
+    for i in 0..=64 {
+        let t = 2.0 * i as f64 / 64.0;
+        if f(t) < f(best) {
+            best = t;
+        }
+    }
+    for _ in 0..8 {
+        let curv = ddf(best);
+        if curv <= 0.0 {
+            break;
+        }
+        let t = (best - df(best) / curv).clamp(0.0, 2.0);
+        if f(t) <= f(best) {
+            best = t;
+        } else {
+            break;
+        }
+    }
+    // A step of (nearly) nothing would stall the iteration: keep some progress.
+    Ok(if best < 1e-3 { 1.0 } else { best })
 }
 
 /// Cap on doubling steps (quadratic convergence: each squares the contraction).
@@ -363,6 +432,18 @@ mod tests {
     use super::*;
     use crate::dense::rows as m;
     type M = Mat<16>;
+
+    #[test]
+    fn exact_line_search_minimises_the_quartic() {
+        // R = V = 1: f(t) = ((1 − t) − t²)², zero at t² + t − 1 = 0, t = (√5 − 1)/2.
+        let t = exact_line_search(&m(&[&[1.0]]), &m(&[&[1.0]])).unwrap();
+        assert!((t - (libm::sqrt(5.0) - 1.0) / 2.0).abs() < 1e-12, "{t}");
+        // V = 0 (a linear problem): the full Newton step.
+        assert_eq!(
+            exact_line_search(&m(&[&[2.0]]), &m(&[&[0.0]])).unwrap(),
+            1.0
+        );
+    }
 
     #[test]
     fn dare_scalar_closed_form() {
