@@ -629,7 +629,7 @@ pub struct Pull {
     pub duration: f64,
 }
 
-/// Measurement and actuation noise.
+/// Measurement and actuation noise (a missing per-channel entry is 0).
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Noise {
     /// Input noise standard deviation per input, on the model input u.

@@ -173,8 +173,10 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
     });
     let n_changes = sc.changes.len();
     let (input_noise, output_noise, actuator_noise, seed) = (
-        sc.noise.input.iter().map(|&v| number(v)),
-        sc.noise.output.iter().map(|&v| number(v)),
+        // One σ per channel; a channel the scenario gives none (a synthesized `icc run`
+        // scenario) is noise free.
+        (0..p.inputs.len()).map(|i| number(sc.noise.input.get(i).copied().unwrap_or(0.0))),
+        (0..p.outputs.len()).map(|i| number(sc.noise.output.get(i).copied().unwrap_or(0.0))),
         number(sc.noise.actuator),
         sc.noise.seed,
     );

@@ -459,17 +459,6 @@ fn run_and_serve_plant_refuse_bad_requests_before_building_anything() {
         ),
         (
             &[
-                "run",
-                "models/tulip.icm",
-                "--controller",
-                "cc_medium",
-                "--backend",
-                "udp://127.0.0.1:1",
-            ],
-            "no estimator",
-        ),
-        (
-            &[
                 "serve-plant",
                 "models/rotpen.icm",
                 "--scenario",

@@ -194,7 +194,7 @@ fn darex_cases_reach_scipys_accuracy() {
 }
 
 /// A case written as a user would write it: a state-space plant with C = I and a continuous LQR
-/// controller, through `icc check` and the offline design `icc design` runs.
+/// controller.
 fn as_model(case: &Value) -> String {
     let (a, b, q, r) = matrices(case);
     let (n, m) = (a.nrows(), b.ncols());
@@ -226,33 +226,50 @@ fn as_model(case: &Value) -> String {
 }
 
 #[test]
-fn carex_14_and_16_through_icc_design() {
-    // 14: Hamiltonian eigenvalues 5e-13 from the imaginary axis (the sign function's stall);
-    // 16: 64 states and 64 inputs, the size the offline design must hold.
-    for id in [14, 16] {
-        let cases = load("carex.json");
-        let case = cases.iter().find(|c| c["case"] == id).expect("the case");
-        let text = as_model(case);
-        let path = std::path::Path::new(&format!("carex{id}.icm")).to_path_buf();
-        let (map, result) = icc::load_str(&path, &text);
-        let model = result.unwrap_or_else(|e| match e {
-            icc::CheckError::Invalid(d) => panic!("{}", icc::diag::render(&map, &d, false)),
-            icc::CheckError::Io(e) => panic!("{e}"),
-        });
-        let d = icc::design::offline(&model, &model.controllers[0]).expect("designed");
+fn every_carex_case_through_icc_check_and_icc_design() {
+    // As `icc design` runs them: the model checked (PBH, dimensions, the offline design), then
+    // designed; the Riccati solution P it reports meets the same accuracy as above.
+    let mut failures = Vec::new();
+    for case in &load("carex.json") {
+        let id = case["case"].as_u64().unwrap_or(0);
         let (a, b, q, r) = matrices(case);
+        if min_eig(&q) < -1e-12 * q.norm().max(1.0) {
+            continue;
+        }
+        let text = as_model(case);
+        let path = std::path::PathBuf::from(format!("carex{id}.icm"));
+        let (map, result) = icc::load_str(&path, &text);
+        let model = match result {
+            Ok(m) => m,
+            Err(icc::CheckError::Invalid(d)) => {
+                failures.push(format!(
+                    "CAREX {id}: {}",
+                    icc::diag::render(&map, &d, false)
+                ));
+                continue;
+            }
+            Err(icc::CheckError::Io(e)) => panic!("{e}"),
+        };
+        let d = match icc::design::offline(&model, &model.controllers[0]) {
+            Ok(d) => d,
+            Err(e) => {
+                failures.push(format!("CAREX {id}: {e}"));
+                continue;
+            }
+        };
         let n = a.nrows();
         let x = DMatrix::from_fn(n, n, |i, j| d.p[i][j]);
         let xb = &x * &b;
         let res = &x * &a + a.transpose() * &x + &q
             - &xb * r.clone().lu().solve(&xb.transpose()).expect("R");
-        let want = case["min_decimal"].as_f64().expect("decimals");
-        assert!(
-            decimals(res.amax()) >= want,
-            "CAREX {id}: residual {:e}",
-            res.amax()
-        );
+        let floor = case["min_decimal"]
+            .as_f64()
+            .or_else(|| case["scipy_achieved"].as_f64());
+        if floor.is_some_and(|want| decimals(res.amax()) < want) {
+            failures.push(format!("CAREX {id}: residual {:e}", res.amax()));
+        }
     }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]

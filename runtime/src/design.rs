@@ -82,7 +82,8 @@ pub fn observer_gain<const S: usize>(
 /// output from that output's row alone; an output that no constant input can hold (a singular
 /// system, such as α ≠ 0 for the pendulum) gets a zero column, so its reference is not followed.
 /// With several inputs and more outputs than inputs, the first m outputs are tracked jointly and
-/// the others get zero columns (their references are not followed).
+/// the others get zero columns (their references are not followed). Where the joint system is
+/// singular, every column is zero: the controller regulates to the equilibrium.
 pub fn steady_state<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
@@ -100,14 +101,23 @@ pub fn steady_state<const S: usize>(
         let sol = big.solve(&rhs)?;
         Ok((sol.block(0, 0, n, k)?, sol.block(n, 0, m, k)?))
     };
+    // Outputs that no constant input can hold jointly (a singular system) get zero columns:
+    // their references are not followed, and the regulator is designed all the same.
+    let untracked = || -> Result<(Mat<S>, Mat<S>)> { Ok((Mat::zeros(n, p)?, Mat::zeros(m, p)?)) };
     if m == p {
-        return solve(c);
+        return match solve(c) {
+            Err(Error::Singular) => untracked(),
+            other => other,
+        };
     }
     if m > 1 && p > m {
         // More outputs than inputs (a full-state output of a mechanical plant: positions, then
         // velocities): the first m outputs are tracked together, the rest get zero columns.
-        let (x, u) = solve(&c.block(0, 0, m, n)?)?;
-        let (mut xs, mut us) = (Mat::<S>::zeros(n, p)?, Mat::<S>::zeros(m, p)?);
+        let (x, u) = match solve(&c.block(0, 0, m, n)?) {
+            Err(Error::Singular) => return untracked(),
+            other => other?,
+        };
+        let (mut xs, mut us) = untracked()?;
         xs.set_block(0, 0, &x)?;
         us.set_block(0, 0, &u)?;
         return Ok((xs, us));

@@ -243,6 +243,20 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
     Ok((t, z))
 }
 
+/// The eigenvalues (re, im) of the square `m` into `out[..n]`, from its complex Schur form
+/// (for callers whose own eigenvalue routine failed to converge).
+pub fn eigenvalues<const S: usize>(m: &Mat<S>, out: &mut [(f64, f64)]) -> Result<()> {
+    let n = m.rows();
+    if m.cols() != n || out.len() < n {
+        return Err(Error::BadDimensions);
+    }
+    let (t, _) = schur(&m.finite()?)?;
+    for (i, o) in out.iter_mut().enumerate().take(n) {
+        *o = (t[i][i].re, t[i][i].im);
+    }
+    Ok(())
+}
+
 /// The stabilising solution P of Aᵀ P + P A − P G P + Q = 0 (G = B R⁻¹ Bᵀ given), by the
 /// ordered Schur method. `NotStabilizable` when the Hamiltonian has an eigenvalue within
 /// 100 ε‖H‖ of the imaginary axis (no stabilising solution, or none that can be told apart from

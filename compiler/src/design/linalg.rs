@@ -23,14 +23,43 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
     if scale == 0.0 {
         return Some(vec![(0.0, 0.0); m.nrows()]);
     }
-    let schur = (m / scale).try_schur(f64::EPSILON, MAX_ITERATIONS)?;
-    Some(
-        schur
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| (z.re * scale, z.im * scale))
-            .collect(),
-    )
+    match (m / scale).try_schur(f64::EPSILON, MAX_ITERATIONS) {
+        Some(schur) => Some(
+            schur
+                .complex_eigenvalues()
+                .iter()
+                .map(|z| (z.re * scale, z.im * scale))
+                .collect(),
+        ),
+        // nalgebra's real Schur iteration does not converge on some matrices (CAREX 6): the
+        // runtime's complex QR with Wilkinson shifts does.
+        None => complex_qr_eigenvalues(m),
+    }
+}
+
+/// Up to this order the fallback eigenvalue routine runs (the offline design's capacity).
+const FALLBACK_ORDER: usize = crate::design::MAX_CAPACITY;
+
+fn complex_qr_eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
+    let n = m.nrows();
+    if n > FALLBACK_ORDER {
+        return None;
+    }
+    std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn_scoped(s, || {
+                let mat = ic_runtime::dense::Mat::<FALLBACK_ORDER>::from_fn(n, n, |i, j| m[(i, j)])
+                    .ok()?;
+                let mut out = vec![(0.0, 0.0); n];
+                ic_runtime::schur::eigenvalues(&mat, &mut out).ok()?;
+                Some(out)
+            })
+            .ok()?
+            .join()
+            .ok()
+            .flatten()
+    })
 }
 
 /// Eigenvalues and eigenvectors of the symmetric part of a square matrix.
