@@ -261,6 +261,9 @@ pub fn eigenvalues<const S: usize>(m: &Mat<S>, out: &mut [(f64, f64)]) -> Result
 /// ordered Schur method. `NotStabilizable` when the Hamiltonian has an eigenvalue within
 /// 100 ε‖H‖ of the imaginary axis (no stabilising solution, or none that can be told apart from
 /// a marginal one) or its stable subspace is not a graph over the first n coordinates.
+// Never inlined: its four S × S complex arrays then live on the stack only while the fallback
+// runs, not in every frame of `care` (a firmware's stack is small).
+#[inline(never)]
 pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
     let n = a.rows();
     if 2 * n > S || g.rows() != n || q.rows() != n {
