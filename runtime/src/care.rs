@@ -283,7 +283,8 @@ pub fn care_warm<const S: usize>(
 /// `line_search` (cold starts), the step N is scaled by the exact line search of Benner & Byers
 /// (1998): R(P + tN) = (1 − t) R(P) − t² N G N, so ‖R(P + tN)‖_F² is a quartic in t, minimised
 /// over [0, 2]; far from the solution this keeps a first step from overshooting, near it t → 1
-/// and the convergence stays quadratic. Warm starts at events take the plain step.
+/// and the convergence stays quadratic (steps below [`LINE_SEARCH_FROM`] of P are not searched).
+/// Warm starts at events take the plain step.
 fn newton_kleinman<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
@@ -293,30 +294,33 @@ fn newton_kleinman<const S: usize>(
     line_search: bool,
 ) -> Result<Riccati<S>> {
     let mut p = *p0;
-    let g = if line_search {
-        Some(b.mul(&r.solve(&b.transpose())?)?)
-    } else {
-        None
-    };
+    let mut g: Option<Mat<S>> = None;
     for _ in 0..MAX_NEWTON_STEPS {
         let k = r.solve(&b.transpose().mul(&p)?)?;
         let ac = a.sub(&b.mul(&k)?)?;
         let rhs = q.add(&k.transpose().mul(&r.mul(&k)?)?)?;
         let mut next = lyapunov(&ac, &rhs)?;
-        if let Some(g) = &g {
-            let step = next.sub(&p)?;
+        let step = next.sub(&p)?;
+        let mut change = step.norm1();
+        // Near the solution the optimal t is 1 to first order: the search is skipped there, so
+        // a start that is already accurate (the sign function's, usually) costs nothing extra.
+        if line_search && change > LINE_SEARCH_FROM * p.norm1() {
+            let g = match &g {
+                Some(g) => *g,
+                None => *g.insert(b.mul(&r.solve(&b.transpose())?)?),
+            };
             let atp = a.transpose().mul(&p)?;
             let res = atp
                 .add(&atp.transpose())?
-                .sub(&p.mul(g)?.mul(&p)?)?
+                .sub(&p.mul(&g)?.mul(&p)?)?
                 .add(q)?;
-            let v = step.mul(g)?.mul(&step)?;
+            let v = step.mul(&g)?.mul(&step)?;
             let t = exact_line_search(&res, &v)?;
             if t != 1.0 {
                 next = p.add(&step.scale(t))?.symmetrize();
+                change *= libm::fabs(t);
             }
         }
-        let change = next.sub(&p)?.norm1();
         p = next;
         if change <= 1e-12 * p.norm1().max(1e-300) {
             let k = r.solve(&b.transpose().mul(&p)?)?;
@@ -373,6 +377,9 @@ fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<f64> {
     // A step of (nearly) nothing would stall the iteration: keep some progress.
     Ok(if best < 1e-3 { 1.0 } else { best })
 }
+
+/// A Newton step larger than this fraction of P (1-norms) is line-searched on cold starts.
+const LINE_SEARCH_FROM: f64 = 1e-6;
 
 /// Cap on doubling steps (quadratic convergence: each squares the contraction).
 const MAX_DOUBLING_STEPS: usize = 80;
