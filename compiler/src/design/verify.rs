@@ -301,9 +301,70 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
                     )),
                 );
             }
+            untracked_references(model, c, &design, &mut diags);
         }
     }
     diags
+}
+
+/// Warns about a scenario reference that controller `c` will not follow: an output whose steady
+/// state no constant input holds (its column of x_ss and u_ss is zero, docs/language.md), given
+/// a reference other than zero.
+fn untracked_references(
+    model: &Model,
+    c: &ir::Controller,
+    design: &crate::design::Offline,
+    diags: &mut Vec<Diagnostic>,
+) {
+    let Some(ci) = model.controllers.iter().position(|x| x.name == c.name) else {
+        return;
+    };
+    let plant = &model.plants[c.plant];
+    let zero_column = |j: usize| {
+        design
+            .x_ss
+            .iter()
+            .chain(&design.u_ss)
+            .all(|row| row.get(j).is_none_or(|v| *v == 0.0))
+    };
+    let (m, p) = (plant.inputs.len(), plant.outputs.len());
+    let why = |j: usize| {
+        let y = &plant.outputs[j];
+        if m > 1 && p > m && j >= m {
+            format!(
+                "with {m} inputs the first {m} outputs are tracked, and `{y}` is not among them"
+            )
+        } else {
+            format!(
+                "no constant input holds `{y}` at a constant value ([A B; C 0] is singular for it)"
+            )
+        }
+    };
+    for sc in model
+        .scenarios
+        .iter()
+        .filter(|s| s.controllers.contains(&ci))
+    {
+        for (j, r) in sc.references.iter().enumerate() {
+            if *r != ir::Signal::Constant(0.0) && zero_column(j) {
+                diags.push(
+                    Diagnostic::warning(
+                        sc.span,
+                        format!(
+                            "scenario `{}` gives output `{}` a reference that controller `{}` does not follow",
+                            sc.name, plant.outputs[j], c.name
+                        ),
+                        "this scenario",
+                    )
+                    .with_label(c.span, "the controller")
+                    .with_note(format!(
+                        "{}: the controller regulates it to the equilibrium",
+                        why(j)
+                    )),
+                );
+            }
+        }
+    }
 }
 
 /// A time for messages: `3 ms`, `0.25 s`.
