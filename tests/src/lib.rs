@@ -143,9 +143,17 @@ pub fn random_model<C: Choices>(c: &mut C) -> String {
                 .collect();
             format!("[{}]", rows.join("; "))
         };
+        // Some states declare a unit (right or wrong for the matrices that follow).
+        let declared: Vec<String> = states
+            .iter()
+            .map(|x| match c.below(8) {
+                0 => format!("{x} : {}", pick(c, &["m", "rad", "m/s", "A", "mm"])),
+                _ => x.clone(),
+            })
+            .collect();
         text.push_str(&format!(
             "    state {}\n    input u\n    output {}\n",
-            states.join(", "),
+            declared.join(", "),
             states.join(", ")
         ));
         text.push_str(&format!(
@@ -163,7 +171,11 @@ pub fn random_model<C: Choices>(c: &mut C) -> String {
             1 => format!("1/2*({})*q'^2", expr(c, &params, q, 2)),
             _ => format!("1/2*q'^2 + {mass}*q'^2*{}", expr(c, &params, q, 1)),
         };
-        text.push_str("    coord q\n    input u\n");
+        text.push_str(match c.below(8) {
+            0 => "    coord q : rad\n    input u\n",
+            1 => "    coord q : m\n    input u\n",
+            _ => "    coord q\n    input u\n",
+        });
         text.push_str(&format!("    kinetic = {kinetic}\n"));
         if c.below(4) != 0 {
             text.push_str(&format!("    potential = {}\n", expr(c, &params, q, 3)));

@@ -8,7 +8,7 @@ use icc_tests::{pipeline, random_model, Reached, SplitMix};
 #[test]
 fn random_models_never_break_the_pipeline() {
     let mut reached = std::collections::BTreeMap::new();
-    for seed in 0..3000u64 {
+    for seed in 0..4000u64 {
         let text = random_model(&mut SplitMix(seed));
         match std::panic::catch_unwind(|| pipeline(&text)) {
             Ok(Ok(r)) => *reached.entry(format!("{r:?}")).or_insert(0) += 1,
