@@ -348,15 +348,14 @@ fn untracked_references(
         for (j, r) in sc.references.iter().enumerate() {
             if *r != ir::Signal::Constant(0.0) && zero_column(j) {
                 diags.push(
-                    Diagnostic::warning(
-                        sc.span,
+                    scenario_warning(
+                        sc,
+                        c,
                         format!(
                             "scenario `{}` gives output `{}` a reference that controller `{}` does not follow",
                             sc.name, plant.outputs[j], c.name
                         ),
-                        "this scenario",
                     )
-                    .with_label(c.span, "the controller")
                     .with_note(format!(
                         "{}: the controller regulates it to the equilibrium",
                         why(j)
@@ -365,6 +364,11 @@ fn untracked_references(
             }
         }
     }
+}
+
+/// A warning at scenario `sc` about controller `c`, labelled at both.
+fn scenario_warning(sc: &ir::Scenario, c: &ir::Controller, message: String) -> Diagnostic {
+    Diagnostic::warning(sc.span, message, "this scenario").with_label(c.span, "the controller")
 }
 
 /// A time for messages: `3 ms`, `0.25 s`.
@@ -413,8 +417,9 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
             };
             if trigger.min_interval >= sc.duration {
                 diags.push(
-                    Diagnostic::warning(
-                        sc.span,
+                    scenario_warning(
+                        sc,
+                        c,
                         format!(
                             "scenario `{}` lasts {}, no longer than controller `{}`'s minimum open-loop interval Δmin = {}",
                             sc.name,
@@ -422,9 +427,7 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
                             c.name,
                             seconds(trigger.min_interval)
                         ),
-                        "this scenario",
                     )
-                    .with_label(c.span, "the controller")
                     .with_note("the controller cannot act on an event before the run ends: lengthen the scenario or shorten Δmin"),
                 );
             }
@@ -444,15 +447,14 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
             });
             if let Some((j, q, sigma)) = below {
                 diags.push(
-                    Diagnostic::warning(
-                        sc.span,
+                    scenario_warning(
+                        sc,
+                        c,
                         format!(
                             "controller `{}`'s event threshold on `{}`, {q:.4e}, is below scenario `{}`'s noise on that output, σ = {sigma:.4e}",
                             c.name, plant.outputs[j], sc.name
                         ),
-                        "this scenario",
                     )
-                    .with_label(c.span, "the controller")
                     .with_note("events will be triggered by measurement noise at nearly every Δmin: raise the threshold above the noise level, or lower the noise"),
                 );
             }
