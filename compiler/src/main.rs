@@ -39,6 +39,10 @@ struct Cli {
     /// Treat warnings (accepted but probably unintended models) as errors.
     #[arg(long, global = true)]
     deny_warnings: bool,
+    /// Where simulation runners are built (`DIR/icc-sim`; default: $CARGO_TARGET_DIR, else icc's
+    /// own target directory, else ~/.cache/icc/sim).
+    #[arg(long, global = true, value_name = "DIR")]
+    target_dir: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -295,6 +299,9 @@ fn load(
 
 fn run(cli: Cli) -> u8 {
     let deny = cli.deny_warnings;
+    if let Some(dir) = &cli.target_dir {
+        icc::simulate::set_target_dir(dir);
+    }
     match cli.command {
         Command::Check { file, json } => {
             let (map, model) = match load(&file, deny) {

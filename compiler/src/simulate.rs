@@ -870,6 +870,44 @@ fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
     h
 }
 
+/// The source tree icc was built from (its runtime is compiled into every runner).
+fn icc_root() -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    std::fs::canonicalize(&root).unwrap_or(root)
+}
+
+/// A scratch directory chosen on the command line (`--target-dir`), before any simulation.
+static SCRATCH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// Sets where runners are built (`icc --target-dir DIR`): `DIR/icc-sim`. Only the first call
+/// counts.
+pub fn set_target_dir(dir: &Path) {
+    let _ = SCRATCH.set(dir.join("icc-sim"));
+}
+
+/// Where `icc sim`, `sweep`, `run` and `serve-plant` build their runners, never a `target/` of
+/// whatever directory icc runs in: `--target-dir DIR` → `DIR/icc-sim`; else `$CARGO_TARGET_DIR/
+/// icc-sim`; else the `target/icc-sim` of icc's own source tree when it can be written; else
+/// `$XDG_CACHE_HOME/icc/sim` (default `~/.cache/icc/sim`).
+pub fn scratch_dir() -> PathBuf {
+    if let Some(dir) = SCRATCH.get() {
+        return dir.clone();
+    }
+    if let Some(dir) = std::env::var_os("CARGO_TARGET_DIR").filter(|d| !d.is_empty()) {
+        return PathBuf::from(dir).join("icc-sim");
+    }
+    let own = icc_root().join("target").join("icc-sim");
+    if std::fs::create_dir_all(&own).is_ok() {
+        return own;
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .filter(|d| !d.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir);
+    cache.join("icc").join("sim")
+}
+
 /// Generates the crate and the runner for `scenario` and builds it with cargo (release); returns
 /// the runner's binary, copied beside its sources so that several runs can use it at once.
 pub fn build_runner(
@@ -883,11 +921,10 @@ pub fn build_runner(
     // checked-in `generated/` tree. Its directory and package are named by the hash of what is
     // generated, so runs of different models that share plant and scenario names never build
     // or run each other's runner; runs of the same model share one.
-    let runtime = Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
-    // Every runner directory sits at the same depth, so the runtime's relative path is known
-    // before the directory's name.
-    let rel_runtime = relative_path(Path::new("target/icc-sim/runner/model"), &runtime);
-    let generated = crate::codegen::generate(model, source, &rel_runtime)?;
+    let runtime = icc_root().join("runtime");
+    let scratch = scratch_dir();
+    // Scratch crates are never moved: the runtime is named by its absolute path.
+    let generated = crate::codegen::generate(model, source, &runtime.to_string_lossy())?;
     let main_rs = runner_source(model, scenario, &generated.package)?;
     let key = content_hash(
         generated
@@ -896,8 +933,7 @@ pub fn build_runner(
             .map(|(_, t)| t.as_str())
             .chain([main_rs.as_str()]),
     );
-    let runner = PathBuf::from("target/icc-sim")
-        .join(format!("{}-{}-{key:016x}", plant.name, scenario.name));
+    let runner = scratch.join(format!("{}-{}-{key:016x}", plant.name, scenario.name));
     let gen_dir = runner.join("model");
     std::fs::create_dir_all(runner.join("src"))
         .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
@@ -932,8 +968,8 @@ pub fn build_runner(
         &runner,
     )
     .map_err(|e| format!("cannot write the runner: {e}"))?;
-    // Pin the runner's dependencies to the workspace's versions when run from the workspace.
-    if let Ok(lock) = std::fs::read_to_string("Cargo.lock") {
+    // Pin the runner's dependencies to the versions icc itself was built and tested with.
+    if let Ok(lock) = std::fs::read_to_string(icc_root().join("Cargo.lock")) {
         if std::fs::read_to_string(runner.join("Cargo.lock")).is_err() {
             let _ = std::fs::write(runner.join("Cargo.lock"), lock);
         }
@@ -945,7 +981,7 @@ pub fn build_runner(
             scenario.controllers.len()
         );
     }
-    let target = PathBuf::from("target/icc-sim/target");
+    let target = scratch.join("target");
     let mut cmd =
         std::process::Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     cmd.args(["build", "-q", "--release", "--manifest-path"])

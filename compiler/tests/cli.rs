@@ -506,3 +506,39 @@ fn run_and_serve_plant_refuse_bad_requests_before_building_anything() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn sim_from_another_directory_leaves_no_target_there() {
+    // The runner is built under the target directory given (here the workspace's own, so the
+    // build is shared with the other simulations of the suite), never in `./target` of the
+    // directory icc runs in.
+    let cwd = std::env::temp_dir().join(format!("icc-foreign-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cwd);
+    std::fs::create_dir_all(&cwd).expect("temp dir");
+    let root = std::fs::canonicalize(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).expect("root");
+    let target = root.join("target");
+    let out = cwd.join("out");
+    let res = std::process::Command::new(env!("CARGO_BIN_EXE_icc"))
+        .arg("--target-dir")
+        .arg(&target)
+        .arg("sim")
+        .arg(root.join("models/standing.icm"))
+        .args(["--scenario", "balance", "--quiet", "-o"])
+        .arg(&out)
+        .current_dir(&cwd)
+        .output()
+        .expect("icc runs");
+    assert_eq!(code(&res), 0, "{}", String::from_utf8_lossy(&res.stderr));
+    assert!(out.join("summary.json").is_file());
+    assert!(!cwd.join("target").exists(), "icc sim wrote ./target");
+    let runners: Vec<String> = std::fs::read_dir(target.join("icc-sim"))
+        .expect("the scratch directory")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        runners.iter().any(|r| r.starts_with("standing-balance-")),
+        "{runners:?}"
+    );
+    let _ = std::fs::remove_dir_all(&cwd);
+}

@@ -5,7 +5,7 @@
 //! bit for bit, for a CC, an SMH and an ITC controller: the simulated controller is given
 //! nothing else (no true state, no true parameters) and computes nothing differently.
 //!
-//! The runner is built in `target/icc-sim` of the workspace, as `icc sim` does.
+//! The runner is built where `icc sim` builds it (`icc::simulate::scratch_dir`).
 
 use std::path::Path;
 
@@ -55,8 +55,6 @@ fn replay<C>(
 #[test]
 fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    // The runner's build directory is relative to the working directory, as for `icc sim`.
-    std::env::set_current_dir(&root).expect("the workspace root");
     let source = root.join("models/rotpen.icm");
     let text = std::fs::read_to_string(&source).expect("models/rotpen.icm") + SCENARIO;
     let (map, result) = icc::load_str(&source, &text);

@@ -119,7 +119,7 @@ pub fn generate(model: &Model, source: &Path, runtime: &str) -> Result<Generated
     // The equations live in `model.rs`, formatted by prettyplease and left alone by rustfmt; this
     // file is written in rustfmt's own style so that `cargo fmt --check` passes on the workspace.
     let lib = format!(
-        "{doc}#![no_std]\n#![deny(warnings)]\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]\nmod model;\n\npub use model::*;\n"
+        "{doc}#![no_std]\n\n#[rustfmt::skip]\n#[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]\nmod model;\n\npub use model::*;\n"
     );
     let package = format!("icc-gen-{}", plant.name.replace('_', "-"));
     let cargo = format!(

@@ -3,7 +3,6 @@
 //! Plant `rotpen` (lagrangian): 4 states, 1 inputs, 2 outputs, 13 parameters.
 //! Regenerate with `icc build rotpen.icm`.
 #![no_std]
-#![deny(warnings)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

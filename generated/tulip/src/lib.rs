@@ -3,7 +3,6 @@
 //! Plant `tulip` (chain): 6 states, 3 inputs, 6 outputs, 0 parameters.
 //! Regenerate with `icc build tulip.icm`.
 #![no_std]
-#![deny(warnings)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]
