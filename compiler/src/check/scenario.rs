@@ -415,6 +415,15 @@ impl Checker {
                     } else {
                         "the backlash width"
                     };
+                    // Friction is a generalised force on the coordinate (an energy per unit of
+                    // it: N·m on an angle, N on a length); play has the coordinate's dimension.
+                    let coord = dims.states.get(i).copied().flatten();
+                    let want = if is_friction {
+                        coord.map(|d| Dim::ENERGY.plus(d.times(-1.0)))
+                    } else {
+                        coord
+                    };
+                    self.slot(value, want, &format!("{what} on `{}`", joint.name));
                     if let Some(v) = self.positive(value, &scope, what, false) {
                         if is_friction {
                             friction.push((i, v))
