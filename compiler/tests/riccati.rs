@@ -61,6 +61,25 @@ fn min_eig(m: &DMatrix<f64>) -> f64 {
     sym.symmetric_eigenvalues().min()
 }
 
+/// Whether Q has an eigenvalue below zero beyond rounding (not an LQR weight or covariance).
+fn indefinite(q: &DMatrix<f64>) -> bool {
+    min_eig(q) < -1e-12 * q.norm().max(1.0)
+}
+
+/// max |XA + AᵀX − XBR⁻¹BᵀX + Q|, the residual scipy's test measures.
+fn care_residual(
+    x: &DMatrix<f64>,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> f64 {
+    let xb = x * b;
+    let res = x * a + a.transpose() * x + q
+        - &xb * r.clone().lu().solve(&xb.transpose()).expect("R invertible");
+    res.amax()
+}
+
 /// On a thread with a stack for 128 × 128 matrices.
 fn big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
     std::thread::scope(|s| {
@@ -92,7 +111,7 @@ fn carex_cases_reach_scipys_accuracy() {
         let (a, b, q, r) = matrices(case);
         let id = case["case"].as_u64().unwrap_or(0);
         let n = a.nrows();
-        if min_eig(&q) < -1e-12 * q.norm().max(1.0) {
+        if indefinite(&q) {
             // An indefinite Q is not an LQR weight; icc check refuses it (with its eigenvalue).
             println!(
                 "| {id} | {n} | {} | Q indefinite (λ_min {:.1e}): refused | | | |",
@@ -109,12 +128,7 @@ fn carex_cases_reach_scipys_accuracy() {
         let time = start.elapsed();
         let required = case["min_decimal"].as_f64();
         let got = match &sol {
-            Ok(x) => {
-                let xb = x * &b;
-                let res = x * &a + a.transpose() * x + &q
-                    - &xb * r.clone().lu().solve(&xb.transpose()).expect("R invertible");
-                decimals(res.amax())
-            }
+            Ok(x) => decimals(care_residual(x, &a, &b, &q, &r)),
             Err(_) => f64::NEG_INFINITY,
         };
         println!(
@@ -149,7 +163,7 @@ fn darex_cases_reach_scipys_accuracy() {
     for case in &cases {
         let (a, b, q, r) = matrices(case);
         let id = case["case"].as_u64().unwrap_or(0);
-        if min_eig(&r) <= 0.0 || min_eig(&q) < -1e-12 * q.norm().max(1.0) {
+        if min_eig(&r) <= 0.0 || indefinite(&q) {
             // R ⪰̸ 0 or an indefinite Q: not a covariance pair; icc check refuses it.
             println!(
                 "| {id} | {} | {} | not a covariance pair (R or Q) | | | |",
@@ -233,7 +247,7 @@ fn every_carex_case_through_icc_check_and_icc_design() {
     for case in &load("carex.json") {
         let id = case["case"].as_u64().unwrap_or(0);
         let (a, b, q, r) = matrices(case);
-        if min_eig(&q) < -1e-12 * q.norm().max(1.0) {
+        if indefinite(&q) {
             continue;
         }
         let text = as_model(case);
@@ -259,14 +273,12 @@ fn every_carex_case_through_icc_check_and_icc_design() {
         };
         let n = a.nrows();
         let x = DMatrix::from_fn(n, n, |i, j| d.p[i][j]);
-        let xb = &x * &b;
-        let res = &x * &a + a.transpose() * &x + &q
-            - &xb * r.clone().lu().solve(&xb.transpose()).expect("R");
+        let worst = care_residual(&x, &a, &b, &q, &r);
         let floor = case["min_decimal"]
             .as_f64()
             .or_else(|| case["scipy_achieved"].as_f64());
-        if floor.is_some_and(|want| decimals(res.amax()) < want) {
-            failures.push(format!("CAREX {id}: residual {:e}", res.amax()));
+        if floor.is_some_and(|want| decimals(worst) < want) {
+            failures.push(format!("CAREX {id}: residual {worst:e}"));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

@@ -178,13 +178,32 @@ pub fn residual<const S: usize>(
     r: &Mat<S>,
     p: &Mat<S>,
 ) -> Result<f64> {
-    let atp = a.transpose().mul(p)?;
-    let brb = b.mul(&r.solve(&b.transpose())?)?;
-    let res = atp
-        .add(&atp.transpose())?
-        .sub(&p.mul(&brb)?.mul(p)?)?
-        .add(q)?;
+    let g = b.mul(&r.solve(&b.transpose())?)?;
+    let (res, atp) = residual_matrix(a, &g, q, p)?;
     Ok(res.norm1() / (q.norm1() + atp.norm1()).max(f64::MIN_POSITIVE))
+}
+
+/// AᵀP + PA − PGP + Q (G = BR⁻¹Bᵀ), with AᵀP.
+fn residual_matrix<const S: usize>(
+    a: &Mat<S>,
+    g: &Mat<S>,
+    q: &Mat<S>,
+    p: &Mat<S>,
+) -> Result<(Mat<S>, Mat<S>)> {
+    let atp = a.transpose().mul(p)?;
+    let res = atp.add(&atp.transpose())?.sub(&p.mul(g)?.mul(p)?)?.add(q)?;
+    Ok((res, atp))
+}
+
+/// The Hamiltonian [[A, −G], [−Q, −Aᵀ]] of the CARE (G = BR⁻¹Bᵀ).
+pub fn hamiltonian<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    let n = a.rows();
+    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
+    h.set_block(0, 0, a)?;
+    h.set_block(0, n, &g.scale(-1.0))?;
+    h.set_block(n, 0, &q.scale(-1.0))?;
+    h.set_block(n, n, &a.transpose().scale(-1.0))?;
+    Ok(h)
 }
 
 /// Cold-start CARE by the sign function of the Hamiltonian
@@ -203,7 +222,7 @@ pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
             // not. Newton–Kleinman then polishes (a step can only lower the residual), and the
             // Schur solution stands where Newton cannot run (a loop too close to marginal).
             let p = crate::schur::care_schur(a, &g, q)?;
-            match newton_kleinman(a, b, q, r, &p, true) {
+            match newton_kleinman(a, b, q, r, &p, Some(&g)) {
                 Ok(sol) => Ok(sol),
                 Err(_) if residual(a, b, q, r, &p)? <= SCHUR_ACCEPTED_RESIDUAL => {
                     let k = r.solve(&b.transpose().mul(&p)?)?.finite()?;
@@ -232,12 +251,7 @@ fn care_sign<const S: usize>(
     g: &Mat<S>,
 ) -> Result<Riccati<S>> {
     let n = a.rows();
-    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
-    h.set_block(0, 0, a)?;
-    h.set_block(0, n, &g.scale(-1.0))?;
-    h.set_block(n, 0, &q.scale(-1.0))?;
-    h.set_block(n, n, &a.transpose().scale(-1.0))?;
-    let w = sign(&h).map_err(|e| {
+    let w = sign(&hamiltonian(a, g, q)?).map_err(|e| {
         if e == Error::NotConverged {
             Error::NotStabilizable
         } else {
@@ -258,7 +272,7 @@ fn care_sign<const S: usize>(
         .solve(&lt.mul(&rhs)?)
         .map_err(|_| Error::NotStabilizable)?
         .symmetrize();
-    newton_kleinman(a, b, q, r, &p, true)
+    newton_kleinman(a, b, q, r, &p, Some(g))
 }
 
 /// CARE from a previous solution `p0` (the last event's design): Newton–Kleinman steps, each a
@@ -270,7 +284,7 @@ pub fn care_warm<const S: usize>(
     r: &Mat<S>,
     p0: &Mat<S>,
 ) -> Result<Riccati<S>> {
-    match newton_kleinman(a, b, q, r, p0, false) {
+    match newton_kleinman(a, b, q, r, p0, None) {
         Ok(sol) => Ok(sol),
         Err(Error::NotStabilizable) | Err(Error::NotConverged) | Err(Error::Singular) => {
             care(a, b, q, r)
@@ -280,7 +294,7 @@ pub fn care_warm<const S: usize>(
 }
 
 /// Newton–Kleinman from `p0`: each step solves the Lyapunov equation of the closed loop. With
-/// `line_search` (cold starts), the step N is scaled by the exact line search of Benner & Byers
+/// `line_search` = Some(G), G = BR⁻¹Bᵀ (cold starts), the step N is scaled by the exact line search of Benner & Byers
 /// (1998): R(P + tN) = (1 − t) R(P) − t² N G N, so ‖R(P + tN)‖_F² is a quartic in t, minimised
 /// over [0, 2]; far from the solution this keeps a first step from overshooting, near it t → 1
 /// and the convergence stays quadratic (steps below [`LINE_SEARCH_FROM`] of P are not searched).
@@ -291,10 +305,9 @@ fn newton_kleinman<const S: usize>(
     q: &Mat<S>,
     r: &Mat<S>,
     p0: &Mat<S>,
-    line_search: bool,
+    line_search: Option<&Mat<S>>,
 ) -> Result<Riccati<S>> {
     let mut p = *p0;
-    let mut g: Option<Mat<S>> = None;
     for _ in 0..MAX_NEWTON_STEPS {
         let k = r.solve(&b.transpose().mul(&p)?)?;
         let ac = a.sub(&b.mul(&k)?)?;
@@ -304,17 +317,9 @@ fn newton_kleinman<const S: usize>(
         let mut change = step.norm1();
         // Near the solution the optimal t is 1 to first order: the search is skipped there, so
         // a start that is already accurate (the sign function's, usually) costs nothing extra.
-        if line_search && change > LINE_SEARCH_FROM * p.norm1() {
-            let g = match &g {
-                Some(g) => *g,
-                None => *g.insert(b.mul(&r.solve(&b.transpose())?)?),
-            };
-            let atp = a.transpose().mul(&p)?;
-            let res = atp
-                .add(&atp.transpose())?
-                .sub(&p.mul(&g)?.mul(&p)?)?
-                .add(q)?;
-            let v = step.mul(&g)?.mul(&step)?;
+        if let Some(g) = line_search.filter(|_| change > LINE_SEARCH_FROM * p.norm1()) {
+            let (res, _) = residual_matrix(a, g, q, &p)?;
+            let v = step.mul(g)?.mul(&step)?;
             let t = exact_line_search(&res, &v)?;
             if t != 1.0 {
                 next = p.add(&step.scale(t))?.symmetrize();
@@ -418,13 +423,14 @@ pub fn dare<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
         if change <= 1e-15 * h.norm1() || ak.norm1() <= 1e-300 {
             let xb = h.mul(b)?;
             let at = a.transpose();
-            let res = at.mul(&h)?.mul(a)?.sub(&h)?.add(q)?.sub(
+            let atxa = at.mul(&h)?.mul(a)?;
+            let res = atxa.sub(&h)?.add(q)?.sub(
                 &at.mul(&xb)?.mul(
                     &r.add(&b.transpose().mul(&xb)?)?
                         .solve(&xb.transpose().mul(a)?)?,
                 )?,
             )?;
-            let scale = q.norm1() + at.mul(&h)?.mul(a)?.norm1();
+            let scale = q.norm1() + atxa.norm1();
             if res.norm1() > ACCEPTED_RESIDUAL * scale.max(f64::MIN_POSITIVE) {
                 return Err(Error::NotConverged);
             }

@@ -90,6 +90,9 @@ pub fn steady_state<const S: usize>(
     c: &Mat<S>,
 ) -> Result<(Mat<S>, Mat<S>)> {
     let (n, m, p) = (a.rows(), b.cols(), c.rows());
+    // The steady states of the outputs `c` holds jointly; where no constant input can hold them
+    // (a singular system), zero columns: their references are not followed, and the regulator
+    // is designed all the same.
     let solve = |c: &Mat<S>| -> Result<(Mat<S>, Mat<S>)> {
         let k = c.rows();
         let mut big = Mat::<S>::zeros(n + m, n + m)?;
@@ -98,43 +101,27 @@ pub fn steady_state<const S: usize>(
         big.set_block(n, 0, c)?;
         let mut rhs = Mat::<S>::zeros(n + m, k)?;
         rhs.set_block(n, 0, &Mat::identity(k)?)?;
-        let sol = big.solve(&rhs)?;
-        Ok((sol.block(0, 0, n, k)?, sol.block(n, 0, m, k)?))
+        match big.solve(&rhs) {
+            Ok(sol) => Ok((sol.block(0, 0, n, k)?, sol.block(n, 0, m, k)?)),
+            Err(Error::Singular) => Ok((Mat::zeros(n, k)?, Mat::zeros(m, k)?)),
+            Err(e) => Err(e),
+        }
     };
-    // Outputs that no constant input can hold jointly (a singular system) get zero columns:
-    // their references are not followed, and the regulator is designed all the same.
-    let untracked = || -> Result<(Mat<S>, Mat<S>)> { Ok((Mat::zeros(n, p)?, Mat::zeros(m, p)?)) };
     if m == p {
-        return match solve(c) {
-            Err(Error::Singular) => untracked(),
-            other => other,
-        };
+        return solve(c);
     }
-    if m > 1 && p > m {
-        // More outputs than inputs (a full-state output of a mechanical plant: positions, then
-        // velocities): the first m outputs are tracked together, the rest get zero columns.
-        let (x, u) = match solve(&c.block(0, 0, m, n)?) {
-            Err(Error::Singular) => return untracked(),
-            other => other?,
-        };
-        let (mut xs, mut us) = untracked()?;
-        xs.set_block(0, 0, &x)?;
-        us.set_block(0, 0, &u)?;
-        return Ok((xs, us));
-    }
-    if m != 1 {
+    if m == 0 || (m > 1 && p < m) {
         return Err(Error::BadDimensions);
     }
+    // More outputs than inputs: with several inputs (a full-state output of a mechanical plant:
+    // positions, then velocities) the first m outputs are tracked together, the rest get zero
+    // columns; with one input, each output on its own row.
     let (mut xs, mut us) = (Mat::<S>::zeros(n, p)?, Mat::<S>::zeros(m, p)?);
-    for j in 0..p {
-        match solve(&c.block(j, 0, 1, n)?) {
-            Ok((x, u)) => {
-                xs.set_block(0, j, &x)?;
-                us.set_block(0, j, &u)?;
-            }
-            Err(Error::Singular) => {}
-            Err(e) => return Err(e),
-        }
+    let groups = if m > 1 { 1 } else { p };
+    for j in 0..groups {
+        let (x, u) = solve(&c.block(j, 0, m, n)?)?;
+        xs.set_block(0, j, &x)?;
+        us.set_block(0, j, &u)?;
     }
     Ok((xs, us))
 }

@@ -269,12 +269,7 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
     if 2 * n > S || g.rows() != n || q.rows() != n {
         return Err(Error::BadDimensions);
     }
-    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
-    h.set_block(0, 0, a)?;
-    h.set_block(0, n, &g.scale(-1.0))?;
-    h.set_block(n, 0, &q.scale(-1.0))?;
-    h.set_block(n, n, &a.transpose().scale(-1.0))?;
-    let h = h.finite()?;
+    let h = crate::care::hamiltonian(a, g, q)?.finite()?;
     let norm = h.norm1();
     let (mut t, mut z) = schur(&h)?;
     let m = 2 * n;

@@ -25,17 +25,6 @@ pub struct PlantDims {
     pub actuator: Option<Dim>,
 }
 
-impl PlantDims {
-    /// The common dimension of a group (all outputs, all inputs), if they share one.
-    pub fn common(group: &[Option<Dim>]) -> Option<Dim> {
-        let first = (*group.first()?)?;
-        group
-            .iter()
-            .all(|d| d.is_some_and(|d| d.same(first)))
-            .then_some(first)
-    }
-}
-
 fn entries(e: &Expr) -> Vec<Vec<&Expr>> {
     match &e.kind {
         ExprKind::Matrix(rows) => rows.iter().map(|r| r.iter().collect()).collect(),

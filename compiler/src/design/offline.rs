@@ -264,9 +264,7 @@ fn kalman_gain<const S: usize>(
     })?;
     let gain = c
         .mul(&p)
-        .and_then(|cp| cp.mul(&c.transpose()))
-        .and_then(|s| s.add(r))
-        .and_then(|s| s.solve(&c.mul(&p)?))
+        .and_then(|cp| cp.mul(&c.transpose())?.add(r)?.solve(&cp))
         .map(|k| k.transpose())
         .map_err(err("Kalman gain"))?;
     Ok(from_mat(&gain))
