@@ -212,6 +212,32 @@ pub struct Plant {
     pub actuator: Option<Actuator>,
     /// The declaration.
     pub span: Span,
+    /// The SI unit of each quantity as `check` found it (for the generated docs).
+    pub units: Units,
+}
+
+/// The SI units of a plant's quantities, one string per quantity in order: a dimensionless
+/// signal is `"rad"` (icc does not tell an angle from a ratio), a dimensionless parameter
+/// `"1"`, and `""` is an unknown dimension. Empty for a plant whose dimensions were not checked.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Units {
+    /// Per state.
+    pub states: Vec<String>,
+    /// Per input.
+    pub inputs: Vec<String>,
+    /// Per output.
+    pub outputs: Vec<String>,
+    /// Per parameter.
+    pub params: Vec<String>,
+    /// The actuator command.
+    pub actuator: String,
+}
+
+impl Units {
+    /// The unit of state `i`, or `""`.
+    pub fn state(&self, i: usize) -> &str {
+        self.states.get(i).map_or("", String::as_str)
+    }
 }
 
 impl Plant {

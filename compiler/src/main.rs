@@ -79,7 +79,7 @@ enum Command {
     /// Generate the controller crate: a no_std, allocation-free Rust crate with the model's
     /// equations, Jacobians, augmented estimation models and design constants.
     #[command(
-        after_help = "Example:\n  icc build models/rotpen.icm            # writes generated/rotpen\n  icc build models/rotpen.icm -o /tmp/rotpen"
+        after_help = "Example:\n  icc build models/rotpen.icm            # writes generated/rotpen\n  icc build models/rotpen.icm -o /tmp/rotpen --runtime-path /opt/icc/runtime --c-abi"
     )]
     Build {
         /// The .icm file.
@@ -90,6 +90,13 @@ enum Command {
         /// Replace the output directory even if icc did not write it.
         #[arg(long)]
         force: bool,
+        /// Depend on ic-runtime at this path, written into Cargo.toml exactly as given (absolute
+        /// stays absolute, relative is relative to the output). Default: by version only.
+        #[arg(long, value_name = "DIR")]
+        runtime_path: Option<PathBuf>,
+        /// Also emit a C ABI: extern "C" functions, include/<crate>.h and a staticlib.
+        #[arg(long)]
+        c_abi: bool,
     },
     /// Run a scenario against the simulated nonlinear plant: writes trace.csv (trace.<controller>.csv
     /// when several), summary.json and SVG plots.
@@ -363,7 +370,13 @@ fn run(cli: Cli) -> u8 {
             }
             0
         }
-        Command::Build { file, out, force } => {
+        Command::Build {
+            file,
+            out,
+            force,
+            runtime_path,
+            c_abi,
+        } => {
             let (_, model) = match load(&file, deny) {
                 Ok(loaded) => loaded,
                 Err(code) => return code,
@@ -379,9 +392,11 @@ fn run(cli: Cli) -> u8 {
             // controller cannot start is written.
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
-            let runtime = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime");
-            let rel = icc::codegen::relative_path(&dir, &runtime);
-            let generated = match icc::codegen::generate(&model, &file, &rel) {
+            let options = icc::codegen::Options {
+                runtime_path: runtime_path.map(|p| p.to_string_lossy().into_owned()),
+                c_abi,
+            };
+            let generated = match icc::codegen::generate(&model, &file, &options) {
                 Ok(g) => g,
                 Err(e @ icc::codegen::GenError::Bug(_)) => {
                     eprintln!("{e}");

@@ -924,7 +924,11 @@ pub fn build_runner(
     let runtime = icc_root().join("runtime");
     let scratch = scratch_dir();
     // Scratch crates are never moved: the runtime is named by its absolute path.
-    let generated = crate::codegen::generate(model, source, &runtime.to_string_lossy())?;
+    let options = crate::codegen::Options {
+        runtime_path: Some(runtime.to_string_lossy().into_owned()),
+        c_abi: false,
+    };
+    let generated = crate::codegen::generate(model, source, &options)?;
     let main_rs = runner_source(model, scenario, &generated.package)?;
     let key = content_hash(
         generated

@@ -252,6 +252,27 @@ where
         SVector::<f64, N>::from_fn(|i, _| self.filter.x[i])
     }
 
+    /// Sets the plant-state part of the estimate x̂ (the initial estimate, or after a reset):
+    /// the augmented parameter states, the covariance and the law are left alone. With a
+    /// Luenberger observer its state is set too; with full state feedback the next measurement
+    /// overwrites it.
+    pub fn set_state(&mut self, x: &[f64; N]) {
+        for (i, &v) in x.iter().enumerate().take(NA) {
+            self.filter.x[i] = v;
+        }
+        if let Estimator::Luenberger(obs, _) = &mut self.estimator {
+            for (i, &v) in x.iter().enumerate().take(NA) {
+                obs.x[i] = v;
+            }
+        }
+    }
+
+    /// The estimated parameters θ̂: the augmented states after the plant's N (as the model
+    /// reads them, a value or a factor of the nominal); empty without joint estimation.
+    pub fn parameter_estimates(&self) -> &[f64] {
+        self.filter.x.as_slice().get(N..).unwrap_or(&[])
+    }
+
     /// One sample at time `t`: measurement `y` and reference `w` in, command out.
     pub fn step(&mut self, t: f64, y: &SVector<f64, P>, w: &SVector<f64, P>) -> Report<M> {
         let status = self.estimate(y);

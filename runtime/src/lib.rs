@@ -12,6 +12,9 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+/// This runtime's version: generated crates require its major.minor.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
 pub use libm;
 pub use nalgebra;
 

@@ -284,7 +284,7 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
             }
         }
     }
-    match icc::codegen::generate(&model, path, "ic-runtime") {
+    match icc::codegen::generate(&model, path, &icc::codegen::Options::default()) {
         Ok(_) => Ok(Reached::Generated),
         Err(icc::codegen::GenError::Model(_)) => Ok(Reached::Checked),
         Err(e @ icc::codegen::GenError::Bug(_)) => Err(e.to_string()),

@@ -50,11 +50,12 @@ fn checked_in_crates_are_up_to_date() {
     for (name, dir) in CRATES {
         let m = model(name);
         let dir = Path::new("../generated").join(dir);
-        let rel = icc::codegen::relative_path(&dir, Path::new("../runtime"));
-        let fresh = icc::codegen::generate(&m, Path::new(&format!("models/{name}.icm")), &rel)
-            .expect("generates");
-        let again = icc::codegen::generate(&m, Path::new(&format!("models/{name}.icm")), &rel)
-            .expect("generates");
+        let source = format!("models/{name}.icm");
+        let options = icc::codegen::Options::default();
+        let fresh =
+            icc::codegen::generate(&m, Path::new(&source), &options).expect("generates");
+        let again =
+            icc::codegen::generate(&m, Path::new(&source), &options).expect("generates");
         assert_eq!(fresh, again, "generation is deterministic");
         for (file, text) in &fresh.files {
             let on_disk = std::fs::read_to_string(dir.join(file)).unwrap_or_default();
@@ -320,7 +321,11 @@ fn emitted_rust_for_the_standing_model() {
     // The smallest of the three crates, reviewed as a snapshot; the other two are covered by
     // `checked_in_crates_are_up_to_date` against their checked-in copies.
     let m = model("standing");
-    let g = icc::codegen::generate(&m, Path::new("models/standing.icm"), "../../runtime").unwrap();
+    let g = icc::codegen::generate(
+        &m,
+        Path::new("models/standing.icm"),
+        &icc::codegen::Options::default(),
+    ).unwrap();
     insta::assert_snapshot!("standing_lib_rs", &g.files[1].1);
     insta::assert_snapshot!("standing_model_rs", &g.files[2].1);
 }

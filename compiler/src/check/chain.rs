@@ -140,6 +140,7 @@ impl Checker {
             }),
             actuator: None,
             span: block.name.span,
+            units: ir::Units::default(),
         })
     }
 

@@ -124,7 +124,7 @@ impl Checker {
                 }
             }
         };
-        let plant = (self.diags.len() == before).then_some(plant).flatten()?;
+        let mut plant = (self.diags.len() == before).then_some(plant).flatten()?;
         let dims = if self.skip_dims {
             Default::default()
         } else {
@@ -133,6 +133,7 @@ impl Checker {
         if self.diags.len() != before {
             return None;
         }
+        plant.units = dims.units();
         self.dims.insert(plant.name.clone(), dims);
         Some(plant)
     }
@@ -515,6 +516,7 @@ impl Checker {
             }),
             actuator,
             span: block.name.span,
+            units: ir::Units::default(),
         })
     }
 
@@ -703,6 +705,7 @@ impl Checker {
             }),
             actuator: None,
             span: block.name.span,
+            units: ir::Units::default(),
         })
     }
 
@@ -802,6 +805,7 @@ impl Checker {
             kind: PlantKind::StateSpace(ir::StateSpace { a, b, c, d: dd }),
             actuator: None,
             span: block.name.span,
+            units: ir::Units::default(),
         })
     }
 
@@ -893,6 +897,7 @@ impl Checker {
         };
         Some(ir::Plant {
             span: block.name.span,
+            units: ir::Units::default(),
             ..combined
         })
     }

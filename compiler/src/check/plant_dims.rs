@@ -25,6 +25,26 @@ pub struct PlantDims {
     pub actuator: Option<Dim>,
 }
 
+impl PlantDims {
+    /// The units as text, for the generated documentation (see [`ir::Units`]).
+    pub fn units(&self) -> ir::Units {
+        // A dimensionless signal is most often an angle; a dimensionless parameter a ratio.
+        let text = |d: &Option<Dim>, none: &str| match d {
+            None => String::new(),
+            Some(d) if d.same(Dim::NONE) => none.into(),
+            Some(d) => d.unit().map_or_else(|| d.to_string(), |u| u.replace('.', "·")),
+        };
+        let all = |v: &[Option<Dim>], none: &str| v.iter().map(|d| text(d, none)).collect();
+        ir::Units {
+            states: all(&self.states, "rad"),
+            inputs: all(&self.inputs, "rad"),
+            outputs: all(&self.outputs, "rad"),
+            params: all(&self.params, "1"),
+            actuator: text(&self.actuator, "1"),
+        }
+    }
+}
+
 fn entries(e: &Expr) -> Vec<Vec<&Expr>> {
     match &e.kind {
         ExprKind::Matrix(rows) => rows.iter().map(|r| r.iter().collect()).collect(),

@@ -114,6 +114,7 @@ pub fn connect(first: &ir::Plant, second: &ir::Plant, name: &str) -> Option<ir::
         kind: PlantKind::StateSpace(StateSpace { a, b, c, d }),
         actuator: None,
         span: first.span,
+        units: ir::Units::default(),
     })
 }
 
@@ -132,8 +133,13 @@ pub fn permute(plant: ir::Plant, perm: &[usize]) -> ir::Plant {
             .map(|row| perm.iter().map(|&j| row[j].clone()).collect())
             .collect();
     let states = perm.iter().map(|&i| plant.states[i].clone()).collect();
+    let mut units = plant.units.clone();
+    if units.states.len() == perm.len() {
+        units.states = perm.iter().map(|&i| plant.units.states[i].clone()).collect();
+    }
     ir::Plant {
         states,
+        units,
         kind: PlantKind::StateSpace(StateSpace {
             a,
             b,

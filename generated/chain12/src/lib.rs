@@ -3,6 +3,7 @@
 //! Plant `chain12` (chain): 24 states, 12 inputs, 24 outputs, 0 parameters.
 //! Regenerate with `icc build chain12.icm`.
 #![no_std]
+#![warn(missing_docs)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

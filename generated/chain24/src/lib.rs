@@ -3,6 +3,7 @@
 //! Plant `chain24` (chain): 48 states, 24 inputs, 1 outputs, 0 parameters.
 //! Regenerate with `icc build chain24.icm`.
 #![no_std]
+#![warn(missing_docs)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

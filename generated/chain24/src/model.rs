@@ -89,6 +89,89 @@ pub const INPUT_NAMES: [&str; 24usize] = [
 pub const OUTPUT_NAMES: [&str; 1usize] = ["j1"];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
+/// The SI unit of each state, as `icc check` inferred or the model declared it ("rad"
+/// for any dimensionless signal, "" where unknown). Every value in this crate is in SI.
+pub const STATE_UNITS: [&str; 48usize] = [
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+];
+/// The SI unit of each input (the command `u` that `step` returns).
+pub const INPUT_UNITS: [&str; 24usize] = [
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+    "N·m",
+];
+/// The SI unit of each output (the measurement `y` and the reference `w` of `step`).
+pub const OUTPUT_UNITS: [&str; 1usize] = ["rad"];
+/// The SI unit of each parameter ("1": dimensionless).
+pub const PARAM_UNITS: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}

@@ -3,6 +3,7 @@
 //! Plant `chain3` (chain): 6 states, 3 inputs, 6 outputs, 0 parameters.
 //! Regenerate with `icc build chain3.icm`.
 #![no_std]
+#![warn(missing_docs)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

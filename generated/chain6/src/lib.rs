@@ -3,6 +3,7 @@
 //! Plant `chain6` (chain): 12 states, 6 inputs, 12 outputs, 0 parameters.
 //! Regenerate with `icc build chain6.icm`.
 #![no_std]
+#![warn(missing_docs)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

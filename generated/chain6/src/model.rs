@@ -48,6 +48,41 @@ pub const OUTPUT_NAMES: [&str; 12usize] = [
 ];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
+/// The SI unit of each state, as `icc check` inferred or the model declared it ("rad"
+/// for any dimensionless signal, "" where unknown). Every value in this crate is in SI.
+pub const STATE_UNITS: [&str; 12usize] = [
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+];
+/// The SI unit of each input (the command `u` that `step` returns).
+pub const INPUT_UNITS: [&str; 6usize] = ["N·m", "N·m", "N·m", "N·m", "N·m", "N·m"];
+/// The SI unit of each output (the measurement `y` and the reference `w` of `step`).
+pub const OUTPUT_UNITS: [&str; 12usize] = [
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+];
+/// The SI unit of each parameter ("1": dimensionless).
+pub const PARAM_UNITS: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -613,9 +648,80 @@ pub const X_EQ: [f64; N_STATES] = [
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// Controller `cc`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0 s (5.19), every sample of 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j4` [rad], `j5` [rad], `j6`
+///   [rad], `j1_dot` [rad/s], `j2_dot` [rad/s], `j3_dot` [rad/s], `j4_dot` [rad/s], `j5_dot`
+///   [rad/s], `j6_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
+///   (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
+///   `tau_j5` [N·m], `tau_j6` [N·m]. The controller does not saturate it: your driver limits what
+///   it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_chain6 as plant;
+/// use plant::cc as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// // This plant's f solves M(q) q̈ = rhs and is `None` where M is singular.
+/// let f = |x: &[f64; plant::N_STATES], u: &[f64; plant::N_INPUTS], p: &plant::Params| {
+///     plant::f(x, u, p).unwrap_or([f64::NAN; plant::N_STATES])
+/// };
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
     /// LQR state weight Q_c.
@@ -862,9 +968,83 @@ pub mod cc {
     }
 }
 /// Controller `ic`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.017453292519943295 and at least Δmin = 0.02 s have passed since the last one. Sample period
+/// 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j4` [rad], `j5` [rad], `j6`
+///   [rad], `j1_dot` [rad/s], `j2_dot` [rad/s], `j3_dot` [rad/s], `j4_dot` [rad/s], `j5_dot`
+///   [rad/s], `j6_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
+///   (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
+///   `tau_j5` [N·m], `tau_j6` [N·m]. The controller does not saturate it: your driver limits what
+///   it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_chain6 as plant;
+/// use plant::ic as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// // This plant's f solves M(q) q̈ = rhs and is `None` where M is singular.
+/// let f = |x: &[f64; plant::N_STATES], u: &[f64; plant::N_INPUTS], p: &plant::Params| {
+///     plant::f(x, u, p).unwrap_or([f64::NAN; plant::N_STATES])
+/// };
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod ic {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
     /// LQR state weight Q_c.

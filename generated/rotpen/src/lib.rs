@@ -3,6 +3,7 @@
 //! Plant `rotpen` (lagrangian): 4 states, 1 inputs, 2 outputs, 13 parameters.
 //! Regenerate with `icc build rotpen.icm`.
 #![no_std]
+#![warn(missing_docs)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

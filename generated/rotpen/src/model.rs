@@ -29,34 +29,57 @@ pub const PARAM_NAMES: [&str; 13usize] = [
     "k_m",
     "R_m",
 ];
+/// The SI unit of each state, as `icc check` inferred or the model declared it ("rad"
+/// for any dimensionless signal, "" where unknown). Every value in this crate is in SI.
+pub const STATE_UNITS: [&str; 4usize] = ["rad", "rad", "rad/s", "rad/s"];
+/// The SI unit of each input (the command `u` that `step` returns).
+pub const INPUT_UNITS: [&str; 1usize] = ["N·m"];
+/// The SI unit of each output (the measurement `y` and the reference `w` of `step`).
+pub const OUTPUT_UNITS: [&str; 2usize] = ["rad", "rad"];
+/// The SI unit of each parameter ("1": dimensionless).
+pub const PARAM_UNITS: [&str; 13usize] = [
+    "kg",
+    "m",
+    "m",
+    "kg·m^2",
+    "kg·m^2",
+    "N·m·s/rad",
+    "N·m·s/rad",
+    "",
+    "",
+    "1",
+    "m^2·kg·s^-2·A^-1",
+    "m^2·kg·s^-2·A^-1",
+    "ohm",
+];
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
-    ///`m_p`, nominal 0.23 (SI), estimable
+    ///`m_p`, nominal 0.23 kg, estimable
     pub m_p: f64,
-    ///`l_p`, nominal 0.32 (SI), estimable
+    ///`l_p`, nominal 0.32 m, estimable
     pub l_p: f64,
-    ///`L_r`, nominal 0.216 (SI)
+    ///`L_r`, nominal 0.216 m
     pub L_r: f64,
-    ///`J_p`, nominal 0.008 (SI)
+    ///`J_p`, nominal 0.008 kg·m^2
     pub J_p: f64,
-    ///`J_r`, nominal 0.001 (SI)
+    ///`J_r`, nominal 0.001 kg·m^2
     pub J_r: f64,
-    ///`D_r`, nominal 0.0024 (SI)
+    ///`D_r`, nominal 0.0024 N·m·s/rad
     pub D_r: f64,
-    ///`D_p`, nominal 0.0024 (SI)
+    ///`D_p`, nominal 0.0024 N·m·s/rad
     pub D_p: f64,
     ///`eta_g`, nominal 0.9 (SI)
     pub eta_g: f64,
     ///`eta_m`, nominal 0.69 (SI)
     pub eta_m: f64,
-    ///`K_g`, nominal 70 (SI)
+    ///`K_g`, nominal 70 (dimensionless)
     pub K_g: f64,
-    ///`k_t`, nominal 0.0077 (SI)
+    ///`k_t`, nominal 0.0077 m^2·kg·s^-2·A^-1
     pub k_t: f64,
-    ///`k_m`, nominal 0.0077 (SI)
+    ///`k_m`, nominal 0.0077 m^2·kg·s^-2·A^-1
     pub k_m: f64,
-    ///`R_m`, nominal 2.6 (SI)
+    ///`R_m`, nominal 2.6 ohm
     pub R_m: f64,
 }
 impl Params {
@@ -1265,9 +1288,77 @@ pub mod estimation_2 {
     }
 }
 /// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.003 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
+/// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) every
+/// sample.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::cc_ekf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc_ekf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -1432,9 +1523,77 @@ pub mod cc_ekf {
     }
 }
 /// Controller `cc_ukf`: continuous LQR with a delay predictor (CC); redesign every_sample.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.003 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
+/// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) every
+/// sample.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::cc_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc_ukf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -1605,9 +1764,80 @@ pub mod cc_ukf {
     }
 }
 /// Controller `smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
+/// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
+/// event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::smh_ekf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod smh_ekf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -1780,9 +2010,80 @@ pub mod smh_ekf {
     }
 }
 /// Controller `smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
+/// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
+/// event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::smh_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod smh_ukf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -1961,9 +2262,80 @@ pub mod smh_ukf {
     }
 }
 /// Controller `itc_ekf`: intermittent control with a tapping hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
+/// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
+/// event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::itc_ekf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod itc_ekf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -2141,9 +2513,80 @@ pub mod itc_ekf {
     }
 }
 /// Controller `itc_ukf`: intermittent control with a tapping hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
+/// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
+/// event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::itc_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod itc_ukf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -2327,9 +2770,75 @@ pub mod itc_ukf {
     }
 }
 /// Controller `cc_fixed`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.003 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::cc_fixed as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc_fixed {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -2479,9 +2988,78 @@ pub mod cc_fixed {
     }
 }
 /// Controller `smh_fixed`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::smh_fixed as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod smh_fixed {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -2639,9 +3217,78 @@ pub mod smh_fixed {
     }
 }
 /// Controller `itc_fixed`: intermittent control with a tapping hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::itc_fixed as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod itc_fixed {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -2804,9 +3451,77 @@ pub mod itc_fixed {
     }
 }
 /// Controller `rt_cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.003 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// every sample.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_cc_ekf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod rt_cc_ekf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -2968,9 +3683,77 @@ pub mod rt_cc_ekf {
     }
 }
 /// Controller `rt_cc_ukf`: continuous LQR with a delay predictor (CC); redesign every_sample.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.003 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// every sample.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_cc_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod rt_cc_ukf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -3138,9 +3921,80 @@ pub mod rt_cc_ukf {
     }
 }
 /// Controller `rt_smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// at each event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_smh_ekf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod rt_smh_ekf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -3310,9 +4164,80 @@ pub mod rt_smh_ekf {
     }
 }
 /// Controller `rt_smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// at each event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_smh_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod rt_smh_ukf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -3488,9 +4413,80 @@ pub mod rt_smh_ukf {
     }
 }
 /// Controller `rt_itc_ekf`: intermittent control with a tapping hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// at each event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_itc_ekf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod rt_itc_ekf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.
@@ -3665,9 +4661,80 @@ pub mod rt_itc_ekf {
     }
 }
 /// Controller `rt_itc_ukf`: intermittent control with a tapping hold; redesign at_events.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// at each event.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_itc_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod rt_itc_ukf {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
     /// LQR state weight Q_c.

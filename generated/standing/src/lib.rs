@@ -3,6 +3,7 @@
 //! Plant `standing` (state_space): 4 states, 1 inputs, 1 outputs, 6 parameters.
 //! Regenerate with `icc build standing.icm`.
 #![no_std]
+#![warn(missing_docs)]
 
 #[rustfmt::skip]
 #[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]

@@ -15,6 +15,15 @@ pub const INPUT_NAMES: [&str; 1usize] = ["u"];
 pub const OUTPUT_NAMES: [&str; 1usize] = ["theta"];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 6usize] = ["nms_scale", "c", "J", "V", "m", "h"];
+/// The SI unit of each state, as `icc check` inferred or the model declared it ("rad"
+/// for any dimensionless signal, "" where unknown). Every value in this crate is in SI.
+pub const STATE_UNITS: [&str; 4usize] = ["", "", "", ""];
+/// The SI unit of each input (the command `u` that `step` returns).
+pub const INPUT_UNITS: [&str; 1usize] = [""];
+/// The SI unit of each output (the measurement `y` and the reference `w` of `step`).
+pub const OUTPUT_UNITS: [&str; 1usize] = [""];
+/// The SI unit of each parameter ("1": dimensionless).
+pub const PARAM_UNITS: [&str; 6usize] = ["", "", "", "", "", ""];
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -140,9 +149,76 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m
 }
 /// Controller `smh_luenberger`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
+/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: a Luenberger observer (3.12)–(3.15) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_standing as plant;
+/// use plant::smh_luenberger as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod smh_luenberger {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
     /// LQR state weight Q_c.
@@ -287,9 +363,76 @@ pub mod smh_luenberger {
     }
 }
 /// Controller `smh_kalman`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
+/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: a linear Kalman filter (3.16)–(3.23) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_standing as plant;
+/// use plant::smh_kalman as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod smh_kalman {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
     /// LQR state weight Q_c.
@@ -431,9 +574,76 @@ pub mod smh_kalman {
     }
 }
 /// Controller `itc_luenberger`: intermittent control with a tapping hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
+/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: a Luenberger observer (3.12)–(3.15) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_standing as plant;
+/// use plant::itc_luenberger as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod itc_luenberger {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
     /// LQR state weight Q_c.
@@ -583,9 +793,76 @@ pub mod itc_luenberger {
     }
 }
 /// Controller `itc_kalman`: intermittent control with a tapping hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
+/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: a linear Kalman filter (3.16)–(3.23) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_standing as plant;
+/// use plant::itc_kalman as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod itc_kalman {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
     /// LQR state weight Q_c.

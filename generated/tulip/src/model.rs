@@ -29,6 +29,22 @@ pub const OUTPUT_NAMES: [&str; 6usize] = [
 ];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
+/// The SI unit of each state, as `icc check` inferred or the model declared it ("rad"
+/// for any dimensionless signal, "" where unknown). Every value in this crate is in SI.
+pub const STATE_UNITS: [&str; 6usize] = ["rad", "rad", "rad", "rad/s", "rad/s", "rad/s"];
+/// The SI unit of each input (the command `u` that `step` returns).
+pub const INPUT_UNITS: [&str; 3usize] = ["N·m", "N·m", "N·m"];
+/// The SI unit of each output (the measurement `y` and the reference `w` of `step`).
+pub const OUTPUT_UNITS: [&str; 6usize] = [
+    "rad",
+    "rad",
+    "rad",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+];
+/// The SI unit of each parameter ("1": dimensionless).
+pub const PARAM_UNITS: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -774,9 +790,75 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m
 }
 /// Controller `cc_medium`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.014 s (5.19), every sample of 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::cc_medium as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc_medium {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -912,9 +994,77 @@ pub mod cc_medium {
     }
 }
 /// Controller `icc_medium`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0 and at
+/// least Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::icc_medium as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod icc_medium {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1058,9 +1208,78 @@ pub mod icc_medium {
     }
 }
 /// Controller `ice_medium`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.03490658503988659 and at least Δmin = 0.032 s have passed since the last one. Sample period
+/// 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::ice_medium as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod ice_medium {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1204,9 +1423,75 @@ pub mod ice_medium {
     }
 }
 /// Controller `cc_high`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.014 s (5.19), every sample of 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::cc_high as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc_high {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1342,9 +1627,77 @@ pub mod cc_high {
     }
 }
 /// Controller `icc_high`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0 and at
+/// least Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::icc_high as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod icc_high {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1488,9 +1841,78 @@ pub mod icc_high {
     }
 }
 /// Controller `ice_high`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.03490658503988659 and at least Δmin = 0.032 s have passed since the last one. Sample period
+/// 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::ice_high as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod ice_high {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1634,9 +2056,75 @@ pub mod ice_high {
     }
 }
 /// Controller `cc_low`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
+/// delay of 0.014 s (5.19), every sample of 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::cc_low as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod cc_low {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1772,9 +2260,77 @@ pub mod cc_low {
     }
 }
 /// Controller `icc_low`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0 and at
+/// least Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::icc_low as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod icc_low {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.
@@ -1918,9 +2474,78 @@ pub mod icc_low {
     }
 }
 /// Controller `ice_low`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.03490658503988659 and at least Δmin = 0.032 s have passed since the last one. Sample period
+/// 0.002 s.
+///
+/// Estimator: none. The measured outputs are the state (full state feedback).
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
+///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
+///   controller does not saturate it: your driver limits what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_tulip as plant;
+/// use plant::ice_low as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
 pub mod ice_low {
     /// Sample period, s.
     pub const SAMPLE: f64 = 0.002;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
     /// LQR state weight Q_c.

@@ -15,6 +15,15 @@ pub const INPUT_NAMES: [&str; 3usize] = ["tau_j1", "tau_j2", "tau_j3"];
 pub const OUTPUT_NAMES: [&str; 3usize] = ["j1", "j2", "j3"];
 /// Parameter names.
 pub const PARAM_NAMES: [&str; 0usize] = [];
+/// The SI unit of each state, as `icc check` inferred or the model declared it ("rad"
+/// for any dimensionless signal, "" where unknown). Every value in this crate is in SI.
+pub const STATE_UNITS: [&str; 6usize] = ["rad", "rad", "rad", "rad/s", "rad/s", "rad/s"];
+/// The SI unit of each input (the command `u` that `step` returns).
+pub const INPUT_UNITS: [&str; 3usize] = ["N·m", "N·m", "N·m"];
+/// The SI unit of each output (the measurement `y` and the reference `w` of `step`).
+pub const OUTPUT_UNITS: [&str; 3usize] = ["rad", "rad", "rad"];
+/// The SI unit of each parameter ("1": dimensionless).
+pub const PARAM_UNITS: [&str; 0usize] = [];
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
