@@ -53,7 +53,8 @@ impl Builder {
                     .ok_or("OUT_DIR is not set: call this from build.rs or set out_dir")?,
             ),
         };
-        let generated = crate::codegen::generate(&checked, model, &crate::codegen::Options::default())?;
+        let generated =
+            crate::codegen::generate(&checked, model, &crate::codegen::Options::default())?;
         let body = generated
             .files
             .iter()

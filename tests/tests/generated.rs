@@ -52,10 +52,8 @@ fn checked_in_crates_are_up_to_date() {
         let dir = Path::new("../generated").join(dir);
         let source = format!("models/{name}.icm");
         let options = icc::codegen::Options::default();
-        let fresh =
-            icc::codegen::generate(&m, Path::new(&source), &options).expect("generates");
-        let again =
-            icc::codegen::generate(&m, Path::new(&source), &options).expect("generates");
+        let fresh = icc::codegen::generate(&m, Path::new(&source), &options).expect("generates");
+        let again = icc::codegen::generate(&m, Path::new(&source), &options).expect("generates");
         assert_eq!(fresh, again, "generation is deterministic");
         for (file, text) in &fresh.files {
             let on_disk = std::fs::read_to_string(dir.join(file)).unwrap_or_default();
@@ -325,7 +323,8 @@ fn emitted_rust_for_the_standing_model() {
         &m,
         Path::new("models/standing.icm"),
         &icc::codegen::Options::default(),
-    ).unwrap();
+    )
+    .unwrap();
     insta::assert_snapshot!("standing_lib_rs", &g.files[1].1);
     insta::assert_snapshot!("standing_model_rs", &g.files[2].1);
 }

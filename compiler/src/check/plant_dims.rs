@@ -32,7 +32,9 @@ impl PlantDims {
         let text = |d: &Option<Dim>, none: &str| match d {
             None => String::new(),
             Some(d) if d.same(Dim::NONE) => none.into(),
-            Some(d) => d.unit().map_or_else(|| d.to_string(), |u| u.replace('.', "·")),
+            Some(d) => d
+                .unit()
+                .map_or_else(|| d.to_string(), |u| u.replace('.', "·")),
         };
         let all = |v: &[Option<Dim>], none: &str| v.iter().map(|d| text(d, none)).collect();
         ir::Units {

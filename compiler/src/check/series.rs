@@ -135,7 +135,10 @@ pub fn permute(plant: ir::Plant, perm: &[usize]) -> ir::Plant {
     let states = perm.iter().map(|&i| plant.states[i].clone()).collect();
     let mut units = plant.units.clone();
     if units.states.len() == perm.len() {
-        units.states = perm.iter().map(|&i| plant.units.states[i].clone()).collect();
+        units.states = perm
+            .iter()
+            .map(|&i| plant.units.states[i].clone())
+            .collect();
     }
     ir::Plant {
         states,

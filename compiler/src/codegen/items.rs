@@ -188,7 +188,9 @@ fn sizes(plant: &ir::Plant) -> TokenStream {
     );
     // One unit per quantity: what `check` found, "" where the dimension is unknown.
     let units = |v: &[String], len: usize| {
-        let list: Vec<String> = (0..len).map(|i| v.get(i).cloned().unwrap_or_default()).collect();
+        let list: Vec<String> = (0..len)
+            .map(|i| v.get(i).cloned().unwrap_or_default())
+            .collect();
         names(&list)
     };
     let u = &plant.units;
@@ -584,7 +586,11 @@ fn controller_doc(plant: &ir::Plant, c: &ir::Controller, explicit_f: bool) -> Ve
         ),
     };
     let mut doc = vec![
-        format!(" Controller `{}`: {law}; redesign {}.", c.name, c.redesign.name()),
+        format!(
+            " Controller `{}`: {law}; redesign {}.",
+            c.name,
+            c.redesign.name()
+        ),
         String::new(),
     ];
     doc.push(match &c.law {

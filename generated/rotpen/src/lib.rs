@@ -10,3 +10,6 @@
 mod model;
 
 pub use model::*;
+
+/// The runtime this crate was generated against (its nalgebra is `ic_runtime::nalgebra`).
+pub use ic_runtime;

@@ -1,0 +1,352 @@
+//! The C ABI of a generated crate (`icc build --c-abi`): a sibling crate `capi/` that builds the
+//! controllers as a `staticlib` with `extern "C"` functions, and the header `include/<crate>.h`.
+//!
+//! No allocation: each controller is one static instance, initialised by `<prefix>_init`. The
+//! functions are not reentrant (one context, e.g. the timer interrupt, calls them). Arrays are
+//! doubles in SI units; every function returns a status code (0, or a negative `ICC_E_*`).
+
+use std::path::PathBuf;
+
+use quote::{format_ident, quote};
+
+use super::items::crate_name;
+use super::names::ident;
+use crate::ir::{self, Model};
+
+/// The C name prefix of controller `c` of `plant`: `icc_<plant>_<controller>`.
+fn prefix(plant: &ir::Plant, c: &ir::Controller) -> String {
+    format!("icc_{}_{}", plant.name, c.name)
+}
+
+/// The error codes, shared by every generated header (`ICC_OK` guards them).
+const ERROR_CODES: [(&str, i32, &str); 9] = [
+    ("ICC_OK", 0, "Success."),
+    (
+        "ICC_E_NOT_INITIALISED",
+        -1,
+        "`_init` was not called (or failed).",
+    ),
+    ("ICC_E_NULL", -2, "A required pointer was NULL."),
+    (
+        "ICC_E_NON_FINITE",
+        -3,
+        "A value became NaN or infinite (step: the safe output was written).",
+    ),
+    (
+        "ICC_E_SINGULAR",
+        -4,
+        "A matrix that must be inverted is singular.",
+    ),
+    ("ICC_E_NOT_CONVERGED", -5, "An iteration did not converge."),
+    (
+        "ICC_E_NOT_STABILIZABLE",
+        -6,
+        "No stabilising design: a mode is not stabilisable or detectable.",
+    ),
+    (
+        "ICC_E_NOT_POSITIVE_DEFINITE",
+        -7,
+        "A weight or covariance is not positive definite.",
+    ),
+    (
+        "ICC_E_BAD_DIMENSIONS",
+        -8,
+        "Sizes exceed the generated capacity.",
+    ),
+];
+
+/// The files of the C ABI, relative to the generated crate's root: `capi/Cargo.toml`,
+/// `capi/src/lib.rs` and `include/<crate>.h`.
+pub fn files(
+    model: &Model,
+    plant_idx: usize,
+    package: &str,
+    banner: &str,
+) -> Result<Vec<(PathBuf, String)>, String> {
+    let plant = &model.plants[plant_idx];
+    let controllers: Vec<&ir::Controller> = model
+        .controllers
+        .iter()
+        .filter(|c| c.plant == plant_idx)
+        .collect();
+    let krate = format_ident!("{}", crate_name(plant));
+    let report = format_ident!("icc_{}_report", plant.name);
+    let fns = controllers.iter().map(|c| {
+        let module = ident(&c.name);
+        let p = prefix(plant, c);
+        let slot = format_ident!("SLOT_{}", c.name.to_uppercase());
+        let init = format_ident!("{p}_init");
+        let step = format_ident!("{p}_step");
+        let set_state = format_ident!("{p}_set_state");
+        let state = format_ident!("{p}_state");
+        let parameters = format_ident!("{p}_parameters");
+        let doc = format!(" Controller `{}`: see `{}::{}`.", c.name, crate_name(plant), c.name);
+        quote! {
+            #[doc = #doc]
+            static #slot: Slot<g::#module::Controller> = Slot::new();
+
+            /// Designs the controller at its design parameters and makes it the current
+            /// instance (also the reset): 0, or the design's error code.
+            #[no_mangle]
+            pub extern "C" fn #init() -> i32 {
+                match g::#module::new() {
+                    // SAFETY: one context calls this API (documented in the header).
+                    Ok(ctrl) => unsafe { #slot.put(ctrl) },
+                    Err(e) => error_code(e),
+                }
+            }
+
+            /// One sample: `y` and `w` (N_OUTPUTS doubles each) in, `u` (N_INPUTS) out;
+            /// `report` may be NULL. On a non-finite command, `u` is the safe output.
+            ///
+            /// # Safety
+            /// `y`, `w` point to N_OUTPUTS doubles, `u` to N_INPUTS, `report` to a report or NULL.
+            #[no_mangle]
+            pub unsafe extern "C" fn #step(t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
+                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+                if y.is_null() || w.is_null() || u.is_null() {
+                    return ICC_E_NULL;
+                }
+                let y = SVector::<f64, { g::N_OUTPUTS }>::from_fn(|i, _| y.add(i).read());
+                let w = SVector::<f64, { g::N_OUTPUTS }>::from_fn(|i, _| w.add(i).read());
+                let r = ctrl.step(t, &y, &w);
+                let finite = r.output.u.iter().all(|v| v.is_finite());
+                for j in 0..g::N_INPUTS {
+                    let v = if finite { r.output.u[j] } else { g::#module::SAFE_OUTPUT[j] };
+                    u.add(j).write(v);
+                }
+                if !report.is_null() {
+                    report.write(#report {
+                        open_loop_interval: r.output.open_loop_interval,
+                        event: i32::from(r.output.event),
+                        estimator: status_code(r.estimator),
+                        redesigned: i32::from(r.redesigned),
+                        redesign_failed: i32::from(r.redesign_failed),
+                    });
+                }
+                if finite { ICC_OK } else { ICC_E_NON_FINITE }
+            }
+
+            /// Sets the plant-state estimate (N_STATES doubles): the initial estimate.
+            ///
+            /// # Safety
+            /// `x` points to N_STATES doubles.
+            #[no_mangle]
+            pub unsafe extern "C" fn #set_state(x: *const f64) -> i32 {
+                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+                if x.is_null() {
+                    return ICC_E_NULL;
+                }
+                let x: [f64; g::N_STATES] = core::array::from_fn(|i| x.add(i).read());
+                if !x.iter().all(|v| v.is_finite()) {
+                    return ICC_E_NON_FINITE;
+                }
+                ctrl.set_state(&x);
+                ICC_OK
+            }
+
+            /// Writes the plant-state estimate (N_STATES doubles) to `x`.
+            ///
+            /// # Safety
+            /// `x` points to room for N_STATES doubles.
+            #[no_mangle]
+            pub unsafe extern "C" fn #state(x: *mut f64) -> i32 {
+                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+                if x.is_null() {
+                    return ICC_E_NULL;
+                }
+                for (i, v) in ctrl.state().iter().enumerate() {
+                    x.add(i).write(*v);
+                }
+                ICC_OK
+            }
+
+            /// Writes up to `capacity` parameter estimates to `theta`; returns how many the
+            /// controller has (0 without joint estimation), or an error code.
+            ///
+            /// # Safety
+            /// `theta` points to room for `capacity` doubles (or is NULL with capacity 0).
+            #[no_mangle]
+            pub unsafe extern "C" fn #parameters(theta: *mut f64, capacity: usize) -> i32 {
+                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+                let est = ctrl.parameter_estimates();
+                if theta.is_null() && capacity > 0 {
+                    return ICC_E_NULL;
+                }
+                for (i, v) in est.iter().take(capacity).enumerate() {
+                    theta.add(i).write(*v);
+                }
+                est.len() as i32
+            }
+        }
+    });
+    let codes = ERROR_CODES.iter().map(|(name, value, doc)| {
+        let name = format_ident!("{name}");
+        let doc = format!(" {doc}");
+        quote!(#[doc = #doc] pub const #name: i32 = #value;)
+    });
+    let report_doc = format!(" What one step did (`{}` in C).", report);
+    let lib = quote! {
+        //! The C ABI: one static instance per controller; see the header.
+        #![no_std]
+        #![allow(non_camel_case_types, clippy::missing_safety_doc)]
+
+        use core::cell::UnsafeCell;
+        use core::mem::MaybeUninit;
+        use core::sync::atomic::{AtomicBool, Ordering};
+
+        use #krate as g;
+        use g::ic_runtime;
+        use ic_runtime::nalgebra::SVector;
+
+        #(#codes)*
+
+        #[doc = #report_doc]
+        #[repr(C)]
+        pub struct #report {
+            /// Time since the last event, s.
+            pub open_loop_interval: f64,
+            /// 1 if an event happened at this sample.
+            pub event: i32,
+            /// The estimator's status: 0 ok, 1 measurement rejected, 2 covariance repaired, 3 numeric failure.
+            pub estimator: i32,
+            /// 1 if the design was redone at this sample.
+            pub redesigned: i32,
+            /// 1 if a redesign was attempted and failed (the previous design was kept).
+            pub redesign_failed: i32,
+        }
+
+        /// A controller's storage: no heap, initialised by `_init`.
+        struct Slot<T> {
+            ready: AtomicBool,
+            value: UnsafeCell<MaybeUninit<T>>,
+        }
+
+        // SAFETY: the API is documented as called from one context at a time.
+        unsafe impl<T> Sync for Slot<T> {}
+
+        impl<T> Slot<T> {
+            const fn new() -> Self {
+                Slot { ready: AtomicBool::new(false), value: UnsafeCell::new(MaybeUninit::uninit()) }
+            }
+            /// # Safety
+            /// No other reference to the value is alive (one calling context).
+            unsafe fn put(&self, value: T) -> i32 {
+                (*self.value.get()).write(value);
+                self.ready.store(true, Ordering::Release);
+                ICC_OK
+            }
+            /// # Safety
+            /// As for `put`.
+            #[allow(clippy::mut_from_ref)]
+            unsafe fn get(&self) -> Option<&mut T> {
+                if self.ready.load(Ordering::Acquire) {
+                    Some((*self.value.get()).assume_init_mut())
+                } else {
+                    None
+                }
+            }
+        }
+
+        fn error_code(e: ic_runtime::Error) -> i32 {
+            match e {
+                ic_runtime::Error::NonFinite => ICC_E_NON_FINITE,
+                ic_runtime::Error::Singular => ICC_E_SINGULAR,
+                ic_runtime::Error::NotConverged => ICC_E_NOT_CONVERGED,
+                ic_runtime::Error::NotStabilizable => ICC_E_NOT_STABILIZABLE,
+                ic_runtime::Error::NotPositiveDefinite => ICC_E_NOT_POSITIVE_DEFINITE,
+                ic_runtime::Error::BadDimensions => ICC_E_BAD_DIMENSIONS,
+            }
+        }
+
+        fn status_code(s: ic_runtime::estimate::Status) -> i32 {
+            match s {
+                ic_runtime::estimate::Status::Ok => 0,
+                ic_runtime::estimate::Status::MeasurementRejected => 1,
+                ic_runtime::estimate::Status::CovarianceRepaired => 2,
+                ic_runtime::estimate::Status::NumericFailure => 3,
+            }
+        }
+
+        /// Unreachable: `tests/no_panic` proves that no API function can panic. Halts.
+        #[cfg(not(test))]
+        #[panic_handler]
+        fn panic(_: &core::panic::PanicInfo) -> ! {
+            loop {}
+        }
+
+        /// Never called (the library is built with `panic = "abort"`): satisfies the reference
+        /// that a hosted target's precompiled `core` makes to the unwinder's personality.
+        #[cfg(not(target_os = "none"))]
+        #[no_mangle]
+        pub extern "C" fn rust_eh_personality() {}
+
+        #(#fns)*
+    };
+    let file: syn::File =
+        syn::parse2(lib).map_err(|e| format!("internal error: the C ABI does not parse: {e}"))?;
+    let lib_rs = format!("// {banner}\n{}", prettyplease::unparse(&file));
+    let cargo = format!(
+        "# {banner}\n[package]\nname = \"{package}-capi\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\ndescription = \"C ABI of {package}: a static library and include/{}.h\"\n\n[lib]\nname = \"{}_capi\"\ncrate-type = [\"staticlib\"]\n\n[dependencies]\n{package} = {{ path = \"..\" }}\n\n[profile.dev]\npanic = \"abort\"\n\n[profile.release]\npanic = \"abort\"\nlto = true\ncodegen-units = 1\n\n# Its own workspace: built on its own, wherever the crate is.\n[workspace]\n",
+        crate_name(plant),
+        crate_name(plant)
+    );
+    Ok(vec![
+        (PathBuf::from("capi/Cargo.toml"), cargo),
+        (PathBuf::from("capi/src/lib.rs"), lib_rs),
+        (
+            PathBuf::from(format!("include/{}.h", crate_name(plant))),
+            header(model, plant_idx, &controllers, banner),
+        ),
+    ])
+}
+
+/// The C header.
+fn header(
+    model: &Model,
+    plant_idx: usize,
+    controllers: &[&ir::Controller],
+    banner: &str,
+) -> String {
+    let plant = &model.plants[plant_idx];
+    let name = crate_name(plant);
+    let guard = format!("{}_H", name.to_uppercase());
+    let up = plant.name.to_uppercase();
+    let mut h = format!(
+        "/* {banner} */\n/*\n * C interface of the controllers of plant `{p}`, generated by icc.\n *\n * Link capi's static library (cargo build --release --manifest-path capi/Cargo.toml\n * gives target/release/lib{name}_capi.a) and libm. Each controller is one static\n * instance: call <prefix>_init() once (it designs the controller; call it again to reset),\n * then <prefix>_step() once per sample period from one context (not reentrant).\n * All arrays are doubles in SI units; every function returns ICC_OK (0) or an ICC_E_* code.\n */\n#ifndef {guard}\n#define {guard}\n\n#include <stddef.h>\n#include <stdint.h>\n\n#ifdef __cplusplus\nextern \"C\" {{\n#endif\n\n#ifndef ICC_OK\n",
+        p = plant.name
+    );
+    for (code, value, doc) in ERROR_CODES {
+        h.push_str(&format!("/* {doc} */\n#define {code} ({value})\n"));
+    }
+    h.push_str("#endif\n\n");
+    let list = |names: &[String]| names.join(", ");
+    h.push_str(&format!(
+        "/* States: {}. */\n#define ICC_{up}_N_STATES {}\n/* Inputs (u): {}. */\n#define ICC_{up}_N_INPUTS {}\n/* Outputs (y, and the reference w): {}. */\n#define ICC_{up}_N_OUTPUTS {}\n\n",
+        list(&plant.states),
+        plant.states.len(),
+        list(&plant.inputs),
+        plant.inputs.len(),
+        list(&plant.outputs),
+        plant.outputs.len()
+    ));
+    h.push_str(&format!(
+        "/* What one step did. */\ntypedef struct {{\n    double open_loop_interval; /* time since the last event, s */\n    int32_t event;             /* 1 if an event happened at this sample */\n    int32_t estimator;         /* 0 ok, 1 measurement rejected, 2 covariance repaired, 3 numeric failure */\n    int32_t redesigned;        /* 1 if the design was redone at this sample */\n    int32_t redesign_failed;   /* 1 if a redesign failed (the previous design was kept) */\n}} icc_{}_report;\n\n",
+        plant.name
+    ));
+    for c in controllers {
+        let p = prefix(plant, c);
+        let cu = format!("{}_{}", up, c.name.to_uppercase());
+        let n_est = c.estimator.as_ref().map_or(0, |e| e.estimated.len());
+        h.push_str(&format!(
+            "/* ---- controller `{}` ---- */\n#define ICC_{cu}_SAMPLE {:?} /* s: call _step at this period */\n#define ICC_{cu}_N_PARAMETERS {n_est} /* jointly estimated parameters */\nint32_t {p}_init(void);\nint32_t {p}_step(double t, const double *y, const double *w, double *u, icc_{}_report *report);\nint32_t {p}_set_state(const double *x);\nint32_t {p}_state(double *x);\nint32_t {p}_parameters(double *theta, size_t capacity);\n\n",
+            c.name,
+            c.sample,
+            plant.name,
+        ));
+    }
+    h.push_str(&format!(
+        "#ifdef __cplusplus\n}}\n#endif\n\n#endif /* {guard} */\n"
+    ));
+    h
+}

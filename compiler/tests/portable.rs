@@ -1,0 +1,215 @@
+//! Generated crates outside this workspace, as a user takes them: a crate generated elsewhere
+//! and copied builds and passes its doc-tests where it lands; the C ABI links into a C program
+//! that keeps the pendulum up (examples/c-host).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{code, icc};
+
+fn root() -> PathBuf {
+    std::fs::canonicalize(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).expect("root")
+}
+
+/// A fresh directory outside the workspace.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("icc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from).expect("read_dir").flatten() {
+        let (src, dst) = (entry.path(), to.join(entry.file_name()));
+        if src.is_dir() {
+            copy_dir(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).expect("copy");
+        }
+    }
+}
+
+/// Cargo on `manifest`, sharing one target directory under the workspace's (so that repeated
+/// runs build the dependencies once), with the workspace's lock file so the versions are the
+/// ones this repository tests.
+fn cargo(args: &[&str], manifest: &Path) -> std::process::Output {
+    let dir = manifest.parent().expect("crate dir");
+    if !dir.join("Cargo.lock").exists() {
+        std::fs::copy(root().join("Cargo.lock"), dir.join("Cargo.lock")).expect("lock");
+    }
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(args)
+        .arg("--manifest-path")
+        .arg(manifest)
+        .env("CARGO_TARGET_DIR", root().join("target/icc-portable"))
+        .current_dir(dir)
+        .output()
+        .expect("cargo runs")
+}
+
+/// `icc build models/rotpen.icm -o <dir> --runtime-path <absolute runtime> [extra]`.
+fn generate(dir: &Path, extra: &[&str]) {
+    let runtime = root().join("runtime");
+    let mut args = vec![
+        "build",
+        "models/rotpen.icm",
+        "-o",
+        dir.to_str().expect("utf-8 temp dir"),
+        "--runtime-path",
+        runtime.to_str().expect("utf-8 root"),
+    ];
+    args.extend(extra);
+    let out = icc(&args);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn a_crate_generated_elsewhere_and_copied_builds_and_passes_its_doc_tests() {
+    let base = scratch("relocate");
+    let first = base.join("generated-here/rotpen");
+    generate(&first, &[]);
+    let toml = std::fs::read_to_string(first.join("Cargo.toml")).expect("Cargo.toml");
+    let runtime = root().join("runtime");
+    assert!(
+        toml.contains(&format!(
+            "ic-runtime = {{ version = \"{}\", path = \"{}\" }}",
+            icc::codegen::runtime_requirement(),
+            runtime.display()
+        )),
+        "the runtime path is written exactly as given:\n{toml}"
+    );
+    // Vendored into another project's tree, and the original removed.
+    let moved = base.join("their-project/vendor/rotpen");
+    copy_dir(&first, &moved);
+    std::fs::remove_dir_all(base.join("generated-here")).expect("rm");
+    let manifest = moved.join("Cargo.toml");
+    let build = cargo(&["build", "-q"], &manifest);
+    assert!(
+        build.status.success(),
+        "{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    let doc = cargo(&["test", "-q", "--doc"], &manifest);
+    let stdout = String::from_utf8_lossy(&doc.stdout);
+    assert!(
+        doc.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&doc.stderr)
+    );
+    // One doc-test per controller of the model.
+    let controllers = std::fs::read_to_string(root().join("models/rotpen.icm"))
+        .expect("model")
+        .lines()
+        .filter(|l| l.starts_with("controller "))
+        .count();
+    assert!(
+        stdout.contains(&format!("{controllers} passed")),
+        "{controllers} doc-tests expected:\n{stdout}"
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn without_a_runtime_path_the_crate_asks_for_the_runtime_by_version() {
+    let base = scratch("by-version");
+    let out = icc(&[
+        "build",
+        "models/dcmotor.icm",
+        "-o",
+        base.join("dcmotor").to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    let toml = std::fs::read_to_string(base.join("dcmotor/Cargo.toml")).expect("Cargo.toml");
+    let line = format!("ic-runtime = \"{}\"\n", icc::codegen::runtime_requirement());
+    assert!(toml.contains(&line), "{toml}");
+    assert!(!toml.contains("path"), "no path into icc's tree: {toml}");
+    // The requirement is the runtime's own major.minor.
+    let runtime_toml = std::fs::read_to_string(root().join("Cargo.toml")).expect("root toml");
+    let version = runtime_toml
+        .lines()
+        .skip_while(|l| *l != "[workspace.package]")
+        .find_map(|l| l.strip_prefix("version = \""))
+        .and_then(|v| v.strip_suffix('"'))
+        .expect("workspace version");
+    assert!(
+        version.starts_with(&format!("{}.", icc::codegen::runtime_requirement())),
+        "{version}"
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
+    let base = scratch("c-host");
+    let krate = base.join("rotpen");
+    generate(&krate, &["--c-abi"]);
+    let header = krate.join("include/icc_gen_rotpen.h");
+    assert!(header.is_file(), "the header is written");
+    let build = cargo(
+        &["build", "-q", "--release"],
+        &krate.join("capi/Cargo.toml"),
+    );
+    assert!(
+        build.status.success(),
+        "{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    let lib = root().join("target/icc-portable/release/libicc_gen_rotpen_capi.a");
+    assert!(lib.is_file(), "{} is built", lib.display());
+    let exe = base.join("c-host");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let compiled = Command::new(&cc)
+        .args([
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+        ])
+        .arg("-I")
+        .arg(krate.join("include"))
+        .arg(root().join("examples/c-host/main.c"))
+        .arg(&lib)
+        .arg("-lm")
+        .arg("-o")
+        .arg(&exe)
+        .output()
+        .unwrap_or_else(|e| panic!("the C compiler `{cc}` runs: {e}"));
+    assert!(
+        compiled.status.success(),
+        "{}",
+        String::from_utf8_lossy(&compiled.stderr)
+    );
+    let run = Command::new(&exe).output().expect("the C host runs");
+    let line = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "the pendulum fell or the API failed: {line}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let field = |name: &str| -> f64 {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let at = words.iter().position(|w| *w == name).expect(name);
+        words[at + 1].parse().expect("number")
+    };
+    assert_eq!(field("samples"), 10_000.0);
+    assert!(
+        field("events") >= 10.0 && field("redesigns") >= 1.0,
+        "{line}"
+    );
+    // The C plant's pendulum mass is the §5.4 rig's 0.127 kg; the controller starts from a
+    // design at 0.07 kg and estimates m_p as a factor of it.
+    let truth = 0.127 / 0.07;
+    assert!(
+        (field("m_p_factor") - truth).abs() < 0.1 * truth,
+        "m_p factor {} against {truth}",
+        field("m_p_factor")
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
