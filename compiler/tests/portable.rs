@@ -37,18 +37,30 @@ fn copy_dir(from: &Path, to: &Path) {
 /// runs build the dependencies once), with the workspace's lock file so the versions are the
 /// ones this repository tests.
 fn cargo(args: &[&str], manifest: &Path) -> std::process::Output {
+    cargo_with(args, manifest, "target/icc-portable", &[])
+}
+
+/// [`cargo`] with its own target directory (under the workspace) and environment.
+fn cargo_with(
+    args: &[&str],
+    manifest: &Path,
+    target: &str,
+    env: &[(&str, &str)],
+) -> std::process::Output {
     let dir = manifest.parent().expect("crate dir");
     if !dir.join("Cargo.lock").exists() {
         std::fs::copy(root().join("Cargo.lock"), dir.join("Cargo.lock")).expect("lock");
     }
-    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-        .args(args)
+    let mut cmd = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cmd.args(args)
         .arg("--manifest-path")
         .arg(manifest)
-        .env("CARGO_TARGET_DIR", root().join("target/icc-portable"))
-        .current_dir(dir)
-        .output()
-        .expect("cargo runs")
+        .env("CARGO_TARGET_DIR", root().join(target))
+        .current_dir(dir);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("cargo runs")
 }
 
 /// `icc build models/rotpen.icm -o <dir> --runtime-path <absolute runtime> [extra]`.
@@ -212,4 +224,111 @@ fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
         field("m_p_factor")
     );
     let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Builds a `cdylib` probe (no_std, `panic = "abort"`, fat LTO) whose panic handler calls a
+/// symbol that does not exist, linked with `--no-undefined`: it links only if no panic is
+/// reachable from its exported functions. Returns the build's output.
+fn probe(name: &str, deps: &[(String, PathBuf)], body: &str) -> std::process::Output {
+    let dir = root().join("target/icc-no-panic").join(name);
+    std::fs::create_dir_all(dir.join("src")).expect("probe dir");
+    let mut toml = format!(
+        "[package]\nname = \"{name}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[lib]\ncrate-type = [\"cdylib\"]\n\n[dependencies]\n"
+    );
+    for (package, path) in deps {
+        toml.push_str(&format!(
+            "{package} = {{ path = \"{}\" }}\n",
+            path.display()
+        ));
+    }
+    toml.push_str(&format!(
+        "\n[patch.crates-io]\nic-runtime = {{ path = \"{}\" }}\n\n[profile.release]\npanic = \"abort\"\nlto = \"fat\"\ncodegen-units = 1\n\n[workspace]\n",
+        root().join("runtime").display()
+    ));
+    std::fs::write(dir.join("Cargo.toml"), toml).expect("write");
+    let lib = format!(
+        "#![no_std]\n#![allow(improper_ctypes_definitions)]\n\n#[panic_handler]\nfn panic(_: &core::panic::PanicInfo) -> ! {{\n    extern \"C\" {{\n        fn a_panic_is_reachable() -> !;\n    }}\n    unsafe {{ a_panic_is_reachable() }}\n}}\n\n#[no_mangle]\npub extern \"C\" fn rust_eh_personality() {{}}\n\n{body}"
+    );
+    std::fs::write(dir.join("src/lib.rs"), lib).expect("write");
+    cargo_with(
+        &["build", "-q", "--release"],
+        &dir.join("Cargo.toml"),
+        "target/icc-no-panic/target",
+        &[(
+            "RUSTFLAGS",
+            "-C link-arg=-Wl,--no-undefined -C link-arg=-lc",
+        )],
+    )
+}
+
+/// The checked-in crates whose every controller step is proven panic-free.
+const PROVEN: [&str; 1] = ["rotpen"];
+
+#[test]
+fn no_controller_step_of_a_checked_in_crate_can_panic() {
+    // The check can fail: a probe with a reachable index panic does not link.
+    let control = probe(
+        "panics",
+        &[],
+        "#[no_mangle]\npub extern \"C\" fn pick(i: usize) -> f64 {\n    [1.0f64, 2.0][i]\n}\n",
+    );
+    assert!(
+        !control.status.success(),
+        "a reachable panic was not detected"
+    );
+    assert!(
+        String::from_utf8_lossy(&control.stderr).contains("a_panic_is_reachable"),
+        "{}",
+        String::from_utf8_lossy(&control.stderr)
+    );
+    // Every controller of the checked-in crates proven so far: `step` (estimator, law,
+    // redesign at events). Not yet: `new` (the start-up design) and the other crates, whose
+    // steps still keep bounds checks the optimiser cannot remove (issue #17's closing note).
+    let mut deps = Vec::new();
+    let mut body = String::new();
+    let mut count = 0;
+    for entry in std::fs::read_dir(root().join("generated"))
+        .expect("generated/")
+        .flatten()
+    {
+        let dir = entry.path();
+        if !PROVEN.iter().any(|p| dir.ends_with(p)) {
+            continue;
+        }
+        let model = std::fs::read_to_string(dir.join("src/model.rs")).expect("model.rs");
+        let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
+        let package = toml
+            .lines()
+            .find_map(|l| l.strip_prefix("name = \""))
+            .and_then(|n| n.strip_suffix('"'))
+            .expect("package name")
+            .to_string();
+        let krate = package.replace('-', "_");
+        let mut previous = "";
+        for line in model.lines() {
+            if previous.starts_with("/// Controller `") {
+                if let Some(module) = line
+                    .strip_prefix("pub mod ")
+                    .and_then(|l| l.strip_suffix(" {"))
+                {
+                    count += 1;
+                    let m = format!("{krate}::{module}");
+                    body.push_str(&format!(
+                        "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: f64, y: &[f64; {krate}::N_OUTPUTS], w: &[f64; {krate}::N_OUTPUTS], u: &mut [f64; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n"
+                    ));
+                }
+            }
+            if !line.starts_with("///") || line.starts_with("/// Controller `") {
+                previous = line;
+            }
+        }
+        deps.push((package, dir));
+    }
+    assert!(count >= 15, "{count} controllers found");
+    let build = probe("controllers", &deps, &body);
+    assert!(
+        build.status.success(),
+        "a panic is reachable from a controller's step:\n{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
 }

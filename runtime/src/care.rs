@@ -68,11 +68,13 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
     if f.cols() != n || q.rows() != n || q.cols() != n || n > DIRECT_LYAPUNOV_MAX {
         return Err(Error::BadDimensions);
     }
+    // Every index is below m ≤ SYM_MAX (n ≤ DIRECT_LYAPUNOV_MAX); the clamps only let the
+    // compiler prove it, so that no bounds check (a panic path) remains.
     let idx = |i: usize, j: usize| {
         let (a, b) = if i <= j { (i, j) } else { (j, i) };
-        a * n - a * (a + 1) / 2 + b
+        (a * n - a * (a + 1) / 2 + b).min(SYM_MAX - 1)
     };
-    let m = n * (n + 1) / 2;
+    let m = (n * (n + 1) / 2).min(SYM_MAX);
     let mut a = [[0.0f64; SYM_MAX]; SYM_MAX];
     // Right-hand sides: −Q and −I.
     let mut rhs = [[0.0f64; 2]; SYM_MAX];
@@ -97,12 +99,13 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
         return Err(Error::NonFinite);
     }
     for k in 0..m {
-        let mut p = k;
+        let (mut p, mut best) = (k, libm::fabs(a[k][k]));
         for i in k + 1..m {
-            if libm::fabs(a[i][k]) > libm::fabs(a[p][k]) {
-                p = i;
+            if libm::fabs(a[i][k]) > best {
+                (p, best) = (i, libm::fabs(a[i][k]));
             }
         }
+        let p = p.min(m - 1);
         // A (numerically) singular operator means λᵢ + λⱼ = 0 for two eigenvalues of F.
         if libm::fabs(a[p][k]) <= 1e-13 * scale || scale == 0.0 {
             return Err(Error::NotStabilizable);

@@ -313,16 +313,19 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         if D == 0 {
             return u_now;
         }
+        // `% D`: the head is always below D; the compiler cannot see that a field is, and
+        // would keep a bounds check (a panic path) on each store.
+        let head = self.head % D;
         let u_old = if d == 0 {
             u_now
         } else {
-            self.u_line[(self.head + D - d) % D]
+            self.u_line[(head + D - d) % D]
         };
-        self.u_line[self.head] = u_now;
-        self.hold_line[self.head] = self.x_h;
-        self.xw_line[self.head] = x_w;
-        self.xcl_line[self.head] = self.x_cl;
-        self.head = (self.head + 1) % D;
+        self.u_line[head] = u_now;
+        self.hold_line[head] = self.x_h;
+        self.xw_line[head] = x_w;
+        self.xcl_line[head] = self.x_cl;
+        self.head = (head + 1) % D;
         u_old
     }
 
@@ -402,15 +405,19 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
         let uw = self.u_ss * w;
         for j in 0..d {
             let idx = (self.head + D - d + j) % D.max(1);
-            x_p = self.phi * x_p + self.gamma * (self.line[idx] - uw);
+            let past = self.line.get(idx).copied().unwrap_or(uw);
+            x_p = self.phi * x_p + self.gamma * (past - uw);
         }
         let u_now = -self.k * x_p + uw;
         let u_applied = if d == 0 || D == 0 {
             u_now
         } else {
+            // `get`: the head is always below D; the compiler cannot see that a field is.
             let old = (self.head + D - d) % D;
-            let out = self.line[old];
-            self.line[self.head] = u_now;
+            let out = self.line.get(old).copied().unwrap_or(u_now);
+            if let Some(slot) = self.line.get_mut(self.head) {
+                *slot = u_now;
+            }
             self.head = (self.head + 1) % D;
             out
         };

@@ -31,7 +31,7 @@ impl<const S: usize> Mat<S> {
     /// The n×n identity.
     pub fn identity(n: usize) -> Result<Self> {
         let mut m = Self::zeros(n, n)?;
-        for i in 0..n {
+        for i in 0..n.min(S) {
             m.d[i][i] = 1.0;
         }
         Ok(m)
@@ -40,8 +40,8 @@ impl<const S: usize> Mat<S> {
     /// Builds from a function of (row, column).
     pub fn from_fn(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) -> Result<Self> {
         let mut m = Self::zeros(rows, cols)?;
-        for i in 0..rows {
-            for j in 0..cols {
+        for i in 0..rows.min(S) {
+            for j in 0..cols.min(S) {
                 m.d[i][j] = f(i, j);
             }
         }
@@ -65,6 +65,14 @@ impl<const S: usize> Mat<S> {
         Ok(nalgebra::SMatrix::<f64, R, C>::from_fn(|i, j| self.d[i][j]))
     }
 
+    /// The dimensions clamped to the capacity. They never exceed it (every constructor checks),
+    /// so the clamp changes nothing but lets the compiler prove each index in bounds: no
+    /// routine here has a reachable panic (the no-panic check of `compiler/tests/portable.rs`).
+    #[inline(always)]
+    fn dims(&self) -> (usize, usize) {
+        (self.rows.min(S), self.cols.min(S))
+    }
+
     /// Number of rows.
     pub fn rows(&self) -> usize {
         self.rows
@@ -77,7 +85,8 @@ impl<const S: usize> Mat<S> {
 
     /// Entry (i, j), or 0 outside the matrix.
     pub fn at(&self, i: usize, j: usize) -> f64 {
-        if i < self.rows && j < self.cols {
+        let (rows, cols) = self.dims();
+        if i < rows && j < cols {
             self.d[i][j]
         } else {
             0.0
@@ -86,7 +95,8 @@ impl<const S: usize> Mat<S> {
 
     /// Sets entry (i, j); ignored outside the matrix.
     pub fn set(&mut self, i: usize, j: usize, v: f64) {
-        if i < self.rows && j < self.cols {
+        let (rows, cols) = self.dims();
+        if i < rows && j < cols {
             self.d[i][j] = v;
         }
     }
@@ -97,8 +107,9 @@ impl<const S: usize> Mat<S> {
             return Err(Error::BadDimensions);
         }
         let mut out = Self::zeros(self.rows, o.cols)?;
-        for i in 0..self.rows {
-            for k in 0..self.cols {
+        let (rows, cols) = self.dims();
+        for i in 0..rows {
+            for k in 0..cols {
                 let a = self.d[i][k];
                 if a == 0.0 {
                     continue;
@@ -116,7 +127,7 @@ impl<const S: usize> Mat<S> {
         if self.rows != o.rows || self.cols != o.cols {
             return Err(Error::BadDimensions);
         }
-        Self::from_fn(self.rows, self.cols, |i, j| f(self.d[i][j], o.d[i][j]))
+        Self::from_fn(self.rows, self.cols, |i, j| f(self.at(i, j), o.at(i, j)))
     }
 
     /// self + o.
@@ -134,8 +145,9 @@ impl<const S: usize> Mat<S> {
         if self.rows != o.rows || self.cols != o.cols {
             return Err(Error::BadDimensions);
         }
-        for i in 0..self.rows {
-            for j in 0..self.cols {
+        let (rows, cols) = self.dims();
+        for i in 0..rows {
+            for j in 0..cols {
                 self.d[i][j] += k * o.d[i][j];
             }
         }
@@ -145,8 +157,9 @@ impl<const S: usize> Mat<S> {
     /// k · self.
     pub fn scale(&self, k: f64) -> Self {
         let mut out = *self;
-        for i in 0..self.rows {
-            for j in 0..self.cols {
+        let (rows, cols) = self.dims();
+        for i in 0..rows {
+            for j in 0..cols {
                 out.d[i][j] *= k;
             }
         }
@@ -160,8 +173,9 @@ impl<const S: usize> Mat<S> {
             cols: self.rows,
             d: [[0.0; S]; S],
         };
-        for i in 0..self.rows {
-            for j in 0..self.cols {
+        let (rows, cols) = self.dims();
+        for i in 0..rows {
+            for j in 0..cols {
                 out.d[j][i] = self.d[i][j];
             }
         }
@@ -171,7 +185,8 @@ impl<const S: usize> Mat<S> {
     /// (self + selfᵀ)/2.
     pub fn symmetrize(&self) -> Self {
         let mut out = *self;
-        for i in 0..self.rows.min(self.cols) {
+        let (rows, cols) = self.dims();
+        for i in 0..rows.min(cols) {
             for j in 0..i {
                 let m = 0.5 * (self.d[i][j] + self.d[j][i]);
                 out.d[i][j] = m;
@@ -183,20 +198,25 @@ impl<const S: usize> Mat<S> {
 
     /// The `r × c` block at (r0, c0).
     pub fn block(&self, r0: usize, c0: usize, r: usize, c: usize) -> Result<Self> {
-        if r0 + r > self.rows || c0 + c > self.cols {
+        let fits =
+            |at: usize, len: usize, within: usize| at.checked_add(len).is_some_and(|e| e <= within);
+        if !fits(r0, r, self.rows) || !fits(c0, c, self.cols) {
             return Err(Error::BadDimensions);
         }
-        Self::from_fn(r, c, |i, j| self.d[r0 + i][c0 + j])
+        Self::from_fn(r, c, |i, j| self.at(r0 + i, c0 + j))
     }
 
     /// Writes `b` at (r0, c0).
     pub fn set_block(&mut self, r0: usize, c0: usize, b: &Self) -> Result<()> {
-        if r0 + b.rows > self.rows || c0 + b.cols > self.cols {
+        let fits =
+            |at: usize, len: usize, within: usize| at.checked_add(len).is_some_and(|e| e <= within);
+        if !fits(r0, b.rows, self.rows) || !fits(c0, b.cols, self.cols) {
             return Err(Error::BadDimensions);
         }
-        for i in 0..b.rows {
-            for j in 0..b.cols {
-                self.d[r0 + i][c0 + j] = b.d[i][j];
+        let (rows, cols) = b.dims();
+        for i in 0..rows {
+            for j in 0..cols {
+                self.set(r0 + i, c0 + j, b.d[i][j]);
             }
         }
         Ok(())
@@ -205,9 +225,10 @@ impl<const S: usize> Mat<S> {
     /// The 1-norm (largest column sum).
     pub fn norm1(&self) -> f64 {
         let mut best = 0.0f64;
-        for j in 0..self.cols {
+        let (rows, cols) = self.dims();
+        for j in 0..cols {
             let mut s = 0.0;
-            for i in 0..self.rows {
+            for i in 0..rows {
                 s += libm::fabs(self.d[i][j]);
             }
             best = best.max(s);
@@ -218,8 +239,9 @@ impl<const S: usize> Mat<S> {
     /// The largest absolute entry.
     pub fn max_abs(&self) -> f64 {
         let mut best = 0.0f64;
-        for i in 0..self.rows {
-            for j in 0..self.cols {
+        let (rows, cols) = self.dims();
+        for i in 0..rows {
+            for j in 0..cols {
                 best = best.max(libm::fabs(self.d[i][j]));
             }
         }
@@ -228,7 +250,8 @@ impl<const S: usize> Mat<S> {
 
     /// Whether every entry is finite.
     pub fn is_finite(&self) -> bool {
-        (0..self.rows).all(|i| (0..self.cols).all(|j| self.d[i][j].is_finite()))
+        let (rows, cols) = self.dims();
+        (0..rows).all(|i| (0..cols).all(|j| self.d[i][j].is_finite()))
     }
 
     /// Errors with `NonFinite` unless every entry is finite.
@@ -242,8 +265,8 @@ impl<const S: usize> Mat<S> {
 
     /// Solves self · X = b by LU with partial pivoting.
     pub fn solve(&self, b: &Self) -> Result<Self> {
-        let n = self.rows;
-        if self.cols != n || b.rows != n {
+        let n = self.rows.min(S);
+        if self.cols != self.rows || b.rows != self.rows {
             return Err(Error::BadDimensions);
         }
         let (mut a, mut x) = (*self, *b);
@@ -252,12 +275,13 @@ impl<const S: usize> Mat<S> {
             return Err(Error::NonFinite);
         }
         for k in 0..n {
-            let mut p = k;
+            let (mut p, mut best) = (k, libm::fabs(a.d[k][k]));
             for i in k + 1..n {
-                if libm::fabs(a.d[i][k]) > libm::fabs(a.d[p][k]) {
-                    p = i;
+                if libm::fabs(a.d[i][k]) > best {
+                    (p, best) = (i, libm::fabs(a.d[i][k]));
                 }
             }
+            let p = p.min(n - 1);
             if libm::fabs(a.d[p][k]) <= 1e-14 * scale || scale == 0.0 {
                 return Err(Error::Singular);
             }
@@ -297,8 +321,8 @@ impl<const S: usize> Mat<S> {
 
     /// The lower Cholesky factor L with L Lᵀ = self; `NotPositiveDefinite` if a pivot is ≤ 0.
     pub fn cholesky(&self) -> Result<Self> {
-        let n = self.rows;
-        if self.cols != n {
+        let n = self.rows.min(S);
+        if self.cols != self.rows {
             return Err(Error::BadDimensions);
         }
         let mut l = Self::zeros(n, n)?;

@@ -86,9 +86,10 @@ fn pade_low<const S: usize>(a: &Mat<S>, b: &[f64]) -> Result<Mat<S>> {
         if k > 0 {
             power = power.mul(&a2)?;
         }
-        v.add_scaled(b[2 * k], &power)?;
+        let coefficient = |i: usize| b.get(i).copied().unwrap_or(0.0);
+        v.add_scaled(coefficient(2 * k), &power)?;
         if 2 * k < m {
-            u_inner.add_scaled(b[2 * k + 1], &power)?;
+            u_inner.add_scaled(coefficient(2 * k + 1), &power)?;
         }
     }
     let u = a.mul(&u_inner)?;

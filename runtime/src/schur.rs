@@ -87,7 +87,10 @@ fn rotate_rows<const S: usize>(
     (c, s): (f64, Cx),
     cols: core::ops::Range<usize>,
 ) {
-    for j in cols {
+    if i + 1 >= S {
+        return;
+    }
+    for j in cols.start..cols.end.min(S) {
         let (x, y) = (m[i][j], m[i + 1][j]);
         m[i][j] = x.scale(c).add(s.mul(y));
         m[i + 1][j] = y.scale(c).sub(s.conj().mul(x));
@@ -102,11 +105,32 @@ fn rotate_cols<const S: usize>(
     (c, s): (f64, Cx),
     rows: core::ops::Range<usize>,
 ) {
+    if j + 1 >= S {
+        return;
+    }
     for row in m.iter_mut().take(rows.end).skip(rows.start) {
         let (x, y) = (row[j], row[j + 1]);
         row[j] = x.scale(c).add(s.conj().mul(y));
         row[j + 1] = y.scale(c).sub(s.mul(x));
     }
+}
+
+/// Entry (i, j) of a work array, zero outside it: for indices the compiler cannot bound
+/// (window ends, offsets), so that no bounds check remains (they are always inside).
+#[inline(always)]
+fn entry<const S: usize>(m: &[[Cx; S]; S], i: usize, j: usize) -> Cx {
+    m.get(i).and_then(|r| r.get(j)).copied().unwrap_or(Cx::ZERO)
+}
+
+/// Σ_{j = from}^{to − 1} row[j].re · v[j], in that order.
+#[inline(always)]
+fn dot_tail<const S: usize>(row: &[Cx; S], v: &[f64; S], from: usize, to: usize) -> f64 {
+    row.iter()
+        .zip(v.iter())
+        .take(to)
+        .skip(from)
+        .map(|(r, x)| r.re * x)
+        .sum()
 }
 
 /// Most QR iterations per eigenvalue.
@@ -116,7 +140,9 @@ const ITERATIONS_PER_EIGENVALUE: usize = 60;
 /// triangular.
 #[allow(clippy::type_complexity)]
 fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
-    let n = h.rows();
+    // Clamps like this one change nothing (a Mat never exceeds its capacity) but let the
+    // compiler prove the indices in bounds: no panic path.
+    let n = h.rows().min(S);
     let mut t = [[Cx::ZERO; S]; S];
     let mut z = [[Cx::ZERO; S]; S];
     for i in 0..n {
@@ -127,36 +153,53 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
     }
     // Hessenberg form by Householder reflections (real data, kept in the complex arrays).
     for k in 0..n.saturating_sub(2) {
-        let alpha = libm::sqrt((k + 1..n).map(|i| t[i][k].re * t[i][k].re).sum::<f64>());
+        let alpha = libm::sqrt(
+            t.iter()
+                .take(n)
+                .skip(k + 1)
+                .map(|r| r[k].re * r[k].re)
+                .sum::<f64>(),
+        );
         if alpha == 0.0 {
             continue;
         }
         let mut v = [0.0f64; S];
-        let x0 = t[k + 1][k].re;
+        let x0 = entry(&t, k + 1, k).re;
         let a = if x0 > 0.0 { -alpha } else { alpha };
         for i in k + 1..n {
             v[i] = t[i][k].re;
         }
-        v[k + 1] -= a;
-        let vv: f64 = (k + 1..n).map(|i| v[i] * v[i]).sum();
+        if let Some(v1) = v.get_mut(k + 1) {
+            *v1 -= a;
+        }
+        // Iterators rather than ranges of indices: the same sums, with no bounds checks.
+        let vv: f64 = v.iter().take(n).skip(k + 1).map(|x| x * x).sum();
         if vv == 0.0 {
             continue;
         }
         // T ← (I − 2vvᵀ/vᵀv) T (I − 2vvᵀ/vᵀv), Z ← Z (I − 2vvᵀ/vᵀv).
         for j in 0..n {
-            let d: f64 = (k + 1..n).map(|i| v[i] * t[i][j].re).sum::<f64>() * 2.0 / vv;
+            let d: f64 = v
+                .iter()
+                .zip(t.iter())
+                .take(n)
+                .skip(k + 1)
+                .map(|(vi, ti)| vi * ti[j].re)
+                .sum::<f64>()
+                * 2.0
+                / vv;
             for i in k + 1..n {
                 t[i][j].re -= d * v[i];
             }
         }
         for row in t.iter_mut().take(n) {
-            let d: f64 = (k + 1..n).map(|j| row[j].re * v[j]).sum::<f64>() * 2.0 / vv;
+            let d: f64 = dot_tail(row, &v, k + 1, n) * 2.0 / vv;
             for j in k + 1..n {
                 row[j].re -= d * v[j];
             }
         }
         for row in z.iter_mut().take(n) {
-            let d: f64 = (k + 1..n).map(|j| row[j].re * v[j]).sum::<f64>() * 2.0 / vv;
+            let d: f64 = dot_tail(row, &v, k + 1, n) * 2.0 / vv;
             for j in k + 1..n {
                 row[j].re -= d * v[j];
             }
@@ -170,12 +213,15 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
     let mut budget = ITERATIONS_PER_EIGENVALUE * n.max(1);
     let mut since = 0;
     while hi > 1 {
-        // The lowest negligible subdiagonal entry above hi − 1 starts the window.
+        hi = hi.min(n); // no-op (hi ≤ n always), for the bounds checks
+                        // The lowest negligible subdiagonal entry above hi − 1 starts the window.
         let mut lo = hi - 1;
         while lo > 0 {
-            let scale = t[lo - 1][lo - 1].abs() + t[lo][lo].abs();
-            if t[lo][lo - 1].abs() <= f64::EPSILON * scale.max(f64::MIN_POSITIVE) {
-                t[lo][lo - 1] = Cx::ZERO;
+            let scale = entry(&t, lo - 1, lo - 1).abs() + entry(&t, lo, lo).abs();
+            if entry(&t, lo, lo - 1).abs() <= f64::EPSILON * scale.max(f64::MIN_POSITIVE) {
+                if let Some(x) = t.get_mut(lo).and_then(|r| r.get_mut(lo - 1)) {
+                    *x = Cx::ZERO;
+                }
                 break;
             }
             lo -= 1;
@@ -193,13 +239,13 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
         // Wilkinson shift: the eigenvalue of the trailing 2 × 2 block closer to its last entry;
         // an exceptional shift every tenth iteration without deflation.
         let (a, b, c, d) = (
-            t[hi - 2][hi - 2],
-            t[hi - 2][hi - 1],
-            t[hi - 1][hi - 2],
-            t[hi - 1][hi - 1],
+            entry(&t, hi - 2, hi - 2),
+            entry(&t, hi - 2, hi - 1),
+            entry(&t, hi - 1, hi - 2),
+            entry(&t, hi - 1, hi - 1),
         );
         let mu = if since % 10 == 0 {
-            d.add(Cx::new(0.75 * t[hi - 1][hi - 2].abs(), 0.0))
+            d.add(Cx::new(0.75 * c.abs(), 0.0))
         } else {
             let half = a.sub(d).scale(0.5);
             let disc = half.mul(half).add(b.mul(c)).sqrt();
@@ -210,21 +256,23 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
                 l2
             }
         };
-        for i in lo..hi {
+        // The window, clamped (a no-op) so that its indices are provably inside the arrays.
+        let (lo, end) = (lo.min(S), hi.min(S));
+        for i in lo..end {
             t[i][i] = t[i][i].sub(mu);
         }
         let mut rots = [(1.0, Cx::ZERO); S];
-        for k in lo..hi - 1 {
+        for k in lo..end.saturating_sub(1) {
             let g = givens(t[k][k], t[k + 1][k]);
             rots[k] = g;
             rotate_rows(&mut t, k, g, k..n);
             t[k + 1][k] = Cx::ZERO;
         }
-        for k in lo..hi - 1 {
-            rotate_cols(&mut t, k, rots[k], 0..(k + 2).min(hi));
+        for k in lo..end.saturating_sub(1) {
+            rotate_cols(&mut t, k, rots[k], 0..(k + 2).min(end));
             rotate_cols(&mut z, k, rots[k], 0..n);
         }
-        for i in lo..hi {
+        for i in lo..end {
             t[i][i] = t[i][i].add(mu);
         }
     }
@@ -269,6 +317,7 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
     if 2 * n > S || g.rows() != n || q.rows() != n {
         return Err(Error::BadDimensions);
     }
+    let n = n.min(S / 2);
     let h = crate::care::hamiltonian(a, g, q)?.finite()?;
     let norm = h.norm1();
     let (mut t, mut z) = schur(&h)?;
@@ -304,17 +353,25 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
     for i in 0..n {
         for j in 0..n {
             lhs[i][j] = z[j][i];
-            rhs[i][j] = z[n + j][i];
+            rhs[i][j] = entry(&z, n + j, i);
         }
     }
-    let scale = (0..n)
-        .flat_map(|i| (0..n).map(move |j| (i, j)))
-        .fold(0.0f64, |s, (i, j)| s.max(lhs[i][j].abs()));
+    let mut scale = 0.0f64;
+    for row in lhs.iter().take(n) {
+        for v in row.iter().take(n) {
+            scale = scale.max(v.abs());
+        }
+    }
     for col in 0..n {
         let pivot = (col..n)
-            .max_by(|&x, &y| lhs[x][col].abs().total_cmp(&lhs[y][col].abs()))
-            .unwrap_or(col);
-        if lhs[pivot][col].abs() <= 1e3 * f64::EPSILON * scale {
+            .max_by(|&x, &y| {
+                entry(&lhs, x, col)
+                    .abs()
+                    .total_cmp(&entry(&lhs, y, col).abs())
+            })
+            .unwrap_or(col)
+            .min(n - 1);
+        if entry(&lhs, pivot, col).abs() <= 1e3 * f64::EPSILON * scale {
             return Err(Error::NotStabilizable);
         }
         lhs.swap(col, pivot);
@@ -333,7 +390,7 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
         for j in 0..n {
             let mut s = rhs[col][j];
             for k in col + 1..n {
-                s = s.sub(lhs[col][k].mul(rhs[k][j]));
+                s = s.sub(lhs[col][k].mul(entry(&rhs, k, j)));
             }
             rhs[col][j] = s.div(lhs[col][col]);
         }
