@@ -261,9 +261,6 @@ fn probe(name: &str, deps: &[(String, PathBuf)], body: &str) -> std::process::Ou
     )
 }
 
-/// The checked-in crates whose every controller step is proven panic-free.
-const PROVEN: [&str; 1] = ["rotpen"];
-
 #[test]
 fn no_controller_step_of_a_checked_in_crate_can_panic() {
     // The check can fail: a probe with a reachable index panic does not link.
@@ -281,9 +278,8 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         "{}",
         String::from_utf8_lossy(&control.stderr)
     );
-    // Every controller of the checked-in crates proven so far: `step` (estimator, law,
-    // redesign at events). Not yet: `new` (the start-up design) and the other crates, whose
-    // steps still keep bounds checks the optimiser cannot remove (issue #17's closing note).
+    // Every controller of every checked-in crate: `new` (the start-up design) and `step`
+    // (estimator, law, redesign at events).
     let mut deps = Vec::new();
     let mut body = String::new();
     let mut count = 0;
@@ -292,9 +288,6 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         .flatten()
     {
         let dir = entry.path();
-        if !PROVEN.iter().any(|p| dir.ends_with(p)) {
-            continue;
-        }
         let model = std::fs::read_to_string(dir.join("src/model.rs")).expect("model.rs");
         let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
         let package = toml
@@ -314,7 +307,7 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
                     count += 1;
                     let m = format!("{krate}::{module}");
                     body.push_str(&format!(
-                        "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: f64, y: &[f64; {krate}::N_OUTPUTS], w: &[f64; {krate}::N_OUTPUTS], u: &mut [f64; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n"
+                        "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: f64, y: &[f64; {krate}::N_OUTPUTS], w: &[f64; {krate}::N_OUTPUTS], u: &mut [f64; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n#[no_mangle]\npub extern \"C\" fn new_{count}(out: &mut core::mem::MaybeUninit<{m}::Controller>) -> bool {{\n    match {m}::new() {{\n        Ok(c) => {{\n            out.write(c);\n            true\n        }}\n        Err(_) => false,\n    }}\n}}\n\n"
                     ));
                 }
             }
@@ -324,11 +317,11 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         }
         deps.push((package, dir));
     }
-    assert!(count >= 15, "{count} controllers found");
+    assert!(count >= 30, "{count} controllers found");
     let build = probe("controllers", &deps, &body);
     assert!(
         build.status.success(),
-        "a panic is reachable from a controller's step:\n{}",
+        "a panic is reachable from a controller's new or step:\n{}",
         String::from_utf8_lossy(&build.stderr)
     );
 }

@@ -356,7 +356,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         let mut plus = [SVector::<f64, N>::zeros(); N];
         let mut minus = [SVector::<f64, N>::zeros(); N];
         for k in 0..N {
-            let d = l.column(k) * gamma;
+            let d = l.column(k).map(|v| v * gamma); // map: no view-to-owned assert
             plus[k] = rk4(model, &(self.x + d), u, h);
             minus[k] = rk4(model, &(self.x - d), u, h);
         }
@@ -391,7 +391,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         let mut dx = [SVector::<f64, N>::zeros(); N];
         let mut dy = SVector::<f64, P>::zeros();
         for k in 0..N {
-            dx[k] = l.column(k) * gamma;
+            dx[k] = l.column(k).map(|v| v * gamma);
             yp[k] = model.h(&(self.x + dx[k]));
             ym[k] = model.h(&(self.x - dx[k]));
             dy += (yp[k] - yc) * wi + (ym[k] - yc) * wi;
