@@ -465,3 +465,63 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
         "{stale_after_start} of {running} samples stale under attack"
     );
 }
+
+/// examples/host-run — a user's own program outside the workspace layout (its own workspace,
+/// the generated crate by path, the runtime by version with a `[patch]`) — built with cargo and
+/// run against the served §5.4 rig over UDP for 4 s: the true pendulum stays up.
+#[test]
+fn a_users_own_host_program_drives_the_served_rig() {
+    let _turn = turn();
+    let root = std::fs::canonicalize(ROOT).expect("root");
+    let manifest = root.join("examples/host-run/Cargo.toml");
+    let target = root.join("target/icc-portable");
+    let build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["build", "-q", "--release", "--manifest-path"])
+        .arg(&manifest)
+        .env("CARGO_TARGET_DIR", &target)
+        .output()
+        .expect("cargo runs");
+    assert!(
+        build.status.success(),
+        "{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    let dir = std::env::temp_dir().join(format!("icc-host-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let port = free_port();
+    let plant_dir = dir.join("plant");
+    let mut server = serve("udp", port, 5, &plant_dir, &[]);
+    let out = Command::new(target.join("release/host-run"))
+        .arg(format!("127.0.0.1:{port}"))
+        .arg("4")
+        .output()
+        .expect("host-run runs");
+    let line = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{line}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        server.finish(Duration::from_secs(30)),
+        0,
+        "serve-plant failed"
+    );
+    let field = |name: &str| -> f64 {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let at = words.iter().position(|w| *w == name).expect(name);
+        words[at + 1].parse().expect("number")
+    };
+    assert!(
+        field("measured") >= 0.9 * field("samples"),
+        "too few measurements: {line}"
+    );
+    // The served plant's true angle, not what the program measured.
+    let alpha = max_alpha_deg(&plant_dir, 4.0);
+    assert!(
+        alpha < 20.0,
+        "the pendulum fell: max |α| {alpha:.1}° ({line})"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
