@@ -76,7 +76,13 @@ int main(void) {
         fprintf(stderr, "init failed: %d\n", (int)rc);
         return 2;
     }
-    /* The uninitialised-pointer contract: a NULL array is refused, not dereferenced. */
+    /* A reset puts the controller back to its start-up state. */
+    rc = icc_rotpen_rt_smh_ekf_reset();
+    if (rc != ICC_OK) {
+        fprintf(stderr, "reset failed: %d\n", (int)rc);
+        return 2;
+    }
+    /* The pointer contract: a NULL array is refused, not dereferenced. */
     if (icc_rotpen_rt_smh_ekf_step(0.0, NULL, NULL, NULL, NULL) != ICC_E_NULL) {
         fprintf(stderr, "a NULL argument was not refused\n");
         return 2;
