@@ -1,0 +1,170 @@
+//! The generated §5.4 controller on emulated Cortex-M cores (examples/qemu): `rt_smh_ekf`
+//! against the generated nonlinear pendulum integrated on the target itself, 5 s at 1 kHz,
+//! reporting through semihosting, on a Cortex-M4F (`mps2-an386`, f64 in software) and a
+//! Cortex-M7 (`mps2-an500`, built with `target-cpu=cortex-m7`: f64 in hardware). The pendulum
+//! must stay up, and every reported command must equal the host's run of the same program to
+//! within 1e-12 (relative): the same IEEE arithmetic on three processors.
+//!
+//! Needs the `thumbv7em-none-eabihf` target and `qemu-system-arm`; without them the test says
+//! so loudly and passes (`scripts/setup-embedded` installs both; `.ci/run` runs it first).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const TARGET: &str = "thumbv7em-none-eabihf";
+
+fn root() -> PathBuf {
+    std::fs::canonicalize(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).expect("root")
+}
+
+fn cargo() -> Command {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+}
+
+/// Why the embedded tools are missing, if they are.
+fn missing_tools() -> Option<String> {
+    let qemu = Command::new("qemu-system-arm")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let target = sysroot.is_some_and(|s| Path::new(&s).join("lib/rustlib").join(TARGET).is_dir());
+    match (qemu, target) {
+        (true, true) => None,
+        (q, t) => Some(format!(
+            "{}{}",
+            if q {
+                ""
+            } else {
+                "qemu-system-arm is not installed; "
+            },
+            if t {
+                ""
+            } else {
+                "the thumbv7em-none-eabihf target is not installed; "
+            }
+        )),
+    }
+}
+
+/// Builds examples/qemu (for the target with `rustflags`, or for the host) and returns the
+/// binary.
+fn build(target: Option<&str>, rustflags: &str, dir: &str) -> PathBuf {
+    let example = root().join("examples/qemu");
+    let target_dir = root().join("target").join(dir);
+    let mut cmd = cargo();
+    cmd.args(["build", "-q", "--release"])
+        .current_dir(&example)
+        .env("CARGO_TARGET_DIR", &target_dir);
+    if let Some(t) = target {
+        cmd.args(["--target", t]).env("RUSTFLAGS", rustflags);
+    }
+    let out = cmd.output().expect("cargo runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    match target {
+        Some(t) => target_dir.join(t).join("release/qemu-firmware"),
+        None => target_dir.join("release/qemu-firmware"),
+    }
+}
+
+/// Runs `cmd` for at most `limit`; (exit code, stdout).
+fn run_bounded(mut cmd: Command, limit: Duration) -> (i32, String) {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starts");
+    let stdout = child.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut std::io::BufReader::new(stdout), &mut s);
+        s
+    });
+    let end = Instant::now() + limit;
+    let code = loop {
+        if let Ok(Some(status)) = child.try_wait() {
+            break status.code().unwrap_or(-1);
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    (code, reader.join().expect("reader"))
+}
+
+/// The reported commands, by sample.
+fn commands(report: &str) -> Vec<(u32, f64)> {
+    report
+        .lines()
+        .filter_map(|l| l.strip_prefix("u "))
+        .map(|l| {
+            let (k, u) = l.split_once(' ').expect("k u");
+            (k.parse().expect("k"), u.parse().expect("u"))
+        })
+        .collect()
+}
+
+#[test]
+fn the_generated_controller_balances_the_pendulum_on_emulated_cortex_m4f_and_m7() {
+    if let Some(why) = missing_tools() {
+        eprintln!(
+            "\n*** SKIPPED the QEMU test: {why}run `scripts/setup-embedded` to install them ***\n"
+        );
+        return;
+    }
+    let host = build(None, "", "icc-qemu");
+    let (code, host_report) = run_bounded(Command::new(&host), Duration::from_secs(60));
+    assert_eq!(code, 0, "the host run failed:\n{host_report}");
+    let reference = commands(&host_report);
+    assert_eq!(reference.len(), 500, "{host_report}");
+    let link = "-C link-arg=-Tlink.x";
+    let cores = [
+        (
+            "mps2-an386",
+            "cortex-m4",
+            build(Some(TARGET), link, "icc-qemu-m4f"),
+        ),
+        (
+            "mps2-an500",
+            "cortex-m7",
+            build(
+                Some(TARGET),
+                &format!("{link} -C target-cpu=cortex-m7"),
+                "icc-qemu-m7",
+            ),
+        ),
+    ];
+    for (machine, cpu, elf) in cores {
+        let mut qemu = Command::new("qemu-system-arm");
+        qemu.args(["-machine", machine, "-cpu", cpu, "-nographic"])
+            .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+            .arg(&elf);
+        let (code, report) = run_bounded(qemu, Duration::from_secs(90));
+        let done = report.lines().find(|l| l.starts_with("done")).unwrap_or("");
+        assert_eq!(
+            code, 0,
+            "{cpu}: the pendulum fell or the program failed:\n{done}"
+        );
+        let got = commands(&report);
+        assert_eq!(got.len(), reference.len(), "{cpu}: {done}");
+        for ((k, u), (_, r)) in got.iter().zip(&reference) {
+            assert!(
+                (u - r).abs() <= 1e-12 * r.abs().max(1.0),
+                "{cpu}: command {k} is {u} on the target, {r} on the host"
+            );
+        }
+        assert!(done.contains("samples 5000"), "{cpu}: {done}");
+    }
+}

@@ -1,0 +1,78 @@
+//! The program that runs on the target and on the host alike: the §5.4 adaptive SMH controller
+//! `rt_smh_ekf` against the generated nonlinear pendulum (real-time parameters), integrated by
+//! RK4 on the same processor, 5 s at 1 kHz from α = 12°, the arm reference a ±10° square wave.
+//! It reports every 10th command and a summary line through `out`, so the target's run (QEMU,
+//! semihosting) can be compared with the host's, line by line.
+#![no_std]
+
+use core::fmt::Write;
+
+use ic_runtime::backend::Backend;
+use ic_runtime::nalgebra::SVector;
+use icc_gen_rotpen as plant;
+use plant::rt_smh_ekf as controller;
+
+/// Runs the loop, writing its report to `out`; returns whether the pendulum stayed up.
+pub fn run(out: &mut impl Write) -> bool {
+    let Ok(mut ctrl) = controller::new() else {
+        let _ = writeln!(out, "design failed");
+        return false;
+    };
+    let mut x0 = plant::X_EQ;
+    x0[1] = 12.0f64.to_radians();
+    let no_change = |_: f64, _: &mut plant::Params| {};
+    let mut rig = ic_runtime::sim::Rig::new(
+        plant::f,
+        plant::h,
+        no_change,
+        plant::Params::REALTIME,
+        x0,
+        controller::SAMPLE,
+        5.0,
+    );
+    let (lo, hi) = plant::ACTUATOR_LIMIT;
+    let (mut k, mut max_alpha, mut events) = (0u32, 0.0f64, 0u32);
+    while let Some(t) = rig.tick() {
+        let y = rig.read();
+        let w = [
+            if t % 10.0 < 5.0 { -10.0f64 } else { 10.0 }.to_radians(),
+            0.0,
+        ];
+        let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+        events += u32::from(report.output.event);
+        let u: [f64; plant::N_INPUTS] = report.output.u.into();
+        // The torque the ±10 V amplifier can deliver (5.13), at the true state.
+        let p = plant::Params::REALTIME;
+        let volts = plant::actuator(&rig.x, &u, &p)[0].clamp(lo, hi);
+        let per_volt = p.eta_g * p.eta_m * p.K_g * p.k_t / p.R_m;
+        let tau = per_volt * (volts - p.K_g * p.k_m * rig.x[2]);
+        rig.write(&[tau]);
+        if k % 10 == 0 {
+            let _ = writeln!(out, "u {k} {:e}", u[0]);
+        }
+        if t >= 1.0 {
+            max_alpha = max_alpha.max(libm_abs(rig.x[1]));
+        }
+        k += 1;
+    }
+    let up = max_alpha < 20.0f64.to_radians();
+    let _ = writeln!(
+        out,
+        "done samples {k} events {events} redesigns {} max_alpha_deg {:e} m_p_factor {:e}",
+        ctrl.redesigns,
+        max_alpha.to_degrees(),
+        ctrl.parameter_estimates()
+            .first()
+            .copied()
+            .unwrap_or(f64::NAN)
+    );
+    up
+}
+
+fn libm_abs(v: f64) -> f64 {
+    if v < 0.0 {
+        -v
+    } else {
+        v
+    }
+}
