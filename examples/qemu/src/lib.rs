@@ -2,7 +2,9 @@
 //! `rt_smh_ekf` against the generated nonlinear pendulum (real-time parameters), integrated by
 //! RK4 on the same processor, 5 s at 1 kHz from α = 12°, the arm reference a ±10° square wave.
 //! It reports every 10th command and a summary line through `out`, so the target's run (QEMU,
-//! semihosting) can be compared with the host's, line by line.
+//! semihosting) can be compared with the host's, line by line, and a `cost` line: instructions
+//! (as counted by `clock`) for the start-up design, the steps with and without an event (an
+//! event redesigns) and the EKF step alone.
 #![no_std]
 
 use core::fmt::Write;
@@ -12,9 +14,13 @@ use ic_runtime::nalgebra::SVector;
 use icc_gen_rotpen as plant;
 use plant::rt_smh_ekf as controller;
 
-/// Runs the loop, writing its report to `out`; returns whether the pendulum stayed up.
-pub fn run(out: &mut impl Write) -> bool {
-    let Ok(mut ctrl) = controller::new() else {
+/// Runs the loop, writing its report to `out`; `clock` counts instructions since start (0 on a
+/// host, where only the commands are compared). Returns whether the pendulum stayed up.
+pub fn run(out: &mut impl Write, clock: &mut impl FnMut() -> u64) -> bool {
+    let start = clock();
+    let designed = controller::new();
+    let cost_new = clock() - start;
+    let Ok(mut ctrl) = designed else {
         let _ = writeln!(out, "design failed");
         return false;
     };
@@ -32,13 +38,25 @@ pub fn run(out: &mut impl Write) -> bool {
     );
     let (lo, hi) = plant::ACTUATOR_LIMIT;
     let (mut k, mut max_alpha, mut events) = (0u32, 0.0f64, 0u32);
+    // Instructions of the steps without and with an event: (sum, count, max).
+    let mut quiet = (0u64, 0u64, 0u64);
+    let mut eventful = (0u64, 0u64, 0u64);
+    let mut last = ([0.0; plant::N_OUTPUTS], [0.0; plant::N_INPUTS]);
     while let Some(t) = rig.tick() {
         let y = rig.read();
         let w = [
             if t % 10.0 < 5.0 { -10.0f64 } else { 10.0 }.to_radians(),
             0.0,
         ];
+        let before = clock();
         let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+        let cost = clock() - before;
+        let bucket = if report.output.event {
+            &mut eventful
+        } else {
+            &mut quiet
+        };
+        *bucket = (bucket.0 + cost, bucket.1 + 1, bucket.2.max(cost));
         events += u32::from(report.output.event);
         let u: [f64; plant::N_INPUTS] = report.output.u.into();
         // The torque the ±10 V amplifier can deliver (5.13), at the true state.
@@ -47,6 +65,7 @@ pub fn run(out: &mut impl Write) -> bool {
         let per_volt = p.eta_g * p.eta_m * p.K_g * p.k_t / p.R_m;
         let tau = per_volt * (volts - p.K_g * p.k_m * rig.x[2]);
         rig.write(&[tau]);
+        last = (y, u);
         if k % 10 == 0 {
             let _ = writeln!(out, "u {k} {:e}", u[0]);
         }
@@ -55,6 +74,25 @@ pub fn run(out: &mut impl Write) -> bool {
         }
         k += 1;
     }
+    // The EKF step alone, on a copy, at the last sample's measurement and command.
+    let mut copy = ctrl;
+    let (y, u) = (SVector::from(last.0), SVector::from(last.1));
+    let before = clock();
+    for _ in 0..100 {
+        let _ = copy
+            .filter
+            .ekf_step(&copy.model, &u, &y, controller::SAMPLE);
+    }
+    let cost_ekf = (clock() - before) / 100;
+    let mean = |b: (u64, u64, u64)| b.0 / b.1.max(1);
+    let _ = writeln!(
+        out,
+        "cost new {cost_new} step_no_event {} step_event {} step_event_max {} ekf {cost_ekf} events {}",
+        mean(quiet),
+        mean(eventful),
+        eventful.2,
+        eventful.1
+    );
     let up = max_alpha < 20.0f64.to_radians();
     let _ = writeln!(
         out,
