@@ -14,12 +14,24 @@ use ic_runtime::nalgebra::SVector;
 use icc_gen_rotpen as plant;
 use plant::rt_smh_ekf as controller;
 
-/// Runs the loop, writing its report to `out`; `clock` counts instructions since start (0 on a
-/// host, where only the commands are compared). Returns whether the pendulum stayed up.
-pub fn run(out: &mut impl Write, clock: &mut impl FnMut() -> u64) -> bool {
-    let start = clock();
+/// What the target measures (a host measures nothing: only the commands are compared).
+pub trait Meter {
+    /// Instructions since start.
+    fn instructions(&mut self) -> u64;
+    /// Paints the free stack again (the deepest use is measured from here).
+    fn repaint_stack(&mut self);
+    /// Bytes of stack used at the deepest point since the last paint.
+    fn stack_peak(&mut self) -> usize;
+}
+
+/// Runs the loop, writing its report to `out`. Returns whether the pendulum stayed up.
+pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
+    meter.repaint_stack();
+    let start = meter.instructions();
     let designed = controller::new();
-    let cost_new = clock() - start;
+    let cost_new = meter.instructions() - start;
+    let stack_new = meter.stack_peak();
+    meter.repaint_stack();
     let Ok(mut ctrl) = designed else {
         let _ = writeln!(out, "design failed");
         return false;
@@ -48,9 +60,9 @@ pub fn run(out: &mut impl Write, clock: &mut impl FnMut() -> u64) -> bool {
             if t % 10.0 < 5.0 { -10.0f64 } else { 10.0 }.to_radians(),
             0.0,
         ];
-        let before = clock();
+        let before = meter.instructions();
         let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
-        let cost = clock() - before;
+        let cost = meter.instructions() - before;
         let bucket = if report.output.event {
             &mut eventful
         } else {
@@ -74,16 +86,17 @@ pub fn run(out: &mut impl Write, clock: &mut impl FnMut() -> u64) -> bool {
         }
         k += 1;
     }
+    let stack_loop = meter.stack_peak();
     // The EKF step alone, on a copy, at the last sample's measurement and command.
     let mut copy = ctrl;
     let (y, u) = (SVector::from(last.0), SVector::from(last.1));
-    let before = clock();
+    let before = meter.instructions();
     for _ in 0..100 {
         let _ = copy
             .filter
             .ekf_step(&copy.model, &u, &y, controller::SAMPLE);
     }
-    let cost_ekf = (clock() - before) / 100;
+    let cost_ekf = (meter.instructions() - before) / 100;
     let mean = |b: (u64, u64, u64)| b.0 / b.1.max(1);
     let _ = writeln!(
         out,
@@ -92,6 +105,11 @@ pub fn run(out: &mut impl Write, clock: &mut impl FnMut() -> u64) -> bool {
         mean(eventful),
         eventful.2,
         eventful.1
+    );
+    let _ = writeln!(
+        out,
+        "memory stack_new {stack_new} stack_loop {stack_loop} controller_bytes {}",
+        core::mem::size_of::<controller::Controller>()
     );
     let up = max_alpha < 20.0f64.to_radians();
     let _ = writeln!(

@@ -33,12 +33,63 @@ mod target {
         per_tick: f64,
     }
 
+    impl qemu_firmware::Meter for Clock {
+        fn instructions(&mut self) -> u64 {
+            self.now()
+        }
+        fn repaint_stack(&mut self) {
+            paint_stack();
+        }
+        fn stack_peak(&mut self) -> usize {
+            stack_used()
+        }
+    }
+
     impl Clock {
         fn now(&mut self) -> u64 {
             let current = cortex_m::peripheral::SYST::get_current();
             self.ticks += u64::from(self.last.wrapping_sub(current) & 0x00ff_ffff);
             self.last = current;
             (self.ticks as f64 * self.per_tick) as u64
+        }
+    }
+
+    extern "C" {
+        static _stack_start: u32;
+        static _stack_end: u32;
+    }
+
+    const PAINT: u32 = 0xdead_beef;
+
+    /// Paints the free stack (from the end of the statics up to below the current frame) so that
+    /// the deepest use can be found afterwards.
+    #[inline(never)]
+    fn paint_stack() {
+        let sp = cortex_m::register::msp::read() as usize;
+        // SAFETY: the linker's symbols bound the stack region; the words painted lie below the
+        // current stack pointer (minus a margin), which nothing live occupies.
+        unsafe {
+            let mut p = core::ptr::addr_of!(_stack_end) as usize;
+            while p + 256 < sp {
+                core::ptr::write_volatile(p as *mut u32, PAINT);
+                p += 4;
+            }
+        }
+    }
+
+    /// Bytes of stack used at the deepest point since `paint_stack`.
+    fn stack_used() -> usize {
+        // SAFETY: reads within the painted region only.
+        unsafe {
+            let (end, start) = (
+                core::ptr::addr_of!(_stack_end) as usize,
+                core::ptr::addr_of!(_stack_start) as usize,
+            );
+            let mut p = end;
+            while p < start && core::ptr::read_volatile(p as *const u32) == PAINT {
+                p += 4;
+            }
+            start - p
         }
     }
 
@@ -65,7 +116,7 @@ mod target {
         let ticks = (clock.now() - t0).max(1);
         clock.per_tick = 100_000.0 / ticks as f64;
         let ok = match hio::hstdout() {
-            Ok(stream) => qemu_firmware::run(&mut Out(stream), &mut || clock.now()),
+            Ok(stream) => qemu_firmware::run(&mut Out(stream), &mut clock),
             Err(()) => false,
         };
         debug::exit(if ok {
@@ -92,7 +143,17 @@ fn main() {
             Ok(())
         }
     }
-    std::process::exit(if qemu_firmware::run(&mut Out, &mut || 0) {
+    struct Nothing;
+    impl qemu_firmware::Meter for Nothing {
+        fn instructions(&mut self) -> u64 {
+            0
+        }
+        fn repaint_stack(&mut self) {}
+        fn stack_peak(&mut self) -> usize {
+            0
+        }
+    }
+    std::process::exit(if qemu_firmware::run(&mut Out, &mut Nothing) {
         0
     } else {
         1
