@@ -132,3 +132,100 @@ fn libm_abs(v: f64) -> f64 {
         v
     }
 }
+
+#[cfg(feature = "budgets")]
+/// One controller's budget: `new()`, then 200 samples against its own crate's model from a
+/// small displacement of the first state; the mean instructions of the steps without and with
+/// an event, and the controller's size. One `budget` line each.
+macro_rules! budget {
+    ($out:ident, $meter:ident, $plant:ident, $ctrl:ident) => {{
+        use plant::$ctrl as controller;
+        use $plant as plant;
+        let start = $meter.instructions();
+        let designed = controller::new();
+        let cost_new = $meter.instructions() - start;
+        if let Ok(mut ctrl) = designed {
+            let mut x0 = plant::X_EQ;
+            x0[0] += 0.01;
+            ctrl.set_state(&x0);
+            let no_change = |_: f64, _: &mut plant::Params| {};
+            let mut rig = ic_runtime::sim::Rig::new(
+                plant::f,
+                plant::h,
+                no_change,
+                controller::DESIGN_PARAMS,
+                x0,
+                controller::SAMPLE,
+                200.0 * controller::SAMPLE,
+            );
+            let w = SVector::<f64, { plant::N_OUTPUTS }>::zeros();
+            let (mut quiet, mut eventful) = ((0u64, 0u64), (0u64, 0u64));
+            while let Some(t) = rig.tick() {
+                let y = rig.read();
+                let before = $meter.instructions();
+                let report = ctrl.step(t, &SVector::from(y), &w);
+                let cost = $meter.instructions() - before;
+                let b = if report.output.event {
+                    &mut eventful
+                } else {
+                    &mut quiet
+                };
+                *b = (b.0 + cost, b.1 + 1);
+                rig.write(&report.output.u.into());
+            }
+            let _ = writeln!(
+                $out,
+                "budget {} {} new {cost_new} step {} event_step {} events {} bytes {}",
+                stringify!($plant),
+                stringify!($ctrl),
+                quiet.0 / quiet.1.max(1),
+                eventful.0 / eventful.1.max(1),
+                eventful.1,
+                core::mem::size_of::<controller::Controller>()
+            );
+        } else {
+            let _ = writeln!(
+                $out,
+                "budget {} {} design failed",
+                stringify!($plant),
+                stringify!($ctrl)
+            );
+        }
+    }};
+}
+
+/// The budget of every controller of the three thesis models (rotpen, standing, tulip).
+#[cfg(feature = "budgets")]
+pub fn budgets(out: &mut impl Write, meter: &mut impl Meter) {
+    use icc_gen_rotpen as rotpen;
+    use icc_gen_standing as standing;
+    use icc_gen_tulip as tulip;
+    budget!(out, meter, rotpen, cc_ekf);
+    budget!(out, meter, rotpen, cc_ukf);
+    budget!(out, meter, rotpen, smh_ekf);
+    budget!(out, meter, rotpen, smh_ukf);
+    budget!(out, meter, rotpen, itc_ekf);
+    budget!(out, meter, rotpen, itc_ukf);
+    budget!(out, meter, rotpen, cc_fixed);
+    budget!(out, meter, rotpen, smh_fixed);
+    budget!(out, meter, rotpen, itc_fixed);
+    budget!(out, meter, rotpen, rt_cc_ekf);
+    budget!(out, meter, rotpen, rt_cc_ukf);
+    budget!(out, meter, rotpen, rt_smh_ekf);
+    budget!(out, meter, rotpen, rt_smh_ukf);
+    budget!(out, meter, rotpen, rt_itc_ekf);
+    budget!(out, meter, rotpen, rt_itc_ukf);
+    budget!(out, meter, standing, smh_luenberger);
+    budget!(out, meter, standing, smh_kalman);
+    budget!(out, meter, standing, itc_luenberger);
+    budget!(out, meter, standing, itc_kalman);
+    budget!(out, meter, tulip, cc_medium);
+    budget!(out, meter, tulip, icc_medium);
+    budget!(out, meter, tulip, ice_medium);
+    budget!(out, meter, tulip, cc_high);
+    budget!(out, meter, tulip, icc_high);
+    budget!(out, meter, tulip, ice_high);
+    budget!(out, meter, tulip, cc_low);
+    budget!(out, meter, tulip, icc_low);
+    budget!(out, meter, tulip, ice_low);
+}

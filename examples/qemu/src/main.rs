@@ -116,7 +116,13 @@ mod target {
         let ticks = (clock.now() - t0).max(1);
         clock.per_tick = 100_000.0 / ticks as f64;
         let ok = match hio::hstdout() {
-            Ok(stream) => qemu_firmware::run(&mut Out(stream), &mut clock),
+            Ok(stream) => {
+                let mut out = Out(stream);
+                let ok = qemu_firmware::run(&mut out, &mut clock);
+                #[cfg(feature = "budgets")]
+                qemu_firmware::budgets(&mut out, &mut clock);
+                ok
+            }
             Err(()) => false,
         };
         debug::exit(if ok {
