@@ -5,6 +5,9 @@
 //! restarts under a running client (UDP with corrupted, duplicated and reordered frames too).
 //! Every process is bounded in time and killed on failure.
 
+#[allow(dead_code)] // only `field`: this file runs icc its own way
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -508,11 +511,7 @@ fn a_users_own_host_program_drives_the_served_rig() {
         0,
         "serve-plant failed"
     );
-    let field = |name: &str| -> f64 {
-        let words: Vec<&str> = line.split_whitespace().collect();
-        let at = words.iter().position(|w| *w == name).expect(name);
-        words[at + 1].parse().expect("number")
-    };
+    let field = |name: &str| common::field(&line, name);
     assert!(
         field("measured") >= 0.9 * field("samples"),
         "too few measurements: {line}"

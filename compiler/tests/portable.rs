@@ -205,11 +205,7 @@ fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
         "the pendulum fell or the API failed: {line}{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let field = |name: &str| -> f64 {
-        let words: Vec<&str> = line.split_whitespace().collect();
-        let at = words.iter().position(|w| *w == name).expect(name);
-        words[at + 1].parse().expect("number")
-    };
+    let field = |name: &str| common::field(&line, name);
     assert_eq!(field("samples"), 10_000.0);
     assert!(
         field("events") >= 10.0 && field("redesigns") >= 1.0,
