@@ -233,13 +233,6 @@ pub struct Units {
     pub actuator: String,
 }
 
-impl Units {
-    /// The unit of state `i`, or `""`.
-    pub fn state(&self, i: usize) -> &str {
-        self.states.get(i).map_or("", String::as_str)
-    }
-}
-
 impl Plant {
     /// Nominal parameter values, optionally with a named set and overrides applied.
     pub fn param_values(&self, set: Option<&str>) -> Vec<f64> {

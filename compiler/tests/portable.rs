@@ -293,23 +293,17 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
             .expect("package name")
             .to_string();
         let krate = package.replace('-', "_");
-        let mut previous = "";
-        for line in model.lines() {
-            if previous.starts_with("/// Controller `") {
-                if let Some(module) = line
-                    .strip_prefix("pub mod ")
-                    .and_then(|l| l.strip_suffix(" {"))
-                {
-                    count += 1;
-                    let m = format!("{krate}::{module}");
-                    body.push_str(&format!(
-                        "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: f64, y: &[f64; {krate}::N_OUTPUTS], w: &[f64; {krate}::N_OUTPUTS], u: &mut [f64; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n#[no_mangle]\npub extern \"C\" fn new_{count}(out: &mut core::mem::MaybeUninit<{m}::Controller>) -> bool {{\n    match {m}::new() {{\n        Ok(c) => {{\n            out.write(c);\n            true\n        }}\n        Err(_) => false,\n    }}\n}}\n\n"
-                    ));
-                }
-            }
-            if !line.starts_with("///") || line.starts_with("/// Controller `") {
-                previous = line;
-            }
+        // The crate-level modules are the controllers and the shared `estimation_N` models.
+        let modules = model
+            .lines()
+            .filter_map(|l| l.strip_prefix("pub mod ")?.strip_suffix(" {"))
+            .filter(|m| !m.starts_with("estimation_"));
+        for module in modules {
+            count += 1;
+            let m = format!("{krate}::{module}");
+            body.push_str(&format!(
+                "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: f64, y: &[f64; {krate}::N_OUTPUTS], w: &[f64; {krate}::N_OUTPUTS], u: &mut [f64; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n#[no_mangle]\npub extern \"C\" fn new_{count}(out: &mut core::mem::MaybeUninit<{m}::Controller>) -> bool {{\n    match {m}::new() {{\n        Ok(c) => {{\n            out.write(c);\n            true\n        }}\n        Err(_) => false,\n    }}\n}}\n\n"
+            ));
         }
         deps.push((package, dir));
     }

@@ -742,9 +742,14 @@ fn wrap_prose(lines: &[String], width: usize) -> Vec<String> {
     out
 }
 
+/// The Cargo package name of a plant's generated crate (`icc-gen-rotpen`).
+pub fn package_name(plant: &ir::Plant) -> String {
+    format!("icc-gen-{}", plant.name.replace('_', "-"))
+}
+
 /// The Rust name of the generated crate (`icc-gen-rotpen` → `icc_gen_rotpen`).
 pub fn crate_name(plant: &ir::Plant) -> String {
-    format!("icc_gen_{}", plant.name)
+    package_name(plant).replace('-', "_")
 }
 
 fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStream, String> {

@@ -82,7 +82,7 @@ pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
             let _ = writeln!(out, "u {k} {:e}", u[0]);
         }
         if t >= 1.0 {
-            max_alpha = max_alpha.max(libm_abs(rig.x[1]));
+            max_alpha = max_alpha.max(rig.x[1].abs());
         }
         k += 1;
     }
@@ -123,14 +123,6 @@ pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
             .unwrap_or(f64::NAN)
     );
     up
-}
-
-fn libm_abs(v: f64) -> f64 {
-    if v < 0.0 {
-        -v
-    } else {
-        v
-    }
 }
 
 #[cfg(feature = "budgets")]
