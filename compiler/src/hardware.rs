@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::derive::Derived;
 use crate::ir::{Model, Scenario, Signal};
 
 /// Faults to inject on what one end sends, and its watchdog, as the command line gives them
@@ -109,7 +110,7 @@ impl Session {
     /// Checks the session, builds the runner and runs it in `mode` (`--serve` or `--run NAME`).
     fn launch(
         &self,
-        model: &Model,
+        model: &Derived,
         sc: &Scenario,
         source: &Path,
         mode: &[&str],
@@ -206,7 +207,7 @@ pub fn bare_scenario(model: &Model, ci: usize, duration: f64) -> Scenario {
 /// `icc serve-plant`: serves scenario `sc`'s plant at the session's (listening) address; writes
 /// `plant.csv` and `plant_loop.json`, and returns the latter.
 pub fn serve_plant(
-    model: &Model,
+    model: &Derived,
     sc: &Scenario,
     source: &Path,
     session: &Session,
@@ -263,7 +264,7 @@ impl RunOutcome {
 /// `icc run`: controller `ci` of scenario `sc` (references and adaptation start from it) against
 /// the rig at the session's address; writes trace.csv, loop.json, summary.json and plots.
 pub fn run_controller(
-    model: &Model,
+    model: &Derived,
     sc: &Scenario,
     ci: usize,
     source: &Path,

@@ -281,10 +281,7 @@ const USER_ERROR: u8 = 1;
 const INTERNAL_ERROR: u8 = 2;
 
 /// Loads a model: prints its warnings (refusing it under `--deny-warnings`) or its errors.
-fn load(
-    file: &std::path::Path,
-    deny_warnings: bool,
-) -> Result<(icc::SourceMap, icc::ir::Model), u8> {
+fn load(file: &std::path::Path, deny_warnings: bool) -> Result<(icc::SourceMap, icc::Derived), u8> {
     let (map, result) = icc::load(file);
     let model = result.map_err(|e| report(&map, e))?;
     if !model.warnings.is_empty() {
@@ -344,11 +341,11 @@ fn run(cli: Cli) -> u8 {
                 Ok(loaded) => loaded,
                 Err(code) => return code,
             };
-            let chosen = match &plant {
-                Some(name) => model.plant(name),
-                None => model.plants.first(),
+            let index = match &plant {
+                Some(name) => model.plants.iter().position(|p| &p.name == name),
+                None => (!model.plants.is_empty()).then_some(0),
             };
-            let Some(chosen) = chosen else {
+            let Some(index) = index else {
                 let names: Vec<&str> = model.plants.iter().map(|p| p.name.as_str()).collect();
                 eprintln!(
                     "error: no plant `{}` in {} (plants: {})",
@@ -358,11 +355,15 @@ fn run(cli: Cli) -> u8 {
                 );
                 return USER_ERROR;
             };
-            let set = match params.as_deref().map(|p| param_set(chosen, p)).transpose() {
+            let set = match params
+                .as_deref()
+                .map(|p| param_set(&model.plants[index], p))
+                .transpose()
+            {
                 Ok(set) => set.flatten(),
                 Err(code) => return code,
             };
-            let r = icc::report::linear_report(chosen, set);
+            let r = icc::report::linear_report(&model, index, set);
             if json {
                 say!("{}", r.json());
             } else {

@@ -2,9 +2,10 @@
 
 use serde_json::{json, Value};
 
+use crate::derive::Derived;
 use crate::design::{linearize, rank, Linearization};
 use crate::ir::{self, Mat};
-use crate::mechanics::{derive, Dynamics};
+use crate::mechanics::Dynamics;
 use crate::sym::Var;
 
 /// Everything `icc linearize` prints for one plant.
@@ -33,9 +34,10 @@ fn dm(m: &Mat, rows: usize, cols: usize) -> nalgebra::DMatrix<f64> {
     nalgebra::DMatrix::from_fn(rows, cols, |i, j| m[i][j])
 }
 
-/// Derives and linearises `plant` at its nominal parameters.
-pub fn linear_report(plant: &ir::Plant, set: Option<&str>) -> LinearReport {
-    let mut dynamics = derive(plant);
+/// Linearises plant `plant` of `model` at its nominal parameters (or parameter set `set`).
+pub fn linear_report(model: &Derived, plant: usize, set: Option<&str>) -> LinearReport {
+    let mut dynamics = model.graph_of(plant);
+    let plant = &model.plants[plant];
     let params = plant.param_values(set);
     let lin = linearize(plant, &mut dynamics, &params);
     let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());

@@ -9,6 +9,7 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use crate::codegen::{number, relative_path};
+use crate::derive::Derived;
 use crate::ir::{self, ChangeOp, Model, ParamReading, Scenario, Signal};
 
 /// What a run produced.
@@ -156,7 +157,8 @@ fn actuator_fns(p: &ir::Plant) -> TokenStream {
     }
 }
 
-fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
+fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
+    let p = &model.plants[plant];
     let true_params = {
         let vals = sc.params.iter().map(|&v| number(v));
         quote!(g::Params::from_array(&[#(#vals),*]))
@@ -194,7 +196,7 @@ fn plant_parts(sc: &Scenario, p: &ir::Plant) -> PlantParts {
         );
         quote!(if t >= #from && t < #to { u[#j] += #v; })
     });
-    let mut dynamics = crate::mechanics::derive(p);
+    let mut dynamics = model.graph_of(plant);
     // RK4 is stable for |λ h| below about 2.8: the sub-steps are chosen from the spectral radius
     // of A at the scenario's true parameters (twice it, for schedules and margin), so a stiff
     // but stable plant stays stable in simulation.
@@ -446,9 +448,8 @@ fn trace_row(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> T
 }
 
 /// The simulation of controller `ci` in scenario `sc`, writing `file`.
-fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
+fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
     let c = &model.controllers[ci];
-    let p = &model.plants[c.plant];
     let module = crate::codegen::names::ident(&c.name);
     let cname = c.name.as_str();
     let fname = format_ident!("run_{}", c.name);
@@ -459,7 +460,7 @@ fn controller_fn(model: &Model, sc: &Scenario, ci: usize, file: &str) -> TokenSt
         setup,
         apply,
         after,
-    } = plant_parts(sc, p);
+    } = plant_parts(model, sc, c.plant);
     let controller = controller_setup(c, sc);
     let row = trace_row(model, sc, c, true);
     quote! {
@@ -586,7 +587,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
 
 /// The plant of scenario `sc` served behind a device link in real time (`icc serve-plant`); it
 /// starts when the first command arrives and writes `plant.csv` and `plant_loop.json`.
-fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
+fn serve_fn(model: &Derived, sc: &Scenario) -> TokenStream {
     let c = &model.controllers[sc.controllers[0]];
     let p = &model.plants[c.plant];
     let module = crate::codegen::names::ident(&c.name);
@@ -594,7 +595,7 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
         setup,
         apply,
         after,
-    } = plant_parts(sc, p);
+    } = plant_parts(model, sc, c.plant);
     let outputs = p.outputs.iter().map(|o| format!("y.{o}"));
     let inputs = p.inputs.iter().map(|u| format!("u.{u}"));
     let header = std::iter::once("t".to_string())
@@ -650,7 +651,7 @@ fn serve_fn(model: &Model, sc: &Scenario) -> TokenStream {
 }
 
 /// The runner's `main.rs`.
-pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<String, String> {
+pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<String, String> {
     let krate = format_ident!("{}", package.replace('-', "_"));
     let several = sc.controllers.len() > 1;
     let mut fns = Vec::new();
@@ -845,10 +846,10 @@ pub fn runner_source(model: &Model, sc: &Scenario, package: &str) -> Result<Stri
 }
 
 /// What the simulator was asked for but does not model, as warnings.
-fn unmodelled(model: &Model, scenario: &Scenario) -> Vec<String> {
-    let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
+fn unmodelled(model: &Derived, scenario: &Scenario) -> Vec<String> {
+    let plant = model.controllers[scenario.controllers[0]].plant;
     let mut ignored = Vec::new();
-    let mechanical = crate::mechanics::derive(plant).mechanical.is_some();
+    let mechanical = model.dynamics(plant).mechanical.is_some();
     if !mechanical && (!scenario.friction.is_empty() || !scenario.backlash.is_empty()) {
         ignored.push("friction/backlash (the plant has no joints)".to_string());
     }
@@ -911,7 +912,7 @@ pub fn scratch_dir() -> PathBuf {
 /// Generates the crate and the runner for `scenario` and builds it with cargo (release); returns
 /// the runner's binary, copied beside its sources so that several runs can use it at once.
 pub fn build_runner(
-    model: &Model,
+    model: &Derived,
     scenario: &Scenario,
     source: &Path,
     quiet: bool,
@@ -1055,7 +1056,7 @@ pub fn trace_paths(model: &Model, scenario: &Scenario, out: &Path) -> Vec<PathBu
 
 /// Generates the crate and the runner, builds and runs it with cargo, and returns the traces.
 pub fn run(
-    model: &Model,
+    model: &Derived,
     scenario: &Scenario,
     source: &Path,
     out: &Path,

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
+use crate::derive::Derived;
 use crate::ir::{Model, Scenario};
 use crate::simulate::{build_runner, execute, summarize, trace_paths, Trace};
 
@@ -340,7 +341,7 @@ fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, 
 /// Runs the sweep and writes `sweep.csv` (or `sweep.shard-i-of-N.csv`) and the figures.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
-    model: &Model,
+    model: &Derived,
     sc: &Scenario,
     source: &Path,
     axes: &[Axis],

@@ -271,8 +271,8 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         }
         Err(icc::CheckError::Io(e)) => return Err(format!("I/O error on text: {e}")),
     };
-    for plant in &model.plants {
-        let _ = icc::report::linear_report(plant, None).json();
+    for plant in 0..model.plants.len() {
+        let _ = icc::report::linear_report(&model, plant, None).json();
     }
     for c in &model.controllers {
         let _ = icc::design::offline(&model, c);

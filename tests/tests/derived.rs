@@ -4,7 +4,7 @@
 use icc::mechanics::derive;
 use icc::sym::Var;
 
-fn model(name: &str) -> icc::ir::Model {
+fn model(name: &str) -> icc::Derived {
     icc::load(std::path::Path::new(&format!("../models/{name}.icm")))
         .1
         .expect("valid model")
@@ -85,7 +85,8 @@ fn linearisations() {
         ("tulip", "tulip"),
     ] {
         let m = model(file);
-        let r = icc::report::linear_report(m.plant(plant).unwrap(), None);
+        let index = m.plants.iter().position(|p| p.name == plant).unwrap();
+        let r = icc::report::linear_report(&m, index, None);
         insta::assert_snapshot!(format!("linearize_{plant}"), r.text());
     }
 }

@@ -8,21 +8,21 @@ use quote::quote;
 
 use super::emit_expr::number;
 use super::items::matrix_const;
+use crate::derive::Derived;
 use crate::design::linearize;
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law, ParamReading, Redesign, TriggerKind};
-use crate::mechanics::derive;
 
 /// The controller items for block `c` of the model, inside its module. `has_aug` says whether
 /// the module already defines the augmented `Model` (EKF/UKF blocks).
 pub fn controller_items(
-    model: &ir::Model,
+    model: &Derived,
     c: &ir::Controller,
     has_aug: bool,
     has_a_of_phi: bool,
 ) -> Result<TokenStream, String> {
     let plant = &model.plants[c.plant];
     let design_plant = &model.plants[c.design_plant];
-    let mut d = derive(design_plant);
+    let mut d = model.graph_of(c.design_plant);
     let lin = linearize(
         design_plant,
         &mut d,
@@ -89,8 +89,8 @@ pub fn controller_items(
     ];
     // u_eq holds the *controlled* plant at its equilibrium (the RNEA torques of (4.14) for a
     // chain), whatever model the design uses.
-    let plant_dynamics = derive(plant);
-    let plant_eq = crate::design::equilibrium(plant, &plant_dynamics, &c.params);
+    let plant_dynamics = model.dynamics(c.plant);
+    let plant_eq = crate::design::equilibrium(plant, plant_dynamics, &c.params);
     let ueq = plant_eq.u.iter().map(|&v| number(v));
     let est = c.estimator.as_ref();
     let (na, model_ty) = if has_aug {

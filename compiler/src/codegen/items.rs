@@ -4,9 +4,10 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use super::emit_expr::{block, number, Leaf};
+use crate::derive::Derived;
 use crate::design::{augment, linearize, Augmented};
-use crate::ir::{self, EstimatorKind, Model, ParamReading};
-use crate::mechanics::{derive, Dynamics};
+use crate::ir::{self, EstimatorKind, ParamReading};
+use crate::mechanics::Dynamics;
 use crate::sym::{Graph, Id, Var};
 
 use super::names::ident;
@@ -102,7 +103,7 @@ fn matrix_fn(
 }
 
 struct Ctx<'a> {
-    model: &'a Model,
+    model: &'a Derived,
     plant: &'a ir::Plant,
     dynamics: Dynamics,
     /// Augmented models shared by several controllers: (key, module).
@@ -124,7 +125,7 @@ pub fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
 
 /// The crate's header text and its items (for `src/model.rs`).
 pub fn crate_tokens(
-    model: &Model,
+    model: &Derived,
     plant_idx: usize,
     source: &str,
 ) -> Result<(String, TokenStream), String> {
@@ -132,7 +133,7 @@ pub fn crate_tokens(
     let mut ctx = Ctx {
         model,
         plant,
-        dynamics: derive(plant),
+        dynamics: model.graph_of(plant_idx),
         shared: Vec::new(),
     };
     let header = format!(

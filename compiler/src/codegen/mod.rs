@@ -10,6 +10,7 @@ pub mod names;
 
 use std::path::{Path, PathBuf};
 
+use crate::derive::Derived;
 use crate::ir::Model;
 
 pub use emit_expr::{block, number};
@@ -151,7 +152,7 @@ fn crate_readme(plant: &crate::ir::Plant, package: &str, source: &str) -> String
 }
 
 /// Generates the crate for `model`, read from `source` (named in the header only by file name).
-pub fn generate(model: &Model, source: &Path, options: &Options) -> Result<Generated, GenError> {
+pub fn generate(model: &Derived, source: &Path, options: &Options) -> Result<Generated, GenError> {
     let plant_idx =
         main_plant(model).ok_or_else(|| GenError::Model("the model has no plant".into()))?;
     let plant = &model.plants[plant_idx];

@@ -7,8 +7,8 @@ use ic_runtime::expm::zoh;
 use serde_json::{json, Value};
 
 use super::{linearize, Linearization};
+use crate::derive::Derived;
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law};
-use crate::mechanics::derive;
 
 /// Capacity of the dense matrices of an ordinary offline design (twice the largest augmented
 /// hold system it can hold): designs that fit run on the stack of the calling thread.
@@ -120,9 +120,9 @@ fn err(what: &str) -> impl Fn(ic_runtime::Error) -> String + '_ {
 }
 
 /// Designs `controller` at its design parameters.
-pub fn offline(model: &ir::Model, controller: &ir::Controller) -> Result<Offline, String> {
+pub fn offline(model: &Derived, controller: &ir::Controller) -> Result<Offline, String> {
     let plant = &model.plants[controller.design_plant];
-    let mut dynamics = derive(plant);
+    let mut dynamics = model.graph_of(controller.design_plant);
     let lin = linearize(plant, &mut dynamics, &design_params(model, controller));
     offline_at(model, controller, &lin)
 }

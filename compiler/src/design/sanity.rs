@@ -4,10 +4,11 @@
 //! or an expression that overflows ends here as a diagnostic at the plant, never as a panic in
 //! an SVD or in the code printer, or as an SVD that never converges.
 
+use crate::derive::Derived;
 use crate::design::{linearize, Linearization};
 use crate::diag::Diagnostic;
-use crate::ir::{self, Model};
-use crate::mechanics::{derive, Dynamics};
+use crate::ir;
+use crate::mechanics::Dynamics;
 use crate::sym::Values;
 
 /// Relative size of the smallest eigenvalue of M(q_eq) below which it counts as singular.
@@ -17,10 +18,10 @@ pub const SINGULAR_MASS: f64 = 1e-12;
 /// design plant at the controller's own design parameters; then each controller's
 /// control-theoretic checks and offline design ([`crate::design::verify`]). Errors and
 /// warnings come together; [`crate::load`] separates them.
-pub fn check_model(model: &Model) -> Vec<Diagnostic> {
+pub fn check_model(model: &Derived) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     for (pi, plant) in model.plants.iter().enumerate() {
-        let mut dynamics = derive(plant);
+        let mut dynamics = model.graph_of(pi);
         if dynamics.graph.exhausted() {
             diags.push(budget_exceeded(plant, "derive its equations of motion"));
             continue;

@@ -5,7 +5,7 @@ use crate::ir;
 use crate::mechanics::derive;
 use crate::sym::Values;
 
-fn load(path: &str) -> ir::Model {
+fn load(path: &str) -> crate::Derived {
     let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join(path);
@@ -14,7 +14,7 @@ fn load(path: &str) -> ir::Model {
         .unwrap_or_else(|e| panic!("{path}: {e:?}"))
 }
 
-fn load_text(text: &str) -> ir::Model {
+fn load_text(text: &str) -> crate::Derived {
     crate::load_str(std::path::Path::new("t.icm"), text)
         .1
         .expect("valid model")

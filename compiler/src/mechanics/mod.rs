@@ -68,8 +68,20 @@ pub fn state_map(graph: &mut Graph, n: usize) -> HashMap<Var, Id> {
     map
 }
 
-/// Derives the dynamics of a checked plant.
+thread_local! {
+    static DERIVATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many plants [`derive`] has derived on this thread: the pipeline derives each plant once
+/// per command ([`crate::derive::derive`]), and a test counts it.
+pub fn derivations() -> usize {
+    DERIVATIONS.with(std::cell::Cell::get)
+}
+
+/// Derives the dynamics of a checked plant. Called only by [`crate::derive::derive`] (and by
+/// unit tests of this module).
 pub fn derive(plant: &ir::Plant) -> Dynamics {
+    DERIVATIONS.with(|n| n.set(n.get() + 1));
     let mut graph = Graph::new();
     let sizes = Sizes {
         states: plant.states.len(),

@@ -4,7 +4,7 @@
 use super::*;
 use crate::sym::Values;
 
-fn model(path: &str) -> ir::Model {
+fn model(path: &str) -> crate::Derived {
     let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join(path);
