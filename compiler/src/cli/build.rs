@@ -1,0 +1,71 @@
+//! `icc build`: generate the controller crate.
+
+use std::path::PathBuf;
+
+use super::common::{load, Global, INTERNAL_ERROR, USER_ERROR};
+
+/// The arguments of `icc build` (its help text is on [`super::Command`]).
+#[derive(clap::Args)]
+pub struct Args {
+    /// The .icm file.
+    file: PathBuf,
+    /// Output directory (default: generated/<plant>).
+    #[arg(short, long)]
+    out: Option<PathBuf>,
+    /// Replace the output directory even if icc did not write it.
+    #[arg(long)]
+    force: bool,
+    /// Depend on ic-runtime at this path, written into Cargo.toml exactly as given (absolute
+    /// stays absolute, relative is relative to the output). Default: by version only.
+    #[arg(long, value_name = "DIR")]
+    runtime_path: Option<PathBuf>,
+    /// Also emit a C ABI: extern "C" functions, include/<crate>.h and a staticlib.
+    #[arg(long)]
+    c_abi: bool,
+}
+
+/// Runs `icc build`.
+pub fn run(args: Args, global: Global) -> u8 {
+    let Args {
+        file,
+        out,
+        force,
+        runtime_path,
+        c_abi,
+    } = args;
+    let (_, model) = match load(&file, global) {
+        Ok(loaded) => loaded,
+        Err(code) => return code,
+    };
+    let Some(plant) = icc::codegen::main_plant(&model) else {
+        eprintln!(
+            "error: {} defines no plant to generate code for",
+            file.display()
+        );
+        return USER_ERROR;
+    };
+    // Every controller was designed by `load` (design::verify): no crate whose controller
+    // cannot start is written.
+    let dir = out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
+    let options = icc::codegen::Options {
+        runtime_path: runtime_path.map(|p| p.to_string_lossy().into_owned()),
+        c_abi,
+    };
+    let generated = match icc::codegen::generate(&model, &file, &options) {
+        Ok(g) => g,
+        Err(e @ icc::codegen::GenError::Bug(_)) => {
+            eprintln!("{e}");
+            return INTERNAL_ERROR;
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return USER_ERROR;
+        }
+    };
+    if let Err(e) = icc::codegen::write_crate(&generated, &dir, force) {
+        eprintln!("error: {e}");
+        return USER_ERROR;
+    }
+    say!("wrote {} to {}", generated.package, dir.display());
+    0
+}

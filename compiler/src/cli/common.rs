@@ -1,0 +1,145 @@
+//! What the subcommands share: loading a model with its diagnostics, exit codes, output
+//! directories and name lookups with suggestions. Subcommands import this, never each other.
+
+use std::io::IsTerminal;
+use std::path::Path;
+
+/// Exit code for a user error (bad model, arguments or environment).
+pub const USER_ERROR: u8 = 1;
+/// Exit code for an internal error.
+pub const INTERNAL_ERROR: u8 = 2;
+
+/// Options every subcommand takes.
+#[derive(Clone, Copy, Debug)]
+pub struct Global {
+    /// `--deny-warnings`.
+    pub deny_warnings: bool,
+}
+
+/// Loads (checks and derives) a model: prints its warnings (refusing it under
+/// `--deny-warnings`) or its errors.
+pub fn load(file: &Path, global: Global) -> Result<(icc::SourceMap, icc::Derived), u8> {
+    let (map, result) = icc::load(file);
+    let model = result.map_err(|e| report(&map, e))?;
+    if !model.warnings.is_empty() {
+        if global.deny_warnings {
+            let denied = model
+                .warnings
+                .iter()
+                .cloned()
+                .map(icc::Diagnostic::denied)
+                .collect();
+            return Err(report(&map, icc::CheckError::Invalid(denied)));
+        }
+        let color = std::io::stderr().is_terminal();
+        eprint!("{}", icc::diag::render(&map, &model.warnings, color));
+        eprintln!("{} warning(s)", model.warnings.len());
+    }
+    Ok((map, model))
+}
+
+/// Prints a check error (rendered diagnostics, or an I/O message); the user's exit code.
+pub fn report(map: &icc::SourceMap, err: icc::CheckError) -> u8 {
+    match err {
+        icc::CheckError::Io(msg) => eprintln!("error: {msg}"),
+        icc::CheckError::Invalid(diags) => {
+            let color = std::io::stderr().is_terminal();
+            eprint!("{}", icc::diag::render(map, &diags, color));
+            eprintln!("{} error(s)", diags.len());
+        }
+    }
+    USER_ERROR
+}
+
+/// Starts an output directory (see `icc::output`), or says why not.
+pub fn stage(target: &Path, force: bool) -> Option<icc::output::Staging> {
+    icc::output::Staging::new(target, force, icc::output::Extra::Drop)
+        .map_err(|e| eprintln!("error: {e}"))
+        .ok()
+}
+
+/// Puts a staged output in place, or says why not.
+pub fn commit(staging: icc::output::Staging) -> bool {
+    staging
+        .commit()
+        .map_err(|e| eprintln!("error: {e}"))
+        .is_ok()
+}
+
+/// The exit code for an error message from a later stage: 2 only for icc's own bugs.
+pub fn exit_code(message: &str) -> u8 {
+    if message.starts_with("internal error") {
+        INTERNAL_ERROR
+    } else {
+        USER_ERROR
+    }
+}
+
+/// The parameter set `name` of `plant` (`nominal` = no set), or an error naming the sets.
+pub fn param_set<'a>(plant: &icc::ir::Plant, name: &'a str) -> Result<Option<&'a str>, u8> {
+    if name == "nominal" {
+        return Ok(None);
+    }
+    if plant.param_sets.contains_key(name) {
+        return Ok(Some(name));
+    }
+    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
+    let hint = icc::diag::suggest(name, sets.iter().copied())
+        .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+    eprintln!(
+        "error: plant `{}` has no parameter set `{name}`{hint}\nsets: nominal{}",
+        plant.name,
+        sets.iter().map(|s| format!(", {s}")).collect::<String>()
+    );
+    Err(USER_ERROR)
+}
+
+/// A duration such as `20s` or `500ms`, or the default.
+pub fn duration_arg(text: &Option<String>, default: f64) -> Result<f64, String> {
+    match text {
+        None => Ok(default),
+        Some(t) => {
+            let v = icc::sweep::duration(t).map_err(|e| format!("--duration: {e}"))?;
+            if v > 0.0 {
+                Ok(v)
+            } else {
+                Err(format!("--duration {t}: must be positive"))
+            }
+        }
+    }
+}
+
+/// The index of controller `name`, or a message with a suggestion.
+pub fn find_controller(model: &icc::ir::Model, file: &Path, name: &str) -> Option<usize> {
+    let found = model.controllers.iter().position(|c| c.name == name);
+    if found.is_none() {
+        let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
+        missing("controller", name, file, &names);
+    }
+    found
+}
+
+/// The scenario named `name`, or a message with a suggestion.
+pub fn find_scenario<'m>(
+    model: &'m icc::ir::Model,
+    file: &Path,
+    name: &str,
+) -> Option<&'m icc::ir::Scenario> {
+    let found = model.scenario(name);
+    if found.is_none() {
+        let names: Vec<&str> = model.scenarios.iter().map(|s| s.name.as_str()).collect();
+        missing("scenario", name, file, &names);
+    }
+    found
+}
+
+/// "error: no WHAT `name` in FILE — did you mean …?" and the names there are.
+fn missing(what: &str, name: &str, file: &Path, names: &[&str]) {
+    let hint = icc::diag::suggest(name, names.iter().copied())
+        .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
+    eprintln!(
+        "error: no {what} `{name}` in {}{hint}\n{what}s: {}",
+        file.display(),
+        names.join(", ")
+    );
+}

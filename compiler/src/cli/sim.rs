@@ -1,0 +1,113 @@
+//! `icc sim`: a scenario against the simulated nonlinear plant, with traces, summaries and plots.
+
+use std::path::PathBuf;
+
+use super::common::{
+    commit, exit_code, find_scenario, load, stage, Global, INTERNAL_ERROR, USER_ERROR,
+};
+
+/// The arguments of `icc sim` (its help text is on [`super::Command`]).
+#[derive(clap::Args)]
+pub struct Args {
+    /// The .icm file.
+    file: PathBuf,
+    /// Which scenario.
+    #[arg(long)]
+    scenario: String,
+    /// Output directory (default: out/<scenario>).
+    #[arg(short, long)]
+    out: Option<PathBuf>,
+    /// Replace the output directory even if icc did not write it.
+    #[arg(long)]
+    force: bool,
+    /// No progress messages.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Runs `icc sim`.
+pub fn run(args: Args, global: Global) -> u8 {
+    let Args {
+        file,
+        scenario,
+        out,
+        force,
+        quiet,
+    } = args;
+    let (_, model) = match load(&file, global) {
+        Ok(loaded) => loaded,
+        Err(code) => return code,
+    };
+    let Some(sc) = find_scenario(&model, &file, &scenario) else {
+        return USER_ERROR;
+    };
+    let target = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+    let Some(staging) = stage(&target, force) else {
+        return USER_ERROR;
+    };
+    let dir = staging.dir().to_path_buf();
+    let outcome = match icc::simulate::run(&model, sc, &file, &dir, quiet) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return exit_code(&e);
+        }
+    };
+    for what in &outcome.ignored {
+        eprintln!(
+            "warning: scenario `{}` declares {what}, which the simulator does not model yet",
+            sc.name
+        );
+    }
+    let mut traces = Vec::new();
+    let mut summaries = Vec::new();
+    for (&ci, path) in sc.controllers.iter().zip(&outcome.traces) {
+        let trace = match icc::simulate::Trace::read(path) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return INTERNAL_ERROR;
+            }
+        };
+        summaries.push(icc::simulate::summarize(&model, sc, ci, &trace));
+        traces.push((ci, trace));
+    }
+    let summary = if summaries.len() == 1 {
+        summaries[0].clone()
+    } else {
+        serde_json::Value::Array(summaries.clone())
+    };
+    if let Err(e) = std::fs::write(dir.join("summary.json"), format!("{summary:#}\n")) {
+        eprintln!("error: cannot write summary.json: {e}");
+        return USER_ERROR;
+    }
+    let plots = match icc::simulate::plot(&model, sc, &traces, &dir) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: plotting failed: {e}");
+            return INTERNAL_ERROR;
+        }
+    };
+    for s in &summaries {
+        say!(
+            "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {:.4}",
+            s["controller"].as_str().unwrap_or("?"),
+            s["rms"],
+            s["events"],
+            s["open_loop_interval"]["median"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
+            s["control_energy"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    if !commit(staging) {
+        return USER_ERROR;
+    }
+    say!(
+        "wrote {} trace(s), summary.json and {} plot(s) to {}",
+        traces.len(),
+        plots.len(),
+        target.display()
+    );
+    0
+}
