@@ -12,14 +12,18 @@ pub mod codegen;
 pub mod derive;
 pub mod design;
 pub mod diag;
+#[cfg(feature = "cli")]
 pub mod hardware;
 pub mod ir;
 pub mod json;
 pub mod mechanics;
 pub mod output;
+#[cfg(feature = "plot")]
 pub mod plotting;
 pub mod report;
+#[cfg(feature = "cli")]
 pub mod simulate;
+#[cfg(feature = "cli")]
 pub mod sweep;
 
 pub mod sym;
