@@ -51,7 +51,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         Ok(d) if json => say!("{}", d.json(ctrl)),
         Ok(d) => say_raw!("{}", d.text(ctrl)),
         Err(e) => {
-            let d = icc::design::sanity::design_failed(ctrl, e);
+            let d = icc::design::verify::design_failed(ctrl, e);
             return report(&map, icc::CheckError::Invalid(vec![d]));
         }
     }

@@ -6,8 +6,7 @@
 use proc_macro2::TokenStream;
 use quote::quote;
 
-use super::emit_expr::number;
-use super::items::matrix_const;
+use super::emit_expr::{matrix_const, number};
 use crate::derive::Derived;
 use crate::design::linearize;
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law, ParamReading, Redesign, TriggerKind};

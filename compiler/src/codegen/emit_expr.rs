@@ -268,3 +268,14 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
     let exprs = roots.iter().map(|&r| em.expr(r)).collect();
     (lets, exprs)
 }
+
+/// `pub const NAME: [[f64; cols]; rows]` holding `m`, with `doc` as its rustdoc.
+pub(super) fn matrix_const(name: &str, doc: &str, m: &crate::ir::Mat) -> TokenStream {
+    let name = format_ident!("{}", name);
+    let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
+    let rows = m.iter().map(|row| {
+        let vals = row.iter().map(|&v| number(v));
+        quote!([#(#vals),*])
+    });
+    quote!(#[doc = #doc] pub const #name: [[f64; #c]; #r] = [#(#rows),*];)
+}

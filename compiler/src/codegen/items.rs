@@ -3,7 +3,7 @@
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
-use super::emit_expr::{block, number, Leaf};
+use super::emit_expr::{block, matrix_const, number, Leaf};
 use crate::derive::Derived;
 use crate::design::{augment, linearize, Augmented};
 use crate::ir::{self, EstimatorKind, ParamReading};
@@ -548,16 +548,6 @@ fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
         ));
     }
     out
-}
-
-pub(super) fn matrix_const(name: &str, doc: &str, m: &ir::Mat) -> TokenStream {
-    let name = format_ident!("{}", name);
-    let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
-    let rows = m.iter().map(|row| {
-        let vals = row.iter().map(|&v| number(v));
-        quote!([#(#vals),*])
-    });
-    quote!(#[doc = #doc] pub const #name: [[f64; #c]; #r] = [#(#rows),*];)
 }
 
 /// `names[i] [unit]` for each quantity, comma separated.

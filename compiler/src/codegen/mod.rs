@@ -161,9 +161,6 @@ pub fn generate(model: &Derived, source: &Path, options: &Options) -> Result<Gen
         .map_or("model.icm".into(), |s| s.to_string_lossy().into_owned());
     let (header, tokens) =
         items::crate_tokens(model, plant_idx, &source_name).map_err(GenError::Model)?;
-    if std::env::var_os("ICC_DUMP_TOKENS").is_some() {
-        let _ = std::fs::write("/tmp/icc_tokens.rs", tokens.to_string());
-    }
     let file: syn::File = syn::parse2(tokens)
         .map_err(|e| GenError::Bug(format!("generated code does not parse: {e}")))?;
     let body = prettyplease::unparse(&file);

@@ -76,17 +76,6 @@ pub fn check_model(model: &Derived) -> Vec<Diagnostic> {
     diags
 }
 
-/// The diagnostic for a controller whose offline design failed with `why`.
-pub fn design_failed(c: &ir::Controller, why: String) -> Diagnostic {
-    Diagnostic::error(
-        c.span,
-        format!("controller `{}` cannot be designed", c.name),
-        "this controller",
-    )
-    .with_note(why)
-    .with_note("check the weights, the sample period and whether every unstable mode is reachable from the inputs and visible in the outputs")
-}
-
 /// The diagnostic for a plant whose `what` needs more than the symbolic budget.
 pub fn budget_exceeded(plant: &ir::Plant, what: &str) -> Diagnostic {
     Diagnostic::error(

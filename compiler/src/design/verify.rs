@@ -265,7 +265,7 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
     }
     match crate::design::offline_at(model, c, lin) {
         Err(why) => {
-            let mut d = crate::design::sanity::design_failed(c, why);
+            let mut d = design_failed(c, why);
             if let Some((re, im, rel)) = nearest_axis(lin, c) {
                 if rel < 1e-8 {
                     d = d.with_note(format!(
@@ -461,6 +461,17 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
         }
     }
     diags
+}
+
+/// The diagnostic for a controller whose offline design failed with `why`.
+pub fn design_failed(c: &ir::Controller, why: String) -> Diagnostic {
+    Diagnostic::error(
+        c.span,
+        format!("controller `{}` cannot be designed", c.name),
+        "this controller",
+    )
+    .with_note(why)
+    .with_note("check the weights, the sample period and whether every unstable mode is reachable from the inputs and visible in the outputs")
 }
 
 #[cfg(test)]

@@ -1,0 +1,232 @@
+//! ARCHITECTURE.md's structural invariants, checked against the source of `compiler/src`:
+//! the stages' import graph has no cycles (between top-level modules, and between the files of
+//! one module), subcommands do not import each other, plants are derived in one place, and only
+//! the listed modules touch the file system.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// Every hand-written source file of the compiler, relative to `compiler/src`, with its code:
+/// comments and `#[cfg(test)]` tails removed, so that doc links and unit tests do not count.
+fn sources() -> BTreeMap<PathBuf, String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.clone()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).expect("compiler/src") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs")
+                && path.file_name().is_some_and(|n| n != "tests.rs")
+            {
+                let text = std::fs::read_to_string(&path).expect("source");
+                let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+                let code: String = code
+                    .lines()
+                    .filter(|l| !l.trim_start().starts_with("//"))
+                    .map(|l| format!("{l}\n"))
+                    .collect();
+                out.insert(path.strip_prefix(&root).unwrap().to_path_buf(), code);
+            }
+        }
+    }
+    out
+}
+
+/// The modules named right after `prefix` (`prefix` `name` `::`, or each `name` of a
+/// `prefix` `{a, b::c}` group).
+fn segments(code: &str, prefix: &str) -> BTreeSet<String> {
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '_')
+            .collect()
+    };
+    let mut found = BTreeSet::new();
+    for (i, _) in code.match_indices(prefix) {
+        let preceded = code[..i].chars().next_back();
+        if preceded.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
+            continue;
+        }
+        let rest = &code[i + prefix.len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            let mut depth = 0;
+            let end = group
+                .char_indices()
+                .find(|&(_, c)| {
+                    depth += i32::from(c == '{') - i32::from(c == '}');
+                    depth < 0
+                })
+                .map_or(group.len(), |(k, _)| k);
+            let mut item = String::new();
+            let mut level = 0;
+            for c in group[..end].chars().chain([',']) {
+                level += i32::from(c == '{') - i32::from(c == '}');
+                if c == ',' && level == 0 {
+                    let name = ident(item.trim());
+                    let after = &item.trim()[name.len()..];
+                    if !name.is_empty() && (after.is_empty() || after.starts_with("::")) {
+                        found.insert(name);
+                    }
+                    item.clear();
+                } else {
+                    item.push(c);
+                }
+            }
+            continue;
+        }
+        let name = ident(rest);
+        let after = &rest[name.len()..];
+        if !name.is_empty() && (after.starts_with("::") || after.starts_with(';')) {
+            found.insert(name);
+        }
+    }
+    found
+}
+
+/// The first cycle of a directed graph, if any.
+fn cycle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        node: &str,
+        graph: &BTreeMap<String, BTreeSet<String>>,
+        state: &mut BTreeMap<String, u8>,
+        path: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        match state.get(node) {
+            Some(2) => return None,
+            Some(1) => {
+                let start = path.iter().position(|n| n == node).unwrap_or(0);
+                let mut c = path[start..].to_vec();
+                c.push(node.to_string());
+                return Some(c);
+            }
+            _ => {}
+        }
+        state.insert(node.to_string(), 1);
+        path.push(node.to_string());
+        for next in graph.get(node).into_iter().flatten() {
+            if let Some(c) = visit(next, graph, state, path) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        state.insert(node.to_string(), 2);
+        None
+    }
+    let mut state = BTreeMap::new();
+    graph
+        .keys()
+        .find_map(|n| visit(n, graph, &mut state, &mut Vec::new()))
+}
+
+fn parts(path: &Path) -> Vec<String> {
+    path.with_extension("")
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect()
+}
+
+#[test]
+fn the_module_graph_has_no_cycles() {
+    let sources = sources();
+    let mut top: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut siblings: BTreeMap<String, BTreeMap<String, BTreeSet<String>>> = BTreeMap::new();
+    for (path, code) in &sources {
+        let p = parts(path);
+        if p[0] == "main" || p[0] == "cli" {
+            continue;
+        }
+        let deps = segments(code, "crate::");
+        top.entry(p[0].clone())
+            .or_default()
+            .extend(deps.iter().filter(|d| **d != p[0]).cloned());
+        if p.len() == 2 && p[1] != "mod" {
+            let mut near = segments(code, "super::");
+            for d in &deps {
+                if d == &p[0] {
+                    let inner = code.replace(&format!("crate::{}::", p[0]), "super::");
+                    near.extend(segments(&inner, "super::"));
+                }
+            }
+            near.retain(|n| {
+                n != &p[1] && sources.contains_key(&Path::new(&p[0]).join(format!("{n}.rs")))
+            });
+            siblings
+                .entry(p[0].clone())
+                .or_default()
+                .insert(p[1].clone(), near);
+        }
+    }
+    assert!(top.len() > 10, "the walk found the modules: {top:?}");
+    assert_eq!(
+        cycle(&top),
+        None,
+        "top-level modules import each other in a cycle"
+    );
+    for (module, graph) in &siblings {
+        assert_eq!(
+            cycle(graph),
+            None,
+            "files of `{module}` import each other in a cycle"
+        );
+    }
+}
+
+#[test]
+fn subcommands_share_only_cli_common() {
+    let sources = sources();
+    let commands: Vec<&PathBuf> = sources
+        .keys()
+        .filter(|p| p.starts_with("cli") && !p.ends_with("mod.rs") && !p.ends_with("common.rs"))
+        .collect();
+    assert!(
+        commands.len() >= 8,
+        "one module per subcommand: {commands:?}"
+    );
+    for path in commands {
+        let used = segments(&sources[path], "super::");
+        assert!(
+            used.iter().all(|m| m == "common"),
+            "{} imports {used:?} (subcommands share cli/common.rs only)",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn plants_are_derived_in_one_place() {
+    for (path, code) in sources() {
+        let calls = code.contains("mechanics::derive(")
+            || (path.starts_with("mechanics") && code.matches("derive(").count() > 1);
+        let home = path == Path::new("derive.rs") || path == Path::new("mechanics/mod.rs");
+        assert!(
+            !calls || home,
+            "{} derives a plant; later stages read icc::Derived",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn only_the_listed_modules_touch_the_file_system() {
+    let allowed = [
+        "builder.rs",
+        "check/mod.rs",
+        "codegen/mod.rs",
+        "output.rs",
+        "simulate.rs",
+        "sweep.rs",
+        "hardware.rs",
+    ];
+    for (path, code) in sources() {
+        let touches = ["std::fs", "fs::", "File::create", "File::open"]
+            .iter()
+            .any(|k| code.contains(k));
+        let listed = path.starts_with("cli") || allowed.iter().any(|a| path == Path::new(a));
+        assert!(
+            !touches || listed,
+            "{} touches the file system (ARCHITECTURE.md lists who may)",
+            path.display()
+        );
+    }
+}
