@@ -5,6 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
+use ic_host::settings::{self, Values};
+
 use crate::derive::Derived;
 use crate::ir::{Model, Scenario, Signal};
 
@@ -48,43 +50,46 @@ fn seconds(flag: &str, text: &str) -> Result<f64, String> {
 }
 
 impl LinkFaults {
-    /// The runner's settings string (`name=value,…`), or why the faults are malformed.
-    pub fn settings(&self) -> Result<String, String> {
-        let mut out = Vec::new();
-        for (name, p) in [
-            ("loss", self.loss),
-            ("corrupt", self.corrupt),
-            ("duplicate", self.duplicate),
-            ("reorder", self.reorder),
+    /// The runner's settings, or why the faults are malformed.
+    pub fn settings(&self) -> Result<Values, String> {
+        let mut out = Values::default();
+        for (setting, p) in [
+            (&settings::LOSS, self.loss),
+            (&settings::CORRUPT, self.corrupt),
+            (&settings::DUPLICATE, self.duplicate),
+            (&settings::REORDER, self.reorder),
         ] {
             if !(0.0..=1.0).contains(&p) {
-                return Err(format!("--{name} {p}: a probability is between 0 and 1"));
+                return Err(format!(
+                    "--{} {p}: a probability is between 0 and 1",
+                    setting.name
+                ));
             }
             if p > 0.0 {
-                out.push(format!("{name}={p}"));
+                out.set(setting, p)?;
             }
         }
         if let Some(d) = &self.delay {
-            out.push(format!("delay={}", seconds("delay", d)?));
+            out.set(&settings::DELAY, seconds("delay", d)?)?;
         }
         if let Some(w) = &self.watchdog {
             let w = seconds("watchdog", w)?;
             if w <= 0.0 {
                 return Err("--watchdog must be positive".into());
             }
-            out.push(format!("watchdog={w}"));
+            out.set(&settings::WATCHDOG, w)?;
         }
         if let Some(o) = &self.outage {
             let (len, at) = o
                 .split_once('@')
                 .ok_or_else(|| format!("--outage {o}: say LENGTH@START, e.g. 100ms@5s"))?;
-            out.push(format!("outage_for={}", seconds("outage", len)?));
-            out.push(format!("outage_at={}", seconds("outage", at)?));
+            out.set(&settings::OUTAGE_FOR, seconds("outage", len)?)?;
+            out.set(&settings::OUTAGE_AT, seconds("outage", at)?)?;
         }
         if let Some(s) = self.seed {
-            out.push(format!("fault_seed={s}"));
+            out.set(&settings::FAULT_SEED, s as f64)?;
         }
-        Ok(out.join(","))
+        Ok(out)
     }
 }
 
@@ -118,8 +123,7 @@ impl Session {
         check_url(&self.url)?;
         let mut settings = self.faults.settings()?;
         if let Some(w) = &self.wait {
-            let w = seconds("wait", w)?;
-            settings = [settings, format!("wait={w}")].join(",");
+            settings.set(&settings::WAIT, seconds("wait", w)?)?;
         }
         let f = &self.faults;
         if self.url.starts_with("quarc://") {
@@ -142,7 +146,7 @@ impl Session {
         ]);
         let status = std::process::Command::new(&binary)
             .args(&args)
-            .env("ICC_SIM_SET", settings)
+            .env(settings::ENV, settings.to_string())
             .status()
             .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
         if status.success() {
@@ -302,7 +306,7 @@ mod tests {
             ..LinkFaults::default()
         };
         assert_eq!(
-            f.settings().unwrap(),
+            f.settings().unwrap().to_string(),
             "loss=0.05,delay=0.002,outage_for=0.1,outage_at=5"
         );
         for bad in [

@@ -487,6 +487,12 @@ pub enum EstimatorKind {
 }
 
 impl EstimatorKind {
+    /// Whether it is a stochastic filter (Kalman, EKF, UKF) with a process noise Q, as
+    /// opposed to a Luenberger observer.
+    pub fn is_stochastic(&self) -> bool {
+        !matches!(self, EstimatorKind::Luenberger)
+    }
+
     /// The keyword.
     pub fn name(&self) -> &'static str {
         match self {

@@ -316,8 +316,8 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
         g::h(&xm, u, p)
     });
     let setup = quote! {
-        let seed: u64 = setting("seed").map_or(#seed, |s| s as u64);
-        let actuator_noise = setting("actuator_noise").unwrap_or(#actuator_noise);
+        let seed: u64 = ic_host::setting(&ic_host::settings::SEED).map_or(#seed, |s| s as u64);
+        let actuator_noise = ic_host::setting(&ic_host::settings::ACTUATOR_NOISE).unwrap_or(#actuator_noise);
         let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
         let mut next_change = 0;
         let schedule = move |t: f64, p: &mut g::Params| {
@@ -343,8 +343,8 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
         );
         rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
         // A swept noise level is one σ for every channel.
-        rig.input_noise = setting("input_noise").map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
-        rig.output_noise = setting("output_noise").map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
+        rig.input_noise = ic_host::setting(&ic_host::settings::INPUT_NOISE).map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
+        rig.output_noise = ic_host::setting(&ic_host::settings::OUTPUT_NOISE).map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
         rig.rng = ic_runtime::sim::Rng::new(seed);
         let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
         let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
@@ -382,7 +382,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
         ctrl.adapt_from = #adapt_from;
         // Sweep settings (`icc sweep`): trigger and hold of an intermittent law; a
         // continuous law has neither, so they do not apply to it.
-        let (q, dmin, pole, horizon) = (setting("q"), setting("min_interval"), setting("pole"), setting("horizon"));
+        let (q, dmin, pole, horizon) = (ic_host::setting(&ic_host::settings::Q), ic_host::setting(&ic_host::settings::MIN_INTERVAL), ic_host::setting(&ic_host::settings::POLE), ic_host::setting(&ic_host::settings::HORIZON));
         if q.is_some() || dmin.is_some() || pole.is_some() || horizon.is_some() {
             match ctrl.retune(q, dmin, (pole, horizon)) {
                 Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
@@ -393,7 +393,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
             }
         }
         // A factor on the estimator's process noise Q (`process_noise_scale`).
-        if let Some(s) = setting("process_noise_scale") {
+        if let Some(s) = ic_host::setting(&ic_host::settings::PROCESS_NOISE_SCALE) {
             if !(s > 0.0 && s.is_finite()) {
                 eprintln!("process_noise_scale {s}: must be positive");
                 std::process::exit(1);
@@ -472,16 +472,9 @@ fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> Token
             writeln!(w, "{}", #header)?;
             let mut row: Vec<f64> = Vec::new();
 
-            let progress = std::env::var_os("ICC_SIM_PROGRESS").is_some();
-            let mut shown = 0;
+            let mut progress = ic_host::Progress::new(#cname, #duration);
             while let Some(t) = rig.tick() {
-                if progress && (t / #duration * 20.0) as usize > shown {
-                    shown = (t / #duration * 20.0) as usize;
-                    eprint!("\r  {:<16} [{:<20}] {:3.0} %", #cname, "#".repeat(shown), 100.0 * t / #duration);
-                    if shown >= 19 {
-                        eprintln!();
-                    }
-                }
+                progress.at(t);
                 let ym = rig.read();
                 let y = g::h(&rig.x, &rig.u, &rig.params);
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
@@ -530,7 +523,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
             // open loop all the while, its covariance growing with the unstable dynamics) and
             // its law's memory are worthless: it restarts from its start-up design and initial
             // estimate, keeping its parameter estimates, when the data returns.
-            let reset_after = setting("reset_after").unwrap_or(0.1);
+            let reset_after = ic_host::setting(&ic_host::settings::RESET_AFTER).unwrap_or(0.1);
             let mut stale_from: Option<f64> = None;
             let mut resets = 0u64;
             // References may be noise signals.
@@ -580,7 +573,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
                 #row
             }
             w.flush()?;
-            write_loop(&out.join("loop.json"), &backend.stats, &backend.link_stats(), Some(resets))
+            ic_host::write_loop(&out.join("loop.json"), &backend.stats, &backend.link_stats(), Some(resets))
         }
     }
 }
@@ -616,7 +609,7 @@ fn serve_fn(model: &Derived, sc: &Scenario) -> TokenStream {
             // seconds at most, default 60) for the first command.
             let y0 = g::h(&rig.x, &rig.u, &rig.params);
             eprintln!("plant ready; waiting for a controller");
-            let patience = std::time::Duration::try_from_secs_f64(setting("wait").unwrap_or(60.0)).unwrap_or(std::time::Duration::from_secs(60));
+            let patience = std::time::Duration::try_from_secs_f64(ic_host::setting(&ic_host::settings::WAIT).unwrap_or(60.0)).unwrap_or(std::time::Duration::from_secs(60));
             let waiting = std::time::Instant::now();
             while server.link.stale() {
                 server.exchange(&y0);
@@ -645,7 +638,7 @@ fn serve_fn(model: &Derived, sc: &Scenario) -> TokenStream {
             }
             server.link.close();
             w.flush()?;
-            write_loop(&out.join("plant_loop.json"), &server.stats, &server.link.stats(), None)
+            ic_host::write_loop(&out.join("plant_loop.json"), &server.stats, &server.link.stats(), None)
         }
     }
 }
@@ -666,14 +659,14 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
         };
         fns.push(controller_fn(model, sc, ci, &file));
         let f = format_ident!("run_{}", name);
-        calls.push(quote!(if let Err(e) = #f(&out) {
+        calls.push(quote!(if let Err(e) = #f(out) {
             eprintln!("error: {e}");
             std::process::exit(1);
         }));
         if model.controllers[ci].estimator.is_some() {
             fns.push(link_controller_fn(model, sc, ci));
             let f = format_ident!("link_{}", name);
-            links.push(quote!(#name => #f(link, out, duration),));
+            links.push(quote!(#name => #f(link, out, duration).map(|()| true),));
         }
     }
     let plant = &model.plants[model.controllers[sc.controllers[0]].plant];
@@ -689,155 +682,30 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
         use ic_runtime::backend::Backend;
         use ic_runtime::link::Link;
         use #krate as g;
-        /// A setting from `ICC_SIM_SET` ("name=value,name=value").
-        fn setting(name: &str) -> Option<f64> {
-            let all = std::env::var("ICC_SIM_SET").ok()?;
-            all.split(',').find_map(|kv| {
-                let (k, v) = kv.split_once('=')?;
-                if k.trim() == name { v.trim().parse().ok() } else { None }
-            })
-        }
         #actuator
         #(#fns)*
         #serve
-        /// Loop statistics as JSON.
-        fn write_loop(path: &std::path::Path, s: &ic_runtime::link::LoopStats, l: &ic_runtime::protocol::LinkStats, resets: Option<u64>) -> std::io::Result<()> {
-            let resets = resets.map_or(String::new(), |r| format!(", \"controller_resets\": {r}"));
-            let link = format!(
-                "{{\"fresh\": {}, \"lost\": {}, \"duplicated\": {}, \"late\": {}, \"corrupt\": {}, \"restarts\": {}, \"rejected\": {}, \"refused\": {}, \"send_errors\": {}}}",
-                l.fresh, l.lost, l.duplicated, l.late, l.corrupt, l.restarts, l.rejected, l.refused, l.send_errors
-            );
-            std::fs::write(path, format!(
-                "{{\"samples\": {}, \"deadline_misses\": {}, \"safe_outputs\": {}, \"no_data\": {}, \"jitter_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"compute_us\": {{\"p50\": {:.2}, \"p99\": {:.2}, \"max\": {:.2}}}, \"link\": {}{}}}\n",
-                s.samples, s.deadline_misses, s.safe_outputs, s.no_data,
-                s.jitter(0.5), s.jitter(0.99), s.jitter(1.0),
-                s.compute(0.5), s.compute(0.99), s.compute(1.0), link, resets
-            ))
-        }
-        /// The link's faults and watchdog from the settings.
-        fn faults() -> (ic_runtime::link::Faults, std::time::Duration) {
-            let secs = |k: &str| setting(k).and_then(|v| std::time::Duration::try_from_secs_f64(v).ok());
-            let faults = ic_runtime::link::Faults {
-                loss: setting("loss").unwrap_or(0.0),
-                corrupt: setting("corrupt").unwrap_or(0.0),
-                duplicate: setting("duplicate").unwrap_or(0.0),
-                reorder: setting("reorder").unwrap_or(0.0),
-                reorder_lag: secs("reorder_lag").unwrap_or(std::time::Duration::from_millis(2)),
-                delay: secs("delay").unwrap_or_default(),
-                outage: secs("outage_at").zip(secs("outage_for")),
-                seed: setting("fault_seed").map_or(1, |s| s as u64),
-            };
-            (faults, secs("watchdog").unwrap_or(std::time::Duration::from_millis(20)))
+        /// The scenario's controllers and plant, for [`ic_host::main`].
+        struct Scenario;
+        impl ic_host::Runner for Scenario {
+            const OUTPUTS: usize = g::N_OUTPUTS;
+            const INPUTS: usize = g::N_INPUTS;
+            fn simulate(&self, out: &std::path::Path) -> std::io::Result<()> {
+                #(#calls)*
+                Ok(())
+            }
+            fn serve<L: Link>(&self, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+                serve(link, out, duration)
+            }
+            fn run<L: Link>(&self, name: &str, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<bool> {
+                match name {
+                    #(#links)*
+                    _ => Ok(false),
+                }
+            }
         }
         fn main() -> std::io::Result<()> {
-            let args: Vec<String> = std::env::args().collect();
-            let fail = |what: String| -> std::io::Result<()> {
-                eprintln!("error: {what}");
-                std::process::exit(1)
-            };
-            match args.get(1).map(String::as_str) {
-                Some(mode @ ("--serve" | "--run")) => {
-                    // --serve URL DURATION OUT | --run CONTROLLER URL DURATION OUT
-                    let rest = &args[2..];
-                    let (controller, rest) = if mode == "--run" {
-                        (rest.first().cloned().unwrap_or_default(), rest.get(1..).unwrap_or(&[]))
-                    } else {
-                        (String::new(), rest)
-                    };
-                    let [url, duration, out] = rest else {
-                        return fail(format!("usage: {mode} [CONTROLLER] URL DURATION OUT"));
-                    };
-                    let Ok(duration) = duration.parse::<f64>() else {
-                        return fail(format!("`{duration}` is not a duration in seconds"));
-                    };
-                    let out = std::path::Path::new(out);
-                    let (mut faults, watchdog) = faults();
-                    let Some((protocol, addr)) = url.split_once("://") else {
-                        return fail(format!("`{url}`: say udp://HOST:PORT or quarc://HOST:PORT"));
-                    };
-                    let listen = mode == "--serve";
-                    if !listen && setting("fault_seed").is_none() {
-                        // Faults on the two directions are independent.
-                        faults.seed = 2;
-                    }
-                    match protocol {
-                        "udp" => {
-                            let endpoint = if listen {
-                                ic_runtime::udp::Endpoint::bind(addr, None, watchdog)
-                            } else {
-                                use std::net::ToSocketAddrs;
-                                match addr.to_socket_addrs().map(|mut a| a.next()) {
-                                    Ok(Some(peer)) => {
-                                        // Bind the peer's address family (an IPv4 socket cannot
-                                        // reach [::1]).
-                                        let local = match (peer.is_ipv6(), peer.ip().is_loopback()) {
-                                            (false, true) => "127.0.0.1:0",
-                                            (false, false) => "0.0.0.0:0",
-                                            (true, true) => "[::1]:0",
-                                            (true, false) => "[::]:0",
-                                        };
-                                        ic_runtime::udp::Endpoint::bind(local, Some(peer), watchdog)
-                                    }
-                                    Ok(None) => return fail(format!("`{addr}` names no address")),
-                                    Err(e) => return fail(format!("`{addr}`: {e}")),
-                                }
-                            };
-                            let mut endpoint = match endpoint {
-                                Ok(e) => e,
-                                Err(e) => return fail(format!("cannot bind for `{url}`: {e}")),
-                            };
-                            endpoint.set_faults(faults);
-                            if listen {
-                                serve(ic_runtime::udp::UdpLink::plant(endpoint), out, duration)
-                            } else {
-                                run_on(&controller, ic_runtime::udp::UdpLink::controller(endpoint), out, duration)
-                            }
-                        }
-                        "quarc" => {
-                            let (host, query) = addr.split_once('?').unwrap_or((addr, ""));
-                            if listen {
-                                let mut server = match ic_runtime::quarc::QuarcServer::bind(host, watchdog) {
-                                    Ok(s) => s,
-                                    Err(e) => return fail(format!("cannot listen on `{host}`: {e}")),
-                                };
-                                if let Err(e) = server.set_faults(faults) {
-                                    return fail(e);
-                                }
-                                serve(server, out, duration)
-                            } else {
-                                let layout = match ic_runtime::quarc::Layout::parse(query, g::N_OUTPUTS, g::N_INPUTS) {
-                                    Ok(l) => l,
-                                    Err(e) => return fail(format!("`{url}`: {e}")),
-                                };
-                                let mut client = match ic_runtime::quarc::QuarcClient::new(host, layout, watchdog) {
-                                    Ok(c) => c,
-                                    Err(e) => return fail(e),
-                                };
-                                if let Err(e) = client.set_faults(faults) {
-                                    return fail(e);
-                                }
-                                run_on(&controller, client, out, duration)
-                            }
-                        }
-                        other => fail(format!("unknown protocol `{other}` (udp, quarc)")),
-                    }
-                }
-                _ => {
-                    let out = std::path::PathBuf::from(args.get(1).cloned().unwrap_or_else(|| ".".into()));
-                    #(#calls)*
-                    Ok(())
-                }
-            }
-        }
-        /// Runs the named controller against `link`.
-        fn run_on<L: Link>(name: &str, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
-            match name {
-                #(#links)*
-                _ => {
-                    eprintln!("error: no controller `{name}` with an estimator in this scenario");
-                    std::process::exit(1)
-                }
-            }
+            ic_host::main(Scenario)
         }
     };
     let file: syn::File = syn::parse2(tokens)
@@ -956,8 +824,9 @@ pub fn build_runner(
     )
     .replace('_', "-");
     let cargo = format!(
-        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\", features = [\"std\"] }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\", features = [\"std\"] }}\nic-host = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(&runner, &runtime),
+        relative_path(&runner, &icc_root().join("host")),
         generated.package,
         relative_path(&runner, &gen_dir)
     );
@@ -1010,11 +879,17 @@ pub fn build_runner(
     Ok(binary)
 }
 
-/// Runs a built runner into `out` with sweep `settings` ("name=value,…", empty for none).
-pub fn execute(binary: &Path, out: &Path, settings: &str, progress: bool) -> Result<(), String> {
+/// Runs a built runner into `out` with sweep `settings`.
+pub fn execute(
+    binary: &Path,
+    out: &Path,
+    settings: &ic_host::settings::Values,
+    progress: bool,
+) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut cmd = std::process::Command::new(binary);
-    cmd.arg(out).env("ICC_SIM_SET", settings);
+    cmd.arg(out)
+        .env(ic_host::settings::ENV, settings.to_string());
     if progress {
         // Progress bars go straight to the terminal.
         let status = cmd
@@ -1063,7 +938,7 @@ pub fn run(
     quiet: bool,
 ) -> Result<Outcome, String> {
     let binary = build_runner(model, scenario, source, quiet)?;
-    execute(&binary, out, "", !quiet)?;
+    execute(&binary, out, &Default::default(), !quiet)?;
     Ok(Outcome {
         traces: trace_paths(model, scenario, out),
         ignored: unmodelled(model, scenario),

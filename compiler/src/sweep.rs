@@ -16,49 +16,28 @@ use crate::derive::Derived;
 use crate::ir::{Model, Scenario};
 use crate::simulate::{build_runner, execute, summarize, trace_paths, Trace};
 
-/// What a sweep axis varies, with the unit kind its values take.
-const SETTINGS: [(&str, Kind, &str); 9] = [
-    ("q", Kind::Angle, "trigger threshold q"),
-    (
-        "min_interval",
-        Kind::Time,
-        "minimum open-loop interval Δmin",
-    ),
-    ("pole", Kind::Rate, "tapping-hold Laguerre pole p"),
-    ("horizon", Kind::Time, "tapping-hold horizon τ1"),
-    ("seed", Kind::Count, "noise seed"),
-    ("input_noise", Kind::Plain, "input noise σ"),
-    ("actuator_noise", Kind::Plain, "actuator noise σ"),
-    ("output_noise", Kind::Plain, "output noise σ"),
-    (
-        "process_noise_scale",
-        Kind::Plain,
-        "factor on the estimators' process noise Q",
-    ),
-];
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum Kind {
-    Angle,
-    Time,
-    Rate,
-    Count,
-    Plain,
-}
+use ic_host::settings::{Quantity, Setting, Target};
 
 /// One axis of the grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
-    /// The setting's name (`q`, `min_interval`, …).
-    pub name: String,
+    /// The setting it varies (one of [`ic_host::settings::ALL`] that may be swept).
+    pub setting: &'static Setting,
     /// Its values, in SI units.
     pub values: Vec<f64>,
+}
+
+impl Axis {
+    /// The setting's name (`q`, `min_interval`, …).
+    pub fn name(&self) -> &'static str {
+        self.setting.name
+    }
 }
 
 /// A duration with an optional unit (`20s`, `500ms`, `3`), in seconds.
 /// Bounded by [`crate::check::scenario::MAX_DURATION_S`].
 pub fn duration(text: &str) -> Result<f64, String> {
-    let v = quantity(text, Kind::Time)?;
+    let v = quantity(text, Quantity::Time)?;
     let max = crate::check::scenario::MAX_DURATION_S;
     if v > max {
         return Err(format!("`{text}` is longer than the limit of {max:e} s"));
@@ -66,12 +45,17 @@ pub fn duration(text: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// A value with an optional unit: `0.5deg`, `10ms`, `2`.
-pub(crate) fn quantity(text: &str, kind: Kind) -> Result<f64, String> {
+/// A value with an optional unit (`0.5deg`, `10ms`, `2`) in SI, the unit read by the model
+/// language's own parser ([`crate::check::units::parse_unit`]) and checked against `kind`.
+pub(crate) fn quantity(text: &str, kind: Quantity) -> Result<f64, String> {
+    use crate::check::units::{parse_unit, Dim};
     let t = text.trim();
     let split = t
         .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
-        .unwrap_or(t.len());
+        .map_or(t.len(), |i| {
+            // `1/s`: the unit starts at its numerator.
+            t[..i].strip_suffix("1/").map_or(i, str::len)
+        });
     let (num, unit) = t.split_at(split);
     let v: f64 = num
         .trim()
@@ -80,23 +64,29 @@ pub(crate) fn quantity(text: &str, kind: Kind) -> Result<f64, String> {
     if !v.is_finite() {
         return Err(format!("`{t}` is not a finite number"));
     }
-    let scale = match (unit.trim(), kind) {
-        ("", _) => 1.0,
-        ("deg", Kind::Angle) => std::f64::consts::PI / 180.0,
-        ("rad", Kind::Angle) => 1.0,
-        ("ms", Kind::Time) => 1e-3,
-        ("s", Kind::Time) => 1.0,
-        ("us", Kind::Time) => 1e-6,
-        ("rad/s" | "1/s", Kind::Rate) => 1.0,
-        (u, k) => {
-            let expected = match k {
-                Kind::Angle => "deg or rad",
-                Kind::Time => "s, ms or us",
-                Kind::Rate => "rad/s",
-                Kind::Count | Kind::Plain => "no unit",
-            };
-            return Err(format!("unit `{u}` in `{t}`: expected {expected}"));
+    let unit = unit.trim();
+    let parsed = match unit.strip_prefix("1/") {
+        Some(denominator) => {
+            parse_unit(denominator).map(|u| (1.0 / u.scale, Dim(u.dim.0.map(|e| -e)), false))
         }
+        None => parse_unit(unit).map(|u| (u.scale, u.dim, u.angle)),
+    };
+    let rate = Dim([0, 0, -1, 0]);
+    let scale = match (unit, parsed, kind) {
+        ("", _, _) => Some(1.0),
+        (_, Some((scale, Dim::NONE, true)), Quantity::Angle) => Some(scale),
+        (_, Some((scale, d, _)), Quantity::Time) if d == Dim::TIME => Some(scale),
+        (_, Some((scale, d, _)), Quantity::Rate) if d == rate => Some(scale),
+        _ => None,
+    };
+    let Some(scale) = scale else {
+        let expected = match kind {
+            Quantity::Angle => "deg or rad",
+            Quantity::Time => "s, ms or us",
+            Quantity::Rate => "rad/s",
+            Quantity::Count | Quantity::Probability | Quantity::Plain => "no unit",
+        };
+        return Err(format!("unit `{unit}` in `{t}`: expected {expected}"));
     };
     let v = v * scale;
     if !v.is_finite() || v < 0.0 {
@@ -111,8 +101,9 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
         .split_once('=')
         .ok_or_else(|| format!("`{spec}`: expected NAME=LO..HI:COUNT or NAME=A,B,C"))?;
     let name = name.trim();
-    let Some(&(_, kind, _)) = SETTINGS.iter().find(|(n, _, _)| *n == name) else {
-        let names: Vec<&str> = SETTINGS.iter().map(|s| s.0).collect();
+    let sweepable = || ic_host::settings::ALL.into_iter().filter(|s| s.sweep);
+    let Some(setting) = sweepable().find(|s| s.name == name) else {
+        let names: Vec<&str> = sweepable().map(|s| s.name).collect();
         let hint = crate::diag::suggest(name, names.iter().copied())
             .map_or(String::new(), |s| format!(" — did you mean `{s}`?"));
         return Err(format!(
@@ -120,6 +111,7 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
             names.join(", ")
         ));
     };
+    let kind = setting.quantity;
     let values = if let Some((lo, rest)) = range.split_once("..") {
         let (hi, count) = rest
             .split_once(':')
@@ -145,15 +137,12 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
             .map(|v| quantity(v, kind))
             .collect::<Result<_, _>>()?
     };
-    let values = if kind == Kind::Count {
+    let values = if kind == Quantity::Count {
         values.iter().map(|v| v.round()).collect()
     } else {
         values
     };
-    Ok(Axis {
-        name: name.to_string(),
-        values,
-    })
+    Ok(Axis { setting, values })
 }
 
 /// Parses `i/N` (0 ≤ i < N).
@@ -190,10 +179,10 @@ impl<'a> Grid<'a> {
     /// The grid, or why it cannot be run: a repeated axis, or more than [`MAX_POINTS`] points.
     pub fn new(axes: &'a [Axis]) -> Result<Grid<'a>, String> {
         for (i, a) in axes.iter().enumerate() {
-            if axes[..i].iter().any(|b| b.name == a.name) {
+            if axes[..i].iter().any(|b| b.setting == a.setting) {
                 return Err(format!(
                     "`{}` is varied twice; give one --vary per setting",
-                    a.name
+                    a.name()
                 ));
             }
         }
@@ -217,20 +206,17 @@ impl<'a> Grid<'a> {
     }
 }
 
-/// Whether setting `name` changes anything in controller `c`.
-fn applies(name: &str, c: &crate::ir::Controller) -> bool {
-    use crate::ir::{EstimatorKind, Hold, Law, TriggerKind};
-    match (name, &c.law) {
-        ("q", Law::Intermittent { trigger, .. }) => trigger.kind != TriggerKind::Clock,
-        ("min_interval", Law::Intermittent { .. }) => true,
-        ("pole" | "horizon", Law::Intermittent { hold, .. }) => {
+/// Whether `setting` changes anything in controller `c`.
+fn applies(setting: &Setting, c: &crate::ir::Controller) -> bool {
+    use crate::ir::{Hold, Law, TriggerKind};
+    match (setting.target, &c.law) {
+        (Target::Trigger, Law::Intermittent { trigger, .. }) => trigger.kind != TriggerKind::Clock,
+        (Target::Intermittent, Law::Intermittent { .. }) => true,
+        (Target::TappingHold, Law::Intermittent { hold, .. }) => {
             matches!(hold, Hold::Tapping { .. })
         }
-        ("process_noise_scale", _) => c
-            .estimator
-            .as_ref()
-            .is_some_and(|e| !matches!(e.kind, EstimatorKind::Luenberger)),
-        ("seed" | "input_noise" | "actuator_noise" | "output_noise", _) => true,
+        (Target::Estimator, _) => c.estimator.as_ref().is_some_and(|e| e.kind.is_stochastic()),
+        (Target::Plant, _) => true,
         _ => false,
     }
 }
@@ -247,25 +233,25 @@ pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), Strin
     for axis in axes {
         let users: Vec<&&crate::ir::Controller> = controllers
             .iter()
-            .filter(|c| applies(&axis.name, c))
+            .filter(|c| applies(axis.setting, c))
             .collect();
         if users.is_empty() {
             let names: Vec<&str> = controllers.iter().map(|c| c.name.as_str()).collect();
             return Err(format!(
                 "`{}` changes none of the scenario's controllers ({}): {}",
-                axis.name,
+                axis.name(),
                 names.join(", "),
-                match axis.name.as_str() {
-                    "q" => "it needs an event trigger",
-                    "min_interval" => "it needs an intermittent controller",
-                    "pole" | "horizon" => "it needs a tapping hold",
+                match axis.setting.target {
+                    Target::Trigger => "it needs an event trigger",
+                    Target::Intermittent => "it needs an intermittent controller",
+                    Target::TappingHold => "it needs a tapping hold",
                     _ => "it needs a Kalman, EKF or UKF estimator",
                 }
             ));
         }
         for &v in &axis.values {
             for c in &users {
-                let bad = match axis.name.as_str() {
+                let bad = match axis.name() {
                     "min_interval" if v < c.sample * (1.0 - 1e-9) => Some(format!(
                         "Δmin = {v} s is shorter than the sample period {} s of `{}`",
                         c.sample, c.name
@@ -275,12 +261,12 @@ pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), Strin
                         c.delay, c.name
                     )),
                     "pole" | "horizon" if v <= 0.0 => {
-                        Some(format!("{} = {v} must be positive", axis.name))
+                        Some(format!("{} = {v} must be positive", axis.name()))
                     }
                     _ => None,
                 };
                 if let Some(why) = bad {
-                    return Err(format!("--vary {}: {why}", axis.name));
+                    return Err(format!("--vary {}: {why}", axis.name()));
                 }
             }
         }
@@ -376,13 +362,12 @@ pub fn run(
             .map(|&k| {
                 let values = grid.point(k);
                 let dir = out.join(format!("point-{k}"));
-                let settings: Vec<String> = axes
-                    .iter()
-                    .zip(&values)
-                    .map(|(a, v)| format!("{}={v}", a.name))
-                    .collect();
-                execute(&binary, &dir, &settings.join(","), false)
-                    .map_err(|e| format!("point {k} ({}): {e}", settings.join(", ")))?;
+                let mut settings = ic_host::settings::Values::default();
+                for (a, &v) in axes.iter().zip(&values) {
+                    settings.set(a.setting, v)?;
+                }
+                execute(&binary, &dir, &settings, false)
+                    .map_err(|e| format!("point {k} ({settings}): {e}"))?;
                 let mut summaries = Vec::new();
                 for (&ci, path) in sc.controllers.iter().zip(trace_paths(model, sc, &dir)) {
                     let trace = Trace::read(&path)?;
@@ -417,7 +402,7 @@ pub fn run(
             let m = metrics(model, sc, s);
             if !header_done {
                 let mut cols = vec!["point".to_string()];
-                cols.extend(axes.iter().map(|a| a.name.clone()));
+                cols.extend(axes.iter().map(|a| a.name().to_string()));
                 cols.push("controller".into());
                 cols.extend(m.iter().map(|(c, _)| c.clone()));
                 text.push_str(&cols.join(","));
@@ -536,7 +521,7 @@ impl crate::plotting::Draw for Cells<'_> {
                 .map_err(err)?;
             chart
                 .configure_mesh()
-                .x_desc(axes[0].name.as_str())
+                .x_desc(axes[0].name())
                 .y_desc("log10 rms")
                 .draw()
                 .map_err(err)?;
@@ -567,8 +552,8 @@ impl crate::plotting::Draw for Cells<'_> {
             chart
                 .configure_mesh()
                 .disable_mesh()
-                .x_desc(axes[0].name.as_str())
-                .y_desc(axes[1].name.as_str())
+                .x_desc(axes[0].name())
+                .y_desc(axes[1].name())
                 .x_labels(nx.min(10))
                 .y_labels(ny.min(10))
                 .x_label_formatter(&|v| {

@@ -1,0 +1,368 @@
+//! The model-independent half of the programs icc generates for the host: the simulation
+//! runner of `icc sim`/`sweep` and its real-time modes (`icc run`, `icc serve-plant`).
+//!
+//! A generated runner is model glue only: it implements [`Runner`] (how to simulate the
+//! scenario's controllers, how to serve its plant, how to run one controller against a link)
+//! and calls [`main`], which reads the arguments and the [`settings`], opens the device link a
+//! URL names and dispatches. Everything here is compiled, linted and unit-tested like any code.
+
+pub mod settings;
+
+use std::path::Path;
+use std::time::Duration;
+
+use ic_runtime::link::{Faults, Link, LoopStats};
+use ic_runtime::protocol::LinkStats;
+
+pub use settings::get as setting;
+
+/// What a generated runner provides.
+pub trait Runner {
+    /// Outputs of the plant (the QUARC layout checks its channels against it).
+    const OUTPUTS: usize;
+    /// Inputs of the plant.
+    const INPUTS: usize;
+
+    /// Simulates every controller of the scenario, writing their traces into `out`.
+    fn simulate(&self, out: &Path) -> std::io::Result<()>;
+
+    /// Serves the scenario's plant behind `link` for `duration` seconds, writing into `out`.
+    fn serve<L: Link>(&self, link: L, out: &Path, duration: f64) -> std::io::Result<()>;
+
+    /// Runs controller `name` against `link` for `duration` seconds, writing into `out`; `Ok(false)`
+    /// if the scenario has no such controller with an estimator.
+    fn run<L: Link>(&self, name: &str, link: L, out: &Path, duration: f64)
+        -> std::io::Result<bool>;
+}
+
+/// What the runner was asked to do, from its arguments.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Mode {
+    /// `OUT`: simulate into OUT (default `.`).
+    Simulate {
+        /// Output directory.
+        out: String,
+    },
+    /// `--serve URL DURATION OUT`.
+    Serve {
+        /// Where to listen.
+        url: String,
+        /// Seconds.
+        duration: f64,
+        /// Output directory.
+        out: String,
+    },
+    /// `--run CONTROLLER URL DURATION OUT`.
+    Run {
+        /// The controller.
+        controller: String,
+        /// The rig.
+        url: String,
+        /// Seconds.
+        duration: f64,
+        /// Output directory.
+        out: String,
+    },
+}
+
+impl Mode {
+    /// Parses the runner's arguments (without the program name).
+    pub fn parse(args: &[String]) -> Result<Mode, String> {
+        let mode = args.first().map(String::as_str);
+        let (controller, rest) = match mode {
+            Some("--run") => (args.get(1).cloned(), args.get(2..).unwrap_or(&[])),
+            Some("--serve") => (None, &args[1..]),
+            _ => {
+                return Ok(Mode::Simulate {
+                    out: args.first().cloned().unwrap_or_else(|| ".".into()),
+                })
+            }
+        };
+        let mode = mode.unwrap_or_default();
+        let [url, duration, out] = rest else {
+            return Err(format!("usage: {mode} [CONTROLLER] URL DURATION OUT"));
+        };
+        let duration = duration
+            .parse::<f64>()
+            .ok()
+            .filter(|d| d.is_finite() && *d >= 0.0)
+            .ok_or_else(|| format!("`{duration}` is not a duration in seconds"))?;
+        let (url, out) = (url.clone(), out.clone());
+        Ok(match controller {
+            Some(controller) => Mode::Run {
+                controller,
+                url,
+                duration,
+                out,
+            },
+            None => Mode::Serve { url, duration, out },
+        })
+    }
+}
+
+/// The runner's entry: parses the arguments and the settings, then simulates, serves or runs.
+/// A usage or link error ends the process with exit code 1 and a message.
+pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
+    let fail = |what: String| -> ! {
+        eprintln!("error: {what}");
+        std::process::exit(1)
+    };
+    if let Err(e) = settings::init() {
+        fail(e);
+    }
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mode = Mode::parse(&args).unwrap_or_else(|e| fail(e));
+    let (controller, url, duration, out) = match mode {
+        Mode::Simulate { out } => return runner.simulate(Path::new(&out)),
+        Mode::Serve { url, duration, out } => (None, url, duration, out),
+        Mode::Run {
+            controller,
+            url,
+            duration,
+            out,
+        } => (Some(controller), url, duration, out),
+    };
+    let out = Path::new(&out);
+    let listen = controller.is_none();
+    let (faults, watchdog) = faults(listen);
+    let Some((protocol, addr)) = url.split_once("://") else {
+        fail(format!("`{url}`: say udp://HOST:PORT or quarc://HOST:PORT"));
+    };
+    let ran = match protocol {
+        "udp" => {
+            let mut endpoint = udp_endpoint(addr, listen, watchdog)
+                .unwrap_or_else(|e| fail(format!("cannot bind for `{url}`: {e}")));
+            endpoint.set_faults(faults);
+            match &controller {
+                None => runner
+                    .serve(ic_runtime::udp::UdpLink::plant(endpoint), out, duration)
+                    .map(|()| true),
+                Some(c) => runner.run(
+                    c,
+                    ic_runtime::udp::UdpLink::controller(endpoint),
+                    out,
+                    duration,
+                ),
+            }
+        }
+        "quarc" => {
+            let (host, query) = addr.split_once('?').unwrap_or((addr, ""));
+            match &controller {
+                None => {
+                    let mut server = ic_runtime::quarc::QuarcServer::bind(host, watchdog)
+                        .unwrap_or_else(|e| fail(format!("cannot listen on `{host}`: {e}")));
+                    server.set_faults(faults).unwrap_or_else(|e| fail(e));
+                    runner.serve(server, out, duration).map(|()| true)
+                }
+                Some(c) => {
+                    let layout = ic_runtime::quarc::Layout::parse(query, R::OUTPUTS, R::INPUTS)
+                        .unwrap_or_else(|e| fail(format!("`{url}`: {e}")));
+                    let mut client = ic_runtime::quarc::QuarcClient::new(host, layout, watchdog)
+                        .unwrap_or_else(|e| fail(e));
+                    client.set_faults(faults).unwrap_or_else(|e| fail(e));
+                    runner.run(c, client, out, duration)
+                }
+            }
+        }
+        other => fail(format!("unknown protocol `{other}` (udp, quarc)")),
+    }?;
+    if !ran {
+        let name = controller.unwrap_or_default();
+        fail(format!(
+            "no controller `{name}` with an estimator in this scenario"
+        ));
+    }
+    Ok(())
+}
+
+/// A UDP endpoint: bound to `addr` when listening; otherwise bound to the peer's address family
+/// (an IPv4 socket cannot reach [::1]) and aimed at `addr`.
+fn udp_endpoint(
+    addr: &str,
+    listen: bool,
+    watchdog: Duration,
+) -> Result<ic_runtime::udp::Endpoint, String> {
+    if listen {
+        return ic_runtime::udp::Endpoint::bind(addr, None, watchdog).map_err(|e| e.to_string());
+    }
+    use std::net::ToSocketAddrs;
+    let peer = match addr.to_socket_addrs().map(|mut a| a.next()) {
+        Ok(Some(peer)) => peer,
+        Ok(None) => return Err(format!("`{addr}` names no address")),
+        Err(e) => return Err(format!("`{addr}`: {e}")),
+    };
+    let local = match (peer.is_ipv6(), peer.ip().is_loopback()) {
+        (false, true) => "127.0.0.1:0",
+        (false, false) => "0.0.0.0:0",
+        (true, true) => "[::1]:0",
+        (true, false) => "[::]:0",
+    };
+    ic_runtime::udp::Endpoint::bind(local, Some(peer), watchdog).map_err(|e| e.to_string())
+}
+
+/// The link's faults and watchdog from the settings. The two directions of a link draw their
+/// faults independently: a controller's default fault seed differs from a server's.
+pub fn faults(listen: bool) -> (Faults, Duration) {
+    use settings::*;
+    let secs = |s: &Setting| get(s).and_then(|v| Duration::try_from_secs_f64(v).ok());
+    let faults = Faults {
+        loss: get(&LOSS).unwrap_or(0.0),
+        corrupt: get(&CORRUPT).unwrap_or(0.0),
+        duplicate: get(&DUPLICATE).unwrap_or(0.0),
+        reorder: get(&REORDER).unwrap_or(0.0),
+        reorder_lag: secs(&REORDER_LAG).unwrap_or(Duration::from_millis(2)),
+        delay: secs(&DELAY).unwrap_or_default(),
+        outage: secs(&OUTAGE_AT).zip(secs(&OUTAGE_FOR)),
+        seed: get(&FAULT_SEED).map_or(if listen { 1 } else { 2 }, |s| s as u64),
+    };
+    (faults, secs(&WATCHDOG).unwrap_or(Duration::from_millis(20)))
+}
+
+/// The loop statistics of a real-time run as JSON (`loop.json`, `plant_loop.json`): samples,
+/// deadline misses, safe outputs, jitter and compute-time percentiles (µs), the link's frame
+/// counts and, for a controller, how often it restarted after stale data.
+pub fn loop_json(stats: &LoopStats, link: &LinkStats, resets: Option<u64>) -> serde_json::Value {
+    let mut v = serde_json::json!({
+        "samples": stats.samples,
+        "deadline_misses": stats.deadline_misses,
+        "safe_outputs": stats.safe_outputs,
+        "no_data": stats.no_data,
+        "jitter_us": {"p50": stats.jitter(0.5), "p99": stats.jitter(0.99), "max": stats.jitter(1.0)},
+        "compute_us": {"p50": stats.compute(0.5), "p99": stats.compute(0.99), "max": stats.compute(1.0)},
+        "link": {
+            "fresh": link.fresh,
+            "lost": link.lost,
+            "duplicated": link.duplicated,
+            "late": link.late,
+            "corrupt": link.corrupt,
+            "restarts": link.restarts,
+            "rejected": link.rejected,
+            "refused": link.refused,
+            "send_errors": link.send_errors,
+        },
+    });
+    if let Some(r) = resets {
+        v["controller_resets"] = r.into();
+    }
+    v
+}
+
+/// Writes [`loop_json`] to `path`.
+pub fn write_loop(
+    path: &Path,
+    stats: &LoopStats,
+    link: &LinkStats,
+    resets: Option<u64>,
+) -> std::io::Result<()> {
+    std::fs::write(path, format!("{:#}\n", loop_json(stats, link, resets)))
+}
+
+/// A progress bar on stderr for one simulated controller, shown when `ICC_SIM_PROGRESS` is set.
+#[derive(Debug)]
+pub struct Progress {
+    name: &'static str,
+    duration: f64,
+    shown: Option<usize>,
+}
+
+impl Progress {
+    /// A bar for controller `name` over `duration` seconds.
+    pub fn new(name: &'static str, duration: f64) -> Progress {
+        let on = std::env::var_os("ICC_SIM_PROGRESS").is_some();
+        Progress {
+            name,
+            duration,
+            shown: on.then_some(0),
+        }
+    }
+
+    /// Shows time `t`.
+    pub fn at(&mut self, t: f64) {
+        let Some(shown) = &mut self.shown else {
+            return;
+        };
+        let now = (t / self.duration * 20.0) as usize;
+        if now > *shown {
+            *shown = now;
+            eprint!(
+                "\r  {:<16} [{:<20}] {:3.0} %",
+                self.name,
+                "#".repeat(now),
+                100.0 * t / self.duration
+            );
+            if now >= 19 {
+                eprintln!();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(a: &[&str]) -> Vec<String> {
+        a.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn modes_parse_and_bad_arguments_say_why() {
+        assert_eq!(
+            Mode::parse(&args(&["out/x"])).unwrap(),
+            Mode::Simulate {
+                out: "out/x".into()
+            }
+        );
+        assert_eq!(
+            Mode::parse(&[]).unwrap(),
+            Mode::Simulate { out: ".".into() }
+        );
+        assert_eq!(
+            Mode::parse(&args(&["--serve", "udp://h:1", "2.5", "o"])).unwrap(),
+            Mode::Serve {
+                url: "udp://h:1".into(),
+                duration: 2.5,
+                out: "o".into()
+            }
+        );
+        assert_eq!(
+            Mode::parse(&args(&["--run", "c", "udp://h:1", "3", "o"])).unwrap(),
+            Mode::Run {
+                controller: "c".into(),
+                url: "udp://h:1".into(),
+                duration: 3.0,
+                out: "o".into()
+            }
+        );
+        assert!(Mode::parse(&args(&["--run", "c", "udp://h:1"]))
+            .unwrap_err()
+            .contains("usage"));
+        assert!(Mode::parse(&args(&["--serve", "u", "soon", "o"]))
+            .unwrap_err()
+            .contains("not a duration"));
+        assert!(Mode::parse(&args(&["--serve", "u", "NaN", "o"])).is_err());
+    }
+
+    #[test]
+    fn loop_json_holds_every_count() {
+        let stats = LoopStats {
+            samples: 3,
+            deadline_misses: 1,
+            lateness_us: vec![1.0, 2.0, 3.0],
+            ..Default::default()
+        };
+        let link = LinkStats {
+            fresh: 5,
+            ..Default::default()
+        };
+        let v = loop_json(&stats, &link, Some(2));
+        assert_eq!(v["samples"], 3);
+        assert_eq!(v["deadline_misses"], 1);
+        assert_eq!(v["jitter_us"]["max"], stats.jitter(1.0));
+        assert_eq!(v["link"]["fresh"], 5);
+        assert_eq!(v["controller_resets"], 2);
+        assert!(loop_json(&stats, &link, None)
+            .get("controller_resets")
+            .is_none());
+    }
+}
