@@ -280,8 +280,8 @@ pub fn run_controller(
     session.launch(model, sc, source, &["--run", &c.name])?;
     let out = &session.out;
     let trace_path = out.join("trace.csv");
-    let trace = crate::simulate::Trace::read(&trace_path)?;
-    let mut summary = crate::simulate::summarize(model, sc, ci, &trace);
+    let trace = crate::simulate::read_trace(model, sc, ci, &trace_path, false)?;
+    let mut summary = crate::simulate::summarize(model, sc, ci, &trace)?;
     summary["loop"] = read_json(&out.join("loop.json"))?;
     std::fs::write(out.join("summary.json"), format!("{summary:#}\n"))
         .map_err(|e| format!("cannot write summary.json: {e}"))?;

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::derive::Derived;
 use crate::ir::{Model, Scenario};
-use crate::simulate::{build_runner, execute, summarize, trace_paths, Trace};
+use crate::simulate::{build_runner, execute, read_trace, summarize, trace_paths};
 
 use ic_host::settings::{Quantity, Setting, Target};
 
@@ -370,8 +370,8 @@ pub fn run(
                     .map_err(|e| format!("point {k} ({settings}): {e}"))?;
                 let mut summaries = Vec::new();
                 for (&ci, path) in sc.controllers.iter().zip(trace_paths(model, sc, &dir)) {
-                    let trace = Trace::read(&path)?;
-                    summaries.push(summarize(model, sc, ci, &trace));
+                    let trace = read_trace(model, sc, ci, &path, true)?;
+                    summaries.push(summarize(model, sc, ci, &trace)?);
                 }
                 let _ = std::fs::remove_dir_all(&dir);
                 let finished = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;

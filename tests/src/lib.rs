@@ -286,7 +286,9 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
     }
     match icc::codegen::generate(&model, path, &icc::codegen::Options::default()) {
         Ok(_) => Ok(Reached::Generated),
-        Err(icc::codegen::GenError::Model(_)) => Ok(Reached::Checked),
+        Err(icc::codegen::GenError::Model(_) | icc::codegen::GenError::NoPlant) => {
+            Ok(Reached::Checked)
+        }
         Err(e @ icc::codegen::GenError::Bug(_)) => Err(e.to_string()),
     }
 }

@@ -25,7 +25,7 @@ scenario equivalence for cc_ekf, smh_ekf, itc_ekf {
 fn column(trace: &icc::simulate::Trace, name: &str) -> Vec<f64> {
     trace
         .col(name)
-        .unwrap_or_else(|| panic!("the trace has no column {name}: {:?}", trace.columns))
+        .unwrap_or_else(|_| panic!("the trace has no column {name}: {:?}", trace.columns))
 }
 
 /// Replays `trace` through `step` and returns the number of samples compared.

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{load, Global, INTERNAL_ERROR, USER_ERROR};
+use super::common::{load, report, Global, INTERNAL_ERROR, USER_ERROR};
 
 /// The arguments of `icc build` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -33,7 +33,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         runtime_path,
         c_abi,
     } = args;
-    let (_, model) = match load(&file, global) {
+    let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
     };
@@ -56,6 +56,9 @@ pub fn run(args: Args, global: Global) -> u8 {
         Err(e @ icc::codegen::GenError::Bug(_)) => {
             eprintln!("{e}");
             return INTERNAL_ERROR;
+        }
+        Err(icc::codegen::GenError::Model(d)) => {
+            return report(&map, icc::CheckError::Invalid(vec![d]));
         }
         Err(e) => {
             eprintln!("error: {e}");

@@ -62,14 +62,16 @@ pub fn run(args: Args, global: Global) -> u8 {
     let mut traces = Vec::new();
     let mut summaries = Vec::new();
     for (&ci, path) in sc.controllers.iter().zip(&outcome.traces) {
-        let trace = match icc::simulate::Trace::read(path) {
-            Ok(t) => t,
+        let summary = icc::simulate::read_trace(&model, sc, ci, path, true)
+            .and_then(|trace| Ok((icc::simulate::summarize(&model, sc, ci, &trace)?, trace)));
+        let (summary, trace) = match summary {
+            Ok(read) => read,
             Err(e) => {
                 eprintln!("error: {e}");
                 return INTERNAL_ERROR;
             }
         };
-        summaries.push(icc::simulate::summarize(&model, sc, ci, &trace));
+        summaries.push(summary);
         traces.push((ci, trace));
     }
     let summary = if summaries.len() == 1 {

@@ -11,6 +11,7 @@ pub mod names;
 use std::path::{Path, PathBuf};
 
 use crate::derive::Derived;
+use crate::diag::Diagnostic;
 use crate::ir::Model;
 
 pub use emit_expr::{block, number};
@@ -30,9 +31,11 @@ pub struct Generated {
 /// Why a crate could not be generated.
 #[derive(Debug, Clone, PartialEq)]
 pub enum GenError {
-    /// The model cannot be generated as written (a budget, a non-finite constant, a design
-    /// that fails): the user's to fix, exit code 1.
-    Model(String),
+    /// The model has no plant to generate code for: exit code 1.
+    NoPlant,
+    /// The model cannot be generated as written (a budget, a non-finite constant): a
+    /// diagnostic at the plant, the user's to fix, exit code 1.
+    Model(Diagnostic),
     /// icc produced something invalid: a bug, exit code 2.
     Bug(String),
 }
@@ -40,7 +43,11 @@ pub enum GenError {
 impl std::fmt::Display for GenError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            GenError::Model(m) => f.write_str(m),
+            GenError::NoPlant => f.write_str("the model has no plant"),
+            GenError::Model(d) => {
+                f.write_str(&d.message)?;
+                d.notes.iter().try_for_each(|n| write!(f, "; {n}"))
+            }
             GenError::Bug(m) => write!(f, "internal error: {m}"),
         }
     }
@@ -153,26 +160,34 @@ fn crate_readme(plant: &crate::ir::Plant, package: &str, source: &str) -> String
 
 /// Generates the crate for `model`, read from `source` (named in the header only by file name).
 pub fn generate(model: &Derived, source: &Path, options: &Options) -> Result<Generated, GenError> {
-    let plant_idx =
-        main_plant(model).ok_or_else(|| GenError::Model("the model has no plant".into()))?;
+    let plant_idx = main_plant(model).ok_or(GenError::NoPlant)?;
     let plant = &model.plants[plant_idx];
+    let refuse = |what: String| {
+        GenError::Model(
+            Diagnostic::error(
+                plant.span,
+                format!("no crate can be generated for plant `{}`", plant.name),
+                "this plant",
+            )
+            .with_note(what),
+        )
+    };
     let source_name = source
         .file_name()
         .map_or("model.icm".into(), |s| s.to_string_lossy().into_owned());
-    let (header, tokens) =
-        items::crate_tokens(model, plant_idx, &source_name).map_err(GenError::Model)?;
+    let (header, tokens) = items::crate_tokens(model, plant_idx, &source_name).map_err(refuse)?;
     let file: syn::File = syn::parse2(tokens)
         .map_err(|e| GenError::Bug(format!("generated code does not parse: {e}")))?;
     let body = prettyplease::unparse(&file);
     let lines = body.lines().count();
     if lines > MAX_EMITTED_LINES {
-        return Err(GenError::Model(format!(
-            "the generated model.rs would have {lines} lines, more than the budget of {MAX_EMITTED_LINES}"
+        return Err(refuse(format!(
+            "the generated model.rs would have {lines} lines, more than the budget of {MAX_EMITTED_LINES} (docs/language.md, Limits): split the model or reduce its size"
         )));
     }
     if let Some(item) = non_finite_item(&body) {
-        return Err(GenError::Model(format!(
-            "the generated `{item}` would hold a non-finite number (NaN or infinity): the model overflows at its operating point"
+        return Err(refuse(format!(
+            "the generated `{item}` would hold a non-finite number (NaN or infinity): the model overflows at its operating point; check the parameter values and their units"
         )));
     }
     let model_rs = format!(

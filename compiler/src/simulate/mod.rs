@@ -1,0 +1,260 @@
+//! `icc sim`: a scenario runs as a small generated host program that links the model's
+//! generated crate and the runtime's simulated rig, so what is simulated is exactly the code that
+//! would run on the target. The program writes the traces; this module then computes the summary
+//! metrics and draws the plots.
+
+mod plot;
+mod runner;
+mod summary;
+mod trace;
+
+use std::path::{Path, PathBuf};
+
+use crate::codegen::relative_path;
+use crate::derive::Derived;
+use crate::ir::{Model, Scenario};
+
+pub use plot::plot;
+pub use runner::runner_source;
+pub use summary::summarize;
+pub use trace::{read_trace, Column, Schema, Trace};
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct Outcome {
+    /// Trace files written, one per controller.
+    pub traces: Vec<PathBuf>,
+    /// Scenario features that were declared but are not simulated yet.
+    pub ignored: Vec<String>,
+}
+
+fn unmodelled(model: &Derived, scenario: &Scenario) -> Vec<String> {
+    let plant = model.controllers[scenario.controllers[0]].plant;
+    let mut ignored = Vec::new();
+    let mechanical = model.dynamics(plant).mechanical.is_some();
+    if !mechanical && (!scenario.friction.is_empty() || !scenario.backlash.is_empty()) {
+        ignored.push("friction/backlash (the plant has no joints)".to_string());
+    }
+    ignored
+}
+
+/// Most RK4 sub-steps per sample the simulated plant takes (stiffer plants are refused at run
+/// time when they diverge, with this number in the message).
+pub const MAX_SUBSTEPS: usize = 100_000;
+
+/// FNV-1a over the texts (stable across runs and machines, unlike `std`'s hasher).
+fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for t in texts {
+        for b in t.bytes().chain([0xff]) {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The source tree icc was built from (its runtime is compiled into every runner).
+fn icc_root() -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    std::fs::canonicalize(&root).unwrap_or(root)
+}
+
+/// A scratch directory chosen on the command line (`--target-dir`), before any simulation.
+static SCRATCH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// Sets where runners are built (`icc --target-dir DIR`): `DIR/icc-sim`. Only the first call
+/// counts.
+pub fn set_target_dir(dir: &Path) {
+    let _ = SCRATCH.set(dir.join("icc-sim"));
+}
+
+/// Where `icc sim`, `sweep`, `run` and `serve-plant` build their runners, never a `target/` of
+/// whatever directory icc runs in: `--target-dir DIR` → `DIR/icc-sim`; else `$CARGO_TARGET_DIR/
+/// icc-sim`; else the `target/icc-sim` of icc's own source tree when it can be written; else
+/// `$XDG_CACHE_HOME/icc/sim` (default `~/.cache/icc/sim`).
+pub fn scratch_dir() -> PathBuf {
+    if let Some(dir) = SCRATCH.get() {
+        return dir.clone();
+    }
+    if let Some(dir) = std::env::var_os("CARGO_TARGET_DIR").filter(|d| !d.is_empty()) {
+        return PathBuf::from(dir).join("icc-sim");
+    }
+    let own = icc_root().join("target").join("icc-sim");
+    if std::fs::create_dir_all(&own).is_ok() {
+        return own;
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .filter(|d| !d.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir);
+    cache.join("icc").join("sim")
+}
+
+/// Generates the crate and the runner for `scenario` and builds it with cargo (release); returns
+/// the runner's binary, copied beside its sources so that several runs can use it at once.
+pub fn build_runner(
+    model: &Derived,
+    scenario: &Scenario,
+    source: &Path,
+    quiet: bool,
+) -> Result<PathBuf, String> {
+    let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
+    // The runner links its own copy of the generated crate, so a simulation never rewrites the
+    // checked-in `generated/` tree. Its directory and package are named by the hash of what is
+    // generated, so runs of different models that share plant and scenario names never build
+    // or run each other's runner; runs of the same model share one.
+    let runtime = icc_root().join("runtime");
+    let scratch = scratch_dir();
+    // Scratch crates are never moved: the runtime is named by its absolute path.
+    let options = crate::codegen::Options {
+        runtime_path: Some(runtime.to_string_lossy().into_owned()),
+        c_abi: false,
+    };
+    let generated = crate::codegen::generate(model, source, &options)?;
+    let main_rs = runner_source(model, scenario, &generated.package)?;
+    let key = content_hash(
+        generated
+            .files
+            .iter()
+            .map(|(_, t)| t.as_str())
+            .chain([main_rs.as_str()]),
+    );
+    let runner = scratch.join(format!("{}-{}-{key:016x}", plant.name, scenario.name));
+    let gen_dir = runner.join("model");
+    std::fs::create_dir_all(runner.join("src"))
+        .map_err(|e| format!("cannot create {}: {e}", runner.display()))?;
+    std::fs::create_dir_all(&gen_dir)
+        .map_err(|e| format!("cannot create {}: {e}", gen_dir.display()))?;
+    crate::codegen::write(&generated, &gen_dir)
+        .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
+    // Each runner has its own package (and so binary) name: runners share one target directory
+    // (their dependencies build once) and may build concurrently.
+    let package = format!(
+        "icc-sim-{}-{}-{:08x}",
+        plant.name,
+        scenario.name,
+        key & 0xffff_ffff
+    )
+    .replace('_', "-");
+    let cargo = format!(
+        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\", features = [\"std\"] }}\nic-host = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        relative_path(&runner, &runtime),
+        relative_path(&runner, &icc_root().join("host")),
+        generated.package,
+        relative_path(&runner, &gen_dir)
+    );
+    crate::codegen::write(
+        &crate::codegen::Generated {
+            package: package.clone(),
+            dir: String::new(),
+            files: vec![
+                (PathBuf::from("Cargo.toml"), cargo),
+                (PathBuf::from("src/main.rs"), main_rs),
+            ],
+        },
+        &runner,
+    )
+    .map_err(|e| format!("cannot write the runner: {e}"))?;
+    // Pin the runner's dependencies to the versions icc itself was built and tested with.
+    if let Ok(lock) = std::fs::read_to_string(icc_root().join("Cargo.lock")) {
+        if std::fs::read_to_string(runner.join("Cargo.lock")).is_err() {
+            let _ = std::fs::write(runner.join("Cargo.lock"), lock);
+        }
+    }
+    if !quiet {
+        eprintln!(
+            "building the runner of scenario `{}` ({} controller(s))…",
+            scenario.name,
+            scenario.controllers.len()
+        );
+    }
+    let target = scratch.join("target");
+    let mut cmd =
+        std::process::Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cmd.args(["build", "-q", "--release", "--manifest-path"])
+        .arg(runner.join("Cargo.toml"))
+        .env("CARGO_TARGET_DIR", &target);
+    let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !result.status.success() {
+        return Err(format!(
+            "building the simulation failed:\n{}",
+            String::from_utf8_lossy(&result.stderr)
+        ));
+    }
+    let exe = format!("{package}{}", std::env::consts::EXE_SUFFIX);
+    // Copy, then rename into place: another icc may be running the previous copy (overwriting
+    // a running executable fails with "text file busy"; replacing its directory entry does not).
+    let binary = runner.join(&exe);
+    let staging = runner.join(format!("{exe}.{}", std::process::id()));
+    std::fs::copy(target.join("release").join(&exe), &staging)
+        .and_then(|_| std::fs::rename(&staging, &binary))
+        .map_err(|e| format!("cannot copy the runner: {e}"))?;
+    Ok(binary)
+}
+
+/// Runs a built runner into `out` with sweep `settings`.
+pub fn execute(
+    binary: &Path,
+    out: &Path,
+    settings: &ic_host::settings::Values,
+    progress: bool,
+) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut cmd = std::process::Command::new(binary);
+    cmd.arg(out)
+        .env(ic_host::settings::ENV, settings.to_string());
+    if progress {
+        // Progress bars go straight to the terminal.
+        let status = cmd
+            .env("ICC_SIM_PROGRESS", "1")
+            .status()
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+        if !status.success() {
+            return Err("the simulation failed (see the messages above)".into());
+        }
+    } else {
+        let result = cmd
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+        if !result.status.success() {
+            return Err(format!(
+                "the simulation failed:\n{}",
+                String::from_utf8_lossy(&result.stderr)
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The trace files a run of `scenario` writes into `out`.
+pub fn trace_paths(model: &Model, scenario: &Scenario, out: &Path) -> Vec<PathBuf> {
+    let several = scenario.controllers.len() > 1;
+    scenario
+        .controllers
+        .iter()
+        .map(|&ci| {
+            out.join(if several {
+                format!("trace.{}.csv", model.controllers[ci].name)
+            } else {
+                "trace.csv".into()
+            })
+        })
+        .collect()
+}
+
+/// Generates the crate and the runner, builds and runs it with cargo, and returns the traces.
+pub fn run(
+    model: &Derived,
+    scenario: &Scenario,
+    source: &Path,
+    out: &Path,
+    quiet: bool,
+) -> Result<Outcome, String> {
+    let binary = build_runner(model, scenario, source, quiet)?;
+    execute(&binary, out, &Default::default(), !quiet)?;
+    Ok(Outcome {
+        traces: trace_paths(model, scenario, out),
+        ignored: unmodelled(model, scenario),
+    })
+}

@@ -1,0 +1,649 @@
+//! The runner's source: model glue around [`ic_host`] — the scenario's plant on the simulated
+//! rig, each controller's constructor and loop, and the trace rows they write.
+
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
+use super::trace::{Column, Schema};
+use super::MAX_SUBSTEPS;
+use crate::codegen::number;
+use crate::derive::Derived;
+use crate::ir::{self, ChangeOp, Model, ParamReading, Scenario, Signal};
+
+fn signal(s: &Signal) -> TokenStream {
+    match s {
+        Signal::Constant(v) => number(*v),
+        Signal::Step { before, after, at } => {
+            let (b, a, at) = (number(*before), number(*after), number(*at));
+            quote!(if t < #at { #b } else { #a })
+        }
+        Signal::Square { low, high, period } => {
+            let (l, h, p) = (number(*low), number(*high), number(*period));
+            quote!(if (t / #p).fract() < 0.5 { #l } else { #h })
+        }
+        Signal::Sine {
+            amplitude,
+            frequency,
+        } => {
+            let (a, f) = (number(*amplitude), number(*frequency));
+            quote!(#a * (std::f64::consts::TAU * #f * t).sin())
+        }
+        Signal::Noise { sigma } => {
+            let s = number(*sigma);
+            quote!(#s * disturbance_rng.gaussian())
+        }
+    }
+}
+
+/// The trace's columns; with `truth`, the true parameters (which only a simulation knows).
+struct PlantParts {
+    /// Statements that make `rig` (period `sample`, an `f64` in scope) and what it needs: the
+    /// seed, noise generators, parameter schedule, pull and play cells.
+    setup: TokenStream,
+    /// Statements that turn the command `u` (in the model's input units) into what the plant
+    /// receives at time `t`: disturbances, pulses, actuator noise and saturation.
+    apply: TokenStream,
+    /// Statements after the rig was written (which pulls act over the coming sample).
+    after: TokenStream,
+}
+
+/// The runner's actuator helpers: `physical` (what the actuator takes for the command u at state
+/// x), `from_physical` (the command that gives a physical command, after actuator noise and the
+/// limit) and `limit` (the physical limit). Without an actuator map all three are the identity.
+fn actuator_fns(p: &ir::Plant) -> TokenStream {
+    let sig = quote!(x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], p: &g::Params);
+    match &p.actuator {
+        Some(act) => {
+            let j = act.input;
+            let clamp = if act.limit.is_some() {
+                quote!(let (lo, hi) = g::ACTUATOR_LIMIT; v.clamp(lo, hi))
+            } else {
+                quote!(v)
+            };
+            quote! {
+                /// What the actuator takes for the command `v` at state `x`.
+                fn physical(#sig) -> [f64; g::N_INPUTS] {
+                    let mut out = *v;
+                    out[#j] = g::actuator(x, v, p)[0];
+                    out
+                }
+                /// The actuator's limit on a physical command.
+                fn limit(v: &[f64; g::N_INPUTS]) -> [f64; g::N_INPUTS] {
+                    let mut out = *v;
+                    out[#j] = { let v = out[#j]; #clamp };
+                    out
+                }
+                /// The command that gives the physical command `v` (plus `noise`, then limited)
+                /// at state `x`: the map is affine in its input, so it is inverted at `x`.
+                fn from_physical(#sig, noise: f64) -> [f64; g::N_INPUTS] {
+                    let mut u = *v;
+                    let (mut zero, mut one) = (*v, *v);
+                    zero[#j] = 0.0;
+                    one[#j] = 1.0;
+                    let (v0, v1) = (g::actuator(x, &zero, p)[0], g::actuator(x, &one, p)[0]);
+                    let gain = v1 - v0;
+                    let target = limit(&{ let mut w = *v; w[#j] += noise; w })[#j];
+                    if gain != 0.0 && target.is_finite() {
+                        u[#j] = (target - v0) / gain;
+                    }
+                    u
+                }
+            }
+        }
+        None => quote! {
+            fn physical(_x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], _p: &g::Params) -> [f64; g::N_INPUTS] { *v }
+            fn limit(v: &[f64; g::N_INPUTS]) -> [f64; g::N_INPUTS] { *v }
+            fn from_physical(_x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], _p: &g::Params, _noise: f64) -> [f64; g::N_INPUTS] { *v }
+        },
+    }
+}
+
+fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
+    let p = &model.plants[plant];
+    let true_params = {
+        let vals = sc.params.iter().map(|&v| number(v));
+        quote!(g::Params::from_array(&[#(#vals),*]))
+    };
+    let x0 = sc.initial.iter().map(|&v| number(v));
+    let changes = sc.changes.iter().map(|ch| {
+        let (t, i, v) = (number(ch.time), ch.param, number(ch.value));
+        let apply = match ch.op {
+            ChangeOp::Set => quote!(a[#i] = #v),
+            ChangeOp::Scale => quote!(a[#i] *= #v),
+            ChangeOp::Add => quote!(a[#i] += #v),
+        };
+        quote!((#t, |a: &mut [f64; g::N_PARAMS]| #apply))
+    });
+    let n_changes = sc.changes.len();
+    let (input_noise, output_noise, actuator_noise, seed) = (
+        // One σ per channel; a channel the scenario gives none (a synthesized `icc run`
+        // scenario) is noise free.
+        (0..p.inputs.len()).map(|i| number(sc.noise.input.get(i).copied().unwrap_or(0.0))),
+        (0..p.outputs.len()).map(|i| number(sc.noise.output.get(i).copied().unwrap_or(0.0))),
+        number(sc.noise.actuator),
+        sc.noise.seed,
+    );
+    let duration = number(sc.duration);
+    let disturb = sc.disturbances.iter().map(|(j, s)| {
+        let e = signal(s);
+        quote!(u[#j] += #e;)
+    });
+    let pulses = sc.pulses.iter().map(|pl| {
+        let (j, v, from, to) = (
+            pl.input,
+            number(pl.value),
+            number(pl.from),
+            number(pl.from + pl.duration),
+        );
+        quote!(if t >= #from && t < #to { u[#j] += #v; })
+    });
+    let mut dynamics = model.graph_of(plant);
+    // RK4 is stable for |λ h| below about 2.8: the sub-steps are chosen from the spectral radius
+    // of A at the scenario's true parameters (twice it, for schedules and margin), so a stiff
+    // but stable plant stays stable in simulation.
+    let rho = {
+        let lin = crate::design::linearize(p, &mut dynamics, &sc.params);
+        let n = p.states.len();
+        let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
+        crate::design::linalg::eigenvalues(&a).map_or(0.0, |ev| {
+            ev.iter().fold(0.0f64, |r, &(re, im)| r.max(re.hypot(im)))
+        })
+    };
+    let rho = number(2.0 * rho);
+    let max_substeps = MAX_SUBSTEPS;
+    let f_plain = if dynamics.f.is_some() {
+        quote!(g::f(x, u, p))
+    } else {
+        quote!(g::f(x, u, p).unwrap_or([f64::NAN; g::N_STATES]))
+    };
+    // Coulomb friction the controller does not know: τ_f = −F·tanh(q̇/ε) on the joint (ε =
+    // 1 mrad/s smooths the sign so that RK4 stays accurate), entering as M(q)⁻¹ τ_f.
+    let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
+    // A pull (a force at a point of a chain link) enters as Jᵀ F (virtual work), while active.
+    let pull_terms: Vec<TokenStream> = match &p.kind {
+        ir::PlantKind::Chain(chain) => sc
+            .pulls
+            .iter()
+            .enumerate()
+            .map(|(n_pull, pl)| {
+                let mut graph = crate::sym::Graph::new();
+                let tau = crate::mechanics::point_force_torques(
+                    &mut graph, chain, pl.link, pl.point, pl.force,
+                );
+                let leaf = |v: crate::sym::Var| match v {
+                    crate::sym::Var::Coord(i) => {
+                        let i = i as usize;
+                        quote!(x[#i])
+                    }
+                    crate::sym::Var::Param(j) => crate::codegen::param_leaf(p, j),
+                    _ => quote!(0.0),
+                };
+                let (lets, exprs) = crate::codegen::block(&graph, &tau, &leaf);
+                quote!(if pulls[#n_pull].get() {
+                    #(#lets)*
+                    let add: [f64; #k] = [#(#exprs),*];
+                    for i in 0..#k { tau[i] += add[i]; }
+                })
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    let n_pulls = pull_terms.len();
+    // Joint limits as stiff end stops (1000 N·m/rad, damped while pressing in): the TUlip knee is
+    // "locked via software while allowing small rotations" (§4.4.2); the controller is not told.
+    let stops: Vec<TokenStream> = match &p.kind {
+        ir::PlantKind::Chain(chain) => chain
+            .joints
+            .iter()
+            .enumerate()
+            .filter_map(|(i, j)| {
+                let (lo, hi) = j.limit?;
+                let (lo, hi) = (number(lo), number(hi));
+                Some(quote! {
+                    if x[#i] > #hi {
+                        tau[#i] -= 1000.0 * (x[#i] - #hi) + 50.0 * x[#k + #i].max(0.0);
+                    } else if x[#i] < #lo {
+                        tau[#i] += 1000.0 * (#lo - x[#i]) - 50.0 * x[#k + #i].min(0.0);
+                    }
+                })
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    let pull_windows = sc.pulls.iter().enumerate().map(|(n_pull, pl)| {
+        let (from, to) = (number(pl.from), number(pl.from + pl.duration));
+        quote!(pulls[#n_pull].set(t >= #from && t < #to);)
+    });
+    let f_call = if (sc.friction.is_empty() && pull_terms.is_empty() && stops.is_empty()) || k == 0
+    {
+        f_plain
+    } else {
+        let terms = sc.friction.iter().map(|&(i, v)| {
+            let v = number(v);
+            quote!(tau[#i] = -#v * (x[#k + #i] / 1e-3).tanh();)
+        });
+        quote!({
+            let mut dx = #f_plain;
+            let mut tau = [0.0; #k];
+            #(#terms)*
+            #(#pull_terms)*
+            #(#stops)*
+            let m = g::mass_matrix(x, u, p);
+            let mm = nalgebra::SMatrix::<f64, #k, #k>::from_fn(|i, j| m[i][j]);
+            if let Some(acc) = mm.lu().solve(&nalgebra::SVector::<f64, #k>::from(tau)) {
+                for i in 0..#k {
+                    dx[#k + i] += acc[i];
+                }
+            }
+            dx
+        })
+    };
+    // Backlash as play between a joint and its sensor: the measured angle stays put until the
+    // joint has moved half the width past it (a geared joint read on its motor side).
+    let plays = sc.backlash.iter().map(|&(i, w)| {
+        let half = number(w / 2.0);
+        quote!({
+            let mut q = play[#i].get();
+            if x[#i] - q > #half { q = x[#i] - #half; }
+            if q - x[#i] > #half { q = x[#i] + #half; }
+            play[#i].set(q);
+            xm[#i] = q;
+        })
+    });
+    let n_coords = k.max(1);
+    let h_call = quote!({
+        let mut xm = *x;
+        #(#plays)*
+        g::h(&xm, u, p)
+    });
+    let setup = quote! {
+        let seed: u64 = ic_host::setting(&ic_host::settings::SEED).map_or(#seed, |s| s as u64);
+        let actuator_noise = ic_host::setting(&ic_host::settings::ACTUATOR_NOISE).unwrap_or(#actuator_noise);
+        let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
+        let mut next_change = 0;
+        let schedule = move |t: f64, p: &mut g::Params| {
+            let mut a = p.to_array();
+            while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
+                (changes[next_change].1)(&mut a);
+                next_change += 1;
+            }
+            *p = g::Params::from_array(&a);
+        };
+        let x0: [f64; g::N_STATES] = [#(#x0),*];
+        let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
+        // Whether each pull acts over the coming sample.
+        let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
+        let mut rig = ic_runtime::sim::Rig::new(
+            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
+            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
+            schedule,
+            #true_params,
+            x0,
+            sample,
+            #duration,
+        );
+        rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
+        // A swept noise level is one σ for every channel.
+        rig.input_noise = ic_host::setting(&ic_host::settings::INPUT_NOISE).map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
+        rig.output_noise = ic_host::setting(&ic_host::settings::OUTPUT_NOISE).map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
+        rig.rng = ic_runtime::sim::Rng::new(seed);
+        let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
+        let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
+    };
+    // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives;
+    // actuator noise (`noise actuator σ`) is added to that physical command before the limit.
+    let apply = quote! {
+        let mut u = u;
+        #(#disturb)*
+        #(#pulses)*
+        let noise = if actuator_noise > 0.0 { actuator_noise * actuator_rng.gaussian() } else { 0.0 };
+        let u = from_physical(&rig.x, &physical(&rig.x, &u, &rig.params), &rig.params, noise);
+    };
+    PlantParts {
+        setup,
+        apply,
+        after: quote!(#(#pull_windows)*),
+    }
+}
+
+/// Statements that design controller `c` into `ctrl` (exiting with a message if the design
+/// fails) and apply the sweep settings.
+fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
+    let module = crate::codegen::names::ident(&c.name);
+    let cname = c.name.as_str();
+    let adapt_from = number(sc.adapt_from);
+    quote! {
+        let mut ctrl = match g::#module::new() {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("controller {}: the design failed: {e}", #cname);
+                std::process::exit(1);
+            }
+        };
+        ctrl.adapt_from = #adapt_from;
+        // Sweep settings (`icc sweep`): trigger and hold of an intermittent law; a
+        // continuous law has neither, so they do not apply to it.
+        let (q, dmin, pole, horizon) = (ic_host::setting(&ic_host::settings::Q), ic_host::setting(&ic_host::settings::MIN_INTERVAL), ic_host::setting(&ic_host::settings::POLE), ic_host::setting(&ic_host::settings::HORIZON));
+        if q.is_some() || dmin.is_some() || pole.is_some() || horizon.is_some() {
+            match ctrl.retune(q, dmin, (pole, horizon)) {
+                Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
+                Err(e) => {
+                    eprintln!("controller {}: the sweep settings failed: {e}", #cname);
+                    std::process::exit(1);
+                }
+            }
+        }
+        // A factor on the estimator's process noise Q (`process_noise_scale`).
+        if let Some(s) = ic_host::setting(&ic_host::settings::PROCESS_NOISE_SCALE) {
+            if !(s > 0.0 && s.is_finite()) {
+                eprintln!("process_noise_scale {s}: must be positive");
+                std::process::exit(1);
+            }
+            ctrl.filter.q *= s;
+        }
+    }
+}
+
+/// Statements that write one trace row: a value per column of `schema`, in its order (so the
+/// runner writes exactly the columns every reader asks for).
+fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream {
+    let n = model.plants[c.plant].states.len();
+    let pushes = schema.columns.iter().map(|&column| match column {
+        Column::Time => quote!(row.push(t);),
+        Column::Reference(i) => quote!(row.push(r[#i]);),
+        Column::Output(i) => quote!(row.push(y[#i]);),
+        Column::Measured(i) => quote!(row.push(ym[#i]);),
+        Column::Input(i) => quote!(row.push(command[#i]);),
+        Column::Estimate(i) => quote!(row.push(ctrl.filter.x[#i]);),
+        Column::ParamEstimate(pi) => {
+            let e = c.estimator.as_ref();
+            let k = e.and_then(|e| e.estimated.iter().position(|&q| q == pi));
+            let idx = n + k.unwrap_or(0);
+            let factor = e.is_some_and(|e| e.reading == ParamReading::Factor);
+            let s = number(if factor { c.params[pi] } else { 1.0 });
+            quote!(row.push(ctrl.filter.x[#idx] * #s);)
+        }
+        Column::ParamTruth(i) => quote!(row.push(rig.params.to_array()[#i]);),
+        Column::Event => quote!(row.push(if report.output.event { 1.0 } else { 0.0 });),
+        Column::OpenLoopInterval => quote!(row.push(report.output.open_loop_interval);),
+        Column::Redesign => quote!(row.push(if report.redesigned { 1.0 } else { 0.0 });),
+        Column::RedesignFailed => {
+            quote!(row.push(if report.redesign_failed { 1.0 } else { 0.0 });)
+        }
+        Column::ComputeNs => quote!(row.push(ns);),
+    });
+    quote! {
+        row.clear();
+        #(#pushes)*
+        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+        writeln!(w, "{}", text.join(","))?;
+    }
+}
+
+/// The simulation of controller `ci` in scenario `sc`, writing `file`.
+fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> TokenStream {
+    let c = &model.controllers[ci];
+    let module = crate::codegen::names::ident(&c.name);
+    let cname = c.name.as_str();
+    let fname = format_ident!("run_{}", c.name);
+    let schema = Schema::of(model, sc, c, true);
+    let header = schema.header();
+    let refs = sc.references.iter().map(signal);
+    let duration = number(sc.duration);
+    let PlantParts {
+        setup,
+        apply,
+        after,
+    } = plant_parts(model, sc, c.plant);
+    let controller = controller_setup(c, sc);
+    let row = trace_row(model, c, &schema);
+    quote! {
+        fn #fname(out: &std::path::Path) -> std::io::Result<()> {
+            #controller
+            let sample = g::#module::SAMPLE;
+            #setup
+            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
+            writeln!(w, "{}", #header)?;
+            let mut row: Vec<f64> = Vec::new();
+
+            let mut progress = ic_host::Progress::new(#cname, #duration);
+            while let Some(t) = rig.tick() {
+                progress.at(t);
+                let ym = rig.read();
+                let y = g::h(&rig.x, &rig.u, &rig.params);
+                let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
+                let start = std::time::Instant::now();
+                let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
+                let ns = start.elapsed().as_nanos() as f64;
+                let u: [f64; g::N_INPUTS] = report.output.u.into();
+                let command = u;
+                #apply
+                // The controller's output is already the command the plant receives: the laws
+                // emulate the loop's delay t_d (and compensate it with their predictor).
+                rig.write(&u);
+                #after
+                #row
+                if let Some(i) = rig.x.iter().position(|v| !v.is_finite()) {
+                    w.flush()?;
+                    return Err(std::io::Error::other(format!(
+                        "controller `{}`: the simulated plant went non-finite at t = {t:.6} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
+                        #cname, g::STATE_NAMES[i], rig.x[i], rig.substeps
+                    )));
+                }
+            }
+            w.flush()
+        }
+    }
+}
+
+/// Controller `ci` against a device link in real time (`icc run`): writes `trace.csv` (the
+/// measurement stands in for the true output, which a rig does not send) and `loop.json`.
+fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
+    let c = &model.controllers[ci];
+    let module = crate::codegen::names::ident(&c.name);
+    let fname = format_ident!("link_{}", c.name);
+    let schema = Schema::of(model, sc, c, false);
+    let header = schema.header();
+    let refs = sc.references.iter().map(signal);
+    let controller = controller_setup(c, sc);
+    let row = trace_row(model, c, &schema);
+    quote! {
+        fn #fname<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+            let make = || {
+                #controller
+                ctrl
+            };
+            let mut ctrl = make();
+            // After the data has been stale this long, the controller's state estimate (predicted
+            // open loop all the while, its covariance growing with the unstable dynamics) and
+            // its law's memory are worthless: it restarts from its start-up design and initial
+            // estimate, keeping its parameter estimates, when the data returns.
+            let reset_after = ic_host::setting(&ic_host::settings::RESET_AFTER).unwrap_or(0.1);
+            let mut stale_from: Option<f64> = None;
+            let mut resets = 0u64;
+            // References may be noise signals.
+            let mut disturbance_rng = ic_runtime::sim::Rng::new(0xD157);
+            let sample = std::time::Duration::from_secs_f64(g::#module::SAMPLE);
+            // The safe output is a zero physical command (0 V on a motor).
+            let mut backend = ic_runtime::link::LinkBackend::<L, { g::N_INPUTS }, { g::N_OUTPUTS }>::new(
+                link, sample, std::time::Duration::from_secs_f64(duration), [0.0; g::N_INPUTS],
+            );
+            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("trace.csv"))?);
+            writeln!(w, "{}", #header)?;
+            let mut row: Vec<f64> = Vec::new();
+            while let Some(t) = backend.tick() {
+                let ym = backend.read();
+                let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
+                // Until the first measurement the controller does not run: the safe output goes
+                // out (and tells the rig where this controller is).
+                if backend.last().is_none() {
+                    backend.write(&[0.0; g::N_INPUTS]);
+                    continue;
+                }
+                if backend.stale() {
+                    stale_from.get_or_insert(t);
+                } else if let Some(since) = stale_from.take() {
+                    if t - since > reset_after {
+                        let kept = ctrl.filter.x;
+                        ctrl = make();
+                        for i in g::N_STATES..kept.len() {
+                            if kept[i].is_finite() {
+                                ctrl.filter.x[i] = kept[i];
+                            }
+                        }
+                        resets += 1;
+                    }
+                }
+                let start = std::time::Instant::now();
+                let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
+                let ns = start.elapsed().as_nanos() as f64;
+                let command: [f64; g::N_INPUTS] = report.output.u.into();
+                // What the rig's actuator takes, at the estimated state, within its limit.
+                let xh: [f64; g::N_STATES] = std::array::from_fn(|i| ctrl.filter.x[i]);
+                backend.write(&limit(&physical(&xh, &command, &g::#module::DESIGN_PARAMS)));
+                // The trace starts with the first measurement; `y` holds the newest one (the
+                // rig's output as far as anyone here knows), `ym` what the controller was given
+                // (NaN while the data is stale).
+                let Some(y) = backend.last() else { continue };
+                #row
+            }
+            w.flush()?;
+            ic_host::write_loop(&out.join("loop.json"), &backend.stats, &backend.link_stats(), Some(resets))
+        }
+    }
+}
+
+/// The plant of scenario `sc` served behind a device link in real time (`icc serve-plant`); it
+/// starts when the first command arrives and writes `plant.csv` and `plant_loop.json`.
+fn serve_fn(model: &Derived, sc: &Scenario) -> TokenStream {
+    let c = &model.controllers[sc.controllers[0]];
+    let p = &model.plants[c.plant];
+    let module = crate::codegen::names::ident(&c.name);
+    let PlantParts {
+        setup,
+        apply,
+        after,
+    } = plant_parts(model, sc, c.plant);
+    let outputs = p.outputs.iter().map(|o| format!("y.{o}"));
+    let inputs = p.inputs.iter().map(|u| format!("u.{u}"));
+    let header = std::iter::once("t".to_string())
+        .chain(outputs)
+        .chain(inputs)
+        .chain(["stale".to_string()])
+        .collect::<Vec<_>>()
+        .join(",");
+    quote! {
+        fn serve<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+            let sample = g::#module::SAMPLE;
+            #setup
+            rig.end = duration;
+            let mut server = ic_runtime::link::Server::<L, { g::N_INPUTS }>::new(
+                link, std::time::Duration::from_secs_f64(sample), [0.0; g::N_INPUTS],
+            );
+            // Like a rig whose model is started with its controller: the plant waits (`wait`
+            // seconds at most, default 60) for the first command.
+            let y0 = g::h(&rig.x, &rig.u, &rig.params);
+            eprintln!("plant ready; waiting for a controller");
+            let patience = std::time::Duration::try_from_secs_f64(ic_host::setting(&ic_host::settings::WAIT).unwrap_or(60.0)).unwrap_or(std::time::Duration::from_secs(60));
+            let waiting = std::time::Instant::now();
+            while server.link.stale() {
+                server.exchange(&y0);
+                if waiting.elapsed() > patience {
+                    eprintln!("error: no controller came within {patience:?}");
+                    std::process::exit(1);
+                }
+            }
+            eprintln!("controller connected; running {duration} s");
+            server.stats = Default::default();
+            // Faults are timed from here (`--outage 100ms@5s`: 5 s into the run).
+            server.link.restart_fault_clock();
+            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("plant.csv"))?);
+            writeln!(w, "{}", #header)?;
+            while let Some(t) = rig.tick() {
+                let ym = rig.read();
+                let y = g::h(&rig.x, &rig.u, &rig.params);
+                let v = server.exchange(&ym);
+                let stale = server.link.stale();
+                let u = from_physical(&rig.x, &v, &rig.params, 0.0);
+                #apply
+                rig.write(&u);
+                #after
+                let text: Vec<String> = std::iter::once(t).chain(y).chain(rig.u).chain([if stale { 1.0 } else { 0.0 }]).map(|v| format!("{v}")).collect();
+                writeln!(w, "{}", text.join(","))?;
+            }
+            server.link.close();
+            w.flush()?;
+            ic_host::write_loop(&out.join("plant_loop.json"), &server.stats, &server.link.stats(), None)
+        }
+    }
+}
+
+/// The runner's `main.rs`.
+pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<String, String> {
+    let krate = format_ident!("{}", package.replace('-', "_"));
+    let several = sc.controllers.len() > 1;
+    let mut fns = Vec::new();
+    let mut calls = Vec::new();
+    let mut links = Vec::new();
+    for &ci in &sc.controllers {
+        let name = &model.controllers[ci].name;
+        let file = if several {
+            format!("trace.{name}.csv")
+        } else {
+            "trace.csv".to_string()
+        };
+        fns.push(controller_fn(model, sc, ci, &file));
+        let f = format_ident!("run_{}", name);
+        calls.push(quote!(if let Err(e) = #f(out) {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }));
+        if model.controllers[ci].estimator.is_some() {
+            fns.push(link_controller_fn(model, sc, ci));
+            let f = format_ident!("link_{}", name);
+            links.push(quote!(#name => #f(link, out, duration).map(|()| true),));
+        }
+    }
+    let plant = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let actuator = actuator_fns(plant);
+    let serve = serve_fn(model, sc);
+    let tokens = quote! {
+        //! Generated by icc; runs one scenario and writes its traces (`icc sim`), serves its plant
+        //! behind a device link (`icc serve-plant`), or runs one of its controllers against one
+        //! (`icc run`).
+        // Generated per scenario: not every scenario uses every piece.
+        #![allow(unused_mut, unused_variables, unused_parens)]
+        use std::io::Write;
+        use ic_runtime::backend::Backend;
+        use ic_runtime::link::Link;
+        use #krate as g;
+        #actuator
+        #(#fns)*
+        #serve
+        /// The scenario's controllers and plant, for [`ic_host::main`].
+        struct Scenario;
+        impl ic_host::Runner for Scenario {
+            const OUTPUTS: usize = g::N_OUTPUTS;
+            const INPUTS: usize = g::N_INPUTS;
+            fn simulate(&self, out: &std::path::Path) -> std::io::Result<()> {
+                #(#calls)*
+                Ok(())
+            }
+            fn serve<L: Link>(&self, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+                serve(link, out, duration)
+            }
+            fn run<L: Link>(&self, name: &str, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<bool> {
+                match name {
+                    #(#links)*
+                    _ => Ok(false),
+                }
+            }
+        }
+        fn main() -> std::io::Result<()> {
+            ic_host::main(Scenario)
+        }
+    };
+    let file: syn::File = syn::parse2(tokens)
+        .map_err(|e| format!("internal error: the runner does not parse: {e}"))?;
+    Ok(prettyplease::unparse(&file))
+}

@@ -1,0 +1,230 @@
+//! The trace files a runner writes, as one schema: [`Schema::of`] gives the columns the runner
+//! writes (its header) and every reader asks for a [`Column`], which a trace read against the
+//! schema is sure to have — a column that is not there is an error, never an empty vector.
+
+use std::path::Path;
+
+use crate::ir::{self, Model, Scenario};
+
+/// One column of a trace (indices into the plant's outputs, inputs, states or parameters).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Column {
+    /// `t`, s.
+    Time,
+    /// `ref.<output>`: the reference.
+    Reference(usize),
+    /// `y.<output>`: the true output (a rig's newest measurement in `icc run`).
+    Output(usize),
+    /// `ym.<output>`: what the controller was given.
+    Measured(usize),
+    /// `u.<input>`: the command.
+    Input(usize),
+    /// `xhat.<state>`: the state estimate.
+    Estimate(usize),
+    /// `phat.<param>`: a parameter estimate.
+    ParamEstimate(usize),
+    /// `p.<param>`: a parameter's true value (simulation only).
+    ParamTruth(usize),
+    /// `event`: 1 at an event.
+    Event,
+    /// `open_loop_interval`, s.
+    OpenLoopInterval,
+    /// `redesign`: 1 when the design was redone.
+    Redesign,
+    /// `redesign_failed`: 1 when a redesign failed.
+    RedesignFailed,
+    /// `compute_ns`: the step's compute time.
+    ComputeNs,
+}
+
+impl Column {
+    /// The column's name in the CSV header.
+    pub fn name(self, plant: &ir::Plant) -> String {
+        match self {
+            Column::Time => "t".into(),
+            Column::Reference(i) => format!("ref.{}", plant.outputs[i]),
+            Column::Output(i) => format!("y.{}", plant.outputs[i]),
+            Column::Measured(i) => format!("ym.{}", plant.outputs[i]),
+            Column::Input(i) => format!("u.{}", plant.inputs[i]),
+            Column::Estimate(i) => format!("xhat.{}", plant.states[i]),
+            Column::ParamEstimate(i) => format!("phat.{}", plant.params[i].name),
+            Column::ParamTruth(i) => format!("p.{}", plant.params[i].name),
+            Column::Event => "event".into(),
+            Column::OpenLoopInterval => "open_loop_interval".into(),
+            Column::Redesign => "redesign".into(),
+            Column::RedesignFailed => "redesign_failed".into(),
+            Column::ComputeNs => "compute_ns".into(),
+        }
+    }
+}
+
+/// The columns of one controller's trace, in order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Schema {
+    /// The columns.
+    pub columns: Vec<Column>,
+    names: Vec<String>,
+}
+
+impl Schema {
+    /// The trace of controller `c` in scenario `sc`; with `truth`, the true parameters (which
+    /// only a simulation knows).
+    pub fn of(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> Schema {
+        let p = &model.plants[c.plant];
+        let (ny, nu, nx) = (p.outputs.len(), p.inputs.len(), p.states.len());
+        let mut columns = vec![Column::Time];
+        columns.extend((0..ny).map(Column::Reference));
+        columns.extend((0..ny).map(Column::Output));
+        columns.extend((0..ny).map(Column::Measured));
+        columns.extend((0..nu).map(Column::Input));
+        columns.extend((0..nx).map(Column::Estimate));
+        columns.extend(estimated(c).into_iter().map(Column::ParamEstimate));
+        if truth {
+            columns.extend(tracked_params(sc, c).into_iter().map(Column::ParamTruth));
+        }
+        columns.extend([
+            Column::Event,
+            Column::OpenLoopInterval,
+            Column::Redesign,
+            Column::RedesignFailed,
+            Column::ComputeNs,
+        ]);
+        let names = columns.iter().map(|col| col.name(p)).collect();
+        Schema { columns, names }
+    }
+
+    /// The CSV header line.
+    pub fn header(&self) -> String {
+        self.names.join(",")
+    }
+}
+
+/// The estimated parameters of `c`.
+fn estimated(c: &ir::Controller) -> Vec<usize> {
+    c.estimator
+        .as_ref()
+        .map(|e| e.estimated.clone())
+        .unwrap_or_default()
+}
+
+/// True parameters written to the trace: the estimated ones and the scheduled ones.
+pub(super) fn tracked_params(sc: &Scenario, c: &ir::Controller) -> Vec<usize> {
+    let mut v = estimated(c);
+    v.extend(sc.changes.iter().map(|ch| ch.param));
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// Reads controller `ci`'s trace of scenario `sc` against its schema (`simulated`: written by
+/// `icc sim`, with the true parameters; otherwise by `icc run`).
+pub fn read_trace(
+    model: &Model,
+    sc: &Scenario,
+    ci: usize,
+    path: &Path,
+    simulated: bool,
+) -> Result<Trace, String> {
+    Trace::read_as(
+        path,
+        &Schema::of(model, sc, &model.controllers[ci], simulated),
+    )
+}
+
+/// A trace read back: column names and rows.
+pub struct Trace {
+    /// Column names.
+    pub columns: Vec<String>,
+    /// Rows of numbers.
+    pub rows: Vec<Vec<f64>>,
+    /// The schema it was read against, if any.
+    schema: Option<Schema>,
+}
+
+impl Trace {
+    /// Reads a trace CSV as it is.
+    pub fn read(path: &Path) -> Result<Trace, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut lines = text.lines();
+        let columns: Vec<String> = lines
+            .next()
+            .unwrap_or_default()
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        Ok(Trace {
+            columns,
+            rows,
+            schema: None,
+        })
+    }
+
+    /// Reads a trace CSV that must have exactly the columns of `schema`.
+    pub fn read_as(path: &Path, schema: &Schema) -> Result<Trace, String> {
+        let mut trace = Trace::read(path)?;
+        if trace.columns != schema.names {
+            return Err(format!(
+                "internal error: {} has the columns {} where the runner writes {}",
+                path.display(),
+                trace.columns.join(","),
+                schema.header()
+            ));
+        }
+        trace.schema = Some(schema.clone());
+        Ok(trace)
+    }
+
+    /// A column by name, or an error naming it.
+    pub fn col(&self, name: &str) -> Result<Vec<f64>, String> {
+        let i = self
+            .columns
+            .iter()
+            .position(|c| c == name)
+            .ok_or_else(|| format!("internal error: the trace has no column `{name}`"))?;
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| r.get(i).copied().unwrap_or(f64::NAN))
+            .collect())
+    }
+
+    /// A column of the schema the trace was read against.
+    pub fn get(&self, column: Column) -> Result<Vec<f64>, String> {
+        let schema = self
+            .schema
+            .as_ref()
+            .ok_or("internal error: the trace was read without its schema")?;
+        let i = schema
+            .columns
+            .iter()
+            .position(|&c| c == column)
+            .ok_or_else(|| format!("internal error: the trace has no column {column:?}"))?;
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| r.get(i).copied().unwrap_or(f64::NAN))
+            .collect())
+    }
+
+    /// Whether the schema it was read against has `column`.
+    pub fn has(&self, column: Column) -> bool {
+        self.schema
+            .as_ref()
+            .is_some_and(|s| s.columns.contains(&column))
+    }
+
+    /// Output `i`'s true value and its reference.
+    pub fn output(&self, i: usize) -> Result<(Vec<f64>, Vec<f64>), String> {
+        Ok((
+            self.get(Column::Output(i))?,
+            self.get(Column::Reference(i))?,
+        ))
+    }
+}
