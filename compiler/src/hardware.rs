@@ -187,7 +187,7 @@ pub fn check_url(url: &str) -> Result<(), String> {
 /// adaptation from the start.
 pub fn bare_scenario(model: &Model, ci: usize, duration: f64) -> Scenario {
     let c = &model.controllers[ci];
-    let p = &model.plants[c.plant];
+    let p = model.plant_of(c);
     Scenario {
         name: format!("run_{}", c.name),
         controllers: vec![ci],

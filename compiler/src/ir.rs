@@ -162,6 +162,14 @@ pub struct Model {
 }
 
 impl Model {
+    /// The plant controller `c` controls.
+    pub fn plant_of(&self, c: &Controller) -> &Plant {
+        &self.plants[c.plant]
+    }
+    /// The plant of scenario `sc` (its controllers all control one plant).
+    pub fn scenario_plant(&self, sc: &Scenario) -> &Plant {
+        self.plant_of(&self.controllers[sc.controllers[0]])
+    }
     /// Finds a plant by name.
     pub fn plant(&self, name: &str) -> Option<&Plant> {
         self.plants.iter().find(|p| p.name == name)
@@ -234,6 +242,28 @@ pub struct Units {
 }
 
 impl Plant {
+    /// The declared operating point as a state (coordinates at their equilibrium, velocities
+    /// zero; zero for a state-space plant).
+    pub fn equilibrium_state(&self) -> Vec<f64> {
+        let mut x = vec![0.0; self.states.len()];
+        let eq = match &self.kind {
+            PlantKind::Lagrangian(l) => &l.equilibrium,
+            PlantKind::Chain(c) => &c.equilibrium,
+            PlantKind::StateSpace(_) => return x,
+        };
+        x[..eq.len()].copy_from_slice(eq);
+        x
+    }
+
+    /// Generalised coordinates (joints) of a mechanical plant; the states of a state-space one.
+    pub fn coord_count(&self) -> usize {
+        match &self.kind {
+            PlantKind::Lagrangian(l) => l.coords.len(),
+            PlantKind::Chain(c) => c.joints.len(),
+            PlantKind::StateSpace(_) => self.states.len(),
+        }
+    }
+
     /// Nominal parameter values, optionally with a named set and overrides applied.
     pub fn param_values(&self, set: Option<&str>) -> Vec<f64> {
         let mut values: Vec<f64> = self.params.iter().map(|p| p.value).collect();
@@ -530,6 +560,13 @@ pub struct Estimator {
     pub r: Mat,
     /// Initial estimate, n_aug.
     pub x0: Vec<f64>,
+}
+
+impl Estimator {
+    /// Whether it estimates parameters jointly with the state (an augmented model (3.76)).
+    pub fn is_augmented(&self) -> bool {
+        !self.estimated.is_empty()
+    }
 }
 
 /// A controller block.

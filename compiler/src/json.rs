@@ -20,7 +20,7 @@ fn plant_json(p: &Plant) -> Value {
 }
 
 fn controller_json(model: &Model, c: &Controller) -> Value {
-    let plant = &model.plants[c.plant];
+    let plant = model.plant_of(c);
     let (law, hold, trigger) = match &c.law {
         Law::Continuous => ("continuous", Value::Null, Value::Null),
         Law::Intermittent { hold, trigger } => {

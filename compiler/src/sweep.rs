@@ -286,7 +286,7 @@ pub struct Report {
 
 /// The metric columns of the CSV for one controller's summary.
 fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, f64)> {
-    let p = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let p = model.scenario_plant(sc);
     let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
     let mut out = Vec::new();
     for o in &p.outputs {
@@ -437,7 +437,7 @@ fn figures(
     rows: &[Row],
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
-    let p = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let p = model.scenario_plant(sc);
     let Some(output) = p.outputs.first() else {
         return Ok(Vec::new());
     };

@@ -802,7 +802,7 @@ impl Checker {
         }
         let (n, p) = (plant.states.len(), plant.outputs.len());
         let n_aug = n + estimated.len();
-        let eq = equilibrium_state(plant);
+        let eq = plant.equilibrium_state();
         let mut x0_default = eq;
         for &i in &estimated {
             x0_default.push(if reading == ir::ParamReading::Factor {
@@ -1041,19 +1041,6 @@ impl Checker {
         });
         self.diags.push(d);
     }
-}
-
-/// The equilibrium as a state vector (velocities zero).
-pub(crate) fn equilibrium_state(plant: &ir::Plant) -> Vec<f64> {
-    let n = plant.states.len();
-    let mut x = vec![0.0; n];
-    let eq = match &plant.kind {
-        PlantKind::Lagrangian(l) => &l.equilibrium,
-        PlantKind::Chain(c) => &c.equilibrium,
-        PlantKind::StateSpace(_) => return x,
-    };
-    x[..eq.len()].copy_from_slice(eq);
-    x
 }
 
 /// A, B, C, D of a state-space plant at the given parameters, by name, for use in weights.

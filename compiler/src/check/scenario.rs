@@ -2,7 +2,6 @@
 
 use std::collections::BTreeMap;
 
-use super::controller::equilibrium_state;
 use super::dims::Dim;
 use super::expr::Scope;
 use super::Checker;
@@ -142,7 +141,7 @@ impl Checker {
         let mut pulses = Vec::new();
         let mut pulls = Vec::new();
         let mut adapt_from = 0.0;
-        let mut initial = equilibrium_state(&plant);
+        let mut initial = plant.equilibrium_state();
         let mut windows: Vec<ir::Window> = Vec::new();
         let mut friction = Vec::new();
         let mut backlash = Vec::new();
@@ -150,7 +149,7 @@ impl Checker {
         let in_names: Vec<&str> = plant.inputs.iter().map(String::as_str).collect();
         let par_names: Vec<&str> = plant.params.iter().map(|p| p.name.as_str()).collect();
         let state_names: Vec<&str> = plant.states.iter().map(String::as_str).collect();
-        let coords: Vec<&str> = state_names[..coord_count(&plant)].to_vec();
+        let coords: Vec<&str> = state_names[..plant.coord_count()].to_vec();
         let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
         let mut times = Vec::new();
         for stmt in &block.stmts {
@@ -475,7 +474,7 @@ impl Checker {
             .iter()
             .map(|&c| {
                 let ctrl = &self.model.controllers[c];
-                let p = &self.model.plants[ctrl.plant];
+                let p = self.model.plant_of(ctrl);
                 let columns = 8 + 3 * p.states.len() + 2 * p.inputs.len() + 2 * p.outputs.len();
                 duration / ctrl.sample.max(1e-9) * columns as f64 * TRACE_BYTES_PER_VALUE
             })
@@ -637,13 +636,5 @@ impl Checker {
                 sigma: self.positive(values["sigma"], scope, "the noise level", false)?,
             },
         })
-    }
-}
-
-fn coord_count(plant: &ir::Plant) -> usize {
-    match &plant.kind {
-        PlantKind::Lagrangian(l) => l.coords.len(),
-        PlantKind::Chain(c) => c.joints.len(),
-        PlantKind::StateSpace(_) => plant.states.len(),
     }
 }

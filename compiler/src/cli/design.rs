@@ -38,7 +38,7 @@ pub fn run(args: Args, global: Global) -> u8 {
     };
     let mut ctrl = model.controllers[ci].clone();
     if let Some(name) = &params {
-        let plant = &model.plants[ctrl.plant];
+        let plant = model.plant_of(&ctrl);
         let set = match param_set(plant, name) {
             Ok(set) => set,
             Err(code) => return code,

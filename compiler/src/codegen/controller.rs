@@ -19,7 +19,7 @@ pub fn controller_items(
     has_aug: bool,
     has_a_of_phi: bool,
 ) -> Result<TokenStream, String> {
-    let plant = &model.plants[c.plant];
+    let plant = model.plant_of(c);
     let design_plant = &model.plants[c.design_plant];
     let mut d = model.graph_of(c.design_plant);
     let lin = linearize(
@@ -251,11 +251,7 @@ fn estimator_parts(
     }
 }
 fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStream {
-    let Some(e) = c
-        .estimator
-        .as_ref()
-        .filter(|e| enabled && !e.estimated.is_empty())
-    else {
+    let Some(e) = c.estimator.as_ref().filter(|e| enabled && e.is_augmented()) else {
         return TokenStream::new();
     };
     let n = plant.states.len();

@@ -2,7 +2,7 @@
 
 use std::collections::HashMap;
 
-use crate::ir::{self, Mat, PlantKind};
+use crate::ir::{self, Mat};
 use crate::mechanics::Dynamics;
 use crate::sym::{Id, Values, Var};
 
@@ -38,15 +38,8 @@ pub struct Linearization {
 /// x_eq from the plant and u_eq solving rhs(x_eq, u) = 0 (rhs is affine in u for every plant
 /// the language can express; the least-squares solution is taken).
 pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Equilibrium {
-    let n = plant.states.len();
     let m = plant.inputs.len();
-    let mut x = vec![0.0; n];
-    let eq = match &plant.kind {
-        PlantKind::Lagrangian(l) => l.equilibrium.clone(),
-        PlantKind::Chain(c) => c.equilibrium.clone(),
-        PlantKind::StateSpace(_) => Vec::new(),
-    };
-    x[..eq.len()].copy_from_slice(&eq);
+    let x = plant.equilibrium_state();
     let Some(mech) = &dynamics.mechanical else {
         return Equilibrium { x, u: vec![0.0; m] };
     };

@@ -63,7 +63,7 @@ pub fn capacity(model: &ir::Model, c: &ir::Controller) -> usize {
     (2 * n)
         .max(n + nh)
         .max(n + m)
-        .max(model.plants[c.plant].outputs.len())
+        .max(model.plant_of(c).outputs.len())
         .max(if full_tapping { 2 * (n + nh) } else { 0 })
 }
 

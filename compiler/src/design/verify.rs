@@ -319,7 +319,7 @@ fn untracked_references(
     let Some(ci) = model.controllers.iter().position(|x| x.name == c.name) else {
         return;
     };
-    let plant = &model.plants[c.plant];
+    let plant = model.plant_of(c);
     let zero_column = |j: usize| {
         design
             .x_ss
@@ -433,7 +433,7 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
             }
             // The threshold each measured state meets: q/√w_ii with w_ii of Q_t (a per-state
             // threshold), q itself for an output that is not a state.
-            let plant = &model.plants[c.plant];
+            let plant = model.plant_of(c);
             let states = plant.state_of_outputs(&sc.params);
             let below = sc.noise.output.iter().enumerate().find_map(|(j, &sigma)| {
                 let q = match states.get(j).copied().flatten() {

@@ -99,7 +99,7 @@ pub fn build_runner(
     source: &Path,
     quiet: bool,
 ) -> Result<PathBuf, String> {
-    let plant = &model.plants[model.controllers[scenario.controllers[0]].plant];
+    let plant = model.scenario_plant(scenario);
     // The runner links its own copy of the generated crate, so a simulation never rewrites the
     // checked-in `generated/` tree. Its directory and package are named by the hash of what is
     // generated, so runs of different models that share plant and scenario names never build

@@ -13,7 +13,7 @@ pub fn plot(
     traces: &[(usize, Trace)],
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
-    let p = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let p = model.scenario_plant(sc);
     let mut figures: Vec<(String, Vec<(String, Column)>)> = Vec::new(); // (file stem, [(label, column)])
     for (i, o) in p.outputs.iter().enumerate() {
         figures.push((

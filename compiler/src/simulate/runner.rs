@@ -347,7 +347,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
 /// Statements that write one trace row: a value per column of `schema`, in its order (so the
 /// runner writes exactly the columns every reader asks for).
 fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream {
-    let n = model.plants[c.plant].states.len();
+    let n = model.plant_of(c).states.len();
     let pushes = schema.columns.iter().map(|&column| match column {
         Column::Time => quote!(row.push(t);),
         Column::Reference(i) => quote!(row.push(r[#i]);),
@@ -517,7 +517,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
 /// starts when the first command arrives and writes `plant.csv` and `plant_loop.json`.
 fn serve_fn(model: &Derived, sc: &Scenario) -> TokenStream {
     let c = &model.controllers[sc.controllers[0]];
-    let p = &model.plants[c.plant];
+    let p = model.plant_of(c);
     let module = crate::codegen::names::ident(&c.name);
     let PlantParts {
         setup,
@@ -604,7 +604,7 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
             links.push(quote!(#name => #f(link, out, duration).map(|()| true),));
         }
     }
-    let plant = &model.plants[model.controllers[sc.controllers[0]].plant];
+    let plant = model.scenario_plant(sc);
     let actuator = actuator_fns(plant);
     let serve = serve_fn(model, sc);
     let tokens = quote! {

@@ -35,7 +35,7 @@ pub fn summarize(
 ) -> Result<serde_json::Value, String> {
     use serde_json::json;
     let c = &model.controllers[ci];
-    let p = &model.plants[c.plant];
+    let p = model.plant_of(c);
     let t = trace.get(Column::Time)?;
     let within = |from: f64, to: f64| -> Vec<usize> {
         (0..t.len())

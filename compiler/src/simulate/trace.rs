@@ -70,7 +70,7 @@ impl Schema {
     /// The trace of controller `c` in scenario `sc`; with `truth`, the true parameters (which
     /// only a simulation knows).
     pub fn of(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> Schema {
-        let p = &model.plants[c.plant];
+        let p = model.plant_of(c);
         let (ny, nu, nx) = (p.outputs.len(), p.inputs.len(), p.states.len());
         let mut columns = vec![Column::Time];
         columns.extend((0..ny).map(Column::Reference));
