@@ -35,16 +35,20 @@ impl Builder {
     /// the error, so a build script can print them; cargo is told to rerun when the model changes.
     pub fn compile(&self, model: impl AsRef<Path>) -> Result<PathBuf, String> {
         let model = model.as_ref();
-        let (map, result) = crate::load(model);
+        let (map, result) = crate::build(model, &crate::codegen::Options::default());
         for file in &map.files {
             println!("cargo:rerun-if-changed={}", file.path.display());
         }
-        let checked = match result {
-            Ok(m) => m,
-            Err(crate::CheckError::Io(msg)) => return Err(msg),
-            Err(crate::CheckError::Invalid(diags)) => {
+        let generated = match result {
+            Ok((_, generated)) => generated,
+            Err(crate::BuildError::Check(crate::CheckError::Io(msg))) => return Err(msg),
+            Err(crate::BuildError::Check(crate::CheckError::Invalid(diags))) => {
                 return Err(crate::diag::render(&map, &diags, false))
             }
+            Err(crate::BuildError::Generate(crate::codegen::GenError::Model(d))) => {
+                return Err(crate::diag::render(&map, &[d], false))
+            }
+            Err(crate::BuildError::Generate(e)) => return Err(e.to_string()),
         };
         let out = match &self.out_dir {
             Some(d) => d.clone(),
@@ -53,8 +57,6 @@ impl Builder {
                     .ok_or("OUT_DIR is not set: call this from build.rs or set out_dir")?,
             ),
         };
-        let generated =
-            crate::codegen::generate(&checked, model, &crate::codegen::Options::default())?;
         let body = generated
             .files
             .iter()

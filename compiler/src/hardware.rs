@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use ic_host::settings::{self, Values};
 
-use crate::derive::Derived;
+use crate::design::Designed;
 use crate::ir::{Model, Scenario, Signal};
 
 /// Faults to inject on what one end sends, and its watchdog, as the command line gives them
@@ -115,7 +115,7 @@ impl Session {
     /// Checks the session, builds the runner and runs it in `mode` (`--serve` or `--run NAME`).
     fn launch(
         &self,
-        model: &Derived,
+        model: &Designed,
         sc: &Scenario,
         source: &Path,
         mode: &[&str],
@@ -211,7 +211,7 @@ pub fn bare_scenario(model: &Model, ci: usize, duration: f64) -> Scenario {
 /// `icc serve-plant`: serves scenario `sc`'s plant at the session's (listening) address; writes
 /// `plant.csv` and `plant_loop.json`, and returns the latter.
 pub fn serve_plant(
-    model: &Derived,
+    model: &Designed,
     sc: &Scenario,
     source: &Path,
     session: &Session,
@@ -268,7 +268,7 @@ impl RunOutcome {
 /// `icc run`: controller `ci` of scenario `sc` (references and adaptation start from it) against
 /// the rig at the session's address; writes trace.csv, loop.json, summary.json and plots.
 pub fn run_controller(
-    model: &Derived,
+    model: &Designed,
     sc: &Scenario,
     ci: usize,
     source: &Path,

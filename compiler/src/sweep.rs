@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use crate::derive::Derived;
+use crate::design::Designed;
 use crate::ir::{Model, Scenario};
 use crate::simulate::{build_runner, execute, read_trace, summarize, trace_paths};
 
@@ -327,7 +327,7 @@ fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, 
 /// Runs the sweep and writes `sweep.csv` (or `sweep.shard-i-of-N.csv`) and the figures.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
-    model: &Derived,
+    model: &Designed,
     sc: &Scenario,
     source: &Path,
     axes: &[Axis],

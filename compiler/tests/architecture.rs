@@ -214,7 +214,6 @@ fn only_the_listed_modules_touch_the_file_system() {
         "check/mod.rs",
         "codegen/mod.rs",
         "output.rs",
-        "simulate.rs",
         "sweep.rs",
         "hardware.rs",
     ];
@@ -222,7 +221,9 @@ fn only_the_listed_modules_touch_the_file_system() {
         let touches = ["std::fs", "fs::", "File::create", "File::open"]
             .iter()
             .any(|k| code.contains(k));
-        let listed = path.starts_with("cli") || allowed.iter().any(|a| path == Path::new(a));
+        let listed = path.starts_with("cli")
+            || path.starts_with("simulate")
+            || allowed.iter().any(|a| path == Path::new(a));
         assert!(
             !touches || listed,
             "{} touches the file system (ARCHITECTURE.md lists who may)",

@@ -4,7 +4,7 @@
 use icc::mechanics::derive;
 use icc::sym::Var;
 
-fn model(name: &str) -> icc::Derived {
+fn model(name: &str) -> icc::Designed {
     icc::load(std::path::Path::new(&format!("../models/{name}.icm")))
         .1
         .expect("valid model")

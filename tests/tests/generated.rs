@@ -7,7 +7,7 @@ use std::path::Path;
 use icc::mechanics::derive;
 use icc::sym::{Values, Var};
 
-fn model(name: &str) -> icc::Derived {
+fn model(name: &str) -> icc::Designed {
     icc::load(Path::new(&format!("../models/{name}.icm")))
         .1
         .expect("valid model")

@@ -1,7 +1,7 @@
 //! The offline design reproduces the thesis' printed gains for the human-standing model (§3.3):
 //! k of (3.73), L of (3.74) and K_h of (3.75), each within 0.5 % entrywise.
 
-fn model() -> icc::Derived {
+fn model() -> icc::Designed {
     icc::load(std::path::Path::new("../models/standing.icm"))
         .1
         .expect("valid model")

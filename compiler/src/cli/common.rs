@@ -18,7 +18,7 @@ pub struct Global {
 
 /// Loads (checks and derives) a model: prints its warnings (refusing it under
 /// `--deny-warnings`) or its errors.
-pub fn load(file: &Path, global: Global) -> Result<(icc::SourceMap, icc::Derived), u8> {
+pub fn load(file: &Path, global: Global) -> Result<(icc::SourceMap, icc::Designed), u8> {
     let (map, result) = icc::load(file);
     let model = result.map_err(|e| report(&map, e))?;
     if !model.warnings.is_empty() {

@@ -37,17 +37,23 @@ pub fn run(args: Args, global: Global) -> u8 {
         return USER_ERROR;
     };
     let mut ctrl = model.controllers[ci].clone();
-    if let Some(name) = &params {
-        let plant = model.plant_of(&ctrl);
-        let set = match param_set(plant, name) {
-            Ok(set) => set,
-            Err(code) => return code,
-        };
-        ctrl.params = plant.param_values(set);
-        ctrl.param_set = set.map(str::to_string);
-    }
+    // The design stage designed every controller at its own parameters; another parameter
+    // set is a new design.
+    let design = match &params {
+        None => Ok(model.design_of(&ctrl).offline.clone()),
+        Some(name) => {
+            let plant = model.plant_of(&ctrl);
+            let set = match param_set(plant, name) {
+                Ok(set) => set,
+                Err(code) => return code,
+            };
+            ctrl.params = plant.param_values(set);
+            ctrl.param_set = set.map(str::to_string);
+            icc::design::offline(&model, &ctrl)
+        }
+    };
     let ctrl = &ctrl;
-    match icc::design::offline(&model, ctrl) {
+    match design {
         Ok(d) if json => say!("{}", d.json(ctrl)),
         Ok(d) => say_raw!("{}", d.text(ctrl)),
         Err(e) => {

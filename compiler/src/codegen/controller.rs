@@ -7,26 +7,20 @@ use proc_macro2::TokenStream;
 use quote::quote;
 
 use super::emit_expr::{matrix_const, number};
-use crate::derive::Derived;
-use crate::design::linearize;
+use crate::design::Designed;
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law, ParamReading, Redesign, TriggerKind};
 
 /// The controller items for block `c` of the model, inside its module. `has_aug` says whether
 /// the module already defines the augmented `Model` (EKF/UKF blocks).
 pub fn controller_items(
-    model: &Derived,
+    model: &Designed,
     c: &ir::Controller,
     has_aug: bool,
     has_a_of_phi: bool,
 ) -> Result<TokenStream, String> {
     let plant = model.plant_of(c);
-    let design_plant = &model.plants[c.design_plant];
-    let mut d = model.graph_of(c.design_plant);
-    let lin = linearize(
-        design_plant,
-        &mut d,
-        &crate::design::design_params(model, c),
-    );
+    // The design stage linearised the design plant at the design parameters.
+    let lin = &model.design_of(c).linearization;
     let (n, m) = (plant.states.len(), plant.inputs.len());
     let (hold_spec, nh) = match &c.law {
         Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),

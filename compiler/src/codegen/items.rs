@@ -4,7 +4,7 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use super::emit_expr::{block, matrix_const, number, Leaf};
-use crate::derive::Derived;
+use crate::design::Designed;
 use crate::design::{augment, linearize, Augmented};
 use crate::ir::{self, EstimatorKind, ParamReading};
 use crate::mechanics::Dynamics;
@@ -103,7 +103,7 @@ fn matrix_fn(
 }
 
 struct Ctx<'a> {
-    model: &'a Derived,
+    model: &'a Designed,
     plant: &'a ir::Plant,
     dynamics: Dynamics,
     /// Augmented models shared by several controllers: (key, module).
@@ -125,7 +125,7 @@ pub fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
 
 /// The crate's header text and its items (for `src/model.rs`).
 pub fn crate_tokens(
-    model: &Derived,
+    model: &Designed,
     plant_idx: usize,
     source: &str,
 ) -> Result<(String, TokenStream), String> {

@@ -10,7 +10,7 @@ pub mod names;
 
 use std::path::{Path, PathBuf};
 
-use crate::derive::Derived;
+use crate::design::Designed;
 use crate::diag::Diagnostic;
 use crate::ir::Model;
 
@@ -159,7 +159,7 @@ fn crate_readme(plant: &crate::ir::Plant, package: &str, source: &str) -> String
 }
 
 /// Generates the crate for `model`, read from `source` (named in the header only by file name).
-pub fn generate(model: &Derived, source: &Path, options: &Options) -> Result<Generated, GenError> {
+pub fn generate(model: &Designed, source: &Path, options: &Options) -> Result<Generated, GenError> {
     let plant_idx = main_plant(model).ok_or(GenError::NoPlant)?;
     let plant = &model.plants[plant_idx];
     let refuse = |what: String| {

@@ -1,5 +1,7 @@
-//! From equations to design models: linearisation about the equilibrium with A(φ), B(φ) kept
-//! symbolic, and the augmented models for joint state–parameter estimation.
+//! The design stage: linearisation about the equilibrium with A(φ), B(φ) kept symbolic, the
+//! augmented models for joint state–parameter estimation, the checks of every plant and
+//! controller at its design point, and the offline design by the runtime's routines. Its value
+//! is [`Designed`]: the derived model with each controller's linearisation and design.
 
 mod augment;
 pub mod linalg;
@@ -16,3 +18,56 @@ pub mod verify;
 pub use offline::{
     capacity, design_params, hold_states, offline, offline_at, Offline, CAPACITY, MAX_CAPACITY,
 };
+
+use std::ops::Deref;
+
+use crate::derive::Derived;
+use crate::ir;
+
+/// One controller's design: its design plant linearised at its design parameters, and the
+/// offline design on it.
+#[derive(Clone, Debug)]
+pub struct Design {
+    /// The linearisation at the design point.
+    pub linearization: Linearization,
+    /// Gains, holds, predictor and estimator constants.
+    pub offline: Offline,
+}
+
+/// The design stage's value: a derived model whose every controller was checked and designed
+/// once. It dereferences to [`Derived`] (and so to the model).
+#[derive(Clone, Debug)]
+pub struct Designed {
+    derived: Derived,
+    designs: Vec<Design>,
+}
+
+impl Designed {
+    /// Puts a derived model and its designs (one per controller, in order) together.
+    pub(crate) fn new(derived: Derived, designs: Vec<Design>) -> Designed {
+        Designed { derived, designs }
+    }
+
+    /// The design of controller `c` (of this model).
+    pub fn design_of(&self, c: &ir::Controller) -> &Design {
+        let i = self
+            .controllers
+            .iter()
+            .position(|x| x.name == c.name)
+            .unwrap_or(0);
+        &self.designs[i]
+    }
+
+    /// The derived model.
+    pub fn derived(&self) -> &Derived {
+        &self.derived
+    }
+}
+
+impl Deref for Designed {
+    type Target = Derived;
+
+    fn deref(&self) -> &Derived {
+        &self.derived
+    }
+}

@@ -5,7 +5,7 @@
 //! an SVD or in the code printer, or as an SVD that never converges.
 
 use crate::derive::Derived;
-use crate::design::{linearize, Linearization};
+use crate::design::{linearize, Design, Linearization};
 use crate::diag::Diagnostic;
 use crate::ir;
 use crate::mechanics::Dynamics;
@@ -17,9 +17,11 @@ pub const SINGULAR_MASS: f64 = 1e-12;
 /// Checks every plant at its nominal parameters and at each named set, and each controller's
 /// design plant at the controller's own design parameters; then each controller's
 /// control-theoretic checks and offline design ([`crate::design::verify`]). Errors and
-/// warnings come together; [`crate::load`] separates them.
-pub fn check_model(model: &Derived) -> Vec<Diagnostic> {
+/// warnings come together ([`crate::load`] separates them), with each controller's design
+/// (by controller index) where it succeeded.
+pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
     let mut diags = Vec::new();
+    let mut designs: Vec<Option<Design>> = vec![None; model.controllers.len()];
     for (pi, plant) in model.plants.iter().enumerate() {
         let mut dynamics = model.graph_of(pi);
         if dynamics.graph.exhausted() {
@@ -62,18 +64,26 @@ pub fn check_model(model: &Derived) -> Vec<Diagnostic> {
             }
         }
         if usable {
-            for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
-                let lin = linearize(
+            for (ci, c) in model.controllers.iter().enumerate() {
+                if c.design_plant != pi {
+                    continue;
+                }
+                let linearization = linearize(
                     plant,
                     &mut dynamics,
                     &crate::design::design_params(model, c),
                 );
-                diags.extend(crate::design::verify::controller(model, c, &lin));
+                let (found, offline) = crate::design::verify::controller(model, c, &linearization);
+                diags.extend(found);
+                designs[ci] = offline.map(|offline| Design {
+                    linearization,
+                    offline,
+                });
             }
         }
     }
     diags.extend(crate::design::verify::scenarios(model));
-    diags
+    (diags, designs)
 }
 
 /// The diagnostic for a plant whose `what` needs more than the symbolic budget.

@@ -5,7 +5,7 @@ use crate::ir;
 use crate::mechanics::derive;
 use crate::sym::Values;
 
-fn load(path: &str) -> crate::Derived {
+fn load(path: &str) -> crate::Designed {
     let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join(path);
@@ -14,7 +14,7 @@ fn load(path: &str) -> crate::Derived {
         .unwrap_or_else(|e| panic!("{path}: {e:?}"))
 }
 
-fn load_text(text: &str) -> crate::Derived {
+fn load_text(text: &str) -> crate::Designed {
     crate::load_str(std::path::Path::new("t.icm"), text)
         .1
         .expect("valid model")

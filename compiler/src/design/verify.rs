@@ -104,8 +104,13 @@ fn living_in(states: &[String], direction: &[f64]) -> String {
 }
 
 /// The checks of controller `c` at its design point, whose linearisation is `lin`: errors stop
-/// the model; warnings go with it. The offline design runs only when no error was found.
-pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec<Diagnostic> {
+/// the model; warnings go with it. The offline design runs only when no error was found; it is
+/// returned when it succeeded.
+pub fn controller(
+    model: &Model,
+    c: &ir::Controller,
+    lin: &Linearization,
+) -> (Vec<Diagnostic>, Option<crate::design::Offline>) {
     let plant = &model.plants[c.design_plant];
     let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
     let mut diags = Vec::new();
@@ -126,7 +131,7 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
                 crate::design::hold_states(model, c)
             )),
         );
-        return diags;
+        return (diags, None);
     }
     let (a, b, cm) = (
         to_dmatrix(&lin.a, n, n),
@@ -150,7 +155,7 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
             )
             .with_note("A or B is not finite, or the eigenvalue iteration did not converge"),
         );
-        return diags;
+        return (diags, None);
     };
     for mode in &reach {
         let ev = show_eigenvalue(mode.eigenvalue);
@@ -204,7 +209,7 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
     }
     if c.estimator.is_some() {
         let Some(see) = pbh(&a.transpose(), &cm.transpose()) else {
-            return diags;
+            return (diags, None);
         };
         for mode in &see {
             let ev = show_eigenvalue(mode.eigenvalue);
@@ -261,11 +266,12 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
         }
     }
     if diags.iter().any(|d| !d.is_warning()) {
-        return diags;
+        return (diags, None);
     }
-    match crate::design::offline_at(model, c, lin) {
+    let design = crate::design::offline_at(model, c, lin);
+    match &design {
         Err(why) => {
-            let mut d = design_failed(c, why);
+            let mut d = design_failed(c, why.clone());
             if let Some((re, im, rel)) = nearest_axis(lin, c) {
                 if rel < 1e-8 {
                     d = d.with_note(format!(
@@ -301,10 +307,10 @@ pub fn controller(model: &Model, c: &ir::Controller, lin: &Linearization) -> Vec
                     )),
                 );
             }
-            untracked_references(model, c, &design, &mut diags);
+            untracked_references(model, c, design, &mut diags);
         }
     }
-    diags
+    (diags, design.ok())
 }
 
 /// Warns about a scenario reference that controller `c` will not follow: an output whose steady

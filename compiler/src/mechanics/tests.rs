@@ -4,7 +4,7 @@
 use super::*;
 use crate::sym::Values;
 
-fn model(path: &str) -> crate::Derived {
+fn model(path: &str) -> crate::Designed {
     let full = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join(path);

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use crate::codegen::relative_path;
 use crate::derive::Derived;
+use crate::design::Designed;
 use crate::ir::{Model, Scenario};
 
 pub use plot::plot;
@@ -94,7 +95,7 @@ pub fn scratch_dir() -> PathBuf {
 /// Generates the crate and the runner for `scenario` and builds it with cargo (release); returns
 /// the runner's binary, copied beside its sources so that several runs can use it at once.
 pub fn build_runner(
-    model: &Derived,
+    model: &Designed,
     scenario: &Scenario,
     source: &Path,
     quiet: bool,
@@ -245,7 +246,7 @@ pub fn trace_paths(model: &Model, scenario: &Scenario, out: &Path) -> Vec<PathBu
 
 /// Generates the crate and the runner, builds and runs it with cargo, and returns the traces.
 pub fn run(
-    model: &Derived,
+    model: &Designed,
     scenario: &Scenario,
     source: &Path,
     out: &Path,
