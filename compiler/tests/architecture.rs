@@ -140,22 +140,32 @@ fn the_module_graph_has_no_cycles() {
         top.entry(p[0].clone())
             .or_default()
             .extend(deps.iter().filter(|d| **d != p[0]).cloned());
-        if p.len() == 2 && p[1] != "mod" {
-            let mut near = segments(code, "super::");
-            for d in &deps {
-                if d == &p[0] {
-                    let inner = code.replace(&format!("crate::{}::", p[0]), "super::");
-                    near.extend(segments(&inner, "super::"));
-                }
-            }
-            near.retain(|n| {
-                n != &p[1] && sources.contains_key(&Path::new(&p[0]).join(format!("{n}.rs")))
-            });
-            siblings
-                .entry(p[0].clone())
-                .or_default()
-                .insert(p[1].clone(), near);
+        // Within a module: the file's node is its submodule (a file of `check/plant/` is node
+        // `plant` of `check`); `super::` names a sibling only from a file whose parent is the
+        // module itself.
+        let (node, super_is_module) = match p.as_slice() {
+            [_, leaf] if leaf != "mod" => (leaf.clone(), true),
+            [_, sub, leaf] => (sub.clone(), leaf == "mod"),
+            _ => continue,
+        };
+        let mut near = segments(
+            &code.replace(&format!("crate::{}::", p[0]), "super::"),
+            "super::",
+        );
+        if !super_is_module {
+            near = segments(&code.replace(&format!("crate::{}::", p[0]), "@@::"), "@@::");
         }
+        let exists = |n: &String| {
+            sources.contains_key(&Path::new(&p[0]).join(format!("{n}.rs")))
+                || sources.contains_key(&Path::new(&p[0]).join(n).join("mod.rs"))
+        };
+        near.retain(|n| n != &node && exists(n));
+        siblings
+            .entry(p[0].clone())
+            .or_default()
+            .entry(node)
+            .or_default()
+            .extend(near);
     }
     assert!(top.len() > 10, "the walk found the modules: {top:?}");
     assert_eq!(
@@ -230,4 +240,38 @@ fn only_the_listed_modules_touch_the_file_system() {
             path.display()
         );
     }
+}
+
+#[test]
+fn no_hand_written_rust_file_is_over_800_lines() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut stack = vec![root.clone()];
+    let mut seen = 0;
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).expect("dir") {
+            let path = entry.expect("entry").path();
+            let name = path.file_name().unwrap_or_default().to_string_lossy();
+            if path.is_dir() {
+                // Generated crates, build output and VCS data are not hand-written.
+                let skip = name.starts_with("target")
+                    || name.starts_with('.')
+                    || path == root.join("generated");
+                if !skip {
+                    stack.push(path);
+                }
+            } else if name.ends_with(".rs") {
+                seen += 1;
+                let lines = std::fs::read_to_string(&path)
+                    .expect("source")
+                    .lines()
+                    .count();
+                assert!(
+                    lines <= 800,
+                    "{} has {lines} lines (split it: at most 800)",
+                    path.display()
+                );
+            }
+        }
+    }
+    assert!(seen > 100, "the walk found the sources ({seen})");
 }

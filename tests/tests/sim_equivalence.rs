@@ -98,3 +98,62 @@ fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// FNV-1a of a trace's text with its `compute_ns` column (a wall-clock time) removed.
+fn digest(path: &Path) -> u64 {
+    let text = std::fs::read_to_string(path).expect("trace");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let skip = header.iter().position(|c| *c == "compute_ns");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |s: &str| {
+        for b in s.bytes().chain([b'\n']) {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for line in std::iter::once(header.join(",")).chain(lines.map(String::from)) {
+        let kept: Vec<&str> = line
+            .split(',')
+            .enumerate()
+            .filter(|&(i, _)| Some(i) != skip)
+            .map(|(_, v)| v)
+            .collect();
+        eat(&kept.join(","));
+    }
+    h
+}
+
+/// The traces of the scenario above are pinned, bit for bit (compute times aside), by
+/// `tests/golden/equivalence-traces.txt`: a change of the pipeline that is meant to change no
+/// number (the restructuring of issue #14) must leave them as they are. A change that is meant
+/// to change the numbers regenerates the file with `ICC_UPDATE_GOLDEN=1` and says why in its
+/// commit.
+#[test]
+fn the_simulated_traces_are_pinned() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let source = root.join("models/rotpen.icm");
+    let text = std::fs::read_to_string(&source).expect("model") + SCENARIO;
+    let model = icc::load_str(&source, &text).1.expect("valid model");
+    let sc = model.scenario("equivalence").expect("the scenario");
+    let out = std::env::temp_dir().join(format!("icc-pinned-{}", std::process::id()));
+    let outcome = icc::simulate::run(&model, sc, &source, &out, true).expect("icc sim runs");
+    let got: String = outcome
+        .traces
+        .iter()
+        .map(|p| {
+            let name = p.file_name().unwrap_or_default().to_string_lossy();
+            format!("{name} {:016x}\n", digest(p))
+        })
+        .collect();
+    let _ = std::fs::remove_dir_all(&out);
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("golden/equivalence-traces.txt");
+    if std::env::var_os("ICC_UPDATE_GOLDEN").is_some() {
+        std::fs::create_dir_all(golden.parent().unwrap()).expect("golden dir");
+        std::fs::write(&golden, &got).expect("golden");
+    }
+    let want = std::fs::read_to_string(&golden).expect("tests/golden/equivalence-traces.txt");
+    assert_eq!(
+        got, want,
+        "the traces changed; if that is intended, rerun with ICC_UPDATE_GOLDEN=1"
+    );
+}

@@ -1,0 +1,288 @@
+//! A controller's estimator and redesign policy: the filter, its noise, the estimated
+//! parameters and how they are read.
+
+use std::collections::BTreeMap;
+
+use super::{plant_mentions, ESTIMATOR_ITEMS};
+use crate::check::expr::Scope;
+use crate::check::Checker;
+use crate::diag::{Diagnostic, Span};
+use crate::ir::{self, Mat};
+use crate::syntax::ast::{Arg, ControllerStmt, EstimatorItem, Expr, ExprKind, Ident};
+
+impl Checker {
+    pub(super) fn redesign(
+        &mut self,
+        id: &Ident,
+        span: Span,
+        law: &Option<ir::Law>,
+        est: Option<&ir::Estimator>,
+    ) -> Option<ir::Redesign> {
+        let r = match id.name.as_str() {
+            "never" => ir::Redesign::Never,
+            "at_events" => ir::Redesign::AtEvents,
+            "every_sample" => ir::Redesign::EverySample,
+            _ => {
+                self.unknown(
+                    "redesign policy",
+                    id,
+                    &["never", "at_events", "every_sample"],
+                );
+                return None;
+            }
+        };
+        let continuous = matches!(law, Some(ir::Law::Continuous));
+        if r == ir::Redesign::AtEvents && continuous {
+            self.diags.push(Diagnostic::error(
+                id.span,
+                "a continuous controller has no events to redesign at",
+                "use `every_sample`",
+            ));
+        }
+        if r == ir::Redesign::EverySample && matches!(law, Some(ir::Law::Intermittent { .. })) {
+            self.diags.push(Diagnostic::error(
+                id.span,
+                "an intermittent controller redesigns `at_events`",
+                "use `at_events`",
+            ));
+        }
+        if r != ir::Redesign::Never && est.is_none_or(|e| e.estimated.is_empty()) {
+            self.diags.push(
+                Diagnostic::error(span, "redesign needs estimated parameters", "nothing to adapt to")
+                    .with_note("add an `ekf` or `ukf` estimator with `estimate PARAM`, or use `redesign never`"),
+            );
+        }
+        Some(r)
+    }
+
+    pub(super) fn estimator(
+        &mut self,
+        stmt: &ControllerStmt,
+        span: Span,
+        plant: &ir::Plant,
+        params: &[f64],
+        scope: &Scope,
+        mats: &BTreeMap<String, Mat>,
+    ) -> Option<ir::Estimator> {
+        let ControllerStmt::Estimator { kind, items } = stmt else {
+            return None;
+        };
+        let kind = self.estimator_kind(kind, scope)?;
+        let mut estimated = Vec::new();
+        let mut reading = ir::ParamReading::Value;
+        let mut assigns: BTreeMap<String, &Expr> = BTreeMap::new();
+        for item in items {
+            match &item.kind {
+                EstimatorItem::Estimate { names, reading: r } => {
+                    for id in names {
+                        if let Some(i) = self.estimated_param(id, plant) {
+                            estimated.push(i);
+                        }
+                    }
+                    match r.as_ref().map(|r| r.name.as_str()) {
+                        None | Some("value") => {}
+                        Some("factor") => reading = ir::ParamReading::Factor,
+                        Some(_) => self.unknown("reading", r.as_ref()?, &["value", "factor"]),
+                    }
+                }
+                EstimatorItem::Assign(a) => {
+                    if !["P0", "Q", "R", "x0"].contains(&a.name.name.as_str()) {
+                        self.unknown_statement(&a.name, "estimator", ESTIMATOR_ITEMS);
+                    } else if assigns.insert(a.name.name.clone(), &a.value).is_some() {
+                        self.diags.push(Diagnostic::error(
+                            a.name.span,
+                            format!("`{}` is given twice", a.name.name),
+                            "second time",
+                        ));
+                    }
+                }
+                EstimatorItem::Unknown(id) => {
+                    self.unknown_statement(id, "estimator", ESTIMATOR_ITEMS)
+                }
+            }
+        }
+        let linear = matches!(
+            kind,
+            ir::EstimatorKind::Luenberger | ir::EstimatorKind::Kalman
+        );
+        if linear && !estimated.is_empty() {
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    format!("a {} estimator cannot estimate parameters", kind.name()),
+                    "linear estimator",
+                )
+                .with_note("joint state–parameter estimation needs `ekf` or `ukf` (3.76)–(3.77)"),
+            );
+            return None;
+        }
+        let (n, p) = (plant.states.len(), plant.outputs.len());
+        let n_aug = n + estimated.len();
+        let eq = plant.equilibrium_state();
+        let mut x0_default = eq;
+        for &i in &estimated {
+            x0_default.push(if reading == ir::ParamReading::Factor {
+                1.0
+            } else {
+                params[i]
+            });
+        }
+        let cov = |this: &mut Self,
+                   key: &str,
+                   size: usize,
+                   default: Mat,
+                   strict: bool,
+                   what: &str|
+         -> Option<Mat> {
+            match assigns.get(key) {
+                Some(e) => this
+                    .matrix(e, size, size, scope, mats, what)
+                    .filter(|m| this.check_covariance(m, e.span, what, strict)),
+                None => Some(default),
+            }
+        };
+        let ident = |k: usize, s: f64| -> Mat {
+            (0..k)
+                .map(|i| (0..k).map(|j| if i == j { s } else { 0.0 }).collect())
+                .collect()
+        };
+        let p0 = cov(
+            self,
+            "P0",
+            n_aug,
+            ident(n_aug, 1.0),
+            false,
+            "the initial covariance P0",
+        );
+        let q = cov(
+            self,
+            "Q",
+            n_aug,
+            ident(n_aug, 1.0),
+            false,
+            "the process noise Q",
+        );
+        let r = cov(self, "R", p, ident(p, 1.0), true, "the measurement noise R");
+        let x0 = match assigns.get("x0") {
+            Some(e) => {
+                if let ExprKind::Tuple(items) = &e.kind {
+                    let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
+                    for (k, item) in items.iter().enumerate() {
+                        let (name, want) = match k.checked_sub(plant.states.len()) {
+                            None => (&plant.states[k], dims.states[k]),
+                            Some(j) if j < estimated.len() => {
+                                let i = estimated[j];
+                                let want = match reading {
+                                    ir::ParamReading::Value => dims.params[i],
+                                    ir::ParamReading::Factor => Some(crate::check::dims::Dim::NONE),
+                                };
+                                (&plant.params[i].name, want)
+                            }
+                            Some(_) => break,
+                        };
+                        self.slot(item, want, &format!("the initial estimate of `{name}`"));
+                    }
+                }
+                self.vector(e, n_aug, scope, mats, "the initial estimate x0")
+            }
+            None => Some(x0_default),
+        };
+        Some(ir::Estimator {
+            kind,
+            estimated,
+            reading,
+            p0: p0?,
+            q: q?,
+            r: r?,
+            x0: x0?,
+        })
+    }
+
+    pub(super) fn estimator_kind(&mut self, e: &Expr, scope: &Scope) -> Option<ir::EstimatorKind> {
+        let (name, args): (&Ident, &[Arg]) = match &e.kind {
+            ExprKind::Var(id) => (id, &[]),
+            ExprKind::Call(id, args) => (id, args),
+            _ => return None,
+        };
+        let kind = match name.name.as_str() {
+            "luenberger" => ir::EstimatorKind::Luenberger,
+            "kalman" => ir::EstimatorKind::Kalman,
+            "ekf" => ir::EstimatorKind::Ekf,
+            "ukf" => {
+                let a = self.named_args(args, &["alpha", "beta", "kappa"], "ukf")?;
+                let alpha = a
+                    .get("alpha")
+                    .map_or(Some(1e-3), |v| self.positive(v, scope, "the UKF α", true))?;
+                if alpha > 1.0 {
+                    let span = a.get("alpha").map_or(e.span, |v| v.span);
+                    self.diags.push(Diagnostic::error(
+                        span,
+                        "the UKF α must lie in (0, 1]",
+                        format!("= {alpha}"),
+                    ));
+                    return None;
+                }
+                let beta = a
+                    .get("beta")
+                    .map_or(Some(2.0), |v| self.positive(v, scope, "the UKF β", false))?;
+                let kappa = a
+                    .get("kappa")
+                    .map_or(Some(0.0), |v| self.constant(v, scope))?;
+                return Some(ir::EstimatorKind::Ukf { alpha, beta, kappa });
+            }
+            _ => {
+                self.unknown("estimator", name, &["luenberger", "kalman", "ekf", "ukf"]);
+                return None;
+            }
+        };
+        if !args.is_empty() {
+            self.diags.push(Diagnostic::error(
+                e.span,
+                format!("`{}` takes no arguments", name.name),
+                "remove the arguments",
+            ));
+            return None;
+        }
+        Some(kind)
+    }
+
+    pub(super) fn estimated_param(&mut self, id: &Ident, plant: &ir::Plant) -> Option<usize> {
+        let names: Vec<&str> = plant.params.iter().map(|p| p.name.as_str()).collect();
+        let Some(i) = plant.param_index(&id.name) else {
+            self.unknown("parameter", id, &names);
+            return None;
+        };
+        let param = &plant.params[i];
+        if !param.estimable {
+            self.diags.push(
+                Diagnostic::error(
+                    id.span,
+                    format!("parameter `{}` is not marked `estimate`", id.name),
+                    "not estimable",
+                )
+                .with_label(param.span, "declared here")
+                .with_note(format!(
+                    "write `param {} = ... estimate` in plant `{}`",
+                    id.name, plant.name
+                )),
+            );
+            return None;
+        }
+        if !plant_mentions(plant, i) {
+            self.diags.push(
+                Diagnostic::error(
+                    id.span,
+                    format!(
+                        "parameter `{}` does not appear in the dynamics of `{}`",
+                        id.name, plant.name
+                    ),
+                    "cannot be estimated",
+                )
+                .with_label(param.span, "declared here")
+                .with_note("a parameter the outputs do not depend on is unobservable"),
+            );
+            return None;
+        }
+        Some(i)
+    }
+}

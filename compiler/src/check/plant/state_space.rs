@@ -1,0 +1,291 @@
+//! State-space plants, second-order systems and series of plants.
+
+use std::collections::BTreeMap;
+
+use super::{mechanical_states, Decls};
+use crate::check::expr::Scope;
+use crate::check::Checker;
+use crate::diag::{Diagnostic, Span};
+use crate::ir::{self, PlantKind};
+use crate::syntax::ast::{self, Ident, PlantStmt};
+
+impl Checker {
+    pub(super) fn state_space(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &mut Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let Some((states, _)) = &d.states else {
+            self.diags.push(
+                Diagnostic::error(
+                    block.name.span,
+                    format!("state-space plant `{}` names no states", block.name.name),
+                    "no `state`",
+                )
+                .with_note("add `state x1, x2` in the order of the rows of A"),
+            );
+            return None;
+        };
+        let states: Vec<String> = states.iter().map(|s| s.name.clone()).collect();
+        let inputs: Vec<String> = d.inputs.iter().map(|c| c.name.clone()).collect();
+        let outputs: Vec<String> = d
+            .outputs
+            .as_ref()
+            .map(|o| o.0.iter().map(|i| i.name.clone()).collect())
+            .unwrap_or_default();
+        let (n, m, p) = (states.len(), inputs.len(), outputs.len());
+        if p == 0 {
+            self.diags.push(Diagnostic::error(
+                block.name.span,
+                format!("plant `{}` declares no outputs", block.name.name),
+                "no `output`",
+            ));
+        }
+        let get = |this: &mut Self,
+                   name: &str,
+                   r: usize,
+                   c: usize,
+                   required: bool|
+         -> Option<Vec<Vec<ir::Expr>>> {
+            match d.matrices.get(name) {
+                Some((e, _)) => this.symbolic_matrix(e, r, c, scope, &format!("`{name}`")),
+                None if required => {
+                    this.diags.push(Diagnostic::error(
+                        block.name.span,
+                        format!(
+                            "state-space plant `{}` has no `{name}` matrix",
+                            block.name.name
+                        ),
+                        format!("`{name}` missing"),
+                    ));
+                    None
+                }
+                None => Some(vec![vec![ir::Expr::Num(0.0); c]; r]),
+            }
+        };
+        let a = get(self, "A", n, n, true);
+        let b = get(self, "B", n, m, true);
+        let c = get(self, "C", p, n, true);
+        let dd = get(self, "D", p, m, false);
+        if d.kinetic.is_some() || !d.forces.is_empty() || !d.coords.is_empty() {
+            self.diags.push(Diagnostic::error(
+                block.name.span,
+                "a state-space plant takes no `coord`, `kinetic` or `force`",
+                "mixed plant kinds",
+            ));
+        }
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::StateSpace(ir::StateSpace {
+                a: a?,
+                b: b?,
+                c: c?,
+                d: dd?,
+            }),
+            actuator: None,
+            span: block.name.span,
+            units: ir::Units::default(),
+        })
+    }
+
+    /// M q̈ + K q = u as ẋ = [0 I; −M⁻¹K 0]x + [0; M⁻¹]u (4.3), (4.9), with constant M, K.
+    pub(super) fn second_order(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &Scope,
+        params: Vec<ir::Param>,
+        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
+    ) -> Option<ir::Plant> {
+        let coords: Vec<String> = d.coords.iter().map(|c| c.name.clone()).collect();
+        let n = coords.len();
+        let inputs: Vec<String> = d.inputs.iter().map(|c| c.name.clone()).collect();
+        if n == 0 || inputs.len() != n {
+            self.diags.push(
+                Diagnostic::error(
+                    block.name.span,
+                    "a second-order plant needs `coord` names and one `input` per coordinate",
+                    "M q'' + K q = u",
+                )
+                .with_note(format!("found {n} coordinates and {} inputs", inputs.len())),
+            );
+            return None;
+        }
+        let none = BTreeMap::new();
+        let get = |this: &mut Self, key: &str| -> Option<crate::ir::Mat> {
+            let Some((e, _)) = d.matrices.get(key) else {
+                this.diags.push(Diagnostic::error(
+                    block.name.span,
+                    format!("second-order plant `{}` has no `{key}`", block.name.name),
+                    format!("`{key}` missing"),
+                ));
+                return None;
+            };
+            this.matrix(e, n, n, scope, &none, &format!("`{key}`"))
+        };
+        let (m, k) = (get(self, "M")?, get(self, "K")?);
+        let mm = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
+        let Some(minv) = mm.try_inverse() else {
+            let span = d.matrices.get("M").map_or(block.name.span, |x| x.1);
+            self.diags.push(Diagnostic::error(
+                span,
+                "the mass matrix `M` is singular",
+                "not invertible",
+            ));
+            return None;
+        };
+        let kk = nalgebra::DMatrix::from_fn(n, n, |i, j| k[i][j]);
+        let mk = -(&minv * kk);
+        let num = |v: f64| ir::Expr::Num(v);
+        let a = (0..2 * n)
+            .map(|i| {
+                (0..2 * n)
+                    .map(|j| {
+                        num(if i < n {
+                            f64::from(u8::from(j == i + n))
+                        } else if j < n {
+                            mk[(i - n, j)]
+                        } else {
+                            0.0
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let b = (0..2 * n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| num(if i < n { 0.0 } else { minv[(i - n, j)] }))
+                    .collect()
+            })
+            .collect();
+        let (outputs, idx) = self.outputs_as(
+            d,
+            block,
+            &mechanical_states(&coords),
+            "coordinate or velocity",
+        );
+        let c = idx
+            .iter()
+            .map(|&o| {
+                (0..2 * n)
+                    .map(|j| num(f64::from(u8::from(j == o))))
+                    .collect()
+            })
+            .collect();
+        let dd = vec![vec![num(0.0); n]; outputs.len()];
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states: mechanical_states(&coords),
+            inputs,
+            outputs,
+            kind: PlantKind::StateSpace(ir::StateSpace { a, b, c, d: dd }),
+            actuator: None,
+            span: block.name.span,
+            units: ir::Units::default(),
+        })
+    }
+
+    pub(super) fn series_plant(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        from: &Ident,
+        to: &Ident,
+        span: Span,
+    ) -> Option<ir::Plant> {
+        let mut parts = Vec::new();
+        for id in [from, to] {
+            let names: Vec<&str> = self.model.plants.iter().map(|p| p.name.as_str()).collect();
+            match self.model.plant(&id.name) {
+                Some(p) if matches!(p.kind, PlantKind::StateSpace(_)) => parts.push(p.clone()),
+                Some(_) => {
+                    self.diags.push(Diagnostic::error(
+                        id.span,
+                        format!("`{}` is not a state-space plant", id.name),
+                        "series needs state-space plants",
+                    ));
+                }
+                None => {
+                    let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+                    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+                    self.unknown("plant", id, &refs);
+                    if let Some(d) = self.diags.last_mut() {
+                        d.notes
+                            .push("plants used in `series` must be defined before it".into());
+                    }
+                }
+            }
+        }
+        let [first, second] = <[ir::Plant; 2]>::try_from(parts).ok()?;
+        if first.outputs.len() != second.inputs.len() {
+            self.diags.push(Diagnostic::error(
+                span,
+                format!(
+                    "`{}` has {} outputs but `{}` has {} inputs",
+                    first.name,
+                    first.outputs.len(),
+                    second.name,
+                    second.inputs.len()
+                ),
+                "sizes do not match",
+            ));
+            return None;
+        }
+        let combined = crate::check::series::connect(&first, &second, &block.name.name);
+        let Some(combined) = combined else {
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    "the two plants share a state or parameter name",
+                    "name clash",
+                )
+                .with_note("rename the states or parameters of one of the plants"),
+            );
+            return None;
+        };
+        let combined = match &d.states {
+            Some((order, order_span)) => {
+                let names: Vec<String> = order.iter().map(|s| s.name.clone()).collect();
+                let mut perm = Vec::new();
+                for id in order {
+                    match combined.states.iter().position(|s| *s == id.name) {
+                        Some(i) => perm.push(i),
+                        None => {
+                            let c: Vec<&str> = combined.states.iter().map(String::as_str).collect();
+                            self.unknown("state", id, &c);
+                        }
+                    }
+                }
+                let mut sorted = perm.clone();
+                sorted.sort_unstable();
+                sorted.dedup();
+                if sorted.len() != combined.states.len() || perm.len() != names.len() {
+                    self.diags.push(Diagnostic::error(
+                        *order_span,
+                        "`state` must list every state of the series connection once",
+                        format!("states are {}", combined.states.join(", ")),
+                    ));
+                    return None;
+                }
+                crate::check::series::permute(combined, &perm)
+            }
+            None => combined,
+        };
+        Some(ir::Plant {
+            span: block.name.span,
+            units: ir::Units::default(),
+            ..combined
+        })
+    }
+}

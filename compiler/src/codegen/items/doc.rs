@@ -1,0 +1,192 @@
+//! The rustdoc of a generated controller module.
+
+use super::crate_name;
+use crate::codegen::names::ident;
+use crate::ir;
+
+/// `names[i] [unit]` for each quantity, comma separated.
+fn with_units(names: &[String], units: &[String]) -> String {
+    names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| match units.get(i).map(String::as_str) {
+            None | Some("") => format!("`{n}`"),
+            Some(u) => format!("`{n}` [{u}]"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The rustdoc of a controller module: what the controller is, its signals with units, the
+/// thesis equations it implements, its life cycle and a doc-tested example.
+pub(super) fn controller_doc(
+    plant: &ir::Plant,
+    c: &ir::Controller,
+    explicit_f: bool,
+) -> Vec<String> {
+    let law = match &c.law {
+        ir::Law::Continuous => "continuous LQR with a delay predictor (CC)".to_string(),
+        ir::Law::Intermittent { hold, .. } => format!(
+            "intermittent control with a {} hold",
+            match hold {
+                ir::Hold::SystemMatched => "system-matched",
+                ir::Hold::Tapping { .. } => "tapping",
+            }
+        ),
+    };
+    let mut doc = vec![
+        format!(
+            " Controller `{}`: {law}; redesign {}.",
+            c.name,
+            c.redesign.name()
+        ),
+        String::new(),
+    ];
+    doc.push(match &c.law {
+        ir::Law::Continuous => format!(
+            " The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the delay of {} s (5.19), every sample of {} s.",
+            c.delay, c.sample
+        ),
+        ir::Law::Intermittent { trigger, .. } => format!(
+            " Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the last event, predicted over the delay of {} s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold {} and at least Δmin = {} s have passed since the last one. Sample period {} s.",
+            c.delay, trigger.threshold, trigger.min_interval, c.sample
+        ),
+    });
+    doc.push(String::new());
+    doc.push(match &c.estimator {
+        None => " Estimator: none. The measured outputs are the state (full state feedback).".into(),
+        Some(e) => {
+            let estimated: Vec<String> =
+                e.estimated.iter().map(|&i| format!("`{}`", plant.params[i].name)).collect();
+            let what = match e.kind {
+                ir::EstimatorKind::Luenberger => "a Luenberger observer (3.12)–(3.15)",
+                ir::EstimatorKind::Kalman => "a linear Kalman filter (3.16)–(3.23)",
+                ir::EstimatorKind::Ekf => "an extended Kalman filter (3.78)–(3.84)",
+                ir::EstimatorKind::Ukf { .. } => "an unscented Kalman filter (3.85)–(3.99)",
+            };
+            if estimated.is_empty() {
+                format!(" Estimator: {what} of the state.")
+            } else {
+                format!(
+                    " Estimator: {what} of the state augmented with {} (3.76)–(3.77), held {}; the design is rebuilt from them (3.104) {}.",
+                    estimated.join(", "),
+                    match e.reading {
+                        ir::ParamReading::Value => "as values in SI units",
+                        ir::ParamReading::Factor => "as factors of their design values",
+                    },
+                    match c.redesign {
+                        ir::Redesign::Never => "never (fixed design)",
+                        ir::Redesign::AtEvents => "at each event",
+                        ir::Redesign::EverySample => "every sample",
+                    }
+                )
+            }
+        }
+    });
+    let u = &plant.units;
+    doc.extend([
+        String::new(),
+        " # Signals".into(),
+        String::new(),
+        format!(
+            " - `y`: the measured outputs {}, in SI units. A non-finite entry is rejected by the estimator (prediction only).",
+            with_units(&plant.outputs, &u.outputs)
+        ),
+        " - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium `X_EQ`).".into(),
+        format!(
+            " - the returned `u`: the inputs {}. {}",
+            with_units(&plant.inputs, &u.inputs),
+            match &plant.actuator {
+                Some(a) if a.limit.is_some() => "`super::actuator(x, u, p)` maps it to the physical command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not saturate).",
+                Some(_) => "`super::actuator(x, u, p)` maps it to the physical command (the controller does not saturate).",
+                None => "The controller does not saturate it: your driver limits what it applies.",
+            }
+        ),
+        " - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.".into(),
+        String::new(),
+        " # Life cycle".into(),
+        String::new(),
+        " [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
+        String::new(),
+        " # Example".into(),
+        String::new(),
+        " Stepping the controller against this crate's own nonlinear model for 20 samples:".into(),
+        String::new(),
+        " ```".into(),
+        format!(" use {} as plant;", crate_name(plant)),
+        format!(" use plant::{} as controller;", ident(&c.name)),
+        " use ic_runtime::backend::Backend;".into(),
+        " use ic_runtime::nalgebra::SVector;".into(),
+        String::new(),
+        " let mut ctrl = controller::new().expect(\"the design at DESIGN_PARAMS succeeds\");".into(),
+        " // The initial estimate: the equilibrium, with the first state displaced a little.".into(),
+        " let mut x0 = plant::X_EQ;".into(),
+        " x0[0] += 0.01;".into(),
+        " ctrl.set_state(&x0);".into(),
+        " // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.".into(),
+        " let end = 20.0 * controller::SAMPLE;".into(),
+        " let no_change = |_: f64, _: &mut plant::Params| {};".into(),
+    ]);
+    if explicit_f {
+        doc.push(" let f = plant::f;".into());
+    } else {
+        doc.extend([
+            " // This plant's f solves M(q) q̈ = rhs and is `None` where M is singular.".into(),
+            " let f = |x: &[f64; plant::N_STATES], u: &[f64; plant::N_INPUTS], p: &plant::Params| {".into(),
+            "     plant::f(x, u, p).unwrap_or([f64::NAN; plant::N_STATES])".into(),
+            " };".into(),
+        ]);
+    }
+    doc.extend([
+        " let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);".into(),
+        " let w = [0.0; plant::N_OUTPUTS];".into(),
+        " let mut events = 0;".into(),
+        " while let Some(t) = rig.tick() {".into(),
+        "     let y = rig.read();".into(),
+        "     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));".into(),
+        "     let u: [f64; plant::N_INPUTS] = report.output.u.into();".into(),
+        "     assert!(u.iter().all(|v| v.is_finite()));".into(),
+        "     events += usize::from(report.output.event);".into(),
+        "     assert!(report.output.open_loop_interval >= 0.0);".into(),
+        "     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);".into(),
+        "     rig.write(&u);".into(),
+        " }".into(),
+        " assert!(events >= 1, \"the first sample is an event\");".into(),
+        " let theta: &[f64] = ctrl.parameter_estimates();".into(),
+        " assert!(theta.iter().all(|v| v.is_finite()));".into(),
+        " assert_eq!(ctrl.redesign_failures, 0);".into(),
+        " ```".into(),
+    ]);
+    wrap_prose(&doc, 96)
+}
+
+/// Doc lines with the prose (outside code fences) wrapped at `width` characters; list items
+/// continue indented.
+fn wrap_prose(lines: &[String], width: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut in_code = false;
+    for line in lines {
+        if line.trim_start().starts_with("```") {
+            in_code = !in_code;
+        }
+        if in_code || line.chars().count() <= width {
+            out.push(line.clone());
+            continue;
+        }
+        let indent = if line.starts_with(" - ") { "   " } else { " " };
+        let mut current = String::new();
+        for word in line.split_whitespace() {
+            if current.is_empty() {
+                current.push(' ');
+            } else if current.chars().count() + 1 + word.chars().count() > width {
+                out.push(std::mem::take(&mut current));
+                current.push_str(indent);
+            } else {
+                current.push(' ');
+            }
+            current.push_str(word);
+        }
+        out.push(current);
+    }
+    out
+}

@@ -1,0 +1,281 @@
+//! The augmented estimation model of an EKF/UKF controller: f_aug, h_aug, their Jacobians and
+//! the `Model` the runtime's filters step.
+
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
+use super::{at, matrix_fn, param_leaf, vector_fn, Ctx, Sig};
+use crate::codegen::emit_expr::{block, matrix_const, number};
+use crate::design::{augment, Augmented};
+use crate::ir::{self, EstimatorKind, ParamReading};
+use crate::sym::Var;
+
+pub(super) fn estimator_items(
+    ctx: &mut Ctx<'_>,
+    c: &ir::Controller,
+    e: &ir::Estimator,
+) -> Result<TokenStream, String> {
+    let Some(aug) = augment(&mut ctx.dynamics, e, &c.params) else {
+        return Ok(TokenStream::new());
+    };
+    let Augmented {
+        n_aug,
+        f,
+        h,
+        f_x,
+        h_x,
+        ..
+    } = aug.clone();
+    let plant = ctx.plant;
+    let args = quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params);
+    let uses = quote!((x, u, p));
+    let leaf = |v: Var| -> TokenStream {
+        match v {
+            Var::State(i) => at("x", i, 0),
+            Var::Input(j) => at("u", j, 0),
+            Var::Param(k) => param_leaf(plant, k),
+            _ => quote!(0.0),
+        }
+    };
+    let g = &ctx.dynamics.graph;
+    let na = quote!(N_AUG);
+    let np = quote!(super::N_OUTPUTS);
+    let f_fn = vector_fn(
+        Sig {
+            name: "f_aug",
+            doc: " ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.",
+            args: &args,
+            uses: &uses,
+        },
+        &na,
+        g,
+        &f,
+        &leaf,
+    );
+    let fx_fn = matrix_fn(
+        Sig {
+            name: "f_aug_x",
+            doc: " ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.",
+            args: &args,
+            uses: &uses,
+        },
+        (&na, &na),
+        g,
+        &f_x,
+        &leaf,
+    );
+    let h_fn = vector_fn(
+        Sig {
+            name: "h_aug",
+            doc: " y = h(x_aug).",
+            args: &args,
+            uses: &uses,
+        },
+        &np,
+        g,
+        &h,
+        &leaf,
+    );
+    let hx_fn = matrix_fn(
+        Sig {
+            name: "h_aug_x",
+            doc: " ∂h/∂x_aug.",
+            args: &args,
+            uses: &uses,
+        },
+        (&np, &na),
+        g,
+        &h_x,
+        &leaf,
+    );
+    // y = x[idx]: the update can read P's columns instead of multiplying by H.
+    let selection: Option<Vec<usize>> = h
+        .iter()
+        .map(|&id| match g.node(id) {
+            crate::sym::Node::Var(Var::State(i)) => Some(*i as usize),
+            _ => None,
+        })
+        .collect();
+    let output_states = selection.map(|idx| {
+        quote! {
+            fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+                Some([#(#idx),*])
+            }
+        }
+    });
+    let n = plant.states.len();
+    let bounds = e.estimated.iter().enumerate().filter_map(|(k, &pi)| {
+        let (lo, hi) = plant.params[pi].bounds?;
+        let scale = if e.reading == ParamReading::Factor {
+            c.params[pi]
+        } else {
+            1.0
+        };
+        let (lo, hi) = (number(lo / scale), number(hi / scale));
+        let idx = n + k;
+        Some(quote!(#idx => Some((#lo, #hi)),))
+    });
+    // (∂f/∂x · m)[i][c] over the structural non-zeros of ∂f/∂x only; unit entries need no multiply.
+    let sparse_products: Vec<TokenStream> = f_x
+        .iter()
+        .enumerate()
+        .filter_map(|(i, row)| {
+            let terms: Vec<TokenStream> = row
+                .iter()
+                .enumerate()
+                .filter(|(_, &e)| !g.is_num(e, 0.0))
+                .map(|(k, &e)| {
+                    if g.is_num(e, 1.0) {
+                        quote!(m[(#k, c)])
+                    } else {
+                        quote!(j[#i][#k] * m[(#k, c)])
+                    }
+                })
+                .collect();
+            (!terms.is_empty()).then(|| quote!(out[(#i, c)] = #(#terms)+*;))
+        })
+        .collect();
+    // f_aug and its Jacobian from one straight-line block, sharing every subexpression.
+    let fused = {
+        let mut roots = f.clone();
+        let mut places = Vec::new();
+        for (i, row) in f_x.iter().enumerate() {
+            for (j, &e) in row.iter().enumerate() {
+                if !g.is_num(e, 0.0) {
+                    places.push((i, j));
+                    roots.push(e);
+                }
+            }
+        }
+        let (lets, exprs) = block(g, &roots, &leaf);
+        let (fv, jv) = exprs.split_at(f.len());
+        let sets = places
+            .iter()
+            .zip(jv)
+            .map(|(&(i, j), e)| quote!(m[#i][#j] = #e;));
+        quote! {
+            /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+            #[inline]
+            pub fn f_aug_and_jacobian(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+                let _ = (x, u, p);
+                #(#lets)*
+                let mut m = [[0.0; N_AUG]; N_AUG];
+                #(#sets)*
+                ([#(#fv),*], m)
+            }
+        }
+    };
+    let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
+    let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
+    let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
+    let x0 = e.x0.iter().map(|&v| number(v));
+    let estimated: Vec<String> = e
+        .estimated
+        .iter()
+        .map(|&i| plant.params[i].name.clone())
+        .collect();
+    let reading = match e.reading {
+        ParamReading::Value => "value",
+        ParamReading::Factor => "factor",
+    };
+    let ukf = match e.kind {
+        EstimatorKind::Ukf { alpha, beta, kappa } => {
+            let (a, b, k) = (number(alpha), number(beta), number(kappa));
+            quote!(
+                /// UKF spread, prior and scaling (α, β, κ).
+                pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf { alpha: #a, beta: #b, kappa: #k };
+            )
+        }
+        _ => TokenStream::new(),
+    };
+    let key = format!(
+        "{:?}|{:?}|{}",
+        e.estimated,
+        e.reading,
+        if e.reading == ParamReading::Factor {
+            format!("{:?}", c.params)
+        } else {
+            String::new()
+        }
+    );
+    let index = match ctx.shared.iter().position(|(k, _)| *k == key) {
+        Some(i) => i,
+        None => {
+            let module = format_ident!("estimation_{}", ctx.shared.len());
+            let doc = format!(" The augmented model (3.77) estimating {} (held as {reading}), shared by the controllers that use it.", estimated.join(", "));
+            ctx.shared.push((key, quote! {
+                #[doc = #doc]
+                pub mod #module {
+                    /// Size of the augmented state [x; φ_est].
+                    pub const N_AUG: usize = #n_aug;
+        #f_fn
+        #fx_fn
+        #fused
+        #h_fn
+        #hx_fn
+        /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
+        #[derive(Clone, Copy, Debug)]
+        pub struct Model {
+            /// Values of the parameters that are not estimated.
+            pub params: super::Params,
+        }
+        impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }> for Model {
+            fn f(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SVector<f64, N_AUG> {
+                nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
+            }
+            fn h(&self, x: &nalgebra::SVector<f64, N_AUG>) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
+                let u = [0.0; super::N_INPUTS];
+                nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
+            }
+            fn f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+                let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
+                nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+            }
+            fn f_and_f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+                let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+                (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+            }
+            fn f_and_f_x_mul(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>, m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+                let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+                let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+                for c in 0..N_AUG {
+                    #(#sparse_products)*
+                }
+                (nalgebra::SVector::from(f), out)
+            }
+            fn propagate(&self, f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+                ic_runtime::estimate::propagate_identity_tail::<N_AUG, { super::N_STATES }>(f, p)
+            }
+            fn h_x(&self, x: &nalgebra::SVector<f64, N_AUG>) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
+                let u = [0.0; super::N_INPUTS];
+                let m = h_aug_x(&(*x).into(), &u, &self.params);
+                nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+            }
+            fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+                match i {
+                    #(#bounds)*
+                    _ => None,
+                }
+            }
+            #output_states
+        }
+                }
+            }));
+            ctx.shared.len() - 1
+        }
+    };
+    let module = format_ident!("estimation_{}", index);
+    Ok(quote! {
+        pub use super::#module::*;
+        /// The estimated parameters, in augmented-state order.
+        pub const ESTIMATED: [&str; #n_aug - super::N_STATES] = [#(#estimated),*];
+        /// How they are held: `value` (physical units) or `factor` (of the design value).
+        pub const READING: &str = #reading;
+        #p0
+        #qn
+        #rn
+        /// Initial estimate x0.
+        pub const X0: [f64; N_AUG] = [#(#x0),*];
+        #ukf
+    })
+}
