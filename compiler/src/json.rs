@@ -1,4 +1,4 @@
-//! JSON views of the model for `--json` (the contract in DESIGN.md).
+//! JSON views of the model for `--json` (the contract in docs/cli.md).
 
 use serde_json::{json, Value};
 

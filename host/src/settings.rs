@@ -365,6 +365,21 @@ mod tests {
     }
 
     #[test]
+    fn docs_cli_md_lists_every_setting_as_the_table_has_it() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/cli.md");
+        let docs = std::fs::read_to_string(path).expect("docs/cli.md");
+        let rows: Vec<&str> = docs.lines().filter(|l| l.starts_with("| `")).collect();
+        for s in ALL {
+            let row = rows
+                .iter()
+                .find(|r| r.starts_with(&format!("| `{}` |", s.name)))
+                .unwrap_or_else(|| panic!("docs/cli.md has no row for `{}`", s.name));
+            let sweep = if s.sweep { "| yes |" } else { "| no |" };
+            assert!(row.ends_with(sweep), "`{}`: --vary column: {row}", s.name);
+        }
+    }
+
+    #[test]
     fn every_name_is_unique() {
         for (i, a) in ALL.iter().enumerate() {
             assert!(ALL[i + 1..].iter().all(|b| b.name != a.name), "{}", a.name);
