@@ -175,6 +175,80 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
     Ok(())
 }
 
+/// One controller of a generated runner, as [`run_link`] drives it against a device link.
+pub trait LinkController<const M: usize, const P: usize> {
+    /// Restarts from the start-up design and initial estimate, keeping the parameter estimates
+    /// (after the data was stale too long: the state estimate and the law's memory are then
+    /// worthless).
+    fn restart(&mut self);
+    /// One sample at time `t` with measurement `ym` (NaN while the data is stale): the command
+    /// to send, already the rig's physical, limited command.
+    fn step(&mut self, t: f64, ym: &[f64; P]) -> [f64; M];
+    /// The trace row of the last step, given `y`, the newest measurement anyone here knows.
+    fn row(&self, t: f64, y: &[f64; P], row: &mut Vec<f64>);
+}
+
+/// Runs `controller` against `link` for `duration` seconds at period `sample`: the safe output
+/// (zero) goes out until the first measurement; after data stale longer than the
+/// [`settings::RESET_AFTER`] setting (default 0.1 s) the controller restarts when data returns.
+/// Writes `trace.csv` (with `header`) and `loop.json` into `out`.
+pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize>(
+    link: L,
+    mut controller: C,
+    header: &str,
+    out: &Path,
+    sample: f64,
+    duration: f64,
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let reset_after = setting(&settings::RESET_AFTER).unwrap_or(0.1);
+    let mut stale_from: Option<f64> = None;
+    let mut resets = 0u64;
+    let mut backend = ic_runtime::link::LinkBackend::<L, M, P>::new(
+        link,
+        Duration::from_secs_f64(sample),
+        Duration::from_secs_f64(duration),
+        [0.0; M],
+    );
+    let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("trace.csv"))?);
+    writeln!(w, "{header}")?;
+    let mut row: Vec<f64> = Vec::new();
+    use ic_runtime::backend::Backend;
+    while let Some(t) = backend.tick() {
+        let ym = backend.read();
+        // Until the first measurement the controller does not run: the safe output goes out
+        // (and tells the rig where this controller is).
+        if backend.last().is_none() {
+            backend.write(&[0.0; M]);
+            continue;
+        }
+        if backend.stale() {
+            stale_from.get_or_insert(t);
+        } else if let Some(since) = stale_from.take() {
+            if t - since > reset_after {
+                controller.restart();
+                resets += 1;
+            }
+        }
+        let command = controller.step(t, &ym);
+        backend.write(&command);
+        // The trace starts with the first measurement; `y` holds the newest one (the rig's
+        // output as far as anyone here knows).
+        let Some(y) = backend.last() else { continue };
+        row.clear();
+        controller.row(t, &y, &mut row);
+        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+        writeln!(w, "{}", text.join(","))?;
+    }
+    w.flush()?;
+    write_loop(
+        &out.join("loop.json"),
+        &backend.stats,
+        &backend.link_stats(),
+        Some(resets),
+    )
+}
+
 /// A UDP endpoint: bound to `addr` when listening; otherwise bound to the peer's address family
 /// (an IPv4 socket cannot reach [::1]) and aimed at `addr`.
 fn udp_endpoint(

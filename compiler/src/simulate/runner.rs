@@ -35,7 +35,7 @@ fn signal(s: &Signal) -> TokenStream {
     }
 }
 
-/// The trace's columns; with `truth`, the true parameters (which only a simulation knows).
+/// The pieces of a runner that simulate a scenario's true plant.
 struct PlantParts {
     /// Statements that make `rig` (period `sample`, an `f64` in scope) and what it needs: the
     /// seed, noise generators, parameter schedule, pull and play cells.
@@ -372,12 +372,7 @@ fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream 
         }
         Column::ComputeNs => quote!(row.push(ns);),
     });
-    quote! {
-        row.clear();
-        #(#pushes)*
-        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-        writeln!(w, "{}", text.join(","))?;
-    }
+    quote!(#(#pushes)*)
 }
 
 /// The simulation of controller `ci` in scenario `sc`, writing `file`.
@@ -422,7 +417,10 @@ fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> Token
                 // emulate the loop's delay t_d (and compensate it with their predictor).
                 rig.write(&u);
                 #after
+                row.clear();
                 #row
+                let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+                writeln!(w, "{}", text.join(","))?;
                 if let Some(i) = rig.x.iter().position(|v| !v.is_finite()) {
                     w.flush()?;
                     return Err(std::io::Error::other(format!(
@@ -436,7 +434,8 @@ fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> Token
     }
 }
 
-/// Controller `ci` against a device link in real time (`icc run`): writes `trace.csv` (the
+/// Controller `ci` against a device link in real time (`icc run`): the controller as an
+/// [`ic_host::LinkController`] for [`ic_host::run_link`], which writes `trace.csv` (the
 /// measurement stands in for the true output, which a rig does not send) and `loop.json`.
 fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
     let c = &model.controllers[ci];
@@ -449,66 +448,60 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
     let row = trace_row(model, c, &schema);
     quote! {
         fn #fname<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
-            let make = || {
+            struct Run {
+                ctrl: g::#module::Controller,
+                // References may be noise signals.
+                disturbance_rng: ic_runtime::sim::Rng,
+                r: [f64; g::N_OUTPUTS],
+                ym: [f64; g::N_OUTPUTS],
+                command: [f64; g::N_INPUTS],
+                report: Option<ic_runtime::adaptive::Report<{ g::N_INPUTS }>>,
+                ns: f64,
+            }
+            fn make() -> g::#module::Controller {
                 #controller
                 ctrl
-            };
-            let mut ctrl = make();
-            // After the data has been stale this long, the controller's state estimate (predicted
-            // open loop all the while, its covariance growing with the unstable dynamics) and
-            // its law's memory are worthless: it restarts from its start-up design and initial
-            // estimate, keeping its parameter estimates, when the data returns.
-            let reset_after = ic_host::setting(&ic_host::settings::RESET_AFTER).unwrap_or(0.1);
-            let mut stale_from: Option<f64> = None;
-            let mut resets = 0u64;
-            // References may be noise signals.
-            let mut disturbance_rng = ic_runtime::sim::Rng::new(0xD157);
-            let sample = std::time::Duration::from_secs_f64(g::#module::SAMPLE);
-            // The safe output is a zero physical command (0 V on a motor).
-            let mut backend = ic_runtime::link::LinkBackend::<L, { g::N_INPUTS }, { g::N_OUTPUTS }>::new(
-                link, sample, std::time::Duration::from_secs_f64(duration), [0.0; g::N_INPUTS],
-            );
-            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("trace.csv"))?);
-            writeln!(w, "{}", #header)?;
-            let mut row: Vec<f64> = Vec::new();
-            while let Some(t) = backend.tick() {
-                let ym = backend.read();
-                let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
-                // Until the first measurement the controller does not run: the safe output goes
-                // out (and tells the rig where this controller is).
-                if backend.last().is_none() {
-                    backend.write(&[0.0; g::N_INPUTS]);
-                    continue;
-                }
-                if backend.stale() {
-                    stale_from.get_or_insert(t);
-                } else if let Some(since) = stale_from.take() {
-                    if t - since > reset_after {
-                        let kept = ctrl.filter.x;
-                        ctrl = make();
-                        for i in g::N_STATES..kept.len() {
-                            if kept[i].is_finite() {
-                                ctrl.filter.x[i] = kept[i];
-                            }
+            }
+            impl ic_host::LinkController<{ g::N_INPUTS }, { g::N_OUTPUTS }> for Run {
+                fn restart(&mut self) {
+                    let kept = self.ctrl.filter.x;
+                    self.ctrl = make();
+                    for i in g::N_STATES..kept.len() {
+                        if kept[i].is_finite() {
+                            self.ctrl.filter.x[i] = kept[i];
                         }
-                        resets += 1;
                     }
                 }
-                let start = std::time::Instant::now();
-                let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
-                let ns = start.elapsed().as_nanos() as f64;
-                let command: [f64; g::N_INPUTS] = report.output.u.into();
-                // What the rig's actuator takes, at the estimated state, within its limit.
-                let xh: [f64; g::N_STATES] = std::array::from_fn(|i| ctrl.filter.x[i]);
-                backend.write(&limit(&physical(&xh, &command, &g::#module::DESIGN_PARAMS)));
-                // The trace starts with the first measurement; `y` holds the newest one (the
-                // rig's output as far as anyone here knows), `ym` what the controller was given
-                // (NaN while the data is stale).
-                let Some(y) = backend.last() else { continue };
-                #row
+                fn step(&mut self, t: f64, ym: &[f64; g::N_OUTPUTS]) -> [f64; g::N_INPUTS] {
+                    let r: [f64; g::N_OUTPUTS] = {
+                        let disturbance_rng = &mut self.disturbance_rng;
+                        [#(#refs),*]
+                    };
+                    let start = std::time::Instant::now();
+                    let report = self.ctrl.step(t, &nalgebra::SVector::from(*ym), &nalgebra::SVector::from(r));
+                    self.ns = start.elapsed().as_nanos() as f64;
+                    let command: [f64; g::N_INPUTS] = report.output.u.into();
+                    (self.r, self.ym, self.command, self.report) = (r, *ym, command, Some(report));
+                    // What the rig's actuator takes, at the estimated state, within its limit.
+                    let xh: [f64; g::N_STATES] = std::array::from_fn(|i| self.ctrl.filter.x[i]);
+                    limit(&physical(&xh, &command, &g::#module::DESIGN_PARAMS))
+                }
+                fn row(&self, t: f64, y: &[f64; g::N_OUTPUTS], row: &mut Vec<f64>) {
+                    let (r, ym, command, ns, ctrl) = (&self.r, &self.ym, &self.command, self.ns, &self.ctrl);
+                    let Some(report) = &self.report else { return };
+                    #row
+                }
             }
-            w.flush()?;
-            ic_host::write_loop(&out.join("loop.json"), &backend.stats, &backend.link_stats(), Some(resets))
+            let run = Run {
+                ctrl: make(),
+                disturbance_rng: ic_runtime::sim::Rng::new(0xD157),
+                r: [0.0; g::N_OUTPUTS],
+                ym: [0.0; g::N_OUTPUTS],
+                command: [0.0; g::N_INPUTS],
+                report: None,
+                ns: 0.0,
+            };
+            ic_host::run_link(link, run, #header, out, g::#module::SAMPLE, duration)
         }
     }
 }
