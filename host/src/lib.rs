@@ -175,6 +175,38 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Simulates one controller of a scenario into the trace at `path` (with `header`): each call
+/// of `sample` advances the simulated rig by one sample, steps the controller, pushes the trace
+/// row and returns the sample's time with, if the plant's state went non-finite, what to say (the
+/// row is written, then the run stops with that error). `None` ends the run.
+pub fn simulate(
+    name: &'static str,
+    duration: f64,
+    header: &str,
+    path: &Path,
+    mut sample: impl FnMut(&mut Vec<f64>) -> Option<(f64, Option<String>)>,
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{header}")?;
+    let mut row: Vec<f64> = Vec::new();
+    let mut progress = Progress::new(name, duration);
+    loop {
+        row.clear();
+        let Some((t, failure)) = sample(&mut row) else {
+            break;
+        };
+        progress.at(t);
+        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+        writeln!(w, "{}", text.join(","))?;
+        if let Some(why) = failure {
+            w.flush()?;
+            return Err(std::io::Error::other(format!("controller `{name}`: {why}")));
+        }
+    }
+    w.flush()
+}
+
 /// One controller of a generated runner, as [`run_link`] drives it against a device link.
 pub trait LinkController<const M: usize, const P: usize> {
     /// Restarts from the start-up design and initial estimate, keeping the parameter estimates

@@ -397,13 +397,9 @@ fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> Token
             #controller
             let sample = g::#module::SAMPLE;
             #setup
-            let mut w = std::io::BufWriter::new(std::fs::File::create(out.join(#file))?);
-            writeln!(w, "{}", #header)?;
-            let mut row: Vec<f64> = Vec::new();
-
-            let mut progress = ic_host::Progress::new(#cname, #duration);
-            while let Some(t) = rig.tick() {
-                progress.at(t);
+            let path = out.join(#file);
+            ic_host::simulate(#cname, #duration, #header, &path, |row| {
+                let t = rig.tick()?;
                 let ym = rig.read();
                 let y = g::h(&rig.x, &rig.u, &rig.params);
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
@@ -417,19 +413,13 @@ fn controller_fn(model: &Derived, sc: &Scenario, ci: usize, file: &str) -> Token
                 // emulate the loop's delay t_d (and compensate it with their predictor).
                 rig.write(&u);
                 #after
-                row.clear();
                 #row
-                let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-                writeln!(w, "{}", text.join(","))?;
-                if let Some(i) = rig.x.iter().position(|v| !v.is_finite()) {
-                    w.flush()?;
-                    return Err(std::io::Error::other(format!(
-                        "controller `{}`: the simulated plant went non-finite at t = {t:.6} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
-                        #cname, g::STATE_NAMES[i], rig.x[i], rig.substeps
-                    )));
-                }
-            }
-            w.flush()
+                let failure = rig.x.iter().position(|v| !v.is_finite()).map(|i| format!(
+                    "the simulated plant went non-finite at t = {t:.6} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
+                    g::STATE_NAMES[i], rig.x[i], rig.substeps
+                ));
+                Some((t, failure))
+            })
         }
     }
 }
