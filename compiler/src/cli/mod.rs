@@ -68,7 +68,7 @@ enum Command {
     /// Runs a scenario over a grid of settings in parallel: a CSV of the summary metrics per
     /// point and controller, and heatmaps of the RMS tracking error.
     #[command(
-        after_help = "Settings: q (trigger threshold), min_interval (Δmin), pole and horizon (tapping hold),\nseed, input_noise, actuator_noise, output_noise, process_noise_scale (a factor on the filters' Q).\n\nExamples:\n  icc sweep models/rotpen.icm --scenario fixed_model --vary q=0.1deg..2deg:10 --vary min_interval=10ms..100ms:10\n  icc sweep models/rotpen.icm --scenario tracking --vary seed=1..20:20 --shard 0/4"
+        after_help = sweep_help() + "\n\nExamples:\n  icc sweep models/rotpen.icm --scenario fixed_model --vary q=0.1deg..2deg:10 --vary min_interval=10ms..100ms:10\n  icc sweep models/rotpen.icm --scenario tracking --vary seed=1..20:20 --shard 0/4"
     )]
     Sweep(sweep::Args),
     /// Run a controller on this host against a rig (or `icc serve-plant`) in real time, through
@@ -92,6 +92,16 @@ enum Command {
         after_help = "Example:\n  icc design models/standing.icm --controller itc_luenberger\n  icc design models/rotpen.icm --controller smh_ukf --json"
     )]
     Design(design::Args),
+}
+
+/// The settings `icc sweep --vary` takes, from the one table of them.
+fn sweep_help() -> String {
+    let list: Vec<String> = ic_host::settings::ALL
+        .iter()
+        .filter(|s| s.sweep)
+        .map(|s| format!("  {:<20} {}", s.name, s.what))
+        .collect();
+    format!("Settings:\n{}", list.join("\n"))
 }
 
 /// Runs the parsed command line; the process exit code.
