@@ -239,7 +239,11 @@ pub fn write(generated: &Generated, dir: &Path) -> std::io::Result<()> {
         }
         if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
             // Whole or not at all: a reader (cargo, a concurrent icc) never sees half a file.
-            let tmp = path.with_extension(format!("icc-tmp-{}", std::process::id()));
+            // The temporary name is unique per process and per write, as two threads of one
+            // process may write the same runner at once.
+            static WRITES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+            let k = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let tmp = path.with_extension(format!("icc-tmp-{}-{k}", std::process::id()));
             std::fs::write(&tmp, text)?;
             std::fs::rename(&tmp, &path)?;
         }
@@ -310,6 +314,38 @@ pub fn relative_path(from: &Path, to: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Threads writing the same files at once each succeed (the temporary name once was the
+    /// process id alone, and a thread's rename then found its file taken by another's).
+    #[test]
+    fn concurrent_writes_of_one_crate_all_succeed() {
+        let dir = std::env::temp_dir().join(format!("icc-write-{}", std::process::id()));
+        let barrier = std::sync::Barrier::new(16);
+        let failures: usize = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..16)
+                .map(|t| {
+                    let (dir, barrier) = (&dir, &barrier);
+                    s.spawn(move || {
+                        barrier.wait();
+                        (0..50)
+                            .filter(|k| {
+                                // A different text each time, so that no write is skipped.
+                                let g = Generated {
+                                    package: "p".into(),
+                                    dir: "p".into(),
+                                    files: vec![(PathBuf::from("src/x.rs"), format!("{t} {k}"))],
+                                };
+                                write(&g, dir).is_err()
+                            })
+                            .count()
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).sum()
+        });
+        assert_eq!(failures, 0);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     /// The path from a directory that does not exist yet (an output about to be staged) is
     /// computed from its existing ancestor, `..` included, and leads to the target.

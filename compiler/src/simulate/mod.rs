@@ -184,14 +184,25 @@ pub fn build_runner(
         ));
     }
     let exe = format!("{package}{}", std::env::consts::EXE_SUFFIX);
-    // Copy, then rename into place: another icc may be running the previous copy (overwriting
-    // a running executable fails with "text file busy"; replacing its directory entry does not).
     let binary = runner.join(&exe);
-    let staging = runner.join(format!("{exe}.{}", std::process::id()));
-    std::fs::copy(target.join("release").join(&exe), &staging)
-        .and_then(|_| std::fs::rename(&staging, &binary))
+    install(&target.join("release").join(&exe), &binary)
         .map_err(|e| format!("cannot copy the runner: {e}"))?;
     Ok(binary)
+}
+
+/// Copies `built` to `binary`, then renames it into place: another icc may be running the
+/// previous copy (overwriting a running executable fails with "text file busy"; replacing its
+/// directory entry does not). The staging name is unique per process and per call, as two
+/// threads of one process (two tests, a library user's parallel runs) may install the same
+/// runner at once.
+fn install(built: &Path, binary: &Path) -> std::io::Result<()> {
+    static COPIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let copy = COPIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut name = binary.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".{}.{copy}", std::process::id()));
+    let staging = binary.with_file_name(name);
+    std::fs::copy(built, &staging)?;
+    std::fs::rename(&staging, binary)
 }
 
 /// Runs a built runner into `out` with sweep `settings`.
@@ -258,4 +269,35 @@ pub fn run(
         traces: trace_paths(model, scenario, out),
         ignored: unmodelled(model, scenario),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    /// Threads installing the same runner at once each succeed (the staging name once was the
+    /// process id alone, and a thread's rename then found its file taken by another's).
+    #[test]
+    fn concurrent_installs_of_one_runner_all_succeed() {
+        let dir = std::env::temp_dir().join(format!("icc-install-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let built = dir.join("built");
+        std::fs::write(&built, vec![7u8; 1 << 16]).unwrap();
+        let binary = dir.join("runner");
+        let barrier = std::sync::Barrier::new(16);
+        let failures: usize = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..16)
+                .map(|_| {
+                    s.spawn(|| {
+                        barrier.wait();
+                        (0..50)
+                            .filter(|_| super::install(&built, &binary).is_err())
+                            .count()
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).sum()
+        });
+        assert_eq!(failures, 0);
+        assert_eq!(std::fs::read(&binary).unwrap().len(), 1 << 16);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
