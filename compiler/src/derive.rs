@@ -26,11 +26,6 @@ pub fn derive(model: ir::Model) -> Derived {
 }
 
 impl Derived {
-    /// The checked model.
-    pub fn model(&self) -> &ir::Model {
-        &self.model
-    }
-
     /// The equations of plant `plant`.
     pub fn dynamics(&self, plant: usize) -> &Dynamics {
         &self.dynamics[plant]

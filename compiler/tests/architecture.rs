@@ -148,13 +148,12 @@ fn the_module_graph_has_no_cycles() {
             [_, sub, leaf] => (sub.clone(), leaf == "mod"),
             _ => continue,
         };
+        // Paths through the module itself, and `super::` where it names the module.
+        let through = if super_is_module { "super::" } else { "@@::" };
         let mut near = segments(
-            &code.replace(&format!("crate::{}::", p[0]), "super::"),
-            "super::",
+            &code.replace(&format!("crate::{}::", p[0]), through),
+            through,
         );
-        if !super_is_module {
-            near = segments(&code.replace(&format!("crate::{}::", p[0]), "@@::"), "@@::");
-        }
         let exists = |n: &String| {
             sources.contains_key(&Path::new(&p[0]).join(format!("{n}.rs")))
                 || sources.contains_key(&Path::new(&p[0]).join(n).join("mod.rs"))

@@ -81,7 +81,7 @@ fn derived(model: &icc::Designed) -> String {
 fn designed(model: &icc::Designed) -> String {
     let mut out = String::new();
     for c in &model.controllers {
-        let d = model.design_of(c);
+        let d = model.design_of(c).expect("designed");
         out += &format!(
             "controller {}\n  A = {:?}\n  B = {:?}\n{}",
             c.name,
@@ -108,7 +108,10 @@ fn the_pendulum_derives_and_designs() {
         }
     }
     // Upright: A = [0 1; g 0], B = [0; 1/m].
-    let lin = &model.design_of(&model.controllers[0]).linearization;
+    let lin = &model
+        .design_of(&model.controllers[0])
+        .expect("designed")
+        .linearization;
     assert_eq!(lin.a, vec![vec![0.0, 1.0], vec![9.81, 0.0]]);
     assert_eq!(lin.b, vec![vec![0.0], vec![0.5]]);
 }
@@ -117,7 +120,11 @@ fn the_pendulum_derives_and_designs() {
 fn the_double_integrator_designs_the_closed_form_gain() {
     let model = load(DOUBLE_INTEGRATOR);
     insta::assert_snapshot!("double_integrator_derived", derived(&model));
-    let k = &model.design_of(&model.controllers[0]).offline.k;
+    let k = &model
+        .design_of(&model.controllers[0])
+        .expect("designed")
+        .offline
+        .k;
     assert!((k[0][0] - 1.0).abs() < 1e-9, "k = {k:?}");
     assert!((k[0][1] - 3f64.sqrt()).abs() < 1e-9, "k = {k:?}");
 }

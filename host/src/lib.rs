@@ -11,6 +11,7 @@ pub mod settings;
 use std::path::Path;
 use std::time::Duration;
 
+use ic_runtime::backend::Backend;
 use ic_runtime::link::{Faults, Link, LoopStats};
 use ic_runtime::protocol::LinkStats;
 
@@ -43,20 +44,12 @@ pub enum Mode {
         /// Output directory.
         out: String,
     },
-    /// `--serve URL DURATION OUT`.
-    Serve {
-        /// Where to listen.
-        url: String,
-        /// Seconds.
-        duration: f64,
-        /// Output directory.
-        out: String,
-    },
+    /// `--serve URL DURATION OUT` (no controller: serve the plant) or
     /// `--run CONTROLLER URL DURATION OUT`.
-    Run {
-        /// The controller.
-        controller: String,
-        /// The rig.
+    Link {
+        /// The controller to run, or `None` to serve the plant.
+        controller: Option<String>,
+        /// The rig, or where to listen.
         url: String,
         /// Seconds.
         duration: f64,
@@ -68,17 +61,15 @@ pub enum Mode {
 impl Mode {
     /// Parses the runner's arguments (without the program name).
     pub fn parse(args: &[String]) -> Result<Mode, String> {
-        let mode = args.first().map(String::as_str);
-        let (controller, rest) = match mode {
-            Some("--run") => (args.get(1).cloned(), args.get(2..).unwrap_or(&[])),
-            Some("--serve") => (None, &args[1..]),
+        let (mode, controller, rest) = match args.first().map(String::as_str) {
+            Some(m @ "--run") => (m, args.get(1).cloned(), args.get(2..).unwrap_or(&[])),
+            Some(m @ "--serve") => (m, None, &args[1..]),
             _ => {
                 return Ok(Mode::Simulate {
                     out: args.first().cloned().unwrap_or_else(|| ".".into()),
                 })
             }
         };
-        let mode = mode.unwrap_or_default();
         let [url, duration, out] = rest else {
             return Err(format!("usage: {mode} [CONTROLLER] URL DURATION OUT"));
         };
@@ -87,15 +78,11 @@ impl Mode {
             .ok()
             .filter(|d| d.is_finite() && *d >= 0.0)
             .ok_or_else(|| format!("`{duration}` is not a duration in seconds"))?;
-        let (url, out) = (url.clone(), out.clone());
-        Ok(match controller {
-            Some(controller) => Mode::Run {
-                controller,
-                url,
-                duration,
-                out,
-            },
-            None => Mode::Serve { url, duration, out },
+        Ok(Mode::Link {
+            controller,
+            url: url.clone(),
+            duration,
+            out: out.clone(),
         })
     }
 }
@@ -114,13 +101,12 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
     let mode = Mode::parse(&args).unwrap_or_else(|e| fail(e));
     let (controller, url, duration, out) = match mode {
         Mode::Simulate { out } => return runner.simulate(Path::new(&out)),
-        Mode::Serve { url, duration, out } => (None, url, duration, out),
-        Mode::Run {
+        Mode::Link {
             controller,
             url,
             duration,
             out,
-        } => (Some(controller), url, duration, out),
+        } => (controller, url, duration, out),
     };
     let out = Path::new(&out);
     let listen = controller.is_none();
@@ -175,6 +161,41 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
     Ok(())
 }
 
+/// A trace file being written: its header, then one line per row, the numbers in Rust's
+/// shortest round-trip form, comma separated (every number is kept exactly).
+#[derive(Debug)]
+pub struct TraceWriter {
+    w: std::io::BufWriter<std::fs::File>,
+}
+
+impl TraceWriter {
+    /// Creates `path` and writes `header`.
+    pub fn create(path: &Path, header: &str) -> std::io::Result<TraceWriter> {
+        use std::io::Write;
+        let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(w, "{header}")?;
+        Ok(TraceWriter { w })
+    }
+
+    /// Writes one row.
+    pub fn row(&mut self, values: impl IntoIterator<Item = f64>) -> std::io::Result<()> {
+        use std::io::Write;
+        for (i, v) in values.into_iter().enumerate() {
+            if i > 0 {
+                self.w.write_all(b",")?;
+            }
+            write!(self.w, "{v}")?;
+        }
+        self.w.write_all(b"\n")
+    }
+
+    /// Writes out what is buffered.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        use std::io::Write;
+        self.w.flush()
+    }
+}
+
 /// Simulates one controller of a scenario into the trace at `path` (with `header`): each call
 /// of `sample` advances the simulated rig by one sample, steps the controller, pushes the trace
 /// row and returns the sample's time with, if the plant's state went non-finite, what to say (the
@@ -186,9 +207,7 @@ pub fn simulate(
     path: &Path,
     mut sample: impl FnMut(&mut Vec<f64>) -> Option<(f64, Option<String>)>,
 ) -> std::io::Result<()> {
-    use std::io::Write;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "{header}")?;
+    let mut w = TraceWriter::create(path, header)?;
     let mut row: Vec<f64> = Vec::new();
     let mut progress = Progress::new(name, duration);
     loop {
@@ -197,14 +216,13 @@ pub fn simulate(
             break;
         };
         progress.at(t);
-        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-        writeln!(w, "{}", text.join(","))?;
+        w.row(row.iter().copied())?;
         if let Some(why) = failure {
-            w.flush()?;
+            w.finish()?;
             return Err(std::io::Error::other(format!("controller `{name}`: {why}")));
         }
     }
-    w.flush()
+    w.finish()
 }
 
 /// One controller of a generated runner, as [`run_link`] drives it against a device link.
@@ -232,7 +250,6 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
     sample: f64,
     duration: f64,
 ) -> std::io::Result<()> {
-    use std::io::Write;
     let reset_after = setting(&settings::RESET_AFTER).unwrap_or(0.1);
     let mut stale_from: Option<f64> = None;
     let mut resets = 0u64;
@@ -242,10 +259,8 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
         Duration::from_secs_f64(duration),
         [0.0; M],
     );
-    let mut w = std::io::BufWriter::new(std::fs::File::create(out.join("trace.csv"))?);
-    writeln!(w, "{header}")?;
+    let mut w = TraceWriter::create(&out.join("trace.csv"), header)?;
     let mut row: Vec<f64> = Vec::new();
-    use ic_runtime::backend::Backend;
     while let Some(t) = backend.tick() {
         let ym = backend.read();
         // Until the first measurement the controller does not run: the safe output goes out
@@ -269,10 +284,9 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
         let Some(y) = backend.last() else { continue };
         row.clear();
         controller.row(t, &y, &mut row);
-        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-        writeln!(w, "{}", text.join(","))?;
+        w.row(row.iter().copied())?;
     }
-    w.flush()?;
+    w.finish()?;
     write_loop(
         &out.join("loop.json"),
         &backend.stats,
@@ -425,7 +439,8 @@ mod tests {
         );
         assert_eq!(
             Mode::parse(&args(&["--serve", "udp://h:1", "2.5", "o"])).unwrap(),
-            Mode::Serve {
+            Mode::Link {
+                controller: None,
                 url: "udp://h:1".into(),
                 duration: 2.5,
                 out: "o".into()
@@ -433,8 +448,8 @@ mod tests {
         );
         assert_eq!(
             Mode::parse(&args(&["--run", "c", "udp://h:1", "3", "o"])).unwrap(),
-            Mode::Run {
-                controller: "c".into(),
+            Mode::Link {
+                controller: Some("c".into()),
                 url: "udp://h:1".into(),
                 duration: 3.0,
                 out: "o".into()
@@ -447,6 +462,34 @@ mod tests {
             .unwrap_err()
             .contains("not a duration"));
         assert!(Mode::parse(&args(&["--serve", "u", "NaN", "o"])).is_err());
+    }
+
+    #[test]
+    fn trace_rows_keep_every_number_exactly() {
+        let path = std::env::temp_dir().join(format!("ic-host-trace-{}", std::process::id()));
+        let rows = [
+            vec![0.1 + 0.2, -0.0, 1e-300, f64::MAX],
+            vec![f64::NAN, f64::INFINITY, 5.0, -1.5e10],
+        ];
+        let mut w = TraceWriter::create(&path, "a,b,c,d").unwrap();
+        for r in &rows {
+            w.row(r.iter().copied()).unwrap();
+        }
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("a,b,c,d"));
+        for (line, want) in lines.zip(&rows) {
+            let got: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+            assert_eq!(got.len(), want.len());
+            for (g, w) in got.iter().zip(want) {
+                assert!(
+                    g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan()),
+                    "{g} vs {w}"
+                );
+            }
+        }
     }
 
     #[test]

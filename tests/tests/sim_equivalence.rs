@@ -9,6 +9,7 @@
 
 use std::path::Path;
 
+use icc::simulate::Column;
 use icc_gen_rotpen as g;
 
 /// The §5.3 scenario, shortened: a reference square wave, a mass change, actuator and output
@@ -22,10 +23,10 @@ scenario equivalence for cc_ekf, smh_ekf, itc_ekf {
 }
 ";
 
-fn column(trace: &icc::simulate::Trace, name: &str) -> Vec<f64> {
+fn column(trace: &icc::simulate::Trace, column: Column) -> Vec<f64> {
     trace
-        .col(name)
-        .unwrap_or_else(|_| panic!("the trace has no column {name}: {:?}", trace.columns))
+        .get(column)
+        .unwrap_or_else(|e| panic!("{e}: {:?}", trace.schema.header()))
 }
 
 /// Replays `trace` through `step` and returns the number of samples compared.
@@ -34,10 +35,17 @@ fn replay<C>(
     mut ctrl: C,
     step: impl Fn(&mut C, f64, &[f64; 2], &[f64; 2]) -> [f64; 1],
 ) -> usize {
-    let t = column(trace, "t");
-    let (y0, y1) = (column(trace, "ym.theta"), column(trace, "ym.alpha"));
-    let (r0, r1) = (column(trace, "ref.theta"), column(trace, "ref.alpha"));
-    let u = column(trace, "u.tau");
+    // rotpen's outputs are (theta, alpha) and its input tau (checked in the test).
+    let t = column(trace, Column::Time);
+    let (y0, y1) = (
+        column(trace, Column::Measured(0)),
+        column(trace, Column::Measured(1)),
+    );
+    let (r0, r1) = (
+        column(trace, Column::Reference(0)),
+        column(trace, Column::Reference(1)),
+    );
+    let u = column(trace, Column::Input(0));
     for k in 0..t.len() {
         let out = step(&mut ctrl, t[k], &[y0[k], y1[k]], &[r0[k], r1[k]]);
         assert_eq!(
@@ -75,8 +83,21 @@ fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
             .iter()
             .find(|p| p.to_string_lossy().contains(&format!("trace.{name}.")))
             .unwrap_or_else(|| panic!("no trace for {name}: {:?}", outcome.traces));
-        icc::simulate::Trace::read(path).expect("the trace reads")
+        let ci = model
+            .controllers
+            .iter()
+            .position(|c| c.name == name)
+            .expect("the controller");
+        icc::simulate::read_trace(&model, sc, ci, path, true).expect("the trace reads")
     };
+    let plant = model.scenario_plant(sc);
+    assert_eq!(
+        (plant.outputs.as_slice(), plant.inputs.as_slice()),
+        (
+            &["theta".to_string(), "alpha".to_string()][..],
+            &["tau".to_string()][..]
+        )
+    );
     let n = replay(
         &trace("cc_ekf"),
         g::cc_ekf::new().expect("design"),
@@ -93,7 +114,10 @@ fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
     });
     // The intermittent controllers did run intermittently (so the holds were exercised).
     for (name, tr) in [("smh_ekf", &smh), ("itc_ekf", &itc)] {
-        let events = column(tr, "event").iter().filter(|&&e| e > 0.5).count();
+        let events = column(tr, Column::Event)
+            .iter()
+            .filter(|&&e| e > 0.5)
+            .count();
         assert!(events > 10 && events < 1000, "{name}: {events} events");
     }
     let _ = std::fs::remove_dir_all(&out);

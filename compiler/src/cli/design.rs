@@ -40,7 +40,10 @@ pub fn run(args: Args, global: Global) -> u8 {
     // The design stage designed every controller at its own parameters; another parameter
     // set is a new design.
     let design = match &params {
-        None => Ok(model.design_of(&ctrl).offline.clone()),
+        None => model
+            .design_of(&ctrl)
+            .map(|d| d.offline.clone())
+            .ok_or_else(|| "internal error: the controller was not designed".to_string()),
         Some(name) => {
             let plant = model.plant_of(&ctrl);
             let set = match param_set(plant, name) {

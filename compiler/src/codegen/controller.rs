@@ -20,7 +20,10 @@ pub fn controller_items(
 ) -> Result<TokenStream, String> {
     let plant = model.plant_of(c);
     // The design stage linearised the design plant at the design parameters.
-    let lin = &model.design_of(c).linearization;
+    let lin = &model
+        .design_of(c)
+        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?
+        .linearization;
     let (n, m) = (plant.states.len(), plant.inputs.len());
     let (hold_spec, nh) = match &c.law {
         Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),

@@ -48,19 +48,10 @@ impl Designed {
         Designed { derived, designs }
     }
 
-    /// The design of controller `c` (of this model).
-    pub fn design_of(&self, c: &ir::Controller) -> &Design {
-        let i = self
-            .controllers
-            .iter()
-            .position(|x| x.name == c.name)
-            .unwrap_or(0);
-        &self.designs[i]
-    }
-
-    /// The derived model.
-    pub fn derived(&self) -> &Derived {
-        &self.derived
+    /// The design of controller `c`, if it is one of this model's (by name).
+    pub fn design_of(&self, c: &ir::Controller) -> Option<&Design> {
+        let i = self.controllers.iter().position(|x| x.name == c.name)?;
+        self.designs.get(i)
     }
 }
 

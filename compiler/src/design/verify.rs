@@ -268,10 +268,9 @@ pub fn controller(
     if diags.iter().any(|d| !d.is_warning()) {
         return (diags, None);
     }
-    let design = crate::design::offline_at(model, c, lin);
-    match &design {
+    let design = match crate::design::offline_at(model, c, lin) {
         Err(why) => {
-            let mut d = design_failed(c, why.clone());
+            let mut d = design_failed(c, why);
             if let Some((re, im, rel)) = nearest_axis(lin, c) {
                 if rel < 1e-8 {
                     d = d.with_note(format!(
@@ -281,16 +280,19 @@ pub fn controller(
                     ));
                 }
             }
-            diags.push(d)
+            diags.push(d);
+            return (diags, None);
         }
-        Ok(design) => {
-            let fastest = design
-                .poles
-                .iter()
-                .map(|&(re, im)| re.hypot(im))
-                .fold(0.0f64, f64::max);
-            if fastest > 0.0 && c.sample > SAMPLE_FRACTION / fastest {
-                diags.push(
+        Ok(design) => design,
+    };
+    {
+        let fastest = design
+            .poles
+            .iter()
+            .map(|&(re, im)| re.hypot(im))
+            .fold(0.0f64, f64::max);
+        if fastest > 0.0 && c.sample > SAMPLE_FRACTION / fastest {
+            diags.push(
                     Diagnostic::warning(
                         c.span,
                         format!(
@@ -306,11 +308,10 @@ pub fn controller(
                         seconds(SAMPLE_FRACTION / fastest)
                     )),
                 );
-            }
-            untracked_references(model, c, design, &mut diags);
         }
+        untracked_references(model, c, &design, &mut diags);
     }
-    (diags, design.ok())
+    (diags, Some(design))
 }
 
 /// Warns about a scenario reference that controller `c` will not follow: an output whose steady

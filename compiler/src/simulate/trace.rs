@@ -125,33 +125,33 @@ pub fn read_trace(
     path: &Path,
     simulated: bool,
 ) -> Result<Trace, String> {
-    Trace::read_as(
+    Trace::read(
         path,
-        &Schema::of(model, sc, &model.controllers[ci], simulated),
+        Schema::of(model, sc, &model.controllers[ci], simulated),
     )
 }
 
-/// A trace read back: column names and rows.
+/// A trace read back against its schema: a row of numbers per sample, a value per column.
 pub struct Trace {
-    /// Column names.
-    pub columns: Vec<String>,
+    /// The columns, in order.
+    pub schema: Schema,
     /// Rows of numbers.
     pub rows: Vec<Vec<f64>>,
-    /// The schema it was read against, if any.
-    schema: Option<Schema>,
 }
 
 impl Trace {
-    /// Reads a trace CSV as it is.
-    pub fn read(path: &Path) -> Result<Trace, String> {
+    /// Reads a trace CSV that must have exactly the columns of `schema`.
+    pub fn read(path: &Path, schema: Schema) -> Result<Trace, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut lines = text.lines();
-        let columns: Vec<String> = lines
-            .next()
-            .unwrap_or_default()
-            .split(',')
-            .map(String::from)
-            .collect();
+        let header = lines.next().unwrap_or_default();
+        if header != schema.header() {
+            return Err(format!(
+                "internal error: {} has the columns {header} where the runner writes {}",
+                path.display(),
+                schema.header()
+            ));
+        }
         let rows = lines
             .map(|l| {
                 l.split(',')
@@ -159,49 +159,13 @@ impl Trace {
                     .collect()
             })
             .collect();
-        Ok(Trace {
-            columns,
-            rows,
-            schema: None,
-        })
+        Ok(Trace { schema, rows })
     }
 
-    /// Reads a trace CSV that must have exactly the columns of `schema`.
-    pub fn read_as(path: &Path, schema: &Schema) -> Result<Trace, String> {
-        let mut trace = Trace::read(path)?;
-        if trace.columns != schema.names {
-            return Err(format!(
-                "internal error: {} has the columns {} where the runner writes {}",
-                path.display(),
-                trace.columns.join(","),
-                schema.header()
-            ));
-        }
-        trace.schema = Some(schema.clone());
-        Ok(trace)
-    }
-
-    /// A column by name, or an error naming it.
-    pub fn col(&self, name: &str) -> Result<Vec<f64>, String> {
-        let i = self
-            .columns
-            .iter()
-            .position(|c| c == name)
-            .ok_or_else(|| format!("internal error: the trace has no column `{name}`"))?;
-        Ok(self
-            .rows
-            .iter()
-            .map(|r| r.get(i).copied().unwrap_or(f64::NAN))
-            .collect())
-    }
-
-    /// A column of the schema the trace was read against.
+    /// A column of the schema, or an error naming it.
     pub fn get(&self, column: Column) -> Result<Vec<f64>, String> {
-        let schema = self
+        let i = self
             .schema
-            .as_ref()
-            .ok_or("internal error: the trace was read without its schema")?;
-        let i = schema
             .columns
             .iter()
             .position(|&c| c == column)
@@ -213,11 +177,9 @@ impl Trace {
             .collect())
     }
 
-    /// Whether the schema it was read against has `column`.
+    /// Whether the schema has `column`.
     pub fn has(&self, column: Column) -> bool {
-        self.schema
-            .as_ref()
-            .is_some_and(|s| s.columns.contains(&column))
+        self.schema.columns.contains(&column)
     }
 
     /// Output `i`'s true value and its reference.
