@@ -52,10 +52,7 @@ pub(crate) fn quantity(text: &str, kind: Quantity) -> Result<f64, String> {
     let t = text.trim();
     let split = t
         .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
-        .map_or(t.len(), |i| {
-            // `1/s`: the unit starts at its numerator.
-            t[..i].strip_suffix("1/").map_or(i, str::len)
-        });
+        .unwrap_or(t.len());
     let (num, unit) = t.split_at(split);
     let v: f64 = num
         .trim()
@@ -65,18 +62,12 @@ pub(crate) fn quantity(text: &str, kind: Quantity) -> Result<f64, String> {
         return Err(format!("`{t}` is not a finite number"));
     }
     let unit = unit.trim();
-    let parsed = match unit.strip_prefix("1/") {
-        Some(denominator) => {
-            parse_unit(denominator).map(|u| (1.0 / u.scale, Dim(u.dim.0.map(|e| -e)), false))
-        }
-        None => parse_unit(unit).map(|u| (u.scale, u.dim, u.angle)),
-    };
     let rate = Dim([0, 0, -1, 0]);
-    let scale = match (unit, parsed, kind) {
+    let scale = match (unit, parse_unit(unit), kind) {
         ("", _, _) => Some(1.0),
-        (_, Some((scale, Dim::NONE, true)), Quantity::Angle) => Some(scale),
-        (_, Some((scale, d, _)), Quantity::Time) if d == Dim::TIME => Some(scale),
-        (_, Some((scale, d, _)), Quantity::Rate) if d == rate => Some(scale),
+        (_, Some(u), Quantity::Angle) if u.angle => Some(u.scale),
+        (_, Some(u), Quantity::Time) if u.dim == Dim::TIME => Some(u.scale),
+        (_, Some(u), Quantity::Rate) if u.dim == rate => Some(u.scale),
         _ => None,
     };
     let Some(scale) = scale else {
@@ -626,6 +617,14 @@ mod tests {
         assert!(parse_axis("q=1ms..2ms:3")
             .unwrap_err()
             .contains("deg or rad"));
+        // Rates and times in any unit of the model language with the right dimension.
+        assert_eq!(
+            parse_axis("pole=2Hz,3rad/s,4s^-1").unwrap().values,
+            [2.0, 3.0, 4.0]
+        );
+        assert!((parse_axis("horizon=1min").unwrap().values[0] - 60.0).abs() < 1e-12);
+        assert!(parse_axis("pole=2m").unwrap_err().contains("rad/s"));
+        assert!(parse_axis("seed=2s").unwrap_err().contains("no unit"));
         assert!(parse_axis("q=1..2").unwrap_err().contains("count"));
         assert!(parse_axis("q=-1..2:3").is_err());
         assert!(parse_axis("q").is_err());

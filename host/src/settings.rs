@@ -16,7 +16,7 @@ pub enum Quantity {
     Angle,
     /// A time: `s`, `ms`, `us` (SI: s).
     Time,
-    /// A rate: `rad/s`, `1/s`, `Hz` (SI: 1/s).
+    /// A rate: `rad/s`, `Hz`, `s^-1` (SI: 1/s).
     Rate,
     /// A whole number, no unit.
     Count,
