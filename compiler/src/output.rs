@@ -54,8 +54,9 @@ pub fn owned(dir: &Path) -> bool {
 
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
 
-/// A name beside `target` that no other process or call uses.
-fn sibling(target: &Path, what: &str) -> PathBuf {
+/// A name beside `target` that no other process or call uses (threads of one process
+/// included): where a file or directory is written before it is renamed over `target`.
+pub(crate) fn sibling(target: &Path, what: &str) -> PathBuf {
     let name = target
         .file_name()
         .map_or("out".into(), |n| n.to_string_lossy().into_owned());

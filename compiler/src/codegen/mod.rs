@@ -239,11 +239,9 @@ pub fn write(generated: &Generated, dir: &Path) -> std::io::Result<()> {
         }
         if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
             // Whole or not at all: a reader (cargo, a concurrent icc) never sees half a file.
-            // The temporary name is unique per process and per write, as two threads of one
-            // process may write the same runner at once.
-            static WRITES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-            let k = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            let tmp = path.with_extension(format!("icc-tmp-{}-{k}", std::process::id()));
+            // The temporary name is unique per write, as two threads of one process may write
+            // the same runner at once.
+            let tmp = crate::output::sibling(&path, "tmp");
             std::fs::write(&tmp, text)?;
             std::fs::rename(&tmp, &path)?;
         }

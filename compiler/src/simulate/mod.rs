@@ -192,15 +192,10 @@ pub fn build_runner(
 
 /// Copies `built` to `binary`, then renames it into place: another icc may be running the
 /// previous copy (overwriting a running executable fails with "text file busy"; replacing its
-/// directory entry does not). The staging name is unique per process and per call, as two
-/// threads of one process (two tests, a library user's parallel runs) may install the same
-/// runner at once.
+/// directory entry does not). The staging name is unique per call, as two threads of one
+/// process (two tests, a library user's parallel runs) may install the same runner at once.
 fn install(built: &Path, binary: &Path) -> std::io::Result<()> {
-    static COPIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let copy = COPIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let mut name = binary.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".{}.{copy}", std::process::id()));
-    let staging = binary.with_file_name(name);
+    let staging = crate::output::sibling(binary, "copy");
     std::fs::copy(built, &staging)?;
     std::fs::rename(&staging, binary)
 }
