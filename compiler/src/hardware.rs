@@ -128,7 +128,7 @@ impl Session {
         let f = &self.faults;
         if self.url.starts_with("quarc://") {
             // The runtime's own rule, checked before anything is built.
-            ic_runtime::quarc::tcp_faults(ic_runtime::link::Faults {
+            ic_host::quarc::tcp_faults(ic_host::link::Faults {
                 corrupt: f.corrupt,
                 duplicate: f.duplicate,
                 reorder: f.reorder,

@@ -2,7 +2,7 @@
 //! scanned into vectors; nothing panics, and every complete vector is counted once.
 #![no_main]
 
-use ic_runtime::quarc::{scan, Layout};
+use ic_host::quarc::{scan, Layout};
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     let (query, bytes) = match data.iter().position(|&b| b == b'\n') {

@@ -6,14 +6,17 @@
 //! and calls [`main`], which reads the arguments and the [`settings`], opens the device link a
 //! URL names and dispatches. Everything here is compiled, linted and unit-tested like any code.
 
+pub mod link;
+pub mod quarc;
 pub mod settings;
+pub mod udp;
 
 use std::path::Path;
 use std::time::Duration;
 
 use ic_runtime::backend::Backend;
-use ic_runtime::link::{Faults, Link, LoopStats};
 use ic_runtime::protocol::LinkStats;
+use link::{Faults, Link, LoopStats};
 
 pub use settings::get as setting;
 
@@ -121,30 +124,25 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
             endpoint.set_faults(faults);
             match &controller {
                 None => runner
-                    .serve(ic_runtime::udp::UdpLink::plant(endpoint), out, duration)
+                    .serve(udp::UdpLink::plant(endpoint), out, duration)
                     .map(|()| true),
-                Some(c) => runner.run(
-                    c,
-                    ic_runtime::udp::UdpLink::controller(endpoint),
-                    out,
-                    duration,
-                ),
+                Some(c) => runner.run(c, udp::UdpLink::controller(endpoint), out, duration),
             }
         }
         "quarc" => {
             let (host, query) = addr.split_once('?').unwrap_or((addr, ""));
             match &controller {
                 None => {
-                    let mut server = ic_runtime::quarc::QuarcServer::bind(host, watchdog)
+                    let mut server = quarc::QuarcServer::bind(host, watchdog)
                         .unwrap_or_else(|e| fail(format!("cannot listen on `{host}`: {e}")));
                     server.set_faults(faults).unwrap_or_else(|e| fail(e));
                     runner.serve(server, out, duration).map(|()| true)
                 }
                 Some(c) => {
-                    let layout = ic_runtime::quarc::Layout::parse(query, R::OUTPUTS, R::INPUTS)
+                    let layout = quarc::Layout::parse(query, R::OUTPUTS, R::INPUTS)
                         .unwrap_or_else(|e| fail(format!("`{url}`: {e}")));
-                    let mut client = ic_runtime::quarc::QuarcClient::new(host, layout, watchdog)
-                        .unwrap_or_else(|e| fail(e));
+                    let mut client =
+                        quarc::QuarcClient::new(host, layout, watchdog).unwrap_or_else(|e| fail(e));
                     client.set_faults(faults).unwrap_or_else(|e| fail(e));
                     runner.run(c, client, out, duration)
                 }
@@ -253,7 +251,7 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
     let reset_after = setting(&settings::RESET_AFTER).unwrap_or(0.1);
     let mut stale_from: Option<f64> = None;
     let mut resets = 0u64;
-    let mut backend = ic_runtime::link::LinkBackend::<L, M, P>::new(
+    let mut backend = link::LinkBackend::<L, M, P>::new(
         link,
         Duration::from_secs_f64(sample),
         Duration::from_secs_f64(duration),
@@ -297,13 +295,9 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
 
 /// A UDP endpoint: bound to `addr` when listening; otherwise bound to the peer's address family
 /// (an IPv4 socket cannot reach [::1]) and aimed at `addr`.
-fn udp_endpoint(
-    addr: &str,
-    listen: bool,
-    watchdog: Duration,
-) -> Result<ic_runtime::udp::Endpoint, String> {
+fn udp_endpoint(addr: &str, listen: bool, watchdog: Duration) -> Result<udp::Endpoint, String> {
     if listen {
-        return ic_runtime::udp::Endpoint::bind(addr, None, watchdog).map_err(|e| e.to_string());
+        return udp::Endpoint::bind(addr, None, watchdog).map_err(|e| e.to_string());
     }
     use std::net::ToSocketAddrs;
     let peer = match addr.to_socket_addrs().map(|mut a| a.next()) {
@@ -317,7 +311,7 @@ fn udp_endpoint(
         (true, true) => "[::1]:0",
         (true, false) => "[::]:0",
     };
-    ic_runtime::udp::Endpoint::bind(local, Some(peer), watchdog).map_err(|e| e.to_string())
+    udp::Endpoint::bind(local, Some(peer), watchdog).map_err(|e| e.to_string())
 }
 
 /// The link's faults and watchdog from the settings. The two directions of a link draw their

@@ -9,9 +9,6 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
-#[cfg(feature = "std")]
-extern crate std;
-
 /// This runtime's version: generated crates require its major.minor.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
@@ -26,16 +23,10 @@ pub mod dense;
 pub mod design;
 pub mod estimate;
 pub mod expm;
-#[cfg(feature = "std")]
-pub mod link;
 pub mod math;
 pub mod protocol;
-#[cfg(feature = "std")]
-pub mod quarc;
 pub mod schur;
 pub mod sim;
-#[cfg(feature = "std")]
-pub mod udp;
 
 /// Why a numeric routine could not deliver its result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

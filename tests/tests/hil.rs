@@ -1,5 +1,5 @@
 //! Hardware in the loop over loopback: the rotational pendulum's nonlinear model served in real
-//! time behind icc's UDP protocol (`ic_runtime::link::serve`), the generated §5.4 SMH/EKF
+//! time behind icc's UDP protocol (`ic_host::link::serve`), the generated §5.4 SMH/EKF
 //! controller on the other end through `LinkBackend`, with faults injected on both directions
 //! (loss, corruption, duplication, reordering, an outage).
 //! Binds only 127.0.0.1, runs a few seconds, and joins its threads.
@@ -7,10 +7,10 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use ic_host::link::{serve, Faults, Link, LinkBackend, LoopStats};
+use ic_host::quarc::{Layout, QuarcClient, QuarcServer};
+use ic_host::udp::{Endpoint, UdpLink};
 use ic_runtime::backend::Backend;
-use ic_runtime::link::{serve, Faults, Link, LinkBackend, LoopStats};
-use ic_runtime::quarc::{Layout, QuarcClient, QuarcServer};
-use ic_runtime::udp::{Endpoint, UdpLink};
 use icc_gen_rotpen as g;
 
 /// Wraps the rig to record the largest |α| the real plant reaches.

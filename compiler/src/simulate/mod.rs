@@ -139,7 +139,7 @@ pub fn build_runner(
     )
     .replace('_', "-");
     let cargo = format!(
-        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\", features = [\"std\"] }}\nic-host = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\nic-host = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(&runner, &runtime),
         relative_path(&runner, &icc_root().join("host")),
         generated.package,

@@ -443,7 +443,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
     let controller = controller_setup(c, sc);
     let row = trace_row(model, c, &schema);
     quote! {
-        fn #fname<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+        fn #fname<L: ic_host::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
             struct Run {
                 ctrl: g::#module::Controller,
                 // References may be noise signals.
@@ -522,11 +522,11 @@ fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
         .collect::<Vec<_>>()
         .join(",");
     quote! {
-        fn serve<L: ic_runtime::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
+        fn serve<L: ic_host::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
             let sample = g::#module::SAMPLE;
             #setup
             rig.end = duration;
-            let mut server = ic_runtime::link::Server::<L, { g::N_INPUTS }>::new(
+            let mut server = ic_host::link::Server::<L, { g::N_INPUTS }>::new(
                 link, std::time::Duration::from_secs_f64(sample), [0.0; g::N_INPUTS],
             );
             // Like a rig whose model is started with its controller: the plant waits (`wait`
@@ -603,7 +603,7 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
         // Generated per scenario: not every scenario uses every piece.
         #![allow(unused_mut, unused_variables, unused_parens)]
         use ic_runtime::backend::Backend;
-        use ic_runtime::link::Link;
+        use ic_host::link::Link;
         use #krate as g;
         #actuator
         #(#fns)*

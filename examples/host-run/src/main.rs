@@ -16,9 +16,9 @@
 use std::time::Duration;
 
 use ic_runtime::backend::Backend;
-use ic_runtime::link::LinkBackend;
+use ic_host::link::LinkBackend;
 use ic_runtime::nalgebra::SVector;
-use ic_runtime::udp::{Endpoint, UdpLink};
+use ic_host::udp::{Endpoint, UdpLink};
 use icc_gen_rotpen as plant;
 use plant::rt_smh_ekf as controller;
 

@@ -1,4 +1,4 @@
-//! The Quanser QUARC stream (`std` feature): a QUARC model on the rig's target holds a Stream
+//! The Quanser QUARC stream: a QUARC model on the rig's target holds a Stream
 //! Server block (URI `tcpip://0.0.0.0:PORT`); a third-party client connects over TCP and each
 //! sample both sides write one packed vector of f64 (big-endian by default, the block's byte-order
 //! setting). The stream has no header, sequence number or checksum: a sample is the next
@@ -14,15 +14,12 @@
 //! connection (on its own thread, so a slow handshake never stalls the loop) — so it may start
 //! before the server, and survives the server restarting.
 
-use std::format;
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
-use std::string::String;
 use std::time::{Duration, Instant};
-use std::vec::Vec;
 
 use crate::link::{FaultQueue, Faults, Link};
-use crate::protocol::LinkStats;
+use ic_runtime::protocol::LinkStats;
 
 /// One channel: `value = scale · raw[index] + offset` on the way in, and
 /// `raw[index] = scale · value + offset` on the way out.

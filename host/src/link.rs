@@ -1,4 +1,4 @@
-//! What a device link must do, whatever carries it (`std` feature): the [`Link`] trait that both
+//! What a device link must do, whatever carries it: the [`Link`] trait that both
 //! device protocols implement (icc's UDP frames, [`crate::udp`]; the QUARC stream,
 //! [`crate::quarc`]), the fault injector they share ([`FaultQueue`]), the controller side as a
 //! [`Backend`] ([`LinkBackend`]: fresh data only, the safe command when data is stale, loop
@@ -6,11 +6,10 @@
 //! in real time).
 
 use std::time::{Duration, Instant};
-use std::vec::Vec;
 
-use crate::backend::Backend;
-use crate::protocol::LinkStats;
-use crate::sim::Rng;
+use ic_runtime::backend::Backend;
+use ic_runtime::protocol::LinkStats;
+use ic_runtime::sim::Rng;
 
 /// One end of a device link carrying one vector of f64 per sample each way.
 pub trait Link {

@@ -1,7 +1,6 @@
 //! Tests of the QUARC stream client, server and layouts.
 
 use super::*;
-use std::string::ToString;
 
 #[test]
 fn layouts_parse_and_reject_what_does_not_fit() {

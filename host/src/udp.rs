@@ -1,16 +1,15 @@
-//! The UDP device protocol (docs/protocol.md) over real sockets, for hosts (`std` feature): an
+//! The UDP device protocol (docs/protocol.md) over real sockets, for hosts: an
 //! [`Endpoint`] that sends and receives frames through a [`LinkMonitor`] and can inject faults on
 //! what it sends, and [`UdpLink`], an endpoint as a [`Link`] — so that the controller side
 //! ([`crate::link::LinkBackend`]) never hands a controller a corrupt, duplicated or out-of-order
 //! frame, and the plant side ([`crate::link::serve`]) serves a plant behind it.
 
-use std::format;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 pub use crate::link::Faults;
 use crate::link::{FaultQueue, Link};
-use crate::protocol::{Frame, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME};
+use ic_runtime::protocol::{Frame, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME};
 
 /// One side of a link.
 pub struct Endpoint {
