@@ -4,8 +4,9 @@ use std::collections::BTreeMap;
 
 use super::dims::Dim;
 use super::expr::Scope;
+use super::plant_dims::PlantDims;
 use super::Checker;
-use crate::diag::Diagnostic;
+use crate::diag::{Diagnostic, Span};
 use crate::ir::{self, PlantKind, Signal};
 use crate::syntax::ast::{self, Expr, ExprKind, ScenarioStmt};
 
@@ -31,6 +32,27 @@ pub const MAX_DURATION_S: f64 = 1e6;
 pub const MAX_TRACE_BYTES: f64 = 2e9;
 /// Bytes per value in a trace CSV, for the estimate (a value and its comma).
 const TRACE_BYTES_PER_VALUE: f64 = 12.0;
+
+/// What the statements of one scenario are checked against: its plant, with the names and
+/// dimensions of its parts and the scope of its parameters.
+struct Context<'p> {
+    plant: &'p ir::Plant,
+    scope: Scope,
+    dims: PlantDims,
+    outputs: Vec<&'p str>,
+    inputs: Vec<&'p str>,
+    params: Vec<&'p str>,
+    states: Vec<&'p str>,
+}
+
+/// A scenario as its statements fill it in: the duration once given, where each output's
+/// reference was given, and every scheduled time (checked against the duration at the end).
+struct Draft {
+    scenario: ir::Scenario,
+    duration: Option<f64>,
+    reference_spans: Vec<Option<Span>>,
+    times: Vec<(f64, Span)>,
+}
 
 impl Checker {
     /// The standard deviations of `noise input|output VALUE`, one per channel: one value for
@@ -94,7 +116,55 @@ impl Checker {
         block: &ast::Block<ScenarioStmt>,
     ) -> Option<ir::Scenario> {
         let before = self.diags.len();
-        let mut controllers = Vec::new();
+        let controllers = self.scenario_controllers(block)?;
+        let first = &self.model.controllers[controllers[0]];
+        let plant = self.model.plant_of(first).clone();
+        let cx = Context {
+            scope: self.numeric_scope(&plant, &format!("scenario `{}`", block.name.name)),
+            dims: self.dims.get(&plant.name).cloned().unwrap_or_default(),
+            outputs: plant.outputs.iter().map(String::as_str).collect(),
+            inputs: plant.inputs.iter().map(String::as_str).collect(),
+            params: plant.params.iter().map(|p| p.name.as_str()).collect(),
+            states: plant.states.iter().map(String::as_str).collect(),
+            plant: &plant,
+        };
+        let mut draft = Draft {
+            scenario: ir::Scenario {
+                name: block.name.name.clone(),
+                duration: 0.0,
+                params: plant.param_values(first.param_set.as_deref()),
+                references: vec![Signal::Constant(0.0); plant.outputs.len()],
+                changes: Vec::new(),
+                noise: ir::Noise {
+                    input: vec![0.0; plant.inputs.len()],
+                    output: vec![0.0; plant.outputs.len()],
+                    ..Default::default()
+                },
+                disturbances: Vec::new(),
+                pulses: Vec::new(),
+                pulls: Vec::new(),
+                adapt_from: 0.0,
+                initial: plant.equilibrium_state(),
+                windows: Vec::new(),
+                friction: Vec::new(),
+                backlash: Vec::new(),
+                span: block.name.span,
+                controllers,
+            },
+            duration: None,
+            reference_spans: vec![None; plant.outputs.len()],
+            times: Vec::new(),
+        };
+        for stmt in &block.stmts {
+            self.scenario_stmt(&cx, &mut draft, stmt);
+        }
+        let scenario = self.finish_scenario(block, draft)?;
+        (self.diags.len() == before).then_some(scenario)
+    }
+
+    /// The controllers a scenario names, which must all control one plant; `None` if none is
+    /// known.
+    fn scenario_controllers(&mut self, block: &ast::Block<ScenarioStmt>) -> Option<Vec<usize>> {
         let names: Vec<String> = self
             .model
             .controllers
@@ -102,16 +172,16 @@ impl Checker {
             .map(|c| c.name.clone())
             .collect();
         let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let mut controllers = Vec::new();
         for t in &block.targets {
             match self.model.controllers.iter().position(|c| c.name == t.name) {
                 Some(i) => controllers.push(i),
                 None => self.unknown("controller", t, &refs),
             }
         }
-        let first = *controllers.first()?;
-        let plant_idx = self.model.controllers[first].plant;
+        let plant = self.model.controllers[*controllers.first()?].plant;
         for (&c, t) in controllers.iter().zip(&block.targets) {
-            if self.model.controllers[c].plant != plant_idx {
+            if self.model.controllers[c].plant != plant {
                 self.diags.push(
                     Diagnostic::error(
                         t.span,
@@ -120,328 +190,370 @@ impl Checker {
                     )
                     .with_note(format!(
                         "`{}` controls `{}`",
-                        t.name, self.model.plants[self.model.controllers[c].plant].name
+                        t.name,
+                        self.model.plant_of(&self.model.controllers[c]).name
                     )),
                 );
             }
         }
-        let plant = self.model.plants[plant_idx].clone();
-        let scope = self.numeric_scope(&plant, &format!("scenario `{}`", block.name.name));
-        let mut duration = None;
-        let mut params = plant.param_values(self.model.controllers[first].param_set.as_deref());
-        let mut references = vec![Signal::Constant(0.0); plant.outputs.len()];
-        let mut ref_set = vec![None; plant.outputs.len()];
-        let mut changes = Vec::new();
-        let mut noise = ir::Noise {
-            input: vec![0.0; plant.inputs.len()],
-            output: vec![0.0; plant.outputs.len()],
-            ..Default::default()
-        };
-        let mut disturbances = Vec::new();
-        let mut pulses = Vec::new();
-        let mut pulls = Vec::new();
-        let mut adapt_from = 0.0;
-        let mut initial = plant.equilibrium_state();
-        let mut windows: Vec<ir::Window> = Vec::new();
-        let mut friction = Vec::new();
-        let mut backlash = Vec::new();
-        let out_names: Vec<&str> = plant.outputs.iter().map(String::as_str).collect();
-        let in_names: Vec<&str> = plant.inputs.iter().map(String::as_str).collect();
-        let par_names: Vec<&str> = plant.params.iter().map(|p| p.name.as_str()).collect();
-        let state_names: Vec<&str> = plant.states.iter().map(String::as_str).collect();
-        let coords: Vec<&str> = state_names[..plant.coord_count()].to_vec();
-        let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
-        let mut times = Vec::new();
-        for stmt in &block.stmts {
-            match &stmt.kind {
-                ScenarioStmt::Duration(e) => duration = self.time(e, &scope, "the duration", true),
-                ScenarioStmt::Params { name, overrides } => {
-                    if !plant.param_sets.contains_key(&name.name) {
-                        let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
-                        self.unknown("parameter set", name, &sets);
-                    }
-                    params = plant.param_values(Some(&name.name));
-                    for (i, v) in self.overrides(overrides, &plant.params, &scope) {
-                        params[i] = v;
-                    }
+        Some(controllers)
+    }
+
+    /// One statement of a scenario, into the draft.
+    fn scenario_stmt(&mut self, cx: &Context, draft: &mut Draft, stmt: &ast::Stmt<ScenarioStmt>) {
+        let scope = &cx.scope;
+        let sc = &mut draft.scenario;
+        match &stmt.kind {
+            ScenarioStmt::Duration(e) => draft.duration = self.time(e, scope, "the duration", true),
+            ScenarioStmt::Params { name, overrides } => {
+                let plant = cx.plant;
+                if !plant.param_sets.contains_key(&name.name) {
+                    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
+                    self.unknown("parameter set", name, &sets);
                 }
-                ScenarioStmt::Reference { output, value } => {
-                    match out_names.iter().position(|o| *o == output.name) {
-                        Some(i) => {
-                            if let Some(first) = ref_set[i] {
-                                self.diags.push(
-                                    Diagnostic::error(
-                                        output.span,
-                                        format!("reference for `{}` is given twice", output.name),
-                                        "second time",
-                                    )
-                                    .with_label(first, "first given here"),
-                                );
-                            }
-                            ref_set[i] = Some(output.span);
-                            let what = format!("the reference for `{}`", output.name);
-                            self.signal_dims(value, dims.outputs.get(i).copied().flatten(), &what);
-                            if let Some(s) = self.signal(value, &scope) {
-                                references[i] = s;
-                            }
-                        }
-                        None => self.unknown("output", output, &out_names),
-                    }
-                }
-                ScenarioStmt::At {
-                    time,
-                    target,
-                    op,
-                    value,
-                } => {
-                    let t = self.time(time, &scope, "the time of a change", false);
-                    let Some(i) = par_names.iter().position(|p| *p == target.name) else {
-                        self.unknown("parameter", target, &par_names);
-                        continue;
-                    };
-                    let op = match op.as_str() {
-                        "*=" => ir::ChangeOp::Scale,
-                        "+=" => ir::ChangeOp::Add,
-                        _ => ir::ChangeOp::Set,
-                    };
-                    let want = match op {
-                        ir::ChangeOp::Scale => Some(Dim::NONE),
-                        _ => dims.params.get(i).copied().flatten(),
-                    };
-                    self.slot(value, want, &format!("the change of `{}`", target.name));
-                    if let (Some(t), Some(v)) = (t, self.constant(value, &scope)) {
-                        times.push((t, time.span));
-                        changes.push(ir::ParamChange {
-                            time: t,
-                            param: i,
-                            op,
-                            value: v,
-                        });
-                    }
-                }
-                ScenarioStmt::Noise(items) => {
-                    for (key, value) in items {
-                        match key.name.as_str() {
-                            "input" => {
-                                noise.input = self.noise_levels(
-                                    value,
-                                    &dims.inputs,
-                                    &in_names,
-                                    &scope,
-                                    "input",
-                                )
-                            }
-                            "output" => {
-                                noise.output = self.noise_levels(
-                                    value,
-                                    &dims.outputs,
-                                    &out_names,
-                                    &scope,
-                                    "output",
-                                )
-                            }
-                            "actuator" => {
-                                self.slot(value, dims.actuator, "the actuator noise");
-                                noise.actuator = self
-                                    .positive(value, &scope, "the actuator noise", false)
-                                    .unwrap_or(0.0);
-                                if plant.actuator.is_none() {
-                                    self.diags.push(
-                                        Diagnostic::error(
-                                            key.span,
-                                            "actuator noise needs an `actuator` map on the plant",
-                                            "no actuator here",
-                                        )
-                                        .with_note("use `noise input SIGMA` for noise on the model input u"),
-                                    );
-                                }
-                            }
-                            _ => {
-                                let s = self
-                                    .positive(value, &scope, "the seed", false)
-                                    .unwrap_or(0.0);
-                                if s.fract() != 0.0 || s > 9.0e15 {
-                                    self.diags.push(Diagnostic::error(
-                                        value.span,
-                                        "the seed must be a whole number",
-                                        format!("= {s}"),
-                                    ));
-                                }
-                                noise.seed = s as u64;
-                            }
-                        }
-                    }
-                }
-                ScenarioStmt::Disturbance { input, value } => {
-                    match in_names.iter().position(|u| *u == input.name) {
-                        Some(i) => {
-                            let what = format!("the disturbance on `{}`", input.name);
-                            self.signal_dims(value, dims.inputs.get(i).copied().flatten(), &what);
-                            if let Some(s) = self.signal(value, &scope) {
-                                disturbances.push((i, s));
-                            }
-                        }
-                        None => self.unknown("input", input, &in_names),
-                    }
-                }
-                ScenarioStmt::Pulse {
-                    input,
-                    value,
-                    from,
-                    duration: d,
-                } => {
-                    let i = in_names.iter().position(|u| *u == input.name);
-                    match i {
-                        None => self.unknown("input", input, &in_names),
-                        Some(i) => {
-                            let what = format!("the pulse on `{}`", input.name);
-                            self.slot(value, dims.inputs[i], &what);
-                        }
-                    }
-                    let (v, f, d) = (
-                        self.constant(value, &scope),
-                        self.time(from, &scope, "the pulse start", false),
-                        self.time(d, &scope, "the pulse length", true),
-                    );
-                    let from_span = from.span;
-                    if let (Some(input), Some(value), Some(from), Some(duration)) = (i, v, f, d) {
-                        times.push((from, from_span));
-                        pulses.push(ir::Pulse {
-                            input,
-                            value,
-                            from,
-                            duration,
-                        });
-                    }
-                }
-                ScenarioStmt::Pull {
-                    link,
-                    point,
-                    force,
-                    from,
-                    duration: d,
-                } => {
-                    let PlantKind::Chain(chain) = &plant.kind else {
-                        self.diags.push(Diagnostic::error(
-                            stmt.span,
-                            "`pull` applies a force to a chain link; this plant is not a chain",
-                            "not a chain",
-                        ));
-                        continue;
-                    };
-                    let links: Vec<&str> = chain.links.iter().map(|l| l.name.as_str()).collect();
-                    let li = links.iter().position(|l| *l == link.name);
-                    if li.is_none() {
-                        self.unknown("link", link, &links);
-                    }
-                    let none = BTreeMap::new();
-                    self.each_entry(point, Some(Dim::LENGTH), "the point of a pull");
-                    self.each_entry(force, Some(Dim::FORCE), "the force of a pull");
-                    let p = self.vector(point, 3, &scope, &none, "the point");
-                    let fv = self.vector(force, 3, &scope, &none, "the force");
-                    let (f, d) = (
-                        self.time(from, &scope, "the pull start", false),
-                        self.time(d, &scope, "the pull length", true),
-                    );
-                    if let (Some(link), Some(p), Some(fv), Some(from), Some(duration)) =
-                        (li, p, fv, f, d)
-                    {
-                        pulls.push(ir::Pull {
-                            link,
-                            point: [p[0], p[1], p[2]],
-                            force: [fv[0], fv[1], fv[2]],
-                            from,
-                            duration,
-                        });
-                    }
-                }
-                ScenarioStmt::Adapt(e) => {
-                    adapt_from = self
-                        .time(e, &scope, "the adaptation start", false)
-                        .unwrap_or(0.0)
-                }
-                ScenarioStmt::Initial(assigns) => {
-                    for a in assigns {
-                        match state_names.iter().position(|s| *s == a.name.name) {
-                            Some(i) => {
-                                let what = format!("the initial value of `{}`", a.name.name);
-                                self.slot(&a.value, dims.states[i], &what);
-                                if let Some(v) = self.constant(&a.value, &scope) {
-                                    initial[i] = v;
-                                }
-                            }
-                            None => self.unknown("state", &a.name, &state_names),
-                        }
-                    }
-                }
-                ScenarioStmt::Window { name, from, to } => {
-                    let (f, t) = (
-                        self.time(from, &scope, "the window start", false),
-                        self.time(to, &scope, "the window end", true),
-                    );
-                    if let Some(w) = windows.iter().find(|w| w.name == name.name) {
-                        self.diags.push(Diagnostic::error(
-                            name.span,
-                            format!("window `{}` is defined twice", w.name),
-                            "second definition",
-                        ));
-                    } else if let (Some(f), Some(t)) = (f, t) {
-                        if f >= t {
-                            self.diags.push(Diagnostic::error(
-                                from.span.to(to.span),
-                                format!("window `{}` is empty", name.name),
-                                format!("{f} s ≥ {t} s"),
-                            ));
-                        } else {
-                            times.push((t, to.span));
-                            windows.push(ir::Window {
-                                name: name.name.clone(),
-                                from: f,
-                                to: t,
-                            });
-                        }
-                    }
-                }
-                ScenarioStmt::Friction { joint, value }
-                | ScenarioStmt::Backlash { joint, value } => {
-                    let is_friction = matches!(stmt.kind, ScenarioStmt::Friction { .. });
-                    let Some(i) = coords.iter().position(|c| *c == joint.name) else {
-                        self.unknown("coordinate", joint, &coords);
-                        continue;
-                    };
-                    let what = if is_friction {
-                        "the Coulomb friction"
-                    } else {
-                        "the backlash width"
-                    };
-                    // Friction is a generalised force on the coordinate (an energy per unit of
-                    // it: N·m on an angle, N on a length); play has the coordinate's dimension.
-                    let coord = dims.states.get(i).copied().flatten();
-                    let want = if is_friction {
-                        coord.map(|d| Dim::ENERGY.plus(d.times(-1.0)))
-                    } else {
-                        coord
-                    };
-                    self.slot(value, want, &format!("{what} on `{}`", joint.name));
-                    if let Some(v) = self.positive(value, &scope, what, false) {
-                        if is_friction {
-                            friction.push((i, v))
-                        } else {
-                            backlash.push((i, v))
-                        }
-                    }
-                }
-                ScenarioStmt::Unknown(id) => {
-                    self.unknown_statement(id, "scenario", SCENARIO_STATEMENTS)
+                sc.params = plant.param_values(Some(&name.name));
+                for (i, v) in self.overrides(overrides, &plant.params, scope) {
+                    sc.params[i] = v;
                 }
             }
+            ScenarioStmt::Reference { output, value } => self.reference(cx, draft, output, value),
+            ScenarioStmt::At {
+                time,
+                target,
+                op,
+                value,
+            } => self.param_change(cx, draft, time, target, op, value),
+            ScenarioStmt::Noise(items) => {
+                for (key, value) in items {
+                    self.noise(cx, &mut sc.noise, key, value);
+                }
+            }
+            ScenarioStmt::Disturbance { input, value } => {
+                match cx.inputs.iter().position(|u| *u == input.name) {
+                    Some(i) => {
+                        let what = format!("the disturbance on `{}`", input.name);
+                        self.signal_dims(value, cx.dims.inputs.get(i).copied().flatten(), &what);
+                        if let Some(s) = self.signal(value, scope) {
+                            sc.disturbances.push((i, s));
+                        }
+                    }
+                    None => self.unknown("input", input, &cx.inputs),
+                }
+            }
+            ScenarioStmt::Pulse {
+                input,
+                value,
+                from,
+                duration,
+            } => self.pulse(cx, draft, input, value, from, duration),
+            ScenarioStmt::Pull {
+                link,
+                point,
+                force,
+                from,
+                duration,
+            } => self.pull(cx, sc, stmt.span, link, [point, force], from, duration),
+            ScenarioStmt::Adapt(e) => {
+                sc.adapt_from = self
+                    .time(e, scope, "the adaptation start", false)
+                    .unwrap_or(0.0)
+            }
+            ScenarioStmt::Initial(assigns) => {
+                for a in assigns {
+                    match cx.states.iter().position(|s| *s == a.name.name) {
+                        Some(i) => {
+                            let what = format!("the initial value of `{}`", a.name.name);
+                            self.slot(&a.value, cx.dims.states[i], &what);
+                            if let Some(v) = self.constant(&a.value, scope) {
+                                sc.initial[i] = v;
+                            }
+                        }
+                        None => self.unknown("state", &a.name, &cx.states),
+                    }
+                }
+            }
+            ScenarioStmt::Window { name, from, to } => self.window(cx, draft, name, from, to),
+            ScenarioStmt::Friction { joint, value } => {
+                if let Some(f) = self.joint_effect(cx, joint, value, true) {
+                    sc.friction.push(f)
+                }
+            }
+            ScenarioStmt::Backlash { joint, value } => {
+                if let Some(b) = self.joint_effect(cx, joint, value, false) {
+                    sc.backlash.push(b)
+                }
+            }
+            ScenarioStmt::Unknown(id) => {
+                self.unknown_statement(id, "scenario", SCENARIO_STATEMENTS)
+            }
         }
-        let Some(duration) = duration else {
-            if !block
-                .stmts
-                .iter()
-                .any(|s| matches!(s.kind, ScenarioStmt::Duration(_)))
-            {
+    }
+
+    /// `reference OUTPUT = SIGNAL`, at most once per output.
+    fn reference(&mut self, cx: &Context, draft: &mut Draft, output: &ast::Ident, value: &Expr) {
+        let Some(i) = cx.outputs.iter().position(|o| *o == output.name) else {
+            self.unknown("output", output, &cx.outputs);
+            return;
+        };
+        if let Some(first) = draft.reference_spans[i] {
+            self.diags.push(
+                Diagnostic::error(
+                    output.span,
+                    format!("reference for `{}` is given twice", output.name),
+                    "second time",
+                )
+                .with_label(first, "first given here"),
+            );
+        }
+        draft.reference_spans[i] = Some(output.span);
+        let what = format!("the reference for `{}`", output.name);
+        self.signal_dims(value, cx.dims.outputs.get(i).copied().flatten(), &what);
+        if let Some(s) = self.signal(value, &cx.scope) {
+            draft.scenario.references[i] = s;
+        }
+    }
+
+    /// `at T set PARAM = | *= | += VALUE`: a scheduled change of the true plant.
+    fn param_change(
+        &mut self,
+        cx: &Context,
+        draft: &mut Draft,
+        time: &Expr,
+        target: &ast::Ident,
+        op: &str,
+        value: &Expr,
+    ) {
+        let t = self.time(time, &cx.scope, "the time of a change", false);
+        let Some(i) = cx.params.iter().position(|p| *p == target.name) else {
+            self.unknown("parameter", target, &cx.params);
+            return;
+        };
+        let op = match op {
+            "*=" => ir::ChangeOp::Scale,
+            "+=" => ir::ChangeOp::Add,
+            _ => ir::ChangeOp::Set,
+        };
+        let want = match op {
+            ir::ChangeOp::Scale => Some(Dim::NONE),
+            _ => cx.dims.params.get(i).copied().flatten(),
+        };
+        self.slot(value, want, &format!("the change of `{}`", target.name));
+        if let (Some(t), Some(v)) = (t, self.constant(value, &cx.scope)) {
+            draft.times.push((t, time.span));
+            draft.scenario.changes.push(ir::ParamChange {
+                time: t,
+                param: i,
+                op,
+                value: v,
+            });
+        }
+    }
+
+    /// One item of `noise input SIGMA, actuator SIGMA, output SIGMA, seed N`.
+    fn noise(&mut self, cx: &Context, noise: &mut ir::Noise, key: &ast::Ident, value: &Expr) {
+        let scope = &cx.scope;
+        match key.name.as_str() {
+            "input" => {
+                noise.input = self.noise_levels(value, &cx.dims.inputs, &cx.inputs, scope, "input")
+            }
+            "output" => {
+                noise.output =
+                    self.noise_levels(value, &cx.dims.outputs, &cx.outputs, scope, "output")
+            }
+            "actuator" => {
+                self.slot(value, cx.dims.actuator, "the actuator noise");
+                noise.actuator = self
+                    .positive(value, scope, "the actuator noise", false)
+                    .unwrap_or(0.0);
+                if cx.plant.actuator.is_none() {
+                    self.diags.push(
+                        Diagnostic::error(
+                            key.span,
+                            "actuator noise needs an `actuator` map on the plant",
+                            "no actuator here",
+                        )
+                        .with_note("use `noise input SIGMA` for noise on the model input u"),
+                    );
+                }
+            }
+            _ => {
+                let s = self
+                    .positive(value, scope, "the seed", false)
+                    .unwrap_or(0.0);
+                if s.fract() != 0.0 || s > 9.0e15 {
+                    self.diags.push(Diagnostic::error(
+                        value.span,
+                        "the seed must be a whole number",
+                        format!("= {s}"),
+                    ));
+                }
+                noise.seed = s as u64;
+            }
+        }
+    }
+
+    /// `pulse INPUT = VALUE from T for DURATION`.
+    fn pulse(
+        &mut self,
+        cx: &Context,
+        draft: &mut Draft,
+        input: &ast::Ident,
+        value: &Expr,
+        from: &Expr,
+        duration: &Expr,
+    ) {
+        let i = cx.inputs.iter().position(|u| *u == input.name);
+        match i {
+            None => self.unknown("input", input, &cx.inputs),
+            Some(i) => {
+                let what = format!("the pulse on `{}`", input.name);
+                self.slot(value, cx.dims.inputs[i], &what);
+            }
+        }
+        let (v, f, d) = (
+            self.constant(value, &cx.scope),
+            self.time(from, &cx.scope, "the pulse start", false),
+            self.time(duration, &cx.scope, "the pulse length", true),
+        );
+        if let (Some(input), Some(value), Some(f), Some(duration)) = (i, v, f, d) {
+            draft.times.push((f, from.span));
+            draft.scenario.pulses.push(ir::Pulse {
+                input,
+                value,
+                from: f,
+                duration,
+            });
+        }
+    }
+
+    /// `pull LINK at (x, y, z) force (fx, fy, fz) from T for DURATION`, on a chain only.
+    #[allow(clippy::too_many_arguments)]
+    fn pull(
+        &mut self,
+        cx: &Context,
+        sc: &mut ir::Scenario,
+        span: Span,
+        link: &ast::Ident,
+        [point, force]: [&Expr; 2],
+        from: &Expr,
+        duration: &Expr,
+    ) {
+        let PlantKind::Chain(chain) = &cx.plant.kind else {
+            self.diags.push(Diagnostic::error(
+                span,
+                "`pull` applies a force to a chain link; this plant is not a chain",
+                "not a chain",
+            ));
+            return;
+        };
+        let links: Vec<&str> = chain.links.iter().map(|l| l.name.as_str()).collect();
+        let li = links.iter().position(|l| *l == link.name);
+        if li.is_none() {
+            self.unknown("link", link, &links);
+        }
+        let none = BTreeMap::new();
+        self.each_entry(point, Some(Dim::LENGTH), "the point of a pull");
+        self.each_entry(force, Some(Dim::FORCE), "the force of a pull");
+        let p = self.vector(point, 3, &cx.scope, &none, "the point");
+        let fv = self.vector(force, 3, &cx.scope, &none, "the force");
+        let (f, d) = (
+            self.time(from, &cx.scope, "the pull start", false),
+            self.time(duration, &cx.scope, "the pull length", true),
+        );
+        if let (Some(link), Some(p), Some(fv), Some(from), Some(duration)) = (li, p, fv, f, d) {
+            sc.pulls.push(ir::Pull {
+                link,
+                point: [p[0], p[1], p[2]],
+                force: [fv[0], fv[1], fv[2]],
+                from,
+                duration,
+            });
+        }
+    }
+
+    /// `window NAME from T to T`: a named, non-empty analysis window.
+    fn window(
+        &mut self,
+        cx: &Context,
+        draft: &mut Draft,
+        name: &ast::Ident,
+        from: &Expr,
+        to: &Expr,
+    ) {
+        let (f, t) = (
+            self.time(from, &cx.scope, "the window start", false),
+            self.time(to, &cx.scope, "the window end", true),
+        );
+        let windows = &mut draft.scenario.windows;
+        if let Some(w) = windows.iter().find(|w| w.name == name.name) {
+            self.diags.push(Diagnostic::error(
+                name.span,
+                format!("window `{}` is defined twice", w.name),
+                "second definition",
+            ));
+        } else if let (Some(f), Some(t)) = (f, t) {
+            if f >= t {
+                self.diags.push(Diagnostic::error(
+                    from.span.to(to.span),
+                    format!("window `{}` is empty", name.name),
+                    format!("{f} s ≥ {t} s"),
+                ));
+            } else {
+                draft.times.push((t, to.span));
+                windows.push(ir::Window {
+                    name: name.name.clone(),
+                    from: f,
+                    to: t,
+                });
+            }
+        }
+    }
+
+    /// `friction COORD = TORQUE` (`is_friction`) or `backlash COORD = WIDTH`: the coordinate's
+    /// index and the value.
+    fn joint_effect(
+        &mut self,
+        cx: &Context,
+        joint: &ast::Ident,
+        value: &Expr,
+        is_friction: bool,
+    ) -> Option<(usize, f64)> {
+        let coords = &cx.states[..cx.plant.coord_count()];
+        let Some(i) = coords.iter().position(|c| *c == joint.name) else {
+            self.unknown("coordinate", joint, coords);
+            return None;
+        };
+        let what = if is_friction {
+            "the Coulomb friction"
+        } else {
+            "the backlash width"
+        };
+        // Friction is a generalised force on the coordinate (an energy per unit of it: N·m on
+        // an angle, N on a length); play has the coordinate's dimension.
+        let coord = cx.dims.states.get(i).copied().flatten();
+        let want = if is_friction {
+            coord.map(|d| Dim::ENERGY.plus(d.times(-1.0)))
+        } else {
+            coord
+        };
+        self.slot(value, want, &format!("{what} on `{}`", joint.name));
+        self.positive(value, &cx.scope, what, false).map(|v| (i, v))
+    }
+
+    /// The draft as a scenario, once its duration is known and within the limits: at most
+    /// [`MAX_DURATION_S`], traces of at most [`MAX_TRACE_BYTES`], nothing scheduled after the
+    /// end.
+    fn finish_scenario(
+        &mut self,
+        block: &ast::Block<ScenarioStmt>,
+        draft: Draft,
+    ) -> Option<ir::Scenario> {
+        let duration_stmt = block
+            .stmts
+            .iter()
+            .find(|s| matches!(s.kind, ScenarioStmt::Duration(_)));
+        let Some(duration) = draft.duration else {
+            if duration_stmt.is_none() {
                 self.diags.push(
                     Diagnostic::error(
                         block.name.span,
@@ -453,24 +565,42 @@ impl Checker {
             }
             return None;
         };
-        let duration_span = block
-            .stmts
-            .iter()
-            .find(|s| matches!(s.kind, ScenarioStmt::Duration(_)))
-            .map_or(block.name.span, |s| s.span);
+        let duration_span = duration_stmt.map_or(block.name.span, |s| s.span);
+        let mut scenario = draft.scenario;
+        scenario.duration = duration;
+        if !self.within_limits(&scenario, duration_span) {
+            return None;
+        }
+        for (t, span) in draft.times {
+            if t > duration {
+                self.diags.push(Diagnostic::error(
+                    span,
+                    format!("{t} s lies after the end of the scenario ({duration} s)"),
+                    "after the end",
+                ));
+            }
+        }
+        scenario.changes.sort_by(|a, b| a.time.total_cmp(&b.time));
+        Some(scenario)
+    }
+
+    /// Whether the scenario's duration and its traces' estimated size (one row per controller
+    /// sample, before anything runs) are within the limits; a diagnostic at `span` if not.
+    fn within_limits(&mut self, scenario: &ir::Scenario, span: Span) -> bool {
+        let duration = scenario.duration;
         if duration > MAX_DURATION_S {
             self.diags.push(
                 Diagnostic::error(
-                    duration_span,
+                    span,
                     format!("a scenario lasts at most {MAX_DURATION_S:e} s"),
                     format!("{duration:e} s"),
                 )
                 .with_note("the limit keeps every simulated time and sample count exact"),
             );
-            return None;
+            return false;
         }
-        // Estimate the traces before anything runs: one row per controller sample.
-        let trace_bytes: f64 = controllers
+        let trace_bytes: f64 = scenario
+            .controllers
             .iter()
             .map(|&c| {
                 let ctrl = &self.model.controllers[c];
@@ -482,7 +612,7 @@ impl Checker {
         if trace_bytes > MAX_TRACE_BYTES {
             self.diags.push(
                 Diagnostic::error(
-                    duration_span,
+                    span,
                     format!(
                         "the traces of this scenario would take about {:.1} GB, more than the limit of {:.0} GB",
                         trace_bytes / 1e9,
@@ -492,39 +622,9 @@ impl Checker {
                 )
                 .with_note("shorten the duration, or lengthen the controllers' sample period"),
             );
-            return None;
+            return false;
         }
-        for (t, span) in times {
-            if t > duration {
-                self.diags.push(Diagnostic::error(
-                    span,
-                    format!("{t} s lies after the end of the scenario ({duration} s)"),
-                    "after the end",
-                ));
-            }
-        }
-        changes.sort_by(|a, b| a.time.total_cmp(&b.time));
-        if self.diags.len() != before {
-            return None;
-        }
-        Some(ir::Scenario {
-            name: block.name.name.clone(),
-            controllers,
-            duration,
-            params,
-            references,
-            changes,
-            noise,
-            disturbances,
-            pulses,
-            pulls,
-            adapt_from,
-            initial,
-            windows,
-            friction,
-            backlash,
-            span: block.name.span,
-        })
+        true
     }
 
     /// The levels of a signal (`square(LOW, HIGH, ...)`, `step(BEFORE, AFTER, ...)`, the
