@@ -18,153 +18,7 @@ pub(super) fn estimator_items(
     let Some(aug) = augment(&mut ctx.dynamics, e, &c.params) else {
         return Ok(TokenStream::new());
     };
-    let Augmented {
-        n_aug,
-        f,
-        h,
-        f_x,
-        h_x,
-        ..
-    } = aug.clone();
     let plant = ctx.plant;
-    let args = quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params);
-    let uses = quote!((x, u, p));
-    let leaf = |v: Var| -> TokenStream {
-        match v {
-            Var::State(i) => at("x", i, 0),
-            Var::Input(j) => at("u", j, 0),
-            Var::Param(k) => param_leaf(plant, k),
-            _ => quote!(0.0),
-        }
-    };
-    let g = &ctx.dynamics.graph;
-    let na = quote!(N_AUG);
-    let np = quote!(super::N_OUTPUTS);
-    let f_fn = vector_fn(
-        Sig {
-            name: "f_aug",
-            doc: " ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.",
-            args: &args,
-            uses: &uses,
-        },
-        &na,
-        g,
-        &f,
-        &leaf,
-    );
-    let fx_fn = matrix_fn(
-        Sig {
-            name: "f_aug_x",
-            doc: " ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.",
-            args: &args,
-            uses: &uses,
-        },
-        (&na, &na),
-        g,
-        &f_x,
-        &leaf,
-    );
-    let h_fn = vector_fn(
-        Sig {
-            name: "h_aug",
-            doc: " y = h(x_aug).",
-            args: &args,
-            uses: &uses,
-        },
-        &np,
-        g,
-        &h,
-        &leaf,
-    );
-    let hx_fn = matrix_fn(
-        Sig {
-            name: "h_aug_x",
-            doc: " ∂h/∂x_aug.",
-            args: &args,
-            uses: &uses,
-        },
-        (&np, &na),
-        g,
-        &h_x,
-        &leaf,
-    );
-    // y = x[idx]: the update can read P's columns instead of multiplying by H.
-    let selection: Option<Vec<usize>> = h
-        .iter()
-        .map(|&id| match g.node(id) {
-            crate::sym::Node::Var(Var::State(i)) => Some(*i as usize),
-            _ => None,
-        })
-        .collect();
-    let output_states = selection.map(|idx| {
-        quote! {
-            fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
-                Some([#(#idx),*])
-            }
-        }
-    });
-    let n = plant.states.len();
-    let bounds = e.estimated.iter().enumerate().filter_map(|(k, &pi)| {
-        let (lo, hi) = plant.params[pi].bounds?;
-        let scale = if e.reading == ParamReading::Factor {
-            c.params[pi]
-        } else {
-            1.0
-        };
-        let (lo, hi) = (number(lo / scale), number(hi / scale));
-        let idx = n + k;
-        Some(quote!(#idx => Some((#lo, #hi)),))
-    });
-    // (∂f/∂x · m)[i][c] over the structural non-zeros of ∂f/∂x only; unit entries need no multiply.
-    let sparse_products: Vec<TokenStream> = f_x
-        .iter()
-        .enumerate()
-        .filter_map(|(i, row)| {
-            let terms: Vec<TokenStream> = row
-                .iter()
-                .enumerate()
-                .filter(|(_, &e)| !g.is_num(e, 0.0))
-                .map(|(k, &e)| {
-                    if g.is_num(e, 1.0) {
-                        quote!(m[(#k, c)])
-                    } else {
-                        quote!(j[#i][#k] * m[(#k, c)])
-                    }
-                })
-                .collect();
-            (!terms.is_empty()).then(|| quote!(out[(#i, c)] = #(#terms)+*;))
-        })
-        .collect();
-    // f_aug and its Jacobian from one straight-line block, sharing every subexpression.
-    let fused = {
-        let mut roots = f.clone();
-        let mut places = Vec::new();
-        for (i, row) in f_x.iter().enumerate() {
-            for (j, &e) in row.iter().enumerate() {
-                if !g.is_num(e, 0.0) {
-                    places.push((i, j));
-                    roots.push(e);
-                }
-            }
-        }
-        let (lets, exprs) = block(g, &roots, &leaf);
-        let (fv, jv) = exprs.split_at(f.len());
-        let sets = places
-            .iter()
-            .zip(jv)
-            .map(|(&(i, j), e)| quote!(m[#i][#j] = #e;));
-        quote! {
-            /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
-            #[inline]
-            pub fn f_aug_and_jacobian(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-                let _ = (x, u, p);
-                #(#lets)*
-                let mut m = [[0.0; N_AUG]; N_AUG];
-                #(#sets)*
-                ([#(#fv),*], m)
-            }
-        }
-    };
     let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
     let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
     let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
@@ -188,6 +42,8 @@ pub(super) fn estimator_items(
         }
         _ => TokenStream::new(),
     };
+    // Controllers that estimate the same parameters, held the same way (and, as factors, of the
+    // same design values), share one module.
     let key = format!(
         "{:?}|{:?}|{}",
         e.estimated,
@@ -201,18 +57,179 @@ pub(super) fn estimator_items(
     let index = match ctx.shared.iter().position(|(k, _)| *k == key) {
         Some(i) => i,
         None => {
-            let module = format_ident!("estimation_{}", ctx.shared.len());
             let doc = format!(" The augmented model (3.77) estimating {} (held as {reading}), shared by the controllers that use it.", estimated.join(", "));
-            ctx.shared.push((key, quote! {
-                #[doc = #doc]
-                pub mod #module {
-                    /// Size of the augmented state [x; φ_est].
-                    pub const N_AUG: usize = #n_aug;
+            let module = shared_module(ctx, c, &aug, &doc);
+            ctx.shared.push((key, module));
+            ctx.shared.len() - 1
+        }
+    };
+    let module = format_ident!("estimation_{}", index);
+    let n_aug = aug.n_aug;
+    Ok(quote! {
+        pub use super::#module::*;
+        /// The estimated parameters, in augmented-state order.
+        pub const ESTIMATED: [&str; #n_aug - super::N_STATES] = [#(#estimated),*];
+        /// How they are held: `value` (physical units) or `factor` (of the design value).
+        pub const READING: &str = #reading;
+        #p0
+        #qn
+        #rn
+        /// Initial estimate x0.
+        pub const X0: [f64; N_AUG] = [#(#x0),*];
+        #ukf
+    })
+}
+
+/// The module `estimation_K` (K the next free index) of one augmented model: its functions and
+/// the runtime `Model` over them.
+fn shared_module(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, doc: &str) -> TokenStream {
+    let module = format_ident!("estimation_{}", ctx.shared.len());
+    let n_aug = aug.n_aug;
+    let fns = augmented_fns(ctx, aug);
+    let model = model_impl(ctx, c, aug);
+    quote! {
+        #[doc = #doc]
+        pub mod #module {
+            /// Size of the augmented state [x; φ_est].
+            pub const N_AUG: usize = #n_aug;
+            #fns
+            #model
+        }
+    }
+}
+
+/// How the augmented model's functions read a symbol: states and inputs from `x` and `u`,
+/// parameters from `p`.
+fn leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
+    move |v| match v {
+        Var::State(i) => at("x", i, 0),
+        Var::Input(j) => at("u", j, 0),
+        Var::Param(k) => param_leaf(plant, k),
+        _ => quote!(0.0),
+    }
+}
+
+/// `f_aug`, `f_aug_x`, `f_aug_and_jacobian`, `h_aug` and `h_aug_x`.
+fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
+    let args = quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params);
+    let uses = quote!((x, u, p));
+    let sig = |name, doc| Sig {
+        name,
+        doc,
+        args: &args,
+        uses: &uses,
+    };
+    let leaf = leaf(ctx.plant);
+    let g = &ctx.dynamics.graph;
+    let na = quote!(N_AUG);
+    let np = quote!(super::N_OUTPUTS);
+    let f_fn = vector_fn(
+        sig(
+            "f_aug",
+            " ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.",
+        ),
+        &na,
+        g,
+        &aug.f,
+        &leaf,
+    );
+    let fx_fn = matrix_fn(
+        sig(
+            "f_aug_x",
+            " ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.",
+        ),
+        (&na, &na),
+        g,
+        &aug.f_x,
+        &leaf,
+    );
+    let h_fn = vector_fn(sig("h_aug", " y = h(x_aug)."), &np, g, &aug.h, &leaf);
+    let hx_fn = matrix_fn(
+        sig("h_aug_x", " ∂h/∂x_aug."),
+        (&np, &na),
+        g,
+        &aug.h_x,
+        &leaf,
+    );
+    let fused = fused_fn(ctx, aug);
+    quote! {
         #f_fn
         #fx_fn
         #fused
         #h_fn
         #hx_fn
+    }
+}
+
+/// `f_aug_and_jacobian`: f_aug and its Jacobian from one straight-line block, sharing every
+/// subexpression.
+fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
+    let g = &ctx.dynamics.graph;
+    let mut roots = aug.f.clone();
+    let mut places = Vec::new();
+    for (i, row) in aug.f_x.iter().enumerate() {
+        for (j, &e) in row.iter().enumerate() {
+            if !g.is_num(e, 0.0) {
+                places.push((i, j));
+                roots.push(e);
+            }
+        }
+    }
+    let (lets, exprs) = block(g, &roots, &leaf(ctx.plant));
+    let (fv, jv) = exprs.split_at(aug.f.len());
+    let sets = places
+        .iter()
+        .zip(jv)
+        .map(|(&(i, j), e)| quote!(m[#i][#j] = #e;));
+    quote! {
+        /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+        #[inline]
+        pub fn f_aug_and_jacobian(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+            let _ = (x, u, p);
+            #(#lets)*
+            let mut m = [[0.0; N_AUG]; N_AUG];
+            #(#sets)*
+            ([#(#fv),*], m)
+        }
+    }
+}
+
+/// The runtime's `Model` over the augmented functions, with the structure the filters can
+/// exploit: the sparse Jacobian product, the identity tail of the parameter block, the output
+/// as a state selection where it is one, and the parameters' bounds.
+fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented) -> TokenStream {
+    let g = &ctx.dynamics.graph;
+    let plant = ctx.plant;
+    // y = x[idx]: the update can read P's columns instead of multiplying by H.
+    let selection: Option<Vec<usize>> = aug
+        .h
+        .iter()
+        .map(|&id| match g.node(id) {
+            crate::sym::Node::Var(Var::State(i)) => Some(*i as usize),
+            _ => None,
+        })
+        .collect();
+    let output_states = selection.map(|idx| {
+        quote! {
+            fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+                Some([#(#idx),*])
+            }
+        }
+    });
+    let n = plant.states.len();
+    let bounds = aug.estimated.iter().enumerate().filter_map(|(k, &pi)| {
+        let (lo, hi) = plant.params[pi].bounds?;
+        let scale = if aug.reading == ParamReading::Factor {
+            c.params[pi]
+        } else {
+            1.0
+        };
+        let (lo, hi) = (number(lo / scale), number(hi / scale));
+        let idx = n + k;
+        Some(quote!(#idx => Some((#lo, #hi)),))
+    });
+    let sparse_products = sparse_products(ctx, aug);
+    quote! {
         /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
         #[derive(Clone, Copy, Debug)]
         pub struct Model {
@@ -259,23 +276,29 @@ pub(super) fn estimator_items(
             }
             #output_states
         }
-                }
-            }));
-            ctx.shared.len() - 1
-        }
-    };
-    let module = format_ident!("estimation_{}", index);
-    Ok(quote! {
-        pub use super::#module::*;
-        /// The estimated parameters, in augmented-state order.
-        pub const ESTIMATED: [&str; #n_aug - super::N_STATES] = [#(#estimated),*];
-        /// How they are held: `value` (physical units) or `factor` (of the design value).
-        pub const READING: &str = #reading;
-        #p0
-        #qn
-        #rn
-        /// Initial estimate x0.
-        pub const X0: [f64; N_AUG] = [#(#x0),*];
-        #ukf
-    })
+    }
+}
+
+/// (∂f/∂x · m)[i][c] over the structural non-zeros of ∂f/∂x only; unit entries need no multiply.
+fn sparse_products(ctx: &Ctx<'_>, aug: &Augmented) -> Vec<TokenStream> {
+    let g = &ctx.dynamics.graph;
+    aug.f_x
+        .iter()
+        .enumerate()
+        .filter_map(|(i, row)| {
+            let terms: Vec<TokenStream> = row
+                .iter()
+                .enumerate()
+                .filter(|(_, &e)| !g.is_num(e, 0.0))
+                .map(|(k, &e)| {
+                    if g.is_num(e, 1.0) {
+                        quote!(m[(#k, c)])
+                    } else {
+                        quote!(j[#i][#k] * m[(#k, c)])
+                    }
+                })
+                .collect();
+            (!terms.is_empty()).then(|| quote!(out[(#i, c)] = #(#terms)+*;))
+        })
+        .collect()
 }
