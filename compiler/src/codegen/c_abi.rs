@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 
+use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
 use super::items::crate_name;
@@ -71,128 +72,16 @@ pub fn files(
         .collect();
     let krate = format_ident!("{}", crate_name(plant));
     let report = format_ident!("icc_{}_report", plant.name);
-    let fns = controllers.iter().map(|c| {
-        let module = ident(&c.name);
-        let p = prefix(plant, c);
-        let slot = format_ident!("SLOT_{}", c.name.to_uppercase());
-        let init = format_ident!("{p}_init");
-        let reset = format_ident!("{p}_reset");
-        let step = format_ident!("{p}_step");
-        let set_state = format_ident!("{p}_set_state");
-        let state = format_ident!("{p}_state");
-        let parameters = format_ident!("{p}_parameters");
-        let doc = format!(" Controller `{}`: see `{}::{}`.", c.name, crate_name(plant), c.name);
-        quote! {
-            #[doc = #doc]
-            static #slot: Slot<g::#module::Controller> = Slot::new();
-
-            /// Designs the controller at its design parameters and makes it the current
-            /// instance (also the reset): 0, or the design's error code.
-            #[no_mangle]
-            pub extern "C" fn #init() -> i32 {
-                match g::#module::new() {
-                    // SAFETY: one context calls this API (documented in the header).
-                    Ok(ctrl) => unsafe { #slot.put(ctrl) },
-                    Err(e) => error_code(e),
-                }
-            }
-
-            /// Resets the controller to its start-up state (the same design as `_init`).
-            #[no_mangle]
-            pub extern "C" fn #reset() -> i32 {
-                #init()
-            }
-
-            /// One sample: `y` and `w` (N_OUTPUTS doubles each) in, `u` (N_INPUTS) out;
-            /// `report` may be NULL. On a non-finite command, `u` is the safe output.
-            ///
-            /// # Safety
-            /// `y`, `w` point to N_OUTPUTS doubles, `u` to N_INPUTS, `report` to a report or NULL.
-            #[no_mangle]
-            pub unsafe extern "C" fn #step(t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
-                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
-                if y.is_null() || w.is_null() || u.is_null() {
-                    return ICC_E_NULL;
-                }
-                let y = SVector::<f64, { g::N_OUTPUTS }>::from_fn(|i, _| y.add(i).read());
-                let w = SVector::<f64, { g::N_OUTPUTS }>::from_fn(|i, _| w.add(i).read());
-                let r = ctrl.step(t, &y, &w);
-                let finite = r.output.u.iter().all(|v| v.is_finite());
-                for j in 0..g::N_INPUTS {
-                    let v = if finite { r.output.u[j] } else { g::#module::SAFE_OUTPUT[j] };
-                    u.add(j).write(v);
-                }
-                if !report.is_null() {
-                    report.write(#report {
-                        open_loop_interval: r.output.open_loop_interval,
-                        event: i32::from(r.output.event),
-                        estimator: status_code(r.estimator),
-                        redesigned: i32::from(r.redesigned),
-                        redesign_failed: i32::from(r.redesign_failed),
-                    });
-                }
-                if finite { ICC_OK } else { ICC_E_NON_FINITE }
-            }
-
-            /// Sets the plant-state estimate (N_STATES doubles): the initial estimate.
-            ///
-            /// # Safety
-            /// `x` points to N_STATES doubles.
-            #[no_mangle]
-            pub unsafe extern "C" fn #set_state(x: *const f64) -> i32 {
-                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
-                if x.is_null() {
-                    return ICC_E_NULL;
-                }
-                let x: [f64; g::N_STATES] = core::array::from_fn(|i| x.add(i).read());
-                if !x.iter().all(|v| v.is_finite()) {
-                    return ICC_E_NON_FINITE;
-                }
-                ctrl.set_state(&x);
-                ICC_OK
-            }
-
-            /// Writes the plant-state estimate (N_STATES doubles) to `x`.
-            ///
-            /// # Safety
-            /// `x` points to room for N_STATES doubles.
-            #[no_mangle]
-            pub unsafe extern "C" fn #state(x: *mut f64) -> i32 {
-                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
-                if x.is_null() {
-                    return ICC_E_NULL;
-                }
-                for (i, v) in ctrl.state().iter().enumerate() {
-                    x.add(i).write(*v);
-                }
-                ICC_OK
-            }
-
-            /// Writes up to `capacity` parameter estimates to `theta`; returns how many the
-            /// controller has (0 without joint estimation), or an error code.
-            ///
-            /// # Safety
-            /// `theta` points to room for `capacity` doubles (or is NULL with capacity 0).
-            #[no_mangle]
-            pub unsafe extern "C" fn #parameters(theta: *mut f64, capacity: usize) -> i32 {
-                let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
-                let est = ctrl.parameter_estimates();
-                if theta.is_null() && capacity > 0 {
-                    return ICC_E_NULL;
-                }
-                for (i, v) in est.iter().take(capacity).enumerate() {
-                    theta.add(i).write(*v);
-                }
-                est.len() as i32
-            }
-        }
-    });
+    let fns = controllers
+        .iter()
+        .map(|c| controller_fns(plant, c, &report));
     let codes = ERROR_CODES.iter().map(|(name, value, doc)| {
         let name = format_ident!("{name}");
         let doc = format!(" {doc}");
         quote!(#[doc = #doc] pub const #name: i32 = #value;)
     });
-    let report_doc = format!(" What one step did (`{}` in C).", report);
+    let report_struct = report_struct(&report);
+    let slot_and_codes = slot_and_codes();
     let lib = quote! {
         //! The C ABI: one static instance per controller; see the header.
         #![no_std]
@@ -208,72 +97,8 @@ pub fn files(
 
         #(#codes)*
 
-        #[doc = #report_doc]
-        #[repr(C)]
-        pub struct #report {
-            /// Time since the last event, s.
-            pub open_loop_interval: f64,
-            /// 1 if an event happened at this sample.
-            pub event: i32,
-            /// The estimator's status: 0 ok, 1 measurement rejected, 2 covariance repaired, 3 numeric failure.
-            pub estimator: i32,
-            /// 1 if the design was redone at this sample.
-            pub redesigned: i32,
-            /// 1 if a redesign was attempted and failed (the previous design was kept).
-            pub redesign_failed: i32,
-        }
-
-        /// A controller's storage: no heap, initialised by `_init`.
-        struct Slot<T> {
-            ready: AtomicBool,
-            value: UnsafeCell<MaybeUninit<T>>,
-        }
-
-        // SAFETY: the API is documented as called from one context at a time.
-        unsafe impl<T> Sync for Slot<T> {}
-
-        impl<T> Slot<T> {
-            const fn new() -> Self {
-                Slot { ready: AtomicBool::new(false), value: UnsafeCell::new(MaybeUninit::uninit()) }
-            }
-            /// # Safety
-            /// No other reference to the value is alive (one calling context).
-            unsafe fn put(&self, value: T) -> i32 {
-                (*self.value.get()).write(value);
-                self.ready.store(true, Ordering::Release);
-                ICC_OK
-            }
-            /// # Safety
-            /// As for `put`.
-            #[allow(clippy::mut_from_ref)]
-            unsafe fn get(&self) -> Option<&mut T> {
-                if self.ready.load(Ordering::Acquire) {
-                    Some((*self.value.get()).assume_init_mut())
-                } else {
-                    None
-                }
-            }
-        }
-
-        fn error_code(e: ic_runtime::Error) -> i32 {
-            match e {
-                ic_runtime::Error::NonFinite => ICC_E_NON_FINITE,
-                ic_runtime::Error::Singular => ICC_E_SINGULAR,
-                ic_runtime::Error::NotConverged => ICC_E_NOT_CONVERGED,
-                ic_runtime::Error::NotStabilizable => ICC_E_NOT_STABILIZABLE,
-                ic_runtime::Error::NotPositiveDefinite => ICC_E_NOT_POSITIVE_DEFINITE,
-                ic_runtime::Error::BadDimensions => ICC_E_BAD_DIMENSIONS,
-            }
-        }
-
-        fn status_code(s: ic_runtime::estimate::Status) -> i32 {
-            match s {
-                ic_runtime::estimate::Status::Ok => 0,
-                ic_runtime::estimate::Status::MeasurementRejected => 1,
-                ic_runtime::estimate::Status::CovarianceRepaired => 2,
-                ic_runtime::estimate::Status::NumericFailure => 3,
-            }
-        }
+        #report_struct
+        #slot_and_codes
 
         /// Unreachable: `tests/no_panic` proves that no API function can panic. Halts.
         #[cfg(not(test))]
@@ -306,6 +131,215 @@ pub fn files(
             header(model, plant_idx, &controllers, banner),
         ),
     ])
+}
+
+/// The C-layout report of one step.
+fn report_struct(report: &Ident) -> TokenStream {
+    let report_doc = format!(" What one step did (`{}` in C).", report);
+    quote! {
+    #[doc = #report_doc]
+    #[repr(C)]
+    pub struct #report {
+        /// Time since the last event, s.
+        pub open_loop_interval: f64,
+        /// 1 if an event happened at this sample.
+        pub event: i32,
+        /// The estimator's status: 0 ok, 1 measurement rejected, 2 covariance repaired, 3 numeric failure.
+        pub estimator: i32,
+        /// 1 if the design was redone at this sample.
+        pub redesigned: i32,
+        /// 1 if a redesign was attempted and failed (the previous design was kept).
+        pub redesign_failed: i32,
+    }
+    }
+}
+
+/// A controller's static storage and the mapping of the runtime's errors and estimator
+/// statuses to the header's codes.
+fn slot_and_codes() -> TokenStream {
+    quote! {
+    /// A controller's storage: no heap, initialised by `_init`.
+    struct Slot<T> {
+        ready: AtomicBool,
+        value: UnsafeCell<MaybeUninit<T>>,
+    }
+
+    // SAFETY: the API is documented as called from one context at a time.
+    unsafe impl<T> Sync for Slot<T> {}
+
+    impl<T> Slot<T> {
+        const fn new() -> Self {
+            Slot { ready: AtomicBool::new(false), value: UnsafeCell::new(MaybeUninit::uninit()) }
+        }
+        /// # Safety
+        /// No other reference to the value is alive (one calling context).
+        unsafe fn put(&self, value: T) -> i32 {
+            (*self.value.get()).write(value);
+            self.ready.store(true, Ordering::Release);
+            ICC_OK
+        }
+        /// # Safety
+        /// As for `put`.
+        #[allow(clippy::mut_from_ref)]
+        unsafe fn get(&self) -> Option<&mut T> {
+            if self.ready.load(Ordering::Acquire) {
+                Some((*self.value.get()).assume_init_mut())
+            } else {
+                None
+            }
+        }
+    }
+
+    fn error_code(e: ic_runtime::Error) -> i32 {
+        match e {
+            ic_runtime::Error::NonFinite => ICC_E_NON_FINITE,
+            ic_runtime::Error::Singular => ICC_E_SINGULAR,
+            ic_runtime::Error::NotConverged => ICC_E_NOT_CONVERGED,
+            ic_runtime::Error::NotStabilizable => ICC_E_NOT_STABILIZABLE,
+            ic_runtime::Error::NotPositiveDefinite => ICC_E_NOT_POSITIVE_DEFINITE,
+            ic_runtime::Error::BadDimensions => ICC_E_BAD_DIMENSIONS,
+        }
+    }
+
+    fn status_code(s: ic_runtime::estimate::Status) -> i32 {
+        match s {
+            ic_runtime::estimate::Status::Ok => 0,
+            ic_runtime::estimate::Status::MeasurementRejected => 1,
+            ic_runtime::estimate::Status::CovarianceRepaired => 2,
+            ic_runtime::estimate::Status::NumericFailure => 3,
+        }
+    }
+    }
+}
+
+/// A controller's static instance and its `_init`, `_reset`, `_step` and accessors.
+fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> TokenStream {
+    let module = ident(&c.name);
+    let p = prefix(plant, c);
+    let slot = format_ident!("SLOT_{}", c.name.to_uppercase());
+    let init = format_ident!("{p}_init");
+    let reset = format_ident!("{p}_reset");
+    let step = format_ident!("{p}_step");
+    let accessors = accessor_fns(&p, &slot);
+    let doc = format!(
+        " Controller `{}`: see `{}::{}`.",
+        c.name,
+        crate_name(plant),
+        c.name
+    );
+    quote! {
+        #[doc = #doc]
+        static #slot: Slot<g::#module::Controller> = Slot::new();
+
+        /// Designs the controller at its design parameters and makes it the current
+        /// instance (also the reset): 0, or the design's error code.
+        #[no_mangle]
+        pub extern "C" fn #init() -> i32 {
+            match g::#module::new() {
+                // SAFETY: one context calls this API (documented in the header).
+                Ok(ctrl) => unsafe { #slot.put(ctrl) },
+                Err(e) => error_code(e),
+            }
+        }
+
+        /// Resets the controller to its start-up state (the same design as `_init`).
+        #[no_mangle]
+        pub extern "C" fn #reset() -> i32 {
+            #init()
+        }
+
+        /// One sample: `y` and `w` (N_OUTPUTS doubles each) in, `u` (N_INPUTS) out;
+        /// `report` may be NULL. On a non-finite command, `u` is the safe output.
+        ///
+        /// # Safety
+        /// `y`, `w` point to N_OUTPUTS doubles, `u` to N_INPUTS, `report` to a report or NULL.
+        #[no_mangle]
+        pub unsafe extern "C" fn #step(t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            if y.is_null() || w.is_null() || u.is_null() {
+                return ICC_E_NULL;
+            }
+            let y = SVector::<f64, { g::N_OUTPUTS }>::from_fn(|i, _| y.add(i).read());
+            let w = SVector::<f64, { g::N_OUTPUTS }>::from_fn(|i, _| w.add(i).read());
+            let r = ctrl.step(t, &y, &w);
+            let finite = r.output.u.iter().all(|v| v.is_finite());
+            for j in 0..g::N_INPUTS {
+                let v = if finite { r.output.u[j] } else { g::#module::SAFE_OUTPUT[j] };
+                u.add(j).write(v);
+            }
+            if !report.is_null() {
+                report.write(#report {
+                    open_loop_interval: r.output.open_loop_interval,
+                    event: i32::from(r.output.event),
+                    estimator: status_code(r.estimator),
+                    redesigned: i32::from(r.redesigned),
+                    redesign_failed: i32::from(r.redesign_failed),
+                });
+            }
+            if finite { ICC_OK } else { ICC_E_NON_FINITE }
+        }
+        #accessors
+    }
+}
+
+/// `_set_state`, `_state` and `_parameters` of the controller in `slot`.
+fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
+    let set_state = format_ident!("{p}_set_state");
+    let state = format_ident!("{p}_state");
+    let parameters = format_ident!("{p}_parameters");
+    quote! {
+        /// Sets the plant-state estimate (N_STATES doubles): the initial estimate.
+        ///
+        /// # Safety
+        /// `x` points to N_STATES doubles.
+        #[no_mangle]
+        pub unsafe extern "C" fn #set_state(x: *const f64) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            if x.is_null() {
+                return ICC_E_NULL;
+            }
+            let x: [f64; g::N_STATES] = core::array::from_fn(|i| x.add(i).read());
+            if !x.iter().all(|v| v.is_finite()) {
+                return ICC_E_NON_FINITE;
+            }
+            ctrl.set_state(&x);
+            ICC_OK
+        }
+
+        /// Writes the plant-state estimate (N_STATES doubles) to `x`.
+        ///
+        /// # Safety
+        /// `x` points to room for N_STATES doubles.
+        #[no_mangle]
+        pub unsafe extern "C" fn #state(x: *mut f64) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            if x.is_null() {
+                return ICC_E_NULL;
+            }
+            for (i, v) in ctrl.state().iter().enumerate() {
+                x.add(i).write(*v);
+            }
+            ICC_OK
+        }
+
+        /// Writes up to `capacity` parameter estimates to `theta`; returns how many the
+        /// controller has (0 without joint estimation), or an error code.
+        ///
+        /// # Safety
+        /// `theta` points to room for `capacity` doubles (or is NULL with capacity 0).
+        #[no_mangle]
+        pub unsafe extern "C" fn #parameters(theta: *mut f64, capacity: usize) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            let est = ctrl.parameter_estimates();
+            if theta.is_null() && capacity > 0 {
+                return ICC_E_NULL;
+            }
+            for (i, v) in est.iter().take(capacity).enumerate() {
+                theta.add(i).write(*v);
+            }
+            est.len() as i32
+        }
+    }
 }
 
 /// The C header.
