@@ -47,6 +47,24 @@ impl PlantDims {
     }
 }
 
+/// The solver and scope of one plant's inference, its inputs' terms and the units declared on
+/// its coordinates and states.
+struct Env<'a> {
+    s: Solver,
+    scope: DimScope,
+    inputs: Vec<Term>,
+    units: Vec<(&'a str, Dim, &'a str)>,
+}
+
+impl Env<'_> {
+    /// Fixes a declared quantity's dimension; returns the unit it was declared in.
+    fn pin(&mut self, name: &str, t: &Term) -> Option<String> {
+        let (_, dim, unit) = self.units.iter().find(|(n, ..)| *n == name)?;
+        let _ = self.s.unify(t, &Term::known(*dim));
+        Some(unit.to_string())
+    }
+}
+
 fn entries(e: &Expr) -> Vec<Vec<&Expr>> {
     match &e.kind {
         ExprKind::Matrix(rows) => rows.iter().map(|r| r.iter().collect()).collect(),
@@ -64,23 +82,87 @@ impl Checker {
             "pi".into(),
             DimBinding::Quantity(Term::known(Dim::NONE), None),
         );
+        let params = self.param_dims(&mut s, &mut scope, d, plant);
+        let inputs: Vec<Term> = plant.inputs.iter().map(|_| s.fresh()).collect();
+        for (name, t) in plant.inputs.iter().zip(&inputs) {
+            scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
+        }
+        let units = self.declared_units(d);
+        let mut env = Env {
+            s,
+            scope,
+            inputs,
+            units,
+        };
+        let (states, outputs): (Vec<Term>, Vec<Term>) = match &plant.kind {
+            PlantKind::Lagrangian(l) => self.lagrangian_dims(&mut env, d, l),
+            PlantKind::Chain(c) => self.chain_dims(&mut env, d, c),
+            PlantKind::StateSpace(_)
+                if d.matrices.contains_key("A")
+                    && !d.matrices.contains_key("M")
+                    && d.series.is_none() =>
+            {
+                self.state_space_dims(&mut env, d, plant)
+            }
+            PlantKind::StateSpace(_) => {
+                let states: Vec<Term> = plant.states.iter().map(|_| env.s.fresh()).collect();
+                for (name, t) in plant.states.iter().zip(&states) {
+                    let _ = env.pin(name, t);
+                }
+                (
+                    states,
+                    plant.outputs.iter().map(|_| env.s.fresh()).collect(),
+                )
+            }
+        };
+        let actuator = self.actuator_dim(&mut env, d, plant);
+        let s = &env.s;
+        let known = |ts: &[Term]| ts.iter().map(|t| s.known(t)).collect::<Vec<_>>();
+        let dims = PlantDims {
+            params: known(&params),
+            states: known(&states),
+            inputs: known(&env.inputs),
+            outputs: known(&outputs),
+            actuator: actuator.and_then(|t| s.known(&t)),
+        };
+        for a in &d.equilibrium {
+            if let Some(i) = plant.states.iter().position(|x| *x == a.name.name) {
+                self.slot(
+                    &a.value,
+                    dims.states[i],
+                    &format!("the equilibrium of `{}`", a.name.name),
+                );
+            }
+        }
+        dims
+    }
+
+    /// The constants' and parameters' dimensions as written (bounds and parameter sets must
+    /// agree with them), bound in `scope`; one term per parameter.
+    fn param_dims(
+        &mut self,
+        s: &mut Solver,
+        scope: &mut DimScope,
+        d: &Decls<'_>,
+        plant: &ir::Plant,
+    ) -> Vec<Term> {
         let declared = |s: &mut Solver, e: &Expr| match (written_dim(e), unit_text(e)) {
             (Some(dim), unit) => (Term::known(dim), unit),
             (None, _) => (s.fresh(), None),
         };
         for (name, value) in &d.consts {
-            let (t, u) = declared(&mut s, value);
+            let (t, u) = declared(s, value);
             scope.insert(name.name.clone(), DimBinding::Quantity(t, u));
         }
         let mut params = Vec::new();
         for (name, value, _, bounds) in &d.params {
-            let (t, u) = declared(&mut s, value);
+            let (t, u) = declared(s, value);
             if let Some((lo, hi)) = bounds {
                 for b in [lo, hi] {
                     if let Some(bd) = written_dim(b) {
                         let what = format!("the bound and the value of `{}`", name.name);
                         self.dim_mark = self.diags.len();
-                        self.agree(&mut s, &Term::known(bd), &t, b.span, &scope, b, &what, None);
+                        self.agree(s, &Term::known(bd), &t, b.span, &*scope, b, &what, None);
                     }
                 }
             }
@@ -95,11 +177,11 @@ impl Checker {
                     let what = format!("the value in the set and parameter `{}`", a.name.name);
                     self.dim_mark = self.diags.len();
                     self.agree(
-                        &mut s,
+                        s,
                         &Term::known(vd),
                         &params[i],
                         a.value.span,
-                        &scope,
+                        &*scope,
                         &a.value,
                         &what,
                         None,
@@ -107,178 +189,191 @@ impl Checker {
                 }
             }
         }
-        let inputs: Vec<Term> = plant.inputs.iter().map(|_| s.fresh()).collect();
-        for (name, t) in plant.inputs.iter().zip(&inputs) {
-            scope.insert(name.clone(), DimBinding::Quantity(t.clone(), None));
-        }
+        params
+    }
+
+    /// T and V are energies, each generalised force an energy per unit of its coordinate; a
+    /// coordinate inside sin, cos or tan is an angle. The states (coordinates, velocities) and
+    /// outputs.
+    fn lagrangian_dims(
+        &mut self,
+        env: &mut Env<'_>,
+        d: &Decls<'_>,
+        l: &ir::Lagrangian,
+    ) -> (Vec<Term>, Vec<Term>) {
         let time = Term::known(Dim::TIME);
-        let declared_units = self.declared_units(d);
-        // Fixes a declared quantity's dimension; returns the unit it was declared in.
-        let pin = |s: &mut Solver, name: &str, t: &Term| {
-            let (_, dim, unit) = declared_units.iter().find(|(n, ..)| *n == name)?;
-            let _ = s.unify(t, &Term::known(*dim));
-            Some(unit.to_string())
-        };
-        let (states, outputs): (Vec<Term>, Vec<Term>) = match &plant.kind {
-            PlantKind::Lagrangian(l) => {
-                let coords: Vec<Term> = l.coords.iter().map(|_| s.fresh()).collect();
-                for (c, t) in l.coords.iter().zip(&coords) {
-                    let unit = pin(&mut s, c, t);
-                    scope.insert(c.clone(), DimBinding::Coord(t.clone(), unit));
-                }
-                // A coordinate that is the argument of sin, cos or tan is an angle: known
-                // first, so that a mistake elsewhere is blamed where it is made.
-                let mut angles = Vec::new();
-                for e in d
-                    .kinetic
-                    .map(|k| k.0)
-                    .into_iter()
-                    .chain(d.potential.map(|p| p.0))
-                    .chain(d.forces.iter().map(|f| f.1))
-                {
-                    trig_arguments(e, &mut angles);
-                }
-                for (c, t) in l.coords.iter().zip(&coords) {
-                    if angles.contains(&c.as_str()) {
-                        let _ = s.unify(t, &Term::known(Dim::NONE));
-                    }
-                }
-                let energy = Term::known(Dim::ENERGY);
-                for (e, what) in [
-                    (d.kinetic.map(|k| k.0), "the kinetic energy T and an energy"),
-                    (
-                        d.potential.map(|p| p.0),
-                        "the potential energy V and an energy",
-                    ),
-                ] {
-                    if let Some(e) = e {
-                        self.expect(&mut s, e, None, &energy, &scope, what);
-                    }
-                }
-                for (coord, value) in &d.forces {
-                    let Some(i) = l.coords.iter().position(|c| *c == coord.name) else {
-                        continue;
-                    };
-                    let want = energy.plus(&coords[i], -1.0);
-                    let what = format!(
-                        "the force on `{}` and an energy per unit of `{}`",
-                        coord.name, coord.name
+        let coords: Vec<Term> = l.coords.iter().map(|_| env.s.fresh()).collect();
+        for (c, t) in l.coords.iter().zip(&coords) {
+            let unit = env.pin(c, t);
+            env.scope
+                .insert(c.clone(), DimBinding::Coord(t.clone(), unit));
+        }
+        // A coordinate that is the argument of sin, cos or tan is an angle: known
+        // first, so that a mistake elsewhere is blamed where it is made.
+        let mut angles = Vec::new();
+        for e in d
+            .kinetic
+            .map(|k| k.0)
+            .into_iter()
+            .chain(d.potential.map(|p| p.0))
+            .chain(d.forces.iter().map(|f| f.1))
+        {
+            trig_arguments(e, &mut angles);
+        }
+        for (c, t) in l.coords.iter().zip(&coords) {
+            if angles.contains(&c.as_str()) {
+                let _ = env.s.unify(t, &Term::known(Dim::NONE));
+            }
+        }
+        let energy = Term::known(Dim::ENERGY);
+        for (e, what) in [
+            (d.kinetic.map(|k| k.0), "the kinetic energy T and an energy"),
+            (
+                d.potential.map(|p| p.0),
+                "the potential energy V and an energy",
+            ),
+        ] {
+            if let Some(e) = e {
+                self.expect(&mut env.s, e, None, &energy, &env.scope, what);
+            }
+        }
+        for (coord, value) in &d.forces {
+            let Some(i) = l.coords.iter().position(|c| *c == coord.name) else {
+                continue;
+            };
+            let want = energy.plus(&coords[i], -1.0);
+            let what = format!(
+                "the force on `{}` and an energy per unit of `{}`",
+                coord.name, coord.name
+            );
+            self.expect(&mut env.s, value, None, &want, &env.scope, &what);
+        }
+        let velocities: Vec<Term> = coords.iter().map(|t| t.plus(&time, -1.0)).collect();
+        let states: Vec<Term> = coords.iter().chain(&velocities).cloned().collect();
+        let outputs = l.output_coords.iter().map(|&i| states[i].clone()).collect();
+        (states, outputs)
+    }
+
+    /// Links' masses, lengths, centres of mass and inertias, gravity, joint angles and limits;
+    /// the inputs are joint torques.
+    fn chain_dims(
+        &mut self,
+        env: &mut Env<'_>,
+        d: &Decls<'_>,
+        c: &ir::Chain,
+    ) -> (Vec<Term>, Vec<Term>) {
+        let angle = Term::known(Dim::NONE);
+        let rate = Term::known(Dim([0.0, 0.0, -1.0, 0.0]));
+        for (name, _, limit) in &d.joints {
+            env.scope
+                .insert(name.name.clone(), DimBinding::Coord(angle.clone(), None));
+            if let Some((lo, hi)) = limit {
+                for b in [lo, hi] {
+                    self.slot(
+                        b,
+                        Some(Dim::NONE),
+                        &format!("the limit of joint `{}`", name.name),
                     );
-                    self.expect(&mut s, value, None, &want, &scope, &what);
                 }
-                let velocities: Vec<Term> = coords.iter().map(|t| t.plus(&time, -1.0)).collect();
-                let states: Vec<Term> = coords.iter().chain(&velocities).cloned().collect();
-                let outputs = l.output_coords.iter().map(|&i| states[i].clone()).collect();
-                (states, outputs)
             }
-            PlantKind::Chain(c) => {
-                let angle = Term::known(Dim::NONE);
-                let rate = Term::known(Dim([0.0, 0.0, -1.0, 0.0]));
-                for (name, _, limit) in &d.joints {
-                    scope.insert(name.name.clone(), DimBinding::Coord(angle.clone(), None));
-                    if let Some((lo, hi)) = limit {
-                        for b in [lo, hi] {
-                            self.slot(
-                                b,
-                                Some(Dim::NONE),
-                                &format!("the limit of joint `{}`", name.name),
-                            );
-                        }
-                    }
+        }
+        if let Some((g, _)) = d.gravity {
+            self.each_entry(g, Some(Dim::ACCELERATION), "gravity");
+        }
+        for (link, props, _) in &d.links {
+            for a in props.iter() {
+                let want = match a.name.name.as_str() {
+                    "mass" => Dim::MASS,
+                    "length" | "com" => Dim::LENGTH,
+                    "inertia" => Dim::INERTIA,
+                    _ => continue,
+                };
+                let what = format!("the {} of link `{}` and {want}", a.name.name, link.name);
+                let parts: Vec<&Expr> = match &a.value.kind {
+                    ExprKind::Tuple(items) => items.iter().collect(),
+                    _ => vec![&a.value],
+                };
+                for p in parts {
+                    self.expect(&mut env.s, p, None, &Term::known(want), &env.scope, &what);
                 }
-                if let Some((g, _)) = d.gravity {
-                    self.each_entry(g, Some(Dim::ACCELERATION), "gravity");
-                }
-                for (link, props, _) in &d.links {
-                    for a in props.iter() {
-                        let want = match a.name.name.as_str() {
-                            "mass" => Dim::MASS,
-                            "length" | "com" => Dim::LENGTH,
-                            "inertia" => Dim::INERTIA,
-                            _ => continue,
-                        };
-                        let what =
-                            format!("the {} of link `{}` and {want}", a.name.name, link.name);
-                        let parts: Vec<&Expr> = match &a.value.kind {
-                            ExprKind::Tuple(items) => items.iter().collect(),
-                            _ => vec![&a.value],
-                        };
-                        for p in parts {
-                            self.expect(&mut s, p, None, &Term::known(want), &scope, &what);
-                        }
-                    }
-                }
-                let torque = Term::known(Dim::ENERGY);
-                for t in &inputs {
-                    let _ = s.unify(t, &torque);
-                }
-                let n = c.joints.len();
-                let states: Vec<Term> = (0..2 * n)
-                    .map(|i| if i < n { angle.clone() } else { rate.clone() })
-                    .collect();
-                let outputs = c.output_joints.iter().map(|&i| states[i].clone()).collect();
-                (states, outputs)
             }
-            PlantKind::StateSpace(_)
-                if d.matrices.contains_key("A")
-                    && !d.matrices.contains_key("M")
-                    && d.series.is_none() =>
-            {
-                let states: Vec<Term> = plant.states.iter().map(|_| s.fresh()).collect();
-                for (name, t) in plant.states.iter().zip(&states) {
-                    let unit = pin(&mut s, name, t);
-                    scope.insert(name.clone(), DimBinding::Quantity(t.clone(), unit));
-                }
-                let outputs: Vec<Term> = plant.outputs.iter().map(|_| s.fresh()).collect();
-                let rates: Vec<Term> = states.iter().map(|t| t.plus(&time, -1.0)).collect();
-                for (name, rows, cols) in [
-                    ("A", &rates, &states),
-                    ("B", &rates, &inputs),
-                    ("C", &outputs, &states),
-                    ("D", &outputs, &inputs),
-                ] {
-                    let Some((m, _)) = d.matrices.get(name) else {
+        }
+        let torque = Term::known(Dim::ENERGY);
+        for t in &env.inputs {
+            let _ = env.s.unify(t, &torque);
+        }
+        let n = c.joints.len();
+        let states: Vec<Term> = (0..2 * n)
+            .map(|i| if i < n { angle.clone() } else { rate.clone() })
+            .collect();
+        let outputs = c.output_joints.iter().map(|&i| states[i].clone()).collect();
+        (states, outputs)
+    }
+
+    /// ẋ = A x + B u and y = C x + D u, entry by entry.
+    fn state_space_dims(
+        &mut self,
+        env: &mut Env<'_>,
+        d: &Decls<'_>,
+        plant: &ir::Plant,
+    ) -> (Vec<Term>, Vec<Term>) {
+        let time = Term::known(Dim::TIME);
+        let inputs = env.inputs.clone();
+        let states: Vec<Term> = plant.states.iter().map(|_| env.s.fresh()).collect();
+        for (name, t) in plant.states.iter().zip(&states) {
+            let unit = env.pin(name, t);
+            env.scope
+                .insert(name.clone(), DimBinding::Quantity(t.clone(), unit));
+        }
+        let outputs: Vec<Term> = plant.outputs.iter().map(|_| env.s.fresh()).collect();
+        let rates: Vec<Term> = states.iter().map(|t| t.plus(&time, -1.0)).collect();
+        for (name, rows, cols) in [
+            ("A", &rates, &states),
+            ("B", &rates, &inputs),
+            ("C", &outputs, &states),
+            ("D", &outputs, &inputs),
+        ] {
+            let Some((m, _)) = d.matrices.get(name) else {
+                continue;
+            };
+            for (i, row) in entries(m).into_iter().enumerate() {
+                for (j, e) in row.into_iter().enumerate() {
+                    let (Some(lhs), Some(col)) = (rows.get(i), cols.get(j)) else {
                         continue;
                     };
-                    for (i, row) in entries(m).into_iter().enumerate() {
-                        for (j, e) in row.into_iter().enumerate() {
-                            let (Some(lhs), Some(col)) = (rows.get(i), cols.get(j)) else {
-                                continue;
-                            };
-                            let what = format!(
-                                "{name}[{}, {}] times its column's quantity and its row's",
-                                i + 1,
-                                j + 1
-                            );
-                            self.expect(&mut s, e, Some(col), lhs, &scope, &what);
-                        }
-                    }
+                    let what = format!(
+                        "{name}[{}, {}] times its column's quantity and its row's",
+                        i + 1,
+                        j + 1
+                    );
+                    self.expect(&mut env.s, e, Some(col), lhs, &env.scope, &what);
                 }
-                (states, outputs)
             }
-            PlantKind::StateSpace(_) => {
-                let states: Vec<Term> = plant.states.iter().map(|_| s.fresh()).collect();
-                for (name, t) in plant.states.iter().zip(&states) {
-                    let _ = pin(&mut s, name, t);
-                }
-                (states, plant.outputs.iter().map(|_| s.fresh()).collect())
-            }
-        };
-        let mut actuator = None;
+        }
+        (states, outputs)
+    }
+
+    /// The actuator command's dimension, from its map (its limits must agree with it).
+    fn actuator_dim(
+        &mut self,
+        env: &mut Env<'_>,
+        d: &Decls<'_>,
+        plant: &ir::Plant,
+    ) -> Option<Term> {
         if let (Some(_), Some((crate::syntax::ast::PlantStmt::Actuator { value, limit, .. }, _))) =
             (&plant.actuator, d.actuator)
         {
-            let t = self.infer_stmt(&mut s, value, &scope);
+            let t = self.infer_stmt(&mut env.s, value, &env.scope);
             if let (Some(t), Some((lo, hi))) = (&t, limit) {
                 for b in [lo, hi] {
                     if let Some(bd) = written_dim(b) {
                         self.dim_mark = self.diags.len();
                         self.agree(
-                            &mut s,
+                            &mut env.s,
                             &Term::known(bd),
                             t,
                             b.span,
-                            &scope,
+                            &env.scope,
                             b,
                             "the actuator limit and the actuator command",
                             None,
@@ -286,26 +381,9 @@ impl Checker {
                     }
                 }
             }
-            actuator = t;
+            return t;
         }
-        let known = |s: &Solver, ts: &[Term]| ts.iter().map(|t| s.known(t)).collect::<Vec<_>>();
-        let dims = PlantDims {
-            params: known(&s, &params),
-            states: known(&s, &states),
-            inputs: known(&s, &inputs),
-            outputs: known(&s, &outputs),
-            actuator: actuator.and_then(|t| s.known(&t)),
-        };
-        for a in &d.equilibrium {
-            if let Some(i) = plant.states.iter().position(|x| *x == a.name.name) {
-                self.slot(
-                    &a.value,
-                    dims.states[i],
-                    &format!("the equilibrium of `{}`", a.name.name),
-                );
-            }
-        }
-        dims
+        None
     }
 
     /// The dimensions of the units declared on coordinates and states (`coord x : m`). A
