@@ -295,31 +295,10 @@ fn params_struct(plant: &ir::Plant) -> TokenStream {
 }
 
 fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
-    let plant = ctx.plant;
-    let (n, m) = (plant.states.len(), plant.inputs.len());
-    let args = quote!(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params);
-    let uses = quote!((x, u, p));
-    let ns = quote!(N_STATES);
-    let jacobians = ctx.dynamics.f.clone().map(|f| {
-        let xs: Vec<Var> = (0..n as u32).map(Var::State).collect();
-        let us: Vec<Var> = (0..m as u32).map(Var::Input).collect();
-        (
-            ctx.dynamics.graph.jacobian(&f, &xs),
-            ctx.dynamics.graph.jacobian(&f, &us),
-        )
-    });
-    let leaf = |v: Var| -> TokenStream {
-        match v {
-            Var::State(i) => at("x", i, 0),
-            Var::Input(j) => at("u", j, 0),
-            Var::Param(k) => param_leaf(plant, k),
-            Var::Coord(i) => at("x", i, 0),
-            Var::Vel(i) => at("x", i, n / 2),
-            Var::Acc(_) => quote!(0.0),
-        }
-    };
-    let g = &ctx.dynamics.graph;
-    let mut out = TokenStream::new();
+    // First, as the Jacobians add to the graph that the other functions are written from.
+    let state = state_fns(ctx);
+    let ctx = &*ctx;
+    let (args, uses) = state_args();
     let h = vector_fn(
         Sig {
             name: "h",
@@ -328,102 +307,165 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
             uses: &uses,
         },
         &quote!(N_OUTPUTS),
-        g,
+        &ctx.dynamics.graph,
         &ctx.dynamics.h,
-        &leaf,
+        &state_leaf(ctx.plant),
     );
+    let mut out = TokenStream::new();
     if let Some(mech) = &ctx.dynamics.mechanical {
-        let k = mech.n;
-        let kk = quote!(#k);
-        let is_chain = matches!(plant.kind, ir::PlantKind::Chain(_));
-        if is_chain && ctx.dynamics.f.is_none() {
-            // A large chain: M written out symbolically grows like N³ in code (and overflows
-            // rustc's debug-info pass near N = 24); its columns from the unrolled RNEA,
-            // M e_j = τ(q, 0, e_j) − G(q), keep the code linear in N at O(N²) work.
-            out.extend(quote! {
-                /// M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1)), column by column from the
-                /// recursive Newton–Euler algorithm: M e_j = τ(q, 0, e_j) − τ(q, 0, 0).
-                pub fn mass_matrix(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [[f64; #k]; #k] {
-                    let _ = u;
-                    let mut q = [0.0; #k];
-                    q.copy_from_slice(&x[..#k]);
-                    let zero = [0.0; #k];
-                    let g = rnea(&q, &zero, &zero, p);
-                    let mut m = [[0.0; #k]; #k];
-                    for j in 0..#k {
-                        let mut e = [0.0; #k];
-                        e[j] = 1.0;
-                        let col = rnea(&q, &zero, &e, p);
-                        for i in 0..#k {
-                            m[i][j] = col[i] - g[i];
-                        }
+        out.extend(mechanical_fns(ctx, mech));
+    }
+    if let ir::PlantKind::Chain(chain) = &ctx.plant.kind {
+        out.extend(rnea_fn(ctx, chain));
+    }
+    out.extend(state);
+    out.extend(h);
+    if let Some(act) = &ctx.plant.actuator {
+        out.extend(actuator_fns(ctx, act));
+    }
+    Ok(out)
+}
+
+/// The arguments of the plant's functions and their use (which silences unused ones).
+fn state_args() -> (TokenStream, TokenStream) {
+    (
+        quote!(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params),
+        quote!((x, u, p)),
+    )
+}
+
+/// How the plant's functions read a symbol: states, inputs, parameters, and a mechanical
+/// plant's coordinates and velocities as the two halves of x.
+fn state_leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
+    let n = plant.states.len();
+    move |v| match v {
+        Var::State(i) => at("x", i, 0),
+        Var::Input(j) => at("u", j, 0),
+        Var::Param(k) => param_leaf(plant, k),
+        Var::Coord(i) => at("x", i, 0),
+        Var::Vel(i) => at("x", i, n / 2),
+        Var::Acc(_) => quote!(0.0),
+    }
+}
+
+/// `mass_matrix`, `rhs` and `gravity` of M(q) q̈ = rhs.
+fn mechanical_fns(ctx: &Ctx<'_>, mech: &crate::mechanics::Mechanical) -> TokenStream {
+    let plant = ctx.plant;
+    let (args, uses) = state_args();
+    let leaf = state_leaf(plant);
+    let g = &ctx.dynamics.graph;
+    let mut out = TokenStream::new();
+    let k = mech.n;
+    let kk = quote!(#k);
+    let is_chain = matches!(plant.kind, ir::PlantKind::Chain(_));
+    if is_chain && ctx.dynamics.f.is_none() {
+        // A large chain: M written out symbolically grows like N³ in code (and overflows
+        // rustc's debug-info pass near N = 24); its columns from the unrolled RNEA,
+        // M e_j = τ(q, 0, e_j) − G(q), keep the code linear in N at O(N²) work.
+        out.extend(quote! {
+            /// M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1)), column by column from the
+            /// recursive Newton–Euler algorithm: M e_j = τ(q, 0, e_j) − τ(q, 0, 0).
+            pub fn mass_matrix(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [[f64; #k]; #k] {
+                let _ = u;
+                let mut q = [0.0; #k];
+                q.copy_from_slice(&x[..#k]);
+                let zero = [0.0; #k];
+                let g = rnea(&q, &zero, &zero, p);
+                let mut m = [[0.0; #k]; #k];
+                for j in 0..#k {
+                    let mut e = [0.0; #k];
+                    e[j] = 1.0;
+                    let col = rnea(&q, &zero, &e, p);
+                    for i in 0..#k {
+                        m[i][j] = col[i] - g[i];
                     }
-                    m
                 }
-            });
-        } else {
-            out.extend(matrix_fn(
-                Sig {
-                    name: "mass_matrix",
-                    doc: " M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1), (5.1)).",
-                    args: &args,
-                    uses: &uses,
-                },
-                (&kk, &kk),
-                g,
-                &mech.mass,
-                &leaf,
-            ));
-        }
-        out.extend(vector_fn(
-            Sig {
-                name: "rhs",
-                doc: " 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.",
-                args: &args,
-                uses: &uses,
-            },
-            &kk,
-            g,
-            &mech.rhs,
-            &leaf,
-        ));
-        out.extend(vector_fn(
-            Sig {
-                name: "gravity",
-                doc: " G(q), the gravity terms (4.14) with q̇ = q̈ = 0.",
-                args: &args,
-                uses: &uses,
-            },
-            &kk,
-            g,
-            &mech.gravity,
-            &leaf,
-        ));
-    }
-    if let ir::PlantKind::Chain(chain) = &plant.kind {
-        // τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (App. B), unrolled.
-        let mut g2 = ctx.dynamics.graph.clone();
-        let tau = crate::mechanics::rnea(&mut g2, chain);
-        let k = chain.joints.len();
-        let rnea_leaf = |v: Var| -> TokenStream {
-            match v {
-                Var::Coord(i) => at("q", i, 0),
-                Var::Vel(i) => at("qd", i, 0),
-                Var::Acc(i) => at("qdd", i, 0),
-                Var::Param(j) => param_leaf(plant, j),
-                _ => quote!(0.0),
+                m
             }
-        };
-        let rargs = quote!(q: &[f64; #k], qd: &[f64; #k], qdd: &[f64; #k], p: &Params);
-        let ruses = quote!((q, qd, qdd, p));
-        out.extend(vector_fn(
-            Sig { name: "rnea", doc: " Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).", args: &rargs, uses: &ruses },
-            &quote!(#k),
-            &g2,
-            &tau,
-            &rnea_leaf,
+        });
+    } else {
+        out.extend(matrix_fn(
+            Sig {
+                name: "mass_matrix",
+                doc: " M(q) of M q̈ + C(q, q̇) q̇ + G(q) = 𝒯 (thesis (4.1), (5.1)).",
+                args: &args,
+                uses: &uses,
+            },
+            (&kk, &kk),
+            g,
+            &mech.mass,
+            &leaf,
         ));
     }
+    out.extend(vector_fn(
+        Sig {
+            name: "rhs",
+            doc: " 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.",
+            args: &args,
+            uses: &uses,
+        },
+        &kk,
+        g,
+        &mech.rhs,
+        &leaf,
+    ));
+    out.extend(vector_fn(
+        Sig {
+            name: "gravity",
+            doc: " G(q), the gravity terms (4.14) with q̇ = q̈ = 0.",
+            args: &args,
+            uses: &uses,
+        },
+        &kk,
+        g,
+        &mech.gravity,
+        &leaf,
+    ));
+    out
+}
+
+/// `rnea`: τ(q, q̇, q̈) of a chain by the recursive Newton–Euler algorithm (App. B), unrolled.
+fn rnea_fn(ctx: &Ctx<'_>, chain: &ir::Chain) -> TokenStream {
+    let plant = ctx.plant;
+    let mut g2 = ctx.dynamics.graph.clone();
+    let tau = crate::mechanics::rnea(&mut g2, chain);
+    let k = chain.joints.len();
+    let rnea_leaf = |v: Var| -> TokenStream {
+        match v {
+            Var::Coord(i) => at("q", i, 0),
+            Var::Vel(i) => at("qd", i, 0),
+            Var::Acc(i) => at("qdd", i, 0),
+            Var::Param(j) => param_leaf(plant, j),
+            _ => quote!(0.0),
+        }
+    };
+    let rargs = quote!(q: &[f64; #k], qd: &[f64; #k], qdd: &[f64; #k], p: &Params);
+    let ruses = quote!((q, qd, qdd, p));
+    vector_fn(
+        Sig { name: "rnea", doc: " Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).", args: &rargs, uses: &ruses },
+        &quote!(#k),
+        &g2,
+        &tau,
+        &rnea_leaf,
+    )
+}
+
+/// `f`, `f_x` and `f_u` where f is explicit; otherwise `f` by an LU solve of M(q) q̈ = rhs.
+fn state_fns(ctx: &mut Ctx<'_>) -> TokenStream {
+    let (n, m) = (ctx.plant.states.len(), ctx.plant.inputs.len());
+    let jacobians = ctx.dynamics.f.clone().map(|f| {
+        let xs: Vec<Var> = (0..n as u32).map(Var::State).collect();
+        let us: Vec<Var> = (0..m as u32).map(Var::Input).collect();
+        (
+            ctx.dynamics.graph.jacobian(&f, &xs),
+            ctx.dynamics.graph.jacobian(&f, &us),
+        )
+    });
+    let (args, uses) = state_args();
+    let leaf = state_leaf(ctx.plant);
+    let g = &ctx.dynamics.graph;
+    let ns = quote!(N_STATES);
+    let mut out = TokenStream::new();
     match &ctx.dynamics.f {
         Some(f) => {
             out.extend(vector_fn(
@@ -484,37 +526,47 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
             });
         }
     }
-    out.extend(h);
-    if let Some(act) = &plant.actuator {
-        let mut g2 = ctx.dynamics.graph.clone();
-        let map = |e: &ir::Expr| match e {
-            ir::Expr::Coord(i) => Var::State(*i as u32),
-            ir::Expr::Vel(i) => Var::State((n / 2 + i) as u32),
-            other => crate::sym::ir_leaf(other),
-        };
-        let e = g2.from_ir(&act.expr, &map);
-        let doc = format!(" The actuator map: the physical command `{}` that realises input `{}` (thesis (5.13)).", act.name, plant.inputs[act.input]);
-        out.extend(vector_fn(
-            Sig {
-                name: "actuator",
-                doc: &doc,
-                args: &args,
-                uses: &uses,
-            },
-            &quote!(1),
-            &g2,
-            &[e],
-            &leaf,
-        ));
-        if let Some((lo, hi)) = act.limit {
-            let (lo, hi) = (number(lo), number(hi));
-            out.extend(quote! {
-                /// Saturation limits of the actuator command.
-                pub const ACTUATOR_LIMIT: (f64, f64) = (#lo, #hi);
-            });
-        }
+    out
+}
+
+/// `actuator`, the map from the model input to the physical command, and its limits.
+fn actuator_fns(ctx: &Ctx<'_>, act: &ir::Actuator) -> TokenStream {
+    let plant = ctx.plant;
+    let n = plant.states.len();
+    let (args, uses) = state_args();
+    let leaf = state_leaf(plant);
+    let mut out = TokenStream::new();
+    let mut g2 = ctx.dynamics.graph.clone();
+    let map = |e: &ir::Expr| match e {
+        ir::Expr::Coord(i) => Var::State(*i as u32),
+        ir::Expr::Vel(i) => Var::State((n / 2 + i) as u32),
+        other => crate::sym::ir_leaf(other),
+    };
+    let e = g2.from_ir(&act.expr, &map);
+    let doc = format!(
+        " The actuator map: the physical command `{}` that realises input `{}` (thesis (5.13)).",
+        act.name, plant.inputs[act.input]
+    );
+    out.extend(vector_fn(
+        Sig {
+            name: "actuator",
+            doc: &doc,
+            args: &args,
+            uses: &uses,
+        },
+        &quote!(1),
+        &g2,
+        &[e],
+        &leaf,
+    ));
+    if let Some((lo, hi)) = act.limit {
+        let (lo, hi) = (number(lo), number(hi));
+        out.extend(quote! {
+            /// Saturation limits of the actuator command.
+            pub const ACTUATOR_LIMIT: (f64, f64) = (#lo, #hi);
+        });
     }
-    Ok(out)
+    out
 }
 
 fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
