@@ -105,6 +105,65 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
         quote!(g::Params::from_array(&[#(#vals),*]))
     };
     let x0 = sc.initial.iter().map(|&v| number(v));
+    let (input_noise, output_noise, actuator_noise, seed) = (
+        // One σ per channel; a channel the scenario gives none (a synthesized `icc run`
+        // scenario) is noise free.
+        (0..p.inputs.len()).map(|i| number(sc.noise.input.get(i).copied().unwrap_or(0.0))),
+        (0..p.outputs.len()).map(|i| number(sc.noise.output.get(i).copied().unwrap_or(0.0))),
+        number(sc.noise.actuator),
+        sc.noise.seed,
+    );
+    let duration = number(sc.duration);
+    let mut dynamics = model.graph_of(plant);
+    let rho = rk4_radius(p, &mut dynamics, sc);
+    let rho = number(2.0 * rho);
+    let max_substeps = MAX_SUBSTEPS;
+    let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
+    let pull_terms = pull_terms(p, sc, k);
+    let n_pulls = pull_terms.len();
+    let stops = end_stops(p, k);
+    let pull_windows = sc.pulls.iter().enumerate().map(|(n_pull, pl)| {
+        let (from, to) = (number(pl.from), number(pl.from + pl.duration));
+        quote!(pulls[#n_pull].set(t >= #from && t < #to);)
+    });
+    let f_call = with_unmodelled_forces(sc, dynamics.f.is_some(), &pull_terms, &stops, k);
+    let n_coords = k.max(1);
+    let h_call = measured(sc);
+    let schedule = schedule(sc);
+    let setup = quote! {
+        let seed: u64 = ic_host::setting(&ic_host::settings::SEED).map_or(#seed, |s| s as u64);
+        let actuator_noise = ic_host::setting(&ic_host::settings::ACTUATOR_NOISE).unwrap_or(#actuator_noise);
+        #schedule
+        let x0: [f64; g::N_STATES] = [#(#x0),*];
+        let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
+        // Whether each pull acts over the coming sample.
+        let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
+        let mut rig = ic_runtime::sim::Rig::new(
+            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
+            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
+            schedule,
+            #true_params,
+            x0,
+            sample,
+            #duration,
+        );
+        rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
+        // A swept noise level is one σ for every channel.
+        rig.input_noise = ic_host::setting(&ic_host::settings::INPUT_NOISE).map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
+        rig.output_noise = ic_host::setting(&ic_host::settings::OUTPUT_NOISE).map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
+        rig.rng = ic_runtime::sim::Rng::new(seed);
+        let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
+        let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
+    };
+    PlantParts {
+        setup,
+        apply: apply_inputs(sc),
+        after: quote!(#(#pull_windows)*),
+    }
+}
+
+/// The scheduled changes of the true plant, as `schedule`, which applies those due at t.
+fn schedule(sc: &Scenario) -> TokenStream {
     let changes = sc.changes.iter().map(|ch| {
         let (t, i, v) = (number(ch.time), ch.param, number(ch.value));
         let apply = match ch.op {
@@ -115,15 +174,23 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
         quote!((#t, |a: &mut [f64; g::N_PARAMS]| #apply))
     });
     let n_changes = sc.changes.len();
-    let (input_noise, output_noise, actuator_noise, seed) = (
-        // One σ per channel; a channel the scenario gives none (a synthesized `icc run`
-        // scenario) is noise free.
-        (0..p.inputs.len()).map(|i| number(sc.noise.input.get(i).copied().unwrap_or(0.0))),
-        (0..p.outputs.len()).map(|i| number(sc.noise.output.get(i).copied().unwrap_or(0.0))),
-        number(sc.noise.actuator),
-        sc.noise.seed,
-    );
-    let duration = number(sc.duration);
+    quote! {
+        let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
+        let mut next_change = 0;
+        let schedule = move |t: f64, p: &mut g::Params| {
+            let mut a = p.to_array();
+            while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
+                (changes[next_change].1)(&mut a);
+                next_change += 1;
+            }
+            *p = g::Params::from_array(&a);
+        };
+    }
+}
+
+/// The input the plant receives: the command with the disturbances and pulses, through the
+/// actuator map and its saturation.
+fn apply_inputs(sc: &Scenario) -> TokenStream {
     let disturb = sc.disturbances.iter().map(|(j, s)| {
         let e = signal(s);
         quote!(u[#j] += #e;)
@@ -137,30 +204,32 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
         );
         quote!(if t >= #from && t < #to { u[#j] += #v; })
     });
-    let mut dynamics = model.graph_of(plant);
-    // RK4 is stable for |λ h| below about 2.8: the sub-steps are chosen from the spectral radius
-    // of A at the scenario's true parameters (twice it, for schedules and margin), so a stiff
-    // but stable plant stays stable in simulation.
-    let rho = {
-        let lin = crate::design::linearize(p, &mut dynamics, &sc.params);
-        let n = p.states.len();
-        let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
-        crate::design::linalg::eigenvalues(&a).map_or(0.0, |ev| {
-            ev.iter().fold(0.0f64, |r, &(re, im)| r.max(re.hypot(im)))
-        })
-    };
-    let rho = number(2.0 * rho);
-    let max_substeps = MAX_SUBSTEPS;
-    let f_plain = if dynamics.f.is_some() {
-        quote!(g::f(x, u, p))
-    } else {
-        quote!(g::f(x, u, p).unwrap_or([f64::NAN; g::N_STATES]))
-    };
-    // Coulomb friction the controller does not know: τ_f = −F·tanh(q̇/ε) on the joint (ε =
-    // 1 mrad/s smooths the sign so that RK4 stays accurate), entering as M(q)⁻¹ τ_f.
-    let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
-    // A pull (a force at a point of a chain link) enters as Jᵀ F (virtual work), while active.
-    let pull_terms: Vec<TokenStream> = match &p.kind {
+    // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives;
+    // actuator noise (`noise actuator σ`) is added to that physical command before the limit.
+    quote! {
+        let mut u = u;
+        #(#disturb)*
+        #(#pulses)*
+        let noise = if actuator_noise > 0.0 { actuator_noise * actuator_rng.gaussian() } else { 0.0 };
+        let u = from_physical(&rig.x, &physical(&rig.x, &u, &rig.params), &rig.params, noise);
+    }
+}
+
+/// The spectral radius of A at the scenario's true parameters. RK4 is stable for |λ h| below
+/// about 2.8: the sub-steps are chosen from it (twice it, for schedules and margin), so a stiff
+/// but stable plant stays stable in simulation.
+fn rk4_radius(p: &ir::Plant, dynamics: &mut crate::mechanics::Dynamics, sc: &Scenario) -> f64 {
+    let lin = crate::design::linearize(p, dynamics, &sc.params);
+    let n = p.states.len();
+    let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
+    crate::design::linalg::eigenvalues(&a).map_or(0.0, |ev| {
+        ev.iter().fold(0.0f64, |r, &(re, im)| r.max(re.hypot(im)))
+    })
+}
+
+/// A pull (a force at a point of a chain link) enters as Jᵀ F (virtual work), while active.
+fn pull_terms(p: &ir::Plant, sc: &Scenario, k: usize) -> Vec<TokenStream> {
+    match &p.kind {
         ir::PlantKind::Chain(chain) => sc
             .pulls
             .iter()
@@ -187,11 +256,13 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
             })
             .collect(),
         _ => Vec::new(),
-    };
-    let n_pulls = pull_terms.len();
-    // Joint limits as stiff end stops (1000 N·m/rad, damped while pressing in): the TUlip knee is
-    // "locked via software while allowing small rotations" (§4.4.2); the controller is not told.
-    let stops: Vec<TokenStream> = match &p.kind {
+    }
+}
+
+/// Joint limits as stiff end stops (1000 N·m/rad, damped while pressing in): the TUlip knee is
+/// "locked via software while allowing small rotations" (§4.4.2); the controller is not told.
+fn end_stops(p: &ir::Plant, k: usize) -> Vec<TokenStream> {
+    match &p.kind {
         ir::PlantKind::Chain(chain) => chain
             .joints
             .iter()
@@ -209,13 +280,25 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
             })
             .collect(),
         _ => Vec::new(),
+    }
+}
+
+/// ẋ with the forces the controller's model does not know: Coulomb friction, τ_f =
+/// −F·tanh(q̇/ε) on the joint (ε = 1 mrad/s smooths the sign so that RK4 stays accurate),
+/// pulls and end stops, each entering as M(q)⁻¹ τ.
+fn with_unmodelled_forces(
+    sc: &Scenario,
+    explicit: bool,
+    pull_terms: &[TokenStream],
+    stops: &[TokenStream],
+    k: usize,
+) -> TokenStream {
+    let f_plain = if explicit {
+        quote!(g::f(x, u, p))
+    } else {
+        quote!(g::f(x, u, p).unwrap_or([f64::NAN; g::N_STATES]))
     };
-    let pull_windows = sc.pulls.iter().enumerate().map(|(n_pull, pl)| {
-        let (from, to) = (number(pl.from), number(pl.from + pl.duration));
-        quote!(pulls[#n_pull].set(t >= #from && t < #to);)
-    });
-    let f_call = if (sc.friction.is_empty() && pull_terms.is_empty() && stops.is_empty()) || k == 0
-    {
+    if (sc.friction.is_empty() && pull_terms.is_empty() && stops.is_empty()) || k == 0 {
         f_plain
     } else {
         let terms = sc.friction.iter().map(|&(i, v)| {
@@ -237,9 +320,13 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
             }
             dx
         })
-    };
-    // Backlash as play between a joint and its sensor: the measured angle stays put until the
-    // joint has moved half the width past it (a geared joint read on its motor side).
+    }
+}
+
+/// The measurement, with backlash as play between a joint and its sensor: the measured angle
+/// stays put until the joint has moved half the width past it (a geared joint read on its
+/// motor side).
+fn measured(sc: &Scenario) -> TokenStream {
     let plays = sc.backlash.iter().map(|&(i, w)| {
         let half = number(w / 2.0);
         quote!({
@@ -250,60 +337,11 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
             xm[#i] = q;
         })
     });
-    let n_coords = k.max(1);
-    let h_call = quote!({
+    quote!({
         let mut xm = *x;
         #(#plays)*
         g::h(&xm, u, p)
-    });
-    let setup = quote! {
-        let seed: u64 = ic_host::setting(&ic_host::settings::SEED).map_or(#seed, |s| s as u64);
-        let actuator_noise = ic_host::setting(&ic_host::settings::ACTUATOR_NOISE).unwrap_or(#actuator_noise);
-        let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
-        let mut next_change = 0;
-        let schedule = move |t: f64, p: &mut g::Params| {
-            let mut a = p.to_array();
-            while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
-                (changes[next_change].1)(&mut a);
-                next_change += 1;
-            }
-            *p = g::Params::from_array(&a);
-        };
-        let x0: [f64; g::N_STATES] = [#(#x0),*];
-        let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
-        // Whether each pull acts over the coming sample.
-        let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
-        let mut rig = ic_runtime::sim::Rig::new(
-            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
-            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
-            schedule,
-            #true_params,
-            x0,
-            sample,
-            #duration,
-        );
-        rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
-        // A swept noise level is one σ for every channel.
-        rig.input_noise = ic_host::setting(&ic_host::settings::INPUT_NOISE).map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
-        rig.output_noise = ic_host::setting(&ic_host::settings::OUTPUT_NOISE).map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
-        rig.rng = ic_runtime::sim::Rng::new(seed);
-        let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
-        let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
-    };
-    // The actuator's saturation (e.g. ±10 V for (5.13)) limits the torque the plant receives;
-    // actuator noise (`noise actuator σ`) is added to that physical command before the limit.
-    let apply = quote! {
-        let mut u = u;
-        #(#disturb)*
-        #(#pulses)*
-        let noise = if actuator_noise > 0.0 { actuator_noise * actuator_rng.gaussian() } else { 0.0 };
-        let u = from_physical(&rig.x, &physical(&rig.x, &u, &rig.params), &rig.params, noise);
-    };
-    PlantParts {
-        setup,
-        apply,
-        after: quote!(#(#pull_windows)*),
-    }
+    })
 }
 
 /// Statements that design controller `c` into `ctrl` (exiting with a message if the design
