@@ -113,161 +113,61 @@ pub fn controller(
 ) -> (Vec<Diagnostic>, Option<crate::design::Offline>) {
     let plant = &model.plants[c.design_plant];
     let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
-    let mut diags = Vec::new();
-    let need = crate::design::capacity(model, c);
-    if need > crate::design::MAX_CAPACITY {
-        diags.push(
-            Diagnostic::error(
-                c.span,
-                format!(
-                    "controller `{}` is too large for icc's offline design: it needs matrices of {need} rows, the limit is {}",
-                    c.name,
-                    crate::design::MAX_CAPACITY
-                ),
-                "this controller",
-            )
-            .with_note(format!(
-                "with n = {n} states, m = {m} inputs and n_h = {} hold states the design forms blocks of max(2n, n + n_h, n + m, 2(n + n_h) for a full-cost tapping hold) rows; the limit is `icc::design::MAX_CAPACITY` (docs/language.md, Limits) — reduce the model or the tapping hold's N",
-                crate::design::hold_states(model, c)
-            )),
-        );
-        return (diags, None);
+    if let Some(too_large) = capacity(model, c) {
+        return (vec![too_large], None);
     }
     let (a, b, cm) = (
         to_dmatrix(&lin.a, n, n),
         to_dmatrix(&lin.b, n, m),
         to_dmatrix(&lin.c, p, n),
     );
-    let point = match &c.param_set {
-        Some(set) => format!("at its design parameters (set `{set}`)"),
-        None => "at its design parameters".to_string(),
-    };
-    let unstable = |mode: &Mode| mode.eigenvalue.0 >= -STABILITY_MARGIN * a.norm().max(1e-300);
     let Some(reach) = pbh(&a, &b) else {
-        diags.push(
-            Diagnostic::error(
-                c.span,
-                format!(
-                    "the modes of controller `{}`'s design model could not be computed",
-                    c.name
-                ),
-                "this controller",
-            )
-            .with_note("A or B is not finite, or the eigenvalue iteration did not converge"),
-        );
-        return (diags, None);
+        let d = Diagnostic::error(
+            c.span,
+            format!(
+                "the modes of controller `{}`'s design model could not be computed",
+                c.name
+            ),
+            "this controller",
+        )
+        .with_note("A or B is not finite, or the eigenvalue iteration did not converge");
+        return (vec![d], None);
     };
-    for mode in &reach {
-        let ev = show_eigenvalue(mode.eigenvalue);
-        let states = living_in(&plant.states, &mode.direction);
-        if mode.margin < UNREACHABLE && unstable(mode) {
-            diags.push(
-                Diagnostic::error(
-                    c.span,
-                    format!(
-                        "controller `{}` cannot stabilise plant `{}` {point}: the mode λ = {ev} is not reachable from the inputs",
-                        c.name, plant.name
-                    ),
-                    "this controller",
-                )
-                .with_label(plant.span, "the plant")
-                .with_note(format!(
-                    "the mode lives in {states}; no input ({}) moves it (PBH test: σ_min[A − λI, B] / ‖[A, B]‖ = {:.1e} < {UNREACHABLE:.0e}), so no gain makes the loop stable",
-                    plant.inputs.join(", "),
-                    mode.margin
-                ))
-                .with_note("check the force or B entries that should connect the inputs to these states, and the parameter values"),
-            );
-        } else if mode.margin < UNREACHABLE {
-            diags.push(
-                Diagnostic::warning(
-                    c.span,
-                    format!("plant `{}` has a stable mode λ = {ev} that no input reaches", plant.name),
-                    "this controller",
-                )
-                .with_note(format!(
-                    "the mode lives in {states}; the controller cannot change how it decays (PBH margin {:.1e})",
-                    mode.margin
-                )),
-            );
-        } else if mode.margin < POORLY_CONDITIONED {
-            diags.push(
-                Diagnostic::warning(
-                    c.span,
-                    format!(
-                        "the mode λ = {ev} of plant `{}` is barely reachable from the inputs {point}",
-                        plant.name
-                    ),
-                    "this controller",
-                )
-                .with_note(format!(
-                    "PBH margin σ_min[A − λI, B] / ‖[A, B]‖ = {:.1e}, below {POORLY_CONDITIONED:.0e}: the gains for {states} will be large and sensitive to model error",
-                    mode.margin
-                )),
-            );
-        }
-    }
+    let at = DesignPoint {
+        c,
+        plant,
+        point: match &c.param_set {
+            Some(set) => format!("at its design parameters (set `{set}`)"),
+            None => "at its design parameters".to_string(),
+        },
+        scale: a.norm().max(1e-300),
+    };
+    let mut diags = at.modes(&reach, Side::Inputs);
     if c.estimator.is_some() {
         let Some(see) = pbh(&a.transpose(), &cm.transpose()) else {
             return (diags, None);
         };
-        for mode in &see {
-            let ev = show_eigenvalue(mode.eigenvalue);
-            let states = living_in(&plant.states, &mode.direction);
-            if mode.margin < UNREACHABLE && unstable(mode) {
-                diags.push(
-                    Diagnostic::error(
-                        c.span,
-                        format!(
-                            "the estimator of controller `{}` cannot track plant `{}` {point}: the mode λ = {ev} is not visible in the outputs",
-                            c.name, plant.name
-                        ),
-                        "this controller",
-                    )
-                    .with_label(plant.span, "the plant")
-                    .with_note(format!(
-                        "the mode moves {states}, which no output ({}) sees (PBH test on (A, C): margin {:.1e} < {UNREACHABLE:.0e}); an estimate of it drifts without bound",
-                        plant.outputs.join(", "),
-                        mode.margin
-                    ))
-                    .with_note("measure one of these states (add it to `output`) or remove the mode from the model"),
-                );
-            } else if mode.margin < UNREACHABLE {
-                diags.push(
-                    Diagnostic::warning(
-                        c.span,
-                        format!(
-                            "plant `{}` has a stable mode λ = {ev} that no output sees",
-                            plant.name
-                        ),
-                        "this controller",
-                    )
-                    .with_note(format!(
-                        "the estimator runs open loop on {states} (PBH margin {:.1e})",
-                        mode.margin
-                    )),
-                );
-            } else if mode.margin < POORLY_CONDITIONED {
-                diags.push(
-                    Diagnostic::warning(
-                        c.span,
-                        format!(
-                            "the mode λ = {ev} of plant `{}` is barely visible in the outputs {point}",
-                            plant.name
-                        ),
-                        "this controller",
-                    )
-                    .with_note(format!(
-                        "PBH margin on (A, C) = {:.1e}, below {POORLY_CONDITIONED:.0e}: the estimate of {states} will be noisy and slow",
-                        mode.margin
-                    )),
-                );
-            }
-        }
+        diags.extend(at.modes(&see, Side::Outputs));
     }
     if diags.iter().any(|d| !d.is_warning()) {
         return (diags, None);
     }
+    let design = designed(model, c, lin, &mut diags);
+    if let Some(design) = &design {
+        untracked_references(model, c, design, &mut diags);
+    }
+    (diags, design)
+}
+
+/// The offline design, exactly as the generated `new()` runs it, into `diags` if it fails
+/// (with the Hamiltonian's eigenvalue nearest the imaginary axis, where that is the cause), and
+/// a warning if the sample period is slow against the closed loop.
+fn designed(
+    model: &Model,
+    c: &ir::Controller,
+    lin: &Linearization,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<crate::design::Offline> {
     let design = match crate::design::offline_at(model, c, lin) {
         Err(why) => {
             let mut d = design_failed(c, why);
@@ -281,37 +181,174 @@ pub fn controller(
                 }
             }
             diags.push(d);
-            return (diags, None);
+            return None;
         }
         Ok(design) => design,
     };
-    {
-        let fastest = design
-            .poles
-            .iter()
-            .map(|&(re, im)| re.hypot(im))
-            .fold(0.0f64, f64::max);
-        if fastest > 0.0 && c.sample > SAMPLE_FRACTION / fastest {
-            diags.push(
-                    Diagnostic::warning(
-                        c.span,
-                        format!(
-                            "controller `{}` samples every {} but its fastest closed-loop pole has a time constant of {}",
-                            c.name,
-                            seconds(c.sample),
-                            seconds(1.0 / fastest)
-                        ),
-                        "this controller",
-                    )
-                    .with_note(format!(
-                        "the sample period should be at most a tenth of it ({}): sample faster, or weight the inputs more (larger R)",
-                        seconds(SAMPLE_FRACTION / fastest)
-                    )),
-                );
-        }
-        untracked_references(model, c, &design, &mut diags);
+    let fastest = design
+        .poles
+        .iter()
+        .map(|&(re, im)| re.hypot(im))
+        .fold(0.0f64, f64::max);
+    if fastest > 0.0 && c.sample > SAMPLE_FRACTION / fastest {
+        diags.push(
+            Diagnostic::warning(
+                c.span,
+                format!(
+                    "controller `{}` samples every {} but its fastest closed-loop pole has a time constant of {}",
+                    c.name,
+                    seconds(c.sample),
+                    seconds(1.0 / fastest)
+                ),
+                "this controller",
+            )
+            .with_note(format!(
+                "the sample period should be at most a tenth of it ({}): sample faster, or weight the inputs more (larger R)",
+                seconds(SAMPLE_FRACTION / fastest)
+            )),
+        );
     }
-    (diags, Some(design))
+    Some(design)
+}
+
+/// An error if controller `c`'s design needs blocks beyond the runtime's fixed capacity.
+fn capacity(model: &Model, c: &ir::Controller) -> Option<Diagnostic> {
+    let need = crate::design::capacity(model, c);
+    if need <= crate::design::MAX_CAPACITY {
+        return None;
+    }
+    let plant = &model.plants[c.design_plant];
+    let (n, m) = (plant.states.len(), plant.inputs.len());
+    Some(
+        Diagnostic::error(
+            c.span,
+            format!(
+                "controller `{}` is too large for icc's offline design: it needs matrices of {need} rows, the limit is {}",
+                c.name,
+                crate::design::MAX_CAPACITY
+            ),
+            "this controller",
+        )
+        .with_note(format!(
+            "with n = {n} states, m = {m} inputs and n_h = {} hold states the design forms blocks of max(2n, n + n_h, n + m, 2(n + n_h) for a full-cost tapping hold) rows; the limit is `icc::design::MAX_CAPACITY` (docs/language.md, Limits) — reduce the model or the tapping hold's N",
+            crate::design::hold_states(model, c)
+        )),
+    )
+}
+
+/// Which PBH test a mode comes from: (A, B), reachability from the inputs, or (A, C),
+/// visibility in the outputs (the estimator's).
+#[derive(Clone, Copy)]
+enum Side {
+    Inputs,
+    Outputs,
+}
+
+/// A controller at its design point, as the mode checks describe it.
+struct DesignPoint<'m> {
+    c: &'m ir::Controller,
+    plant: &'m ir::Plant,
+    /// "at its design parameters (set `…`)".
+    point: String,
+    /// ‖A‖, the scale of the stability margin.
+    scale: f64,
+}
+
+impl DesignPoint<'_> {
+    /// The diagnostics of the modes of one PBH test: an error for an unstable mode that the
+    /// inputs do not reach (or the outputs do not see), warnings for a stable such mode and
+    /// for one that is barely reached (seen).
+    fn modes(&self, modes: &[Mode], side: Side) -> Vec<Diagnostic> {
+        let (c, plant, point) = (self.c, self.plant, &self.point);
+        let mut diags = Vec::new();
+        for mode in modes {
+            let ev = show_eigenvalue(mode.eigenvalue);
+            let states = living_in(&plant.states, &mode.direction);
+            let margin = mode.margin;
+            let unstable = mode.eigenvalue.0 >= -STABILITY_MARGIN * self.scale;
+            let d = match side {
+                _ if margin < UNREACHABLE && unstable => self.undetermined(mode, side, &ev, &states),
+                Side::Inputs if margin < UNREACHABLE => Diagnostic::warning(
+                    c.span,
+                    format!("plant `{}` has a stable mode λ = {ev} that no input reaches", plant.name),
+                    "this controller",
+                )
+                .with_note(format!(
+                    "the mode lives in {states}; the controller cannot change how it decays (PBH margin {margin:.1e})",
+                )),
+                Side::Outputs if margin < UNREACHABLE => Diagnostic::warning(
+                    c.span,
+                    format!("plant `{}` has a stable mode λ = {ev} that no output sees", plant.name),
+                    "this controller",
+                )
+                .with_note(format!(
+                    "the estimator runs open loop on {states} (PBH margin {margin:.1e})",
+                )),
+                Side::Inputs if margin < POORLY_CONDITIONED => Diagnostic::warning(
+                    c.span,
+                    format!(
+                        "the mode λ = {ev} of plant `{}` is barely reachable from the inputs {point}",
+                        plant.name
+                    ),
+                    "this controller",
+                )
+                .with_note(format!(
+                    "PBH margin σ_min[A − λI, B] / ‖[A, B]‖ = {margin:.1e}, below {POORLY_CONDITIONED:.0e}: the gains for {states} will be large and sensitive to model error",
+                )),
+                Side::Outputs if margin < POORLY_CONDITIONED => Diagnostic::warning(
+                    c.span,
+                    format!(
+                        "the mode λ = {ev} of plant `{}` is barely visible in the outputs {point}",
+                        plant.name
+                    ),
+                    "this controller",
+                )
+                .with_note(format!(
+                    "PBH margin on (A, C) = {margin:.1e}, below {POORLY_CONDITIONED:.0e}: the estimate of {states} will be noisy and slow",
+                )),
+                _ => continue,
+            };
+            diags.push(d);
+        }
+        diags
+    }
+
+    /// The error for an unstable mode that the inputs do not reach (the outputs do not see): no
+    /// gain (no estimator gain) can determine it.
+    fn undetermined(&self, mode: &Mode, side: Side, ev: &str, states: &str) -> Diagnostic {
+        let (c, plant, point) = (self.c, self.plant, &self.point);
+        let margin = mode.margin;
+        match side {
+            Side::Inputs => Diagnostic::error(
+                c.span,
+                format!(
+                    "controller `{}` cannot stabilise plant `{}` {point}: the mode λ = {ev} is not reachable from the inputs",
+                    c.name, plant.name
+                ),
+                "this controller",
+            )
+            .with_label(plant.span, "the plant")
+            .with_note(format!(
+                "the mode lives in {states}; no input ({}) moves it (PBH test: σ_min[A − λI, B] / ‖[A, B]‖ = {margin:.1e} < {UNREACHABLE:.0e}), so no gain makes the loop stable",
+                plant.inputs.join(", "),
+            ))
+            .with_note("check the force or B entries that should connect the inputs to these states, and the parameter values"),
+            Side::Outputs => Diagnostic::error(
+                c.span,
+                format!(
+                    "the estimator of controller `{}` cannot track plant `{}` {point}: the mode λ = {ev} is not visible in the outputs",
+                    c.name, plant.name
+                ),
+                "this controller",
+            )
+            .with_label(plant.span, "the plant")
+            .with_note(format!(
+                "the mode moves {states}, which no output ({}) sees (PBH test on (A, C): margin {margin:.1e} < {UNREACHABLE:.0e}); an estimate of it drifts without bound",
+                plant.outputs.join(", "),
+            ))
+            .with_note("measure one of these states (add it to `output`) or remove the mode from the model"),
+        }
+    }
 }
 
 /// Warns about a scenario reference that controller `c` will not follow: an output whose steady
