@@ -25,70 +25,18 @@ pub fn controller_items(
         .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?
         .linearization;
     let (n, m) = (plant.states.len(), plant.inputs.len());
-    let (hold_spec, nh) = match &c.law {
-        Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
-        Law::Intermittent {
-            hold: Hold::SystemMatched,
-            ..
-        } => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
-        Law::Intermittent {
-            hold:
-                Hold::Tapping {
-                    p: pole,
-                    n: nl,
-                    horizon,
-                    cost,
-                },
-            ..
-        } => {
-            let (pole, horizon, full) = (number(*pole), number(*horizon), *cost == HoldCost::Full);
-            (
-                quote!(ic_runtime::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
-                m * nl,
-            )
-        }
-    };
+    let (hold_spec, nh) = hold_spec(c, n, m);
     let delay_steps = (c.delay / c.sample).round() as usize;
-    let (timing, trigger_weights) = match &c.law {
-        Law::Intermittent { trigger, .. } => {
-            let min_steps = ((trigger.min_interval / c.sample).round() as u32).max(1);
-            let s_steps = (trigger.sampling_delay / c.sample).round() as usize;
-            let threshold = number(trigger.threshold);
-            let kind = match trigger.kind {
-                TriggerKind::ClosedLoopError => {
-                    quote!(ic_runtime::control::Trigger::ClosedLoopError)
-                }
-                _ => quote!(ic_runtime::control::Trigger::PredictionError),
-            };
-            (
-                Some((
-                    quote!(ic_runtime::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind }),
-                    s_steps,
-                )),
-                trigger.weights.clone(),
-            )
-        }
-        Law::Continuous => (None, vec![vec![0.0; n]; n]),
-    };
-    let s_steps = timing.as_ref().map_or(0, |t| t.1);
+    let (law_spec, s_steps, trigger_weights) = law_spec(c, delay_steps, n);
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
-    let consts = [
-        matrix_const(
-            "A0",
-            " A of the design model at the design parameters.",
-            &lin.a,
-        ),
-        matrix_const("B0", " B of the design model.", &lin.b),
-        matrix_const("C0", " C of the design model.", &lin.c),
-        matrix_const("QT", " The trigger weight Q_t (3.65).", &trigger_weights),
-    ];
+    let consts = design_consts(lin, &trigger_weights);
     // u_eq holds the *controlled* plant at its equilibrium (the RNEA torques of (4.14) for a
     // chain), whatever model the design uses.
-    let plant_dynamics = model.dynamics(c.plant);
-    let plant_eq = crate::design::equilibrium(plant, plant_dynamics, &c.params);
+    let plant_eq = crate::design::equilibrium(plant, model.dynamics(c.plant), &c.params);
     let ueq = plant_eq.u.iter().map(|&v| number(v));
-    let est = c.estimator.as_ref();
+    let (model_val, estimator_consts, filter, estimator) = estimator_parts(plant, c, has_aug);
+    // The estimation model and its state size: the augmented model of an EKF/UKF, or none.
     let (na, model_ty) = if has_aug {
         (quote!(N_AUG), quote!(Model))
     } else {
@@ -97,33 +45,17 @@ pub fn controller_items(
             quote!(ic_runtime::adaptive::NoModel),
         )
     };
-    let order: Vec<usize> = plant
-        .state_of_outputs(&c.params)
-        .into_iter()
-        .map(|o| o.unwrap_or(0))
-        .collect();
-    let (model_val, estimator_consts, filter, estimator) = estimator_parts(est, has_aug, n, &order);
-    let policy = match c.redesign {
-        Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
-        Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
-        Redesign::EverySample => quote!(ic_runtime::adaptive::Policy::EverySample),
-    };
+
+    let policy = policy(c.redesign);
     let rebuild = rebuild_fn(
         plant,
         c,
         has_aug && has_a_of_phi && c.design_plant == c.plant,
     );
-    let has_rebuild = !rebuild.is_empty();
-    let rebuild_arg = if has_rebuild {
+    let rebuild_arg = if !rebuild.is_empty() {
         quote!(Some(rebuild))
     } else {
         quote!(None)
-    };
-    let law_spec = match &timing {
-        Some((t, _)) => {
-            quote!(ic_runtime::adaptive::LawSpec::Intermittent { timing: #t, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) })
-        }
-        None => quote!(ic_runtime::adaptive::LawSpec::Continuous { delay_steps: #delay_steps }),
     };
     Ok(quote! {
         /// Capacity of the design matrices.
@@ -157,12 +89,97 @@ pub fn controller_items(
     })
 }
 
+/// A0, B0, C0 of the design model and the trigger weight QT, as constants.
+fn design_consts(
+    lin: &crate::design::Linearization,
+    trigger_weights: &ir::Mat,
+) -> [TokenStream; 4] {
+    [
+        matrix_const(
+            "A0",
+            " A of the design model at the design parameters.",
+            &lin.a,
+        ),
+        matrix_const("B0", " B of the design model.", &lin.b),
+        matrix_const("C0", " C of the design model.", &lin.c),
+        matrix_const("QT", " The trigger weight Q_t (3.65).", trigger_weights),
+    ]
+}
+
+/// The hold's specification for the runtime's design and its number of states n_h.
+fn hold_spec(c: &ir::Controller, n: usize, m: usize) -> (TokenStream, usize) {
+    match &c.law {
+        Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
+        Law::Intermittent {
+            hold: Hold::SystemMatched,
+            ..
+        } => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
+        Law::Intermittent {
+            hold:
+                Hold::Tapping {
+                    p: pole,
+                    n: nl,
+                    horizon,
+                    cost,
+                },
+            ..
+        } => {
+            let (pole, horizon, full) = (number(*pole), number(*horizon), *cost == HoldCost::Full);
+            (
+                quote!(ic_runtime::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
+                m * nl,
+            )
+        }
+    }
+}
+
+/// The law's specification for the runtime, the sampling delay in samples and the trigger
+/// weight Q_t (zero for a continuous law).
+fn law_spec(
+    c: &ir::Controller,
+    delay_steps: usize,
+    n: usize,
+) -> (TokenStream, usize, Vec<Vec<f64>>) {
+    match &c.law {
+        Law::Intermittent { trigger, .. } => {
+            let min_steps = ((trigger.min_interval / c.sample).round() as u32).max(1);
+            let s_steps = (trigger.sampling_delay / c.sample).round() as usize;
+            let threshold = number(trigger.threshold);
+            let kind = match trigger.kind {
+                TriggerKind::ClosedLoopError => {
+                    quote!(ic_runtime::control::Trigger::ClosedLoopError)
+                }
+                _ => quote!(ic_runtime::control::Trigger::PredictionError),
+            };
+            let timing = quote!(ic_runtime::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind });
+            (
+                quote!(ic_runtime::adaptive::LawSpec::Intermittent { timing: #timing, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) }),
+                s_steps,
+                trigger.weights.clone(),
+            )
+        }
+        Law::Continuous => (
+            quote!(ic_runtime::adaptive::LawSpec::Continuous { delay_steps: #delay_steps }),
+            0,
+            vec![vec![0.0; n]; n],
+        ),
+    }
+}
+
+/// The runtime's redesign policy.
+fn policy(redesign: Redesign) -> TokenStream {
+    match redesign {
+        Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
+        Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
+        Redesign::EverySample => quote!(ic_runtime::adaptive::Policy::EverySample),
+    }
+}
+
 /// (model value, module-level constants, filter construction, estimator construction).
 fn estimator_parts(
-    est: Option<&ir::Estimator>,
+    plant: &ir::Plant,
+    c: &ir::Controller,
     has_aug: bool,
-    n: usize,
-    order: &[usize],
 ) -> (TokenStream, TokenStream, TokenStream, TokenStream) {
     let filter_from = |dim: TokenStream| {
         quote! {
@@ -174,7 +191,7 @@ fn estimator_parts(
             };
         }
     };
-    match est {
+    match c.estimator.as_ref() {
         Some(e) if has_aug => {
             let estimator = match e.kind {
                 EstimatorKind::Ukf { .. } => quote!(ic_runtime::adaptive::Estimator::Ukf(UKF)),
@@ -189,43 +206,19 @@ fn estimator_parts(
                 estimator,
             )
         }
-        Some(e) => {
-            let consts = [
-                matrix_const("P0", " Initial covariance P0.", &e.p0),
-                matrix_const("Q", " Process noise Q (Luenberger: Q_o).", &e.q),
-                matrix_const("R", " Measurement noise R (Luenberger: R_o).", &e.r),
-            ];
-            let x0 = e.x0.iter().map(|&v| number(v));
-            let head = quote! {
-                #(#consts)*
-                /// Initial estimate.
-                pub const X0: [f64; #n] = [#(#x0),*];
-            };
-            let estimator = match e.kind {
-                EstimatorKind::Luenberger => quote!(ic_runtime::adaptive::Estimator::luenberger(
-                    &dense(&A0)?,
-                    &dense(&B0)?,
-                    &dense(&C0)?,
-                    &dense(&Q)?,
-                    &dense(&R)?,
-                    SAMPLE,
-                    nalgebra::SVector::from(X0)
-                )?),
-                _ => quote!(ic_runtime::adaptive::Estimator::kalman(
-                    &dense(&A0)?,
-                    &dense(&B0)?,
-                    &dense(&C0)?,
-                    SAMPLE
-                )?),
-            };
-            (
-                quote!(ic_runtime::adaptive::NoModel),
-                head,
-                filter_from(quote!({ super::N_STATES })),
-                estimator,
-            )
-        }
+        Some(e) => (
+            quote!(ic_runtime::adaptive::NoModel),
+            linear_estimator_consts(e, plant.states.len()),
+            filter_from(quote!({ super::N_STATES })),
+            linear_estimator(e),
+        ),
         None => {
+            // The outputs are the states, possibly reordered.
+            let order: Vec<usize> = plant
+                .state_of_outputs(&c.params)
+                .into_iter()
+                .map(|o| o.unwrap_or(0))
+                .collect();
             let filter = quote! {
                 let filter = ic_runtime::estimate::Filter::<{ super::N_STATES }, { super::N_OUTPUTS }> {
                     x: nalgebra::SVector::from(super::X_EQ),
@@ -247,6 +240,42 @@ fn estimator_parts(
         }
     }
 }
+/// The constants of a Luenberger observer or a Kalman filter: P0, Q, R and X0.
+fn linear_estimator_consts(e: &ir::Estimator, n: usize) -> TokenStream {
+    let consts = [
+        matrix_const("P0", " Initial covariance P0.", &e.p0),
+        matrix_const("Q", " Process noise Q (Luenberger: Q_o).", &e.q),
+        matrix_const("R", " Measurement noise R (Luenberger: R_o).", &e.r),
+    ];
+    let x0 = e.x0.iter().map(|&v| number(v));
+    quote! {
+        #(#consts)*
+        /// Initial estimate.
+        pub const X0: [f64; #n] = [#(#x0),*];
+    }
+}
+
+/// A Luenberger observer or a steady-state Kalman filter, designed on the design model.
+fn linear_estimator(e: &ir::Estimator) -> TokenStream {
+    match e.kind {
+        EstimatorKind::Luenberger => quote!(ic_runtime::adaptive::Estimator::luenberger(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &dense(&Q)?,
+            &dense(&R)?,
+            SAMPLE,
+            nalgebra::SVector::from(X0)
+        )?),
+        _ => quote!(ic_runtime::adaptive::Estimator::kalman(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            SAMPLE
+        )?),
+    }
+}
+
 fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStream {
     let Some(e) = c.estimator.as_ref().filter(|e| enabled && e.is_augmented()) else {
         return TokenStream::new();
