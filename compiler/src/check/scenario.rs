@@ -228,18 +228,7 @@ impl Checker {
                     self.noise(cx, &mut sc.noise, key, value);
                 }
             }
-            ScenarioStmt::Disturbance { input, value } => {
-                match cx.inputs.iter().position(|u| *u == input.name) {
-                    Some(i) => {
-                        let what = format!("the disturbance on `{}`", input.name);
-                        self.signal_dims(value, cx.dims.inputs.get(i).copied().flatten(), &what);
-                        if let Some(s) = self.signal(value, scope) {
-                            sc.disturbances.push((i, s));
-                        }
-                    }
-                    None => self.unknown("input", input, &cx.inputs),
-                }
-            }
+            ScenarioStmt::Disturbance { input, value } => self.disturbance(cx, sc, input, value),
             ScenarioStmt::Pulse {
                 input,
                 value,
@@ -258,20 +247,7 @@ impl Checker {
                     .time(e, scope, "the adaptation start", false)
                     .unwrap_or(0.0)
             }
-            ScenarioStmt::Initial(assigns) => {
-                for a in assigns {
-                    match cx.states.iter().position(|s| *s == a.name.name) {
-                        Some(i) => {
-                            let what = format!("the initial value of `{}`", a.name.name);
-                            self.slot(&a.value, cx.dims.states[i], &what);
-                            if let Some(v) = self.constant(&a.value, scope) {
-                                sc.initial[i] = v;
-                            }
-                        }
-                        None => self.unknown("state", &a.name, &cx.states),
-                    }
-                }
-            }
+            ScenarioStmt::Initial(assigns) => self.initial(cx, sc, assigns),
             ScenarioStmt::Window { name, from, to } => self.window(cx, draft, name, from, to),
             ScenarioStmt::Friction { joint, value } => {
                 if let Some(f) = self.joint_effect(cx, joint, value, true) {
@@ -286,6 +262,42 @@ impl Checker {
             ScenarioStmt::Unknown(id) => {
                 self.unknown_statement(id, "scenario", SCENARIO_STATEMENTS)
             }
+        }
+    }
+
+    /// `initial STATE = VALUE, ...`.
+    fn initial(&mut self, cx: &Context, sc: &mut ir::Scenario, assigns: &[ast::Assign]) {
+        for a in assigns {
+            match cx.states.iter().position(|s| *s == a.name.name) {
+                Some(i) => {
+                    let what = format!("the initial value of `{}`", a.name.name);
+                    self.slot(&a.value, cx.dims.states[i], &what);
+                    if let Some(v) = self.constant(&a.value, &cx.scope) {
+                        sc.initial[i] = v;
+                    }
+                }
+                None => self.unknown("state", &a.name, &cx.states),
+            }
+        }
+    }
+
+    /// `disturbance INPUT = SIGNAL`.
+    fn disturbance(
+        &mut self,
+        cx: &Context,
+        sc: &mut ir::Scenario,
+        input: &ast::Ident,
+        value: &Expr,
+    ) {
+        match cx.inputs.iter().position(|u| *u == input.name) {
+            Some(i) => {
+                let what = format!("the disturbance on `{}`", input.name);
+                self.signal_dims(value, cx.dims.inputs.get(i).copied().flatten(), &what);
+                if let Some(s) = self.signal(value, &cx.scope) {
+                    sc.disturbances.push((i, s));
+                }
+            }
+            None => self.unknown("input", input, &cx.inputs),
         }
     }
 
@@ -670,11 +682,43 @@ impl Checker {
                 return None;
             }
         };
-        let mut values: BTreeMap<&str, &Expr> = BTreeMap::new();
+        let values = self.signal_args(e, f, &pos, &named, spec)?;
+        let num = |this: &mut Self, k: &str| this.constant(values[k], scope);
+        Some(match f.name.as_str() {
+            "step" => Signal::Step {
+                before: num(self, "before")?,
+                after: num(self, "after")?,
+                at: self.time(values["at"], scope, "the step time", false)?,
+            },
+            "square" => Signal::Square {
+                low: num(self, "low")?,
+                high: num(self, "high")?,
+                period: self.time(values["period"], scope, "the period", true)?,
+            },
+            "sine" => Signal::Sine {
+                amplitude: num(self, "amplitude")?,
+                frequency: self.positive(values["frequency"], scope, "the frequency", true)?,
+            },
+            _ => Signal::Noise {
+                sigma: self.positive(values["sigma"], scope, "the noise level", false)?,
+            },
+        })
+    }
+    /// The arguments of signal `f`, positional and named, by name: every one of `spec` (its
+    /// levels, then its timing) given once.
+    fn signal_args<'e>(
+        &mut self,
+        e: &Expr,
+        f: &ast::Ident,
+        pos: &[&'e ast::Arg],
+        named: &[&'e ast::Arg],
+        spec: (&[&'static str], &[&'static str]),
+    ) -> Option<BTreeMap<&'static str, &'e Expr>> {
+        let mut values: BTreeMap<&'static str, &'e Expr> = BTreeMap::new();
         for (a, key) in pos.iter().zip(spec.0.iter().chain(spec.1)) {
             values.insert(key, &a.value);
         }
-        for a in &named {
+        for a in named {
             let Some(n) = &a.name else { continue };
             match spec.0.iter().chain(spec.1).find(|k| **k == n.name) {
                 Some(k) => {
@@ -716,25 +760,6 @@ impl Checker {
                 return None;
             }
         }
-        let num = |this: &mut Self, k: &str| this.constant(values[k], scope);
-        Some(match f.name.as_str() {
-            "step" => Signal::Step {
-                before: num(self, "before")?,
-                after: num(self, "after")?,
-                at: self.time(values["at"], scope, "the step time", false)?,
-            },
-            "square" => Signal::Square {
-                low: num(self, "low")?,
-                high: num(self, "high")?,
-                period: self.time(values["period"], scope, "the period", true)?,
-            },
-            "sine" => Signal::Sine {
-                amplitude: num(self, "amplitude")?,
-                frequency: self.positive(values["frequency"], scope, "the frequency", true)?,
-            },
-            _ => Signal::Noise {
-                sigma: self.positive(values["sigma"], scope, "the noise level", false)?,
-            },
-        })
+        Some(values)
     }
 }

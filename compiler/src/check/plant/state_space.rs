@@ -44,32 +44,13 @@ impl Checker {
                 "no `output`",
             ));
         }
-        let get = |this: &mut Self,
-                   name: &str,
-                   r: usize,
-                   c: usize,
-                   required: bool|
-         -> Option<Vec<Vec<ir::Expr>>> {
-            match d.matrices.get(name) {
-                Some((e, _)) => this.symbolic_matrix(e, r, c, scope, &format!("`{name}`")),
-                None if required => {
-                    this.diags.push(Diagnostic::error(
-                        block.name.span,
-                        format!(
-                            "state-space plant `{}` has no `{name}` matrix",
-                            block.name.name
-                        ),
-                        format!("`{name}` missing"),
-                    ));
-                    None
-                }
-                None => Some(vec![vec![ir::Expr::Num(0.0); c]; r]),
-            }
+        let mut get = |name, rows, cols, required| {
+            self.plant_matrix(block, d, scope, name, (rows, cols), required)
         };
-        let a = get(self, "A", n, n, true);
-        let b = get(self, "B", n, m, true);
-        let c = get(self, "C", p, n, true);
-        let dd = get(self, "D", p, m, false);
+        let a = get("A", n, n, true);
+        let b = get("B", n, m, true);
+        let c = get("C", p, n, true);
+        let dd = get("D", p, m, false);
         if d.kinetic.is_some() || !d.forces.is_empty() || !d.coords.is_empty() {
             self.diags.push(Diagnostic::error(
                 block.name.span,
@@ -94,6 +75,33 @@ impl Checker {
             span: block.name.span,
             units: ir::Units::default(),
         })
+    }
+
+    /// Matrix `name` (rows × cols) of a state-space plant; zero if it is optional and absent.
+    fn plant_matrix(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &Scope,
+        name: &str,
+        (r, c): (usize, usize),
+        required: bool,
+    ) -> Option<Vec<Vec<ir::Expr>>> {
+        match d.matrices.get(name) {
+            Some((e, _)) => self.symbolic_matrix(e, r, c, scope, &format!("`{name}`")),
+            None if required => {
+                self.diags.push(Diagnostic::error(
+                    block.name.span,
+                    format!(
+                        "state-space plant `{}` has no `{name}` matrix",
+                        block.name.name
+                    ),
+                    format!("`{name}` missing"),
+                ));
+                None
+            }
+            None => Some(vec![vec![ir::Expr::Num(0.0); c]; r]),
+        }
     }
 
     /// M q̈ + K q = u as ẋ = [0 I; −M⁻¹K 0]x + [0; M⁻¹]u (4.3), (4.9), with constant M, K.
@@ -144,29 +152,8 @@ impl Checker {
         };
         let kk = nalgebra::DMatrix::from_fn(n, n, |i, j| k[i][j]);
         let mk = -(&minv * kk);
+        let (a, b) = first_order(&minv, &mk);
         let num = |v: f64| ir::Expr::Num(v);
-        let a = (0..2 * n)
-            .map(|i| {
-                (0..2 * n)
-                    .map(|j| {
-                        num(if i < n {
-                            f64::from(u8::from(j == i + n))
-                        } else if j < n {
-                            mk[(i - n, j)]
-                        } else {
-                            0.0
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
-        let b = (0..2 * n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| num(if i < n { 0.0 } else { minv[(i - n, j)] }))
-                    .collect()
-            })
-            .collect();
         let (outputs, idx) = self.outputs_as(
             d,
             block,
@@ -204,29 +191,7 @@ impl Checker {
         to: &Ident,
         span: Span,
     ) -> Option<ir::Plant> {
-        let mut parts = Vec::new();
-        for id in [from, to] {
-            let names: Vec<&str> = self.model.plants.iter().map(|p| p.name.as_str()).collect();
-            match self.model.plant(&id.name) {
-                Some(p) if matches!(p.kind, PlantKind::StateSpace(_)) => parts.push(p.clone()),
-                Some(_) => {
-                    self.diags.push(Diagnostic::error(
-                        id.span,
-                        format!("`{}` is not a state-space plant", id.name),
-                        "series needs state-space plants",
-                    ));
-                }
-                None => {
-                    let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
-                    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-                    self.unknown("plant", id, &refs);
-                    if let Some(d) = self.diags.last_mut() {
-                        d.notes
-                            .push("plants used in `series` must be defined before it".into());
-                    }
-                }
-            }
-        }
+        let parts = self.series_parts([from, to]);
         let [first, second] = <[ir::Plant; 2]>::try_from(parts).ok()?;
         if first.outputs.len() != second.inputs.len() {
             self.diags.push(Diagnostic::error(
@@ -255,31 +220,7 @@ impl Checker {
             return None;
         };
         let combined = match &d.states {
-            Some((order, order_span)) => {
-                let names: Vec<String> = order.iter().map(|s| s.name.clone()).collect();
-                let mut perm = Vec::new();
-                for id in order {
-                    match combined.states.iter().position(|s| *s == id.name) {
-                        Some(i) => perm.push(i),
-                        None => {
-                            let c: Vec<&str> = combined.states.iter().map(String::as_str).collect();
-                            self.unknown("state", id, &c);
-                        }
-                    }
-                }
-                let mut sorted = perm.clone();
-                sorted.sort_unstable();
-                sorted.dedup();
-                if sorted.len() != combined.states.len() || perm.len() != names.len() {
-                    self.diags.push(Diagnostic::error(
-                        *order_span,
-                        "`state` must list every state of the series connection once",
-                        format!("states are {}", combined.states.join(", ")),
-                    ));
-                    return None;
-                }
-                crate::check::series::permute(combined, &perm)
-            }
+            Some((order, order_span)) => self.reorder(combined, order, *order_span)?,
             None => combined,
         };
         Some(ir::Plant {
@@ -288,4 +229,95 @@ impl Checker {
             ..combined
         })
     }
+    /// The plants a series connects, which must be state-space plants defined before it.
+    fn series_parts(&mut self, ids: [&Ident; 2]) -> Vec<ir::Plant> {
+        let mut parts = Vec::new();
+        for id in ids {
+            let names: Vec<&str> = self.model.plants.iter().map(|p| p.name.as_str()).collect();
+            match self.model.plant(&id.name) {
+                Some(p) if matches!(p.kind, PlantKind::StateSpace(_)) => parts.push(p.clone()),
+                Some(_) => {
+                    self.diags.push(Diagnostic::error(
+                        id.span,
+                        format!("`{}` is not a state-space plant", id.name),
+                        "series needs state-space plants",
+                    ));
+                }
+                None => {
+                    let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+                    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+                    self.unknown("plant", id, &refs);
+                    if let Some(d) = self.diags.last_mut() {
+                        d.notes
+                            .push("plants used in `series` must be defined before it".into());
+                    }
+                }
+            }
+        }
+        parts
+    }
+
+    /// The series connection with its states in the order `state` lists them (each once).
+    fn reorder(
+        &mut self,
+        combined: ir::Plant,
+        order: &[&Ident],
+        order_span: Span,
+    ) -> Option<ir::Plant> {
+        let names: Vec<String> = order.iter().map(|s| s.name.clone()).collect();
+        let mut perm = Vec::new();
+        for id in order {
+            match combined.states.iter().position(|s| *s == id.name) {
+                Some(i) => perm.push(i),
+                None => {
+                    let c: Vec<&str> = combined.states.iter().map(String::as_str).collect();
+                    self.unknown("state", id, &c);
+                }
+            }
+        }
+        let mut sorted = perm.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        if sorted.len() != combined.states.len() || perm.len() != names.len() {
+            self.diags.push(Diagnostic::error(
+                order_span,
+                "`state` must list every state of the series connection once",
+                format!("states are {}", combined.states.join(", ")),
+            ));
+            return None;
+        }
+        Some(crate::check::series::permute(combined, &perm))
+    }
+}
+
+/// ẋ = [0 I; −M⁻¹K 0]x + [0; M⁻¹]u: A and B, from M⁻¹ and −M⁻¹K.
+fn first_order(
+    minv: &nalgebra::DMatrix<f64>,
+    mk: &nalgebra::DMatrix<f64>,
+) -> (Vec<Vec<ir::Expr>>, Vec<Vec<ir::Expr>>) {
+    let n = minv.nrows();
+    let num = |v: f64| ir::Expr::Num(v);
+    let a = (0..2 * n)
+        .map(|i| {
+            (0..2 * n)
+                .map(|j| {
+                    num(if i < n {
+                        f64::from(u8::from(j == i + n))
+                    } else if j < n {
+                        mk[(i - n, j)]
+                    } else {
+                        0.0
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let b = (0..2 * n)
+        .map(|i| {
+            (0..n)
+                .map(|j| num(if i < n { 0.0 } else { minv[(i - n, j)] }))
+                .collect()
+        })
+        .collect();
+    (a, b)
 }
