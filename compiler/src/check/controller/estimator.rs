@@ -68,39 +68,7 @@ impl Checker {
             return None;
         };
         let kind = self.estimator_kind(kind, scope)?;
-        let mut estimated = Vec::new();
-        let mut reading = ir::ParamReading::Value;
-        let mut assigns: BTreeMap<String, &Expr> = BTreeMap::new();
-        for item in items {
-            match &item.kind {
-                EstimatorItem::Estimate { names, reading: r } => {
-                    for id in names {
-                        if let Some(i) = self.estimated_param(id, plant) {
-                            estimated.push(i);
-                        }
-                    }
-                    match r.as_ref().map(|r| r.name.as_str()) {
-                        None | Some("value") => {}
-                        Some("factor") => reading = ir::ParamReading::Factor,
-                        Some(_) => self.unknown("reading", r.as_ref()?, &["value", "factor"]),
-                    }
-                }
-                EstimatorItem::Assign(a) => {
-                    if !["P0", "Q", "R", "x0"].contains(&a.name.name.as_str()) {
-                        self.unknown_statement(&a.name, "estimator", ESTIMATOR_ITEMS);
-                    } else if assigns.insert(a.name.name.clone(), &a.value).is_some() {
-                        self.diags.push(Diagnostic::error(
-                            a.name.span,
-                            format!("`{}` is given twice", a.name.name),
-                            "second time",
-                        ));
-                    }
-                }
-                EstimatorItem::Unknown(id) => {
-                    self.unknown_statement(id, "estimator", ESTIMATOR_ITEMS)
-                }
-            }
-        }
+        let (estimated, reading, assigns) = self.estimator_items(items, plant)?;
         let linear = matches!(
             kind,
             ir::EstimatorKind::Luenberger | ir::EstimatorKind::Kalman
@@ -127,64 +95,25 @@ impl Checker {
                 params[i]
             });
         }
-        let cov = |this: &mut Self,
-                   key: &str,
-                   size: usize,
-                   default: Mat,
-                   strict: bool,
-                   what: &str|
-         -> Option<Mat> {
+        // Each covariance is the identity unless given; R must be positive definite.
+        let mut cov = |key: &str, size: usize, strict: bool, what: &str| -> Option<Mat> {
+            let identity = || {
+                (0..size)
+                    .map(|i| (0..size).map(|j| f64::from(u8::from(i == j))).collect())
+                    .collect()
+            };
             match assigns.get(key) {
-                Some(e) => this
+                Some(e) => self
                     .matrix(e, size, size, scope, mats, what)
-                    .filter(|m| this.check_covariance(m, e.span, what, strict)),
-                None => Some(default),
+                    .filter(|m| self.check_covariance(m, e.span, what, strict)),
+                None => Some(identity()),
             }
         };
-        let ident = |k: usize, s: f64| -> Mat {
-            (0..k)
-                .map(|i| (0..k).map(|j| if i == j { s } else { 0.0 }).collect())
-                .collect()
-        };
-        let p0 = cov(
-            self,
-            "P0",
-            n_aug,
-            ident(n_aug, 1.0),
-            false,
-            "the initial covariance P0",
-        );
-        let q = cov(
-            self,
-            "Q",
-            n_aug,
-            ident(n_aug, 1.0),
-            false,
-            "the process noise Q",
-        );
-        let r = cov(self, "R", p, ident(p, 1.0), true, "the measurement noise R");
+        let p0 = cov("P0", n_aug, false, "the initial covariance P0");
+        let q = cov("Q", n_aug, false, "the process noise Q");
+        let r = cov("R", p, true, "the measurement noise R");
         let x0 = match assigns.get("x0") {
-            Some(e) => {
-                if let ExprKind::Tuple(items) = &e.kind {
-                    let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
-                    for (k, item) in items.iter().enumerate() {
-                        let (name, want) = match k.checked_sub(plant.states.len()) {
-                            None => (&plant.states[k], dims.states[k]),
-                            Some(j) if j < estimated.len() => {
-                                let i = estimated[j];
-                                let want = match reading {
-                                    ir::ParamReading::Value => dims.params[i],
-                                    ir::ParamReading::Factor => Some(crate::check::dims::Dim::NONE),
-                                };
-                                (&plant.params[i].name, want)
-                            }
-                            Some(_) => break,
-                        };
-                        self.slot(item, want, &format!("the initial estimate of `{name}`"));
-                    }
-                }
-                self.vector(e, n_aug, scope, mats, "the initial estimate x0")
-            }
+            Some(e) => self.initial_estimate(e, plant, &estimated, reading, scope, mats),
             None => Some(x0_default),
         };
         Some(ir::Estimator {
@@ -284,5 +213,86 @@ impl Checker {
             return None;
         }
         Some(i)
+    }
+    /// The items of an estimator block: the estimated parameters, how they are held, and the
+    /// assignments (`P0`, `Q`, `R`, `x0`), each at most once.
+    #[allow(clippy::type_complexity)]
+    fn estimator_items<'e>(
+        &mut self,
+        items: &'e [crate::syntax::ast::Stmt<EstimatorItem>],
+        plant: &ir::Plant,
+    ) -> Option<(Vec<usize>, ir::ParamReading, BTreeMap<String, &'e Expr>)> {
+        let mut estimated = Vec::new();
+        let mut reading = ir::ParamReading::Value;
+        let mut assigns: BTreeMap<String, &Expr> = BTreeMap::new();
+        for item in items {
+            match &item.kind {
+                EstimatorItem::Estimate { names, reading: r } => {
+                    for id in names {
+                        if let Some(i) = self.estimated_param(id, plant) {
+                            estimated.push(i);
+                        }
+                    }
+                    match r.as_ref().map(|r| r.name.as_str()) {
+                        None | Some("value") => {}
+                        Some("factor") => reading = ir::ParamReading::Factor,
+                        Some(_) => self.unknown("reading", r.as_ref()?, &["value", "factor"]),
+                    }
+                }
+                EstimatorItem::Assign(a) => {
+                    if !["P0", "Q", "R", "x0"].contains(&a.name.name.as_str()) {
+                        self.unknown_statement(&a.name, "estimator", ESTIMATOR_ITEMS);
+                    } else if assigns.insert(a.name.name.clone(), &a.value).is_some() {
+                        self.diags.push(Diagnostic::error(
+                            a.name.span,
+                            format!("`{}` is given twice", a.name.name),
+                            "second time",
+                        ));
+                    }
+                }
+                EstimatorItem::Unknown(id) => {
+                    self.unknown_statement(id, "estimator", ESTIMATOR_ITEMS)
+                }
+            }
+        }
+        Some((estimated, reading, assigns))
+    }
+
+    /// `x0 = (...)`: the plant's states, then the estimated parameters (in their units, or
+    /// as factors of the design values).
+    fn initial_estimate(
+        &mut self,
+        e: &Expr,
+        plant: &ir::Plant,
+        estimated: &[usize],
+        reading: ir::ParamReading,
+        scope: &Scope,
+        mats: &BTreeMap<String, Mat>,
+    ) -> Option<Vec<f64>> {
+        if let ExprKind::Tuple(items) = &e.kind {
+            let dims = self.dims.get(&plant.name).cloned().unwrap_or_default();
+            for (k, item) in items.iter().enumerate() {
+                let (name, want) = match k.checked_sub(plant.states.len()) {
+                    None => (&plant.states[k], dims.states[k]),
+                    Some(j) if j < estimated.len() => {
+                        let i = estimated[j];
+                        let want = match reading {
+                            ir::ParamReading::Value => dims.params[i],
+                            ir::ParamReading::Factor => Some(crate::check::dims::Dim::NONE),
+                        };
+                        (&plant.params[i].name, want)
+                    }
+                    Some(_) => break,
+                };
+                self.slot(item, want, &format!("the initial estimate of `{name}`"));
+            }
+        }
+        self.vector(
+            e,
+            plant.states.len() + estimated.len(),
+            scope,
+            mats,
+            "the initial estimate x0",
+        )
     }
 }
