@@ -83,8 +83,15 @@ pub(super) fn controller_doc(
             }
         }
     });
+    doc.extend(signals_and_life_cycle(plant));
+    doc.extend(example(plant, c, explicit_f));
+    wrap_prose(&doc, 96)
+}
+
+/// The doc sections on the signals (with units) and the life cycle.
+fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
     let u = &plant.units;
-    doc.extend([
+    vec![
         String::new(),
         " # Signals".into(),
         String::new(),
@@ -107,6 +114,12 @@ pub(super) fn controller_doc(
         " # Life cycle".into(),
         String::new(),
         " [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
+    ]
+}
+
+/// The doc-tested example: the controller against the crate's own nonlinear model.
+fn example(plant: &ir::Plant, c: &ir::Controller, explicit_f: bool) -> Vec<String> {
+    let mut doc: Vec<String> = vec![
         String::new(),
         " # Example".into(),
         String::new(),
@@ -118,15 +131,18 @@ pub(super) fn controller_doc(
         " use ic_runtime::backend::Backend;".into(),
         " use ic_runtime::nalgebra::SVector;".into(),
         String::new(),
-        " let mut ctrl = controller::new().expect(\"the design at DESIGN_PARAMS succeeds\");".into(),
-        " // The initial estimate: the equilibrium, with the first state displaced a little.".into(),
+        " let mut ctrl = controller::new().expect(\"the design at DESIGN_PARAMS succeeds\");"
+            .into(),
+        " // The initial estimate: the equilibrium, with the first state displaced a little."
+            .into(),
         " let mut x0 = plant::X_EQ;".into(),
         " x0[0] += 0.01;".into(),
         " ctrl.set_state(&x0);".into(),
-        " // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.".into(),
+        " // The plant: the model's f and h integrated by RK4 between samples, for 20 samples."
+            .into(),
         " let end = 20.0 * controller::SAMPLE;".into(),
         " let no_change = |_: f64, _: &mut plant::Params| {};".into(),
-    ]);
+    ];
     if explicit_f {
         doc.push(" let f = plant::f;".into());
     } else {
@@ -157,7 +173,7 @@ pub(super) fn controller_doc(
         " assert_eq!(ctrl.redesign_failures, 0);".into(),
         " ```".into(),
     ]);
-    wrap_prose(&doc, 96)
+    doc
 }
 
 /// Doc lines with the prose (outside code fences) wrapped at `width` characters; list items
