@@ -22,6 +22,56 @@ impl Checker {
         params: Vec<ir::Param>,
         param_sets: BTreeMap<String, Vec<(usize, f64)>>,
     ) -> Option<ir::Plant> {
+        let joints = self.joints(block, d, scope)?;
+        let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
+        let mut links = Vec::new();
+        for (name, props, span) in &d.links {
+            links.push(self.link(name, props, *span, scope)?);
+        }
+        let gravity = match d.gravity {
+            Some((e, _)) => {
+                let v = self.vector(e, 3, scope, &BTreeMap::new(), "gravity")?;
+                [v[0], v[1], v[2]]
+            }
+            None => [0.0, 0.0, -9.81],
+        };
+        let (actuated, inputs) = self.actuation(d, &coords)?;
+        let equilibrium = self.equilibrium(d, &coords, scope);
+        let (outputs, output_joints) = self.outputs_as(
+            d,
+            block,
+            &mechanical_states(&coords),
+            "joint or joint velocity",
+        );
+        let states = mechanical_states(&coords);
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::Chain(ir::Chain {
+                gravity,
+                joints,
+                links,
+                actuated,
+                equilibrium,
+                output_joints,
+            }),
+            actuator: None,
+            span: block.name.span,
+            units: ir::Units::default(),
+        })
+    }
+
+    /// The joints, at most [`MAX_CHAIN_LINKS`] of them, with one link each.
+    fn joints(
+        &mut self,
+        block: &ast::Block<PlantStmt>,
+        d: &Decls<'_>,
+        scope: &Scope,
+    ) -> Option<Vec<ir::Joint>> {
         let mut joints = Vec::new();
         for (name, axis, limit) in &d.joints {
             let axis = match axis.name.as_str() {
@@ -37,7 +87,6 @@ impl Checker {
                 limit,
             });
         }
-        let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
         if joints.len() > MAX_CHAIN_LINKS {
             self.diags.push(
                 Diagnostic::error(
@@ -72,17 +121,12 @@ impl Checker {
             );
             return None;
         }
-        let mut links = Vec::new();
-        for (name, props, span) in &d.links {
-            links.push(self.link(name, props, *span, scope)?);
-        }
-        let gravity = match d.gravity {
-            Some((e, _)) => {
-                let v = self.vector(e, 3, scope, &BTreeMap::new(), "gravity")?;
-                [v[0], v[1], v[2]]
-            }
-            None => [0.0, 0.0, -9.81],
-        };
+        Some(joints)
+    }
+
+    /// The actuated joints (all unless `actuated` names them) and their inputs (`tau_JOINT`
+    /// unless declared), one per actuated joint.
+    fn actuation(&mut self, d: &Decls<'_>, coords: &[String]) -> Option<(Vec<usize>, Vec<String>)> {
         let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
         let mut actuated = Vec::new();
         if let Some((ids, _)) = &d.actuated {
@@ -115,33 +159,7 @@ impl Checker {
             ));
             return None;
         }
-        let equilibrium = self.equilibrium(d, &coords, scope);
-        let (outputs, output_joints) = self.outputs_as(
-            d,
-            block,
-            &mechanical_states(&coords),
-            "joint or joint velocity",
-        );
-        let states = mechanical_states(&coords);
-        Some(ir::Plant {
-            name: block.name.name.clone(),
-            params,
-            param_sets,
-            states,
-            inputs,
-            outputs,
-            kind: PlantKind::Chain(ir::Chain {
-                gravity,
-                joints,
-                links,
-                actuated,
-                equilibrium,
-                output_joints,
-            }),
-            actuator: None,
-            span: block.name.span,
-            units: ir::Units::default(),
-        })
+        Some((actuated, inputs))
     }
 
     fn link(
