@@ -70,20 +70,7 @@ impl Checker {
         };
         let design = self.model.plants[design_idx].clone();
         let scope = self.numeric_scope(&plant, &format!("controller `{}`", block.name.name));
-        let (param_set, params) = match s.params {
-            Some(((set, overrides), _)) => {
-                if !plant.param_sets.contains_key(&set.name) {
-                    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
-                    self.unknown("parameter set", set, &sets);
-                }
-                let mut values = plant.param_values(Some(&set.name));
-                for (i, v) in self.overrides(overrides, &plant.params, &scope) {
-                    values[i] = v;
-                }
-                (Some(set.name.clone()), values)
-            }
-            None => (None, plant.param_values(None)),
-        };
+        let (param_set, params) = self.controller_params(s.params, &plant, &scope);
         let design_params = if design_idx == plant_idx {
             params.clone()
         } else {
@@ -92,20 +79,7 @@ impl Checker {
         let mats = nominal_matrices(&design, &design_params);
         let (n, m) = (design.states.len(), design.inputs.len());
 
-        let sample = match s.sample {
-            Some((e, _)) => self.time(e, &scope, "the sample period", true),
-            None => {
-                self.diags.push(
-                    Diagnostic::error(
-                        block.name.span,
-                        format!("controller `{}` has no sample period", block.name.name),
-                        "no `sample`",
-                    )
-                    .with_note("add e.g. `sample 1 ms`"),
-                );
-                None
-            }
-        };
+        let sample = self.sample(block, s.sample, &scope);
         let (lqr_q, lqr_r) = self.lqr(block, &s, n, m, &scope, &mats).unzip();
         let delay = s
             .delay
@@ -123,22 +97,8 @@ impl Checker {
             Some((e, _)) => self.vector(e, m, &scope, &mats, "the safe output")?,
             None => vec![0.0; m],
         };
-        if let (Some(delay), Some((e, _)), Some(ir::Law::Intermittent { trigger, .. })) =
-            (delay, s.delay, law.as_ref())
-        {
-            if delay >= trigger.min_interval {
-                self.diags.push(
-                    Diagnostic::error(
-                        e.span,
-                        format!(
-                            "the delay t_d = {delay} s is not shorter than the minimum open-loop interval Δmin = {} s",
-                            trigger.min_interval
-                        ),
-                        "t_d ≥ Δmin",
-                    )
-                    .with_note("the intermittent predictor (3.114) needs t_d < Δmin: the open-loop interval must outlast the delay it predicts across; lengthen `min_interval` or reduce the delay"),
-                );
-            }
+        if let (Some(delay), Some((e, _)), Some(law)) = (delay, s.delay, &law) {
+            self.delay_within_interval(delay, e, law);
         }
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
@@ -162,6 +122,73 @@ impl Checker {
             safe_output,
             span: block.name.span,
         })
+    }
+
+    /// The controller's design parameters: a parameter set with overrides, or the nominal
+    /// values.
+    fn controller_params(
+        &mut self,
+        given: Option<((&Ident, &[ast::Assign]), Span)>,
+        plant: &ir::Plant,
+        scope: &Scope,
+    ) -> (Option<String>, Vec<f64>) {
+        match given {
+            Some(((set, overrides), _)) => {
+                if !plant.param_sets.contains_key(&set.name) {
+                    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
+                    self.unknown("parameter set", set, &sets);
+                }
+                let mut values = plant.param_values(Some(&set.name));
+                for (i, v) in self.overrides(overrides, &plant.params, scope) {
+                    values[i] = v;
+                }
+                (Some(set.name.clone()), values)
+            }
+            None => (None, plant.param_values(None)),
+        }
+    }
+
+    /// The intermittent predictor (3.114) needs the delay t_d below Δmin.
+    fn delay_within_interval(&mut self, delay: f64, e: &Expr, law: &ir::Law) {
+        let ir::Law::Intermittent { trigger, .. } = law else {
+            return;
+        };
+        if delay >= trigger.min_interval {
+            self.diags.push(
+                Diagnostic::error(
+                    e.span,
+                    format!(
+                        "the delay t_d = {delay} s is not shorter than the minimum open-loop interval Δmin = {} s",
+                        trigger.min_interval
+                    ),
+                    "t_d ≥ Δmin",
+                )
+                .with_note("the intermittent predictor (3.114) needs t_d < Δmin: the open-loop interval must outlast the delay it predicts across; lengthen `min_interval` or reduce the delay"),
+            );
+        }
+    }
+
+    /// The sample period, which every controller must have.
+    fn sample(
+        &mut self,
+        block: &ast::Block<ControllerStmt>,
+        given: Option<(&Expr, Span)>,
+        scope: &Scope,
+    ) -> Option<f64> {
+        match given {
+            Some((e, _)) => self.time(e, scope, "the sample period", true),
+            None => {
+                self.diags.push(
+                    Diagnostic::error(
+                        block.name.span,
+                        format!("controller `{}` has no sample period", block.name.name),
+                        "no `sample`",
+                    )
+                    .with_note("add e.g. `sample 1 ms`"),
+                );
+                None
+            }
+        }
     }
 
     fn slots<'a>(&mut self, block: &'a ast::Block<ControllerStmt>) -> Slots<'a> {
