@@ -98,43 +98,7 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
             (Some(a), Some(b))
         }
         (None, Some(mech)) => {
-            // q̈ = M⁻¹ rhs and rhs = 0 at the equilibrium, so ∂q̈/∂z = M⁻¹ ∂rhs/∂z, with
-            // ∂rhs/∂z by forward-mode evaluation at the equilibrium (no symbolic Jacobian).
-            let k = mech.n;
-            let values = Values {
-                params: params.to_vec(),
-                coords: eq.x[..k].to_vec(),
-                vels: vec![0.0; k],
-                inputs: eq.u.clone(),
-                ..Values::default()
-            };
-            let z: Vec<Var> = (0..k as u32)
-                .map(Var::Coord)
-                .chain((0..k as u32).map(Var::Vel))
-                .collect();
-            let jr = g.eval_jacobian(&mech.rhs, &z, &values);
-            let ju = g.eval_jacobian(&mech.rhs, &inputs, &values);
-            let flat: Vec<Id> = mech.mass.iter().flatten().copied().collect();
-            let mv = g.eval_many(&flat, &values);
-            let dm = |rows: &Vec<Vec<f64>>, cols: usize| {
-                nalgebra::DMatrix::from_fn(k, cols, |i, j| rows[i][j])
-            };
-            let minv = nalgebra::DMatrix::from_fn(k, k, |i, j| mv[i * k + j])
-                .try_inverse()
-                .unwrap_or_else(|| nalgebra::DMatrix::from_element(k, k, f64::NAN));
-            let lower_a = &minv * dm(&jr, n);
-            let lower_b = &minv * dm(&ju, m);
-            let mut a = vec![vec![0.0; n]; n];
-            let mut b = vec![vec![0.0; m]; n];
-            for i in 0..k {
-                a[i][k + i] = 1.0;
-                for j in 0..n {
-                    a[k + i][j] = lower_a[(i, j)];
-                }
-                for j in 0..m {
-                    b[k + i][j] = lower_b[(i, j)];
-                }
-            }
+            let (a, b) = mass_matrix_linearization(g, mech, &eq, params);
             let (c, d) = numeric_output(dynamics, &eq, params, n, m);
             return Linearization {
                 equilibrium: eq,
@@ -169,6 +133,54 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
         a_sym,
         b_sym,
     }
+}
+
+/// The linearisation of M(q) q̈ = rhs where f is not explicit: q̈ = M⁻¹ rhs and rhs = 0 at the
+/// equilibrium, so ∂q̈/∂z = M⁻¹ ∂rhs/∂z, with ∂rhs/∂z by forward-mode evaluation at the
+/// equilibrium (no symbolic Jacobian, so no A(φ), B(φ)): A and B.
+fn mass_matrix_linearization(
+    g: &mut crate::sym::Graph,
+    mech: &crate::mechanics::Mechanical,
+    eq: &Equilibrium,
+    params: &[f64],
+) -> (Mat, Mat) {
+    let (n, m) = (eq.x.len(), eq.u.len());
+    let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();
+    let k = mech.n;
+    let values = Values {
+        params: params.to_vec(),
+        coords: eq.x[..k].to_vec(),
+        vels: vec![0.0; k],
+        inputs: eq.u.clone(),
+        ..Values::default()
+    };
+    let z: Vec<Var> = (0..k as u32)
+        .map(Var::Coord)
+        .chain((0..k as u32).map(Var::Vel))
+        .collect();
+    let jr = g.eval_jacobian(&mech.rhs, &z, &values);
+    let ju = g.eval_jacobian(&mech.rhs, &inputs, &values);
+    let flat: Vec<Id> = mech.mass.iter().flatten().copied().collect();
+    let mv = g.eval_many(&flat, &values);
+    let dm =
+        |rows: &Vec<Vec<f64>>, cols: usize| nalgebra::DMatrix::from_fn(k, cols, |i, j| rows[i][j]);
+    let minv = nalgebra::DMatrix::from_fn(k, k, |i, j| mv[i * k + j])
+        .try_inverse()
+        .unwrap_or_else(|| nalgebra::DMatrix::from_element(k, k, f64::NAN));
+    let lower_a = &minv * dm(&jr, n);
+    let lower_b = &minv * dm(&ju, m);
+    let mut a = vec![vec![0.0; n]; n];
+    let mut b = vec![vec![0.0; m]; n];
+    for i in 0..k {
+        a[i][k + i] = 1.0;
+        for j in 0..n {
+            a[k + i][j] = lower_a[(i, j)];
+        }
+        for j in 0..m {
+            b[k + i][j] = lower_b[(i, j)];
+        }
+    }
+    (a, b)
 }
 
 fn numeric_output(
