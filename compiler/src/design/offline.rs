@@ -167,28 +167,7 @@ fn design_with<const S: usize>(
         to_mat::<S>(&lin.b)?,
         to_mat::<S>(&lin.c)?,
     );
-    let hold = match &controller.law {
-        Law::Continuous => HoldSpec::SystemMatched,
-        Law::Intermittent {
-            hold: Hold::SystemMatched,
-            ..
-        } => HoldSpec::SystemMatched,
-        Law::Intermittent {
-            hold:
-                Hold::Tapping {
-                    p,
-                    n,
-                    horizon,
-                    cost,
-                },
-            ..
-        } => HoldSpec::Tapping {
-            pole: *p,
-            n: *n,
-            horizon: *horizon,
-            full: *cost == HoldCost::Full,
-        },
-    };
+    let hold = hold_spec(&controller.law);
     let problem = Problem {
         a,
         b,
@@ -200,21 +179,7 @@ fn design_with<const S: usize>(
     };
     let d = design(&problem, None).map_err(err("the design failed"))?;
     let (e_pp, e_ph) = d.e_blocks(&problem).map_err(err("predictor"))?;
-    let l = match &controller.estimator {
-        Some(est) if est.kind == EstimatorKind::Luenberger => Some(from_mat(
-            &observer_gain(&a, &c, &to_mat(&est.q)?, &to_mat(&est.r)?)
-                .map_err(err("the observer design failed"))?,
-        )),
-        Some(est) if est.kind == EstimatorKind::Kalman => Some(kalman_gain(
-            &a,
-            &b,
-            &c,
-            &to_mat(&est.q)?,
-            &to_mat(&est.r)?,
-            controller.sample,
-        )?),
-        _ => None,
-    };
+    let l = linear_estimator_gain::<S>(controller, &a, &b, &c)?;
     let n = plant.states.len();
     let closed = nalgebra::DMatrix::from_fn(n, n, |i, j| {
         lin.a[i][j]
@@ -241,6 +206,57 @@ fn design_with<const S: usize>(
         e_pp: from_mat(&e_pp),
         e_ph: from_mat(&e_ph),
         poles,
+    })
+}
+
+/// The runtime's specification of the controller's hold.
+fn hold_spec(law: &Law) -> HoldSpec {
+    match law {
+        Law::Continuous => HoldSpec::SystemMatched,
+        Law::Intermittent {
+            hold: Hold::SystemMatched,
+            ..
+        } => HoldSpec::SystemMatched,
+        Law::Intermittent {
+            hold:
+                Hold::Tapping {
+                    p,
+                    n,
+                    horizon,
+                    cost,
+                },
+            ..
+        } => HoldSpec::Tapping {
+            pole: *p,
+            n: *n,
+            horizon: *horizon,
+            full: *cost == HoldCost::Full,
+        },
+    }
+}
+
+/// The gain of a Luenberger observer or a steady-state Kalman filter on (A, B, C), if the
+/// controller has one.
+fn linear_estimator_gain<const S: usize>(
+    controller: &ir::Controller,
+    a: &Mat<S>,
+    b: &Mat<S>,
+    c: &Mat<S>,
+) -> Result<Option<ir::Mat>, String> {
+    Ok(match &controller.estimator {
+        Some(est) if est.kind == EstimatorKind::Luenberger => Some(from_mat(
+            &observer_gain(a, c, &to_mat(&est.q)?, &to_mat(&est.r)?)
+                .map_err(err("the observer design failed"))?,
+        )),
+        Some(est) if est.kind == EstimatorKind::Kalman => Some(kalman_gain(
+            a,
+            b,
+            c,
+            &to_mat(&est.q)?,
+            &to_mat(&est.r)?,
+            controller.sample,
+        )?),
+        _ => None,
     })
 }
 

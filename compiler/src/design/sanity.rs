@@ -116,50 +116,7 @@ pub fn check_point(
     // M makes A non-finite and the mass matrix is the clearer message.
     let lin = linearize(plant, dynamics, params);
     if let Some(mech) = &dynamics.mechanical {
-        let eq = &lin.equilibrium;
-        let k = mech.n;
-        // M(q) is over the coordinates: evaluate it there, nothing substituted.
-        let values = Values {
-            params: params.to_vec(),
-            coords: eq.x[..k].to_vec(),
-            ..Values::default()
-        };
-        let flat: Vec<_> = mech.mass.iter().flatten().copied().collect();
-        let v = dynamics.graph.eval_many(&flat, &values);
-        let m = nalgebra::DMatrix::from_fn(k, k, |i, j| v[i * k + j]);
-        if let Some((i, j)) = first_non_finite(&m) {
-            return Err(format!(
-                "the mass matrix M(q) at the equilibrium has a non-finite entry ({}, {})",
-                i + 1,
-                j + 1
-            ));
-        }
-        let Some(eig) = crate::design::linalg::symmetric_eigen(&m) else {
-            return Err(
-                "the eigenvalues of the mass matrix M(q) at the equilibrium could not be computed"
-                    .into(),
-            );
-        };
-        let scale = eig.eigenvalues.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
-        let (at, min) =
-            eig.eigenvalues
-                .iter()
-                .enumerate()
-                .fold(
-                    (0, f64::INFINITY),
-                    |a, (i, &x)| if x < a.1 { (i, x) } else { a },
-                );
-        if scale == 0.0 || min <= SINGULAR_MASS * scale {
-            let v = eig.eigenvectors.column(at);
-            let along: Vec<String> = (0..k)
-                .filter(|&i| v[i].abs() > 1e-6)
-                .map(|i| format!("{} {:+.3}", plant.states[i], v[i]))
-                .collect();
-            return Err(format!(
-                "the mass matrix M(q) at the equilibrium is singular (smallest eigenvalue {min:.3e}, largest {scale:.3e}): the motion ({}) carries no kinetic energy",
-                along.join(", ")
-            ));
-        }
+        mass_matrix_regular(plant, &dynamics.graph, mech, &lin.equilibrium, params)?;
     }
     let named = |what: &str, m: &ir::Mat, rows: &[String], cols: &[String]| {
         first_non_finite_rows(m).map(|(i, j)| {
@@ -188,6 +145,61 @@ pub fn check_point(
         ));
     }
     Ok(lin)
+}
+
+/// M(q) at the equilibrium is finite and positive definite (to [`SINGULAR_MASS`] of its
+/// largest eigenvalue); otherwise, which motion carries no kinetic energy.
+fn mass_matrix_regular(
+    plant: &ir::Plant,
+    graph: &crate::sym::Graph,
+    mech: &crate::mechanics::Mechanical,
+    eq: &crate::design::Equilibrium,
+    params: &[f64],
+) -> Result<(), String> {
+    let k = mech.n;
+    // M(q) is over the coordinates: evaluate it there, nothing substituted.
+    let values = Values {
+        params: params.to_vec(),
+        coords: eq.x[..k].to_vec(),
+        ..Values::default()
+    };
+    let flat: Vec<_> = mech.mass.iter().flatten().copied().collect();
+    let v = graph.eval_many(&flat, &values);
+    let m = nalgebra::DMatrix::from_fn(k, k, |i, j| v[i * k + j]);
+    if let Some((i, j)) = first_non_finite(&m) {
+        return Err(format!(
+            "the mass matrix M(q) at the equilibrium has a non-finite entry ({}, {})",
+            i + 1,
+            j + 1
+        ));
+    }
+    let Some(eig) = crate::design::linalg::symmetric_eigen(&m) else {
+        return Err(
+            "the eigenvalues of the mass matrix M(q) at the equilibrium could not be computed"
+                .into(),
+        );
+    };
+    let scale = eig.eigenvalues.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+    let (at, min) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .fold(
+            (0, f64::INFINITY),
+            |a, (i, &x)| if x < a.1 { (i, x) } else { a },
+        );
+    if scale == 0.0 || min <= SINGULAR_MASS * scale {
+        let v = eig.eigenvectors.column(at);
+        let along: Vec<String> = (0..k)
+            .filter(|&i| v[i].abs() > 1e-6)
+            .map(|i| format!("{} {:+.3}", plant.states[i], v[i]))
+            .collect();
+        return Err(format!(
+            "the mass matrix M(q) at the equilibrium is singular (smallest eigenvalue {min:.3e}, largest {scale:.3e}): the motion ({}) carries no kinetic energy",
+            along.join(", ")
+        ));
+    }
+    Ok(())
 }
 
 fn first_non_finite(m: &nalgebra::DMatrix<f64>) -> Option<(usize, usize)> {
