@@ -226,7 +226,9 @@ pub(crate) struct Checker {
 }
 
 impl Checker {
-    fn check_items(&mut self, items: &[ast::Item]) {
+    /// Every item's name is defined once per kind and can be emitted; an unknown item is
+    /// reported.
+    fn item_names(&mut self, items: &[ast::Item]) {
         let mut names: Vec<(String, Span, &'static str)> = Vec::new();
         for item in items {
             let (name, kind) = match item {
@@ -273,6 +275,10 @@ impl Checker {
             };
             self.emittable(name, role);
         }
+    }
+
+    fn check_items(&mut self, items: &[ast::Item]) {
+        self.item_names(items);
         for item in items {
             if let ast::Item::Plant(b) = item {
                 if self.model.plant(&b.name.name).is_some() {
