@@ -140,27 +140,51 @@ impl Checker {
         Some(plant)
     }
 
+    /// Declares `id` in the plant: a name is declared once, and must be one codegen can emit.
+    fn declare<'a>(
+        &mut self,
+        declared: &mut BTreeMap<&'a str, Span>,
+        id: &'a Ident,
+        block: &ast::Block<PlantStmt>,
+    ) {
+        if let Some(first) = declared.get(id.name.as_str()) {
+            self.diags.push(
+                Diagnostic::error(
+                    id.span,
+                    format!(
+                        "`{}` is declared twice in plant `{}`",
+                        id.name, block.name.name
+                    ),
+                    "second declaration",
+                )
+                .with_label(*first, "first declared here"),
+            );
+        } else {
+            declared.insert(&id.name, id.span);
+            self.emittable(id, names::Role::Other);
+        }
+    }
+
+    /// A plant matrix (`A = ...`), given at most once.
+    fn matrix_once<'a>(&mut self, d: &mut Decls<'a>, name: &Ident, value: &'a Expr, span: Span) {
+        if let Some((_, first)) = d.matrices.get(&name.name) {
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    format!("matrix `{}` is given twice", name.name),
+                    "second time",
+                )
+                .with_label(*first, "first given here"),
+            );
+        } else {
+            d.matrices.insert(name.name.clone(), (value, span));
+        }
+    }
+
     fn gather<'a>(&mut self, block: &'a ast::Block<PlantStmt>) -> Decls<'a> {
         let mut d = Decls::default();
         let mut declared: BTreeMap<&str, Span> = BTreeMap::new();
-        let mut declare = |this: &mut Self, id: &'a Ident| {
-            if let Some(first) = declared.get(id.name.as_str()) {
-                this.diags.push(
-                    Diagnostic::error(
-                        id.span,
-                        format!(
-                            "`{}` is declared twice in plant `{}`",
-                            id.name, block.name.name
-                        ),
-                        "second declaration",
-                    )
-                    .with_label(*first, "first declared here"),
-                );
-            } else {
-                declared.insert(&id.name, id.span);
-                this.emittable(id, names::Role::Other);
-            }
-        };
+        let mut declare = |this: &mut Self, id: &'a Ident| this.declare(&mut declared, id, block);
         for stmt in &block.stmts {
             let span = stmt.span;
             match &stmt.kind {
@@ -207,20 +231,7 @@ impl Checker {
                 PlantStmt::Actuator { .. } => {
                     self.once(&mut d.actuator, &stmt.kind, span, "`actuator`")
                 }
-                PlantStmt::Matrix { name, value } => {
-                    if let Some((_, first)) = d.matrices.get(&name.name) {
-                        self.diags.push(
-                            Diagnostic::error(
-                                span,
-                                format!("matrix `{}` is given twice", name.name),
-                                "second time",
-                            )
-                            .with_label(*first, "first given here"),
-                        );
-                    } else {
-                        d.matrices.insert(name.name.clone(), (value, span));
-                    }
-                }
+                PlantStmt::Matrix { name, value } => self.matrix_once(&mut d, name, value, span),
                 PlantStmt::Series { from, to } => {
                     self.once(&mut d.series, (from, to), span, "`series`")
                 }
@@ -449,6 +460,40 @@ impl Checker {
             Some((e, _)) => self.lower(e, scope),
             None => Some(ir::Expr::Num(0.0)),
         };
+        let forces = self.forces(d, &coords, scope);
+        let equilibrium = self.equilibrium(d, &coords, scope);
+        let (outputs, output_coords) = self.outputs_as(
+            d,
+            block,
+            &mechanical_states(&coords),
+            "coordinate or velocity",
+        );
+        let states: Vec<String> = mechanical_states(&coords);
+        let actuator = self.actuator(d, &inputs, scope);
+        self.only_lagrangian(block, d);
+        Some(ir::Plant {
+            name: block.name.name.clone(),
+            params,
+            param_sets,
+            states,
+            inputs,
+            outputs,
+            kind: PlantKind::Lagrangian(ir::Lagrangian {
+                coords,
+                kinetic: kinetic?,
+                potential: potential?,
+                forces,
+                equilibrium,
+                output_coords,
+            }),
+            actuator,
+            span: block.name.span,
+            units: ir::Units::default(),
+        })
+    }
+
+    /// One generalised force per coordinate (zero unless given), each given once.
+    fn forces(&mut self, d: &Decls<'_>, coords: &[String], scope: &Scope) -> Vec<ir::Expr> {
         let mut forces = vec![ir::Expr::Num(0.0); coords.len()];
         let mut force_spans: Vec<Option<Span>> = vec![None; coords.len()];
         let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
@@ -474,15 +519,11 @@ impl Checker {
                 forces[i] = f;
             }
         }
-        let equilibrium = self.equilibrium(d, &coords, scope);
-        let (outputs, output_coords) = self.outputs_as(
-            d,
-            block,
-            &mechanical_states(&coords),
-            "coordinate or velocity",
-        );
-        let states: Vec<String> = mechanical_states(&coords);
-        let actuator = self.actuator(d, &inputs, scope);
+        forces
+    }
+
+    /// A Lagrangian plant has no states, matrices, gravity or links.
+    fn only_lagrangian(&mut self, block: &ast::Block<PlantStmt>, d: &Decls<'_>) {
         if d.states.is_some()
             || !d.matrices.is_empty()
             || d.gravity.is_some()
@@ -501,25 +542,6 @@ impl Checker {
                 "not Lagrangian",
             ));
         }
-        Some(ir::Plant {
-            name: block.name.name.clone(),
-            params,
-            param_sets,
-            states,
-            inputs,
-            outputs,
-            kind: PlantKind::Lagrangian(ir::Lagrangian {
-                coords,
-                kinetic: kinetic?,
-                potential: potential?,
-                forces,
-                equilibrium,
-                output_coords,
-            }),
-            actuator,
-            span: block.name.span,
-            units: ir::Units::default(),
-        })
     }
 
     fn actuator(
