@@ -208,6 +208,46 @@ impl Ctx {
         )
     }
 
+    /// `param NAME = VALUE [estimate] [in (LO, HI)]`.
+    fn parse_param<'i>(
+        &self,
+        next: &mut impl FnMut() -> Result<Pair<'i, Rule>>,
+    ) -> Result<PlantStmt> {
+        let name = self.ident(next()?);
+        let value = self.parse_expr(next()?)?;
+        let mut estimate = None;
+        let mut bounds = None;
+        while let Ok(p) = next() {
+            match p.as_rule() {
+                Rule::estimate_flag => estimate = Some(self.span(&p)),
+                _ => {
+                    let mut b = self.args(p).into_iter();
+                    if let (Some(lo), Some(hi)) = (b.next(), b.next()) {
+                        bounds = Some(self.two_exprs(lo, hi)?);
+                    }
+                }
+            }
+        }
+        Ok(PlantStmt::Param {
+            name,
+            value,
+            estimate,
+            bounds,
+        })
+    }
+
+    /// An optional `(LO, HI)` range: both bounds or none.
+    fn optional_range(
+        &self,
+        lo: Result<Pair<'_, Rule>>,
+        hi: Result<Pair<'_, Rule>>,
+    ) -> Result<Option<(Expr, Expr)>> {
+        match (lo, hi) {
+            (Ok(lo), Ok(hi)) => Ok(Some(self.two_exprs(lo, hi)?)),
+            _ => Ok(None),
+        }
+    }
+
     /// `plant_stmt = _{ param_stmt | const_stmt | ... | unknown_stmt }`
     fn parse_plant_stmt(&self, pair: Pair<'_, Rule>) -> Result<PlantStmt> {
         let rule = pair.as_rule();
@@ -223,30 +263,7 @@ impl Ctx {
         let mut a = self.args(pair).into_iter();
         let mut next = || a.next().map_or_else(unreachable_shape, Ok);
         Ok(match rule {
-            Rule::param_stmt => {
-                let name = self.ident(next()?);
-                let value = self.parse_expr(next()?)?;
-                let mut estimate = None;
-                let mut bounds = None;
-                while let Ok(p) = next() {
-                    match p.as_rule() {
-                        Rule::estimate_flag => estimate = Some(self.span(&p)),
-                        _ => {
-                            let b = self.args(p);
-                            let mut b = b.into_iter();
-                            if let (Some(lo), Some(hi)) = (b.next(), b.next()) {
-                                bounds = Some(self.two_exprs(lo, hi)?);
-                            }
-                        }
-                    }
-                }
-                PlantStmt::Param {
-                    name,
-                    value,
-                    estimate,
-                    bounds,
-                }
-            }
+            Rule::param_stmt => self.parse_param(&mut next)?,
             Rule::const_stmt => PlantStmt::Const {
                 name: self.ident(next()?),
                 value: self.parse_expr(next()?)?,
@@ -267,10 +284,7 @@ impl Ctx {
                 let name = self.ident(next()?);
                 let input = self.ident(next()?);
                 let value = self.parse_expr(next()?)?;
-                let limit = match (next(), next()) {
-                    (Ok(lo), Ok(hi)) => Some(self.two_exprs(lo, hi)?),
-                    _ => None,
-                };
+                let limit = self.optional_range(next(), next())?;
                 PlantStmt::Actuator {
                     name,
                     input,
@@ -297,10 +311,7 @@ impl Ctx {
                 let name = self.ident(next()?);
                 let _kind = next()?;
                 let axis = self.ident(next()?);
-                let limit = match (next(), next()) {
-                    (Ok(lo), Ok(hi)) => Some(self.two_exprs(lo, hi)?),
-                    _ => None,
-                };
+                let limit = self.optional_range(next(), next())?;
                 PlantStmt::Joint { name, axis, limit }
             }
             Rule::link_stmt => {
