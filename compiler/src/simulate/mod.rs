@@ -129,6 +129,36 @@ pub fn build_runner(
         .map_err(|e| format!("cannot create {}: {e}", gen_dir.display()))?;
     crate::codegen::write(&generated, &gen_dir)
         .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
+    let package = write_runner_crate(
+        &runner,
+        &gen_dir,
+        &generated.package,
+        plant,
+        scenario,
+        key,
+        main_rs,
+    )?;
+    if !quiet {
+        eprintln!(
+            "building the runner of scenario `{}` ({} controller(s))…",
+            scenario.name,
+            scenario.controllers.len()
+        );
+    }
+    cargo_build(&runner, &scratch.join("target"), &package)
+}
+
+/// Writes the runner's own crate (its manifest, with the dependencies by path, and `main.rs`)
+/// into `runner`; returns its package name.
+fn write_runner_crate(
+    runner: &Path,
+    gen_dir: &Path,
+    generated_package: &str,
+    plant: &crate::ir::Plant,
+    scenario: &Scenario,
+    key: u64,
+    main_rs: String,
+) -> Result<String, String> {
     // Each runner has its own package (and so binary) name: runners share one target directory
     // (their dependencies build once) and may build concurrently.
     let package = format!(
@@ -140,10 +170,10 @@ pub fn build_runner(
     .replace('_', "-");
     let cargo = format!(
         "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\nic-host = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
-        relative_path(&runner, &runtime),
-        relative_path(&runner, &icc_root().join("host")),
-        generated.package,
-        relative_path(&runner, &gen_dir)
+        relative_path(runner, &icc_root().join("runtime")),
+        relative_path(runner, &icc_root().join("host")),
+        generated_package,
+        relative_path(runner, gen_dir)
     );
     crate::codegen::write(
         &crate::codegen::Generated {
@@ -154,7 +184,7 @@ pub fn build_runner(
                 (PathBuf::from("src/main.rs"), main_rs),
             ],
         },
-        &runner,
+        runner,
     )
     .map_err(|e| format!("cannot write the runner: {e}"))?;
     // Pin the runner's dependencies to the versions icc itself was built and tested with.
@@ -163,19 +193,17 @@ pub fn build_runner(
             let _ = std::fs::write(runner.join("Cargo.lock"), lock);
         }
     }
-    if !quiet {
-        eprintln!(
-            "building the runner of scenario `{}` ({} controller(s))…",
-            scenario.name,
-            scenario.controllers.len()
-        );
-    }
-    let target = scratch.join("target");
+    Ok(package)
+}
+
+/// Builds the runner crate with cargo (release, into the shared `target`) and installs its
+/// binary beside its sources.
+fn cargo_build(runner: &Path, target: &Path, package: &str) -> Result<PathBuf, String> {
     let mut cmd =
         std::process::Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     cmd.args(["build", "-q", "--release", "--manifest-path"])
         .arg(runner.join("Cargo.toml"))
-        .env("CARGO_TARGET_DIR", &target);
+        .env("CARGO_TARGET_DIR", target);
     let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
     if !result.status.success() {
         return Err(format!(
