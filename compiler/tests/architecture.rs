@@ -1,7 +1,8 @@
 //! ARCHITECTURE.md's structural invariants, checked against the source of `compiler/src`:
 //! the stages' import graph has no cycles (between top-level modules, and between the files of
 //! one module), subcommands do not import each other, plants are derived in one place, and only
-//! the listed modules touch the file system.
+//! the listed modules touch the file system; no file is over 800 lines and at most ten
+//! functions over 80 (none of them a stage function).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -273,4 +274,109 @@ fn no_hand_written_rust_file_is_over_800_lines() {
         }
     }
     assert!(seen > 100, "the walk found the sources ({seen})");
+}
+
+/// The functions of `code` (a file cut at its unit tests) as (name, lines), by counting braces
+/// outside strings, character literals and comments from each `fn NAME` to its closing brace.
+fn function_lengths(code: &str) -> Vec<(String, usize)> {
+    let lines: Vec<&str> = code.lines().collect();
+    let mut out = Vec::new();
+    for (start, line) in lines.iter().enumerate() {
+        let t = line.trim_start();
+        let t = t.strip_prefix("pub(crate) ").unwrap_or(t);
+        let t = t.strip_prefix("pub(super) ").unwrap_or(t);
+        let t = t.strip_prefix("pub ").unwrap_or(t);
+        let t = t.strip_prefix("const ").unwrap_or(t);
+        let t = t.strip_prefix("unsafe ").unwrap_or(t);
+        let Some(rest) = t.strip_prefix("fn ") else {
+            continue;
+        };
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        if name.is_empty() || line.trim_end().ends_with(';') {
+            continue;
+        }
+        let (mut depth, mut opened) = (0i64, false);
+        for (end, l) in lines.iter().enumerate().skip(start) {
+            let code = l.split("//").next().unwrap_or_default();
+            let (mut in_str, mut escaped) = (false, false);
+            let chars: Vec<char> = code.chars().collect();
+            let mut k = 0;
+            while k < chars.len() {
+                let c = chars[k];
+                if in_str {
+                    in_str = !(c == '"' && !escaped);
+                    escaped = c == '\\' && !escaped;
+                } else if c == '"' {
+                    in_str = true;
+                } else if c == '\'' && chars.get(k + 2) == Some(&'\'') {
+                    k += 2; // a character literal such as '{'
+                } else if c == '{' {
+                    depth += 1;
+                    opened = true;
+                } else if c == '}' {
+                    depth -= 1;
+                }
+                k += 1;
+            }
+            if opened && depth <= 0 {
+                out.push((name.clone(), end - start + 1));
+                break;
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn at_most_ten_functions_are_over_80_lines_and_no_stage_function() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut long = Vec::new();
+    for path in sources().keys() {
+        let text = std::fs::read_to_string(root.join(path)).expect("source");
+        let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+        for (name, lines) in function_lengths(code) {
+            if lines > 80 {
+                long.push(format!("{}::{name} ({lines} lines)", path.display()));
+            }
+        }
+    }
+    // The pipeline's own stages: the one-function pipeline and every stage's entry.
+    let stages = [
+        "lib.rs::load",
+        "lib.rs::load_str",
+        "lib.rs::build",
+        "check/mod.rs::check_file",
+        "check/mod.rs::check_bytes",
+        "check/mod.rs::check_bytes_with",
+        "check/mod.rs::check_items",
+        "derive.rs::derive",
+        "design/mod.rs::design",
+        "codegen/mod.rs::generate",
+        "codegen/mod.rs::write",
+        "codegen/mod.rs::write_crate",
+    ];
+    for f in &long {
+        assert!(
+            !stages.iter().any(|s| f.starts_with(&format!("{s} "))),
+            "a stage function is over 80 lines: {f}"
+        );
+    }
+    assert!(
+        long.len() <= 10,
+        "{} functions are over 80 lines (at most 10):\n{}",
+        long.len(),
+        long.join("\n")
+    );
+}
+
+#[test]
+fn function_lengths_count_from_fn_to_its_closing_brace() {
+    let code = "fn a() {\n    let s = \"}\";\n    let c = '{';\n    // }\n}\npub(crate) fn b(x: u8) -> u8 {\n    x\n}\nfn c();\n";
+    assert_eq!(
+        function_lengths(code),
+        vec![("a".to_string(), 5), ("b".to_string(), 3)]
+    );
 }
