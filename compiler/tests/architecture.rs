@@ -307,7 +307,7 @@ fn function_lengths(code: &str) -> Vec<(String, usize)> {
             while k < chars.len() {
                 let c = chars[k];
                 if in_str {
-                    in_str = !(c == '"' && !escaped);
+                    in_str = c != '"' || escaped;
                     escaped = c == '\\' && !escaped;
                 } else if c == '"' {
                     in_str = true;
