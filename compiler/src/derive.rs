@@ -27,14 +27,14 @@ pub fn derive(model: ir::Model) -> Derived {
 
 impl Derived {
     /// The equations of plant `plant`.
-    pub fn dynamics(&self, plant: usize) -> &Dynamics {
-        &self.dynamics[plant]
+    pub fn dynamics(&self, plant: ir::PlantId) -> &Dynamics {
+        &self.dynamics[plant.0]
     }
 
     /// A copy of plant `plant`'s equations for a stage that extends its graph (a linearisation's
     /// Jacobians, an augmented model); the derivation itself is not repeated.
-    pub fn graph_of(&self, plant: usize) -> Dynamics {
-        self.dynamics[plant].clone()
+    pub fn graph_of(&self, plant: ir::PlantId) -> Dynamics {
+        self.dynamics[plant.0].clone()
     }
 
     /// Replaces the model's warnings (the operating-point checks add theirs after derivation).

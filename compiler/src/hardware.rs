@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use ic_host::settings::{self, Values};
 
 use crate::design::Designed;
-use crate::ir::{Model, Scenario, Signal};
+use crate::ir::{self, Model, Scenario, Signal};
 
 /// Faults to inject on what one end sends, and its watchdog, as the command line gives them
 /// (the `icc run` and `icc serve-plant` options).
@@ -185,7 +185,7 @@ pub fn check_url(url: &str) -> Result<(), String> {
 
 /// The scenario `icc run` uses when none is named: controller `ci` alone, zero references,
 /// adaptation from the start.
-pub fn bare_scenario(model: &Model, ci: usize, duration: f64) -> Scenario {
+pub fn bare_scenario(model: &Model, ci: ir::ControllerId, duration: f64) -> Scenario {
     let c = &model.controllers[ci];
     let p = model.plant_of(c);
     Scenario {
@@ -270,7 +270,7 @@ impl RunOutcome {
 pub fn run_controller(
     model: &Designed,
     sc: &Scenario,
-    ci: usize,
+    ci: ir::ControllerId,
     source: &Path,
     session: &Session,
 ) -> Result<RunOutcome, String> {

@@ -161,7 +161,38 @@ pub struct Model {
     pub warnings: Vec<crate::diag::Diagnostic>,
 }
 
+/// Which plant of [`Model::plants`]: typed, so that it is never mixed up with the index of a
+/// controller, a state or a parameter. `model.plants[id]` reads it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct PlantId(pub usize);
+
+/// Which controller of [`Model::controllers`]; `model.controllers[id]` reads it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ControllerId(pub usize);
+
+impl std::ops::Index<PlantId> for Vec<Plant> {
+    type Output = Plant;
+    fn index(&self, id: PlantId) -> &Plant {
+        &self[id.0]
+    }
+}
+
+impl std::ops::Index<ControllerId> for Vec<Controller> {
+    type Output = Controller;
+    fn index(&self, id: ControllerId) -> &Controller {
+        &self[id.0]
+    }
+}
+
 impl Model {
+    /// The ids of the plants, in order.
+    pub fn plant_ids(&self) -> impl Iterator<Item = PlantId> {
+        (0..self.plants.len()).map(PlantId)
+    }
+    /// The ids of the controllers, in order.
+    pub fn controller_ids(&self) -> impl Iterator<Item = ControllerId> {
+        (0..self.controllers.len()).map(ControllerId)
+    }
     /// The plant controller `c` controls.
     pub fn plant_of(&self, c: &Controller) -> &Plant {
         &self.plants[c.plant]
@@ -169,6 +200,17 @@ impl Model {
     /// The plant of scenario `sc` (its controllers all control one plant).
     pub fn scenario_plant(&self, sc: &Scenario) -> &Plant {
         self.plant_of(&self.controllers[sc.controllers[0]])
+    }
+    /// The id of the plant named `name`.
+    pub fn plant_id(&self, name: &str) -> Option<PlantId> {
+        self.plants.iter().position(|p| p.name == name).map(PlantId)
+    }
+    /// The id of the controller named `name`.
+    pub fn controller_id(&self, name: &str) -> Option<ControllerId> {
+        self.controllers
+            .iter()
+            .position(|c| c.name == name)
+            .map(ControllerId)
     }
     /// Finds a plant by name.
     pub fn plant(&self, name: &str) -> Option<&Plant> {
@@ -574,10 +616,10 @@ impl Estimator {
 pub struct Controller {
     /// Its name.
     pub name: String,
-    /// The plant it controls (index into [`Model::plants`]).
-    pub plant: usize,
+    /// The plant it controls.
+    pub plant: PlantId,
     /// The plant used for the design (the same as `plant` unless `design_model` is given).
-    pub design_plant: usize,
+    pub design_plant: PlantId,
     /// The named parameter set the design starts from.
     pub param_set: Option<String>,
     /// Design parameter values φ (set and overrides applied).
@@ -722,7 +764,7 @@ pub struct Scenario {
     /// Its name.
     pub name: String,
     /// The controllers it runs (compared when several).
-    pub controllers: Vec<usize>,
+    pub controllers: Vec<ControllerId>,
     /// Run length, s.
     pub duration: f64,
     /// True plant parameter values at t = 0.

@@ -35,7 +35,7 @@ fn dm(m: &Mat, rows: usize, cols: usize) -> nalgebra::DMatrix<f64> {
 }
 
 /// Linearises plant `plant` of `model` at its nominal parameters (or parameter set `set`).
-pub fn linear_report(model: &Derived, plant: usize, set: Option<&str>) -> LinearReport {
+pub fn linear_report(model: &Derived, plant: ir::PlantId, set: Option<&str>) -> LinearReport {
     let mut dynamics = model.graph_of(plant);
     let plant = &model.plants[plant];
     let params = plant.param_values(set);

@@ -24,7 +24,7 @@ fn every_command_derives_each_plant_once() {
         for sc in &model.scenarios {
             icc::simulate::runner_source(&model, sc, "icc-gen-x").expect("runner");
         }
-        for plant in 0..model.plants.len() {
+        for plant in model.plant_ids() {
             let _ = icc::report::linear_report(&model, plant, None);
         }
         for c in &model.controllers {

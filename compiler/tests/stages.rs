@@ -54,7 +54,7 @@ fn load(text: &str) -> icc::Designed {
 /// The derive stage's value: each plant's ẋ = f and y = h over its own names.
 fn derived(model: &icc::Designed) -> String {
     let mut out = String::new();
-    for (pi, plant) in model.plants.iter().enumerate() {
+    for (pi, plant) in model.plant_ids().zip(&model.plants) {
         let d = model.dynamics(pi);
         let name = |v: icc::sym::Var| match v {
             icc::sym::Var::State(i) => plant.states[i as usize].clone(),
@@ -99,7 +99,7 @@ fn the_pendulum_derives_and_designs() {
     insta::assert_snapshot!("pendulum_derived", derived(&model));
     insta::assert_snapshot!("pendulum_designed", designed(&model));
     // f against the closed form, at a few points.
-    let d = model.dynamics(0);
+    let d = model.dynamics(icc::ir::PlantId(0));
     for (q, qd, u) in [(0.3, -1.0, 0.5), (-2.0, 0.25, -3.0), (1.0, 0.0, 0.0)] {
         let f = d.eval_f(&[q, qd], &[u], &[2.0, 1.0]);
         let want = [qd, u / 2.0 + 9.81 * f64::sin(q)];

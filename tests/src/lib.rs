@@ -271,7 +271,7 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         }
         Err(icc::CheckError::Io(e)) => return Err(format!("I/O error on text: {e}")),
     };
-    for plant in 0..model.plants.len() {
+    for plant in model.plant_ids() {
         let _ = icc::report::linear_report(&model, plant, None).json();
     }
     for c in &model.controllers {

@@ -85,7 +85,7 @@ fn linearisations() {
         ("tulip", "tulip"),
     ] {
         let m = model(file);
-        let index = m.plants.iter().position(|p| p.name == plant).unwrap();
+        let index = m.plant_id(plant).unwrap();
         let r = icc::report::linear_report(&m, index, None);
         insta::assert_snapshot!(format!("linearize_{plant}"), r.text());
     }

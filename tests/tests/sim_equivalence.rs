@@ -83,11 +83,7 @@ fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
             .iter()
             .find(|p| p.to_string_lossy().contains(&format!("trace.{name}.")))
             .unwrap_or_else(|| panic!("no trace for {name}: {:?}", outcome.traces));
-        let ci = model
-            .controllers
-            .iter()
-            .position(|c| c.name == name)
-            .expect("the controller");
+        let ci = model.controller_id(name).expect("the controller");
         icc::simulate::read_trace(&model, sc, ci, path, true).expect("the trace reads")
     };
     let plant = model.scenario_plant(sc);

@@ -164,7 +164,10 @@ impl Checker {
 
     /// The controllers a scenario names, which must all control one plant; `None` if none is
     /// known.
-    fn scenario_controllers(&mut self, block: &ast::Block<ScenarioStmt>) -> Option<Vec<usize>> {
+    fn scenario_controllers(
+        &mut self,
+        block: &ast::Block<ScenarioStmt>,
+    ) -> Option<Vec<ir::ControllerId>> {
         let names: Vec<String> = self
             .model
             .controllers
@@ -175,7 +178,7 @@ impl Checker {
         let mut controllers = Vec::new();
         for t in &block.targets {
             match self.model.controllers.iter().position(|c| c.name == t.name) {
-                Some(i) => controllers.push(i),
+                Some(i) => controllers.push(ir::ControllerId(i)),
                 None => self.unknown("controller", t, &refs),
             }
         }

@@ -110,8 +110,12 @@ pub fn duration_arg(text: &Option<String>, default: f64) -> Result<f64, String> 
 }
 
 /// The index of controller `name`, or a message with a suggestion.
-pub fn find_controller(model: &icc::ir::Model, file: &Path, name: &str) -> Option<usize> {
-    let found = model.controllers.iter().position(|c| c.name == name);
+pub fn find_controller(
+    model: &icc::ir::Model,
+    file: &Path,
+    name: &str,
+) -> Option<icc::ir::ControllerId> {
+    let found = model.controller_id(name);
     if found.is_none() {
         let names: Vec<&str> = model.controllers.iter().map(|c| c.name.as_str()).collect();
         missing("controller", name, file, &names);

@@ -33,8 +33,8 @@ pub fn run(args: Args, global: Global) -> u8 {
         Err(code) => return code,
     };
     let index = match &plant {
-        Some(name) => model.plants.iter().position(|p| &p.name == name),
-        None => (!model.plants.is_empty()).then_some(0),
+        Some(name) => model.plant_id(name),
+        None => model.plant_ids().next(),
     };
     let Some(index) = index else {
         let names: Vec<&str> = model.plants.iter().map(|p| p.name.as_str()).collect();

@@ -60,7 +60,7 @@ const ERROR_CODES: [(&str, i32, &str); 9] = [
 /// `capi/src/lib.rs` and `include/<crate>.h`.
 pub fn files(
     model: &Model,
-    plant_idx: usize,
+    plant_idx: ir::PlantId,
     package: &str,
     banner: &str,
 ) -> Result<Vec<(PathBuf, String)>, String> {
@@ -345,7 +345,7 @@ fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
 /// The C header.
 fn header(
     model: &Model,
-    plant_idx: usize,
+    plant_idx: ir::PlantId,
     controllers: &[&ir::Controller],
     banner: &str,
 ) -> String {

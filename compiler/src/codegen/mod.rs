@@ -117,12 +117,12 @@ fn non_finite_item(body: &str) -> Option<String> {
 
 /// The plant a model's crate is generated for: the one the first controller controls, or the
 /// first plant.
-pub fn main_plant(model: &Model) -> Option<usize> {
+pub fn main_plant(model: &Model) -> Option<crate::ir::PlantId> {
     model
         .controllers
         .first()
         .map(|c| c.plant)
-        .or((!model.plants.is_empty()).then_some(0))
+        .or(model.plant_ids().next())
 }
 
 /// How a crate is generated beyond the model: where its runtime comes from and what it exposes.

@@ -22,7 +22,7 @@ pub const SINGULAR_MASS: f64 = 1e-12;
 pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
     let mut diags = Vec::new();
     let mut designs: Vec<Option<Design>> = vec![None; model.controllers.len()];
-    for (pi, plant) in model.plants.iter().enumerate() {
+    for (pi, plant) in model.plant_ids().zip(&model.plants) {
         let mut dynamics = model.graph_of(pi);
         if dynamics.graph.exhausted() {
             diags.push(budget_exceeded(plant, "derive its equations of motion"));

@@ -360,7 +360,7 @@ fn untracked_references(
     design: &crate::design::Offline,
     diags: &mut Vec<Diagnostic>,
 ) {
-    let Some(ci) = model.controllers.iter().position(|x| x.name == c.name) else {
+    let Some(ci) = model.controller_id(&c.name) else {
         return;
     };
     let plant = model.plant_of(c);

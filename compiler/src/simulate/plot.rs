@@ -3,14 +3,14 @@
 use std::path::{Path, PathBuf};
 
 use super::trace::{Column, Trace};
-use crate::ir::{Model, Scenario};
+use crate::ir::{self, Model, Scenario};
 
 /// One SVG per quantity, all controllers overlaid: outputs with references and event marks,
 /// inputs, estimated vs true parameters, open-loop intervals.
 pub fn plot(
     model: &Model,
     sc: &Scenario,
-    traces: &[(usize, Trace)],
+    traces: &[(ir::ControllerId, Trace)],
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let p = model.scenario_plant(sc);
@@ -227,7 +227,7 @@ struct Figure<'a> {
     duration: f64,
     range: (f64, f64),
     series: &'a [(String, Column)],
-    traces: &'a [(usize, Trace)],
+    traces: &'a [(ir::ControllerId, Trace)],
     model: &'a Model,
     /// Whether to mark each controller's events along the bottom.
     event_marks: bool,

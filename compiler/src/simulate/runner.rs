@@ -98,7 +98,7 @@ fn actuator_fns(p: &ir::Plant) -> TokenStream {
     }
 }
 
-fn plant_parts(model: &Derived, sc: &Scenario, plant: usize) -> PlantParts {
+fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts {
     let p = &model.plants[plant];
     let true_params = {
         let vals = sc.params.iter().map(|&v| number(v));
@@ -417,7 +417,7 @@ fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream 
 fn controller_fn(
     model: &Model,
     sc: &Scenario,
-    ci: usize,
+    ci: ir::ControllerId,
     file: &str,
     plant: &PlantParts,
 ) -> TokenStream {
@@ -471,7 +471,7 @@ fn controller_fn(
 /// Controller `ci` against a device link in real time (`icc run`): the controller as an
 /// [`ic_host::LinkController`] for [`ic_host::run_link`], which writes `trace.csv` (the
 /// measurement stands in for the true output, which a rig does not send) and `loop.json`.
-fn link_controller_fn(model: &Model, sc: &Scenario, ci: usize) -> TokenStream {
+fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> TokenStream {
     let c = &model.controllers[ci];
     let module = crate::codegen::names::ident(&c.name);
     let fname = format_ident!("link_{}", c.name);

@@ -3,7 +3,7 @@
 use serde_json::json;
 
 use super::trace::{Column, Trace};
-use crate::ir::{Model, Scenario};
+use crate::ir::{ControllerId, Model, Scenario};
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
@@ -186,7 +186,7 @@ fn control_energy(trace: &Trace, inputs: usize, h: f64) -> Result<f64, String> {
 pub fn summarize(
     model: &Model,
     sc: &Scenario,
-    ci: usize,
+    ci: ControllerId,
     trace: &Trace,
 ) -> Result<serde_json::Value, String> {
     let c = &model.controllers[ci];

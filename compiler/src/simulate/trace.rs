@@ -121,7 +121,7 @@ pub(super) fn tracked_params(sc: &Scenario, c: &ir::Controller) -> Vec<usize> {
 pub fn read_trace(
     model: &Model,
     sc: &Scenario,
-    ci: usize,
+    ci: ir::ControllerId,
     path: &Path,
     simulated: bool,
 ) -> Result<Trace, String> {

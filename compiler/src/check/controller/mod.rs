@@ -108,8 +108,8 @@ impl Checker {
         }
         Some(ir::Controller {
             name: block.name.name.clone(),
-            plant: plant_idx,
-            design_plant: design_idx,
+            plant: ir::PlantId(plant_idx),
+            design_plant: ir::PlantId(design_idx),
             param_set,
             params,
             sample: sample?,

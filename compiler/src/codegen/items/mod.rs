@@ -129,7 +129,7 @@ pub fn param_leaf(plant: &ir::Plant, i: u32) -> TokenStream {
 /// The crate's header text and its items (for `src/model.rs`).
 pub fn crate_tokens(
     model: &Designed,
-    plant_idx: usize,
+    plant_idx: ir::PlantId,
     source: &str,
 ) -> Result<(String, TokenStream), String> {
     let plant = &model.plants[plant_idx];
