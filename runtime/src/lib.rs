@@ -17,6 +17,7 @@ pub use nalgebra;
 
 pub mod adaptive;
 pub mod backend;
+pub mod capi;
 pub mod care;
 pub mod control;
 pub mod dense;

@@ -3,7 +3,8 @@
 //!
 //! No allocation: each controller is one static instance, initialised by `<prefix>_init`. The
 //! functions are not reentrant (one context, e.g. the timer interrupt, calls them). Arrays are
-//! doubles in SI units; every function returns a status code (0, or a negative `ICC_E_*`).
+//! doubles in SI units; every function returns a status code (0, or a negative `ICC_E_*`). The
+//! codes and the static storage do not depend on the model: they are `ic_runtime::capi`.
 
 use std::path::PathBuf;
 
@@ -18,43 +19,6 @@ use crate::ir::{self, Model};
 fn prefix(plant: &ir::Plant, c: &ir::Controller) -> String {
     format!("icc_{}_{}", plant.name, c.name)
 }
-
-/// The error codes, shared by every generated header (`ICC_OK` guards them).
-const ERROR_CODES: [(&str, i32, &str); 9] = [
-    ("ICC_OK", 0, "Success."),
-    (
-        "ICC_E_NOT_INITIALISED",
-        -1,
-        "`_init` was not called (or failed).",
-    ),
-    ("ICC_E_NULL", -2, "A required pointer was NULL."),
-    (
-        "ICC_E_NON_FINITE",
-        -3,
-        "A value became NaN or infinite (step: the safe output was written).",
-    ),
-    (
-        "ICC_E_SINGULAR",
-        -4,
-        "A matrix that must be inverted is singular.",
-    ),
-    ("ICC_E_NOT_CONVERGED", -5, "An iteration did not converge."),
-    (
-        "ICC_E_NOT_STABILIZABLE",
-        -6,
-        "No stabilising design: a mode is not stabilisable or detectable.",
-    ),
-    (
-        "ICC_E_NOT_POSITIVE_DEFINITE",
-        -7,
-        "A weight or covariance is not positive definite.",
-    ),
-    (
-        "ICC_E_BAD_DIMENSIONS",
-        -8,
-        "Sizes exceed the generated capacity.",
-    ),
-];
 
 /// The files of the C ABI, relative to the generated crate's root: `capi/Cargo.toml`,
 /// `capi/src/lib.rs` and `include/<crate>.h`.
@@ -75,30 +39,19 @@ pub fn files(
     let fns = controllers
         .iter()
         .map(|c| controller_fns(plant, c, &report));
-    let codes = ERROR_CODES.iter().map(|(name, value, doc)| {
-        let name = format_ident!("{name}");
-        let doc = format!(" {doc}");
-        quote!(#[doc = #doc] pub const #name: i32 = #value;)
-    });
     let report_struct = report_struct(&report);
-    let slot_and_codes = slot_and_codes();
     let lib = quote! {
         //! The C ABI: one static instance per controller; see the header.
         #![no_std]
         #![allow(non_camel_case_types, clippy::missing_safety_doc)]
 
-        use core::cell::UnsafeCell;
-        use core::mem::MaybeUninit;
-        use core::sync::atomic::{AtomicBool, Ordering};
-
         use #krate as g;
         use g::ic_runtime;
+        use ic_runtime::capi::{error_code, status_code, Slot, ICC_E_NON_FINITE, ICC_E_NOT_INITIALISED, ICC_E_NULL, ICC_OK};
         use ic_runtime::nalgebra::SVector;
 
-        #(#codes)*
 
         #report_struct
-        #slot_and_codes
 
         /// Unreachable: `tests/no_panic` proves that no API function can panic. Halts.
         #[cfg(not(test))]
@@ -150,64 +103,6 @@ fn report_struct(report: &Ident) -> TokenStream {
         pub redesigned: i32,
         /// 1 if a redesign was attempted and failed (the previous design was kept).
         pub redesign_failed: i32,
-    }
-    }
-}
-
-/// A controller's static storage and the mapping of the runtime's errors and estimator
-/// statuses to the header's codes.
-fn slot_and_codes() -> TokenStream {
-    quote! {
-    /// A controller's storage: no heap, initialised by `_init`.
-    struct Slot<T> {
-        ready: AtomicBool,
-        value: UnsafeCell<MaybeUninit<T>>,
-    }
-
-    // SAFETY: the API is documented as called from one context at a time.
-    unsafe impl<T> Sync for Slot<T> {}
-
-    impl<T> Slot<T> {
-        const fn new() -> Self {
-            Slot { ready: AtomicBool::new(false), value: UnsafeCell::new(MaybeUninit::uninit()) }
-        }
-        /// # Safety
-        /// No other reference to the value is alive (one calling context).
-        unsafe fn put(&self, value: T) -> i32 {
-            (*self.value.get()).write(value);
-            self.ready.store(true, Ordering::Release);
-            ICC_OK
-        }
-        /// # Safety
-        /// As for `put`.
-        #[allow(clippy::mut_from_ref)]
-        unsafe fn get(&self) -> Option<&mut T> {
-            if self.ready.load(Ordering::Acquire) {
-                Some((*self.value.get()).assume_init_mut())
-            } else {
-                None
-            }
-        }
-    }
-
-    fn error_code(e: ic_runtime::Error) -> i32 {
-        match e {
-            ic_runtime::Error::NonFinite => ICC_E_NON_FINITE,
-            ic_runtime::Error::Singular => ICC_E_SINGULAR,
-            ic_runtime::Error::NotConverged => ICC_E_NOT_CONVERGED,
-            ic_runtime::Error::NotStabilizable => ICC_E_NOT_STABILIZABLE,
-            ic_runtime::Error::NotPositiveDefinite => ICC_E_NOT_POSITIVE_DEFINITE,
-            ic_runtime::Error::BadDimensions => ICC_E_BAD_DIMENSIONS,
-        }
-    }
-
-    fn status_code(s: ic_runtime::estimate::Status) -> i32 {
-        match s {
-            ic_runtime::estimate::Status::Ok => 0,
-            ic_runtime::estimate::Status::MeasurementRejected => 1,
-            ic_runtime::estimate::Status::CovarianceRepaired => 2,
-            ic_runtime::estimate::Status::NumericFailure => 3,
-        }
     }
     }
 }
@@ -357,7 +252,7 @@ fn header(
         "/* {banner} */\n/*\n * C interface of the controllers of plant `{p}`, generated by icc.\n *\n * Link capi's static library (cargo build --release --manifest-path capi/Cargo.toml\n * gives target/release/lib{name}_capi.a) and libm. Each controller is one static\n * instance: call <prefix>_init() once (it designs the controller; <prefix>_reset() starts over),\n * then <prefix>_step() once per sample period from one context (not reentrant).\n * All arrays are doubles in SI units; every function returns ICC_OK (0) or an ICC_E_* code.\n */\n#ifndef {guard}\n#define {guard}\n\n#include <stddef.h>\n#include <stdint.h>\n\n#ifdef __cplusplus\nextern \"C\" {{\n#endif\n\n#ifndef ICC_OK\n",
         p = plant.name
     );
-    for (code, value, doc) in ERROR_CODES {
+    for (code, value, doc) in ic_runtime::capi::CODES {
         h.push_str(&format!("/* {doc} */\n#define {code} ({value})\n"));
     }
     h.push_str("#endif\n\n");
