@@ -8,6 +8,14 @@
 //! Each op is timed in batches after a warm-up: the batch is sized to take about 100 µs, the
 //! inputs vary from call to call (so nothing folds away) and pass through `black_box`, and the
 //! per-call time of each batch is recorded; `median_ns` and `min_ns` are over batches.
+//!
+//! `--peers` also times the peers on the same model, inputs and batching, in the same run:
+//! CasADi's generated C (built by `bench/peers/setup`) for `rotpen.f`, `rotpen.f_jac` and
+//! `rotpen.rk4_jac`, after checking that it computes the same numbers. The JSON then has
+//! `"peers": {"casadi": {op: {"median_ns", …}}}` and `"ratios": {op: icc / casadi}`; a peer
+//! that is not available is reported as `{"unavailable": why}`, never as a zero.
+
+mod peers;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -31,6 +39,7 @@ struct Options {
     quick: bool,
     filter: Option<String>,
     plot: Option<std::path::PathBuf>,
+    peers: bool,
 }
 
 fn options() -> Result<Options, String> {
@@ -39,6 +48,7 @@ fn options() -> Result<Options, String> {
         quick: false,
         filter: None,
         plot: None,
+        peers: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -47,8 +57,12 @@ fn options() -> Result<Options, String> {
             "--quick" => o.quick = true,
             "--filter" => o.filter = Some(args.next().ok_or("--filter needs a NAME")?),
             "--plot" => o.plot = Some(args.next().ok_or("--plot needs a PATH")?.into()),
+            "--peers" => o.peers = true,
             "-h" | "--help" => {
-                println!("usage: icc-bench [--json] [--quick] [--filter NAME] [--plot FILE.svg]");
+                println!(
+                    "usage: icc-bench [--json] [--quick] [--filter NAME] [--plot FILE.svg] [--peers]"
+                );
+                println!("  --peers also times CasADi's generated C (bench/peers/setup builds it)");
                 println!("  --plot  also draws the chainN.rnea cost against N (an SVG)");
                 std::process::exit(0);
             }
@@ -511,9 +525,132 @@ fn main() {
             fail(&format!("plot: {e}"));
         }
     }
-    if o.json {
-        println!("{}", serde_json::json!({ "ops": results }));
+    let mut out = serde_json::json!({ "ops": results });
+    if o.peers {
+        let (peers, ratios) = run_peers(&o, &results);
+        if !o.json {
+            println!("\n| peer op | median ns | icc / peer |\n|---|---|---|");
+            match peers["casadi"].as_object() {
+                Some(ops) if !ops.contains_key("unavailable") => {
+                    for (name, t) in ops {
+                        println!(
+                            "| casadi {name} | {:.1} | {} |",
+                            t["median_ns"].as_f64().unwrap_or(f64::NAN),
+                            ratios[name]
+                                .as_f64()
+                                .map_or("—".into(), |r| format!("{r:.2}×"))
+                        );
+                    }
+                }
+                _ => println!(
+                    "| casadi | unavailable: {} | |",
+                    peers["casadi"]["unavailable"]
+                ),
+            }
+        }
+        out["peers"] = peers;
+        out["ratios"] = ratios;
     }
+    if o.json {
+        println!("{out}");
+    }
+}
+
+/// The peers' timings of the ops that ran (`results`), and icc's time over each peer's.
+fn run_peers(
+    o: &Options,
+    results: &serde_json::Map<String, serde_json::Value>,
+) -> (serde_json::Value, serde_json::Value) {
+    let lib = match peers::casadi() {
+        Ok(lib) => lib,
+        Err(why) => {
+            eprintln!("peers: CasADi is not available, running without it: {why}");
+            return (
+                serde_json::json!({"casadi": {"unavailable": why}}),
+                serde_json::json!({}),
+            );
+        }
+    };
+    let mut timed = serde_json::Map::new();
+    let mut ratios = serde_json::Map::new();
+    for (op, function) in [
+        ("rotpen.f", "f"),
+        ("rotpen.f_jac", "f_jac"),
+        ("rotpen.rk4_jac", "rk4_jac"),
+    ] {
+        if o.filter.as_deref().is_some_and(|f| !selected(op, f)) {
+            continue;
+        }
+        let mut fun = lib
+            .function(function)
+            .unwrap_or_else(|e| fail(&format!("CasADi `{function}`: {e}")));
+        if let Err(e) = agrees(op, &mut fun) {
+            fail(&format!(
+                "CasADi's {op} does not compute what icc's does: {e}"
+            ));
+        }
+        let inp = pendulum_inputs();
+        let t = measure(o.quick, |k| {
+            let i = inp.at(k);
+            fun.call(black_box(&i.x), &i.u);
+            black_box(&fun);
+        });
+        if let Some(icc) = results.get(op).and_then(|r| r["median_ns"].as_f64()) {
+            ratios.insert(op.into(), serde_json::json!(icc / t.median_ns));
+        }
+        timed.insert(
+            op.into(),
+            serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters}),
+        );
+    }
+    (
+        serde_json::json!({ "casadi": timed }),
+        serde_json::Value::Object(ratios),
+    )
+}
+
+/// Whether CasADi's `op` (derived by CasADi from the thesis' Lagrangian) and icc's agree to
+/// 1e-9 relative at a spread of the bench's inputs: two independent derivations.
+fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
+    let params = rotpen::Params::NOMINAL;
+    let model = aug::Model { params };
+    let inp = pendulum_inputs();
+    for k in (0..TABLE as u64).step_by(97) {
+        let i = inp.at(k);
+        fun.call(&i.x, &i.u);
+        let (ours, theirs): (Vec<Vec<f64>>, Vec<Vec<f64>>) = match op {
+            "rotpen.f" => (vec![aug::f_aug(&i.x, &i.u, &params).to_vec()], fun.dense(0)),
+            "rotpen.f_jac" => {
+                let (f, j) = aug::f_aug_and_jacobian(&i.x, &i.u, &params);
+                let mut ours = vec![f.to_vec()];
+                ours.extend(j.iter().map(|r| r.to_vec()));
+                let mut theirs: Vec<Vec<f64>> = vec![fun.dense(0).iter().map(|r| r[0]).collect()];
+                theirs.extend(fun.dense(1));
+                (ours, theirs)
+            }
+            _ => {
+                let (x1, phi) =
+                    rk4_with_jacobian(&model, &SVector::from(i.x), &SVector::from(i.u), 0.001);
+                let mut ours = vec![x1.iter().copied().collect::<Vec<f64>>()];
+                ours.extend((0..6).map(|r| (0..6).map(|c| phi[(r, c)]).collect()));
+                let mut theirs: Vec<Vec<f64>> = vec![fun.dense(0).iter().map(|r| r[0]).collect()];
+                theirs.extend(fun.dense(1));
+                (ours, theirs)
+            }
+        };
+        let ours: Vec<f64> = ours.into_iter().flatten().collect();
+        let theirs: Vec<f64> = theirs.into_iter().flatten().collect();
+        let scale = ours.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+        for (n, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+            if (a - b).abs() > 1e-9 * scale {
+                return Err(format!("entry {n} at input {k}: icc {a:e}, CasADi {b:e}"));
+            }
+        }
+        if ours.len() != theirs.len() {
+            return Err(format!("{} values against {}", ours.len(), theirs.len()));
+        }
+    }
+    Ok(())
 }
 
 /// The median cost of `chainN.rnea` against N, with the least-squares line through the origin

@@ -92,3 +92,30 @@ fn the_chain_cost_figure_is_written_as_svg_and_png() {
         assert!(len > 1000, "{file}: {len} bytes");
     }
 }
+
+/// `--peers` either times CasADi's generated C (after the bench has checked that it computes
+/// icc's f, Jacobian and RK4 step to 1e-9: a second derivation of the same Lagrangian) and
+/// reports icc's time over it, or says that the peer is unavailable and why; never a zero.
+#[test]
+fn peers_are_timed_or_reported_unavailable() {
+    let out = run(&["--quick", "--json", "--peers", "--filter", "rotpen."]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let casadi = &v["peers"]["casadi"];
+    if let Some(why) = casadi["unavailable"].as_str() {
+        eprintln!("SKIPPED: the CasADi peer is not built ({why}); bench/peers/setup builds it");
+        assert!(why.contains("bench/peers/setup"), "{why}");
+        assert!(v["ratios"].as_object().is_some_and(|r| r.is_empty()));
+        return;
+    }
+    for op in ["rotpen.f", "rotpen.f_jac", "rotpen.rk4_jac"] {
+        let t = casadi[op]["median_ns"].as_f64().expect(op);
+        assert!(t > 0.0 && t.is_finite(), "{op}: {t}");
+        let r = v["ratios"][op].as_f64().expect(op);
+        assert!(r > 0.0 && r.is_finite(), "{op}: {r}");
+    }
+}
