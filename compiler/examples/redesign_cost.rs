@@ -27,25 +27,10 @@ fn problem(file: &str, controller: &str) -> (Problem<S>, f64, f64, usize) {
     let plant = &model.plants[c.design_plant];
     let mut d = icc::mechanics::derive(plant);
     let lin = icc::design::linearize(plant, &mut d, &plant.param_values(c.param_set.as_deref()));
-    let (hold, dmin) = match &c.law {
-        icc::ir::Law::Intermittent { hold, trigger } => (
-            match hold {
-                icc::ir::Hold::SystemMatched => HoldSpec::SystemMatched,
-                icc::ir::Hold::Tapping {
-                    p,
-                    n,
-                    horizon,
-                    cost,
-                } => HoldSpec::Tapping {
-                    pole: *p,
-                    n: *n,
-                    horizon: *horizon,
-                    full: *cost == icc::ir::HoldCost::Full,
-                },
-            },
-            trigger.min_interval,
-        ),
-        icc::ir::Law::Continuous => (HoldSpec::SystemMatched, c.sample),
+    let hold = icc::design::hold_spec(&c.law);
+    let dmin = match &c.law {
+        icc::ir::Law::Intermittent { trigger, .. } => trigger.min_interval,
+        icc::ir::Law::Continuous => c.sample,
     };
     let pr = Problem {
         a: mat(&lin.a),

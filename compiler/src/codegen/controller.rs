@@ -8,7 +8,8 @@ use quote::quote;
 
 use super::emit_expr::{matrix_const, number};
 use crate::design::Designed;
-use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law, ParamReading, Redesign, TriggerKind};
+use crate::ir::{self, EstimatorKind, Law, ParamReading, Redesign, TriggerKind};
+use ic_runtime::design::HoldSpec;
 
 /// The controller items for block `c` of the model, inside its module. `has_aug` says whether
 /// the module already defines the augmented `Model` (EKF/UKF blocks).
@@ -108,23 +109,15 @@ fn design_consts(
 
 /// The hold's specification for the runtime's design and its number of states n_h.
 fn hold_spec(c: &ir::Controller, n: usize, m: usize) -> (TokenStream, usize) {
-    match &c.law {
-        Law::Continuous => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
-        Law::Intermittent {
-            hold: Hold::SystemMatched,
-            ..
-        } => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
-        Law::Intermittent {
-            hold:
-                Hold::Tapping {
-                    p: pole,
-                    n: nl,
-                    horizon,
-                    cost,
-                },
-            ..
+    match crate::design::hold_spec(&c.law) {
+        HoldSpec::SystemMatched => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
+        HoldSpec::Tapping {
+            pole,
+            n: nl,
+            horizon,
+            full,
         } => {
-            let (pole, horizon, full) = (number(*pole), number(*horizon), *cost == HoldCost::Full);
+            let (pole, horizon) = (number(pole), number(horizon));
             (
                 quote!(ic_runtime::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
                 m * nl,

@@ -209,8 +209,9 @@ fn design_with<const S: usize>(
     })
 }
 
-/// The runtime's specification of the controller's hold.
-fn hold_spec(law: &Law) -> HoldSpec {
+/// The runtime's specification of the controller's hold (a continuous law's predictor uses
+/// the system-matched form).
+pub fn hold_spec(law: &Law) -> HoldSpec {
     match law {
         Law::Continuous => HoldSpec::SystemMatched,
         Law::Intermittent {
