@@ -617,29 +617,24 @@ fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
     let inp = pendulum_inputs();
     for k in (0..TABLE as u64).step_by(97) {
         let i = inp.at(k);
-        fun.call(&i.x, &i.u);
-        let (ours, theirs): (Vec<Vec<f64>>, Vec<Vec<f64>>) = match op {
-            "rotpen.f" => (vec![aug::f_aug(&i.x, &i.u, &params).to_vec()], fun.dense(0)),
+        if fun.call(&i.x, &i.u) != 0 {
+            return Err(format!("the call failed at input {k}"));
+        }
+        // icc's outputs in CasADi's order: the value, then its Jacobian row by row.
+        let ours: Vec<f64> = match op {
+            "rotpen.f" => aug::f_aug(&i.x, &i.u, &params).to_vec(),
             "rotpen.f_jac" => {
                 let (f, j) = aug::f_aug_and_jacobian(&i.x, &i.u, &params);
-                let mut ours = vec![f.to_vec()];
-                ours.extend(j.iter().map(|r| r.to_vec()));
-                let mut theirs: Vec<Vec<f64>> = vec![fun.dense(0).iter().map(|r| r[0]).collect()];
-                theirs.extend(fun.dense(1));
-                (ours, theirs)
+                f.iter().chain(j.iter().flatten()).copied().collect()
             }
             _ => {
                 let (x1, phi) =
                     rk4_with_jacobian(&model, &SVector::from(i.x), &SVector::from(i.u), 0.001);
-                let mut ours = vec![x1.iter().copied().collect::<Vec<f64>>()];
-                ours.extend((0..6).map(|r| (0..6).map(|c| phi[(r, c)]).collect()));
-                let mut theirs: Vec<Vec<f64>> = vec![fun.dense(0).iter().map(|r| r[0]).collect()];
-                theirs.extend(fun.dense(1));
-                (ours, theirs)
+                let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
+                x1.iter().copied().chain(rows.map(|rc| phi[rc])).collect()
             }
         };
-        let ours: Vec<f64> = ours.into_iter().flatten().collect();
-        let theirs: Vec<f64> = theirs.into_iter().flatten().collect();
+        let theirs = fun.flat();
         let scale = ours.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
         for (n, (a, b)) in ours.iter().zip(&theirs).enumerate() {
             if (a - b).abs() > 1e-9 * scale {

@@ -92,10 +92,16 @@ impl Library {
             };
             outputs.push((vec![0.0; pattern.colind[pattern.cols]], pattern));
         }
+        // The outputs' buffers never move (their `Vec`s are not resized), so the result
+        // pointers are set once.
+        let mut res = vec![std::ptr::null_mut(); n_res.max(2) as usize];
+        for (slot, (out, _)) in res.iter_mut().zip(&mut outputs) {
+            *slot = out.as_mut_ptr();
+        }
         Ok(Function {
             eval,
             args: vec![std::ptr::null(); n_arg.max(2) as usize],
-            res: vec![std::ptr::null_mut(); n_res.max(2) as usize],
+            res,
             iw: vec![0; n_iw as usize],
             w: vec![0.0; n_w as usize],
             outputs,
@@ -133,15 +139,13 @@ pub struct Function {
 }
 
 impl Function {
-    /// Evaluates at (x, u); the outputs' non-zeros stay in the function's buffers.
-    pub fn call(&mut self, x: &[f64; 6], u: &[f64; 1]) {
+    /// Evaluates at (x, u); the outputs' non-zeros stay in the function's buffers. CasADi's
+    /// status: 0 on success.
+    pub fn call(&mut self, x: &[f64; 6], u: &[f64; 1]) -> c_int {
         self.args[0] = x.as_ptr();
         self.args[1] = u.as_ptr();
-        for (slot, (out, _)) in self.res.iter_mut().zip(&mut self.outputs) {
-            *slot = out.as_mut_ptr();
-        }
         // SAFETY: the argument and result pointers and work arrays are sized by `_work`.
-        let status = unsafe {
+        unsafe {
             (self.eval)(
                 self.args.as_ptr(),
                 self.res.as_mut_ptr(),
@@ -149,20 +153,22 @@ impl Function {
                 self.w.as_mut_ptr(),
                 0,
             )
-        };
-        debug_assert_eq!(status, 0);
+        }
     }
 
-    /// Output `i` of the last call as a dense row-major matrix.
-    pub fn dense(&self, i: usize) -> Vec<Vec<f64>> {
-        let (values, p) = &self.outputs[i];
-        let mut m = vec![vec![0.0; p.cols]; p.rows];
-        for c in 0..p.cols {
-            for k in p.colind[c]..p.colind[c + 1] {
-                m[p.row[k]][c] = values[k];
+    /// Every output of the last call, dense and row-major, one after the other.
+    pub fn flat(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        for (values, p) in &self.outputs {
+            let mut m = vec![0.0; p.rows * p.cols];
+            for c in 0..p.cols {
+                for k in p.colind[c]..p.colind[c + 1] {
+                    m[p.row[k] * p.cols + c] = values[k];
+                }
             }
+            out.extend(m);
         }
-        m
+        out
     }
 }
 

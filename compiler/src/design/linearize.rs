@@ -139,7 +139,7 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
 /// equilibrium, so ∂q̈/∂z = M⁻¹ ∂rhs/∂z, with ∂rhs/∂z by forward-mode evaluation at the
 /// equilibrium (no symbolic Jacobian, so no A(φ), B(φ)): A and B.
 fn mass_matrix_linearization(
-    g: &mut crate::sym::Graph,
+    g: &crate::sym::Graph,
     mech: &crate::mechanics::Mechanical,
     eq: &Equilibrium,
     params: &[f64],
