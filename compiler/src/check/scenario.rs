@@ -209,15 +209,7 @@ impl Checker {
         match &stmt.kind {
             ScenarioStmt::Duration(e) => draft.duration = self.time(e, scope, "the duration", true),
             ScenarioStmt::Params { name, overrides } => {
-                let plant = cx.plant;
-                if !plant.param_sets.contains_key(&name.name) {
-                    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
-                    self.unknown("parameter set", name, &sets);
-                }
-                sc.params = plant.param_values(Some(&name.name));
-                for (i, v) in self.overrides(overrides, &plant.params, scope) {
-                    sc.params[i] = v;
-                }
+                sc.params = self.param_set_values(cx.plant, name, overrides, scope)
             }
             ScenarioStmt::Reference { output, value } => self.reference(cx, draft, output, value),
             ScenarioStmt::At {

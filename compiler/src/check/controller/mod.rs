@@ -133,17 +133,10 @@ impl Checker {
         scope: &Scope,
     ) -> (Option<String>, Vec<f64>) {
         match given {
-            Some(((set, overrides), _)) => {
-                if !plant.param_sets.contains_key(&set.name) {
-                    let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
-                    self.unknown("parameter set", set, &sets);
-                }
-                let mut values = plant.param_values(Some(&set.name));
-                for (i, v) in self.overrides(overrides, &plant.params, scope) {
-                    values[i] = v;
-                }
-                (Some(set.name.clone()), values)
-            }
+            Some(((set, overrides), _)) => (
+                Some(set.name.clone()),
+                self.param_set_values(plant, set, overrides, scope),
+            ),
             None => (None, plant.param_values(None)),
         }
     }

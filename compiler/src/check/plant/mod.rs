@@ -349,6 +349,26 @@ impl Checker {
         sets
     }
 
+    /// `params SET { NAME = VALUE, ... }`: the values of `plant`'s parameter set `set` (which
+    /// must exist) with the overrides applied.
+    pub(crate) fn param_set_values(
+        &mut self,
+        plant: &ir::Plant,
+        set: &Ident,
+        overrides: &[ast::Assign],
+        scope: &Scope,
+    ) -> Vec<f64> {
+        if !plant.param_sets.contains_key(&set.name) {
+            let sets: Vec<&str> = plant.param_sets.keys().map(String::as_str).collect();
+            self.unknown("parameter set", set, &sets);
+        }
+        let mut values = plant.param_values(Some(&set.name));
+        for (i, v) in self.overrides(overrides, &plant.params, scope) {
+            values[i] = v;
+        }
+        values
+    }
+
     /// `NAME = VALUE` overrides of parameter values, checked against `params`.
     pub(crate) fn overrides(
         &mut self,
