@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use super::expr::Scope;
-use super::plant::{mechanical_states, Decls};
+use super::plant::{mechanical_states, Decls, Parts};
 use super::Checker;
 use crate::diag::{Diagnostic, Span};
 use crate::ir::{self, PlantKind};
@@ -19,9 +19,7 @@ impl Checker {
         block: &ast::Block<PlantStmt>,
         d: &Decls<'_>,
         scope: &mut Scope,
-        params: Vec<ir::Param>,
-        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
-    ) -> Option<ir::Plant> {
+    ) -> Option<Parts> {
         let joints = self.joints(block, d, scope)?;
         let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
         let mut links = Vec::new();
@@ -44,10 +42,7 @@ impl Checker {
             "joint or joint velocity",
         );
         let states = mechanical_states(&coords);
-        Some(ir::Plant {
-            name: block.name.name.clone(),
-            params,
-            param_sets,
+        Some(Parts {
             states,
             inputs,
             outputs,
@@ -60,8 +55,6 @@ impl Checker {
                 output_joints,
             }),
             actuator: None,
-            span: block.name.span,
-            units: ir::Units::default(),
         })
     }
 

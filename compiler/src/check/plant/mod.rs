@@ -74,6 +74,16 @@ pub(super) struct Decls<'a> {
     pub(super) actuated: Option<(Vec<&'a Ident>, Span)>,
 }
 
+/// What each plant kind's checker finds: the signals, the dynamics and the actuator map; the
+/// parts every plant has (name, parameters, their sets, span) are added in one place.
+pub(super) struct Parts {
+    pub states: Vec<String>,
+    pub inputs: Vec<String>,
+    pub outputs: Vec<String>,
+    pub kind: PlantKind,
+    pub actuator: Option<ir::Actuator>,
+}
+
 impl Checker {
     pub(crate) fn check_plant(&mut self, block: &ast::Block<PlantStmt>) -> Option<ir::Plant> {
         let before = self.diags.len();
@@ -108,13 +118,11 @@ impl Checker {
                 );
                 return None;
             }
-            match present.first().map(|p| p.0) {
-                Some("kinetic") => self.lagrangian(block, &d, &mut scope, params, param_sets),
-                Some("A") if d.matrices.contains_key("M") => {
-                    self.second_order(block, &d, &scope, params, param_sets)
-                }
-                Some("A") => self.state_space(block, &d, &mut scope, params, param_sets),
-                Some(_) => self.chain(block, &d, &mut scope, params, param_sets),
+            let parts = match present.first().map(|p| p.0) {
+                Some("kinetic") => self.lagrangian(block, &d, &mut scope),
+                Some("A") if d.matrices.contains_key("M") => self.second_order(block, &d, &scope),
+                Some("A") => self.state_space(block, &d, &mut scope),
+                Some(_) => self.chain(block, &d, &mut scope),
                 // A statement that failed to read may have been the dynamics: say only that.
                 None if self.diags.len() > before => return None,
                 None => {
@@ -124,7 +132,19 @@ impl Checker {
                     );
                     None
                 }
-            }
+            };
+            parts.map(|p| ir::Plant {
+                name: block.name.name.clone(),
+                params,
+                param_sets,
+                states: p.states,
+                inputs: p.inputs,
+                outputs: p.outputs,
+                kind: p.kind,
+                actuator: p.actuator,
+                span: block.name.span,
+                units: ir::Units::default(),
+            })
         };
         let mut plant = (self.diags.len() == before).then_some(plant).flatten()?;
         let dims = if self.skip_dims {
@@ -450,9 +470,7 @@ impl Checker {
         block: &ast::Block<PlantStmt>,
         d: &Decls<'_>,
         scope: &mut Scope,
-        params: Vec<ir::Param>,
-        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
-    ) -> Option<ir::Plant> {
+    ) -> Option<Parts> {
         let coords: Vec<String> = d.coords.iter().map(|c| c.name.clone()).collect();
         if coords.is_empty() {
             self.diags.push(
@@ -491,10 +509,7 @@ impl Checker {
         let states: Vec<String> = mechanical_states(&coords);
         let actuator = self.actuator(d, &inputs, scope);
         self.only_lagrangian(block, d);
-        Some(ir::Plant {
-            name: block.name.name.clone(),
-            params,
-            param_sets,
+        Some(Parts {
             states,
             inputs,
             outputs,
@@ -507,8 +522,6 @@ impl Checker {
                 output_coords,
             }),
             actuator,
-            span: block.name.span,
-            units: ir::Units::default(),
         })
     }
 

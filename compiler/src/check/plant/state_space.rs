@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use super::{mechanical_states, Decls};
+use super::{mechanical_states, Decls, Parts};
 use crate::check::expr::Scope;
 use crate::check::Checker;
 use crate::diag::{Diagnostic, Span};
@@ -15,9 +15,7 @@ impl Checker {
         block: &ast::Block<PlantStmt>,
         d: &Decls<'_>,
         scope: &mut Scope,
-        params: Vec<ir::Param>,
-        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
-    ) -> Option<ir::Plant> {
+    ) -> Option<Parts> {
         let Some((states, _)) = &d.states else {
             self.diags.push(
                 Diagnostic::error(
@@ -58,10 +56,7 @@ impl Checker {
                 "mixed plant kinds",
             ));
         }
-        Some(ir::Plant {
-            name: block.name.name.clone(),
-            params,
-            param_sets,
+        Some(Parts {
             states,
             inputs,
             outputs,
@@ -72,8 +67,6 @@ impl Checker {
                 d: dd?,
             }),
             actuator: None,
-            span: block.name.span,
-            units: ir::Units::default(),
         })
     }
 
@@ -110,9 +103,7 @@ impl Checker {
         block: &ast::Block<PlantStmt>,
         d: &Decls<'_>,
         scope: &Scope,
-        params: Vec<ir::Param>,
-        param_sets: BTreeMap<String, Vec<(usize, f64)>>,
-    ) -> Option<ir::Plant> {
+    ) -> Option<Parts> {
         let coords: Vec<String> = d.coords.iter().map(|c| c.name.clone()).collect();
         let n = coords.len();
         let inputs: Vec<String> = d.inputs.iter().map(|c| c.name.clone()).collect();
@@ -169,17 +160,12 @@ impl Checker {
             })
             .collect();
         let dd = vec![vec![num(0.0); n]; outputs.len()];
-        Some(ir::Plant {
-            name: block.name.name.clone(),
-            params,
-            param_sets,
+        Some(Parts {
             states: mechanical_states(&coords),
             inputs,
             outputs,
             kind: PlantKind::StateSpace(ir::StateSpace { a, b, c, d: dd }),
             actuator: None,
-            span: block.name.span,
-            units: ir::Units::default(),
         })
     }
 
