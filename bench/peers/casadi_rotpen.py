@@ -9,6 +9,10 @@ their Jacobian and the RK4 step with its exact Jacobian, and writes them as C:
     f(x, u) -> xdot                  (the augmented model (3.77))
     f_jac(x, u) -> (xdot, J)         (J = ∂xdot/∂x, 6×6, column-major)
     rk4_jac(x, u) -> (x1, Phi)       (one RK4 step of h = 1 ms and ∂x1/∂x)
+    ekf_step(x, P, u, y, Q, R) -> (x+, P+)
+                                     (the EKF step (3.78)–(3.84): the RK4 prediction with its
+                                     exact Jacobian F, P- = F P F' + Q, y = [θ, α], and the
+                                     Joseph-form update, P, Q and R dense 6×6, 6×6, 2×2)
 
 Usage: python casadi_rotpen.py OUT.c
 """
@@ -51,7 +55,25 @@ k4 = f(x + H * k3, u)
 x1 = x + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 rk4_jac = ca.Function("rk4_jac", [x, u], [x1, ca.jacobian(x1, x)])
 
+# The EKF step as a CasADi user writes it: one symbolic expression, so CasADi's code generator
+# sees (and shares) everything from the RK4 stages to the update.
+P = ca.SX.sym("P", 6, 6)
+y = ca.SX.sym("y", 2)
+Qn = ca.SX.sym("Q", 6, 6)
+Rn = ca.SX.sym("R", 2, 2)
+F = ca.jacobian(x1, x)
+P_pred = ca.mtimes([F, P, F.T]) + Qn
+Hm = ca.SX.zeros(2, 6)
+Hm[0, 0] = 1
+Hm[1, 1] = 1
+S = ca.mtimes([Hm, P_pred, Hm.T]) + Rn
+K = ca.mtimes(ca.mtimes(P_pred, Hm.T), ca.inv(S))
+x_upd = x1 + ca.mtimes(K, y - ca.mtimes(Hm, x1))
+IKH = ca.SX.eye(6) - ca.mtimes(K, Hm)
+P_upd = ca.mtimes([IKH, P_pred, IKH.T]) + ca.mtimes([K, Rn, K.T])
+ekf_step = ca.Function("ekf_step", [x, P, u, y, Qn, Rn], [x_upd, P_upd])
+
 gen = ca.CodeGenerator(sys.argv[1], {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
-for fun in (f, f_jac, rk4_jac):
+for fun in (f, f_jac, rk4_jac, ekf_step):
     gen.add(fun)
 gen.generate()

@@ -577,6 +577,7 @@ fn run_peers(
         ("rotpen.f", "f"),
         ("rotpen.f_jac", "f_jac"),
         ("rotpen.rk4_jac", "rk4_jac"),
+        ("rotpen.ekf_step", "ekf_step"),
     ] {
         if o.filter.as_deref().is_some_and(|f| !selected(op, f)) {
             continue;
@@ -590,11 +591,23 @@ fn run_peers(
             ));
         }
         let inp = pendulum_inputs();
-        let t = measure(o.quick, |k| {
-            let i = inp.at(k);
-            fun.call(black_box(&i.x), &i.u);
-            black_box(&fun);
-        });
+        let t = if op == "rotpen.ekf_step" {
+            let mut filter = CasadiFilter::new();
+            measure(o.quick, |k| {
+                if k % 1000 == 0 {
+                    filter = CasadiFilter::new();
+                }
+                let i = inp.at(k);
+                filter.step(&mut fun, &i.u, black_box(&i.y));
+                black_box(&filter);
+            })
+        } else {
+            measure(o.quick, |k| {
+                let i = inp.at(k);
+                fun.call(&[black_box(&i.x), &i.u]);
+                black_box(&fun);
+            })
+        };
         if let Some(icc) = results.get(op).and_then(|r| r["median_ns"].as_f64()) {
             ratios.insert(op.into(), serde_json::json!(icc / t.median_ns));
         }
@@ -609,23 +622,64 @@ fn run_peers(
     )
 }
 
+/// CasADi's EKF state, started as [`rotpen_filter`] and stepped by its `ekf_step`: P, Q and R
+/// dense and column-major, as CasADi takes them.
+#[derive(Debug)]
+struct CasadiFilter {
+    x: [f64; 6],
+    p: [f64; 36],
+    q: [f64; 36],
+    r: [f64; 4],
+}
+
+impl CasadiFilter {
+    fn new() -> CasadiFilter {
+        let f = rotpen_filter();
+        let mut out = CasadiFilter {
+            x: [0.0; 6],
+            p: [0.0; 36],
+            q: [0.0; 36],
+            r: [0.0; 4],
+        };
+        out.x.copy_from_slice(f.x.as_slice());
+        out.p.copy_from_slice(f.p.as_slice());
+        out.q.copy_from_slice(f.q.as_slice());
+        out.r.copy_from_slice(f.r.as_slice());
+        out
+    }
+
+    /// One step; the new estimate and covariance replace the old.
+    fn step(&mut self, fun: &mut peers::Function, u: &[f64; 1], y: &SVector<f64, 2>) -> i32 {
+        let status = fun.call(&[&self.x, &self.p, u, y.as_slice(), &self.q, &self.r]);
+        let (x, p) = fun.outputs_dense_column_major();
+        self.x.copy_from_slice(&x[..6]);
+        self.p.copy_from_slice(&p[..36]);
+        status
+    }
+}
+
 /// Whether CasADi's `op` (derived by CasADi from the thesis' Lagrangian) and icc's agree to
 /// 1e-9 relative at a spread of the bench's inputs: two independent derivations.
 fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
     let params = rotpen::Params::NOMINAL;
     let model = aug::Model { params };
     let inp = pendulum_inputs();
+    // The EKF runs both filters over the same inputs from the same start and compares each step.
+    let mut filters = (rotpen_filter(), CasadiFilter::new());
     for k in (0..TABLE as u64).step_by(97) {
         let i = inp.at(k);
-        if fun.call(&i.x, &i.u) != 0 {
-            return Err(format!("the call failed at input {k}"));
-        }
         // icc's outputs in CasADi's order: the value, then its Jacobian row by row.
         let ours: Vec<f64> = match op {
             "rotpen.f" => aug::f_aug(&i.x, &i.u, &params).to_vec(),
             "rotpen.f_jac" => {
                 let (f, j) = aug::f_aug_and_jacobian(&i.x, &i.u, &params);
                 f.iter().chain(j.iter().flatten()).copied().collect()
+            }
+            "rotpen.ekf_step" => {
+                let (f, _) = &mut filters;
+                f.ekf_step(&model, &SVector::from(i.u), &i.y, 0.001);
+                let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
+                f.x.iter().copied().chain(rows.map(|rc| f.p[rc])).collect()
             }
             _ => {
                 let (x1, phi) =
@@ -634,9 +688,22 @@ fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
                 x1.iter().copied().chain(rows.map(|rc| phi[rc])).collect()
             }
         };
+        let status = if op == "rotpen.ekf_step" {
+            filters.1.step(fun, &i.u, &i.y)
+        } else {
+            fun.call(&[&i.x, &i.u])
+        };
+        if status != 0 {
+            return Err(format!("the call failed at input {k}"));
+        }
         let theirs = fun.flat();
-        let scale = ours.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+        // Each output against its own scale: P's entries are far smaller than x's.
+        let (x_len, scale_of) = (6, |v: &[f64]| {
+            v.iter().fold(1e-300f64, |m, v| m.max(v.abs()))
+        });
+        let scales = (scale_of(&ours[..x_len]), scale_of(&ours[x_len..]));
         for (n, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+            let scale = if n < x_len { scales.0 } else { scales.1 };
             if (a - b).abs() > 1e-9 * scale {
                 return Err(format!("entry {n} at input {k}: icc {a:e}, CasADi {b:e}"));
             }

@@ -2,6 +2,7 @@
 //! `bench/peers/setup` into `target/peers/librotpen_casadi.so`), loaded at run time so that the
 //! bench builds and runs without it.
 
+use std::borrow::Cow;
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::path::Path;
 
@@ -44,7 +45,7 @@ impl Library {
         }
     }
 
-    /// CasADi function `name` with inputs (x: 6, u: 1), ready to call.
+    /// CasADi function `name`, ready to call.
     pub fn function(&self, name: &str) -> Result<Function, String> {
         // SAFETY: CasADi's generated signatures for `name`, `name_work` and `name_sparsity_out`.
         let (eval, work, sparsity) = unsafe {
@@ -139,11 +140,13 @@ pub struct Function {
 }
 
 impl Function {
-    /// Evaluates at (x, u); the outputs' non-zeros stay in the function's buffers. CasADi's
+    /// Evaluates at `inputs` (each dense, column-major, in the function's order: (x, u) for
+    /// the model functions); the outputs' non-zeros stay in the function's buffers. CasADi's
     /// status: 0 on success.
-    pub fn call(&mut self, x: &[f64; 6], u: &[f64; 1]) -> c_int {
-        self.args[0] = x.as_ptr();
-        self.args[1] = u.as_ptr();
+    pub fn call(&mut self, inputs: &[&[f64]]) -> c_int {
+        for (slot, input) in self.args.iter_mut().zip(inputs) {
+            *slot = input.as_ptr();
+        }
         // SAFETY: the argument and result pointers and work arrays are sized by `_work`.
         unsafe {
             (self.eval)(
@@ -154,6 +157,12 @@ impl Function {
                 0,
             )
         }
+    }
+
+    /// The first two outputs of the last call, dense and column-major (as CasADi takes its
+    /// inputs): no copy when CasADi wrote them dense, which its EKF step does.
+    pub fn outputs_dense_column_major(&self) -> (Cow<'_, [f64]>, Cow<'_, [f64]>) {
+        (dense(&self.outputs[0]), dense(&self.outputs[1]))
     }
 
     /// Every output of the last call, dense and row-major, one after the other.
@@ -170,6 +179,20 @@ impl Function {
         }
         out
     }
+}
+
+/// One output dense and column-major.
+fn dense((values, p): &(Vec<f64>, Pattern)) -> Cow<'_, [f64]> {
+    if values.len() == p.rows * p.cols {
+        return Cow::Borrowed(values.as_slice());
+    }
+    let mut m = vec![0.0; p.rows * p.cols];
+    for c in 0..p.cols {
+        for k in p.colind[c]..p.colind[c + 1] {
+            m[c * p.rows + p.row[k]] = values[k];
+        }
+    }
+    Cow::Owned(m)
 }
 
 /// The peer's library if `bench/peers/setup` built it, else why not.

@@ -112,7 +112,12 @@ fn peers_are_timed_or_reported_unavailable() {
         assert!(v["ratios"].as_object().is_some_and(|r| r.is_empty()));
         return;
     }
-    for op in ["rotpen.f", "rotpen.f_jac", "rotpen.rk4_jac"] {
+    for op in [
+        "rotpen.f",
+        "rotpen.f_jac",
+        "rotpen.rk4_jac",
+        "rotpen.ekf_step",
+    ] {
         let t = casadi[op]["median_ns"].as_f64().expect(op);
         assert!(t > 0.0 && t.is_finite(), "{op}: {t}");
         let r = v["ratios"][op].as_f64().expect(op);
