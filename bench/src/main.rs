@@ -15,10 +15,11 @@
 //! `"peers": {"casadi": {op: {"median_ns", …}}}` and `"ratios": {op: icc / casadi}`; a peer
 //! that is not available is reported as `{"unavailable": why}`, never as a zero.
 
+mod against;
 mod peers;
+mod timing;
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use ic_runtime::care::{care, care_warm};
 use ic_runtime::dense::Mat;
@@ -27,12 +28,7 @@ use icc_gen_rotpen as rotpen;
 use icc_gen_rotpen::smh_ekf as aug;
 use nalgebra::{SMatrix, SVector};
 
-/// One op's result.
-struct Timing {
-    median_ns: f64,
-    min_ns: f64,
-    iters: u64,
-}
+use crate::timing::measure;
 
 struct Options {
     json: bool,
@@ -40,6 +36,8 @@ struct Options {
     filter: Option<String>,
     plot: Option<std::path::PathBuf>,
     peers: bool,
+    /// `--pair A,B`: only ops A and B, interleaved, and A's time over B's.
+    pair: Option<(String, String)>,
 }
 
 fn options() -> Result<Options, String> {
@@ -49,6 +47,7 @@ fn options() -> Result<Options, String> {
         filter: None,
         plot: None,
         peers: false,
+        pair: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -58,11 +57,17 @@ fn options() -> Result<Options, String> {
             "--filter" => o.filter = Some(args.next().ok_or("--filter needs a NAME")?),
             "--plot" => o.plot = Some(args.next().ok_or("--plot needs a PATH")?.into()),
             "--peers" => o.peers = true,
+            "--pair" => {
+                let v = args.next().ok_or("--pair needs A,B")?;
+                let (a, b) = v.split_once(',').ok_or("--pair needs A,B")?;
+                o.pair = Some((a.into(), b.into()));
+            }
             "-h" | "--help" => {
                 println!(
-                    "usage: icc-bench [--json] [--quick] [--filter NAME] [--plot FILE.svg] [--peers]"
+                    "usage: icc-bench [--json] [--quick] [--filter NAME] [--plot FILE.svg] [--peers] [--pair A,B]"
                 );
                 println!("  --peers also times CasADi's generated C (bench/peers/setup builds it)");
+                println!("  --pair A,B  times ops A and B interleaved and prints A / B");
                 println!("  --plot  also draws the chainN.rnea cost against N (an SVG)");
                 std::process::exit(0);
             }
@@ -70,44 +75,6 @@ fn options() -> Result<Options, String> {
         }
     }
     Ok(o)
-}
-
-/// Times `op(k)` (k counts calls, for varying inputs).
-fn measure(quick: bool, mut op: impl FnMut(u64)) -> Timing {
-    if quick {
-        let t = Instant::now();
-        op(0);
-        let ns = t.elapsed().as_secs_f64() * 1e9;
-        return Timing {
-            median_ns: ns,
-            min_ns: ns,
-            iters: 1,
-        };
-    }
-    let mut k = 0u64;
-    let warm = Instant::now();
-    while warm.elapsed() < Duration::from_millis(30) {
-        op(k);
-        k += 1;
-    }
-    let per_call = warm.elapsed().as_secs_f64() / k as f64;
-    let batch = ((100e-6 / per_call) as u64).max(1);
-    let batches = ((0.3 / (per_call * batch as f64)) as usize).clamp(30, 400);
-    let mut per = Vec::with_capacity(batches);
-    for _ in 0..batches {
-        let t = Instant::now();
-        for _ in 0..batch {
-            op(k);
-            k += 1;
-        }
-        per.push(t.elapsed().as_secs_f64() * 1e9 / batch as f64);
-    }
-    per.sort_by(f64::total_cmp);
-    Timing {
-        median_ns: per[per.len() / 2],
-        min_ns: per[0],
-        iters: batch * batches as u64,
-    }
 }
 
 /// Number of precomputed inputs the ops cycle through.
@@ -155,6 +122,42 @@ impl Model<6, 1, 2> for FiniteDifference {
     }
     fn h(&self, x: &SVector<f64, 6>) -> SVector<f64, 2> {
         self.0.h(x)
+    }
+}
+
+/// The generated model's EKF composed by the runtime (before the fused `ekf_predict`): the exact
+/// stage Jacobians with their sparse products and the identity-tail propagation, in loops.
+struct Composed(aug::Model);
+impl Model<6, 1, 2> for Composed {
+    fn f(&self, x: &SVector<f64, 6>, u: &SVector<f64, 1>) -> SVector<f64, 6> {
+        self.0.f(x, u)
+    }
+    fn h(&self, x: &SVector<f64, 6>) -> SVector<f64, 2> {
+        self.0.h(x)
+    }
+    fn f_and_f_x(
+        &self,
+        x: &SVector<f64, 6>,
+        u: &SVector<f64, 1>,
+    ) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>) {
+        self.0.f_and_f_x(x, u)
+    }
+    fn f_and_f_x_mul(
+        &self,
+        x: &SVector<f64, 6>,
+        u: &SVector<f64, 1>,
+        m: &SMatrix<f64, 6, 6>,
+    ) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>) {
+        self.0.f_and_f_x_mul(x, u, m)
+    }
+    fn propagate(&self, f: &SMatrix<f64, 6, 6>, p: &SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
+        self.0.propagate(f, p)
+    }
+    fn output_states(&self) -> Option<[usize; 2]> {
+        self.0.output_states()
+    }
+    fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+        self.0.bounds(i)
     }
 }
 
@@ -289,6 +292,29 @@ fn ops() -> Vec<Op> {
             let i = inp.at(k);
             black_box(f.ukf_step(&model, &SVector::from(i.u), black_box(&i.y), 0.001, &ukf));
         })),
+    ));
+    let composed = Composed(model);
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.ekf_step_composed",
+        Box::new(filter_op(rotpen_filter, move |f, k| {
+            let i = inp.at(k);
+            black_box(f.ekf_step(&composed, &SVector::from(i.u), black_box(&i.y), 0.001));
+        })),
+    ));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.ekf_predict",
+        Box::new(move |k| {
+            let i = inp.at(k);
+            black_box(aug::ekf_predict(
+                black_box(&i.x),
+                &aug::P0,
+                &i.u,
+                &params,
+                0.001,
+            ));
+        }),
     ));
     let generic = FiniteDifference(model);
     let inp = pendulum_inputs();
@@ -475,12 +501,14 @@ fn selected(name: &str, filter: &str) -> bool {
 }
 
 /// Every op, in the order they run.
-const OP_NAMES: [&str; 19] = [
+const OP_NAMES: [&str; 21] = [
     "rotpen.f",
     "rotpen.f_jac",
     "rotpen.rk4_jac",
     "rotpen.ekf_step",
     "rotpen.ukf_step",
+    "rotpen.ekf_step_composed",
+    "rotpen.ekf_predict",
     "rotpen.ekf_step_generic_fd",
     "rotpen.redesign_smh",
     "rotpen.redesign_tapping",
@@ -499,6 +527,10 @@ const OP_NAMES: [&str; 19] = [
 
 fn main() {
     let o = options().unwrap_or_else(|e| fail(&e));
+    if let Some((a, b)) = &o.pair {
+        against::compare(&o, a, b);
+        return;
+    }
     let mut results = serde_json::Map::new();
     if !o.json {
         println!("| op | median ns | min ns | calls |");
@@ -527,7 +559,7 @@ fn main() {
     }
     let mut out = serde_json::json!({ "ops": results });
     if o.peers {
-        let (peers, ratios) = run_peers(&o, &results);
+        let (peers, ratios) = against::run_peers(&o, &results);
         if !o.json {
             println!("\n| peer op | median ns | icc / peer |\n|---|---|---|");
             match peers["casadi"].as_object() {
@@ -554,165 +586,6 @@ fn main() {
     if o.json {
         println!("{out}");
     }
-}
-
-/// The peers' timings of the ops that ran (`results`), and icc's time over each peer's.
-fn run_peers(
-    o: &Options,
-    results: &serde_json::Map<String, serde_json::Value>,
-) -> (serde_json::Value, serde_json::Value) {
-    let lib = match peers::casadi() {
-        Ok(lib) => lib,
-        Err(why) => {
-            eprintln!("peers: CasADi is not available, running without it: {why}");
-            return (
-                serde_json::json!({"casadi": {"unavailable": why}}),
-                serde_json::json!({}),
-            );
-        }
-    };
-    let mut timed = serde_json::Map::new();
-    let mut ratios = serde_json::Map::new();
-    for (op, function) in [
-        ("rotpen.f", "f"),
-        ("rotpen.f_jac", "f_jac"),
-        ("rotpen.rk4_jac", "rk4_jac"),
-        ("rotpen.ekf_step", "ekf_step"),
-    ] {
-        if o.filter.as_deref().is_some_and(|f| !selected(op, f)) {
-            continue;
-        }
-        let mut fun = lib
-            .function(function)
-            .unwrap_or_else(|e| fail(&format!("CasADi `{function}`: {e}")));
-        if let Err(e) = agrees(op, &mut fun) {
-            fail(&format!(
-                "CasADi's {op} does not compute what icc's does: {e}"
-            ));
-        }
-        let inp = pendulum_inputs();
-        let t = if op == "rotpen.ekf_step" {
-            let mut filter = CasadiFilter::new();
-            measure(o.quick, |k| {
-                if k % 1000 == 0 {
-                    filter = CasadiFilter::new();
-                }
-                let i = inp.at(k);
-                filter.step(&mut fun, &i.u, black_box(&i.y));
-                black_box(&filter);
-            })
-        } else {
-            measure(o.quick, |k| {
-                let i = inp.at(k);
-                fun.call(&[black_box(&i.x), &i.u]);
-                black_box(&fun);
-            })
-        };
-        if let Some(icc) = results.get(op).and_then(|r| r["median_ns"].as_f64()) {
-            ratios.insert(op.into(), serde_json::json!(icc / t.median_ns));
-        }
-        timed.insert(
-            op.into(),
-            serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters}),
-        );
-    }
-    (
-        serde_json::json!({ "casadi": timed }),
-        serde_json::Value::Object(ratios),
-    )
-}
-
-/// CasADi's EKF state, started as [`rotpen_filter`] and stepped by its `ekf_step`: P, Q and R
-/// dense and column-major, as CasADi takes them.
-#[derive(Debug)]
-struct CasadiFilter {
-    x: [f64; 6],
-    p: [f64; 36],
-    q: [f64; 36],
-    r: [f64; 4],
-}
-
-impl CasadiFilter {
-    fn new() -> CasadiFilter {
-        let f = rotpen_filter();
-        let mut out = CasadiFilter {
-            x: [0.0; 6],
-            p: [0.0; 36],
-            q: [0.0; 36],
-            r: [0.0; 4],
-        };
-        out.x.copy_from_slice(f.x.as_slice());
-        out.p.copy_from_slice(f.p.as_slice());
-        out.q.copy_from_slice(f.q.as_slice());
-        out.r.copy_from_slice(f.r.as_slice());
-        out
-    }
-
-    /// One step; the new estimate and covariance replace the old.
-    fn step(&mut self, fun: &mut peers::Function, u: &[f64; 1], y: &SVector<f64, 2>) -> i32 {
-        let status = fun.call(&[&self.x, &self.p, u, y.as_slice(), &self.q, &self.r]);
-        let (x, p) = fun.outputs_dense_column_major();
-        self.x.copy_from_slice(&x[..6]);
-        self.p.copy_from_slice(&p[..36]);
-        status
-    }
-}
-
-/// Whether CasADi's `op` (derived by CasADi from the thesis' Lagrangian) and icc's agree to
-/// 1e-9 relative at a spread of the bench's inputs: two independent derivations.
-fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
-    let params = rotpen::Params::NOMINAL;
-    let model = aug::Model { params };
-    let inp = pendulum_inputs();
-    // The EKF runs both filters over the same inputs from the same start and compares each step.
-    let mut filters = (rotpen_filter(), CasadiFilter::new());
-    for k in (0..TABLE as u64).step_by(97) {
-        let i = inp.at(k);
-        // icc's outputs in CasADi's order: the value, then its Jacobian row by row.
-        let ours: Vec<f64> = match op {
-            "rotpen.f" => aug::f_aug(&i.x, &i.u, &params).to_vec(),
-            "rotpen.f_jac" => {
-                let (f, j) = aug::f_aug_and_jacobian(&i.x, &i.u, &params);
-                f.iter().chain(j.iter().flatten()).copied().collect()
-            }
-            "rotpen.ekf_step" => {
-                let (f, _) = &mut filters;
-                f.ekf_step(&model, &SVector::from(i.u), &i.y, 0.001);
-                let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
-                f.x.iter().copied().chain(rows.map(|rc| f.p[rc])).collect()
-            }
-            _ => {
-                let (x1, phi) =
-                    rk4_with_jacobian(&model, &SVector::from(i.x), &SVector::from(i.u), 0.001);
-                let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
-                x1.iter().copied().chain(rows.map(|rc| phi[rc])).collect()
-            }
-        };
-        let status = if op == "rotpen.ekf_step" {
-            filters.1.step(fun, &i.u, &i.y)
-        } else {
-            fun.call(&[&i.x, &i.u])
-        };
-        if status != 0 {
-            return Err(format!("the call failed at input {k}"));
-        }
-        let theirs = fun.flat();
-        // Each output against its own scale: P's entries are far smaller than x's.
-        let (x_len, scale_of) = (6, |v: &[f64]| {
-            v.iter().fold(1e-300f64, |m, v| m.max(v.abs()))
-        });
-        let scales = (scale_of(&ours[..x_len]), scale_of(&ours[x_len..]));
-        for (n, (a, b)) in ours.iter().zip(&theirs).enumerate() {
-            let scale = if n < x_len { scales.0 } else { scales.1 };
-            if (a - b).abs() > 1e-9 * scale {
-                return Err(format!("entry {n} at input {k}: icc {a:e}, CasADi {b:e}"));
-            }
-        }
-        if ours.len() != theirs.len() {
-            return Err(format!("{} values against {}", ours.len(), theirs.len()));
-        }
-    }
-    Ok(())
 }
 
 /// The median cost of `chainN.rnea` against N, with the least-squares line through the origin

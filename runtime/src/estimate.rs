@@ -58,6 +58,20 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
     fn propagate(&self, f: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
         symmetrize(&(f * p * f.transpose()))
     }
+    /// The EKF prediction as one routine: x⁻ = RK4(x, u, h) and F P Fᵀ for its exact Jacobian
+    /// F = ∂x⁻/∂x, for a symmetric P (the result is exactly symmetric). `None`, the default,
+    /// makes [`Filter::ekf_step`] compose it from [`rk4_with_jacobian`] and
+    /// [`propagate`](Self::propagate); generated augmented models return their straight-line
+    /// `ekf_predict`, the same arithmetic with every structural zero folded away.
+    fn predict(
+        &self,
+        _x: &SVector<f64, N>,
+        _p: &SMatrix<f64, N, N>,
+        _u: &SVector<f64, M>,
+        _h: f64,
+    ) -> Option<(SVector<f64, N>, SMatrix<f64, N, N>)> {
+        None
+    }
     /// `Some(idx)` when the outputs are states, y = x[idx] (H selects rows of the identity):
     /// the update then reads P's columns instead of forming P Hᵀ.
     fn output_states(&self) -> Option<[usize; P]> {
@@ -301,10 +315,13 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         h: f64,
     ) -> Status {
         let saved = (self.x, self.p);
-        let (x_pred, f) = rk4_with_jacobian(model, &self.x, u, h);
+        let (x_pred, fpft) = model.predict(&self.x, &self.p, u, h).unwrap_or_else(|| {
+            let (x_pred, f) = rk4_with_jacobian(model, &self.x, u, h);
+            (x_pred, model.propagate(&f, &self.p))
+        });
         self.x = x_pred;
-        // Symmetric: propagate is, and Q is (checked by the compiler).
-        self.p = model.propagate(&f, &self.p) + self.q;
+        // Symmetric: the prediction is, and Q is (checked by the compiler).
+        self.p = fpft + self.q;
         let mut status = Status::Ok;
         if finite(y) {
             let innovation = y - model.h(&self.x);

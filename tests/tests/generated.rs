@@ -280,6 +280,76 @@ impl ic_runtime::estimate::Model<6, 1, 2> for FiniteDifference {
     }
 }
 
+/// The fused `ekf_predict` of every rotpen estimation module against the runtime's composition
+/// of the same model's stage functions (`rk4_with_jacobian`, then F P Fᵀ multiplied out): a
+/// second algorithm for the same numbers, at random states, inputs and covariances, with a step
+/// long enough that the stage products matter.
+#[test]
+fn fused_ekf_prediction_equals_the_composed_one() {
+    use ic_runtime::estimate::{rk4_with_jacobian, Model};
+    use nalgebra::{SMatrix, SVector};
+    fn check<const N: usize>(
+        model: &impl Model<N, 1, 2>,
+        fused: impl Fn(&[f64; N], &[[f64; N]; N], &[f64; 1], f64) -> ([f64; N], [[f64; N]; N]),
+        seed: u64,
+    ) {
+        for p in points(seed, 30, N + 1 + N * N) {
+            let mut x = [0.0; N];
+            for i in 0..N {
+                x[i] = 0.5 * p[i];
+            }
+            // Estimated parameters (after the 4 states) stay positive.
+            for v in x.iter_mut().skip(4) {
+                *v = 0.2 + 0.1 * v.abs();
+            }
+            let u = [p[N]];
+            let a = SMatrix::<f64, N, N>::from_fn(|i, j| p[N + 1 + i * N + j]);
+            let cov = a * a.transpose() + SMatrix::<f64, N, N>::identity();
+            let rows: [[f64; N]; N] =
+                core::array::from_fn(|i| core::array::from_fn(|j| cov[(i, j)]));
+            let h = 0.01;
+            let (xf, pf) = fused(&x, &rows, &u, h);
+            let (xc, f) = rk4_with_jacobian(model, &SVector::from(x), &SVector::from(u), h);
+            let pc = f * cov * f.transpose();
+            for i in 0..N {
+                assert!(close(xf[i], xc[i]), "x⁻[{i}]: {} vs {}", xf[i], xc[i]);
+                for j in 0..N {
+                    assert!(
+                        (pf[i][j] - pc[(i, j)]).abs() <= 1e-11 * (1.0 + pc.abs().max()),
+                        "P⁻[{i}][{j}]: {} vs {}",
+                        pf[i][j],
+                        pc[(i, j)]
+                    );
+                    assert_eq!(pf[i][j], pf[j][i], "exactly symmetric");
+                }
+            }
+            // And the model hands it to the filter.
+            let (xm, pm) = model
+                .predict(&SVector::from(x), &cov, &SVector::from(u), h)
+                .expect("the generated model uses its fused prediction");
+            assert_eq!(xm.as_slice(), &xf[..]);
+            assert!((0..N).all(|i| (0..N).all(|j| pm[(i, j)] == pf[i][j])));
+        }
+    }
+    use icc_gen_rotpen as r;
+    let params = r::Params::NOMINAL;
+    check(
+        &r::estimation_0::Model { params },
+        |x, c, u, h| r::estimation_0::ekf_predict(x, c, u, &params, h),
+        31,
+    );
+    check(
+        &r::estimation_1::Model { params },
+        |x, c, u, h| r::estimation_1::ekf_predict(x, c, u, &params, h),
+        32,
+    );
+    check(
+        &r::estimation_2::Model { params },
+        |x, c, u, h| r::estimation_2::ekf_predict(x, c, u, &params, h),
+        33,
+    );
+}
+
 #[test]
 fn generated_ekf_agrees_with_the_generic_finite_difference_ekf() {
     use ic_runtime::estimate::{Filter, Model};

@@ -7,6 +7,7 @@ mod controller;
 mod emit_expr;
 mod items;
 pub mod names;
+mod products;
 
 use std::path::{Path, PathBuf};
 

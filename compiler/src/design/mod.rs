@@ -4,6 +4,7 @@
 //! is [`Designed`]: the derived model with each controller's linearisation and design.
 
 mod augment;
+pub mod fused;
 pub mod linalg;
 mod linearize;
 

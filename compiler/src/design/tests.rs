@@ -315,3 +315,102 @@ fn controllability_rank() {
     // An uncontrollable pair: drop the input.
     assert_eq!(rank(&nalgebra::DMatrix::<f64>::zeros(4, 4)), 0);
 }
+
+/// The fused EKF prediction against a second computation: RK4 of the augmented f evaluated
+/// numerically, its Jacobian by central differences of that RK4, and F P Fᵀ multiplied out.
+#[test]
+fn fused_prediction_is_rk4_with_its_finite_difference_jacobian() {
+    let m = load("models/rotpen.icm");
+    let ctrl = m.controller("smh_ekf").unwrap();
+    let mut d = derive(&m.plants[ctrl.plant]);
+    let aug = augment(&mut d, ctrl.estimator.as_ref().unwrap(), &ctrl.params).unwrap();
+    let pred = fused::ekf_prediction(&mut d.graph, &aug);
+    let (g, n) = (&d.graph, aug.n_aug);
+    // A large step, so that the stage products matter in F.
+    let h = 0.02;
+    for p in crate::sym::tests_support::random_points(22, 10, 7 + 21, -1.0, 1.0) {
+        let mut x: Vec<f64> = p[..6].to_vec();
+        x[4] = 0.1 + x[4].abs() * 0.5;
+        x[5] = 0.1 + x[5].abs() * 0.5;
+        let u = vec![p[6]];
+        let f = |x: &[f64]| {
+            g.eval_many(
+                &aug.f,
+                &Values {
+                    params: ctrl.params.clone(),
+                    states: x.to_vec(),
+                    inputs: u.clone(),
+                    ..Values::default()
+                },
+            )
+        };
+        let rk4 = |x: &[f64]| -> Vec<f64> {
+            let shifted = |k: &[f64], c: f64| -> Vec<f64> {
+                x.iter().zip(k).map(|(a, b)| a + c * b).collect()
+            };
+            let k1 = f(x);
+            let k2 = f(&shifted(&k1, h / 2.0));
+            let k3 = f(&shifted(&k2, h / 2.0));
+            let k4 = f(&shifted(&k3, h));
+            (0..n)
+                .map(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+                .collect()
+        };
+        let jac: Vec<Vec<f64>> = {
+            let cols: Vec<Vec<f64>> = (0..n)
+                .map(|j| {
+                    let e = 1e-6;
+                    let (mut xp, mut xm) = (x.clone(), x.clone());
+                    xp[j] += e;
+                    xm[j] -= e;
+                    let (a, b) = (rk4(&xp), rk4(&xm));
+                    (0..n).map(|i| (a[i] - b[i]) / (2.0 * e)).collect()
+                })
+                .collect();
+            (0..n)
+                .map(|i| (0..n).map(|j| cols[j][i]).collect())
+                .collect()
+        };
+        // A symmetric P with off-diagonal terms.
+        let cov: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        let (a, b) = (i.min(j), i.max(j));
+                        p[7 + (a * 3 + b) % 21] * 0.1 + if i == j { 1.0 } else { 0.0 }
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut aux = vec![h / 2.0, h, h / 6.0];
+        for i in 0..n {
+            for j in i..n {
+                assert_eq!(fused::cov(n, i, j) as usize, aux.len());
+                aux.push(cov[i][j]);
+            }
+        }
+        let values = Values {
+            params: ctrl.params.clone(),
+            states: x.clone(),
+            inputs: u.clone(),
+            aux,
+            ..Values::default()
+        };
+        let xs = g.eval_many(&pred.x, &values);
+        for (a, b) in xs.iter().zip(rk4(&x)) {
+            assert!((a - b).abs() <= 1e-13 * (1.0 + b.abs()), "x⁻: {a} vs {b}");
+        }
+        for &((i, j), e) in &pred.p {
+            let expected: f64 = (0..n)
+                .flat_map(|k| (0..n).map(move |l| (k, l)))
+                .map(|(k, l)| jac[i][k] * cov[k][l] * jac[j][l])
+                .sum();
+            let got = g.eval(e, &values);
+            assert!(
+                (got - expected).abs() <= 1e-7 * (1.0 + expected.abs()),
+                "(F P Fᵀ)[{i}][{j}]: {got} vs {expected}"
+            );
+        }
+        assert_eq!(pred.p.len(), n * (n + 1) / 2);
+    }
+}

@@ -19,6 +19,8 @@ pub struct Values {
     pub states: Vec<f64>,
     /// Inputs u.
     pub inputs: Vec<f64>,
+    /// Auxiliary arguments ([`Var::Aux`]).
+    pub aux: Vec<f64>,
 }
 
 impl Values {
@@ -31,6 +33,7 @@ impl Values {
             Var::Acc(i) => (&self.accs, i),
             Var::State(i) => (&self.states, i),
             Var::Input(i) => (&self.inputs, i),
+            Var::Aux(i) => (&self.aux, i),
         };
         slice.get(i as usize).copied().unwrap_or(f64::NAN)
     }

@@ -37,6 +37,9 @@ pub enum Var {
     State(u32),
     /// Input u_i.
     Input(u32),
+    /// The i-th auxiliary argument of a generated routine that reads more than x, u and φ (the
+    /// fused EKF prediction's step size and covariance entries, `design::fused`).
+    Aux(u32),
 }
 
 /// One node of the DAG.

@@ -135,6 +135,7 @@ fn slot(vals: &mut Values, v: Var) -> &mut f64 {
         Var::Acc(i) => &mut vals.accs[i as usize],
         Var::State(i) => &mut vals.states[i as usize],
         Var::Input(i) => &mut vals.inputs[i as usize],
+        Var::Aux(i) => &mut vals.aux[i as usize],
     }
 }
 

@@ -170,11 +170,11 @@ pub fn mass_matrix(
     let t0 = (p.l_p * p.l_p);
     let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
     let t3 = (((-1.0) * p.m_p * p.L_r * p.l_p * t1_));
-    m[0usize][0usize] = (p.J_r + ((p.m_p * (p.L_r * p.L_r)))
-        + ((p.m_p * t0 * (t1 * t1))));
+    let pr0 = p.m_p * t0;
+    m[0usize][0usize] = (p.J_r + ((p.m_p * (p.L_r * p.L_r))) + (((t1 * t1) * pr0)));
     m[0usize][1usize] = t3;
     m[1usize][0usize] = t3;
-    m[1usize][1usize] = (((p.m_p * t0)) + p.J_p);
+    m[1usize][1usize] = (((pr0)) + p.J_p);
     m
 }
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
@@ -183,14 +183,15 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 2usize
     let _ = (x, u, p);
     let t0 = (p.l_p * p.l_p);
     let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
+    let pr0 = p.m_p * t1;
+    let pr2 = t0 * t1_;
+    let pr3 = pr0 * pr2;
+    let pr1 = p.l_p * pr0;
     [
         (u[0usize] - (x[2usize] * p.D_r)
-            - (x[3usize]
-                * (((2.0 * p.m_p * t0 * t1 * x[2usize] * t1_))
-                    + ((p.m_p * p.L_r * p.l_p * t1 * x[3usize]))))),
-        ((((-1.0) * x[3usize] * p.D_p))
-            + ((p.m_p * t0 * t1 * (x[2usize] * x[2usize]) * t1_))
-            + ((9.81 * p.m_p * p.l_p * t1))),
+            - (x[3usize] * (((2.0 * x[2usize] * pr3)) + ((p.L_r * x[3usize] * pr1))))),
+        ((((-1.0) * x[3usize] * p.D_p)) + (((x[2usize] * x[2usize]) * pr3))
+            + ((9.81 * pr1))),
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
@@ -203,25 +204,28 @@ pub fn gravity(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 2u
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
     let _ = (x, u, p);
-    let t0 = (p.L_r * p.L_r);
-    let t1 = (p.l_p * p.l_p);
-    let t2 = (((p.m_p * t1)) + p.J_p);
+    let t0 = (p.l_p * p.l_p);
+    let pr1 = p.m_p * t0;
+    let t1 = (((pr1)) + p.J_p);
+    let t2 = (p.L_r * p.L_r);
     let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
-    let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-    let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t3_ * t3_)));
+    let t4 = (p.J_r + ((p.m_p * t2)) + (((t3 * t3) * pr1)));
+    let t6 = (((t1 * t4)) - (t2 * t0 * (p.m_p * p.m_p) * (t3_ * t3_)));
     let t7 = (1.0 / (t6));
+    let pr3 = t3 * t3_;
+    let pr5 = pr1 * pr3;
+    let pr0 = p.m_p * p.l_p;
+    let pr2 = p.L_r * pr0;
     let t8 = (u[0usize] - (p.D_r * x[2usize])
-        - (x[3usize]
-            * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t3_))
-                + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
-    let t9 = ((((-1.0) * p.D_p * x[3usize]))
-        + ((p.m_p * t1 * t3 * t3_ * (x[2usize] * x[2usize])))
-        + ((9.81 * p.m_p * p.l_p * t3)));
+        - (x[3usize] * (((2.0 * x[2usize] * pr5)) + ((x[3usize] * t3 * pr2)))));
+    let t9 = ((((-1.0) * p.D_p * x[3usize])) + (((x[2usize] * x[2usize]) * pr5))
+        + ((9.81 * t3 * pr0)));
+    let pr4 = t3_ * pr2;
     [
         x[2usize],
         x[3usize],
-        ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t3_ * t9))))),
-        ((t7 * (((p.m_p * p.L_r * p.l_p * t3_ * t8)) + ((t4 * t9))))),
+        ((t7 * (((t1 * t8)) + ((t9 * pr4))))),
+        ((t7 * (((t8 * pr4)) + ((t4 * t9))))),
     ]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
@@ -233,54 +237,56 @@ pub fn f_x(
 ) -> [[f64; N_STATES]; N_STATES] {
     let _ = (x, u, p);
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let t0 = (p.L_r * p.L_r);
-    let t1 = (p.l_p * p.l_p);
-    let t2 = (((p.m_p * t1)) + p.J_p);
-    let t3 = (p.m_p * p.m_p);
-    let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
-    let t5 = (t4 * t4);
-    let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-    let t8 = (t4_ * t4_);
-    let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-    let t10 = (1.0 / (t9));
-    let t11 = (u[0usize] - (p.D_r * x[2usize])
-        - (x[3usize]
-            * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t4_))
-                + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-    let t12 = (x[2usize] * x[2usize]);
-    let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
-        + ((9.81 * p.m_p * p.l_p * t4)));
-    let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_)) + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
-    let t15 = (t10 * t10);
-    let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-        + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-        + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
-    let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-        + ((9.81 * p.m_p * p.l_p * t4_)));
-    let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t4_)));
-    let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t4_))
-        + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+    let t0 = (p.l_p * p.l_p);
+    let t1 = (((p.m_p * t0)) + p.J_p);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
+    let pr0 = p.m_p * t2_;
+    let pr2 = t0 * t2;
+    let pr4 = pr0 * pr2;
+    let pr10 = x[2usize] * pr4;
+    let pr1 = p.L_r * p.l_p;
+    let pr5 = p.m_p * t2;
+    let pr6 = pr1 * pr5;
+    let pr14 = x[3usize] * pr6;
+    let t4 = (u[0usize] - (p.D_r * x[2usize])
+        - (x[3usize] * (((2.0 * pr10)) + ((pr14)))));
+    let t5 = (x[2usize] * x[2usize]);
+    let t6 = ((((-1.0) * p.D_p * x[3usize])) + ((t5 * pr4)) + ((9.81 * p.l_p * pr5)));
+    let t7 = (p.L_r * p.L_r);
+    let t8 = (p.m_p * p.m_p);
+    let pr12 = t7 * t8;
+    let t9 = (((2.0 * t1 * pr4)) + ((2.0 * t2_ * pr2 * pr12)));
+    let t10 = (t2 * t2);
+    let pr7 = p.m_p * t10;
+    let pr9 = t0 * pr7;
+    let t11 = (p.J_r + ((p.m_p * t7)) + ((pr9)));
+    let t12 = (t2_ * t2_);
+    let pr8 = t0 * t12;
+    let t13 = (((t1 * t11)) - (pr8 * pr12));
+    let t14 = (1.0 / (t13 * t13));
+    let t15 = (1.0 / (t13));
+    let pr11 = p.m_p * pr8;
+    let pr3 = pr0 * pr1;
+    let t16 = (((2.0 * x[2usize] * pr11)) + (((-2.0) * x[2usize] * pr9))
+        + ((x[3usize] * pr3)));
+    let t17 = (((t5 * pr11)) - (t5 * pr9) + ((9.81 * p.l_p * pr0)));
+    let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * x[3usize] * pr4)));
+    let t19 = ((((-2.0) * pr10)) + (((-2.0) * pr14)));
+    let pr13 = x[3usize] * t16;
     m[0usize][2usize] = 1.0;
     m[1usize][3usize] = 1.0;
-    m[2usize][1usize] = ((((-1.0)
-        * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t4_ * t13))) * t14 * t15))
-        + ((t10
-            * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                + ((p.m_p * p.L_r * p.l_p * t4_ * t17))))));
-    m[2usize][2usize] = ((t10
-        * (((t2 * t18))
-            + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8 * (p.l_p * p.l_p * p.l_p))))));
-    m[2usize][3usize] = ((t10 * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t4_))));
-    m[3usize][1usize] = ((((-1.0)
-        * (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13))) * t14 * t15))
-        + ((t10
-            * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                - (p.m_p * p.L_r * p.l_p * x[3usize] * t4_ * t16)
-                + ((2.0 * p.m_p * t1 * t4 * t4_ * t13)) + ((t6 * t17))))));
-    m[3usize][2usize] = ((t10
-        * (((p.m_p * p.L_r * p.l_p * t4_ * t18))
-            + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t4_)))));
-    m[3usize][3usize] = ((t10 * (((p.m_p * p.L_r * p.l_p * t4_ * t19)) - (p.D_p * t6))));
+    m[2usize][1usize] = ((((-1.0) * (((t1 * t4)) + ((t6 * pr3))) * t9 * t14))
+        + ((t15 * ((((-1.0) * t1 * pr13)) - (t6 * pr6) + ((t17 * pr3))))));
+    m[2usize][2usize] = ((t15
+        * (((t1 * t18))
+            + ((2.0 * p.L_r * t8 * x[2usize] * t2 * t12 * (p.l_p * p.l_p * p.l_p))))));
+    m[2usize][3usize] = ((t15 * (((t1 * t19)) - (p.D_p * pr3))));
+    m[3usize][1usize] = ((((-1.0) * (((t4 * pr3)) + ((t11 * t6))) * t9 * t14))
+        + ((t15
+            * ((((-1.0) * t4 * pr6)) - (pr3 * pr13) + ((2.0 * t6 * pr4))
+                + ((t11 * t17))))));
+    m[3usize][2usize] = ((t15 * (((t18 * pr3)) + ((2.0 * t11 * pr10)))));
+    m[3usize][3usize] = ((t15 * (((t19 * pr3)) - (p.D_p * t11))));
     m
 }
 /// ∂f/∂u, row-major.
@@ -292,14 +298,15 @@ pub fn f_u(
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let _ = (x, u, p);
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let t0 = (p.L_r * p.L_r);
-    let t1 = (p.l_p * p.l_p);
-    let t2 = (((p.m_p * t1)) + p.J_p);
+    let t0 = (p.l_p * p.l_p);
+    let pr0 = p.m_p * t0;
+    let t1 = (((pr0)) + p.J_p);
+    let t2 = (p.L_r * p.L_r);
     let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
-    let t5 = (((t2 * (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))))))
-        - (t0 * t1 * (p.m_p * p.m_p) * (t3_ * t3_)));
+    let t5 = (((t1 * (p.J_r + ((p.m_p * t2)) + (((t3 * t3) * pr0)))))
+        - (t2 * t0 * (p.m_p * p.m_p) * (t3_ * t3_)));
     let t6 = (1.0 / (t5));
-    m[2usize][0usize] = ((t2 * t6));
+    m[2usize][0usize] = ((t1 * t6));
     m[3usize][0usize] = ((p.m_p * p.L_r * p.l_p * t3_ * t6));
     m
 }
@@ -329,21 +336,24 @@ pub const U_EQ: [f64; N_INPUTS] = [0.0];
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
     let _ = p;
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let t0 = (p.L_r * p.L_r);
-    let t1 = (p.J_r + ((p.m_p * t0)));
-    let t2 = (p.l_p * p.l_p);
-    let t3 = (((p.m_p * t2)) + p.J_p);
-    let t4 = (p.m_p * p.m_p);
-    let t5 = (((t1 * t3)) - (t0 * t2 * t4));
+    let t0 = (p.l_p * p.l_p);
+    let t1 = (p.m_p * p.m_p);
+    let t2 = (p.L_r * p.L_r);
+    let t3 = (p.J_r + ((p.m_p * t2)));
+    let t4 = (((p.m_p * t0)) + p.J_p);
+    let pr2 = t0 * t1;
+    let t5 = (((t3 * t4)) - (t2 * pr2));
     let t6 = (1.0 / (t5));
+    let pr0 = p.m_p * p.l_p;
+    let pr1 = p.L_r * pr0;
     m[0usize][2usize] = 1.0;
     m[1usize][3usize] = 1.0;
-    m[2usize][1usize] = ((9.81 * p.L_r * t2 * t4 * t6));
-    m[2usize][2usize] = (((-1.0) * t3 * p.D_r * t6));
-    m[2usize][3usize] = (((-1.0) * p.m_p * p.L_r * p.l_p * p.D_p * t6));
-    m[3usize][1usize] = ((9.81 * p.m_p * t1 * p.l_p * t6));
-    m[3usize][2usize] = (((-1.0) * p.m_p * p.L_r * p.l_p * p.D_r * t6));
-    m[3usize][3usize] = (((-1.0) * t1 * p.D_p * t6));
+    m[2usize][1usize] = ((9.81 * t6 * p.L_r * pr2));
+    m[2usize][2usize] = (((-1.0) * t4 * p.D_r * t6));
+    m[2usize][3usize] = (((-1.0) * t6 * p.D_p * pr1));
+    m[3usize][1usize] = ((9.81 * t6 * t3 * pr0));
+    m[3usize][2usize] = (((-1.0) * t6 * p.D_r * pr1));
+    m[3usize][3usize] = (((-1.0) * t3 * p.D_p * t6));
     m
 }
 /// B(φ) at the equilibrium (3.104).
@@ -351,12 +361,12 @@ pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
 pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     let _ = p;
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let t0 = (p.L_r * p.L_r);
-    let t1 = (p.l_p * p.l_p);
-    let t2 = (((p.m_p * t1)) + p.J_p);
-    let t3 = ((((p.J_r + ((p.m_p * t0))) * t2)) - (t0 * t1 * (p.m_p * p.m_p)));
+    let t0 = (p.l_p * p.l_p);
+    let t1 = (((p.m_p * t0)) + p.J_p);
+    let t2 = (p.L_r * p.L_r);
+    let t3 = ((((p.J_r + ((p.m_p * t2))) * t1)) - (t2 * t0 * (p.m_p * p.m_p)));
     let t4 = (1.0 / (t3));
-    m[2usize][0usize] = ((t2 * t4));
+    m[2usize][0usize] = ((t1 * t4));
     m[3usize][0usize] = ((p.m_p * p.L_r * p.l_p * t4));
     m
 }
@@ -372,25 +382,28 @@ pub mod estimation_0 {
         p: &super::Params,
     ) -> [f64; N_AUG] {
         let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
-        let t3 = (x[5usize] * x[5usize]);
-        let t4 = (p.J_p + ((x[4usize] * t3)));
-        let t5 = (p.J_r + ((t0 * x[4usize])) + (((t1 * t1) * x[4usize] * t3)));
-        let t6 = (((t4 * t5)) - (t0 * (t1_ * t1_) * t3 * (x[4usize] * x[4usize])));
+        let t0 = (x[5usize] * x[5usize]);
+        let t1 = (p.J_p + ((x[4usize] * t0)));
+        let t2 = (p.L_r * p.L_r);
+        let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
+        let t4 = (p.J_r + ((t2 * x[4usize])) + (((t3 * t3) * x[4usize] * t0)));
+        let t6 = (((t1 * t4)) - (t2 * (t3_ * t3_) * t0 * (x[4usize] * x[4usize])));
         let t7 = (1.0 / (t6));
+        let pr0 = t3 * x[4usize];
+        let pr3 = t3_ * t0;
+        let pr4 = pr0 * pr3;
+        let pr1 = p.L_r * x[5usize];
         let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t3))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((t1 * t1_ * (x[2usize] * x[2usize]) * x[4usize] * t3))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
+            - (x[3usize] * (((2.0 * x[2usize] * pr4)) + ((x[3usize] * pr0 * pr1)))));
+        let t9 = ((((-1.0) * p.D_p * x[3usize])) + (((x[2usize] * x[2usize]) * pr4))
+            + ((9.81 * x[5usize] * pr0)));
+        let pr2 = t3_ * x[4usize];
+        let pr5 = pr1 * pr2;
         [
             x[2usize],
             x[3usize],
-            ((t7 * (((t4 * t8)) + ((p.L_r * t1_ * x[4usize] * x[5usize] * t9))))),
-            ((t7 * (((p.L_r * t1_ * x[4usize] * x[5usize] * t8)) + ((t5 * t9))))),
+            ((t7 * (((t1 * t8)) + ((t9 * pr5))))),
+            ((t7 * (((t8 * pr5)) + ((t4 * t9))))),
             0.0,
             0.0,
         ]
@@ -404,92 +417,85 @@ pub mod estimation_0 {
     ) -> [[f64; N_AUG]; N_AUG] {
         let _ = (x, u, p);
         let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
-        let t2 = (t1 * t1);
-        let t4 = (t1_ * t1_);
+        let t0 = (x[5usize] * x[5usize]);
+        let t1 = (p.J_p + ((x[4usize] * t0)));
+        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
+        let pr0 = t2_ * x[4usize];
+        let pr3 = t2 * t0;
+        let pr5 = pr0 * pr3;
+        let pr11 = x[2usize] * pr5;
+        let pr1 = p.L_r * x[5usize];
+        let pr4 = t2 * x[4usize];
+        let pr9 = pr1 * pr4;
+        let pr19 = x[3usize] * pr9;
+        let t4 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((2.0 * pr11)) + ((pr19)))));
         let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
+        let t6 = ((((-1.0) * p.D_p * x[3usize])) + ((t5 * pr5))
+            + ((9.81 * x[5usize] * pr4)));
+        let pr2 = pr0 * pr1;
+        let t7 = (((t1 * t4)) + ((t6 * pr2)));
+        let t8 = (p.L_r * p.L_r);
         let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t1_ * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t1_ * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t1_ * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t1_ * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t1_ * t6 * t9)));
-        let t17 = (t11 * t11);
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t1_ * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t1_ * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t1_ * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t1_ * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t1_ * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t1_ * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t1_ * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
+        let pr10 = t8 * t9;
+        let pr13 = t2_ * pr3;
+        let t10 = (((2.0 * t1 * pr5)) + ((2.0 * pr10 * pr13)));
+        let t11 = (t2 * t2);
+        let pr6 = t11 * x[4usize];
+        let pr16 = t0 * pr6;
+        let t12 = (p.J_r + ((t8 * x[4usize])) + ((pr16)));
+        let t13 = (t2_ * t2_);
+        let pr8 = t13 * t0;
+        let t14 = (((t1 * t12)) - (pr8 * pr10));
+        let t15 = (1.0 / (t14 * t14));
+        let t16 = (1.0 / (t14));
+        let pr14 = x[4usize] * pr8;
+        let pr7 = x[3usize] * pr2;
+        let t17 = (((2.0 * x[2usize] * pr14)) + (((-2.0) * x[2usize] * pr16)) + ((pr7)));
+        let pr15 = x[5usize] * pr0;
+        let t18 = (((t5 * pr14)) - (t5 * pr16) + ((9.81 * pr15)));
+        let t19 = ((((-1.0) * p.D_r)) + (((-2.0) * x[3usize] * pr5)));
+        let t20 = ((((-2.0) * pr11)) + (((-2.0) * pr19)));
+        let t21 = (t8 + ((t11 * t0)));
+        let t22 = (((t0 * t12)) + ((t1 * t21)) + (((-2.0) * t8 * pr14)));
+        let t23 = (((2.0 * x[2usize] * pr13)) + ((x[3usize] * t2 * pr1)));
+        let t24 = (((t5 * pr13)) + ((9.81 * t2 * x[5usize])));
+        let pr21 = x[5usize] * pr6;
+        let t25 = (((2.0 * x[4usize] * x[5usize] * t12)) + ((2.0 * t1 * pr21))
+            + (((-2.0) * t13 * x[5usize] * pr10)));
+        let pr18 = x[2usize] * t2;
+        let t26 = (((4.0 * pr15 * pr18)) + ((p.L_r * x[3usize] * pr4)));
+        let t27 = (((2.0 * t2 * t5 * pr15)) + ((9.81 * pr4)));
+        let t28 = (((t4 * pr2)) + ((t12 * t6)));
+        let pr12 = x[3usize] * t1;
+        let pr20 = t2_ * pr1;
+        let pr17 = p.L_r * pr0;
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t1_ * x[4usize] * x[5usize]))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t1_ * x[5usize] * t13))
-                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t25))))));
-        m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t1_ * x[4usize] * t13))
-                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t28))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t1_ * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t1_ * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
-        m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t1_ * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
+        m[2usize][1usize] = ((((-1.0) * t7 * t10 * t15))
+            + ((t16 * ((((-1.0) * t17 * pr12)) - (t6 * pr9) + ((t18 * pr2))))));
+        m[2usize][2usize] = ((t16
+            * (((t1 * t19))
+                + ((2.0 * p.L_r * t13 * t9 * (x[5usize] * x[5usize] * x[5usize])
+                    * pr18)))));
+        m[2usize][3usize] = ((t16 * (((t1 * t20)) - (p.D_p * pr2))));
+        m[2usize][4usize] = ((((-1.0) * t7 * t15 * t22))
+            + ((t16 * (((t0 * t4)) - (t23 * pr12) + ((t6 * pr20)) + ((t24 * pr2))))));
+        m[2usize][5usize] = ((((-1.0) * t7 * t15 * t25))
+            + ((t16
+                * (((2.0 * x[4usize] * x[5usize] * t4)) - (t26 * pr12) + ((t6 * pr17))
+                    + ((t27 * pr2))))));
+        m[3usize][1usize] = ((((-1.0) * t28 * t10 * t15))
+            + ((t16
+                * ((((-1.0) * t4 * pr9)) - (t17 * pr7) + ((2.0 * t6 * pr5))
+                    + ((t12 * t18))))));
+        m[3usize][2usize] = ((t16 * (((t19 * pr2)) + ((2.0 * t12 * pr11)))));
+        m[3usize][3usize] = ((t16 * (((t20 * pr2)) - (p.D_p * t12))));
+        m[3usize][4usize] = ((((-1.0) * t28 * t15 * t22))
+            + ((t16 * (((t4 * pr20)) - (t23 * pr7) + ((t6 * t21)) + ((t12 * t24))))));
+        m[3usize][5usize] = ((((-1.0) * t28 * t15 * t25))
+            + ((t16
+                * (((t4 * pr17)) - (t26 * pr7) + ((2.0 * t6 * pr21)) + ((t12 * t27))))));
         m
     }
     /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -500,94 +506,88 @@ pub mod estimation_0 {
         p: &super::Params,
     ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
         let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let (t1, t1_) = ic_runtime::libm::sincos(x[1usize]);
-        let t2 = (t1 * t1);
-        let t4 = (t1_ * t1_);
-        let t5 = (x[2usize] * x[2usize]);
-        let t6 = (x[5usize] * x[5usize]);
-        let t7 = (p.J_p + ((x[4usize] * t6)));
-        let t8 = (p.J_r + ((t0 * x[4usize])) + ((t2 * x[4usize] * t6)));
-        let t9 = (x[4usize] * x[4usize]);
-        let t10 = (((t7 * t8)) - (t0 * t4 * t6 * t9));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6))
-                    + ((p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t1 * t1_ * t5 * x[4usize] * t6))
-            + ((9.81 * t1 * x[4usize] * x[5usize])));
-        let t14 = (((t7 * t12)) + ((p.L_r * t1_ * x[4usize] * x[5usize] * t13)));
-        let t15 = (((p.L_r * t1_ * x[4usize] * x[5usize] * t12)) + ((t8 * t13)));
-        let t16 = (((2.0 * t1 * t1_ * x[4usize] * t6 * t7))
-            + ((2.0 * t0 * t1 * t1_ * t6 * t9)));
-        let t17 = (t11 * t11);
-        let t18 = (((2.0 * x[2usize] * t4 * x[4usize] * t6))
-            + (((-2.0) * x[2usize] * t2 * x[4usize] * t6))
-            + ((p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize])));
-        let t19 = (((t4 * t5 * x[4usize] * t6)) - (t2 * t5 * x[4usize] * t6)
-            + ((9.81 * t1_ * x[4usize] * x[5usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-2.0) * x[3usize] * t1 * t1_ * x[4usize] * t6)));
-        let t21 = ((((-2.0) * x[2usize] * t1 * t1_ * x[4usize] * t6))
-            + (((-2.0) * p.L_r * x[3usize] * t1 * x[4usize] * x[5usize])));
-        let t22 = (t0 + ((t2 * t6)));
-        let t23 = (((t6 * t8)) + ((t7 * t22)) + (((-2.0) * t0 * t4 * x[4usize] * t6)));
-        let t24 = (((2.0 * x[2usize] * t1 * t1_ * t6))
-            + ((p.L_r * x[3usize] * t1 * x[5usize])));
-        let t25 = (((t1 * t1_ * t5 * t6)) + ((9.81 * t1 * x[5usize])));
-        let t26 = (((2.0 * x[4usize] * x[5usize] * t8))
-            + ((2.0 * t2 * x[4usize] * x[5usize] * t7))
-            + (((-2.0) * t0 * t4 * x[5usize] * t9)));
-        let t27 = (((4.0 * x[2usize] * t1 * t1_ * x[4usize] * x[5usize]))
-            + ((p.L_r * x[3usize] * t1 * x[4usize])));
-        let t28 = (((2.0 * t1 * t1_ * t5 * x[4usize] * x[5usize]))
-            + ((9.81 * t1 * x[4usize])));
+        let t0 = (x[5usize] * x[5usize]);
+        let t1 = (p.J_p + ((x[4usize] * t0)));
+        let t2 = (p.L_r * p.L_r);
+        let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
+        let t4 = (t3 * t3);
+        let pr6 = t4 * x[4usize];
+        let pr16 = t0 * pr6;
+        let t5 = (p.J_r + ((t2 * x[4usize])) + ((pr16)));
+        let t7 = (t3_ * t3_);
+        let t8 = (x[4usize] * x[4usize]);
+        let pr8 = t7 * t0;
+        let pr10 = t2 * t8;
+        let t9 = (((t1 * t5)) - (pr8 * pr10));
+        let t10 = (1.0 / (t9));
+        let pr0 = t3_ * x[4usize];
+        let pr3 = t3 * t0;
+        let pr5 = pr0 * pr3;
+        let pr11 = x[2usize] * pr5;
+        let pr1 = p.L_r * x[5usize];
+        let pr4 = t3 * x[4usize];
+        let pr9 = pr1 * pr4;
+        let pr19 = x[3usize] * pr9;
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((2.0 * pr11)) + ((pr19)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t12 * pr5))
+            + ((9.81 * x[5usize] * pr4)));
+        let pr2 = pr0 * pr1;
+        let t14 = (((t1 * t11)) + ((t13 * pr2)));
+        let t15 = (((t11 * pr2)) + ((t5 * t13)));
+        let pr13 = t3_ * pr3;
+        let t16 = (((2.0 * t1 * pr5)) + ((2.0 * pr10 * pr13)));
+        let t17 = (t10 * t10);
+        let pr14 = x[4usize] * pr8;
+        let pr7 = x[3usize] * pr2;
+        let t18 = (((2.0 * x[2usize] * pr14)) + (((-2.0) * x[2usize] * pr16)) + ((pr7)));
+        let pr15 = x[5usize] * pr0;
+        let t19 = (((t12 * pr14)) - (t12 * pr16) + ((9.81 * pr15)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * x[3usize] * pr5)));
+        let t21 = ((((-2.0) * pr11)) + (((-2.0) * pr19)));
+        let t22 = (t2 + ((t4 * t0)));
+        let t23 = (((t0 * t5)) + ((t1 * t22)) + (((-2.0) * t2 * pr14)));
+        let t24 = (((2.0 * x[2usize] * pr13)) + ((x[3usize] * t3 * pr1)));
+        let t25 = (((t12 * pr13)) + ((9.81 * t3 * x[5usize])));
+        let pr21 = x[5usize] * pr6;
+        let t26 = (((2.0 * x[4usize] * x[5usize] * t5)) + ((2.0 * t1 * pr21))
+            + (((-2.0) * t7 * x[5usize] * pr10)));
+        let pr18 = x[2usize] * t3;
+        let t27 = (((4.0 * pr15 * pr18)) + ((p.L_r * x[3usize] * pr4)));
+        let t28 = (((2.0 * t3 * t12 * pr15)) + ((9.81 * pr4)));
+        let pr12 = x[3usize] * t1;
+        let pr20 = t3_ * pr1;
+        let pr17 = p.L_r * pr0;
         let mut m = [[0.0; N_AUG]; N_AUG];
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
         m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t7 * t18))
-                    - (p.L_r * t1 * x[4usize] * x[5usize] * t13)
-                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t7 * t20))
-                + ((2.0 * p.L_r * x[2usize] * t1 * t4 * t9
-                    * (x[5usize] * x[5usize] * x[5usize]))))));
-        m[2usize][3usize] = ((t11
-            * (((t7 * t21)) - (p.L_r * p.D_p * t1_ * x[4usize] * x[5usize]))));
+            + ((t10 * ((((-1.0) * t18 * pr12)) - (t13 * pr9) + ((t19 * pr2))))));
+        m[2usize][2usize] = ((t10
+            * (((t1 * t20))
+                + ((2.0 * p.L_r * t7 * t8 * (x[5usize] * x[5usize] * x[5usize])
+                    * pr18)))));
+        m[2usize][3usize] = ((t10 * (((t1 * t21)) - (p.D_p * pr2))));
         m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((t6 * t12)) - (x[3usize] * t7 * t24)
-                    + ((p.L_r * t1_ * x[5usize] * t13))
-                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t25))))));
+            + ((t10 * (((t0 * t11)) - (t24 * pr12) + ((t13 * pr20)) + ((t25 * pr2))))));
         m[2usize][5usize] = ((((-1.0) * t14 * t17 * t26))
-            + ((t11
-                * (((2.0 * x[4usize] * x[5usize] * t12)) - (x[3usize] * t7 * t27)
-                    + ((p.L_r * t1_ * x[4usize] * t13))
-                    + ((p.L_r * t1_ * x[4usize] * x[5usize] * t28))))));
+            + ((t10
+                * (((2.0 * x[4usize] * x[5usize] * t11)) - (t27 * pr12) + ((t13 * pr17))
+                    + ((t28 * pr2))))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * p.L_r * t1 * x[4usize] * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t18)
-                    + ((2.0 * t1 * t1_ * x[4usize] * t6 * t13)) + ((t8 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t20))
-                + ((2.0 * x[2usize] * t1 * t1_ * x[4usize] * t6 * t8)))));
-        m[3usize][3usize] = ((t11
-            * (((p.L_r * t1_ * x[4usize] * x[5usize] * t21)) - (p.D_p * t8))));
+            + ((t10
+                * ((((-1.0) * t11 * pr9)) - (t18 * pr7) + ((2.0 * t13 * pr5))
+                    + ((t5 * t19))))));
+        m[3usize][2usize] = ((t10 * (((t20 * pr2)) + ((2.0 * t5 * pr11)))));
+        m[3usize][3usize] = ((t10 * (((t21 * pr2)) - (p.D_p * t5))));
         m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((p.L_r * t1_ * x[5usize] * t12))
-                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t24)
-                    + ((t13 * t22)) + ((t8 * t25))))));
+            + ((t10 * (((t11 * pr20)) - (t24 * pr7) + ((t13 * t22)) + ((t5 * t25))))));
         m[3usize][5usize] = ((((-1.0) * t15 * t17 * t26))
-            + ((t11
-                * (((p.L_r * t1_ * x[4usize] * t12))
-                    - (p.L_r * x[3usize] * t1_ * x[4usize] * x[5usize] * t27)
-                    + ((2.0 * t2 * x[4usize] * x[5usize] * t13)) + ((t8 * t28))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0, 0.0], m)
+            + ((t10
+                * (((t11 * pr17)) - (t27 * pr7) + ((2.0 * t13 * pr21))
+                    + ((t5 * t28))))));
+        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15)), 0.0, 0.0], m)
     }
     /// y = h(x_aug).
     #[inline]
@@ -611,6 +611,629 @@ pub mod estimation_0 {
         m[0usize][0usize] = 1.0;
         m[1usize][1usize] = 1.0;
         m
+    }
+    /// The EKF prediction (3.78)–(3.80) as one straight-line routine: x⁻ = RK4(x, u, h) and
+    /// F P Fᵀ for its exact Jacobian F = ∂x⁻/∂x, with every structural zero of the stages,
+    /// their products and F folded away. `cov` must be symmetric: only its upper triangle
+    /// is read, and the result is exactly symmetric.
+    ///
+    /// 1814 arithmetic operations, against about 2352 for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.
+    #[inline]
+    pub fn ekf_predict(
+        x: &[f64; N_AUG],
+        cov: &[[f64; N_AUG]; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+        h: f64,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, cov, u, p);
+        let (h2, h6) = (0.5 * h, h / 6.0);
+        let _ = (h2, h6);
+        let t0 = (x[5usize] * x[5usize]);
+        let pr2 = x[4usize] * t0;
+        let t1 = (p.J_p + ((pr2)));
+        let t2 = (p.L_r * p.L_r);
+        let t3 = ((t2 * x[4usize]));
+        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
+        let t5 = (t4 * t4);
+        let pr65 = t5 * pr2;
+        let t6 = (p.J_r + t3 + ((pr65)));
+        let t8 = (t4_ * t4_);
+        let t9 = (x[4usize] * x[4usize]);
+        let pr3 = t2 * t9;
+        let pr16 = t0 * pr3;
+        let t10 = (((t1 * t6)) - (t8 * pr16));
+        let t11 = (1.0 / (t10));
+        let pr4 = t4 * t4_;
+        let pr39 = pr2 * pr4;
+        let pr63 = x[2usize] * pr39;
+        let pr0 = x[4usize] * x[5usize];
+        let pr1 = p.L_r * pr0;
+        let pr48 = t4 * pr1;
+        let pr79 = x[3usize] * pr48;
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((2.0 * pr63)) + ((pr79)))));
+        let t13 = (x[2usize] * x[2usize]);
+        let t14 = ((((-1.0) * p.D_p * x[3usize])) + ((t13 * pr39))
+            + ((9.81 * t4 * pr0)));
+        let pr5 = t4_ * pr1;
+        let t15 = (((t12 * pr5)) + ((t6 * t14)));
+        let pr85 = t15 * h2;
+        let t16 = (x[3usize] + ((t11 * pr85)));
+        let t17 = (x[1usize] + ((h2 * t16)));
+        let (t18, t18_) = ic_runtime::libm::sincos(t17);
+        let t19 = (t18 * t18);
+        let pr72 = t19 * pr2;
+        let t20 = (p.J_r + t3 + ((pr72)));
+        let t22 = (t18_ * t18_);
+        let t23 = (((t1 * t20)) - (t22 * pr16));
+        let t24 = (1.0 / (t23));
+        let t25 = (x[1usize] + ((x[3usize] * h2)));
+        let (t26, t26_) = ic_runtime::libm::sincos(t25);
+        let t27 = (t26 * t26);
+        let pr70 = t27 * pr2;
+        let t28 = (p.J_r + t3 + ((pr70)));
+        let t30 = (t26_ * t26_);
+        let t31 = (((t1 * t28)) - (t30 * pr16));
+        let t32 = (1.0 / (t31));
+        let t33 = (((t1 * t12)) + ((t14 * pr5)));
+        let pr84 = t33 * h2;
+        let t34 = (x[2usize] + ((t11 * pr84)));
+        let pr6 = t26 * t26_;
+        let pr40 = pr2 * pr6;
+        let pr69 = t34 * pr40;
+        let pr58 = t26 * pr1;
+        let pr118 = t16 * pr58;
+        let t35 = (u[0usize] - (p.D_r * t34) - (t16 * (((2.0 * pr69)) + ((pr118)))));
+        let t36 = (t34 * t34);
+        let t37 = ((((-1.0) * p.D_p * t16)) + ((t36 * pr40)) + ((9.81 * t26 * pr0)));
+        let pr7 = t26_ * pr1;
+        let t38 = (((t1 * t35)) + ((t37 * pr7)));
+        let pr110 = h2 * t38;
+        let t39 = (x[2usize] + ((t32 * pr110)));
+        let t40 = (((t35 * pr7)) + ((t28 * t37)));
+        let pr111 = h2 * t40;
+        let t41 = (x[3usize] + ((t32 * pr111)));
+        let pr8 = t18 * t18_;
+        let pr41 = pr2 * pr8;
+        let pr71 = t39 * pr41;
+        let pr60 = t18 * pr1;
+        let pr146 = t41 * pr60;
+        let t42 = (u[0usize] - (p.D_r * t39) - (t41 * (((2.0 * pr71)) + ((pr146)))));
+        let t43 = (t39 * t39);
+        let t44 = ((((-1.0) * p.D_p * t41)) + ((t43 * pr41)) + ((9.81 * t18 * pr0)));
+        let pr9 = t18_ * pr1;
+        let t45 = (((t1 * t42)) + ((t44 * pr9)));
+        let t46 = ((h * t24 * t45));
+        let t47 = (((t42 * pr9)) + ((t20 * t44)));
+        let t48 = ((h * t24 * t47));
+        let t49 = (x[1usize] + ((h * t41)));
+        let (t50, t50_) = ic_runtime::libm::sincos(t49);
+        let t51 = (t50 * t50);
+        let pr74 = t51 * pr2;
+        let t52 = (p.J_r + t3 + ((pr74)));
+        let t54 = (t50_ * t50_);
+        let t55 = (((t1 * t52)) - (t54 * pr16));
+        let t56 = (1.0 / (t55));
+        let t57 = (x[2usize] + t46);
+        let t58 = (x[3usize] + t48);
+        let pr10 = t50 * t50_;
+        let pr42 = pr2 * pr10;
+        let pr73 = t57 * pr42;
+        let pr62 = t50 * pr1;
+        let pr160 = t58 * pr62;
+        let t59 = (u[0usize] - (p.D_r * t57) - (t58 * (((2.0 * pr73)) + ((pr160)))));
+        let t60 = (t57 * t57);
+        let t61 = ((((-1.0) * p.D_p * t58)) + ((t60 * pr42)) + ((9.81 * t50 * pr0)));
+        let pr11 = t50_ * pr1;
+        let t62 = (((t1 * t59)) + ((t61 * pr11)));
+        let t63 = (((t59 * pr11)) + ((t52 * t61)));
+        let t64 = (((2.0 * t1 * pr41)) + ((2.0 * pr8 * pr16)));
+        let t65 = (t24 * t24);
+        let pr145 = t39 * t22;
+        let pr59 = t41 * pr9;
+        let t66 = (((2.0 * pr2 * pr145)) + (((-2.0) * t39 * pr72)) + ((pr59)));
+        let t67 = (((t22 * t43 * pr2)) - (t43 * pr72) + ((9.81 * t18_ * pr0)));
+        let pr67 = t1 * t41;
+        let t68 = ((((-1.0) * t45 * t64 * t65))
+            + ((t24 * ((((-1.0) * t66 * pr67)) - (t44 * pr60) + ((t67 * pr9))))));
+        let t69 = (((2.0 * t1 * pr39)) + ((2.0 * pr4 * pr16)));
+        let t70 = (t11 * t11);
+        let t71 = (((-1.0) * t15 * t69 * t70));
+        let pr77 = x[2usize] * t8;
+        let pr47 = x[3usize] * pr5;
+        let t72 = (((2.0 * pr2 * pr77)) + (((-2.0) * x[2usize] * pr65)) + ((pr47)));
+        let t73 = (((t8 * t13 * pr2)) - (t13 * pr65) + ((9.81 * t4_ * pr0)));
+        let t74 = ((t11
+            * ((((-1.0) * t12 * pr48)) - (t72 * pr47) + ((2.0 * t14 * pr39))
+                + ((t6 * t73)))));
+        let t75 = (t71 + t74);
+        let t76 = (h2 * h2);
+        let t77 = (1.0 + ((t75 * t76)));
+        let t78 = (((2.0 * t1 * pr40)) + ((2.0 * pr6 * pr16)));
+        let t79 = (t32 * t32);
+        let pr119 = t38 * t78;
+        let t80 = (((-1.0) * t79 * pr119));
+        let pr117 = t34 * t30;
+        let pr57 = t16 * pr7;
+        let t81 = (((2.0 * pr2 * pr117)) + (((-2.0) * t34 * pr70)) + ((pr57)));
+        let t82 = (((t30 * t36 * pr2)) - (t36 * pr70) + ((9.81 * t26_ * pr0)));
+        let pr66 = t1 * t16;
+        let t83 = ((((-1.0) * t81 * pr66)) - (t37 * pr58) + ((t82 * pr7)));
+        let t84 = ((t32 * t83));
+        let t85 = (((-1.0) * t33 * t69 * t70));
+        let pr64 = x[3usize] * t1;
+        let t86 = ((t11 * ((((-1.0) * t72 * pr64)) - (t14 * pr48) + ((t73 * pr5)))));
+        let t87 = (t85 + t86);
+        let t88 = (((-1.0) * p.D_r));
+        let t89 = (t88 + (((-2.0) * t16 * pr40)));
+        let t90 = (x[5usize] * x[5usize] * x[5usize]);
+        let pr45 = p.L_r * t9;
+        let pr51 = t90 * pr45;
+        let t91 = (((t1 * t89)) + ((2.0 * t26 * pr51 * pr117)));
+        let t92 = ((((-2.0) * pr69)) + (((-2.0) * pr118)));
+        let t93 = (((t1 * t92)) - (p.D_p * pr7));
+        let pr17 = h2 * t91;
+        let pr86 = t87 * pr17;
+        let pr18 = h2 * t93;
+        let pr95 = t75 * pr18;
+        let t94 = (t80 + t84 + ((t32 * pr86)) + ((t32 * pr95)));
+        let t95 = (t88 + (((-2.0) * t41 * pr41)));
+        let t96 = (((t1 * t95)) + ((2.0 * t18 * pr51 * pr145)));
+        let pr122 = t40 * t78;
+        let t97 = (((-1.0) * t79 * pr122));
+        let t98 = ((((-1.0) * t35 * pr58)) - (t81 * pr57) + ((2.0 * t37 * pr40))
+            + ((t28 * t82)));
+        let t99 = ((t32 * t98));
+        let t100 = (((t89 * pr7)) + ((2.0 * t28 * pr69)));
+        let t101 = (((t92 * pr7)) - (p.D_p * t28));
+        let pr19 = h2 * t100;
+        let pr87 = t87 * pr19;
+        let pr20 = h2 * t101;
+        let pr96 = t75 * pr20;
+        let t102 = (t97 + t99 + ((t32 * pr87)) + ((t32 * pr96)));
+        let t103 = ((((-2.0) * pr71)) + (((-2.0) * pr146)));
+        let t104 = (((t1 * t103)) - (p.D_p * pr9));
+        let pr151 = t68 * t77;
+        let pr21 = h2 * t96;
+        let pr129 = t94 * pr21;
+        let pr22 = h2 * t104;
+        let pr137 = t102 * pr22;
+        let t105 = (((pr151)) + ((t24 * pr129)) + ((t24 * pr137)));
+        let t106 = (((h * t105)) + ((2.0 * t87 * h2)) + ((2.0 * h2 * t94)));
+        let t107 = (t88 + (((-2.0) * x[3usize] * pr39)));
+        let t108 = (((t107 * pr5)) + ((2.0 * t6 * pr63)));
+        let t109 = (((t1 * t107)) + ((2.0 * t4 * pr51 * pr77)));
+        let pr88 = t109 * h2;
+        let t110 = (1.0 + ((t11 * pr88)));
+        let pr125 = t91 * t110;
+        let pr97 = t108 * pr18;
+        let t111 = (((t32 * pr125)) + ((t11 * t32 * pr97)));
+        let pr114 = h2 * t111;
+        let t112 = (1.0 + ((pr114)));
+        let pr127 = t100 * t110;
+        let pr98 = t108 * pr20;
+        let t113 = (((t32 * pr127)) + ((t11 * t32 * pr98)));
+        let pr43 = t68 * t76;
+        let pr99 = t108 * pr43;
+        let pr153 = t96 * t112;
+        let pr139 = t113 * pr22;
+        let t114 = ((h * (((t11 * pr99)) + ((t24 * pr153)) + ((t24 * pr139)))));
+        let t115 = (6.0 + t114 + ((2.0 * t11 * pr88)) + ((2.0 * pr114)));
+        let t116 = ((((-2.0) * pr63)) + (((-2.0) * pr79)));
+        let t117 = (((t116 * pr5)) - (p.D_p * t6));
+        let pr101 = t117 * h2;
+        let t118 = (1.0 + ((t11 * pr101)));
+        let t119 = (t80 + t84);
+        let t120 = (((t1 * t116)) - (p.D_p * pr5));
+        let pr112 = h2 * t119;
+        let pr89 = t120 * pr17;
+        let pr126 = t93 * t118;
+        let t121 = (((pr112)) + ((t11 * t32 * pr89)) + ((t32 * pr126)));
+        let t122 = (t97 + t99);
+        let pr113 = h2 * t122;
+        let pr90 = t120 * pr19;
+        let pr128 = t101 * t118;
+        let t123 = (((pr113)) + ((t11 * t32 * pr90)) + ((t32 * pr128)));
+        let pr115 = h2 * t123;
+        let t124 = (1.0 + ((pr115)));
+        let pr52 = h2 * t118;
+        let pr152 = t68 * pr52;
+        let pr131 = t121 * pr21;
+        let pr154 = t104 * t124;
+        let t125 = (((pr152)) + ((t24 * pr131)) + ((t24 * pr154)));
+        let t126 = (((h * t125)) + ((2.0 * t11 * t120 * h2)) + ((2.0 * h2 * t121)));
+        let t127 = (t2 + ((t0 * t19)));
+        let pr46 = t2 * pr2;
+        let t128 = (((t0 * t20)) + ((t1 * t127)) + (((-2.0) * t22 * pr46)));
+        let pr82 = t0 * pr8;
+        let t129 = (((2.0 * t39 * pr82)) + ((p.L_r * x[5usize] * t41 * t18)));
+        let t130 = (((t43 * pr82)) + ((9.81 * x[5usize] * t18)));
+        let t131 = (((t0 * t42)) - (t129 * pr67) + ((p.L_r * x[5usize] * t18_ * t44))
+            + ((t130 * pr9)));
+        let t132 = (t2 + ((t5 * t0)));
+        let t133 = (((t0 * t6)) + ((t1 * t132)) + (((-2.0) * t8 * pr46)));
+        let t134 = (((-1.0) * t15 * t70 * t133));
+        let pr78 = x[2usize] * pr4;
+        let t135 = (((2.0 * t0 * pr78)) + ((p.L_r * x[3usize] * t4 * x[5usize])));
+        let pr80 = t13 * pr4;
+        let t136 = (((t0 * pr80)) + ((9.81 * t4 * x[5usize])));
+        let t137 = ((t11
+            * (((p.L_r * t4_ * x[5usize] * t12)) - (t135 * pr47) + ((t14 * t132))
+                + ((t6 * t136)))));
+        let t138 = (t134 + t137);
+        let t139 = (t2 + ((t0 * t27)));
+        let t140 = (((t0 * t28)) + ((t1 * t139)) + (((-2.0) * t30 * pr46)));
+        let pr81 = t0 * pr6;
+        let t141 = (((2.0 * t34 * pr81)) + ((p.L_r * x[5usize] * t16 * t26)));
+        let t142 = (((t36 * pr81)) + ((9.81 * x[5usize] * t26)));
+        let t143 = (((t0 * t35)) - (t141 * pr66) + ((p.L_r * x[5usize] * t26_ * t37))
+            + ((t142 * pr7)));
+        let t144 = (((-1.0) * t33 * t70 * t133));
+        let t145 = ((t11
+            * (((t0 * t12)) - (t135 * pr64) + ((p.L_r * t4_ * x[5usize] * t14))
+                + ((t136 * pr5)))));
+        let t146 = (t144 + t145);
+        let pr120 = t38 * t140;
+        let pr91 = t146 * pr17;
+        let pr102 = t138 * pr18;
+        let t147 = ((((-1.0) * t79 * pr120)) + ((t32 * t143)) + ((t32 * pr91))
+            + ((t32 * pr102)));
+        let t148 = (((p.L_r * x[5usize] * t26_ * t35)) - (t141 * pr57) + ((t37 * t139))
+            + ((t28 * t142)));
+        let pr123 = t40 * t140;
+        let pr92 = t146 * pr19;
+        let pr103 = t138 * pr20;
+        let t149 = ((((-1.0) * t79 * pr123)) + ((t32 * t148)) + ((t32 * pr92))
+            + ((t32 * pr103)));
+        let pr147 = t45 * t128;
+        let pr104 = t138 * pr43;
+        let pr133 = t147 * pr21;
+        let pr141 = t149 * pr22;
+        let t150 = ((((-1.0) * t65 * pr147)) + ((t24 * t131)) + ((pr104))
+            + ((t24 * pr133)) + ((t24 * pr141)));
+        let t151 = (((h * t150)) + ((2.0 * t146 * h2)) + ((2.0 * h2 * t147)));
+        let pr50 = t1 * pr0;
+        let pr49 = x[5usize] * pr3;
+        let t152 = (((2.0 * t20 * pr0)) + ((2.0 * t19 * pr50))
+            + (((-2.0) * t22 * pr49)));
+        let pr162 = pr0 * pr8;
+        let t153 = (((4.0 * t39 * pr162)) + ((p.L_r * x[4usize] * t41 * t18)));
+        let t154 = (((2.0 * t43 * pr162)) + ((9.81 * x[4usize] * t18)));
+        let t155 = (((2.0 * t42 * pr0)) - (t153 * pr67)
+            + ((p.L_r * x[4usize] * t18_ * t44)) + ((t154 * pr9)));
+        let t156 = (((2.0 * t6 * pr0)) + ((2.0 * t5 * pr50)) + (((-2.0) * t8 * pr49)));
+        let t157 = (((-1.0) * t15 * t70 * t156));
+        let t158 = (((4.0 * pr0 * pr78)) + ((p.L_r * x[3usize] * t4 * x[4usize])));
+        let t159 = (((2.0 * pr0 * pr80)) + ((9.81 * t4 * x[4usize])));
+        let t160 = ((t11
+            * (((p.L_r * t4_ * x[4usize] * t12)) - (t158 * pr47)
+                + ((2.0 * t5 * t14 * pr0)) + ((t6 * t159)))));
+        let t161 = (t157 + t160);
+        let t162 = (((2.0 * t28 * pr0)) + ((2.0 * t27 * pr50))
+            + (((-2.0) * t30 * pr49)));
+        let pr161 = pr0 * pr6;
+        let t163 = (((4.0 * t34 * pr161)) + ((p.L_r * x[4usize] * t16 * t26)));
+        let t164 = (((2.0 * t36 * pr161)) + ((9.81 * x[4usize] * t26)));
+        let t165 = (((2.0 * t35 * pr0)) - (t163 * pr66)
+            + ((p.L_r * x[4usize] * t26_ * t37)) + ((t164 * pr7)));
+        let t166 = (((-1.0) * t33 * t70 * t156));
+        let t167 = ((t11
+            * (((2.0 * t12 * pr0)) - (t158 * pr64) + ((p.L_r * t4_ * x[4usize] * t14))
+                + ((t159 * pr5)))));
+        let t168 = (t166 + t167);
+        let pr121 = t38 * t162;
+        let pr93 = t168 * pr17;
+        let pr106 = t161 * pr18;
+        let t169 = ((((-1.0) * t79 * pr121)) + ((t32 * t165)) + ((t32 * pr93))
+            + ((t32 * pr106)));
+        let t170 = (((p.L_r * x[4usize] * t26_ * t35)) - (t163 * pr57)
+            + ((2.0 * t27 * t37 * pr0)) + ((t28 * t164)));
+        let pr124 = t40 * t162;
+        let pr94 = t168 * pr19;
+        let pr107 = t161 * pr20;
+        let t171 = ((((-1.0) * t79 * pr124)) + ((t32 * t170)) + ((t32 * pr94))
+            + ((t32 * pr107)));
+        let pr148 = t45 * t152;
+        let pr108 = t161 * pr43;
+        let pr135 = t169 * pr21;
+        let pr143 = t171 * pr22;
+        let t172 = ((((-1.0) * t65 * pr148)) + ((t24 * t155)) + ((pr108))
+            + ((t24 * pr135)) + ((t24 * pr143)));
+        let t173 = (((h * t172)) + ((2.0 * t168 * h2)) + ((2.0 * h2 * t169)));
+        let pr30 = h6 * t106;
+        let pr31 = h6 * t115;
+        let pr32 = h6 * t126;
+        let pr33 = h6 * t151;
+        let pr34 = h6 * t173;
+        let t174 = (cov[0usize][1usize] + ((cov[1usize][1usize] * pr30))
+            + ((cov[1usize][2usize] * pr31)) + ((cov[1usize][3usize] * pr32))
+            + ((cov[1usize][4usize] * pr33)) + ((cov[1usize][5usize] * pr34)));
+        let t175 = (cov[0usize][2usize] + ((cov[1usize][2usize] * pr30))
+            + ((cov[2usize][2usize] * pr31)) + ((cov[2usize][3usize] * pr32))
+            + ((cov[2usize][4usize] * pr33)) + ((cov[2usize][5usize] * pr34)));
+        let t176 = (cov[0usize][3usize] + ((cov[1usize][3usize] * pr30))
+            + ((cov[2usize][3usize] * pr31)) + ((cov[3usize][3usize] * pr32))
+            + ((cov[3usize][4usize] * pr33)) + ((cov[3usize][5usize] * pr34)));
+        let t177 = (cov[0usize][4usize] + ((cov[1usize][4usize] * pr30))
+            + ((cov[2usize][4usize] * pr31)) + ((cov[3usize][4usize] * pr32))
+            + ((cov[4usize][4usize] * pr33)) + ((cov[4usize][5usize] * pr34)));
+        let t178 = (cov[0usize][5usize] + ((cov[1usize][5usize] * pr30))
+            + ((cov[2usize][5usize] * pr31)) + ((cov[3usize][5usize] * pr32))
+            + ((cov[4usize][5usize] * pr33)) + ((cov[5usize][5usize] * pr34)));
+        let t179 = ((((-1.0) * t47 * t64 * t65))
+            + ((t24
+                * ((((-1.0) * t42 * pr60)) - (t66 * pr59) + ((2.0 * t44 * pr41))
+                    + ((t20 * t67))))));
+        let t180 = (((t95 * pr9)) + ((2.0 * t20 * pr71)));
+        let t181 = (((t103 * pr9)) - (p.D_p * t20));
+        let pr155 = t179 * t77;
+        let pr23 = h2 * t180;
+        let pr130 = t94 * pr23;
+        let pr24 = h2 * t181;
+        let pr138 = t102 * pr24;
+        let t182 = (((pr155)) + ((t24 * pr130)) + ((t24 * pr138)));
+        let t183 = (1.0
+            + ((h6 * (((h * t182)) + ((2.0 * t75 * h2)) + ((2.0 * h2 * t102))))));
+        let pr44 = t179 * t76;
+        let pr100 = t108 * pr44;
+        let pr157 = t180 * t112;
+        let pr140 = t113 * pr24;
+        let t184 = (((t11 * pr100)) + ((t24 * pr157)) + ((t24 * pr140)));
+        let t185 = (((h * t184)) + ((2.0 * t11 * t108 * h2)) + ((2.0 * h2 * t113)));
+        let pr156 = t179 * pr52;
+        let pr132 = t121 * pr23;
+        let pr158 = t181 * t124;
+        let t186 = ((h * (((pr156)) + ((t24 * pr132)) + ((t24 * pr158)))));
+        let t187 = (6.0 + t186 + ((2.0 * t11 * pr101)) + ((2.0 * pr115)));
+        let t188 = (((p.L_r * x[5usize] * t18_ * t42)) - (t129 * pr59) + ((t44 * t127))
+            + ((t20 * t130)));
+        let pr149 = t47 * t128;
+        let pr105 = t138 * pr44;
+        let pr134 = t147 * pr23;
+        let pr142 = t149 * pr24;
+        let t189 = ((((-1.0) * t65 * pr149)) + ((t24 * t188)) + ((pr105))
+            + ((t24 * pr134)) + ((t24 * pr142)));
+        let t190 = (((h * t189)) + ((2.0 * t138 * h2)) + ((2.0 * h2 * t149)));
+        let t191 = (((p.L_r * x[4usize] * t18_ * t42)) - (t153 * pr59)
+            + ((2.0 * t19 * t44 * pr0)) + ((t20 * t154)));
+        let pr150 = t47 * t152;
+        let pr109 = t161 * pr44;
+        let pr136 = t169 * pr23;
+        let pr144 = t171 * pr24;
+        let t192 = ((((-1.0) * t65 * pr150)) + ((t24 * t191)) + ((pr109))
+            + ((t24 * pr136)) + ((t24 * pr144)));
+        let t193 = (((h * t192)) + ((2.0 * t161 * h2)) + ((2.0 * h2 * t171)));
+        let t194 = (((2.0 * t1 * pr42)) + ((2.0 * pr10 * pr16)));
+        let t195 = (t56 * t56);
+        let pr159 = t57 * t54;
+        let pr61 = t58 * pr11;
+        let t196 = (((2.0 * pr2 * pr159)) + (((-2.0) * t57 * pr74)) + ((pr61)));
+        let t197 = (((t54 * t60 * pr2)) - (t60 * pr74) + ((9.81 * t50_ * pr0)));
+        let pr68 = t1 * t58;
+        let t198 = ((((-1.0) * t62 * t194 * t195))
+            + ((t56 * ((((-1.0) * t196 * pr68)) - (t61 * pr62) + ((t197 * pr11))))));
+        let pr29 = h2 * h;
+        let t199 = (1.0 + ((t102 * pr29)));
+        let t200 = (t88 + (((-2.0) * t58 * pr42)));
+        let t201 = (((t1 * t200)) + ((2.0 * t50 * pr51 * pr159)));
+        let t202 = ((((-2.0) * pr73)) + (((-2.0) * pr160)));
+        let t203 = (((t1 * t202)) - (p.D_p * pr11));
+        let pr53 = h * t201;
+        let pr54 = h * t203;
+        let t204 = (t85 + t86 + ((t198 * t199)) + ((t56 * t105 * pr53))
+            + ((t56 * t182 * pr54)) + (((-2.0) * t79 * pr119)) + ((2.0 * t32 * t83))
+            + ((2.0 * t32 * pr86)) + ((2.0 * t32 * pr95)) + ((2.0 * pr151))
+            + ((2.0 * t24 * pr129)) + ((2.0 * t24 * pr137)));
+        let t205 = (1.0 + t114);
+        let pr75 = t198 * pr29;
+        let t206 = (1.0
+            + ((h6
+                * (((t11 * t109)) + ((t113 * pr75)) + ((t56 * t201 * t205))
+                    + ((t56 * t184 * pr54)) + ((2.0 * t32 * pr125))
+                    + ((2.0 * t11 * t32 * pr97)) + ((2.0 * t11 * pr99))
+                    + ((2.0 * t24 * pr153)) + ((2.0 * t24 * pr139))))));
+        let t207 = (1.0 + t186);
+        let pr116 = h * t124;
+        let t208 = (((t11 * t120)) + ((t198 * pr116)) + ((t56 * t125 * pr53))
+            + ((t56 * t203 * t207)) + ((2.0 * pr112)) + ((2.0 * t11 * t32 * pr89))
+            + ((2.0 * t32 * pr126)) + ((2.0 * pr152)) + ((2.0 * t24 * pr131))
+            + ((2.0 * t24 * pr154)));
+        let t209 = (t2 + ((t0 * t51)));
+        let t210 = (((t0 * t52)) + ((t1 * t209)) + (((-2.0) * t54 * pr46)));
+        let pr83 = t0 * pr10;
+        let t211 = (((2.0 * t57 * pr83)) + ((p.L_r * x[5usize] * t58 * t50)));
+        let t212 = (((t60 * pr83)) + ((9.81 * x[5usize] * t50)));
+        let t213 = (t144 + t145 - (t62 * t195 * t210)
+            + ((t56
+                * (((t0 * t59)) - (t211 * pr68) + ((p.L_r * x[5usize] * t50_ * t61))
+                    + ((t212 * pr11))))) + ((t149 * pr75)) + ((t56 * t150 * pr53))
+            + ((t56 * t189 * pr54)) + (((-2.0) * t79 * pr120)) + ((2.0 * t32 * t143))
+            + ((2.0 * t32 * pr91)) + ((2.0 * t32 * pr102)) + (((-2.0) * t65 * pr147))
+            + ((2.0 * t24 * t131)) + ((2.0 * pr104)) + ((2.0 * t24 * pr133))
+            + ((2.0 * t24 * pr141)));
+        let t214 = (((2.0 * t52 * pr0)) + ((2.0 * t51 * pr50))
+            + (((-2.0) * t54 * pr49)));
+        let pr163 = pr0 * pr10;
+        let t215 = (((4.0 * t57 * pr163)) + ((p.L_r * x[4usize] * t58 * t50)));
+        let t216 = (((2.0 * t60 * pr163)) + ((9.81 * x[4usize] * t50)));
+        let t217 = (t166 + t167 - (t62 * t195 * t214)
+            + ((t56
+                * (((2.0 * t59 * pr0)) - (t215 * pr68)
+                    + ((p.L_r * x[4usize] * t50_ * t61)) + ((t216 * pr11)))))
+            + ((t171 * pr75)) + ((t56 * t172 * pr53)) + ((t56 * t192 * pr54))
+            + (((-2.0) * t79 * pr121)) + ((2.0 * t32 * t165)) + ((2.0 * t32 * pr93))
+            + ((2.0 * t32 * pr106)) + (((-2.0) * t65 * pr148)) + ((2.0 * t24 * t155))
+            + ((2.0 * pr108)) + ((2.0 * t24 * pr135)) + ((2.0 * t24 * pr143)));
+        let t218 = ((((-1.0) * t63 * t194 * t195))
+            + ((t56
+                * ((((-1.0) * t59 * pr62)) - (t196 * pr61) + ((2.0 * t61 * pr42))
+                    + ((t52 * t197))))));
+        let t219 = (((t200 * pr11)) + ((2.0 * t52 * pr73)));
+        let t220 = (((t202 * pr11)) - (p.D_p * t52));
+        let pr55 = h * t219;
+        let pr56 = h * t220;
+        let t221 = (t71 + t74 + ((t218 * t199)) + ((t56 * t105 * pr55))
+            + ((t56 * t182 * pr56)) + (((-2.0) * t79 * pr122)) + ((2.0 * t32 * t98))
+            + ((2.0 * t32 * pr87)) + ((2.0 * t32 * pr96)) + ((2.0 * pr155))
+            + ((2.0 * t24 * pr130)) + ((2.0 * t24 * pr138)));
+        let pr76 = t218 * pr29;
+        let t222 = (((t11 * t108)) + ((t113 * pr76)) + ((t56 * t219 * t205))
+            + ((t56 * t184 * pr56)) + ((2.0 * t32 * pr127)) + ((2.0 * t11 * t32 * pr98))
+            + ((2.0 * t11 * pr100)) + ((2.0 * t24 * pr157)) + ((2.0 * t24 * pr140)));
+        let t223 = (1.0
+            + ((h6
+                * (((t11 * t117)) + ((t218 * pr116)) + ((t56 * t125 * pr55))
+                    + ((t56 * t220 * t207)) + ((2.0 * pr113))
+                    + ((2.0 * t11 * t32 * pr90)) + ((2.0 * t32 * pr128))
+                    + ((2.0 * pr156)) + ((2.0 * t24 * pr132))
+                    + ((2.0 * t24 * pr158))))));
+        let t224 = (t134 + t137 - (t63 * t195 * t210)
+            + ((t56
+                * (((p.L_r * x[5usize] * t50_ * t59)) - (t211 * pr61) + ((t61 * t209))
+                    + ((t52 * t212))))) + ((t149 * pr76)) + ((t56 * t150 * pr55))
+            + ((t56 * t189 * pr56)) + (((-2.0) * t79 * pr123)) + ((2.0 * t32 * t148))
+            + ((2.0 * t32 * pr92)) + ((2.0 * t32 * pr103)) + (((-2.0) * t65 * pr149))
+            + ((2.0 * t24 * t188)) + ((2.0 * pr105)) + ((2.0 * t24 * pr134))
+            + ((2.0 * t24 * pr142)));
+        let t225 = (t157 + t160 - (t63 * t195 * t214)
+            + ((t56
+                * (((p.L_r * x[4usize] * t50_ * t59)) - (t215 * pr61)
+                    + ((2.0 * t51 * t61 * pr0)) + ((t52 * t216))))) + ((t171 * pr76))
+            + ((t56 * t172 * pr55)) + ((t56 * t192 * pr56)) + (((-2.0) * t79 * pr124))
+            + ((2.0 * t32 * t170)) + ((2.0 * t32 * pr94)) + ((2.0 * t32 * pr107))
+            + (((-2.0) * t65 * pr150)) + ((2.0 * t24 * t191)) + ((2.0 * pr109))
+            + ((2.0 * t24 * pr136)) + ((2.0 * t24 * pr144)));
+        let pr35 = h6 * t185;
+        let pr36 = h6 * t187;
+        let pr37 = h6 * t190;
+        let pr38 = h6 * t193;
+        let t226 = (((t183 * cov[1usize][1usize])) + ((cov[1usize][2usize] * pr35))
+            + ((cov[1usize][3usize] * pr36)) + ((cov[1usize][4usize] * pr37))
+            + ((cov[1usize][5usize] * pr38)));
+        let t227 = (((t183 * cov[1usize][2usize])) + ((cov[2usize][2usize] * pr35))
+            + ((cov[2usize][3usize] * pr36)) + ((cov[2usize][4usize] * pr37))
+            + ((cov[2usize][5usize] * pr38)));
+        let t228 = (((t183 * cov[1usize][3usize])) + ((cov[2usize][3usize] * pr35))
+            + ((cov[3usize][3usize] * pr36)) + ((cov[3usize][4usize] * pr37))
+            + ((cov[3usize][5usize] * pr38)));
+        let t229 = (((t183 * cov[1usize][4usize])) + ((cov[2usize][4usize] * pr35))
+            + ((cov[3usize][4usize] * pr36)) + ((cov[4usize][4usize] * pr37))
+            + ((cov[4usize][5usize] * pr38)));
+        let t230 = (((t183 * cov[1usize][5usize])) + ((cov[2usize][5usize] * pr35))
+            + ((cov[3usize][5usize] * pr36)) + ((cov[4usize][5usize] * pr37))
+            + ((cov[5usize][5usize] * pr38)));
+        let pr25 = h6 * t204;
+        let pr26 = h6 * t208;
+        let pr27 = h6 * t213;
+        let pr28 = h6 * t217;
+        let t231 = (((cov[1usize][1usize] * pr25)) + ((t206 * cov[1usize][2usize]))
+            + ((cov[1usize][3usize] * pr26)) + ((cov[1usize][4usize] * pr27))
+            + ((cov[1usize][5usize] * pr28)));
+        let t232 = (((cov[1usize][2usize] * pr25)) + ((t206 * cov[2usize][2usize]))
+            + ((cov[2usize][3usize] * pr26)) + ((cov[2usize][4usize] * pr27))
+            + ((cov[2usize][5usize] * pr28)));
+        let t233 = (((cov[1usize][3usize] * pr25)) + ((t206 * cov[2usize][3usize]))
+            + ((cov[3usize][3usize] * pr26)) + ((cov[3usize][4usize] * pr27))
+            + ((cov[3usize][5usize] * pr28)));
+        let t234 = (((cov[1usize][4usize] * pr25)) + ((t206 * cov[2usize][4usize]))
+            + ((cov[3usize][4usize] * pr26)) + ((cov[4usize][4usize] * pr27))
+            + ((cov[4usize][5usize] * pr28)));
+        let t235 = (((cov[1usize][5usize] * pr25)) + ((t206 * cov[2usize][5usize]))
+            + ((cov[3usize][5usize] * pr26)) + ((cov[4usize][5usize] * pr27))
+            + ((cov[5usize][5usize] * pr28)));
+        let pr12 = h6 * t221;
+        let pr13 = h6 * t222;
+        let pr14 = h6 * t224;
+        let pr15 = h6 * t225;
+        let t236 = (((cov[1usize][4usize] * pr12)) + ((cov[2usize][4usize] * pr13))
+            + ((t223 * cov[3usize][4usize])) + ((cov[4usize][4usize] * pr14))
+            + ((cov[4usize][5usize] * pr15)));
+        let t237 = (((cov[1usize][5usize] * pr12)) + ((cov[2usize][5usize] * pr13))
+            + ((t223 * cov[3usize][5usize])) + ((cov[4usize][5usize] * pr14))
+            + ((cov[5usize][5usize] * pr15)));
+        let mut out = [[0.0; N_AUG]; N_AUG];
+        out[0usize][0usize] = (cov[0usize][0usize] + ((cov[0usize][1usize] * pr30))
+            + ((cov[0usize][2usize] * pr31)) + ((cov[0usize][3usize] * pr32))
+            + ((cov[0usize][4usize] * pr33)) + ((cov[0usize][5usize] * pr34))
+            + ((t174 * pr30)) + ((t175 * pr31)) + ((t176 * pr32)) + ((t177 * pr33))
+            + ((t178 * pr34)));
+        out[0usize][1usize] = (((t183 * t174)) + ((t175 * pr35)) + ((t176 * pr36))
+            + ((t177 * pr37)) + ((t178 * pr38)));
+        out[1usize][0usize] = out[0usize][1usize];
+        out[0usize][2usize] = (((t174 * pr25)) + ((t206 * t175)) + ((t176 * pr26))
+            + ((t177 * pr27)) + ((t178 * pr28)));
+        out[2usize][0usize] = out[0usize][2usize];
+        out[0usize][3usize] = (((t174 * pr12)) + ((t175 * pr13)) + ((t223 * t176))
+            + ((t177 * pr14)) + ((t178 * pr15)));
+        out[3usize][0usize] = out[0usize][3usize];
+        out[0usize][4usize] = t177;
+        out[4usize][0usize] = out[0usize][4usize];
+        out[0usize][5usize] = t178;
+        out[5usize][0usize] = out[0usize][5usize];
+        out[1usize][1usize] = (((t183 * t226)) + ((t227 * pr35)) + ((t228 * pr36))
+            + ((t229 * pr37)) + ((t230 * pr38)));
+        out[1usize][2usize] = (((t226 * pr25)) + ((t206 * t227)) + ((t228 * pr26))
+            + ((t229 * pr27)) + ((t230 * pr28)));
+        out[2usize][1usize] = out[1usize][2usize];
+        out[1usize][3usize] = (((t226 * pr12)) + ((t227 * pr13)) + ((t223 * t228))
+            + ((t229 * pr14)) + ((t230 * pr15)));
+        out[3usize][1usize] = out[1usize][3usize];
+        out[1usize][4usize] = t229;
+        out[4usize][1usize] = out[1usize][4usize];
+        out[1usize][5usize] = t230;
+        out[5usize][1usize] = out[1usize][5usize];
+        out[2usize][2usize] = (((t231 * pr25)) + ((t206 * t232)) + ((t233 * pr26))
+            + ((t234 * pr27)) + ((t235 * pr28)));
+        out[2usize][3usize] = (((t231 * pr12)) + ((t232 * pr13)) + ((t223 * t233))
+            + ((t234 * pr14)) + ((t235 * pr15)));
+        out[3usize][2usize] = out[2usize][3usize];
+        out[2usize][4usize] = t234;
+        out[4usize][2usize] = out[2usize][4usize];
+        out[2usize][5usize] = t235;
+        out[5usize][2usize] = out[2usize][5usize];
+        out[3usize][3usize] = ((((((cov[1usize][1usize] * pr12))
+            + ((cov[1usize][2usize] * pr13)) + ((t223 * cov[1usize][3usize]))
+            + ((cov[1usize][4usize] * pr14)) + ((cov[1usize][5usize] * pr15))) * pr12))
+            + (((((cov[1usize][2usize] * pr12)) + ((cov[2usize][2usize] * pr13))
+                + ((t223 * cov[2usize][3usize])) + ((cov[2usize][4usize] * pr14))
+                + ((cov[2usize][5usize] * pr15))) * pr13))
+            + ((t223
+                * (((cov[1usize][3usize] * pr12)) + ((cov[2usize][3usize] * pr13))
+                    + ((t223 * cov[3usize][3usize])) + ((cov[3usize][4usize] * pr14))
+                    + ((cov[3usize][5usize] * pr15))))) + ((t236 * pr14))
+            + ((t237 * pr15)));
+        out[3usize][4usize] = t236;
+        out[4usize][3usize] = out[3usize][4usize];
+        out[3usize][5usize] = t237;
+        out[5usize][3usize] = out[3usize][5usize];
+        out[4usize][4usize] = cov[4usize][4usize];
+        out[4usize][5usize] = cov[4usize][5usize];
+        out[5usize][4usize] = out[4usize][5usize];
+        out[5usize][5usize] = cov[5usize][5usize];
+        (
+            [
+                (x[0usize]
+                    + ((h6
+                        * (t46 + ((2.0 * t11 * pr84)) + ((2.0 * t32 * pr110))
+                            + ((6.0 * x[2usize])))))),
+                (x[1usize]
+                    + ((h6
+                        * (t48 + ((2.0 * t11 * pr85)) + ((2.0 * t32 * pr111))
+                            + ((6.0 * x[3usize])))))),
+                (x[2usize]
+                    + ((h6
+                        * (((t11 * t33)) + ((t56 * t62)) + ((2.0 * t32 * t38))
+                            + ((2.0 * t24 * t45)))))),
+                (x[3usize]
+                    + ((h6
+                        * (((t11 * t15)) + ((t56 * t63)) + ((2.0 * t32 * t40))
+                            + ((2.0 * t24 * t47)))))),
+                x[4usize],
+                x[5usize],
+            ],
+            out,
+        )
     }
     /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
     #[derive(Clone, Copy, Debug)]
@@ -674,6 +1297,27 @@ pub mod estimation_0 {
             }
             (nalgebra::SVector::from(f), out)
         }
+        fn predict(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            cov: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            h: f64,
+        ) -> Option<
+            (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>),
+        > {
+            let (xn, pn) = ekf_predict(
+                &(*x).into(),
+                &cov.data.0,
+                &(*u).into(),
+                &self.params,
+                h,
+            );
+            Some((
+                nalgebra::SVector::from(xn),
+                nalgebra::SMatrix::from_data(nalgebra::ArrayStorage(pn)),
+            ))
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -716,25 +1360,28 @@ pub mod estimation_1 {
         p: &super::Params,
     ) -> [f64; N_AUG] {
         let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
+        let t0 = (p.l_p * p.l_p);
+        let pr1 = p.m_p * t0;
+        let t1 = (((pr1)) + p.J_p);
+        let t2 = (p.L_r * p.L_r);
         let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
-        let t4 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * (t3 * t3))));
-        let t6 = (((t2 * t4)) - (t0 * t1 * (p.m_p * p.m_p) * (t3_ * t3_)));
+        let t4 = (p.J_r + ((p.m_p * t2)) + (((t3 * t3) * pr1)));
+        let t6 = (((t1 * t4)) - (t2 * t0 * (p.m_p * p.m_p) * (t3_ * t3_)));
         let t7 = (1.0 / (t6));
+        let pr3 = t3 * t3_;
+        let pr5 = pr1 * pr3;
+        let pr0 = p.m_p * p.l_p;
+        let pr2 = p.L_r * pr0;
         let t8 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t3 * t3_))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t3)))));
-        let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((p.m_p * t1 * t3 * t3_ * (x[2usize] * x[2usize])))
-            + ((9.81 * p.m_p * p.l_p * t3)));
+            - (x[3usize] * (((2.0 * x[2usize] * pr5)) + ((x[3usize] * t3 * pr2)))));
+        let t9 = ((((-1.0) * p.D_p * x[3usize])) + (((x[2usize] * x[2usize]) * pr5))
+            + ((9.81 * t3 * pr0)));
+        let pr4 = t3_ * pr2;
         [
             x[2usize],
             x[3usize],
-            ((t7 * (((t2 * t8)) + ((p.m_p * p.L_r * p.l_p * t3_ * t9))))),
-            ((t7 * (((p.m_p * p.L_r * p.l_p * t3_ * t8)) + ((t4 * t9))))),
+            ((t7 * (((t1 * t8)) + ((t9 * pr4))))),
+            ((t7 * (((t8 * pr4)) + ((t4 * t9))))),
         ]
     }
     /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
@@ -746,58 +1393,58 @@ pub mod estimation_1 {
     ) -> [[f64; N_AUG]; N_AUG] {
         let _ = (x, u, p);
         let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t8 = (t4_ * t4_);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
-        let t10 = (1.0 / (t9));
-        let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t4_))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
-        let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_))
-            + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
-        let t15 = (t10 * t10);
-        let t16 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
-        let t17 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t4_)));
-        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t4_)));
-        let t19 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t4_))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        let t0 = (p.l_p * p.l_p);
+        let t1 = (((p.m_p * t0)) + p.J_p);
+        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
+        let pr0 = p.m_p * t2_;
+        let pr2 = t0 * t2;
+        let pr4 = pr0 * pr2;
+        let pr10 = x[2usize] * pr4;
+        let pr1 = p.L_r * p.l_p;
+        let pr5 = p.m_p * t2;
+        let pr6 = pr1 * pr5;
+        let pr14 = x[3usize] * pr6;
+        let t4 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((2.0 * pr10)) + ((pr14)))));
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = ((((-1.0) * p.D_p * x[3usize])) + ((t5 * pr4))
+            + ((9.81 * p.l_p * pr5)));
+        let t7 = (p.L_r * p.L_r);
+        let t8 = (p.m_p * p.m_p);
+        let pr12 = t7 * t8;
+        let t9 = (((2.0 * t1 * pr4)) + ((2.0 * t2_ * pr2 * pr12)));
+        let t10 = (t2 * t2);
+        let pr7 = p.m_p * t10;
+        let pr9 = t0 * pr7;
+        let t11 = (p.J_r + ((p.m_p * t7)) + ((pr9)));
+        let t12 = (t2_ * t2_);
+        let pr8 = t0 * t12;
+        let t13 = (((t1 * t11)) - (pr8 * pr12));
+        let t14 = (1.0 / (t13 * t13));
+        let t15 = (1.0 / (t13));
+        let pr11 = p.m_p * pr8;
+        let pr3 = pr0 * pr1;
+        let t16 = (((2.0 * x[2usize] * pr11)) + (((-2.0) * x[2usize] * pr9))
+            + ((x[3usize] * pr3)));
+        let t17 = (((t5 * pr11)) - (t5 * pr9) + ((9.81 * p.l_p * pr0)));
+        let t18 = ((((-1.0) * p.D_r)) + (((-2.0) * x[3usize] * pr4)));
+        let t19 = ((((-2.0) * pr10)) + (((-2.0) * pr14)));
+        let pr13 = x[3usize] * t16;
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0)
-            * (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t4_ * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t16)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t4_ * t17))))));
-        m[2usize][2usize] = ((t10
-            * (((t2 * t18))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+        m[2usize][1usize] = ((((-1.0) * (((t1 * t4)) + ((t6 * pr3))) * t9 * t14))
+            + ((t15 * ((((-1.0) * t1 * pr13)) - (t6 * pr6) + ((t17 * pr3))))));
+        m[2usize][2usize] = ((t15
+            * (((t1 * t18))
+                + ((2.0 * p.L_r * t8 * x[2usize] * t2 * t12
                     * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t19)) - (p.m_p * p.L_r * p.l_p * p.D_p * t4_))));
-        m[3usize][1usize] = ((((-1.0)
-            * (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13))) * t14 * t15))
-            + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t4_ * t16)
-                    + ((2.0 * p.m_p * t1 * t4 * t4_ * t13)) + ((t6 * t17))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t4_ * t18))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t4_)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t4_ * t19)) - (p.D_p * t6))));
+        m[2usize][3usize] = ((t15 * (((t1 * t19)) - (p.D_p * pr3))));
+        m[3usize][1usize] = ((((-1.0) * (((t4 * pr3)) + ((t11 * t6))) * t9 * t14))
+            + ((t15
+                * ((((-1.0) * t4 * pr6)) - (pr3 * pr13) + ((2.0 * t6 * pr4))
+                    + ((t11 * t17))))));
+        m[3usize][2usize] = ((t15 * (((t18 * pr3)) + ((2.0 * t11 * pr10)))));
+        m[3usize][3usize] = ((t15 * (((t19 * pr3)) - (p.D_p * t11))));
         m
     }
     /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -808,59 +1455,61 @@ pub mod estimation_1 {
         p: &super::Params,
     ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
         let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let t2 = (((p.m_p * t1)) + p.J_p);
-        let t3 = (p.m_p * p.m_p);
-        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
-        let t5 = (t4 * t4);
-        let t6 = (p.J_r + ((p.m_p * t0)) + ((p.m_p * t1 * t5)));
-        let t8 = (t4_ * t4_);
-        let t9 = (((t2 * t6)) - (t0 * t1 * t3 * t8));
+        let t0 = (p.l_p * p.l_p);
+        let t1 = (((p.m_p * t0)) + p.J_p);
+        let t2 = (p.L_r * p.L_r);
+        let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
+        let t4 = (t3 * t3);
+        let pr7 = p.m_p * t4;
+        let pr9 = t0 * pr7;
+        let t5 = (p.J_r + ((p.m_p * t2)) + ((pr9)));
+        let t6 = (p.m_p * p.m_p);
+        let t8 = (t3_ * t3_);
+        let pr8 = t0 * t8;
+        let pr12 = t2 * t6;
+        let t9 = (((t1 * t5)) - (pr8 * pr12));
         let t10 = (1.0 / (t9));
+        let pr0 = p.m_p * t3_;
+        let pr2 = t0 * t3;
+        let pr4 = pr0 * pr2;
+        let pr10 = x[2usize] * pr4;
+        let pr1 = p.L_r * p.l_p;
+        let pr5 = p.m_p * t3;
+        let pr6 = pr1 * pr5;
+        let pr14 = x[3usize] * pr6;
         let t11 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((2.0 * p.m_p * t1 * x[2usize] * t4 * t4_))
-                    + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4)))));
+            - (x[3usize] * (((2.0 * pr10)) + ((pr14)))));
         let t12 = (x[2usize] * x[2usize]);
-        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((p.m_p * t1 * t4 * t4_ * t12))
-            + ((9.81 * p.m_p * p.l_p * t4)));
-        let t14 = (((t2 * t11)) + ((p.m_p * p.L_r * p.l_p * t4_ * t13)));
-        let t15 = (((p.m_p * p.L_r * p.l_p * t4_ * t11)) + ((t6 * t13)));
-        let t16 = (((2.0 * p.m_p * t1 * t2 * t4 * t4_))
-            + ((2.0 * t0 * t1 * t3 * t4 * t4_)));
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((t12 * pr4))
+            + ((9.81 * p.l_p * pr5)));
+        let pr3 = pr0 * pr1;
+        let t14 = (((t1 * t11)) + ((t13 * pr3)));
+        let t15 = (((t11 * pr3)) + ((t5 * t13)));
+        let t16 = (((2.0 * t1 * pr4)) + ((2.0 * t3_ * pr2 * pr12)));
         let t17 = (t10 * t10);
-        let t18 = (((2.0 * p.m_p * t1 * x[2usize] * t8))
-            + (((-2.0) * p.m_p * t1 * x[2usize] * t5))
-            + ((p.m_p * p.L_r * p.l_p * x[3usize] * t4_)));
-        let t19 = (((p.m_p * t1 * t8 * t12)) - (p.m_p * t1 * t5 * t12)
-            + ((9.81 * p.m_p * p.l_p * t4_)));
-        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * p.m_p * t1 * x[3usize] * t4 * t4_)));
-        let t21 = ((((-2.0) * p.m_p * t1 * x[2usize] * t4 * t4_))
-            + (((-2.0) * p.m_p * p.L_r * p.l_p * x[3usize] * t4)));
+        let pr11 = p.m_p * pr8;
+        let t18 = (((2.0 * x[2usize] * pr11)) + (((-2.0) * x[2usize] * pr9))
+            + ((x[3usize] * pr3)));
+        let t19 = (((t12 * pr11)) - (t12 * pr9) + ((9.81 * p.l_p * pr0)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-2.0) * x[3usize] * pr4)));
+        let t21 = ((((-2.0) * pr10)) + (((-2.0) * pr14)));
+        let pr13 = x[3usize] * t18;
         let mut m = [[0.0; N_AUG]; N_AUG];
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
         m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t10
-                * ((((-1.0) * t2 * x[3usize] * t18)) - (p.m_p * p.L_r * p.l_p * t4 * t13)
-                    + ((p.m_p * p.L_r * p.l_p * t4_ * t19))))));
+            + ((t10 * ((((-1.0) * t1 * pr13)) - (t13 * pr6) + ((t19 * pr3))))));
         m[2usize][2usize] = ((t10
-            * (((t2 * t20))
-                + ((2.0 * p.L_r * t3 * x[2usize] * t4 * t8
+            * (((t1 * t20))
+                + ((2.0 * p.L_r * t6 * x[2usize] * t3 * t8
                     * (p.l_p * p.l_p * p.l_p))))));
-        m[2usize][3usize] = ((t10
-            * (((t2 * t21)) - (p.m_p * p.L_r * p.l_p * p.D_p * t4_))));
+        m[2usize][3usize] = ((t10 * (((t1 * t21)) - (p.D_p * pr3))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
             + ((t10
-                * ((((-1.0) * p.m_p * p.L_r * p.l_p * t4 * t11))
-                    - (p.m_p * p.L_r * p.l_p * x[3usize] * t4_ * t18)
-                    + ((2.0 * p.m_p * t1 * t4 * t4_ * t13)) + ((t6 * t19))))));
-        m[3usize][2usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t4_ * t20))
-                + ((2.0 * p.m_p * t1 * x[2usize] * t4 * t6 * t4_)))));
-        m[3usize][3usize] = ((t10
-            * (((p.m_p * p.L_r * p.l_p * t4_ * t21)) - (p.D_p * t6))));
+                * ((((-1.0) * t11 * pr6)) - (pr3 * pr13) + ((2.0 * t13 * pr4))
+                    + ((t5 * t19))))));
+        m[3usize][2usize] = ((t10 * (((t20 * pr3)) + ((2.0 * t5 * pr10)))));
+        m[3usize][3usize] = ((t10 * (((t21 * pr3)) - (p.D_p * t5))));
         ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15))], m)
     }
     /// y = h(x_aug).
@@ -885,6 +1534,386 @@ pub mod estimation_1 {
         m[0usize][0usize] = 1.0;
         m[1usize][1usize] = 1.0;
         m
+    }
+    /// The EKF prediction (3.78)–(3.80) as one straight-line routine: x⁻ = RK4(x, u, h) and
+    /// F P Fᵀ for its exact Jacobian F = ∂x⁻/∂x, with every structural zero of the stages,
+    /// their products and F folded away. `cov` must be symmetric: only its upper triangle
+    /// is read, and the result is exactly symmetric.
+    ///
+    /// 978 arithmetic operations, against about 1220 for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.
+    #[inline]
+    pub fn ekf_predict(
+        x: &[f64; N_AUG],
+        cov: &[[f64; N_AUG]; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+        h: f64,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, cov, u, p);
+        let (h2, h6) = (0.5 * h, h / 6.0);
+        let _ = (h2, h6);
+        let t0 = (p.l_p * p.l_p);
+        let pr1 = p.m_p * t0;
+        let t1 = (((pr1)) + p.J_p);
+        let t2 = (p.L_r * p.L_r);
+        let t3 = ((p.m_p * t2));
+        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
+        let t5 = (t4 * t4);
+        let pr43 = t5 * pr1;
+        let t6 = (p.J_r + t3 + ((pr43)));
+        let t7 = (p.m_p * p.m_p);
+        let t9 = (t4_ * t4_);
+        let pr3 = t2 * t0;
+        let pr4 = t7 * pr3;
+        let t10 = (((t1 * t6)) - (t9 * pr4));
+        let t11 = (1.0 / (t10));
+        let pr5 = t4 * t4_;
+        let pr16 = pr1 * pr5;
+        let pr42 = x[2usize] * pr16;
+        let pr0 = p.m_p * p.l_p;
+        let pr2 = p.L_r * pr0;
+        let pr35 = t4 * pr2;
+        let pr56 = x[3usize] * pr35;
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((2.0 * pr42)) + ((pr56)))));
+        let t13 = (x[2usize] * x[2usize]);
+        let t14 = ((((-1.0) * p.D_p * x[3usize])) + ((t13 * pr16))
+            + ((9.81 * t4 * pr0)));
+        let pr6 = t4_ * pr2;
+        let t15 = (((t12 * pr6)) + ((t6 * t14)));
+        let pr58 = t15 * h2;
+        let t16 = (x[3usize] + ((t11 * pr58)));
+        let t17 = (x[1usize] + ((h2 * t16)));
+        let (t18, t18_) = ic_runtime::libm::sincos(t17);
+        let t19 = (t18 * t18);
+        let pr51 = t19 * pr1;
+        let t20 = (p.J_r + t3 + ((pr51)));
+        let t22 = (t18_ * t18_);
+        let t23 = (((t1 * t20)) - (t22 * pr4));
+        let t24 = (1.0 / (t23));
+        let t25 = (x[1usize] + ((x[3usize] * h2)));
+        let (t26, t26_) = ic_runtime::libm::sincos(t25);
+        let t27 = (t26 * t26);
+        let pr48 = t27 * pr1;
+        let t28 = (p.J_r + t3 + ((pr48)));
+        let t30 = (t26_ * t26_);
+        let t31 = (((t1 * t28)) - (t30 * pr4));
+        let t32 = (1.0 / (t31));
+        let t33 = (((t1 * t12)) + ((t14 * pr6)));
+        let pr57 = t33 * h2;
+        let t34 = (x[2usize] + ((t11 * pr57)));
+        let pr7 = t26 * t26_;
+        let pr17 = pr1 * pr7;
+        let pr49 = t34 * pr17;
+        let pr39 = t26 * pr2;
+        let pr71 = t16 * pr39;
+        let t35 = (u[0usize] - (p.D_r * t34) - (t16 * (((2.0 * pr49)) + ((pr71)))));
+        let t36 = (t34 * t34);
+        let t37 = ((((-1.0) * p.D_p * t16)) + ((t36 * pr17)) + ((9.81 * t26 * pr0)));
+        let pr8 = t26_ * pr2;
+        let t38 = (((t1 * t35)) + ((t37 * pr8)));
+        let pr61 = h2 * t38;
+        let t39 = (x[2usize] + ((t32 * pr61)));
+        let t40 = (((t35 * pr8)) + ((t28 * t37)));
+        let pr62 = h2 * t40;
+        let t41 = (x[3usize] + ((t32 * pr62)));
+        let pr9 = t18 * t18_;
+        let pr18 = pr1 * pr9;
+        let pr50 = t39 * pr18;
+        let pr40 = t18 * pr2;
+        let pr88 = t41 * pr40;
+        let t42 = (u[0usize] - (p.D_r * t39) - (t41 * (((2.0 * pr50)) + ((pr88)))));
+        let t43 = (t39 * t39);
+        let t44 = ((((-1.0) * p.D_p * t41)) + ((t43 * pr18)) + ((9.81 * t18 * pr0)));
+        let pr10 = t18_ * pr2;
+        let t45 = (((t1 * t42)) + ((t44 * pr10)));
+        let t46 = ((h * t24 * t45));
+        let t47 = (((t42 * pr10)) + ((t20 * t44)));
+        let t48 = ((h * t24 * t47));
+        let t49 = (x[1usize] + ((h * t41)));
+        let (t50, t50_) = ic_runtime::libm::sincos(t49);
+        let t51 = (t50 * t50);
+        let pr53 = t51 * pr1;
+        let t52 = (p.J_r + t3 + ((pr53)));
+        let t54 = (t50_ * t50_);
+        let t55 = (((t1 * t52)) - (t54 * pr4));
+        let t56 = (1.0 / (t55));
+        let t57 = (x[2usize] + t46);
+        let t58 = (x[3usize] + t48);
+        let pr11 = t50 * t50_;
+        let pr19 = pr1 * pr11;
+        let pr52 = t57 * pr19;
+        let pr41 = t50 * pr2;
+        let pr109 = t58 * pr41;
+        let t59 = (u[0usize] - (p.D_r * t57) - (t58 * (((2.0 * pr52)) + ((pr109)))));
+        let t60 = (t57 * t57);
+        let t61 = ((((-1.0) * p.D_p * t58)) + ((t60 * pr19)) + ((9.81 * t50 * pr0)));
+        let pr12 = t50_ * pr2;
+        let t62 = (((t1 * t59)) + ((t61 * pr12)));
+        let t63 = (((t59 * pr12)) + ((t52 * t61)));
+        let t64 = (((2.0 * t1 * pr18)) + ((2.0 * pr4 * pr9)));
+        let t65 = (t24 * t24);
+        let pr86 = t39 * t22;
+        let t66 = (((2.0 * pr1 * pr86)) + (((-2.0) * t39 * pr51)) + ((t41 * pr10)));
+        let t67 = (((t22 * t43 * pr1)) - (t43 * pr51) + ((9.81 * t18_ * pr0)));
+        let pr87 = t41 * t66;
+        let t68 = ((((-1.0) * t45 * t64 * t65))
+            + ((t24 * ((((-1.0) * t1 * pr87)) - (t44 * pr40) + ((t67 * pr10))))));
+        let t69 = (((2.0 * t1 * pr16)) + ((2.0 * pr4 * pr5)));
+        let t70 = (t11 * t11);
+        let t71 = (((-1.0) * t15 * t69 * t70));
+        let pr54 = x[2usize] * t9;
+        let t72 = (((2.0 * pr1 * pr54)) + (((-2.0) * x[2usize] * pr43))
+            + ((x[3usize] * pr6)));
+        let t73 = (((t9 * t13 * pr1)) - (t13 * pr43) + ((9.81 * t4_ * pr0)));
+        let pr55 = x[3usize] * t72;
+        let t74 = ((t11
+            * ((((-1.0) * t12 * pr35)) - (pr6 * pr55) + ((2.0 * t14 * pr16))
+                + ((t6 * t73)))));
+        let t75 = (t71 + t74);
+        let t76 = (h2 * h2);
+        let t77 = (1.0 + ((t75 * t76)));
+        let t78 = (((2.0 * t1 * pr17)) + ((2.0 * pr4 * pr7)));
+        let t79 = (t32 * t32);
+        let pr72 = t38 * t78;
+        let t80 = (((-1.0) * t79 * pr72));
+        let pr69 = t30 * t34;
+        let t81 = (((2.0 * pr1 * pr69)) + (((-2.0) * t34 * pr48)) + ((t16 * pr8)));
+        let t82 = (((t30 * t36 * pr1)) - (t36 * pr48) + ((9.81 * t26_ * pr0)));
+        let pr70 = t16 * t81;
+        let t83 = ((((-1.0) * t1 * pr70)) - (t37 * pr39) + ((t82 * pr8)));
+        let t84 = ((t32 * t83));
+        let t85 = (((-1.0) * t33 * t69 * t70));
+        let t86 = ((t11 * ((((-1.0) * t1 * pr55)) - (t14 * pr35) + ((t73 * pr6)))));
+        let t87 = (t85 + t86);
+        let t88 = (((-1.0) * p.D_r));
+        let t89 = (t88 + (((-2.0) * t16 * pr17)));
+        let t90 = (p.l_p * p.l_p * p.l_p);
+        let pr34 = p.L_r * t7;
+        let pr36 = t90 * pr34;
+        let t91 = (((t1 * t89)) + ((2.0 * t26 * pr36 * pr69)));
+        let t92 = ((((-2.0) * pr49)) + (((-2.0) * pr71)));
+        let t93 = (((t1 * t92)) - (p.D_p * pr8));
+        let pr23 = t87 * h2;
+        let pr75 = t91 * pr23;
+        let pr25 = t75 * h2;
+        let pr78 = t93 * pr25;
+        let t94 = (t80 + t84 + ((t32 * pr75)) + ((t32 * pr78)));
+        let t95 = (t88 + (((-2.0) * t41 * pr18)));
+        let t96 = (((t1 * t95)) + ((2.0 * t18 * pr36 * pr86)));
+        let pr73 = t40 * t78;
+        let t97 = (((-1.0) * t79 * pr73));
+        let t98 = ((((-1.0) * t35 * pr39)) - (pr8 * pr70) + ((2.0 * t37 * pr17))
+            + ((t28 * t82)));
+        let t99 = ((t32 * t98));
+        let t100 = (((t89 * pr8)) + ((2.0 * t28 * pr49)));
+        let t101 = (((t92 * pr8)) - (p.D_p * t28));
+        let pr81 = t100 * pr23;
+        let pr84 = t101 * pr25;
+        let t102 = (t97 + t99 + ((t32 * pr81)) + ((t32 * pr84)));
+        let t103 = ((((-2.0) * pr50)) + (((-2.0) * pr88)));
+        let t104 = (((t1 * t103)) - (p.D_p * pr10));
+        let pr89 = t68 * t77;
+        let pr27 = h2 * t94;
+        let pr93 = t96 * pr27;
+        let pr20 = h2 * t102;
+        let pr97 = t104 * pr20;
+        let t105 = (((pr89)) + ((t24 * pr93)) + ((t24 * pr97)));
+        let pr44 = h * t105;
+        let t106 = (((pr44)) + ((2.0 * pr23)) + ((2.0 * pr27)));
+        let t107 = (t88 + (((-2.0) * x[3usize] * pr16)));
+        let t108 = (((t107 * pr6)) + ((2.0 * t6 * pr42)));
+        let t109 = (((t1 * t107)) + ((2.0 * t4 * pr36 * pr54)));
+        let pr59 = t109 * h2;
+        let t110 = (1.0 + ((t11 * pr59)));
+        let pr74 = t91 * t110;
+        let pr26 = t108 * h2;
+        let pr79 = t93 * pr26;
+        let t111 = (((t32 * pr74)) + ((t11 * t32 * pr79)));
+        let pr65 = h2 * t111;
+        let t112 = (1.0 + ((pr65)));
+        let pr80 = t100 * t110;
+        let pr85 = t101 * pr26;
+        let t113 = (((t32 * pr80)) + ((t11 * t32 * pr85)));
+        let pr37 = t108 * t76;
+        let pr90 = t68 * pr37;
+        let pr92 = t96 * t112;
+        let pr13 = h2 * t113;
+        let pr96 = t104 * pr13;
+        let t114 = ((h * (((t11 * pr90)) + ((t24 * pr92)) + ((t24 * pr96)))));
+        let t115 = (6.0 + t114 + ((2.0 * t11 * pr59)) + ((2.0 * pr65)));
+        let t116 = ((((-2.0) * pr42)) + (((-2.0) * pr56)));
+        let t117 = (((t116 * pr6)) - (p.D_p * t6));
+        let pr60 = t117 * h2;
+        let t118 = (1.0 + ((t11 * pr60)));
+        let t119 = (t80 + t84);
+        let t120 = (((t1 * t116)) - (p.D_p * pr6));
+        let pr63 = h2 * t119;
+        let pr24 = t120 * h2;
+        let pr76 = t91 * pr24;
+        let pr77 = t93 * t118;
+        let t121 = (((pr63)) + ((t11 * t32 * pr76)) + ((t32 * pr77)));
+        let t122 = (t97 + t99);
+        let pr64 = h2 * t122;
+        let pr82 = t100 * pr24;
+        let pr83 = t101 * t118;
+        let t123 = (((pr64)) + ((t11 * t32 * pr82)) + ((t32 * pr83)));
+        let pr66 = h2 * t123;
+        let t124 = (1.0 + ((pr66)));
+        let pr38 = h2 * t118;
+        let pr91 = t68 * pr38;
+        let pr28 = h2 * t121;
+        let pr94 = t96 * pr28;
+        let pr95 = t104 * t124;
+        let t125 = (((pr91)) + ((t24 * pr94)) + ((t24 * pr95)));
+        let pr45 = h * t125;
+        let t126 = (((pr45)) + ((2.0 * t11 * pr24)) + ((2.0 * pr28)));
+        let pr29 = h6 * t106;
+        let pr30 = h6 * t115;
+        let pr31 = h6 * t126;
+        let t127 = (cov[0usize][1usize] + ((cov[1usize][1usize] * pr29))
+            + ((cov[1usize][2usize] * pr30)) + ((cov[1usize][3usize] * pr31)));
+        let t128 = (cov[0usize][2usize] + ((cov[1usize][2usize] * pr29))
+            + ((cov[2usize][2usize] * pr30)) + ((cov[2usize][3usize] * pr31)));
+        let t129 = (cov[0usize][3usize] + ((cov[1usize][3usize] * pr29))
+            + ((cov[2usize][3usize] * pr30)) + ((cov[3usize][3usize] * pr31)));
+        let t130 = ((((-1.0) * t47 * t64 * t65))
+            + ((t24
+                * ((((-1.0) * t42 * pr40)) - (pr10 * pr87) + ((2.0 * t44 * pr18))
+                    + ((t20 * t67))))));
+        let t131 = (((t95 * pr10)) + ((2.0 * t20 * pr50)));
+        let t132 = (((t103 * pr10)) - (p.D_p * t20));
+        let pr98 = t130 * t77;
+        let pr102 = t131 * pr27;
+        let pr106 = t132 * pr20;
+        let t133 = (((pr98)) + ((t24 * pr102)) + ((t24 * pr106)));
+        let pr46 = h * t133;
+        let t134 = (1.0 + ((h6 * (((pr46)) + ((2.0 * pr25)) + ((2.0 * pr20))))));
+        let pr99 = t130 * pr37;
+        let pr101 = t131 * t112;
+        let pr105 = t132 * pr13;
+        let t135 = (((t11 * pr99)) + ((t24 * pr101)) + ((t24 * pr105)));
+        let pr47 = h * t135;
+        let t136 = (((pr47)) + ((2.0 * t11 * pr26)) + ((2.0 * pr13)));
+        let pr100 = t130 * pr38;
+        let pr103 = t131 * pr28;
+        let pr104 = t132 * t124;
+        let t137 = ((h * (((pr100)) + ((t24 * pr103)) + ((t24 * pr104)))));
+        let t138 = (6.0 + t137 + ((2.0 * t11 * pr60)) + ((2.0 * pr66)));
+        let t139 = (((2.0 * t1 * pr19)) + ((2.0 * pr4 * pr11)));
+        let t140 = (t56 * t56);
+        let pr107 = t57 * t54;
+        let t141 = (((2.0 * pr1 * pr107)) + (((-2.0) * t57 * pr53)) + ((t58 * pr12)));
+        let t142 = (((t54 * t60 * pr1)) - (t60 * pr53) + ((9.81 * t50_ * pr0)));
+        let pr108 = t58 * t141;
+        let t143 = ((((-1.0) * t62 * t139 * t140))
+            + ((t56 * ((((-1.0) * t1 * pr108)) - (t61 * pr41) + ((t142 * pr12))))));
+        let t144 = (1.0 + ((h * pr20)));
+        let t145 = (t88 + (((-2.0) * t58 * pr19)));
+        let t146 = (((t1 * t145)) + ((2.0 * t50 * pr36 * pr107)));
+        let t147 = ((((-2.0) * pr52)) + (((-2.0) * pr109)));
+        let t148 = (((t1 * t147)) - (p.D_p * pr12));
+        let t149 = (t85 + t86 + ((t143 * t144)) + ((t56 * t146 * pr44))
+            + ((t56 * t148 * pr46)) + (((-2.0) * t79 * pr72)) + ((2.0 * t32 * t83))
+            + ((2.0 * t32 * pr75)) + ((2.0 * t32 * pr78)) + ((2.0 * pr89))
+            + ((2.0 * t24 * pr93)) + ((2.0 * t24 * pr97)));
+        let t150 = (1.0 + t114);
+        let pr68 = h * pr13;
+        let t151 = (1.0
+            + ((h6
+                * (((t11 * t109)) + ((t143 * pr68)) + ((t56 * t146 * t150))
+                    + ((t56 * t148 * pr47)) + ((2.0 * t32 * pr74))
+                    + ((2.0 * t11 * t32 * pr79)) + ((2.0 * t11 * pr90))
+                    + ((2.0 * t24 * pr92)) + ((2.0 * t24 * pr96))))));
+        let t152 = (1.0 + t137);
+        let pr67 = h * t124;
+        let t153 = (((t11 * t120)) + ((t143 * pr67)) + ((t56 * t146 * pr45))
+            + ((t56 * t148 * t152)) + ((2.0 * pr63)) + ((2.0 * t11 * t32 * pr76))
+            + ((2.0 * t32 * pr77)) + ((2.0 * pr91)) + ((2.0 * t24 * pr94))
+            + ((2.0 * t24 * pr95)));
+        let t154 = ((((-1.0) * t63 * t139 * t140))
+            + ((t56
+                * ((((-1.0) * t59 * pr41)) - (pr12 * pr108) + ((2.0 * t61 * pr19))
+                    + ((t52 * t142))))));
+        let t155 = (((t145 * pr12)) + ((2.0 * t52 * pr52)));
+        let t156 = (((t147 * pr12)) - (p.D_p * t52));
+        let t157 = (t71 + t74 + ((t154 * t144)) + ((t56 * t155 * pr44))
+            + ((t56 * t156 * pr46)) + (((-2.0) * t79 * pr73)) + ((2.0 * t32 * t98))
+            + ((2.0 * t32 * pr81)) + ((2.0 * t32 * pr84)) + ((2.0 * pr98))
+            + ((2.0 * t24 * pr102)) + ((2.0 * t24 * pr106)));
+        let t158 = (((t11 * t108)) + ((t154 * pr68)) + ((t56 * t155 * t150))
+            + ((t56 * t156 * pr47)) + ((2.0 * t32 * pr80)) + ((2.0 * t11 * t32 * pr85))
+            + ((2.0 * t11 * pr99)) + ((2.0 * t24 * pr101)) + ((2.0 * t24 * pr105)));
+        let t159 = (1.0
+            + ((h6
+                * (((t11 * t117)) + ((t154 * pr67)) + ((t56 * t155 * pr45))
+                    + ((t56 * t156 * t152)) + ((2.0 * pr64)) + ((2.0 * t11 * t32 * pr82))
+                    + ((2.0 * t32 * pr83)) + ((2.0 * pr100)) + ((2.0 * t24 * pr103))
+                    + ((2.0 * t24 * pr104))))));
+        let pr32 = h6 * t136;
+        let pr33 = h6 * t138;
+        let t160 = (((cov[1usize][1usize] * t134)) + ((cov[1usize][2usize] * pr32))
+            + ((cov[1usize][3usize] * pr33)));
+        let t161 = (((cov[1usize][2usize] * t134)) + ((cov[2usize][2usize] * pr32))
+            + ((cov[2usize][3usize] * pr33)));
+        let t162 = (((cov[1usize][3usize] * t134)) + ((cov[2usize][3usize] * pr32))
+            + ((cov[3usize][3usize] * pr33)));
+        let pr21 = h6 * t149;
+        let pr22 = h6 * t153;
+        let t163 = (((cov[1usize][1usize] * pr21)) + ((cov[1usize][2usize] * t151))
+            + ((cov[1usize][3usize] * pr22)));
+        let t164 = (((cov[1usize][2usize] * pr21)) + ((cov[2usize][2usize] * t151))
+            + ((cov[2usize][3usize] * pr22)));
+        let t165 = (((cov[1usize][3usize] * pr21)) + ((cov[2usize][3usize] * t151))
+            + ((cov[3usize][3usize] * pr22)));
+        let pr14 = h6 * t157;
+        let pr15 = h6 * t158;
+        let mut out = [[0.0; N_AUG]; N_AUG];
+        out[0usize][0usize] = (cov[0usize][0usize] + ((cov[0usize][1usize] * pr29))
+            + ((cov[0usize][2usize] * pr30)) + ((cov[0usize][3usize] * pr31))
+            + ((t127 * pr29)) + ((t128 * pr30)) + ((t129 * pr31)));
+        out[0usize][1usize] = (((t134 * t127)) + ((t128 * pr32)) + ((t129 * pr33)));
+        out[1usize][0usize] = out[0usize][1usize];
+        out[0usize][2usize] = (((t127 * pr21)) + ((t151 * t128)) + ((t129 * pr22)));
+        out[2usize][0usize] = out[0usize][2usize];
+        out[0usize][3usize] = (((t127 * pr14)) + ((t128 * pr15)) + ((t159 * t129)));
+        out[3usize][0usize] = out[0usize][3usize];
+        out[1usize][1usize] = (((t134 * t160)) + ((t161 * pr32)) + ((t162 * pr33)));
+        out[1usize][2usize] = (((t160 * pr21)) + ((t151 * t161)) + ((t162 * pr22)));
+        out[2usize][1usize] = out[1usize][2usize];
+        out[1usize][3usize] = (((t160 * pr14)) + ((t161 * pr15)) + ((t159 * t162)));
+        out[3usize][1usize] = out[1usize][3usize];
+        out[2usize][2usize] = (((t163 * pr21)) + ((t151 * t164)) + ((t165 * pr22)));
+        out[2usize][3usize] = (((t163 * pr14)) + ((t164 * pr15)) + ((t159 * t165)));
+        out[3usize][2usize] = out[2usize][3usize];
+        out[3usize][3usize] = ((((((cov[1usize][1usize] * pr14))
+            + ((cov[1usize][2usize] * pr15)) + ((cov[1usize][3usize] * t159))) * pr14))
+            + (((((cov[1usize][2usize] * pr14)) + ((cov[2usize][2usize] * pr15))
+                + ((cov[2usize][3usize] * t159))) * pr15))
+            + ((t159
+                * (((cov[1usize][3usize] * pr14)) + ((cov[2usize][3usize] * pr15))
+                    + ((cov[3usize][3usize] * t159))))));
+        (
+            [
+                (x[0usize]
+                    + ((h6
+                        * (((6.0 * x[2usize])) + t46 + ((2.0 * t11 * pr57))
+                            + ((2.0 * t32 * pr61)))))),
+                (x[1usize]
+                    + ((h6
+                        * (((6.0 * x[3usize])) + t48 + ((2.0 * t11 * pr58))
+                            + ((2.0 * t32 * pr62)))))),
+                (x[2usize]
+                    + ((h6
+                        * (((t11 * t33)) + ((t56 * t62)) + ((2.0 * t32 * t38))
+                            + ((2.0 * t24 * t45)))))),
+                (x[3usize]
+                    + ((h6
+                        * (((t11 * t15)) + ((t56 * t63)) + ((2.0 * t32 * t40))
+                            + ((2.0 * t24 * t47)))))),
+            ],
+            out,
+        )
     }
     /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
     #[derive(Clone, Copy, Debug)]
@@ -944,6 +1973,27 @@ pub mod estimation_1 {
             }
             (nalgebra::SVector::from(f), out)
         }
+        fn predict(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            cov: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            h: f64,
+        ) -> Option<
+            (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>),
+        > {
+            let (xn, pn) = ekf_predict(
+                &(*x).into(),
+                &cov.data.0,
+                &(*u).into(),
+                &self.params,
+                h,
+            );
+            Some((
+                nalgebra::SVector::from(xn),
+                nalgebra::SMatrix::from_data(nalgebra::ArrayStorage(pn)),
+            ))
+        }
         fn propagate(
             &self,
             f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
@@ -984,28 +2034,32 @@ pub mod estimation_2 {
         p: &super::Params,
     ) -> [f64; N_AUG] {
         let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
-        let t4 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t5 = (p.J_r + ((0.07 * t0 * x[4usize]))
-            + ((0.07 * t1 * (t2 * t2) * x[4usize])));
-        let t6 = (((t4 * t5))
-            + (((-0.004900000000000001) * t0 * t1 * (t2_ * t2_)
+        let t0 = (p.l_p * p.l_p);
+        let pr1 = t0 * x[4usize];
+        let t1 = (p.J_p + ((0.07 * pr1)));
+        let t2 = (p.L_r * p.L_r);
+        let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
+        let t4 = (p.J_r + ((0.07 * t2 * x[4usize])) + ((0.07 * (t3 * t3) * pr1)));
+        let t6 = (((t1 * t4))
+            + (((-0.004900000000000001) * t2 * t0 * (t3_ * t3_)
                 * (x[4usize] * x[4usize]))));
         let t7 = (1.0 / (t6));
+        let pr3 = t3 * t3_;
+        let pr5 = pr1 * pr3;
+        let pr0 = p.l_p * x[4usize];
+        let pr2 = p.L_r * pr0;
         let t8 = (u[0usize] - (p.D_r * x[2usize])
             - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
+                * (((0.14 * x[2usize] * pr5)) + ((0.07 * x[3usize] * t3 * pr2)))));
         let t9 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t2_ * (x[2usize] * x[2usize]) * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
+            + ((0.07 * (x[2usize] * x[2usize]) * pr5))
+            + ((0.6867000000000001 * t3 * pr0)));
+        let pr4 = t3_ * pr2;
         [
             x[2usize],
             x[3usize],
-            ((t7 * (((t4 * t8)) + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t9))))),
-            ((t7 * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t8)) + ((t5 * t9))))),
+            ((t7 * (((t1 * t8)) + ((0.07 * t9 * pr4))))),
+            ((t7 * (((0.07 * t8 * pr4)) + ((t4 * t9))))),
             0.0,
         ]
     }
@@ -1018,78 +2072,79 @@ pub mod estimation_2 {
     ) -> [[f64; N_AUG]; N_AUG] {
         let _ = (x, u, p);
         let mut m = [[0.0; N_AUG]; N_AUG];
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
+        let t0 = (p.l_p * p.l_p);
+        let t1 = (p.J_p + ((0.07 * t0 * x[4usize])));
         let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
-        let t3 = (t2 * t2);
-        let t5 = (t2_ * t2_);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t2_ * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t2_ * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t2_ * t7)));
-        let t17 = (t11 * t11);
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2_ * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t2_ * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t2_ * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t2_))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t2_ * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let pr0 = t2_ * x[4usize];
+        let pr2 = t0 * t2;
+        let pr4 = pr0 * pr2;
+        let pr9 = x[2usize] * pr4;
+        let pr1 = p.L_r * p.l_p;
+        let pr5 = t2 * x[4usize];
+        let pr8 = pr1 * pr5;
+        let pr16 = x[3usize] * pr8;
+        let t4 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((0.14 * pr9)) + ((0.07 * pr16)))));
+        let t5 = (x[2usize] * x[2usize]);
+        let t6 = ((((-1.0) * p.D_p * x[3usize])) + ((0.07 * t5 * pr4))
+            + ((0.6867000000000001 * p.l_p * pr5)));
+        let pr3 = pr0 * pr1;
+        let t7 = (((t1 * t4)) + ((0.07 * t6 * pr3)));
+        let t8 = (p.L_r * p.L_r);
+        let t9 = (x[4usize] * x[4usize]);
+        let pr11 = t2_ * pr2;
+        let pr14 = t8 * t9;
+        let t10 = (((0.14 * t1 * pr4)) + ((0.009800000000000001 * pr11 * pr14)));
+        let t11 = (t2 * t2);
+        let pr6 = t0 * t11;
+        let pr12 = x[4usize] * pr6;
+        let t12 = (p.J_r + ((0.07 * t8 * x[4usize])) + ((0.07 * pr12)));
+        let t13 = (t2_ * t2_);
+        let pr7 = t0 * t13;
+        let t14 = (((t1 * t12)) + (((-0.004900000000000001) * pr7 * pr14)));
+        let t15 = (1.0 / (t14 * t14));
+        let t16 = (1.0 / (t14));
+        let pr13 = x[4usize] * pr7;
+        let pr10 = x[3usize] * pr3;
+        let t17 = (((0.14 * x[2usize] * pr13)) + (((-0.14) * x[2usize] * pr12))
+            + ((0.07 * pr10)));
+        let t18 = (((0.07 * t5 * pr13)) + (((-0.07) * t5 * pr12))
+            + ((0.6867000000000001 * p.l_p * pr0)));
+        let t19 = ((((-1.0) * p.D_r)) + (((-0.14) * x[3usize] * pr4)));
+        let t20 = ((((-0.14) * pr9)) + (((-0.14) * pr16)));
+        let t21 = (((0.07 * t8)) + ((0.07 * pr6)));
+        let t22 = (((0.07 * t0 * t12)) + ((t1 * t21))
+            + (((-0.009800000000000001) * t8 * pr13)));
+        let t23 = (((0.14 * x[2usize] * pr11)) + ((0.07 * x[3usize] * t2 * pr1)));
+        let t24 = (((0.07 * t5 * pr11)) + ((0.6867000000000001 * p.l_p * t2)));
+        let t25 = (((0.07 * t4 * pr3)) + ((t12 * t6)));
+        let pr15 = x[3usize] * t1;
+        let pr17 = t2_ * pr1;
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
-        m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t2_ * x[4usize])))));
-        m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t2_ * t13))
-                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t25))))));
-        m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t2_ * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t21)) - (p.D_p * t9))));
-        m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t2_ * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
+        m[2usize][1usize] = ((((-1.0) * t7 * t10 * t15))
+            + ((t16
+                * ((((-1.0) * t17 * pr15)) + (((-0.07) * t6 * pr8))
+                    + ((0.07 * t18 * pr3))))));
+        m[2usize][2usize] = ((t16
+            * (((t1 * t19))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t13
+                    * (p.l_p * p.l_p * p.l_p) * t9)))));
+        m[2usize][3usize] = ((t16 * (((t1 * t20)) + (((-0.07) * p.D_p * pr3)))));
+        m[2usize][4usize] = ((((-1.0) * t7 * t15 * t22))
+            + ((t16
+                * (((0.07 * t0 * t4)) - (t23 * pr15) + ((0.07 * t6 * pr17))
+                    + ((0.07 * t24 * pr3))))));
+        m[3usize][1usize] = ((((-1.0) * t25 * t10 * t15))
+            + ((t16
+                * ((((-0.07) * t4 * pr8)) + (((-0.07) * t17 * pr10))
+                    + ((0.14 * t6 * pr4)) + ((t12 * t18))))));
+        m[3usize][2usize] = ((t16 * (((0.07 * t19 * pr3)) + ((0.14 * t12 * pr9)))));
+        m[3usize][3usize] = ((t16 * (((0.07 * t20 * pr3)) - (p.D_p * t12))));
+        m[3usize][4usize] = ((((-1.0) * t25 * t15 * t22))
+            + ((t16
+                * (((0.07 * t4 * pr17)) + (((-0.07) * t23 * pr10)) + ((t6 * t21))
+                    + ((t12 * t24))))));
         m
     }
     /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -1100,80 +2155,81 @@ pub mod estimation_2 {
         p: &super::Params,
     ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
         let _ = (x, u, p);
-        let t0 = (p.L_r * p.L_r);
-        let t1 = (p.l_p * p.l_p);
-        let (t2, t2_) = ic_runtime::libm::sincos(x[1usize]);
-        let t3 = (t2 * t2);
-        let t5 = (t2_ * t2_);
-        let t6 = (x[2usize] * x[2usize]);
-        let t7 = (x[4usize] * x[4usize]);
-        let t8 = (p.J_p + ((0.07 * t1 * x[4usize])));
-        let t9 = (p.J_r + ((0.07 * t0 * x[4usize])) + ((0.07 * t1 * t3 * x[4usize])));
-        let t10 = (((t8 * t9)) + (((-0.004900000000000001) * t0 * t1 * t5 * t7)));
-        let t11 = (1.0 / (t10));
-        let t12 = (u[0usize] - (p.D_r * x[2usize])
-            - (x[3usize]
-                * (((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize]))
-                    + ((0.07 * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])))));
-        let t13 = ((((-1.0) * p.D_p * x[3usize]))
-            + ((0.07 * t1 * t2 * t2_ * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2 * x[4usize])));
-        let t14 = (((t8 * t12)) + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t13)));
-        let t15 = (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t12)) + ((t9 * t13)));
-        let t16 = (((0.14 * t1 * t2 * t2_ * x[4usize] * t8))
-            + ((0.009800000000000001 * t0 * t1 * t2 * t2_ * t7)));
-        let t17 = (t11 * t11);
-        let t18 = (((0.14 * t1 * x[2usize] * t5 * x[4usize]))
-            + (((-0.14) * t1 * x[2usize] * t3 * x[4usize]))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize])));
-        let t19 = (((0.07 * t1 * t5 * t6 * x[4usize]))
-            + (((-0.07) * t1 * t3 * t6 * x[4usize]))
-            + ((0.6867000000000001 * p.l_p * t2_ * x[4usize])));
-        let t20 = ((((-1.0) * p.D_r))
-            + (((-0.14) * t1 * x[3usize] * t2 * t2_ * x[4usize])));
-        let t21 = ((((-0.14) * t1 * x[2usize] * t2 * t2_ * x[4usize]))
-            + (((-0.14) * p.L_r * p.l_p * x[3usize] * t2 * x[4usize])));
-        let t22 = (((0.07 * t0)) + ((0.07 * t1 * t3)));
-        let t23 = (((0.07 * t1 * t9)) + ((t8 * t22))
-            + (((-0.009800000000000001) * t0 * t1 * t5 * x[4usize])));
-        let t24 = (((0.14 * t1 * x[2usize] * t2 * t2_))
-            + ((0.07 * p.L_r * p.l_p * x[3usize] * t2)));
-        let t25 = (((0.07 * t1 * t2 * t2_ * t6)) + ((0.6867000000000001 * p.l_p * t2)));
+        let t0 = (p.l_p * p.l_p);
+        let t1 = (p.J_p + ((0.07 * t0 * x[4usize])));
+        let t2 = (p.L_r * p.L_r);
+        let (t3, t3_) = ic_runtime::libm::sincos(x[1usize]);
+        let t4 = (t3 * t3);
+        let pr6 = t0 * t4;
+        let pr12 = x[4usize] * pr6;
+        let t5 = (p.J_r + ((0.07 * t2 * x[4usize])) + ((0.07 * pr12)));
+        let t7 = (t3_ * t3_);
+        let t8 = (x[4usize] * x[4usize]);
+        let pr7 = t0 * t7;
+        let pr14 = t2 * t8;
+        let t9 = (((t1 * t5)) + (((-0.004900000000000001) * pr7 * pr14)));
+        let t10 = (1.0 / (t9));
+        let pr0 = t3_ * x[4usize];
+        let pr2 = t0 * t3;
+        let pr4 = pr0 * pr2;
+        let pr9 = x[2usize] * pr4;
+        let pr1 = p.L_r * p.l_p;
+        let pr5 = t3 * x[4usize];
+        let pr8 = pr1 * pr5;
+        let pr16 = x[3usize] * pr8;
+        let t11 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((0.14 * pr9)) + ((0.07 * pr16)))));
+        let t12 = (x[2usize] * x[2usize]);
+        let t13 = ((((-1.0) * p.D_p * x[3usize])) + ((0.07 * t12 * pr4))
+            + ((0.6867000000000001 * p.l_p * pr5)));
+        let pr3 = pr0 * pr1;
+        let t14 = (((t1 * t11)) + ((0.07 * t13 * pr3)));
+        let t15 = (((0.07 * t11 * pr3)) + ((t5 * t13)));
+        let pr11 = t3_ * pr2;
+        let t16 = (((0.14 * t1 * pr4)) + ((0.009800000000000001 * pr11 * pr14)));
+        let t17 = (t10 * t10);
+        let pr13 = x[4usize] * pr7;
+        let pr10 = x[3usize] * pr3;
+        let t18 = (((0.14 * x[2usize] * pr13)) + (((-0.14) * x[2usize] * pr12))
+            + ((0.07 * pr10)));
+        let t19 = (((0.07 * t12 * pr13)) + (((-0.07) * t12 * pr12))
+            + ((0.6867000000000001 * p.l_p * pr0)));
+        let t20 = ((((-1.0) * p.D_r)) + (((-0.14) * x[3usize] * pr4)));
+        let t21 = ((((-0.14) * pr9)) + (((-0.14) * pr16)));
+        let t22 = (((0.07 * t2)) + ((0.07 * pr6)));
+        let t23 = (((0.07 * t0 * t5)) + ((t1 * t22))
+            + (((-0.009800000000000001) * t2 * pr13)));
+        let t24 = (((0.14 * x[2usize] * pr11)) + ((0.07 * x[3usize] * t3 * pr1)));
+        let t25 = (((0.07 * t12 * pr11)) + ((0.6867000000000001 * p.l_p * t3)));
+        let pr15 = x[3usize] * t1;
+        let pr17 = t3_ * pr1;
         let mut m = [[0.0; N_AUG]; N_AUG];
         m[0usize][2usize] = 1.0;
         m[1usize][3usize] = 1.0;
         m[2usize][1usize] = ((((-1.0) * t14 * t16 * t17))
-            + ((t11
-                * ((((-1.0) * x[3usize] * t8 * t18))
-                    + (((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t13))
-                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t19))))));
-        m[2usize][2usize] = ((t11
-            * (((t8 * t20))
-                + ((0.009800000000000001 * p.L_r * x[2usize] * t2 * t5
-                    * (p.l_p * p.l_p * p.l_p) * t7)))));
-        m[2usize][3usize] = ((t11
-            * (((t8 * t21)) + (((-0.07) * p.L_r * p.l_p * p.D_p * t2_ * x[4usize])))));
+            + ((t10
+                * ((((-1.0) * t18 * pr15)) + (((-0.07) * t13 * pr8))
+                    + ((0.07 * t19 * pr3))))));
+        m[2usize][2usize] = ((t10
+            * (((t1 * t20))
+                + ((0.009800000000000001 * p.L_r * x[2usize] * t3 * t7
+                    * (p.l_p * p.l_p * p.l_p) * t8)))));
+        m[2usize][3usize] = ((t10 * (((t1 * t21)) + (((-0.07) * p.D_p * pr3)))));
         m[2usize][4usize] = ((((-1.0) * t14 * t17 * t23))
-            + ((t11
-                * (((0.07 * t1 * t12)) - (x[3usize] * t8 * t24)
-                    + ((0.07 * p.L_r * p.l_p * t2_ * t13))
-                    + ((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t25))))));
+            + ((t10
+                * (((0.07 * t0 * t11)) - (t24 * pr15) + ((0.07 * t13 * pr17))
+                    + ((0.07 * t25 * pr3))))));
         m[3usize][1usize] = ((((-1.0) * t15 * t16 * t17))
-            + ((t11
-                * ((((-0.07) * p.L_r * p.l_p * t2 * x[4usize] * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t18))
-                    + ((0.14 * t1 * t2 * t2_ * x[4usize] * t13)) + ((t9 * t19))))));
-        m[3usize][2usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t20))
-                + ((0.14 * t1 * x[2usize] * t2 * t2_ * x[4usize] * t9)))));
-        m[3usize][3usize] = ((t11
-            * (((0.07 * p.L_r * p.l_p * t2_ * x[4usize] * t21)) - (p.D_p * t9))));
+            + ((t10
+                * ((((-0.07) * t11 * pr8)) + (((-0.07) * t18 * pr10))
+                    + ((0.14 * t13 * pr4)) + ((t5 * t19))))));
+        m[3usize][2usize] = ((t10 * (((0.07 * t20 * pr3)) + ((0.14 * t5 * pr9)))));
+        m[3usize][3usize] = ((t10 * (((0.07 * t21 * pr3)) - (p.D_p * t5))));
         m[3usize][4usize] = ((((-1.0) * t15 * t17 * t23))
-            + ((t11
-                * (((0.07 * p.L_r * p.l_p * t2_ * t12))
-                    + (((-0.07) * p.L_r * p.l_p * x[3usize] * t2_ * x[4usize] * t24))
-                    + ((t13 * t22)) + ((t9 * t25))))));
-        ([x[2usize], x[3usize], ((t11 * t14)), ((t11 * t15)), 0.0], m)
+            + ((t10
+                * (((0.07 * t11 * pr17)) + (((-0.07) * t24 * pr10)) + ((t13 * t22))
+                    + ((t5 * t25))))));
+        ([x[2usize], x[3usize], ((t10 * t14)), ((t10 * t15)), 0.0], m)
     }
     /// y = h(x_aug).
     #[inline]
@@ -1197,6 +2253,537 @@ pub mod estimation_2 {
         m[0usize][0usize] = 1.0;
         m[1usize][1usize] = 1.0;
         m
+    }
+    /// The EKF prediction (3.78)–(3.80) as one straight-line routine: x⁻ = RK4(x, u, h) and
+    /// F P Fᵀ for its exact Jacobian F = ∂x⁻/∂x, with every structural zero of the stages,
+    /// their products and F folded away. `cov` must be symmetric: only its upper triangle
+    /// is read, and the result is exactly symmetric.
+    ///
+    /// 1494 arithmetic operations, against about 1866 for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.
+    #[inline]
+    pub fn ekf_predict(
+        x: &[f64; N_AUG],
+        cov: &[[f64; N_AUG]; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+        h: f64,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, cov, u, p);
+        let (h2, h6) = (0.5 * h, h / 6.0);
+        let _ = (h2, h6);
+        let t0 = (p.l_p * p.l_p);
+        let pr2 = t0 * x[4usize];
+        let t1 = (p.J_p + ((0.07 * pr2)));
+        let t2 = (p.L_r * p.L_r);
+        let t3 = ((0.07 * t2 * x[4usize]));
+        let (t4, t4_) = ic_runtime::libm::sincos(x[1usize]);
+        let t5 = (t4 * t4);
+        let pr51 = t5 * pr2;
+        let t6 = (p.J_r + t3 + ((0.07 * pr51)));
+        let t8 = (t4_ * t4_);
+        let t9 = (x[4usize] * x[4usize]);
+        let pr11 = t2 * t0;
+        let pr12 = t9 * pr11;
+        let t10 = (((t1 * t6)) + (((-0.004900000000000001) * t8 * pr12)));
+        let t11 = (1.0 / (t10));
+        let pr3 = t4 * t4_;
+        let pr21 = pr2 * pr3;
+        let pr49 = x[2usize] * pr21;
+        let pr0 = p.L_r * p.l_p;
+        let pr1 = x[4usize] * pr0;
+        let pr41 = t4 * pr1;
+        let pr75 = x[3usize] * pr41;
+        let t12 = (u[0usize] - (p.D_r * x[2usize])
+            - (x[3usize] * (((0.14 * pr49)) + ((0.07 * pr75)))));
+        let t13 = (x[2usize] * x[2usize]);
+        let t14 = ((((-1.0) * p.D_p * x[3usize])) + ((0.07 * t13 * pr21))
+            + ((0.6867000000000001 * p.l_p * t4 * x[4usize])));
+        let pr4 = t4_ * pr1;
+        let t15 = (((0.07 * t12 * pr4)) + ((t6 * t14)));
+        let pr78 = h2 * t15;
+        let t16 = (x[3usize] + ((t11 * pr78)));
+        let t17 = (x[1usize] + ((h2 * t16)));
+        let (t18, t18_) = ic_runtime::libm::sincos(t17);
+        let t19 = (t18 * t18);
+        let pr65 = t19 * pr2;
+        let t20 = (p.J_r + t3 + ((0.07 * pr65)));
+        let t22 = (t18_ * t18_);
+        let t23 = (((t1 * t20)) + (((-0.004900000000000001) * t22 * pr12)));
+        let t24 = (1.0 / (t23));
+        let t25 = (x[1usize] + ((x[3usize] * h2)));
+        let (t26, t26_) = ic_runtime::libm::sincos(t25);
+        let t27 = (t26 * t26);
+        let pr60 = t27 * pr2;
+        let t28 = (p.J_r + t3 + ((0.07 * pr60)));
+        let t30 = (t26_ * t26_);
+        let t31 = (((t1 * t28)) + (((-0.004900000000000001) * t30 * pr12)));
+        let t32 = (1.0 / (t31));
+        let t33 = (((t1 * t12)) + ((0.07 * t14 * pr4)));
+        let pr77 = h2 * t33;
+        let t34 = (x[2usize] + ((t11 * pr77)));
+        let pr5 = t26 * t26_;
+        let pr22 = pr2 * pr5;
+        let pr61 = t34 * pr22;
+        let pr44 = t26 * pr1;
+        let pr104 = t16 * pr44;
+        let t35 = (u[0usize] - (p.D_r * t34)
+            - (t16 * (((0.14 * pr61)) + ((0.07 * pr104)))));
+        let t36 = (t34 * t34);
+        let t37 = ((((-1.0) * p.D_p * t16)) + ((0.07 * t36 * pr22))
+            + ((0.6867000000000001 * p.l_p * x[4usize] * t26)));
+        let pr6 = t26_ * pr1;
+        let t38 = (((t1 * t35)) + ((0.07 * t37 * pr6)));
+        let pr81 = h2 * t38;
+        let t39 = (x[2usize] + ((t32 * pr81)));
+        let t40 = (((0.07 * t35 * pr6)) + ((t28 * t37)));
+        let pr82 = h2 * t40;
+        let t41 = (x[3usize] + ((t32 * pr82)));
+        let pr7 = t18 * t18_;
+        let pr23 = pr2 * pr7;
+        let pr63 = t39 * pr23;
+        let pr47 = t18 * pr1;
+        let pr120 = t41 * pr47;
+        let t42 = (u[0usize] - (p.D_r * t39)
+            - (t41 * (((0.14 * pr63)) + ((0.07 * pr120)))));
+        let t43 = (t39 * t39);
+        let t44 = ((((-1.0) * p.D_p * t41)) + ((0.07 * t43 * pr23))
+            + ((0.6867000000000001 * p.l_p * x[4usize] * t18)));
+        let pr8 = t18_ * pr1;
+        let t45 = (((t1 * t42)) + ((0.07 * t44 * pr8)));
+        let t46 = ((h * t24 * t45));
+        let t47 = (((0.07 * t42 * pr8)) + ((t20 * t44)));
+        let t48 = ((h * t24 * t47));
+        let t49 = (x[1usize] + ((h * t41)));
+        let (t50, t50_) = ic_runtime::libm::sincos(t49);
+        let t51 = (t50 * t50);
+        let pr68 = t51 * pr2;
+        let t52 = (p.J_r + t3 + ((0.07 * pr68)));
+        let t54 = (t50_ * t50_);
+        let t55 = (((t1 * t52)) + (((-0.004900000000000001) * t54 * pr12)));
+        let t56 = (1.0 / (t55));
+        let t57 = (x[2usize] + t46);
+        let t58 = (x[3usize] + t48);
+        let pr9 = t50 * t50_;
+        let pr24 = pr2 * pr9;
+        let pr66 = t57 * pr24;
+        let pr48 = t50 * pr1;
+        let pr143 = t58 * pr48;
+        let t59 = (u[0usize] - (p.D_r * t57)
+            - (t58 * (((0.14 * pr66)) + ((0.07 * pr143)))));
+        let t60 = (t57 * t57);
+        let t61 = ((((-1.0) * p.D_p * t58)) + ((0.07 * t60 * pr24))
+            + ((0.6867000000000001 * p.l_p * x[4usize] * t50)));
+        let pr10 = t50_ * pr1;
+        let t62 = (((t1 * t59)) + ((0.07 * t61 * pr10)));
+        let t63 = (((0.07 * t59 * pr10)) + ((t52 * t61)));
+        let t64 = (((0.14 * t1 * pr23)) + ((0.009800000000000001 * pr7 * pr12)));
+        let t65 = (t24 * t24);
+        let pr119 = t39 * t22;
+        let pr64 = t41 * pr8;
+        let t66 = (((0.14 * pr2 * pr119)) + (((-0.14) * t39 * pr65)) + ((0.07 * pr64)));
+        let t67 = (((0.07 * t22 * t43 * pr2)) + (((-0.07) * t43 * pr65))
+            + ((0.6867000000000001 * p.l_p * x[4usize] * t18_)));
+        let pr90 = t1 * t41;
+        let t68 = ((((-1.0) * t45 * t64 * t65))
+            + ((t24
+                * ((((-1.0) * t66 * pr90)) + (((-0.07) * t44 * pr47))
+                    + ((0.07 * t67 * pr8))))));
+        let t69 = (h2 * h2);
+        let t70 = (((0.14 * t1 * pr21)) + ((0.009800000000000001 * pr3 * pr12)));
+        let t71 = (t11 * t11);
+        let t72 = (((-1.0) * t15 * t70 * t71));
+        let pr73 = x[2usize] * t8;
+        let pr50 = x[3usize] * pr4;
+        let t73 = (((0.14 * pr2 * pr73)) + (((-0.14) * x[2usize] * pr51))
+            + ((0.07 * pr50)));
+        let t74 = (((0.07 * t8 * t13 * pr2)) + (((-0.07) * t13 * pr51))
+            + ((0.6867000000000001 * p.l_p * t4_ * x[4usize])));
+        let t75 = ((t11
+            * ((((-0.07) * t12 * pr41)) + (((-0.07) * t73 * pr50))
+                + ((0.14 * t14 * pr21)) + ((t6 * t74)))));
+        let t76 = (t72 + t75);
+        let t77 = (1.0 + ((t69 * t76)));
+        let t78 = (((0.14 * t1 * pr22)) + ((0.009800000000000001 * pr5 * pr12)));
+        let t79 = (t32 * t32);
+        let pr105 = t38 * t78;
+        let t80 = (((-1.0) * t79 * pr105));
+        let pr88 = t30 * t34;
+        let pr62 = t16 * pr6;
+        let t81 = (((0.14 * pr2 * pr88)) + (((-0.14) * t34 * pr60)) + ((0.07 * pr62)));
+        let t82 = (((0.07 * t30 * t36 * pr2)) + (((-0.07) * t36 * pr60))
+            + ((0.6867000000000001 * p.l_p * x[4usize] * t26_)));
+        let pr89 = t1 * t16;
+        let t83 = ((((-1.0) * t81 * pr89)) + (((-0.07) * t37 * pr44))
+            + ((0.07 * t82 * pr6)));
+        let t84 = ((t32 * t83));
+        let t85 = (((-1.0) * t33 * t70 * t71));
+        let pr74 = x[3usize] * t1;
+        let t86 = ((t11
+            * ((((-1.0) * t73 * pr74)) + (((-0.07) * t14 * pr41))
+                + ((0.07 * t74 * pr4)))));
+        let t87 = (t85 + t86);
+        let t88 = (((-1.0) * p.D_r));
+        let t89 = (t88 + (((-0.14) * t16 * pr22)));
+        let t90 = (p.l_p * p.l_p * p.l_p);
+        let pr39 = p.L_r * t90;
+        let pr42 = t9 * pr39;
+        let t91 = (((t1 * t89)) + ((0.009800000000000001 * t26 * pr42 * pr88)));
+        let t92 = ((((-0.14) * pr61)) + (((-0.14) * pr104)));
+        let t93 = (((t1 * t92)) + (((-0.07) * p.D_p * pr6)));
+        let pr25 = h2 * t91;
+        let pr92 = t87 * pr25;
+        let pr26 = h2 * t93;
+        let pr98 = t76 * pr26;
+        let t94 = (t80 + t84 + ((t32 * pr92)) + ((t32 * pr98)));
+        let t95 = (t88 + (((-0.14) * t41 * pr23)));
+        let t96 = (((t1 * t95)) + ((0.009800000000000001 * t18 * pr42 * pr119)));
+        let pr107 = t40 * t78;
+        let t97 = (((-1.0) * t79 * pr107));
+        let t98 = ((((-0.07) * t35 * pr44)) + (((-0.07) * t81 * pr62))
+            + ((0.14 * t37 * pr22)) + ((t28 * t82)));
+        let t99 = ((t32 * t98));
+        let t100 = (((0.07 * t89 * pr6)) + ((0.14 * t28 * pr61)));
+        let t101 = (((0.07 * t92 * pr6)) - (p.D_p * t28));
+        let pr27 = h2 * t100;
+        let pr93 = t87 * pr27;
+        let pr28 = h2 * t101;
+        let pr99 = t76 * pr28;
+        let t102 = (t97 + t99 + ((t32 * pr93)) + ((t32 * pr99)));
+        let t103 = ((((-0.14) * pr63)) + (((-0.14) * pr120)));
+        let t104 = (((t1 * t103)) + (((-0.07) * p.D_p * pr8)));
+        let pr124 = t68 * t77;
+        let pr30 = h2 * t96;
+        let pr113 = t94 * pr30;
+        let pr29 = h2 * t102;
+        let pr132 = t104 * pr29;
+        let t105 = (((pr124)) + ((t24 * pr113)) + ((t24 * pr132)));
+        let pr52 = h * t105;
+        let t106 = (((pr52)) + ((2.0 * h2 * t87)) + ((2.0 * h2 * t94)));
+        let t107 = (t88 + (((-0.14) * x[3usize] * pr21)));
+        let t108 = (((0.07 * t107 * pr4)) + ((0.14 * t6 * pr49)));
+        let t109 = (((t1 * t107)) + ((0.009800000000000001 * t4 * pr42 * pr73)));
+        let pr79 = h2 * t109;
+        let t110 = (1.0 + ((t11 * pr79)));
+        let pr109 = t91 * t110;
+        let pr100 = t108 * pr26;
+        let t111 = (((t32 * pr109)) + ((t11 * t32 * pr100)));
+        let pr85 = h2 * t111;
+        let t112 = (1.0 + ((pr85)));
+        let pr111 = t100 * t110;
+        let pr101 = t108 * pr28;
+        let t113 = (((t32 * pr111)) + ((t11 * t32 * pr101)));
+        let pr45 = t69 * t108;
+        let pr126 = t68 * pr45;
+        let pr128 = t96 * t112;
+        let pr16 = h2 * t113;
+        let pr130 = t104 * pr16;
+        let t114 = ((h * (((t11 * pr126)) + ((t24 * pr128)) + ((t24 * pr130)))));
+        let t115 = (6.0 + t114 + ((2.0 * t11 * pr79)) + ((2.0 * pr85)));
+        let t116 = ((((-0.14) * pr49)) + (((-0.14) * pr75)));
+        let t117 = (((0.07 * t116 * pr4)) - (p.D_p * t6));
+        let pr80 = h2 * t117;
+        let t118 = (1.0 + ((t11 * pr80)));
+        let t119 = (t80 + t84);
+        let t120 = (((t1 * t116)) + (((-0.07) * p.D_p * pr4)));
+        let pr83 = h2 * t119;
+        let pr94 = t120 * pr25;
+        let pr110 = t93 * t118;
+        let t121 = (((pr83)) + ((t11 * t32 * pr94)) + ((t32 * pr110)));
+        let t122 = (t97 + t99);
+        let pr84 = h2 * t122;
+        let pr95 = t120 * pr27;
+        let pr112 = t101 * t118;
+        let t123 = (((pr84)) + ((t11 * t32 * pr95)) + ((t32 * pr112)));
+        let pr86 = h2 * t123;
+        let t124 = (1.0 + ((pr86)));
+        let pr43 = h2 * t118;
+        let pr125 = t68 * pr43;
+        let pr115 = t121 * pr30;
+        let pr129 = t104 * t124;
+        let t125 = (((pr125)) + ((t24 * pr115)) + ((t24 * pr129)));
+        let pr53 = h * t125;
+        let t126 = (((pr53)) + ((2.0 * h2 * t11 * t120)) + ((2.0 * h2 * t121)));
+        let t127 = ((0.07 * t2));
+        let t128 = (t127 + ((0.07 * t0 * t19)));
+        let pr40 = t2 * pr2;
+        let t129 = (((0.07 * t0 * t20)) + ((t1 * t128))
+            + (((-0.009800000000000001) * t22 * pr40)));
+        let pr71 = t0 * pr7;
+        let t130 = (((0.14 * t39 * pr71)) + ((0.07 * t41 * t18 * pr0)));
+        let t131 = (((0.07 * t43 * pr71)) + ((0.6867000000000001 * p.l_p * t18)));
+        let pr121 = t18_ * pr0;
+        let t132 = (((0.07 * t0 * t42)) - (t130 * pr90) + ((0.07 * t44 * pr121))
+            + ((0.07 * t131 * pr8)));
+        let t133 = (t127 + ((0.07 * t0 * t5)));
+        let t134 = (((0.07 * t0 * t6)) + ((t1 * t133))
+            + (((-0.009800000000000001) * t8 * pr40)));
+        let t135 = (((-1.0) * t15 * t71 * t134));
+        let pr69 = t0 * pr3;
+        let t136 = (((0.14 * x[2usize] * pr69)) + ((0.07 * x[3usize] * t4 * pr0)));
+        let t137 = (((0.07 * t13 * pr69)) + ((0.6867000000000001 * p.l_p * t4)));
+        let pr76 = t4_ * pr0;
+        let t138 = ((t11
+            * (((0.07 * t12 * pr76)) + (((-0.07) * t136 * pr50)) + ((t14 * t133))
+                + ((t6 * t137)))));
+        let t139 = (t135 + t138);
+        let t140 = (t127 + ((0.07 * t0 * t27)));
+        let t141 = (((0.07 * t0 * t28)) + ((t1 * t140))
+            + (((-0.009800000000000001) * t30 * pr40)));
+        let pr70 = t0 * pr5;
+        let t142 = (((0.14 * t34 * pr70)) + ((0.07 * t26 * t16 * pr0)));
+        let t143 = (((0.07 * t36 * pr70)) + ((0.6867000000000001 * p.l_p * t26)));
+        let pr87 = t26_ * pr0;
+        let t144 = (((0.07 * t0 * t35)) - (t142 * pr89) + ((0.07 * t37 * pr87))
+            + ((0.07 * t143 * pr6)));
+        let t145 = (((-1.0) * t33 * t71 * t134));
+        let t146 = ((t11
+            * (((0.07 * t0 * t12)) - (t136 * pr74) + ((0.07 * t14 * pr76))
+                + ((0.07 * t137 * pr4)))));
+        let t147 = (t145 + t146);
+        let pr106 = t38 * t141;
+        let pr96 = t147 * pr25;
+        let pr102 = t139 * pr26;
+        let t148 = ((((-1.0) * t79 * pr106)) + ((t32 * t144)) + ((t32 * pr96))
+            + ((t32 * pr102)));
+        let t149 = (((0.07 * t35 * pr87)) + (((-0.07) * t142 * pr62)) + ((t37 * t140))
+            + ((t28 * t143)));
+        let pr108 = t40 * t141;
+        let pr97 = t147 * pr27;
+        let pr103 = t139 * pr28;
+        let t150 = ((((-1.0) * t79 * pr108)) + ((t32 * t149)) + ((t32 * pr97))
+            + ((t32 * pr103)));
+        let pr122 = t45 * t129;
+        let pr46 = t69 * t139;
+        let pr127 = t68 * pr46;
+        let pr117 = t148 * pr30;
+        let pr17 = h2 * t150;
+        let pr131 = t104 * pr17;
+        let t151 = ((((-1.0) * t65 * pr122)) + ((t24 * t132)) + ((pr127))
+            + ((t24 * pr117)) + ((t24 * pr131)));
+        let pr54 = h * t151;
+        let t152 = (((pr54)) + ((2.0 * h2 * t147)) + ((2.0 * h2 * t148)));
+        let pr32 = h6 * t106;
+        let pr33 = h6 * t115;
+        let pr34 = h6 * t126;
+        let pr35 = h6 * t152;
+        let t153 = (cov[0usize][1usize] + ((cov[1usize][1usize] * pr32))
+            + ((cov[1usize][2usize] * pr33)) + ((cov[1usize][3usize] * pr34))
+            + ((cov[1usize][4usize] * pr35)));
+        let t154 = (cov[0usize][2usize] + ((cov[1usize][2usize] * pr32))
+            + ((cov[2usize][2usize] * pr33)) + ((cov[2usize][3usize] * pr34))
+            + ((cov[2usize][4usize] * pr35)));
+        let t155 = (cov[0usize][3usize] + ((cov[1usize][3usize] * pr32))
+            + ((cov[2usize][3usize] * pr33)) + ((cov[3usize][3usize] * pr34))
+            + ((cov[3usize][4usize] * pr35)));
+        let t156 = (cov[0usize][4usize] + ((cov[1usize][4usize] * pr32))
+            + ((cov[2usize][4usize] * pr33)) + ((cov[3usize][4usize] * pr34))
+            + ((cov[4usize][4usize] * pr35)));
+        let t157 = ((((-1.0) * t47 * t64 * t65))
+            + ((t24
+                * ((((-0.07) * t42 * pr47)) + (((-0.07) * t66 * pr64))
+                    + ((0.14 * t44 * pr23)) + ((t20 * t67))))));
+        let t158 = (((0.07 * t95 * pr8)) + ((0.14 * t20 * pr63)));
+        let t159 = (((0.07 * t103 * pr8)) - (p.D_p * t20));
+        let pr133 = t157 * t77;
+        let pr31 = h2 * t158;
+        let pr114 = t94 * pr31;
+        let pr141 = t159 * pr29;
+        let t160 = (((pr133)) + ((t24 * pr114)) + ((t24 * pr141)));
+        let pr55 = h * t160;
+        let t161 = (1.0 + ((h6 * (((pr55)) + ((2.0 * h2 * t76)) + ((2.0 * pr29))))));
+        let pr135 = t157 * pr45;
+        let pr137 = t158 * t112;
+        let pr139 = t159 * pr16;
+        let t162 = (((t11 * pr135)) + ((t24 * pr137)) + ((t24 * pr139)));
+        let pr56 = h * t162;
+        let t163 = (((pr56)) + ((2.0 * h2 * t11 * t108)) + ((2.0 * pr16)));
+        let pr134 = t157 * pr43;
+        let pr116 = t121 * pr31;
+        let pr138 = t159 * t124;
+        let t164 = ((h * (((pr134)) + ((t24 * pr116)) + ((t24 * pr138)))));
+        let t165 = (6.0 + t164 + ((2.0 * t11 * pr80)) + ((2.0 * pr86)));
+        let t166 = (((0.07 * t42 * pr121)) + (((-0.07) * t130 * pr64)) + ((t44 * t128))
+            + ((t20 * t131)));
+        let pr123 = t47 * t129;
+        let pr136 = t157 * pr46;
+        let pr118 = t148 * pr31;
+        let pr140 = t159 * pr17;
+        let t167 = ((((-1.0) * t65 * pr123)) + ((t24 * t166)) + ((pr136))
+            + ((t24 * pr118)) + ((t24 * pr140)));
+        let pr57 = h * t167;
+        let t168 = (((pr57)) + ((2.0 * h2 * t139)) + ((2.0 * pr17)));
+        let t169 = (((0.14 * t1 * pr24)) + ((0.009800000000000001 * pr9 * pr12)));
+        let t170 = (t56 * t56);
+        let pr142 = t57 * t54;
+        let pr67 = t58 * pr10;
+        let t171 = (((0.14 * pr2 * pr142)) + (((-0.14) * t57 * pr68)) + ((0.07 * pr67)));
+        let t172 = (((0.07 * t54 * t60 * pr2)) + (((-0.07) * t60 * pr68))
+            + ((0.6867000000000001 * p.l_p * x[4usize] * t50_)));
+        let pr91 = t1 * t58;
+        let t173 = ((((-1.0) * t62 * t169 * t170))
+            + ((t56
+                * ((((-1.0) * t171 * pr91)) + (((-0.07) * t61 * pr48))
+                    + ((0.07 * t172 * pr10))))));
+        let t174 = (1.0 + ((h * pr29)));
+        let t175 = (t88 + (((-0.14) * t58 * pr24)));
+        let t176 = (((t1 * t175)) + ((0.009800000000000001 * t50 * pr42 * pr142)));
+        let t177 = ((((-0.14) * pr66)) + (((-0.14) * pr143)));
+        let t178 = (((t1 * t177)) + (((-0.07) * p.D_p * pr10)));
+        let t179 = (t85 + t86 + ((t173 * t174)) + ((t56 * t176 * pr52))
+            + ((t56 * t178 * pr55)) + (((-2.0) * t79 * pr105)) + ((2.0 * t32 * t83))
+            + ((2.0 * t32 * pr92)) + ((2.0 * t32 * pr98)) + ((2.0 * pr124))
+            + ((2.0 * t24 * pr113)) + ((2.0 * t24 * pr132)));
+        let t180 = (1.0 + t114);
+        let pr58 = h * t173;
+        let t181 = (1.0
+            + ((h6
+                * (((t11 * t109)) + ((pr16 * pr58)) + ((t56 * t176 * t180))
+                    + ((t56 * t178 * pr56)) + ((2.0 * t32 * pr109))
+                    + ((2.0 * t11 * t32 * pr100)) + ((2.0 * t11 * pr126))
+                    + ((2.0 * t24 * pr128)) + ((2.0 * t24 * pr130))))));
+        let t182 = (1.0 + t164);
+        let t183 = (((t11 * t120)) + ((t124 * pr58)) + ((t56 * t176 * pr53))
+            + ((t56 * t178 * t182)) + ((2.0 * pr83)) + ((2.0 * t11 * t32 * pr94))
+            + ((2.0 * t32 * pr110)) + ((2.0 * pr125)) + ((2.0 * t24 * pr115))
+            + ((2.0 * t24 * pr129)));
+        let t184 = (t127 + ((0.07 * t0 * t51)));
+        let t185 = (((0.07 * t0 * t52)) + ((t1 * t184))
+            + (((-0.009800000000000001) * t54 * pr40)));
+        let pr72 = t0 * pr9;
+        let t186 = (((0.14 * t57 * pr72)) + ((0.07 * t58 * t50 * pr0)));
+        let t187 = (((0.07 * t60 * pr72)) + ((0.6867000000000001 * p.l_p * t50)));
+        let pr144 = t50_ * pr0;
+        let t188 = (t145 + t146 - (t62 * t170 * t185)
+            + ((t56
+                * (((0.07 * t0 * t59)) - (t186 * pr91) + ((0.07 * t61 * pr144))
+                    + ((0.07 * t187 * pr10))))) + ((pr17 * pr58)) + ((t56 * t176 * pr54))
+            + ((t56 * t178 * pr57)) + (((-2.0) * t79 * pr106)) + ((2.0 * t32 * t144))
+            + ((2.0 * t32 * pr96)) + ((2.0 * t32 * pr102)) + (((-2.0) * t65 * pr122))
+            + ((2.0 * t24 * t132)) + ((2.0 * pr127)) + ((2.0 * t24 * pr117))
+            + ((2.0 * t24 * pr131)));
+        let t189 = ((((-1.0) * t63 * t169 * t170))
+            + ((t56
+                * ((((-0.07) * t59 * pr48)) + (((-0.07) * t171 * pr67))
+                    + ((0.14 * t61 * pr24)) + ((t52 * t172))))));
+        let t190 = (((0.07 * t175 * pr10)) + ((0.14 * t52 * pr66)));
+        let t191 = (((0.07 * t177 * pr10)) - (p.D_p * t52));
+        let t192 = (t72 + t75 + ((t189 * t174)) + ((t56 * t190 * pr52))
+            + ((t56 * t191 * pr55)) + (((-2.0) * t79 * pr107)) + ((2.0 * t32 * t98))
+            + ((2.0 * t32 * pr93)) + ((2.0 * t32 * pr99)) + ((2.0 * pr133))
+            + ((2.0 * t24 * pr114)) + ((2.0 * t24 * pr141)));
+        let pr59 = h * t189;
+        let t193 = (((t11 * t108)) + ((pr16 * pr59)) + ((t56 * t190 * t180))
+            + ((t56 * t191 * pr56)) + ((2.0 * t32 * pr111)) + ((2.0 * t11 * t32 * pr101))
+            + ((2.0 * t11 * pr135)) + ((2.0 * t24 * pr137)) + ((2.0 * t24 * pr139)));
+        let t194 = (1.0
+            + ((h6
+                * (((t11 * t117)) + ((t124 * pr59)) + ((t56 * t190 * pr53))
+                    + ((t56 * t191 * t182)) + ((2.0 * pr84)) + ((2.0 * t11 * t32 * pr95))
+                    + ((2.0 * t32 * pr112)) + ((2.0 * pr134)) + ((2.0 * t24 * pr116))
+                    + ((2.0 * t24 * pr138))))));
+        let t195 = (t135 + t138 - (t63 * t170 * t185)
+            + ((t56
+                * (((0.07 * t59 * pr144)) + (((-0.07) * t186 * pr67)) + ((t61 * t184))
+                    + ((t52 * t187))))) + ((pr17 * pr59)) + ((t56 * t190 * pr54))
+            + ((t56 * t191 * pr57)) + (((-2.0) * t79 * pr108)) + ((2.0 * t32 * t149))
+            + ((2.0 * t32 * pr97)) + ((2.0 * t32 * pr103)) + (((-2.0) * t65 * pr123))
+            + ((2.0 * t24 * t166)) + ((2.0 * pr136)) + ((2.0 * t24 * pr118))
+            + ((2.0 * t24 * pr140)));
+        let pr36 = h6 * t163;
+        let pr37 = h6 * t165;
+        let pr38 = h6 * t168;
+        let t196 = (((cov[1usize][1usize] * t161)) + ((cov[1usize][2usize] * pr36))
+            + ((cov[1usize][3usize] * pr37)) + ((cov[1usize][4usize] * pr38)));
+        let t197 = (((cov[1usize][2usize] * t161)) + ((cov[2usize][2usize] * pr36))
+            + ((cov[2usize][3usize] * pr37)) + ((cov[2usize][4usize] * pr38)));
+        let t198 = (((cov[1usize][3usize] * t161)) + ((cov[2usize][3usize] * pr36))
+            + ((cov[3usize][3usize] * pr37)) + ((cov[3usize][4usize] * pr38)));
+        let t199 = (((cov[1usize][4usize] * t161)) + ((cov[2usize][4usize] * pr36))
+            + ((cov[3usize][4usize] * pr37)) + ((cov[4usize][4usize] * pr38)));
+        let pr18 = h6 * t179;
+        let pr19 = h6 * t183;
+        let pr20 = h6 * t188;
+        let t200 = (((cov[1usize][1usize] * pr18)) + ((cov[1usize][2usize] * t181))
+            + ((cov[1usize][3usize] * pr19)) + ((cov[1usize][4usize] * pr20)));
+        let t201 = (((cov[1usize][2usize] * pr18)) + ((cov[2usize][2usize] * t181))
+            + ((cov[2usize][3usize] * pr19)) + ((cov[2usize][4usize] * pr20)));
+        let t202 = (((cov[1usize][3usize] * pr18)) + ((cov[2usize][3usize] * t181))
+            + ((cov[3usize][3usize] * pr19)) + ((cov[3usize][4usize] * pr20)));
+        let t203 = (((cov[1usize][4usize] * pr18)) + ((cov[2usize][4usize] * t181))
+            + ((cov[3usize][4usize] * pr19)) + ((cov[4usize][4usize] * pr20)));
+        let pr13 = h6 * t192;
+        let pr14 = h6 * t193;
+        let pr15 = h6 * t195;
+        let t204 = (((cov[1usize][4usize] * pr13)) + ((cov[2usize][4usize] * pr14))
+            + ((cov[3usize][4usize] * t194)) + ((cov[4usize][4usize] * pr15)));
+        let mut out = [[0.0; N_AUG]; N_AUG];
+        out[0usize][0usize] = (cov[0usize][0usize] + ((cov[0usize][1usize] * pr32))
+            + ((cov[0usize][2usize] * pr33)) + ((cov[0usize][3usize] * pr34))
+            + ((cov[0usize][4usize] * pr35)) + ((t153 * pr32)) + ((t154 * pr33))
+            + ((t155 * pr34)) + ((t156 * pr35)));
+        out[0usize][1usize] = (((t161 * t153)) + ((t154 * pr36)) + ((t155 * pr37))
+            + ((t156 * pr38)));
+        out[1usize][0usize] = out[0usize][1usize];
+        out[0usize][2usize] = (((t153 * pr18)) + ((t181 * t154)) + ((t155 * pr19))
+            + ((t156 * pr20)));
+        out[2usize][0usize] = out[0usize][2usize];
+        out[0usize][3usize] = (((t153 * pr13)) + ((t154 * pr14)) + ((t194 * t155))
+            + ((t156 * pr15)));
+        out[3usize][0usize] = out[0usize][3usize];
+        out[0usize][4usize] = t156;
+        out[4usize][0usize] = out[0usize][4usize];
+        out[1usize][1usize] = (((t161 * t196)) + ((t197 * pr36)) + ((t198 * pr37))
+            + ((t199 * pr38)));
+        out[1usize][2usize] = (((t196 * pr18)) + ((t181 * t197)) + ((t198 * pr19))
+            + ((t199 * pr20)));
+        out[2usize][1usize] = out[1usize][2usize];
+        out[1usize][3usize] = (((t196 * pr13)) + ((t197 * pr14)) + ((t194 * t198))
+            + ((t199 * pr15)));
+        out[3usize][1usize] = out[1usize][3usize];
+        out[1usize][4usize] = t199;
+        out[4usize][1usize] = out[1usize][4usize];
+        out[2usize][2usize] = (((t200 * pr18)) + ((t181 * t201)) + ((t202 * pr19))
+            + ((t203 * pr20)));
+        out[2usize][3usize] = (((t200 * pr13)) + ((t201 * pr14)) + ((t194 * t202))
+            + ((t203 * pr15)));
+        out[3usize][2usize] = out[2usize][3usize];
+        out[2usize][4usize] = t203;
+        out[4usize][2usize] = out[2usize][4usize];
+        out[3usize][3usize] = ((((((cov[1usize][1usize] * pr13))
+            + ((cov[1usize][2usize] * pr14)) + ((cov[1usize][3usize] * t194))
+            + ((cov[1usize][4usize] * pr15))) * pr13))
+            + (((((cov[1usize][2usize] * pr13)) + ((cov[2usize][2usize] * pr14))
+                + ((cov[2usize][3usize] * t194)) + ((cov[2usize][4usize] * pr15)))
+                * pr14))
+            + ((t194
+                * (((cov[1usize][3usize] * pr13)) + ((cov[2usize][3usize] * pr14))
+                    + ((cov[3usize][3usize] * t194)) + ((cov[3usize][4usize] * pr15)))))
+            + ((t204 * pr15)));
+        out[3usize][4usize] = t204;
+        out[4usize][3usize] = out[3usize][4usize];
+        out[4usize][4usize] = cov[4usize][4usize];
+        (
+            [
+                (x[0usize]
+                    + ((h6
+                        * (((6.0 * x[2usize])) + t46 + ((2.0 * t11 * pr77))
+                            + ((2.0 * t32 * pr81)))))),
+                (x[1usize]
+                    + ((h6
+                        * (((6.0 * x[3usize])) + t48 + ((2.0 * t11 * pr78))
+                            + ((2.0 * t32 * pr82)))))),
+                (x[2usize]
+                    + ((h6
+                        * (((t11 * t33)) + ((t56 * t62)) + ((2.0 * t32 * t38))
+                            + ((2.0 * t24 * t45)))))),
+                (x[3usize]
+                    + ((h6
+                        * (((t11 * t15)) + ((t56 * t63)) + ((2.0 * t32 * t40))
+                            + ((2.0 * t24 * t47)))))),
+                x[4usize],
+            ],
+            out,
+        )
     }
     /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
     #[derive(Clone, Copy, Debug)]
@@ -1257,6 +2844,27 @@ pub mod estimation_2 {
                     + j[3usize][4usize] * m[(4usize, c)];
             }
             (nalgebra::SVector::from(f), out)
+        }
+        fn predict(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            cov: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            h: f64,
+        ) -> Option<
+            (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>),
+        > {
+            let (xn, pn) = ekf_predict(
+                &(*x).into(),
+                &cov.data.0,
+                &(*u).into(),
+                &self.params,
+                h,
+            );
+            Some((
+                nalgebra::SVector::from(xn),
+                nalgebra::SMatrix::from_data(nalgebra::ArrayStorage(pn)),
+            ))
         }
         fn propagate(
             &self,

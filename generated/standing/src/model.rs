@@ -77,10 +77,11 @@ impl Default for Params {
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
     let _ = (x, u, p);
     let t0 = (1.0 / (p.J));
+    let pr0 = p.m * p.h;
     [
         ((((-1.0) * p.V * t0 * x[0usize]))
-            + ((9.81 * t0 * (1.0 - (p.c)) * p.m * p.h * x[1usize]))
-            + ((9.81 * t0 * p.c * p.m * p.h * p.nms_scale * x[3usize]))),
+            + ((9.81 * t0 * (1.0 - (p.c)) * x[1usize] * pr0))
+            + ((9.81 * t0 * p.c * p.nms_scale * x[3usize] * pr0))),
         x[0usize],
         ((((-10.0) * x[2usize])) + ((10.0 * u[0usize]) / ((p.nms_scale)))),
         x[2usize],
@@ -96,9 +97,10 @@ pub fn f_x(
     let _ = (x, u, p);
     let mut m = [[0.0; N_STATES]; N_STATES];
     let t0 = (1.0 / (p.J));
+    let pr0 = p.m * p.h;
     m[0usize][0usize] = (((-1.0) * p.V * t0));
-    m[0usize][1usize] = ((9.81 * t0 * (1.0 - (p.c)) * p.m * p.h));
-    m[0usize][3usize] = ((9.81 * t0 * p.c * p.m * p.h * p.nms_scale));
+    m[0usize][1usize] = ((9.81 * t0 * (1.0 - (p.c)) * pr0));
+    m[0usize][3usize] = ((9.81 * t0 * p.c * p.nms_scale * pr0));
     m[1usize][0usize] = 1.0;
     m[2usize][2usize] = (-10.0);
     m[3usize][2usize] = 1.0;
@@ -132,9 +134,10 @@ pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
     let _ = p;
     let mut m = [[0.0; N_STATES]; N_STATES];
     let t0 = (1.0 / (p.J));
+    let pr0 = p.m * p.h;
     m[0usize][0usize] = (((-1.0) * p.V * t0));
-    m[0usize][1usize] = ((9.81 * t0 * (1.0 - (p.c)) * p.m * p.h));
-    m[0usize][3usize] = ((9.81 * t0 * p.c * p.m * p.h * p.nms_scale));
+    m[0usize][1usize] = ((9.81 * t0 * (1.0 - (p.c)) * pr0));
+    m[0usize][3usize] = ((9.81 * t0 * p.c * p.nms_scale * pr0));
     m[1usize][0usize] = 1.0;
     m[2usize][2usize] = (-10.0);
     m[3usize][2usize] = 1.0;

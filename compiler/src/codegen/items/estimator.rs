@@ -6,6 +6,7 @@ use quote::{format_ident, quote};
 
 use super::{at, matrix_fn, param_leaf, vector_fn, Ctx, Sig};
 use crate::codegen::emit_expr::{block, matrix_const, number};
+use crate::design::fused::{self, Prediction};
 use crate::design::{augment, Augmented};
 use crate::ir::{self, EstimatorKind, ParamReading};
 use crate::sym::Var;
@@ -58,7 +59,8 @@ pub(super) fn estimator_items(
         Some(i) => i,
         None => {
             let doc = format!(" The augmented model (3.77) estimating {} (held as {reading}), shared by the controllers that use it.", estimated.join(", "));
-            let module = shared_module(ctx, c, &aug, &doc);
+            let prediction = fused::ekf_prediction(&mut ctx.dynamics.graph, &aug);
+            let module = shared_module(ctx, c, &aug, &prediction, &doc);
             ctx.shared.push((key, module));
             ctx.shared.len() - 1
         }
@@ -82,17 +84,26 @@ pub(super) fn estimator_items(
 
 /// The module `estimation_K` (K the next free index) of one augmented model: its functions and
 /// the runtime `Model` over them.
-fn shared_module(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, doc: &str) -> TokenStream {
+fn shared_module(
+    ctx: &Ctx<'_>,
+    c: &ir::Controller,
+    aug: &Augmented,
+    prediction: &Prediction,
+    doc: &str,
+) -> TokenStream {
     let module = format_ident!("estimation_{}", ctx.shared.len());
     let n_aug = aug.n_aug;
     let fns = augmented_fns(ctx, aug);
-    let model = model_impl(ctx, c, aug);
+    let predict = predict_fn(ctx, aug, prediction);
+    let fused = predict.is_some();
+    let model = model_impl(ctx, c, aug, fused);
     quote! {
         #[doc = #doc]
         pub mod #module {
             /// Size of the augmented state [x; φ_est].
             pub const N_AUG: usize = #n_aug;
             #fns
+            #predict
             #model
         }
     }
@@ -194,10 +205,101 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
     }
 }
 
+/// Arithmetic operations in emitted code (its `+ - * /` tokens).
+fn op_count(ts: &TokenStream) -> usize {
+    ts.clone()
+        .into_iter()
+        .map(|t| match t {
+            proc_macro2::TokenTree::Punct(p) => usize::from("+-*/".contains(p.as_char())),
+            proc_macro2::TokenTree::Group(g) => op_count(&g.stream()),
+            _ => 0,
+        })
+        .sum()
+}
+
+/// The operations of the runtime's composed prediction over `aug`: four `f_aug_and_jacobian`
+/// (`stage` operations each), three sparse products J·(I + cM), three I + cM, the weighted sum
+/// of the stage Jacobians and the identity-tail propagation (`ekf_step` and
+/// `propagate_identity_tail` in ic-runtime).
+fn composed_op_count(ctx: &Ctx<'_>, aug: &Augmented, stage: usize) -> usize {
+    let g = &ctx.dynamics.graph;
+    let n = aug.n_aug;
+    let k = ctx.plant.states.len();
+    let nnz = aug
+        .f_x
+        .iter()
+        .flatten()
+        .filter(|&&e| !g.is_num(e, 0.0))
+        .count();
+    4 * stage + 3 * (2 * nnz * n) + 3 * (2 * n * n) + 8 * n * n + 2 * k * n * n + 2 * k * k * n
+}
+
+/// `ekf_predict`: the EKF's whole prediction from one straight-line block (`design::fused`),
+/// if it takes fewer operations than the runtime's composition of the stage functions (it does
+/// when the structure it folds away outweighs the loops' economy: for the rotary pendulum, not
+/// for a dense 3-link chain). `None` otherwise, and the filters compose the prediction.
+fn predict_fn(ctx: &Ctx<'_>, aug: &Augmented, prediction: &Prediction) -> Option<TokenStream> {
+    let g = &ctx.dynamics.graph;
+    let n = aug.n_aug;
+    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i..n).map(move |j| (i, j))).collect();
+    let model_leaf = leaf(ctx.plant);
+    let leaf = |v: Var| match v {
+        Var::Aux(fused::HALF) => quote!(h2),
+        Var::Aux(fused::FULL) => quote!(h),
+        Var::Aux(fused::SIXTH) => quote!(h6),
+        Var::Aux(k) => {
+            let (i, j) = pairs[k as usize - 3];
+            quote!(cov[#i][#j])
+        }
+        other => model_leaf(other),
+    };
+    let mut roots = prediction.x.clone();
+    roots.extend(prediction.p.iter().map(|&(_, e)| e));
+    let (lets, exprs) = block(g, &roots, &leaf);
+    let fused_ops = lets.iter().chain(&exprs).map(op_count).sum::<usize>();
+    let stage = {
+        let mut roots = aug.f.clone();
+        roots.extend(aug.f_x.iter().flatten().copied());
+        let (l, e) = block(g, &roots, &model_leaf);
+        l.iter().chain(&e).map(op_count).sum::<usize>()
+    };
+    let composed_ops = composed_op_count(ctx, aug, stage);
+    if fused_ops >= composed_ops {
+        return None;
+    }
+    let (xs, ps) = exprs.split_at(n);
+    let sets = prediction.p.iter().zip(ps).map(|(&((i, j), _), e)| {
+        if i == j {
+            quote!(out[#i][#j] = #e;)
+        } else {
+            quote!(out[#i][#j] = #e; out[#j][#i] = out[#i][#j];)
+        }
+    });
+    let cost = format!(" {fused_ops} arithmetic operations, against about {composed_ops} for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.");
+    Some(quote! {
+        /// The EKF prediction (3.78)–(3.80) as one straight-line routine: x⁻ = RK4(x, u, h) and
+        /// F P Fᵀ for its exact Jacobian F = ∂x⁻/∂x, with every structural zero of the stages,
+        /// their products and F folded away. `cov` must be symmetric: only its upper triangle
+        /// is read, and the result is exactly symmetric.
+        ///
+        #[doc = #cost]
+        #[inline]
+        pub fn ekf_predict(x: &[f64; N_AUG], cov: &[[f64; N_AUG]; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params, h: f64) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+            let _ = (x, cov, u, p);
+            let (h2, h6) = (0.5 * h, h / 6.0);
+            let _ = (h2, h6);
+            #(#lets)*
+            let mut out = [[0.0; N_AUG]; N_AUG];
+            #(#sets)*
+            ([#(#xs),*], out)
+        }
+    })
+}
+
 /// The runtime's `Model` over the augmented functions, with the structure the filters can
 /// exploit: the sparse Jacobian product, the identity tail of the parameter block, the output
 /// as a state selection where it is one, and the parameters' bounds.
-fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented) -> TokenStream {
+fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -> TokenStream {
     let g = &ctx.dynamics.graph;
     let plant = ctx.plant;
     // y = x[idx]: the update can read P's columns instead of multiplying by H.
@@ -229,6 +331,7 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented) -> TokenStream
         Some(quote!(#idx => Some((#lo, #hi)),))
     });
     let sparse_products = sparse_products(ctx, aug);
+    let predict = fused.then(predict_impl);
     quote! {
         /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
         #[derive(Clone, Copy, Debug)]
@@ -260,6 +363,7 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented) -> TokenStream
                 }
                 (nalgebra::SVector::from(f), out)
             }
+            #predict
             fn propagate(&self, f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
                 ic_runtime::estimate::propagate_identity_tail::<N_AUG, { super::N_STATES }>(f, p)
             }
@@ -275,6 +379,19 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented) -> TokenStream
                 }
             }
             #output_states
+        }
+    }
+}
+
+/// `Model::predict` over the fused `ekf_predict`.
+fn predict_impl() -> TokenStream {
+    quote! {
+        fn predict(&self, x: &nalgebra::SVector<f64, N_AUG>, cov: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>, h: f64) -> Option<(nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>)> {
+            // nalgebra stores columns: `cov.data.0[j][i]` is P[i][j], which for a symmetric P
+            // is the row-major array `ekf_predict` reads, and its symmetric result is
+            // stored back the same way, without a copy in either direction.
+            let (xn, pn) = ekf_predict(&(*x).into(), &cov.data.0, &(*u).into(), &self.params, h);
+            Some((nalgebra::SVector::from(xn), nalgebra::SMatrix::from_data(nalgebra::ArrayStorage(pn))))
         }
     }
 }

@@ -344,7 +344,7 @@ fn state_leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
         Var::Param(k) => param_leaf(plant, k),
         Var::Coord(i) => at("x", i, 0),
         Var::Vel(i) => at("x", i, n / 2),
-        Var::Acc(_) => quote!(0.0),
+        Var::Acc(_) | Var::Aux(_) => quote!(0.0),
     }
 }
 

@@ -1,0 +1,199 @@
+//! Ops against each other and against the peers, interleaved in one run: `--pair A,B` and
+//! `--peers` (CasADi's generated C, after checking that it computes icc's numbers).
+
+use std::hint::black_box;
+
+use ic_runtime::estimate::rk4_with_jacobian;
+use nalgebra::SVector;
+
+use crate::timing::measure_pair;
+use crate::{
+    aug, fail, ops, peers, pendulum_inputs, rotpen, rotpen_filter, selected, Options, TABLE,
+};
+
+/// `--pair A,B`: the two ops interleaved, and A's per-call time over B's.
+pub fn compare(o: &Options, a: &str, b: &str) {
+    let mut all = ops();
+    let mut take = |name: &str| match all.iter().position(|(n, _)| *n == name) {
+        Some(i) => all.swap_remove(i).1,
+        None => fail(&format!("no op `{name}`")),
+    };
+    let (op_a, op_b) = (take(a), take(b));
+    let (ta, tb, ratio) = measure_pair(o.quick, op_a, op_b);
+    let out = serde_json::json!({
+        "ops": {a: {"median_ns": ta.median_ns, "min_ns": ta.min_ns, "iters": ta.iters},
+                b: {"median_ns": tb.median_ns, "min_ns": tb.min_ns, "iters": tb.iters}},
+        "ratio": ratio,
+    });
+    if o.json {
+        println!("{out}");
+    } else {
+        println!(
+            "{a}: {:.1} ns, {b}: {:.1} ns, {a} / {b} = {ratio:.3} (median over interleaved rounds)",
+            ta.median_ns, tb.median_ns
+        );
+    }
+}
+
+/// The peers' timings of the ops that ran (`results`), and icc's time over each peer's.
+pub fn run_peers(
+    o: &Options,
+    results: &serde_json::Map<String, serde_json::Value>,
+) -> (serde_json::Value, serde_json::Value) {
+    let lib = match peers::casadi() {
+        Ok(lib) => lib,
+        Err(why) => {
+            eprintln!("peers: CasADi is not available, running without it: {why}");
+            return (
+                serde_json::json!({"casadi": {"unavailable": why}}),
+                serde_json::json!({}),
+            );
+        }
+    };
+    let mut timed = serde_json::Map::new();
+    let mut ratios = serde_json::Map::new();
+    for (op, function) in [
+        ("rotpen.f", "f"),
+        ("rotpen.f_jac", "f_jac"),
+        ("rotpen.rk4_jac", "rk4_jac"),
+        ("rotpen.ekf_step", "ekf_step"),
+    ] {
+        if o.filter.as_deref().is_some_and(|f| !selected(op, f)) {
+            continue;
+        }
+        let mut fun = lib
+            .function(function)
+            .unwrap_or_else(|e| fail(&format!("CasADi `{function}`: {e}")));
+        if let Err(e) = agrees(op, &mut fun) {
+            fail(&format!(
+                "CasADi's {op} does not compute what icc's does: {e}"
+            ));
+        }
+        let inp = pendulum_inputs();
+        let Some((_, ours)) = ops().into_iter().find(|(name, _)| *name == op) else {
+            fail(&format!("no op {op}"));
+        };
+        let (icc, t, ratio) = if op == "rotpen.ekf_step" {
+            let mut filter = CasadiFilter::new();
+            measure_pair(o.quick, ours, |k| {
+                if k % 1000 == 0 {
+                    filter = CasadiFilter::new();
+                }
+                let i = inp.at(k);
+                filter.step(&mut fun, &i.u, black_box(&i.y));
+                black_box(&filter);
+            })
+        } else {
+            measure_pair(o.quick, ours, |k| {
+                let i = inp.at(k);
+                fun.call(&[black_box(&i.x), &i.u]);
+                black_box(&fun);
+            })
+        };
+        if results.contains_key(op) {
+            ratios.insert(op.into(), serde_json::json!(ratio));
+        }
+        timed.insert(
+            op.into(),
+            serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters,
+                "icc_median_ns": icc.median_ns}),
+        );
+    }
+    (
+        serde_json::json!({ "casadi": timed }),
+        serde_json::Value::Object(ratios),
+    )
+}
+
+/// CasADi's EKF state, started as [`rotpen_filter`] and stepped by its `ekf_step`: P, Q and R
+/// dense and column-major, as CasADi takes them.
+#[derive(Debug)]
+struct CasadiFilter {
+    x: [f64; 6],
+    p: [f64; 36],
+    q: [f64; 36],
+    r: [f64; 4],
+}
+
+impl CasadiFilter {
+    fn new() -> CasadiFilter {
+        let f = rotpen_filter();
+        let mut out = CasadiFilter {
+            x: [0.0; 6],
+            p: [0.0; 36],
+            q: [0.0; 36],
+            r: [0.0; 4],
+        };
+        out.x.copy_from_slice(f.x.as_slice());
+        out.p.copy_from_slice(f.p.as_slice());
+        out.q.copy_from_slice(f.q.as_slice());
+        out.r.copy_from_slice(f.r.as_slice());
+        out
+    }
+
+    /// One step; the new estimate and covariance replace the old.
+    fn step(&mut self, fun: &mut peers::Function, u: &[f64; 1], y: &SVector<f64, 2>) -> i32 {
+        let status = fun.call(&[&self.x, &self.p, u, y.as_slice(), &self.q, &self.r]);
+        let (x, p) = fun.outputs_dense_column_major();
+        self.x.copy_from_slice(&x[..6]);
+        self.p.copy_from_slice(&p[..36]);
+        status
+    }
+}
+
+/// Whether CasADi's `op` (derived by CasADi from the thesis' Lagrangian) and icc's agree to
+/// 1e-9 relative at a spread of the bench's inputs: two independent derivations.
+fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
+    let params = rotpen::Params::NOMINAL;
+    let model = aug::Model { params };
+    let inp = pendulum_inputs();
+    // The EKF runs both filters over the same inputs from the same start and compares each step.
+    let mut filters = (rotpen_filter(), CasadiFilter::new());
+    for k in (0..TABLE as u64).step_by(97) {
+        let i = inp.at(k);
+        // icc's outputs in CasADi's order: the value, then its Jacobian row by row.
+        let ours: Vec<f64> = match op {
+            "rotpen.f" => aug::f_aug(&i.x, &i.u, &params).to_vec(),
+            "rotpen.f_jac" => {
+                let (f, j) = aug::f_aug_and_jacobian(&i.x, &i.u, &params);
+                f.iter().chain(j.iter().flatten()).copied().collect()
+            }
+            "rotpen.ekf_step" => {
+                let (f, _) = &mut filters;
+                f.ekf_step(&model, &SVector::from(i.u), &i.y, 0.001);
+                let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
+                f.x.iter().copied().chain(rows.map(|rc| f.p[rc])).collect()
+            }
+            _ => {
+                let (x1, phi) =
+                    rk4_with_jacobian(&model, &SVector::from(i.x), &SVector::from(i.u), 0.001);
+                let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
+                x1.iter().copied().chain(rows.map(|rc| phi[rc])).collect()
+            }
+        };
+        let status = if op == "rotpen.ekf_step" {
+            filters.1.step(fun, &i.u, &i.y)
+        } else {
+            fun.call(&[&i.x, &i.u])
+        };
+        if status != 0 {
+            return Err(format!("the call failed at input {k}"));
+        }
+        let theirs = fun.flat();
+        // Each output against its own scale: P's entries are far smaller than x's.
+        let (x_len, scale_of) = (6, |v: &[f64]| {
+            v.iter().fold(1e-300f64, |m, v| m.max(v.abs()))
+        });
+        let scales = (scale_of(&ours[..x_len]), scale_of(&ours[x_len..]));
+        for (n, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+            let scale = if n < x_len { scales.0 } else { scales.1 };
+            if (a - b).abs() > 1e-9 * scale {
+                return Err(format!("entry {n} at input {k}: icc {a:e}, CasADi {b:e}"));
+            }
+        }
+        if ours.len() != theirs.len() {
+            return Err(format!("{} values against {}", ours.len(), theirs.len()));
+        }
+    }
+    Ok(())
+}
