@@ -238,6 +238,7 @@ fn build_writes_a_deterministic_crate_and_nothing_for_a_bad_model() {
 #[test]
 fn sim_writes_traces_summary_and_plots_per_the_contract() {
     let dir = std::env::temp_dir().join(format!("icc-sim-{}", std::process::id()));
+    let started = std::time::Instant::now();
     let out = icc(&[
         "sim",
         "models/standing.icm",
@@ -272,11 +273,23 @@ fn sim_writes_traces_summary_and_plots_per_the_contract() {
         30_000 + 1,
         "one row per 1 ms sample over 30 s"
     );
+    let elapsed = started.elapsed().as_secs_f64();
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let all = summary.as_array().expect("one object per controller");
     assert_eq!(all.len(), 4);
+    assert!(
+        !dir.join("timing.json").exists(),
+        "the runner's timing is read into summary.json, not left beside it"
+    );
     for s in all {
+        // Each controller's simulation took part of the whole `icc sim` run: its 30 simulated
+        // seconds over its own wall time are at least 30 s over the whole run's.
+        let factor = s["realtime_factor"].as_f64().expect("realtime_factor");
+        assert!(
+            factor.is_finite() && factor >= 30.0 / elapsed,
+            "realtime_factor {factor} with the whole run taking {elapsed} s"
+        );
         for key in [
             "controller",
             "rms",
@@ -287,6 +300,7 @@ fn sim_writes_traces_summary_and_plots_per_the_contract() {
             "open_loop_interval",
             "control_energy",
             "compute_ns_per_step",
+            "realtime_factor",
         ] {
             assert!(s.get(key).is_some(), "summary lacks {key}");
         }
@@ -301,17 +315,18 @@ fn sim_writes_traces_summary_and_plots_per_the_contract() {
     }
     assert!(dir.join("output_theta.svg").exists() && dir.join("open_loop_interval.svg").exists());
     // Deterministic: the same scenario again gives the same trace.
+    // The runner built above is current, so the second run does not need cargo at all (a
+    // cargo that cannot run would fail it otherwise).
     let again = dir.join("again");
-    let out = icc(&[
-        "sim",
-        "models/standing.icm",
-        "--scenario",
-        "balance",
-        "-o",
-        again.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(code(&out), 0);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(["sim", "models/standing.icm", "--scenario", "balance", "-o"])
+        .arg(&again)
+        .arg("--quiet")
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .env("CARGO", "/nonexistent/cargo")
+        .output()
+        .expect("icc runs");
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
     let strip = |s: &str| -> Vec<String> {
         s.lines()
             .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())

@@ -175,14 +175,24 @@ impl TraceWriter {
         Ok(TraceWriter { w })
     }
 
-    /// Writes one row.
+    /// Writes one row: each value as the shortest text that reads back to the same `f64`,
+    /// whole numbers without a fraction (`1`, `1924`), NaN and infinities as `NaN`, `inf`,
+    /// `-inf` (as Rust's `f64` parser reads them).
     pub fn row(&mut self, values: impl IntoIterator<Item = f64>) -> std::io::Result<()> {
         use std::io::Write;
+        let (mut float, mut int) = (zmij::Buffer::new(), itoa::Buffer::new());
         for (i, v) in values.into_iter().enumerate() {
             if i > 0 {
                 self.w.write_all(b",")?;
             }
-            write!(self.w, "{v}")?;
+            // Whole numbers below 2^53 are exact as integers; −0 keeps its sign as `-0.0`.
+            let whole = v.fract() == 0.0 && v.abs() < 9.007_199_254_740_992e15;
+            let text = if whole && (v != 0.0 || v.is_sign_positive()) {
+                int.format(v as i64)
+            } else {
+                float.format(v)
+            };
+            self.w.write_all(text.as_bytes())?;
         }
         self.w.write_all(b"\n")
     }
@@ -194,17 +204,50 @@ impl TraceWriter {
     }
 }
 
+/// How long one controller's simulation took.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Simulated {
+    /// Simulated time, s (the last sample's time).
+    pub seconds: f64,
+    /// Wall-clock time spent simulating it, trace writing included, s.
+    pub wall_seconds: f64,
+}
+
+/// The name of the file in which a runner's `simulate` reports each controller's [`Simulated`]
+/// (`icc sim` reads it into `summary.json`'s `realtime_factor` and removes it).
+pub const TIMING_FILE: &str = "timing.json";
+
+/// Writes [`TIMING_FILE`] into `out`: `{"NAME": {"seconds": s, "wall_seconds": w}, …}`.
+pub fn write_timing(out: &Path, runs: &[(&str, Simulated)]) -> std::io::Result<()> {
+    let map: serde_json::Map<String, serde_json::Value> = runs
+        .iter()
+        .map(|(name, s)| {
+            (
+                (*name).to_string(),
+                serde_json::json!({"seconds": s.seconds, "wall_seconds": s.wall_seconds}),
+            )
+        })
+        .collect();
+    std::fs::write(
+        out.join(TIMING_FILE),
+        serde_json::Value::Object(map).to_string(),
+    )
+}
+
 /// Simulates one controller of a scenario into the trace at `path` (with `header`): each call
 /// of `sample` advances the simulated rig by one sample, steps the controller, pushes the trace
 /// row and returns the sample's time with, if the plant's state went non-finite, what to say (the
-/// row is written, then the run stops with that error). `None` ends the run.
+/// row is written, then the run stops with that error). `None` ends the run. Returns the
+/// simulated and the wall-clock time.
 pub fn simulate(
     name: &'static str,
     duration: f64,
     header: &str,
     path: &Path,
     mut sample: impl FnMut(&mut Vec<f64>) -> Option<(f64, Option<String>)>,
-) -> std::io::Result<()> {
+) -> std::io::Result<Simulated> {
+    let start = std::time::Instant::now();
+    let mut last = 0.0;
     let mut w = TraceWriter::create(path, header)?;
     let mut row: Vec<f64> = Vec::new();
     let mut progress = Progress::new(name, duration);
@@ -214,13 +257,18 @@ pub fn simulate(
             break;
         };
         progress.at(t);
+        last = t;
         w.row(row.iter().copied())?;
         if let Some(why) = failure {
             w.finish()?;
             return Err(std::io::Error::other(format!("controller `{name}`: {why}")));
         }
     }
-    w.finish()
+    w.finish()?;
+    Ok(Simulated {
+        seconds: last,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
 }
 
 /// One controller of a generated runner, as [`run_link`] drives it against a device link.
@@ -461,10 +509,31 @@ mod tests {
     #[test]
     fn trace_rows_keep_every_number_exactly() {
         let path = std::env::temp_dir().join(format!("ic-host-trace-{}", std::process::id()));
-        let rows = [
+        // Edge cases, then values spread over the whole range (bit patterns of a LCG).
+        let mut rows = vec![
             vec![0.1 + 0.2, -0.0, 1e-300, f64::MAX],
             vec![f64::NAN, f64::INFINITY, 5.0, -1.5e10],
+            vec![
+                9.007_199_254_740_992e15,
+                9.007_199_254_740_994e15,
+                -1924.0,
+                1e21,
+            ],
+            vec![f64::NEG_INFINITY, f64::MIN_POSITIVE, 5e-324, 0.0],
         ];
+        let mut s = 7u64;
+        for _ in 0..250 {
+            rows.push(
+                (0..4)
+                    .map(|_| {
+                        s = s
+                            .wrapping_mul(6364136223846793005)
+                            .wrapping_add(1442695040888963407);
+                        f64::from_bits(s)
+                    })
+                    .collect(),
+            );
+        }
         let mut w = TraceWriter::create(&path, "a,b,c,d").unwrap();
         for r in &rows {
             w.row(r.iter().copied()).unwrap();
@@ -474,6 +543,8 @@ mod tests {
         let _ = std::fs::remove_file(&path);
         let mut lines = text.lines();
         assert_eq!(lines.next(), Some("a,b,c,d"));
+        assert_eq!(text.lines().nth(2), Some("NaN,inf,5,-15000000000"));
+        assert_eq!(lines.clone().count(), rows.len());
         for (line, want) in lines.zip(&rows) {
             let got: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
             assert_eq!(got.len(), want.len());

@@ -59,20 +59,34 @@ pub fn run(args: Args, global: Global) -> u8 {
             sc.name
         );
     }
+    // Each controller's trace is read and summarised on its own thread.
+    use rayon::prelude::*;
+    let read: Vec<Result<(serde_json::Value, icc::simulate::Trace), String>> = sc
+        .controllers
+        .par_iter()
+        .zip(&outcome.traces)
+        .zip(&outcome.timing)
+        .map(|((&ci, path), timing)| {
+            let trace = icc::simulate::read_trace(&model, sc, ci, path, true)?;
+            let mut summary = icc::simulate::summarize(&model, sc, ci, &trace)?;
+            let factor = timing.as_ref().and_then(icc::simulate::realtime_factor);
+            summary["realtime_factor"] = serde_json::json!(factor);
+            Ok((summary, trace))
+        })
+        .collect();
     let mut traces = Vec::new();
     let mut summaries = Vec::new();
-    for (&ci, path) in sc.controllers.iter().zip(&outcome.traces) {
-        let summary = icc::simulate::read_trace(&model, sc, ci, path, true)
-            .and_then(|trace| Ok((icc::simulate::summarize(&model, sc, ci, &trace)?, trace)));
-        let (summary, trace) = match summary {
-            Ok(read) => read,
+    for (&ci, r) in sc.controllers.iter().zip(read) {
+        match r {
+            Ok((summary, trace)) => {
+                summaries.push(summary);
+                traces.push((ci, trace));
+            }
             Err(e) => {
                 eprintln!("error: {e}");
                 return INTERNAL_ERROR;
             }
-        };
-        summaries.push(summary);
-        traces.push((ci, trace));
+        }
     }
     let summary = if summaries.len() == 1 {
         summaries[0].clone()
@@ -92,14 +106,15 @@ pub fn run(args: Args, global: Global) -> u8 {
     };
     for s in &summaries {
         say!(
-            "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {:.4}",
+            "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {:.4}  {:.0}× real time",
             s["controller"].as_str().unwrap_or("?"),
             s["rms"],
             s["events"],
             s["open_loop_interval"]["median"]
                 .as_f64()
                 .unwrap_or(f64::NAN),
-            s["control_energy"].as_f64().unwrap_or(f64::NAN)
+            s["control_energy"].as_f64().unwrap_or(f64::NAN),
+            s["realtime_factor"].as_f64().unwrap_or(f64::NAN)
         );
     }
     if !commit(staging) {

@@ -27,6 +27,9 @@ pub struct Outcome {
     pub traces: Vec<PathBuf>,
     /// Scenario features that were declared but are not simulated yet.
     pub ignored: Vec<String>,
+    /// Per controller (in the scenario's order), how long its simulation took, as the runner
+    /// measured it; `None` if it did not say.
+    pub timing: Vec<Option<ic_host::Simulated>>,
 }
 
 fn unmodelled(model: &Derived, scenario: &Scenario) -> Vec<String> {
@@ -114,12 +117,14 @@ pub fn build_runner(
     };
     let generated = crate::codegen::generate(model, source, &options)?;
     let main_rs = runner_source(model, scenario, &generated.package)?;
+    let libraries = library_sources();
     let key = content_hash(
         generated
             .files
             .iter()
             .map(|(_, t)| t.as_str())
-            .chain([main_rs.as_str()]),
+            .chain([main_rs.as_str()])
+            .chain(libraries.iter().map(String::as_str)),
     );
     let runner = scratch.join(format!("{}-{}-{key:016x}", plant.name, scenario.name));
     let gen_dir = runner.join("model");
@@ -138,6 +143,12 @@ pub fn build_runner(
         key,
         main_rs,
     )?;
+    // The key covers everything the runner is built from, so a runner installed under it is
+    // current: it is run without asking cargo (which costs a few hundred ms even when fresh).
+    let installed = runner.join(format!("{package}{}", std::env::consts::EXE_SUFFIX));
+    if installed.is_file() {
+        return Ok(installed);
+    }
     if !quiet {
         eprintln!(
             "building the runner of scenario `{}` ({} controller(s))…",
@@ -146,6 +157,40 @@ pub fn build_runner(
         );
     }
     cargo_build(&runner, &scratch.join("target"), &package)
+}
+
+/// The sources of the libraries every runner links by path (the runtime and ic-host): their
+/// manifests and `.rs` files, in a fixed order, each preceded by its path.
+fn library_sources() -> Vec<String> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                walk(&path, out);
+            } else if path.extension().is_some_and(|e| e == "rs") || path.ends_with("Cargo.toml") {
+                out.push(path);
+            }
+        }
+    }
+    let root = icc_root();
+    let mut files = Vec::new();
+    for lib in ["runtime", "host"] {
+        walk(&root.join(lib), &mut files);
+    }
+    files.push(root.join("Cargo.toml"));
+    files.sort();
+    files
+        .iter()
+        .flat_map(|f| {
+            [
+                f.to_string_lossy().into_owned(),
+                std::fs::read_to_string(f).unwrap_or_default(),
+            ]
+        })
+        .collect()
 }
 
 /// Writes the runner's own crate (its manifest, with the dependencies by path, and `main.rs`)
@@ -291,7 +336,38 @@ pub fn run(
     Ok(Outcome {
         traces: trace_paths(model, scenario, out),
         ignored: unmodelled(model, scenario),
+        timing: take_timing(model, scenario, out),
     })
+}
+
+/// Reads (and removes) the runner's [`ic_host::TIMING_FILE`] in `out`.
+fn take_timing(
+    model: &Derived,
+    scenario: &Scenario,
+    out: &Path,
+) -> Vec<Option<ic_host::Simulated>> {
+    let path = out.join(ic_host::TIMING_FILE);
+    let read: serde_json::Value = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+        .unwrap_or_default();
+    let _ = std::fs::remove_file(&path);
+    scenario
+        .controllers
+        .iter()
+        .map(|&ci| {
+            let entry = &read[model.controllers[ci].name.as_str()];
+            Some(ic_host::Simulated {
+                seconds: entry["seconds"].as_f64()?,
+                wall_seconds: entry["wall_seconds"].as_f64()?,
+            })
+        })
+        .collect()
+}
+
+/// Simulated seconds per wall-clock second, or `None` when the run was too short to time.
+pub fn realtime_factor(s: &ic_host::Simulated) -> Option<f64> {
+    (s.wall_seconds > 0.0 && s.seconds.is_finite()).then(|| s.seconds / s.wall_seconds)
 }
 
 #[cfg(test)]

@@ -56,33 +56,41 @@ pub fn plot(
         "open_loop_interval".into(),
         vec![("".into(), Column::OpenLoopInterval)],
     ));
-    let mut written = Vec::new();
-    for (stem, series) in figures {
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        for (_, tr) in traces {
-            for &(_, col) in series.iter().filter(|(_, col)| tr.has(*col)) {
-                for v in tr.get(col)? {
-                    if v.is_finite() {
-                        lo = lo.min(v);
-                        hi = hi.max(v);
+    // The figures are independent: drawn in parallel, listed in their fixed order.
+    use rayon::prelude::*;
+    let drawn: Vec<Result<Vec<PathBuf>, String>> = figures
+        .par_iter()
+        .map(|(stem, series)| {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            for (_, tr) in traces {
+                for &(_, col) in series.iter().filter(|(_, col)| tr.has(*col)) {
+                    for v in tr.get(col)? {
+                        if v.is_finite() {
+                            lo = lo.min(v);
+                            hi = hi.max(v);
+                        }
                     }
                 }
             }
-        }
-        if !lo.is_finite() {
-            continue;
-        }
-        let figure = Figure {
-            title: format!("{} — {stem}", sc.name),
-            duration: sc.duration,
-            range: (lo, hi),
-            series: &series,
-            traces,
-            model,
-            event_marks: stem.starts_with("output_"),
-        };
-        written.extend(crate::plotting::save(&figure, out, &stem, (900, 420))?);
+            if !lo.is_finite() {
+                return Ok(Vec::new());
+            }
+            let figure = Figure {
+                title: format!("{} — {stem}", sc.name),
+                duration: sc.duration,
+                range: (lo, hi),
+                series,
+                traces,
+                model,
+                event_marks: stem.starts_with("output_"),
+            };
+            crate::plotting::save(&figure, out, stem, (900, 420)).map(Vec::from)
+        })
+        .collect();
+    let mut written = Vec::new();
+    for d in drawn {
+        written.extend(d?);
     }
     // Box plots of |y − w| per output over each named window, one box per controller and
     // window (the steady-state error distributions of Figs. 4.17–4.19).

@@ -437,7 +437,7 @@ fn controller_fn(
     let controller = controller_setup(c, sc);
     let row = trace_row(model, c, &schema);
     quote! {
-        fn #fname(out: &std::path::Path) -> std::io::Result<()> {
+        fn #fname(out: &std::path::Path) -> std::io::Result<ic_host::Simulated> {
             #controller
             let sample = g::#module::SAMPLE;
             #setup
@@ -621,9 +621,12 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
         };
         fns.push(controller_fn(model, sc, ci, &file, &parts));
         let f = format_ident!("run_{}", name);
-        calls.push(quote!(if let Err(e) = #f(out) {
-            eprintln!("error: {e}");
-            std::process::exit(1);
+        calls.push(quote!(match #f(out) {
+            Ok(s) => timing.push((#name, s)),
+            Err(e) => {
+                eprintln!("error: {e}");
+                std::process::exit(1);
+            }
         }));
         if model.controllers[ci].estimator.is_some() {
             fns.push(link_controller_fn(model, sc, ci));
@@ -652,8 +655,9 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
             const OUTPUTS: usize = g::N_OUTPUTS;
             const INPUTS: usize = g::N_INPUTS;
             fn simulate(&self, out: &std::path::Path) -> std::io::Result<()> {
+                let mut timing = Vec::new();
                 #(#calls)*
-                Ok(())
+                ic_host::write_timing(out, &timing)
             }
             fn serve<L: Link>(&self, link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
                 serve(link, out, duration)

@@ -135,8 +135,9 @@ pub fn read_trace(
 pub struct Trace {
     /// The columns, in order.
     pub schema: Schema,
-    /// Rows of numbers.
-    pub rows: Vec<Vec<f64>>,
+    /// The numbers, column by column (one `Vec` per column of the schema, one entry per row;
+    /// a short row reads as NaN in the columns it lacks).
+    columns: Vec<Vec<f64>>,
 }
 
 impl Trace {
@@ -152,14 +153,19 @@ impl Trace {
                 schema.header()
             ));
         }
-        let rows = lines
-            .map(|l| {
-                l.split(',')
-                    .map(|v| v.parse().unwrap_or(f64::NAN))
-                    .collect()
-            })
-            .collect();
-        Ok(Trace { schema, rows })
+        let width = schema.columns.len();
+        let mut columns = vec![Vec::new(); width];
+        for line in lines {
+            let mut values = line.split(',');
+            for column in &mut columns {
+                column.push(
+                    values
+                        .next()
+                        .map_or(f64::NAN, |v| v.parse().unwrap_or(f64::NAN)),
+                );
+            }
+        }
+        Ok(Trace { schema, columns })
     }
 
     /// A column of the schema, or an error naming it.
@@ -170,11 +176,7 @@ impl Trace {
             .iter()
             .position(|&c| c == column)
             .ok_or_else(|| format!("internal error: the trace has no column {column:?}"))?;
-        Ok(self
-            .rows
-            .iter()
-            .map(|r| r.get(i).copied().unwrap_or(f64::NAN))
-            .collect())
+        Ok(self.columns.get(i).cloned().unwrap_or_default())
     }
 
     /// Whether the schema has `column`.
