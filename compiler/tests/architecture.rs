@@ -224,7 +224,6 @@ fn only_the_listed_modules_touch_the_file_system() {
         "check/mod.rs",
         "codegen/mod.rs",
         "output.rs",
-        "sweep.rs",
         "hardware.rs",
     ];
     for (path, code) in sources() {
@@ -233,6 +232,7 @@ fn only_the_listed_modules_touch_the_file_system() {
             .any(|k| code.contains(k));
         let listed = path.starts_with("cli")
             || path.starts_with("simulate")
+            || path.starts_with("sweep")
             || allowed.iter().any(|a| path == Path::new(a));
         assert!(
             !touches || listed,

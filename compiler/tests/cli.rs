@@ -557,3 +557,94 @@ fn sim_from_another_directory_leaves_no_target_there() {
     );
     let _ = std::fs::remove_dir_all(&cwd);
 }
+
+/// A scenario with a controller that estimates m_p and one that estimates nothing, short.
+const MIXED: &str = "
+scenario mixed for smh_fixed, smh_ekf {
+    duration 2 s
+    reference theta = square(0 deg, 11.5 deg, period = 2 s)
+    at 1 s set m_p *= 1.5
+    noise actuator 0.01, output 0.001, seed 1
+}
+";
+
+/// Four shards of a sweep, each run as its own process (as on four machines), merged with
+/// `--merge`: the same file, row for row, as the sweep run in one place — with one fixed header
+/// for a controller that estimates and one that does not. Incomplete or repeated shards are
+/// refused.
+#[test]
+fn sweep_shards_merge_into_the_unsharded_sweep() {
+    let dir = std::env::temp_dir().join(format!("icc-merge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let model = dir.join("mixed.icm");
+    let text = std::fs::read_to_string(root.join("models/rotpen.icm")).unwrap() + MIXED;
+    std::fs::write(&model, text).unwrap();
+    let sweep = |extra: &[&str], out: &std::path::Path| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_icc"));
+        cmd.arg("sweep")
+            .arg(&model)
+            .args(["--scenario", "mixed", "--vary", "q=0.01rad,0.02rad"])
+            .args(["--vary", "seed=1,2", "--jobs", "1", "--quiet", "-o"])
+            .arg(out)
+            .args(extra);
+        cmd
+    };
+    let whole = dir.join("whole");
+    let out = sweep(&[], &whole).output().unwrap();
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    // The four shards at once, as separate processes.
+    let shards: Vec<_> = (0..4)
+        .map(|i| {
+            let spec = format!("{i}/4");
+            sweep(&["--shard", &spec], &dir.join(format!("shard{i}")))
+                .stdout(std::process::Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut s in shards {
+        assert!(s.wait().unwrap().success());
+    }
+    let csv = |i: usize| dir.join(format!("shard{i}/sweep.shard-{i}-of-4.csv"));
+    let merge = |inputs: &[std::path::PathBuf], out: &str| {
+        let mut args = vec!["sweep".to_string(), "--merge".into()];
+        args.extend(inputs.iter().map(|p| p.to_string_lossy().into_owned()));
+        args.extend(["-o".into(), dir.join(out).to_string_lossy().into_owned()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        icc(&args)
+    };
+    // Given in another order than their indices.
+    let out = merge(&[csv(2), csv(0), csv(3), csv(1)], "merged");
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    let want = std::fs::read_to_string(whole.join("sweep.csv")).unwrap();
+    let got = std::fs::read_to_string(dir.join("merged/sweep.csv")).unwrap();
+    assert_eq!(got, want, "the merge is the unsharded sweep");
+    assert_eq!(want.lines().count(), 1 + 4 * 2, "4 points × 2 controllers");
+    // One header for both controllers: the estimating one fills the settling times (before and
+    // after the change at 1 s), the other leaves them empty.
+    let header: Vec<&str> = want.lines().next().unwrap().split(',').collect();
+    let settle = header
+        .iter()
+        .position(|c| *c == "settle.m_p.1")
+        .expect("{header:?}");
+    assert!(header.contains(&"settle.m_p.0"));
+    for line in want.lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.len());
+        match cells[header.iter().position(|c| *c == "controller").unwrap()] {
+            "smh_fixed" => assert_eq!(cells[settle], "", "{line}"),
+            "smh_ekf" => assert!(cells[settle].parse::<f64>().is_ok(), "{line}"),
+            other => panic!("controller {other}"),
+        }
+    }
+    assert!(dir.join("merged/sweep_rms_theta_smh_ekf.svg").exists());
+    // A missing shard and a repeated one are refused, and nothing is written.
+    let out = merge(&[csv(0), csv(1), csv(2)], "partial");
+    assert_eq!(code(&out), 1);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing points 3"));
+    assert!(!dir.join("partial").exists());
+    let out = merge(&[csv(0), csv(1), csv(2), csv(3), csv(3)], "twice");
+    assert_eq!(code(&out), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,14 +7,19 @@ use super::common::{commit, exit_code, find_scenario, load, stage, Global, USER_
 /// The arguments of `icc sweep` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
 pub struct Args {
-    /// The .icm file.
-    file: PathBuf,
-    /// Which scenario.
-    #[arg(long)]
-    scenario: String,
+    /// The .icm file (not with --merge).
+    #[arg(required_unless_present = "merge")]
+    file: Option<PathBuf>,
+    /// Which scenario (not with --merge).
+    #[arg(long, required_unless_present = "merge")]
+    scenario: Option<String>,
     /// An axis: NAME=LO..HI:COUNT (units such as deg, ms allowed) or NAME=A,B,C. Repeatable.
-    #[arg(long = "vary", required = true)]
+    #[arg(long = "vary", required_unless_present = "merge")]
     vary: Vec<String>,
+    /// Combine the shard CSVs of one sweep (run with --shard i/N, anywhere) into one
+    /// sweep.csv and its figures, instead of running a sweep.
+    #[arg(long, num_args = 1.., value_name = "CSV", conflicts_with_all = ["file", "scenario", "vary", "shard", "jobs"])]
+    merge: Vec<PathBuf>,
     /// Run only the points whose index is i mod N (for spreading a sweep over machines).
     #[arg(long)]
     shard: Option<String>,
@@ -32,18 +37,53 @@ pub struct Args {
     quiet: bool,
 }
 
+/// `icc sweep --merge CSV… [-o DIR]`: the shards combined (default directory `out/merged-sweep`).
+fn run_merge(inputs: &[PathBuf], out: Option<PathBuf>, force: bool) -> u8 {
+    let target = out.unwrap_or_else(|| PathBuf::from("out").join("merged-sweep"));
+    let Some(staging) = stage(&target, force) else {
+        return USER_ERROR;
+    };
+    match icc::sweep::merge(inputs, staging.dir()) {
+        Ok(r) => {
+            if !commit(staging) {
+                return USER_ERROR;
+            }
+            say!(
+                "{} point(s) from {} shard(s): wrote {} and {} figure(s)",
+                r.points,
+                inputs.len(),
+                target.join("sweep.csv").display(),
+                r.figures.len()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            USER_ERROR
+        }
+    }
+}
+
 /// Runs `icc sweep`.
 pub fn run(args: Args, global: Global) -> u8 {
     let Args {
         file,
         scenario,
         vary,
+        merge,
         shard,
         jobs,
         out,
         force,
         quiet,
     } = args;
+    if !merge.is_empty() {
+        return run_merge(&merge, out, force);
+    }
+    let (Some(file), Some(scenario)) = (file, scenario) else {
+        eprintln!("error: icc sweep needs FILE and --scenario (or --merge)");
+        return USER_ERROR;
+    };
     let axes: Result<Vec<_>, String> = vary.iter().map(|v| icc::sweep::parse_axis(v)).collect();
     let axes = match axes {
         Ok(a) => a,

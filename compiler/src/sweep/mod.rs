@@ -1,8 +1,9 @@
 //! `icc sweep`: one scenario over a grid of run-time settings, run in parallel (rayon, one
 //! process per point), with the summary metrics of every point and controller in a CSV and
 //! heatmaps of the tracking error. `--shard i/N` runs every N-th point so that a batch scheduler
-//! can spread a large grid over machines; the shards' CSVs concatenate (after their headers) into
-//! the whole grid.
+//! can spread a large grid over machines; every shard writes the same fixed header
+//! ([`columns`]), and [`merge`] (`icc sweep --merge`) combines the shards into the whole grid's
+//! CSV and figures (docs/sweeps.md).
 //!
 //! The settings are the ones a built runner can change without regenerating code: the trigger
 //! threshold q and minimum interval Δmin, the tapping hold's pole p and horizon τ1 (redesigned
@@ -11,6 +12,11 @@
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
+
+mod figures;
+mod merge;
+
+pub use merge::merge;
 
 use crate::design::Designed;
 use crate::ir::{Model, Scenario};
@@ -275,6 +281,39 @@ pub struct Report {
     pub points: usize,
 }
 
+/// The CSV's header: `point`, the axes, `controller`, then the metrics of every controller of
+/// the scenario (their union: a settling time per estimated parameter and epoch, for the
+/// controllers that estimate it). Fixed by the model, the scenario and the axes, so every
+/// shard of a sweep writes the same one.
+pub fn columns(model: &Model, sc: &Scenario, axes: &[Axis]) -> Vec<String> {
+    let p = model.scenario_plant(sc);
+    let mut cols = vec!["point".to_string()];
+    cols.extend(axes.iter().map(|a| a.name().to_string()));
+    cols.push("controller".into());
+    cols.extend(p.outputs.iter().map(|o| format!("rms.{o}")));
+    cols.extend(p.outputs.iter().map(|o| format!("max_abs_error.{o}")));
+    cols.extend(["min", "median", "max"].map(|k| format!("interval_{k}")));
+    // The summary's convergence: per estimated parameter (by name, as its JSON object is
+    // ordered), one epoch from the start and one after each distinct change time.
+    let mut estimated: Vec<&str> = sc
+        .controllers
+        .iter()
+        .flat_map(|&ci| model.controllers[ci].estimator.iter())
+        .flat_map(|e| e.estimated.iter().map(|&pi| p.params[pi].name.as_str()))
+        .collect();
+    estimated.sort_unstable();
+    estimated.dedup();
+    let mut epochs: Vec<f64> = sc.changes.iter().map(|ch| ch.time).collect();
+    epochs.push(0.0);
+    epochs.sort_by(f64::total_cmp);
+    epochs.dedup();
+    for name in estimated {
+        cols.extend((0..epochs.len()).map(|k| format!("settle.{name}.{k}")));
+    }
+    cols.extend(["events", "redesigns", "control_energy", "non_finite"].map(String::from));
+    cols
+}
+
 /// The metric columns of the CSV for one controller's summary.
 fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, f64)> {
     let p = model.scenario_plant(sc);
@@ -386,30 +425,53 @@ pub fn run(
         None => "sweep.csv".into(),
     };
     let csv = out.join(name);
-    let mut text = String::new();
-    let mut header_done = false;
+    let header = columns(model, sc, axes);
+    let metric_columns = &header[axes.len() + 2..];
+    let mut text = header.join(",");
+    text.push('\n');
     for (k, values, summaries) in &rows {
         for s in summaries {
             let m = metrics(model, sc, s);
-            if !header_done {
-                let mut cols = vec!["point".to_string()];
-                cols.extend(axes.iter().map(|a| a.name().to_string()));
-                cols.push("controller".into());
-                cols.extend(m.iter().map(|(c, _)| c.clone()));
-                text.push_str(&cols.join(","));
-                text.push('\n');
-                header_done = true;
-            }
             let mut cells = vec![k.to_string()];
             cells.extend(values.iter().map(|v| format!("{v}")));
             cells.push(s["controller"].as_str().unwrap_or("?").to_string());
-            cells.extend(m.iter().map(|(_, v)| format!("{v}")));
+            // A metric the controller does not have (an estimate's settling time for a
+            // controller that estimates nothing) is an empty cell.
+            cells.extend(metric_columns.iter().map(|col| {
+                m.iter()
+                    .find(|(c, _)| c == col)
+                    .map_or(String::new(), |(_, v)| format!("{v}"))
+            }));
             text.push_str(&cells.join(","));
             text.push('\n');
         }
     }
     std::fs::write(&csv, text).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
-    let figures = figures(model, sc, axes, &rows, out)?;
+    let p = model.scenario_plant(sc);
+    let figures = match p.outputs.first() {
+        Some(output) if !rows.is_empty() => {
+            let value = |s: &serde_json::Value| s["rms"][output].as_f64().unwrap_or(f64::NAN);
+            let table = figures::Table {
+                scenario: &sc.name,
+                output,
+                axes,
+                controllers: sc
+                    .controllers
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &ci)| {
+                        let cells = rows
+                            .iter()
+                            .map(|(_, v, s)| (v.clone(), s.get(k).map_or(f64::NAN, value)))
+                            .collect();
+                        (model.controllers[ci].name.clone(), cells)
+                    })
+                    .collect(),
+            };
+            figures::figures(&table, out)?
+        }
+        _ => Vec::new(),
+    };
     Ok(Report {
         csv,
         figures,
@@ -418,178 +480,6 @@ pub fn run(
 }
 
 type Row = (usize, Vec<f64>, Vec<serde_json::Value>);
-
-/// Per controller, the RMS error of the first output over the grid: a heatmap for two axes, a
-/// curve for one (log scale, as errors span decades when a setting destabilises the loop).
-fn figures(
-    model: &Model,
-    sc: &Scenario,
-    axes: &[Axis],
-    rows: &[Row],
-    out: &Path,
-) -> Result<Vec<PathBuf>, String> {
-    let p = model.scenario_plant(sc);
-    let Some(output) = p.outputs.first() else {
-        return Ok(Vec::new());
-    };
-    if axes.is_empty() || axes.len() > 2 || rows.is_empty() {
-        return Ok(Vec::new());
-    }
-    let mut written = Vec::new();
-    let value = |s: &serde_json::Value| s["rms"][output].as_f64().unwrap_or(f64::NAN);
-    for (k, &ci) in sc.controllers.iter().enumerate() {
-        let name = &model.controllers[ci].name;
-        let stem = format!("sweep_rms_{output}_{name}");
-        let cells: Vec<(Vec<f64>, f64)> = rows
-            .iter()
-            .map(|(_, v, s)| (v.clone(), s.get(k).map_or(f64::NAN, value)))
-            .collect();
-        let finite: Vec<f64> = cells
-            .iter()
-            .map(|c| c.1)
-            .filter(|v| v.is_finite() && *v > 0.0)
-            .collect();
-        if finite.is_empty() {
-            continue;
-        }
-        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min).log10();
-        let hi = finite
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max)
-            .log10()
-            .max(lo + 1e-9);
-        let title = if axes.len() == 2 {
-            format!(
-                "{} — {name}: RMS error of {output}, {:.3} (dark) to {:.3} (yellow), log scale",
-                sc.name,
-                10f64.powf(lo),
-                10f64.powf(hi)
-            )
-        } else {
-            format!("{} — {name}: log₁₀ RMS error of {output}", sc.name)
-        };
-        let cells = Cells {
-            title: &title,
-            axes,
-            cells: &cells,
-            range: (lo, hi),
-        };
-        written.extend(crate::plotting::save(&cells, out, &stem, (720, 480))?);
-    }
-    Ok(written)
-}
-
-/// The values of one controller over the grid, ready to draw.
-struct Cells<'a> {
-    title: &'a str,
-    axes: &'a [Axis],
-    cells: &'a [(Vec<f64>, f64)],
-    /// log₁₀ of the smallest and largest finite value.
-    range: (f64, f64),
-}
-
-/// A curve (one axis) or a heatmap (two axes).
-impl crate::plotting::Draw for Cells<'_> {
-    fn draw<DB: plotters::prelude::DrawingBackend>(
-        &self,
-        root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
-        use plotters::prelude::*;
-        let (axes, cells, title) = (self.axes, self.cells, self.title);
-        let (lo, hi) = self.range;
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-        root.fill(&WHITE).map_err(err)?;
-        if axes.len() == 1 {
-            let xs = &axes[0].values;
-            let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
-            let mut chart = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 16))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(60)
-                .build_cartesian_2d(x0..x1.max(x0 + 1e-12), (lo - 0.1)..(hi + 0.1))
-                .map_err(err)?;
-            chart
-                .configure_mesh()
-                .x_desc(axes[0].name())
-                .y_desc("log10 rms")
-                .draw()
-                .map_err(err)?;
-            let pts: Vec<(f64, f64)> = cells
-                .iter()
-                .filter(|c| c.1.is_finite() && c.1 > 0.0)
-                .map(|c| (c.0[0], c.1.log10()))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), RGBColor(0, 114, 178)))
-                .map_err(err)?;
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|&p| Circle::new(p, 3, RGBColor(0, 114, 178).filled())),
-                )
-                .map_err(err)?;
-        } else {
-            let (nx, ny) = (axes[0].values.len(), axes[1].values.len());
-            let mut chart = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 16))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(70)
-                .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
-                .map_err(err)?;
-            let (ax, ay) = (axes[0].values.clone(), axes[1].values.clone());
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc(axes[0].name())
-                .y_desc(axes[1].name())
-                .x_labels(nx.min(10))
-                .y_labels(ny.min(10))
-                .x_label_formatter(&|v| {
-                    ax.get(*v as usize)
-                        .map_or(String::new(), |x| format!("{x:.3}"))
-                })
-                .y_label_formatter(&|v| {
-                    ay.get(*v as usize)
-                        .map_or(String::new(), |y| format!("{y:.3}"))
-                })
-                .draw()
-                .map_err(err)?;
-            chart
-                .draw_series(cells.iter().enumerate().map(|(idx, c)| {
-                    let (ix, iy) = ((idx / ny) as f64, (idx % ny) as f64);
-                    let colour = if c.1.is_finite() && c.1 > 0.0 {
-                        ramp((c.1.log10() - lo) / (hi - lo))
-                    } else {
-                        RGBColor(120, 120, 120)
-                    };
-                    Rectangle::new([(ix, iy), (ix + 1.0, iy + 1.0)], colour.filled())
-                }))
-                .map_err(err)?;
-        }
-        root.present().map_err(err)?;
-        Ok(())
-    }
-}
-
-/// A perceptually ordered ramp from dark blue (0) through green to yellow (1).
-fn ramp(t: f64) -> plotters::style::RGBColor {
-    let t = t.clamp(0.0, 1.0);
-    let stops = [
-        (68.0, 1.0, 84.0),
-        (33.0, 145.0, 140.0),
-        (253.0, 231.0, 37.0),
-    ];
-    let (a, b, f) = if t < 0.5 {
-        (stops[0], stops[1], t * 2.0)
-    } else {
-        (stops[1], stops[2], (t - 0.5) * 2.0)
-    };
-    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
-    plotters::style::RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
-}
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,181 @@
+//! The sweep's figures: per controller, the RMS error of the first output over the grid, a
+//! heatmap for two axes and a curve for one (log scale, as errors span decades when a setting
+//! destabilises the loop). Drawn from the table that `sweep.csv` holds, so that a merge of
+//! shards draws the same figures as the unsharded run.
+
+use std::path::{Path, PathBuf};
+
+use super::Axis;
+
+/// One grid point's axis values and the value drawn there.
+pub(super) type Cell = (Vec<f64>, f64);
+
+/// What the figures are drawn from: the grid's axes, and per controller its (point's axis
+/// values, RMS error of `output`) cells.
+pub(super) struct Table<'a> {
+    /// The scenario's name, for the titles.
+    pub scenario: &'a str,
+    /// The output whose RMS error is drawn.
+    pub output: &'a str,
+    /// The grid.
+    pub axes: &'a [Axis],
+    /// (controller, its cells), in the CSV's order.
+    pub controllers: Vec<(String, Vec<Cell>)>,
+}
+
+/// Writes the figures of `table` into `out`.
+pub(super) fn figures(table: &Table<'_>, out: &Path) -> Result<Vec<PathBuf>, String> {
+    let axes = table.axes;
+    if axes.is_empty() || axes.len() > 2 {
+        return Ok(Vec::new());
+    }
+    let output = table.output;
+    let mut written = Vec::new();
+    for (name, cells) in &table.controllers {
+        let stem = format!("sweep_rms_{output}_{name}");
+        let finite: Vec<f64> = cells
+            .iter()
+            .map(|c| c.1)
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .collect();
+        if finite.is_empty() {
+            continue;
+        }
+        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min).log10();
+        let hi = finite
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .log10()
+            .max(lo + 1e-9);
+        let title = if axes.len() == 2 {
+            format!(
+                "{} — {name}: RMS error of {output}, {:.3} (dark) to {:.3} (yellow), log scale",
+                table.scenario,
+                10f64.powf(lo),
+                10f64.powf(hi)
+            )
+        } else {
+            format!("{} — {name}: log₁₀ RMS error of {output}", table.scenario)
+        };
+        let cells = Cells {
+            title: &title,
+            axes,
+            cells,
+            range: (lo, hi),
+        };
+        written.extend(crate::plotting::save(&cells, out, &stem, (720, 480))?);
+    }
+    Ok(written)
+}
+
+/// The values of one controller over the grid, ready to draw.
+struct Cells<'a> {
+    title: &'a str,
+    axes: &'a [Axis],
+    cells: &'a [(Vec<f64>, f64)],
+    /// log₁₀ of the smallest and largest finite value.
+    range: (f64, f64),
+}
+
+/// A curve (one axis) or a heatmap (two axes).
+impl crate::plotting::Draw for Cells<'_> {
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        use plotters::prelude::*;
+        let (axes, cells, title) = (self.axes, self.cells, self.title);
+        let (lo, hi) = self.range;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        if axes.len() == 1 {
+            let xs = &axes[0].values;
+            let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
+            let mut chart = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1.max(x0 + 1e-12), (lo - 0.1)..(hi + 0.1))
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc(axes[0].name())
+                .y_desc("log10 rms")
+                .draw()
+                .map_err(err)?;
+            let pts: Vec<(f64, f64)> = cells
+                .iter()
+                .filter(|c| c.1.is_finite() && c.1 > 0.0)
+                .map(|c| (c.0[0], c.1.log10()))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), RGBColor(0, 114, 178)))
+                .map_err(err)?;
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, 3, RGBColor(0, 114, 178).filled())),
+                )
+                .map_err(err)?;
+        } else {
+            let (nx, ny) = (axes[0].values.len(), axes[1].values.len());
+            let mut chart = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(70)
+                .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+                .map_err(err)?;
+            let (ax, ay) = (axes[0].values.clone(), axes[1].values.clone());
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(axes[0].name())
+                .y_desc(axes[1].name())
+                .x_labels(nx.min(10))
+                .y_labels(ny.min(10))
+                .x_label_formatter(&|v| {
+                    ax.get(*v as usize)
+                        .map_or(String::new(), |x| format!("{x:.3}"))
+                })
+                .y_label_formatter(&|v| {
+                    ay.get(*v as usize)
+                        .map_or(String::new(), |y| format!("{y:.3}"))
+                })
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(cells.iter().enumerate().map(|(idx, c)| {
+                    let (ix, iy) = ((idx / ny) as f64, (idx % ny) as f64);
+                    let colour = if c.1.is_finite() && c.1 > 0.0 {
+                        ramp((c.1.log10() - lo) / (hi - lo))
+                    } else {
+                        RGBColor(120, 120, 120)
+                    };
+                    Rectangle::new([(ix, iy), (ix + 1.0, iy + 1.0)], colour.filled())
+                }))
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+        Ok(())
+    }
+}
+
+/// A perceptually ordered ramp from dark blue (0) through green to yellow (1).
+fn ramp(t: f64) -> plotters::style::RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let stops = [
+        (68.0, 1.0, 84.0),
+        (33.0, 145.0, 140.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let (a, b, f) = if t < 0.5 {
+        (stops[0], stops[1], t * 2.0)
+    } else {
+        (stops[1], stops[2], (t - 0.5) * 2.0)
+    };
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    plotters::style::RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
