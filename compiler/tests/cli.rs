@@ -568,18 +568,24 @@ scenario mixed for smh_fixed, smh_ekf {
 }
 ";
 
+/// A fresh directory `icc-<name>-<pid>` holding `mixed.icm`: rotpen with the scenario [`MIXED`].
+fn mixed_model(name: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("icc-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let model = dir.join("mixed.icm");
+    let text = std::fs::read_to_string(root.join("models/rotpen.icm")).unwrap() + MIXED;
+    std::fs::write(&model, text).unwrap();
+    (dir, model)
+}
+
 /// Four shards of a sweep, each run as its own process (as on four machines), merged with
 /// `--merge`: the same file, row for row, as the sweep run in one place — with one fixed header
 /// for a controller that estimates and one that does not. Incomplete or repeated shards are
 /// refused.
 #[test]
 fn sweep_shards_merge_into_the_unsharded_sweep() {
-    let dir = std::env::temp_dir().join(format!("icc-merge-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let model = dir.join("mixed.icm");
-    let text = std::fs::read_to_string(root.join("models/rotpen.icm")).unwrap() + MIXED;
-    std::fs::write(&model, text).unwrap();
+    let (dir, model) = mixed_model("merge");
     let sweep = |extra: &[&str], out: &std::path::Path| {
         let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_icc"));
         cmd.arg("sweep")
@@ -646,5 +652,50 @@ fn sweep_shards_merge_into_the_unsharded_sweep() {
     assert!(!dir.join("partial").exists());
     let out = merge(&[csv(0), csv(1), csv(2), csv(3), csv(3)], "twice");
     assert_eq!(code(&out), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The figures of a scenario that mixes an estimating and a non-estimating controller: the
+/// parameter plot's legend lists the true value and the controller that estimates it, not the
+/// other; the output plot lists both; no tick reads `-0`.
+#[test]
+fn figures_list_only_the_controllers_that_have_the_signal() {
+    let (dir, model) = mixed_model("figures");
+    let out = dir.join("out");
+    let res = icc(&[
+        "sim",
+        model.to_str().unwrap(),
+        "--scenario",
+        "mixed",
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code(&res), 0, "{}", String::from_utf8_lossy(&res.stderr));
+    let svg = |name: &str| std::fs::read_to_string(out.join(name)).unwrap();
+    let texts = |doc: &str| -> Vec<String> {
+        doc.split("<text")
+            .skip(1)
+            .filter_map(|t| t.split_once('>').and_then(|(_, r)| r.split_once("</text>")))
+            .map(|(inner, _)| inner.trim().to_string())
+            .collect()
+    };
+    let param = texts(&svg("param_m_p.svg"));
+    assert!(param.iter().any(|t| t == "smh_ekf"), "{param:?}");
+    assert!(param.iter().any(|t| t == "true"), "{param:?}");
+    assert!(!param.iter().any(|t| t == "smh_fixed"), "{param:?}");
+    let output = texts(&svg("output_theta.svg"));
+    assert!(output.iter().any(|t| t == "smh_fixed") && output.iter().any(|t| t == "smh_ekf"));
+    for name in [
+        "param_m_p.svg",
+        "output_theta.svg",
+        "output_alpha.svg",
+        "input_tau.svg",
+    ] {
+        for t in texts(&svg(name)) {
+            let negative_zero = t.starts_with('-') && t[1..].chars().all(|c| c == '0' || c == '.');
+            assert!(!negative_zero, "{name}: tick `{t}`");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

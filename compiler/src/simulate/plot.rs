@@ -229,6 +229,36 @@ impl crate::plotting::Draw for BoxChart<'_> {
     }
 }
 
+/// Each controller's line style: solid, then dashes of (length, gap) pixels.
+const DASHES: [Option<(i32, i32)>; 6] = [
+    None,
+    Some((6, 3)),
+    Some((2, 2)),
+    Some((10, 3)),
+    Some((6, 2)),
+    Some((3, 5)),
+];
+
+/// A tick label for `v` on an axis whose ticks are about `step` apart: as many decimals as the
+/// step needs, and a value that rounds to zero is `0`, never `-0.0`.
+fn tick(v: f64, step: f64) -> String {
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        3
+    };
+    let text = format!("{v:.decimals$}");
+    if text
+        .trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        text.trim_start_matches('-').to_string()
+    } else {
+        text
+    }
+}
+
 /// One figure: every controller's trace of the given columns over the scenario.
 struct Figure<'a> {
     title: String,
@@ -266,40 +296,72 @@ impl crate::plotting::Draw for Figure<'_> {
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..self.duration, (lo - pad)..(hi + pad))
             .map_err(err)?;
-        chart.configure_mesh().x_desc("t [s]").draw().map_err(err)?;
+        let step = (hi - lo + 2.0 * pad) / 10.0;
+        chart
+            .configure_mesh()
+            .x_desc("t [s]")
+            .y_label_formatter(&|v| tick(*v, step))
+            .draw()
+            .map_err(err)?;
         for (k, (ci, tr)) in self.traces.iter().enumerate() {
             let t = tr.get(Column::Time)?;
             // At most ~2,000 points per series keep the figures small and readable.
             let stride = (t.len() / 2000).max(1);
             let colour = colours[k % colours.len()];
+            // Okabe–Ito colours, and a line style per controller as well, so that the curves
+            // stay apart in grey print and for every colour vision.
+            let dash = DASHES[k % DASHES.len()];
             for (label, col) in self.series {
                 // A labelled series (the reference, the true parameter) is common to every
-                // controller of the scenario: drawn once, in black.
-                if (!label.is_empty() && k > 0) || !tr.has(*col) {
+                // controller of the scenario: drawn once, in black, from the first trace that
+                // has it. A controller without the column (an estimate of a controller that
+                // estimates nothing) is neither drawn nor listed in the legend.
+                let first = self.traces.iter().position(|(_, tr)| tr.has(*col));
+                if (!label.is_empty() && first != Some(k)) || !tr.has(*col) {
                     continue;
                 }
                 let v = tr.get(*col)?;
-                let (name, style) = if label.is_empty() {
-                    (
-                        self.model.controllers[*ci].name.clone(),
-                        colour.stroke_width(1),
-                    )
-                } else {
-                    (label.clone(), BLACK.stroke_width(1))
-                };
-                let key = if label.is_empty() { colour } else { BLACK };
-                chart
-                    .draw_series(LineSeries::new(
-                        t.iter()
-                            .zip(&v)
-                            .step_by(stride)
-                            .filter(|(_, y)| y.is_finite())
-                            .map(|(&a, &b)| (a, b)),
-                        style,
-                    ))
-                    .map_err(err)?
-                    .label(name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], key));
+                let points = t
+                    .iter()
+                    .zip(&v)
+                    .step_by(stride)
+                    .filter(|(_, y)| y.is_finite())
+                    .map(|(&a, &b)| (a, b));
+                if !label.is_empty() {
+                    chart
+                        .draw_series(LineSeries::new(points, BLACK.stroke_width(1)))
+                        .map_err(err)?
+                        .label(label.clone())
+                        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLACK));
+                    continue;
+                }
+                let name = self.model.controllers[*ci].name.clone();
+                let style = colour.stroke_width(1);
+                match dash {
+                    None => {
+                        chart
+                            .draw_series(LineSeries::new(points, style))
+                            .map_err(err)?
+                            .label(name)
+                            .legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 15, y)], colour)
+                            });
+                    }
+                    Some((on, off)) => {
+                        chart
+                            .draw_series(DashedLineSeries::new(points, on, off, style))
+                            .map_err(err)?
+                            .label(name)
+                            .legend(move |(x, y)| {
+                                plotters::element::DashedPathElement::new(
+                                    vec![(x, y), (x + 18, y)],
+                                    on,
+                                    off,
+                                    style,
+                                )
+                            });
+                    }
+                }
             }
             // Event marks: a short tick at the bottom per event (not for CC, whose every sample
             // is an event).
@@ -331,6 +393,20 @@ impl crate::plotting::Draw for Figure<'_> {
             .map_err(err)?;
         root.present().map_err(err)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tick_tests {
+    use super::tick;
+
+    #[test]
+    fn ticks_have_no_negative_zero_and_enough_decimals() {
+        assert_eq!(tick(-0.0, 0.1), "0.0");
+        assert_eq!(tick(-1e-17, 0.05), "0.00");
+        assert_eq!(tick(-0.25, 0.05), "-0.25");
+        assert_eq!(tick(12.0, 5.0), "12");
+        assert_eq!(tick(0.1234, 0.001), "0.123");
     }
 }
 

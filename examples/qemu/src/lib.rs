@@ -221,3 +221,85 @@ pub fn budgets(out: &mut impl Write, meter: &mut impl Meter) {
     budget!(out, meter, tulip, icc_low);
     budget!(out, meter, tulip, ice_low);
 }
+
+#[cfg(feature = "casadi")]
+extern "C" {
+    /// CasADi's generated EKF step (bench/peers/casadi_rotpen.py): inputs x, P, u, y, Q, R
+    /// (dense, column-major), outputs x⁺, P⁺; no work arrays.
+    fn ekf_step(
+        arg: *const *const f64,
+        res: *const *mut f64,
+        iw: *mut i64,
+        w: *mut f64,
+        mem: i32,
+    ) -> i32;
+}
+
+/// The rotpen EKF step (`smh_ekf`'s augmented model: m_p and l_p estimated, §5.3's P0, Q and
+/// R) against CasADi's generated C for the same step, from the same start over the same 100
+/// steps: the instructions per step of each, and whether they agree to 1e-9 relative at the
+/// end. Reports `peer ekf_icc N ekf_casadi N agree 0|1`.
+#[cfg(feature = "casadi")]
+pub fn casadi_peer(out: &mut impl Write, meter: &mut impl Meter) {
+    use ic_runtime::estimate::Filter;
+    use ic_runtime::nalgebra::SMatrix;
+    use plant::smh_ekf as aug;
+    let model = aug::Model {
+        params: plant::Params::NOMINAL,
+    };
+    let start = [0.0, 0.04, 0.0, 0.0, 0.25, 0.3];
+    let mut filter = Filter {
+        x: SVector::from(start),
+        p: SMatrix::from_fn(|i, j| aug::P0[i][j]),
+        q: SMatrix::from_fn(|i, j| aug::Q[i][j]),
+        r: SMatrix::from_fn(|i, j| aug::R[i][j]),
+    };
+    let (u, y) = ([0.01], [0.001, 0.041]);
+    let before = meter.instructions();
+    for _ in 0..100 {
+        let _ = filter.ekf_step(&model, &SVector::from(u), &SVector::from(y), 0.001);
+    }
+    let icc = (meter.instructions() - before) / 100;
+    // CasADi's state, column-major (P, Q and R are symmetric, so the same arrays).
+    let col = |m: &[[f64; 6]; 6]| -> [f64; 36] { core::array::from_fn(|k| m[k % 6][k / 6]) };
+    let (mut x, mut p) = (start, col(&aug::P0));
+    let q = col(&aug::Q);
+    let r = [aug::R[0][0], aug::R[1][0], aug::R[0][1], aug::R[1][1]];
+    let (mut x_next, mut p_next) = ([0.0; 6], [0.0; 36]);
+    let before = meter.instructions();
+    for _ in 0..100 {
+        let args = [
+            x.as_ptr(),
+            p.as_ptr(),
+            u.as_ptr(),
+            y.as_ptr(),
+            q.as_ptr(),
+            r.as_ptr(),
+        ];
+        let res = [x_next.as_mut_ptr(), p_next.as_mut_ptr()];
+        // SAFETY: six inputs and two outputs of the sizes CasADi generated; no work arrays.
+        unsafe {
+            ekf_step(
+                args.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            );
+        }
+        (x, p) = (x_next, p_next);
+    }
+    let casadi = (meter.instructions() - before) / 100;
+    let scale = |v: &mut dyn Iterator<Item = f64>| v.fold(1e-300f64, |m, a| m.max(a.abs()));
+    let (sx, sp) = (
+        scale(&mut filter.x.iter().copied()),
+        scale(&mut filter.p.iter().copied()),
+    );
+    let agree = (0..6).all(|i| (filter.x[i] - x[i]).abs() <= 1e-9 * sx)
+        && (0..36).all(|k| (filter.p[(k % 6, k / 6)] - p[k]).abs() <= 1e-9 * sp);
+    let _ = writeln!(
+        out,
+        "peer ekf_icc {icc} ekf_casadi {casadi} agree {}",
+        u8::from(agree)
+    );
+}

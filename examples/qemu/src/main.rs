@@ -121,6 +121,8 @@ mod target {
                 let ok = qemu_firmware::run(&mut out, &mut clock);
                 #[cfg(feature = "budgets")]
                 qemu_firmware::budgets(&mut out, &mut clock);
+                #[cfg(feature = "casadi")]
+                qemu_firmware::casadi_peer(&mut out, &mut clock);
                 ok
             }
             Err(()) => false,
