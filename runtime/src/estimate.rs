@@ -350,7 +350,8 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
     }
 
-    /// UKF step (3.85)–(3.99) with spread α, prior β and scaling κ.
+    /// UKF step (3.85)–(3.99) with spread α, prior β and scaling κ; when the model's outputs
+    /// are states ([`Model::output_states`]) the correction uses the exact linear update.
     pub fn ukf_step<const M: usize>(
         &mut self,
         model: &impl Model<N, M, P>,
@@ -393,6 +394,20 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         if !finite(y) {
             self.clamp(model);
             return self.finish(saved, Status::MeasurementRejected);
+        }
+        // Outputs that are states (y = x[idx]) are linear: the unscented transform of a linear
+        // map reproduces its mean and covariance exactly, so the correction is the Kalman one
+        // with P Hᵀ = P's columns and S = H P Hᵀ + R — without a second Cholesky factor and 2n
+        // output evaluations, and without the cancellation that the sigma-point sums suffer when
+        // α is small (W_m0 ≈ −1/α²).
+        if let Some(idx) = model.output_states() {
+            let innovation = y - model.h(&self.x);
+            if !self.correct_selected(&idx, &innovation) {
+                status = Status::CovarianceRepaired;
+                let _ = chol_repaired(&mut self.p);
+            }
+            self.clamp(model);
+            return self.finish(saved, status);
         }
         // Correction from sigma points redrawn around the prediction.
         let Some((l, repaired)) = chol_repaired(&mut self.p) else {

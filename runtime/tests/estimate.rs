@@ -225,3 +225,50 @@ fn estimated_parameters_stay_in_bounds_and_bad_covariances_are_repaired() {
     assert_eq!(status, Status::CovarianceRepaired);
     assert!(g.x.iter().chain(g.p.iter()).all(|v| v.is_finite()));
 }
+
+/// The pendulum with its output declared a state selection: the UKF then corrects with the
+/// exact linear update instead of redrawn sigma points.
+struct SelectedPendulum;
+impl Model<3, 1, 1> for SelectedPendulum {
+    fn f(&self, x: &SVector<f64, 3>, u: &SVector<f64, 1>) -> SVector<f64, 3> {
+        Pendulum.f(x, u)
+    }
+    fn h(&self, x: &SVector<f64, 3>) -> SVector<f64, 1> {
+        Pendulum.h(x)
+    }
+    fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+        Pendulum.bounds(i)
+    }
+    fn output_states(&self) -> Option<[usize; 1]> {
+        Some([0])
+    }
+}
+
+/// For a linear output the unscented transform is exact, so the UKF's linear correction and
+/// its sigma-point correction are the same filter: with a spread that keeps the sigma-point
+/// sums well conditioned they agree to rounding over many steps.
+#[test]
+fn ukf_linear_output_correction_equals_the_sigma_point_one() {
+    let start = Filter {
+        x: SVector::<f64, 3>::new(0.3, 0.0, 1.0),
+        p: SMatrix::from_diagonal(&SVector::<f64, 3>::new(0.1, 0.1, 0.2)),
+        q: SMatrix::from_diagonal(&SVector::<f64, 3>::new(1e-6, 1e-6, 1e-8)),
+        r: SMatrix::identity() * 1e-4,
+    };
+    let params = Ukf {
+        alpha: 0.5,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    let (mut sigma, mut linear) = (start, start);
+    let mut worst = 0.0f64;
+    simulate_pendulum(500, |u, y| {
+        sigma.ukf_step(&Pendulum, u, y, DT, &params);
+        linear.ukf_step(&SelectedPendulum, u, y, DT, &params);
+        let scale = 1.0 + sigma.x.norm() + sigma.p.norm();
+        worst = worst.max(((sigma.x - linear.x).norm() + (sigma.p - linear.p).norm()) / scale);
+        linear.x
+    });
+    assert!(worst < 1e-9, "the two corrections differ by {worst:e}");
+    assert!((linear.x[2] - 1.3).abs() < 0.05, "length {}", linear.x[2]);
+}
