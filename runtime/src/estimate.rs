@@ -271,8 +271,12 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         self.update(&pht, &s, innovation)
     }
 
-    /// [`correct`](Self::correct) for y = x[idx]: P Hᵀ is a choice of P's columns.
+    /// [`correct`](Self::correct) for y = x[idx]: P Hᵀ is a choice of P's columns. The indices
+    /// are clamped to the state (a model's `output_states` are in range; the clamp lets the
+    /// compiler prove every access in bounds wherever this is not inlined with constant
+    /// indices, so no step has a reachable panic).
     fn correct_selected(&mut self, idx: &[usize; P], innovation: &SVector<f64, P>) -> bool {
+        let idx = idx.map(|i| i.min(N.saturating_sub(1)));
         let pht = SMatrix::<f64, N, P>::from_fn(|i, c| self.p[(i, idx[c])]);
         let s = SMatrix::<f64, P, P>::from_fn(|a, b| {
             0.5 * (self.p[(idx[a], idx[b])] + self.p[(idx[b], idx[a])]) + self.r[(a, b)]
