@@ -29,7 +29,7 @@ pub fn compare(o: &Options, a: &str, b: &str) {
         println!("{out}");
     } else {
         println!(
-            "{a}: {:.1} ns, {b}: {:.1} ns, {a} / {b} = {ratio:.3} (median over interleaved rounds)",
+            "{a}: {:.1} ns, {b}: {:.1} ns, {a} / {b} = {ratio:.4e} (median over interleaved rounds)",
             ta.median_ns, tb.median_ns
         );
     }
