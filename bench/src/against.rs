@@ -35,8 +35,101 @@ pub fn compare(o: &Options, a: &str, b: &str) {
     }
 }
 
-/// The peers' timings of the ops that ran (`results`), and icc's time over each peer's.
+/// The peers' timings of the ops that ran (`results`), and icc's time over CasADi's:
+/// `({"casadi": …, "kfilter": …}, {op: icc / casadi})`.
 pub fn run_peers(
+    o: &Options,
+    results: &serde_json::Map<String, serde_json::Value>,
+) -> (serde_json::Value, serde_json::Value) {
+    let (casadi, ratios) = run_casadi(o, results);
+    let kfilter = if o
+        .filter
+        .as_deref()
+        .is_some_and(|f| !selected("rotpen.ekf_step", f))
+    {
+        serde_json::json!({})
+    } else {
+        run_kfilter(o)
+    };
+    (
+        serde_json::json!({"casadi": casadi, "kfilter": kfilter}),
+        ratios,
+    )
+}
+
+/// kfilter's EKF against icc's `rotpen.ekf_step`, after checking that they agree; its entry
+/// holds icc's time over kfilter's as `icc_over_peer`.
+#[cfg(feature = "rust-peers")]
+fn run_kfilter(o: &Options) -> serde_json::Value {
+    use crate::rust_peers::KFilter;
+    let params = rotpen::Params::NOMINAL;
+    let model = aug::Model { params };
+    let inp = pendulum_inputs();
+    let (mut ours, mut theirs) = (rotpen_filter(), KFilter::new());
+    for k in (0..TABLE as u64).step_by(97) {
+        let i = inp.at(k);
+        ours.ekf_step(&model, &SVector::from(i.u), &i.y, 0.001);
+        if !theirs.step(&i.u, &[i.y[0], i.y[1]]) {
+            fail(&format!("kfilter's EKF failed at input {k}"));
+        }
+        let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
+        let a: Vec<f64> = ours
+            .x
+            .iter()
+            .copied()
+            .chain(rows.map(|rc| ours.p[rc]))
+            .collect();
+        if let Err(e) = close(&a, &theirs.state()) {
+            fail(&format!(
+                "kfilter's EKF does not compute what icc's does: {e} at input {k}"
+            ));
+        }
+    }
+    let Some((_, icc_op)) = ops()
+        .into_iter()
+        .find(|(name, _)| *name == "rotpen.ekf_step")
+    else {
+        fail("no op rotpen.ekf_step");
+    };
+    let mut filter = KFilter::new();
+    let (icc, t, ratio) = measure_pair(o.quick, icc_op, |k| {
+        if k % 1000 == 0 {
+            filter = KFilter::new();
+        }
+        let i = inp.at(k);
+        black_box(filter.step(&i.u, &[i.y[0], i.y[1]]));
+    });
+    serde_json::json!({"rotpen.ekf_step": {"median_ns": t.median_ns, "min_ns": t.min_ns,
+        "iters": t.iters, "icc_median_ns": icc.median_ns, "icc_over_peer": ratio}})
+}
+
+#[cfg(not(feature = "rust-peers"))]
+fn run_kfilter(_: &Options) -> serde_json::Value {
+    let why = "built without the Rust peers: cargo run --release -p icc-bench --features rust-peers -- --peers";
+    eprintln!("peers: kfilter is not available, running without it: {why}");
+    serde_json::json!({"unavailable": why})
+}
+
+/// Whether `theirs` equals `ours` to 1e-9 relative, the first six entries (a state) and the
+/// rest (a covariance) each against its own scale.
+fn close(ours: &[f64], theirs: &[f64]) -> Result<(), String> {
+    if ours.len() != theirs.len() {
+        return Err(format!("{} values against {}", ours.len(), theirs.len()));
+    }
+    let x_len = 6.min(ours.len());
+    let scale_of = |v: &[f64]| v.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+    let scales = (scale_of(&ours[..x_len]), scale_of(&ours[x_len..]));
+    for (n, (a, b)) in ours.iter().zip(theirs).enumerate() {
+        let scale = if n < x_len { scales.0 } else { scales.1 };
+        if (a - b).abs() > 1e-9 * scale {
+            return Err(format!("entry {n}: icc {a:e}, peer {b:e}"));
+        }
+    }
+    Ok(())
+}
+
+/// CasADi's timings and icc's time over CasADi's per op.
+fn run_casadi(
     o: &Options,
     results: &serde_json::Map<String, serde_json::Value>,
 ) -> (serde_json::Value, serde_json::Value) {
@@ -45,7 +138,7 @@ pub fn run_peers(
         Err(why) => {
             eprintln!("peers: CasADi is not available, running without it: {why}");
             return (
-                serde_json::json!({"casadi": {"unavailable": why}}),
+                serde_json::json!({"unavailable": why}),
                 serde_json::json!({}),
             );
         }
@@ -100,7 +193,7 @@ pub fn run_peers(
         );
     }
     (
-        serde_json::json!({ "casadi": timed }),
+        serde_json::Value::Object(timed),
         serde_json::Value::Object(ratios),
     )
 }
@@ -179,21 +272,7 @@ fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
         if status != 0 {
             return Err(format!("the call failed at input {k}"));
         }
-        let theirs = fun.flat();
-        // Each output against its own scale: P's entries are far smaller than x's.
-        let (x_len, scale_of) = (6, |v: &[f64]| {
-            v.iter().fold(1e-300f64, |m, v| m.max(v.abs()))
-        });
-        let scales = (scale_of(&ours[..x_len]), scale_of(&ours[x_len..]));
-        for (n, (a, b)) in ours.iter().zip(&theirs).enumerate() {
-            let scale = if n < x_len { scales.0 } else { scales.1 };
-            if (a - b).abs() > 1e-9 * scale {
-                return Err(format!("entry {n} at input {k}: icc {a:e}, CasADi {b:e}"));
-            }
-        }
-        if ours.len() != theirs.len() {
-            return Err(format!("{} values against {}", ours.len(), theirs.len()));
-        }
+        close(&ours, &fun.flat()).map_err(|e| format!("{e} at input {k}"))?;
     }
     Ok(())
 }

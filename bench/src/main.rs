@@ -12,11 +12,15 @@
 //! `--peers` also times the peers on the same model, inputs and batching, in the same run:
 //! CasADi's generated C (built by `bench/peers/setup`) for `rotpen.f`, `rotpen.f_jac` and
 //! `rotpen.rk4_jac`, after checking that it computes the same numbers. The JSON then has
-//! `"peers": {"casadi": {op: {"median_ns", …}}}` and `"ratios": {op: icc / casadi}`; a peer
-//! that is not available is reported as `{"unavailable": why}`, never as a zero.
+//! `"peers": {"casadi": {op: {"median_ns", …}}, "kfilter": {…}}` and `"ratios": {op: icc /
+//! casadi}`; kfilter's EKF (built with `--features rust-peers`) carries its ratio as
+//! `icc_over_peer`. A peer that is not available is reported as `{"unavailable": why}`, never
+//! as a zero.
 
 mod against;
 mod peers;
+#[cfg(feature = "rust-peers")]
+mod rust_peers;
 mod timing;
 
 use std::hint::black_box;
@@ -562,22 +566,25 @@ fn main() {
         let (peers, ratios) = against::run_peers(&o, &results);
         if !o.json {
             println!("\n| peer op | median ns | icc / peer |\n|---|---|---|");
-            match peers["casadi"].as_object() {
-                Some(ops) if !ops.contains_key("unavailable") => {
-                    for (name, t) in ops {
-                        println!(
-                            "| casadi {name} | {:.1} | {} |",
-                            t["median_ns"].as_f64().unwrap_or(f64::NAN),
-                            ratios[name]
-                                .as_f64()
-                                .map_or("—".into(), |r| format!("{r:.2}×"))
-                        );
+            for (peer, entries) in peers.as_object().into_iter().flatten() {
+                match entries.as_object() {
+                    Some(ops) if !ops.contains_key("unavailable") => {
+                        for (name, t) in ops {
+                            // CasADi's ratios are the JSON's `ratios`; the others carry theirs.
+                            let ratio = t["icc_over_peer"].as_f64().or(if peer == "casadi" {
+                                ratios[name].as_f64()
+                            } else {
+                                None
+                            });
+                            println!(
+                                "| {peer} {name} | {:.1} | {} |",
+                                t["median_ns"].as_f64().unwrap_or(f64::NAN),
+                                ratio.map_or("—".into(), |r| format!("{r:.2}×"))
+                            );
+                        }
                     }
+                    _ => println!("| {peer} | unavailable: {} | |", entries["unavailable"]),
                 }
-                _ => println!(
-                    "| casadi | unavailable: {} | |",
-                    peers["casadi"]["unavailable"]
-                ),
             }
         }
         out["peers"] = peers;

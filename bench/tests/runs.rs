@@ -105,6 +105,17 @@ fn peers_are_timed_or_reported_unavailable() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    // kfilter (a Rust peer, behind `--features rust-peers`) is timed or says how to build it.
+    let kfilter = &v["peers"]["kfilter"];
+    match kfilter["unavailable"].as_str() {
+        Some(why) => assert!(why.contains("--features rust-peers"), "{why}"),
+        None => {
+            let r = kfilter["rotpen.ekf_step"]["icc_over_peer"]
+                .as_f64()
+                .expect("a ratio");
+            assert!(r > 0.0 && r.is_finite(), "{r}");
+        }
+    }
     let casadi = &v["peers"]["casadi"];
     if let Some(why) = casadi["unavailable"].as_str() {
         eprintln!("SKIPPED: the CasADi peer is not built ({why}); bench/peers/setup builds it");

@@ -1,0 +1,142 @@
+//! kfilter's EKF on the augmented rotary pendulum, written as a kfilter user writes it: the
+//! model from the thesis' Lagrangian (5.2)–(5.4) by hand (M(q) q̈ = rhs, its Jacobian by
+//! ∂q̈/∂z = M⁻¹ (∂rhs/∂z − ∂M/∂z q̈) with every partial derivative written out), the RK4 step
+//! with its exact Jacobian by the chain rule, and kfilter's `Kalman1M` doing F P Fᵀ + Q and the
+//! update with y = [θ, α]. The same parameters, Q and R as icc's `rotpen.ekf_step`.
+
+use kfilter::kalman::{Kalman1M, KalmanFilter, KalmanPredictInput};
+use kfilter::measurement::LinearMeasurement;
+use kfilter::system::{NonLinearSystem, StepReturn};
+use nalgebra034::{SMatrix, SVector};
+
+/// Table 5.1's fixed parameters (the estimated m_p and l_p are states).
+const J_R: f64 = 0.001;
+const L_R: f64 = 0.216;
+const J_P: f64 = 0.008;
+const D_R: f64 = 0.0024;
+const D_P: f64 = 0.0024;
+const G: f64 = 9.81;
+/// The step, s.
+const H: f64 = 0.001;
+
+type V6 = SVector<f64, 6>;
+type M6 = SMatrix<f64, 6, 6>;
+
+/// ẋ for x = [θ, α, θ̇, α̇, m_p, l_p], and ∂ẋ/∂x.
+fn dynamics(x: &V6, u: f64) -> (V6, M6) {
+    let (alpha, td, ad, m, l) = (x[1], x[2], x[3], x[4], x[5]);
+    let (s, c) = alpha.sin_cos();
+    // M(q) and the right-hand side Q + ∂T/∂q − ∂V/∂q − (∂p/∂q) q̇.
+    let m00 = J_R + m * L_R * L_R + m * l * l * s * s;
+    let m01 = -m * L_R * l * c;
+    let m11 = J_P + m * l * l;
+    let r0 = u - D_R * td - (2.0 * m * l * l * s * c * td + m * L_R * l * s * ad) * ad;
+    let r1 = -D_P * ad + m * l * l * s * c * td * td + m * G * l * s;
+    let det = m00 * m11 - m01 * m01;
+    let solve = |a: f64, b: f64| ((m11 * a - m01 * b) / det, (m00 * b - m01 * a) / det);
+    let (q0, q1) = solve(r0, r1);
+    // Per variable z: (∂M/∂z as m00, m01, m11; ∂rhs/∂z as r0, r1).
+    let cc = c * c - s * s;
+    let partials = [
+        // α
+        (
+            (2.0 * m * l * l * s * c, m * L_R * l * s, 0.0),
+            (
+                -(2.0 * m * l * l * cc * td + m * L_R * l * c * ad) * ad,
+                m * l * l * cc * td * td + m * G * l * c,
+            ),
+        ),
+        // θ̇
+        (
+            (0.0, 0.0, 0.0),
+            (
+                -D_R - 2.0 * m * l * l * s * c * ad,
+                2.0 * m * l * l * s * c * td,
+            ),
+        ),
+        // α̇
+        (
+            (0.0, 0.0, 0.0),
+            (
+                -(2.0 * m * l * l * s * c * td + 2.0 * m * L_R * l * s * ad),
+                -D_P,
+            ),
+        ),
+        // m_p
+        (
+            (L_R * L_R + l * l * s * s, -L_R * l * c, l * l),
+            (
+                -(2.0 * l * l * s * c * td + L_R * l * s * ad) * ad,
+                l * l * s * c * td * td + G * l * s,
+            ),
+        ),
+        // l_p
+        (
+            (2.0 * m * l * s * s, -m * L_R * c, 2.0 * m * l),
+            (
+                -(4.0 * m * l * s * c * td + m * L_R * s * ad) * ad,
+                2.0 * m * l * s * c * td * td + m * G * s,
+            ),
+        ),
+    ];
+    let mut jac = M6::zeros();
+    jac[(0, 2)] = 1.0;
+    jac[(1, 3)] = 1.0;
+    for (k, ((dm00, dm01, dm11), (dr0, dr1))) in partials.into_iter().enumerate() {
+        let (a, b) = solve(dr0 - (dm00 * q0 + dm01 * q1), dr1 - (dm01 * q0 + dm11 * q1));
+        jac[(2, k + 1)] = a;
+        jac[(3, k + 1)] = b;
+    }
+    (V6::from([td, ad, q0, q1, 0.0, 0.0]), jac)
+}
+
+/// kfilter's step function: one RK4 step of H with its exact Jacobian, and Q.
+fn step(x: V6, u: SVector<f64, 1>) -> StepReturn<f64, 6> {
+    let id = M6::identity();
+    let (k1, j1) = dynamics(&x, u[0]);
+    let (k2, j2) = dynamics(&(x + k1 * (H / 2.0)), u[0]);
+    let j2 = j2 * (id + j1 * (H / 2.0));
+    let (k3, j3) = dynamics(&(x + k2 * (H / 2.0)), u[0]);
+    let j3 = j3 * (id + j2 * (H / 2.0));
+    let (k4, j4) = dynamics(&(x + k3 * H), u[0]);
+    let j4 = j4 * (id + j3 * H);
+    StepReturn {
+        state: x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (H / 6.0),
+        jacobian: id + (j1 + j2 * 2.0 + j3 * 2.0 + j4) * (H / 6.0),
+        covariance: M6::from_fn(|i, j| crate::aug::Q[i][j]),
+    }
+}
+
+/// kfilter's EKF, started where [`crate::rotpen_filter`] starts.
+pub struct KFilter(
+    Kalman1M<f64, 6, 1, 2, NonLinearSystem<f64, 6, 1>, LinearMeasurement<f64, 6, 2>>,
+);
+
+impl KFilter {
+    /// A fresh filter.
+    pub fn new() -> KFilter {
+        let f = crate::rotpen_filter();
+        let mut h = SMatrix::<f64, 2, 6>::zeros();
+        h[(0, 0)] = 1.0;
+        h[(1, 1)] = 1.0;
+        KFilter(Kalman1M::new_ekf_with_input(
+            step,
+            h,
+            SMatrix::from_fn(|i, j| f.r[(i, j)]),
+            V6::from_fn(|i, _| f.x[i]),
+            M6::from_fn(|i, j| f.p[(i, j)]),
+        ))
+    }
+
+    /// One predict and update; false if kfilter reports an error.
+    pub fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+        self.0.predict(SVector::from(*u)).is_ok() && self.0.update(SVector::from(*y)).is_ok()
+    }
+
+    /// The estimate and the covariance, row by row.
+    pub fn state(&self) -> Vec<f64> {
+        let (x, p) = (self.0.state(), self.0.covariance());
+        let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
+        x.iter().copied().chain(rows.map(|rc| p[rc])).collect()
+    }
+}
