@@ -6,10 +6,14 @@ use std::hint::black_box;
 use ic_runtime::estimate::rk4_with_jacobian;
 use nalgebra::SVector;
 
+#[cfg(feature = "rust-peers")]
+use crate::dense;
 use crate::timing::measure_pair;
 use crate::{
     aug, fail, ops, peers, pendulum_inputs, rotpen, rotpen_filter, selected, Options, TABLE,
 };
+#[cfg(feature = "rust-peers")]
+use ic_runtime::care::care;
 
 /// `--pair A,B`: the two ops interleaved, and A's per-call time over B's.
 pub fn compare(o: &Options, a: &str, b: &str) {
@@ -51,10 +55,60 @@ pub fn run_peers(
     } else {
         run_kfilter(o)
     };
+    let oxictl = if o.filter.as_deref().is_some_and(|f| !selected("care4", f)) {
+        serde_json::json!({})
+    } else {
+        run_oxictl(o)
+    };
     (
-        serde_json::json!({"casadi": casadi, "kfilter": kfilter}),
+        serde_json::json!({"casadi": casadi, "kfilter": kfilter, "oxictl": oxictl}),
         ratios,
     )
+}
+
+/// oxictl's CARE on `care4`'s problem (the upright pendulum, its LQR weights) with the 50,000
+/// iterations oxictl's own test uses: whether it reaches icc's solution (its Riccati residual
+/// and the largest difference of P, against icc's residual), and its time against `care4`.
+#[cfg(feature = "rust-peers")]
+fn run_oxictl(o: &Options) -> serde_json::Value {
+    let p = rotpen::Params::NOMINAL;
+    let (a, b) = (rotpen::a_matrix(&p), rotpen::b_matrix(&p));
+    let (q, r) = (aug::LQR_Q, aug::LQR_R[0][0]);
+    let iterations = 50_000;
+    let Some((theirs, residual)) = crate::rust_peers::oxictl_care(&a, &b, &q, r, iterations) else {
+        return serde_json::json!({"care4": {"failed": "solve_care returned None"}});
+    };
+    let ours = care(&dense(&a), &dense(&b), &dense(&q), &dense(&aug::LQR_R))
+        .unwrap_or_else(|e| fail(&format!("care: {e:?}")));
+    let diff = (0..4)
+        .flat_map(|i| (0..4).map(move |j| (i, j)))
+        .map(|(i, j)| (ours.p.at(i, j) - theirs[i][j]).abs())
+        .fold(
+            0.0f64,
+            |m, d| if d.is_nan() { f64::INFINITY } else { m.max(d) },
+        );
+    let scale = (0..4).map(|i| ours.p.at(i, i).abs()).fold(0.0f64, f64::max);
+    let Some((_, icc_op)) = ops().into_iter().find(|(name, _)| *name == "care4") else {
+        fail("no op care4");
+    };
+    let (icc, t, ratio) = measure_pair(o.quick, icc_op, |_| {
+        black_box(crate::rust_peers::oxictl_care(
+            black_box(&a),
+            &b,
+            &q,
+            r,
+            iterations,
+        ));
+    });
+    serde_json::json!({"care4": {"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters,
+        "icc_median_ns": icc.median_ns, "icc_over_peer": ratio, "iterations": iterations,
+        "residual": residual, "p_max_abs_diff": diff, "p_scale": scale,
+        "agrees": diff <= 1e-6 * scale}})
+}
+
+#[cfg(not(feature = "rust-peers"))]
+fn run_oxictl(_: &Options) -> serde_json::Value {
+    serde_json::json!({"unavailable": RUST_PEERS})
 }
 
 /// kfilter's EKF against icc's `rotpen.ekf_step`, after checking that they agree; its entry
@@ -103,11 +157,15 @@ fn run_kfilter(o: &Options) -> serde_json::Value {
         "iters": t.iters, "icc_median_ns": icc.median_ns, "icc_over_peer": ratio}})
 }
 
+/// Why the Rust peers are unavailable, and how to have them.
+#[cfg(not(feature = "rust-peers"))]
+const RUST_PEERS: &str =
+    "built without the Rust peers: cargo run --release -p icc-bench --features rust-peers -- --peers";
+
 #[cfg(not(feature = "rust-peers"))]
 fn run_kfilter(_: &Options) -> serde_json::Value {
-    let why = "built without the Rust peers: cargo run --release -p icc-bench --features rust-peers -- --peers";
-    eprintln!("peers: kfilter is not available, running without it: {why}");
-    serde_json::json!({"unavailable": why})
+    eprintln!("peers: kfilter and oxictl are not available, running without them: {RUST_PEERS}");
+    serde_json::json!({"unavailable": RUST_PEERS})
 }
 
 /// Whether `theirs` equals `ours` to 1e-9 relative, the first six entries (a state) and the

@@ -2,7 +2,8 @@
 //! model from the thesis' Lagrangian (5.2)–(5.4) by hand (M(q) q̈ = rhs, its Jacobian by
 //! ∂q̈/∂z = M⁻¹ (∂rhs/∂z − ∂M/∂z q̈) with every partial derivative written out), the RK4 step
 //! with its exact Jacobian by the chain rule, and kfilter's `Kalman1M` doing F P Fᵀ + Q and the
-//! update with y = [θ, α]. The same parameters, Q and R as icc's `rotpen.ekf_step`.
+//! update with y = [θ, α]. The same parameters, Q and R as icc's `rotpen.ekf_step`. And
+//! oxictl's continuous-time LQR solver on the 4-state pendulum of icc's `care4`.
 
 use kfilter::kalman::{Kalman1M, KalmanFilter, KalmanPredictInput};
 use kfilter::measurement::LinearMeasurement;
@@ -139,4 +140,41 @@ impl KFilter {
         let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
         x.iter().copied().chain(rows.map(|rc| p[rc])).collect()
     }
+}
+
+/// oxictl's `solve_care` for `care4`'s problem (A, B of the upright pendulum, the LQR Q and R),
+/// run for `iterations` of its Riccati-ODE iteration: its P and the Frobenius norm of the
+/// Riccati residual A'P + PA − PBR⁻¹B'P + Q at that P.
+pub fn oxictl_care(
+    a: &[[f64; 4]; 4],
+    b: &[[f64; 1]; 4],
+    q: &[[f64; 4]; 4],
+    r: f64,
+    iterations: usize,
+) -> Option<([[f64; 4]; 4], f64)> {
+    use oxictl::core::matrix::Matrix;
+    let (am, bm, qm) = (
+        Matrix { data: *a },
+        Matrix { data: *b },
+        Matrix { data: *q },
+    );
+    let rm = Matrix { data: [[r]] };
+    let p = oxictl::state_feedback::continuous_lqr::solve_care(&am, &bm, &qm, &rm, iterations)?;
+    let p = p.data;
+    let mut sum = 0.0;
+    for i in 0..4 {
+        for j in 0..4 {
+            let mut v = q[i][j];
+            for k in 0..4 {
+                v += a[k][i] * p[k][j] + p[i][k] * a[k][j];
+            }
+            let (pb_i, pb_j): (f64, f64) = (
+                (0..4).map(|k| p[i][k] * b[k][0]).sum(),
+                (0..4).map(|k| p[j][k] * b[k][0]).sum(),
+            );
+            v -= pb_i * pb_j / r;
+            sum += v * v;
+        }
+    }
+    Some((p, sum.sqrt()))
 }
