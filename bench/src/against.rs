@@ -55,11 +55,7 @@ pub fn run_peers(
     } else {
         run_kfilter(o)
     };
-    let oxictl = if o.filter.as_deref().is_some_and(|f| !selected("care4", f)) {
-        serde_json::json!({})
-    } else {
-        run_oxictl(o)
-    };
+    let oxictl = run_oxictl(o);
     (
         serde_json::json!({"casadi": casadi, "kfilter": kfilter, "oxictl": oxictl}),
         ratios,
@@ -71,12 +67,27 @@ pub fn run_peers(
 /// and the largest difference of P, against icc's residual), and its time against `care4`.
 #[cfg(feature = "rust-peers")]
 fn run_oxictl(o: &Options) -> serde_json::Value {
+    let wants = |op: &str| o.filter.as_deref().is_none_or(|f| selected(op, f));
+    let mut entry = serde_json::json!({});
+    if wants("care4") {
+        entry["care4"] = oxictl_care(o);
+    }
+    if wants("rotpen.ekf_step") {
+        let ekf = run_ekf_peer(o, "oxictl", crate::rust_peers::OxFilter::new);
+        entry["rotpen.ekf_step"] = ekf["rotpen.ekf_step"].clone();
+    }
+    entry
+}
+
+/// oxictl's CARE against icc's `care4` (see [`run_oxictl`]).
+#[cfg(feature = "rust-peers")]
+fn oxictl_care(o: &Options) -> serde_json::Value {
     let p = rotpen::Params::NOMINAL;
     let (a, b) = (rotpen::a_matrix(&p), rotpen::b_matrix(&p));
     let (q, r) = (aug::LQR_Q, aug::LQR_R[0][0]);
     let iterations = 50_000;
     let Some((theirs, residual)) = crate::rust_peers::oxictl_care(&a, &b, &q, r, iterations) else {
-        return serde_json::json!({"care4": {"failed": "solve_care returned None"}});
+        return serde_json::json!({"failed": "solve_care returned None"});
     };
     let ours = care(&dense(&a), &dense(&b), &dense(&q), &dense(&aug::LQR_R))
         .unwrap_or_else(|e| fail(&format!("care: {e:?}")));
@@ -100,10 +111,10 @@ fn run_oxictl(o: &Options) -> serde_json::Value {
             iterations,
         ));
     });
-    serde_json::json!({"care4": {"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters,
+    serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters,
         "icc_median_ns": icc.median_ns, "icc_over_peer": ratio, "iterations": iterations,
         "residual": residual, "p_max_abs_diff": diff, "p_scale": scale,
-        "agrees": diff <= 1e-6 * scale}})
+        "agrees": diff <= 1e-6 * scale})
 }
 
 #[cfg(not(feature = "rust-peers"))]
@@ -111,20 +122,53 @@ fn run_oxictl(_: &Options) -> serde_json::Value {
     serde_json::json!({"unavailable": RUST_PEERS})
 }
 
+/// A Rust peer's EKF on the same model, stepped like icc's.
+#[cfg(feature = "rust-peers")]
+trait PeerEkf {
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool;
+    fn state(&self) -> Vec<f64>;
+}
+
+#[cfg(feature = "rust-peers")]
+impl PeerEkf for crate::rust_peers::KFilter {
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+        crate::rust_peers::KFilter::step(self, u, y)
+    }
+    fn state(&self) -> Vec<f64> {
+        crate::rust_peers::KFilter::state(self)
+    }
+}
+
+#[cfg(feature = "rust-peers")]
+impl PeerEkf for crate::rust_peers::OxFilter {
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+        crate::rust_peers::OxFilter::step(self, u, y)
+    }
+    fn state(&self) -> Vec<f64> {
+        crate::rust_peers::OxFilter::state(self)
+    }
+}
+
 /// kfilter's EKF against icc's `rotpen.ekf_step`, after checking that they agree; its entry
 /// holds icc's time over kfilter's as `icc_over_peer`.
 #[cfg(feature = "rust-peers")]
 fn run_kfilter(o: &Options) -> serde_json::Value {
-    use crate::rust_peers::KFilter;
+    run_ekf_peer(o, "kfilter", crate::rust_peers::KFilter::new)
+}
+
+/// `name`'s EKF (made by `new`) against icc's `rotpen.ekf_step`: both from the same start over
+/// the same measurements, compared to 1e-9 after every step, then timed interleaved.
+#[cfg(feature = "rust-peers")]
+fn run_ekf_peer<F: PeerEkf>(o: &Options, name: &str, new: fn() -> F) -> serde_json::Value {
     let params = rotpen::Params::NOMINAL;
     let model = aug::Model { params };
     let inp = pendulum_inputs();
-    let (mut ours, mut theirs) = (rotpen_filter(), KFilter::new());
+    let (mut ours, mut theirs) = (rotpen_filter(), new());
     for k in (0..TABLE as u64).step_by(97) {
         let i = inp.at(k);
         ours.ekf_step(&model, &SVector::from(i.u), &i.y, 0.001);
         if !theirs.step(&i.u, &[i.y[0], i.y[1]]) {
-            fail(&format!("kfilter's EKF failed at input {k}"));
+            fail(&format!("{name}'s EKF failed at input {k}"));
         }
         let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
         let a: Vec<f64> = ours
@@ -135,20 +179,17 @@ fn run_kfilter(o: &Options) -> serde_json::Value {
             .collect();
         if let Err(e) = close(&a, &theirs.state()) {
             fail(&format!(
-                "kfilter's EKF does not compute what icc's does: {e} at input {k}"
+                "{name}'s EKF does not compute what icc's does: {e} at input {k}"
             ));
         }
     }
-    let Some((_, icc_op)) = ops()
-        .into_iter()
-        .find(|(name, _)| *name == "rotpen.ekf_step")
-    else {
+    let Some((_, icc_op)) = ops().into_iter().find(|(n, _)| *n == "rotpen.ekf_step") else {
         fail("no op rotpen.ekf_step");
     };
-    let mut filter = KFilter::new();
+    let mut filter = new();
     let (icc, t, ratio) = measure_pair(o.quick, icc_op, |k| {
         if k % 1000 == 0 {
-            filter = KFilter::new();
+            filter = new();
         }
         let i = inp.at(k);
         black_box(filter.step(&i.u, &[i.y[0], i.y[1]]));

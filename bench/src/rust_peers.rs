@@ -178,3 +178,71 @@ pub fn oxictl_care(
     }
     Some((p, sum.sqrt()))
 }
+
+/// oxictl's EKF on the same model: its API takes the discrete step and its Jacobian as two
+/// functions, so, as an oxictl user writes it, the RK4 step with its chain-rule Jacobian above
+/// serves both (the stages are computed twice per prediction), with y = [θ, α] by hand.
+pub struct OxFilter(oxictl::estimator::ekf::Ekf<f64, 6, 2, 1>);
+
+fn ox_f(x: &[f64; 6], u: &[f64; 1]) -> [f64; 6] {
+    let s = step(V6::from(*x), SVector::from(*u)).state;
+    core::array::from_fn(|i| s[i])
+}
+
+fn ox_f_jac(x: &[f64; 6], u: &[f64; 1]) -> oxictl::core::matrix::Matrix<f64, 6, 6> {
+    let j = step(V6::from(*x), SVector::from(*u)).jacobian;
+    oxictl::core::matrix::Matrix {
+        data: core::array::from_fn(|r| core::array::from_fn(|c| j[(r, c)])),
+    }
+}
+
+fn ox_h(x: &[f64; 6]) -> [f64; 2] {
+    [x[0], x[1]]
+}
+
+fn ox_h_jac(_: &[f64; 6]) -> oxictl::core::matrix::Matrix<f64, 2, 6> {
+    let mut h = oxictl::core::matrix::Matrix::zeros();
+    h.data[0][0] = 1.0;
+    h.data[1][1] = 1.0;
+    h
+}
+
+impl OxFilter {
+    /// A fresh filter, started where [`crate::rotpen_filter`] starts.
+    pub fn new() -> OxFilter {
+        use oxictl::core::matrix::Matrix;
+        let f = crate::rotpen_filter();
+        OxFilter(oxictl::estimator::ekf::Ekf::new(
+            Matrix {
+                data: crate::aug::Q,
+            },
+            Matrix {
+                data: core::array::from_fn(|r| core::array::from_fn(|c| f.r[(r, c)])),
+            },
+            ox_f,
+            ox_f_jac,
+            ox_h,
+            ox_h_jac,
+            core::array::from_fn(|i| f.x[i]),
+            Matrix {
+                data: core::array::from_fn(|r| core::array::from_fn(|c| f.p[(r, c)])),
+            },
+        ))
+    }
+
+    /// One predict and update; false if oxictl reports a singular S.
+    pub fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+        self.0.predict(u);
+        self.0.update(y).is_some()
+    }
+
+    /// The estimate and the covariance, row by row.
+    pub fn state(&self) -> Vec<f64> {
+        let p = self.0.covariance();
+        let x = self.0.state();
+        x.iter()
+            .copied()
+            .chain(p.data.iter().flatten().copied())
+            .collect()
+    }
+}
