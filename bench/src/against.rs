@@ -122,33 +122,6 @@ fn run_oxictl(_: &Options) -> serde_json::Value {
     serde_json::json!({"unavailable": RUST_PEERS})
 }
 
-/// A Rust peer's EKF on the same model, stepped like icc's.
-#[cfg(feature = "rust-peers")]
-trait PeerEkf {
-    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool;
-    fn state(&self) -> Vec<f64>;
-}
-
-#[cfg(feature = "rust-peers")]
-impl PeerEkf for crate::rust_peers::KFilter {
-    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
-        crate::rust_peers::KFilter::step(self, u, y)
-    }
-    fn state(&self) -> Vec<f64> {
-        crate::rust_peers::KFilter::state(self)
-    }
-}
-
-#[cfg(feature = "rust-peers")]
-impl PeerEkf for crate::rust_peers::OxFilter {
-    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
-        crate::rust_peers::OxFilter::step(self, u, y)
-    }
-    fn state(&self) -> Vec<f64> {
-        crate::rust_peers::OxFilter::state(self)
-    }
-}
-
 /// kfilter's EKF against icc's `rotpen.ekf_step`, after checking that they agree; its entry
 /// holds icc's time over kfilter's as `icc_over_peer`.
 #[cfg(feature = "rust-peers")]
@@ -159,7 +132,11 @@ fn run_kfilter(o: &Options) -> serde_json::Value {
 /// `name`'s EKF (made by `new`) against icc's `rotpen.ekf_step`: both from the same start over
 /// the same measurements, compared to 1e-9 after every step, then timed interleaved.
 #[cfg(feature = "rust-peers")]
-fn run_ekf_peer<F: PeerEkf>(o: &Options, name: &str, new: fn() -> F) -> serde_json::Value {
+fn run_ekf_peer<F: crate::rust_peers::PeerEkf>(
+    o: &Options,
+    name: &str,
+    new: fn() -> F,
+) -> serde_json::Value {
     let params = rotpen::Params::NOMINAL;
     let model = aug::Model { params };
     let inp = pendulum_inputs();

@@ -108,6 +108,14 @@ fn step(x: V6, u: SVector<f64, 1>) -> StepReturn<f64, 6> {
     }
 }
 
+/// A peer's EKF on the same model, stepped like icc's.
+pub trait PeerEkf {
+    /// One predict and update; false if the peer reports an error.
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool;
+    /// The estimate and the covariance, row by row.
+    fn state(&self) -> Vec<f64>;
+}
+
 /// kfilter's EKF, started where [`crate::rotpen_filter`] starts.
 pub struct KFilter(
     Kalman1M<f64, 6, 1, 2, NonLinearSystem<f64, 6, 1>, LinearMeasurement<f64, 6, 2>>,
@@ -128,14 +136,14 @@ impl KFilter {
             M6::from_fn(|i, j| f.p[(i, j)]),
         ))
     }
+}
 
-    /// One predict and update; false if kfilter reports an error.
-    pub fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+impl PeerEkf for KFilter {
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
         self.0.predict(SVector::from(*u)).is_ok() && self.0.update(SVector::from(*y)).is_ok()
     }
 
-    /// The estimate and the covariance, row by row.
-    pub fn state(&self) -> Vec<f64> {
+    fn state(&self) -> Vec<f64> {
         let (x, p) = (self.0.state(), self.0.covariance());
         let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
         x.iter().copied().chain(rows.map(|rc| p[rc])).collect()
@@ -229,15 +237,16 @@ impl OxFilter {
             },
         ))
     }
+}
 
-    /// One predict and update; false if oxictl reports a singular S.
-    pub fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+impl PeerEkf for OxFilter {
+    /// False if oxictl reports a singular S.
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
         self.0.predict(u);
         self.0.update(y).is_some()
     }
 
-    /// The estimate and the covariance, row by row.
-    pub fn state(&self) -> Vec<f64> {
+    fn state(&self) -> Vec<f64> {
         let p = self.0.covariance();
         let x = self.0.state();
         x.iter()
