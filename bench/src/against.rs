@@ -10,19 +10,22 @@ use nalgebra::SVector;
 use crate::dense;
 use crate::timing::measure_pair;
 use crate::{
-    aug, fail, ops, peers, pendulum_inputs, rotpen, rotpen_filter, selected, Options, TABLE,
+    aug, fail, ops, peers, pendulum_inputs, rotpen, rotpen_filter, wanted, Options, TABLE,
 };
 #[cfg(feature = "rust-peers")]
 use ic_runtime::care::care;
 
+/// icc's op `name`, ready to time.
+fn op(name: &str) -> Box<dyn FnMut(u64)> {
+    match ops().into_iter().find(|(n, _)| *n == name) {
+        Some((_, op)) => op,
+        None => fail(&format!("no op `{name}`")),
+    }
+}
+
 /// `--pair A,B`: the two ops interleaved, and A's per-call time over B's.
 pub fn compare(o: &Options, a: &str, b: &str) {
-    let mut all = ops();
-    let mut take = |name: &str| match all.iter().position(|(n, _)| *n == name) {
-        Some(i) => all.swap_remove(i).1,
-        None => fail(&format!("no op `{name}`")),
-    };
-    let (op_a, op_b) = (take(a), take(b));
+    let (op_a, op_b) = (op(a), op(b));
     let (ta, tb, ratio) = measure_pair(o.quick, op_a, op_b);
     let out = serde_json::json!({
         "ops": {a: {"median_ns": ta.median_ns, "min_ns": ta.min_ns, "iters": ta.iters},
@@ -46,14 +49,10 @@ pub fn run_peers(
     results: &serde_json::Map<String, serde_json::Value>,
 ) -> (serde_json::Value, serde_json::Value) {
     let (casadi, ratios) = run_casadi(o, results);
-    let kfilter = if o
-        .filter
-        .as_deref()
-        .is_some_and(|f| !selected("rotpen.ekf_step", f))
-    {
-        serde_json::json!({})
-    } else {
+    let kfilter = if wanted(o, "rotpen.ekf_step") {
         run_kfilter(o)
+    } else {
+        serde_json::json!({})
     };
     let oxictl = run_oxictl(o);
     (
@@ -67,12 +66,11 @@ pub fn run_peers(
 /// and the largest difference of P, against icc's residual), and its time against `care4`.
 #[cfg(feature = "rust-peers")]
 fn run_oxictl(o: &Options) -> serde_json::Value {
-    let wants = |op: &str| o.filter.as_deref().is_none_or(|f| selected(op, f));
     let mut entry = serde_json::json!({});
-    if wants("care4") {
+    if wanted(o, "care4") {
         entry["care4"] = oxictl_care(o);
     }
-    if wants("rotpen.ekf_step") {
+    if wanted(o, "rotpen.ekf_step") {
         let ekf = run_ekf_peer(o, "oxictl", crate::rust_peers::OxFilter::new);
         entry["rotpen.ekf_step"] = ekf["rotpen.ekf_step"].clone();
     }
@@ -99,10 +97,7 @@ fn oxictl_care(o: &Options) -> serde_json::Value {
             |m, d| if d.is_nan() { f64::INFINITY } else { m.max(d) },
         );
     let scale = (0..4).map(|i| ours.p.at(i, i).abs()).fold(0.0f64, f64::max);
-    let Some((_, icc_op)) = ops().into_iter().find(|(name, _)| *name == "care4") else {
-        fail("no op care4");
-    };
-    let (icc, t, ratio) = measure_pair(o.quick, icc_op, |_| {
+    let (icc, t, ratio) = measure_pair(o.quick, op("care4"), |_| {
         black_box(crate::rust_peers::oxictl_care(
             black_box(&a),
             &b,
@@ -160,11 +155,8 @@ fn run_ekf_peer<F: crate::rust_peers::PeerEkf>(
             ));
         }
     }
-    let Some((_, icc_op)) = ops().into_iter().find(|(n, _)| *n == "rotpen.ekf_step") else {
-        fail("no op rotpen.ekf_step");
-    };
     let mut filter = new();
-    let (icc, t, ratio) = measure_pair(o.quick, icc_op, |k| {
+    let (icc, t, ratio) = measure_pair(o.quick, op("rotpen.ekf_step"), |k| {
         if k % 1000 == 0 {
             filter = new();
         }
@@ -227,7 +219,7 @@ fn run_casadi(
         ("rotpen.rk4_jac", "rk4_jac"),
         ("rotpen.ekf_step", "ekf_step"),
     ] {
-        if o.filter.as_deref().is_some_and(|f| !selected(op, f)) {
+        if !wanted(o, op) {
             continue;
         }
         let mut fun = lib
@@ -239,9 +231,7 @@ fn run_casadi(
             ));
         }
         let inp = pendulum_inputs();
-        let Some((_, ours)) = ops().into_iter().find(|(name, _)| *name == op) else {
-            fail(&format!("no op {op}"));
-        };
+        let ours = self::op(op);
         let (icc, t, ratio) = if op == "rotpen.ekf_step" {
             let mut filter = CasadiFilter::new();
             measure_pair(o.quick, ours, |k| {

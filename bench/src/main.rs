@@ -494,6 +494,11 @@ fn ops() -> Vec<Op> {
     v
 }
 
+/// Whether `--filter` selects op `name` (every op without a filter).
+fn wanted(o: &Options, name: &str) -> bool {
+    o.filter.as_deref().is_none_or(|f| selected(name, f))
+}
+
 /// `--filter NAME`: the op named exactly NAME if there is one, else every op whose name contains
 /// NAME (`rotpen.` selects the pendulum ops, `chain` the chains).
 fn selected(name: &str, filter: &str) -> bool {
@@ -541,7 +546,7 @@ fn main() {
         println!("|---|---|---|---|");
     }
     for (name, mut op) in ops() {
-        if o.filter.as_deref().is_some_and(|f| !selected(name, f)) {
+        if !wanted(&o, name) {
             continue;
         }
         let t = measure(o.quick, &mut op);

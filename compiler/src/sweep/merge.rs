@@ -127,11 +127,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
     Ok(Report {
         csv,
         figures,
-        points: keyed.first().map_or(0, |_| {
-            let mut points: Vec<usize> = keyed.iter().map(|(k, _)| *k).collect();
-            points.dedup();
-            points.len()
-        }),
+        // Complete: every point once, each with every controller.
+        points: keyed.len() / controllers.len().max(1),
     })
 }
 

@@ -431,17 +431,18 @@ pub fn run(
     text.push('\n');
     for (k, values, summaries) in &rows {
         for s in summaries {
-            let m = metrics(model, sc, s);
+            let m: std::collections::HashMap<String, f64> =
+                metrics(model, sc, s).into_iter().collect();
             let mut cells = vec![k.to_string()];
             cells.extend(values.iter().map(|v| format!("{v}")));
             cells.push(s["controller"].as_str().unwrap_or("?").to_string());
             // A metric the controller does not have (an estimate's settling time for a
             // controller that estimates nothing) is an empty cell.
-            cells.extend(metric_columns.iter().map(|col| {
-                m.iter()
-                    .find(|(c, _)| c == col)
-                    .map_or(String::new(), |(_, v)| format!("{v}"))
-            }));
+            cells.extend(
+                metric_columns
+                    .iter()
+                    .map(|col| m.get(col).map_or(String::new(), |v| format!("{v}"))),
+            );
             text.push_str(&cells.join(","));
             text.push('\n');
         }

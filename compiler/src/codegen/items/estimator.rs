@@ -93,8 +93,8 @@ fn shared_module(
 ) -> TokenStream {
     let module = format_ident!("estimation_{}", ctx.shared.len());
     let n_aug = aug.n_aug;
-    let fns = augmented_fns(ctx, aug);
-    let predict = predict_fn(ctx, aug, prediction);
+    let (fns, stage_ops) = augmented_fns(ctx, aug);
+    let predict = predict_fn(ctx, aug, prediction, stage_ops);
     let fused = predict.is_some();
     let model = model_impl(ctx, c, aug, fused);
     quote! {
@@ -121,7 +121,8 @@ fn leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
 }
 
 /// `f_aug`, `f_aug_x`, `f_aug_and_jacobian`, `h_aug` and `h_aug_x`.
-fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
+/// Also returns the arithmetic operations of one `f_aug_and_jacobian`.
+fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
     let args = quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params);
     let uses = quote!((x, u, p));
     let sig = |name, doc| Sig {
@@ -162,19 +163,20 @@ fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
         &aug.h_x,
         &leaf,
     );
-    let fused = fused_fn(ctx, aug);
-    quote! {
+    let (fused, stage_ops) = fused_fn(ctx, aug);
+    let fns = quote! {
         #f_fn
         #fx_fn
         #fused
         #h_fn
         #hx_fn
-    }
+    };
+    (fns, stage_ops)
 }
 
 /// `f_aug_and_jacobian`: f_aug and its Jacobian from one straight-line block, sharing every
-/// subexpression.
-fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
+/// subexpression; and the block's arithmetic operations.
+fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
     let g = &ctx.dynamics.graph;
     let mut roots = aug.f.clone();
     let mut places = Vec::new();
@@ -187,12 +189,13 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
         }
     }
     let (lets, exprs) = block(g, &roots, &leaf(ctx.plant));
+    let ops = lets.iter().chain(&exprs).map(op_count).sum();
     let (fv, jv) = exprs.split_at(aug.f.len());
     let sets = places
         .iter()
         .zip(jv)
         .map(|(&(i, j), e)| quote!(m[#i][#j] = #e;));
-    quote! {
+    let tokens = quote! {
         /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
         #[inline]
         pub fn f_aug_and_jacobian(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
@@ -202,7 +205,8 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> TokenStream {
             #(#sets)*
             ([#(#fv),*], m)
         }
-    }
+    };
+    (tokens, ops)
 }
 
 /// Arithmetic operations in emitted code (its `+ - * /` tokens).
@@ -238,32 +242,34 @@ fn composed_op_count(ctx: &Ctx<'_>, aug: &Augmented, stage: usize) -> usize {
 /// if it takes fewer operations than the runtime's composition of the stage functions (it does
 /// when the structure it folds away outweighs the loops' economy: for the rotary pendulum, not
 /// for a dense 3-link chain). `None` otherwise, and the filters compose the prediction.
-fn predict_fn(ctx: &Ctx<'_>, aug: &Augmented, prediction: &Prediction) -> Option<TokenStream> {
+fn predict_fn(
+    ctx: &Ctx<'_>,
+    aug: &Augmented,
+    prediction: &Prediction,
+    stage_ops: usize,
+) -> Option<TokenStream> {
     let g = &ctx.dynamics.graph;
     let n = aug.n_aug;
-    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i..n).map(move |j| (i, j))).collect();
+    // P's entries by their auxiliary index (`fused::cov`, the one place that lays them out).
+    let entries: std::collections::HashMap<u32, (usize, usize)> = (0..n)
+        .flat_map(|i| (i..n).map(move |j| (fused::cov(n, i, j), (i, j))))
+        .collect();
     let model_leaf = leaf(ctx.plant);
     let leaf = |v: Var| match v {
         Var::Aux(fused::HALF) => quote!(h2),
         Var::Aux(fused::FULL) => quote!(h),
         Var::Aux(fused::SIXTH) => quote!(h6),
-        Var::Aux(k) => {
-            let (i, j) = pairs[k as usize - 3];
-            quote!(cov[#i][#j])
-        }
+        Var::Aux(k) => match entries.get(&k) {
+            Some((i, j)) => quote!(cov[#i][#j]),
+            None => quote!(f64::NAN),
+        },
         other => model_leaf(other),
     };
     let mut roots = prediction.x.clone();
     roots.extend(prediction.p.iter().map(|&(_, e)| e));
     let (lets, exprs) = block(g, &roots, &leaf);
     let fused_ops = lets.iter().chain(&exprs).map(op_count).sum::<usize>();
-    let stage = {
-        let mut roots = aug.f.clone();
-        roots.extend(aug.f_x.iter().flatten().copied());
-        let (l, e) = block(g, &roots, &model_leaf);
-        l.iter().chain(&e).map(op_count).sum::<usize>()
-    };
-    let composed_ops = composed_op_count(ctx, aug, stage);
+    let composed_ops = composed_op_count(ctx, aug, stage_ops);
     if fused_ops >= composed_ops {
         return None;
     }
