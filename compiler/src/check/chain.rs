@@ -22,9 +22,10 @@ impl Checker {
     ) -> Option<Parts> {
         let joints = self.joints(block, d, scope)?;
         let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
-        let mut links = Vec::new();
-        for (name, props, span) in &d.links {
-            links.push(self.link(name, props, *span, scope)?);
+        let mut links: Vec<ir::Link> = Vec::new();
+        for &(name, parent, props, span) in &d.links {
+            let parent = self.parent(name, parent, &links)?;
+            links.push(self.link(name, props, span, scope, (parent, &links))?);
         }
         let gravity = match d.gravity {
             Some((e, _)) => {
@@ -66,7 +67,11 @@ impl Checker {
         scope: &Scope,
     ) -> Option<Vec<ir::Joint>> {
         let mut joints = Vec::new();
-        for (name, axis, limit) in &d.joints {
+        for (name, kind, axis, limit) in &d.joints {
+            let kind = match kind.name.as_str() {
+                "prismatic" => ir::JointKind::Prismatic,
+                _ => ir::JointKind::Revolute,
+            };
             let axis = match axis.name.as_str() {
                 "x" => 0,
                 "y" => 1,
@@ -76,6 +81,7 @@ impl Checker {
                 .and_then(|(lo, hi)| Some((self.constant(lo, scope)?, self.constant(hi, scope)?)));
             joints.push(ir::Joint {
                 name: name.name.clone(),
+                kind,
                 axis,
                 limit,
             });
@@ -98,7 +104,7 @@ impl Checker {
             return None;
         }
         if d.links.len() != joints.len() {
-            let span = d.links.last().map_or(block.name.span, |l| l.2);
+            let span = d.links.last().map_or(block.name.span, |l| l.3);
             self.diags.push(
                 Diagnostic::error(
                     span,
@@ -155,21 +161,52 @@ impl Checker {
         Some((actuated, inputs))
     }
 
+    /// The link `name` hangs from: `parent NAME` (declared before it; `base` is the base), or
+    /// else the link declared before it (the base for the first).
+    fn parent(
+        &mut self,
+        name: &Ident,
+        parent: Option<&Ident>,
+        earlier: &[ir::Link],
+    ) -> Option<Option<usize>> {
+        let Some(p) = parent else {
+            return Some(earlier.len().checked_sub(1));
+        };
+        if p.name == "base" {
+            return Some(None);
+        }
+        if let Some(i) = earlier.iter().position(|l| l.name == p.name) {
+            return Some(Some(i));
+        }
+        if p.name == name.name {
+            self.diags.push(Diagnostic::error(
+                p.span,
+                format!("link `{}` cannot hang from itself", name.name),
+                "its own parent",
+            ));
+        } else {
+            let mut candidates: Vec<&str> = earlier.iter().map(|l| l.name.as_str()).collect();
+            candidates.push("base");
+            self.unknown("link (declared before this one)", p, &candidates);
+        }
+        None
+    }
+
+    /// A link's numbers; `tree` is its parent and the links before it (for the default origin,
+    /// the parent's tip).
     fn link(
         &mut self,
         name: &Ident,
         props: &[ast::Assign],
         span: Span,
         scope: &Scope,
+        tree: (Option<usize>, &[ir::Link]),
     ) -> Option<ir::Link> {
+        const PROPERTIES: [&str; 5] = ["mass", "length", "com", "inertia", "origin"];
         let get = |key: &str| props.iter().find(|a| a.name.name == key);
         for a in props {
-            if !["mass", "length", "com", "inertia"].contains(&a.name.name.as_str()) {
-                self.unknown(
-                    "link property",
-                    &a.name,
-                    &["mass", "length", "com", "inertia"],
-                );
+            if !PROPERTIES.contains(&a.name.name.as_str()) {
+                self.unknown("link property", &a.name, &PROPERTIES);
             }
         }
         let need = |this: &mut Self, key: &str| {
@@ -222,12 +259,23 @@ impl Checker {
             }
             None => [ir::Expr::Num(0.0), ir::Expr::Num(0.0), ir::Expr::Num(0.0)],
         };
+        let (parent, earlier) = tree;
+        let origin = match get("origin") {
+            Some(a) => self.expr_triple(&a.value, scope, "origin")?,
+            None => [
+                ir::Expr::Num(0.0),
+                ir::Expr::Num(0.0),
+                parent.map_or(ir::Expr::Num(0.0), |p| earlier[p].length.clone()),
+            ],
+        };
         Some(ir::Link {
             name: name.name.clone(),
             mass,
             length,
             com,
             inertia,
+            parent,
+            origin,
         })
     }
 

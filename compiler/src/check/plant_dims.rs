@@ -262,29 +262,30 @@ impl Checker {
         d: &Decls<'_>,
         c: &ir::Chain,
     ) -> (Vec<Term>, Vec<Term>) {
-        let angle = Term::known(Dim::NONE);
-        let rate = Term::known(Dim([0.0, 0.0, -1.0, 0.0]));
-        for (name, _, limit) in &d.joints {
+        // A revolute joint's coordinate is an angle and its input a torque; a prismatic
+        // joint's a length and a force.
+        let coord_dim = |j: &ir::Joint| match j.kind {
+            ir::JointKind::Revolute => Dim::NONE,
+            ir::JointKind::Prismatic => Dim::LENGTH,
+        };
+        for ((name, _, _, limit), joint) in d.joints.iter().zip(&c.joints) {
+            let dim = coord_dim(joint);
             env.scope
-                .insert(name.name.clone(), DimBinding::Coord(angle.clone(), None));
+                .insert(name.name.clone(), DimBinding::Coord(Term::known(dim), None));
             if let Some((lo, hi)) = limit {
                 for b in [lo, hi] {
-                    self.slot(
-                        b,
-                        Some(Dim::NONE),
-                        &format!("the limit of joint `{}`", name.name),
-                    );
+                    self.slot(b, Some(dim), &format!("the limit of joint `{}`", name.name));
                 }
             }
         }
         if let Some((g, _)) = d.gravity {
             self.each_entry(g, Some(Dim::ACCELERATION), "gravity");
         }
-        for (link, props, _) in &d.links {
+        for (link, _, props, _) in &d.links {
             for a in props.iter() {
                 let want = match a.name.name.as_str() {
                     "mass" => Dim::MASS,
-                    "length" | "com" => Dim::LENGTH,
+                    "length" | "com" | "origin" => Dim::LENGTH,
                     "inertia" => Dim::INERTIA,
                     _ => continue,
                 };
@@ -298,14 +299,20 @@ impl Checker {
                 }
             }
         }
-        let torque = Term::known(Dim::ENERGY);
-        for t in &env.inputs {
-            let _ = env.s.unify(t, &torque);
+        for (t, &j) in env.inputs.iter().zip(&c.actuated) {
+            let effort = match c.joints[j].kind {
+                ir::JointKind::Revolute => Dim::ENERGY,
+                ir::JointKind::Prismatic => Dim::FORCE,
+            };
+            let _ = env.s.unify(t, &Term::known(effort));
         }
-        let n = c.joints.len();
-        let states: Vec<Term> = (0..2 * n)
-            .map(|i| if i < n { angle.clone() } else { rate.clone() })
-            .collect();
+        let per_second = Dim([0.0, 0.0, -1.0, 0.0]);
+        let coords = c.joints.iter().map(|j| Term::known(coord_dim(j)));
+        let rates = c
+            .joints
+            .iter()
+            .map(|j| Term::known(coord_dim(j).plus(per_second)));
+        let states: Vec<Term> = coords.chain(rates).collect();
         let outputs = c.output_joints.iter().map(|&i| states[i].clone()).collect();
         (states, outputs)
     }

@@ -30,13 +30,14 @@ pub struct Augmented {
 }
 
 /// Builds the augmented model; `nominal` are the design values (the scale of `as factor`).
-/// Returns `None` when f is not explicit (chains beyond [`crate::mechanics::MAX_EXPLICIT`]).
+/// Returns `None` when f is not differentiated symbolically (chains beyond
+/// [`crate::mechanics::MAX_SYMBOLIC_JACOBIAN`]; the checker refuses their estimators).
 pub fn augment(
     dynamics: &mut Dynamics,
     estimator: &ir::Estimator,
     nominal: &[f64],
 ) -> Option<Augmented> {
-    let f = dynamics.f.clone()?;
+    let f = dynamics.differentiable_f()?.clone();
     let n = dynamics.sizes.states;
     let m = dynamics.sizes.inputs;
     let g = &mut dynamics.graph;

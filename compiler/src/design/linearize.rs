@@ -78,6 +78,7 @@ pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Eq
 pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> Linearization {
     let eq = equilibrium(plant, dynamics, params);
     let (n, m) = (plant.states.len(), plant.inputs.len());
+    let f_diff = dynamics.differentiable_f().cloned();
     let g = &mut dynamics.graph;
     // The operating point as a substitution: states and inputs become numbers.
     let mut at: HashMap<Var, Id> = HashMap::new();
@@ -89,10 +90,10 @@ pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> 
     }
     let states: Vec<Var> = (0..n as u32).map(Var::State).collect();
     let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();
-    let (a_sym, b_sym) = match (&dynamics.f, &dynamics.mechanical) {
+    let (a_sym, b_sym) = match (f_diff, &dynamics.mechanical) {
         (Some(f), _) => {
-            let ja = g.jacobian(f, &states);
-            let jb = g.jacobian(f, &inputs);
+            let ja = g.jacobian(&f, &states);
+            let jb = g.jacobian(&f, &inputs);
             let a: Vec<Vec<Id>> = ja.iter().map(|r| g.subst_many(r, &at)).collect();
             let b: Vec<Vec<Id>> = jb.iter().map(|r| g.subst_many(r, &at)).collect();
             (Some(a), Some(b))

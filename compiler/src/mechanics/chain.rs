@@ -1,39 +1,41 @@
-//! Kinematic chains: the recursive Newton–Euler algorithm (thesis App. B, after Featherstone and
-//! Craig) for inverse dynamics, and the chain's energies for the Lagrangian cross-check.
+//! Kinematic chains and trees of revolute and prismatic joints: the recursive Newton–Euler
+//! algorithm (thesis App. B, after Featherstone and Craig) for inverse dynamics, and the
+//! energies for the Lagrangian cross-check.
 
 use std::collections::HashMap;
 
 use super::lagrange::energy_to_mechanical;
 use super::Mechanical;
-use crate::ir::{self, Func};
+use crate::ir::{self, Func, JointKind};
 use crate::sym::{ir_leaf, Graph, Id, Var};
 
-type V3 = [Id; 3];
+pub(super) type V3 = [Id; 3];
 
-struct Ops<'g> {
-    g: &'g mut Graph,
+/// 3-vector algebra over graph expressions.
+pub(super) struct Ops<'g> {
+    pub g: &'g mut Graph,
 }
 
 impl Ops<'_> {
-    fn zero(&mut self) -> V3 {
+    pub fn zero(&mut self) -> V3 {
         let z = self.g.num(0.0);
         [z, z, z]
     }
-    fn add(&mut self, a: V3, b: V3) -> V3 {
+    pub fn add(&mut self, a: V3, b: V3) -> V3 {
         [
             self.g.add2(a[0], b[0]),
             self.g.add2(a[1], b[1]),
             self.g.add2(a[2], b[2]),
         ]
     }
-    fn scale(&mut self, k: Id, a: V3) -> V3 {
+    pub fn scale(&mut self, k: Id, a: V3) -> V3 {
         [
             self.g.mul2(k, a[0]),
             self.g.mul2(k, a[1]),
             self.g.mul2(k, a[2]),
         ]
     }
-    fn cross(&mut self, a: V3, b: V3) -> V3 {
+    pub fn cross(&mut self, a: V3, b: V3) -> V3 {
         let mut c = |i: usize, j: usize| {
             let p = self.g.mul2(a[i], b[j]);
             let q = self.g.mul2(a[j], b[i]);
@@ -41,12 +43,12 @@ impl Ops<'_> {
         };
         [c(1, 2), c(2, 0), c(0, 1)]
     }
-    fn dot(&mut self, a: V3, b: V3) -> Id {
+    pub fn dot(&mut self, a: V3, b: V3) -> Id {
         let t: Vec<Id> = (0..3).map(|i| self.g.mul2(a[i], b[i])).collect();
         self.g.add(&t)
     }
     /// R v, where R rotates by angle (cos c, sin s) about `axis`; `transpose` gives Rᵀ v.
-    fn rotate(&mut self, axis: usize, c: Id, s: Id, v: V3, transpose: bool) -> V3 {
+    pub fn rotate(&mut self, axis: usize, c: Id, s: Id, v: V3, transpose: bool) -> V3 {
         let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
         let s = if transpose { self.g.neg(s) } else { s };
         let mut out = v;
@@ -57,14 +59,14 @@ impl Ops<'_> {
         out
     }
     /// I ω for a diagonal inertia.
-    fn inertia(&mut self, inertia: V3, w: V3) -> V3 {
+    pub fn inertia(&mut self, inertia: V3, w: V3) -> V3 {
         [
             self.g.mul2(inertia[0], w[0]),
             self.g.mul2(inertia[1], w[1]),
             self.g.mul2(inertia[2], w[2]),
         ]
     }
-    fn unit(&mut self, axis: usize, k: Id) -> V3 {
+    pub fn unit(&mut self, axis: usize, k: Id) -> V3 {
         let mut v = self.zero();
         v[axis] = k;
         v
@@ -72,64 +74,128 @@ impl Ops<'_> {
 }
 
 /// The numbers of one link, as expressions.
-struct LinkSym {
-    mass: Id,
-    length: Id,
-    com: V3,
-    inertia: V3,
+pub(super) struct LinkSym {
+    pub mass: Id,
+    pub com: V3,
+    pub inertia: V3,
 }
 
-fn link_syms(g: &mut Graph, chain: &ir::Chain) -> Vec<LinkSym> {
+pub(super) fn link_syms(g: &mut Graph, chain: &ir::Chain) -> Vec<LinkSym> {
     chain
         .links
         .iter()
         .map(|l| LinkSym {
             mass: g.from_ir(&l.mass, &ir_leaf),
-            length: g.from_ir(&l.length, &ir_leaf),
             com: [0, 1, 2].map(|k| g.from_ir(&l.com[k], &ir_leaf)),
             inertia: [0, 1, 2].map(|k| g.from_ir(&l.inertia[k], &ir_leaf)),
         })
         .collect()
 }
 
-/// Joint torques τ(q, q̇, q̈) of the chain by recursive Newton–Euler, in Coord/Vel/Acc symbols.
-/// `external` adds a force (base frame) at a point of a link: (link, point, force) in symbols.
+/// How joint i places link i in its parent's frame: the link frame's origin `r` in parent
+/// coordinates, and its orientation, E = R_axis(q)ᵀ for a revolute joint and I for a
+/// prismatic one (whose origin moves along the axis by q).
+pub(super) struct JointSym {
+    pub kind: JointKind,
+    pub axis: usize,
+    /// cos q, sin q (revolute joints).
+    pub cs: Option<(Id, Id)>,
+    pub r: V3,
+    pub parent: Option<usize>,
+}
+
+impl JointSym {
+    /// E v: a parent-frame vector in this link's frame.
+    pub fn to_child(&self, o: &mut Ops<'_>, v: V3) -> V3 {
+        match self.cs {
+            Some((c, s)) => o.rotate(self.axis, c, s, v, true),
+            None => v,
+        }
+    }
+    /// Eᵀ v: a vector of this link's frame in the parent's frame.
+    pub fn to_parent(&self, o: &mut Ops<'_>, v: V3) -> V3 {
+        match self.cs {
+            Some((c, s)) => o.rotate(self.axis, c, s, v, false),
+            None => v,
+        }
+    }
+}
+
+pub(super) fn joint_syms(o: &mut Ops<'_>, chain: &ir::Chain) -> Vec<JointSym> {
+    chain
+        .joints
+        .iter()
+        .zip(&chain.links)
+        .enumerate()
+        .map(|(i, (joint, link))| {
+            let q = o.g.var(Var::Coord(i as u32));
+            let mut r = [0, 1, 2].map(|k| o.g.from_ir(&link.origin[k], &ir_leaf));
+            let cs = match joint.kind {
+                JointKind::Revolute => Some((o.g.call(Func::Cos, q), o.g.call(Func::Sin, q))),
+                JointKind::Prismatic => {
+                    r[joint.axis] = o.g.add2(r[joint.axis], q);
+                    None
+                }
+            };
+            JointSym {
+                kind: joint.kind,
+                axis: joint.axis,
+                cs,
+                r,
+                parent: link.parent,
+            }
+        })
+        .collect()
+}
+
+/// Joint efforts τ(q, q̇, q̈) (torques at revolute joints, forces at prismatic ones) of the
+/// chain or tree by recursive Newton–Euler, in Coord/Vel/Acc symbols.
 pub fn rnea(g: &mut Graph, chain: &ir::Chain) -> Vec<Id> {
     let links = link_syms(g, chain);
     let n = chain.joints.len();
     let mut o = Ops { g };
-    let (mut w, mut dw) = (o.zero(), o.zero());
-    let gravity = chain.gravity.map(|x| o.g.num(-x));
-    let mut a = gravity;
-    let mut frames = Vec::with_capacity(n);
-    let mut forces: Vec<(V3, V3)> = Vec::with_capacity(n);
-    for (i, joint) in chain.joints.iter().enumerate() {
-        let axis = joint.axis;
-        let q = o.g.var(Var::Coord(i as u32));
-        let (c, s) = (o.g.call(Func::Cos, q), o.g.call(Func::Sin, q));
+    let joints = joint_syms(&mut o, chain);
+    let base_a = chain.gravity.map(|x| o.g.num(-x));
+    // Per link: ω, ω̇ and the linear acceleration of its frame's origin, in its own frame.
+    let mut kin: Vec<(V3, V3, V3)> = Vec::with_capacity(n);
+    // Per link: the force and the moment about its origin it needs, then (backwards) those
+    // its subtree needs.
+    let mut wrench: Vec<(V3, V3)> = Vec::with_capacity(n);
+    for (i, j) in joints.iter().enumerate() {
+        let (w_p, dw_p, a_p) = match j.parent {
+            Some(p) => kin[p],
+            None => (o.zero(), o.zero(), base_a),
+        };
         let qd = o.g.var(Var::Vel(i as u32));
         let qdd = o.g.var(Var::Acc(i as u32));
-        // Origin of this joint in the parent frame: the tip of the parent link.
-        let p = if i == 0 {
-            o.zero()
-        } else {
-            o.unit(2, links[i - 1].length)
+        let z_qd = o.unit(j.axis, qd);
+        let z_qdd = o.unit(j.axis, qdd);
+        // The acceleration of this frame's origin, still in the parent frame.
+        let wr = o.cross(w_p, j.r);
+        let wwr = o.cross(w_p, wr);
+        let dwr = o.cross(dw_p, j.r);
+        let a_o = o.add(a_p, dwr);
+        let a_o = o.add(a_o, wwr);
+        let (w, dw, a) = match j.kind {
+            JointKind::Revolute => {
+                let a = j.to_child(&mut o, a_o);
+                let w_in = j.to_child(&mut o, w_p);
+                let dw_in = j.to_child(&mut o, dw_p);
+                let w = o.add(w_in, z_qd);
+                let coriolis = o.cross(w_in, z_qd);
+                let dw = o.add(dw_in, coriolis);
+                (w, o.add(dw, z_qdd), a)
+            }
+            JointKind::Prismatic => {
+                // Parallel frames; the origin slides along the axis: 2 ω × q̇ e + q̈ e.
+                let two = o.g.num(2.0);
+                let slide = o.cross(w_p, z_qd);
+                let coriolis = o.scale(two, slide);
+                let a = o.add(a_o, coriolis);
+                (w_p, dw_p, o.add(a, z_qdd))
+            }
         };
-        // Linear acceleration of this frame's origin, still in the parent frame.
-        let wp = o.cross(w, p);
-        let wwp = o.cross(w, wp);
-        let dwp = o.cross(dw, p);
-        let a_parent = o.add(a, dwp);
-        let a_parent = o.add(a_parent, wwp);
-        a = o.rotate(axis, c, s, a_parent, true);
-        let w_in = o.rotate(axis, c, s, w, true);
-        let dw_in = o.rotate(axis, c, s, dw, true);
-        let z_qd = o.unit(axis, qd);
-        let z_qdd = o.unit(axis, qdd);
-        w = o.add(w_in, z_qd);
-        let coriolis = o.cross(w_in, z_qd);
-        dw = o.add(dw_in, coriolis);
-        dw = o.add(dw, z_qdd);
+        kin.push((w, dw, a));
         let l = &links[i];
         let dwc = o.cross(dw, l.com);
         let wc = o.cross(w, l.com);
@@ -141,37 +207,26 @@ pub fn rnea(g: &mut Graph, chain: &ir::Chain) -> Vec<Id> {
         let idw = o.inertia(l.inertia, dw);
         let gyro = o.cross(w, iw);
         let torque = o.add(idw, gyro);
-        forces.push((force, torque));
-        frames.push((axis, c, s));
+        let c_f = o.cross(l.com, force);
+        wrench.push((force, o.add(torque, c_f)));
     }
     let mut tau = vec![o.g.num(0.0); n];
-    let (mut f_next, mut n_next) = (o.zero(), o.zero());
     for i in (0..n).rev() {
-        let (force, torque) = forces[i];
-        let l = &links[i];
-        // The child's wrench, expressed in this frame.
-        let (f_child, n_child) = if i + 1 < n {
-            let (axis, c, s) = frames[i + 1];
-            (
-                o.rotate(axis, c, s, f_next, false),
-                o.rotate(axis, c, s, n_next, false),
-            )
-        } else {
-            (o.zero(), o.zero())
+        let (f_i, n_i) = wrench[i];
+        let j = &joints[i];
+        tau[i] = match j.kind {
+            JointKind::Revolute => n_i[j.axis],
+            JointKind::Prismatic => f_i[j.axis],
         };
-        let f_i = o.add(f_child, force);
-        let tip = o.unit(2, l.length);
-        let c_f = o.cross(l.com, force);
-        let p_f = o.cross(tip, f_child);
-        let n_i = o.add(torque, n_child);
-        let n_i = o.add(n_i, c_f);
-        let n_i = o.add(n_i, p_f);
-        let (axis, _, _) = frames[i];
-        let one = o.g.num(1.0);
-        let z = o.unit(axis, one);
-        tau[i] = o.dot(n_i, z);
-        f_next = f_i;
-        n_next = n_i;
+        if let Some(p) = j.parent {
+            // This subtree's wrench in the parent's frame, about the parent's origin.
+            let f_p = j.to_parent(&mut o, f_i);
+            let n_in = j.to_parent(&mut o, n_i);
+            let r_f = o.cross(j.r, f_p);
+            let n_p = o.add(n_in, r_f);
+            let (pf, pn) = wrench[p];
+            wrench[p] = (o.add(pf, f_p), o.add(pn, n_p));
+        }
     }
     tau
 }
@@ -212,29 +267,29 @@ pub(crate) fn chain_mechanics(g: &mut Graph, chain: &ir::Chain, n_inputs: usize)
 
 /// Forward kinematics: for every link, its frame's origin and axes (the columns of R_0i) in the
 /// base frame, as expressions of the joint coordinates.
-fn link_frames(o: &mut Ops<'_>, chain: &ir::Chain, links: &[LinkSym]) -> Vec<(V3, [V3; 3])> {
+fn link_frames(o: &mut Ops<'_>, joints: &[JointSym]) -> Vec<(V3, [V3; 3])> {
     let one = o.g.num(1.0);
-    let mut cols: [V3; 3] = [o.unit(0, one), o.unit(1, one), o.unit(2, one)];
-    let mut origin = o.zero();
-    let mut frames = Vec::with_capacity(chain.joints.len());
-    for (i, joint) in chain.joints.iter().enumerate() {
-        if i > 0 {
-            let step = o.scale(links[i - 1].length, cols[2]);
+    let base: (V3, [V3; 3]) = (o.zero(), [o.unit(0, one), o.unit(1, one), o.unit(2, one)]);
+    let mut frames: Vec<(V3, [V3; 3])> = Vec::with_capacity(joints.len());
+    for j in joints {
+        let (parent_origin, mut cols) = j.parent.map_or(base, |p| frames[p]);
+        let mut origin = parent_origin;
+        for k in 0..3 {
+            let step = o.scale(j.r[k], cols[k]);
             origin = o.add(origin, step);
         }
-        let axis = joint.axis;
-        let q = o.g.var(Var::Coord(i as u32));
-        let (c, s) = (o.g.call(Func::Cos, q), o.g.call(Func::Sin, q));
-        // New axes: columns of R_0(i-1) · R_axis(q).
-        let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
-        let (ca, sb) = (o.scale(c, cols[a]), o.scale(s, cols[b]));
-        let (sa, cb) = (o.scale(s, cols[a]), o.scale(c, cols[b]));
-        let new_a = o.add(ca, sb);
-        let m1 = o.g.num(-1.0);
-        let nsa = o.scale(m1, sa);
-        let new_b = o.add(nsa, cb);
-        cols[a] = new_a;
-        cols[b] = new_b;
+        if let Some((c, s)) = j.cs {
+            // New axes: columns of R_0p · R_axis(q).
+            let (a, b) = ((j.axis + 1) % 3, (j.axis + 2) % 3);
+            let (ca, sb) = (o.scale(c, cols[a]), o.scale(s, cols[b]));
+            let (sa, cb) = (o.scale(s, cols[a]), o.scale(c, cols[b]));
+            let new_a = o.add(ca, sb);
+            let m1 = o.g.num(-1.0);
+            let nsa = o.scale(m1, sa);
+            let new_b = o.add(nsa, cb);
+            cols[a] = new_a;
+            cols[b] = new_b;
+        }
         frames.push((origin, cols));
     }
     frames
@@ -249,9 +304,9 @@ pub fn point_force_torques(
     point: [f64; 3],
     force: [f64; 3],
 ) -> Vec<Id> {
-    let links = link_syms(g, chain);
     let mut o = Ops { g };
-    let frames = link_frames(&mut o, chain, &links);
+    let joints = joint_syms(&mut o, chain);
+    let frames = link_frames(&mut o, &joints);
     let (origin, cols) = frames[link];
     let mut p = origin;
     for k in 0..3 {
@@ -279,22 +334,27 @@ pub fn chain_lagrangian(g: &mut Graph, chain: &ir::Chain) -> Mechanical {
     let links = link_syms(g, chain);
     let n = chain.joints.len();
     let mut o = Ops { g };
-    let frames = link_frames(&mut o, chain, &links);
-    let mut w = o.zero();
+    let joints = joint_syms(&mut o, chain);
+    let frames = link_frames(&mut o, &joints);
+    let mut omega: Vec<V3> = Vec::with_capacity(n);
     let mut kinetic = Vec::new();
     let mut potential = Vec::new();
     let gravity = chain.gravity.map(|x| o.g.num(x));
     let qs: Vec<Var> = (0..n as u32).map(Var::Coord).collect();
-    for (i, joint) in chain.joints.iter().enumerate() {
+    for (i, j) in joints.iter().enumerate() {
         let (origin, cols) = frames[i];
-        let axis = joint.axis;
-        let q = o.g.var(Var::Coord(i as u32));
-        let (c, s) = (o.g.call(Func::Cos, q), o.g.call(Func::Sin, q));
         // Angular velocity in the link frame.
-        let w_in = o.rotate(axis, c, s, w, true);
-        let qd = o.g.var(Var::Vel(i as u32));
-        let z_qd = o.unit(axis, qd);
-        w = o.add(w_in, z_qd);
+        let w_p = j.parent.map_or_else(|| o.zero(), |p| omega[p]);
+        let w = match j.kind {
+            JointKind::Revolute => {
+                let w_in = j.to_child(&mut o, w_p);
+                let qd = o.g.var(Var::Vel(i as u32));
+                let z_qd = o.unit(j.axis, qd);
+                o.add(w_in, z_qd)
+            }
+            JointKind::Prismatic => w_p,
+        };
+        omega.push(w);
         let l = &links[i];
         // CoM in the base frame and its velocity by differentiation.
         let mut com = origin;

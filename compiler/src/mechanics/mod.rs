@@ -1,6 +1,7 @@
 //! Equations of motion: Lagrangian plants by Euler–Lagrange, chains by recursive Newton–Euler,
 //! state-space plants passed through. Everything lands in one [`Dynamics`] over state symbols.
 
+mod aba;
 mod chain;
 mod lagrange;
 
@@ -9,6 +10,7 @@ use std::collections::HashMap;
 use crate::ir::{self, PlantKind};
 use crate::sym::{ir_leaf, Graph, Id, Values, Var};
 
+pub use aba::aba;
 pub use chain::{chain_lagrangian, point_force_torques, rnea};
 pub use lagrange::euler_lagrange;
 
@@ -38,9 +40,12 @@ pub struct Dynamics {
     pub sizes: Sizes,
     /// The second-order form, for Lagrangian plants and chains (in Coord/Vel/Input symbols).
     pub mechanical: Option<Mechanical>,
-    /// ẋ = f, when it is explicit (state-space, and mechanical plants with n ≤ 3 through the
-    /// adjugate inverse); `None` for larger chains, whose accelerations come from a solve.
+    /// ẋ = f, when it is explicit (state-space plants, Lagrangian plants with n ≤ 3 through
+    /// the adjugate inverse, chains through the adjugate or the articulated-body algorithm);
+    /// `None` for larger Lagrangian plants, whose accelerations come from a solve.
     pub f: Option<Vec<Id>>,
+    /// For a mechanical plant, how f's accelerations are written and what each form costs.
+    pub forward: Option<Forward>,
     /// y = h.
     pub h: Vec<Id>,
 }
@@ -89,10 +94,10 @@ pub fn derive(plant: &ir::Plant) -> Dynamics {
         outputs: plant.outputs.len(),
         params: plant.params.len(),
     };
-    let (mechanical, f, h) = match &plant.kind {
+    let parts = match &plant.kind {
         PlantKind::StateSpace(ss) => {
             let (f, h) = state_space(&mut graph, ss);
-            (None, Some(f), h)
+            (None, Some(f), h, None)
         }
         PlantKind::Lagrangian(l) => {
             let mech = euler_lagrange(&mut graph, l);
@@ -102,7 +107,8 @@ pub fn derive(plant: &ir::Plant) -> Dynamics {
                 .map(|&i| graph.var(Var::State(i as u32)))
                 .collect();
             let f = explicit_f(&mut graph, &mech);
-            (Some(mech), f, h)
+            let forward = Forward::of(&graph, &mech, f.as_ref().map(|f| (Method::Adjugate, f)));
+            (Some(mech), f, h, forward)
         }
         PlantKind::Chain(c) => {
             let mech = chain::chain_mechanics(&mut graph, c, plant.inputs.len());
@@ -111,17 +117,113 @@ pub fn derive(plant: &ir::Plant) -> Dynamics {
                 .iter()
                 .map(|&i| graph.var(Var::State(i as u32)))
                 .collect();
-            let f = explicit_f(&mut graph, &mech);
-            (Some(mech), f, h)
+            let (f, forward) = chain_f(&mut graph, c, &mech);
+            (Some(mech), Some(f), h, Some(forward))
         }
     };
+    let (mechanical, f, h, forward) = parts;
     Dynamics {
         graph,
         sizes,
         mechanical,
         f,
+        forward,
         h,
     }
+}
+
+/// How a mechanical plant's f computes q̈.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// q̈ = M(q)⁻¹ rhs with the inverse written out by the adjugate (n ≤ 3).
+    Adjugate,
+    /// Featherstone's articulated-body algorithm, unrolled.
+    Aba,
+    /// A numeric LU solve of M(q) q̈ = rhs at run time (no symbolic f).
+    Solve,
+}
+
+impl Method {
+    /// Its name in the generated header.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Method::Adjugate => "the adjugate inverse of M(q)",
+            Method::Aba => "the articulated-body algorithm",
+            Method::Solve => "an LU solve of M(q) q̈ = rhs",
+        }
+    }
+}
+
+/// The form chosen for q̈ and the operation counts ([`crate::sym::op_count`]) of each form
+/// considered: the cheapest explicit one is chosen.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Forward {
+    /// The form f uses.
+    pub chosen: Method,
+    /// (form, operations of f) for every form considered, the LU solve's estimated as M and rhs
+    /// plus 2n³/3 + 2n² for the factorisation and substitutions.
+    pub costs: Vec<(Method, usize)>,
+}
+
+impl Forward {
+    fn of(
+        graph: &Graph,
+        mech: &Mechanical,
+        explicit: Option<(Method, &Vec<Id>)>,
+    ) -> Option<Forward> {
+        let mut costs = Vec::new();
+        let chosen = match explicit {
+            Some((method, f)) => {
+                costs.push((method, crate::sym::op_count(graph, f)));
+                method
+            }
+            None => Method::Solve,
+        };
+        let n = mech.n;
+        let mut roots: Vec<Id> = mech.mass.iter().flatten().copied().collect();
+        roots.extend(&mech.rhs);
+        let lu = crate::sym::op_count(graph, &roots) + 2 * n * n * n / 3 + 2 * n * n;
+        costs.push((Method::Solve, lu));
+        Some(Forward { chosen, costs })
+    }
+}
+
+/// A chain's f: through the adjugate (n ≤ 3) or the articulated-body algorithm, whichever costs
+/// fewer operations.
+fn chain_f(graph: &mut Graph, chain: &ir::Chain, mech: &Mechanical) -> (Vec<Id>, Forward) {
+    let acc = aba(graph, chain, &mech.forces);
+    let by_aba = state_f(graph, mech.n, &acc);
+    let mut candidates = vec![(Method::Aba, by_aba)];
+    if let Some(f) = explicit_f(graph, mech) {
+        candidates.push((Method::Adjugate, f));
+    }
+    let costs: Vec<(Method, usize)> = candidates
+        .iter()
+        .map(|(m, f)| (*m, crate::sym::op_count(graph, f)))
+        .collect();
+    let best = (0..candidates.len())
+        .min_by_key(|&i| costs[i].1)
+        .unwrap_or(0);
+    let (method, f) = candidates.swap_remove(best);
+    let mut forward = Forward::of(graph, mech, Some((method, &f))).unwrap_or(Forward {
+        chosen: method,
+        costs: Vec::new(),
+    });
+    forward.costs = costs
+        .into_iter()
+        .chain(forward.costs.into_iter().skip(1))
+        .collect();
+    (f, forward)
+}
+
+/// ẋ = [q̇; q̈] in state symbols, from q̈ in Coord/Vel symbols.
+fn state_f(graph: &mut Graph, n: usize, acc: &[Id]) -> Vec<Id> {
+    let map = state_map(graph, n);
+    let mut f: Vec<Id> = (0..n)
+        .map(|i| graph.var(Var::State((n + i) as u32)))
+        .collect();
+    f.extend(graph.subst_many(acc, &map));
+    f
 }
 
 fn state_space(graph: &mut Graph, ss: &ir::StateSpace) -> (Vec<Id>, Vec<Id>) {
@@ -152,6 +254,12 @@ fn state_space(graph: &mut Graph, ss: &ir::StateSpace) -> (Vec<Id>, Vec<Id>) {
 /// The largest system whose accelerations are written out through the adjugate inverse.
 pub const MAX_EXPLICIT: usize = 3;
 
+/// The most coordinates for which f's Jacobian is derived symbolically (for A(φ), B(φ), f_x,
+/// f_u and the estimators' augmented models): its code grows like N² (about 19,000 lines at
+/// 12 links, 87,000 at 24). Larger chains still have f by the articulated-body algorithm,
+/// and are linearised numerically.
+pub const MAX_SYMBOLIC_JACOBIAN: usize = 12;
+
 /// ẋ = [q̇; M⁻¹ rhs] with the inverse written out (n ≤ 3), in state symbols.
 fn explicit_f(graph: &mut Graph, mech: &Mechanical) -> Option<Vec<Id>> {
     let n = mech.n;
@@ -159,12 +267,7 @@ fn explicit_f(graph: &mut Graph, mech: &Mechanical) -> Option<Vec<Id>> {
         return None;
     }
     let accel = solve_adjugate(graph, &mech.mass, &mech.rhs);
-    let map = state_map(graph, n);
-    let mut f: Vec<Id> = (0..n)
-        .map(|i| graph.var(Var::State((n + i) as u32)))
-        .collect();
-    f.extend(graph.subst_many(&accel, &map));
-    Some(f)
+    Some(state_f(graph, n, &accel))
 }
 
 /// M⁻¹ r by the adjugate: det(M)⁻¹ · adj(M) · r, for n ≤ 3.
@@ -207,6 +310,13 @@ pub fn solve_adjugate(g: &mut Graph, m: &[Vec<Id>], r: &[Id]) -> Vec<Id> {
 }
 
 impl Dynamics {
+    /// f, when it is explicit and small enough to differentiate symbolically
+    /// ([`MAX_SYMBOLIC_JACOBIAN`]).
+    pub fn differentiable_f(&self) -> Option<&Vec<Id>> {
+        let n = self.mechanical.as_ref().map_or(0, |m| m.n);
+        self.f.as_ref().filter(|_| n <= MAX_SYMBOLIC_JACOBIAN)
+    }
+
     /// ẋ at a numeric point, solving for the accelerations when f is not explicit.
     pub fn eval_f(&self, x: &[f64], u: &[f64], params: &[f64]) -> Vec<f64> {
         let values = Values {

@@ -155,3 +155,163 @@ fn spatial_chain_rnea_equals_its_lagrangian() {
     };
     check_rnea_against_lagrangian(chain, 13);
 }
+
+/// A chain from source (the first plant of `src`).
+fn chain_of(src: &str) -> ir::Chain {
+    let (_, m) = crate::load_str(std::path::Path::new("chain.icm"), src);
+    let m = m.unwrap_or_else(|e| panic!("{e:?}"));
+    let ir::PlantKind::Chain(chain) = &m.plants[0].kind else {
+        panic!("not a chain")
+    };
+    chain.clone()
+}
+
+/// Planar and spatial, serial and branched, revolute and prismatic: the structures ABA must
+/// handle, each with offsets, asymmetric CoMs and inertias so that no term vanishes by luck.
+const STRUCTURES: [&str; 4] = [
+    // A cart with a pendulum: prismatic then revolute, planar.
+    "plant cartpole {
+        joint cart prismatic x
+        link carriage { mass = 0.57 kg, length = 0, inertia = 0 }
+        joint pole revolute y
+        link rod { mass = 0.23 kg, length = 0.6604 m, inertia = rod }
+        actuated cart
+        output cart, pole
+    }",
+    // Spatial, with a prismatic joint between revolute ones and a lateral joint offset.
+    "plant arm {
+        joint a revolute z
+        link l1 { mass = 1.3 kg, length = 0.4 m, com = (0.02, -0.01, 0.2), inertia = (0.02, 0.03, 0.01) }
+        joint s prismatic y
+        link l2 { mass = 0.7 kg, length = 0.2 m, com = (0.01, 0.02, 0.05), inertia = (0.004, 0.002, 0.003), origin = (0.05 m, 0, 0.4 m) }
+        joint b revolute x
+        link l3 { mass = 0.9 kg, length = 0.3 m, com = (0.0, 0.03, 0.1), inertia = (0.01, 0.015, 0.005) }
+        joint c revolute y
+        link l4 { mass = 0.5 kg, length = 0.2 m, com = (0.01, 0.0, 0.12), inertia = rod }
+        output a, s, b, c
+    }",
+    // A tree: a torso on a waist joint with two 2-link arms at the shoulders, spatial.
+    "plant upper {
+        joint waist revolute z
+        link torso { mass = 8 kg, length = 0.5 m, com = (0, 0, 0.25 m), inertia = (0.2, 0.18, 0.05) }
+        joint l_shoulder revolute y
+        link l_upper parent torso { mass = 1.5 kg, length = 0.3 m, com = (0, 0.01, 0.15 m), inertia = rod, origin = (0, 0.2 m, 0.45 m) }
+        joint l_elbow revolute x
+        link l_fore { mass = 1 kg, length = 0.25 m, inertia = (0.005, 0.006, 0.001) }
+        joint r_shoulder revolute y
+        link r_upper parent torso { mass = 1.5 kg, length = 0.3 m, com = (0.01, 0, 0.15 m), inertia = rod, origin = (0, -0.2 m, 0.45 m) }
+        joint r_elbow revolute x
+        link r_fore { mass = 1 kg, length = 0.25 m, inertia = (0.005, 0.006, 0.001) }
+        output waist, l_shoulder, l_elbow, r_shoulder, r_elbow
+    }",
+    // A tree whose branches start at the base, one of them prismatic, planar gravity along x.
+    "plant legs {
+        gravity = (-9.81, 0, 0)
+        joint lift prismatic z
+        link column { mass = 2 kg, length = 0.5 m, com = (0.01, 0, 0.2 m), inertia = (0.05, 0.05, 0.01) }
+        joint hinge revolute y
+        link flap parent base { mass = 0.8 kg, length = 0.4 m, inertia = rod, origin = (0.1 m, 0, 0) }
+        joint tip revolute y
+        link end parent column { mass = 0.3 kg, length = 0.2 m, inertia = rod }
+        output lift, hinge, tip
+    }",
+];
+
+#[test]
+fn rnea_equals_the_lagrangian_for_prismatic_joints_and_trees() {
+    for (k, src) in STRUCTURES.iter().enumerate() {
+        check_rnea_against_lagrangian(&chain_of(src), 40 + k as u64);
+    }
+}
+
+/// q̈ of the articulated-body algorithm against the solve M(q)⁻¹(τ − C q̇ − G) with M and the
+/// bias from the recursive Newton–Euler algorithm, at random states and efforts.
+#[test]
+fn aba_equals_the_rnea_mass_matrix_solve() {
+    for (k, src) in STRUCTURES.iter().enumerate() {
+        let chain = chain_of(src);
+        let n = chain.joints.len();
+        let mut g = Graph::new();
+        let mech = chain::chain_mechanics(&mut g, &chain, n);
+        let acc = aba(&mut g, &chain, &mech.forces);
+        for x in points(60 + k as u64, 40, 3 * n, -1.5, 1.5) {
+            let values = Values {
+                coords: x[..n].to_vec(),
+                vels: x[n..2 * n].to_vec(),
+                inputs: x[2 * n..].to_vec(),
+                ..Values::default()
+            };
+            let m: Vec<f64> = mech
+                .mass
+                .iter()
+                .flatten()
+                .map(|&e| g.eval(e, &values))
+                .collect();
+            let r: Vec<f64> = mech.rhs.iter().map(|&e| g.eval(e, &values)).collect();
+            let solved = nalgebra::DMatrix::from_row_slice(n, n, &m)
+                .lu()
+                .solve(&nalgebra::DVector::from_vec(r))
+                .expect("M is regular");
+            for i in 0..n {
+                let by_aba = g.eval(acc[i], &values);
+                assert!(
+                    (by_aba - solved[i]).abs() < 1e-10 * (1.0 + solved[i].abs()),
+                    "structure {k}, joint {i}: ABA {by_aba} vs solve {}",
+                    solved[i]
+                );
+            }
+        }
+    }
+}
+
+/// The graph's derivatives of the articulated-body algorithm against central differences of
+/// it, and, for n ≤ 3, against the symbolic Jacobian of the adjugate form.
+#[test]
+fn aba_derivatives_equal_finite_differences_and_the_adjugate_jacobian() {
+    for (k, src) in STRUCTURES.iter().enumerate() {
+        let chain = chain_of(src);
+        let n = chain.joints.len();
+        let mut g = Graph::new();
+        let mech = chain::chain_mechanics(&mut g, &chain, n);
+        let acc = aba(&mut g, &chain, &mech.forces);
+        let vars: Vec<Var> = (0..n as u32)
+            .map(Var::Coord)
+            .chain((0..n as u32).map(Var::Vel))
+            .chain((0..n as u32).map(Var::Input))
+            .collect();
+        let jac = g.jacobian(&acc, &vars);
+        let adjugate = (n <= MAX_EXPLICIT).then(|| {
+            let a = solve_adjugate(&mut g, &mech.mass, &mech.rhs);
+            g.jacobian(&a, &vars)
+        });
+        let at = |x: &[f64]| Values {
+            coords: x[..n].to_vec(),
+            vels: x[n..2 * n].to_vec(),
+            inputs: x[2 * n..].to_vec(),
+            ..Values::default()
+        };
+        for x in points(80 + k as u64, 10, 3 * n, -1.2, 1.2) {
+            for (c, _) in vars.iter().enumerate() {
+                let h = 1e-6;
+                let (mut hi, mut lo) = (x.clone(), x.clone());
+                hi[c] += h;
+                lo[c] -= h;
+                for i in 0..n {
+                    let exact = g.eval(jac[i][c], &at(&x));
+                    let fd = (g.eval(acc[i], &at(&hi)) - g.eval(acc[i], &at(&lo))) / (2.0 * h);
+                    assert!(
+                        (exact - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                        "structure {k}: ∂q̈{i}/∂z{c} = {exact}, differences {fd}"
+                    );
+                    if let Some(adj) = &adjugate {
+                        let other = g.eval(adj[i][c], &at(&x));
+                        assert!(
+                            (exact - other).abs() < 1e-9 * (1.0 + other.abs()),
+                            "structure {k}: ∂q̈{i}/∂z{c} = {exact}, adjugate {other}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -54,3 +54,17 @@ pub fn schedule(graph: &Graph, roots: &[Id]) -> Schedule {
         roots: roots.to_vec(),
     }
 }
+
+/// The arithmetic operations evaluating `roots` costs once shared nodes are computed once: a
+/// k-term sum or product counts k − 1, a power or call 1. The measure by which codegen chooses
+/// between forms of the same function.
+pub fn op_count(graph: &Graph, roots: &[Id]) -> usize {
+    schedule(graph, roots)
+        .steps
+        .iter()
+        .map(|s| match graph.node(s.id) {
+            Node::Add(t) | Node::Mul(t) => t.len() - 1,
+            _ => 1,
+        })
+        .sum()
+}

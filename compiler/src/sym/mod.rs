@@ -15,7 +15,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 pub use crate::ir::Func;
-pub use cse::{schedule, Schedule, Step};
+pub use cse::{op_count, schedule, Schedule, Step};
 pub use eval::Values;
 
 /// A node handle.

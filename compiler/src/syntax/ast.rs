@@ -175,11 +175,15 @@ pub enum PlantStmt {
     Gravity(Expr),
     Joint {
         name: Ident,
+        /// `revolute` or `prismatic`.
+        kind: Ident,
         axis: Ident,
         limit: Option<(Expr, Expr)>,
     },
     Link {
         name: Ident,
+        /// `parent NAME`: the link this one hangs from (the previous link unless given).
+        parent: Option<Ident>,
         props: Vec<Assign>,
     },
     Actuated(Vec<Ident>),

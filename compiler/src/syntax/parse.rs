@@ -309,16 +309,27 @@ impl Ctx {
             }
             Rule::joint_stmt => {
                 let name = self.ident(next()?);
-                let _kind = next()?;
+                let kind = self.ident(next()?);
                 let axis = self.ident(next()?);
                 let limit = self.optional_range(next(), next())?;
-                PlantStmt::Joint { name, axis, limit }
+                PlantStmt::Joint {
+                    name,
+                    kind,
+                    axis,
+                    limit,
+                }
             }
             Rule::link_stmt => {
                 let name = self.ident(next()?);
+                let mut rest: Vec<_> = std::iter::from_fn(|| next().ok()).collect();
+                let parent = match rest.first() {
+                    Some(p) if p.as_rule() == Rule::ident => Some(self.ident(rest.remove(0))),
+                    _ => None,
+                };
                 PlantStmt::Link {
                     name,
-                    props: self.assignments(std::iter::from_fn(|| next().ok()).collect())?,
+                    parent,
+                    props: self.assignments(rest)?,
                 }
             }
             Rule::actuated_stmt => PlantStmt::Actuated(self.parse_ident_list(next()?)),

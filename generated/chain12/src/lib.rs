@@ -2,6 +2,8 @@
 //!
 //! Plant `chain12` (chain): 24 states, 12 inputs, 24 outputs, 0 parameters.
 //! Regenerate with `icc build chain12.icm`.
+//!
+//! `f` computes q̈ by the articulated-body algorithm (operations per call, CSE'd: the articulated-body algorithm: 4903; an LU solve of M(q) q̈ = rhs: 8855).
 #![no_std]
 #![warn(missing_docs)]
 

@@ -2,6 +2,8 @@
 //!
 //! Plant `chain24` (chain): 48 states, 24 inputs, 1 outputs, 0 parameters.
 //! Regenerate with `icc build chain24.icm`.
+//!
+//! `f` computes q̈ by the articulated-body algorithm (operations per call, CSE'd: the articulated-body algorithm: 11095; an LU solve of M(q) q̈ = rhs: 40937).
 #![no_std]
 #![warn(missing_docs)]
 

@@ -223,1372 +223,1266 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 24usiz
     let (t0, t0_) = ic_runtime::libm::sincos(x[1usize]);
     let (t1_, t1) = ic_runtime::libm::sincos(x[2usize]);
     let (t2, t2_) = ic_runtime::libm::sincos(x[3usize]);
-    let t4 = (((x[24usize] * t0_)) + x[26usize]);
-    let t6 = ((((-1.0) * x[24usize] * t0 * t1)) + ((x[25usize] * t1_)));
-    let t8 = ((((-1.0) * t4 * t2)) + ((t6 * t2_)));
-    let pr68 = t0 * t1_;
-    let pr69 = x[24usize] * pr68;
-    let t9 = (((-0.15) * pr69));
-    let t10 = (((-0.15) * x[25usize] * t1));
-    let t11 = (t9 + t10 + (((-0.15) * x[27usize])));
-    let (t12, t12_) = ic_runtime::libm::sincos(x[4usize]);
-    let pr73 = t8 * t12;
-    let t13 = (((-1.0) * pr73));
-    let t14 = ((pr69));
-    let t15 = ((x[25usize] * t1));
-    let t16 = (t14 + t15 + x[27usize]);
-    let pr74 = t16 * t12_;
-    let t18 = ((pr74));
-    let t19 = (t13 + t18);
-    let t20 = ((0.15 * pr73));
-    let t21 = (((-0.15) * pr74));
+    let t4 = (((t0_ * x[24usize])) + x[26usize]);
+    let t7 = ((((-1.0) * t0 * t1 * x[24usize])) + ((t1_ * x[25usize])));
+    let t8 = ((((-1.0) * t2 * t4)) + ((t2_ * t7)));
+    let pr63 = t0 * t1_;
+    let pr111 = x[24usize] * pr63;
+    let t9 = ((pr111));
+    let t10 = ((t1 * x[25usize]));
+    let t11 = (t9 + t10 + x[27usize]);
+    let t12 = (((-0.15) * pr111));
+    let t13 = (((-0.15) * t1 * x[25usize]));
+    let t14 = (t12 + t13 + (((-0.15) * x[27usize])));
+    let (t15, t15_) = ic_runtime::libm::sincos(x[4usize]);
+    let pr68 = t15 * t8;
+    let t16 = (((-1.0) * pr68));
+    let pr67 = t15_ * t11;
+    let t18 = ((pr67));
+    let t19 = (t16 + t18);
+    let t20 = ((0.15 * pr68));
+    let t21 = (((-0.15) * pr67));
     let t22 = (t20 + t21);
-    let pr72 = t4 * t2_;
-    let t23 = ((pr72));
-    let pr71 = t6 * t2;
-    let t24 = ((pr71));
+    let pr65 = t2_ * t4;
+    let t23 = ((pr65));
+    let pr66 = t2 * t7;
+    let t24 = ((pr66));
     let t25 = (t23 + t24 + x[28usize]);
-    let t26 = ((0.15 * pr72));
-    let t27 = ((0.15 * pr71));
+    let t26 = ((0.15 * pr65));
+    let t27 = ((0.15 * pr66));
     let t28 = (t26 + t27 + ((0.15 * x[28usize])));
-    let t29 = (((-0.3) * pr69));
-    let t30 = (((-0.3) * x[25usize] * t1));
+    let t29 = (((-0.3) * pr111));
+    let t30 = (((-0.3) * t1 * x[25usize]));
     let t31 = (t29 + t30 + (((-0.3) * x[27usize])));
     let t32 = (t23 + t24);
-    let t33 = ((0.3 * pr72));
-    let t34 = ((0.3 * pr71));
+    let t33 = ((0.3 * pr65));
+    let t34 = ((0.3 * pr66));
     let t35 = (t33 + t34);
     let (t36_, t36) = ic_runtime::libm::sincos(x[0usize]);
     let t37 = (x[24usize] * x[24usize]);
     let t38 = (((9.81 * t36)) + (((-0.3) * t37)));
-    let t39 = (((0.3 * x[24usize] * t0_)) + ((0.3 * x[26usize])));
-    let pr7 = x[26usize] * t6;
-    let t40 = ((0.3 * pr7));
+    let t39 = (((0.3 * t0_ * x[24usize])) + ((0.3 * x[26usize])));
+    let pr44 = x[26usize] * t7;
+    let t40 = ((0.3 * pr44));
     let pr0 = x[24usize] * x[25usize];
     let pr5 = t0_ * pr0;
-    let pr6 = t1_ * pr5;
-    let t41 = (((-0.3) * pr6));
-    let pr67 = t0 * t38;
-    let pr66 = t37 * t0_;
-    let pr70 = t0 * pr66;
-    let t42 = (((pr67)) + (((-0.3) * pr70)) + ((t6 * t39)) + t40 + t41);
+    let pr9 = t1_ * pr5;
+    let t41 = (((-0.3) * pr9));
+    let pr64 = t0 * t38;
+    let pr62 = t0_ * t0;
+    let pr112 = t37 * pr62;
+    let t42 = (((pr64)) + (((-0.3) * pr112)) + ((t7 * t39)) + t40 + t41);
     let t43 = (((-1.0) * t2 * t42));
     let t44 = (((t0_ * t38)) + (((-0.3) * (x[25usize] * x[25usize])))
         + (((-0.3) * t37 * (t0_ * t0_))));
     let t45 = ((t1 * t44));
-    let t46 = (t14 + t15);
+    let t46 = (t9 + t10);
     let t47 = (t29 + t30);
     let pr1 = t0 * pr0;
     let t49 = ((((-9.81) * t36_)) + (((-0.6) * pr1)));
     let t50 = ((t1_ * t49));
     let t51 = (t45 + ((t46 * t47)) - (t4 * t39) + t50);
     let t52 = ((t2_ * t51));
-    let t53 = (((t16 * t31)) - (t32 * t35) + t43 + t52);
-    let t54 = ((t12_ * t53));
+    let t53 = (((t11 * t31)) - (t32 * t35) + t43 + t52);
+    let t54 = ((t15_ * t53));
     let t55 = (((-0.3) * pr1));
-    let pr122 = t1_ * t44;
-    let t56 = (((-1.0) * pr122));
-    let t57 = (((-1.0) * t6 * t47));
-    let pr61 = x[27usize] * t8;
-    let t58 = ((0.3 * pr61));
-    let pr120 = t1 * t49;
-    let t59 = ((pr120));
-    let pr59 = t2_ * pr1;
-    let t60 = (((-0.3) * pr59));
+    let pr120 = t1_ * t44;
+    let t56 = (((-1.0) * pr120));
+    let t57 = (((-1.0) * t7 * t47));
+    let pr8 = x[27usize] * t8;
+    let t58 = ((0.3 * pr8));
+    let pr118 = t1 * t49;
+    let t59 = ((pr118));
+    let pr6 = t2_ * pr1;
+    let t60 = (((-0.3) * pr6));
     let t61 = (((x[26usize] * t46)) - (t1 * pr5));
-    let pr60 = t2 * t61;
-    let t62 = ((0.3 * pr60));
+    let pr7 = t2 * t61;
+    let t62 = ((0.3 * pr7));
     let t63 = ((((-1.0) * t8 * t31)) + (t55 + t56 + t57 + t58 + t59 + t60 + t62));
-    let t64 = ((t12 * t63));
+    let t64 = ((t15 * t63));
     let (t65, t65_) = ic_runtime::libm::sincos(x[5usize]);
-    let t66 = (((t8 * t12_)) + ((t16 * t12)));
-    let pr10 = x[28usize] * t66;
-    let t67 = ((0.15 * pr10));
-    let t69 = ((((-1.0) * t25 * t65)) + ((t66 * t65_)));
-    let pr78 = t25 * t65_;
-    let t70 = ((0.15 * pr78));
-    let pr77 = t66 * t65;
-    let t71 = ((0.15 * pr77));
+    let t66 = (((t15_ * t8)) + ((t15 * t11)));
+    let pr45 = x[28usize] * t66;
+    let t67 = ((0.15 * pr45));
+    let t69 = ((((-1.0) * t65 * t25)) + ((t65_ * t66)));
+    let pr69 = t65_ * t25;
+    let t70 = ((0.15 * pr69));
+    let pr70 = t65 * t66;
+    let t71 = ((0.15 * pr70));
     let t72 = (t70 + t71);
     let t73 = ((((-1.0) * x[27usize] * t32)) + ((t2 * pr1)) + ((t2_ * t61)));
-    let pr9 = t12 * t73;
-    let t74 = ((0.15 * pr9));
-    let t75 = ((((-1.0) * pr7)) + ((pr6)));
-    let pr8 = t12_ * t75;
-    let t76 = (((-0.15) * pr8));
-    let pr129 = t8 * t35;
-    let t77 = ((pr129));
+    let pr11 = t15 * t73;
+    let t74 = ((0.15 * pr11));
+    let t75 = ((((-1.0) * pr44)) + ((pr9)));
+    let pr10 = t15_ * t75;
+    let t76 = (((-0.15) * pr10));
+    let pr208 = t8 * t35;
+    let t77 = ((pr208));
     let t78 = (t33 + t34 + ((0.3 * x[28usize])));
-    let t79 = ((0.3 * pr10));
-    let pr126 = t2_ * t42;
-    let t80 = ((pr126));
-    let pr127 = t2 * t51;
-    let t81 = ((pr127));
-    let t82 = ((0.3 * pr9));
-    let t83 = (((-0.3) * pr8));
+    let t79 = ((0.3 * pr45));
+    let pr122 = t2_ * t42;
+    let t80 = ((pr122));
+    let pr123 = t2 * t51;
+    let t81 = ((pr123));
+    let t82 = ((0.3 * pr11));
+    let t83 = (((-0.3) * pr10));
     let t84 = (t40 + t77 + ((t66 * t78)) + t79 + t41 + t80 + t81 + t82 + t83);
-    let pr135 = t65_ * t84;
-    let t85 = ((pr135));
-    let t86 = ((0.3 * pr73));
-    let t87 = (((-0.3) * pr74));
+    let pr128 = t65_ * t84;
+    let t85 = ((pr128));
+    let t86 = ((0.3 * pr68));
+    let t87 = (((-0.3) * pr67));
     let t88 = (t86 + t87);
     let t89 = (((t19 * t88)) - (t25 * t78) + t54 + t64);
-    let pr137 = t65 * t89;
-    let t90 = ((pr137));
-    let t91 = ((0.3 * pr78));
-    let t92 = ((0.3 * pr77));
+    let pr130 = t65 * t89;
+    let t90 = ((pr130));
+    let t91 = ((0.3 * pr69));
+    let t92 = ((0.3 * pr70));
     let t93 = (t91 + t92);
-    let pr141 = t69 * t93;
-    let t94 = ((pr141));
+    let pr214 = t69 * t93;
+    let t94 = ((pr214));
     let (t95_, t95) = ic_runtime::libm::sincos(x[6usize]);
-    let t96 = (t13 + t18 + x[29usize]);
-    let t98 = (((t69 * t95)) + ((t96 * t95_)));
-    let pr16 = x[30usize] * t98;
-    let t99 = ((0.15 * pr16));
+    let t97 = (t16 + t18 + x[29usize]);
+    let t98 = (((t95 * t69)) + ((t95_ * t97)));
+    let pr47 = x[30usize] * t98;
+    let t99 = ((0.15 * pr47));
     let t100 = (t70 + t71 + ((0.15 * x[30usize])));
-    let t101 = ((pr78));
-    let t102 = ((pr77));
+    let t101 = ((pr69));
+    let t102 = ((pr70));
     let t103 = (t101 + t102);
-    let t104 = (((pr61)) + ((pr60)) - (pr59));
-    let t105 = (((x[28usize] * t19)) + ((t12_ * t73)) + ((t12 * t75)));
+    let t104 = (((pr8)) + ((pr7)) - (pr6));
+    let t105 = (((x[28usize] * t19)) + ((t15_ * t73)) + ((t15 * t75)));
     let t106 = ((((-1.0) * x[29usize] * t103)) - (t65 * t104) + ((t65_ * t105)));
     let pr15 = t95_ * t106;
     let t107 = ((0.15 * pr15));
-    let t108 = ((((-1.0) * pr10)) + ((pr8)) - (pr9));
+    let t108 = ((((-1.0) * pr45)) + ((pr10)) - (pr11));
     let pr14 = t95 * t108;
     let t109 = (((-0.15) * pr14));
     let (t110_, t110) = ic_runtime::libm::sincos(x[7usize]);
-    let t111 = (t101 + t102 + x[30usize]);
-    let t113 = ((((-1.0) * t111 * t110_)) + ((t98 * t110)));
-    let pr82 = t111 * t110;
-    let t114 = ((0.15 * pr82));
-    let pr81 = t98 * t110_;
-    let t115 = ((0.15 * pr81));
+    let t112 = (t101 + t102 + x[30usize]);
+    let t113 = ((((-1.0) * t110_ * t112)) + ((t110 * t98)));
+    let pr73 = t110 * t112;
+    let t114 = ((0.15 * pr73));
+    let pr74 = t110_ * t98;
+    let t115 = ((0.15 * pr74));
     let t116 = (t114 + t115);
     let t117 = (t91 + t92 + ((0.3 * x[30usize])));
-    let t118 = ((0.3 * pr16));
+    let t118 = ((0.3 * pr47));
     let t119 = ((0.3 * pr15));
     let t120 = (((-0.3) * pr14));
     let t121 = (t79 + t94 + ((t98 * t117)) + t118 + t82 + t83 + t85 + t90 + t119 + t120);
-    let pr149 = t110 * t121;
-    let t122 = ((pr149));
-    let pr79 = t69 * t95_;
-    let t123 = (((-1.0) * pr79));
-    let pr80 = t96 * t95;
-    let t124 = ((pr80));
+    let pr136 = t110 * t121;
+    let t122 = ((pr136));
+    let pr72 = t95_ * t69;
+    let t123 = (((-1.0) * pr72));
+    let pr71 = t95 * t97;
+    let t124 = ((pr71));
     let t125 = (t123 + t124);
-    let t126 = ((0.3 * pr79));
-    let t127 = (((-0.3) * pr80));
+    let t126 = ((0.3 * pr72));
+    let t127 = (((-0.3) * pr71));
     let t128 = (t126 + t127);
     let t129 = (t86 + t87 + (((-0.3) * x[29usize])));
     let t130 = (((-1.0) * t65 * t84));
     let t131 = ((t65_ * t89));
-    let t132 = (((t96 * t129)) - (t103 * t93) + t130 + t131);
+    let t132 = (((t97 * t129)) - (t103 * t93) + t130 + t131);
     let t133 = ((t95 * t132));
-    let pr134 = t66 * t88;
-    let t134 = (((-1.0) * pr134));
-    let pr13 = x[29usize] * t69;
-    let t135 = ((0.3 * pr13));
-    let pr131 = t12 * t53;
-    let t136 = (((-1.0) * pr131));
-    let pr130 = t12_ * t63;
-    let t137 = ((pr130));
-    let pr11 = t65_ * t104;
-    let t138 = ((0.3 * pr11));
-    let pr12 = t65 * t105;
-    let t139 = ((0.3 * pr12));
+    let pr211 = t66 * t88;
+    let t134 = (((-1.0) * pr211));
+    let pr46 = x[29usize] * t69;
+    let t135 = ((0.3 * pr46));
+    let pr126 = t15 * t53;
+    let t136 = (((-1.0) * pr126));
+    let pr124 = t15_ * t63;
+    let t137 = ((pr124));
+    let pr12 = t65_ * t104;
+    let t138 = ((0.3 * pr12));
+    let pr13 = t65 * t105;
+    let t139 = ((0.3 * pr13));
     let t140 = (t58 + t134 - (t69 * t129) + t135 + t60 + t62 + t136 + t137 + t138
         + t139);
     let t141 = ((t95_ * t140));
-    let t142 = (((t125 * t128)) - (t111 * t117) + t133 + t141);
-    let pr151 = t110_ * t142;
-    let t143 = ((pr151));
-    let t144 = ((0.3 * pr82));
-    let t145 = ((0.3 * pr81));
+    let t142 = (((t125 * t128)) - (t112 * t117) + t133 + t141);
+    let pr138 = t110_ * t142;
+    let t143 = ((pr138));
+    let t144 = ((0.3 * pr73));
+    let t145 = ((0.3 * pr74));
     let t146 = (t144 + t145);
-    let pr155 = t113 * t146;
-    let t147 = ((pr155));
+    let pr220 = t113 * t146;
+    let t147 = ((pr220));
     let (t148_, t148) = ic_runtime::libm::sincos(x[8usize]);
-    let t149 = (t123 + t124 + x[31usize]);
-    let t151 = (((t113 * t148)) + ((t149 * t148_)));
-    let pr22 = x[32usize] * t151;
-    let t152 = ((0.15 * pr22));
+    let t150 = (t123 + t124 + x[31usize]);
+    let t151 = (((t148 * t113)) + ((t148_ * t150)));
+    let pr49 = x[32usize] * t151;
+    let t152 = ((0.15 * pr49));
     let t153 = (t114 + t115 + ((0.15 * x[32usize])));
-    let t154 = ((pr82));
-    let t155 = ((pr81));
+    let t154 = ((pr73));
+    let t155 = ((pr74));
     let t156 = (t154 + t155);
-    let t157 = (((pr13)) + ((pr11)) + ((pr12)));
+    let t157 = (((pr46)) + ((pr12)) + ((pr13)));
     let t158 = (((x[30usize] * t125)) + ((t95 * t106)) + ((t95_ * t108)));
     let t159 = ((((-1.0) * x[31usize] * t156)) - (t110_ * t157) + ((t110 * t158)));
-    let pr21 = t148_ * t159;
-    let t160 = ((0.15 * pr21));
-    let t161 = ((((-1.0) * pr16)) + ((pr14)) - (pr15));
-    let pr20 = t148 * t161;
-    let t162 = (((-0.15) * pr20));
+    let pr19 = t148_ * t159;
+    let t160 = ((0.15 * pr19));
+    let t161 = ((((-1.0) * pr47)) + ((pr14)) - (pr15));
+    let pr18 = t148 * t161;
+    let t162 = (((-0.15) * pr18));
     let (t163_, t163) = ic_runtime::libm::sincos(x[9usize]);
-    let t164 = (t154 + t155 + x[32usize]);
-    let t166 = ((((-1.0) * t164 * t163_)) + ((t151 * t163)));
-    let pr86 = t164 * t163;
-    let t167 = ((0.15 * pr86));
-    let pr85 = t151 * t163_;
-    let t168 = ((0.15 * pr85));
+    let t165 = (t154 + t155 + x[32usize]);
+    let t166 = ((((-1.0) * t163_ * t165)) + ((t163 * t151)));
+    let pr77 = t163 * t165;
+    let t167 = ((0.15 * pr77));
+    let pr78 = t163_ * t151;
+    let t168 = ((0.15 * pr78));
     let t169 = (t167 + t168);
     let t170 = (t144 + t145 + ((0.3 * x[32usize])));
-    let t171 = ((0.3 * pr22));
-    let t172 = ((0.3 * pr21));
-    let t173 = (((-0.3) * pr20));
+    let t171 = ((0.3 * pr49));
+    let t172 = ((0.3 * pr19));
+    let t173 = (((-0.3) * pr18));
     let t174 = (t118 + t147 + ((t151 * t170)) + t171 + t119 + t120 + t122 + t143 + t172
         + t173);
-    let pr163 = t163 * t174;
-    let t175 = ((pr163));
-    let pr83 = t113 * t148_;
-    let t176 = (((-1.0) * pr83));
-    let pr84 = t149 * t148;
-    let t177 = ((pr84));
+    let pr144 = t163 * t174;
+    let t175 = ((pr144));
+    let pr76 = t148_ * t113;
+    let t176 = (((-1.0) * pr76));
+    let pr75 = t148 * t150;
+    let t177 = ((pr75));
     let t178 = (t176 + t177);
-    let t179 = ((0.3 * pr83));
-    let t180 = (((-0.3) * pr84));
+    let t179 = ((0.3 * pr76));
+    let t180 = (((-0.3) * pr75));
     let t181 = (t179 + t180);
     let t182 = (t126 + t127 + (((-0.3) * x[31usize])));
     let t183 = (((-1.0) * t110_ * t121));
     let t184 = ((t110 * t142));
-    let t185 = (((t149 * t182)) - (t156 * t146) + t183 + t184);
+    let t185 = (((t150 * t182)) - (t156 * t146) + t183 + t184);
     let t186 = ((t148 * t185));
-    let pr148 = t98 * t128;
-    let t187 = (((-1.0) * pr148));
-    let pr19 = x[31usize] * t113;
-    let t188 = ((0.3 * pr19));
-    let pr144 = t95_ * t132;
-    let t189 = (((-1.0) * pr144));
-    let pr142 = t95 * t140;
-    let t190 = ((pr142));
-    let pr17 = t110 * t157;
-    let t191 = ((0.3 * pr17));
-    let pr18 = t110_ * t158;
-    let t192 = ((0.3 * pr18));
+    let pr217 = t98 * t128;
+    let t187 = (((-1.0) * pr217));
+    let pr48 = x[31usize] * t113;
+    let t188 = ((0.3 * pr48));
+    let pr134 = t95_ * t132;
+    let t189 = (((-1.0) * pr134));
+    let pr132 = t95 * t140;
+    let t190 = ((pr132));
+    let pr16 = t110 * t157;
+    let t191 = ((0.3 * pr16));
+    let pr17 = t110_ * t158;
+    let t192 = ((0.3 * pr17));
     let t193 = (t135 + t187 - (t113 * t182) + t188 + t138 + t139 + t189 + t190 + t191
         + t192);
     let t194 = ((t148_ * t193));
-    let t195 = (((t178 * t181)) - (t164 * t170) + t186 + t194);
-    let pr165 = t163_ * t195;
-    let t196 = ((pr165));
-    let t197 = ((0.3 * pr86));
-    let t198 = ((0.3 * pr85));
+    let t195 = (((t178 * t181)) - (t165 * t170) + t186 + t194);
+    let pr146 = t163_ * t195;
+    let t196 = ((pr146));
+    let t197 = ((0.3 * pr77));
+    let t198 = ((0.3 * pr78));
     let t199 = (t197 + t198);
-    let pr169 = t166 * t199;
-    let t200 = ((pr169));
+    let pr226 = t166 * t199;
+    let t200 = ((pr226));
     let (t201_, t201) = ic_runtime::libm::sincos(x[10usize]);
-    let t202 = (t176 + t177 + x[33usize]);
-    let t204 = (((t166 * t201)) + ((t202 * t201_)));
-    let pr28 = x[34usize] * t204;
-    let t205 = ((0.15 * pr28));
+    let t203 = (t176 + t177 + x[33usize]);
+    let t204 = (((t201 * t166)) + ((t201_ * t203)));
+    let pr51 = x[34usize] * t204;
+    let t205 = ((0.15 * pr51));
     let t206 = (t167 + t168 + ((0.15 * x[34usize])));
-    let t207 = ((pr86));
-    let t208 = ((pr85));
+    let t207 = ((pr77));
+    let t208 = ((pr78));
     let t209 = (t207 + t208);
-    let t210 = (((pr19)) + ((pr17)) + ((pr18)));
+    let t210 = (((pr48)) + ((pr16)) + ((pr17)));
     let t211 = (((x[32usize] * t178)) + ((t148 * t159)) + ((t148_ * t161)));
     let t212 = ((((-1.0) * x[33usize] * t209)) - (t163_ * t210) + ((t163 * t211)));
-    let pr27 = t201_ * t212;
-    let t213 = ((0.15 * pr27));
-    let t214 = ((((-1.0) * pr22)) + ((pr20)) - (pr21));
-    let pr26 = t201 * t214;
-    let t215 = (((-0.15) * pr26));
+    let pr23 = t201_ * t212;
+    let t213 = ((0.15 * pr23));
+    let t214 = ((((-1.0) * pr49)) + ((pr18)) - (pr19));
+    let pr22 = t201 * t214;
+    let t215 = (((-0.15) * pr22));
     let (t216_, t216) = ic_runtime::libm::sincos(x[11usize]);
-    let t217 = (t207 + t208 + x[34usize]);
-    let t219 = ((((-1.0) * t217 * t216_)) + ((t204 * t216)));
-    let pr90 = t217 * t216;
-    let t220 = ((0.15 * pr90));
-    let pr89 = t204 * t216_;
-    let t221 = ((0.15 * pr89));
+    let t218 = (t207 + t208 + x[34usize]);
+    let t219 = ((((-1.0) * t216_ * t218)) + ((t216 * t204)));
+    let pr81 = t216 * t218;
+    let t220 = ((0.15 * pr81));
+    let pr82 = t216_ * t204;
+    let t221 = ((0.15 * pr82));
     let t222 = (t220 + t221);
     let t223 = (t197 + t198 + ((0.3 * x[34usize])));
-    let t224 = ((0.3 * pr28));
-    let t225 = ((0.3 * pr27));
-    let t226 = (((-0.3) * pr26));
+    let t224 = ((0.3 * pr51));
+    let t225 = ((0.3 * pr23));
+    let t226 = (((-0.3) * pr22));
     let t227 = (t171 + t200 + ((t204 * t223)) + t224 + t172 + t173 + t175 + t196 + t225
         + t226);
-    let pr177 = t216 * t227;
-    let t228 = ((pr177));
-    let pr87 = t166 * t201_;
-    let t229 = (((-1.0) * pr87));
-    let pr88 = t202 * t201;
-    let t230 = ((pr88));
+    let pr152 = t216 * t227;
+    let t228 = ((pr152));
+    let pr80 = t201_ * t166;
+    let t229 = (((-1.0) * pr80));
+    let pr79 = t201 * t203;
+    let t230 = ((pr79));
     let t231 = (t229 + t230);
-    let t232 = ((0.3 * pr87));
-    let t233 = (((-0.3) * pr88));
+    let t232 = ((0.3 * pr80));
+    let t233 = (((-0.3) * pr79));
     let t234 = (t232 + t233);
     let t235 = (t179 + t180 + (((-0.3) * x[33usize])));
     let t236 = (((-1.0) * t163_ * t174));
     let t237 = ((t163 * t195));
-    let t238 = (((t202 * t235)) - (t209 * t199) + t236 + t237);
+    let t238 = (((t203 * t235)) - (t209 * t199) + t236 + t237);
     let t239 = ((t201 * t238));
-    let pr162 = t151 * t181;
-    let t240 = (((-1.0) * pr162));
-    let pr25 = x[33usize] * t166;
-    let t241 = ((0.3 * pr25));
-    let pr158 = t148_ * t185;
-    let t242 = (((-1.0) * pr158));
-    let pr156 = t148 * t193;
-    let t243 = ((pr156));
-    let pr23 = t163 * t210;
-    let t244 = ((0.3 * pr23));
-    let pr24 = t163_ * t211;
-    let t245 = ((0.3 * pr24));
+    let pr223 = t151 * t181;
+    let t240 = (((-1.0) * pr223));
+    let pr50 = x[33usize] * t166;
+    let t241 = ((0.3 * pr50));
+    let pr142 = t148_ * t185;
+    let t242 = (((-1.0) * pr142));
+    let pr140 = t148 * t193;
+    let t243 = ((pr140));
+    let pr20 = t163 * t210;
+    let t244 = ((0.3 * pr20));
+    let pr21 = t163_ * t211;
+    let t245 = ((0.3 * pr21));
     let t246 = (t188 + t240 - (t166 * t235) + t241 + t191 + t192 + t242 + t243 + t244
         + t245);
     let t247 = ((t201_ * t246));
-    let t248 = (((t231 * t234)) - (t217 * t223) + t239 + t247);
-    let pr179 = t216_ * t248;
-    let t249 = ((pr179));
-    let t250 = ((0.3 * pr90));
-    let t251 = ((0.3 * pr89));
+    let t248 = (((t231 * t234)) - (t218 * t223) + t239 + t247);
+    let pr154 = t216_ * t248;
+    let t249 = ((pr154));
+    let t250 = ((0.3 * pr81));
+    let t251 = ((0.3 * pr82));
     let t252 = (t250 + t251);
-    let pr183 = t219 * t252;
-    let t253 = ((pr183));
+    let pr232 = t219 * t252;
+    let t253 = ((pr232));
     let (t254_, t254) = ic_runtime::libm::sincos(x[12usize]);
-    let t255 = (t229 + t230 + x[35usize]);
-    let t257 = (((t219 * t254)) + ((t255 * t254_)));
-    let pr34 = x[36usize] * t257;
-    let t258 = ((0.15 * pr34));
+    let t256 = (t229 + t230 + x[35usize]);
+    let t257 = (((t254 * t219)) + ((t254_ * t256)));
+    let pr53 = x[36usize] * t257;
+    let t258 = ((0.15 * pr53));
     let t259 = (t220 + t221 + ((0.15 * x[36usize])));
-    let t260 = ((pr90));
-    let t261 = ((pr89));
+    let t260 = ((pr81));
+    let t261 = ((pr82));
     let t262 = (t260 + t261);
-    let t263 = (((pr25)) + ((pr23)) + ((pr24)));
+    let t263 = (((pr50)) + ((pr20)) + ((pr21)));
     let t264 = (((x[34usize] * t231)) + ((t201 * t212)) + ((t201_ * t214)));
     let t265 = ((((-1.0) * x[35usize] * t262)) - (t216_ * t263) + ((t216 * t264)));
-    let pr33 = t254_ * t265;
-    let t266 = ((0.15 * pr33));
-    let t267 = ((((-1.0) * pr28)) + ((pr26)) - (pr27));
-    let pr32 = t254 * t267;
-    let t268 = (((-0.15) * pr32));
+    let pr27 = t254_ * t265;
+    let t266 = ((0.15 * pr27));
+    let t267 = ((((-1.0) * pr51)) + ((pr22)) - (pr23));
+    let pr26 = t254 * t267;
+    let t268 = (((-0.15) * pr26));
     let (t269_, t269) = ic_runtime::libm::sincos(x[13usize]);
-    let t270 = (t260 + t261 + x[36usize]);
-    let t272 = ((((-1.0) * t270 * t269_)) + ((t257 * t269)));
-    let pr94 = t270 * t269;
-    let t273 = ((0.15 * pr94));
-    let pr93 = t257 * t269_;
-    let t274 = ((0.15 * pr93));
+    let t271 = (t260 + t261 + x[36usize]);
+    let t272 = ((((-1.0) * t269_ * t271)) + ((t269 * t257)));
+    let pr85 = t269 * t271;
+    let t273 = ((0.15 * pr85));
+    let pr86 = t269_ * t257;
+    let t274 = ((0.15 * pr86));
     let t275 = (t273 + t274);
     let t276 = (t250 + t251 + ((0.3 * x[36usize])));
-    let t277 = ((0.3 * pr34));
-    let t278 = ((0.3 * pr33));
-    let t279 = (((-0.3) * pr32));
+    let t277 = ((0.3 * pr53));
+    let t278 = ((0.3 * pr27));
+    let t279 = (((-0.3) * pr26));
     let t280 = (t224 + t253 + ((t257 * t276)) + t277 + t225 + t226 + t228 + t249 + t278
         + t279);
-    let pr191 = t269 * t280;
-    let t281 = ((pr191));
-    let pr91 = t219 * t254_;
-    let t282 = (((-1.0) * pr91));
-    let pr92 = t255 * t254;
-    let t283 = ((pr92));
+    let pr160 = t269 * t280;
+    let t281 = ((pr160));
+    let pr84 = t254_ * t219;
+    let t282 = (((-1.0) * pr84));
+    let pr83 = t254 * t256;
+    let t283 = ((pr83));
     let t284 = (t282 + t283);
-    let t285 = ((0.3 * pr91));
-    let t286 = (((-0.3) * pr92));
+    let t285 = ((0.3 * pr84));
+    let t286 = (((-0.3) * pr83));
     let t287 = (t285 + t286);
     let t288 = (t232 + t233 + (((-0.3) * x[35usize])));
     let t289 = (((-1.0) * t216_ * t227));
     let t290 = ((t216 * t248));
-    let t291 = (((t255 * t288)) - (t262 * t252) + t289 + t290);
+    let t291 = (((t256 * t288)) - (t262 * t252) + t289 + t290);
     let t292 = ((t254 * t291));
-    let pr176 = t204 * t234;
-    let t293 = (((-1.0) * pr176));
-    let pr31 = x[35usize] * t219;
-    let t294 = ((0.3 * pr31));
-    let pr172 = t201_ * t238;
-    let t295 = (((-1.0) * pr172));
-    let pr170 = t201 * t246;
-    let t296 = ((pr170));
-    let pr29 = t216 * t263;
-    let t297 = ((0.3 * pr29));
-    let pr30 = t216_ * t264;
-    let t298 = ((0.3 * pr30));
+    let pr229 = t204 * t234;
+    let t293 = (((-1.0) * pr229));
+    let pr52 = x[35usize] * t219;
+    let t294 = ((0.3 * pr52));
+    let pr150 = t201_ * t238;
+    let t295 = (((-1.0) * pr150));
+    let pr148 = t201 * t246;
+    let t296 = ((pr148));
+    let pr24 = t216 * t263;
+    let t297 = ((0.3 * pr24));
+    let pr25 = t216_ * t264;
+    let t298 = ((0.3 * pr25));
     let t299 = (t241 + t293 - (t219 * t288) + t294 + t244 + t245 + t295 + t296 + t297
         + t298);
     let t300 = ((t254_ * t299));
-    let t301 = (((t284 * t287)) - (t270 * t276) + t292 + t300);
-    let pr193 = t269_ * t301;
-    let t302 = ((pr193));
-    let t303 = ((0.3 * pr94));
-    let t304 = ((0.3 * pr93));
+    let t301 = (((t284 * t287)) - (t271 * t276) + t292 + t300);
+    let pr162 = t269_ * t301;
+    let t302 = ((pr162));
+    let t303 = ((0.3 * pr85));
+    let t304 = ((0.3 * pr86));
     let t305 = (t303 + t304);
-    let pr197 = t272 * t305;
-    let t306 = ((pr197));
+    let pr238 = t272 * t305;
+    let t306 = ((pr238));
     let (t307_, t307) = ic_runtime::libm::sincos(x[14usize]);
-    let t308 = (t282 + t283 + x[37usize]);
-    let t310 = (((t272 * t307)) + ((t308 * t307_)));
-    let pr40 = x[38usize] * t310;
-    let t311 = ((0.15 * pr40));
+    let t309 = (t282 + t283 + x[37usize]);
+    let t310 = (((t307 * t272)) + ((t307_ * t309)));
+    let pr55 = x[38usize] * t310;
+    let t311 = ((0.15 * pr55));
     let t312 = (t273 + t274 + ((0.15 * x[38usize])));
-    let t313 = ((pr94));
-    let t314 = ((pr93));
+    let t313 = ((pr85));
+    let t314 = ((pr86));
     let t315 = (t313 + t314);
-    let t316 = (((pr31)) + ((pr29)) + ((pr30)));
+    let t316 = (((pr52)) + ((pr24)) + ((pr25)));
     let t317 = (((x[36usize] * t284)) + ((t254 * t265)) + ((t254_ * t267)));
     let t318 = ((((-1.0) * x[37usize] * t315)) - (t269_ * t316) + ((t269 * t317)));
-    let pr39 = t307_ * t318;
-    let t319 = ((0.15 * pr39));
-    let t320 = ((((-1.0) * pr34)) + ((pr32)) - (pr33));
-    let pr38 = t307 * t320;
-    let t321 = (((-0.15) * pr38));
+    let pr31 = t307_ * t318;
+    let t319 = ((0.15 * pr31));
+    let t320 = ((((-1.0) * pr53)) + ((pr26)) - (pr27));
+    let pr30 = t307 * t320;
+    let t321 = (((-0.15) * pr30));
     let (t322_, t322) = ic_runtime::libm::sincos(x[15usize]);
-    let t323 = (t313 + t314 + x[38usize]);
-    let t325 = ((((-1.0) * t323 * t322_)) + ((t310 * t322)));
-    let pr98 = t323 * t322;
-    let t326 = ((0.15 * pr98));
-    let pr97 = t310 * t322_;
-    let t327 = ((0.15 * pr97));
+    let t324 = (t313 + t314 + x[38usize]);
+    let t325 = ((((-1.0) * t322_ * t324)) + ((t322 * t310)));
+    let pr89 = t322 * t324;
+    let t326 = ((0.15 * pr89));
+    let pr90 = t322_ * t310;
+    let t327 = ((0.15 * pr90));
     let t328 = (t326 + t327);
     let t329 = (t303 + t304 + ((0.3 * x[38usize])));
-    let t330 = ((0.3 * pr40));
-    let t331 = ((0.3 * pr39));
-    let t332 = (((-0.3) * pr38));
+    let t330 = ((0.3 * pr55));
+    let t331 = ((0.3 * pr31));
+    let t332 = (((-0.3) * pr30));
     let t333 = (t277 + t306 + ((t310 * t329)) + t330 + t278 + t279 + t281 + t302 + t331
         + t332);
-    let pr205 = t322 * t333;
-    let t334 = ((pr205));
-    let pr95 = t272 * t307_;
-    let t335 = (((-1.0) * pr95));
-    let pr96 = t308 * t307;
-    let t336 = ((pr96));
+    let pr168 = t322 * t333;
+    let t334 = ((pr168));
+    let pr88 = t307_ * t272;
+    let t335 = (((-1.0) * pr88));
+    let pr87 = t307 * t309;
+    let t336 = ((pr87));
     let t337 = (t335 + t336);
-    let t338 = ((0.3 * pr95));
-    let t339 = (((-0.3) * pr96));
+    let t338 = ((0.3 * pr88));
+    let t339 = (((-0.3) * pr87));
     let t340 = (t338 + t339);
     let t341 = (t285 + t286 + (((-0.3) * x[37usize])));
     let t342 = (((-1.0) * t269_ * t280));
     let t343 = ((t269 * t301));
-    let t344 = (((t308 * t341)) - (t315 * t305) + t342 + t343);
+    let t344 = (((t309 * t341)) - (t315 * t305) + t342 + t343);
     let t345 = ((t307 * t344));
-    let pr190 = t257 * t287;
-    let t346 = (((-1.0) * pr190));
-    let pr37 = x[37usize] * t272;
-    let t347 = ((0.3 * pr37));
-    let pr186 = t254_ * t291;
-    let t348 = (((-1.0) * pr186));
-    let pr184 = t254 * t299;
-    let t349 = ((pr184));
-    let pr35 = t269 * t316;
-    let t350 = ((0.3 * pr35));
-    let pr36 = t269_ * t317;
-    let t351 = ((0.3 * pr36));
+    let pr235 = t257 * t287;
+    let t346 = (((-1.0) * pr235));
+    let pr54 = x[37usize] * t272;
+    let t347 = ((0.3 * pr54));
+    let pr158 = t254_ * t291;
+    let t348 = (((-1.0) * pr158));
+    let pr156 = t254 * t299;
+    let t349 = ((pr156));
+    let pr28 = t269 * t316;
+    let t350 = ((0.3 * pr28));
+    let pr29 = t269_ * t317;
+    let t351 = ((0.3 * pr29));
     let t352 = (t294 + t346 - (t272 * t341) + t347 + t297 + t298 + t348 + t349 + t350
         + t351);
     let t353 = ((t307_ * t352));
-    let t354 = (((t337 * t340)) - (t323 * t329) + t345 + t353);
-    let pr207 = t322_ * t354;
-    let t355 = ((pr207));
-    let t356 = ((0.3 * pr98));
-    let t357 = ((0.3 * pr97));
+    let t354 = (((t337 * t340)) - (t324 * t329) + t345 + t353);
+    let pr170 = t322_ * t354;
+    let t355 = ((pr170));
+    let t356 = ((0.3 * pr89));
+    let t357 = ((0.3 * pr90));
     let t358 = (t356 + t357);
-    let pr211 = t325 * t358;
-    let t359 = ((pr211));
+    let pr244 = t325 * t358;
+    let t359 = ((pr244));
     let (t360_, t360) = ic_runtime::libm::sincos(x[16usize]);
-    let t361 = (t335 + t336 + x[39usize]);
-    let t363 = (((t325 * t360)) + ((t361 * t360_)));
-    let pr46 = x[40usize] * t363;
-    let t364 = ((0.15 * pr46));
+    let t362 = (t335 + t336 + x[39usize]);
+    let t363 = (((t360 * t325)) + ((t360_ * t362)));
+    let pr57 = x[40usize] * t363;
+    let t364 = ((0.15 * pr57));
     let t365 = (t326 + t327 + ((0.15 * x[40usize])));
-    let t366 = ((pr98));
-    let t367 = ((pr97));
+    let t366 = ((pr89));
+    let t367 = ((pr90));
     let t368 = (t366 + t367);
-    let t369 = (((pr37)) + ((pr35)) + ((pr36)));
+    let t369 = (((pr54)) + ((pr28)) + ((pr29)));
     let t370 = (((x[38usize] * t337)) + ((t307 * t318)) + ((t307_ * t320)));
     let t371 = ((((-1.0) * x[39usize] * t368)) - (t322_ * t369) + ((t322 * t370)));
-    let pr45 = t360_ * t371;
-    let t372 = ((0.15 * pr45));
-    let t373 = ((((-1.0) * pr40)) + ((pr38)) - (pr39));
-    let pr44 = t360 * t373;
-    let t374 = (((-0.15) * pr44));
+    let pr35 = t360_ * t371;
+    let t372 = ((0.15 * pr35));
+    let t373 = ((((-1.0) * pr55)) + ((pr30)) - (pr31));
+    let pr34 = t360 * t373;
+    let t374 = (((-0.15) * pr34));
     let (t375_, t375) = ic_runtime::libm::sincos(x[17usize]);
-    let t376 = (t366 + t367 + x[40usize]);
-    let t378 = ((((-1.0) * t376 * t375_)) + ((t363 * t375)));
-    let pr102 = t376 * t375;
-    let t379 = ((0.15 * pr102));
-    let pr101 = t363 * t375_;
-    let t380 = ((0.15 * pr101));
+    let t377 = (t366 + t367 + x[40usize]);
+    let t378 = ((((-1.0) * t375_ * t377)) + ((t375 * t363)));
+    let pr93 = t375 * t377;
+    let t379 = ((0.15 * pr93));
+    let pr94 = t375_ * t363;
+    let t380 = ((0.15 * pr94));
     let t381 = (t379 + t380);
     let t382 = (t356 + t357 + ((0.3 * x[40usize])));
-    let t383 = ((0.3 * pr46));
-    let t384 = ((0.3 * pr45));
-    let t385 = (((-0.3) * pr44));
+    let t383 = ((0.3 * pr57));
+    let t384 = ((0.3 * pr35));
+    let t385 = (((-0.3) * pr34));
     let t386 = (t330 + t359 + ((t363 * t382)) + t383 + t331 + t332 + t334 + t355 + t384
         + t385);
-    let pr219 = t375 * t386;
-    let t387 = ((pr219));
-    let pr99 = t325 * t360_;
-    let t388 = (((-1.0) * pr99));
-    let pr100 = t361 * t360;
-    let t389 = ((pr100));
+    let pr176 = t375 * t386;
+    let t387 = ((pr176));
+    let pr92 = t360_ * t325;
+    let t388 = (((-1.0) * pr92));
+    let pr91 = t360 * t362;
+    let t389 = ((pr91));
     let t390 = (t388 + t389);
-    let t391 = ((0.3 * pr99));
-    let t392 = (((-0.3) * pr100));
+    let t391 = ((0.3 * pr92));
+    let t392 = (((-0.3) * pr91));
     let t393 = (t391 + t392);
     let t394 = (t338 + t339 + (((-0.3) * x[39usize])));
     let t395 = (((-1.0) * t322_ * t333));
     let t396 = ((t322 * t354));
-    let t397 = (((t361 * t394)) - (t368 * t358) + t395 + t396);
+    let t397 = (((t362 * t394)) - (t368 * t358) + t395 + t396);
     let t398 = ((t360 * t397));
-    let pr204 = t310 * t340;
-    let t399 = (((-1.0) * pr204));
-    let pr43 = x[39usize] * t325;
-    let t400 = ((0.3 * pr43));
-    let pr200 = t307_ * t344;
-    let t401 = (((-1.0) * pr200));
-    let pr198 = t307 * t352;
-    let t402 = ((pr198));
-    let pr41 = t322 * t369;
-    let t403 = ((0.3 * pr41));
-    let pr42 = t322_ * t370;
-    let t404 = ((0.3 * pr42));
+    let pr241 = t310 * t340;
+    let t399 = (((-1.0) * pr241));
+    let pr56 = x[39usize] * t325;
+    let t400 = ((0.3 * pr56));
+    let pr166 = t307_ * t344;
+    let t401 = (((-1.0) * pr166));
+    let pr164 = t307 * t352;
+    let t402 = ((pr164));
+    let pr32 = t322 * t369;
+    let t403 = ((0.3 * pr32));
+    let pr33 = t322_ * t370;
+    let t404 = ((0.3 * pr33));
     let t405 = (t347 + t399 - (t325 * t394) + t400 + t350 + t351 + t401 + t402 + t403
         + t404);
     let t406 = ((t360_ * t405));
-    let t407 = (((t390 * t393)) - (t376 * t382) + t398 + t406);
-    let pr221 = t375_ * t407;
-    let t408 = ((pr221));
-    let t409 = ((0.3 * pr102));
-    let t410 = ((0.3 * pr101));
+    let t407 = (((t390 * t393)) - (t377 * t382) + t398 + t406);
+    let pr178 = t375_ * t407;
+    let t408 = ((pr178));
+    let t409 = ((0.3 * pr93));
+    let t410 = ((0.3 * pr94));
     let t411 = (t409 + t410);
-    let pr225 = t378 * t411;
-    let t412 = ((pr225));
+    let pr250 = t378 * t411;
+    let t412 = ((pr250));
     let (t413_, t413) = ic_runtime::libm::sincos(x[18usize]);
-    let t414 = (t388 + t389 + x[41usize]);
-    let t416 = (((t378 * t413)) + ((t414 * t413_)));
-    let pr52 = x[42usize] * t416;
-    let t417 = ((0.15 * pr52));
+    let t415 = (t388 + t389 + x[41usize]);
+    let t416 = (((t413 * t378)) + ((t413_ * t415)));
+    let pr59 = x[42usize] * t416;
+    let t417 = ((0.15 * pr59));
     let t418 = (t379 + t380 + ((0.15 * x[42usize])));
-    let t419 = ((pr102));
-    let t420 = ((pr101));
+    let t419 = ((pr93));
+    let t420 = ((pr94));
     let t421 = (t419 + t420);
-    let t422 = (((pr43)) + ((pr41)) + ((pr42)));
+    let t422 = (((pr56)) + ((pr32)) + ((pr33)));
     let t423 = (((x[40usize] * t390)) + ((t360 * t371)) + ((t360_ * t373)));
     let t424 = ((((-1.0) * x[41usize] * t421)) - (t375_ * t422) + ((t375 * t423)));
-    let pr51 = t413_ * t424;
-    let t425 = ((0.15 * pr51));
-    let t426 = ((((-1.0) * pr46)) + ((pr44)) - (pr45));
-    let pr50 = t413 * t426;
-    let t427 = (((-0.15) * pr50));
+    let pr39 = t413_ * t424;
+    let t425 = ((0.15 * pr39));
+    let t426 = ((((-1.0) * pr57)) + ((pr34)) - (pr35));
+    let pr38 = t413 * t426;
+    let t427 = (((-0.15) * pr38));
     let (t428_, t428) = ic_runtime::libm::sincos(x[19usize]);
-    let t429 = (t419 + t420 + x[42usize]);
-    let t431 = ((((-1.0) * t429 * t428_)) + ((t416 * t428)));
-    let pr106 = t429 * t428;
-    let t432 = ((0.15 * pr106));
-    let pr105 = t416 * t428_;
-    let t433 = ((0.15 * pr105));
+    let t430 = (t419 + t420 + x[42usize]);
+    let t431 = ((((-1.0) * t428_ * t430)) + ((t428 * t416)));
+    let pr97 = t428 * t430;
+    let t432 = ((0.15 * pr97));
+    let pr98 = t428_ * t416;
+    let t433 = ((0.15 * pr98));
     let t434 = (t432 + t433);
     let t435 = (t409 + t410 + ((0.3 * x[42usize])));
-    let t436 = ((0.3 * pr52));
-    let t437 = ((0.3 * pr51));
-    let t438 = (((-0.3) * pr50));
+    let t436 = ((0.3 * pr59));
+    let t437 = ((0.3 * pr39));
+    let t438 = (((-0.3) * pr38));
     let t439 = (t383 + t412 + ((t416 * t435)) + t436 + t384 + t385 + t387 + t408 + t437
         + t438);
-    let pr233 = t428 * t439;
-    let t440 = ((pr233));
-    let pr103 = t378 * t413_;
-    let t441 = (((-1.0) * pr103));
-    let pr104 = t414 * t413;
-    let t442 = ((pr104));
+    let pr184 = t428 * t439;
+    let t440 = ((pr184));
+    let pr96 = t413_ * t378;
+    let t441 = (((-1.0) * pr96));
+    let pr95 = t413 * t415;
+    let t442 = ((pr95));
     let t443 = (t441 + t442);
-    let t444 = ((0.3 * pr103));
-    let t445 = (((-0.3) * pr104));
+    let t444 = ((0.3 * pr96));
+    let t445 = (((-0.3) * pr95));
     let t446 = (t444 + t445);
     let t447 = (t391 + t392 + (((-0.3) * x[41usize])));
     let t448 = (((-1.0) * t375_ * t386));
     let t449 = ((t375 * t407));
-    let t450 = (((t414 * t447)) - (t421 * t411) + t448 + t449);
+    let t450 = (((t415 * t447)) - (t421 * t411) + t448 + t449);
     let t451 = ((t413 * t450));
-    let pr218 = t363 * t393;
-    let t452 = (((-1.0) * pr218));
-    let pr49 = x[41usize] * t378;
-    let t453 = ((0.3 * pr49));
-    let pr214 = t360_ * t397;
-    let t454 = (((-1.0) * pr214));
-    let pr212 = t360 * t405;
-    let t455 = ((pr212));
-    let pr47 = t375 * t422;
-    let t456 = ((0.3 * pr47));
-    let pr48 = t375_ * t423;
-    let t457 = ((0.3 * pr48));
+    let pr247 = t363 * t393;
+    let t452 = (((-1.0) * pr247));
+    let pr58 = x[41usize] * t378;
+    let t453 = ((0.3 * pr58));
+    let pr174 = t360_ * t397;
+    let t454 = (((-1.0) * pr174));
+    let pr172 = t360 * t405;
+    let t455 = ((pr172));
+    let pr36 = t375 * t422;
+    let t456 = ((0.3 * pr36));
+    let pr37 = t375_ * t423;
+    let t457 = ((0.3 * pr37));
     let t458 = (t400 + t452 - (t378 * t447) + t453 + t403 + t404 + t454 + t455 + t456
         + t457);
     let t459 = ((t413_ * t458));
-    let t460 = (((t443 * t446)) - (t429 * t435) + t451 + t459);
-    let pr235 = t428_ * t460;
-    let t461 = ((pr235));
-    let t462 = ((0.3 * pr106));
-    let t463 = ((0.3 * pr105));
+    let t460 = (((t443 * t446)) - (t430 * t435) + t451 + t459);
+    let pr186 = t428_ * t460;
+    let t461 = ((pr186));
+    let t462 = ((0.3 * pr97));
+    let t463 = ((0.3 * pr98));
     let t464 = (t462 + t463);
-    let pr239 = t431 * t464;
-    let t465 = ((pr239));
+    let pr256 = t431 * t464;
+    let t465 = ((pr256));
     let (t466_, t466) = ic_runtime::libm::sincos(x[20usize]);
-    let t467 = (t441 + t442 + x[43usize]);
-    let t469 = (((t431 * t466)) + ((t467 * t466_)));
-    let pr58 = x[44usize] * t469;
-    let t470 = ((0.15 * pr58));
+    let t468 = (t441 + t442 + x[43usize]);
+    let t469 = (((t466 * t431)) + ((t466_ * t468)));
+    let pr61 = x[44usize] * t469;
+    let t470 = ((0.15 * pr61));
     let t471 = (t432 + t433 + ((0.15 * x[44usize])));
-    let t472 = ((pr106));
-    let t473 = ((pr105));
+    let t472 = ((pr97));
+    let t473 = ((pr98));
     let t474 = (t472 + t473);
-    let t475 = (((pr49)) + ((pr47)) + ((pr48)));
+    let t475 = (((pr58)) + ((pr36)) + ((pr37)));
     let t476 = (((x[42usize] * t443)) + ((t413 * t424)) + ((t413_ * t426)));
     let t477 = ((((-1.0) * x[43usize] * t474)) - (t428_ * t475) + ((t428 * t476)));
-    let pr57 = t466_ * t477;
-    let t478 = ((0.15 * pr57));
-    let t479 = ((((-1.0) * pr52)) + ((pr50)) - (pr51));
-    let pr56 = t466 * t479;
-    let t480 = (((-0.15) * pr56));
+    let pr43 = t466_ * t477;
+    let t478 = ((0.15 * pr43));
+    let t479 = ((((-1.0) * pr59)) + ((pr38)) - (pr39));
+    let pr42 = t466 * t479;
+    let t480 = (((-0.15) * pr42));
     let (t481_, t481) = ic_runtime::libm::sincos(x[21usize]);
-    let t482 = (t472 + t473 + x[44usize]);
-    let t484 = ((((-1.0) * t482 * t481_)) + ((t469 * t481)));
-    let pr110 = t482 * t481;
-    let t485 = ((0.15 * pr110));
-    let pr109 = t469 * t481_;
-    let t486 = ((0.15 * pr109));
+    let t483 = (t472 + t473 + x[44usize]);
+    let t484 = ((((-1.0) * t481_ * t483)) + ((t481 * t469)));
+    let pr101 = t481 * t483;
+    let t485 = ((0.15 * pr101));
+    let pr102 = t481_ * t469;
+    let t486 = ((0.15 * pr102));
     let t487 = (t485 + t486);
     let t488 = (t462 + t463 + ((0.3 * x[44usize])));
-    let t489 = ((0.3 * pr58));
-    let t490 = ((0.3 * pr57));
-    let t491 = (((-0.3) * pr56));
+    let t489 = ((0.3 * pr61));
+    let t490 = ((0.3 * pr43));
+    let t491 = (((-0.3) * pr42));
     let t492 = (t436 + t465 + ((t469 * t488)) + t489 + t437 + t438 + t440 + t461 + t490
         + t491);
-    let pr247 = t481 * t492;
-    let t493 = ((pr247));
-    let pr107 = t431 * t466_;
-    let t494 = (((-1.0) * pr107));
-    let pr108 = t467 * t466;
-    let t495 = ((pr108));
+    let pr192 = t481 * t492;
+    let t493 = ((pr192));
+    let pr100 = t466_ * t431;
+    let t494 = (((-1.0) * pr100));
+    let pr99 = t466 * t468;
+    let t495 = ((pr99));
     let t496 = (t494 + t495);
-    let t497 = ((0.3 * pr107));
-    let t498 = (((-0.3) * pr108));
+    let t497 = ((0.3 * pr100));
+    let t498 = (((-0.3) * pr99));
     let t499 = (t497 + t498);
     let t500 = (t444 + t445 + (((-0.3) * x[43usize])));
     let t501 = (((-1.0) * t428_ * t439));
     let t502 = ((t428 * t460));
-    let t503 = (((t467 * t500)) - (t474 * t464) + t501 + t502);
+    let t503 = (((t468 * t500)) - (t474 * t464) + t501 + t502);
     let t504 = ((t466 * t503));
-    let pr232 = t416 * t446;
-    let t505 = (((-1.0) * pr232));
-    let pr55 = x[43usize] * t431;
-    let t506 = ((0.3 * pr55));
-    let pr228 = t413_ * t450;
-    let t507 = (((-1.0) * pr228));
-    let pr226 = t413 * t458;
-    let t508 = ((pr226));
-    let pr53 = t428 * t475;
-    let t509 = ((0.3 * pr53));
-    let pr54 = t428_ * t476;
-    let t510 = ((0.3 * pr54));
+    let pr253 = t416 * t446;
+    let t505 = (((-1.0) * pr253));
+    let pr60 = x[43usize] * t431;
+    let t506 = ((0.3 * pr60));
+    let pr182 = t413_ * t450;
+    let t507 = (((-1.0) * pr182));
+    let pr180 = t413 * t458;
+    let t508 = ((pr180));
+    let pr40 = t428 * t475;
+    let t509 = ((0.3 * pr40));
+    let pr41 = t428_ * t476;
+    let t510 = ((0.3 * pr41));
     let t511 = (t453 + t505 - (t431 * t500) + t506 + t456 + t457 + t507 + t508 + t509
         + t510);
     let t512 = ((t466_ * t511));
-    let t513 = (((t496 * t499)) - (t482 * t488) + t504 + t512);
-    let pr249 = t481_ * t513;
-    let t514 = ((pr249));
-    let t515 = ((0.3 * pr110));
-    let t516 = ((0.3 * pr109));
+    let t513 = (((t496 * t499)) - (t483 * t488) + t504 + t512);
+    let pr194 = t481_ * t513;
+    let t514 = ((pr194));
+    let t515 = ((0.3 * pr101));
+    let t516 = ((0.3 * pr102));
     let t517 = (t515 + t516);
-    let pr253 = t484 * t517;
-    let t518 = ((pr253));
+    let pr262 = t484 * t517;
+    let t518 = ((pr262));
     let (t519_, t519) = ic_runtime::libm::sincos(x[22usize]);
-    let t520 = (t494 + t495 + x[45usize]);
-    let t522 = (((t484 * t519)) + ((t520 * t519_)));
-    let pr64 = x[46usize] * t522;
-    let t523 = ((0.15 * pr64));
+    let t521 = (t494 + t495 + x[45usize]);
+    let t522 = (((t519 * t484)) + ((t519_ * t521)));
+    let pr114 = x[46usize] * t522;
+    let t523 = ((0.15 * pr114));
     let t524 = (t485 + t486 + ((0.15 * x[46usize])));
-    let t525 = ((pr110));
-    let t526 = ((pr109));
+    let t525 = ((pr101));
+    let t526 = ((pr102));
     let t527 = (t525 + t526);
-    let t528 = (((pr55)) + ((pr53)) + ((pr54)));
+    let t528 = (((pr60)) + ((pr40)) + ((pr41)));
     let t529 = (((x[44usize] * t496)) + ((t466 * t477)) + ((t466_ * t479)));
     let t530 = ((((-1.0) * x[45usize] * t527)) - (t481_ * t528) + ((t481 * t529)));
-    let pr63 = t519_ * t530;
-    let t531 = ((0.15 * pr63));
-    let t532 = ((((-1.0) * pr58)) + ((pr56)) - (pr57));
-    let pr62 = t519 * t532;
-    let t533 = (((-0.15) * pr62));
+    let pr107 = t519_ * t530;
+    let t531 = ((0.15 * pr107));
+    let t532 = ((((-1.0) * pr61)) + ((pr42)) - (pr43));
+    let pr104 = t519 * t532;
+    let t533 = (((-0.15) * pr104));
     let (t534_, t534) = ic_runtime::libm::sincos(x[23usize]);
-    let t535 = (t525 + t526 + x[46usize]);
-    let t537 = ((((-1.0) * t535 * t534_)) + ((t522 * t534)));
-    let pr259 = t535 * t534;
-    let pr258 = t522 * t534_;
-    let t538 = (((0.15 * pr259)) + ((0.15 * pr258)));
+    let t536 = (t525 + t526 + x[46usize]);
+    let t537 = ((((-1.0) * t534_ * t536)) + ((t534 * t522)));
+    let pr198 = t534 * t536;
+    let pr201 = t534_ * t522;
+    let t538 = (((0.15 * pr198)) + ((0.15 * pr201)));
     let t539 = (t515 + t516 + ((0.3 * x[46usize])));
-    let t540 = (t489 + t518 + ((t522 * t539)) + ((0.3 * pr64)) + t490 + t491 + t493
-        + t514 + ((0.3 * pr63)) + (((-0.3) * pr62)));
-    let pr111 = t484 * t519_;
-    let t541 = (((-1.0) * pr111));
-    let pr112 = t520 * t519;
-    let t542 = ((pr112));
+    let t540 = (t489 + t518 + ((t522 * t539)) + ((0.3 * pr114)) + t490 + t491 + t493
+        + t514 + ((0.3 * pr107)) + (((-0.3) * pr104)));
+    let pr106 = t519_ * t484;
+    let t541 = (((-1.0) * pr106));
+    let pr103 = t519 * t521;
+    let t542 = ((pr103));
     let t543 = (t541 + t542);
-    let t544 = (((0.3 * pr111)) + (((-0.3) * pr112)));
+    let t544 = (((0.3 * pr106)) + (((-0.3) * pr103)));
     let t545 = (t497 + t498 + (((-0.3) * x[45usize])));
     let t546 = (((-1.0) * t481_ * t492));
     let t547 = ((t481 * t513));
-    let t548 = (((t520 * t545)) - (t527 * t517) + t546 + t547);
+    let t548 = (((t521 * t545)) - (t527 * t517) + t546 + t547);
     let t549 = ((t519 * t548));
-    let pr246 = t469 * t499;
-    let t550 = (((-1.0) * pr246));
-    let pr242 = t466_ * t503;
-    let t551 = (((-1.0) * pr242));
-    let pr240 = t466 * t511;
-    let t552 = ((pr240));
+    let pr259 = t469 * t499;
+    let t550 = (((-1.0) * pr259));
+    let pr190 = t466_ * t503;
+    let t551 = (((-1.0) * pr190));
+    let pr188 = t466 * t511;
+    let t552 = ((pr188));
     let pr4 = x[45usize] * t484;
     let pr2 = t481 * t528;
     let pr3 = t481_ * t529;
     let t553 = (t506 + t550 - (t484 * t545) + ((0.3 * pr4)) + t509 + t510 + t551 + t552
         + ((0.3 * pr2)) + ((0.3 * pr3)));
     let t554 = ((t519_ * t553));
-    let t555 = (((t543 * t544)) - (t535 * t539) + t549 + t554);
+    let t555 = (((t543 * t544)) - (t536 * t539) + t549 + t554);
     let pr265 = t537 * t538;
-    let pr260 = t534 * t540;
-    let pr262 = t534_ * t555;
-    let t556 = (t523 + ((pr265)) + t531 + t533 + ((pr260)) + ((pr262)));
+    let pr199 = t534 * t540;
+    let pr202 = t534_ * t555;
+    let t556 = (t523 + ((pr265)) + t531 + t533 + ((pr199)) + ((pr202)));
     let t557 = (t541 + t542 + x[47usize]);
-    let t558 = ((0.15 * pr111));
-    let t559 = (((-0.15) * pr112));
+    let t558 = ((0.15 * pr106));
+    let t559 = (((-0.15) * pr103));
     let t560 = (t558 + t559 + (((-0.15) * x[47usize])));
-    let t561 = (((pr259)) + ((pr258)));
+    let t561 = (((pr198)) + ((pr201)));
     let t562 = (((t557 * t560)) - (t561 * t538) - (t534_ * t540) + ((t534 * t555)));
-    let pr256 = t522 * t524;
-    let pr261 = t534 * t556;
-    let pr263 = t534_ * t562;
-    let t563 = (t489 + t518 + t523 + ((pr256)) + t490 + t491 + t493 + t514 + t531 + t533
-        + ((pr261)) - (pr263));
-    let pr251 = t484 * t487;
-    let t564 = (t470 + ((pr251)) + t478 + t480 + t493 + t514 + t563);
-    let t565 = ((0.15 * pr107));
-    let t566 = (((-0.15) * pr108));
+    let pr263 = t522 * t524;
+    let pr200 = t534 * t556;
+    let pr203 = t534_ * t562;
+    let t563 = (t489 + t518 + t523 + ((pr263)) + t490 + t491 + t493 + t514 + t531 + t533
+        + ((pr200)) - (pr203));
+    let pr260 = t484 * t487;
+    let t564 = (t470 + ((pr260)) + t478 + t480 + t493 + t514 + t563);
+    let t565 = ((0.15 * pr100));
+    let t566 = (((-0.15) * pr99));
     let t567 = (t565 + t566 + (((-0.15) * x[45usize])));
     let t568 = (t558 + t559);
-    let t569 = (((t543 * t568)) - (t535 * t524) + t549 + t554 + ((t534_ * t556))
+    let t569 = (((t543 * t568)) - (t536 * t524) + t549 + t554 + ((t534_ * t556))
         + ((t534 * t562)));
     let t570 = (((pr4)) + ((pr2)) + ((pr3)));
     let t571 = (((x[46usize] * t543)) + ((t519 * t530)) + ((t519_ * t532)));
-    let pr257 = t522 * t568;
+    let pr264 = t522 * t568;
     let pr115 = t522 * t544;
-    let pr118 = x[47usize] * t537;
-    let pr119 = t537 * t560;
-    let pr116 = t534 * t570;
-    let pr117 = t534_ * t571;
-    let pr114 = t519_ * t548;
-    let pr113 = t519 * t553;
-    let t572 = ((((-1.0) * pr257)) - (pr115) + ((0.15 * pr118)) - (pr119)
-        + ((0.15 * pr116)) + ((0.15 * pr117)) + ((0.44999999999999996 * pr4))
+    let pr116 = x[47usize] * t537;
+    let pr117 = t537 * t560;
+    let pr109 = t534 * t570;
+    let pr110 = t534_ * t571;
+    let pr108 = t519_ * t548;
+    let pr105 = t519 * t553;
+    let t572 = ((((-1.0) * pr264)) - (pr115) + ((0.15 * pr116)) - (pr117)
+        + ((0.15 * pr109)) + ((0.15 * pr110)) + ((0.44999999999999996 * pr4))
         + ((0.44999999999999996 * pr2)) + ((0.44999999999999996 * pr3))
-        + (((-2.0) * pr114)) + ((2.0 * pr113)));
-    let t573 = (((t520 * t567)) - (t527 * t487) + t546 + t547 + ((t519 * t569))
+        + (((-2.0) * pr108)) + ((2.0 * pr105)));
+    let t573 = (((t521 * t567)) - (t527 * t487) + t546 + t547 + ((t519 * t569))
         - (t519_ * t572));
-    let pr244 = t469 * t471;
-    let pr248 = t481 * t564;
-    let pr250 = t481_ * t573;
-    let t574 = (t436 + t465 + t470 + ((pr244)) + t437 + t438 + t440 + t461 + t478 + t480
-        + ((pr248)) - (pr250));
-    let pr237 = t431 * t434;
-    let t575 = (t417 + ((pr237)) + t425 + t427 + t440 + t461 + t574);
-    let t576 = ((0.15 * pr103));
-    let t577 = (((-0.15) * pr104));
+    let pr257 = t469 * t471;
+    let pr193 = t481 * t564;
+    let pr195 = t481_ * t573;
+    let t574 = (t436 + t465 + t470 + ((pr257)) + t437 + t438 + t440 + t461 + t478 + t480
+        + ((pr193)) - (pr195));
+    let pr254 = t431 * t434;
+    let t575 = (t417 + ((pr254)) + t425 + t427 + t440 + t461 + t574);
+    let t576 = ((0.15 * pr96));
+    let t577 = (((-0.15) * pr95));
     let t578 = (t576 + t577 + (((-0.15) * x[43usize])));
     let t579 = (t565 + t566);
-    let t580 = (((t496 * t579)) - (t482 * t471) + t504 + t512 + ((t481_ * t564))
+    let t580 = (((t496 * t579)) - (t483 * t471) + t504 + t512 + ((t481_ * t564))
         + ((t481 * t573)));
-    let t581 = ((0.15 * pr55));
-    let t582 = ((0.15 * pr53));
-    let t583 = ((0.15 * pr54));
-    let pr252 = t484 * t567;
-    let pr255 = t519_ * t569;
-    let pr254 = t519 * t572;
-    let t584 = (t506 + t550 + ((0.15 * pr4)) - (pr252) + t509 + t510 + t551 + t552
-        + ((0.15 * pr2)) + ((0.15 * pr3)) + ((pr255)) + ((pr254)));
-    let pr245 = t469 * t579;
-    let t585 = (t581 - (pr245) + t551 + t552 + t582 + t583 + t584);
-    let t586 = (((t467 * t578)) - (t474 * t434) + t501 + t502 + ((t466 * t580))
+    let t581 = ((0.15 * pr60));
+    let t582 = ((0.15 * pr40));
+    let t583 = ((0.15 * pr41));
+    let pr261 = t484 * t567;
+    let pr197 = t519_ * t569;
+    let pr196 = t519 * t572;
+    let t584 = (t506 + t550 + ((0.15 * pr4)) - (pr261) + t509 + t510 + t551 + t552
+        + ((0.15 * pr2)) + ((0.15 * pr3)) + ((pr197)) + ((pr196)));
+    let pr258 = t469 * t579;
+    let t585 = (t581 - (pr258) + t551 + t552 + t582 + t583 + t584);
+    let t586 = (((t468 * t578)) - (t474 * t434) + t501 + t502 + ((t466 * t580))
         - (t466_ * t585));
-    let pr230 = t416 * t418;
-    let pr234 = t428 * t575;
-    let pr236 = t428_ * t586;
-    let t587 = (t383 + t412 + t417 + ((pr230)) + t384 + t385 + t387 + t408 + t425 + t427
-        + ((pr234)) - (pr236));
-    let pr223 = t378 * t381;
-    let t588 = (t364 + ((pr223)) + t372 + t374 + t387 + t408 + t587);
-    let t589 = ((0.15 * pr99));
-    let t590 = (((-0.15) * pr100));
+    let pr251 = t416 * t418;
+    let pr185 = t428 * t575;
+    let pr187 = t428_ * t586;
+    let t587 = (t383 + t412 + t417 + ((pr251)) + t384 + t385 + t387 + t408 + t425 + t427
+        + ((pr185)) - (pr187));
+    let pr248 = t378 * t381;
+    let t588 = (t364 + ((pr248)) + t372 + t374 + t387 + t408 + t587);
+    let t589 = ((0.15 * pr92));
+    let t590 = (((-0.15) * pr91));
     let t591 = (t589 + t590 + (((-0.15) * x[41usize])));
     let t592 = (t576 + t577);
-    let t593 = (((t443 * t592)) - (t429 * t418) + t451 + t459 + ((t428_ * t575))
+    let t593 = (((t443 * t592)) - (t430 * t418) + t451 + t459 + ((t428_ * t575))
         + ((t428 * t586)));
-    let t594 = ((0.15 * pr49));
-    let t595 = ((0.15 * pr47));
-    let t596 = ((0.15 * pr48));
-    let pr238 = t431 * t578;
-    let pr243 = t466_ * t580;
-    let pr241 = t466 * t585;
-    let t597 = (t453 + t505 + t581 - (pr238) + t456 + t457 + t507 + t508 + t582 + t583
-        + ((pr243)) + ((pr241)));
-    let pr231 = t416 * t592;
-    let t598 = (t594 - (pr231) + t507 + t508 + t595 + t596 + t597);
-    let t599 = (((t414 * t591)) - (t421 * t381) + t448 + t449 + ((t413 * t593))
+    let t594 = ((0.15 * pr58));
+    let t595 = ((0.15 * pr36));
+    let t596 = ((0.15 * pr37));
+    let pr255 = t431 * t578;
+    let pr191 = t466_ * t580;
+    let pr189 = t466 * t585;
+    let t597 = (t453 + t505 + t581 - (pr255) + t456 + t457 + t507 + t508 + t582 + t583
+        + ((pr191)) + ((pr189)));
+    let pr252 = t416 * t592;
+    let t598 = (t594 - (pr252) + t507 + t508 + t595 + t596 + t597);
+    let t599 = (((t415 * t591)) - (t421 * t381) + t448 + t449 + ((t413 * t593))
         - (t413_ * t598));
-    let pr216 = t363 * t365;
-    let pr220 = t375 * t588;
-    let pr222 = t375_ * t599;
-    let t600 = (t330 + t359 + t364 + ((pr216)) + t331 + t332 + t334 + t355 + t372 + t374
-        + ((pr220)) - (pr222));
-    let pr209 = t325 * t328;
-    let t601 = (t311 + ((pr209)) + t319 + t321 + t334 + t355 + t600);
-    let t602 = ((0.15 * pr95));
-    let t603 = (((-0.15) * pr96));
+    let pr245 = t363 * t365;
+    let pr177 = t375 * t588;
+    let pr179 = t375_ * t599;
+    let t600 = (t330 + t359 + t364 + ((pr245)) + t331 + t332 + t334 + t355 + t372 + t374
+        + ((pr177)) - (pr179));
+    let pr242 = t325 * t328;
+    let t601 = (t311 + ((pr242)) + t319 + t321 + t334 + t355 + t600);
+    let t602 = ((0.15 * pr88));
+    let t603 = (((-0.15) * pr87));
     let t604 = (t602 + t603 + (((-0.15) * x[39usize])));
     let t605 = (t589 + t590);
-    let t606 = (((t390 * t605)) - (t376 * t365) + t398 + t406 + ((t375_ * t588))
+    let t606 = (((t390 * t605)) - (t377 * t365) + t398 + t406 + ((t375_ * t588))
         + ((t375 * t599)));
-    let t607 = ((0.15 * pr43));
-    let t608 = ((0.15 * pr41));
-    let t609 = ((0.15 * pr42));
-    let pr224 = t378 * t591;
-    let pr229 = t413_ * t593;
-    let pr227 = t413 * t598;
-    let t610 = (t400 + t452 + t594 - (pr224) + t403 + t404 + t454 + t455 + t595 + t596
-        + ((pr229)) + ((pr227)));
-    let pr217 = t363 * t605;
-    let t611 = (t607 - (pr217) + t454 + t455 + t608 + t609 + t610);
-    let t612 = (((t361 * t604)) - (t368 * t328) + t395 + t396 + ((t360 * t606))
+    let t607 = ((0.15 * pr56));
+    let t608 = ((0.15 * pr32));
+    let t609 = ((0.15 * pr33));
+    let pr249 = t378 * t591;
+    let pr183 = t413_ * t593;
+    let pr181 = t413 * t598;
+    let t610 = (t400 + t452 + t594 - (pr249) + t403 + t404 + t454 + t455 + t595 + t596
+        + ((pr183)) + ((pr181)));
+    let pr246 = t363 * t605;
+    let t611 = (t607 - (pr246) + t454 + t455 + t608 + t609 + t610);
+    let t612 = (((t362 * t604)) - (t368 * t328) + t395 + t396 + ((t360 * t606))
         - (t360_ * t611));
-    let pr202 = t310 * t312;
-    let pr206 = t322 * t601;
-    let pr208 = t322_ * t612;
-    let t613 = (t277 + t306 + t311 + ((pr202)) + t278 + t279 + t281 + t302 + t319 + t321
-        + ((pr206)) - (pr208));
-    let pr195 = t272 * t275;
-    let t614 = (t258 + ((pr195)) + t266 + t268 + t281 + t302 + t613);
-    let t615 = ((0.15 * pr91));
-    let t616 = (((-0.15) * pr92));
+    let pr239 = t310 * t312;
+    let pr169 = t322 * t601;
+    let pr171 = t322_ * t612;
+    let t613 = (t277 + t306 + t311 + ((pr239)) + t278 + t279 + t281 + t302 + t319 + t321
+        + ((pr169)) - (pr171));
+    let pr236 = t272 * t275;
+    let t614 = (t258 + ((pr236)) + t266 + t268 + t281 + t302 + t613);
+    let t615 = ((0.15 * pr84));
+    let t616 = (((-0.15) * pr83));
     let t617 = (t615 + t616 + (((-0.15) * x[37usize])));
     let t618 = (t602 + t603);
-    let t619 = (((t337 * t618)) - (t323 * t312) + t345 + t353 + ((t322_ * t601))
+    let t619 = (((t337 * t618)) - (t324 * t312) + t345 + t353 + ((t322_ * t601))
         + ((t322 * t612)));
-    let t620 = ((0.15 * pr37));
-    let t621 = ((0.15 * pr35));
-    let t622 = ((0.15 * pr36));
-    let pr210 = t325 * t604;
-    let pr215 = t360_ * t606;
-    let pr213 = t360 * t611;
-    let t623 = (t347 + t399 + t607 - (pr210) + t350 + t351 + t401 + t402 + t608 + t609
-        + ((pr215)) + ((pr213)));
-    let pr203 = t310 * t618;
-    let t624 = (t620 - (pr203) + t401 + t402 + t621 + t622 + t623);
-    let t625 = (((t308 * t617)) - (t315 * t275) + t342 + t343 + ((t307 * t619))
+    let t620 = ((0.15 * pr54));
+    let t621 = ((0.15 * pr28));
+    let t622 = ((0.15 * pr29));
+    let pr243 = t325 * t604;
+    let pr175 = t360_ * t606;
+    let pr173 = t360 * t611;
+    let t623 = (t347 + t399 + t607 - (pr243) + t350 + t351 + t401 + t402 + t608 + t609
+        + ((pr175)) + ((pr173)));
+    let pr240 = t310 * t618;
+    let t624 = (t620 - (pr240) + t401 + t402 + t621 + t622 + t623);
+    let t625 = (((t309 * t617)) - (t315 * t275) + t342 + t343 + ((t307 * t619))
         - (t307_ * t624));
-    let pr188 = t257 * t259;
-    let pr192 = t269 * t614;
-    let pr194 = t269_ * t625;
-    let t626 = (t224 + t253 + t258 + ((pr188)) + t225 + t226 + t228 + t249 + t266 + t268
-        + ((pr192)) - (pr194));
-    let pr181 = t219 * t222;
-    let t627 = (t205 + ((pr181)) + t213 + t215 + t228 + t249 + t626);
-    let t628 = ((0.15 * pr87));
-    let t629 = (((-0.15) * pr88));
+    let pr233 = t257 * t259;
+    let pr161 = t269 * t614;
+    let pr163 = t269_ * t625;
+    let t626 = (t224 + t253 + t258 + ((pr233)) + t225 + t226 + t228 + t249 + t266 + t268
+        + ((pr161)) - (pr163));
+    let pr230 = t219 * t222;
+    let t627 = (t205 + ((pr230)) + t213 + t215 + t228 + t249 + t626);
+    let t628 = ((0.15 * pr80));
+    let t629 = (((-0.15) * pr79));
     let t630 = (t628 + t629 + (((-0.15) * x[35usize])));
     let t631 = (t615 + t616);
-    let t632 = (((t284 * t631)) - (t270 * t259) + t292 + t300 + ((t269_ * t614))
+    let t632 = (((t284 * t631)) - (t271 * t259) + t292 + t300 + ((t269_ * t614))
         + ((t269 * t625)));
-    let t633 = ((0.15 * pr31));
-    let t634 = ((0.15 * pr29));
-    let t635 = ((0.15 * pr30));
-    let pr196 = t272 * t617;
-    let pr201 = t307_ * t619;
-    let pr199 = t307 * t624;
-    let t636 = (t294 + t346 + t620 - (pr196) + t297 + t298 + t348 + t349 + t621 + t622
-        + ((pr201)) + ((pr199)));
-    let pr189 = t257 * t631;
-    let t637 = (t633 - (pr189) + t348 + t349 + t634 + t635 + t636);
-    let t638 = (((t255 * t630)) - (t262 * t222) + t289 + t290 + ((t254 * t632))
+    let t633 = ((0.15 * pr52));
+    let t634 = ((0.15 * pr24));
+    let t635 = ((0.15 * pr25));
+    let pr237 = t272 * t617;
+    let pr167 = t307_ * t619;
+    let pr165 = t307 * t624;
+    let t636 = (t294 + t346 + t620 - (pr237) + t297 + t298 + t348 + t349 + t621 + t622
+        + ((pr167)) + ((pr165)));
+    let pr234 = t257 * t631;
+    let t637 = (t633 - (pr234) + t348 + t349 + t634 + t635 + t636);
+    let t638 = (((t256 * t630)) - (t262 * t222) + t289 + t290 + ((t254 * t632))
         - (t254_ * t637));
-    let pr174 = t204 * t206;
-    let pr178 = t216 * t627;
-    let pr180 = t216_ * t638;
-    let t639 = (t171 + t200 + t205 + ((pr174)) + t172 + t173 + t175 + t196 + t213 + t215
-        + ((pr178)) - (pr180));
-    let pr167 = t166 * t169;
-    let t640 = (t152 + ((pr167)) + t160 + t162 + t175 + t196 + t639);
-    let t641 = ((0.15 * pr83));
-    let t642 = (((-0.15) * pr84));
+    let pr227 = t204 * t206;
+    let pr153 = t216 * t627;
+    let pr155 = t216_ * t638;
+    let t639 = (t171 + t200 + t205 + ((pr227)) + t172 + t173 + t175 + t196 + t213 + t215
+        + ((pr153)) - (pr155));
+    let pr224 = t166 * t169;
+    let t640 = (t152 + ((pr224)) + t160 + t162 + t175 + t196 + t639);
+    let t641 = ((0.15 * pr76));
+    let t642 = (((-0.15) * pr75));
     let t643 = (t641 + t642 + (((-0.15) * x[33usize])));
     let t644 = (t628 + t629);
-    let t645 = (((t231 * t644)) - (t217 * t206) + t239 + t247 + ((t216_ * t627))
+    let t645 = (((t231 * t644)) - (t218 * t206) + t239 + t247 + ((t216_ * t627))
         + ((t216 * t638)));
-    let t646 = ((0.15 * pr25));
-    let t647 = ((0.15 * pr23));
-    let t648 = ((0.15 * pr24));
-    let pr182 = t219 * t630;
-    let pr187 = t254_ * t632;
-    let pr185 = t254 * t637;
-    let t649 = (t241 + t293 + t633 - (pr182) + t244 + t245 + t295 + t296 + t634 + t635
-        + ((pr187)) + ((pr185)));
-    let pr175 = t204 * t644;
-    let t650 = (t646 - (pr175) + t295 + t296 + t647 + t648 + t649);
-    let t651 = (((t202 * t643)) - (t209 * t169) + t236 + t237 + ((t201 * t645))
+    let t646 = ((0.15 * pr50));
+    let t647 = ((0.15 * pr20));
+    let t648 = ((0.15 * pr21));
+    let pr231 = t219 * t630;
+    let pr159 = t254_ * t632;
+    let pr157 = t254 * t637;
+    let t649 = (t241 + t293 + t633 - (pr231) + t244 + t245 + t295 + t296 + t634 + t635
+        + ((pr159)) + ((pr157)));
+    let pr228 = t204 * t644;
+    let t650 = (t646 - (pr228) + t295 + t296 + t647 + t648 + t649);
+    let t651 = (((t203 * t643)) - (t209 * t169) + t236 + t237 + ((t201 * t645))
         - (t201_ * t650));
-    let pr160 = t151 * t153;
-    let pr164 = t163 * t640;
-    let pr166 = t163_ * t651;
-    let t652 = (t118 + t147 + t152 + ((pr160)) + t119 + t120 + t122 + t143 + t160 + t162
-        + ((pr164)) - (pr166));
-    let pr153 = t113 * t116;
-    let t653 = (t99 + ((pr153)) + t107 + t109 + t122 + t143 + t652);
-    let t654 = ((0.15 * pr79));
-    let t655 = (((-0.15) * pr80));
+    let pr221 = t151 * t153;
+    let pr145 = t163 * t640;
+    let pr147 = t163_ * t651;
+    let t652 = (t118 + t147 + t152 + ((pr221)) + t119 + t120 + t122 + t143 + t160 + t162
+        + ((pr145)) - (pr147));
+    let pr218 = t113 * t116;
+    let t653 = (t99 + ((pr218)) + t107 + t109 + t122 + t143 + t652);
+    let t654 = ((0.15 * pr72));
+    let t655 = (((-0.15) * pr71));
     let t656 = (t654 + t655 + (((-0.15) * x[31usize])));
     let t657 = (t641 + t642);
-    let t658 = (((t178 * t657)) - (t164 * t153) + t186 + t194 + ((t163_ * t640))
+    let t658 = (((t178 * t657)) - (t165 * t153) + t186 + t194 + ((t163_ * t640))
         + ((t163 * t651)));
-    let t659 = ((0.15 * pr19));
-    let t660 = ((0.15 * pr17));
-    let t661 = ((0.15 * pr18));
-    let pr168 = t166 * t643;
-    let pr173 = t201_ * t645;
-    let pr171 = t201 * t650;
-    let t662 = (t188 + t240 + t646 - (pr168) + t191 + t192 + t242 + t243 + t647 + t648
-        + ((pr173)) + ((pr171)));
-    let pr161 = t151 * t657;
-    let t663 = (t659 - (pr161) + t242 + t243 + t660 + t661 + t662);
-    let t664 = (((t149 * t656)) - (t156 * t116) + t183 + t184 + ((t148 * t658))
+    let t659 = ((0.15 * pr48));
+    let t660 = ((0.15 * pr16));
+    let t661 = ((0.15 * pr17));
+    let pr225 = t166 * t643;
+    let pr151 = t201_ * t645;
+    let pr149 = t201 * t650;
+    let t662 = (t188 + t240 + t646 - (pr225) + t191 + t192 + t242 + t243 + t647 + t648
+        + ((pr151)) + ((pr149)));
+    let pr222 = t151 * t657;
+    let t663 = (t659 - (pr222) + t242 + t243 + t660 + t661 + t662);
+    let t664 = (((t150 * t656)) - (t156 * t116) + t183 + t184 + ((t148 * t658))
         - (t148_ * t663));
-    let pr146 = t98 * t100;
-    let pr150 = t110 * t653;
-    let pr152 = t110_ * t664;
-    let t665 = (t79 + t94 + t99 + ((pr146)) + t82 + t83 + t85 + t90 + t107 + t109
-        + ((pr150)) - (pr152));
-    let pr139 = t69 * t72;
-    let t666 = (t67 + ((pr139)) + t74 + t76 + t85 + t90 + t665);
+    let pr215 = t98 * t100;
+    let pr137 = t110 * t653;
+    let pr139 = t110_ * t664;
+    let t665 = (t79 + t94 + t99 + ((pr215)) + t82 + t83 + t85 + t90 + t107 + t109
+        + ((pr137)) - (pr139));
+    let pr212 = t69 * t72;
+    let t666 = (t67 + ((pr212)) + t74 + t76 + t85 + t90 + t665);
     let t667 = (t20 + t21 + (((-0.15) * x[29usize])));
     let t668 = (t654 + t655);
-    let t669 = (((t125 * t668)) - (t111 * t100) + t133 + t141 + ((t110_ * t653))
+    let t669 = (((t125 * t668)) - (t112 * t100) + t133 + t141 + ((t110_ * t653))
         + ((t110 * t664)));
-    let t670 = ((0.15 * pr13));
-    let t671 = ((0.15 * pr11));
-    let t672 = ((0.15 * pr12));
-    let pr154 = t113 * t656;
-    let pr159 = t148_ * t658;
-    let pr157 = t148 * t663;
-    let t673 = (t135 + t187 + t659 - (pr154) + t138 + t139 + t189 + t190 + t660 + t661
-        + ((pr159)) + ((pr157)));
-    let pr147 = t98 * t668;
-    let t674 = (t670 - (pr147) + t189 + t190 + t671 + t672 + t673);
-    let t675 = (((t96 * t667)) - (t103 * t72) + t130 + t131 + ((t95 * t669))
+    let t670 = ((0.15 * pr46));
+    let t671 = ((0.15 * pr12));
+    let t672 = ((0.15 * pr13));
+    let pr219 = t113 * t656;
+    let pr143 = t148_ * t658;
+    let pr141 = t148 * t663;
+    let t673 = (t135 + t187 + t659 - (pr219) + t138 + t139 + t189 + t190 + t660 + t661
+        + ((pr143)) + ((pr141)));
+    let pr216 = t98 * t668;
+    let t674 = (t670 - (pr216) + t189 + t190 + t671 + t672 + t673);
+    let t675 = (((t97 * t667)) - (t103 * t72) + t130 + t131 + ((t95 * t669))
         - (t95_ * t674));
     let t676 = (((t19 * t22)) - (t25 * t28) + t54 + t64 + ((t65 * t666))
         + ((t65_ * t675)));
-    let pr76 = t12 * t676;
-    let t677 = ((0.3 * pr76));
-    let t678 = ((0.15 * pr61));
-    let t679 = (((-0.15) * pr59));
-    let t680 = ((0.15 * pr60));
-    let pr140 = t69 * t667;
-    let pr145 = t95_ * t669;
-    let pr143 = t95 * t674;
-    let t681 = (t58 + t134 + t670 - (pr140) + t60 + t62 + t136 + t137 + t671 + t672
-        + ((pr145)) + ((pr143)));
-    let pr133 = t66 * t22;
-    let t682 = (t678 - (pr133) + t136 + t137 + t679 + t680 + t681);
-    let pr75 = t12_ * t682;
-    let t683 = ((0.3 * pr75));
+    let pr127 = t15 * t676;
+    let t677 = ((0.3 * pr127));
+    let t678 = ((0.15 * pr8));
+    let t679 = (((-0.15) * pr6));
+    let t680 = ((0.15 * pr7));
+    let pr213 = t69 * t667;
+    let pr135 = t95_ * t669;
+    let pr133 = t95 * t674;
+    let t681 = (t58 + t134 + t670 - (pr213) + t60 + t62 + t136 + t137 + t671 + t672
+        + ((pr135)) + ((pr133)));
+    let pr210 = t66 * t22;
+    let t682 = (t678 - (pr210) + t136 + t137 + t679 + t680 + t681);
+    let pr125 = t15_ * t682;
+    let t683 = ((0.3 * pr125));
     let t684 = (t55 + t56 + t57 + t678 + t59 + t679 + t680);
-    let t685 = ((0.0075 * t66 * t19));
-    let t686 = ((0.3 * t681));
-    let t687 = (((-0.15) * pr131));
-    let t688 = ((0.15 * pr130));
-    let t689 = ((0.0075 * t98 * t125));
-    let t690 = ((0.3 * t673));
-    let t691 = (((-0.15) * pr144));
-    let t692 = ((0.15 * pr142));
-    let t693 = ((0.0075 * t151 * t178));
-    let t694 = ((0.3 * t662));
-    let t695 = (((-0.15) * pr158));
-    let t696 = ((0.15 * pr156));
-    let t697 = ((0.0075 * t204 * t231));
-    let t698 = ((0.3 * t649));
-    let t699 = (((-0.15) * pr172));
-    let t700 = ((0.15 * pr170));
-    let t701 = ((0.0075 * t257 * t284));
-    let t702 = ((0.3 * t636));
-    let t703 = (((-0.15) * pr186));
-    let t704 = ((0.15 * pr184));
-    let t705 = ((0.0075 * t310 * t337));
-    let t706 = ((0.3 * t623));
-    let t707 = (((-0.15) * pr200));
-    let t708 = ((0.15 * pr198));
-    let t709 = ((0.0075 * t363 * t390));
-    let t710 = ((0.3 * t610));
-    let t711 = (((-0.15) * pr214));
-    let t712 = ((0.15 * pr212));
-    let t713 = ((0.0075 * t416 * t443));
-    let t714 = ((0.3 * t597));
-    let t715 = (((-0.15) * pr228));
-    let t716 = ((0.15 * pr226));
-    let t717 = ((0.0075 * t469 * t496));
-    let t718 = ((0.3 * t584));
-    let t719 = (((-0.15) * pr242));
-    let t720 = ((0.15 * pr240));
-    let t721 = ((0.045 * pr118));
-    let t722 = (((-0.3) * pr119));
-    let t723 = ((0.045 * pr116));
-    let t724 = ((0.045 * pr117));
-    let t725 = (((-0.15) * pr114));
-    let t726 = ((0.15 * pr113));
-    let t727 = (((0.0075 * t537 * t557)) + (((-0.15) * pr119)) + ((0.03 * pr118))
-        + ((0.03 * pr116)) + ((0.03 * pr117)) + ((0.045 * pr4)) + (((-0.15) * pr115))
-        + ((0.045 * pr2)) + ((0.045 * pr3)) + t725 + t726);
-    let t728 = (((0.0075 * t522 * t543)) + t725 + t726 + ((t534 * t727))
-        + (((-0.15) * pr257)) + ((0.03 * pr2)) + ((0.03 * pr3)) + ((0.03 * pr4)));
-    let t729 = (((-0.3) * pr115));
-    let t730 = (((-0.3) * pr114));
-    let t731 = ((0.3 * pr113));
-    let t732 = (((0.0225 * pr4)) + (((-0.15) * pr252)) + ((0.0225 * pr2))
-        + ((0.0225 * pr3)) + ((0.3 * pr255)) + ((0.3 * pr254))
-        + (((0.0075 * t484 * t520)) + t721 + t722 + t723 + t724 + t728 + t729 + t730
-            + t731 + ((0.0975 * pr2)) + ((0.0975 * pr3)) + ((0.0975 * pr4)))
-        + ((0.045 * pr55)) + (((-0.15) * pr246)) + ((0.045 * pr53)) + ((0.045 * pr54))
-        + t719 + t720);
-    let t733 = ((t481 * t732));
-    let t734 = (((-0.0075) * t561 * t537));
-    let t735 = (((-0.15) * pr265));
-    let t736 = (((-0.15) * pr260));
-    let t737 = (((-0.15) * pr262));
-    let t738 = (((-0.15) * pr247));
-    let t739 = (((-0.15) * pr249));
-    let t740 = ((((-0.0225) * pr64)) + (((-0.15) * pr256)) + (((-0.0225) * pr63))
-        + ((0.0225 * pr62)) + (((-0.3) * pr261)) + ((0.3 * pr263))
-        + ((((-0.0075) * t522 * t535)) + t734 + t735 + t736 + t737 + (((-0.0375) * pr64))
-            + (((-0.0375) * pr63)) + ((0.0375 * pr62))) + (((-0.045) * pr58))
-        + (((-0.15) * pr253)) + (((-0.045) * pr57)) + ((0.045 * pr56)) + t738 + t739);
-    let pr264 = t534_ * t727;
-    let t741 = (((t519 * pr264)) - (t519_ * t740));
-    let t742 = (((-1.0) * t481_ * t741));
-    let t743 = (((-0.15) * pr245));
-    let t744 = (((0.0225 * pr55)) + (((-0.15) * pr238)) + ((0.0225 * pr53))
-        + ((0.0225 * pr54)) + ((0.3 * pr243)) + ((0.3 * pr241))
-        + (((0.0075 * t431 * t467)) + t717 + t718 + t719 + t720 + t733 + t742 + t743
-            + ((0.0375 * pr53)) + ((0.0375 * pr54)) + ((0.0375 * pr55)))
-        + ((0.045 * pr49)) + (((-0.15) * pr232)) + ((0.045 * pr47)) + ((0.045 * pr48))
-        + t715 + t716);
-    let t745 = ((t428 * t744));
-    let t746 = (((t481_ * t732)) + ((t481 * t741)));
-    let t747 = (((-0.0075) * t527 * t484));
-    let t748 = (((-0.3) * t563));
-    let t749 = ((t519_ * pr264));
-    let t750 = ((t519 * t740));
-    let t751 = (((-0.15) * pr251));
-    let t752 = (((-0.15) * pr233));
-    let t753 = (((-0.15) * pr235));
-    let t754 = ((((-0.0225) * pr58)) + (((-0.15) * pr244)) + (((-0.0225) * pr57))
-        + ((0.0225 * pr56)) + (((-0.3) * pr248)) + ((0.3 * pr250))
-        + ((((-0.0075) * t469 * t482)) + t747 + t738 + t739 + t748 + t749 + t750 + t751
-            + (((-0.0375) * pr57)) + ((0.0375 * pr56)) + (((-0.0375) * pr58)))
-        + (((-0.045) * pr52)) + (((-0.15) * pr239)) + (((-0.045) * pr51))
-        + ((0.045 * pr50)) + t752 + t753);
-    let t755 = (((t466 * t746)) - (t466_ * t754));
-    let t756 = (((-1.0) * t428_ * t755));
-    let t757 = (((-0.15) * pr231));
-    let t758 = (((0.0225 * pr49)) + (((-0.15) * pr224)) + ((0.0225 * pr47))
-        + ((0.0225 * pr48)) + ((0.3 * pr229)) + ((0.3 * pr227))
-        + (((0.0075 * t378 * t414)) + t713 + t714 + t715 + t716 + t745 + t756 + t757
-            + ((0.0375 * pr47)) + ((0.0375 * pr48)) + ((0.0375 * pr49)))
-        + ((0.045 * pr43)) + (((-0.15) * pr218)) + ((0.045 * pr41)) + ((0.045 * pr42))
-        + t711 + t712);
-    let t759 = ((t375 * t758));
-    let t760 = (((t428_ * t744)) + ((t428 * t755)));
-    let t761 = (((-0.0075) * t474 * t431));
-    let t762 = (((-0.3) * t574));
-    let t763 = ((t466_ * t746));
-    let t764 = ((t466 * t754));
-    let t765 = (((-0.15) * pr237));
-    let t766 = (((-0.15) * pr219));
-    let t767 = (((-0.15) * pr221));
-    let t768 = ((((-0.0225) * pr52)) + (((-0.15) * pr230)) + (((-0.0225) * pr51))
-        + ((0.0225 * pr50)) + (((-0.3) * pr234)) + ((0.3 * pr236))
-        + ((((-0.0075) * t416 * t429)) + t761 + t752 + t753 + t762 + t763 + t764 + t765
-            + (((-0.0375) * pr51)) + ((0.0375 * pr50)) + (((-0.0375) * pr52)))
-        + (((-0.045) * pr46)) + (((-0.15) * pr225)) + (((-0.045) * pr45))
-        + ((0.045 * pr44)) + t766 + t767);
-    let t769 = (((t413 * t760)) - (t413_ * t768));
-    let t770 = (((-1.0) * t375_ * t769));
-    let t771 = (((-0.15) * pr217));
-    let t772 = (((0.0225 * pr43)) + (((-0.15) * pr210)) + ((0.0225 * pr41))
-        + ((0.0225 * pr42)) + ((0.3 * pr215)) + ((0.3 * pr213))
-        + (((0.0075 * t325 * t361)) + t709 + t710 + t711 + t712 + t759 + t770 + t771
-            + ((0.0375 * pr41)) + ((0.0375 * pr42)) + ((0.0375 * pr43)))
-        + ((0.045 * pr37)) + (((-0.15) * pr204)) + ((0.045 * pr35)) + ((0.045 * pr36))
-        + t707 + t708);
-    let t773 = ((t322 * t772));
-    let t774 = (((t375_ * t758)) + ((t375 * t769)));
-    let t775 = (((-0.0075) * t421 * t378));
-    let t776 = (((-0.3) * t587));
-    let t777 = ((t413_ * t760));
-    let t778 = ((t413 * t768));
-    let t779 = (((-0.15) * pr223));
-    let t780 = (((-0.15) * pr205));
-    let t781 = (((-0.15) * pr207));
-    let t782 = ((((-0.0225) * pr46)) + (((-0.15) * pr216)) + (((-0.0225) * pr45))
-        + ((0.0225 * pr44)) + (((-0.3) * pr220)) + ((0.3 * pr222))
-        + ((((-0.0075) * t363 * t376)) + t775 + t766 + t767 + t776 + t777 + t778 + t779
-            + (((-0.0375) * pr45)) + ((0.0375 * pr44)) + (((-0.0375) * pr46)))
-        + (((-0.045) * pr40)) + (((-0.15) * pr211)) + (((-0.045) * pr39))
-        + ((0.045 * pr38)) + t780 + t781);
-    let t783 = (((t360 * t774)) - (t360_ * t782));
-    let t784 = (((-1.0) * t322_ * t783));
-    let t785 = (((-0.15) * pr203));
-    let t786 = (((0.0225 * pr37)) + (((-0.15) * pr196)) + ((0.0225 * pr35))
-        + ((0.0225 * pr36)) + ((0.3 * pr201)) + ((0.3 * pr199))
-        + (((0.0075 * t272 * t308)) + t705 + t706 + t707 + t708 + t773 + t784 + t785
-            + ((0.0375 * pr35)) + ((0.0375 * pr36)) + ((0.0375 * pr37)))
-        + ((0.045 * pr31)) + (((-0.15) * pr190)) + ((0.045 * pr29)) + ((0.045 * pr30))
-        + t703 + t704);
-    let t787 = ((t269 * t786));
-    let t788 = (((t322_ * t772)) + ((t322 * t783)));
-    let t789 = (((-0.0075) * t368 * t325));
-    let t790 = (((-0.3) * t600));
-    let t791 = ((t360_ * t774));
-    let t792 = ((t360 * t782));
-    let t793 = (((-0.15) * pr209));
-    let t794 = (((-0.15) * pr191));
-    let t795 = (((-0.15) * pr193));
-    let t796 = ((((-0.0225) * pr40)) + (((-0.15) * pr202)) + (((-0.0225) * pr39))
-        + ((0.0225 * pr38)) + (((-0.3) * pr206)) + ((0.3 * pr208))
-        + ((((-0.0075) * t310 * t323)) + t789 + t780 + t781 + t790 + t791 + t792 + t793
-            + (((-0.0375) * pr39)) + ((0.0375 * pr38)) + (((-0.0375) * pr40)))
-        + (((-0.045) * pr34)) + (((-0.15) * pr197)) + (((-0.045) * pr33))
-        + ((0.045 * pr32)) + t794 + t795);
-    let t797 = (((t307 * t788)) - (t307_ * t796));
-    let t798 = (((-1.0) * t269_ * t797));
-    let t799 = (((-0.15) * pr189));
-    let t800 = (((0.0225 * pr31)) + (((-0.15) * pr182)) + ((0.0225 * pr29))
-        + ((0.0225 * pr30)) + ((0.3 * pr187)) + ((0.3 * pr185))
-        + (((0.0075 * t219 * t255)) + t701 + t702 + t703 + t704 + t787 + t798 + t799
-            + ((0.0375 * pr29)) + ((0.0375 * pr30)) + ((0.0375 * pr31)))
-        + ((0.045 * pr25)) + (((-0.15) * pr176)) + ((0.045 * pr23)) + ((0.045 * pr24))
-        + t699 + t700);
-    let t801 = ((t216 * t800));
-    let t802 = (((t269_ * t786)) + ((t269 * t797)));
-    let t803 = (((-0.0075) * t315 * t272));
-    let t804 = (((-0.3) * t613));
-    let t805 = ((t307_ * t788));
-    let t806 = ((t307 * t796));
-    let t807 = (((-0.15) * pr195));
-    let t808 = (((-0.15) * pr177));
-    let t809 = (((-0.15) * pr179));
-    let t810 = ((((-0.0225) * pr34)) + (((-0.15) * pr188)) + (((-0.0225) * pr33))
-        + ((0.0225 * pr32)) + (((-0.3) * pr192)) + ((0.3 * pr194))
-        + ((((-0.0075) * t257 * t270)) + t803 + t794 + t795 + t804 + t805 + t806 + t807
-            + (((-0.0375) * pr33)) + ((0.0375 * pr32)) + (((-0.0375) * pr34)))
-        + (((-0.045) * pr28)) + (((-0.15) * pr183)) + (((-0.045) * pr27))
-        + ((0.045 * pr26)) + t808 + t809);
-    let t811 = (((t254 * t802)) - (t254_ * t810));
-    let t812 = (((-1.0) * t216_ * t811));
-    let t813 = (((-0.15) * pr175));
-    let t814 = (((0.0225 * pr25)) + (((-0.15) * pr168)) + ((0.0225 * pr23))
-        + ((0.0225 * pr24)) + ((0.3 * pr173)) + ((0.3 * pr171))
-        + (((0.0075 * t166 * t202)) + t697 + t698 + t699 + t700 + t801 + t812 + t813
-            + ((0.0375 * pr23)) + ((0.0375 * pr24)) + ((0.0375 * pr25)))
-        + ((0.045 * pr19)) + (((-0.15) * pr162)) + ((0.045 * pr17)) + ((0.045 * pr18))
-        + t695 + t696);
-    let t815 = ((t163 * t814));
-    let t816 = (((t216_ * t800)) + ((t216 * t811)));
-    let t817 = (((-0.0075) * t262 * t219));
-    let t818 = (((-0.3) * t626));
-    let t819 = ((t254_ * t802));
-    let t820 = ((t254 * t810));
-    let t821 = (((-0.15) * pr181));
-    let t822 = (((-0.15) * pr163));
-    let t823 = (((-0.15) * pr165));
-    let t824 = ((((-0.0225) * pr28)) + (((-0.15) * pr174)) + (((-0.0225) * pr27))
-        + ((0.0225 * pr26)) + (((-0.3) * pr178)) + ((0.3 * pr180))
-        + ((((-0.0075) * t204 * t217)) + t817 + t808 + t809 + t818 + t819 + t820 + t821
-            + (((-0.0375) * pr27)) + ((0.0375 * pr26)) + (((-0.0375) * pr28)))
-        + (((-0.045) * pr22)) + (((-0.15) * pr169)) + (((-0.045) * pr21))
-        + ((0.045 * pr20)) + t822 + t823);
-    let t825 = (((t201 * t816)) - (t201_ * t824));
-    let t826 = (((-1.0) * t163_ * t825));
-    let t827 = (((-0.15) * pr161));
-    let t828 = (((0.0225 * pr19)) + (((-0.15) * pr154)) + ((0.0225 * pr17))
-        + ((0.0225 * pr18)) + ((0.3 * pr159)) + ((0.3 * pr157))
-        + (((0.0075 * t113 * t149)) + t693 + t694 + t695 + t696 + t815 + t826 + t827
-            + ((0.0375 * pr17)) + ((0.0375 * pr18)) + ((0.0375 * pr19)))
-        + ((0.045 * pr13)) + (((-0.15) * pr148)) + ((0.045 * pr11)) + ((0.045 * pr12))
-        + t691 + t692);
-    let t829 = ((t110 * t828));
-    let t830 = (((t163_ * t814)) + ((t163 * t825)));
-    let t831 = (((-0.0075) * t209 * t166));
-    let t832 = (((-0.3) * t639));
-    let t833 = ((t201_ * t816));
-    let t834 = ((t201 * t824));
-    let t835 = (((-0.15) * pr167));
-    let t836 = (((-0.15) * pr149));
-    let t837 = (((-0.15) * pr151));
-    let t838 = ((((-0.0225) * pr22)) + (((-0.15) * pr160)) + (((-0.0225) * pr21))
-        + ((0.0225 * pr20)) + (((-0.3) * pr164)) + ((0.3 * pr166))
-        + ((((-0.0075) * t151 * t164)) + t831 + t822 + t823 + t832 + t833 + t834 + t835
-            + (((-0.0375) * pr21)) + ((0.0375 * pr20)) + (((-0.0375) * pr22)))
-        + (((-0.045) * pr16)) + (((-0.15) * pr155)) + (((-0.045) * pr15))
-        + ((0.045 * pr14)) + t836 + t837);
-    let t839 = (((t148 * t830)) - (t148_ * t838));
-    let t840 = (((-1.0) * t110_ * t839));
-    let t841 = (((-0.15) * pr147));
-    let t842 = (((0.0225 * pr13)) + (((-0.15) * pr140)) + ((0.0225 * pr11))
-        + ((0.0225 * pr12)) + ((0.3 * pr145)) + ((0.3 * pr143))
-        + (((0.0075 * t69 * t96)) + t689 + t690 + t691 + t692 + t829 + t840 + t841
-            + ((0.0375 * pr11)) + ((0.0375 * pr12)) + ((0.0375 * pr13)))
-        + ((0.045 * pr61)) + (((-0.15) * pr134)) + (((-0.045) * pr59)) + ((0.045 * pr60))
-        + t687 + t688);
-    let t843 = ((t65_ * t842));
-    let t844 = (((t110_ * t828)) + ((t110 * t839)));
-    let t845 = (((-0.0075) * t156 * t113));
-    let t846 = (((-0.3) * t652));
-    let t847 = ((t148_ * t830));
-    let t848 = ((t148 * t838));
-    let t849 = (((-0.15) * pr153));
-    let t850 = (((-0.15) * pr135));
-    let t851 = (((-0.15) * pr137));
-    let t852 = ((((-0.0225) * pr16)) + (((-0.15) * pr146)) + (((-0.0225) * pr15))
-        + ((0.0225 * pr14)) + (((-0.3) * pr150)) + ((0.3 * pr152))
-        + ((((-0.0075) * t98 * t111)) + t845 + t836 + t837 + t846 + t847 + t848 + t849
-            + (((-0.0375) * pr15)) + ((0.0375 * pr14)) + (((-0.0375) * pr16)))
-        + (((-0.045) * pr10)) + (((-0.15) * pr141)) + (((-0.045) * pr9))
-        + ((0.045 * pr8)) + t850 + t851);
-    let t853 = (((t95 * t844)) - (t95_ * t852));
-    let t854 = (((-1.0) * t65 * t853));
-    let t855 = (((-0.15) * pr133));
-    let pr65 = t8 * t11;
-    let t856 = ((((-0.15) * pr65)) + t677 + t683 + ((0.15 * t684))
-        + (((0.0075 * t8 * t16)) + t685 + t686 + t687 + t688 + t843 + t854 + t855
-            + (((-0.0375) * pr59)) + ((0.0375 * pr60)) + ((0.0375 * pr61))));
-    let t857 = (((t65 * t842)) + ((t65_ * t853)));
-    let t858 = (((-0.0075) * t103 * t69));
-    let t859 = (((-0.3) * t665));
-    let t860 = ((t95_ * t844));
-    let t861 = ((t95 * t852));
-    let t862 = (((-0.15) * pr139));
-    let t863 = (((-0.045) * pr7));
-    let t864 = ((0.045 * pr6));
-    let t865 = (((-0.15) * pr126));
-    let t866 = (((-0.15) * pr127));
-    let pr132 = t66 * t28;
-    let pr136 = t65_ * t666;
-    let pr138 = t65 * t675;
-    let t867 = ((((-0.0225) * pr10)) + (((-0.15) * pr132)) + (((-0.0225) * pr9))
-        + ((0.0225 * pr8)) + (((-0.3) * pr136)) + ((0.3 * pr138))
-        + ((((-0.0075) * t66 * t25)) + t858 + t850 + t851 + t859 + t860 + t861 + t862
-            + (((-0.0375) * pr9)) + ((0.0375 * pr8)) + (((-0.0375) * pr10))) + t863
-        + (((-0.15) * pr129)) + t864 + t865 + t866);
-    let t868 = (((t12_ * t857)) - (t12 * t867));
-    let t869 = (((t2 * t856)) + ((t2_ * t868)));
-    let t870 = (t26 + t27);
-    let t871 = (t40 + t77 + t67 + ((pr132)) + t41 + t80 + t81 + t74 + t76 + ((pr136))
-        - (pr138));
-    let pr128 = t8 * t870;
-    let t872 = (((0.15 * pr7)) + ((pr128)) + (((-0.15) * pr6)) + t80 + t81 + t871);
-    let t873 = (((-0.3) * t2_ * t872));
-    let t874 = (((t16 * t11)) - (t32 * t870) + t43 + t52 + ((t12_ * t676))
-        - (t12 * t682));
-    let t875 = ((0.3 * t2 * t874));
-    let t876 = (((-0.0075) * t32 * t8));
-    let t877 = (((-0.3) * t871));
-    let t878 = ((t12 * t857));
-    let t879 = ((t12_ * t867));
-    let t880 = (((-0.15) * pr128));
-    let t881 = (((0.15 * x[24usize] * t0_)) + ((0.15 * x[26usize])));
-    let pr124 = t6 * t881;
-    let t882 = ((((-0.15) * pr67)) + t873 + t875 + (((-0.0225) * pr7)) + ((0.0225 * pr6))
-        + ((((-0.0075) * t6 * t4)) + t876 + t865 + t866 + t877 + t878 + t879 + t880
-            + ((0.0375 * pr6)) + (((-0.0375) * pr7))) + ((0.045 * pr70))
-        + (((-0.15) * pr124)));
-    let t883 = (t9 + t10);
-    let t884 = (t45 + ((t46 * t883)) - (t4 * t881) + t50 + ((t2 * t872))
-        + ((t2_ * t874)));
-    let pr125 = t6 * t883;
-    let t885 = ((((-0.15) * pr1)) + t56 - (pr125) - (pr65) + t59 + t684 + ((pr76))
-        + ((pr75)));
-    let t886 = (((0.0075 * t6 * t46)) + (((-0.15) * pr122)) + (((-0.15) * pr125))
-        + (((-0.03) * pr1)) + ((t2_ * t856)) - (t2 * t868) + ((0.15 * pr120)));
-    let pr123 = t1_ * t884;
-    let pr121 = t1 * t885;
+    let t685 = (((-0.15) * pr126));
+    let t686 = ((0.15 * pr124));
+    let t687 = ((0.03 * pr46));
+    let t688 = ((0.03 * pr12));
+    let t689 = ((0.03 * pr13));
+    let t690 = (((-0.15) * pr134));
+    let t691 = ((0.15 * pr132));
+    let t692 = ((0.03 * pr48));
+    let t693 = ((0.03 * pr16));
+    let t694 = ((0.03 * pr17));
+    let t695 = (((-0.15) * pr142));
+    let t696 = ((0.15 * pr140));
+    let t697 = ((0.03 * pr50));
+    let t698 = ((0.03 * pr20));
+    let t699 = ((0.03 * pr21));
+    let t700 = (((-0.15) * pr150));
+    let t701 = ((0.15 * pr148));
+    let t702 = ((0.03 * pr52));
+    let t703 = ((0.03 * pr24));
+    let t704 = ((0.03 * pr25));
+    let t705 = (((-0.15) * pr158));
+    let t706 = ((0.15 * pr156));
+    let t707 = ((0.03 * pr54));
+    let t708 = ((0.03 * pr28));
+    let t709 = ((0.03 * pr29));
+    let t710 = (((-0.15) * pr166));
+    let t711 = ((0.15 * pr164));
+    let t712 = ((0.03 * pr56));
+    let t713 = ((0.03 * pr32));
+    let t714 = ((0.03 * pr33));
+    let t715 = (((-0.15) * pr174));
+    let t716 = ((0.15 * pr172));
+    let t717 = ((0.03 * pr58));
+    let t718 = ((0.03 * pr36));
+    let t719 = ((0.03 * pr37));
+    let t720 = (((-0.15) * pr182));
+    let t721 = ((0.15 * pr180));
+    let t722 = ((0.03 * pr60));
+    let t723 = ((0.03 * pr40));
+    let t724 = ((0.03 * pr41));
+    let t725 = (((-0.15) * pr190));
+    let t726 = ((0.15 * pr188));
+    let t727 = (((0.0075 * t537 * t557)) + (((-0.15) * pr117)) + ((0.03 * pr116))
+        + ((0.03 * pr109)) + ((0.03 * pr110)) + ((0.045 * pr4)) + (((-0.15) * pr115))
+        + ((0.045 * pr2)) + ((0.045 * pr3)) + (((-0.15) * pr108)) + ((0.15 * pr105)));
+    let t728 = (((0.0075 * t522 * t543)) + ((0.045 * pr116)) + (((-0.3) * pr117))
+        + ((t534 * t727)) + ((0.045 * pr109)) + ((0.045 * pr110)) + (((-0.15) * pr264))
+        + (((-0.3) * pr115)) + ((0.12 * pr2)) + ((0.12 * pr3)) + ((0.12 * pr4))
+        + (((-0.44999999999999996) * pr108)) + ((0.44999999999999996 * pr105)));
+    let t729 = (((0.0075 * t484 * t521)) + (((-0.15) * pr261)) + ((0.03 * pr4))
+        + ((0.03 * pr2)) + ((0.03 * pr3)) + t728 + ((0.3 * pr197)) + ((0.3 * pr196))
+        + ((0.045 * pr60)) + (((-0.15) * pr259)) + ((0.045 * pr40)) + ((0.045 * pr41))
+        + t725 + t726);
+    let t730 = (((-0.03) * pr114));
+    let t731 = (((-0.03) * pr107));
+    let t732 = ((0.03 * pr104));
+    let t733 = (((-0.0075) * t561 * t537));
+    let t734 = (((-0.15) * pr265));
+    let t735 = (((-0.15) * pr199));
+    let t736 = (((-0.15) * pr202));
+    let t737 = (((-0.15) * pr192));
+    let t738 = (((-0.15) * pr194));
+    let t739 = ((((-0.0075) * t522 * t536)) + (((-0.15) * pr263)) + t730 + t731 + t732
+        + (t730 + t733 + t731 + t732 + (((-0.3) * pr200)) + ((0.3 * pr203)) + t734 + t735
+            + t736) + (((-0.045) * pr61)) + (((-0.15) * pr262)) + (((-0.045) * pr43))
+        + ((0.045 * pr42)) + t737 + t738);
+    let pr204 = t534_ * t727;
+    let t740 = (((t519 * pr204)) - (t519_ * t739));
+    let t741 = (t722 + ((0.0075 * t469 * t496)) + t723 + t724 + t725 + t726
+        + ((t481 * t729)) - (t481_ * t740) + ((0.3 * t584)) + (((-0.15) * pr258)));
+    let t742 = (((0.0075 * t431 * t468)) + (((-0.15) * pr255)) + t722 + t723 + t724
+        + t741 + ((0.3 * pr191)) + ((0.3 * pr189)) + ((0.045 * pr58))
+        + (((-0.15) * pr253)) + ((0.045 * pr36)) + ((0.045 * pr37)) + t720 + t721);
+    let t743 = (((t481_ * t729)) + ((t481 * t740)));
+    let t744 = (((-0.03) * pr61));
+    let t745 = (((-0.03) * pr43));
+    let t746 = ((0.03 * pr42));
+    let t747 = (t744 + (((-0.0075) * t527 * t484)) + t737 + t738 + t745 + t746
+        + ((t519_ * pr204)) + ((t519 * t739)) + (((-0.3) * t563)) + (((-0.15) * pr260)));
+    let t748 = (((-0.15) * pr184));
+    let t749 = (((-0.15) * pr186));
+    let t750 = ((((-0.0075) * t469 * t483)) + (((-0.15) * pr257)) + t744 + t745 + t746
+        + t747 + (((-0.3) * pr193)) + ((0.3 * pr195)) + (((-0.045) * pr59))
+        + (((-0.15) * pr256)) + (((-0.045) * pr39)) + ((0.045 * pr38)) + t748 + t749);
+    let t751 = (((t466 * t743)) - (t466_ * t750));
+    let t752 = (t717 + ((0.0075 * t416 * t443)) + t718 + t719 + t720 + t721
+        + ((t428 * t742)) - (t428_ * t751) + ((0.3 * t597)) + (((-0.15) * pr252)));
+    let t753 = (((0.0075 * t378 * t415)) + (((-0.15) * pr249)) + t717 + t718 + t719
+        + t752 + ((0.3 * pr183)) + ((0.3 * pr181)) + ((0.045 * pr56))
+        + (((-0.15) * pr247)) + ((0.045 * pr32)) + ((0.045 * pr33)) + t715 + t716);
+    let t754 = (((t428_ * t742)) + ((t428 * t751)));
+    let t755 = (((-0.03) * pr59));
+    let t756 = (((-0.03) * pr39));
+    let t757 = ((0.03 * pr38));
+    let t758 = (t755 + (((-0.0075) * t474 * t431)) + t748 + t749 + t756 + t757
+        + ((t466_ * t743)) + ((t466 * t750)) + (((-0.3) * t574)) + (((-0.15) * pr254)));
+    let t759 = (((-0.15) * pr176));
+    let t760 = (((-0.15) * pr178));
+    let t761 = ((((-0.0075) * t416 * t430)) + (((-0.15) * pr251)) + t755 + t756 + t757
+        + t758 + (((-0.3) * pr185)) + ((0.3 * pr187)) + (((-0.045) * pr57))
+        + (((-0.15) * pr250)) + (((-0.045) * pr35)) + ((0.045 * pr34)) + t759 + t760);
+    let t762 = (((t413 * t754)) - (t413_ * t761));
+    let t763 = (t712 + ((0.0075 * t363 * t390)) + t713 + t714 + t715 + t716
+        + ((t375 * t753)) - (t375_ * t762) + ((0.3 * t610)) + (((-0.15) * pr246)));
+    let t764 = (((0.0075 * t325 * t362)) + (((-0.15) * pr243)) + t712 + t713 + t714
+        + t763 + ((0.3 * pr175)) + ((0.3 * pr173)) + ((0.045 * pr54))
+        + (((-0.15) * pr241)) + ((0.045 * pr28)) + ((0.045 * pr29)) + t710 + t711);
+    let t765 = (((t375_ * t753)) + ((t375 * t762)));
+    let t766 = (((-0.03) * pr57));
+    let t767 = (((-0.03) * pr35));
+    let t768 = ((0.03 * pr34));
+    let t769 = (t766 + (((-0.0075) * t421 * t378)) + t759 + t760 + t767 + t768
+        + ((t413_ * t754)) + ((t413 * t761)) + (((-0.3) * t587)) + (((-0.15) * pr248)));
+    let t770 = (((-0.15) * pr168));
+    let t771 = (((-0.15) * pr170));
+    let t772 = ((((-0.0075) * t363 * t377)) + (((-0.15) * pr245)) + t766 + t767 + t768
+        + t769 + (((-0.3) * pr177)) + ((0.3 * pr179)) + (((-0.045) * pr55))
+        + (((-0.15) * pr244)) + (((-0.045) * pr31)) + ((0.045 * pr30)) + t770 + t771);
+    let t773 = (((t360 * t765)) - (t360_ * t772));
+    let t774 = (t707 + ((0.0075 * t310 * t337)) + t708 + t709 + t710 + t711
+        + ((t322 * t764)) - (t322_ * t773) + ((0.3 * t623)) + (((-0.15) * pr240)));
+    let t775 = (((0.0075 * t272 * t309)) + (((-0.15) * pr237)) + t707 + t708 + t709
+        + t774 + ((0.3 * pr167)) + ((0.3 * pr165)) + ((0.045 * pr52))
+        + (((-0.15) * pr235)) + ((0.045 * pr24)) + ((0.045 * pr25)) + t705 + t706);
+    let t776 = (((t322_ * t764)) + ((t322 * t773)));
+    let t777 = (((-0.03) * pr55));
+    let t778 = (((-0.03) * pr31));
+    let t779 = ((0.03 * pr30));
+    let t780 = (t777 + (((-0.0075) * t368 * t325)) + t770 + t771 + t778 + t779
+        + ((t360_ * t765)) + ((t360 * t772)) + (((-0.3) * t600)) + (((-0.15) * pr242)));
+    let t781 = (((-0.15) * pr160));
+    let t782 = (((-0.15) * pr162));
+    let t783 = ((((-0.0075) * t310 * t324)) + (((-0.15) * pr239)) + t777 + t778 + t779
+        + t780 + (((-0.3) * pr169)) + ((0.3 * pr171)) + (((-0.045) * pr53))
+        + (((-0.15) * pr238)) + (((-0.045) * pr27)) + ((0.045 * pr26)) + t781 + t782);
+    let t784 = (((t307 * t776)) - (t307_ * t783));
+    let t785 = (t702 + ((0.0075 * t257 * t284)) + t703 + t704 + t705 + t706
+        + ((t269 * t775)) - (t269_ * t784) + ((0.3 * t636)) + (((-0.15) * pr234)));
+    let t786 = (((0.0075 * t219 * t256)) + (((-0.15) * pr231)) + t702 + t703 + t704
+        + t785 + ((0.3 * pr159)) + ((0.3 * pr157)) + ((0.045 * pr50))
+        + (((-0.15) * pr229)) + ((0.045 * pr20)) + ((0.045 * pr21)) + t700 + t701);
+    let t787 = (((t269_ * t775)) + ((t269 * t784)));
+    let t788 = (((-0.03) * pr53));
+    let t789 = (((-0.03) * pr27));
+    let t790 = ((0.03 * pr26));
+    let t791 = (t788 + (((-0.0075) * t315 * t272)) + t781 + t782 + t789 + t790
+        + ((t307_ * t776)) + ((t307 * t783)) + (((-0.3) * t613)) + (((-0.15) * pr236)));
+    let t792 = (((-0.15) * pr152));
+    let t793 = (((-0.15) * pr154));
+    let t794 = ((((-0.0075) * t257 * t271)) + (((-0.15) * pr233)) + t788 + t789 + t790
+        + t791 + (((-0.3) * pr161)) + ((0.3 * pr163)) + (((-0.045) * pr51))
+        + (((-0.15) * pr232)) + (((-0.045) * pr23)) + ((0.045 * pr22)) + t792 + t793);
+    let t795 = (((t254 * t787)) - (t254_ * t794));
+    let t796 = (t697 + ((0.0075 * t204 * t231)) + t698 + t699 + t700 + t701
+        + ((t216 * t786)) - (t216_ * t795) + ((0.3 * t649)) + (((-0.15) * pr228)));
+    let t797 = (((0.0075 * t166 * t203)) + (((-0.15) * pr225)) + t697 + t698 + t699
+        + t796 + ((0.3 * pr151)) + ((0.3 * pr149)) + ((0.045 * pr48))
+        + (((-0.15) * pr223)) + ((0.045 * pr16)) + ((0.045 * pr17)) + t695 + t696);
+    let t798 = (((t216_ * t786)) + ((t216 * t795)));
+    let t799 = (((-0.03) * pr51));
+    let t800 = (((-0.03) * pr23));
+    let t801 = ((0.03 * pr22));
+    let t802 = (t799 + (((-0.0075) * t262 * t219)) + t792 + t793 + t800 + t801
+        + ((t254_ * t787)) + ((t254 * t794)) + (((-0.3) * t626)) + (((-0.15) * pr230)));
+    let t803 = (((-0.15) * pr144));
+    let t804 = (((-0.15) * pr146));
+    let t805 = ((((-0.0075) * t204 * t218)) + (((-0.15) * pr227)) + t799 + t800 + t801
+        + t802 + (((-0.3) * pr153)) + ((0.3 * pr155)) + (((-0.045) * pr49))
+        + (((-0.15) * pr226)) + (((-0.045) * pr19)) + ((0.045 * pr18)) + t803 + t804);
+    let t806 = (((t201 * t798)) - (t201_ * t805));
+    let t807 = (t692 + ((0.0075 * t151 * t178)) + t693 + t694 + t695 + t696
+        + ((t163 * t797)) - (t163_ * t806) + ((0.3 * t662)) + (((-0.15) * pr222)));
+    let t808 = (((0.0075 * t113 * t150)) + (((-0.15) * pr219)) + t692 + t693 + t694
+        + t807 + ((0.3 * pr143)) + ((0.3 * pr141)) + ((0.045 * pr46))
+        + (((-0.15) * pr217)) + ((0.045 * pr12)) + ((0.045 * pr13)) + t690 + t691);
+    let t809 = (((t163_ * t797)) + ((t163 * t806)));
+    let t810 = (((-0.03) * pr49));
+    let t811 = (((-0.03) * pr19));
+    let t812 = ((0.03 * pr18));
+    let t813 = (t810 + (((-0.0075) * t209 * t166)) + t803 + t804 + t811 + t812
+        + ((t201_ * t798)) + ((t201 * t805)) + (((-0.3) * t639)) + (((-0.15) * pr224)));
+    let t814 = (((-0.15) * pr136));
+    let t815 = (((-0.15) * pr138));
+    let t816 = ((((-0.0075) * t151 * t165)) + (((-0.15) * pr221)) + t810 + t811 + t812
+        + t813 + (((-0.3) * pr145)) + ((0.3 * pr147)) + (((-0.045) * pr47))
+        + (((-0.15) * pr220)) + (((-0.045) * pr15)) + ((0.045 * pr14)) + t814 + t815);
+    let t817 = (((t148 * t809)) - (t148_ * t816));
+    let t818 = (t687 + ((0.0075 * t98 * t125)) + t688 + t689 + t690 + t691
+        + ((t110 * t808)) - (t110_ * t817) + ((0.3 * t673)) + (((-0.15) * pr216)));
+    let t819 = (((0.0075 * t69 * t97)) + (((-0.15) * pr213)) + t687 + t688 + t689 + t818
+        + ((0.3 * pr135)) + ((0.3 * pr133)) + ((0.045 * pr8)) + (((-0.15) * pr211))
+        + (((-0.045) * pr6)) + ((0.045 * pr7)) + t685 + t686);
+    let t820 = (((t110_ * t808)) + ((t110 * t817)));
+    let t821 = (((-0.03) * pr47));
+    let t822 = (((-0.03) * pr15));
+    let t823 = ((0.03 * pr14));
+    let t824 = (t821 + (((-0.0075) * t156 * t113)) + t814 + t815 + t822 + t823
+        + ((t148_ * t809)) + ((t148 * t816)) + (((-0.3) * t652)) + (((-0.15) * pr218)));
+    let t825 = (((-0.15) * pr128));
+    let t826 = (((-0.15) * pr130));
+    let t827 = ((((-0.0075) * t98 * t112)) + (((-0.15) * pr215)) + t821 + t822 + t823
+        + t824 + (((-0.3) * pr137)) + ((0.3 * pr139)) + (((-0.045) * pr45))
+        + (((-0.15) * pr214)) + (((-0.045) * pr11)) + ((0.045 * pr10)) + t825 + t826);
+    let t828 = (((t95 * t820)) - (t95_ * t827));
+    let t829 = (((0.0075 * t66 * t19)) + t685 + t686 + ((t65_ * t819)) - (t65 * t828)
+        + ((0.3 * t681)) + (((-0.15) * pr210)) + (((-0.03) * pr6)) + ((0.03 * pr7))
+        + ((0.03 * pr8)));
+    let pr113 = t8 * t14;
+    let t830 = (((0.0075 * t8 * t11)) + ((0.0075 * pr8)) + (((-0.15) * pr113)) + t677
+        + t683 + (((-0.0075) * pr6)) + ((0.0075 * pr7)) + ((0.15 * t684)) + t829);
+    let t831 = (((t65 * t819)) + ((t65_ * t828)));
+    let t832 = (((-0.03) * pr45));
+    let t833 = (((-0.03) * pr11));
+    let t834 = ((0.03 * pr10));
+    let t835 = (t832 + (((-0.0075) * t103 * t69)) + t825 + t826 + t833 + t834
+        + ((t95_ * t820)) + ((t95 * t827)) + (((-0.3) * t665)) + (((-0.15) * pr212)));
+    let t836 = (((-0.045) * pr44));
+    let t837 = ((0.045 * pr9));
+    let t838 = (((-0.15) * pr122));
+    let t839 = (((-0.15) * pr123));
+    let pr209 = t66 * t28;
+    let pr129 = t65_ * t666;
+    let pr131 = t65 * t675;
+    let t840 = ((((-0.0075) * t66 * t25)) + (((-0.15) * pr209)) + t832 + t833 + t834
+        + t835 + (((-0.3) * pr129)) + ((0.3 * pr131)) + t836 + (((-0.15) * pr208)) + t837
+        + t838 + t839);
+    let t841 = (((t15_ * t831)) - (t15 * t840));
+    let t842 = (((t2 * t830)) + ((t2_ * t841)));
+    let t843 = ((0.03 * pr9));
+    let t844 = (((-0.03) * pr44));
+    let t845 = (t40 + t77 + t67 + ((pr209)) + t41 + t80 + t81 + t74 + t76 + ((pr129))
+        - (pr131));
+    let t846 = (t26 + t27);
+    let pr207 = t8 * t846;
+    let t847 = ((((-0.0075) * t32 * t8)) + t838 + t839 + ((t15 * t831)) + ((t15_ * t840))
+        + (((-0.3) * t845)) + (((-0.15) * pr207)) + t843 + t844);
+    let t848 = (((0.15 * pr44)) + ((pr207)) + (((-0.15) * pr9)) + t80 + t81 + t845);
+    let t849 = (((-0.3) * t2_ * t848));
+    let t850 = (((t11 * t14)) - (t32 * t846) + t43 + t52 + ((t15_ * t676))
+        - (t15 * t682));
+    let t851 = ((0.3 * t2 * t850));
+    let t852 = (((0.15 * t0_ * x[24usize])) + ((0.15 * x[26usize])));
+    let pr205 = t7 * t852;
+    let t853 = ((((-0.15) * pr64)) + (((-0.0075) * t7 * t4)) + t843 + t844 + t847 + t849
+        + t851 + ((0.045 * pr112)) + (((-0.15) * pr205)));
+    let t854 = (t12 + t13);
+    let t855 = (t45 + ((t46 * t854)) - (t4 * t852) + t50 + ((t2 * t848))
+        + ((t2_ * t850)));
+    let pr206 = t7 * t854;
+    let t856 = ((((-0.15) * pr1)) + t56 - (pr206) - (pr113) + t59 + t684 + ((pr127))
+        + ((pr125)));
+    let t857 = (((0.0075 * t7 * t46)) + (((-0.15) * pr120)) + (((-0.15) * pr206))
+        + (((-0.03) * pr1)) + (((-0.3) * pr113)) + ((0.15 * pr118)) + t677 + t683
+        + ((t2_ * t830)) - (t2 * t841) + ((0.3 * t684)));
+    let pr121 = t1_ * t855;
+    let pr119 = t1 * t856;
     [
-        (((t0 * (((t1 * t869)) - (t1_ * t882)))) + ((4.4145 * t36_)) + u[0usize]
-            + ((0.09 * pr1)) + (((-0.3) * pr123)) + (((-0.3) * pr121))
+        (((t0 * (((t1 * t842)) - (t1_ * t853)))) + ((4.4145 * t36_)) + u[0usize]
+            + ((0.09 * pr1)) + (((-0.3) * pr121)) + (((-0.3) * pr119))
             - (t0_
-                * ((((-0.3) * pr65)) + (((-1.4715) * t36_)) + ((0.3 * pr123))
-                    + ((0.3 * pr121)) + t677 + t683 + ((0.3 * t684)) + t886
-                    + (((-0.06) * pr1))))),
+                * ((((-1.4715) * t36_)) + (((-0.06) * pr1)) + ((0.3 * pr121))
+                    + ((0.3 * pr119)) + t857))),
         (u[1usize]
-            - ((t863 + t864 + t873 + t875 + ((t1_ * t869)) + ((t1 * t882))
-                + (((-0.3) * pr124)) + (((-0.44999999999999996) * pr67))
-                + ((0.12 * pr70))))),
-        (u[2usize] + ((0.3 * pr65)) + (((-0.3) * pr76)) + (((-0.3) * pr75))
-            + (((-0.3) * t684)) - (t886)),
-        (u[3usize]
-            - ((t876 + t865 + t866 + t877 + t878 + t879 + t880 + (((-0.03) * pr7))
-                + ((0.03 * pr6))))),
-        (u[4usize]
-            - ((t685 + t686 + t687 + t688 + t843 + t854 + t855 + ((0.03 * pr61))
-                + (((-0.03) * pr59)) + ((0.03 * pr60))))),
-        (u[5usize]
-            - ((t858 + t850 + t851 + t859 + t860 + t861 + t862 + (((-0.03) * pr10))
-                + (((-0.03) * pr9)) + ((0.03 * pr8))))),
-        (u[6usize]
-            - ((t689 + t690 + t691 + t692 + t829 + t840 + t841 + ((0.03 * pr13))
-                + ((0.03 * pr11)) + ((0.03 * pr12))))),
-        (u[7usize]
-            - ((t845 + t836 + t837 + t846 + t847 + t848 + t849 + (((-0.03) * pr16))
-                + (((-0.03) * pr15)) + ((0.03 * pr14))))),
-        (u[8usize]
-            - ((t693 + t694 + t695 + t696 + t815 + t826 + t827 + ((0.03 * pr19))
-                + ((0.03 * pr17)) + ((0.03 * pr18))))),
-        (u[9usize]
-            - ((t831 + t822 + t823 + t832 + t833 + t834 + t835 + (((-0.03) * pr22))
-                + (((-0.03) * pr21)) + ((0.03 * pr20))))),
-        (u[10usize]
-            - ((t697 + t698 + t699 + t700 + t801 + t812 + t813 + ((0.03 * pr25))
-                + ((0.03 * pr23)) + ((0.03 * pr24))))),
-        (u[11usize]
-            - ((t817 + t808 + t809 + t818 + t819 + t820 + t821 + (((-0.03) * pr28))
-                + (((-0.03) * pr27)) + ((0.03 * pr26))))),
-        (u[12usize]
-            - ((t701 + t702 + t703 + t704 + t787 + t798 + t799 + ((0.03 * pr31))
-                + ((0.03 * pr29)) + ((0.03 * pr30))))),
-        (u[13usize]
-            - ((t803 + t794 + t795 + t804 + t805 + t806 + t807 + (((-0.03) * pr34))
-                + (((-0.03) * pr33)) + ((0.03 * pr32))))),
-        (u[14usize]
-            - ((t705 + t706 + t707 + t708 + t773 + t784 + t785 + ((0.03 * pr37))
-                + ((0.03 * pr35)) + ((0.03 * pr36))))),
-        (u[15usize]
-            - ((t789 + t780 + t781 + t790 + t791 + t792 + t793 + (((-0.03) * pr40))
-                + (((-0.03) * pr39)) + ((0.03 * pr38))))),
-        (u[16usize]
-            - ((t709 + t710 + t711 + t712 + t759 + t770 + t771 + ((0.03 * pr43))
-                + ((0.03 * pr41)) + ((0.03 * pr42))))),
-        (u[17usize]
-            - ((t775 + t766 + t767 + t776 + t777 + t778 + t779 + (((-0.03) * pr46))
-                + (((-0.03) * pr45)) + ((0.03 * pr44))))),
-        (u[18usize]
-            - ((t713 + t714 + t715 + t716 + t745 + t756 + t757 + ((0.03 * pr49))
-                + ((0.03 * pr47)) + ((0.03 * pr48))))),
-        (u[19usize]
-            - ((t761 + t752 + t753 + t762 + t763 + t764 + t765 + (((-0.03) * pr52))
-                + (((-0.03) * pr51)) + ((0.03 * pr50))))),
-        (u[20usize]
-            - ((t717 + t718 + t719 + t720 + t733 + t742 + t743 + ((0.03 * pr55))
-                + ((0.03 * pr53)) + ((0.03 * pr54))))),
-        (u[21usize]
-            - ((t747 + t738 + t739 + t748 + t749 + t750 + t751 + (((-0.03) * pr58))
-                + (((-0.03) * pr57)) + ((0.03 * pr56))))),
-        (u[22usize]
-            - ((t721 + t722 + t723 + t724 + t728 + ((0.09 * pr4)) + t729 + ((0.09 * pr2))
-                + ((0.09 * pr3)) + t730 + t731))),
-        (u[23usize]
-            - ((t734 + t735 + t736 + t737 + (((-0.03) * pr63)) + ((0.03 * pr62))
-                + (((-0.03) * pr64))))),
+            - ((t836 + t837 + t849 + t851 + ((t1_ * t842)) + ((t1 * t853))
+                + (((-0.3) * pr205)) + (((-0.44999999999999996) * pr64))
+                + ((0.12 * pr112))))),
+        (u[2usize] - (t857)),
+        (u[3usize] - (t847)),
+        (u[4usize] - (t829)),
+        (u[5usize] - (t835)),
+        (u[6usize] - (t818)),
+        (u[7usize] - (t824)),
+        (u[8usize] - (t807)),
+        (u[9usize] - (t813)),
+        (u[10usize] - (t796)),
+        (u[11usize] - (t802)),
+        (u[12usize] - (t785)),
+        (u[13usize] - (t791)),
+        (u[14usize] - (t774)),
+        (u[15usize] - (t780)),
+        (u[16usize] - (t763)),
+        (u[17usize] - (t769)),
+        (u[18usize] - (t752)),
+        (u[19usize] - (t758)),
+        (u[20usize] - (t741)),
+        (u[21usize] - (t747)),
+        (u[22usize] - (t728)),
+        (u[23usize] - ((t730 + t733 + t731 + t732 + t734 + t735 + t736))),
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
@@ -1857,7 +1751,7 @@ pub fn gravity(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 24
     let t196 = ((t17 * t195));
     let t197 = (((-0.44999999999999996) * pr43));
     let t198 = ((0.44999999999999996 * pr42));
-    let t199 = (t193 + t194 + t196 + t197 + t198 + (((-0.15) * pr39)) + ((0.15 * pr38)));
+    let t199 = (t196 + t197 + t198 + t193 + t194 + (((-0.15) * pr39)) + ((0.15 * pr38)));
     let t200 = ((t16 * t199));
     let t201 = (((-0.3) * pr83));
     let t202 = ((0.3 * pr85));
@@ -1869,185 +1763,185 @@ pub fn gravity(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 24
     let t207 = (((-1.0) * t16_ * t206));
     let t208 = (((-0.44999999999999996) * pr39));
     let t209 = ((0.44999999999999996 * pr38));
-    let t210 = (t191 + t192 + t193 + t194 + t200 + t207 + t208 + t209
+    let t210 = (t193 + t194 + t200 + t207 + t208 + t209 + t191 + t192
         + (((-0.15) * pr35)) + ((0.15 * pr34)));
     let t211 = ((t15 * t210));
     let t212 = (((t16_ * t199)) + ((t16 * t206)));
-    let t213 = (((-0.3) * pr78));
-    let t214 = ((0.3 * pr79));
-    let t215 = ((t122_ * pr86));
-    let t216 = ((t122 * t205));
-    let t217 = (((-0.44999999999999996) * pr40));
-    let t218 = (((-0.44999999999999996) * pr41));
+    let t213 = ((t122_ * pr86));
+    let t214 = ((t122 * t205));
+    let t215 = (((-0.44999999999999996) * pr40));
+    let t216 = (((-0.44999999999999996) * pr41));
+    let t217 = (((-0.3) * pr78));
+    let t218 = ((0.3 * pr79));
     let t219 = (t201 + t202 + t213 + t214 + t215 + t216 + t217 + t218
         + (((-0.15) * pr36)) + (((-0.15) * pr37)));
     let t220 = (((t111 * t212)) - (t111_ * t219));
     let t221 = (((-1.0) * t15_ * t220));
     let t222 = (((-0.44999999999999996) * pr35));
     let t223 = ((0.44999999999999996 * pr34));
-    let t224 = (t189 + t190 + t191 + t192 + t211 + t221 + t222 + t223
+    let t224 = (t191 + t192 + t211 + t221 + t222 + t223 + t189 + t190
         + (((-0.15) * pr31)) + ((0.15 * pr30)));
     let t225 = ((t14 * t224));
     let t226 = (((t15_ * t210)) + ((t15 * t220)));
-    let t227 = (((-0.3) * pr74));
-    let t228 = ((0.3 * pr75));
-    let t229 = ((t111_ * t212));
-    let t230 = ((t111 * t219));
-    let t231 = (((-0.44999999999999996) * pr36));
-    let t232 = (((-0.44999999999999996) * pr37));
-    let t233 = (t213 + t214 + t227 + t228 + t229 + t230 + t231 + t232
+    let t227 = ((t111_ * t212));
+    let t228 = ((t111 * t219));
+    let t229 = (((-0.44999999999999996) * pr36));
+    let t230 = (((-0.44999999999999996) * pr37));
+    let t231 = (((-0.3) * pr74));
+    let t232 = ((0.3 * pr75));
+    let t233 = (t217 + t218 + t227 + t228 + t229 + t230 + t231 + t232
         + (((-0.15) * pr32)) + (((-0.15) * pr33)));
     let t234 = (((t100 * t226)) - (t100_ * t233));
     let t235 = (((-1.0) * t14_ * t234));
     let t236 = (((-0.44999999999999996) * pr31));
     let t237 = ((0.44999999999999996 * pr30));
-    let t238 = (t187 + t188 + t189 + t190 + t225 + t235 + t236 + t237
+    let t238 = (t189 + t190 + t225 + t235 + t236 + t237 + t187 + t188
         + (((-0.15) * pr27)) + ((0.15 * pr26)));
     let t239 = ((t13 * t238));
     let t240 = (((t14_ * t224)) + ((t14 * t234)));
-    let t241 = (((-0.3) * pr70));
-    let t242 = ((0.3 * pr71));
-    let t243 = ((t100_ * t226));
-    let t244 = ((t100 * t233));
-    let t245 = (((-0.44999999999999996) * pr32));
-    let t246 = (((-0.44999999999999996) * pr33));
-    let t247 = (t227 + t228 + t241 + t242 + t243 + t244 + t245 + t246
+    let t241 = ((t100_ * t226));
+    let t242 = ((t100 * t233));
+    let t243 = (((-0.44999999999999996) * pr32));
+    let t244 = (((-0.44999999999999996) * pr33));
+    let t245 = (((-0.3) * pr70));
+    let t246 = ((0.3 * pr71));
+    let t247 = (t231 + t232 + t241 + t242 + t243 + t244 + t245 + t246
         + (((-0.15) * pr28)) + (((-0.15) * pr29)));
     let t248 = (((t89 * t240)) - (t89_ * t247));
     let t249 = (((-1.0) * t13_ * t248));
     let t250 = (((-0.44999999999999996) * pr27));
     let t251 = ((0.44999999999999996 * pr26));
-    let t252 = (t185 + t186 + t187 + t188 + t239 + t249 + t250 + t251
+    let t252 = (t187 + t188 + t239 + t249 + t250 + t251 + t185 + t186
         + (((-0.15) * pr23)) + ((0.15 * pr22)));
     let t253 = ((t12 * t252));
     let t254 = (((t13_ * t238)) + ((t13 * t248)));
-    let t255 = (((-0.3) * pr66));
-    let t256 = ((0.3 * pr67));
-    let t257 = ((t89_ * t240));
-    let t258 = ((t89 * t247));
-    let t259 = (((-0.44999999999999996) * pr28));
-    let t260 = (((-0.44999999999999996) * pr29));
-    let t261 = (t241 + t242 + t255 + t256 + t257 + t258 + t259 + t260
+    let t255 = ((t89_ * t240));
+    let t256 = ((t89 * t247));
+    let t257 = (((-0.44999999999999996) * pr28));
+    let t258 = (((-0.44999999999999996) * pr29));
+    let t259 = (((-0.3) * pr66));
+    let t260 = ((0.3 * pr67));
+    let t261 = (t245 + t246 + t255 + t256 + t257 + t258 + t259 + t260
         + (((-0.15) * pr24)) + (((-0.15) * pr25)));
     let t262 = (((t78 * t254)) - (t78_ * t261));
     let t263 = (((-1.0) * t12_ * t262));
     let t264 = (((-0.44999999999999996) * pr23));
     let t265 = ((0.44999999999999996 * pr22));
-    let t266 = (t183 + t184 + t185 + t186 + t253 + t263 + t264 + t265
+    let t266 = (t185 + t186 + t253 + t263 + t264 + t265 + t183 + t184
         + (((-0.15) * pr19)) + ((0.15 * pr18)));
     let t267 = ((t11 * t266));
     let t268 = (((t12_ * t252)) + ((t12 * t262)));
-    let t269 = (((-0.3) * pr62));
-    let t270 = ((0.3 * pr63));
-    let t271 = ((t78_ * t254));
-    let t272 = ((t78 * t261));
-    let t273 = (((-0.44999999999999996) * pr24));
-    let t274 = (((-0.44999999999999996) * pr25));
-    let t275 = (t255 + t256 + t269 + t270 + t271 + t272 + t273 + t274
+    let t269 = ((t78_ * t254));
+    let t270 = ((t78 * t261));
+    let t271 = (((-0.44999999999999996) * pr24));
+    let t272 = (((-0.44999999999999996) * pr25));
+    let t273 = (((-0.3) * pr62));
+    let t274 = ((0.3 * pr63));
+    let t275 = (t259 + t260 + t269 + t270 + t271 + t272 + t273 + t274
         + (((-0.15) * pr20)) + (((-0.15) * pr21)));
     let t276 = (((t67 * t268)) - (t67_ * t275));
     let t277 = (((-1.0) * t11_ * t276));
     let t278 = (((-0.44999999999999996) * pr19));
     let t279 = ((0.44999999999999996 * pr18));
-    let t280 = (t181 + t182 + t183 + t184 + t267 + t277 + t278 + t279
+    let t280 = (t183 + t184 + t267 + t277 + t278 + t279 + t181 + t182
         + (((-0.15) * pr15)) + ((0.15 * pr14)));
     let t281 = ((t10 * t280));
     let t282 = (((t11_ * t266)) + ((t11 * t276)));
-    let t283 = (((-0.3) * pr58));
-    let t284 = ((0.3 * pr59));
-    let t285 = ((t67_ * t268));
-    let t286 = ((t67 * t275));
-    let t287 = (((-0.44999999999999996) * pr20));
-    let t288 = (((-0.44999999999999996) * pr21));
-    let t289 = (t269 + t270 + t283 + t284 + t285 + t286 + t287 + t288
+    let t283 = ((t67_ * t268));
+    let t284 = ((t67 * t275));
+    let t285 = (((-0.44999999999999996) * pr20));
+    let t286 = (((-0.44999999999999996) * pr21));
+    let t287 = (((-0.3) * pr58));
+    let t288 = ((0.3 * pr59));
+    let t289 = (t273 + t274 + t283 + t284 + t285 + t286 + t287 + t288
         + (((-0.15) * pr16)) + (((-0.15) * pr17)));
     let t290 = (((t56 * t282)) - (t56_ * t289));
     let t291 = (((-1.0) * t10_ * t290));
     let t292 = (((-0.44999999999999996) * pr15));
     let t293 = ((0.44999999999999996 * pr14));
-    let t294 = (t179 + t180 + t181 + t182 + t281 + t291 + t292 + t293
+    let t294 = (t181 + t182 + t281 + t291 + t292 + t293 + t179 + t180
         + (((-0.15) * pr11)) + ((0.15 * pr10)));
     let t295 = ((t9 * t294));
     let t296 = (((t10_ * t280)) + ((t10 * t290)));
-    let t297 = (((-0.3) * pr54));
-    let t298 = ((0.3 * pr55));
-    let t299 = ((t56_ * t282));
-    let t300 = ((t56 * t289));
-    let t301 = (((-0.44999999999999996) * pr16));
-    let t302 = (((-0.44999999999999996) * pr17));
-    let t303 = (t283 + t284 + t297 + t298 + t299 + t300 + t301 + t302
+    let t297 = ((t56_ * t282));
+    let t298 = ((t56 * t289));
+    let t299 = (((-0.44999999999999996) * pr16));
+    let t300 = (((-0.44999999999999996) * pr17));
+    let t301 = (((-0.3) * pr54));
+    let t302 = ((0.3 * pr55));
+    let t303 = (t287 + t288 + t297 + t298 + t299 + t300 + t301 + t302
         + (((-0.15) * pr12)) + (((-0.15) * pr13)));
     let t304 = (((t45 * t296)) - (t45_ * t303));
     let t305 = (((-1.0) * t9_ * t304));
     let t306 = (((-0.44999999999999996) * pr11));
     let t307 = ((0.44999999999999996 * pr10));
-    let t308 = (t177 + t178 + t179 + t180 + t295 + t305 + t306 + t307 + (((-0.15) * pr7))
+    let t308 = (t179 + t180 + t295 + t305 + t306 + t307 + t177 + t178 + (((-0.15) * pr7))
         + ((0.15 * pr6)));
     let t309 = ((t8 * t308));
     let t310 = (((t9_ * t294)) + ((t9 * t304)));
-    let t311 = (((-0.3) * pr50));
-    let t312 = ((0.3 * pr51));
-    let t313 = ((t45_ * t296));
-    let t314 = ((t45 * t303));
-    let t315 = (((-0.44999999999999996) * pr12));
-    let t316 = (((-0.44999999999999996) * pr13));
-    let t317 = (t297 + t298 + t311 + t312 + t313 + t314 + t315 + t316 + (((-0.15) * pr8))
+    let t311 = ((t45_ * t296));
+    let t312 = ((t45 * t303));
+    let t313 = (((-0.44999999999999996) * pr12));
+    let t314 = (((-0.44999999999999996) * pr13));
+    let t315 = (((-0.3) * pr50));
+    let t316 = ((0.3 * pr51));
+    let t317 = (t301 + t302 + t311 + t312 + t313 + t314 + t315 + t316 + (((-0.15) * pr8))
         + (((-0.15) * pr9)));
     let t318 = (((t34 * t310)) - (t34_ * t317));
     let t319 = (((-1.0) * t8_ * t318));
     let t320 = (((-0.44999999999999996) * pr7));
     let t321 = ((0.44999999999999996 * pr6));
-    let t322 = (t175 + t176 + t177 + t178 + t309 + t319 + t320 + t321
-        + (((-1.4715) * pr3)) + (((-1.4715) * pr2)));
+    let t322 = ((((-1.4715) * pr3)) + (((-1.4715) * pr2)) + t175 + t176 + t177 + t178
+        + t309 + t319 + t320 + t321);
     let t323 = ((t7_ * t322));
     let t324 = (((t8_ * t308)) + ((t8 * t318)));
-    let t325 = (((-0.3) * pr46));
-    let t326 = ((0.3 * pr47));
-    let t327 = ((t34_ * t310));
-    let t328 = ((t34 * t317));
-    let t329 = (((-0.44999999999999996) * pr8));
-    let t330 = (((-0.44999999999999996) * pr9));
-    let t331 = (t311 + t312 + t325 + t326 + t327 + t328 + t329 + t330
+    let t325 = ((t34_ * t310));
+    let t326 = ((t34 * t317));
+    let t327 = (((-0.44999999999999996) * pr8));
+    let t328 = (((-0.44999999999999996) * pr9));
+    let t329 = (((-0.3) * pr46));
+    let t330 = ((0.3 * pr47));
+    let t331 = (t315 + t316 + t325 + t326 + t327 + t328 + t329 + t330
         + (((-1.4715) * pr4)) + (((-0.15) * pr5)));
     let t332 = (((t23 * t324)) - (t23_ * t331));
     let t333 = (((-1.0) * t7 * t332));
     let t334 = (((-4.4145) * pr3));
     let t335 = (((-4.4145) * pr2));
     let t336 = (((t7 * t322)) + ((t7_ * t332)));
-    let t337 = (((-0.3) * t7_ * t169));
-    let t338 = ((0.3 * t7 * t172));
-    let t339 = ((t23_ * t324));
-    let t340 = ((t23 * t331));
-    let t341 = (((-4.4145) * pr4));
-    let t342 = (((-0.44999999999999996) * pr5));
-    let t343 = (t325 + t326 + (((-1.4715) * pr0)) + t337 + t338 + t339 + t340 + t341
+    let t337 = ((t23_ * t324));
+    let t338 = ((t23 * t331));
+    let t339 = (((-4.4145) * pr4));
+    let t340 = (((-0.44999999999999996) * pr5));
+    let t341 = (((-0.3) * t7_ * t169));
+    let t342 = ((0.3 * t7 * t172));
+    let t343 = (t329 + t330 + (((-1.4715) * pr0)) + t337 + t338 + t339 + t340 + t341
         + t342);
     [
         ((((-4.4145) * t0)) + t173 + t174
             + ((t3
                 * ((((-1.4715) * t0)) + t173 + t174 + t175 + t176 + t323 + t333 + t334
                     + t335))) - (t3_ * (((t1_ * t336)) - (t1 * t343)))),
-        (t337 + t338 + ((t1 * t336)) + ((t1_ * t343)) + (((-4.4145) * pr0))),
+        (t341 + t342 + ((t1 * t336)) + ((t1_ * t343)) + (((-4.4145) * pr0))),
         (t175 + t176 + t323 + t333 + t334 + t335),
-        (t325 + t326 + t339 + t340 + t341 + t342),
+        (t329 + t330 + t337 + t338 + t339 + t340),
         (t177 + t178 + t309 + t319 + t320 + t321),
-        (t311 + t312 + t327 + t328 + t329 + t330),
+        (t315 + t316 + t325 + t326 + t327 + t328),
         (t179 + t180 + t295 + t305 + t306 + t307),
-        (t297 + t298 + t313 + t314 + t315 + t316),
+        (t301 + t302 + t311 + t312 + t313 + t314),
         (t181 + t182 + t281 + t291 + t292 + t293),
-        (t283 + t284 + t299 + t300 + t301 + t302),
+        (t287 + t288 + t297 + t298 + t299 + t300),
         (t183 + t184 + t267 + t277 + t278 + t279),
-        (t269 + t270 + t285 + t286 + t287 + t288),
+        (t273 + t274 + t283 + t284 + t285 + t286),
         (t185 + t186 + t253 + t263 + t264 + t265),
-        (t255 + t256 + t271 + t272 + t273 + t274),
+        (t259 + t260 + t269 + t270 + t271 + t272),
         (t187 + t188 + t239 + t249 + t250 + t251),
-        (t241 + t242 + t257 + t258 + t259 + t260),
+        (t245 + t246 + t255 + t256 + t257 + t258),
         (t189 + t190 + t225 + t235 + t236 + t237),
-        (t227 + t228 + t243 + t244 + t245 + t246),
+        (t231 + t232 + t241 + t242 + t243 + t244),
         (t191 + t192 + t211 + t221 + t222 + t223),
-        (t213 + t214 + t229 + t230 + t231 + t232),
+        (t217 + t218 + t227 + t228 + t229 + t230),
         (t193 + t194 + t200 + t207 + t208 + t209),
-        (t201 + t202 + t215 + t216 + t217 + t218),
+        (t201 + t202 + t213 + t214 + t215 + t216),
         (t196 + t197 + t198),
         (t203 + t204),
     ]
@@ -2061,1264 +1955,4202 @@ pub fn rnea(
     p: &Params,
 ) -> [f64; 24usize] {
     let _ = (q, qd, qdd, p);
-    let (t0, t0_) = ic_runtime::libm::sincos(q[2usize]);
-    let (t2_, t2) = ic_runtime::libm::sincos(q[1usize]);
-    let (t3_, t3) = ic_runtime::libm::sincos(q[0usize]);
-    let t4 = (qd[0usize] * qd[0usize]);
-    let t5 = (((9.81 * t3)) + (((-0.3) * t4)));
-    let t6 = (((t2 * t5)) + (((-0.3) * (qd[1usize] * qd[1usize])))
-        + (((-0.3) * t4 * (t2 * t2))));
-    let t7 = ((t0_ * t6));
-    let pr2 = qdd[0usize] * t2;
-    let t9 = ((0.3 * pr2));
-    let pr0 = qd[0usize] * t2_;
+    let (t0, t0_) = ic_runtime::libm::sincos(q[0usize]);
+    let t1 = (((-1.4715) * t0));
+    let (t2, t2_) = ic_runtime::libm::sincos(q[2usize]);
+    let (t4_, t4) = ic_runtime::libm::sincos(q[1usize]);
+    let t6 = (qd[0usize] * qd[0usize]);
+    let t7 = (((9.81 * t0_)) + (((-0.3) * t6)));
+    let t8 = (((t4 * t7)) + (((-0.3) * (qd[1usize] * qd[1usize])))
+        + (((-0.3) * t6 * (t4 * t4))));
+    let t9 = ((t2_ * t8));
+    let pr2 = t4 * qdd[0usize];
+    let t10 = ((0.3 * pr2));
+    let pr0 = t4_ * qd[0usize];
     let pr1 = qd[1usize] * pr0;
-    let t11 = ((((-9.81) * t3_)) + ((0.3 * qdd[0usize])) + t9 + (((-0.6) * pr1)));
-    let t12 = ((t0 * t11));
-    let pr68 = t0 * pr0;
-    let t13 = ((pr68));
-    let pr67 = qd[1usize] * t0_;
-    let t14 = ((pr67));
-    let t15 = (t13 + t14);
-    let t16 = (((-0.15) * pr68));
-    let t17 = (((-0.15) * pr67));
-    let t18 = (t16 + t17);
-    let pr60 = qd[0usize] * t2;
-    let t19 = (((pr60)) + qd[2usize]);
-    let t20 = (((0.15 * pr60)) + ((0.15 * qd[2usize])));
-    let (t21, t21_) = ic_runtime::libm::sincos(q[3usize]);
-    let t22 = ((((-1.0) * qdd[0usize] * t2_)) - (qd[1usize] * pr60));
-    let pr62 = t22 * t0;
-    let t23 = ((0.15 * pr62));
-    let pr61 = qdd[1usize] * t0_;
-    let t24 = (((-0.15) * pr61));
-    let t25 = ((((-1.0) * t0_ * pr0)) + ((qd[1usize] * t0)));
-    let pr63 = qd[2usize] * t25;
-    let t26 = ((0.15 * pr63));
-    let pr115 = t2_ * t5;
-    let t28 = ((pr115));
-    let pr114 = t4 * t2;
-    let pr116 = t2_ * pr114;
-    let t29 = (((-0.3) * pr116));
-    let t30 = (((-0.3) * qdd[1usize]));
-    let t31 = (((0.3 * pr60)) + ((0.3 * qd[2usize])));
-    let t32 = ((0.3 * pr62));
-    let t33 = (((-0.3) * pr61));
-    let t34 = ((0.3 * pr63));
-    let t35 = (t28 + t29 + t30 + ((t25 * t31)) + t32 + t33 + t34);
-    let t36 = ((t21_ * t35));
-    let t37 = (((-0.3) * pr68));
-    let t38 = (((-0.3) * pr67));
-    let t39 = (t37 + t38);
-    let t40 = (t7 + t12 + ((t15 * t39)) - (t19 * t31));
-    let t41 = ((t21 * t40));
-    let t42 = ((((-1.0) * t19 * t21)) + ((t25 * t21_)));
-    let pr70 = t19 * t21_;
-    let t43 = ((0.15 * pr70));
-    let pr69 = t25 * t21;
+    let t12 = ((((-9.81) * t0)) + ((0.3 * qdd[0usize])) + t10 + (((-0.6) * pr1)));
+    let t13 = ((t2 * t12));
+    let pr68 = t2 * pr0;
+    let t14 = ((pr68));
+    let pr67 = t2_ * qd[1usize];
+    let t15 = ((pr67));
+    let t16 = (t14 + t15);
+    let t17 = (((-0.15) * pr68));
+    let t18 = (((-0.15) * pr67));
+    let t19 = (t17 + t18);
+    let pr57 = t4 * qd[0usize];
+    let t20 = (((pr57)) + qd[2usize]);
+    let t21 = (((0.15 * pr57)) + ((0.15 * qd[2usize])));
+    let (t22, t22_) = ic_runtime::libm::sincos(q[3usize]);
+    let t23 = ((((-1.0) * t4_ * qdd[0usize])) - (qd[1usize] * pr57));
+    let pr59 = t2 * t23;
+    let t24 = ((0.15 * pr59));
+    let pr58 = t2_ * qdd[1usize];
+    let t25 = (((-0.15) * pr58));
+    let t26 = ((((-1.0) * t2_ * pr0)) + ((t2 * qd[1usize])));
+    let pr64 = qd[2usize] * t26;
+    let t27 = ((0.15 * pr64));
+    let pr115 = t4_ * t7;
+    let t29 = ((pr115));
+    let pr114 = t4 * t4_;
+    let pr161 = t6 * pr114;
+    let t30 = (((-0.3) * pr161));
+    let t31 = (((-0.3) * qdd[1usize]));
+    let t32 = (((0.3 * pr57)) + ((0.3 * qd[2usize])));
+    let t33 = ((0.3 * pr59));
+    let t34 = (((-0.3) * pr58));
+    let t35 = ((0.3 * pr64));
+    let t36 = (t29 + t30 + t31 + ((t26 * t32)) + t33 + t34 + t35);
+    let t37 = ((t22_ * t36));
+    let t38 = (((-0.3) * pr68));
+    let t39 = (((-0.3) * pr67));
+    let t40 = (t38 + t39);
+    let t41 = (t9 + t13 + ((t16 * t40)) - (t20 * t32));
+    let t42 = ((t22 * t41));
+    let t43 = ((((-1.0) * t22 * t20)) + ((t22_ * t26)));
+    let pr69 = t22_ * t20;
     let t44 = ((0.15 * pr69));
-    let t45 = (t43 + t44);
-    let t46 = (t23 + t24 + t26 + t36 + t41 + (((-0.15) * qdd[3usize])) + ((t42 * t45)));
-    let t47 = ((0.3 * pr70));
+    let pr70 = t22 * t26;
+    let t45 = ((0.15 * pr70));
+    let t46 = (t44 + t45);
+    let t47 = (t24 + t25 + t27 + t37 + t42 + (((-0.15) * qdd[3usize])) + ((t43 * t46)));
     let t48 = ((0.3 * pr69));
-    let t49 = (t47 + t48);
-    let t50 = (t32 + t33 + t34 + t36 + t41 + ((t42 * t49)) + (((-0.3) * qdd[3usize])));
-    let t51 = (((pr2)) - (pr1) + qdd[2usize]);
-    let t52 = (((t22 * t0_)) + ((qdd[1usize] * t0)) + ((qd[2usize] * t15)));
-    let t53 = ((pr70));
-    let t54 = ((pr69));
-    let t55 = (t53 + t54);
-    let t56 = ((((-1.0) * t51 * t21)) + ((t52 * t21_)) - (qd[3usize] * t55));
-    let (t57, t57_) = ic_runtime::libm::sincos(q[4usize]);
-    let pr3 = t56 * t57;
-    let t58 = ((0.15 * pr3));
-    let t59 = ((((-1.0) * pr62)) + ((pr61)) - (pr63) + qdd[3usize]);
-    let pr4 = t59 * t57_;
-    let t61 = (((-0.15) * pr4));
-    let t62 = (t13 + t14 + qd[3usize]);
-    let t63 = (((t42 * t57_)) + ((t62 * t57)));
-    let pr5 = qd[4usize] * t63;
-    let t64 = ((0.15 * pr5));
-    let t65 = (t43 + t44 + ((0.15 * qd[4usize])));
-    let (t66_, t66) = ic_runtime::libm::sincos(q[5usize]);
-    let t67 = (t47 + t48 + ((0.3 * qd[4usize])));
-    let t68 = ((0.3 * pr3));
-    let t69 = (((-0.3) * pr4));
-    let t70 = ((0.3 * pr5));
-    let t71 = (t50 + ((t63 * t67)) + t68 + t69 + t70);
-    let t72 = ((t66 * t71));
-    let t74 = (((-1.0) * t21 * t35));
-    let t75 = ((t21_ * t40));
-    let t76 = (t37 + t38 + (((-0.3) * qd[3usize])));
-    let t77 = (t74 + t75 + ((t62 * t76)) - (t55 * t49));
-    let t78 = ((t57_ * t77));
-    let t79 = (((-0.3) * pr1));
-    let pr118 = t0 * t6;
-    let t80 = (((-1.0) * pr118));
-    let pr117 = t0_ * t11;
-    let t81 = ((pr117));
-    let t82 = (((-1.0) * t25 * t39));
-    let t83 = ((0.3 * qdd[2usize]));
-    let pr65 = t51 * t21_;
-    let t84 = ((0.3 * pr65));
-    let pr64 = t52 * t21;
-    let t85 = ((0.3 * pr64));
-    let pr66 = qd[3usize] * t42;
-    let t86 = ((0.3 * pr66));
-    let t87 = ((((-1.0) * t42 * t76))
-        + (t79 + t9 + t80 + t81 + t82 + t83 + t84 + t85 + t86));
-    let t88 = ((t57 * t87));
-    let pr72 = t42 * t57;
-    let t89 = (((-1.0) * pr72));
-    let pr73 = t62 * t57_;
-    let t90 = ((pr73));
-    let t91 = (t89 + t90);
-    let t92 = ((0.3 * pr72));
-    let t93 = (((-0.3) * pr73));
-    let t94 = (t92 + t93);
-    let t95 = (t53 + t54 + qd[4usize]);
-    let t96 = (t78 + t88 + ((t91 * t94)) - (t95 * t67));
-    let t97 = ((t66_ * t96));
-    let t98 = ((((-1.0) * t95 * t66_)) + ((t63 * t66)));
-    let pr75 = t95 * t66;
-    let t99 = ((0.15 * pr75));
-    let pr74 = t63 * t66_;
-    let t100 = ((0.15 * pr74));
-    let t101 = (t99 + t100);
-    let t102 = (t58 + t61 + t64 + t72 + t97 + (((-0.15) * qdd[5usize]))
-        + ((t98 * t101)));
-    let t103 = ((0.3 * pr75));
-    let t104 = ((0.3 * pr74));
-    let t105 = (t103 + t104);
-    let t106 = (t68 + t69 + t70 + t72 + t97 + ((t98 * t105)) + (((-0.3) * qdd[5usize])));
-    let t107 = (((pr65)) + ((pr64)) + ((pr66)) + qdd[4usize]);
-    let t108 = (((t56 * t57_)) + ((t59 * t57)) + ((qd[4usize] * t91)));
-    let t109 = ((pr75));
-    let t110 = ((pr74));
-    let t111 = (t109 + t110);
-    let t112 = ((((-1.0) * t107 * t66_)) + ((t108 * t66)) - (qd[5usize] * t111));
-    let (t113, t113_) = ic_runtime::libm::sincos(q[6usize]);
-    let pr9 = t112 * t113;
-    let t114 = ((0.15 * pr9));
-    let t115 = ((((-1.0) * pr3)) + ((pr4)) - (pr5) + qdd[5usize]);
-    let pr10 = t115 * t113_;
-    let t117 = (((-0.15) * pr10));
-    let t118 = (t89 + t90 + qd[5usize]);
-    let t119 = (((t98 * t113_)) + ((t118 * t113)));
-    let pr11 = qd[6usize] * t119;
-    let t120 = ((0.15 * pr11));
-    let t121 = (t99 + t100 + ((0.15 * qd[6usize])));
-    let (t122_, t122) = ic_runtime::libm::sincos(q[7usize]);
-    let t123 = (t103 + t104 + ((0.3 * qd[6usize])));
-    let t124 = ((0.3 * pr9));
-    let t125 = (((-0.3) * pr10));
-    let t126 = ((0.3 * pr11));
-    let t127 = (t106 + ((t119 * t123)) + t124 + t125 + t126);
-    let t128 = ((t122 * t127));
-    let t130 = (((-1.0) * t66_ * t71));
-    let t131 = ((t66 * t96));
-    let t132 = (t92 + t93 + (((-0.3) * qd[5usize])));
-    let t133 = (t130 + t131 + ((t118 * t132)) - (t111 * t105));
-    let t134 = ((t113_ * t133));
-    let t135 = (((-1.0) * t57 * t77));
-    let t136 = ((t57_ * t87));
-    let t137 = (t84 + t85 + t86 + t135 + t136 - (t63 * t94) + ((0.3 * qdd[4usize])));
-    let pr7 = t107 * t66;
-    let t138 = ((0.3 * pr7));
-    let pr6 = t108 * t66_;
-    let t139 = ((0.3 * pr6));
-    let pr8 = qd[5usize] * t98;
-    let t140 = ((0.3 * pr8));
-    let t141 = (t137 - (t98 * t132) + t138 + t139 + t140);
-    let t142 = ((t113 * t141));
-    let pr76 = t98 * t113;
-    let t143 = (((-1.0) * pr76));
-    let pr77 = t118 * t113_;
-    let t144 = ((pr77));
-    let t145 = (t143 + t144);
-    let t146 = ((0.3 * pr76));
-    let t147 = (((-0.3) * pr77));
-    let t148 = (t146 + t147);
-    let t149 = (t109 + t110 + qd[6usize]);
-    let t150 = (t134 + t142 + ((t145 * t148)) - (t149 * t123));
-    let t151 = ((t122_ * t150));
-    let t152 = ((((-1.0) * t149 * t122_)) + ((t119 * t122)));
-    let pr79 = t149 * t122;
-    let t153 = ((0.15 * pr79));
-    let pr78 = t119 * t122_;
-    let t154 = ((0.15 * pr78));
-    let t155 = (t153 + t154);
-    let t156 = (t114 + t117 + t120 + t128 + t151 + (((-0.15) * qdd[7usize]))
-        + ((t152 * t155)));
-    let t157 = ((0.3 * pr79));
-    let t158 = ((0.3 * pr78));
-    let t159 = (t157 + t158);
-    let t160 = (t124 + t125 + t126 + t128 + t151 + ((t152 * t159))
+    let t49 = ((0.3 * pr70));
+    let t50 = (t48 + t49);
+    let t51 = (t33 + t34 + t35 + t37 + t42 + ((t43 * t50)) + (((-0.3) * qdd[3usize])));
+    let (t52, t52_) = ic_runtime::libm::sincos(q[4usize]);
+    let t53 = (((pr2)) - (pr1) + qdd[2usize]);
+    let t54 = (((t2_ * t23)) + ((t2 * qdd[1usize])) + ((qd[2usize] * t16)));
+    let t55 = ((pr69));
+    let t56 = ((pr70));
+    let t57 = (t55 + t56);
+    let t58 = ((((-1.0) * t22 * t53)) + ((t22_ * t54)) - (qd[3usize] * t57));
+    let pr4 = t52 * t58;
+    let t59 = ((0.15 * pr4));
+    let t61 = ((((-1.0) * pr59)) + ((pr58)) - (pr64) + qdd[3usize]);
+    let pr3 = t52_ * t61;
+    let t62 = (((-0.15) * pr3));
+    let t63 = (t14 + t15 + qd[3usize]);
+    let t64 = (((t52_ * t43)) + ((t52 * t63)));
+    let pr39 = qd[4usize] * t64;
+    let t65 = ((0.15 * pr39));
+    let t66 = (t44 + t45 + ((0.15 * qd[4usize])));
+    let (t67_, t67) = ic_runtime::libm::sincos(q[5usize]);
+    let t68 = (t48 + t49 + ((0.3 * qd[4usize])));
+    let t69 = ((0.3 * pr4));
+    let t70 = (((-0.3) * pr3));
+    let t71 = ((0.3 * pr39));
+    let t72 = (t51 + ((t64 * t68)) + t69 + t70 + t71);
+    let t73 = ((t67 * t72));
+    let t75 = (((-1.0) * t22 * t36));
+    let t76 = ((t22_ * t41));
+    let t77 = (t38 + t39 + (((-0.3) * qd[3usize])));
+    let t78 = (t75 + t76 + ((t63 * t77)) - (t57 * t50));
+    let t79 = ((t52_ * t78));
+    let t80 = (((-0.3) * pr1));
+    let pr117 = t2 * t8;
+    let t81 = (((-1.0) * pr117));
+    let pr116 = t2_ * t12;
+    let t82 = ((pr116));
+    let t83 = (((-1.0) * t26 * t40));
+    let t84 = ((0.3 * qdd[2usize]));
+    let pr60 = t22_ * t53;
+    let t85 = ((0.3 * pr60));
+    let pr61 = t22 * t54;
+    let t86 = ((0.3 * pr61));
+    let pr65 = qd[3usize] * t43;
+    let t87 = ((0.3 * pr65));
+    let t88 = ((((-1.0) * t43 * t77))
+        + (t80 + t10 + t81 + t82 + t83 + t84 + t85 + t86 + t87));
+    let t89 = ((t52 * t88));
+    let pr72 = t52 * t43;
+    let t90 = (((-1.0) * pr72));
+    let pr71 = t52_ * t63;
+    let t91 = ((pr71));
+    let t92 = (t90 + t91);
+    let t93 = ((0.3 * pr72));
+    let t94 = (((-0.3) * pr71));
+    let t95 = (t93 + t94);
+    let t96 = (t55 + t56 + qd[4usize]);
+    let t97 = (t79 + t89 + ((t92 * t95)) - (t96 * t68));
+    let t98 = ((t67_ * t97));
+    let t99 = ((((-1.0) * t67_ * t96)) + ((t67 * t64)));
+    let pr73 = t67 * t96;
+    let t100 = ((0.15 * pr73));
+    let pr74 = t67_ * t64;
+    let t101 = ((0.15 * pr74));
+    let t102 = (t100 + t101);
+    let t103 = (t59 + t62 + t65 + t73 + t98 + (((-0.15) * qdd[5usize]))
+        + ((t99 * t102)));
+    let t104 = ((0.3 * pr73));
+    let t105 = ((0.3 * pr74));
+    let t106 = (t104 + t105);
+    let t107 = (t69 + t70 + t71 + t73 + t98 + ((t99 * t106)) + (((-0.3) * qdd[5usize])));
+    let (t108, t108_) = ic_runtime::libm::sincos(q[6usize]);
+    let t109 = (((pr60)) + ((pr61)) + ((pr65)) + qdd[4usize]);
+    let t110 = (((t52_ * t58)) + ((t52 * t61)) + ((qd[4usize] * t92)));
+    let t111 = ((pr73));
+    let t112 = ((pr74));
+    let t113 = (t111 + t112);
+    let t114 = ((((-1.0) * t67_ * t109)) + ((t67 * t110)) - (qd[5usize] * t113));
+    let pr8 = t108 * t114;
+    let t115 = ((0.15 * pr8));
+    let t117 = ((((-1.0) * pr4)) + ((pr3)) - (pr39) + qdd[5usize]);
+    let pr7 = t108_ * t117;
+    let t118 = (((-0.15) * pr7));
+    let t119 = (t90 + t91 + qd[5usize]);
+    let t120 = (((t108_ * t99)) + ((t108 * t119)));
+    let pr41 = qd[6usize] * t120;
+    let t121 = ((0.15 * pr41));
+    let t122 = (t100 + t101 + ((0.15 * qd[6usize])));
+    let (t123_, t123) = ic_runtime::libm::sincos(q[7usize]);
+    let t124 = (t104 + t105 + ((0.3 * qd[6usize])));
+    let t125 = ((0.3 * pr8));
+    let t126 = (((-0.3) * pr7));
+    let t127 = ((0.3 * pr41));
+    let t128 = (t107 + ((t120 * t124)) + t125 + t126 + t127);
+    let t129 = ((t123 * t128));
+    let t131 = (((-1.0) * t67_ * t72));
+    let t132 = ((t67 * t97));
+    let t133 = (t93 + t94 + (((-0.3) * qd[5usize])));
+    let t134 = (t131 + t132 + ((t119 * t133)) - (t113 * t106));
+    let t135 = ((t108_ * t134));
+    let t136 = (((-1.0) * t52 * t78));
+    let t137 = ((t52_ * t88));
+    let t138 = (t85 + t86 + t87 + t136 + t137 - (t64 * t95) + ((0.3 * qdd[4usize])));
+    let pr5 = t67 * t109;
+    let t139 = ((0.3 * pr5));
+    let pr6 = t67_ * t110;
+    let t140 = ((0.3 * pr6));
+    let pr40 = qd[5usize] * t99;
+    let t141 = ((0.3 * pr40));
+    let t142 = (t138 - (t99 * t133) + t139 + t140 + t141);
+    let t143 = ((t108 * t142));
+    let pr76 = t108 * t99;
+    let t144 = (((-1.0) * pr76));
+    let pr75 = t108_ * t119;
+    let t145 = ((pr75));
+    let t146 = (t144 + t145);
+    let t147 = ((0.3 * pr76));
+    let t148 = (((-0.3) * pr75));
+    let t149 = (t147 + t148);
+    let t150 = (t111 + t112 + qd[6usize]);
+    let t151 = (t135 + t143 + ((t146 * t149)) - (t150 * t124));
+    let t152 = ((t123_ * t151));
+    let t153 = ((((-1.0) * t123_ * t150)) + ((t123 * t120)));
+    let pr77 = t123 * t150;
+    let t154 = ((0.15 * pr77));
+    let pr78 = t123_ * t120;
+    let t155 = ((0.15 * pr78));
+    let t156 = (t154 + t155);
+    let t157 = (t115 + t118 + t121 + t129 + t152 + (((-0.15) * qdd[7usize]))
+        + ((t153 * t156)));
+    let t158 = ((0.3 * pr77));
+    let t159 = ((0.3 * pr78));
+    let t160 = (t158 + t159);
+    let t161 = (t125 + t126 + t127 + t129 + t152 + ((t153 * t160))
         + (((-0.3) * qdd[7usize])));
-    let t161 = (((pr7)) + ((pr6)) + ((pr8)) + qdd[6usize]);
-    let t162 = (((t112 * t113_)) + ((t115 * t113)) + ((qd[6usize] * t145)));
-    let t163 = ((pr79));
-    let t164 = ((pr78));
-    let t165 = (t163 + t164);
-    let t166 = ((((-1.0) * t161 * t122_)) + ((t162 * t122)) - (qd[7usize] * t165));
-    let (t167, t167_) = ic_runtime::libm::sincos(q[8usize]);
-    let pr15 = t166 * t167;
-    let t168 = ((0.15 * pr15));
-    let t169 = ((((-1.0) * pr9)) + ((pr10)) - (pr11) + qdd[7usize]);
-    let pr16 = t169 * t167_;
-    let t171 = (((-0.15) * pr16));
-    let t172 = (t143 + t144 + qd[7usize]);
-    let t173 = (((t152 * t167_)) + ((t172 * t167)));
-    let pr17 = qd[8usize] * t173;
-    let t174 = ((0.15 * pr17));
-    let t175 = (t153 + t154 + ((0.15 * qd[8usize])));
-    let (t176_, t176) = ic_runtime::libm::sincos(q[9usize]);
-    let t177 = (t157 + t158 + ((0.3 * qd[8usize])));
-    let t178 = ((0.3 * pr15));
-    let t179 = (((-0.3) * pr16));
-    let t180 = ((0.3 * pr17));
-    let t181 = (t160 + ((t173 * t177)) + t178 + t179 + t180);
-    let t182 = ((t176 * t181));
-    let t184 = (((-1.0) * t122_ * t127));
-    let t185 = ((t122 * t150));
-    let t186 = (t146 + t147 + (((-0.3) * qd[7usize])));
-    let t187 = (t184 + t185 + ((t172 * t186)) - (t165 * t159));
-    let t188 = ((t167_ * t187));
-    let t189 = (((-1.0) * t113 * t133));
-    let t190 = ((t113_ * t141));
-    let t191 = (t138 + t139 + t140 + t189 + t190 - (t119 * t148)
+    let (t162, t162_) = ic_runtime::libm::sincos(q[8usize]);
+    let t163 = (((pr5)) + ((pr6)) + ((pr40)) + qdd[6usize]);
+    let t164 = (((t108_ * t114)) + ((t108 * t117)) + ((qd[6usize] * t146)));
+    let t165 = ((pr77));
+    let t166 = ((pr78));
+    let t167 = (t165 + t166);
+    let t168 = ((((-1.0) * t123_ * t163)) + ((t123 * t164)) - (qd[7usize] * t167));
+    let pr12 = t162 * t168;
+    let t169 = ((0.15 * pr12));
+    let t171 = ((((-1.0) * pr8)) + ((pr7)) - (pr41) + qdd[7usize]);
+    let pr11 = t162_ * t171;
+    let t172 = (((-0.15) * pr11));
+    let t173 = (t144 + t145 + qd[7usize]);
+    let t174 = (((t162_ * t153)) + ((t162 * t173)));
+    let pr43 = qd[8usize] * t174;
+    let t175 = ((0.15 * pr43));
+    let t176 = (t154 + t155 + ((0.15 * qd[8usize])));
+    let (t177_, t177) = ic_runtime::libm::sincos(q[9usize]);
+    let t178 = (t158 + t159 + ((0.3 * qd[8usize])));
+    let t179 = ((0.3 * pr12));
+    let t180 = (((-0.3) * pr11));
+    let t181 = ((0.3 * pr43));
+    let t182 = (t161 + ((t174 * t178)) + t179 + t180 + t181);
+    let t183 = ((t177 * t182));
+    let t185 = (((-1.0) * t123_ * t128));
+    let t186 = ((t123 * t151));
+    let t187 = (t147 + t148 + (((-0.3) * qd[7usize])));
+    let t188 = (t185 + t186 + ((t173 * t187)) - (t167 * t160));
+    let t189 = ((t162_ * t188));
+    let t190 = (((-1.0) * t108 * t134));
+    let t191 = ((t108_ * t142));
+    let t192 = (t139 + t140 + t141 + t190 + t191 - (t120 * t149)
         + ((0.3 * qdd[6usize])));
-    let pr13 = t161 * t122;
-    let t192 = ((0.3 * pr13));
-    let pr12 = t162 * t122_;
-    let t193 = ((0.3 * pr12));
-    let pr14 = qd[7usize] * t152;
-    let t194 = ((0.3 * pr14));
-    let t195 = (t191 - (t152 * t186) + t192 + t193 + t194);
-    let t196 = ((t167 * t195));
-    let pr80 = t152 * t167;
-    let t197 = (((-1.0) * pr80));
-    let pr81 = t172 * t167_;
-    let t198 = ((pr81));
-    let t199 = (t197 + t198);
-    let t200 = ((0.3 * pr80));
-    let t201 = (((-0.3) * pr81));
-    let t202 = (t200 + t201);
-    let t203 = (t163 + t164 + qd[8usize]);
-    let t204 = (t188 + t196 + ((t199 * t202)) - (t203 * t177));
-    let t205 = ((t176_ * t204));
-    let t206 = ((((-1.0) * t203 * t176_)) + ((t173 * t176)));
-    let pr83 = t203 * t176;
-    let t207 = ((0.15 * pr83));
-    let pr82 = t173 * t176_;
-    let t208 = ((0.15 * pr82));
-    let t209 = (t207 + t208);
-    let t210 = (t168 + t171 + t174 + t182 + t205 + (((-0.15) * qdd[9usize]))
-        + ((t206 * t209)));
-    let t211 = ((0.3 * pr83));
-    let t212 = ((0.3 * pr82));
-    let t213 = (t211 + t212);
-    let t214 = (t178 + t179 + t180 + t182 + t205 + ((t206 * t213))
+    let pr9 = t123 * t163;
+    let t193 = ((0.3 * pr9));
+    let pr10 = t123_ * t164;
+    let t194 = ((0.3 * pr10));
+    let pr42 = qd[7usize] * t153;
+    let t195 = ((0.3 * pr42));
+    let t196 = (t192 - (t153 * t187) + t193 + t194 + t195);
+    let t197 = ((t162 * t196));
+    let pr80 = t162 * t153;
+    let t198 = (((-1.0) * pr80));
+    let pr79 = t162_ * t173;
+    let t199 = ((pr79));
+    let t200 = (t198 + t199);
+    let t201 = ((0.3 * pr80));
+    let t202 = (((-0.3) * pr79));
+    let t203 = (t201 + t202);
+    let t204 = (t165 + t166 + qd[8usize]);
+    let t205 = (t189 + t197 + ((t200 * t203)) - (t204 * t178));
+    let t206 = ((t177_ * t205));
+    let t207 = ((((-1.0) * t177_ * t204)) + ((t177 * t174)));
+    let pr81 = t177 * t204;
+    let t208 = ((0.15 * pr81));
+    let pr82 = t177_ * t174;
+    let t209 = ((0.15 * pr82));
+    let t210 = (t208 + t209);
+    let t211 = (t169 + t172 + t175 + t183 + t206 + (((-0.15) * qdd[9usize]))
+        + ((t207 * t210)));
+    let t212 = ((0.3 * pr81));
+    let t213 = ((0.3 * pr82));
+    let t214 = (t212 + t213);
+    let t215 = (t179 + t180 + t181 + t183 + t206 + ((t207 * t214))
         + (((-0.3) * qdd[9usize])));
-    let t215 = (((pr13)) + ((pr12)) + ((pr14)) + qdd[8usize]);
-    let t216 = (((t166 * t167_)) + ((t169 * t167)) + ((qd[8usize] * t199)));
-    let t217 = ((pr83));
-    let t218 = ((pr82));
-    let t219 = (t217 + t218);
-    let t220 = ((((-1.0) * t215 * t176_)) + ((t216 * t176)) - (qd[9usize] * t219));
-    let (t221, t221_) = ic_runtime::libm::sincos(q[10usize]);
-    let pr21 = t220 * t221;
-    let t222 = ((0.15 * pr21));
-    let t223 = ((((-1.0) * pr15)) + ((pr16)) - (pr17) + qdd[9usize]);
-    let pr22 = t223 * t221_;
-    let t225 = (((-0.15) * pr22));
-    let t226 = (t197 + t198 + qd[9usize]);
-    let t227 = (((t206 * t221_)) + ((t226 * t221)));
-    let pr23 = qd[10usize] * t227;
-    let t228 = ((0.15 * pr23));
-    let t229 = (t207 + t208 + ((0.15 * qd[10usize])));
-    let (t230_, t230) = ic_runtime::libm::sincos(q[11usize]);
-    let t231 = (t211 + t212 + ((0.3 * qd[10usize])));
-    let t232 = ((0.3 * pr21));
-    let t233 = (((-0.3) * pr22));
-    let t234 = ((0.3 * pr23));
-    let t235 = (t214 + ((t227 * t231)) + t232 + t233 + t234);
-    let t236 = ((t230 * t235));
-    let t238 = (((-1.0) * t176_ * t181));
-    let t239 = ((t176 * t204));
-    let t240 = (t200 + t201 + (((-0.3) * qd[9usize])));
-    let t241 = (t238 + t239 + ((t226 * t240)) - (t219 * t213));
-    let t242 = ((t221_ * t241));
-    let t243 = (((-1.0) * t167 * t187));
-    let t244 = ((t167_ * t195));
-    let t245 = (t192 + t193 + t194 + t243 + t244 - (t173 * t202)
+    let (t216, t216_) = ic_runtime::libm::sincos(q[10usize]);
+    let t217 = (((pr9)) + ((pr10)) + ((pr42)) + qdd[8usize]);
+    let t218 = (((t162_ * t168)) + ((t162 * t171)) + ((qd[8usize] * t200)));
+    let t219 = ((pr81));
+    let t220 = ((pr82));
+    let t221 = (t219 + t220);
+    let t222 = ((((-1.0) * t177_ * t217)) + ((t177 * t218)) - (qd[9usize] * t221));
+    let pr16 = t216 * t222;
+    let t223 = ((0.15 * pr16));
+    let t225 = ((((-1.0) * pr12)) + ((pr11)) - (pr43) + qdd[9usize]);
+    let pr15 = t216_ * t225;
+    let t226 = (((-0.15) * pr15));
+    let t227 = (t198 + t199 + qd[9usize]);
+    let t228 = (((t216_ * t207)) + ((t216 * t227)));
+    let pr45 = qd[10usize] * t228;
+    let t229 = ((0.15 * pr45));
+    let t230 = (t208 + t209 + ((0.15 * qd[10usize])));
+    let (t231_, t231) = ic_runtime::libm::sincos(q[11usize]);
+    let t232 = (t212 + t213 + ((0.3 * qd[10usize])));
+    let t233 = ((0.3 * pr16));
+    let t234 = (((-0.3) * pr15));
+    let t235 = ((0.3 * pr45));
+    let t236 = (t215 + ((t228 * t232)) + t233 + t234 + t235);
+    let t237 = ((t231 * t236));
+    let t239 = (((-1.0) * t177_ * t182));
+    let t240 = ((t177 * t205));
+    let t241 = (t201 + t202 + (((-0.3) * qd[9usize])));
+    let t242 = (t239 + t240 + ((t227 * t241)) - (t221 * t214));
+    let t243 = ((t216_ * t242));
+    let t244 = (((-1.0) * t162 * t188));
+    let t245 = ((t162_ * t196));
+    let t246 = (t193 + t194 + t195 + t244 + t245 - (t174 * t203)
         + ((0.3 * qdd[8usize])));
-    let pr19 = t215 * t176;
-    let t246 = ((0.3 * pr19));
-    let pr18 = t216 * t176_;
-    let t247 = ((0.3 * pr18));
-    let pr20 = qd[9usize] * t206;
-    let t248 = ((0.3 * pr20));
-    let t249 = (t245 - (t206 * t240) + t246 + t247 + t248);
-    let t250 = ((t221 * t249));
-    let pr84 = t206 * t221;
-    let t251 = (((-1.0) * pr84));
-    let pr85 = t226 * t221_;
-    let t252 = ((pr85));
-    let t253 = (t251 + t252);
-    let t254 = ((0.3 * pr84));
-    let t255 = (((-0.3) * pr85));
-    let t256 = (t254 + t255);
-    let t257 = (t217 + t218 + qd[10usize]);
-    let t258 = (t242 + t250 + ((t253 * t256)) - (t257 * t231));
-    let t259 = ((t230_ * t258));
-    let t260 = ((((-1.0) * t257 * t230_)) + ((t227 * t230)));
-    let pr87 = t257 * t230;
-    let t261 = ((0.15 * pr87));
-    let pr86 = t227 * t230_;
-    let t262 = ((0.15 * pr86));
-    let t263 = (t261 + t262);
-    let t264 = (t222 + t225 + t228 + t236 + t259 + (((-0.15) * qdd[11usize]))
-        + ((t260 * t263)));
-    let t265 = ((0.3 * pr87));
-    let t266 = ((0.3 * pr86));
-    let t267 = (t265 + t266);
-    let t268 = (t232 + t233 + t234 + t236 + t259 + ((t260 * t267))
+    let pr13 = t177 * t217;
+    let t247 = ((0.3 * pr13));
+    let pr14 = t177_ * t218;
+    let t248 = ((0.3 * pr14));
+    let pr44 = qd[9usize] * t207;
+    let t249 = ((0.3 * pr44));
+    let t250 = (t246 - (t207 * t241) + t247 + t248 + t249);
+    let t251 = ((t216 * t250));
+    let pr84 = t216 * t207;
+    let t252 = (((-1.0) * pr84));
+    let pr83 = t216_ * t227;
+    let t253 = ((pr83));
+    let t254 = (t252 + t253);
+    let t255 = ((0.3 * pr84));
+    let t256 = (((-0.3) * pr83));
+    let t257 = (t255 + t256);
+    let t258 = (t219 + t220 + qd[10usize]);
+    let t259 = (t243 + t251 + ((t254 * t257)) - (t258 * t232));
+    let t260 = ((t231_ * t259));
+    let t261 = ((((-1.0) * t231_ * t258)) + ((t231 * t228)));
+    let pr85 = t231 * t258;
+    let t262 = ((0.15 * pr85));
+    let pr86 = t231_ * t228;
+    let t263 = ((0.15 * pr86));
+    let t264 = (t262 + t263);
+    let t265 = (t223 + t226 + t229 + t237 + t260 + (((-0.15) * qdd[11usize]))
+        + ((t261 * t264)));
+    let t266 = ((0.3 * pr85));
+    let t267 = ((0.3 * pr86));
+    let t268 = (t266 + t267);
+    let t269 = (t233 + t234 + t235 + t237 + t260 + ((t261 * t268))
         + (((-0.3) * qdd[11usize])));
-    let t269 = (((pr19)) + ((pr18)) + ((pr20)) + qdd[10usize]);
-    let t270 = (((t220 * t221_)) + ((t223 * t221)) + ((qd[10usize] * t253)));
-    let t271 = ((pr87));
-    let t272 = ((pr86));
-    let t273 = (t271 + t272);
-    let t274 = ((((-1.0) * t269 * t230_)) + ((t270 * t230)) - (qd[11usize] * t273));
-    let (t275, t275_) = ic_runtime::libm::sincos(q[12usize]);
-    let pr27 = t274 * t275;
-    let t276 = ((0.15 * pr27));
-    let t277 = ((((-1.0) * pr21)) + ((pr22)) - (pr23) + qdd[11usize]);
-    let pr28 = t277 * t275_;
-    let t279 = (((-0.15) * pr28));
-    let t280 = (t251 + t252 + qd[11usize]);
-    let t281 = (((t260 * t275_)) + ((t280 * t275)));
-    let pr29 = qd[12usize] * t281;
-    let t282 = ((0.15 * pr29));
-    let t283 = (t261 + t262 + ((0.15 * qd[12usize])));
-    let (t284_, t284) = ic_runtime::libm::sincos(q[13usize]);
-    let t285 = (t265 + t266 + ((0.3 * qd[12usize])));
-    let t286 = ((0.3 * pr27));
-    let t287 = (((-0.3) * pr28));
-    let t288 = ((0.3 * pr29));
-    let t289 = (t268 + ((t281 * t285)) + t286 + t287 + t288);
-    let t290 = ((t284 * t289));
-    let t292 = (((-1.0) * t230_ * t235));
-    let t293 = ((t230 * t258));
-    let t294 = (t254 + t255 + (((-0.3) * qd[11usize])));
-    let t295 = (t292 + t293 + ((t280 * t294)) - (t273 * t267));
-    let t296 = ((t275_ * t295));
-    let t297 = (((-1.0) * t221 * t241));
-    let t298 = ((t221_ * t249));
-    let t299 = (t246 + t247 + t248 + t297 + t298 - (t227 * t256)
+    let (t270, t270_) = ic_runtime::libm::sincos(q[12usize]);
+    let t271 = (((pr13)) + ((pr14)) + ((pr44)) + qdd[10usize]);
+    let t272 = (((t216_ * t222)) + ((t216 * t225)) + ((qd[10usize] * t254)));
+    let t273 = ((pr85));
+    let t274 = ((pr86));
+    let t275 = (t273 + t274);
+    let t276 = ((((-1.0) * t231_ * t271)) + ((t231 * t272)) - (qd[11usize] * t275));
+    let pr20 = t270 * t276;
+    let t277 = ((0.15 * pr20));
+    let t279 = ((((-1.0) * pr16)) + ((pr15)) - (pr45) + qdd[11usize]);
+    let pr19 = t270_ * t279;
+    let t280 = (((-0.15) * pr19));
+    let t281 = (t252 + t253 + qd[11usize]);
+    let t282 = (((t270_ * t261)) + ((t270 * t281)));
+    let pr47 = qd[12usize] * t282;
+    let t283 = ((0.15 * pr47));
+    let t284 = (t262 + t263 + ((0.15 * qd[12usize])));
+    let (t285_, t285) = ic_runtime::libm::sincos(q[13usize]);
+    let t286 = (t266 + t267 + ((0.3 * qd[12usize])));
+    let t287 = ((0.3 * pr20));
+    let t288 = (((-0.3) * pr19));
+    let t289 = ((0.3 * pr47));
+    let t290 = (t269 + ((t282 * t286)) + t287 + t288 + t289);
+    let t291 = ((t285 * t290));
+    let t293 = (((-1.0) * t231_ * t236));
+    let t294 = ((t231 * t259));
+    let t295 = (t255 + t256 + (((-0.3) * qd[11usize])));
+    let t296 = (t293 + t294 + ((t281 * t295)) - (t275 * t268));
+    let t297 = ((t270_ * t296));
+    let t298 = (((-1.0) * t216 * t242));
+    let t299 = ((t216_ * t250));
+    let t300 = (t247 + t248 + t249 + t298 + t299 - (t228 * t257)
         + ((0.3 * qdd[10usize])));
-    let pr25 = t269 * t230;
-    let t300 = ((0.3 * pr25));
-    let pr24 = t270 * t230_;
-    let t301 = ((0.3 * pr24));
-    let pr26 = qd[11usize] * t260;
-    let t302 = ((0.3 * pr26));
-    let t303 = (t299 - (t260 * t294) + t300 + t301 + t302);
-    let t304 = ((t275 * t303));
-    let pr88 = t260 * t275;
-    let t305 = (((-1.0) * pr88));
-    let pr89 = t280 * t275_;
-    let t306 = ((pr89));
-    let t307 = (t305 + t306);
-    let t308 = ((0.3 * pr88));
-    let t309 = (((-0.3) * pr89));
-    let t310 = (t308 + t309);
-    let t311 = (t271 + t272 + qd[12usize]);
-    let t312 = (t296 + t304 + ((t307 * t310)) - (t311 * t285));
-    let t313 = ((t284_ * t312));
-    let t314 = ((((-1.0) * t311 * t284_)) + ((t281 * t284)));
-    let pr91 = t311 * t284;
-    let t315 = ((0.15 * pr91));
-    let pr90 = t281 * t284_;
-    let t316 = ((0.15 * pr90));
-    let t317 = (t315 + t316);
-    let t318 = (t276 + t279 + t282 + t290 + t313 + (((-0.15) * qdd[13usize]))
-        + ((t314 * t317)));
-    let t319 = ((0.3 * pr91));
-    let t320 = ((0.3 * pr90));
-    let t321 = (t319 + t320);
-    let t322 = (t286 + t287 + t288 + t290 + t313 + ((t314 * t321))
+    let pr17 = t231 * t271;
+    let t301 = ((0.3 * pr17));
+    let pr18 = t231_ * t272;
+    let t302 = ((0.3 * pr18));
+    let pr46 = qd[11usize] * t261;
+    let t303 = ((0.3 * pr46));
+    let t304 = (t300 - (t261 * t295) + t301 + t302 + t303);
+    let t305 = ((t270 * t304));
+    let pr88 = t270 * t261;
+    let t306 = (((-1.0) * pr88));
+    let pr87 = t270_ * t281;
+    let t307 = ((pr87));
+    let t308 = (t306 + t307);
+    let t309 = ((0.3 * pr88));
+    let t310 = (((-0.3) * pr87));
+    let t311 = (t309 + t310);
+    let t312 = (t273 + t274 + qd[12usize]);
+    let t313 = (t297 + t305 + ((t308 * t311)) - (t312 * t286));
+    let t314 = ((t285_ * t313));
+    let t315 = ((((-1.0) * t285_ * t312)) + ((t285 * t282)));
+    let pr89 = t285 * t312;
+    let t316 = ((0.15 * pr89));
+    let pr90 = t285_ * t282;
+    let t317 = ((0.15 * pr90));
+    let t318 = (t316 + t317);
+    let t319 = (t277 + t280 + t283 + t291 + t314 + (((-0.15) * qdd[13usize]))
+        + ((t315 * t318)));
+    let t320 = ((0.3 * pr89));
+    let t321 = ((0.3 * pr90));
+    let t322 = (t320 + t321);
+    let t323 = (t287 + t288 + t289 + t291 + t314 + ((t315 * t322))
         + (((-0.3) * qdd[13usize])));
-    let t323 = (((pr25)) + ((pr24)) + ((pr26)) + qdd[12usize]);
-    let t324 = (((t274 * t275_)) + ((t277 * t275)) + ((qd[12usize] * t307)));
-    let t325 = ((pr91));
-    let t326 = ((pr90));
-    let t327 = (t325 + t326);
-    let t328 = ((((-1.0) * t323 * t284_)) + ((t324 * t284)) - (qd[13usize] * t327));
-    let (t329, t329_) = ic_runtime::libm::sincos(q[14usize]);
-    let pr33 = t328 * t329;
-    let t330 = ((0.15 * pr33));
-    let t331 = ((((-1.0) * pr27)) + ((pr28)) - (pr29) + qdd[13usize]);
-    let pr34 = t331 * t329_;
-    let t333 = (((-0.15) * pr34));
-    let t334 = (t305 + t306 + qd[13usize]);
-    let t335 = (((t314 * t329_)) + ((t334 * t329)));
-    let pr35 = qd[14usize] * t335;
-    let t336 = ((0.15 * pr35));
-    let t337 = (t315 + t316 + ((0.15 * qd[14usize])));
-    let (t338_, t338) = ic_runtime::libm::sincos(q[15usize]);
-    let t339 = (t319 + t320 + ((0.3 * qd[14usize])));
-    let t340 = ((0.3 * pr33));
-    let t341 = (((-0.3) * pr34));
-    let t342 = ((0.3 * pr35));
-    let t343 = (t322 + ((t335 * t339)) + t340 + t341 + t342);
-    let t344 = ((t338 * t343));
-    let t346 = (((-1.0) * t284_ * t289));
-    let t347 = ((t284 * t312));
-    let t348 = (t308 + t309 + (((-0.3) * qd[13usize])));
-    let t349 = (t346 + t347 + ((t334 * t348)) - (t327 * t321));
-    let t350 = ((t329_ * t349));
-    let t351 = (((-1.0) * t275 * t295));
-    let t352 = ((t275_ * t303));
-    let t353 = (t300 + t301 + t302 + t351 + t352 - (t281 * t310)
+    let (t324, t324_) = ic_runtime::libm::sincos(q[14usize]);
+    let t325 = (((pr17)) + ((pr18)) + ((pr46)) + qdd[12usize]);
+    let t326 = (((t270_ * t276)) + ((t270 * t279)) + ((qd[12usize] * t308)));
+    let t327 = ((pr89));
+    let t328 = ((pr90));
+    let t329 = (t327 + t328);
+    let t330 = ((((-1.0) * t285_ * t325)) + ((t285 * t326)) - (qd[13usize] * t329));
+    let pr24 = t324 * t330;
+    let t331 = ((0.15 * pr24));
+    let t333 = ((((-1.0) * pr20)) + ((pr19)) - (pr47) + qdd[13usize]);
+    let pr23 = t324_ * t333;
+    let t334 = (((-0.15) * pr23));
+    let t335 = (t306 + t307 + qd[13usize]);
+    let t336 = (((t324_ * t315)) + ((t324 * t335)));
+    let pr49 = qd[14usize] * t336;
+    let t337 = ((0.15 * pr49));
+    let t338 = (t316 + t317 + ((0.15 * qd[14usize])));
+    let (t339_, t339) = ic_runtime::libm::sincos(q[15usize]);
+    let t340 = (t320 + t321 + ((0.3 * qd[14usize])));
+    let t341 = ((0.3 * pr24));
+    let t342 = (((-0.3) * pr23));
+    let t343 = ((0.3 * pr49));
+    let t344 = (t323 + ((t336 * t340)) + t341 + t342 + t343);
+    let t345 = ((t339 * t344));
+    let t347 = (((-1.0) * t285_ * t290));
+    let t348 = ((t285 * t313));
+    let t349 = (t309 + t310 + (((-0.3) * qd[13usize])));
+    let t350 = (t347 + t348 + ((t335 * t349)) - (t329 * t322));
+    let t351 = ((t324_ * t350));
+    let t352 = (((-1.0) * t270 * t296));
+    let t353 = ((t270_ * t304));
+    let t354 = (t301 + t302 + t303 + t352 + t353 - (t282 * t311)
         + ((0.3 * qdd[12usize])));
-    let pr31 = t323 * t284;
-    let t354 = ((0.3 * pr31));
-    let pr30 = t324 * t284_;
-    let t355 = ((0.3 * pr30));
-    let pr32 = qd[13usize] * t314;
-    let t356 = ((0.3 * pr32));
-    let t357 = (t353 - (t314 * t348) + t354 + t355 + t356);
-    let t358 = ((t329 * t357));
-    let pr92 = t314 * t329;
-    let t359 = (((-1.0) * pr92));
-    let pr93 = t334 * t329_;
-    let t360 = ((pr93));
-    let t361 = (t359 + t360);
-    let t362 = ((0.3 * pr92));
-    let t363 = (((-0.3) * pr93));
-    let t364 = (t362 + t363);
-    let t365 = (t325 + t326 + qd[14usize]);
-    let t366 = (t350 + t358 + ((t361 * t364)) - (t365 * t339));
-    let t367 = ((t338_ * t366));
-    let t368 = ((((-1.0) * t365 * t338_)) + ((t335 * t338)));
-    let pr95 = t365 * t338;
-    let t369 = ((0.15 * pr95));
-    let pr94 = t335 * t338_;
-    let t370 = ((0.15 * pr94));
-    let t371 = (t369 + t370);
-    let t372 = (t330 + t333 + t336 + t344 + t367 + (((-0.15) * qdd[15usize]))
-        + ((t368 * t371)));
-    let t373 = ((0.3 * pr95));
-    let t374 = ((0.3 * pr94));
-    let t375 = (t373 + t374);
-    let t376 = (t340 + t341 + t342 + t344 + t367 + ((t368 * t375))
+    let pr21 = t285 * t325;
+    let t355 = ((0.3 * pr21));
+    let pr22 = t285_ * t326;
+    let t356 = ((0.3 * pr22));
+    let pr48 = qd[13usize] * t315;
+    let t357 = ((0.3 * pr48));
+    let t358 = (t354 - (t315 * t349) + t355 + t356 + t357);
+    let t359 = ((t324 * t358));
+    let pr92 = t324 * t315;
+    let t360 = (((-1.0) * pr92));
+    let pr91 = t324_ * t335;
+    let t361 = ((pr91));
+    let t362 = (t360 + t361);
+    let t363 = ((0.3 * pr92));
+    let t364 = (((-0.3) * pr91));
+    let t365 = (t363 + t364);
+    let t366 = (t327 + t328 + qd[14usize]);
+    let t367 = (t351 + t359 + ((t362 * t365)) - (t366 * t340));
+    let t368 = ((t339_ * t367));
+    let t369 = ((((-1.0) * t339_ * t366)) + ((t339 * t336)));
+    let pr93 = t339 * t366;
+    let t370 = ((0.15 * pr93));
+    let pr94 = t339_ * t336;
+    let t371 = ((0.15 * pr94));
+    let t372 = (t370 + t371);
+    let t373 = (t331 + t334 + t337 + t345 + t368 + (((-0.15) * qdd[15usize]))
+        + ((t369 * t372)));
+    let t374 = ((0.3 * pr93));
+    let t375 = ((0.3 * pr94));
+    let t376 = (t374 + t375);
+    let t377 = (t341 + t342 + t343 + t345 + t368 + ((t369 * t376))
         + (((-0.3) * qdd[15usize])));
-    let t377 = (((pr31)) + ((pr30)) + ((pr32)) + qdd[14usize]);
-    let t378 = (((t328 * t329_)) + ((t331 * t329)) + ((qd[14usize] * t361)));
-    let t379 = ((pr95));
-    let t380 = ((pr94));
-    let t381 = (t379 + t380);
-    let t382 = ((((-1.0) * t377 * t338_)) + ((t378 * t338)) - (qd[15usize] * t381));
-    let (t383, t383_) = ic_runtime::libm::sincos(q[16usize]);
-    let pr39 = t382 * t383;
-    let t384 = ((0.15 * pr39));
-    let t385 = ((((-1.0) * pr33)) + ((pr34)) - (pr35) + qdd[15usize]);
-    let pr40 = t385 * t383_;
-    let t387 = (((-0.15) * pr40));
-    let t388 = (t359 + t360 + qd[15usize]);
-    let t389 = (((t368 * t383_)) + ((t388 * t383)));
-    let pr41 = qd[16usize] * t389;
-    let t390 = ((0.15 * pr41));
-    let t391 = (t369 + t370 + ((0.15 * qd[16usize])));
-    let (t392_, t392) = ic_runtime::libm::sincos(q[17usize]);
-    let t393 = (t373 + t374 + ((0.3 * qd[16usize])));
-    let t394 = ((0.3 * pr39));
-    let t395 = (((-0.3) * pr40));
-    let t396 = ((0.3 * pr41));
-    let t397 = (t376 + ((t389 * t393)) + t394 + t395 + t396);
-    let t398 = ((t392 * t397));
-    let t400 = (((-1.0) * t338_ * t343));
-    let t401 = ((t338 * t366));
-    let t402 = (t362 + t363 + (((-0.3) * qd[15usize])));
-    let t403 = (t400 + t401 + ((t388 * t402)) - (t381 * t375));
-    let t404 = ((t383_ * t403));
-    let t405 = (((-1.0) * t329 * t349));
-    let t406 = ((t329_ * t357));
-    let t407 = (t354 + t355 + t356 + t405 + t406 - (t335 * t364)
+    let (t378, t378_) = ic_runtime::libm::sincos(q[16usize]);
+    let t379 = (((pr21)) + ((pr22)) + ((pr48)) + qdd[14usize]);
+    let t380 = (((t324_ * t330)) + ((t324 * t333)) + ((qd[14usize] * t362)));
+    let t381 = ((pr93));
+    let t382 = ((pr94));
+    let t383 = (t381 + t382);
+    let t384 = ((((-1.0) * t339_ * t379)) + ((t339 * t380)) - (qd[15usize] * t383));
+    let pr28 = t378 * t384;
+    let t385 = ((0.15 * pr28));
+    let t387 = ((((-1.0) * pr24)) + ((pr23)) - (pr49) + qdd[15usize]);
+    let pr27 = t378_ * t387;
+    let t388 = (((-0.15) * pr27));
+    let t389 = (t360 + t361 + qd[15usize]);
+    let t390 = (((t378_ * t369)) + ((t378 * t389)));
+    let pr51 = qd[16usize] * t390;
+    let t391 = ((0.15 * pr51));
+    let t392 = (t370 + t371 + ((0.15 * qd[16usize])));
+    let (t393_, t393) = ic_runtime::libm::sincos(q[17usize]);
+    let t394 = (t374 + t375 + ((0.3 * qd[16usize])));
+    let t395 = ((0.3 * pr28));
+    let t396 = (((-0.3) * pr27));
+    let t397 = ((0.3 * pr51));
+    let t398 = (t377 + ((t390 * t394)) + t395 + t396 + t397);
+    let t399 = ((t393 * t398));
+    let t401 = (((-1.0) * t339_ * t344));
+    let t402 = ((t339 * t367));
+    let t403 = (t363 + t364 + (((-0.3) * qd[15usize])));
+    let t404 = (t401 + t402 + ((t389 * t403)) - (t383 * t376));
+    let t405 = ((t378_ * t404));
+    let t406 = (((-1.0) * t324 * t350));
+    let t407 = ((t324_ * t358));
+    let t408 = (t355 + t356 + t357 + t406 + t407 - (t336 * t365)
         + ((0.3 * qdd[14usize])));
-    let pr37 = t377 * t338;
-    let t408 = ((0.3 * pr37));
-    let pr36 = t378 * t338_;
-    let t409 = ((0.3 * pr36));
-    let pr38 = qd[15usize] * t368;
-    let t410 = ((0.3 * pr38));
-    let t411 = (t407 - (t368 * t402) + t408 + t409 + t410);
-    let t412 = ((t383 * t411));
-    let pr96 = t368 * t383;
-    let t413 = (((-1.0) * pr96));
-    let pr97 = t388 * t383_;
-    let t414 = ((pr97));
-    let t415 = (t413 + t414);
-    let t416 = ((0.3 * pr96));
-    let t417 = (((-0.3) * pr97));
-    let t418 = (t416 + t417);
-    let t419 = (t379 + t380 + qd[16usize]);
-    let t420 = (t404 + t412 + ((t415 * t418)) - (t419 * t393));
-    let t421 = ((t392_ * t420));
-    let t422 = ((((-1.0) * t419 * t392_)) + ((t389 * t392)));
-    let pr99 = t419 * t392;
-    let t423 = ((0.15 * pr99));
-    let pr98 = t389 * t392_;
-    let t424 = ((0.15 * pr98));
-    let t425 = (t423 + t424);
-    let t426 = (t384 + t387 + t390 + t398 + t421 + (((-0.15) * qdd[17usize]))
-        + ((t422 * t425)));
-    let t427 = ((0.3 * pr99));
-    let t428 = ((0.3 * pr98));
-    let t429 = (t427 + t428);
-    let t430 = (t394 + t395 + t396 + t398 + t421 + ((t422 * t429))
+    let pr25 = t339 * t379;
+    let t409 = ((0.3 * pr25));
+    let pr26 = t339_ * t380;
+    let t410 = ((0.3 * pr26));
+    let pr50 = qd[15usize] * t369;
+    let t411 = ((0.3 * pr50));
+    let t412 = (t408 - (t369 * t403) + t409 + t410 + t411);
+    let t413 = ((t378 * t412));
+    let pr96 = t378 * t369;
+    let t414 = (((-1.0) * pr96));
+    let pr95 = t378_ * t389;
+    let t415 = ((pr95));
+    let t416 = (t414 + t415);
+    let t417 = ((0.3 * pr96));
+    let t418 = (((-0.3) * pr95));
+    let t419 = (t417 + t418);
+    let t420 = (t381 + t382 + qd[16usize]);
+    let t421 = (t405 + t413 + ((t416 * t419)) - (t420 * t394));
+    let t422 = ((t393_ * t421));
+    let t423 = ((((-1.0) * t393_ * t420)) + ((t393 * t390)));
+    let pr97 = t393 * t420;
+    let t424 = ((0.15 * pr97));
+    let pr98 = t393_ * t390;
+    let t425 = ((0.15 * pr98));
+    let t426 = (t424 + t425);
+    let t427 = (t385 + t388 + t391 + t399 + t422 + (((-0.15) * qdd[17usize]))
+        + ((t423 * t426)));
+    let t428 = ((0.3 * pr97));
+    let t429 = ((0.3 * pr98));
+    let t430 = (t428 + t429);
+    let t431 = (t395 + t396 + t397 + t399 + t422 + ((t423 * t430))
         + (((-0.3) * qdd[17usize])));
-    let t431 = (((pr37)) + ((pr36)) + ((pr38)) + qdd[16usize]);
-    let t432 = (((t382 * t383_)) + ((t385 * t383)) + ((qd[16usize] * t415)));
-    let t433 = ((pr99));
-    let t434 = ((pr98));
-    let t435 = (t433 + t434);
-    let t436 = ((((-1.0) * t431 * t392_)) + ((t432 * t392)) - (qd[17usize] * t435));
-    let (t437, t437_) = ic_runtime::libm::sincos(q[18usize]);
-    let pr45 = t436 * t437;
-    let t438 = ((0.15 * pr45));
-    let t439 = ((((-1.0) * pr39)) + ((pr40)) - (pr41) + qdd[17usize]);
-    let pr46 = t439 * t437_;
-    let t441 = (((-0.15) * pr46));
-    let t442 = (t413 + t414 + qd[17usize]);
-    let t443 = (((t422 * t437_)) + ((t442 * t437)));
-    let pr47 = qd[18usize] * t443;
-    let t444 = ((0.15 * pr47));
-    let t445 = (t423 + t424 + ((0.15 * qd[18usize])));
-    let (t446_, t446) = ic_runtime::libm::sincos(q[19usize]);
-    let t447 = (t427 + t428 + ((0.3 * qd[18usize])));
-    let t448 = ((0.3 * pr45));
-    let t449 = (((-0.3) * pr46));
-    let t450 = ((0.3 * pr47));
-    let t451 = (t430 + ((t443 * t447)) + t448 + t449 + t450);
-    let t452 = ((t446 * t451));
-    let t454 = (((-1.0) * t392_ * t397));
-    let t455 = ((t392 * t420));
-    let t456 = (t416 + t417 + (((-0.3) * qd[17usize])));
-    let t457 = (t454 + t455 + ((t442 * t456)) - (t435 * t429));
-    let t458 = ((t437_ * t457));
-    let t459 = (((-1.0) * t383 * t403));
-    let t460 = ((t383_ * t411));
-    let t461 = (t408 + t409 + t410 + t459 + t460 - (t389 * t418)
+    let (t432, t432_) = ic_runtime::libm::sincos(q[18usize]);
+    let t433 = (((pr25)) + ((pr26)) + ((pr50)) + qdd[16usize]);
+    let t434 = (((t378_ * t384)) + ((t378 * t387)) + ((qd[16usize] * t416)));
+    let t435 = ((pr97));
+    let t436 = ((pr98));
+    let t437 = (t435 + t436);
+    let t438 = ((((-1.0) * t393_ * t433)) + ((t393 * t434)) - (qd[17usize] * t437));
+    let pr32 = t432 * t438;
+    let t439 = ((0.15 * pr32));
+    let t441 = ((((-1.0) * pr28)) + ((pr27)) - (pr51) + qdd[17usize]);
+    let pr31 = t432_ * t441;
+    let t442 = (((-0.15) * pr31));
+    let t443 = (t414 + t415 + qd[17usize]);
+    let t444 = (((t432_ * t423)) + ((t432 * t443)));
+    let pr53 = qd[18usize] * t444;
+    let t445 = ((0.15 * pr53));
+    let t446 = (t424 + t425 + ((0.15 * qd[18usize])));
+    let (t447_, t447) = ic_runtime::libm::sincos(q[19usize]);
+    let t448 = (t428 + t429 + ((0.3 * qd[18usize])));
+    let t449 = ((0.3 * pr32));
+    let t450 = (((-0.3) * pr31));
+    let t451 = ((0.3 * pr53));
+    let t452 = (t431 + ((t444 * t448)) + t449 + t450 + t451);
+    let t453 = ((t447 * t452));
+    let t455 = (((-1.0) * t393_ * t398));
+    let t456 = ((t393 * t421));
+    let t457 = (t417 + t418 + (((-0.3) * qd[17usize])));
+    let t458 = (t455 + t456 + ((t443 * t457)) - (t437 * t430));
+    let t459 = ((t432_ * t458));
+    let t460 = (((-1.0) * t378 * t404));
+    let t461 = ((t378_ * t412));
+    let t462 = (t409 + t410 + t411 + t460 + t461 - (t390 * t419)
         + ((0.3 * qdd[16usize])));
-    let pr43 = t431 * t392;
-    let t462 = ((0.3 * pr43));
-    let pr42 = t432 * t392_;
-    let t463 = ((0.3 * pr42));
-    let pr44 = qd[17usize] * t422;
-    let t464 = ((0.3 * pr44));
-    let t465 = (t461 - (t422 * t456) + t462 + t463 + t464);
-    let t466 = ((t437 * t465));
-    let pr100 = t422 * t437;
-    let t467 = (((-1.0) * pr100));
-    let pr101 = t442 * t437_;
-    let t468 = ((pr101));
-    let t469 = (t467 + t468);
-    let t470 = ((0.3 * pr100));
-    let t471 = (((-0.3) * pr101));
-    let t472 = (t470 + t471);
-    let t473 = (t433 + t434 + qd[18usize]);
-    let t474 = (t458 + t466 + ((t469 * t472)) - (t473 * t447));
-    let t475 = ((t446_ * t474));
-    let t476 = ((((-1.0) * t473 * t446_)) + ((t443 * t446)));
-    let pr103 = t473 * t446;
-    let t477 = ((0.15 * pr103));
-    let pr102 = t443 * t446_;
-    let t478 = ((0.15 * pr102));
-    let t479 = (t477 + t478);
-    let t480 = (t438 + t441 + t444 + t452 + t475 + (((-0.15) * qdd[19usize]))
-        + ((t476 * t479)));
-    let t481 = ((0.3 * pr103));
-    let t482 = ((0.3 * pr102));
-    let t483 = (t481 + t482);
-    let t484 = (t448 + t449 + t450 + t452 + t475 + ((t476 * t483))
+    let pr29 = t393 * t433;
+    let t463 = ((0.3 * pr29));
+    let pr30 = t393_ * t434;
+    let t464 = ((0.3 * pr30));
+    let pr52 = qd[17usize] * t423;
+    let t465 = ((0.3 * pr52));
+    let t466 = (t462 - (t423 * t457) + t463 + t464 + t465);
+    let t467 = ((t432 * t466));
+    let pr100 = t432 * t423;
+    let t468 = (((-1.0) * pr100));
+    let pr99 = t432_ * t443;
+    let t469 = ((pr99));
+    let t470 = (t468 + t469);
+    let t471 = ((0.3 * pr100));
+    let t472 = (((-0.3) * pr99));
+    let t473 = (t471 + t472);
+    let t474 = (t435 + t436 + qd[18usize]);
+    let t475 = (t459 + t467 + ((t470 * t473)) - (t474 * t448));
+    let t476 = ((t447_ * t475));
+    let t477 = ((((-1.0) * t447_ * t474)) + ((t447 * t444)));
+    let pr101 = t447 * t474;
+    let t478 = ((0.15 * pr101));
+    let pr102 = t447_ * t444;
+    let t479 = ((0.15 * pr102));
+    let t480 = (t478 + t479);
+    let t481 = (t439 + t442 + t445 + t453 + t476 + (((-0.15) * qdd[19usize]))
+        + ((t477 * t480)));
+    let t482 = ((0.3 * pr101));
+    let t483 = ((0.3 * pr102));
+    let t484 = (t482 + t483);
+    let t485 = (t449 + t450 + t451 + t453 + t476 + ((t477 * t484))
         + (((-0.3) * qdd[19usize])));
-    let t485 = (((pr43)) + ((pr42)) + ((pr44)) + qdd[18usize]);
-    let t486 = (((t436 * t437_)) + ((t439 * t437)) + ((qd[18usize] * t469)));
-    let t487 = ((pr103));
-    let t488 = ((pr102));
-    let t489 = (t487 + t488);
-    let t490 = ((((-1.0) * t485 * t446_)) + ((t486 * t446)) - (qd[19usize] * t489));
-    let (t491, t491_) = ic_runtime::libm::sincos(q[20usize]);
-    let pr51 = t490 * t491;
-    let t492 = ((0.15 * pr51));
-    let t493 = ((((-1.0) * pr45)) + ((pr46)) - (pr47) + qdd[19usize]);
-    let pr52 = t493 * t491_;
-    let t495 = (((-0.15) * pr52));
-    let t496 = (t467 + t468 + qd[19usize]);
-    let t497 = (((t476 * t491_)) + ((t496 * t491)));
-    let pr53 = qd[20usize] * t497;
-    let t498 = ((0.15 * pr53));
-    let t499 = (t477 + t478 + ((0.15 * qd[20usize])));
-    let (t500_, t500) = ic_runtime::libm::sincos(q[21usize]);
-    let t501 = (t481 + t482 + ((0.3 * qd[20usize])));
-    let t502 = ((0.3 * pr51));
-    let t503 = (((-0.3) * pr52));
-    let t504 = ((0.3 * pr53));
-    let t505 = (t484 + ((t497 * t501)) + t502 + t503 + t504);
-    let t506 = ((t500 * t505));
-    let t508 = (((-1.0) * t446_ * t451));
-    let t509 = ((t446 * t474));
-    let t510 = (t470 + t471 + (((-0.3) * qd[19usize])));
-    let t511 = (t508 + t509 + ((t496 * t510)) - (t489 * t483));
-    let t512 = ((t491_ * t511));
-    let t513 = (((-1.0) * t437 * t457));
-    let t514 = ((t437_ * t465));
-    let t515 = (t462 + t463 + t464 + t513 + t514 - (t443 * t472)
+    let (t486, t486_) = ic_runtime::libm::sincos(q[20usize]);
+    let t487 = (((pr29)) + ((pr30)) + ((pr52)) + qdd[18usize]);
+    let t488 = (((t432_ * t438)) + ((t432 * t441)) + ((qd[18usize] * t470)));
+    let t489 = ((pr101));
+    let t490 = ((pr102));
+    let t491 = (t489 + t490);
+    let t492 = ((((-1.0) * t447_ * t487)) + ((t447 * t488)) - (qd[19usize] * t491));
+    let pr36 = t486 * t492;
+    let t493 = ((0.15 * pr36));
+    let t495 = ((((-1.0) * pr32)) + ((pr31)) - (pr53) + qdd[19usize]);
+    let pr35 = t486_ * t495;
+    let t496 = (((-0.15) * pr35));
+    let t497 = (t468 + t469 + qd[19usize]);
+    let t498 = (((t486_ * t477)) + ((t486 * t497)));
+    let pr55 = qd[20usize] * t498;
+    let t499 = ((0.15 * pr55));
+    let t500 = (t478 + t479 + ((0.15 * qd[20usize])));
+    let (t501_, t501) = ic_runtime::libm::sincos(q[21usize]);
+    let t502 = (t482 + t483 + ((0.3 * qd[20usize])));
+    let t503 = ((0.3 * pr36));
+    let t504 = (((-0.3) * pr35));
+    let t505 = ((0.3 * pr55));
+    let t506 = (t485 + ((t498 * t502)) + t503 + t504 + t505);
+    let t507 = ((t501 * t506));
+    let t509 = (((-1.0) * t447_ * t452));
+    let t510 = ((t447 * t475));
+    let t511 = (t471 + t472 + (((-0.3) * qd[19usize])));
+    let t512 = (t509 + t510 + ((t497 * t511)) - (t491 * t484));
+    let t513 = ((t486_ * t512));
+    let t514 = (((-1.0) * t432 * t458));
+    let t515 = ((t432_ * t466));
+    let t516 = (t463 + t464 + t465 + t514 + t515 - (t444 * t473)
         + ((0.3 * qdd[18usize])));
-    let pr49 = t485 * t446;
-    let t516 = ((0.3 * pr49));
-    let pr48 = t486 * t446_;
-    let t517 = ((0.3 * pr48));
-    let pr50 = qd[19usize] * t476;
-    let t518 = ((0.3 * pr50));
-    let t519 = (t515 - (t476 * t510) + t516 + t517 + t518);
-    let t520 = ((t491 * t519));
-    let pr104 = t476 * t491;
-    let t521 = (((-1.0) * pr104));
-    let pr105 = t496 * t491_;
-    let t522 = ((pr105));
-    let t523 = (t521 + t522);
-    let t524 = ((0.3 * pr104));
-    let t525 = (((-0.3) * pr105));
-    let t526 = (t524 + t525);
-    let t527 = (t487 + t488 + qd[20usize]);
-    let t528 = (t512 + t520 + ((t523 * t526)) - (t527 * t501));
-    let t529 = ((t500_ * t528));
-    let t530 = ((((-1.0) * t527 * t500_)) + ((t497 * t500)));
-    let pr107 = t527 * t500;
-    let t531 = ((0.15 * pr107));
-    let pr106 = t497 * t500_;
-    let t532 = ((0.15 * pr106));
-    let t533 = (t531 + t532);
-    let t534 = (t492 + t495 + t498 + t506 + t529 + (((-0.15) * qdd[21usize]))
-        + ((t530 * t533)));
-    let t535 = ((0.3 * pr107));
-    let t536 = ((0.3 * pr106));
-    let t537 = (t535 + t536);
-    let t538 = (t502 + t503 + t504 + t506 + t529 + ((t530 * t537))
+    let pr33 = t447 * t487;
+    let t517 = ((0.3 * pr33));
+    let pr34 = t447_ * t488;
+    let t518 = ((0.3 * pr34));
+    let pr54 = qd[19usize] * t477;
+    let t519 = ((0.3 * pr54));
+    let t520 = (t516 - (t477 * t511) + t517 + t518 + t519);
+    let t521 = ((t486 * t520));
+    let pr104 = t486 * t477;
+    let t522 = (((-1.0) * pr104));
+    let pr103 = t486_ * t497;
+    let t523 = ((pr103));
+    let t524 = (t522 + t523);
+    let t525 = ((0.3 * pr104));
+    let t526 = (((-0.3) * pr103));
+    let t527 = (t525 + t526);
+    let t528 = (t489 + t490 + qd[20usize]);
+    let t529 = (t513 + t521 + ((t524 * t527)) - (t528 * t502));
+    let t530 = ((t501_ * t529));
+    let t531 = ((((-1.0) * t501_ * t528)) + ((t501 * t498)));
+    let pr105 = t501 * t528;
+    let t532 = ((0.15 * pr105));
+    let pr106 = t501_ * t498;
+    let t533 = ((0.15 * pr106));
+    let t534 = (t532 + t533);
+    let t535 = (t493 + t496 + t499 + t507 + t530 + (((-0.15) * qdd[21usize]))
+        + ((t531 * t534)));
+    let t536 = ((0.3 * pr105));
+    let t537 = ((0.3 * pr106));
+    let t538 = (t536 + t537);
+    let t539 = (t503 + t504 + t505 + t507 + t530 + ((t531 * t538))
         + (((-0.3) * qdd[21usize])));
-    let t539 = (((pr49)) + ((pr48)) + ((pr50)) + qdd[20usize]);
-    let t540 = (((t490 * t491_)) + ((t493 * t491)) + ((qd[20usize] * t523)));
-    let t541 = ((pr107));
-    let t542 = ((pr106));
-    let t543 = (t541 + t542);
-    let t544 = ((((-1.0) * t539 * t500_)) + ((t540 * t500)) - (qd[21usize] * t543));
-    let (t545, t545_) = ic_runtime::libm::sincos(q[22usize]);
-    let pr57 = t544 * t545;
-    let t546 = ((0.15 * pr57));
-    let t547 = ((((-1.0) * pr51)) + ((pr52)) - (pr53) + qdd[21usize]);
-    let pr58 = t547 * t545_;
-    let t549 = (((-0.15) * pr58));
-    let t550 = (t521 + t522 + qd[21usize]);
-    let t551 = (((t530 * t545_)) + ((t550 * t545)));
-    let pr59 = qd[22usize] * t551;
-    let t552 = ((0.15 * pr59));
-    let t553 = (t531 + t532 + ((0.15 * qd[22usize])));
-    let (t554_, t554) = ic_runtime::libm::sincos(q[23usize]);
-    let t555 = (t535 + t536 + ((0.3 * qd[22usize])));
-    let t556 = (t538 + ((t551 * t555)) + ((0.3 * pr57)) + (((-0.3) * pr58))
-        + ((0.3 * pr59)));
-    let t558 = (((-1.0) * t500_ * t505));
-    let t559 = ((t500 * t528));
-    let t560 = (t524 + t525 + (((-0.3) * qd[21usize])));
-    let t561 = (t558 + t559 + ((t550 * t560)) - (t543 * t537));
-    let t562 = ((t545_ * t561));
-    let t563 = (((-1.0) * t491 * t511));
-    let t564 = ((t491_ * t519));
-    let t565 = (t516 + t517 + t518 + t563 + t564 - (t497 * t526)
+    let (t540, t540_) = ic_runtime::libm::sincos(q[22usize]);
+    let t541 = (((pr33)) + ((pr34)) + ((pr54)) + qdd[20usize]);
+    let t542 = (((t486_ * t492)) + ((t486 * t495)) + ((qd[20usize] * t524)));
+    let t543 = ((pr105));
+    let t544 = ((pr106));
+    let t545 = (t543 + t544);
+    let t546 = ((((-1.0) * t501_ * t541)) + ((t501 * t542)) - (qd[21usize] * t545));
+    let pr63 = t540 * t546;
+    let t547 = ((0.15 * pr63));
+    let t549 = ((((-1.0) * pr36)) + ((pr35)) - (pr55) + qdd[21usize]);
+    let pr62 = t540_ * t549;
+    let t550 = (((-0.15) * pr62));
+    let t551 = (t522 + t523 + qd[21usize]);
+    let t552 = (((t540_ * t531)) + ((t540 * t551)));
+    let pr66 = qd[22usize] * t552;
+    let t553 = ((0.15 * pr66));
+    let t554 = (t532 + t533 + ((0.15 * qd[22usize])));
+    let (t555_, t555) = ic_runtime::libm::sincos(q[23usize]);
+    let t556 = (t536 + t537 + ((0.3 * qd[22usize])));
+    let t557 = (t539 + ((t552 * t556)) + ((0.3 * pr63)) + (((-0.3) * pr62))
+        + ((0.3 * pr66)));
+    let t559 = (((-1.0) * t501_ * t506));
+    let t560 = ((t501 * t529));
+    let t561 = (t525 + t526 + (((-0.3) * qd[21usize])));
+    let t562 = (t559 + t560 + ((t551 * t561)) - (t545 * t538));
+    let t563 = ((t540_ * t562));
+    let t564 = (((-1.0) * t486 * t512));
+    let t565 = ((t486_ * t520));
+    let t566 = (t517 + t518 + t519 + t564 + t565 - (t498 * t527)
         + ((0.3 * qdd[20usize])));
-    let pr55 = t539 * t500;
-    let t566 = ((0.3 * pr55));
-    let pr54 = t540 * t500_;
-    let t567 = ((0.3 * pr54));
-    let pr56 = qd[21usize] * t530;
-    let t568 = ((0.3 * pr56));
-    let t569 = (t565 - (t530 * t560) + t566 + t567 + t568);
-    let t570 = ((t545 * t569));
-    let pr108 = t530 * t545;
-    let t571 = (((-1.0) * pr108));
-    let pr109 = t550 * t545_;
-    let t572 = ((pr109));
-    let t573 = (t571 + t572);
-    let t574 = (((0.3 * pr108)) + (((-0.3) * pr109)));
-    let t575 = (t541 + t542 + qd[22usize]);
-    let t576 = (t562 + t570 + ((t573 * t574)) - (t575 * t555));
-    let t577 = ((((-1.0) * t575 * t554_)) + ((t551 * t554)));
-    let pr178 = t575 * t554;
-    let pr177 = t551 * t554_;
-    let t578 = (((0.15 * pr178)) + ((0.15 * pr177)));
-    let t579 = (t546 + t549 + t552 + ((t554 * t556)) + ((t554_ * t576))
-        + (((-0.15) * qdd[23usize])) + ((t577 * t578)));
-    let t580 = (t571 + t572 + qd[23usize]);
-    let t581 = ((0.15 * pr108));
-    let t582 = (((-0.15) * pr109));
-    let t583 = (t581 + t582 + (((-0.15) * qd[23usize])));
-    let t584 = (((pr178)) + ((pr177)));
-    let t585 = ((((-1.0) * t554_ * t556)) + ((t554 * t576)) + ((t580 * t583))
-        - (t584 * t578));
-    let pr176 = t551 * t553;
-    let pr179 = t554 * t579;
-    let pr180 = t554_ * t585;
-    let t586 = (t538 + t546 + t549 + t552 + ((pr176)) + ((pr179)) - (pr180));
-    let t587 = (t534 + t586);
-    let t588 = ((0.15 * pr104));
-    let t589 = (((-0.15) * pr105));
-    let t590 = (t588 + t589 + (((-0.15) * qd[21usize])));
-    let t591 = (t581 + t582);
-    let t592 = (t562 + t570 + ((t573 * t591)) - (t575 * t553) + ((t554_ * t579))
-        + ((t554 * t585)));
-    let t593 = ((0.15 * pr55));
-    let t594 = ((0.15 * pr54));
-    let t595 = ((0.15 * pr56));
-    let t596 = (((-1.0) * t545 * t561));
-    let t597 = ((t545_ * t569));
-    let t598 = (t593 + t594 + t595 + t596 + t597 + ((0.15 * qdd[22usize]))
-        - (t551 * t591));
-    let t599 = (t566 + t567 + t568 + t596 + t597 - (t551 * t574)
+    let pr37 = t501 * t541;
+    let t567 = ((0.3 * pr37));
+    let pr38 = t501_ * t542;
+    let t568 = ((0.3 * pr38));
+    let pr56 = qd[21usize] * t531;
+    let t569 = ((0.3 * pr56));
+    let t570 = (t566 - (t531 * t561) + t567 + t568 + t569);
+    let t571 = ((t540 * t570));
+    let pr108 = t540 * t531;
+    let t572 = (((-1.0) * pr108));
+    let pr107 = t540_ * t551;
+    let t573 = ((pr107));
+    let t574 = (t572 + t573);
+    let t575 = (((0.3 * pr108)) + (((-0.3) * pr107)));
+    let t576 = (t543 + t544 + qd[22usize]);
+    let t577 = (t563 + t571 + ((t574 * t575)) - (t576 * t556));
+    let t578 = ((((-1.0) * t555_ * t576)) + ((t555 * t552)));
+    let pr156 = t555 * t576;
+    let pr158 = t555_ * t552;
+    let t579 = (((0.15 * pr156)) + ((0.15 * pr158)));
+    let t580 = (t547 + t550 + t553 + ((t555 * t557)) + ((t555_ * t577))
+        + (((-0.15) * qdd[23usize])) + ((t578 * t579)));
+    let t581 = (t572 + t573 + qd[23usize]);
+    let t582 = ((0.15 * pr108));
+    let t583 = (((-0.15) * pr107));
+    let t584 = (t582 + t583 + (((-0.15) * qd[23usize])));
+    let t585 = (((pr156)) + ((pr158)));
+    let t586 = ((((-1.0) * t555_ * t557)) + ((t555 * t577)) + ((t581 * t584))
+        - (t585 * t579));
+    let pr181 = t552 * t554;
+    let pr157 = t555 * t580;
+    let pr159 = t555_ * t586;
+    let t587 = (t539 + t547 + t550 + t553 + ((pr181)) + ((pr157)) - (pr159));
+    let t588 = (t535 + t587);
+    let t589 = ((0.15 * pr104));
+    let t590 = (((-0.15) * pr103));
+    let t591 = (t589 + t590 + (((-0.15) * qd[21usize])));
+    let t592 = (t582 + t583);
+    let t593 = (t563 + t571 + ((t574 * t592)) - (t576 * t554) + ((t555_ * t580))
+        + ((t555 * t586)));
+    let t594 = ((0.15 * pr37));
+    let t595 = ((0.15 * pr38));
+    let t596 = ((0.15 * pr56));
+    let t597 = (((-1.0) * t540 * t562));
+    let t598 = ((t540_ * t570));
+    let t599 = (t594 + t595 + t596 + t597 + t598 + ((0.15 * qdd[22usize]))
+        - (t552 * t592));
+    let t600 = (t567 + t568 + t569 + t597 + t598 - (t552 * t575)
         + ((0.3 * qdd[22usize])));
-    let t600 = (((pr55)) + ((pr54)) + ((pr56)) + qdd[22usize]);
-    let t601 = (((t544 * t545_)) + ((t547 * t545)) + ((qd[22usize] * t573)));
-    let pr111 = t600 * t554;
-    let pr110 = t601 * t554_;
-    let pr112 = qd[23usize] * t577;
-    let pr113 = t577 * t583;
-    let t602 = (t598 + t599 + ((0.15 * pr111)) + ((0.15 * pr110)) + ((0.15 * pr112))
+    let t601 = (((pr37)) + ((pr38)) + ((pr56)) + qdd[22usize]);
+    let t602 = (((t540_ * t546)) + ((t540 * t549)) + ((qd[22usize] * t574)));
+    let pr109 = t555 * t601;
+    let pr110 = t555_ * t602;
+    let pr112 = qd[23usize] * t578;
+    let pr113 = t578 * t584;
+    let t603 = (t599 + t600 + ((0.15 * pr109)) + ((0.15 * pr110)) + ((0.15 * pr112))
         - (pr113));
-    let t603 = (t558 + t559 + ((t550 * t590)) - (t543 * t533) + ((t545_ * t592))
-        - (t545 * t602));
-    let pr170 = t497 * t499;
-    let pr171 = t500 * t587;
-    let pr172 = t500_ * t603;
-    let t604 = (t484 + t492 + t495 + t498 + ((pr170)) + ((pr171)) - (pr172));
-    let t605 = (t480 + t604);
-    let t606 = ((0.15 * pr100));
-    let t607 = (((-0.15) * pr101));
-    let t608 = (t606 + t607 + (((-0.15) * qd[19usize])));
-    let t609 = (t588 + t589);
-    let t610 = (t512 + t520 + ((t523 * t609)) - (t527 * t499) + ((t500_ * t587))
-        + ((t500 * t603)));
-    let t611 = ((0.15 * pr49));
-    let t612 = ((0.15 * pr48));
-    let t613 = ((0.15 * pr50));
-    let t614 = (t611 + t612 + t613 + t563 + t564 + ((0.15 * qdd[20usize]))
-        - (t497 * t609));
-    let pr173 = t530 * t590;
-    let pr175 = t545 * t592;
-    let pr174 = t545_ * t602;
-    let t615 = (t565 + t593 + t594 + t595 - (pr173) + ((pr175)) + ((pr174)));
-    let t616 = (t614 + t615);
-    let t617 = (t508 + t509 + ((t496 * t608)) - (t489 * t479) + ((t491_ * t610))
-        - (t491 * t616));
-    let pr164 = t443 * t445;
-    let pr165 = t446 * t605;
-    let pr166 = t446_ * t617;
-    let t618 = (t430 + t438 + t441 + t444 + ((pr164)) + ((pr165)) - (pr166));
-    let t619 = (t426 + t618);
-    let t620 = ((0.15 * pr96));
-    let t621 = (((-0.15) * pr97));
-    let t622 = (t620 + t621 + (((-0.15) * qd[17usize])));
-    let t623 = (t606 + t607);
-    let t624 = (t458 + t466 + ((t469 * t623)) - (t473 * t445) + ((t446_ * t605))
-        + ((t446 * t617)));
-    let t625 = ((0.15 * pr43));
-    let t626 = ((0.15 * pr42));
-    let t627 = ((0.15 * pr44));
-    let t628 = (t625 + t626 + t627 + t513 + t514 + ((0.15 * qdd[18usize]))
-        - (t443 * t623));
-    let pr167 = t476 * t608;
-    let pr169 = t491 * t610;
-    let pr168 = t491_ * t616;
-    let t629 = (t515 + t611 + t612 + t613 - (pr167) + ((pr169)) + ((pr168)));
-    let t630 = (t628 + t629);
-    let t631 = (t454 + t455 + ((t442 * t622)) - (t435 * t425) + ((t437_ * t624))
-        - (t437 * t630));
-    let pr158 = t389 * t391;
-    let pr159 = t392 * t619;
-    let pr160 = t392_ * t631;
-    let t632 = (t376 + t384 + t387 + t390 + ((pr158)) + ((pr159)) - (pr160));
-    let t633 = (t372 + t632);
-    let t634 = ((0.15 * pr92));
-    let t635 = (((-0.15) * pr93));
-    let t636 = (t634 + t635 + (((-0.15) * qd[15usize])));
-    let t637 = (t620 + t621);
-    let t638 = (t404 + t412 + ((t415 * t637)) - (t419 * t391) + ((t392_ * t619))
-        + ((t392 * t631)));
-    let t639 = ((0.15 * pr37));
-    let t640 = ((0.15 * pr36));
-    let t641 = ((0.15 * pr38));
-    let t642 = (t639 + t640 + t641 + t459 + t460 + ((0.15 * qdd[16usize]))
-        - (t389 * t637));
-    let pr161 = t422 * t622;
-    let pr163 = t437 * t624;
-    let pr162 = t437_ * t630;
-    let t643 = (t461 + t625 + t626 + t627 - (pr161) + ((pr163)) + ((pr162)));
-    let t644 = (t642 + t643);
-    let t645 = (t400 + t401 + ((t388 * t636)) - (t381 * t371) + ((t383_ * t638))
-        - (t383 * t644));
-    let pr152 = t335 * t337;
-    let pr153 = t338 * t633;
-    let pr154 = t338_ * t645;
-    let t646 = (t322 + t330 + t333 + t336 + ((pr152)) + ((pr153)) - (pr154));
-    let t647 = (t318 + t646);
-    let t648 = ((0.15 * pr88));
-    let t649 = (((-0.15) * pr89));
-    let t650 = (t648 + t649 + (((-0.15) * qd[13usize])));
-    let t651 = (t634 + t635);
-    let t652 = (t350 + t358 + ((t361 * t651)) - (t365 * t337) + ((t338_ * t633))
-        + ((t338 * t645)));
-    let t653 = ((0.15 * pr31));
-    let t654 = ((0.15 * pr30));
-    let t655 = ((0.15 * pr32));
-    let t656 = (t653 + t654 + t655 + t405 + t406 + ((0.15 * qdd[14usize]))
-        - (t335 * t651));
-    let pr155 = t368 * t636;
-    let pr157 = t383 * t638;
-    let pr156 = t383_ * t644;
-    let t657 = (t407 + t639 + t640 + t641 - (pr155) + ((pr157)) + ((pr156)));
-    let t658 = (t656 + t657);
-    let t659 = (t346 + t347 + ((t334 * t650)) - (t327 * t317) + ((t329_ * t652))
-        - (t329 * t658));
-    let pr146 = t281 * t283;
-    let pr147 = t284 * t647;
-    let pr148 = t284_ * t659;
-    let t660 = (t268 + t276 + t279 + t282 + ((pr146)) + ((pr147)) - (pr148));
-    let t661 = (t264 + t660);
-    let t662 = ((0.15 * pr84));
-    let t663 = (((-0.15) * pr85));
-    let t664 = (t662 + t663 + (((-0.15) * qd[11usize])));
-    let t665 = (t648 + t649);
-    let t666 = (t296 + t304 + ((t307 * t665)) - (t311 * t283) + ((t284_ * t647))
-        + ((t284 * t659)));
-    let t667 = ((0.15 * pr25));
-    let t668 = ((0.15 * pr24));
-    let t669 = ((0.15 * pr26));
-    let t670 = (t667 + t668 + t669 + t351 + t352 + ((0.15 * qdd[12usize]))
-        - (t281 * t665));
-    let pr149 = t314 * t650;
-    let pr151 = t329 * t652;
-    let pr150 = t329_ * t658;
-    let t671 = (t353 + t653 + t654 + t655 - (pr149) + ((pr151)) + ((pr150)));
-    let t672 = (t670 + t671);
-    let t673 = (t292 + t293 + ((t280 * t664)) - (t273 * t263) + ((t275_ * t666))
-        - (t275 * t672));
-    let pr140 = t227 * t229;
-    let pr141 = t230 * t661;
-    let pr142 = t230_ * t673;
-    let t674 = (t214 + t222 + t225 + t228 + ((pr140)) + ((pr141)) - (pr142));
-    let t675 = (t210 + t674);
-    let t676 = ((0.15 * pr80));
-    let t677 = (((-0.15) * pr81));
-    let t678 = (t676 + t677 + (((-0.15) * qd[9usize])));
-    let t679 = (t662 + t663);
-    let t680 = (t242 + t250 + ((t253 * t679)) - (t257 * t229) + ((t230_ * t661))
-        + ((t230 * t673)));
-    let t681 = ((0.15 * pr19));
-    let t682 = ((0.15 * pr18));
-    let t683 = ((0.15 * pr20));
-    let t684 = (t681 + t682 + t683 + t297 + t298 + ((0.15 * qdd[10usize]))
-        - (t227 * t679));
-    let pr143 = t260 * t664;
-    let pr145 = t275 * t666;
-    let pr144 = t275_ * t672;
-    let t685 = (t299 + t667 + t668 + t669 - (pr143) + ((pr145)) + ((pr144)));
-    let t686 = (t684 + t685);
-    let t687 = (t238 + t239 + ((t226 * t678)) - (t219 * t209) + ((t221_ * t680))
-        - (t221 * t686));
-    let pr134 = t173 * t175;
-    let pr135 = t176 * t675;
-    let pr136 = t176_ * t687;
-    let t688 = (t160 + t168 + t171 + t174 + ((pr134)) + ((pr135)) - (pr136));
-    let t689 = (t156 + t688);
-    let t690 = ((0.15 * pr76));
-    let t691 = (((-0.15) * pr77));
-    let t692 = (t690 + t691 + (((-0.15) * qd[7usize])));
-    let t693 = (t676 + t677);
-    let t694 = (t188 + t196 + ((t199 * t693)) - (t203 * t175) + ((t176_ * t675))
-        + ((t176 * t687)));
-    let t695 = ((0.15 * pr13));
-    let t696 = ((0.15 * pr12));
-    let t697 = ((0.15 * pr14));
-    let t698 = (t695 + t696 + t697 + t243 + t244 + ((0.15 * qdd[8usize]))
-        - (t173 * t693));
-    let pr137 = t206 * t678;
-    let pr139 = t221 * t680;
-    let pr138 = t221_ * t686;
-    let t699 = (t245 + t681 + t682 + t683 - (pr137) + ((pr139)) + ((pr138)));
-    let t700 = (t698 + t699);
-    let t701 = (t184 + t185 + ((t172 * t692)) - (t165 * t155) + ((t167_ * t694))
-        - (t167 * t700));
-    let pr128 = t119 * t121;
-    let pr129 = t122 * t689;
-    let pr130 = t122_ * t701;
-    let t702 = (t106 + t114 + t117 + t120 + ((pr128)) + ((pr129)) - (pr130));
-    let t703 = (t102 + t702);
-    let t704 = ((0.15 * pr72));
-    let t705 = (((-0.15) * pr73));
-    let t706 = (t704 + t705 + (((-0.15) * qd[5usize])));
-    let t707 = (t690 + t691);
-    let t708 = (t134 + t142 + ((t145 * t707)) - (t149 * t121) + ((t122_ * t689))
-        + ((t122 * t701)));
-    let t709 = ((0.15 * pr7));
-    let t710 = ((0.15 * pr6));
-    let t711 = ((0.15 * pr8));
-    let t712 = (t709 + t710 + t711 + t189 + t190 + ((0.15 * qdd[6usize]))
-        - (t119 * t707));
-    let pr131 = t152 * t692;
-    let pr133 = t167 * t694;
-    let pr132 = t167_ * t700;
-    let t713 = (t191 + t695 + t696 + t697 - (pr131) + ((pr133)) + ((pr132)));
-    let t714 = (t712 + t713);
-    let t715 = (t130 + t131 + ((t118 * t706)) - (t111 * t101) + ((t113_ * t708))
-        - (t113 * t714));
-    let pr122 = t63 * t65;
-    let pr123 = t66 * t703;
-    let pr124 = t66_ * t715;
-    let t716 = (t50 + t58 + t61 + t64 + ((pr122)) + ((pr123)) - (pr124));
-    let t717 = (t46 + t716);
-    let t718 = (t16 + t17 + (((-0.15) * qd[3usize])));
-    let t719 = (t704 + t705);
-    let t720 = (t78 + t88 + ((t91 * t719)) - (t95 * t65) + ((t66_ * t703))
-        + ((t66 * t715)));
-    let t721 = ((0.15 * pr65));
-    let t722 = ((0.15 * pr64));
-    let t723 = ((0.15 * pr66));
-    let t724 = (t721 + t722 + t723 + t135 + t136 + ((0.15 * qdd[4usize]))
-        - (t63 * t719));
-    let pr125 = t98 * t706;
-    let pr127 = t113 * t708;
-    let pr126 = t113_ * t714;
-    let t725 = (t137 + t709 + t710 + t711 - (pr125) + ((pr127)) + ((pr126)));
-    let t726 = (t724 + t725);
-    let t727 = (t74 + t75 + ((t62 * t718)) - (t55 * t45) + ((t57_ * t720))
-        - (t57 * t726));
-    let t728 = ((0.3 * t0
-        * (t7 + t12 + ((t15 * t18)) - (t19 * t20) + ((t21 * t717)) + ((t21_ * t727)))));
-    let t729 = (t79 + t9 + t80 + t81 + t82 + t83 + t721 + t722 + t723);
-    let pr119 = t25 * t18;
-    let pr71 = t42 * t718;
-    let pr121 = t57 * t720;
-    let pr120 = t57_ * t726;
-    let t730 = ((0.3 * t0_
-        * (((0.15 * pr2)) + (((-0.15) * pr1)) + t80 + t81 + ((0.15 * qdd[2usize]))
-            - (pr119) - (pr71) + t729 + ((pr121)) + ((pr120)))));
-    let t731 = ((0.3 * pr121));
-    let t732 = ((0.3 * pr120));
-    let t733 = (((-0.3) * pr71));
-    let t734 = ((0.3 * t729));
-    let t735 = ((0.0075 * pr65));
-    let t736 = ((0.0075 * pr64));
-    let t737 = ((0.0075 * pr66));
-    let t738 = ((0.15 * t724));
-    let t739 = ((0.3 * t725));
-    let t740 = ((0.0075 * pr7));
-    let t741 = ((0.0075 * pr6));
-    let t742 = ((0.0075 * pr8));
-    let t743 = ((0.15 * t712));
-    let t744 = ((0.3 * t713));
-    let t745 = ((0.0075 * pr13));
-    let t746 = ((0.0075 * pr12));
-    let t747 = ((0.0075 * pr14));
-    let t748 = ((0.15 * t698));
-    let t749 = ((0.3 * t699));
-    let t750 = ((0.0075 * pr19));
-    let t751 = ((0.0075 * pr18));
-    let t752 = ((0.0075 * pr20));
-    let t753 = ((0.15 * t684));
-    let t754 = ((0.3 * t685));
-    let t755 = ((0.0075 * pr25));
-    let t756 = ((0.0075 * pr24));
-    let t757 = ((0.0075 * pr26));
-    let t758 = ((0.15 * t670));
-    let t759 = ((0.3 * t671));
-    let t760 = ((0.0075 * pr31));
-    let t761 = ((0.0075 * pr30));
-    let t762 = ((0.0075 * pr32));
-    let t763 = ((0.15 * t656));
-    let t764 = ((0.3 * t657));
-    let t765 = ((0.0075 * pr37));
-    let t766 = ((0.0075 * pr36));
-    let t767 = ((0.0075 * pr38));
-    let t768 = ((0.15 * t642));
-    let t769 = ((0.3 * t643));
-    let t770 = ((0.0075 * pr43));
-    let t771 = ((0.0075 * pr42));
-    let t772 = ((0.0075 * pr44));
-    let t773 = ((0.15 * t628));
-    let t774 = ((0.3 * t629));
-    let t775 = ((0.0075 * pr49));
-    let t776 = ((0.0075 * pr48));
-    let t777 = ((0.0075 * pr50));
-    let t778 = ((0.15 * t614));
-    let t779 = ((0.3 * t615));
-    let t780 = ((0.0075 * pr55));
-    let t781 = ((0.0075 * pr54));
-    let t782 = ((0.0075 * pr56));
-    let t783 = ((0.3 * t599));
-    let t784 = ((0.045 * pr111));
-    let t785 = ((0.045 * pr110));
-    let t786 = ((0.045 * pr112));
-    let t787 = (((-0.3) * pr113));
-    let t788 = (((0.0075 * t577 * t580)) + ((0.15 * t599)) + (((-0.15) * pr113))
-        + ((0.03 * pr111)) + ((0.03 * pr110)) + ((0.03 * pr112)));
-    let t789 = (t780 + t781 + t782 + ((0.0075 * t551 * t573)) + ((0.0075 * qdd[22usize]))
-        + ((t554 * t788)) + ((0.15 * t598)));
-    let t790 = (((0.15 * t565)) + ((0.0225 * pr55)) + ((0.0225 * pr54))
-        + ((0.0225 * pr56)) + (((-0.15) * pr173)) + ((0.3 * pr175)) + ((0.3 * pr174))
-        + (((0.0075 * t530 * t550)) + t780 + t781 + t782 + t783 + t784 + t785 + t786
-            + t787 + t789));
-    let t791 = (((-0.0075) * t584 * t577));
-    let t792 = ((0.0075 * qdd[23usize]));
-    let t793 = (((-0.15) * t579));
-    let t794 = ((((-0.15) * t538)) + (((-0.0225) * pr57)) + ((0.0225 * pr58))
-        + (((-0.0225) * pr59)) + (((-0.15) * pr176)) + (((-0.3) * pr179))
-        + ((0.3 * pr180))
-        + ((((-0.0075) * t551 * t575)) + t791 + t792 + t793 + (((-0.015) * pr57))
-            + ((0.015 * pr58)) + (((-0.015) * pr59))));
-    let pr181 = t554_ * t788;
-    let t795 = (((t545_ * pr181)) - (t545 * t794));
-    let t796 = (t775 + t776 + t777 + ((0.0075 * t497 * t523)) + ((0.0075 * qdd[20usize]))
-        + ((t500 * t790)) - (t500_ * t795));
-    let t797 = (((0.15 * t515)) + ((0.0225 * pr49)) + ((0.0225 * pr48))
-        + ((0.0225 * pr50)) + (((-0.15) * pr167)) + ((0.3 * pr169)) + ((0.3 * pr168))
-        + (((0.0075 * t476 * t496)) + t775 + t776 + t777 + t778 + t779 + t796));
-    let t798 = (((t500_ * t790)) + ((t500 * t795)));
-    let t799 = (((-0.0075) * pr51));
-    let t800 = ((0.0075 * pr52));
-    let t801 = (((-0.0075) * pr53));
-    let t802 = (((-0.15) * t534));
-    let t803 = (((-0.3) * t586));
-    let t804 = (t799 + t800 + t801 + (((-0.0075) * t543 * t530))
-        + ((0.0075 * qdd[21usize])) + ((t545 * pr181)) + ((t545_ * t794)));
-    let t805 = ((((-0.15) * t484)) + (((-0.0225) * pr51)) + ((0.0225 * pr52))
-        + (((-0.0225) * pr53)) + (((-0.15) * pr170)) + (((-0.3) * pr171))
-        + ((0.3 * pr172))
-        + ((((-0.0075) * t497 * t527)) + t799 + t800 + t801 + t802 + t803 + t804));
-    let t806 = (((t491_ * t798)) - (t491 * t805));
-    let t807 = (t770 + t771 + t772 + ((0.0075 * t443 * t469)) + ((0.0075 * qdd[18usize]))
-        + ((t446 * t797)) - (t446_ * t806));
-    let t808 = (((0.15 * t461)) + ((0.0225 * pr43)) + ((0.0225 * pr42))
-        + ((0.0225 * pr44)) + (((-0.15) * pr161)) + ((0.3 * pr163)) + ((0.3 * pr162))
-        + (((0.0075 * t422 * t442)) + t770 + t771 + t772 + t773 + t774 + t807));
-    let t809 = (((t446_ * t797)) + ((t446 * t806)));
-    let t810 = (((-0.0075) * pr45));
-    let t811 = ((0.0075 * pr46));
-    let t812 = (((-0.0075) * pr47));
-    let t813 = (((-0.15) * t480));
-    let t814 = (((-0.3) * t604));
-    let t815 = (t810 + t811 + t812 + (((-0.0075) * t489 * t476))
-        + ((0.0075 * qdd[19usize])) + ((t491 * t798)) + ((t491_ * t805)));
-    let t816 = ((((-0.15) * t430)) + (((-0.0225) * pr45)) + ((0.0225 * pr46))
-        + (((-0.0225) * pr47)) + (((-0.15) * pr164)) + (((-0.3) * pr165))
-        + ((0.3 * pr166))
-        + ((((-0.0075) * t443 * t473)) + t810 + t811 + t812 + t813 + t814 + t815));
-    let t817 = (((t437_ * t809)) - (t437 * t816));
-    let t818 = (t765 + t766 + t767 + ((0.0075 * t389 * t415)) + ((0.0075 * qdd[16usize]))
-        + ((t392 * t808)) - (t392_ * t817));
-    let t819 = (((0.15 * t407)) + ((0.0225 * pr37)) + ((0.0225 * pr36))
-        + ((0.0225 * pr38)) + (((-0.15) * pr155)) + ((0.3 * pr157)) + ((0.3 * pr156))
-        + (((0.0075 * t368 * t388)) + t765 + t766 + t767 + t768 + t769 + t818));
-    let t820 = (((t392_ * t808)) + ((t392 * t817)));
-    let t821 = (((-0.0075) * pr39));
-    let t822 = ((0.0075 * pr40));
-    let t823 = (((-0.0075) * pr41));
-    let t824 = (((-0.15) * t426));
-    let t825 = (((-0.3) * t618));
-    let t826 = (t821 + t822 + t823 + (((-0.0075) * t435 * t422))
-        + ((0.0075 * qdd[17usize])) + ((t437 * t809)) + ((t437_ * t816)));
-    let t827 = ((((-0.15) * t376)) + (((-0.0225) * pr39)) + ((0.0225 * pr40))
-        + (((-0.0225) * pr41)) + (((-0.15) * pr158)) + (((-0.3) * pr159))
-        + ((0.3 * pr160))
-        + ((((-0.0075) * t389 * t419)) + t821 + t822 + t823 + t824 + t825 + t826));
-    let t828 = (((t383_ * t820)) - (t383 * t827));
-    let t829 = (t760 + t761 + t762 + ((0.0075 * t335 * t361)) + ((0.0075 * qdd[14usize]))
-        + ((t338 * t819)) - (t338_ * t828));
-    let t830 = (((0.15 * t353)) + ((0.0225 * pr31)) + ((0.0225 * pr30))
-        + ((0.0225 * pr32)) + (((-0.15) * pr149)) + ((0.3 * pr151)) + ((0.3 * pr150))
-        + (((0.0075 * t314 * t334)) + t760 + t761 + t762 + t763 + t764 + t829));
-    let t831 = (((t338_ * t819)) + ((t338 * t828)));
-    let t832 = (((-0.0075) * pr33));
-    let t833 = ((0.0075 * pr34));
-    let t834 = (((-0.0075) * pr35));
-    let t835 = (((-0.15) * t372));
-    let t836 = (((-0.3) * t632));
-    let t837 = (t832 + t833 + t834 + (((-0.0075) * t381 * t368))
-        + ((0.0075 * qdd[15usize])) + ((t383 * t820)) + ((t383_ * t827)));
-    let t838 = ((((-0.15) * t322)) + (((-0.0225) * pr33)) + ((0.0225 * pr34))
-        + (((-0.0225) * pr35)) + (((-0.15) * pr152)) + (((-0.3) * pr153))
-        + ((0.3 * pr154))
-        + ((((-0.0075) * t335 * t365)) + t832 + t833 + t834 + t835 + t836 + t837));
-    let t839 = (((t329_ * t831)) - (t329 * t838));
-    let t840 = (t755 + t756 + t757 + ((0.0075 * t281 * t307)) + ((0.0075 * qdd[12usize]))
-        + ((t284 * t830)) - (t284_ * t839));
-    let t841 = (((0.15 * t299)) + ((0.0225 * pr25)) + ((0.0225 * pr24))
-        + ((0.0225 * pr26)) + (((-0.15) * pr143)) + ((0.3 * pr145)) + ((0.3 * pr144))
-        + (((0.0075 * t260 * t280)) + t755 + t756 + t757 + t758 + t759 + t840));
-    let t842 = (((t284_ * t830)) + ((t284 * t839)));
-    let t843 = (((-0.0075) * pr27));
-    let t844 = ((0.0075 * pr28));
-    let t845 = (((-0.0075) * pr29));
-    let t846 = (((-0.15) * t318));
-    let t847 = (((-0.3) * t646));
-    let t848 = (t843 + t844 + t845 + (((-0.0075) * t327 * t314))
-        + ((0.0075 * qdd[13usize])) + ((t329 * t831)) + ((t329_ * t838)));
-    let t849 = ((((-0.15) * t268)) + (((-0.0225) * pr27)) + ((0.0225 * pr28))
-        + (((-0.0225) * pr29)) + (((-0.15) * pr146)) + (((-0.3) * pr147))
-        + ((0.3 * pr148))
-        + ((((-0.0075) * t281 * t311)) + t843 + t844 + t845 + t846 + t847 + t848));
-    let t850 = (((t275_ * t842)) - (t275 * t849));
-    let t851 = (t750 + t751 + t752 + ((0.0075 * t227 * t253)) + ((0.0075 * qdd[10usize]))
-        + ((t230 * t841)) - (t230_ * t850));
-    let t852 = (((0.15 * t245)) + ((0.0225 * pr19)) + ((0.0225 * pr18))
-        + ((0.0225 * pr20)) + (((-0.15) * pr137)) + ((0.3 * pr139)) + ((0.3 * pr138))
-        + (((0.0075 * t206 * t226)) + t750 + t751 + t752 + t753 + t754 + t851));
-    let t853 = (((t230_ * t841)) + ((t230 * t850)));
-    let t854 = (((-0.0075) * pr21));
-    let t855 = ((0.0075 * pr22));
-    let t856 = (((-0.0075) * pr23));
-    let t857 = (((-0.15) * t264));
-    let t858 = (((-0.3) * t660));
-    let t859 = (t854 + t855 + t856 + (((-0.0075) * t273 * t260))
-        + ((0.0075 * qdd[11usize])) + ((t275 * t842)) + ((t275_ * t849)));
-    let t860 = ((((-0.15) * t214)) + (((-0.0225) * pr21)) + ((0.0225 * pr22))
-        + (((-0.0225) * pr23)) + (((-0.15) * pr140)) + (((-0.3) * pr141))
-        + ((0.3 * pr142))
-        + ((((-0.0075) * t227 * t257)) + t854 + t855 + t856 + t857 + t858 + t859));
-    let t861 = (((t221_ * t853)) - (t221 * t860));
-    let t862 = (t745 + t746 + t747 + ((0.0075 * t173 * t199)) + ((0.0075 * qdd[8usize]))
-        + ((t176 * t852)) - (t176_ * t861));
-    let t863 = (((0.15 * t191)) + ((0.0225 * pr13)) + ((0.0225 * pr12))
-        + ((0.0225 * pr14)) + (((-0.15) * pr131)) + ((0.3 * pr133)) + ((0.3 * pr132))
-        + (((0.0075 * t152 * t172)) + t745 + t746 + t747 + t748 + t749 + t862));
-    let t864 = (((t176_ * t852)) + ((t176 * t861)));
-    let t865 = (((-0.0075) * pr15));
-    let t866 = ((0.0075 * pr16));
-    let t867 = (((-0.0075) * pr17));
-    let t868 = (((-0.15) * t210));
-    let t869 = (((-0.3) * t674));
-    let t870 = (t865 + t866 + t867 + (((-0.0075) * t219 * t206))
-        + ((0.0075 * qdd[9usize])) + ((t221 * t853)) + ((t221_ * t860)));
-    let t871 = ((((-0.15) * t160)) + (((-0.0225) * pr15)) + ((0.0225 * pr16))
-        + (((-0.0225) * pr17)) + (((-0.15) * pr134)) + (((-0.3) * pr135))
-        + ((0.3 * pr136))
-        + ((((-0.0075) * t173 * t203)) + t865 + t866 + t867 + t868 + t869 + t870));
-    let t872 = (((t167_ * t864)) - (t167 * t871));
-    let t873 = (t740 + t741 + t742 + ((0.0075 * t119 * t145)) + ((0.0075 * qdd[6usize]))
-        + ((t122 * t863)) - (t122_ * t872));
-    let t874 = (((0.15 * t137)) + ((0.0225 * pr7)) + ((0.0225 * pr6)) + ((0.0225 * pr8))
-        + (((-0.15) * pr125)) + ((0.3 * pr127)) + ((0.3 * pr126))
-        + (((0.0075 * t98 * t118)) + t740 + t741 + t742 + t743 + t744 + t873));
-    let t875 = (((t122_ * t863)) + ((t122 * t872)));
-    let t876 = (((-0.0075) * pr9));
-    let t877 = ((0.0075 * pr10));
-    let t878 = (((-0.0075) * pr11));
-    let t879 = (((-0.15) * t156));
-    let t880 = (((-0.3) * t688));
-    let t881 = (t876 + t877 + t878 + (((-0.0075) * t165 * t152))
-        + ((0.0075 * qdd[7usize])) + ((t167 * t864)) + ((t167_ * t871)));
-    let t882 = ((((-0.15) * t106)) + (((-0.0225) * pr9)) + ((0.0225 * pr10))
-        + (((-0.0225) * pr11)) + (((-0.15) * pr128)) + (((-0.3) * pr129))
-        + ((0.3 * pr130))
-        + ((((-0.0075) * t119 * t149)) + t876 + t877 + t878 + t879 + t880 + t881));
-    let t883 = (((t113_ * t875)) - (t113 * t882));
-    let t884 = (t735 + t736 + t737 + ((0.0075 * t63 * t91)) + ((0.0075 * qdd[4usize]))
-        + ((t66 * t874)) - (t66_ * t883));
-    let t885 = ((((-0.15) * pr71)) + ((0.15 * t729)) + t731 + t732
-        + (((0.0075 * t42 * t62)) + t735 + t736 + t737 + t738 + t739 + t884));
-    let t886 = (((t66_ * t874)) + ((t66 * t883)));
-    let t887 = (((-0.0075) * pr3));
-    let t888 = ((0.0075 * pr4));
-    let t889 = (((-0.0075) * pr5));
-    let t890 = (((-0.15) * t102));
-    let t891 = (((-0.3) * t702));
-    let t892 = (t887 + t888 + t889 + (((-0.0075) * t111 * t98))
-        + ((0.0075 * qdd[5usize])) + ((t113 * t875)) + ((t113_ * t882)));
-    let t893 = ((((-0.15) * t50)) + (((-0.0225) * pr3)) + ((0.0225 * pr4))
-        + (((-0.0225) * pr5)) + (((-0.15) * pr122)) + (((-0.3) * pr123))
-        + ((0.3 * pr124))
-        + ((((-0.0075) * t63 * t95)) + t887 + t888 + t889 + t890 + t891 + t892));
-    let t894 = (((t57_ * t886)) - (t57 * t893));
-    let t895 = (((0.0075 * t25 * t15)) + ((t21_ * t885)) - (t21 * t894)
-        + (((-0.15) * pr118)) + ((0.15 * pr117)) + (((-0.15) * pr119))
-        + (((-0.03) * pr1)) + ((0.03 * pr2)) + ((0.03 * qdd[2usize])));
-    let t896 = (((t21 * t885)) + ((t21_ * t894)));
-    let t897 = (t28 + t29 + t30 + t23 + t24 + t26 + ((t25 * t20)));
-    let t898 = (((-0.3) * t21_ * t717));
-    let t899 = ((0.3 * t21 * t727));
-    let t900 = (((-0.0075) * pr62));
-    let t901 = ((0.0075 * pr61));
-    let t902 = (((-0.0075) * pr63));
-    let t903 = (((-0.15) * t46));
-    let t904 = (((-0.3) * t716));
-    let t905 = (t900 + t901 + t902 + (((-0.0075) * t55 * t42)) + ((0.0075 * qdd[3usize]))
-        + ((t57 * t886)) + ((t57_ * t893)));
-    let t906 = ((((-0.15) * t897)) + t898 + t899
-        + ((((-0.0075) * t25 * t19)) + t900 + t901 + t902 + t903 + t904 + t905));
+    let t604 = (t559 + t560 + ((t551 * t591)) - (t545 * t534) + ((t540_ * t593))
+        - (t540 * t603));
+    let pr179 = t498 * t500;
+    let pr152 = t501 * t588;
+    let pr153 = t501_ * t604;
+    let t605 = (t485 + t493 + t496 + t499 + ((pr179)) + ((pr152)) - (pr153));
+    let t606 = (t481 + t605);
+    let t607 = ((0.15 * pr100));
+    let t608 = (((-0.15) * pr99));
+    let t609 = (t607 + t608 + (((-0.15) * qd[19usize])));
+    let t610 = (t589 + t590);
+    let t611 = (t513 + t521 + ((t524 * t610)) - (t528 * t500) + ((t501_ * t588))
+        + ((t501 * t604)));
+    let t612 = ((0.15 * pr33));
+    let t613 = ((0.15 * pr34));
+    let t614 = ((0.15 * pr54));
+    let t615 = (t612 + t613 + t614 + t564 + t565 + ((0.15 * qdd[20usize]))
+        - (t498 * t610));
+    let pr180 = t531 * t591;
+    let pr155 = t540 * t593;
+    let pr154 = t540_ * t603;
+    let t616 = (t566 + t594 + t595 + t596 - (pr180) + ((pr155)) + ((pr154)));
+    let t617 = (t615 + t616);
+    let t618 = (t509 + t510 + ((t497 * t609)) - (t491 * t480) + ((t486_ * t611))
+        - (t486 * t617));
+    let pr177 = t444 * t446;
+    let pr148 = t447 * t606;
+    let pr149 = t447_ * t618;
+    let t619 = (t431 + t439 + t442 + t445 + ((pr177)) + ((pr148)) - (pr149));
+    let t620 = (t427 + t619);
+    let t621 = ((0.15 * pr96));
+    let t622 = (((-0.15) * pr95));
+    let t623 = (t621 + t622 + (((-0.15) * qd[17usize])));
+    let t624 = (t607 + t608);
+    let t625 = (t459 + t467 + ((t470 * t624)) - (t474 * t446) + ((t447_ * t606))
+        + ((t447 * t618)));
+    let t626 = ((0.15 * pr29));
+    let t627 = ((0.15 * pr30));
+    let t628 = ((0.15 * pr52));
+    let t629 = (t626 + t627 + t628 + t514 + t515 + ((0.15 * qdd[18usize]))
+        - (t444 * t624));
+    let pr178 = t477 * t609;
+    let pr151 = t486 * t611;
+    let pr150 = t486_ * t617;
+    let t630 = (t516 + t612 + t613 + t614 - (pr178) + ((pr151)) + ((pr150)));
+    let t631 = (t629 + t630);
+    let t632 = (t455 + t456 + ((t443 * t623)) - (t437 * t426) + ((t432_ * t625))
+        - (t432 * t631));
+    let pr175 = t390 * t392;
+    let pr144 = t393 * t620;
+    let pr145 = t393_ * t632;
+    let t633 = (t377 + t385 + t388 + t391 + ((pr175)) + ((pr144)) - (pr145));
+    let t634 = (t373 + t633);
+    let t635 = ((0.15 * pr92));
+    let t636 = (((-0.15) * pr91));
+    let t637 = (t635 + t636 + (((-0.15) * qd[15usize])));
+    let t638 = (t621 + t622);
+    let t639 = (t405 + t413 + ((t416 * t638)) - (t420 * t392) + ((t393_ * t620))
+        + ((t393 * t632)));
+    let t640 = ((0.15 * pr25));
+    let t641 = ((0.15 * pr26));
+    let t642 = ((0.15 * pr50));
+    let t643 = (t640 + t641 + t642 + t460 + t461 + ((0.15 * qdd[16usize]))
+        - (t390 * t638));
+    let pr176 = t423 * t623;
+    let pr147 = t432 * t625;
+    let pr146 = t432_ * t631;
+    let t644 = (t462 + t626 + t627 + t628 - (pr176) + ((pr147)) + ((pr146)));
+    let t645 = (t643 + t644);
+    let t646 = (t401 + t402 + ((t389 * t637)) - (t383 * t372) + ((t378_ * t639))
+        - (t378 * t645));
+    let pr173 = t336 * t338;
+    let pr140 = t339 * t634;
+    let pr141 = t339_ * t646;
+    let t647 = (t323 + t331 + t334 + t337 + ((pr173)) + ((pr140)) - (pr141));
+    let t648 = (t319 + t647);
+    let t649 = ((0.15 * pr88));
+    let t650 = (((-0.15) * pr87));
+    let t651 = (t649 + t650 + (((-0.15) * qd[13usize])));
+    let t652 = (t635 + t636);
+    let t653 = (t351 + t359 + ((t362 * t652)) - (t366 * t338) + ((t339_ * t634))
+        + ((t339 * t646)));
+    let t654 = ((0.15 * pr21));
+    let t655 = ((0.15 * pr22));
+    let t656 = ((0.15 * pr48));
+    let t657 = (t654 + t655 + t656 + t406 + t407 + ((0.15 * qdd[14usize]))
+        - (t336 * t652));
+    let pr174 = t369 * t637;
+    let pr143 = t378 * t639;
+    let pr142 = t378_ * t645;
+    let t658 = (t408 + t640 + t641 + t642 - (pr174) + ((pr143)) + ((pr142)));
+    let t659 = (t657 + t658);
+    let t660 = (t347 + t348 + ((t335 * t651)) - (t329 * t318) + ((t324_ * t653))
+        - (t324 * t659));
+    let pr171 = t282 * t284;
+    let pr136 = t285 * t648;
+    let pr137 = t285_ * t660;
+    let t661 = (t269 + t277 + t280 + t283 + ((pr171)) + ((pr136)) - (pr137));
+    let t662 = (t265 + t661);
+    let t663 = ((0.15 * pr84));
+    let t664 = (((-0.15) * pr83));
+    let t665 = (t663 + t664 + (((-0.15) * qd[11usize])));
+    let t666 = (t649 + t650);
+    let t667 = (t297 + t305 + ((t308 * t666)) - (t312 * t284) + ((t285_ * t648))
+        + ((t285 * t660)));
+    let t668 = ((0.15 * pr17));
+    let t669 = ((0.15 * pr18));
+    let t670 = ((0.15 * pr46));
+    let t671 = (t668 + t669 + t670 + t352 + t353 + ((0.15 * qdd[12usize]))
+        - (t282 * t666));
+    let pr172 = t315 * t651;
+    let pr139 = t324 * t653;
+    let pr138 = t324_ * t659;
+    let t672 = (t354 + t654 + t655 + t656 - (pr172) + ((pr139)) + ((pr138)));
+    let t673 = (t671 + t672);
+    let t674 = (t293 + t294 + ((t281 * t665)) - (t275 * t264) + ((t270_ * t667))
+        - (t270 * t673));
+    let pr169 = t228 * t230;
+    let pr132 = t231 * t662;
+    let pr133 = t231_ * t674;
+    let t675 = (t215 + t223 + t226 + t229 + ((pr169)) + ((pr132)) - (pr133));
+    let t676 = (t211 + t675);
+    let t677 = ((0.15 * pr80));
+    let t678 = (((-0.15) * pr79));
+    let t679 = (t677 + t678 + (((-0.15) * qd[9usize])));
+    let t680 = (t663 + t664);
+    let t681 = (t243 + t251 + ((t254 * t680)) - (t258 * t230) + ((t231_ * t662))
+        + ((t231 * t674)));
+    let t682 = ((0.15 * pr13));
+    let t683 = ((0.15 * pr14));
+    let t684 = ((0.15 * pr44));
+    let t685 = (t682 + t683 + t684 + t298 + t299 + ((0.15 * qdd[10usize]))
+        - (t228 * t680));
+    let pr170 = t261 * t665;
+    let pr135 = t270 * t667;
+    let pr134 = t270_ * t673;
+    let t686 = (t300 + t668 + t669 + t670 - (pr170) + ((pr135)) + ((pr134)));
+    let t687 = (t685 + t686);
+    let t688 = (t239 + t240 + ((t227 * t679)) - (t221 * t210) + ((t216_ * t681))
+        - (t216 * t687));
+    let pr167 = t174 * t176;
+    let pr128 = t177 * t676;
+    let pr129 = t177_ * t688;
+    let t689 = (t161 + t169 + t172 + t175 + ((pr167)) + ((pr128)) - (pr129));
+    let t690 = (t157 + t689);
+    let t691 = ((0.15 * pr76));
+    let t692 = (((-0.15) * pr75));
+    let t693 = (t691 + t692 + (((-0.15) * qd[7usize])));
+    let t694 = (t677 + t678);
+    let t695 = (t189 + t197 + ((t200 * t694)) - (t204 * t176) + ((t177_ * t676))
+        + ((t177 * t688)));
+    let t696 = ((0.15 * pr9));
+    let t697 = ((0.15 * pr10));
+    let t698 = ((0.15 * pr42));
+    let t699 = (t696 + t697 + t698 + t244 + t245 + ((0.15 * qdd[8usize]))
+        - (t174 * t694));
+    let pr168 = t207 * t679;
+    let pr131 = t216 * t681;
+    let pr130 = t216_ * t687;
+    let t700 = (t246 + t682 + t683 + t684 - (pr168) + ((pr131)) + ((pr130)));
+    let t701 = (t699 + t700);
+    let t702 = (t185 + t186 + ((t173 * t693)) - (t167 * t156) + ((t162_ * t695))
+        - (t162 * t701));
+    let pr165 = t120 * t122;
+    let pr124 = t123 * t690;
+    let pr125 = t123_ * t702;
+    let t703 = (t107 + t115 + t118 + t121 + ((pr165)) + ((pr124)) - (pr125));
+    let t704 = (t103 + t703);
+    let t705 = ((0.15 * pr72));
+    let t706 = (((-0.15) * pr71));
+    let t707 = (t705 + t706 + (((-0.15) * qd[5usize])));
+    let t708 = (t691 + t692);
+    let t709 = (t135 + t143 + ((t146 * t708)) - (t150 * t122) + ((t123_ * t690))
+        + ((t123 * t702)));
+    let t710 = ((0.15 * pr5));
+    let t711 = ((0.15 * pr6));
+    let t712 = ((0.15 * pr40));
+    let t713 = (t710 + t711 + t712 + t190 + t191 + ((0.15 * qdd[6usize]))
+        - (t120 * t708));
+    let pr166 = t153 * t693;
+    let pr127 = t162 * t695;
+    let pr126 = t162_ * t701;
+    let t714 = (t192 + t696 + t697 + t698 - (pr166) + ((pr127)) + ((pr126)));
+    let t715 = (t713 + t714);
+    let t716 = (t131 + t132 + ((t119 * t707)) - (t113 * t102) + ((t108_ * t709))
+        - (t108 * t715));
+    let pr163 = t64 * t66;
+    let pr120 = t67 * t704;
+    let pr121 = t67_ * t716;
+    let t717 = (t51 + t59 + t62 + t65 + ((pr163)) + ((pr120)) - (pr121));
+    let t718 = (t47 + t717);
+    let t719 = (t17 + t18 + (((-0.15) * qd[3usize])));
+    let t720 = (t705 + t706);
+    let t721 = (t79 + t89 + ((t92 * t720)) - (t96 * t66) + ((t67_ * t704))
+        + ((t67 * t716)));
+    let t722 = ((0.15 * pr60));
+    let t723 = ((0.15 * pr61));
+    let t724 = ((0.15 * pr65));
+    let t725 = (t722 + t723 + t724 + t136 + t137 + ((0.15 * qdd[4usize]))
+        - (t64 * t720));
+    let pr164 = t99 * t707;
+    let pr123 = t108 * t709;
+    let pr122 = t108_ * t715;
+    let t726 = (t138 + t710 + t711 + t712 - (pr164) + ((pr123)) + ((pr122)));
+    let t727 = (t725 + t726);
+    let t728 = (t75 + t76 + ((t63 * t719)) - (t57 * t46) + ((t52_ * t721))
+        - (t52 * t727));
+    let t729 = ((0.3 * t2
+        * (t9 + t13 + ((t16 * t19)) - (t20 * t21) + ((t22 * t718)) + ((t22_ * t728)))));
+    let t730 = (t80 + t10 + t81 + t82 + t83 + t84 + t722 + t723 + t724);
+    let pr162 = t26 * t19;
+    let pr111 = t43 * t719;
+    let pr119 = t52 * t721;
+    let pr118 = t52_ * t727;
+    let t731 = ((0.3 * t2_
+        * (((0.15 * pr2)) + (((-0.15) * pr1)) + t81 + t82 + ((0.15 * qdd[2usize]))
+            - (pr162) - (pr111) + t730 + ((pr119)) + ((pr118)))));
+    let t732 = ((0.03 * pr2));
+    let t733 = ((0.3 * pr119));
+    let t734 = ((0.3 * pr118));
+    let t735 = ((0.0075 * pr60));
+    let t736 = ((0.0075 * pr61));
+    let t737 = ((0.0075 * pr65));
+    let t738 = (((0.0075 * t578 * t581)) + ((0.15 * t600)) + (((-0.15) * pr113))
+        + ((0.03 * pr109)) + ((0.03 * pr110)) + ((0.03 * pr112)));
+    let t739 = (((0.0075 * pr37)) + ((0.0075 * pr38)) + ((0.0075 * pr56))
+        + ((0.0075 * t552 * t574)) + ((0.0075 * qdd[22usize])) + ((0.15 * t599))
+        + ((t555 * t738)) + ((0.3 * t600)) + ((0.045 * pr109)) + ((0.045 * pr110))
+        + ((0.045 * pr112)) + (((-0.3) * pr113)));
+    let t740 = (((0.0075 * t531 * t551)) + ((0.15 * t566)) + (((-0.15) * pr180))
+        + ((0.03 * pr37)) + ((0.03 * pr38)) + ((0.03 * pr56)) + t739 + ((0.3 * pr155))
+        + ((0.3 * pr154)));
+    let t741 = (((-0.0075) * pr63));
+    let t742 = ((0.0075 * pr62));
+    let t743 = (((-0.0075) * pr66));
+    let t744 = (((-0.0075) * t585 * t578));
+    let t745 = ((0.0075 * qdd[23usize]));
+    let t746 = (((-0.15) * t580));
+    let t747 = ((((-0.0075) * t552 * t576)) + (((-0.15) * t539)) + (((-0.15) * pr181))
+        + (((-0.03) * pr63)) + ((0.03 * pr62)) + (((-0.03) * pr66))
+        + (t741 + t742 + t743 + t744 + t745 + t746 + (((-0.3) * pr157))
+            + ((0.3 * pr159))));
+    let pr160 = t555_ * t738;
+    let t748 = (((t540_ * pr160)) - (t540 * t747));
+    let t749 = (((0.0075 * pr33)) + ((0.0075 * pr34)) + ((0.0075 * pr54))
+        + ((0.0075 * t498 * t524)) + ((0.0075 * qdd[20usize])) + ((0.15 * t615))
+        + ((t501 * t740)) - (t501_ * t748) + ((0.3 * t616)));
+    let t750 = (((0.0075 * t477 * t497)) + ((0.15 * t516)) + (((-0.15) * pr178))
+        + ((0.03 * pr33)) + ((0.03 * pr34)) + ((0.03 * pr54)) + t749 + ((0.3 * pr151))
+        + ((0.3 * pr150)));
+    let t751 = (((t501_ * t740)) + ((t501 * t748)));
+    let t752 = ((((-0.0075) * pr36)) + ((0.0075 * pr35)) + (((-0.0075) * pr55))
+        + (((-0.0075) * t545 * t531)) + ((0.0075 * qdd[21usize])) + (((-0.15) * t535))
+        + ((t540 * pr160)) + ((t540_ * t747)) + (((-0.3) * t587)));
+    let t753 = ((((-0.0075) * t498 * t528)) + (((-0.15) * t485)) + (((-0.15) * pr179))
+        + (((-0.03) * pr36)) + ((0.03 * pr35)) + (((-0.03) * pr55)) + t752
+        + (((-0.3) * pr152)) + ((0.3 * pr153)));
+    let t754 = (((t486_ * t751)) - (t486 * t753));
+    let t755 = (((0.0075 * pr29)) + ((0.0075 * pr30)) + ((0.0075 * pr52))
+        + ((0.0075 * t444 * t470)) + ((0.0075 * qdd[18usize])) + ((0.15 * t629))
+        + ((t447 * t750)) - (t447_ * t754) + ((0.3 * t630)));
+    let t756 = (((0.0075 * t423 * t443)) + ((0.15 * t462)) + (((-0.15) * pr176))
+        + ((0.03 * pr29)) + ((0.03 * pr30)) + ((0.03 * pr52)) + t755 + ((0.3 * pr147))
+        + ((0.3 * pr146)));
+    let t757 = (((t447_ * t750)) + ((t447 * t754)));
+    let t758 = ((((-0.0075) * pr32)) + ((0.0075 * pr31)) + (((-0.0075) * pr53))
+        + (((-0.0075) * t491 * t477)) + ((0.0075 * qdd[19usize])) + (((-0.15) * t481))
+        + ((t486 * t751)) + ((t486_ * t753)) + (((-0.3) * t605)));
+    let t759 = ((((-0.0075) * t444 * t474)) + (((-0.15) * t431)) + (((-0.15) * pr177))
+        + (((-0.03) * pr32)) + ((0.03 * pr31)) + (((-0.03) * pr53)) + t758
+        + (((-0.3) * pr148)) + ((0.3 * pr149)));
+    let t760 = (((t432_ * t757)) - (t432 * t759));
+    let t761 = (((0.0075 * pr25)) + ((0.0075 * pr26)) + ((0.0075 * pr50))
+        + ((0.0075 * t390 * t416)) + ((0.0075 * qdd[16usize])) + ((0.15 * t643))
+        + ((t393 * t756)) - (t393_ * t760) + ((0.3 * t644)));
+    let t762 = (((0.0075 * t369 * t389)) + ((0.15 * t408)) + (((-0.15) * pr174))
+        + ((0.03 * pr25)) + ((0.03 * pr26)) + ((0.03 * pr50)) + t761 + ((0.3 * pr143))
+        + ((0.3 * pr142)));
+    let t763 = (((t393_ * t756)) + ((t393 * t760)));
+    let t764 = ((((-0.0075) * pr28)) + ((0.0075 * pr27)) + (((-0.0075) * pr51))
+        + (((-0.0075) * t437 * t423)) + ((0.0075 * qdd[17usize])) + (((-0.15) * t427))
+        + ((t432 * t757)) + ((t432_ * t759)) + (((-0.3) * t619)));
+    let t765 = ((((-0.0075) * t390 * t420)) + (((-0.15) * t377)) + (((-0.15) * pr175))
+        + (((-0.03) * pr28)) + ((0.03 * pr27)) + (((-0.03) * pr51)) + t764
+        + (((-0.3) * pr144)) + ((0.3 * pr145)));
+    let t766 = (((t378_ * t763)) - (t378 * t765));
+    let t767 = (((0.0075 * pr21)) + ((0.0075 * pr22)) + ((0.0075 * pr48))
+        + ((0.0075 * t336 * t362)) + ((0.0075 * qdd[14usize])) + ((0.15 * t657))
+        + ((t339 * t762)) - (t339_ * t766) + ((0.3 * t658)));
+    let t768 = (((0.0075 * t315 * t335)) + ((0.15 * t354)) + (((-0.15) * pr172))
+        + ((0.03 * pr21)) + ((0.03 * pr22)) + ((0.03 * pr48)) + t767 + ((0.3 * pr139))
+        + ((0.3 * pr138)));
+    let t769 = (((t339_ * t762)) + ((t339 * t766)));
+    let t770 = ((((-0.0075) * pr24)) + ((0.0075 * pr23)) + (((-0.0075) * pr49))
+        + (((-0.0075) * t383 * t369)) + ((0.0075 * qdd[15usize])) + (((-0.15) * t373))
+        + ((t378 * t763)) + ((t378_ * t765)) + (((-0.3) * t633)));
+    let t771 = ((((-0.0075) * t336 * t366)) + (((-0.15) * t323)) + (((-0.15) * pr173))
+        + (((-0.03) * pr24)) + ((0.03 * pr23)) + (((-0.03) * pr49)) + t770
+        + (((-0.3) * pr140)) + ((0.3 * pr141)));
+    let t772 = (((t324_ * t769)) - (t324 * t771));
+    let t773 = (((0.0075 * pr17)) + ((0.0075 * pr18)) + ((0.0075 * pr46))
+        + ((0.0075 * t282 * t308)) + ((0.0075 * qdd[12usize])) + ((0.15 * t671))
+        + ((t285 * t768)) - (t285_ * t772) + ((0.3 * t672)));
+    let t774 = (((0.0075 * t261 * t281)) + ((0.15 * t300)) + (((-0.15) * pr170))
+        + ((0.03 * pr17)) + ((0.03 * pr18)) + ((0.03 * pr46)) + t773 + ((0.3 * pr135))
+        + ((0.3 * pr134)));
+    let t775 = (((t285_ * t768)) + ((t285 * t772)));
+    let t776 = ((((-0.0075) * pr20)) + ((0.0075 * pr19)) + (((-0.0075) * pr47))
+        + (((-0.0075) * t329 * t315)) + ((0.0075 * qdd[13usize])) + (((-0.15) * t319))
+        + ((t324 * t769)) + ((t324_ * t771)) + (((-0.3) * t647)));
+    let t777 = ((((-0.0075) * t282 * t312)) + (((-0.15) * t269)) + (((-0.15) * pr171))
+        + (((-0.03) * pr20)) + ((0.03 * pr19)) + (((-0.03) * pr47)) + t776
+        + (((-0.3) * pr136)) + ((0.3 * pr137)));
+    let t778 = (((t270_ * t775)) - (t270 * t777));
+    let t779 = (((0.0075 * pr13)) + ((0.0075 * pr14)) + ((0.0075 * pr44))
+        + ((0.0075 * t228 * t254)) + ((0.0075 * qdd[10usize])) + ((0.15 * t685))
+        + ((t231 * t774)) - (t231_ * t778) + ((0.3 * t686)));
+    let t780 = (((0.0075 * t207 * t227)) + ((0.15 * t246)) + (((-0.15) * pr168))
+        + ((0.03 * pr13)) + ((0.03 * pr14)) + ((0.03 * pr44)) + t779 + ((0.3 * pr131))
+        + ((0.3 * pr130)));
+    let t781 = (((t231_ * t774)) + ((t231 * t778)));
+    let t782 = ((((-0.0075) * pr16)) + ((0.0075 * pr15)) + (((-0.0075) * pr45))
+        + (((-0.0075) * t275 * t261)) + ((0.0075 * qdd[11usize])) + (((-0.15) * t265))
+        + ((t270 * t775)) + ((t270_ * t777)) + (((-0.3) * t661)));
+    let t783 = ((((-0.0075) * t228 * t258)) + (((-0.15) * t215)) + (((-0.15) * pr169))
+        + (((-0.03) * pr16)) + ((0.03 * pr15)) + (((-0.03) * pr45)) + t782
+        + (((-0.3) * pr132)) + ((0.3 * pr133)));
+    let t784 = (((t216_ * t781)) - (t216 * t783));
+    let t785 = (((0.0075 * pr9)) + ((0.0075 * pr10)) + ((0.0075 * pr42))
+        + ((0.0075 * t174 * t200)) + ((0.0075 * qdd[8usize])) + ((0.15 * t699))
+        + ((t177 * t780)) - (t177_ * t784) + ((0.3 * t700)));
+    let t786 = (((0.0075 * t153 * t173)) + ((0.15 * t192)) + (((-0.15) * pr166))
+        + ((0.03 * pr9)) + ((0.03 * pr10)) + ((0.03 * pr42)) + t785 + ((0.3 * pr127))
+        + ((0.3 * pr126)));
+    let t787 = (((t177_ * t780)) + ((t177 * t784)));
+    let t788 = ((((-0.0075) * pr12)) + ((0.0075 * pr11)) + (((-0.0075) * pr43))
+        + (((-0.0075) * t221 * t207)) + ((0.0075 * qdd[9usize])) + (((-0.15) * t211))
+        + ((t216 * t781)) + ((t216_ * t783)) + (((-0.3) * t675)));
+    let t789 = ((((-0.0075) * t174 * t204)) + (((-0.15) * t161)) + (((-0.15) * pr167))
+        + (((-0.03) * pr12)) + ((0.03 * pr11)) + (((-0.03) * pr43)) + t788
+        + (((-0.3) * pr128)) + ((0.3 * pr129)));
+    let t790 = (((t162_ * t787)) - (t162 * t789));
+    let t791 = (((0.0075 * pr5)) + ((0.0075 * pr6)) + ((0.0075 * pr40))
+        + ((0.0075 * t120 * t146)) + ((0.0075 * qdd[6usize])) + ((0.15 * t713))
+        + ((t123 * t786)) - (t123_ * t790) + ((0.3 * t714)));
+    let t792 = (((0.0075 * t99 * t119)) + ((0.15 * t138)) + (((-0.15) * pr164))
+        + ((0.03 * pr5)) + ((0.03 * pr6)) + ((0.03 * pr40)) + t791 + ((0.3 * pr123))
+        + ((0.3 * pr122)));
+    let t793 = (((t123_ * t786)) + ((t123 * t790)));
+    let t794 = ((((-0.0075) * pr8)) + ((0.0075 * pr7)) + (((-0.0075) * pr41))
+        + (((-0.0075) * t167 * t153)) + ((0.0075 * qdd[7usize])) + (((-0.15) * t157))
+        + ((t162 * t787)) + ((t162_ * t789)) + (((-0.3) * t689)));
+    let t795 = ((((-0.0075) * t120 * t150)) + (((-0.15) * t107)) + (((-0.15) * pr165))
+        + (((-0.03) * pr8)) + ((0.03 * pr7)) + (((-0.03) * pr41)) + t794
+        + (((-0.3) * pr124)) + ((0.3 * pr125)));
+    let t796 = (((t108_ * t793)) - (t108 * t795));
+    let t797 = (t735 + t736 + t737 + ((0.0075 * t64 * t92)) + ((0.0075 * qdd[4usize]))
+        + ((0.15 * t725)) + ((t67 * t792)) - (t67_ * t796) + ((0.3 * t726)));
+    let t798 = (((0.0075 * t43 * t63)) + t735 + t736 + t737 + (((-0.15) * pr111))
+        + ((0.15 * t730)) + t797 + t733 + t734);
+    let t799 = (((t67_ * t792)) + ((t67 * t796)));
+    let t800 = ((((-0.0075) * pr4)) + ((0.0075 * pr3)) + (((-0.0075) * pr39))
+        + (((-0.0075) * t113 * t99)) + ((0.0075 * qdd[5usize])) + (((-0.15) * t103))
+        + ((t108 * t793)) + ((t108_ * t795)) + (((-0.3) * t703)));
+    let t801 = ((((-0.0075) * t64 * t96)) + (((-0.15) * t51)) + (((-0.15) * pr163))
+        + (((-0.03) * pr4)) + ((0.03 * pr3)) + (((-0.03) * pr39)) + t800
+        + (((-0.3) * pr120)) + ((0.3 * pr121)));
+    let t802 = (((t52_ * t799)) - (t52 * t801));
+    let t803 = ((t732 + ((0.0075 * t26 * t16)) + (((-0.15) * pr117)) + ((0.15 * pr116))
+        + (((-0.15) * pr162)) + (((-0.03) * pr1)) + ((0.03 * qdd[2usize]))) + t733 + t734
+        + ((t22_ * t798)) - (t22 * t802) + (((-0.3) * pr111)) + ((0.3 * t730)));
+    let t804 = (((t22 * t798)) + ((t22_ * t802)));
+    let t805 = (((-0.0075) * pr59));
+    let t806 = ((0.0075 * pr58));
+    let t807 = (((-0.0075) * pr64));
+    let t808 = (t29 + t30 + t31 + t24 + t25 + t27 + ((t26 * t21)));
+    let t809 = (t805 + t806 + t807 + (((-0.0075) * t57 * t43)) + ((0.0075 * qdd[3usize]))
+        + (((-0.15) * t47)) + ((t52 * t799)) + ((t52_ * t801)) + (((-0.3) * t717)));
+    let t810 = (((-0.3) * t22_ * t718));
+    let t811 = ((0.3 * t22 * t728));
+    let t812 = ((((-0.0075) * t26 * t20)) + t805 + t806 + t807 + (((-0.15) * t808))
+        + t809 + t810 + t811);
     [
-        (t728 + t730
-            + ((t2
-                * (((0.0225 * pr2)) + (((-1.4715) * t3_)) + ((0.045 * qdd[0usize]))
-                    + (((-0.045) * pr1)) + t728 + t730
-                    + (((0.0075 * pr2)) + (((-0.015) * pr1)) + t731 + t732 + t733 + t734
-                        + t895)))) - (t2_ * (((t0_ * t896)) - (t0 * t906)))
-            + ((0.045 * pr2)) + (((-0.09) * pr1)) + (((-4.4145) * t3_))
-            + ((0.12 * qdd[0usize]))),
-        (t898 + t899 + ((t0 * t896)) + ((t0_ * t906)) + (((-0.15) * pr115))
-            + (((-0.3) * t897)) + ((0.03 * qdd[1usize])) + ((0.03 * pr116))),
-        (t731 + t732 + t733 + t734 + t895),
-        (t903 + t904 + t905),
-        (t738 + t739 + t884),
-        (t890 + t891 + t892),
-        (t743 + t744 + t873),
-        (t879 + t880 + t881),
-        (t748 + t749 + t862),
-        (t868 + t869 + t870),
-        (t753 + t754 + t851),
-        (t857 + t858 + t859),
-        (t758 + t759 + t840),
-        (t846 + t847 + t848),
-        (t763 + t764 + t829),
-        (t835 + t836 + t837),
-        (t768 + t769 + t818),
-        (t824 + t825 + t826),
-        (t773 + t774 + t807),
-        (t813 + t814 + t815),
-        (t778 + t779 + t796),
-        (t802 + t803 + t804),
-        (t783 + t784 + t785 + t786 + t787 + t789),
-        ((((-0.0075) * pr57)) + ((0.0075 * pr58)) + (((-0.0075) * pr59)) + t791 + t792
-            + t793),
+        (t1 + ((0.03 * qdd[0usize]))
+            + (t729 + t731
+                + ((t4
+                    * (t1 + ((0.045 * qdd[0usize])) + t732 + (((-0.06) * pr1)) + t803
+                        + t729 + t731))) - (t4_ * (((t2_ * t804)) - (t2 * t812)))
+                + (((-2.943) * t0)) + ((0.09 * qdd[0usize])) + ((0.045 * pr2))
+                + (((-0.09) * pr1)))),
+        ((((-0.15) * pr115)) + ((0.03 * qdd[1usize])) + ((0.03 * pr161)) + t810 + t811
+            + ((t2 * t804)) + ((t2_ * t812)) + (((-0.3) * t808))),
+        t803,
+        t809,
+        t797,
+        t800,
+        t791,
+        t794,
+        t785,
+        t788,
+        t779,
+        t782,
+        t773,
+        t776,
+        t767,
+        t770,
+        t761,
+        t764,
+        t755,
+        t758,
+        t749,
+        t752,
+        t739,
+        (t741 + t742 + t743 + t744 + t745 + t746),
     ]
 }
-/// ẋ = f(x, u, φ): q̈ from M(q) q̈ = rhs by a fixed-size LU solve. Returns `None`
-/// if M is singular at x.
-pub fn f(
-    x: &[f64; N_STATES],
-    u: &[f64; N_INPUTS],
-    p: &Params,
-) -> Option<[f64; N_STATES]> {
-    let m = mass_matrix(x, u, p);
-    let r = rhs(x, u, p);
-    let mm = nalgebra::SMatrix::<f64, 24usize, 24usize>::from_fn(|i, j| m[i][j]);
-    let acc = mm.lu().solve(&nalgebra::SVector::<f64, 24usize>::from(r))?;
-    let mut out = [0.0; N_STATES];
-    for i in 0..24usize {
-        out[i] = x[24usize + i];
-        out[24usize + i] = acc[i];
-    }
-    Some(out)
+/// ẋ = f(x, u, φ): the equations of motion in state form.
+#[inline]
+pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
+    let _ = (x, u, p);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[2usize]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[4usize]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[6usize]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[8usize]);
+    let (t4_, t4) = ic_runtime::libm::sincos(x[10usize]);
+    let (t5_, t5) = ic_runtime::libm::sincos(x[12usize]);
+    let (t6_, t6) = ic_runtime::libm::sincos(x[14usize]);
+    let (t7_, t7) = ic_runtime::libm::sincos(x[16usize]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[18usize]);
+    let (t9_, t9) = ic_runtime::libm::sincos(x[20usize]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[23usize]);
+    let t11 = (t10 * t10);
+    let t12 = (0.12 + ((0.03 * t11)) + ((0.09 * t10)));
+    let t13 = (1.0 / (t12));
+    let t14 = (0.44999999999999996 + ((0.15 * t10)));
+    let t15 = (2.0 - (t13 * (t14 * t14)));
+    let (t16_, t16) = ic_runtime::libm::sincos(x[22usize]);
+    let t17 = (t16 * t16);
+    let t19 = (t16_ * t16_);
+    let t21 = (t10_ * t10_);
+    let t22 = (1.0 + t11 + ((0.25 * t21)));
+    let t23 = ((0.09 * t21));
+    let t24 = ((0.0225 * t11));
+    let t25 = (0.03 + t23 + t24);
+    let pr0 = t10 * t10_;
+    let t26 = (((0.03 * pr0)) + ((0.045 * t10_)));
+    let t27 = (((0.03 * t21)) - (t13 * (t26 * t26)));
+    let t28 = (((-0.3) * t21));
+    let t29 = (((-0.075) * t11));
+    let t30 = ((-0.15) + t28 + t29);
+    let pr310 = t16 * t30;
+    let t31 = (0.12 + t23 + t24 + ((t17 * t25)) + ((t19 * t27)) + (((-0.6) * pr310)));
+    let t32 = (1.0 / (t31));
+    let t33 = (((0.15 * t10_)) - (t13 * t14 * t26));
+    let pr142 = t16_ * pr0;
+    let pr3 = t16 * t16_;
+    let pr217 = pr0 * pr3;
+    let pr188 = t33 * pr3;
+    let t34 = (((0.22499999999999998 * pr142)) + ((0.22499999999999998 * pr217))
+        + ((pr188)));
+    let t35 = (t34 * t34);
+    let pr186 = t15 * t17;
+    let t36 = ((0.09 * pr186));
+    let pr187 = t19 * t22;
+    let t37 = ((0.09 * pr187));
+    let (t38_, t38) = ic_runtime::libm::sincos(x[21usize]);
+    let t39 = (((0.06749999999999999 * pr217)) + ((0.3 * pr188))
+        + ((0.06749999999999999 * pr142)));
+    let t40 = (0.03 + t36 + t37 - (t32 * (t39 * t39)));
+    let pr316 = t16_ * t30;
+    let t42 = ((((-1.0) * t25 * pr3)) + ((t27 * pr3)) + ((0.3 * pr316)));
+    let pr320 = t19 * pr0;
+    let pr315 = t17 * t33;
+    let t43 = ((((-0.06749999999999999) * pr320)) + ((0.3 * pr315)) - (t32 * t39 * t42));
+    let t44 = ((t38 * t43));
+    let t45 = (((t19 * t25)) + ((t17 * t27)) - (t32 * (t42 * t42)));
+    let t46 = ((0.3 * pr186));
+    let t47 = ((0.3 * pr187));
+    let t48 = (0.15 + t46 + t47 - (t32 * t34 * t39));
+    let t49 = (((pr315)) + (((-0.22499999999999998) * pr320)) - (t32 * t34 * t42));
+    let pr335 = t38_ * t43;
+    let pr326 = t38 * t48;
+    let pr337 = t38_ * t49;
+    let t50 = (0.03
+        + (0.09 + t36 + t37 + ((t38 * (((t38 * t40)) - (pr335))))
+            - (t38_ * (t44 - (t38_ * t45))) + ((0.6 * pr326)) + (((-0.6) * pr337))
+            + (((-0.09) * t32 * t35))));
+    let t51 = (1.0 / (t50));
+    let t52 = (0.44999999999999996 + t46 + t47 + ((pr326)) - (pr337)
+        + (((-0.3) * t32 * t35)));
+    let t53 = (2.0 + ((pr186)) + ((pr187)) - (t32 * t35) - (t51 * (t52 * t52)));
+    let t55 = ((-0.44999999999999996) + t28 + t29 + ((pr310)));
+    let t56 = ((((-0.75) * pr142)) - (t32 * t34 * t55));
+    let pr314 = t16 * pr0;
+    let t57 = (((0.22499999999999998 * pr314)) + ((0.22499999999999998 * t17 * pr0))
+        - (t19 * t33));
+    let pr309 = t15 * pr3;
+    let pr323 = t22 * pr3;
+    let t58 = ((((-1.0) * pr309)) + ((pr323)) - (t32 * t34 * t57));
+    let t59 = ((((-0.22499999999999998) * pr142)) - (t32 * t39 * t55));
+    let t60 = ((((-0.3) * pr309)) + ((0.3 * pr323)) - (t32 * t39 * t57));
+    let t61 = (((t38_ * t59)) + ((t38 * t60)));
+    let t62 = ((((-1.0) * pr316)) - (t32 * t42 * t55));
+    let t63 = ((((-0.22499999999999998) * pr217)) - (pr188) - (t32 * t42 * t57));
+    let t64 = (((t38_ * t62)) + ((t38 * t63)));
+    let pr338 = t38_ * t56;
+    let pr328 = t38 * t58;
+    let t65 = (((t38 * t61)) - (t38_ * t64) + ((0.3 * pr338)) + ((0.3 * pr328)));
+    let t66 = (((pr338)) + ((pr328)) - (t51 * t52 * t65));
+    let pr346 = t9_ * t66;
+    let t67 = (((t9 * t53)) + ((pr346)));
+    let t68 = ((t9 * t66));
+    let t69 = (2.0 + t21 + ((0.25 * t11)) - (t32 * (t55 * t55)));
+    let t70 = ((((-0.75) * pr314)) - (t32 * t55 * t57));
+    let t71 = ((t38 * t70));
+    let t72 = (((t38_ * t69)) + t71);
+    let t73 = (1.0 + ((t15 * t19)) + ((t17 * t22)) - (t32 * (t57 * t57)));
+    let pr339 = t38_ * t70;
+    let t74 = (((pr339)) + ((t38 * t73)));
+    let t75 = (1.0 + ((t38_ * t72)) + ((t38 * t74)) - (t51 * (t65 * t65)));
+    let t76 = (t68 + ((t9_ * t75)));
+    let t77 = (((t38 * t69)) - (pr339));
+    let pr189 = t38 * t77;
+    let t78 = ((0.09 * pr189));
+    let t79 = (t71 - (t38_ * t73));
+    let pr190 = t38_ * t79;
+    let t80 = (((-0.09) * pr190));
+    let t81 = (((t38 * t59)) - (t38_ * t60));
+    let t82 = (((t38 * t62)) - (t38_ * t63));
+    let pr330 = t38 * t81;
+    let pr342 = t38_ * t82;
+    let pr143 = t38 * t56;
+    let pr144 = t38_ * t58;
+    let t83 = ((((-0.3) * pr330)) + ((0.3 * pr342)) + (((-0.09) * pr143))
+        + ((0.09 * pr144)));
+    let t84 = (0.03 + t78 + t80 - (t51 * (t83 * t83)));
+    let t85 = (t44 + ((t40 * t38_)));
+    let t86 = (((pr335)) + ((t38 * t45)));
+    let pr336 = t38_ * t48;
+    let pr327 = t38 * t49;
+    let t87 = (((t38 * t85)) - (t38_ * t86) + ((0.3 * pr336)) + ((0.3 * pr327)));
+    let pr341 = t38_ * t81;
+    let pr331 = t38 * t82;
+    let t88 = ((((-0.3) * pr341)) + (((-0.3) * pr331)) - (t51 * t83 * t87));
+    let t89 = ((t9 * t88));
+    let t90 = (((t38_ * t85)) + ((t38 * t86)) - (t51 * (t87 * t87)));
+    let t91 = (((-0.3) * pr189));
+    let t92 = ((0.3 * pr190));
+    let t93 = (((pr330)) - (pr342) + ((0.3 * pr143)) + (((-0.3) * pr144)));
+    let t94 = ((-0.15) + t91 + t92 - (t51 * t83 * t93));
+    let t95 = (((pr341)) + ((pr331)) - (t51 * t87 * t93));
+    let t96 = (t93 * t93);
+    let pr347 = t9_ * t88;
+    let pr298 = t9 * t94;
+    let pr349 = t9_ * t95;
+    let t97 = (0.03
+        + (0.09 + t78 + t80 + ((t9 * (((t9 * t84)) + ((pr347)))))
+            + ((t9_ * (t89 + ((t9_ * t90))))) + (((-0.6) * pr298)) + (((-0.6) * pr349))
+            + (((-0.09) * t51 * t96))));
+    let t98 = (1.0 / (t97));
+    let t99 = ((((-0.3) * pr143)) + ((0.3 * pr144)) - (t51 * t52 * t83));
+    let pr329 = t38 * t72;
+    let pr340 = t38_ * t74;
+    let t100 = ((((-0.3) * pr329)) + ((0.3 * pr340)) - (t51 * t65 * t83));
+    let t101 = (((t9 * t99)) + ((t9_ * t100)));
+    let t102 = (((pr336)) + ((pr327)) - (t51 * t52 * t87));
+    let t103 = (((t38_ * t61)) + ((t38 * t64)) - (t51 * t65 * t87));
+    let t104 = (((t9 * t102)) + ((t9_ * t103)));
+    let t105 = (((pr143)) - (pr144) - (t51 * t52 * t93));
+    let t106 = (((pr329)) - (pr340) - (t51 * t65 * t93));
+    let pr300 = t9 * t101;
+    let pr351 = t9_ * t104;
+    let pr139 = t9 * t105;
+    let pr145 = t9_ * t106;
+    let t107 = (((pr300)) + ((pr351)) + (((-0.3) * pr139)) + (((-0.3) * pr145)));
+    let t108 = (t107 * t107);
+    let pr184 = t9 * t67;
+    let t109 = ((0.09 * pr184));
+    let pr191 = t9_ * t76;
+    let t110 = ((0.09 * pr191));
+    let (t111_, t111) = ic_runtime::libm::sincos(x[19usize]);
+    let t112 = (((0.3 * pr300)) + ((0.3 * pr351)) + (((-0.09) * pr139))
+        + (((-0.09) * pr145)));
+    let t113 = (0.03 + t109 + t110 - (t98 * (t112 * t112)));
+    let t115 = (t89 - (t9_ * t84));
+    let t116 = ((((-1.0) * pr347)) + ((t9 * t90)));
+    let pr348 = t9_ * t94;
+    let pr299 = t9 * t95;
+    let t117 = (((t9 * t115)) + ((t9_ * t116)) + ((0.3 * pr348)) + (((-0.3) * pr299)));
+    let pr350 = t9_ * t101;
+    let pr301 = t9 * t104;
+    let t118 = ((((-0.3) * pr350)) + ((0.3 * pr301)) - (t98 * t112 * t117));
+    let t119 = ((t111 * t118));
+    let t120 = ((((-1.0) * t9_ * t115)) + ((t9 * t116)) - (t98 * (t117 * t117)));
+    let t121 = ((0.3 * pr184));
+    let t122 = ((0.3 * pr191));
+    let t123 = (0.15 + t121 + t122 - (t98 * t107 * t112));
+    let t124 = (((pr301)) - (pr350) - (t98 * t107 * t117));
+    let pr368 = t111_ * t118;
+    let pr359 = t111 * t123;
+    let pr370 = t111_ * t124;
+    let t125 = (0.03
+        + (0.09 + t109 + t110 + ((t111 * (((t111 * t113)) - (pr368))))
+            - (t111_ * (t119 - (t111_ * t120))) + ((0.6 * pr359)) + (((-0.6) * pr370))
+            + (((-0.09) * t98 * t108))));
+    let t126 = (1.0 / (t125));
+    let t127 = (0.44999999999999996 + t121 + t122 + ((pr359)) - (pr370)
+        + (((-0.3) * t98 * t108)));
+    let t128 = (2.0 + ((pr184)) + ((pr191)) - (t98 * t108) - (t126 * (t127 * t127)));
+    let t130 = ((-0.44999999999999996) + t91 + t92 + ((pr298)) + ((pr349))
+        + ((0.3 * t51 * t96)));
+    let t131 = (((pr139)) + ((pr145)) - (t98 * t107 * t130));
+    let t132 = (t68 - (t53 * t9_));
+    let t133 = ((((-1.0) * pr346)) + ((t9 * t75)));
+    let t134 = ((((-1.0) * t9_ * t99)) + ((t9 * t100)));
+    let t135 = ((((-1.0) * t9_ * t102)) + ((t9 * t103)));
+    let pr352 = t9_ * t105;
+    let pr302 = t9 * t106;
+    let t136 = (((t9 * t134)) + ((t9_ * t135)) + ((0.3 * pr352)) + (((-0.3) * pr302)));
+    let pr303 = t9 * t132;
+    let pr353 = t9_ * t133;
+    let t137 = (((pr303)) + ((pr353)) - (t98 * t107 * t136));
+    let t138 = (((0.3 * pr139)) + ((0.3 * pr145)) - (t98 * t112 * t130));
+    let t139 = (((0.3 * pr303)) + ((0.3 * pr353)) - (t98 * t112 * t136));
+    let t140 = (((t111_ * t138)) + ((t111 * t139)));
+    let t141 = (((pr299)) - (pr348) - (t98 * t117 * t130));
+    let t142 = ((((-1.0) * t9_ * t134)) + ((t9 * t135)) - (t98 * t117 * t136));
+    let t143 = (((t111_ * t141)) + ((t111 * t142)));
+    let pr371 = t111_ * t131;
+    let pr361 = t111 * t137;
+    let t144 = (((t111 * t140)) - (t111_ * t143) + ((0.3 * pr371)) + ((0.3 * pr361)));
+    let t145 = (((pr371)) + ((pr361)) - (t126 * t127 * t144));
+    let pr379 = t8_ * t145;
+    let t146 = (((t8 * t128)) + ((pr379)));
+    let t147 = ((t8 * t145));
+    let t148 = (2.0 + ((pr189)) - (pr190) - (t51 * t96) - (t98 * (t130 * t130)));
+    let t149 = (((pr302)) - (pr352) - (t98 * t130 * t136));
+    let t150 = ((t111 * t149));
+    let t151 = (((t111_ * t148)) + t150);
+    let t152 = (1.0 - (t9_ * t132) + ((t9 * t133)) - (t98 * (t136 * t136)));
+    let pr372 = t111_ * t149;
+    let t153 = (((pr372)) + ((t111 * t152)));
+    let t154 = (1.0 + ((t111_ * t151)) + ((t111 * t153)) - (t126 * (t144 * t144)));
+    let t155 = (t147 + ((t8_ * t154)));
+    let t156 = (((t111 * t148)) - (pr372));
+    let pr192 = t111 * t156;
+    let t157 = ((0.09 * pr192));
+    let t158 = (t150 - (t111_ * t152));
+    let pr193 = t111_ * t158;
+    let t159 = (((-0.09) * pr193));
+    let t160 = (((t111 * t138)) - (t111_ * t139));
+    let t161 = (((t111 * t141)) - (t111_ * t142));
+    let pr363 = t111 * t160;
+    let pr375 = t111_ * t161;
+    let pr146 = t111 * t131;
+    let pr147 = t111_ * t137;
+    let t162 = ((((-0.3) * pr363)) + ((0.3 * pr375)) + (((-0.09) * pr146))
+        + ((0.09 * pr147)));
+    let t163 = (0.03 + t157 + t159 - (t126 * (t162 * t162)));
+    let t164 = (t119 + ((t113 * t111_)));
+    let t165 = (((pr368)) + ((t111 * t120)));
+    let pr369 = t111_ * t123;
+    let pr360 = t111 * t124;
+    let t166 = (((t111 * t164)) - (t111_ * t165) + ((0.3 * pr369)) + ((0.3 * pr360)));
+    let pr374 = t111_ * t160;
+    let pr364 = t111 * t161;
+    let t167 = ((((-0.3) * pr374)) + (((-0.3) * pr364)) - (t126 * t162 * t166));
+    let t168 = ((t8 * t167));
+    let t169 = (((t111_ * t164)) + ((t111 * t165)) - (t126 * (t166 * t166)));
+    let t170 = (((-0.3) * pr192));
+    let t171 = ((0.3 * pr193));
+    let t172 = (((pr363)) - (pr375) + ((0.3 * pr146)) + (((-0.3) * pr147)));
+    let t173 = ((-0.15) + t170 + t171 - (t126 * t162 * t172));
+    let t174 = (((pr374)) + ((pr364)) - (t126 * t166 * t172));
+    let t175 = (t172 * t172);
+    let pr380 = t8_ * t167;
+    let pr289 = t8 * t173;
+    let pr382 = t8_ * t174;
+    let t176 = (0.03
+        + (0.09 + t157 + t159 + ((t8 * (((t8 * t163)) + ((pr380)))))
+            + ((t8_ * (t168 + ((t8_ * t169))))) + (((-0.6) * pr289)) + (((-0.6) * pr382))
+            + (((-0.09) * t126 * t175))));
+    let t177 = (1.0 / (t176));
+    let t178 = ((((-0.3) * pr146)) + ((0.3 * pr147)) - (t126 * t127 * t162));
+    let pr362 = t111 * t151;
+    let pr373 = t111_ * t153;
+    let t179 = ((((-0.3) * pr362)) + ((0.3 * pr373)) - (t126 * t144 * t162));
+    let t180 = (((t8 * t178)) + ((t8_ * t179)));
+    let t181 = (((pr369)) + ((pr360)) - (t126 * t127 * t166));
+    let t182 = (((t111_ * t140)) + ((t111 * t143)) - (t126 * t144 * t166));
+    let t183 = (((t8 * t181)) + ((t8_ * t182)));
+    let t184 = (((pr146)) - (pr147) - (t126 * t127 * t172));
+    let t185 = (((pr362)) - (pr373) - (t126 * t144 * t172));
+    let pr291 = t8 * t180;
+    let pr384 = t8_ * t183;
+    let pr138 = t8 * t184;
+    let pr148 = t8_ * t185;
+    let t186 = (((pr291)) + ((pr384)) + (((-0.3) * pr138)) + (((-0.3) * pr148)));
+    let t187 = (t186 * t186);
+    let pr183 = t8 * t146;
+    let t188 = ((0.09 * pr183));
+    let pr194 = t8_ * t155;
+    let t189 = ((0.09 * pr194));
+    let (t190_, t190) = ic_runtime::libm::sincos(x[17usize]);
+    let t191 = (((0.3 * pr291)) + ((0.3 * pr384)) + (((-0.09) * pr138))
+        + (((-0.09) * pr148)));
+    let t192 = (0.03 + t188 + t189 - (t177 * (t191 * t191)));
+    let t194 = (t168 - (t8_ * t163));
+    let t195 = ((((-1.0) * pr380)) + ((t8 * t169)));
+    let pr381 = t8_ * t173;
+    let pr290 = t8 * t174;
+    let t196 = (((t8 * t194)) + ((t8_ * t195)) + ((0.3 * pr381)) + (((-0.3) * pr290)));
+    let pr383 = t8_ * t180;
+    let pr292 = t8 * t183;
+    let t197 = ((((-0.3) * pr383)) + ((0.3 * pr292)) - (t177 * t191 * t196));
+    let t198 = ((t190 * t197));
+    let t199 = ((((-1.0) * t8_ * t194)) + ((t8 * t195)) - (t177 * (t196 * t196)));
+    let t200 = ((0.3 * pr183));
+    let t201 = ((0.3 * pr194));
+    let t202 = (0.15 + t200 + t201 - (t177 * t186 * t191));
+    let t203 = (((pr292)) - (pr383) - (t177 * t186 * t196));
+    let pr401 = t190_ * t197;
+    let pr392 = t190 * t202;
+    let pr403 = t190_ * t203;
+    let t204 = (0.03
+        + (0.09 + t188 + t189 + ((t190 * (((t190 * t192)) - (pr401))))
+            - (t190_ * (t198 - (t190_ * t199))) + ((0.6 * pr392)) + (((-0.6) * pr403))
+            + (((-0.09) * t177 * t187))));
+    let t205 = (1.0 / (t204));
+    let t206 = (0.44999999999999996 + t200 + t201 + ((pr392)) - (pr403)
+        + (((-0.3) * t177 * t187)));
+    let t207 = (2.0 + ((pr183)) + ((pr194)) - (t177 * t187) - (t205 * (t206 * t206)));
+    let t209 = ((-0.44999999999999996) + t170 + t171 + ((pr289)) + ((pr382))
+        + ((0.3 * t126 * t175)));
+    let t210 = (((pr138)) + ((pr148)) - (t177 * t186 * t209));
+    let t211 = (t147 - (t128 * t8_));
+    let t212 = ((((-1.0) * pr379)) + ((t8 * t154)));
+    let t213 = ((((-1.0) * t8_ * t178)) + ((t8 * t179)));
+    let t214 = ((((-1.0) * t8_ * t181)) + ((t8 * t182)));
+    let pr385 = t8_ * t184;
+    let pr293 = t8 * t185;
+    let t215 = (((t8 * t213)) + ((t8_ * t214)) + ((0.3 * pr385)) + (((-0.3) * pr293)));
+    let pr294 = t8 * t211;
+    let pr386 = t8_ * t212;
+    let t216 = (((pr294)) + ((pr386)) - (t177 * t186 * t215));
+    let t217 = (((0.3 * pr138)) + ((0.3 * pr148)) - (t177 * t191 * t209));
+    let t218 = (((0.3 * pr294)) + ((0.3 * pr386)) - (t177 * t191 * t215));
+    let t219 = (((t190_ * t217)) + ((t190 * t218)));
+    let t220 = (((pr290)) - (pr381) - (t177 * t196 * t209));
+    let t221 = ((((-1.0) * t8_ * t213)) + ((t8 * t214)) - (t177 * t196 * t215));
+    let t222 = (((t190_ * t220)) + ((t190 * t221)));
+    let pr404 = t190_ * t210;
+    let pr394 = t190 * t216;
+    let t223 = (((t190 * t219)) - (t190_ * t222) + ((0.3 * pr404)) + ((0.3 * pr394)));
+    let t224 = (((pr404)) + ((pr394)) - (t205 * t206 * t223));
+    let pr412 = t7_ * t224;
+    let t225 = (((t7 * t207)) + ((pr412)));
+    let t226 = ((t7 * t224));
+    let t227 = (2.0 + ((pr192)) - (pr193) - (t126 * t175) - (t177 * (t209 * t209)));
+    let t228 = (((pr293)) - (pr385) - (t177 * t209 * t215));
+    let t229 = ((t190 * t228));
+    let t230 = (((t190_ * t227)) + t229);
+    let t231 = (1.0 - (t8_ * t211) + ((t8 * t212)) - (t177 * (t215 * t215)));
+    let pr405 = t190_ * t228;
+    let t232 = (((pr405)) + ((t190 * t231)));
+    let t233 = (1.0 + ((t190_ * t230)) + ((t190 * t232)) - (t205 * (t223 * t223)));
+    let t234 = (t226 + ((t7_ * t233)));
+    let t235 = (((t190 * t227)) - (pr405));
+    let pr195 = t190 * t235;
+    let t236 = ((0.09 * pr195));
+    let t237 = (t229 - (t190_ * t231));
+    let pr196 = t190_ * t237;
+    let t238 = (((-0.09) * pr196));
+    let t239 = (((t190 * t217)) - (t190_ * t218));
+    let t240 = (((t190 * t220)) - (t190_ * t221));
+    let pr396 = t190 * t239;
+    let pr408 = t190_ * t240;
+    let pr149 = t190 * t210;
+    let pr150 = t190_ * t216;
+    let t241 = ((((-0.3) * pr396)) + ((0.3 * pr408)) + (((-0.09) * pr149))
+        + ((0.09 * pr150)));
+    let t242 = (0.03 + t236 + t238 - (t205 * (t241 * t241)));
+    let t243 = (t198 + ((t192 * t190_)));
+    let t244 = (((pr401)) + ((t190 * t199)));
+    let pr402 = t190_ * t202;
+    let pr393 = t190 * t203;
+    let t245 = (((t190 * t243)) - (t190_ * t244) + ((0.3 * pr402)) + ((0.3 * pr393)));
+    let pr407 = t190_ * t239;
+    let pr397 = t190 * t240;
+    let t246 = ((((-0.3) * pr407)) + (((-0.3) * pr397)) - (t205 * t241 * t245));
+    let t247 = ((t7 * t246));
+    let t248 = (((t190_ * t243)) + ((t190 * t244)) - (t205 * (t245 * t245)));
+    let t249 = (((-0.3) * pr195));
+    let t250 = ((0.3 * pr196));
+    let t251 = (((pr396)) - (pr408) + ((0.3 * pr149)) + (((-0.3) * pr150)));
+    let t252 = ((-0.15) + t249 + t250 - (t205 * t241 * t251));
+    let t253 = (((pr407)) + ((pr397)) - (t205 * t245 * t251));
+    let t254 = (t251 * t251);
+    let pr413 = t7_ * t246;
+    let pr280 = t7 * t252;
+    let pr415 = t7_ * t253;
+    let t255 = (0.03
+        + (0.09 + t236 + t238 + ((t7 * (((t7 * t242)) + ((pr413)))))
+            + ((t7_ * (t247 + ((t7_ * t248))))) + (((-0.6) * pr280)) + (((-0.6) * pr415))
+            + (((-0.09) * t205 * t254))));
+    let t256 = (1.0 / (t255));
+    let t257 = ((((-0.3) * pr149)) + ((0.3 * pr150)) - (t205 * t206 * t241));
+    let pr395 = t190 * t230;
+    let pr406 = t190_ * t232;
+    let t258 = ((((-0.3) * pr395)) + ((0.3 * pr406)) - (t205 * t223 * t241));
+    let t259 = (((t7 * t257)) + ((t7_ * t258)));
+    let t260 = (((pr402)) + ((pr393)) - (t205 * t206 * t245));
+    let t261 = (((t190_ * t219)) + ((t190 * t222)) - (t205 * t223 * t245));
+    let t262 = (((t7 * t260)) + ((t7_ * t261)));
+    let t263 = (((pr149)) - (pr150) - (t205 * t206 * t251));
+    let t264 = (((pr395)) - (pr406) - (t205 * t223 * t251));
+    let pr282 = t7 * t259;
+    let pr417 = t7_ * t262;
+    let pr137 = t7 * t263;
+    let pr151 = t7_ * t264;
+    let t265 = (((pr282)) + ((pr417)) + (((-0.3) * pr137)) + (((-0.3) * pr151)));
+    let t266 = (t265 * t265);
+    let pr182 = t7 * t225;
+    let t267 = ((0.09 * pr182));
+    let pr197 = t7_ * t234;
+    let t268 = ((0.09 * pr197));
+    let (t269_, t269) = ic_runtime::libm::sincos(x[15usize]);
+    let t270 = (((0.3 * pr282)) + ((0.3 * pr417)) + (((-0.09) * pr137))
+        + (((-0.09) * pr151)));
+    let t271 = (0.03 + t267 + t268 - (t256 * (t270 * t270)));
+    let t273 = (t247 - (t7_ * t242));
+    let t274 = ((((-1.0) * pr413)) + ((t7 * t248)));
+    let pr414 = t7_ * t252;
+    let pr281 = t7 * t253;
+    let t275 = (((t7 * t273)) + ((t7_ * t274)) + ((0.3 * pr414)) + (((-0.3) * pr281)));
+    let pr416 = t7_ * t259;
+    let pr283 = t7 * t262;
+    let t276 = ((((-0.3) * pr416)) + ((0.3 * pr283)) - (t256 * t270 * t275));
+    let t277 = ((t269 * t276));
+    let t278 = ((((-1.0) * t7_ * t273)) + ((t7 * t274)) - (t256 * (t275 * t275)));
+    let t279 = ((0.3 * pr182));
+    let t280 = ((0.3 * pr197));
+    let t281 = (0.15 + t279 + t280 - (t256 * t265 * t270));
+    let t282 = (((pr283)) - (pr416) - (t256 * t265 * t275));
+    let pr434 = t269_ * t276;
+    let pr425 = t269 * t281;
+    let pr436 = t269_ * t282;
+    let t283 = (0.03
+        + (0.09 + t267 + t268 + ((t269 * (((t269 * t271)) - (pr434))))
+            - (t269_ * (t277 - (t269_ * t278))) + ((0.6 * pr425)) + (((-0.6) * pr436))
+            + (((-0.09) * t256 * t266))));
+    let t284 = (1.0 / (t283));
+    let t285 = (0.44999999999999996 + t279 + t280 + ((pr425)) - (pr436)
+        + (((-0.3) * t256 * t266)));
+    let t286 = (2.0 + ((pr182)) + ((pr197)) - (t256 * t266) - (t284 * (t285 * t285)));
+    let t288 = ((-0.44999999999999996) + t249 + t250 + ((pr280)) + ((pr415))
+        + ((0.3 * t205 * t254)));
+    let t289 = (((pr137)) + ((pr151)) - (t256 * t265 * t288));
+    let t290 = (t226 - (t207 * t7_));
+    let t291 = ((((-1.0) * pr412)) + ((t7 * t233)));
+    let t292 = ((((-1.0) * t7_ * t257)) + ((t7 * t258)));
+    let t293 = ((((-1.0) * t7_ * t260)) + ((t7 * t261)));
+    let pr418 = t7_ * t263;
+    let pr284 = t7 * t264;
+    let t294 = (((t7 * t292)) + ((t7_ * t293)) + ((0.3 * pr418)) + (((-0.3) * pr284)));
+    let pr285 = t7 * t290;
+    let pr419 = t7_ * t291;
+    let t295 = (((pr285)) + ((pr419)) - (t256 * t265 * t294));
+    let t296 = (((0.3 * pr137)) + ((0.3 * pr151)) - (t256 * t270 * t288));
+    let t297 = (((0.3 * pr285)) + ((0.3 * pr419)) - (t256 * t270 * t294));
+    let t298 = (((t269_ * t296)) + ((t269 * t297)));
+    let t299 = (((pr281)) - (pr414) - (t256 * t275 * t288));
+    let t300 = ((((-1.0) * t7_ * t292)) + ((t7 * t293)) - (t256 * t275 * t294));
+    let t301 = (((t269_ * t299)) + ((t269 * t300)));
+    let pr437 = t269_ * t289;
+    let pr427 = t269 * t295;
+    let t302 = (((t269 * t298)) - (t269_ * t301) + ((0.3 * pr437)) + ((0.3 * pr427)));
+    let t303 = (((pr437)) + ((pr427)) - (t284 * t285 * t302));
+    let pr445 = t6_ * t303;
+    let t304 = (((t6 * t286)) + ((pr445)));
+    let t305 = ((t6 * t303));
+    let t306 = (2.0 + ((pr195)) - (pr196) - (t205 * t254) - (t256 * (t288 * t288)));
+    let t307 = (((pr284)) - (pr418) - (t256 * t288 * t294));
+    let t308 = ((t269 * t307));
+    let t309 = (((t269_ * t306)) + t308);
+    let t310 = (1.0 - (t7_ * t290) + ((t7 * t291)) - (t256 * (t294 * t294)));
+    let pr438 = t269_ * t307;
+    let t311 = (((pr438)) + ((t269 * t310)));
+    let t312 = (1.0 + ((t269_ * t309)) + ((t269 * t311)) - (t284 * (t302 * t302)));
+    let t313 = (t305 + ((t6_ * t312)));
+    let t314 = (((t269 * t306)) - (pr438));
+    let pr198 = t269 * t314;
+    let t315 = ((0.09 * pr198));
+    let t316 = (t308 - (t269_ * t310));
+    let pr199 = t269_ * t316;
+    let t317 = (((-0.09) * pr199));
+    let t318 = (((t269 * t296)) - (t269_ * t297));
+    let t319 = (((t269 * t299)) - (t269_ * t300));
+    let pr429 = t269 * t318;
+    let pr441 = t269_ * t319;
+    let pr152 = t269 * t289;
+    let pr153 = t269_ * t295;
+    let t320 = ((((-0.3) * pr429)) + ((0.3 * pr441)) + (((-0.09) * pr152))
+        + ((0.09 * pr153)));
+    let t321 = (0.03 + t315 + t317 - (t284 * (t320 * t320)));
+    let t322 = (t277 + ((t271 * t269_)));
+    let t323 = (((pr434)) + ((t269 * t278)));
+    let pr435 = t269_ * t281;
+    let pr426 = t269 * t282;
+    let t324 = (((t269 * t322)) - (t269_ * t323) + ((0.3 * pr435)) + ((0.3 * pr426)));
+    let pr440 = t269_ * t318;
+    let pr430 = t269 * t319;
+    let t325 = ((((-0.3) * pr440)) + (((-0.3) * pr430)) - (t284 * t320 * t324));
+    let t326 = ((t6 * t325));
+    let t327 = (((t269_ * t322)) + ((t269 * t323)) - (t284 * (t324 * t324)));
+    let t328 = (((-0.3) * pr198));
+    let t329 = ((0.3 * pr199));
+    let t330 = (((pr429)) - (pr441) + ((0.3 * pr152)) + (((-0.3) * pr153)));
+    let t331 = ((-0.15) + t328 + t329 - (t284 * t320 * t330));
+    let t332 = (((pr440)) + ((pr430)) - (t284 * t324 * t330));
+    let t333 = (t330 * t330);
+    let pr446 = t6_ * t325;
+    let pr271 = t6 * t331;
+    let pr448 = t6_ * t332;
+    let t334 = (0.03
+        + (0.09 + t315 + t317 + ((t6 * (((t6 * t321)) + ((pr446)))))
+            + ((t6_ * (t326 + ((t6_ * t327))))) + (((-0.6) * pr271)) + (((-0.6) * pr448))
+            + (((-0.09) * t284 * t333))));
+    let t335 = (1.0 / (t334));
+    let t336 = ((((-0.3) * pr152)) + ((0.3 * pr153)) - (t284 * t285 * t320));
+    let pr428 = t269 * t309;
+    let pr439 = t269_ * t311;
+    let t337 = ((((-0.3) * pr428)) + ((0.3 * pr439)) - (t284 * t302 * t320));
+    let t338 = (((t6 * t336)) + ((t6_ * t337)));
+    let t339 = (((pr435)) + ((pr426)) - (t284 * t285 * t324));
+    let t340 = (((t269_ * t298)) + ((t269 * t301)) - (t284 * t302 * t324));
+    let t341 = (((t6 * t339)) + ((t6_ * t340)));
+    let t342 = (((pr152)) - (pr153) - (t284 * t285 * t330));
+    let t343 = (((pr428)) - (pr439) - (t284 * t302 * t330));
+    let pr273 = t6 * t338;
+    let pr450 = t6_ * t341;
+    let pr136 = t6 * t342;
+    let pr154 = t6_ * t343;
+    let t344 = (((pr273)) + ((pr450)) + (((-0.3) * pr136)) + (((-0.3) * pr154)));
+    let t345 = (t344 * t344);
+    let pr181 = t6 * t304;
+    let t346 = ((0.09 * pr181));
+    let pr200 = t6_ * t313;
+    let t347 = ((0.09 * pr200));
+    let (t348_, t348) = ic_runtime::libm::sincos(x[13usize]);
+    let t349 = (((0.3 * pr273)) + ((0.3 * pr450)) + (((-0.09) * pr136))
+        + (((-0.09) * pr154)));
+    let t350 = (0.03 + t346 + t347 - (t335 * (t349 * t349)));
+    let t352 = (t326 - (t6_ * t321));
+    let t353 = ((((-1.0) * pr446)) + ((t6 * t327)));
+    let pr447 = t6_ * t331;
+    let pr272 = t6 * t332;
+    let t354 = (((t6 * t352)) + ((t6_ * t353)) + ((0.3 * pr447)) + (((-0.3) * pr272)));
+    let pr449 = t6_ * t338;
+    let pr274 = t6 * t341;
+    let t355 = ((((-0.3) * pr449)) + ((0.3 * pr274)) - (t335 * t349 * t354));
+    let t356 = ((t348 * t355));
+    let t357 = ((((-1.0) * t6_ * t352)) + ((t6 * t353)) - (t335 * (t354 * t354)));
+    let t358 = ((0.3 * pr181));
+    let t359 = ((0.3 * pr200));
+    let t360 = (0.15 + t358 + t359 - (t335 * t344 * t349));
+    let t361 = (((pr274)) - (pr449) - (t335 * t344 * t354));
+    let pr467 = t348_ * t355;
+    let pr458 = t348 * t360;
+    let pr469 = t348_ * t361;
+    let t362 = (0.03
+        + (0.09 + t346 + t347 + ((t348 * (((t348 * t350)) - (pr467))))
+            - (t348_ * (t356 - (t348_ * t357))) + ((0.6 * pr458)) + (((-0.6) * pr469))
+            + (((-0.09) * t335 * t345))));
+    let t363 = (1.0 / (t362));
+    let t364 = (0.44999999999999996 + t358 + t359 + ((pr458)) - (pr469)
+        + (((-0.3) * t335 * t345)));
+    let t365 = (2.0 + ((pr181)) + ((pr200)) - (t335 * t345) - (t363 * (t364 * t364)));
+    let t367 = ((-0.44999999999999996) + t328 + t329 + ((pr271)) + ((pr448))
+        + ((0.3 * t284 * t333)));
+    let t368 = (((pr136)) + ((pr154)) - (t335 * t344 * t367));
+    let t369 = (t305 - (t286 * t6_));
+    let t370 = ((((-1.0) * pr445)) + ((t6 * t312)));
+    let t371 = ((((-1.0) * t6_ * t336)) + ((t6 * t337)));
+    let t372 = ((((-1.0) * t6_ * t339)) + ((t6 * t340)));
+    let pr451 = t6_ * t342;
+    let pr275 = t6 * t343;
+    let t373 = (((t6 * t371)) + ((t6_ * t372)) + ((0.3 * pr451)) + (((-0.3) * pr275)));
+    let pr276 = t6 * t369;
+    let pr452 = t6_ * t370;
+    let t374 = (((pr276)) + ((pr452)) - (t335 * t344 * t373));
+    let t375 = (((0.3 * pr136)) + ((0.3 * pr154)) - (t335 * t349 * t367));
+    let t376 = (((0.3 * pr276)) + ((0.3 * pr452)) - (t335 * t349 * t373));
+    let t377 = (((t348_ * t375)) + ((t348 * t376)));
+    let t378 = (((pr272)) - (pr447) - (t335 * t354 * t367));
+    let t379 = ((((-1.0) * t6_ * t371)) + ((t6 * t372)) - (t335 * t354 * t373));
+    let t380 = (((t348_ * t378)) + ((t348 * t379)));
+    let pr470 = t348_ * t368;
+    let pr460 = t348 * t374;
+    let t381 = (((t348 * t377)) - (t348_ * t380) + ((0.3 * pr470)) + ((0.3 * pr460)));
+    let t382 = (((pr470)) + ((pr460)) - (t363 * t364 * t381));
+    let pr478 = t5_ * t382;
+    let t383 = (((t5 * t365)) + ((pr478)));
+    let t384 = ((t5 * t382));
+    let t385 = (2.0 + ((pr198)) - (pr199) - (t284 * t333) - (t335 * (t367 * t367)));
+    let t386 = (((pr275)) - (pr451) - (t335 * t367 * t373));
+    let t387 = ((t348 * t386));
+    let t388 = (((t348_ * t385)) + t387);
+    let t389 = (1.0 - (t6_ * t369) + ((t6 * t370)) - (t335 * (t373 * t373)));
+    let pr471 = t348_ * t386;
+    let t390 = (((pr471)) + ((t348 * t389)));
+    let t391 = (1.0 + ((t348_ * t388)) + ((t348 * t390)) - (t363 * (t381 * t381)));
+    let t392 = (t384 + ((t5_ * t391)));
+    let t393 = (((t348 * t385)) - (pr471));
+    let pr201 = t348 * t393;
+    let t394 = ((0.09 * pr201));
+    let t395 = (t387 - (t348_ * t389));
+    let pr202 = t348_ * t395;
+    let t396 = (((-0.09) * pr202));
+    let t397 = (((t348 * t375)) - (t348_ * t376));
+    let t398 = (((t348 * t378)) - (t348_ * t379));
+    let pr462 = t348 * t397;
+    let pr474 = t348_ * t398;
+    let pr155 = t348 * t368;
+    let pr156 = t348_ * t374;
+    let t399 = ((((-0.3) * pr462)) + ((0.3 * pr474)) + (((-0.09) * pr155))
+        + ((0.09 * pr156)));
+    let t400 = (0.03 + t394 + t396 - (t363 * (t399 * t399)));
+    let t401 = (t356 + ((t350 * t348_)));
+    let t402 = (((pr467)) + ((t348 * t357)));
+    let pr468 = t348_ * t360;
+    let pr459 = t348 * t361;
+    let t403 = (((t348 * t401)) - (t348_ * t402) + ((0.3 * pr468)) + ((0.3 * pr459)));
+    let pr473 = t348_ * t397;
+    let pr463 = t348 * t398;
+    let t404 = ((((-0.3) * pr473)) + (((-0.3) * pr463)) - (t363 * t399 * t403));
+    let t405 = ((t5 * t404));
+    let t406 = (((t348_ * t401)) + ((t348 * t402)) - (t363 * (t403 * t403)));
+    let t407 = (((-0.3) * pr201));
+    let t408 = ((0.3 * pr202));
+    let t409 = (((pr462)) - (pr474) + ((0.3 * pr155)) + (((-0.3) * pr156)));
+    let t410 = ((-0.15) + t407 + t408 - (t363 * t399 * t409));
+    let t411 = (((pr473)) + ((pr463)) - (t363 * t403 * t409));
+    let t412 = (t409 * t409);
+    let pr479 = t5_ * t404;
+    let pr262 = t5 * t410;
+    let pr481 = t5_ * t411;
+    let t413 = (0.03
+        + (0.09 + t394 + t396 + ((t5 * (((t5 * t400)) + ((pr479)))))
+            + ((t5_ * (t405 + ((t5_ * t406))))) + (((-0.6) * pr262)) + (((-0.6) * pr481))
+            + (((-0.09) * t363 * t412))));
+    let t414 = (1.0 / (t413));
+    let t415 = ((((-0.3) * pr155)) + ((0.3 * pr156)) - (t363 * t364 * t399));
+    let pr461 = t348 * t388;
+    let pr472 = t348_ * t390;
+    let t416 = ((((-0.3) * pr461)) + ((0.3 * pr472)) - (t363 * t381 * t399));
+    let t417 = (((t5 * t415)) + ((t5_ * t416)));
+    let t418 = (((pr468)) + ((pr459)) - (t363 * t364 * t403));
+    let t419 = (((t348_ * t377)) + ((t348 * t380)) - (t363 * t381 * t403));
+    let t420 = (((t5 * t418)) + ((t5_ * t419)));
+    let t421 = (((pr155)) - (pr156) - (t363 * t364 * t409));
+    let t422 = (((pr461)) - (pr472) - (t363 * t381 * t409));
+    let pr264 = t5 * t417;
+    let pr483 = t5_ * t420;
+    let pr135 = t5 * t421;
+    let pr157 = t5_ * t422;
+    let t423 = (((pr264)) + ((pr483)) + (((-0.3) * pr135)) + (((-0.3) * pr157)));
+    let t424 = (t423 * t423);
+    let pr180 = t5 * t383;
+    let t425 = ((0.09 * pr180));
+    let pr203 = t5_ * t392;
+    let t426 = ((0.09 * pr203));
+    let (t427_, t427) = ic_runtime::libm::sincos(x[11usize]);
+    let t428 = (((0.3 * pr264)) + ((0.3 * pr483)) + (((-0.09) * pr135))
+        + (((-0.09) * pr157)));
+    let t429 = (0.03 + t425 + t426 - (t414 * (t428 * t428)));
+    let t431 = (t405 - (t5_ * t400));
+    let t432 = ((((-1.0) * pr479)) + ((t5 * t406)));
+    let pr480 = t5_ * t410;
+    let pr263 = t5 * t411;
+    let t433 = (((t5 * t431)) + ((t5_ * t432)) + ((0.3 * pr480)) + (((-0.3) * pr263)));
+    let pr482 = t5_ * t417;
+    let pr265 = t5 * t420;
+    let t434 = ((((-0.3) * pr482)) + ((0.3 * pr265)) - (t414 * t428 * t433));
+    let t435 = ((t427 * t434));
+    let t436 = ((((-1.0) * t5_ * t431)) + ((t5 * t432)) - (t414 * (t433 * t433)));
+    let t437 = ((0.3 * pr180));
+    let t438 = ((0.3 * pr203));
+    let t439 = (0.15 + t437 + t438 - (t414 * t423 * t428));
+    let t440 = (((pr265)) - (pr482) - (t414 * t423 * t433));
+    let pr500 = t427_ * t434;
+    let pr491 = t427 * t439;
+    let pr502 = t427_ * t440;
+    let t441 = (0.03
+        + (0.09 + t425 + t426 + ((t427 * (((t427 * t429)) - (pr500))))
+            - (t427_ * (t435 - (t427_ * t436))) + ((0.6 * pr491)) + (((-0.6) * pr502))
+            + (((-0.09) * t414 * t424))));
+    let t442 = (1.0 / (t441));
+    let t443 = (0.44999999999999996 + t437 + t438 + ((pr491)) - (pr502)
+        + (((-0.3) * t414 * t424)));
+    let t444 = (2.0 + ((pr180)) + ((pr203)) - (t414 * t424) - (t442 * (t443 * t443)));
+    let t446 = ((-0.44999999999999996) + t407 + t408 + ((pr262)) + ((pr481))
+        + ((0.3 * t363 * t412)));
+    let t447 = (((pr135)) + ((pr157)) - (t414 * t423 * t446));
+    let t448 = (t384 - (t365 * t5_));
+    let t449 = ((((-1.0) * pr478)) + ((t5 * t391)));
+    let t450 = ((((-1.0) * t5_ * t415)) + ((t5 * t416)));
+    let t451 = ((((-1.0) * t5_ * t418)) + ((t5 * t419)));
+    let pr484 = t5_ * t421;
+    let pr266 = t5 * t422;
+    let t452 = (((t5 * t450)) + ((t5_ * t451)) + ((0.3 * pr484)) + (((-0.3) * pr266)));
+    let pr267 = t5 * t448;
+    let pr485 = t5_ * t449;
+    let t453 = (((pr267)) + ((pr485)) - (t414 * t423 * t452));
+    let t454 = (((0.3 * pr135)) + ((0.3 * pr157)) - (t414 * t428 * t446));
+    let t455 = (((0.3 * pr267)) + ((0.3 * pr485)) - (t414 * t428 * t452));
+    let t456 = (((t427_ * t454)) + ((t427 * t455)));
+    let t457 = (((pr263)) - (pr480) - (t414 * t433 * t446));
+    let t458 = ((((-1.0) * t5_ * t450)) + ((t5 * t451)) - (t414 * t433 * t452));
+    let t459 = (((t427_ * t457)) + ((t427 * t458)));
+    let pr503 = t427_ * t447;
+    let pr493 = t427 * t453;
+    let t460 = (((t427 * t456)) - (t427_ * t459) + ((0.3 * pr503)) + ((0.3 * pr493)));
+    let t461 = (((pr503)) + ((pr493)) - (t442 * t443 * t460));
+    let pr511 = t4_ * t461;
+    let t462 = (((t4 * t444)) + ((pr511)));
+    let t463 = ((t4 * t461));
+    let t464 = (2.0 + ((pr201)) - (pr202) - (t363 * t412) - (t414 * (t446 * t446)));
+    let t465 = (((pr266)) - (pr484) - (t414 * t446 * t452));
+    let t466 = ((t427 * t465));
+    let t467 = (((t427_ * t464)) + t466);
+    let t468 = (1.0 - (t5_ * t448) + ((t5 * t449)) - (t414 * (t452 * t452)));
+    let pr504 = t427_ * t465;
+    let t469 = (((pr504)) + ((t427 * t468)));
+    let t470 = (1.0 + ((t427_ * t467)) + ((t427 * t469)) - (t442 * (t460 * t460)));
+    let t471 = (t463 + ((t4_ * t470)));
+    let t472 = (((t427 * t464)) - (pr504));
+    let pr204 = t427 * t472;
+    let t473 = ((0.09 * pr204));
+    let t474 = (t466 - (t427_ * t468));
+    let pr205 = t427_ * t474;
+    let t475 = (((-0.09) * pr205));
+    let t476 = (((t427 * t454)) - (t427_ * t455));
+    let t477 = (((t427 * t457)) - (t427_ * t458));
+    let pr495 = t427 * t476;
+    let pr507 = t427_ * t477;
+    let pr158 = t427 * t447;
+    let pr159 = t427_ * t453;
+    let t478 = ((((-0.3) * pr495)) + ((0.3 * pr507)) + (((-0.09) * pr158))
+        + ((0.09 * pr159)));
+    let t479 = (0.03 + t473 + t475 - (t442 * (t478 * t478)));
+    let t480 = (t435 + ((t429 * t427_)));
+    let t481 = (((pr500)) + ((t427 * t436)));
+    let pr501 = t427_ * t439;
+    let pr492 = t427 * t440;
+    let t482 = (((t427 * t480)) - (t427_ * t481) + ((0.3 * pr501)) + ((0.3 * pr492)));
+    let pr506 = t427_ * t476;
+    let pr496 = t427 * t477;
+    let t483 = ((((-0.3) * pr506)) + (((-0.3) * pr496)) - (t442 * t478 * t482));
+    let t484 = ((t4 * t483));
+    let t485 = (((t427_ * t480)) + ((t427 * t481)) - (t442 * (t482 * t482)));
+    let t486 = (((-0.3) * pr204));
+    let t487 = ((0.3 * pr205));
+    let t488 = (((pr495)) - (pr507) + ((0.3 * pr158)) + (((-0.3) * pr159)));
+    let t489 = ((-0.15) + t486 + t487 - (t442 * t478 * t488));
+    let t490 = (((pr506)) + ((pr496)) - (t442 * t482 * t488));
+    let t491 = (t488 * t488);
+    let pr512 = t4_ * t483;
+    let pr253 = t4 * t489;
+    let pr514 = t4_ * t490;
+    let t492 = (0.03
+        + (0.09 + t473 + t475 + ((t4 * (((t4 * t479)) + ((pr512)))))
+            + ((t4_ * (t484 + ((t4_ * t485))))) + (((-0.6) * pr253)) + (((-0.6) * pr514))
+            + (((-0.09) * t442 * t491))));
+    let t493 = (1.0 / (t492));
+    let t494 = ((((-0.3) * pr158)) + ((0.3 * pr159)) - (t442 * t443 * t478));
+    let pr494 = t427 * t467;
+    let pr505 = t427_ * t469;
+    let t495 = ((((-0.3) * pr494)) + ((0.3 * pr505)) - (t442 * t460 * t478));
+    let t496 = (((t4 * t494)) + ((t4_ * t495)));
+    let t497 = (((pr501)) + ((pr492)) - (t442 * t443 * t482));
+    let t498 = (((t427_ * t456)) + ((t427 * t459)) - (t442 * t460 * t482));
+    let t499 = (((t4 * t497)) + ((t4_ * t498)));
+    let t500 = (((pr158)) - (pr159) - (t442 * t443 * t488));
+    let t501 = (((pr494)) - (pr505) - (t442 * t460 * t488));
+    let pr255 = t4 * t496;
+    let pr516 = t4_ * t499;
+    let pr134 = t4 * t500;
+    let pr160 = t4_ * t501;
+    let t502 = (((pr255)) + ((pr516)) + (((-0.3) * pr134)) + (((-0.3) * pr160)));
+    let t503 = (t502 * t502);
+    let pr179 = t4 * t462;
+    let t504 = ((0.09 * pr179));
+    let pr206 = t4_ * t471;
+    let t505 = ((0.09 * pr206));
+    let (t506_, t506) = ic_runtime::libm::sincos(x[9usize]);
+    let t507 = (((0.3 * pr255)) + ((0.3 * pr516)) + (((-0.09) * pr134))
+        + (((-0.09) * pr160)));
+    let t508 = (0.03 + t504 + t505 - (t493 * (t507 * t507)));
+    let t510 = (t484 - (t4_ * t479));
+    let t511 = ((((-1.0) * pr512)) + ((t4 * t485)));
+    let pr513 = t4_ * t489;
+    let pr254 = t4 * t490;
+    let t512 = (((t4 * t510)) + ((t4_ * t511)) + ((0.3 * pr513)) + (((-0.3) * pr254)));
+    let pr515 = t4_ * t496;
+    let pr256 = t4 * t499;
+    let t513 = ((((-0.3) * pr515)) + ((0.3 * pr256)) - (t493 * t507 * t512));
+    let t514 = ((t506 * t513));
+    let t515 = ((((-1.0) * t4_ * t510)) + ((t4 * t511)) - (t493 * (t512 * t512)));
+    let t516 = ((0.3 * pr179));
+    let t517 = ((0.3 * pr206));
+    let t518 = (0.15 + t516 + t517 - (t493 * t502 * t507));
+    let t519 = (((pr256)) - (pr515) - (t493 * t502 * t512));
+    let pr533 = t506_ * t513;
+    let pr524 = t506 * t518;
+    let pr535 = t506_ * t519;
+    let t520 = (0.03
+        + (0.09 + t504 + t505 + ((t506 * (((t506 * t508)) - (pr533))))
+            - (t506_ * (t514 - (t506_ * t515))) + ((0.6 * pr524)) + (((-0.6) * pr535))
+            + (((-0.09) * t493 * t503))));
+    let t521 = (1.0 / (t520));
+    let t522 = (0.44999999999999996 + t516 + t517 + ((pr524)) - (pr535)
+        + (((-0.3) * t493 * t503)));
+    let t523 = (2.0 + ((pr179)) + ((pr206)) - (t493 * t503) - (t521 * (t522 * t522)));
+    let t525 = ((-0.44999999999999996) + t486 + t487 + ((pr253)) + ((pr514))
+        + ((0.3 * t442 * t491)));
+    let t526 = (((pr134)) + ((pr160)) - (t493 * t502 * t525));
+    let t527 = (t463 - (t444 * t4_));
+    let t528 = ((((-1.0) * pr511)) + ((t4 * t470)));
+    let t529 = ((((-1.0) * t4_ * t494)) + ((t4 * t495)));
+    let t530 = ((((-1.0) * t4_ * t497)) + ((t4 * t498)));
+    let pr517 = t4_ * t500;
+    let pr257 = t4 * t501;
+    let t531 = (((t4 * t529)) + ((t4_ * t530)) + ((0.3 * pr517)) + (((-0.3) * pr257)));
+    let pr258 = t4 * t527;
+    let pr518 = t4_ * t528;
+    let t532 = (((pr258)) + ((pr518)) - (t493 * t502 * t531));
+    let t533 = (((0.3 * pr134)) + ((0.3 * pr160)) - (t493 * t507 * t525));
+    let t534 = (((0.3 * pr258)) + ((0.3 * pr518)) - (t493 * t507 * t531));
+    let t535 = (((t506_ * t533)) + ((t506 * t534)));
+    let t536 = (((pr254)) - (pr513) - (t493 * t512 * t525));
+    let t537 = ((((-1.0) * t4_ * t529)) + ((t4 * t530)) - (t493 * t512 * t531));
+    let t538 = (((t506_ * t536)) + ((t506 * t537)));
+    let pr536 = t506_ * t526;
+    let pr526 = t506 * t532;
+    let t539 = (((t506 * t535)) - (t506_ * t538) + ((0.3 * pr536)) + ((0.3 * pr526)));
+    let t540 = (((pr536)) + ((pr526)) - (t521 * t522 * t539));
+    let pr544 = t3_ * t540;
+    let t541 = (((t3 * t523)) + ((pr544)));
+    let t542 = ((t3 * t540));
+    let t543 = (2.0 + ((pr204)) - (pr205) - (t442 * t491) - (t493 * (t525 * t525)));
+    let t544 = (((pr257)) - (pr517) - (t493 * t525 * t531));
+    let t545 = ((t506 * t544));
+    let t546 = (((t506_ * t543)) + t545);
+    let t547 = (1.0 - (t4_ * t527) + ((t4 * t528)) - (t493 * (t531 * t531)));
+    let pr537 = t506_ * t544;
+    let t548 = (((pr537)) + ((t506 * t547)));
+    let t549 = (1.0 + ((t506_ * t546)) + ((t506 * t548)) - (t521 * (t539 * t539)));
+    let t550 = (t542 + ((t3_ * t549)));
+    let t551 = (((t506 * t543)) - (pr537));
+    let pr207 = t506 * t551;
+    let t552 = ((0.09 * pr207));
+    let t553 = (t545 - (t506_ * t547));
+    let pr208 = t506_ * t553;
+    let t554 = (((-0.09) * pr208));
+    let t555 = (((t506 * t533)) - (t506_ * t534));
+    let t556 = (((t506 * t536)) - (t506_ * t537));
+    let pr528 = t506 * t555;
+    let pr540 = t506_ * t556;
+    let pr161 = t506 * t526;
+    let pr162 = t506_ * t532;
+    let t557 = ((((-0.3) * pr528)) + ((0.3 * pr540)) + (((-0.09) * pr161))
+        + ((0.09 * pr162)));
+    let t558 = (0.03 + t552 + t554 - (t521 * (t557 * t557)));
+    let t559 = (t514 + ((t508 * t506_)));
+    let t560 = (((pr533)) + ((t506 * t515)));
+    let pr534 = t506_ * t518;
+    let pr525 = t506 * t519;
+    let t561 = (((t506 * t559)) - (t506_ * t560) + ((0.3 * pr534)) + ((0.3 * pr525)));
+    let pr539 = t506_ * t555;
+    let pr529 = t506 * t556;
+    let t562 = ((((-0.3) * pr539)) + (((-0.3) * pr529)) - (t521 * t557 * t561));
+    let t563 = ((t3 * t562));
+    let t564 = (((t506_ * t559)) + ((t506 * t560)) - (t521 * (t561 * t561)));
+    let t565 = (((-0.3) * pr207));
+    let t566 = ((0.3 * pr208));
+    let t567 = (((pr528)) - (pr540) + ((0.3 * pr161)) + (((-0.3) * pr162)));
+    let t568 = ((-0.15) + t565 + t566 - (t521 * t557 * t567));
+    let t569 = (((pr539)) + ((pr529)) - (t521 * t561 * t567));
+    let t570 = (t567 * t567);
+    let pr545 = t3_ * t562;
+    let pr244 = t3 * t568;
+    let pr547 = t3_ * t569;
+    let t571 = (0.03
+        + (0.09 + t552 + t554 + ((t3 * (((t3 * t558)) + ((pr545)))))
+            + ((t3_ * (t563 + ((t3_ * t564))))) + (((-0.6) * pr244)) + (((-0.6) * pr547))
+            + (((-0.09) * t521 * t570))));
+    let t572 = (1.0 / (t571));
+    let t573 = ((((-0.3) * pr161)) + ((0.3 * pr162)) - (t521 * t522 * t557));
+    let pr527 = t506 * t546;
+    let pr538 = t506_ * t548;
+    let t574 = ((((-0.3) * pr527)) + ((0.3 * pr538)) - (t521 * t539 * t557));
+    let t575 = (((t3 * t573)) + ((t3_ * t574)));
+    let t576 = (((pr534)) + ((pr525)) - (t521 * t522 * t561));
+    let t577 = (((t506_ * t535)) + ((t506 * t538)) - (t521 * t539 * t561));
+    let t578 = (((t3 * t576)) + ((t3_ * t577)));
+    let t579 = (((pr161)) - (pr162) - (t521 * t522 * t567));
+    let t580 = (((pr527)) - (pr538) - (t521 * t539 * t567));
+    let pr246 = t3 * t575;
+    let pr549 = t3_ * t578;
+    let pr133 = t3 * t579;
+    let pr163 = t3_ * t580;
+    let t581 = (((pr246)) + ((pr549)) + (((-0.3) * pr133)) + (((-0.3) * pr163)));
+    let t582 = (t581 * t581);
+    let pr178 = t3 * t541;
+    let t583 = ((0.09 * pr178));
+    let pr209 = t3_ * t550;
+    let t584 = ((0.09 * pr209));
+    let (t585_, t585) = ic_runtime::libm::sincos(x[7usize]);
+    let t586 = (((0.3 * pr246)) + ((0.3 * pr549)) + (((-0.09) * pr133))
+        + (((-0.09) * pr163)));
+    let t587 = (0.03 + t583 + t584 - (t572 * (t586 * t586)));
+    let t589 = (t563 - (t3_ * t558));
+    let t590 = ((((-1.0) * pr545)) + ((t3 * t564)));
+    let pr546 = t3_ * t568;
+    let pr245 = t3 * t569;
+    let t591 = (((t3 * t589)) + ((t3_ * t590)) + ((0.3 * pr546)) + (((-0.3) * pr245)));
+    let pr548 = t3_ * t575;
+    let pr247 = t3 * t578;
+    let t592 = ((((-0.3) * pr548)) + ((0.3 * pr247)) - (t572 * t586 * t591));
+    let t593 = ((t585 * t592));
+    let t594 = ((((-1.0) * t3_ * t589)) + ((t3 * t590)) - (t572 * (t591 * t591)));
+    let t595 = ((0.3 * pr178));
+    let t596 = ((0.3 * pr209));
+    let t597 = (0.15 + t595 + t596 - (t572 * t581 * t586));
+    let t598 = (((pr247)) - (pr548) - (t572 * t581 * t591));
+    let pr566 = t585_ * t592;
+    let pr557 = t585 * t597;
+    let pr568 = t585_ * t598;
+    let t599 = (0.03
+        + (0.09 + t583 + t584 + ((t585 * (((t585 * t587)) - (pr566))))
+            - (t585_ * (t593 - (t585_ * t594))) + ((0.6 * pr557)) + (((-0.6) * pr568))
+            + (((-0.09) * t572 * t582))));
+    let t600 = (1.0 / (t599));
+    let t601 = (0.44999999999999996 + t595 + t596 + ((pr557)) - (pr568)
+        + (((-0.3) * t572 * t582)));
+    let t602 = (2.0 + ((pr178)) + ((pr209)) - (t572 * t582) - (t600 * (t601 * t601)));
+    let t604 = ((-0.44999999999999996) + t565 + t566 + ((pr244)) + ((pr547))
+        + ((0.3 * t521 * t570)));
+    let t605 = (((pr133)) + ((pr163)) - (t572 * t581 * t604));
+    let t606 = (t542 - (t523 * t3_));
+    let t607 = ((((-1.0) * pr544)) + ((t3 * t549)));
+    let t608 = ((((-1.0) * t3_ * t573)) + ((t3 * t574)));
+    let t609 = ((((-1.0) * t3_ * t576)) + ((t3 * t577)));
+    let pr550 = t3_ * t579;
+    let pr248 = t3 * t580;
+    let t610 = (((t3 * t608)) + ((t3_ * t609)) + ((0.3 * pr550)) + (((-0.3) * pr248)));
+    let pr249 = t3 * t606;
+    let pr551 = t3_ * t607;
+    let t611 = (((pr249)) + ((pr551)) - (t572 * t581 * t610));
+    let t612 = (((0.3 * pr133)) + ((0.3 * pr163)) - (t572 * t586 * t604));
+    let t613 = (((0.3 * pr249)) + ((0.3 * pr551)) - (t572 * t586 * t610));
+    let t614 = (((t585_ * t612)) + ((t585 * t613)));
+    let t615 = (((pr245)) - (pr546) - (t572 * t591 * t604));
+    let t616 = ((((-1.0) * t3_ * t608)) + ((t3 * t609)) - (t572 * t591 * t610));
+    let t617 = (((t585_ * t615)) + ((t585 * t616)));
+    let pr569 = t585_ * t605;
+    let pr559 = t585 * t611;
+    let t618 = (((t585 * t614)) - (t585_ * t617) + ((0.3 * pr569)) + ((0.3 * pr559)));
+    let t619 = (((pr569)) + ((pr559)) - (t600 * t601 * t618));
+    let pr577 = t2_ * t619;
+    let t620 = (((t2 * t602)) + ((pr577)));
+    let t621 = ((t2 * t619));
+    let t622 = (2.0 + ((pr207)) - (pr208) - (t521 * t570) - (t572 * (t604 * t604)));
+    let t623 = (((pr248)) - (pr550) - (t572 * t604 * t610));
+    let t624 = ((t585 * t623));
+    let t625 = (((t585_ * t622)) + t624);
+    let t626 = (1.0 - (t3_ * t606) + ((t3 * t607)) - (t572 * (t610 * t610)));
+    let pr570 = t585_ * t623;
+    let t627 = (((pr570)) + ((t585 * t626)));
+    let t628 = (1.0 + ((t585_ * t625)) + ((t585 * t627)) - (t600 * (t618 * t618)));
+    let t629 = (t621 + ((t2_ * t628)));
+    let t630 = (((t585 * t622)) - (pr570));
+    let pr210 = t585 * t630;
+    let t631 = ((0.09 * pr210));
+    let t632 = (t624 - (t585_ * t626));
+    let pr211 = t585_ * t632;
+    let t633 = (((-0.09) * pr211));
+    let t634 = (((t585 * t612)) - (t585_ * t613));
+    let t635 = (((t585 * t615)) - (t585_ * t616));
+    let pr561 = t585 * t634;
+    let pr573 = t585_ * t635;
+    let pr164 = t585 * t605;
+    let pr165 = t585_ * t611;
+    let t636 = ((((-0.3) * pr561)) + ((0.3 * pr573)) + (((-0.09) * pr164))
+        + ((0.09 * pr165)));
+    let t637 = (0.03 + t631 + t633 - (t600 * (t636 * t636)));
+    let t638 = (t593 + ((t587 * t585_)));
+    let t639 = (((pr566)) + ((t585 * t594)));
+    let pr567 = t585_ * t597;
+    let pr558 = t585 * t598;
+    let t640 = (((t585 * t638)) - (t585_ * t639) + ((0.3 * pr567)) + ((0.3 * pr558)));
+    let pr572 = t585_ * t634;
+    let pr562 = t585 * t635;
+    let t641 = ((((-0.3) * pr572)) + (((-0.3) * pr562)) - (t600 * t636 * t640));
+    let t642 = ((t2 * t641));
+    let t643 = (((t585_ * t638)) + ((t585 * t639)) - (t600 * (t640 * t640)));
+    let t644 = (((-0.3) * pr210));
+    let t645 = ((0.3 * pr211));
+    let t646 = (((pr561)) - (pr573) + ((0.3 * pr164)) + (((-0.3) * pr165)));
+    let t647 = ((-0.15) + t644 + t645 - (t600 * t636 * t646));
+    let t648 = (((pr572)) + ((pr562)) - (t600 * t640 * t646));
+    let t649 = (t646 * t646);
+    let pr578 = t2_ * t641;
+    let pr235 = t2 * t647;
+    let pr580 = t2_ * t648;
+    let t650 = (0.03
+        + (0.09 + t631 + t633 + ((t2 * (((t2 * t637)) + ((pr578)))))
+            + ((t2_ * (t642 + ((t2_ * t643))))) + (((-0.6) * pr235)) + (((-0.6) * pr580))
+            + (((-0.09) * t600 * t649))));
+    let t651 = (1.0 / (t650));
+    let t652 = ((((-0.3) * pr164)) + ((0.3 * pr165)) - (t600 * t601 * t636));
+    let pr560 = t585 * t625;
+    let pr571 = t585_ * t627;
+    let t653 = ((((-0.3) * pr560)) + ((0.3 * pr571)) - (t600 * t618 * t636));
+    let t654 = (((t2 * t652)) + ((t2_ * t653)));
+    let t655 = (((pr567)) + ((pr558)) - (t600 * t601 * t640));
+    let t656 = (((t585_ * t614)) + ((t585 * t617)) - (t600 * t618 * t640));
+    let t657 = (((t2 * t655)) + ((t2_ * t656)));
+    let t658 = (((pr164)) - (pr165) - (t600 * t601 * t646));
+    let t659 = (((pr560)) - (pr571) - (t600 * t618 * t646));
+    let pr237 = t2 * t654;
+    let pr582 = t2_ * t657;
+    let pr132 = t2 * t658;
+    let pr166 = t2_ * t659;
+    let t660 = (((pr237)) + ((pr582)) + (((-0.3) * pr132)) + (((-0.3) * pr166)));
+    let t661 = (t660 * t660);
+    let pr177 = t2 * t620;
+    let t662 = ((0.09 * pr177));
+    let pr212 = t2_ * t629;
+    let t663 = ((0.09 * pr212));
+    let (t664_, t664) = ic_runtime::libm::sincos(x[5usize]);
+    let t665 = (((0.3 * pr237)) + ((0.3 * pr582)) + (((-0.09) * pr132))
+        + (((-0.09) * pr166)));
+    let t666 = (0.03 + t662 + t663 - (t651 * (t665 * t665)));
+    let t668 = (t642 - (t2_ * t637));
+    let t669 = ((((-1.0) * pr578)) + ((t2 * t643)));
+    let pr579 = t2_ * t647;
+    let pr236 = t2 * t648;
+    let t670 = (((t2 * t668)) + ((t2_ * t669)) + ((0.3 * pr579)) + (((-0.3) * pr236)));
+    let pr581 = t2_ * t654;
+    let pr238 = t2 * t657;
+    let t671 = ((((-0.3) * pr581)) + ((0.3 * pr238)) - (t651 * t665 * t670));
+    let t672 = ((t664 * t671));
+    let t673 = ((((-1.0) * t2_ * t668)) + ((t2 * t669)) - (t651 * (t670 * t670)));
+    let t674 = ((0.3 * pr177));
+    let t675 = ((0.3 * pr212));
+    let t676 = (0.15 + t674 + t675 - (t651 * t660 * t665));
+    let t677 = (((pr238)) - (pr581) - (t651 * t660 * t670));
+    let pr599 = t664_ * t671;
+    let pr590 = t664 * t676;
+    let pr601 = t664_ * t677;
+    let t678 = (0.03
+        + (0.09 + t662 + t663 + ((t664 * (((t664 * t666)) - (pr599))))
+            - (t664_ * (t672 - (t664_ * t673))) + ((0.6 * pr590)) + (((-0.6) * pr601))
+            + (((-0.09) * t651 * t661))));
+    let t679 = (1.0 / (t678));
+    let t680 = (0.44999999999999996 + t674 + t675 + ((pr590)) - (pr601)
+        + (((-0.3) * t651 * t661)));
+    let t681 = (2.0 + ((pr177)) + ((pr212)) - (t651 * t661) - (t679 * (t680 * t680)));
+    let t683 = ((-0.44999999999999996) + t644 + t645 + ((pr235)) + ((pr580))
+        + ((0.3 * t600 * t649)));
+    let t684 = (((pr132)) + ((pr166)) - (t651 * t660 * t683));
+    let t685 = (t621 - (t602 * t2_));
+    let t686 = ((((-1.0) * pr577)) + ((t2 * t628)));
+    let t687 = ((((-1.0) * t2_ * t652)) + ((t2 * t653)));
+    let t688 = ((((-1.0) * t2_ * t655)) + ((t2 * t656)));
+    let pr583 = t2_ * t658;
+    let pr239 = t2 * t659;
+    let t689 = (((t2 * t687)) + ((t2_ * t688)) + ((0.3 * pr583)) + (((-0.3) * pr239)));
+    let pr240 = t2 * t685;
+    let pr584 = t2_ * t686;
+    let t690 = (((pr240)) + ((pr584)) - (t651 * t660 * t689));
+    let t691 = (((0.3 * pr132)) + ((0.3 * pr166)) - (t651 * t665 * t683));
+    let t692 = (((0.3 * pr240)) + ((0.3 * pr584)) - (t651 * t665 * t689));
+    let t693 = (((t664_ * t691)) + ((t664 * t692)));
+    let t694 = (((pr236)) - (pr579) - (t651 * t670 * t683));
+    let t695 = ((((-1.0) * t2_ * t687)) + ((t2 * t688)) - (t651 * t670 * t689));
+    let t696 = (((t664_ * t694)) + ((t664 * t695)));
+    let pr602 = t664_ * t684;
+    let pr592 = t664 * t690;
+    let t697 = (((t664 * t693)) - (t664_ * t696) + ((0.3 * pr602)) + ((0.3 * pr592)));
+    let t698 = (((pr602)) + ((pr592)) - (t679 * t680 * t697));
+    let pr610 = t1_ * t698;
+    let t699 = (((t1 * t681)) + ((pr610)));
+    let t700 = ((t1 * t698));
+    let t701 = (2.0 + ((pr210)) - (pr211) - (t600 * t649) - (t651 * (t683 * t683)));
+    let t702 = (((pr239)) - (pr583) - (t651 * t683 * t689));
+    let t703 = ((t664 * t702));
+    let t704 = (((t664_ * t701)) + t703);
+    let t705 = (1.0 - (t2_ * t685) + ((t2 * t686)) - (t651 * (t689 * t689)));
+    let pr603 = t664_ * t702;
+    let t706 = (((pr603)) + ((t664 * t705)));
+    let t707 = (1.0 + ((t664_ * t704)) + ((t664 * t706)) - (t679 * (t697 * t697)));
+    let t708 = (t700 + ((t1_ * t707)));
+    let t709 = (((t664 * t701)) - (pr603));
+    let pr213 = t664 * t709;
+    let t710 = ((0.09 * pr213));
+    let t711 = (t703 - (t664_ * t705));
+    let pr214 = t664_ * t711;
+    let t712 = (((-0.09) * pr214));
+    let t713 = (((t664 * t691)) - (t664_ * t692));
+    let t714 = (((t664 * t694)) - (t664_ * t695));
+    let pr594 = t664 * t713;
+    let pr606 = t664_ * t714;
+    let pr167 = t664 * t684;
+    let pr168 = t664_ * t690;
+    let t715 = ((((-0.3) * pr594)) + ((0.3 * pr606)) + (((-0.09) * pr167))
+        + ((0.09 * pr168)));
+    let t716 = (0.03 + t710 + t712 - (t679 * (t715 * t715)));
+    let t717 = (t672 + ((t666 * t664_)));
+    let t718 = (((pr599)) + ((t664 * t673)));
+    let pr600 = t664_ * t676;
+    let pr591 = t664 * t677;
+    let t719 = (((t664 * t717)) - (t664_ * t718) + ((0.3 * pr600)) + ((0.3 * pr591)));
+    let pr605 = t664_ * t713;
+    let pr595 = t664 * t714;
+    let t720 = ((((-0.3) * pr605)) + (((-0.3) * pr595)) - (t679 * t715 * t719));
+    let t721 = ((t1 * t720));
+    let t722 = (((t664_ * t717)) + ((t664 * t718)) - (t679 * (t719 * t719)));
+    let t723 = (((-0.3) * pr213));
+    let t724 = ((0.3 * pr214));
+    let t725 = (((pr594)) - (pr606) + ((0.3 * pr167)) + (((-0.3) * pr168)));
+    let t726 = ((-0.15) + t723 + t724 - (t679 * t715 * t725));
+    let t727 = (((pr605)) + ((pr595)) - (t679 * t719 * t725));
+    let t728 = (t725 * t725);
+    let pr611 = t1_ * t720;
+    let pr226 = t1 * t726;
+    let pr613 = t1_ * t727;
+    let t729 = (0.03
+        + (0.09 + t710 + t712 + ((t1 * (((t1 * t716)) + ((pr611)))))
+            + ((t1_ * (t721 + ((t1_ * t722))))) + (((-0.6) * pr226)) + (((-0.6) * pr613))
+            + (((-0.09) * t679 * t728))));
+    let t730 = (1.0 / (t729));
+    let t731 = ((((-0.3) * pr167)) + ((0.3 * pr168)) - (t679 * t680 * t715));
+    let pr593 = t664 * t704;
+    let pr604 = t664_ * t706;
+    let t732 = ((((-0.3) * pr593)) + ((0.3 * pr604)) - (t679 * t697 * t715));
+    let t733 = (((t1 * t731)) + ((t1_ * t732)));
+    let t734 = (((pr600)) + ((pr591)) - (t679 * t680 * t719));
+    let t735 = (((t664_ * t693)) + ((t664 * t696)) - (t679 * t697 * t719));
+    let t736 = (((t1 * t734)) + ((t1_ * t735)));
+    let t737 = (((pr167)) - (pr168) - (t679 * t680 * t725));
+    let t738 = (((pr593)) - (pr604) - (t679 * t697 * t725));
+    let pr228 = t1 * t733;
+    let pr615 = t1_ * t736;
+    let pr131 = t1 * t737;
+    let pr169 = t1_ * t738;
+    let t739 = (((pr228)) + ((pr615)) + (((-0.3) * pr131)) + (((-0.3) * pr169)));
+    let t740 = (t739 * t739);
+    let pr176 = t1 * t699;
+    let t741 = ((0.09 * pr176));
+    let pr215 = t1_ * t708;
+    let t742 = ((0.09 * pr215));
+    let (t743_, t743) = ic_runtime::libm::sincos(x[3usize]);
+    let t744 = (((0.3 * pr228)) + ((0.3 * pr615)) + (((-0.09) * pr131))
+        + (((-0.09) * pr169)));
+    let t745 = (0.03 + t741 + t742 - (t730 * (t744 * t744)));
+    let t747 = (t721 - (t1_ * t716));
+    let t748 = ((((-1.0) * pr611)) + ((t1 * t722)));
+    let pr612 = t1_ * t726;
+    let pr227 = t1 * t727;
+    let t749 = (((t1 * t747)) + ((t1_ * t748)) + ((0.3 * pr612)) + (((-0.3) * pr227)));
+    let pr614 = t1_ * t733;
+    let pr229 = t1 * t736;
+    let t750 = ((((-0.3) * pr614)) + ((0.3 * pr229)) - (t730 * t744 * t749));
+    let t751 = ((t743 * t750));
+    let t752 = ((((-1.0) * t1_ * t747)) + ((t1 * t748)) - (t730 * (t749 * t749)));
+    let t753 = ((0.3 * pr176));
+    let t754 = ((0.3 * pr215));
+    let t755 = (0.15 + t753 + t754 - (t730 * t739 * t744));
+    let t756 = (((pr229)) - (pr614) - (t730 * t739 * t749));
+    let pr633 = t743_ * t750;
+    let pr623 = t743 * t755;
+    let pr635 = t743_ * t756;
+    let t757 = (0.03
+        + (0.09 + t741 + t742 + ((t743 * (((t743 * t745)) - (pr633))))
+            - (t743_ * (t751 - (t743_ * t752))) + ((0.6 * pr623)) + (((-0.6) * pr635))
+            + (((-0.09) * t730 * t740))));
+    let t758 = (1.0 / (t757));
+    let t759 = (0.44999999999999996 + t753 + t754 + ((pr623)) - (pr635)
+        + (((-0.3) * t730 * t740)));
+    let t760 = (2.0 + ((pr176)) + ((pr215)) - (t730 * t740) - (t758 * (t759 * t759)));
+    let t762 = ((-0.44999999999999996) + t723 + t724 + ((pr226)) + ((pr613))
+        + ((0.3 * t679 * t728)));
+    let t763 = (((pr131)) + ((pr169)) - (t730 * t739 * t762));
+    let t764 = (t700 - (t681 * t1_));
+    let t765 = ((((-1.0) * pr610)) + ((t1 * t707)));
+    let t766 = ((((-1.0) * t1_ * t731)) + ((t1 * t732)));
+    let t767 = ((((-1.0) * t1_ * t734)) + ((t1 * t735)));
+    let pr616 = t1_ * t737;
+    let pr230 = t1 * t738;
+    let t768 = (((t1 * t766)) + ((t1_ * t767)) + ((0.3 * pr616)) + (((-0.3) * pr230)));
+    let pr231 = t1 * t764;
+    let pr617 = t1_ * t765;
+    let t769 = (((pr231)) + ((pr617)) - (t730 * t739 * t768));
+    let t770 = (((0.3 * pr131)) + ((0.3 * pr169)) - (t730 * t744 * t762));
+    let t771 = (((0.3 * pr231)) + ((0.3 * pr617)) - (t730 * t744 * t768));
+    let t772 = (((t743_ * t770)) + ((t743 * t771)));
+    let t773 = (((pr227)) - (pr612) - (t730 * t749 * t762));
+    let t774 = ((((-1.0) * t1_ * t766)) + ((t1 * t767)) - (t730 * t749 * t768));
+    let t775 = (((t743_ * t773)) + ((t743 * t774)));
+    let pr636 = t743_ * t763;
+    let pr625 = t743 * t769;
+    let t776 = (((t743 * t772)) - (t743_ * t775) + ((0.3 * pr636)) + ((0.3 * pr625)));
+    let t777 = (((pr636)) + ((pr625)) - (t758 * t759 * t776));
+    let t778 = (((t0 * t760)) + ((t0_ * t777)));
+    let pr219 = t0 * t778;
+    let t779 = ((0.09 * pr219));
+    let t780 = ((t0 * t777));
+    let t781 = (2.0 + ((pr213)) - (pr214) - (t679 * t728) - (t730 * (t762 * t762)));
+    let t782 = (((pr230)) - (pr616) - (t730 * t762 * t768));
+    let t783 = ((t743 * t782));
+    let t784 = (((t743_ * t781)) + t783);
+    let t785 = (1.0 - (t1_ * t764) + ((t1 * t765)) - (t730 * (t768 * t768)));
+    let pr637 = t743_ * t782;
+    let t786 = (((pr637)) + ((t743 * t785)));
+    let t787 = (1.0 + ((t743_ * t784)) + ((t743 * t786)) - (t758 * (t776 * t776)));
+    let t788 = (t780 + ((t0_ * t787)));
+    let pr645 = t0_ * t788;
+    let t789 = ((0.09 * pr645));
+    let (t790_, t790) = ic_runtime::libm::sincos(x[1usize]);
+    let t791 = (((t743 * t781)) - (pr637));
+    let pr627 = t743 * t791;
+    let t792 = ((0.09 * pr627));
+    let t793 = (t783 - (t743_ * t785));
+    let pr639 = t743_ * t793;
+    let t794 = (((-0.09) * pr639));
+    let t795 = (((t743 * t770)) - (t743_ * t771));
+    let t796 = (((t743 * t773)) - (t743_ * t774));
+    let pr628 = t743 * t795;
+    let pr641 = t743_ * t796;
+    let pr170 = t743 * t763;
+    let pr171 = t743_ * t769;
+    let t797 = ((((-0.3) * pr628)) + ((0.3 * pr641)) + (((-0.09) * pr170))
+        + ((0.09 * pr171)));
+    let t798 = (0.03 + t792 + t794 - (t758 * (t797 * t797)));
+    let t799 = (t751 + ((t745 * t743_)));
+    let t800 = (((pr633)) + ((t743 * t752)));
+    let pr634 = t743_ * t755;
+    let pr624 = t743 * t756;
+    let t801 = (((t743 * t799)) - (t743_ * t800) + ((0.3 * pr634)) + ((0.3 * pr624)));
+    let pr640 = t743_ * t795;
+    let pr629 = t743 * t796;
+    let t802 = ((((-0.3) * pr640)) + (((-0.3) * pr629)) - (t758 * t797 * t801));
+    let t803 = ((t0 * t802));
+    let t804 = (((t743_ * t799)) + ((t743 * t800)) - (t758 * (t801 * t801)));
+    let t805 = (((-0.3) * pr627));
+    let t806 = ((0.3 * pr639));
+    let t807 = (((pr628)) - (pr641) + ((0.3 * pr170)) + (((-0.3) * pr171)));
+    let t808 = ((-0.15) + t805 + t806 - (t758 * t797 * t807));
+    let t809 = (((pr640)) + ((pr629)) - (t758 * t801 * t807));
+    let t810 = (t807 * t807);
+    let pr646 = t0_ * t802;
+    let pr220 = t0 * t808;
+    let pr648 = t0_ * t809;
+    let t811 = (0.03
+        + (0.09 + t792 + t794 + ((t0 * (((t0 * t798)) + ((pr646)))))
+            + ((t0_ * (t803 + ((t0_ * t804))))) + (((-0.6) * pr220)) + (((-0.6) * pr648))
+            + (((-0.09) * t758 * t810))));
+    let t812 = (1.0 / (t811));
+    let t813 = ((((-0.3) * pr170)) + ((0.3 * pr171)) - (t758 * t759 * t797));
+    let pr626 = t743 * t784;
+    let pr638 = t743_ * t786;
+    let t814 = ((((-0.3) * pr626)) + ((0.3 * pr638)) - (t758 * t776 * t797));
+    let t815 = (((t0 * t813)) + ((t0_ * t814)));
+    let t816 = (((pr634)) + ((pr624)) - (t758 * t759 * t801));
+    let t817 = (((t743_ * t772)) + ((t743 * t775)) - (t758 * t776 * t801));
+    let t818 = (((t0 * t816)) + ((t0_ * t817)));
+    let t819 = (((pr170)) - (pr171) - (t758 * t759 * t807));
+    let t820 = (((pr626)) - (pr638) - (t758 * t776 * t807));
+    let pr222 = t0 * t815;
+    let pr650 = t0_ * t818;
+    let pr130 = t0 * t819;
+    let pr172 = t0_ * t820;
+    let t821 = (((0.3 * pr222)) + ((0.3 * pr650)) + (((-0.09) * pr130))
+        + (((-0.09) * pr172)));
+    let t822 = (0.03 + t779 + t789 - (t812 * (t821 * t821)));
+    let t824 = (t803 - (t0_ * t798));
+    let t825 = ((((-1.0) * pr646)) + ((t0 * t804)));
+    let pr647 = t0_ * t808;
+    let pr221 = t0 * t809;
+    let t826 = (((t0 * t824)) + ((t0_ * t825)) + ((0.3 * pr647)) + (((-0.3) * pr221)));
+    let pr649 = t0_ * t815;
+    let pr223 = t0 * t818;
+    let t827 = ((((-0.3) * pr649)) + ((0.3 * pr223)) - (t812 * t821 * t826));
+    let t828 = ((((-1.0) * t0_ * t824)) + ((t0 * t825)) - (t812 * (t826 * t826)));
+    let t829 = ((0.3 * pr219));
+    let t830 = ((0.3 * pr645));
+    let t831 = (((pr222)) + ((pr650)) + (((-0.3) * pr130)) + (((-0.3) * pr172)));
+    let t832 = (0.15 + t829 + t830 - (t812 * t821 * t831));
+    let t833 = (((pr223)) - (pr649) - (t812 * t826 * t831));
+    let t834 = (t831 * t831);
+    let pr653 = t790 * t832;
+    let pr655 = t790_ * t833;
+    let t835 = (0.03
+        + (0.09 + t779 + t789 + ((t790 * (((t790 * t822)) - (t790_ * t827))))
+            - (t790_ * (((t790 * t827)) - (t790_ * t828))) + ((0.6 * pr653))
+            + (((-0.6) * pr655)) + (((-0.09) * t812 * t834))));
+    let t836 = (1.0 / (t835));
+    let pr1 = x[24usize] * t790_;
+    let t837 = ((((-1.0) * t0 * pr1)) + ((x[25usize] * t0_)));
+    let pr128 = t0_ * pr1;
+    let t838 = ((0.03 * pr128));
+    let pr88 = x[25usize] * t0;
+    let t839 = ((0.03 * pr88));
+    let t840 = (t838 + t839 + ((0.045 * x[25usize])));
+    let pr4 = x[24usize] * t790;
+    let t841 = ((0.3 * pr4));
+    let t842 = (((0.3 * x[24usize])) + t841);
+    let pr5 = t0 * t842;
+    let t843 = ((pr5));
+    let t844 = (((0.15 * pr4)) + ((0.15 * x[26usize])) + t843);
+    let t845 = (x[26usize] + ((pr4)));
+    let t846 = ((((-1.0) * t743_ * t845)) + ((t743 * t837)));
+    let t847 = ((0.15 * pr5));
+    let pr126 = t743 * t845;
+    let t848 = ((0.03 * pr126));
+    let pr127 = t743_ * t837;
+    let t849 = ((0.03 * pr127));
+    let t850 = (t847 + t848 + t849 + ((0.045 * pr4)) + ((0.045 * x[26usize])));
+    let t851 = (((-0.3) * x[25usize]));
+    let t852 = (((-0.3) * pr128));
+    let t853 = (((-0.3) * pr88));
+    let t854 = (t851 + t852 + t853);
+    let pr630 = t743 * t854;
+    let t855 = ((pr630));
+    let pr2 = t0_ * t842;
+    let pr644 = t743_ * pr2;
+    let t856 = ((pr644));
+    let t857 = (t855 + t856);
+    let t858 = ((((-1.0) * t743_ * t854)) + ((t743 * pr2)));
+    let t859 = (((-0.15) * pr128));
+    let t860 = (((-0.15) * pr88));
+    let t861 = (t855 + t856 + t859 + t860 + (((-0.15) * x[27usize])));
+    let t862 = ((pr128));
+    let t863 = ((pr88));
+    let t864 = (x[27usize] + t862 + t863);
+    let t865 = (((t1 * t846)) + ((t1_ * t864)));
+    let t866 = (((-0.15) * pr630));
+    let t867 = (((-0.15) * pr644));
+    let pr125 = t1_ * t846;
+    let t868 = (((-0.03) * pr125));
+    let pr90 = t1 * t864;
+    let t869 = ((0.03 * pr90));
+    let t870 = (t866 + t867 + t868 + t869 + ((0.045 * pr128)) + ((0.045 * pr88))
+        + ((0.045 * x[27usize])));
+    let t871 = ((0.3 * x[26usize]));
+    let t872 = ((0.3 * pr126));
+    let t873 = ((0.3 * pr127));
+    let t874 = (t841 + t843 + t871 + t872 + t873);
+    let t875 = (((t1 * t858)) + ((t1_ * t874)));
+    let t876 = ((0.15 * pr126));
+    let t877 = ((0.15 * pr127));
+    let pr618 = t1_ * t858;
+    let t878 = (((-1.0) * pr618));
+    let pr232 = t1 * t874;
+    let t879 = ((pr232));
+    let t880 = (t876 + t877 + ((0.15 * x[28usize])) + t878 + t879);
+    let t881 = (t878 + t879);
+    let t882 = ((pr126));
+    let t883 = ((pr127));
+    let t884 = (x[28usize] + t882 + t883);
+    let t885 = ((((-1.0) * t664_ * t884)) + ((t664 * t865)));
+    let t886 = (((-0.15) * pr618));
+    let t887 = ((0.15 * pr232));
+    let pr123 = t664 * t884;
+    let t888 = ((0.03 * pr123));
+    let pr124 = t664_ * t865;
+    let t889 = ((0.03 * pr124));
+    let t890 = (t886 + t887 + t888 + t889 + ((0.045 * pr126)) + ((0.045 * pr127))
+        + ((0.045 * x[28usize])));
+    let t891 = (((-0.3) * x[27usize]));
+    let t892 = ((0.3 * pr125));
+    let t893 = (((-0.3) * pr90));
+    let t894 = (t852 + t853 + t855 + t856 + t891 + t892 + t893);
+    let pr596 = t664 * t894;
+    let t895 = ((pr596));
+    let pr607 = t664_ * t875;
+    let t896 = ((pr607));
+    let t897 = (t895 + t896);
+    let t898 = ((((-1.0) * t664_ * t894)) + ((t664 * t875)));
+    let t899 = ((0.15 * pr125));
+    let t900 = (((-0.15) * pr90));
+    let t901 = (t895 + t896 + t899 + t900 + (((-0.15) * x[29usize])));
+    let t902 = ((pr90));
+    let t903 = (((-1.0) * pr125));
+    let t904 = (x[29usize] + t902 + t903);
+    let t905 = (((t2 * t885)) + ((t2_ * t904)));
+    let t906 = (((-0.15) * pr596));
+    let t907 = (((-0.15) * pr607));
+    let pr122 = t2_ * t885;
+    let t908 = (((-0.03) * pr122));
+    let pr91 = t2 * t904;
+    let t909 = ((0.03 * pr91));
+    let t910 = (t906 + t907 + t908 + t909 + (((-0.045) * pr125)) + ((0.045 * pr90))
+        + ((0.045 * x[29usize])));
+    let t911 = ((0.3 * x[28usize]));
+    let t912 = ((0.3 * pr123));
+    let t913 = ((0.3 * pr124));
+    let t914 = (t872 + t873 + t878 + t879 + t911 + t912 + t913);
+    let t915 = (((t2 * t898)) + ((t2_ * t914)));
+    let t916 = ((0.15 * pr123));
+    let t917 = ((0.15 * pr124));
+    let pr585 = t2_ * t898;
+    let t918 = (((-1.0) * pr585));
+    let pr241 = t2 * t914;
+    let t919 = ((pr241));
+    let t920 = (t916 + t917 + ((0.15 * x[30usize])) + t918 + t919);
+    let t921 = (t918 + t919);
+    let t922 = ((pr123));
+    let t923 = ((pr124));
+    let t924 = (x[30usize] + t922 + t923);
+    let t925 = ((((-1.0) * t585_ * t924)) + ((t585 * t905)));
+    let t926 = (((-0.15) * pr585));
+    let t927 = ((0.15 * pr241));
+    let pr120 = t585 * t924;
+    let t928 = ((0.03 * pr120));
+    let pr121 = t585_ * t905;
+    let t929 = ((0.03 * pr121));
+    let t930 = (t926 + t927 + t928 + t929 + ((0.045 * pr123)) + ((0.045 * pr124))
+        + ((0.045 * x[30usize])));
+    let t931 = (((-0.3) * x[29usize]));
+    let t932 = ((0.3 * pr122));
+    let t933 = (((-0.3) * pr91));
+    let t934 = (t892 + t893 + t895 + t896 + t931 + t932 + t933);
+    let pr563 = t585 * t934;
+    let t935 = ((pr563));
+    let pr574 = t585_ * t915;
+    let t936 = ((pr574));
+    let t937 = (t935 + t936);
+    let t938 = ((((-1.0) * t585_ * t934)) + ((t585 * t915)));
+    let t939 = ((0.15 * pr122));
+    let t940 = (((-0.15) * pr91));
+    let t941 = (t935 + t936 + t939 + t940 + (((-0.15) * x[31usize])));
+    let t942 = ((pr91));
+    let t943 = (((-1.0) * pr122));
+    let t944 = (x[31usize] + t942 + t943);
+    let t945 = (((t3 * t925)) + ((t3_ * t944)));
+    let t946 = (((-0.15) * pr563));
+    let t947 = (((-0.15) * pr574));
+    let pr119 = t3_ * t925;
+    let t948 = (((-0.03) * pr119));
+    let pr92 = t3 * t944;
+    let t949 = ((0.03 * pr92));
+    let t950 = (t946 + t947 + t948 + t949 + (((-0.045) * pr122)) + ((0.045 * pr91))
+        + ((0.045 * x[31usize])));
+    let t951 = ((0.3 * x[30usize]));
+    let t952 = ((0.3 * pr120));
+    let t953 = ((0.3 * pr121));
+    let t954 = (t912 + t913 + t918 + t919 + t951 + t952 + t953);
+    let t955 = (((t3 * t938)) + ((t3_ * t954)));
+    let t956 = ((0.15 * pr120));
+    let t957 = ((0.15 * pr121));
+    let pr552 = t3_ * t938;
+    let t958 = (((-1.0) * pr552));
+    let pr250 = t3 * t954;
+    let t959 = ((pr250));
+    let t960 = (t956 + t957 + ((0.15 * x[32usize])) + t958 + t959);
+    let t961 = (t958 + t959);
+    let t962 = ((pr120));
+    let t963 = ((pr121));
+    let t964 = (x[32usize] + t962 + t963);
+    let t965 = ((((-1.0) * t506_ * t964)) + ((t506 * t945)));
+    let t966 = (((-0.15) * pr552));
+    let t967 = ((0.15 * pr250));
+    let pr117 = t506 * t964;
+    let t968 = ((0.03 * pr117));
+    let pr118 = t506_ * t945;
+    let t969 = ((0.03 * pr118));
+    let t970 = (t966 + t967 + t968 + t969 + ((0.045 * pr120)) + ((0.045 * pr121))
+        + ((0.045 * x[32usize])));
+    let t971 = (((-0.3) * x[31usize]));
+    let t972 = ((0.3 * pr119));
+    let t973 = (((-0.3) * pr92));
+    let t974 = (t932 + t933 + t935 + t936 + t971 + t972 + t973);
+    let pr530 = t506 * t974;
+    let t975 = ((pr530));
+    let pr541 = t506_ * t955;
+    let t976 = ((pr541));
+    let t977 = (t975 + t976);
+    let t978 = ((((-1.0) * t506_ * t974)) + ((t506 * t955)));
+    let t979 = ((0.15 * pr119));
+    let t980 = (((-0.15) * pr92));
+    let t981 = (t975 + t976 + t979 + t980 + (((-0.15) * x[33usize])));
+    let t982 = ((pr92));
+    let t983 = (((-1.0) * pr119));
+    let t984 = (x[33usize] + t982 + t983);
+    let t985 = (((t4 * t965)) + ((t4_ * t984)));
+    let t986 = (((-0.15) * pr530));
+    let t987 = (((-0.15) * pr541));
+    let pr116 = t4_ * t965;
+    let t988 = (((-0.03) * pr116));
+    let pr93 = t4 * t984;
+    let t989 = ((0.03 * pr93));
+    let t990 = (t986 + t987 + t988 + t989 + (((-0.045) * pr119)) + ((0.045 * pr92))
+        + ((0.045 * x[33usize])));
+    let t991 = ((0.3 * x[32usize]));
+    let t992 = ((0.3 * pr117));
+    let t993 = ((0.3 * pr118));
+    let t994 = (t952 + t953 + t958 + t959 + t991 + t992 + t993);
+    let t995 = (((t4 * t978)) + ((t4_ * t994)));
+    let t996 = ((0.15 * pr117));
+    let t997 = ((0.15 * pr118));
+    let pr519 = t4_ * t978;
+    let t998 = (((-1.0) * pr519));
+    let pr259 = t4 * t994;
+    let t999 = ((pr259));
+    let t1000 = (t996 + t997 + ((0.15 * x[34usize])) + t998 + t999);
+    let t1001 = (t998 + t999);
+    let t1002 = ((pr117));
+    let t1003 = ((pr118));
+    let t1004 = (x[34usize] + t1002 + t1003);
+    let t1005 = ((((-1.0) * t427_ * t1004)) + ((t427 * t985)));
+    let t1006 = (((-0.15) * pr519));
+    let t1007 = ((0.15 * pr259));
+    let pr114 = t427 * t1004;
+    let t1008 = ((0.03 * pr114));
+    let pr115 = t427_ * t985;
+    let t1009 = ((0.03 * pr115));
+    let t1010 = (t1006 + t1007 + t1008 + t1009 + ((0.045 * pr117)) + ((0.045 * pr118))
+        + ((0.045 * x[34usize])));
+    let t1011 = (((-0.3) * x[33usize]));
+    let t1012 = ((0.3 * pr116));
+    let t1013 = (((-0.3) * pr93));
+    let t1014 = (t972 + t973 + t975 + t976 + t1011 + t1012 + t1013);
+    let pr497 = t427 * t1014;
+    let t1015 = ((pr497));
+    let pr508 = t427_ * t995;
+    let t1016 = ((pr508));
+    let t1017 = (t1015 + t1016);
+    let t1018 = ((((-1.0) * t427_ * t1014)) + ((t427 * t995)));
+    let t1019 = ((0.15 * pr116));
+    let t1020 = (((-0.15) * pr93));
+    let t1021 = (t1015 + t1016 + t1019 + t1020 + (((-0.15) * x[35usize])));
+    let t1022 = ((pr93));
+    let t1023 = (((-1.0) * pr116));
+    let t1024 = (x[35usize] + t1022 + t1023);
+    let t1025 = (((t5 * t1005)) + ((t5_ * t1024)));
+    let t1026 = (((-0.15) * pr497));
+    let t1027 = (((-0.15) * pr508));
+    let pr113 = t5_ * t1005;
+    let t1028 = (((-0.03) * pr113));
+    let pr94 = t5 * t1024;
+    let t1029 = ((0.03 * pr94));
+    let t1030 = (t1026 + t1027 + t1028 + t1029 + (((-0.045) * pr116)) + ((0.045 * pr93))
+        + ((0.045 * x[35usize])));
+    let t1031 = ((0.3 * x[34usize]));
+    let t1032 = ((0.3 * pr114));
+    let t1033 = ((0.3 * pr115));
+    let t1034 = (t992 + t993 + t998 + t999 + t1031 + t1032 + t1033);
+    let t1035 = (((t5 * t1018)) + ((t5_ * t1034)));
+    let t1036 = ((0.15 * pr114));
+    let t1037 = ((0.15 * pr115));
+    let pr486 = t5_ * t1018;
+    let t1038 = (((-1.0) * pr486));
+    let pr268 = t5 * t1034;
+    let t1039 = ((pr268));
+    let t1040 = (t1036 + t1037 + ((0.15 * x[36usize])) + t1038 + t1039);
+    let t1041 = (t1038 + t1039);
+    let t1042 = ((pr114));
+    let t1043 = ((pr115));
+    let t1044 = (x[36usize] + t1042 + t1043);
+    let t1045 = ((((-1.0) * t348_ * t1044)) + ((t348 * t1025)));
+    let t1046 = (((-0.15) * pr486));
+    let t1047 = ((0.15 * pr268));
+    let pr111 = t348 * t1044;
+    let t1048 = ((0.03 * pr111));
+    let pr112 = t348_ * t1025;
+    let t1049 = ((0.03 * pr112));
+    let t1050 = (t1046 + t1047 + t1048 + t1049 + ((0.045 * pr114)) + ((0.045 * pr115))
+        + ((0.045 * x[36usize])));
+    let t1051 = (((-0.3) * x[35usize]));
+    let t1052 = ((0.3 * pr113));
+    let t1053 = (((-0.3) * pr94));
+    let t1054 = (t1012 + t1013 + t1015 + t1016 + t1051 + t1052 + t1053);
+    let pr464 = t348 * t1054;
+    let t1055 = ((pr464));
+    let pr475 = t348_ * t1035;
+    let t1056 = ((pr475));
+    let t1057 = (t1055 + t1056);
+    let t1058 = ((((-1.0) * t348_ * t1054)) + ((t348 * t1035)));
+    let t1059 = ((0.15 * pr113));
+    let t1060 = (((-0.15) * pr94));
+    let t1061 = (t1055 + t1056 + t1059 + t1060 + (((-0.15) * x[37usize])));
+    let t1062 = ((pr94));
+    let t1063 = (((-1.0) * pr113));
+    let t1064 = (x[37usize] + t1062 + t1063);
+    let t1065 = (((t6 * t1045)) + ((t6_ * t1064)));
+    let t1066 = (((-0.15) * pr464));
+    let t1067 = (((-0.15) * pr475));
+    let pr110 = t6_ * t1045;
+    let t1068 = (((-0.03) * pr110));
+    let pr95 = t6 * t1064;
+    let t1069 = ((0.03 * pr95));
+    let t1070 = (t1066 + t1067 + t1068 + t1069 + (((-0.045) * pr113)) + ((0.045 * pr94))
+        + ((0.045 * x[37usize])));
+    let t1071 = ((0.3 * x[36usize]));
+    let t1072 = ((0.3 * pr111));
+    let t1073 = ((0.3 * pr112));
+    let t1074 = (t1032 + t1033 + t1038 + t1039 + t1071 + t1072 + t1073);
+    let t1075 = (((t6 * t1058)) + ((t6_ * t1074)));
+    let t1076 = ((0.15 * pr111));
+    let t1077 = ((0.15 * pr112));
+    let pr453 = t6_ * t1058;
+    let t1078 = (((-1.0) * pr453));
+    let pr277 = t6 * t1074;
+    let t1079 = ((pr277));
+    let t1080 = (t1076 + t1077 + ((0.15 * x[38usize])) + t1078 + t1079);
+    let t1081 = (t1078 + t1079);
+    let t1082 = ((pr111));
+    let t1083 = ((pr112));
+    let t1084 = (x[38usize] + t1082 + t1083);
+    let t1085 = ((((-1.0) * t269_ * t1084)) + ((t269 * t1065)));
+    let t1086 = (((-0.15) * pr453));
+    let t1087 = ((0.15 * pr277));
+    let pr108 = t269 * t1084;
+    let t1088 = ((0.03 * pr108));
+    let pr109 = t269_ * t1065;
+    let t1089 = ((0.03 * pr109));
+    let t1090 = (t1086 + t1087 + t1088 + t1089 + ((0.045 * pr111)) + ((0.045 * pr112))
+        + ((0.045 * x[38usize])));
+    let t1091 = (((-0.3) * x[37usize]));
+    let t1092 = ((0.3 * pr110));
+    let t1093 = (((-0.3) * pr95));
+    let t1094 = (t1052 + t1053 + t1055 + t1056 + t1091 + t1092 + t1093);
+    let pr431 = t269 * t1094;
+    let t1095 = ((pr431));
+    let pr442 = t269_ * t1075;
+    let t1096 = ((pr442));
+    let t1097 = (t1095 + t1096);
+    let t1098 = ((((-1.0) * t269_ * t1094)) + ((t269 * t1075)));
+    let t1099 = ((0.15 * pr110));
+    let t1100 = (((-0.15) * pr95));
+    let t1101 = (t1095 + t1096 + t1099 + t1100 + (((-0.15) * x[39usize])));
+    let t1102 = ((pr95));
+    let t1103 = (((-1.0) * pr110));
+    let t1104 = (x[39usize] + t1102 + t1103);
+    let t1105 = (((t7 * t1085)) + ((t7_ * t1104)));
+    let t1106 = (((-0.15) * pr431));
+    let t1107 = (((-0.15) * pr442));
+    let pr107 = t7_ * t1085;
+    let t1108 = (((-0.03) * pr107));
+    let pr96 = t7 * t1104;
+    let t1109 = ((0.03 * pr96));
+    let t1110 = (t1106 + t1107 + t1108 + t1109 + (((-0.045) * pr110)) + ((0.045 * pr95))
+        + ((0.045 * x[39usize])));
+    let t1111 = ((0.3 * x[38usize]));
+    let t1112 = ((0.3 * pr108));
+    let t1113 = ((0.3 * pr109));
+    let t1114 = (t1072 + t1073 + t1078 + t1079 + t1111 + t1112 + t1113);
+    let t1115 = (((t7 * t1098)) + ((t7_ * t1114)));
+    let t1116 = ((0.15 * pr108));
+    let t1117 = ((0.15 * pr109));
+    let pr420 = t7_ * t1098;
+    let t1118 = (((-1.0) * pr420));
+    let pr286 = t7 * t1114;
+    let t1119 = ((pr286));
+    let t1120 = (t1116 + t1117 + ((0.15 * x[40usize])) + t1118 + t1119);
+    let t1121 = (t1118 + t1119);
+    let t1122 = ((pr108));
+    let t1123 = ((pr109));
+    let t1124 = (x[40usize] + t1122 + t1123);
+    let t1125 = ((((-1.0) * t190_ * t1124)) + ((t190 * t1105)));
+    let t1126 = (((-0.15) * pr420));
+    let t1127 = ((0.15 * pr286));
+    let pr105 = t190 * t1124;
+    let t1128 = ((0.03 * pr105));
+    let pr106 = t190_ * t1105;
+    let t1129 = ((0.03 * pr106));
+    let t1130 = (t1126 + t1127 + t1128 + t1129 + ((0.045 * pr108)) + ((0.045 * pr109))
+        + ((0.045 * x[40usize])));
+    let t1131 = (((-0.3) * x[39usize]));
+    let t1132 = ((0.3 * pr107));
+    let t1133 = (((-0.3) * pr96));
+    let t1134 = (t1092 + t1093 + t1095 + t1096 + t1131 + t1132 + t1133);
+    let pr398 = t190 * t1134;
+    let t1135 = ((pr398));
+    let pr409 = t190_ * t1115;
+    let t1136 = ((pr409));
+    let t1137 = (t1135 + t1136);
+    let t1138 = ((((-1.0) * t190_ * t1134)) + ((t190 * t1115)));
+    let t1139 = ((0.15 * pr107));
+    let t1140 = (((-0.15) * pr96));
+    let t1141 = (t1135 + t1136 + t1139 + t1140 + (((-0.15) * x[41usize])));
+    let t1142 = ((pr96));
+    let t1143 = (((-1.0) * pr107));
+    let t1144 = (x[41usize] + t1142 + t1143);
+    let t1145 = (((t8 * t1125)) + ((t8_ * t1144)));
+    let t1146 = (((-0.15) * pr398));
+    let t1147 = (((-0.15) * pr409));
+    let pr104 = t8_ * t1125;
+    let t1148 = (((-0.03) * pr104));
+    let pr97 = t8 * t1144;
+    let t1149 = ((0.03 * pr97));
+    let t1150 = (t1146 + t1147 + t1148 + t1149 + (((-0.045) * pr107)) + ((0.045 * pr96))
+        + ((0.045 * x[41usize])));
+    let t1151 = ((0.3 * x[40usize]));
+    let t1152 = ((0.3 * pr105));
+    let t1153 = ((0.3 * pr106));
+    let t1154 = (t1112 + t1113 + t1118 + t1119 + t1151 + t1152 + t1153);
+    let t1155 = (((t8 * t1138)) + ((t8_ * t1154)));
+    let t1156 = ((0.15 * pr105));
+    let t1157 = ((0.15 * pr106));
+    let pr387 = t8_ * t1138;
+    let t1158 = (((-1.0) * pr387));
+    let pr295 = t8 * t1154;
+    let t1159 = ((pr295));
+    let t1160 = (t1156 + t1157 + ((0.15 * x[42usize])) + t1158 + t1159);
+    let t1161 = (t1158 + t1159);
+    let t1162 = ((pr105));
+    let t1163 = ((pr106));
+    let t1164 = (x[42usize] + t1162 + t1163);
+    let t1165 = ((((-1.0) * t111_ * t1164)) + ((t111 * t1145)));
+    let t1166 = (((-0.15) * pr387));
+    let t1167 = ((0.15 * pr295));
+    let pr102 = t111 * t1164;
+    let t1168 = ((0.03 * pr102));
+    let pr103 = t111_ * t1145;
+    let t1169 = ((0.03 * pr103));
+    let t1170 = (t1166 + t1167 + t1168 + t1169 + ((0.045 * pr105)) + ((0.045 * pr106))
+        + ((0.045 * x[42usize])));
+    let t1171 = (((-0.3) * x[41usize]));
+    let t1172 = ((0.3 * pr104));
+    let t1173 = (((-0.3) * pr97));
+    let t1174 = (t1132 + t1133 + t1135 + t1136 + t1171 + t1172 + t1173);
+    let pr365 = t111 * t1174;
+    let t1175 = ((pr365));
+    let pr376 = t111_ * t1155;
+    let t1176 = ((pr376));
+    let t1177 = (t1175 + t1176);
+    let t1178 = ((((-1.0) * t111_ * t1174)) + ((t111 * t1155)));
+    let t1179 = ((0.15 * pr104));
+    let t1180 = (((-0.15) * pr97));
+    let t1181 = (t1175 + t1176 + t1179 + t1180 + (((-0.15) * x[43usize])));
+    let t1182 = ((pr97));
+    let t1183 = (((-1.0) * pr104));
+    let t1184 = (x[43usize] + t1182 + t1183);
+    let t1185 = (((t9 * t1165)) + ((t9_ * t1184)));
+    let t1186 = (((-0.15) * pr365));
+    let t1187 = (((-0.15) * pr376));
+    let pr101 = t9_ * t1165;
+    let t1188 = (((-0.03) * pr101));
+    let pr98 = t9 * t1184;
+    let t1189 = ((0.03 * pr98));
+    let t1190 = (t1186 + t1187 + t1188 + t1189 + (((-0.045) * pr104)) + ((0.045 * pr97))
+        + ((0.045 * x[43usize])));
+    let t1191 = ((0.3 * x[42usize]));
+    let t1192 = ((0.3 * pr102));
+    let t1193 = ((0.3 * pr103));
+    let t1194 = (t1152 + t1153 + t1158 + t1159 + t1191 + t1192 + t1193);
+    let t1195 = (((t9 * t1178)) + ((t9_ * t1194)));
+    let t1196 = ((0.15 * pr102));
+    let t1197 = ((0.15 * pr103));
+    let pr354 = t9_ * t1178;
+    let t1198 = (((-1.0) * pr354));
+    let pr304 = t9 * t1194;
+    let t1199 = ((pr304));
+    let t1200 = (t1196 + t1197 + ((0.15 * x[44usize])) + t1198 + t1199);
+    let t1201 = (t1198 + t1199);
+    let t1202 = ((pr102));
+    let t1203 = ((pr103));
+    let t1204 = (x[44usize] + t1202 + t1203);
+    let t1205 = ((((-1.0) * t38_ * t1204)) + ((t38 * t1185)));
+    let t1206 = (((-0.15) * pr354));
+    let t1207 = ((0.15 * pr304));
+    let pr99 = t38 * t1204;
+    let t1208 = ((0.03 * pr99));
+    let pr100 = t38_ * t1185;
+    let t1209 = ((0.03 * pr100));
+    let t1210 = (t1206 + t1207 + t1208 + t1209 + ((0.045 * pr102)) + ((0.045 * pr103))
+        + ((0.045 * x[44usize])));
+    let t1211 = ((t1205 * t1210));
+    let t1212 = (((-0.3) * x[43usize]));
+    let t1213 = ((0.3 * pr101));
+    let t1214 = (((-0.3) * pr98));
+    let t1215 = (t1172 + t1173 + t1175 + t1176 + t1212 + t1213 + t1214);
+    let t1216 = ((((-1.0) * t38_ * t1215)) + ((t38 * t1195)));
+    let t1217 = ((0.15 * pr101));
+    let t1218 = (((-0.15) * pr98));
+    let pr332 = t38 * t1215;
+    let t1219 = ((pr332));
+    let pr343 = t38_ * t1195;
+    let t1220 = ((pr343));
+    let t1221 = (t1217 + t1218 + (((-0.15) * x[45usize])) + t1219 + t1220);
+    let t1222 = ((t1216 * t1221));
+    let t1223 = (t1219 + t1220);
+    let t1224 = (((-1.0) * t1216 * t1223));
+    let t1225 = ((pr99));
+    let t1226 = ((pr100));
+    let t1227 = (x[46usize] + t1225 + t1226);
+    let t1228 = ((pr98));
+    let t1229 = (((-1.0) * pr101));
+    let t1230 = (x[45usize] + t1228 + t1229);
+    let t1231 = (((t16 * t1205)) + ((t16_ * t1230)));
+    let t1232 = ((((-1.0) * t10_ * t1227)) + ((t10 * t1231)));
+    let t1233 = ((0.3 * pr99));
+    let t1234 = ((0.3 * pr100));
+    let t1235 = ((0.3 * x[46usize]));
+    let pr317 = t16_ * t1216;
+    let t1236 = (((-1.0) * pr317));
+    let t1237 = ((0.3 * x[44usize]));
+    let t1238 = (t1192 + t1193 + t1198 + t1199 + t1233 + t1234 + t1237);
+    let pr311 = t16 * t1238;
+    let t1239 = ((pr311));
+    let pr185 = t10 * t1227;
+    let t1240 = (t1233 + t1234 + t1235 + ((0.15 * pr185)) + ((0.15 * t10_ * t1231))
+        + t1236 + t1239);
+    let pr141 = t16_ * t1205;
+    let t1241 = (((-1.0) * pr141));
+    let pr140 = t16 * t1230;
+    let t1242 = ((pr140));
+    let t1243 = (x[47usize] + t1241 + t1242);
+    let t1244 = (((-0.3) * x[45usize]));
+    let t1245 = (t1213 + t1214 + t1219 + t1220 + t1244 + ((0.3 * pr141))
+        + (((-0.3) * pr140)));
+    let t1246 = (((t16 * t1216)) + ((t16_ * t1238)));
+    let t1247 = ((((-1.0) * t10_ * t1245)) + ((t10 * t1246)));
+    let t1248 = (((-0.15) * pr317));
+    let t1249 = ((0.15 * pr311));
+    let t1250 = (t1248 + t1249 + ((0.03 * pr185)) + ((0.03 * t10_ * t1231))
+        + ((0.045 * pr99)) + ((0.045 * pr100)) + ((0.045 * x[46usize])));
+    let t1251 = ((0.15 * pr141));
+    let t1252 = (((-0.15) * pr140));
+    let pr307 = t10 * t1245;
+    let t1253 = ((pr307));
+    let pr321 = t10_ * t1246;
+    let t1254 = ((pr321));
+    let t1255 = (t1251 + t1252 + (((-0.15) * x[47usize])) + t1253 + t1254);
+    let t1256 = (t1253 + t1254);
+    let pr218 = x[47usize] * t1247;
+    let pr658 = t1232 * t1250;
+    let pr661 = t1247 * t1255;
+    let pr662 = t1247 * t1256;
+    let t1257 = ((((-5.0) * u[23usize])) + ((t1232 * t1240)) - (t1243 * t1247)
+        + ((0.25 * pr218)) + (((-5.0) * pr658)) + (((-5.0) * pr661)) + ((5.0 * pr662)));
+    let pr308 = t10 * t1257;
+    let t1258 = (((-0.3) * pr308));
+    let t1259 = (((pr185)) + ((t10_ * t1231)));
+    let t1260 = ((((-1.0) * x[47usize] * t1256)) + ((t1243 * t1255)) - (t1240 * t1259));
+    let pr322 = t10_ * t1260;
+    let t1261 = ((0.3 * pr322));
+    let t1262 = (t1236 + t1239);
+    let pr129 = x[46usize] * t1262;
+    let pr664 = pr0 * pr129;
+    let t1263 = ((0.22499999999999998 * pr664));
+    let t1264 = (((-0.15) * pr332));
+    let t1265 = (((-0.15) * pr343));
+    let t1266 = (((-0.03) * pr141));
+    let t1267 = ((0.03 * pr140));
+    let t1268 = (t1264 + t1265 + t1266 + t1267 + (((-0.045) * pr101)) + ((0.045 * pr98))
+        + ((0.045 * x[45usize])));
+    let t1269 = ((0.15 * pr99));
+    let t1270 = ((0.15 * pr100));
+    let t1271 = (t1236 + t1239 + t1269 + t1270 + ((0.15 * x[46usize])));
+    let t1272 = (t1266 + t1267 + ((0.03 * x[47usize])) + (((-0.15) * pr307))
+        + (((-0.15) * pr321)));
+    let t1273 = (t1233 + t1234 + t1235 + t1236 + t1239);
+    let pr175 = x[47usize] * t1232;
+    let t1274 = (((0.03 * pr175)) + ((t1232 * t1272)) + ((t1240 * t1247))
+        - (t1247 * t1273));
+    let t1275 = (((t1243 * t1250)) - (t1259 * t1272) + ((t1255 * t1273))
+        - (t1240 * t1256));
+    let pr663 = t1247 * t1259;
+    let pr659 = t1232 * t1255;
+    let t1276 = (((-1.0)
+        * (((0.045 * pr175)) + ((t1231 * t1268)) + ((t1246 * t1271)) - (t1246 * t1262)
+            + ((t10 * t1274)) - (t10_ * t1275) + ((0.3 * pr663)) + (((-0.3) * pr659)))));
+    let t1277 = (u[22usize] + t1276);
+    let t1278 = (t1241 + t1242);
+    let t1279 = (t1208 + t1209 + t1248 + t1249 + ((0.03 * x[46usize])));
+    let t1280 = (t1213 + t1214 + t1219 + t1220 + t1244 + t1251 + t1252);
+    let t1281 = (t1213 + t1214 + t1219 + t1220 + t1244);
+    let pr174 = x[46usize] * t1278;
+    let pr173 = x[46usize] * t1246;
+    let t1282 = (((t13 * t26 * t1277))
+        + (((t1278 * t1279)) - (t1227 * t1268) + ((t1262 * t1280)) - (t1271 * t1281)
+            + ((t10_ * t1274)) + ((t10 * t1275)) + ((t27 * pr174)) - (t33 * pr173)));
+    let pr87 = x[46usize] * t1231;
+    let t1283 = (u[23usize] + t1258 + t1261 + t1263 - (t1231 * t1279) + ((t1246 * t1281))
+        - (t1246 * t1280) - (t25 * pr87));
+    let pr657 = t1231 * t1271;
+    let pr660 = t1246 * t1278;
+    let pr324 = t30 * pr87;
+    let t1284 = (((-1.0)
+        * (t1258 + t1261 + t1263 + ((t16_ * t1282)) + ((t16 * t1283))
+            + (((-0.3) * pr657)) + ((0.3 * pr660)) + ((0.3 * pr324)))));
+    let t1285 = (u[21usize] + t1211 + t1222 + t1224 + t1284);
+    let t1286 = (t1188 + t1189 + t1264 + t1265 + ((0.03 * x[45usize])));
+    let t1287 = (t1192 + t1193 + t1198 + t1199 + t1237 + t1269 + t1270);
+    let t1288 = (t1192 + t1193 + t1198 + t1199 + t1237);
+    let t1289 = (((t1278 * t1280)) - (t1227 * t1271) + ((t10_ * t1257)) + ((t10 * t1260))
+        + (((-0.22499999999999998) * pr0 * pr87)) + ((t22 * pr129)));
+    let t1290 = (((t13 * t14 * t1277))
+        + (((pr663)) + ((0.15 * pr175)) + ((t1227 * t1246)) - (t1231 * t1280) - (pr659)
+            + ((t33 * pr174)) - (t15 * pr173)));
+    let t1291 = (t1225 + t1226);
+    let pr318 = t16_ * t1289;
+    let pr312 = t16 * t1290;
+    let pr26 = x[45usize] * t1205;
+    let pr86 = x[45usize] * t1291;
+    let pr84 = x[45usize] * t1216;
+    let pr85 = x[45usize] * t1223;
+    let t1292 = (((t32 * t39 * t1285))
+        + (u[22usize] + ((t1205 * t1286)) + ((t1216 * t1287)) - (t1216 * t1288)
+            + ((0.3 * pr318)) + ((0.3 * pr312)) + ((t40 * pr26)) - (t43 * pr86)
+            + ((t59 * pr84)) - (t60 * pr85)));
+    let t1293 = (((t32 * t42 * t1285))
+        + (((t1210 * t1230)) - (t1286 * t1291) + ((t1221 * t1288)) - (t1223 * t1287)
+            + ((t16 * t1282)) - (t16_ * t1283) + ((t43 * pr26)) - (t45 * pr86)
+            + ((t62 * pr84)) - (t63 * pr85)));
+    let t1294 = (((pr318)) + ((pr312)) + ((t1216 * t1291)) - (t1205 * t1221)
+        + ((t48 * pr26)) - (t49 * pr86) + ((t56 * pr84)) - (t58 * pr85));
+    let pr325 = t34 * t1285;
+    let t1295 = (((-1.0)
+        * (((t1185 * t1190)) + ((t1195 * t1200)) - (t1195 * t1201) + ((t38 * t1292))
+            - (t38_ * t1293) + ((0.3 * t32 * pr325)) + ((0.3 * t1294)))));
+    let t1296 = (u[20usize] + t1295);
+    let t1297 = (t1228 + t1229);
+    let t1298 = (t1168 + t1169 + t1206 + t1207 + ((0.03 * x[44usize])));
+    let t1299 = (t1172 + t1173 + t1175 + t1176 + t1212 + t1217 + t1218);
+    let t1300 = (t1172 + t1173 + t1175 + t1176 + t1212);
+    let pr25 = x[44usize] * t1185;
+    let pr83 = x[44usize] * t1297;
+    let pr81 = x[44usize] * t1195;
+    let pr82 = x[44usize] * t1201;
+    let t1301 = (((t51 * t87 * t1296))
+        + (((t1297 * t1298)) - (t1190 * t1204) + ((t1201 * t1299)) - (t1200 * t1300)
+            + ((t38_ * t1292)) + ((t38 * t1293)) - (t88 * pr25) + ((t90 * pr83))
+            - (t102 * pr81) + ((t103 * pr82))));
+    let t1302 = ((((pr308)) + ((pr657)) + ((t1205 * t1287)) - (t1216 * t1230) - (pr660)
+        - (pr322) - (pr324) + (((-0.75) * pr664))) + ((t59 * pr26)) - (t62 * pr86)
+        + ((t69 * pr84)) - (t70 * pr85) + ((t32 * t55 * t1285)));
+    let t1303 = (((t32 * t57 * t1285))
+        + (((t1221 * t1230)) - (t1287 * t1291) + ((t16 * t1289)) - (t16_ * t1290)
+            + ((t60 * pr26)) - (t63 * pr86) + ((t70 * pr84)) - (t73 * pr85)));
+    let pr333 = t38 * t1302;
+    let pr344 = t38_ * t1303;
+    let t1304 = (((t51 * t83 * t1296))
+        + (u[21usize] - (t1185 * t1298) + ((t1195 * t1300)) - (t1195 * t1299)
+            + (((-0.3) * pr333)) + ((0.3 * pr344)) - (t84 * pr25) + ((t88 * pr83))
+            - (t99 * pr81) + ((t100 * pr82))));
+    let t1305 = (((pr333)) + ((t1185 * t1200)) - (t1195 * t1297) - (pr344) - (t94 * pr25)
+        + ((t95 * pr83)) - (t105 * pr81) + ((t106 * pr82)));
+    let pr357 = t93 * t1296;
+    let t1306 = (((-1.0)
+        * ((((-1.0) * t1165 * t1170)) + ((t1177 * t1178)) - (t1178 * t1181)
+            + ((t9_ * t1301)) + ((t9 * t1304)) + (((-0.3) * t51 * pr357))
+            + (((-0.3) * t1305)))));
+    let t1307 = (u[19usize] + t1306);
+    let t1308 = (t1148 + t1149 + t1186 + t1187 + ((0.03 * x[43usize])));
+    let t1309 = (t1152 + t1153 + t1158 + t1159 + t1191 + t1196 + t1197);
+    let t1310 = (t1152 + t1153 + t1158 + t1159 + t1191);
+    let t1311 = (((t51 * t65 * t1296))
+        + (((t1297 * t1299)) - (t1200 * t1204) + ((t38_ * t1302)) + ((t38 * t1303))
+            - (t100 * pr25) + ((t103 * pr83)) - (t66 * pr81) + ((t75 * pr82))));
+    let t1312 = (((t51 * t52 * t1296))
+        + (t1294 + ((t32 * pr325)) + ((t1195 * t1204)) - (t1185 * t1299) - (t99 * pr25)
+            + ((t102 * pr83)) - (t53 * pr81) + ((t66 * pr82))));
+    let t1313 = (t1202 + t1203);
+    let pr355 = t9_ * t1311;
+    let pr305 = t9 * t1312;
+    let pr24 = x[43usize] * t1165;
+    let pr80 = x[43usize] * t1313;
+    let pr79 = x[43usize] * t1178;
+    let pr78 = x[43usize] * t1177;
+    let t1314 = (((t98 * t112 * t1307))
+        + (u[20usize] + ((t1165 * t1308)) + ((t1178 * t1309)) - (t1178 * t1310)
+            + ((0.3 * pr355)) + ((0.3 * pr305)) + ((t113 * pr24)) - (t118 * pr80)
+            + ((t138 * pr79)) - (t139 * pr78)));
+    let t1315 = (((t98 * t117 * t1307))
+        + (((t1170 * t1184)) - (t1308 * t1313) + ((t1181 * t1310)) - (t1177 * t1309)
+            + ((t9 * t1301)) - (t9_ * t1304) + ((t118 * pr24)) - (t120 * pr80)
+            + ((t141 * pr79)) - (t142 * pr78)));
+    let t1316 = (((pr355)) + ((pr305)) + ((t1178 * t1313)) - (t1165 * t1181)
+        + ((t123 * pr24)) - (t124 * pr80) + ((t131 * pr79)) - (t137 * pr78));
+    let pr358 = t107 * t1307;
+    let t1317 = (((-1.0)
+        * (((t1145 * t1150)) + ((t1155 * t1160)) - (t1155 * t1161) + ((t111 * t1314))
+            - (t111_ * t1315) + ((0.3 * t98 * pr358)) + ((0.3 * t1316)))));
+    let t1318 = (u[18usize] + t1317);
+    let t1319 = (t1182 + t1183);
+    let t1320 = (t1128 + t1129 + t1166 + t1167 + ((0.03 * x[42usize])));
+    let t1321 = (t1132 + t1133 + t1135 + t1136 + t1171 + t1179 + t1180);
+    let t1322 = (t1132 + t1133 + t1135 + t1136 + t1171);
+    let pr23 = x[42usize] * t1145;
+    let pr77 = x[42usize] * t1319;
+    let pr75 = x[42usize] * t1155;
+    let pr76 = x[42usize] * t1161;
+    let t1323 = (((t126 * t166 * t1318))
+        + (((t1319 * t1320)) - (t1150 * t1164) + ((t1161 * t1321)) - (t1160 * t1322)
+            + ((t111_ * t1314)) + ((t111 * t1315)) - (t167 * pr23) + ((t169 * pr77))
+            - (t181 * pr75) + ((t182 * pr76))));
+    let t1324 = (((t98 * t130 * t1307))
+        + (t1305 + ((t51 * pr357)) + ((t1165 * t1309)) - (t1178 * t1184)
+            + ((t138 * pr24)) - (t141 * pr80) + ((t148 * pr79)) - (t149 * pr78)));
+    let t1325 = (((t98 * t136 * t1307))
+        + (((t1181 * t1184)) - (t1309 * t1313) + ((t9 * t1311)) - (t9_ * t1312)
+            + ((t139 * pr24)) - (t142 * pr80) + ((t149 * pr79)) - (t152 * pr78)));
+    let pr366 = t111 * t1324;
+    let pr377 = t111_ * t1325;
+    let t1326 = (((t126 * t162 * t1318))
+        + (u[19usize] - (t1145 * t1320) + ((t1155 * t1322)) - (t1155 * t1321)
+            + (((-0.3) * pr366)) + ((0.3 * pr377)) - (t163 * pr23) + ((t167 * pr77))
+            - (t178 * pr75) + ((t179 * pr76))));
+    let t1327 = (((pr366)) + ((t1145 * t1160)) - (t1155 * t1319) - (pr377)
+        - (t173 * pr23) + ((t174 * pr77)) - (t184 * pr75) + ((t185 * pr76)));
+    let pr390 = t172 * t1318;
+    let t1328 = (((-1.0)
+        * ((((-1.0) * t1125 * t1130)) + ((t1137 * t1138)) - (t1138 * t1141)
+            + ((t8_ * t1323)) + ((t8 * t1326)) + (((-0.3) * t126 * pr390))
+            + (((-0.3) * t1327)))));
+    let t1329 = (u[17usize] + t1328);
+    let t1330 = (t1108 + t1109 + t1146 + t1147 + ((0.03 * x[41usize])));
+    let t1331 = (t1112 + t1113 + t1118 + t1119 + t1151 + t1156 + t1157);
+    let t1332 = (t1112 + t1113 + t1118 + t1119 + t1151);
+    let t1333 = (((t126 * t144 * t1318))
+        + (((t1319 * t1321)) - (t1160 * t1164) + ((t111_ * t1324)) + ((t111 * t1325))
+            - (t179 * pr23) + ((t182 * pr77)) - (t145 * pr75) + ((t154 * pr76))));
+    let t1334 = (((t126 * t127 * t1318))
+        + (t1316 + ((t98 * pr358)) + ((t1155 * t1164)) - (t1145 * t1321) - (t178 * pr23)
+            + ((t181 * pr77)) - (t128 * pr75) + ((t145 * pr76))));
+    let t1335 = (t1162 + t1163);
+    let pr388 = t8_ * t1333;
+    let pr296 = t8 * t1334;
+    let pr22 = x[41usize] * t1125;
+    let pr74 = x[41usize] * t1335;
+    let pr73 = x[41usize] * t1138;
+    let pr72 = x[41usize] * t1137;
+    let t1336 = (((t177 * t191 * t1329))
+        + (u[18usize] + ((t1125 * t1330)) + ((t1138 * t1331)) - (t1138 * t1332)
+            + ((0.3 * pr388)) + ((0.3 * pr296)) + ((t192 * pr22)) - (t197 * pr74)
+            + ((t217 * pr73)) - (t218 * pr72)));
+    let t1337 = (((t177 * t196 * t1329))
+        + (((t1130 * t1144)) - (t1330 * t1335) + ((t1141 * t1332)) - (t1137 * t1331)
+            + ((t8 * t1323)) - (t8_ * t1326) + ((t197 * pr22)) - (t199 * pr74)
+            + ((t220 * pr73)) - (t221 * pr72)));
+    let t1338 = (((pr388)) + ((pr296)) + ((t1138 * t1335)) - (t1125 * t1141)
+        + ((t202 * pr22)) - (t203 * pr74) + ((t210 * pr73)) - (t216 * pr72));
+    let pr391 = t186 * t1329;
+    let t1339 = (((-1.0)
+        * (((t1105 * t1110)) + ((t1115 * t1120)) - (t1115 * t1121) + ((t190 * t1336))
+            - (t190_ * t1337) + ((0.3 * t177 * pr391)) + ((0.3 * t1338)))));
+    let t1340 = (u[16usize] + t1339);
+    let t1341 = (t1142 + t1143);
+    let t1342 = (t1088 + t1089 + t1126 + t1127 + ((0.03 * x[40usize])));
+    let t1343 = (t1092 + t1093 + t1095 + t1096 + t1131 + t1139 + t1140);
+    let t1344 = (t1092 + t1093 + t1095 + t1096 + t1131);
+    let pr21 = x[40usize] * t1105;
+    let pr71 = x[40usize] * t1341;
+    let pr69 = x[40usize] * t1115;
+    let pr70 = x[40usize] * t1121;
+    let t1345 = (((t205 * t245 * t1340))
+        + (((t1341 * t1342)) - (t1110 * t1124) + ((t1121 * t1343)) - (t1120 * t1344)
+            + ((t190_ * t1336)) + ((t190 * t1337)) - (t246 * pr21) + ((t248 * pr71))
+            - (t260 * pr69) + ((t261 * pr70))));
+    let t1346 = (((t177 * t209 * t1329))
+        + (t1327 + ((t126 * pr390)) + ((t1125 * t1331)) - (t1138 * t1144)
+            + ((t217 * pr22)) - (t220 * pr74) + ((t227 * pr73)) - (t228 * pr72)));
+    let t1347 = (((t177 * t215 * t1329))
+        + (((t1141 * t1144)) - (t1331 * t1335) + ((t8 * t1333)) - (t8_ * t1334)
+            + ((t218 * pr22)) - (t221 * pr74) + ((t228 * pr73)) - (t231 * pr72)));
+    let pr399 = t190 * t1346;
+    let pr410 = t190_ * t1347;
+    let t1348 = (((t205 * t241 * t1340))
+        + (u[17usize] - (t1105 * t1342) + ((t1115 * t1344)) - (t1115 * t1343)
+            + (((-0.3) * pr399)) + ((0.3 * pr410)) - (t242 * pr21) + ((t246 * pr71))
+            - (t257 * pr69) + ((t258 * pr70))));
+    let t1349 = (((pr399)) + ((t1105 * t1120)) - (t1115 * t1341) - (pr410)
+        - (t252 * pr21) + ((t253 * pr71)) - (t263 * pr69) + ((t264 * pr70)));
+    let pr423 = t251 * t1340;
+    let t1350 = (((-1.0)
+        * ((((-1.0) * t1085 * t1090)) + ((t1097 * t1098)) - (t1098 * t1101)
+            + ((t7_ * t1345)) + ((t7 * t1348)) + (((-0.3) * t205 * pr423))
+            + (((-0.3) * t1349)))));
+    let t1351 = (u[15usize] + t1350);
+    let t1352 = (t1068 + t1069 + t1106 + t1107 + ((0.03 * x[39usize])));
+    let t1353 = (t1072 + t1073 + t1078 + t1079 + t1111 + t1116 + t1117);
+    let t1354 = (t1072 + t1073 + t1078 + t1079 + t1111);
+    let t1355 = (((t205 * t223 * t1340))
+        + (((t1341 * t1343)) - (t1120 * t1124) + ((t190_ * t1346)) + ((t190 * t1347))
+            - (t258 * pr21) + ((t261 * pr71)) - (t224 * pr69) + ((t233 * pr70))));
+    let t1356 = (((t205 * t206 * t1340))
+        + (t1338 + ((t177 * pr391)) + ((t1115 * t1124)) - (t1105 * t1343) - (t257 * pr21)
+            + ((t260 * pr71)) - (t207 * pr69) + ((t224 * pr70))));
+    let t1357 = (t1122 + t1123);
+    let pr421 = t7_ * t1355;
+    let pr287 = t7 * t1356;
+    let pr20 = x[39usize] * t1085;
+    let pr68 = x[39usize] * t1357;
+    let pr67 = x[39usize] * t1098;
+    let pr66 = x[39usize] * t1097;
+    let t1358 = (((t256 * t270 * t1351))
+        + (u[16usize] + ((t1085 * t1352)) + ((t1098 * t1353)) - (t1098 * t1354)
+            + ((0.3 * pr421)) + ((0.3 * pr287)) + ((t271 * pr20)) - (t276 * pr68)
+            + ((t296 * pr67)) - (t297 * pr66)));
+    let t1359 = (((t256 * t275 * t1351))
+        + (((t1090 * t1104)) - (t1352 * t1357) + ((t1101 * t1354)) - (t1097 * t1353)
+            + ((t7 * t1345)) - (t7_ * t1348) + ((t276 * pr20)) - (t278 * pr68)
+            + ((t299 * pr67)) - (t300 * pr66)));
+    let t1360 = (((pr421)) + ((pr287)) + ((t1098 * t1357)) - (t1085 * t1101)
+        + ((t281 * pr20)) - (t282 * pr68) + ((t289 * pr67)) - (t295 * pr66));
+    let pr424 = t265 * t1351;
+    let t1361 = (((-1.0)
+        * (((t1065 * t1070)) + ((t1075 * t1080)) - (t1075 * t1081) + ((t269 * t1358))
+            - (t269_ * t1359) + ((0.3 * t256 * pr424)) + ((0.3 * t1360)))));
+    let t1362 = (u[14usize] + t1361);
+    let t1363 = (t1102 + t1103);
+    let t1364 = (t1048 + t1049 + t1086 + t1087 + ((0.03 * x[38usize])));
+    let t1365 = (t1052 + t1053 + t1055 + t1056 + t1091 + t1099 + t1100);
+    let t1366 = (t1052 + t1053 + t1055 + t1056 + t1091);
+    let pr19 = x[38usize] * t1065;
+    let pr65 = x[38usize] * t1363;
+    let pr63 = x[38usize] * t1075;
+    let pr64 = x[38usize] * t1081;
+    let t1367 = (((t284 * t324 * t1362))
+        + (((t1363 * t1364)) - (t1070 * t1084) + ((t1081 * t1365)) - (t1080 * t1366)
+            + ((t269_ * t1358)) + ((t269 * t1359)) - (t325 * pr19) + ((t327 * pr65))
+            - (t339 * pr63) + ((t340 * pr64))));
+    let t1368 = (((t256 * t288 * t1351))
+        + (t1349 + ((t205 * pr423)) + ((t1085 * t1353)) - (t1098 * t1104)
+            + ((t296 * pr20)) - (t299 * pr68) + ((t306 * pr67)) - (t307 * pr66)));
+    let t1369 = (((t256 * t294 * t1351))
+        + (((t1101 * t1104)) - (t1353 * t1357) + ((t7 * t1355)) - (t7_ * t1356)
+            + ((t297 * pr20)) - (t300 * pr68) + ((t307 * pr67)) - (t310 * pr66)));
+    let pr432 = t269 * t1368;
+    let pr443 = t269_ * t1369;
+    let t1370 = (((t284 * t320 * t1362))
+        + (u[15usize] - (t1065 * t1364) + ((t1075 * t1366)) - (t1075 * t1365)
+            + (((-0.3) * pr432)) + ((0.3 * pr443)) - (t321 * pr19) + ((t325 * pr65))
+            - (t336 * pr63) + ((t337 * pr64))));
+    let t1371 = (((pr432)) + ((t1065 * t1080)) - (t1075 * t1363) - (pr443)
+        - (t331 * pr19) + ((t332 * pr65)) - (t342 * pr63) + ((t343 * pr64)));
+    let pr456 = t330 * t1362;
+    let t1372 = (((-1.0)
+        * ((((-1.0) * t1045 * t1050)) + ((t1057 * t1058)) - (t1058 * t1061)
+            + ((t6_ * t1367)) + ((t6 * t1370)) + (((-0.3) * t284 * pr456))
+            + (((-0.3) * t1371)))));
+    let t1373 = (u[13usize] + t1372);
+    let t1374 = (t1028 + t1029 + t1066 + t1067 + ((0.03 * x[37usize])));
+    let t1375 = (t1032 + t1033 + t1038 + t1039 + t1071 + t1076 + t1077);
+    let t1376 = (t1032 + t1033 + t1038 + t1039 + t1071);
+    let t1377 = (((t284 * t302 * t1362))
+        + (((t1363 * t1365)) - (t1080 * t1084) + ((t269_ * t1368)) + ((t269 * t1369))
+            - (t337 * pr19) + ((t340 * pr65)) - (t303 * pr63) + ((t312 * pr64))));
+    let t1378 = (((t284 * t285 * t1362))
+        + (t1360 + ((t256 * pr424)) + ((t1075 * t1084)) - (t1065 * t1365) - (t336 * pr19)
+            + ((t339 * pr65)) - (t286 * pr63) + ((t303 * pr64))));
+    let t1379 = (t1082 + t1083);
+    let pr454 = t6_ * t1377;
+    let pr278 = t6 * t1378;
+    let pr18 = x[37usize] * t1045;
+    let pr62 = x[37usize] * t1379;
+    let pr61 = x[37usize] * t1058;
+    let pr60 = x[37usize] * t1057;
+    let t1380 = (((t335 * t349 * t1373))
+        + (u[14usize] + ((t1045 * t1374)) + ((t1058 * t1375)) - (t1058 * t1376)
+            + ((0.3 * pr454)) + ((0.3 * pr278)) + ((t350 * pr18)) - (t355 * pr62)
+            + ((t375 * pr61)) - (t376 * pr60)));
+    let t1381 = (((t335 * t354 * t1373))
+        + (((t1050 * t1064)) - (t1374 * t1379) + ((t1061 * t1376)) - (t1057 * t1375)
+            + ((t6 * t1367)) - (t6_ * t1370) + ((t355 * pr18)) - (t357 * pr62)
+            + ((t378 * pr61)) - (t379 * pr60)));
+    let t1382 = (((pr454)) + ((pr278)) + ((t1058 * t1379)) - (t1045 * t1061)
+        + ((t360 * pr18)) - (t361 * pr62) + ((t368 * pr61)) - (t374 * pr60));
+    let pr457 = t344 * t1373;
+    let t1383 = (((-1.0)
+        * (((t1025 * t1030)) + ((t1035 * t1040)) - (t1035 * t1041) + ((t348 * t1380))
+            - (t348_ * t1381) + ((0.3 * t335 * pr457)) + ((0.3 * t1382)))));
+    let t1384 = (u[12usize] + t1383);
+    let t1385 = (t1062 + t1063);
+    let t1386 = (t1008 + t1009 + t1046 + t1047 + ((0.03 * x[36usize])));
+    let t1387 = (t1012 + t1013 + t1015 + t1016 + t1051 + t1059 + t1060);
+    let t1388 = (t1012 + t1013 + t1015 + t1016 + t1051);
+    let pr17 = x[36usize] * t1025;
+    let pr59 = x[36usize] * t1385;
+    let pr57 = x[36usize] * t1035;
+    let pr58 = x[36usize] * t1041;
+    let t1389 = (((t363 * t403 * t1384))
+        + (((t1385 * t1386)) - (t1030 * t1044) + ((t1041 * t1387)) - (t1040 * t1388)
+            + ((t348_ * t1380)) + ((t348 * t1381)) - (t404 * pr17) + ((t406 * pr59))
+            - (t418 * pr57) + ((t419 * pr58))));
+    let t1390 = (((t335 * t367 * t1373))
+        + (t1371 + ((t284 * pr456)) + ((t1045 * t1375)) - (t1058 * t1064)
+            + ((t375 * pr18)) - (t378 * pr62) + ((t385 * pr61)) - (t386 * pr60)));
+    let t1391 = (((t335 * t373 * t1373))
+        + (((t1061 * t1064)) - (t1375 * t1379) + ((t6 * t1377)) - (t6_ * t1378)
+            + ((t376 * pr18)) - (t379 * pr62) + ((t386 * pr61)) - (t389 * pr60)));
+    let pr465 = t348 * t1390;
+    let pr476 = t348_ * t1391;
+    let t1392 = (((t363 * t399 * t1384))
+        + (u[13usize] - (t1025 * t1386) + ((t1035 * t1388)) - (t1035 * t1387)
+            + (((-0.3) * pr465)) + ((0.3 * pr476)) - (t400 * pr17) + ((t404 * pr59))
+            - (t415 * pr57) + ((t416 * pr58))));
+    let t1393 = (((pr465)) + ((t1025 * t1040)) - (t1035 * t1385) - (pr476)
+        - (t410 * pr17) + ((t411 * pr59)) - (t421 * pr57) + ((t422 * pr58)));
+    let pr489 = t409 * t1384;
+    let t1394 = (((-1.0)
+        * ((((-1.0) * t1005 * t1010)) + ((t1017 * t1018)) - (t1018 * t1021)
+            + ((t5_ * t1389)) + ((t5 * t1392)) + (((-0.3) * t363 * pr489))
+            + (((-0.3) * t1393)))));
+    let t1395 = (u[11usize] + t1394);
+    let t1396 = (t988 + t989 + t1026 + t1027 + ((0.03 * x[35usize])));
+    let t1397 = (t992 + t993 + t998 + t999 + t1031 + t1036 + t1037);
+    let t1398 = (t992 + t993 + t998 + t999 + t1031);
+    let t1399 = (((t363 * t381 * t1384))
+        + (((t1385 * t1387)) - (t1040 * t1044) + ((t348_ * t1390)) + ((t348 * t1391))
+            - (t416 * pr17) + ((t419 * pr59)) - (t382 * pr57) + ((t391 * pr58))));
+    let t1400 = (((t363 * t364 * t1384))
+        + (t1382 + ((t335 * pr457)) + ((t1035 * t1044)) - (t1025 * t1387) - (t415 * pr17)
+            + ((t418 * pr59)) - (t365 * pr57) + ((t382 * pr58))));
+    let t1401 = (t1042 + t1043);
+    let pr487 = t5_ * t1399;
+    let pr269 = t5 * t1400;
+    let pr16 = x[35usize] * t1005;
+    let pr56 = x[35usize] * t1401;
+    let pr55 = x[35usize] * t1018;
+    let pr54 = x[35usize] * t1017;
+    let t1402 = (((t414 * t428 * t1395))
+        + (u[12usize] + ((t1005 * t1396)) + ((t1018 * t1397)) - (t1018 * t1398)
+            + ((0.3 * pr487)) + ((0.3 * pr269)) + ((t429 * pr16)) - (t434 * pr56)
+            + ((t454 * pr55)) - (t455 * pr54)));
+    let t1403 = (((t414 * t433 * t1395))
+        + (((t1010 * t1024)) - (t1396 * t1401) + ((t1021 * t1398)) - (t1017 * t1397)
+            + ((t5 * t1389)) - (t5_ * t1392) + ((t434 * pr16)) - (t436 * pr56)
+            + ((t457 * pr55)) - (t458 * pr54)));
+    let t1404 = (((pr487)) + ((pr269)) + ((t1018 * t1401)) - (t1005 * t1021)
+        + ((t439 * pr16)) - (t440 * pr56) + ((t447 * pr55)) - (t453 * pr54));
+    let pr490 = t423 * t1395;
+    let t1405 = (((-1.0)
+        * (((t985 * t990)) + ((t995 * t1000)) - (t995 * t1001) + ((t427 * t1402))
+            - (t427_ * t1403) + ((0.3 * t414 * pr490)) + ((0.3 * t1404)))));
+    let t1406 = (u[10usize] + t1405);
+    let t1407 = (t1022 + t1023);
+    let t1408 = (t968 + t969 + t1006 + t1007 + ((0.03 * x[34usize])));
+    let t1409 = (t972 + t973 + t975 + t976 + t1011 + t1019 + t1020);
+    let t1410 = (t972 + t973 + t975 + t976 + t1011);
+    let pr15 = x[34usize] * t985;
+    let pr53 = x[34usize] * t1407;
+    let pr51 = x[34usize] * t995;
+    let pr52 = x[34usize] * t1001;
+    let t1411 = (((t442 * t482 * t1406))
+        + (((t1407 * t1408)) - (t990 * t1004) + ((t1001 * t1409)) - (t1000 * t1410)
+            + ((t427_ * t1402)) + ((t427 * t1403)) - (t483 * pr15) + ((t485 * pr53))
+            - (t497 * pr51) + ((t498 * pr52))));
+    let t1412 = (((t414 * t446 * t1395))
+        + (t1393 + ((t363 * pr489)) + ((t1005 * t1397)) - (t1018 * t1024)
+            + ((t454 * pr16)) - (t457 * pr56) + ((t464 * pr55)) - (t465 * pr54)));
+    let t1413 = (((t414 * t452 * t1395))
+        + (((t1021 * t1024)) - (t1397 * t1401) + ((t5 * t1399)) - (t5_ * t1400)
+            + ((t455 * pr16)) - (t458 * pr56) + ((t465 * pr55)) - (t468 * pr54)));
+    let pr498 = t427 * t1412;
+    let pr509 = t427_ * t1413;
+    let t1414 = (((t442 * t478 * t1406))
+        + (u[11usize] - (t985 * t1408) + ((t995 * t1410)) - (t995 * t1409)
+            + (((-0.3) * pr498)) + ((0.3 * pr509)) - (t479 * pr15) + ((t483 * pr53))
+            - (t494 * pr51) + ((t495 * pr52))));
+    let t1415 = (((pr498)) + ((t985 * t1000)) - (t995 * t1407) - (pr509) - (t489 * pr15)
+        + ((t490 * pr53)) - (t500 * pr51) + ((t501 * pr52)));
+    let pr522 = t488 * t1406;
+    let t1416 = (((-1.0)
+        * ((((-1.0) * t965 * t970)) + ((t977 * t978)) - (t978 * t981) + ((t4_ * t1411))
+            + ((t4 * t1414)) + (((-0.3) * t442 * pr522)) + (((-0.3) * t1415)))));
+    let t1417 = (u[9usize] + t1416);
+    let t1418 = (t948 + t949 + t986 + t987 + ((0.03 * x[33usize])));
+    let t1419 = (t952 + t953 + t958 + t959 + t991 + t996 + t997);
+    let t1420 = (t952 + t953 + t958 + t959 + t991);
+    let t1421 = (((t442 * t460 * t1406))
+        + (((t1407 * t1409)) - (t1000 * t1004) + ((t427_ * t1412)) + ((t427 * t1413))
+            - (t495 * pr15) + ((t498 * pr53)) - (t461 * pr51) + ((t470 * pr52))));
+    let t1422 = (((t442 * t443 * t1406))
+        + (t1404 + ((t414 * pr490)) + ((t995 * t1004)) - (t985 * t1409) - (t494 * pr15)
+            + ((t497 * pr53)) - (t444 * pr51) + ((t461 * pr52))));
+    let t1423 = (t1002 + t1003);
+    let pr520 = t4_ * t1421;
+    let pr260 = t4 * t1422;
+    let pr14 = x[33usize] * t965;
+    let pr50 = x[33usize] * t1423;
+    let pr49 = x[33usize] * t978;
+    let pr48 = x[33usize] * t977;
+    let t1424 = (((t493 * t507 * t1417))
+        + (u[10usize] + ((t965 * t1418)) + ((t978 * t1419)) - (t978 * t1420)
+            + ((0.3 * pr520)) + ((0.3 * pr260)) + ((t508 * pr14)) - (t513 * pr50)
+            + ((t533 * pr49)) - (t534 * pr48)));
+    let t1425 = (((t493 * t512 * t1417))
+        + (((t970 * t984)) - (t1418 * t1423) + ((t981 * t1420)) - (t977 * t1419)
+            + ((t4 * t1411)) - (t4_ * t1414) + ((t513 * pr14)) - (t515 * pr50)
+            + ((t536 * pr49)) - (t537 * pr48)));
+    let t1426 = (((pr520)) + ((pr260)) + ((t978 * t1423)) - (t965 * t981)
+        + ((t518 * pr14)) - (t519 * pr50) + ((t526 * pr49)) - (t532 * pr48));
+    let pr523 = t502 * t1417;
+    let t1427 = (((-1.0)
+        * (((t945 * t950)) + ((t955 * t960)) - (t955 * t961) + ((t506 * t1424))
+            - (t506_ * t1425) + ((0.3 * t493 * pr523)) + ((0.3 * t1426)))));
+    let t1428 = (u[8usize] + t1427);
+    let t1429 = (t982 + t983);
+    let t1430 = (t928 + t929 + t966 + t967 + ((0.03 * x[32usize])));
+    let t1431 = (t932 + t933 + t935 + t936 + t971 + t979 + t980);
+    let t1432 = (t932 + t933 + t935 + t936 + t971);
+    let pr13 = x[32usize] * t945;
+    let pr47 = x[32usize] * t1429;
+    let pr45 = x[32usize] * t955;
+    let pr46 = x[32usize] * t961;
+    let t1433 = (((t521 * t561 * t1428))
+        + (((t1429 * t1430)) - (t950 * t964) + ((t961 * t1431)) - (t960 * t1432)
+            + ((t506_ * t1424)) + ((t506 * t1425)) - (t562 * pr13) + ((t564 * pr47))
+            - (t576 * pr45) + ((t577 * pr46))));
+    let t1434 = (((t493 * t525 * t1417))
+        + (t1415 + ((t442 * pr522)) + ((t965 * t1419)) - (t978 * t984) + ((t533 * pr14))
+            - (t536 * pr50) + ((t543 * pr49)) - (t544 * pr48)));
+    let t1435 = (((t493 * t531 * t1417))
+        + (((t981 * t984)) - (t1419 * t1423) + ((t4 * t1421)) - (t4_ * t1422)
+            + ((t534 * pr14)) - (t537 * pr50) + ((t544 * pr49)) - (t547 * pr48)));
+    let pr531 = t506 * t1434;
+    let pr542 = t506_ * t1435;
+    let t1436 = (((t521 * t557 * t1428))
+        + (u[9usize] - (t945 * t1430) + ((t955 * t1432)) - (t955 * t1431)
+            + (((-0.3) * pr531)) + ((0.3 * pr542)) - (t558 * pr13) + ((t562 * pr47))
+            - (t573 * pr45) + ((t574 * pr46))));
+    let t1437 = (((pr531)) + ((t945 * t960)) - (t955 * t1429) - (pr542) - (t568 * pr13)
+        + ((t569 * pr47)) - (t579 * pr45) + ((t580 * pr46)));
+    let pr555 = t567 * t1428;
+    let t1438 = (((-1.0)
+        * ((((-1.0) * t925 * t930)) + ((t937 * t938)) - (t938 * t941) + ((t3_ * t1433))
+            + ((t3 * t1436)) + (((-0.3) * t521 * pr555)) + (((-0.3) * t1437)))));
+    let t1439 = (u[7usize] + t1438);
+    let t1440 = (t908 + t909 + t946 + t947 + ((0.03 * x[31usize])));
+    let t1441 = (t912 + t913 + t918 + t919 + t951 + t956 + t957);
+    let t1442 = (t912 + t913 + t918 + t919 + t951);
+    let t1443 = (((t521 * t539 * t1428))
+        + (((t1429 * t1431)) - (t960 * t964) + ((t506_ * t1434)) + ((t506 * t1435))
+            - (t574 * pr13) + ((t577 * pr47)) - (t540 * pr45) + ((t549 * pr46))));
+    let t1444 = (((t521 * t522 * t1428))
+        + (t1426 + ((t493 * pr523)) + ((t955 * t964)) - (t945 * t1431) - (t573 * pr13)
+            + ((t576 * pr47)) - (t523 * pr45) + ((t540 * pr46))));
+    let t1445 = (t962 + t963);
+    let pr553 = t3_ * t1443;
+    let pr251 = t3 * t1444;
+    let pr12 = x[31usize] * t925;
+    let pr44 = x[31usize] * t1445;
+    let pr43 = x[31usize] * t938;
+    let pr42 = x[31usize] * t937;
+    let t1446 = (((t572 * t586 * t1439))
+        + (u[8usize] + ((t925 * t1440)) + ((t938 * t1441)) - (t938 * t1442)
+            + ((0.3 * pr553)) + ((0.3 * pr251)) + ((t587 * pr12)) - (t592 * pr44)
+            + ((t612 * pr43)) - (t613 * pr42)));
+    let t1447 = (((t572 * t591 * t1439))
+        + (((t930 * t944)) - (t1440 * t1445) + ((t941 * t1442)) - (t937 * t1441)
+            + ((t3 * t1433)) - (t3_ * t1436) + ((t592 * pr12)) - (t594 * pr44)
+            + ((t615 * pr43)) - (t616 * pr42)));
+    let t1448 = (((pr553)) + ((pr251)) + ((t938 * t1445)) - (t925 * t941)
+        + ((t597 * pr12)) - (t598 * pr44) + ((t605 * pr43)) - (t611 * pr42));
+    let pr556 = t581 * t1439;
+    let t1449 = (((-1.0)
+        * (((t905 * t910)) + ((t915 * t920)) - (t915 * t921) + ((t585 * t1446))
+            - (t585_ * t1447) + ((0.3 * t572 * pr556)) + ((0.3 * t1448)))));
+    let t1450 = (u[6usize] + t1449);
+    let t1451 = (t942 + t943);
+    let t1452 = (t888 + t889 + t926 + t927 + ((0.03 * x[30usize])));
+    let t1453 = (t892 + t893 + t895 + t896 + t931 + t939 + t940);
+    let t1454 = (t892 + t893 + t895 + t896 + t931);
+    let pr11 = x[30usize] * t905;
+    let pr41 = x[30usize] * t1451;
+    let pr39 = x[30usize] * t915;
+    let pr40 = x[30usize] * t921;
+    let t1455 = (((t600 * t640 * t1450))
+        + (((t1451 * t1452)) - (t910 * t924) + ((t921 * t1453)) - (t920 * t1454)
+            + ((t585_ * t1446)) + ((t585 * t1447)) - (t641 * pr11) + ((t643 * pr41))
+            - (t655 * pr39) + ((t656 * pr40))));
+    let t1456 = (((t572 * t604 * t1439))
+        + (t1437 + ((t521 * pr555)) + ((t925 * t1441)) - (t938 * t944) + ((t612 * pr12))
+            - (t615 * pr44) + ((t622 * pr43)) - (t623 * pr42)));
+    let t1457 = (((t572 * t610 * t1439))
+        + (((t941 * t944)) - (t1441 * t1445) + ((t3 * t1443)) - (t3_ * t1444)
+            + ((t613 * pr12)) - (t616 * pr44) + ((t623 * pr43)) - (t626 * pr42)));
+    let pr564 = t585 * t1456;
+    let pr575 = t585_ * t1457;
+    let t1458 = (((t600 * t636 * t1450))
+        + (u[7usize] - (t905 * t1452) + ((t915 * t1454)) - (t915 * t1453)
+            + (((-0.3) * pr564)) + ((0.3 * pr575)) - (t637 * pr11) + ((t641 * pr41))
+            - (t652 * pr39) + ((t653 * pr40))));
+    let t1459 = (((pr564)) + ((t905 * t920)) - (t915 * t1451) - (pr575) - (t647 * pr11)
+        + ((t648 * pr41)) - (t658 * pr39) + ((t659 * pr40)));
+    let pr588 = t646 * t1450;
+    let t1460 = (((-1.0)
+        * ((((-1.0) * t885 * t890)) + ((t897 * t898)) - (t898 * t901) + ((t2_ * t1455))
+            + ((t2 * t1458)) + (((-0.3) * t600 * pr588)) + (((-0.3) * t1459)))));
+    let t1461 = (u[5usize] + t1460);
+    let t1462 = (t868 + t869 + t906 + t907 + ((0.03 * x[29usize])));
+    let t1463 = (t872 + t873 + t878 + t879 + t911 + t916 + t917);
+    let t1464 = (t872 + t873 + t878 + t879 + t911);
+    let t1465 = (((t600 * t618 * t1450))
+        + (((t1451 * t1453)) - (t920 * t924) + ((t585_ * t1456)) + ((t585 * t1457))
+            - (t653 * pr11) + ((t656 * pr41)) - (t619 * pr39) + ((t628 * pr40))));
+    let t1466 = (((t600 * t601 * t1450))
+        + (t1448 + ((t572 * pr556)) + ((t915 * t924)) - (t905 * t1453) - (t652 * pr11)
+            + ((t655 * pr41)) - (t602 * pr39) + ((t619 * pr40))));
+    let t1467 = (t922 + t923);
+    let pr586 = t2_ * t1465;
+    let pr242 = t2 * t1466;
+    let pr10 = x[29usize] * t885;
+    let pr38 = x[29usize] * t1467;
+    let pr37 = x[29usize] * t898;
+    let pr36 = x[29usize] * t897;
+    let t1468 = (((t651 * t665 * t1461))
+        + (u[6usize] + ((t885 * t1462)) + ((t898 * t1463)) - (t898 * t1464)
+            + ((0.3 * pr586)) + ((0.3 * pr242)) + ((t666 * pr10)) - (t671 * pr38)
+            + ((t691 * pr37)) - (t692 * pr36)));
+    let t1469 = (((t651 * t670 * t1461))
+        + (((t890 * t904)) - (t1462 * t1467) + ((t901 * t1464)) - (t897 * t1463)
+            + ((t2 * t1455)) - (t2_ * t1458) + ((t671 * pr10)) - (t673 * pr38)
+            + ((t694 * pr37)) - (t695 * pr36)));
+    let t1470 = (((pr586)) + ((pr242)) + ((t898 * t1467)) - (t885 * t901)
+        + ((t676 * pr10)) - (t677 * pr38) + ((t684 * pr37)) - (t690 * pr36));
+    let pr589 = t660 * t1461;
+    let t1471 = (((-1.0)
+        * (((t865 * t870)) + ((t875 * t880)) - (t875 * t881) + ((t664 * t1468))
+            - (t664_ * t1469) + ((0.3 * t651 * pr589)) + ((0.3 * t1470)))));
+    let t1472 = (u[4usize] + t1471);
+    let t1473 = (t902 + t903);
+    let t1474 = (t848 + t849 + t886 + t887 + ((0.03 * x[28usize])));
+    let t1475 = (t852 + t853 + t855 + t856 + t891 + t899 + t900);
+    let t1476 = (t852 + t853 + t855 + t856 + t891);
+    let pr9 = x[28usize] * t865;
+    let pr35 = x[28usize] * t1473;
+    let pr33 = x[28usize] * t875;
+    let pr34 = x[28usize] * t881;
+    let t1477 = (((t679 * t719 * t1472))
+        + (((t1473 * t1474)) - (t870 * t884) + ((t881 * t1475)) - (t880 * t1476)
+            + ((t664_ * t1468)) + ((t664 * t1469)) - (t720 * pr9) + ((t722 * pr35))
+            - (t734 * pr33) + ((t735 * pr34))));
+    let t1478 = (((t651 * t683 * t1461))
+        + (t1459 + ((t600 * pr588)) + ((t885 * t1463)) - (t898 * t904) + ((t691 * pr10))
+            - (t694 * pr38) + ((t701 * pr37)) - (t702 * pr36)));
+    let t1479 = (((t651 * t689 * t1461))
+        + (((t901 * t904)) - (t1463 * t1467) + ((t2 * t1465)) - (t2_ * t1466)
+            + ((t692 * pr10)) - (t695 * pr38) + ((t702 * pr37)) - (t705 * pr36)));
+    let pr597 = t664 * t1478;
+    let pr608 = t664_ * t1479;
+    let t1480 = (((t679 * t715 * t1472))
+        + (u[5usize] - (t865 * t1474) + ((t875 * t1476)) - (t875 * t1475)
+            + (((-0.3) * pr597)) + ((0.3 * pr608)) - (t716 * pr9) + ((t720 * pr35))
+            - (t731 * pr33) + ((t732 * pr34))));
+    let t1481 = (((pr597)) + ((t865 * t880)) - (t875 * t1473) - (pr608) - (t726 * pr9)
+        + ((t727 * pr35)) - (t737 * pr33) + ((t738 * pr34)));
+    let pr621 = t725 * t1472;
+    let t1482 = (((-1.0)
+        * ((((-1.0) * t846 * t850)) + ((t857 * t858)) - (t858 * t861) + ((t1_ * t1477))
+            + ((t1 * t1480)) + (((-0.3) * t679 * pr621)) + (((-0.3) * t1481)))));
+    let t1483 = (u[3usize] + t1482);
+    let t1484 = (t838 + t839 + t866 + t867 + ((0.03 * x[27usize])));
+    let t1485 = (t841 + t843 + t871 + t876 + t877);
+    let t1486 = (t841 + t843 + t871);
+    let t1487 = (((t679 * t697 * t1472))
+        + (((t1473 * t1475)) - (t880 * t884) + ((t664_ * t1478)) + ((t664 * t1479))
+            - (t732 * pr9) + ((t735 * pr35)) - (t698 * pr33) + ((t707 * pr34))));
+    let t1488 = (((t679 * t680 * t1472))
+        + (t1470 + ((t651 * pr589)) + ((t875 * t884)) - (t865 * t1475) - (t731 * pr9)
+            + ((t734 * pr35)) - (t681 * pr33) + ((t698 * pr34))));
+    let t1489 = (t882 + t883);
+    let pr619 = t1_ * t1487;
+    let pr233 = t1 * t1488;
+    let pr8 = x[27usize] * t846;
+    let pr32 = x[27usize] * t1489;
+    let pr31 = x[27usize] * t858;
+    let pr30 = x[27usize] * t857;
+    let t1490 = (((t730 * t744 * t1483))
+        + (u[4usize] + ((t846 * t1484)) + ((t858 * t1485)) - (t858 * t1486)
+            + ((0.3 * pr619)) + ((0.3 * pr233)) + ((t745 * pr8)) - (t750 * pr32)
+            + ((t770 * pr31)) - (t771 * pr30)));
+    let t1491 = (((t730 * t749 * t1483))
+        + (((t850 * t864)) - (t1484 * t1489) + ((t861 * t1486)) - (t857 * t1485)
+            + ((t1 * t1477)) - (t1_ * t1480) + ((t750 * pr8)) - (t752 * pr32)
+            + ((t773 * pr31)) - (t774 * pr30)));
+    let t1492 = (((pr619)) + ((pr233)) + ((t858 * t1489)) - (t846 * t861)
+        + ((t755 * pr8)) - (t756 * pr32) + ((t763 * pr31)) - (t769 * pr30));
+    let pr622 = t739 * t1483;
+    let t1493 = (((-1.0)
+        * (((t837 * t840)) + ((t844 * pr2)) - (t0 * t0_ * (t842 * t842))
+            + ((t743 * t1490)) - (t743_ * t1491) + ((0.3 * t730 * pr622))
+            + ((0.3 * t1492)))));
+    let t1494 = (u[2usize] + t1493);
+    let t1495 = (t862 + t863);
+    let t1496 = (t851 + t859 + t860);
+    let t1497 = (((t730 * t762 * t1483))
+        + (t1481 + ((t679 * pr621)) + ((t846 * t1485)) - (t858 * t864) + ((t770 * pr8))
+            - (t773 * pr32) + ((t781 * pr31)) - (t782 * pr30)));
+    let t1498 = (((t730 * t768 * t1483))
+        + (((t861 * t864)) - (t1485 * t1489) + ((t1 * t1487)) - (t1_ * t1488)
+            + ((t771 * pr8)) - (t774 * pr32) + ((t782 * pr31)) - (t785 * pr30)));
+    let pr7 = x[26usize] * t837;
+    let pr27 = x[26usize] * t1495;
+    let pr28 = x[26usize] * pr2;
+    let pr29 = x[26usize] * pr5;
+    let t1499 = ((0.3 * t0_
+        * (((t758 * t776 * t1494))
+            + (((t1495 * t1496)) - (t844 * t845) + ((t743_ * t1497)) + ((t743 * t1498))
+                - (t814 * pr7) + ((t817 * pr27)) - (t777 * pr28) + ((t787 * pr29))))));
+    let t1500 = ((0.3 * t0
+        * (((t758 * t759 * t1494))
+            + (t1492 + ((t730 * pr622)) + ((t845 * pr2)) - (t837 * t1496) - (t813 * pr7)
+                + ((t816 * pr27)) - (t760 * pr28) + ((t777 * pr29))))));
+    let t1501 = ((0.03 * pr4));
+    let t1502 = (t1501 + ((0.045 * x[24usize])));
+    let t1503 = (((-1.0) * t1502 * pr1));
+    let t1504 = (t847 + t1501 + ((0.03 * x[26usize])));
+    let t1505 = (((t758 * t801 * t1494))
+        + (((t1495 * t1504)) - (t840 * t845) + ((t1496 * pr5))
+            + ((0.3 * x[25usize] * t844)) + ((t743_ * t1490)) + ((t743 * t1491))
+            - (t802 * pr7) + ((t804 * pr27)) - (t816 * pr28) + ((t817 * pr29))));
+    let t1506 = (((-1.0) * t0_ * t1505));
+    let pr631 = t743 * t1497;
+    let pr642 = t743_ * t1498;
+    let t1507 = (((t758 * t797 * t1494))
+        + (u[3usize] - (t837 * t1504) + (((-0.3) * x[25usize] * pr2)) - (t1496 * pr2)
+            + (((-0.3) * pr631)) + ((0.3 * pr642)) - (t798 * pr7) + ((t802 * pr27))
+            - (t813 * pr28) + ((t814 * pr29))));
+    let t1508 = (((-1.0) * t0 * t1507));
+    let t1509 = ((0.3 * t758 * t807 * t1494));
+    let t1510 = ((0.3
+        * (((pr631)) + ((t837 * t844)) - (t1495 * pr2) - (pr642) - (t808 * pr7)
+            + ((t809 * pr27)) - (t819 * pr28) + ((t820 * pr29)))));
+    let t1511 = (u[1usize] + t1503 + t1506 + t1508 + t1509 + t1510);
+    let (t1512, t1512_) = ic_runtime::libm::sincos(x[0usize]);
+    let t1514 = ((-0.44999999999999996) + t805 + t806 + ((pr220)) + ((pr648))
+        + ((0.3 * t758 * t810)));
+    let t1515 = (t780 - (t760 * t0_));
+    let t1516 = ((((-1.0) * t0_ * t777)) + ((t0 * t787)));
+    let t1517 = ((((-1.0) * t0_ * t813)) + ((t0 * t814)));
+    let t1518 = ((((-1.0) * t0_ * t816)) + ((t0 * t817)));
+    let t1519 = (((t0 * t1517)) + ((t0_ * t1518)) + ((0.3 * t0_ * t819))
+        + (((-0.3) * t0 * t820)));
+    let pr6 = x[25usize] * pr1;
+    let pr89 = x[25usize] * pr4;
+    let pr224 = t0 * t1515;
+    let pr651 = t0_ * t1516;
+    let t1520 = (u[0usize]
+        - (((((-0.045) * pr6)) + t1499 + t1500
+            + ((t790
+                * (u[2usize] + t1499 + t1500 + (((-0.03) * pr6)) - (t822 * pr6)
+                    - (t827 * pr89) + ((t812 * t821 * t1511)))))
+            - (t790_
+                * (((t812 * t826 * t1511))
+                    + (((x[25usize] * t1502)) + (((-0.03) * pr89))
+                        + (((-0.045) * x[24usize] * x[25usize])) + ((t0 * t1505))
+                        - (t0_ * t1507) - (t827 * pr6) - (t828 * pr89))))
+            + (((-0.3) * t832 * pr6)) + (((-0.3) * t833 * pr89))
+            + ((0.3 * t812 * t831 * t1511))))
+        + ((9.81 * t1512
+            * (0.44999999999999996 + t829 + t830 + ((pr653)) - (pr655)
+                + (((-0.3) * t812 * t834)))))
+        + (((-9.81) * t1512_
+            * (((t790
+                * (((t790_
+                    * (((0.3 * pr130)) + ((0.3 * pr172)) - (t812 * t821 * t1514))))
+                    + ((t790
+                        * (((0.3 * pr224)) + ((0.3 * pr651))
+                            - (t812 * t821 * t1519)))))))
+                - (t790_
+                    * (((t790_ * (((pr221)) - (pr647) - (t812 * t826 * t1514))))
+                        + ((t790
+                            * ((((-1.0) * t0_ * t1517)) + ((t0 * t1518))
+                                - (t812 * t826 * t1519))))))
+                + ((0.3 * t790_ * (((pr130)) + ((pr172)) - (t812 * t831 * t1514))))
+                + ((0.3 * t790 * (((pr224)) + ((pr651)) - (t812 * t831 * t1519))))))));
+    let t1521 = (((-1.0) * pr6));
+    let pr654 = t790 * t1520;
+    let t1522 = ((t836 * pr654));
+    let t1523 = (t1521 + t1522);
+    let t1524 = ((((-1.0) * pr89)) - (t790_ * t836 * t1520));
+    let t1525 = (((-9.81) * t1512));
+    let t1526 = ((0.3 * t836 * t1520));
+    let pr656 = t790_ * t1512_;
+    let pr216 = t790 * t1512_;
+    let t1527 = (u[1usize] + t1503 + t1506 + t1508 + t1509 + t1510 - (t821 * t1523)
+        - (t826 * t1524) - (t831 * (t1525 + t1526)) + (((-9.81) * t1514 * pr656))
+        + (((-9.81) * t1519 * pr216)));
+    let t1528 = (((-1.0) * pr7));
+    let pr652 = t0_ * t1524;
+    let t1529 = (((-1.0) * pr652));
+    let pr225 = t0 * t1527;
+    let t1530 = ((t812 * pr225));
+    let t1531 = (t1528 + t1529 + t1530);
+    let t1532 = (((pr27)) + ((t0 * t1524)) + ((t0_ * t812 * t1527)));
+    let t1533 = (((-9.81) * t0_ * pr216));
+    let t1534 = (((-1.0) * pr28));
+    let t1535 = (((-0.3) * pr6));
+    let t1536 = ((0.3 * t836 * pr654));
+    let t1537 = (t1525 + t1526 + t1535 + t1536);
+    let t1538 = ((t0 * t1537));
+    let t1539 = ((9.81 * pr656));
+    let t1540 = (((-0.3) * t812 * t1527));
+    let t1541 = (((9.81 * t0 * pr216)) + ((pr29)) + ((t0_ * t1537)));
+    let t1542 = (u[2usize] + t1493 - (t797 * t1531) - (t757 * t1523) - (t801 * t1532)
+        - (t759 * (t1533 + t1534 + t1538)) - (t807 * (t1539 + t1540)) - (t776 * t1541));
+    let t1543 = ((t758 * t1542));
+    let t1544 = ((pr8));
+    let t1545 = (t1521 + t1522 + t1543);
+    let pr632 = t743 * t1545;
+    let t1546 = ((pr632));
+    let pr643 = t743_ * t1532;
+    let t1547 = ((pr643));
+    let t1548 = (t1544 + t1546 + t1547);
+    let t1549 = ((((-1.0) * pr32)) - (t743_ * t1545) + ((t743 * t1532)));
+    let t1550 = ((0.3 * t758 * t1542));
+    let t1551 = ((pr31));
+    let t1552 = ((0.3 * pr7));
+    let t1553 = ((0.3 * pr652));
+    let t1554 = (((-0.3) * t812 * pr225));
+    let t1555 = (t1539 + t1540 + t1552 + t1553 + t1554);
+    let t1556 = ((t743 * t1555));
+    let t1557 = ((t743_ * t1541));
+    let t1558 = ((((-1.0) * pr30)) - (t743_ * t1555) + ((t743 * t1541)));
+    let t1559 = (u[3usize] + t1482 - (t729 * t1531) - (t744 * t1548) - (t749 * t1549)
+        - (t739 * (t1533 + t1534 + t1535 + t1536 + t1538 + t1550))
+        - (t762 * (t1551 + t1556 + t1557)) - (t768 * t1558));
+    let t1560 = ((t730 * t1559));
+    let t1561 = (((-1.0) * pr9));
+    let pr620 = t1_ * t1549;
+    let t1562 = (((-1.0) * pr620));
+    let t1563 = (t1528 + t1529 + t1530 + t1560);
+    let pr234 = t1 * t1563;
+    let t1564 = ((pr234));
+    let t1565 = (t1561 + t1562 + t1564);
+    let t1566 = (((pr35)) + ((t1 * t1549)) + ((t1_ * t1563)));
+    let t1567 = (((-1.0) * pr33));
+    let t1568 = (((-1.0) * t1_ * t1558));
+    let t1569 = ((0.3 * pr8));
+    let t1570 = ((0.3 * pr632));
+    let t1571 = ((0.3 * pr643));
+    let t1572 = (t1533 + t1534 + t1535 + t1536 + t1538 + t1550 + t1569 + t1570 + t1571);
+    let t1573 = ((t1 * t1572));
+    let t1574 = (t1551 + t1552 + t1553 + t1554 + t1556 + t1557
+        + (((-0.3) * t730 * t1559)));
+    let t1575 = (((pr34)) + ((t1 * t1558)) + ((t1_ * t1572)));
+    let t1576 = (u[4usize] + t1471 - (t715 * t1565) - (t678 * t1548) - (t719 * t1566)
+        - (t680 * (t1567 + t1568 + t1573)) - (t725 * t1574) - (t697 * t1575));
+    let t1577 = ((t679 * t1576));
+    let t1578 = ((pr10));
+    let t1579 = (t1544 + t1546 + t1547 + t1577);
+    let pr598 = t664 * t1579;
+    let t1580 = ((pr598));
+    let pr609 = t664_ * t1566;
+    let t1581 = ((pr609));
+    let t1582 = (t1578 + t1580 + t1581);
+    let t1583 = ((((-1.0) * pr38)) - (t664_ * t1579) + ((t664 * t1566)));
+    let t1584 = (t1567 + t1568 + t1569 + t1570 + t1571 + t1573 + ((0.3 * t679 * t1576)));
+    let t1585 = ((pr37));
+    let t1586 = ((0.3 * pr9));
+    let t1587 = ((0.3 * pr620));
+    let t1588 = (((-0.3) * pr234));
+    let t1589 = (t1574 + t1586 + t1587 + t1588);
+    let t1590 = ((t664 * t1589));
+    let t1591 = ((t664_ * t1575));
+    let t1592 = ((((-1.0) * pr36)) - (t664_ * t1589) + ((t664 * t1575)));
+    let t1593 = (u[5usize] + t1460 - (t650 * t1565) - (t665 * t1582) - (t670 * t1583)
+        - (t660 * t1584) - (t683 * (t1585 + t1590 + t1591)) - (t689 * t1592));
+    let t1594 = ((t651 * t1593));
+    let t1595 = (((-1.0) * pr11));
+    let pr587 = t2_ * t1583;
+    let t1596 = (((-1.0) * pr587));
+    let t1597 = (t1561 + t1562 + t1564 + t1594);
+    let pr243 = t2 * t1597;
+    let t1598 = ((pr243));
+    let t1599 = (t1595 + t1596 + t1598);
+    let t1600 = (((pr41)) + ((t2 * t1583)) + ((t2_ * t1597)));
+    let t1601 = (((-1.0) * pr39));
+    let t1602 = (((-1.0) * t2_ * t1592));
+    let t1603 = ((0.3 * pr10));
+    let t1604 = ((0.3 * pr598));
+    let t1605 = ((0.3 * pr609));
+    let t1606 = (t1584 + t1603 + t1604 + t1605);
+    let t1607 = ((t2 * t1606));
+    let t1608 = (t1585 + t1586 + t1587 + t1588 + t1590 + t1591
+        + (((-0.3) * t651 * t1593)));
+    let t1609 = (((pr40)) + ((t2 * t1592)) + ((t2_ * t1606)));
+    let t1610 = (u[6usize] + t1449 - (t636 * t1599) - (t599 * t1582) - (t640 * t1600)
+        - (t601 * (t1601 + t1602 + t1607)) - (t646 * t1608) - (t618 * t1609));
+    let t1611 = ((t600 * t1610));
+    let t1612 = ((pr12));
+    let t1613 = (t1578 + t1580 + t1581 + t1611);
+    let pr565 = t585 * t1613;
+    let t1614 = ((pr565));
+    let pr576 = t585_ * t1600;
+    let t1615 = ((pr576));
+    let t1616 = (t1612 + t1614 + t1615);
+    let t1617 = ((((-1.0) * pr44)) - (t585_ * t1613) + ((t585 * t1600)));
+    let t1618 = (t1601 + t1602 + t1603 + t1604 + t1605 + t1607 + ((0.3 * t600 * t1610)));
+    let t1619 = ((pr43));
+    let t1620 = ((0.3 * pr11));
+    let t1621 = ((0.3 * pr587));
+    let t1622 = (((-0.3) * pr243));
+    let t1623 = (t1608 + t1620 + t1621 + t1622);
+    let t1624 = ((t585 * t1623));
+    let t1625 = ((t585_ * t1609));
+    let t1626 = ((((-1.0) * pr42)) - (t585_ * t1623) + ((t585 * t1609)));
+    let t1627 = (u[7usize] + t1438 - (t571 * t1599) - (t586 * t1616) - (t591 * t1617)
+        - (t581 * t1618) - (t604 * (t1619 + t1624 + t1625)) - (t610 * t1626));
+    let t1628 = ((t572 * t1627));
+    let t1629 = (((-1.0) * pr13));
+    let pr554 = t3_ * t1617;
+    let t1630 = (((-1.0) * pr554));
+    let t1631 = (t1595 + t1596 + t1598 + t1628);
+    let pr252 = t3 * t1631;
+    let t1632 = ((pr252));
+    let t1633 = (t1629 + t1630 + t1632);
+    let t1634 = (((pr47)) + ((t3 * t1617)) + ((t3_ * t1631)));
+    let t1635 = (((-1.0) * pr45));
+    let t1636 = (((-1.0) * t3_ * t1626));
+    let t1637 = ((0.3 * pr12));
+    let t1638 = ((0.3 * pr565));
+    let t1639 = ((0.3 * pr576));
+    let t1640 = (t1618 + t1637 + t1638 + t1639);
+    let t1641 = ((t3 * t1640));
+    let t1642 = (t1619 + t1620 + t1621 + t1622 + t1624 + t1625
+        + (((-0.3) * t572 * t1627)));
+    let t1643 = (((pr46)) + ((t3 * t1626)) + ((t3_ * t1640)));
+    let t1644 = (u[8usize] + t1427 - (t557 * t1633) - (t520 * t1616) - (t561 * t1634)
+        - (t522 * (t1635 + t1636 + t1641)) - (t567 * t1642) - (t539 * t1643));
+    let t1645 = ((t521 * t1644));
+    let t1646 = ((pr14));
+    let t1647 = (t1612 + t1614 + t1615 + t1645);
+    let pr532 = t506 * t1647;
+    let t1648 = ((pr532));
+    let pr543 = t506_ * t1634;
+    let t1649 = ((pr543));
+    let t1650 = (t1646 + t1648 + t1649);
+    let t1651 = ((((-1.0) * pr50)) - (t506_ * t1647) + ((t506 * t1634)));
+    let t1652 = (t1635 + t1636 + t1637 + t1638 + t1639 + t1641 + ((0.3 * t521 * t1644)));
+    let t1653 = ((pr49));
+    let t1654 = ((0.3 * pr13));
+    let t1655 = ((0.3 * pr554));
+    let t1656 = (((-0.3) * pr252));
+    let t1657 = (t1642 + t1654 + t1655 + t1656);
+    let t1658 = ((t506 * t1657));
+    let t1659 = ((t506_ * t1643));
+    let t1660 = ((((-1.0) * pr48)) - (t506_ * t1657) + ((t506 * t1643)));
+    let t1661 = (u[9usize] + t1416 - (t492 * t1633) - (t507 * t1650) - (t512 * t1651)
+        - (t502 * t1652) - (t525 * (t1653 + t1658 + t1659)) - (t531 * t1660));
+    let t1662 = ((t493 * t1661));
+    let t1663 = (((-1.0) * pr15));
+    let pr521 = t4_ * t1651;
+    let t1664 = (((-1.0) * pr521));
+    let t1665 = (t1629 + t1630 + t1632 + t1662);
+    let pr261 = t4 * t1665;
+    let t1666 = ((pr261));
+    let t1667 = (t1663 + t1664 + t1666);
+    let t1668 = (((pr53)) + ((t4 * t1651)) + ((t4_ * t1665)));
+    let t1669 = (((-1.0) * pr51));
+    let t1670 = (((-1.0) * t4_ * t1660));
+    let t1671 = ((0.3 * pr14));
+    let t1672 = ((0.3 * pr532));
+    let t1673 = ((0.3 * pr543));
+    let t1674 = (t1652 + t1671 + t1672 + t1673);
+    let t1675 = ((t4 * t1674));
+    let t1676 = (t1653 + t1654 + t1655 + t1656 + t1658 + t1659
+        + (((-0.3) * t493 * t1661)));
+    let t1677 = (((pr52)) + ((t4 * t1660)) + ((t4_ * t1674)));
+    let t1678 = (u[10usize] + t1405 - (t478 * t1667) - (t441 * t1650) - (t482 * t1668)
+        - (t443 * (t1669 + t1670 + t1675)) - (t488 * t1676) - (t460 * t1677));
+    let t1679 = ((t442 * t1678));
+    let t1680 = ((pr16));
+    let t1681 = (t1646 + t1648 + t1649 + t1679);
+    let pr499 = t427 * t1681;
+    let t1682 = ((pr499));
+    let pr510 = t427_ * t1668;
+    let t1683 = ((pr510));
+    let t1684 = (t1680 + t1682 + t1683);
+    let t1685 = ((((-1.0) * pr56)) - (t427_ * t1681) + ((t427 * t1668)));
+    let t1686 = (t1669 + t1670 + t1671 + t1672 + t1673 + t1675 + ((0.3 * t442 * t1678)));
+    let t1687 = ((pr55));
+    let t1688 = ((0.3 * pr15));
+    let t1689 = ((0.3 * pr521));
+    let t1690 = (((-0.3) * pr261));
+    let t1691 = (t1676 + t1688 + t1689 + t1690);
+    let t1692 = ((t427 * t1691));
+    let t1693 = ((t427_ * t1677));
+    let t1694 = ((((-1.0) * pr54)) - (t427_ * t1691) + ((t427 * t1677)));
+    let t1695 = (u[11usize] + t1394 - (t413 * t1667) - (t428 * t1684) - (t433 * t1685)
+        - (t423 * t1686) - (t446 * (t1687 + t1692 + t1693)) - (t452 * t1694));
+    let t1696 = ((t414 * t1695));
+    let t1697 = (((-1.0) * pr17));
+    let pr488 = t5_ * t1685;
+    let t1698 = (((-1.0) * pr488));
+    let t1699 = (t1663 + t1664 + t1666 + t1696);
+    let pr270 = t5 * t1699;
+    let t1700 = ((pr270));
+    let t1701 = (t1697 + t1698 + t1700);
+    let t1702 = (((pr59)) + ((t5 * t1685)) + ((t5_ * t1699)));
+    let t1703 = (((-1.0) * pr57));
+    let t1704 = (((-1.0) * t5_ * t1694));
+    let t1705 = ((0.3 * pr16));
+    let t1706 = ((0.3 * pr499));
+    let t1707 = ((0.3 * pr510));
+    let t1708 = (t1686 + t1705 + t1706 + t1707);
+    let t1709 = ((t5 * t1708));
+    let t1710 = (t1687 + t1688 + t1689 + t1690 + t1692 + t1693
+        + (((-0.3) * t414 * t1695)));
+    let t1711 = (((pr58)) + ((t5 * t1694)) + ((t5_ * t1708)));
+    let t1712 = (u[12usize] + t1383 - (t399 * t1701) - (t362 * t1684) - (t403 * t1702)
+        - (t364 * (t1703 + t1704 + t1709)) - (t409 * t1710) - (t381 * t1711));
+    let t1713 = ((t363 * t1712));
+    let t1714 = ((pr18));
+    let t1715 = (t1680 + t1682 + t1683 + t1713);
+    let pr466 = t348 * t1715;
+    let t1716 = ((pr466));
+    let pr477 = t348_ * t1702;
+    let t1717 = ((pr477));
+    let t1718 = (t1714 + t1716 + t1717);
+    let t1719 = ((((-1.0) * pr62)) - (t348_ * t1715) + ((t348 * t1702)));
+    let t1720 = (t1703 + t1704 + t1705 + t1706 + t1707 + t1709 + ((0.3 * t363 * t1712)));
+    let t1721 = ((pr61));
+    let t1722 = ((0.3 * pr17));
+    let t1723 = ((0.3 * pr488));
+    let t1724 = (((-0.3) * pr270));
+    let t1725 = (t1710 + t1722 + t1723 + t1724);
+    let t1726 = ((t348 * t1725));
+    let t1727 = ((t348_ * t1711));
+    let t1728 = ((((-1.0) * pr60)) - (t348_ * t1725) + ((t348 * t1711)));
+    let t1729 = (u[13usize] + t1372 - (t334 * t1701) - (t349 * t1718) - (t354 * t1719)
+        - (t344 * t1720) - (t367 * (t1721 + t1726 + t1727)) - (t373 * t1728));
+    let t1730 = ((t335 * t1729));
+    let t1731 = (((-1.0) * pr19));
+    let pr455 = t6_ * t1719;
+    let t1732 = (((-1.0) * pr455));
+    let t1733 = (t1697 + t1698 + t1700 + t1730);
+    let pr279 = t6 * t1733;
+    let t1734 = ((pr279));
+    let t1735 = (t1731 + t1732 + t1734);
+    let t1736 = (((pr65)) + ((t6 * t1719)) + ((t6_ * t1733)));
+    let t1737 = (((-1.0) * pr63));
+    let t1738 = (((-1.0) * t6_ * t1728));
+    let t1739 = ((0.3 * pr18));
+    let t1740 = ((0.3 * pr466));
+    let t1741 = ((0.3 * pr477));
+    let t1742 = (t1720 + t1739 + t1740 + t1741);
+    let t1743 = ((t6 * t1742));
+    let t1744 = (t1721 + t1722 + t1723 + t1724 + t1726 + t1727
+        + (((-0.3) * t335 * t1729)));
+    let t1745 = (((pr64)) + ((t6 * t1728)) + ((t6_ * t1742)));
+    let t1746 = (u[14usize] + t1361 - (t320 * t1735) - (t283 * t1718) - (t324 * t1736)
+        - (t285 * (t1737 + t1738 + t1743)) - (t330 * t1744) - (t302 * t1745));
+    let t1747 = ((t284 * t1746));
+    let t1748 = ((pr20));
+    let t1749 = (t1714 + t1716 + t1717 + t1747);
+    let pr433 = t269 * t1749;
+    let t1750 = ((pr433));
+    let pr444 = t269_ * t1736;
+    let t1751 = ((pr444));
+    let t1752 = (t1748 + t1750 + t1751);
+    let t1753 = ((((-1.0) * pr68)) - (t269_ * t1749) + ((t269 * t1736)));
+    let t1754 = (t1737 + t1738 + t1739 + t1740 + t1741 + t1743 + ((0.3 * t284 * t1746)));
+    let t1755 = ((pr67));
+    let t1756 = ((0.3 * pr19));
+    let t1757 = ((0.3 * pr455));
+    let t1758 = (((-0.3) * pr279));
+    let t1759 = (t1744 + t1756 + t1757 + t1758);
+    let t1760 = ((t269 * t1759));
+    let t1761 = ((t269_ * t1745));
+    let t1762 = ((((-1.0) * pr66)) - (t269_ * t1759) + ((t269 * t1745)));
+    let t1763 = (u[15usize] + t1350 - (t255 * t1735) - (t270 * t1752) - (t275 * t1753)
+        - (t265 * t1754) - (t288 * (t1755 + t1760 + t1761)) - (t294 * t1762));
+    let t1764 = ((t256 * t1763));
+    let t1765 = (((-1.0) * pr21));
+    let pr422 = t7_ * t1753;
+    let t1766 = (((-1.0) * pr422));
+    let t1767 = (t1731 + t1732 + t1734 + t1764);
+    let pr288 = t7 * t1767;
+    let t1768 = ((pr288));
+    let t1769 = (t1765 + t1766 + t1768);
+    let t1770 = (((pr71)) + ((t7 * t1753)) + ((t7_ * t1767)));
+    let t1771 = (((-1.0) * pr69));
+    let t1772 = (((-1.0) * t7_ * t1762));
+    let t1773 = ((0.3 * pr20));
+    let t1774 = ((0.3 * pr433));
+    let t1775 = ((0.3 * pr444));
+    let t1776 = (t1754 + t1773 + t1774 + t1775);
+    let t1777 = ((t7 * t1776));
+    let t1778 = (t1755 + t1756 + t1757 + t1758 + t1760 + t1761
+        + (((-0.3) * t256 * t1763)));
+    let t1779 = (((pr70)) + ((t7 * t1762)) + ((t7_ * t1776)));
+    let t1780 = (u[16usize] + t1339 - (t241 * t1769) - (t204 * t1752) - (t245 * t1770)
+        - (t206 * (t1771 + t1772 + t1777)) - (t251 * t1778) - (t223 * t1779));
+    let t1781 = ((t205 * t1780));
+    let t1782 = ((pr22));
+    let t1783 = (t1748 + t1750 + t1751 + t1781);
+    let pr400 = t190 * t1783;
+    let t1784 = ((pr400));
+    let pr411 = t190_ * t1770;
+    let t1785 = ((pr411));
+    let t1786 = (t1782 + t1784 + t1785);
+    let t1787 = ((((-1.0) * pr74)) - (t190_ * t1783) + ((t190 * t1770)));
+    let t1788 = (t1771 + t1772 + t1773 + t1774 + t1775 + t1777 + ((0.3 * t205 * t1780)));
+    let t1789 = ((pr73));
+    let t1790 = ((0.3 * pr21));
+    let t1791 = ((0.3 * pr422));
+    let t1792 = (((-0.3) * pr288));
+    let t1793 = (t1778 + t1790 + t1791 + t1792);
+    let t1794 = ((t190 * t1793));
+    let t1795 = ((t190_ * t1779));
+    let t1796 = ((((-1.0) * pr72)) - (t190_ * t1793) + ((t190 * t1779)));
+    let t1797 = (u[17usize] + t1328 - (t176 * t1769) - (t191 * t1786) - (t196 * t1787)
+        - (t186 * t1788) - (t209 * (t1789 + t1794 + t1795)) - (t215 * t1796));
+    let t1798 = ((t177 * t1797));
+    let t1799 = (((-1.0) * pr23));
+    let pr389 = t8_ * t1787;
+    let t1800 = (((-1.0) * pr389));
+    let t1801 = (t1765 + t1766 + t1768 + t1798);
+    let pr297 = t8 * t1801;
+    let t1802 = ((pr297));
+    let t1803 = (t1799 + t1800 + t1802);
+    let t1804 = (((pr77)) + ((t8 * t1787)) + ((t8_ * t1801)));
+    let t1805 = (((-1.0) * pr75));
+    let t1806 = (((-1.0) * t8_ * t1796));
+    let t1807 = ((0.3 * pr22));
+    let t1808 = ((0.3 * pr400));
+    let t1809 = ((0.3 * pr411));
+    let t1810 = (t1788 + t1807 + t1808 + t1809);
+    let t1811 = ((t8 * t1810));
+    let t1812 = (t1789 + t1790 + t1791 + t1792 + t1794 + t1795
+        + (((-0.3) * t177 * t1797)));
+    let t1813 = (((pr76)) + ((t8 * t1796)) + ((t8_ * t1810)));
+    let t1814 = (u[18usize] + t1317 - (t162 * t1803) - (t125 * t1786) - (t166 * t1804)
+        - (t127 * (t1805 + t1806 + t1811)) - (t172 * t1812) - (t144 * t1813));
+    let t1815 = ((t126 * t1814));
+    let t1816 = ((pr24));
+    let t1817 = (t1782 + t1784 + t1785 + t1815);
+    let pr367 = t111 * t1817;
+    let t1818 = ((pr367));
+    let pr378 = t111_ * t1804;
+    let t1819 = ((pr378));
+    let t1820 = (t1816 + t1818 + t1819);
+    let t1821 = ((((-1.0) * pr80)) - (t111_ * t1817) + ((t111 * t1804)));
+    let t1822 = (t1805 + t1806 + t1807 + t1808 + t1809 + t1811 + ((0.3 * t126 * t1814)));
+    let t1823 = ((pr79));
+    let t1824 = ((0.3 * pr23));
+    let t1825 = ((0.3 * pr389));
+    let t1826 = (((-0.3) * pr297));
+    let t1827 = (t1812 + t1824 + t1825 + t1826);
+    let t1828 = ((t111 * t1827));
+    let t1829 = ((t111_ * t1813));
+    let t1830 = ((((-1.0) * pr78)) - (t111_ * t1827) + ((t111 * t1813)));
+    let t1831 = (u[19usize] + t1306 - (t97 * t1803) - (t112 * t1820) - (t117 * t1821)
+        - (t107 * t1822) - (t130 * (t1823 + t1828 + t1829)) - (t136 * t1830));
+    let t1832 = ((t98 * t1831));
+    let t1833 = (((-1.0) * pr25));
+    let pr356 = t9_ * t1821;
+    let t1834 = (((-1.0) * pr356));
+    let t1835 = (t1799 + t1800 + t1802 + t1832);
+    let pr306 = t9 * t1835;
+    let t1836 = ((pr306));
+    let t1837 = (t1833 + t1834 + t1836);
+    let t1838 = (((pr83)) + ((t9 * t1821)) + ((t9_ * t1835)));
+    let t1839 = (((-1.0) * pr81));
+    let t1840 = (((-1.0) * t9_ * t1830));
+    let t1841 = ((0.3 * pr24));
+    let t1842 = ((0.3 * pr367));
+    let t1843 = ((0.3 * pr378));
+    let t1844 = (t1822 + t1841 + t1842 + t1843);
+    let t1845 = ((t9 * t1844));
+    let t1846 = (t1823 + t1824 + t1825 + t1826 + t1828 + t1829
+        + (((-0.3) * t98 * t1831)));
+    let t1847 = (((pr82)) + ((t9 * t1830)) + ((t9_ * t1844)));
+    let t1848 = (u[20usize] + t1295 - (t83 * t1837) - (t50 * t1820) - (t87 * t1838)
+        - (t52 * (t1839 + t1840 + t1845)) - (t93 * t1846) - (t65 * t1847));
+    let t1849 = ((t51 * t1848));
+    let t1850 = (t1816 + t1818 + t1819 + t1849);
+    let pr334 = t38 * t1850;
+    let pr345 = t38_ * t1838;
+    let t1851 = (((pr26)) + ((pr334)) + ((pr345)));
+    let t1852 = ((((-1.0) * pr86)) - (t38_ * t1850) + ((t38 * t1838)));
+    let t1853 = (t1839 + t1840 + t1841 + t1842 + t1843 + t1845 + ((0.3 * t51 * t1848)));
+    let t1854 = ((pr84));
+    let t1855 = ((0.3 * pr25));
+    let t1856 = ((0.3 * pr356));
+    let t1857 = (((-0.3) * pr306));
+    let t1858 = (t1846 + t1855 + t1856 + t1857);
+    let t1859 = ((t38 * t1858));
+    let t1860 = ((t38_ * t1847));
+    let t1861 = ((((-1.0) * pr85)) - (t38_ * t1858) + ((t38 * t1847)));
+    let t1862 = (u[21usize] + t1211 + t1222 + t1224 + t1284 - (t31 * t1837)
+        - (t39 * t1851) - (t42 * t1852) - (t34 * t1853) - (t55 * (t1854 + t1859 + t1860))
+        - (t57 * t1861));
+    let t1863 = ((t32 * t1862));
+    let t1864 = (t1833 + t1834 + t1836 + t1863);
+    let t1865 = (t1853 + ((0.3 * pr26)) + ((0.3 * pr334)) + ((0.3 * pr345)));
+    let pr319 = t16_ * t1852;
+    let pr313 = t16 * t1864;
+    [
+        x[24usize],
+        x[25usize],
+        x[26usize],
+        x[27usize],
+        x[28usize],
+        x[29usize],
+        x[30usize],
+        x[31usize],
+        x[32usize],
+        x[33usize],
+        x[34usize],
+        x[35usize],
+        x[36usize],
+        x[37usize],
+        x[38usize],
+        x[39usize],
+        x[40usize],
+        x[41usize],
+        x[42usize],
+        x[43usize],
+        x[44usize],
+        x[45usize],
+        x[46usize],
+        x[47usize],
+        ((t836 * t1520)),
+        ((t812 * t1527)),
+        t1543,
+        t1560,
+        t1577,
+        t1594,
+        t1611,
+        t1628,
+        t1645,
+        t1662,
+        t1679,
+        t1696,
+        t1713,
+        t1730,
+        t1747,
+        t1764,
+        t1781,
+        t1798,
+        t1815,
+        t1832,
+        t1849,
+        t1863,
+        ((t13
+            * (u[22usize] + t1276 - (t12 * t1851)
+                - (t26 * (((pr174)) + ((t16 * t1852)) + ((t16_ * t1864))))
+                - (t14 * ((((-1.0) * pr173)) - (t16_ * t1861) + ((t16 * t1865))))))),
+        ((33.333333333333336
+            * (u[23usize] + ((pr658)) + ((pr661)) - (pr662) + ((0.03 * pr87))
+                + ((0.03 * pr319)) + (((-0.03) * pr313)) + ((0.15 * pr218))
+                + ((0.15 * t10
+                    * (((0.3 * pr87))
+                        + (t1854 + t1855 + t1856 + t1857 + t1859 + t1860
+                            + (((-0.3) * t32 * t1862))) + ((0.3 * pr319))
+                        + (((-0.3) * pr313)))))
+                + ((0.15 * t10_ * (((pr129)) + ((t16 * t1861)) + ((t16_ * t1865)))))))),
+    ]
 }
 /// y = h(x, u, φ): the measured outputs.
 #[inline]

@@ -2,6 +2,8 @@
 //!
 //! Plant `chain3` (chain): 6 states, 3 inputs, 6 outputs, 0 parameters.
 //! Regenerate with `icc build chain3.icm`.
+//!
+//! `f` computes q̈ by the adjugate inverse of M(q) (operations per call, CSE'd: the articulated-body algorithm: 302; the adjugate inverse of M(q): 281; an LU solve of M(q) q̈ = rhs: 244).
 #![no_std]
 #![warn(missing_docs)]
 

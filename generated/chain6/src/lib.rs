@@ -2,6 +2,8 @@
 //!
 //! Plant `chain6` (chain): 12 states, 6 inputs, 12 outputs, 0 parameters.
 //! Regenerate with `icc build chain6.icm`.
+//!
+//! `f` computes q̈ by the articulated-body algorithm (operations per call, CSE'd: the articulated-body algorithm: 1807; an LU solve of M(q) q̈ = rhs: 1812).
 #![no_std]
 #![warn(missing_docs)]
 

@@ -2,6 +2,8 @@
 //!
 //! Plant `rotpen` (lagrangian): 4 states, 1 inputs, 2 outputs, 13 parameters.
 //! Regenerate with `icc build rotpen.icm`.
+//!
+//! `f` computes q̈ by the adjugate inverse of M(q) (operations per call, CSE'd: the adjugate inverse of M(q): 63; an LU solve of M(q) q̈ = rhs: 57).
 #![no_std]
 #![warn(missing_docs)]
 

@@ -2,6 +2,8 @@
 //!
 //! Plant `tulip` (chain): 6 states, 3 inputs, 6 outputs, 0 parameters.
 //! Regenerate with `icc build tulip.icm`.
+//!
+//! `f` computes q̈ by the articulated-body algorithm (operations per call, CSE'd: the articulated-body algorithm: 344; the adjugate inverse of M(q): 353; an LU solve of M(q) q̈ = rhs: 309).
 #![no_std]
 #![warn(missing_docs)]
 

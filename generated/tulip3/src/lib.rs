@@ -2,6 +2,8 @@
 //!
 //! Plant `tulip3` (chain): 6 states, 3 inputs, 3 outputs, 0 parameters.
 //! Regenerate with `icc build tulip3.icm`.
+//!
+//! `f` computes q̈ by the articulated-body algorithm (operations per call, CSE'd: the articulated-body algorithm: 271; the adjugate inverse of M(q): 299; an LU solve of M(q) q̈ = rhs: 243).
 #![no_std]
 #![warn(missing_docs)]
 

@@ -499,7 +499,11 @@ pub(super) fn plant_mentions(plant: &ir::Plant, i: usize) -> bool {
         PlantKind::Chain(c) => c.links.iter().any(|l| {
             l.mass.mentions_param(i)
                 || l.length.mentions_param(i)
-                || l.com.iter().chain(&l.inertia).any(|e| e.mentions_param(i))
+                || l.com
+                    .iter()
+                    .chain(&l.inertia)
+                    .chain(&l.origin)
+                    .any(|e| e.mentions_param(i))
         }),
     }
 }

@@ -38,16 +38,19 @@ const PLANT_STATEMENTS: &[(&str, &str)] = &[
     ("series", "series FIRST -> SECOND"),
     ("params", "params NAME { PARAM = VALUE, ... }"),
     ("gravity", "gravity = (gx, gy, gz)"),
-    ("joint", "joint NAME revolute x|y|z [limit (LOW, HIGH)]"),
+    ("joint", "joint NAME revolute|prismatic x|y|z [limit (LOW, HIGH)]"),
     (
         "link",
-        "link NAME { mass = M, length = L, com = (x, y, z), inertia = (Ixx, Iyy, Izz) | rod }",
+        "link NAME [parent LINK] { mass = M, length = L, com = (x, y, z), inertia = (Ixx, Iyy, Izz) | rod, origin = (x, y, z) }",
     ),
     ("actuated", "actuated JOINT, JOINT, ..."),
 ];
 
 pub(super) type ParamDecl<'a> = (&'a Ident, &'a Expr, Option<Span>, Option<&'a (Expr, Expr)>);
-pub(super) type JointDecl<'a> = (&'a Ident, &'a Ident, Option<&'a (Expr, Expr)>);
+/// A joint: its name, kind (`revolute`/`prismatic`), axis and limit.
+pub(super) type JointDecl<'a> = (&'a Ident, &'a Ident, &'a Ident, Option<&'a (Expr, Expr)>);
+/// A link: its name, parent, properties and span.
+pub(super) type LinkDecl<'a> = (&'a Ident, Option<&'a Ident>, &'a [ast::Assign], Span);
 
 /// The declarations of a plant block, gathered before anything is lowered.
 #[derive(Default)]
@@ -70,7 +73,7 @@ pub(super) struct Decls<'a> {
     pub(super) sets: Vec<(&'a Ident, &'a [ast::Assign])>,
     pub(super) gravity: Option<(&'a Expr, Span)>,
     pub(super) joints: Vec<JointDecl<'a>>,
-    pub(super) links: Vec<(&'a Ident, &'a [ast::Assign], Span)>,
+    pub(super) links: Vec<LinkDecl<'a>>,
     pub(super) actuated: Option<(Vec<&'a Ident>, Span)>,
 }
 
@@ -257,11 +260,20 @@ impl Checker {
                 }
                 PlantStmt::Params { name, values } => d.sets.push((name, values)),
                 PlantStmt::Gravity(e) => self.once(&mut d.gravity, e, span, "`gravity`"),
-                PlantStmt::Joint { name, axis, limit } => {
+                PlantStmt::Joint {
+                    name,
+                    kind,
+                    axis,
+                    limit,
+                } => {
                     declare(self, name);
-                    d.joints.push((name, axis, limit.as_ref()));
+                    d.joints.push((name, kind, axis, limit.as_ref()));
                 }
-                PlantStmt::Link { name, props } => d.links.push((name, props, span)),
+                PlantStmt::Link {
+                    name,
+                    parent,
+                    props,
+                } => d.links.push((name, parent.as_ref(), props, span)),
                 PlantStmt::Actuated(ids) => {
                     let v: Vec<&Ident> = ids.iter().collect();
                     self.once(&mut d.actuated, v, span, "`actuated`");
