@@ -5,53 +5,10 @@
 //! icc departs from the printed settings (the process noise of §5.3) the model file and the docs
 //! say so.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
+use common::{by, icc_output, num, sim};
 use serde_json::Value;
-
-/// Runs `icc ARGS -o DIR --quiet` from the workspace root and returns the file `name` it wrote.
-fn icc_output(args: &[&str], name: &str) -> String {
-    let dir = std::env::temp_dir().join(format!(
-        "icc-repro-{}-{}",
-        std::process::id(),
-        args.join("-").replace('/', "_")
-    ));
-    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
-        .args(args)
-        .args(["--quiet", "-o"])
-        .arg(&dir)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("icc runs");
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(PathBuf::from(&dir).join(name)).expect(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    text
-}
-
-/// Runs `icc sim FILE --scenario S` and returns its summaries by controller.
-fn sim(file: &str, scenario: &str) -> Vec<Value> {
-    let text = icc_output(&["sim", file, "--scenario", scenario], "summary.json");
-    match serde_json::from_str(&text).expect("JSON") {
-        Value::Array(a) => a,
-        one => vec![one],
-    }
-}
-
-fn by<'a>(all: &'a [Value], name: &str) -> &'a Value {
-    all.iter()
-        .find(|s| s["controller"] == name)
-        .unwrap_or_else(|| panic!("no controller {name}"))
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
-}
 
 /// Stayed up: the pendulum angle never left ±`limit` rad of its reference.
 fn stayed_up(s: &Value, output: &str, limit: f64) -> bool {

@@ -34,10 +34,14 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 /// Every model with a checked-in crate: its path under `models/` and the crate's directory.
-const CRATES: [(&str, &str); 8] = [
+const CRATES: [(&str, &str); 12] = [
     ("rotpen", "rotpen"),
     ("standing", "standing"),
     ("tulip", "tulip"),
+    ("cartpole", "cartpole"),
+    ("arms", "arms"),
+    ("upper_body", "upper_body"),
+    ("arm6", "arm6"),
     ("bench/tulip3", "tulip3"),
     ("bench/chain3", "chain3"),
     ("bench/chain6", "chain6"),

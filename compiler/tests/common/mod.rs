@@ -1,8 +1,12 @@
 //! What the command-line test files share.
 
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
+use serde_json::Value;
+
 /// Runs the `icc` binary from the repository root.
+#[allow(dead_code)]
 pub fn icc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_icc"))
         .args(args)
@@ -12,6 +16,7 @@ pub fn icc(args: &[&str]) -> Output {
 }
 
 /// The exit code of a process that exited normally.
+#[allow(dead_code)]
 pub fn code(out: &Output) -> i32 {
     out.status.code().expect("exited normally")
 }
@@ -28,4 +33,51 @@ pub fn field(line: &str, name: &str) -> f64 {
         .get(at + 1)
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no number after `{name}` in: {line}"))
+}
+
+#[allow(dead_code)] // the files that simulate
+/// Runs `icc ARGS -o DIR --quiet` from the workspace root and returns the file `name` it wrote.
+pub fn icc_output(args: &[&str], name: &str) -> String {
+    let dir = std::env::temp_dir().join(format!(
+        "icc-repro-{}-{}",
+        std::process::id(),
+        args.join("-").replace('/', "_")
+    ));
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(args)
+        .args(["--quiet", "-o"])
+        .arg(&dir)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("icc runs");
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(PathBuf::from(&dir).join(name)).expect(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    text
+}
+
+/// Runs `icc sim FILE --scenario S` and returns its summaries by controller.
+#[allow(dead_code)]
+pub fn sim(file: &str, scenario: &str) -> Vec<Value> {
+    let text = icc_output(&["sim", file, "--scenario", scenario], "summary.json");
+    match serde_json::from_str(&text).expect("JSON") {
+        Value::Array(a) => a,
+        one => vec![one],
+    }
+}
+
+#[allow(dead_code)]
+pub fn by<'a>(all: &'a [Value], name: &str) -> &'a Value {
+    all.iter()
+        .find(|s| s["controller"] == name)
+        .unwrap_or_else(|| panic!("no controller {name}"))
+}
+
+#[allow(dead_code)]
+pub fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
 }

@@ -242,6 +242,11 @@ fn composed_op_count(ctx: &Ctx<'_>, aug: &Augmented, stage: usize) -> usize {
 /// if it takes fewer operations than the runtime's composition of the stage functions (it does
 /// when the structure it folds away outweighs the loops' economy: for the rotary pendulum, not
 /// for a dense 3-link chain). `None` otherwise, and the filters compose the prediction.
+/// The largest fused prediction emitted, in operations: one straight-line function beyond this
+/// (a 6-link chain's is 73,000 operations in 21,000 lines, 2 % below the composition) makes
+/// rustc's unoptimised build overflow its stack, for a gain that has shrunk to nothing.
+const MAX_FUSED_OPS: usize = 20_000;
+
 fn predict_fn(
     ctx: &Ctx<'_>,
     aug: &Augmented,
@@ -270,7 +275,7 @@ fn predict_fn(
     let (lets, exprs) = block(g, &roots, &leaf);
     let fused_ops = lets.iter().chain(&exprs).map(op_count).sum::<usize>();
     let composed_ops = composed_op_count(ctx, aug, stage_ops);
-    if fused_ops >= composed_ops {
+    if fused_ops >= composed_ops || fused_ops > MAX_FUSED_OPS {
         return None;
     }
     let (xs, ps) = exprs.split_at(n);
