@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use icc::ir::{Chain, Expr, Joint, Link};
+use icc::ir::{Chain, Expr, Joint, JointKind, Link};
 use icc::mechanics::{chain_lagrangian, rnea};
 use icc::sym::Graph;
 
@@ -16,6 +16,7 @@ fn planar_chain(n: usize) -> Chain {
         joints: (0..n)
             .map(|i| Joint {
                 name: format!("q{i}"),
+                kind: JointKind::Revolute,
                 axis: 1,
                 limit: None,
             })
@@ -27,6 +28,8 @@ fn planar_chain(n: usize) -> Chain {
                 length: num(0.3),
                 com: [num(0.01), num(0.0), num(0.15)],
                 inertia: [num(0.0075), num(0.0075), num(0.0)],
+                parent: i.checked_sub(1),
+                origin: [num(0.0), num(0.0), num(if i == 0 { 0.0 } else { 0.3 })],
             })
             .collect(),
         actuated: (0..n).collect(),

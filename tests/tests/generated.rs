@@ -228,10 +228,13 @@ fn standing_and_tulip_match_the_oracle() {
 #[test]
 fn large_chain_mass_matrix_and_dynamics_match_the_oracle() {
     // Six links: the generated M comes from RNEA columns (τ(q, 0, e_j) − G), the oracle from the
-    // symbolic ∂τ/∂q̈; f solves M q̈ = rhs by LU in both, with different M's.
+    // symbolic ∂τ/∂q̈; the generated f is the articulated-body algorithm, the oracle an LU solve
+    // of the oracle's M q̈ = rhs.
     let m = model("bench/chain6");
     let plant = m.plant("chain6").unwrap();
     let d = derive(plant);
+    let mut solved = d.clone();
+    solved.f = None;
     let mech = d.mechanical.as_ref().expect("a chain is mechanical");
     let phi = plant.param_values(None);
     let p = icc_gen_chain6::Params::NOMINAL;
@@ -256,8 +259,8 @@ fn large_chain_mass_matrix_and_dynamics_match_the_oracle() {
                 );
             }
         }
-        let f = icc_gen_chain6::f(&x, &u, &p).expect("M is regular");
-        let oracle = d.eval_f(&x, &u, &phi);
+        let f = icc_gen_chain6::f(&x, &u, &p);
+        let oracle = solved.eval_f(&x, &u, &phi);
         for i in 0..12 {
             assert!(
                 (f[i] - oracle[i]).abs() <= 1e-9 * (1.0 + oracle[i].abs()),

@@ -236,7 +236,37 @@ impl Checker {
                 mul_num(&length, 0.5),
             ],
         };
-        let inertia = match get("inertia") {
+        let inertia = self.inertia(get("inertia"), &mass, &length, scope)?;
+        let (parent, earlier) = tree;
+        let origin = match get("origin") {
+            Some(a) => self.expr_triple(&a.value, scope, "origin")?,
+            None => [
+                ir::Expr::Num(0.0),
+                ir::Expr::Num(0.0),
+                parent.map_or(ir::Expr::Num(0.0), |p| earlier[p].length.clone()),
+            ],
+        };
+        Some(ir::Link {
+            name: name.name.clone(),
+            mass,
+            length,
+            com,
+            inertia,
+            parent,
+            origin,
+        })
+    }
+
+    /// `inertia = rod` (a slender rod about its centre, m L²/12 across), `(Ixx, Iyy, Izz)` or
+    /// one number for all three; none: a point mass.
+    fn inertia(
+        &mut self,
+        inertia: Option<&ast::Assign>,
+        mass: &ir::Expr,
+        length: &ir::Expr,
+        scope: &Scope,
+    ) -> Option<[ir::Expr; 3]> {
+        Some(match inertia {
             Some(a) if matches!(&a.value.kind, ExprKind::Var(v) if v.name == "rod") => {
                 let rod = ir::Expr::Div(
                     Box::new(ir::Expr::Mul(
@@ -258,24 +288,6 @@ impl Checker {
                 [s.clone(), s.clone(), s]
             }
             None => [ir::Expr::Num(0.0), ir::Expr::Num(0.0), ir::Expr::Num(0.0)],
-        };
-        let (parent, earlier) = tree;
-        let origin = match get("origin") {
-            Some(a) => self.expr_triple(&a.value, scope, "origin")?,
-            None => [
-                ir::Expr::Num(0.0),
-                ir::Expr::Num(0.0),
-                parent.map_or(ir::Expr::Num(0.0), |p| earlier[p].length.clone()),
-            ],
-        };
-        Some(ir::Link {
-            name: name.name.clone(),
-            mass,
-            length,
-            com,
-            inertia,
-            parent,
-            origin,
         })
     }
 

@@ -185,82 +185,31 @@ fn along(j: &JointSym, f: Sv) -> Id {
     }
 }
 
+/// What the outward pass leaves per link: velocity v, velocity-product acceleration c,
+/// articulated inertia I^A and bias force p^A (rigid until the inward pass adds the children).
+struct Body {
+    v: Sv,
+    c: Sv,
+    inertia: Inertia,
+    force: Sv,
+}
+
 /// q̈ of a chain or tree under joint efforts `tau` (torques at revolute joints, forces at
 /// prismatic ones), in Coord/Vel symbols and whatever `tau` holds.
 pub fn aba(g: &mut Graph, chain: &ir::Chain, tau: &[Id]) -> Vec<Id> {
     let links = link_syms(g, chain);
-    let n = chain.joints.len();
     let mut o = Ops { g };
     let joints = joint_syms(&mut o, chain);
-    // Pass 1, outwards: velocities, velocity-product accelerations c, rigid inertias and bias
-    // forces v ×f I v.
-    let mut vel: Vec<Sv> = Vec::with_capacity(n);
-    let mut bias: Vec<Sv> = Vec::with_capacity(n);
-    let mut inertia: Vec<Inertia> = Vec::with_capacity(n);
-    let mut force: Vec<Sv> = Vec::with_capacity(n);
-    for (i, j) in joints.iter().enumerate() {
-        let qd = o.g.var(Var::Vel(i as u32));
-        let s_qd = subspace(&mut o, j, qd);
-        let v = match j.parent {
-            Some(p) => {
-                let vp = o.motion_to_child(j, vel[p]);
-                o.sv_add(vp, s_qd)
-            }
-            None => s_qd,
-        };
-        bias.push(o.cross_motion(v, s_qd));
-        let rigid = o.rigid(&links[i]);
-        let h = o.inertia_times(&rigid, v);
-        force.push(o.cross_force(v, h));
-        inertia.push(rigid);
-        vel.push(v);
-    }
-    // Pass 2, inwards: U = I S, D = Sᵀ U, u = τ − Sᵀ p; the articulated inertia and bias force
-    // a link passes to its parent.
-    let mut solved: Vec<(Sv, Id, Id)> = vec![((o.zero(), o.zero()), Id(0), Id(0)); n];
-    for i in (0..n).rev() {
-        let j = &joints[i];
-        let ia = inertia[i];
-        let one = o.g.num(1.0);
-        let s = subspace(&mut o, j, one);
-        let u_col = o.inertia_times(&ia, s);
-        let d_inv = o.g.powi(along(j, u_col), -1.0);
-        let u = o.g.sub(tau[i], along(j, force[i]));
-        solved[i] = (u_col, d_inv, u);
-        let Some(p) = j.parent else { continue };
-        let k = (o.scale(d_inv, u_col.0), o.scale(d_inv, u_col.1));
-        let outer = |o: &mut Ops<'_>, m: &M3, x: V3, y: V3| {
-            o.m3(|o, r, c| {
-                let xy = o.g.mul2(x[r], y[c]);
-                o.g.sub(m[r][c], xy)
-            })
-        };
-        let ia_a = outer(&mut o, &ia.a, u_col.0, k.0);
-        let ia_b = outer(&mut o, &ia.b, u_col.0, k.1);
-        let ia_c = outer(&mut o, &ia.c, u_col.1, k.1);
-        let articulated = Inertia {
-            a: o.symmetric(&ia_a),
-            b: ia_b,
-            c: o.symmetric(&ia_c),
-        };
-        let ic = o.inertia_times(&articulated, bias[i]);
-        let uu = o.g.mul2(u, d_inv);
-        let push = (o.scale(uu, u_col.0), o.scale(uu, u_col.1));
-        let pa = o.sv_add(force[i], ic);
-        let pa = o.sv_add(pa, push);
-        let moved = o.inertia_to_parent(j, &articulated);
-        inertia[p] = o.inertia_add(&inertia[p], &moved);
-        let pa = o.force_to_parent(j, pa);
-        force[p] = o.sv_add(force[p], pa);
-    }
+    let mut bodies = outward(&mut o, &joints, &links);
+    let solved = inward(&mut o, &joints, &mut bodies, tau);
     // Pass 3, outwards: accelerations from the base's (gravity as a base acceleration of −g).
     let base = (o.zero(), chain.gravity.map(|x| o.g.num(-x)));
-    let mut acc: Vec<Sv> = Vec::with_capacity(n);
-    let mut qdd = Vec::with_capacity(n);
+    let mut acc: Vec<Sv> = Vec::with_capacity(joints.len());
+    let mut qdd = Vec::with_capacity(joints.len());
     for (i, j) in joints.iter().enumerate() {
         let ap = j.parent.map_or(base, |p| acc[p]);
         let a = o.motion_to_child(j, ap);
-        let a = o.sv_add(a, bias[i]);
+        let a = o.sv_add(a, bodies[i].c);
         let (u_col, d_inv, u) = solved[i];
         let (ua, ub) = (o.dot(u_col.0, a.0), o.dot(u_col.1, a.1));
         let ua = o.g.add2(ua, ub);
@@ -271,4 +220,78 @@ pub fn aba(g: &mut Graph, chain: &ir::Chain, tau: &[Id]) -> Vec<Id> {
         qdd.push(qdd_i);
     }
     qdd
+}
+
+/// Pass 1, outwards: velocities, velocity-product accelerations, rigid inertias and bias
+/// forces v ×f I v.
+fn outward(o: &mut Ops<'_>, joints: &[JointSym], links: &[LinkSym]) -> Vec<Body> {
+    let mut bodies: Vec<Body> = Vec::with_capacity(joints.len());
+    for (i, j) in joints.iter().enumerate() {
+        let qd = o.g.var(Var::Vel(i as u32));
+        let s_qd = subspace(o, j, qd);
+        let v = match j.parent {
+            Some(p) => {
+                let vp = o.motion_to_child(j, bodies[p].v);
+                o.sv_add(vp, s_qd)
+            }
+            None => s_qd,
+        };
+        let inertia = o.rigid(&links[i]);
+        let h = o.inertia_times(&inertia, v);
+        bodies.push(Body {
+            v,
+            c: o.cross_motion(v, s_qd),
+            inertia,
+            force: o.cross_force(v, h),
+        });
+    }
+    bodies
+}
+
+/// Pass 2, inwards: per link U = I^A S, 1/D = 1/(Sᵀ U) and u = τ − Sᵀ p^A, and the articulated
+/// inertia and bias force it passes to its parent.
+fn inward(
+    o: &mut Ops<'_>,
+    joints: &[JointSym],
+    bodies: &mut [Body],
+    tau: &[Id],
+) -> Vec<(Sv, Id, Id)> {
+    let n = joints.len();
+    let mut solved: Vec<(Sv, Id, Id)> = vec![((o.zero(), o.zero()), Id(0), Id(0)); n];
+    for i in (0..n).rev() {
+        let j = &joints[i];
+        let ia = bodies[i].inertia;
+        let one = o.g.num(1.0);
+        let s = subspace(o, j, one);
+        let u_col = o.inertia_times(&ia, s);
+        let d_inv = o.g.powi(along(j, u_col), -1.0);
+        let u = o.g.sub(tau[i], along(j, bodies[i].force));
+        solved[i] = (u_col, d_inv, u);
+        let Some(p) = j.parent else { continue };
+        let k = (o.scale(d_inv, u_col.0), o.scale(d_inv, u_col.1));
+        let outer = |o: &mut Ops<'_>, m: &M3, x: V3, y: V3| {
+            o.m3(|o, r, c| {
+                let xy = o.g.mul2(x[r], y[c]);
+                o.g.sub(m[r][c], xy)
+            })
+        };
+        let ia_a = outer(o, &ia.a, u_col.0, k.0);
+        let ia_b = outer(o, &ia.b, u_col.0, k.1);
+        let ia_c = outer(o, &ia.c, u_col.1, k.1);
+        let articulated = Inertia {
+            a: o.symmetric(&ia_a),
+            b: ia_b,
+            c: o.symmetric(&ia_c),
+        };
+        let ic = o.inertia_times(&articulated, bodies[i].c);
+        let uu = o.g.mul2(u, d_inv);
+        let push = (o.scale(uu, u_col.0), o.scale(uu, u_col.1));
+        let pa = o.sv_add(bodies[i].force, ic);
+        let pa = o.sv_add(pa, push);
+        let moved = o.inertia_to_parent(j, &articulated);
+        bodies[p].inertia = o.inertia_add(&bodies[p].inertia, &moved);
+        let pa = o.force_to_parent(j, pa);
+        bodies[p].force = o.sv_add(bodies[p].force, pa);
+    }
+    solved
 }
