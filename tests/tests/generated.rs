@@ -405,3 +405,44 @@ fn emitted_rust_for_the_standing_model() {
     insta::assert_snapshot!("standing_lib_rs", &g.files[1].1);
     insta::assert_snapshot!("standing_model_rs", &g.files[2].1);
 }
+
+/// The generated `aba` against a second algorithm: TUlip's `f` (the adjugate inverse of M, the
+/// form its crate chose) and the cart-pole's LU solve of its generated M(q) q̈ = rhs, with the
+/// unactuated pendulum's effort zero.
+#[test]
+fn generated_aba_equals_the_adjugate_and_the_mass_matrix_solve() {
+    use icc_gen_cartpole as cp;
+    use icc_gen_tulip as tu;
+    for pt in points(23, 100, 9) {
+        let x: [f64; 6] = std::array::from_fn(|i| pt[i] * 1.5);
+        let u: [f64; 3] = std::array::from_fn(|i| pt[6 + i] * 20.0);
+        let p = tu::Params::NOMINAL;
+        let f = tu::f(&x, &u, &p);
+        let qdd = tu::aba(&[x[0], x[1], x[2]], &[x[3], x[4], x[5]], &u, &p);
+        for i in 0..3 {
+            assert!(
+                (qdd[i] - f[3 + i]).abs() <= 1e-10 * (1.0 + f[3 + i].abs()),
+                "TUlip q̈{i}: {} vs {}",
+                qdd[i],
+                f[3 + i]
+            );
+        }
+        let (xc, uc) = ([x[0] * 0.2, x[1], x[3], x[4]], [u[0]]);
+        let pc = cp::Params::NOMINAL;
+        let m = cp::mass_matrix(&xc, &uc, &pc);
+        let r = cp::rhs(&xc, &uc, &pc);
+        let solved = nalgebra::Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
+            .lu()
+            .solve(&nalgebra::Vector2::new(r[0], r[1]))
+            .expect("M is regular");
+        let qdd = cp::aba(&[xc[0], xc[1]], &[xc[2], xc[3]], &[uc[0], 0.0], &pc);
+        for i in 0..2 {
+            assert!(
+                (qdd[i] - solved[i]).abs() <= 1e-10 * (1.0 + solved[i].abs()),
+                "cart-pole q̈{i}: {} vs {}",
+                qdd[i],
+                solved[i]
+            );
+        }
+    }
+}

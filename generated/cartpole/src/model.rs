@@ -102,6 +102,43 @@ pub fn rnea(
         (((0.03634401333333333 * p.m_p * qdd[1usize])) + ((0.3302 * pr0))),
     ]
 }
+/// Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.
+#[inline]
+pub fn aba(
+    q: &[f64; 2usize],
+    qd: &[f64; 2usize],
+    tau: &[f64; 2usize],
+    p: &Params,
+) -> [f64; 2usize] {
+    let _ = (q, qd, tau, p);
+    let (t0, t0_) = ic_runtime::libm::sincos(q[1usize]);
+    let t2 = (0.57 + ((p.m_p * (t0 * t0)))
+        + ((0.2499999999999999 * p.m_p * (t0_ * t0_))));
+    let t3 = (1.0 / (t2));
+    let pr0 = p.m_p * t0_;
+    let pr4 = qd[0usize] * pr0;
+    let pr3 = p.m_p * qd[1usize];
+    let t4 = (((pr4)) + ((0.3302 * pr3)));
+    let t5 = (qd[0usize] * qd[0usize]);
+    let pr2 = t0 * pr0;
+    let pr1 = t0 * qd[0usize];
+    let pr6 = t5 * pr2;
+    let pr5 = t4 * pr1;
+    let t6 = (tau[0usize] - (t0 * ((((-1.0) * qd[1usize] * t4)) + ((qd[1usize] * pr4))))
+        + (((-7.357500000000002) * pr2))
+        - (t0_
+            * (((0.7500000000000001 * pr1 * pr3)) + ((2.271350696547547 * pr6))
+                + (((-2.271350696547547) * pr5))
+                + ((2.271350696547547 * tau[1usize])))));
+    [
+        ((t3 * t6)),
+        ((6.8787119822760365
+            * (tau[1usize] + ((pr6)) - (pr5)
+                + (((-0.3302) * p.m_p
+                    * ((((-9.81) * t0)) - (qd[1usize] * pr1) + ((t0_ * t3 * t6)))))))
+            / ((p.m_p))),
+    ]
+}
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {

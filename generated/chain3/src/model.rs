@@ -226,6 +226,97 @@ pub fn rnea(
         t19,
     ]
 }
+/// Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.
+#[inline]
+pub fn aba(
+    q: &[f64; 3usize],
+    qd: &[f64; 3usize],
+    tau: &[f64; 3usize],
+    p: &Params,
+) -> [f64; 3usize] {
+    let _ = (q, qd, tau, p);
+    let (t0, t0_) = ic_runtime::libm::sincos(q[2usize]);
+    let t1 = (t0 * t0);
+    let t2 = ((0.09 * t1));
+    let t4 = (t0_ * t0_);
+    let t5 = ((0.0225 * t4));
+    let (t6_, t6) = ic_runtime::libm::sincos(q[1usize]);
+    let t7 = (t6 * t6);
+    let t8 = (0.03 + t2 + t5);
+    let t10 = (t6_ * t6_);
+    let t11 = (0.12 + ((0.03 * t4)) + ((0.09 * t0_)));
+    let t12 = (1.0 / (t11));
+    let pr4 = t0_ * t0;
+    let t13 = ((((-0.03) * pr4)) + (((-0.045) * t0)));
+    let t14 = (((0.03 * t1)) - (t12 * (t13 * t13)));
+    let t15 = ((0.3 * t1));
+    let t16 = ((0.075 * t4));
+    let t17 = (0.15 + t15 + t16);
+    let pr9 = t6 * t17;
+    let t18 = (0.12 + t2 + t5 + ((t7 * t8)) + ((t10 * t14)) + ((0.6 * pr9)));
+    let t19 = (1.0 / (t18));
+    let (t20, t20_) = ic_runtime::libm::sincos(q[0usize]);
+    let t22 = ((-0.44999999999999996) + (((-0.15) * t0_)));
+    let pr2 = t6 * qd[0usize];
+    let t23 = (((0.3 * qd[0usize])) + ((0.3 * pr2)));
+    let pr0 = t6_ * qd[0usize];
+    let pr7 = t0 * pr0;
+    let pr6 = t0_ * qd[1usize];
+    let t24 = (((pr7)) + ((pr6)));
+    let t25 = ((((-0.3) * qd[1usize])) + (((-0.15) * pr7)) + (((-0.15) * pr6)));
+    let t26 = (((pr2)) + qd[2usize]);
+    let pr5 = t0_ * t23;
+    let t27 = (((0.15 * pr2)) + ((0.15 * qd[2usize])) + ((pr5)));
+    let t28 = (((qd[2usize] * pr5)) + ((t24 * t25)) - (t26 * t27));
+    let t29 = ((0.03 * pr2));
+    let t30 = (t29 + ((0.045 * qd[0usize])));
+    let t31 = (t29 + ((0.03 * qd[2usize])) + ((0.15 * pr5)));
+    let t32 = (((0.03 * pr7)) + ((0.03 * pr6)) + ((0.045 * qd[1usize])));
+    let t33 = (((t24 * t31)) - (t26 * t32) + ((t25 * pr5)) + ((0.3 * qd[1usize] * t27)));
+    let t34 = ((((-1.0) * t0_ * pr0)) + ((t0 * qd[1usize])));
+    let pr13 = qd[2usize] * t34;
+    let pr1 = t0 * t23;
+    let t35 = ((((-0.03) * pr13)) - (t34 * t31) + (((-0.3) * qd[1usize] * pr1))
+        - (t25 * pr1));
+    let t36 = (tau[1usize] + ((0.045 * pr13)) - (t30 * pr0) - (t0 * t33) - (t0_ * t35)
+        + ((0.3 * t34 * t27)) + (((-0.3) * t24 * pr1)));
+    let t37 = (t23 * t23);
+    let pr14 = qd[2usize] * pr1;
+    let pr17 = t37 * pr4;
+    let pr15 = t34 * t32;
+    let pr16 = t27 * pr1;
+    let t38 = (((t26 * pr1)) - (t34 * t25) + (((-0.25) * pr14)) + ((5.0 * pr17))
+        + (((-5.0) * pr15)) + (((-5.0) * pr16)) + ((5.0 * tau[2usize])));
+    let pr3 = qd[1usize] * pr0;
+    let pr12 = t0 * t28;
+    let pr8 = qd[1usize] * pr2;
+    let pr11 = t0_ * t38;
+    let t39 = (((9.81 * t20 * (0.44999999999999996 + t15 + t16 + ((pr9)))))
+        + (((-9.81) * t20_
+            * (((0.22499999999999998 * t6 * pr4)) + ((0.22499999999999998 * t7 * pr4))
+                - (t10 * (((0.15 * t0)) - (t13 * t22 * t12))))))
+        + (tau[0usize] + ((0.045 * pr3)) + (((-0.3) * pr12)) + ((0.3 * t17 * pr3))
+            + ((t6_
+                * (((qd[1usize] * t30)) + (((-0.03) * pr8))
+                    + (((-0.045) * qd[0usize] * qd[1usize])) + ((t0_ * t33)) - (t0 * t35)
+                    - (t14 * pr8) + ((t13 * t12 * t36))))) + (((-0.3) * pr11))
+            - (t6
+                * (tau[2usize] + (((-0.03) * pr3)) + ((0.3 * pr12)) - (t8 * pr3)
+                    + ((0.3 * pr11))))));
+    let pr10 = t6 * t39;
+    [
+        ((t19 * t39)),
+        ((t12
+            * ((((-9.81) * t20_ * t6_ * t22)) + t36
+                - (t13 * ((((-1.0) * pr8)) - (t6_ * t19 * t39)))))),
+        ((33.333333333333336
+            * (tau[2usize] + ((1.4715 * t20_ * t6 * t0)) + ((0.03 * pr3)) + ((pr17))
+                - (pr15) - (pr16) + ((0.15 * pr14)) + (((-0.03) * t19 * pr10))
+                + (((-0.15) * t0_
+                    * ((((-9.81) * t20)) + (((-0.3) * pr3)) + ((0.3 * t19 * t39))
+                        + ((0.3 * t19 * pr10)))))))),
+    ]
+}
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {

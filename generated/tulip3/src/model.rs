@@ -238,6 +238,100 @@ pub fn rnea(
         (t13 + t16 + t17 + t18 + t19),
     ]
 }
+/// Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.
+#[inline]
+pub fn aba(
+    q: &[f64; 3usize],
+    qd: &[f64; 3usize],
+    tau: &[f64; 3usize],
+    p: &Params,
+) -> [f64; 3usize] {
+    let _ = (q, qd, tau, p);
+    let (t0_, t0) = ic_runtime::libm::sincos(q[1usize]);
+    let (t1_, t1) = ic_runtime::libm::sincos(q[2usize]);
+    let t2 = (t1 * t1);
+    let t4 = (t1_ * t1_);
+    let t5 = (0.10789166666666668 + ((0.8813337500000001 * t4))
+        + ((0.22033343749999995 * t2)));
+    let t6 = (1.0 / (t5));
+    let t7 = (0.5885000000000001 + ((3.2048500000000004 * t4))
+        + ((0.8012124999999998 * t2)));
+    let t8 = (4.28 + ((2.913499999999999 * t2)) + ((11.654 * t4)) - (t6 * (t7 * t7)));
+    let pr2 = t1 * t1_;
+    let t10 = (((8.7405 * pr2)) + (((-2.4036375000000003) * t6 * t7 * pr2)));
+    let t11 = (((t0 * t8)) + ((t0_ * t10)));
+    let t12 = ((t0 * t10));
+    let t13 = (4.28 + ((2.913499999999999 * t4)) + ((11.654 * t2))
+        + (((-5.777473231406251) * t4 * t2 * t6)));
+    let t14 = (t12 + ((t0_ * t13)));
+    let pr5 = t0 * t11;
+    let pr6 = t0_ * t14;
+    let t15 = (0.06983679999999999 + ((0.1024 * pr5)) + ((0.1024 * pr6)));
+    let t16 = (1.0 / (t15));
+    let (t17, t17_) = ic_runtime::libm::sincos(q[0usize]);
+    let t19 = (qd[0usize] + qd[1usize]);
+    let pr1 = t0 * qd[0usize];
+    let t20 = (((0.5885000000000001 * qd[0usize])) + ((0.5885000000000001 * qd[1usize]))
+        + ((1.3696000000000002 * pr1)));
+    let t21 = (qd[0usize] + qd[1usize] + qd[2usize]);
+    let t22 = (((0.275 * qd[0usize])) + ((0.275 * qd[1usize])) + ((0.32 * pr1)));
+    let pr0 = t0_ * qd[0usize];
+    let pr12 = t1_ * pr0;
+    let pr7 = t1 * t22;
+    let t23 = (((2.9135 * qd[0usize])) + ((2.9135 * qd[1usize]))
+        + ((2.9135 * qd[2usize])) + (((-3.72928) * pr12)) + ((11.654 * pr7)));
+    let t24 = ((((-0.32) * pr12)) + ((pr7)));
+    let t25 = ((((-1.0) * t21 * t23)) + ((11.654 * qd[2usize] * t24)));
+    let pr9 = t1 * pr0;
+    let pr10 = t1_ * t22;
+    let t26 = (((3.72928 * pr9)) + ((11.654 * pr10)));
+    let t27 = (((0.32 * pr9)) + ((pr10)));
+    let pr13 = qd[2usize] * t27;
+    let pr15 = t24 * t26;
+    let pr14 = t27 * t23;
+    let t28 = (((t21 * t26)) + (((-2.913499999999999) * pr13)) + ((3.0 * pr15))
+        + (((-3.0) * pr14)) + ((3.0 * tau[2usize])));
+    let t29 = ((0.43827200000000005 * t0 * t0_ * (qd[0usize] * qd[0usize])));
+    let t30 = (((-0.32) * t20 * pr0));
+    let pr11 = t1_ * t25;
+    let t31 = (((-0.275) * pr11));
+    let t32 = (((-1.0) * tau[2usize]));
+    let pr8 = t1 * t28;
+    let t33 = (((-0.275) * pr8));
+    let t34 = (tau[1usize] + t29 + t30 + t31 + t32 + t33);
+    let pr3 = qd[1usize] * pr0;
+    let pr4 = qd[1usize] * pr1;
+    let t35 = (tau[0usize] + ((9.81 * t17 * (0.32736 + ((0.32 * pr5)) + ((0.32 * pr6)))))
+        + (((-9.81) * t17_
+            * (((0.32 * t0 * ((((-1.0) * t0_ * t8)) + t12)))
+                + ((0.32 * t0_ * ((((-1.0) * t0_ * t10)) + ((t0 * t13))))))))
+        - (tau[1usize])
+        + (((-0.32) * t0_
+            * ((((-1.0) * t19 * t20)) + ((t1 * t25)) + (((-0.32) * t10 * pr3))
+                + ((0.32 * t13 * pr4)) - (t1_ * t28)
+                + ((2.4036375000000003 * t6 * t34 * pr2)))))
+        + (((-0.32) * t0
+            * (((1.3696000000000002 * t19 * pr0)) + ((pr11)) + (((-0.32) * t8 * pr3))
+                + ((0.32 * t10 * pr4)) + ((pr8)) + ((t7 * t6 * t34))))));
+    let t36 = (((-9.81) * t17_ * t0_));
+    let t37 = (((-0.32) * pr3));
+    let t38 = ((((-9.81) * t17)) + ((0.32 * t16 * t35)));
+    let t39 = ((t0 * t38));
+    let t40 = (((9.81 * t17_ * t0)) + ((0.32 * pr4)) + ((t0_ * t38)));
+    let t41 = (tau[1usize] + t29 + t30 + t31 + t32 + t33 - (t5 * t16 * t35)
+        - (t7 * (t36 + t37 + t39)) + (((-2.4036375000000003) * t40 * pr2)));
+    [
+        ((t16 * t35)),
+        ((t6 * t41)),
+        ((1.029689377037927
+            * (tau[2usize] + ((pr15)) - (pr14) + ((2.9135 * pr13))
+                + (((-0.9711666666666666) * t16 * t35))
+                + (((-0.9711666666666666) * t6 * t41)) + ((2.9135 * t1_ * t40))
+                + (((-2.9135) * t1
+                    * (t36 + t37 + t39 + ((0.275 * t16 * t35))
+                        + ((0.275 * t6 * t41)))))))),
+    ]
+}
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {

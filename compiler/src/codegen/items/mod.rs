@@ -335,6 +335,7 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
     }
     if let ir::PlantKind::Chain(chain) = &ctx.plant.kind {
         out.extend(rnea_fn(ctx, chain));
+        out.extend(aba_fn(ctx, chain));
     }
     out.extend(state);
     out.extend(h);
@@ -440,6 +441,35 @@ fn mechanical_fns(ctx: &Ctx<'_>, mech: &crate::mechanics::Mechanical) -> TokenSt
         &leaf,
     ));
     out
+}
+
+/// `aba`: q̈(q, q̇, τ) of a chain or tree by the articulated-body algorithm, unrolled, with an
+/// effort for every joint (the bench's and a user's forward dynamics, whichever form `f` uses).
+fn aba_fn(ctx: &Ctx<'_>, chain: &ir::Chain) -> TokenStream {
+    let plant = ctx.plant;
+    let mut g2 = ctx.dynamics.graph.clone();
+    let k = chain.joints.len();
+    // The efforts are this function's own arguments; `Var::Acc` carries them (q̈ is the result).
+    let tau: Vec<crate::sym::Id> = (0..k as u32).map(|i| g2.var(Var::Acc(i))).collect();
+    let qdd = crate::mechanics::aba(&mut g2, chain, &tau);
+    let leaf = |v: Var| -> TokenStream {
+        match v {
+            Var::Coord(i) => at("q", i, 0),
+            Var::Vel(i) => at("qd", i, 0),
+            Var::Acc(i) => at("tau", i, 0),
+            Var::Param(j) => param_leaf(plant, j),
+            _ => quote!(0.0),
+        }
+    };
+    let args = quote!(q: &[f64; #k], qd: &[f64; #k], tau: &[f64; #k], p: &Params);
+    let uses = quote!((q, qd, tau, p));
+    vector_fn(
+        Sig { name: "aba", doc: " Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.", args: &args, uses: &uses },
+        &quote!(#k),
+        &g2,
+        &qdd,
+        &leaf,
+    )
 }
 
 /// `rnea`: τ(q, q̇, q̈) of a chain by the recursive Newton–Euler algorithm (App. B), unrolled.
