@@ -16,7 +16,7 @@ use crate::{
 use ic_runtime::care::care;
 
 /// icc's op `name`, ready to time.
-fn op(name: &str) -> Box<dyn FnMut(u64)> {
+pub fn op(name: &str) -> Box<dyn FnMut(u64)> {
     match ops().into_iter().find(|(n, _)| *n == name) {
         Some((_, op)) => op,
         None => fail(&format!("no op `{name}`")),
@@ -55,8 +55,9 @@ pub fn run_peers(
         serde_json::json!({})
     };
     let oxictl = run_oxictl(o);
+    let pinocchio = crate::pinocchio::run(o);
     (
-        serde_json::json!({"casadi": casadi, "kfilter": kfilter, "oxictl": oxictl}),
+        serde_json::json!({"casadi": casadi, "kfilter": kfilter, "oxictl": oxictl, "pinocchio": pinocchio}),
         ratios,
     )
 }

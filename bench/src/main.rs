@@ -19,6 +19,7 @@
 
 mod against;
 mod peers;
+mod pinocchio;
 #[cfg(feature = "rust-peers")]
 mod rust_peers;
 mod timing;
@@ -227,6 +228,42 @@ fn chain_op<const N: usize>(rnea: Rnea<N>) -> impl FnMut(u64) {
 
 type Op = (&'static str, Box<dyn FnMut(u64)>);
 
+/// The generated chain functions of one signature, f(q, q̇, x, φ) → [f64; N] (RNEA: x = q̈;
+/// ABA: x = τ), from one table: as timed ops, and by name on slices for checking a peer.
+macro_rules! chain_functions {
+    ($($name:literal => $krate:ident::$func:ident, $n:literal;)*) => {
+        fn chain_ops() -> Vec<Op> {
+            vec![$((
+                $name,
+                Box::new(chain_op::<$n>(|q, qd, x| $krate::$func(q, qd, x, &$krate::Params::NOMINAL))) as Box<dyn FnMut(u64)>,
+            )),*]
+        }
+
+        /// `op`'s generated function on slices of its size; `None` for another op or size.
+        fn chain_fn(op: &str, q: &[f64], qd: &[f64], x: &[f64]) -> Option<Vec<f64>> {
+            match op {
+                $($name => Some($krate::$func(q.try_into().ok()?, qd.try_into().ok()?, x.try_into().ok()?, &$krate::Params::NOMINAL).to_vec()),)*
+                _ => None,
+            }
+        }
+    };
+}
+
+chain_functions! {
+    "tulip3.rnea" => icc_gen_tulip3::rnea, 3;
+    "chain3.rnea" => icc_gen_chain3::rnea, 3;
+    "chain6.rnea" => icc_gen_chain6::rnea, 6;
+    "chain12.rnea" => icc_gen_chain12::rnea, 12;
+    "chain24.rnea" => icc_gen_chain24::rnea, 24;
+    "arms.rnea" => icc_gen_arms::rnea, 6;
+    "tulip3.aba" => icc_gen_tulip3::aba, 3;
+    "chain3.aba" => icc_gen_chain3::aba, 3;
+    "chain6.aba" => icc_gen_chain6::aba, 6;
+    "chain12.aba" => icc_gen_chain12::aba, 12;
+    "chain24.aba" => icc_gen_chain24::aba, 24;
+    "arms.aba" => icc_gen_arms::aba, 6;
+}
+
 /// Inputs of the pendulum ops: augmented state, command and measurement.
 struct PendulumInput {
     x: [f64; 6],
@@ -417,12 +454,6 @@ fn ops() -> Vec<Op> {
             );
         }),
     ));
-    v.push((
-        "tulip3.rnea",
-        Box::new(chain_op::<3>(|q, qd, qdd| {
-            icc_gen_tulip3::rnea(q, qd, qdd, &icc_gen_tulip3::Params::NOMINAL)
-        })),
-    ));
     let states = Table::new(|k| -> [f64; 6] { std::array::from_fn(|i| 0.3 * wobble(k, i)) });
     v.push((
         "tulip3.crba",
@@ -434,30 +465,7 @@ fn ops() -> Vec<Op> {
             ));
         }),
     ));
-    v.push((
-        "chain3.rnea",
-        Box::new(chain_op::<3>(|q, qd, qdd| {
-            icc_gen_chain3::rnea(q, qd, qdd, &icc_gen_chain3::Params::NOMINAL)
-        })),
-    ));
-    v.push((
-        "chain6.rnea",
-        Box::new(chain_op::<6>(|q, qd, qdd| {
-            icc_gen_chain6::rnea(q, qd, qdd, &icc_gen_chain6::Params::NOMINAL)
-        })),
-    ));
-    v.push((
-        "chain12.rnea",
-        Box::new(chain_op::<12>(|q, qd, qdd| {
-            icc_gen_chain12::rnea(q, qd, qdd, &icc_gen_chain12::Params::NOMINAL)
-        })),
-    ));
-    v.push((
-        "chain24.rnea",
-        Box::new(chain_op::<24>(|q, qd, qdd| {
-            icc_gen_chain24::rnea(q, qd, qdd, &icc_gen_chain24::Params::NOMINAL)
-        })),
-    ));
+    v.extend(chain_ops());
     use icc_gen_chain3::cc_ekf as chain_ekf;
     let chain_model = chain_ekf::Model {
         params: icc_gen_chain3::Params::NOMINAL,
@@ -491,6 +499,31 @@ fn ops() -> Vec<Op> {
             },
         )),
     ));
+    // The 6-link arm's EKF: 12 states and its payload mass, from the six joint angles.
+    use icc_gen_arm6::smh_ekf as arm_ekf;
+    let arm_model = arm_ekf::Model {
+        params: icc_gen_arm6::Params::NOMINAL,
+    };
+    let arm_inputs = Table::new(|k| {
+        let y = SVector::<f64, 6>::from_fn(|i, _| 0.01 * wobble(k, i));
+        let u = SVector::<f64, 6>::from_fn(|i, _| 0.1 * wobble(k, i + 6));
+        (u, y)
+    });
+    v.push((
+        "arm6.ekf_step",
+        Box::new(filter_op(
+            || Filter::<13, 6> {
+                x: SVector::from_fn(|i, _| arm_ekf::X0[i]),
+                p: SMatrix::from_fn(|i, j| arm_ekf::P0[i][j]),
+                q: SMatrix::from_fn(|i, j| arm_ekf::Q[i][j]),
+                r: SMatrix::from_fn(|i, j| arm_ekf::R[i][j]),
+            },
+            move |f, k| {
+                let (u, y) = arm_inputs.at(k);
+                black_box(f.ekf_step(&arm_model, u, black_box(y), 0.001));
+            },
+        )),
+    ));
     v
 }
 
@@ -510,7 +543,7 @@ fn selected(name: &str, filter: &str) -> bool {
 }
 
 /// Every op, in the order they run.
-const OP_NAMES: [&str; 21] = [
+const OP_NAMES: [&str; 29] = [
     "rotpen.f",
     "rotpen.f_jac",
     "rotpen.rk4_jac",
@@ -525,13 +558,21 @@ const OP_NAMES: [&str; 21] = [
     "care4",
     "care4_warm",
     "expm8",
-    "tulip3.rnea",
     "tulip3.crba",
+    "tulip3.rnea",
     "chain3.rnea",
     "chain6.rnea",
     "chain12.rnea",
     "chain24.rnea",
+    "arms.rnea",
+    "tulip3.aba",
+    "chain3.aba",
+    "chain6.aba",
+    "chain12.aba",
+    "chain24.aba",
+    "arms.aba",
     "chain3.ekf_step",
+    "arm6.ekf_step",
 ];
 
 fn main() {

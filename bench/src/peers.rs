@@ -34,7 +34,8 @@ impl Library {
         Ok(Library(handle))
     }
 
-    fn symbol(&self, name: &str) -> Result<*mut c_void, String> {
+    /// The address of symbol `name`.
+    pub fn symbol(&self, name: &str) -> Result<*mut c_void, String> {
         let c = CString::new(name).map_err(|e| e.to_string())?;
         // SAFETY: an open handle and a NUL-terminated name.
         let p = unsafe { dlsym(self.0, c.as_ptr()) };

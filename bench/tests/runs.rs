@@ -38,7 +38,15 @@ fn every_op_runs_once_and_reports_json() {
         "chain6.rnea",
         "chain12.rnea",
         "chain24.rnea",
+        "arms.rnea",
+        "tulip3.aba",
+        "chain3.aba",
+        "chain6.aba",
+        "chain12.aba",
+        "chain24.aba",
+        "arms.aba",
         "chain3.ekf_step",
+        "arm6.ekf_step",
     ] {
         let op = &ops[name];
         assert_eq!(op["iters"], 1, "{name}");
@@ -57,7 +65,7 @@ fn filter_selects_exact_names_or_substrings() {
     assert_eq!(names, ["rotpen.ekf_step"]);
     let out = run(&["--quick", "--json", "--filter", "chain"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
-    assert_eq!(v["ops"].as_object().expect("ops").len(), 5);
+    assert_eq!(v["ops"].as_object().expect("ops").len(), 9);
 }
 
 #[test]

@@ -73,6 +73,25 @@ impl Checker {
             kind,
             ir::EstimatorKind::Luenberger | ir::EstimatorKind::Kalman
         );
+        if let (false, ir::PlantKind::Chain(c)) = (linear, &plant.kind) {
+            let max = crate::mechanics::MAX_SYMBOLIC_JACOBIAN;
+            if c.joints.len() > max {
+                self.diags.push(
+                    Diagnostic::error(
+                        span,
+                        format!(
+                            "an {} on chain `{}` of {} joints: its Jacobian is derived for at most {max}",
+                            kind.name(),
+                            plant.name,
+                            c.joints.len()
+                        ),
+                        "beyond the limit",
+                    )
+                    .with_note("f's symbolic Jacobian grows like N² in code (docs/language.md, Limits); measure the full state, or use `kalman` on the linearisation"),
+                );
+                return None;
+            }
+        }
         if linear && !estimated.is_empty() {
             self.diags.push(
                 Diagnostic::error(
