@@ -73,24 +73,8 @@ impl Checker {
             kind,
             ir::EstimatorKind::Luenberger | ir::EstimatorKind::Kalman
         );
-        if let (false, ir::PlantKind::Chain(c)) = (linear, &plant.kind) {
-            let max = crate::mechanics::MAX_SYMBOLIC_JACOBIAN;
-            if c.joints.len() > max {
-                self.diags.push(
-                    Diagnostic::error(
-                        span,
-                        format!(
-                            "an {} on chain `{}` of {} joints: its Jacobian is derived for at most {max}",
-                            kind.name(),
-                            plant.name,
-                            c.joints.len()
-                        ),
-                        "beyond the limit",
-                    )
-                    .with_note("f's symbolic Jacobian grows like N² in code (docs/language.md, Limits); measure the full state, or use `kalman` on the linearisation"),
-                );
-                return None;
-            }
+        if !linear && !self.differentiable(plant, kind, span) {
+            return None;
         }
         if linear && !estimated.is_empty() {
             self.diags.push(
@@ -144,6 +128,33 @@ impl Checker {
             r: r?,
             x0: x0?,
         })
+    }
+
+    /// Whether the plant's f is differentiated symbolically, as a nonlinear estimator needs;
+    /// a diagnostic at the estimator if not (a chain beyond
+    /// [`crate::mechanics::MAX_SYMBOLIC_JACOBIAN`] joints).
+    fn differentiable(&mut self, plant: &ir::Plant, kind: ir::EstimatorKind, span: Span) -> bool {
+        let max = crate::mechanics::MAX_SYMBOLIC_JACOBIAN;
+        let ir::PlantKind::Chain(c) = &plant.kind else {
+            return true;
+        };
+        if c.joints.len() <= max {
+            return true;
+        }
+        self.diags.push(
+            Diagnostic::error(
+                span,
+                format!(
+                    "an {} on chain `{}` of {} joints: its Jacobian is derived for at most {max}",
+                    kind.name(),
+                    plant.name,
+                    c.joints.len()
+                ),
+                "beyond the limit",
+            )
+            .with_note("f's symbolic Jacobian grows like N² in code (docs/language.md, Limits); measure the full state, or use `kalman` on the linearisation"),
+        );
+        false
     }
 
     pub(super) fn estimator_kind(&mut self, e: &Expr, scope: &Scope) -> Option<ir::EstimatorKind> {
