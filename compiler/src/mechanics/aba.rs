@@ -145,13 +145,13 @@ impl Ops<'_> {
             };
         }
         let rx = self.skew(j.r);
+        // [r×]Bᵀ = −(B[r×])ᵀ, as [r×] is skew: one product serves both terms.
         let b_rx = self.mat_mul(&i.b, &rx);
-        let bt = self.transpose(&i.b);
-        let rx_bt = self.mat_mul(&rx, &bt);
+        let b_rx_t = self.transpose(&b_rx);
         let rx_c = self.mat_mul(&rx, &i.c);
         let rx_c_rx = self.mat_mul(&rx_c, &rx);
         let a = self.mat_sub(&i.a, &b_rx);
-        let a = self.mat_add(&a, &rx_bt);
+        let a = self.mat_sub(&a, &b_rx_t);
         let a = self.mat_sub(&a, &rx_c_rx);
         Inertia {
             a: self.symmetric(&a),
