@@ -23,8 +23,16 @@ impl Checker {
         let joints = self.joints(block, d, scope)?;
         let coords: Vec<String> = joints.iter().map(|j| j.name.clone()).collect();
         let mut links: Vec<ir::Link> = Vec::new();
+        let all: Vec<&str> = d.links.iter().map(|l| l.0.name.as_str()).collect();
         for &(name, parent, props, span) in &d.links {
-            let parent = self.parent(name, parent, &links)?;
+            if name.name == "base" {
+                self.diags.push(
+                    Diagnostic::error(name.span, "a link cannot be named `base`", "reserved")
+                        .with_note("`parent base` names the fixed base a tree hangs from"),
+                );
+                return None;
+            }
+            let parent = self.parent(name, parent, &links, &all)?;
             links.push(self.link(name, props, span, scope, (parent, &links))?);
         }
         let gravity = match d.gravity {
@@ -168,6 +176,7 @@ impl Checker {
         name: &Ident,
         parent: Option<&Ident>,
         earlier: &[ir::Link],
+        all: &[&str],
     ) -> Option<Option<usize>> {
         let Some(p) = parent else {
             return Some(earlier.len().checked_sub(1));
@@ -184,6 +193,18 @@ impl Checker {
                 format!("link `{}` cannot hang from itself", name.name),
                 "its own parent",
             ));
+        } else if all.contains(&p.name.as_str()) {
+            self.diags.push(
+                Diagnostic::error(
+                    p.span,
+                    format!(
+                        "link `{}` hangs from `{}`, which is declared after it",
+                        name.name, p.name
+                    ),
+                    "declared later",
+                )
+                .with_note("declare a parent (its joint and link) before its children; closed chains cannot be written"),
+            );
         } else {
             let mut candidates: Vec<&str> = earlier.iter().map(|l| l.name.as_str()).collect();
             candidates.push("base");
