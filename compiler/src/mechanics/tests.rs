@@ -224,16 +224,23 @@ fn rnea_equals_the_lagrangian_for_prismatic_joints_and_trees() {
     }
 }
 
+/// A structure's joint count, its graph with the RNEA's second-order form and the ABA's q̈
+/// under the actuated joints' inputs.
+fn aba_of(src: &str) -> (usize, Graph, Mechanical, Vec<Id>) {
+    let chain = chain_of(src);
+    let n = chain.joints.len();
+    let mut g = Graph::new();
+    let mech = chain::chain_mechanics(&mut g, &chain, n);
+    let acc = aba(&mut g, &chain, &mech.forces);
+    (n, g, mech, acc)
+}
+
 /// q̈ of the articulated-body algorithm against the solve M(q)⁻¹(τ − C q̇ − G) with M and the
 /// bias from the recursive Newton–Euler algorithm, at random states and efforts.
 #[test]
 fn aba_equals_the_rnea_mass_matrix_solve() {
     for (k, src) in STRUCTURES.iter().enumerate() {
-        let chain = chain_of(src);
-        let n = chain.joints.len();
-        let mut g = Graph::new();
-        let mech = chain::chain_mechanics(&mut g, &chain, n);
-        let acc = aba(&mut g, &chain, &mech.forces);
+        let (n, mut g, mech, acc) = aba_of(src);
         for x in points(60 + k as u64, 40, 3 * n, -1.5, 1.5) {
             let values = Values {
                 coords: x[..n].to_vec(),
@@ -269,11 +276,7 @@ fn aba_equals_the_rnea_mass_matrix_solve() {
 #[test]
 fn aba_derivatives_equal_finite_differences_and_the_adjugate_jacobian() {
     for (k, src) in STRUCTURES.iter().enumerate() {
-        let chain = chain_of(src);
-        let n = chain.joints.len();
-        let mut g = Graph::new();
-        let mech = chain::chain_mechanics(&mut g, &chain, n);
-        let acc = aba(&mut g, &chain, &mech.forces);
+        let (n, mut g, mech, acc) = aba_of(src);
         let vars: Vec<Var> = (0..n as u32)
             .map(Var::Coord)
             .chain((0..n as u32).map(Var::Vel))

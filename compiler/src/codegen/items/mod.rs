@@ -446,55 +446,59 @@ fn mechanical_fns(ctx: &Ctx<'_>, mech: &crate::mechanics::Mechanical) -> TokenSt
 /// `aba`: q̈(q, q̇, τ) of a chain or tree by the articulated-body algorithm, unrolled, with an
 /// effort for every joint (the bench's and a user's forward dynamics, whichever form `f` uses).
 fn aba_fn(ctx: &Ctx<'_>, chain: &ir::Chain) -> TokenStream {
-    let plant = ctx.plant;
-    let mut g2 = ctx.dynamics.graph.clone();
-    let k = chain.joints.len();
+    let doc = " Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.";
     // The efforts are this function's own arguments; `Var::Acc` carries them (q̈ is the result).
-    let tau: Vec<crate::sym::Id> = (0..k as u32).map(|i| g2.var(Var::Acc(i))).collect();
-    let qdd = crate::mechanics::aba(&mut g2, chain, &tau);
-    let leaf = |v: Var| -> TokenStream {
-        match v {
-            Var::Coord(i) => at("q", i, 0),
-            Var::Vel(i) => at("qd", i, 0),
-            Var::Acc(i) => at("tau", i, 0),
-            Var::Param(j) => param_leaf(plant, j),
-            _ => quote!(0.0),
-        }
-    };
-    let args = quote!(q: &[f64; #k], qd: &[f64; #k], tau: &[f64; #k], p: &Params);
-    let uses = quote!((q, qd, tau, p));
-    vector_fn(
-        Sig { name: "aba", doc: " Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.", args: &args, uses: &uses },
-        &quote!(#k),
-        &g2,
-        &qdd,
-        &leaf,
-    )
+    chain_fn(ctx, chain, ("aba", doc, "tau"), |g| {
+        let tau: Vec<crate::sym::Id> = (0..chain.joints.len() as u32)
+            .map(|i| g.var(Var::Acc(i)))
+            .collect();
+        crate::mechanics::aba(g, chain, &tau)
+    })
 }
 
 /// `rnea`: τ(q, q̇, q̈) of a chain by the recursive Newton–Euler algorithm (App. B), unrolled.
 fn rnea_fn(ctx: &Ctx<'_>, chain: &ir::Chain) -> TokenStream {
+    let doc = " Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).";
+    chain_fn(ctx, chain, ("rnea", doc, "qdd"), |g| {
+        crate::mechanics::rnea(g, chain)
+    })
+}
+
+/// A chain function `name(q, qd, x, p) -> [f64; N]` of the expressions `build` adds to a copy of
+/// the plant's graph, over `Var::Coord`, `Var::Vel` and, for its third argument `x`, `Var::Acc`.
+fn chain_fn(
+    ctx: &Ctx<'_>,
+    chain: &ir::Chain,
+    (name, doc, x): (&str, &str, &str),
+    build: impl FnOnce(&mut crate::sym::Graph) -> Vec<crate::sym::Id>,
+) -> TokenStream {
     let plant = ctx.plant;
     let mut g2 = ctx.dynamics.graph.clone();
-    let tau = crate::mechanics::rnea(&mut g2, chain);
+    let values = build(&mut g2);
     let k = chain.joints.len();
-    let rnea_leaf = |v: Var| -> TokenStream {
+    let leaf = |v: Var| -> TokenStream {
         match v {
             Var::Coord(i) => at("q", i, 0),
             Var::Vel(i) => at("qd", i, 0),
-            Var::Acc(i) => at("qdd", i, 0),
+            Var::Acc(i) => at(x, i, 0),
             Var::Param(j) => param_leaf(plant, j),
             _ => quote!(0.0),
         }
     };
-    let rargs = quote!(q: &[f64; #k], qd: &[f64; #k], qdd: &[f64; #k], p: &Params);
-    let ruses = quote!((q, qd, qdd, p));
+    let third = format_ident!("{}", x);
+    let args = quote!(q: &[f64; #k], qd: &[f64; #k], #third: &[f64; #k], p: &Params);
+    let uses = quote!((q, qd, #third, p));
     vector_fn(
-        Sig { name: "rnea", doc: " Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).", args: &rargs, uses: &ruses },
+        Sig {
+            name,
+            doc,
+            args: &args,
+            uses: &uses,
+        },
         &quote!(#k),
         &g2,
-        &tau,
-        &rnea_leaf,
+        &values,
+        &leaf,
     )
 }
 
