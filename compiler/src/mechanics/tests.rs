@@ -240,7 +240,7 @@ fn aba_of(src: &str) -> (usize, Graph, Mechanical, Vec<Id>) {
 #[test]
 fn aba_equals_the_rnea_mass_matrix_solve() {
     for (k, src) in STRUCTURES.iter().enumerate() {
-        let (n, mut g, mech, acc) = aba_of(src);
+        let (n, g, mech, acc) = aba_of(src);
         for x in points(60 + k as u64, 40, 3 * n, -1.5, 1.5) {
             let values = Values {
                 coords: x[..n].to_vec(),
