@@ -107,8 +107,10 @@ pub fn derive(plant: &ir::Plant) -> Dynamics {
                 .map(|&i| graph.var(Var::State(i as u32)))
                 .collect();
             let f = explicit_f(&mut graph, &mech);
-            let forward = Forward::of(&graph, &mech, f.as_ref().map(|f| (Method::Adjugate, f)));
-            (Some(mech), f, h, forward)
+            let candidates: Vec<(Method, &Vec<Id>)> =
+                f.iter().map(|f| (Method::Adjugate, f)).collect();
+            let (_, forward) = Forward::choose(&graph, &mech, &candidates);
+            (Some(mech), f, h, Some(forward))
         }
         PlantKind::Chain(c) => {
             let mech = chain::chain_mechanics(&mut graph, c, plant.inputs.len());
@@ -166,25 +168,25 @@ pub struct Forward {
 }
 
 impl Forward {
-    fn of(
+    /// The cheapest of `candidates` (explicit forms of f; none: the solve) and its index, with
+    /// every candidate's operation count and the LU solve's estimate.
+    fn choose(
         graph: &Graph,
         mech: &Mechanical,
-        explicit: Option<(Method, &Vec<Id>)>,
-    ) -> Option<Forward> {
-        let mut costs = Vec::new();
-        let chosen = match explicit {
-            Some((method, f)) => {
-                costs.push((method, crate::sym::op_count(graph, f)));
-                method
-            }
-            None => Method::Solve,
-        };
+        candidates: &[(Method, &Vec<Id>)],
+    ) -> (usize, Forward) {
+        let mut costs: Vec<(Method, usize)> = candidates
+            .iter()
+            .map(|(m, f)| (*m, crate::sym::op_count(graph, f)))
+            .collect();
+        let best = (0..costs.len()).min_by_key(|&i| costs[i].1);
+        let chosen = best.map_or(Method::Solve, |i| costs[i].0);
         let n = mech.n;
         let mut roots: Vec<Id> = mech.mass.iter().flatten().copied().collect();
         roots.extend(&mech.rhs);
         let lu = crate::sym::op_count(graph, &roots) + 2 * n * n * n / 3 + 2 * n * n;
         costs.push((Method::Solve, lu));
-        Some(Forward { chosen, costs })
+        (best.unwrap_or(0), Forward { chosen, costs })
     }
 }
 
@@ -192,28 +194,13 @@ impl Forward {
 /// fewer operations.
 fn chain_f(graph: &mut Graph, chain: &ir::Chain, mech: &Mechanical) -> (Vec<Id>, Forward) {
     let acc = aba(graph, chain, &mech.forces);
-    let by_aba = state_f(graph, mech.n, &acc);
-    let mut candidates = vec![(Method::Aba, by_aba)];
+    let mut candidates = vec![(Method::Aba, state_f(graph, mech.n, &acc))];
     if let Some(f) = explicit_f(graph, mech) {
         candidates.push((Method::Adjugate, f));
     }
-    let costs: Vec<(Method, usize)> = candidates
-        .iter()
-        .map(|(m, f)| (*m, crate::sym::op_count(graph, f)))
-        .collect();
-    let best = (0..candidates.len())
-        .min_by_key(|&i| costs[i].1)
-        .unwrap_or(0);
-    let (method, f) = candidates.swap_remove(best);
-    let mut forward = Forward::of(graph, mech, Some((method, &f))).unwrap_or(Forward {
-        chosen: method,
-        costs: Vec::new(),
-    });
-    forward.costs = costs
-        .into_iter()
-        .chain(forward.costs.into_iter().skip(1))
-        .collect();
-    (f, forward)
+    let refs: Vec<(Method, &Vec<Id>)> = candidates.iter().map(|(m, f)| (*m, f)).collect();
+    let (best, forward) = Forward::choose(graph, mech, &refs);
+    (candidates.swap_remove(best).1, forward)
 }
 
 /// ẋ = [q̇; q̈] in state symbols, from q̈ in Coord/Vel symbols.
