@@ -238,15 +238,15 @@ fn composed_op_count(ctx: &Ctx<'_>, aug: &Augmented, stage: usize) -> usize {
     4 * stage + 3 * (2 * nnz * n) + 3 * (2 * n * n) + 8 * n * n + 2 * k * n * n + 2 * k * k * n
 }
 
-/// `ekf_predict`: the EKF's whole prediction from one straight-line block (`design::fused`),
-/// if it takes fewer operations than the runtime's composition of the stage functions (it does
-/// when the structure it folds away outweighs the loops' economy: for the rotary pendulum, not
-/// for a dense 3-link chain). `None` otherwise, and the filters compose the prediction.
 /// The largest fused prediction emitted, in operations: one straight-line function beyond this
 /// (a 6-link chain's is 73,000 operations in 21,000 lines, 2 % below the composition) makes
 /// rustc's unoptimised build overflow its stack, for a gain that has shrunk to nothing.
 const MAX_FUSED_OPS: usize = 20_000;
 
+/// `ekf_predict`: the EKF's whole prediction from one straight-line block (`design::fused`),
+/// if it takes fewer operations than the runtime's composition of the stage functions (it does
+/// when the structure it folds away outweighs the loops' economy: for the rotary pendulum, not
+/// for a dense 3-link chain). `None` otherwise, and the filters compose the prediction.
 fn predict_fn(
     ctx: &Ctx<'_>,
     aug: &Augmented,
