@@ -75,6 +75,22 @@ fn run_oxictl(o: &Options) -> serde_json::Value {
         let ekf = run_ekf_peer(o, "oxictl", crate::rust_peers::OxFilter::new);
         entry["rotpen.ekf_step"] = ekf["rotpen.ekf_step"].clone();
     }
+    if wanted(o, "rotpen.ukf_step") {
+        // icc's UKF corrects with the exact linear update for y = [θ, α] (the unscented
+        // transform of a linear h is that update), oxictl's with re-drawn sigma points; with
+        // α = 1e-4 the weights reach 1e8, so the two agree to rounding amplified that much.
+        let ukf = crate::ukf_params();
+        let model = aug::Model {
+            params: rotpen::Params::NOMINAL,
+        };
+        let run = run_filter_peer(
+            o,
+            ("oxictl", "rotpen.ukf_step", 1e-6),
+            crate::rust_peers::OxUkf::new,
+            move |f, u, y| f.ukf_step(&model, u, y, 0.001, &ukf),
+        );
+        entry["rotpen.ukf_step"] = run["rotpen.ukf_step"].clone();
+    }
     entry
 }
 
@@ -128,20 +144,40 @@ fn run_kfilter(o: &Options) -> serde_json::Value {
 /// `name`'s EKF (made by `new`) against icc's `rotpen.ekf_step`: both from the same start over
 /// the same measurements, compared to 1e-9 after every step, then timed interleaved.
 #[cfg(feature = "rust-peers")]
-fn run_ekf_peer<F: crate::rust_peers::PeerEkf>(
+fn run_ekf_peer<F: crate::rust_peers::PeerFilter>(
     o: &Options,
     name: &str,
     new: fn() -> F,
 ) -> serde_json::Value {
-    let params = rotpen::Params::NOMINAL;
-    let model = aug::Model { params };
+    let model = aug::Model {
+        params: rotpen::Params::NOMINAL,
+    };
+    run_filter_peer(o, (name, "rotpen.ekf_step", 1e-9), new, move |f, u, y| {
+        f.ekf_step(&model, u, y, 0.001)
+    })
+}
+
+/// `name`'s filter (made by `new`) against icc's op `op`, whose filter `ours` steps: both from
+/// the same start over the same measurements, compared to `tol` (relative to each part's
+/// scale) after every step, then timed interleaved.
+#[cfg(feature = "rust-peers")]
+fn run_filter_peer<F: crate::rust_peers::PeerFilter>(
+    o: &Options,
+    (name, op_name, tol): (&str, &str, f64),
+    new: fn() -> F,
+    ours_step: impl Fn(
+        &mut ic_runtime::estimate::Filter<6, 2>,
+        &SVector<f64, 1>,
+        &SVector<f64, 2>,
+    ) -> ic_runtime::estimate::Status,
+) -> serde_json::Value {
     let inp = pendulum_inputs();
     let (mut ours, mut theirs) = (rotpen_filter(), new());
     for k in (0..TABLE as u64).step_by(97) {
         let i = inp.at(k);
-        ours.ekf_step(&model, &SVector::from(i.u), &i.y, 0.001);
+        ours_step(&mut ours, &SVector::from(i.u), &i.y);
         if !theirs.step(&i.u, &[i.y[0], i.y[1]]) {
-            fail(&format!("{name}'s EKF failed at input {k}"));
+            fail(&format!("{name}'s filter failed at input {k}"));
         }
         let rows = (0..6).flat_map(|r| (0..6).map(move |c| (r, c)));
         let a: Vec<f64> = ours
@@ -150,21 +186,21 @@ fn run_ekf_peer<F: crate::rust_peers::PeerEkf>(
             .copied()
             .chain(rows.map(|rc| ours.p[rc]))
             .collect();
-        if let Err(e) = close(&a, &theirs.state()) {
+        if let Err(e) = close(&a, &theirs.state(), tol) {
             fail(&format!(
-                "{name}'s EKF does not compute what icc's does: {e} at input {k}"
+                "{name}'s filter does not compute what icc's {op_name} does: {e} at input {k}"
             ));
         }
     }
     let mut filter = new();
-    let (icc, t, ratio) = measure_pair(o.quick, op("rotpen.ekf_step"), |k| {
+    let (icc, t, ratio) = measure_pair(o.quick, op(op_name), |k| {
         if k % 1000 == 0 {
             filter = new();
         }
         let i = inp.at(k);
         black_box(filter.step(&i.u, &[i.y[0], i.y[1]]));
     });
-    serde_json::json!({"rotpen.ekf_step": {"median_ns": t.median_ns, "min_ns": t.min_ns,
+    serde_json::json!({op_name: {"median_ns": t.median_ns, "min_ns": t.min_ns,
         "iters": t.iters, "icc_median_ns": icc.median_ns, "icc_over_peer": ratio}})
 }
 
@@ -179,9 +215,9 @@ fn run_kfilter(_: &Options) -> serde_json::Value {
     serde_json::json!({"unavailable": RUST_PEERS})
 }
 
-/// Whether `theirs` equals `ours` to 1e-9 relative, the first six entries (a state) and the
+/// Whether `theirs` equals `ours` to `tol` relative, the first six entries (a state) and the
 /// rest (a covariance) each against its own scale.
-fn close(ours: &[f64], theirs: &[f64]) -> Result<(), String> {
+fn close(ours: &[f64], theirs: &[f64], tol: f64) -> Result<(), String> {
     if ours.len() != theirs.len() {
         return Err(format!("{} values against {}", ours.len(), theirs.len()));
     }
@@ -190,7 +226,7 @@ fn close(ours: &[f64], theirs: &[f64]) -> Result<(), String> {
     let scales = (scale_of(&ours[..x_len]), scale_of(&ours[x_len..]));
     for (n, (a, b)) in ours.iter().zip(theirs).enumerate() {
         let scale = if n < x_len { scales.0 } else { scales.1 };
-        if (a - b).abs() > 1e-9 * scale {
+        if (a - b).abs() > tol * scale {
             return Err(format!("entry {n}: icc {a:e}, peer {b:e}"));
         }
     }
@@ -339,7 +375,7 @@ fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
         if status != 0 {
             return Err(format!("the call failed at input {k}"));
         }
-        close(&ours, &fun.flat()).map_err(|e| format!("{e} at input {k}"))?;
+        close(&ours, &fun.flat(), 1e-9).map_err(|e| format!("{e} at input {k}"))?;
     }
     Ok(())
 }

@@ -228,6 +228,15 @@ fn chain_op<const N: usize>(rnea: Rnea<N>) -> impl FnMut(u64) {
 
 type Op = (&'static str, Box<dyn FnMut(u64)>);
 
+/// The spread of `rotpen.ukf_step` (the thesis' α 1e-4, β 2, κ 0), for icc and its peer.
+fn ukf_params() -> Ukf {
+    Ukf {
+        alpha: 1e-4,
+        beta: 2.0,
+        kappa: 0.0,
+    }
+}
+
 /// The generated chain functions of one signature, f(q, q̇, x, φ) → [f64; N] (RNEA: x = q̈;
 /// ABA: x = τ), from one table: as timed ops, and by name on slices for checking a peer.
 macro_rules! chain_functions {
@@ -321,11 +330,7 @@ fn ops() -> Vec<Op> {
             black_box(f.ekf_step(&model, &SVector::from(i.u), black_box(&i.y), 0.001));
         })),
     ));
-    let ukf = Ukf {
-        alpha: 1e-4,
-        beta: 2.0,
-        kappa: 0.0,
-    };
+    let ukf = ukf_params();
     let inp = pendulum_inputs();
     v.push((
         "rotpen.ukf_step",

@@ -109,7 +109,7 @@ fn step(x: V6, u: SVector<f64, 1>) -> StepReturn<f64, 6> {
 }
 
 /// A peer's EKF on the same model, stepped like icc's.
-pub trait PeerEkf {
+pub trait PeerFilter {
     /// One predict and update; false if the peer reports an error.
     fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool;
     /// The estimate and the covariance, row by row.
@@ -138,7 +138,7 @@ impl KFilter {
     }
 }
 
-impl PeerEkf for KFilter {
+impl PeerFilter for KFilter {
     fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
         self.0.predict(SVector::from(*u)).is_ok() && self.0.update(SVector::from(*y)).is_ok()
     }
@@ -239,11 +239,57 @@ impl OxFilter {
     }
 }
 
-impl PeerEkf for OxFilter {
+impl PeerFilter for OxFilter {
     /// False if oxictl reports a singular S.
     fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
         self.0.predict(u);
         self.0.update(y).is_some()
+    }
+
+    fn state(&self) -> Vec<f64> {
+        let p = self.0.covariance();
+        let x = self.0.state();
+        x.iter()
+            .copied()
+            .chain(p.data.iter().flatten().copied())
+            .collect()
+    }
+}
+
+/// oxictl's UKF on the same augmented pendulum, started where [`crate::rotpen_filter`] starts,
+/// with the RK4 step as its transition and y = [θ, α], at icc's `rotpen.ukf_step` spread
+/// (α 1e-4, β 2, κ 0).
+pub struct OxUkf(oxictl::estimator::ukf::Ukf<f64, 6, 2, 1>);
+
+impl OxUkf {
+    /// A fresh filter.
+    pub fn new() -> OxUkf {
+        use oxictl::core::matrix::Matrix;
+        let f = crate::rotpen_filter();
+        OxUkf(oxictl::estimator::ukf::Ukf::new(
+            Matrix {
+                data: crate::aug::Q,
+            },
+            Matrix {
+                data: core::array::from_fn(|r| core::array::from_fn(|c| f.r[(r, c)])),
+            },
+            ox_f,
+            ox_h,
+            core::array::from_fn(|i| f.x[i]),
+            Matrix {
+                data: core::array::from_fn(|r| core::array::from_fn(|c| f.p[(r, c)])),
+            },
+            1e-4,
+            2.0,
+            0.0,
+        ))
+    }
+}
+
+impl PeerFilter for OxUkf {
+    /// False if oxictl's Cholesky or S⁻¹ fails.
+    fn step(&mut self, u: &[f64; 1], y: &[f64; 2]) -> bool {
+        self.0.predict(u) && self.0.update(y).is_some()
     }
 
     fn state(&self) -> Vec<f64> {
