@@ -32,6 +32,17 @@ impl Checker {
                 );
                 return None;
             }
+            if links.iter().any(|l| l.name == name.name) {
+                self.diags.push(
+                    Diagnostic::error(
+                        name.span,
+                        format!("link `{}` is declared twice", name.name),
+                        "a second link of this name",
+                    )
+                    .with_note("parents and pulls name links: each name must be unique"),
+                );
+                return None;
+            }
             let parent = self.parent(name, parent, &links, &all)?;
             links.push(self.link(name, props, span, scope, (parent, &links))?);
         }
