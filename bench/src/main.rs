@@ -11,11 +11,12 @@
 //!
 //! `--peers` also times the peers on the same model, inputs and batching, in the same run:
 //! CasADi's generated C (built by `bench/peers/setup`) for `rotpen.f`, `rotpen.f_jac` and
-//! `rotpen.rk4_jac`, after checking that it computes the same numbers. The JSON then has
-//! `"peers": {"casadi": {op: {"median_ns", …}}, "kfilter": {…}}` and `"ratios": {op: icc /
-//! casadi}`; kfilter's EKF (built with `--features rust-peers`) carries its ratio as
-//! `icc_over_peer`. A peer that is not available is reported as `{"unavailable": why}`, never
-//! as a zero.
+//! `rotpen.rk4_jac`, after checking that it computes the same numbers, and Pinocchio's C++ ABA
+//! and RNEA for the `.aba` and `.rnea` ops. The JSON then has `"peers": {"casadi": {op:
+//! {"median_ns", …}}, "kfilter": {…}, "oxictl": {…}, "pinocchio": {…}}` and `"ratios": {op: icc
+//! / casadi}`; the other peers (kfilter's EKF, oxictl's EKF, UKF and CARE with `--features
+//! rust-peers`, Pinocchio) carry their ratio as `icc_over_peer`. A peer that is not available
+//! is reported as `{"unavailable": why}`, never as a zero.
 
 mod against;
 mod peers;
