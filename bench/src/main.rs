@@ -72,7 +72,7 @@ fn options() -> Result<Options, String> {
                 println!(
                     "usage: icc-bench [--json] [--quick] [--filter NAME] [--plot FILE.svg] [--peers] [--pair A,B]"
                 );
-                println!("  --peers also times CasADi's generated C (bench/peers/setup builds it)");
+                println!("  --peers also times CasADi's C and Pinocchio (bench/peers/setup builds them), kfilter and oxictl (--features rust-peers)");
                 println!("  --pair A,B  times ops A and B interleaved and prints A / B");
                 println!("  --plot  also draws the chainN.rnea cost against N (an SVG)");
                 std::process::exit(0);
