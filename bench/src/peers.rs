@@ -196,12 +196,20 @@ fn dense((values, p): &(Vec<f64>, Pattern)) -> Cow<'_, [f64]> {
     Cow::Owned(m)
 }
 
-/// The peer's library if `bench/peers/setup` built it, else why not.
+/// CasADi's library if `bench/peers/setup` built it, else why not.
 pub fn casadi() -> Result<Library, String> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/peers/librotpen_casadi.so");
+    built("librotpen_casadi.so", "python3 and pip install casadi")
+}
+
+/// `target/peers/<file>` if `bench/peers/setup` built it (which `needs` what it names), else
+/// why not.
+pub fn built(file: &str, needs: &str) -> Result<Library, String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/peers")
+        .join(file);
     if !path.exists() {
         return Err(format!(
-            "{} is missing: run bench/peers/setup (needs python3 and pip install casadi)",
+            "{} is missing: run bench/peers/setup (needs {needs})",
             path.display()
         ));
     }

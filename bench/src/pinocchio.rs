@@ -8,7 +8,7 @@ use std::ffi::c_void;
 use std::hint::black_box;
 use std::path::Path;
 
-use crate::peers::Library;
+use crate::peers::{self, Library};
 use crate::timing::measure_pair;
 use crate::{fail, wanted, wobble, Options, Table};
 
@@ -24,6 +24,7 @@ type New = unsafe extern "C" fn(
     *const f64,
 ) -> *mut c_void;
 type Dyn = unsafe extern "C" fn(*mut c_void, *const f64, *const f64, *const f64, *mut f64);
+type Free = unsafe extern "C" fn(*mut c_void);
 
 /// The ops with a Pinocchio peer: (op, model file, plant, Pinocchio's function).
 const OPS: [(&str, &str, &str, &str); 12] = [
@@ -45,7 +46,15 @@ const OPS: [(&str, &str, &str, &str); 12] = [
 struct Peer {
     handle: *mut c_void,
     call: Dyn,
+    free: Free,
     n: usize,
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        // SAFETY: the model `pin_new` made, freed once.
+        unsafe { (self.free)(self.handle) }
+    }
 }
 
 impl Peer {
@@ -64,18 +73,6 @@ impl Peer {
             )
         }
     }
-}
-
-/// The peer's library if `bench/peers/setup` built it, else why not.
-fn library() -> Result<Library, String> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/peers/libpinocchio_peer.so");
-    if !path.exists() {
-        return Err(format!(
-            "{} is missing: run bench/peers/setup (needs python3, pip install pin cmeel-eigen and a C++ compiler)",
-            path.display()
-        ));
-    }
-    Library::open(&path)
 }
 
 /// The chain of `models/<file>.icm`'s plant `plant` as Pinocchio's arrays, at the nominal
@@ -121,11 +118,12 @@ fn build(lib: &Library, file: &str, plant: &str, function: &str) -> Result<Peer,
         triple(&|l| &l.inertia),
     );
     let mass: Vec<f64> = chain.links.iter().map(|l| l.mass.eval(&env)).collect();
-    // SAFETY: the library's `pin_new` and `pin_aba`/`pin_rnea` signatures; every array has n
+    // SAFETY: the library's `pin_new`, `pin_free` and `pin_aba`/`pin_rnea` signatures; every array has n
     // (or 3n, or 3) numbers as pin_new reads them.
-    let (handle, call) = unsafe {
+    let (handle, call, free) = unsafe {
         let new = std::mem::transmute::<*mut c_void, New>(lib.symbol("pin_new")?);
         let call = std::mem::transmute::<*mut c_void, Dyn>(lib.symbol(function)?);
+        let free = std::mem::transmute::<*mut c_void, Free>(lib.symbol("pin_free")?);
         let h = new(
             n as i32,
             parent.as_ptr(),
@@ -137,15 +135,23 @@ fn build(lib: &Library, file: &str, plant: &str, function: &str) -> Result<Peer,
             inertia.as_ptr(),
             chain.gravity.as_ptr(),
         );
-        (h, call)
+        (h, call, free)
     };
-    Ok(Peer { handle, call, n })
+    Ok(Peer {
+        handle,
+        call,
+        free,
+        n,
+    })
 }
 
 /// Pinocchio's timings of the ABA and RNEA ops that ran, each interleaved with icc's and
 /// carrying `icc_over_peer`.
 pub fn run(o: &Options) -> serde_json::Value {
-    let lib = match library() {
+    let lib = match peers::built(
+        "libpinocchio_peer.so",
+        "python3, pip install pin cmeel-eigen and a C++ compiler",
+    ) {
         Ok(lib) => lib,
         Err(why) => {
             eprintln!("peers: Pinocchio is not available, running without it: {why}");

@@ -215,26 +215,37 @@ fn ox_h_jac(_: &[f64; 6]) -> oxictl::core::matrix::Matrix<f64, 2, 6> {
     h
 }
 
+/// Q, R, x₀ and P₀ of [`crate::rotpen_filter`] in oxictl's matrices: where both oxictl filters
+/// start.
+#[allow(clippy::type_complexity)]
+fn ox_start() -> (
+    oxictl::core::matrix::Matrix<f64, 6, 6>,
+    oxictl::core::matrix::Matrix<f64, 2, 2>,
+    [f64; 6],
+    oxictl::core::matrix::Matrix<f64, 6, 6>,
+) {
+    use oxictl::core::matrix::Matrix;
+    let f = crate::rotpen_filter();
+    (
+        Matrix {
+            data: crate::aug::Q,
+        },
+        Matrix {
+            data: core::array::from_fn(|r| core::array::from_fn(|c| f.r[(r, c)])),
+        },
+        core::array::from_fn(|i| f.x[i]),
+        Matrix {
+            data: core::array::from_fn(|r| core::array::from_fn(|c| f.p[(r, c)])),
+        },
+    )
+}
+
 impl OxFilter {
     /// A fresh filter, started where [`crate::rotpen_filter`] starts.
     pub fn new() -> OxFilter {
-        use oxictl::core::matrix::Matrix;
-        let f = crate::rotpen_filter();
+        let (q, r, x0, p0) = ox_start();
         OxFilter(oxictl::estimator::ekf::Ekf::new(
-            Matrix {
-                data: crate::aug::Q,
-            },
-            Matrix {
-                data: core::array::from_fn(|r| core::array::from_fn(|c| f.r[(r, c)])),
-            },
-            ox_f,
-            ox_f_jac,
-            ox_h,
-            ox_h_jac,
-            core::array::from_fn(|i| f.x[i]),
-            Matrix {
-                data: core::array::from_fn(|r| core::array::from_fn(|c| f.p[(r, c)])),
-            },
+            q, r, ox_f, ox_f_jac, ox_h, ox_h_jac, x0, p0,
         ))
     }
 }
@@ -264,24 +275,10 @@ pub struct OxUkf(oxictl::estimator::ukf::Ukf<f64, 6, 2, 1>);
 impl OxUkf {
     /// A fresh filter.
     pub fn new() -> OxUkf {
-        use oxictl::core::matrix::Matrix;
-        let f = crate::rotpen_filter();
+        let (q, r, x0, p0) = ox_start();
+        let ukf = crate::ukf_params();
         OxUkf(oxictl::estimator::ukf::Ukf::new(
-            Matrix {
-                data: crate::aug::Q,
-            },
-            Matrix {
-                data: core::array::from_fn(|r| core::array::from_fn(|c| f.r[(r, c)])),
-            },
-            ox_f,
-            ox_h,
-            core::array::from_fn(|i| f.x[i]),
-            Matrix {
-                data: core::array::from_fn(|r| core::array::from_fn(|c| f.p[(r, c)])),
-            },
-            1e-4,
-            2.0,
-            0.0,
+            q, r, ox_f, ox_h, x0, p0, ukf.alpha, ukf.beta, ukf.kappa,
         ))
     }
 }

@@ -25,11 +25,15 @@ const CARTPOLE_LAGRANGE: &str = "plant cartpole_lagrange {
     equilibrium x = 0, th = 0
 }";
 
+/// The cart-pole of `models/cartpole.icm` and [`CARTPOLE_LAGRANGE`].
+fn cartpoles() -> (icc::Designed, icc::Designed) {
+    let (_, lag_model) = icc::load_str(std::path::Path::new("lagrange.icm"), CARTPOLE_LAGRANGE);
+    (load("../models/cartpole.icm"), lag_model.expect("valid"))
+}
+
 #[test]
 fn the_cartpole_chain_linearises_as_its_lagrangian_and_the_closed_form() {
-    let chain_model = load("../models/cartpole.icm");
-    let (_, lag_model) = icc::load_str(std::path::Path::new("lagrange.icm"), CARTPOLE_LAGRANGE);
-    let lag_model = lag_model.expect("valid");
+    let (chain_model, lag_model) = cartpoles();
     let chain_plant = chain_model.plant("cartpole").unwrap();
     let lag_plant = &lag_model.plants[0];
     let mut chain_dyn = derive(chain_plant);
@@ -68,9 +72,7 @@ fn the_cartpole_chain_linearises_as_its_lagrangian_and_the_closed_form() {
 
 #[test]
 fn the_cartpole_f_equals_its_lagrangian_away_from_upright() {
-    let chain_model = load("../models/cartpole.icm");
-    let (_, lag_model) = icc::load_str(std::path::Path::new("lagrange.icm"), CARTPOLE_LAGRANGE);
-    let lag_model = lag_model.expect("valid");
+    let (chain_model, lag_model) = cartpoles();
     let chain_dyn = derive(chain_model.plant("cartpole").unwrap());
     let lag_dyn = derive(&lag_model.plants[0]);
     let mut seed = 7u64;

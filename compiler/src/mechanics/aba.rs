@@ -257,7 +257,8 @@ fn inward(
     tau: &[Id],
 ) -> Vec<(Sv, Id, Id)> {
     let n = joints.len();
-    let mut solved: Vec<(Sv, Id, Id)> = vec![((o.zero(), o.zero()), Id(0), Id(0)); n];
+    // Filled from the tip inwards, reversed at the end.
+    let mut solved: Vec<(Sv, Id, Id)> = Vec::with_capacity(n);
     for i in (0..n).rev() {
         let j = &joints[i];
         let ia = bodies[i].inertia;
@@ -266,7 +267,7 @@ fn inward(
         let u_col = o.inertia_times(&ia, s);
         let d_inv = o.g.powi(along(j, u_col), -1.0);
         let u = o.g.sub(tau[i], along(j, bodies[i].force));
-        solved[i] = (u_col, d_inv, u);
+        solved.push((u_col, d_inv, u));
         let Some(p) = j.parent else { continue };
         let k = (o.scale(d_inv, u_col.0), o.scale(d_inv, u_col.1));
         let outer = |o: &mut Ops<'_>, m: &M3, x: V3, y: V3| {
@@ -293,5 +294,6 @@ fn inward(
         let pa = o.force_to_parent(j, pa);
         bodies[p].force = o.sv_add(bodies[p].force, pa);
     }
+    solved.reverse();
     solved
 }

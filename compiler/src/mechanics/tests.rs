@@ -148,12 +148,7 @@ fn spatial_chain_rnea_equals_its_lagrangian() {
         link l3 { mass = 0.5 kg, length = 0.2 m, com = (0.01, 0.0, 0.12), inertia = rod }
         output a, b, c
     }";
-    let (_, m) = crate::load_str(std::path::Path::new("arm.icm"), src);
-    let m = m.expect("valid");
-    let ir::PlantKind::Chain(chain) = &m.plants[0].kind else {
-        panic!()
-    };
-    check_rnea_against_lagrangian(chain, 13);
+    check_rnea_against_lagrangian(&chain_of(src), 13);
 }
 
 /// A chain from source (the first plant of `src`).

@@ -16,8 +16,13 @@ pub(super) fn estimator_items(
     c: &ir::Controller,
     e: &ir::Estimator,
 ) -> Result<TokenStream, String> {
+    // The checker refuses a nonlinear estimator on a plant whose f is not differentiated
+    // symbolically, so a missing augmented model is a bug, never a silent filterless controller.
     let Some(aug) = augment(&mut ctx.dynamics, e, &c.params) else {
-        return Ok(TokenStream::new());
+        return Err(format!(
+            "controller `{}`: no augmented model for its estimator (f is not differentiated symbolically)",
+            c.name
+        ));
     };
     let plant = ctx.plant;
     let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
