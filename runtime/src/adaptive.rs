@@ -2,14 +2,15 @@
 //! thesis Figs. 3.9–3.11. Generated crates instantiate it per `controller` block and expose the
 //! firmware entry `step(t, y) -> u`.
 
+use super::Real;
 use nalgebra::{SMatrix, SVector};
 
-use crate::control::{redesign, Continuous, Intermittent, Matrices, Output, Timing};
-use crate::dense::Mat;
-use crate::design::{design, observer_gain, HoldSpec, Problem};
-use crate::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
-use crate::expm::zoh;
-use crate::Result;
+use super::control::{redesign, Continuous, Intermittent, Matrices, Output, Timing};
+use super::dense::Mat;
+use super::design::{design, observer_gain, HoldSpec, Problem};
+use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
+use super::expm::zoh;
+use super::Result;
 
 /// How often the design is redone from the estimated parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,7 +37,7 @@ pub enum Estimator<const NA: usize, const M: usize, const P: usize> {
     /// Linear Kalman filter on a discrete model.
     Kalman(Linear<NA, M, P>),
     /// Luenberger observer (and the output matrix for its fallback).
-    Luenberger(Luenberger<NA, M, P>, SMatrix<f64, P, NA>),
+    Luenberger(Luenberger<NA, M, P>, SMatrix<Real, P, NA>),
 }
 
 impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
@@ -48,8 +49,8 @@ impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
         c: &Mat<S>,
         q_o: &Mat<S>,
         r_o: &Mat<S>,
-        sample: f64,
-        x0: SVector<f64, NA>,
+        sample: Real,
+        x0: SVector<Real, NA>,
     ) -> Result<Self> {
         let l = observer_gain(a, c, q_o, r_o)?;
         let a_o = a.sub(&l.mul(c)?)?;
@@ -69,7 +70,12 @@ impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
     }
 
     /// A linear Kalman filter on the ZOH discretisation of (A, B, C) (3.16)–(3.22).
-    pub fn kalman<const S: usize>(a: &Mat<S>, b: &Mat<S>, c: &Mat<S>, sample: f64) -> Result<Self> {
+    pub fn kalman<const S: usize>(
+        a: &Mat<S>,
+        b: &Mat<S>,
+        c: &Mat<S>,
+        sample: Real,
+    ) -> Result<Self> {
         let (phi, gamma) = zoh(a, b, sample)?;
         Ok(Estimator::Kalman(Linear {
             phi: phi.to_matrix()?,
@@ -87,7 +93,7 @@ pub enum LawSpec<const N: usize> {
         /// Timing and trigger.
         timing: Timing,
         /// Q_t.
-        q_t: SMatrix<f64, N, N>,
+        q_t: SMatrix<Real, N, N>,
     },
     /// Continuous LQR with a predictor over this many samples of delay.
     Continuous {
@@ -108,7 +114,7 @@ pub enum Law<const N: usize, const M: usize, const P: usize, const H: usize, con
 /// Rebuilds (A, B) of the design model from the augmented estimate (3.104); `None` keeps the
 /// current design.
 pub type Rebuild<const NA: usize, const S: usize> =
-    fn(&SVector<f64, NA>) -> Option<(Mat<S>, Mat<S>)>;
+    fn(&SVector<Real, NA>) -> Option<(Mat<S>, Mat<S>)>;
 
 /// What one step of the loop did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -149,11 +155,11 @@ pub struct Loop<
     /// Redesign policy.
     pub policy: Policy,
     /// Redesign is enabled from this time (`adapt from`), s.
-    pub adapt_from: f64,
+    pub adapt_from: Real,
     /// A(φ̂), B(φ̂) from the estimate.
     pub rebuild: Option<Rebuild<NA, S>>,
     /// Sample period, s.
-    pub sample: f64,
+    pub sample: Real,
     /// Number of successful redesigns.
     pub redesigns: u64,
     /// Number of failed redesigns.
@@ -161,7 +167,7 @@ pub struct Loop<
     /// The last command, which the plant receives over the next sample: the laws emulate the
     /// loop's delay t_d themselves (their output is the command issued t_d ago), so this is
     /// already the delayed one.
-    last_u: SVector<f64, M>,
+    last_u: SVector<Real, M>,
 }
 
 impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: usize>
@@ -172,8 +178,8 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     pub fn designed<const S: usize>(
         problem: &Problem<S>,
         spec: LawSpec<N>,
-        sample: f64,
-        u_eq: SVector<f64, M>,
+        sample: Real,
+        u_eq: SVector<Real, M>,
     ) -> Result<Self> {
         let d = design(problem, None)?;
         let system_matched = matches!(problem.hold, HoldSpec::SystemMatched);
@@ -221,7 +227,7 @@ where
         problem: Problem<S>,
         policy: Policy,
         rebuild: Option<Rebuild<NA, S>>,
-        sample: f64,
+        sample: Real,
     ) -> Self {
         Loop {
             model,
@@ -240,7 +246,7 @@ where
     }
 
     /// The firmware entry: measurement and reference as arrays, the command as an array.
-    pub fn step_array(&mut self, t: f64, y: &[f64; P], w: &[f64; P]) -> [f64; M] {
+    pub fn step_array(&mut self, t: Real, y: &[Real; P], w: &[Real; P]) -> [Real; M] {
         self.step(t, &SVector::from(*y), &SVector::from(*w))
             .output
             .u
@@ -248,15 +254,15 @@ where
     }
 
     /// The plant-state part of the estimate.
-    pub fn state(&self) -> SVector<f64, N> {
-        SVector::<f64, N>::from_fn(|i, _| self.filter.x[i])
+    pub fn state(&self) -> SVector<Real, N> {
+        SVector::<Real, N>::from_fn(|i, _| self.filter.x[i])
     }
 
     /// Sets the plant-state part of the estimate x̂ (the initial estimate, or after a reset):
     /// the augmented parameter states, the covariance and the law are left alone. With a
     /// Luenberger observer its state is set too; with full state feedback the next measurement
     /// overwrites it.
-    pub fn set_state(&mut self, x: &[f64; N]) {
+    pub fn set_state(&mut self, x: &[Real; N]) {
         for (i, &v) in x.iter().enumerate().take(NA) {
             self.filter.x[i] = v;
         }
@@ -269,12 +275,12 @@ where
 
     /// The estimated parameters θ̂: the augmented states after the plant's N (as the model
     /// reads them, a value or a factor of the nominal); empty without joint estimation.
-    pub fn parameter_estimates(&self) -> &[f64] {
+    pub fn parameter_estimates(&self) -> &[Real] {
         self.filter.x.as_slice().get(N..).unwrap_or(&[])
     }
 
     /// One sample at time `t`: measurement `y` and reference `w` in, command out.
-    pub fn step(&mut self, t: f64, y: &SVector<f64, P>, w: &SVector<f64, P>) -> Report<M> {
+    pub fn step(&mut self, t: Real, y: &SVector<Real, P>, w: &SVector<Real, P>) -> Report<M> {
         let status = self.estimate(y);
         let x = self.state();
         let event_now = match &self.law {
@@ -307,7 +313,7 @@ where
         }
     }
 
-    fn estimate(&mut self, y: &SVector<f64, P>) -> Status {
+    fn estimate(&mut self, y: &SVector<Real, P>) -> Status {
         let u = self.last_u;
         match &mut self.estimator {
             Estimator::None => {
@@ -358,17 +364,17 @@ where
     /// on any error nothing changes.
     pub fn retune(
         &mut self,
-        threshold: Option<f64>,
-        min_interval: Option<f64>,
-        hold: (Option<f64>, Option<f64>),
+        threshold: Option<Real>,
+        min_interval: Option<Real>,
+        hold: (Option<Real>, Option<Real>),
     ) -> Result<()> {
         let sample = self.sample;
         let Law::Intermittent(ic) = &mut self.law else {
-            return Err(crate::Error::BadDimensions);
+            return Err(super::Error::BadDimensions);
         };
-        let finite = |v: Option<f64>| v.is_none_or(|v| v.is_finite() && v >= 0.0);
+        let finite = |v: Option<Real>| v.is_none_or(|v| v.is_finite() && v >= 0.0);
         if !finite(threshold) || !finite(min_interval) || !finite(hold.0) || !finite(hold.1) {
-            return Err(crate::Error::NonFinite);
+            return Err(super::Error::NonFinite);
         }
         if hold.0.is_some() || hold.1.is_some() {
             let mut problem = self.problem;
@@ -377,7 +383,7 @@ where
                     *pole = hold.0.unwrap_or(*pole);
                     *horizon = hold.1.unwrap_or(*horizon);
                 }
-                HoldSpec::SystemMatched => return Err(crate::Error::BadDimensions),
+                HoldSpec::SystemMatched => return Err(super::Error::BadDimensions),
             }
             let next = redesign::<S, N, M, P, H>(
                 &problem,
@@ -392,7 +398,7 @@ where
             ic.timing.threshold = q;
         }
         if let Some(d) = min_interval {
-            ic.timing.min_steps = (libm::round(d / sample) as u32).max(1);
+            ic.timing.min_steps = (super::libm::round(d / sample) as u32).max(1);
         }
         Ok(())
     }
@@ -406,7 +412,7 @@ where
         };
         let Some((a, b)) = rebuild(&self.filter.x) else {
             self.redesign_failures += 1;
-            return Err(crate::Error::NonFinite);
+            return Err(super::Error::NonFinite);
         };
         let mut problem = self.problem;
         problem.a = a;
@@ -422,7 +428,7 @@ where
                 ic.set_design(next)
             }
             Law::Continuous(cc) => {
-                let fake: Matrices<N, M, P, N> = crate::control::matrices_for_continuous(cc);
+                let fake: Matrices<N, M, P, N> = super::control::matrices_for_continuous(cc);
                 match redesign::<S, N, M, P, N>(&problem, &fake, self.sample, cc.delay_steps) {
                     Ok(m) => {
                         cc.set_design(&m);
@@ -451,10 +457,10 @@ where
 pub struct NoModel;
 
 impl<const N: usize, const M: usize, const P: usize> Model<N, M, P> for NoModel {
-    fn f(&self, _x: &SVector<f64, N>, _u: &SVector<f64, M>) -> SVector<f64, N> {
+    fn f(&self, _x: &SVector<Real, N>, _u: &SVector<Real, M>) -> SVector<Real, N> {
         SVector::zeros()
     }
-    fn h(&self, _x: &SVector<f64, N>) -> SVector<f64, P> {
+    fn h(&self, _x: &SVector<Real, N>) -> SVector<Real, P> {
         SVector::zeros()
     }
 }

@@ -2,8 +2,9 @@
 //! sign function (no reordered Schur form needed), with a warm-started Newton–Kleinman
 //! refinement for redesign at events. Every iteration is capped, so the work is bounded.
 
-use crate::dense::Mat;
-use crate::{Error, Result};
+use super::dense::Mat;
+use super::Real;
+use super::{Error, Result};
 
 /// Cap on sign-function iterations (quadratic convergence needs far fewer).
 const MAX_SIGN_ITERATIONS: usize = 100;
@@ -18,28 +19,28 @@ pub fn sign<const S: usize>(z: &Mat<S>) -> Result<Mat<S>> {
         let inv = z.inverse()?;
         let (nz, ni) = (frobenius(&z), frobenius(&inv));
         let c = if nz > 0.0 {
-            crate::math::sqrt(ni / nz)
+            super::math::sqrt(ni / nz)
         } else {
             1.0
         };
         let next = z.scale(0.5 * c).add(&inv.scale(0.5 / c))?.finite()?;
         let change = next.sub(&z)?.norm1();
         z = next;
-        if change <= 1e-13 * z.norm1() {
+        if change <= super::tol::SIGN_CONVERGED * z.norm1() {
             return Ok(z);
         }
     }
     Err(Error::NotConverged)
 }
 
-fn frobenius<const S: usize>(m: &Mat<S>) -> f64 {
+fn frobenius<const S: usize>(m: &Mat<S>) -> Real {
     let mut s = 0.0;
     for i in 0..m.rows() {
         for j in 0..m.cols() {
             s += m.at(i, j) * m.at(i, j);
         }
     }
-    crate::math::sqrt(s)
+    super::math::sqrt(s)
 }
 
 /// Largest n solved by the direct (Kronecker) Lyapunov method; larger systems use the sign
@@ -75,9 +76,9 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
         (a * n - a * (a + 1) / 2 + b).min(SYM_MAX - 1)
     };
     let m = (n * (n + 1) / 2).min(SYM_MAX);
-    let mut a = [[0.0f64; SYM_MAX]; SYM_MAX];
+    let mut a = [[0.0 as Real; SYM_MAX]; SYM_MAX];
     // Right-hand sides: −Q and −I.
-    let mut rhs = [[0.0f64; 2]; SYM_MAX];
+    let mut rhs = [[0.0 as Real; 2]; SYM_MAX];
     for i in 0..n {
         for j in i..n {
             let row = idx(i, j);
@@ -89,25 +90,25 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
             rhs[row][1] = if i == j { -1.0 } else { 0.0 };
         }
     }
-    let mut scale = 0.0f64;
+    let mut scale = 0.0 as Real;
     for row in a.iter().take(m) {
         for v in row.iter().take(m) {
-            scale = scale.max(libm::fabs(*v));
+            scale = scale.max(super::libm::fabs(*v));
         }
     }
     if !scale.is_finite() {
         return Err(Error::NonFinite);
     }
     for k in 0..m {
-        let (mut p, mut best) = (k, libm::fabs(a[k][k]));
+        let (mut p, mut best) = (k, super::libm::fabs(a[k][k]));
         for i in k + 1..m {
-            if libm::fabs(a[i][k]) > best {
-                (p, best) = (i, libm::fabs(a[i][k]));
+            if super::libm::fabs(a[i][k]) > best {
+                (p, best) = (i, super::libm::fabs(a[i][k]));
             }
         }
         let p = p.min(m - 1);
         // A (numerically) singular operator means λᵢ + λⱼ = 0 for two eigenvalues of F.
-        if libm::fabs(a[p][k]) <= 1e-13 * scale || scale == 0.0 {
+        if super::libm::fabs(a[p][k]) <= super::tol::PIVOT * scale || scale == 0.0 {
             return Err(Error::NotStabilizable);
         }
         a.swap(k, p);
@@ -158,7 +159,7 @@ pub fn lyapunov_sign<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
         }
     })?;
     let minus_i = w.block(0, 0, n, n)?.add(&Mat::identity(n)?)?;
-    if minus_i.max_abs() > 1e-6 {
+    if minus_i.max_abs() > super::tol::SIGN_SQUARED {
         return Err(Error::NotStabilizable);
     }
     Ok(w.block(0, n, n, n)?.scale(0.5).symmetrize())
@@ -180,10 +181,10 @@ pub fn residual<const S: usize>(
     q: &Mat<S>,
     r: &Mat<S>,
     p: &Mat<S>,
-) -> Result<f64> {
+) -> Result<Real> {
     let g = b.mul(&r.solve(&b.transpose())?)?;
     let (res, atp) = residual_matrix(a, &g, q, p)?;
-    Ok(res.norm1() / (q.norm1() + atp.norm1()).max(f64::MIN_POSITIVE))
+    Ok(res.norm1() / (q.norm1() + atp.norm1()).max(Real::MIN_POSITIVE))
 }
 
 /// AᵀP + PA − PGP + Q (G = BR⁻¹Bᵀ), with AᵀP.
@@ -224,7 +225,7 @@ pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
             // The sign function stalls near the imaginary axis: the ordered Schur method does
             // not. Newton–Kleinman then polishes (a step can only lower the residual), and the
             // Schur solution stands where Newton cannot run (a loop too close to marginal).
-            let p = crate::schur::care_schur(a, &g, q)?;
+            let p = super::schur::care_schur(a, &g, q)?;
             match newton_kleinman(a, b, q, r, &p, Some(&g)) {
                 Ok(sol) => Ok(sol),
                 Err(_) if residual(a, b, q, r, &p)? <= SCHUR_ACCEPTED_RESIDUAL => {
@@ -239,11 +240,11 @@ pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
 }
 
 /// The largest relative residual ([`residual`]) a Newton-polished solution may keep.
-pub const ACCEPTED_RESIDUAL: f64 = 1e-8;
+pub const ACCEPTED_RESIDUAL: Real = super::tol::ACCEPTED_RESIDUAL;
 /// The largest relative residual of an ordered-Schur solution that Newton–Kleinman could not
 /// polish (its closed loop too close to marginal for the Lyapunov steps): the best solution
 /// there is (CAREX 17 ends at 4.7e-7, where scipy's residual is as large in absolute terms).
-pub const SCHUR_ACCEPTED_RESIDUAL: f64 = 1e-6;
+pub const SCHUR_ACCEPTED_RESIDUAL: Real = super::tol::SCHUR_ACCEPTED_RESIDUAL;
 
 /// The sign-function path of [`care`] (G = B R⁻¹ Bᵀ).
 fn care_sign<const S: usize>(
@@ -326,11 +327,11 @@ fn newton_kleinman<const S: usize>(
             let t = exact_line_search(&res, &v)?;
             if t != 1.0 {
                 next = p.add(&step.scale(t))?.symmetrize();
-                change *= libm::fabs(t);
+                change *= super::libm::fabs(t);
             }
         }
         p = next;
-        if change <= 1e-12 * p.norm1().max(1e-300) {
+        if change <= super::tol::NEWTON_CONVERGED * p.norm1().max(super::tol::TINY) {
             let k = r.solve(&b.transpose().mul(&p)?)?;
             if residual(a, b, q, r, &p)? > ACCEPTED_RESIDUAL {
                 return Err(Error::NotConverged);
@@ -343,7 +344,7 @@ fn newton_kleinman<const S: usize>(
 
 /// The t in [0, 2] minimising f(t) = ‖(1 − t) R − t² V‖_F² = α(1 − t)² − 2β(1 − t)t² + γt⁴
 /// (α = ‖R‖², β = ⟨R, V⟩, γ = ‖V‖²): the best of a grid, refined by Newton steps on f′.
-fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<f64> {
+fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<Real> {
     let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
     for i in 0..res.rows() {
         for j in 0..res.cols() {
@@ -356,16 +357,16 @@ fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<f64> {
     if !(alpha.is_finite() && beta.is_finite() && gamma.is_finite()) {
         return Err(Error::NonFinite);
     }
-    let f = |t: f64| {
+    let f = |t: Real| {
         alpha * (1.0 - t) * (1.0 - t) - 2.0 * beta * (1.0 - t) * t * t + gamma * t * t * t * t
     };
-    let df = |t: f64| {
+    let df = |t: Real| {
         -2.0 * alpha * (1.0 - t) - 2.0 * beta * (2.0 * t - 3.0 * t * t) + 4.0 * gamma * t * t * t
     };
-    let ddf = |t: f64| 2.0 * alpha - 2.0 * beta * (2.0 - 6.0 * t) + 12.0 * gamma * t * t;
+    let ddf = |t: Real| 2.0 * alpha - 2.0 * beta * (2.0 - 6.0 * t) + 12.0 * gamma * t * t;
     let mut best = 1.0;
     for i in 0..=64 {
-        let t = 2.0 * i as f64 / 64.0;
+        let t = 2.0 * i as Real / 64.0;
         if f(t) < f(best) {
             best = t;
         }
@@ -387,7 +388,7 @@ fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<f64> {
 }
 
 /// A Newton step larger than this fraction of P (1-norms) is line-searched on cold starts.
-const LINE_SEARCH_FROM: f64 = 1e-6;
+const LINE_SEARCH_FROM: Real = super::tol::LINE_SEARCH_FROM;
 
 /// Cap on doubling steps (quadratic convergence: each squares the contraction).
 const MAX_DOUBLING_STEPS: usize = 80;
@@ -423,7 +424,7 @@ pub fn dare<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
         ak = ak.mul(&wa)?.finite()?;
         let change = next_h.sub(&h)?.norm1();
         h = next_h;
-        if change <= 1e-15 * h.norm1() || ak.norm1() <= 1e-300 {
+        if change <= super::tol::DOUBLING_CONVERGED * h.norm1() || ak.norm1() <= super::tol::TINY {
             let xb = h.mul(b)?;
             let at = a.transpose();
             let atxa = at.mul(&h)?.mul(a)?;
@@ -434,7 +435,7 @@ pub fn dare<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
                 )?,
             )?;
             let scale = q.norm1() + atxa.norm1();
-            if res.norm1() > ACCEPTED_RESIDUAL * scale.max(f64::MIN_POSITIVE) {
+            if res.norm1() > ACCEPTED_RESIDUAL * scale.max(Real::MIN_POSITIVE) {
                 return Err(Error::NotConverged);
             }
             return Ok(h);

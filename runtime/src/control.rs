@@ -6,12 +6,13 @@
 //! All states here are deviations x_w = x̂ − x_ss·w from the steady state of the reference w;
 //! the plant's equilibrium input u_eq is added to every command.
 
+use super::Real;
 use nalgebra::{SMatrix, SVector};
 
-use crate::dense::Mat;
-use crate::design::{design, Design, Problem};
-use crate::expm::{expm, zoh};
-use crate::{Error, Result};
+use super::dense::Mat;
+use super::design::{design, Design, Problem};
+use super::expm::{expm, zoh};
+use super::{Error, Result};
 
 /// What the trigger compares (3.62)–(3.64).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -26,11 +27,11 @@ pub enum Trigger {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Timing {
     /// Sample period h, s.
-    pub sample: f64,
+    pub sample: Real,
     /// Minimum open-loop interval Δmin, in samples (≥ 1).
     pub min_steps: u32,
     /// Threshold q; 0 gives clock-driven IC (an event every Δmin).
-    pub threshold: f64,
+    pub threshold: Real,
     /// Delay t_d, in samples.
     pub delay_steps: usize,
     /// Sampling delay Δs (3.26), in samples: at an event the estimate taken Δs earlier is used
@@ -46,29 +47,29 @@ pub struct Timing {
 #[derive(Clone, Copy, Debug)]
 pub struct Matrices<const N: usize, const M: usize, const P: usize, const H: usize> {
     /// State feedback gain k.
-    pub k: SMatrix<f64, M, N>,
+    pub k: SMatrix<Real, M, N>,
     /// Φ = e^{Ah}.
-    pub phi: SMatrix<f64, N, N>,
+    pub phi: SMatrix<Real, N, N>,
     /// Γ = ∫ e^{As} ds B.
-    pub gamma: SMatrix<f64, N, M>,
+    pub gamma: SMatrix<Real, N, M>,
     /// Discrete closed loop Φ − Γk (the SMH's hold dynamics in discrete time).
-    pub phi_c: SMatrix<f64, N, N>,
+    pub phi_c: SMatrix<Real, N, N>,
     /// Hold dynamics per sample.
-    pub phi_h: SMatrix<f64, H, H>,
+    pub phi_h: SMatrix<Real, H, H>,
     /// Hold gain K_h.
-    pub k_h: SMatrix<f64, H, N>,
+    pub k_h: SMatrix<Real, H, N>,
     /// Hold output: u = −hold_out·x_h.
-    pub hold_out: SMatrix<f64, M, H>,
+    pub hold_out: SMatrix<Real, M, H>,
     /// Discrete predictor over the delay: x_p = E_pp x_w + E_ph x_h.
-    pub e_pp: SMatrix<f64, N, N>,
+    pub e_pp: SMatrix<Real, N, N>,
     /// Predictor hold block.
-    pub e_ph: SMatrix<f64, N, H>,
+    pub e_ph: SMatrix<Real, N, H>,
     /// Steady state per reference.
-    pub x_ss: SMatrix<f64, N, P>,
+    pub x_ss: SMatrix<Real, N, P>,
     /// Steady-state input per reference.
-    pub u_ss: SMatrix<f64, M, P>,
+    pub u_ss: SMatrix<Real, M, P>,
     /// Riccati solution, kept for warm starts.
-    pub p: SMatrix<f64, N, N>,
+    pub p: SMatrix<Real, N, N>,
 }
 
 impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N, M, P, H> {
@@ -79,7 +80,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N,
         d: &Design<S>,
         a: &Mat<S>,
         b: &Mat<S>,
-        sample: f64,
+        sample: Real,
         delay_steps: usize,
         system_matched: bool,
     ) -> Result<Self> {
@@ -124,11 +125,11 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N,
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Output<const M: usize> {
     /// The command to apply now.
-    pub u: SVector<f64, M>,
+    pub u: SVector<Real, M>,
     /// Whether an event happened at this sample.
     pub event: bool,
     /// The current open-loop interval τ (time since the last event), s.
-    pub open_loop_interval: f64,
+    pub open_loop_interval: Real,
 }
 
 /// The intermittent controller. `D` is the capacity of the delay line, in samples.
@@ -145,22 +146,22 @@ pub struct Intermittent<
     /// Timing and trigger.
     pub timing: Timing,
     /// Trigger weight Q_t.
-    pub q_t: SMatrix<f64, N, N>,
+    pub q_t: SMatrix<Real, N, N>,
     /// The equilibrium input u_eq.
-    pub u_eq: SVector<f64, M>,
-    x_h: SVector<f64, H>,
-    x_cl: SVector<f64, N>,
+    pub u_eq: SVector<Real, M>,
+    x_h: SVector<Real, H>,
+    x_cl: SVector<Real, N>,
     steps_since_event: u32,
     samples_seen: usize,
     started: bool,
     /// Delay line of hold states: `hold_line[(head + D − d) % D]` is x_h d samples ago.
-    hold_line: [SVector<f64, H>; D],
+    hold_line: [SVector<Real, H>; D],
     /// Delay line of commands (deviation from u_eq).
-    u_line: [SVector<f64, M>; D],
+    u_line: [SVector<Real, M>; D],
     /// Delay line of estimates x_w, for the sampling delay.
-    xw_line: [SVector<f64, N>; D],
+    xw_line: [SVector<Real, N>; D],
     /// Delay line of the closed-loop reference x_c.
-    xcl_line: [SVector<f64, N>; D],
+    xcl_line: [SVector<Real, N>; D],
     head: usize,
     /// Number of events so far.
     pub events: u64,
@@ -173,8 +174,8 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     pub fn new(
         m: Matrices<N, M, P, H>,
         timing: Timing,
-        q_t: SMatrix<f64, N, N>,
-        u_eq: SVector<f64, M>,
+        q_t: SMatrix<Real, N, N>,
+        u_eq: SVector<Real, M>,
     ) -> Result<Self> {
         if timing.delay_steps + timing.sampling_delay_steps > D
             || timing.min_steps == 0
@@ -203,7 +204,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     }
 
     /// The hold state `lag` samples ago (the current one for `lag = 0`).
-    fn hold_ago(&self, lag: usize) -> SVector<f64, H> {
+    fn hold_ago(&self, lag: usize) -> SVector<Real, H> {
         if lag == 0 || D == 0 {
             return self.x_h;
         }
@@ -211,7 +212,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     }
 
     /// The estimate `lag` samples ago (the current one for `lag = 0`).
-    fn estimate_ago(&self, lag: usize, now: &SVector<f64, N>) -> SVector<f64, N> {
+    fn estimate_ago(&self, lag: usize, now: &SVector<Real, N>) -> SVector<Real, N> {
         if lag == 0 || D == 0 {
             return *now;
         }
@@ -219,7 +220,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     }
 
     /// The current hold state x_h (for SMH: the predicted state the hold tracks).
-    pub fn hold_state(&self) -> SVector<f64, H> {
+    pub fn hold_state(&self) -> SVector<Real, H> {
         self.x_h
     }
 
@@ -228,11 +229,11 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     /// now — minus the estimate. Closed-loop error (3.63)–(3.64), and the fallback for holds whose
     /// states are not plant states: the closed-loop reference x_c (reset to x_p at events and
     /// advanced by the closed loop), also read t_d ago.
-    pub fn error(&self, x_w: &SVector<f64, N>) -> SVector<f64, N> {
+    pub fn error(&self, x_w: &SVector<Real, N>) -> SVector<Real, N> {
         let d = self.timing.delay_steps;
         if self.timing.trigger == Trigger::PredictionError && H == N {
             let xh = self.hold_ago(d);
-            return SVector::<f64, N>::from_fn(|i, _| xh[i]) - x_w;
+            return SVector::<Real, N>::from_fn(|i, _| xh[i]) - x_w;
         }
         let xc = if d == 0 || D == 0 {
             self.x_cl
@@ -243,7 +244,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     }
 
     /// Whether [`Intermittent::step`] with these arguments takes an event.
-    pub fn would_trigger(&self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> bool {
+    pub fn would_trigger(&self, x_hat: &SVector<Real, N>, w: &SVector<Real, P>) -> bool {
         let x_w = x_hat - self.m.x_ss * w;
         let usable = x_w.iter().all(|v| v.is_finite()) && w.iter().all(|v| v.is_finite());
         let e = self.error(&x_w);
@@ -258,7 +259,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
 
     /// One sample: estimate x̂ and reference w in, command out. A non-finite estimate makes
     /// the controller hold its open-loop trajectory (no event) — the hold is still defined.
-    pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
+    pub fn step(&mut self, x_hat: &SVector<Real, N>, w: &SVector<Real, P>) -> Output<M> {
         let event = self.would_trigger(x_hat, w);
         self.step_with_event(x_hat, w, event)
     }
@@ -267,8 +268,8 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     /// (the adaptive loop decides first, to redesign before the event uses the design).
     pub fn step_with_event(
         &mut self,
-        x_hat: &SVector<f64, N>,
-        w: &SVector<f64, P>,
+        x_hat: &SVector<Real, N>,
+        w: &SVector<Real, P>,
         event: bool,
     ) -> Output<M> {
         let x_w = x_hat - self.m.x_ss * w;
@@ -292,7 +293,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         };
         let u_now = -self.m.hold_out * self.x_h + w_term;
         let u_applied = self.push(u_now, x_w);
-        let interval = f64::from(self.steps_since_event) * self.timing.sample;
+        let interval = (self.steps_since_event as Real) * self.timing.sample;
         // Advance to the next sample: hold and closed-loop reference.
         self.x_cl = self.m.phi_c * self.x_cl;
         self.x_h = self.m.phi_h * self.x_h;
@@ -308,7 +309,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     /// Pushes the new command, hold state, estimate and closed-loop reference into the delay
     /// lines and returns the command `d` samples old (before the line fills, zero deviation:
     /// the equilibrium input).
-    fn push(&mut self, u_now: SVector<f64, M>, x_w: SVector<f64, N>) -> SVector<f64, M> {
+    fn push(&mut self, u_now: SVector<Real, M>, x_w: SVector<Real, N>) -> SVector<Real, M> {
         let d = self.timing.delay_steps;
         if D == 0 {
             return u_now;
@@ -341,22 +342,22 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
 #[derive(Clone, Copy, Debug)]
 pub struct Continuous<const N: usize, const M: usize, const P: usize, const D: usize> {
     /// Gains and discrete model (the hold fields are unused).
-    pub k: SMatrix<f64, M, N>,
+    pub k: SMatrix<Real, M, N>,
     /// Φ.
-    pub phi: SMatrix<f64, N, N>,
+    pub phi: SMatrix<Real, N, N>,
     /// Γ.
-    pub gamma: SMatrix<f64, N, M>,
+    pub gamma: SMatrix<Real, N, M>,
     /// Steady state.
-    pub x_ss: SMatrix<f64, N, P>,
+    pub x_ss: SMatrix<Real, N, P>,
     /// Steady-state input.
-    pub u_ss: SMatrix<f64, M, P>,
+    pub u_ss: SMatrix<Real, M, P>,
     /// Delay in samples.
     pub delay_steps: usize,
     /// Equilibrium input.
-    pub u_eq: SVector<f64, M>,
+    pub u_eq: SVector<Real, M>,
     /// Riccati solution of the current design (for warm starts).
-    pub p: SMatrix<f64, N, N>,
-    line: [SVector<f64, M>; D],
+    pub p: SMatrix<Real, N, N>,
+    line: [SVector<Real, M>; D],
     head: usize,
 }
 
@@ -365,7 +366,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
     pub fn new<const H: usize>(
         m: &Matrices<N, M, P, H>,
         delay_steps: usize,
-        u_eq: SVector<f64, M>,
+        u_eq: SVector<Real, M>,
     ) -> Result<Self> {
         if delay_steps > D {
             return Err(Error::BadDimensions);
@@ -395,7 +396,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
     }
 
     /// One sample.
-    pub fn step(&mut self, x_hat: &SVector<f64, N>, w: &SVector<f64, P>) -> Output<M> {
+    pub fn step(&mut self, x_hat: &SVector<Real, N>, w: &SVector<Real, P>) -> Output<M> {
         let d = self.delay_steps;
         let mut x_p = x_hat - self.x_ss * w;
         if !x_p.iter().all(|v| v.is_finite()) {
@@ -434,12 +435,12 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
 pub fn redesign<const S: usize, const N: usize, const M: usize, const P: usize, const H: usize>(
     problem: &Problem<S>,
     previous: &Matrices<N, M, P, H>,
-    sample: f64,
+    sample: Real,
     delay_steps: usize,
 ) -> Result<Matrices<N, M, P, H>> {
     let p0 = Mat::<S>::from_matrix(&previous.p)?;
     let d = design(problem, Some(&p0))?;
-    let system_matched = matches!(problem.hold, crate::design::HoldSpec::SystemMatched);
+    let system_matched = matches!(problem.hold, super::design::HoldSpec::SystemMatched);
     Matrices::from_design(
         &d,
         &problem.a,

@@ -5,14 +5,15 @@
 //! zeros and every operation writes only inside), so a product may run its inner loop over the
 //! whole capacity, a fixed trip count the compiler vectorises.
 
-use crate::{Error, Result};
+use super::Real;
+use super::{Error, Result};
 
 /// A `rows × cols` matrix stored in an `S × S` array.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mat<const S: usize> {
     rows: usize,
     cols: usize,
-    d: [[f64; S]; S],
+    d: [[Real; S]; S],
 }
 
 impl<const S: usize> Mat<S> {
@@ -38,7 +39,7 @@ impl<const S: usize> Mat<S> {
     }
 
     /// Builds from a function of (row, column).
-    pub fn from_fn(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) -> Result<Self> {
+    pub fn from_fn(rows: usize, cols: usize, f: impl Fn(usize, usize) -> Real) -> Result<Self> {
         let mut m = Self::zeros(rows, cols)?;
         for i in 0..rows.min(S) {
             for j in 0..cols.min(S) {
@@ -50,7 +51,7 @@ impl<const S: usize> Mat<S> {
 
     /// Copies a nalgebra matrix in.
     pub fn from_matrix<const R: usize, const C: usize>(
-        m: &nalgebra::SMatrix<f64, R, C>,
+        m: &nalgebra::SMatrix<Real, R, C>,
     ) -> Result<Self> {
         Self::from_fn(R, C, |i, j| m[(i, j)])
     }
@@ -58,11 +59,13 @@ impl<const S: usize> Mat<S> {
     /// Copies out into a nalgebra matrix of matching size.
     pub fn to_matrix<const R: usize, const C: usize>(
         &self,
-    ) -> Result<nalgebra::SMatrix<f64, R, C>> {
+    ) -> Result<nalgebra::SMatrix<Real, R, C>> {
         if self.rows != R || self.cols != C {
             return Err(Error::BadDimensions);
         }
-        Ok(nalgebra::SMatrix::<f64, R, C>::from_fn(|i, j| self.d[i][j]))
+        Ok(nalgebra::SMatrix::<Real, R, C>::from_fn(|i, j| {
+            self.d[i][j]
+        }))
     }
 
     /// The dimensions clamped to the capacity. They never exceed it (every constructor checks),
@@ -84,7 +87,7 @@ impl<const S: usize> Mat<S> {
     }
 
     /// Entry (i, j), or 0 outside the matrix.
-    pub fn at(&self, i: usize, j: usize) -> f64 {
+    pub fn at(&self, i: usize, j: usize) -> Real {
         let (rows, cols) = self.dims();
         if i < rows && j < cols {
             self.d[i][j]
@@ -94,7 +97,7 @@ impl<const S: usize> Mat<S> {
     }
 
     /// Sets entry (i, j); ignored outside the matrix.
-    pub fn set(&mut self, i: usize, j: usize, v: f64) {
+    pub fn set(&mut self, i: usize, j: usize, v: Real) {
         let (rows, cols) = self.dims();
         if i < rows && j < cols {
             self.d[i][j] = v;
@@ -123,7 +126,7 @@ impl<const S: usize> Mat<S> {
         Ok(out)
     }
 
-    fn zip(&self, o: &Self, f: impl Fn(f64, f64) -> f64) -> Result<Self> {
+    fn zip(&self, o: &Self, f: impl Fn(Real, Real) -> Real) -> Result<Self> {
         if self.rows != o.rows || self.cols != o.cols {
             return Err(Error::BadDimensions);
         }
@@ -141,7 +144,7 @@ impl<const S: usize> Mat<S> {
     }
 
     /// self += k · o, in place.
-    pub fn add_scaled(&mut self, k: f64, o: &Self) -> Result<()> {
+    pub fn add_scaled(&mut self, k: Real, o: &Self) -> Result<()> {
         if self.rows != o.rows || self.cols != o.cols {
             return Err(Error::BadDimensions);
         }
@@ -155,7 +158,7 @@ impl<const S: usize> Mat<S> {
     }
 
     /// k · self.
-    pub fn scale(&self, k: f64) -> Self {
+    pub fn scale(&self, k: Real) -> Self {
         let mut out = *self;
         let (rows, cols) = self.dims();
         for i in 0..rows {
@@ -223,13 +226,13 @@ impl<const S: usize> Mat<S> {
     }
 
     /// The 1-norm (largest column sum).
-    pub fn norm1(&self) -> f64 {
-        let mut best = 0.0f64;
+    pub fn norm1(&self) -> Real {
+        let mut best = 0.0 as Real;
         let (rows, cols) = self.dims();
         for j in 0..cols {
             let mut s = 0.0;
             for i in 0..rows {
-                s += libm::fabs(self.d[i][j]);
+                s += super::libm::fabs(self.d[i][j]);
             }
             best = best.max(s);
         }
@@ -237,12 +240,12 @@ impl<const S: usize> Mat<S> {
     }
 
     /// The largest absolute entry.
-    pub fn max_abs(&self) -> f64 {
-        let mut best = 0.0f64;
+    pub fn max_abs(&self) -> Real {
+        let mut best = 0.0 as Real;
         let (rows, cols) = self.dims();
         for i in 0..rows {
             for j in 0..cols {
-                best = best.max(libm::fabs(self.d[i][j]));
+                best = best.max(super::libm::fabs(self.d[i][j]));
             }
         }
         best
@@ -275,14 +278,14 @@ impl<const S: usize> Mat<S> {
             return Err(Error::NonFinite);
         }
         for k in 0..n {
-            let (mut p, mut best) = (k, libm::fabs(a.d[k][k]));
+            let (mut p, mut best) = (k, super::libm::fabs(a.d[k][k]));
             for i in k + 1..n {
-                if libm::fabs(a.d[i][k]) > best {
-                    (p, best) = (i, libm::fabs(a.d[i][k]));
+                if super::libm::fabs(a.d[i][k]) > best {
+                    (p, best) = (i, super::libm::fabs(a.d[i][k]));
                 }
             }
             let p = p.min(n - 1);
-            if libm::fabs(a.d[p][k]) <= 1e-14 * scale || scale == 0.0 {
+            if super::libm::fabs(a.d[p][k]) <= super::tol::LU_PIVOT * scale || scale == 0.0 {
                 return Err(Error::Singular);
             }
             a.d.swap(k, p);
@@ -337,7 +340,7 @@ impl<const S: usize> Mat<S> {
             if s <= 0.0 {
                 return Err(Error::NotPositiveDefinite);
             }
-            let r = crate::math::sqrt(s);
+            let r = super::math::sqrt(s);
             l.d[j][j] = r;
             for i in j + 1..n {
                 let mut t = self.d[i][j];
@@ -353,7 +356,7 @@ impl<const S: usize> Mat<S> {
 
 /// Test matrices written by rows (capacity 16), shared by the routines' tests.
 #[cfg(test)]
-pub(crate) fn rows(rows: &[&[f64]]) -> Mat<16> {
+pub(crate) fn rows(rows: &[&[Real]]) -> Mat<16> {
     Mat::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]).expect("fits")
 }
 

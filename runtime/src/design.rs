@@ -1,10 +1,11 @@
 //! The offline (and at-event) design of an intermittent controller: LQR, steady state, observer
 //! gain, hold (system-matched or tapping) and intermittent predictor, thesis §3.2 and §3.6.
 
-use crate::care::{care, care_warm, Riccati};
-use crate::dense::Mat;
-use crate::expm::{expm, gramian_and_exp};
-use crate::{Error, Result};
+use super::care::{care, care_warm, Riccati};
+use super::dense::Mat;
+use super::expm::{expm, gramian_and_exp};
+use super::Real;
+use super::{Error, Result};
 
 /// Which generalised hold.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -14,11 +15,11 @@ pub enum HoldSpec {
     /// Laguerre hold (3.35)–(3.40) with K_h from (3.41) (`full`) or (3.42).
     Tapping {
         /// Laguerre pole p.
-        pole: f64,
+        pole: Real,
         /// Functions per input N.
         n: usize,
         /// Horizon τ1, s.
-        horizon: f64,
+        horizon: Real,
         /// Include the integral term of (3.41).
         full: bool,
     },
@@ -40,7 +41,7 @@ pub struct Problem<const S: usize> {
     /// The hold.
     pub hold: HoldSpec,
     /// Delay t_d, s.
-    pub delay: f64,
+    pub delay: Real,
 }
 
 /// Everything the controller needs from one design.
@@ -127,7 +128,7 @@ pub fn steady_state<const S: usize>(
 }
 
 /// The Laguerre matrix A_p of (3.39): −p on the diagonal, −2p below it.
-pub fn laguerre<const S: usize>(pole: f64, n: usize) -> Result<Mat<S>> {
+pub fn laguerre<const S: usize>(pole: Real, n: usize) -> Result<Mat<S>> {
     Mat::from_fn(n, n, |i, j| {
         if i == j {
             -pole
@@ -204,7 +205,7 @@ pub fn predictor<const S: usize>(
     b: &Mat<S>,
     hold_out: &Mat<S>,
     a_h: &Mat<S>,
-    delay: f64,
+    delay: Real,
 ) -> Result<Mat<S>> {
     let (n, nh) = (a.rows(), a_h.rows());
     let mut aph = Mat::<S>::zeros(n + nh, n + nh)?;
@@ -241,7 +242,7 @@ pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<
 impl<const S: usize> Design<S> {
     /// E_pp and E_ph of (3.59)–(3.60) from the continuous predictor E = e^{A_ph t_d} (3.61).
     /// The controller itself uses the exact discrete counterpart that
-    /// [`Matrices::from_design`](crate::control::Matrices::from_design) forms from Φ and Γ, so
+    /// [`Matrices::from_design`](super::control::Matrices::from_design) forms from Φ and Γ, so
     /// this is computed only on request (for reports).
     pub fn e_blocks(&self, pr: &Problem<S>) -> Result<(Mat<S>, Mat<S>)> {
         let e = predictor(&pr.a, &pr.b, &self.hold_out, &self.a_h, pr.delay)?;

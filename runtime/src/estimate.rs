@@ -3,19 +3,20 @@
 //! measurement with NaN/∞ is rejected without touching the state; estimated parameters are kept
 //! in their bounds; a step that produces a non-finite number is undone.
 
+use super::Real;
 use nalgebra::{SMatrix, SVector};
 
 /// A model for estimation: continuous dynamics ẋ = f(x, u) and outputs y = h(x).
 pub trait Model<const N: usize, const M: usize, const P: usize> {
     /// ẋ = f(x, u).
-    fn f(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SVector<f64, N>;
+    fn f(&self, x: &SVector<Real, N>, u: &SVector<Real, M>) -> SVector<Real, N>;
     /// y = h(x).
-    fn h(&self, x: &SVector<f64, N>) -> SVector<f64, P>;
+    fn h(&self, x: &SVector<Real, N>) -> SVector<Real, P>;
     /// ∂f/∂x; the default is a central finite difference (generated models supply the exact one).
-    fn f_x(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SMatrix<f64, N, N> {
-        let mut j = SMatrix::<f64, N, N>::zeros();
+    fn f_x(&self, x: &SVector<Real, N>, u: &SVector<Real, M>) -> SMatrix<Real, N, N> {
+        let mut j = SMatrix::<Real, N, N>::zeros();
         for k in 0..N {
-            let step = 1e-6 * (1.0 + libm::fabs(x[k]));
+            let step = super::tol::DIFFERENCE_STEP * (1.0 + super::libm::fabs(x[k]));
             let (mut xp, mut xm) = (*x, *x);
             xp[k] += step;
             xm[k] -= step;
@@ -24,10 +25,10 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
         j
     }
     /// ∂h/∂x; default by central differences.
-    fn h_x(&self, x: &SVector<f64, N>) -> SMatrix<f64, P, N> {
-        let mut j = SMatrix::<f64, P, N>::zeros();
+    fn h_x(&self, x: &SVector<Real, N>) -> SMatrix<Real, P, N> {
+        let mut j = SMatrix::<Real, P, N>::zeros();
         for k in 0..N {
-            let step = 1e-6 * (1.0 + libm::fabs(x[k]));
+            let step = super::tol::DIFFERENCE_STEP * (1.0 + super::libm::fabs(x[k]));
             let (mut xp, mut xm) = (*x, *x);
             xp[k] += step;
             xm[k] -= step;
@@ -38,24 +39,24 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
     /// f and ∂f/∂x at one point; generated models override this with one fused evaluation.
     fn f_and_f_x(
         &self,
-        x: &SVector<f64, N>,
-        u: &SVector<f64, M>,
-    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        x: &SVector<Real, N>,
+        u: &SVector<Real, M>,
+    ) -> (SVector<Real, N>, SMatrix<Real, N, N>) {
         (self.f(x, u), self.f_x(x, u))
     }
     /// f and ∂f/∂x · m at one point; generated models skip the Jacobian's structural zeros.
     fn f_and_f_x_mul(
         &self,
-        x: &SVector<f64, N>,
-        u: &SVector<f64, M>,
-        m: &SMatrix<f64, N, N>,
-    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        x: &SVector<Real, N>,
+        u: &SVector<Real, M>,
+        m: &SMatrix<Real, N, N>,
+    ) -> (SVector<Real, N>, SMatrix<Real, N, N>) {
         let (f, j) = self.f_and_f_x(x, u);
         (f, j * m)
     }
     /// F P Fᵀ for the one-step Jacobian F, symmetric; generated augmented models override this
     /// with [`propagate_identity_tail`], since their parameter rows of F are identity rows.
-    fn propagate(&self, f: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+    fn propagate(&self, f: &SMatrix<Real, N, N>, p: &SMatrix<Real, N, N>) -> SMatrix<Real, N, N> {
         symmetrize(&(f * p * f.transpose()))
     }
     /// The EKF prediction as one routine: x⁻ = RK4(x, u, h) and F P Fᵀ for its exact Jacobian
@@ -65,11 +66,11 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
     /// `ekf_predict`, the same arithmetic with every structural zero folded away.
     fn predict(
         &self,
-        _x: &SVector<f64, N>,
-        _p: &SMatrix<f64, N, N>,
-        _u: &SVector<f64, M>,
-        _h: f64,
-    ) -> Option<(SVector<f64, N>, SMatrix<f64, N, N>)> {
+        _x: &SVector<Real, N>,
+        _p: &SMatrix<Real, N, N>,
+        _u: &SVector<Real, M>,
+        _h: Real,
+    ) -> Option<(SVector<Real, N>, SMatrix<Real, N, N>)> {
         None
     }
     /// `Some(idx)` when the outputs are states, y = x[idx] (H selects rows of the identity):
@@ -78,7 +79,7 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
         None
     }
     /// Open bounds for state `i` (estimated parameters); estimates are clamped inside.
-    fn bounds(&self, _i: usize) -> Option<(f64, f64)> {
+    fn bounds(&self, _i: usize) -> Option<(Real, Real)> {
         None
     }
 }
@@ -100,11 +101,11 @@ pub enum Status {
 /// through the four stages.
 pub fn rk4_with_jacobian<const N: usize, const M: usize, const P: usize>(
     model: &impl Model<N, M, P>,
-    x: &SVector<f64, N>,
-    u: &SVector<f64, M>,
-    h: f64,
-) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
-    let id = SMatrix::<f64, N, N>::identity();
+    x: &SVector<Real, N>,
+    u: &SVector<Real, M>,
+    h: Real,
+) -> (SVector<Real, N>, SMatrix<Real, N, N>) {
+    let id = SMatrix::<Real, N, N>::identity();
     let (k1, j1) = model.f_and_f_x(x, u);
     let x2 = x + k1 * (h / 2.0);
     let (k2, j2) = model.f_and_f_x_mul(&x2, u, &(id + j1 * (h / 2.0)));
@@ -120,11 +121,11 @@ pub fn rk4_with_jacobian<const N: usize, const M: usize, const P: usize>(
 /// F P Fᵀ when the rows of F after the first K are identity rows (F = [[F₁₁, F₁₂], [0, I]]), as
 /// for an augmented model whose parameters have φ̇ = 0: K·N² + K²·N multiplications, not 2N³.
 pub fn propagate_identity_tail<const N: usize, const K: usize>(
-    f: &SMatrix<f64, N, N>,
-    p: &SMatrix<f64, N, N>,
-) -> SMatrix<f64, N, N> {
+    f: &SMatrix<Real, N, N>,
+    p: &SMatrix<Real, N, N>,
+) -> SMatrix<Real, N, N> {
     // t = F[..K, :] · P (K × N), accumulated column by column of P (nalgebra is column-major).
-    let mut t = SMatrix::<f64, K, N>::zeros();
+    let mut t = SMatrix::<Real, K, N>::zeros();
     for c in 0..N {
         for k in 0..N {
             let pkc = p[(k, c)];
@@ -155,10 +156,10 @@ pub fn propagate_identity_tail<const N: usize, const K: usize>(
 /// One RK4 step without the Jacobian.
 pub fn rk4<const N: usize, const M: usize, const P: usize>(
     model: &impl Model<N, M, P>,
-    x: &SVector<f64, N>,
-    u: &SVector<f64, M>,
-    h: f64,
-) -> SVector<f64, N> {
+    x: &SVector<Real, N>,
+    u: &SVector<Real, M>,
+    h: Real,
+) -> SVector<Real, N> {
     let k1 = model.f(x, u);
     let k2 = model.f(&(x + k1 * (h / 2.0)), u);
     let k3 = model.f(&(x + k2 * (h / 2.0)), u);
@@ -166,18 +167,18 @@ pub fn rk4<const N: usize, const M: usize, const P: usize>(
     x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
 }
 
-fn finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
+fn finite<const R: usize, const C: usize>(m: &SMatrix<Real, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())
 }
 
-fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+fn symmetrize<const N: usize>(p: &SMatrix<Real, N, N>) -> SMatrix<Real, N, N> {
     (p + p.transpose()) * 0.5
 }
 
 /// The lower Cholesky factor L (L Lᵀ = S) of a symmetric positive definite S, in loops the
 /// compiler unrolls for these small sizes; `None` unless S is positive definite.
-fn cholesky<const N: usize>(s: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
-    let mut l = SMatrix::<f64, N, N>::zeros();
+fn cholesky<const N: usize>(s: &SMatrix<Real, N, N>) -> Option<SMatrix<Real, N, N>> {
+    let mut l = SMatrix::<Real, N, N>::zeros();
     for j in 0..N {
         let mut d = s[(j, j)];
         for k in 0..j {
@@ -186,7 +187,7 @@ fn cholesky<const N: usize>(s: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>
         if d.is_nan() || d <= 0.0 || !d.is_finite() {
             return None;
         }
-        let r = crate::math::sqrt(d);
+        let r = super::math::sqrt(d);
         l[(j, j)] = r;
         for i in j + 1..N {
             let mut t = s[(i, j)];
@@ -200,9 +201,9 @@ fn cholesky<const N: usize>(s: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>
 }
 
 /// S⁻¹ = L⁻ᵀ L⁻¹ for a symmetric positive definite S; `None` unless S is positive definite.
-fn spd_inverse<const P: usize>(s: &SMatrix<f64, P, P>) -> Option<SMatrix<f64, P, P>> {
+fn spd_inverse<const P: usize>(s: &SMatrix<Real, P, P>) -> Option<SMatrix<Real, P, P>> {
     let l = cholesky(s)?;
-    let mut li = SMatrix::<f64, P, P>::zeros();
+    let mut li = SMatrix::<Real, P, P>::zeros();
     for j in 0..P {
         li[(j, j)] = 1.0 / l[(j, j)];
         for i in j + 1..P {
@@ -218,22 +219,25 @@ fn spd_inverse<const P: usize>(s: &SMatrix<f64, P, P>) -> Option<SMatrix<f64, P,
 
 /// A covariance's Cholesky factor, repairing it when it is no longer positive definite: first
 /// with a small diagonal jitter, then by resetting to the absolute diagonal.
-fn chol_repaired<const N: usize>(p: &mut SMatrix<f64, N, N>) -> Option<(SMatrix<f64, N, N>, bool)> {
+fn chol_repaired<const N: usize>(
+    p: &mut SMatrix<Real, N, N>,
+) -> Option<(SMatrix<Real, N, N>, bool)> {
     if let Some(l) = cholesky(p) {
         return Some((l, false));
     }
     let scale = p
         .diagonal()
         .iter()
-        .fold(0.0f64, |a, x| a.max(libm::fabs(*x)))
+        .fold(0.0 as Real, |a, x| a.max(super::libm::fabs(*x)))
         .max(1e-12);
-    let jittered = *p + SMatrix::<f64, N, N>::identity() * (1e-9 * scale);
+    let jittered = *p + SMatrix::<Real, N, N>::identity() * (super::tol::JITTER * scale);
     if let Some(l) = cholesky(&jittered) {
         *p = jittered;
         return Some((l, true));
     }
-    let reset =
-        SMatrix::<f64, N, N>::from_diagonal(&p.diagonal().map(|d| libm::fabs(d).max(1e-12)));
+    let reset = SMatrix::<Real, N, N>::from_diagonal(
+        &p.diagonal().map(|d| super::libm::fabs(d).max(1e-12)),
+    );
     *p = reset;
     cholesky(&reset).map(|l| (l, true))
 }
@@ -242,20 +246,20 @@ fn chol_repaired<const N: usize>(p: &mut SMatrix<f64, N, N>) -> Option<(SMatrix<
 #[derive(Clone, Copy, Debug)]
 pub struct Filter<const N: usize, const P: usize> {
     /// Estimate x̂.
-    pub x: SVector<f64, N>,
+    pub x: SVector<Real, N>,
     /// Covariance P.
-    pub p: SMatrix<f64, N, N>,
+    pub p: SMatrix<Real, N, N>,
     /// Process noise Q (per step).
-    pub q: SMatrix<f64, N, N>,
+    pub q: SMatrix<Real, N, N>,
     /// Measurement noise R.
-    pub r: SMatrix<f64, P, P>,
+    pub r: SMatrix<Real, P, P>,
 }
 
 impl<const N: usize, const P: usize> Filter<N, P> {
     fn clamp<const M: usize>(&mut self, model: &impl Model<N, M, P>) {
         for i in 0..N {
             if let Some((lo, hi)) = model.bounds(i) {
-                let eps = 1e-9 * (hi - lo);
+                let eps = super::tol::BOUND_MARGIN * (hi - lo);
                 self.x[i] = self.x[i].clamp(lo + eps, hi - eps);
             }
         }
@@ -265,7 +269,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     /// P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ, expanded as P − K H P − (K H P)ᵀ + K S Kᵀ (it holds
     /// for any gain, so the rounding in S⁻¹ cannot make P⁺ lose symmetry or its meaning) and
     /// evaluated on one triangle: P⁺ is symmetric by construction.
-    fn correct(&mut self, h_x: &SMatrix<f64, P, N>, innovation: &SVector<f64, P>) -> bool {
+    fn correct(&mut self, h_x: &SMatrix<Real, P, N>, innovation: &SVector<Real, P>) -> bool {
         let pht = self.p * h_x.transpose();
         let s = symmetrize(&(h_x * pht + self.r));
         self.update(&pht, &s, innovation)
@@ -275,10 +279,10 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     /// are clamped to the state (a model's `output_states` are in range; the clamp lets the
     /// compiler prove every access in bounds wherever this is not inlined with constant
     /// indices, so no step has a reachable panic).
-    fn correct_selected(&mut self, idx: &[usize; P], innovation: &SVector<f64, P>) -> bool {
+    fn correct_selected(&mut self, idx: &[usize; P], innovation: &SVector<Real, P>) -> bool {
         let idx = idx.map(|i| i.min(N.saturating_sub(1)));
-        let pht = SMatrix::<f64, N, P>::from_fn(|i, c| self.p[(i, idx[c])]);
-        let s = SMatrix::<f64, P, P>::from_fn(|a, b| {
+        let pht = SMatrix::<Real, N, P>::from_fn(|i, c| self.p[(i, idx[c])]);
+        let s = SMatrix::<Real, P, P>::from_fn(|a, b| {
             0.5 * (self.p[(idx[a], idx[b])] + self.p[(idx[b], idx[a])]) + self.r[(a, b)]
         });
         self.update(&pht, &s, innovation)
@@ -287,9 +291,9 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     /// The gain and Joseph-form update from P Hᵀ and S.
     fn update(
         &mut self,
-        pht: &SMatrix<f64, N, P>,
-        s: &SMatrix<f64, P, P>,
-        innovation: &SVector<f64, P>,
+        pht: &SMatrix<Real, N, P>,
+        s: &SMatrix<Real, P, P>,
+        innovation: &SVector<Real, P>,
     ) -> bool {
         let Some(s_inv) = spd_inverse(s) else {
             return false;
@@ -314,9 +318,9 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     pub fn ekf_step<const M: usize>(
         &mut self,
         model: &impl Model<N, M, P>,
-        u: &SVector<f64, M>,
-        y: &SVector<f64, P>,
-        h: f64,
+        u: &SVector<Real, M>,
+        y: &SVector<Real, P>,
+        h: Real,
     ) -> Status {
         let saved = (self.x, self.p);
         let (x_pred, fpft) = model.predict(&self.x, &self.p, u, h).unwrap_or_else(|| {
@@ -345,7 +349,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     }
 
     /// Keeps the step if it is finite, else restores the saved estimate and covariance.
-    fn finish(&mut self, saved: (SVector<f64, N>, SMatrix<f64, N, N>), status: Status) -> Status {
+    fn finish(&mut self, saved: (SVector<Real, N>, SMatrix<Real, N, N>), status: Status) -> Status {
         if finite(&self.x) && finite(&self.p) {
             status
         } else {
@@ -359,9 +363,9 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     pub fn ukf_step<const M: usize>(
         &mut self,
         model: &impl Model<N, M, P>,
-        u: &SVector<f64, M>,
-        y: &SVector<f64, P>,
-        h: f64,
+        u: &SVector<Real, M>,
+        y: &SVector<Real, P>,
+        h: Real,
         ukf: &Ukf,
     ) -> Status {
         let saved = (self.x, self.p);
@@ -375,15 +379,15 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             status = Status::CovarianceRepaired;
         }
         let center = rk4(model, &self.x, u, h);
-        let mut plus = [SVector::<f64, N>::zeros(); N];
-        let mut minus = [SVector::<f64, N>::zeros(); N];
+        let mut plus = [SVector::<Real, N>::zeros(); N];
+        let mut minus = [SVector::<Real, N>::zeros(); N];
         for k in 0..N {
             let d = l.column(k).map(|v| v * gamma); // map: no view-to-owned assert
             plus[k] = rk4(model, &(self.x + d), u, h);
             minus[k] = rk4(model, &(self.x - d), u, h);
         }
         // Mean relative to the centre point, for accuracy when wm0 is large and negative.
-        let mut dmean = SVector::<f64, N>::zeros();
+        let mut dmean = SVector::<Real, N>::zeros();
         for k in 0..N {
             dmean += (plus[k] - center) * wi + (minus[k] - center) * wi;
         }
@@ -422,10 +426,10 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             status = Status::CovarianceRepaired;
         }
         let yc = model.h(&self.x);
-        let mut yp = [SVector::<f64, P>::zeros(); N];
-        let mut ym = [SVector::<f64, P>::zeros(); N];
-        let mut dx = [SVector::<f64, N>::zeros(); N];
-        let mut dy = SVector::<f64, P>::zeros();
+        let mut yp = [SVector::<Real, P>::zeros(); N];
+        let mut ym = [SVector::<Real, P>::zeros(); N];
+        let mut dx = [SVector::<Real, N>::zeros(); N];
+        let mut dy = SVector::<Real, P>::zeros();
         for k in 0..N {
             dx[k] = l.column(k).map(|v| v * gamma);
             yp[k] = model.h(&(self.x + dx[k]));
@@ -434,7 +438,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
         let ymean = yc + dy;
         let mut pyy = self.r + (yc - ymean) * (yc - ymean).transpose() * wc0;
-        let mut pxy = SMatrix::<f64, N, P>::zeros();
+        let mut pxy = SMatrix::<Real, N, P>::zeros();
         for k in 0..N {
             let (a, b) = (yp[k] - ymean, ym[k] - ymean);
             pyy += (a * a.transpose() + b * b.transpose()) * wi;
@@ -456,22 +460,22 @@ impl<const N: usize, const P: usize> Filter<N, P> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ukf {
     /// Spread α.
-    pub alpha: f64,
+    pub alpha: Real,
     /// Prior β (2 for Gaussians).
-    pub beta: f64,
+    pub beta: Real,
     /// Secondary scaling κ.
-    pub kappa: f64,
+    pub kappa: Real,
 }
 
 impl Ukf {
     /// (W_m0, W_c0, W_i, γ = √(n + λ)) with λ = α²(n + κ) − n.
-    pub fn weights(&self, n: usize) -> (f64, f64, f64, f64) {
-        let n = n as f64;
+    pub fn weights(&self, n: usize) -> (Real, Real, Real, Real) {
+        let n = n as Real;
         let lambda = self.alpha * self.alpha * (n + self.kappa) - n;
         let wm0 = lambda / (n + lambda);
         let wc0 = wm0 + 1.0 - self.alpha * self.alpha + self.beta;
         let wi = 1.0 / (2.0 * (n + lambda));
-        (wm0, wc0, wi, crate::math::sqrt(n + lambda))
+        (wm0, wc0, wi, super::math::sqrt(n + lambda))
     }
 }
 
@@ -479,11 +483,11 @@ impl Ukf {
 #[derive(Clone, Copy, Debug)]
 pub struct Linear<const N: usize, const M: usize, const P: usize> {
     /// Φ.
-    pub phi: SMatrix<f64, N, N>,
+    pub phi: SMatrix<Real, N, N>,
     /// Γ.
-    pub gamma: SMatrix<f64, N, M>,
+    pub gamma: SMatrix<Real, N, M>,
     /// C.
-    pub c: SMatrix<f64, P, N>,
+    pub c: SMatrix<Real, P, N>,
 }
 
 impl<const N: usize, const P: usize> Filter<N, P> {
@@ -491,8 +495,8 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     pub fn kalman_step<const M: usize>(
         &mut self,
         model: &Linear<N, M, P>,
-        u: &SVector<f64, M>,
-        y: &SVector<f64, P>,
+        u: &SVector<Real, M>,
+        y: &SVector<Real, P>,
     ) -> Status {
         let saved = (self.x, self.p);
         self.x = model.phi * self.x + model.gamma * u;
@@ -515,22 +519,22 @@ impl<const N: usize, const P: usize> Filter<N, P> {
 #[derive(Clone, Copy, Debug)]
 pub struct Luenberger<const N: usize, const M: usize, const P: usize> {
     /// Estimate.
-    pub x: SVector<f64, N>,
+    pub x: SVector<Real, N>,
     /// Φ_o.
-    pub phi: SMatrix<f64, N, N>,
+    pub phi: SMatrix<Real, N, N>,
     /// Input gain.
-    pub gamma_u: SMatrix<f64, N, M>,
+    pub gamma_u: SMatrix<Real, N, M>,
     /// Output gain.
-    pub gamma_y: SMatrix<f64, N, P>,
+    pub gamma_y: SMatrix<Real, N, P>,
 }
 
 impl<const N: usize, const M: usize, const P: usize> Luenberger<N, M, P> {
     /// One step; a non-finite measurement is replaced by the observer's own output prediction.
     pub fn step(
         &mut self,
-        u: &SVector<f64, M>,
-        y: &SVector<f64, P>,
-        c: &SMatrix<f64, P, N>,
+        u: &SVector<Real, M>,
+        y: &SVector<Real, P>,
+        c: &SMatrix<Real, P, N>,
     ) -> Status {
         let (y, status) = if finite(y) {
             (*y, Status::Ok)

@@ -1,10 +1,11 @@
 //! The matrix exponential by scaling and squaring with the [13/13] Padé approximant
 //! (Higham 2005), and the block exponentials built on it (Van Loan integrals, ZOH discretisation).
 
-use crate::dense::Mat;
-use crate::{Error, Result};
+use super::dense::Mat;
+use super::Real;
+use super::{Error, Result};
 
-const B: [f64; 14] = [
+const B: [Real; 14] = [
     64764752532480000.0,
     32382376266240000.0,
     7771770303897600.0,
@@ -20,13 +21,13 @@ const B: [f64; 14] = [
     182.0,
     1.0,
 ];
-const THETA_13: f64 = 5.371920351148152;
+const THETA_13: Real = 5.371920351148152;
 /// Cap on the squarings: ‖A‖₁ up to θ₁₃·2⁶⁰.
 const MAX_SQUARINGS: i32 = 60;
 
 /// The lower-degree [m/m] Padé approximants and the largest ‖A‖₁ for which each is accurate to
 /// double precision without scaling (Higham 2005, Table 2.3): m = 3, 5, 7, 9.
-const LOW_DEGREES: [(f64, &[f64]); 4] = [
+const LOW_DEGREES: [(Real, &[Real]); 4] = [
     (1.495585217958292e-2, &[120.0, 60.0, 12.0, 1.0]),
     (
         2.53939833006323e-1,
@@ -75,7 +76,7 @@ pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
 }
 
 /// The [m/m] approximant for m ≤ 9 from the even powers A², A⁴, A⁶, A⁸.
-fn pade_low<const S: usize>(a: &Mat<S>, b: &[f64]) -> Result<Mat<S>> {
+fn pade_low<const S: usize>(a: &Mat<S>, b: &[Real]) -> Result<Mat<S>> {
     let n = a.rows();
     let m = b.len() - 1;
     let mut power = Mat::<S>::identity(n)?;
@@ -97,21 +98,21 @@ fn pade_low<const S: usize>(a: &Mat<S>, b: &[f64]) -> Result<Mat<S>> {
 }
 
 /// The [13/13] approximant with scaling and squaring.
-fn expm13<const S: usize>(a: &Mat<S>, norm: f64) -> Result<Mat<S>> {
+fn expm13<const S: usize>(a: &Mat<S>, norm: Real) -> Result<Mat<S>> {
     let n = a.rows();
     let mut s = 0;
     if norm > THETA_13 {
-        s = libm::ceil(libm::log2(norm / THETA_13)) as i32;
+        s = super::libm::ceil(super::libm::log2(norm / THETA_13)) as i32;
         if s > MAX_SQUARINGS {
             return Err(Error::NonFinite);
         }
     }
-    let a = a.scale(libm::exp2(-f64::from(s)));
+    let a = a.scale(super::libm::exp2(-(s as Real)));
     let id = Mat::<S>::identity(n)?;
     let a2 = a.mul(&a)?;
     let a4 = a2.mul(&a2)?;
     let a6 = a4.mul(&a2)?;
-    let lin = |c: [f64; 4]| -> Result<Mat<S>> {
+    let lin = |c: [Real; 4]| -> Result<Mat<S>> {
         // c0·A6 + c1·A4 + c2·A2 + c3·I
         let mut out = id.scale(c[3]);
         out.add_scaled(c[0], &a6)?;
@@ -135,7 +136,7 @@ fn expm13<const S: usize>(a: &Mat<S>, norm: f64) -> Result<Mat<S>> {
 
 /// (Φ, Γ) of the zero-order-hold discretisation: Φ = e^{Ah}, Γ = ∫₀ʰ e^{As} ds B, from one
 /// exponential of [[A, B], [0, 0]]·h.
-pub fn zoh<const S: usize>(a: &Mat<S>, b: &Mat<S>, h: f64) -> Result<(Mat<S>, Mat<S>)> {
+pub fn zoh<const S: usize>(a: &Mat<S>, b: &Mat<S>, h: Real) -> Result<(Mat<S>, Mat<S>)> {
     let (n, m) = (a.rows(), b.cols());
     let mut big = Mat::<S>::zeros(n + m, n + m)?;
     big.set_block(0, 0, &a.scale(h))?;
@@ -146,13 +147,17 @@ pub fn zoh<const S: usize>(a: &Mat<S>, b: &Mat<S>, h: f64) -> Result<(Mat<S>, Ma
 
 /// ∫₀ᵀ e^{Fᵀs} Q e^{Fs} ds by Van Loan's block exponential: with
 /// G = exp([[−Fᵀ, Q], [0, F]]·T), the integral is G₂₂ᵀ G₁₂.
-pub fn gramian<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result<Mat<S>> {
+pub fn gramian<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: Real) -> Result<Mat<S>> {
     Ok(gramian_and_exp(f, q, t)?.0)
 }
 
 /// [`gramian`] and e^{FT} together: the block exponential's G₂₂ is e^{FT}, so a caller that
 /// needs both computes one exponential, not two.
-pub fn gramian_and_exp<const S: usize>(f: &Mat<S>, q: &Mat<S>, t: f64) -> Result<(Mat<S>, Mat<S>)> {
+pub fn gramian_and_exp<const S: usize>(
+    f: &Mat<S>,
+    q: &Mat<S>,
+    t: Real,
+) -> Result<(Mat<S>, Mat<S>)> {
     let n = f.rows();
     let mut big = Mat::<S>::zeros(2 * n, 2 * n)?;
     big.set_block(0, 0, &f.transpose().scale(-t))?;

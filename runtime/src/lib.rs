@@ -15,6 +15,50 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 pub use libm;
 pub use nalgebra;
 
+/// The scalar this instance of the runtime computes in. The crate root is the f64 runtime; the
+/// same source compiled in single precision is [`f32`](mod@crate::f32) (its `Real` is `f32`).
+pub type Real = f64;
+/// 2π in [`Real`].
+const TAU: Real = core::f64::consts::TAU;
+
+/// The tolerances of the numerics, per precision: those in units of ε (≈ 2.2e-16 here) scale
+/// with ε in [`f32`](mod@crate::f32) (ε ≈ 1.2e-7), those in units of √ε with √ε.
+mod tol {
+    use super::Real;
+    /// Sign iteration: converged when a step changes Z by this fraction of it (≈ 450 ε).
+    pub const SIGN_CONVERGED: Real = 1e-13;
+    /// Gaussian elimination in the Lyapunov/Sylvester solves: a singular pivot (≈ 450 ε).
+    pub const PIVOT: Real = 1e-13;
+    /// LU of a dense matrix: a singular pivot (≈ 45 ε).
+    pub const LU_PIVOT: Real = 1e-14;
+    /// sign(H)² = I to this, or H has eigenvalues on the axis (≈ 70 √ε).
+    pub const SIGN_SQUARED: Real = 1e-6;
+    /// The largest relative residual of a Newton-polished Riccati solution (≈ 0.7 √ε).
+    pub const ACCEPTED_RESIDUAL: Real = 1e-8;
+    /// The same for an ordered-Schur solution Newton could not polish (≈ 70 √ε).
+    pub const SCHUR_ACCEPTED_RESIDUAL: Real = 1e-6;
+    /// Newton–Kleinman: converged when a step changes P by this fraction of it (≈ 4500 ε).
+    pub const NEWTON_CONVERGED: Real = 1e-12;
+    /// A Newton step larger than this fraction of P is line-searched (≈ 70 √ε).
+    pub const LINE_SEARCH_FROM: Real = 1e-6;
+    /// Doubling: converged when a step changes the sum by this fraction of it (≈ 4.5 ε).
+    pub const DOUBLING_CONVERGED: Real = 1e-15;
+    /// A norm below this is zero (for the convergence tests' relative terms).
+    pub const TINY: Real = 1e-300;
+    /// Finite-difference Jacobians: the step relative to 1 + |x| (≈ 70 √ε).
+    pub const DIFFERENCE_STEP: Real = 1e-6;
+    /// A covariance that fails Cholesky is retried with this fraction of its diagonal added.
+    pub const JITTER: Real = 1e-9;
+    /// Estimated parameters are kept this fraction of their range inside their bounds.
+    pub const BOUND_MARGIN: Real = 1e-9;
+}
+
+// The f32 instance compiles the numerics' files a second time (clippy's `duplicate_mod` is the
+// point, not a mistake; the f64 constants, rounded to f32, are meant). Unit tests run against the f64 root; `tests/f32.rs` tests the f32 one.
+#[cfg(not(test))]
+#[allow(clippy::duplicate_mod, clippy::excessive_precision)]
+pub mod f32;
+
 pub mod adaptive;
 pub mod backend;
 pub mod capi;

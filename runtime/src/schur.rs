@@ -8,26 +8,27 @@
 //! when eigenvalues come close to the imaginary axis: it only needs their real parts' signs,
 //! which the QR iteration resolves to about ε‖H‖.
 //!
-//! It is the fallback of [`crate::care::care`], used when the sign function fails. Storage is
+//! It is the fallback of [`super::care::care`], used when the sign function fails. Storage is
 //! two S × S complex arrays (S the capacity, at least 2n); every iteration is capped.
 
-use crate::dense::Mat;
-use crate::{Error, Result};
+use super::dense::Mat;
+use super::Real;
+use super::{Error, Result};
 
 /// A complex number (the runtime has no complex type of its own).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Cx {
-    re: f64,
-    im: f64,
+    re: Real,
+    im: Real,
 }
 
 impl Cx {
     const ZERO: Cx = Cx { re: 0.0, im: 0.0 };
-    fn new(re: f64, im: f64) -> Cx {
+    fn new(re: Real, im: Real) -> Cx {
         Cx { re, im }
     }
-    fn abs(self) -> f64 {
-        libm::hypot(self.re, self.im)
+    fn abs(self) -> Real {
+        super::libm::hypot(self.re, self.im)
     }
     fn conj(self) -> Cx {
         Cx::new(self.re, -self.im)
@@ -44,12 +45,12 @@ impl Cx {
             self.re * o.im + self.im * o.re,
         )
     }
-    fn scale(self, k: f64) -> Cx {
+    fn scale(self, k: Real) -> Cx {
         Cx::new(self.re * k, self.im * k)
     }
     /// self / o by Smith's method (no overflow for large |o|).
     fn div(self, o: Cx) -> Cx {
-        if libm::fabs(o.re) >= libm::fabs(o.im) {
+        if super::libm::fabs(o.re) >= super::libm::fabs(o.im) {
             let r = o.im / o.re;
             let d = o.re + o.im * r;
             Cx::new((self.re + self.im * r) / d, (self.im - self.re * r) / d)
@@ -61,14 +62,14 @@ impl Cx {
     }
     fn sqrt(self) -> Cx {
         let m = self.abs();
-        let re = crate::math::sqrt(0.5 * (m + self.re).max(0.0));
-        let im = crate::math::sqrt(0.5 * (m - self.re).max(0.0));
+        let re = super::math::sqrt(0.5 * (m + self.re).max(0.0));
+        let im = super::math::sqrt(0.5 * (m - self.re).max(0.0));
         Cx::new(re, if self.im < 0.0 { -im } else { im })
     }
 }
 
 /// A plane rotation [c, s; −s̄, c] (c real) with [c, s; −s̄, c] [f; g] = [r; 0].
-fn givens(f: Cx, g: Cx) -> (f64, Cx) {
+fn givens(f: Cx, g: Cx) -> (Real, Cx) {
     let (af, ag) = (f.abs(), g.abs());
     if ag == 0.0 {
         return (1.0, Cx::ZERO);
@@ -76,7 +77,7 @@ fn givens(f: Cx, g: Cx) -> (f64, Cx) {
     if af == 0.0 {
         return (0.0, g.conj().scale(1.0 / ag));
     }
-    let norm = libm::hypot(af, ag);
+    let norm = super::libm::hypot(af, ag);
     (af / norm, f.scale(1.0 / af).mul(g.conj()).scale(1.0 / norm))
 }
 
@@ -84,7 +85,7 @@ fn givens(f: Cx, g: Cx) -> (f64, Cx) {
 fn rotate_rows<const S: usize>(
     m: &mut [[Cx; S]; S],
     i: usize,
-    (c, s): (f64, Cx),
+    (c, s): (Real, Cx),
     cols: core::ops::Range<usize>,
 ) {
     if i + 1 >= S {
@@ -102,7 +103,7 @@ fn rotate_rows<const S: usize>(
 fn rotate_cols<const S: usize>(
     m: &mut [[Cx; S]; S],
     j: usize,
-    (c, s): (f64, Cx),
+    (c, s): (Real, Cx),
     rows: core::ops::Range<usize>,
 ) {
     if j + 1 >= S {
@@ -124,7 +125,7 @@ fn entry<const S: usize>(m: &[[Cx; S]; S], i: usize, j: usize) -> Cx {
 
 /// Σ_{j = from}^{to − 1} row[j].re · v[j], in that order.
 #[inline(always)]
-fn dot_tail<const S: usize>(row: &[Cx; S], v: &[f64; S], from: usize, to: usize) -> f64 {
+fn dot_tail<const S: usize>(row: &[Cx; S], v: &[Real; S], from: usize, to: usize) -> Real {
     row.iter()
         .zip(v.iter())
         .take(to)
@@ -153,17 +154,17 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
     }
     // Hessenberg form by Householder reflections (real data, kept in the complex arrays).
     for k in 0..n.saturating_sub(2) {
-        let alpha = libm::sqrt(
+        let alpha = super::libm::sqrt(
             t.iter()
                 .take(n)
                 .skip(k + 1)
                 .map(|r| r[k].re * r[k].re)
-                .sum::<f64>(),
+                .sum::<Real>(),
         );
         if alpha == 0.0 {
             continue;
         }
-        let mut v = [0.0f64; S];
+        let mut v = [0.0 as Real; S];
         let x0 = entry(&t, k + 1, k).re;
         let a = if x0 > 0.0 { -alpha } else { alpha };
         for i in k + 1..n {
@@ -173,19 +174,19 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
             *v1 -= a;
         }
         // Iterators rather than ranges of indices: the same sums, with no bounds checks.
-        let vv: f64 = v.iter().take(n).skip(k + 1).map(|x| x * x).sum();
+        let vv: Real = v.iter().take(n).skip(k + 1).map(|x| x * x).sum();
         if vv == 0.0 {
             continue;
         }
         // T ← (I − 2vvᵀ/vᵀv) T (I − 2vvᵀ/vᵀv), Z ← Z (I − 2vvᵀ/vᵀv).
         for j in 0..n {
-            let d: f64 = v
+            let d: Real = v
                 .iter()
                 .zip(t.iter())
                 .take(n)
                 .skip(k + 1)
                 .map(|(vi, ti)| vi * ti[j].re)
-                .sum::<f64>()
+                .sum::<Real>()
                 * 2.0
                 / vv;
             for i in k + 1..n {
@@ -193,13 +194,13 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
             }
         }
         for row in t.iter_mut().take(n) {
-            let d: f64 = dot_tail(row, &v, k + 1, n) * 2.0 / vv;
+            let d: Real = dot_tail(row, &v, k + 1, n) * 2.0 / vv;
             for j in k + 1..n {
                 row[j].re -= d * v[j];
             }
         }
         for row in z.iter_mut().take(n) {
-            let d: f64 = dot_tail(row, &v, k + 1, n) * 2.0 / vv;
+            let d: Real = dot_tail(row, &v, k + 1, n) * 2.0 / vv;
             for j in k + 1..n {
                 row[j].re -= d * v[j];
             }
@@ -218,7 +219,7 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
         let mut lo = hi - 1;
         while lo > 0 {
             let scale = entry(&t, lo - 1, lo - 1).abs() + entry(&t, lo, lo).abs();
-            if entry(&t, lo, lo - 1).abs() <= f64::EPSILON * scale.max(f64::MIN_POSITIVE) {
+            if entry(&t, lo, lo - 1).abs() <= Real::EPSILON * scale.max(Real::MIN_POSITIVE) {
                 if let Some(x) = t.get_mut(lo).and_then(|r| r.get_mut(lo - 1)) {
                     *x = Cx::ZERO;
                 }
@@ -293,7 +294,7 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
 
 /// The eigenvalues (re, im) of the square `m` into `out[..n]`, from its complex Schur form
 /// (for callers whose own eigenvalue routine failed to converge).
-pub fn eigenvalues<const S: usize>(m: &Mat<S>, out: &mut [(f64, f64)]) -> Result<()> {
+pub fn eigenvalues<const S: usize>(m: &Mat<S>, out: &mut [(Real, Real)]) -> Result<()> {
     let n = m.rows();
     if m.cols() != n || out.len() < n {
         return Err(Error::BadDimensions);
@@ -318,12 +319,12 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
         return Err(Error::BadDimensions);
     }
     let n = n.min(S / 2);
-    let h = crate::care::hamiltonian(a, g, q)?.finite()?;
+    let h = super::care::hamiltonian(a, g, q)?.finite()?;
     let norm = h.norm1();
     let (mut t, mut z) = schur(&h)?;
     let m = 2 * n;
-    let axis = 100.0 * f64::EPSILON * norm;
-    if (0..m).any(|i| libm::fabs(t[i][i].re) <= axis) {
+    let axis = 100.0 * Real::EPSILON * norm;
+    if (0..m).any(|i| super::libm::fabs(t[i][i].re) <= axis) {
         return Err(Error::NotStabilizable);
     }
     // Bubble each stable eigenvalue up to the next free place at the top.
@@ -356,7 +357,7 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
             rhs[i][j] = entry(&z, n + j, i);
         }
     }
-    let mut scale = 0.0f64;
+    let mut scale = 0.0 as Real;
     for row in lhs.iter().take(n) {
         for v in row.iter().take(n) {
             scale = scale.max(v.abs());
@@ -371,7 +372,7 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
             })
             .unwrap_or(col)
             .min(n - 1);
-        if entry(&lhs, pivot, col).abs() <= 1e3 * f64::EPSILON * scale {
+        if entry(&lhs, pivot, col).abs() <= 1e3 * Real::EPSILON * scale {
             return Err(Error::NotStabilizable);
         }
         lhs.swap(col, pivot);

@@ -3,13 +3,14 @@
 //! saturation, and scheduled parameter changes. It is a [`Backend`], so any controller runs
 //! against it exactly as against hardware. Deterministic: the same seed gives the same run.
 
-use crate::backend::Backend;
+use super::backend::Backend;
+use super::Real;
 
 /// SplitMix64 with Box–Muller Gaussians: small, fast and reproducible on every platform.
 #[derive(Clone, Copy, Debug)]
 pub struct Rng {
     state: u64,
-    spare: Option<f64>,
+    spare: Option<Real>,
 }
 
 impl Rng {
@@ -22,25 +23,25 @@ impl Rng {
     }
 
     /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
+    pub fn uniform(&mut self) -> Real {
         self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.state;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        ((z ^ (z >> 31)) >> 11) as Real / (1u64 << 53) as Real
     }
 
     /// Standard normal.
-    pub fn gaussian(&mut self) -> f64 {
+    pub fn gaussian(&mut self) -> Real {
         if let Some(v) = self.spare.take() {
             return v;
         }
-        let u1 = self.uniform().max(f64::MIN_POSITIVE);
+        let u1 = self.uniform().max(Real::MIN_POSITIVE);
         let u2 = self.uniform();
-        let r = crate::math::sqrt(-2.0 * libm::log(u1));
+        let r = super::math::sqrt(-2.0 * super::libm::log(u1));
         let (s, c) = (
-            libm::sin(core::f64::consts::TAU * u2),
-            libm::cos(core::f64::consts::TAU * u2),
+            super::libm::sin(super::TAU * u2),
+            super::libm::cos(super::TAU * u2),
         );
         self.spare = Some(r * s);
         r * c
@@ -50,9 +51,9 @@ impl Rng {
 /// A simulated plant behind the [`Backend`] interface.
 pub struct Rig<Pa, F, H, S, const N: usize, const M: usize, const P: usize>
 where
-    F: Fn(&[f64; N], &[f64; M], &Pa) -> [f64; N],
-    H: Fn(&[f64; N], &[f64; M], &Pa) -> [f64; P],
-    S: FnMut(f64, &mut Pa),
+    F: Fn(&[Real; N], &[Real; M], &Pa) -> [Real; N],
+    H: Fn(&[Real; N], &[Real; M], &Pa) -> [Real; P],
+    S: FnMut(Real, &mut Pa),
 {
     /// ẋ = f(x, u, φ) of the true plant.
     pub f: F,
@@ -63,38 +64,46 @@ where
     /// True parameters.
     pub params: Pa,
     /// True state.
-    pub x: [f64; N],
+    pub x: [Real; N],
     /// Command being held (after noise and saturation).
-    pub u: [f64; M],
+    pub u: [Real; M],
     /// Time of the current sample, s.
-    pub t: f64,
+    pub t: Real,
     /// Sample period, s.
-    pub sample: f64,
+    pub sample: Real,
     /// RK4 sub-steps per sample.
     pub substeps: usize,
     /// End time, s.
-    pub end: f64,
+    pub end: Real,
     /// Input noise standard deviation per input.
-    pub input_noise: [f64; M],
+    pub input_noise: [Real; M],
     /// Output noise standard deviation per output.
-    pub output_noise: [f64; P],
+    pub output_noise: [Real; P],
     /// Input saturation per channel.
-    pub limits: [(f64, f64); M],
+    pub limits: [(Real, Real); M],
     /// The noise generator.
     pub rng: Rng,
     /// The last measurement handed out.
-    pub last_y: [f64; P],
+    pub last_y: [Real; P],
     started: bool,
 }
 
 impl<Pa, F, H, S, const N: usize, const M: usize, const P: usize> Rig<Pa, F, H, S, N, M, P>
 where
-    F: Fn(&[f64; N], &[f64; M], &Pa) -> [f64; N],
-    H: Fn(&[f64; N], &[f64; M], &Pa) -> [f64; P],
-    S: FnMut(f64, &mut Pa),
+    F: Fn(&[Real; N], &[Real; M], &Pa) -> [Real; N],
+    H: Fn(&[Real; N], &[Real; M], &Pa) -> [Real; P],
+    S: FnMut(Real, &mut Pa),
 {
     /// A rig at state `x0`, running until `end`, without noise or limits.
-    pub fn new(f: F, h: H, schedule: S, params: Pa, x0: [f64; N], sample: f64, end: f64) -> Self {
+    pub fn new(
+        f: F,
+        h: H,
+        schedule: S,
+        params: Pa,
+        x0: [Real; N],
+        sample: Real,
+        end: Real,
+    ) -> Self {
         Rig {
             f,
             h,
@@ -108,7 +117,7 @@ where
             end,
             input_noise: [0.0; M],
             output_noise: [0.0; P],
-            limits: [(f64::NEG_INFINITY, f64::INFINITY); M],
+            limits: [(Real::NEG_INFINITY, Real::INFINITY); M],
             rng: Rng::new(0),
             last_y: [0.0; P],
             started: false,
@@ -116,8 +125,8 @@ where
     }
 
     fn integrate(&mut self) {
-        let dt = self.sample / self.substeps.max(1) as f64;
-        let add = |a: &[f64; N], b: &[f64; N], k: f64| -> [f64; N] {
+        let dt = self.sample / self.substeps.max(1) as Real;
+        let add = |a: &[Real; N], b: &[Real; N], k: Real| -> [Real; N] {
             core::array::from_fn(|i| a[i] + k * b[i])
         };
         for _ in 0..self.substeps.max(1) {
@@ -136,11 +145,11 @@ where
 impl<Pa, F, H, S, const N: usize, const M: usize, const P: usize> Backend<M, P>
     for Rig<Pa, F, H, S, N, M, P>
 where
-    F: Fn(&[f64; N], &[f64; M], &Pa) -> [f64; N],
-    H: Fn(&[f64; N], &[f64; M], &Pa) -> [f64; P],
-    S: FnMut(f64, &mut Pa),
+    F: Fn(&[Real; N], &[Real; M], &Pa) -> [Real; N],
+    H: Fn(&[Real; N], &[Real; M], &Pa) -> [Real; P],
+    S: FnMut(Real, &mut Pa),
 {
-    fn tick(&mut self) -> Option<f64> {
+    fn tick(&mut self) -> Option<Real> {
         if self.started {
             self.integrate();
             self.t += self.sample;
@@ -150,7 +159,7 @@ where
         (self.t < self.end - 0.5 * self.sample).then_some(self.t)
     }
 
-    fn read(&mut self) -> [f64; P] {
+    fn read(&mut self) -> [Real; P] {
         let y = (self.h)(&self.x, &self.u, &self.params);
         // A draw only for a noisy channel: the generator's sequence depends on which are.
         self.last_y = core::array::from_fn(|i| {
@@ -164,7 +173,7 @@ where
         self.last_y
     }
 
-    fn write(&mut self, u: &[f64; M]) {
+    fn write(&mut self, u: &[Real; M]) {
         self.u = core::array::from_fn(|j| {
             let sigma = self.input_noise[j];
             let v = u[j]

@@ -1,0 +1,136 @@
+//! The single-precision runtime against the double-precision one: the same source in two
+//! precisions, so the f64 solution is the f32 one's independent reference (to f32's accuracy).
+//! Each solve is also checked by its own defining equation, residual in f32's terms.
+
+use ic_runtime::{dense::Mat as M64, f32::dense::Mat as M32};
+
+const S: usize = 12;
+
+/// A deterministic LCG in [-1, 1).
+fn points(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+fn both(r: usize, c: usize, f: &mut impl FnMut() -> f64) -> (M64<S>, M32<S>) {
+    let v: Vec<f64> = (0..r * c).map(|_| f()).collect();
+    let a = M64::<S>::from_fn(r, c, |i, j| v[i * c + j]).unwrap();
+    let b = M32::<S>::from_fn(r, c, |i, j| a.at(i, j) as f32).unwrap();
+    (a, b)
+}
+
+/// |a − b|∞ / (1 + |a|∞): the f32 result against the f64 one.
+fn rel(a: &M64<S>, b: &M32<S>) -> f64 {
+    let mut d: f64 = 0.0;
+    for i in 0..a.rows() {
+        for j in 0..a.cols() {
+            d = d.max((a.at(i, j) - f64::from(b.at(i, j))).abs());
+        }
+    }
+    d / a.max_abs().max(1.0)
+}
+
+/// Systems of 2…6 states, 1…2 inputs, unstable and stable, with Q = CᵀC + I and R = I: the
+/// sizes of the thesis' designs.
+fn systems() -> Vec<[(M64<S>, M32<S>); 4]> {
+    let mut f = points(0x5EED);
+    let mut out = Vec::new();
+    for n in 2..=6 {
+        for m in 1..=2 {
+            let a = both(n, n, &mut f);
+            let b = both(n, m, &mut f);
+            let q64 = M64::<S>::identity(n).unwrap();
+            let q32 = M32::<S>::identity(n).unwrap();
+            let r64 = M64::<S>::identity(m).unwrap();
+            let r32 = M32::<S>::identity(m).unwrap();
+            out.push([a, b, (q64, q32), (r64, r32)]);
+        }
+    }
+    out
+}
+
+/// What f32 can promise for P: its forward error is about ε times the Riccati equation's
+/// condition number, for which ‖P‖ (Q = R = I) stands in — the random systems that are nearly
+/// uncontrollable have ‖P‖ ~ 10⁴ and lose four digits in f64 too. Ten times that, and never
+/// above 1e-3.
+fn riccati_bound(p: &M64<S>) -> f64 {
+    (10.0 * f64::from(f32::EPSILON) * p.max_abs().max(1.0)).min(1e-3)
+}
+
+#[test]
+fn riccati_in_f32_agrees_with_f64() {
+    let mut worst: f64 = 0.0;
+    for [a, b, q, r] in systems() {
+        let p64 = ic_runtime::care::care(&a.0, &b.0, &q.0, &r.0).unwrap();
+        let p32 = ic_runtime::f32::care::care(&a.1, &b.1, &q.1, &r.1).unwrap();
+        let e = rel(&p64.p, &p32.p).max(rel(&p64.k, &p32.k));
+        let bound = riccati_bound(&p64.p);
+        assert!(
+            e < bound,
+            "n = {}: P, K differ by {e:e} > {bound:e}",
+            a.0.rows()
+        );
+        let res = ic_runtime::f32::care::residual(&a.1, &b.1, &q.1, &r.1, &p32.p).unwrap();
+        assert!(
+            f64::from(res) < bound,
+            "n = {}: residual {res:e} > {bound:e}",
+            a.0.rows()
+        );
+        worst = worst.max(e / bound);
+    }
+    eprintln!(
+        "worst difference of P and K, f32 against f64, as a fraction of the bound: {worst:e}"
+    );
+}
+
+#[test]
+fn warm_started_riccati_in_f32_agrees_with_f64() {
+    for [a, b, q, r] in systems() {
+        let cold = ic_runtime::f32::care::care(&a.1, &b.1, &q.1, &r.1).unwrap();
+        // A redesign after a parameter change: A moved by 5 %, warm-started from the old P.
+        let a64 = a.0.scale(1.05);
+        let a32 = a.1.scale(1.05);
+        let p64 = ic_runtime::care::care(&a64, &b.0, &q.0, &r.0).unwrap();
+        let p32 = ic_runtime::f32::care::care_warm(&a32, &b.1, &q.1, &r.1, &cold.p).unwrap();
+        let (e, bound) = (rel(&p64.p, &p32.p), riccati_bound(&p64.p));
+        assert!(
+            e < bound,
+            "n = {}: warm P differs by {e:e} > {bound:e}",
+            a.0.rows()
+        );
+    }
+}
+
+#[test]
+fn exponential_and_hold_in_f32_agree_with_f64() {
+    for [a, b, _, _] in systems() {
+        for h in [1e-3, 1e-2, 0.1, 1.0] {
+            let (phi64, gam64) = ic_runtime::expm::zoh(&a.0, &b.0, h).unwrap();
+            let (phi32, gam32) = ic_runtime::f32::expm::zoh(&a.1, &b.1, h as f32).unwrap();
+            let e = rel(&phi64, &phi32).max(rel(&gam64, &gam32));
+            assert!(e < 1e-5, "h = {h}: Φ, Γ differ by {e:e}");
+        }
+    }
+}
+
+#[test]
+fn lyapunov_in_f32_agrees_with_f64() {
+    for [a, _, q, _] in systems() {
+        // Shift A to be stable: F = A − (|A|₁ + 1) I.
+        let n = a.0.rows();
+        let s = a.0.norm1() + 1.0;
+        let f64_ = a.0.sub(&M64::<S>::identity(n).unwrap().scale(s)).unwrap();
+        let f32_ =
+            a.1.sub(&M32::<S>::identity(n).unwrap().scale(s as f32))
+                .unwrap();
+        let x64 = ic_runtime::care::lyapunov(&f64_, &q.0).unwrap();
+        let x32 = ic_runtime::f32::care::lyapunov(&f32_, &q.1).unwrap();
+        let e = rel(&x64, &x32);
+        assert!(e < 1e-5, "n = {n}: X differs by {e:e}");
+    }
+}
