@@ -26,6 +26,13 @@ pub fn derive(model: ir::Model) -> Derived {
 }
 
 impl Derived {
+    /// See [`crate::Designed::set_scalar`].
+    pub(crate) fn set_scalar(&mut self, scalar: ir::Scalar) {
+        for c in &mut self.model.controllers {
+            c.scalar = Some(scalar);
+        }
+    }
+
     /// The equations of plant `plant`.
     pub fn dynamics(&self, plant: ir::PlantId) -> &Dynamics {
         &self.dynamics[plant.0]

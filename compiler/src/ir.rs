@@ -188,7 +188,36 @@ impl std::ops::Index<ControllerId> for Vec<Controller> {
     }
 }
 
+/// The floating-point type a generated crate computes in (`scalar` in a controller,
+/// `icc build --scalar`): one per crate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Scalar {
+    /// Double precision (the default).
+    #[default]
+    F64,
+    /// Single precision, for cores whose FPU has no double (Cortex-M4F, M33).
+    F32,
+}
+
+impl Scalar {
+    /// Its Rust name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scalar::F64 => "f64",
+            Scalar::F32 => "f32",
+        }
+    }
+}
+
 impl Model {
+    /// The scalar the model's crate computes in: what its controllers state (the checker
+    /// makes them agree), f64 when none does.
+    pub fn scalar(&self) -> Scalar {
+        self.controllers
+            .iter()
+            .find_map(|c| c.scalar)
+            .unwrap_or_default()
+    }
     /// The ids of the plants, in order.
     pub fn plant_ids(&self) -> impl Iterator<Item = PlantId> {
         (0..self.plants.len()).map(PlantId)
@@ -597,6 +626,8 @@ pub struct Controller {
     pub estimator: Option<Estimator>,
     /// Output applied when measurements go stale.
     pub safe_output: Vec<f64>,
+    /// The scalar its `scalar` statement asks for (`None`: not stated).
+    pub scalar: Option<Scalar>,
     /// The declaration.
     pub span: Span,
 }

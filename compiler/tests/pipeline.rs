@@ -22,7 +22,7 @@ fn every_command_derives_each_plant_once() {
         };
         icc::codegen::generate(&model, path, &options).expect("generates");
         for sc in &model.scenarios {
-            icc::simulate::runner_source(&model, sc, "icc-gen-x").expect("runner");
+            icc::simulate::runner_source(&model, sc, "icc-gen-x", "icc-gen-x").expect("runner");
         }
         for plant in model.plant_ids() {
             let _ = icc::report::linear_report(&model, plant, None);

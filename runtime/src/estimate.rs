@@ -469,13 +469,16 @@ pub struct Ukf {
 
 impl Ukf {
     /// (W_m0, W_c0, W_i, γ = √(n + λ)) with λ = α²(n + κ) − n.
+    ///
+    /// n + λ is computed as α²(n + κ), never as n + λ: with α = 1e-4 and n = 6, λ rounds to −n
+    /// in f32 (α²n = 6e-8 is below half of f32's spacing at 6), and n + λ would be 0.
     pub fn weights(&self, n: usize) -> (Real, Real, Real, Real) {
         let n = n as Real;
-        let lambda = self.alpha * self.alpha * (n + self.kappa) - n;
-        let wm0 = lambda / (n + lambda);
+        let spread = self.alpha * self.alpha * (n + self.kappa);
+        let wm0 = 1.0 - n / spread;
         let wc0 = wm0 + 1.0 - self.alpha * self.alpha + self.beta;
-        let wi = 1.0 / (2.0 * (n + lambda));
-        (wm0, wc0, wi, super::math::sqrt(n + lambda))
+        let wi = 1.0 / (2.0 * spread);
+        (wm0, wc0, wi, super::math::sqrt(spread))
     }
 }
 

@@ -278,7 +278,7 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         let _ = icc::design::offline(&model, c);
     }
     for sc in &model.scenarios {
-        if let Err(e) = icc::simulate::runner_source(&model, sc, "icc-gen-p") {
+        if let Err(e) = icc::simulate::runner_source(&model, sc, "icc-gen-p", "icc-gen-p") {
             if e.starts_with("internal error") {
                 return Err(e);
             }

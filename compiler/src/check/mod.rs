@@ -223,6 +223,8 @@ pub(crate) struct Checker {
     pub(crate) controlled: String,
     /// Skip the dimensional analysis ([`check_bytes_with`]).
     pub(crate) skip_dims: bool,
+    /// The first `scalar` statement: the crate has one scalar, so every other must agree.
+    pub(crate) scalar: Option<(crate::ir::Scalar, String, Span)>,
 }
 
 impl Checker {
@@ -303,6 +305,9 @@ impl Checker {
                 }
             }
         }
+        let scalar = self.model.scalar();
+        self.diags
+            .extend(crate::codegen::scalar::refusal(&self.model, scalar));
         for item in items {
             if let ast::Item::Scenario(b) = item {
                 if self.model.scenario(&b.name.name).is_some() {

@@ -22,6 +22,10 @@ pub struct Args {
     /// Also emit a C ABI: extern "C" functions, include/<crate>.h and a staticlib.
     #[arg(long)]
     c_abi: bool,
+    /// The scalar the crate computes in (default: what the controllers' `scalar` statements
+    /// say, else f64). f32 is for cores whose FPU has no double precision (Cortex-M4F, M33).
+    #[arg(long, value_name = "f64|f32", value_parser = super::common::parse_scalar)]
+    scalar: Option<icc::ir::Scalar>,
 }
 
 /// Runs `icc build`.
@@ -32,6 +36,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         force,
         runtime_path,
         c_abi,
+        scalar,
     } = args;
     let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
@@ -50,6 +55,8 @@ pub fn run(args: Args, global: Global) -> u8 {
     let options = icc::codegen::Options {
         runtime_path: runtime_path.map(|p| p.to_string_lossy().into_owned()),
         c_abi,
+        scalar,
+        package: None,
     };
     let generated = match icc::codegen::generate(&model, &file, &options) {
         Ok(g) => g,

@@ -23,6 +23,10 @@ pub struct Args {
     /// No progress messages.
     #[arg(long)]
     quiet: bool,
+    /// Simulate the controllers as built with `icc build --scalar` (the plant is always
+    /// simulated in f64).
+    #[arg(long, value_name = "f64|f32", value_parser = super::common::parse_scalar)]
+    scalar: Option<icc::ir::Scalar>,
 }
 
 /// Runs `icc sim`.
@@ -33,11 +37,15 @@ pub fn run(args: Args, global: Global) -> u8 {
         out,
         force,
         quiet,
+        scalar,
     } = args;
-    let (_, model) = match load(&file, global) {
+    let (_, mut model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
     };
+    if let Some(scalar) = scalar {
+        model.set_scalar(scalar);
+    }
     let Some(sc) = find_scenario(&model, &file, &scenario) else {
         return USER_ERROR;
     };

@@ -50,6 +50,12 @@ impl Designed {
         Designed { derived, designs }
     }
 
+    /// Every controller computes in `scalar` (`--scalar`, over the `scalar` statements): it
+    /// changes what is emitted, not the design, which is always computed in f64.
+    pub fn set_scalar(&mut self, scalar: ir::Scalar) {
+        self.derived.set_scalar(scalar);
+    }
+
     /// The design of controller `c`, if it is one of this model's (by name).
     pub fn design_of(&self, c: &ir::Controller) -> Option<&Design> {
         let i = self.controllers.iter().position(|x| x.name == c.name)?;

@@ -113,15 +113,30 @@ pub fn build_runner(
     // Scratch crates are never moved: the runtime is named by its absolute path.
     let options = crate::codegen::Options {
         runtime_path: Some(runtime.to_string_lossy().into_owned()),
-        c_abi: false,
+        ..Default::default()
     };
     let generated = crate::codegen::generate(model, source, &options)?;
-    let main_rs = runner_source(model, scenario, &generated.package)?;
+    // An f32 model's plant is simulated by its f64 copy (the world is not single precision).
+    let world = match model.scalar() {
+        crate::ir::Scalar::F64 => None,
+        crate::ir::Scalar::F32 => Some(crate::codegen::generate(
+            model,
+            source,
+            &crate::codegen::Options {
+                scalar: Some(crate::ir::Scalar::F64),
+                package: Some(format!("icc-world-{}", plant.name.replace('_', "-"))),
+                ..options.clone()
+            },
+        )?),
+    };
+    let world_package = world.as_ref().unwrap_or(&generated).package.clone();
+    let main_rs = runner_source(model, scenario, &generated.package, &world_package)?;
     let libraries = library_sources();
     let key = content_hash(
         generated
             .files
             .iter()
+            .chain(world.iter().flat_map(|w| &w.files))
             .map(|(_, t)| t.as_str())
             .chain([main_rs.as_str()])
             .chain(libraries.iter().map(String::as_str)),
@@ -134,10 +149,16 @@ pub fn build_runner(
         .map_err(|e| format!("cannot create {}: {e}", gen_dir.display()))?;
     crate::codegen::write(&generated, &gen_dir)
         .map_err(|e| format!("cannot write {}: {e}", gen_dir.display()))?;
+    let mut crates = vec![(generated.package.clone(), gen_dir)];
+    if let Some(world) = &world {
+        let dir = runner.join("world");
+        crate::codegen::write(world, &dir)
+            .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
+        crates.push((world.package.clone(), dir));
+    }
     let package = write_runner_crate(
         &runner,
-        &gen_dir,
-        &generated.package,
+        &crates,
         plant,
         scenario,
         key,
@@ -197,8 +218,7 @@ fn library_sources() -> Vec<String> {
 /// into `runner`; returns its package name.
 fn write_runner_crate(
     runner: &Path,
-    gen_dir: &Path,
-    generated_package: &str,
+    crates: &[(String, PathBuf)],
     plant: &crate::ir::Plant,
     scenario: &Scenario,
     key: u64,
@@ -213,12 +233,14 @@ fn write_runner_crate(
         key & 0xffff_ffff
     )
     .replace('_', "-");
+    let models: String = crates
+        .iter()
+        .map(|(name, dir)| format!("{name} = {{ path = \"{}\" }}\n", relative_path(runner, dir)))
+        .collect();
     let cargo = format!(
-        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\nic-host = {{ path = \"{}\" }}\n{} = {{ path = \"{}\" }}\nnalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
+        "[package]\nname = \"{package}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n[dependencies]\nic-runtime = {{ path = \"{}\" }}\nic-host = {{ path = \"{}\" }}\n{models}nalgebra = {{ version = \"0.33\", default-features = false, features = [\"libm\"] }}\n\n[profile.release]\nopt-level = 3\n\n[workspace]\n",
         relative_path(runner, &icc_root().join("runtime")),
         relative_path(runner, &icc_root().join("host")),
-        generated_package,
-        relative_path(runner, gen_dir)
     );
     crate::codegen::write(
         &crate::codegen::Generated {

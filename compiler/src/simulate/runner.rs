@@ -51,36 +51,36 @@ struct PlantParts {
 /// x), `from_physical` (the command that gives a physical command, after actuator noise and the
 /// limit) and `limit` (the physical limit). Without an actuator map all three are the identity.
 fn actuator_fns(p: &ir::Plant) -> TokenStream {
-    let sig = quote!(x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], p: &g::Params);
+    let sig = quote!(x: &[f64; w::N_STATES], v: &[f64; w::N_INPUTS], p: &w::Params);
     match &p.actuator {
         Some(act) => {
             let j = act.input;
             let clamp = if act.limit.is_some() {
-                quote!(let (lo, hi) = g::ACTUATOR_LIMIT; v.clamp(lo, hi))
+                quote!(let (lo, hi) = w::ACTUATOR_LIMIT; v.clamp(lo, hi))
             } else {
                 quote!(v)
             };
             quote! {
                 /// What the actuator takes for the command `v` at state `x`.
-                fn physical(#sig) -> [f64; g::N_INPUTS] {
+                fn physical(#sig) -> [f64; w::N_INPUTS] {
                     let mut out = *v;
-                    out[#j] = g::actuator(x, v, p)[0];
+                    out[#j] = w::actuator(x, v, p)[0];
                     out
                 }
                 /// The actuator's limit on a physical command.
-                fn limit(v: &[f64; g::N_INPUTS]) -> [f64; g::N_INPUTS] {
+                fn limit(v: &[f64; w::N_INPUTS]) -> [f64; w::N_INPUTS] {
                     let mut out = *v;
                     out[#j] = { let v = out[#j]; #clamp };
                     out
                 }
                 /// The command that gives the physical command `v` (plus `noise`, then limited)
                 /// at state `x`: the map is affine in its input, so it is inverted at `x`.
-                fn from_physical(#sig, noise: f64) -> [f64; g::N_INPUTS] {
+                fn from_physical(#sig, noise: f64) -> [f64; w::N_INPUTS] {
                     let mut u = *v;
                     let (mut zero, mut one) = (*v, *v);
                     zero[#j] = 0.0;
                     one[#j] = 1.0;
-                    let (v0, v1) = (g::actuator(x, &zero, p)[0], g::actuator(x, &one, p)[0]);
+                    let (v0, v1) = (w::actuator(x, &zero, p)[0], w::actuator(x, &one, p)[0]);
                     let gain = v1 - v0;
                     let target = limit(&{ let mut w = *v; w[#j] += noise; w })[#j];
                     if gain != 0.0 && target.is_finite() {
@@ -91,9 +91,9 @@ fn actuator_fns(p: &ir::Plant) -> TokenStream {
             }
         }
         None => quote! {
-            fn physical(_x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], _p: &g::Params) -> [f64; g::N_INPUTS] { *v }
-            fn limit(v: &[f64; g::N_INPUTS]) -> [f64; g::N_INPUTS] { *v }
-            fn from_physical(_x: &[f64; g::N_STATES], v: &[f64; g::N_INPUTS], _p: &g::Params, _noise: f64) -> [f64; g::N_INPUTS] { *v }
+            fn physical(_x: &[f64; w::N_STATES], v: &[f64; w::N_INPUTS], _p: &w::Params) -> [f64; w::N_INPUTS] { *v }
+            fn limit(v: &[f64; w::N_INPUTS]) -> [f64; w::N_INPUTS] { *v }
+            fn from_physical(_x: &[f64; w::N_STATES], v: &[f64; w::N_INPUTS], _p: &w::Params, _noise: f64) -> [f64; w::N_INPUTS] { *v }
         },
     }
 }
@@ -102,7 +102,7 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts
     let p = &model.plants[plant];
     let true_params = {
         let vals = sc.params.iter().map(|&v| number(v));
-        quote!(g::Params::from_array(&[#(#vals),*]))
+        quote!(w::Params::from_array(&[#(#vals),*]))
     };
     let x0 = sc.initial.iter().map(|&v| number(v));
     let (input_noise, output_noise, actuator_noise, seed) = (
@@ -134,13 +134,13 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts
         let seed: u64 = ic_host::setting(&ic_host::settings::SEED).map_or(#seed, |s| s as u64);
         let actuator_noise = ic_host::setting(&ic_host::settings::ACTUATOR_NOISE).unwrap_or(#actuator_noise);
         #schedule
-        let x0: [f64; g::N_STATES] = [#(#x0),*];
+        let x0: [f64; w::N_STATES] = [#(#x0),*];
         let play: [std::cell::Cell<f64>; #n_coords] = std::array::from_fn(|i| std::cell::Cell::new(x0[i]));
         // Whether each pull acts over the coming sample.
         let pulls: [std::cell::Cell<bool>; #n_pulls] = std::array::from_fn(|_| std::cell::Cell::new(false));
         let mut rig = ic_runtime::sim::Rig::new(
-            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #f_call,
-            |x: &[f64; g::N_STATES], u: &[f64; g::N_INPUTS], p: &g::Params| #h_call,
+            |x: &[f64; w::N_STATES], u: &[f64; w::N_INPUTS], p: &w::Params| #f_call,
+            |x: &[f64; w::N_STATES], u: &[f64; w::N_INPUTS], p: &w::Params| #h_call,
             schedule,
             #true_params,
             x0,
@@ -149,8 +149,8 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts
         );
         rig.substeps = ((sample * #rho / 2.0).ceil() as usize).clamp(10, #max_substeps);
         // A swept noise level is one σ for every channel.
-        rig.input_noise = ic_host::setting(&ic_host::settings::INPUT_NOISE).map_or([#(#input_noise),*], |s| [s; g::N_INPUTS]);
-        rig.output_noise = ic_host::setting(&ic_host::settings::OUTPUT_NOISE).map_or([#(#output_noise),*], |s| [s; g::N_OUTPUTS]);
+        rig.input_noise = ic_host::setting(&ic_host::settings::INPUT_NOISE).map_or([#(#input_noise),*], |s| [s; w::N_INPUTS]);
+        rig.output_noise = ic_host::setting(&ic_host::settings::OUTPUT_NOISE).map_or([#(#output_noise),*], |s| [s; w::N_OUTPUTS]);
         rig.rng = ic_runtime::sim::Rng::new(seed);
         let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
         let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
@@ -171,19 +171,19 @@ fn schedule(sc: &Scenario) -> TokenStream {
             ChangeOp::Scale => quote!(a[#i] *= #v),
             ChangeOp::Add => quote!(a[#i] += #v),
         };
-        quote!((#t, |a: &mut [f64; g::N_PARAMS]| #apply))
+        quote!((#t, |a: &mut [f64; w::N_PARAMS]| #apply))
     });
     let n_changes = sc.changes.len();
     quote! {
-        let changes: [(f64, fn(&mut [f64; g::N_PARAMS])); #n_changes] = [#(#changes),*];
+        let changes: [(f64, fn(&mut [f64; w::N_PARAMS])); #n_changes] = [#(#changes),*];
         let mut next_change = 0;
-        let schedule = move |t: f64, p: &mut g::Params| {
+        let schedule = move |t: f64, p: &mut w::Params| {
             let mut a = p.to_array();
             while next_change < changes.len() && t >= changes[next_change].0 - 1e-12 {
                 (changes[next_change].1)(&mut a);
                 next_change += 1;
             }
-            *p = g::Params::from_array(&a);
+            *p = w::Params::from_array(&a);
         };
     }
 }
@@ -294,9 +294,9 @@ fn with_unmodelled_forces(
     k: usize,
 ) -> TokenStream {
     let f_plain = if explicit {
-        quote!(g::f(x, u, p))
+        quote!(w::f(x, u, p))
     } else {
-        quote!(g::f(x, u, p).unwrap_or([f64::NAN; g::N_STATES]))
+        quote!(w::f(x, u, p).unwrap_or([f64::NAN; w::N_STATES]))
     };
     if (sc.friction.is_empty() && pull_terms.is_empty() && stops.is_empty()) || k == 0 {
         f_plain
@@ -311,7 +311,7 @@ fn with_unmodelled_forces(
             #(#terms)*
             #(#pull_terms)*
             #(#stops)*
-            let m = g::mass_matrix(x, u, p);
+            let m = w::mass_matrix(x, u, p);
             let mm = nalgebra::SMatrix::<f64, #k, #k>::from_fn(|i, j| m[i][j]);
             if let Some(acc) = mm.lu().solve(&nalgebra::SVector::<f64, #k>::from(tau)) {
                 for i in 0..#k {
@@ -340,7 +340,7 @@ fn measured(sc: &Scenario) -> TokenStream {
     quote!({
         let mut xm = *x;
         #(#plays)*
-        g::h(&xm, u, p)
+        w::h(&xm, u, p)
     })
 }
 
@@ -363,7 +363,8 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
         // continuous law has neither, so they do not apply to it.
         let (q, dmin, pole, horizon) = (ic_host::setting(&ic_host::settings::Q), ic_host::setting(&ic_host::settings::MIN_INTERVAL), ic_host::setting(&ic_host::settings::POLE), ic_host::setting(&ic_host::settings::HORIZON));
         if q.is_some() || dmin.is_some() || pole.is_some() || horizon.is_some() {
-            match ctrl.retune(q, dmin, (pole, horizon)) {
+            let s = |v: Option<f64>| v.map(|v| v as S);
+            match ctrl.retune(s(q), s(dmin), (s(pole), s(horizon))) {
                 Ok(()) | Err(ic_runtime::Error::BadDimensions) => {}
                 Err(e) => {
                     eprintln!("controller {}: the sweep settings failed: {e}", #cname);
@@ -377,7 +378,7 @@ fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
                 eprintln!("process_noise_scale {s}: must be positive");
                 std::process::exit(1);
             }
-            ctrl.filter.q *= s;
+            ctrl.filter.q *= s as S;
         }
     }
 }
@@ -392,18 +393,20 @@ fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream 
         Column::Output(i) => quote!(row.push(y[#i]);),
         Column::Measured(i) => quote!(row.push(ym[#i]);),
         Column::Input(i) => quote!(row.push(command[#i]);),
-        Column::Estimate(i) => quote!(row.push(ctrl.filter.x[#i]);),
+        Column::Estimate(i) => quote!(row.push(ctrl.filter.x[#i] as f64);),
         Column::ParamEstimate(pi) => {
             let e = c.estimator.as_ref();
             let k = e.and_then(|e| e.estimated.iter().position(|&q| q == pi));
             let idx = n + k.unwrap_or(0);
             let factor = e.is_some_and(|e| e.reading == ParamReading::Factor);
             let s = number(if factor { c.params[pi] } else { 1.0 });
-            quote!(row.push(ctrl.filter.x[#idx] * #s);)
+            quote!(row.push(ctrl.filter.x[#idx] as f64 * #s);)
         }
         Column::ParamTruth(i) => quote!(row.push(rig.params.to_array()[#i]);),
         Column::Event => quote!(row.push(if report.output.event { 1.0 } else { 0.0 });),
-        Column::OpenLoopInterval => quote!(row.push(report.output.open_loop_interval);),
+        Column::OpenLoopInterval => {
+            quote!(row.push(report.output.open_loop_interval as f64);)
+        }
         Column::Redesign => quote!(row.push(if report.redesigned { 1.0 } else { 0.0 });),
         Column::RedesignFailed => {
             quote!(row.push(if report.redesign_failed { 1.0 } else { 0.0 });)
@@ -439,18 +442,18 @@ fn controller_fn(
     quote! {
         fn #fname(out: &std::path::Path) -> std::io::Result<ic_host::Simulated> {
             #controller
-            let sample = g::#module::SAMPLE;
+            let sample = g::#module::SAMPLE as f64;
             #setup
             let path = out.join(#file);
             ic_host::simulate(#cname, #duration, #header, &path, |row| {
                 let t = rig.tick()?;
                 let ym = rig.read();
-                let y = g::h(&rig.x, &rig.u, &rig.params);
+                let y = w::h(&rig.x, &rig.u, &rig.params);
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
                 let start = std::time::Instant::now();
-                let report = ctrl.step(t, &nalgebra::SVector::from(ym), &nalgebra::SVector::from(r));
+                let report = ctrl.step(t as S, &to_s(&ym), &to_s(&r));
                 let ns = start.elapsed().as_nanos() as f64;
-                let u: [f64; g::N_INPUTS] = report.output.u.into();
+                let u: [f64; g::N_INPUTS] = std::array::from_fn(|i| report.output.u[i] as f64);
                 let command = u;
                 #apply
                 // The controller's output is already the command the plant receives: the laws
@@ -489,7 +492,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> Tok
                 r: [f64; g::N_OUTPUTS],
                 ym: [f64; g::N_OUTPUTS],
                 command: [f64; g::N_INPUTS],
-                report: Option<ic_runtime::adaptive::Report<{ g::N_INPUTS }>>,
+                report: Option<rt::adaptive::Report<{ g::N_INPUTS }>>,
                 ns: f64,
             }
             fn make() -> g::#module::Controller {
@@ -512,13 +515,14 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> Tok
                         [#(#refs),*]
                     };
                     let start = std::time::Instant::now();
-                    let report = self.ctrl.step(t, &nalgebra::SVector::from(*ym), &nalgebra::SVector::from(r));
+                    let report = self.ctrl.step(t as S, &to_s(ym), &to_s(&r));
                     self.ns = start.elapsed().as_nanos() as f64;
-                    let command: [f64; g::N_INPUTS] = report.output.u.into();
+                    let command: [f64; g::N_INPUTS] = std::array::from_fn(|i| report.output.u[i] as f64);
                     (self.r, self.ym, self.command, self.report) = (r, *ym, command, Some(report));
                     // What the rig's actuator takes, at the estimated state, within its limit.
-                    let xh: [f64; g::N_STATES] = std::array::from_fn(|i| self.ctrl.filter.x[i]);
-                    limit(&physical(&xh, &command, &g::#module::DESIGN_PARAMS))
+                    let xh: [f64; g::N_STATES] = std::array::from_fn(|i| self.ctrl.filter.x[i] as f64);
+                    let design = w::Params::from_array(&g::#module::DESIGN_PARAMS.to_array().map(|v| v as f64));
+                    limit(&physical(&xh, &command, &design))
                 }
                 fn row(&self, t: f64, y: &[f64; g::N_OUTPUTS], row: &mut Vec<f64>) {
                     let (r, ym, command, ns, ctrl) = (&self.r, &self.ym, &self.command, self.ns, &self.ctrl);
@@ -535,7 +539,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> Tok
                 report: None,
                 ns: 0.0,
             };
-            ic_host::run_link(link, run, #header, out, g::#module::SAMPLE, duration)
+            ic_host::run_link(link, run, #header, out, g::#module::SAMPLE as f64, duration)
         }
     }
 }
@@ -561,7 +565,7 @@ fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
         .join(",");
     quote! {
         fn serve<L: ic_host::link::Link>(link: L, out: &std::path::Path, duration: f64) -> std::io::Result<()> {
-            let sample = g::#module::SAMPLE;
+            let sample = g::#module::SAMPLE as f64;
             #setup
             rig.end = duration;
             let mut server = ic_host::link::Server::<L, { g::N_INPUTS }>::new(
@@ -569,7 +573,7 @@ fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
             );
             // Like a rig whose model is started with its controller: the plant waits (`wait`
             // seconds at most, default 60) for the first command.
-            let y0 = g::h(&rig.x, &rig.u, &rig.params);
+            let y0 = w::h(&rig.x, &rig.u, &rig.params);
             eprintln!("plant ready; waiting for a controller");
             let patience = std::time::Duration::try_from_secs_f64(ic_host::setting(&ic_host::settings::WAIT).unwrap_or(60.0)).unwrap_or(std::time::Duration::from_secs(60));
             let waiting = std::time::Instant::now();
@@ -587,7 +591,7 @@ fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
             let mut w = ic_host::TraceWriter::create(&out.join("plant.csv"), #header)?;
             while let Some(t) = rig.tick() {
                 let ym = rig.read();
-                let y = g::h(&rig.x, &rig.u, &rig.params);
+                let y = w::h(&rig.x, &rig.u, &rig.params);
                 let v = server.exchange(&ym);
                 let stale = server.link.stale();
                 let u = from_physical(&rig.x, &v, &rig.params, 0.0);
@@ -603,9 +607,21 @@ fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
     }
 }
 
-/// The runner's `main.rs`.
-pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<String, String> {
+/// The runner's `main.rs`: the controllers from crate `package` (`g`), the true plant from
+/// `world` (`w`, the same crate for an f64 model; its f64 copy for an f32 one, so that the
+/// plant is simulated in f64 whatever the controllers compute in).
+pub fn runner_source(
+    model: &Derived,
+    sc: &Scenario,
+    package: &str,
+    world: &str,
+) -> Result<String, String> {
     let krate = format_ident!("{}", package.replace('-', "_"));
+    let world = format_ident!("{}", world.replace('-', "_"));
+    let (scalar, runtime) = match model.scalar() {
+        ir::Scalar::F64 => (quote!(f64), quote!(ic_runtime)),
+        ir::Scalar::F32 => (quote!(f32), quote!(ic_runtime::f32)),
+    };
     let several = sc.controllers.len() > 1;
     let mut fns = Vec::new();
     let mut calls = Vec::new();
@@ -646,6 +662,14 @@ pub fn runner_source(model: &Derived, sc: &Scenario, package: &str) -> Result<St
         use ic_runtime::backend::Backend;
         use ic_host::link::Link;
         use #krate as g;
+        use #world as w;
+        /// The controllers' scalar, and their runtime.
+        type S = #scalar;
+        use #runtime as rt;
+        /// A measurement or reference (f64, the plant's) as the controllers' vector.
+        fn to_s<const K: usize>(v: &[f64; K]) -> nalgebra::SVector<S, K> {
+            nalgebra::SVector::from(v.map(|x| x as S))
+        }
         #actuator
         #(#fns)*
         #serve

@@ -211,6 +211,8 @@ pub enum ControllerStmt {
     Redesign(Ident),
     DesignModel(Ident),
     SafeOutput(Expr),
+    /// `scalar f32|f64`.
+    Scalar(Ident),
     Estimator {
         kind: Expr,
         items: Vec<Stmt<EstimatorItem>>,

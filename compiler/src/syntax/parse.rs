@@ -352,6 +352,7 @@ impl Ctx {
             Rule::sample_stmt => ControllerStmt::Sample(self.expr_arg(&mut a)?),
             Rule::delay_stmt => ControllerStmt::Delay(self.expr_arg(&mut a)?),
             Rule::safe_output_stmt => ControllerStmt::SafeOutput(self.expr_arg(&mut a)?),
+            Rule::scalar_stmt => ControllerStmt::Scalar(self.ident_arg(&mut a)?),
             Rule::hold_stmt => ControllerStmt::Hold(self.call_or_ident(&mut a)?),
             Rule::redesign_stmt => ControllerStmt::Redesign(self.ident_arg(&mut a)?),
             Rule::design_model_stmt => ControllerStmt::DesignModel(self.ident_arg(&mut a)?),

@@ -22,6 +22,7 @@ const CONTROLLER_STATEMENTS: &[(&str, &str)] = &[
     ("redesign", "redesign never|at_events|every_sample"),
     ("design_model", "design_model PLANT"),
     ("safe_output", "safe_output VALUE"),
+    ("scalar", "scalar f64|f32"),
     ("estimator", "estimator luenberger|kalman|ekf|ukf(alpha = A, beta = B, kappa = K) { ... }"),
 ];
 
@@ -46,6 +47,7 @@ struct Slots<'a> {
     redesign: Option<(&'a Ident, Span)>,
     design_model: Option<(&'a Ident, Span)>,
     safe_output: Option<(&'a Expr, Span)>,
+    scalar: Option<(&'a Ident, Span)>,
     estimator: Option<(&'a ControllerStmt, Span)>,
 }
 
@@ -100,6 +102,7 @@ impl Checker {
         if let (Some(delay), Some((e, _)), Some(law)) = (delay, s.delay, &law) {
             self.delay_within_interval(delay, e, law);
         }
+        let scalar = s.scalar.and_then(|(id, _)| self.scalar(id, &block.name.name));
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
         }
@@ -120,8 +123,48 @@ impl Checker {
             redesign,
             estimator,
             safe_output,
+            scalar,
             span: block.name.span,
         })
+    }
+
+    /// `scalar f64|f32`, which every controller that states one must agree on: a crate
+    /// computes in one scalar (build two models to mix them).
+    fn scalar(&mut self, id: &Ident, controller: &str) -> Option<ir::Scalar> {
+        let scalar = match id.name.as_str() {
+            "f64" => ir::Scalar::F64,
+            "f32" => ir::Scalar::F32,
+            _ => {
+                self.unknown("scalar", id, &["f64", "f32"]);
+                return None;
+            }
+        };
+        match &self.scalar {
+            Some((first, other, at)) if *first != scalar => {
+                let (first, other, at) = (*first, other.clone(), *at);
+                self.diags.push(
+                    Diagnostic::error(
+                        id.span,
+                        format!(
+                            "controller `{controller}` asks for {} but `{other}` for {}",
+                            scalar.name(),
+                            first.name()
+                        ),
+                        "a generated crate computes in one scalar",
+                    )
+                    .with_label(at, format!("`{other}` asks for {} here", first.name()))
+                    .with_note(
+                        "put the controllers that need the other scalar in a model of their own, or build with `--scalar`",
+                    ),
+                );
+                None
+            }
+            Some(_) => Some(scalar),
+            None => {
+                self.scalar = Some((scalar, controller.to_string(), id.span));
+                Some(scalar)
+            }
+        }
     }
 
     /// The controller's design parameters: a parameter set with overrides, or the nominal
@@ -212,6 +255,7 @@ impl Checker {
                 ControllerStmt::SafeOutput(e) => {
                     self.once(&mut s.safe_output, e, span, "`safe_output`")
                 }
+                ControllerStmt::Scalar(id) => self.once(&mut s.scalar, id, span, "`scalar`"),
                 ControllerStmt::Estimator { .. } => {
                     self.once(&mut s.estimator, &stmt.kind, span, "`estimator`")
                 }
