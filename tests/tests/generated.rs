@@ -34,8 +34,9 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 /// Every model with a checked-in crate: its path under `models/` and the crate's directory.
-const CRATES: [(&str, &str); 12] = [
+const CRATES: [(&str, &str); 13] = [
     ("rotpen", "rotpen"),
+    ("rotpen_f32", "rotpen_f32"),
     ("standing", "standing"),
     ("tulip", "tulip"),
     ("cartpole", "cartpole"),

@@ -193,14 +193,33 @@ mod tests {
         assert!(s.contains("ic_runtime::f32::estimate::ekf"), "{s}");
         assert!(s.contains("[f32; 4]") && s.contains("f64x"), "{s}");
         // f64 is untouched.
-        let t = quote!(pub fn f(x: f64) -> f64 { ic_runtime::libm::sin(x) });
-        assert_eq!(retarget(t.clone(), Scalar::F64).unwrap().to_string(), t.to_string());
+        let t = quote!(
+            pub fn f(x: f64) -> f64 {
+                ic_runtime::libm::sin(x)
+            }
+        );
+        assert_eq!(
+            retarget(t.clone(), Scalar::F64).unwrap().to_string(),
+            t.to_string()
+        );
     }
 
     #[test]
     fn a_constant_beyond_f32_is_refused() {
-        let err = retarget(quote!(const K: f64 = 1e39;), Scalar::F32).unwrap_err();
+        let err = retarget(
+            quote!(
+                const K: f64 = 1e39;
+            ),
+            Scalar::F32,
+        )
+        .unwrap_err();
         assert!(err.contains("1e39") && err.contains("f32"), "{err}");
-        assert!(retarget(quote!(const K: f64 = 3e38;), Scalar::F32).is_ok());
+        assert!(retarget(
+            quote!(
+                const K: f64 = 3e38;
+            ),
+            Scalar::F32
+        )
+        .is_ok());
     }
 }

@@ -156,14 +156,7 @@ pub fn build_runner(
             .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
         crates.push((world.package.clone(), dir));
     }
-    let package = write_runner_crate(
-        &runner,
-        &crates,
-        plant,
-        scenario,
-        key,
-        main_rs,
-    )?;
+    let package = write_runner_crate(&runner, &crates, plant, scenario, key, main_rs)?;
     // The key covers everything the runner is built from, so a runner installed under it is
     // current: it is run without asking cargo (which costs a few hundred ms even when fresh).
     let installed = runner.join(format!("{package}{}", std::env::consts::EXE_SUFFIX));

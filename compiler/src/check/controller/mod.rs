@@ -102,7 +102,9 @@ impl Checker {
         if let (Some(delay), Some((e, _)), Some(law)) = (delay, s.delay, &law) {
             self.delay_within_interval(delay, e, law);
         }
-        let scalar = s.scalar.and_then(|(id, _)| self.scalar(id, &block.name.name));
+        let scalar = s
+            .scalar
+            .and_then(|(id, _)| self.scalar(id, &block.name.name));
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
         }

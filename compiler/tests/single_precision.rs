@@ -1,0 +1,76 @@
+//! Single-precision controllers (`scalar f32`, issue #20) as a user runs them: `icc sim` of
+//! `models/rotpen_f32.icm` in f32 and, with `--scalar f64`, the same controllers in f64. The
+//! plant is simulated in f64 in both; only the controllers' arithmetic differs.
+
+mod common;
+
+use common::{by, icc_output, num};
+use serde_json::Value;
+
+fn sim(scenario: &str, scalar: &str) -> Vec<Value> {
+    let text = icc_output(
+        &[
+            "sim",
+            "models/rotpen_f32.icm",
+            "--scenario",
+            scenario,
+            "--scalar",
+            scalar,
+        ],
+        "summary.json",
+    );
+    match serde_json::from_str(&text).expect("JSON") {
+        Value::Array(a) => a,
+        one => vec![one],
+    }
+}
+
+/// Every estimate came within 5 % of the truth after each change, within `seconds`.
+fn converged(s: &Value, param: &str, seconds: f64) {
+    let changes = s["convergence"][param].as_array().expect("convergence");
+    assert!(!changes.is_empty(), "{}: no convergence", s["controller"]);
+    for c in changes {
+        let t = num(&c["within_5pct_after"]);
+        assert!(t < seconds, "{}: {param} took {t} s", s["controller"]);
+    }
+}
+
+#[test]
+fn the_realtime_protocol_in_f32_matches_f64_within_ten_percent() {
+    let (single, double) = (
+        sim("realtime_protocol", "f32"),
+        sim("realtime_protocol", "f64"),
+    );
+    for name in ["rt_smh_ekf", "rt_smh_ukf"] {
+        let (s, d) = (by(&single, name), by(&double, name));
+        assert_eq!(s["non_finite"], false);
+        for o in ["theta", "alpha"] {
+            let (rs, rd) = (num(&s["rms"][o]), num(&d["rms"][o]));
+            assert!(
+                (rs / rd - 1.0).abs() < 0.10,
+                "{name}: RMS {o} {rs} in f32 against {rd} in f64"
+            );
+        }
+        // Every redesign at an event succeeds in f32 here, and the estimate converges.
+        assert_eq!(num(&s["redesign_failures"]), 0.0, "{name}");
+        converged(s, "m_p", 1.0);
+    }
+}
+
+#[test]
+fn the_tracking_study_in_f32_balances_and_estimates() {
+    // §5.3 in f32: the pendulum stays up and both estimates follow the ×2.5 and ×2 changes.
+    // (Its RMS is not within 10 % of f64: some redesigns at events fail in f32 and the previous
+    // design stays in force — docs/hardware.md, "Single precision".)
+    let single = sim("tracking", "f32");
+    for name in ["smh_ekf", "smh_ukf"] {
+        let s = by(&single, name);
+        assert_eq!(s["non_finite"], false);
+        assert!(
+            num(&s["max_abs_error"]["alpha"]) < 10f64.to_radians(),
+            "{name} fell"
+        );
+        converged(s, "m_p", 8.0);
+        converged(s, "l_p", 8.0);
+    }
+}
