@@ -200,6 +200,12 @@ pub enum Scalar {
 }
 
 impl Scalar {
+    /// The scalar named `name` (`f64`, `f32`).
+    pub fn from_name(name: &str) -> Option<Scalar> {
+        [Scalar::F64, Scalar::F32]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
     /// Its Rust name.
     pub fn name(self) -> &'static str {
         match self {

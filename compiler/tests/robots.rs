@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{by, num, sim};
+use common::{by, converged, num, sim};
 use serde_json::Value;
 
 /// Never non-finite, and no output ever further than `limit` from its reference.
@@ -14,25 +14,6 @@ fn balanced(s: &Value, outputs: &[&str], limit: f64) {
     for o in outputs {
         let e = num(&s["max_abs_error"][o]);
         assert!(e < limit, "{} fell: |{o}| reached {e}", s["controller"]);
-    }
-}
-
-/// The estimate of `param` came within 5 % of the truth after each change, within `seconds`.
-fn converged(s: &Value, param: &str, seconds: f64) {
-    let changes = s["convergence"][param].as_array().expect("convergence");
-    assert!(
-        !changes.is_empty(),
-        "{}: no convergence record",
-        s["controller"]
-    );
-    for c in changes {
-        let t = num(&c["within_5pct_after"]);
-        assert!(
-            t < seconds,
-            "{}: {param} after the change at {} s took {t} s",
-            s["controller"],
-            c["change_at"]
-        );
     }
 }
 

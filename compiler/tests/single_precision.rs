@@ -4,35 +4,12 @@
 
 mod common;
 
-use common::{by, icc_output, num};
+use common::{by, converged, num, sim_with};
 use serde_json::Value;
 
 fn sim(scenario: &str, scalar: &str) -> Vec<Value> {
-    let text = icc_output(
-        &[
-            "sim",
-            "models/rotpen_f32.icm",
-            "--scenario",
-            scenario,
-            "--scalar",
-            scalar,
-        ],
-        "summary.json",
-    );
-    match serde_json::from_str(&text).expect("JSON") {
-        Value::Array(a) => a,
-        one => vec![one],
-    }
-}
-
-/// Every estimate came within 5 % of the truth after each change, within `seconds`.
-fn converged(s: &Value, param: &str, seconds: f64) {
-    let changes = s["convergence"][param].as_array().expect("convergence");
-    assert!(!changes.is_empty(), "{}: no convergence", s["controller"]);
-    for c in changes {
-        let t = num(&c["within_5pct_after"]);
-        assert!(t < seconds, "{}: {param} took {t} s", s["controller"]);
-    }
+    let file = "models/rotpen_f32.icm";
+    sim_with(&["sim", file, "--scenario", scenario, "--scalar", scalar])
 }
 
 #[test]

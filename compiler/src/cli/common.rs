@@ -150,9 +150,5 @@ fn missing(what: &str, name: &str, file: &Path, names: &[&str]) {
 
 /// `--scalar f64|f32`.
 pub fn parse_scalar(text: &str) -> Result<icc::ir::Scalar, String> {
-    match text {
-        "f64" => Ok(icc::ir::Scalar::F64),
-        "f32" => Ok(icc::ir::Scalar::F32),
-        _ => Err(format!("`{text}`: the scalar is f64 or f32")),
-    }
+    icc::ir::Scalar::from_name(text).ok_or_else(|| format!("`{text}`: the scalar is f64 or f32"))
 }

@@ -58,6 +58,7 @@ fn to_f32(tokens: TokenStream) -> Result<TokenStream, String> {
                 out.push(TokenTree::Ident(Ident::new("f32", id.span())));
             }
             TokenTree::Ident(id) if id == "ic_runtime" => {
+                let span = id.span();
                 out.push(TokenTree::Ident(id));
                 // `ic_runtime::X` → `ic_runtime::f32::X` (a bare `ic_runtime` stays).
                 let mut colons = Vec::new();
@@ -72,7 +73,7 @@ fn to_f32(tokens: TokenStream) -> Result<TokenStream, String> {
                 let path = colons.len() == 2;
                 out.extend(colons);
                 if path {
-                    out.push(TokenTree::Ident(Ident::new("f32", id_span(&out))));
+                    out.push(TokenTree::Ident(Ident::new("f32", span)));
                     out.push(TokenTree::Punct(Punct::new(':', Spacing::Joint)));
                     out.push(TokenTree::Punct(Punct::new(':', Spacing::Alone)));
                 }
@@ -87,11 +88,6 @@ fn to_f32(tokens: TokenStream) -> Result<TokenStream, String> {
         }
     }
     Ok(out.into_iter().collect())
-}
-
-fn id_span(out: &[TokenTree]) -> proc_macro2::Span {
-    out.last()
-        .map_or_else(proc_macro2::Span::call_site, TokenTree::span)
 }
 
 /// A string literal (documentation, with its code) says `f32` and the f32 runtime; a float

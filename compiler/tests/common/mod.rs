@@ -63,7 +63,13 @@ pub fn icc_output(args: &[&str], name: &str) -> String {
 /// Runs `icc sim FILE --scenario S` and returns its summaries by controller.
 #[allow(dead_code)]
 pub fn sim(file: &str, scenario: &str) -> Vec<Value> {
-    let text = icc_output(&["sim", file, "--scenario", scenario], "summary.json");
+    sim_with(&["sim", file, "--scenario", scenario])
+}
+
+/// Runs `icc ARGS` (an `icc sim` with options) and returns its summaries by controller.
+#[allow(dead_code)]
+pub fn sim_with(args: &[&str]) -> Vec<Value> {
+    let text = icc_output(args, "summary.json");
     match serde_json::from_str(&text).expect("JSON") {
         Value::Array(a) => a,
         one => vec![one],
@@ -80,4 +86,24 @@ pub fn by<'a>(all: &'a [Value], name: &str) -> &'a Value {
 #[allow(dead_code)]
 pub fn num(v: &Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
+}
+
+#[allow(dead_code)]
+/// The estimate of `param` came within 5 % of the truth after each change, within `seconds`.
+pub fn converged(s: &Value, param: &str, seconds: f64) {
+    let changes = s["convergence"][param].as_array().expect("convergence");
+    assert!(
+        !changes.is_empty(),
+        "{}: no convergence record",
+        s["controller"]
+    );
+    for c in changes {
+        let t = num(&c["within_5pct_after"]);
+        assert!(
+            t < seconds,
+            "{}: {param} after the change at {} s took {t} s",
+            s["controller"],
+            c["change_at"]
+        );
+    }
 }

@@ -133,13 +133,9 @@ impl Checker {
     /// `scalar f64|f32`, which every controller that states one must agree on: a crate
     /// computes in one scalar (build two models to mix them).
     fn scalar(&mut self, id: &Ident, controller: &str) -> Option<ir::Scalar> {
-        let scalar = match id.name.as_str() {
-            "f64" => ir::Scalar::F64,
-            "f32" => ir::Scalar::F32,
-            _ => {
-                self.unknown("scalar", id, &["f64", "f32"]);
-                return None;
-            }
+        let Some(scalar) = ir::Scalar::from_name(&id.name) else {
+            self.unknown("scalar", id, &["f64", "f32"]);
+            return None;
         };
         match &self.scalar {
             Some((first, other, at)) if *first != scalar => {
