@@ -576,6 +576,12 @@ fn mixed_model(name: &str) -> (PathBuf, PathBuf) {
     let model = dir.join("mixed.icm");
     let text = std::fs::read_to_string(root.join("models/rotpen.icm")).unwrap() + MIXED;
     std::fs::write(&model, text).unwrap();
+    // rotpen.icm imports its plant from beside it.
+    std::fs::copy(
+        root.join("models/rotpen_plant.icm"),
+        dir.join("rotpen_plant.icm"),
+    )
+    .unwrap();
     (dir, model)
 }
 

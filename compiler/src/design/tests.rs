@@ -103,9 +103,11 @@ fn rotpen_upright_is_unstable_with_eigenvalue_8_17() {
 
 #[test]
 fn printed_5_11_is_the_linearisation_about_the_hanging_position() {
-    let text =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/rotpen.icm"))
-            .unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/rotpen_plant.icm"
+    ))
+    .unwrap();
     let hanging = text.replace(
         "equilibrium theta = 0, alpha = 0",
         "equilibrium theta = 0, alpha = pi",
