@@ -607,6 +607,42 @@ fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
     }
 }
 
+/// Per controller of `sc`: its simulation and link functions, the call that simulates it and
+/// the arm that runs it against a device link (controllers with an estimator only).
+fn controller_pieces(
+    model: &Derived,
+    sc: &Scenario,
+    parts: &PlantParts,
+) -> (Vec<TokenStream>, Vec<TokenStream>, Vec<TokenStream>) {
+    let several = sc.controllers.len() > 1;
+    let mut fns = Vec::new();
+    let mut calls = Vec::new();
+    let mut links = Vec::new();
+    for &ci in &sc.controllers {
+        let name = &model.controllers[ci].name;
+        let file = if several {
+            format!("trace.{name}.csv")
+        } else {
+            "trace.csv".to_string()
+        };
+        fns.push(controller_fn(model, sc, ci, &file, parts));
+        let f = format_ident!("run_{}", name);
+        calls.push(quote!(match #f(out) {
+            Ok(s) => timing.push((#name, s)),
+            Err(e) => {
+                eprintln!("error: {e}");
+                std::process::exit(1);
+            }
+        }));
+        if model.controllers[ci].estimator.is_some() {
+            fns.push(link_controller_fn(model, sc, ci));
+            let f = format_ident!("link_{}", name);
+            links.push(quote!(#name => #f(link, out, duration).map(|()| true),));
+        }
+    }
+    (fns, calls, links)
+}
+
 /// The runner's `main.rs`: the controllers from crate `package` (`g`), the true plant from
 /// `world` (`w`, the same crate for an f64 model; its f64 copy for an f32 one, so that the
 /// plant is simulated in f64 whatever the controllers compute in).
@@ -622,34 +658,9 @@ pub fn runner_source(
         ir::Scalar::F64 => (quote!(f64), quote!(ic_runtime)),
         ir::Scalar::F32 => (quote!(f32), quote!(ic_runtime::f32)),
     };
-    let several = sc.controllers.len() > 1;
-    let mut fns = Vec::new();
-    let mut calls = Vec::new();
-    let mut links = Vec::new();
     // Every controller of a scenario drives the same true plant: its simulation is built once.
     let parts = plant_parts(model, sc, model.controllers[sc.controllers[0]].plant);
-    for &ci in &sc.controllers {
-        let name = &model.controllers[ci].name;
-        let file = if several {
-            format!("trace.{name}.csv")
-        } else {
-            "trace.csv".to_string()
-        };
-        fns.push(controller_fn(model, sc, ci, &file, &parts));
-        let f = format_ident!("run_{}", name);
-        calls.push(quote!(match #f(out) {
-            Ok(s) => timing.push((#name, s)),
-            Err(e) => {
-                eprintln!("error: {e}");
-                std::process::exit(1);
-            }
-        }));
-        if model.controllers[ci].estimator.is_some() {
-            fns.push(link_controller_fn(model, sc, ci));
-            let f = format_ident!("link_{}", name);
-            links.push(quote!(#name => #f(link, out, duration).map(|()| true),));
-        }
-    }
+    let (fns, calls, links) = controller_pieces(model, sc, &parts);
     let plant = model.scenario_plant(sc);
     let actuator = actuator_fns(plant);
     let serve = serve_fn(model, sc, &parts);
