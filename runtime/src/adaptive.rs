@@ -182,22 +182,39 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         u_eq: SVector<Real, M>,
     ) -> Result<Self> {
         let d = design(problem, None)?;
-        let system_matched = matches!(problem.hold, HoldSpec::SystemMatched);
+        let delay_steps = match spec {
+            LawSpec::Intermittent { timing, .. } => {
+                timing.delay_steps + timing.sampling_delay_steps
+            }
+            LawSpec::Continuous { delay_steps } => delay_steps,
+        };
+        // A continuous law's predictor runs the closed loop Φ − Γk (the system-matched form).
+        let system_matched = matches!(problem.hold, HoldSpec::SystemMatched)
+            || matches!(spec, LawSpec::Continuous { .. });
+        let m = Matrices::from_design(
+            &d,
+            &problem.a,
+            &problem.b,
+            sample,
+            delay_steps,
+            system_matched,
+        )?;
+        Self::from_matrices(m, spec, u_eq)
+    }
+
+    /// The law around a design already discretised (by [`Matrices::from_design`] at run time,
+    /// or offline: icc emits a fixed design's matrices as constants, so that `new()` designs
+    /// nothing on the target).
+    pub fn from_matrices(
+        m: Matrices<N, M, P, H>,
+        spec: LawSpec<N>,
+        u_eq: SVector<Real, M>,
+    ) -> Result<Self> {
         match spec {
             LawSpec::Intermittent { timing, q_t } => {
-                let m = Matrices::from_design(
-                    &d,
-                    &problem.a,
-                    &problem.b,
-                    sample,
-                    timing.delay_steps + timing.sampling_delay_steps,
-                    system_matched,
-                )?;
                 Ok(Law::Intermittent(Intermittent::new(m, timing, q_t, u_eq)?))
             }
             LawSpec::Continuous { delay_steps } => {
-                let m: Matrices<N, M, P, H> =
-                    Matrices::from_design(&d, &problem.a, &problem.b, sample, delay_steps, true)?;
                 Ok(Law::Continuous(Continuous::new(&m, delay_steps, u_eq)?))
             }
         }

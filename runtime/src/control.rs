@@ -72,11 +72,43 @@ pub struct Matrices<const N: usize, const M: usize, const P: usize, const H: usi
     pub p: SMatrix<Real, N, N>,
 }
 
-impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N, M, P, H> {
+/// The matrices of [`Matrices`] in dense form, before their sizes are fixed: what a design
+/// discretises to. [`Matrices::from_design`] forms them at run time; icc forms them offline with
+/// the same routine (at its own capacity: every operation here reads only the matrices' own
+/// rows and columns, so the numbers do not depend on `S`) and emits them as constants.
+#[derive(Clone, Copy, Debug)]
+pub struct Discrete<const S: usize> {
+    /// State feedback gain k.
+    pub k: Mat<S>,
+    /// Φ = e^{Ah}.
+    pub phi: Mat<S>,
+    /// Γ = ∫ e^{As} ds B.
+    pub gamma: Mat<S>,
+    /// Φ − Γk.
+    pub phi_c: Mat<S>,
+    /// Hold dynamics per sample.
+    pub phi_h: Mat<S>,
+    /// Hold gain K_h.
+    pub k_h: Mat<S>,
+    /// Hold output.
+    pub hold_out: Mat<S>,
+    /// Discrete predictor, state block.
+    pub e_pp: Mat<S>,
+    /// Discrete predictor, hold block.
+    pub e_ph: Mat<S>,
+    /// Steady state per reference.
+    pub x_ss: Mat<S>,
+    /// Steady-state input per reference.
+    pub u_ss: Mat<S>,
+    /// Riccati solution.
+    pub p: Mat<S>,
+}
+
+impl<const S: usize> Discrete<S> {
     /// Discretises a design: Φ, Γ by ZOH, the hold per sample (Φ − Γk for the system-matched
     /// hold, so that SMH without disturbance reproduces discrete CC exactly; e^{A_h h} for the
     /// tapping hold) and the predictor over `delay_steps` samples of the ZOH model.
-    pub fn from_design<const S: usize>(
+    pub fn from_design(
         d: &Design<S>,
         a: &Mat<S>,
         b: &Mat<S>,
@@ -92,9 +124,6 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N,
             expm(&d.a_h.scale(sample))?
         };
         let (n, nh) = (a.rows(), d.a_h.rows());
-        if n != N || nh != H || b.cols() != M || d.x_ss.cols() != P {
-            return Err(Error::BadDimensions);
-        }
         // [x_p; x_h](k+1) = [[Φ, −Γ·hold_out], [0, Φ_h]] [x_p; x_h](k), raised to the delay.
         let mut step = Mat::<S>::zeros(n + nh, n + nh)?;
         step.set_block(0, 0, &phi)?;
@@ -104,19 +133,58 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N,
         for _ in 0..delay_steps {
             e = step.mul(&e)?;
         }
+        Ok(Discrete {
+            k: d.lqr.k,
+            phi,
+            gamma,
+            phi_c,
+            phi_h,
+            k_h: d.k_h,
+            hold_out: d.hold_out,
+            e_pp: e.block(0, 0, n, n)?,
+            e_ph: e.block(0, n, n, nh)?,
+            x_ss: d.x_ss,
+            u_ss: d.u_ss,
+            p: d.lqr.p,
+        })
+    }
+}
+
+impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N, M, P, H> {
+    /// Discretises a design ([`Discrete::from_design`]) into matrices of these sizes.
+    pub fn from_design<const S: usize>(
+        d: &Design<S>,
+        a: &Mat<S>,
+        b: &Mat<S>,
+        sample: Real,
+        delay_steps: usize,
+        system_matched: bool,
+    ) -> Result<Self> {
+        Self::from_discrete(&Discrete::from_design(
+            d,
+            a,
+            b,
+            sample,
+            delay_steps,
+            system_matched,
+        )?)
+    }
+
+    /// The matrices of a discretised design, or `BadDimensions` if its sizes are not N, M, P, H.
+    pub fn from_discrete<const S: usize>(x: &Discrete<S>) -> Result<Self> {
         Ok(Matrices {
-            k: d.lqr.k.to_matrix()?,
-            phi: phi.to_matrix()?,
-            gamma: gamma.to_matrix()?,
-            phi_c: phi_c.to_matrix()?,
-            phi_h: phi_h.to_matrix()?,
-            k_h: d.k_h.to_matrix()?,
-            hold_out: d.hold_out.to_matrix()?,
-            e_pp: e.block(0, 0, n, n)?.to_matrix()?,
-            e_ph: e.block(0, n, n, nh)?.to_matrix()?,
-            x_ss: d.x_ss.to_matrix()?,
-            u_ss: d.u_ss.to_matrix()?,
-            p: d.lqr.p.to_matrix()?,
+            k: x.k.to_matrix()?,
+            phi: x.phi.to_matrix()?,
+            gamma: x.gamma.to_matrix()?,
+            phi_c: x.phi_c.to_matrix()?,
+            phi_h: x.phi_h.to_matrix()?,
+            k_h: x.k_h.to_matrix()?,
+            hold_out: x.hold_out.to_matrix()?,
+            e_pp: x.e_pp.to_matrix()?,
+            e_ph: x.e_ph.to_matrix()?,
+            x_ss: x.x_ss.to_matrix()?,
+            u_ss: x.u_ss.to_matrix()?,
+            p: x.p.to_matrix()?,
         })
     }
 }

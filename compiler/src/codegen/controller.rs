@@ -21,17 +21,18 @@ pub fn controller_items(
 ) -> Result<TokenStream, String> {
     let plant = model.plant_of(c);
     // The design stage linearised the design plant at the design parameters.
-    let lin = &model
+    let design = model
         .design_of(c)
-        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?
-        .linearization;
+        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?;
+    let lin = &design.linearization;
     let (n, m) = (plant.states.len(), plant.inputs.len());
     let (hold_spec, nh) = hold_spec(c, n, m);
-    let delay_steps = (c.delay / c.sample).round() as usize;
-    let (law_spec, s_steps, trigger_weights) = law_spec(c, delay_steps, n);
+    let (delay_steps, s_steps) = crate::design::delay_samples(c);
+    let (law_spec, trigger_weights) = law_spec(c, delay_steps, n);
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
+    let (discrete_consts, matrices) = discrete_design(&design.offline.discrete);
     // u_eq holds the *controlled* plant at its equilibrium (the RNEA torques of (4.14) for a
     // chain), whatever model the design uses.
     let plant_eq = crate::design::equilibrium(plant, model.dynamics(c.plant), &c.params);
@@ -66,6 +67,7 @@ pub fn controller_items(
         /// Capacity of the delay lines, samples.
         pub const D: usize = #dcap;
         #(#consts)*
+        #(#discrete_consts)*
         #estimator_consts
         /// The ready controller: estimator, design and law wired together.
         pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S>;
@@ -73,12 +75,14 @@ pub fn controller_items(
             ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
         }
         #rebuild
-        /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-        /// and assembles it; every failure is an error, never a panic.
+        /// Assembles the controller from its design at the design parameters (LQR, steady
+        /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+        /// Redesigns at run time start from it. Every failure is an error, never a panic.
         pub fn new() -> ic_runtime::Result<Controller> {
             let problem = ic_runtime::design::Problem { a: dense(&A0)?, b: dense(&B0)?, c: dense(&C0)?, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY };
             let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([#(#ueq),*]);
-            let law = ic_runtime::adaptive::Law::designed(&problem, #law_spec, SAMPLE, u_eq)?;
+            let design = #matrices;
+            let law = ic_runtime::adaptive::Law::from_matrices(design, #law_spec, u_eq)?;
             #filter
             let estimator = #estimator;
             Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE))
@@ -107,6 +111,41 @@ fn design_consts(
     ]
 }
 
+/// The offline design's discrete matrices as `DESIGN_*` constants, and the expression that
+/// builds the runtime's `Matrices` from them.
+fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, TokenStream) {
+    use crate::design::DiscreteDesign;
+    const DOCS: [&str; 12] = [
+        " The design's state feedback gain k.",
+        " The design's Φ = e^{Ah}.",
+        " The design's Γ = ∫₀ʰ e^{As} ds B.",
+        " The design's Φ − Γk.",
+        " The design's hold dynamics per sample.",
+        " The design's hold gain K_h.",
+        " The design's hold output (u = −hold_out·x_h).",
+        " The design's discrete predictor over the delay, state block.",
+        " The design's discrete predictor, hold block.",
+        " The design's steady state per reference.",
+        " The design's steady-state input per reference.",
+        " The design's Riccati solution (the warm start of a redesign).",
+    ];
+    let mut consts = Vec::new();
+    let mut fields = Vec::new();
+    for ((name, doc), m) in DiscreteDesign::NAMES.iter().zip(DOCS).zip(&d.0) {
+        let konst = format!("DESIGN_{}", name.to_uppercase());
+        consts.push(matrix_const(&konst, doc, m));
+        let (field, konst) = (
+            quote::format_ident!("{}", name),
+            quote::format_ident!("{}", konst),
+        );
+        fields.push(quote!(#field: nalgebra::SMatrix::from_fn(|i, j| #konst[i][j])));
+    }
+    (
+        consts,
+        quote!(ic_runtime::control::Matrices { #(#fields),* }),
+    )
+}
+
 /// The hold's specification for the runtime's design and its number of states n_h.
 fn hold_spec(c: &ir::Controller, n: usize, m: usize) -> (TokenStream, usize) {
     match crate::design::hold_spec(&c.law) {
@@ -126,17 +165,13 @@ fn hold_spec(c: &ir::Controller, n: usize, m: usize) -> (TokenStream, usize) {
     }
 }
 
-/// The law's specification for the runtime, the sampling delay in samples and the trigger
-/// weight Q_t (zero for a continuous law).
-fn law_spec(
-    c: &ir::Controller,
-    delay_steps: usize,
-    n: usize,
-) -> (TokenStream, usize, Vec<Vec<f64>>) {
+/// The law's specification for the runtime and the trigger weight Q_t (zero for a continuous
+/// law).
+fn law_spec(c: &ir::Controller, delay_steps: usize, n: usize) -> (TokenStream, Vec<Vec<f64>>) {
     match &c.law {
         Law::Intermittent { trigger, .. } => {
             let min_steps = ((trigger.min_interval / c.sample).round() as u32).max(1);
-            let s_steps = (trigger.sampling_delay / c.sample).round() as usize;
+            let (_, s_steps) = crate::design::delay_samples(c);
             let threshold = number(trigger.threshold);
             let kind = match trigger.kind {
                 TriggerKind::ClosedLoopError => {
@@ -147,13 +182,11 @@ fn law_spec(
             let timing = quote!(ic_runtime::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind });
             (
                 quote!(ic_runtime::adaptive::LawSpec::Intermittent { timing: #timing, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) }),
-                s_steps,
                 trigger.weights.clone(),
             )
         }
         Law::Continuous => (
             quote!(ic_runtime::adaptive::LawSpec::Continuous { delay_steps: #delay_steps }),
-            0,
             vec![vec![0.0; n]; n],
         ),
     }

@@ -17,8 +17,8 @@ pub mod sanity;
 mod tests;
 pub mod verify;
 pub use offline::{
-    capacity, design_params, hold_spec, hold_states, offline, offline_at, Offline, CAPACITY,
-    MAX_CAPACITY,
+    capacity, delay_samples, design_params, hold_spec, hold_states, offline, offline_at,
+    DiscreteDesign, Offline, CAPACITY, MAX_CAPACITY,
 };
 
 use std::ops::Deref;

@@ -10,9 +10,9 @@ use super::{linearize, Linearization};
 use crate::derive::Derived;
 use crate::ir::{self, EstimatorKind, Hold, HoldCost, Law};
 
-/// Capacity of the dense matrices of an ordinary offline design (twice the largest augmented
-/// hold system it can hold): designs that fit run on the stack of the calling thread.
-pub const CAPACITY: usize = 40;
+/// Capacity of the dense matrices of a small offline design (a rotary pendulum's, with room
+/// for the Hamiltonian of 8 states): designs that fit run on the stack of the calling thread.
+pub const CAPACITY: usize = 16;
 /// The largest capacity an offline design may need ([`capacity`]); designs above
 /// [`CAPACITY`] run on a thread of their own with a stack sized for the larger matrices. A
 /// generated crate sizes its own matrices per model; this bounds what icc designs at build time.
@@ -102,6 +102,54 @@ pub struct Offline {
     pub e_ph: ir::Mat,
     /// Closed-loop poles of A − Bk (re, im).
     pub poles: Vec<(f64, f64)>,
+    /// The design discretised as the controller runs it: the generated `new()` starts from
+    /// these constants, so a fixed design is computed here, in f64, not on the target.
+    pub discrete: DiscreteDesign,
+}
+
+/// The discretised design of [`ic_runtime::control::Discrete`], by name, in the order of
+/// [`DiscreteDesign::NAMES`].
+#[derive(Clone, Debug)]
+pub struct DiscreteDesign(pub Vec<ir::Mat>);
+
+impl DiscreteDesign {
+    /// The matrices' names, as the runtime's `Matrices` fields.
+    pub const NAMES: [&'static str; 12] = [
+        "k", "phi", "gamma", "phi_c", "phi_h", "k_h", "hold_out", "e_pp", "e_ph", "x_ss", "u_ss",
+        "p",
+    ];
+
+    fn new<const S: usize>(d: &ic_runtime::control::Discrete<S>) -> DiscreteDesign {
+        DiscreteDesign(
+            [
+                &d.k,
+                &d.phi,
+                &d.gamma,
+                &d.phi_c,
+                &d.phi_h,
+                &d.k_h,
+                &d.hold_out,
+                &d.e_pp,
+                &d.e_ph,
+                &d.x_ss,
+                &d.u_ss,
+                &d.p,
+            ]
+            .into_iter()
+            .map(from_mat)
+            .collect(),
+        )
+    }
+}
+
+/// Samples of `c`'s loop delay t_d and of its sampling delay Δs (intermittent laws only).
+pub fn delay_samples(c: &ir::Controller) -> (usize, usize) {
+    let steps = |t: f64| (t / c.sample).round() as usize;
+    let sampling = match &c.law {
+        Law::Intermittent { trigger, .. } => steps(trigger.sampling_delay),
+        Law::Continuous => 0,
+    };
+    (steps(c.delay), sampling)
 }
 
 fn to_mat<const S: usize>(m: &ir::Mat) -> Result<Mat<S>, String> {
@@ -143,13 +191,17 @@ pub fn offline_at(
             "the design needs matrices of {need} rows, more than icc's offline design holds ({MAX_CAPACITY}, `icc::design::MAX_CAPACITY`)"
         ));
     }
-    // 128² doubles are 128 KiB a matrix: the routines' temporaries want a stack of their own.
+    // The routines' temporaries are matrices of the full capacity, on the stack (up to 128²
+    // doubles, 128 KiB, each): they get a stack of their own.
+    let (stack, run): (usize, fn(&_, &_, &_) -> _) = if need <= 48 {
+        (64 << 20, design_with::<48>)
+    } else {
+        (256 << 20, design_with::<MAX_CAPACITY>)
+    };
     std::thread::scope(|scope| {
         std::thread::Builder::new()
-            .stack_size(256 << 20)
-            .spawn_scoped(scope, || {
-                design_with::<MAX_CAPACITY>(model, controller, lin)
-            })
+            .stack_size(stack)
+            .spawn_scoped(scope, || run(model, controller, lin))
             .map_err(|e| format!("cannot start the design thread: {e}"))?
             .join()
             .unwrap_or_else(|_| Err("internal error: the offline design panicked".into()))
@@ -179,6 +231,18 @@ fn design_with<const S: usize>(
     };
     let d = design(&problem, None).map_err(err("the design failed"))?;
     let (e_pp, e_ph) = d.e_blocks(&problem).map_err(err("predictor"))?;
+    // As the runtime's `Law::designed` discretises it: the predictor spans t_d + Δs; a
+    // continuous law's runs the closed loop (the system-matched form).
+    let (delay, sampling) = delay_samples(controller);
+    let discrete = ic_runtime::control::Discrete::from_design(
+        &d,
+        &problem.a,
+        &problem.b,
+        controller.sample,
+        delay + sampling,
+        matches!(hold, HoldSpec::SystemMatched),
+    )
+    .map_err(err("the discretisation failed"))?;
     let l = linear_estimator_gain::<S>(controller, &a, &b, &c)?;
     let n = plant.states.len();
     let closed = nalgebra::DMatrix::from_fn(n, n, |i, j| {
@@ -206,6 +270,7 @@ fn design_with<const S: usize>(
         e_pp: from_mat(&e_pp),
         e_ph: from_mat(&e_ph),
         poles,
+        discrete: DiscreteDesign::new(&discrete),
     })
 }
 

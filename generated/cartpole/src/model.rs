@@ -1051,6 +1051,134 @@ pub mod cc_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-10.000000000000009),
+            (-41.68520216424895),
+            (-8.305728242583616),
+            (-8.195445822945729),
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            (-0.0000013483896461841653),
+            0.0010000000000000002,
+            (-0.0000000004494627897944294),
+        ],
+        [0.0, 1.0000142036673025, 0.0, 0.001000004734551284],
+        [0.0, (-0.0026967856763761714), 1.0, (-0.0000013483896461841653)],
+        [0.0, 0.02840740185264446, 0.0, 1.0000142036673023],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0000007968131557319275],
+        [(-0.0000018098454768591072)],
+        [0.0015936271249205115],
+        [(-0.003619699522508214)],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0000079681315572,
+            0.00003186692783763441,
+            0.001006618113531625,
+            0.000006529789586021635,
+        ],
+        [
+            (-0.000018098454768591087),
+            0.9999387598927136,
+            (-0.000015032084691860898),
+            0.000985172243997782,
+        ],
+        [
+            0.015936271249205127,
+            0.06373388320036616,
+            1.0132362338195997,
+            0.013059136374616634,
+        ],
+        [
+            (-0.03619699522508217),
+            (-0.12248050451694584),
+            (-0.0300642405537629),
+            0.9703491523352438,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.0000079681315572,
+            0.00003186692783763441,
+            0.001006618113531625,
+            0.000006529789586021635,
+        ],
+        [
+            (-0.000018098454768591087),
+            0.9999387598927136,
+            (-0.000015032084691860898),
+            0.000985172243997782,
+        ],
+        [
+            0.015936271249205127,
+            0.06373388320036616,
+            1.0132362338195997,
+            0.013059136374616634,
+        ],
+        [
+            (-0.03619699522508217),
+            (-0.12248050451694584),
+            (-0.0300642405537629),
+            0.9703491523352438,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [
+            (-10.000000000000009),
+            (-41.68520216424895),
+            (-8.305728242583616),
+            (-8.195445822945729),
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [8.305728242583612, 8.195445822945729, 3.449256081982562, 1.794859811027523],
+        [8.195445822945729, 16.714904242757072, 5.01205477219293, 3.3582666118419358],
+        [3.449256081982562, 5.01205477219293, 2.029440850521473, 1.1229552977532469],
+        [1.794859811027523, 3.3582666118419358, 1.1229552977532469, 0.7208131820557984],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -1077,8 +1205,9 @@ pub mod cc_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -1090,12 +1219,25 @@ pub mod cc_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 0usize,
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -1268,6 +1410,134 @@ pub mod smh_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-10.000000000000009),
+            (-41.68520216424895),
+            (-8.305728242583616),
+            (-8.195445822945729),
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            (-0.0000013483896461841653),
+            0.0010000000000000002,
+            (-0.0000000004494627897944294),
+        ],
+        [0.0, 1.0000142036673025, 0.0, 0.001000004734551284],
+        [0.0, (-0.0026967856763761714), 1.0, (-0.0000013483896461841653)],
+        [0.0, 0.02840740185264446, 0.0, 1.0000142036673023],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0000007968131557319275],
+        [(-0.0000018098454768591072)],
+        [0.0015936271249205115],
+        [(-0.003619699522508214)],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0000079681315572,
+            0.00003186692783763441,
+            0.001006618113531625,
+            0.000006529789586021635,
+        ],
+        [
+            (-0.000018098454768591087),
+            0.9999387598927136,
+            (-0.000015032084691860898),
+            0.000985172243997782,
+        ],
+        [
+            0.015936271249205127,
+            0.06373388320036616,
+            1.0132362338195997,
+            0.013059136374616634,
+        ],
+        [
+            (-0.03619699522508217),
+            (-0.12248050451694584),
+            (-0.0300642405537629),
+            0.9703491523352438,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.0000079681315572,
+            0.00003186692783763441,
+            0.001006618113531625,
+            0.000006529789586021635,
+        ],
+        [
+            (-0.000018098454768591087),
+            0.9999387598927136,
+            (-0.000015032084691860898),
+            0.000985172243997782,
+        ],
+        [
+            0.015936271249205127,
+            0.06373388320036616,
+            1.0132362338195997,
+            0.013059136374616634,
+        ],
+        [
+            (-0.03619699522508217),
+            (-0.12248050451694584),
+            (-0.0300642405537629),
+            0.9703491523352438,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [
+            (-10.000000000000009),
+            (-41.68520216424895),
+            (-8.305728242583616),
+            (-8.195445822945729),
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [8.305728242583612, 8.195445822945729, 3.449256081982562, 1.794859811027523],
+        [8.195445822945729, 16.714904242757072, 5.01205477219293, 3.3582666118419358],
+        [3.449256081982562, 5.01205477219293, 2.029440850521473, 1.1229552977532469],
+        [1.794859811027523, 3.3582666118419358, 1.1229552977532469, 0.7208131820557984],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -1294,8 +1564,9 @@ pub mod smh_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -1307,8 +1578,22 @@ pub mod smh_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -1320,7 +1605,6 @@ pub mod smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -1493,6 +1777,113 @@ pub mod itc_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-10.000000000000009),
+            (-41.68520216424895),
+            (-8.305728242583616),
+            (-8.195445822945729),
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            (-0.0000013483896461841653),
+            0.0010000000000000002,
+            (-0.0000000004494627897944294),
+        ],
+        [0.0, 1.0000142036673025, 0.0, 0.001000004734551284],
+        [0.0, (-0.0026967856763761714), 1.0, (-0.0000013483896461841653)],
+        [0.0, 0.02840740185264446, 0.0, 1.0000142036673023],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0000007968131557319275],
+        [(-0.0000018098454768591072)],
+        [0.0015936271249205115],
+        [(-0.003619699522508214)],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0000079681315572,
+            0.00003186692783763441,
+            0.001006618113531625,
+            0.000006529789586021635,
+        ],
+        [
+            (-0.000018098454768591087),
+            0.9999387598927136,
+            (-0.000015032084691860898),
+            0.000985172243997782,
+        ],
+        [
+            0.015936271249205127,
+            0.06373388320036616,
+            1.0132362338195997,
+            0.013059136374616634,
+        ],
+        [
+            (-0.03619699522508217),
+            (-0.12248050451694584),
+            (-0.0300642405537629),
+            0.9703491523352438,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 2usize] = [
+        [
+            (-1.7635756663472693),
+            3.305594261600893,
+            (-1.024367742563194),
+            0.6445065783248793,
+        ],
+        [
+            (-8.519975584187934),
+            (-45.38409637233407),
+            (-7.494716061298428),
+            (-8.921006223737898),
+        ],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 4usize] = [
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [8.305728242583612, 8.195445822945729, 3.449256081982562, 1.794859811027523],
+        [8.195445822945729, 16.714904242757072, 5.01205477219293, 3.3582666118419358],
+        [3.449256081982562, 5.01205477219293, 2.029440850521473, 1.1229552977532469],
+        [1.794859811027523, 3.3582666118419358, 1.1229552977532469, 0.7208131820557984],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -1519,8 +1910,9 @@ pub mod itc_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -1537,8 +1929,22 @@ pub mod itc_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -1550,7 +1956,6 @@ pub mod itc_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {

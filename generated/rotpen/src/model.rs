@@ -3052,6 +3052,164 @@ pub mod cc_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.0011851409782515129,
+            (-0.007973531293429538),
+            0.0006213963509627484,
+            (-0.0015388587338061247),
+        ],
+        [
+            0.0005971025614058129,
+            (-0.004017257343472893),
+            0.0003130744512802316,
+            (-0.0007753141281029393),
+        ],
+        [
+            0.7774211176499418,
+            (-5.245707334231236),
+            0.40800878276569746,
+            (-1.0118212820771302),
+        ],
+        [
+            0.39167506043267747,
+            (-2.6428573534563924),
+            0.20556024360953576,
+            (-0.5097690451250751),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -3079,8 +3237,9 @@ pub mod cc_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -3092,12 +3251,25 @@ pub mod cc_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -3293,6 +3465,164 @@ pub mod cc_ukf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.0011851409782515129,
+            (-0.007973531293429538),
+            0.0006213963509627484,
+            (-0.0015388587338061247),
+        ],
+        [
+            0.0005971025614058129,
+            (-0.004017257343472893),
+            0.0003130744512802316,
+            (-0.0007753141281029393),
+        ],
+        [
+            0.7774211176499418,
+            (-5.245707334231236),
+            0.40800878276569746,
+            (-1.0118212820771302),
+        ],
+        [
+            0.39167506043267747,
+            (-2.6428573534563924),
+            0.20556024360953576,
+            (-0.5097690451250751),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -3320,8 +3650,9 @@ pub mod cc_ukf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -3333,12 +3664,25 @@ pub mod cc_ukf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -3531,6 +3875,164 @@ pub mod smh_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.0011851409782515129,
+            (-0.007973531293429538),
+            0.0006213963509627484,
+            (-0.0015388587338061247),
+        ],
+        [
+            0.0005971025614058129,
+            (-0.004017257343472893),
+            0.0003130744512802316,
+            (-0.0007753141281029393),
+        ],
+        [
+            0.7774211176499418,
+            (-5.245707334231236),
+            0.40800878276569746,
+            (-1.0118212820771302),
+        ],
+        [
+            0.39167506043267747,
+            (-2.6428573534563924),
+            0.20556024360953576,
+            (-0.5097690451250751),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -3558,8 +4060,9 @@ pub mod smh_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -3571,8 +4074,22 @@ pub mod smh_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -3584,7 +4101,6 @@ pub mod smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -3783,6 +4299,164 @@ pub mod smh_ukf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.0011851409782515129,
+            (-0.007973531293429538),
+            0.0006213963509627484,
+            (-0.0015388587338061247),
+        ],
+        [
+            0.0005971025614058129,
+            (-0.004017257343472893),
+            0.0003130744512802316,
+            (-0.0007753141281029393),
+        ],
+        [
+            0.7774211176499418,
+            (-5.245707334231236),
+            0.40800878276569746,
+            (-1.0118212820771302),
+        ],
+        [
+            0.39167506043267747,
+            (-2.6428573534563924),
+            0.20556024360953576,
+            (-0.5097690451250751),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -3810,8 +4484,9 @@ pub mod smh_ukf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -3823,8 +4498,22 @@ pub mod smh_ukf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -3836,7 +4525,6 @@ pub mod smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -4029,6 +4717,128 @@ pub mod itc_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 2usize] = [
+        [
+            (-0.7910740683674594),
+            3.8270304752712576,
+            (-0.38404003260459624),
+            0.8095279041762499,
+        ],
+        [
+            (-0.235815239293141),
+            3.0472532569820854,
+            (-0.1551803579337042),
+            0.5217296342378785,
+        ],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 4usize] = [
+        [(-0.001178782774550383), (-0.0011985119961186932)],
+        [(-0.0005938990812862057), (-0.0006038393374235353)],
+        [(-0.7698451022106708), (-0.7934213835824113)],
+        [(-0.3878580545698391), (-0.3997364379452469)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -4056,8 +4866,9 @@ pub mod itc_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -4074,8 +4885,22 @@ pub mod itc_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -4087,7 +4912,6 @@ pub mod itc_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -4286,6 +5110,128 @@ pub mod itc_ukf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 2usize] = [
+        [
+            (-0.7910740683674594),
+            3.8270304752712576,
+            (-0.38404003260459624),
+            0.8095279041762499,
+        ],
+        [
+            (-0.235815239293141),
+            3.0472532569820854,
+            (-0.1551803579337042),
+            0.5217296342378785,
+        ],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 4usize] = [
+        [(-0.001178782774550383), (-0.0011985119961186932)],
+        [(-0.0005938990812862057), (-0.0006038393374235353)],
+        [(-0.7698451022106708), (-0.7934213835824113)],
+        [(-0.3878580545698391), (-0.3997364379452469)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -4313,8 +5259,9 @@ pub mod itc_ukf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -4331,8 +5278,22 @@ pub mod itc_ukf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -4344,7 +5305,6 @@ pub mod itc_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -4528,6 +5488,164 @@ pub mod cc_fixed {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.0011851409782515129,
+            (-0.007973531293429538),
+            0.0006213963509627484,
+            (-0.0015388587338061247),
+        ],
+        [
+            0.0005971025614058129,
+            (-0.004017257343472893),
+            0.0003130744512802316,
+            (-0.0007753141281029393),
+        ],
+        [
+            0.7774211176499418,
+            (-5.245707334231236),
+            0.40800878276569746,
+            (-1.0118212820771302),
+        ],
+        [
+            0.39167506043267747,
+            (-2.6428573534563924),
+            0.20556024360953576,
+            (-0.5097690451250751),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -4544,8 +5662,9 @@ pub mod cc_fixed {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -4557,12 +5676,25 @@ pub mod cc_fixed {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -4749,6 +5881,164 @@ pub mod smh_fixed {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.0011851409782515129,
+            (-0.007973531293429538),
+            0.0006213963509627484,
+            (-0.0015388587338061247),
+        ],
+        [
+            0.0005971025614058129,
+            (-0.004017257343472893),
+            0.0003130744512802316,
+            (-0.0007753141281029393),
+        ],
+        [
+            0.7774211176499418,
+            (-5.245707334231236),
+            0.40800878276569746,
+            (-1.0118212820771302),
+        ],
+        [
+            0.39167506043267747,
+            (-2.6428573534563924),
+            0.20556024360953576,
+            (-0.5097690451250751),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -4765,8 +6055,9 @@ pub mod smh_fixed {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -4778,8 +6069,22 @@ pub mod smh_fixed {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -4791,7 +6096,6 @@ pub mod smh_fixed {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -4978,6 +6282,128 @@ pub mod itc_fixed {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [(-1.0), 6.704021915823134, (-0.5237127501309491), 1.2947507419260802],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.000048871804121358076,
+            0.000999677575300938,
+            (-0.00000014615938715758736),
+        ],
+        [0.0, 1.0000360650896842, (-0.0000001624511505164143), 0.0009998921410510815],
+        [0.0, 0.09772978309114184, 0.9993552348651757, (-0.00027598454174734886)],
+        [0.0, 0.07212243673246936, (-0.000324856345868707), 0.9997963282304488],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.0001343436246091008],
+        [0.00006768797938183932],
+        [0.26865213951001576],
+        [0.135356810778628],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.000134343624609,
+            (-0.0008517707995091699),
+            0.00107003504440753,
+            (-0.00017408766702282965),
+        ],
+        [
+            0.00006768797938183932,
+            0.9995822833924706,
+            0.000035286606682353633,
+            0.0009122530795269678,
+        ],
+        [
+            0.26865213951001576,
+            (-1.7033200479167778),
+            1.1400517856765295,
+            (-0.3481135414923691),
+        ],
+        [
+            0.135356810778628,
+            (-0.8353125891833777),
+            0.07056323127596105,
+            0.8245429970500722,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 2usize] = [
+        [
+            (-0.7910740683674594),
+            3.8270304752712576,
+            (-0.38404003260459624),
+            0.8095279041762499,
+        ],
+        [
+            (-0.235815239293141),
+            3.0472532569820854,
+            (-0.1551803579337042),
+            0.5217296342378785,
+        ],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0004396080565996786, 0.002997099646222449, (-0.000001021572862445862)],
+        [0.0, 1.0003244542968037, (-0.000001461268636483442), 0.002999246007897027],
+        [0.0, 0.2929582804835775, 0.9980671409753081, (-0.0005341929023272506)],
+        [0.0, 0.2162410359233488, (-0.0009738009589269298), 0.9996056634580751],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 4usize] = [
+        [(-0.001178782774550383), (-0.0011985119961186932)],
+        [(-0.0005938990812862057), (-0.0006038393374235353)],
+        [(-0.7698451022106708), (-0.7934213835824113)],
+        [(-0.3878580545698391), (-0.3997364379452469)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[(-0.0), 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.5213127501309511,
+            (-1.317035085483532),
+            0.13588061172454682,
+            (-0.2770672366352721),
+        ],
+        [
+            (-1.317035085483532),
+            4.118990285360354,
+            (-0.4051420868505352),
+            0.853593552571752,
+        ],
+        [
+            0.13588061172454682,
+            (-0.4051420868505352),
+            0.04180920361357653,
+            (-0.08684627657738905),
+        ],
+        [
+            (-0.2770672366352721),
+            0.853593552571752,
+            (-0.08684627657738905),
+            0.18192533544127348,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -4994,8 +6420,9 @@ pub mod itc_fixed {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -5012,8 +6439,22 @@ pub mod itc_fixed {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -5025,7 +6466,6 @@ pub mod itc_fixed {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -5213,6 +6653,174 @@ pub mod rt_cc_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.002467765726857345,
+            (-0.01029235374425867),
+            0.0010417497296647759,
+            (-0.0014454465241888757),
+        ],
+        [
+            0.0021364652974195947,
+            (-0.008910604030036002),
+            0.0009018940523535667,
+            (-0.0012513950838350556),
+        ],
+        [
+            1.6078968933424083,
+            (-6.726364064309482),
+            0.6795881764184762,
+            (-0.9445054413321343),
+        ],
+        [
+            1.3914520441869154,
+            (-5.820925291865631),
+            0.5881072181875396,
+            (-0.8173650100652099),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -5239,8 +6847,9 @@ pub mod rt_cc_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -5252,12 +6861,25 @@ pub mod rt_cc_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -5451,6 +7073,174 @@ pub mod rt_cc_ukf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.002467765726857345,
+            (-0.01029235374425867),
+            0.0010417497296647759,
+            (-0.0014454465241888757),
+        ],
+        [
+            0.0021364652974195947,
+            (-0.008910604030036002),
+            0.0009018940523535667,
+            (-0.0012513950838350556),
+        ],
+        [
+            1.6078968933424083,
+            (-6.726364064309482),
+            0.6795881764184762,
+            (-0.9445054413321343),
+        ],
+        [
+            1.3914520441869154,
+            (-5.820925291865631),
+            0.5881072181875396,
+            (-0.8173650100652099),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -5477,8 +7267,9 @@ pub mod rt_cc_ukf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -5490,12 +7281,25 @@ pub mod rt_cc_ukf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -5686,6 +7490,174 @@ pub mod rt_smh_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.002467765726857345,
+            (-0.01029235374425867),
+            0.0010417497296647759,
+            (-0.0014454465241888757),
+        ],
+        [
+            0.0021364652974195947,
+            (-0.008910604030036002),
+            0.0009018940523535667,
+            (-0.0012513950838350556),
+        ],
+        [
+            1.6078968933424083,
+            (-6.726364064309482),
+            0.6795881764184762,
+            (-0.9445054413321343),
+        ],
+        [
+            1.3914520441869154,
+            (-5.820925291865631),
+            0.5881072181875396,
+            (-0.8173650100652099),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -5712,8 +7684,9 @@ pub mod rt_smh_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -5725,8 +7698,22 @@ pub mod rt_smh_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -5738,7 +7725,6 @@ pub mod rt_smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -5935,6 +7921,174 @@ pub mod rt_smh_ukf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            0.002467765726857345,
+            (-0.01029235374425867),
+            0.0010417497296647759,
+            (-0.0014454465241888757),
+        ],
+        [
+            0.0021364652974195947,
+            (-0.008910604030036002),
+            0.0009018940523535667,
+            (-0.0012513950838350556),
+        ],
+        [
+            1.6078968933424083,
+            (-6.726364064309482),
+            0.6795881764184762,
+            (-0.9445054413321343),
+        ],
+        [
+            1.3914520441869154,
+            (-5.820925291865631),
+            0.5881072181875396,
+            (-0.8173650100652099),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -5961,8 +8115,9 @@ pub mod rt_smh_ukf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -5974,8 +8129,22 @@ pub mod rt_smh_ukf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -5987,7 +8156,6 @@ pub mod rt_smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -6178,6 +8346,133 @@ pub mod rt_itc_ekf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 2usize] = [
+        [
+            (-1.3356122570737157),
+            4.51394221679461,
+            (-0.52195623946865),
+            0.6425311605814724,
+        ],
+        [
+            0.11065981490648485,
+            0.5789857667609559,
+            0.005434176950418717,
+            0.0729069102314068,
+        ],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 4usize] = [
+        [(-0.0020191353499758495), (-0.002052945231831667)],
+        [(-0.0017480652893811961), (-0.0017773459093162812)],
+        [(-1.3178821862888896), (-1.3582739604883507)],
+        [(-1.1404797114843215), (-1.17545372392993)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -6204,8 +8499,9 @@ pub mod rt_itc_ekf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -6222,8 +8518,22 @@ pub mod rt_itc_ekf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -6235,7 +8545,6 @@ pub mod rt_itc_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
@@ -6432,6 +8741,133 @@ pub mod rt_itc_ukf {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 2usize] = [
+        [
+            (-1.3356122570737157),
+            4.51394221679461,
+            (-0.52195623946865),
+            0.6425311605814724,
+        ],
+        [
+            0.11065981490648485,
+            0.5789857667609559,
+            0.005434176950418717,
+            0.0729069102314068,
+        ],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 4usize] = [
+        [(-0.0020191353499758495), (-0.002052945231831667)],
+        [(-0.0017480652893811961), (-0.0017773459093162812)],
+        [(-1.3178821862888896), (-1.3582739604883507)],
+        [(-1.1404797114843215), (-1.17545372392993)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         Model,
@@ -6458,8 +8894,9 @@ pub mod rt_itc_ukf {
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
         Some((a, b))
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -6476,8 +8913,22 @@ pub mod rt_itc_ukf {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -6489,7 +8940,6 @@ pub mod rt_itc_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {

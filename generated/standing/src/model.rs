@@ -261,6 +261,159 @@ pub mod smh_luenberger {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [1.8842472354762516, 2.0623405856232333, 1.2114569216815516, 15.049824962995803],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629537107129,
+            0.0012306861679454385,
+            0.000008688428544739443,
+            0.01743472071256038,
+        ],
+        [
+            0.0009999813741819073,
+            1.0000006153468834,
+            0.000000002898563684999025,
+            0.000008717414181589433,
+        ],
+        [0.0, 0.0, 0.990049833749168, 0.0],
+        [0.0, 0.0, 0.0009950166250831947, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.000000011594254739996101],
+        [0.000000000002900017167038929],
+        [0.003980066500332779],
+        [0.0000019933499667221437],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629318642704,
+            0.001230662256643328,
+            0.000008674382604582936,
+            0.017434546221055967,
+        ],
+        [
+            0.000999981368717558,
+            1.0000006153409027,
+            0.0000000028950504391290203,
+            0.000008717370536838679,
+        ],
+        [
+            (-0.007499429300263678),
+            (-0.008208252677115715),
+            0.9852281546385869,
+            (-0.0598993041710916),
+        ],
+        [
+            (-0.0000037559641641328776),
+            (-0.0000041109665377217984),
+            0.0009926017674686755,
+            0.9999700004319109,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629318642704,
+            0.001230662256643328,
+            0.000008674382604582936,
+            0.017434546221055967,
+        ],
+        [
+            0.000999981368717558,
+            1.0000006153409027,
+            0.0000000028950504391290203,
+            0.000008717370536838679,
+        ],
+        [
+            (-0.007499429300263678),
+            (-0.008208252677115715),
+            0.9852281546385869,
+            (-0.0598993041710916),
+        ],
+        [
+            (-0.0000037559641641328776),
+            (-0.0000041109665377217984),
+            0.0009926017674686755,
+            0.9999700004319109,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [1.8842472354762516, 2.0623405856232333, 1.2114569216815516, 15.049824962995803],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [
+            0.9996849681742861,
+            0.012305026025778456,
+            0.0008433080483827239,
+            0.1743212020318615,
+        ],
+        [
+            0.009998322200325245,
+            1.0000615283610519,
+            0.0000028343733188708844,
+            0.0008716517815714329,
+        ],
+        [0.0, 0.0, 0.904837418035959, 0.0],
+        [0.0, 0.0, 0.009516258196404042, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            (-0.000021198001215621095),
+            (-0.00002320476857474752),
+            (-0.000013667081604899819),
+            (-0.00016970173226153778),
+        ],
+        [
+            (-0.00000005335948103077625),
+            (-0.00000005840893678216339),
+            (-0.0000000343792521043984),
+            (-0.00000042693228864002245),
+        ],
+        [
+            (-0.07048379112100027),
+            (-0.07716969715046576),
+            (-0.045602862740687256),
+            (-0.5658937182754906),
+        ],
+        [
+            (-0.00036063094392938775),
+            (-0.00039479356068061457),
+            (-0.00023277948821452625),
+            (-0.002889795266731618),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [1.0],
+        [(-0.0)],
+        [(-0.07058823529411766)],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [1.2347359288965631, 1.3216968636778716, 0.4710618088690629, 6.49545858676732],
+        [1.3216968636778716, 2.4161370080730578, 0.5155851464058083, 7.074548190820898],
+        [0.4710618088690629, 0.5155851464058083, 0.3028642304203879, 3.762456240748951],
+        [6.49545858676732, 7.074548190820898, 3.762456240748951, 47.64379297947406],
+    ];
     /// Initial covariance P0.
     pub const P0: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
@@ -295,8 +448,9 @@ pub mod smh_luenberger {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -308,8 +462,22 @@ pub mod smh_luenberger {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -321,7 +489,6 @@ pub mod smh_luenberger {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
@@ -475,6 +642,159 @@ pub mod smh_kalman {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [1.8842472354762516, 2.0623405856232333, 1.2114569216815516, 15.049824962995803],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629537107129,
+            0.0012306861679454385,
+            0.000008688428544739443,
+            0.01743472071256038,
+        ],
+        [
+            0.0009999813741819073,
+            1.0000006153468834,
+            0.000000002898563684999025,
+            0.000008717414181589433,
+        ],
+        [0.0, 0.0, 0.990049833749168, 0.0],
+        [0.0, 0.0, 0.0009950166250831947, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.000000011594254739996101],
+        [0.000000000002900017167038929],
+        [0.003980066500332779],
+        [0.0000019933499667221437],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629318642704,
+            0.001230662256643328,
+            0.000008674382604582936,
+            0.017434546221055967,
+        ],
+        [
+            0.000999981368717558,
+            1.0000006153409027,
+            0.0000000028950504391290203,
+            0.000008717370536838679,
+        ],
+        [
+            (-0.007499429300263678),
+            (-0.008208252677115715),
+            0.9852281546385869,
+            (-0.0598993041710916),
+        ],
+        [
+            (-0.0000037559641641328776),
+            (-0.0000041109665377217984),
+            0.0009926017674686755,
+            0.9999700004319109,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629318642704,
+            0.001230662256643328,
+            0.000008674382604582936,
+            0.017434546221055967,
+        ],
+        [
+            0.000999981368717558,
+            1.0000006153409027,
+            0.0000000028950504391290203,
+            0.000008717370536838679,
+        ],
+        [
+            (-0.007499429300263678),
+            (-0.008208252677115715),
+            0.9852281546385869,
+            (-0.0598993041710916),
+        ],
+        [
+            (-0.0000037559641641328776),
+            (-0.0000041109665377217984),
+            0.0009926017674686755,
+            0.9999700004319109,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 4usize]; 1usize] = [
+        [1.8842472354762516, 2.0623405856232333, 1.2114569216815516, 15.049824962995803],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [
+            0.9996849681742861,
+            0.012305026025778456,
+            0.0008433080483827239,
+            0.1743212020318615,
+        ],
+        [
+            0.009998322200325245,
+            1.0000615283610519,
+            0.0000028343733188708844,
+            0.0008716517815714329,
+        ],
+        [0.0, 0.0, 0.904837418035959, 0.0],
+        [0.0, 0.0, 0.009516258196404042, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 4usize]; 4usize] = [
+        [
+            (-0.000021198001215621095),
+            (-0.00002320476857474752),
+            (-0.000013667081604899819),
+            (-0.00016970173226153778),
+        ],
+        [
+            (-0.00000005335948103077625),
+            (-0.00000005840893678216339),
+            (-0.0000000343792521043984),
+            (-0.00000042693228864002245),
+        ],
+        [
+            (-0.07048379112100027),
+            (-0.07716969715046576),
+            (-0.045602862740687256),
+            (-0.5658937182754906),
+        ],
+        [
+            (-0.00036063094392938775),
+            (-0.00039479356068061457),
+            (-0.00023277948821452625),
+            (-0.002889795266731618),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [1.0],
+        [(-0.0)],
+        [(-0.07058823529411766)],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [1.2347359288965631, 1.3216968636778716, 0.4710618088690629, 6.49545858676732],
+        [1.3216968636778716, 2.4161370080730578, 0.5155851464058083, 7.074548190820898],
+        [0.4710618088690629, 0.5155851464058083, 0.3028642304203879, 3.762456240748951],
+        [6.49545858676732, 7.074548190820898, 3.762456240748951, 47.64379297947406],
+    ];
     /// Initial covariance P0.
     pub const P0: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
@@ -509,8 +829,9 @@ pub mod smh_kalman {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -522,8 +843,22 @@ pub mod smh_kalman {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -535,7 +870,6 @@ pub mod smh_kalman {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
@@ -686,6 +1020,109 @@ pub mod itc_luenberger {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [1.8842472354762516, 2.0623405856232333, 1.2114569216815516, 15.049824962995803],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629537107129,
+            0.0012306861679454385,
+            0.000008688428544739443,
+            0.01743472071256038,
+        ],
+        [
+            0.0009999813741819073,
+            1.0000006153468834,
+            0.000000002898563684999025,
+            0.000008717414181589433,
+        ],
+        [0.0, 0.0, 0.990049833749168, 0.0],
+        [0.0, 0.0, 0.0009950166250831947, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.000000011594254739996101],
+        [0.000000000002900017167038929],
+        [0.003980066500332779],
+        [0.0000019933499667221437],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629318642704,
+            0.001230662256643328,
+            0.000008674382604582936,
+            0.017434546221055967,
+        ],
+        [
+            0.000999981368717558,
+            1.0000006153409027,
+            0.0000000028950504391290203,
+            0.000008717370536838679,
+        ],
+        [
+            (-0.007499429300263678),
+            (-0.008208252677115715),
+            0.9852281546385869,
+            (-0.0598993041710916),
+        ],
+        [
+            (-0.0000037559641641328776),
+            (-0.0000041109665377217984),
+            0.0009926017674686755,
+            0.9999700004319109,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 1usize]; 1usize] = [[0.990049833749168]];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 1usize] = [
+        [2.819501794269453, 3.107877685547138, 2.09809033419714, 25.406645802787803],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [
+            0.9996849681742861,
+            0.012305026025778456,
+            0.0008433080483827239,
+            0.1743212020318615,
+        ],
+        [
+            0.009998322200325245,
+            1.0000615283610519,
+            0.0000028343733188708844,
+            0.0008716517815714329,
+        ],
+        [0.0, 0.0, 0.904837418035959, 0.0],
+        [0.0, 0.0, 0.009516258196404042, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 1usize]; 4usize] = [
+        [(-0.000011110918693821853)],
+        [(-0.000000028053179650782104)],
+        [(-0.03637506894107444)],
+        [(-0.0001880606216547664)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [1.0],
+        [(-0.0)],
+        [(-0.07058823529411766)],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [1.2347359288965631, 1.3216968636778716, 0.4710618088690629, 6.49545858676732],
+        [1.3216968636778716, 2.4161370080730578, 0.5155851464058083, 7.074548190820898],
+        [0.4710618088690629, 0.5155851464058083, 0.3028642304203879, 3.762456240748951],
+        [6.49545858676732, 7.074548190820898, 3.762456240748951, 47.64379297947406],
+    ];
     /// Initial covariance P0.
     pub const P0: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
@@ -720,8 +1157,9 @@ pub mod itc_luenberger {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -738,8 +1176,22 @@ pub mod itc_luenberger {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -751,7 +1203,6 @@ pub mod itc_luenberger {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
@@ -905,6 +1356,109 @@ pub mod itc_kalman {
         [0.0, 0.0, 0.0, 0.0],
         [0.0, 0.0, 0.0, 0.0],
     ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 4usize]; 1usize] = [
+        [1.8842472354762516, 2.0623405856232333, 1.2114569216815516, 15.049824962995803],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629537107129,
+            0.0012306861679454385,
+            0.000008688428544739443,
+            0.01743472071256038,
+        ],
+        [
+            0.0009999813741819073,
+            1.0000006153468834,
+            0.000000002898563684999025,
+            0.000008717414181589433,
+        ],
+        [0.0, 0.0, 0.990049833749168, 0.0],
+        [0.0, 0.0, 0.0009950166250831947, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.000000011594254739996101],
+        [0.000000000002900017167038929],
+        [0.003980066500332779],
+        [0.0000019933499667221437],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629318642704,
+            0.001230662256643328,
+            0.000008674382604582936,
+            0.017434546221055967,
+        ],
+        [
+            0.000999981368717558,
+            1.0000006153409027,
+            0.0000000028950504391290203,
+            0.000008717370536838679,
+        ],
+        [
+            (-0.007499429300263678),
+            (-0.008208252677115715),
+            0.9852281546385869,
+            (-0.0598993041710916),
+        ],
+        [
+            (-0.0000037559641641328776),
+            (-0.0000041109665377217984),
+            0.0009926017674686755,
+            0.9999700004319109,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 1usize]; 1usize] = [[0.990049833749168]];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 4usize]; 1usize] = [
+        [2.819501794269453, 3.107877685547138, 2.09809033419714, 25.406645802787803],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 4usize]; 4usize] = [
+        [
+            0.9996849681742861,
+            0.012305026025778456,
+            0.0008433080483827239,
+            0.1743212020318615,
+        ],
+        [
+            0.009998322200325245,
+            1.0000615283610519,
+            0.0000028343733188708844,
+            0.0008716517815714329,
+        ],
+        [0.0, 0.0, 0.904837418035959, 0.0],
+        [0.0, 0.0, 0.009516258196404042, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 1usize]; 4usize] = [
+        [(-0.000011110918693821853)],
+        [(-0.000000028053179650782104)],
+        [(-0.03637506894107444)],
+        [(-0.0001880606216547664)],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 4usize] = [
+        [0.0],
+        [1.0],
+        [(-0.0)],
+        [(-0.07058823529411766)],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 4usize]; 4usize] = [
+        [1.2347359288965631, 1.3216968636778716, 0.4710618088690629, 6.49545858676732],
+        [1.3216968636778716, 2.4161370080730578, 0.5155851464058083, 7.074548190820898],
+        [0.4710618088690629, 0.5155851464058083, 0.3028642304203879, 3.762456240748951],
+        [6.49545858676732, 7.074548190820898, 3.762456240748951, 47.64379297947406],
+    ];
     /// Initial covariance P0.
     pub const P0: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
@@ -939,8 +1493,9 @@ pub mod itc_kalman {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// Designs the controller (LQR, steady state, hold, predictor) at the design parameters
-    /// and assembles it; every failure is an error, never a panic.
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
             a: dense(&A0)?,
@@ -957,8 +1512,22 @@ pub mod itc_kalman {
             delay: DELAY,
         };
         let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
-        let law = ic_runtime::adaptive::Law::designed(
-            &problem,
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
             ic_runtime::adaptive::LawSpec::Intermittent {
                 timing: ic_runtime::control::Timing {
                     sample: SAMPLE,
@@ -970,7 +1539,6 @@ pub mod itc_kalman {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            SAMPLE,
             u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
