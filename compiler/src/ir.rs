@@ -517,6 +517,9 @@ pub enum Redesign {
     AtEvents,
     /// Every sample (adaptive CC baseline).
     EverySample,
+    /// At each event, spread over the open-loop interval that follows (one Newton–Kleinman
+    /// step of the LQR per sample; the new design is put in force at the next event).
+    Spread,
 }
 
 impl Redesign {
@@ -526,6 +529,7 @@ impl Redesign {
             Redesign::Never => "never",
             Redesign::AtEvents => "at_events",
             Redesign::EverySample => "every_sample",
+            Redesign::Spread => "spread",
         }
     }
 }

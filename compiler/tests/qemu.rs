@@ -3,7 +3,9 @@
 //! reporting through semihosting, on a Cortex-M4F (`mps2-an386`, f64 in software) and a
 //! Cortex-M7 (`mps2-an500`, built with `target-cpu=cortex-m7`: f64 in hardware). The pendulum
 //! must stay up, and every reported command must equal the host's run of the same program to
-//! within 1e-12 (relative): the same IEEE arithmetic on three processors.
+//! within 1e-12 (relative): the same IEEE arithmetic on three processors. The same again for the
+//! single-precision controller of `generated/rotpen_f32` (f32 on the M4F's FPU; the plant stays
+//! f64), whose commands equal the host's f32 run likewise, with no failed redesign.
 //!
 //! Needs the `thumbv7em-none-eabihf` target and `qemu-system-arm`; without them the test says
 //! so loudly and passes (`scripts/setup-embedded` installs both; `.ci/run` runs it first).
@@ -104,11 +106,12 @@ fn run_bounded(mut cmd: Command, limit: Duration) -> (i32, String) {
     (code, reader.join().expect("reader"))
 }
 
-/// The reported commands, by sample.
-fn commands(report: &str) -> Vec<(u32, f64)> {
+/// The reported commands of the run whose lines start with `tag`, by sample.
+fn commands(report: &str, tag: &str) -> Vec<(u32, f64)> {
+    let prefix = format!("{tag}u ");
     report
         .lines()
-        .filter_map(|l| l.strip_prefix("u "))
+        .filter_map(|l| l.strip_prefix(prefix.as_str()))
         .map(|l| {
             let (k, u) = l.split_once(' ').expect("k u");
             (k.parse().expect("k"), u.parse().expect("u"))
@@ -127,8 +130,12 @@ fn the_generated_controller_balances_the_pendulum_on_emulated_cortex_m4f_and_m7(
     let host = build(None, "", "icc-qemu");
     let (code, host_report) = run_bounded(Command::new(&host), Duration::from_secs(60));
     assert_eq!(code, 0, "the host run failed:\n{host_report}");
-    let reference = commands(&host_report);
-    assert_eq!(reference.len(), 500, "{host_report}");
+    // The f64 controller (generated/rotpen) and the f32 one (generated/rotpen_f32).
+    let tags = ["", "f32."];
+    let reference: Vec<_> = tags.iter().map(|t| commands(&host_report, t)).collect();
+    for r in &reference {
+        assert_eq!(r.len(), 500, "{host_report}");
+    }
     let link = "-C link-arg=-Tlink.x";
     let cores = [
         (
@@ -152,19 +159,23 @@ fn the_generated_controller_balances_the_pendulum_on_emulated_cortex_m4f_and_m7(
             .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
             .arg(&elf);
         let (code, report) = run_bounded(qemu, Duration::from_secs(90));
-        let done = report.lines().find(|l| l.starts_with("done")).unwrap_or("");
-        assert_eq!(
-            code, 0,
-            "{cpu}: the pendulum fell or the program failed:\n{done}"
-        );
-        let got = commands(&report);
-        assert_eq!(got.len(), reference.len(), "{cpu}: {done}");
-        for ((k, u), (_, r)) in got.iter().zip(&reference) {
-            assert!(
-                (u - r).abs() <= 1e-12 * r.abs().max(1.0),
-                "{cpu}: command {k} is {u} on the target, {r} on the host"
+        for (tag, reference) in tags.iter().zip(&reference) {
+            let done = format!("{tag}done");
+            let done = report.lines().find(|l| l.starts_with(&done)).unwrap_or("");
+            assert_eq!(
+                code, 0,
+                "{cpu}: the pendulum fell or the program failed:\n{report}"
             );
+            let got = commands(&report, tag);
+            assert_eq!(got.len(), reference.len(), "{cpu}: {done}");
+            for ((k, u), (_, r)) in got.iter().zip(reference) {
+                assert!(
+                    (u - r).abs() <= 1e-12 * r.abs().max(1.0),
+                    "{cpu}, {tag}: command {k} is {u} on the target, {r} on the host"
+                );
+            }
+            assert!(done.contains("samples 5000"), "{cpu}: {done}");
+            assert!(done.contains("failed_redesigns 0"), "{cpu}: {done}");
         }
-        assert!(done.contains("samples 5000"), "{cpu}: {done}");
     }
 }

@@ -32,6 +32,19 @@ fn the_realtime_protocol_in_f32_matches_f64_within_ten_percent() {
         assert_eq!(num(&s["redesign_failures"]), 0.0, "{name}");
         converged(s, "m_p", 1.0);
     }
+    // Spread over the open-loop interval (one Newton step per sample, in force at the next
+    // event), in f32, against the redesign at once in f64: the same control within 10 %, about
+    // as many redesigns, and the estimate converges.
+    let (s, d) = (by(&single, "rt_smh_ekf_spread"), by(&double, "rt_smh_ekf"));
+    for o in ["theta", "alpha"] {
+        let (rs, rd) = (num(&s["rms"][o]), num(&d["rms"][o]));
+        assert!(
+            (rs / rd - 1.0).abs() < 0.10,
+            "spread: RMS {o} {rs} in f32 against {rd} at once in f64"
+        );
+    }
+    assert!(num(&s["redesigns"]) >= 0.8 * num(&d["redesigns"]), "{s}");
+    converged(s, "m_p", 1.0);
 }
 
 #[test]

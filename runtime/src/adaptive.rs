@@ -5,7 +5,10 @@
 use super::Real;
 use nalgebra::{SMatrix, SVector};
 
-use super::control::{redesign, Continuous, Intermittent, Matrices, Output, Timing};
+use super::care::{NewtonSteps, Riccati};
+use super::control::{
+    redesign, redesign_with_lqr, Continuous, Intermittent, Matrices, Output, Timing,
+};
 use super::dense::Mat;
 use super::design::{design, observer_gain, HoldSpec, Problem};
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
@@ -21,6 +24,15 @@ pub enum Policy {
     AtEvents,
     /// Every sample (adaptive CC (5.19)).
     EverySample,
+    /// At events, spread over the open-loop interval that follows (intermittent laws): the
+    /// event rebuilds A(φ̂), B(φ̂); each sample after it takes one Newton–Kleinman step of the
+    /// LQR from the design in force; the next event completes the design (steady state, hold,
+    /// predictor), puts it in force and starts the next. The design in force stays until the
+    /// new one is complete, and no sample does more than one step of it. A redesign that cannot
+    /// continue (the old gain does not stabilise the new (A, B), or no convergence) is abandoned
+    /// and counted as failed, and the next event redesigns at once (as `AtEvents`, with its cold
+    /// fallback): only then does one sample carry a whole redesign.
+    Spread,
 }
 
 /// The state estimator of a loop.
@@ -164,6 +176,10 @@ pub struct Loop<
     pub redesigns: u64,
     /// Number of failed redesigns.
     pub redesign_failures: u64,
+    /// A redesign in progress (`Policy::Spread`): the new (A, B) and its LQR, step by step.
+    staged: Option<NewtonSteps<S>>,
+    /// The last spread redesign was abandoned: the next event redesigns at once.
+    catch_up: bool,
     /// The last command, which the plant receives over the next sample: the laws emulate the
     /// loop's delay t_d themselves (their output is the command issued t_d ago), so this is
     /// already the delayed one.
@@ -258,6 +274,8 @@ where
             sample,
             redesigns: 0,
             redesign_failures: 0,
+            staged: None,
+            catch_up: false,
             last_u: SVector::zeros(),
         }
     }
@@ -305,7 +323,7 @@ where
             Law::Continuous(_) => true,
         };
         let wants = match self.policy {
-            Policy::Never => false,
+            Policy::Never | Policy::Spread => false,
             Policy::AtEvents => event_now,
             Policy::EverySample => true,
         };
@@ -313,6 +331,12 @@ where
         if wants && t >= self.adapt_from {
             match self.redesign_now() {
                 Ok(()) => redesigned = true,
+                Err(_) => failed = true,
+            }
+        }
+        if self.policy == Policy::Spread && t >= self.adapt_from {
+            match self.spread(event_now) {
+                Ok(done) => redesigned = done,
                 Err(_) => failed = true,
             }
         }
@@ -434,9 +458,66 @@ where
         let mut problem = self.problem;
         problem.a = a;
         problem.b = b;
+        self.install(problem, How::Warm)
+    }
+
+    /// One sample's share of a spread redesign (`Policy::Spread`): at an event, complete and
+    /// install a solved one (then `Ok(true)`) and start the next; between events, one
+    /// Newton–Kleinman step. A failure abandons the redesign in progress.
+    fn spread(&mut self, event: bool) -> Result<bool> {
+        let Some(rebuild) = self.rebuild else {
+            return Ok(false);
+        };
+        if !event {
+            let Some(staged) = &mut self.staged else {
+                return Ok(false);
+            };
+            return match staged.advance(&self.problem.q, &self.problem.r) {
+                Ok(_) => Ok(false),
+                Err(e) => {
+                    self.staged = None;
+                    self.catch_up = true;
+                    self.redesign_failures += 1;
+                    Err(e)
+                }
+            };
+        }
+        if self.catch_up {
+            // The last spread redesign could not continue from the design in force: this event
+            // redesigns at once, with the cold solve to fall back on.
+            self.catch_up = false;
+            return self.redesign_now().map(|()| true);
+        }
+        let mut installed = Ok(false);
+        if let Some(staged) = self.staged {
+            if let Some(lqr) = staged.solution() {
+                self.staged = None;
+                let mut problem = self.problem;
+                problem.a = staged.a;
+                problem.b = staged.b;
+                installed = self.install(problem, How::Solved(lqr)).map(|()| true);
+            }
+        }
+        if self.staged.is_none() {
+            let Some((a, b)) = rebuild(&self.filter.x) else {
+                self.redesign_failures += 1;
+                return Err(super::Error::NonFinite);
+            };
+            let p0 = match &self.law {
+                Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
+                Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
+            };
+            self.staged = Some(NewtonSteps::new(a, b, p0));
+        }
+        installed
+    }
+
+    /// Puts the design for `problem` in force (its LQR found as `how` says), or keeps the old
+    /// one on failure.
+    fn install(&mut self, problem: Problem<S>, how: How<S>) -> Result<()> {
         let result = match &mut self.law {
             Law::Intermittent(ic) => {
-                let next = redesign::<S, N, M, P, H>(
+                let next = how.design(
                     &problem,
                     &ic.m,
                     self.sample,
@@ -446,7 +527,7 @@ where
             }
             Law::Continuous(cc) => {
                 let fake: Matrices<N, M, P, N> = super::control::matrices_for_continuous(cc);
-                match redesign::<S, N, M, P, N>(&problem, &fake, self.sample, cc.delay_steps) {
+                match how.design(&problem, &fake, self.sample, cc.delay_steps) {
                     Ok(m) => {
                         cc.set_design(&m);
                         Ok(())
@@ -465,6 +546,31 @@ where
                 self.redesign_failures += 1;
                 Err(e)
             }
+        }
+    }
+}
+
+/// How a redesign finds its LQR.
+#[derive(Clone, Copy)]
+enum How<const S: usize> {
+    /// Warm-started from the design in force, at once ([`redesign`]).
+    Warm,
+    /// Already solved, step by step (`Policy::Spread`).
+    Solved(Riccati<S>),
+}
+
+impl<const S: usize> How<S> {
+    /// The new design's matrices for `problem` (`previous` is the design in force).
+    fn design<const N: usize, const M: usize, const P: usize, const H: usize>(
+        self,
+        problem: &Problem<S>,
+        previous: &Matrices<N, M, P, H>,
+        sample: Real,
+        delay_steps: usize,
+    ) -> Result<Matrices<N, M, P, H>> {
+        match self {
+            How::Warm => redesign(problem, previous, sample, delay_steps),
+            How::Solved(lqr) => redesign_with_lqr(problem, lqr, sample, delay_steps),
         }
     }
 }

@@ -313,11 +313,7 @@ fn newton_kleinman<const S: usize>(
 ) -> Result<Riccati<S>> {
     let mut p = *p0;
     for _ in 0..MAX_NEWTON_STEPS {
-        let k = r.solve(&b.transpose().mul(&p)?)?;
-        let ac = a.sub(&b.mul(&k)?)?;
-        let rhs = q.add(&k.transpose().mul(&r.mul(&k)?)?)?;
-        let mut next = lyapunov(&ac, &rhs)?;
-        let step = next.sub(&p)?;
+        let (mut next, step) = newton_step(a, b, q, r, &p)?;
         let mut change = step.norm1();
         // Near the solution the optimal t is 1 to first order: the search is skipped there, so
         // a start that is already accurate (the sign function's, usually) costs nothing extra.
@@ -331,15 +327,110 @@ fn newton_kleinman<const S: usize>(
             }
         }
         p = next;
-        if change <= super::tol::NEWTON_CONVERGED * p.norm1().max(super::tol::TINY) {
-            let k = r.solve(&b.transpose().mul(&p)?)?;
-            if residual(a, b, q, r, &p)? > ACCEPTED_RESIDUAL {
-                return Err(Error::NotConverged);
-            }
-            return Ok(Riccati { p, k: k.finite()? });
+        if newton_converged(change, &p) {
+            return accept(a, b, q, r, p, ACCEPTED_RESIDUAL);
         }
     }
     Err(Error::NotConverged)
+}
+
+/// One plain Newton–Kleinman step from `p`: the closed loop of p's gain, its Lyapunov
+/// equation. Returns the next iterate and the step (next − p).
+fn newton_step<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    p: &Mat<S>,
+) -> Result<(Mat<S>, Mat<S>)> {
+    let k = r.solve(&b.transpose().mul(p)?)?;
+    let ac = a.sub(&b.mul(&k)?)?;
+    let rhs = q.add(&k.transpose().mul(&r.mul(&k)?)?)?;
+    let next = lyapunov(&ac, &rhs)?;
+    let step = next.sub(p)?;
+    Ok((next, step))
+}
+
+/// Whether a Newton step of 1-norm `change` ends the iteration at `p`.
+fn newton_converged<const S: usize>(change: Real, p: &Mat<S>) -> bool {
+    change <= super::tol::NEWTON_CONVERGED * p.norm1().max(super::tol::TINY)
+}
+
+/// The gain of a converged `p`, if its residual is at most `accepted`.
+fn accept<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+    p: Mat<S>,
+    accepted: Real,
+) -> Result<Riccati<S>> {
+    let k = r.solve(&b.transpose().mul(&p)?)?;
+    if residual(a, b, q, r, &p)? > accepted {
+        return Err(Error::NotConverged);
+    }
+    Ok(Riccati { p, k: k.finite()? })
+}
+
+/// A warm-started CARE solved one Newton–Kleinman step at a time, so that a redesign can be
+/// spread over the samples of an open-loop interval (`Policy::Spread`): [`NewtonSteps::advance`]
+/// does one step (one Lyapunov solve) per call. Unlike [`care_warm`] it has no cold fallback
+/// (a Schur solve is not divisible): a start that does not stabilise the new (A, B), or that
+/// does not converge within the step limit, ends in an error and the caller keeps its design.
+#[derive(Clone, Copy, Debug)]
+pub struct NewtonSteps<const S: usize> {
+    /// The new A.
+    pub a: Mat<S>,
+    /// The new B.
+    pub b: Mat<S>,
+    p: Mat<S>,
+    k: Option<Mat<S>>,
+    steps: usize,
+}
+
+impl<const S: usize> NewtonSteps<S> {
+    /// Starts from the previous solution `p0` for the new (A, B).
+    pub fn new(a: Mat<S>, b: Mat<S>, p0: Mat<S>) -> Self {
+        NewtonSteps {
+            a,
+            b,
+            p: p0,
+            k: None,
+            steps: 0,
+        }
+    }
+
+    /// One step, unless already solved; whether solved (converged and accepted) now.
+    pub fn advance(&mut self, q: &Mat<S>, r: &Mat<S>) -> Result<bool> {
+        if self.k.is_some() {
+            return Ok(true);
+        }
+        if self.steps >= MAX_NEWTON_STEPS {
+            return Err(Error::NotConverged);
+        }
+        self.steps += 1;
+        let (next, step) = newton_step(&self.a, &self.b, q, r, &self.p)?;
+        self.p = next;
+        if newton_converged(step.norm1(), &self.p) {
+            // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
+            // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
+            // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding
+            // of the residual's own terms.)
+            let accepted = accept(&self.a, &self.b, q, r, self.p, SCHUR_ACCEPTED_RESIDUAL)?;
+            self.k = Some(accepted.k);
+        }
+        Ok(self.k.is_some())
+    }
+
+    /// The solution, once solved.
+    pub fn solution(&self) -> Option<Riccati<S>> {
+        self.k.map(|k| Riccati { p: self.p, k })
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
 }
 
 /// The t in [0, 2] minimising f(t) = ‖(1 − t) R − t² V‖_F² = α(1 − t)² − 2β(1 − t)t² + γt⁴
@@ -460,6 +551,45 @@ mod tests {
             exact_line_search(&m(&[&[2.0]]), &m(&[&[0.0]])).unwrap(),
             1.0
         );
+    }
+
+    /// One step at a time reaches the one-shot warm start's solution, and a scalar's is the
+    /// closed form: for ẋ = ax + bu with cost q x² + r u², p = r(a + √(a² + b²q/r))/b².
+    #[test]
+    fn newton_steps_one_at_a_time_reach_the_warm_solution() {
+        let (a, b, q, r) = (
+            m(&[&[0.0, 1.0], &[9.0, -0.5]]),
+            m(&[&[0.0], &[2.0]]),
+            M::identity(2).unwrap(),
+            m(&[&[0.1]]),
+        );
+        let start = care(&a, &b, &q, &r).unwrap();
+        // The plant changes by 5 %: both solvers start from the old solution.
+        let a2 = m(&[&[0.0, 1.0], &[9.45, -0.5]]);
+        let warm = care_warm(&a2, &b, &q, &r, &start.p).unwrap();
+        let mut steps = NewtonSteps::new(a2, b, start.p);
+        while !steps.advance(&q, &r).unwrap() {}
+        assert!(steps.steps() > 1 && steps.steps() < 10, "{}", steps.steps());
+        let got = steps.solution().unwrap();
+        let err = got.p.sub(&warm.p).unwrap().norm1() / warm.p.norm1();
+        assert!(err < 1e-12, "{err}");
+        // A scalar plant against the closed form.
+        let (a, b, q, r) = (1.5, 0.5, 2.0, 0.25);
+        let exact = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
+        let mut steps = NewtonSteps::new(m(&[&[a]]), m(&[&[b]]), m(&[&[1.2 * exact]]));
+        while !steps.advance(&m(&[&[q]]), &m(&[&[r]])).unwrap() {}
+        let p = steps.solution().unwrap().p.at(0, 0);
+        assert!((p - exact).abs() < 1e-12 * exact, "{p} against {exact}");
+    }
+
+    /// A start whose gain does not stabilise the new plant ends in an error (no cold
+    /// fallback), as a spread redesign must: the caller keeps its design.
+    #[test]
+    fn newton_steps_from_a_destabilising_start_fail() {
+        let mut steps = NewtonSteps::new(m(&[&[3.0]]), m(&[&[1.0]]), m(&[&[0.1]]));
+        // k = p·b/r = 0.1 leaves a − bk = 2.9 > 0: the Lyapunov equation has no solution.
+        let r = (0..5).try_for_each(|_| steps.advance(&m(&[&[1.0]]), &m(&[&[1.0]])).map(|_| ()));
+        assert!(r.is_err());
     }
 
     #[test]

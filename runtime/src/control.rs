@@ -10,7 +10,7 @@ use super::Real;
 use nalgebra::{SMatrix, SVector};
 
 use super::dense::Mat;
-use super::design::{design, Design, Problem};
+use super::design::{Design, Problem};
 use super::expm::{expm, zoh};
 use super::{Error, Result};
 
@@ -507,7 +507,25 @@ pub fn redesign<const S: usize, const N: usize, const M: usize, const P: usize, 
     delay_steps: usize,
 ) -> Result<Matrices<N, M, P, H>> {
     let p0 = Mat::<S>::from_matrix(&previous.p)?;
-    let d = design(problem, Some(&p0))?;
+    let lqr = super::care::care_warm(&problem.a, &problem.b, &problem.q, &problem.r, &p0)?;
+    redesign_with_lqr(problem, lqr, sample, delay_steps)
+}
+
+/// The last part of a redesign spread over samples: steady state, hold and predictor for the
+/// new (A, B) of `problem`, whose LQR `lqr` was solved step by step.
+pub fn redesign_with_lqr<
+    const S: usize,
+    const N: usize,
+    const M: usize,
+    const P: usize,
+    const H: usize,
+>(
+    problem: &Problem<S>,
+    lqr: super::care::Riccati<S>,
+    sample: Real,
+    delay_steps: usize,
+) -> Result<Matrices<N, M, P, H>> {
+    let d = super::design::design_with_lqr(problem, lqr)?;
     let system_matched = matches!(problem.hold, super::design::HoldSpec::SystemMatched);
     Matrices::from_design(
         &d,

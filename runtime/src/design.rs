@@ -221,6 +221,11 @@ pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<
         Some(p0) => care_warm(&pr.a, &pr.b, &pr.q, &pr.r, p0)?,
         None => care(&pr.a, &pr.b, &pr.q, &pr.r)?,
     };
+    design_with_lqr(pr, lqr)
+}
+
+/// The rest of [`design`] once the LQR is solved: steady state and hold.
+pub fn design_with_lqr<const S: usize>(pr: &Problem<S>, lqr: Riccati<S>) -> Result<Design<S>> {
     let (x_ss, u_ss) = steady_state(&pr.a, &pr.b, &pr.c)?;
     let (a_h, k_h, hold_out) = match pr.hold {
         HoldSpec::SystemMatched => {

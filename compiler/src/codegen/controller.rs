@@ -198,6 +198,7 @@ fn policy(redesign: Redesign) -> TokenStream {
         Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
         Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
         Redesign::EverySample => quote!(ic_runtime::adaptive::Policy::EverySample),
+        Redesign::Spread => quote!(ic_runtime::adaptive::Policy::Spread),
     }
 }
 

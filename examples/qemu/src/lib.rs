@@ -4,7 +4,8 @@
 //! It reports every 10th command and a summary line through `out`, so the target's run (QEMU,
 //! semihosting) can be compared with the host's, line by line, and a `cost` line: instructions
 //! (as counted by `clock`) for the start-up design, the steps with and without an event (an
-//! event redesigns) and the EKF step alone.
+//! event redesigns) and the EKF step alone. Then the same with the single-precision controller of
+//! `generated/rotpen_f32` (the plant stays f64), its lines prefixed `f32.`.
 #![no_std]
 
 use core::fmt::Write;
@@ -12,7 +13,6 @@ use core::fmt::Write;
 use ic_runtime::backend::Backend;
 use ic_runtime::nalgebra::SVector;
 use icc_gen_rotpen as plant;
-use plant::rt_smh_ekf as controller;
 
 /// What the target measures (a host measures nothing: only the commands are compared).
 pub trait Meter {
@@ -24,105 +24,136 @@ pub trait Meter {
     fn stack_peak(&mut self) -> usize;
 }
 
-/// Runs the loop, writing its report to `out`. Returns whether the pendulum stayed up.
-pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
-    meter.repaint_stack();
-    let start = meter.instructions();
-    let designed = controller::new();
-    let cost_new = meter.instructions() - start;
-    let stack_new = meter.stack_peak();
-    meter.repaint_stack();
-    let Ok(mut ctrl) = designed else {
-        let _ = writeln!(out, "design failed");
-        return false;
-    };
-    let mut x0 = plant::X_EQ;
-    x0[1] = 12.0f64.to_radians();
-    let no_change = |_: f64, _: &mut plant::Params| {};
-    let mut rig = ic_runtime::sim::Rig::new(
-        plant::f,
-        plant::h,
-        no_change,
-        plant::Params::REALTIME,
-        x0,
-        controller::SAMPLE,
-        5.0,
-    );
-    let (lo, hi) = plant::ACTUATOR_LIMIT;
-    let (mut k, mut max_alpha, mut events) = (0u32, 0.0f64, 0u32);
-    // Instructions of the steps without and with an event: (sum, count, max).
-    let mut quiet = (0u64, 0u64, 0u64);
-    let mut eventful = (0u64, 0u64, 0u64);
-    let mut last = ([0.0; plant::N_OUTPUTS], [0.0; plant::N_INPUTS]);
-    while let Some(t) = rig.tick() {
-        let y = rig.read();
-        let w = [
-            if t % 10.0 < 5.0 { -10.0f64 } else { 10.0 }.to_radians(),
-            0.0,
-        ];
-        let before = meter.instructions();
-        let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
-        let cost = meter.instructions() - before;
-        let bucket = if report.output.event {
-            &mut eventful
-        } else {
-            &mut quiet
+/// The §5.4 protocol for controller module `$ctrl` (scalar `$s`) against the f64 pendulum,
+/// every report line prefixed with `$tag`.
+macro_rules! protocol {
+    ($out:ident, $meter:ident, $ctrl:path, $s:ty, $tag:literal) => {{
+        use $ctrl as controller;
+        let (out, meter) = ($out, $meter);
+        meter.repaint_stack();
+        let start = meter.instructions();
+        let designed = controller::new();
+        let cost_new = meter.instructions() - start;
+        let stack_new = meter.stack_peak();
+        meter.repaint_stack();
+        let Ok(mut ctrl) = designed else {
+            let _ = writeln!(out, "{}design failed", $tag);
+            return false;
         };
-        *bucket = (bucket.0 + cost, bucket.1 + 1, bucket.2.max(cost));
-        events += u32::from(report.output.event);
-        let u: [f64; plant::N_INPUTS] = report.output.u.into();
-        // The torque the ±10 V amplifier can deliver (5.13), at the true state.
-        let p = plant::Params::REALTIME;
-        let volts = plant::actuator(&rig.x, &u, &p)[0].clamp(lo, hi);
-        let per_volt = p.eta_g * p.eta_m * p.K_g * p.k_t / p.R_m;
-        let tau = per_volt * (volts - p.K_g * p.k_m * rig.x[2]);
-        rig.write(&[tau]);
-        last = (y, u);
-        if k % 10 == 0 {
-            let _ = writeln!(out, "u {k} {:e}", u[0]);
+        let mut x0 = plant::X_EQ;
+        x0[1] = 12.0f64.to_radians();
+        let no_change = |_: f64, _: &mut plant::Params| {};
+        let mut rig = ic_runtime::sim::Rig::new(
+            plant::f,
+            plant::h,
+            no_change,
+            plant::Params::REALTIME,
+            x0,
+            controller::SAMPLE as f64,
+            5.0,
+        );
+        let (lo, hi) = plant::ACTUATOR_LIMIT;
+        let (mut k, mut max_alpha, mut events) = (0u32, 0.0f64, 0u32);
+        // Instructions of the steps without and with an event: (sum, count, max).
+        let mut quiet = (0u64, 0u64, 0u64);
+        let mut eventful = (0u64, 0u64, 0u64);
+        let to_s = |v: [f64; plant::N_OUTPUTS]| SVector::from(v.map(|x| x as $s));
+        let mut last = (
+            SVector::<$s, { plant::N_OUTPUTS }>::zeros(),
+            SVector::<$s, { plant::N_INPUTS }>::zeros(),
+        );
+        while let Some(t) = rig.tick() {
+            let y = to_s(rig.read());
+            let w = to_s([
+                if t % 10.0 < 5.0 { -10.0f64 } else { 10.0 }.to_radians(),
+                0.0,
+            ]);
+            let before = meter.instructions();
+            let report = ctrl.step(t as $s, &y, &w);
+            let cost = meter.instructions() - before;
+            let bucket = if report.output.event {
+                &mut eventful
+            } else {
+                &mut quiet
+            };
+            *bucket = (bucket.0 + cost, bucket.1 + 1, bucket.2.max(cost));
+            events += u32::from(report.output.event);
+            let u: [f64; plant::N_INPUTS] = report.output.u.map(|v| v as f64).into();
+            // The torque the ±10 V amplifier can deliver (5.13), at the true state.
+            let p = plant::Params::REALTIME;
+            let volts = plant::actuator(&rig.x, &u, &p)[0].clamp(lo, hi);
+            let per_volt = p.eta_g * p.eta_m * p.K_g * p.k_t / p.R_m;
+            let tau = per_volt * (volts - p.K_g * p.k_m * rig.x[2]);
+            rig.write(&[tau]);
+            last = (y, report.output.u);
+            if k % 10 == 0 {
+                let _ = writeln!(out, "{}u {k} {:e}", $tag, u[0]);
+            }
+            if t >= 1.0 {
+                max_alpha = max_alpha.max(rig.x[1].abs());
+            }
+            k += 1;
         }
-        if t >= 1.0 {
-            max_alpha = max_alpha.max(rig.x[1].abs());
+        let stack_loop = meter.stack_peak();
+        // The EKF step alone, on a copy, at the last sample's measurement and command.
+        let mut copy = ctrl;
+        let (y, u) = last;
+        let before = meter.instructions();
+        for _ in 0..100 {
+            let _ = copy
+                .filter
+                .ekf_step(&copy.model, &u, &y, controller::SAMPLE);
         }
-        k += 1;
-    }
-    let stack_loop = meter.stack_peak();
-    // The EKF step alone, on a copy, at the last sample's measurement and command.
-    let mut copy = ctrl;
-    let (y, u) = (SVector::from(last.0), SVector::from(last.1));
-    let before = meter.instructions();
-    for _ in 0..100 {
-        let _ = copy
-            .filter
-            .ekf_step(&copy.model, &u, &y, controller::SAMPLE);
-    }
-    let cost_ekf = (meter.instructions() - before) / 100;
-    let mean = |b: (u64, u64, u64)| b.0 / b.1.max(1);
-    let _ = writeln!(
-        out,
-        "cost new {cost_new} step_no_event {} step_event {} step_event_max {} ekf {cost_ekf} events {}",
-        mean(quiet),
-        mean(eventful),
-        eventful.2,
-        eventful.1
-    );
-    let _ = writeln!(
-        out,
-        "memory stack_new {stack_new} stack_loop {stack_loop} controller_bytes {}",
-        core::mem::size_of::<controller::Controller>()
-    );
-    let up = max_alpha < 20.0f64.to_radians();
-    let _ = writeln!(
-        out,
-        "done samples {k} events {events} redesigns {} max_alpha_deg {:e} m_p_factor {:e}",
-        ctrl.redesigns,
-        max_alpha.to_degrees(),
-        ctrl.parameter_estimates()
-            .first()
-            .copied()
-            .unwrap_or(f64::NAN)
-    );
-    up
+        let cost_ekf = (meter.instructions() - before) / 100;
+        let mean = |b: (u64, u64, u64)| b.0 / b.1.max(1);
+        let _ = writeln!(
+            out,
+            "{}cost new {cost_new} step_no_event {} step_event {} step_event_max {} ekf {cost_ekf} events {} step_no_event_max {}",
+            $tag,
+            mean(quiet),
+            mean(eventful),
+            eventful.2,
+            eventful.1,
+            quiet.2
+        );
+        let _ = writeln!(
+            out,
+            "{}memory stack_new {stack_new} stack_loop {stack_loop} controller_bytes {}",
+            $tag,
+            core::mem::size_of::<controller::Controller>()
+        );
+        let up = max_alpha < 20.0f64.to_radians();
+        let _ = writeln!(
+            out,
+            "{}done samples {k} events {events} redesigns {} failed_redesigns {} max_alpha_deg {:e} m_p_factor {:e}",
+            $tag,
+            ctrl.redesigns,
+            ctrl.redesign_failures,
+            max_alpha.to_degrees(),
+            ctrl.parameter_estimates()
+                .first()
+                .map_or(f64::NAN, |&v| v as f64)
+        );
+        up
+    }};
+}
+
+/// Runs the loop with the f64 controller (`generated/rotpen`), writing its report to `out`.
+/// Returns whether the pendulum stayed up.
+pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
+    protocol!(out, meter, plant::rt_smh_ekf, f64, "")
+}
+
+/// The same loop with the f32 controller whose redesigns are spread over the open-loop interval
+/// (`redesign spread`); its lines are prefixed `f32.spread.`.
+pub fn run_f32_spread(out: &mut impl Write, meter: &mut impl Meter) -> bool {
+    protocol!(out, meter, icc_gen_rotpen_f32::rt_smh_ekf_spread, f32, "f32.spread.")
+}
+
+/// The same loop with the f32 controller (`generated/rotpen_f32`, `scalar f32`) against the
+/// same f64 pendulum; every report line is prefixed `f32.`.
+pub fn run_f32(out: &mut impl Write, meter: &mut impl Meter) -> bool {
+    protocol!(out, meter, icc_gen_rotpen_f32::rt_smh_ekf, f32, "f32.")
 }
 
 #[cfg(feature = "budgets")]
@@ -130,7 +161,12 @@ pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
 /// small displacement of the first state; the mean instructions of the steps without and with
 /// an event, and the controller's size. One `budget` line each.
 macro_rules! budget {
-    ($out:ident, $meter:ident, $plant:ident, $ctrl:ident) => {{
+    ($out:ident, $meter:ident, $plant:ident, $ctrl:ident) => {
+        budget!($out, $meter, $plant, $ctrl, ic_runtime, f64)
+    };
+    ($out:ident, $meter:ident, $plant:ident, $ctrl:ident, $rt:path, $s:ty) => {{
+        use $rt as rt;
+        use rt::backend::Backend as _;
         use plant::$ctrl as controller;
         use $plant as plant;
         let start = $meter.instructions();
@@ -140,8 +176,8 @@ macro_rules! budget {
             let mut x0 = plant::X_EQ;
             x0[0] += 0.01;
             ctrl.set_state(&x0);
-            let no_change = |_: f64, _: &mut plant::Params| {};
-            let mut rig = ic_runtime::sim::Rig::new(
+            let no_change = |_: $s, _: &mut plant::Params| {};
+            let mut rig = rt::sim::Rig::new(
                 plant::f,
                 plant::h,
                 no_change,
@@ -150,7 +186,7 @@ macro_rules! budget {
                 controller::SAMPLE,
                 200.0 * controller::SAMPLE,
             );
-            let w = SVector::<f64, { plant::N_OUTPUTS }>::zeros();
+            let w = SVector::<$s, { plant::N_OUTPUTS }>::zeros();
             let (mut quiet, mut eventful) = ((0u64, 0u64), (0u64, 0u64));
             while let Some(t) = rig.tick() {
                 let y = rig.read();
@@ -186,7 +222,8 @@ macro_rules! budget {
     }};
 }
 
-/// The budget of every controller of the three thesis models (rotpen, standing, tulip).
+/// The budget of every controller of the three thesis models (rotpen, standing, tulip), and of
+/// the single-precision controllers of rotpen_f32.
 #[cfg(feature = "budgets")]
 pub fn budgets(out: &mut impl Write, meter: &mut impl Meter) {
     use icc_gen_rotpen as rotpen;
@@ -220,6 +257,11 @@ pub fn budgets(out: &mut impl Write, meter: &mut impl Meter) {
     budget!(out, meter, tulip, cc_low);
     budget!(out, meter, tulip, icc_low);
     budget!(out, meter, tulip, ice_low);
+    use icc_gen_rotpen_f32 as rotpen_f32;
+    budget!(out, meter, rotpen_f32, smh_ekf, ic_runtime::f32, f32);
+    budget!(out, meter, rotpen_f32, smh_ukf, ic_runtime::f32, f32);
+    budget!(out, meter, rotpen_f32, rt_smh_ekf, ic_runtime::f32, f32);
+    budget!(out, meter, rotpen_f32, rt_smh_ukf, ic_runtime::f32, f32);
 }
 
 #[cfg(feature = "casadi")]

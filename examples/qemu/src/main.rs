@@ -119,6 +119,8 @@ mod target {
             Ok(stream) => {
                 let mut out = Out(stream);
                 let ok = qemu_firmware::run(&mut out, &mut clock);
+                let ok = qemu_firmware::run_f32(&mut out, &mut clock) && ok;
+                let ok = qemu_firmware::run_f32_spread(&mut out, &mut clock) && ok;
                 #[cfg(feature = "budgets")]
                 qemu_firmware::budgets(&mut out, &mut clock);
                 #[cfg(feature = "casadi")]
@@ -161,7 +163,10 @@ fn main() {
             0
         }
     }
-    std::process::exit(if qemu_firmware::run(&mut Out, &mut Nothing) {
+    let ok = qemu_firmware::run(&mut Out, &mut Nothing);
+    let ok = qemu_firmware::run_f32(&mut Out, &mut Nothing) && ok;
+    let ok = qemu_firmware::run_f32_spread(&mut Out, &mut Nothing) && ok;
+    std::process::exit(if ok {
         0
     } else {
         1

@@ -3494,6 +3494,432 @@ pub mod rt_smh_ekf {
         controller.step_array(t, y, w)
     }
 }
+/// Controller `rt_smh_ekf_spread`: intermittent control with a system-matched hold; redesign
+/// spread.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
+/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
+/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
+/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
+/// 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
+/// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
+/// at each event, spread over the open-loop interval that follows.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
+///   rejected by the estimator (prediction only).
+/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
+///   `X_EQ`).
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
+/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
+/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_rotpen as plant;
+/// use plant::rt_smh_ekf_spread as controller;
+/// use ic_runtime::f32::backend::Backend;
+/// use ic_runtime::f32::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the equilibrium, with the first state displaced a little.
+/// let mut x0 = plant::X_EQ;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f32, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::f32::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// let w = [0.0; plant::N_OUTPUTS];
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f32; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::f32::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f32] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod rt_smh_ekf_spread {
+    /// Sample period, s.
+    pub const SAMPLE: f32 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f32 = 0.003;
+    /// LQR state weight Q_c.
+    pub const LQR_Q: [[f32; 4usize]; 4usize] = [
+        [1.5, 0.0, 0.0, 0.0],
+        [0.0, 1.5, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f32; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[
+            0.07,
+            0.16,
+            0.216,
+            0.001,
+            0.001,
+            0.0024,
+            0.0024,
+            0.9,
+            0.69,
+            70.0,
+            0.0077,
+            0.0077,
+            2.6,
+        ],
+    );
+    pub use super::estimation_1::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "factor";
+    /// Initial covariance P0.
+    pub const P0: [[f32; 5usize]; 5usize] = [
+        [0.1, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.1, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.1, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.1, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f32; 5usize]; 5usize] = [
+        [0.0000001, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0000001, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.001, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.001, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.000001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f32; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
+    /// Initial estimate x0.
+    pub const X0: [f32; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 8usize;
+    /// Hold states.
+    pub const H: usize = 4usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4usize;
+    /// A of the design model at the design parameters.
+    pub const A0: [[f32; 4usize]; 4usize] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, (-1.1061222333738316), (-0.9584279752786438)],
+        [0.0, 77.37064243832869, (-0.9584279752786438), (-1.6900533516454495)],
+    ];
+    /// B of the design model.
+    pub const B0: [[f32; 1usize]; 4usize] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// C of the design model.
+    pub const C0: [[f32; 4usize]; 2usize] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f32; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f32; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f32; 4usize]; 4usize] = [
+        [
+            1.0,
+            0.00002191812232297265,
+            0.0009994472939425145,
+            (-0.00000047146296868825914),
+        ],
+        [0.0, 1.000038656785267, (-0.0000004787706929439196), 0.000999168484611874],
+        [0.0, 0.043816104324261924, 0.9988949409903835, (-0.0009351833264376634)],
+        [0.0, 0.07728530061695207, (-0.0009571014487606356), 0.9983504676062163],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f32; 1usize]; 4usize] = [
+        [0.00023029419061877302],
+        [0.00019948778872663325],
+        [0.46044125400692865],
+        [0.39879227031693165],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f32; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f32; 4usize]; 4usize] = [
+        [
+            1.0002820516288715,
+            (-0.0011501592296701009),
+            0.0011183387132271368,
+            (-0.00016510527853346674),
+        ],
+        [
+            0.0002443216461481923,
+            0.9990233679560637,
+            0.00010250857027269009,
+            0.0008565576973905276,
+        ],
+        [
+            0.5639230644220963,
+            (-2.2995897987720113),
+            1.2366018238213763,
+            (-0.33009763543569487),
+        ],
+        [
+            0.48841878782126896,
+            (-1.9523594200444152),
+            0.20492294654690832,
+            0.7132599366483545,
+        ],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f32; 4usize]; 4usize] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f32; 4usize]; 1usize] = [
+        [
+            (-1.2247448713915858),
+            5.089478587557252,
+            (-0.5162588729015489),
+            0.7148847963660181,
+        ],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f32; 4usize]; 4usize] = [
+        [1.0, 0.00019690609288105682, 0.002995031931259575, (-0.000004104098751842567)],
+        [0.0, 1.0003474117616107, (-0.000004301137896047549), 0.002992758874074682],
+        [0.0, 0.13109497824670183, 0.9966910620742265, (-0.0026666801510399096)],
+        [0.0, 0.23136295644224728, (-0.0028635862439209655), 0.9952936119266997],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f32; 4usize]; 4usize] = [
+        [
+            0.002467765726857345,
+            (-0.01029235374425867),
+            0.0010417497296647759,
+            (-0.0014454465241888757),
+        ],
+        [
+            0.0021364652974195947,
+            (-0.008910604030036002),
+            0.0009018940523535667,
+            (-0.0012513950838350556),
+        ],
+        [
+            1.6078968933424083,
+            (-6.726364064309482),
+            0.6795881764184762,
+            (-0.9445054413321343),
+        ],
+        [
+            1.3914520441869154,
+            (-5.820925291865631),
+            0.5881072181875396,
+            (-0.8173650100652099),
+        ],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f32; 2usize]; 4usize] = [
+        [1.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f32; 2usize]; 1usize] = [[0.0, 0.0]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f32; 4usize]; 4usize] = [
+        [
+            0.6293460192052294,
+            (-1.011709478333895),
+            0.13202259062982213,
+            (-0.1554342259795651),
+        ],
+        [
+            (-1.011709478333895),
+            1.9724567765703256,
+            (-0.24694328555738437),
+            0.2977419425435483,
+        ],
+        [
+            0.13202259062982213,
+            (-0.24694328555738437),
+            0.03310551769734795,
+            (-0.03949985960744181),
+        ],
+        [
+            (-0.1554342259795651),
+            0.2977419425435483,
+            (-0.03949985960744181),
+            0.04737695226917129,
+        ],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::f32::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f32; C]; R],
+    ) -> ic_runtime::f32::Result<ic_runtime::f32::dense::Mat<S>> {
+        ic_runtime::f32::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    fn rebuild(
+        x: &nalgebra::SVector<f32, N_AUG>,
+    ) -> Option<(ic_runtime::f32::dense::Mat<S>, ic_runtime::f32::dense::Mat<S>)> {
+        let mut p = DESIGN_PARAMS;
+        p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
+        let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
+        Some((a, b))
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::f32::Result<Controller> {
+        let problem = ic_runtime::f32::design::Problem {
+            a: dense(&A0)?,
+            b: dense(&B0)?,
+            c: dense(&C0)?,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+        };
+        let u_eq = nalgebra::SVector::<f32, { super::N_INPUTS }>::from([0.0]);
+        let design = ic_runtime::f32::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::f32::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::f32::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::f32::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.017453292519943295,
+                    delay_steps: 3usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::f32::control::Trigger::PredictionError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+            u_eq,
+        )?;
+        let filter = ic_runtime::f32::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
+        Ok(
+            ic_runtime::f32::adaptive::Loop::new(
+                Model { params: DESIGN_PARAMS },
+                filter,
+                estimator,
+                law,
+                problem,
+                ic_runtime::f32::adaptive::Policy::Spread,
+                Some(rebuild),
+                SAMPLE,
+            ),
+        )
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt.
+    pub fn step(
+        controller: &mut Controller,
+        t: f32,
+        y: &[f32; super::N_OUTPUTS],
+        w: &[f32; super::N_OUTPUTS],
+    ) -> [f32; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
 /// Controller `rt_smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
 ///
 /// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the

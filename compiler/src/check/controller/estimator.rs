@@ -22,11 +22,12 @@ impl Checker {
             "never" => ir::Redesign::Never,
             "at_events" => ir::Redesign::AtEvents,
             "every_sample" => ir::Redesign::EverySample,
+            "spread" => ir::Redesign::Spread,
             _ => {
                 self.unknown(
                     "redesign policy",
                     id,
-                    &["never", "at_events", "every_sample"],
+                    &["never", "at_events", "every_sample", "spread"],
                 );
                 return None;
             }
@@ -36,6 +37,13 @@ impl Checker {
             self.diags.push(Diagnostic::error(
                 id.span,
                 "a continuous controller has no events to redesign at",
+                "use `every_sample`",
+            ));
+        }
+        if r == ir::Redesign::Spread && continuous {
+            self.diags.push(Diagnostic::error(
+                id.span,
+                "a continuous controller has no open-loop interval to spread a redesign over",
                 "use `every_sample`",
             ));
         }

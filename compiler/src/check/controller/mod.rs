@@ -19,7 +19,7 @@ const CONTROLLER_STATEMENTS: &[(&str, &str)] = &[
     ("hold", "hold system_matched | hold tapping(p = P, N = N, horizon = T, cost = terminal|full)"),
     ("trigger", "trigger prediction_error|closed_loop_error|clock [on (STATES)] [weights Q_t] [threshold q] [min_interval T] [sampling_delay T]"),
     ("delay", "delay T"),
-    ("redesign", "redesign never|at_events|every_sample"),
+    ("redesign", "redesign never|at_events|every_sample|spread"),
     ("design_model", "design_model PLANT"),
     ("safe_output", "safe_output VALUE"),
     ("scalar", "scalar f64|f32"),

@@ -78,6 +78,9 @@ pub(super) fn controller_doc(
                         ir::Redesign::Never => "never (fixed design)",
                         ir::Redesign::AtEvents => "at each event",
                         ir::Redesign::EverySample => "every sample",
+                        ir::Redesign::Spread => {
+                            "at each event, spread over the open-loop interval that follows"
+                        }
                     }
                 )
             }
