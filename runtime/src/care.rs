@@ -219,13 +219,18 @@ pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> R
     }
     r.cholesky()?;
     let g = b.mul(&r.solve(&b.transpose())?)?;
-    match care_sign(a, b, q, r, &g) {
+    // The Hamiltonian is solved for P̃ = P/γ, whose equation has G̃ = γG and Q̃ = Q/γ: with γ
+    // the power of two nearest √(‖Q‖/‖G‖) its blocks are of one size (a motor's B makes ‖G‖
+    // ~1e5 × ‖Q‖ for the pendulum, beyond the sign function's inverses in f32).
+    let gamma = balancing_power_of_two(q.norm1(), g.norm1());
+    let (g_s, q_s) = (g.scale(gamma), q.scale(1.0 / gamma));
+    match care_sign(a, b, q, r, &g, gamma, &g_s, &q_s) {
         Ok(sol) => Ok(sol),
         Err(Error::NotConverged | Error::NotStabilizable | Error::Singular) => {
             // The sign function stalls near the imaginary axis: the ordered Schur method does
             // not. Newton–Kleinman then polishes (a step can only lower the residual), and the
             // Schur solution stands where Newton cannot run (a loop too close to marginal).
-            let p = super::schur::care_schur(a, &g, q)?;
+            let p = super::schur::care_schur(a, &g_s, &q_s)?.scale(gamma);
             match newton_kleinman(a, b, q, r, &p, Some(&g)) {
                 Ok(sol) => Ok(sol),
                 Err(_) if residual(a, b, q, r, &p)? <= SCHUR_ACCEPTED_RESIDUAL => {
@@ -246,16 +251,44 @@ pub const ACCEPTED_RESIDUAL: Real = super::tol::ACCEPTED_RESIDUAL;
 /// there is (CAREX 17 ends at 4.7e-7, where scipy's residual is as large in absolute terms).
 pub const SCHUR_ACCEPTED_RESIDUAL: Real = super::tol::SCHUR_ACCEPTED_RESIDUAL;
 
-/// The sign-function path of [`care`] (G = B R⁻¹ Bᵀ).
+/// The power of two γ nearest √(q/g) (1 if either is zero or not finite): exact to scale by.
+fn balancing_power_of_two(q: Real, g: Real) -> Real {
+    let mut gamma: Real = 1.0;
+    if !(q > 0.0 && g > 0.0 && q.is_finite() && g.is_finite()) {
+        return gamma;
+    }
+    // Each loop ends within the exponent range (≤ 1100 halvings or doublings of γ²).
+    for _ in 0..1100 {
+        if gamma * gamma * g > 2.0 * q {
+            gamma *= 0.5;
+        } else if 2.0 * gamma * gamma * g < q {
+            gamma *= 2.0;
+        } else {
+            break;
+        }
+    }
+    if gamma.is_finite() && gamma > 0.0 {
+        gamma
+    } else {
+        1.0
+    }
+}
+
+/// The sign-function path of [`care`] (G = B R⁻¹ Bᵀ), on the Hamiltonian of the scaled
+/// equation (`g_s` = γG, `q_s` = Q/γ, solved for P/γ); Newton–Kleinman polishes P itself.
+#[allow(clippy::too_many_arguments)]
 fn care_sign<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
     q: &Mat<S>,
     r: &Mat<S>,
     g: &Mat<S>,
+    gamma: Real,
+    g_s: &Mat<S>,
+    q_s: &Mat<S>,
 ) -> Result<Riccati<S>> {
     let n = a.rows();
-    let w = sign(&hamiltonian(a, g, q)?).map_err(|e| {
+    let w = sign(&hamiltonian(a, g_s, q_s)?).map_err(|e| {
         if e == Error::NotConverged {
             Error::NotStabilizable
         } else {
@@ -275,7 +308,8 @@ fn care_sign<const S: usize>(
         .mul(&lhs)?
         .solve(&lt.mul(&rhs)?)
         .map_err(|_| Error::NotStabilizable)?
-        .symmetrize();
+        .symmetrize()
+        .scale(gamma);
     newton_kleinman(a, b, q, r, &p, Some(g))
 }
 

@@ -134,3 +134,44 @@ fn lyapunov_in_f32_agrees_with_f64() {
         assert!(e < 1e-5, "n = {n}: X differs by {e:e}");
     }
 }
+
+/// The §5.3 pendulum's design model after the printed changes (m_p × 2.5, l_p × 2): a motor's
+/// B makes ‖BR⁻¹Bᵀ‖ ~1e5 × ‖Q‖, and the pair is close to uncontrollable (the α and θ̇ rows
+/// nearly proportional to B). The cold CARE solves the Hamiltonian of the balanced equation
+/// (P/γ, γ a power of two): without that balancing f32's sign function and ordered Schur both
+/// failed on it (`NotStabilizable`). f32 reaches 3.9e-3 of f64's P and K here, far from what
+/// rounding the inputs to f32 costs (9e-8, measured in f64 below): the closed loop's Lyapunov
+/// steps are what is ill-conditioned in f32 (docs/hardware.md). Asserted: solved, within 1e-2 of
+/// f64, and with the residual the solver itself accepts.
+#[test]
+fn the_pendulum_with_a_motor_input_is_solved_in_f32() {
+    let a = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 626.3585, -1.2757055, -0.41640636],
+        [0.0, 219.27588, -0.41640636, -0.14577575],
+    ];
+    let b = [531.54333, 173.50246];
+    let a64 = M64::<S>::from_fn(4, 4, |i, j| a[i][j]).unwrap();
+    let b64 = M64::<S>::from_fn(4, 1, |i, _| if i >= 2 { b[i - 2] } else { 0.0 }).unwrap();
+    let q64 = M64::<S>::from_fn(4, 4, |i, j| if i == j && i < 2 { 1.0 } else { 0.0 }).unwrap();
+    let r64 = M64::<S>::identity(1).unwrap();
+    let to32 =
+        |m: &M64<S>| M32::<S>::from_fn(m.rows(), m.cols(), |i, j| m.at(i, j) as f32).unwrap();
+    let back =
+        |m: &M32<S>| M64::<S>::from_fn(m.rows(), m.cols(), |i, j| f64::from(m.at(i, j))).unwrap();
+    let (a32, b32, q32, r32) = (to32(&a64), to32(&b64), to32(&q64), to32(&r64));
+    let p64 = ic_runtime::care::care(&a64, &b64, &q64, &r64).unwrap();
+    let p32 = ic_runtime::f32::care::care(&a32, &b32, &q32, &r32).expect("the f32 cold CARE");
+    let e = rel(&p64.p, &p32.p).max(rel(&p64.k, &p32.k));
+    assert!(e < 1e-2, "P, K differ by {e:e}");
+    // The inputs' own share: f64 on the inputs rounded to f32.
+    let rounded = ic_runtime::care::care(&back(&a32), &back(&b32), &q64, &r64).unwrap();
+    let inputs = rel(&p64.p, &to32(&rounded.p)).max(rel(&p64.k, &to32(&rounded.k)));
+    assert!(inputs < 1e-6, "{inputs:e}");
+    let res = ic_runtime::f32::care::residual(&a32, &b32, &q32, &r32, &p32.p).unwrap();
+    assert!(
+        res <= ic_runtime::f32::care::SCHUR_ACCEPTED_RESIDUAL,
+        "{res:e}"
+    );
+}
