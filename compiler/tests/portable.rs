@@ -293,6 +293,12 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
             .expect("package name")
             .to_string();
         let krate = package.replace('-', "_");
+        // A single-precision crate (`scalar f32`) steps in f32.
+        let real = if model.contains("ic_runtime::f32::") {
+            "f32"
+        } else {
+            "f64"
+        };
         // The crate-level modules are the controllers and the shared `estimation_N` models.
         let modules = model
             .lines()
@@ -302,7 +308,7 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
             count += 1;
             let m = format!("{krate}::{module}");
             body.push_str(&format!(
-                "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: f64, y: &[f64; {krate}::N_OUTPUTS], w: &[f64; {krate}::N_OUTPUTS], u: &mut [f64; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n#[no_mangle]\npub extern \"C\" fn new_{count}(out: &mut core::mem::MaybeUninit<{m}::Controller>) -> bool {{\n    match {m}::new() {{\n        Ok(c) => {{\n            out.write(c);\n            true\n        }}\n        Err(_) => false,\n    }}\n}}\n\n"
+                "#[no_mangle]\npub extern \"C\" fn step_{count}(c: &mut {m}::Controller, t: {real}, y: &[{real}; {krate}::N_OUTPUTS], w: &[{real}; {krate}::N_OUTPUTS], u: &mut [{real}; {krate}::N_INPUTS]) {{\n    *u = {m}::step(c, t, y, w);\n}}\n\n#[no_mangle]\npub extern \"C\" fn new_{count}(out: &mut core::mem::MaybeUninit<{m}::Controller>) -> bool {{\n    match {m}::new() {{\n        Ok(c) => {{\n            out.write(c);\n            true\n        }}\n        Err(_) => false,\n    }}\n}}\n\n"
             ));
         }
         deps.push((package, dir));

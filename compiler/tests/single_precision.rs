@@ -49,12 +49,19 @@ fn the_realtime_protocol_in_f32_matches_f64_within_ten_percent() {
 
 #[test]
 fn the_tracking_study_in_f32_balances_and_estimates() {
-    // §5.3 in f32: the pendulum stays up and both estimates follow the ×2.5 and ×2 changes.
-    // (Its RMS is not within 10 % of f64: some redesigns at events fail in f32 and the previous
-    // design stays in force — docs/hardware.md, "Single precision".)
-    let single = sim("tracking", "f32");
+    // §5.3 in f32: the pendulum stays up, both estimates follow the ×2.5 and ×2 changes, and
+    // no more redesigns at events fail than in f64 (where the pair (A, B) after the changes is
+    // close to uncontrollable: the balanced CARE solves it in f32). The RMS is not asserted
+    // within 10 % of f64's here (docs/hardware.md, "Single precision", has the figures).
+    let (single, double) = (sim("tracking", "f32"), sim("tracking", "f64"));
     for name in ["smh_ekf", "smh_ukf"] {
-        let s = by(&single, name);
+        let (s, d) = (by(&single, name), by(&double, name));
+        assert!(
+            num(&s["redesign_failures"]) <= num(&d["redesign_failures"]),
+            "{name}: {} failed redesigns in f32, {} in f64",
+            s["redesign_failures"],
+            d["redesign_failures"]
+        );
         assert_eq!(s["non_finite"], false);
         assert!(
             num(&s["max_abs_error"]["alpha"]) < 10f64.to_radians(),

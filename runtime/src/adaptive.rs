@@ -493,8 +493,7 @@ where
             if let Some(lqr) = staged.solution() {
                 self.staged = None;
                 let mut problem = self.problem;
-                problem.a = staged.a;
-                problem.b = staged.b;
+                (problem.a, problem.b) = staged.plant()?;
                 installed = self.install(problem, How::Solved(lqr)).map(|()| true);
             }
         }
@@ -507,7 +506,7 @@ where
                 Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
                 Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
             };
-            self.staged = Some(NewtonSteps::new(a, b, p0));
+            self.staged = Some(NewtonSteps::new(a, b, p0)?);
         }
         installed
     }

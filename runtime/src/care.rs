@@ -211,8 +211,20 @@ pub fn hamiltonian<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result
 }
 
 /// Cold-start CARE by the sign function of the Hamiltonian
-/// H = [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]], then Newton–Kleinman polishing.
+/// H = [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]], then Newton–Kleinman polishing, on the balanced system
+/// ([`Balance`]).
 pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> Result<Riccati<S>> {
+    let d = Balance::of(a);
+    let sol = care_unbalanced(&d.a(a)?, &d.b(b)?, &d.q(q)?, r)?;
+    d.solution(sol)
+}
+
+fn care_unbalanced<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    q: &Mat<S>,
+    r: &Mat<S>,
+) -> Result<Riccati<S>> {
     let n = a.rows();
     if a.cols() != n || b.rows() != n || q.rows() != n || r.rows() != b.cols() {
         return Err(Error::BadDimensions);
@@ -322,12 +334,104 @@ pub fn care_warm<const S: usize>(
     r: &Mat<S>,
     p0: &Mat<S>,
 ) -> Result<Riccati<S>> {
-    match newton_kleinman(a, b, q, r, p0, None) {
-        Ok(sol) => Ok(sol),
+    let d = Balance::of(a);
+    let (a, b, q) = (d.a(a)?, d.b(b)?, d.q(q)?);
+    let sol = match newton_kleinman(&a, &b, &q, r, &d.q(p0)?, None) {
+        Ok(sol) => sol,
         Err(Error::NotStabilizable) | Err(Error::NotConverged) | Err(Error::Singular) => {
-            care(a, b, q, r)
+            care_unbalanced(&a, &b, &q, r)?
         }
-        Err(e) => Err(e),
+        Err(e) => return Err(e),
+    };
+    d.solution(sol)
+}
+
+/// A diagonal similarity D (powers of two, so exact) that balances A's off-diagonal row and
+/// column norms (Parlett & Reinsch, as LAPACK's `gebal` without permutations). The Riccati
+/// equation of x = D x̃ has Ã = D⁻¹AD, B̃ = D⁻¹B, Q̃ = DQD and the solution P̃ = DPD, K̃ = KD: a
+/// pendulum's A mixes 1 (kinematics) with 10² (gravity), and its closed loop's Lyapunov
+/// equations are better conditioned balanced (f32 reaches f64's solution where it did not).
+#[derive(Clone, Copy, Debug)]
+pub struct Balance<const S: usize> {
+    d: [Real; S],
+}
+
+impl<const S: usize> Balance<S> {
+    /// The balancing of `a` (the identity if `a` is not square or not finite).
+    pub fn of(a: &Mat<S>) -> Self {
+        let n = a.rows().min(S);
+        let mut d = [1.0 as Real; S];
+        if a.cols() != n || a.max_abs().is_nan() || !a.max_abs().is_finite() {
+            return Balance { d };
+        }
+        // A sweep that changes no scale ends the loop; the sweeps are capped all the same.
+        for _ in 0..64 {
+            let mut done = true;
+            for i in 0..n {
+                let (mut c, mut r) = (0.0 as Real, 0.0 as Real);
+                for j in 0..n {
+                    if j != i {
+                        let (di, dj) = (d[i.min(S - 1)], d[j.min(S - 1)]);
+                        c += super::libm::fabs(a.at(j, i) * di / dj);
+                        r += super::libm::fabs(a.at(i, j) * dj / di);
+                    }
+                }
+                if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+                    continue;
+                }
+                // f, a power of two, with c·f² within a factor of two of r: c·f + r/f is then
+                // within 6 % of its least (the exponent range bounds both loops).
+                let (s0, mut f) = (c + r, 1.0 as Real);
+                while 2.0 * c * f * f < r && f < 1e30 {
+                    f *= 2.0;
+                }
+                while c * f * f > 2.0 * r && f > 1e-30 {
+                    f *= 0.5;
+                }
+                if (c * f + r / f) < 0.95 * s0 {
+                    done = false;
+                    d[i.min(S - 1)] *= f;
+                }
+            }
+            if done {
+                break;
+            }
+        }
+        Balance { d }
+    }
+
+    fn at(&self, i: usize) -> Real {
+        self.d[i.min(S - 1)]
+    }
+
+    /// Ã = D⁻¹AD.
+    pub fn a(&self, a: &Mat<S>) -> Result<Mat<S>> {
+        Mat::from_fn(a.rows(), a.cols(), |i, j| {
+            a.at(i, j) * self.at(j) / self.at(i)
+        })
+    }
+
+    /// B̃ = D⁻¹B.
+    pub fn b(&self, b: &Mat<S>) -> Result<Mat<S>> {
+        Mat::from_fn(b.rows(), b.cols(), |i, j| b.at(i, j) / self.at(i))
+    }
+
+    /// Q̃ = DQD (also P̃ = DPD).
+    pub fn q(&self, q: &Mat<S>) -> Result<Mat<S>> {
+        Mat::from_fn(q.rows(), q.cols(), |i, j| {
+            q.at(i, j) * self.at(i) * self.at(j)
+        })
+    }
+
+    /// P = D⁻¹P̃D⁻¹ and K = K̃D⁻¹ of the balanced system's solution.
+    pub fn solution(&self, sol: Riccati<S>) -> Result<Riccati<S>> {
+        let (p, k) = (sol.p, sol.k);
+        Ok(Riccati {
+            p: Mat::from_fn(p.rows(), p.cols(), |i, j| {
+                p.at(i, j) / (self.at(i) * self.at(j))
+            })?,
+            k: Mat::from_fn(k.rows(), k.cols(), |i, j| k.at(i, j) / self.at(j))?,
+        })
     }
 }
 
@@ -413,10 +517,10 @@ fn accept<const S: usize>(
 /// does not converge within the step limit, ends in an error and the caller keeps its design.
 #[derive(Clone, Copy, Debug)]
 pub struct NewtonSteps<const S: usize> {
-    /// The new A.
-    pub a: Mat<S>,
-    /// The new B.
-    pub b: Mat<S>,
+    /// The balancing of the new A ([`Balance`]): a, b and p are of the balanced system.
+    balance: Balance<S>,
+    a: Mat<S>,
+    b: Mat<S>,
     p: Mat<S>,
     k: Option<Mat<S>>,
     steps: usize,
@@ -424,14 +528,28 @@ pub struct NewtonSteps<const S: usize> {
 
 impl<const S: usize> NewtonSteps<S> {
     /// Starts from the previous solution `p0` for the new (A, B).
-    pub fn new(a: Mat<S>, b: Mat<S>, p0: Mat<S>) -> Self {
-        NewtonSteps {
-            a,
-            b,
-            p: p0,
+    pub fn new(a: Mat<S>, b: Mat<S>, p0: Mat<S>) -> Result<Self> {
+        let balance = Balance::of(&a);
+        Ok(NewtonSteps {
+            balance,
+            a: balance.a(&a)?,
+            b: balance.b(&b)?,
+            p: balance.q(&p0)?,
             k: None,
             steps: 0,
-        }
+        })
+    }
+
+    /// The new (A, B) the steps solve for.
+    pub fn plant(&self) -> Result<(Mat<S>, Mat<S>)> {
+        let d = &self.balance;
+        let a = Mat::from_fn(self.a.rows(), self.a.cols(), |i, j| {
+            self.a.at(i, j) * d.at(i) / d.at(j)
+        })?;
+        let b = Mat::from_fn(self.b.rows(), self.b.cols(), |i, j| {
+            self.b.at(i, j) * d.at(i)
+        })?;
+        Ok((a, b))
     }
 
     /// One step, unless already solved; whether solved (converged and accepted) now.
@@ -443,14 +561,15 @@ impl<const S: usize> NewtonSteps<S> {
             return Err(Error::NotConverged);
         }
         self.steps += 1;
-        let (next, step) = newton_step(&self.a, &self.b, q, r, &self.p)?;
+        let (next, step) = newton_step(&self.a, &self.b, &self.balance.q(q)?, r, &self.p)?;
         self.p = next;
         if newton_converged(step.norm1(), &self.p) {
             // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
             // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
             // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding
             // of the residual's own terms.)
-            let accepted = accept(&self.a, &self.b, q, r, self.p, SCHUR_ACCEPTED_RESIDUAL)?;
+            let q = self.balance.q(q)?;
+            let accepted = accept(&self.a, &self.b, &q, r, self.p, SCHUR_ACCEPTED_RESIDUAL)?;
             self.k = Some(accepted.k);
         }
         Ok(self.k.is_some())
@@ -458,7 +577,8 @@ impl<const S: usize> NewtonSteps<S> {
 
     /// The solution, once solved.
     pub fn solution(&self) -> Option<Riccati<S>> {
-        self.k.map(|k| Riccati { p: self.p, k })
+        let k = self.k?;
+        self.balance.solution(Riccati { p: self.p, k }).ok()
     }
 
     /// Steps taken so far.
@@ -601,7 +721,7 @@ mod tests {
         // The plant changes by 5 %: both solvers start from the old solution.
         let a2 = m(&[&[0.0, 1.0], &[9.45, -0.5]]);
         let warm = care_warm(&a2, &b, &q, &r, &start.p).unwrap();
-        let mut steps = NewtonSteps::new(a2, b, start.p);
+        let mut steps = NewtonSteps::new(a2, b, start.p).unwrap();
         while !steps.advance(&q, &r).unwrap() {}
         assert!(steps.steps() > 1 && steps.steps() < 10, "{}", steps.steps());
         let got = steps.solution().unwrap();
@@ -610,7 +730,7 @@ mod tests {
         // A scalar plant against the closed form.
         let (a, b, q, r) = (1.5, 0.5, 2.0, 0.25);
         let exact = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
-        let mut steps = NewtonSteps::new(m(&[&[a]]), m(&[&[b]]), m(&[&[1.2 * exact]]));
+        let mut steps = NewtonSteps::new(m(&[&[a]]), m(&[&[b]]), m(&[&[1.2 * exact]])).unwrap();
         while !steps.advance(&m(&[&[q]]), &m(&[&[r]])).unwrap() {}
         let p = steps.solution().unwrap().p.at(0, 0);
         assert!((p - exact).abs() < 1e-12 * exact, "{p} against {exact}");
@@ -620,7 +740,7 @@ mod tests {
     /// fallback), as a spread redesign must: the caller keeps its design.
     #[test]
     fn newton_steps_from_a_destabilising_start_fail() {
-        let mut steps = NewtonSteps::new(m(&[&[3.0]]), m(&[&[1.0]]), m(&[&[0.1]]));
+        let mut steps = NewtonSteps::new(m(&[&[3.0]]), m(&[&[1.0]]), m(&[&[0.1]])).unwrap();
         // k = p·b/r = 0.1 leaves a − bk = 2.9 > 0: the Lyapunov equation has no solution.
         let r = (0..5).try_for_each(|_| steps.advance(&m(&[&[1.0]]), &m(&[&[1.0]])).map(|_| ()));
         assert!(r.is_err());

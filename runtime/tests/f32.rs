@@ -164,6 +164,7 @@ fn the_pendulum_with_a_motor_input_is_solved_in_f32() {
     let p64 = ic_runtime::care::care(&a64, &b64, &q64, &r64).unwrap();
     let p32 = ic_runtime::f32::care::care(&a32, &b32, &q32, &r32).expect("the f32 cold CARE");
     let e = rel(&p64.p, &p32.p).max(rel(&p64.k, &p32.k));
+    eprintln!("pendulum: f32 within {e:e} of f64");
     assert!(e < 1e-2, "P, K differ by {e:e}");
     // The inputs' own share: f64 on the inputs rounded to f32.
     let rounded = ic_runtime::care::care(&back(&a32), &back(&b32), &q64, &r64).unwrap();

@@ -7,8 +7,9 @@
 //! - the f32 crate's constants agree with them to 1e-4 relative (the accuracy for design
 //!   constants; they are the f64 design rounded, ~6e-8);
 //! - the design the f32 runtime computes at an event, at the same parameters, agrees with the
-//!   f64 design to 1e-3 relative: what a redesign in f32 costs in accuracy (the CARE's
-//!   conditioning times f32's ε; `runtime/tests/f32.rs` bounds the solver itself).
+//!   f64 design to 1e-4 relative too (2e-5 to 4e-5 measured, with the CARE balanced; 1.3e-4 for
+//!   §5.4 before): what a redesign in f32 costs in accuracy (`runtime/tests/f32.rs` bounds the
+//!   solver itself).
 //!
 //! Agreement is per matrix, in the max norm, relative to the f64 matrix.
 
@@ -18,7 +19,7 @@ use icc_gen_rotpen_f32 as f32_crate;
 /// Relative agreement required of the emitted f32 design constants.
 const CONSTANTS: f64 = 1e-4;
 /// Relative agreement required of a design computed in f32 at an event.
-const REDESIGN: f64 = 1e-3;
+const REDESIGN: f64 = 1e-4;
 
 /// The matrices of a `Matrices` value, in field order, as f64.
 macro_rules! flat {
