@@ -99,6 +99,8 @@ pub mod design;
 pub mod estimate;
 #[path = "expm.rs"]
 pub mod expm;
+#[path = "lyapunov.rs"]
+pub mod lyapunov;
 #[path = "schur.rs"]
 pub mod schur;
 #[path = "sim.rs"]

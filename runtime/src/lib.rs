@@ -68,6 +68,7 @@ pub mod dense;
 pub mod design;
 pub mod estimate;
 pub mod expm;
+pub mod lyapunov;
 pub mod math;
 pub mod protocol;
 pub mod schur;
