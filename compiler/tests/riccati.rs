@@ -208,10 +208,19 @@ fn darex_cases_reach_scipys_accuracy() {
 }
 
 /// A case written as a user would write it: a state-space plant with C = I and a continuous LQR
-/// controller.
+/// controller, sampled at 1 ms — or, for a plant too fast to sample at 1 ms (the controller
+/// runs e^{Ah}: CAREX 12's ‖A‖ ~ 3e6 s⁻¹ overflows it), at a tenth of 1/‖A‖∞.
 fn as_model(case: &Value) -> String {
     let (a, b, q, r) = matrices(case);
     let (n, m) = (a.nrows(), b.ncols());
+    let speed = (0..n)
+        .map(|i| (0..n).map(|j| a[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let sample = if speed * 1e-3 > 1.0 {
+        format!("{:e} s", 0.1 / speed)
+    } else {
+        "1 ms".to_string()
+    };
     let mat = |x: &DMatrix<f64>| {
         let rows: Vec<String> = (0..x.nrows())
             .map(|i| {
@@ -228,7 +237,7 @@ fn as_model(case: &Value) -> String {
     let id = DMatrix::<f64>::identity(n, n);
     format!(
         "plant carex {{\n state {s}\n input {u}\n output {s}\n A = {a}\n B = {b}\n C = {c}\n}}\n\
-         controller lqr for carex {{\n sample 1 ms\n lqr Q = {q}, R = {r}\n continuous\n}}\n",
+         controller lqr for carex {{\n sample {sample}\n lqr Q = {q}, R = {r}\n continuous\n}}\n",
         s = states.join(", "),
         u = inputs.join(", "),
         a = mat(&a),
