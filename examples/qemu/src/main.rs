@@ -118,9 +118,15 @@ mod target {
         let ok = match hio::hstdout() {
             Ok(stream) => {
                 let mut out = Out(stream);
+                // `one` and `one-f32` link a single controller (for its text size).
+                #[cfg(not(feature = "one-f32"))]
                 let ok = qemu_firmware::run(&mut out, &mut clock);
-                let ok = qemu_firmware::run_f32(&mut out, &mut clock) && ok;
-                let ok = qemu_firmware::run_f32_spread(&mut out, &mut clock) && ok;
+                #[cfg(feature = "one-f32")]
+                let ok = qemu_firmware::run_f32(&mut out, &mut clock);
+                #[cfg(not(any(feature = "one", feature = "one-f32")))]
+                let ok = qemu_firmware::run_f32(&mut out, &mut clock)
+                    && qemu_firmware::run_f32_spread(&mut out, &mut clock)
+                    && ok;
                 #[cfg(feature = "budgets")]
                 qemu_firmware::budgets(&mut out, &mut clock);
                 #[cfg(feature = "casadi")]

@@ -2264,7 +2264,7 @@ pub mod estimation_1 {
 /// Stepping the controller against this crate's own nonlinear model for 20 samples:
 ///
 /// ```
-/// use icc_gen_rotpen as plant;
+/// use icc_gen_rotpen_f32 as plant;
 /// use plant::smh_ekf as controller;
 /// use ic_runtime::f32::backend::Backend;
 /// use ic_runtime::f32::nalgebra::SVector;
@@ -2682,7 +2682,7 @@ pub mod smh_ekf {
 /// Stepping the controller against this crate's own nonlinear model for 20 samples:
 ///
 /// ```
-/// use icc_gen_rotpen as plant;
+/// use icc_gen_rotpen_f32 as plant;
 /// use plant::smh_ukf as controller;
 /// use ic_runtime::f32::backend::Backend;
 /// use ic_runtime::f32::nalgebra::SVector;
@@ -3106,7 +3106,7 @@ pub mod smh_ukf {
 /// Stepping the controller against this crate's own nonlinear model for 20 samples:
 ///
 /// ```
-/// use icc_gen_rotpen as plant;
+/// use icc_gen_rotpen_f32 as plant;
 /// use plant::rt_smh_ekf as controller;
 /// use ic_runtime::f32::backend::Backend;
 /// use ic_runtime::f32::nalgebra::SVector;
@@ -3532,7 +3532,7 @@ pub mod rt_smh_ekf {
 /// Stepping the controller against this crate's own nonlinear model for 20 samples:
 ///
 /// ```
-/// use icc_gen_rotpen as plant;
+/// use icc_gen_rotpen_f32 as plant;
 /// use plant::rt_smh_ekf_spread as controller;
 /// use ic_runtime::f32::backend::Backend;
 /// use ic_runtime::f32::nalgebra::SVector;
@@ -3957,7 +3957,7 @@ pub mod rt_smh_ekf_spread {
 /// Stepping the controller against this crate's own nonlinear model for 20 samples:
 ///
 /// ```
-/// use icc_gen_rotpen as plant;
+/// use icc_gen_rotpen_f32 as plant;
 /// use plant::rt_smh_ukf as controller;
 /// use ic_runtime::f32::backend::Backend;
 /// use ic_runtime::f32::nalgebra::SVector;
