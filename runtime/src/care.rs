@@ -241,7 +241,7 @@ impl<const S: usize> Balance<S> {
     pub fn of(a: &Mat<S>) -> Self {
         let n = a.rows().min(S);
         let mut d = [1.0 as Real; S];
-        if a.cols() != n || a.max_abs().is_nan() || !a.max_abs().is_finite() {
+        if a.cols() != n || !a.max_abs().is_finite() {
             return Balance { d };
         }
         // A sweep that changes no scale ends the loop; the sweeps are capped all the same.
@@ -256,18 +256,9 @@ impl<const S: usize> Balance<S> {
                         r += super::libm::fabs(a.at(i, j) * dj / di);
                     }
                 }
-                if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
-                    continue;
-                }
-                // f, a power of two, with c·f² within a factor of two of r: c·f + r/f is then
-                // within 6 % of its least (the exponent range bounds both loops).
-                let (s0, mut f) = (c + r, 1.0 as Real);
-                while 2.0 * c * f * f < r && f < 1e30 {
-                    f *= 2.0;
-                }
-                while c * f * f > 2.0 * r && f > 1e-30 {
-                    f *= 0.5;
-                }
+                // f, the power of two with c·f² within a factor of two of r (1 where either is
+                // zero): c·f + r/f is then within 6 % of its least.
+                let (s0, f) = (c + r, balancing_power_of_two(r, c));
                 if (c * f + r / f) < 0.95 * s0 {
                     done = false;
                     d[i.min(S - 1)] *= f;
@@ -441,14 +432,14 @@ impl<const S: usize> NewtonSteps<S> {
             return Err(Error::NotConverged);
         }
         self.steps += 1;
-        let (next, step) = newton_step(&self.a, &self.b, &self.balance.q(q)?, r, &self.p)?;
+        let q = self.balance.q(q)?;
+        let (next, step) = newton_step(&self.a, &self.b, &q, r, &self.p)?;
         self.p = next;
         if newton_converged(step.norm1(), &self.p) {
             // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
             // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
             // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding
             // of the residual's own terms.)
-            let q = self.balance.q(q)?;
             let accepted = accept(&self.a, &self.b, &q, r, self.p, SCHUR_ACCEPTED_RESIDUAL)?;
             self.k = Some(accepted.k);
         }

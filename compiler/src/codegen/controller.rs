@@ -28,7 +28,7 @@ pub fn controller_items(
     let (n, m) = (plant.states.len(), plant.inputs.len());
     let (hold_spec, nh) = hold_spec(c, n, m);
     let (delay_steps, s_steps) = crate::design::delay_samples(c);
-    let (law_spec, trigger_weights) = law_spec(c, delay_steps, n);
+    let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, n);
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
@@ -115,25 +115,11 @@ fn design_consts(
 /// builds the runtime's `Matrices` from them.
 fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, TokenStream) {
     use crate::design::DiscreteDesign;
-    const DOCS: [&str; 12] = [
-        " The design's state feedback gain k.",
-        " The design's Φ = e^{Ah}.",
-        " The design's Γ = ∫₀ʰ e^{As} ds B.",
-        " The design's Φ − Γk.",
-        " The design's hold dynamics per sample.",
-        " The design's hold gain K_h.",
-        " The design's hold output (u = −hold_out·x_h).",
-        " The design's discrete predictor over the delay, state block.",
-        " The design's discrete predictor, hold block.",
-        " The design's steady state per reference.",
-        " The design's steady-state input per reference.",
-        " The design's Riccati solution (the warm start of a redesign).",
-    ];
     let mut consts = Vec::new();
     let mut fields = Vec::new();
-    for ((name, doc), m) in DiscreteDesign::NAMES.iter().zip(DOCS).zip(&d.0) {
+    for ((name, what), m) in DiscreteDesign::FIELDS.iter().zip(&d.0) {
         let konst = format!("DESIGN_{}", name.to_uppercase());
-        consts.push(matrix_const(&konst, doc, m));
+        consts.push(matrix_const(&konst, &format!(" The design's {what}."), m));
         let (field, konst) = (
             quote::format_ident!("{}", name),
             quote::format_ident!("{}", konst),
@@ -165,13 +151,17 @@ fn hold_spec(c: &ir::Controller, n: usize, m: usize) -> (TokenStream, usize) {
     }
 }
 
-/// The law's specification for the runtime and the trigger weight Q_t (zero for a continuous
-/// law).
-fn law_spec(c: &ir::Controller, delay_steps: usize, n: usize) -> (TokenStream, Vec<Vec<f64>>) {
+/// The law's specification for the runtime (`delay_steps` and `s_steps` from
+/// [`crate::design::delay_samples`]) and the trigger weight Q_t (zero for a continuous law).
+fn law_spec(
+    c: &ir::Controller,
+    delay_steps: usize,
+    s_steps: usize,
+    n: usize,
+) -> (TokenStream, Vec<Vec<f64>>) {
     match &c.law {
         Law::Intermittent { trigger, .. } => {
             let min_steps = ((trigger.min_interval / c.sample).round() as u32).max(1);
-            let (_, s_steps) = crate::design::delay_samples(c);
             let threshold = number(trigger.threshold);
             let kind = match trigger.kind {
                 TriggerKind::ClosedLoopError => {

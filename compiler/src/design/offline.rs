@@ -107,16 +107,26 @@ pub struct Offline {
     pub discrete: DiscreteDesign,
 }
 
-/// The discretised design of [`ic_runtime::control::Discrete`], by name, in the order of
-/// [`DiscreteDesign::NAMES`].
+/// The discretised design of [`ic_runtime::control::Discrete`], in the order of
+/// [`DiscreteDesign::FIELDS`].
 #[derive(Clone, Debug)]
 pub struct DiscreteDesign(pub Vec<ir::Mat>);
 
 impl DiscreteDesign {
-    /// The matrices' names, as the runtime's `Matrices` fields.
-    pub const NAMES: [&'static str; 12] = [
-        "k", "phi", "gamma", "phi_c", "phi_h", "k_h", "hold_out", "e_pp", "e_ph", "x_ss", "u_ss",
-        "p",
+    /// The matrices' names (the runtime's `Matrices` fields) and what they are.
+    pub const FIELDS: [(&'static str, &'static str); 12] = [
+        ("k", "state feedback gain k"),
+        ("phi", "Φ = e^{Ah}"),
+        ("gamma", "Γ = ∫₀ʰ e^{As} ds B"),
+        ("phi_c", "Φ − Γk"),
+        ("phi_h", "hold dynamics per sample"),
+        ("k_h", "hold gain K_h"),
+        ("hold_out", "hold output (u = −hold_out·x_h)"),
+        ("e_pp", "discrete predictor over the delay, state block"),
+        ("e_ph", "discrete predictor, hold block"),
+        ("x_ss", "steady state per reference"),
+        ("u_ss", "steady-state input per reference"),
+        ("p", "Riccati solution (the warm start of a redesign)"),
     ];
 
     fn new<const S: usize>(d: &ic_runtime::control::Discrete<S>) -> DiscreteDesign {

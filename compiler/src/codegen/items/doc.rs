@@ -1,6 +1,5 @@
 //! The rustdoc of a generated controller module.
 
-use super::crate_name;
 use crate::codegen::names::ident;
 use crate::ir;
 
@@ -23,6 +22,7 @@ pub(super) fn controller_doc(
     plant: &ir::Plant,
     c: &ir::Controller,
     explicit_f: bool,
+    crate_name: &str,
 ) -> Vec<String> {
     let law = match &c.law {
         ir::Law::Continuous => "continuous LQR with a delay predictor (CC)".to_string(),
@@ -87,7 +87,7 @@ pub(super) fn controller_doc(
         }
     });
     doc.extend(signals_and_life_cycle(plant));
-    doc.extend(example(plant, c, explicit_f));
+    doc.extend(example(c, explicit_f, crate_name));
     wrap_prose(&doc, 96)
 }
 
@@ -121,7 +121,7 @@ fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
 }
 
 /// The doc-tested example: the controller against the crate's own nonlinear model.
-fn example(plant: &ir::Plant, c: &ir::Controller, explicit_f: bool) -> Vec<String> {
+fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str) -> Vec<String> {
     let mut doc: Vec<String> = vec![
         String::new(),
         " # Example".into(),
@@ -129,7 +129,7 @@ fn example(plant: &ir::Plant, c: &ir::Controller, explicit_f: bool) -> Vec<Strin
         " Stepping the controller against this crate's own nonlinear model for 20 samples:".into(),
         String::new(),
         " ```".into(),
-        format!(" use {} as plant;", crate_name(plant)),
+        format!(" use {crate_name} as plant;"),
         format!(" use plant::{} as controller;", ident(&c.name)),
         " use ic_runtime::backend::Backend;".into(),
         " use ic_runtime::nalgebra::SVector;".into(),
