@@ -124,6 +124,13 @@ pub fn run(args: Args, global: Global) -> u8 {
             s["control_energy"].as_f64().unwrap_or(f64::NAN),
             s["realtime_factor"].as_f64().unwrap_or(f64::NAN)
         );
+        if s["non_finite"].as_bool() == Some(true) {
+            eprintln!(
+                "warning: controller `{}`: a metric overflowed (its RMS or energy is null in \
+                 summary.json): the signals are finite but too large to square",
+                s["controller"].as_str().unwrap_or("?")
+            );
+        }
     }
     if !commit(staging) {
         return USER_ERROR;

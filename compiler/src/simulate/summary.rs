@@ -269,3 +269,25 @@ fn mark_overflow(summary: &mut serde_json::Value) {
         summary["non_finite"] = json!(true);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An RMS or energy that overflowed to JSON null marks the run non-finite; finite metrics
+    /// leave the flag as the trace set it.
+    #[test]
+    fn an_overflowed_metric_marks_the_run_non_finite() {
+        let base = |rms: serde_json::Value, energy: serde_json::Value| json!({"rms": rms, "control_energy": energy, "non_finite": false});
+        let squared = 1e300f64 * 1e300;
+        for (mut s, flagged) in [
+            (base(json!({"theta": 0.1}), json!(2.0)), false),
+            (base(json!({"theta": null}), json!(2.0)), true),
+            (base(json!({"theta": 0.1}), json!(squared)), true),
+            (base(json!({"theta": 0.1, "alpha": null}), json!(1.0)), true),
+        ] {
+            mark_overflow(&mut s);
+            assert_eq!(s["non_finite"], json!(flagged), "{s}");
+        }
+    }
+}
