@@ -138,6 +138,37 @@ macro_rules! protocol {
     }};
 }
 
+/// The controller alone, as a firmware's timer interrupt runs it: `new()`, then `n` steps on
+/// measurements and references it cannot predict (`black_box`), at the 1 ms sample. Returns
+/// the sum of the commands (NaN when the design failed). Nothing else is linked: no plant, no
+/// formatting — `bench/mcu`'s text of one controller.
+macro_rules! controller_only {
+    ($ctrl:path, $s:ty, $n:ident) => {{
+        use $ctrl as controller;
+        let Ok(mut ctrl) = controller::new() else {
+            return f64::NAN;
+        };
+        let mut sum = 0.0f64;
+        for k in 0..$n {
+            let y = core::hint::black_box(SVector::<$s, { plant::N_OUTPUTS }>::zeros());
+            let w = core::hint::black_box(SVector::<$s, { plant::N_OUTPUTS }>::zeros());
+            let report = ctrl.step(k as $s * controller::SAMPLE, &y, &w);
+            sum += f64::from(report.output.u[0]);
+        }
+        sum
+    }};
+}
+
+/// [`controller_only!`] for the f64 `rt_smh_ekf`.
+pub fn controller_only(n: u32) -> f64 {
+    controller_only!(plant::rt_smh_ekf, f64, n)
+}
+
+/// [`controller_only!`] for the f32 `rt_smh_ekf` of `generated/rotpen_f32`.
+pub fn controller_only_f32(n: u32) -> f64 {
+    controller_only!(icc_gen_rotpen_f32::rt_smh_ekf, f32, n)
+}
+
 /// Runs the loop with the f64 controller (`generated/rotpen`), writing its report to `out`.
 /// Returns whether the pendulum stayed up.
 pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
@@ -147,7 +178,13 @@ pub fn run(out: &mut impl Write, meter: &mut impl Meter) -> bool {
 /// The same loop with the f32 controller whose redesigns are spread over the open-loop interval
 /// (`redesign spread`); its lines are prefixed `f32.spread.`.
 pub fn run_f32_spread(out: &mut impl Write, meter: &mut impl Meter) -> bool {
-    protocol!(out, meter, icc_gen_rotpen_f32::rt_smh_ekf_spread, f32, "f32.spread.")
+    protocol!(
+        out,
+        meter,
+        icc_gen_rotpen_f32::rt_smh_ekf_spread,
+        f32,
+        "f32.spread."
+    )
 }
 
 /// The same loop with the f32 controller (`generated/rotpen_f32`, `scalar f32`) against the
@@ -165,10 +202,10 @@ macro_rules! budget {
         budget!($out, $meter, $plant, $ctrl, ic_runtime, f64)
     };
     ($out:ident, $meter:ident, $plant:ident, $ctrl:ident, $rt:path, $s:ty) => {{
-        use $rt as rt;
-        use rt::backend::Backend as _;
         use plant::$ctrl as controller;
+        use rt::backend::Backend as _;
         use $plant as plant;
+        use $rt as rt;
         let start = $meter.instructions();
         let designed = controller::new();
         let cost_new = $meter.instructions() - start;

@@ -3,6 +3,8 @@
 #![cfg_attr(target_os = "none", no_std, no_main)]
 
 #[cfg(target_os = "none")]
+// `bare` and `bare-f32` use none of the clock, the stack painting or the report.
+#[cfg_attr(any(feature = "bare", feature = "bare-f32"), allow(dead_code))]
 mod target {
     use cortex_m_rt::entry;
     use cortex_m_semihosting::{debug, hio};
@@ -16,17 +18,46 @@ mod target {
         }
     }
 
-    /// Exactly 1,000 instructions.
-    #[inline(always)]
-    fn thousand_nops() {
-        // SAFETY: no operands, no effect but time.
-        unsafe { core::arch::asm!(".rept 1000", "nop", ".endr", options(nomem, nostack)) }
+    /// Ten copies of a string literal.
+    macro_rules! ten {
+        ($s:expr) => {
+            concat!($s, $s, $s, $s, $s, $s, $s, $s, $s, $s)
+        };
+    }
+
+    /// One thousand `nop`s on lines of their own (not `.rept`, whose size LLVM's branch
+    /// relaxation cannot see: the loop's branch around it was out of range at `opt-level = "s"`).
+    macro_rules! thousand_nops {
+        () => {
+            ten!(ten!(ten!("nop\n")))
+        };
+    }
+
+    /// `n` times a block of 1,000 `nop`s, and its loop's own instructions.
+    #[inline(never)]
+    fn nops_1000(n: u32) {
+        for _ in 0..n {
+            // SAFETY: no operands, no effect but time.
+            unsafe { core::arch::asm!(thousand_nops!(), options(nomem, nostack)) }
+        }
+    }
+
+    /// `n` times a block of 2,000 `nop`s, and the same loop's instructions as [`nops_1000`]:
+    /// the difference of the two is exactly `1,000 n` instructions. (The calibration was once
+    /// 100 inlined blocks: 200 KB of `nop`s in every program's text.)
+    #[inline(never)]
+    fn nops_2000(n: u32) {
+        for _ in 0..n {
+            // SAFETY: no operands, no effect but time.
+            unsafe { core::arch::asm!(thousand_nops!(), thousand_nops!(), options(nomem, nostack)) }
+        }
     }
 
     /// Instructions since start, from SysTick (a 24-bit down-counter on the core clock): under
     /// `qemu -icount shift=0` every instruction takes 1 ns of virtual time, so ticks are
-    /// proportional to instructions; the ratio is calibrated on a run of 100,000 `nop`s. Each
-    /// call adds the ticks since the previous one (calls must come less than 2²⁴ ticks apart).
+    /// proportional to instructions; the ratio is calibrated on 100,000 `nop`s (the difference of
+    /// two loops). Each call adds the ticks since the previous one (calls must come less than 2²⁴
+    /// ticks apart).
     struct Clock {
         last: u32,
         ticks: u64,
@@ -93,6 +124,24 @@ mod target {
         }
     }
 
+    /// `bare` and `bare-f32`: the controller alone (bench/mcu's text of one controller), no
+    /// clock, report or plant; it exits with success when its commands stayed finite.
+    #[cfg(any(feature = "bare", feature = "bare-f32"))]
+    #[entry]
+    fn main() -> ! {
+        #[cfg(feature = "bare")]
+        let u = qemu_firmware::controller_only(core::hint::black_box(1000));
+        #[cfg(not(feature = "bare"))]
+        let u = qemu_firmware::controller_only_f32(core::hint::black_box(1000));
+        debug::exit(if u.is_finite() {
+            debug::EXIT_SUCCESS
+        } else {
+            debug::EXIT_FAILURE
+        });
+        loop {}
+    }
+
+    #[cfg(not(any(feature = "bare", feature = "bare-f32")))]
     #[entry]
     fn main() -> ! {
         let Some(mut p) = cortex_m::Peripherals::take() else {
@@ -109,11 +158,12 @@ mod target {
             ticks: 0,
             per_tick: 1.0,
         };
+        let n = core::hint::black_box(100);
         let t0 = clock.now();
-        for _ in 0..100 {
-            thousand_nops();
-        }
-        let ticks = (clock.now() - t0).max(1);
+        nops_1000(n);
+        let t1 = clock.now();
+        nops_2000(n);
+        let ticks = (clock.now() - t1).saturating_sub(t1 - t0).max(1);
         clock.per_tick = 100_000.0 / ticks as f64;
         let ok = match hio::hstdout() {
             Ok(stream) => {
@@ -172,9 +222,5 @@ fn main() {
     let ok = qemu_firmware::run(&mut Out, &mut Nothing);
     let ok = qemu_firmware::run_f32(&mut Out, &mut Nothing) && ok;
     let ok = qemu_firmware::run_f32_spread(&mut Out, &mut Nothing) && ok;
-    std::process::exit(if ok {
-        0
-    } else {
-        1
-    });
+    std::process::exit(if ok { 0 } else { 1 });
 }
