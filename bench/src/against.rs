@@ -91,7 +91,116 @@ fn run_oxictl(o: &Options) -> serde_json::Value {
         );
         entry["rotpen.ukf_step"] = run["rotpen.ukf_step"].clone();
     }
+    if wanted(o, "rotpen.controller_step_smh_fixed") {
+        entry["self_triggered_lqr"] = self_triggered(o);
+    }
     entry
+}
+
+/// A sample of a closed loop: the true state, the measurement and the time.
+#[cfg(feature = "rust-peers")]
+type Sample = ([f64; 4], [f64; 2], f64);
+
+/// One closed loop on the nonlinear pendulum (nominal parameters, 1 ms, the rig's RK4, no
+/// noise) from α = 5° for 5 s: the controller's command at each sample from (t, true state,
+/// measurement), and whether it updated. Its updates, the cost Σ (xᵀQx + R u²) h with the
+/// LQR weights, the largest |α| after 1 s, and every sample's (state, measurement, time).
+#[cfg(feature = "rust-peers")]
+fn closed_loop(
+    mut control: impl FnMut(f64, &[f64; 4], &[f64; 2]) -> (f64, bool),
+) -> (serde_json::Value, Vec<Sample>) {
+    use ic_runtime::backend::Backend as _;
+    let mut x0 = rotpen::X_EQ;
+    x0[1] = 5f64.to_radians();
+    let no_change = |_: f64, _: &mut rotpen::Params| {};
+    let p = rotpen::Params::NOMINAL;
+    let mut rig = ic_runtime::sim::Rig::new(rotpen::f, rotpen::h, no_change, p, x0, 0.001, 5.0);
+    let (q, r) = (aug::LQR_Q, aug::LQR_R[0][0]);
+    let (mut updates, mut cost, mut worst) = (0u64, 0.0f64, 0.0f64);
+    let mut samples = Vec::new();
+    while let Some(t) = rig.tick() {
+        let (x, y) = (rig.x, rig.read());
+        let (u, updated) = control(t, &x, &y);
+        samples.push((x, y, t));
+        updates += u64::from(updated);
+        let xqx: f64 = (0..4)
+            .flat_map(|i| (0..4).map(move |j| (i, j)))
+            .map(|(i, j)| x[i] * q[i][j] * x[j])
+            .sum();
+        cost += (xqx + r * u * u) * 0.001;
+        if t >= 1.0 {
+            worst = worst.max(x[1].abs());
+        }
+        rig.write(&[u]);
+    }
+    let summary = serde_json::json!({"updates": updates, "cost": cost,
+        "max_abs_alpha_deg_after_1s": worst.to_degrees(), "stayed_up": worst < 0.35});
+    (summary, samples)
+}
+
+/// icc's `smh_fixed` (y = [θ, α] through its EKF, the system-matched hold, the prediction-error
+/// trigger at 0.5°, the 3 ms delay) against oxictl's self-triggered LQR (the same K, the true
+/// state, σ = 0.1, 0.5, 0.9) in the same closed loop ([`closed_loop`]): updates, cost, and the
+/// controllers' time per sample on the samples of their own loops, interleaved.
+#[cfg(feature = "rust-peers")]
+fn self_triggered(o: &Options) -> serde_json::Value {
+    use rotpen::smh_fixed;
+    let p = rotpen::Params::NOMINAL;
+    let (a, b) = (rotpen::a_matrix(&p), rotpen::b_matrix(&p));
+    let lqr = care(
+        &dense(&a),
+        &dense(&b),
+        &dense(&aug::LQR_Q),
+        &dense(&aug::LQR_R),
+    )
+    .unwrap_or_else(|e| fail(&format!("care: {e:?}")));
+    let k: [f64; 4] = std::array::from_fn(|j| lqr.k.at(0, j));
+    let design = || smh_fixed::new().unwrap_or_else(|e| fail(&format!("smh_fixed: {e:?}")));
+    let mut ctrl = design();
+    let (icc, icc_samples) = closed_loop(|t, _, y| {
+        let report = ctrl.step(t, &SVector::from(*y), &SVector::zeros());
+        (report.output.u[0], report.output.event)
+    });
+    let mut out = serde_json::json!({"icc_smh_fixed": icc});
+    for sigma in [0.1, 0.5, 0.9] {
+        let mut x0 = rotpen::X_EQ;
+        x0[1] = 5f64.to_radians();
+        let make = || {
+            crate::rust_peers::OxSelfTriggered::new(&a, &b, k, sigma, x0)
+                .unwrap_or_else(|| fail("oxictl refused the self-triggered LQR"))
+        };
+        let mut peer = make();
+        let a_cl_norm = peer.a_cl_norm;
+        let (mut theirs, samples) = closed_loop(|t, x, _| peer.update(x, t));
+        theirs["a_cl_norm"] = serde_json::json!(a_cl_norm);
+        // Its interval before the clamp to [1 ms, 1 s].
+        theirs["interval_s"] = serde_json::json!((1.0 + sigma).ln() / a_cl_norm);
+        // Each controller replays its own loop's samples, from its start each time round.
+        let (mut ours, mut peer, n) = (design(), make(), samples.len().min(icc_samples.len()));
+        let (ys, xs) = (icc_samples.clone(), samples);
+        let (ti, tp, ratio) = measure_pair(
+            o.quick,
+            move |i| {
+                let (_, y, t) = ys[i as usize % n];
+                if (i as usize).is_multiple_of(n) {
+                    ours = design();
+                }
+                black_box(ours.step(t, &SVector::from(y), &SVector::zeros()));
+            },
+            move |i| {
+                let (x, _, t) = xs[i as usize % n];
+                if (i as usize).is_multiple_of(n) {
+                    peer = make();
+                }
+                black_box(peer.update(&x, t));
+            },
+        );
+        theirs["median_ns_per_sample"] = serde_json::json!(tp.median_ns);
+        theirs["icc_median_ns_per_sample"] = serde_json::json!(ti.median_ns);
+        theirs["icc_over_peer"] = serde_json::json!(ratio);
+        out[format!("oxictl_sigma_{sigma}")] = theirs;
+    }
+    out
 }
 
 /// oxictl's CARE against icc's `care4` (see [`run_oxictl`]).

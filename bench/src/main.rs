@@ -409,6 +409,21 @@ fn ops() -> Vec<Op> {
             black_box(aug::step(&mut ctrl, t, &[y[0], y[1]], &[0.0, 0.0]));
         }),
     ));
+    let mut fixed = rotpen::smh_fixed::new().unwrap_or_else(|e| fail(&format!("smh_fixed: {e:?}")));
+    let inp = pendulum_inputs();
+    v.push((
+        "rotpen.controller_step_smh_fixed",
+        Box::new(move |k| {
+            let t = k as f64 * rotpen::smh_fixed::SAMPLE;
+            let y = inp.at(k).y;
+            black_box(rotpen::smh_fixed::step(
+                &mut fixed,
+                t,
+                &[y[0], y[1]],
+                &[0.0, 0.0],
+            ));
+        }),
+    ));
     let (q, r) = (dense(&aug::LQR_Q), dense(&aug::LQR_R));
     let problems: Vec<(D, D)> = (0..8)
         .map(|i| pendulum_ab(1.0 + 0.001 * i as f64))
@@ -549,7 +564,7 @@ fn selected(name: &str, filter: &str) -> bool {
 }
 
 /// Every op, in the order they run.
-const OP_NAMES: [&str; 29] = [
+const OP_NAMES: [&str; 30] = [
     "rotpen.f",
     "rotpen.f_jac",
     "rotpen.rk4_jac",
@@ -561,6 +576,7 @@ const OP_NAMES: [&str; 29] = [
     "rotpen.redesign_smh",
     "rotpen.redesign_tapping",
     "rotpen.controller_step_smh_ekf",
+    "rotpen.controller_step_smh_fixed",
     "care4",
     "care4_warm",
     "expm8",

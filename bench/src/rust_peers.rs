@@ -298,3 +298,57 @@ impl PeerFilter for OxUkf {
             .collect()
     }
 }
+
+/// oxictl's self-triggered LQR (`networked::self_triggered::SelfTriggeredLqr`) as its users
+/// set it up: the gain K of u = −K x, the spectral norm of the closed-loop matrix A − B K (by
+/// the power iteration on (A − BK)ᵀ(A − BK), as a user without an SVD would), and its trigger
+/// threshold σ; the next update comes ln(1 + σ) / ‖A − BK‖ after the last one, between 1 ms and
+/// 1 s. Returns `None` when oxictl refuses the set-up.
+pub struct OxSelfTriggered {
+    lqr: oxictl::networked::self_triggered::SelfTriggeredLqr<f64, 4>,
+    /// ‖A − BK‖₂.
+    pub a_cl_norm: f64,
+}
+
+impl OxSelfTriggered {
+    pub fn new(
+        a: &[[f64; 4]; 4],
+        b: &[[f64; 1]; 4],
+        k: [f64; 4],
+        sigma: f64,
+        x0: [f64; 4],
+    ) -> Option<Self> {
+        use oxictl::networked::self_triggered::{LqrGain, SelfTrigger, SelfTriggeredLqr};
+        let acl: [[f64; 4]; 4] =
+            std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] - b[i][0] * k[j]));
+        let trigger = SelfTrigger::new(sigma, 1e-3, 1.0).ok()?;
+        let a_cl_norm = spectral_norm(&acl);
+        let lqr = SelfTriggeredLqr::new(LqrGain { k }, trigger, a_cl_norm, x0).ok()?;
+        Some(OxSelfTriggered { lqr, a_cl_norm })
+    }
+
+    /// The command at `t` (s) for the true state `x`, and whether oxictl updated it.
+    pub fn update(&mut self, x: &[f64; 4], t: f64) -> (f64, bool) {
+        match self.lqr.update(x, t * 1000.0) {
+            Ok((u, next)) => (u, next.is_some()),
+            Err(_) => (f64::NAN, false),
+        }
+    }
+}
+
+/// ‖M‖₂ by 200 power iterations on MᵀM.
+fn spectral_norm(m: &[[f64; 4]; 4]) -> f64 {
+    let mut v = [1.0, 1.0, 1.0, 1.0];
+    let mut norm = 0.0;
+    for _ in 0..200 {
+        let mv: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| m[i][j] * v[j]).sum());
+        let w: [f64; 4] = std::array::from_fn(|j| (0..4).map(|i| m[i][j] * mv[i]).sum());
+        let n = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if n == 0.0 {
+            return 0.0;
+        }
+        norm = n.sqrt();
+        v = w.map(|x| x / n);
+    }
+    norm
+}
