@@ -164,15 +164,21 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
 #[derive(Debug)]
 pub struct TraceWriter {
     w: std::io::BufWriter<std::fs::File>,
+    /// The row being formatted (one write per row).
+    line: Vec<u8>,
 }
 
 impl TraceWriter {
     /// Creates `path` and writes `header`.
     pub fn create(path: &Path, header: &str) -> std::io::Result<TraceWriter> {
         use std::io::Write;
-        let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+        // A trace is megabytes: 256 KiB per write call instead of the default 8 KiB.
+        let mut w = std::io::BufWriter::with_capacity(1 << 18, std::fs::File::create(path)?);
         writeln!(w, "{header}")?;
-        Ok(TraceWriter { w })
+        Ok(TraceWriter {
+            w,
+            line: Vec::with_capacity(512),
+        })
     }
 
     /// Writes one row: each value as the shortest text that reads back to the same `f64`,
@@ -181,9 +187,10 @@ impl TraceWriter {
     pub fn row(&mut self, values: impl IntoIterator<Item = f64>) -> std::io::Result<()> {
         use std::io::Write;
         let (mut float, mut int) = (zmij::Buffer::new(), itoa::Buffer::new());
+        self.line.clear();
         for (i, v) in values.into_iter().enumerate() {
             if i > 0 {
-                self.w.write_all(b",")?;
+                self.line.push(b',');
             }
             // Whole numbers below 2^53 are exact as integers; −0 keeps its sign as `-0.0`.
             let whole = v.fract() == 0.0 && v.abs() < 9.007_199_254_740_992e15;
@@ -192,9 +199,10 @@ impl TraceWriter {
             } else {
                 float.format(v)
             };
-            self.w.write_all(text.as_bytes())?;
+            self.line.extend_from_slice(text.as_bytes());
         }
-        self.w.write_all(b"\n")
+        self.line.push(b'\n');
+        self.w.write_all(&self.line)
     }
 
     /// Writes out what is buffered.
