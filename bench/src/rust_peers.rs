@@ -303,7 +303,7 @@ impl PeerFilter for OxUkf {
 /// set it up: the gain K of u = −K x, the spectral norm of the closed-loop matrix A − B K (by
 /// the power iteration on (A − BK)ᵀ(A − BK), as a user without an SVD would), and its trigger
 /// threshold σ; the next update comes ln(1 + σ) / ‖A − BK‖ after the last one, between 1 ms and
-/// 1 s. Returns `None` when oxictl refuses the set-up.
+/// 1 s.
 pub struct OxSelfTriggered {
     lqr: oxictl::networked::self_triggered::SelfTriggeredLqr<f64, 4>,
     /// ‖A − BK‖₂.
@@ -311,6 +311,8 @@ pub struct OxSelfTriggered {
 }
 
 impl OxSelfTriggered {
+    /// The controller for (A, B), gain K, threshold σ and start x0; `None` when oxictl refuses
+    /// the set-up.
     pub fn new(
         a: &[[f64; 4]; 4],
         b: &[[f64; 1]; 4],

@@ -126,8 +126,9 @@ pub fn run(args: Args, global: Global) -> u8 {
         );
         if s["non_finite"].as_bool() == Some(true) {
             eprintln!(
-                "warning: controller `{}`: a metric overflowed (its RMS or energy is null in \
-                 summary.json): the signals are finite but too large to square",
+                "warning: controller `{}`: `non_finite` is true in summary.json: a signal was \
+                 not finite, or a metric overflowed (an RMS or the energy of finite signals \
+                 too large to square is null there)",
                 s["controller"].as_str().unwrap_or("?")
             );
         }
