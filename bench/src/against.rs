@@ -97,6 +97,14 @@ fn run_oxictl(o: &Options) -> serde_json::Value {
     entry
 }
 
+/// The closed loops' start: upright, the pendulum 5° off.
+#[cfg(feature = "rust-peers")]
+fn start() -> [f64; 4] {
+    let mut x0 = rotpen::X_EQ;
+    x0[1] = 5f64.to_radians();
+    x0
+}
+
 /// A sample of a closed loop: the true state, the measurement and the time.
 #[cfg(feature = "rust-peers")]
 type Sample = ([f64; 4], [f64; 2], f64);
@@ -110,11 +118,10 @@ fn closed_loop(
     mut control: impl FnMut(f64, &[f64; 4], &[f64; 2]) -> (f64, bool),
 ) -> (serde_json::Value, Vec<Sample>) {
     use ic_runtime::backend::Backend as _;
-    let mut x0 = rotpen::X_EQ;
-    x0[1] = 5f64.to_radians();
     let no_change = |_: f64, _: &mut rotpen::Params| {};
     let p = rotpen::Params::NOMINAL;
-    let mut rig = ic_runtime::sim::Rig::new(rotpen::f, rotpen::h, no_change, p, x0, 0.001, 5.0);
+    let mut rig =
+        ic_runtime::sim::Rig::new(rotpen::f, rotpen::h, no_change, p, start(), 0.001, 5.0);
     let (q, r) = (aug::LQR_Q, aug::LQR_R[0][0]);
     let (mut updates, mut cost, mut worst) = (0u64, 0.0f64, 0.0f64);
     let mut samples = Vec::new();
@@ -163,10 +170,8 @@ fn self_triggered(o: &Options) -> serde_json::Value {
     });
     let mut out = serde_json::json!({"icc_smh_fixed": icc});
     for sigma in [0.1, 0.5, 0.9] {
-        let mut x0 = rotpen::X_EQ;
-        x0[1] = 5f64.to_radians();
         let make = || {
-            crate::rust_peers::OxSelfTriggered::new(&a, &b, k, sigma, x0)
+            crate::rust_peers::OxSelfTriggered::new(&a, &b, k, sigma, start())
                 .unwrap_or_else(|| fail("oxictl refused the self-triggered LQR"))
         };
         let mut peer = make();

@@ -300,9 +300,8 @@ impl PeerFilter for OxUkf {
 }
 
 /// oxictl's self-triggered LQR (`networked::self_triggered::SelfTriggeredLqr`) as its users
-/// set it up: the gain K of u = −K x, the spectral norm of the closed-loop matrix A − B K (by
-/// the power iteration on (A − BK)ᵀ(A − BK), as a user without an SVD would), and its trigger
-/// threshold σ; the next update comes ln(1 + σ) / ‖A − BK‖ after the last one, between 1 ms and
+/// set it up: the gain K of u = −K x, the spectral norm of the closed-loop matrix A − B K, and
+/// its trigger threshold σ; the next update comes ln(1 + σ) / ‖A − BK‖ after the last one, between 1 ms and
 /// 1 s.
 pub struct OxSelfTriggered {
     lqr: oxictl::networked::self_triggered::SelfTriggeredLqr<f64, 4>,
@@ -338,19 +337,9 @@ impl OxSelfTriggered {
     }
 }
 
-/// ‖M‖₂ by 200 power iterations on MᵀM.
+/// ‖M‖₂, the largest singular value.
 fn spectral_norm(m: &[[f64; 4]; 4]) -> f64 {
-    let mut v = [1.0, 1.0, 1.0, 1.0];
-    let mut norm = 0.0;
-    for _ in 0..200 {
-        let mv: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| m[i][j] * v[j]).sum());
-        let w: [f64; 4] = std::array::from_fn(|j| (0..4).map(|i| m[i][j] * mv[i]).sum());
-        let n = w.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if n == 0.0 {
-            return 0.0;
-        }
-        norm = n.sqrt();
-        v = w.map(|x| x / n);
-    }
-    norm
+    nalgebra::Matrix4::from_fn(|i, j| m[i][j])
+        .singular_values()
+        .max()
 }

@@ -164,8 +164,6 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
 #[derive(Debug)]
 pub struct TraceWriter {
     w: std::io::BufWriter<std::fs::File>,
-    /// The row being formatted (one write per row).
-    line: Vec<u8>,
 }
 
 impl TraceWriter {
@@ -175,10 +173,7 @@ impl TraceWriter {
         // A trace is megabytes: 256 KiB per write call instead of the default 8 KiB.
         let mut w = std::io::BufWriter::with_capacity(1 << 18, std::fs::File::create(path)?);
         writeln!(w, "{header}")?;
-        Ok(TraceWriter {
-            w,
-            line: Vec::with_capacity(512),
-        })
+        Ok(TraceWriter { w })
     }
 
     /// Writes one row: each value as the shortest text that reads back to the same `f64`,
@@ -187,10 +182,9 @@ impl TraceWriter {
     pub fn row(&mut self, values: impl IntoIterator<Item = f64>) -> std::io::Result<()> {
         use std::io::Write;
         let (mut float, mut int) = (zmij::Buffer::new(), itoa::Buffer::new());
-        self.line.clear();
         for (i, v) in values.into_iter().enumerate() {
             if i > 0 {
-                self.line.push(b',');
+                self.w.write_all(b",")?;
             }
             // Whole numbers below 2^53 are exact as integers; −0 keeps its sign as `-0.0`.
             let whole = v.fract() == 0.0 && v.abs() < 9.007_199_254_740_992e15;
@@ -199,10 +193,9 @@ impl TraceWriter {
             } else {
                 float.format(v)
             };
-            self.line.extend_from_slice(text.as_bytes());
+            self.w.write_all(text.as_bytes())?;
         }
-        self.line.push(b'\n');
-        self.w.write_all(&self.line)
+        self.w.write_all(b"\n")
     }
 
     /// Writes out what is buffered.
