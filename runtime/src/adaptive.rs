@@ -10,7 +10,7 @@ use super::control::{
     redesign, redesign_with_lqr, Continuous, Intermittent, Matrices, Output, Timing,
 };
 use super::dense::Mat;
-use super::design::{design, observer_gain, HoldSpec, Problem};
+use super::design::{design, luenberger_observer, HoldSpec, Problem};
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
 use super::Result;
@@ -64,19 +64,12 @@ impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
         sample: Real,
         x0: SVector<Real, NA>,
     ) -> Result<Self> {
-        let l = observer_gain(a, c, q_o, r_o)?;
-        let a_o = a.sub(&l.mul(c)?)?;
-        let mut inputs = Mat::<S>::zeros(NA, M + P)?;
-        inputs.set_block(0, 0, b)?;
-        inputs.set_block(0, M, &l)?;
-        let (phi, gamma) = zoh(&a_o, &inputs, sample)?;
-        let gamma_u = gamma.block(0, 0, NA, M)?.to_matrix()?;
-        let gamma_y = gamma.block(0, M, NA, P)?.to_matrix()?;
+        let [phi, gamma_u, gamma_y] = luenberger_observer(a, b, c, q_o, r_o, sample)?;
         let obs = Luenberger {
             x: x0,
             phi: phi.to_matrix()?,
-            gamma_u,
-            gamma_y,
+            gamma_u: gamma_u.to_matrix()?,
+            gamma_y: gamma_y.to_matrix()?,
         };
         Ok(Estimator::Luenberger(obs, c.to_matrix()?))
     }

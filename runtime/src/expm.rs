@@ -97,17 +97,28 @@ fn pade_low<const S: usize>(a: &Mat<S>, b: &[Real]) -> Result<Mat<S>> {
     v.sub(&u)?.solve(&v.add(&u)?)?.finite()
 }
 
+/// The squarings s = max(0, ⌈log₂(norm / θ₁₃)⌉) and the factor 2⁻ˢ, both by exact halvings (no
+/// log2, ceil or exp2: exp2's 4 KB table is a sixteenth of a firmware's budget for one
+/// controller); `None` above [`MAX_SQUARINGS`]. A NaN norm gives s = 0 (the approximant then
+/// returns the NaN, which the caller's finiteness check refuses).
+fn squarings(norm: Real) -> Option<(i32, Real)> {
+    let (mut s, mut ratio, mut factor) = (0, norm / THETA_13, 1.0 as Real);
+    while ratio > 1.0 {
+        if s == MAX_SQUARINGS {
+            return None;
+        }
+        ratio *= 0.5;
+        factor *= 0.5;
+        s += 1;
+    }
+    Some((s, factor))
+}
+
 /// The [13/13] approximant with scaling and squaring.
 fn expm13<const S: usize>(a: &Mat<S>, norm: Real) -> Result<Mat<S>> {
     let n = a.rows();
-    let mut s = 0;
-    if norm > THETA_13 {
-        s = super::libm::ceil(super::libm::log2(norm / THETA_13)) as i32;
-        if s > MAX_SQUARINGS {
-            return Err(Error::NonFinite);
-        }
-    }
-    let a = a.scale(super::libm::exp2(-(s as Real)));
+    let (s, factor) = squarings(norm).ok_or(Error::NonFinite)?;
+    let a = a.scale(factor);
     let id = Mat::<S>::identity(n)?;
     let a2 = a.mul(&a)?;
     let a4 = a2.mul(&a2)?;
@@ -174,6 +185,25 @@ mod tests {
     use super::*;
     use crate::dense::rows as m;
     type M = Mat<16>;
+
+    #[test]
+    fn squarings_are_the_ceiling_of_the_log() {
+        // Against the closed form ⌈log₂(norm/θ)⌉, at, just above and just below each power of
+        // two times θ (where a rounded log2 could land on either side).
+        for k in 0..MAX_SQUARINGS {
+            let at = THETA_13 * libm::exp2(k as f64) as Real;
+            for (norm, want) in [(at, k), (at * (1.0 + 4.0 * Real::EPSILON), k + 1)] {
+                let (s, factor) = squarings(norm).unwrap();
+                assert_eq!(s, want, "{norm:e}");
+                assert_eq!(factor, libm::exp2(-(want as f64)) as Real);
+                assert!(norm * factor <= THETA_13 && (s == 0 || 2.0 * norm * factor > THETA_13));
+            }
+        }
+        assert_eq!(squarings(0.5 * THETA_13), Some((0, 1.0)));
+        assert_eq!(squarings(Real::NAN), Some((0, 1.0)));
+        assert_eq!(squarings(THETA_13 * libm::exp2(60.5) as Real), None);
+        assert_eq!(squarings(Real::INFINITY), None);
+    }
 
     #[test]
     fn rotation_generator_gives_cos_sin() {

@@ -75,8 +75,16 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
         if super::libm::fabs(a[p][k]) <= super::tol::PIVOT * scale || scale == 0.0 {
             return Err(Error::NotStabilizable);
         }
-        a.swap(k, p);
-        rhs.swap(k, p);
+        // Only the m columns in use, and only when the pivot moves: a whole-row swap copies
+        // SYM_MAX entries through memcpy, which was most of this solve's time.
+        if p != k {
+            for j in 0..m {
+                let t = a[k][j];
+                a[k][j] = a[p][j];
+                a[p][j] = t;
+            }
+            rhs.swap(k, p);
+        }
         for i in k + 1..m {
             let g = a[i][k] / a[k][k];
             if g == 0.0 {

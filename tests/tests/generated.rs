@@ -447,3 +447,83 @@ fn generated_aba_equals_the_adjugate_and_the_mass_matrix_solve() {
         }
     }
 }
+
+/// The standing model's observers are designed offline (`OBSERVER_*`, so `new()` designs
+/// nothing): the numbers the runtime's own design gives at start-up, to the bit, and the exact
+/// ZOH discretisation of the observer x̂' = (A − LC) x̂ + B u + L y, with the offline gain L,
+/// by a second algorithm (nalgebra's matrix exponential of the block [[A − LC, B, L], 0]·h).
+#[test]
+fn standing_observers_are_the_runtime_design_and_the_exact_discretisation() {
+    use ic_runtime::dense::Mat;
+    use icc_gen_standing as g;
+    use nalgebra::SMatrix;
+    fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> Mat<16> {
+        Mat::from_fn(R, C, |i, j| m[i][j]).unwrap()
+    }
+    fn same<const R: usize, const C: usize>(got: &[[f64; C]; R], want: &Mat<16>, what: &str) {
+        assert_eq!((want.rows(), want.cols()), (R, C), "{what}");
+        for (i, row) in got.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                assert_eq!(v.to_bits(), want.at(i, j).to_bits(), "{what}[{i}][{j}]");
+            }
+        }
+    }
+    let d = model("standing");
+    let [phi, gamma_u, gamma_y] = ic_runtime::design::luenberger_observer(
+        &dense(&g::smh_luenberger::A0),
+        &dense(&g::smh_luenberger::B0),
+        &dense(&g::smh_luenberger::C0),
+        &dense(&g::smh_luenberger::Q),
+        &dense(&g::smh_luenberger::R),
+        g::smh_luenberger::SAMPLE,
+    )
+    .unwrap();
+    same(&g::smh_luenberger::OBSERVER_PHI, &phi, "Φ_o");
+    same(&g::smh_luenberger::OBSERVER_GAMMA_U, &gamma_u, "Γ_u");
+    same(&g::smh_luenberger::OBSERVER_GAMMA_Y, &gamma_y, "Γ_y");
+    let offline = icc::design::offline(&d, d.controller("smh_luenberger").unwrap()).unwrap();
+    let l = offline.l.expect("an observer gain");
+    let (a, b, c) = (
+        SMatrix::<f64, 4, 4>::from_fn(|i, j| g::smh_luenberger::A0[i][j]),
+        SMatrix::<f64, 4, 1>::from_fn(|i, j| g::smh_luenberger::B0[i][j]),
+        SMatrix::<f64, 1, 4>::from_fn(|i, j| g::smh_luenberger::C0[i][j]),
+    );
+    let l = SMatrix::<f64, 4, 1>::from_fn(|i, j| l[i][j]);
+    let mut big = SMatrix::<f64, 6, 6>::zeros();
+    big.fixed_view_mut::<4, 4>(0, 0).copy_from(&(a - l * c));
+    big.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
+    big.fixed_view_mut::<4, 1>(0, 5).copy_from(&l);
+    let e = (big * g::smh_luenberger::SAMPLE).exp();
+    let close = |got: f64, want: f64, what: &str| {
+        assert!(
+            (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
+            "{what}: {got} vs {want}"
+        )
+    };
+    for i in 0..4 {
+        for j in 0..4 {
+            close(g::smh_luenberger::OBSERVER_PHI[i][j], e[(i, j)], "Φ_o");
+        }
+        close(g::smh_luenberger::OBSERVER_GAMMA_U[i][0], e[(i, 4)], "Γ_u");
+        close(g::smh_luenberger::OBSERVER_GAMMA_Y[i][0], e[(i, 5)], "Γ_y");
+    }
+    // The Kalman filter's model is the plant's ZOH discretisation (Φ, Γ) = e^{[[A, B], 0]h}.
+    let (phi, gamma) = ic_runtime::expm::zoh(
+        &dense(&g::smh_kalman::A0),
+        &dense(&g::smh_kalman::B0),
+        g::smh_kalman::SAMPLE,
+    )
+    .unwrap();
+    same(&g::smh_kalman::OBSERVER_PHI, &phi, "Φ");
+    same(&g::smh_kalman::OBSERVER_GAMMA, &gamma, "Γ");
+    let mut big = SMatrix::<f64, 5, 5>::zeros();
+    big.fixed_view_mut::<4, 4>(0, 0).copy_from(&a);
+    big.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
+    let e = (big * g::smh_kalman::SAMPLE).exp();
+    for i in 0..4 {
+        for j in 0..4 {
+            close(g::smh_kalman::OBSERVER_PHI[i][j], e[(i, j)], "Φ");
+        }
+        close(g::smh_kalman::OBSERVER_GAMMA[i][0], e[(i, 4)], "Γ");
+    }
+}

@@ -1,5 +1,6 @@
 //! The ready controller type of a `controller` block: constants for the design problem, the
-//! estimator and the law, a `new()` that designs at start-up with the runtime's routines, a
+//! estimator and the law, a `new()` that assembles the offline design (`DESIGN_*`, and a linear
+//! estimator's `OBSERVER_*`) with the runtime's types, a
 //! `rebuild` that turns the estimated parameters into A(φ̂), B(φ̂) for redesign at events, and the
 //! firmware entry `step(t, y, w) -> u`.
 
@@ -7,7 +8,7 @@ use proc_macro2::TokenStream;
 use quote::quote;
 
 use super::emit_expr::{matrix_const, number};
-use crate::design::Designed;
+use crate::design::{Designed, Observer};
 use crate::ir::{self, EstimatorKind, Law, ParamReading, Redesign, TriggerKind};
 use ic_runtime::design::HoldSpec;
 
@@ -37,7 +38,8 @@ pub fn controller_items(
     // chain), whatever model the design uses.
     let plant_eq = crate::design::equilibrium(plant, model.dynamics(c.plant), &c.params);
     let ueq = plant_eq.u.iter().map(|&v| number(v));
-    let (model_val, estimator_consts, filter, estimator) = estimator_parts(plant, c, has_aug);
+    let (model_val, estimator_consts, filter, estimator) =
+        estimator_parts(plant, c, has_aug, design.offline.observer.as_ref())?;
     // The estimation model and its state size: the augmented model of an EKF/UKF, or none.
     let (na, model_ty) = if has_aug {
         (quote!(N_AUG), quote!(Model))
@@ -49,15 +51,11 @@ pub fn controller_items(
     };
 
     let policy = policy(c.redesign);
-    let rebuild = rebuild_fn(
-        plant,
-        c,
-        has_aug && has_a_of_phi && c.design_plant == c.plant,
-    );
-    let rebuild_arg = if !rebuild.is_empty() {
-        quote!(Some(rebuild))
-    } else {
-        quote!(None)
+    let rebuilds = has_aug && has_a_of_phi && c.design_plant == c.plant;
+    let rebuild = rebuild_fn(plant, c, rebuilds);
+    let rebuild_arg = match rebuild.is_empty() {
+        false => quote!(Some(rebuild)),
+        true => quote!(None),
     };
     Ok(quote! {
         /// Capacity of the design matrices.
@@ -76,7 +74,8 @@ pub fn controller_items(
         }
         #rebuild
         /// Assembles the controller from its design at the design parameters (LQR, steady
-        /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+        /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+        /// `DESIGN_*` and `OBSERVER_*` constants.
         /// Redesigns at run time start from it. Every failure is an error, never a panic.
         pub fn new() -> ic_runtime::Result<Controller> {
             let problem = ic_runtime::design::Problem { a: dense(&A0)?, b: dense(&B0)?, c: dense(&C0)?, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY };
@@ -197,7 +196,8 @@ fn estimator_parts(
     plant: &ir::Plant,
     c: &ir::Controller,
     has_aug: bool,
-) -> (TokenStream, TokenStream, TokenStream, TokenStream) {
+    observer: Option<&Observer>,
+) -> Result<(TokenStream, TokenStream, TokenStream, TokenStream), String> {
     let filter_from = |dim: TokenStream| {
         quote! {
             let filter = ic_runtime::estimate::Filter::<#dim, { super::N_OUTPUTS }> {
@@ -208,7 +208,7 @@ fn estimator_parts(
             };
         }
     };
-    match c.estimator.as_ref() {
+    Ok(match c.estimator.as_ref() {
         Some(e) if has_aug => {
             let estimator = match e.kind {
                 EstimatorKind::Ukf { .. } => quote!(ic_runtime::adaptive::Estimator::Ukf(UKF)),
@@ -223,12 +223,16 @@ fn estimator_parts(
                 estimator,
             )
         }
-        Some(e) => (
-            quote!(ic_runtime::adaptive::NoModel),
-            linear_estimator_consts(e, plant.states.len()),
-            filter_from(quote!({ super::N_STATES })),
-            linear_estimator(e),
-        ),
+        Some(e) => {
+            let (observer_consts, estimator) = linear_estimator(observer)?;
+            let consts = linear_estimator_consts(e, plant.states.len());
+            (
+                quote!(ic_runtime::adaptive::NoModel),
+                quote!(#consts #(#observer_consts)*),
+                filter_from(quote!({ super::N_STATES })),
+                estimator,
+            )
+        }
         None => {
             // The outputs are the states, possibly reordered.
             let order: Vec<usize> = plant
@@ -255,8 +259,9 @@ fn estimator_parts(
                 },
             )
         }
-    }
+    })
 }
+
 /// The constants of a Luenberger observer or a Kalman filter: P0, Q, R and X0.
 fn linear_estimator_consts(e: &ir::Estimator, n: usize) -> TokenStream {
     let consts = [
@@ -272,24 +277,49 @@ fn linear_estimator_consts(e: &ir::Estimator, n: usize) -> TokenStream {
     }
 }
 
-/// A Luenberger observer or a steady-state Kalman filter, designed on the design model.
-fn linear_estimator(e: &ir::Estimator) -> TokenStream {
-    match e.kind {
-        EstimatorKind::Luenberger => quote!(ic_runtime::adaptive::Estimator::luenberger(
-            &dense(&A0)?,
-            &dense(&B0)?,
-            &dense(&C0)?,
-            &dense(&Q)?,
-            &dense(&R)?,
-            SAMPLE,
-            nalgebra::SVector::from(X0)
-        )?),
-        _ => quote!(ic_runtime::adaptive::Estimator::kalman(
-            &dense(&A0)?,
-            &dense(&B0)?,
-            &dense(&C0)?,
-            SAMPLE
-        )?),
+/// A Luenberger observer or a linear Kalman filter on the design model: its `OBSERVER_*`
+/// constants (computed offline, [`Observer`]) and the estimator built from them.
+fn linear_estimator(
+    observer: Option<&Observer>,
+) -> Result<(Vec<TokenStream>, TokenStream), String> {
+    let konst = |name: &str, what: &str, m: &ir::Mat| {
+        let konst = format!("OBSERVER_{}", name.to_uppercase());
+        let doc = format!(" The observer's {what}, computed offline.");
+        let ident = quote::format_ident!("{}", konst);
+        (
+            matrix_const(&konst, &doc, m),
+            quote!(nalgebra::SMatrix::from_fn(|i, j| #ident[i][j])),
+        )
+    };
+    match observer {
+        Some(Observer::Luenberger {
+            phi,
+            gamma_u,
+            gamma_y,
+        }) => {
+            let (c_phi, phi) = konst("phi", "Φ_o = e^{(A−LC)h}", phi);
+            let (c_u, gamma_u) = konst("gamma_u", "input gain Γ_u", gamma_u);
+            let (c_y, gamma_y) = konst("gamma_y", "output gain Γ_y", gamma_y);
+            Ok((
+                vec![c_phi, c_u, c_y],
+                quote!(ic_runtime::adaptive::Estimator::Luenberger(
+                    ic_runtime::estimate::Luenberger { x: nalgebra::SVector::from(X0), phi: #phi, gamma_u: #gamma_u, gamma_y: #gamma_y },
+                    nalgebra::SMatrix::from_fn(|i, j| C0[i][j])
+                )),
+            ))
+        }
+        Some(Observer::Kalman { phi, gamma }) => {
+            let (c_phi, phi) = konst("phi", "ZOH model Φ = e^{Ah}", phi);
+            let (c_g, gamma) = konst("gamma", "ZOH model Γ = ∫₀ʰ e^{As} ds B", gamma);
+            Ok((
+                vec![c_phi, c_g],
+                quote!(ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
+                    phi: #phi, gamma: #gamma, c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j])
+                })),
+            ))
+        }
+        // The offline design makes one for every Luenberger and Kalman estimator.
+        None => Err("internal error: a linear estimator without its offline design".into()),
     }
 }
 

@@ -18,7 +18,7 @@ mod tests;
 pub mod verify;
 pub use offline::{
     capacity, delay_samples, design_params, hold_spec, hold_states, offline, offline_at,
-    DiscreteDesign, Offline, CAPACITY, MAX_CAPACITY,
+    DiscreteDesign, Observer, Offline, CAPACITY, MAX_CAPACITY,
 };
 
 use std::ops::Deref;

@@ -2,7 +2,7 @@
 //! numerics the controller runs at events).
 
 use ic_runtime::dense::Mat;
-use ic_runtime::design::{design, observer_gain, HoldSpec, Problem};
+use ic_runtime::design::{design, luenberger_observer, observer_gain, HoldSpec, Problem};
 use ic_runtime::expm::zoh;
 use serde_json::{json, Value};
 
@@ -105,6 +105,31 @@ pub struct Offline {
     /// The design discretised as the controller runs it: the generated `new()` starts from
     /// these constants, so a fixed design is computed here, in f64, not on the target.
     pub discrete: DiscreteDesign,
+    /// A Luenberger observer or linear Kalman filter discretised as the controller runs it (the
+    /// generated `OBSERVER_*` constants), when the controller has one.
+    pub observer: Option<Observer>,
+}
+
+/// A linear estimator's discrete matrices: the model is fixed, so they are computed here, in
+/// f64, by the runtime's own routines, and the generated `new()` only copies them.
+#[derive(Clone, Debug)]
+pub enum Observer {
+    /// x̂⁺ = Φ_o x̂ + Γ_u u + Γ_y y ([`ic_runtime::design::luenberger_observer`]).
+    Luenberger {
+        /// Φ_o = e^{(A−LC)h}.
+        phi: ir::Mat,
+        /// Input gain Γ_u.
+        gamma_u: ir::Mat,
+        /// Output gain Γ_y.
+        gamma_y: ir::Mat,
+    },
+    /// The Kalman filter's ZOH model (Φ, Γ) (3.16)–(3.17).
+    Kalman {
+        /// Φ = e^{Ah}.
+        phi: ir::Mat,
+        /// Γ = ∫₀ʰ e^{As} ds B.
+        gamma: ir::Mat,
+    },
 }
 
 /// The discretised design of [`ic_runtime::control::Discrete`], in the order of
@@ -254,6 +279,7 @@ fn design_with<const S: usize>(
     )
     .map_err(err("the discretisation failed"))?;
     let l = linear_estimator_gain::<S>(controller, &a, &b, &c)?;
+    let observer = observer::<S>(controller, &a, &b, &c)?;
     let n = plant.states.len();
     let closed = nalgebra::DMatrix::from_fn(n, n, |i, j| {
         lin.a[i][j]
@@ -281,7 +307,41 @@ fn design_with<const S: usize>(
         e_ph: from_mat(&e_ph),
         poles,
         discrete: DiscreteDesign::new(&discrete),
+        observer,
     })
+}
+
+/// The discrete matrices of the controller's Luenberger observer or linear Kalman filter, as
+/// [`ic_runtime::adaptive::Estimator::luenberger`] and `::kalman` compute them at run time.
+fn observer<const S: usize>(
+    controller: &ir::Controller,
+    a: &Mat<S>,
+    b: &Mat<S>,
+    c: &Mat<S>,
+) -> Result<Option<Observer>, String> {
+    let Some(est) = controller.estimator.as_ref() else {
+        return Ok(None);
+    };
+    Ok(Some(match est.kind {
+        EstimatorKind::Luenberger => {
+            let (q, r) = (to_mat(&est.q)?, to_mat(&est.r)?);
+            let [phi, gamma_u, gamma_y] = luenberger_observer(a, b, c, &q, &r, controller.sample)
+                .map_err(err("the observer design failed"))?;
+            Observer::Luenberger {
+                phi: from_mat(&phi),
+                gamma_u: from_mat(&gamma_u),
+                gamma_y: from_mat(&gamma_y),
+            }
+        }
+        EstimatorKind::Kalman => {
+            let (phi, gamma) = zoh(a, b, controller.sample).map_err(err("discretisation"))?;
+            Observer::Kalman {
+                phi: from_mat(&phi),
+                gamma: from_mat(&gamma),
+            }
+        }
+        EstimatorKind::Ekf | EstimatorKind::Ukf { .. } => return Ok(None),
+    }))
 }
 
 /// The runtime's specification of the controller's hold (a continuous law's predictor uses

@@ -314,6 +314,19 @@ extern "C" {
     ) -> i32;
 }
 
+/// icc's EKF step for [`casadi_peer`], a function of its own as CasADi's is (so that both counts
+/// include a call, and the disassembly shows each step apart).
+#[cfg(feature = "casadi")]
+#[inline(never)]
+fn icc_ekf_step(
+    filter: &mut ic_runtime::estimate::Filter<6, 2>,
+    model: &plant::smh_ekf::Model,
+    u: [f64; 1],
+    y: [f64; 2],
+) {
+    let _ = filter.ekf_step(model, &SVector::from(u), &SVector::from(y), 0.001);
+}
+
 /// The rotpen EKF step (`smh_ekf`'s augmented model: m_p and l_p estimated, §5.3's P0, Q and
 /// R) against CasADi's generated C for the same step, from the same start over the same 100
 /// steps: the instructions per step of each, and whether they agree to 1e-9 relative at the
@@ -336,7 +349,7 @@ pub fn casadi_peer(out: &mut impl Write, meter: &mut impl Meter) {
     let (u, y) = ([0.01], [0.001, 0.041]);
     let before = meter.instructions();
     for _ in 0..100 {
-        let _ = filter.ekf_step(&model, &SVector::from(u), &SVector::from(y), 0.001);
+        icc_ekf_step(&mut filter, &model, u, y);
     }
     let icc = (meter.instructions() - before) / 100;
     // CasADi's state, column-major (P, Q and R are symmetric, so the same arrays).

@@ -15390,9 +15390,11 @@ pub mod estimation_0 {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -16791,7 +16793,8 @@ pub mod smh_ekf {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -16891,9 +16894,11 @@ pub mod smh_ekf {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -18298,7 +18303,8 @@ pub mod smh_ukf {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {

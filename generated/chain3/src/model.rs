@@ -1790,9 +1790,11 @@ pub mod estimation_0 {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -2198,7 +2200,8 @@ pub mod cc_ekf {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -2282,9 +2285,11 @@ pub mod cc_ekf {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -2656,7 +2661,8 @@ pub mod cc {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -2746,9 +2752,11 @@ pub mod cc {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -3120,7 +3128,8 @@ pub mod ic {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {

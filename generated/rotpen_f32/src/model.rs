@@ -2252,9 +2252,11 @@ pub mod estimation_1 {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -2573,7 +2575,8 @@ pub mod smh_ekf {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
         let problem = ic_runtime::f32::design::Problem {
@@ -2670,9 +2673,11 @@ pub mod smh_ekf {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -2997,7 +3002,8 @@ pub mod smh_ukf {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
         let problem = ic_runtime::f32::design::Problem {
@@ -3094,9 +3100,11 @@ pub mod smh_ukf {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -3422,7 +3430,8 @@ pub mod rt_smh_ekf {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
         let problem = ic_runtime::f32::design::Problem {
@@ -3520,9 +3529,11 @@ pub mod rt_smh_ekf {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -3848,7 +3859,8 @@ pub mod rt_smh_ekf_spread {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
         let problem = ic_runtime::f32::design::Problem {
@@ -3945,9 +3957,11 @@ pub mod rt_smh_ekf_spread {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -4279,7 +4293,8 @@ pub mod rt_smh_ukf {
         Some((a, b))
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
         let problem = ic_runtime::f32::design::Problem {

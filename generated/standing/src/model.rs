@@ -172,9 +172,11 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -432,6 +434,47 @@ pub mod smh_luenberger {
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
     /// Initial estimate.
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+    /// The observer's Φ_o = e^{(A−LC)h}, computed offline.
+    pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999544583693656,
+            (-0.015748424024277684),
+            0.000008688416219432953,
+            0.017434671323056664,
+        ],
+        [
+            0.0009970675275613817,
+            0.9941756817047971,
+            0.000000002894336886878916,
+            0.0000087004756623613,
+        ],
+        [
+            (-0.00000003921265108927196),
+            (-0.0000782193900387755),
+            0.9900498337491109,
+            (-0.00000000022819310760914894),
+        ],
+        [
+            (-0.0000006272975038160683),
+            (-0.0012534035814052067),
+            0.0009950166241728964,
+            0.9999999963525804,
+        ],
+    ];
+    /// The observer's input gain Γ_u, computed offline.
+    pub const OBSERVER_GAMMA_U: [[f64; 1usize]; 4usize] = [
+        [0.000000011594244875085156],
+        [0.0000000000028966342689838738],
+        [0.003980066500332733],
+        [0.0000019933499659935204],
+    ];
+    /// The observer's output gain Γ_y, computed offline.
+    pub const OBSERVER_GAMMA_Y: [[f64; 1usize]; 4usize] = [
+        [0.016979106705905214],
+        [0.005824932446426315],
+        [0.00007821937393102672],
+        [0.0012534033239403077],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -449,7 +492,8 @@ pub mod smh_luenberger {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -500,15 +544,15 @@ pub mod smh_luenberger {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = ic_runtime::adaptive::Estimator::luenberger(
-            &dense(&A0)?,
-            &dense(&B0)?,
-            &dense(&C0)?,
-            &dense(&Q)?,
-            &dense(&R)?,
-            SAMPLE,
-            nalgebra::SVector::from(X0),
-        )?;
+        let estimator = ic_runtime::adaptive::Estimator::Luenberger(
+            ic_runtime::estimate::Luenberger {
+                x: nalgebra::SVector::from(X0),
+                phi: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_PHI[i][j]),
+                gamma_u: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA_U[i][j]),
+                gamma_y: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA_Y[i][j]),
+            },
+            nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
+        );
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -553,9 +597,11 @@ pub mod smh_luenberger {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -813,6 +859,30 @@ pub mod smh_kalman {
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
     /// Initial estimate.
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+    /// The observer's ZOH model Φ = e^{Ah}, computed offline.
+    pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629537107129,
+            0.0012306861679454385,
+            0.000008688428544739443,
+            0.01743472071256038,
+        ],
+        [
+            0.0009999813741819073,
+            1.0000006153468834,
+            0.000000002898563684999025,
+            0.000008717414181589433,
+        ],
+        [0.0, 0.0, 0.990049833749168, 0.0],
+        [0.0, 0.0, 0.0009950166250831947, 1.0],
+    ];
+    /// The observer's ZOH model Γ = ∫₀ʰ e^{As} ds B, computed offline.
+    pub const OBSERVER_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.000000011594254739996101],
+        [0.000000000002900017167038929],
+        [0.003980066500332779],
+        [0.0000019933499667221437],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -830,7 +900,8 @@ pub mod smh_kalman {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -881,12 +952,11 @@ pub mod smh_kalman {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = ic_runtime::adaptive::Estimator::kalman(
-            &dense(&A0)?,
-            &dense(&B0)?,
-            &dense(&C0)?,
-            SAMPLE,
-        )?;
+        let estimator = ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
+            phi: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA[i][j]),
+            c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
+        });
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -931,9 +1001,11 @@ pub mod smh_kalman {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -1141,6 +1213,47 @@ pub mod itc_luenberger {
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
     /// Initial estimate.
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+    /// The observer's Φ_o = e^{(A−LC)h}, computed offline.
+    pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999544583693656,
+            (-0.015748424024277684),
+            0.000008688416219432953,
+            0.017434671323056664,
+        ],
+        [
+            0.0009970675275613817,
+            0.9941756817047971,
+            0.000000002894336886878916,
+            0.0000087004756623613,
+        ],
+        [
+            (-0.00000003921265108927196),
+            (-0.0000782193900387755),
+            0.9900498337491109,
+            (-0.00000000022819310760914894),
+        ],
+        [
+            (-0.0000006272975038160683),
+            (-0.0012534035814052067),
+            0.0009950166241728964,
+            0.9999999963525804,
+        ],
+    ];
+    /// The observer's input gain Γ_u, computed offline.
+    pub const OBSERVER_GAMMA_U: [[f64; 1usize]; 4usize] = [
+        [0.000000011594244875085156],
+        [0.0000000000028966342689838738],
+        [0.003980066500332733],
+        [0.0000019933499659935204],
+    ];
+    /// The observer's output gain Γ_y, computed offline.
+    pub const OBSERVER_GAMMA_Y: [[f64; 1usize]; 4usize] = [
+        [0.016979106705905214],
+        [0.005824932446426315],
+        [0.00007821937393102672],
+        [0.0012534033239403077],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -1158,7 +1271,8 @@ pub mod itc_luenberger {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -1214,15 +1328,15 @@ pub mod itc_luenberger {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = ic_runtime::adaptive::Estimator::luenberger(
-            &dense(&A0)?,
-            &dense(&B0)?,
-            &dense(&C0)?,
-            &dense(&Q)?,
-            &dense(&R)?,
-            SAMPLE,
-            nalgebra::SVector::from(X0),
-        )?;
+        let estimator = ic_runtime::adaptive::Estimator::Luenberger(
+            ic_runtime::estimate::Luenberger {
+                x: nalgebra::SVector::from(X0),
+                phi: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_PHI[i][j]),
+                gamma_u: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA_U[i][j]),
+                gamma_y: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA_Y[i][j]),
+            },
+            nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
+        );
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -1267,9 +1381,11 @@ pub mod itc_luenberger {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -1477,6 +1593,30 @@ pub mod itc_kalman {
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
     /// Initial estimate.
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
+    /// The observer's ZOH model Φ = e^{Ah}, computed offline.
+    pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
+        [
+            0.9999629537107129,
+            0.0012306861679454385,
+            0.000008688428544739443,
+            0.01743472071256038,
+        ],
+        [
+            0.0009999813741819073,
+            1.0000006153468834,
+            0.000000002898563684999025,
+            0.000008717414181589433,
+        ],
+        [0.0, 0.0, 0.990049833749168, 0.0],
+        [0.0, 0.0, 0.0009950166250831947, 1.0],
+    ];
+    /// The observer's ZOH model Γ = ∫₀ʰ e^{As} ds B, computed offline.
+    pub const OBSERVER_GAMMA: [[f64; 1usize]; 4usize] = [
+        [0.000000011594254739996101],
+        [0.000000000002900017167038929],
+        [0.003980066500332779],
+        [0.0000019933499667221437],
+    ];
     /// The ready controller: estimator, design and law wired together.
     pub type Controller = ic_runtime::adaptive::Loop<
         ic_runtime::adaptive::NoModel,
@@ -1494,7 +1634,8 @@ pub mod itc_kalman {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -1550,12 +1691,11 @@ pub mod itc_kalman {
             q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
-        let estimator = ic_runtime::adaptive::Estimator::kalman(
-            &dense(&A0)?,
-            &dense(&B0)?,
-            &dense(&C0)?,
-            SAMPLE,
-        )?;
+        let estimator = ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
+            phi: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA[i][j]),
+            c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
+        });
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,

@@ -4877,9 +4877,11 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -6757,7 +6759,8 @@ pub mod cc {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {
@@ -6853,9 +6856,11 @@ pub mod cc {
 ///
 /// # Life cycle
 ///
-/// [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a
-/// panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only)
-/// or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
 /// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
 /// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
 /// and allocates nothing; it is `Copy`.
@@ -8733,7 +8738,8 @@ pub mod ic {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
-    /// state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
         let problem = ic_runtime::design::Problem {

@@ -116,7 +116,7 @@ fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
         String::new(),
         " # Life cycle".into(),
         String::new(),
-        " [`new`] designs at `DESIGN_PARAMS` (LQR, steady state, hold, predictor; an error, never a panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
+        " [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
     ]
 }
 
