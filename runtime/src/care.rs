@@ -321,6 +321,9 @@ fn newton_kleinman<const S: usize>(
     line_search: Option<&Mat<S>>,
 ) -> Result<Riccati<S>> {
     let mut p = *p0;
+    // The previous plain step's change relative to P (warm starts only): with it the rate of
+    // the quadratic convergence is estimated (below).
+    let mut previous: Option<Real> = None;
     for _ in 0..MAX_NEWTON_STEPS {
         let (mut next, step) = newton_step(a, b, q, r, &p)?;
         let mut change = step.norm1();
@@ -336,11 +339,28 @@ fn newton_kleinman<const S: usize>(
             }
         }
         p = next;
-        if newton_converged(change, &p) {
+        let relative = change / p.norm1().max(super::tol::TINY);
+        if newton_converged(change, &p)
+            || line_search.is_none() && quadratic_tail(previous, relative)
+        {
             return accept(a, b, q, r, p, ACCEPTED_RESIDUAL);
         }
+        previous = Some(relative);
     }
     Err(Error::NotConverged)
+}
+
+/// Whether the plain Newton steps of relative size `previous`, then `relative`, converge
+/// quadratically so fast that the next step would change P by less than one rounding (ε,
+/// relative): with ‖e_{k+1}‖ ≈ C ‖e_k‖², the rate estimated from the two steps (C ≈ δ_k /
+/// δ_{k−1}², Kelley, *Solving Nonlinear Equations with Newton's Method*, 2003, §1.7) predicts the
+/// next step C·δ_k² = δ_k³ / δ_{k−1}². The iterate is then exact to rounding, and the Lyapunov
+/// solve that would only confirm it is skipped; [`accept`]'s residual check still guards the
+/// result. A warm start at an event (a small parameter change: steps of 1e-6, then 1e-12) ends
+/// after two solves instead of three.
+fn quadratic_tail(previous: Option<Real>, relative: Real) -> bool {
+    previous
+        .is_some_and(|d| relative < d && relative * relative * relative <= Real::EPSILON * d * d)
 }
 
 /// One plain Newton–Kleinman step from `p`: the closed loop of p's gain, its Lyapunov
@@ -658,6 +678,40 @@ mod tests {
         let sol = care(&m(&[&[a]]), &m(&[&[b]]), &m(&[&[q]]), &m(&[&[r]])).unwrap();
         let want = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
         assert!((sol.p.at(0, 0) - want).abs() < 1e-10 * want);
+    }
+
+    /// The early end of a quadratically converging warm start: steps 1e-6 then 1e-12 predict a
+    /// next step of 1e-24 (end), a linear rate or a growing step does not; and the warm
+    /// solution it returns is the closed form's, from starts near and far.
+    #[test]
+    fn a_quadratic_tail_ends_the_warm_start_at_the_closed_form() {
+        assert!(quadratic_tail(Some(1e-6), 1e-12));
+        assert!(!quadratic_tail(None, 1e-12));
+        assert!(!quadratic_tail(Some(1e-3), 5e-4));
+        assert!(
+            !quadratic_tail(Some(1e-3), 1e-6),
+            "a predicted 1e-12 is not yet a rounding"
+        );
+        assert!(!quadratic_tail(Some(1e-6), 2e-6));
+        // ẋ = ax + bu, cost q x² + r u²: p = r(a + √(a² + b²q/r))/b².
+        let (a, b, q, r) = (1.5, 0.5, 2.0, 0.25);
+        let exact = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
+        for start in [1.0 + 1e-6, 1.0 + 1e-3, 1.5, 4.0] {
+            let p = care_warm(
+                &m(&[&[a]]),
+                &m(&[&[b]]),
+                &m(&[&[q]]),
+                &m(&[&[r]]),
+                &m(&[&[start * exact]]),
+            )
+            .unwrap()
+            .p
+            .at(0, 0);
+            assert!(
+                (p - exact).abs() <= 4.0 * Real::EPSILON * exact,
+                "{start}: {p} against {exact}"
+            );
+        }
     }
 
     #[test]
