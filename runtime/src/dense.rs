@@ -288,8 +288,8 @@ impl<const S: usize> Mat<S> {
             if super::libm::fabs(a.d[p][k]) <= super::tol::LU_PIVOT * scale || scale == 0.0 {
                 return Err(Error::Singular);
             }
-            a.d.swap(k, p);
-            x.d.swap(k, p);
+            swap_rows(&mut a.d, k, p);
+            swap_rows(&mut x.d, k, p);
             for i in k + 1..n {
                 let f = a.d[i][k] / a.d[k][k];
                 if f == 0.0 {
@@ -354,6 +354,21 @@ impl<const S: usize> Mat<S> {
     }
 }
 
+/// Swaps elements `i` and `j` of `d` (rows of a matrix): as two disjoint borrows, not through
+/// `<[T]>::swap`, whose copies may overlap (`i == j`) and so call `memmove` — 1.5 KB of a
+/// firmware's text for the row swaps of the pivoted eliminations alone. Nothing happens for
+/// `i == j` or an index out of range.
+pub(crate) fn swap_rows<T>(d: &mut [T], i: usize, j: usize) {
+    let (i, j) = (i.min(j), i.max(j));
+    if i == j {
+        return;
+    }
+    let (lo, hi) = d.split_at_mut(j.min(d.len()));
+    if let (Some(a), Some(b)) = (lo.get_mut(i), hi.first_mut()) {
+        core::mem::swap(a, b);
+    }
+}
+
 /// Test matrices written by rows (capacity 16), shared by the routines' tests.
 #[cfg(test)]
 pub(crate) fn rows(rows: &[&[Real]]) -> Mat<16> {
@@ -364,6 +379,16 @@ pub(crate) fn rows(rows: &[&[Real]]) -> Mat<16> {
 mod tests {
     use super::*;
     type M = Mat<8>;
+
+    #[test]
+    fn swap_rows_swaps_two_and_ignores_one_or_out_of_range() {
+        let mut d = [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]];
+        swap_rows(&mut d, 2, 0);
+        assert_eq!(d, [[5.0, 6.0], [3.0, 4.0], [1.0, 2.0]]);
+        swap_rows(&mut d, 1, 1);
+        swap_rows(&mut d, 1, 3);
+        assert_eq!(d, [[5.0, 6.0], [3.0, 4.0], [1.0, 2.0]]);
+    }
 
     #[test]
     fn solve_recovers_a_known_solution() {

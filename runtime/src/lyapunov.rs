@@ -83,7 +83,7 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
                 a[k][j] = a[p][j];
                 a[p][j] = t;
             }
-            rhs.swap(k, p);
+            super::dense::swap_rows(&mut rhs, k, p);
         }
         for i in k + 1..m {
             let g = a[i][k] / a[k][k];

@@ -375,8 +375,8 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
         if entry(&lhs, pivot, col).abs() <= 1e3 * Real::EPSILON * scale {
             return Err(Error::NotStabilizable);
         }
-        lhs.swap(col, pivot);
-        rhs.swap(col, pivot);
+        super::dense::swap_rows(&mut lhs, col, pivot);
+        super::dense::swap_rows(&mut rhs, col, pivot);
         for i in col + 1..n {
             let f = lhs[i][col].div(lhs[col][col]);
             for j in col..n {
