@@ -91,6 +91,8 @@ pub mod backend;
 pub mod care;
 #[path = "control.rs"]
 pub mod control;
+#[path = "dare.rs"]
+pub mod dare;
 #[path = "dense.rs"]
 pub mod dense;
 #[path = "design.rs"]

@@ -64,6 +64,7 @@ pub mod backend;
 pub mod capi;
 pub mod care;
 pub mod control;
+pub mod dare;
 pub mod dense;
 pub mod design;
 pub mod estimate;

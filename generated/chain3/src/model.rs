@@ -1679,6 +1679,7 @@ pub mod estimation_0 {
     }
     impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
     for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
         fn f(
             &self,
             x: &nalgebra::SVector<f64, N_AUG>,

@@ -1243,6 +1243,7 @@ pub mod estimation_0 {
     }
     impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
     for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
         fn f(
             &self,
             x: &nalgebra::SVector<f64, N_AUG>,
@@ -1923,6 +1924,7 @@ pub mod estimation_1 {
     }
     impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
     for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
         fn f(
             &self,
             x: &nalgebra::SVector<f64, N_AUG>,
@@ -2793,6 +2795,7 @@ pub mod estimation_2 {
     }
     impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
     for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
         fn f(
             &self,
             x: &nalgebra::SVector<f64, N_AUG>,

@@ -1246,6 +1246,7 @@ pub mod estimation_0 {
         { super::N_INPUTS },
         { super::N_OUTPUTS },
     > for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
         fn f(
             &self,
             x: &nalgebra::SVector<f32, N_AUG>,
@@ -2125,6 +2126,7 @@ pub mod estimation_1 {
         { super::N_INPUTS },
         { super::N_OUTPUTS },
     > for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
         fn f(
             &self,
             x: &nalgebra::SVector<f32, N_AUG>,

@@ -356,6 +356,11 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -
             pub params: super::Params,
         }
         impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }> for Model {
+            // Inlined into the runtime's RK4 on hosts (the UKF's 4 × (2n + 1) evaluations per
+            // step): called, f returns its state through memory, and with AVX the stages' 32-byte
+            // loads of those scalar stores cannot be forwarded (docs/performance.md, "The AVX
+            // build"). On bare metal the compiler decides: there text is the budget.
+            #[cfg_attr(not(target_os = "none"), inline)]
             fn f(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SVector<f64, N_AUG> {
                 nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
             }
