@@ -364,11 +364,29 @@ fn run_casadi(
     };
     let mut timed = serde_json::Map::new();
     let mut ratios = serde_json::Map::new();
-    for (op, function) in [
-        ("rotpen.f", "f"),
-        ("rotpen.f_jac", "f_jac"),
-        ("rotpen.rk4_jac", "rk4_jac"),
-        ("rotpen.ekf_step", "ekf_step"),
+    // (icc's op, the icc op CasADi's function computes, its name, the entry's key): the UKF
+    // step against CasADi's EKF step is the performance issue's yardstick for the UKF.
+    for (op, same, function, key) in [
+        ("rotpen.f", "rotpen.f", "f", "rotpen.f"),
+        ("rotpen.f_jac", "rotpen.f_jac", "f_jac", "rotpen.f_jac"),
+        (
+            "rotpen.rk4_jac",
+            "rotpen.rk4_jac",
+            "rk4_jac",
+            "rotpen.rk4_jac",
+        ),
+        (
+            "rotpen.ekf_step",
+            "rotpen.ekf_step",
+            "ekf_step",
+            "rotpen.ekf_step",
+        ),
+        (
+            "rotpen.ukf_step",
+            "rotpen.ekf_step",
+            "ekf_step",
+            "rotpen.ekf_step against icc's rotpen.ukf_step",
+        ),
     ] {
         if !wanted(o, op) {
             continue;
@@ -376,14 +394,14 @@ fn run_casadi(
         let mut fun = lib
             .function(function)
             .unwrap_or_else(|e| fail(&format!("CasADi `{function}`: {e}")));
-        if let Err(e) = agrees(op, &mut fun) {
+        if let Err(e) = agrees(same, &mut fun) {
             fail(&format!(
-                "CasADi's {op} does not compute what icc's does: {e}"
+                "CasADi's {same} does not compute what icc's does: {e}"
             ));
         }
         let inp = pendulum_inputs();
         let ours = self::op(op);
-        let (icc, t, ratio) = if op == "rotpen.ekf_step" {
+        let (icc, t, ratio) = if function == "ekf_step" {
             let mut filter = CasadiFilter::new();
             measure_pair(o.quick, ours, |k| {
                 if k % 1000 == 0 {
@@ -401,10 +419,10 @@ fn run_casadi(
             })
         };
         if results.contains_key(op) {
-            ratios.insert(op.into(), serde_json::json!(ratio));
+            ratios.insert(key.into(), serde_json::json!(ratio));
         }
         timed.insert(
-            op.into(),
+            key.into(),
             serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters,
                 "icc_median_ns": icc.median_ns}),
         );

@@ -136,6 +136,7 @@ fn peers_are_timed_or_reported_unavailable() {
         "rotpen.f_jac",
         "rotpen.rk4_jac",
         "rotpen.ekf_step",
+        "rotpen.ekf_step against icc's rotpen.ukf_step",
     ] {
         let t = casadi[op]["median_ns"].as_f64().expect(op);
         assert!(t > 0.0 && t.is_finite(), "{op}: {t}");
