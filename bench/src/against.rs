@@ -122,7 +122,7 @@ fn closed_loop(
     let p = rotpen::Params::NOMINAL;
     let mut rig =
         ic_runtime::sim::Rig::new(rotpen::f, rotpen::h, no_change, p, start(), 0.001, 5.0);
-    let (q, r) = (aug::LQR_Q, aug::LQR_R[0][0]);
+    let (q, r) = (rotpen::smh_fixed::LQR_Q, rotpen::smh_fixed::LQR_R[0][0]);
     let (mut updates, mut cost, mut worst) = (0u64, 0.0f64, 0.0f64);
     let mut samples = Vec::new();
     while let Some(t) = rig.tick() {
@@ -152,16 +152,8 @@ fn closed_loop(
 #[cfg(feature = "rust-peers")]
 fn self_triggered(o: &Options) -> serde_json::Value {
     use rotpen::smh_fixed;
-    let p = rotpen::Params::NOMINAL;
-    let (a, b) = (rotpen::a_matrix(&p), rotpen::b_matrix(&p));
-    let lqr = care(
-        &dense(&a),
-        &dense(&b),
-        &dense(&aug::LQR_Q),
-        &dense(&aug::LQR_R),
-    )
-    .unwrap_or_else(|e| fail(&format!("care: {e:?}")));
-    let k: [f64; 4] = std::array::from_fn(|j| lqr.k.at(0, j));
+    // icc's own design model and LQR gain (designed by icc at the nominal parameters).
+    let (a, b, k) = (smh_fixed::A0, smh_fixed::B0, smh_fixed::DESIGN_K[0]);
     let design = || smh_fixed::new().unwrap_or_else(|e| fail(&format!("smh_fixed: {e:?}")));
     let mut ctrl = design();
     let (icc, icc_samples) = closed_loop(|t, _, y| {
@@ -364,40 +356,36 @@ fn run_casadi(
     };
     let mut timed = serde_json::Map::new();
     let mut ratios = serde_json::Map::new();
-    // (icc's op, the icc op CasADi's function computes, its name, the entry's key): the UKF
-    // step against CasADi's EKF step is the performance issue's yardstick for the UKF.
-    for (op, same, function, key) in [
-        ("rotpen.f", "rotpen.f", "f", "rotpen.f"),
-        ("rotpen.f_jac", "rotpen.f_jac", "f_jac", "rotpen.f_jac"),
-        (
-            "rotpen.rk4_jac",
-            "rotpen.rk4_jac",
-            "rk4_jac",
-            "rotpen.rk4_jac",
-        ),
-        (
-            "rotpen.ekf_step",
-            "rotpen.ekf_step",
-            "ekf_step",
-            "rotpen.ekf_step",
-        ),
-        (
-            "rotpen.ukf_step",
-            "rotpen.ekf_step",
-            "ekf_step",
-            "rotpen.ekf_step against icc's rotpen.ukf_step",
-        ),
+    // (icc's op, CasADi's function). CasADi's `NAME` computes icc's `rotpen.NAME`; the UKF step
+    // is timed against CasADi's EKF step, the performance issue's yardstick for the UKF, under
+    // its own key. Each function is checked against icc once.
+    let mut checked = Vec::new();
+    for (op, function) in [
+        ("rotpen.f", "f"),
+        ("rotpen.f_jac", "f_jac"),
+        ("rotpen.rk4_jac", "rk4_jac"),
+        ("rotpen.ekf_step", "ekf_step"),
+        ("rotpen.ukf_step", "ekf_step"),
     ] {
         if !wanted(o, op) {
             continue;
         }
+        let same = format!("rotpen.{function}");
+        let key = if op == same {
+            same.clone()
+        } else {
+            format!("{same} against icc's {op}")
+        };
         let mut fun = lib
             .function(function)
             .unwrap_or_else(|e| fail(&format!("CasADi `{function}`: {e}")));
-        if let Err(e) = agrees(same, &mut fun) {
-            fail(&format!(
-                "CasADi's {same} does not compute what icc's does: {e}"
-            ));
+        if !checked.contains(&function) {
+            if let Err(e) = agrees(&same, &mut fun) {
+                fail(&format!(
+                    "CasADi's {same} does not compute what icc's does: {e}"
+                ));
+            }
+            checked.push(function);
         }
         let inp = pendulum_inputs();
         let ours = self::op(op);
@@ -419,10 +407,10 @@ fn run_casadi(
             })
         };
         if results.contains_key(op) {
-            ratios.insert(key.into(), serde_json::json!(ratio));
+            ratios.insert(key.clone(), serde_json::json!(ratio));
         }
         timed.insert(
-            key.into(),
+            key,
             serde_json::json!({"median_ns": t.median_ns, "min_ns": t.min_ns, "iters": t.iters,
                 "icc_median_ns": icc.median_ns}),
         );

@@ -399,30 +399,15 @@ fn ops() -> Vec<Op> {
             }
         }),
     ));
-    let mut ctrl = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
-    let inp = pendulum_inputs();
+    let ctrl = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
     v.push((
         "rotpen.controller_step_smh_ekf",
-        Box::new(move |k| {
-            let t = k as f64 * aug::SAMPLE;
-            let y = inp.at(k).y;
-            black_box(aug::step(&mut ctrl, t, &[y[0], y[1]], &[0.0, 0.0]));
-        }),
+        controller_op(ctrl, aug::SAMPLE, aug::step),
     ));
-    let mut fixed = rotpen::smh_fixed::new().unwrap_or_else(|e| fail(&format!("smh_fixed: {e:?}")));
-    let inp = pendulum_inputs();
+    let fixed = rotpen::smh_fixed::new().unwrap_or_else(|e| fail(&format!("smh_fixed: {e:?}")));
     v.push((
         "rotpen.controller_step_smh_fixed",
-        Box::new(move |k| {
-            let t = k as f64 * rotpen::smh_fixed::SAMPLE;
-            let y = inp.at(k).y;
-            black_box(rotpen::smh_fixed::step(
-                &mut fixed,
-                t,
-                &[y[0], y[1]],
-                &[0.0, 0.0],
-            ));
-        }),
+        controller_op(fixed, rotpen::smh_fixed::SAMPLE, rotpen::smh_fixed::step),
     ));
     let (q, r) = (dense(&aug::LQR_Q), dense(&aug::LQR_R));
     let problems: Vec<(D, D)> = (0..8)
@@ -561,6 +546,25 @@ fn selected(name: &str, filter: &str) -> bool {
     } else {
         name.contains(filter)
     }
+}
+
+/// One whole sample of the controller `ctrl` per call (its firmware entry `step`, every
+/// `sample` seconds) on the bench's measurements.
+fn controller_op<C: 'static>(
+    mut ctrl: C,
+    sample: f64,
+    step: impl Fn(&mut C, f64, &[f64; 2], &[f64; 2]) -> [f64; 1] + 'static,
+) -> Box<dyn FnMut(u64)> {
+    let inp = pendulum_inputs();
+    Box::new(move |k| {
+        let y = inp.at(k).y;
+        black_box(step(
+            &mut ctrl,
+            k as f64 * sample,
+            &[y[0], y[1]],
+            &[0.0, 0.0],
+        ));
+    })
 }
 
 /// Every op, in the order they run.

@@ -10,7 +10,7 @@ use super::control::{
     redesign, redesign_with_lqr, Continuous, Intermittent, Matrices, Output, Timing,
 };
 use super::dense::Mat;
-use super::design::{design, luenberger_observer, HoldSpec, Problem};
+use super::design::{design, luenberger_discrete, observer_gain, HoldSpec, Problem};
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
 use super::Result;
@@ -64,7 +64,8 @@ impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
         sample: Real,
         x0: SVector<Real, NA>,
     ) -> Result<Self> {
-        let [phi, gamma_u, gamma_y] = luenberger_observer(a, b, c, q_o, r_o, sample)?;
+        let l = observer_gain(a, c, q_o, r_o)?;
+        let [phi, gamma_u, gamma_y] = luenberger_discrete(a, b, c, &l, sample)?;
         let obs = Luenberger {
             x: x0,
             phi: phi.to_matrix()?,

@@ -340,8 +340,9 @@ fn newton_kleinman<const S: usize>(
             }
         }
         p = next;
-        let relative = change / p.norm1().max(super::tol::TINY);
-        if newton_converged(change, &p)
+        let norm = p.norm1().max(super::tol::TINY);
+        let relative = change / norm;
+        if newton_converged(change, norm)
             || line_search.is_none() && quadratic_tail(previous, relative)
         {
             return accept(a, b, q, r, p, ACCEPTED_RESIDUAL);
@@ -381,9 +382,10 @@ fn newton_step<const S: usize>(
     Ok((next, step))
 }
 
-/// Whether a Newton step of 1-norm `change` ends the iteration at `p`.
-fn newton_converged<const S: usize>(change: Real, p: &Mat<S>) -> bool {
-    change <= super::tol::NEWTON_CONVERGED * p.norm1().max(super::tol::TINY)
+/// Whether a Newton step of 1-norm `change` ends the iteration at an iterate of 1-norm `norm` (at
+/// least `tol::TINY`).
+fn newton_converged(change: Real, norm: Real) -> bool {
+    change <= super::tol::NEWTON_CONVERGED * norm
 }
 
 /// The gain of a converged `p`, if its residual is at most `accepted`.
@@ -456,7 +458,7 @@ impl<const S: usize> NewtonSteps<S> {
         let q = self.balance.q(q)?;
         let (next, step) = newton_step(&self.a, &self.b, &q, r, &self.p)?;
         self.p = next;
-        if newton_converged(step.norm1(), &self.p) {
+        if newton_converged(step.norm1(), self.p.norm1().max(super::tol::TINY)) {
             // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
             // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
             // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding

@@ -77,24 +77,22 @@ pub fn observer_gain<const S: usize>(
     Ok(dual.k.transpose())
 }
 
-/// The discrete Luenberger observer (3.12)–(3.15) on (A, B, C) with weights Q_o, R_o, the gain
-/// L of [`observer_gain`] and the closed observer discretised exactly under ZOH:
-/// x̂⁺ = Φ_o x̂ + Γ_u u + Γ_y y with Φ_o = e^{(A−LC)h}. Returns (Φ_o, Γ_u, Γ_y). icc computes it
-/// offline for a fixed model; [`crate::adaptive::Estimator::luenberger`] at run time.
-pub fn luenberger_observer<const S: usize>(
+/// The Luenberger observer of gain `l` (from [`observer_gain`], (3.12)–(3.15)) on (A, B, C),
+/// discretised exactly under ZOH: x̂⁺ = Φ_o x̂ + Γ_u u + Γ_y y with Φ_o = e^{(A−LC)h}. Returns
+/// (Φ_o, Γ_u, Γ_y). icc computes it offline for a fixed model;
+/// [`crate::adaptive::Estimator::luenberger`] at run time.
+pub fn luenberger_discrete<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
     c: &Mat<S>,
-    q_o: &Mat<S>,
-    r_o: &Mat<S>,
+    l: &Mat<S>,
     sample: Real,
 ) -> Result<[Mat<S>; 3]> {
     let (n, m, p) = (a.rows(), b.cols(), c.rows());
-    let l = observer_gain(a, c, q_o, r_o)?;
     let a_o = a.sub(&l.mul(c)?)?;
     let mut inputs = Mat::<S>::zeros(n, m + p)?;
     inputs.set_block(0, 0, b)?;
-    inputs.set_block(0, m, &l)?;
+    inputs.set_block(0, m, l)?;
     let (phi, gamma) = super::expm::zoh(&a_o, &inputs, sample)?;
     Ok([phi, gamma.block(0, 0, n, m)?, gamma.block(0, m, n, p)?])
 }

@@ -192,7 +192,12 @@ mod tests {
         // two times θ (where a rounded log2 could land on either side).
         for k in 0..MAX_SQUARINGS {
             let at = THETA_13 * libm::exp2(k as f64) as Real;
-            for (norm, want) in [(at, k), (at * (1.0 + 4.0 * Real::EPSILON), k + 1)] {
+            let below = at * (1.0 - 4.0 * Real::EPSILON);
+            for (norm, want) in [
+                (below, k),
+                (at, k),
+                (at * (1.0 + 4.0 * Real::EPSILON), k + 1),
+            ] {
                 let (s, factor) = squarings(norm).unwrap();
                 assert_eq!(s, want, "{norm:e}");
                 assert_eq!(factor, libm::exp2(-(want as f64)) as Real);

@@ -75,8 +75,8 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
         if super::libm::fabs(a[p][k]) <= super::tol::PIVOT * scale || scale == 0.0 {
             return Err(Error::NotStabilizable);
         }
-        // Only the m columns in use, and only when the pivot moves: a whole-row swap copies
-        // SYM_MAX entries through memcpy, which was most of this solve's time.
+        // Only the m columns in use, and only when the pivot moves (a whole-row swap copies all
+        // SYM_MAX entries).
         if p != k {
             for j in 0..m {
                 let t = a[k][j];

@@ -456,9 +456,12 @@ fn generated_aba_equals_the_adjugate_and_the_mass_matrix_solve() {
 fn standing_observers_are_the_runtime_design_and_the_exact_discretisation() {
     use ic_runtime::dense::Mat;
     use icc_gen_standing as g;
-    use nalgebra::SMatrix;
+    use nalgebra::DMatrix;
     fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> Mat<16> {
         Mat::from_fn(R, C, |i, j| m[i][j]).unwrap()
+    }
+    fn dyn_matrix<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> DMatrix<f64> {
+        DMatrix::from_fn(R, C, |i, j| m[i][j])
     }
     fn same<const R: usize, const C: usize>(got: &[[f64; C]; R], want: &Mat<16>, what: &str) {
         assert_eq!((want.rows(), want.cols()), (R, C), "{what}");
@@ -468,62 +471,65 @@ fn standing_observers_are_the_runtime_design_and_the_exact_discretisation() {
             }
         }
     }
+    /// e^{[[F, G], [0, 0]]·h} by nalgebra: [Φ, Γ] are its first rows.
+    fn block_exp(f: &DMatrix<f64>, g: &DMatrix<f64>, h: f64) -> DMatrix<f64> {
+        let (n, k) = (f.nrows(), g.ncols());
+        let mut big = DMatrix::zeros(n + k, n + k);
+        big.view_mut((0, 0), (n, n)).copy_from(f);
+        big.view_mut((0, n), (n, k)).copy_from(g);
+        (big * h).exp()
+    }
+    /// `got` against the block of `e` from column `col`, to 1e-12.
+    fn near<const R: usize, const C: usize>(got: &[[f64; C]; R], e: &DMatrix<f64>, col: usize) {
+        for (i, row) in got.iter().enumerate() {
+            for (j, &v) in row.iter().enumerate() {
+                let want = e[(i, col + j)];
+                assert!(
+                    (v - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                    "[{i}][{}]: {v} vs {want}",
+                    col + j
+                );
+            }
+        }
+    }
+    use g::smh_kalman as k;
+    use g::smh_luenberger as lu;
     let d = model("standing");
-    let [phi, gamma_u, gamma_y] = ic_runtime::design::luenberger_observer(
-        &dense(&g::smh_luenberger::A0),
-        &dense(&g::smh_luenberger::B0),
-        &dense(&g::smh_luenberger::C0),
-        &dense(&g::smh_luenberger::Q),
-        &dense(&g::smh_luenberger::R),
-        g::smh_luenberger::SAMPLE,
+    let l = ic_runtime::design::observer_gain(
+        &dense(&lu::A0),
+        &dense(&lu::C0),
+        &dense(&lu::Q),
+        &dense(&lu::R),
     )
     .unwrap();
-    same(&g::smh_luenberger::OBSERVER_PHI, &phi, "Φ_o");
-    same(&g::smh_luenberger::OBSERVER_GAMMA_U, &gamma_u, "Γ_u");
-    same(&g::smh_luenberger::OBSERVER_GAMMA_Y, &gamma_y, "Γ_y");
+    let [phi, gamma_u, gamma_y] = ic_runtime::design::luenberger_discrete(
+        &dense(&lu::A0),
+        &dense(&lu::B0),
+        &dense(&lu::C0),
+        &l,
+        lu::SAMPLE,
+    )
+    .unwrap();
+    same(&lu::OBSERVER_PHI, &phi, "Φ_o");
+    same(&lu::OBSERVER_GAMMA_U, &gamma_u, "Γ_u");
+    same(&lu::OBSERVER_GAMMA_Y, &gamma_y, "Γ_y");
     let offline = icc::design::offline(&d, d.controller("smh_luenberger").unwrap()).unwrap();
     let l = offline.l.expect("an observer gain");
-    let (a, b, c) = (
-        SMatrix::<f64, 4, 4>::from_fn(|i, j| g::smh_luenberger::A0[i][j]),
-        SMatrix::<f64, 4, 1>::from_fn(|i, j| g::smh_luenberger::B0[i][j]),
-        SMatrix::<f64, 1, 4>::from_fn(|i, j| g::smh_luenberger::C0[i][j]),
+    let l = DMatrix::from_fn(4, 1, |i, j| l[i][j]);
+    let (a, c) = (dyn_matrix(&lu::A0), dyn_matrix(&lu::C0));
+    let e = block_exp(
+        &(&a - &l * &c),
+        &DMatrix::from_fn(4, 2, |i, j| if j == 0 { lu::B0[i][0] } else { l[(i, 0)] }),
+        lu::SAMPLE,
     );
-    let l = SMatrix::<f64, 4, 1>::from_fn(|i, j| l[i][j]);
-    let mut big = SMatrix::<f64, 6, 6>::zeros();
-    big.fixed_view_mut::<4, 4>(0, 0).copy_from(&(a - l * c));
-    big.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
-    big.fixed_view_mut::<4, 1>(0, 5).copy_from(&l);
-    let e = (big * g::smh_luenberger::SAMPLE).exp();
-    let close = |got: f64, want: f64, what: &str| {
-        assert!(
-            (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
-            "{what}: {got} vs {want}"
-        )
-    };
-    for i in 0..4 {
-        for j in 0..4 {
-            close(g::smh_luenberger::OBSERVER_PHI[i][j], e[(i, j)], "Φ_o");
-        }
-        close(g::smh_luenberger::OBSERVER_GAMMA_U[i][0], e[(i, 4)], "Γ_u");
-        close(g::smh_luenberger::OBSERVER_GAMMA_Y[i][0], e[(i, 5)], "Γ_y");
-    }
+    near(&lu::OBSERVER_PHI, &e, 0);
+    near(&lu::OBSERVER_GAMMA_U, &e, 4);
+    near(&lu::OBSERVER_GAMMA_Y, &e, 5);
     // The Kalman filter's model is the plant's ZOH discretisation (Φ, Γ) = e^{[[A, B], 0]h}.
-    let (phi, gamma) = ic_runtime::expm::zoh(
-        &dense(&g::smh_kalman::A0),
-        &dense(&g::smh_kalman::B0),
-        g::smh_kalman::SAMPLE,
-    )
-    .unwrap();
-    same(&g::smh_kalman::OBSERVER_PHI, &phi, "Φ");
-    same(&g::smh_kalman::OBSERVER_GAMMA, &gamma, "Γ");
-    let mut big = SMatrix::<f64, 5, 5>::zeros();
-    big.fixed_view_mut::<4, 4>(0, 0).copy_from(&a);
-    big.fixed_view_mut::<4, 1>(0, 4).copy_from(&b);
-    let e = (big * g::smh_kalman::SAMPLE).exp();
-    for i in 0..4 {
-        for j in 0..4 {
-            close(g::smh_kalman::OBSERVER_PHI[i][j], e[(i, j)], "Φ");
-        }
-        close(g::smh_kalman::OBSERVER_GAMMA[i][0], e[(i, 4)], "Γ");
-    }
+    let (phi, gamma) = ic_runtime::expm::zoh(&dense(&k::A0), &dense(&k::B0), k::SAMPLE).unwrap();
+    same(&k::OBSERVER_PHI, &phi, "Φ");
+    same(&k::OBSERVER_GAMMA, &gamma, "Γ");
+    let e = block_exp(&dyn_matrix(&k::A0), &dyn_matrix(&k::B0), k::SAMPLE);
+    near(&k::OBSERVER_PHI, &e, 0);
+    near(&k::OBSERVER_GAMMA, &e, 4);
 }

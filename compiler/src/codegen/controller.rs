@@ -282,12 +282,12 @@ fn linear_estimator_consts(e: &ir::Estimator, n: usize) -> TokenStream {
 fn linear_estimator(
     observer: Option<&Observer>,
 ) -> Result<(Vec<TokenStream>, TokenStream), String> {
-    let konst = |name: &str, what: &str, m: &ir::Mat| {
-        let konst = format!("OBSERVER_{}", name.to_uppercase());
+    let konst = |field: &str, what: &str, m: &ir::Mat| {
+        let name = format!("OBSERVER_{}", field.to_uppercase());
         let doc = format!(" The observer's {what}, computed offline.");
-        let ident = quote::format_ident!("{}", konst);
+        let ident = quote::format_ident!("{}", name);
         (
-            matrix_const(&konst, &doc, m),
+            matrix_const(&name, &doc, m),
             quote!(nalgebra::SMatrix::from_fn(|i, j| #ident[i][j])),
         )
     };

@@ -2,7 +2,7 @@
 //! numerics the controller runs at events).
 
 use ic_runtime::dense::Mat;
-use ic_runtime::design::{design, luenberger_observer, observer_gain, HoldSpec, Problem};
+use ic_runtime::design::{design, luenberger_discrete, observer_gain, HoldSpec, Problem};
 use ic_runtime::expm::zoh;
 use serde_json::{json, Value};
 
@@ -114,7 +114,7 @@ pub struct Offline {
 /// f64, by the runtime's own routines, and the generated `new()` only copies them.
 #[derive(Clone, Debug)]
 pub enum Observer {
-    /// x̂⁺ = Φ_o x̂ + Γ_u u + Γ_y y ([`ic_runtime::design::luenberger_observer`]).
+    /// x̂⁺ = Φ_o x̂ + Γ_u u + Γ_y y ([`ic_runtime::design::luenberger_discrete`]).
     Luenberger {
         /// Φ_o = e^{(A−LC)h}.
         phi: ir::Mat,
@@ -278,8 +278,7 @@ fn design_with<const S: usize>(
         matches!(hold, HoldSpec::SystemMatched),
     )
     .map_err(err("the discretisation failed"))?;
-    let l = linear_estimator_gain::<S>(controller, &a, &b, &c)?;
-    let observer = observer::<S>(controller, &a, &b, &c)?;
+    let (l, observer) = linear_estimator::<S>(controller, &a, &b, &c)?.unzip();
     let n = plant.states.len();
     let closed = nalgebra::DMatrix::from_fn(n, n, |i, j| {
         lin.a[i][j]
@@ -311,39 +310,6 @@ fn design_with<const S: usize>(
     })
 }
 
-/// The discrete matrices of the controller's Luenberger observer or linear Kalman filter, as
-/// [`ic_runtime::adaptive::Estimator::luenberger`] and `::kalman` compute them at run time.
-fn observer<const S: usize>(
-    controller: &ir::Controller,
-    a: &Mat<S>,
-    b: &Mat<S>,
-    c: &Mat<S>,
-) -> Result<Option<Observer>, String> {
-    let Some(est) = controller.estimator.as_ref() else {
-        return Ok(None);
-    };
-    Ok(Some(match est.kind {
-        EstimatorKind::Luenberger => {
-            let (q, r) = (to_mat(&est.q)?, to_mat(&est.r)?);
-            let [phi, gamma_u, gamma_y] = luenberger_observer(a, b, c, &q, &r, controller.sample)
-                .map_err(err("the observer design failed"))?;
-            Observer::Luenberger {
-                phi: from_mat(&phi),
-                gamma_u: from_mat(&gamma_u),
-                gamma_y: from_mat(&gamma_y),
-            }
-        }
-        EstimatorKind::Kalman => {
-            let (phi, gamma) = zoh(a, b, controller.sample).map_err(err("discretisation"))?;
-            Observer::Kalman {
-                phi: from_mat(&phi),
-                gamma: from_mat(&gamma),
-            }
-        }
-        EstimatorKind::Ekf | EstimatorKind::Ukf { .. } => return Ok(None),
-    }))
-}
-
 /// The runtime's specification of the controller's hold (a continuous law's predictor uses
 /// the system-matched form).
 pub fn hold_spec(law: &Law) -> HoldSpec {
@@ -371,29 +337,42 @@ pub fn hold_spec(law: &Law) -> HoldSpec {
     }
 }
 
-/// The gain of a Luenberger observer or a steady-state Kalman filter on (A, B, C), if the
-/// controller has one.
-fn linear_estimator_gain<const S: usize>(
+/// A Luenberger observer's or a Kalman filter's gain on (A, B, C), and its discrete matrices as
+/// [`ic_runtime::adaptive::Estimator::luenberger`] and `::kalman` compute them at run time (the
+/// gain and the ZOH model computed once for both), if the controller has a linear estimator.
+fn linear_estimator<const S: usize>(
     controller: &ir::Controller,
     a: &Mat<S>,
     b: &Mat<S>,
     c: &Mat<S>,
-) -> Result<Option<ir::Mat>, String> {
-    Ok(match &controller.estimator {
-        Some(est) if est.kind == EstimatorKind::Luenberger => Some(from_mat(
-            &observer_gain(a, c, &to_mat(&est.q)?, &to_mat(&est.r)?)
-                .map_err(err("the observer design failed"))?,
-        )),
-        Some(est) if est.kind == EstimatorKind::Kalman => Some(kalman_gain(
-            a,
-            b,
-            c,
-            &to_mat(&est.q)?,
-            &to_mat(&est.r)?,
-            controller.sample,
-        )?),
-        _ => None,
-    })
+) -> Result<Option<(ir::Mat, Observer)>, String> {
+    let Some(est) = controller.estimator.as_ref() else {
+        return Ok(None);
+    };
+    let (q, r, h) = (to_mat(&est.q)?, to_mat(&est.r)?, controller.sample);
+    Ok(Some(match est.kind {
+        EstimatorKind::Luenberger => {
+            let l = observer_gain(a, c, &q, &r).map_err(err("the observer design failed"))?;
+            let [phi, gamma_u, gamma_y] = luenberger_discrete(a, b, c, &l, h)
+                .map_err(err("the observer's discretisation"))?;
+            let observer = Observer::Luenberger {
+                phi: from_mat(&phi),
+                gamma_u: from_mat(&gamma_u),
+                gamma_y: from_mat(&gamma_y),
+            };
+            (from_mat(&l), observer)
+        }
+        EstimatorKind::Kalman => {
+            let (phi, gamma) = zoh(a, b, h).map_err(err("discretisation"))?;
+            let gain = kalman_gain(&phi, c, &q, &r)?;
+            let observer = Observer::Kalman {
+                phi: from_mat(&phi),
+                gamma: from_mat(&gamma),
+            };
+            (gain, observer)
+        }
+        EstimatorKind::Ekf | EstimatorKind::Ukf { .. } => return Ok(None),
+    }))
 }
 
 /// The steady-state gain of the discrete Kalman filter (3.18)–(3.22) on the ZOH model: the
@@ -401,14 +380,11 @@ fn linear_estimator_gain<const S: usize>(
 /// P⁻ = Φ P⁻ Φᵀ − Φ P⁻ Cᵀ (C P⁻ Cᵀ + R)⁻¹ C P⁻ Φᵀ + Q, i.e. [`ic_runtime::care::dare`] on the
 /// dual pair (Φᵀ, Cᵀ); the a-posteriori gain is K = P⁻ Cᵀ (C P⁻ Cᵀ + R)⁻¹.
 fn kalman_gain<const S: usize>(
-    a: &Mat<S>,
-    b: &Mat<S>,
+    phi: &Mat<S>,
     c: &Mat<S>,
     q: &Mat<S>,
     r: &Mat<S>,
-    h: f64,
 ) -> Result<ir::Mat, String> {
-    let (phi, _) = zoh(a, b, h).map_err(err("discretisation"))?;
     let p = ic_runtime::care::dare(&phi.transpose(), &c.transpose(), q, r).map_err(|e| {
         format!(
             "the Kalman filter's discrete Riccati equation has no stabilising solution ({e}): the pair (A, C) is probably not detectable — an unstable mode the outputs cannot see"
