@@ -2,8 +2,10 @@
 //! SI (angles in rad, times in s); all names are resolved to indices.
 
 mod chain;
+mod scenario;
 
 pub use chain::{Chain, Joint, JointKind, Link};
+pub use scenario::{ChangeOp, Noise, ParamChange, Pull, Pulse, Scenario, Signal, Window};
 
 use std::collections::BTreeMap;
 
@@ -297,6 +299,8 @@ pub struct Plant {
     pub actuator: Option<Actuator>,
     /// The declaration.
     pub span: Span,
+    /// The `equilibrium` statement (its first name), if there is one.
+    pub equilibrium_span: Option<Span>,
     /// The SI unit of each quantity as `check` found it (for the generated docs).
     pub units: Units,
 }
@@ -320,16 +324,30 @@ pub struct Units {
 
 impl Plant {
     /// The declared operating point as a state (coordinates at their equilibrium, velocities
-    /// zero; zero for a state-space plant).
+    /// zero; a state-space plant's declared states, zero where the trim solves for one: the
+    /// design stage's `design::equilibrium` has the solved point).
     pub fn equilibrium_state(&self) -> Vec<f64> {
         let mut x = vec![0.0; self.states.len()];
         let eq = match &self.kind {
             PlantKind::Lagrangian(l) => &l.equilibrium,
             PlantKind::Chain(c) => &c.equilibrium,
-            PlantKind::StateSpace(_) => return x,
+            PlantKind::StateSpace(s) => {
+                for (x, e) in x.iter_mut().zip(&s.equilibrium) {
+                    *x = e.unwrap_or(0.0);
+                }
+                return x;
+            }
         };
         x[..eq.len()].copy_from_slice(eq);
         x
+    }
+
+    /// Which states the trim solves for (only a state-space plant's undeclared ones).
+    pub fn trimmed_states(&self) -> Vec<bool> {
+        match &self.kind {
+            PlantKind::StateSpace(s) => s.equilibrium.iter().map(Option::is_none).collect(),
+            _ => vec![false; self.states.len()],
+        }
     }
 
     /// Generalised coordinates (joints) of a mechanical plant; the states of a state-space one.
@@ -420,12 +438,19 @@ pub struct Lagrangian {
 
 /// ẋ = A(φ)x + B(φ)u, y = C(φ)x + D(φ)u.
 #[derive(Clone, Debug, PartialEq)]
-#[allow(missing_docs)]
 pub struct StateSpace {
+    /// A(φ).
     pub a: Vec<Vec<Expr>>,
+    /// B(φ).
     pub b: Vec<Vec<Expr>>,
+    /// C(φ).
     pub c: Vec<Vec<Expr>>,
+    /// D(φ).
     pub d: Vec<Vec<Expr>>,
+    /// The operating point's states: a value where the `equilibrium` statement fixes one,
+    /// `None` where the trim solves for it (with the inputs, so that f(x_eq, u_eq) = 0).
+    /// Without a statement every state is fixed at zero.
+    pub equilibrium: Vec<Option<f64>>,
 }
 
 /// The actuator map: the physical command `name` (e.g. motor voltage) for input `input`.
@@ -596,11 +621,27 @@ pub struct Estimator {
     pub q: Mat,
     /// Measurement noise covariance (Luenberger: R_o), n_y × n_y.
     pub r: Mat,
-    /// Initial estimate, n_aug.
+    /// Initial estimate, n_aug (absolute).
     pub x0: Vec<f64>,
+    /// Whether `x0` was written; otherwise its states are the operating point's, which the
+    /// design stage solves ([`Estimator::initial`]).
+    pub x0_given: bool,
 }
 
 impl Estimator {
+    /// The initial estimate: `x0` as written, or the operating point `x_eq` followed by the
+    /// default parameter entries.
+    pub fn initial(&self, x_eq: &[f64]) -> Vec<f64> {
+        if self.x0_given {
+            return self.x0.clone();
+        }
+        let mut x = self.x0.clone();
+        for (v, e) in x.iter_mut().zip(x_eq) {
+            *v = *e;
+        }
+        x
+    }
+
     /// Whether it estimates parameters jointly with the state (an augmented model (3.76)).
     pub fn is_augmented(&self) -> bool {
         !self.estimated.is_empty()
@@ -638,157 +679,6 @@ pub struct Controller {
     pub safe_output: Vec<f64>,
     /// The scalar its `scalar` statement asks for (`None`: not stated).
     pub scalar: Option<Scalar>,
-    /// The declaration.
-    pub span: Span,
-}
-
-/// A scalar signal of time.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Signal {
-    /// A constant.
-    Constant(f64),
-    /// `before` until `at`, then `after`.
-    Step {
-        /// Value before.
-        before: f64,
-        /// Value after.
-        after: f64,
-        /// Switch time, s.
-        at: f64,
-    },
-    /// A square wave starting at `low`.
-    Square {
-        /// First level.
-        low: f64,
-        /// Second level.
-        high: f64,
-        /// Period, s.
-        period: f64,
-    },
-    /// A sine `amplitude·sin(2π·frequency·t)`.
-    Sine {
-        /// Amplitude.
-        amplitude: f64,
-        /// Frequency, Hz.
-        frequency: f64,
-    },
-    /// Zero-mean Gaussian noise drawn every sample.
-    Noise {
-        /// Standard deviation.
-        sigma: f64,
-    },
-}
-
-/// How a scheduled change acts on a parameter.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ChangeOp {
-    /// `=`
-    Set,
-    /// `*=`
-    Scale,
-    /// `+=`
-    Add,
-}
-
-/// `at T set p op v`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ParamChange {
-    /// When, s.
-    pub time: f64,
-    /// Which parameter of the true plant.
-    pub param: usize,
-    /// How.
-    pub op: ChangeOp,
-    /// By what.
-    pub value: f64,
-}
-
-/// A rectangular pulse on an input.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Pulse {
-    /// Which input.
-    pub input: usize,
-    /// Amplitude.
-    pub value: f64,
-    /// Start, s.
-    pub from: f64,
-    /// Length, s.
-    pub duration: f64,
-}
-
-/// A force pulse at a point of a chain link.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Pull {
-    /// Which link.
-    pub link: usize,
-    /// Point in the link frame, m.
-    pub point: [f64; 3],
-    /// Force in the base frame, N.
-    pub force: [f64; 3],
-    /// Start, s.
-    pub from: f64,
-    /// Length, s.
-    pub duration: f64,
-}
-
-/// Measurement and actuation noise (a missing per-channel entry is 0).
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct Noise {
-    /// Input noise standard deviation per input, on the model input u.
-    pub input: Vec<f64>,
-    /// Noise standard deviation on the physical actuator command (the plant's `actuator` map,
-    /// e.g. the motor voltage of (5.13)), in that command's units.
-    pub actuator: f64,
-    /// Output noise standard deviation per output.
-    pub output: Vec<f64>,
-    /// Seed of the generator.
-    pub seed: u64,
-}
-
-/// A named analysis window.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Window {
-    /// Its name.
-    pub name: String,
-    /// Start, s.
-    pub from: f64,
-    /// End, s.
-    pub to: f64,
-}
-
-/// A scenario block.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Scenario {
-    /// Its name.
-    pub name: String,
-    /// The controllers it runs (compared when several).
-    pub controllers: Vec<ControllerId>,
-    /// Run length, s.
-    pub duration: f64,
-    /// True plant parameter values at t = 0.
-    pub params: Vec<f64>,
-    /// The reference for each output.
-    pub references: Vec<Signal>,
-    /// Scheduled changes of the true plant, sorted by time.
-    pub changes: Vec<ParamChange>,
-    /// Noise.
-    pub noise: Noise,
-    /// Additive input disturbances per input.
-    pub disturbances: Vec<(usize, Signal)>,
-    /// Input pulses.
-    pub pulses: Vec<Pulse>,
-    /// Force pulls on chain links.
-    pub pulls: Vec<Pull>,
-    /// Redesign is enabled from this time (default 0).
-    pub adapt_from: f64,
-    /// Initial true state.
-    pub initial: Vec<f64>,
-    /// Analysis windows.
-    pub windows: Vec<Window>,
-    /// Coulomb friction torque per state-coordinate (index, value).
-    pub friction: Vec<(usize, f64)>,
-    /// Backlash width per coordinate (index, value).
-    pub backlash: Vec<(usize, f64)>,
     /// The declaration.
     pub span: Span,
 }

@@ -114,8 +114,8 @@ impl LinearReport {
     pub fn text(&self) -> String {
         let n = self.states.len();
         let mut s = format!(
-            "plant {} linearised about x = {:?}, u = {:?}\n\n",
-            self.plant, self.lin.equilibrium.x, self.lin.equilibrium.u
+            "plant {} linearised about x = {:?}, u = {:?} (outputs y = {:?})\n\n",
+            self.plant, self.lin.equilibrium.x, self.lin.equilibrium.u, self.lin.equilibrium.y
         );
         s.push_str(&fmt_matrix("A", &self.lin.a, &self.states, &self.states));
         s.push_str(&fmt_matrix("B", &self.lin.b, &self.states, &self.inputs));
@@ -172,6 +172,7 @@ impl LinearReport {
             "D": self.lin.d,
             "x_eq": self.lin.equilibrium.x,
             "u_eq": self.lin.equilibrium.u,
+            "y_eq": self.lin.equilibrium.y,
             "eigenvalues": self.eigenvalues.iter().map(|(r, i)| [r, i]).collect::<Vec<_>>(),
             "controllable": self.controllable_rank == self.states.len(),
             "observable": self.observable_rank == self.states.len(),

@@ -1,6 +1,14 @@
 //! A complete controller: estimator → (re)design → control law, the self-tuning structure of
 //! thesis Figs. 3.9–3.11. Generated crates instantiate it per `controller` block and expose the
-//! firmware entry `step(t, y) -> u`.
+//! firmware entry `step(t, y, w) -> u`.
+//!
+//! The signals a user sees are absolute: the measurement y, the reference w (an output value),
+//! the command u, the estimate x̂ and the estimated parameters. The law, its holds, predictor and
+//! trigger, and the linear estimators (Kalman, Luenberger, designed on the linearisation) work
+//! in deviations from the loop's [`OperatingPoint`] (x_eq, u_eq, y_eq); the nonlinear estimators
+//! (EKF, UKF) run the model in absolute coordinates. Redesign at events moves the operating
+//! point with the estimated parameters (u_eq(φ̂) of a gravity-loaded joint changes with its
+//! estimated mass).
 
 use super::Real;
 use nalgebra::{SMatrix, SVector};
@@ -117,10 +125,121 @@ pub enum Law<const N: usize, const M: usize, const P: usize, const H: usize, con
     Continuous(Continuous<N, M, P, D>),
 }
 
-/// Rebuilds (A, B) of the design model from the augmented estimate (3.104); `None` keeps the
-/// current design.
-pub type Rebuild<const NA: usize, const S: usize> =
-    fn(&SVector<Real, NA>) -> Option<(Mat<S>, Mat<S>)>;
+/// The operating point a loop works about: the state x_eq, the input u_eq that holds it there
+/// and the output y_eq = h(x_eq, u_eq), all absolute.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperatingPoint<const N: usize, const M: usize, const P: usize> {
+    /// x_eq.
+    pub x: SVector<Real, N>,
+    /// u_eq.
+    pub u: SVector<Real, M>,
+    /// y_eq.
+    pub y: SVector<Real, P>,
+}
+
+impl<const N: usize, const M: usize, const P: usize> OperatingPoint<N, M, P> {
+    /// From arrays (the generated crates' `X_OP`, `U_OP`, `Y_OP`).
+    pub fn new(x: &[Real; N], u: &[Real; M], y: &[Real; P]) -> Self {
+        OperatingPoint {
+            x: SVector::from(*x),
+            u: SVector::from(*u),
+            y: SVector::from(*y),
+        }
+    }
+
+    /// Whether every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        let all = |v: &[Real]| v.iter().all(|e| e.is_finite());
+        all(self.x.as_slice()) && all(self.u.as_slice()) && all(self.y.as_slice())
+    }
+}
+
+/// What a redesign starts from: (A, B) of the design model and its operating point at the
+/// estimated parameters (3.104).
+#[derive(Clone, Copy, Debug)]
+pub struct Rebuilt<const N: usize, const M: usize, const P: usize, const S: usize> {
+    /// A(φ̂).
+    pub a: Mat<S>,
+    /// B(φ̂).
+    pub b: Mat<S>,
+    /// The operating point at φ̂.
+    pub op: OperatingPoint<N, M, P>,
+}
+
+/// Rebuilds the design model and its operating point from the augmented estimate; `None` keeps
+/// the current design.
+pub type Rebuild<const NA: usize, const N: usize, const M: usize, const P: usize, const S: usize> =
+    fn(&SVector<Real, NA>) -> Option<Rebuilt<N, M, P, S>>;
+
+/// The trim at run time: the operating point (x, u) with f(x, u) = 0 near (x0, u0), for the
+/// states marked `free` and every input, the other states held at x0. Chord Newton with the
+/// Jacobian [A_free, B] of the linearisation (exact in one step for a plant that is linear in
+/// the unknowns, as every plant is in its inputs), least squares through the normal equations
+/// with columns scaled to a largest entry of one, at most 8 steps; `None` if a number is not finite, the Jacobian has no
+/// full column rank, the unknowns do not fit the design capacity S, or the residual does not
+/// fall below 1e-9 of the terms' scale.
+pub fn trim<const N: usize, const M: usize, const S: usize>(
+    f: impl Fn(&SVector<Real, N>, &SVector<Real, M>) -> SVector<Real, N>,
+    a: &SMatrix<Real, N, N>,
+    b: &SMatrix<Real, N, M>,
+    free: &[bool; N],
+    x0: &SVector<Real, N>,
+    u0: &SVector<Real, M>,
+) -> Option<(SVector<Real, N>, SVector<Real, M>)> {
+    // The unknowns in order, (whether a state, index): the free states, then the inputs.
+    let mut unknowns = [(false, 0usize); S];
+    let mut k = 0;
+    let free_states = free
+        .iter()
+        .enumerate()
+        .filter(|(_, &f)| f)
+        .map(|(j, _)| (true, j));
+    for c in free_states.chain((0..M).map(|j| (false, j))) {
+        *unknowns.get_mut(k)? = c;
+        k += 1;
+    }
+    let unknowns = unknowns.get(..k)?;
+    let entry = |(state, j): (bool, usize), i: usize| -> Real {
+        let e = if state { a.get((i, j)) } else { b.get((i, j)) };
+        e.copied().unwrap_or(0.0)
+    };
+    let mut scale = [0.0; S];
+    for (c, s) in unknowns.iter().zip(scale.iter_mut()) {
+        let n = (0..N).fold(0.0, |m: Real, i| m.max(entry(*c, i).abs()));
+        if !(n > 0.0 && n.is_finite()) {
+            return None;
+        }
+        *s = 1.0 / n;
+    }
+    let jac = Mat::<S>::from_fn(N, k, |i, c| match (unknowns.get(c), scale.get(c)) {
+        (Some(&u), Some(&s)) => entry(u, i) * s,
+        _ => 0.0,
+    })
+    .ok()?;
+    let normal = jac.transpose().mul(&jac).ok()?;
+    let (mut x, mut u) = (*x0, *u0);
+    for _ in 0..8 {
+        let r = f(&x, &u);
+        let size = (a * x).abs() + (b * u).abs();
+        let tol = 1e-9 * size.iter().fold(0.0, |m: Real, v| m.max(*v));
+        if !r.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        if r.iter().all(|v| v.abs() <= tol) {
+            return Some((x, u));
+        }
+        let r = Mat::<S>::from_fn(N, 1, |i, _| r.get(i).copied().unwrap_or(0.0)).ok()?;
+        let z = normal.solve(&jac.transpose().mul(&r).ok()?).ok()?;
+        for (c, (&(state, j), s)) in unknowns.iter().zip(scale.iter()).enumerate() {
+            let d = z.at(c, 0) * s;
+            let slot = if state { x.get_mut(j) } else { u.get_mut(j) };
+            if let Some(v) = slot {
+                *v -= d;
+            }
+        }
+    }
+    None
+}
 
 /// What one step of the loop did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -162,21 +281,24 @@ pub struct Loop<
     pub policy: Policy,
     /// Redesign is enabled from this time (`adapt from`), s.
     pub adapt_from: Real,
-    /// A(φ̂), B(φ̂) from the estimate.
-    pub rebuild: Option<Rebuild<NA, S>>,
+    /// A(φ̂), B(φ̂) and the operating point from the estimate.
+    pub rebuild: Option<Rebuild<NA, N, M, P, S>>,
+    /// The operating point of the design in force.
+    pub op: OperatingPoint<N, M, P>,
     /// Sample period, s.
     pub sample: Real,
     /// Number of successful redesigns.
     pub redesigns: u64,
     /// Number of failed redesigns.
     pub redesign_failures: u64,
-    /// A redesign in progress (`Policy::Spread`): the new (A, B) and its LQR, step by step.
-    staged: Option<NewtonSteps<S>>,
+    /// A redesign in progress (`Policy::Spread`): the new (A, B) and its LQR, step by step, and
+    /// the operating point it was rebuilt with.
+    staged: Option<(NewtonSteps<S>, OperatingPoint<N, M, P>)>,
     /// The last spread redesign was abandoned: the next event redesigns at once.
     catch_up: bool,
-    /// The last command, which the plant receives over the next sample: the laws emulate the
-    /// loop's delay t_d themselves (their output is the command issued t_d ago), so this is
-    /// already the delayed one.
+    /// The last command (absolute), which the plant receives over the next sample: the laws
+    /// emulate the loop's delay t_d themselves (their output is the command issued t_d ago), so
+    /// this is already the delayed one.
     last_u: SVector<Real, M>,
 }
 
@@ -189,7 +311,6 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         problem: &Problem<S>,
         spec: LawSpec<N>,
         sample: Real,
-        u_eq: SVector<Real, M>,
     ) -> Result<Self> {
         let d = design(problem, None)?;
         let delay_steps = match spec {
@@ -209,23 +330,19 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             delay_steps,
             system_matched,
         )?;
-        Self::from_matrices(m, spec, u_eq)
+        Self::from_matrices(m, spec)
     }
 
     /// The law around a design already discretised (by [`Matrices::from_design`] at run time,
     /// or offline: icc emits a fixed design's matrices as constants, so that `new()` designs
     /// nothing on the target).
-    pub fn from_matrices(
-        m: Matrices<N, M, P, H>,
-        spec: LawSpec<N>,
-        u_eq: SVector<Real, M>,
-    ) -> Result<Self> {
+    pub fn from_matrices(m: Matrices<N, M, P, H>, spec: LawSpec<N>) -> Result<Self> {
         match spec {
             LawSpec::Intermittent { timing, q_t } => {
-                Ok(Law::Intermittent(Intermittent::new(m, timing, q_t, u_eq)?))
+                Ok(Law::Intermittent(Intermittent::new(m, timing, q_t)?))
             }
             LawSpec::Continuous { delay_steps } => {
-                Ok(Law::Continuous(Continuous::new(&m, delay_steps, u_eq)?))
+                Ok(Law::Continuous(Continuous::new(&m, delay_steps)?))
             }
         }
     }
@@ -244,18 +361,23 @@ impl<
 where
     Mo: Model<NA, M, P>,
 {
-    /// Assembles a loop; the first command is the law's equilibrium input.
+    /// Assembles a loop about the operating point `op`; the filter's initial estimate is
+    /// absolute (a Luenberger observer's state is set from it).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         model: Mo,
         filter: Filter<NA, P>,
-        estimator: Estimator<NA, M, P>,
+        mut estimator: Estimator<NA, M, P>,
         law: Law<N, M, P, H, D>,
         problem: Problem<S>,
         policy: Policy,
-        rebuild: Option<Rebuild<NA, S>>,
+        rebuild: Option<Rebuild<NA, N, M, P, S>>,
         sample: Real,
+        op: OperatingPoint<N, M, P>,
     ) -> Self {
+        if let Estimator::Luenberger(obs, _) = &mut estimator {
+            obs.x = shifted(&filter.x, &op.x, -1.0);
+        }
         Loop {
             model,
             filter,
@@ -265,12 +387,13 @@ where
             policy,
             adapt_from: 0.0,
             rebuild,
+            op,
             sample,
             redesigns: 0,
             redesign_failures: 0,
             staged: None,
             catch_up: false,
-            last_u: SVector::zeros(),
+            last_u: op.u,
         }
     }
 
@@ -287,18 +410,16 @@ where
         SVector::<Real, N>::from_fn(|i, _| self.filter.x[i])
     }
 
-    /// Sets the plant-state part of the estimate x̂ (the initial estimate, or after a reset):
-    /// the augmented parameter states, the covariance and the law are left alone. With a
-    /// Luenberger observer its state is set too; with full state feedback the next measurement
-    /// overwrites it.
+    /// Sets the plant-state part of the estimate x̂ (absolute: the initial estimate, or after a
+    /// reset): the augmented parameter states, the covariance and the law are left alone. With
+    /// a Luenberger observer its state is set too; with full state feedback the next
+    /// measurement overwrites it.
     pub fn set_state(&mut self, x: &[Real; N]) {
         for (i, &v) in x.iter().enumerate().take(NA) {
             self.filter.x[i] = v;
         }
         if let Estimator::Luenberger(obs, _) = &mut self.estimator {
-            for (i, &v) in x.iter().enumerate().take(NA) {
-                obs.x[i] = v;
-            }
+            obs.x = shifted(&self.filter.x, &self.op.x, -1.0);
         }
     }
 
@@ -308,12 +429,13 @@ where
         self.filter.x.as_slice().get(N..).unwrap_or(&[])
     }
 
-    /// One sample at time `t`: measurement `y` and reference `w` in, command out.
+    /// One sample at time `t`: measurement `y` and reference `w` in, command out (all
+    /// absolute).
     pub fn step(&mut self, t: Real, y: &SVector<Real, P>, w: &SVector<Real, P>) -> Report<M> {
         let status = self.estimate(y);
-        let x = self.state();
+        let (x, dw) = (self.state() - self.op.x, w - self.op.y);
         let event_now = match &self.law {
-            Law::Intermittent(ic) => ic.would_trigger(&x, w),
+            Law::Intermittent(ic) => ic.would_trigger(&x, &dw),
             Law::Continuous(_) => true,
         };
         let wants = match self.policy {
@@ -334,11 +456,14 @@ where
                 Err(_) => failed = true,
             }
         }
-        let output = match &mut self.law {
+        // A redesign may have moved the operating point.
+        let (x, dw) = (self.state() - self.op.x, w - self.op.y);
+        let mut output = match &mut self.law {
             // The event was decided above (before a redesign changed x_ss), so it is not recomputed.
-            Law::Intermittent(ic) => ic.step_with_event(&x, w, event_now),
-            Law::Continuous(cc) => cc.step(&x, w),
+            Law::Intermittent(ic) => ic.step_with_event(&x, &dw, event_now),
+            Law::Continuous(cc) => cc.step(&x, &dw),
         };
+        output.u += self.op.u;
         self.last_u = output.u;
         Report {
             output,
@@ -379,13 +504,18 @@ where
                 self.filter
                     .ukf_step(&self.model, &u, y, self.sample, &params)
             }
+            // The linear estimators work on the linearisation: in deviations.
             Estimator::Kalman(lin) => {
                 let lin = *lin;
-                self.filter.kalman_step(&lin, &u, y)
+                let op = self.op;
+                self.filter.x = shifted(&self.filter.x, &op.x, -1.0);
+                let s = self.filter.kalman_step(&lin, &(u - op.u), &(y - op.y));
+                self.filter.x = shifted(&self.filter.x, &op.x, 1.0);
+                s
             }
             Estimator::Luenberger(obs, c) => {
-                let s = obs.step(&u, y, c);
-                self.filter.x = obs.x;
+                let s = obs.step(&(u - self.op.u), &(y - self.op.y), c);
+                self.filter.x = shifted(&obs.x, &self.op.x, 1.0);
                 s
             }
         }
@@ -445,14 +575,14 @@ where
         let Some(rebuild) = self.rebuild else {
             return Ok(());
         };
-        let Some((a, b)) = rebuild(&self.filter.x) else {
+        let Some(next) = rebuild(&self.filter.x).filter(|r| r.op.is_finite()) else {
             self.redesign_failures += 1;
             return Err(super::Error::NonFinite);
         };
         let mut problem = self.problem;
-        problem.a = a;
-        problem.b = b;
-        self.install(problem, How::Warm)
+        problem.a = next.a;
+        problem.b = next.b;
+        self.install(problem, next.op, How::Warm)
     }
 
     /// One sample's share of a spread redesign (`Policy::Spread`): at an event, complete and
@@ -463,7 +593,7 @@ where
             return Ok(false);
         };
         if !event {
-            let Some(staged) = &mut self.staged else {
+            let Some((staged, _)) = &mut self.staged else {
                 return Ok(false);
             };
             return match staged.advance(&self.problem.q, &self.problem.r) {
@@ -483,16 +613,16 @@ where
             return self.redesign_now().map(|()| true);
         }
         let mut installed = Ok(false);
-        if let Some(staged) = self.staged {
+        if let Some((staged, op)) = self.staged {
             if let Some(lqr) = staged.solution() {
                 self.staged = None;
                 let mut problem = self.problem;
                 (problem.a, problem.b) = staged.plant()?;
-                installed = self.install(problem, How::Solved(lqr)).map(|()| true);
+                installed = self.install(problem, op, How::Solved(lqr)).map(|()| true);
             }
         }
         if self.staged.is_none() {
-            let Some((a, b)) = rebuild(&self.filter.x) else {
+            let Some(next) = rebuild(&self.filter.x).filter(|r| r.op.is_finite()) else {
                 self.redesign_failures += 1;
                 return Err(super::Error::NonFinite);
             };
@@ -500,14 +630,19 @@ where
                 Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
                 Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
             };
-            self.staged = Some(NewtonSteps::new(a, b, p0)?);
+            self.staged = Some((NewtonSteps::new(next.a, next.b, p0)?, next.op));
         }
         installed
     }
 
-    /// Puts the design for `problem` in force (its LQR found as `how` says), or keeps the old
-    /// one on failure.
-    fn install(&mut self, problem: Problem<S>, how: How<S>) -> Result<()> {
+    /// Puts the design for `problem` about `op` in force (its LQR found as `how` says), or keeps
+    /// the old one on failure.
+    fn install(
+        &mut self,
+        problem: Problem<S>,
+        op: OperatingPoint<N, M, P>,
+        how: How<S>,
+    ) -> Result<()> {
         let result = match &mut self.law {
             Law::Intermittent(ic) => {
                 let next = how.design(
@@ -532,6 +667,7 @@ where
         match result {
             Ok(()) => {
                 self.problem = problem;
+                self.op = op;
                 self.redesigns += 1;
                 Ok(())
             }
@@ -541,6 +677,19 @@ where
             }
         }
     }
+}
+
+/// `x` with `sign`·`by` added to its first N entries (the plant states of an augmented vector).
+fn shifted<const NA: usize, const N: usize>(
+    x: &SVector<Real, NA>,
+    by: &SVector<Real, N>,
+    sign: Real,
+) -> SVector<Real, NA> {
+    let mut out = *x;
+    for (o, b) in out.iter_mut().zip(by.iter()) {
+        *o += sign * b;
+    }
+    out
 }
 
 /// How a redesign finds its LQR.

@@ -3,8 +3,10 @@
 //! its time frames (3.25)–(3.29), generalised hold (3.30)–(3.31), intermittent predictor
 //! (3.52)–(3.61) and event trigger (3.62)–(3.65). No heap; every step is bounded.
 //!
-//! All states here are deviations x_w = x̂ − x_ss·w from the steady state of the reference w;
-//! the plant's equilibrium input u_eq is added to every command.
+//! Everything here is in deviations from the operating point (x_eq, u_eq, y_eq): the estimate
+//! x̃ = x̂ − x_eq, the reference w̃ = w − y_eq and the command ũ = u − u_eq. The laws regulate
+//! x_w = x̃ − x_ss·w̃ to zero and return ũ; [`crate::adaptive::Loop`] converts the absolute
+//! signals a user sees to and from these.
 
 use super::Real;
 use nalgebra::{SMatrix, SVector};
@@ -192,7 +194,8 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N,
 /// The result of one controller step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Output<const M: usize> {
-    /// The command to apply now.
+    /// The command to apply now: from a law its deviation ũ from u_eq, from a
+    /// [`crate::adaptive::Loop`] (its [`crate::adaptive::Report`]) the absolute command.
     pub u: SVector<Real, M>,
     /// Whether an event happened at this sample.
     pub event: bool,
@@ -215,8 +218,6 @@ pub struct Intermittent<
     pub timing: Timing,
     /// Trigger weight Q_t.
     pub q_t: SMatrix<Real, N, N>,
-    /// The equilibrium input u_eq.
-    pub u_eq: SVector<Real, M>,
     x_h: SVector<Real, H>,
     x_cl: SVector<Real, N>,
     steps_since_event: u32,
@@ -224,7 +225,7 @@ pub struct Intermittent<
     started: bool,
     /// Delay line of hold states: `hold_line[(head + D − d) % D]` is x_h d samples ago.
     hold_line: [SVector<Real, H>; D],
-    /// Delay line of commands (deviation from u_eq).
+    /// Delay line of commands (deviations from u_eq).
     u_line: [SVector<Real, M>; D],
     /// Delay line of estimates x_w, for the sampling delay.
     xw_line: [SVector<Real, N>; D],
@@ -239,12 +240,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     Intermittent<N, M, P, H, D>
 {
     /// A controller with no event yet (the first step is always an event).
-    pub fn new(
-        m: Matrices<N, M, P, H>,
-        timing: Timing,
-        q_t: SMatrix<Real, N, N>,
-        u_eq: SVector<Real, M>,
-    ) -> Result<Self> {
+    pub fn new(m: Matrices<N, M, P, H>, timing: Timing, q_t: SMatrix<Real, N, N>) -> Result<Self> {
         if timing.delay_steps + timing.sampling_delay_steps > D
             || timing.min_steps == 0
             || timing.threshold.is_nan()
@@ -256,7 +252,6 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             m,
             timing,
             q_t,
-            u_eq,
             x_h: SVector::zeros(),
             x_cl: SVector::zeros(),
             steps_since_event: 0,
@@ -325,8 +320,9 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             && (!self.started || (self.steps_since_event >= self.timing.min_steps && big))
     }
 
-    /// One sample: estimate x̂ and reference w in, command out. A non-finite estimate makes
-    /// the controller hold its open-loop trajectory (no event) — the hold is still defined.
+    /// One sample: the estimate's and the reference's deviations x̃, w̃ in, the command's
+    /// deviation ũ out. A non-finite estimate makes the controller hold its open-loop trajectory
+    /// (no event) — the hold is still defined.
     pub fn step(&mut self, x_hat: &SVector<Real, N>, w: &SVector<Real, P>) -> Output<M> {
         let event = self.would_trigger(x_hat, w);
         self.step_with_event(x_hat, w, event)
@@ -368,15 +364,15 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         self.steps_since_event = self.steps_since_event.saturating_add(1);
         self.samples_seen = self.samples_seen.saturating_add(1);
         Output {
-            u: u_applied + self.u_eq,
+            u: u_applied,
             event,
             open_loop_interval: interval,
         }
     }
 
     /// Pushes the new command, hold state, estimate and closed-loop reference into the delay
-    /// lines and returns the command `d` samples old (before the line fills, zero deviation:
-    /// the equilibrium input).
+    /// lines and returns the command `d` samples old (before the line fills, zero: the
+    /// equilibrium input).
     fn push(&mut self, u_now: SVector<Real, M>, x_w: SVector<Real, N>) -> SVector<Real, M> {
         let d = self.timing.delay_steps;
         if D == 0 {
@@ -405,8 +401,9 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
     }
 }
 
-/// Continuous (every-sample) LQR with a predictor over the delay: u = −k x_p + u_ss w, x_p the
-/// ZOH model's prediction t_d ahead from the commands already in the delay line.
+/// Continuous (every-sample) LQR with a predictor over the delay: ũ = −k x_p + u_ss w̃, x_p the
+/// ZOH model's prediction t_d ahead from the commands already in the delay line (all in
+/// deviations from the operating point).
 #[derive(Clone, Copy, Debug)]
 pub struct Continuous<const N: usize, const M: usize, const P: usize, const D: usize> {
     /// Gains and discrete model (the hold fields are unused).
@@ -421,8 +418,6 @@ pub struct Continuous<const N: usize, const M: usize, const P: usize, const D: u
     pub u_ss: SMatrix<Real, M, P>,
     /// Delay in samples.
     pub delay_steps: usize,
-    /// Equilibrium input.
-    pub u_eq: SVector<Real, M>,
     /// Riccati solution of the current design (for warm starts).
     pub p: SMatrix<Real, N, N>,
     line: [SVector<Real, M>; D],
@@ -431,11 +426,7 @@ pub struct Continuous<const N: usize, const M: usize, const P: usize, const D: u
 
 impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<N, M, P, D> {
     /// From the discrete matrices of a design.
-    pub fn new<const H: usize>(
-        m: &Matrices<N, M, P, H>,
-        delay_steps: usize,
-        u_eq: SVector<Real, M>,
-    ) -> Result<Self> {
+    pub fn new<const H: usize>(m: &Matrices<N, M, P, H>, delay_steps: usize) -> Result<Self> {
         if delay_steps > D {
             return Err(Error::BadDimensions);
         }
@@ -446,7 +437,6 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
             x_ss: m.x_ss,
             u_ss: m.u_ss,
             delay_steps,
-            u_eq,
             p: m.p,
             line: [SVector::zeros(); D],
             head: 0,
@@ -463,7 +453,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
         self.p = m.p;
     }
 
-    /// One sample.
+    /// One sample: x̃ and w̃ in, ũ out.
     pub fn step(&mut self, x_hat: &SVector<Real, N>, w: &SVector<Real, P>) -> Output<M> {
         let d = self.delay_steps;
         let mut x_p = x_hat - self.x_ss * w;
@@ -491,7 +481,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
             out
         };
         Output {
-            u: u_applied + self.u_eq,
+            u: u_applied,
             event: true,
             open_loop_interval: 0.0,
         }

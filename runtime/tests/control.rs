@@ -63,10 +63,9 @@ fn smh_without_disturbance_is_exactly_discrete_cc() {
         m,
         timing(10, 1e-3, 0, Trigger::PredictionError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
-    let mut cc = Continuous::<3, 1, 1, 8>::new(&m, 0, SVector::zeros()).unwrap();
+    let mut cc = Continuous::<3, 1, 1, 8>::new(&m, 0).unwrap();
     let (mut x_ic, mut x_cc) = (
         SVector::<f64, 3>::new(0.1, 0.0, 0.0),
         SVector::<f64, 3>::new(0.1, 0.0, 0.0),
@@ -94,7 +93,6 @@ fn threshold_zero_is_clock_driven_every_min_interval() {
         m,
         timing(min_steps, 0.0, 0, Trigger::PredictionError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
     let mut x = SVector::<f64, 3>::new(0.1, 0.0, 0.0);
@@ -128,10 +126,9 @@ fn predictor_compensates_the_delay_exactly() {
         m,
         timing(10, 1e-3, d, Trigger::PredictionError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
-    let mut cc = Continuous::<3, 1, 1, 8>::new(&m, d, SVector::zeros()).unwrap();
+    let mut cc = Continuous::<3, 1, 1, 8>::new(&m, d).unwrap();
     let (mut x_ic, mut x_cc) = (
         SVector::<f64, 3>::new(0.05, 0.0, 0.0),
         SVector::<f64, 3>::new(0.05, 0.0, 0.0),
@@ -173,7 +170,6 @@ fn tapping_hold_with_events_stabilises_the_plant() {
         m,
         timing(10, 1e-3, 0, Trigger::ClosedLoopError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
     let mut x = SVector::<f64, 3>::new(0.1, 0.0, 0.0);
@@ -193,7 +189,6 @@ fn reference_tracking_reaches_the_steady_state() {
         m,
         timing(10, 1e-4, 0, Trigger::PredictionError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
     let mut x = SVector::<f64, 3>::zeros();
@@ -213,7 +208,6 @@ fn non_finite_estimate_gives_a_defined_command() {
         m,
         timing(1, 0.0, 0, Trigger::PredictionError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
     let good = ic.step(&SVector::<f64, 3>::new(0.1, 0.0, 0.0), &SVector::zeros());
@@ -244,7 +238,6 @@ fn warm_redesign_after_a_parameter_change_matches_a_cold_design() {
         m,
         timing(10, 0.0, 2, Trigger::PredictionError),
         SMatrix::identity(),
-        SVector::zeros(),
     )
     .unwrap();
     let mut broken = pr;
@@ -270,8 +263,7 @@ fn check_sampling_delay(d: usize, s: usize) {
     let m = matrices::<3>(&pr, d + s);
     let mut t = timing(10, 0.0, d, Trigger::PredictionError);
     t.sampling_delay_steps = s;
-    let mut ic =
-        Intermittent::<3, 1, 1, 3, 8>::new(m, t, SMatrix::identity(), SVector::zeros()).unwrap();
+    let mut ic = Intermittent::<3, 1, 1, 3, 8>::new(m, t, SMatrix::identity()).unwrap();
     let mut x = SVector::<f64, 3>::new(0.05, 0.0, 0.0);
     let mut states = Vec::new();
     let mut resets = Vec::new();

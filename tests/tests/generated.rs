@@ -34,7 +34,7 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 /// Every model with a checked-in crate: its path under `models/` and the crate's directory.
-const CRATES: [(&str, &str); 13] = [
+const CRATES: [(&str, &str); 17] = [
     ("rotpen", "rotpen"),
     ("rotpen_f32", "rotpen_f32"),
     ("standing", "standing"),
@@ -48,6 +48,10 @@ const CRATES: [(&str, &str); 13] = [
     ("bench/chain6", "chain6"),
     ("bench/chain12", "chain12"),
     ("bench/chain24", "chain24"),
+    ("held_pendulum", "held_pendulum"),
+    ("speed_motor", "speed_motor"),
+    ("tank", "tank"),
+    ("maglev", "maglev"),
 ];
 
 #[test]

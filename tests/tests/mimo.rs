@@ -46,7 +46,7 @@ fn tulip_ice_balances_from_a_lean() {
         trigger: Trigger::PredictionError,
     };
     let q_t = SMatrix::<f64, 6, 6>::identity();
-    let mut ic = Intermittent::<6, 3, 6, 6, 16>::new(m, timing, q_t, SVector::zeros()).unwrap();
+    let mut ic = Intermittent::<6, 3, 6, 6, 16>::new(m, timing, q_t).unwrap();
     let mut x = SVector::<f64, 6>::from([0.03, -0.02, 0.04, 0.0, 0.0, 0.0]);
     // An unmodelled input disturbance makes events necessary.
     for k in 0..5000 {

@@ -133,7 +133,7 @@ impl Checker {
                 name: block.name.name.clone(),
                 duration: 0.0,
                 params: plant.param_values(first.param_set.as_deref()),
-                references: vec![Signal::Constant(0.0); plant.outputs.len()],
+                references: vec![Signal::Operating; plant.outputs.len()],
                 changes: Vec::new(),
                 noise: ir::Noise {
                     input: vec![0.0; plant.inputs.len()],
@@ -145,6 +145,7 @@ impl Checker {
                 pulls: Vec::new(),
                 adapt_from: 0.0,
                 initial: plant.equilibrium_state(),
+                initial_given: vec![false; plant.states.len()],
                 windows: Vec::new(),
                 friction: Vec::new(),
                 backlash: Vec::new(),
@@ -269,6 +270,7 @@ impl Checker {
                     self.slot(&a.value, cx.dims.states[i], &what);
                     if let Some(v) = self.constant(&a.value, &cx.scope) {
                         sc.initial[i] = v;
+                        sc.initial_given[i] = true;
                     }
                 }
                 None => self.unknown("state", &a.name, &cx.states),

@@ -111,9 +111,22 @@ pub fn connect(first: &ir::Plant, second: &ir::Plant, name: &str) -> Option<ir::
         states: first.states.iter().chain(&second.states).cloned().collect(),
         inputs: first.inputs.clone(),
         outputs: second.outputs.clone(),
-        kind: PlantKind::StateSpace(StateSpace { a, b, c, d }),
+        kind: PlantKind::StateSpace(StateSpace {
+            a,
+            b,
+            c,
+            d,
+            equilibrium: [first, second]
+                .iter()
+                .flat_map(|p| match &p.kind {
+                    PlantKind::StateSpace(s) => s.equilibrium.clone(),
+                    _ => vec![Some(0.0); p.states.len()],
+                })
+                .collect(),
+        }),
         actuator: None,
         span: first.span,
+        equilibrium_span: None,
         units: ir::Units::default(),
     })
 }
@@ -148,6 +161,7 @@ pub fn permute(plant: ir::Plant, perm: &[usize]) -> ir::Plant {
             b,
             c,
             d: s.d.clone(),
+            equilibrium: perm.iter().map(|&i| s.equilibrium[i]).collect(),
         }),
         ..plant
     }

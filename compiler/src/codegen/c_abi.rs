@@ -126,8 +126,9 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
         #[doc = #doc]
         static #slot: Slot<g::#module::Controller> = Slot::new();
 
-        /// Designs the controller at its design parameters and makes it the current
-        /// instance (also the reset): 0, or the design's error code.
+        /// Assembles the controller from the design icc computed offline at its design
+        /// parameters (nothing is designed at start-up) and makes it the current instance
+        /// (also the reset): 0, or the error code.
         #[no_mangle]
         pub extern "C" fn #init() -> i32 {
             match g::#module::new() {
@@ -182,7 +183,33 @@ fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
     let set_state = format_ident!("{p}_set_state");
     let state = format_ident!("{p}_state");
     let parameters = format_ident!("{p}_parameters");
+    let operating = format_ident!("{p}_operating_point");
     quote! {
+        /// Writes the operating point in force (absolute): x_eq (N_STATES doubles), u_eq
+        /// (N_INPUTS) and y_eq (N_OUTPUTS), the reference that regulates to it. A redesign at
+        /// an event moves it with the estimated parameters.
+        ///
+        /// # Safety
+        /// `x`, `u`, `y` point to room for N_STATES, N_INPUTS and N_OUTPUTS doubles.
+        #[no_mangle]
+        pub unsafe extern "C" fn #operating(x: *mut f64, u: *mut f64, y: *mut f64) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            if x.is_null() || u.is_null() || y.is_null() {
+                return ICC_E_NULL;
+            }
+            let op = ctrl.op;
+            for (i, v) in op.x.iter().enumerate() {
+                x.add(i).write(*v);
+            }
+            for (j, v) in op.u.iter().enumerate() {
+                u.add(j).write(*v);
+            }
+            for (i, v) in op.y.iter().enumerate() {
+                y.add(i).write(*v);
+            }
+            ICC_OK
+        }
+
         /// Sets the plant-state estimate (N_STATES doubles): the initial estimate.
         ///
         /// # Safety
@@ -275,7 +302,7 @@ fn header(
         let cu = format!("{}_{}", up, c.name.to_uppercase());
         let n_est = c.estimator.as_ref().map_or(0, |e| e.estimated.len());
         h.push_str(&format!(
-            "/* ---- controller `{}` ---- */\n#define ICC_{cu}_SAMPLE {:?} /* s: call _step at this period */\n#define ICC_{cu}_N_PARAMETERS {n_est} /* jointly estimated parameters */\n/* Designs the controller at its design parameters (the start-up cost): ICC_OK or the error. */\nint32_t {p}_init(void);\n/* Back to the start-up state (designs again). */\nint32_t {p}_reset(void);\n/* One sample at time t (s): y and w (N_OUTPUTS doubles) in, u (N_INPUTS) out; report may be\n   NULL. ICC_E_NON_FINITE: u holds the safe output. */\nint32_t {p}_step(double t, const double *y, const double *w, double *u, icc_{}_report *report);\n/* Sets the plant-state estimate (N_STATES doubles): the initial estimate. */\nint32_t {p}_set_state(const double *x);\n/* Writes the plant-state estimate (N_STATES doubles). */\nint32_t {p}_state(double *x);\n/* Writes up to capacity parameter estimates; returns how many there are (or an error). */\nint32_t {p}_parameters(double *theta, size_t capacity);\n\n",
+            "/* ---- controller `{}` ---- */\n#define ICC_{cu}_SAMPLE {:?} /* s: call _step at this period */\n#define ICC_{cu}_N_PARAMETERS {n_est} /* jointly estimated parameters */\n/* Assembles the controller from the design icc computed offline at its design parameters\n   (nothing is designed at start-up): ICC_OK or the error. */\nint32_t {p}_init(void);\n/* Back to the start-up state. */\nint32_t {p}_reset(void);\n/* One sample at time t (s): y and w (N_OUTPUTS doubles) in, u (N_INPUTS) out, all absolute\n   (w = y_eq of _operating_point regulates to the operating point); report may be NULL.\n   ICC_E_NON_FINITE: u holds the safe output. */\nint32_t {p}_step(double t, const double *y, const double *w, double *u, icc_{}_report *report);\n/* Sets the plant-state estimate (N_STATES doubles): the initial estimate. */\nint32_t {p}_set_state(const double *x);\n/* Writes the plant-state estimate (N_STATES doubles). */\nint32_t {p}_state(double *x);\n/* Writes up to capacity parameter estimates; returns how many there are (or an error). */\nint32_t {p}_parameters(double *theta, size_t capacity);\n/* Writes the operating point in force: x_eq (N_STATES doubles), u_eq (N_INPUTS), y_eq\n   (N_OUTPUTS). A redesign moves it with the estimated parameters. */\nint32_t {p}_operating_point(double *x, double *u, double *y);\n\n",
             c.name,
             c.sample,
             plant.name,

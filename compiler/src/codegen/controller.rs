@@ -34,29 +34,23 @@ pub fn controller_items(
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
     let (discrete_consts, matrices) = discrete_design(&design.offline.discrete);
-    // u_eq holds the *controlled* plant at its equilibrium (the RNEA torques of (4.14) for a
-    // chain), whatever model the design uses.
-    let plant_eq = crate::design::equilibrium(plant, model.dynamics(c.plant), &c.params);
-    let ueq = plant_eq.u.iter().map(|&v| number(v));
+    // The operating point of the *controlled* plant at the design parameters (u_eq: the RNEA
+    // torques of (4.14) for a chain), whatever model the design uses.
+    let op = crate::design::equilibrium(plant, model.dynamics(c.plant), &c.params);
+    let op_consts = operating_consts(&op);
     let (model_val, estimator_consts, filter, estimator) =
-        estimator_parts(plant, c, has_aug, design.offline.observer.as_ref())?;
+        estimator_parts(plant, c, has_aug, design.offline.observer.as_ref(), &op.x)?;
     // The estimation model and its state size: the augmented model of an EKF/UKF, or none.
-    let (na, model_ty) = if has_aug {
-        (quote!(N_AUG), quote!(Model))
-    } else {
-        (
+    let (na, model_ty) = match has_aug {
+        true => (quote!(N_AUG), quote!(Model)),
+        false => (
             quote!({ super::N_STATES }),
             quote!(ic_runtime::adaptive::NoModel),
-        )
+        ),
     };
 
     let policy = policy(c.redesign);
-    let rebuilds = has_aug && has_a_of_phi && c.design_plant == c.plant;
-    let rebuild = rebuild_fn(plant, c, rebuilds);
-    let rebuild_arg = match rebuild.is_empty() {
-        false => quote!(Some(rebuild)),
-        true => quote!(None),
-    };
+    let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi);
     Ok(quote! {
         /// Capacity of the design matrices.
         pub const S: usize = #cap;
@@ -64,6 +58,7 @@ pub fn controller_items(
         pub const H: usize = #nh;
         /// Capacity of the delay lines, samples.
         pub const D: usize = #dcap;
+        #op_consts
         #(#consts)*
         #(#discrete_consts)*
         #estimator_consts
@@ -79,18 +74,36 @@ pub fn controller_items(
         /// Redesigns at run time start from it. Every failure is an error, never a panic.
         pub fn new() -> ic_runtime::Result<Controller> {
             let problem = ic_runtime::design::Problem { a: dense(&A0)?, b: dense(&B0)?, c: dense(&C0)?, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY };
-            let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([#(#ueq),*]);
             let design = #matrices;
-            let law = ic_runtime::adaptive::Law::from_matrices(design, #law_spec, u_eq)?;
+            let law = ic_runtime::adaptive::Law::from_matrices(design, #law_spec)?;
             #filter
             let estimator = #estimator;
-            Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE))
+            let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+            Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op))
         }
-        /// The firmware entry: call once per sample period from the timer interrupt.
+        /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+        /// and the command are absolute; `w = Y_OP` regulates to the operating point.
         pub fn step(controller: &mut Controller, t: f64, y: &[f64; super::N_OUTPUTS], w: &[f64; super::N_OUTPUTS]) -> [f64; super::N_INPUTS] {
             controller.step_array(t, y, w)
         }
     })
+}
+
+/// The operating point's constants: `X_OP`, `U_OP`, `Y_OP` and `TRIMMED`.
+fn operating_consts(op: &crate::design::Equilibrium) -> TokenStream {
+    let vector = |v: &[f64]| v.iter().map(|&e| number(e)).collect::<Vec<_>>();
+    let (x, u, y) = (vector(&op.x), vector(&op.u), vector(&op.y));
+    quote! {
+        /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+        /// the hold and the predictor work in deviations from it.
+        pub const X_OP: [f64; super::N_STATES] = [#(#x),*];
+        /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+        /// deviations from it (a redesign moves it with the estimated parameters).
+        pub const U_OP: [f64; super::N_INPUTS] = [#(#u),*];
+        /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+        /// point.
+        pub const Y_OP: [f64; super::N_OUTPUTS] = [#(#y),*];
+    }
 }
 
 /// A0, B0, C0 of the design model and the trigger weight QT, as constants.
@@ -197,6 +210,7 @@ fn estimator_parts(
     c: &ir::Controller,
     has_aug: bool,
     observer: Option<&Observer>,
+    x_eq: &[f64],
 ) -> Result<(TokenStream, TokenStream, TokenStream, TokenStream), String> {
     let filter_from = |dim: TokenStream| {
         quote! {
@@ -225,7 +239,7 @@ fn estimator_parts(
         }
         Some(e) => {
             let (observer_consts, estimator) = linear_estimator(observer)?;
-            let consts = linear_estimator_consts(e, plant.states.len());
+            let consts = linear_estimator_consts(e, plant.states.len(), x_eq);
             (
                 quote!(ic_runtime::adaptive::NoModel),
                 quote!(#consts #(#observer_consts)*),
@@ -242,7 +256,7 @@ fn estimator_parts(
                 .collect();
             let filter = quote! {
                 let filter = ic_runtime::estimate::Filter::<{ super::N_STATES }, { super::N_OUTPUTS }> {
-                    x: nalgebra::SVector::from(super::X_EQ),
+                    x: nalgebra::SVector::from(X_OP),
                     p: nalgebra::SMatrix::identity(),
                     q: nalgebra::SMatrix::zeros(),
                     r: nalgebra::SMatrix::identity(),
@@ -263,16 +277,16 @@ fn estimator_parts(
 }
 
 /// The constants of a Luenberger observer or a Kalman filter: P0, Q, R and X0.
-fn linear_estimator_consts(e: &ir::Estimator, n: usize) -> TokenStream {
+fn linear_estimator_consts(e: &ir::Estimator, n: usize, x_eq: &[f64]) -> TokenStream {
     let consts = [
         matrix_const("P0", " Initial covariance P0.", &e.p0),
         matrix_const("Q", " Process noise Q (Luenberger: Q_o).", &e.q),
         matrix_const("R", " Measurement noise R (Luenberger: R_o).", &e.r),
     ];
-    let x0 = e.x0.iter().map(|&v| number(v));
+    let x0 = e.initial(x_eq).into_iter().map(number);
     quote! {
         #(#consts)*
-        /// Initial estimate.
+        /// Initial estimate (absolute).
         pub const X0: [f64; #n] = [#(#x0),*];
     }
 }
@@ -323,9 +337,15 @@ fn linear_estimator(
     }
 }
 
-fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStream {
+/// The `rebuild` function of a controller that redesigns from estimated parameters, and the
+/// loop's argument for it (`Some(rebuild)` or `None`). `enabled`: the module has the augmented
+/// model and A(φ), B(φ); a redesign also needs the design model to be the plant itself and its
+/// explicit f for the trim.
+fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStream, TokenStream) {
+    let plant = model.plant_of(c);
+    let enabled = enabled && c.design_plant == c.plant && model.dynamics(c.plant).f.is_some();
     let Some(e) = c.estimator.as_ref().filter(|e| enabled && e.is_augmented()) else {
-        return TokenStream::new();
+        return (TokenStream::new(), quote!(None));
     };
     let n = plant.states.len();
     let sets = e.estimated.iter().enumerate().map(|(k, &pi)| {
@@ -336,14 +356,31 @@ fn rebuild_fn(plant: &ir::Plant, c: &ir::Controller, enabled: bool) -> TokenStre
             ParamReading::Factor => quote!(p.#field = x[#idx] * DESIGN_PARAMS.#field;),
         }
     });
-    quote! {
-        /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
-        fn rebuild(x: &nalgebra::SVector<f64, N_AUG>) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    let trimmed = plant.trimmed_states();
+    let rebuild = quote! {
+        /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+        /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+        /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
+        fn rebuild(x: &nalgebra::SVector<f64, N_AUG>) -> Option<ic_runtime::adaptive::Rebuilt<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, S>> {
             let mut p = DESIGN_PARAMS;
             #(#sets)*
             let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+            let f = |x: &nalgebra::SVector<f64, { super::N_STATES }>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>| {
+                nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p))
+            };
+            let (x_eq, u_eq) = ic_runtime::adaptive::trim::<{ super::N_STATES }, { super::N_INPUTS }, S>(
+                f,
+                &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+                &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+                &[#(#trimmed),*],
+                &nalgebra::SVector::from(X_OP),
+                &nalgebra::SVector::from(U_OP),
+            )?;
+            let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
             let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-            Some((a, b))
+            let op = ic_runtime::adaptive::OperatingPoint { x: x_eq, u: u_eq, y: nalgebra::SVector::from(y_eq) };
+            Some(ic_runtime::adaptive::Rebuilt { a, b, op })
         }
-    }
+    };
+    (rebuild, quote!(Some(rebuild)))
 }

@@ -13,6 +13,222 @@ pub struct Equilibrium {
     pub x: Vec<f64>,
     /// u_eq: the input that holds x_eq (e.g. gravity-compensating torques (4.14)).
     pub u: Vec<f64>,
+    /// y_eq = h(x_eq, u_eq).
+    pub y: Vec<f64>,
+    /// The largest entry of the residual f(x_eq, u_eq) (rhs for a mechanical plant) relative to
+    /// the size of its terms: zero at an equilibrium, up to rounding ([`EQUILIBRIUM_TOLERANCE`]).
+    pub residual: f64,
+    /// The residual's largest entry: the state whose derivative (the coordinate whose
+    /// generalised force) the inputs cannot cancel.
+    pub worst: usize,
+    /// Whether the trim's solution is unique: the Jacobian of the residual in the unknowns
+    /// (the inputs, and a state-space plant's undeclared states) has full column rank. Inputs
+    /// that share a column (redundant actuators) take the least-norm split.
+    pub unique: bool,
+}
+
+/// How far from zero the relative residual of an operating point may be ([`Equilibrium`]):
+/// `icc check` refuses a declared equilibrium that the inputs cannot hold beyond it.
+pub const EQUILIBRIUM_TOLERANCE: f64 = 1e-8;
+
+/// Newton steps of the trim at most, from each start.
+const TRIM_STEPS: usize = 30;
+
+/// The operating point at `params`: x_eq as declared, and the trim — u_eq (and a state-space
+/// plant's undeclared states) solving f(x_eq, u_eq) = 0, or rhs(q_eq, 0, u_eq) = 0 for a
+/// mechanical plant — by Newton's method with least-squares steps (exact in one step where the
+/// equations are linear in the unknowns, as they are in the inputs for every mechanical plant
+/// the language writes), from u = 0 and, if that fails (a Jacobian singular at zero, as for a
+/// force quadratic in a current), from u = ±1.
+pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Equilibrium {
+    let trim = Trim::new(plant, dynamics, params);
+    let m = plant.inputs.len();
+    let mut best: Option<(Vec<f64>, Vec<f64>, f64)> = None;
+    for u0 in [0.0, 1.0, -1.0] {
+        let Some((x, u)) = trim.solve(vec![u0; m]) else {
+            continue;
+        };
+        let res = trim.relative(&x, &u);
+        if best.as_ref().is_none_or(|b| res < b.2) {
+            best = Some((x, u, res));
+        }
+        if res <= EQUILIBRIUM_TOLERANCE {
+            break;
+        }
+    }
+    let (x, u, residual) =
+        best.unwrap_or((trim.declared.clone(), vec![f64::NAN; m], f64::INFINITY));
+    let (r, jac) = trim.at(&x, &u);
+    let worst = r
+        .iter()
+        .enumerate()
+        .fold(
+            (0, 0.0f64),
+            |a, (i, e)| if e.abs() > a.1 { (i, e.abs()) } else { a },
+        )
+        .0;
+    let y = dynamics.graph.eval_many(&dynamics.h, &trim.values(&x, &u));
+    Equilibrium {
+        x,
+        u,
+        y,
+        residual,
+        // A mechanical plant's residual is per coordinate: the state is its velocity.
+        worst: trim.k + worst,
+        unique: trim.vars.is_empty() || jac.as_ref().is_some_and(|j| rank(j) == trim.vars.len()),
+    }
+}
+
+/// The trim's equations: the residual's roots in the plant's graph and the unknowns.
+struct Trim<'a> {
+    dynamics: &'a Dynamics,
+    params: &'a [f64],
+    declared: Vec<f64>,
+    roots: Vec<Id>,
+    vars: Vec<Var>,
+    /// The declared states the residual depends on (coordinates of a mechanical plant), with
+    /// their values: their terms are part of what the inputs balance.
+    fixed: Vec<(Var, f64)>,
+    /// Coordinates of a mechanical plant (0 otherwise).
+    k: usize,
+}
+
+impl<'a> Trim<'a> {
+    fn new(plant: &ir::Plant, dynamics: &'a Dynamics, params: &'a [f64]) -> Self {
+        let (n, m) = (plant.states.len(), plant.inputs.len());
+        let trimmed = plant.trimmed_states();
+        let inputs = (0..m as u32).map(Var::Input);
+        let (roots, vars): (Vec<Id>, Vec<Var>) = match (&dynamics.mechanical, &dynamics.f) {
+            (Some(mech), _) => (mech.rhs.clone(), inputs.collect()),
+            (None, Some(f)) => (
+                f.clone(),
+                (0..n as u32)
+                    .filter(|&i| trimmed[i as usize])
+                    .map(Var::State)
+                    .chain(inputs)
+                    .collect(),
+            ),
+            (None, None) => (Vec::new(), Vec::new()),
+        };
+        let declared = plant.equilibrium_state();
+        let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
+        let fixed = match &dynamics.mechanical {
+            Some(_) => (0..k)
+                .map(|i| (Var::Coord(i as u32), declared[i]))
+                .collect(),
+            None => (0..n)
+                .filter(|&i| !trimmed[i])
+                .map(|i| (Var::State(i as u32), declared[i]))
+                .collect(),
+        };
+        Trim {
+            dynamics,
+            params,
+            declared,
+            roots,
+            vars,
+            fixed,
+            k,
+        }
+    }
+
+    fn values(&self, x: &[f64], u: &[f64]) -> Values {
+        Values {
+            params: self.params.to_vec(),
+            coords: x[..self.k].to_vec(),
+            vels: x[self.k..2 * self.k].to_vec(),
+            states: x.to_vec(),
+            inputs: u.to_vec(),
+            ..Values::default()
+        }
+    }
+
+    /// The residual and its Jacobian in the unknowns at (x, u); no Jacobian where a number is
+    /// not finite (an SVD of it need not terminate).
+    fn at(&self, x: &[f64], u: &[f64]) -> (Vec<f64>, Option<nalgebra::DMatrix<f64>>) {
+        let g = &self.dynamics.graph;
+        let v = self.values(x, u);
+        let r = g.eval_many(&self.roots, &v);
+        let j = g.eval_jacobian(&self.roots, &self.vars, &v);
+        let finite = r.iter().chain(j.iter().flatten()).all(|e| e.is_finite());
+        let jm = nalgebra::DMatrix::from_fn(r.len(), self.vars.len(), |a, b| j[a][b]);
+        (r, finite.then_some(jm))
+    }
+
+    fn unknowns(&self, x: &[f64], u: &[f64]) -> Vec<f64> {
+        self.vars
+            .iter()
+            .map(|v| match *v {
+                Var::State(i) => x[i as usize],
+                Var::Input(i) => u[i as usize],
+                _ => 0.0,
+            })
+            .collect()
+    }
+
+    /// Newton from the declared state and `u`; `None` where a number is not finite.
+    fn solve(&self, mut u: Vec<f64>) -> Option<(Vec<f64>, Vec<f64>)> {
+        let mut x = self.declared.clone();
+        for _ in 0..TRIM_STEPS {
+            if self.relative(&x, &u) <= 16.0 * f64::EPSILON {
+                break;
+            }
+            let (r, jac) = self.at(&x, &u);
+            let rhs = nalgebra::DVector::from_iterator(r.len(), r.iter().map(|e| -e));
+            let step = super::linalg::svd_solve(&jac?, &rhs, 1e-12)?;
+            if step.iter().all(|d| *d == 0.0) {
+                break;
+            }
+            for (var, d) in self.vars.iter().zip(step.iter()) {
+                match *var {
+                    Var::State(i) => x[i as usize] += d,
+                    Var::Input(i) => u[i as usize] += d,
+                    _ => {}
+                }
+            }
+        }
+        Some((x, u))
+    }
+
+    /// The residual's largest entry relative to the size of the terms it balances: ‖r‖∞ over
+    /// ‖|r(z = 0)| + |J|·|z| + |∂r/∂x_d|·|x_d|‖∞ for the unknowns z and the declared states
+    /// x_d (a term such as m g l sin(q) is of the size of its slope times q, where sin(π)
+    /// leaves a rounding residue), so zero at an equilibrium up to rounding, about one where
+    /// nothing cancels, and zero for a residual of exact zeros.
+    fn relative(&self, x: &[f64], u: &[f64]) -> f64 {
+        let (r, jac) = self.at(x, u);
+        let Some(jac) = jac else {
+            return f64::INFINITY;
+        };
+        let z = self.unknowns(x, u);
+        let (mut x0, mut u0) = (x.to_vec(), u.to_vec());
+        for v in &self.vars {
+            match *v {
+                Var::State(i) => x0[i as usize] = 0.0,
+                Var::Input(i) => u0[i as usize] = 0.0,
+                _ => {}
+            }
+        }
+        let g = &self.dynamics.graph;
+        let r0 = g.eval_many(&self.roots, &self.values(&x0, &u0));
+        let vars: Vec<Var> = self.fixed.iter().map(|f| f.0).collect();
+        let jd = g.eval_jacobian(&self.roots, &vars, &self.values(x, u));
+        let scale = (0..r.len())
+            .map(|i| {
+                let unknowns: f64 = (0..z.len()).map(|c| (jac[(i, c)] * z[c]).abs()).sum();
+                let declared: f64 = (self.fixed.iter().zip(&jd[i]))
+                    .map(|((_, v), d)| (v * d).abs())
+                    .sum();
+                r0[i].abs() + unknowns + declared
+            })
+            .fold(0.0f64, f64::max);
+        let top = r.iter().fold(0.0f64, |a, e| a.max(e.abs()));
+        if top == 0.0 {
+            0.0
+        } else {
+            top / scale.max(f64::MIN_POSITIVE)
+        }
+    }
 }
 
 /// A, B, C, D at the equilibrium: numbers at the given parameters, and the symbolic A(φ), B(φ)
@@ -33,45 +249,6 @@ pub struct Linearization {
     pub a_sym: Option<Vec<Vec<Id>>>,
     /// B(φ) in the dynamics' graph.
     pub b_sym: Option<Vec<Vec<Id>>>,
-}
-
-/// x_eq from the plant and u_eq solving rhs(x_eq, u) = 0 (rhs is affine in u for every plant
-/// the language can express; the least-squares solution is taken).
-pub fn equilibrium(plant: &ir::Plant, dynamics: &Dynamics, params: &[f64]) -> Equilibrium {
-    let m = plant.inputs.len();
-    let x = plant.equilibrium_state();
-    let Some(mech) = &dynamics.mechanical else {
-        return Equilibrium { x, u: vec![0.0; m] };
-    };
-    let k = mech.n;
-    let values = |u: Vec<f64>| Values {
-        params: params.to_vec(),
-        coords: x[..k].to_vec(),
-        vels: vec![0.0; k],
-        inputs: u,
-        ..Values::default()
-    };
-    let at_zero = values(vec![0.0; m]);
-    let r0 = dynamics.graph.eval_many(&mech.rhs, &at_zero);
-    // rhs is affine in u: its Jacobian in u, by one forward-mode pass per input over rhs's own
-    // subgraph (an evaluation per input walked the whole graph each time).
-    let inputs: Vec<Var> = (0..m as u32).map(Var::Input).collect();
-    let ju = dynamics.graph.eval_jacobian(&mech.rhs, &inputs, &at_zero);
-    let bmat = nalgebra::DMatrix::from_fn(k, m, |i, j| ju[i][j]);
-    if m == 0 || k == 0 {
-        return Equilibrium { x, u: vec![0.0; m] };
-    }
-    if r0.iter().chain(bmat.iter()).any(|v| !v.is_finite()) {
-        // An SVD of non-finite numbers need not terminate; design::sanity reports this.
-        return Equilibrium {
-            x,
-            u: vec![f64::NAN; m],
-        };
-    }
-    let rhs = nalgebra::DVector::from_iterator(k, r0.iter().map(|v| -v));
-    let u = super::linalg::svd_solve(&bmat, &rhs, 1e-12)
-        .map_or(vec![f64::NAN; m], |v| v.iter().copied().collect());
-    Equilibrium { x, u }
 }
 
 /// Linearises the plant about its equilibrium at parameters `params`.

@@ -9,7 +9,9 @@ pub mod linalg;
 mod linearize;
 
 pub use augment::{augment, Augmented};
-pub use linearize::{equilibrium, linearize, rank, Equilibrium, Linearization};
+pub use linearize::{
+    equilibrium, linearize, rank, Equilibrium, Linearization, EQUILIBRIUM_TOLERANCE,
+};
 
 mod offline;
 pub mod sanity;

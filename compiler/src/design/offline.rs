@@ -88,6 +88,10 @@ pub struct Offline {
     pub u_ss: ir::Mat,
     /// Input at the equilibrium (gravity compensation for chains).
     pub u_eq: Vec<f64>,
+    /// The operating point's state, about which the law works in deviations.
+    pub x_eq: Vec<f64>,
+    /// The outputs there: the reference that regulates to the operating point.
+    pub y_eq: Vec<f64>,
     /// Observer (Luenberger) or steady-state Kalman gain, when the controller has a linear estimator.
     pub l: Option<ir::Mat>,
     /// Hold matrix, gain and output (u = −hold_out x_h).
@@ -298,6 +302,8 @@ fn design_with<const S: usize>(
         x_ss: from_mat(&d.x_ss),
         u_ss: from_mat(&d.u_ss),
         u_eq: lin.equilibrium.u.clone(),
+        x_eq: lin.equilibrium.x.clone(),
+        y_eq: lin.equilibrium.y.clone(),
         l,
         a_h: from_mat(&d.a_h),
         k_h: from_mat(&d.k_h),
@@ -410,6 +416,8 @@ impl Offline {
             "x_ss": self.x_ss,
             "u_ss": self.u_ss,
             "u_eq": self.u_eq,
+            "x_eq": self.x_eq,
+            "y_eq": self.y_eq,
             "L": self.l,
             "A_h": self.a_h,
             "K_h": self.k_h,
@@ -423,9 +431,12 @@ impl Offline {
     /// The human format.
     pub fn text(&self, controller: &ir::Controller) -> String {
         let mut s = format!(
-            "controller {} — states {}\n",
+            "controller {} — states {}\noperating point: x_eq = {:?}, u_eq = {:?}, y_eq = {:?}\n",
             controller.name,
-            self.states.join(", ")
+            self.states.join(", "),
+            self.x_eq,
+            self.u_eq,
+            self.y_eq
         );
         let mut mat = |name: &str, m: &ir::Mat| {
             s.push_str(&format!("{name}:\n"));

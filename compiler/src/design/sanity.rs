@@ -47,7 +47,17 @@ pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
         points.dedup_by(|a, b| a.1 == b.1);
         let mut usable = true;
         for (what, params) in &points {
-            if let Err(problem) = check_point(plant, &mut dynamics, params) {
+            let found = check_point(plant, &mut dynamics, params);
+            if let Some(d) = found
+                .as_ref()
+                .ok()
+                .and_then(|lin| operating_point(plant, lin, what))
+            {
+                usable = false;
+                diags.push(d);
+                break;
+            }
+            if let Err(problem) = found {
                 usable = false;
                 diags.push(
                     Diagnostic::error(
@@ -84,6 +94,63 @@ pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
     }
     diags.extend(crate::design::verify::scenarios(model));
     (diags, designs)
+}
+
+/// A diagnostic at the `equilibrium` statement if the operating point found at `what` is not
+/// an equilibrium (the inputs cannot hold it) or, where the trim solves for states, not the
+/// only one.
+fn operating_point(plant: &ir::Plant, lin: &Linearization, what: &str) -> Option<Diagnostic> {
+    let eq = &lin.equilibrium;
+    let span = plant.equilibrium_span.unwrap_or(plant.span);
+    let state = |i: usize| plant.states.get(i).map_or("?", String::as_str);
+    if eq.residual > crate::design::EQUILIBRIUM_TOLERANCE {
+        let trimmed = plant.trimmed_states().iter().any(|&t| t);
+        return Some(
+            Diagnostic::error(
+                span,
+                format!("plant `{}` cannot be held at this operating point at {what}", plant.name),
+                "not an equilibrium",
+            )
+            .with_note(format!(
+                "no input{} makes f(x_eq, u_eq) = 0: the derivative of `{}` stays {:.1e} of the size of its terms (the tolerance is {:.0e})",
+                if trimmed { " and no value of the undeclared states" } else { "" },
+                state(eq.worst),
+                eq.residual,
+                crate::design::EQUILIBRIUM_TOLERANCE
+            ))
+            .with_note(match (&plant.kind, trimmed) {
+                (ir::PlantKind::StateSpace(_), true) => {
+                    "declare the states that fix the operating point, or check that the inputs reach the others"
+                }
+                (ir::PlantKind::StateSpace(_), false) => {
+                    "the inputs cannot cancel this state's derivative: declare only the states that fix the point (the trim solves for the others), or check the values"
+                }
+                _ => "an unactuated coordinate must be at rest by itself (zero generalised force there), or be actuated",
+            }),
+        );
+    }
+    let free: Vec<&str> = plant
+        .trimmed_states()
+        .iter()
+        .enumerate()
+        .filter(|(_, &t)| t)
+        .map(|(i, _)| state(i))
+        .collect();
+    if !eq.unique && !free.is_empty() {
+        return Some(
+            Diagnostic::error(
+                span,
+                format!("the operating point of plant `{}` is not unique at {what}", plant.name),
+                "many equilibria",
+            )
+            .with_note(format!(
+                "f(x, u) = 0 has a family of solutions in the undeclared states ({}) and the inputs",
+                free.join(", ")
+            ))
+            .with_note("declare more states in the `equilibrium` statement"),
+        );
+    }
+    None
 }
 
 /// The diagnostic for a plant whose `what` needs more than the symbolic budget.

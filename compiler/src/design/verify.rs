@@ -154,7 +154,7 @@ pub fn controller(
     }
     let design = designed(model, c, lin, &mut diags);
     if let Some(design) = &design {
-        untracked_references(model, c, design, &mut diags);
+        untracked_references(model, c, lin, design, &mut diags);
     }
     (diags, design)
 }
@@ -353,10 +353,11 @@ impl DesignPoint<'_> {
 
 /// Warns about a scenario reference that controller `c` will not follow: an output whose steady
 /// state no constant input holds (its column of x_ss and u_ss is zero, docs/language.md), given
-/// a reference other than zero.
+/// a reference other than its operating point's value.
 fn untracked_references(
     model: &Model,
     c: &ir::Controller,
+    linearization: &crate::design::Linearization,
     design: &crate::design::Offline,
     diags: &mut Vec<Diagnostic>,
 ) {
@@ -364,6 +365,7 @@ fn untracked_references(
         return;
     };
     let plant = model.plant_of(c);
+    let y_eq = &linearization.equilibrium.y;
     let zero_column = |j: usize| {
         design
             .x_ss
@@ -390,7 +392,12 @@ fn untracked_references(
         .filter(|s| s.controllers.contains(&ci))
     {
         for (j, r) in sc.references.iter().enumerate() {
-            if *r != ir::Signal::Constant(0.0) && zero_column(j) {
+            let at_operating_point = match r {
+                ir::Signal::Operating => true,
+                ir::Signal::Constant(v) => y_eq.get(j) == Some(v),
+                _ => false,
+            };
+            if !at_operating_point && zero_column(j) {
                 diags.push(
                     scenario_warning(
                         sc,

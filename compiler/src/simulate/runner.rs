@@ -10,8 +10,21 @@ use crate::codegen::number;
 use crate::derive::Derived;
 use crate::ir::{self, ChangeOp, Model, ParamReading, Scenario, Signal};
 
+/// Reference `i` of controller module `module` at time `t` (absolute; a reference the scenario
+/// does not give is the controller's operating point).
+fn reference(s: &Signal, i: usize, module: &proc_macro2::Ident) -> TokenStream {
+    match s {
+        Signal::Operating => quote!((g::#module::Y_OP[#i] as f64)),
+        s => signal(s),
+    }
+}
+
+/// A signal's value at time `t`.
 fn signal(s: &Signal) -> TokenStream {
     match s {
+        // Only a reference defaults to the operating point ([`reference`]); as a disturbance it
+        // is no disturbance.
+        Signal::Operating => quote!(0.0),
         Signal::Constant(v) => number(*v),
         Signal::Step { before, after, at } => {
             let (b, a, at) = (number(*before), number(*after), number(*at));
@@ -104,7 +117,16 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts
         let vals = sc.params.iter().map(|&v| number(v));
         quote!(w::Params::from_array(&[#(#vals),*]))
     };
-    let x0 = sc.initial.iter().map(|&v| number(v));
+    // A state the trim solves for starts at its solved value unless the scenario gives it.
+    let solved = p.trimmed_states();
+    let eq = solved
+        .iter()
+        .any(|&t| t)
+        .then(|| crate::design::equilibrium(p, model.dynamics(plant), &sc.params));
+    let x0 = (0..p.states.len()).map(|i| match &eq {
+        Some(eq) if solved[i] && !sc.initial_given[i] => number(eq.x[i]),
+        _ => number(sc.initial[i]),
+    });
     let (input_noise, output_noise, actuator_noise, seed) = (
         // One σ per channel; a channel the scenario gives none (a synthesized `icc run`
         // scenario) is noise free.
@@ -430,7 +452,7 @@ fn controller_fn(
     let fname = format_ident!("run_{}", c.name);
     let schema = Schema::of(model, sc, c, true);
     let header = schema.header();
-    let refs = sc.references.iter().map(signal);
+    let refs = (sc.references.iter().enumerate()).map(|(i, s)| reference(s, i, &module));
     let duration = number(sc.duration);
     let PlantParts {
         setup,
@@ -480,7 +502,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> Tok
     let fname = format_ident!("link_{}", c.name);
     let schema = Schema::of(model, sc, c, false);
     let header = schema.header();
-    let refs = sc.references.iter().map(signal);
+    let refs = (sc.references.iter().enumerate()).map(|(i, s)| reference(s, i, &module));
     let controller = controller_setup(c, sc);
     let row = trace_row(model, c, &schema);
     quote! {

@@ -5928,7 +5928,8 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [
     0.0,
     0.0,
@@ -5945,6 +5946,8 @@ pub const X_EQ: [f64; N_STATES] = [
 ];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
@@ -15368,11 +15371,11 @@ pub mod estimation_0 {
 }
 /// Controller `smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.02 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.02 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_tip`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -15382,8 +15385,9 @@ pub mod estimation_0 {
 ///
 /// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j4` [rad], `j5` [rad], `j6`
 ///   [rad], in SI units. A non-finite entry is rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
 ///   `tau_j5` [N·m], `tau_j6` [N·m]. The controller does not saturate it: your driver limits what
 ///   it applies.
@@ -15411,8 +15415,8 @@ pub mod estimation_0 {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -15420,7 +15424,8 @@ pub mod estimation_0 {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -15517,7 +15522,7 @@ pub mod smh_ekf {
         [0.0, 0.0, 0.0, 0.0, 0.0000001, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0000001],
     ];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [
         0.0,
         0.0,
@@ -15539,6 +15544,28 @@ pub mod smh_ekf {
     pub const H: usize = 12usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 12usize]; 12usize] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -16783,15 +16810,53 @@ pub mod smh_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_tip = x[12usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[
+                false, false, false, false, false, false, false, false, false, false,
+                false, false,
+            ],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -16807,10 +16872,6 @@ pub mod smh_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -16838,7 +16899,6 @@ pub mod smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -16847,6 +16907,7 @@ pub mod smh_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -16857,10 +16918,12 @@ pub mod smh_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -16872,11 +16935,11 @@ pub mod smh_ekf {
 }
 /// Controller `smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.02 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.02 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_tip`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -16886,8 +16949,9 @@ pub mod smh_ekf {
 ///
 /// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j4` [rad], `j5` [rad], `j6`
 ///   [rad], in SI units. A non-finite entry is rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
 ///   `tau_j5` [N·m], `tau_j6` [N·m]. The controller does not saturate it: your driver limits what
 ///   it applies.
@@ -16915,8 +16979,8 @@ pub mod smh_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -16924,7 +16988,8 @@ pub mod smh_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -17021,7 +17086,7 @@ pub mod smh_ukf {
         [0.0, 0.0, 0.0, 0.0, 0.0000001, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0000001],
     ];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [
         0.0,
         0.0,
@@ -17049,6 +17114,28 @@ pub mod smh_ukf {
     pub const H: usize = 12usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 12usize]; 12usize] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -18293,15 +18380,53 @@ pub mod smh_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_tip = x[12usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[
+                false, false, false, false, false, false, false, false, false, false,
+                false, false,
+            ],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -18317,10 +18442,6 @@ pub mod smh_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -18348,7 +18469,6 @@ pub mod smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -18357,6 +18477,7 @@ pub mod smh_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -18367,10 +18488,12 @@ pub mod smh_ukf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

@@ -221,10 +221,13 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[0usize], x[1usize]]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
@@ -916,8 +919,9 @@ pub mod estimation_0 {
 }
 /// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) every
@@ -927,8 +931,9 @@ pub mod estimation_0 {
 ///
 /// - `y`: the measured outputs `cart` [m], `pole` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `F` [N]. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -955,8 +960,8 @@ pub mod estimation_0 {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -964,7 +969,8 @@ pub mod estimation_0 {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1023,7 +1029,7 @@ pub mod cc_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.000001, 0.0], [0.0, 0.000001]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.23];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -1031,6 +1037,15 @@ pub mod cc_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -1188,15 +1203,50 @@ pub mod cc_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -1212,7 +1262,6 @@ pub mod cc_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -1232,7 +1281,6 @@ pub mod cc_ekf {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 0usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -1241,6 +1289,7 @@ pub mod cc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -1251,10 +1300,12 @@ pub mod cc_ekf {
                 ic_runtime::adaptive::Policy::EverySample,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -1266,10 +1317,11 @@ pub mod cc_ekf {
 }
 /// Controller `smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.005 and
-/// at least Δmin = 0.02 s have passed since the last one. Sample period 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.005 and at least Δmin = 0.02 s
+/// have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -1279,8 +1331,9 @@ pub mod cc_ekf {
 ///
 /// - `y`: the measured outputs `cart` [m], `pole` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `F` [N]. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1307,8 +1360,8 @@ pub mod cc_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1316,7 +1369,8 @@ pub mod cc_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1375,7 +1429,7 @@ pub mod smh_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.000001, 0.0], [0.0, 0.000001]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.23];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -1383,6 +1437,15 @@ pub mod smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -1540,15 +1603,50 @@ pub mod smh_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -1564,7 +1662,6 @@ pub mod smh_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -1592,7 +1689,6 @@ pub mod smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -1601,6 +1697,7 @@ pub mod smh_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -1611,10 +1708,12 @@ pub mod smh_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -1626,10 +1725,11 @@ pub mod smh_ekf {
 }
 /// Controller `itc_ekf`: intermittent control with a tapping hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.005 and
-/// at least Δmin = 0.02 s have passed since the last one. Sample period 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.005 and at least Δmin = 0.02 s
+/// have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -1639,8 +1739,9 @@ pub mod smh_ekf {
 ///
 /// - `y`: the measured outputs `cart` [m], `pole` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `F` [N]. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1667,8 +1768,8 @@ pub mod smh_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1676,7 +1777,8 @@ pub mod smh_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1735,7 +1837,7 @@ pub mod itc_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.000001, 0.0], [0.0, 0.000001]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.23];
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
@@ -1743,6 +1845,15 @@ pub mod itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -1884,15 +1995,50 @@ pub mod itc_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -1913,7 +2059,6 @@ pub mod itc_ekf {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -1941,7 +2086,6 @@ pub mod itc_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -1950,6 +2094,7 @@ pub mod itc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -1960,10 +2105,12 @@ pub mod itc_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

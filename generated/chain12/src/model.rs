@@ -26816,7 +26816,8 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
         x[23usize],
     ]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [
     0.0,
     0.0,
@@ -26845,6 +26846,33 @@ pub const X_EQ: [f64; N_STATES] = [
 ];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
     0.0,
     0.0,
     0.0,
@@ -27030,8 +27058,9 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 }
 /// Controller `cc`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0 s (5.19), every sample of 0.002 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -27043,8 +27072,9 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 ///   [rad/s], `j7_dot` [rad/s], `j8_dot` [rad/s], `j9_dot` [rad/s], `j10_dot` [rad/s], `j11_dot`
 ///   [rad/s], `j12_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
 ///   (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
 ///   `tau_j5` [N·m], `tau_j6` [N·m], `tau_j7` [N·m], `tau_j8` [N·m], `tau_j9` [N·m], `tau_j10`
 ///   [N·m], `tau_j11` [N·m], `tau_j12` [N·m]. The controller does not saturate it: your driver
@@ -27073,8 +27103,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -27082,7 +27112,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -27770,6 +27801,78 @@ pub mod cc {
     pub const H: usize = 24usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 24usize]; 24usize] = [
         [
@@ -36164,10 +36267,6 @@ pub mod cc {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -36187,18 +36286,18 @@ pub mod cc {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 0usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -36209,10 +36308,12 @@ pub mod cc {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -36224,11 +36325,11 @@ pub mod cc {
 }
 /// Controller `ic`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.02 s have passed since the last one. Sample period
-/// 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.02 s have passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -36240,8 +36341,9 @@ pub mod cc {
 ///   [rad/s], `j7_dot` [rad/s], `j8_dot` [rad/s], `j9_dot` [rad/s], `j10_dot` [rad/s], `j11_dot`
 ///   [rad/s], `j12_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
 ///   (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
 ///   `tau_j5` [N·m], `tau_j6` [N·m], `tau_j7` [N·m], `tau_j8` [N·m], `tau_j9` [N·m], `tau_j10`
 ///   [N·m], `tau_j11` [N·m], `tau_j12` [N·m]. The controller does not saturate it: your driver
@@ -36270,8 +36372,8 @@ pub mod cc {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -36279,7 +36381,8 @@ pub mod cc {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -36967,6 +37070,78 @@ pub mod ic {
     pub const H: usize = 24usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 24usize]; 24usize] = [
         [
@@ -45361,10 +45536,6 @@ pub mod ic {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -45392,18 +45563,18 @@ pub mod ic {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -45414,10 +45585,12 @@ pub mod ic {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

@@ -9183,7 +9183,8 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[0usize]]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [
     0.0,
     0.0,
@@ -9261,3 +9262,5 @@ pub const U_EQ: [f64; N_INPUTS] = [
     0.0,
     0.0,
 ];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0];

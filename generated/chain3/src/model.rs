@@ -810,10 +810,13 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0, 0.0, 0.0];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
@@ -1773,8 +1776,9 @@ pub mod estimation_0 {
 }
 /// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
 ///
@@ -1783,8 +1787,9 @@ pub mod estimation_0 {
 /// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j1_dot` [rad/s], `j2_dot`
 ///   [rad/s], `j3_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
 ///   (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m]. The controller
 ///   does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1811,8 +1816,8 @@ pub mod estimation_0 {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1820,7 +1825,8 @@ pub mod estimation_0 {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1894,7 +1900,7 @@ pub mod cc_ekf {
         [0.0, 0.0, 0.0, 0.0, 0.0001, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0001],
     ];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
@@ -1902,6 +1908,15 @@ pub mod cc_ekf {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -2214,7 +2229,6 @@ pub mod cc_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -2234,7 +2248,6 @@ pub mod cc_ekf {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 0usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -2243,6 +2256,7 @@ pub mod cc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -2253,10 +2267,12 @@ pub mod cc_ekf {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -2268,8 +2284,9 @@ pub mod cc_ekf {
 }
 /// Controller `cc`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0 s (5.19), every sample of 0.002 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -2278,8 +2295,9 @@ pub mod cc_ekf {
 /// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j1_dot` [rad/s], `j2_dot`
 ///   [rad/s], `j3_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
 ///   (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m]. The controller
 ///   does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -2306,8 +2324,8 @@ pub mod cc_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -2315,7 +2333,8 @@ pub mod cc_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -2363,6 +2382,15 @@ pub mod cc {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -2675,7 +2703,6 @@ pub mod cc {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -2695,18 +2722,18 @@ pub mod cc {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 0usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -2717,10 +2744,12 @@ pub mod cc {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -2732,11 +2761,11 @@ pub mod cc {
 }
 /// Controller `ic`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.02 s have passed since the last one. Sample period
-/// 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.02 s have passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -2745,8 +2774,9 @@ pub mod cc {
 /// - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j1_dot` [rad/s], `j2_dot`
 ///   [rad/s], `j3_dot` [rad/s], in SI units. A non-finite entry is rejected by the estimator
 ///   (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m]. The controller
 ///   does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -2773,8 +2803,8 @@ pub mod cc {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -2782,7 +2812,8 @@ pub mod cc {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -2830,6 +2861,15 @@ pub mod ic {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -3142,7 +3182,6 @@ pub mod ic {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0, 0.0, 0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3170,18 +3209,18 @@ pub mod ic {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -3192,10 +3231,12 @@ pub mod ic {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

@@ -327,10 +327,13 @@ pub fn actuator(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 1
 }
 /// Saturation limits of the actuator command.
 pub const ACTUATOR_LIMIT: (f64, f64) = ((-10.0), 10.0);
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
@@ -2900,8 +2903,9 @@ pub mod estimation_2 {
 }
 /// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.003 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.003 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) every
@@ -2911,8 +2915,9 @@ pub mod estimation_2 {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -2940,8 +2945,8 @@ pub mod estimation_2 {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -2949,7 +2954,8 @@ pub mod estimation_2 {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3026,7 +3032,7 @@ pub mod cc_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -3034,6 +3040,15 @@ pub mod cc_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -3231,16 +3246,51 @@ pub mod cc_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -3256,7 +3306,6 @@ pub mod cc_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3276,7 +3325,6 @@ pub mod cc_ekf {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -3285,6 +3333,7 @@ pub mod cc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -3295,10 +3344,12 @@ pub mod cc_ekf {
                 ic_runtime::adaptive::Policy::EverySample,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -3310,8 +3361,9 @@ pub mod cc_ekf {
 }
 /// Controller `cc_ukf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.003 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.003 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) every
@@ -3321,8 +3373,9 @@ pub mod cc_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -3350,8 +3403,8 @@ pub mod cc_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3359,7 +3412,8 @@ pub mod cc_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3436,7 +3490,7 @@ pub mod cc_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
@@ -3450,6 +3504,15 @@ pub mod cc_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -3647,16 +3710,51 @@ pub mod cc_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -3672,7 +3770,6 @@ pub mod cc_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3692,7 +3789,6 @@ pub mod cc_ukf {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -3701,6 +3797,7 @@ pub mod cc_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -3711,10 +3808,12 @@ pub mod cc_ukf {
                 ic_runtime::adaptive::Policy::EverySample,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -3726,11 +3825,11 @@ pub mod cc_ukf {
 }
 /// Controller `smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -3740,8 +3839,9 @@ pub mod cc_ukf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -3769,8 +3869,8 @@ pub mod cc_ukf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3778,7 +3878,8 @@ pub mod cc_ukf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3855,7 +3956,7 @@ pub mod smh_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -3863,6 +3964,15 @@ pub mod smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -4060,16 +4170,51 @@ pub mod smh_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -4085,7 +4230,6 @@ pub mod smh_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -4113,7 +4257,6 @@ pub mod smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -4122,6 +4265,7 @@ pub mod smh_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -4132,10 +4276,12 @@ pub mod smh_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -4147,11 +4293,11 @@ pub mod smh_ekf {
 }
 /// Controller `smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -4161,8 +4307,9 @@ pub mod smh_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -4190,8 +4337,8 @@ pub mod smh_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -4199,7 +4346,8 @@ pub mod smh_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -4276,7 +4424,7 @@ pub mod smh_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
@@ -4290,6 +4438,15 @@ pub mod smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -4487,16 +4644,51 @@ pub mod smh_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -4512,7 +4704,6 @@ pub mod smh_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -4540,7 +4731,6 @@ pub mod smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -4549,6 +4739,7 @@ pub mod smh_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -4559,10 +4750,12 @@ pub mod smh_ukf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -4574,11 +4767,11 @@ pub mod smh_ukf {
 }
 /// Controller `itc_ekf`: intermittent control with a tapping hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -4588,8 +4781,9 @@ pub mod smh_ukf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -4617,8 +4811,8 @@ pub mod smh_ukf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -4626,7 +4820,8 @@ pub mod smh_ukf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -4703,7 +4898,7 @@ pub mod itc_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
@@ -4711,6 +4906,15 @@ pub mod itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -4872,16 +5076,51 @@ pub mod itc_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -4902,7 +5141,6 @@ pub mod itc_ekf {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -4930,7 +5168,6 @@ pub mod itc_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -4939,6 +5176,7 @@ pub mod itc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -4949,10 +5187,12 @@ pub mod itc_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -4964,11 +5204,11 @@ pub mod itc_ekf {
 }
 /// Controller `itc_ukf`: intermittent control with a tapping hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -4978,8 +5218,9 @@ pub mod itc_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -5007,8 +5248,8 @@ pub mod itc_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -5016,7 +5257,8 @@ pub mod itc_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -5093,7 +5335,7 @@ pub mod itc_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 1.0, 1.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
@@ -5107,6 +5349,15 @@ pub mod itc_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -5268,16 +5519,51 @@ pub mod itc_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -5298,7 +5584,6 @@ pub mod itc_ukf {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -5326,7 +5611,6 @@ pub mod itc_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -5335,6 +5619,7 @@ pub mod itc_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -5345,10 +5630,12 @@ pub mod itc_ukf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -5360,8 +5647,9 @@ pub mod itc_ukf {
 }
 /// Controller `cc_fixed`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.003 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.003 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
 ///
@@ -5369,8 +5657,9 @@ pub mod itc_ukf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -5398,8 +5687,8 @@ pub mod itc_ukf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -5407,7 +5696,8 @@ pub mod itc_ukf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -5480,7 +5770,7 @@ pub mod cc_fixed {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -5488,6 +5778,15 @@ pub mod cc_fixed {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -5699,7 +5998,6 @@ pub mod cc_fixed {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -5719,7 +6017,6 @@ pub mod cc_fixed {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -5728,6 +6025,7 @@ pub mod cc_fixed {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -5738,10 +6036,12 @@ pub mod cc_fixed {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -5753,11 +6053,11 @@ pub mod cc_fixed {
 }
 /// Controller `smh_fixed`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
 ///
@@ -5765,8 +6065,9 @@ pub mod cc_fixed {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -5794,8 +6095,8 @@ pub mod cc_fixed {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -5803,7 +6104,8 @@ pub mod cc_fixed {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -5876,7 +6178,7 @@ pub mod smh_fixed {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -5884,6 +6186,15 @@ pub mod smh_fixed {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -6095,7 +6406,6 @@ pub mod smh_fixed {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -6123,7 +6433,6 @@ pub mod smh_fixed {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -6132,6 +6441,7 @@ pub mod smh_fixed {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -6142,10 +6452,12 @@ pub mod smh_fixed {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -6157,11 +6469,11 @@ pub mod smh_fixed {
 }
 /// Controller `itc_fixed`: intermittent control with a tapping hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
 ///
@@ -6169,8 +6481,9 @@ pub mod smh_fixed {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -6198,8 +6511,8 @@ pub mod smh_fixed {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -6207,7 +6520,8 @@ pub mod smh_fixed {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -6280,7 +6594,7 @@ pub mod itc_fixed {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0];
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
@@ -6288,6 +6602,15 @@ pub mod itc_fixed {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -6468,7 +6791,6 @@ pub mod itc_fixed {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -6496,7 +6818,6 @@ pub mod itc_fixed {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -6505,6 +6826,7 @@ pub mod itc_fixed {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -6515,10 +6837,12 @@ pub mod itc_fixed {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -6530,8 +6854,9 @@ pub mod itc_fixed {
 }
 /// Controller `rt_cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.003 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.003 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -6541,8 +6866,9 @@ pub mod itc_fixed {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -6570,8 +6896,8 @@ pub mod itc_fixed {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -6579,7 +6905,8 @@ pub mod itc_fixed {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -6654,7 +6981,7 @@ pub mod rt_cc_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -6662,6 +6989,15 @@ pub mod rt_cc_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -6869,15 +7205,50 @@ pub mod rt_cc_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -6893,7 +7264,6 @@ pub mod rt_cc_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -6913,7 +7283,6 @@ pub mod rt_cc_ekf {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -6922,6 +7291,7 @@ pub mod rt_cc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -6932,10 +7302,12 @@ pub mod rt_cc_ekf {
                 ic_runtime::adaptive::Policy::EverySample,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -6947,8 +7319,9 @@ pub mod rt_cc_ekf {
 }
 /// Controller `rt_cc_ukf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.003 s (5.19), every sample of 0.001 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.003 s (5.19), every sample of 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -6958,8 +7331,9 @@ pub mod rt_cc_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -6987,8 +7361,8 @@ pub mod rt_cc_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -6996,7 +7370,8 @@ pub mod rt_cc_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -7071,7 +7446,7 @@ pub mod rt_cc_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
@@ -7085,6 +7460,15 @@ pub mod rt_cc_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -7292,15 +7676,50 @@ pub mod rt_cc_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -7316,7 +7735,6 @@ pub mod rt_cc_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -7336,7 +7754,6 @@ pub mod rt_cc_ukf {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 3usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -7345,6 +7762,7 @@ pub mod rt_cc_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -7355,10 +7773,12 @@ pub mod rt_cc_ukf {
                 ic_runtime::adaptive::Policy::EverySample,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -7370,11 +7790,11 @@ pub mod rt_cc_ukf {
 }
 /// Controller `rt_smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -7384,8 +7804,9 @@ pub mod rt_cc_ukf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -7413,8 +7834,8 @@ pub mod rt_cc_ukf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -7422,7 +7843,8 @@ pub mod rt_cc_ukf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -7497,7 +7919,7 @@ pub mod rt_smh_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -7505,6 +7927,15 @@ pub mod rt_smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -7712,15 +8143,50 @@ pub mod rt_smh_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -7736,7 +8202,6 @@ pub mod rt_smh_ekf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -7764,7 +8229,6 @@ pub mod rt_smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -7773,6 +8237,7 @@ pub mod rt_smh_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -7783,10 +8248,12 @@ pub mod rt_smh_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -7798,11 +8265,11 @@ pub mod rt_smh_ekf {
 }
 /// Controller `rt_smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -7812,8 +8279,9 @@ pub mod rt_smh_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -7841,8 +8309,8 @@ pub mod rt_smh_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -7850,7 +8318,8 @@ pub mod rt_smh_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -7925,7 +8394,7 @@ pub mod rt_smh_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
@@ -7939,6 +8408,15 @@ pub mod rt_smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -8146,15 +8624,50 @@ pub mod rt_smh_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -8170,7 +8683,6 @@ pub mod rt_smh_ukf {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -8198,7 +8710,6 @@ pub mod rt_smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -8207,6 +8718,7 @@ pub mod rt_smh_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -8217,10 +8729,12 @@ pub mod rt_smh_ukf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -8232,11 +8746,11 @@ pub mod rt_smh_ukf {
 }
 /// Controller `rt_itc_ekf`: intermittent control with a tapping hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -8246,8 +8760,9 @@ pub mod rt_smh_ukf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -8275,8 +8790,8 @@ pub mod rt_smh_ukf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -8284,7 +8799,8 @@ pub mod rt_smh_ukf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -8359,7 +8875,7 @@ pub mod rt_itc_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
     pub const S: usize = 12usize;
@@ -8367,6 +8883,15 @@ pub mod rt_itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -8533,15 +9058,50 @@ pub mod rt_itc_ekf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -8562,7 +9122,6 @@ pub mod rt_itc_ekf {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -8590,7 +9149,6 @@ pub mod rt_itc_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -8599,6 +9157,7 @@ pub mod rt_itc_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -8609,10 +9168,12 @@ pub mod rt_itc_ekf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -8624,11 +9185,11 @@ pub mod rt_itc_ekf {
 }
 /// Controller `rt_itc_ukf`: intermittent control with a tapping hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -8638,8 +9199,9 @@ pub mod rt_itc_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -8667,8 +9229,8 @@ pub mod rt_itc_ekf {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -8676,7 +9238,8 @@ pub mod rt_itc_ekf {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -8751,7 +9314,7 @@ pub mod rt_itc_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f64; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
@@ -8765,6 +9328,15 @@ pub mod rt_itc_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -8931,15 +9503,50 @@ pub mod rt_itc_ukf {
     ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
         ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f64, N_AUG>,
-    ) -> Option<(ic_runtime::dense::Mat<S>, ic_runtime::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f64, { super::N_STATES }>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -8960,7 +9567,6 @@ pub mod rt_itc_ukf {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -8988,7 +9594,6 @@ pub mod rt_itc_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -8997,6 +9602,7 @@ pub mod rt_itc_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -9007,10 +9613,12 @@ pub mod rt_itc_ukf {
                 ic_runtime::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

@@ -327,10 +327,13 @@ pub fn actuator(x: &[f32; N_STATES], u: &[f32; N_INPUTS], p: &Params) -> [f32; 1
 }
 /// Saturation limits of the actuator command.
 pub const ACTUATOR_LIMIT: (f32, f32) = ((-10.0), 10.0);
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f32; N_STATES] = [0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f32; N_INPUTS] = [0.0];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f32; N_OUTPUTS] = [0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f32; N_STATES]; N_STATES] {
@@ -2231,11 +2234,11 @@ pub mod estimation_1 {
 }
 /// Controller `smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -2245,8 +2248,9 @@ pub mod estimation_1 {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -2274,8 +2278,8 @@ pub mod estimation_1 {
 /// use ic_runtime::f32::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -2283,7 +2287,8 @@ pub mod estimation_1 {
 /// let no_change = |_: f32, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::f32::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -2360,7 +2365,7 @@ pub mod smh_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f32; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f32; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 0.23, 0.32];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -2368,6 +2373,15 @@ pub mod smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f32; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f32; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f32; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -2565,16 +2579,51 @@ pub mod smh_ekf {
     ) -> ic_runtime::f32::Result<ic_runtime::f32::dense::Mat<S>> {
         ic_runtime::f32::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f32, N_AUG>,
-    ) -> Option<(ic_runtime::f32::dense::Mat<S>, ic_runtime::f32::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::f32::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f32, { super::N_STATES }>,
+            u: &nalgebra::SVector<f32, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::f32::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::f32::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::f32::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -2590,7 +2639,6 @@ pub mod smh_ekf {
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f32, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -2618,7 +2666,6 @@ pub mod smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::f32::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -2627,6 +2674,7 @@ pub mod smh_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
+        let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::f32::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -2637,10 +2685,12 @@ pub mod smh_ekf {
                 ic_runtime::f32::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f32,
@@ -2652,11 +2702,11 @@ pub mod smh_ekf {
 }
 /// Controller `smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.008726646259971648 and at least Δmin = 0.05 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.008726646259971648 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`, `l_p`
 /// (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
@@ -2666,8 +2716,9 @@ pub mod smh_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -2695,8 +2746,8 @@ pub mod smh_ekf {
 /// use ic_runtime::f32::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -2704,7 +2755,8 @@ pub mod smh_ekf {
 /// let no_change = |_: f32, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::f32::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -2781,7 +2833,7 @@ pub mod smh_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f32; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f32; N_AUG] = [0.0, 0.08988445647770797, 0.0, 0.0, 0.23, 0.32];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::f32::estimate::Ukf = ic_runtime::f32::estimate::Ukf {
@@ -2795,6 +2847,15 @@ pub mod smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f32; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f32; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f32; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -2992,16 +3053,51 @@ pub mod smh_ukf {
     ) -> ic_runtime::f32::Result<ic_runtime::f32::dense::Mat<S>> {
         ic_runtime::f32::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f32, N_AUG>,
-    ) -> Option<(ic_runtime::f32::dense::Mat<S>, ic_runtime::f32::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::f32::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize];
         p.l_p = x[5usize];
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f32, { super::N_STATES }>,
+            u: &nalgebra::SVector<f32, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::f32::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::f32::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::f32::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -3017,7 +3113,6 @@ pub mod smh_ukf {
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f32, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3045,7 +3140,6 @@ pub mod smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::f32::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -3054,6 +3148,7 @@ pub mod smh_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::f32::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -3064,10 +3159,12 @@ pub mod smh_ukf {
                 ic_runtime::f32::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f32,
@@ -3079,11 +3176,11 @@ pub mod smh_ukf {
 }
 /// Controller `rt_smh_ekf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -3093,8 +3190,9 @@ pub mod smh_ukf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -3122,8 +3220,8 @@ pub mod smh_ukf {
 /// use ic_runtime::f32::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3131,7 +3229,8 @@ pub mod smh_ukf {
 /// let no_change = |_: f32, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::f32::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3206,7 +3305,7 @@ pub mod rt_smh_ekf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f32; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f32; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -3214,6 +3313,15 @@ pub mod rt_smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f32; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f32; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f32; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -3421,15 +3529,50 @@ pub mod rt_smh_ekf {
     ) -> ic_runtime::f32::Result<ic_runtime::f32::dense::Mat<S>> {
         ic_runtime::f32::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f32, N_AUG>,
-    ) -> Option<(ic_runtime::f32::dense::Mat<S>, ic_runtime::f32::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::f32::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f32, { super::N_STATES }>,
+            u: &nalgebra::SVector<f32, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::f32::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::f32::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::f32::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -3445,7 +3588,6 @@ pub mod rt_smh_ekf {
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f32, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3473,7 +3615,6 @@ pub mod rt_smh_ekf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::f32::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -3482,6 +3623,7 @@ pub mod rt_smh_ekf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
+        let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::f32::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -3492,10 +3634,12 @@ pub mod rt_smh_ekf {
                 ic_runtime::f32::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f32,
@@ -3508,11 +3652,11 @@ pub mod rt_smh_ekf {
 /// Controller `rt_smh_ekf_spread`: intermittent control with a system-matched hold; redesign
 /// spread.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an extended Kalman filter (3.78)–(3.84) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -3522,8 +3666,9 @@ pub mod rt_smh_ekf {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -3551,8 +3696,8 @@ pub mod rt_smh_ekf {
 /// use ic_runtime::f32::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3560,7 +3705,8 @@ pub mod rt_smh_ekf {
 /// let no_change = |_: f32, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::f32::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3635,7 +3781,7 @@ pub mod rt_smh_ekf_spread {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f32; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f32; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// Capacity of the design matrices.
     pub const S: usize = 8usize;
@@ -3643,6 +3789,15 @@ pub mod rt_smh_ekf_spread {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f32; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f32; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f32; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -3850,15 +4005,50 @@ pub mod rt_smh_ekf_spread {
     ) -> ic_runtime::f32::Result<ic_runtime::f32::dense::Mat<S>> {
         ic_runtime::f32::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f32, N_AUG>,
-    ) -> Option<(ic_runtime::f32::dense::Mat<S>, ic_runtime::f32::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::f32::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f32, { super::N_STATES }>,
+            u: &nalgebra::SVector<f32, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::f32::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::f32::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::f32::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -3874,7 +4064,6 @@ pub mod rt_smh_ekf_spread {
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f32, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3902,7 +4091,6 @@ pub mod rt_smh_ekf_spread {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::f32::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -3911,6 +4099,7 @@ pub mod rt_smh_ekf_spread {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
+        let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::f32::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -3921,10 +4110,12 @@ pub mod rt_smh_ekf_spread {
                 ic_runtime::f32::adaptive::Policy::Spread,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f32,
@@ -3936,11 +4127,11 @@ pub mod rt_smh_ekf_spread {
 }
 /// Controller `rt_smh_ukf`: intermittent control with a system-matched hold; redesign at_events.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.017453292519943295 and at least Δmin = 0.01 s have passed since the last one. Sample period
-/// 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.003 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.017453292519943295 and at least
+/// Δmin = 0.01 s have passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state augmented with `m_p`
 /// (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
@@ -3950,8 +4141,9 @@ pub mod rt_smh_ekf_spread {
 ///
 /// - `y`: the measured outputs `theta` [rad], `alpha` [rad], in SI units. A non-finite entry is
 ///   rejected by the estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
 ///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
 ///   saturate).
@@ -3979,8 +4171,8 @@ pub mod rt_smh_ekf_spread {
 /// use ic_runtime::f32::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3988,7 +4180,8 @@ pub mod rt_smh_ekf_spread {
 /// let no_change = |_: f32, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::f32::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -4063,7 +4256,7 @@ pub mod rt_smh_ukf {
     ];
     /// Measurement noise covariance R.
     pub const R: [[f32; 2usize]; 2usize] = [[0.002, 0.0], [0.0, 0.002]];
-    /// Initial estimate x0.
+    /// Initial estimate x0 (absolute).
     pub const X0: [f32; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
     /// UKF spread, prior and scaling (α, β, κ).
     pub const UKF: ic_runtime::f32::estimate::Ukf = ic_runtime::f32::estimate::Ukf {
@@ -4077,6 +4270,15 @@ pub mod rt_smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f32; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f32; super::N_OUTPUTS] = [0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f32; 4usize]; 4usize] = [
         [0.0, 0.0, 1.0, 0.0],
@@ -4284,15 +4486,50 @@ pub mod rt_smh_ukf {
     ) -> ic_runtime::f32::Result<ic_runtime::f32::dense::Mat<S>> {
         ic_runtime::f32::dense::Mat::from_fn(R, C, |i, j| m[i][j])
     }
-    /// A(φ̂), B(φ̂) at the estimated parameters (3.104), or `None` if they are not finite.
+    /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
+    /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
+    /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
     fn rebuild(
         x: &nalgebra::SVector<f32, N_AUG>,
-    ) -> Option<(ic_runtime::f32::dense::Mat<S>, ic_runtime::f32::dense::Mat<S>)> {
+    ) -> Option<
+        ic_runtime::f32::adaptive::Rebuilt<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            { super::N_OUTPUTS },
+            S,
+        >,
+    > {
         let mut p = DESIGN_PARAMS;
         p.m_p = x[4usize] * DESIGN_PARAMS.m_p;
         let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
+        let f = |
+            x: &nalgebra::SVector<f32, { super::N_STATES }>,
+            u: &nalgebra::SVector<f32, { super::N_INPUTS }>|
+        { nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p)) };
+        let (x_eq, u_eq) = ic_runtime::f32::adaptive::trim::<
+            { super::N_STATES },
+            { super::N_INPUTS },
+            S,
+        >(
+            f,
+            &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
+            &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
+            &[false, false, false, false],
+            &nalgebra::SVector::from(X_OP),
+            &nalgebra::SVector::from(U_OP),
+        )?;
+        let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
         let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-        Some((a, b))
+        let op = ic_runtime::f32::adaptive::OperatingPoint {
+            x: x_eq,
+            u: u_eq,
+            y: nalgebra::SVector::from(y_eq),
+        };
+        Some(ic_runtime::f32::adaptive::Rebuilt {
+            a,
+            b,
+            op,
+        })
     }
     /// Assembles the controller from its design at the design parameters (LQR, steady
     /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
@@ -4308,7 +4545,6 @@ pub mod rt_smh_ukf {
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f32, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -4336,7 +4572,6 @@ pub mod rt_smh_ukf {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::f32::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
             x: nalgebra::SVector::from(X0),
@@ -4345,6 +4580,7 @@ pub mod rt_smh_ukf {
             r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::f32::adaptive::Loop::new(
                 Model { params: DESIGN_PARAMS },
@@ -4355,10 +4591,12 @@ pub mod rt_smh_ukf {
                 ic_runtime::f32::adaptive::Policy::AtEvents,
                 Some(rebuild),
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f32,

@@ -124,10 +124,13 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[1usize]]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [0.0];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
@@ -153,10 +156,11 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 }
 /// Controller `smh_luenberger`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
-/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.01 and at least Δmin = 0.25 s have
+/// passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: a Luenberger observer (3.12)–(3.15) of the state.
 ///
@@ -164,8 +168,9 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 ///
 /// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -192,8 +197,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -201,7 +206,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -245,6 +251,15 @@ pub mod smh_luenberger {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
@@ -432,7 +447,7 @@ pub mod smh_luenberger {
     ];
     /// Measurement noise R (Luenberger: R_o).
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-    /// Initial estimate.
+    /// Initial estimate (absolute).
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The observer's Φ_o = e^{(A−LC)h}, computed offline.
     pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
@@ -505,7 +520,6 @@ pub mod smh_luenberger {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -533,7 +547,6 @@ pub mod smh_luenberger {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
@@ -553,6 +566,7 @@ pub mod smh_luenberger {
             },
             nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         );
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -563,10 +577,12 @@ pub mod smh_luenberger {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -578,10 +594,11 @@ pub mod smh_luenberger {
 }
 /// Controller `smh_kalman`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
-/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.01 and at least Δmin = 0.25 s have
+/// passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: a linear Kalman filter (3.16)–(3.23) of the state.
 ///
@@ -589,8 +606,9 @@ pub mod smh_luenberger {
 ///
 /// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -617,8 +635,8 @@ pub mod smh_luenberger {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -626,7 +644,8 @@ pub mod smh_luenberger {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -670,6 +689,15 @@ pub mod smh_kalman {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
@@ -857,7 +885,7 @@ pub mod smh_kalman {
     ];
     /// Measurement noise R (Luenberger: R_o).
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-    /// Initial estimate.
+    /// Initial estimate (absolute).
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The observer's ZOH model Φ = e^{Ah}, computed offline.
     pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
@@ -913,7 +941,6 @@ pub mod smh_kalman {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -941,7 +968,6 @@ pub mod smh_kalman {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
@@ -957,6 +983,7 @@ pub mod smh_kalman {
             gamma: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA[i][j]),
             c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         });
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -967,10 +994,12 @@ pub mod smh_kalman {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -982,10 +1011,11 @@ pub mod smh_kalman {
 }
 /// Controller `itc_luenberger`: intermittent control with a tapping hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
-/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.01 and at least Δmin = 0.25 s have
+/// passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: a Luenberger observer (3.12)–(3.15) of the state.
 ///
@@ -993,8 +1023,9 @@ pub mod smh_kalman {
 ///
 /// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1021,8 +1052,8 @@ pub mod smh_kalman {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1030,7 +1061,8 @@ pub mod smh_kalman {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1074,6 +1106,15 @@ pub mod itc_luenberger {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
@@ -1211,7 +1252,7 @@ pub mod itc_luenberger {
     ];
     /// Measurement noise R (Luenberger: R_o).
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-    /// Initial estimate.
+    /// Initial estimate (absolute).
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The observer's Φ_o = e^{(A−LC)h}, computed offline.
     pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
@@ -1289,7 +1330,6 @@ pub mod itc_luenberger {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -1317,7 +1357,6 @@ pub mod itc_luenberger {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
@@ -1337,6 +1376,7 @@ pub mod itc_luenberger {
             },
             nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         );
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -1347,10 +1387,12 @@ pub mod itc_luenberger {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -1362,10 +1404,11 @@ pub mod itc_luenberger {
 }
 /// Controller `itc_kalman`: intermittent control with a tapping hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0.01 and
-/// at least Δmin = 0.25 s have passed since the last one. Sample period 0.001 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.01 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.01 and at least Δmin = 0.25 s have
+/// passed since the last one. Sample period 0.001 s.
 ///
 /// Estimator: a linear Kalman filter (3.16)–(3.23) of the state.
 ///
@@ -1373,8 +1416,9 @@ pub mod itc_luenberger {
 ///
 /// - `y`: the measured outputs `theta`, in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `u`. The controller does not saturate it: your driver limits
 ///   what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1401,8 +1445,8 @@ pub mod itc_luenberger {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1410,7 +1454,8 @@ pub mod itc_luenberger {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1454,6 +1499,15 @@ pub mod itc_kalman {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.0];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 4usize]; 4usize] = [
         [(-0.03766233766233766), 1.2307090909090912, 0.0, 17.435045454545456],
@@ -1591,7 +1645,7 @@ pub mod itc_kalman {
     ];
     /// Measurement noise R (Luenberger: R_o).
     pub const R: [[f64; 1usize]; 1usize] = [[1.0]];
-    /// Initial estimate.
+    /// Initial estimate (absolute).
     pub const X0: [f64; 4usize] = [0.0, 0.0, 0.0, 0.0];
     /// The observer's ZOH model Φ = e^{Ah}, computed offline.
     pub const OBSERVER_PHI: [[f64; 4usize]; 4usize] = [
@@ -1652,7 +1706,6 @@ pub mod itc_kalman {
             },
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<f64, { super::N_INPUTS }>::from([0.0]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -1680,7 +1733,6 @@ pub mod itc_kalman {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
@@ -1696,6 +1748,7 @@ pub mod itc_kalman {
             gamma: nalgebra::SMatrix::from_fn(|i, j| OBSERVER_GAMMA[i][j]),
             c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         });
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -1706,10 +1759,12 @@ pub mod itc_kalman {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

@@ -1039,7 +1039,8 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[0usize], x[1usize], x[2usize], x[3usize], x[4usize], x[5usize]]
 }
-/// The equilibrium state x_eq.
+/// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+/// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [
@@ -1047,6 +1048,8 @@ pub const U_EQ: [f64; N_INPUTS] = [
     (-6.901374240000001),
     (-4.80203424),
 ];
+/// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+pub const Y_EQ: [f64; N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
 #[inline]
 pub fn a_matrix(p: &Params) -> [[f64; N_STATES]; N_STATES] {
@@ -1084,8 +1087,9 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 }
 /// Controller `cc_medium`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.014 s (5.19), every sample of 0.002 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.014 s (5.19), every sample of 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -1094,8 +1098,9 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1122,8 +1127,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1131,7 +1136,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1179,6 +1185,19 @@ pub mod cc_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -1666,10 +1685,6 @@ pub mod cc_medium {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -1689,18 +1704,18 @@ pub mod cc_medium {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 7usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -1711,10 +1726,12 @@ pub mod cc_medium {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -1726,10 +1743,11 @@ pub mod cc_medium {
 }
 /// Controller `icc_medium`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0 and at
-/// least Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0 and at least Δmin = 0.032 s have
+/// passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -1738,8 +1756,9 @@ pub mod cc_medium {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -1766,8 +1785,8 @@ pub mod cc_medium {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -1775,7 +1794,8 @@ pub mod cc_medium {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -1823,6 +1843,19 @@ pub mod icc_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -2310,10 +2343,6 @@ pub mod icc_medium {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -2341,18 +2370,18 @@ pub mod icc_medium {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -2363,10 +2392,12 @@ pub mod icc_medium {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -2378,11 +2409,11 @@ pub mod icc_medium {
 }
 /// Controller `ice_medium`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.03490658503988659 and at least Δmin = 0.032 s have passed since the last one. Sample period
-/// 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.03490658503988659 and at least
+/// Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -2391,8 +2422,9 @@ pub mod icc_medium {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -2419,8 +2451,8 @@ pub mod icc_medium {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -2428,7 +2460,8 @@ pub mod icc_medium {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -2476,6 +2509,19 @@ pub mod ice_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -2963,10 +3009,6 @@ pub mod ice_medium {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -2994,18 +3036,18 @@ pub mod ice_medium {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -3016,10 +3058,12 @@ pub mod ice_medium {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -3031,8 +3075,9 @@ pub mod ice_medium {
 }
 /// Controller `cc_high`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.014 s (5.19), every sample of 0.002 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.014 s (5.19), every sample of 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -3041,8 +3086,9 @@ pub mod ice_medium {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -3069,8 +3115,8 @@ pub mod ice_medium {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3078,7 +3124,8 @@ pub mod ice_medium {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3126,6 +3173,19 @@ pub mod cc_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -3613,10 +3673,6 @@ pub mod cc_high {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -3636,18 +3692,18 @@ pub mod cc_high {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 7usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -3658,10 +3714,12 @@ pub mod cc_high {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -3673,10 +3731,11 @@ pub mod cc_high {
 }
 /// Controller `icc_high`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0 and at
-/// least Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0 and at least Δmin = 0.032 s have
+/// passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -3685,8 +3744,9 @@ pub mod cc_high {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -3713,8 +3773,8 @@ pub mod cc_high {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -3722,7 +3782,8 @@ pub mod cc_high {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -3770,6 +3831,19 @@ pub mod icc_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -4257,10 +4331,6 @@ pub mod icc_high {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -4288,18 +4358,18 @@ pub mod icc_high {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -4310,10 +4380,12 @@ pub mod icc_high {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -4325,11 +4397,11 @@ pub mod icc_high {
 }
 /// Controller `ice_high`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.03490658503988659 and at least Δmin = 0.032 s have passed since the last one. Sample period
-/// 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.03490658503988659 and at least
+/// Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -4338,8 +4410,9 @@ pub mod icc_high {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -4366,8 +4439,8 @@ pub mod icc_high {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -4375,7 +4448,8 @@ pub mod icc_high {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -4423,6 +4497,19 @@ pub mod ice_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -4910,10 +4997,6 @@ pub mod ice_high {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -4941,18 +5024,18 @@ pub mod ice_high {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -4963,10 +5046,12 @@ pub mod ice_high {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -4978,8 +5063,9 @@ pub mod ice_high {
 }
 /// Controller `cc_low`: continuous LQR with a delay predictor (CC); redesign never.
 ///
-/// The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the
-/// delay of 0.014 s (5.19), every sample of 0.002 s.
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0.014 s (5.19), every sample of 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -4988,8 +5074,9 @@ pub mod ice_high {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -5016,8 +5103,8 @@ pub mod ice_high {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -5025,7 +5112,8 @@ pub mod ice_high {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -5073,6 +5161,19 @@ pub mod cc_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -5560,10 +5661,6 @@ pub mod cc_low {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -5583,18 +5680,18 @@ pub mod cc_low {
             ic_runtime::adaptive::LawSpec::Continuous {
                 delay_steps: 7usize,
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -5605,10 +5702,12 @@ pub mod cc_low {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -5620,10 +5719,11 @@ pub mod cc_low {
 }
 /// Controller `icc_low`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold 0 and at
-/// least Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0 and at least Δmin = 0.032 s have
+/// passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -5632,8 +5732,9 @@ pub mod cc_low {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -5660,8 +5761,8 @@ pub mod cc_low {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -5669,7 +5770,8 @@ pub mod cc_low {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -5717,6 +5819,19 @@ pub mod icc_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -6204,10 +6319,6 @@ pub mod icc_low {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -6235,18 +6346,18 @@ pub mod icc_low {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -6257,10 +6368,12 @@ pub mod icc_low {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,
@@ -6272,11 +6385,11 @@ pub mod icc_low {
 }
 /// Controller `ice_low`: intermittent control with a system-matched hold; redesign never.
 ///
-/// Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the
-/// last event, predicted over the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An
-/// event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold
-/// 0.03490658503988659 and at least Δmin = 0.032 s have passed since the last one. Sample period
-/// 0.002 s.
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0.014 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.03490658503988659 and at least
+/// Δmin = 0.032 s have passed since the last one. Sample period 0.002 s.
 ///
 /// Estimator: none. The measured outputs are the state (full state feedback).
 ///
@@ -6285,8 +6398,9 @@ pub mod icc_low {
 /// - `y`: the measured outputs `ankle` [rad], `knee` [rad], `hip` [rad], `ankle_dot` [rad/s],
 ///   `knee_dot` [rad/s], `hip_dot` [rad/s], in SI units. A non-finite entry is rejected by the
 ///   estimator (prediction only).
-/// - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium
-///   `X_EQ`).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
 /// - the returned `u`: the inputs `tau_ankle` [N·m], `tau_knee` [N·m], `tau_hip` [N·m]. The
 ///   controller does not saturate it: your driver limits what it applies.
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
@@ -6313,8 +6427,8 @@ pub mod icc_low {
 /// use ic_runtime::nalgebra::SVector;
 ///
 /// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
-/// // The initial estimate: the equilibrium, with the first state displaced a little.
-/// let mut x0 = plant::X_EQ;
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
 /// x0[0] += 0.01;
 /// ctrl.set_state(&x0);
 /// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
@@ -6322,7 +6436,8 @@ pub mod icc_low {
 /// let no_change = |_: f64, _: &mut plant::Params| {};
 /// let f = plant::f;
 /// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
-/// let w = [0.0; plant::N_OUTPUTS];
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
 /// let mut events = 0;
 /// while let Some(t) = rig.tick() {
 ///     let y = rig.read();
@@ -6370,6 +6485,19 @@ pub mod ice_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [
+        (-7.654046490000001),
+        (-6.901374240000001),
+        (-4.80203424),
+    ];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// A of the design model at the design parameters.
     pub const A0: [[f64; 6usize]; 6usize] = [
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
@@ -6857,10 +6985,6 @@ pub mod ice_low {
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
         };
-        let u_eq = nalgebra::SVector::<
-            f64,
-            { super::N_INPUTS },
-        >::from([(-7.654046490000001), (-6.901374240000001), (-4.80203424)]);
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
             phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
@@ -6888,18 +7012,18 @@ pub mod ice_low {
                 },
                 q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
             },
-            u_eq,
         )?;
         let filter = ic_runtime::estimate::Filter::<
             { super::N_STATES },
             { super::N_OUTPUTS },
         > {
-            x: nalgebra::SVector::from(super::X_EQ),
+            x: nalgebra::SVector::from(X_OP),
             p: nalgebra::SMatrix::identity(),
             q: nalgebra::SMatrix::zeros(),
             r: nalgebra::SMatrix::identity(),
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
         Ok(
             ic_runtime::adaptive::Loop::new(
                 ic_runtime::adaptive::NoModel,
@@ -6910,10 +7034,12 @@ pub mod ice_low {
                 ic_runtime::adaptive::Policy::Never,
                 None,
                 SAMPLE,
+                op,
             ),
         )
     }
-    /// The firmware entry: call once per sample period from the timer interrupt.
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
     pub fn step(
         controller: &mut Controller,
         t: f64,

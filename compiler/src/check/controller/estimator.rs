@@ -123,6 +123,7 @@ impl Checker {
         let p0 = cov("P0", n_aug, false, "the initial covariance P0");
         let q = cov("Q", n_aug, false, "the process noise Q");
         let r = cov("R", p, true, "the measurement noise R");
+        let x0_given = assigns.contains_key("x0");
         let x0 = match assigns.get("x0") {
             Some(e) => self.initial_estimate(e, plant, &estimated, reading, scope, mats),
             None => Some(x0_default),
@@ -135,6 +136,7 @@ impl Checker {
             q: q?,
             r: r?,
             x0: x0?,
+            x0_given,
         })
     }
 

@@ -146,6 +146,7 @@ impl Checker {
                 kind: p.kind,
                 actuator: p.actuator,
                 span: block.name.span,
+                equilibrium_span: d.equilibrium.first().map(|a| a.name.span),
                 units: ir::Units::default(),
             })
         };

@@ -56,6 +56,7 @@ impl Checker {
                 "mixed plant kinds",
             ));
         }
+        let equilibrium = self.state_space_equilibrium(d, &states, scope);
         Some(Parts {
             states,
             inputs,
@@ -65,9 +66,47 @@ impl Checker {
                 b: b?,
                 c: c?,
                 d: dd?,
+                equilibrium,
             }),
             actuator: None,
         })
+    }
+
+    /// The operating point's states: each state the `equilibrium` statement names is fixed at
+    /// its value, the others are solved for by the trim; without a statement all are zero.
+    fn state_space_equilibrium(
+        &mut self,
+        d: &Decls<'_>,
+        states: &[String],
+        scope: &Scope,
+    ) -> Vec<Option<f64>> {
+        if d.equilibrium.is_empty() {
+            return vec![Some(0.0); states.len()];
+        }
+        let mut eq = vec![None; states.len()];
+        let candidates: Vec<&str> = states.iter().map(String::as_str).collect();
+        let mut given: Vec<Option<Span>> = vec![None; states.len()];
+        for a in &d.equilibrium {
+            let Some(i) = states.iter().position(|c| *c == a.name.name) else {
+                self.unknown("state", &a.name, &candidates);
+                continue;
+            };
+            if let Some(first) = given[i] {
+                self.diags.push(
+                    Diagnostic::error(
+                        a.name.span,
+                        format!("the equilibrium of `{}` is given twice", a.name.name),
+                        "second time",
+                    )
+                    .with_label(first, "first given here"),
+                );
+                continue;
+            }
+            given[i] = Some(a.name.span);
+            // A value that does not read has its diagnostic; the state stays fixed at zero.
+            eq[i] = Some(self.constant(&a.value, scope).unwrap_or(0.0));
+        }
+        eq
     }
 
     /// Matrix `name` (rows × cols) of a state-space plant; zero if it is optional and absent.
@@ -164,7 +203,13 @@ impl Checker {
             states: mechanical_states(&coords),
             inputs,
             outputs,
-            kind: PlantKind::StateSpace(ir::StateSpace { a, b, c, d: dd }),
+            kind: PlantKind::StateSpace(ir::StateSpace {
+                a,
+                b,
+                c,
+                d: dd,
+                equilibrium: vec![Some(0.0); 2 * n],
+            }),
             actuator: None,
         })
     }

@@ -44,11 +44,11 @@ pub(super) fn controller_doc(
     ];
     doc.push(match &c.law {
         ir::Law::Continuous => format!(
-            " The LQR state feedback u = u_eq − K (x̂ − x_ss·w) of (3.8), with the state predicted over the delay of {} s (5.19), every sample of {} s.",
+            " The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8) about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of {} s (5.19), every sample of {} s.",
             c.delay, c.sample
         ),
         ir::Law::Intermittent { trigger, .. } => format!(
-            " Open loop between events: the hold (3.30)–(3.31) generates the command from the state at the last event, predicted over the delay of {} s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold {} and at least Δmin = {} s have passed since the last one. Sample period {} s.",
+            " Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from `U_OP`) from the state's deviation from the operating point at the last event, predicted over the delay of {} s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs when the prediction error's Q_t-norm exceeds the threshold {} and at least Δmin = {} s have passed since the last one. Sample period {} s.",
             c.delay, trigger.threshold, trigger.min_interval, c.sample
         ),
     });
@@ -102,7 +102,7 @@ fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
             " - `y`: the measured outputs {}, in SI units. A non-finite entry is rejected by the estimator (prediction only).",
             with_units(&plant.outputs, &u.outputs)
         ),
-        " - `w`: the reference, one per output in the same units (zero: regulate to the equilibrium `X_EQ`).".into(),
+        " - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations from that point; every signal here is absolute.".into(),
         format!(
             " - the returned `u`: the inputs {}. {}",
             with_units(&plant.inputs, &u.inputs),
@@ -136,9 +136,9 @@ fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str) -> Vec<String
         String::new(),
         " let mut ctrl = controller::new().expect(\"the design at DESIGN_PARAMS succeeds\");"
             .into(),
-        " // The initial estimate: the equilibrium, with the first state displaced a little."
+        " // The initial estimate: the operating point, with the first state displaced a little."
             .into(),
-        " let mut x0 = plant::X_EQ;".into(),
+        " let mut x0 = controller::X_OP;".into(),
         " x0[0] += 0.01;".into(),
         " ctrl.set_state(&x0);".into(),
         " // The plant: the model's f and h integrated by RK4 between samples, for 20 samples."
@@ -158,7 +158,8 @@ fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str) -> Vec<String
     }
     doc.extend([
         " let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);".into(),
-        " let w = [0.0; plant::N_OUTPUTS];".into(),
+        " // Regulate to the operating point.".into(),
+        " let w = controller::Y_OP;".into(),
         " let mut events = 0;".into(),
         " while let Some(t) = rig.tick() {".into(),
         "     let y = rig.read();".into(),

@@ -28,7 +28,8 @@ pub(super) fn estimator_items(
     let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
     let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
     let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
-    let x0 = e.x0.iter().map(|&v| number(v));
+    let op = crate::design::equilibrium(ctx.plant, &ctx.dynamics, &c.params);
+    let x0 = e.initial(&op.x).into_iter().map(number);
     let estimated: Vec<String> = e
         .estimated
         .iter()
@@ -81,7 +82,7 @@ pub(super) fn estimator_items(
         #p0
         #qn
         #rn
-        /// Initial estimate x0.
+        /// Initial estimate x0 (absolute).
         pub const X0: [f64; N_AUG] = [#(#x0),*];
         #ukf
     })

@@ -631,11 +631,15 @@ fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
     let lin = linearize(plant, &mut ctx.dynamics, &plant.param_values(None));
     let xeq: Vec<TokenStream> = lin.equilibrium.x.iter().map(|&v| number(v)).collect();
     let ueq: Vec<TokenStream> = lin.equilibrium.u.iter().map(|&v| number(v)).collect();
+    let yeq: Vec<TokenStream> = lin.equilibrium.y.iter().map(|&v| number(v)).collect();
     let mut out = quote! {
-        /// The equilibrium state x_eq.
+        /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
+        /// the trim solves for).
         pub const X_EQ: [f64; N_STATES] = [#(#xeq),*];
         /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
         pub const U_EQ: [f64; N_INPUTS] = [#(#ueq),*];
+        /// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
+        pub const Y_EQ: [f64; N_OUTPUTS] = [#(#yeq),*];
     };
     let args = quote!(p: &Params);
     let uses = quote!(p);

@@ -1,0 +1,124 @@
+//! Operating points away from zero (issue #34) as a user meets them on the command line: the
+//! trim's solution against closed forms in `icc linearize --json` and `icc design --json`, and
+//! `icc check` refusing an operating point the inputs cannot hold or that is not unique.
+
+mod common;
+
+use common::{code, icc};
+use serde_json::Value;
+
+fn json(args: &[&str]) -> Value {
+    let out = icc(args);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+fn vector(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("an array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * (1.0 + b.abs())
+}
+
+/// Writes `text` to a temporary model file and runs `icc check` on it.
+fn check_text(name: &str, text: &str) -> (i32, String) {
+    let path = std::env::temp_dir().join(format!("icc-op-{}-{name}.icm", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let out = icc(&["check", path.to_str().unwrap()]);
+    let _ = std::fs::remove_file(&path);
+    (
+        code(&out),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_trim_solves_the_operating_point_in_closed_form() {
+    // A pendulum held at 0.5 rad: u_eq = m g l sin(q), A₂₁ = −g cos(q)/l; y_eq = q.
+    let lin = json(&["linearize", "models/held_pendulum.icm", "--json"]);
+    let (m, l, g, q) = (1.0, 0.5, 9.81, 0.5f64);
+    assert_eq!(vector(&lin["x_eq"]), [q, 0.0]);
+    assert!(close(vector(&lin["u_eq"])[0], m * g * l * q.sin()));
+    assert_eq!(vector(&lin["y_eq"]), [q]);
+    assert!(close(vector(&lin["A"][1])[0], -g * q.cos() / l));
+    // The heavier parameter set needs a larger torque.
+    let heavy = json(&[
+        "linearize",
+        "models/held_pendulum.icm",
+        "--params",
+        "heavy",
+        "--json",
+    ]);
+    assert!(close(vector(&heavy["u_eq"])[0], 1.3 * g * l * q.sin()));
+    // A motor at 20 rad/s: the current against the friction, the voltage against the EMF.
+    let motor = json(&["linearize", "models/speed_motor.icm", "--json"]);
+    let (b, k, r, w) = (0.1, 0.5, 1.0, 20.0);
+    let x = vector(&motor["x_eq"]);
+    assert!(close(x[0], b * w / k) && x[1] == w, "{x:?}");
+    assert!(close(vector(&motor["u_eq"])[0], r * b * w / k + k * w));
+    // A levitated ball: m g = c i²/x², a force quadratic in the current (Newton from u = 1).
+    let maglev = json(&["linearize", "models/maglev.icm", "--json"]);
+    let i = vector(&maglev["u_eq"])[0];
+    assert!(close(i, 0.01 * (0.05 * 9.81 / 1e-4f64).sqrt()), "{i}");
+    // The design reports the point it works about.
+    let design = json(&["design", "models/tank.icm", "--controller", "cc", "--json"]);
+    assert_eq!(vector(&design["x_eq"]), [0.4]);
+    assert!(close(vector(&design["u_eq"])[0], 0.01 * 0.4));
+    assert!(close(vector(&design["y_eq"])[0], 4.0));
+}
+
+#[test]
+fn an_operating_point_the_inputs_cannot_hold_is_refused_at_its_statement() {
+    // A pendulum whose only input drives another coordinate cannot be declared at an angle.
+    let held = "plant p { param m = 1 kg; param l = 1 m; const g = 9.81 m/s^2; coord q, s; input u; \
+        kinetic = 1/2*m*l^2*q'^2 + 1/2*m*s'^2; potential = -m*g*l*cos(q); force s = u; output q, s; equilibrium q = 0.2 }\n";
+    let (rc, err) = check_text("unheld", held);
+    assert_eq!(rc, 1, "{err}");
+    assert!(
+        err.contains("cannot be held at this operating point"),
+        "{err}"
+    );
+    assert!(
+        err.contains("equilibrium q = 0.2") && err.contains("q_dot"),
+        "{err}"
+    );
+    // At the hanging position (or upright, where sin π leaves a rounding residue) it is one.
+    for at in ["0", "pi"] {
+        let (rc, err) = check_text("rest", &held.replace("q = 0.2", &format!("q = {at}")));
+        assert_eq!(rc, 0, "q = {at}: {err}");
+    }
+    // Actuated, any angle is held.
+    let (rc, err) = check_text("actuated", &held.replace("force s = u", "force q = u"));
+    assert_eq!(rc, 0, "{err}");
+}
+
+#[test]
+fn every_existing_model_still_checks() {
+    for m in [
+        "rotpen",
+        "standing",
+        "tulip",
+        "cartpole",
+        "arms",
+        "upper_body",
+        "arm6",
+        "dcmotor",
+        "held_pendulum",
+        "speed_motor",
+        "tank",
+        "maglev",
+    ] {
+        let out = icc(&["check", &format!("models/{m}.icm")]);
+        assert_eq!(
+            code(&out),
+            0,
+            "{m}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

@@ -1,0 +1,222 @@
+//! Plants regulated away from zero (issue #34): the checked-in crates of a pendulum held at an
+//! angle (EKF and UKF estimating its mass, redesign at events), a motor at a speed (a trim of
+//! the current and the voltage), a tank at a level (Kalman and Luenberger in deviations) and a
+//! magnetic levitation at a gap (a force quadratic in the current). `icc sim` simulates each
+//! scenario; its recorded measurements and references are fed, sample by sample, to the
+//! generated `step` a firmware calls, which must give the same commands bit for bit; and each
+//! controller must hold its plant at the operating point — the closed forms below — from a start
+//! 10 % away.
+
+use std::path::Path;
+
+use icc::simulate::{Column, Trace};
+
+/// `model`'s scenario `scenario` simulated by `icc sim`'s runner: each controller's trace.
+fn simulate(model: &str, scenario: &str) -> (icc::Designed, Vec<(String, Trace)>) {
+    let source = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(model);
+    let model = icc::load(&source).1.expect("valid model");
+    let sc = model.scenario(scenario).expect("the scenario");
+    let out = std::env::temp_dir().join(format!(
+        "icc-operating-{}-{scenario}-{}",
+        std::process::id(),
+        source.file_stem().unwrap().to_string_lossy()
+    ));
+    let outcome = icc::simulate::run(&model, sc, &source, &out, true).expect("icc sim runs");
+    let mut traces = Vec::new();
+    for &ci in &sc.controllers {
+        let name = model.controllers[ci].name.clone();
+        let path = outcome
+            .traces
+            .iter()
+            .find(|p| p.to_string_lossy().contains(&format!("trace.{name}.")))
+            .unwrap_or_else(|| panic!("no trace for {name}"));
+        let trace = icc::simulate::read_trace(&model, sc, ci, path, true).expect("reads");
+        traces.push((name, trace));
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    (model, traces)
+}
+
+fn column(trace: &Trace, c: Column) -> Vec<f64> {
+    trace.get(c).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Feeds `trace`'s measurements and references to `step` and checks every command against the
+/// one `icc sim` applied, bit for bit.
+fn replay<C, const P: usize, const M: usize>(
+    name: &str,
+    trace: &Trace,
+    mut ctrl: C,
+    step: impl Fn(&mut C, f64, &[f64; P], &[f64; P]) -> [f64; M],
+) {
+    let t = column(trace, Column::Time);
+    let y: Vec<Vec<f64>> = (0..P).map(|i| column(trace, Column::Measured(i))).collect();
+    let w: Vec<Vec<f64>> = (0..P)
+        .map(|i| column(trace, Column::Reference(i)))
+        .collect();
+    let u: Vec<Vec<f64>> = (0..M).map(|j| column(trace, Column::Input(j))).collect();
+    for k in 0..t.len() {
+        let out = step(
+            &mut ctrl,
+            t[k],
+            &std::array::from_fn(|i| y[i][k]),
+            &std::array::from_fn(|i| w[i][k]),
+        );
+        for j in 0..M {
+            assert_eq!(
+                out[j].to_bits(),
+                u[j][k].to_bits(),
+                "{name}, sample {k} (t = {} s): step gives {}, icc sim commanded {}",
+                t[k],
+                out[j],
+                u[j][k]
+            );
+        }
+    }
+}
+
+/// The mean of output `i` of `trace` from `from` seconds on (the true output).
+fn settled(trace: &Trace, i: usize, from: f64) -> f64 {
+    let t = column(trace, Column::Time);
+    let y = column(trace, Column::Output(i));
+    let tail: Vec<f64> = t
+        .iter()
+        .zip(&y)
+        .filter(|(t, _)| **t >= from)
+        .map(|(_, y)| *y)
+        .collect();
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+/// The mean of input `j` of `trace` from `from` seconds on.
+fn settled_input(trace: &Trace, j: usize, from: f64) -> f64 {
+    let t = column(trace, Column::Time);
+    let u = column(trace, Column::Input(j));
+    let tail: Vec<f64> = t
+        .iter()
+        .zip(&u)
+        .filter(|(t, _)| **t >= from)
+        .map(|(_, u)| *u)
+        .collect();
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+macro_rules! replay_all {
+    ($g:ident, $traces:expr, [$($c:ident),*]) => {
+        for (name, trace) in $traces {
+            match name.as_str() {
+                $(stringify!($c) => replay(name, trace, $g::$c::new().expect("design"), $g::$c::step),)*
+                other => panic!("no replay for {other}"),
+            }
+        }
+    };
+}
+
+#[test]
+fn a_pendulum_held_at_an_angle_stays_there_and_step_is_the_simulation() {
+    use icc_gen_held_pendulum as g;
+    let (m, l, grav, q_eq) = (1.0, 0.5, 9.81, 0.5f64);
+    // The closed form of the operating point and the linearisation the controllers use.
+    assert_eq!(g::X_EQ, [q_eq, 0.0]);
+    assert!((g::U_EQ[0] - m * grav * l * q_eq.sin()).abs() < 1e-12);
+    let a = g::a_matrix(&g::Params::NOMINAL);
+    assert!((a[1][0] + grav * q_eq.cos() / l).abs() < 1e-12, "{a:?}");
+    assert!((a[1][1] + 0.05 / (m * l * l)).abs() < 1e-12);
+    let (_, traces) = simulate("held_pendulum.icm", "hold");
+    replay_all!(
+        g,
+        &traces,
+        [cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf]
+    );
+    for (name, trace) in &traces {
+        // Released at 0.55 rad: each holds 0.5 rad (before issue #34, CC settled at 0.205).
+        let q = settled(trace, 0, 5.0);
+        let tol = if name.starts_with("cc") {
+            1e-4
+        } else {
+            0.2f64.to_radians()
+        };
+        assert!((q - q_eq).abs() < tol, "{name}: settled at {q} rad");
+    }
+}
+
+#[test]
+fn a_redesign_moves_the_operating_input_with_the_estimated_mass() {
+    use icc_gen_held_pendulum as g;
+    // The true plant is 30 % heavier than the design: the estimate finds the mass, and the
+    // redesign holds the angle with m̂ g l sin(q_eq) (no integral action).
+    let (_, traces) = simulate("held_pendulum.icm", "heavier");
+    replay_all!(
+        g,
+        &traces,
+        [cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf]
+    );
+    let hold = 1.3 * 9.81 * 0.5 * 0.5f64.sin();
+    for (name, trace) in &traces {
+        let q = settled(trace, 0, 5.0);
+        let u = settled_input(trace, 0, 5.0);
+        assert!(
+            (q - 0.5).abs() < 0.2f64.to_radians(),
+            "{name}: settled at {q} rad"
+        );
+        assert!(
+            (u - hold).abs() < 0.01 * hold,
+            "{name}: holds with {u} N·m, not {hold}"
+        );
+        let redesigns = column(trace, Column::Redesign)
+            .iter()
+            .filter(|&&r| r > 0.5)
+            .count();
+        assert!(redesigns > 0, "{name}: never redesigned");
+    }
+}
+
+#[test]
+fn a_motor_at_speed_a_tank_at_a_level_and_a_levitated_ball_hold_their_operating_points() {
+    {
+        use icc_gen_speed_motor as g;
+        // i_eq = b ω / K, v_eq = R i_eq + K ω at ω = 20 rad/s.
+        let (b, k, r, omega) = (0.1, 0.5, 1.0, 20.0);
+        let i_eq = b * omega / k;
+        assert!((g::X_EQ[0] - i_eq).abs() < 1e-12 && g::X_EQ[1] == omega);
+        assert!((g::U_EQ[0] - (r * i_eq + k * omega)).abs() < 1e-12);
+        let (_, traces) = simulate("speed_motor.icm", "hold");
+        replay_all!(g, &traces, [cc, smh, itc]);
+        for (name, trace) in &traces {
+            let (before, after) = (settled(trace, 0, 1.5), settled(trace, 0, 3.5));
+            let tol = 0.01 * omega; // 1 % of the speed; the trigger threshold is 0.2 rad/s
+            assert!((before - omega).abs() < tol, "{name}: {before} rad/s");
+            assert!(
+                (after - 25.0).abs() < tol,
+                "{name}: {after} rad/s after the step"
+            );
+        }
+    }
+    {
+        use icc_gen_tank as g;
+        // q_eq = k h_eq; the sensor reads 10 V/m.
+        assert!((g::U_EQ[0] - 0.01 * 0.4).abs() < 1e-15);
+        assert!((g::Y_EQ[0] - 4.0).abs() < 1e-12);
+        let (_, traces) = simulate("tank.icm", "level");
+        replay_all!(g, &traces, [cc, smh, itc]);
+        for (name, trace) in &traces {
+            let level = settled(trace, 0, 50.0);
+            // Within the trigger's 2 mm (20 mV) of the level, CC exactly.
+            assert!((level - 4.0).abs() < 0.02, "{name}: {level} V");
+        }
+    }
+    {
+        use icc_gen_maglev as g;
+        // m g = c i²/x² at x = 10 mm.
+        let i_eq = 0.01 * (0.05 * 9.81 / 1e-4f64).sqrt();
+        assert!((g::U_EQ[0] - i_eq).abs() < 1e-12, "{:?}", g::U_EQ);
+        let (_, traces) = simulate("maglev.icm", "gap");
+        replay_all!(g, &traces, [cc_ekf, smh_ekf, itc_ekf]);
+        for (name, trace) in &traces {
+            let x = settled(trace, 0, 1.5);
+            assert!((x - 0.01).abs() < 0.05e-3, "{name}: {x} m");
+        }
+    }
+}
