@@ -77,30 +77,21 @@ fn replay<C, const P: usize, const M: usize>(
     }
 }
 
-/// The mean of output `i` of `trace` from `from` seconds on (the true output).
-fn settled(trace: &Trace, i: usize, from: f64) -> f64 {
+/// The mean of column `c` of `trace` over `from` ≤ t < `to` seconds.
+fn mean(trace: &Trace, c: Column, (from, to): (f64, f64)) -> f64 {
     let t = column(trace, Column::Time);
-    let y = column(trace, Column::Output(i));
-    let tail: Vec<f64> = t
-        .iter()
-        .zip(&y)
-        .filter(|(t, _)| **t >= from)
-        .map(|(_, y)| *y)
+    let v = column(trace, c);
+    let window: Vec<f64> = (t.iter().zip(&v))
+        .filter(|(t, _)| **t >= from && **t < to)
+        .map(|(_, v)| *v)
         .collect();
-    tail.iter().sum::<f64>() / tail.len() as f64
+    assert!(!window.is_empty(), "no samples in [{from}, {to})");
+    window.iter().sum::<f64>() / window.len() as f64
 }
 
-/// The mean of input `j` of `trace` from `from` seconds on.
-fn settled_input(trace: &Trace, j: usize, from: f64) -> f64 {
-    let t = column(trace, Column::Time);
-    let u = column(trace, Column::Input(j));
-    let tail: Vec<f64> = t
-        .iter()
-        .zip(&u)
-        .filter(|(t, _)| **t >= from)
-        .map(|(_, u)| *u)
-        .collect();
-    tail.iter().sum::<f64>() / tail.len() as f64
+/// The mean of the true output `i` from `from` seconds to the end.
+fn settled(trace: &Trace, i: usize, from: f64) -> f64 {
+    mean(trace, Column::Output(i), (from, f64::INFINITY))
 }
 
 macro_rules! replay_all {
@@ -156,7 +147,7 @@ fn a_redesign_moves_the_operating_input_with_the_estimated_mass() {
     let hold = 1.3 * 9.81 * 0.5 * 0.5f64.sin();
     for (name, trace) in &traces {
         let q = settled(trace, 0, 5.0);
-        let u = settled_input(trace, 0, 5.0);
+        let u = mean(trace, Column::Input(0), (5.0, f64::INFINITY));
         assert!(
             (q - 0.5).abs() < 0.2f64.to_radians(),
             "{name}: settled at {q} rad"
@@ -185,7 +176,8 @@ fn a_motor_at_speed_a_tank_at_a_level_and_a_levitated_ball_hold_their_operating_
         let (_, traces) = simulate("speed_motor.icm", "hold");
         replay_all!(g, &traces, [cc, smh, itc]);
         for (name, trace) in &traces {
-            let (before, after) = (settled(trace, 0, 1.5), settled(trace, 0, 3.5));
+            let before = mean(trace, Column::Output(0), (1.5, 2.0));
+            let after = settled(trace, 0, 3.5);
             let tol = 0.01 * omega; // 1 % of the speed; the trigger threshold is 0.2 rad/s
             assert!((before - omega).abs() < tol, "{name}: {before} rad/s");
             assert!(

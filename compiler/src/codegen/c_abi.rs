@@ -183,33 +183,9 @@ fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
     let set_state = format_ident!("{p}_set_state");
     let state = format_ident!("{p}_state");
     let parameters = format_ident!("{p}_parameters");
-    let operating = format_ident!("{p}_operating_point");
+    let operating = operating_point_fn(p, slot);
     quote! {
-        /// Writes the operating point in force (absolute): x_eq (N_STATES doubles), u_eq
-        /// (N_INPUTS) and y_eq (N_OUTPUTS), the reference that regulates to it. A redesign at
-        /// an event moves it with the estimated parameters.
-        ///
-        /// # Safety
-        /// `x`, `u`, `y` point to room for N_STATES, N_INPUTS and N_OUTPUTS doubles.
-        #[no_mangle]
-        pub unsafe extern "C" fn #operating(x: *mut f64, u: *mut f64, y: *mut f64) -> i32 {
-            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
-            if x.is_null() || u.is_null() || y.is_null() {
-                return ICC_E_NULL;
-            }
-            let op = ctrl.op;
-            for (i, v) in op.x.iter().enumerate() {
-                x.add(i).write(*v);
-            }
-            for (j, v) in op.u.iter().enumerate() {
-                u.add(j).write(*v);
-            }
-            for (i, v) in op.y.iter().enumerate() {
-                y.add(i).write(*v);
-            }
-            ICC_OK
-        }
-
+        #operating
         /// Sets the plant-state estimate (N_STATES doubles): the initial estimate.
         ///
         /// # Safety
@@ -260,6 +236,37 @@ fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
                 theta.add(i).write(*v);
             }
             est.len() as i32
+        }
+    }
+}
+
+/// `_operating_point` of the controller in `slot`.
+fn operating_point_fn(p: &str, slot: &Ident) -> TokenStream {
+    let operating = format_ident!("{p}_operating_point");
+    quote! {
+        /// Writes the operating point in force (absolute): x_eq (N_STATES doubles), u_eq
+        /// (N_INPUTS) and y_eq (N_OUTPUTS), the reference that regulates to it. A redesign at
+        /// an event moves it with the estimated parameters.
+        ///
+        /// # Safety
+        /// `x`, `u`, `y` point to room for N_STATES, N_INPUTS and N_OUTPUTS doubles.
+        #[no_mangle]
+        pub unsafe extern "C" fn #operating(x: *mut f64, u: *mut f64, y: *mut f64) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            if x.is_null() || u.is_null() || y.is_null() {
+                return ICC_E_NULL;
+            }
+            let op = ctrl.op;
+            for (i, v) in op.x.iter().enumerate() {
+                x.add(i).write(*v);
+            }
+            for (j, v) in op.u.iter().enumerate() {
+                u.add(j).write(*v);
+            }
+            for (i, v) in op.y.iter().enumerate() {
+                y.add(i).write(*v);
+            }
+            ICC_OK
         }
     }
 }
