@@ -40,6 +40,7 @@ fn problem(file: &str, controller: &str) -> (Problem<S>, f64, f64, usize) {
         r: mat(&c.lqr_r),
         hold,
         delay: c.delay,
+        integrators: 0,
     };
     (pr, dmin, c.sample, (c.delay / c.sample).round() as usize)
 }

@@ -679,6 +679,9 @@ pub struct Controller {
     pub safe_output: Vec<f64>,
     /// The scalar its `scalar` statement asks for (`None`: not stated).
     pub scalar: Option<Scalar>,
+    /// Integral action: the outputs whose errors are integrated, with the LQR weight of each
+    /// integrator (empty without integral action).
+    pub integral: Vec<(usize, f64)>,
     /// The declaration.
     pub span: Span,
 }

@@ -18,7 +18,9 @@ use super::control::{
     redesign, redesign_with_lqr, Continuous, Intermittent, Matrices, Output, Timing,
 };
 use super::dense::Mat;
-use super::design::{design, luenberger_discrete, observer_gain, HoldSpec, Problem};
+use super::design::{
+    design, luenberger_discrete, observer_gain, with_integrators, HoldSpec, Problem,
+};
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
 use super::Result;
@@ -255,7 +257,10 @@ pub struct Report<const M: usize> {
 }
 
 /// Estimator, law and redesign, for N plant states, NA augmented states, M inputs, P outputs
-/// (and references), H hold states, delay-line capacity D and design capacity S.
+/// (and references), H hold states, delay-line capacity D, design capacity S and L design
+/// states: the plant's N and, with integral action, L − N integrals of output errors, which the
+/// loop accumulates itself (z += h·(y − w) for each integrated output, every sample with a
+/// finite measurement).
 #[derive(Clone, Copy, Debug)]
 pub struct Loop<
     Mo,
@@ -266,6 +271,7 @@ pub struct Loop<
     const H: usize,
     const D: usize,
     const S: usize,
+    const L: usize,
 > {
     /// The estimation model.
     pub model: Mo,
@@ -274,7 +280,12 @@ pub struct Loop<
     /// Which estimator.
     pub estimator: Estimator<NA, M, P>,
     /// The law.
-    pub law: Law<N, M, P, H, D>,
+    pub law: Law<L, M, P, H, D>,
+    /// The design state's integrators: entry N + k is the integral of output
+    /// `integral_outputs[N + k]`'s error, s × its unit (the first N entries are unused).
+    pub integral: SVector<Real, L>,
+    /// Which output each integrator integrates (entries below N, and any beyond P, none).
+    pub integral_outputs: [usize; L],
     /// The design problem (weights, hold, delay); A and B are replaced at redesign.
     pub problem: Problem<S>,
     /// Redesign policy.
@@ -357,32 +368,42 @@ impl<
         const H: usize,
         const D: usize,
         const S: usize,
-    > Loop<Mo, N, NA, M, P, H, D, S>
+        const L: usize,
+    > Loop<Mo, N, NA, M, P, H, D, S, L>
 where
     Mo: Model<NA, M, P>,
 {
     /// Assembles a loop about the operating point `op`; the filter's initial estimate is
-    /// absolute (a Luenberger observer's state is set from it).
+    /// absolute (a Luenberger observer's state is set from it). `integrated` lists the outputs
+    /// whose errors the L − N integrators accumulate, in the order of the design's integrator
+    /// states (extra entries are ignored; an integrator without one stays zero).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         model: Mo,
         filter: Filter<NA, P>,
         mut estimator: Estimator<NA, M, P>,
-        law: Law<N, M, P, H, D>,
+        law: Law<L, M, P, H, D>,
         problem: Problem<S>,
         policy: Policy,
         rebuild: Option<Rebuild<NA, N, M, P, S>>,
         sample: Real,
         op: OperatingPoint<N, M, P>,
+        integrated: &[usize],
     ) -> Self {
         if let Estimator::Luenberger(obs, _) = &mut estimator {
             obs.x = shifted(&filter.x, &op.x, -1.0);
+        }
+        let mut integral_outputs = [usize::MAX; L];
+        for (slot, &o) in integral_outputs.iter_mut().skip(N).zip(integrated) {
+            *slot = o;
         }
         Loop {
             model,
             filter,
             estimator,
             law,
+            integral: SVector::zeros(),
+            integral_outputs,
             problem,
             policy,
             adapt_from: 0.0,
@@ -433,7 +454,8 @@ where
     /// absolute).
     pub fn step(&mut self, t: Real, y: &SVector<Real, P>, w: &SVector<Real, P>) -> Report<M> {
         let status = self.estimate(y);
-        let (x, dw) = (self.state() - self.op.x, w - self.op.y);
+        self.integrate(y, w);
+        let (x, dw) = (self.design_state(), w - self.op.y);
         let event_now = match &self.law {
             Law::Intermittent(ic) => ic.would_trigger(&x, &dw),
             Law::Continuous(_) => true,
@@ -457,7 +479,7 @@ where
             }
         }
         // A redesign may have moved the operating point.
-        let (x, dw) = (self.state() - self.op.x, w - self.op.y);
+        let (x, dw) = (self.design_state(), w - self.op.y);
         let mut output = match &mut self.law {
             // The event was decided above (before a redesign changed x_ss), so it is not recomputed.
             Law::Intermittent(ic) => ic.step_with_event(&x, &dw, event_now),
@@ -471,6 +493,49 @@ where
             redesigned,
             redesign_failed: failed,
         }
+    }
+
+    /// The law's state: the estimate's deviation from the operating point, then the integrators.
+    fn design_state(&self) -> SVector<Real, L> {
+        let mut xi = self.integral;
+        for (v, (x, e)) in xi
+            .iter_mut()
+            .zip(self.filter.x.iter().zip(self.op.x.iter()))
+        {
+            *v = x - e;
+        }
+        xi
+    }
+
+    /// Accumulates each integrated output's error y − w over the sample (a non-finite
+    /// measurement or reference adds nothing).
+    fn integrate(&mut self, y: &SVector<Real, P>, w: &SVector<Real, P>) {
+        let h = self.sample;
+        for (z, &o) in self
+            .integral
+            .iter_mut()
+            .zip(self.integral_outputs.iter())
+            .skip(N)
+        {
+            if let (Some(yv), Some(wv)) = (y.get(o), w.get(o)) {
+                let e = yv - wv;
+                if e.is_finite() {
+                    *z += h * e;
+                }
+            }
+        }
+    }
+
+    /// The design system (A, B) for the plant's (A, B): augmented with the integrators of
+    /// integral action ([`with_integrators`]) from the output rows of the problem's C.
+    fn design_system(&self, a: Mat<S>, b: Mat<S>) -> Result<(Mat<S>, Mat<S>)> {
+        if L == N {
+            return Ok((a, b));
+        }
+        let c = self.problem.c.block(0, 0, P, N)?;
+        let outputs = self.integral_outputs.get(N..).unwrap_or(&[]);
+        let (aa, ba, _) = with_integrators(&a, &b, &c, outputs)?;
+        Ok((aa, ba))
     }
 
     fn estimate(&mut self, y: &SVector<Real, P>) -> Status {
@@ -550,7 +615,7 @@ where
                 }
                 HoldSpec::SystemMatched => return Err(super::Error::BadDimensions),
             }
-            let next = redesign::<S, N, M, P, H>(
+            let next = redesign::<S, L, M, P, H>(
                 &problem,
                 &ic.m,
                 sample,
@@ -580,8 +645,7 @@ where
             return Err(super::Error::NonFinite);
         };
         let mut problem = self.problem;
-        problem.a = next.a;
-        problem.b = next.b;
+        (problem.a, problem.b) = self.design_system(next.a, next.b)?;
         self.install(problem, next.op, How::Warm)
     }
 
@@ -630,7 +694,8 @@ where
                 Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
                 Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
             };
-            self.staged = Some((NewtonSteps::new(next.a, next.b, p0)?, next.op));
+            let (a, b) = self.design_system(next.a, next.b)?;
+            self.staged = Some((NewtonSteps::new(a, b, p0)?, next.op));
         }
         installed
     }
@@ -654,7 +719,7 @@ where
                 ic.set_design(next)
             }
             Law::Continuous(cc) => {
-                let fake: Matrices<N, M, P, N> = super::control::matrices_for_continuous(cc);
+                let fake: Matrices<L, M, P, L> = super::control::matrices_for_continuous(cc);
                 match how.design(&problem, &fake, self.sample, cc.delay_steps) {
                     Ok(m) => {
                         cc.set_design(&m);

@@ -31,7 +31,8 @@ impl<
         const H: usize,
         const D: usize,
         const S: usize,
-    > Controller<M, P> for Loop<Mo, N, NA, M, P, H, D, S>
+        const L: usize,
+    > Controller<M, P> for Loop<Mo, N, NA, M, P, H, D, S, L>
 where
     Mo: Model<NA, M, P>,
 {

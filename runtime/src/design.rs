@@ -25,7 +25,9 @@ pub enum HoldSpec {
     },
 }
 
-/// A linear design problem: ẋ = Ax + Bu, y = Cx, with LQR weights.
+/// A linear design problem: ẋ = Ax + Bu, y = Cx, with LQR weights. With integral action the
+/// last `integrators` states are the integrals of output errors, ż = C_I x − w_I
+/// ([`with_integrators`]), and A, B, C, Q are those of the augmented system.
 #[derive(Clone, Copy, Debug)]
 pub struct Problem<const S: usize> {
     /// A.
@@ -42,6 +44,35 @@ pub struct Problem<const S: usize> {
     pub hold: HoldSpec,
     /// Delay t_d, s.
     pub delay: Real,
+    /// How many of the last states are output integrators (0 without integral action).
+    pub integrators: usize,
+}
+
+/// The system augmented with the integrals of the outputs `outputs` (indices into C's rows):
+/// [ẋ; ż] = [[A, 0], [C_I, 0]] [x; z] + [B; 0] u, y = [C, 0] [x; z] — the design system of
+/// integral action. Without outputs it is (A, B, C) itself.
+pub fn with_integrators<const S: usize>(
+    a: &Mat<S>,
+    b: &Mat<S>,
+    c: &Mat<S>,
+    outputs: &[usize],
+) -> Result<(Mat<S>, Mat<S>, Mat<S>)> {
+    let (n, m, p, ni) = (a.rows(), b.cols(), c.rows(), outputs.len());
+    let (mut aa, mut ba, mut ca) = (
+        Mat::<S>::zeros(n + ni, n + ni)?,
+        Mat::<S>::zeros(n + ni, m)?,
+        Mat::<S>::zeros(p, n + ni)?,
+    );
+    aa.set_block(0, 0, a)?;
+    ba.set_block(0, 0, b)?;
+    ca.set_block(0, 0, c)?;
+    for (k, &o) in outputs.iter().enumerate() {
+        if o >= p {
+            return Err(Error::BadDimensions);
+        }
+        aa.set_block(n + k, 0, &c.block(o, 0, 1, n)?)?;
+    }
+    Ok((aa, ba, ca))
 }
 
 /// Everything the controller needs from one design.
@@ -246,7 +277,22 @@ pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<
 
 /// The rest of [`design`] once the LQR is solved: steady state and hold.
 pub fn design_with_lqr<const S: usize>(pr: &Problem<S>, lqr: Riccati<S>) -> Result<Design<S>> {
-    let (x_ss, u_ss) = steady_state(&pr.a, &pr.b, &pr.c)?;
+    let (x_ss, u_ss) = if pr.integrators == 0 {
+        steady_state(&pr.a, &pr.b, &pr.c)?
+    } else {
+        // The plant's steady state, the integrators' zero: at [x_ss; 0]·w the law's command is
+        // u_ss·w, which holds the reference; the integrators only take up what the model misses.
+        let (n, m, p) = (pr.a.rows(), pr.b.cols(), pr.c.rows());
+        let np = n.checked_sub(pr.integrators).ok_or(Error::BadDimensions)?;
+        let (xs, us) = steady_state(
+            &pr.a.block(0, 0, np, np)?,
+            &pr.b.block(0, 0, np, m)?,
+            &pr.c.block(0, 0, p, np)?,
+        )?;
+        let mut x_ss = Mat::<S>::zeros(n, xs.cols())?;
+        x_ss.set_block(0, 0, &xs)?;
+        (x_ss, us)
+    };
     let (a_h, k_h, hold_out) = match pr.hold {
         HoldSpec::SystemMatched => {
             let a_c = pr.a.sub(&pr.b.mul(&lqr.k)?)?;

@@ -26,6 +26,7 @@ fn problem(hold: HoldSpec, delay: f64) -> Problem<16> {
         r,
         hold,
         delay,
+        integrators: 0,
     }
 }
 

@@ -29,6 +29,7 @@ fn tulip_ice_balances_from_a_lean() {
         r: mat(&c.lqr_r),
         hold: HoldSpec::SystemMatched,
         delay: c.delay,
+        integrators: 0,
     };
     let delay_steps = (c.delay / c.sample).round() as usize;
     let des = design(&pr, None).expect("design");

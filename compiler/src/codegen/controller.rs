@@ -26,10 +26,11 @@ pub fn controller_items(
         .design_of(c)
         .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?;
     let lin = &design.linearization;
-    let (n, m) = (plant.states.len(), plant.inputs.len());
-    let (hold_spec, nh) = hold_spec(c, n, m);
+    let (l, m) = (crate::design::design_states(model, c), plant.inputs.len());
+    let (hold_spec, nh) = hold_spec(c, l, m);
     let (delay_steps, s_steps) = crate::design::delay_samples(c);
-    let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, n);
+    let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, l);
+    let (integral_consts, problem) = design_problem(c, &hold_spec);
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
@@ -58,12 +59,13 @@ pub fn controller_items(
         pub const H: usize = #nh;
         /// Capacity of the delay lines, samples.
         pub const D: usize = #dcap;
+        #integral_consts
         #op_consts
         #(#consts)*
         #(#discrete_consts)*
         #estimator_consts
         /// The ready controller: estimator, design and law wired together.
-        pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S>;
+        pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L>;
         fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
             ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
         }
@@ -73,13 +75,13 @@ pub fn controller_items(
         /// `DESIGN_*` and `OBSERVER_*` constants.
         /// Redesigns at run time start from it. Every failure is an error, never a panic.
         pub fn new() -> ic_runtime::Result<Controller> {
-            let problem = ic_runtime::design::Problem { a: dense(&A0)?, b: dense(&B0)?, c: dense(&C0)?, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY };
+            #problem
             let design = #matrices;
             let law = ic_runtime::adaptive::Law::from_matrices(design, #law_spec)?;
             #filter
             let estimator = #estimator;
             let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-            Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op))
+            Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op, &INTEGRATED))
         }
         /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
         /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -87,6 +89,31 @@ pub fn controller_items(
             controller.step_array(t, y, w)
         }
     })
+}
+
+/// The design problem's construction in `new()` and the constants of integral action: `L`
+/// (the design states) and `INTEGRATED` (the integrated outputs), with the design system
+/// augmented by the runtime's `with_integrators` when there are any.
+fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, TokenStream) {
+    let integrated: Vec<usize> = c.integral.iter().map(|i| i.0).collect();
+    let (ni, l) = (integrated.len(), c.lqr_q.len() + integrated.len());
+    let consts = quote! {
+        /// States of the design system: the plant's, then one integrator per integrated output.
+        pub const L: usize = #l;
+        /// The outputs whose errors the integrators of integral action accumulate.
+        pub const INTEGRATED: [usize; #ni] = [#(#integrated),*];
+    };
+    let system = match ni {
+        0 => quote!(let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);),
+        _ => {
+            quote!(let (a, b, c) = ic_runtime::design::with_integrators(&dense(&A0)?, &dense(&B0)?, &dense(&C0)?, &INTEGRATED)?;)
+        }
+    };
+    let problem = quote! {
+        #system
+        let problem = ic_runtime::design::Problem { a, b, c, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY, integrators: #ni };
+    };
+    (consts, problem)
 }
 
 /// The operating point's constants: `X_OP`, `U_OP`, `Y_OP` and `TRIMMED`.
@@ -182,9 +209,24 @@ fn law_spec(
                 _ => quote!(ic_runtime::control::Trigger::PredictionError),
             };
             let timing = quote!(ic_runtime::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind });
+            // The integrators carry no trigger weight: events come from the plant's states.
+            let padded = (0..n)
+                .map(|i| {
+                    (0..n)
+                        .map(|j| {
+                            trigger
+                                .weights
+                                .get(i)
+                                .and_then(|r| r.get(j))
+                                .copied()
+                                .unwrap_or(0.0)
+                        })
+                        .collect()
+                })
+                .collect();
             (
                 quote!(ic_runtime::adaptive::LawSpec::Intermittent { timing: #timing, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) }),
-                trigger.weights.clone(),
+                padded,
             )
         }
         Law::Continuous => (

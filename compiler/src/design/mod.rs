@@ -19,8 +19,8 @@ pub mod sanity;
 mod tests;
 pub mod verify;
 pub use offline::{
-    capacity, delay_samples, design_params, hold_spec, hold_states, offline, offline_at,
-    DiscreteDesign, Observer, Offline, CAPACITY, MAX_CAPACITY,
+    capacity, delay_samples, design_params, design_states, design_weight, hold_spec, hold_states,
+    offline, offline_at, DiscreteDesign, Observer, Offline, CAPACITY, MAX_CAPACITY,
 };
 
 use std::ops::Deref;

@@ -36,8 +36,33 @@ pub fn hold_states(model: &ir::Model, c: &ir::Controller) -> usize {
             hold: Hold::Tapping { n, .. },
             ..
         } => plant.inputs.len() * n,
-        _ => plant.states.len(),
+        _ => design_states(model, c),
     }
+}
+
+/// The states of `c`'s design system: the design plant's and one integrator per integrated
+/// output.
+pub fn design_states(model: &ir::Model, c: &ir::Controller) -> usize {
+    model.plants[c.design_plant].states.len() + c.integral.len()
+}
+
+/// The LQR state weight of `c`'s design system: Q_c, then the integrators' weights on the
+/// diagonal.
+pub fn design_weight(c: &ir::Controller) -> ir::Mat {
+    let (n, ni) = (c.lqr_q.len(), c.integral.len());
+    (0..n + ni)
+        .map(|i| {
+            (0..n + ni)
+                .map(
+                    |j| match (c.lqr_q.get(i), c.integral.get(i.wrapping_sub(n))) {
+                        (Some(row), _) => row.get(j).copied().unwrap_or(0.0),
+                        (None, Some(&(_, w))) if i == j => w,
+                        _ => 0.0,
+                    },
+                )
+                .collect()
+        })
+        .collect()
 }
 
 /// The matrix capacity `c`'s design routines need: the Hamiltonian (2n), the hold and
@@ -46,7 +71,7 @@ pub fn hold_states(model: &ir::Model, c: &ir::Controller) -> usize {
 pub fn capacity(model: &ir::Model, c: &ir::Controller) -> usize {
     let plant = &model.plants[c.design_plant];
     let (n, m, nh) = (
-        plant.states.len(),
+        design_states(model, c),
         plant.inputs.len(),
         hold_states(model, c),
     );
@@ -259,14 +284,18 @@ fn design_with<const S: usize>(
         to_mat::<S>(&lin.c)?,
     );
     let hold = hold_spec(&controller.law);
+    let integrated: Vec<usize> = controller.integral.iter().map(|i| i.0).collect();
+    let (da, db, dc) = ic_runtime::design::with_integrators(&a, &b, &c, &integrated)
+        .map_err(err("the integral action"))?;
     let problem = Problem {
-        a,
-        b,
-        c,
-        q: to_mat(&controller.lqr_q)?,
+        a: da,
+        b: db,
+        c: dc,
+        q: to_mat(&design_weight(controller))?,
         r: to_mat(&controller.lqr_r)?,
         hold,
         delay: controller.delay,
+        integrators: integrated.len(),
     };
     let d = design(&problem, None).map_err(err("the design failed"))?;
     let (e_pp, e_ph) = d.e_blocks(&problem).map_err(err("predictor"))?;
@@ -283,17 +312,20 @@ fn design_with<const S: usize>(
     )
     .map_err(err("the discretisation failed"))?;
     let (l, observer) = linear_estimator::<S>(controller, &a, &b, &c)?.unzip();
-    let n = plant.states.len();
+    let n = problem.a.rows();
     let closed = nalgebra::DMatrix::from_fn(n, n, |i, j| {
-        lin.a[i][j]
+        problem.a.at(i, j)
             - (0..plant.inputs.len())
-                .map(|k| lin.b[i][k] * d.lqr.k.at(k, j))
+                .map(|k| problem.b.at(i, k) * d.lqr.k.at(k, j))
                 .sum::<f64>()
     });
     let poles = super::linalg::eigenvalues(&closed)
         .ok_or("the closed-loop poles could not be computed (the loop matrix is not finite, or its eigenvalue iteration did not converge)")?;
+    let integrators = controller.integral.iter();
     Ok(Offline {
-        states: plant.states.clone(),
+        states: (plant.states.iter().cloned())
+            .chain(integrators.map(|&(o, _)| format!("∫{}", plant.outputs[o])))
+            .collect(),
         a: lin.a.clone(),
         b: lin.b.clone(),
         c: lin.c.clone(),

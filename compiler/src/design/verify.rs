@@ -149,6 +149,7 @@ pub fn controller(
         };
         diags.extend(at.modes(&see, Side::Outputs));
     }
+    diags.extend(integral_holdable(c, plant, &a, &b, &cm));
     if diags.iter().any(|d| !d.is_warning()) {
         return (diags, None);
     }
@@ -349,6 +350,53 @@ impl DesignPoint<'_> {
             .with_note("measure one of these states (add it to `output`) or remove the mode from the model"),
         }
     }
+}
+
+/// Integral action needs the inputs to hold the integrated outputs at any constant value: the
+/// integrators are stabilisable exactly when [[A, B], [C_I, 0]] has full row rank (no
+/// transmission zero at s = 0 for those outputs). An error at the controller otherwise.
+fn integral_holdable(
+    c: &ir::Controller,
+    plant: &ir::Plant,
+    a: &nalgebra::DMatrix<f64>,
+    b: &nalgebra::DMatrix<f64>,
+    cm: &nalgebra::DMatrix<f64>,
+) -> Option<Diagnostic> {
+    let (n, m, ni) = (a.nrows(), b.ncols(), c.integral.len());
+    if ni == 0 {
+        return None;
+    }
+    let mut big = nalgebra::DMatrix::zeros(n + ni, n + m);
+    big.view_mut((0, 0), (n, n)).copy_from(a);
+    big.view_mut((0, n), (n, m)).copy_from(b);
+    for (k, &(o, _)) in c.integral.iter().enumerate() {
+        big.view_mut((n + k, 0), (1, n)).copy_from(&cm.row(o));
+    }
+    if crate::design::rank(&big) == n + ni {
+        return None;
+    }
+    let outputs: Vec<String> = c
+        .integral
+        .iter()
+        .map(|&(o, _)| format!("`{}`", plant.outputs[o]))
+        .collect();
+    Some(
+        Diagnostic::error(
+            c.span,
+            format!(
+                "controller `{}` integrates {} but its inputs cannot hold {} at a constant value",
+                c.name,
+                outputs.join(", "),
+                if ni == 1 { "it" } else { "them" }
+            ),
+            "this controller",
+        )
+        .with_note(format!(
+            "[[A, B], [C_I, 0]] has rank {} below {} (a transmission zero at s = 0, or more integrated outputs than inputs): the integrator can never settle; integrate fewer or other outputs",
+            crate::design::rank(&big),
+            n + ni
+        )),
+    )
 }
 
 /// Warns about a scenario reference that controller `c` will not follow: an output whose steady

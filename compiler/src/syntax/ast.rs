@@ -208,6 +208,11 @@ pub enum ControllerStmt {
         clauses: Vec<(Ident, Expr)>,
     },
     Delay(Expr),
+    /// `integral on (OUTPUTS) [weight W]`: integral action on these outputs' errors.
+    Integral {
+        outputs: Vec<Ident>,
+        weight: Option<Expr>,
+    },
     Redesign(Ident),
     DesignModel(Ident),
     SafeOutput(Expr),

@@ -364,6 +364,17 @@ impl Ctx {
                 }
             }
             Rule::lqr_stmt => ControllerStmt::Lqr(self.assignments(a.collect())?),
+            Rule::integral_stmt => {
+                let outputs = a
+                    .next()
+                    .map(|p| self.parse_ident_list(p))
+                    .unwrap_or_default();
+                let weight = match a.next() {
+                    Some(p) => Some(self.parse_expr(p)?),
+                    None => None,
+                };
+                ControllerStmt::Integral { outputs, weight }
+            }
             Rule::trigger_stmt => {
                 let kind = self.ident_arg(&mut a)?;
                 let mut on = None;

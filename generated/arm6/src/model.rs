@@ -15450,7 +15450,7 @@ pub mod smh_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 12usize]; 12usize] = [
         [100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -15544,6 +15544,10 @@ pub mod smh_ekf {
     pub const H: usize = 12usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 12usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [
@@ -16804,6 +16808,7 @@ pub mod smh_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -16863,14 +16868,16 @@ pub mod smh_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -16919,6 +16926,7 @@ pub mod smh_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -17014,7 +17022,7 @@ pub mod smh_ukf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 12usize]; 12usize] = [
         [100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -17114,6 +17122,10 @@ pub mod smh_ukf {
     pub const H: usize = 12usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 12usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [
@@ -18374,6 +18386,7 @@ pub mod smh_ukf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -18433,14 +18446,16 @@ pub mod smh_ukf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -18489,6 +18504,7 @@ pub mod smh_ukf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

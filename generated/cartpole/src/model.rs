@@ -995,7 +995,7 @@ pub mod cc_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [10.0, 0.0, 0.0, 0.0],
         [0.0, 10.0, 0.0, 0.0],
@@ -1037,6 +1037,10 @@ pub mod cc_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -1197,6 +1201,7 @@ pub mod cc_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1253,14 +1258,16 @@ pub mod cc_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1301,6 +1308,7 @@ pub mod cc_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1395,7 +1403,7 @@ pub mod smh_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [10.0, 0.0, 0.0, 0.0],
         [0.0, 10.0, 0.0, 0.0],
@@ -1437,6 +1445,10 @@ pub mod smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -1597,6 +1609,7 @@ pub mod smh_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1653,14 +1666,16 @@ pub mod smh_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1709,6 +1724,7 @@ pub mod smh_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1803,7 +1819,7 @@ pub mod itc_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [10.0, 0.0, 0.0, 0.0],
         [0.0, 10.0, 0.0, 0.0],
@@ -1845,6 +1861,10 @@ pub mod itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -1989,6 +2009,7 @@ pub mod itc_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -2045,10 +2066,11 @@ pub mod itc_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -2058,6 +2080,7 @@ pub mod itc_ekf {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -2106,6 +2129,7 @@ pub mod itc_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

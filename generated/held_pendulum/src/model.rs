@@ -552,7 +552,7 @@ pub mod cc_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -587,6 +587,10 @@ pub mod cc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -660,6 +664,7 @@ pub mod cc_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -716,14 +721,16 @@ pub mod cc_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -764,6 +771,7 @@ pub mod cc_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -858,7 +866,7 @@ pub mod smh_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -893,6 +901,10 @@ pub mod smh_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -966,6 +978,7 @@ pub mod smh_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1022,14 +1035,16 @@ pub mod smh_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1078,6 +1093,7 @@ pub mod smh_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1172,7 +1188,7 @@ pub mod itc_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -1207,6 +1223,10 @@ pub mod itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -1281,6 +1301,7 @@ pub mod itc_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1337,10 +1358,11 @@ pub mod itc_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -1350,6 +1372,7 @@ pub mod itc_ekf {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1398,6 +1421,7 @@ pub mod itc_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1490,7 +1514,7 @@ pub mod cc_ukf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -1531,6 +1555,10 @@ pub mod cc_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -1604,6 +1632,7 @@ pub mod cc_ukf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1660,14 +1689,16 @@ pub mod cc_ukf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1708,6 +1739,7 @@ pub mod cc_ukf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1802,7 +1834,7 @@ pub mod smh_ukf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -1843,6 +1875,10 @@ pub mod smh_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -1916,6 +1952,7 @@ pub mod smh_ukf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1972,14 +2009,16 @@ pub mod smh_ukf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -2028,6 +2067,7 @@ pub mod smh_ukf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -2122,7 +2162,7 @@ pub mod itc_ukf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -2163,6 +2203,10 @@ pub mod itc_ukf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -2237,6 +2281,7 @@ pub mod itc_ukf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -2293,10 +2338,11 @@ pub mod itc_ukf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -2306,6 +2352,7 @@ pub mod itc_ukf {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -2354,6 +2401,7 @@ pub mod itc_ukf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

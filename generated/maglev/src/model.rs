@@ -474,7 +474,7 @@ pub mod cc_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10000.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -499,6 +499,10 @@ pub mod cc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.01, 0.0];
@@ -569,6 +573,7 @@ pub mod cc_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -580,14 +585,16 @@ pub mod cc_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -628,6 +635,7 @@ pub mod cc_ekf {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -720,7 +728,7 @@ pub mod smh_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10000.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -745,6 +753,10 @@ pub mod smh_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.01, 0.0];
@@ -815,6 +827,7 @@ pub mod smh_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -826,14 +839,16 @@ pub mod smh_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -882,6 +897,7 @@ pub mod smh_ekf {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -974,7 +990,7 @@ pub mod itc_ekf {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10000.0, 0.0], [0.0, 1.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -999,6 +1015,10 @@ pub mod itc_ekf {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.01, 0.0];
@@ -1070,6 +1090,7 @@ pub mod itc_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1081,10 +1102,11 @@ pub mod itc_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -1094,6 +1116,7 @@ pub mod itc_ekf {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1142,6 +1165,7 @@ pub mod itc_ekf {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

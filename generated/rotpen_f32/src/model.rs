@@ -2313,7 +2313,7 @@ pub mod smh_ekf {
     pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f32 = 0.003;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f32; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -2373,6 +2373,10 @@ pub mod smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -2573,6 +2577,7 @@ pub mod smh_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f32; C]; R],
@@ -2630,14 +2635,16 @@ pub mod smh_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::f32::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -2686,6 +2693,7 @@ pub mod smh_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -2781,7 +2789,7 @@ pub mod smh_ukf {
     pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f32 = 0.003;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f32; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -2847,6 +2855,10 @@ pub mod smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -3047,6 +3059,7 @@ pub mod smh_ukf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f32; C]; R],
@@ -3104,14 +3117,16 @@ pub mod smh_ukf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::f32::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -3160,6 +3175,7 @@ pub mod smh_ukf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -3255,7 +3271,7 @@ pub mod rt_smh_ekf {
     pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f32 = 0.003;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f32; 4usize]; 4usize] = [
         [1.5, 0.0, 0.0, 0.0],
         [0.0, 1.5, 0.0, 0.0],
@@ -3313,6 +3329,10 @@ pub mod rt_smh_ekf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -3523,6 +3543,7 @@ pub mod rt_smh_ekf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f32; C]; R],
@@ -3579,14 +3600,16 @@ pub mod rt_smh_ekf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::f32::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -3635,6 +3658,7 @@ pub mod rt_smh_ekf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -3731,7 +3755,7 @@ pub mod rt_smh_ekf_spread {
     pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f32 = 0.003;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f32; 4usize]; 4usize] = [
         [1.5, 0.0, 0.0, 0.0],
         [0.0, 1.5, 0.0, 0.0],
@@ -3789,6 +3813,10 @@ pub mod rt_smh_ekf_spread {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -3999,6 +4027,7 @@ pub mod rt_smh_ekf_spread {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f32; C]; R],
@@ -4055,14 +4084,16 @@ pub mod rt_smh_ekf_spread {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::f32::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -4111,6 +4142,7 @@ pub mod rt_smh_ekf_spread {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -4206,7 +4238,7 @@ pub mod rt_smh_ukf {
     pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f32 = 0.003;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f32; 4usize]; 4usize] = [
         [1.5, 0.0, 0.0, 0.0],
         [0.0, 1.5, 0.0, 0.0],
@@ -4270,6 +4302,10 @@ pub mod rt_smh_ukf {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -4480,6 +4516,7 @@ pub mod rt_smh_ukf {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f32; C]; R],
@@ -4536,14 +4573,16 @@ pub mod rt_smh_ukf {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::f32::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::f32::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::f32::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::f32::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -4592,6 +4631,7 @@ pub mod rt_smh_ukf {
                 Some(rebuild),
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

@@ -232,7 +232,7 @@ pub mod smh_luenberger {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -251,6 +251,10 @@ pub mod smh_luenberger {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -500,6 +504,7 @@ pub mod smh_luenberger {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -511,14 +516,16 @@ pub mod smh_luenberger {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -578,6 +585,7 @@ pub mod smh_luenberger {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -670,7 +678,7 @@ pub mod smh_kalman {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -689,6 +697,10 @@ pub mod smh_kalman {
     pub const H: usize = 4usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -921,6 +933,7 @@ pub mod smh_kalman {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -932,14 +945,16 @@ pub mod smh_kalman {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -995,6 +1010,7 @@ pub mod smh_kalman {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1087,7 +1103,7 @@ pub mod itc_luenberger {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -1106,6 +1122,10 @@ pub mod itc_luenberger {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -1305,6 +1325,7 @@ pub mod itc_luenberger {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1316,10 +1337,11 @@ pub mod itc_luenberger {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -1329,6 +1351,7 @@ pub mod itc_luenberger {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1388,6 +1411,7 @@ pub mod itc_luenberger {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1480,7 +1504,7 @@ pub mod itc_kalman {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.01;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 4usize]; 4usize] = [
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -1499,6 +1523,10 @@ pub mod itc_kalman {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 11usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -1681,6 +1709,7 @@ pub mod itc_kalman {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1692,10 +1721,11 @@ pub mod itc_kalman {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -1705,6 +1735,7 @@ pub mod itc_kalman {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1760,6 +1791,7 @@ pub mod itc_kalman {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

@@ -196,7 +196,7 @@ pub mod cc {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 1usize]; 1usize] = [[10.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -210,6 +210,10 @@ pub mod cc {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 1usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.4];
@@ -273,6 +277,7 @@ pub mod cc {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -284,14 +289,16 @@ pub mod cc {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -339,6 +346,7 @@ pub mod cc {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -431,7 +439,7 @@ pub mod smh {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 1usize]; 1usize] = [[10.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -445,6 +453,10 @@ pub mod smh {
     pub const H: usize = 1usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 1usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.4];
@@ -510,6 +522,7 @@ pub mod smh {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -521,14 +534,16 @@ pub mod smh {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -588,6 +603,7 @@ pub mod smh {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -680,7 +696,7 @@ pub mod itc {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 1usize]; 1usize] = [[10.0]];
     /// LQR input weight R_c.
     pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
@@ -694,6 +710,10 @@ pub mod itc {
     pub const H: usize = 2usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 1usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.4];
@@ -763,6 +783,7 @@ pub mod itc {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -774,10 +795,11 @@ pub mod itc {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::Tapping {
@@ -787,6 +809,7 @@ pub mod itc {
                 full: true,
             },
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -842,6 +865,7 @@ pub mod itc {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

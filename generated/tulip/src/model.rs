@@ -1162,7 +1162,7 @@ pub mod cc_medium {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1185,6 +1185,10 @@ pub mod cc_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -1665,6 +1669,7 @@ pub mod cc_medium {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -1676,14 +1681,16 @@ pub mod cc_medium {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -1727,6 +1734,7 @@ pub mod cc_medium {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -1820,7 +1828,7 @@ pub mod icc_medium {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -1843,6 +1851,10 @@ pub mod icc_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -2323,6 +2335,7 @@ pub mod icc_medium {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -2334,14 +2347,16 @@ pub mod icc_medium {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -2393,6 +2408,7 @@ pub mod icc_medium {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -2486,7 +2502,7 @@ pub mod ice_medium {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -2509,6 +2525,10 @@ pub mod ice_medium {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -2989,6 +3009,7 @@ pub mod ice_medium {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -3000,14 +3021,16 @@ pub mod ice_medium {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -3059,6 +3082,7 @@ pub mod ice_medium {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -3150,7 +3174,7 @@ pub mod cc_high {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -3173,6 +3197,10 @@ pub mod cc_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -3653,6 +3681,7 @@ pub mod cc_high {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -3664,14 +3693,16 @@ pub mod cc_high {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -3715,6 +3746,7 @@ pub mod cc_high {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -3808,7 +3840,7 @@ pub mod icc_high {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -3831,6 +3863,10 @@ pub mod icc_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -4311,6 +4347,7 @@ pub mod icc_high {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -4322,14 +4359,16 @@ pub mod icc_high {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -4381,6 +4420,7 @@ pub mod icc_high {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -4474,7 +4514,7 @@ pub mod ice_high {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -4497,6 +4537,10 @@ pub mod ice_high {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -4977,6 +5021,7 @@ pub mod ice_high {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -4988,14 +5033,16 @@ pub mod ice_high {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -5047,6 +5094,7 @@ pub mod ice_high {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -5138,7 +5186,7 @@ pub mod cc_low {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -5161,6 +5209,10 @@ pub mod cc_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -5641,6 +5693,7 @@ pub mod cc_low {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -5652,14 +5705,16 @@ pub mod cc_low {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -5703,6 +5758,7 @@ pub mod cc_low {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -5796,7 +5852,7 @@ pub mod icc_low {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -5819,6 +5875,10 @@ pub mod icc_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -6299,6 +6359,7 @@ pub mod icc_low {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -6310,14 +6371,16 @@ pub mod icc_low {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -6369,6 +6432,7 @@ pub mod icc_low {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }
@@ -6462,7 +6526,7 @@ pub mod ice_low {
     pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c.
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
     pub const LQR_Q: [[f64; 6usize]; 6usize] = [
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -6485,6 +6549,10 @@ pub mod ice_low {
     pub const H: usize = 6usize;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 8usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
     /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
     /// the hold and the predictor work in deviations from it.
     pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -6965,6 +7033,7 @@ pub mod ice_low {
         H,
         D,
         S,
+        L,
     >;
     fn dense<const R: usize, const C: usize>(
         m: &[[f64; C]; R],
@@ -6976,14 +7045,16 @@ pub mod ice_low {
     /// `DESIGN_*` and `OBSERVER_*` constants.
     /// Redesigns at run time start from it. Every failure is an error, never a panic.
     pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
         let problem = ic_runtime::design::Problem {
-            a: dense(&A0)?,
-            b: dense(&B0)?,
-            c: dense(&C0)?,
+            a,
+            b,
+            c,
             q: dense(&LQR_Q)?,
             r: dense(&LQR_R)?,
             hold: ic_runtime::design::HoldSpec::SystemMatched,
             delay: DELAY,
+            integrators: 0usize,
         };
         let design = ic_runtime::control::Matrices {
             k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
@@ -7035,6 +7106,7 @@ pub mod ice_low {
                 None,
                 SAMPLE,
                 op,
+                &INTEGRATED,
             ),
         )
     }

@@ -19,6 +19,7 @@ const CONTROLLER_STATEMENTS: &[(&str, &str)] = &[
     ("hold", "hold system_matched | hold tapping(p = P, N = N, horizon = T, cost = terminal|full)"),
     ("trigger", "trigger prediction_error|closed_loop_error|clock [on (STATES)] [weights Q_t] [threshold q] [min_interval T] [sampling_delay T]"),
     ("delay", "delay T"),
+    ("integral", "integral on (OUTPUTS) [weight W | weight (W1, W2, ...)]"),
     ("redesign", "redesign never|at_events|every_sample|spread"),
     ("design_model", "design_model PLANT"),
     ("safe_output", "safe_output VALUE"),
@@ -44,6 +45,7 @@ struct Slots<'a> {
     hold: Option<(&'a Expr, Span)>,
     trigger: Option<(&'a ControllerStmt, Span)>,
     delay: Option<(&'a Expr, Span)>,
+    integral: Option<(&'a ControllerStmt, Span)>,
     redesign: Option<(&'a Ident, Span)>,
     design_model: Option<(&'a Ident, Span)>,
     safe_output: Option<(&'a Expr, Span)>,
@@ -105,6 +107,10 @@ impl Checker {
         let scalar = s
             .scalar
             .and_then(|(id, _)| self.scalar(id, &block.name.name));
+        let integral = match s.integral {
+            Some((stmt, _)) => self.integral(stmt, &design, &scope, &mats),
+            None => Some(Vec::new()),
+        };
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
         }
@@ -126,8 +132,63 @@ impl Checker {
             estimator,
             safe_output,
             scalar,
+            integral: integral?,
             span: block.name.span,
         })
+    }
+
+    /// `integral on (OUTPUTS) [weight W]`: each output once, with a positive weight (one for
+    /// all, or one per output; default 1).
+    fn integral(
+        &mut self,
+        stmt: &ControllerStmt,
+        design: &ir::Plant,
+        scope: &Scope,
+        mats: &BTreeMap<String, Mat>,
+    ) -> Option<Vec<(usize, f64)>> {
+        let ControllerStmt::Integral { outputs, weight } = stmt else {
+            return None;
+        };
+        let candidates: Vec<&str> = design.outputs.iter().map(String::as_str).collect();
+        let mut found: Vec<(usize, Span)> = Vec::new();
+        for o in outputs {
+            let Some(i) = design.outputs.iter().position(|y| *y == o.name) else {
+                self.unknown("output", o, &candidates);
+                continue;
+            };
+            if let Some((_, first)) = found.iter().find(|(j, _)| *j == i) {
+                let first = *first;
+                self.diags.push(
+                    Diagnostic::error(
+                        o.span,
+                        format!("output `{}` is integrated twice", o.name),
+                        "second time",
+                    )
+                    .with_label(first, "first here"),
+                );
+                continue;
+            }
+            found.push((i, o.span));
+        }
+        let k = found.len();
+        let weights = match weight {
+            None => vec![1.0; k],
+            Some(e) if matches!(e.kind, ExprKind::Tuple(_) | ExprKind::Matrix(_)) => {
+                self.vector(e, k, scope, mats, "the integral weights")?
+            }
+            Some(e) => vec![self.constant(e, scope)?; k],
+        };
+        if let (Some(e), Some(w)) = (
+            weight,
+            weights.iter().find(|w| !(w.is_finite() && **w > 0.0)),
+        ) {
+            self.diags.push(
+                Diagnostic::error(e.span, format!("an integral weight must be positive and finite, not {w}"), "not a weight")
+                    .with_note("the weight is the LQR weight of the integrator state: larger removes an offset faster"),
+            );
+            return None;
+        }
+        (found.len() == outputs.len()).then(|| found.iter().map(|f| f.0).zip(weights).collect())
     }
 
     /// `scalar f64|f32`, which every controller that states one must agree on: a crate
@@ -246,6 +307,9 @@ impl Checker {
                     self.once(&mut s.trigger, &stmt.kind, span, "`trigger`")
                 }
                 ControllerStmt::Delay(e) => self.once(&mut s.delay, e, span, "`delay`"),
+                ControllerStmt::Integral { .. } => {
+                    self.once(&mut s.integral, &stmt.kind, span, "`integral`")
+                }
                 ControllerStmt::Redesign(id) => self.once(&mut s.redesign, id, span, "`redesign`"),
                 ControllerStmt::DesignModel(id) => {
                     self.once(&mut s.design_model, id, span, "`design_model`")

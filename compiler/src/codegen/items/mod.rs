@@ -682,7 +682,11 @@ fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStrea
     let delay = number(c.delay);
     let doc = doc::controller_doc(ctx.plant, c, ctx.dynamics.f.is_some(), ctx.crate_name);
     let safe = c.safe_output.iter().map(|&v| number(v));
-    let q = matrix_const("LQR_Q", " LQR state weight Q_c.", &c.lqr_q);
+    let q = matrix_const(
+        "LQR_Q",
+        " LQR state weight Q_c (with integral action: then the integrators' weights).",
+        &crate::design::design_weight(c),
+    );
     let r = matrix_const("LQR_R", " LQR input weight R_c.", &c.lqr_r);
     let design_params = {
         let vals = c.params.iter().map(|&v| number(v));
