@@ -648,6 +648,17 @@ impl Estimator {
     }
 }
 
+/// Integral action: the outputs whose errors are integrated, with the LQR weight of each
+/// integrator, and whether the loop prevents wind-up against the actuator's limit.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Integral {
+    /// (output, weight) per integrator, in the order of the design's integrator states.
+    pub outputs: Vec<(usize, f64)>,
+    /// Conditional integration against the actuator's saturation (`anti_windup conditional`,
+    /// the default), or none.
+    pub anti_windup: bool,
+}
+
 /// A controller block.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Controller {
@@ -679,9 +690,8 @@ pub struct Controller {
     pub safe_output: Vec<f64>,
     /// The scalar its `scalar` statement asks for (`None`: not stated).
     pub scalar: Option<Scalar>,
-    /// Integral action: the outputs whose errors are integrated, with the LQR weight of each
-    /// integrator (empty without integral action).
-    pub integral: Vec<(usize, f64)>,
+    /// Integral action (none when its outputs are empty).
+    pub integral: Integral,
     /// The declaration.
     pub span: Span,
 }

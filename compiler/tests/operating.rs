@@ -122,3 +122,54 @@ fn every_existing_model_still_checks() {
         );
     }
 }
+
+#[test]
+fn integral_statements_are_checked() {
+    let plant = "plant p { state v, x; input u; output x, v; A = [0, 0; 1, 0]; B = [1; 0]; C = [0, 1; 1, 0] }\n";
+    let controller = |integral: &str| {
+        format!("{plant}controller c for p {{ sample 1 ms; lqr Q = diag(1, 1), R = 1; continuous; {integral} }}\n")
+    };
+    // Holding the position at any value is possible: accepted, with the integrator as a design
+    // state named after its output.
+    let (rc, err) = check_text("ok", &controller("integral on (x) weight 10"));
+    assert_eq!(rc, 0, "{err}");
+    for (name, integral, expect) in [
+        ("unknown", "integral on (y)", "unknown output `y`"),
+        ("twice", "integral on (x, x)", "integrated twice"),
+        ("weight", "integral on (x) weight -1", "must be positive"),
+        (
+            "count",
+            "integral on (x, v) weight (1, 2, 3)",
+            "must have 2 entries",
+        ),
+        (
+            "windup",
+            "integral on (x) anti_windup sometimes",
+            "unknown anti-windup",
+        ),
+        // A constant speed makes the position run away: no input holds v ≠ 0 at rest.
+        (
+            "unholdable",
+            "integral on (v)",
+            "cannot hold it at a constant value",
+        ),
+        (
+            "both",
+            "integral on (x, v)",
+            "cannot hold them at a constant value",
+        ),
+    ] {
+        let (rc, err) = check_text(name, &controller(integral));
+        assert_eq!(rc, 1, "{integral}: {err}");
+        assert!(err.contains(expect), "{integral}: {err}");
+    }
+    let design = json(&[
+        "design",
+        "models/held_pendulum.icm",
+        "--controller",
+        "cc_pi",
+        "--json",
+    ]);
+    assert_eq!(design["states"], serde_json::json!(["q", "q_dot", "∫q"]));
+    assert_eq!(vector(&design["k"][0]).len(), 3);
+}

@@ -168,6 +168,11 @@ pub struct Rebuilt<const N: usize, const M: usize, const P: usize, const S: usiz
     pub op: OperatingPoint<N, M, P>,
 }
 
+/// The input the plant receives for the command `u` at the estimate `x` (absolute): the
+/// actuator's saturation, as the generated crate models it.
+pub type Saturation<const N: usize, const M: usize> =
+    fn(&SVector<Real, N>, &SVector<Real, M>) -> SVector<Real, M>;
+
 /// Rebuilds the design model and its operating point from the augmented estimate; `None` keeps
 /// the current design.
 pub type Rebuild<const NA: usize, const N: usize, const M: usize, const P: usize, const S: usize> =
@@ -286,6 +291,12 @@ pub struct Loop<
     pub integral: SVector<Real, L>,
     /// Which output each integrator integrates (entries below N, and any beyond P, none).
     pub integral_outputs: [usize; L],
+    /// The actuator's saturation, when the loop models it (integral action with anti-windup):
+    /// the estimator is given the saturated input, and an integrator step that would drive a
+    /// saturated input further into its limit is skipped (conditional integration).
+    pub saturation: Option<Saturation<N, M>>,
+    /// The last command before saturation (equal to the applied one without a model of it).
+    last_command: SVector<Real, M>,
     /// The design problem (weights, hold, delay); A and B are replaced at redesign.
     pub problem: Problem<S>,
     /// Redesign policy.
@@ -404,6 +415,8 @@ where
             law,
             integral: SVector::zeros(),
             integral_outputs,
+            saturation: None,
+            last_command: op.u,
             problem,
             policy,
             adapt_from: 0.0,
@@ -486,7 +499,11 @@ where
             Law::Continuous(cc) => cc.step(&x, &dw),
         };
         output.u += self.op.u;
-        self.last_u = output.u;
+        self.last_command = output.u;
+        self.last_u = match self.saturation {
+            Some(saturate) => saturate(&self.state(), &output.u),
+            None => output.u,
+        };
         Report {
             output,
             estimator: status,
@@ -508,20 +525,31 @@ where
     }
 
     /// Accumulates each integrated output's error y − w over the sample (a non-finite
-    /// measurement or reference adds nothing).
+    /// measurement or reference adds nothing). Anti-windup by conditional integration: while
+    /// the last command was saturated, a step whose effect on that input through the gain,
+    /// −k_z·h·e, would push it further past its limit is skipped.
     fn integrate(&mut self, y: &SVector<Real, P>, w: &SVector<Real, P>) {
+        if L == N {
+            return;
+        }
         let h = self.sample;
-        for (z, &o) in self
-            .integral
-            .iter_mut()
-            .zip(self.integral_outputs.iter())
-            .skip(N)
-        {
-            if let (Some(yv), Some(wv)) = (y.get(o), w.get(o)) {
-                let e = yv - wv;
-                if e.is_finite() {
-                    *z += h * e;
-                }
+        let excess = self.last_command - self.last_u;
+        let k = match &self.law {
+            Law::Intermittent(ic) => ic.m.k,
+            Law::Continuous(cc) => cc.k,
+        };
+        let states = self.integral.iter_mut().zip(self.integral_outputs.iter());
+        for (i, (z, &o)) in states.enumerate().skip(N) {
+            let (Some(yv), Some(wv)) = (y.get(o), w.get(o)) else {
+                continue;
+            };
+            let dz = h * (yv - wv);
+            let winds = (0..M).any(|j| {
+                let push = -k.get((j, i)).copied().unwrap_or(0.0) * dz;
+                excess.get(j).is_some_and(|&x| x * push > 0.0)
+            });
+            if dz.is_finite() && !winds {
+                *z += dz;
             }
         }
     }

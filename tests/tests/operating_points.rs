@@ -212,3 +212,73 @@ fn a_motor_at_speed_a_tank_at_a_level_and_a_levitated_ball_hold_their_operating_
         }
     }
 }
+
+/// The largest excursion of output 0 above `target` after `from` seconds.
+fn overshoot(trace: &Trace, target: f64, from: f64) -> f64 {
+    let t = column(trace, Column::Time);
+    let y = column(trace, Column::Output(0));
+    (t.iter().zip(&y))
+        .filter(|(t, _)| **t >= from)
+        .fold(0.0f64, |m, (_, y)| m.max(y - target))
+}
+
+#[test]
+fn integral_action_removes_the_offset_a_wrong_mass_leaves() {
+    use icc_gen_held_pendulum as g;
+    // The plant is 30 % heavier than every controller's model and none estimates the mass;
+    // the reference steps 0.5 → 0.7 rad.
+    let (_, traces) = simulate("held_pendulum.icm", "offset");
+    replay_all!(g, &traces, [cc_fixed, cc_pi, smh_pi, itc_pi]);
+    let step = 0.2;
+    for (name, trace) in &traces {
+        let error = (settled(trace, 0, 11.0) - 0.7).abs();
+        if name == "cc_fixed" {
+            assert!(error > 0.5 * step, "{name}: an offset of only {error} rad");
+        } else {
+            assert!(error < 0.01 * step, "{name}: an offset of {error} rad");
+        }
+    }
+}
+
+#[test]
+fn integral_action_removes_a_constant_input_disturbance() {
+    use icc_gen_speed_motor as g;
+    // A 2 V sag of the supply through a 5 rad/s step of the speed reference.
+    let (_, traces) = simulate("speed_motor.icm", "load");
+    replay_all!(g, &traces, [cc, smh, itc, cc_i, smh_i, itc_i]);
+    let step = 5.0;
+    for (name, trace) in &traces {
+        let error = (settled(trace, 0, 5.0) - 25.0).abs();
+        if name.ends_with("_i") {
+            assert!(error < 0.01 * step, "{name}: an offset of {error} rad/s");
+        } else {
+            assert!(
+                error > 0.05 * step,
+                "{name}: an offset of only {error} rad/s"
+            );
+        }
+    }
+}
+
+#[test]
+fn anti_windup_at_least_halves_the_overshoot_of_a_saturating_step() {
+    use icc_gen_held_pendulum as g;
+    // A step to 0.8 rad that needs more than the 5 N·m limit on the way.
+    let (_, traces) = simulate("held_pendulum.icm", "windup");
+    replay_all!(g, &traces, [cc_pi, cc_windup]);
+    let by = |n: &str| &traces.iter().find(|(name, _)| name == n).expect(n).1;
+    let limit = column(by("cc_windup"), Column::Input(0));
+    assert!(limit.iter().any(|&u| u > 5.0), "the step does not saturate");
+    let (with, without) = (
+        overshoot(by("cc_pi"), 0.8, 1.0),
+        overshoot(by("cc_windup"), 0.8, 1.0),
+    );
+    assert!(
+        without > 0.005,
+        "no wind-up to prevent: overshoot {without} rad"
+    );
+    assert!(
+        with <= 0.5 * without,
+        "overshoot {with} rad with anti-windup, {without} without"
+    );
+}

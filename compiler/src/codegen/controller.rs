@@ -31,6 +31,7 @@ pub fn controller_items(
     let (delay_steps, s_steps) = crate::design::delay_samples(c);
     let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, l);
     let (integral_consts, problem) = design_problem(c, &hold_spec);
+    let (saturate, finish) = saturation(plant, c);
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
@@ -70,6 +71,7 @@ pub fn controller_items(
             ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
         }
         #rebuild
+        #saturate
         /// Assembles the controller from its design at the design parameters (LQR, steady
         /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
         /// `DESIGN_*` and `OBSERVER_*` constants.
@@ -81,7 +83,8 @@ pub fn controller_items(
             #filter
             let estimator = #estimator;
             let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-            Ok(ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op, &INTEGRATED))
+            let ctrl = ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op, &INTEGRATED);
+            #finish
         }
         /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
         /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -95,7 +98,7 @@ pub fn controller_items(
 /// (the design states) and `INTEGRATED` (the integrated outputs), with the design system
 /// augmented by the runtime's `with_integrators` when there are any.
 fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, TokenStream) {
-    let integrated: Vec<usize> = c.integral.iter().map(|i| i.0).collect();
+    let integrated: Vec<usize> = c.integral.outputs.iter().map(|i| i.0).collect();
     let (ni, l) = (integrated.len(), c.lqr_q.len() + integrated.len());
     let consts = quote! {
         /// States of the design system: the plant's, then one integrator per integrated output.
@@ -114,6 +117,52 @@ fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, 
         let problem = ic_runtime::design::Problem { a, b, c, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY, integrators: #ni };
     };
     (consts, problem)
+}
+
+/// The actuator's saturation as the loop models it — for integral action with anti-windup on a
+/// plant whose actuator has a limit: the function `saturate` (the command mapped through the
+/// actuator at the estimate, clamped to `ACTUATOR_LIMIT` and mapped back by the map's slope in
+/// its input, exact for a map affine in it) and the end of `new()` that installs it.
+fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStream) {
+    let act = plant.actuator.as_ref().filter(|a| a.limit.is_some());
+    let (Some(act), true) = (
+        act,
+        c.integral.anti_windup && !c.integral.outputs.is_empty(),
+    ) else {
+        return (TokenStream::new(), quote!(Ok(ctrl)));
+    };
+    let j = act.input;
+    let items = quote! {
+        /// The input the plant receives for the command `u` at the estimate `x`: the actuator's
+        /// command clamped to `ACTUATOR_LIMIT` and mapped back (the anti-windup's and the
+        /// estimator's model of the saturation).
+        fn saturate(x: &nalgebra::SVector<f64, { super::N_STATES }>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SVector<f64, { super::N_INPUTS }> {
+            let (lo, hi) = super::ACTUATOR_LIMIT;
+            let (xa, ua): ([f64; super::N_STATES], [f64; super::N_INPUTS]) = ((*x).into(), (*u).into());
+            let [v] = super::actuator(&xa, &ua, &DESIGN_PARAMS);
+            let clamped = v.max(lo).min(hi);
+            let mut out = *u;
+            let (Some(&uj), Some(slot)) = (ua.get(#j), out.get_mut(#j)) else { return *u };
+            if clamped == v || !v.is_finite() {
+                return *u;
+            }
+            let du = 1e-6 * (1.0 + uj.abs());
+            let mut up = ua;
+            if let Some(e) = up.get_mut(#j) { *e += du; }
+            let [vp] = super::actuator(&xa, &up, &DESIGN_PARAMS);
+            let slope = (vp - v) / du;
+            if slope.is_finite() && slope != 0.0 {
+                *slot += (clamped - v) / slope;
+            }
+            out
+        }
+    };
+    let finish = quote! {
+        let mut ctrl = ctrl;
+        ctrl.saturation = Some(saturate);
+        Ok(ctrl)
+    };
+    (items, finish)
 }
 
 /// The operating point's constants: `X_OP`, `U_OP`, `Y_OP` and `TRIMMED`.

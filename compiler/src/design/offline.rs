@@ -43,18 +43,18 @@ pub fn hold_states(model: &ir::Model, c: &ir::Controller) -> usize {
 /// The states of `c`'s design system: the design plant's and one integrator per integrated
 /// output.
 pub fn design_states(model: &ir::Model, c: &ir::Controller) -> usize {
-    model.plants[c.design_plant].states.len() + c.integral.len()
+    model.plants[c.design_plant].states.len() + c.integral.outputs.len()
 }
 
 /// The LQR state weight of `c`'s design system: Q_c, then the integrators' weights on the
 /// diagonal.
 pub fn design_weight(c: &ir::Controller) -> ir::Mat {
-    let (n, ni) = (c.lqr_q.len(), c.integral.len());
+    let (n, ni) = (c.lqr_q.len(), c.integral.outputs.len());
     (0..n + ni)
         .map(|i| {
             (0..n + ni)
                 .map(
-                    |j| match (c.lqr_q.get(i), c.integral.get(i.wrapping_sub(n))) {
+                    |j| match (c.lqr_q.get(i), c.integral.outputs.get(i.wrapping_sub(n))) {
                         (Some(row), _) => row.get(j).copied().unwrap_or(0.0),
                         (None, Some(&(_, w))) if i == j => w,
                         _ => 0.0,
@@ -284,7 +284,7 @@ fn design_with<const S: usize>(
         to_mat::<S>(&lin.c)?,
     );
     let hold = hold_spec(&controller.law);
-    let integrated: Vec<usize> = controller.integral.iter().map(|i| i.0).collect();
+    let integrated: Vec<usize> = controller.integral.outputs.iter().map(|i| i.0).collect();
     let (da, db, dc) = ic_runtime::design::with_integrators(&a, &b, &c, &integrated)
         .map_err(err("the integral action"))?;
     let problem = Problem {
@@ -321,7 +321,7 @@ fn design_with<const S: usize>(
     });
     let poles = super::linalg::eigenvalues(&closed)
         .ok_or("the closed-loop poles could not be computed (the loop matrix is not finite, or its eigenvalue iteration did not converge)")?;
-    let integrators = controller.integral.iter();
+    let integrators = controller.integral.outputs.iter();
     Ok(Offline {
         states: (plant.states.iter().cloned())
             .chain(integrators.map(|&(o, _)| format!("∫{}", plant.outputs[o])))

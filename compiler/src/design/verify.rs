@@ -362,14 +362,14 @@ fn integral_holdable(
     b: &nalgebra::DMatrix<f64>,
     cm: &nalgebra::DMatrix<f64>,
 ) -> Option<Diagnostic> {
-    let (n, m, ni) = (a.nrows(), b.ncols(), c.integral.len());
+    let (n, m, ni) = (a.nrows(), b.ncols(), c.integral.outputs.len());
     if ni == 0 {
         return None;
     }
     let mut big = nalgebra::DMatrix::zeros(n + ni, n + m);
     big.view_mut((0, 0), (n, n)).copy_from(a);
     big.view_mut((0, n), (n, m)).copy_from(b);
-    for (k, &(o, _)) in c.integral.iter().enumerate() {
+    for (k, &(o, _)) in c.integral.outputs.iter().enumerate() {
         big.view_mut((n + k, 0), (1, n)).copy_from(&cm.row(o));
     }
     if crate::design::rank(&big) == n + ni {
@@ -377,6 +377,7 @@ fn integral_holdable(
     }
     let outputs: Vec<String> = c
         .integral
+        .outputs
         .iter()
         .map(|&(o, _)| format!("`{}`", plant.outputs[o]))
         .collect();

@@ -208,10 +208,12 @@ pub enum ControllerStmt {
         clauses: Vec<(Ident, Expr)>,
     },
     Delay(Expr),
-    /// `integral on (OUTPUTS) [weight W]`: integral action on these outputs' errors.
+    /// `integral on (OUTPUTS) [weight W] [anti_windup conditional|none]`: integral action on
+    /// these outputs' errors.
     Integral {
         outputs: Vec<Ident>,
         weight: Option<Expr>,
+        anti_windup: Option<Ident>,
     },
     Redesign(Ident),
     DesignModel(Ident),

@@ -369,11 +369,18 @@ impl Ctx {
                     .next()
                     .map(|p| self.parse_ident_list(p))
                     .unwrap_or_default();
-                let weight = match a.next() {
-                    Some(p) => Some(self.parse_expr(p)?),
-                    None => None,
-                };
-                ControllerStmt::Integral { outputs, weight }
+                let (mut weight, mut anti_windup) = (None, None);
+                for p in a {
+                    match p.as_rule() {
+                        Rule::ident => anti_windup = Some(self.ident(p)),
+                        _ => weight = Some(self.parse_expr(p)?),
+                    }
+                }
+                ControllerStmt::Integral {
+                    outputs,
+                    weight,
+                    anti_windup,
+                }
             }
             Rule::trigger_stmt => {
                 let kind = self.ident_arg(&mut a)?;

@@ -1297,20 +1297,19 @@ pub mod cc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1713,20 +1712,19 @@ pub mod smh_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -2118,20 +2116,19 @@ pub mod itc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

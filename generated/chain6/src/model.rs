@@ -7625,20 +7625,19 @@ pub mod cc {
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -9195,20 +9194,19 @@ pub mod ic {
         };
         let estimator = ic_runtime::adaptive::Estimator::None;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

@@ -128,6 +128,14 @@ pub fn h(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUT
     let _ = (x, u, p);
     [x[0usize]]
 }
+/// The actuator map: the physical command `torque` that realises input `tau` (thesis (5.13)).
+#[inline]
+pub fn actuator(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 1] {
+    let _ = (x, u, p);
+    [u[0usize]]
+}
+/// Saturation limits of the actuator command.
+pub const ACTUATOR_LIMIT: (f64, f64) = ((-5.0), 5.0);
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.5, 0.0];
@@ -474,6 +482,167 @@ pub mod estimation_0 {
         }
     }
 }
+/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+pub mod estimation_1 {
+    /// Size of the augmented state [x; φ_est].
+    pub const N_AUG: usize = 2usize;
+    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
+    #[inline]
+    pub fn f_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; N_AUG] {
+        let _ = (x, u, p);
+        [
+            x[1usize],
+            (((u[0usize] - (p.b * x[1usize])
+                + (((-9.81) * p.m * p.l * ic_runtime::libm::sin(x[0usize])))))
+                / ((p.m) * (p.l * p.l))),
+        ]
+    }
+    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
+    #[inline]
+    pub fn f_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; N_AUG] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][1usize] = 1.0;
+        m[1usize][0usize] = (((-9.81) * ic_runtime::libm::cos(x[0usize])) / ((p.l)));
+        m[1usize][1usize] = (((-1.0) * p.b) / ((p.m) * (p.l * p.l)));
+        m
+    }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (1.0 / (p.m));
+        let t1 = (1.0 / (p.l * p.l));
+        let (t2, t2_) = ic_runtime::libm::sincos(x[0usize]);
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][1usize] = 1.0;
+        m[1usize][0usize] = (((-9.81) * t2_) / ((p.l)));
+        m[1usize][1usize] = (((-1.0) * p.b * t0 * t1));
+        (
+            [
+                x[1usize],
+                ((t0 * t1
+                    * (u[0usize] - (p.b * x[1usize]) + (((-9.81) * p.m * p.l * t2))))),
+            ],
+            m,
+        )
+    }
+    /// y = h(x_aug).
+    #[inline]
+    pub fn h_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        [x[0usize]]
+    }
+    /// ∂h/∂x_aug.
+    #[inline]
+    pub fn h_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
+        m[0usize][0usize] = 1.0;
+        m
+    }
+    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Model {
+        /// Values of the parameters that are not estimated.
+        pub params: super::Params,
+    }
+    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
+    for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
+        fn f(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SVector<f64, N_AUG> {
+            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
+        }
+        fn h(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
+            let u = [0.0; super::N_INPUTS];
+            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
+        }
+        fn f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = m[(1usize, c)];
+                out[(1usize, c)] = j[1usize][0usize] * m[(0usize, c)]
+                    + j[1usize][1usize] * m[(1usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
+        }
+        fn h_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
+            let u = [0.0; super::N_INPUTS];
+            let m = h_aug_x(&(*x).into(), &u, &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+            match i {
+                _ => None,
+            }
+        }
+        fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+            Some([0usize])
+        }
+    }
+}
 /// Controller `cc_ekf`: continuous LQR with a delay predictor (CC); redesign every_sample.
 ///
 /// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
@@ -491,8 +660,9 @@ pub mod estimation_0 {
 /// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
 ///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
 ///   from that point; every signal here is absolute.
-/// - the returned `u`: the inputs `tau` [N·m]. The controller does not saturate it: your driver
-///   limits what it applies.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
 ///
 /// # Life cycle
@@ -760,20 +930,19 @@ pub mod cc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -805,8 +974,9 @@ pub mod cc_ekf {
 /// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
 ///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
 ///   from that point; every signal here is absolute.
-/// - the returned `u`: the inputs `tau` [N·m]. The controller does not saturate it: your driver
-///   limits what it applies.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
 ///
 /// # Life cycle
@@ -1082,20 +1252,19 @@ pub mod smh_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1127,8 +1296,9 @@ pub mod smh_ekf {
 /// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
 ///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
 ///   from that point; every signal here is absolute.
-/// - the returned `u`: the inputs `tau` [N·m]. The controller does not saturate it: your driver
-///   limits what it applies.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
 ///
 /// # Life cycle
@@ -1410,20 +1580,19 @@ pub mod itc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1453,8 +1622,9 @@ pub mod itc_ekf {
 /// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
 ///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
 ///   from that point; every signal here is absolute.
-/// - the returned `u`: the inputs `tau` [N·m]. The controller does not saturate it: your driver
-///   limits what it applies.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
 ///
 /// # Life cycle
@@ -1728,20 +1898,19 @@ pub mod cc_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1773,8 +1942,9 @@ pub mod cc_ukf {
 /// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
 ///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
 ///   from that point; every signal here is absolute.
-/// - the returned `u`: the inputs `tau` [N·m]. The controller does not saturate it: your driver
-///   limits what it applies.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
 ///
 /// # Life cycle
@@ -2056,20 +2226,19 @@ pub mod smh_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -2101,8 +2270,9 @@ pub mod smh_ukf {
 /// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
 ///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
 ///   from that point; every signal here is absolute.
-/// - the returned `u`: the inputs `tau` [N·m]. The controller does not saturate it: your driver
-///   limits what it applies.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
 /// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
 ///
 /// # Life cycle
@@ -2390,20 +2560,1550 @@ pub mod itc_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `cc_fixed`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `q` [rad], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_held_pendulum as plant;
+/// use plant::cc_fixed as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod cc_fixed {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[1.0, 0.5, 0.05],
+    );
+    pub use super::estimation_1::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.0001, 0.0], [0.0, 0.0001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.5, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 4usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [
+        [0.0, 1.0],
+        [(-17.218169864289113), (-0.2)],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [4.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [1.0367201039779539, 1.1832315484080744],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [0.9999913915013299, 0.0009998971372607785],
+        [(-0.017216398756172493), 0.9997914120738777],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [0.0000019998638038693004],
+        [0.003999588549043114],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9999893182023192, 0.000997530835315521],
+        [(-0.021362852612605503), 0.9950589727219982],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9999893182023192, 0.000997530835315521],
+        [(-0.021362852612605503), 0.9950589727219982],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [
+        [1.0367201039779539, 1.1832315484080744],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[1.0], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[4.304542466072278]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [6.3717863864135245, 0.25918002599448847],
+        [0.25918002599448847, 0.2958078871020186],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `cc_pi`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `q` [rad], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_held_pendulum as plant;
+/// use plant::cc_pi as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod cc_pi {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 3usize]; 3usize] = [
+        [10.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1000.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[1.0, 0.5, 0.05],
+    );
+    pub use super::estimation_1::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.0001, 0.0], [0.0, 0.0001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.5, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 6usize;
+    /// Hold states.
+    pub const H: usize = 3usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 3usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 1usize] = [0usize];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [
+        [0.0, 1.0],
+        [(-17.218169864289113), (-0.2)],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [4.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 3usize]; 3usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 3usize]; 3usize] = [
+        [0.9999913915013299, 0.0009998971372607785, 0.0],
+        [(-0.017216398756172493), 0.9997914120738777, 0.0],
+        [0.0009999971304509722, 0.0000004999659509673251, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 3usize] = [
+        [0.0000019998638038693004],
+        [0.003999588549043114],
+        [0.0000000006666327607661231],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 3usize]; 3usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 3usize] = [[1.0], [0.0], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[4.304542466072278]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 3usize]; 3usize] = [
+        [23.064575544837723, 2.2484380708264853, 74.15777869956038],
+        [2.2484380708264853, 0.5737687172733258, 7.905694150420948],
+        [74.15777869956038, 7.905694150420948, 420.52900404293194],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// The input the plant receives for the command `u` at the estimate `x`: the actuator's
+    /// command clamped to `ACTUATOR_LIMIT` and mapped back (the anti-windup's and the
+    /// estimator's model of the saturation).
+    fn saturate(
+        x: &nalgebra::SVector<f64, { super::N_STATES }>,
+        u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+    ) -> nalgebra::SVector<f64, { super::N_INPUTS }> {
+        let (lo, hi) = super::ACTUATOR_LIMIT;
+        let (xa, ua): ([f64; super::N_STATES], [f64; super::N_INPUTS]) = (
+            (*x).into(),
+            (*u).into(),
+        );
+        let [v] = super::actuator(&xa, &ua, &DESIGN_PARAMS);
+        let clamped = v.max(lo).min(hi);
+        let mut out = *u;
+        let (Some(&uj), Some(slot)) = (ua.get(0usize), out.get_mut(0usize)) else {
+            return *u
+        };
+        if clamped == v || !v.is_finite() {
+            return *u;
+        }
+        let du = 1e-6 * (1.0 + uj.abs());
+        let mut up = ua;
+        if let Some(e) = up.get_mut(0usize) {
+            *e += du;
+        }
+        let [vp] = super::actuator(&xa, &up, &DESIGN_PARAMS);
+        let slope = (vp - v) / du;
+        if slope.is_finite() && slope != 0.0 {
+            *slot += (clamped - v) / slope;
+        }
+        out
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = ic_runtime::design::with_integrators(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &INTEGRATED,
+        )?;
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 1usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        let mut ctrl = ctrl;
+        ctrl.saturation = Some(saturate);
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `cc_windup`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `q` [rad], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_held_pendulum as plant;
+/// use plant::cc_windup as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod cc_windup {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 3usize]; 3usize] = [
+        [10.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1000.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[1.0, 0.5, 0.05],
+    );
+    pub use super::estimation_1::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.0001, 0.0], [0.0, 0.0001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.5, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 6usize;
+    /// Hold states.
+    pub const H: usize = 3usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 3usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 1usize] = [0usize];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [
+        [0.0, 1.0],
+        [(-17.218169864289113), (-0.2)],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [4.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 3usize]; 3usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 3usize]; 3usize] = [
+        [0.9999913915013299, 0.0009998971372607785, 0.0],
+        [(-0.017216398756172493), 0.9997914120738777, 0.0],
+        [0.0009999971304509722, 0.0000004999659509673251, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 3usize] = [
+        [0.0000019998638038693004],
+        [0.003999588549043114],
+        [0.0000000006666327607661231],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 3usize]; 3usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 3usize] = [[1.0], [0.0], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[4.304542466072278]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 3usize]; 3usize] = [
+        [23.064575544837723, 2.2484380708264853, 74.15777869956038],
+        [2.2484380708264853, 0.5737687172733258, 7.905694150420948],
+        [74.15777869956038, 7.905694150420948, 420.52900404293194],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = ic_runtime::design::with_integrators(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &INTEGRATED,
+        )?;
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 1usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `smh_pi`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.003490658503988659 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `q` [rad], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_held_pendulum as plant;
+/// use plant::smh_pi as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod smh_pi {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 3usize]; 3usize] = [
+        [10.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1000.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[1.0, 0.5, 0.05],
+    );
+    pub use super::estimation_1::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.0001, 0.0], [0.0, 0.0001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.5, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 6usize;
+    /// Hold states.
+    pub const H: usize = 3usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 3usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 1usize] = [0usize];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [
+        [0.0, 1.0],
+        [(-17.218169864289113), (-0.2)],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [4.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 3usize]; 3usize] = [
+        [0.9999913915013299, 0.0009998971372607785, 0.0],
+        [(-0.017216398756172493), 0.9997914120738777, 0.0],
+        [0.0009999971304509722, 0.0000004999659509673251, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 3usize] = [
+        [0.0000019998638038693004],
+        [0.003999588549043114],
+        [0.0000000006666327607661231],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 3usize]; 3usize] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 3usize] = [[1.0], [0.0], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[4.304542466072278]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 3usize]; 3usize] = [
+        [23.064575544837723, 2.2484380708264853, 74.15777869956038],
+        [2.2484380708264853, 0.5737687172733258, 7.905694150420948],
+        [74.15777869956038, 7.905694150420948, 420.52900404293194],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// The input the plant receives for the command `u` at the estimate `x`: the actuator's
+    /// command clamped to `ACTUATOR_LIMIT` and mapped back (the anti-windup's and the
+    /// estimator's model of the saturation).
+    fn saturate(
+        x: &nalgebra::SVector<f64, { super::N_STATES }>,
+        u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+    ) -> nalgebra::SVector<f64, { super::N_INPUTS }> {
+        let (lo, hi) = super::ACTUATOR_LIMIT;
+        let (xa, ua): ([f64; super::N_STATES], [f64; super::N_INPUTS]) = (
+            (*x).into(),
+            (*u).into(),
+        );
+        let [v] = super::actuator(&xa, &ua, &DESIGN_PARAMS);
+        let clamped = v.max(lo).min(hi);
+        let mut out = *u;
+        let (Some(&uj), Some(slot)) = (ua.get(0usize), out.get_mut(0usize)) else {
+            return *u
+        };
+        if clamped == v || !v.is_finite() {
+            return *u;
+        }
+        let du = 1e-6 * (1.0 + uj.abs());
+        let mut up = ua;
+        if let Some(e) = up.get_mut(0usize) {
+            *e += du;
+        }
+        let [vp] = super::actuator(&xa, &up, &DESIGN_PARAMS);
+        let slope = (vp - v) / du;
+        if slope.is_finite() && slope != 0.0 {
+            *slot += (clamped - v) / slope;
+        }
+        out
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = ic_runtime::design::with_integrators(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &INTEGRATED,
+        )?;
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 1usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.003490658503988659,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        let mut ctrl = ctrl;
+        ctrl.saturation = Some(saturate);
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `itc_pi`: intermittent control with a tapping hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.003490658503988659 and at least
+/// Δmin = 0.05 s have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `q` [rad], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `tau` [N·m]. `super::actuator(x, u, p)` maps it to the physical
+///   command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not
+///   saturate).
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_held_pendulum as plant;
+/// use plant::itc_pi as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod itc_pi {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 3usize]; 3usize] = [
+        [10.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1000.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[1.0, 0.5, 0.05],
+    );
+    pub use super::estimation_1::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.0001, 0.0], [0.0, 0.0001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.5, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 10usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 3usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 1usize] = [0usize];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [
+        [0.0, 1.0],
+        [(-17.218169864289113), (-0.2)],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [4.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 3usize]; 1usize] = [
+        [8.993752283305941, 2.295074869093303, 31.622776601683793],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 3usize]; 3usize] = [
+        [0.9999913915013299, 0.0009998971372607785, 0.0],
+        [(-0.017216398756172493), 0.9997914120738777, 0.0],
+        [0.0009999971304509722, 0.0000004999659509673251, 1.0],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 3usize] = [
+        [0.0000019998638038693004],
+        [0.003999588549043114],
+        [0.0000000006666327607661231],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 3usize]; 3usize] = [
+        [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
+        [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
+        [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9851119396030628, 0.0],
+        [(-0.029553358188091877), 0.9851119396030628],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 3usize]; 2usize] = [
+        [(-1.0709902118893153), (-0.8603999060664089), (-5.855920580474271)],
+        [10.161294938897868, 3.1284864953926466, 37.55518726320234],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 3usize]; 3usize] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 3usize] = [
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 3usize] = [[1.0], [0.0], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[4.304542466072278]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 3usize]; 3usize] = [
+        [23.064575544837723, 2.2484380708264853, 74.15777869956038],
+        [2.2484380708264853, 0.5737687172733258, 7.905694150420948],
+        [74.15777869956038, 7.905694150420948, 420.52900404293194],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// The input the plant receives for the command `u` at the estimate `x`: the actuator's
+    /// command clamped to `ACTUATOR_LIMIT` and mapped back (the anti-windup's and the
+    /// estimator's model of the saturation).
+    fn saturate(
+        x: &nalgebra::SVector<f64, { super::N_STATES }>,
+        u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+    ) -> nalgebra::SVector<f64, { super::N_INPUTS }> {
+        let (lo, hi) = super::ACTUATOR_LIMIT;
+        let (xa, ua): ([f64; super::N_STATES], [f64; super::N_INPUTS]) = (
+            (*x).into(),
+            (*u).into(),
+        );
+        let [v] = super::actuator(&xa, &ua, &DESIGN_PARAMS);
+        let clamped = v.max(lo).min(hi);
+        let mut out = *u;
+        let (Some(&uj), Some(slot)) = (ua.get(0usize), out.get_mut(0usize)) else {
+            return *u
+        };
+        if clamped == v || !v.is_finite() {
+            return *u;
+        }
+        let du = 1e-6 * (1.0 + uj.abs());
+        let mut up = ua;
+        if let Some(e) = up.get_mut(0usize) {
+            *e += du;
+        }
+        let [vp] = super::actuator(&xa, &up, &DESIGN_PARAMS);
+        let slope = (vp - v) / du;
+        if slope.is_finite() && slope != 0.0 {
+            *slot += (clamped - v) / slope;
+        }
+        out
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = ic_runtime::design::with_integrators(
+            &dense(&A0)?,
+            &dense(&B0)?,
+            &dense(&C0)?,
+            &INTEGRATED,
+        )?;
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 15.0,
+                n: 2usize,
+                horizon: 0.05,
+                full: true,
+            },
+            delay: DELAY,
+            integrators: 1usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 50u32,
+                    threshold: 0.003490658503988659,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        let mut ctrl = ctrl;
+        ctrl.saturation = Some(saturate);
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

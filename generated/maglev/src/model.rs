@@ -624,20 +624,19 @@ pub mod cc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -886,20 +885,19 @@ pub mod smh_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1154,20 +1152,19 @@ pub mod itc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

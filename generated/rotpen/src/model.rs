@@ -3341,20 +3341,19 @@ pub mod cc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -3813,20 +3812,19 @@ pub mod cc_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -4289,20 +4287,19 @@ pub mod smh_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -4771,20 +4768,19 @@ pub mod smh_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -5216,20 +5212,19 @@ pub mod itc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -5667,20 +5662,19 @@ pub mod itc_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -6081,20 +6075,19 @@ pub mod cc_fixed {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -6505,20 +6498,19 @@ pub mod smh_fixed {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -6898,20 +6890,19 @@ pub mod itc_fixed {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -7371,20 +7362,19 @@ pub mod rt_cc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -7850,20 +7840,19 @@ pub mod rt_cc_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::EverySample,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::EverySample,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -8333,20 +8322,19 @@ pub mod rt_smh_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -8822,20 +8810,19 @@ pub mod rt_smh_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -9269,20 +9256,19 @@ pub mod rt_itc_ekf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ekf;
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -9722,20 +9708,19 @@ pub mod rt_itc_ukf {
         };
         let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

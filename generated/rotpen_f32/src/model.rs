@@ -2682,20 +2682,19 @@ pub mod smh_ekf {
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
         let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::f32::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::f32::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::f32::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::f32::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -3164,20 +3163,19 @@ pub mod smh_ukf {
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::f32::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::f32::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::f32::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::f32::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -3647,20 +3645,19 @@ pub mod rt_smh_ekf {
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
         let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::f32::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::f32::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::f32::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::f32::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -4131,20 +4128,19 @@ pub mod rt_smh_ekf_spread {
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ekf;
         let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::f32::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::f32::adaptive::Policy::Spread,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::f32::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::f32::adaptive::Policy::Spread,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -4620,20 +4616,19 @@ pub mod rt_smh_ukf {
         };
         let estimator = ic_runtime::f32::adaptive::Estimator::Ukf(UKF);
         let op = ic_runtime::f32::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::f32::adaptive::Loop::new(
-                Model { params: DESIGN_PARAMS },
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::f32::adaptive::Policy::AtEvents,
-                Some(rebuild),
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::f32::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::f32::adaptive::Policy::AtEvents,
+            Some(rebuild),
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

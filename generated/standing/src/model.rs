@@ -574,20 +574,19 @@ pub mod smh_luenberger {
             nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         );
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -999,20 +998,19 @@ pub mod smh_kalman {
             c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         });
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1400,20 +1398,19 @@ pub mod itc_luenberger {
             nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         );
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -1780,20 +1777,19 @@ pub mod itc_kalman {
             c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         });
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

@@ -335,20 +335,19 @@ pub mod cc {
             c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         });
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -592,20 +591,19 @@ pub mod smh {
             nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         );
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.
@@ -854,20 +852,19 @@ pub mod itc {
             c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j]),
         });
         let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-        Ok(
-            ic_runtime::adaptive::Loop::new(
-                ic_runtime::adaptive::NoModel,
-                filter,
-                estimator,
-                law,
-                problem,
-                ic_runtime::adaptive::Policy::Never,
-                None,
-                SAMPLE,
-                op,
-                &INTEGRATED,
-            ),
-        )
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            ic_runtime::adaptive::NoModel,
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
     /// and the command are absolute; `w = Y_OP` regulates to the operating point.

@@ -109,7 +109,7 @@ impl Checker {
             .and_then(|(id, _)| self.scalar(id, &block.name.name));
         let integral = match s.integral {
             Some((stmt, _)) => self.integral(stmt, &design, &scope, &mats),
-            None => Some(Vec::new()),
+            None => Some(ir::Integral::default()),
         };
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
@@ -145,9 +145,23 @@ impl Checker {
         design: &ir::Plant,
         scope: &Scope,
         mats: &BTreeMap<String, Mat>,
-    ) -> Option<Vec<(usize, f64)>> {
-        let ControllerStmt::Integral { outputs, weight } = stmt else {
+    ) -> Option<ir::Integral> {
+        let ControllerStmt::Integral {
+            outputs,
+            weight,
+            anti_windup,
+        } = stmt
+        else {
             return None;
+        };
+        let conditional = match anti_windup {
+            None => true,
+            Some(id) if id.name == "conditional" => true,
+            Some(id) if id.name == "none" => false,
+            Some(id) => {
+                self.unknown("anti-windup", id, &["conditional", "none"]);
+                return None;
+            }
         };
         let candidates: Vec<&str> = design.outputs.iter().map(String::as_str).collect();
         let mut found: Vec<(usize, Span)> = Vec::new();
@@ -188,7 +202,10 @@ impl Checker {
             );
             return None;
         }
-        (found.len() == outputs.len()).then(|| found.iter().map(|f| f.0).zip(weights).collect())
+        (found.len() == outputs.len()).then(|| ir::Integral {
+            outputs: found.iter().map(|f| f.0).zip(weights).collect(),
+            anti_windup: conditional,
+        })
     }
 
     /// `scalar f64|f32`, which every controller that states one must agree on: a crate
