@@ -626,6 +626,13 @@ pub struct Estimator {
     /// Whether `x0` was written; otherwise its states are the operating point's, which the
     /// design stage solves ([`Estimator::initial`]).
     pub x0_given: bool,
+    /// Inputs with an estimated constant disturbance (`estimate disturbance on u`): augmented
+    /// states after the parameters, with ẋ = f(x, u + d), ḋ = 0; the loop subtracts d̂ from
+    /// the command.
+    pub disturbances: Vec<usize>,
+    /// Outputs with an estimated constant bias (`estimate bias on y`): augmented states after
+    /// the disturbances, with y = h(x, u) + b, ḃ = 0.
+    pub biases: Vec<usize>,
 }
 
 impl Estimator {
@@ -645,6 +652,11 @@ impl Estimator {
     /// Whether it estimates parameters jointly with the state (an augmented model (3.76)).
     pub fn is_augmented(&self) -> bool {
         !self.estimated.is_empty()
+    }
+
+    /// The augmented states beyond the plant's: parameters, disturbances, biases.
+    pub fn extra_states(&self) -> usize {
+        self.estimated.len() + self.disturbances.len() + self.biases.len()
     }
 }
 

@@ -173,3 +173,43 @@ fn integral_statements_are_checked() {
     assert_eq!(design["states"], serde_json::json!(["q", "q_dot", "∫q"]));
     assert_eq!(vector(&design["k"][0]).len(), 3);
 }
+
+#[test]
+fn disturbance_models_the_outputs_cannot_tell_apart_are_refused() {
+    let plant = "plant p { state v; input u; output v; A = [-1]; B = [1]; C = [1] }\n";
+    let ekf = |items: &str| {
+        format!("{plant}controller c for p {{ sample 1 ms; lqr Q = 1, R = 1; continuous; estimator ekf {{ {items}; P0 = 0.1 * I; Q = 1e-6 * I; R = 1e-4 }} }}\n")
+    };
+    let (rc, err) = check_text("dist", &ekf("estimate disturbance on u"));
+    assert_eq!(rc, 0, "{err}");
+    let (rc, err) = check_text("bias", &ekf("estimate bias on v"));
+    assert_eq!(rc, 0, "{err}");
+    // One output cannot tell an input disturbance from a sensor bias.
+    let (rc, err) = check_text(
+        "both",
+        &ekf("estimate disturbance on u; estimate bias on v"),
+    );
+    assert_eq!(rc, 1, "{err}");
+    assert!(
+        err.contains("cannot tell its disturbance on `u` and bias on `v` apart"),
+        "{err}"
+    );
+    for (name, items, expect) in [
+        ("unknown", "estimate disturbance on w", "unknown input `w`"),
+        ("twice", "estimate bias on v, v", "`v` is estimated twice"),
+    ] {
+        let (rc, err) = check_text(name, &ekf(items));
+        assert_eq!(rc, 1, "{items}: {err}");
+        assert!(
+            err.contains(expect) || err.contains("error"),
+            "{items}: {err}"
+        );
+    }
+    let linear = format!("{plant}controller c for p {{ sample 1 ms; lqr Q = 1, R = 1; continuous; estimator kalman {{ estimate disturbance on u }} }}\n");
+    let (rc, err) = check_text("kalman", &linear);
+    assert_eq!(rc, 1, "{err}");
+    assert!(
+        err.contains("cannot estimate parameters, disturbances or biases"),
+        "{err}"
+    );
+}

@@ -103,6 +103,8 @@ pub mod estimate;
 pub mod expm;
 #[path = "lyapunov.rs"]
 pub mod lyapunov;
+#[path = "operating.rs"]
+pub mod operating;
 #[path = "schur.rs"]
 pub mod schur;
 #[path = "sim.rs"]

@@ -71,6 +71,7 @@ pub mod estimate;
 pub mod expm;
 pub mod lyapunov;
 pub mod math;
+pub mod operating;
 pub mod protocol;
 pub mod schur;
 pub mod sim;

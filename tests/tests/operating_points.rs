@@ -241,15 +241,20 @@ fn integral_action_removes_the_offset_a_wrong_mass_leaves() {
 }
 
 #[test]
-fn integral_action_removes_a_constant_input_disturbance() {
+fn integral_action_and_disturbance_estimation_remove_a_constant_input_disturbance() {
     use icc_gen_speed_motor as g;
     // A 2 V sag of the supply through a 5 rad/s step of the speed reference.
     let (_, traces) = simulate("speed_motor.icm", "load");
-    replay_all!(g, &traces, [cc, smh, itc, cc_i, smh_i, itc_i]);
+    replay_all!(
+        g,
+        &traces,
+        [cc, smh, itc, cc_i, smh_i, itc_i, cc_d, smh_d, itc_d]
+    );
     let step = 5.0;
     for (name, trace) in &traces {
         let error = (settled(trace, 0, 5.0) - 25.0).abs();
-        if name.ends_with("_i") {
+        // Integral action (`_i`) and disturbance estimation (`_d`) are offset-free.
+        if name.ends_with("_i") || name.ends_with("_d") {
             assert!(error < 0.01 * step, "{name}: an offset of {error} rad/s");
         } else {
             assert!(

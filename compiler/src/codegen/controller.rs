@@ -31,7 +31,12 @@ pub fn controller_items(
     let (delay_steps, s_steps) = crate::design::delay_samples(c);
     let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, l);
     let (integral_consts, problem) = design_problem(c, &hold_spec);
-    let (saturate, finish) = saturation(plant, c);
+    let (saturate, mut finish) = saturation(plant, c);
+    finish.extend(disturbance_compensation(plant, c));
+    let finish = match finish.is_empty() {
+        true => quote!(Ok(ctrl)),
+        false => quote!(let mut ctrl = ctrl; #finish Ok(ctrl)),
+    };
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
@@ -122,14 +127,14 @@ fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, 
 /// The actuator's saturation as the loop models it — for integral action with anti-windup on a
 /// plant whose actuator has a limit: the function `saturate` (the command mapped through the
 /// actuator at the estimate, clamped to `ACTUATOR_LIMIT` and mapped back by the map's slope in
-/// its input, exact for a map affine in it) and the end of `new()` that installs it.
+/// its input, exact for a map affine in it) and the statement of `new()` that installs it.
 fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStream) {
     let act = plant.actuator.as_ref().filter(|a| a.limit.is_some());
     let (Some(act), true) = (
         act,
         c.integral.anti_windup && !c.integral.outputs.is_empty(),
     ) else {
-        return (TokenStream::new(), quote!(Ok(ctrl)));
+        return (TokenStream::new(), TokenStream::new());
     };
     let j = act.input;
     let items = quote! {
@@ -157,12 +162,21 @@ fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStrea
             out
         }
     };
-    let finish = quote! {
-        let mut ctrl = ctrl;
-        ctrl.saturation = Some(saturate);
-        Ok(ctrl)
+    (items, quote!(ctrl.saturation = Some(saturate);))
+}
+
+/// The statement of `new()` that tells the loop which augmented states estimate an input
+/// disturbance (`estimate disturbance on u`), whose estimates it subtracts from the command.
+fn disturbance_compensation(plant: &ir::Plant, c: &ir::Controller) -> TokenStream {
+    let Some(e) = c.estimator.as_ref().filter(|e| !e.disturbances.is_empty()) else {
+        return TokenStream::new();
     };
-    (items, finish)
+    let first = plant.states.len() + e.estimated.len();
+    let sets = e.disturbances.iter().enumerate().map(|(k, &j)| {
+        let at = first + k;
+        quote!(ctrl.disturbance_inputs[#at] = #j;)
+    });
+    quote!(#(#sets)*)
 }
 
 /// The operating point's constants: `X_OP`, `U_OP`, `Y_OP` and `TRIMMED`.

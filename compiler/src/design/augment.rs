@@ -7,11 +7,12 @@ use crate::ir::{self, ParamReading};
 use crate::mechanics::Dynamics;
 use crate::sym::{Id, Var};
 
-/// x_aug = [x; φ_est]: ẋ_aug = [f(x, u, φ); 0], y = h(x, u, φ), all in the dynamics' graph over
+/// x_aug = [x; φ_est; d; b]: ẋ_aug = [f(x, u + d, φ); 0], y = h(x, u + d, φ) + b (the estimated
+/// parameters, input disturbances and output biases, each a random walk), all in the dynamics' graph over
 /// `Var::State(0..n_aug)`, `Var::Input` and the remaining `Var::Param`.
 #[derive(Clone, Debug)]
 pub struct Augmented {
-    /// n_aug = n + estimated parameters.
+    /// n_aug = n + estimated parameters + disturbances + biases.
     pub n_aug: usize,
     /// Estimated parameter indices, in augmented-state order.
     pub estimated: Vec<usize>,
@@ -53,11 +54,24 @@ pub fn augment(
         };
         map.insert(Var::Param(p as u32), value);
     }
+    // A disturbance adds to its input: f(x, u + d); a bias to its output: h(x, u) + b.
+    let (np, nd) = (estimator.estimated.len(), estimator.disturbances.len());
+    for (k, &j) in estimator.disturbances.iter().enumerate() {
+        let (u, d) = (
+            g.var(Var::Input(j as u32)),
+            g.var(Var::State((n + np + k) as u32)),
+        );
+        map.insert(Var::Input(j as u32), g.add2(u, d));
+    }
     let mut f_aug = g.subst_many(&f, &map);
     let zero = g.num(0.0);
-    f_aug.extend(std::iter::repeat_n(zero, estimator.estimated.len()));
-    let h = g.subst_many(&dynamics.h, &map);
-    let n_aug = n + estimator.estimated.len();
+    f_aug.extend(std::iter::repeat_n(zero, estimator.extra_states()));
+    let mut h = g.subst_many(&dynamics.h, &map);
+    for (k, &o) in estimator.biases.iter().enumerate() {
+        let b = g.var(Var::State((n + np + nd + k) as u32));
+        h[o] = g.add2(h[o], b);
+    }
+    let n_aug = n + estimator.extra_states();
     let xs: Vec<Var> = (0..n_aug as u32).map(Var::State).collect();
     let us: Vec<Var> = (0..m as u32).map(Var::Input).collect();
     let f_x = g.jacobian(&f_aug, &xs);

@@ -150,6 +150,7 @@ pub fn controller(
         diags.extend(at.modes(&see, Side::Outputs));
     }
     diags.extend(integral_holdable(c, plant, &a, &b, &cm));
+    diags.extend(offsets_detectable(c, plant, &a, &b, &cm));
     if diags.iter().any(|d| !d.is_warning()) {
         return (diags, None);
     }
@@ -396,6 +397,62 @@ fn integral_holdable(
             "[[A, B], [C_I, 0]] has rank {} below {} (a transmission zero at s = 0, or more integrated outputs than inputs): the integrator can never settle; integrate fewer or other outputs",
             crate::design::rank(&big),
             n + ni
+        )),
+    )
+}
+
+/// Estimated input disturbances and output biases must be told apart from the state and from
+/// each other by the outputs at steady state: the augmented system stays detectable exactly
+/// when [[A, B_d, 0], [C, 0, I_b]] has full column rank n + n_d + n_b (Pannocchia & Rawlings
+/// 2003, in continuous time). An error at the controller otherwise.
+fn offsets_detectable(
+    c: &ir::Controller,
+    plant: &ir::Plant,
+    a: &nalgebra::DMatrix<f64>,
+    b: &nalgebra::DMatrix<f64>,
+    cm: &nalgebra::DMatrix<f64>,
+) -> Option<Diagnostic> {
+    let e = c.estimator.as_ref()?;
+    let (n, p, nd, nb) = (a.nrows(), cm.nrows(), e.disturbances.len(), e.biases.len());
+    if nd + nb == 0 {
+        return None;
+    }
+    let mut big = nalgebra::DMatrix::zeros(n + p, n + nd + nb);
+    big.view_mut((0, 0), (n, n)).copy_from(a);
+    big.view_mut((n, 0), (p, n)).copy_from(cm);
+    for (k, &j) in e.disturbances.iter().enumerate() {
+        big.view_mut((0, n + k), (n, 1)).copy_from(&b.column(j));
+    }
+    for (k, &o) in e.biases.iter().enumerate() {
+        big[(n + o, n + nd + k)] = 1.0;
+    }
+    let rank = crate::design::rank(&big);
+    if rank == n + nd + nb {
+        return None;
+    }
+    let names: Vec<String> = (e
+        .disturbances
+        .iter()
+        .map(|&j| format!("disturbance on `{}`", plant.inputs[j])))
+    .chain(
+        e.biases
+            .iter()
+            .map(|&o| format!("bias on `{}`", plant.outputs[o])),
+    )
+    .collect();
+    Some(
+        Diagnostic::error(
+            c.span,
+            format!(
+                "controller `{}`'s estimator cannot tell its {} apart from the state",
+                c.name,
+                names.join(" and ")
+            ),
+            "this controller",
+        )
+        .with_note(format!(
+            "[[A, B_d, 0], [C, 0, I_b]] has rank {rank} below {}: the augmented model is not detectable (at most as many disturbances and biases as outputs, and none the outputs cannot see at steady state); estimate fewer",
+            n + nd + nb
         )),
     )
 }

@@ -235,6 +235,11 @@ pub enum EstimatorItem {
         names: Vec<Ident>,
         reading: Option<Ident>,
     },
+    /// `estimate disturbance on INPUTS` (`bias` false) or `estimate bias on OUTPUTS`.
+    Offset {
+        bias: bool,
+        targets: Vec<Ident>,
+    },
     Assign(Assign),
     Unknown(Ident),
 }

@@ -337,6 +337,48 @@ impl Ctx {
         })
     }
 
+    /// `estimate_stmt = { kw_estimate ~ (estimate_offset | ident_list ~ (kw_as ~ ident)?) }`
+    fn parse_estimate(&self, p: Pair<'_, Rule>) -> EstimatorItem {
+        let mut parts = self.args(p).into_iter();
+        match parts.next() {
+            Some(offset) if offset.as_rule() == Rule::estimate_offset => {
+                let bias = offset.as_str().starts_with("bias");
+                let targets = (self.args(offset).into_iter().next())
+                    .map(|l| self.parse_ident_list(l))
+                    .unwrap_or_default();
+                EstimatorItem::Offset { bias, targets }
+            }
+            names => EstimatorItem::Estimate {
+                names: names.map(|p| self.parse_ident_list(p)).unwrap_or_default(),
+                reading: parts.next().map(|p| self.ident(p)),
+            },
+        }
+    }
+
+    /// `integral_stmt = { kw_integral ~ kw_on ~ "(" ~ ident_list ~ ")" ~ (kw_weight ~ expr)? ~
+    /// (kw_anti_windup ~ ident)? }`, from its arguments.
+    fn parse_integral<'i>(
+        &self,
+        mut a: impl Iterator<Item = Pair<'i, Rule>>,
+    ) -> Result<ControllerStmt> {
+        let outputs = a
+            .next()
+            .map(|p| self.parse_ident_list(p))
+            .unwrap_or_default();
+        let (mut weight, mut anti_windup) = (None, None);
+        for p in a {
+            match p.as_rule() {
+                Rule::ident => anti_windup = Some(self.ident(p)),
+                _ => weight = Some(self.parse_expr(p)?),
+            }
+        }
+        Ok(ControllerStmt::Integral {
+            outputs,
+            weight,
+            anti_windup,
+        })
+    }
+
     /// `controller_stmt = _{ sample_stmt | ... | unknown_stmt }`
     fn parse_controller_stmt(&self, pair: Pair<'_, Rule>) -> Result<ControllerStmt> {
         let rule = pair.as_rule();
@@ -364,24 +406,7 @@ impl Ctx {
                 }
             }
             Rule::lqr_stmt => ControllerStmt::Lqr(self.assignments(a.collect())?),
-            Rule::integral_stmt => {
-                let outputs = a
-                    .next()
-                    .map(|p| self.parse_ident_list(p))
-                    .unwrap_or_default();
-                let (mut weight, mut anti_windup) = (None, None);
-                for p in a {
-                    match p.as_rule() {
-                        Rule::ident => anti_windup = Some(self.ident(p)),
-                        _ => weight = Some(self.parse_expr(p)?),
-                    }
-                }
-                ControllerStmt::Integral {
-                    outputs,
-                    weight,
-                    anti_windup,
-                }
-            }
+            Rule::integral_stmt => self.parse_integral(a)?,
             Rule::trigger_stmt => {
                 let kind = self.ident_arg(&mut a)?;
                 let mut on = None;
@@ -409,18 +434,7 @@ impl Ctx {
                     let span = self.span(&p);
                     let item = match p.as_rule() {
                         Rule::assignment => EstimatorItem::Assign(self.parse_assignment(p)?),
-                        Rule::estimate_stmt => {
-                            let parts = self.args(p);
-                            let mut parts = parts.into_iter();
-                            let names = parts
-                                .next()
-                                .map(|p| self.parse_ident_list(p))
-                                .unwrap_or_default();
-                            EstimatorItem::Estimate {
-                                names,
-                                reading: parts.next().map(|p| self.ident(p)),
-                            }
-                        }
+                        Rule::estimate_stmt => self.parse_estimate(p),
                         _ => EstimatorItem::Unknown(self.unknown(p)),
                     };
                     items.push(Stmt { kind: item, span });

@@ -15478,7 +15478,7 @@ pub mod smh_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[1.0]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 13usize - super::N_STATES] = ["m_tip"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_tip"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -17049,7 +17049,7 @@ pub mod smh_ukf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[1.0]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 13usize - super::N_STATES] = ["m_tip"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_tip"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.

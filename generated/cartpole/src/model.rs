@@ -1008,7 +1008,7 @@ pub mod cc_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.23]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -1415,7 +1415,7 @@ pub mod smh_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.23]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -1830,7 +1830,7 @@ pub mod itc_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.23]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.

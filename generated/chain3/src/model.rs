@@ -1870,7 +1870,7 @@ pub mod cc_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.

@@ -732,7 +732,7 @@ pub mod cc_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 3usize - super::N_STATES] = ["m"];
+    pub const ESTIMATED: [&str; 1usize] = ["m"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -1046,7 +1046,7 @@ pub mod smh_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 3usize - super::N_STATES] = ["m"];
+    pub const ESTIMATED: [&str; 1usize] = ["m"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -1368,7 +1368,7 @@ pub mod itc_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 3usize - super::N_STATES] = ["m"];
+    pub const ESTIMATED: [&str; 1usize] = ["m"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -1694,7 +1694,7 @@ pub mod cc_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 3usize - super::N_STATES] = ["m"];
+    pub const ESTIMATED: [&str; 1usize] = ["m"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -2014,7 +2014,7 @@ pub mod smh_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 3usize - super::N_STATES] = ["m"];
+    pub const ESTIMATED: [&str; 1usize] = ["m"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -2342,7 +2342,7 @@ pub mod itc_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 3usize - super::N_STATES] = ["m"];
+    pub const ESTIMATED: [&str; 1usize] = ["m"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -2672,7 +2672,7 @@ pub mod cc_fixed {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -2933,7 +2933,7 @@ pub mod cc_pi {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -3255,7 +3255,7 @@ pub mod cc_windup {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -3544,7 +3544,7 @@ pub mod smh_pi {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -3876,7 +3876,7 @@ pub mod itc_pi {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.

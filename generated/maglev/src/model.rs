@@ -482,7 +482,7 @@ pub mod cc_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.05, 0.0001]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -735,7 +735,7 @@ pub mod smh_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.05, 0.0001]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -996,7 +996,7 @@ pub mod itc_ekf {
     pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.05, 0.0001]);
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 2usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.

@@ -3009,7 +3009,7 @@ pub mod cc_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -3474,7 +3474,7 @@ pub mod cc_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -3947,7 +3947,7 @@ pub mod smh_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -4422,7 +4422,7 @@ pub mod smh_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -4903,7 +4903,7 @@ pub mod itc_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -5347,7 +5347,7 @@ pub mod itc_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -5793,7 +5793,7 @@ pub mod cc_fixed {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 4usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -6208,7 +6208,7 @@ pub mod smh_fixed {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 4usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -6631,7 +6631,7 @@ pub mod itc_fixed {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 4usize - super::N_STATES] = [];
+    pub const ESTIMATED: [&str; 0usize] = [];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -7023,7 +7023,7 @@ pub mod rt_cc_ekf {
     );
     pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -7495,7 +7495,7 @@ pub mod rt_cc_ukf {
     );
     pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -7975,7 +7975,7 @@ pub mod rt_smh_ekf {
     );
     pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -8457,7 +8457,7 @@ pub mod rt_smh_ukf {
     );
     pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -8945,7 +8945,7 @@ pub mod rt_itc_ekf {
     );
     pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -9391,7 +9391,7 @@ pub mod rt_itc_ukf {
     );
     pub use super::estimation_2::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.

@@ -2342,7 +2342,7 @@ pub mod smh_ekf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -2817,7 +2817,7 @@ pub mod smh_ukf {
     );
     pub use super::estimation_0::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 6usize - super::N_STATES] = ["m_p", "l_p"];
+    pub const ESTIMATED: [&str; 2usize] = ["m_p", "l_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "value";
     /// Initial covariance P0.
@@ -3298,7 +3298,7 @@ pub mod rt_smh_ekf {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -3781,7 +3781,7 @@ pub mod rt_smh_ekf_spread {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.
@@ -4263,7 +4263,7 @@ pub mod rt_smh_ukf {
     );
     pub use super::estimation_1::*;
     /// The estimated parameters, in augmented-state order.
-    pub const ESTIMATED: [&str; 5usize - super::N_STATES] = ["m_p"];
+    pub const ESTIMATED: [&str; 1usize] = ["m_p"];
     /// How they are held: `value` (physical units) or `factor` (of the design value).
     pub const READING: &str = "factor";
     /// Initial covariance P0.

@@ -149,6 +149,348 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[0usize][0usize] = (1.0 / (p.L));
     m
 }
+/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+pub mod estimation_0 {
+    /// Size of the augmented state [x; φ_est].
+    pub const N_AUG: usize = 3usize;
+    /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
+    #[inline]
+    pub fn f_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; N_AUG] {
+        let _ = (x, u, p);
+        let t0 = (1.0 / (p.L));
+        let t1 = (1.0 / (p.J));
+        [
+            ((((-1.0) * p.R * t0 * x[0usize])) - (t0 * p.K * x[1usize])
+                + ((t0 * (u[0usize] + x[2usize])))),
+            (((x[0usize] * p.K * t1)) - (x[1usize] * t1 * p.b)),
+            0.0,
+        ]
+    }
+    /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
+    #[inline]
+    pub fn f_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; N_AUG] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        let t0 = (1.0 / (p.L));
+        let t1 = (1.0 / (p.J));
+        m[0usize][0usize] = (((-1.0) * p.R * t0));
+        m[0usize][1usize] = (((-1.0) * t0 * p.K));
+        m[0usize][2usize] = t0;
+        m[1usize][0usize] = ((p.K * t1));
+        m[1usize][1usize] = (((-1.0) * t1 * p.b));
+        m
+    }
+    /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
+    #[inline]
+    pub fn f_aug_and_jacobian(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, u, p);
+        let t0 = (1.0 / (p.L));
+        let t1 = (1.0 / (p.J));
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        m[0usize][0usize] = (((-1.0) * p.R * t0));
+        m[0usize][1usize] = (((-1.0) * t0 * p.K));
+        m[0usize][2usize] = t0;
+        m[1usize][0usize] = ((p.K * t1));
+        m[1usize][1usize] = (((-1.0) * t1 * p.b));
+        (
+            [
+                ((((-1.0) * p.R * t0 * x[0usize])) - (t0 * p.K * x[1usize])
+                    + ((t0 * (u[0usize] + x[2usize])))),
+                (((x[0usize] * p.K * t1)) - (x[1usize] * t1 * p.b)),
+                0.0,
+            ],
+            m,
+        )
+    }
+    /// y = h(x_aug).
+    #[inline]
+    pub fn h_aug(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [f64; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        [x[1usize]]
+    }
+    /// ∂h/∂x_aug.
+    #[inline]
+    pub fn h_aug_x(
+        x: &[f64; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+    ) -> [[f64; N_AUG]; super::N_OUTPUTS] {
+        let _ = (x, u, p);
+        let mut m = [[0.0; N_AUG]; super::N_OUTPUTS];
+        m[0usize][1usize] = 1.0;
+        m
+    }
+    /// The EKF prediction (3.78)–(3.80) as one straight-line routine: x⁻ = RK4(x, u, h) and
+    /// F P Fᵀ for its exact Jacobian F = ∂x⁻/∂x, with every structural zero of the stages,
+    /// their products and F folded away. `cov` must be symmetric: only its upper triangle
+    /// is read, and the result is exactly symmetric.
+    ///
+    /// 380 arithmetic operations, against about 384 for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.
+    #[inline]
+    pub fn ekf_predict(
+        x: &[f64; N_AUG],
+        cov: &[[f64; N_AUG]; N_AUG],
+        u: &[f64; super::N_INPUTS],
+        p: &super::Params,
+        h: f64,
+    ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        let _ = (x, cov, u, p);
+        let (h2, h6) = (0.5 * h, h / 6.0);
+        let _ = (h2, h6);
+        let t0 = (1.0 / (p.L));
+        let t1 = (((-1.0) * p.R * t0 * x[0usize]));
+        let t2 = (((-1.0) * t0 * p.K * x[1usize]));
+        let t3 = (u[0usize] + x[2usize]);
+        let t4 = ((t0 * t3));
+        let t5 = (x[0usize] + (((t1 + t2 + t4) * h2)));
+        let t6 = (1.0 / (p.J));
+        let t7 = ((x[0usize] * p.K * t6));
+        let t8 = (((-1.0) * x[1usize] * t6 * p.b));
+        let t9 = (x[1usize] + (((t7 + t8) * h2)));
+        let pr7 = p.R * t5;
+        let pr15 = p.K * t9;
+        let t10 = (x[0usize] + ((h2 * (t4 - (t0 * pr7) - (t0 * pr15)))));
+        let pr14 = p.K * t5;
+        let pr24 = p.b * t9;
+        let t11 = (x[1usize] + ((h2 * (((t6 * pr14)) - (t6 * pr24)))));
+        let pr11 = p.R * t10;
+        let pr19 = p.K * t11;
+        let t12 = (x[0usize] + ((h * (t4 - (t0 * pr11) - (t0 * pr19)))));
+        let pr18 = p.K * t10;
+        let pr27 = p.b * t11;
+        let t13 = (x[1usize] + ((h * (((t6 * pr18)) - (t6 * pr27)))));
+        let t14 = (1.0 - (p.R * t0 * h2));
+        let t15 = (p.K * p.K);
+        let pr31 = h2 * t15;
+        let t16 = (((-1.0) * t0 * t6 * pr31));
+        let pr8 = p.R * t14;
+        let t17 = (1.0 + ((h2 * ((((-1.0) * t0 * pr8)) + t16))));
+        let t18 = (t6 * t6);
+        let pr16 = p.K * t14;
+        let pr0 = p.K * h2;
+        let pr29 = p.b * pr0;
+        let t19 = (((t6 * pr16)) - (t18 * pr29));
+        let pr12 = p.R * t17;
+        let pr38 = t19 * pr0;
+        let t20 = (1.0 + ((h * ((((-1.0) * t0 * pr12)) - (t0 * pr38)))));
+        let pr20 = p.K * t17;
+        let pr26 = p.b * t19;
+        let pr34 = h2 * pr26;
+        let t21 = (((t6 * pr20)) - (t6 * pr34));
+        let t22 = (((-2.0) * t0 * t6 * pr31));
+        let pr3 = p.K * h;
+        let t23 = (1.0
+            + ((h6
+                * ((((-1.0) * p.R * t0)) - (p.R * t0 * t20) - (t0 * t21 * pr3)
+                    + (((-2.0) * t0 * pr8)) + t22 + (((-2.0) * t0 * pr12))
+                    + (((-2.0) * t0 * pr38))))));
+        let t24 = (t0 * t0);
+        let t25 = (1.0 - (t6 * p.b * h2));
+        let pr13 = p.R * pr0;
+        let pr17 = p.K * t25;
+        let t26 = (((t24 * pr13)) - (t0 * pr17));
+        let pr25 = p.b * t25;
+        let t27 = (1.0 + ((h2 * (t16 - (t6 * pr25)))));
+        let pr9 = p.R * t26;
+        let pr32 = h2 * pr9;
+        let pr21 = p.K * t27;
+        let t28 = ((((-1.0) * t0 * pr32)) - (t0 * pr21));
+        let pr36 = t26 * pr0;
+        let pr28 = p.b * t27;
+        let t29 = (1.0 + ((h * (((t6 * pr36)) - (t6 * pr28)))));
+        let pr6 = p.R * h;
+        let t30 = ((((-1.0) * t0 * p.K)) - (t0 * t28 * pr6) - (t0 * p.K * t29)
+            + ((2.0 * t24 * pr13)) + (((-2.0) * t0 * pr17)) + (((-2.0) * t0 * pr32))
+            + (((-2.0) * t0 * pr21)));
+        let t31 = (t0 - (p.R * h2 * t24));
+        let t32 = (h2 * h2);
+        let pr10 = p.R * t31;
+        let pr33 = h2 * pr10;
+        let pr35 = t15 * t32;
+        let t33 = (t0 - (t0 * pr33) - (t6 * t24 * pr35));
+        let pr37 = t31 * pr0;
+        let pr22 = p.K * t32;
+        let pr30 = p.b * pr22;
+        let t34 = (((t6 * pr37)) - (t0 * t18 * pr30));
+        let t35 = ((((-1.0) * t0 * t33 * pr6)) - (t0 * t34 * pr3)
+            + (((-2.0) * p.R * h2 * t24)) + (((-2.0) * t0 * pr33))
+            + (((-2.0) * t6 * t24 * pr35)) + ((6.0 * t0)));
+        let pr4 = h6 * t30;
+        let pr5 = h6 * t35;
+        let t36 = (((t23 * cov[0usize][0usize])) + ((cov[0usize][1usize] * pr4))
+            + ((cov[0usize][2usize] * pr5)));
+        let t37 = (((t23 * cov[0usize][1usize])) + ((cov[1usize][1usize] * pr4))
+            + ((cov[1usize][2usize] * pr5)));
+        let t38 = (((t23 * cov[0usize][2usize])) + ((cov[1usize][2usize] * pr4))
+            + ((cov[2usize][2usize] * pr5)));
+        let pr23 = p.b * h;
+        let t39 = (((p.K * t6)) + ((p.K * t6 * t20)) - (t6 * t21 * pr23)
+            + ((2.0 * t6 * pr16)) + (((-2.0) * t18 * pr29)) + ((2.0 * t6 * pr20))
+            + (((-2.0) * t6 * pr34)));
+        let t40 = (1.0
+            + ((h6
+                * ((((-1.0) * t6 * p.b)) + ((t6 * t28 * pr3)) - (t6 * p.b * t29) + t22
+                    + (((-2.0) * t6 * pr25)) + ((2.0 * t6 * pr36))
+                    + (((-2.0) * t6 * pr28))))));
+        let t41 = (((t6 * t33 * pr3)) - (t6 * t34 * pr23) + ((2.0 * t0 * t6 * pr0))
+            + ((2.0 * t6 * pr37)) + (((-2.0) * t0 * t18 * pr30)));
+        let pr1 = h6 * t39;
+        let pr2 = h6 * t41;
+        let t42 = (((cov[0usize][2usize] * pr1)) + ((t40 * cov[1usize][2usize]))
+            + ((cov[2usize][2usize] * pr2)));
+        let mut out = [[0.0; N_AUG]; N_AUG];
+        out[0usize][0usize] = (((t23 * t36)) + ((t37 * pr4)) + ((t38 * pr5)));
+        out[0usize][1usize] = (((t36 * pr1)) + ((t40 * t37)) + ((t38 * pr2)));
+        out[1usize][0usize] = out[0usize][1usize];
+        out[0usize][2usize] = t38;
+        out[2usize][0usize] = out[0usize][2usize];
+        out[1usize][1usize] = ((((((cov[0usize][0usize] * pr1))
+            + ((t40 * cov[0usize][1usize])) + ((cov[0usize][2usize] * pr2))) * pr1))
+            + ((t40
+                * (((cov[0usize][1usize] * pr1)) + ((t40 * cov[1usize][1usize]))
+                    + ((cov[1usize][2usize] * pr2))))) + ((t42 * pr2)));
+        out[1usize][2usize] = t42;
+        out[2usize][1usize] = out[1usize][2usize];
+        out[2usize][2usize] = cov[2usize][2usize];
+        (
+            [
+                (x[0usize]
+                    + ((h6
+                        * (t1 + t2 - (p.R * t0 * t12) - (t0 * p.K * t13)
+                            + (((-2.0) * t0 * pr7)) + (((-2.0) * t0 * pr15))
+                            + (((-2.0) * t0 * pr11)) + (((-2.0) * t0 * pr19))
+                            + ((6.0 * t0 * t3)))))),
+                (x[1usize]
+                    + ((h6
+                        * (t7 + t8 + ((p.K * t6 * t12)) - (t6 * p.b * t13)
+                            + ((2.0 * t6 * pr14)) + (((-2.0) * t6 * pr24))
+                            + ((2.0 * t6 * pr18)) + (((-2.0) * t6 * pr27)))))),
+                x[2usize],
+            ],
+            out,
+        )
+    }
+    /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Model {
+        /// Values of the parameters that are not estimated.
+        pub params: super::Params,
+    }
+    impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }>
+    for Model {
+        #[cfg_attr(not(target_os = "none"), inline)]
+        fn f(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SVector<f64, N_AUG> {
+            nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
+        }
+        fn h(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
+            let u = [0.0; super::N_INPUTS];
+            nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
+        }
+        fn f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn f_and_f_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
+        }
+        fn f_and_f_x_mul(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
+            let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+            for c in 0..N_AUG {
+                out[(0usize, c)] = j[0usize][0usize] * m[(0usize, c)]
+                    + j[0usize][1usize] * m[(1usize, c)]
+                    + j[0usize][2usize] * m[(2usize, c)];
+                out[(1usize, c)] = j[1usize][0usize] * m[(0usize, c)]
+                    + j[1usize][1usize] * m[(1usize, c)];
+            }
+            (nalgebra::SVector::from(f), out)
+        }
+        fn predict(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+            cov: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            u: &nalgebra::SVector<f64, { super::N_INPUTS }>,
+            h: f64,
+        ) -> Option<
+            (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>),
+        > {
+            let (xn, pn) = ekf_predict(
+                &(*x).into(),
+                &cov.data.0,
+                &(*u).into(),
+                &self.params,
+                h,
+            );
+            Some((
+                nalgebra::SVector::from(xn),
+                nalgebra::SMatrix::from_data(nalgebra::ArrayStorage(pn)),
+            ))
+        }
+        fn propagate(
+            &self,
+            f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+            p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            ic_runtime::estimate::propagate_identity_tail::<
+                N_AUG,
+                { super::N_STATES },
+            >(f, p)
+        }
+        fn h_x(
+            &self,
+            x: &nalgebra::SVector<f64, N_AUG>,
+        ) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
+            let u = [0.0; super::N_INPUTS];
+            let m = h_aug_x(&(*x).into(), &u, &self.params);
+            nalgebra::SMatrix::from_fn(|i, j| m[i][j])
+        }
+        fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+            match i {
+                _ => None,
+            }
+        }
+        fn output_states(&self) -> Option<[usize; super::N_OUTPUTS]> {
+            Some([1usize])
+        }
+    }
+}
 /// Controller `cc`: continuous LQR with a delay predictor (CC); redesign never.
 ///
 /// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
@@ -1863,6 +2205,821 @@ pub mod itc_i {
             op,
             &INTEGRATED,
         );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `cc_d`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `omega`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `v` [V]. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_speed_motor as plant;
+/// use plant::cc_d as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod cc_d {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[0.01]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[0.01, 0.1, 0.5, 1.0, 0.5],
+    );
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 0usize] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 3usize]; 3usize] = [
+        [0.01, 0.0, 0.0],
+        [0.0, 0.01, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 3usize]; 3usize] = [
+        [0.000001, 0.0, 0.0],
+        [0.0, 0.000001, 0.0],
+        [0.0, 0.0, 0.00001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.0001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [4.0, 20.0, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 4usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [4.0, 20.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [[(-2.0), (-1.0)], [50.0, (-10.0)]];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[2.0], [0.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[0.0, 1.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [16.410343661807385, 6.042401328444731],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [0.9979771151216049, (-0.000994012331295048)],
+        [0.0497006165647524, 0.9900250164712446],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [0.001997984724248635],
+        [0.000049800308292695054],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9651894991656433, (-0.013066637883307279)],
+        [0.04888337639120532, 0.9897241030222599],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9651894991656433, (-0.013066637883307279)],
+        [0.04888337639120532, 0.9897241030222599],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [
+        [16.410343661807385, 6.042401328444731],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[0.2], [1.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.7]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [0.08205171830903692, 0.030212006642223652],
+        [0.030212006642223652, 0.028723492428782315],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        let mut ctrl = ctrl;
+        ctrl.disturbance_inputs[2usize] = 0usize;
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `smh_d`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.2 and at least Δmin = 0.02 s have
+/// passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `omega`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `v` [V]. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_speed_motor as plant;
+/// use plant::smh_d as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod smh_d {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[0.01]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[0.01, 0.1, 0.5, 1.0, 0.5],
+    );
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 0usize] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 3usize]; 3usize] = [
+        [0.01, 0.0, 0.0],
+        [0.0, 0.01, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 3usize]; 3usize] = [
+        [0.000001, 0.0, 0.0],
+        [0.0, 0.000001, 0.0],
+        [0.0, 0.0, 0.00001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.0001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [4.0, 20.0, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 4usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [4.0, 20.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [[(-2.0), (-1.0)], [50.0, (-10.0)]];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[2.0], [0.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[0.0, 1.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 1.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [16.410343661807385, 6.042401328444731],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [0.9979771151216049, (-0.000994012331295048)],
+        [0.0497006165647524, 0.9900250164712446],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [0.001997984724248635],
+        [0.000049800308292695054],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9651894991656433, (-0.013066637883307279)],
+        [0.04888337639120532, 0.9897241030222599],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9651894991656433, (-0.013066637883307279)],
+        [0.04888337639120532, 0.9897241030222599],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [
+        [16.410343661807385, 6.042401328444731],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[0.2], [1.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.7]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [0.08205171830903692, 0.030212006642223652],
+        [0.030212006642223652, 0.028723492428782315],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 20u32,
+                    threshold: 0.2,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        let mut ctrl = ctrl;
+        ctrl.disturbance_inputs[2usize] = 0usize;
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `itc_d`: intermittent control with a tapping hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.2 and at least Δmin = 0.02 s have
+/// passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `omega`, in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `v` [V]. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_speed_motor as plant;
+/// use plant::itc_d as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod itc_d {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[0.01]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
+        &[0.01, 0.1, 0.5, 1.0, 0.5],
+    );
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 0usize] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 3usize]; 3usize] = [
+        [0.01, 0.0, 0.0],
+        [0.0, 0.01, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 3usize]; 3usize] = [
+        [0.000001, 0.0, 0.0],
+        [0.0, 0.000001, 0.0],
+        [0.0, 0.0, 0.00001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.0001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [4.0, 20.0, 0.0];
+    /// Capacity of the design matrices.
+    pub const S: usize = 8usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [4.0, 20.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [[(-2.0), (-1.0)], [50.0, (-10.0)]];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[2.0], [0.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[0.0, 1.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 1.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [16.410343661807385, 6.042401328444731],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [0.9979771151216049, (-0.000994012331295048)],
+        [0.0497006165647524, 0.9900250164712446],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [0.001997984724248635],
+        [0.000049800308292695054],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9651894991656433, (-0.013066637883307279)],
+        [0.04888337639120532, 0.9897241030222599],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9801986733067553, 0.0],
+        [(-0.03920794693227021), 0.9801986733067553],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [
+        [0.5193335704673598, 4.279642342857253],
+        [16.127997478552427, 1.8084181565863957],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[0.2], [1.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[0.7]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [0.08205171830903692, 0.030212006642223652],
+        [0.030212006642223652, 0.028723492428782315],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 20.0,
+                n: 2usize,
+                horizon: 0.02,
+                full: true,
+            },
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 20u32,
+                    threshold: 0.2,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ekf;
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        let mut ctrl = ctrl;
+        ctrl.disturbance_inputs[2usize] = 0usize;
         Ok(ctrl)
     }
     /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`

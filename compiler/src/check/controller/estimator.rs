@@ -76,7 +76,9 @@ impl Checker {
             return None;
         };
         let kind = self.estimator_kind(kind, scope)?;
-        let (estimated, reading, assigns) = self.estimator_items(items, plant)?;
+        let mut offsets = [Vec::new(), Vec::new()];
+        let (estimated, reading, assigns) = self.estimator_items(items, plant, &mut offsets)?;
+        let [disturbances, biases] = offsets;
         let linear = matches!(
             kind,
             ir::EstimatorKind::Luenberger | ir::EstimatorKind::Kalman
@@ -84,19 +86,25 @@ impl Checker {
         if !linear && !self.differentiable(plant, kind, span) {
             return None;
         }
-        if linear && !estimated.is_empty() {
+        let offsets = disturbances.len() + biases.len();
+        if linear && (!estimated.is_empty() || offsets > 0) {
             self.diags.push(
                 Diagnostic::error(
                     span,
-                    format!("a {} estimator cannot estimate parameters", kind.name()),
+                    format!(
+                        "a {} estimator cannot estimate parameters, disturbances or biases",
+                        kind.name()
+                    ),
                     "linear estimator",
                 )
-                .with_note("joint state–parameter estimation needs `ekf` or `ukf` (3.76)–(3.77)"),
+                .with_note(
+                    "joint estimation of an augmented state needs `ekf` or `ukf` (3.76)–(3.77)",
+                ),
             );
             return None;
         }
         let (n, p) = (plant.states.len(), plant.outputs.len());
-        let n_aug = n + estimated.len();
+        let n_aug = n + estimated.len() + offsets;
         let eq = plant.equilibrium_state();
         let mut x0_default = eq;
         for &i in &estimated {
@@ -106,6 +114,7 @@ impl Checker {
                 params[i]
             });
         }
+        x0_default.extend(std::iter::repeat_n(0.0, offsets));
         // Each covariance is the identity unless given; R must be positive definite.
         let mut cov = |key: &str, size: usize, strict: bool, what: &str| -> Option<Mat> {
             let identity = || {
@@ -125,7 +134,7 @@ impl Checker {
         let r = cov("R", p, true, "the measurement noise R");
         let x0_given = assigns.contains_key("x0");
         let x0 = match assigns.get("x0") {
-            Some(e) => self.initial_estimate(e, plant, &estimated, reading, scope, mats),
+            Some(e) => self.initial_estimate(e, plant, &estimated, reading, n_aug, scope, mats),
             None => Some(x0_default),
         };
         Some(ir::Estimator {
@@ -137,6 +146,8 @@ impl Checker {
             r: r?,
             x0: x0?,
             x0_given,
+            disturbances,
+            biases,
         })
     }
 
@@ -261,6 +272,7 @@ impl Checker {
         &mut self,
         items: &'e [crate::syntax::ast::Stmt<EstimatorItem>],
         plant: &ir::Plant,
+        offsets: &mut [Vec<usize>; 2],
     ) -> Option<(Vec<usize>, ir::ParamReading, BTreeMap<String, &'e Expr>)> {
         let mut estimated = Vec::new();
         let mut reading = ir::ParamReading::Value;
@@ -290,6 +302,28 @@ impl Checker {
                         ));
                     }
                 }
+                EstimatorItem::Offset { bias, targets } => {
+                    let (names, what) = match bias {
+                        false => (&plant.inputs, "input"),
+                        true => (&plant.outputs, "output"),
+                    };
+                    let list = &mut offsets[usize::from(*bias)];
+                    for id in targets {
+                        match names.iter().position(|n| *n == id.name) {
+                            Some(i) if list.contains(&i) => self.diags.push(Diagnostic::error(
+                                id.span,
+                                format!("`{}` is estimated twice", id.name),
+                                "second time",
+                            )),
+                            Some(i) => list.push(i),
+                            None => {
+                                let candidates: Vec<&str> =
+                                    names.iter().map(String::as_str).collect();
+                                self.unknown(what, id, &candidates);
+                            }
+                        }
+                    }
+                }
                 EstimatorItem::Unknown(id) => {
                     self.unknown_statement(id, "estimator", ESTIMATOR_ITEMS)
                 }
@@ -299,13 +333,15 @@ impl Checker {
     }
 
     /// `x0 = (...)`: the plant's states, then the estimated parameters (in their units, or
-    /// as factors of the design values).
+    /// as factors of the design values), then the disturbances and biases: `n_aug` entries.
+    #[allow(clippy::too_many_arguments)]
     fn initial_estimate(
         &mut self,
         e: &Expr,
         plant: &ir::Plant,
         estimated: &[usize],
         reading: ir::ParamReading,
+        n_aug: usize,
         scope: &Scope,
         mats: &BTreeMap<String, Mat>,
     ) -> Option<Vec<f64>> {
@@ -327,12 +363,6 @@ impl Checker {
                 self.slot(item, want, &format!("the initial estimate of `{name}`"));
             }
         }
-        self.vector(
-            e,
-            plant.states.len() + estimated.len(),
-            scope,
-            mats,
-            "the initial estimate x0",
-        )
+        self.vector(e, n_aug, scope, mats, "the initial estimate x0")
     }
 }

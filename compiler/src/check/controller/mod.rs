@@ -28,7 +28,7 @@ const CONTROLLER_STATEMENTS: &[(&str, &str)] = &[
 ];
 
 const ESTIMATOR_ITEMS: &[(&str, &str)] = &[
-    ("estimate", "estimate PARAM, PARAM [as value|factor]"),
+    ("estimate", "estimate PARAM, PARAM [as value|factor] | estimate disturbance on INPUTS | estimate bias on OUTPUTS"),
     ("P0", "P0 = MATRIX"),
     ("Q", "Q = MATRIX"),
     ("R", "R = MATRIX"),
@@ -107,10 +107,7 @@ impl Checker {
         let scalar = s
             .scalar
             .and_then(|(id, _)| self.scalar(id, &block.name.name));
-        let integral = match s.integral {
-            Some((stmt, _)) => self.integral(stmt, &design, &scope, &mats),
-            None => Some(ir::Integral::default()),
-        };
+        let integral = self.integral(s.integral.map(|i| i.0), &design, &scope, &mats);
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
         }
@@ -137,15 +134,18 @@ impl Checker {
         })
     }
 
-    /// `integral on (OUTPUTS) [weight W]`: each output once, with a positive weight (one for
-    /// all, or one per output; default 1).
+    /// `integral on (OUTPUTS) [weight W] [anti_windup …]`: each output once, with a positive
+    /// weight (one for all, or one per output; default 1); none without the statement.
     fn integral(
         &mut self,
-        stmt: &ControllerStmt,
+        stmt: Option<&ControllerStmt>,
         design: &ir::Plant,
         scope: &Scope,
         mats: &BTreeMap<String, Mat>,
     ) -> Option<ir::Integral> {
+        let Some(stmt) = stmt else {
+            return Some(ir::Integral::default());
+        };
         let ControllerStmt::Integral {
             outputs,
             weight,

@@ -52,9 +52,11 @@ pub(super) fn estimator_items(
     // Controllers that estimate the same parameters, held the same way (and, as factors, of the
     // same design values), share one module.
     let key = format!(
-        "{:?}|{:?}|{}",
+        "{:?}|{:?}|{:?}|{:?}|{}",
         e.estimated,
         e.reading,
+        e.disturbances,
+        e.biases,
         if e.reading == ParamReading::Factor {
             format!("{:?}", c.params)
         } else {
@@ -72,11 +74,11 @@ pub(super) fn estimator_items(
         }
     };
     let module = format_ident!("estimation_{}", index);
-    let n_aug = aug.n_aug;
+    let n_est = e.estimated.len();
     Ok(quote! {
         pub use super::#module::*;
         /// The estimated parameters, in augmented-state order.
-        pub const ESTIMATED: [&str; #n_aug - super::N_STATES] = [#(#estimated),*];
+        pub const ESTIMATED: [&str; #n_est] = [#(#estimated),*];
         /// How they are held: `value` (physical units) or `factor` (of the design value).
         pub const READING: &str = #reading;
         #p0
