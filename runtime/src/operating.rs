@@ -59,7 +59,8 @@ pub type Rebuild<const NA: usize, const N: usize, const M: usize, const P: usize
 
 /// The trim at run time: the operating point (x, u) with f(x, u) = 0 near (x0, u0), for the
 /// states marked `free` and every input, the other states held at x0. Chord Newton with the
-/// Jacobian [A_free, B] of the linearisation (exact in one step for a plant that is linear in
+/// Jacobian [A_free, B] of the linearisation at the parameters being trimmed (a redesign's
+/// A(φ̂), B(φ̂)), returning at once if (x0, u0) already is the point (exact in one step for a plant that is linear in
 /// the unknowns, as every plant is in its inputs), least squares through the normal equations
 /// with columns scaled to a largest entry of one, at most 8 steps; `None` if a number is not
 /// finite, the Jacobian has no full column rank, the unknowns do not fit the design capacity S,
@@ -72,6 +73,16 @@ pub fn trim<const N: usize, const M: usize, const S: usize>(
     x0: &SVector<Real, N>,
     u0: &SVector<Real, M>,
 ) -> Option<(SVector<Real, N>, SVector<Real, M>)> {
+    let within = |x: &SVector<Real, N>, u: &SVector<Real, M>, r: &SVector<Real, N>| {
+        let size = (a * x).abs() + (b * u).abs();
+        let tol = 1e-9 * size.iter().fold(0.0, |m: Real, v| m.max(*v));
+        r.iter().all(|v| v.abs() <= tol)
+    };
+    // At the point it starts from already (every redesign of a plant whose operating point does
+    // not move with its parameters): nothing to solve.
+    if within(x0, u0, &f(x0, u0)) {
+        return Some((*x0, *u0));
+    }
     // The unknowns in order, (whether a state, index): the free states, then the inputs.
     let mut unknowns = [(false, 0usize); S];
     let mut k = 0;
@@ -106,12 +117,10 @@ pub fn trim<const N: usize, const M: usize, const S: usize>(
     let (mut x, mut u) = (*x0, *u0);
     for _ in 0..8 {
         let r = f(&x, &u);
-        let size = (a * x).abs() + (b * u).abs();
-        let tol = 1e-9 * size.iter().fold(0.0, |m: Real, v| m.max(*v));
         if !r.iter().all(|v| v.is_finite()) {
             return None;
         }
-        if r.iter().all(|v| v.abs() <= tol) {
+        if within(&x, &u, &r) {
             return Some((x, u));
         }
         let r = Mat::<S>::from_fn(N, 1, |i, _| r.get(i).copied().unwrap_or(0.0)).ok()?;
@@ -125,4 +134,55 @@ pub fn trim<const N: usize, const M: usize, const S: usize>(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pendulum held at q = 0.5 by u = m g l sin q: from the nominal mass's input, the trim
+    /// finds another mass's, given B at that mass as a redesign gives B(φ̂) (one Newton step:
+    /// f is affine in u).
+    #[test]
+    fn the_trim_finds_the_holding_torque_of_another_mass() {
+        let (l, g, q) = (0.5, 9.81, 0.5);
+        let f = |m: Real| {
+            move |x: &SVector<Real, 2>, u: &SVector<Real, 1>| {
+                SVector::<Real, 2>::new(x[1], (u[0] - m * g * l * libm::sin(x[0])) / (m * l * l))
+            }
+        };
+        let a = SMatrix::<Real, 2, 2>::new(0.0, 1.0, -g * libm::cos(q) / l, 0.0);
+        let x0 = SVector::<Real, 2>::new(q, 0.0);
+        let u0 = SVector::<Real, 1>::new(g * l * libm::sin(q));
+        for m in [1.0, 1.3, 0.4] {
+            let b = SMatrix::<Real, 2, 1>::new(0.0, 1.0 / (m * l * l));
+            let (x, u) = trim::<2, 1, 4>(f(m), &a, &b, &[false; 2], &x0, &u0).expect("trims");
+            assert_eq!(x, x0);
+            let want = m * g * l * libm::sin(q);
+            assert!(
+                (u[0] - want).abs() < 1e-9 * want,
+                "m = {m}: {} vs {want}",
+                u[0]
+            );
+        }
+    }
+
+    /// A motor at ω = 20 rad/s: the trim solves the current i = bω/K (a free state) and the
+    /// voltage v = R i + K ω.
+    #[test]
+    fn the_trim_solves_free_states_with_the_inputs() {
+        let (r, l, k, j, b) = (1.0, 0.5, 0.5, 0.01, 0.1);
+        let a = SMatrix::<Real, 2, 2>::new(-r / l, -k / l, k / j, -b / j);
+        let bm = SMatrix::<Real, 2, 1>::new(1.0 / l, 0.0);
+        let f = |x: &SVector<Real, 2>, u: &SVector<Real, 1>| a * x + bm * u;
+        let x0 = SVector::<Real, 2>::new(0.0, 20.0);
+        let u0 = SVector::<Real, 1>::new(0.0);
+        let (x, u) = trim::<2, 1, 4>(f, &a, &bm, &[true, false], &x0, &u0).expect("trims");
+        let i = b * 20.0 / k;
+        assert!((x[0] - i).abs() < 1e-9 && x[1] == 20.0, "{x:?}");
+        assert!((u[0] - (r * i + k * 20.0)).abs() < 1e-9, "{u:?}");
+        // Nothing free and an input that cannot reach the residual: no operating point.
+        let unreachable = SMatrix::<Real, 2, 1>::zeros();
+        assert!(trim::<2, 1, 4>(f, &a, &unreachable, &[false; 2], &x0, &u0).is_none());
+    }
 }
