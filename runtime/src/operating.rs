@@ -58,13 +58,13 @@ pub type Rebuild<const NA: usize, const N: usize, const M: usize, const P: usize
     fn(&SVector<Real, NA>) -> Option<Rebuilt<N, M, P, S>>;
 
 /// The trim at run time: the operating point (x, u) with f(x, u) = 0 near (x0, u0), for the
-/// states marked `free` and every input, the other states held at x0. Chord Newton with the
-/// Jacobian [A_free, B] of the linearisation at the parameters being trimmed (a redesign's
-/// A(φ̂), B(φ̂)), returning at once if (x0, u0) already is the point (exact in one step for a plant that is linear in
-/// the unknowns, as every plant is in its inputs), least squares through the normal equations
-/// with columns scaled to a largest entry of one, at most 8 steps; `None` if a number is not
-/// finite, the Jacobian has no full column rank, the unknowns do not fit the design capacity S,
-/// or the residual does not fall below 1e-9 of the terms' scale.
+/// states marked `free` and every input, the other states held at x0. It returns at once if
+/// (x0, u0) already is the point; otherwise chord Newton with the Jacobian [A_free, B] of the
+/// linearisation at the parameters being trimmed (a redesign's A(φ̂), B(φ̂): exact in one step
+/// for a plant that is linear in the unknowns, as every plant is in its inputs), least squares
+/// through the normal equations with columns scaled to a largest entry of one, at most 8 steps.
+/// `None` if a number is not finite, the Jacobian has no full column rank, the unknowns do not
+/// fit the design capacity S, or the residual does not fall below 1e-9 of the terms' scale.
 pub fn trim<const N: usize, const M: usize, const S: usize>(
     f: impl Fn(&SVector<Real, N>, &SVector<Real, M>) -> SVector<Real, N>,
     a: &SMatrix<Real, N, N>,
