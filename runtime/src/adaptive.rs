@@ -139,6 +139,9 @@ pub struct Report<const M: usize> {
     pub redesigned: bool,
     /// Whether a redesign was attempted and failed (the previous design was kept).
     pub redesign_failed: bool,
+    /// Whether a reference entry was not finite: the loop used the last finite one instead (the
+    /// operating point's output before any), so a bad reference never enters the law's state.
+    pub reference_rejected: bool,
 }
 
 /// Estimator, law and redesign, for N plant states, NA augmented states, M inputs, P outputs
@@ -177,6 +180,8 @@ pub struct Loop<
     pub saturation: Option<Saturation<N, M>>,
     /// The last command before saturation (equal to the applied one without a model of it).
     last_command: SVector<Real, M>,
+    /// The last finite reference (absolute), the fallback for a non-finite one.
+    last_w: SVector<Real, P>,
     /// For each augmented state that estimates a constant input disturbance, the input it
     /// disturbs (others, none): the loop subtracts the estimate from that input's command, so
     /// the plant receives what the law asked for (offset-free control).
@@ -302,6 +307,7 @@ where
             saturation: None,
             last_command: op.u,
             disturbance_inputs: [usize::MAX; NA],
+            last_w: op.y,
             problem,
             policy,
             adapt_from: 0.0,
@@ -351,6 +357,13 @@ where
     /// One sample at time `t`: measurement `y` and reference `w` in, command out (all
     /// absolute).
     pub fn step(&mut self, t: Real, y: &SVector<Real, P>, w: &SVector<Real, P>) -> Report<M> {
+        let reference_rejected = !w.iter().all(|v| v.is_finite());
+        for (last, &v) in self.last_w.iter_mut().zip(w.iter()) {
+            if v.is_finite() {
+                *last = v;
+            }
+        }
+        let w = &{ self.last_w };
         let status = self.estimate(y);
         self.integrate(y, w);
         let (x, dw) = (self.design_state(), w - self.op.y);
@@ -399,6 +412,7 @@ where
             estimator: status,
             redesigned,
             redesign_failed: failed,
+            reference_rejected,
         }
     }
 

@@ -287,3 +287,45 @@ fn anti_windup_at_least_halves_the_overshoot_of_a_saturating_step() {
         "overshoot {with} rad with anti-windup, {without} without"
     );
 }
+
+/// A non-finite reference is refused without touching the controller's state: one NaN or ±inf
+/// sample in a run changes no command of the same run without it (the last finite reference
+/// stands in), and the report says so.
+#[test]
+fn a_bad_reference_sample_is_refused_and_leaves_no_trace() {
+    use ic_runtime::nalgebra::SVector;
+    use icc_gen_held_pendulum as g;
+    fn run<C>(
+        mut ctrl: C,
+        step: impl Fn(&mut C, f64, &SVector<f64, 1>, &SVector<f64, 1>) -> (f64, bool),
+        bad: Option<f64>,
+    ) -> Vec<u64> {
+        (0..1200)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                let y = SVector::from([0.5 + 0.02 * (7.0 * t).sin()]);
+                let w = match bad {
+                    Some(v) if k == 100 => SVector::from([v]),
+                    _ => SVector::from(g::cc_pi::Y_OP),
+                };
+                let (u, rejected) = step(&mut ctrl, t, &y, &w);
+                assert_eq!(rejected, bad.is_some() && k == 100, "sample {k}");
+                u.to_bits()
+            })
+            .collect()
+    }
+    macro_rules! check {
+        ($($c:ident),*) => {$(
+            let step = |c: &mut g::$c::Controller, t, y: &SVector<f64, 1>, w: &SVector<f64, 1>| {
+                let r = c.step(t, y, w);
+                (r.output.u[0], r.reference_rejected)
+            };
+            let clean = run(g::$c::new().unwrap(), step, None);
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let with_bad = run(g::$c::new().unwrap(), step, Some(bad));
+                assert_eq!(with_bad, clean, "{}: a {bad} reference changed the commands", stringify!($c));
+            }
+        )*};
+    }
+    check!(cc_ekf, smh_ekf, itc_ukf, cc_fixed, cc_pi, smh_pi, itc_pi, cc_windup);
+}

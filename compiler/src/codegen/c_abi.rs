@@ -103,6 +103,8 @@ fn report_struct(report: &Ident) -> TokenStream {
         pub redesigned: i32,
         /// 1 if a redesign was attempted and failed (the previous design was kept).
         pub redesign_failed: i32,
+        /// 1 if a reference entry was not finite (the last finite one was used).
+        pub reference_rejected: i32,
     }
     }
 }
@@ -170,6 +172,7 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
                     estimator: status_code(r.estimator),
                     redesigned: i32::from(r.redesigned),
                     redesign_failed: i32::from(r.redesign_failed),
+                    reference_rejected: i32::from(r.reference_rejected),
                 });
             }
             if finite { ICC_OK } else { ICC_E_NON_FINITE }
@@ -301,7 +304,7 @@ fn header(
         plant.outputs.len()
     ));
     h.push_str(&format!(
-        "/* What one step did. */\ntypedef struct {{\n    double open_loop_interval; /* time since the last event, s */\n    int32_t event;             /* 1 if an event happened at this sample */\n    int32_t estimator;         /* 0 ok, 1 measurement rejected, 2 covariance repaired, 3 numeric failure */\n    int32_t redesigned;        /* 1 if the design was redone at this sample */\n    int32_t redesign_failed;   /* 1 if a redesign failed (the previous design was kept) */\n}} icc_{}_report;\n\n",
+        "/* What one step did. */\ntypedef struct {{\n    double open_loop_interval; /* time since the last event, s */\n    int32_t event;             /* 1 if an event happened at this sample */\n    int32_t estimator;         /* 0 ok, 1 measurement rejected, 2 covariance repaired, 3 numeric failure */\n    int32_t redesigned;        /* 1 if the design was redone at this sample */\n    int32_t redesign_failed;   /* 1 if a redesign failed (the previous design was kept) */\n    int32_t reference_rejected; /* 1 if a reference entry was not finite (the last finite one was used) */\n}} icc_{}_report;\n\n",
         plant.name
     ));
     for c in controllers {
