@@ -1177,3 +1177,800 @@ pub mod itc_ekf {
         controller.step_array(t, y, w)
     }
 }
+/// Controller `cc_ukf`: continuous LQR with a delay predictor (CC); redesign never.
+///
+/// The LQR state feedback u = u_eq − K (x̂ − x_eq − x_ss·(w − y_eq)) + u_ss·(w − y_eq) of (3.8)
+/// about the operating point (`X_OP`, `U_OP`, `Y_OP`), with the state predicted over the delay of
+/// 0 s (5.19), every sample of 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `x` [m], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `i` [A]. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_maglev as plant;
+/// use plant::cc_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod cc_ukf {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10000.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.05, 0.0001]);
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 0usize] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.000001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.000000000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.0000000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.01, 0.0];
+    /// UKF spread, prior and scaling (α, β, κ).
+    pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
+        alpha: 0.001,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    /// Capacity of the design matrices.
+    pub const S: usize = 4usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.01, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.7003570517957252];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.01];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [[0.0, 1.0], [1962.0000000000002, 0.0]];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [(-28.014282071829008)]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [(-192.12174041702298), (-3.836141980031662)],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [1.00098116040399, 0.0010003270320801988],
+        [1.96264163694135, 1.0009811604039902],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [(-0.000014009431353256085)],
+        [(-0.028023443640770227)],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9982896440701496, 0.0009465848643496013],
+        [(-3.4212711278017807), 0.8934792518285802],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9982896440701496, 0.0009465848643496013],
+        [(-3.4212711278017807), 0.8934792518285802],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [
+        [(-192.12174041702298), (-3.836141980031662)],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[0.9999999999999999], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[70.0357051795725]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [468.33936495000853, 6.857992645480622],
+        [6.857992645480622, 0.1369352236190005],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Continuous {
+                delay_steps: 0usize,
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `smh_ukf`: intermittent control with a system-matched hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.00005 and at least Δmin = 0.01 s
+/// have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `x` [m], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `i` [A]. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_maglev as plant;
+/// use plant::smh_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod smh_ukf {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10000.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.05, 0.0001]);
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 0usize] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.000001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.000000000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.0000000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.01, 0.0];
+    /// UKF spread, prior and scaling (α, β, κ).
+    pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
+        alpha: 0.001,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    /// Capacity of the design matrices.
+    pub const S: usize = 4usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.01, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.7003570517957252];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.01];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [[0.0, 1.0], [1962.0000000000002, 0.0]];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [(-28.014282071829008)]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 0.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [(-192.12174041702298), (-3.836141980031662)],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [1.00098116040399, 0.0010003270320801988],
+        [1.96264163694135, 1.0009811604039902],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [(-0.000014009431353256085)],
+        [(-0.028023443640770227)],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9982896440701496, 0.0009465848643496013],
+        [(-3.4212711278017807), 0.8934792518285802],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9982896440701496, 0.0009465848643496013],
+        [(-3.4212711278017807), 0.8934792518285802],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [
+        [(-192.12174041702298), (-3.836141980031662)],
+    ];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[0.9999999999999999], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[70.0357051795725]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [468.33936495000853, 6.857992645480622],
+        [6.857992645480622, 0.1369352236190005],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::SystemMatched,
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.00005,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::PredictionError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
+/// Controller `itc_ukf`: intermittent control with a tapping hold; redesign never.
+///
+/// Open loop between events: the hold (3.30)–(3.31) generates the command (a deviation from
+/// `U_OP`) from the state's deviation from the operating point at the last event, predicted over
+/// the delay of 0 s by the intermittent predictor (3.52)–(3.61). An event (3.62)–(3.65) occurs
+/// when the prediction error's Q_t-norm exceeds the threshold 0.00005 and at least Δmin = 0.01 s
+/// have passed since the last one. Sample period 0.001 s.
+///
+/// Estimator: an unscented Kalman filter (3.85)–(3.99) of the state.
+///
+/// # Signals
+///
+/// - `y`: the measured outputs `x` [m], in SI units. A non-finite entry is rejected by the
+///   estimator (prediction only).
+/// - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the
+///   operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations
+///   from that point; every signal here is absolute.
+/// - the returned `u`: the inputs `i` [A]. The controller does not saturate it: your driver limits
+///   what it applies.
+/// - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.
+///
+/// # Life cycle
+///
+/// [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the
+/// `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear
+/// Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic).
+/// [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or
+/// `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
+/// outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted
+/// in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references
+/// and allocates nothing; it is `Copy`.
+///
+/// # Example
+///
+/// Stepping the controller against this crate's own nonlinear model for 20 samples:
+///
+/// ```
+/// use icc_gen_maglev as plant;
+/// use plant::itc_ukf as controller;
+/// use ic_runtime::backend::Backend;
+/// use ic_runtime::nalgebra::SVector;
+///
+/// let mut ctrl = controller::new().expect("the design at DESIGN_PARAMS succeeds");
+/// // The initial estimate: the operating point, with the first state displaced a little.
+/// let mut x0 = controller::X_OP;
+/// x0[0] += 0.01;
+/// ctrl.set_state(&x0);
+/// // The plant: the model's f and h integrated by RK4 between samples, for 20 samples.
+/// let end = 20.0 * controller::SAMPLE;
+/// let no_change = |_: f64, _: &mut plant::Params| {};
+/// let f = plant::f;
+/// let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);
+/// // Regulate to the operating point.
+/// let w = controller::Y_OP;
+/// let mut events = 0;
+/// while let Some(t) = rig.tick() {
+///     let y = rig.read();
+///     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));
+///     let u: [f64; plant::N_INPUTS] = report.output.u.into();
+///     assert!(u.iter().all(|v| v.is_finite()));
+///     events += usize::from(report.output.event);
+///     assert!(report.output.open_loop_interval >= 0.0);
+///     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);
+///     rig.write(&u);
+/// }
+/// assert!(events >= 1, "the first sample is an event");
+/// let theta: &[f64] = ctrl.parameter_estimates();
+/// assert!(theta.iter().all(|v| v.is_finite()));
+/// assert_eq!(ctrl.redesign_failures, 0);
+/// ```
+pub mod itc_ukf {
+    /// Sample period, s.
+    pub const SAMPLE: f64 = 0.001;
+    /// The command to apply when measurements stop or a command is not finite (the
+    /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
+    pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2usize]; 2usize] = [[10000.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1usize]; 1usize] = [[1.0]];
+    /// The parameters the design starts from.
+    pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.05, 0.0001]);
+    pub use super::estimation_0::*;
+    /// The estimated parameters, in augmented-state order.
+    pub const ESTIMATED: [&str; 0usize] = [];
+    /// How they are held: `value` (physical units) or `factor` (of the design value).
+    pub const READING: &str = "value";
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2usize]; 2usize] = [[0.00000001, 0.0], [0.0, 0.000001]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 2usize]; 2usize] = [[0.000000000001, 0.0], [0.0, 0.00000001]];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1usize]; 1usize] = [[0.0000000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.01, 0.0];
+    /// UKF spread, prior and scaling (α, β, κ).
+    pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
+        alpha: 0.001,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    /// Capacity of the design matrices.
+    pub const S: usize = 8usize;
+    /// Hold states.
+    pub const H: usize = 2usize;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1usize;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2usize;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0usize] = [];
+    /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
+    /// the hold and the predictor work in deviations from it.
+    pub const X_OP: [f64; super::N_STATES] = [0.01, 0.0];
+    /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
+    /// deviations from it (a redesign moves it with the estimated parameters).
+    pub const U_OP: [f64; super::N_INPUTS] = [0.7003570517957252];
+    /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
+    /// point.
+    pub const Y_OP: [f64; super::N_OUTPUTS] = [0.01];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2usize]; 2usize] = [[0.0, 1.0], [1962.0000000000002, 0.0]];
+    /// B of the design model.
+    pub const B0: [[f64; 1usize]; 2usize] = [[0.0], [(-28.014282071829008)]];
+    /// C of the design model.
+    pub const C0: [[f64; 2usize]; 1usize] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 0.0]];
+    /// The design's state feedback gain k.
+    pub const DESIGN_K: [[f64; 2usize]; 1usize] = [
+        [(-192.12174041702298), (-3.836141980031662)],
+    ];
+    /// The design's Φ = e^{Ah}.
+    pub const DESIGN_PHI: [[f64; 2usize]; 2usize] = [
+        [1.00098116040399, 0.0010003270320801988],
+        [1.96264163694135, 1.0009811604039902],
+    ];
+    /// The design's Γ = ∫₀ʰ e^{As} ds B.
+    pub const DESIGN_GAMMA: [[f64; 1usize]; 2usize] = [
+        [(-0.000014009431353256085)],
+        [(-0.028023443640770227)],
+    ];
+    /// The design's Φ − Γk.
+    pub const DESIGN_PHI_C: [[f64; 2usize]; 2usize] = [
+        [0.9982896440701496, 0.0009465848643496013],
+        [(-3.4212711278017807), 0.8934792518285802],
+    ];
+    /// The design's hold dynamics per sample.
+    pub const DESIGN_PHI_H: [[f64; 2usize]; 2usize] = [
+        [0.9512294245007141, 0.0],
+        [(-0.0951229424500714), 0.9512294245007141],
+    ];
+    /// The design's hold gain K_h.
+    pub const DESIGN_K_H: [[f64; 2usize]; 2usize] = [
+        [(-38.47741448570566), (-0.3671353024603056)],
+        [(-154.11508894723912), (-3.481046105558626)],
+    ];
+    /// The design's hold output (u = −hold_out·x_h).
+    pub const DESIGN_HOLD_OUT: [[f64; 2usize]; 1usize] = [[1.0, 1.0]];
+    /// The design's discrete predictor over the delay, state block.
+    pub const DESIGN_E_PP: [[f64; 2usize]; 2usize] = [[1.0, 0.0], [0.0, 1.0]];
+    /// The design's discrete predictor, hold block.
+    pub const DESIGN_E_PH: [[f64; 2usize]; 2usize] = [[0.0, 0.0], [0.0, 0.0]];
+    /// The design's steady state per reference.
+    pub const DESIGN_X_SS: [[f64; 1usize]; 2usize] = [[0.9999999999999999], [0.0]];
+    /// The design's steady-state input per reference.
+    pub const DESIGN_U_SS: [[f64; 1usize]; 1usize] = [[70.0357051795725]];
+    /// The design's Riccati solution (the warm start of a redesign).
+    pub const DESIGN_P: [[f64; 2usize]; 2usize] = [
+        [468.33936495000853, 6.857992645480622],
+        [6.857992645480622, 0.1369352236190005],
+    ];
+    /// The ready controller: estimator, design and law wired together.
+    pub type Controller = ic_runtime::adaptive::Loop<
+        Model,
+        { super::N_STATES },
+        N_AUG,
+        { super::N_INPUTS },
+        { super::N_OUTPUTS },
+        H,
+        D,
+        S,
+        L,
+    >;
+    fn dense<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+    ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
+        ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+    }
+    /// Assembles the controller from its design at the design parameters (LQR, steady
+    /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
+    /// `DESIGN_*` and `OBSERVER_*` constants.
+    /// Redesigns at run time start from it. Every failure is an error, never a panic.
+    pub fn new() -> ic_runtime::Result<Controller> {
+        let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
+        let problem = ic_runtime::design::Problem {
+            a,
+            b,
+            c,
+            q: dense(&LQR_Q)?,
+            r: dense(&LQR_R)?,
+            hold: ic_runtime::design::HoldSpec::Tapping {
+                pole: 50.0,
+                n: 2usize,
+                horizon: 0.01,
+                full: true,
+            },
+            delay: DELAY,
+            integrators: 0usize,
+        };
+        let design = ic_runtime::control::Matrices {
+            k: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K[i][j]),
+            phi: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI[i][j]),
+            gamma: nalgebra::SMatrix::from_fn(|i, j| DESIGN_GAMMA[i][j]),
+            phi_c: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_C[i][j]),
+            phi_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_PHI_H[i][j]),
+            k_h: nalgebra::SMatrix::from_fn(|i, j| DESIGN_K_H[i][j]),
+            hold_out: nalgebra::SMatrix::from_fn(|i, j| DESIGN_HOLD_OUT[i][j]),
+            e_pp: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PP[i][j]),
+            e_ph: nalgebra::SMatrix::from_fn(|i, j| DESIGN_E_PH[i][j]),
+            x_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_X_SS[i][j]),
+            u_ss: nalgebra::SMatrix::from_fn(|i, j| DESIGN_U_SS[i][j]),
+            p: nalgebra::SMatrix::from_fn(|i, j| DESIGN_P[i][j]),
+        };
+        let law = ic_runtime::adaptive::Law::from_matrices(
+            design,
+            ic_runtime::adaptive::LawSpec::Intermittent {
+                timing: ic_runtime::control::Timing {
+                    sample: SAMPLE,
+                    min_steps: 10u32,
+                    threshold: 0.00005,
+                    delay_steps: 0usize,
+                    sampling_delay_steps: 0usize,
+                    trigger: ic_runtime::control::Trigger::ClosedLoopError,
+                },
+                q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]),
+            },
+        )?;
+        let filter = ic_runtime::estimate::Filter::<N_AUG, { super::N_OUTPUTS }> {
+            x: nalgebra::SVector::from(X0),
+            p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
+            q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
+            r: nalgebra::SMatrix::from_fn(|i, j| R[i][j]),
+        };
+        let estimator = ic_runtime::adaptive::Estimator::Ukf(UKF);
+        let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+        let ctrl = ic_runtime::adaptive::Loop::new(
+            Model { params: DESIGN_PARAMS },
+            filter,
+            estimator,
+            law,
+            problem,
+            ic_runtime::adaptive::Policy::Never,
+            None,
+            SAMPLE,
+            op,
+            &INTEGRATED,
+        );
+        Ok(ctrl)
+    }
+    /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
+    /// and the command are absolute; `w = Y_OP` regulates to the operating point.
+    pub fn step(
+        controller: &mut Controller,
+        t: f64,
+        y: &[f64; super::N_OUTPUTS],
+        w: &[f64; super::N_OUTPUTS],
+    ) -> [f64; super::N_INPUTS] {
+        controller.step_array(t, y, w)
+    }
+}
