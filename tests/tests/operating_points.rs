@@ -205,7 +205,11 @@ fn a_motor_at_speed_a_tank_at_a_level_and_a_levitated_ball_hold_their_operating_
         let i_eq = 0.01 * (0.05 * 9.81 / 1e-4f64).sqrt();
         assert!((g::U_EQ[0] - i_eq).abs() < 1e-12, "{:?}", g::U_EQ);
         let (_, traces) = simulate("maglev.icm", "gap");
-        replay_all!(g, &traces, [cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf]);
+        replay_all!(
+            g,
+            &traces,
+            [cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf]
+        );
         for (name, trace) in &traces {
             let x = settled(trace, 0, 1.5);
             assert!((x - 0.01).abs() < 0.05e-3, "{name}: {x} m");

@@ -31,12 +31,7 @@ pub fn controller_items(
     let (delay_steps, s_steps) = crate::design::delay_samples(c);
     let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, l);
     let (integral_consts, problem) = design_problem(c, &hold_spec);
-    let (saturate, mut finish) = saturation(plant, c);
-    finish.extend(disturbance_compensation(plant, c));
-    let finish = match finish.is_empty() {
-        true => quote!(Ok(ctrl)),
-        false => quote!(let mut ctrl = ctrl; #finish Ok(ctrl)),
-    };
+    let (saturate, finish) = loop_settings(plant, c);
     let cap = crate::design::capacity(model, c);
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
@@ -163,6 +158,18 @@ fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStrea
         }
     };
     (items, quote!(ctrl.saturation = Some(saturate);))
+}
+
+/// The items and the end of `new()` that set what `Loop::new` leaves at its default: the
+/// saturation model and the disturbance compensation.
+fn loop_settings(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStream) {
+    let (saturate, mut set) = saturation(plant, c);
+    set.extend(disturbance_compensation(plant, c));
+    let finish = match set.is_empty() {
+        true => quote!(Ok(ctrl)),
+        false => quote!(let mut ctrl = ctrl; #set Ok(ctrl)),
+    };
+    (saturate, finish)
 }
 
 /// The statement of `new()` that tells the loop which augmented states estimate an input

@@ -88,33 +88,12 @@ impl Checker {
         }
         let offsets = disturbances.len() + biases.len();
         if linear && (!estimated.is_empty() || offsets > 0) {
-            self.diags.push(
-                Diagnostic::error(
-                    span,
-                    format!(
-                        "a {} estimator cannot estimate parameters, disturbances or biases",
-                        kind.name()
-                    ),
-                    "linear estimator",
-                )
-                .with_note(
-                    "joint estimation of an augmented state needs `ekf` or `ukf` (3.76)–(3.77)",
-                ),
-            );
+            self.diags.push(linear_cannot_augment(span, kind));
             return None;
         }
         let (n, p) = (plant.states.len(), plant.outputs.len());
         let n_aug = n + estimated.len() + offsets;
-        let eq = plant.equilibrium_state();
-        let mut x0_default = eq;
-        for &i in &estimated {
-            x0_default.push(if reading == ir::ParamReading::Factor {
-                1.0
-            } else {
-                params[i]
-            });
-        }
-        x0_default.extend(std::iter::repeat_n(0.0, offsets));
+        let x0_default = default_initial(plant, params, &estimated, reading, offsets);
         // Each covariance is the identity unless given; R must be positive definite.
         let mut cov = |key: &str, size: usize, strict: bool, what: &str| -> Option<Mat> {
             let identity = || {
@@ -365,4 +344,35 @@ impl Checker {
         }
         self.vector(e, n_aug, scope, mats, "the initial estimate x0")
     }
+}
+
+/// The error for a linear estimator asked to estimate an augmented state.
+fn linear_cannot_augment(span: Span, kind: ir::EstimatorKind) -> Diagnostic {
+    Diagnostic::error(
+        span,
+        format!(
+            "a {} estimator cannot estimate parameters, disturbances or biases",
+            kind.name()
+        ),
+        "linear estimator",
+    )
+    .with_note("joint estimation of an augmented state needs `ekf` or `ukf` (3.76)–(3.77)")
+}
+
+/// The initial estimate without `x0`: the declared operating point, the estimated parameters'
+/// design values (1 for `as factor`), and zero disturbances and biases.
+fn default_initial(
+    plant: &ir::Plant,
+    params: &[f64],
+    estimated: &[usize],
+    reading: ir::ParamReading,
+    offsets: usize,
+) -> Vec<f64> {
+    let mut x0 = plant.equilibrium_state();
+    x0.extend(estimated.iter().map(|&i| match reading {
+        ir::ParamReading::Factor => 1.0,
+        ir::ParamReading::Value => params[i],
+    }));
+    x0.extend(std::iter::repeat_n(0.0, offsets));
+    x0
 }
