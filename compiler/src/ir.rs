@@ -451,6 +451,9 @@ pub struct StateSpace {
     /// `None` where the trim solves for it (with the inputs, so that f(x_eq, u_eq) = 0).
     /// Without a statement every state is fixed at zero.
     pub equilibrium: Vec<Option<f64>>,
+    /// Outputs the `equilibrium` statement fixes (`equilibrium level = 4 V`): the trim also
+    /// solves h(x_eq, u_eq) = value for them.
+    pub outputs_fixed: Vec<(usize, f64)>,
 }
 
 /// The actuator map: the physical command `name` (e.g. motor voltage) for input `input`.

@@ -213,3 +213,27 @@ fn disturbance_models_the_outputs_cannot_tell_apart_are_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn an_operating_point_given_by_an_output_is_trimmed_to_its_state() {
+    // The tank held at a reading of 4 V (10 V/m): the trim solves h = 0.4 m and q = k h.
+    let tank = "plant tank { param area = 0.5 m^2; param k = 0.01 m^2/s; param gain = 10 V/m; state h : m; input q; output level; \
+        A = [-k/area]; B = [1/area]; C = [gain]; equilibrium level = 4 V }\n";
+    let path = std::env::temp_dir().join(format!("icc-op-{}-level.icm", std::process::id()));
+    std::fs::write(&path, tank).unwrap();
+    let lin = json(&["linearize", path.to_str().unwrap(), "--json"]);
+    let _ = std::fs::remove_file(&path);
+    assert!((vector(&lin["x_eq"])[0] - 0.4).abs() < 1e-12, "{lin}");
+    assert!((vector(&lin["u_eq"])[0] - 0.004).abs() < 1e-12, "{lin}");
+    assert!((vector(&lin["y_eq"])[0] - 4.0).abs() < 1e-12, "{lin}");
+    // A reading in the wrong unit, and an output no state moves, are refused.
+    let (rc, err) = check_text("unit", &tank.replace("level = 4 V", "level = 4 m"));
+    assert_eq!(rc, 1, "{err}");
+    assert!(
+        err.contains("the equilibrium of `level` must be in"),
+        "{err}"
+    );
+    let (rc, err) = check_text("blind", &tank.replace("C = [gain]", "C = [0*gain]"));
+    assert_eq!(rc, 1, "{err}");
+    assert!(err.contains("the error of output `level`"), "{err}");
+}

@@ -126,12 +126,11 @@ impl Checker {
             actuator: actuator.and_then(|t| s.known(&t)),
         };
         for a in &d.equilibrium {
+            let what = format!("the equilibrium of `{}`", a.name.name);
             if let Some(i) = plant.states.iter().position(|x| *x == a.name.name) {
-                self.slot(
-                    &a.value,
-                    dims.states[i],
-                    &format!("the equilibrium of `{}`", a.name.name),
-                );
+                self.slot(&a.value, dims.states[i], &what);
+            } else if let Some(o) = plant.outputs.iter().position(|y| *y == a.name.name) {
+                self.slot(&a.value, dims.outputs[o], &what);
             }
         }
         dims

@@ -123,6 +123,7 @@ pub fn connect(first: &ir::Plant, second: &ir::Plant, name: &str) -> Option<ir::
                     _ => vec![Some(0.0); p.states.len()],
                 })
                 .collect(),
+            outputs_fixed: Vec::new(),
         }),
         actuator: None,
         span: first.span,
@@ -162,6 +163,7 @@ pub fn permute(plant: ir::Plant, perm: &[usize]) -> ir::Plant {
             c,
             d: s.d.clone(),
             equilibrium: perm.iter().map(|&i| s.equilibrium[i]).collect(),
+            outputs_fixed: s.outputs_fixed.clone(),
         }),
         ..plant
     }

@@ -468,7 +468,14 @@ fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStre
             ParamReading::Factor => quote!(p.#field = x[#idx] * DESIGN_PARAMS.#field;),
         }
     });
-    let trimmed = plant.trimmed_states();
+    // With outputs held the trim needs h too: a redesign keeps the states and re-solves the
+    // inputs only.
+    let trimmed = match &plant.kind {
+        ir::PlantKind::StateSpace(ss) if !ss.outputs_fixed.is_empty() => {
+            vec![false; plant.states.len()]
+        }
+        _ => plant.trimmed_states(),
+    };
     let rebuild = quote! {
         /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
         /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and

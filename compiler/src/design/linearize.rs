@@ -85,6 +85,8 @@ struct Trim<'a> {
     params: &'a [f64],
     declared: Vec<f64>,
     roots: Vec<Id>,
+    /// What each root must equal: 0 for f, the declared value for a fixed output.
+    targets: Vec<f64>,
     vars: Vec<Var>,
     /// The declared states the residual depends on (coordinates of a mechanical plant), with
     /// their values: their terms are part of what the inputs balance.
@@ -98,10 +100,21 @@ impl<'a> Trim<'a> {
         let (n, m) = (plant.states.len(), plant.inputs.len());
         let trimmed = plant.trimmed_states();
         let inputs = (0..m as u32).map(Var::Input);
+        // A state-space plant's fixed outputs add h_o(x, u) = value to f(x, u) = 0.
+        let held_outputs = match &plant.kind {
+            ir::PlantKind::StateSpace(ss) => ss.outputs_fixed.clone(),
+            _ => Vec::new(),
+        };
         let (roots, vars): (Vec<Id>, Vec<Var>) = match (&dynamics.mechanical, &dynamics.f) {
             (Some(mech), _) => (mech.rhs.clone(), inputs.collect()),
             (None, Some(f)) => (
-                f.clone(),
+                (f.iter().copied())
+                    .chain(
+                        held_outputs
+                            .iter()
+                            .filter_map(|&(o, _)| dynamics.h.get(o).copied()),
+                    )
+                    .collect(),
                 (0..n as u32)
                     .filter(|&i| trimmed[i as usize])
                     .map(Var::State)
@@ -121,11 +134,16 @@ impl<'a> Trim<'a> {
                 .map(|i| (Var::State(i as u32), declared[i]))
                 .collect(),
         };
+        let mut targets = vec![0.0; roots.len()];
+        for (t, &(_, v)) in targets.iter_mut().rev().zip(held_outputs.iter().rev()) {
+            *t = v;
+        }
         Trim {
             dynamics,
             params,
             declared,
             roots,
+            targets,
             vars,
             fixed,
             k,
@@ -148,11 +166,17 @@ impl<'a> Trim<'a> {
     fn at(&self, x: &[f64], u: &[f64]) -> (Vec<f64>, Option<nalgebra::DMatrix<f64>>) {
         let g = &self.dynamics.graph;
         let v = self.values(x, u);
-        let r = g.eval_many(&self.roots, &v);
+        let r = self.residual(&v);
         let j = g.eval_jacobian(&self.roots, &self.vars, &v);
         let finite = r.iter().chain(j.iter().flatten()).all(|e| e.is_finite());
         let jm = nalgebra::DMatrix::from_fn(r.len(), self.vars.len(), |a, b| j[a][b]);
         (r, finite.then_some(jm))
+    }
+
+    /// The roots' values less their targets.
+    fn residual(&self, v: &Values) -> Vec<f64> {
+        let r = self.dynamics.graph.eval_many(&self.roots, v);
+        r.iter().zip(&self.targets).map(|(r, t)| r - t).collect()
     }
 
     fn unknowns(&self, x: &[f64], u: &[f64]) -> Vec<f64> {
@@ -210,7 +234,7 @@ impl<'a> Trim<'a> {
             }
         }
         let g = &self.dynamics.graph;
-        let r0 = g.eval_many(&self.roots, &self.values(&x0, &u0));
+        let r0 = self.residual(&self.values(&x0, &u0));
         let vars: Vec<Var> = self.fixed.iter().map(|f| f.0).collect();
         let jd = g.eval_jacobian(&self.roots, &vars, &self.values(x, u));
         let scale = (0..r.len())

@@ -103,6 +103,10 @@ fn operating_point(plant: &ir::Plant, lin: &Linearization, what: &str) -> Option
     let eq = &lin.equilibrium;
     let span = plant.equilibrium_span.unwrap_or(plant.span);
     let state = |i: usize| plant.states.get(i).map_or("?", String::as_str);
+    let held: &[(usize, f64)] = match &plant.kind {
+        ir::PlantKind::StateSpace(ss) => &ss.outputs_fixed,
+        _ => &[],
+    };
     if eq.residual > crate::design::EQUILIBRIUM_TOLERANCE {
         let trimmed = plant.trimmed_states().iter().any(|&t| t);
         return Some(
@@ -112,9 +116,13 @@ fn operating_point(plant: &ir::Plant, lin: &Linearization, what: &str) -> Option
                 "not an equilibrium",
             )
             .with_note(format!(
-                "no input{} makes f(x_eq, u_eq) = 0: the derivative of `{}` stays {:.1e} of the size of its terms (the tolerance is {:.0e})",
+                "no input{} makes f(x_eq, u_eq) = 0{}: {} stays {:.1e} of the size of its terms (the tolerance is {:.0e})",
                 if trimmed { " and no value of the undeclared states" } else { "" },
-                state(eq.worst),
+                if held.is_empty() { "" } else { " with the declared outputs" },
+                match eq.worst.checked_sub(plant.states.len()).and_then(|k| held.get(k)) {
+                    Some(&(o, _)) => format!("the error of output `{}`", plant.outputs[o]),
+                    None => format!("the derivative of `{}`", state(eq.worst)),
+                },
                 eq.residual,
                 crate::design::EQUILIBRIUM_TOLERANCE
             ))

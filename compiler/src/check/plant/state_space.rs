@@ -56,7 +56,8 @@ impl Checker {
                 "mixed plant kinds",
             ));
         }
-        let equilibrium = self.state_space_equilibrium(d, &states, scope);
+        let (equilibrium, outputs_fixed) =
+            self.state_space_equilibrium(d, &states, &outputs, scope);
         Some(Parts {
             states,
             inputs,
@@ -67,31 +68,32 @@ impl Checker {
                 c: c?,
                 d: dd?,
                 equilibrium,
+                outputs_fixed,
             }),
             actuator: None,
         })
     }
 
-    /// The operating point's states: each state the `equilibrium` statement names is fixed at
-    /// its value, the others are solved for by the trim; without a statement all are zero.
+    /// The operating point: each state the `equilibrium` statement names is fixed at its value,
+    /// each output it names (a name that is not a state) is held at its value, and the trim
+    /// solves for the other states; without a statement all states are zero.
     fn state_space_equilibrium(
         &mut self,
         d: &Decls<'_>,
         states: &[String],
+        outputs: &[String],
         scope: &Scope,
-    ) -> Vec<Option<f64>> {
+    ) -> (Vec<Option<f64>>, Vec<(usize, f64)>) {
         if d.equilibrium.is_empty() {
-            return vec![Some(0.0); states.len()];
+            return (vec![Some(0.0); states.len()], Vec::new());
         }
         let mut eq = vec![None; states.len()];
-        let candidates: Vec<&str> = states.iter().map(String::as_str).collect();
-        let mut given: Vec<Option<Span>> = vec![None; states.len()];
+        let mut fixed: Vec<(usize, f64)> = Vec::new();
+        let candidates: Vec<&str> = states.iter().chain(outputs).map(String::as_str).collect();
+        let mut given: Vec<(&str, Span)> = Vec::new();
         for a in &d.equilibrium {
-            let Some(i) = states.iter().position(|c| *c == a.name.name) else {
-                self.unknown("state", &a.name, &candidates);
-                continue;
-            };
-            if let Some(first) = given[i] {
+            if let Some((_, first)) = given.iter().find(|(n, _)| *n == a.name.name) {
+                let first = *first;
                 self.diags.push(
                     Diagnostic::error(
                         a.name.span,
@@ -102,11 +104,22 @@ impl Checker {
                 );
                 continue;
             }
-            given[i] = Some(a.name.span);
-            // A value that does not read has its diagnostic; the state stays fixed at zero.
-            eq[i] = Some(self.constant(&a.value, scope).unwrap_or(0.0));
+            let state = states.iter().position(|c| *c == a.name.name);
+            let output = outputs.iter().position(|c| *c == a.name.name);
+            if state.is_none() && output.is_none() {
+                self.unknown("state or output", &a.name, &candidates);
+                continue;
+            }
+            given.push((&a.name.name, a.name.span));
+            // A value that does not read has its diagnostic; the slot stays at zero.
+            let v = self.constant(&a.value, scope).unwrap_or(0.0);
+            match (state, output) {
+                (Some(i), _) => eq[i] = Some(v),
+                (None, Some(o)) => fixed.push((o, v)),
+                (None, None) => {}
+            }
         }
-        eq
+        (eq, fixed)
     }
 
     /// Matrix `name` (rows × cols) of a state-space plant; zero if it is optional and absent.
@@ -209,6 +222,7 @@ impl Checker {
                 c,
                 d: dd,
                 equilibrium: vec![Some(0.0); 2 * n],
+                outputs_fixed: Vec::new(),
             }),
             actuator: None,
         })
