@@ -194,12 +194,13 @@ impl<'a> Trim<'a> {
     fn solve(&self, mut u: Vec<f64>) -> Option<(Vec<f64>, Vec<f64>)> {
         let mut x = self.declared.clone();
         for _ in 0..TRIM_STEPS {
-            if self.relative(&x, &u) <= 16.0 * f64::EPSILON {
+            let (r, jac) = self.at(&x, &u);
+            let jac = jac?;
+            if self.relative_at(&x, &u, &r, &jac) <= 16.0 * f64::EPSILON {
                 break;
             }
-            let (r, jac) = self.at(&x, &u);
             let rhs = nalgebra::DVector::from_iterator(r.len(), r.iter().map(|e| -e));
-            let step = super::linalg::svd_solve(&jac?, &rhs, 1e-12)?;
+            let step = super::linalg::svd_solve(&jac, &rhs, 1e-12)?;
             if step.iter().all(|d| *d == 0.0) {
                 break;
             }
@@ -220,10 +221,15 @@ impl<'a> Trim<'a> {
     /// leaves a rounding residue), so zero at an equilibrium up to rounding, about one where
     /// nothing cancels, and zero for a residual of exact zeros.
     fn relative(&self, x: &[f64], u: &[f64]) -> f64 {
-        let (r, jac) = self.at(x, u);
-        let Some(jac) = jac else {
-            return f64::INFINITY;
-        };
+        match self.at(x, u) {
+            (r, Some(jac)) => self.relative_at(x, u, &r, &jac),
+            (_, None) => f64::INFINITY,
+        }
+    }
+
+    /// [`Trim::relative`] with the residual `r` and its Jacobian `jac` at (x, u) already
+    /// evaluated.
+    fn relative_at(&self, x: &[f64], u: &[f64], r: &[f64], jac: &nalgebra::DMatrix<f64>) -> f64 {
         let z = self.unknowns(x, u);
         let (mut x0, mut u0) = (x.to_vec(), u.to_vec());
         for v in &self.vars {
