@@ -12,8 +12,9 @@ pub const ENV: &str = "ICC_SIM_SET";
 /// The kind of quantity a setting takes: the units a command-line value may carry.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Quantity {
-    /// An angle: `deg` or `rad` (SI: rad).
-    Angle,
+    /// A trigger threshold: in the unit of the first state the trigger compares, written in
+    /// any unit of that state's dimension (`deg`, `mm`; SI: rad, m, …).
+    Threshold,
     /// A time: `s`, `ms`, `us` (SI: s).
     Time,
     /// A rate: `rad/s`, `Hz`, `s^-1` (SI: 1/s).
@@ -58,6 +59,30 @@ pub struct Setting {
     pub sweep: bool,
 }
 
+/// The largest count a setting takes: every whole number up to it is exact in an `f64` (and
+/// the model language refuses larger seeds the same way).
+pub const MAX_COUNT: f64 = 9.0e15;
+
+impl Setting {
+    /// Whether `value` (SI) is one this setting can take: finite and non-negative; a count
+    /// whole and at most [`MAX_COUNT`]; a probability at most 1. The message names the setting.
+    pub fn admits(&self, value: f64) -> Result<(), String> {
+        let why = if !value.is_finite() || value < 0.0 {
+            "a finite, non-negative value"
+        } else if self.quantity == Quantity::Count && (value.fract() != 0.0 || value > MAX_COUNT) {
+            "a whole number at most 9e15"
+        } else if self.quantity == Quantity::Probability && value > 1.0 {
+            "a probability, at most 1"
+        } else {
+            return Ok(());
+        };
+        Err(format!(
+            "{} ({}) = {value}: expected {why}",
+            self.name, self.what
+        ))
+    }
+}
+
 const fn setting(
     name: &'static str,
     quantity: Quantity,
@@ -77,7 +102,7 @@ const fn setting(
 /// The trigger threshold q.
 pub const Q: Setting = setting(
     "q",
-    Quantity::Angle,
+    Quantity::Threshold,
     Target::Trigger,
     true,
     "trigger threshold q",
@@ -298,6 +323,7 @@ impl Values {
         if self.get(setting).is_some() {
             return Err(format!("setting `{}` is given twice", setting.name));
         }
+        setting.admits(value)?;
         self.0.push((setting, value));
         Ok(())
     }
@@ -362,6 +388,23 @@ mod tests {
         assert!(Values::parse("q=abc").is_err());
         assert!(Values::parse("q=inf").is_err());
         assert!(Values::parse("").unwrap().is_empty());
+    }
+
+    #[test]
+    fn values_a_setting_cannot_take_are_refused() {
+        for bad in [
+            "seed=1.5",
+            "seed=1e30",
+            "seed=-1",
+            "loss=1.5",
+            "q=-0.1",
+            "fault_seed=0.5",
+        ] {
+            assert!(Values::parse(bad).is_err(), "{bad}");
+        }
+        for good in ["seed=9e15", "loss=1", "loss=0", "q=0"] {
+            assert!(Values::parse(good).is_ok(), "{good}");
+        }
     }
 
     #[test]

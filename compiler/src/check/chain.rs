@@ -96,8 +96,8 @@ impl Checker {
                 "y" => 1,
                 _ => 2,
             };
-            let limit = limit
-                .and_then(|(lo, hi)| Some((self.constant(lo, scope)?, self.constant(hi, scope)?)));
+            let what = format!("limits of joint `{}`", name.name);
+            let limit = limit.and_then(|(lo, hi)| self.interval((lo, hi), scope, &what));
             joints.push(ir::Joint {
                 name: name.name.clone(),
                 kind,
@@ -269,6 +269,12 @@ impl Checker {
             ],
         };
         let inertia = self.inertia(get("inertia"), &mass, &length, scope)?;
+        self.physical(
+            name,
+            (get("mass"), get("inertia")),
+            (&mass, &inertia),
+            scope,
+        )?;
         let (parent, earlier) = tree;
         let origin = match get("origin") {
             Some(a) => self.expr_triple(&a.value, scope, "origin")?,
@@ -287,6 +293,72 @@ impl Checker {
             parent,
             origin,
         })
+    }
+
+    /// A link's mass is not negative and its principal moments of inertia are those of a body:
+    /// none negative, each at most the sum of the other two (the triangle inequality every
+    /// mass distribution satisfies), at the parameters' nominal values.
+    fn physical(
+        &mut self,
+        name: &Ident,
+        (mass_at, inertia_at): (Option<&ast::Assign>, Option<&ast::Assign>),
+        (mass, inertia): (&ir::Expr, &[ir::Expr; 3]),
+        scope: &Scope,
+    ) -> Option<()> {
+        let env = ir::Env {
+            params: &scope.param_values,
+            ..ir::Env::default()
+        };
+        let m = mass.eval(&env);
+        let i = inertia.each_ref().map(|e| e.eval(&env));
+        const BODY: &str = "principal moments of a body are non-negative and each is at most \
+                            the sum of the other two";
+        let problem = if m < 0.0 {
+            let what = format!("link `{}` has a negative mass", name.name);
+            Some((
+                mass_at,
+                what,
+                format!("= {m} kg"),
+                "a link's mass is positive, or zero",
+            ))
+        } else if let Some(k) = (0..3).find(|&k| i[k] < 0.0) {
+            let axis = ["x", "y", "z"][k];
+            let what = format!(
+                "link `{}` has a negative moment of inertia about {axis}",
+                name.name
+            );
+            Some((
+                inertia_at,
+                what,
+                format!("I{axis}{axis} = {} kg·m²", i[k]),
+                BODY,
+            ))
+        } else {
+            let slack = 1e-12 * (i[0] + i[1] + i[2]);
+            (0..3)
+                .find(|&k| i[k] > i[(k + 1) % 3] + i[(k + 2) % 3] + slack)
+                .map(|k| {
+                    let axes = ["xx", "yy", "zz"];
+                    let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+                    let what = format!("the inertia of link `{}` is not that of a body", name.name);
+                    let label = format!(
+                        "I{} = {} exceeds I{} + I{} = {}",
+                        axes[k],
+                        i[k],
+                        axes[a],
+                        axes[b],
+                        i[a] + i[b]
+                    );
+                    (inertia_at, what, label, BODY)
+                })
+        };
+        let Some((at, message, label, note)) = problem else {
+            return Some(());
+        };
+        let span = at.map_or(name.span, |a| a.value.span);
+        self.diags
+            .push(Diagnostic::error(span, message, label).with_note(note));
+        None
     }
 
     /// `inertia = rod` (a slender rod about its centre, m L²/12 across), `(Ixx, Iyy, Izz)` or

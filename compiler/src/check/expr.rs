@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use super::units::{parse_unit, Dim};
+use super::units::{parse_unit, Dim, UnitError};
 use super::Checker;
 use crate::diag::{suggest, Diagnostic, Span};
 use crate::ir::{self, Func, Mat};
@@ -31,6 +31,9 @@ pub struct Scope {
     pub names: BTreeMap<String, Binding>,
     /// What the scope is for, for messages ("plant `rotpen`").
     pub what: String,
+    /// The nominal value of each parameter [`Binding::Param`] names: a sub-expression of
+    /// parameters and numbers alone must be finite there.
+    pub param_values: Vec<f64>,
 }
 
 impl Scope {
@@ -41,6 +44,7 @@ impl Scope {
         Scope {
             names,
             what: what.into(),
+            param_values: Vec::new(),
         }
     }
 
@@ -77,21 +81,73 @@ fn shape(m: &Mat) -> (usize, usize) {
 impl Checker {
     /// Converts a quantity to SI, reporting unknown units.
     pub(crate) fn quantity(&mut self, value: f64, unit: &str, span: Span) -> Option<f64> {
-        match parse_unit(unit) {
-            Some(u) => Some(value * u.scale),
-            None => {
-                self.diags.push(Diagnostic::error(
-                    span,
-                    format!("unknown unit `{unit}`"),
-                    "unknown unit",
-                ));
+        match super::units::unit(unit) {
+            Ok(u) => Some(value * u.scale),
+            Err(e) => {
+                let label = match e {
+                    UnitError::Unknown(_) => "unknown unit",
+                    UnitError::Exponent(_) => "exponent out of range",
+                };
+                self.diags
+                    .push(Diagnostic::error(span, e.to_string(), label));
                 None
             }
         }
     }
 
-    /// Lowers a scalar expression in `scope`. Reports every problem; `None` if any.
+    /// Lowers a scalar expression in `scope`. Reports every problem; `None` if any. A
+    /// sub-expression of numbers and parameters alone that is not finite at the parameters'
+    /// nominal values (`0/0`, `1/(k - 1)` at k = 1, `sqrt(-1)`) is refused where it is written:
+    /// the simplifier would otherwise be free to fold `0·(1/0)` to 0.
     pub(crate) fn lower(&mut self, e: &Expr, scope: &Scope) -> Option<ir::Expr> {
+        let lowered = self.lower_rec(e, scope)?;
+        self.nominal(e, scope).ok()?;
+        Some(lowered)
+    }
+
+    /// The value of `e` at the parameters' nominal values when it depends on nothing else
+    /// (`Ok(None)` when it does); the innermost sub-expression that is not finite there is
+    /// reported and `Err` returned. Only called on expressions that lowered without a problem.
+    fn nominal(&mut self, e: &Expr, scope: &Scope) -> Result<Option<f64>, ()> {
+        let value = match &e.kind {
+            ExprKind::Number(v) => Some(*v),
+            ExprKind::Quantity(v, u) => parse_unit(u).map(|u| v * u.scale),
+            ExprKind::Var(id) => match scope.names.get(&id.name) {
+                Some(Binding::Value(v)) => Some(*v),
+                Some(Binding::Param(i)) => scope.param_values.get(*i).copied(),
+                _ => None,
+            },
+            ExprKind::Neg(a) => self.nominal(a, scope)?.map(|v| -v),
+            ExprKind::Binary(op, a, b) => {
+                let (x, y) = (self.nominal(a, scope)?, self.nominal(b, scope)?);
+                x.zip(y).map(|(x, y)| {
+                    bin(*op, ir::Expr::Num(x), ir::Expr::Num(y)).eval(&ir::Env::default())
+                })
+            }
+            ExprKind::Call(f, args) => match (Func::from_name(&f.name), args.first()) {
+                (Some(func), Some(a)) => self.nominal(&a.value, scope)?.map(|v| func.apply(v)),
+                _ => None,
+            },
+            ExprKind::Velocity(_) | ExprKind::Tuple(_) | ExprKind::Matrix(_) => None,
+        };
+        match value {
+            Some(v) if !v.is_finite() => {
+                let mut d = Diagnostic::error(
+                    e.span,
+                    format!("this expression is not a finite number in {}", scope.what),
+                    format!("= {v}"),
+                );
+                if !scope.param_values.is_empty() {
+                    d = d.with_note("parameters are evaluated at their nominal values");
+                }
+                self.diags.push(d);
+                Err(())
+            }
+            v => Ok(v),
+        }
+    }
+
+    fn lower_rec(&mut self, e: &Expr, scope: &Scope) -> Option<ir::Expr> {
         Some(match &e.kind {
             ExprKind::Number(v) => ir::Expr::Num(*v),
             ExprKind::Quantity(v, u) => ir::Expr::Num(self.quantity(*v, u, e.span)?),
@@ -127,9 +183,9 @@ impl Checker {
                     return None;
                 }
             },
-            ExprKind::Neg(a) => ir::Expr::Neg(Box::new(self.lower(a, scope)?)),
+            ExprKind::Neg(a) => ir::Expr::Neg(Box::new(self.lower_rec(a, scope)?)),
             ExprKind::Binary(op, a, b) => {
-                let (a, b) = (self.lower(a, scope), self.lower(b, scope));
+                let (a, b) = (self.lower_rec(a, scope), self.lower_rec(b, scope));
                 bin(*op, a?, b?)
             }
             ExprKind::Call(f, args) => {
@@ -155,7 +211,7 @@ impl Checker {
                     ));
                     return None;
                 }
-                ir::Expr::Call(func, Box::new(self.lower(&args[0].value, scope)?))
+                ir::Expr::Call(func, Box::new(self.lower_rec(&args[0].value, scope)?))
             }
             ExprKind::Tuple(_) | ExprKind::Matrix(_) => {
                 self.diags.push(Diagnostic::error(
@@ -179,6 +235,12 @@ impl Checker {
         );
         if let Some(s) = suggest(name, scope.names.keys().map(String::as_str)) {
             d = d.with_note(format!("did you mean `{s}`?"));
+        }
+        if parse_unit(name).is_some() {
+            d = d.with_note(format!(
+                "`{name}` is a unit: a unit follows its number and joins others with `.` and `/`, \
+                 as in `0.1 N.m.s` or `2 kg.m^2` (left to right: `a/b.c` is (a/b)·c)"
+            ));
         }
         self.diags.push(d);
     }
@@ -209,6 +271,30 @@ impl Checker {
             return None;
         }
         Some(v)
+    }
+
+    /// A closed interval `(lo, hi)` of constants: both finite and `lo < hi` (a reversed or
+    /// empty interval is refused, naming `what`).
+    pub(crate) fn interval(
+        &mut self,
+        (lo, hi): (&Expr, &Expr),
+        scope: &Scope,
+        what: &str,
+    ) -> Option<(f64, f64)> {
+        let (l, h) = (self.constant(lo, scope), self.constant(hi, scope));
+        let (l, h) = (l?, h?);
+        if l >= h {
+            self.diags.push(
+                Diagnostic::error(
+                    lo.span.to(hi.span),
+                    format!("{what} are empty"),
+                    format!("{l} ≥ {h}"),
+                )
+                .with_note("write the lower end first: (lo, hi) with lo < hi"),
+            );
+            return None;
+        }
+        Some((l, h))
     }
 
     /// The dimension of a literal expression, where it can be read off the units written.

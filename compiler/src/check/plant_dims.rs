@@ -398,8 +398,16 @@ impl Checker {
     fn declared_units<'a>(&mut self, d: &Decls<'a>) -> Vec<(&'a str, Dim, &'a str)> {
         let mut out = Vec::new();
         for (name, (text, span)) in &d.units {
-            let Some(u) = super::units::parse_unit(text) else {
-                continue;
+            let u = match super::units::unit(text) {
+                Ok(u) => u,
+                Err(e) => {
+                    self.diags.push(crate::diag::Diagnostic::error(
+                        *span,
+                        format!("the unit declared on `{}` cannot be used: {e}", name.name),
+                        "not a unit icc knows",
+                    ));
+                    continue;
+                }
             };
             if (u.scale - 1.0).abs() > 1e-12 {
                 let dim = Dim(u.dim.0.map(f64::from));

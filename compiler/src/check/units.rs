@@ -12,18 +12,6 @@ impl Dim {
     pub const NONE: Dim = Dim([0; 4]);
     /// Time.
     pub const TIME: Dim = Dim([0, 0, 1, 0]);
-
-    fn pow(self, e: i8) -> Dim {
-        Dim(self.0.map(|x| x * e))
-    }
-    fn mul(self, o: Dim) -> Dim {
-        Dim([
-            self.0[0] + o.0[0],
-            self.0[1] + o.0[1],
-            self.0[2] + o.0[2],
-            self.0[3] + o.0[3],
-        ])
-    }
 }
 
 impl fmt::Display for Dim {
@@ -95,9 +83,35 @@ fn atom(name: &str) -> Option<Unit> {
     })
 }
 
+/// The largest magnitude of an exponent in a unit, written or resulting (`m^12`): physical
+/// units stay far below it, and the exponents are stored in an `i8`.
+pub const MAX_EXPONENT: i8 = 12;
+
+/// Why a unit did not parse.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum UnitError {
+    /// An atom the table does not know.
+    Unknown(String),
+    /// An exponent that is not an integer of magnitude at most [`MAX_EXPONENT`].
+    Exponent(String),
+}
+
+impl fmt::Display for UnitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            UnitError::Unknown(u) => write!(f, "unknown unit `{u}`"),
+            UnitError::Exponent(u) => write!(
+                f,
+                "the exponents of `{u}` are out of range: whole numbers of magnitude at most \
+                 {MAX_EXPONENT}"
+            ),
+        }
+    }
+}
+
 /// Parses a unit as the grammar accepts it: atoms joined by `.` or `/`, each with an optional
-/// integer power. Returns `None` for an atom the table does not know.
-pub fn parse_unit(text: &str) -> Option<Unit> {
+/// integer power.
+pub fn unit(text: &str) -> Result<Unit, UnitError> {
     let mut result = Unit {
         scale: 1.0,
         dim: Dim::NONE,
@@ -106,6 +120,7 @@ pub fn parse_unit(text: &str) -> Option<Unit> {
     let mut sign = 1i8;
     let mut rest = text;
     let mut first = true;
+    let out_of_range = || UnitError::Exponent(text.to_string());
     while !rest.is_empty() {
         if !first {
             let (op, tail) = rest.split_at(1);
@@ -117,16 +132,32 @@ pub fn parse_unit(text: &str) -> Option<Unit> {
         let (factor, tail) = rest.split_at(end);
         rest = tail;
         let (name, power) = match factor.split_once('^') {
-            Some((n, p)) => (n, p.parse::<i8>().ok()?),
+            Some((n, p)) => (n, p.parse::<i64>().map_err(|_| out_of_range())?),
             None => (factor, 1),
         };
-        let a = atom(name)?;
+        let a = atom(name).ok_or_else(|| UnitError::Unknown(name.to_string()))?;
+        let power = i8::try_from(power)
+            .ok()
+            .filter(|p| (-MAX_EXPONENT..=MAX_EXPONENT).contains(p))
+            .ok_or_else(out_of_range)?;
         let e = sign * power;
+        let mut dim = result.dim;
+        for (d, x) in dim.0.iter_mut().zip(a.dim.0) {
+            *d = d
+                .checked_add(x * e)
+                .filter(|v| (-MAX_EXPONENT..=MAX_EXPONENT).contains(v))
+                .ok_or_else(out_of_range)?;
+        }
         result.scale *= a.scale.powi(i32::from(e));
-        result.dim = result.dim.mul(a.dim.pow(e));
+        result.dim = dim;
         result.angle |= a.angle && e == 1 && text == name;
     }
-    Some(result)
+    Ok(result)
+}
+
+/// [`unit`], without the reason it failed.
+pub fn parse_unit(text: &str) -> Option<Unit> {
+    unit(text).ok()
 }
 
 #[cfg(test)]
@@ -144,5 +175,18 @@ mod tests {
         assert_eq!(parse_unit("m/s^2").unwrap().dim, Dim([1, 0, -2, 0]));
         assert!((parse_unit("mm/ms").unwrap().scale - 1.0).abs() < 1e-15);
         assert_eq!(parse_unit("V").unwrap().dim.to_string(), "m^2·kg·s^-3·A^-1");
+    }
+
+    #[test]
+    fn exponents_out_of_range_are_refused_not_wrapped() {
+        // m^1000 does not fit an i8; V^100 and m^12.m^12 overflow the exponents they build.
+        for text in ["m^1000", "V^100", "m^12.m^12", "m^13", "s^-128"] {
+            assert_eq!(unit(text), Err(UnitError::Exponent(text.into())), "{text}");
+        }
+        assert_eq!(unit("m^12").unwrap().dim, Dim([12, 0, 0, 0]));
+        assert_eq!(unit("m/furlong"), Err(UnitError::Unknown("furlong".into())));
+        // Left to right: m/s.kg is (m/s)·kg, m/s/kg is m/(s·kg) (docs/language.md).
+        assert_eq!(unit("m/s.kg").unwrap().dim, Dim([1, 1, -1, 0]));
+        assert_eq!(unit("m/s/kg").unwrap().dim, Dim([1, -1, -1, 0]));
     }
 }

@@ -160,7 +160,11 @@ fn grid(names: &[&str], rows: &[(usize, Vec<String>)]) -> Result<Vec<Axis>, Stri
                     values.push(v);
                 }
             }
-            Ok(Axis { setting, values })
+            Ok(Axis {
+                setting,
+                values,
+                dim: None,
+            })
         })
         .collect()
 }

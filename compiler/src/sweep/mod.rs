@@ -22,6 +22,7 @@ use crate::design::Designed;
 use crate::ir::{Model, Scenario};
 use crate::simulate::{build_runner, execute, read_trace, summarize, trace_paths};
 
+use crate::check::units::Dim;
 use ic_host::settings::{Quantity, Setting, Target};
 
 /// One axis of the grid.
@@ -31,6 +32,10 @@ pub struct Axis {
     pub setting: &'static Setting,
     /// Its values, in SI units.
     pub values: Vec<f64>,
+    /// The dimension of the unit its values were written in, where one was written and the
+    /// setting's own dimension depends on the model (a threshold `q`: checked by [`validate`]
+    /// against the state each trigger compares first).
+    pub dim: Option<Dim>,
 }
 
 impl Axis {
@@ -54,7 +59,12 @@ pub fn duration(text: &str) -> Result<f64, String> {
 /// A value with an optional unit (`0.5deg`, `10ms`, `2`) in SI, the unit read by the model
 /// language's own parser ([`crate::check::units::parse_unit`]) and checked against `kind`.
 pub(crate) fn quantity(text: &str, kind: Quantity) -> Result<f64, String> {
-    use crate::check::units::{parse_unit, Dim};
+    quantity_dim(text, kind).map(|(v, _)| v)
+}
+
+/// [`quantity`] and the dimension of the unit written (none written: `None`).
+fn quantity_dim(text: &str, kind: Quantity) -> Result<(f64, Option<Dim>), String> {
+    use crate::check::units::unit as parse_unit;
     let t = text.trim();
     let split = t
         .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
@@ -69,16 +79,24 @@ pub(crate) fn quantity(text: &str, kind: Quantity) -> Result<f64, String> {
     }
     let unit = unit.trim();
     let rate = Dim([0, 0, -1, 0]);
-    let scale = match (unit, parse_unit(unit), kind) {
+    let parsed = parse_unit(unit);
+    if let (false, Err(e)) = (unit.is_empty(), &parsed) {
+        return Err(format!("`{t}`: {e}"));
+    }
+    let scale = match (unit, parsed.ok(), kind) {
         ("", _, _) => Some(1.0),
-        (_, Some(u), Quantity::Angle) if u.angle => Some(u.scale),
+        (_, Some(u), Quantity::Threshold) => Some(u.scale),
         (_, Some(u), Quantity::Time) if u.dim == Dim::TIME => Some(u.scale),
         (_, Some(u), Quantity::Rate) if u.dim == rate => Some(u.scale),
         _ => None,
     };
+    let dim = parse_unit(unit)
+        .ok()
+        .filter(|_| !unit.is_empty())
+        .map(|u| u.dim);
     let Some(scale) = scale else {
         let expected = match kind {
-            Quantity::Angle => "deg or rad",
+            Quantity::Threshold => "a unit",
             Quantity::Time => "s, ms or us",
             Quantity::Rate => "rad/s",
             Quantity::Count | Quantity::Probability | Quantity::Plain => "no unit",
@@ -89,7 +107,7 @@ pub(crate) fn quantity(text: &str, kind: Quantity) -> Result<f64, String> {
     if !v.is_finite() || v < 0.0 {
         return Err(format!("`{t}` must be a finite, non-negative value"));
     }
-    Ok(v)
+    Ok((v, dim))
 }
 
 /// Parses `NAME=LO..HI:COUNT` (COUNT values, evenly spaced, ends included) or `NAME=A,B,C`.
@@ -109,11 +127,13 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
         ));
     };
     let kind = setting.quantity;
+    let mut dims = Vec::new();
     let values = if let Some((lo, rest)) = range.split_once("..") {
         let (hi, count) = rest
             .split_once(':')
             .ok_or_else(|| format!("`{spec}`: a range needs a count, as in LO..HI:10"))?;
-        let (lo, hi) = (quantity(lo, kind)?, quantity(hi, kind)?);
+        let ((lo, d1), (hi, d2)) = (quantity_dim(lo, kind)?, quantity_dim(hi, kind)?);
+        dims.extend([d1, d2]);
         let count: usize = count
             .trim()
             .parse()
@@ -129,17 +149,36 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
                 .collect()
         }
     } else {
-        range
-            .split(',')
-            .map(|v| quantity(v, kind))
-            .collect::<Result<_, _>>()?
-    };
-    let values = if kind == Quantity::Count {
-        values.iter().map(|v| v.round()).collect()
-    } else {
+        let mut values = Vec::new();
+        for v in range.split(',') {
+            let (v, d) = quantity_dim(v, kind)?;
+            values.push(v);
+            dims.push(d);
+        }
         values
     };
-    Ok(Axis { setting, values })
+    let written: Vec<Dim> = dims.into_iter().flatten().collect();
+    if written.windows(2).any(|w| w[0] != w[1]) {
+        return Err(format!(
+            "`{spec}`: the values are written in units of different dimensions"
+        ));
+    }
+    if let Some(e) = values.iter().find_map(|&v| setting.admits(v).err()) {
+        let hint = if kind == Quantity::Count && range.contains("..") {
+            " (choose LO, HI and COUNT so that the step is whole)"
+        } else {
+            ""
+        };
+        return Err(format!("`{spec}`: {e}{hint}"));
+    }
+    Ok(Axis {
+        setting,
+        values,
+        dim: written
+            .first()
+            .copied()
+            .filter(|_| kind == Quantity::Threshold),
+    })
 }
 
 /// Parses `i/N` (0 ≤ i < N).
@@ -246,6 +285,11 @@ pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), Strin
                 }
             ));
         }
+        if let Some(written) = axis.dim {
+            for c in &users {
+                threshold_unit(model, c, written)?;
+            }
+        }
         for &v in &axis.values {
             for c in &users {
                 let bad = match axis.name() {
@@ -269,6 +313,28 @@ pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), Strin
         }
     }
     Ok(())
+}
+
+/// A threshold written in a unit of `written`'s dimension fits the state `c`'s trigger
+/// compares first (the one whose unit the threshold q is in).
+fn threshold_unit(model: &Model, c: &crate::ir::Controller, written: Dim) -> Result<(), String> {
+    let crate::ir::Law::Intermittent { trigger: t, .. } = &c.law else {
+        return Ok(());
+    };
+    let plant = model.plant_of(c);
+    let Some(first) =
+        (0..t.weights.len()).find(|&i| t.weights[i].get(i).is_some_and(|w| *w != 0.0))
+    else {
+        return Ok(());
+    };
+    let unit = plant.units.states.get(first).map_or("", String::as_str);
+    match crate::check::units::parse_unit(unit) {
+        Some(u) if u.dim != written => Err(format!(
+            "--vary q: the threshold of `{}` is in the unit of `{}` ({unit}), not a unit of dimension {written}",
+            c.name, plant.states[first]
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// The result of a sweep.
@@ -505,9 +571,14 @@ mod tests {
         assert!(parse_axis("qq=1..2:3")
             .unwrap_err()
             .contains("did you mean `q`"));
-        assert!(parse_axis("q=1ms..2ms:3")
+        // A threshold may be written in any unit; `validate` checks it against the trigger.
+        assert_eq!(
+            parse_axis("q=1mm..3mm:3").unwrap().values,
+            [1e-3, 2e-3, 3e-3]
+        );
+        assert!(parse_axis("q=1mm,2deg")
             .unwrap_err()
-            .contains("deg or rad"));
+            .contains("different dimensions"));
         // Rates and times in any unit of the model language with the right dimension.
         assert_eq!(
             parse_axis("pole=2Hz,3rad/s,4s^-1").unwrap().values,
@@ -603,5 +674,33 @@ mod tests {
                 .is_some_and(|e| !matches!(e.kind, crate::ir::EstimatorKind::Luenberger))
         });
         assert_eq!(err.is_ok(), has_filter, "{err:?}");
+        // A threshold's unit must be one of the dimension of the state the trigger compares
+        // first: rotpen's is an angle, the tank's a level in metres.
+        let err = validate(&model, fixed, &axis("q=1mm,2mm")).unwrap_err();
+        assert!(err.contains("alpha") || err.contains("theta"), "{err}");
+        let (_, tank) = crate::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../models/tank.icm"
+        )));
+        let tank = tank.expect("tank checks");
+        let level = tank.scenario("level").expect("scenario");
+        assert!(validate(&tank, level, &axis("q=1mm..5mm:3")).is_ok());
+        assert!(validate(&tank, level, &axis("q=0.001,0.002")).is_ok());
+        assert!(validate(&tank, level, &axis("q=1deg"))
+            .unwrap_err()
+            .contains("`h` (m)"));
+    }
+
+    /// A count takes whole numbers within what an f64 holds exactly, as `check` demands of a
+    /// seed; a probability at most 1.
+    #[test]
+    fn counts_and_probabilities_are_refused_not_rounded() {
+        for spec in ["seed=1.5,2.5", "seed=1..1e30:2", "seed=1..4:3", "seed=-1"] {
+            assert!(parse_axis(spec).is_err(), "{spec}");
+        }
+        assert!(parse_axis("seed=1..4:3")
+            .unwrap_err()
+            .contains("step is whole"));
+        assert_eq!(parse_axis("seed=0..9e15:2").unwrap().values, [0.0, 9e15]);
     }
 }

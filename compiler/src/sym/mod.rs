@@ -404,8 +404,9 @@ impl Graph {
                 }
             }
         }
-        if coeff == 0.0 {
-            return self.num(0.0);
+        // 0·x → 0 only for a finite coefficient: 0·∞ is NaN, and NaN absorbs every factor.
+        if coeff == 0.0 || coeff.is_nan() {
+            return self.num(coeff);
         }
         let mut out = Vec::with_capacity(bases.len() + 1);
         for (b, exps) in bases {
@@ -416,8 +417,8 @@ impl Graph {
                 None => out.push(p),
             }
         }
-        if coeff == 0.0 {
-            return self.num(0.0);
+        if coeff == 0.0 || coeff.is_nan() {
+            return self.num(coeff);
         }
         out.sort_unstable();
         if coeff != 1.0 || out.is_empty() {
@@ -438,11 +439,11 @@ impl Graph {
         if self.is_num(exp, 1.0) || self.is_num(base, 1.0) {
             return base;
         }
+        // Numbers fold to what f64 says, non-finite included: a NaN or infinity must stay in
+        // the graph as a number so that `0·(1/0)` is NaN, not 0 (the check refuses such
+        // constants where they are written; this keeps the graph honest behind it).
         if let (Some(b), Some(e)) = (self.as_num(base), self.as_num(exp)) {
-            let v = b.powf(e);
-            if v.is_finite() && (b > 0.0 || e.fract() == 0.0) {
-                return self.num(v);
-            }
+            return self.num(b.powf(e));
         }
         match self.node(base).clone() {
             // (b^e1)^e2 = b^(e1·e2) for integer e2 (exact for all real b).
@@ -462,10 +463,7 @@ impl Graph {
     /// f(x), folding numbers and a few identities.
     pub fn call(&mut self, f: Func, x: Id) -> Id {
         if let Some(v) = self.as_num(x) {
-            let r = f.apply(v);
-            if r.is_finite() {
-                return self.num(r);
-            }
+            return self.num(f.apply(v));
         }
         match (f, self.node(x).clone()) {
             (Func::Sqrt, _) => {

@@ -257,3 +257,29 @@ fn the_node_budget_ends_growth() {
     let _ = fresh.call(Func::Sin, q);
     assert!(!fresh.exhausted());
 }
+
+/// Non-finite numbers are not folded away (#40): 0·(1/0), (1/0)/(1/0), 0/0 and −1 + 0·(1/0) are
+/// NaN as f64 says, while 0·x of a symbol still simplifies to 0.
+#[test]
+fn non_finite_numbers_survive_simplification() {
+    let mut g = Graph::new();
+    let (zero, one, m1) = (g.num(0.0), g.num(1.0), g.num(-1.0));
+    let inf = g.div(one, zero);
+    assert_eq!(g.as_num(inf), Some(f64::INFINITY));
+    let nan = g.div(zero, zero);
+    assert!(g.as_num(nan).is_some_and(f64::is_nan));
+    let zero_inf = g.mul(&[zero, inf]);
+    assert!(g.as_num(zero_inf).is_some_and(f64::is_nan));
+    let sum = g.add(&[m1, zero_inf]);
+    assert!(g.as_num(sum).is_some_and(f64::is_nan));
+    let ratio = g.div(inf, inf);
+    let scaled = g.mul(&[m1, ratio]);
+    assert!(g.as_num(scaled).is_some_and(f64::is_nan));
+    let root = g.call(Func::Sqrt, m1);
+    assert!(g.eval(root, &Values::default()).is_nan());
+    let log0 = g.call(Func::Log, zero);
+    assert_eq!(g.as_num(log0), Some(f64::NEG_INFINITY));
+    let q = g.var(Var::Coord(0));
+    let zq = g.mul(&[zero, q]);
+    assert!(g.is_num(zq, 0.0));
+}

@@ -100,6 +100,7 @@ impl Checker {
         for (i, p) in params.iter().enumerate() {
             scope.bind(&p.name, Binding::Param(i));
         }
+        scope.param_values = params.iter().map(|p| p.value).collect();
         let param_sets = self.param_sets(&d, &params, &scope);
         let plant = if let Some(((from, to), span)) = d.series {
             self.series_plant(block, &d, from, to, span)
@@ -304,15 +305,8 @@ impl Checker {
         for (name, value, estimate, bounds) in &d.params {
             let v = self.constant(value, &scope).unwrap_or(f64::NAN);
             let bounds = bounds.and_then(|(lo, hi)| {
-                let (l, h) = (self.constant(lo, &scope)?, self.constant(hi, &scope)?);
-                if l >= h {
-                    self.diags.push(Diagnostic::error(
-                        lo.span.to(hi.span),
-                        format!("bounds of `{}` are empty", name.name),
-                        format!("{l} ≥ {h}"),
-                    ));
-                    return None;
-                }
+                let what = format!("bounds of `{}`", name.name);
+                let (l, h) = self.interval((lo, hi), &scope, &what)?;
                 if !(l < v && v < h) && v.is_finite() {
                     self.diags.push(
                         Diagnostic::error(
@@ -626,18 +620,7 @@ impl Checker {
             return None;
         }
         let limit = match limit {
-            Some((lo, hi)) => {
-                let (l, h) = (self.constant(lo, scope)?, self.constant(hi, scope)?);
-                if l >= h {
-                    self.diags.push(Diagnostic::error(
-                        lo.span.to(hi.span),
-                        "actuator limits are empty",
-                        format!("{l} ≥ {h}"),
-                    ));
-                    return None;
-                }
-                Some((l, h))
-            }
+            Some((lo, hi)) => Some(self.interval((lo, hi), scope, "actuator limits")?),
             None => None,
         };
         Some(ir::Actuator {
