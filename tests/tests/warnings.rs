@@ -94,3 +94,44 @@ fn every_shipped_model_checks_and_explains_its_warnings() {
         }
     }
 }
+
+/// Whether a mode is reachable does not depend on units (#40): a unit mass on a spring of
+/// stiffness k, pushed by its input, is controllable and observable for every k, so from k = 1
+/// to 1e12 N/m the check neither refuses it nor warns that a mode is barely reachable or seen.
+/// Two such springs, the input on one only, are refused at every k (the other's mode, the same
+/// eigenvalue, is not reachable).
+#[test]
+fn reachability_is_judged_independently_of_the_units() {
+    let one = |k: f64| {
+        format!(
+            "plant spring {{\n  param m = 1 kg\n  param k = {k:e} N/m\n  coord q\n  input u\n  \
+             kinetic = m*q'^2/2\n  potential = k*q^2/2\n  force q = u\n  output q\n}}\n\
+             controller cc for spring {{\n  sample 1 us\n  lqr Q = diag(1, 1), R = 1\n  continuous\n  \
+             estimator kalman {{ Q = 1 * I; R = 1 }}\n}}\n"
+        )
+    };
+    let two = |k: f64| {
+        format!(
+            "plant spring {{\n  param m = 1 kg\n  param k = {k:e} N/m\n  coord q, r\n  input u\n  \
+             kinetic = m*q'^2/2 + m*r'^2/2\n  potential = k*q^2/2 + k*r^2/2\n  force q = u\n  output q, r, q_dot, r_dot\n}}\n\
+             controller cc for spring {{\n  sample 1 us\n  lqr Q = diag(1, 1, 1, 1), R = 1\n  continuous\n}}\n"
+        )
+    };
+    let path = Path::new("spring.icm");
+    for e in 0..=12 {
+        let k = 10f64.powi(e);
+        let (map, result) = icc::load_str(path, &one(k));
+        let m = result.unwrap_or_else(|err| panic!("k = {k:e} refused: {err:?}"));
+        let text = icc::diag::render(&map, &m.warnings, false);
+        assert!(
+            !text.contains("reachable") && !text.contains("PBH"),
+            "k = {k:e}:\n{text}"
+        );
+        let (map, refused) = icc::load_str(path, &two(k));
+        let Err(icc::CheckError::Invalid(d)) = refused else {
+            panic!("k = {k:e}: a spring no input moves was accepted");
+        };
+        let text = icc::diag::render(&map, &d, false);
+        assert!(text.contains("not reachable"), "k = {k:e}:\n{text}");
+    }
+}

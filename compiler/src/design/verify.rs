@@ -36,9 +36,27 @@ pub struct Mode {
 
 /// The PBH margins of every eigenvalue of `a` with respect to `b` (n × m). For observability,
 /// pass Aᵀ and Cᵀ. `None` if the eigenvalues or singular values could not be computed.
+///
+/// The margin does not depend on the units of the states, the inputs or time: A is balanced
+/// first (a diagonal similarity D⁻¹AD in powers of two, as LAPACK's `gebal`, so that a stiff
+/// spring's k = 1e12 does not dwarf its unit entries), and each column of D⁻¹B is scaled to the
+/// norm of the balanced A (a change of input units), before σ_min([Ã − λI, B̃]) is taken relative
+/// to ‖[Ã, B̃]‖. None of these changes which modes the inputs reach.
 pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
     let n = a.nrows();
-    let eig = linalg::eigenvalues(a)?;
+    if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
+        return None;
+    }
+    let (a, d) = balance(a);
+    let mut b = DMatrix::from_fn(n, b.ncols(), |i, j| b[(i, j)] / d[i]);
+    let target = a.norm();
+    for mut col in b.column_iter_mut() {
+        let norm = col.norm();
+        if norm > 0.0 && target > 0.0 {
+            col *= target / norm;
+        }
+    }
+    let eig = linalg::eigenvalues(&a)?;
     let scale = a.norm().hypot(b.norm());
     let mut modes = Vec::with_capacity(n);
     for &(re, im) in &eig {
@@ -55,9 +73,6 @@ pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
                 Complex::new(b[(i, j - n)], 0.0)
             }
         });
-        if !m.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
-            return None;
-        }
         let svd = m.try_svd(true, false, f64::EPSILON, linalg::MAX_ITERATIONS)?;
         let (at, smin) =
             svd.singular_values
@@ -68,7 +83,13 @@ pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
                     |acc, (i, &s)| if s < acc.1 { (i, s) } else { acc },
                 );
         let u = svd.u?;
-        let direction = (0..n).map(|i| u[(i, at)].norm()).collect();
+        // The left vector in the original coordinates: wᵀ = w̃ᵀ D⁻¹, normalised.
+        let w: Vec<f64> = (0..n).map(|i| u[(i, at)].norm() / d[i]).collect();
+        let top = w.iter().fold(0.0f64, |a, &x| a.max(x));
+        let direction = w
+            .iter()
+            .map(|x| if top > 0.0 { x / top } else { 0.0 })
+            .collect();
         let margin = if scale > 0.0 { smin / scale } else { 0.0 };
         modes.push(Mode {
             eigenvalue: (re, im),
@@ -77,6 +98,48 @@ pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
         });
     }
     Some(modes)
+}
+
+/// Balances a square matrix by a diagonal similarity in powers of two (Parlett and Reinsch,
+/// the scheme of LAPACK's `gebal` without the permutation): returns D⁻¹AD and D, with each
+/// state's off-diagonal row and column norms brought within a factor of two of each other.
+/// Exact in floating point (only exponents change), so the eigenvalues are untouched.
+pub fn balance(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
+    const SWEEPS: usize = 200;
+    let n = a.nrows();
+    let mut a = a.clone();
+    let mut d = vec![1.0; n];
+    for _ in 0..SWEEPS {
+        let mut changed = false;
+        for i in 0..n {
+            let c: f64 = (0..n).filter(|&j| j != i).map(|j| a[(j, i)].abs()).sum();
+            let r: f64 = (0..n).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let (mut f, mut cc) = (1.0, c);
+            while cc < r / 2.0 && f < 1e150 {
+                f *= 2.0;
+                cc *= 4.0;
+            }
+            while cc >= r * 2.0 && f > 1e-150 {
+                f /= 2.0;
+                cc /= 4.0;
+            }
+            if (cc + r) / f < 0.95 * (c + r) {
+                changed = true;
+                d[i] *= f;
+                for j in 0..n {
+                    a[(i, j)] /= f;
+                    a[(j, i)] *= f;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    (a, d)
 }
 
 fn to_dmatrix(m: &ir::Mat, rows: usize, cols: usize) -> DMatrix<f64> {
