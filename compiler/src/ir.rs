@@ -400,6 +400,26 @@ impl Plant {
         }
     }
 
+    /// The output matrix C at `params` (each output's row over the states): unit rows for
+    /// the measured coordinates of Lagrangian plants and chains, C of a state-space plant.
+    pub fn output_matrix(&self, params: &[f64]) -> Vec<Vec<f64>> {
+        let n = self.states.len();
+        let unit = |i: usize| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect();
+        match &self.kind {
+            PlantKind::Lagrangian(l) => l.output_coords.iter().map(|&i| unit(i)).collect(),
+            PlantKind::Chain(c) => c.output_joints.iter().map(|&i| unit(i)).collect(),
+            PlantKind::StateSpace(ss) => {
+                let env = Env {
+                    params,
+                    ..Default::default()
+                };
+                ss.c.iter()
+                    .map(|row| row.iter().map(|e| e.eval(&env)).collect())
+                    .collect()
+            }
+        }
+    }
+
     /// A short name for the kind of dynamics.
     pub fn kind_name(&self) -> &'static str {
         match self.kind {

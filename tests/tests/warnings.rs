@@ -135,3 +135,29 @@ fn reachability_is_judged_independently_of_the_units() {
         assert!(text.contains("not reachable"), "k = {k:e}:\n{text}");
     }
 }
+
+/// The threshold-below-noise warning compares in the output's units, through C (#40): a 1 mm
+/// level threshold read by a 50 V/m sensor is 50 mV on the output, so 10 mV of noise is below it
+/// and draws no warning; 100 mV of noise is above it and does.
+#[test]
+fn threshold_against_noise_is_compared_through_the_output_matrix() {
+    let model = |sigma: f64| {
+        format!(
+            "plant tank {{\n  param area = 0.5 m^2\n  param k = 0.01 m^2/s\n  param gain = 50 V/m\n  \
+             state h : m\n  input q\n  output level\n  A = [-k/area]\n  B = [1/area]\n  C = [gain]\n  \
+             equilibrium h = 0.4 m\n}}\n\
+             controller smh for tank {{\n  sample 10 ms\n  lqr Q = diag(10), R = 1\n  hold system_matched\n  \
+             trigger prediction_error on (h) threshold 1 mm min_interval 200 ms\n  \
+             estimator kalman {{ Q = 1e-8; R = 1e-4 }}\n}}\n\
+             scenario level for smh {{\n  duration 60 s\n  noise output {sigma} V, seed 1\n}}\n"
+        )
+    };
+    let warns = |sigma: f64| {
+        let (map, result) = icc::load_str(Path::new("tank.icm"), &model(sigma));
+        let m = result.unwrap_or_else(|e| panic!("σ = {sigma}: refused: {e:?}"));
+        icc::diag::render(&map, &m.warnings, false).contains("below scenario")
+    };
+    assert!(!warns(0.01), "10 mV of noise against a 50 mV threshold");
+    assert!(!warns(0.049));
+    assert!(warns(0.1), "100 mV of noise against a 50 mV threshold");
+}

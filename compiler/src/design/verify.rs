@@ -651,18 +651,23 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
                     .with_note("the controller cannot act on an event before the run ends: lengthen the scenario or shorten Δmin"),
                 );
             }
-            // The threshold each measured state meets: q/√w_ii with w_ii of Q_t (a per-state
-            // threshold), q itself for an output that is not a state.
+            // The threshold in each output's units, through C: the largest change of y_j a
+            // state error inside the threshold ellipsoid eᵀ Q_t e ≤ q² makes, q·√(Σ C_ji²/w_ii)
+            // over the compared states (w_ii > 0). Noise σ_j above it alone looks like an
+            // error the size of the threshold; an output of uncompared states is not compared.
             let plant = model.plant_of(c);
-            let states = plant.state_of_outputs(&sc.params);
+            let cm = plant.output_matrix(&sc.params);
             let below = sc.noise.output.iter().enumerate().find_map(|(j, &sigma)| {
-                let q = match states.get(j).copied().flatten() {
-                    Some(i) => {
+                let row = cm.get(j)?;
+                let spread: f64 = row
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, &cji)| {
                         let w = trigger.weights.get(i).and_then(|r| r.get(i)).copied()?;
-                        (w > 0.0).then(|| trigger.threshold / w.sqrt())?
-                    }
-                    None => trigger.threshold,
-                };
+                        (w > 0.0).then(|| cji * cji / w)
+                    })
+                    .sum();
+                let q = trigger.threshold * spread.sqrt();
                 (q > 0.0 && sigma > 0.0 && q < sigma).then_some((j, q, sigma))
             });
             if let Some((j, q, sigma)) = below {
@@ -671,7 +676,7 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
                         sc,
                         c,
                         format!(
-                            "controller `{}`'s event threshold on `{}`, {q:.4e}, is below scenario `{}`'s noise on that output, σ = {sigma:.4e}",
+                            "controller `{}`'s event threshold, seen through C on output `{}` ({q:.4e}), is below scenario `{}`'s noise on that output, σ = {sigma:.4e}",
                             c.name, plant.outputs[j], sc.name
                         ),
                     )
