@@ -241,19 +241,31 @@ pub struct RunOutcome {
 pub const MIN_DATA_FRACTION: f64 = 0.2;
 
 impl RunOutcome {
-    /// Why the run does not count as a success: no or too little data from the rig.
+    /// Why the run does not count as a success: no or too little usable data from the rig. A
+    /// measurement the controller rejected (not finite, beyond its range or its estimator's
+    /// innovation gate: the summary's `measurements_rejected`, stale samples included) is no
+    /// data, so a rig that sends finite garbage fails as one that sends nothing does.
     pub fn problem(&self, url: &str) -> Option<String> {
         let l = &self.summary["loop"];
         let samples = l["samples"].as_u64().unwrap_or(0);
-        let without = l["no_data"].as_u64().unwrap_or(samples).min(samples);
+        let missing = l["no_data"].as_u64().unwrap_or(samples).min(samples);
+        let rejected = self.summary["measurements_rejected"]
+            .as_u64()
+            .unwrap_or(0)
+            .min(samples);
+        let without = missing.max(rejected);
         let fresh = l["link"]["fresh"].as_u64().unwrap_or(0);
         let fraction = if samples > 0 {
             1.0 - without as f64 / samples as f64
         } else {
             0.0
         };
-        if fresh == 0 || fraction == 0.0 {
+        if fresh == 0 {
             Some(format!("no measurement arrived from {url}: is the rig (or `icc serve-plant`) running, and sending to this host?"))
+        } else if fraction < MIN_DATA_FRACTION && rejected > missing {
+            Some(format!(
+                "the controller rejected {rejected} of {samples} measurements from {url} as implausible (not finite, or beyond its estimator's innovation gate): the rig sends values the model cannot explain (units, scaling, a corrupt sensor?); the run is kept but does not count as a success"
+            ))
         } else if fraction < MIN_DATA_FRACTION {
             Some(format!(
                 "only {:.0} % of the samples had fresh data from {url} ({} of {samples}); the run is kept but does not count as a success",
@@ -330,6 +342,27 @@ mod tests {
         ] {
             assert!(bad.settings().is_err(), "{bad:?}");
         }
+    }
+
+    /// A rig that sends finite garbage fails as one that sends nothing does (#40): 2,998 of
+    /// 3,002 measurements rejected is not a success, though every sample had a fresh frame.
+    #[test]
+    fn rejected_measurements_are_not_data() {
+        let outcome = |rejected: u64, no_data: u64| RunOutcome {
+            trace: PathBuf::new(),
+            summary: serde_json::json!({
+                "measurements_rejected": rejected,
+                "loop": {"samples": 3002, "no_data": no_data, "link": {"fresh": 3000}},
+            }),
+            plots: Vec::new(),
+        };
+        let why = outcome(2998, 2).problem("udp://rig:1").expect("a failure");
+        assert!(why.contains("rejected 2998 of 3002"), "{why}");
+        assert!(outcome(3, 2).problem("udp://rig:1").is_none());
+        let why = outcome(2900, 2900)
+            .problem("udp://rig:1")
+            .expect("a failure");
+        assert!(why.contains("fresh data"), "{why}");
     }
 
     #[test]

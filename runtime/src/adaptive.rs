@@ -364,8 +364,21 @@ where
             }
         }
         let w = &{ self.last_w };
+        // A measurement beyond MEASUREMENT_LIMIT is corrupt, not a reading: it goes in as a
+        // non-finite one, which every estimator rejects (prediction only) and the integrators
+        // skip. The Kalman-type filters also gate a finite innovation (estimate::Status).
+        let plausible = y
+            .iter()
+            .all(|v| super::libm::fabs(*v) <= super::tol::MEASUREMENT_LIMIT);
+        let y = &if plausible {
+            *y
+        } else {
+            SVector::from_element(Real::NAN)
+        };
         let status = self.estimate(y);
-        self.integrate(y, w);
+        if status != Status::MeasurementRejected {
+            self.integrate(y, w);
+        }
         let (x, dw) = (self.design_state(), w - self.op.y);
         let event_now = match &self.law {
             Law::Intermittent(ic) => ic.would_trigger(&x, &dw),

@@ -89,7 +89,8 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
 pub enum Status {
     /// Predicted and corrected.
     Ok,
-    /// The measurement was not finite: prediction only.
+    /// The measurement was not finite, or implausibly far from the prediction (beyond the
+    /// innovation gate, 10⁸ standard deviations): prediction only.
     MeasurementRejected,
     /// The covariance lost positive definiteness and was repaired.
     CovarianceRepaired,
@@ -242,6 +243,24 @@ fn chol_repaired<const N: usize>(
     cholesky(&reset).map(|l| (l, true))
 }
 
+/// What a measurement update did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Correction {
+    /// Corrected.
+    Done,
+    /// The innovation covariance was not positive definite: nothing changed.
+    Singular,
+    /// The innovation was beyond the gate: nothing changed.
+    Gated,
+}
+
+/// Whether an innovation ν with inverse covariance S⁻¹ is within the gate
+/// (νᵀS⁻¹ν ≤ [`INNOVATION_GATE`](super::tol::INNOVATION_GATE); NaN and overflow are not).
+fn plausible<const P: usize>(innovation: &SVector<Real, P>, s_inv: &SMatrix<Real, P, P>) -> bool {
+    let nis = innovation.dot(&(s_inv * innovation));
+    nis <= super::tol::INNOVATION_GATE
+}
+
 /// The common state of the Kalman-type filters.
 #[derive(Clone, Copy, Debug)]
 pub struct Filter<const N: usize, const P: usize> {
@@ -269,7 +288,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     /// P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ, expanded as P − K H P − (K H P)ᵀ + K S Kᵀ (it holds
     /// for any gain, so the rounding in S⁻¹ cannot make P⁺ lose symmetry or its meaning) and
     /// evaluated on one triangle: P⁺ is symmetric by construction.
-    fn correct(&mut self, h_x: &SMatrix<Real, P, N>, innovation: &SVector<Real, P>) -> bool {
+    fn correct(&mut self, h_x: &SMatrix<Real, P, N>, innovation: &SVector<Real, P>) -> Correction {
         let pht = self.p * h_x.transpose();
         let s = symmetrize(&(h_x * pht + self.r));
         self.update(&pht, &s, innovation)
@@ -279,7 +298,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
     /// are clamped to the state (a model's `output_states` are in range; the clamp lets the
     /// compiler prove every access in bounds wherever this is not inlined with constant
     /// indices, so no step has a reachable panic).
-    fn correct_selected(&mut self, idx: &[usize; P], innovation: &SVector<Real, P>) -> bool {
+    fn correct_selected(&mut self, idx: &[usize; P], innovation: &SVector<Real, P>) -> Correction {
         let idx = idx.map(|i| i.min(N.saturating_sub(1)));
         let pht = SMatrix::<Real, N, P>::from_fn(|i, c| self.p[(i, idx[c])]);
         let s = SMatrix::<Real, P, P>::from_fn(|a, b| {
@@ -288,16 +307,20 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         self.update(&pht, &s, innovation)
     }
 
-    /// The gain and Joseph-form update from P Hᵀ and S.
+    /// The gain and Joseph-form update from P Hᵀ and S; nothing changes when S is singular or
+    /// the innovation is beyond the gate.
     fn update(
         &mut self,
         pht: &SMatrix<Real, N, P>,
         s: &SMatrix<Real, P, P>,
         innovation: &SVector<Real, P>,
-    ) -> bool {
+    ) -> Correction {
         let Some(s_inv) = spd_inverse(s) else {
-            return false;
+            return Correction::Singular;
         };
+        if !plausible(innovation, &s_inv) {
+            return Correction::Gated;
+        }
         let k = pht * s_inv;
         let ks = k * s;
         self.x += k * innovation;
@@ -311,7 +334,7 @@ impl<const N: usize, const P: usize> Filter<N, P> {
                 self.p[(j, i)] = v;
             }
         }
-        true
+        Correction::Done
     }
 
     /// EKF step: RK4 prediction with its exact Jacobian, P⁻ = F P Fᵀ + Q, Joseph-form update.
@@ -330,22 +353,31 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         self.x = x_pred;
         // Symmetric: the prediction is, and Q is (checked by the compiler).
         self.p = fpft + self.q;
-        let mut status = Status::Ok;
-        if finite(y) {
+        let status = if finite(y) {
             let innovation = y - model.h(&self.x);
             let corrected = match model.output_states() {
                 Some(idx) => self.correct_selected(&idx, &innovation),
                 None => self.correct(&model.h_x(&self.x), &innovation),
             };
-            if !corrected {
-                status = Status::CovarianceRepaired;
-                let _ = chol_repaired(&mut self.p);
-            }
+            self.settle(corrected)
         } else {
-            status = Status::MeasurementRejected;
-        }
+            Status::MeasurementRejected
+        };
         self.clamp(model);
         self.finish(saved, status)
+    }
+
+    /// The status of a correction: a singular S is repaired (the covariance made positive
+    /// definite again), a gated measurement leaves the prediction.
+    fn settle(&mut self, corrected: Correction) -> Status {
+        match corrected {
+            Correction::Done => Status::Ok,
+            Correction::Singular => {
+                let _ = chol_repaired(&mut self.p);
+                Status::CovarianceRepaired
+            }
+            Correction::Gated => Status::MeasurementRejected,
+        }
     }
 
     /// Keeps the step if it is finite, else restores the saved estimate and covariance.
@@ -410,10 +442,11 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         // α is small (W_m0 ≈ −1/α²).
         if let Some(idx) = model.output_states() {
             let innovation = y - model.h(&self.x);
-            if !self.correct_selected(&idx, &innovation) {
-                status = Status::CovarianceRepaired;
-                let _ = chol_repaired(&mut self.p);
-            }
+            let corrected = self.correct_selected(&idx, &innovation);
+            status = match self.settle(corrected) {
+                Status::Ok => status,
+                other => other,
+            };
             self.clamp(model);
             return self.finish(saved, status);
         }
@@ -448,6 +481,10 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             (self.x, self.p) = saved;
             return Status::NumericFailure;
         };
+        if !plausible(&(y - ymean), &pyy_inv) {
+            self.clamp(model);
+            return self.finish(saved, Status::MeasurementRejected);
+        }
         let k = pxy * pyy_inv;
         self.x += k * (y - ymean);
         self.p = symmetrize(&(self.p - k * pyy * k.transpose()));
@@ -508,10 +545,10 @@ impl<const N: usize, const P: usize> Filter<N, P> {
             return self.finish(saved, Status::MeasurementRejected);
         }
         let innovation = y - model.c * self.x;
-        let status = if self.correct(&model.c, &innovation) {
-            Status::Ok
-        } else {
-            Status::CovarianceRepaired
+        let status = match self.correct(&model.c, &innovation) {
+            Correction::Done => Status::Ok,
+            Correction::Singular => Status::CovarianceRepaired,
+            Correction::Gated => Status::MeasurementRejected,
         };
         self.finish(saved, status)
     }

@@ -28,6 +28,8 @@ mod tol {
     pub const DIFFERENCE_STEP: Real = 1e-3;
     pub const JITTER: Real = 1e-5;
     pub const BOUND_MARGIN: Real = 1e-5;
+    pub const INNOVATION_GATE: Real = 1e16;
+    pub const MEASUREMENT_LIMIT: Real = 1e15;
 }
 
 pub use super::{nalgebra, Error, Result, VERSION};

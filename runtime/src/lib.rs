@@ -51,6 +51,14 @@ mod tol {
     pub const JITTER: Real = 1e-9;
     /// Estimated parameters are kept this fraction of their range inside their bounds.
     pub const BOUND_MARGIN: Real = 1e-9;
+    /// The innovation gate: a measurement whose normalised innovation squared νᵀS⁻¹ν exceeds
+    /// this (an innovation of 10⁸ of its standard deviations: no sensor, only a corrupt value
+    /// such as a finite 1e308) is rejected as a non-finite one is, so that it cannot drive the
+    /// estimate to a huge finite value that takes the estimator thousands of samples to leave.
+    pub const INNOVATION_GATE: Real = 1e16;
+    /// A measurement of larger magnitude is corrupt (its square, or its product with a gain,
+    /// would overflow): the loop takes it as non-finite.
+    pub const MEASUREMENT_LIMIT: Real = 1e150;
 }
 
 // The f32 instance compiles the numerics' files a second time (clippy's `duplicate_mod` is the

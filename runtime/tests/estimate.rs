@@ -272,3 +272,43 @@ fn ukf_linear_output_correction_equals_the_sigma_point_one() {
     assert!(worst < 1e-9, "the two corrections differ by {worst:e}");
     assert!((linear.x[2] - 1.3).abs() < 0.05, "length {}", linear.x[2]);
 }
+
+/// The innovation gate (#40): a finite measurement 10⁹ innovation standard deviations from the
+/// prediction (a corrupt 1e308 or a value no sensor gives) is rejected as a NaN one is, by every
+/// Kalman-type filter, leaving exactly the prediction; one 10⁷ deviations away (νᵀS⁻¹ν = 1e14,
+/// under the gate of 1e16) is still a measurement.
+#[test]
+fn implausible_innovations_are_gated() {
+    let u = v([0.1]);
+    let lin = linear_equivalent();
+    let ukf = Ukf {
+        alpha: 1e-3,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    // S = H P⁻ Hᵀ + R ≈ 0.31 here, so σ_ν ≈ 0.56.
+    let sigma = {
+        let f = filter();
+        let p = lin.phi * f.p * lin.phi.transpose() + f.q;
+        (p[(0, 0)] + f.r[(0, 0)]).sqrt()
+    };
+    let step = |y: f64| {
+        let (mut k, mut e, mut s) = (filter(), filter(), filter());
+        [
+            (k.kalman_step(&lin, &u, &v([y])), k.x),
+            (e.ekf_step(&Oscillator, &u, &v([y]), DT), e.x),
+            (s.ukf_step(&Oscillator, &u, &v([y]), DT, &ukf), s.x),
+        ]
+    };
+    let nan = step(f64::NAN);
+    for y in [1e308, 1e9 * sigma] {
+        for ((status, x), (_, x_nan)) in step(y).iter().zip(&nan) {
+            assert_eq!(*status, Status::MeasurementRejected, "y = {y:e}");
+            assert_eq!(x, x_nan, "y = {y:e}: not the prediction");
+        }
+    }
+    for (status, x) in step(1e7 * sigma) {
+        assert_eq!(status, Status::Ok);
+        assert!(x.iter().all(|v| v.is_finite()));
+    }
+}

@@ -457,3 +457,89 @@ fn retune_changes_trigger_and_redesigns_the_tapping_hold() {
         Err(ic_runtime::Error::BadDimensions)
     );
 }
+
+/// One corrupt measurement does not poison a controller (#40): in closed loop with its plant
+/// from the operating point's neighbourhood, sample 200 of 4,000 reads a finite 1e308 (a rig's
+/// corrupt frame) on every output. Every command stays finite; the run is bit for bit the run in
+/// which that sample was NaN (both are rejected: prediction only); and the estimator has
+/// re-converged by the end: its error is within twice the clean run's (an intermittent loop's
+/// own trajectory may differ once an event moves by a sample).
+macro_rules! corrupt_sample_is_rejected {
+    ($test:ident, $krate:ident, [$($ctrl:ident),+]) => {
+        #[test]
+        fn $test() {
+            use $krate as g;
+            $({
+                let run = |bad: Option<f64>| {
+                    let mut ctrl = g::$ctrl::new().expect("design");
+                    let p = g::Params::NOMINAL;
+                    let mut x = g::$ctrl::X_OP;
+                    x[0] += 0.02;
+                    let h = g::$ctrl::SAMPLE;
+                    let mut commands = Vec::new();
+                    for k in 0..4000 {
+                        let mut y = g::h(&x, &g::$ctrl::U_OP, &p);
+                        if k == 200 {
+                            if let Some(v) = bad {
+                                y = [v; g::N_OUTPUTS];
+                            }
+                        }
+                        let w = nalgebra::SVector::from(g::$ctrl::Y_OP);
+                        let rep = ctrl.step(k as f64 * h, &nalgebra::SVector::from(y), &w);
+                        let u: [f64; g::N_INPUTS] = rep.output.u.into();
+                        commands.push(u);
+                        advance(|x, u| g::f(x, u, &p), &mut x, &u, h, 4);
+                    }
+                    let error = ctrl.state().iter().zip(&x).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                    (commands, error)
+                };
+                let name = stringify!($ctrl);
+                let (clean, e_clean) = run(None);
+                let (corrupt, e_corrupt) = run(Some(1e308));
+                let (nan, _) = run(Some(f64::NAN));
+                assert!(
+                    corrupt.iter().flatten().all(|u| u.is_finite()),
+                    "{name}: a non-finite command after the corrupt sample"
+                );
+                assert_eq!(corrupt, nan, "{name}: the corrupt sample is not rejected as a NaN one is");
+                assert!(
+                    e_corrupt <= 2.0 * e_clean + 1e-9,
+                    "{name}: estimation error {e_corrupt:e} at the end, {e_clean:e} without the bad sample"
+                );
+                assert!(clean.iter().flatten().all(|u| u.is_finite()));
+            })+
+        }
+    };
+}
+
+corrupt_sample_is_rejected!(
+    rotpen_controllers_reject_a_corrupt_sample,
+    icc_gen_rotpen,
+    [
+        cc_ekf, cc_ukf, smh_ekf, smh_ukf, itc_ekf, itc_ukf, cc_fixed, smh_fixed, itc_fixed,
+        rt_cc_ekf, rt_cc_ukf, rt_smh_ekf, rt_smh_ukf, rt_itc_ekf, rt_itc_ukf
+    ]
+);
+corrupt_sample_is_rejected!(
+    held_pendulum_controllers_reject_a_corrupt_sample,
+    icc_gen_held_pendulum,
+    [
+        cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf, cc_fixed, cc_pi, cc_windup, smh_pi,
+        itc_pi
+    ]
+);
+corrupt_sample_is_rejected!(
+    tank_controllers_reject_a_corrupt_sample,
+    icc_gen_tank,
+    [cc, smh, itc]
+);
+corrupt_sample_is_rejected!(
+    speed_motor_controllers_reject_a_corrupt_sample,
+    icc_gen_speed_motor,
+    [cc, smh, itc, cc_i, smh_i, itc_i, cc_d, smh_d, itc_d]
+);
+corrupt_sample_is_rejected!(
+    maglev_controllers_reject_a_corrupt_sample,
+    icc_gen_maglev,
+    [cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf]
+);

@@ -433,6 +433,14 @@ fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream 
         Column::RedesignFailed => {
             quote!(row.push(if report.redesign_failed { 1.0 } else { 0.0 });)
         }
+        Column::EstimatorStatus => {
+            quote!(row.push(match report.estimator {
+                rt::estimate::Status::Ok => 0.0,
+                rt::estimate::Status::MeasurementRejected => 1.0,
+                rt::estimate::Status::CovarianceRepaired => 2.0,
+                rt::estimate::Status::NumericFailure => 3.0,
+            });)
+        }
         Column::ComputeNs => quote!(row.push(ns);),
     });
     quote!(#(#pushes)*)

@@ -241,6 +241,7 @@ pub fn summarize(
         "events": event_times.len(),
         "redesigns": count(Column::Redesign)?,
         "redesign_failures": count(Column::RedesignFailed)?,
+        "measurements_rejected": trace.get(Column::EstimatorStatus)?.iter().filter(|&&v| v == 1.0).count(),
         "open_loop_interval": {
             "min": intervals.iter().copied().fold(f64::INFINITY, f64::min),
             "median": median(intervals.clone()),

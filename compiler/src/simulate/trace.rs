@@ -33,6 +33,9 @@ pub enum Column {
     Redesign,
     /// `redesign_failed`: 1 when a redesign failed.
     RedesignFailed,
+    /// `estimator_status`: 0 corrected, 1 measurement rejected (not finite, or beyond the
+    /// innovation gate), 2 covariance repaired, 3 numeric failure (the estimate was kept).
+    EstimatorStatus,
     /// `compute_ns`: the step's compute time.
     ComputeNs,
 }
@@ -53,6 +56,7 @@ impl Column {
             Column::OpenLoopInterval => "open_loop_interval".into(),
             Column::Redesign => "redesign".into(),
             Column::RedesignFailed => "redesign_failed".into(),
+            Column::EstimatorStatus => "estimator_status".into(),
             Column::ComputeNs => "compute_ns".into(),
         }
     }
@@ -87,6 +91,7 @@ impl Schema {
             Column::OpenLoopInterval,
             Column::Redesign,
             Column::RedesignFailed,
+            Column::EstimatorStatus,
             Column::ComputeNs,
         ]);
         let names = columns.iter().map(|col| col.name(p)).collect();

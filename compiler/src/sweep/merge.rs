@@ -89,8 +89,15 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
         .collect::<Result<_, String>>()?;
     // Stable: each point's rows keep their shard's (the scenario's) controller order.
     keyed.sort_by_key(|(k, _)| *k);
+    if keyed.is_empty() {
+        return Err(
+            "the shards hold no point: nothing to merge (an empty shard alone is not a sweep)"
+                .into(),
+        );
+    }
     let axes = grid(&cols[1..controller_col], &keyed)?;
     let controllers = check_complete(&keyed, controller_col, &axes)?;
+    whole_grid(&cols, &keyed, &axes)?;
     let csv = out.join("sweep.csv");
     let mut text = header.clone();
     text.push('\n');
@@ -130,6 +137,30 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
         // Complete: every point once, each with every controller.
         points: keyed.len() / controllers.len().max(1),
     })
+}
+
+/// The grid read back from the rows is the whole grid every shard was cut from (its
+/// `grid_points` column): shards 0–2 of four on a one-axis grid hold a complete-looking grid of
+/// three points, and only the recorded size shows the fourth is missing.
+fn whole_grid(cols: &[&str], rows: &[(usize, Vec<String>)], axes: &[Axis]) -> Result<(), String> {
+    let Some(col) = cols.iter().position(|c| *c == "grid_points") else {
+        return Err(
+            "the shards have no `grid_points` column: written by an older icc, run them again"
+                .into(),
+        );
+    };
+    let read = super::Grid::new(axes)?.len;
+    for (k, r) in rows {
+        let whole: usize = r[col]
+            .parse()
+            .map_err(|_| format!("point {k}: `{}` is not a number of grid points", r[col]))?;
+        if whole != read {
+            return Err(format!(
+                "the shards were cut from a grid of {whole} points but hold {read}: a shard is missing (give every `--shard i/N` of the sweep)"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A row's axis values (the cells after `point`).
@@ -223,4 +254,40 @@ fn check_complete(
         }
     }
     Ok(controllers)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Writes a shard CSV of a one-axis grid of `whole` points holding `points`.
+    fn shard(dir: &Path, name: &str, whole: usize, points: &[usize]) -> PathBuf {
+        let mut text = String::from("point,q,controller,rms.y,grid_points\n");
+        for &k in points {
+            text.push_str(&format!("{k},{},c,0.5,{whole}\n", 0.01 * (k + 1) as f64));
+        }
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    /// A merge is refused unless the shards cover the grid they were cut from: shards 0–2 of
+    /// a four-point, one-axis sweep (`--shard i/4`) look like a complete grid of three points;
+    /// an empty shard alone holds nothing.
+    #[test]
+    fn shards_that_do_not_cover_the_grid_are_refused() {
+        let dir = std::env::temp_dir().join(format!("icc-merge-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let parts: Vec<PathBuf> = (0..4)
+            .map(|i| shard(&dir, &format!("s{i}.csv"), 4, &[i]))
+            .collect();
+        let out = dir.join("out");
+        let err = merge(&parts[..3], &out).unwrap_err();
+        assert!(err.contains("grid of 4 points but hold 3"), "{err}");
+        let empty = shard(&dir, "empty.csv", 2, &[]);
+        assert!(merge(&[empty], &out).unwrap_err().contains("no point"));
+        let report = merge(&parts, &out).unwrap();
+        assert_eq!(report.points, 4);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

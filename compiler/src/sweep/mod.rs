@@ -338,6 +338,7 @@ fn threshold_unit(model: &Model, c: &crate::ir::Controller, written: Dim) -> Res
 }
 
 /// The result of a sweep.
+#[derive(Debug)]
 pub struct Report {
     /// The CSV written.
     pub csv: PathBuf,
@@ -377,6 +378,9 @@ pub fn columns(model: &Model, sc: &Scenario, axes: &[Axis]) -> Vec<String> {
         cols.extend((0..epochs.len()).map(|k| format!("settle.{name}.{k}")));
     }
     cols.extend(["events", "redesigns", "control_energy", "non_finite"].map(String::from));
+    // The whole grid's size, on every row of every shard: `--merge` refuses shards that do
+    // not cover it (a lost shard can take an axis value with it, which the rows cannot show).
+    cols.push("grid_points".into());
     cols
 }
 
@@ -497,8 +501,9 @@ pub fn run(
     text.push('\n');
     for (k, values, summaries) in &rows {
         for s in summaries {
-            let m: std::collections::HashMap<String, f64> =
+            let mut m: std::collections::HashMap<String, f64> =
                 metrics(model, sc, s).into_iter().collect();
+            m.insert("grid_points".into(), grid.len as f64);
             let mut cells = vec![k.to_string()];
             cells.extend(values.iter().map(|v| format!("{v}")));
             cells.push(s["controller"].as_str().unwrap_or("?").to_string());
