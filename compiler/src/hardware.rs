@@ -144,11 +144,11 @@ impl Session {
             self.duration.to_string(),
             self.out.display().to_string(),
         ]);
-        let status = std::process::Command::new(&binary)
-            .args(&args)
-            .env(settings::ENV, settings.to_string())
-            .status()
-            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+        let mut cmd = std::process::Command::new(&binary);
+        cmd.args(&args).env(settings::ENV, settings.to_string());
+        let status = crate::output::run_child(&mut cmd, false)
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?
+            .status;
         if status.success() {
             Ok(())
         } else {

@@ -33,6 +33,7 @@ fn main() -> ExitCode {
             return ExitCode::from(if e.use_stderr() { USER_ERROR } else { 0 });
         }
     };
+    icc::output::cleanup_on_signal();
     // The front end is iterative where input size matters, but a roomy stack keeps the
     // remaining recursion (bounded by the nesting limits) far from the edge.
     let worker = std::thread::Builder::new()

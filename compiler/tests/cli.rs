@@ -705,3 +705,49 @@ fn figures_list_only_the_controllers_that_have_the_signal() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Building another model into a crate directory replaces the first model's files: its C ABI
+/// (`capi/`, `include/`) does not stay behind, while a file the user added does (#40). A model
+/// file name with a newline is written into the crate escaped, not as a line of TOML.
+#[test]
+fn a_rebuilt_crate_holds_only_the_new_model_and_the_users_files() {
+    let dir = std::env::temp_dir().join(format!("icc-rebuild-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("crate");
+    let o = out.to_str().unwrap();
+    let first = icc(&["build", "models/tank.icm", "-o", o, "--c-abi"]);
+    assert_eq!(
+        code(&first),
+        0,
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    assert!(out.join("capi/Cargo.toml").is_file() && out.join("include").is_dir());
+    std::fs::write(out.join("NOTES.md"), "mine").unwrap();
+    let odd = dir.join("odd\n[features]\ninjected = [].icm");
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../models/maglev.icm"),
+        &odd,
+    )
+    .unwrap();
+    let second = icc(&["build", odd.to_str().unwrap(), "-o", o, "--force"]);
+    assert_eq!(
+        code(&second),
+        0,
+        "{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    assert!(!out.join("capi").exists(), "the tank's C ABI stayed");
+    assert!(!out.join("include").exists(), "the tank's header stayed");
+    assert_eq!(
+        std::fs::read_to_string(out.join("NOTES.md")).unwrap(),
+        "mine"
+    );
+    let toml = std::fs::read_to_string(out.join("Cargo.toml")).unwrap();
+    assert!(
+        toml.contains("maglev") && !toml.contains("\ninjected"),
+        "{toml}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -308,7 +308,15 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
     );
     let mut w = TraceWriter::create(&out.join("trace.csv"), header)?;
     let mut row: Vec<f64> = Vec::new();
+    // Ctrl-C (or `icc run` passing on its SIGTERM) ends the run early: the trace and the loop
+    // statistics of what ran are written as at the end.
+    static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
     while let Some(t) = backend.tick() {
+        if STOP.load(std::sync::atomic::Ordering::Relaxed) {
+            eprintln!("interrupted at t = {t:.3} s: keeping what ran");
+            break;
+        }
         let ym = backend.read();
         // Until the first measurement the controller does not run: the safe output goes out
         // (and tells the rig where this controller is).

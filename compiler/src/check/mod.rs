@@ -305,6 +305,7 @@ impl Checker {
                 }
             }
         }
+        self.c_symbols_distinct();
         let scalar = self.model.scalar();
         self.diags
             .extend(crate::codegen::scalar::refusal(&self.model, scalar));
@@ -321,6 +322,39 @@ impl Checker {
     }
 
     /// Reports a name that the generated crate cannot carry in `role` (see `codegen::names`).
+    /// Two controllers of one plant whose C ABI symbols collide ([`names::c_symbols`]) are
+    /// refused: the C ABI would not link, or one controller would silently shadow the other.
+    fn c_symbols_distinct(&mut self) {
+        let mut seen: std::collections::BTreeMap<String, usize> = Default::default();
+        for (i, c) in self.model.controllers.iter().enumerate() {
+            let plant = &self.model.plants[c.plant].name;
+            let clash = names::c_symbols(plant, &c.name)
+                .into_iter()
+                .find_map(|sym| match seen.get(&sym) {
+                    Some(&j) => Some((sym, j)),
+                    None => {
+                        seen.insert(sym, i);
+                        None
+                    }
+                });
+            if let Some((sym, j)) = clash {
+                let other = &self.model.controllers[j];
+                self.diags.push(
+                    Diagnostic::error(
+                        c.span,
+                        format!(
+                            "controllers `{}` and `{}` of plant `{plant}` would both define `{sym}` in the C ABI",
+                            other.name, c.name
+                        ),
+                        "choose another name",
+                    )
+                    .with_label(other.span, "the other controller")
+                    .with_note("C names are built as icc_<plant>_<controller>_<function> and ICC_<PLANT>_<CONTROLLER>_<MACRO>: controller names must stay distinct there, ignoring case"),
+                );
+            }
+        }
+    }
+
     pub(crate) fn emittable(&mut self, id: &ast::Ident, role: names::Role) {
         if let Some(why) = names::refusal(&id.name, role) {
             self.diags.push(

@@ -52,8 +52,23 @@ pub fn run(args: Args, global: Global) -> u8 {
     // Every controller was designed by `load` (design::verify): no crate whose controller
     // cannot start is written.
     let dir = out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
+    // A path that is not UTF-8 cannot be written into Cargo.toml as it is: refused, not
+    // replaced by U+FFFD (which names another directory).
+    let runtime_path = match runtime_path
+        .map(|p| p.into_os_string().into_string())
+        .transpose()
+    {
+        Ok(p) => p,
+        Err(p) => {
+            eprintln!(
+                "error: --runtime-path {}: not valid UTF-8, so Cargo.toml cannot name it",
+                std::path::Path::new(&p).display()
+            );
+            return USER_ERROR;
+        }
+    };
     let options = icc::codegen::Options {
-        runtime_path: runtime_path.map(|p| p.to_string_lossy().into_owned()),
+        runtime_path,
         c_abi,
         scalar,
         package: None,
@@ -72,7 +87,8 @@ pub fn run(args: Args, global: Global) -> u8 {
             return USER_ERROR;
         }
     };
-    if let Err(e) = icc::codegen::write_crate(&generated, &dir, force) {
+    let inputs: Vec<PathBuf> = map.files.iter().map(|f| f.path.clone()).collect();
+    if let Err(e) = icc::codegen::write_crate(&generated, &dir, force, &inputs) {
         eprintln!("error: {e}");
         return USER_ERROR;
     }

@@ -2,7 +2,7 @@
 //! directories and name lookups with suggestions. Subcommands import this, never each other.
 
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Exit code for a user error (bad model, arguments or environment).
 pub const USER_ERROR: u8 = 1;
@@ -51,11 +51,21 @@ pub fn report(map: &icc::SourceMap, err: icc::CheckError) -> u8 {
     USER_ERROR
 }
 
-/// Starts an output directory (see `icc::output`), or says why not.
-pub fn stage(target: &Path, force: bool) -> Option<icc::output::Staging> {
-    icc::output::Staging::new(target, force, icc::output::Extra::Drop)
+/// Starts an output directory (see `icc::output`), or says why not; the commit will neither
+/// replace nor remove any of `inputs` (the model and its imports, merged shards).
+pub fn stage(target: &Path, force: bool, inputs: &[PathBuf]) -> Option<icc::output::Staging> {
+    let mut staging = icc::output::Staging::new(target, force, icc::output::Extra::Drop)
         .map_err(|e| eprintln!("error: {e}"))
-        .ok()
+        .ok()?;
+    for input in inputs {
+        staging.protect(input);
+    }
+    Some(staging)
+}
+
+/// The files a loaded model was read from.
+pub fn inputs(map: &icc::SourceMap) -> Vec<PathBuf> {
+    map.files.iter().map(|f| f.path.clone()).collect()
 }
 
 /// Puts a staged output in place, or says why not.

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::common::{
-    commit, duration_arg, find_controller, find_scenario, load, stage, Global, USER_ERROR,
+    commit, duration_arg, find_controller, find_scenario, inputs, load, stage, Global, USER_ERROR,
 };
 
 /// The arguments of `icc run` (its help text is on [`super::Command`]).
@@ -50,7 +50,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         faults,
         quiet,
     } = args;
-    let (_, model) = match load(&file, global) {
+    let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
     };
@@ -76,9 +76,11 @@ pub fn run(args: Args, global: Global) -> u8 {
         }
     };
     let target = out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
-    let Some(staging) = stage(&target, force) else {
+    let Some(staging) = stage(&target, force, &inputs(&map)) else {
         return USER_ERROR;
     };
+    // Ctrl-C stops the rig run early and keeps its trace, summary and loop statistics.
+    icc::output::keep_on_signal();
     let session = icc::hardware::Session {
         url: backend.clone(),
         duration: seconds,

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{commit, duration_arg, find_scenario, load, stage, Global, USER_ERROR};
+use super::common::{commit, duration_arg, find_scenario, inputs, load, stage, Global, USER_ERROR};
 
 /// The arguments of `icc serve-plant` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -51,7 +51,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         faults,
         quiet,
     } = args;
-    let (_, model) = match load(&file, global) {
+    let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
     };
@@ -66,7 +66,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         }
     };
     let target = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
-    let Some(staging) = stage(&target, force) else {
+    let Some(staging) = stage(&target, force, &inputs(&map)) else {
         return USER_ERROR;
     };
     let session = icc::hardware::Session {

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::common::{
-    commit, exit_code, find_scenario, load, stage, Global, INTERNAL_ERROR, USER_ERROR,
+    commit, exit_code, find_scenario, inputs, load, stage, Global, INTERNAL_ERROR, USER_ERROR,
 };
 
 /// The arguments of `icc sim` (its help text is on [`super::Command`]).
@@ -39,7 +39,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         quiet,
         scalar,
     } = args;
-    let (_, mut model) = match load(&file, global) {
+    let (map, mut model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
     };
@@ -50,7 +50,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         return USER_ERROR;
     };
     let target = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-    let Some(staging) = stage(&target, force) else {
+    let Some(staging) = stage(&target, force, &inputs(&map)) else {
         return USER_ERROR;
     };
     let dir = staging.dir().to_path_buf();

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{commit, exit_code, find_scenario, load, stage, Global, USER_ERROR};
+use super::common::{commit, exit_code, find_scenario, inputs, load, stage, Global, USER_ERROR};
 
 /// The arguments of `icc sweep` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -40,7 +40,7 @@ pub struct Args {
 /// `icc sweep --merge CSV… [-o DIR]`: the shards combined (default directory `out/merged-sweep`).
 fn run_merge(inputs: &[PathBuf], out: Option<PathBuf>, force: bool) -> u8 {
     let target = out.unwrap_or_else(|| PathBuf::from("out").join("merged-sweep"));
-    let Some(staging) = stage(&target, force) else {
+    let Some(staging) = stage(&target, force, inputs) else {
         return USER_ERROR;
     };
     match icc::sweep::merge(inputs, staging.dir()) {
@@ -99,7 +99,7 @@ pub fn run(args: Args, global: Global) -> u8 {
             return USER_ERROR;
         }
     };
-    let (_, model) = match load(&file, global) {
+    let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
     };
@@ -107,7 +107,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         return USER_ERROR;
     };
     let target = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-sweep", sc.name)));
-    let Some(staging) = stage(&target, force) else {
+    let Some(staging) = stage(&target, force, &inputs(&map)) else {
         return USER_ERROR;
     };
     match icc::sweep::run(&model, sc, &file, &axes, shard, staging.dir(), jobs, quiet) {

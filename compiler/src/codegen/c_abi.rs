@@ -113,6 +113,8 @@ fn report_struct(report: &Ident) -> TokenStream {
 fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> TokenStream {
     let module = ident(&c.name);
     let p = prefix(plant, c);
+    // Every symbol below is one of names::c_symbols (the check refuses two controllers whose
+    // symbols collide; a test compares the emitted ABI with that list).
     let slot = format_ident!("SLOT_{}", c.name.to_uppercase());
     let init = format_ident!("{p}_init");
     let reset = format_ident!("{p}_reset");
@@ -322,4 +324,48 @@ fn header(
         "#ifdef __cplusplus\n}}\n#endif\n\n#endif /* {guard} */\n"
     ));
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::codegen::names::c_symbols;
+
+    /// The C ABI defines per controller exactly the symbols `names::c_symbols` lists (which
+    /// the check keeps distinct between controllers), and nothing else per controller.
+    #[test]
+    fn the_emitted_symbols_are_the_checked_ones() {
+        let (_, model) = crate::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../models/tank.icm"
+        )));
+        let model = model.expect("tank checks");
+        let files = files(&model, ir::PlantId(0), "icc-gen-tank", "test").expect("the C ABI");
+        let text: String = files.iter().map(|(_, t)| t.as_str()).collect();
+        let plant = &model.plants[0].name;
+        let mut expected: Vec<String> = model
+            .controllers
+            .iter()
+            .flat_map(|c| c_symbols(plant, &c.name))
+            .collect();
+        expected.sort();
+        // Per-controller symbols in the emitted text: `icc_tank_<c>_…(`, `ICC_TANK_<C>_…`, `SLOT_…`.
+        let mut found: Vec<String> = Vec::new();
+        for word in text.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_')) {
+            let per_controller = model.controllers.iter().any(|c| {
+                let (f, m) = (
+                    format!("icc_{plant}_{}_", c.name),
+                    format!("ICC_{}_{}_", plant.to_uppercase(), c.name.to_uppercase()),
+                );
+                word.starts_with(&f)
+                    || word.starts_with(&m)
+                    || word == format!("SLOT_{}", c.name.to_uppercase())
+            });
+            if per_controller && !found.iter().any(|w| w == word) {
+                found.push(word.to_string());
+            }
+        }
+        found.sort();
+        assert_eq!(found, expected);
+    }
 }

@@ -184,6 +184,21 @@ fn toml_string(text: &str) -> String {
     out
 }
 
+/// A file name as the generated files' comments carry it: control characters (a newline would
+/// end a `#`, `//` or `<!--` comment and start a line of TOML or Rust) as `\u{…}` escapes,
+/// and `*/` (which ends the C header's comment) broken.
+fn printable(name: &str) -> String {
+    let mut out = String::new();
+    for c in name.chars() {
+        if c.is_control() {
+            out.push_str(&format!("\\u{{{:04X}}}", c as u32));
+        } else {
+            out.push(c);
+        }
+    }
+    out.replace("*/", "* /").replace("-->", "- ->")
+}
+
 /// The generated crate's README: what it is and the one line a user adds.
 fn crate_readme(plant: &crate::ir::Plant, package: &str, source: &str) -> String {
     format!(
@@ -197,9 +212,11 @@ fn crate_readme(plant: &crate::ir::Plant, package: &str, source: &str) -> String
 pub fn generate(model: &Designed, source: &Path, options: &Options) -> Result<Generated, GenError> {
     let plant_idx = main_plant(model).ok_or(GenError::NoPlant)?;
     let plant = &model.plants[plant_idx];
-    let source_name = source
-        .file_name()
-        .map_or("model.icm".into(), |s| s.to_string_lossy().into_owned());
+    let source_name = printable(
+        &source
+            .file_name()
+            .map_or("model.icm".into(), |s| s.to_string_lossy()),
+    );
     let scalar = options.scalar.unwrap_or_else(|| model.scalar());
     if let Some(d) = scalar::refusal(model, scalar) {
         return Err(GenError::Model(d));
@@ -294,14 +311,28 @@ pub fn write(generated: &Generated, dir: &Path) -> std::io::Result<()> {
 /// Writes a crate to `dir` all at once (see [`crate::output`]): nothing happens if every file
 /// is already as generated (so cargo sees no change), a directory icc did not write is refused
 /// unless `force`, and files the crate does not generate (`target/`, `Cargo.lock`) are kept.
-pub fn write_crate(generated: &Generated, dir: &Path, force: bool) -> Result<(), String> {
+/// The model's own files (`inputs`) are never replaced or removed.
+pub fn write_crate(
+    generated: &Generated,
+    dir: &Path,
+    force: bool,
+    inputs: &[PathBuf],
+) -> Result<(), String> {
     let current = generated.files.iter().all(|(rel, text)| {
         std::fs::read_to_string(dir.join(rel)).ok().as_deref() == Some(text.as_str())
     });
-    if current && crate::output::owned(dir) {
+    let files: Vec<&Path> = generated
+        .files
+        .iter()
+        .map(|(rel, _)| rel.as_path())
+        .collect();
+    if current && crate::output::lists_exactly(dir, &files) {
         return Ok(());
     }
-    let staging = crate::output::Staging::new(dir, force, crate::output::Extra::Keep)?;
+    let mut staging = crate::output::Staging::new(dir, force, crate::output::Extra::Keep)?;
+    for input in inputs {
+        staging.protect(input);
+    }
     write(generated, staging.dir())
         .map_err(|e| format!("cannot write {}: {e}", staging.dir().display()))?;
     staging.commit()

@@ -109,6 +109,35 @@ pub fn refusal(name: &str, role: Role) -> Option<String> {
     }
 }
 
+/// The C functions each controller of the C ABI defines, `icc_<plant>_<controller>_<suffix>`.
+pub const C_FUNCTIONS: &[&str] = &[
+    "init",
+    "reset",
+    "step",
+    "set_state",
+    "state",
+    "parameters",
+    "operating_point",
+];
+
+/// The header macros each controller defines, `ICC_<PLANT>_<CONTROLLER>_<suffix>`.
+pub const C_MACROS: &[&str] = &["SAMPLE", "N_PARAMETERS"];
+
+/// Every symbol controller `ctrl` of plant `plant` puts into the C ABI's one namespace: its
+/// functions and header macros, and its static instance `SLOT_<CONTROLLER>` in the `capi`
+/// crate. Two controllers of one plant must not share one (`c` + `c_set` both define
+/// `icc_p_c_set_state`; `c` + `C` both `ICC_P_C_SAMPLE`).
+pub fn c_symbols(plant: &str, ctrl: &str) -> Vec<String> {
+    let (up, cu) = (plant.to_uppercase(), ctrl.to_uppercase());
+    let mut out: Vec<String> = C_FUNCTIONS
+        .iter()
+        .map(|f| format!("icc_{plant}_{ctrl}_{f}"))
+        .collect();
+    out.extend(C_MACROS.iter().map(|m| format!("ICC_{up}_{cu}_{m}")));
+    out.push(format!("SLOT_{cu}"));
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

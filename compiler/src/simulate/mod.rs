@@ -301,16 +301,14 @@ pub fn execute(
         .env(ic_host::settings::ENV, settings.to_string());
     if progress {
         // Progress bars go straight to the terminal.
-        let status = cmd
-            .env("ICC_SIM_PROGRESS", "1")
-            .status()
-            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
+        let status = crate::output::run_child(cmd.env("ICC_SIM_PROGRESS", "1"), false)
+            .map_err(|e| format!("cannot run {}: {e}", binary.display()))?
+            .status;
         if !status.success() {
             return Err("the simulation failed (see the messages above)".into());
         }
     } else {
-        let result = cmd
-            .output()
+        let result = crate::output::run_child(&mut cmd, true)
             .map_err(|e| format!("cannot run {}: {e}", binary.display()))?;
         if !result.status.success() {
             return Err(format!(
