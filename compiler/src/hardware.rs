@@ -205,6 +205,7 @@ pub fn bare_scenario(model: &Model, ci: ir::ControllerId, duration: f64) -> Scen
         windows: Vec::new(),
         friction: Vec::new(),
         backlash: Vec::new(),
+        stops: Vec::new(),
         span: Default::default(),
     }
 }

@@ -5,7 +5,7 @@ mod chain;
 mod scenario;
 
 pub use chain::{Chain, Joint, JointKind, Link};
-pub use scenario::{ChangeOp, Noise, ParamChange, Pull, Pulse, Scenario, Signal, Window};
+pub use scenario::{ChangeOp, Noise, ParamChange, Pull, Pulse, Scenario, Signal, Stop, Window};
 
 use std::collections::BTreeMap;
 

@@ -205,13 +205,33 @@ impl TraceWriter {
     }
 }
 
-/// How long one controller's simulation took.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// How one controller's simulation went: how long it took, and how it ended early if it did.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Simulated {
     /// Simulated time, s (the last sample's time).
     pub seconds: f64,
     /// Wall-clock time spent simulating it, trace writing included, s.
     pub wall_seconds: f64,
+    /// Why the run ended before the scenario's end, if it did.
+    pub ended: Option<Ended>,
+}
+
+/// Why a controller's simulation ended early; its trace holds every sample up to then.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ended {
+    /// The plant's state went non-finite.
+    Failed(String),
+    /// A `stop when` condition of the scenario held (the user's envelope was left).
+    Stopped(String),
+}
+
+impl Ended {
+    /// What to say.
+    pub fn message(&self) -> &str {
+        match self {
+            Ended::Failed(m) | Ended::Stopped(m) => m,
+        }
+    }
 }
 
 /// The name of the file in which a runner's `simulate` reports each controller's [`Simulated`]
@@ -223,10 +243,13 @@ pub fn write_timing(out: &Path, runs: &[(&str, Simulated)]) -> std::io::Result<(
     let map: serde_json::Map<String, serde_json::Value> = runs
         .iter()
         .map(|(name, s)| {
-            (
-                (*name).to_string(),
-                serde_json::json!({"seconds": s.seconds, "wall_seconds": s.wall_seconds}),
-            )
+            let mut v = serde_json::json!({"seconds": s.seconds, "wall_seconds": s.wall_seconds});
+            match &s.ended {
+                Some(Ended::Failed(m)) => v["failed"] = m.as_str().into(),
+                Some(Ended::Stopped(m)) => v["stopped"] = m.as_str().into(),
+                None => {}
+            }
+            ((*name).to_string(), v)
         })
         .collect();
     std::fs::write(
@@ -237,38 +260,42 @@ pub fn write_timing(out: &Path, runs: &[(&str, Simulated)]) -> std::io::Result<(
 
 /// Simulates one controller of a scenario into the trace at `path` (with `header`): each call
 /// of `sample` advances the simulated rig by one sample, steps the controller, pushes the trace
-/// row and returns the sample's time with, if the plant's state went non-finite, what to say (the
-/// row is written, then the run stops with that error). `None` ends the run. Returns the
-/// simulated and the wall-clock time.
+/// row and returns the sample's time with, if the run must end there (the plant's state went
+/// non-finite, or a `stop when` held), why: the row is written and the run ends, its trace
+/// kept. `None` ends the run at the scenario's end. Returns the simulated and the wall-clock
+/// time and how it ended.
 pub fn simulate(
     name: &'static str,
     duration: f64,
     header: &str,
     path: &Path,
-    mut sample: impl FnMut(&mut Vec<f64>) -> Option<(f64, Option<String>)>,
+    mut sample: impl FnMut(&mut Vec<f64>) -> Option<(f64, Option<Ended>)>,
 ) -> std::io::Result<Simulated> {
     let start = std::time::Instant::now();
     let mut last = 0.0;
     let mut w = TraceWriter::create(path, header)?;
     let mut row: Vec<f64> = Vec::new();
     let mut progress = Progress::new(name, duration);
+    let mut ended = None;
     loop {
         row.clear();
-        let Some((t, failure)) = sample(&mut row) else {
+        let Some((t, end)) = sample(&mut row) else {
             break;
         };
         progress.at(t);
         last = t;
         w.row(row.iter().copied())?;
-        if let Some(why) = failure {
-            w.finish()?;
-            return Err(std::io::Error::other(format!("controller `{name}`: {why}")));
+        if end.is_some() {
+            progress.end();
+            ended = end;
+            break;
         }
     }
     w.finish()?;
     Ok(Simulated {
         seconds: last,
         wall_seconds: start.elapsed().as_secs_f64(),
+        ended,
     })
 }
 
@@ -434,36 +461,59 @@ pub struct Progress {
     name: &'static str,
     duration: f64,
     shown: Option<usize>,
+    terminal: bool,
 }
 
 impl Progress {
     /// A bar for controller `name` over `duration` seconds.
     pub fn new(name: &'static str, duration: f64) -> Progress {
+        use std::io::IsTerminal;
         let on = std::env::var_os("ICC_SIM_PROGRESS").is_some();
         Progress {
             name,
             duration,
             shown: on.then_some(0),
+            terminal: std::io::stderr().is_terminal(),
         }
     }
 
-    /// Shows time `t`.
+    /// Shows time `t`: on a terminal a bar redrawn in place; otherwise (a log, a pipe) a plain
+    /// line at each quarter, never a `\r` frame.
     pub fn at(&mut self, t: f64) {
         let Some(shown) = &mut self.shown else {
             return;
         };
         let now = (t / self.duration * 20.0) as usize;
-        if now > *shown {
-            *shown = now;
+        if now <= *shown {
+            return;
+        }
+        *shown = now;
+        if self.terminal {
             eprint!(
                 "\r  {:<16} [{:<20}] {:3.0} %",
                 self.name,
-                "#".repeat(now),
+                "#".repeat(now.min(20)),
                 100.0 * t / self.duration
             );
             if now >= 19 {
                 eprintln!();
+                self.shown = Some(usize::MAX);
             }
+        } else if now.is_multiple_of(5) || now >= 19 {
+            eprintln!("  {:<16} {:3.0} %", self.name, (25 * (now / 5)).min(100));
+            if now >= 19 {
+                self.shown = Some(usize::MAX);
+            }
+        }
+    }
+
+    /// Ends the bar's line early (the run stopped), so that what follows starts a line.
+    pub fn end(&mut self) {
+        if self.terminal && self.shown.is_some_and(|s| s > 0 && s < usize::MAX) {
+            eprintln!();
+        }
+        if self.shown.is_some() {
+            self.shown = Some(usize::MAX);
         }
     }
 }

@@ -24,6 +24,7 @@ const SCENARIO_STATEMENTS: &[(&str, &str)] = &[
     ("window", "window NAME from T to T"),
     ("friction", "friction COORD = TORQUE"),
     ("backlash", "backlash COORD = WIDTH"),
+    ("stop", "stop when |STATE| > VALUE (or STATE > VALUE, STATE < VALUE)"),
 ];
 
 /// Longest scenario, s (about 11.6 days): every duration icc accepts, on the command line too.
@@ -149,6 +150,7 @@ impl Checker {
                 windows: Vec::new(),
                 friction: Vec::new(),
                 backlash: Vec::new(),
+                stops: Vec::new(),
                 span: block.name.span,
                 controllers,
             },
@@ -255,10 +257,61 @@ impl Checker {
                     sc.backlash.push(b)
                 }
             }
+            ScenarioStmt::Stop {
+                state,
+                abs,
+                above,
+                value,
+                ..
+            } => {
+                if let Some(stop) = self.stop(cx, state, (*abs, *above), value) {
+                    sc.stops.push(stop);
+                }
+            }
             ScenarioStmt::Unknown(id) => {
                 self.unknown_statement(id, "scenario", SCENARIO_STATEMENTS)
             }
         }
+    }
+
+    /// `stop when |STATE| > VALUE`: a state of the plant, a bound in its units (a magnitude
+    /// bound must be positive).
+    fn stop(
+        &mut self,
+        cx: &Context,
+        state: &ast::Ident,
+        (abs, above): (bool, bool),
+        value: &ast::Expr,
+    ) -> Option<ir::Stop> {
+        let Some(i) = cx.states.iter().position(|s| *s == state.name) else {
+            self.unknown("state", state, &cx.states);
+            return None;
+        };
+        let what = format!("the bound on `{}`", state.name);
+        self.slot(value, cx.dims.states[i], &what);
+        let v = self.constant(value, &cx.scope)?;
+        if abs && (v <= 0.0 || !above) {
+            self.diags.push(Diagnostic::error(
+                value.span,
+                "a bound on a magnitude must be `|STATE| > VALUE` with VALUE positive",
+                format!("= {v}"),
+            ));
+            return None;
+        }
+        let bar = if abs { "|" } else { "" };
+        let unit = cx.plant.units.states.get(i).map_or("", String::as_str);
+        let text = format!(
+            "{bar}{}{bar} {} {v} {unit}",
+            state.name,
+            if above { ">" } else { "<" }
+        );
+        Some(ir::Stop {
+            state: i,
+            abs,
+            above,
+            value: v,
+            text: text.trim_end().to_string(),
+        })
     }
 
     /// `initial STATE = VALUE, ...`.

@@ -79,6 +79,12 @@ pub fn run(args: Args, global: Global) -> u8 {
             let mut summary = icc::simulate::summarize(&model, sc, ci, &trace)?;
             let factor = timing.as_ref().and_then(icc::simulate::realtime_factor);
             summary["realtime_factor"] = serde_json::json!(factor);
+            // A run that ended early says how; its trace holds every sample up to then.
+            match timing.as_ref().and_then(|t| t.ended.as_ref()) {
+                Some(ic_host::Ended::Failed(m)) => summary["failed"] = m.as_str().into(),
+                Some(ic_host::Ended::Stopped(m)) => summary["stopped"] = m.as_str().into(),
+                None => {}
+            }
             Ok((summary, trace))
         })
         .collect();
@@ -114,14 +120,14 @@ pub fn run(args: Args, global: Global) -> u8 {
     };
     for s in &summaries {
         say!(
-            "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {:.4}  {:.0}× real time",
+            "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {}  {:.0}× real time",
             s["controller"].as_str().unwrap_or("?"),
             s["rms"],
             s["events"],
             s["open_loop_interval"]["median"]
                 .as_f64()
                 .unwrap_or(f64::NAN),
-            s["control_energy"].as_f64().unwrap_or(f64::NAN),
+            short(s["control_energy"].as_f64().unwrap_or(f64::NAN)),
             s["realtime_factor"].as_f64().unwrap_or(f64::NAN)
         );
         if s["non_finite"].as_bool() == Some(true) {
@@ -142,5 +148,34 @@ pub fn run(args: Args, global: Global) -> u8 {
         plots.len(),
         target.display()
     );
+    // Controllers whose run ended early fail the command, after every trace was kept.
+    let mut failed = false;
+    for (&ci, timing) in sc.controllers.iter().zip(&outcome.timing) {
+        if let Some(ended) = timing.as_ref().and_then(|t| t.ended.as_ref()) {
+            eprintln!(
+                "error: controller `{}`: {}",
+                model.controllers[ci].name,
+                ended.message()
+            );
+            failed = true;
+        }
+    }
+    if failed {
+        eprintln!(
+            "(the traces up to there, the summary and the plots are in {})",
+            target.display()
+        );
+        return USER_ERROR;
+    }
     0
+}
+
+/// A number for a summary line: four decimals, or four significant digits in exponent form
+/// when it is too large or small for that to read (a diverged run's energy of 1e300).
+fn short(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
+    }
 }

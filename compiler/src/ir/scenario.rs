@@ -109,6 +109,21 @@ pub struct Noise {
     pub seed: u64,
 }
 
+/// `stop when |STATE| > VALUE`: the user's envelope; the run ends at the first sample outside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stop {
+    /// The plant state compared.
+    pub state: usize,
+    /// Whether its magnitude is compared.
+    pub abs: bool,
+    /// `>` (else `<`).
+    pub above: bool,
+    /// The bound, SI.
+    pub value: f64,
+    /// The statement as written, for the message.
+    pub text: String,
+}
+
 /// A named analysis window.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Window {
@@ -156,6 +171,8 @@ pub struct Scenario {
     pub friction: Vec<(usize, f64)>,
     /// Backlash width per coordinate (index, value).
     pub backlash: Vec<(usize, f64)>,
+    /// `stop when` conditions: the run of a controller ends at the first that holds.
+    pub stops: Vec<Stop>,
     /// The declaration.
     pub span: Span,
 }

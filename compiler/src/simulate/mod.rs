@@ -353,6 +353,23 @@ pub fn run(
     })
 }
 
+/// The first controller of a finished run in `out` whose simulation ended early, and why
+/// (`icc sweep` fails the point, as the run would have been cut short).
+pub fn ended_early(model: &Derived, scenario: &Scenario, out: &Path) -> Option<String> {
+    scenario
+        .controllers
+        .iter()
+        .zip(take_timing(model, scenario, out))
+        .find_map(|(&ci, t)| {
+            let ended = t?.ended?;
+            Some(format!(
+                "controller `{}`: {}",
+                model.controllers[ci].name,
+                ended.message()
+            ))
+        })
+}
+
 /// Reads (and removes) the runner's [`ic_host::TIMING_FILE`] in `out`.
 fn take_timing(
     model: &Derived,
@@ -370,9 +387,13 @@ fn take_timing(
         .iter()
         .map(|&ci| {
             let entry = &read[model.controllers[ci].name.as_str()];
+            let text = |key: &str| entry[key].as_str().map(String::from);
             Some(ic_host::Simulated {
                 seconds: entry["seconds"].as_f64()?,
                 wall_seconds: entry["wall_seconds"].as_f64()?,
+                ended: text("failed")
+                    .map(ic_host::Ended::Failed)
+                    .or_else(|| text("stopped").map(ic_host::Ended::Stopped)),
             })
         })
         .collect()

@@ -469,6 +469,7 @@ fn controller_fn(
     } = plant;
     let controller = controller_setup(c, sc);
     let row = trace_row(model, c, &schema);
+    let stops = stop_conditions(sc);
     quote! {
         fn #fname(out: &std::path::Path) -> std::io::Result<ic_host::Simulated> {
             #controller
@@ -491,14 +492,42 @@ fn controller_fn(
                 rig.write(&u);
                 #after
                 #row
-                let failure = rig.x.iter().position(|v| !v.is_finite()).map(|i| format!(
+                let failure = rig.x.iter().position(|v| !v.is_finite()).map(|i| ic_host::Ended::Failed(format!(
                     "the simulated plant went non-finite at t = {t:.6} s (state `{}` = {}); the loop is unstable or the plant too stiff for {} RK4 sub-steps per sample",
                     g::STATE_NAMES[i], rig.x[i], rig.substeps
-                ));
-                Some((t, failure))
+                )));
+                let stopped = #stops;
+                Some((t, failure.or(stopped)))
             })
         }
     }
+}
+
+/// The scenario's `stop when` conditions on the true state `rig.x` at time `t`: the first that
+/// holds, as an [`ic_host::Ended::Stopped`], else `None`.
+fn stop_conditions(sc: &Scenario) -> TokenStream {
+    let checks = sc.stops.iter().map(|s| {
+        let (i, v, text) = (s.state, s.value, &s.text);
+        let x = if s.abs {
+            quote!(rig.x[#i].abs())
+        } else {
+            quote!(rig.x[#i])
+        };
+        let holds = if s.above {
+            quote!(#x > #v)
+        } else {
+            quote!(#x < #v)
+        };
+        quote! {
+            if #holds {
+                return Some(ic_host::Ended::Stopped(format!(
+                    "left the envelope at t = {t:.6} s: `stop when {}` holds (`{}` = {})",
+                    #text, g::STATE_NAMES[#i], rig.x[#i]
+                )));
+            }
+        }
+    });
+    quote!((|| -> Option<ic_host::Ended> { #(#checks)* None })())
 }
 
 /// Controller `ci` against a device link in real time (`icc run`): the controller as an

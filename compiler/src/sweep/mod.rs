@@ -181,6 +181,16 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
     })
 }
 
+/// Shows `done` of `total` points: redrawn in place on a terminal; otherwise (a log, a pipe)
+/// a plain line at each tenth, never a `\r` frame.
+fn progress(done: usize, total: usize) {
+    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        eprint!("\r  {done}/{total} points");
+    } else if done == total || (done * 10 / total.max(1)) > ((done - 1) * 10 / total.max(1)) {
+        eprintln!("  {done}/{total} points");
+    }
+}
+
 /// Parses `i/N` (0 ≤ i < N).
 pub fn parse_shard(spec: &str) -> Result<(usize, usize), String> {
     let (i, n) = spec
@@ -468,6 +478,9 @@ pub fn run(
                 }
                 execute(&binary, &dir, &settings, false)
                     .map_err(|e| format!("point {k} ({settings}): {e}"))?;
+                if let Some(why) = crate::simulate::ended_early(model, sc, &dir) {
+                    return Err(format!("point {k} ({settings}): {why}"));
+                }
                 let mut summaries = Vec::new();
                 for (&ci, path) in sc.controllers.iter().zip(trace_paths(model, sc, &dir)) {
                     let trace = read_trace(model, sc, ci, &path, true)?;
@@ -476,13 +489,13 @@ pub fn run(
                 let _ = std::fs::remove_dir_all(&dir);
                 let finished = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !quiet {
-                    eprint!("\r  {finished}/{} points", indices.len());
+                    progress(finished, indices.len());
                 }
                 Ok((k, values, summaries))
             })
             .collect()
     });
-    if !quiet {
+    if !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         eprintln!();
     }
     let mut rows = Vec::new();

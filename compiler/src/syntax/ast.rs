@@ -296,5 +296,13 @@ pub enum ScenarioStmt {
         joint: Ident,
         value: Expr,
     },
+    /// `stop when |STATE| > VALUE` (or `STATE < VALUE`, …).
+    Stop {
+        state: Ident,
+        abs: bool,
+        above: bool,
+        value: Expr,
+        span: Span,
+    },
     Unknown(Ident),
 }

@@ -451,6 +451,7 @@ impl Ctx {
         if rule == Rule::unknown_stmt {
             return Ok(ScenarioStmt::Unknown(self.unknown(pair)));
         }
+        let span = self.span(&pair);
         let args = self.args(pair);
         let mut a = args.into_iter();
         Ok(match rule {
@@ -513,6 +514,23 @@ impl Ctx {
                 joint: self.ident_arg(&mut a)?,
                 value: self.expr_arg(&mut a)?,
             },
+            Rule::stop_stmt => {
+                let subject = a.next().map_or_else(unreachable_shape, Ok)?;
+                let abs = subject.as_rule() == Rule::stop_abs;
+                let state = if abs {
+                    self.ident_arg(&mut subject.into_inner())?
+                } else {
+                    self.ident(subject)
+                };
+                let cmp = a.next().map_or_else(unreachable_shape, Ok)?;
+                ScenarioStmt::Stop {
+                    state,
+                    abs,
+                    above: cmp.as_str() == ">",
+                    value: self.expr_arg(&mut a)?,
+                    span,
+                }
+            }
             _ => unreachable_shape()?,
         })
     }
