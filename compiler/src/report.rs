@@ -77,24 +77,41 @@ fn symbolic_entries(plant: &ir::Plant, d: &Dynamics, lin: &Linearization) -> Vec
             .map_or("?".into(), |p| p.name.clone()),
         other => format!("{other:?}"),
     };
+    // Entries are named by their row's state and their column's state or input (no index base
+    // to confuse with the JSON's 0-based arrays); an expression too long to read is elided.
     let mut out = Vec::new();
-    for (label, mat) in [("A", &lin.a_sym), ("B", &lin.b_sym)] {
+    let mut elided = 0;
+    for (label, mat, cols) in [
+        ("A", &lin.a_sym, &plant.states),
+        ("B", &lin.b_sym, &plant.inputs),
+    ] {
         let Some(mat) = mat else { continue };
         for (i, row) in mat.iter().enumerate() {
             for (j, &e) in row.iter().enumerate() {
-                if !d.graph.is_num(e, 0.0) {
-                    out.push(format!(
-                        "{label}[{},{}] = {}",
-                        i + 1,
-                        j + 1,
-                        d.graph.display(e, &name)
-                    ));
+                if d.graph.is_num(e, 0.0) {
+                    continue;
+                }
+                let text = d.graph.display(e, &name);
+                let (r, c) = (&plant.states[i], cols.get(j).map_or("?", String::as_str));
+                if text.chars().count() > MAX_SHOWN {
+                    elided += 1;
+                    out.push(format!("{label}[{r}, {c}] = … ({} characters)", text.len()));
+                } else {
+                    out.push(format!("{label}[{r}, {c}] = {text}"));
                 }
             }
         }
     }
+    if elided > 0 {
+        out.push(format!(
+            "({elided} entries longer than {MAX_SHOWN} characters are elided; their values at the operating point are in the matrices above)"
+        ));
+    }
     out
 }
+
+/// The longest symbolic entry `icc linearize` prints in full.
+const MAX_SHOWN: usize = 160;
 
 fn fmt_matrix(name: &str, m: &Mat, rows: &[String], cols: &[String]) -> String {
     let mut s = format!(

@@ -203,9 +203,8 @@ fn simulations_stop_on_non_finite_numbers_and_keep_stiff_plants_stable() {
     assert!((rms_a - (1e-3f64).sqrt()).abs() < 1e-3, "{summary}");
     assert!(summary["rms"]["b"].as_f64().unwrap() < 1.0, "{summary}");
     assert_eq!(summary["redesign_failures"], 0);
-    let before = std::fs::read(out_dir.join("summary.json")).unwrap();
-    // The diverging run fails with exit 1, says when and which state, and leaves the previous
-    // output in that directory whole.
+    // The diverging run fails with exit 1 and says when and which state; it keeps what ran
+    // (#40): its trace up to the failure and a summary that says `failed`.
     let bad_run = icc(&[
         "sim",
         s(&bad),
@@ -221,7 +220,15 @@ fn simulations_stop_on_non_finite_numbers_and_keep_stiff_plants_stable() {
         msg.contains("non-finite at t =") && msg.contains("state `x`"),
         "{msg}"
     );
-    assert_eq!(std::fs::read(out_dir.join("summary.json")).unwrap(), before);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert!(
+        summary["failed"]
+            .as_str()
+            .is_some_and(|m| m.contains("non-finite")),
+        "{summary}"
+    );
     assert!(out_dir.join("trace.csv").exists());
 }
 

@@ -325,7 +325,13 @@ struct End {
     stats: LinkStats,
     /// Whether a client was ever attached (a later one is a restart).
     had_client: bool,
+    /// When the current connection was taken up.
+    attached_at: Instant,
 }
+
+/// A QUARC server's client that has sent no complete command for this long gives up its slot
+/// to a newcomer.
+pub const IDLE_CLIENT: Duration = Duration::from_millis(500);
 
 impl End {
     /// Takes every complete vector of `width` values that has arrived; the newest finite one
@@ -396,6 +402,7 @@ impl QuarcClient {
                 watchdog,
                 stats: LinkStats::default(),
                 had_client: false,
+                attached_at: Instant::now(),
             },
             next_attempt: Instant::now(),
             connected_once: false,
@@ -524,6 +531,7 @@ impl QuarcServer {
                 watchdog,
                 stats: LinkStats::default(),
                 had_client: false,
+                attached_at: Instant::now(),
             },
         })
     }
@@ -541,13 +549,20 @@ impl QuarcServer {
 
     /// Takes a client if none is connected. Like the Stream Server block, it keeps its client
     /// until that connection is lost: a second client is refused (closed at once, counted in
-    /// `refused`), so nobody can evict a running controller.
+    /// `refused`), so nobody can evict a running controller — unless the client it has sent no
+    /// complete command for [`IDLE_CLIENT`] (or twice the watchdog, if longer): a connection
+    /// that sends three bytes and idles does not hold the only slot.
     fn accept(&mut self) {
         while let Ok((s, _)) = self.listener.accept() {
             if self.end.stream.socket.is_some() {
                 // Only with a newcomer waiting: notice a client that has gone (its data stays
                 // queued for `take`), so that the per-sample path reads the socket once.
                 self.end.stream.fill();
+            }
+            let idle = self.end.watchdog.saturating_mul(2).max(IDLE_CLIENT);
+            let since = self.end.last_fresh.unwrap_or(self.end.attached_at);
+            if self.end.stream.socket.is_some() && since.elapsed() > idle {
+                self.end.stream.drop_connection();
             }
             if self.end.stream.socket.is_some() {
                 self.end.stats.refused += 1;
@@ -560,6 +575,7 @@ impl QuarcServer {
             self.end.had_client = true;
             self.end.stream.attach(Some(s));
             self.end.last_fresh = None;
+            self.end.attached_at = Instant::now();
         }
     }
 }

@@ -31,9 +31,7 @@ pub struct Endpoint {
 fn new_session() -> u64 {
     use std::sync::atomic::{AtomicU64, Ordering};
     static LAST: AtomicU64 = AtomicU64::new(0);
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(1, |d| d.as_micros() as u64);
+    let now = epoch_us().max(1);
     let mut prev = LAST.load(Ordering::Relaxed);
     loop {
         let next = now.max(prev + 1);
@@ -131,6 +129,7 @@ impl Endpoint {
         loop {
             match self.socket.recv_from(&mut buf) {
                 Ok((n, from)) => match Frame::decode(&buf[..n]) {
+                    Ok(frame) if !self.admits(from, &frame) => {}
                     Ok(frame) => {
                         let now = self.now_us();
                         match self.monitor.judge(&frame, kind, width, now) {
@@ -157,6 +156,42 @@ impl Endpoint {
     pub fn stale(&self) -> bool {
         self.monitor.stale(self.now_us())
     }
+
+    /// Whether a well-formed frame from `from` may be judged at all (docs/protocol.md, threat
+    /// model). A client takes frames only from the address it talks to. A server is pinned to
+    /// its controller while that controller's data is fresh: another address is refused
+    /// (counted in `refused`) until the data has gone stale, so a second sender can neither
+    /// take the measurements nor feed commands. A session more than [`MAX_SESSION_AHEAD`]
+    /// ahead of this host's clock is no real start time (sessions are µs since the Unix
+    /// epoch): it is rejected, so that one forged frame of session 2⁶⁴ − 1 cannot make every
+    /// genuine frame "of an earlier session".
+    fn admits(&mut self, from: SocketAddr, frame: &Frame) -> bool {
+        let ceiling = epoch_us().saturating_add(MAX_SESSION_AHEAD.as_micros() as u64);
+        if frame.session > ceiling {
+            self.monitor.stats.rejected += 1;
+            return false;
+        }
+        let foreign = match self.peer {
+            Some(peer) if !self.answers_sender => peer != from,
+            Some(peer) => peer != from && !self.stale(),
+            None => false,
+        };
+        if foreign {
+            self.monitor.stats.refused += 1;
+        }
+        !foreign
+    }
+}
+
+/// How far ahead of this host's clock a peer's session (its start time) may be: clocks of the
+/// two machines may differ, but not by this much.
+pub const MAX_SESSION_AHEAD: Duration = Duration::from_secs(24 * 3600);
+
+/// µs since the Unix epoch.
+fn epoch_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 /// An [`Endpoint`] as a [`Link`]: a controller's sends commands and takes measurements, a
@@ -223,5 +258,116 @@ impl Link for UdpLink {
 
     fn restart_fault_clock(&mut self) {
         self.endpoint.queue.restart_clock();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn endpoint(peer: Option<SocketAddr>) -> Endpoint {
+        Endpoint::bind("127.0.0.1:0", peer, Duration::from_millis(50)).expect("bind")
+    }
+
+    /// Sends a raw frame from `socket` to `to`.
+    fn forge(
+        socket: &UdpSocket,
+        to: SocketAddr,
+        kind: Kind,
+        session: u64,
+        seq: u32,
+        values: &[f64],
+    ) {
+        let frame = Frame::new(kind, seq, 0, values)
+            .unwrap()
+            .in_session(session);
+        let mut buf = [0u8; MAX_FRAME];
+        let n = frame.encode(&mut buf).unwrap();
+        socket.send_to(&buf[..n], to).unwrap();
+    }
+
+    /// A rogue on another port can neither take a server's measurements (a hello of the
+    /// current session) nor lock its controller out (session 2⁶⁴ − 1); a client takes nothing
+    /// from any address but its server's (#40).
+    #[test]
+    fn the_peer_is_pinned_and_sessions_bounded() {
+        let mut server = endpoint(None);
+        let server_addr = server.local_addr().unwrap();
+        let mut controller = endpoint(Some(server_addr));
+        let rogue = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let step = |server: &mut Endpoint, controller: &mut Endpoint, k: usize| {
+            controller.send(Kind::Command, &[k as f64]).unwrap();
+            std::thread::sleep(Duration::from_millis(1));
+            let got = server.receive(Kind::Command, 1);
+            server.send(Kind::Measurement, &[0.25]).unwrap();
+            std::thread::sleep(Duration::from_millis(1));
+            (got, controller.receive(Kind::Measurement, 1))
+        };
+        for k in 0..5 {
+            step(&mut server, &mut controller, k);
+        }
+        let session = controller.session;
+        let mut fresh = (0, 0);
+        for k in 5..105 {
+            forge(&rogue, server_addr, Kind::Hello, session, 0, &[]);
+            forge(
+                &rogue,
+                server_addr,
+                Kind::Command,
+                u64::MAX,
+                k as u32,
+                &[99.0],
+            );
+            forge(
+                &rogue,
+                controller.local_addr().unwrap(),
+                Kind::Measurement,
+                server.session,
+                1 << 30,
+                &[99.0],
+            );
+            let (c, m) = step(&mut server, &mut controller, k);
+            if let Some(c) = c {
+                assert_eq!(
+                    c.channels(),
+                    [k as f64],
+                    "the server took the rogue's command"
+                );
+                fresh.0 += 1;
+            }
+            if let Some(m) = m {
+                assert_eq!(
+                    m.channels(),
+                    [0.25],
+                    "the controller took the rogue's measurement"
+                );
+                fresh.1 += 1;
+            }
+        }
+        assert!(
+            fresh.0 > 90 && fresh.1 > 90,
+            "the real loop lost its link: {fresh:?}"
+        );
+        assert!(
+            server.monitor.stats.refused >= 90,
+            "{:?}",
+            server.monitor.stats
+        );
+        assert!(
+            server.monitor.stats.rejected >= 90,
+            "{:?}",
+            server.monitor.stats
+        );
+        assert_eq!(server.monitor.stats.restarts, 0);
+        assert!(controller.monitor.stats.refused >= 90);
+        // Once the controller has gone quiet past the watchdog, another may take over.
+        std::thread::sleep(Duration::from_millis(80));
+        let mut second = endpoint(Some(server_addr));
+        let mut taken = false;
+        for k in 0..50 {
+            let (c, _) = step(&mut server, &mut second, k);
+            taken |= c.is_some();
+        }
+        assert!(taken, "a new controller is served once the old one is gone");
     }
 }

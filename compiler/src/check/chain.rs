@@ -142,8 +142,9 @@ impl Checker {
         Some(joints)
     }
 
-    /// The actuated joints (all unless `actuated` names them) and their inputs (`tau_JOINT`
-    /// unless declared), one per actuated joint.
+    /// The actuated joints (all unless `actuated` names them) and their inputs (unless
+    /// declared: `tau_JOINT` for a revolute joint, `F_JOINT` for a prismatic one), one per
+    /// actuated joint.
     fn actuation(&mut self, d: &Decls<'_>, coords: &[String]) -> Option<(Vec<usize>, Vec<String>)> {
         let candidates: Vec<&str> = coords.iter().map(String::as_str).collect();
         let mut actuated = Vec::new();
@@ -160,7 +161,11 @@ impl Checker {
         let inputs: Vec<String> = if d.inputs.is_empty() {
             actuated
                 .iter()
-                .map(|&i| format!("tau_{}", coords[i]))
+                .map(|&i| {
+                    // A prismatic joint is pushed by a force, a revolute one by a torque.
+                    let prismatic = d.joints.get(i).is_some_and(|j| j.1.name == "prismatic");
+                    format!("{}_{}", if prismatic { "F" } else { "tau" }, coords[i])
+                })
                 .collect()
         } else {
             d.inputs.iter().map(|i| i.name.clone()).collect()

@@ -27,6 +27,21 @@ const SCENARIO_STATEMENTS: &[(&str, &str)] = &[
     ("stop", "stop when |STATE| > VALUE (or STATE > VALUE, STATE < VALUE)"),
 ];
 
+/// The estimated size of the traces of `controllers` over `duration` seconds, bytes (one row
+/// per controller sample): what [`MAX_TRACE_BYTES`] bounds, for a scenario and for `icc run
+/// --duration` alike.
+pub fn trace_bytes(model: &ir::Model, controllers: &[ir::ControllerId], duration: f64) -> f64 {
+    controllers
+        .iter()
+        .map(|&c| {
+            let ctrl = &model.controllers[c];
+            let p = model.plant_of(ctrl);
+            let columns = 9 + 3 * p.states.len() + 2 * p.inputs.len() + 2 * p.outputs.len();
+            duration / ctrl.sample.max(1e-9) * columns as f64 * TRACE_BYTES_PER_VALUE
+        })
+        .sum()
+}
+
 /// Longest scenario, s (about 11.6 days): every duration icc accepts, on the command line too.
 pub const MAX_DURATION_S: f64 = 1e6;
 /// Largest total size of a scenario's traces, bytes, estimated before the run.
@@ -661,16 +676,7 @@ impl Checker {
             );
             return false;
         }
-        let trace_bytes: f64 = scenario
-            .controllers
-            .iter()
-            .map(|&c| {
-                let ctrl = &self.model.controllers[c];
-                let p = self.model.plant_of(ctrl);
-                let columns = 8 + 3 * p.states.len() + 2 * p.inputs.len() + 2 * p.outputs.len();
-                duration / ctrl.sample.max(1e-9) * columns as f64 * TRACE_BYTES_PER_VALUE
-            })
-            .sum();
+        let trace_bytes = trace_bytes(&self.model, &scenario.controllers, duration);
         if trace_bytes > MAX_TRACE_BYTES {
             self.diags.push(
                 Diagnostic::error(

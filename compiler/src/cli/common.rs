@@ -104,6 +104,25 @@ pub fn param_set<'a>(plant: &icc::ir::Plant, name: &'a str) -> Result<Option<&'a
     Err(USER_ERROR)
 }
 
+/// Whether the traces of `controllers` over `seconds` (a `--duration`) fit the trace budget
+/// a scenario's do (`check::scenario::MAX_TRACE_BYTES`); says why not.
+pub fn trace_fits(
+    model: &icc::ir::Model,
+    controllers: &[icc::ir::ControllerId],
+    seconds: f64,
+) -> bool {
+    use icc::check::scenario::{trace_bytes, MAX_TRACE_BYTES};
+    let bytes = trace_bytes(model, controllers, seconds);
+    if bytes > MAX_TRACE_BYTES {
+        eprintln!(
+            "error: --duration {seconds} s: the trace would take about {:.1} GB, more than the limit of {:.0} GB; run shorter, or in parts",
+            bytes / 1e9,
+            MAX_TRACE_BYTES / 1e9
+        );
+    }
+    bytes <= MAX_TRACE_BYTES
+}
+
 /// A duration such as `20s` or `500ms`, or the default.
 pub fn duration_arg(text: &Option<String>, default: f64) -> Result<f64, String> {
     match text {

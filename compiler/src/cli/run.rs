@@ -75,6 +75,9 @@ pub fn run(args: Args, global: Global) -> u8 {
             return USER_ERROR;
         }
     };
+    if !super::common::trace_fits(&model, &[ci], seconds) {
+        return USER_ERROR;
+    }
     let target = out.unwrap_or_else(|| PathBuf::from("out").join(format!("run-{controller}")));
     let Some(staging) = stage(&target, force, &inputs(&map)) else {
         return USER_ERROR;

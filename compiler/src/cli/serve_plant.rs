@@ -65,6 +65,13 @@ pub fn run(args: Args, global: Global) -> u8 {
             return USER_ERROR;
         }
     };
+    if !super::common::trace_fits(
+        &model,
+        &sc.controllers[..1.min(sc.controllers.len())],
+        seconds,
+    ) {
+        return USER_ERROR;
+    }
     let target = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{scenario}-plant")));
     let Some(staging) = stage(&target, force, &inputs(&map)) else {
         return USER_ERROR;

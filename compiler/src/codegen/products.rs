@@ -43,28 +43,61 @@ fn pairs_of(list: &[Factor]) -> impl Iterator<Item = Key> + '_ {
         .flat_map(move |(i, &a)| list[i + 1..].iter().map(move |&b| key(a, b)))
 }
 
+/// At most this many factors of one product take part in the pairing (the others are
+/// multiplied in as they are): every pairing step recounts an affected product's pairs, so a
+/// product of L factors costs L² per step, and a product of 60 nested-`sin` derivatives would
+/// otherwise cost minutes and gigabytes.
+const MAX_PAIRED_FACTORS: usize = 16;
+
+/// At most this many candidate pairs are counted over a block; products past it are emitted
+/// without pairing (the work stays linear in the block's size).
+const MAX_CANDIDATE_PAIRS: usize = 4_000_000;
+
+/// Per product, the factors that take part in the pairing and those multiplied in as they are
+/// (beyond [`MAX_PAIRED_FACTORS`], or every one once [`MAX_CANDIDATE_PAIRS`] are counted).
+fn candidate_lists(
+    graph: &Graph,
+    muls: &[Id],
+    pairable: &dyn Fn(Id) -> bool,
+) -> (Vec<Vec<Factor>>, Vec<Vec<Factor>>) {
+    let (mut lists, mut held) = (
+        Vec::with_capacity(muls.len()),
+        Vec::with_capacity(muls.len()),
+    );
+    let mut candidates = 0usize;
+    for &m in muls {
+        let mut list: Vec<Factor> = match graph.node(m) {
+            Node::Mul(fs) => fs
+                .iter()
+                .filter(|&&f| pairable(f))
+                .map(|&f| Factor::Node(f))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let take = if candidates > MAX_CANDIDATE_PAIRS {
+            0
+        } else {
+            list.len().min(MAX_PAIRED_FACTORS)
+        };
+        held.push(list.split_off(take));
+        candidates += list.len() * list.len();
+        lists.push(list);
+    }
+    (lists, held)
+}
+
 /// The greedy pairing over the products `muls`; `pairable` says which factors may be grouped
 /// (the emitter keeps numbers and reciprocals apart). Deterministic: ties go to the smallest
-/// pair.
+/// pair. Bounded: see [`MAX_PAIRED_FACTORS`] and [`MAX_CANDIDATE_PAIRS`].
 pub fn pair(graph: &Graph, muls: &[Id], pairable: &dyn Fn(Id) -> bool) -> Pairing {
-    let mut lists: Vec<Vec<Factor>> = Vec::with_capacity(muls.len());
+    let (mut lists, held) = candidate_lists(graph, muls, pairable);
     let mut count: FastMap<Key, u32> = FastMap::default();
     let mut occurs: FastMap<Key, Vec<usize>> = FastMap::default();
-    for (i, &m) in muls.iter().enumerate() {
-        let Node::Mul(fs) = graph.node(m) else {
-            lists.push(Vec::new());
-            continue;
-        };
-        let list: Vec<Factor> = fs
-            .iter()
-            .filter(|&&f| pairable(f))
-            .map(|&f| Factor::Node(f))
-            .collect();
-        for k in pairs_of(&list) {
+    for (i, list) in lists.iter().enumerate() {
+        for k in pairs_of(list) {
             *count.entry(k).or_default() += 1;
             occurs.entry(k).or_default().push(i);
         }
-        lists.push(list);
     }
     let mut heap: BinaryHeap<(u32, Reverse<Key>)> = count
         .iter()
@@ -119,6 +152,7 @@ pub fn pair(graph: &Graph, muls: &[Id], pairable: &dyn Fn(Id) -> bool) -> Pairin
             .filter(|&&f| !pairable(f))
             .map(|&f| Factor::Node(f))
             .collect();
+        factors.extend(held[i].iter().copied());
         factors.extend(lists[i].iter().copied());
         out.products.insert(m, factors);
     }
@@ -174,6 +208,37 @@ mod tests {
         // Deterministic.
         let again = pair(&g, &muls, &|f| g.as_num(f).is_none());
         assert_eq!(again.pairs, p.pairs);
+    }
+
+    /// Products of many factors (60 nested-`sin` derivatives) are paired in bounded work,
+    /// and every factor is still multiplied exactly once.
+    #[test]
+    fn long_products_are_paired_in_bounded_work() {
+        let mut g = Graph::new();
+        let v: Vec<Id> = (0..200).map(|i| g.var(Var::State(i))).collect();
+        let muls: Vec<Id> = (0..200)
+            .map(|k| {
+                let fs: Vec<Id> = (0..120).map(|j| v[(k + j) % 200]).collect();
+                g.mul(&fs)
+            })
+            .collect();
+        let p = pair(&g, &muls, &|_| true);
+        for &m in &muls {
+            let Node::Mul(fs) = g.node(m) else {
+                unreachable!()
+            };
+            let mut got = Vec::new();
+            for &f in p.products.get(&m).map_or(&Vec::new(), |v| v).iter() {
+                expand(&p, f, &mut got);
+            }
+            if got.is_empty() {
+                continue; // not rewritten: emitted as the node is
+            }
+            let mut want = fs.to_vec();
+            got.sort_unstable();
+            want.sort_unstable();
+            assert_eq!(got, want);
+        }
     }
 
     #[test]

@@ -10,9 +10,20 @@ use std::path::{Path, PathBuf};
 use super::figures::{figures, Table};
 use super::{Axis, Report};
 
-/// Most rows the shards may hold together: every point of the largest grid with 64
-/// controllers.
-const MAX_ROWS: usize = super::MAX_POINTS * 64;
+/// Most controllers a sweep's point may have (each draws figures of its own).
+const MAX_CONTROLLERS: usize = 64;
+
+/// Most rows the shards may hold together: every point of the largest grid with
+/// [`MAX_CONTROLLERS`] controllers.
+const MAX_ROWS: usize = super::MAX_POINTS * MAX_CONTROLLERS;
+
+/// Most bytes read from one shard CSV, and from one of its lines: a file past them is not a
+/// shard icc wrote (a row is a few hundred bytes).
+const MAX_SHARD_BYTES: u64 = 4 << 30;
+const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Most values an axis may have, as `--vary` allows.
+const MAX_AXIS_VALUES: usize = 10_000;
 
 /// One shard's CSV: its header line and rows (split into cells), from `path`, a regular file
 /// (never a device or FIFO, which could block or never end), read line by line.
@@ -23,11 +34,27 @@ fn read(path: &Path) -> Result<(String, Vec<Vec<String>>), String> {
     if !meta.is_file() {
         return Err(format!("{shown}: not a regular file"));
     }
+    if meta.len() > MAX_SHARD_BYTES {
+        return Err(format!(
+            "{shown}: {} bytes, more than a shard holds ({MAX_SHARD_BYTES})",
+            meta.len()
+        ));
+    }
     let file = std::fs::File::open(path).map_err(|e| format!("{shown}: {e}"))?;
-    let mut lines = std::io::BufReader::new(file)
+    use std::io::Read;
+    let mut lines = std::io::BufReader::new(file.take(MAX_SHARD_BYTES))
         .lines()
         .take(MAX_ROWS + 2)
-        .map(|l| l.map_err(|e| format!("{shown}: {e}")));
+        .map(|l| {
+            let l = l.map_err(|e| format!("{shown}: {e}"))?;
+            if l.len() > MAX_LINE_BYTES {
+                return Err(format!(
+                    "{shown}: a line of {} bytes is not a sweep row",
+                    l.len()
+                ));
+            }
+            Ok(l)
+        });
     let header = lines
         .next()
         .transpose()?
@@ -183,12 +210,18 @@ fn grid(names: &[&str], rows: &[(usize, Vec<String>)]) -> Result<Vec<Axis>, Stri
                 .find(|s| s.name == *name && s.sweep)
                 .ok_or_else(|| format!("`{name}` is not a setting a sweep varies"))?;
             let mut values: Vec<f64> = Vec::new();
+            let mut seen = std::collections::HashSet::new();
             for (_, r) in rows {
                 let v: f64 = r[1 + a]
                     .parse()
                     .map_err(|_| format!("`{}` is not a value of {name}", r[1 + a]))?;
-                if !values.iter().any(|&x| x.to_bits() == v.to_bits()) {
+                if seen.insert(v.to_bits()) {
                     values.push(v);
+                    if values.len() > MAX_AXIS_VALUES {
+                        return Err(format!(
+                            "axis `{name}` has more than {MAX_AXIS_VALUES} values: not a sweep icc ran"
+                        ));
+                    }
                 }
             }
             Ok(Axis {
@@ -211,6 +244,13 @@ fn check_complete(
     let mut controllers: Vec<String> = Vec::new();
     for (_, r) in rows.iter().take_while(|(k, _)| *k == rows[0].0) {
         controllers.push(r[controller_col].clone());
+    }
+    if controllers.len() > MAX_CONTROLLERS {
+        return Err(format!(
+            "point {} has {} controllers, more than a sweep runs ({MAX_CONTROLLERS})",
+            rows[0].0,
+            controllers.len()
+        ));
     }
     let per_point = controllers.len().max(1);
     if rows.len() != grid.len * per_point {

@@ -181,6 +181,23 @@ pub fn parse_axis(spec: &str) -> Result<Axis, String> {
     })
 }
 
+/// Most worker threads a sweep starts (each runs one runner process at a time).
+pub const MAX_JOBS: usize = 256;
+
+/// The worker threads for `points` points: `--jobs` (1 … [`MAX_JOBS`]) or one per core, never
+/// more than there are points.
+fn threads(jobs: Option<usize>, points: usize) -> Result<usize, String> {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    let wanted = match jobs {
+        Some(j) if j == 0 || j > MAX_JOBS => {
+            return Err(format!("--jobs {j}: between 1 and {MAX_JOBS}"))
+        }
+        Some(j) => j,
+        None => cores,
+    };
+    Ok(wanted.min(points.max(1)))
+}
+
 /// Shows `done` of `total` points: redrawn in place on a terminal; otherwise (a log, a pipe)
 /// a plain line at each tenth, never a `\r` frame.
 fn progress(done: usize, total: usize) {
@@ -454,7 +471,7 @@ pub fn run(
     let indices: Vec<usize> = (i..grid.len).step_by(n).collect();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.unwrap_or(0))
+        .num_threads(threads(jobs, indices.len())?)
         .build()
         .map_err(|e| format!("cannot start the worker threads: {e}"))?;
     if !quiet {

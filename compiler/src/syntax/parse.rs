@@ -514,24 +514,31 @@ impl Ctx {
                 joint: self.ident_arg(&mut a)?,
                 value: self.expr_arg(&mut a)?,
             },
-            Rule::stop_stmt => {
-                let subject = a.next().map_or_else(unreachable_shape, Ok)?;
-                let abs = subject.as_rule() == Rule::stop_abs;
-                let state = if abs {
-                    self.ident_arg(&mut subject.into_inner())?
-                } else {
-                    self.ident(subject)
-                };
-                let cmp = a.next().map_or_else(unreachable_shape, Ok)?;
-                ScenarioStmt::Stop {
-                    state,
-                    abs,
-                    above: cmp.as_str() == ">",
-                    value: self.expr_arg(&mut a)?,
-                    span,
-                }
-            }
+            Rule::stop_stmt => self.stop(&mut a, span)?,
             _ => unreachable_shape()?,
+        })
+    }
+
+    /// `stop_stmt = { kw_stop ~ kw_when ~ (stop_abs | ident) ~ stop_cmp ~ expr }`.
+    fn stop<'i>(
+        &self,
+        a: &mut impl Iterator<Item = Pair<'i, Rule>>,
+        span: Span,
+    ) -> Result<ScenarioStmt> {
+        let subject = a.next().map_or_else(unreachable_shape, Ok)?;
+        let abs = subject.as_rule() == Rule::stop_abs;
+        let state = if abs {
+            self.ident_arg(&mut subject.into_inner())?
+        } else {
+            self.ident(subject)
+        };
+        let cmp = a.next().map_or_else(unreachable_shape, Ok)?;
+        Ok(ScenarioStmt::Stop {
+            state,
+            abs,
+            above: cmp.as_str() == ">",
+            value: self.expr_arg(a)?,
+            span,
         })
     }
 

@@ -218,3 +218,49 @@ fn a_flood_is_bounded_and_fully_counted() {
     assert_eq!(server.stats().fresh, vectors as u64);
     assert_eq!(last, f64::from(vectors - 1));
 }
+
+/// A first connection that sends three bytes and idles does not hold the server's only slot
+/// (#40): once it has sent no complete command for the idle limit, the real controller is taken
+/// and served; while a controller sends, a newcomer is still refused.
+#[test]
+fn an_idle_first_connection_gives_up_the_slot() {
+    let mut server = QuarcServer::bind("127.0.0.1:0", Duration::from_millis(20)).expect("bind");
+    let addr = server.local_addr().expect("addr").to_string();
+    let mut squatter = TcpStream::connect(&addr).expect("connect");
+    squatter.write_all(&[1, 2, 3]).expect("three bytes");
+    let mut u = [0.0];
+    for _ in 0..5 {
+        server.send(&[0.5]);
+        server.receive(&mut u);
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let mut client =
+        QuarcClient::new(&addr, Layout::identity(1, 1), Duration::from_millis(20)).expect("client");
+    client.open();
+    let deadline = Instant::now() + IDLE_CLIENT * 4;
+    let mut served = 0;
+    while Instant::now() < deadline && served < 20 {
+        client.send(&[7.0]);
+        server.send(&[0.5]);
+        if server.receive(&mut u) {
+            assert_eq!(u, [7.0]);
+            served += 1;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(
+        served >= 20,
+        "the real controller was not served ({served} commands)"
+    );
+    // Now a sending controller holds the slot: a newcomer is refused.
+    let refused = server.stats().refused;
+    let _late = TcpStream::connect(&addr).expect("connect");
+    for _ in 0..10 {
+        client.send(&[7.0]);
+        server.send(&[0.5]);
+        server.receive(&mut u);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(server.stats().refused > refused);
+    assert!(!server.stale());
+}

@@ -108,6 +108,26 @@ impl Checker {
                 None => Some(identity()),
             }
         };
+        // A stochastic filter's noise covariances decide what it believes: Q = I (a state that
+        // may jump by a metre each sample) silently made a well-measured lift fall over. They
+        // must be given; a Luenberger observer's Q and R are design weights, I by default.
+        if !matches!(kind, ir::EstimatorKind::Luenberger) {
+            let missing: Vec<&str> = ["Q", "R"]
+                .into_iter()
+                .filter(|k| !assigns.contains_key(*k))
+                .collect();
+            if !missing.is_empty() {
+                self.diags.push(
+                    Diagnostic::error(
+                        span,
+                        format!("this estimator needs its noise covariances: {} not given", missing.join(" and ")),
+                        "no default would be right",
+                    )
+                    .with_note("Q is the process noise per sample (in the states' units squared), R the measurement noise (the outputs' units squared): e.g. `Q = 1e-8 * I; R = 1e-4 * I` for a well-known model and encoders of about 0.01 rad"),
+                );
+                return None;
+            }
+        }
         let p0 = cov("P0", n_aug, false, "the initial covariance P0");
         let q = cov("Q", n_aug, false, "the process noise Q");
         let r = cov("R", p, true, "the measurement noise R");

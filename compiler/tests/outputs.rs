@@ -1,0 +1,124 @@
+//! What icc keeps and what it replaces when it writes: a rebuilt crate holds only the new
+//! model's files and the user's, and a simulation that fails keeps every trace (#40).
+
+mod common;
+use common::{code, icc};
+
+/// Building another model into a crate directory replaces the first model's files: its C ABI
+/// (`capi/`, `include/`) does not stay behind, while a file the user added does (#40). A model
+/// file name with a newline is written into the crate escaped, not as a line of TOML.
+#[test]
+fn a_rebuilt_crate_holds_only_the_new_model_and_the_users_files() {
+    let dir = std::env::temp_dir().join(format!("icc-rebuild-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("crate");
+    let o = out.to_str().unwrap();
+    let first = icc(&["build", "models/tank.icm", "-o", o, "--c-abi"]);
+    assert_eq!(
+        code(&first),
+        0,
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    assert!(out.join("capi/Cargo.toml").is_file() && out.join("include").is_dir());
+    std::fs::write(out.join("NOTES.md"), "mine").unwrap();
+    let odd = dir.join("odd\n[features]\ninjected = [].icm");
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../models/maglev.icm"),
+        &odd,
+    )
+    .unwrap();
+    let second = icc(&["build", odd.to_str().unwrap(), "-o", o, "--force"]);
+    assert_eq!(
+        code(&second),
+        0,
+        "{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    assert!(!out.join("capi").exists(), "the tank's C ABI stayed");
+    assert!(!out.join("include").exists(), "the tank's header stayed");
+    assert_eq!(
+        std::fs::read_to_string(out.join("NOTES.md")).unwrap(),
+        "mine"
+    );
+    let toml = std::fs::read_to_string(out.join("Cargo.toml")).unwrap();
+    assert!(
+        toml.contains("maglev") && !toml.contains("\ninjected"),
+        "{toml}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A simulation in which one controller fails keeps everything (#40): the controller that
+/// holds the plant has its whole trace, the one that loses it (designed for a plant 400 times
+/// slower) its trace up to the failure, the summary says how each ended, and icc exits 1.
+/// `stop when` ends a run at the user's envelope and says so.
+#[test]
+fn a_failed_simulation_keeps_its_traces_and_stop_when_ends_a_run() {
+    let dir = std::env::temp_dir().join(format!("icc-failed-sim-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("blowup.icm");
+    std::fs::write(
+        &model,
+        "plant p {\n  param a = 1 s^-1\n  state x\n  input u\n  output y\n  A = [a]\n  B = [1]\n  C = [1]\n  \
+         params fast { a = 400 s^-1 }\n}\n\
+         controller naive for p { sample 1 ms; lqr Q = diag(1), R = 1; continuous }\n\
+         controller good for p { sample 1 ms; params fast; lqr Q = diag(1), R = 1; continuous }\n\
+         scenario run for naive, good { duration 2 s; params fast; initial x = 0.1 }\n\
+         scenario envelope for naive, good { duration 2 s; params fast; initial x = 0.1; stop when |x| > 1e6 }\n",
+    )
+    .unwrap();
+    let m = model.to_str().unwrap();
+    for (scenario, key) in [("run", "failed"), ("envelope", "stopped")] {
+        let out = dir.join(scenario);
+        let res = icc(&[
+            "sim",
+            m,
+            "--scenario",
+            scenario,
+            "-o",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(code(&res), 1, "{stderr}");
+        assert!(stderr.contains("controller `naive`"), "{stderr}");
+        let rows = |c: &str| {
+            std::fs::read_to_string(out.join(format!("trace.{c}.csv")))
+                .unwrap()
+                .lines()
+                .count()
+        };
+        // 2 s at 1 ms: samples at 0, 1 ms, …, 1.999 s, and the header.
+        assert_eq!(
+            rows("good"),
+            1 + 2000,
+            "the controller that held kept its whole trace"
+        );
+        let partial = rows("naive");
+        assert!(partial > 10 && partial < 2000, "{scenario}: {partial} rows");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let naive = &summary[0];
+        assert_eq!(naive["controller"], "naive");
+        assert!(naive[key].as_str().is_some(), "{summary:#}");
+        assert!(summary[1].get("failed").is_none() && summary[1].get("stopped").is_none());
+        if key == "stopped" {
+            // It stopped at the first sample beyond the envelope, long before x overflows.
+            let last = std::fs::read_to_string(out.join("trace.naive.csv")).unwrap();
+            let header: Vec<&str> = last.lines().next().unwrap().split(',').collect();
+            let y = header.iter().position(|c| *c == "y.y").unwrap();
+            let values: Vec<f64> = last
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').nth(y).unwrap().parse().unwrap())
+                .collect();
+            assert!(values[values.len() - 1].abs() > 1e6);
+            assert!(values[..values.len() - 1].iter().all(|v| v.abs() <= 1e6));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
