@@ -38,6 +38,10 @@ pub struct LinkFaults {
     /// Seed of the fault generator.
     #[arg(long = "fault-seed")]
     pub seed: Option<u64>,
+    /// A pre-shared key file (64 hexadecimal digits, e.g. from `openssl rand -hex 32`): frames
+    /// are authenticated (protocol version 3, HMAC-SHA256); both ends need the same key (UDP only).
+    #[arg(long, value_name = "FILE")]
+    pub key: Option<PathBuf>,
 }
 
 /// A non-negative duration option such as `2ms`, in seconds.
@@ -135,6 +139,12 @@ impl Session {
                 ..Default::default()
             })?;
         }
+        if let Some(key) = &f.key {
+            if !self.url.starts_with("udp://") {
+                return Err("--key: authenticated frames are a UDP protocol (version 3); QUARC streams carry none".into());
+            }
+            ic_host::read_key(key)?;
+        }
         let binary = crate::simulate::build_runner(model, sc, source, self.quiet)?;
         std::fs::create_dir_all(&self.out)
             .map_err(|e| format!("cannot create {}: {e}", self.out.display()))?;
@@ -146,6 +156,10 @@ impl Session {
         ]);
         let mut cmd = std::process::Command::new(&binary);
         cmd.args(&args).env(settings::ENV, settings.to_string());
+        match &f.key {
+            Some(key) => cmd.env(ic_host::KEY_ENV, key),
+            None => cmd.env_remove(ic_host::KEY_ENV),
+        };
         let status = crate::output::run_child(&mut cmd, false)
             .map_err(|e| format!("cannot run {}: {e}", binary.display()))?
             .status;

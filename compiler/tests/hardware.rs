@@ -418,7 +418,27 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
                     .in_session(1),
                 &mut buf,
             );
-            well_formed += 4;
+            // Forged sessions: a hello and a command of session 2⁶⁴ − 1 (which would make every
+            // genuine frame "of an earlier session"), and a hello of a plausible newer one.
+            send(
+                Frame::new(Kind::Hello, k, 0, &[])
+                    .unwrap()
+                    .in_session(u64::MAX),
+                &mut buf,
+            );
+            send(
+                Frame::new(Kind::Command, k, 0, &[10.0])
+                    .unwrap()
+                    .in_session(u64::MAX),
+                &mut buf,
+            );
+            send(
+                Frame::new(Kind::Hello, k, 0, &[])
+                    .unwrap()
+                    .in_session(now_us() + 1_000_000),
+                &mut buf,
+            );
+            well_formed += 7;
             // Garbage, and every 100th round a burst of it.
             let burst = if k.is_multiple_of(100) { 200 } else { 1 };
             for j in 0..burst {
@@ -447,8 +467,10 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
         n("corrupt") >= garbage * 99 / 100,
         "garbage not counted: {link}"
     );
+    // From another address while the controller's data is fresh, every one is refused (the
+    // peer is pinned); an earlier or impossible session is rejected.
     assert!(
-        n("rejected") >= well_formed * 99 / 100,
+        n("rejected") + n("refused") >= well_formed * 99 / 100,
         "hostile frames not counted: {link}"
     );
     assert!(n("lost") < 200, "replays inflated the loss count: {link}");
@@ -523,4 +545,11 @@ fn a_users_own_host_program_drives_the_served_rig() {
         "the pendulum fell: max |α| {alpha:.1}° ({line})"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// µs since the Unix epoch (a session id of now).
+fn now_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }

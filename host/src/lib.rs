@@ -122,6 +122,9 @@ pub fn main<R: Runner>(runner: R) -> std::io::Result<()> {
             let mut endpoint = udp_endpoint(addr, listen, watchdog)
                 .unwrap_or_else(|e| fail(format!("cannot bind for `{url}`: {e}")));
             endpoint.set_faults(faults);
+            if let Some(key) = link_key().unwrap_or_else(|e| fail(e)) {
+                endpoint.set_key(key);
+            }
             match &controller {
                 None => runner
                     .serve(udp::UdpLink::plant(endpoint), out, duration)
@@ -377,6 +380,37 @@ pub fn run_link<L: Link, C: LinkController<M, P>, const M: usize, const P: usize
     )
 }
 
+/// The environment variable naming the file of a link's pre-shared key (protocol version 3):
+/// `icc run --key FILE` and `icc serve-plant --key FILE` set it for their runner.
+pub const KEY_ENV: &str = "ICC_LINK_KEY_FILE";
+
+/// The pre-shared key of [`KEY_ENV`]'s file (64 hexadecimal digits), if one is named.
+pub fn link_key() -> Result<Option<ic_runtime::protocol::Key>, String> {
+    let Some(path) = std::env::var_os(KEY_ENV) else {
+        return Ok(None);
+    };
+    read_key(Path::new(&path)).map(Some)
+}
+
+/// Reads a key file: 64 hexadecimal digits (32 bytes), nothing else but whitespace.
+pub fn read_key(path: &Path) -> Result<ic_runtime::protocol::Key, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("key file {}: {e}", path.display()))?;
+    if !meta.is_file() || meta.len() > 4096 {
+        return Err(format!(
+            "key file {}: not a small regular file",
+            path.display()
+        ));
+    }
+    let text =
+        std::fs::read_to_string(path).map_err(|e| format!("key file {}: {e}", path.display()))?;
+    ic_runtime::protocol::Key::from_hex(&text).ok_or_else(|| {
+        format!(
+            "key file {}: expected 64 hexadecimal digits (32 bytes; e.g. `openssl rand -hex 32`)",
+            path.display()
+        )
+    })
+}
+
 /// A UDP endpoint: bound to `addr` when listening; otherwise bound to the peer's address family
 /// (an IPv4 socket cannot reach [::1]) and aimed at `addr`.
 fn udp_endpoint(addr: &str, listen: bool, watchdog: Duration) -> Result<udp::Endpoint, String> {
@@ -436,6 +470,7 @@ pub fn loop_json(stats: &LoopStats, link: &LinkStats, resets: Option<u64>) -> se
             "restarts": link.restarts,
             "rejected": link.rejected,
             "refused": link.refused,
+            "unauthenticated": link.unauthenticated,
             "send_errors": link.send_errors,
         },
     });

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 
 pub use crate::link::Faults;
 use crate::link::{FaultQueue, Link};
-use ic_runtime::protocol::{Frame, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME};
+use ic_runtime::protocol::{
+    Frame, FrameError, Key, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME,
+};
 
 /// One side of a link.
 pub struct Endpoint {
@@ -24,6 +26,8 @@ pub struct Endpoint {
     queue: FaultQueue,
     /// What arrived, judged.
     pub monitor: LinkMonitor,
+    /// The pre-shared key: with one, frames are sent and taken authenticated only (version 3).
+    key: Option<Key>,
 }
 
 /// A session id for a new endpoint: its start time in µs since the Unix epoch, and larger than
@@ -61,12 +65,19 @@ impl Endpoint {
             start: Instant::now(),
             queue: FaultQueue::new(Faults::default()),
             monitor: LinkMonitor::new(watchdog.as_micros() as u64),
+            key: None,
         })
     }
 
     /// The bound address.
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
         self.socket.local_addr()
+    }
+
+    /// Authenticates the link with `key` (protocol version 3): frames are signed, and only
+    /// frames whose tag verifies are taken; anything else counts as `unauthenticated`.
+    pub fn set_key(&mut self, key: Key) {
+        self.key = Some(key);
     }
 
     /// Sets the faults on sending (and reseeds their generator; an outage's clock starts now).
@@ -95,9 +106,11 @@ impl Endpoint {
             .in_session(self.session);
         self.seq = self.seq.wrapping_add(1);
         let mut buf = [0u8; MAX_FRAME];
-        let n = frame
-            .encode(&mut buf)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("{e:?}")))?;
+        let n = match &self.key {
+            Some(key) => frame.encode_signed(key, &mut buf),
+            None => frame.encode(&mut buf),
+        }
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("{e:?}")))?;
         self.queue.push(buf[..n].to_vec());
         self.flush(peer)
     }
@@ -128,7 +141,7 @@ impl Endpoint {
         let mut buf = [0u8; MAX_FRAME + 1];
         loop {
             match self.socket.recv_from(&mut buf) {
-                Ok((n, from)) => match Frame::decode(&buf[..n]) {
+                Ok((n, from)) => match Frame::decode_with(&buf[..n], self.key.as_ref()) {
                     Ok(frame) if !self.admits(from, &frame) => {}
                     Ok(frame) => {
                         let now = self.now_us();
@@ -142,6 +155,9 @@ impl Endpoint {
                             Verdict::Hello if self.answers_sender => self.peer = Some(from),
                             _ => {}
                         }
+                    }
+                    Err(FrameError::BadTag | FrameError::Signed | FrameError::Unsigned) => {
+                        self.monitor.stats.unauthenticated += 1
                     }
                     Err(_) => self.monitor.corrupt(),
                 },
@@ -369,5 +385,46 @@ mod tests {
             taken |= c.is_some();
         }
         assert!(taken, "a new controller is served once the old one is gone");
+    }
+
+    /// With a pre-shared key (protocol version 3) the loop runs as before, and a sender
+    /// without the key — unsigned frames, or signed with another key — is never taken, not
+    /// even when the real controller has gone quiet and the server would follow a newcomer.
+    #[test]
+    fn a_keyed_link_takes_only_authentic_frames() {
+        let key = Key([0x5a; 32]);
+        let mut server = endpoint(None);
+        server.set_key(key.clone());
+        let server_addr = server.local_addr().unwrap();
+        let mut controller = endpoint(Some(server_addr));
+        controller.set_key(key);
+        let mut taken = 0;
+        for k in 0..20 {
+            controller.send(Kind::Command, &[k as f64]).unwrap();
+            std::thread::sleep(Duration::from_millis(1));
+            taken += usize::from(server.receive(Kind::Command, 1).is_some());
+            server.send(Kind::Measurement, &[0.25]).unwrap();
+        }
+        assert!(taken >= 18, "{taken}");
+        std::thread::sleep(Duration::from_millis(80)); // the controller's data goes stale
+        let rogue = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let session = controller.session + 1;
+        let mut wrong = endpoint(Some(server_addr));
+        wrong.set_key(Key([0xa5; 32]));
+        for k in 0..50 {
+            forge(&rogue, server_addr, Kind::Hello, session, 0, &[]);
+            forge(&rogue, server_addr, Kind::Command, session, k, &[99.0]);
+            wrong.send(Kind::Command, &[99.0]).unwrap();
+            std::thread::sleep(Duration::from_millis(1));
+            assert!(
+                server.receive(Kind::Command, 1).is_none(),
+                "an unauthenticated command was taken"
+            );
+        }
+        assert!(
+            server.monitor.stats.unauthenticated >= 140,
+            "{:?}",
+            server.monitor.stats
+        );
     }
 }

@@ -18,17 +18,96 @@
 //!
 //! Version 2 added the session: a receiver follows one session, and only a sender with a larger
 //! session id can replace it, so no frame of an earlier run, however valid, is ever taken again.
+//!
+//! Version 3 (feature `auth`) authenticates frames: between the channels and the CRC it carries
+//! a 6-byte tag, the first 48 bits of HMAC-SHA256 under a 32-byte pre-shared [`Key`] of every
+//! byte before it (truncated as MAVLink 2's message signing truncates its tag). A receiver with a
+//! key takes only version 3 frames whose tag verifies; the session, sequence and timestamp it
+//! covers make a forged session or a replayed frame as useless as a corrupt one.
 
-/// Protocol version carried in every frame.
+/// Protocol version carried in every unauthenticated frame.
 pub const VERSION: u8 = 2;
+/// Protocol version of an authenticated frame.
+pub const VERSION_SIGNED: u8 = 3;
 /// Most channels a frame carries.
 pub const MAX_CHANNELS: usize = 32;
-/// Bytes of a frame with no channels.
+/// Bytes of a version-2 frame with no channels.
 pub const OVERHEAD: usize = HEADER + 4;
+/// Bytes of the tag of a version-3 frame.
+pub const TAG: usize = 6;
 /// Bytes before the channels.
 const HEADER: usize = 25;
-/// Bytes of the largest frame.
-pub const MAX_FRAME: usize = OVERHEAD + 8 * MAX_CHANNELS;
+/// Bytes of the largest frame (a version-3 frame of [`MAX_CHANNELS`] channels).
+pub const MAX_FRAME: usize = OVERHEAD + 8 * MAX_CHANNELS + TAG;
+
+/// A pre-shared key of protocol version 3: 32 bytes, the same at both ends of a link.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Key(pub [u8; 32]);
+
+impl core::fmt::Debug for Key {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("Key(…)") // never printed
+    }
+}
+
+impl Key {
+    /// A key written as 64 hexadecimal digits (surrounding whitespace ignored), as in a key
+    /// file; `None` for anything else.
+    pub fn from_hex(text: &str) -> Option<Key> {
+        let t = text.trim().as_bytes();
+        if t.len() != 64 {
+            return None;
+        }
+        let digit = |c: u8| match c {
+            b'0'..=b'9' => Some(c - b'0'),
+            b'a'..=b'f' => Some(c - b'a' + 10),
+            b'A'..=b'F' => Some(c - b'A' + 10),
+            _ => None,
+        };
+        let mut key = [0u8; 32];
+        for (k, pair) in key.iter_mut().zip(t.chunks_exact(2)) {
+            *k = digit(pair[0])? << 4 | digit(pair[1])?;
+        }
+        Some(Key(key))
+    }
+}
+
+/// The tag of `bytes` under `key`: the first [`TAG`] bytes of HMAC-SHA256.
+#[cfg(feature = "auth")]
+pub fn tag(key: &Key, bytes: &[u8]) -> [u8; TAG] {
+    use hmac::Mac;
+    let mut out = [0u8; TAG];
+    if let Ok(mut mac) = hmac::Hmac::<sha2::Sha256>::new_from_slice(&key.0) {
+        mac.update(bytes);
+        let full = mac.finalize().into_bytes();
+        for (o, b) in out.iter_mut().zip(full.iter()) {
+            *o = *b;
+        }
+    }
+    out
+}
+
+/// Whether `tag` ([`TAG`] bytes) is the tag of `bytes` under `key`, compared in constant time.
+#[cfg(feature = "auth")]
+fn authentic(key: &Key, bytes: &[u8], tag: &[u8]) -> bool {
+    use hmac::Mac;
+    if tag.len() != TAG {
+        return false;
+    }
+    match hmac::Hmac::<sha2::Sha256>::new_from_slice(&key.0) {
+        Ok(mut mac) => {
+            mac.update(bytes);
+            mac.verify_truncated_left(tag).is_ok()
+        }
+        Err(_) => false,
+    }
+}
+
+/// Without the `auth` feature no tag verifies: a keyed receiver takes nothing.
+#[cfg(not(feature = "auth"))]
+fn authentic(_: &Key, _: &[u8], _: &[u8]) -> bool {
+    false
+}
 
 const MAGIC: [u8; 2] = *b"IC";
 
@@ -128,8 +207,43 @@ impl Frame {
         Ok(n)
     }
 
-    /// Decodes one datagram; every malformed input is an error, never a panic.
+    /// Encodes as an authenticated (version 3) frame under `key` into `out`; returns the
+    /// number of bytes written.
+    #[cfg(feature = "auth")]
+    pub fn encode_signed(&self, key: &Key, out: &mut [u8]) -> Result<usize, FrameError> {
+        let n = OVERHEAD + 8 * self.len + TAG;
+        if self.len > MAX_CHANNELS {
+            return Err(FrameError::TooManyChannels);
+        }
+        if out.len() < n {
+            return Err(FrameError::BufferTooSmall);
+        }
+        // The version-2 encoding, then the version byte, the tag and the CRC over it all.
+        let body = self.encode(out)? - 4;
+        out[2] = VERSION_SIGNED;
+        let t = tag(key, &out[..body]);
+        out[body..body + TAG].copy_from_slice(&t);
+        let crc = crc32(&out[..n - 4]);
+        out[n - 4..n].copy_from_slice(&crc.to_be_bytes());
+        Ok(n)
+    }
+
+    /// Decodes one unauthenticated (version 2) datagram; every malformed input is an error,
+    /// never a panic. A version-3 frame is `Signed`: it needs its key ([`Frame::decode_with`]).
     pub fn decode(bytes: &[u8]) -> Result<Frame, FrameError> {
+        Self::decode_checked(bytes, None)
+    }
+
+    /// Decodes one datagram as a receiver holding `key` (or none) does: with a key only an
+    /// authenticated frame whose tag verifies is a frame (a version-2 one is `Unsigned`, a
+    /// wrong or forged tag `BadTag`); without one, as [`Frame::decode`].
+    #[cfg(feature = "auth")]
+    pub fn decode_with(bytes: &[u8], key: Option<&Key>) -> Result<Frame, FrameError> {
+        Self::decode_checked(bytes, key)
+    }
+
+    /// The decoder of both versions, for a receiver with `key` or without one.
+    fn decode_checked(bytes: &[u8], key: Option<&Key>) -> Result<Frame, FrameError> {
         if bytes.len() < OVERHEAD {
             return Err(FrameError::TooShort);
         }
@@ -140,7 +254,12 @@ impl Frame {
         if n > MAX_CHANNELS {
             return Err(FrameError::TooManyChannels);
         }
-        if bytes.len() != OVERHEAD + 8 * n {
+        let tagged = match bytes[2] {
+            VERSION => 0,
+            VERSION_SIGNED => TAG,
+            _ => return Err(FrameError::BadVersion),
+        };
+        if bytes.len() != OVERHEAD + 8 * n + tagged {
             return Err(FrameError::BadLength);
         }
         let body = bytes.len() - 4;
@@ -153,8 +272,16 @@ impl Frame {
         if crc != crc32(&bytes[..body]) {
             return Err(FrameError::BadCrc);
         }
-        if bytes[2] != VERSION {
-            return Err(FrameError::BadVersion);
+        match (tagged, key) {
+            (0, Some(_)) => return Err(FrameError::Unsigned),
+            (0, None) => {}
+            (_, None) => return Err(FrameError::Signed),
+            (_, Some(key)) => {
+                let start = body - TAG;
+                if !authentic(key, &bytes[..start], &bytes[start..body]) {
+                    return Err(FrameError::BadTag);
+                }
+            }
         }
         let kind = Kind::from_byte(bytes[3]).ok_or(FrameError::BadKind)?;
         let mut word = [0u8; 8];
@@ -196,6 +323,13 @@ pub enum FrameError {
     BadLength,
     /// The checksum does not match: corrupted in transit.
     BadCrc,
+    /// An authenticated frame whose tag does not verify under the receiver's key: forged,
+    /// altered, or signed with another key.
+    BadTag,
+    /// An authenticated (version 3) frame at a receiver without a key.
+    Signed,
+    /// An unauthenticated (version 2) frame at a receiver that requires authentication.
+    Unsigned,
     /// The output buffer is too small.
     BufferTooSmall,
 }
@@ -267,8 +401,12 @@ pub struct LinkStats {
     /// Well-formed frames refused: an earlier session, the wrong kind or width, a non-finite
     /// value (and, on a QUARC server, a second client while one is connected).
     pub rejected: u64,
-    /// A second client refused while one was connected (QUARC server).
+    /// A second client refused while one was connected (QUARC server), or frames from an
+    /// address other than the pinned peer's (UDP).
     pub refused: u64,
+    /// Frames that failed authentication (protocol version 3): a tag that does not verify, an
+    /// unsigned frame at a keyed receiver or a signed one at a receiver without the key.
+    pub unauthenticated: u64,
     /// Sends that failed (other than a full socket buffer).
     pub send_errors: u64,
 }
@@ -535,5 +673,68 @@ mod tests {
             }
         }
         assert_eq!(passed, 0, "random bytes decoded as frames");
+    }
+
+    /// Protocol version 3 (#40): the tag is the first 48 bits of HMAC-SHA256 of every byte
+    /// before it, checked against Python's `hmac` (hashlib) on the same frame; the CRC covers the
+    /// tag; a keyed receiver takes only frames that verify under its key.
+    #[cfg(feature = "auth")]
+    #[test]
+    fn authenticated_frames() {
+        let key = Key(core::array::from_fn(|i| i as u8));
+        let frame = Frame::new(Kind::Command, 7, 123_456, &[0.5, -2.0])
+            .unwrap()
+            .in_session(1_700_000_000_000_000);
+        let mut buf = [0u8; MAX_FRAME];
+        let n = frame.encode_signed(&key, &mut buf).unwrap();
+        assert_eq!(n, OVERHEAD + 16 + TAG);
+        // python3: hmac.new(bytes(range(32)), frame_bytes, hashlib.sha256).digest()[:6]
+        assert_eq!(buf[n - 10..n - 4], [0x8a, 0xb1, 0xab, 0x17, 0xc1, 0x90]);
+        assert_eq!(buf[n - 4..n], 0x9df7_2be1u32.to_be_bytes());
+        let bytes = &buf[..n];
+        assert_eq!(Frame::decode_with(bytes, Some(&key)), Ok(frame));
+        // Without the key, with another key, or a version-2 frame at a keyed receiver: refused.
+        assert_eq!(Frame::decode(bytes), Err(FrameError::Signed));
+        let other = Key([7; 32]);
+        assert_eq!(
+            Frame::decode_with(bytes, Some(&other)),
+            Err(FrameError::BadTag)
+        );
+        let mut plain = [0u8; MAX_FRAME];
+        let m = frame.encode(&mut plain).unwrap();
+        assert_eq!(
+            Frame::decode_with(&plain[..m], Some(&key)),
+            Err(FrameError::Unsigned)
+        );
+        assert_eq!(Frame::decode_with(&plain[..m], None), Ok(frame));
+        // A forger who fixes the CRC after changing a value, the session or the sequence still
+        // fails the tag; every single bit flip fails the CRC or the tag.
+        for (at, what) in [
+            (HEADER, "a value"),
+            (4, "the session"),
+            (15, "the sequence"),
+        ] {
+            let mut forged = buf;
+            forged[at] ^= 0x40;
+            let crc = crc32(&forged[..n - 4]);
+            forged[n - 4..n].copy_from_slice(&crc.to_be_bytes());
+            assert_eq!(
+                Frame::decode_with(&forged[..n], Some(&key)),
+                Err(FrameError::BadTag),
+                "{what}"
+            );
+        }
+        for bit in 0..n * 8 {
+            let mut flipped = buf;
+            flipped[bit / 8] ^= 1 << (bit % 8);
+            assert!(
+                Frame::decode_with(&flipped[..n], Some(&key)).is_err(),
+                "bit {bit}"
+            );
+        }
+        assert!(Key::from_hex(&"0f".repeat(32)).is_some_and(|k| k.0 == [0x0f; 32]));
+        for bad in ["", "0f", &"zz".repeat(32), &"0f".repeat(33)] {
+            assert!(Key::from_hex(bad).is_none(), "{bad}");
+        }
     }
 }

@@ -9,6 +9,7 @@ mod plant;
 pub mod plant_dims;
 pub mod scenario;
 mod series;
+mod stop;
 pub mod units;
 
 use std::collections::BTreeSet;

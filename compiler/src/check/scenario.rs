@@ -51,14 +51,14 @@ const TRACE_BYTES_PER_VALUE: f64 = 12.0;
 
 /// What the statements of one scenario are checked against: its plant, with the names and
 /// dimensions of its parts and the scope of its parameters.
-struct Context<'p> {
-    plant: &'p ir::Plant,
-    scope: Scope,
-    dims: PlantDims,
+pub(super) struct Context<'p> {
+    pub(super) plant: &'p ir::Plant,
+    pub(super) scope: Scope,
+    pub(super) dims: PlantDims,
     outputs: Vec<&'p str>,
     inputs: Vec<&'p str>,
     params: Vec<&'p str>,
-    states: Vec<&'p str>,
+    pub(super) states: Vec<&'p str>,
 }
 
 /// A scenario as its statements fill it in: the duration once given, where each output's
@@ -287,46 +287,6 @@ impl Checker {
                 self.unknown_statement(id, "scenario", SCENARIO_STATEMENTS)
             }
         }
-    }
-
-    /// `stop when |STATE| > VALUE`: a state of the plant, a bound in its units (a magnitude
-    /// bound must be positive).
-    fn stop(
-        &mut self,
-        cx: &Context,
-        state: &ast::Ident,
-        (abs, above): (bool, bool),
-        value: &ast::Expr,
-    ) -> Option<ir::Stop> {
-        let Some(i) = cx.states.iter().position(|s| *s == state.name) else {
-            self.unknown("state", state, &cx.states);
-            return None;
-        };
-        let what = format!("the bound on `{}`", state.name);
-        self.slot(value, cx.dims.states[i], &what);
-        let v = self.constant(value, &cx.scope)?;
-        if abs && (v <= 0.0 || !above) {
-            self.diags.push(Diagnostic::error(
-                value.span,
-                "a bound on a magnitude must be `|STATE| > VALUE` with VALUE positive",
-                format!("= {v}"),
-            ));
-            return None;
-        }
-        let bar = if abs { "|" } else { "" };
-        let unit = cx.plant.units.states.get(i).map_or("", String::as_str);
-        let text = format!(
-            "{bar}{}{bar} {} {v} {unit}",
-            state.name,
-            if above { ">" } else { "<" }
-        );
-        Some(ir::Stop {
-            state: i,
-            abs,
-            above,
-            value: v,
-            text: text.trim_end().to_string(),
-        })
     }
 
     /// `initial STATE = VALUE, ...`.

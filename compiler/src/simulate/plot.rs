@@ -5,6 +5,9 @@ use std::path::{Path, PathBuf};
 use super::trace::{Column, Trace};
 use crate::ir::{self, Model, Scenario};
 
+/// One figure to draw: its file stem, its y-axis label, and its series (legend label, column).
+type Spec = (String, String, Vec<(String, Column)>);
+
 /// One SVG per quantity, all controllers overlaid: outputs with references and event marks,
 /// inputs, estimated vs true parameters, open-loop intervals.
 pub fn plot(
@@ -14,10 +17,15 @@ pub fn plot(
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let p = model.scenario_plant(sc);
-    let mut figures: Vec<(String, Vec<(String, Column)>)> = Vec::new(); // (file stem, [(label, column)])
+    let mut figures: Vec<Spec> = Vec::new();
+    let axis = |name: &str, unit: Option<&String>| match unit.filter(|u| !u.is_empty()) {
+        Some(u) => format!("{name} [{u}]"),
+        None => name.to_string(),
+    };
     for (i, o) in p.outputs.iter().enumerate() {
         figures.push((
             format!("output_{o}"),
+            axis(o, p.units.outputs.get(i)),
             vec![
                 ("reference".into(), Column::Reference(i)),
                 ("".into(), Column::Output(i)),
@@ -25,7 +33,11 @@ pub fn plot(
         ));
     }
     for (j, u) in p.inputs.iter().enumerate() {
-        figures.push((format!("input_{u}"), vec![("".into(), Column::Input(j))]));
+        figures.push((
+            format!("input_{u}"),
+            axis(u, p.units.inputs.get(j)),
+            vec![("".into(), Column::Input(j))],
+        ));
     }
     let estimated: Vec<usize> = sc
         .controllers
@@ -46,6 +58,7 @@ pub fn plot(
         let name = &p.params[pi].name;
         figures.push((
             format!("param_{name}"),
+            axis(name, p.units.params.get(pi)),
             vec![
                 ("true".into(), Column::ParamTruth(pi)),
                 ("".into(), Column::ParamEstimate(pi)),
@@ -54,13 +67,14 @@ pub fn plot(
     }
     figures.push((
         "open_loop_interval".into(),
+        "open-loop interval [s]".into(),
         vec![("".into(), Column::OpenLoopInterval)],
     ));
     // The figures are independent: drawn in parallel, listed in their fixed order.
     use rayon::prelude::*;
     let drawn: Vec<Result<Vec<PathBuf>, String>> = figures
         .par_iter()
-        .map(|(stem, series)| {
+        .map(|(stem, y_label, series)| {
             let mut lo = f64::INFINITY;
             let mut hi = f64::NEG_INFINITY;
             for (_, tr) in traces {
@@ -78,6 +92,7 @@ pub fn plot(
             }
             let figure = Figure {
                 title: format!("{} — {stem}", sc.name),
+                y_label,
                 duration: sc.duration,
                 range: (lo, hi),
                 series,
@@ -262,6 +277,8 @@ fn tick(v: f64, step: f64) -> String {
 /// One figure: every controller's trace of the given columns over the scenario.
 struct Figure<'a> {
     title: String,
+    /// The quantity and its unit, on the y axis.
+    y_label: &'a str,
     duration: f64,
     range: (f64, f64),
     series: &'a [(String, Column)],
@@ -293,13 +310,14 @@ impl crate::plotting::Draw for Figure<'_> {
             .caption(&self.title, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(30)
-            .y_label_area_size(60)
+            .y_label_area_size(75)
             .build_cartesian_2d(0.0..self.duration, (lo - pad)..(hi + pad))
             .map_err(err)?;
         let step = (hi - lo + 2.0 * pad) / 10.0;
         chart
             .configure_mesh()
             .x_desc("t [s]")
+            .y_desc(self.y_label)
             .y_label_formatter(&|v| tick(*v, step))
             .draw()
             .map_err(err)?;

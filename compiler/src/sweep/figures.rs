@@ -85,80 +85,144 @@ impl crate::plotting::Draw for Cells<'_> {
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
     ) -> Result<(), String> {
         use plotters::prelude::*;
-        let (axes, cells, title) = (self.axes, self.cells, self.title);
-        let (lo, hi) = self.range;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(err)?;
-        if axes.len() == 1 {
-            let xs = &axes[0].values;
-            let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
-            let mut chart = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 16))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(60)
-                .build_cartesian_2d(x0..x1.max(x0 + 1e-12), (lo - 0.1)..(hi + 0.1))
-                .map_err(err)?;
-            chart
-                .configure_mesh()
-                .x_desc(axes[0].name())
-                .y_desc("log10 rms")
-                .draw()
-                .map_err(err)?;
-            let pts: Vec<(f64, f64)> = cells
-                .iter()
-                .filter(|c| c.1.is_finite() && c.1 > 0.0)
-                .map(|c| (c.0[0], c.1.log10()))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), RGBColor(0, 114, 178)))
-                .map_err(err)?;
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|&p| Circle::new(p, 3, RGBColor(0, 114, 178).filled())),
-                )
-                .map_err(err)?;
+        if self.axes.len() == 1 {
+            self.curve(&root)?;
         } else {
-            let (nx, ny) = (axes[0].values.len(), axes[1].values.len());
-            let mut chart = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 16))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(70)
-                .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
-                .map_err(err)?;
-            let (ax, ay) = (axes[0].values.clone(), axes[1].values.clone());
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc(axes[0].name())
-                .y_desc(axes[1].name())
-                .x_labels(nx.min(10))
-                .y_labels(ny.min(10))
-                .x_label_formatter(&|v| {
-                    ax.get(*v as usize)
-                        .map_or(String::new(), |x| format!("{x:.3}"))
-                })
-                .y_label_formatter(&|v| {
-                    ay.get(*v as usize)
-                        .map_or(String::new(), |y| format!("{y:.3}"))
-                })
-                .draw()
-                .map_err(err)?;
-            chart
-                .draw_series(cells.iter().enumerate().map(|(idx, c)| {
-                    let (ix, iy) = ((idx / ny) as f64, (idx % ny) as f64);
-                    let colour = if c.1.is_finite() && c.1 > 0.0 {
-                        ramp((c.1.log10() - lo) / (hi - lo))
-                    } else {
-                        RGBColor(120, 120, 120)
-                    };
-                    Rectangle::new([(ix, iy), (ix + 1.0, iy + 1.0)], colour.filled())
-                }))
-                .map_err(err)?;
+            self.heatmap(&root)?;
         }
         root.present().map_err(err)?;
+        Ok(())
+    }
+}
+
+/// An axis' name with the SI unit its values are in (`min_interval [s]`).
+fn axis_label(axis: &Axis) -> String {
+    use ic_host::settings::Quantity;
+    let unit = match axis.setting.quantity {
+        Quantity::Time => " [s]",
+        Quantity::Rate => " [1/s]",
+        Quantity::Threshold => " [SI: the trigger state's unit]",
+        _ => "",
+    };
+    format!("{}{unit}", axis.name())
+}
+
+impl Cells<'_> {
+    /// The log₁₀ RMS over the one axis.
+    fn curve<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        use plotters::prelude::*;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let (lo, hi) = self.range;
+        let xs = &self.axes[0].values;
+        let (x0, x1) = (xs[0].min(xs[xs.len() - 1]), xs[0].max(xs[xs.len() - 1]));
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1.max(x0 + 1e-12), (lo - 0.1)..(hi + 0.1))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(axis_label(&self.axes[0]))
+            .y_desc("log10 rms")
+            .draw()
+            .map_err(err)?;
+        let pts: Vec<(f64, f64)> = self
+            .cells
+            .iter()
+            .filter(|c| c.1.is_finite() && c.1 > 0.0)
+            .map(|c| (c.0[0], c.1.log10()))
+            .collect();
+        let blue = RGBColor(0, 114, 178);
+        chart
+            .draw_series(LineSeries::new(pts.clone(), blue))
+            .map_err(err)?;
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, blue.filled())))
+            .map_err(err)?;
+        Ok(())
+    }
+
+    /// The cells over two axes, ticks at the cells' centres, with a colour bar of log₁₀ RMS.
+    fn heatmap<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        use plotters::prelude::*;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let (lo, hi) = self.range;
+        let (width, _) = root.dim_in_pixel();
+        let (main, bar) = root.split_horizontally(width.saturating_sub(110));
+        let (ax, ay) = (&self.axes[0].values, &self.axes[1].values);
+        let (nx, ny) = (ax.len(), ay.len());
+        let mut chart = ChartBuilder::on(&main)
+            .caption(self.title, ("sans-serif", 14))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)
+            .map_err(err)?;
+        // Ticks at whole positions are the cells' centres; a label only where one falls.
+        let at = |values: &[f64], v: f64| {
+            let k = v.round();
+            ((v - k).abs() < 1e-6 && k >= 0.0)
+                .then(|| values.get(k as usize).map(|x| format!("{x:.3}")))
+                .flatten()
+                .unwrap_or_default()
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(axis_label(&self.axes[0]))
+            .y_desc(axis_label(&self.axes[1]))
+            .x_labels(nx.min(10) + 1)
+            .y_labels(ny.min(10) + 1)
+            .x_label_formatter(&|v| at(ax, *v))
+            .y_label_formatter(&|v| at(ay, *v))
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(self.cells.iter().enumerate().map(|(idx, c)| {
+                let (ix, iy) = ((idx / ny) as f64, (idx % ny) as f64);
+                let colour = if c.1.is_finite() && c.1 > 0.0 {
+                    ramp((c.1.log10() - lo) / (hi - lo))
+                } else {
+                    RGBColor(120, 120, 120)
+                };
+                Rectangle::new(
+                    [(ix - 0.5, iy - 0.5), (ix + 0.5, iy + 0.5)],
+                    colour.filled(),
+                )
+            }))
+            .map_err(err)?;
+        let mut scale = ChartBuilder::on(&bar)
+            .margin_top(40)
+            .margin_bottom(52)
+            .margin_right(10)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .map_err(err)?;
+        scale
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("log10 rms")
+            .draw()
+            .map_err(err)?;
+        let steps = 64;
+        scale
+            .draw_series((0..steps).map(|k| {
+                let (a, b) = (k as f64 / steps as f64, (k + 1) as f64 / steps as f64);
+                let (ya, yb) = (lo + a * (hi - lo), lo + b * (hi - lo));
+                Rectangle::new([(0.0, ya), (1.0, yb)], ramp((a + b) / 2.0).filled())
+            }))
+            .map_err(err)?;
         Ok(())
     }
 }

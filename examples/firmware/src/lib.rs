@@ -16,6 +16,8 @@
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod link;
+
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 use icc_gen_rotpen as g;

@@ -6118,7 +6118,7 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
             + ((0.15 * p.m_tip * ((((-1.2) * t21 * t24)) + (((-0.6) * t18 * t36))))))));
     m
 }
-/// The augmented model (3.77) estimating m_tip (held as value), shared by the controllers that use it.
+/// The augmented model (3.77) estimating m_tip (held as value) with the state, shared by the controllers that use it.
 pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 13usize;

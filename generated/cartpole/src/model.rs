@@ -256,7 +256,7 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[3usize][0usize] = (((-0.3302) * p.m_p * t1));
     m
 }
-/// The augmented model (3.77) estimating m_p (held as value), shared by the controllers that use it.
+/// The augmented model (3.77) estimating m_p (held as value) with the state, shared by the controllers that use it.
 pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 5usize;

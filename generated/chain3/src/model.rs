@@ -844,7 +844,7 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[5usize][2usize] = 81.81818181818183;
     m
 }
-/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+/// The model the estimator runs on: the plant's state alone, nothing augmented; shared by the controllers that use it.
 pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 6usize;

@@ -161,7 +161,7 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[1usize][0usize] = (1.0 / ((p.m) * (p.l * p.l)));
     m
 }
-/// The augmented model (3.77) estimating m (held as value), shared by the controllers that use it.
+/// The augmented model (3.77) estimating m (held as value) with the state, shared by the controllers that use it.
 pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 3usize;
@@ -482,7 +482,7 @@ pub mod estimation_0 {
         }
     }
 }
-/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+/// The model the estimator runs on: the plant's state alone, nothing augmented; shared by the controllers that use it.
 pub mod estimation_1 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 2usize;

@@ -373,7 +373,7 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[3usize][0usize] = ((p.m_p * p.L_r * p.l_p * t4));
     m
 }
-/// The augmented model (3.77) estimating m_p, l_p (held as value), shared by the controllers that use it.
+/// The augmented model (3.77) estimating m_p, l_p (held as value) with the state, shared by the controllers that use it.
 pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 6usize;
@@ -1352,7 +1352,7 @@ pub mod estimation_0 {
         }
     }
 }
-/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+/// The model the estimator runs on: the plant's state alone, nothing augmented; shared by the controllers that use it.
 pub mod estimation_1 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 4usize;
@@ -2027,7 +2027,7 @@ pub mod estimation_1 {
         }
     }
 }
-/// The augmented model (3.77) estimating m_p (held as factor), shared by the controllers that use it.
+/// The augmented model (3.77) estimating m_p (held as factor) with the state, shared by the controllers that use it.
 pub mod estimation_2 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 5usize;

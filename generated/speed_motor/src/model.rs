@@ -149,7 +149,7 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[0usize][0usize] = (1.0 / (p.L));
     m
 }
-/// The augmented model (3.77) estimating  (held as value), shared by the controllers that use it.
+/// The augmented model (3.77) estimating a disturbance on `v` with the state, shared by the controllers that use it.
 pub mod estimation_0 {
     /// Size of the augmented state [x; φ_est].
     pub const N_AUG: usize = 3usize;

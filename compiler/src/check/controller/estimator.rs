@@ -94,6 +94,7 @@ impl Checker {
         let (n, p) = (plant.states.len(), plant.outputs.len());
         let n_aug = n + estimated.len() + offsets;
         let x0_default = default_initial(plant, params, &estimated, reading, offsets);
+        self.noise_given(kind, &assigns, span)?;
         // Each covariance is the identity unless given; R must be positive definite.
         let mut cov = |key: &str, size: usize, strict: bool, what: &str| -> Option<Mat> {
             let identity = || {
@@ -108,26 +109,6 @@ impl Checker {
                 None => Some(identity()),
             }
         };
-        // A stochastic filter's noise covariances decide what it believes: Q = I (a state that
-        // may jump by a metre each sample) silently made a well-measured lift fall over. They
-        // must be given; a Luenberger observer's Q and R are design weights, I by default.
-        if !matches!(kind, ir::EstimatorKind::Luenberger) {
-            let missing: Vec<&str> = ["Q", "R"]
-                .into_iter()
-                .filter(|k| !assigns.contains_key(*k))
-                .collect();
-            if !missing.is_empty() {
-                self.diags.push(
-                    Diagnostic::error(
-                        span,
-                        format!("this estimator needs its noise covariances: {} not given", missing.join(" and ")),
-                        "no default would be right",
-                    )
-                    .with_note("Q is the process noise per sample (in the states' units squared), R the measurement noise (the outputs' units squared): e.g. `Q = 1e-8 * I; R = 1e-4 * I` for a well-known model and encoders of about 0.01 rad"),
-                );
-                return None;
-            }
-        }
         let p0 = cov("P0", n_aug, false, "the initial covariance P0");
         let q = cov("Q", n_aug, false, "the process noise Q");
         let r = cov("R", p, true, "the measurement noise R");
@@ -148,6 +129,39 @@ impl Checker {
             disturbances,
             biases,
         })
+    }
+
+    /// A stochastic filter's noise covariances decide what it believes: Q = I (a state that
+    /// may jump by a metre each sample) silently made a well-measured lift fall over. They must
+    /// be given; a Luenberger observer's Q and R are design weights, I by default.
+    fn noise_given(
+        &mut self,
+        kind: ir::EstimatorKind,
+        assigns: &BTreeMap<String, &Expr>,
+        span: Span,
+    ) -> Option<()> {
+        if matches!(kind, ir::EstimatorKind::Luenberger) {
+            return Some(());
+        }
+        let missing: Vec<&str> = ["Q", "R"]
+            .into_iter()
+            .filter(|k| !assigns.contains_key(*k))
+            .collect();
+        if missing.is_empty() {
+            return Some(());
+        }
+        self.diags.push(
+            Diagnostic::error(
+                span,
+                format!(
+                    "this estimator needs its noise covariances: {} not given",
+                    missing.join(" and ")
+                ),
+                "no default would be right",
+            )
+            .with_note("Q is the process noise per sample (in the states' units squared), R the measurement noise (the outputs' units squared): e.g. `Q = 1e-8 * I; R = 1e-4 * I` for a well-known model and encoders of about 0.01 rad"),
+        );
+        None
     }
 
     /// Whether the plant's f is differentiated symbolically, as a nonlinear estimator needs;

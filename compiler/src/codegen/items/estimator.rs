@@ -66,7 +66,7 @@ pub(super) fn estimator_items(
     let index = match ctx.shared.iter().position(|(k, _)| *k == key) {
         Some(i) => i,
         None => {
-            let doc = format!(" The augmented model (3.77) estimating {} (held as {reading}), shared by the controllers that use it.", estimated.join(", "));
+            let doc = augmented_doc(plant, e, &estimated, reading);
             let prediction = fused::ekf_prediction(&mut ctx.dynamics.graph, &aug);
             let module = shared_module(ctx, c, &aug, &prediction, &doc);
             ctx.shared.push((key, module));
@@ -442,4 +442,38 @@ fn sparse_products(ctx: &Ctx<'_>, aug: &Augmented) -> Vec<TokenStream> {
             (!terms.is_empty()).then(|| quote!(out[(#i, c)] = #(#terms)+*;))
         })
         .collect()
+}
+
+/// The doc line of a shared augmented model: what it estimates besides the state (parameters,
+/// input disturbances, output biases), each by name.
+fn augmented_doc(
+    plant: &crate::ir::Plant,
+    e: &crate::ir::Estimator,
+    estimated: &[String],
+    reading: &str,
+) -> String {
+    let mut parts = Vec::new();
+    if !estimated.is_empty() {
+        parts.push(format!("{} (held as {reading})", estimated.join(", ")));
+    }
+    let named = |names: &[String], idx: &[usize]| -> Vec<String> {
+        idx.iter()
+            .map(|&i| names.get(i).map_or("?".into(), |n| format!("`{n}`")))
+            .collect()
+    };
+    let inputs = named(&plant.inputs, &e.disturbances);
+    if !inputs.is_empty() {
+        parts.push(format!("a disturbance on {}", inputs.join(", ")));
+    }
+    let outputs = named(&plant.outputs, &e.biases);
+    if !outputs.is_empty() {
+        parts.push(format!("a bias on {}", outputs.join(", ")));
+    }
+    if parts.is_empty() {
+        return " The model the estimator runs on: the plant's state alone, nothing augmented; shared by the controllers that use it.".into();
+    }
+    format!(
+        " The augmented model (3.77) estimating {} with the state, shared by the controllers that use it.",
+        parts.join("; ")
+    )
 }
