@@ -529,7 +529,8 @@ mod tests {
         assert_eq!(Frame::decode(&buf[..n]), Ok(f));
         let big = Frame::new(Kind::Command, u32::MAX, u64::MAX, &[1.0; MAX_CHANNELS]).unwrap();
         let n = big.encode(&mut buf).unwrap();
-        assert_eq!(n, MAX_FRAME);
+        // The largest frame is a signed one; an unsigned one is its tag shorter.
+        assert_eq!(n, MAX_FRAME - TAG);
         assert_eq!(Frame::decode(&buf[..n]), Ok(big));
         assert_eq!(
             Frame::new(Kind::Command, 0, 0, &[0.0; MAX_CHANNELS + 1]),

@@ -395,3 +395,44 @@ pub fn casadi_peer(out: &mut impl Write, meter: &mut impl Meter) {
         u8::from(agree)
     );
 }
+
+/// The instructions of one protocol frame on this core, each the mean of 100: a 2-channel
+/// measurement encoded and decoded as version 2, then signed and verified as version 3 (HMAC-
+/// SHA256 under a 32-byte key). One `frames` line.
+#[cfg(feature = "frames")]
+pub fn frame_costs(out: &mut impl Write, meter: &mut impl Meter) {
+    use ic_runtime::protocol::{Frame, Key, Kind, MAX_FRAME};
+    let key = Key(core::hint::black_box([0x5a; 32]));
+    let frames: [Frame; 100] = core::array::from_fn(|k| {
+        let y = [0.1 * k as f64, -0.2];
+        match Frame::new(Kind::Measurement, k as u32, 1000 * k as u64, &y) {
+            Ok(f) => f.in_session(1_700_000_000_000_000),
+            Err(_) => Frame::new(Kind::Hello, 0, 0, &[]).unwrap_or_else(|_| unreachable!()),
+        }
+    });
+    let mut buf = [[0u8; MAX_FRAME]; 100];
+    let mut len = [0usize; 100];
+    let mut cost = |f: &mut dyn FnMut(usize) -> bool| {
+        let before = meter.instructions();
+        let mut ok = 0;
+        for k in 0..100 {
+            ok += usize::from(core::hint::black_box(f(k)));
+        }
+        ((meter.instructions() - before) / 100, ok)
+    };
+    let (encode_v2, _) = cost(&mut |k| {
+        len[k] = frames[k].encode(&mut buf[k]).unwrap_or(0);
+        len[k] > 0
+    });
+    let (decode_v2, ok_v2) = cost(&mut |k| Frame::decode(&buf[k][..len[k]]).is_ok());
+    let (sign_v3, _) = cost(&mut |k| {
+        len[k] = frames[k].encode_signed(&key, &mut buf[k]).unwrap_or(0);
+        len[k] > 0
+    });
+    let (verify_v3, ok_v3) =
+        cost(&mut |k| Frame::decode_with(&buf[k][..len[k]], Some(&key)).is_ok());
+    let _ = writeln!(
+        out,
+        "frames encode_v2 {encode_v2} decode_v2 {decode_v2} sign_v3 {sign_v3} verify_v3 {verify_v3} ok {ok_v2} {ok_v3}"
+    );
+}

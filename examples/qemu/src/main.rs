@@ -168,6 +168,12 @@ mod target {
         let ok = match hio::hstdout() {
             Ok(stream) => {
                 let mut out = Out(stream);
+                // `frames`: the cost of protocol frames alone (bench/frames).
+                #[cfg(feature = "frames")]
+                {
+                    qemu_firmware::frame_costs(&mut out, &mut clock);
+                    debug::exit(debug::EXIT_SUCCESS);
+                }
                 // `one` and `one-f32` link a single controller (for its text size).
                 #[cfg(not(feature = "one-f32"))]
                 let ok = qemu_firmware::run(&mut out, &mut clock);
