@@ -122,3 +122,40 @@ fn a_failed_simulation_keeps_its_traces_and_stop_when_ends_a_run() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `icc sweep --merge` into the directory of one of its shards keeps the shards (#40): they
+/// are the command's inputs, which no commit replaces or removes, though icc wrote them there.
+#[test]
+fn a_merge_into_a_shards_directory_keeps_the_shards() {
+    let dir = std::env::temp_dir().join(format!("icc-merge-into-shard-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut manifest =
+        String::from("# written by icc; the next run of the same kind replaces these files\n");
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let name = format!("sweep.shard-{i}-of-2.csv");
+        let text = format!(
+            "point,q,controller,rms.y,grid_points\n{i},{},c,0.5,2\n",
+            0.01 * (i + 1) as f64
+        );
+        std::fs::write(dir.join(&name), &text).unwrap();
+        manifest.push_str(&format!("output {name}\n"));
+        shards.push((dir.join(&name), text));
+    }
+    std::fs::write(dir.join(".icc-output"), manifest).unwrap();
+    let d = dir.to_str().unwrap();
+    let (a, b) = (shards[0].0.to_str().unwrap(), shards[1].0.to_str().unwrap());
+    let out = icc(&["sweep", "--merge", a, b, "-o", d]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    for (path, text) in &shards {
+        assert_eq!(
+            &std::fs::read_to_string(path).unwrap(),
+            text,
+            "{}",
+            path.display()
+        );
+    }
+    assert!(dir.join("sweep.csv").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}

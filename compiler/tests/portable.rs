@@ -207,6 +207,8 @@ fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
     );
     let field = |name: &str| common::field(&line, name);
     assert_eq!(field("samples"), 10_000.0);
+    // Two instances of the context-pointer API on the same measurements agree sample for sample.
+    assert_eq!(field("contexts_agree"), 500.0, "{line}");
     assert!(
         field("events") >= 10.0 && field("redesigns") >= 1.0,
         "{line}"

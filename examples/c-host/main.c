@@ -12,7 +12,9 @@
  * Build (see README.md): cc -std=c99 -O2 -I<crate>/include main.c <lib>.a -lm
  */
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 
 #include "icc_gen_rotpen.h"
 
@@ -112,7 +114,41 @@ int main(void) {
         fprintf(stderr, "parameters: %d\n", (int)n);
         return 2;
     }
-    printf("samples %ld events %ld redesigns %ld max_alpha_deg %.3f late_alpha_deg %.3f theta %.6f m_p_factor %.4f\n",
-           samples, events, redesigns, max_alpha / deg, max_alpha_late / deg, x[0], theta_hat[0]);
+    /* The context API: two instances in the caller's memory and the static one, stepped in
+       lockstep on the same measurements, give the same commands (nothing is shared between
+       instances), and a never-initialised context is refused. */
+    if (icc_rotpen_rt_smh_ekf_context_align() > 16) {
+        fprintf(stderr, "context alignment %zu\n", icc_rotpen_rt_smh_ekf_context_align());
+        return 2;
+    }
+    size_t bytes = icc_rotpen_rt_smh_ekf_context_size();
+    void *a_mem = calloc(1, bytes + 16), *b = calloc(1, bytes + 16);
+    if (a_mem == NULL || b == NULL) return 2;
+    void *a = (void *)(((uintptr_t)a_mem + 15) & ~(uintptr_t)15);
+    void *b16 = (void *)(((uintptr_t)b + 15) & ~(uintptr_t)15);
+    double y0[ICC_ROTPEN_N_OUTPUTS] = {0.0, 0.1}, w0[ICC_ROTPEN_N_OUTPUTS] = {0.0, 0.0};
+    double ua[ICC_ROTPEN_N_INPUTS], ub[ICC_ROTPEN_N_INPUTS];
+    if (icc_rotpen_rt_smh_ekf_step_in(b16, 0.0, y0, w0, ub, NULL) != ICC_E_NOT_INITIALISED) {
+        fprintf(stderr, "a context never initialised was used\n");
+        return 2;
+    }
+    if (icc_rotpen_rt_smh_ekf_init_in(a) != ICC_OK || icc_rotpen_rt_smh_ekf_init_in(b16) != ICC_OK) {
+        fprintf(stderr, "init_in failed\n");
+        return 2;
+    }
+    double us[ICC_ROTPEN_N_INPUTS];
+    if (icc_rotpen_rt_smh_ekf_reset() != ICC_OK) return 2;
+    long same = 0;
+    for (long k = 0; k < 500; k++) {
+        double y[ICC_ROTPEN_N_OUTPUTS] = {0.01 * sin(0.01 * k), 0.1 * cos(0.02 * k)};
+        if (icc_rotpen_rt_smh_ekf_step_in(a, k * h, y, w0, ua, NULL) != ICC_OK) return 2;
+        if (icc_rotpen_rt_smh_ekf_step_in(b16, k * h, y, w0, ub, NULL) != ICC_OK) return 2;
+        if (icc_rotpen_rt_smh_ekf_step(k * h, y, w0, us, NULL) != ICC_OK) return 2;
+        same += ua[0] == ub[0] && ua[0] == us[0];
+    }
+    free(a_mem);
+    free(b);
+    printf("samples %ld events %ld redesigns %ld max_alpha_deg %.3f late_alpha_deg %.3f theta %.6f m_p_factor %.4f contexts_agree %ld\n",
+           samples, events, redesigns, max_alpha / deg, max_alpha_late / deg, x[0], theta_hat[0], same);
     return (max_alpha < 20.0 * deg && max_alpha_late < 3.0 * deg) ? 0 : 1;
 }

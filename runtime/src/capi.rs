@@ -144,6 +144,73 @@ impl<T> Default for Slot<T> {
     }
 }
 
+/// Marks a caller-provided context that holds an instance ([`place`] writes it).
+const MAGIC: u64 = 0x1CC0_C0E7_E5CE_0003;
+
+/// A controller in memory the caller provides (the context-pointer API: as many instances as
+/// the caller has contexts, each used from one context at a time): a marker, then the value.
+#[repr(C)]
+pub struct Instance<T> {
+    magic: u64,
+    value: T,
+}
+
+/// Bytes a context for a `T` needs.
+pub const fn context_size<T>() -> usize {
+    core::mem::size_of::<Instance<T>>()
+}
+
+/// The alignment a context for a `T` needs.
+pub const fn context_align<T>() -> usize {
+    core::mem::align_of::<Instance<T>>()
+}
+
+/// Whether `ctx` can hold an instance of `T`: not NULL and aligned.
+fn usable<T>(ctx: *mut core::ffi::c_void) -> bool {
+    !ctx.is_null() && (ctx as usize).is_multiple_of(context_align::<T>())
+}
+
+/// Writes `value` into the context `ctx` (the old contents are not read or dropped: a
+/// controller holds no resources); [`ICC_OK`], or [`ICC_E_NULL`] for a NULL or misaligned one.
+///
+/// # Safety
+/// `ctx` is NULL or points to [`context_size`] writable bytes no other reference uses.
+pub unsafe fn place<T>(ctx: *mut core::ffi::c_void, value: T) -> i32 {
+    if !usable::<T>(ctx) {
+        return ICC_E_NULL;
+    }
+    // SAFETY: aligned, large enough and exclusive by the caller's guarantee.
+    unsafe {
+        ctx.cast::<Instance<T>>().write(Instance {
+            magic: MAGIC,
+            value,
+        })
+    };
+    ICC_OK
+}
+
+/// The instance in `ctx`, if [`place`] put one there (`None` for a NULL, misaligned or
+/// never-initialised context, so that `_step_in` on fresh memory is an error, not a crash).
+///
+/// # Safety
+/// `ctx` is NULL or points to [`context_size`] bytes no other reference uses, every one of
+/// them initialised (zeroed memory, or an instance).
+#[allow(clippy::mut_from_ref)]
+pub unsafe fn instance<'a, T>(ctx: *mut core::ffi::c_void) -> Option<&'a mut T> {
+    if !usable::<T>(ctx) {
+        return None;
+    }
+    let inst = ctx.cast::<Instance<T>>();
+    // SAFETY: aligned and readable by the caller's guarantee; the marker is read first, and
+    // only a context whose marker `place` wrote is taken as holding a value.
+    unsafe {
+        if core::ptr::addr_of!((*inst).magic).read() != MAGIC {
+            return None;
+        }
+        Some(&mut (*inst).value)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -47,7 +47,8 @@ pub fn files(
 
         use #krate as g;
         use g::ic_runtime;
-        use ic_runtime::capi::{error_code, status_code, Slot, ICC_E_NON_FINITE, ICC_E_NOT_INITIALISED, ICC_E_NULL, ICC_OK};
+        use core::ffi::c_void;
+        use ic_runtime::capi::{context_align, context_size, error_code, instance, place, status_code, Slot, ICC_E_NON_FINITE, ICC_E_NOT_INITIALISED, ICC_E_NULL, ICC_OK};
         use ic_runtime::nalgebra::SVector;
 
 
@@ -109,17 +110,27 @@ fn report_struct(report: &Ident) -> TokenStream {
     }
 }
 
-/// A controller's static instance and its `_init`, `_reset`, `_step` and accessors.
+/// A controller's static instance and its `_init`, `_reset`, `_step` and accessors, and the
+/// same on a context the caller provides (`_context_size`, `_context_align`, `_init_in`,
+/// `_step_in`, `_state_in`, `_parameters_in`): as many instances as contexts.
 fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> TokenStream {
     let module = ident(&c.name);
     let p = prefix(plant, c);
     // Every symbol below is one of names::c_symbols (the check refuses two controllers whose
     // symbols collide; a test compares the emitted ABI with that list).
     let slot = format_ident!("SLOT_{}", c.name.to_uppercase());
-    let init = format_ident!("{p}_init");
-    let reset = format_ident!("{p}_reset");
-    let step = format_ident!("{p}_step");
-    let accessors = accessor_fns(&p, &slot);
+    let [init, reset, step, init_in, step_in, size, align, step_on] = [
+        "init",
+        "reset",
+        "step",
+        "init_in",
+        "step_in",
+        "context_size",
+        "context_align",
+        "step_on",
+    ]
+    .map(|f| format_ident!("{p}_{f}"));
+    let accessors = accessor_fns(&p, &slot, &module);
     let doc = format!(
         " Controller `{}`: see `{}::{}`.",
         c.name,
@@ -148,6 +159,32 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
             #init()
         }
 
+        /// Bytes of a context for one more instance of this controller (`_init_in`).
+        #[no_mangle]
+        pub extern "C" fn #size() -> usize {
+            context_size::<g::#module::Controller>()
+        }
+
+        /// The alignment a context needs.
+        #[no_mangle]
+        pub extern "C" fn #align() -> usize {
+            context_align::<g::#module::Controller>()
+        }
+
+        /// Assembles the controller as `_init` does, into the caller's context `ctx`
+        /// (`_context_size` bytes aligned to `_context_align`; also the reset).
+        ///
+        /// # Safety
+        /// `ctx` is NULL or points to such memory, used by no other call at the same time.
+        #[no_mangle]
+        pub unsafe extern "C" fn #init_in(ctx: *mut c_void) -> i32 {
+            match g::#module::new() {
+                // SAFETY: the caller's guarantee.
+                Ok(ctrl) => unsafe { place(ctx, ctrl) },
+                Err(e) => error_code(e),
+            }
+        }
+
         /// One sample: `y` and `w` (N_OUTPUTS doubles each) in, `u` (N_INPUTS) out;
         /// `report` may be NULL. On a non-finite command, `u` is the safe output.
         ///
@@ -156,6 +193,25 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
         #[no_mangle]
         pub unsafe extern "C" fn #step(t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
             let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            #step_on(ctrl, t, y, w, u, report)
+        }
+
+        /// `_step` on the instance in the context `ctx` (`_init_in`).
+        ///
+        /// # Safety
+        /// As `_step`; `ctx` is NULL or a context of this controller, used by no other call at
+        /// the same time (zeroed or initialised memory: a context never initialised is refused).
+        #[no_mangle]
+        pub unsafe extern "C" fn #step_in(ctx: *mut c_void, t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
+            if ctx.is_null() {
+                return ICC_E_NULL;
+            }
+            let Some(ctrl) = instance::<g::#module::Controller>(ctx) else { return ICC_E_NOT_INITIALISED };
+            #step_on(ctrl, t, y, w, u, report)
+        }
+
+        /// The sample of `_step` and `_step_in`.
+        unsafe fn #step_on(ctrl: &mut g::#module::Controller, t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
             if y.is_null() || w.is_null() || u.is_null() {
                 return ICC_E_NULL;
             }
@@ -183,11 +239,19 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
     }
 }
 
-/// `_set_state`, `_state` and `_parameters` of the controller in `slot`.
-fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
-    let set_state = format_ident!("{p}_set_state");
-    let state = format_ident!("{p}_state");
-    let parameters = format_ident!("{p}_parameters");
+/// `_set_state`, `_state` and `_parameters` of the controller in `slot`, and `_state_in` and
+/// `_parameters_in` of one in a context.
+fn accessor_fns(p: &str, slot: &Ident, module: &Ident) -> TokenStream {
+    let [set_state, state, parameters, state_in, parameters_in, state_on, parameters_on] = [
+        "set_state",
+        "state",
+        "parameters",
+        "state_in",
+        "parameters_in",
+        "state_on",
+        "parameters_on",
+    ]
+    .map(|f| format_ident!("{p}_{f}"));
     let operating = operating_point_fn(p, slot);
     quote! {
         #operating
@@ -216,6 +280,20 @@ fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
         #[no_mangle]
         pub unsafe extern "C" fn #state(x: *mut f64) -> i32 {
             let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            #state_on(ctrl, x)
+        }
+
+        /// `_state` of the instance in the context `ctx`.
+        ///
+        /// # Safety
+        /// As `_state` and `_step_in`.
+        #[no_mangle]
+        pub unsafe extern "C" fn #state_in(ctx: *mut c_void, x: *mut f64) -> i32 {
+            let Some(ctrl) = instance::<g::#module::Controller>(ctx) else { return ICC_E_NOT_INITIALISED };
+            #state_on(ctrl, x)
+        }
+
+        unsafe fn #state_on(ctrl: &g::#module::Controller, x: *mut f64) -> i32 {
             if x.is_null() {
                 return ICC_E_NULL;
             }
@@ -233,6 +311,20 @@ fn accessor_fns(p: &str, slot: &Ident) -> TokenStream {
         #[no_mangle]
         pub unsafe extern "C" fn #parameters(theta: *mut f64, capacity: usize) -> i32 {
             let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            #parameters_on(ctrl, theta, capacity)
+        }
+
+        /// `_parameters` of the instance in the context `ctx`.
+        ///
+        /// # Safety
+        /// As `_parameters` and `_step_in`.
+        #[no_mangle]
+        pub unsafe extern "C" fn #parameters_in(ctx: *mut c_void, theta: *mut f64, capacity: usize) -> i32 {
+            let Some(ctrl) = instance::<g::#module::Controller>(ctx) else { return ICC_E_NOT_INITIALISED };
+            #parameters_on(ctrl, theta, capacity)
+        }
+
+        unsafe fn #parameters_on(ctrl: &g::#module::Controller, theta: *mut f64, capacity: usize) -> i32 {
             let est = ctrl.parameter_estimates();
             if theta.is_null() && capacity > 0 {
                 return ICC_E_NULL;
@@ -314,9 +406,10 @@ fn header(
         let cu = format!("{}_{}", up, c.name.to_uppercase());
         let n_est = c.estimator.as_ref().map_or(0, |e| e.estimated.len());
         h.push_str(&format!(
-            "/* ---- controller `{}` ---- */\n#define ICC_{cu}_SAMPLE {:?} /* s: call _step at this period */\n#define ICC_{cu}_N_PARAMETERS {n_est} /* jointly estimated parameters */\n/* Assembles the controller from the design icc computed offline at its design parameters\n   (nothing is designed at start-up): ICC_OK or the error. */\nint32_t {p}_init(void);\n/* Back to the start-up state. */\nint32_t {p}_reset(void);\n/* One sample at time t (s): y and w (N_OUTPUTS doubles) in, u (N_INPUTS) out, all absolute\n   (w = y_eq of _operating_point regulates to the operating point); report may be NULL.\n   ICC_E_NON_FINITE: u holds the safe output. */\nint32_t {p}_step(double t, const double *y, const double *w, double *u, icc_{}_report *report);\n/* Sets the plant-state estimate (N_STATES doubles): the initial estimate. */\nint32_t {p}_set_state(const double *x);\n/* Writes the plant-state estimate (N_STATES doubles). */\nint32_t {p}_state(double *x);\n/* Writes up to capacity parameter estimates; returns how many there are (or an error). */\nint32_t {p}_parameters(double *theta, size_t capacity);\n/* Writes the operating point in force: x_eq (N_STATES doubles), u_eq (N_INPUTS), y_eq\n   (N_OUTPUTS). A redesign moves it with the estimated parameters. */\nint32_t {p}_operating_point(double *x, double *u, double *y);\n\n",
+            "/* ---- controller `{}` ---- */\n#define ICC_{cu}_SAMPLE {:?} /* s: call _step at this period */\n#define ICC_{cu}_N_PARAMETERS {n_est} /* jointly estimated parameters */\n/* Assembles the controller from the design icc computed offline at its design parameters\n   (nothing is designed at start-up): ICC_OK or the error. */\nint32_t {p}_init(void);\n/* Back to the start-up state. */\nint32_t {p}_reset(void);\n/* One sample at time t (s): y and w (N_OUTPUTS doubles) in, u (N_INPUTS) out, all absolute\n   (w = y_eq of _operating_point regulates to the operating point); report may be NULL.\n   ICC_E_NON_FINITE: u holds the safe output. */\nint32_t {p}_step(double t, const double *y, const double *w, double *u, icc_{}_report *report);\n/* Sets the plant-state estimate (N_STATES doubles): the initial estimate. */\nint32_t {p}_set_state(const double *x);\n/* Writes the plant-state estimate (N_STATES doubles). */\nint32_t {p}_state(double *x);\n/* Writes up to capacity parameter estimates; returns how many there are (or an error). */\nint32_t {p}_parameters(double *theta, size_t capacity);\n/* Writes the operating point in force: x_eq (N_STATES doubles), u_eq (N_INPUTS), y_eq\n   (N_OUTPUTS). A redesign moves it with the estimated parameters. */\nint32_t {p}_operating_point(double *x, double *u, double *y);\n/* The same controller in memory the caller provides, as many instances as contexts (each used\n   from one context at a time): a context is _context_size() bytes aligned to\n   _context_align(); _init_in assembles the controller there (and resets it); the _in\n   functions act on it as their static namesakes do. A context never initialised (zeroed\n   memory) is refused with ICC_E_NOT_INITIALISED, a NULL or misaligned one with ICC_E_NULL. */\nsize_t {p}_context_size(void);\nsize_t {p}_context_align(void);\nint32_t {p}_init_in(void *ctx);\nint32_t {p}_step_in(void *ctx, double t, const double *y, const double *w, double *u, icc_{}_report *report);\nint32_t {p}_state_in(void *ctx, double *x);\nint32_t {p}_parameters_in(void *ctx, double *theta, size_t capacity);\n\n",
             c.name,
             c.sample,
+            plant.name,
             plant.name,
         ));
     }

@@ -118,7 +118,17 @@ pub const C_FUNCTIONS: &[&str] = &[
     "state",
     "parameters",
     "operating_point",
+    "context_size",
+    "context_align",
+    "init_in",
+    "step_in",
+    "state_in",
+    "parameters_in",
 ];
+
+/// The crate-private helpers of the C ABI per controller, `icc_<plant>_<controller>_<suffix>`
+/// too (a C name of another controller must not equal one of them either).
+pub const C_HELPERS: &[&str] = &["step_on", "state_on", "parameters_on"];
 
 /// The header macros each controller defines, `ICC_<PLANT>_<CONTROLLER>_<suffix>`.
 pub const C_MACROS: &[&str] = &["SAMPLE", "N_PARAMETERS"];
@@ -131,6 +141,7 @@ pub fn c_symbols(plant: &str, ctrl: &str) -> Vec<String> {
     let (up, cu) = (plant.to_uppercase(), ctrl.to_uppercase());
     let mut out: Vec<String> = C_FUNCTIONS
         .iter()
+        .chain(C_HELPERS)
         .map(|f| format!("icc_{plant}_{ctrl}_{f}"))
         .collect();
     out.extend(C_MACROS.iter().map(|m| format!("ICC_{up}_{cu}_{m}")));

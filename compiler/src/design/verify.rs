@@ -47,15 +47,7 @@ pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
     if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
         return None;
     }
-    let (a, d) = balance(a);
-    let mut b = DMatrix::from_fn(n, b.ncols(), |i, j| b[(i, j)] / d[i]);
-    let target = a.norm();
-    for mut col in b.column_iter_mut() {
-        let norm = col.norm();
-        if norm > 0.0 && target > 0.0 {
-            col *= target / norm;
-        }
-    }
+    let (a, b, d) = balanced(a, b);
     let eig = linalg::eigenvalues(&a)?;
     let scale = a.norm().hypot(b.norm());
     let mut modes = Vec::with_capacity(n);
@@ -73,6 +65,9 @@ pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
                 Complex::new(b[(i, j - n)], 0.0)
             }
         });
+        if !m.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
+            return None;
+        }
         let svd = m.try_svd(true, false, f64::EPSILON, linalg::MAX_ITERATIONS)?;
         let (at, smin) =
             svd.singular_values
@@ -98,6 +93,27 @@ pub fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<Mode>> {
         });
     }
     Some(modes)
+}
+
+/// (D⁻¹AD, D⁻¹B with each column scaled to ‖D⁻¹AD‖, D) for [`pbh`]; where balancing or the
+/// scaling would overflow (entries near the range of f64), the unscaled (A, B) and D = I.
+fn balanced(a: &DMatrix<f64>, b: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+    let n = a.nrows();
+    let (ab, d) = balance(a);
+    let mut bb = DMatrix::from_fn(n, b.ncols(), |i, j| b[(i, j)] / d[i]);
+    let target = ab.norm();
+    for mut col in bb.column_iter_mut() {
+        let norm = col.norm();
+        if norm > 0.0 && target > 0.0 {
+            col *= target / norm;
+        }
+    }
+    let finite = |m: &DMatrix<f64>| m.iter().all(|v| v.is_finite());
+    if finite(&ab) && finite(&bb) && target.is_finite() {
+        (ab, bb, d)
+    } else {
+        (a.clone(), b.clone(), vec![1.0; n])
+    }
 }
 
 /// Balances a square matrix by a diagonal similarity in powers of two (Parlett and Reinsch,
