@@ -131,6 +131,8 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
     ]
     .map(|f| format_ident!("{p}_{f}"));
     let accessors = accessor_fns(&p, &slot, &module);
+    let context = context_fns(&module, [&size, &align, &init_in]);
+    let sample = sample_fns(&module, report, [&step_in, &step_on]);
     let doc = format!(
         " Controller `{}`: see `{}::{}`.",
         c.name,
@@ -159,6 +161,27 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
             #init()
         }
 
+        #context
+
+        /// One sample: `y` and `w` (N_OUTPUTS doubles each) in, `u` (N_INPUTS) out;
+        /// `report` may be NULL. On a non-finite command, `u` is the safe output.
+        ///
+        /// # Safety
+        /// `y`, `w` point to N_OUTPUTS doubles, `u` to N_INPUTS, `report` to a report or NULL.
+        #[no_mangle]
+        pub unsafe extern "C" fn #step(t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
+            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
+            #step_on(ctrl, t, y, w, u, report)
+        }
+
+        #sample
+        #accessors
+    }
+}
+
+/// `_context_size`, `_context_align` and `_init_in` of controller `module`.
+fn context_fns(module: &Ident, [size, align, init_in]: [&Ident; 3]) -> TokenStream {
+    quote! {
         /// Bytes of a context for one more instance of this controller (`_init_in`).
         #[no_mangle]
         pub extern "C" fn #size() -> usize {
@@ -185,17 +208,12 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
             }
         }
 
-        /// One sample: `y` and `w` (N_OUTPUTS doubles each) in, `u` (N_INPUTS) out;
-        /// `report` may be NULL. On a non-finite command, `u` is the safe output.
-        ///
-        /// # Safety
-        /// `y`, `w` point to N_OUTPUTS doubles, `u` to N_INPUTS, `report` to a report or NULL.
-        #[no_mangle]
-        pub unsafe extern "C" fn #step(t: f64, y: *const f64, w: *const f64, u: *mut f64, report: *mut #report) -> i32 {
-            let Some(ctrl) = #slot.get() else { return ICC_E_NOT_INITIALISED };
-            #step_on(ctrl, t, y, w, u, report)
-        }
+    }
+}
 
+/// `_step_in` and the sample both `_step` and `_step_in` run (`_step_on`).
+fn sample_fns(module: &Ident, report: &Ident, [step_in, step_on]: [&Ident; 2]) -> TokenStream {
+    quote! {
         /// `_step` on the instance in the context `ctx` (`_init_in`).
         ///
         /// # Safety
@@ -235,7 +253,6 @@ fn controller_fns(plant: &ir::Plant, c: &ir::Controller, report: &Ident) -> Toke
             }
             if finite { ICC_OK } else { ICC_E_NON_FINITE }
         }
-        #accessors
     }
 }
 
@@ -253,6 +270,7 @@ fn accessor_fns(p: &str, slot: &Ident, module: &Ident) -> TokenStream {
     ]
     .map(|f| format_ident!("{p}_{f}"));
     let operating = operating_point_fn(p, slot);
+    let params = parameter_fns(slot, module, [&parameters, &parameters_in, &parameters_on]);
     quote! {
         #operating
         /// Sets the plant-state estimate (N_STATES doubles): the initial estimate.
@@ -303,6 +321,17 @@ fn accessor_fns(p: &str, slot: &Ident, module: &Ident) -> TokenStream {
             ICC_OK
         }
 
+        #params
+    }
+}
+
+/// `_parameters`, `_parameters_in` and the reading both run (`_parameters_on`).
+fn parameter_fns(
+    slot: &Ident,
+    module: &Ident,
+    [parameters, parameters_in, parameters_on]: [&Ident; 3],
+) -> TokenStream {
+    quote! {
         /// Writes up to `capacity` parameter estimates to `theta`; returns how many the
         /// controller has (0 without joint estimation), or an error code.
         ///
