@@ -253,7 +253,7 @@ fn signal_children(signal: &str) {
 }
 
 /// Installs the handler for SIGINT, SIGTERM and SIGHUP: it stops the registered children,
-/// removes this process's uncommitted staging and exits with 130 (under [`keep_on_signal`], the
+/// removes this process's uncommitted staging and exits with 1 (under [`keep_on_signal`], the
 /// first signal only asks the children to stop). Called once by `main`.
 #[cfg(feature = "cli")]
 pub fn cleanup_on_signal() {
@@ -269,7 +269,8 @@ pub fn cleanup_on_signal() {
             }
         }
         eprintln!("\ninterrupted: nothing was written");
-        std::process::exit(130);
+        // The exit-code contract: 1, the user's input or environment (here: a signal).
+        std::process::exit(1);
     });
 }
 

@@ -117,6 +117,13 @@ pub fn run(args: Args, global: Global) -> u8 {
     if !commit(staging) {
         return USER_ERROR;
     }
+    if icc::output::interrupted() {
+        eprintln!(
+            "interrupted: the run stopped early; what ran is in {}",
+            target.display()
+        );
+        return USER_ERROR;
+    }
     if let Some(problem) = outcome.problem(&backend) {
         eprintln!("error: {problem}");
         eprintln!(

@@ -465,13 +465,14 @@ pub fn run(
 ) -> Result<Report, String> {
     let grid = Grid::new(axes)?;
     validate(model, sc, axes)?;
-    let binary = build_runner(model, sc, source, quiet)?;
     let (i, n) = shard.unwrap_or((0, 1));
     // This shard's point indices i, i + n, i + 2n, …, decoded one at a time.
     let indices: Vec<usize> = (i..grid.len).step_by(n).collect();
+    let workers = threads(jobs, indices.len())?;
+    let binary = build_runner(model, sc, source, quiet)?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads(jobs, indices.len())?)
+        .num_threads(workers)
         .build()
         .map_err(|e| format!("cannot start the worker threads: {e}"))?;
     if !quiet {
