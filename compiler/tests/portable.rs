@@ -323,3 +323,56 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         String::from_utf8_lossy(&build.stderr)
     );
 }
+
+/// `icc build --example firmware` writes a cortex-m-rt program around the crate that builds
+/// for a Cortex-M4F as written (vector table, linker script, SysTick at the sample period),
+/// so that a user starts from a firmware that links (#40). Needs the thumbv7em target (the CI
+/// installs it; without it the test says so and passes).
+#[test]
+fn the_firmware_example_builds_for_a_cortex_m() {
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    if !Path::new(&sysroot)
+        .join("lib/rustlib/thumbv7em-none-eabihf")
+        .is_dir()
+    {
+        eprintln!(
+            "the thumbv7em-none-eabihf target is not installed: the firmware example is not built"
+        );
+        return;
+    }
+    let base = scratch("firmware-example");
+    let krate = base.join("rotpen");
+    generate(&krate, &["--example", "firmware"]);
+    let fw = krate.join("firmware");
+    assert!(fw.join("src/main.rs").is_file() && fw.join("memory.x").is_file());
+    // The versions examples/qemu builds with (cortex-m, cortex-m-rt), as the CI has them.
+    std::fs::copy(
+        root().join("examples/qemu/Cargo.lock"),
+        fw.join("Cargo.lock"),
+    )
+    .expect("lock");
+    let target_dir = root().join("target/icc-firmware-example");
+    let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["build", "-q", "--release"])
+        .current_dir(&fw)
+        .env("CARGO_TARGET_DIR", &target_dir)
+        .env_remove("RUSTFLAGS")
+        .output()
+        .expect("cargo runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let elf = target_dir.join("thumbv7em-none-eabihf/release/icc-gen-rotpen-firmware");
+    assert!(elf.is_file(), "{} is built", elf.display());
+    // An ARM ELF (e_machine 40), linked by cortex-m-rt's script.
+    let bytes = std::fs::read(&elf).expect("elf");
+    assert_eq!(&bytes[..4], b"\x7fELF");
+    assert_eq!(u16::from_le_bytes([bytes[18], bytes[19]]), 40);
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -26,6 +26,10 @@ pub struct Args {
     /// say, else f64). f32 is for cores whose FPU has no double precision (Cortex-M4F, M33).
     #[arg(long, value_name = "f64|f32", value_parser = super::common::parse_scalar)]
     scalar: Option<icc::ir::Scalar>,
+    /// Also write a starting point beside the crate: `firmware` (a cortex-m-rt program in
+    /// `firmware/` that runs the plant's first controller from the SysTick interrupt).
+    #[arg(long, value_name = "firmware", value_parser = ["firmware"])]
+    example: Option<String>,
 }
 
 /// Runs `icc build`.
@@ -37,6 +41,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         runtime_path,
         c_abi,
         scalar,
+        example,
     } = args;
     let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
@@ -87,6 +92,16 @@ pub fn run(args: Args, global: Global) -> u8 {
             return USER_ERROR;
         }
     };
+    let mut generated = generated;
+    if example.is_some() {
+        match firmware_files(&model, plant, &generated.package, &options) {
+            Ok(files) => generated.files.extend(files),
+            Err(e) => {
+                eprintln!("error: --example firmware: {e}");
+                return USER_ERROR;
+            }
+        }
+    }
     let inputs: Vec<PathBuf> = map.files.iter().map(|f| f.path.clone()).collect();
     if let Err(e) = icc::codegen::write_crate(&generated, &dir, force, &inputs) {
         eprintln!("error: {e}");
@@ -94,4 +109,33 @@ pub fn run(args: Args, global: Global) -> u8 {
     }
     say!("wrote {} to {}", generated.package, dir.display());
     0
+}
+
+/// The files of `--example firmware` for the plant's first controller: its `Cargo.toml` points
+/// `ic-runtime` at `--runtime-path` (seen from `firmware/`) or at this icc's own runtime source.
+fn firmware_files(
+    model: &icc::Designed,
+    plant: icc::ir::PlantId,
+    package: &str,
+    options: &icc::codegen::Options,
+) -> Result<Vec<(PathBuf, String)>, String> {
+    if options.scalar.unwrap_or_else(|| model.scalar()) == icc::ir::Scalar::F32 {
+        return Err("the firmware example is written for an f64 crate".into());
+    }
+    let Some(c) = model.controllers.iter().find(|c| c.plant == plant) else {
+        return Err("the plant has no controller to run".into());
+    };
+    let runtime = match &options.runtime_path {
+        Some(p) if std::path::Path::new(p).is_absolute() => Some(p.clone()),
+        Some(p) => Some(format!("../{p}")),
+        None => std::fs::canonicalize(concat!(env!("CARGO_MANIFEST_DIR"), "/../runtime"))
+            .ok()
+            .and_then(|p| p.into_os_string().into_string().ok()),
+    };
+    Ok(icc::codegen::firmware::files(
+        &model.plants[plant],
+        c,
+        package,
+        runtime.as_deref(),
+    ))
 }

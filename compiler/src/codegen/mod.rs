@@ -5,6 +5,7 @@
 mod c_abi;
 mod controller;
 mod emit_expr;
+pub mod firmware;
 mod items;
 pub mod names;
 mod products;
