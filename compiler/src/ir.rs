@@ -378,26 +378,28 @@ impl Plant {
     /// For each output, the state it measures when its row of C is a unit vector (and D's row is
     /// zero); `None` for an output that mixes states or inputs.
     pub fn state_of_outputs(&self, params: &[f64]) -> Vec<Option<usize>> {
-        match &self.kind {
-            PlantKind::Lagrangian(l) => l.output_coords.iter().map(|&i| Some(i)).collect(),
-            PlantKind::Chain(c) => c.output_joints.iter().map(|&i| Some(i)).collect(),
-            PlantKind::StateSpace(ss) => {
-                let env = Env {
-                    params,
-                    ..Default::default()
-                };
-                ss.c.iter()
-                    .zip(&ss.d)
-                    .map(|(row, drow)| {
-                        let v: Vec<f64> = row.iter().map(|e| e.eval(&env)).collect();
-                        let ones: Vec<usize> = (0..v.len()).filter(|&j| v[j] == 1.0).collect();
-                        let rest_zero = v.iter().filter(|&&x| x != 0.0).count() == 1;
-                        let d_zero = drow.iter().all(|e| e.eval(&env) == 0.0);
-                        (ones.len() == 1 && rest_zero && d_zero).then(|| ones[0])
-                    })
-                    .collect()
-            }
-        }
+        let PlantKind::StateSpace(ss) = &self.kind else {
+            // Lagrangian plants and chains measure coordinates: C's rows are unit rows.
+            return self
+                .output_matrix(params)
+                .iter()
+                .map(|row| row.iter().position(|&v| v == 1.0))
+                .collect();
+        };
+        let env = Env {
+            params,
+            ..Default::default()
+        };
+        self.output_matrix(params)
+            .iter()
+            .zip(&ss.d)
+            .map(|(v, drow)| {
+                let ones: Vec<usize> = (0..v.len()).filter(|&j| v[j] == 1.0).collect();
+                let rest_zero = v.iter().filter(|&&x| x != 0.0).count() == 1;
+                let d_zero = drow.iter().all(|e| e.eval(&env) == 0.0);
+                (ones.len() == 1 && rest_zero && d_zero).then(|| ones[0])
+            })
+            .collect()
     }
 
     /// The output matrix C at `params` (each output's row over the states): unit rows for

@@ -9,9 +9,7 @@ use std::time::{Duration, Instant};
 
 pub use crate::link::Faults;
 use crate::link::{FaultQueue, Link};
-use ic_runtime::protocol::{
-    Frame, FrameError, Key, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME,
-};
+use ic_runtime::protocol::{Frame, Key, Kind, LinkMonitor, LinkStats, Verdict, MAX_FRAME};
 
 /// One side of a link.
 pub struct Endpoint {
@@ -139,10 +137,11 @@ impl Endpoint {
         }
         let mut newest = None;
         let mut buf = [0u8; MAX_FRAME + 1];
+        let ceiling = epoch_us().saturating_add(MAX_SESSION_AHEAD.as_micros() as u64);
         loop {
             match self.socket.recv_from(&mut buf) {
                 Ok((n, from)) => match Frame::decode_with(&buf[..n], self.key.as_ref()) {
-                    Ok(frame) if !self.admits(from, &frame) => {}
+                    Ok(frame) if !self.admits(from, &frame, ceiling) => {}
                     Ok(frame) => {
                         let now = self.now_us();
                         match self.monitor.judge(&frame, kind, width, now) {
@@ -156,9 +155,7 @@ impl Endpoint {
                             _ => {}
                         }
                     }
-                    Err(FrameError::BadTag | FrameError::Signed | FrameError::Unsigned) => {
-                        self.monitor.stats.unauthenticated += 1
-                    }
+                    Err(e) if e.is_authentication() => self.monitor.stats.unauthenticated += 1,
                     Err(_) => self.monitor.corrupt(),
                 },
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return newest,
@@ -178,11 +175,10 @@ impl Endpoint {
     /// its controller while that controller's data is fresh: another address is refused
     /// (counted in `refused`) until the data has gone stale, so a second sender can neither
     /// take the measurements nor feed commands. A session more than [`MAX_SESSION_AHEAD`]
-    /// ahead of this host's clock is no real start time (sessions are µs since the Unix
+    /// ahead of this host's clock (`ceiling`, read once per drain) is no real start time (sessions are µs since the Unix
     /// epoch): it is rejected, so that one forged frame of session 2⁶⁴ − 1 cannot make every
     /// genuine frame "of an earlier session".
-    fn admits(&mut self, from: SocketAddr, frame: &Frame) -> bool {
-        let ceiling = epoch_us().saturating_add(MAX_SESSION_AHEAD.as_micros() as u64);
+    fn admits(&mut self, from: SocketAddr, frame: &Frame, ceiling: u64) -> bool {
         if frame.session > ceiling {
             self.monitor.stats.rejected += 1;
             return false;

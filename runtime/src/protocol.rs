@@ -185,7 +185,14 @@ impl Frame {
     /// Encodes into `out`; returns the number of bytes written (`BufferTooSmall` if it does not
     /// fit).
     pub fn encode(&self, out: &mut [u8]) -> Result<usize, FrameError> {
-        let n = OVERHEAD + 8 * self.len;
+        let body = self.encode_body(out, VERSION, 0)?;
+        Ok(seal(out, body))
+    }
+
+    /// Writes everything before the tag and the CRC of a frame of `version`, checking that
+    /// `out` has room for `extra` more bytes and the CRC; returns the length written.
+    fn encode_body(&self, out: &mut [u8], version: u8, extra: usize) -> Result<usize, FrameError> {
+        let n = OVERHEAD + 8 * self.len + extra;
         if self.len > MAX_CHANNELS {
             return Err(FrameError::TooManyChannels);
         }
@@ -193,7 +200,7 @@ impl Frame {
             return Err(FrameError::BufferTooSmall);
         }
         out[0..2].copy_from_slice(&MAGIC);
-        out[2] = VERSION;
+        out[2] = version;
         out[3] = self.kind as u8;
         out[4..12].copy_from_slice(&self.session.to_be_bytes());
         out[12..16].copy_from_slice(&self.seq.to_be_bytes());
@@ -202,30 +209,17 @@ impl Frame {
         for (k, v) in self.channels().iter().enumerate() {
             out[HEADER + 8 * k..HEADER + 8 + 8 * k].copy_from_slice(&v.to_be_bytes());
         }
-        let crc = crc32(&out[..n - 4]);
-        out[n - 4..n].copy_from_slice(&crc.to_be_bytes());
-        Ok(n)
+        Ok(HEADER + 8 * self.len)
     }
 
     /// Encodes as an authenticated (version 3) frame under `key` into `out`; returns the
     /// number of bytes written.
     #[cfg(feature = "auth")]
     pub fn encode_signed(&self, key: &Key, out: &mut [u8]) -> Result<usize, FrameError> {
-        let n = OVERHEAD + 8 * self.len + TAG;
-        if self.len > MAX_CHANNELS {
-            return Err(FrameError::TooManyChannels);
-        }
-        if out.len() < n {
-            return Err(FrameError::BufferTooSmall);
-        }
-        // The version-2 encoding, then the version byte, the tag and the CRC over it all.
-        let body = self.encode(out)? - 4;
-        out[2] = VERSION_SIGNED;
+        let body = self.encode_body(out, VERSION_SIGNED, TAG)?;
         let t = tag(key, &out[..body]);
         out[body..body + TAG].copy_from_slice(&t);
-        let crc = crc32(&out[..n - 4]);
-        out[n - 4..n].copy_from_slice(&crc.to_be_bytes());
-        Ok(n)
+        Ok(seal(out, body + TAG))
     }
 
     /// Decodes one unauthenticated (version 2) datagram; every malformed input is an error,
@@ -334,6 +328,17 @@ pub enum FrameError {
     BufferTooSmall,
 }
 
+impl FrameError {
+    /// Whether the datagram failed authentication (counted as `unauthenticated`) rather than
+    /// its integrity (`corrupt`).
+    pub fn is_authentication(self) -> bool {
+        matches!(
+            self,
+            FrameError::BadTag | FrameError::Signed | FrameError::Unsigned
+        )
+    }
+}
+
 const CRC_TABLE: [u32; 256] = {
     let mut table = [0u32; 256];
     let mut i = 0;
@@ -353,6 +358,13 @@ const CRC_TABLE: [u32; 256] = {
     }
     table
 };
+
+/// Appends the CRC of `out[..len]` (its room checked by the caller); returns the frame's length.
+fn seal(out: &mut [u8], len: usize) -> usize {
+    let crc = crc32(&out[..len]);
+    out[len..len + 4].copy_from_slice(&crc.to_be_bytes());
+    len + 4
+}
 
 /// CRC-32 (IEEE 802.3, reflected, as in zlib and Ethernet).
 pub fn crc32(bytes: &[u8]) -> u32 {

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{load, report, Global, INTERNAL_ERROR, USER_ERROR};
+use super::common::{inputs, load, report, Global, INTERNAL_ERROR, USER_ERROR};
 
 /// The arguments of `icc build` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -102,8 +102,7 @@ pub fn run(args: Args, global: Global) -> u8 {
             }
         }
     }
-    let inputs: Vec<PathBuf> = map.files.iter().map(|f| f.path.clone()).collect();
-    if let Err(e) = icc::codegen::write_crate(&generated, &dir, force, &inputs) {
+    if let Err(e) = icc::codegen::write_crate(&generated, &dir, force, &inputs(&map)) {
         eprintln!("error: {e}");
         return USER_ERROR;
     }

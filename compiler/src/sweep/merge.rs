@@ -123,8 +123,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
         );
     }
     let axes = grid(&cols[1..controller_col], &keyed)?;
-    let controllers = check_complete(&keyed, controller_col, &axes)?;
-    whole_grid(&cols, &keyed, &axes)?;
+    let (controllers, points) = check_complete(&keyed, controller_col, &axes)?;
+    whole_grid(&cols, &keyed, points)?;
     let csv = out.join("sweep.csv");
     let mut text = header.clone();
     text.push('\n');
@@ -169,14 +169,13 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
 /// The grid read back from the rows is the whole grid every shard was cut from (its
 /// `grid_points` column): shards 0–2 of four on a one-axis grid hold a complete-looking grid of
 /// three points, and only the recorded size shows the fourth is missing.
-fn whole_grid(cols: &[&str], rows: &[(usize, Vec<String>)], axes: &[Axis]) -> Result<(), String> {
+fn whole_grid(cols: &[&str], rows: &[(usize, Vec<String>)], read: usize) -> Result<(), String> {
     let Some(col) = cols.iter().position(|c| *c == "grid_points") else {
         return Err(
             "the shards have no `grid_points` column: written by an older icc, run them again"
                 .into(),
         );
     };
-    let read = super::Grid::new(axes)?.len;
     for (k, r) in rows {
         let whole: usize = r[col]
             .parse()
@@ -234,12 +233,13 @@ fn grid(names: &[&str], rows: &[(usize, Vec<String>)]) -> Result<Vec<Axis>, Stri
 }
 
 /// Checks that the rows hold every point of the grid once, each point with the same
-/// controllers and the axis values its index decodes to; returns the controllers.
+/// controllers and the axis values its index decodes to; returns the controllers and the
+/// number of points.
 fn check_complete(
     rows: &[(usize, Vec<String>)],
     controller_col: usize,
     axes: &[Axis],
-) -> Result<Vec<String>, String> {
+) -> Result<(Vec<String>, usize), String> {
     let grid = super::Grid::new(axes)?;
     let mut controllers: Vec<String> = Vec::new();
     for (_, r) in rows.iter().take_while(|(k, _)| *k == rows[0].0) {
@@ -293,7 +293,7 @@ fn check_complete(
             ));
         }
     }
-    Ok(controllers)
+    Ok((controllers, grid.len))
 }
 
 #[cfg(test)]

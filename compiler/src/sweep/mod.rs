@@ -79,21 +79,19 @@ fn quantity_dim(text: &str, kind: Quantity) -> Result<(f64, Option<Dim>), String
     }
     let unit = unit.trim();
     let rate = Dim([0, 0, -1, 0]);
-    let parsed = parse_unit(unit);
-    if let (false, Err(e)) = (unit.is_empty(), &parsed) {
-        return Err(format!("`{t}`: {e}"));
-    }
-    let scale = match (unit, parsed.ok(), kind) {
-        ("", _, _) => Some(1.0),
-        (_, Some(u), Quantity::Threshold) => Some(u.scale),
-        (_, Some(u), Quantity::Time) if u.dim == Dim::TIME => Some(u.scale),
-        (_, Some(u), Quantity::Rate) if u.dim == rate => Some(u.scale),
+    let parsed = match parse_unit(unit) {
+        _ if unit.is_empty() => None,
+        Ok(u) => Some(u),
+        Err(e) => return Err(format!("`{t}`: {e}")),
+    };
+    let scale = match (parsed, kind) {
+        (None, _) => Some(1.0),
+        (Some(u), Quantity::Threshold) => Some(u.scale),
+        (Some(u), Quantity::Time) if u.dim == Dim::TIME => Some(u.scale),
+        (Some(u), Quantity::Rate) if u.dim == rate => Some(u.scale),
         _ => None,
     };
-    let dim = parse_unit(unit)
-        .ok()
-        .filter(|_| !unit.is_empty())
-        .map(|u| u.dim);
+    let dim = parsed.map(|u| u.dim);
     let Some(scale) = scale else {
         let expected = match kind {
             Quantity::Threshold => "a unit",

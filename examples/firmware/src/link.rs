@@ -43,10 +43,9 @@ impl RigLink {
     /// The command a datagram carries, if it is authentic, fresh and of `width` channels
     /// (into `u`); anything else is judged, counted and dropped.
     pub fn command(&mut self, datagram: &[u8], width: usize, now_us: u64, u: &mut [f64]) -> bool {
-        use ic_runtime::protocol::FrameError;
         let frame = match Frame::decode_with(datagram, Some(&self.key)) {
             Ok(f) => f,
-            Err(FrameError::BadTag | FrameError::Signed | FrameError::Unsigned) => {
+            Err(e) if e.is_authentication() => {
                 self.monitor.stats.unauthenticated += 1;
                 return false;
             }
