@@ -9,19 +9,9 @@ use nalgebra::SVector;
 #[cfg(feature = "rust-peers")]
 use crate::dense;
 use crate::timing::measure_pair;
-use crate::{
-    aug, fail, ops, peers, pendulum_inputs, rotpen, rotpen_filter, wanted, Options, TABLE,
-};
+use crate::{aug, fail, op, peers, pendulum_inputs, rotpen, rotpen_filter, wanted, Options, TABLE};
 #[cfg(feature = "rust-peers")]
 use ic_runtime::care::care;
-
-/// icc's op `name`, ready to time.
-pub fn op(name: &str) -> Box<dyn FnMut(u64)> {
-    match ops().into_iter().find(|(n, _)| *n == name) {
-        Some((_, op)) => op,
-        None => fail(&format!("no op `{name}`")),
-    }
-}
 
 /// `--pair A,B`: the two ops interleaved, and A's per-call time over B's.
 pub fn compare(o: &Options, a: &str, b: &str) {
@@ -388,7 +378,7 @@ fn run_casadi(
             checked.push(function);
         }
         let inp = pendulum_inputs();
-        let ours = self::op(op);
+        let ours = crate::op(op);
         let (icc, t, ratio) = if function == "ekf_step" {
             let mut filter = CasadiFilter::new();
             measure_pair(o.quick, ours, |k| {

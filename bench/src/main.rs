@@ -289,6 +289,14 @@ fn pendulum_inputs() -> Table<PendulumInput> {
     })
 }
 
+/// icc's op `name`, ready to time (the bench's table, [`ops`], read by the peers' modules).
+fn op(name: &str) -> Box<dyn FnMut(u64)> {
+    match ops().into_iter().find(|(n, _)| *n == name) {
+        Some((_, op)) => op,
+        None => fail(&format!("no op `{name}`")),
+    }
+}
+
 fn ops() -> Vec<Op> {
     let params = rotpen::Params::NOMINAL;
     let model = aug::Model { params };

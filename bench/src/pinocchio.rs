@@ -178,7 +178,7 @@ pub fn run(o: &Options) -> serde_json::Value {
             ));
         }
         let mut out = vec![0.0; n];
-        let (icc, t, ratio) = measure_pair(o.quick, crate::against::op(op), |k| {
+        let (icc, t, ratio) = measure_pair(o.quick, crate::op(op), |k| {
             let (q, qd, x) = inputs.at(k);
             peer.call(black_box(q), black_box(qd), black_box(x), &mut out);
             black_box(&out);

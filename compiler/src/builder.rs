@@ -5,7 +5,7 @@
 //! // in build.rs, inside `fn main()`:
 //! icc::Builder::new().compile("models/rotpen.icm").expect("valid model");
 //! // src/main.rs:
-//! // #[allow(clippy::all, non_snake_case, unused_parens)]
+//! // #[allow(clippy::all, non_snake_case)]
 //! // mod rotpen { include!(concat!(env!("OUT_DIR"), "/rotpen.rs")); }
 //! ```
 //! The host crate depends on `ic-runtime` and `nalgebra` (no_std, `libm`).
@@ -35,7 +35,11 @@ impl Builder {
     /// the error, so a build script can print them; cargo is told to rerun when the model changes.
     pub fn compile(&self, model: impl AsRef<Path>) -> Result<PathBuf, String> {
         let model = model.as_ref();
-        let (map, result) = crate::build(model, &crate::codegen::Options::default());
+        let options = crate::codegen::Options {
+            single_file: true,
+            ..Default::default()
+        };
+        let (map, result) = crate::build(model, &options);
         for file in &map.files {
             println!("cargo:rerun-if-changed={}", file.path.display());
         }
@@ -66,7 +70,14 @@ impl Builder {
         std::fs::create_dir_all(&out)
             .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
         let path = out.join(format!("{}.rs", generated.dir));
-        std::fs::write(&path, body).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        // Whole or not at all, as every file icc writes: cargo never `include!`s half a file.
+        let tmp = crate::output::sibling(&path, "tmp");
+        std::fs::write(&tmp, body)
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                format!("cannot write {}: {e}", path.display())
+            })?;
         Ok(path)
     }
 }

@@ -45,7 +45,7 @@ impl Derived {
     }
 
     /// Replaces the model's warnings (the operating-point checks add theirs after derivation).
-    pub(crate) fn set_warnings(&mut self, warnings: Vec<crate::Diagnostic>) {
+    pub(crate) fn set_warnings(&mut self, warnings: Vec<crate::diag::Diagnostic>) {
         self.model.warnings = warnings;
     }
 }

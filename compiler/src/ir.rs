@@ -14,6 +14,14 @@ use crate::diag::Span;
 /// A dense matrix of numbers, by rows.
 pub type Mat = Vec<Vec<f64>>;
 
+/// The most coordinates for which f's Jacobian is derived symbolically (for A(φ), B(φ), f_x,
+/// f_u and the estimators' augmented models): its code grows like N² (about 19,000 lines at
+/// 12 links, 87,000 at 24). Larger chains still have f by the articulated-body algorithm,
+/// and are linearised numerically.
+/// (The limit is the language's, so that `check` refuses what `mechanics` cannot derive without
+/// importing it.)
+pub const MAX_SYMBOLIC_JACOBIAN: usize = 12;
+
 /// Elementary functions of the expression language.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[allow(missing_docs)]
@@ -608,7 +616,29 @@ impl EstimatorKind {
     /// Whether it is a stochastic filter (Kalman, EKF, UKF) with a process noise Q, as
     /// opposed to a Luenberger observer.
     pub fn is_stochastic(&self) -> bool {
-        !matches!(self, EstimatorKind::Luenberger)
+        match self {
+            EstimatorKind::Luenberger => false,
+            EstimatorKind::Kalman | EstimatorKind::Ekf | EstimatorKind::Ukf { .. } => true,
+        }
+    }
+
+    /// Whether the estimator runs on the nonlinear model (augmented with what it estimates):
+    /// the EKF and the UKF. The Luenberger observer and the linear Kalman filter run on the
+    /// design model's linearisation with gains designed offline. Exhaustive, so that a new kind
+    /// says which it is.
+    pub fn is_nonlinear(self) -> bool {
+        match self {
+            EstimatorKind::Luenberger | EstimatorKind::Kalman => false,
+            EstimatorKind::Ekf | EstimatorKind::Ukf { .. } => true,
+        }
+    }
+
+    /// The sigma points' spread α of a sigma-point filter (the UKF), `None` for the others.
+    pub fn sigma_spread(self) -> Option<f64> {
+        match self {
+            EstimatorKind::Ukf { alpha, .. } => Some(alpha),
+            EstimatorKind::Luenberger | EstimatorKind::Kalman | EstimatorKind::Ekf => None,
+        }
     }
 
     /// The keyword.

@@ -27,7 +27,9 @@ pub mod diag;
 pub mod hardware;
 pub mod ir;
 pub mod json;
+pub mod linalg;
 pub mod mechanics;
+pub mod names;
 pub mod output;
 #[cfg(feature = "plot")]
 pub mod plotting;

@@ -54,7 +54,7 @@ pub fn linear_report(model: &Derived, plant: ir::PlantId, set: Option<&str>) -> 
         ca *= &a;
     }
     // Empty when they cannot be computed (the report says so).
-    let eigenvalues = crate::design::linalg::eigenvalues(&a).unwrap_or_default();
+    let eigenvalues = crate::linalg::eigenvalues(&a).unwrap_or_default();
     let symbolic = symbolic_entries(plant, &dynamics, &lin);
     LinearReport {
         plant: plant.name.clone(),

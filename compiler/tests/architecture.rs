@@ -10,7 +10,15 @@ use std::path::{Path, PathBuf};
 /// Every hand-written source file of the compiler, relative to `compiler/src`, with its code:
 /// comments and `#[cfg(test)]` tails removed, so that doc links and unit tests do not count.
 fn sources() -> BTreeMap<PathBuf, String> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    sources_of("compiler")
+}
+
+/// The hand-written source files of the workspace crate in directory `krate`, as [`sources`].
+fn sources_of(krate: &str) -> BTreeMap<PathBuf, String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(krate)
+        .join("src");
     let mut out = BTreeMap::new();
     let mut stack = vec![root.clone()];
     while let Some(dir) = stack.pop() {
@@ -179,6 +187,87 @@ fn the_module_graph_has_no_cycles() {
             None,
             "files of `{module}` import each other in a cycle"
         );
+    }
+}
+
+/// The runtime, the host library and the bench have no import cycle between their files
+/// either (`crate::a` in `b.rs` and `crate::b` in `a.rs`, or `super::` from a sibling).
+#[test]
+fn no_crate_of_the_workspace_has_an_import_cycle() {
+    for krate in ["runtime", "host", "bench"] {
+        let sources = sources_of(krate);
+        let modules: BTreeSet<String> = sources.keys().map(|p| parts(p)[0].clone()).collect();
+        let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+        for (path, code) in &sources {
+            let node = parts(path)[0].clone();
+            let mut deps = segments(code, "crate::");
+            if parts(path).len() == 1 {
+                deps.extend(segments(code, "super::"));
+            }
+            deps.retain(|d| *d != node && modules.contains(d) && d != "lib" && d != "main");
+            graph.entry(node).or_default().extend(deps);
+        }
+        assert!(
+            graph.len() > 3,
+            "{krate}: the walk found its files: {graph:?}"
+        );
+        assert_eq!(
+            cycle(&graph),
+            None,
+            "{krate}: files import each other in a cycle"
+        );
+    }
+}
+
+/// `check` is the first stage after parsing: it imports the shared vocabulary (the typed
+/// model, diagnostics, the syntax tree, the names a crate can carry, the numeric door) and no
+/// later stage, so that a stage's order is the import graph's.
+#[test]
+fn check_imports_no_later_stage() {
+    let shared = ["check", "diag", "ir", "syntax", "names", "linalg"];
+    let mut files = 0;
+    for (path, code) in sources() {
+        if !path.starts_with("check") {
+            continue;
+        }
+        files += 1;
+        let later: Vec<String> = segments(&code, "crate::")
+            .into_iter()
+            .filter(|m| !shared.contains(&m.as_str()))
+            .collect();
+        assert!(
+            later.is_empty(),
+            "{} imports {later:?}, a later stage",
+            path.display()
+        );
+    }
+    assert!(files > 10, "read check/");
+}
+
+/// Codegen prints the design stage's `Design`: it does not recompute a controller's sizes,
+/// delays, hold, weights or operating point by calling the design stage's functions.
+#[test]
+fn codegen_reads_the_design_rather_than_recomputing_it() {
+    let recomputing = [
+        "design::capacity",
+        "design::delay_samples",
+        "design::hold_spec",
+        "design::design_states",
+        "design::design_weight",
+        "design::equilibrium",
+        "design::offline",
+    ];
+    for (path, code) in sources() {
+        if !path.starts_with("codegen") {
+            continue;
+        }
+        for call in recomputing {
+            assert!(
+                !code.contains(call),
+                "{} calls {call}: read it from `Design`",
+                path.display()
+            );
+        }
     }
 }
 

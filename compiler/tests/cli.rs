@@ -207,7 +207,12 @@ fn build_writes_a_deterministic_crate_and_nothing_for_a_bad_model() {
         let res = icc(&["build", "models/standing.icm", "-o", out.to_str().unwrap()]);
         assert_eq!(code(&res), 0, "{}", String::from_utf8_lossy(&res.stderr));
     }
-    for file in ["Cargo.toml", "src/lib.rs", "src/model.rs"] {
+    for file in [
+        "Cargo.toml",
+        "src/lib.rs",
+        "src/model.rs",
+        "src/model/smh_kalman.rs",
+    ] {
         let (x, y) = (
             std::fs::read(a.join(file)).unwrap(),
             std::fs::read(b.join(file)).unwrap(),

@@ -287,6 +287,13 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
     {
         let dir = entry.path();
         let model = std::fs::read_to_string(dir.join("src/model.rs")).expect("model.rs");
+        // A crate without controllers has no module files.
+        let modules_text: String = std::fs::read_dir(dir.join("src/model"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|f| std::fs::read_to_string(f.path()).expect("a module's file"))
+            .collect();
         let toml = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
         let package = toml
             .lines()
@@ -296,7 +303,7 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
             .to_string();
         let krate = package.replace('-', "_");
         // A single-precision crate (`scalar f32`) steps in f32.
-        let real = if model.contains("ic_runtime::f32::") {
+        let real = if modules_text.contains("ic_runtime::f32::") {
             "f32"
         } else {
             "f64"
@@ -304,7 +311,7 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         // The crate-level modules are the controllers and the shared `estimation_N` models.
         let modules = model
             .lines()
-            .filter_map(|l| l.strip_prefix("pub mod ")?.strip_suffix(" {"))
+            .filter_map(|l| l.strip_prefix("pub mod ")?.strip_suffix(';'))
             .filter(|m| !m.starts_with("estimation_"));
         for module in modules {
             count += 1;

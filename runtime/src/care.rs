@@ -7,44 +7,10 @@ use super::dense::Mat;
 use super::Real;
 use super::{Error, Result};
 
-pub use super::lyapunov::{lyapunov, lyapunov_direct, lyapunov_sign, DIRECT_LYAPUNOV_MAX};
+pub use super::lyapunov::{lyapunov, lyapunov_direct, lyapunov_sign, sign, DIRECT_LYAPUNOV_MAX};
 
-/// Cap on sign-function iterations (quadratic convergence needs far fewer).
-const MAX_SIGN_ITERATIONS: usize = 100;
 /// Cap on Newton–Kleinman steps.
 const MAX_NEWTON_STEPS: usize = 30;
-
-/// sign(Z) by the scaled Newton iteration Z ← (Z/c + c·Z⁻¹)/2. Fails with `NotConverged` when Z
-/// has eigenvalues on (or numerically near) the imaginary axis.
-pub fn sign<const S: usize>(z: &Mat<S>) -> Result<Mat<S>> {
-    let mut z = z.finite()?;
-    for _ in 0..MAX_SIGN_ITERATIONS {
-        let inv = z.inverse()?;
-        let (nz, ni) = (frobenius(&z), frobenius(&inv));
-        let c = if nz > 0.0 {
-            super::math::sqrt(ni / nz)
-        } else {
-            1.0
-        };
-        let next = z.scale(0.5 * c).add(&inv.scale(0.5 / c))?.finite()?;
-        let change = next.sub(&z)?.norm1();
-        z = next;
-        if change <= super::tol::SIGN_CONVERGED * z.norm1() {
-            return Ok(z);
-        }
-    }
-    Err(Error::NotConverged)
-}
-
-fn frobenius<const S: usize>(m: &Mat<S>) -> Real {
-    let mut s = 0.0;
-    for i in 0..m.rows() {
-        for j in 0..m.cols() {
-            s += m.at(i, j) * m.at(i, j);
-        }
-    }
-    super::math::sqrt(s)
-}
 
 /// The stabilising solution of Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0 and the gain K = R⁻¹ Bᵀ P.
 #[derive(Clone, Copy, Debug)]
@@ -80,16 +46,9 @@ fn residual_matrix<const S: usize>(
     Ok((res, atp))
 }
 
-/// The Hamiltonian [[A, −G], [−Q, −Aᵀ]] of the CARE (G = BR⁻¹Bᵀ).
-pub fn hamiltonian<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
-    let n = a.rows();
-    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
-    h.set_block(0, 0, a)?;
-    h.set_block(0, n, &g.scale(-1.0))?;
-    h.set_block(n, 0, &q.scale(-1.0))?;
-    h.set_block(n, n, &a.transpose().scale(-1.0))?;
-    Ok(h)
-}
+/// The Hamiltonian of the CARE, shared with its Schur fallback (which owns it, so that the
+/// two solvers' modules import in one direction only).
+pub use super::schur::hamiltonian;
 
 /// Cold-start CARE by the sign function of the Hamiltonian
 /// H = [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]], then Newton–Kleinman polishing, on the balanced system

@@ -1,11 +1,46 @@
 //! Lyapunov equations Fᵀ X + X F + Q = 0 for small dense systems: directly (the symmetric
-//! unknowns by LU) up to [`DIRECT_LYAPUNOV_MAX`] states, by the matrix sign function above. The
-//! Newton–Kleinman steps of the Riccati solvers ([`super::care`]) are one solve each.
+//! unknowns by LU) up to [`DIRECT_LYAPUNOV_MAX`] states, beyond by the matrix sign function
+//! ([`sign`], which the Riccati solvers share). The Newton–Kleinman steps of the Riccati
+//! solvers ([`super::care`]) are one solve each.
 
-use super::care::sign;
 use super::dense::Mat;
 use super::Real;
 use super::{Error, Result};
+
+/// Cap on sign-function iterations (quadratic convergence needs far fewer).
+const MAX_SIGN_ITERATIONS: usize = 100;
+
+/// sign(Z) by the scaled Newton iteration Z ← (Z/c + c·Z⁻¹)/2. Fails with `NotConverged` when Z
+/// has eigenvalues on (or numerically near) the imaginary axis.
+pub fn sign<const S: usize>(z: &Mat<S>) -> Result<Mat<S>> {
+    let mut z = z.finite()?;
+    for _ in 0..MAX_SIGN_ITERATIONS {
+        let inv = z.inverse()?;
+        let (nz, ni) = (frobenius(&z), frobenius(&inv));
+        let c = if nz > 0.0 {
+            super::math::sqrt(ni / nz)
+        } else {
+            1.0
+        };
+        let next = z.scale(0.5 * c).add(&inv.scale(0.5 / c))?.finite()?;
+        let change = next.sub(&z)?.norm1();
+        z = next;
+        if change <= super::tol::SIGN_CONVERGED * z.norm1() {
+            return Ok(z);
+        }
+    }
+    Err(Error::NotConverged)
+}
+
+fn frobenius<const S: usize>(m: &Mat<S>) -> Real {
+    let mut s = 0.0;
+    for i in 0..m.rows() {
+        for j in 0..m.cols() {
+            s += m.at(i, j) * m.at(i, j);
+        }
+    }
+    super::math::sqrt(s)
+}
 
 /// Largest n solved by the direct (Kronecker) Lyapunov method; larger systems use the sign
 /// function.

@@ -306,6 +306,17 @@ pub fn eigenvalues<const S: usize>(m: &Mat<S>, out: &mut [(Real, Real)]) -> Resu
     Ok(())
 }
 
+/// The Hamiltonian [[A, −G], [−Q, −Aᵀ]] of the CARE (G = BR⁻¹Bᵀ).
+pub fn hamiltonian<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    let n = a.rows();
+    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
+    h.set_block(0, 0, a)?;
+    h.set_block(0, n, &g.scale(-1.0))?;
+    h.set_block(n, 0, &q.scale(-1.0))?;
+    h.set_block(n, n, &a.transpose().scale(-1.0))?;
+    Ok(h)
+}
+
 /// The stabilising solution P of Aᵀ P + P A − P G P + Q = 0 (G = B R⁻¹ Bᵀ given), by the
 /// ordered Schur method. `NotStabilizable` when the Hamiltonian has an eigenvalue within
 /// 100 ε‖H‖ of the imaginary axis (no stabilising solution, or none that can be told apart from
@@ -319,7 +330,7 @@ pub fn care_schur<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<
         return Err(Error::BadDimensions);
     }
     let n = n.min(S / 2);
-    let h = super::care::hamiltonian(a, g, q)?.finite()?;
+    let h = hamiltonian(a, g, q)?.finite()?;
     let norm = h.norm1();
     let (mut t, mut z) = schur(&h)?;
     let m = 2 * n;

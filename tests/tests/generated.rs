@@ -74,6 +74,23 @@ fn checked_in_crates_are_up_to_date() {
             );
         }
         assert!(fresh.files.iter().any(|(_, t)| t.contains("#![no_std]")));
+        // No file of an earlier generation is left behind (a controller since removed).
+        let sources = |dir: &Path| -> Vec<std::path::PathBuf> {
+            std::fs::read_dir(dir)
+                .map(|d| d.flatten().map(|e| e.path()).collect())
+                .unwrap_or_default()
+        };
+        for on_disk in sources(&dir.join("src"))
+            .into_iter()
+            .chain(sources(&dir.join("src/model")))
+        {
+            let rel = on_disk.strip_prefix(&dir).expect("under the crate");
+            assert!(
+                on_disk.is_dir() || fresh.files.iter().any(|(p, _)| p == rel),
+                "{} is not generated any more: remove it",
+                on_disk.display()
+            );
+        }
     }
 }
 
@@ -407,8 +424,16 @@ fn emitted_rust_for_the_standing_model() {
         &icc::codegen::Options::default(),
     )
     .unwrap();
-    insta::assert_snapshot!("standing_lib_rs", &g.files[1].1);
-    insta::assert_snapshot!("standing_model_rs", &g.files[2].1);
+    let file = |path: &str| {
+        g.files
+            .iter()
+            .find(|(p, _)| p == Path::new(path))
+            .map(|(_, t)| t.as_str())
+            .expect(path)
+    };
+    insta::assert_snapshot!("standing_lib_rs", file("src/lib.rs"));
+    insta::assert_snapshot!("standing_model_rs", file("src/model.rs"));
+    insta::assert_snapshot!("standing_smh_kalman_rs", file("src/model/smh_kalman.rs"));
 }
 
 /// The generated `aba` against a second algorithm: TUlip's `f` (the adjugate inverse of M, the
@@ -536,4 +561,39 @@ fn standing_observers_are_the_runtime_design_and_the_exact_discretisation() {
     let e = block_exp(&dyn_matrix(&k::A0), &dyn_matrix(&k::B0), k::SAMPLE);
     near(&k::OBSERVER_PHI, &e, 0);
     near(&k::OBSERVER_GAMMA, &e, 4);
+}
+
+/// The checked-in crates read as a person would write them: no `2usize` literals, no
+/// `let _ = (x, u, p);` to silence arguments a function does not read (they are `_u`), and
+/// no `unused_parens` allowance (rustc's lint then checks, in every workspace build, that
+/// no parenthesis is redundant).
+#[test]
+fn generated_code_has_no_suffixes_silenced_arguments_or_allowed_parens() {
+    let mut files = 0;
+    for (_, dir) in CRATES {
+        let src = Path::new("../generated").join(dir).join("src");
+        let modules = std::fs::read_dir(src.join("model"))
+            .map(|d| d.flatten().map(|e| e.path()).collect::<Vec<_>>())
+            .unwrap_or_default();
+        for path in [src.join("lib.rs"), src.join("model.rs")]
+            .into_iter()
+            .chain(modules)
+        {
+            let text = std::fs::read_to_string(&path).expect("a source file");
+            let suffixed = text
+                .match_indices("usize")
+                .filter(|(i, _)| text[..*i].ends_with(|c: char| c.is_ascii_digit()))
+                .count();
+            assert_eq!(
+                suffixed,
+                0,
+                "{}: integer literals with a usize suffix",
+                path.display()
+            );
+            assert!(!text.contains("let _ = ("), "{}", path.display());
+            assert!(!text.contains("unused_parens"), "{}", path.display());
+            files += 1;
+        }
+    }
+    assert!(files > 3 * CRATES.len(), "{files} files read");
 }

@@ -7,6 +7,7 @@ pub mod dims;
 mod expr;
 mod plant;
 pub mod plant_dims;
+mod scalar;
 pub mod scenario;
 mod series;
 mod stop;
@@ -15,12 +16,13 @@ pub mod units;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use crate::codegen::names;
 use crate::diag::{suggest, Diagnostic, SourceMap, Span};
 use crate::ir::{Mat, Model};
+use crate::names;
 use crate::syntax::{self, ast};
 
 pub use expr::{Binding, Scope};
+pub use scalar::{scalar_refusal, F32_MIN_UKF_ALPHA};
 
 /// Largest source file accepted, bytes (documented in docs/language.md).
 pub const MAX_FILE_BYTES: usize = 16 << 20;
@@ -309,7 +311,7 @@ impl Checker {
         self.c_symbols_distinct();
         let scalar = self.model.scalar();
         self.diags
-            .extend(crate::codegen::scalar::refusal(&self.model, scalar));
+            .extend(scalar::scalar_refusal(&self.model, scalar));
         for item in items {
             if let ast::Item::Scenario(b) = item {
                 if self.model.scenario(&b.name.name).is_some() {
@@ -465,7 +467,7 @@ impl Checker {
         }
         let dm = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
         // NaN when the eigenvalues cannot be computed, which fails both tests below.
-        let min = crate::design::linalg::symmetric_eigen(&dm).map_or(f64::NAN, |e| {
+        let min = crate::linalg::symmetric_eigen(&dm).map_or(f64::NAN, |e| {
             e.eigenvalues.iter().fold(f64::INFINITY, |a, &x| a.min(x))
         });
         let tol = 1e-12 * norm;

@@ -76,7 +76,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         runtime_path,
         c_abi,
         scalar,
-        package: None,
+        ..Default::default()
     };
     let generated = match icc::codegen::generate(&model, &file, &options) {
         Ok(g) => g,

@@ -12,8 +12,8 @@ use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
 use super::items::crate_name;
-use super::names::ident;
 use crate::ir::{self, Model};
+use crate::names::ident;
 
 /// The C name prefix of controller `c` of `plant`: `icc_<plant>_<controller>`.
 fn prefix(plant: &ir::Plant, c: &ir::Controller) -> String {
@@ -69,8 +69,8 @@ pub fn files(
 
         #(#fns)*
     };
-    let file: syn::File =
-        syn::parse2(lib).map_err(|e| format!("internal error: the C ABI does not parse: {e}"))?;
+    let file: syn::File = syn::parse2(super::unsuffixed(lib))
+        .map_err(|e| format!("internal error: the C ABI does not parse: {e}"))?;
     let lib_rs = format!("// {banner}\n{}", prettyplease::unparse(&file));
     let cargo = format!(
         "# {banner}\n[package]\nname = \"{package}-capi\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\ndescription = \"C ABI of {package}: a static library and include/{}.h\"\n\n[lib]\nname = \"{}_capi\"\ncrate-type = [\"staticlib\"]\n\n[dependencies]\n{package} = {{ path = \"..\" }}\n\n[profile.dev]\npanic = \"abort\"\n\n[profile.release]\npanic = \"abort\"\nlto = true\ncodegen-units = 1\n\n# Its own workspace: built on its own, wherever the crate is.\n[workspace]\n",
@@ -451,7 +451,7 @@ fn header(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::codegen::names::c_symbols;
+    use crate::names::c_symbols;
 
     /// The C ABI defines per controller exactly the symbols `names::c_symbols` lists (which
     /// the check keeps distinct between controllers), and nothing else per controller.

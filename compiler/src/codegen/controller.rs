@@ -26,20 +26,18 @@ pub fn controller_items(
         .design_of(c)
         .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?;
     let lin = &design.linearization;
-    let (l, m) = (crate::design::design_states(model, c), plant.inputs.len());
-    let (hold_spec, nh) = hold_spec(c, l, m);
-    let (delay_steps, s_steps) = crate::design::delay_samples(c);
+    let (l, m) = (design.states, plant.inputs.len());
+    let (hold_spec, nh) = hold_spec(design.hold, l, m);
+    let (delay_steps, s_steps) = design.delay_samples;
     let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, l);
     let (integral_consts, problem) = design_problem(c, &hold_spec);
     let (saturate, finish) = loop_settings(plant, c);
-    let cap = crate::design::capacity(model, c);
+    let cap = design.capacity;
     let dcap = delay_steps + s_steps + 1;
     let consts = design_consts(lin, &trigger_weights);
     let (discrete_consts, matrices) = discrete_design(&design.offline.discrete);
-    // The operating point of the *controlled* plant at the design parameters (u_eq: the RNEA
-    // torques of (4.14) for a chain), whatever model the design uses.
-    let op = crate::design::equilibrium(plant, model.dynamics(c.plant), &c.params);
-    let op_consts = operating_consts(&op);
+    let op = &design.operating_point;
+    let op_consts = operating_consts(op);
     let (model_val, estimator_consts, filter, estimator) =
         estimator_parts(plant, c, has_aug, design.offline.observer.as_ref(), &op.x)?;
     // The estimation model and its state size: the augmented model of an EKF/UKF, or none.
@@ -51,6 +49,10 @@ pub fn controller_items(
         ),
     };
 
+    let new_doc = match design.offline.observer {
+        Some(_) => " Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor, the linear estimator), which icc computed offline in f64: the `DESIGN_*` and `OBSERVER_*` constants.",
+        None => " Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.",
+    };
     let policy = policy(c.redesign);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi);
     Ok(quote! {
@@ -72,9 +74,7 @@ pub fn controller_items(
         }
         #rebuild
         #saturate
-        /// Assembles the controller from its design at the design parameters (LQR, steady
-        /// state, hold, predictor, a linear estimator), which icc computed offline in f64: the
-        /// `DESIGN_*` and `OBSERVER_*` constants.
+        #[doc = #new_doc]
         /// Redesigns at run time start from it. Every failure is an error, never a panic.
         pub fn new() -> ic_runtime::Result<Controller> {
             #problem
@@ -242,8 +242,8 @@ fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, Toke
 }
 
 /// The hold's specification for the runtime's design and its number of states n_h.
-fn hold_spec(c: &ir::Controller, n: usize, m: usize) -> (TokenStream, usize) {
-    match crate::design::hold_spec(&c.law) {
+fn hold_spec(hold: HoldSpec, n: usize, m: usize) -> (TokenStream, usize) {
+    match hold {
         HoldSpec::SystemMatched => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
         HoldSpec::Tapping {
             pole,
@@ -338,7 +338,13 @@ fn estimator_parts(
         Some(e) if has_aug => {
             let estimator = match e.kind {
                 EstimatorKind::Ukf { .. } => quote!(ic_runtime::adaptive::Estimator::Ukf(UKF)),
-                _ => quote!(ic_runtime::adaptive::Estimator::Ekf),
+                EstimatorKind::Ekf => quote!(ic_runtime::adaptive::Estimator::Ekf),
+                EstimatorKind::Luenberger | EstimatorKind::Kalman => {
+                    return Err(format!(
+                        "internal error: controller `{}`: a linear estimator on an augmented model",
+                        c.name
+                    ))
+                }
             };
             (
                 quote!(Model {
@@ -461,7 +467,7 @@ fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStre
     };
     let n = plant.states.len();
     let sets = e.estimated.iter().enumerate().map(|(k, &pi)| {
-        let field = super::names::ident(&plant.params[pi].name);
+        let field = crate::names::ident(&plant.params[pi].name);
         let idx = n + k;
         match e.reading {
             ParamReading::Value => quote!(p.#field = x[#idx];),

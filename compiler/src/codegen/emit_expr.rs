@@ -37,17 +37,99 @@ pub fn number(v: f64) -> TokenStream {
     }
 }
 
-/// `(a * b * c)`.
-fn product(items: &[TokenStream]) -> TokenStream {
-    let mut it = items.iter();
-    let Some(first) = it.next() else {
-        return quote!(1.0);
+/// How tightly an emitted expression binds, for parenthesising only where Rust's precedence
+/// and left associativity would read the tokens as another tree: `a + b * c`, `a - (b + c)`,
+/// `a * (b * c)`, `x / (y * z)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Prec {
+    /// `a + b - c`.
+    Sum,
+    /// `a * b / c`.
+    Product,
+    /// `-a`, `-1.5`.
+    Unary,
+    /// A name, a literal, an index, a call, a parenthesised group.
+    Atom,
+}
+
+/// An emitted expression and how tightly it binds.
+#[derive(Clone)]
+struct Emitted {
+    tokens: TokenStream,
+    prec: Prec,
+}
+
+impl Emitted {
+    fn atom(tokens: TokenStream) -> Emitted {
+        Emitted {
+            tokens,
+            prec: Prec::Atom,
+        }
+    }
+
+    /// The tokens, parenthesised unless they bind at least as tightly as `min`.
+    fn at_least(&self, min: Prec) -> TokenStream {
+        let t = &self.tokens;
+        if self.prec >= min {
+            t.clone()
+        } else {
+            quote!((#t))
+        }
+    }
+}
+
+/// A number inside an expression: `-1.5` (unary) rather than [`number`]'s `(-1.5)`.
+fn number_in(v: f64) -> Emitted {
+    if v.is_finite() && (v < 0.0 || (v == 0.0 && v.is_sign_negative())) {
+        let lit = Literal::f64_unsuffixed(v.abs());
+        return Emitted {
+            tokens: quote!(-#lit),
+            prec: Prec::Unary,
+        };
+    }
+    Emitted::atom(number(v))
+}
+
+/// `a * b * c`, left to right (a later factor that is itself a product is parenthesised, as
+/// floating-point products do not associate).
+fn product(items: &[Emitted]) -> Emitted {
+    let Some((first, rest)) = items.split_first() else {
+        return Emitted::atom(quote!(1.0));
     };
-    let mut out = first.clone();
-    for x in it {
+    if rest.is_empty() {
+        return first.clone();
+    }
+    let mut out = first.at_least(Prec::Product);
+    for x in rest {
+        let x = x.at_least(Prec::Unary);
         out = quote!(#out * #x);
     }
-    quote!((#out))
+    Emitted {
+        tokens: out,
+        prec: Prec::Product,
+    }
+}
+
+/// A product whose first factor is −1 written as a negation: `-a * b` for `-1.0 * a * b`
+/// (the same number: negation is exact, and (−a)·b = −(a·b) = (−1·a)·b in IEEE arithmetic).
+fn signed_product(items: &[Emitted], minus_one: bool) -> Emitted {
+    match items.split_first() {
+        Some((first, rest)) if minus_one && first.prec == Prec::Atom => {
+            let t = &first.tokens;
+            let mut all = vec![Emitted {
+                tokens: quote!(-#t),
+                prec: Prec::Unary,
+            }];
+            all.extend(rest.iter().cloned());
+            product(&all)
+        }
+        _ if minus_one => {
+            let mut all = vec![number_in(-1.0)];
+            all.extend(items.iter().cloned());
+            product(&all)
+        }
+        _ => product(items),
+    }
 }
 
 struct Emitter<'a> {
@@ -90,59 +172,46 @@ impl<'a> Emitter<'a> {
         }
     }
 
-    fn expr(&self, id: Id) -> TokenStream {
+    fn expr(&self, id: Id) -> Emitted {
         if let Some(t) = self.temps.get(&id) {
-            return quote!(#t);
+            return Emitted::atom(quote!(#t));
         }
         self.build(id)
     }
 
     /// The expression of a node, its children through `expr`.
-    fn build(&self, id: Id) -> TokenStream {
+    fn build(&self, id: Id) -> Emitted {
         let g = self.graph;
         match g.node(id) {
-            Node::Num(bits) => number(f64::from_bits(*bits)),
-            Node::Var(v) => (self.leaf)(*v),
-            Node::Add(ts) => {
-                let mut out = TokenStream::new();
-                for (k, &t) in ts.iter().enumerate() {
-                    match self.negated(t) {
-                        Some(body) if k > 0 => out.extend(quote!(- #body)),
-                        _ => {
-                            let e = self.expr(t);
-                            if k == 0 {
-                                out.extend(e);
-                            } else {
-                                out.extend(quote!(+ #e));
-                            }
-                        }
-                    }
-                }
-                quote!((#out))
-            }
+            Node::Num(bits) => number_in(f64::from_bits(*bits)),
+            Node::Var(v) => Emitted::atom((self.leaf)(*v)),
+            Node::Add(ts) => self.sum(ts),
             Node::Mul(fs) => self.product_expr(id, fs),
             Node::Pow(b, e) => match g.as_num(*e) {
                 Some(k) if k.fract() == 0.0 && k.abs() <= 4.0 => {
                     if let Some(p) = (k < 0.0).then(|| self.reciprocal_power(*b, -k)).flatten() {
                         p
                     } else if k < 0.0 {
-                        let d = self.int_pow(*b, -k);
-                        quote!((1.0 / #d))
+                        let d = self.int_pow(*b, -k).at_least(Prec::Unary);
+                        Emitted {
+                            tokens: quote!(1.0 / #d),
+                            prec: Prec::Product,
+                        }
                     } else {
                         self.int_pow(*b, k)
                     }
                 }
                 Some(0.5) => {
-                    let b = self.expr(*b);
-                    quote!(ic_runtime::math::sqrt(#b))
+                    let b = self.expr(*b).tokens;
+                    Emitted::atom(quote!(ic_runtime::math::sqrt(#b)))
                 }
                 _ => {
-                    let (b, e) = (self.expr(*b), self.expr(*e));
-                    quote!(ic_runtime::libm::pow(#b, #e))
+                    let (b, e) = (self.expr(*b).tokens, self.expr(*e).tokens);
+                    Emitted::atom(quote!(ic_runtime::libm::pow(#b, #e)))
                 }
             },
             Node::Call(f, x) => {
-                let x = self.expr(*x);
+                let x = self.expr(*x).tokens;
                 let name = format_ident!(
                     "{}",
                     match f {
@@ -155,17 +224,56 @@ impl<'a> Emitter<'a> {
                         Func::Abs => "fabs",
                     }
                 );
-                quote!(ic_runtime::libm::#name(#x))
+                Emitted::atom(quote!(ic_runtime::libm::#name(#x)))
             }
+        }
+    }
+
+    /// `a + b - c`, left to right: a later term that is a sum is parenthesised; a term that is
+    /// −1 · rest or a negative number is subtracted (x + (−y) and x − y are the same number).
+    fn sum(&self, ts: &[Id]) -> Emitted {
+        if let [only] = ts {
+            return self.expr(*only);
+        }
+        let mut out = TokenStream::new();
+        for (k, &t) in ts.iter().enumerate() {
+            if k == 0 {
+                out.extend(self.expr(t).tokens);
+                continue;
+            }
+            if let Some(body) = self.negated(t) {
+                let body = body.at_least(Prec::Product);
+                out.extend(quote!(- #body));
+                continue;
+            }
+            match self
+                .graph
+                .as_num(t)
+                .filter(|_| !self.temps.contains_key(&t))
+            {
+                Some(v) if v.is_finite() && v < 0.0 => {
+                    let lit = Literal::f64_unsuffixed(-v);
+                    out.extend(quote!(- #lit));
+                }
+                _ => {
+                    let e = self.expr(t).at_least(Prec::Product);
+                    out.extend(quote!(+ #e));
+                }
+            }
+        }
+        Emitted {
+            tokens: out,
+            prec: Prec::Sum,
         }
     }
 
     /// A product: its factors (as rewritten over the bound pairs), with negative integer
     /// powers as a denominator or as factors of a bound reciprocal.
-    fn product_expr(&self, id: Id, fs: &[Id]) -> TokenStream {
+    fn product_expr(&self, id: Id, fs: &[Id]) -> Emitted {
         let g = self.graph;
         let (mut num, mut den) = (Vec::new(), Vec::new());
-        for f in self.factors(id, fs) {
+        let mut minus_one = false;
+        for (k, f) in self.factors(id, fs).into_iter().enumerate() {
             let f = match f {
                 Factor::Pair(k) => {
                     num.push(self.pair_expr(k));
@@ -174,6 +282,9 @@ impl<'a> Emitter<'a> {
                 Factor::Node(f) => f,
             };
             match g.node(f) {
+                Node::Num(_) if k == 0 && g.is_num(f, -1.0) && !self.temps.contains_key(&f) => {
+                    minus_one = true;
+                }
                 Node::Pow(..) if self.temps.contains_key(&f) => num.push(self.expr(f)),
                 Node::Pow(b, e) if g.as_num(*e).is_some_and(|k| k < 0.0 && k.fract() == 0.0) => {
                     let k = -g.as_num(*e).unwrap_or(-1.0);
@@ -185,18 +296,17 @@ impl<'a> Emitter<'a> {
                 _ => num.push(self.expr(f)),
             }
         }
-        let num = if num.is_empty() {
-            quote!(1.0)
-        } else {
-            product(&num)
-        };
+        let num = signed_product(&num, minus_one);
         if den.is_empty() {
-            quote!((#num))
-        } else {
-            {
-                let den = product(&den);
-                quote!((#num / #den))
-            }
+            return num;
+        }
+        let (n, d) = (
+            num.at_least(Prec::Product),
+            product(&den).at_least(Prec::Unary),
+        );
+        Emitted {
+            tokens: quote!(#n / #d),
+            prec: Prec::Product,
         }
     }
 
@@ -209,38 +319,38 @@ impl<'a> Emitter<'a> {
     }
 
     /// The name of pair k, binding it (and the pairs it is made of) on first use.
-    fn pair_expr(&self, k: u32) -> TokenStream {
+    fn pair_expr(&self, k: u32) -> Emitted {
         if let Some(name) = self.pair_names.borrow().get(&k) {
-            return quote!(#name);
+            return Emitted::atom(quote!(#name));
         }
         let (a, b) = self.pairing.pairs[k as usize];
         let factor = |f: Factor| match f {
             Factor::Pair(j) => self.pair_expr(j),
             Factor::Node(id) => self.expr(id),
         };
-        let (a, b) = (factor(a), factor(b));
+        let e = product(&[factor(a), factor(b)]).tokens;
         let name = format_ident!("pr{}", k);
-        self.pending.borrow_mut().push(quote!(let #name = #a * #b;));
+        self.pending.borrow_mut().push(quote!(let #name = #e;));
         self.pair_names.borrow_mut().insert(k, name.clone());
-        quote!(#name)
+        Emitted::atom(quote!(#name))
     }
 
     /// b^(−k) as k factors of the temporary 1/b, if there is one.
-    fn reciprocal_power(&self, b: Id, k: f64) -> Option<TokenStream> {
+    fn reciprocal_power(&self, b: Id, k: f64) -> Option<Emitted> {
         let r = self.reciprocals.get(&b)?;
-        let parts: Vec<TokenStream> = (0..k as usize).map(|_| quote!(#r)).collect();
+        let parts: Vec<Emitted> = (0..k as usize).map(|_| Emitted::atom(quote!(#r))).collect();
         Some(product(&parts))
     }
 
     /// b^k for a positive integer k as a product (the base is a temporary or a leaf).
-    fn int_pow(&self, b: Id, k: f64) -> TokenStream {
+    fn int_pow(&self, b: Id, k: f64) -> Emitted {
         let base = self.expr(b);
-        let parts: Vec<TokenStream> = (0..k as usize).map(|_| base.clone()).collect();
+        let parts: Vec<Emitted> = (0..k as usize).map(|_| base.clone()).collect();
         product(&parts)
     }
 
     /// If `t` is −1 · rest, the expression of rest.
-    fn negated(&self, t: Id) -> Option<TokenStream> {
+    fn negated(&self, t: Id) -> Option<Emitted> {
         if self.temps.contains_key(&t) {
             return None;
         }
@@ -250,7 +360,7 @@ impl<'a> Emitter<'a> {
         if !self.graph.is_num(fs[0], -1.0) {
             return None;
         }
-        let rest: Vec<TokenStream> = self
+        let rest: Vec<Emitted> = self
             .factors(t, fs)
             .into_iter()
             .filter(|&f| f != Factor::Node(fs[0]))
@@ -343,7 +453,7 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
             if em.temps.contains_key(&id) {
                 continue;
             }
-            let arg = em.expr(x);
+            let arg = em.expr(x).tokens;
             lets.append(&mut em.pending.borrow_mut());
             let twin = format_ident!("t{}_", k);
             let (s_name, c_name) = if matches!(graph.node(id), Node::Call(Func::Sin, _)) {
@@ -356,7 +466,7 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
             em.temps.insert(other, twin);
             continue;
         }
-        let e = em.build(id);
+        let e = em.build(id).tokens;
         lets.append(&mut em.pending.borrow_mut());
         lets.push(quote!(let #name = #e;));
         if let Node::Pow(b, x) = graph.node(id) {
@@ -366,7 +476,7 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
         }
         em.temps.insert(id, name);
     }
-    let exprs = roots.iter().map(|&r| em.expr(r)).collect();
+    let exprs = roots.iter().map(|&r| em.expr(r).tokens).collect();
     lets.append(&mut em.pending.borrow_mut());
     (lets, exprs)
 }
@@ -380,4 +490,220 @@ pub(super) fn matrix_const(name: &str, doc: &str, m: &crate::ir::Mat) -> TokenSt
         quote!([#(#vals),*])
     });
     quote!(#[doc = #doc] pub const #name: [[f64; #c]; #r] = [#(#rows),*];)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sym::Values;
+    use std::collections::HashMap;
+
+    /// The value of printed Rust as Rust parses it (syn's tree follows Rust's precedence and
+    /// associativity): the names bound so far, `x[i]`, literals, `+ - * /`, unary `-`, groups
+    /// and the libm calls the emitter writes.
+    fn value(e: &syn::Expr, env: &HashMap<String, f64>, x: &[f64]) -> f64 {
+        use syn::{BinOp, Expr, Lit};
+        match e {
+            Expr::Paren(p) => value(&p.expr, env, x),
+            Expr::Group(g) => value(&g.expr, env, x),
+            Expr::Lit(l) => match &l.lit {
+                Lit::Float(f) => f.base10_parse().expect("a float"),
+                Lit::Int(i) => i.base10_parse::<i64>().expect("an integer") as f64,
+                other => panic!("literal {}", quote!(#other)),
+            },
+            Expr::Path(p) => env[&quote!(#p).to_string()],
+            Expr::Index(i) => {
+                let Expr::Lit(syn::ExprLit {
+                    lit: Lit::Int(k), ..
+                }) = &*i.index
+                else {
+                    panic!("index {}", quote!(#i));
+                };
+                x[k.base10_parse::<usize>().expect("an index")]
+            }
+            Expr::Unary(u) => -value(&u.expr, env, x),
+            Expr::Binary(b) => {
+                let (l, r) = (value(&b.left, env, x), value(&b.right, env, x));
+                match b.op {
+                    BinOp::Add(_) => l + r,
+                    BinOp::Sub(_) => l - r,
+                    BinOp::Mul(_) => l * r,
+                    BinOp::Div(_) => l / r,
+                    ref op => panic!("operator {}", quote!(#op)),
+                }
+            }
+            Expr::Call(c) => {
+                let Expr::Path(f) = &*c.func else {
+                    panic!("call {}", quote!(#c))
+                };
+                let name = f.path.segments.last().expect("a name").ident.to_string();
+                let args: Vec<f64> = c.args.iter().map(|a| value(a, env, x)).collect();
+                match (name.as_str(), args.as_slice()) {
+                    ("sin", [a]) => a.sin(),
+                    ("cos", [a]) => a.cos(),
+                    ("tan", [a]) => a.tan(),
+                    ("exp", [a]) => a.exp(),
+                    ("log", [a]) => a.ln(),
+                    ("sqrt", [a]) => a.sqrt(),
+                    ("fabs", [a]) => a.abs(),
+                    ("pow", [a, b]) => a.powf(*b),
+                    other => panic!("function {other:?}"),
+                }
+            }
+            other => panic!("expression {}", quote!(#other)),
+        }
+    }
+
+    /// Runs a printed block: its `let`s in order (`sincos` binds two names), then the roots.
+    fn run(lets: &[TokenStream], exprs: &[TokenStream], x: &[f64]) -> Vec<f64> {
+        let mut env = HashMap::new();
+        for l in lets {
+            let syn::Stmt::Local(local) = syn::parse2::<syn::Stmt>(l.clone()).expect("a let")
+            else {
+                panic!("not a let: {l}");
+            };
+            let init = &local.init.as_ref().expect("an initialiser").expr;
+            match &local.pat {
+                syn::Pat::Ident(p) => {
+                    let v = value(init, &env, x);
+                    env.insert(p.ident.to_string(), v);
+                }
+                syn::Pat::Tuple(t) => {
+                    let syn::Expr::Call(c) = &**init else {
+                        panic!("{l}")
+                    };
+                    let a = value(&c.args[0], &env, x);
+                    let names: Vec<String> =
+                        t.elems.iter().map(|p| quote!(#p).to_string()).collect();
+                    env.insert(names[0].clone(), a.sin());
+                    env.insert(names[1].clone(), a.cos());
+                }
+                other => panic!("pattern {}", quote!(#other)),
+            }
+        }
+        exprs
+            .iter()
+            .map(|e| value(&syn::parse2(e.clone()).expect("an expression"), &env, x))
+            .collect()
+    }
+
+    /// A random expression over x[0..4] of the shapes the printer must group: sums and
+    /// differences of products, negations, quotients, integer powers (negative too), calls.
+    fn random_expr(g: &mut Graph, seed: &mut u64, depth: u32) -> Id {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let pick = (*seed >> 33) % if depth == 0 { 3 } else { 11 };
+        let sub = |g: &mut Graph, seed: &mut u64| random_expr(g, seed, depth.saturating_sub(1));
+        match pick {
+            0 | 1 => g.var(Var::State(((*seed >> 40) % 4) as u32)),
+            2 => g.num([-1.0, 2.5, -0.75, 3.0][((*seed >> 45) % 4) as usize]),
+            3 => {
+                let (a, b) = (sub(g, seed), sub(g, seed));
+                g.add2(a, b)
+            }
+            4 => {
+                let (a, b) = (sub(g, seed), sub(g, seed));
+                g.sub(a, b)
+            }
+            5 => {
+                let a = sub(g, seed);
+                g.neg(a)
+            }
+            6 | 7 => {
+                let (a, b) = (sub(g, seed), sub(g, seed));
+                g.mul2(a, b)
+            }
+            8 => {
+                let (a, b) = (sub(g, seed), sub(g, seed));
+                let seven = g.num(7.0);
+                let b = g.add2(b, seven);
+                g.div(a, b)
+            }
+            9 => {
+                let a = sub(g, seed);
+                g.powi(a, [2.0, 3.0, -2.0, -1.0][((*seed >> 50) % 4) as usize])
+            }
+            _ => {
+                let a = sub(g, seed);
+                g.call(
+                    [Func::Sin, Func::Cos, Func::Exp][((*seed >> 52) % 3) as usize],
+                    a,
+                )
+            }
+        }
+    }
+
+    /// Where floating-point association matters the printed code keeps the derivation's:
+    /// a·b² is a·(b·b) and a/(b·c) divides once, bit for bit, at points where the other
+    /// grouping gives another number.
+    #[test]
+    fn printed_products_keep_their_association() {
+        let leaf = |v: Var| match v {
+            Var::State(i) => {
+                let i = Literal::usize_unsuffixed(i as usize);
+                quote!(x[#i])
+            }
+            _ => quote!(0.0),
+        };
+        let mut g = Graph::new();
+        let [a, b, c] = [0, 1, 2].map(|i| g.var(Var::State(i)));
+        let b2 = g.powi(b, 2.0);
+        let square = g.mul2(a, b2);
+        let bc = g.mul2(b, c);
+        let quotient = g.div(a, bc);
+        let (lets, exprs) = block(&g, &[square, quotient], &leaf);
+        let mut differs = [false; 2];
+        for k in 1..200 {
+            let x = [
+                0.1 * k as f64 + 0.37,
+                1.0 / (k as f64 + 0.3),
+                3.3 - 0.01 * k as f64,
+            ];
+            let want = [x[0] * (x[1] * x[1]), x[0] / (x[1] * x[2])];
+            let other = [x[0] * x[1] * x[1], x[0] / x[1] / x[2]];
+            let got = run(&lets, &exprs, &x);
+            for i in 0..2 {
+                assert_eq!(got[i].to_bits(), want[i].to_bits(), "{}", exprs[i]);
+                differs[i] |= other[i] != want[i];
+            }
+        }
+        assert_eq!(differs, [true; 2], "the points tell the groupings apart");
+    }
+
+    /// The printed code, read back as Rust reads it, computes the graph's expressions: a
+    /// parenthesis left out where precedence needs it changes a value by far more than the
+    /// rounding of the shared sub-products the printer binds.
+    #[test]
+    fn printed_code_parses_back_to_the_same_expressions() {
+        let x = [0.3, -1.7, 2.2, 0.9];
+        let values = Values {
+            states: x.to_vec(),
+            ..Values::default()
+        };
+        let leaf = |v: Var| match v {
+            Var::State(i) => {
+                let i = Literal::usize_unsuffixed(i as usize);
+                quote!(x[#i])
+            }
+            _ => quote!(0.0),
+        };
+        let mut seed = 7;
+        let mut checked = 0;
+        for _ in 0..300 {
+            let mut g = Graph::new();
+            let roots: Vec<Id> = (0..3).map(|_| random_expr(&mut g, &mut seed, 5)).collect();
+            let want = g.eval_many(&roots, &values);
+            let (lets, exprs) = block(&g, &roots, &leaf);
+            let got = run(&lets, &exprs, &x);
+            for ((w, v), e) in want.iter().zip(&got).zip(&exprs) {
+                if w.is_finite() && w.abs() < 1e6 {
+                    let close = (w - v).abs() <= 1e-9 * (1.0 + w.abs());
+                    assert!(close, "{e}: {v} printed, {w} in the graph");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 500, "{checked} expressions checked");
+    }
 }

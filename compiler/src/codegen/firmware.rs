@@ -121,7 +121,7 @@ fn panic(_: &core::panic::PanicInfo) -> ! {{
         ctrl = c.name,
         plant = plant.name,
         sample = c.sample,
-        module = super::names::ident(&c.name),
+        module = crate::names::ident(&c.name),
         outputs = plant.outputs.join(", "),
         inputs = plant.inputs.join(", "),
     );

@@ -200,7 +200,7 @@ impl<'a> Trim<'a> {
                 break;
             }
             let rhs = nalgebra::DVector::from_iterator(r.len(), r.iter().map(|e| -e));
-            let step = super::linalg::svd_solve(&jac, &rhs, 1e-12)?;
+            let step = crate::linalg::svd_solve(&jac, &rhs, 1e-12)?;
             if step.iter().all(|d| *d == 0.0) {
                 break;
             }
@@ -281,8 +281,20 @@ pub struct Linearization {
     pub b_sym: Option<Vec<Vec<Id>>>,
 }
 
+thread_local! {
+    static LINEARIZATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many linearisations [`linearize`] has made on this thread: the design stage makes one
+/// per plant and operating point it checks, and shares it with the controllers designed at
+/// that point; a test counts them per command.
+pub fn linearizations() -> usize {
+    LINEARIZATIONS.with(std::cell::Cell::get)
+}
+
 /// Linearises the plant about its equilibrium at parameters `params`.
 pub fn linearize(plant: &ir::Plant, dynamics: &mut Dynamics, params: &[f64]) -> Linearization {
+    LINEARIZATIONS.with(|n| n.set(n.get() + 1));
     let eq = equilibrium(plant, dynamics, params);
     let (n, m) = (plant.states.len(), plant.inputs.len());
     let f_diff = dynamics.differentiable_f().cloned();
@@ -416,7 +428,7 @@ fn numeric_output(
 /// Numerical rank by SVD with a tolerance relative to the largest singular value.
 /// A matrix with a non-finite entry has rank 0 (its SVD need not terminate).
 pub fn rank(m: &nalgebra::DMatrix<f64>) -> usize {
-    let Some(sv) = super::linalg::singular_values(m) else {
+    let Some(sv) = crate::linalg::singular_values(m) else {
         return 0;
     };
     let max = sv.iter().fold(0.0f64, |a, &x| a.max(x));

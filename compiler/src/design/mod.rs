@@ -5,12 +5,12 @@
 
 mod augment;
 pub mod fused;
-pub mod linalg;
+
 mod linearize;
 
 pub use augment::{augment, Augmented};
 pub use linearize::{
-    equilibrium, linearize, rank, Equilibrium, Linearization, EQUILIBRIUM_TOLERANCE,
+    equilibrium, linearizations, linearize, rank, Equilibrium, Linearization, EQUILIBRIUM_TOLERANCE,
 };
 
 mod offline;
@@ -28,14 +28,50 @@ use std::ops::Deref;
 use crate::derive::Derived;
 use crate::ir;
 
-/// One controller's design: its design plant linearised at its design parameters, and the
-/// offline design on it.
+/// One controller's design: its design plant linearised at its design parameters, the offline
+/// design on it, and every fact of the design that later stages print (codegen asks nothing
+/// of the design stage but this).
 #[derive(Clone, Debug)]
 pub struct Design {
     /// The linearisation at the design point.
     pub linearization: Linearization,
     /// Gains, holds, predictor and estimator constants.
     pub offline: Offline,
+    /// States of the design system l: the design plant's, then the integrators'.
+    pub states: usize,
+    /// Capacity of the runtime's design matrices ([`capacity`]).
+    pub capacity: usize,
+    /// The delay and the sampling delay in samples ([`delay_samples`]).
+    pub delay_samples: (usize, usize),
+    /// The hold's generator ([`hold_spec`]).
+    pub hold: ic_runtime::design::HoldSpec,
+    /// The LQR state weight with the integrators' ([`design_weight`]).
+    pub weight: ir::Mat,
+    /// The operating point of the *controlled* plant at the design parameters, whatever model
+    /// the design uses (u_eq: the RNEA torques of (4.14) for a chain).
+    pub operating_point: Equilibrium,
+}
+
+impl Design {
+    /// The design of `c` from its linearisation and offline design.
+    pub(crate) fn new(
+        model: &Derived,
+        c: &ir::Controller,
+        linearization: Linearization,
+        offline: Offline,
+    ) -> Design {
+        let plant = &model.plants[c.plant];
+        Design {
+            linearization,
+            offline,
+            states: design_states(model, c),
+            capacity: capacity(model, c),
+            delay_samples: delay_samples(c),
+            hold: hold_spec(&c.law),
+            weight: design_weight(c),
+            operating_point: equilibrium(plant, model.dynamics(c.plant), &c.params),
+        }
+    }
 }
 
 /// The design stage's value: a derived model whose every controller was checked and designed

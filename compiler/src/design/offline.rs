@@ -18,6 +18,9 @@ pub const CAPACITY: usize = 16;
 /// generated crate sizes its own matrices per model; this bounds what icc designs at build time.
 pub const MAX_CAPACITY: usize = 128;
 
+// Every design matrix's eigenvalues have the fallback routine behind them.
+const _: () = assert!(crate::linalg::FALLBACK_ORDER >= MAX_CAPACITY);
+
 /// The parameter values `c` is designed at: its own (set and overrides applied), or, with a
 /// `design_model`, that plant's values in the same parameter set.
 pub fn design_params(model: &ir::Model, c: &ir::Controller) -> Vec<f64> {
@@ -319,7 +322,7 @@ fn design_with<const S: usize>(
                 .map(|k| problem.b.at(i, k) * d.lqr.k.at(k, j))
                 .sum::<f64>()
     });
-    let poles = super::linalg::eigenvalues(&closed)
+    let poles = crate::linalg::eigenvalues(&closed)
         .ok_or("the closed-loop poles could not be computed (the loop matrix is not finite, or its eigenvalue iteration did not converge)")?;
     let integrators = controller.integral.outputs.iter();
     Ok(Offline {

@@ -28,23 +28,8 @@ pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
             diags.push(budget_exceeded(plant, "derive its equations of motion"));
             continue;
         }
-        let mut points = vec![(
-            "the nominal parameters".to_string(),
-            plant.param_values(None),
-        )];
-        for set in plant.param_sets.keys() {
-            points.push((
-                format!("parameter set `{set}`"),
-                plant.param_values(Some(set)),
-            ));
-        }
-        for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
-            points.push((
-                format!("the design parameters of controller `{}`", c.name),
-                c.params.clone(),
-            ));
-        }
-        points.dedup_by(|a, b| a.1 == b.1);
+        let points = operating_points(model, pi);
+        let mut linearized: Vec<(&[f64], Linearization)> = Vec::new();
         let mut usable = true;
         for (what, params) in &points {
             let found = check_point(plant, &mut dynamics, params);
@@ -72,28 +57,59 @@ pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
                 );
                 break;
             }
+            if let Ok(lin) = found {
+                linearized.push((params, lin));
+            }
         }
         if usable {
             for (ci, c) in model.controllers.iter().enumerate() {
                 if c.design_plant != pi {
                     continue;
                 }
-                let linearization = linearize(
-                    plant,
-                    &mut dynamics,
-                    &crate::design::design_params(model, c),
-                );
+                let params = crate::design::design_params(model, c);
+                let linearization = match linearized.iter().find(|(p, _)| *p == params) {
+                    Some((_, lin)) => lin.clone(),
+                    None => linearize(plant, &mut dynamics, &params),
+                };
                 let (found, offline) = crate::design::verify::controller(model, c, &linearization);
                 diags.extend(found);
-                designs[ci] = offline.map(|offline| Design {
-                    linearization,
-                    offline,
-                });
+                designs[ci] = offline.map(|offline| Design::new(model, c, linearization, offline));
             }
         }
     }
     diags.extend(crate::design::verify::scenarios(model));
     (diags, designs)
+}
+
+/// The parameter values plant `pi` is checked at, each once and named by its first use: the
+/// nominal values, each parameter set, each design point of a controller designed on it.
+fn operating_points(model: &Derived, pi: ir::PlantId) -> Vec<(String, Vec<f64>)> {
+    let plant = &model.plants[pi];
+    let mut points = vec![(
+        "the nominal parameters".to_string(),
+        plant.param_values(None),
+    )];
+    for set in plant.param_sets.keys() {
+        points.push((
+            format!("parameter set `{set}`"),
+            plant.param_values(Some(set)),
+        ));
+    }
+    for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
+        points.push((
+            format!("the design parameters of controller `{}`", c.name),
+            crate::design::design_params(model, c),
+        ));
+    }
+    let mut seen: Vec<Vec<f64>> = Vec::new();
+    points.retain(|(_, p)| {
+        let new = !seen.contains(p);
+        if new {
+            seen.push(p.clone());
+        }
+        new
+    });
+    points
 }
 
 /// A diagnostic at the `equilibrium` statement if the operating point found at `what` is not
@@ -248,7 +264,7 @@ fn mass_matrix_regular(
             j + 1
         ));
     }
-    let Some(eig) = crate::design::linalg::symmetric_eigen(&m) else {
+    let Some(eig) = crate::linalg::symmetric_eigen(&m) else {
         return Err(
             "the eigenvalues of the mass matrix M(q) at the equilibrium could not be computed"
                 .into(),

@@ -7,9 +7,10 @@
 
 use nalgebra::{Complex, DMatrix};
 
-use crate::design::{linalg, Linearization};
+use crate::design::Linearization;
 use crate::diag::Diagnostic;
 use crate::ir::{self, Law, Model};
+use crate::linalg;
 
 /// A mode whose PBH margin (the smallest singular value of [A − λI, B], relative to ‖[A, B]‖)
 /// is below this is taken as uncontrollable (or, on the dual, unobservable).

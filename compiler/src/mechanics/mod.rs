@@ -241,11 +241,7 @@ fn state_space(graph: &mut Graph, ss: &ir::StateSpace) -> (Vec<Id>, Vec<Id>) {
 /// The largest system whose accelerations are written out through the adjugate inverse.
 pub const MAX_EXPLICIT: usize = 3;
 
-/// The most coordinates for which f's Jacobian is derived symbolically (for A(φ), B(φ), f_x,
-/// f_u and the estimators' augmented models): its code grows like N² (about 19,000 lines at
-/// 12 links, 87,000 at 24). Larger chains still have f by the articulated-body algorithm,
-/// and are linearised numerically.
-pub const MAX_SYMBOLIC_JACOBIAN: usize = 12;
+pub use crate::ir::MAX_SYMBOLIC_JACOBIAN;
 
 /// ẋ = [q̇; M⁻¹ rhs] with the inverse written out (n ≤ 3), in state symbols.
 fn explicit_f(graph: &mut Graph, mech: &Mechanical) -> Option<Vec<Id>> {

@@ -244,7 +244,7 @@ fn rk4_radius(p: &ir::Plant, dynamics: &mut crate::mechanics::Dynamics, sc: &Sce
     let lin = crate::design::linearize(p, dynamics, &sc.params);
     let n = p.states.len();
     let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
-    crate::design::linalg::eigenvalues(&a).map_or(0.0, |ev| {
+    crate::linalg::eigenvalues(&a).map_or(0.0, |ev| {
         ev.iter().fold(0.0f64, |r, &(re, im)| r.max(re.hypot(im)))
     })
 }
@@ -369,7 +369,7 @@ fn measured(sc: &Scenario) -> TokenStream {
 /// Statements that design controller `c` into `ctrl` (exiting with a message if the design
 /// fails) and apply the sweep settings.
 fn controller_setup(c: &ir::Controller, sc: &Scenario) -> TokenStream {
-    let module = crate::codegen::names::ident(&c.name);
+    let module = crate::names::ident(&c.name);
     let cname = c.name.as_str();
     let adapt_from = number(sc.adapt_from);
     quote! {
@@ -455,7 +455,7 @@ fn controller_fn(
     plant: &PlantParts,
 ) -> TokenStream {
     let c = &model.controllers[ci];
-    let module = crate::codegen::names::ident(&c.name);
+    let module = crate::names::ident(&c.name);
     let cname = c.name.as_str();
     let fname = format_ident!("run_{}", c.name);
     let schema = Schema::of(model, sc, c, true);
@@ -535,7 +535,7 @@ fn stop_conditions(sc: &Scenario) -> TokenStream {
 /// measurement stands in for the true output, which a rig does not send) and `loop.json`.
 fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> TokenStream {
     let c = &model.controllers[ci];
-    let module = crate::codegen::names::ident(&c.name);
+    let module = crate::names::ident(&c.name);
     let fname = format_ident!("link_{}", c.name);
     let schema = Schema::of(model, sc, c, false);
     let header = schema.header();
@@ -608,7 +608,7 @@ fn link_controller_fn(model: &Model, sc: &Scenario, ci: ir::ControllerId) -> Tok
 fn serve_fn(model: &Model, sc: &Scenario, plant: &PlantParts) -> TokenStream {
     let c = &model.controllers[sc.controllers[0]];
     let p = model.plant_of(c);
-    let module = crate::codegen::names::ident(&c.name);
+    let module = crate::names::ident(&c.name);
     let PlantParts {
         setup,
         apply,

@@ -8,7 +8,7 @@
 #![warn(missing_docs)]
 
 #[rustfmt::skip]
-#[allow(clippy::all, clippy::pedantic, non_snake_case, unused_parens)]
+#[allow(clippy::all, clippy::pedantic, non_snake_case)]
 mod model;
 
 pub use model::*;

@@ -79,10 +79,7 @@ impl Checker {
         let mut offsets = [Vec::new(), Vec::new()];
         let (estimated, reading, assigns) = self.estimator_items(items, plant, &mut offsets)?;
         let [disturbances, biases] = offsets;
-        let linear = matches!(
-            kind,
-            ir::EstimatorKind::Luenberger | ir::EstimatorKind::Kalman
-        );
+        let linear = !kind.is_nonlinear();
         if !linear && !self.differentiable(plant, kind, span) {
             return None;
         }
@@ -166,9 +163,9 @@ impl Checker {
 
     /// Whether the plant's f is differentiated symbolically, as a nonlinear estimator needs;
     /// a diagnostic at the estimator if not (a chain beyond
-    /// [`crate::mechanics::MAX_SYMBOLIC_JACOBIAN`] joints).
+    /// [`crate::ir::MAX_SYMBOLIC_JACOBIAN`] joints).
     fn differentiable(&mut self, plant: &ir::Plant, kind: ir::EstimatorKind, span: Span) -> bool {
-        let max = crate::mechanics::MAX_SYMBOLIC_JACOBIAN;
+        let max = crate::ir::MAX_SYMBOLIC_JACOBIAN;
         let ir::PlantKind::Chain(c) = &plant.kind else {
             return true;
         };

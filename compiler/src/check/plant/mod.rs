@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 
 use super::expr::{Binding, Scope};
 use super::Checker;
-use crate::codegen::names;
 use crate::diag::{Diagnostic, Span};
 use crate::ir::{self, PlantKind};
+use crate::names;
 use crate::syntax::ast::{self, Expr, ExprKind, Ident, PlantStmt};
 
 const PLANT_STATEMENTS: &[(&str, &str)] = &[

@@ -1,7 +1,7 @@
 //! The rustdoc of a generated controller module.
 
-use crate::codegen::names::ident;
 use crate::ir;
+use crate::names::ident;
 
 /// `names[i] [unit]` for each quantity, comma separated.
 fn with_units(names: &[String], units: &[String]) -> String {
@@ -16,12 +16,21 @@ fn with_units(names: &[String], units: &[String]) -> String {
         .join(", ")
 }
 
+/// What the documentation says that the controller block does not: whether the plant's `f`
+/// is explicit (the example calls it) and whether the design holds a linear estimator's
+/// `OBSERVER_*` constants.
+#[derive(Clone, Copy)]
+pub(super) struct Facts {
+    pub explicit_f: bool,
+    pub observer: bool,
+}
+
 /// The rustdoc of a controller module: what the controller is, its signals with units, the
 /// thesis equations it implements, its life cycle and a doc-tested example.
 pub(super) fn controller_doc(
     plant: &ir::Plant,
     c: &ir::Controller,
-    explicit_f: bool,
+    facts: Facts,
     crate_name: &str,
 ) -> Vec<String> {
     let law = match &c.law {
@@ -86,37 +95,55 @@ pub(super) fn controller_doc(
             }
         }
     });
-    doc.extend(signals_and_life_cycle(plant));
-    doc.extend(example(c, explicit_f, crate_name));
+    doc.extend(life_cycle(facts.observer));
+    doc.extend(example(c, facts.explicit_f, crate_name));
     wrap_prose(&doc, 96)
 }
 
-/// The doc sections on the signals (with units) and the life cycle.
-fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
+/// The crate-level sections on the signals (with units) and the life cycle, which every
+/// controller of the plant shares (each controller's doc links here).
+pub(super) fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
     let u = &plant.units;
-    vec![
+    let lines = vec![
         String::new(),
         " # Signals".into(),
+        String::new(),
+        " Every controller module `c` has `c::step(&mut controller, t, y, w) -> u`:".into(),
         String::new(),
         format!(
             " - `y`: the measured outputs {}, in SI units. A non-finite entry is rejected by the estimator (prediction only).",
             with_units(&plant.outputs, &u.outputs)
         ),
-        " - `w`: the reference, one per output, absolute, in the same units; `Y_OP` (the outputs at the operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations from that point; every signal here is absolute.".into(),
+        " - `w`: the reference, one per output, absolute, in the same units; the module's `Y_OP` (the outputs at its operating point `X_OP`, `U_OP`) regulates to the operating point. The law works in deviations from that point; every signal here is absolute.".into(),
         format!(
             " - the returned `u`: the inputs {}. {}",
             with_units(&plant.inputs, &u.inputs),
             match &plant.actuator {
-                Some(a) if a.limit.is_some() => "`super::actuator(x, u, p)` maps it to the physical command, which your driver limits to `super::ACTUATOR_LIMIT` (the controller does not saturate).",
-                Some(_) => "`super::actuator(x, u, p)` maps it to the physical command (the controller does not saturate).",
+                Some(a) if a.limit.is_some() => "`actuator(x, u, p)` maps it to the physical command, which your driver limits to `ACTUATOR_LIMIT` (the controller does not saturate).",
+                Some(_) => "`actuator(x, u, p)` maps it to the physical command (the controller does not saturate).",
                 None => "The controller does not saturate it: your driver limits what it applies.",
             }
         ),
-        " - `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.".into(),
+        " - the module's `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not finite.".into(),
         String::new(),
         " # Life cycle".into(),
         String::new(),
-        " [`new`] assembles the controller from the design icc computed offline at `DESIGN_PARAMS` — the `DESIGN_*` constants (LQR, steady state, hold, predictor) and a Luenberger observer's or linear Kalman filter's `OBSERVER_*` — so it designs nothing (an error, never a panic). [`Controller::set_state`] sets the initial estimate. Call [`step`] (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
+        " A module's `new()` assembles its controller from the design icc computed offline at the module's `DESIGN_PARAMS`, so it designs nothing (an error, never a panic). `Controller::set_state` sets the initial estimate. Call `step` (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
+    ];
+    wrap_prose(&lines, 96)
+}
+
+/// What a controller's own doc says of its signals and life cycle: the constants its `new()`
+/// assembles, and the link to the crate's sections.
+fn life_cycle(observer: bool) -> Vec<String> {
+    let constants = if observer {
+        "the `DESIGN_*` constants (LQR, steady state, hold, predictor) and the linear estimator's `OBSERVER_*`"
+    } else {
+        "the `DESIGN_*` constants (LQR, steady state, hold, predictor)"
+    };
+    vec![
+        String::new(),
+        format!(" [`new`] assembles the controller from {constants}, computed offline at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the signals (all absolute, in SI units) and the [life cycle](crate#life-cycle)."),
     ]
 }
 

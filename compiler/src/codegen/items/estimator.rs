@@ -28,7 +28,11 @@ pub(super) fn estimator_items(
     let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
     let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
     let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
-    let op = crate::design::equilibrium(ctx.plant, &ctx.dynamics, &c.params);
+    let model = ctx.model;
+    let op = &model
+        .design_of(c)
+        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?
+        .operating_point;
     let x0 = e.initial(&op.x).into_iter().map(number);
     let estimated: Vec<String> = e
         .estimated
@@ -39,30 +43,8 @@ pub(super) fn estimator_items(
         ParamReading::Value => "value",
         ParamReading::Factor => "factor",
     };
-    let ukf = match e.kind {
-        EstimatorKind::Ukf { alpha, beta, kappa } => {
-            let (a, b, k) = (number(alpha), number(beta), number(kappa));
-            quote!(
-                /// UKF spread, prior and scaling (α, β, κ).
-                pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf { alpha: #a, beta: #b, kappa: #k };
-            )
-        }
-        _ => TokenStream::new(),
-    };
-    // Controllers that estimate the same parameters, held the same way (and, as factors, of the
-    // same design values), share one module.
-    let key = format!(
-        "{:?}|{:?}|{:?}|{:?}|{}",
-        e.estimated,
-        e.reading,
-        e.disturbances,
-        e.biases,
-        if e.reading == ParamReading::Factor {
-            format!("{:?}", c.params)
-        } else {
-            String::new()
-        }
-    );
+    let ukf = ukf_const(e.kind);
+    let key = shared_key(c, e);
     let index = match ctx.shared.iter().position(|(k, _)| *k == key) {
         Some(i) => i,
         None => {
@@ -128,16 +110,52 @@ fn leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
     }
 }
 
+/// A UKF's spread, prior and scaling as the constant `UKF`; nothing for the other kinds.
+fn ukf_const(kind: EstimatorKind) -> TokenStream {
+    match kind {
+        EstimatorKind::Ukf { alpha, beta, kappa } => {
+            let (a, b, k) = (number(alpha), number(beta), number(kappa));
+            quote!(
+                /// UKF spread, prior and scaling (α, β, κ).
+                pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf { alpha: #a, beta: #b, kappa: #k };
+            )
+        }
+        EstimatorKind::Ekf | EstimatorKind::Luenberger | EstimatorKind::Kalman => {
+            TokenStream::new()
+        }
+    }
+}
+
+/// What makes two controllers' augmented models one: the same estimated parameters, held the
+/// same way (and, as factors, of the same design values), disturbances and biases.
+fn shared_key(c: &ir::Controller, e: &ir::Estimator) -> String {
+    format!(
+        "{:?}|{:?}|{:?}|{:?}|{}",
+        e.estimated,
+        e.reading,
+        e.disturbances,
+        e.biases,
+        if e.reading == ParamReading::Factor {
+            format!("{:?}", c.params)
+        } else {
+            String::new()
+        }
+    )
+}
+
+/// The arguments of the augmented model's functions.
+fn aug_args() -> TokenStream {
+    quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params)
+}
+
 /// `f_aug`, `f_aug_x`, `f_aug_and_jacobian`, `h_aug` and `h_aug_x`.
 /// Also returns the arithmetic operations of one `f_aug_and_jacobian`.
 fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
-    let args = quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params);
-    let uses = quote!((x, u, p));
+    let args = aug_args();
     let sig = |name, doc| Sig {
         name,
         doc,
         args: &args,
-        uses: &uses,
     };
     let leaf = leaf(ctx.plant);
     let g = &ctx.dynamics.graph;
@@ -203,15 +221,18 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
         .iter()
         .zip(jv)
         .map(|(&(i, j), e)| quote!(m[#i][#j] = #e;));
+    let body = quote! {
+        #(#lets)*
+        let mut m = [[0.0; N_AUG]; N_AUG];
+        #(#sets)*
+        ([#(#fv),*], m)
+    };
+    let args = super::mark_unused(&aug_args(), &body);
     let tokens = quote! {
         /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
         #[inline]
-        pub fn f_aug_and_jacobian(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-            let _ = (x, u, p);
-            #(#lets)*
-            let mut m = [[0.0; N_AUG]; N_AUG];
-            #(#sets)*
-            ([#(#fv),*], m)
+        pub fn f_aug_and_jacobian(#args) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+            #body
         }
     };
     (tokens, ops)
@@ -294,6 +315,22 @@ fn predict_fn(
             quote!(out[#i][#j] = #e; out[#j][#i] = out[#i][#j];)
         }
     });
+    let body = quote! {
+        #(#lets)*
+        let mut out = [[0.0; N_AUG]; N_AUG];
+        #(#sets)*
+        ([#(#xs),*], out)
+    };
+    // The half and sixth steps of RK4, where the stages read them.
+    let (half, sixth) = (format_ident!("h2"), format_ident!("h6"));
+    let steps = match (super::reads(&body, &half), super::reads(&body, &sixth)) {
+        (true, true) => quote!(let (h2, h6) = (0.5 * h, h / 6.0);),
+        (true, false) => quote!(let h2 = 0.5 * h;),
+        (false, true) => quote!(let h6 = h / 6.0;),
+        (false, false) => TokenStream::new(),
+    };
+    let args = quote!(x: &[f64; N_AUG], cov: &[[f64; N_AUG]; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params, h: f64);
+    let args = super::mark_unused(&args, &quote!(#steps #body));
     let cost = format!(" {fused_ops} arithmetic operations, against about {composed_ops} for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.");
     Some(quote! {
         /// The EKF prediction (3.78)–(3.80) as one straight-line routine: x⁻ = RK4(x, u, h) and
@@ -303,14 +340,9 @@ fn predict_fn(
         ///
         #[doc = #cost]
         #[inline]
-        pub fn ekf_predict(x: &[f64; N_AUG], cov: &[[f64; N_AUG]; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params, h: f64) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-            let _ = (x, cov, u, p);
-            let (h2, h6) = (0.5 * h, h / 6.0);
-            let _ = (h2, h6);
-            #(#lets)*
-            let mut out = [[0.0; N_AUG]; N_AUG];
-            #(#sets)*
-            ([#(#xs),*], out)
+        pub fn ekf_predict(#args) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+            #steps
+            #body
         }
     })
 }

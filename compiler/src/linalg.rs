@@ -37,8 +37,9 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
     }
 }
 
-/// Up to this order the fallback eigenvalue routine runs (the offline design's capacity).
-const FALLBACK_ORDER: usize = crate::design::MAX_CAPACITY;
+/// Up to this order the fallback eigenvalue routine runs (at least the offline design's
+/// capacity, `design::MAX_CAPACITY`, which asserts so at compile time).
+pub const FALLBACK_ORDER: usize = 128;
 
 fn complex_qr_eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
     let n = m.nrows();

@@ -183,12 +183,18 @@ mod tests {
                 for item in &parsed.items {
                     let (name, is_type) = match item {
                         syn::Item::Mod(m) => {
-                            let body = m.content.as_ref().map(|(_, items)| items);
-                            let is_controller = body.is_some_and(|items| {
-                                items.iter().any(
-                                    |i| matches!(i, syn::Item::Type(t) if t.ident == "Controller"),
-                                )
-                            });
+                            // A module's items are inline (`mod name { … }`, an icc::Builder
+                            // file) or in its own file (`src/model/<name>.rs`, a crate).
+                            let own = dir.join(format!("src/model/{}.rs", m.ident));
+                            let items = match &m.content {
+                                Some((_, items)) => items.clone(),
+                                None => std::fs::read_to_string(&own)
+                                    .map(|t| syn::parse_file(&t).expect("module parses").items)
+                                    .unwrap_or_default(),
+                            };
+                            let is_controller = items.iter().any(
+                                |i| matches!(i, syn::Item::Type(t) if t.ident == "Controller"),
+                            );
                             if is_controller {
                                 continue;
                             }
