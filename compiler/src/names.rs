@@ -19,6 +19,10 @@ pub const UNSPELLABLE: &[&str] = &["crate", "self", "super", "Self", "_"];
 /// `mod NAME` beside one of these is E0428).
 pub const ROOT_TYPES: &[&str] = &["Params", "Model", "model"];
 
+/// The modules of the plant's index constants (`state::THETA`), at the crate root too; small,
+/// they stay in `src/model.rs` rather than a file each.
+pub const INDEX_MODULES: &[&str] = &["state", "input", "output"];
+
 /// Prefix of the generated estimation modules (`estimation_0`, …) at the crate root.
 pub const ESTIMATION_PREFIX: &str = "estimation_";
 
@@ -85,7 +89,7 @@ pub fn refusal(name: &str, role: Role) -> Option<String> {
             let estimation = name
                 .strip_prefix(ESTIMATION_PREFIX)
                 .is_some_and(|rest| !rest.is_empty() && rest.bytes().all(|b| b.is_ascii_digit()));
-            if ROOT_TYPES.contains(&name) || estimation {
+            if ROOT_TYPES.contains(&name) || INDEX_MODULES.contains(&name) || estimation {
                 Some(format!(
                     "the generated crate defines its own `{name}` beside the controllers' modules"
                 ))

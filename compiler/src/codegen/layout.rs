@@ -5,10 +5,11 @@
 
 use std::path::PathBuf;
 
-/// `file` as `src/model.rs` declaring its modules, and one file per module. A module's doc
-/// moves inside its file as `//!` (rustdoc shows the same page); the declaration keeps its
-/// other attributes and is `#[rustfmt::skip]`, as the files are prettyplease's layout.
-pub fn split(file: syn::File) -> (syn::File, Vec<(PathBuf, syn::File)>) {
+/// `file` as `src/model.rs` declaring its modules, and one file per module but those named
+/// in `inline`. A module's doc moves inside its file as `//!` (rustdoc shows the same page);
+/// the declaration keeps its other attributes and is `#[rustfmt::skip]`, as the files are
+/// prettyplease's layout.
+pub fn split(file: syn::File, inline: &[&str]) -> (syn::File, Vec<(PathBuf, syn::File)>) {
     let mut modules = Vec::new();
     let mut items = Vec::with_capacity(file.items.len());
     for item in file.items {
@@ -16,6 +17,10 @@ pub fn split(file: syn::File) -> (syn::File, Vec<(PathBuf, syn::File)>) {
             items.push(item);
             continue;
         };
+        if inline.iter().any(|name| m.ident == name) {
+            items.push(syn::Item::Mod(m));
+            continue;
+        }
         let Some((_, content)) = m.content.take() else {
             items.push(syn::Item::Mod(m));
             continue;
@@ -71,11 +76,16 @@ mod tests {
                 pub const K: f64 = 1.0;
             }
             mod declared;
+            /// Small.
+            pub mod state {
+                pub const Q: usize = 0;
+            }
         };
-        let (root, modules) = split(file);
+        let (root, modules) = split(file, &["state"]);
         let root = prettyplease::unparse(&root);
         assert!(root.contains("#[allow(dead_code)]\n#[rustfmt::skip]\npub mod r#type;"));
         assert!(root.contains("mod declared;") && !root.contains("A controller"));
+        assert!(root.contains("pub mod state {"), "{root}");
         assert_eq!(modules.len(), 1);
         assert_eq!(modules[0].0, PathBuf::from("src/model/type.rs"));
         let text = prettyplease::unparse(&modules[0].1);

@@ -57,6 +57,63 @@ pub const INPUT_UNITS: [&str; 6] = ["N·m", "N·m", "N·m", "N·m", "N·m", "N·
 pub const OUTPUT_UNITS: [&str; 6] = ["rad", "rad", "rad", "rad", "rad", "rad"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 1] = ["kg"];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 6;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 7;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 8;
+    /// `j4_dot`.
+    pub const J4_DOT: usize = 9;
+    /// `j5_dot`.
+    pub const J5_DOT: usize = 10;
+    /// `j6_dot`.
+    pub const J6_DOT: usize = 11;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_j1`.
+    pub const TAU_J1: usize = 0;
+    /// `tau_j2`.
+    pub const TAU_J2: usize = 1;
+    /// `tau_j3`.
+    pub const TAU_J3: usize = 2;
+    /// `tau_j4`.
+    pub const TAU_J4: usize = 3;
+    /// `tau_j5`.
+    pub const TAU_J5: usize = 4;
+    /// `tau_j6`.
+    pub const TAU_J6: usize = 5;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -106,21 +163,21 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[3]);
-    let t4 = t0_ * x[6] + x[8];
-    let t7 = -t0 * t1 * x[6] + t1_ * x[7];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::J4]);
+    let t4 = t0_ * x[state::J1_DOT] + x[state::J3_DOT];
+    let t7 = -t0 * t1 * x[state::J1_DOT] + t1_ * x[state::J2_DOT];
     let t8 = -t2 * t4 + t2_ * t7;
     let pr16 = t0 * t1_;
-    let pr22 = x[6] * pr16;
+    let pr22 = x[state::J1_DOT] * pr16;
     let t9 = pr22;
-    let t10 = t1 * x[7];
-    let t11 = t9 + t10 + x[9];
+    let t10 = t1 * x[state::J2_DOT];
+    let t11 = t9 + t10 + x[state::J4_DOT];
     let t12 = -0.15 * pr22;
-    let t13 = -0.15 * t1 * x[7];
-    let t14 = t12 + t13 + -0.15 * x[9];
-    let (t15, t15_) = ic_runtime::libm::sincos(x[4]);
+    let t13 = -0.15 * t1 * x[state::J2_DOT];
+    let t14 = t12 + t13 + -0.15 * x[state::J4_DOT];
+    let (t15, t15_) = ic_runtime::libm::sincos(x[state::J5]);
     let pr21 = t15 * t8;
     let t16 = -pr21;
     let pr20 = t15_ * t11;
@@ -133,24 +190,24 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let t23 = pr18;
     let pr19 = t2 * t7;
     let t24 = pr19;
-    let t25 = t23 + t24 + x[10];
+    let t25 = t23 + t24 + x[state::J5_DOT];
     let t26 = 0.15 * pr18;
     let t27 = 0.15 * pr19;
-    let t28 = t26 + t27 + 0.15 * x[10];
+    let t28 = t26 + t27 + 0.15 * x[state::J5_DOT];
     let t29 = -0.3 * pr22;
-    let t30 = -0.3 * t1 * x[7];
-    let t31 = t29 + t30 + -0.3 * x[9];
+    let t30 = -0.3 * t1 * x[state::J2_DOT];
+    let t31 = t29 + t30 + -0.3 * x[state::J4_DOT];
     let t32 = t23 + t24;
     let t33 = 0.3 * pr18;
     let t34 = 0.3 * pr19;
     let t35 = t33 + t34;
-    let (t36_, t36) = ic_runtime::libm::sincos(x[0]);
-    let t37 = x[6] * x[6];
+    let (t36_, t36) = ic_runtime::libm::sincos(x[state::J1]);
+    let t37 = x[state::J1_DOT] * x[state::J1_DOT];
     let t38 = 9.81 * t36 + -0.3 * t37;
-    let t39 = 0.3 * t0_ * x[6] + 0.3 * x[8];
-    let pr7 = x[8] * t7;
+    let t39 = 0.3 * t0_ * x[state::J1_DOT] + 0.3 * x[state::J3_DOT];
+    let pr7 = x[state::J3_DOT] * t7;
     let t40 = 0.3 * pr7;
-    let pr0 = x[6] * x[7];
+    let pr0 = x[state::J1_DOT] * x[state::J2_DOT];
     let pr2 = t0_ * pr0;
     let pr4 = t1_ * pr2;
     let t41 = -0.3 * pr4;
@@ -159,7 +216,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let pr23 = t37 * pr15;
     let t42 = pr17 + -0.3 * pr23 + t7 * t39 + t40 + t41;
     let t43 = -t2 * t42;
-    let t44 = t0_ * t38 + -0.3 * (x[7] * x[7]) + -0.3 * t37 * (t0_ * t0_);
+    let t44 = t0_ * t38 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT])
+        + -0.3 * t37 * (t0_ * t0_);
     let t45 = t1 * t44;
     let t46 = t9 + t10;
     let t47 = t29 + t30;
@@ -174,26 +232,26 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let pr28 = t1_ * t44;
     let t56 = -pr28;
     let t57 = -t7 * t47;
-    let pr8 = x[9] * t8;
+    let pr8 = x[state::J4_DOT] * t8;
     let t58 = 0.3 * pr8;
     let pr26 = t1 * t49;
     let t59 = pr26;
     let pr5 = t2_ * pr1;
     let t60 = -0.3 * pr5;
-    let t61 = x[8] * t46 - t1 * pr2;
+    let t61 = x[state::J3_DOT] * t46 - t1 * pr2;
     let pr6 = t2 * t61;
     let t62 = 0.3 * pr6;
     let t63 = -t8 * t31 + (t55 + t56 + t57 + t58 + t59 + t60 + t62);
     let t64 = t15 * t63;
-    let (t65, t65_) = ic_runtime::libm::sincos(x[5]);
+    let (t65, t65_) = ic_runtime::libm::sincos(x[state::J6]);
     let t66 = t15_ * t8 + t15 * t11;
-    let pr11 = x[10] * t66;
+    let pr11 = x[state::J5_DOT] * t66;
     let t67 = 0.15 * pr11;
     let t69 = -t65 * t25 + t65_ * t66;
     let pr36 = t65_ * t25;
     let pr39 = t65 * t66;
     let t70 = 0.15 * pr36 + 0.15 * pr39;
-    let t71 = -x[9] * t32 + t2 * pr1 + t2_ * t61;
+    let t71 = -x[state::J4_DOT] * t32 + t2 * pr1 + t2_ * t61;
     let pr10 = t15 * t71;
     let t72 = 0.15 * pr10;
     let t73 = -pr7 + pr4;
@@ -201,7 +259,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let t74 = -0.15 * pr9;
     let pr46 = t8 * t35;
     let t75 = pr46;
-    let t76 = t33 + t34 + 0.3 * x[10];
+    let t76 = t33 + t34 + 0.3 * x[state::J5_DOT];
     let pr30 = t2_ * t42;
     let t77 = pr30;
     let pr31 = t2 * t51;
@@ -211,8 +269,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let t80 = 0.3 * pr21 + -0.3 * pr20;
     let t81 = t19 * t80 - t25 * t76 + t54 + t64;
     let t82 = t67 + t69 * t70 + t72 + t74 + t65_ * t79 + t65 * t81;
-    let t83 = t16 + t18 + x[11];
-    let t84 = t20 + t21 + -0.15 * x[11];
+    let t83 = t16 + t18 + x[state::J6_DOT];
+    let t84 = t20 + t21 + -0.15 * x[state::J6_DOT];
     let t85 = pr36 + pr39;
     let t86 = t83 * t84 - t85 * t70 - t65 * t79 + t65_ * t81;
     let pr3 = p.m_tip * t82;
@@ -228,8 +286,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let pr32 = t15_ * t63;
     let t93 = pr32;
     let t94 = pr8 + pr6 - pr5;
-    let t95 = x[10] * t19 + t15_ * t71 + t15 * t73;
-    let pr49 = x[11] * t69;
+    let t95 = x[state::J5_DOT] * t19 + t15_ * t71 + t15 * t73;
+    let pr49 = x[state::J6_DOT] * t69;
     let pr37 = t65_ * t94;
     let pr40 = t65 * t95;
     let t96 = t58 - t66 * t80 + 0.15 * pr49 - t69 * t84 + t60 + t62 + t92 + t93
@@ -275,7 +333,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let t117 = -0.3 * t2_ * t116;
     let t118 = t11 * t14 - t32 * t114 + t43 + t52 + t15_ * t87 - t15 * t97;
     let t119 = 0.3 * t2 * t118;
-    let t120 = 0.15 * t0_ * x[6] + 0.15 * x[8];
+    let t120 = 0.15 * t0_ * x[state::J1_DOT] + 0.15 * x[state::J3_DOT];
     let pr43 = t7 * t120;
     let t121 = -0.15 * pr17 + -0.0075 * t7 * t4 + t111 + t112 + t115 + t117 + t119
         + 0.045 * pr23 + -0.15 * pr43;
@@ -288,35 +346,35 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
     let pr29 = t1_ * t123;
     let pr27 = t1 * t124;
     [
-        t0 * (t1 * t110 - t1_ * t121) + 4.4145 * t36_ + u[0] + 0.09 * pr1 + -0.3 * pr29
-            + -0.3 * pr27
+        t0 * (t1 * t110 - t1_ * t121) + 4.4145 * t36_ + u[input::TAU_J1] + 0.09 * pr1
+            + -0.3 * pr29 + -0.3 * pr27
             - t0_ * (-1.4715 * t36_ + -0.06 * pr1 + 0.3 * pr29 + 0.3 * pr27 + t125),
-        u[1]
+        u[input::TAU_J2]
             - (t104 + t105 + t117 + t119 + t1_ * t110 + t1 * t121 + -0.3 * pr43
                 + -0.44999999999999996 * pr17 + 0.12 * pr23),
-        u[2] - t125,
-        u[3] - t115,
-        u[4] - t101,
-        0.0075 * pr50 + u[5] + -0.0075 * pr25 + 0.15 * pr3,
+        u[input::TAU_J3] - t125,
+        u[input::TAU_J4] - t115,
+        u[input::TAU_J5] - t101,
+        0.0075 * pr50 + u[input::TAU_J6] + -0.0075 * pr25 + 0.15 * pr3,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], p: &Params) -> [f64; 6] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J2]);
     let pr2 = t0_ * t3;
     let t5 = 9.81 * t1_ * pr2;
     let t6 = -9.81 * t0 * t1;
-    let (t7, t7_) = ic_runtime::libm::sincos(x[3]);
-    let (t8_, t8) = ic_runtime::libm::sincos(x[5]);
+    let (t7, t7_) = ic_runtime::libm::sincos(x[state::J4]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::J6]);
     let t11 = t5 + t6;
     let pr0 = t0_ * t3_;
     let pr6 = t7_ * pr0;
     let pr7 = t7 * t11;
     let t12 = 9.81 * pr6 + pr7;
-    let (t14_, t14) = ic_runtime::libm::sincos(x[4]);
+    let (t14_, t14) = ic_runtime::libm::sincos(x[state::J5]);
     let t15 = -9.81 * t7 * pr0;
     let t16 = t7_ * t11;
     let t17 = t15 + t16;
@@ -1053,8 +1111,8 @@ pub fn aba(q: &[f64; 6], qd: &[f64; 6], tau: &[f64; 6], p: &Params) -> [f64; 6] 
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J6]);
     let t2 = t1 * t1;
     let pr18 = p.m_tip * t2;
     let pr0 = p.m_tip * t1;
@@ -1062,7 +1120,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t4 = 1.0 / t3;
     let t5 = 0.15 + 0.3 * p.m_tip + 0.15 * pr0;
     let t6 = 1.0 + p.m_tip - t4 * (t5 * t5);
-    let (t7_, t7) = ic_runtime::libm::sincos(x[4]);
+    let (t7_, t7) = ic_runtime::libm::sincos(x[state::J5]);
     let t8 = t7 * t7;
     let t10 = t7_ * t7_;
     let t12 = t1_ * t1_;
@@ -1091,7 +1149,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t27 = 0.09 * pr37;
     let pr38 = t10 * t13;
     let t28 = 0.09 * pr38;
-    let (t29_, t29) = ic_runtime::libm::sincos(x[3]);
+    let (t29_, t29) = ic_runtime::libm::sincos(x[state::J4]);
     let t30 = 0.06749999999999999 * pr41 + 0.3 * pr39 + 0.06749999999999999 * pr27;
     let t31 = 0.03 + t27 + t28 - t23 * (t30 * t30);
     let pr57 = t7_ * t21;
@@ -1146,7 +1204,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t68 = t60 + t0_ * t67;
     let pr88 = t0_ * t68;
     let t69 = 0.09 * pr88;
-    let (t70_, t70) = ic_runtime::libm::sincos(x[1]);
+    let (t70_, t70) = ic_runtime::libm::sincos(x[state::J2]);
     let t71 = t29 * t61 - pr80;
     let pr70 = t29 * t71;
     let t72 = 0.09 * pr70;
@@ -1222,29 +1280,29 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
             - t70_ * (t70 * t107 - t70_ * t108) + 0.6 * pr96 + -0.6 * pr98
             + -0.09 * t92 * t114);
     let t116 = 1.0 / t115;
-    let pr2 = x[6] * t70_;
-    let t117 = -t0 * pr2 + x[7] * t0_;
+    let pr2 = x[state::J1_DOT] * t70_;
+    let t117 = -t0 * pr2 + x[state::J2_DOT] * t0_;
     let pr22 = t0_ * pr2;
     let t118 = 0.03 * pr22;
-    let pr20 = x[7] * t0;
+    let pr20 = x[state::J2_DOT] * t0;
     let t119 = 0.03 * pr20;
-    let t120 = t118 + t119 + 0.045 * x[7];
-    let pr5 = x[6] * t70;
+    let t120 = t118 + t119 + 0.045 * x[state::J2_DOT];
+    let pr5 = x[state::J1_DOT] * t70;
     let t121 = 0.3 * pr5;
-    let t122 = 0.3 * x[6] + t121;
+    let t122 = 0.3 * x[state::J1_DOT] + t121;
     let pr6 = t0 * t122;
     let t123 = pr6;
-    let t124 = 0.15 * pr5 + 0.15 * x[8] + t123;
-    let t125 = x[8] + pr5;
+    let t124 = 0.15 * pr5 + 0.15 * x[state::J3_DOT] + t123;
+    let t125 = x[state::J3_DOT] + pr5;
     let t126 = -t29_ * t125 + t29 * t117;
     let t127 = 0.15 * pr6;
     let pr29 = t29 * t125;
     let t128 = 0.03 * pr29;
     let pr31 = t29_ * t117;
     let t129 = 0.03 * pr31;
-    let t130 = t127 + t128 + t129 + 0.045 * pr5 + 0.045 * x[8];
+    let t130 = t127 + t128 + t129 + 0.045 * pr5 + 0.045 * x[state::J3_DOT];
     let t131 = t126 * t130;
-    let t132 = -0.3 * x[7];
+    let t132 = -0.3 * x[state::J2_DOT];
     let t133 = -0.3 * pr22;
     let t134 = -0.3 * pr20;
     let t135 = t132 + t133 + t134;
@@ -1256,35 +1314,35 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t139 = pr73;
     let pr87 = t29_ * pr3;
     let t140 = pr87;
-    let t141 = t137 + t138 + -0.15 * x[9] + t139 + t140;
+    let t141 = t137 + t138 + -0.15 * x[state::J4_DOT] + t139 + t140;
     let t142 = t136 * t141;
     let t143 = t139 + t140;
     let t144 = -t136 * t143;
     let t145 = pr29;
     let t146 = pr31;
-    let t147 = x[10] + t145 + t146;
+    let t147 = x[state::J5_DOT] + t145 + t146;
     let t148 = pr22;
     let t149 = pr20;
-    let t150 = x[9] + t148 + t149;
+    let t150 = x[state::J4_DOT] + t148 + t149;
     let t151 = t7 * t126 + t7_ * t150;
     let t152 = -t1_ * t147 + t1 * t151;
     let t153 = 0.3 * pr29;
     let t154 = 0.3 * pr31;
     let pr58 = t7_ * t136;
     let t155 = -pr58;
-    let t156 = 0.3 * x[8];
+    let t156 = 0.3 * x[state::J3_DOT];
     let t157 = t121 + t123 + t153 + t154 + t156;
     let pr52 = t7 * t157;
     let t158 = pr52;
-    let t159 = t153 + t154 + 0.3 * x[10] + t155 + t158;
+    let t159 = t153 + t154 + 0.3 * x[state::J5_DOT] + t155 + t158;
     let t160 = t1 * t147 + t1_ * t151;
     let t161 = p.m_tip * t159 + 0.15 * p.m_tip * t160;
     let pr26 = t7_ * t126;
     let t162 = -pr26;
     let pr25 = t7 * t150;
     let t163 = pr25;
-    let t164 = x[11] + t162 + t163;
-    let t165 = -0.3 * x[9];
+    let t164 = x[state::J6_DOT] + t162 + t163;
+    let t165 = -0.3 * x[state::J4_DOT];
     let t166 = t133 + t134 + t139 + t140 + t165 + 0.3 * pr26 + -0.3 * pr25;
     let t167 = t7 * t136 + t7_ * t157;
     let t168 = -t1_ * t166 + t1 * t167;
@@ -1295,27 +1353,27 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let pr101 = t152 * t169;
     let pr105 = t168 * t171;
     let pr106 = t170 * pr7;
-    let t172 = -5.0 * u[5] + t152 * t161 - t164 * pr7 + 0.25 * x[11] * pr7 + -5.0 * pr101
-        + -5.0 * pr105 + 5.0 * pr106;
+    let t172 = -5.0 * u[input::TAU_J6] + t152 * t161 - t164 * pr7
+        + 0.25 * x[state::J6_DOT] * pr7 + -5.0 * pr101 + -5.0 * pr105 + 5.0 * pr106;
     let pr49 = t1 * t172;
     let t173 = -0.3 * pr49;
-    let t174 = t164 * t171 - t160 * t161 - p.m_tip * x[11] * t170;
+    let t174 = t164 * t171 - t160 * t161 - p.m_tip * x[state::J6_DOT] * t170;
     let pr62 = t1_ * t174;
     let t175 = 0.3 * pr62;
     let t176 = t155 + t158;
-    let pr23 = x[10] * t176;
+    let pr23 = x[state::J5_DOT] * t176;
     let pr107 = pr1 * pr23;
     let t177 = 0.22499999999999998 * pr107;
     let t178 = -0.15 * pr73;
     let t179 = -0.15 * pr87;
     let t180 = t178 + t179 + -0.03 * pr26 + 0.03 * pr25 + 0.045 * pr22 + 0.045 * pr20
-        + 0.045 * x[9];
+        + 0.045 * x[state::J4_DOT];
     let t181 = 0.15 * pr29;
     let t182 = 0.15 * pr31;
-    let t183 = t155 + t158 + t181 + t182 + 0.15 * x[10];
+    let t183 = t155 + t158 + t181 + t182 + 0.15 * x[state::J5_DOT];
     let t184 = 0.03 * p.m_tip * t164 + -0.15 * p.m_tip * t170;
     let pr33 = p.m_tip * t152;
-    let pr36 = x[11] * pr33;
+    let pr36 = x[state::J6_DOT] * pr33;
     let t185 = t152 * t184 + t161 * t168 - t159 * pr7 + 0.03 * pr36;
     let t186 = t164 * t169 - t160 * t184 + t159 * t171 - t161 * t170;
     let pr103 = t160 * pr7;
@@ -1323,27 +1381,27 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t187 = -1.0
         * (t151 * t180 + t167 * t183 - t167 * t176 + t1 * t185 - t1_ * t186 + 0.3 * pr103
             + -0.3 * pr102 + 0.045 * pr36);
-    let t188 = u[4] + t187;
+    let t188 = u[input::TAU_J5] + t187;
     let t189 = t162 + t163;
-    let t190 = t128 + t129 + 0.03 * x[10] + -0.15 * pr58 + 0.15 * pr52;
+    let t190 = t128 + t129 + 0.03 * x[state::J5_DOT] + -0.15 * pr58 + 0.15 * pr52;
     let t191 = t133 + t134 + t139 + t140 + t165 + 0.15 * pr26 + -0.15 * pr25;
     let t192 = t133 + t134 + t139 + t140 + t165;
-    let pr35 = x[10] * t189;
-    let pr34 = x[10] * t167;
+    let pr35 = x[state::J5_DOT] * t189;
+    let pr34 = x[state::J5_DOT] * t167;
     let t193 = t4 * t17 * t188
         + (t189 * t190 - t147 * t180 + t176 * t191 - t183 * t192 + t1_ * t185 + t1 * t186
             + t18 * pr35 - t24 * pr34);
-    let pr17 = x[10] * t151;
-    let t194 = u[5] + t173 + t175 + t177 - t151 * t190 + t167 * t192 - t167 * t191
-        - t16 * pr17;
+    let pr17 = x[state::J5_DOT] * t151;
+    let t194 = u[input::TAU_J6] + t173 + t175 + t177 - t151 * t190 + t167 * t192
+        - t167 * t191 - t16 * pr17;
     let pr100 = t151 * t183;
     let pr104 = t167 * t189;
     let pr64 = t21 * pr17;
     let t195 = -1.0
         * (t173 + t175 + t177 + t7_ * t193 + t7 * t194 + -0.3 * pr100 + 0.3 * pr104
             + 0.3 * pr64);
-    let t196 = u[3] + t131 + t142 + t144 + t195;
-    let t197 = t118 + t119 + t178 + t179 + 0.03 * x[9];
+    let t196 = u[input::TAU_J4] + t131 + t142 + t144 + t195;
+    let t197 = t118 + t119 + t178 + t179 + 0.03 * x[state::J4_DOT];
     let t198 = t121 + t123 + t156 + t181 + t182;
     let t199 = t121 + t123 + t156;
     let t200 = t189 * t191 - t147 * t183 + t1_ * t172 + t1 * t174
@@ -1354,13 +1412,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t202 = t145 + t146;
     let pr59 = t7_ * t200;
     let pr53 = t7 * t201;
-    let pr10 = x[9] * t126;
-    let pr16 = x[9] * t202;
-    let pr14 = x[9] * t136;
-    let pr15 = x[9] * t143;
+    let pr10 = x[state::J4_DOT] * t126;
+    let pr16 = x[state::J4_DOT] * t202;
+    let pr14 = x[state::J4_DOT] * t136;
+    let pr15 = x[state::J4_DOT] * t143;
     let t203 = t23 * t30 * t196
-        + (u[4] + t126 * t197 + t136 * t198 - t136 * t199 + 0.3 * pr59 + 0.3 * pr53
-            + t31 * pr10 - t34 * pr16 + t50 * pr14 - t51 * pr15);
+        + (u[input::TAU_J5] + t126 * t197 + t136 * t198 - t136 * t199 + 0.3 * pr59
+            + 0.3 * pr53 + t31 * pr10 - t34 * pr16 + t50 * pr14 - t51 * pr15);
     let t204 = t23 * t33 * t196
         + (t130 * t150 - t197 * t202 + t141 * t199 - t143 * t198 + t7 * t193 - t7_ * t194
             + t34 * pr10 - t36 * pr16 + t53 * pr14 - t54 * pr15);
@@ -1370,7 +1428,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t206 = -1.0
         * (t117 * t120 + t124 * pr3 - t0 * t0_ * (t122 * t122) + t29 * t203 - t29_ * t204
             + 0.3 * t23 * pr65 + 0.3 * t205);
-    let t207 = u[2] + t206;
+    let t207 = u[input::TAU_J3] + t206;
     let t208 = t148 + t149;
     let t209 = t132 + t137 + t138;
     let t210 = pr49 + pr100 + t126 * t198 - t136 * t150 - pr104 - pr62 - pr64
@@ -1379,10 +1437,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t211 = t23 * t48 * t196
         + (t141 * t150 - t198 * t202 + t7 * t200 - t7_ * t201 + t51 * pr10 - t54 * pr16
             + t62 * pr14 - t65 * pr15);
-    let pr9 = x[8] * t117;
-    let pr11 = x[8] * t208;
-    let pr12 = x[8] * pr3;
-    let pr13 = x[8] * pr6;
+    let pr9 = x[state::J3_DOT] * t117;
+    let pr11 = x[state::J3_DOT] * t208;
+    let pr12 = x[state::J3_DOT] * pr3;
+    let pr13 = x[state::J3_DOT] * pr6;
     let t212 = 0.3 * t0_
         * (t42 * t56 * t207
             + (t208 * t209 - t124 * t125 + t29_ * t210 + t29 * t211 - t94 * pr9
@@ -1392,43 +1450,46 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
             + (t205 + t23 * pr65 + t125 * pr3 - t117 * t209 - t93 * pr9 + t96 * pr11
                 - t44 * pr12 + t57 * pr13));
     let t214 = 0.03 * pr5;
-    let t215 = t214 + 0.045 * x[6];
+    let t215 = t214 + 0.045 * x[state::J1_DOT];
     let t216 = -t215 * pr2;
-    let t217 = t127 + t214 + 0.03 * x[8];
+    let t217 = t127 + t214 + 0.03 * x[state::J3_DOT];
     let t218 = t42 * t81 * t207
-        + (t208 * t217 - t120 * t125 + t209 * pr6 + 0.3 * x[7] * t124 + t29_ * t203
-            + t29 * t204 - t82 * pr9 + t84 * pr11 - t96 * pr12 + t97 * pr13);
+        + (t208 * t217 - t120 * t125 + t209 * pr6 + 0.3 * x[state::J2_DOT] * t124
+            + t29_ * t203 + t29 * t204 - t82 * pr9 + t84 * pr11 - t96 * pr12
+            + t97 * pr13);
     let t219 = -t0_ * t218;
     let pr74 = t29 * t210;
     let pr85 = t29_ * t211;
     let t220 = t42 * t77 * t207
-        + (u[3] - t117 * t217 + -0.3 * x[7] * pr3 - t209 * pr3 + -0.3 * pr74 + 0.3 * pr85
-            - t78 * pr9 + t82 * pr11 - t93 * pr12 + t94 * pr13);
+        + (u[input::TAU_J4] - t117 * t217 + -0.3 * x[state::J2_DOT] * pr3 - t209 * pr3
+            + -0.3 * pr74 + 0.3 * pr85 - t78 * pr9 + t82 * pr11 - t93 * pr12
+            + t94 * pr13);
     let t221 = -t0 * t220;
     let t222 = 0.3 * t42 * t87 * t207;
     let t223 = 0.3
         * (pr74 + t117 * t124 - t208 * pr3 - pr85 - t88 * pr9 + t89 * pr11 - t99 * pr12
             + t100 * pr13);
-    let t224 = u[1] + t216 + t219 + t221 + t222 + t223;
-    let (t225, t225_) = ic_runtime::libm::sincos(x[0]);
+    let t224 = u[input::TAU_J2] + t216 + t219 + t221 + t222 + t223;
+    let (t225, t225_) = ic_runtime::libm::sincos(x[state::J1]);
     let t227 = -0.44999999999999996 + t85 + t86 + pr43 + pr91 + 0.3 * t42 * t90;
     let t228 = t60 - t44 * t0_;
     let t229 = -t0_ * t57 + t0 * t67;
     let t230 = -t0_ * t93 + t0 * t94;
     let t231 = -t0_ * t96 + t0 * t97;
     let t232 = t0 * t230 + t0_ * t231 + 0.3 * t0_ * t99 + -0.3 * t0 * t100;
-    let pr8 = x[7] * pr2;
-    let pr21 = x[7] * pr5;
+    let pr8 = x[state::J2_DOT] * pr2;
+    let pr21 = x[state::J2_DOT] * pr5;
     let pr47 = t0 * t228;
     let pr94 = t0_ * t229;
-    let t233 = u[0]
+    let t233 = u[input::TAU_J1]
         - (-0.045 * pr8 + t212 + t213
             + t70
-                * (u[2] + t212 + t213 + -0.03 * pr8 - t102 * pr8 - t107 * pr21
-                    + t92 * t101 * t224)
+                * (u[input::TAU_J3] + t212 + t213 + -0.03 * pr8 - t102 * pr8
+                    - t107 * pr21 + t92 * t101 * t224)
             - t70_
                 * (t92 * t106 * t224
-                    + (x[7] * t215 + -0.03 * pr21 + -0.045 * x[6] * x[7] + t0 * t218
+                    + (x[state::J2_DOT] * t215 + -0.03 * pr21
+                        + -0.045 * x[state::J1_DOT] * x[state::J2_DOT] + t0 * t218
                         - t0_ * t220 - t107 * pr8 - t108 * pr21)) + -0.3 * t112 * pr8
             + -0.3 * t113 * pr21 + 0.3 * t92 * t111 * t224)
         + 9.81 * t225
@@ -1451,8 +1512,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t239 = 0.3 * t116 * t233;
     let pr99 = t70_ * t225_;
     let pr40 = t70 * t225_;
-    let t240 = u[1] + t216 + t219 + t221 + t222 + t223 - t101 * t236 - t106 * t237
-        - t111 * (t238 + t239) + -9.81 * t227 * pr99 + -9.81 * t232 * pr40;
+    let t240 = u[input::TAU_J2] + t216 + t219 + t221 + t222 + t223 - t101 * t236
+        - t106 * t237 - t111 * (t238 + t239) + -9.81 * t227 * pr99 + -9.81 * t232 * pr40;
     let t241 = -pr9;
     let pr95 = t0_ * t237;
     let t242 = -pr95;
@@ -1469,7 +1530,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t252 = 9.81 * pr99;
     let t253 = -0.3 * t92 * t240;
     let t254 = 9.81 * t0 * pr40 + pr13 + t0_ * t250;
-    let t255 = u[2] + t206 - t77 * t244 - t41 * t236 - t81 * t245
+    let t255 = u[input::TAU_J3] + t206 - t77 * t244 - t41 * t236 - t81 * t245
         - t43 * (t246 + t247 + t251) - t87 * (t252 + t253) - t56 * t254;
     let t256 = t42 * t255;
     let t257 = t234 + t235 + t256;
@@ -1486,9 +1547,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t266 = t29 * t265;
     let t267 = t29_ * t254;
     let t268 = -pr15 - t29_ * t265 + t29 * t254;
-    let t269 = u[3] + t131 + t142 + t144 + t195 - t22 * t244 - t30 * t258 - t33 * t259
-        - t25 * (t246 + t247 + t248 + t249 + t251 + t260) - t46 * (t261 + t266 + t267)
-        - t48 * t268;
+    let t269 = u[input::TAU_J4] + t131 + t142 + t144 + t195 - t22 * t244 - t30 * t258
+        - t33 * t259 - t25 * (t246 + t247 + t248 + t249 + t251 + t260)
+        - t46 * (t261 + t266 + t267) - t48 * t268;
     let t270 = t23 * t269;
     let t271 = t241 + t242 + t243 + t270;
     let t272 = t246 + t247 + t248 + t249 + t251 + t260 + 0.3 * pr10 + 0.3 * pr75
@@ -1496,23 +1557,25 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let pr60 = t7_ * t259;
     let pr54 = t7 * t271;
     [
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+        x[state::J4_DOT],
+        x[state::J5_DOT],
+        x[state::J6_DOT],
         t116 * t233,
         t92 * t240,
         t256,
         t270,
         t4
-            * (u[4] + t187 - t3 * t258 - t17 * (pr35 + t7 * t259 + t7_ * t271)
+            * (u[input::TAU_J5] + t187 - t3 * t258
+                - t17 * (pr35 + t7 * t259 + t7_ * t271)
                 - t5 * (-pr34 - t7_ * t268 + t7 * t272)),
         33.333333333333336
-            * (u[5] + pr101 + pr105 - pr106 + -0.03 * p.m_tip * (-pr17 - pr60 + pr54)
+            * (u[input::TAU_J6] + pr101 + pr105 - pr106
+                + -0.03 * p.m_tip * (-pr17 - pr60 + pr54)
                 + 0.15 * p.m_tip
-                    * (x[11] * t168
+                    * (x[state::J6_DOT] * t168
                         + t1
                             * (0.3 * pr17
                                 + (t261 + t262 + t263 + t264 + t266 + t267
@@ -1528,8 +1591,8 @@ pub fn f_x(
     p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J6]);
     let t2 = t1 * t1;
     let pr22 = p.m_tip * t2;
     let t3 = 0.03 * pr22;
@@ -1540,7 +1603,7 @@ pub fn f_x(
     let t8 = 0.15 + t6 + t7;
     let t9 = t8 * t8;
     let t10 = 1.0 + p.m_tip - t5 * t9;
-    let (t11_, t11) = ic_runtime::libm::sincos(x[4]);
+    let (t11_, t11) = ic_runtime::libm::sincos(x[state::J5]);
     let t12 = t11 * t11;
     let t14 = t11_ * t11_;
     let t16 = t1_ * t1_;
@@ -1573,7 +1636,7 @@ pub fn f_x(
     let t32 = 0.09 * pr98;
     let pr102 = t14 * t17;
     let t33 = 0.09 * pr102;
-    let (t34_, t34) = ic_runtime::libm::sincos(x[3]);
+    let (t34_, t34) = ic_runtime::libm::sincos(x[state::J4]);
     let t35 = 0.06749999999999999 * pr72 + 0.3 * pr103 + 0.06749999999999999 * pr60;
     let t36 = t35 * t35;
     let t37 = 0.03 + t32 + t33 - t28 * t36;
@@ -1665,7 +1728,7 @@ pub fn f_x(
     let t103 = t89 + t0_ * t102;
     let pr545 = t0_ * t103;
     let t104 = 0.09 * pr545;
-    let (t105_, t105) = ic_runtime::libm::sincos(x[1]);
+    let (t105_, t105) = ic_runtime::libm::sincos(x[state::J2]);
     let t106 = -t34_ * t93;
     let t107 = t34 * t91 + t106;
     let pr237 = t34 * t107;
@@ -1781,7 +1844,7 @@ pub fn f_x(
     let t184 = 1.0 / t183;
     let t185 = 0.44999999999999996 + t175 + t176 + t105 * t178 - t105_ * t181
         + -0.3 * t142 * t182;
-    let (t186_, t186) = ic_runtime::libm::sincos(x[0]);
+    let (t186_, t186) = ic_runtime::libm::sincos(x[state::J1]);
     let t188 = 0.3 * t0 * t151;
     let t189 = 0.3 * t0_ * t154;
     let t190 = -0.44999999999999996 + t129 + t130 + t0 * t136 + t0_ * t139
@@ -1824,21 +1887,21 @@ pub fn f_x(
     let t214 = pr207 + pr254 - t142 * pr123;
     let t215 = t105 * t205 - t105_ * t212 + 0.3 * t105_ * t213 + 0.3 * t105 * t214;
     let t216 = 9.81 * t185 * t186 + 9.81 * t186_ * t215;
-    let pr2 = x[6] * t105_;
+    let pr2 = x[state::J1_DOT] * t105_;
     let pr38 = t0 * pr2;
-    let t217 = -pr38 + x[7] * t0_;
+    let t217 = -pr38 + x[state::J2_DOT] * t0_;
     let pr23 = t0_ * pr2;
     let t218 = 0.03 * pr23;
-    let pr53 = x[7] * t0;
+    let pr53 = x[state::J2_DOT] * t0;
     let t219 = 0.03 * pr53;
-    let t220 = t218 + t219 + 0.045 * x[7];
-    let pr1 = x[6] * t105;
+    let t220 = t218 + t219 + 0.045 * x[state::J2_DOT];
+    let pr1 = x[state::J1_DOT] * t105;
     let t221 = 0.3 * pr1;
-    let t222 = 0.3 * x[6] + t221;
+    let t222 = 0.3 * x[state::J1_DOT] + t221;
     let t223 = t0 * t222;
-    let t224 = 0.15 * pr1 + 0.15 * x[8] + t223;
+    let t224 = 0.15 * pr1 + 0.15 * x[state::J3_DOT] + t223;
     let t225 = t222 * t222;
-    let t226 = x[8] + pr1;
+    let t226 = x[state::J3_DOT] + pr1;
     let pr159 = t34_ * t226;
     let t227 = -pr159;
     let pr150 = t34 * t217;
@@ -1850,10 +1913,10 @@ pub fn f_x(
     let pr63 = t34_ * t217;
     let t232 = 0.03 * pr63;
     let t233 = 0.045 * pr1;
-    let t234 = 0.045 * x[8];
+    let t234 = 0.045 * x[state::J3_DOT];
     let t235 = t230 + t231 + t232 + t233 + t234;
     let t236 = t229 * t235;
-    let t237 = -0.3 * x[7];
+    let t237 = -0.3 * x[state::J2_DOT];
     let t238 = -0.3 * pr23;
     let t239 = -0.3 * pr53;
     let t240 = t237 + t238 + t239;
@@ -1869,16 +1932,16 @@ pub fn f_x(
     let t246 = pr151;
     let pr164 = t34_ * pr4;
     let t247 = pr164;
-    let t248 = t244 + t245 + -0.15 * x[9] + t246 + t247;
+    let t248 = t244 + t245 + -0.15 * x[state::J4_DOT] + t246 + t247;
     let t249 = t243 * t248;
     let t250 = t246 + t247;
     let t251 = -t243 * t250;
     let t252 = pr62;
     let t253 = pr63;
-    let t254 = x[10] + t252 + t253;
+    let t254 = x[state::J5_DOT] + t252 + t253;
     let t255 = pr23;
     let t256 = pr53;
-    let t257 = x[9] + t255 + t256;
+    let t257 = x[state::J4_DOT] + t255 + t256;
     let pr87 = t11 * t229;
     let pr89 = t11_ * t257;
     let t258 = pr87 + pr89;
@@ -1887,11 +1950,11 @@ pub fn f_x(
     let t261 = 0.3 * pr63;
     let pr141 = t11_ * t243;
     let t262 = -pr141;
-    let t263 = 0.3 * x[8];
+    let t263 = 0.3 * x[state::J3_DOT];
     let t264 = t221 + t223 + t260 + t261 + t263;
     let pr137 = t11 * t264;
     let t265 = pr137;
-    let t266 = t260 + t261 + 0.3 * x[10] + t262 + t265;
+    let t266 = t260 + t261 + 0.3 * x[state::J5_DOT] + t262 + t265;
     let pr318 = t1 * t254;
     let t267 = pr318 + t1_ * t258;
     let t268 = p.m_tip * t266 + 0.15 * p.m_tip * t267;
@@ -1899,8 +1962,8 @@ pub fn f_x(
     let t269 = -pr140;
     let pr136 = t11 * t257;
     let t270 = pr136;
-    let t271 = x[11] + t269 + t270;
-    let t272 = -0.3 * x[9];
+    let t271 = x[state::J6_DOT] + t269 + t270;
+    let t272 = -0.3 * x[state::J4_DOT];
     let t273 = t238 + t239 + t246 + t247 + t272 + 0.3 * pr140 + -0.3 * pr136;
     let t274 = -t1_ * t273;
     let pr99 = t11 * t243;
@@ -1918,16 +1981,16 @@ pub fn f_x(
     let pr657 = t259 * t268;
     let pr18 = p.m_tip * t279;
     let pr687 = t271 * pr18;
-    let pr274 = x[11] * pr18;
-    let t283 = -5.0 * u[5] + pr657 - pr687 + 0.25 * pr274 + -5.0 * t259 * t280
-        + -5.0 * t279 * t282 + 5.0 * t281 * pr18;
+    let pr274 = x[state::J6_DOT] * pr18;
+    let t283 = -5.0 * u[input::TAU_J6] + pr657 - pr687 + 0.25 * pr274
+        + -5.0 * t259 * t280 + -5.0 * t279 * t282 + 5.0 * t281 * pr18;
     let pr320 = t1 * t283;
     let t284 = -0.3 * pr320;
-    let t285 = t271 * t282 - t267 * t268 - p.m_tip * x[11] * t281;
+    let t285 = t271 * t282 - t267 * t268 - p.m_tip * x[state::J6_DOT] * t281;
     let pr407 = t1_ * t285;
     let t286 = 0.3 * pr407;
     let t287 = t262 + t265;
-    let pr7 = x[10] * pr3;
+    let pr7 = x[state::J5_DOT] * pr3;
     let pr264 = t287 * pr7;
     let t288 = 0.22499999999999998 * pr264;
     let t289 = -0.15 * pr151;
@@ -1936,16 +1999,16 @@ pub fn f_x(
     let t292 = 0.03 * pr136;
     let t293 = 0.045 * pr23;
     let t294 = 0.045 * pr53;
-    let t295 = 0.045 * x[9];
+    let t295 = 0.045 * x[state::J4_DOT];
     let t296 = t289 + t290 + t291 + t292 + t293 + t294 + t295;
     let t297 = 0.15 * pr62;
     let t298 = 0.15 * pr63;
-    let t299 = t262 + t265 + t297 + t298 + 0.15 * x[10];
+    let t299 = t262 + t265 + t297 + t298 + 0.15 * x[state::J5_DOT];
     let t300 = 0.03 * p.m_tip * t271 + -0.15 * p.m_tip * t281;
     let pr659 = t259 * t300;
     let pr686 = t268 * t279;
     let pr676 = t266 * pr18;
-    let pr197 = x[11] * t259;
+    let pr197 = x[state::J6_DOT] * t259;
     let pr198 = p.m_tip * pr197;
     let t301 = pr659 + pr686 - pr676 + 0.03 * pr198;
     let t302 = t1 * t301;
@@ -1956,9 +2019,9 @@ pub fn f_x(
     let t305 = -1.0
         * (t258 * t296 + t277 * t299 - t277 * t287 + t302 + t304 + 0.3 * pr260
             + -0.3 * pr658 + 0.045 * pr198);
-    let t306 = u[4] + t305;
+    let t306 = u[input::TAU_J5] + t305;
     let t307 = t269 + t270;
-    let t308 = t231 + t232 + 0.03 * x[10] + -0.15 * pr141 + 0.15 * pr137;
+    let t308 = t231 + t232 + 0.03 * x[state::J5_DOT] + -0.15 * pr141 + 0.15 * pr137;
     let t309 = t238 + t239 + t246 + t247 + t272 + 0.15 * pr140 + -0.15 * pr136;
     let t310 = t238 + t239 + t246 + t247 + t272;
     let pr419 = t21 * t306;
@@ -1966,36 +2029,36 @@ pub fn f_x(
     let pr737 = t287 * t309;
     let pr408 = t1_ * t301;
     let pr321 = t1 * t303;
-    let pr37 = x[10] * t23;
-    let pr27 = x[10] * t29;
+    let pr37 = x[state::J5_DOT] * t23;
+    let pr27 = x[state::J5_DOT] * t29;
     let t311 = t5 * pr419
         + (pr748 - t254 * t296 + pr737 - t299 * t310 + pr408 + pr321 + t307 * pr37
             - t277 * pr27);
-    let pr36 = x[10] * t20;
-    let t312 = u[5] + t284 + t286 + t288 - t258 * t308 + t277 * t310 - t277 * t309
-        - t258 * pr36;
+    let pr36 = x[state::J5_DOT] * t20;
+    let t312 = u[input::TAU_J6] + t284 + t286 + t288 - t258 * t308 + t277 * t310
+        - t277 * t309 - t258 * pr36;
     let pr370 = t11_ * t311;
     let pr336 = t11 * t312;
     let pr647 = t258 * t299;
     let pr689 = t277 * t307;
-    let pr24 = x[10] * t26;
+    let pr24 = x[state::J5_DOT] * t26;
     let pr656 = t258 * pr24;
     let t313 = -1.0
         * (t284 + t286 + t288 + pr370 + pr336 + -0.3 * pr647 + 0.3 * pr689
             + 0.3 * pr656);
-    let t314 = u[3] + t236 + t249 + t251 + t313;
-    let t315 = t218 + t219 + t289 + t290 + 0.03 * x[9];
+    let t314 = u[input::TAU_J4] + t236 + t249 + t251 + t313;
+    let t315 = t218 + t219 + t289 + t290 + 0.03 * x[state::J4_DOT];
     let t316 = t221 + t223 + t263 + t297 + t298;
     let t317 = t221 + t223 + t263;
     let pr749 = t307 * t309;
     let pr225 = t1_ * t283;
     let pr211 = t1 * t285;
     let pr184 = t258 * pr7;
-    let pr41 = x[10] * t17;
+    let pr41 = x[state::J5_DOT] * t17;
     let t318 = pr749 - t254 * t299 + pr225 + pr211 + -0.22499999999999998 * pr184
         + t287 * pr41;
     let pr333 = t8 * t306;
-    let pr40 = x[10] * t10;
+    let pr40 = x[state::J5_DOT] * t10;
     let t319 = t5 * pr333
         + (pr260 + t254 * t277 - t258 * t309 - pr658 + 0.15 * pr198 + t307 * pr27
             - t277 * pr40);
@@ -2005,13 +2068,13 @@ pub fn f_x(
     let pr646 = t243 * t317;
     let pr219 = t11_ * t318;
     let pr213 = t11 * t319;
-    let pr15 = x[9] * t229;
-    let pr26 = x[9] * t320;
-    let pr16 = x[9] * t243;
-    let pr25 = x[9] * t250;
+    let pr15 = x[state::J4_DOT] * t229;
+    let pr26 = x[state::J4_DOT] * t320;
+    let pr16 = x[state::J4_DOT] * t243;
+    let pr25 = x[state::J4_DOT] * t250;
     let t321 = t28 * t35 * t314
-        + (u[4] + pr642 + pr645 - pr646 + 0.3 * pr219 + 0.3 * pr213 + t37 * pr15
-            - t42 * pr26 + t75 * pr16 - t76 * pr25);
+        + (u[input::TAU_J5] + pr642 + pr645 - pr646 + 0.3 * pr219 + 0.3 * pr213
+            + t37 * pr15 - t42 * pr26 + t75 * pr16 - t76 * pr25);
     let t322 = t34 * t321;
     let t323 = t11 * t311;
     let t324 = -t11_ * t312;
@@ -2027,7 +2090,7 @@ pub fn f_x(
     let t328 = -1.0
         * (t217 * t220 + t224 * pr4 - t0 * t0_ * t225 + t322 + t326 + 0.3 * t28 * pr91
             + 0.3 * t327);
-    let t329 = u[2] + t328;
+    let t329 = u[input::TAU_J3] + t328;
     let t330 = t255 + t256;
     let t331 = t237 + t244 + t245;
     let t332 = pr320;
@@ -2046,15 +2109,15 @@ pub fn f_x(
     let t337 = t28 * pr258
         + (t248 * t257 - t316 * t320 + t335 + t336 + t76 * pr15 - t80 * pr26 + pr597
             - t99 * pr25);
-    let pr13 = x[8] * pr4;
+    let pr13 = x[state::J3_DOT] * pr4;
     let t338 = -t86 * pr13;
     let pr175 = t85 * t329;
     let pr761 = t330 * t331;
     let pr249 = t34_ * t334;
     let pr241 = t34 * t337;
-    let pr19 = x[8] * t217;
-    let pr8 = x[8] * t330;
-    let pr5 = x[8] * t0;
+    let pr19 = x[state::J3_DOT] * t217;
+    let pr8 = x[state::J3_DOT] * t330;
+    let pr5 = x[state::J3_DOT] * t0;
     let pr11 = t222 * pr5;
     let t339 = t60 * pr175
         + (pr761 - t224 * t226 + pr249 + pr241 - t144 * pr19 + t147 * pr8 + t338
@@ -2066,29 +2129,29 @@ pub fn f_x(
         + (t327 + t28 * pr91 + t341 - t217 * t331 - t143 * pr19 + t146 * pr8 - t65 * pr13
             + pr596);
     let t343 = 0.3 * t0 * t342;
-    let pr21 = x[7] * pr1;
+    let pr21 = x[state::J2_DOT] * pr1;
     let t344 = -t167 * pr21;
     let t345 = 0.03 * pr1;
-    let t346 = t345 + 0.045 * x[6];
+    let t346 = t345 + 0.045 * x[state::J1_DOT];
     let t347 = -t346 * pr2;
-    let t348 = t230 + t345 + 0.03 * x[8];
+    let t348 = t230 + t345 + 0.03 * x[state::J3_DOT];
     let t349 = t34_ * t321;
     let t350 = t34 * t325;
     let pr180 = t122 * t329;
     let pr762 = t330 * t348;
     let t351 = t60 * pr180
-        + (pr762 - t220 * t226 + t0 * t222 * t331 + 0.3 * x[7] * t224 + t349 + t350
-            - t123 * pr19 + t127 * pr8 - t146 * pr13 + t147 * pr11);
+        + (pr762 - t220 * t226 + t0 * t222 * t331 + 0.3 * x[state::J2_DOT] * t224 + t349
+            + t350 - t123 * pr19 + t127 * pr8 - t146 * pr13 + t147 * pr11);
     let t352 = -t0_ * t351;
-    let t353 = -0.3 * x[7] * pr4;
+    let t353 = -0.3 * x[state::J2_DOT] * pr4;
     let t354 = -t331 * pr4;
     let pr178 = t115 * t329;
     let pr438 = t34 * t334;
     let pr492 = t34_ * t337;
     let pr609 = t123 * pr8;
     let t355 = t60 * pr178
-        + (u[3] - t217 * t348 + t353 + t354 + -0.3 * pr438 + 0.3 * pr492 - t117 * pr19
-            + pr609 - t143 * pr13 + t144 * pr11);
+        + (u[input::TAU_J4] - t217 * t348 + t353 + t354 + -0.3 * pr438 + 0.3 * pr492
+            - t117 * pr19 + pr609 - t143 * pr13 + t144 * pr11);
     let t356 = -t0 * t355;
     let pr181 = t135 * t329;
     let t357 = 0.3 * t60 * pr181;
@@ -2098,20 +2161,21 @@ pub fn f_x(
     let t360 = 0.3
         * (t358 + t217 * t224 - pr763 + t359 - t136 * pr19 + t139 * pr8 - t151 * pr13
             + t154 * pr11);
-    let t361 = u[1] + t347 + t352 + t356 + t357 + t360;
-    let pr14 = x[7] * pr2;
+    let t361 = u[input::TAU_J2] + t347 + t352 + t356 + t357 + t360;
+    let pr14 = x[state::J2_DOT] * pr2;
     let pr113 = t155 * t361;
-    let t362 = u[2] + t340 + t343 + -0.03 * pr14 - t157 * pr14 + t344 + t142 * pr113;
+    let t362 = u[input::TAU_J3] + t340 + t343 + -0.03 * pr14 - t157 * pr14 + t344
+        + t142 * pr113;
     let t363 = -0.03 * pr21;
     let pr118 = t166 * t361;
     let pr279 = t0 * t351;
     let pr549 = t0_ * t355;
     let pr630 = t167 * pr14;
     let t364 = t142 * pr118
-        + (x[7] * t346 + t363 + -0.045 * x[6] * x[7] + pr279 - pr549 - pr630
-            - t173 * pr21);
+        + (x[state::J2_DOT] * t346 + t363 + -0.045 * x[state::J1_DOT] * x[state::J2_DOT]
+            + pr279 - pr549 - pr630 - t173 * pr21);
     let pr121 = t177 * t361;
-    let t365 = u[0]
+    let t365 = u[input::TAU_J1]
         - (-0.045 * pr14 + t340 + t343 + t105 * t362 - t105_ * t364 + -0.3 * t178 * pr14
             + -0.3 * t181 * pr21 + 0.3 * t142 * pr121) + 9.81 * t186_ * t185
         + -9.81 * t186 * t215;
@@ -2176,12 +2240,12 @@ pub fn f_x(
     let pr712 = t281 * pr45;
     let pr773 = t405 * pr18;
     let t407 = t268 * t389 + t259 * t398 - t399 * pr18 - t271 * pr45
-        + 0.25 * x[11] * pr45 + -5.0 * pr705 + -5.0 * pr660 + -5.0 * pr722 + -5.0 * pr696
-        + 5.0 * pr712 + 5.0 * pr773;
+        + 0.25 * x[state::J6_DOT] * pr45 + -5.0 * pr705 + -5.0 * pr660 + -5.0 * pr722
+        + -5.0 * pr696 + 5.0 * pr712 + 5.0 * pr773;
     let pr322 = t1 * t407;
     let t408 = -0.3 * pr322;
     let t409 = t282 * t399 + t271 * t406 - t268 * t397 - t267 * t398
-        - p.m_tip * x[11] * t405;
+        - p.m_tip * x[state::J6_DOT] * t405;
     let pr409 = t1_ * t409;
     let t410 = 0.3 * pr409;
     let t411 = t392 + t395;
@@ -2195,7 +2259,7 @@ pub fn f_x(
     let t418 = t392 + t395 + t416 + t417;
     let t419 = 0.03 * p.m_tip * t399 + -0.15 * p.m_tip * t405;
     let pr188 = p.m_tip * t389;
-    let pr200 = x[11] * pr188;
+    let pr200 = x[state::J6_DOT] * pr188;
     let t420 = t300 * t389 + t259 * t419 + t279 * t398 + t268 * t403 - t396 * pr18
         - t266 * pr45 + 0.03 * pr200;
     let t421 = t280 * t399 + t271 * t404 - t300 * t397 - t267 * t419 + t282 * t396
@@ -2235,10 +2299,10 @@ pub fn f_x(
             - pr661 + 0.15 * pr200 + t399 * pr27 - t402 * pr40);
     let pr375 = t11_ * t433;
     let pr341 = t11 * t434;
-    let pr54 = x[9] * t370;
-    let pr78 = x[9] * t387;
-    let pr76 = x[9] * t378;
-    let pr77 = x[9] * t385;
+    let pr54 = x[state::J4_DOT] * t370;
+    let pr78 = x[state::J4_DOT] * t387;
+    let pr76 = x[state::J4_DOT] * t378;
+    let pr77 = x[state::J4_DOT] * t385;
     let t435 = t28 * t35 * t429
         + (t315 * t370 + t229 * t430 + t316 * t378 + t243 * t431 - t317 * t378
             - t243 * t432 + 0.3 * pr375 + 0.3 * pr341 + t37 * pr54 - t42 * pr78
@@ -2260,8 +2324,8 @@ pub fn f_x(
         + (t257 * t382 + t248 * pr10 - t320 * t431 - t316 * t387 + t11 * t433
             - t11_ * t434 + t76 * pr54 - t80 * pr78 + t93 * pr76 - t99 * pr77);
     let pr71 = pr1 * pr5;
-    let pr74 = x[8] * pr10;
-    let pr75 = x[8] * pr23;
+    let pr74 = x[state::J3_DOT] * pr10;
+    let pr75 = x[state::J3_DOT] * pr23;
     let pr97 = pr2 * pr5;
     let t441 = 0.3 * t0_
         * (-t60 * t85 * t438
@@ -2274,13 +2338,13 @@ pub fn f_x(
                 + 0.15 * pr640 + t143 * pr71 + t146 * pr74 + 0.3 * t65 * pr75
                 + -0.3 * t86 * pr97));
     let t443 = -t346 * pr1;
-    let t444 = 0.03 * (x[6] * x[6]) * (t105_ * t105_);
+    let t444 = 0.03 * (x[state::J1_DOT] * x[state::J1_DOT]) * (t105_ * t105_);
     let t445 = -0.03 * pr2;
     let t446 = t372 + t445;
     let t447 = -t60 * t122 * t438
         + (t348 * pr10 + t330 * t446 + -0.03 * t226 * pr10 + t220 * pr2
-            + -0.3 * t331 * pr38 + -0.15 * pr4 * pr85 + 0.3 * x[7] * t369 + t34_ * t435
-            + t34 * t436 + t123 * pr71 + t127 * pr74 + 0.3 * t146 * pr75
+            + -0.3 * t331 * pr38 + -0.15 * pr4 * pr85 + 0.3 * x[state::J2_DOT] * t369
+            + t34_ * t435 + t34 * t436 + t123 * pr71 + t127 * pr74 + 0.3 * t146 * pr75
             + -0.3 * t147 * pr97);
     let t448 = -t0_ * t447;
     let t449 = t0_ * t0_;
@@ -2344,19 +2408,19 @@ pub fn f_x(
         + 0.09 * t461 * pr635 + -0.18 * t142 * pr631;
     let t475 = 0.3 * t0 * t339;
     let t476 = 0.03 * pr38;
-    let t477 = -0.03 * x[7] * t0_;
+    let t477 = -0.03 * x[state::J2_DOT] * t0_;
     let t478 = t476 + t477;
     let pr436 = t34 * t235;
     let t479 = t330 * pr436;
     let t480 = 0.03 * t34_ * t330;
     let t481 = -0.15 * pr4 + t480;
     let t482 = t229 * t481;
-    let t483 = 0.3 * x[7] * t0_;
+    let t483 = 0.3 * x[state::J2_DOT] * t0_;
     let t484 = t368 + t483;
     let t485 = -t34_ * t484 + t0 * t34 * t222;
     let t486 = t248 * t485;
     let t487 = -0.15 * pr38;
-    let t488 = 0.15 * x[7] * t0_;
+    let t488 = 0.15 * x[state::J2_DOT] * t0_;
     let pr442 = t34 * t484;
     let t489 = pr442;
     let pr641 = t222 * pr33;
@@ -2367,7 +2431,7 @@ pub fn f_x(
     let t494 = t489 + t490;
     let t495 = -t243 * t494;
     let t496 = pr38;
-    let t497 = -x[7] * t0_;
+    let t497 = -x[state::J2_DOT] * t0_;
     let t498 = t496 + t497;
     let pr335 = t11 * t34;
     let t499 = t330 * pr335 + t11_ * t498;
@@ -2400,12 +2464,12 @@ pub fn f_x(
     let pr713 = t281 * pr46;
     let pr779 = t514 * pr18;
     let t516 = t268 * t500 + t259 * t508 - t509 * pr18 - t271 * pr46
-        + 0.25 * x[11] * pr46 + -5.0 * pr706 + -5.0 * pr662 + -5.0 * pr724 + -5.0 * pr697
-        + 5.0 * pr713 + 5.0 * pr779;
+        + 0.25 * x[state::J6_DOT] * pr46 + -5.0 * pr706 + -5.0 * pr662 + -5.0 * pr724
+        + -5.0 * pr697 + 5.0 * pr713 + 5.0 * pr779;
     let pr323 = t1 * t516;
     let t517 = -0.3 * pr323;
     let t518 = t282 * t509 + t271 * t515 - t268 * t507 - t267 * t508
-        - p.m_tip * x[11] * t514;
+        - p.m_tip * x[state::J6_DOT] * t514;
     let pr410 = t1_ * t518;
     let t519 = 0.3 * pr410;
     let t520 = t502 + t505;
@@ -2414,12 +2478,12 @@ pub fn f_x(
     let t522 = -0.15 * pr442;
     let t523 = -0.15 * pr641;
     let t524 = t522 + t523 + -0.03 * pr186 + 0.03 * pr138 + 0.045 * pr38
-        + -0.045 * x[7] * t0_;
+        + -0.045 * x[state::J2_DOT] * t0_;
     let t525 = 0.15 * t34_ * t330;
     let t526 = t502 + t505 + t525;
     let t527 = 0.03 * p.m_tip * t509 + -0.15 * p.m_tip * t514;
     let pr189 = p.m_tip * t500;
-    let pr201 = x[11] * pr189;
+    let pr201 = x[state::J6_DOT] * pr189;
     let t528 = t300 * t500 + t259 * t527 + t279 * t508 + t268 * t512 - t506 * pr18
         - t266 * pr46 + 0.03 * pr201;
     let t529 = t280 * t509 + t271 * t513 - t300 * t507 - t267 * t527 + t282 * t506
@@ -2459,12 +2523,12 @@ pub fn f_x(
     let pr240 = t34 * t315;
     let pr377 = t11_ * t540;
     let pr343 = t11 * t541;
-    let pr9 = x[9] * t34;
+    let pr9 = x[state::J4_DOT] * t34;
     let pr69 = t330 * pr9;
-    let pr12 = x[9] * t34_;
+    let pr12 = x[state::J4_DOT] * t34_;
     let pr93 = t330 * pr12;
-    let pr79 = x[9] * t485;
-    let pr80 = x[9] * t494;
+    let pr79 = x[state::J4_DOT] * t485;
+    let pr80 = x[state::J4_DOT] * t494;
     let t542 = t28 * t35 * t537
         + (t330 * pr240 + t229 * t538 + t316 * t485 + t243 * t539 - t317 * t485
             + t243 * pr4 + 0.3 * pr377 + 0.3 * pr343 + t37 * pr69 - t42 * pr93
@@ -2490,7 +2554,7 @@ pub fn f_x(
     let t548 = t28 * t72 * t537
         + (t257 * t491 + t248 * t498 - t320 * t539 - t330 * pr161 + t11 * t540
             - t11_ * t541 + t76 * pr69 - t80 * pr93 + t93 * pr79 - t99 * pr80);
-    let pr73 = x[8] * t498;
+    let pr73 = x[state::J3_DOT] * t498;
     let t549 = 0.3 * t0_
         * (-t60 * t85 * t545
             + (t341 + t331 * t498 + t330 * t546 + t34_ * t547 + t34 * t548 - t144 * pr8
@@ -2711,12 +2775,12 @@ pub fn f_x(
     let pr714 = t281 * pr47;
     let pr784 = t649 * pr18;
     let t651 = t268 * t636 + t259 * t644 + pr18 * pr29 - t271 * pr47
-        + 0.25 * x[11] * pr47 + -5.0 * pr707 + -5.0 * pr664 + -5.0 * pr726 + -5.0 * pr698
-        + 5.0 * pr714 + 5.0 * pr784;
+        + 0.25 * x[state::J6_DOT] * pr47 + -5.0 * pr707 + -5.0 * pr664 + -5.0 * pr726
+        + -5.0 * pr698 + 5.0 * pr714 + 5.0 * pr784;
     let pr324 = t1 * t651;
     let t652 = -0.3 * pr324;
     let t653 = -t282 * pr29 + t271 * t650 - t268 * t643 - t267 * t644
-        - p.m_tip * x[11] * t649;
+        - p.m_tip * x[state::J6_DOT] * t649;
     let pr411 = t1_ * t653;
     let t654 = 0.3 * pr411;
     let t655 = t639 + t641;
@@ -2730,7 +2794,7 @@ pub fn f_x(
     let t662 = t639 + t641 + t660 + t661;
     let t663 = -0.03 * pr270 + -0.15 * p.m_tip * t649;
     let pr190 = p.m_tip * t636;
-    let pr202 = x[11] * pr190;
+    let pr202 = x[state::J6_DOT] * pr190;
     let t664 = t300 * t636 + t259 * t663 + t279 * t644 + t268 * t647 - t642 * pr18
         - t266 * pr47 + 0.03 * pr202;
     let t665 = -t280 * pr29 + t271 * t648 - t300 * t643 - t267 * t663 + t282 * t642
@@ -2761,8 +2825,8 @@ pub fn f_x(
     let t672 = t626 + t630 + t634 + t635 + t671;
     let t673 = t657 + t658;
     let t674 = t660 + t661;
-    let pr55 = x[9] * t625;
-    let pr81 = x[9] * t633;
+    let pr55 = x[state::J4_DOT] * t625;
+    let pr81 = x[state::J4_DOT] * t633;
     let t675 = t28 * t41 * t672
         + (pr646 + t257 * t629 - t320 * t673 - pr642 - pr645 - t250 * t674 + t11 * t669
             - t11_ * t670 + t42 * pr55 - t50 * pr15 + t79 * pr81 - t80 * pr16);
@@ -3030,13 +3094,13 @@ pub fn f_x(
     let pr715 = t281 * pr48;
     let pr790 = t801 * pr18;
     let t803 = t307 * pr129 + t259 * t792 - t795 * pr18 - t271 * pr48
-        + 0.25 * x[11] * pr48 + -5.0 * pr757 + -5.0 * pr666 + -5.0 * pr727 + -5.0 * pr699
-        + 5.0 * pr715 + 5.0 * pr790;
+        + 0.25 * x[state::J6_DOT] * pr48 + -5.0 * pr757 + -5.0 * pr666 + -5.0 * pr727
+        + -5.0 * pr699 + 5.0 * pr715 + 5.0 * pr790;
     let pr325 = t1 * t803;
     let t804 = -0.3 * pr325;
     let pr146 = t1_ * t268;
     let t805 = t282 * t795 + t271 * t802 - t307 * pr146 - t267 * t792
-        - p.m_tip * x[11] * t801;
+        - p.m_tip * x[state::J6_DOT] * t801;
     let pr412 = t1_ * t805;
     let t806 = 0.3 * pr412;
     let pr789 = t791 * pr7;
@@ -3046,7 +3110,7 @@ pub fn f_x(
     let t810 = t808 + t809;
     let t811 = 0.03 * p.m_tip * t795 + -0.15 * p.m_tip * t801;
     let pr212 = t1 * t300;
-    let pr57 = x[11] * t1;
+    let pr57 = x[state::J6_DOT] * t1;
     let pr58 = p.m_tip * pr57;
     let pr265 = t307 * pr58;
     let t812 = t307 * pr212 + t259 * t811 + t279 * t792 + t268 * t799 - t791 * pr18
@@ -3353,17 +3417,17 @@ pub fn f_x(
     let pr708 = t280 * t947;
     let pr729 = t282 * t948;
     let pr716 = t281 * pr49;
-    let t949 = t268 * t947 - t271 * pr49 + 0.25 * x[11] * pr49 + -5.0 * pr708
+    let t949 = t268 * t947 - t271 * pr49 + 0.25 * x[state::J6_DOT] * pr49 + -5.0 * pr708
         + -5.0 * pr729 + 5.0 * pr716;
     let t950 = pr687 - pr657 + -0.15 * p.m_tip * t259 * t267 - pr274;
-    let pr195 = x[10] * pr20;
-    let pr196 = x[10] * pr22;
+    let pr195 = x[state::J5_DOT] * pr20;
+    let pr196 = x[state::J5_DOT] * pr22;
     let t951 = t332 + t333 + t1_ * t949 + t1 * t950 + 0.22499999999999998 * t258 * pr195
         + -0.22499999999999998 * t258 * pr196 + -1.5 * pr264;
     let pr381 = t11_ * t951;
     let t952 = 0.3 * pr381;
     let pr191 = p.m_tip * t947;
-    let pr203 = x[11] * pr191;
+    let pr203 = x[state::J6_DOT] * pr191;
     let t953 = t300 * t947 + t268 * t948 - t266 * pr49 + 0.03 * pr203;
     let t954 = pr676 + 0.03 * p.m_tip * t259 * t271 - pr659 + 0.15 * pr260
         + -0.15 * p.m_tip * t259 * t281 - pr686;
@@ -3371,9 +3435,9 @@ pub fn f_x(
     let pr728 = t282 * t947;
     let t955 = -pr408 + t1 * t953 - pr321 - t1_ * t954 + 0.3 * pr681 + -0.3 * pr728
         + 0.045 * pr203;
-    let pr271 = x[10] * t865;
+    let pr271 = x[state::J5_DOT] * t865;
     let t956 = pr681 - t860 * t859 * pr333 + -0.15 * t5 * t306 * pr0 - t5 * t8 * t955
-        - pr728 + 0.15 * pr203 + t307 * pr271 - x[10] * t277 * t861;
+        - pr728 + 0.15 * pr203 + t307 * pr271 - x[state::J5_DOT] * t277 * t861;
     let pr347 = t11 * t956;
     let t957 = 0.3 * pr347;
     let t958 = 0.3 * pr225;
@@ -3387,7 +3451,7 @@ pub fn f_x(
     let pr740 = t287 * pr196;
     let t963 = 0.22499999999999998 * pr740;
     let t964 = t302 + t304 - t860 * t859 * pr419 + t5 * t306 * t862 - t5 * t21 * t955
-        + t1_ * t953 + t1 * t954 + x[10] * t307 * t863 - t277 * pr271;
+        + t1_ * t953 + t1 * t954 + x[state::J5_DOT] * t307 * t863 - t277 * pr271;
     let t965 = t958 + t959 + t960 + t961 + t962 + t963 + -0.135 * pr184;
     let t966 = t958 + t959 + t960 + t961 + t962 + t963 + t11_ * t964 + t11 * t965
         + -0.13499999999999998 * pr184;
@@ -3533,12 +3597,12 @@ pub fn f_x(
     let pr717 = t281 * pr50;
     let pr801 = t1032 * pr18;
     let t1034 = t268 * t1017 + t259 * t1025 - t1026 * pr18 - t271 * pr50
-        + 0.25 * x[11] * pr50 + -5.0 * pr709 + -5.0 * pr668 + -5.0 * pr731 + -5.0 * pr700
-        + 5.0 * pr717 + 5.0 * pr801;
+        + 0.25 * x[state::J6_DOT] * pr50 + -5.0 * pr709 + -5.0 * pr668 + -5.0 * pr731
+        + -5.0 * pr700 + 5.0 * pr717 + 5.0 * pr801;
     let pr327 = t1 * t1034;
     let t1035 = -0.3 * pr327;
     let t1036 = t282 * t1026 + t271 * t1033 - t268 * t1024 - t267 * t1025
-        - p.m_tip * x[11] * t1032;
+        - p.m_tip * x[state::J6_DOT] * t1032;
     let pr414 = t1_ * t1036;
     let t1037 = 0.3 * pr414;
     let t1038 = t1020 + t1022;
@@ -3552,7 +3616,7 @@ pub fn f_x(
     let t1045 = t1020 + t1022 + t1043 + t1044;
     let t1046 = 0.03 * p.m_tip * t1026 + -0.15 * p.m_tip * t1032;
     let pr192 = p.m_tip * t1017;
-    let pr204 = x[11] * pr192;
+    let pr204 = x[state::J6_DOT] * pr192;
     let t1047 = t300 * t1017 + t259 * t1046 + t279 * t1025 + t268 * t1030 - t1023 * pr18
         - t266 * pr50 + 0.03 * pr204;
     let t1048 = t280 * t1026 + t271 * t1031 - t300 * t1024 - t267 * t1046 + t282 * t1023
@@ -3592,10 +3656,10 @@ pub fn f_x(
             - pr730 - pr669 + 0.15 * pr204 + t1026 * pr27 - t1029 * pr40);
     let pr383 = t11_ * t1060;
     let pr349 = t11 * t1061;
-    let pr56 = x[9] * t999;
-    let pr84 = x[9] * t1015;
-    let pr82 = x[9] * t1006;
-    let pr83 = x[9] * t1013;
+    let pr56 = x[state::J4_DOT] * t999;
+    let pr84 = x[state::J4_DOT] * t1015;
+    let pr82 = x[state::J4_DOT] * t1006;
+    let pr83 = x[state::J4_DOT] * t1013;
     let t1062 = t28 * t35 * t1056
         + (t315 * t999 + t229 * t1057 + t316 * t1006 + t243 * t1058 - t317 * t1006
             - t243 * t1059 + 0.3 * pr383 + 0.3 * pr349 + t37 * pr56 - t42 * pr84
@@ -3625,12 +3689,13 @@ pub fn f_x(
         * (-t60 * t85 * t1065
             + (t0_ * t105_ * t331 + -0.15 * t0_ * t105_ * t330 - t226 * t998
                 - t105 * t224 + t34_ * t1066 + t34 * t1067 + t144 * pr68
-                + x[8] * t0_ * t147 * t105_ - x[8] * t0_ * t86 * t996 + t102 * pr94));
+                + x[state::J3_DOT] * t0_ * t147 * t105_
+                - x[state::J3_DOT] * t0_ * t86 * t996 + t102 * pr94));
     let t1069 = 0.3 * t0
         * (-t60 * t63 * t1065
             + (t28 * pr425 + t1064 + t0_ * t226 * t996 + t105 * pr4 + t0 * t105_ * t331
-                + 0.15 * pr617 + t143 * pr68 + x[8] * t0_ * t146 * t105_
-                - x[8] * t65 * t0_ * t996 + t86 * pr94));
+                + 0.15 * pr617 + t143 * pr68 + x[state::J3_DOT] * t0_ * t146 * t105_
+                - x[state::J3_DOT] * t65 * t0_ * t996 + t86 * pr94));
     let t1070 = -t105_ * t346;
     let t1071 = 0.03 * t105;
     let t1072 = 0.045 + t1071;
@@ -3640,33 +3705,37 @@ pub fn f_x(
     let pr764 = t331 * t996;
     let t1075 = -t60 * t122 * t1065
         + (t0_ * pr618 + t330 * t1074 + -0.03 * t0_ * t105_ * t226 - t105 * t220
-            + t0 * pr764 + -0.15 * t105_ * pr210 + 0.3 * x[7] * t998 + t34_ * t1062
-            + t34 * t1063 + t123 * pr68 + x[8] * t0_ * t127 * t105_
-            - x[8] * t0_ * t146 * t996 + t147 * pr94);
+            + t0 * pr764 + -0.15 * t105_ * pr210 + 0.3 * x[state::J2_DOT] * t998
+            + t34_ * t1062 + t34 * t1063 + t123 * pr68
+            + x[state::J3_DOT] * t0_ * t127 * t105_
+            - x[state::J3_DOT] * t0_ * t146 * t996 + t147 * pr94);
     let t1076 = -t0_ * t1075;
     let pr624 = t105_ * pr183;
     let pr464 = t34 * t1066;
     let pr522 = t34_ * t1067;
     let t1077 = -t60 * t115 * t1065
-        + (t0 * pr618 - t217 * t1074 + -0.3 * x[7] * t0_ * t996 - t0_ * pr764
+        + (t0 * pr618 - t217 * t1074 + -0.3 * x[state::J2_DOT] * t0_ * t996 - t0_ * pr764
             + 0.15 * pr624 + -0.3 * pr464 + 0.3 * pr522 + t117 * pr68
-            + x[8] * t0_ * t123 * t105_ - x[8] * t0_ * t143 * t996 + t144 * pr94);
+            + x[state::J3_DOT] * t0_ * t123 * t105_
+            - x[state::J3_DOT] * t0_ * t143 * t996 + t144 * pr94);
     let t1078 = -t0 * t1077;
     let t1079 = -0.3 * t60 * t135 * t1065;
     let t1080 = 0.3
         * (pr464 - t0 * t105_ * t224 + t217 * t998 - t0_ * t330 * t996 - pr624 - pr522
-            + t136 * pr68 + x[8] * t0_ * t139 * t105_ - x[8] * t0_ * t151 * t996
-            + t154 * pr94);
+            + t136 * pr68 + x[state::J3_DOT] * t0_ * t139 * t105_
+            - x[state::J3_DOT] * t0_ * t151 * t996 + t154 * pr94);
     let t1081 = t1070 + t1073 + t1076 + t1078 + t1079 + t1080;
-    let t1082 = -0.045 * x[7] * t105_ + t1068 + t1069
+    let t1082 = -0.045 * x[state::J2_DOT] * t105_ + t1068 + t1069
         + t105
-            * (t1068 + t1069 + -0.03 * x[7] * t105_ - x[7] * t157 * t105_
-                - x[7] * t105 * t167 + t142 * t155 * t1081)
+            * (t1068 + t1069 + -0.03 * x[state::J2_DOT] * t105_
+                - x[state::J2_DOT] * t157 * t105_ - x[state::J2_DOT] * t105 * t167
+                + t142 * t155 * t1081)
         - t105_
             * (t142 * t166 * t1081
-                + (x[7] * t1072 + -0.03 * x[7] * t105 + -0.045 * x[7] + t0 * t1075
-                    - t0_ * t1077 - x[7] * t105_ * t167 - x[7] * t105 * t173))
-        + -0.3 * x[7] * t105_ * t178 + -0.3 * x[7] * t105 * t181
+                + (x[state::J2_DOT] * t1072 + -0.03 * x[state::J2_DOT] * t105
+                    + -0.045 * x[state::J2_DOT] + t0 * t1075 - t0_ * t1077
+                    - x[state::J2_DOT] * t105_ * t167 - x[state::J2_DOT] * t105 * t173))
+        + -0.3 * x[state::J2_DOT] * t105_ * t178 + -0.3 * x[state::J2_DOT] * t105 * t181
         + 0.3 * t142 * t177 * t1081;
     let t1083 = t0_ * pr436;
     let pr488 = t34_ * t229;
@@ -3712,12 +3781,12 @@ pub fn f_x(
     let pr718 = t281 * pr51;
     let pr806 = t1106 * pr18;
     let t1108 = t268 * t1095 + t259 * t1100 - t1101 * pr18 - t271 * pr51
-        + 0.25 * x[11] * pr51 + -5.0 * pr710 + -5.0 * pr670 + -5.0 * pr733 + -5.0 * pr701
-        + 5.0 * pr718 + 5.0 * pr806;
+        + 0.25 * x[state::J6_DOT] * pr51 + -5.0 * pr710 + -5.0 * pr670 + -5.0 * pr733
+        + -5.0 * pr701 + 5.0 * pr718 + 5.0 * pr806;
     let pr328 = t1 * t1108;
     let t1109 = -0.3 * pr328;
     let t1110 = t282 * t1101 + t271 * t1107 - t268 * t1099 - t267 * t1100
-        - p.m_tip * x[11] * t1106;
+        - p.m_tip * x[state::J6_DOT] * t1106;
     let pr415 = t1_ * t1110;
     let t1111 = 0.3 * pr415;
     let t1112 = t1096 + t1097;
@@ -3728,7 +3797,7 @@ pub fn f_x(
     let t1116 = t1096 + t1097 + 0.15 * t34_ * t0_;
     let t1117 = 0.03 * p.m_tip * t1101 + -0.15 * p.m_tip * t1106;
     let pr193 = p.m_tip * t1095;
-    let pr205 = x[11] * pr193;
+    let pr205 = x[state::J6_DOT] * pr193;
     let t1118 = t300 * t1095 + t259 * t1117 + t279 * t1100 + t268 * t1104 - t1098 * pr18
         - t266 * pr51 + 0.03 * pr205;
     let t1119 = t280 * t1101 + t271 * t1105 - t300 * t1099 - t267 * t1117 + t282 * t1098
@@ -3802,26 +3871,26 @@ pub fn f_x(
             - t11_ * t1136 + t76 * pr66 - t80 * pr92 - t93 * pr96 - t99 * pr95);
     let t1146 = 0.3 * t0_
         * (t60 * t85 * t1142 + t0 * t331 + t330 * t1143 + t34_ * t1144 + t34 * t1145
-            - x[8] * t0_ * t144 + t147 * pr5);
+            - x[state::J3_DOT] * t0_ * t144 + t147 * pr5);
     let t1147 = 0.3 * t0
         * (t28 * pr426 + t1140 + t60 * t63 * t1142 - t0_ * t331 - t217 * t1143
-            - x[8] * t0_ * t143 + t146 * pr5);
+            - x[state::J3_DOT] * t0_ * t143 + t146 * pr5);
     let t1148 = t60 * t122 * t1142
         + (t233 + t234 + t0 * t348 - t226 * t1133 + t0 * t222 * t1143 + 0.3 * t0 * t222
-            + t34_ * t1137 + t34 * t1130 - x[8] * t0_ * t123 + t127 * pr5);
+            + t34_ * t1137 + t34 * t1130 - x[state::J3_DOT] * t0_ * t123 + t127 * pr5);
     let t1149 = -t0_ * t1148;
     let pr465 = t34 * t1144;
     let pr523 = t34_ * t1145;
     let t1150 = t60 * t115 * t1142
         + (-t0_ * t348 + -0.3 * pr4 - t1143 * pr4 + -0.3 * pr465 + 0.3 * pr523
-            - x[8] * pr546 + t123 * pr5);
+            - x[state::J3_DOT] * pr546 + t123 * pr5);
     let t1151 = -t0 * t1150;
     let t1152 = 0.3 * t60 * t135 * t1142;
     let t1153 = 0.3 * pr465;
     let t1154 = 0.3 * t0_ * t224;
     let t1155 = -0.3 * pr210;
     let t1156 = -0.3 * pr523;
-    let t1157 = -0.3 * x[8] * pr165;
+    let t1157 = -0.3 * x[state::J3_DOT] * pr165;
     let t1158 = 0.3 * t139 * pr5;
     let t1159 = t1149 + t1151 + t1152 + t1153 + t1154 + t1155 + t1156 + t1157 + t1158;
     let t1160 = t375 + t1146 + t1147
@@ -3853,17 +3922,17 @@ pub fn f_x(
     let pr719 = t281 * pr52;
     let pr809 = t1172 * pr18;
     let t1174 = t268 * t1166 + t259 * t1169 - pr17 * pr18 - t271 * pr52
-        + 0.25 * x[11] * pr52 + -5.0 * pr711 + -5.0 * pr672 + -5.0 * pr735 + -5.0 * pr702
-        + 5.0 * pr719 + 5.0 * pr809;
+        + 0.25 * x[state::J6_DOT] * pr52 + -5.0 * pr711 + -5.0 * pr672 + -5.0 * pr735
+        + -5.0 * pr702 + 5.0 * pr719 + 5.0 * pr809;
     let t1175 = t282 * pr17 + t271 * t1173 - t268 * t1168 - t267 * t1169
-        - p.m_tip * x[11] * t1172;
+        - p.m_tip * x[state::J6_DOT] * t1172;
     let t1176 = t309 * pr17 + -0.15 * t307 * pr17 - t34 * t299 - t254 * t1165
         + t1_ * t1174 + t1 * t1175 + 0.22499999999999998 * pr7 * pr28 + pr41 * pr42;
     let pr385 = t11_ * t1176;
     let t1177 = 0.3 * pr385;
     let t1178 = 0.03 * pr269 + -0.15 * p.m_tip * t1172;
     let pr194 = p.m_tip * t1166;
-    let pr206 = x[11] * pr194;
+    let pr206 = x[state::J6_DOT] * pr194;
     let t1179 = t300 * t1166 + t259 * t1178 + t279 * t1169 + t268 * t1170 - t1167 * pr18
         - t266 * pr52 + 0.03 * pr206;
     let t1180 = t280 * pr17 + t271 * t1171 - t300 * t1168 - t267 * t1178 + t282 * t1167
@@ -3912,9 +3981,9 @@ pub fn f_x(
         + (-pr248 + t243 * t1196 + 0.3 * pr160 + -0.3 * pr156 + t1177 + t1183
             - t37 * pr12 - t42 * pr9);
     let t1198 = t28 * t41 * t1195
-        + (t257 * t1186 - pr240 + -0.045 * pr23 + -0.045 * pr53 + -0.045 * x[9]
-            + 0.3 * pr151 + 0.3 * pr164 - t250 * t1196 + t11 * t1192 - t11_ * t1193
-            - t42 * pr12 - t50 * pr9);
+        + (t257 * t1186 - pr240 + -0.045 * pr23 + -0.045 * pr53
+            + -0.045 * x[state::J4_DOT] + 0.3 * pr151 + 0.3 * pr164 - t250 * t1196
+            + t11 * t1192 - t11_ * t1193 - t42 * pr12 - t50 * pr9);
     let pr427 = t30 * t1195;
     let pr542 = t55 * pr12;
     let pr543 = t58 * pr9;
@@ -3939,7 +4008,7 @@ pub fn f_x(
             + t0 * t154 * t222);
     let t1208 = t1201 + t1205 + t1206 + t1207;
     let t1209 = -t60 * t85 * t1199
-        + (-t0 * t222 + -0.3 * x[8] + -0.3 * pr1 + t34_ * t1202 + t34 * t1203
+        + (-t0 * t222 + -0.3 * x[state::J3_DOT] + -0.3 * pr1 + t34_ * t1202 + t34 * t1203
             - t144 * t217 + t147 * t330 - t86 * pr4 + t0 * t102 * t222);
     let t1210 = -t60 * t63 * t1199
         + (pr4 + pr385 + pr351 + t28 * pr427 + pr239 + pr247 - pr542 - pr543
@@ -3959,7 +4028,7 @@ pub fn f_x(
     let pr720 = t281 * pr70;
     let pr134 = t1 * pr18;
     let pr810 = t1212 * pr134;
-    let t1214 = t11_ * pr129 - t11 * pr18 + t271 * pr70 + -0.25 * x[11] * pr70
+    let t1214 = t11_ * pr129 - t11 * pr18 + t271 * pr70 + -0.25 * x[state::J6_DOT] * pr70
         + -5.0 * pr400 + 5.0 * pr811 + -5.0 * pr703 + -5.0 * pr720 + 5.0 * pr810;
     let pr330 = t1 * t1214;
     let t1215 = -0.3 * pr330;
@@ -3985,8 +4054,8 @@ pub fn f_x(
     let t1223 = -0.3 + -0.15 * t11;
     let t1224 = -t5 * t21 * t1222
         + (t11 * t308 - t254 * t1218 + t287 * t1223 + -0.3 * pr141 + 0.3 * pr137
-            + 0.045 * pr62 + 0.045 * pr63 + 0.045 * x[10] + t1_ * t1220 + t1 * t1221
-            + t11 * pr37);
+            + 0.045 * pr62 + 0.045 * pr63 + 0.045 * x[state::J5_DOT] + t1_ * t1220
+            + t1 * t1221 + t11 * pr37);
     let t1225 = t1215 + t1217 - t11_ * t308 + -0.3 * pr99 + -0.3 * pr101 - t277 * t1223
         - t11_ * pr36;
     let pr399 = t11_ * pr24;
@@ -4048,7 +4117,7 @@ pub fn f_x(
     let t1256 = 0.3 * pr418;
     let pr738 = t287 * pr3;
     let t1257 = 0.22499999999999998 * pr738;
-    let pr199 = x[11] * pr0;
+    let pr199 = x[state::J6_DOT] * pr0;
     let t1258 = -pr226 + t279 * t1251 + -0.3 * pr18 + -0.03 * pr199;
     let t1259 = t271 * t1252 - pr212 + 0.3 * p.m_tip * t281 + -0.045 * p.m_tip * t271
         - t281 * t1251;
@@ -4062,8 +4131,8 @@ pub fn f_x(
         + -0.045 * pr89 + 0.3 * t26 * t258;
     let t1264 = -t28 * t41 * t1263 + t11 * t1261 - t11_ * t1262;
     let t1265 = t34_ * t1264;
-    let t1266 = pr141 - pr137 + -0.3 * pr62 + -0.3 * pr63 + -0.3 * x[10] + t1_ * t1253
-        + t1 * t1255 + -0.22499999999999998 * t258 * pr3 + t17 * t287;
+    let t1266 = pr141 - pr137 + -0.3 * pr62 + -0.3 * pr63 + -0.3 * x[state::J5_DOT]
+        + t1_ * t1253 + t1 * t1255 + -0.22499999999999998 * t258 * pr3 + t17 * t287;
     let pr221 = t11_ * t1266;
     let t1267 = -0.3 * pr221;
     let t1268 = -t5 * t8 * t1260
@@ -4168,8 +4237,8 @@ pub fn f_x(
     let t1333 = -9.81 * t186_;
     let t1334 = 0.3 * t184 * t365;
     let t1335 = t1333 + t1334;
-    let t1336 = u[1] + t347 + t352 + t356 + t357 + t360 - t155 * t1331 - t166 * t1332
-        - t177 * t1335 + -9.81 * t190 * pr39 + -9.81 * t203 * pr35;
+    let t1336 = u[input::TAU_J2] + t347 + t352 + t356 + t357 + t360 - t155 * t1331
+        - t166 * t1332 - t177 * t1335 + -9.81 * t190 * pr39 + -9.81 * t203 * pr35;
     let pr776 = t474 * pr31;
     let t1337 = -t367 * pr776;
     let pr600 = t105 * t567;
@@ -4214,11 +4283,11 @@ pub fn f_x(
     let t1364 = t975 + t977 + t978 + t979 + t980 + t981 + t982 + t983 + t984 + t985
         + t986 - t1331 * t934 - t155 * t1360 - t1332 * t938 - t166 * t1361 - t1335 * t943
         - t177 * (t1362 + t1363) + -9.81 * t988 * pr39 + -9.81 * t993 * pr35;
-    let t1365 = -x[7] * t105_;
+    let t1365 = -x[state::J2_DOT] * t105_;
     let pr607 = t105 * t1082;
     let t1366 = -t184 * pr607;
     let t1367 = t1365 + t1366;
-    let t1368 = -x[7] * t105 + t105_ * t184 * t1082;
+    let t1368 = -x[state::J2_DOT] * t105 + t105_ * t184 * t1082;
     let t1369 = t1070 + t1073 + t1076 + t1078 + t1079 + t1080 - t155 * t1367
         - t166 * t1368 + 0.3 * t177 * t184 * t1082;
     let t1370 = -pr2;
@@ -4322,8 +4391,8 @@ pub fn f_x(
     let t1443 = -0.3 * t142 * t1336;
     let t1444 = t1442 + t1443;
     let t1445 = 9.81 * pr317 + pr11 + pr553;
-    let t1446 = u[2] + t328 - t115 * t1439 - t59 * t1331 - t122 * t1440 - t63 * t1441
-        - t135 * t1444 - t85 * t1445;
+    let t1446 = u[input::TAU_J3] + t328 - t115 * t1439 - t59 * t1331 - t122 * t1440
+        - t63 * t1441 - t135 * t1444 - t85 * t1445;
     let pr765 = t1446 * t568;
     let t1447 = -t569 * pr765;
     let pr587 = t0_ * t1347;
@@ -4391,9 +4460,9 @@ pub fn f_x(
     let pr311 = t0 * t1369;
     let t1488 = t142 * pr311;
     let t1489 = t1486 + t1487 + t1488;
-    let t1490 = x[8] * t0_ * t105_ + t0 * t1368 + t0_ * t142 * t1369;
-    let t1491 = -x[8] * t0_ * t996;
-    let t1492 = -0.3 * x[7] * t105_;
+    let t1490 = x[state::J3_DOT] * t0_ * t105_ + t0 * t1368 + t0_ * t142 * t1369;
+    let t1491 = -x[state::J3_DOT] * t0_ * t996;
+    let t1492 = -0.3 * x[state::J2_DOT] * t105_;
     let t1493 = -0.3 * t184 * pr607;
     let t1494 = -0.3 * t184 * t1082 + t1492 + t1493;
     let t1495 = t0 * t1494;
@@ -4401,7 +4470,7 @@ pub fn f_x(
     let t1497 = -t1065 - t115 * t1489 - t59 * t1367 - t122 * t1490
         - t63 * (t1491 + t1495) + 0.3 * t135 * t142 * t1369 - t85 * t1496;
     let t1498 = t60 * t1497;
-    let t1499 = -x[8] * t0_;
+    let t1499 = -x[state::J3_DOT] * t0_;
     let pr591 = t0_ * t1373;
     let t1500 = -pr591;
     let pr312 = t0 * t1374;
@@ -4566,7 +4635,7 @@ pub fn f_x(
     let t1616 = pr493;
     let t1617 = t1614 + t1615 + t1616;
     let t1618 = -pr25 + t1598 + t1599;
-    let t1619 = u[3] + t236 + t249 + t251 + t313 - t27 * t1439 - t35 * t1610
+    let t1619 = u[input::TAU_J4] + t236 + t249 + t251 + t313 - t27 * t1439 - t35 * t1610
         - t41 * t1611 - t30 * t1613 - t67 * t1617 - t72 * t1618;
     let pr768 = t1619 * t705;
     let t1620 = -t706 * pr768;
@@ -4638,7 +4707,7 @@ pub fn f_x(
     let t1669 = t0 * t1505;
     let t1670 = 0.3 * t60 * t1506;
     let t1671 = -pr96;
-    let t1672 = 0.3 * x[8] * t0_;
+    let t1672 = 0.3 * x[state::J3_DOT] * t0_;
     let t1673 = 0.3 * pr591;
     let t1674 = -0.3 * t142 * pr312;
     let t1675 = -0.3 * t142 * t1374 + t1672 + t1673 + t1674;
@@ -4731,10 +4800,10 @@ pub fn f_x(
     let t1743 = t1466 + t1467 + t1624 + t1625 + t1626 + 0.3 * pr474 + 0.3 * pr532;
     let pr214 = t11 * t1611;
     let pr220 = t11_ * t1740;
-    let t1744 = x[10] * t307 + pr214 + pr220;
+    let t1744 = x[state::J5_DOT] * t307 + pr214 + pr220;
     let t1745 = -t11_ * t1618;
     let t1746 = t11 * t1742;
-    let t1747 = -x[10] * t277 + t1745 + t1746;
+    let t1747 = -x[state::J5_DOT] * t277 + t1745 + t1746;
     let t1748 = t1474 + t1475 + t1476 + t1636 + t1651;
     let t1749 = t1479 + t1480 + t1640 + t1641 + t1642 + 0.3 * pr475 + 0.3 * pr533;
     let t1750 = t1486 + t1487 + t1488 + t1665;
@@ -4761,7 +4830,7 @@ pub fn f_x(
     let pr354 = t11 * t1734;
     let pr389 = t11_ * t1570;
     let pr355 = t11 * t1736;
-    let pr273 = x[10] * pr30;
+    let pr273 = x[state::J5_DOT] * pr30;
     let pr390 = t11_ * t1590;
     let pr356 = t11 * t1738;
     let pr391 = t11_ * t1623;
@@ -4772,7 +4841,7 @@ pub fn f_x(
     let pr359 = t11 * t1750;
     let pr394 = t11_ * t1668;
     let pr360 = t11 * t1752;
-    let pr272 = x[10] * pr28;
+    let pr272 = x[state::J5_DOT] * pr28;
     let pr395 = t11_ * t1683;
     let pr361 = t11 * t1754;
     let pr396 = t11_ * t1695;
@@ -4839,34 +4908,45 @@ pub fn f_x(
         * (-t4 * t1543 - t21 * (t11 * t1544 + t11_ * t1732)
             - t8 * (-t11_ * t1551 + t11 * t1733));
     m[10][1] = t5
-        * (-t422 - t4 * t1555 - t21 * (x[10] * t399 + t11 * t1556 + t11_ * t1734)
-            - t8 * (-x[10] * t402 - t11_ * t1565 + t11 * t1735));
+        * (-t422 - t4 * t1555
+            - t21 * (x[state::J5_DOT] * t399 + t11 * t1556 + t11_ * t1734)
+            - t8 * (-x[state::J5_DOT] * t402 - t11_ * t1565 + t11 * t1735));
     m[10][2] = t5
-        * (-t530 - t4 * t1569 - t21 * (x[10] * t509 + t11 * t1570 + t11_ * t1736)
-            - t8 * (-x[10] * t511 - t11_ * t1582 + t11 * t1737));
+        * (-t530 - t4 * t1569
+            - t21 * (x[state::J5_DOT] * t509 + t11 * t1570 + t11_ * t1736)
+            - t8 * (-x[state::J5_DOT] * t511 - t11_ * t1582 + t11 * t1737));
     m[10][3] = t5
-        * (-t666 - t4 * t1589 - t21 * (-x[10] * pr29 + t11 * t1590 + t11_ * t1738)
-            - t8 * (-x[10] * t646 - t11_ * t1607 + t11 * t1739));
+        * (-t666 - t4 * t1589
+            - t21 * (-x[state::J5_DOT] * pr29 + t11 * t1590 + t11_ * t1738)
+            - t8 * (-x[state::J5_DOT] * t646 - t11_ * t1607 + t11 * t1739));
     m[10][4] = t5
         * (-t814 - t4 * t1622
-            - t21 * (-pr372 + pr339 + x[10] * t795 + t11 * t1623 + t11_ * t1741)
-            - t8 * (-x[10] * t287 - pr338 - t11_ * t1633 - pr373 + t11 * t1743));
-    m[10][5] = -1.0 * (u[4] + t305 - t4 * t1610 - t21 * t1744 - t8 * t1747) * t859 * t860
+            - t21
+                * (-pr372 + pr339 + x[state::J5_DOT] * t795 + t11 * t1623 + t11_ * t1741)
+            - t8
+                * (-x[state::J5_DOT] * t287 - pr338 - t11_ * t1633 - pr373
+                    + t11 * t1743));
+    m[10][5] = -1.0 * (u[input::TAU_J5] + t305 - t4 * t1610 - t21 * t1744 - t8 * t1747)
+        * t859 * t860
         + t5
             * (-t955 - t1610 * t859 - t4 * t1638 - t1744 * t862
                 - t21 * (t11 * t1639 + t11_ * t1748) + 0.15 * t1747 * pr0
                 - t8 * (-t11_ * t1649 + t11 * t1749));
     m[10][6] = t5
-        * (-t1049 - t4 * t1653 - t21 * (x[10] * t1026 + t11 * t1654 + t11_ * t1750)
-            - t8 * (-x[10] * t1029 - t11_ * t1663 + t11 * t1751));
+        * (-t1049 - t4 * t1653
+            - t21 * (x[state::J5_DOT] * t1026 + t11 * t1654 + t11_ * t1750)
+            - t8 * (-x[state::J5_DOT] * t1029 - t11_ * t1663 + t11 * t1751));
     m[10][7] = t5
-        * (-t1120 - t4 * t1667 - t21 * (x[10] * t1101 + t11 * t1668 + t11_ * t1752)
-            - t8 * (-x[10] * t1103 - t11_ * t1678 + t11 * t1753));
+        * (-t1120 - t4 * t1667
+            - t21 * (x[state::J5_DOT] * t1101 + t11 * t1668 + t11_ * t1752)
+            - t8 * (-x[state::J5_DOT] * t1103 - t11_ * t1678 + t11 * t1753));
     m[10][8] = t5
-        * (-t1181 - t4 * t1682 - t21 * (x[10] * pr17 + t11 * t1683 + t11_ * t1754)
-            - t8 * (-x[10] * pr32 - t11_ * t1690 + t11 * t1755));
+        * (-t1181 - t4 * t1682
+            - t21 * (x[state::J5_DOT] * pr17 + t11 * t1683 + t11_ * t1754)
+            - t8 * (-x[state::J5_DOT] * pr32 - t11_ * t1690 + t11 * t1755));
     m[10][9] = t5
-        * (-t1222 - t4 * t1694 - t21 * (x[10] * t11 + t11 * t1695 + t11_ * t1756)
+        * (-t1222 - t4 * t1694
+            - t21 * (x[state::J5_DOT] * t11 + t11 * t1695 + t11_ * t1756)
             - t8 * (-t11_ * t1703 + t11 * t1757));
     m[10][10] = t5
         * (-t1260 - t4 * t1707 - t21 * (t269 + t270 + t11 * t1708 + t11_ * t1758)
@@ -4882,98 +4962,100 @@ pub fn f_x(
                         + -0.3 * pr353) + t1_ * (t11 * t1551 + t11_ * t1733)));
     m[11][1] = 33.333333333333336 * t1762
         * (pr705 + pr660 + pr722 + pr696 - pr712 - pr773
-            + -0.03 * p.m_tip * (-x[10] * t388 - pr388 + pr354)
+            + -0.03 * p.m_tip * (-x[state::J5_DOT] * t388 - pr388 + pr354)
             + 0.15 * p.m_tip
-                * (x[11] * t403
+                * (x[state::J6_DOT] * t403
                     + t1
-                        * (0.3 * x[10] * t388
+                        * (0.3 * x[state::J5_DOT] * t388
                             + (t1558 + t1559 + t1560 + t1561 + t1563 + t1564
                                 + -0.3 * t28 * t1566) + 0.3 * pr388 + -0.3 * pr354)
-                    + t1_ * (x[10] * t411 + t11 * t1565 + t11_ * t1735)));
+                    + t1_ * (x[state::J5_DOT] * t411 + t11 * t1565 + t11_ * t1735)));
     m[11][2] = 33.333333333333336 * t1762
         * (pr706 + pr662 + pr724 + pr697 - pr713 - pr779
-            + -0.03 * p.m_tip * (-x[10] * t499 - pr389 + pr355)
+            + -0.03 * p.m_tip * (-x[state::J5_DOT] * t499 - pr389 + pr355)
             + 0.15 * p.m_tip
-                * (x[11] * t512
+                * (x[state::J6_DOT] * t512
                     + t1
-                        * (0.3 * x[10] * t499
+                        * (0.3 * x[state::J5_DOT] * t499
                             + (t1572 + t1573 + t1574 + t1575 + t1576 + t1577 + t1578
                                 + t1580 + t1581 + -0.3 * t28 * t1583) + 0.3 * pr389
                             + -0.3 * pr355)
-                    + t1_ * (x[10] * t520 + t11 * t1582 + t11_ * t1737)));
+                    + t1_ * (x[state::J5_DOT] * t520 + t11 * t1582 + t11_ * t1737)));
     m[11][3] = 33.333333333333336 * t1762
         * (pr707 + pr664 + pr726 + pr698 - pr714 - pr784
             + -0.03 * p.m_tip * (-pr273 - pr390 + pr356)
             + 0.15 * p.m_tip
-                * (x[11] * t647
+                * (x[state::J6_DOT] * t647
                     + t1
                         * (0.3 * pr273
                             + (t1598 + t1599 + t1600 + t1601 + t1602 + t1603 + t1605
                                 + t1606 + -0.3 * t28 * t1608) + 0.3 * pr390 + -0.3 * pr356)
-                    + t1_ * (x[10] * t655 + t11 * t1607 + t11_ * t1739)));
+                    + t1_ * (x[state::J5_DOT] * t655 + t11 * t1607 + t11_ * t1739)));
     m[11][4] = 33.333333333333336 * t1762
         * (pr757 + pr666 + pr727 + pr699 - pr715 - pr790
-            + -0.03 * p.m_tip * (-x[10] * t307 - pr214 - pr391 - pr220 + pr357)
+            + -0.03 * p.m_tip
+                * (-x[state::J5_DOT] * t307 - pr214 - pr391 - pr220 + pr357)
             + 0.15 * p.m_tip
-                * (x[11] * t799
+                * (x[state::J6_DOT] * t799
                     + t1
-                        * (0.3 * x[10] * t307
+                        * (0.3 * x[state::J5_DOT] * t307
                             + (t1627 + t1628 + t1629 + t1631 + t1632 + 0.3 * t706 * pr768
                                 + -0.3 * t28 * t1634) + 0.3 * pr214 + 0.3 * pr391
                             + 0.3 * pr220 + -0.3 * pr357)
                     + t1_
-                        * (t1745 + t1746 + x[10] * t791 + t11 * t1633 + t11_ * t1743)));
+                        * (t1745 + t1746 + x[state::J5_DOT] * t791 + t11 * t1633
+                            + t11_ * t1743)));
     m[11][5] = 33.333333333333336 * t1762
         * (pr708 + pr729 + 0.03 * p.m_tip * (t259 * t259) - pr716
             + -0.03 * p.m_tip * (-pr392 + pr358)
             + 0.15 * p.m_tip
-                * (x[11] * t948
+                * (x[state::J6_DOT] * t948
                     - t1_
-                        * (0.3 * x[10] * t258
+                        * (0.3 * x[state::J5_DOT] * t258
                             + (t1614 + t1594 + t1595 + t1596 + t1615 + t1616
                                 + -0.3 * t28 * t1619) + 0.3 * pr372 + -0.3 * pr339)
                     + t1
                         * (t1643 + t1644 + t1645 + t1647 + t1648 + 0.3 * t706 * pr769
                             + -0.3 * t28 * t1650 + 0.3 * pr392 + -0.3 * pr358)
-                    + t1 * (x[10] * t287 + pr338 + pr373)
+                    + t1 * (x[state::J5_DOT] * t287 + pr338 + pr373)
                     + t1_ * (t11 * t1649 + t11_ * t1749)));
     m[11][6] = 33.333333333333336 * t1762
         * (pr709 + pr668 + pr731 + pr700 - pr717 - pr801
-            + -0.03 * p.m_tip * (-x[10] * t1016 - pr393 + pr359)
+            + -0.03 * p.m_tip * (-x[state::J5_DOT] * t1016 - pr393 + pr359)
             + 0.15 * p.m_tip
-                * (x[11] * t1030
+                * (x[state::J6_DOT] * t1030
                     + t1
-                        * (0.3 * x[10] * t1016
+                        * (0.3 * x[state::J5_DOT] * t1016
                             + (t1656 + t1657 + t1658 + t1659 + t1661 + t1662
                                 + -0.3 * t28 * t1664) + 0.3 * pr393 + -0.3 * pr359)
-                    + t1_ * (x[10] * t1038 + t11 * t1663 + t11_ * t1751)));
+                    + t1_ * (x[state::J5_DOT] * t1038 + t11 * t1663 + t11_ * t1751)));
     m[11][7] = 33.333333333333336 * t1762
         * (pr710 + pr670 + pr733 + pr701 - pr718 - pr806
-            + -0.03 * p.m_tip * (-x[10] * t1094 - pr394 + pr360)
+            + -0.03 * p.m_tip * (-x[state::J5_DOT] * t1094 - pr394 + pr360)
             + 0.15 * p.m_tip
-                * (x[11] * t1104
+                * (x[state::J6_DOT] * t1104
                     + t1
-                        * (0.3 * x[10] * t1094
+                        * (0.3 * x[state::J5_DOT] * t1094
                             + (t1671 + t1672 + t1673 + t1674 + t1676 + t1677
                                 + -0.3 * t28 * t1679) + 0.3 * pr394 + -0.3 * pr360)
-                    + t1_ * (x[10] * t1112 + t11 * t1678 + t11_ * t1753)));
+                    + t1_ * (x[state::J5_DOT] * t1112 + t11 * t1678 + t11_ * t1753)));
     m[11][8] = 33.333333333333336 * t1762
         * (pr711 + pr672 + pr735 + pr702 - pr719 - pr809
             + -0.03 * p.m_tip * (pr272 - pr395 + pr361)
             + 0.15 * p.m_tip
-                * (x[11] * t1170
+                * (x[state::J6_DOT] * t1170
                     + t1
                         * (-0.3 * pr272
                             + (t368 + t483 + t1685 + t1686 + t1688 + t1689
                                 + -0.3 * t28 * t1691) + 0.3 * pr395 + -0.3 * pr361)
-                    + t1_ * (x[10] * pr42 + t11 * t1690 + t11_ * t1755)));
+                    + t1_ * (x[state::J5_DOT] * pr42 + t11 * t1690 + t11_ * t1755)));
     m[11][9] = 33.333333333333336 * t1762
         * (pr400 + pr703 + pr720 + 0.03 * t259 * pr44 - pr811 - pr810
-            + -0.03 * p.m_tip * (-x[10] * t11_ - pr396 + pr362)
+            + -0.03 * p.m_tip * (-x[state::J5_DOT] * t11_ - pr396 + pr362)
             + 0.15 * p.m_tip
-                * (-x[11] * t1_ * t1212
+                * (-x[state::J6_DOT] * t1_ * t1212
                     + t1
-                        * (0.3 * x[10] * t11_
+                        * (0.3 * x[state::J5_DOT] * t11_
                             + (t241 + t242 + t1698 + t1699 + t1701 + t1702
                                 + -0.3 * t28 * t1704) + 0.3 * pr396 + -0.3 * pr362)
                     + t1_ * (t11 * t1703 + t11_ * t1757)));
@@ -5002,8 +5084,8 @@ pub fn f_u(
     p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J6]);
     let t2 = t1 * t1;
     let pr13 = p.m_tip * t2;
     let pr0 = p.m_tip * t1;
@@ -5011,7 +5093,7 @@ pub fn f_u(
     let t4 = 1.0 / t3;
     let t5 = 0.15 + 0.3 * p.m_tip + 0.15 * pr0;
     let t6 = 1.0 + p.m_tip - t4 * (t5 * t5);
-    let (t7_, t7) = ic_runtime::libm::sincos(x[4]);
+    let (t7_, t7) = ic_runtime::libm::sincos(x[state::J5]);
     let t8 = t7 * t7;
     let t10 = t7_ * t7_;
     let t12 = t1_ * t1_;
@@ -5040,7 +5122,7 @@ pub fn f_u(
     let t27 = 0.09 * pr20;
     let pr21 = t10 * t13;
     let t28 = 0.09 * pr21;
-    let (t29_, t29) = ic_runtime::libm::sincos(x[3]);
+    let (t29_, t29) = ic_runtime::libm::sincos(x[state::J4]);
     let t30 = 0.06749999999999999 * pr23 + 0.3 * pr22 + 0.06749999999999999 * pr15;
     let t31 = 0.03 + t27 + t28 - t23 * (t30 * t30);
     let pr47 = t7_ * t21;
@@ -5092,7 +5174,7 @@ pub fn f_u(
     let t65 = t0 * t56 + t0_ * (1.0 + t29_ * t62 + t29 * t64 - t42 * (t55 * t55));
     let pr91 = t0_ * t65;
     let t66 = 0.09 * pr91;
-    let (t67_, t67) = ic_runtime::libm::sincos(x[1]);
+    let (t67_, t67) = ic_runtime::libm::sincos(x[state::J2]);
     let t68 = t29 * t59 - pr78;
     let pr62 = t29 * t68;
     let t69 = 0.09 * pr62;
@@ -5525,7 +5607,7 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1], x[2], x[3], x[4], x[5]]
+    [x[state::J1], x[state::J2], x[state::J3], x[state::J4], x[state::J5], x[state::J6]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

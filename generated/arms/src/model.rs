@@ -83,6 +83,75 @@ pub const OUTPUT_UNITS: [&str; 12] = [
 ];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `l_pitch`.
+    pub const L_PITCH: usize = 0;
+    /// `l_roll`.
+    pub const L_ROLL: usize = 1;
+    /// `l_elbow`.
+    pub const L_ELBOW: usize = 2;
+    /// `r_pitch`.
+    pub const R_PITCH: usize = 3;
+    /// `r_roll`.
+    pub const R_ROLL: usize = 4;
+    /// `r_elbow`.
+    pub const R_ELBOW: usize = 5;
+    /// `l_pitch_dot`.
+    pub const L_PITCH_DOT: usize = 6;
+    /// `l_roll_dot`.
+    pub const L_ROLL_DOT: usize = 7;
+    /// `l_elbow_dot`.
+    pub const L_ELBOW_DOT: usize = 8;
+    /// `r_pitch_dot`.
+    pub const R_PITCH_DOT: usize = 9;
+    /// `r_roll_dot`.
+    pub const R_ROLL_DOT: usize = 10;
+    /// `r_elbow_dot`.
+    pub const R_ELBOW_DOT: usize = 11;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_l_pitch`.
+    pub const TAU_L_PITCH: usize = 0;
+    /// `tau_l_roll`.
+    pub const TAU_L_ROLL: usize = 1;
+    /// `tau_l_elbow`.
+    pub const TAU_L_ELBOW: usize = 2;
+    /// `tau_r_pitch`.
+    pub const TAU_R_PITCH: usize = 3;
+    /// `tau_r_roll`.
+    pub const TAU_R_ROLL: usize = 4;
+    /// `tau_r_elbow`.
+    pub const TAU_R_ELBOW: usize = 5;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `l_pitch`.
+    pub const L_PITCH: usize = 0;
+    /// `l_roll`.
+    pub const L_ROLL: usize = 1;
+    /// `l_elbow`.
+    pub const L_ELBOW: usize = 2;
+    /// `r_pitch`.
+    pub const R_PITCH: usize = 3;
+    /// `r_roll`.
+    pub const R_ROLL: usize = 4;
+    /// `r_elbow`.
+    pub const R_ELBOW: usize = 5;
+    /// `l_pitch_dot`.
+    pub const L_PITCH_DOT: usize = 6;
+    /// `l_roll_dot`.
+    pub const L_ROLL_DOT: usize = 7;
+    /// `l_elbow_dot`.
+    pub const L_ELBOW_DOT: usize = 8;
+    /// `r_pitch_dot`.
+    pub const R_PITCH_DOT: usize = 9;
+    /// `r_roll_dot`.
+    pub const R_ROLL_DOT: usize = 10;
+    /// `r_elbow_dot`.
+    pub const R_ELBOW_DOT: usize = 11;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -129,31 +198,31 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[2]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::L_ROLL]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let pr10 = t0 * t2;
-    let pr26 = x[6] * pr10;
-    let t4 = -pr26 + t2_ * x[7];
-    let t5 = 0.12 * t0_ * x[6] + 0.12 * x[8];
+    let pr26 = x[state::L_PITCH_DOT] * pr10;
+    let t4 = -pr26 + t2_ * x[state::L_ROLL_DOT];
+    let t5 = 0.12 * t0_ * x[state::L_PITCH_DOT] + 0.12 * x[state::L_ELBOW_DOT];
     let pr11 = t0 * t2_;
-    let pr27 = x[6] * pr11;
-    let t6 = pr27 + t2 * x[7];
-    let t7 = -0.01 * t0_ * x[6] + -0.01 * x[8];
-    let (t8_, t8) = ic_runtime::libm::sincos(x[0]);
-    let t9 = x[6] * x[6];
+    let pr27 = x[state::L_PITCH_DOT] * pr11;
+    let t6 = pr27 + t2 * x[state::L_ROLL_DOT];
+    let t7 = -0.01 * t0_ * x[state::L_PITCH_DOT] + -0.01 * x[state::L_ELBOW_DOT];
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::L_PITCH]);
+    let t9 = x[state::L_PITCH_DOT] * x[state::L_PITCH_DOT];
     let t10 = 9.81 * t8 + -0.3 * t9;
     let pr30 = t4 * t5;
     let pr33 = t6 * t7;
     let pr12 = t0 * t10;
-    let pr29 = x[8] * t6;
-    let pr28 = x[8] * t4;
-    let pr0 = x[6] * x[7];
+    let pr29 = x[state::L_ELBOW_DOT] * t6;
+    let pr28 = x[state::L_ELBOW_DOT] * t4;
+    let pr0 = x[state::L_PITCH_DOT] * x[state::L_ROLL_DOT];
     let pr2 = t0_ * pr0;
     let pr13 = t2 * pr2;
     let pr15 = t2_ * pr2;
     let t11 = 0.012 * pr30 + -0.012 * pr33 + 0.012 * pr12 + 0.00012 * pr29
         + 0.0014399999999999999 * pr28 + -0.00012 * pr13 + -0.0014399999999999999 * pr15;
-    let t12 = t0_ * x[6] + x[8];
+    let t12 = t0_ * x[state::L_PITCH_DOT] + x[state::L_ELBOW_DOT];
     let t13 = -0.00784 * t4 * t12 + -0.144 * pr30 + 0.144 * pr33 + -0.144 * pr12
         + -0.0014399999999999999 * pr29 + 0.0014399999999999999 * pr13
         + 0.025119999999999996 * pr15 + -0.025119999999999996 * pr28;
@@ -163,7 +232,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t16 = -0.144 * pr16;
     let pr35 = t12 * t7;
     let t17 = 0.144 * pr35;
-    let t18 = -0.01 * pr26 + 0.01 * t2_ * x[7] + -0.12 * pr27 + -0.12 * t2 * x[7];
+    let t18 = -0.01 * pr26 + 0.01 * t2_ * x[state::L_ROLL_DOT] + -0.12 * pr27
+        + -0.12 * t2 * x[state::L_ROLL_DOT];
     let pr31 = t4 * t18;
     let t19 = -0.144 * pr31;
     let pr8 = t8_ * t2;
@@ -176,31 +246,31 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t23 = 0.012 * pr34;
     let pr9 = t8_ * t2_;
     let t24 = 0.11772 * pr9;
-    let (t25, t25_) = ic_runtime::libm::sincos(x[4]);
-    let (t27_, t27) = ic_runtime::libm::sincos(x[5]);
+    let (t25, t25_) = ic_runtime::libm::sincos(x[state::R_ROLL]);
+    let (t27_, t27) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let pr19 = t25 * t27;
-    let pr36 = x[9] * pr19;
-    let t29 = -pr36 + t27_ * x[10];
-    let t30 = 0.12 * t25_ * x[9] + 0.12 * x[11];
+    let pr36 = x[state::R_PITCH_DOT] * pr19;
+    let t29 = -pr36 + t27_ * x[state::R_ROLL_DOT];
+    let t30 = 0.12 * t25_ * x[state::R_PITCH_DOT] + 0.12 * x[state::R_ELBOW_DOT];
     let pr20 = t25 * t27_;
-    let pr37 = x[9] * pr20;
-    let t31 = pr37 + t27 * x[10];
-    let t32 = -0.01 * t25_ * x[9] + -0.01 * x[11];
-    let (t33_, t33) = ic_runtime::libm::sincos(x[3]);
-    let t34 = x[9] * x[9];
+    let pr37 = x[state::R_PITCH_DOT] * pr20;
+    let t31 = pr37 + t27 * x[state::R_ROLL_DOT];
+    let t32 = -0.01 * t25_ * x[state::R_PITCH_DOT] + -0.01 * x[state::R_ELBOW_DOT];
+    let (t33_, t33) = ic_runtime::libm::sincos(x[state::R_PITCH]);
+    let t34 = x[state::R_PITCH_DOT] * x[state::R_PITCH_DOT];
     let t35 = 9.81 * t33 + -0.3 * t34;
     let pr40 = t29 * t30;
     let pr43 = t31 * t32;
     let pr21 = t25 * t35;
-    let pr39 = x[11] * t31;
-    let pr38 = x[11] * t29;
-    let pr1 = x[9] * x[10];
+    let pr39 = x[state::R_ELBOW_DOT] * t31;
+    let pr38 = x[state::R_ELBOW_DOT] * t29;
+    let pr1 = x[state::R_PITCH_DOT] * x[state::R_ROLL_DOT];
     let pr3 = t25_ * pr1;
     let pr22 = t27 * pr3;
     let pr24 = t27_ * pr3;
     let t36 = 0.012 * pr40 + -0.012 * pr43 + 0.012 * pr21 + 0.00012 * pr39
         + 0.0014399999999999999 * pr38 + -0.00012 * pr22 + -0.0014399999999999999 * pr24;
-    let t37 = t25_ * x[9] + x[11];
+    let t37 = t25_ * x[state::R_PITCH_DOT] + x[state::R_ELBOW_DOT];
     let t38 = -0.00784 * t29 * t37 + -0.144 * pr40 + 0.144 * pr43 + -0.144 * pr21
         + -0.0014399999999999999 * pr39 + 0.0014399999999999999 * pr22
         + 0.025119999999999996 * pr24 + -0.025119999999999996 * pr38;
@@ -210,7 +280,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t41 = -0.144 * pr25;
     let pr45 = t37 * t32;
     let t42 = 0.144 * pr45;
-    let t43 = -0.01 * pr36 + 0.01 * t27_ * x[10] + -0.12 * pr37 + -0.12 * t27 * x[10];
+    let t43 = -0.01 * pr36 + 0.01 * t27_ * x[state::R_ROLL_DOT] + -0.12 * pr37
+        + -0.12 * t27 * x[state::R_ROLL_DOT];
     let pr41 = t29 * t43;
     let t44 = -0.144 * pr41;
     let pr17 = t33_ * t27;
@@ -226,24 +297,26 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let pr5 = t0 * pr0;
     let pr7 = t25 * pr1;
     [
-        t0 * (-0.0002 * pr2 + t2 * t11 - t2_ * t13) + 3.8259 * t8_ + u[0]
+        t0 * (-0.0002 * pr2 + t2 * t11 - t2_ * t13) + 3.8259 * t8_
+            + u[input::TAU_L_PITCH]
             - t0_
                 * (t15 + t16 + t17 + t19 + t20 + t21 + t22 + t23 + t24
                     + -0.025839999999999995 * pr5)
             + -0.36 * t2_ * (pr14 + 0.01 * pr5 + pr32 - pr34 + -9.81 * pr9)
             + -0.36 * t2 * (-pr16 + -0.12 * pr5 + pr35 - pr31 + -9.81 * pr8),
-        -0.0002 * t0_ * t0 * t9 + u[1] - t2_ * t11 - t2 * t13,
-        u[2]
+        -0.0002 * t0_ * t0 * t9 + u[input::TAU_L_ROLL] - t2_ * t11 - t2 * t13,
+        u[input::TAU_L_ELBOW]
             - (t15 + t16 + t17 + t19 + t20 + t21 + t22 + t23 + t24
                 + -0.025239999999999995 * pr5),
-        t25 * (-0.0002 * pr3 + t27 * t36 - t27_ * t38) + 3.8259 * t33_ + u[3]
+        t25 * (-0.0002 * pr3 + t27 * t36 - t27_ * t38) + 3.8259 * t33_
+            + u[input::TAU_R_PITCH]
             - t25_
                 * (t40 + t41 + t42 + t44 + t45 + t46 + t47 + t48 + t49
                     + -0.025839999999999995 * pr7)
             + -0.36 * t27_ * (pr23 + 0.01 * pr7 + pr42 - pr44 + -9.81 * pr18)
             + -0.36 * t27 * (-pr25 + -0.12 * pr7 + pr45 - pr41 + -9.81 * pr17),
-        -0.0002 * t25_ * t25 * t34 + u[4] - t27_ * t36 - t27 * t38,
-        u[5]
+        -0.0002 * t25_ * t25 * t34 + u[input::TAU_R_ROLL] - t27_ * t36 - t27 * t38,
+        u[input::TAU_R_ELBOW]
             - (t40 + t41 + t42 + t44 + t45 + t46 + t47 + t48 + t49
                 + -0.025239999999999995 * pr7),
     ]
@@ -251,18 +324,18 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[1]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[2]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::L_PITCH]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::L_ROLL]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let pr4 = t0 * t2;
     let pr5 = t0 * t2_;
     let pr0 = t0_ * t1;
     let pr8 = t2_ * pr0;
     let pr6 = t2 * pr0;
     let t5 = -1.41264 * pr4 + 0.11772 * pr5 + -1.41264 * pr8 + -0.11772 * pr6;
-    let (t7, t7_) = ic_runtime::libm::sincos(x[3]);
-    let (t8_, t8) = ic_runtime::libm::sincos(x[4]);
-    let (t9_, t9) = ic_runtime::libm::sincos(x[5]);
+    let (t7, t7_) = ic_runtime::libm::sincos(x[state::R_PITCH]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::R_ROLL]);
+    let (t9_, t9) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let pr10 = t7 * t9;
     let pr11 = t7 * t9_;
     let pr2 = t7_ * t8;
@@ -572,8 +645,8 @@ pub fn aba(q: &[f64; 6], qd: &[f64; 6], tau: &[f64; 6], _p: &Params) -> [f64; 6]
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::L_ROLL]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let t3 = -0.0014399999999999999 * t1_;
     let t4 = t3 + -0.02512 * t1;
     let t5 = 0.0014399999999999999 * t1 + 0.00012 * t1_;
@@ -590,55 +663,57 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr37 = t1 * t14;
     let t15 = 0.087 + 0.0004 * (t0 * t0) + t9 * t11 + 0.09 * pr38 + 0.09 * pr37;
     let t16 = 1.0 / t15;
-    let pr0 = x[6] * t1;
+    let pr0 = x[state::L_PITCH_DOT] * t1;
     let pr10 = t0_ * pr0;
-    let pr7 = x[7] * t1_;
+    let pr7 = x[state::L_ROLL_DOT] * t1_;
     let t17 = pr10 + pr7;
-    let pr1 = x[6] * t1_;
+    let pr1 = x[state::L_PITCH_DOT] * t1_;
     let pr11 = t0_ * pr1;
-    let pr6 = x[7] * t1;
+    let pr6 = x[state::L_ROLL_DOT] * t1;
     let t18 = -pr11 + pr6;
-    let pr4 = x[6] * t0;
-    let t19 = 0.02524 * pr4 + 0.02524 * x[8] + 0.043199999999999995 * pr1
-        + -0.0036 * pr0;
-    let t20 = x[8] + pr4;
+    let pr4 = x[state::L_PITCH_DOT] * t0;
+    let t19 = 0.02524 * pr4 + 0.02524 * x[state::L_ELBOW_DOT]
+        + 0.043199999999999995 * pr1 + -0.0036 * pr0;
+    let t20 = x[state::L_ELBOW_DOT] + pr4;
     let t21 = 0.02512 * pr10 + 0.02512 * pr7 + 0.0014399999999999999 * pr11
         + -0.0014399999999999999 * pr6;
     let t22 = -0.144 * pr10 + -0.144 * pr7 + -0.012 * pr11 + 0.012 * pr6;
-    let pr29 = x[8] * t17;
-    let pr30 = x[8] * t18;
+    let pr29 = x[state::L_ELBOW_DOT] * t17;
+    let pr30 = x[state::L_ELBOW_DOT] * t18;
     let t23 = 0.00012 * pr29 + 0.0014399999999999999 * pr30 + t17 * t19 - t20 * t21
         + 0.3 * t22 * pr1;
     let t24 = -0.0014399999999999999 * pr10 + -0.0014399999999999999 * pr7
         + -0.00012 * pr11 + 0.00012 * pr6;
     let t25 = -0.0014399999999999999 * pr29 + t20 * t24 - t18 * t19 + -0.3 * t22 * pr0
         + -0.02512 * pr30;
-    let t26 = -0.0002 * t0 * t0_ * (x[6] * x[6]);
+    let t26 = -0.0002 * t0 * t0_ * (x[state::L_PITCH_DOT] * x[state::L_PITCH_DOT]);
     let t27 = -t1 * t23;
     let t28 = -t1_ * t25;
-    let t29 = 0.144 * pr4 + 0.144 * x[8] + 0.36 * pr1;
-    let t30 = -0.012 * pr4 + -0.012 * x[8] + 0.36 * pr0;
-    let (t31, t31_) = ic_runtime::libm::sincos(x[0]);
+    let t29 = 0.144 * pr4 + 0.144 * x[state::L_ELBOW_DOT] + 0.36 * pr1;
+    let t30 = -0.012 * pr4 + -0.012 * x[state::L_ELBOW_DOT] + 0.36 * pr0;
+    let (t31, t31_) = ic_runtime::libm::sincos(x[state::L_PITCH]);
     let t33 = -0.144 * t1_ + 0.012 * t1;
-    let pr28 = x[7] * pr4;
-    let pr26 = x[7] * t0_;
-    let pr27 = x[6] * pr26;
-    let pr14 = x[8] * pr0;
-    let pr15 = x[8] * pr1;
+    let pr28 = x[state::L_ROLL_DOT] * pr4;
+    let pr26 = x[state::L_ROLL_DOT] * t0_;
+    let pr27 = x[state::L_PITCH_DOT] * pr26;
+    let pr14 = x[state::L_ELBOW_DOT] * pr0;
+    let pr15 = x[state::L_ELBOW_DOT] * pr1;
     let pr18 = t17 * t24;
     let pr21 = t30 * pr1;
     let pr19 = t18 * t21;
     let pr20 = t29 * pr0;
-    let t34 = u[0]
-        + t0_ * (t1_ * t23 - t1 * t25 - t9 * pr28 + t7 * t8 * (u[1] + t26 + t27 + t28))
-        - t0 * (u[2] + -0.0006000000000000001 * pr27)
+    let t34 = u[input::TAU_L_PITCH]
+        + t0_
+            * (t1_ * t23 - t1 * t25 - t9 * pr28
+                + t7 * t8 * (u[input::TAU_L_ROLL] + t26 + t27 + t28))
+        - t0 * (u[input::TAU_L_ELBOW] + -0.0006000000000000001 * pr27)
         + -0.3 * t1
-            * (-0.4754358161648178 * u[2] + t17 * t22 - t20 * t29
+            * (-0.4754358161648178 * u[input::TAU_L_ELBOW] + t17 * t22 - t20 * t29
                 + -0.020538827258320128 * pr14 + 0.3582884310618066 * pr15
                 + -0.4754358161648178 * pr18 + -0.14263074484944532 * pr21
                 + 0.4754358161648178 * pr19 + 0.14263074484944532 * pr20)
         + -0.3 * t1_
-            * (5.705229793977813 * u[2] + t20 * t30 - t18 * t22
+            * (5.705229793977813 * u[input::TAU_L_ELBOW] + t20 * t30 - t18 * t22
                 + -0.11353407290015845 * pr14 + 0.020538827258320128 * pr15
                 + 5.705229793977813 * pr18 + 1.7115689381933439 * pr21
                 + -5.705229793977813 * pr19 + -1.7115689381933439 * pr20)
@@ -649,8 +724,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
                     * (t1_ * (t13 + -0.37844690966719485 * t1)
                         + t1 * (-0.06846275752773376 * t1 + 1.194294770206022 * t1_)));
     let t35 = -9.81 * t31 + 0.3 * t16 * t34;
-    let (t36_, t36) = ic_runtime::libm::sincos(x[4]);
-    let (t37, t37_) = ic_runtime::libm::sincos(x[5]);
+    let (t36_, t36) = ic_runtime::libm::sincos(x[state::R_ROLL]);
+    let (t37, t37_) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let t39 = -0.0014399999999999999 * t37_;
     let t40 = t39 + -0.02512 * t37;
     let t41 = 0.0014399999999999999 * t37 + 0.00012 * t37_;
@@ -667,57 +742,57 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr40 = t37 * t50;
     let t51 = 0.087 + 0.0004 * (t36 * t36) + t45 * t47 + 0.09 * pr41 + 0.09 * pr40;
     let t52 = 1.0 / t51;
-    let pr2 = x[9] * t37;
+    let pr2 = x[state::R_PITCH_DOT] * t37;
     let pr12 = t36_ * pr2;
-    let pr9 = x[10] * t37_;
+    let pr9 = x[state::R_ROLL_DOT] * t37_;
     let t53 = pr12 + pr9;
-    let pr3 = x[9] * t37_;
+    let pr3 = x[state::R_PITCH_DOT] * t37_;
     let pr13 = t36_ * pr3;
-    let pr8 = x[10] * t37;
+    let pr8 = x[state::R_ROLL_DOT] * t37;
     let t54 = -pr13 + pr8;
-    let pr5 = x[9] * t36;
-    let t55 = 0.02524 * pr5 + 0.02524 * x[11] + 0.043199999999999995 * pr3
-        + -0.0036 * pr2;
-    let t56 = x[11] + pr5;
+    let pr5 = x[state::R_PITCH_DOT] * t36;
+    let t55 = 0.02524 * pr5 + 0.02524 * x[state::R_ELBOW_DOT]
+        + 0.043199999999999995 * pr3 + -0.0036 * pr2;
+    let t56 = x[state::R_ELBOW_DOT] + pr5;
     let t57 = 0.02512 * pr12 + 0.02512 * pr9 + 0.0014399999999999999 * pr13
         + -0.0014399999999999999 * pr8;
     let t58 = -0.144 * pr12 + -0.144 * pr9 + -0.012 * pr13 + 0.012 * pr8;
-    let pr34 = x[11] * t53;
-    let pr35 = x[11] * t54;
+    let pr34 = x[state::R_ELBOW_DOT] * t53;
+    let pr35 = x[state::R_ELBOW_DOT] * t54;
     let t59 = 0.00012 * pr34 + 0.0014399999999999999 * pr35 + t53 * t55 - t56 * t57
         + 0.3 * t58 * pr3;
     let t60 = -0.0014399999999999999 * pr12 + -0.0014399999999999999 * pr9
         + -0.00012 * pr13 + 0.00012 * pr8;
     let t61 = -0.0014399999999999999 * pr34 + t56 * t60 - t54 * t55 + -0.3 * t58 * pr2
         + -0.02512 * pr35;
-    let t62 = -0.0002 * t36 * t36_ * (x[9] * x[9]);
+    let t62 = -0.0002 * t36 * t36_ * (x[state::R_PITCH_DOT] * x[state::R_PITCH_DOT]);
     let t63 = -t37 * t59;
     let t64 = -t37_ * t61;
-    let t65 = 0.144 * pr5 + 0.144 * x[11] + 0.36 * pr3;
-    let t66 = -0.012 * pr5 + -0.012 * x[11] + 0.36 * pr2;
-    let (t67, t67_) = ic_runtime::libm::sincos(x[3]);
+    let t65 = 0.144 * pr5 + 0.144 * x[state::R_ELBOW_DOT] + 0.36 * pr3;
+    let t66 = -0.012 * pr5 + -0.012 * x[state::R_ELBOW_DOT] + 0.36 * pr2;
+    let (t67, t67_) = ic_runtime::libm::sincos(x[state::R_PITCH]);
     let t69 = -0.144 * t37_ + 0.012 * t37;
-    let pr33 = x[10] * pr5;
-    let pr31 = x[10] * t36_;
-    let pr32 = x[9] * pr31;
-    let pr16 = x[11] * pr2;
-    let pr17 = x[11] * pr3;
+    let pr33 = x[state::R_ROLL_DOT] * pr5;
+    let pr31 = x[state::R_ROLL_DOT] * t36_;
+    let pr32 = x[state::R_PITCH_DOT] * pr31;
+    let pr16 = x[state::R_ELBOW_DOT] * pr2;
+    let pr17 = x[state::R_ELBOW_DOT] * pr3;
     let pr22 = t53 * t60;
     let pr25 = t66 * pr3;
     let pr23 = t54 * t57;
     let pr24 = t65 * pr2;
-    let t70 = u[3]
+    let t70 = u[input::TAU_R_PITCH]
         + t36_
             * (t37_ * t59 - t37 * t61 - t45 * pr33
-                + t43 * t44 * (u[4] + t62 + t63 + t64))
-        - t36 * (u[5] + -0.0006000000000000001 * pr32)
+                + t43 * t44 * (u[input::TAU_R_ROLL] + t62 + t63 + t64))
+        - t36 * (u[input::TAU_R_ELBOW] + -0.0006000000000000001 * pr32)
         + -0.3 * t37
-            * (-0.4754358161648178 * u[5] + t53 * t58 - t56 * t65
+            * (-0.4754358161648178 * u[input::TAU_R_ELBOW] + t53 * t58 - t56 * t65
                 + -0.020538827258320128 * pr16 + 0.3582884310618066 * pr17
                 + -0.4754358161648178 * pr22 + -0.14263074484944532 * pr25
                 + 0.4754358161648178 * pr23 + 0.14263074484944532 * pr24)
         + -0.3 * t37_
-            * (5.705229793977813 * u[5] + t56 * t66 - t54 * t58
+            * (5.705229793977813 * u[input::TAU_R_ELBOW] + t56 * t66 - t54 * t58
                 + -0.11353407290015845 * pr16 + 0.020538827258320128 * pr17
                 + 5.705229793977813 * pr22 + 1.7115689381933439 * pr25
                 + -5.705229793977813 * pr23 + -1.7115689381933439 * pr24)
@@ -732,27 +807,27 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr36 = t0 * t31_;
     let pr39 = t36 * t67_;
     [
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
+        x[state::L_PITCH_DOT],
+        x[state::L_ROLL_DOT],
+        x[state::L_ELBOW_DOT],
+        x[state::R_PITCH_DOT],
+        x[state::R_ROLL_DOT],
+        x[state::R_ELBOW_DOT],
         t16 * t34,
         t7
-            * (u[1] + t26 + t27 + t28 - t8 * (-pr28 - t0_ * t16 * t34)
+            * (u[input::TAU_L_ROLL] + t26 + t27 + t28 - t8 * (-pr28 - t0_ * t16 * t34)
                 + -9.81 * t0_ * t31_ * t33),
         39.61965134706815
-            * (u[2] + pr18 + 0.3 * pr21 - pr19 + -0.3 * pr20
+            * (u[input::TAU_L_ELBOW] + pr18 + 0.3 * pr21 - pr19 + -0.3 * pr20
                 - (-1.41264 * t1 * pr36 + -0.11772 * t1_ * pr36 + -0.02524 * pr27
                     + 0.02524 * t0 * t16 * t34 + -0.043199999999999995 * pr14
                     + 0.144 * t1_ * t35 + -0.0036 * pr15 + -0.012 * t1 * t35)),
         t52 * t70,
         t43
-            * (u[4] + t62 + t63 + t64 - t44 * (-pr33 - t36_ * t52 * t70)
+            * (u[input::TAU_R_ROLL] + t62 + t63 + t64 - t44 * (-pr33 - t36_ * t52 * t70)
                 + -9.81 * t36_ * t67_ * t69),
         39.61965134706815
-            * (u[5] + pr22 + 0.3 * pr25 - pr23 + -0.3 * pr24
+            * (u[input::TAU_R_ELBOW] + pr22 + 0.3 * pr25 - pr23 + -0.3 * pr24
                 - (-1.41264 * t37 * pr39 + -0.11772 * t37_ * pr39 + -0.02524 * pr32
                     + 0.02524 * t36 * t52 * t70 + -0.043199999999999995 * pr16
                     + 0.144 * t37_ * t71 + -0.0036 * pr17 + -0.012 * t37 * t71)),
@@ -766,9 +841,9 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::L_ROLL]);
     let t1 = t0 * t0;
-    let (t2, t2_) = ic_runtime::libm::sincos(x[2]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let t4 = -0.0014399999999999999 * t2_;
     let t5 = t4 + -0.02512 * t2;
     let t6 = -t2 * t5;
@@ -795,7 +870,7 @@ pub fn f_x(
     let t24 = 0.087 + 0.0004 * t1 + t18 * t20 + 0.09 * pr113 + 0.09 * pr109;
     let t25 = 1.0 / t24;
     let t26 = 0.39 + 0.3 * pr113 + 0.3 * pr109;
-    let (t27_, t27) = ic_runtime::libm::sincos(x[0]);
+    let (t27_, t27) = ic_runtime::libm::sincos(x[state::L_PITCH]);
     let t29 = 0.144 * t2;
     let t30 = 0.012 * t2_;
     let t31 = -0.144 * t2_ + 0.012 * t2;
@@ -809,22 +884,22 @@ pub fn f_x(
     let t36 = pr46 + pr42;
     let t37 = -t20 * t32 + 0.3 * t0 * t36;
     let t38 = 9.81 * t26 * t27 + 9.81 * t27_ * t37;
-    let pr2 = x[6] * t2;
+    let pr2 = x[state::L_PITCH_DOT] * t2;
     let pr16 = t0_ * pr2;
-    let pr13 = x[7] * t2_;
+    let pr13 = x[state::L_ROLL_DOT] * t2_;
     let t39 = pr16 + pr13;
-    let pr0 = x[6] * t2_;
+    let pr0 = x[state::L_PITCH_DOT] * t2_;
     let pr8 = t0_ * pr0;
-    let pr4 = x[7] * t2;
+    let pr4 = x[state::L_ROLL_DOT] * t2;
     let t40 = -pr8 + pr4;
-    let t41 = 0.02524 * x[6] * t0 + 0.02524 * x[8] + 0.043199999999999995 * pr0
-        + -0.0036 * pr2;
-    let t42 = x[8] + x[6] * t0;
+    let t41 = 0.02524 * x[state::L_PITCH_DOT] * t0 + 0.02524 * x[state::L_ELBOW_DOT]
+        + 0.043199999999999995 * pr0 + -0.0036 * pr2;
+    let t42 = x[state::L_ELBOW_DOT] + x[state::L_PITCH_DOT] * t0;
     let t43 = 0.02512 * pr16 + 0.02512 * pr13 + 0.0014399999999999999 * pr8
         + -0.0014399999999999999 * pr4;
     let t44 = -0.144 * pr16 + -0.144 * pr13 + -0.012 * pr8 + 0.012 * pr4;
-    let pr23 = x[8] * t39;
-    let pr97 = x[8] * t40;
+    let pr23 = x[state::L_ELBOW_DOT] * t39;
+    let pr97 = x[state::L_ELBOW_DOT] * t40;
     let pr124 = t39 * t41;
     let pr128 = t44 * pr0;
     let t45 = 0.00012 * pr23 + 0.0014399999999999999 * pr97 + pr124 - t42 * t43
@@ -835,61 +910,65 @@ pub fn f_x(
     let t49 = -0.3 * t44 * pr2;
     let t50 = -0.0014399999999999999 * pr23 + t42 * t48 - t40 * t41 + t49
         + -0.02512 * pr97;
-    let t51 = x[6] * x[6];
+    let t51 = x[state::L_PITCH_DOT] * x[state::L_PITCH_DOT];
     let pr18 = t0 * t0_;
     let t52 = -0.0002 * t51 * pr18;
     let t53 = -t2 * t45;
     let t54 = -t2_ * t50;
-    let t55 = u[1] + t52 + t53 + t54;
+    let t55 = u[input::TAU_L_ROLL] + t52 + t53 + t54;
     let pr115 = t2_ * t45;
     let pr110 = t2 * t50;
-    let pr12 = x[6] * x[7];
+    let pr12 = x[state::L_PITCH_DOT] * x[state::L_ROLL_DOT];
     let pr28 = t0 * pr12;
     let pr118 = t16 * t55;
     let t56 = pr115 - pr110 - t18 * pr28 + t13 * pr118;
     let pr50 = t0_ * pr12;
-    let t57 = u[2] + -0.0006000000000000001 * pr50;
-    let t58 = 0.144 * x[6] * t0 + 0.144 * x[8] + 0.36 * pr0;
-    let pr24 = x[8] * pr2;
+    let t57 = u[input::TAU_L_ELBOW] + -0.0006000000000000001 * pr50;
+    let t58 = 0.144 * x[state::L_PITCH_DOT] * t0 + 0.144 * x[state::L_ELBOW_DOT]
+        + 0.36 * pr0;
+    let pr24 = x[state::L_ELBOW_DOT] * pr2;
     let t59 = -0.020538827258320128 * pr24;
-    let t60 = -0.012 * x[6] * t0 + -0.012 * x[8] + 0.36 * pr2;
+    let t60 = -0.012 * x[state::L_PITCH_DOT] * t0 + -0.012 * x[state::L_ELBOW_DOT]
+        + 0.36 * pr2;
     let pr125 = t39 * t44;
-    let pr20 = x[8] * pr0;
+    let pr20 = x[state::L_ELBOW_DOT] * pr0;
     let pr126 = t39 * t48;
     let pr130 = t60 * pr0;
     let pr127 = t40 * t43;
     let pr129 = t58 * pr2;
-    let t61 = -0.4754358161648178 * u[2] + pr125 - t42 * t58 + t59
+    let t61 = -0.4754358161648178 * u[input::TAU_L_ELBOW] + pr125 - t42 * t58 + t59
         + 0.3582884310618066 * pr20 + -0.4754358161648178 * pr126
         + -0.14263074484944532 * pr130 + 0.4754358161648178 * pr127
         + 0.14263074484944532 * pr129;
-    let t62 = 5.705229793977813 * u[2] + t42 * t60 - t40 * t44
+    let t62 = 5.705229793977813 * u[input::TAU_L_ELBOW] + t42 * t60 - t40 * t44
         + -0.11353407290015845 * pr24 + 0.020538827258320128 * pr20
         + 5.705229793977813 * pr126 + 1.7115689381933439 * pr130
         + -5.705229793977813 * pr127 + -1.7115689381933439 * pr129;
-    let t63 = u[0] + t0_ * t56 - t0 * t57 + -0.3 * t2 * t61 + -0.3 * t2_ * t62
-        + 9.81 * t27_ * t26 + -9.81 * t27 * t37;
+    let t63 = u[input::TAU_L_PITCH] + t0_ * t56 - t0 * t57 + -0.3 * t2 * t61
+        + -0.3 * t2_ * t62 + 9.81 * t27_ * t26 + -9.81 * t27 * t37;
     let t64 = -0.0008 * pr18 + 2.0 * t18 * pr18;
     let t65 = t25 * t25;
     let pr7 = t0 * pr2;
     let pr6 = t0 * pr0;
     let t66 = 0.02512 * pr7 + 0.0014399999999999999 * pr6;
     let t67 = -0.144 * pr7 + -0.012 * pr6;
-    let pr100 = x[8] * pr7;
-    let pr99 = x[8] * pr6;
+    let pr100 = x[state::L_ELBOW_DOT] * pr7;
+    let pr99 = x[state::L_ELBOW_DOT] * pr6;
     let pr29 = t0_ * t43;
     let t68 = 0.00012 * pr100 + -0.0014399999999999999 * pr99 + t41 * pr7
-        + -0.02524 * x[6] * t0_ * t39 + x[6] * pr29 - t42 * t66 + 0.3 * t67 * pr0;
+        + -0.02524 * x[state::L_PITCH_DOT] * t0_ * t39 + x[state::L_PITCH_DOT] * pr29
+        - t42 * t66 + 0.3 * t67 * pr0;
     let t69 = -0.0014399999999999999 * pr7 + -0.00012 * pr6;
     let pr30 = t0_ * t48;
-    let t70 = -0.0014399999999999999 * pr100 - x[6] * pr30 + t42 * t69 + t41 * pr6
-        + 0.02524 * x[6] * t0_ * t40 + -0.3 * t67 * pr2 + 0.02512 * pr99;
+    let t70 = -0.0014399999999999999 * pr100 - x[state::L_PITCH_DOT] * pr30 + t42 * t69
+        + t41 * pr6 + 0.02524 * x[state::L_PITCH_DOT] * t0_ * t40 + -0.3 * t67 * pr2
+        + 0.02512 * pr99;
     let t71 = 0.0002 * t20 * t51;
     let t72 = -0.0002 * t1 * t51;
     let t73 = -t2 * t68;
     let t74 = -t2_ * t70;
     let pr121 = t0_ * t42;
-    let pr122 = x[6] * pr121;
+    let pr122 = x[state::L_PITCH_DOT] * pr121;
     let pr62 = t48 * pr7;
     let pr54 = t39 * t69;
     let pr45 = t2_ * t51;
@@ -902,12 +981,12 @@ pub fn f_x(
         + t0_ * (t2_ * t68 - t2 * t70 + t18 * pr50 + t13 * t16 * (t71 + t72 + t73 + t74))
         + t0_ * t57 + 0.0006000000000000001 * t1 * pr12
         + -0.3 * t2
-            * (t44 * pr7 + t39 * t67 + x[6] * t0_ * t58 + 0.144 * pr122
+            * (t44 * pr7 + t39 * t67 + x[state::L_PITCH_DOT] * t0_ * t58 + 0.144 * pr122
                 + -0.4754358161648178 * pr62 + -0.4754358161648178 * pr54
                 + -0.0017115689381933439 * pr52 + -0.4754358161648178 * pr60
                 + 0.4754358161648178 * pr57 + -0.020538827258320125 * pr51)
         + -0.3 * t2_
-            * (-x[6] * t0_ * t60 + 0.012 * pr122 + t44 * pr6 - t40 * t67
+            * (-x[state::L_PITCH_DOT] * t0_ * t60 + 0.012 * pr122 + t44 * pr6 - t40 * t67
                 + 5.705229793977813 * pr62 + 5.705229793977813 * pr54
                 + 0.020538827258320128 * pr52 + 5.705229793977813 * pr60
                 + -5.705229793977813 * pr57 + 0.2464659270998415 * pr51)
@@ -926,7 +1005,7 @@ pub fn f_x(
     let t84 = -0.043199999999999995 * pr2 + -0.0036 * pr0;
     let t85 = t46 + t47 + 0.02512 * pr8 + -0.02512 * pr4;
     let t86 = -0.144 * pr8 + 0.144 * pr4 + 0.012 * pr16 + 0.012 * pr13;
-    let pr98 = x[8] * t83;
+    let pr98 = x[state::L_ELBOW_DOT] * t83;
     let t87 = t49 + 0.00012 * pr98 + 0.0014399999999999999 * pr23 + t41 * t83 + t39 * t84
         - t42 * t85 + 0.3 * t86 * pr0;
     let t88 = -0.0014399999999999999 * pr8 + 0.0014399999999999999 * pr4 + 0.00012 * pr16
@@ -971,7 +1050,7 @@ pub fn f_x(
     let t96 = 0.02524 * t0 + 0.043199999999999995 * t2_ + -0.0036 * t2;
     let t97 = 0.02512 * t2 * t0_ + 0.0014399999999999999 * t2_ * t0_;
     let t98 = -0.144 * t2 * t0_ + -0.012 * t2_ * t0_;
-    let pr22 = x[8] * t0_;
+    let pr22 = x[state::L_ELBOW_DOT] * t0_;
     let pr111 = t2 * pr22;
     let pr116 = t2_ * pr22;
     let pr120 = t0_ * t41;
@@ -980,7 +1059,7 @@ pub fn f_x(
     let t100 = -0.0014399999999999999 * t2 * t0_ + -0.00012 * t2_ * t0_;
     let t101 = -0.0014399999999999999 * pr111 + t0 * t48 + t42 * t100 + t2_ * pr120
         - t40 * t96 + -0.3 * t2 * t44 + -0.3 * t98 * pr2 + 0.02512 * pr116;
-    let pr96 = x[6] * pr18;
+    let pr96 = x[state::L_PITCH_DOT] * pr18;
     let t102 = -0.0004 * pr96;
     let t103 = -t2 * t99;
     let t104 = -t2_ * t101;
@@ -994,26 +1073,30 @@ pub fn f_x(
     let pr59 = t40 * t97;
     let pr92 = t105 * pr2;
     let t107 = t0_
-        * (t2_ * t99 - t2 * t101 - x[7] * t0 * t18 + t13 * t16 * (t102 + t103 + t104))
-        + 0.0006000000000000001 * x[7] * pr18
+        * (t2_ * t99 - t2 * t101 - x[state::L_ROLL_DOT] * t0 * t18
+            + t13 * t16 * (t102 + t103 + t104))
+        + 0.0006000000000000001 * x[state::L_ROLL_DOT] * pr18
         + -0.3 * t2
             * (t2 * pr123 + t39 * t98 - t0 * t58 - t42 * t105
-                + -0.020538827258320128 * x[8] * t2 + 0.3582884310618066 * x[8] * t2_
+                + -0.020538827258320128 * x[state::L_ELBOW_DOT] * t2
+                + 0.3582884310618066 * x[state::L_ELBOW_DOT] * t2_
                 + -0.4754358161648178 * pr43 + -0.4754358161648178 * pr56
                 + -0.14263074484944532 * t2_ * t60 + -0.14263074484944532 * pr93
                 + -0.4754358161648178 * pr47 + 0.4754358161648178 * pr59
                 + 0.14263074484944532 * t2 * t58 + 0.14263074484944532 * pr92)
         + -0.3 * t2_
             * (t0 * t60 + t42 * t106 + t2_ * pr123 - t40 * t98
-                + -0.11353407290015845 * x[8] * t2 + 0.020538827258320128 * x[8] * t2_
+                + -0.11353407290015845 * x[state::L_ELBOW_DOT] * t2
+                + 0.020538827258320128 * x[state::L_ELBOW_DOT] * t2_
                 + 5.705229793977813 * pr43 + 5.705229793977813 * pr56
                 + 1.7115689381933439 * t2_ * t60 + 1.7115689381933439 * pr93
                 + 5.705229793977813 * pr47 + -5.705229793977813 * pr59
                 + -1.7115689381933439 * t2 * t58 + -1.7115689381933439 * pr92);
-    let t108 = 0.00012 * x[8] * t2_ + 0.0014399999999999999 * x[8] * t2 + t2_ * t41
-        - t11 * t42 + 0.3 * t31 * pr0;
-    let t109 = -0.0014399999999999999 * x[8] * t2_ + t10 * t42 - t2 * t41
-        + -0.3 * t31 * pr2 + -0.02512 * x[8] * t2;
+    let t108 = 0.00012 * x[state::L_ELBOW_DOT] * t2_
+        + 0.0014399999999999999 * x[state::L_ELBOW_DOT] * t2 + t2_ * t41 - t11 * t42
+        + 0.3 * t31 * pr0;
+    let t109 = -0.0014399999999999999 * x[state::L_ELBOW_DOT] * t2_ + t10 * t42
+        - t2 * t41 + -0.3 * t31 * pr2 + -0.02512 * x[state::L_ELBOW_DOT] * t2;
     let t110 = -t2 * t108;
     let t111 = -t2_ * t109;
     let pr44 = t2_ * t48;
@@ -1021,8 +1104,8 @@ pub fn f_x(
     let pr40 = t2 * t43;
     let pr49 = t11 * t40;
     let t112 = t0_
-        * (t2_ * t108 - t2 * t109 - x[6] * t0 * t18 + t13 * t16 * (t110 + t111))
-        + 0.0006000000000000001 * pr96
+        * (t2_ * t108 - t2 * t109 - x[state::L_PITCH_DOT] * t0 * t18
+            + t13 * t16 * (t110 + t111)) + 0.0006000000000000001 * pr96
         + -0.3 * t2
             * (t2_ * t44 + t39 * t31 + -0.4754358161648178 * pr44
                 + -0.4754358161648178 * pr48 + 0.4754358161648178 * pr40
@@ -1039,11 +1122,11 @@ pub fn f_x(
     let t116 = -t2_ * t114;
     let t117 = t0_ * (t2_ * t113 - t2 * t114 + t13 * t16 * (t115 + t116))
         + -0.3 * t2
-            * (-0.288 * x[6] * t0 + -0.288 * x[8]
+            * (-0.288 * x[state::L_PITCH_DOT] * t0 + -0.288 * x[state::L_ELBOW_DOT]
                 + -0.00000000000000006461844948013606 * pr0
                 + -0.000000000000000003469446951953614 * pr2)
         + -0.3 * t2_
-            * (-0.024 * x[6] * t0 + -0.024 * x[8]
+            * (-0.024 * x[state::L_PITCH_DOT] * t0 + -0.024 * x[state::L_ELBOW_DOT]
                 + 0.00000000000000005551115123125783 * pr2);
     let pr32 = t0_ * t63;
     let t118 = -pr28 - t25 * pr32;
@@ -1051,9 +1134,9 @@ pub fn f_x(
     let t120 = -0.3 * t63 * t64 * t65 + 0.3 * t25 * t75;
     let t121 = -9.81 * t27_ + 0.3 * t25 * t63;
     let t122 = -0.3 * t63 * t65 * t82 + 0.3 * t25 * t95;
-    let (t123_, t123) = ic_runtime::libm::sincos(x[4]);
+    let (t123_, t123) = ic_runtime::libm::sincos(x[state::R_ROLL]);
     let t124 = t123 * t123;
-    let (t125, t125_) = ic_runtime::libm::sincos(x[5]);
+    let (t125, t125_) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let t127 = -0.0014399999999999999 * t125_;
     let t128 = t127 + -0.02512 * t125;
     let t129 = -t125 * t128;
@@ -1080,7 +1163,7 @@ pub fn f_x(
     let t147 = 0.087 + 0.0004 * t124 + t141 * t143 + 0.09 * pr138 + 0.09 * pr134;
     let t148 = 1.0 / t147;
     let t149 = 0.39 + 0.3 * pr138 + 0.3 * pr134;
-    let (t150_, t150) = ic_runtime::libm::sincos(x[3]);
+    let (t150_, t150) = ic_runtime::libm::sincos(x[state::R_PITCH]);
     let t152 = 0.144 * t125;
     let t153 = 0.012 * t125_;
     let t154 = -0.144 * t125_ + 0.012 * t125;
@@ -1094,22 +1177,22 @@ pub fn f_x(
     let t159 = pr73 + pr69;
     let t160 = -t143 * t155 + 0.3 * t123 * t159;
     let t161 = 9.81 * t149 * t150 + 9.81 * t150_ * t160;
-    let pr3 = x[9] * t125;
+    let pr3 = x[state::R_PITCH_DOT] * t125;
     let pr17 = t123_ * pr3;
-    let pr15 = x[10] * t125_;
+    let pr15 = x[state::R_ROLL_DOT] * t125_;
     let t162 = pr17 + pr15;
-    let pr1 = x[9] * t125_;
+    let pr1 = x[state::R_PITCH_DOT] * t125_;
     let pr11 = t123_ * pr1;
-    let pr5 = x[10] * t125;
+    let pr5 = x[state::R_ROLL_DOT] * t125;
     let t163 = -pr11 + pr5;
-    let t164 = 0.02524 * x[9] * t123 + 0.02524 * x[11] + 0.043199999999999995 * pr1
-        + -0.0036 * pr3;
-    let t165 = x[11] + x[9] * t123;
+    let t164 = 0.02524 * x[state::R_PITCH_DOT] * t123 + 0.02524 * x[state::R_ELBOW_DOT]
+        + 0.043199999999999995 * pr1 + -0.0036 * pr3;
+    let t165 = x[state::R_ELBOW_DOT] + x[state::R_PITCH_DOT] * t123;
     let t166 = 0.02512 * pr17 + 0.02512 * pr15 + 0.0014399999999999999 * pr11
         + -0.0014399999999999999 * pr5;
     let t167 = -0.144 * pr17 + -0.144 * pr15 + -0.012 * pr11 + 0.012 * pr5;
-    let pr26 = x[11] * t162;
-    let pr102 = x[11] * t163;
+    let pr26 = x[state::R_ELBOW_DOT] * t162;
+    let pr102 = x[state::R_ELBOW_DOT] * t163;
     let pr149 = t162 * t164;
     let pr153 = t167 * pr1;
     let t168 = 0.00012 * pr26 + 0.0014399999999999999 * pr102 + pr149 - t165 * t166
@@ -1120,39 +1203,41 @@ pub fn f_x(
     let t172 = -0.3 * t167 * pr3;
     let t173 = -0.0014399999999999999 * pr26 + t165 * t171 - t163 * t164 + t172
         + -0.02512 * pr102;
-    let t174 = x[9] * x[9];
+    let t174 = x[state::R_PITCH_DOT] * x[state::R_PITCH_DOT];
     let pr19 = t123 * t123_;
     let t175 = -0.0002 * t174 * pr19;
     let t176 = -t125 * t168;
     let t177 = -t125_ * t173;
-    let t178 = u[4] + t175 + t176 + t177;
+    let t178 = u[input::TAU_R_ROLL] + t175 + t176 + t177;
     let pr140 = t125_ * t168;
     let pr135 = t125 * t173;
-    let pr14 = x[9] * x[10];
+    let pr14 = x[state::R_PITCH_DOT] * x[state::R_ROLL_DOT];
     let pr33 = t123 * pr14;
     let pr143 = t139 * t178;
     let t179 = pr140 - pr135 - t141 * pr33 + t136 * pr143;
     let pr77 = t123_ * pr14;
-    let t180 = u[5] + -0.0006000000000000001 * pr77;
-    let t181 = 0.144 * x[9] * t123 + 0.144 * x[11] + 0.36 * pr1;
-    let pr27 = x[11] * pr3;
+    let t180 = u[input::TAU_R_ELBOW] + -0.0006000000000000001 * pr77;
+    let t181 = 0.144 * x[state::R_PITCH_DOT] * t123 + 0.144 * x[state::R_ELBOW_DOT]
+        + 0.36 * pr1;
+    let pr27 = x[state::R_ELBOW_DOT] * pr3;
     let t182 = -0.020538827258320128 * pr27;
-    let t183 = -0.012 * x[9] * t123 + -0.012 * x[11] + 0.36 * pr3;
+    let t183 = -0.012 * x[state::R_PITCH_DOT] * t123 + -0.012 * x[state::R_ELBOW_DOT]
+        + 0.36 * pr3;
     let pr150 = t162 * t167;
-    let pr21 = x[11] * pr1;
+    let pr21 = x[state::R_ELBOW_DOT] * pr1;
     let pr151 = t162 * t171;
     let pr155 = t183 * pr1;
     let pr152 = t163 * t166;
     let pr154 = t181 * pr3;
-    let t184 = -0.4754358161648178 * u[5] + pr150 - t165 * t181 + t182
+    let t184 = -0.4754358161648178 * u[input::TAU_R_ELBOW] + pr150 - t165 * t181 + t182
         + 0.3582884310618066 * pr21 + -0.4754358161648178 * pr151
         + -0.14263074484944532 * pr155 + 0.4754358161648178 * pr152
         + 0.14263074484944532 * pr154;
-    let t185 = 5.705229793977813 * u[5] + t165 * t183 - t163 * t167
+    let t185 = 5.705229793977813 * u[input::TAU_R_ELBOW] + t165 * t183 - t163 * t167
         + -0.11353407290015845 * pr27 + 0.020538827258320128 * pr21
         + 5.705229793977813 * pr151 + 1.7115689381933439 * pr155
         + -5.705229793977813 * pr152 + -1.7115689381933439 * pr154;
-    let t186 = u[3] + t123_ * t179 - t123 * t180 + -0.3 * t125 * t184
+    let t186 = u[input::TAU_R_PITCH] + t123_ * t179 - t123 * t180 + -0.3 * t125 * t184
         + -0.3 * t125_ * t185 + 9.81 * t150_ * t149 + -9.81 * t150 * t160;
     let t187 = -0.0008 * pr19 + 2.0 * t141 * pr19;
     let t188 = t148 * t148;
@@ -1160,21 +1245,23 @@ pub fn f_x(
     let pr9 = t123 * pr1;
     let t189 = 0.02512 * pr10 + 0.0014399999999999999 * pr9;
     let t190 = -0.144 * pr10 + -0.012 * pr9;
-    let pr105 = x[11] * pr10;
-    let pr104 = x[11] * pr9;
+    let pr105 = x[state::R_ELBOW_DOT] * pr10;
+    let pr104 = x[state::R_ELBOW_DOT] * pr9;
     let pr34 = t123_ * t166;
     let t191 = 0.00012 * pr105 + -0.0014399999999999999 * pr104 + t164 * pr10
-        + -0.02524 * x[9] * t123_ * t162 + x[9] * pr34 - t165 * t189 + 0.3 * t190 * pr1;
+        + -0.02524 * x[state::R_PITCH_DOT] * t123_ * t162 + x[state::R_PITCH_DOT] * pr34
+        - t165 * t189 + 0.3 * t190 * pr1;
     let t192 = -0.0014399999999999999 * pr10 + -0.00012 * pr9;
     let pr35 = t123_ * t171;
-    let t193 = -0.0014399999999999999 * pr105 - x[9] * pr35 + t165 * t192 + t164 * pr9
-        + 0.02524 * x[9] * t123_ * t163 + -0.3 * t190 * pr3 + 0.02512 * pr104;
+    let t193 = -0.0014399999999999999 * pr105 - x[state::R_PITCH_DOT] * pr35
+        + t165 * t192 + t164 * pr9 + 0.02524 * x[state::R_PITCH_DOT] * t123_ * t163
+        + -0.3 * t190 * pr3 + 0.02512 * pr104;
     let t194 = 0.0002 * t143 * t174;
     let t195 = -0.0002 * t124 * t174;
     let t196 = -t125 * t191;
     let t197 = -t125_ * t193;
     let pr146 = t123_ * t165;
-    let pr147 = x[9] * pr146;
+    let pr147 = x[state::R_PITCH_DOT] * pr146;
     let pr89 = t171 * pr10;
     let pr81 = t162 * t192;
     let pr72 = t125_ * t174;
@@ -1189,13 +1276,13 @@ pub fn f_x(
                 + t136 * t139 * (t194 + t195 + t196 + t197)) + t123_ * t180
         + 0.0006000000000000001 * t124 * pr14
         + -0.3 * t125
-            * (t167 * pr10 + t162 * t190 + x[9] * t123_ * t181 + 0.144 * pr147
-                + -0.4754358161648178 * pr89 + -0.4754358161648178 * pr81
+            * (t167 * pr10 + t162 * t190 + x[state::R_PITCH_DOT] * t123_ * t181
+                + 0.144 * pr147 + -0.4754358161648178 * pr89 + -0.4754358161648178 * pr81
                 + -0.0017115689381933439 * pr79 + -0.4754358161648178 * pr87
                 + 0.4754358161648178 * pr84 + -0.020538827258320125 * pr78)
         + -0.3 * t125_
-            * (-x[9] * t123_ * t183 + 0.012 * pr147 + t167 * pr9 - t163 * t190
-                + 5.705229793977813 * pr89 + 5.705229793977813 * pr81
+            * (-x[state::R_PITCH_DOT] * t123_ * t183 + 0.012 * pr147 + t167 * pr9
+                - t163 * t190 + 5.705229793977813 * pr89 + 5.705229793977813 * pr81
                 + 0.020538827258320128 * pr79 + 5.705229793977813 * pr87
                 + -5.705229793977813 * pr84 + 0.2464659270998415 * pr78)
         + -9.81 * t150 * (-2.0 * t155 * pr19 + -0.3 * t123_ * t159);
@@ -1213,7 +1300,7 @@ pub fn f_x(
     let t207 = -0.043199999999999995 * pr3 + -0.0036 * pr1;
     let t208 = t169 + t170 + 0.02512 * pr11 + -0.02512 * pr5;
     let t209 = -0.144 * pr11 + 0.144 * pr5 + 0.012 * pr17 + 0.012 * pr15;
-    let pr103 = x[11] * t206;
+    let pr103 = x[state::R_ELBOW_DOT] * t206;
     let t210 = t172 + 0.00012 * pr103 + 0.0014399999999999999 * pr26 + t164 * t206
         + t162 * t207 - t165 * t208 + 0.3 * t209 * pr1;
     let t211 = -0.0014399999999999999 * pr11 + 0.0014399999999999999 * pr5
@@ -1262,7 +1349,7 @@ pub fn f_x(
     let t219 = 0.02524 * t123 + 0.043199999999999995 * t125_ + -0.0036 * t125;
     let t220 = 0.02512 * t125 * t123_ + 0.0014399999999999999 * t125_ * t123_;
     let t221 = -0.144 * t125 * t123_ + -0.012 * t125_ * t123_;
-    let pr25 = x[11] * t123_;
+    let pr25 = x[state::R_ELBOW_DOT] * t123_;
     let pr136 = t125 * pr25;
     let pr141 = t125_ * pr25;
     let pr145 = t123_ * t164;
@@ -1272,7 +1359,7 @@ pub fn f_x(
     let t223 = -0.0014399999999999999 * t125 * t123_ + -0.00012 * t125_ * t123_;
     let t224 = -0.0014399999999999999 * pr136 + t123 * t171 + t165 * t223 + t125_ * pr145
         - t163 * t219 + -0.3 * t125 * t167 + -0.3 * t221 * pr3 + 0.02512 * pr141;
-    let pr101 = x[9] * pr19;
+    let pr101 = x[state::R_PITCH_DOT] * pr19;
     let t225 = -0.0004 * pr101;
     let t226 = -t125 * t222;
     let t227 = -t125_ * t224;
@@ -1286,28 +1373,30 @@ pub fn f_x(
     let pr86 = t163 * t220;
     let pr94 = t228 * pr3;
     let t230 = t123_
-        * (t125_ * t222 - t125 * t224 - x[10] * t123 * t141
-            + t136 * t139 * (t225 + t226 + t227)) + 0.0006000000000000001 * x[10] * pr19
+        * (t125_ * t222 - t125 * t224 - x[state::R_ROLL_DOT] * t123 * t141
+            + t136 * t139 * (t225 + t226 + t227))
+        + 0.0006000000000000001 * x[state::R_ROLL_DOT] * pr19
         + -0.3 * t125
             * (t125 * pr148 + t162 * t221 - t123 * t181 - t165 * t228
-                + -0.020538827258320128 * x[11] * t125
-                + 0.3582884310618066 * x[11] * t125_ + -0.4754358161648178 * pr70
-                + -0.4754358161648178 * pr83 + -0.14263074484944532 * t125_ * t183
-                + -0.14263074484944532 * pr95 + -0.4754358161648178 * pr74
-                + 0.4754358161648178 * pr86 + 0.14263074484944532 * t125 * t181
-                + 0.14263074484944532 * pr94)
+                + -0.020538827258320128 * x[state::R_ELBOW_DOT] * t125
+                + 0.3582884310618066 * x[state::R_ELBOW_DOT] * t125_
+                + -0.4754358161648178 * pr70 + -0.4754358161648178 * pr83
+                + -0.14263074484944532 * t125_ * t183 + -0.14263074484944532 * pr95
+                + -0.4754358161648178 * pr74 + 0.4754358161648178 * pr86
+                + 0.14263074484944532 * t125 * t181 + 0.14263074484944532 * pr94)
         + -0.3 * t125_
             * (t123 * t183 + t165 * t229 + t125_ * pr148 - t163 * t221
-                + -0.11353407290015845 * x[11] * t125
-                + 0.020538827258320128 * x[11] * t125_ + 5.705229793977813 * pr70
-                + 5.705229793977813 * pr83 + 1.7115689381933439 * t125_ * t183
-                + 1.7115689381933439 * pr95 + 5.705229793977813 * pr74
-                + -5.705229793977813 * pr86 + -1.7115689381933439 * t125 * t181
-                + -1.7115689381933439 * pr94);
-    let t231 = 0.00012 * x[11] * t125_ + 0.0014399999999999999 * x[11] * t125
-        + t125_ * t164 - t134 * t165 + 0.3 * t154 * pr1;
-    let t232 = -0.0014399999999999999 * x[11] * t125_ + t133 * t165 - t125 * t164
-        + -0.3 * t154 * pr3 + -0.02512 * x[11] * t125;
+                + -0.11353407290015845 * x[state::R_ELBOW_DOT] * t125
+                + 0.020538827258320128 * x[state::R_ELBOW_DOT] * t125_
+                + 5.705229793977813 * pr70 + 5.705229793977813 * pr83
+                + 1.7115689381933439 * t125_ * t183 + 1.7115689381933439 * pr95
+                + 5.705229793977813 * pr74 + -5.705229793977813 * pr86
+                + -1.7115689381933439 * t125 * t181 + -1.7115689381933439 * pr94);
+    let t231 = 0.00012 * x[state::R_ELBOW_DOT] * t125_
+        + 0.0014399999999999999 * x[state::R_ELBOW_DOT] * t125 + t125_ * t164
+        - t134 * t165 + 0.3 * t154 * pr1;
+    let t232 = -0.0014399999999999999 * x[state::R_ELBOW_DOT] * t125_ + t133 * t165
+        - t125 * t164 + -0.3 * t154 * pr3 + -0.02512 * x[state::R_ELBOW_DOT] * t125;
     let t233 = -t125 * t231;
     let t234 = -t125_ * t232;
     let pr71 = t125_ * t171;
@@ -1315,8 +1404,8 @@ pub fn f_x(
     let pr67 = t125 * t166;
     let pr76 = t134 * t163;
     let t235 = t123_
-        * (t125_ * t231 - t125 * t232 - x[9] * t123 * t141 + t136 * t139 * (t233 + t234))
-        + 0.0006000000000000001 * pr101
+        * (t125_ * t231 - t125 * t232 - x[state::R_PITCH_DOT] * t123 * t141
+            + t136 * t139 * (t233 + t234)) + 0.0006000000000000001 * pr101
         + -0.3 * t125
             * (t125_ * t167 + t162 * t154 + -0.4754358161648178 * pr71
                 + -0.4754358161648178 * pr75 + 0.4754358161648178 * pr67
@@ -1333,11 +1422,11 @@ pub fn f_x(
     let t239 = -t125_ * t237;
     let t240 = t123_ * (t125_ * t236 - t125 * t237 + t136 * t139 * (t238 + t239))
         + -0.3 * t125
-            * (-0.288 * x[9] * t123 + -0.288 * x[11]
+            * (-0.288 * x[state::R_PITCH_DOT] * t123 + -0.288 * x[state::R_ELBOW_DOT]
                 + -0.00000000000000006461844948013606 * pr1
                 + -0.000000000000000003469446951953614 * pr3)
         + -0.3 * t125_
-            * (-0.024 * x[9] * t123 + -0.024 * x[11]
+            * (-0.024 * x[state::R_PITCH_DOT] * t123 + -0.024 * x[state::R_ELBOW_DOT]
                 + 0.00000000000000005551115123125783 * pr3);
     let pr37 = t123_ * t186;
     let t241 = -pr33 - t148 * pr37;
@@ -1372,13 +1461,16 @@ pub fn f_x(
         * (t71 + t72 + t73 + t74
             - t16 * (pr50 - t25 * pr39 + t65 * t64 * pr32 - t0_ * t25 * t75)
             + -9.81 * t31 * pr38);
-    m[7][2] = -1.0 * (u[1] + t52 + t53 + t54 - t16 * t118 + -9.81 * t31 * pr31) * t78
-        * t79
+    m[7][2] = -1.0
+        * (u[input::TAU_L_ROLL] + t52 + t53 + t54 - t16 * t118 + -9.81 * t31 * pr31)
+        * t78 * t79
         + t13
             * (t90 + t91 + t92 + t93 - t118 * t80
                 - t16 * (t65 * t82 * pr32 - t0_ * t25 * t95) + -9.81 * t94 * pr31);
-    m[7][6] = t13 * (t102 + t103 + t104 - t16 * (-x[7] * t0 - t0_ * t25 * t107));
-    m[7][7] = t13 * (t110 + t111 - t16 * (-x[6] * t0 - t0_ * t25 * t112));
+    m[7][6] = t13
+        * (t102 + t103 + t104 - t16 * (-x[state::L_ROLL_DOT] * t0 - t0_ * t25 * t107));
+    m[7][7] = t13
+        * (t110 + t111 - t16 * (-x[state::L_PITCH_DOT] * t0 - t0_ * t25 * t112));
     m[7][8] = t13 * (t115 + t116 + t25 * t117 * pr117);
     m[8][0] = -55.968304278922346 * t2 * pr106 + -4.664025356576863 * t2_ * pr106
         - t0 * t25 * t38 + -5.705229793977813 * t2_ * t119
@@ -1396,12 +1488,15 @@ pub fn f_x(
                 + -0.012 * t2_ * t121 + -0.012 * t2 * t122) + 0.108 * t51);
     m[8][6] = 39.61965134706815
         * (pr43 + pr56 + pr47 + 0.3 * t2_ * t60 + 0.3 * pr93 - pr59 + -0.3 * t2 * t58
-            + -0.3 * pr92 + 0.02524 * x[7] * t0_ + -0.02524 * t0 * t25 * t107
-            + 0.043199999999999995 * x[8] * t2 + -0.043199999999999995 * t2_ * t25 * t107
-            + 0.0036 * x[8] * t2_ + 0.0036 * t2 * t25 * t107);
+            + -0.3 * pr92 + 0.02524 * x[state::L_ROLL_DOT] * t0_
+            + -0.02524 * t0 * t25 * t107
+            + 0.043199999999999995 * x[state::L_ELBOW_DOT] * t2
+            + -0.043199999999999995 * t2_ * t25 * t107
+            + 0.0036 * x[state::L_ELBOW_DOT] * t2_ + 0.0036 * t2 * t25 * t107);
     m[8][7] = 39.61965134706815
-        * (pr44 + pr48 - pr40 - pr49 + 0.02524 * x[6] * t0_ + -0.02524 * t0 * t25 * t112
-            + -0.043199999999999995 * t2_ * t25 * t112 + 0.0036 * t2 * t25 * t112);
+        * (pr44 + pr48 - pr40 - pr49 + 0.02524 * x[state::L_PITCH_DOT] * t0_
+            + -0.02524 * t0 * t25 * t112 + -0.043199999999999995 * t2_ * t25 * t112
+            + 0.0036 * t2 * t25 * t112);
     m[8][8] = -t0 * t25 * t117 + -1.7115689381933439 * t2_ * t25 * t117
         + 0.14263074484944532 * t2 * t25 * t117;
     m[9][3] = t148 * t161;
@@ -1415,15 +1510,18 @@ pub fn f_x(
         * (t194 + t195 + t196 + t197
             - t139 * (pr77 - t148 * pr66 + t188 * t187 * pr37 - t123_ * t148 * t198)
             + -9.81 * t154 * pr65);
-    m[10][5] = -1.0 * (u[4] + t175 + t176 + t177 - t139 * t241 + -9.81 * t154 * pr36)
+    m[10][5] = -1.0
+        * (u[input::TAU_R_ROLL] + t175 + t176 + t177 - t139 * t241 + -9.81 * t154 * pr36)
         * t201 * t202
         + t136
             * (t213 + t214 + t215 + t216 - t241 * t203
                 - t139 * (t188 * t205 * pr37 - t123_ * t148 * t218)
                 + -9.81 * t217 * pr36);
     m[10][9] = t136
-        * (t225 + t226 + t227 - t139 * (-x[10] * t123 - t123_ * t148 * t230));
-    m[10][10] = t136 * (t233 + t234 - t139 * (-x[9] * t123 - t123_ * t148 * t235));
+        * (t225 + t226 + t227
+            - t139 * (-x[state::R_ROLL_DOT] * t123 - t123_ * t148 * t230));
+    m[10][10] = t136
+        * (t233 + t234 - t139 * (-x[state::R_PITCH_DOT] * t123 - t123_ * t148 * t235));
     m[10][11] = t136 * (t238 + t239 + t148 * t240 * pr142);
     m[11][3] = -55.968304278922346 * t125 * pr131 + -4.664025356576863 * t125_ * pr131
         - t123 * t148 * t161 + -5.705229793977813 * t125_ * t242
@@ -1443,12 +1541,13 @@ pub fn f_x(
                 + -0.012 * t125 * t245) + 0.108 * t174);
     m[11][9] = 39.61965134706815
         * (pr70 + pr83 + pr74 + 0.3 * t125_ * t183 + 0.3 * pr95 - pr86
-            + -0.3 * t125 * t181 + -0.3 * pr94 + 0.02524 * x[10] * t123_
-            + -0.02524 * t123 * t148 * t230 + 0.043199999999999995 * x[11] * t125
-            + -0.043199999999999995 * t125_ * t148 * t230 + 0.0036 * x[11] * t125_
-            + 0.0036 * t125 * t148 * t230);
+            + -0.3 * t125 * t181 + -0.3 * pr94 + 0.02524 * x[state::R_ROLL_DOT] * t123_
+            + -0.02524 * t123 * t148 * t230
+            + 0.043199999999999995 * x[state::R_ELBOW_DOT] * t125
+            + -0.043199999999999995 * t125_ * t148 * t230
+            + 0.0036 * x[state::R_ELBOW_DOT] * t125_ + 0.0036 * t125 * t148 * t230);
     m[11][10] = 39.61965134706815
-        * (pr71 + pr75 - pr67 - pr76 + 0.02524 * x[9] * t123_
+        * (pr71 + pr75 - pr67 - pr76 + 0.02524 * x[state::R_PITCH_DOT] * t123_
             + -0.02524 * t123 * t148 * t235 + -0.043199999999999995 * t125_ * t148 * t235
             + 0.0036 * t125 * t148 * t235);
     m[11][11] = -t123 * t148 * t240 + -1.7115689381933439 * t125_ * t148 * t240
@@ -1463,8 +1562,8 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::L_ROLL]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let t3 = -0.0014399999999999999 * t1_;
     let t4 = t3 + -0.02512 * t1;
     let t5 = 0.0014399999999999999 * t1 + 0.00012 * t1_;
@@ -1481,8 +1580,8 @@ pub fn f_u(
     let pr0 = t8 * t0_;
     let t14 = t7 * t13 * pr0;
     let t15 = -t0 + 0.14263074484944532 * t1 + -1.7115689381933439 * t1_;
-    let (t16_, t16) = ic_runtime::libm::sincos(x[4]);
-    let (t17, t17_) = ic_runtime::libm::sincos(x[5]);
+    let (t16_, t16) = ic_runtime::libm::sincos(x[state::R_ROLL]);
+    let (t17, t17_) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let t19 = -0.0014399999999999999 * t17_;
     let t20 = t19 + -0.02512 * t17;
     let t21 = 0.0014399999999999999 * t17 + 0.00012 * t17_;
@@ -1529,7 +1628,20 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11]]
+    [
+        x[state::L_PITCH],
+        x[state::L_ROLL],
+        x[state::L_ELBOW],
+        x[state::R_PITCH],
+        x[state::R_ROLL],
+        x[state::R_ELBOW],
+        x[state::L_PITCH_DOT],
+        x[state::L_ROLL_DOT],
+        x[state::L_ELBOW_DOT],
+        x[state::R_PITCH_DOT],
+        x[state::R_ROLL_DOT],
+        x[state::R_ELBOW_DOT],
+    ]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

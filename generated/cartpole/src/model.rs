@@ -24,6 +24,29 @@ pub const INPUT_UNITS: [&str; 1] = ["N"];
 pub const OUTPUT_UNITS: [&str; 2] = ["m", "rad"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 1] = ["kg"];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `cart`.
+    pub const CART: usize = 0;
+    /// `pole`.
+    pub const POLE: usize = 1;
+    /// `cart_dot`.
+    pub const CART_DOT: usize = 2;
+    /// `pole_dot`.
+    pub const POLE_DOT: usize = 3;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `F`.
+    pub const F: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `cart`.
+    pub const CART: usize = 0;
+    /// `pole`.
+    pub const POLE: usize = 1;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -56,7 +79,7 @@ pub fn mass_matrix(
     p: &Params,
 ) -> [[f64; 2]; 2] {
     let mut m = [[0.0; 2]; 2];
-    let t0 = 0.3302 * p.m_p * ic_runtime::libm::cos(x[1]);
+    let t0 = 0.3302 * p.m_p * ic_runtime::libm::cos(x[state::POLE]);
     m[0][0] = 0.57 + p.m_p;
     m[0][1] = t0;
     m[1][0] = t0;
@@ -66,17 +89,18 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 2] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::POLE]);
     let pr0 = p.m_p * t0_;
     [
-        9.81 * t0 * pr0 + u[0] - (9.81 * t0 + -0.3302 * (x[3] * x[3])) * pr0,
+        9.81 * t0 * pr0 + u[input::F]
+            - (9.81 * t0 + -0.3302 * (x[state::POLE_DOT] * x[state::POLE_DOT])) * pr0,
         3.239262 * pr0,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], p: &Params) -> [f64; 2] {
-    [0.0, -3.239262 * p.m_p * ic_runtime::libm::sin(x[1])]
+    [0.0, -3.239262 * p.m_p * ic_runtime::libm::sin(x[state::POLE])]
 }
 /// Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).
 #[inline]
@@ -121,16 +145,17 @@ pub fn aba(q: &[f64; 2], qd: &[f64; 2], tau: &[f64; 2], p: &Params) -> [f64; 2] 
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
     let t0 = 0.57 + p.m_p;
-    let (t1_, t1) = ic_runtime::libm::sincos(x[1]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::POLE]);
     let t2 = p.m_p * p.m_p;
     let t3 = 0.1453760533333333 * p.m_p * t0 + -0.10903204 * (t1 * t1) * t2;
     let t4 = 1.0 / t3;
     let pr0 = p.m_p * t1_;
-    let t6 = u[0] + 9.81 * t1 * pr0 - (9.81 * t1 + -0.3302 * (x[3] * x[3])) * pr0;
+    let t6 = u[input::F] + 9.81 * t1 * pr0
+        - (9.81 * t1 + -0.3302 * (x[state::POLE_DOT] * x[state::POLE_DOT])) * pr0;
     let pr1 = p.m_p * t6;
     [
-        x[2],
-        x[3],
+        x[state::CART_DOT],
+        x[state::POLE_DOT],
         t4 * (0.1453760533333333 * pr1 + -1.0696043124 * t1_ * t1 * t2),
         t4 * (-0.3302 * t1 * pr1 + 3.239262 * t0 * pr0),
     ]
@@ -143,11 +168,11 @@ pub fn f_x(
     p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::POLE]);
     let t2 = p.m_p * p.m_p;
-    let t3 = 9.81 * t0_ + -0.3302 * (x[3] * x[3]);
+    let t3 = 9.81 * t0_ + -0.3302 * (x[state::POLE_DOT] * x[state::POLE_DOT]);
     let pr0 = p.m_p * t0_;
-    let t4 = u[0] + 9.81 * t0 * pr0 - p.m_p * t0 * t3;
+    let t4 = u[input::F] + 9.81 * t0 * pr0 - p.m_p * t0 * t3;
     let t5 = 0.57 + p.m_p;
     let t6 = t0_ * t0_;
     let pr3 = t6 * t2;
@@ -164,10 +189,10 @@ pub fn f_x(
         + t9
             * (0.1453760533333333 * p.m_p * t10 + -1.0696043124 * pr3
                 + 1.0696043124 * (t0 * t0) * t2);
-    m[2][3] = 0.09600634562133331 * t9 * x[3] * pr1;
+    m[2][3] = 0.09600634562133331 * t9 * x[state::POLE_DOT] * pr1;
     m[3][1] = -0.21806408 * t8 * (-0.3302 * t4 * pr0 + 3.239262 * p.m_p * t5 * t0) * pr2
         + t9 * (0.3302 * p.m_p * t0 * t4 + -0.3302 * t10 * pr0 + 3.239262 * t5 * pr0);
-    m[3][3] = -0.21806408 * t9 * x[3] * pr2;
+    m[3][3] = -0.21806408 * t9 * x[state::POLE_DOT] * pr2;
     m
 }
 /// ∂f/∂u, row-major.
@@ -178,7 +203,7 @@ pub fn f_u(
     p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let t0 = ic_runtime::libm::cos(x[1]);
+    let t0 = ic_runtime::libm::cos(x[state::POLE]);
     let t1 = 0.1453760533333333 * p.m_p * (0.57 + p.m_p)
         + -0.10903204 * (t0 * t0) * (p.m_p * p.m_p);
     let t2 = 1.0 / t1;
@@ -189,7 +214,7 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1]]
+    [x[state::CART], x[state::POLE]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

@@ -150,6 +150,135 @@ pub const OUTPUT_UNITS: [&str; 24] = [
 ];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+    /// `j7`.
+    pub const J7: usize = 6;
+    /// `j8`.
+    pub const J8: usize = 7;
+    /// `j9`.
+    pub const J9: usize = 8;
+    /// `j10`.
+    pub const J10: usize = 9;
+    /// `j11`.
+    pub const J11: usize = 10;
+    /// `j12`.
+    pub const J12: usize = 11;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 12;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 13;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 14;
+    /// `j4_dot`.
+    pub const J4_DOT: usize = 15;
+    /// `j5_dot`.
+    pub const J5_DOT: usize = 16;
+    /// `j6_dot`.
+    pub const J6_DOT: usize = 17;
+    /// `j7_dot`.
+    pub const J7_DOT: usize = 18;
+    /// `j8_dot`.
+    pub const J8_DOT: usize = 19;
+    /// `j9_dot`.
+    pub const J9_DOT: usize = 20;
+    /// `j10_dot`.
+    pub const J10_DOT: usize = 21;
+    /// `j11_dot`.
+    pub const J11_DOT: usize = 22;
+    /// `j12_dot`.
+    pub const J12_DOT: usize = 23;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_j1`.
+    pub const TAU_J1: usize = 0;
+    /// `tau_j2`.
+    pub const TAU_J2: usize = 1;
+    /// `tau_j3`.
+    pub const TAU_J3: usize = 2;
+    /// `tau_j4`.
+    pub const TAU_J4: usize = 3;
+    /// `tau_j5`.
+    pub const TAU_J5: usize = 4;
+    /// `tau_j6`.
+    pub const TAU_J6: usize = 5;
+    /// `tau_j7`.
+    pub const TAU_J7: usize = 6;
+    /// `tau_j8`.
+    pub const TAU_J8: usize = 7;
+    /// `tau_j9`.
+    pub const TAU_J9: usize = 8;
+    /// `tau_j10`.
+    pub const TAU_J10: usize = 9;
+    /// `tau_j11`.
+    pub const TAU_J11: usize = 10;
+    /// `tau_j12`.
+    pub const TAU_J12: usize = 11;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+    /// `j7`.
+    pub const J7: usize = 6;
+    /// `j8`.
+    pub const J8: usize = 7;
+    /// `j9`.
+    pub const J9: usize = 8;
+    /// `j10`.
+    pub const J10: usize = 9;
+    /// `j11`.
+    pub const J11: usize = 10;
+    /// `j12`.
+    pub const J12: usize = 11;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 12;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 13;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 14;
+    /// `j4_dot`.
+    pub const J4_DOT: usize = 15;
+    /// `j5_dot`.
+    pub const J5_DOT: usize = 16;
+    /// `j6_dot`.
+    pub const J6_DOT: usize = 17;
+    /// `j7_dot`.
+    pub const J7_DOT: usize = 18;
+    /// `j8_dot`.
+    pub const J8_DOT: usize = 19;
+    /// `j9_dot`.
+    pub const J9_DOT: usize = 20;
+    /// `j10_dot`.
+    pub const J10_DOT: usize = 21;
+    /// `j11_dot`.
+    pub const J11_DOT: usize = 22;
+    /// `j12_dot`.
+    pub const J12_DOT: usize = 23;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -196,21 +325,21 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[3]);
-    let t4 = t0_ * x[12] + x[14];
-    let t7 = -t0 * t1 * x[12] + t1_ * x[13];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::J4]);
+    let t4 = t0_ * x[state::J1_DOT] + x[state::J3_DOT];
+    let t7 = -t0 * t1 * x[state::J1_DOT] + t1_ * x[state::J2_DOT];
     let t8 = -t2 * t4 + t2_ * t7;
     let pr27 = t0 * t1_;
-    let pr51 = x[12] * pr27;
+    let pr51 = x[state::J1_DOT] * pr27;
     let t9 = pr51;
-    let t10 = t1 * x[13];
-    let t11 = t9 + t10 + x[15];
+    let t10 = t1 * x[state::J2_DOT];
+    let t11 = t9 + t10 + x[state::J4_DOT];
     let t12 = -0.15 * pr51;
-    let t13 = -0.15 * t1 * x[13];
-    let t14 = t12 + t13 + -0.15 * x[15];
-    let (t15, t15_) = ic_runtime::libm::sincos(x[4]);
+    let t13 = -0.15 * t1 * x[state::J2_DOT];
+    let t14 = t12 + t13 + -0.15 * x[state::J4_DOT];
+    let (t15, t15_) = ic_runtime::libm::sincos(x[state::J5]);
     let pr32 = t15 * t8;
     let t16 = -pr32;
     let pr31 = t15_ * t11;
@@ -223,24 +352,24 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t23 = pr29;
     let pr30 = t2 * t7;
     let t24 = pr30;
-    let t25 = t23 + t24 + x[16];
+    let t25 = t23 + t24 + x[state::J5_DOT];
     let t26 = 0.15 * pr29;
     let t27 = 0.15 * pr30;
-    let t28 = t26 + t27 + 0.15 * x[16];
+    let t28 = t26 + t27 + 0.15 * x[state::J5_DOT];
     let t29 = -0.3 * pr51;
-    let t30 = -0.3 * t1 * x[13];
-    let t31 = t29 + t30 + -0.3 * x[15];
+    let t30 = -0.3 * t1 * x[state::J2_DOT];
+    let t31 = t29 + t30 + -0.3 * x[state::J4_DOT];
     let t32 = t23 + t24;
     let t33 = 0.3 * pr29;
     let t34 = 0.3 * pr30;
     let t35 = t33 + t34;
-    let (t36_, t36) = ic_runtime::libm::sincos(x[0]);
-    let t37 = x[12] * x[12];
+    let (t36_, t36) = ic_runtime::libm::sincos(x[state::J1]);
+    let t37 = x[state::J1_DOT] * x[state::J1_DOT];
     let t38 = 9.81 * t36 + -0.3 * t37;
-    let t39 = 0.3 * t0_ * x[12] + 0.3 * x[14];
-    let pr20 = x[14] * t7;
+    let t39 = 0.3 * t0_ * x[state::J1_DOT] + 0.3 * x[state::J3_DOT];
+    let pr20 = x[state::J3_DOT] * t7;
     let t40 = 0.3 * pr20;
-    let pr0 = x[12] * x[13];
+    let pr0 = x[state::J1_DOT] * x[state::J2_DOT];
     let pr5 = t0_ * pr0;
     let pr9 = t1_ * pr5;
     let t41 = -0.3 * pr9;
@@ -249,7 +378,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let pr52 = t37 * pr26;
     let t42 = pr28 + -0.3 * pr52 + t7 * t39 + t40 + t41;
     let t43 = -t2 * t42;
-    let t44 = t0_ * t38 + -0.3 * (x[13] * x[13]) + -0.3 * t37 * (t0_ * t0_);
+    let t44 = t0_ * t38 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT])
+        + -0.3 * t37 * (t0_ * t0_);
     let t45 = t1 * t44;
     let t46 = t9 + t10;
     let t47 = t29 + t30;
@@ -264,20 +394,20 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let pr60 = t1_ * t44;
     let t56 = -pr60;
     let t57 = -t7 * t47;
-    let pr8 = x[15] * t8;
+    let pr8 = x[state::J4_DOT] * t8;
     let t58 = 0.3 * pr8;
     let pr58 = t1 * t49;
     let t59 = pr58;
     let pr6 = t2_ * pr1;
     let t60 = -0.3 * pr6;
-    let t61 = x[14] * t46 - t1 * pr5;
+    let t61 = x[state::J3_DOT] * t46 - t1 * pr5;
     let pr7 = t2 * t61;
     let t62 = 0.3 * pr7;
     let t63 = -t8 * t31 + (t55 + t56 + t57 + t58 + t59 + t60 + t62);
     let t64 = t15 * t63;
-    let (t65, t65_) = ic_runtime::libm::sincos(x[5]);
+    let (t65, t65_) = ic_runtime::libm::sincos(x[state::J6]);
     let t66 = t15_ * t8 + t15 * t11;
-    let pr21 = x[16] * t66;
+    let pr21 = x[state::J5_DOT] * t66;
     let t67 = 0.15 * pr21;
     let t69 = -t65 * t25 + t65_ * t66;
     let pr33 = t65_ * t25;
@@ -285,7 +415,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let pr34 = t65 * t66;
     let t71 = 0.15 * pr34;
     let t72 = t70 + t71;
-    let t73 = -x[15] * t32 + t2 * pr1 + t2_ * t61;
+    let t73 = -x[state::J4_DOT] * t32 + t2 * pr1 + t2_ * t61;
     let pr11 = t15 * t73;
     let t74 = 0.15 * pr11;
     let t75 = -pr20 + pr9;
@@ -293,7 +423,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t76 = -0.15 * pr10;
     let pr100 = t8 * t35;
     let t77 = pr100;
-    let t78 = t33 + t34 + 0.3 * x[16];
+    let t78 = t33 + t34 + 0.3 * x[state::J5_DOT];
     let t79 = 0.3 * pr21;
     let pr62 = t2_ * t42;
     let t80 = pr62;
@@ -315,32 +445,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t93 = t91 + t92;
     let pr106 = t69 * t93;
     let t94 = pr106;
-    let (t95_, t95) = ic_runtime::libm::sincos(x[6]);
-    let t97 = t16 + t18 + x[17];
+    let (t95_, t95) = ic_runtime::libm::sincos(x[state::J7]);
+    let t97 = t16 + t18 + x[state::J6_DOT];
     let t98 = t95 * t69 + t95_ * t97;
-    let pr23 = x[18] * t98;
+    let pr23 = x[state::J7_DOT] * t98;
     let t99 = 0.15 * pr23;
-    let t100 = t70 + t71 + 0.15 * x[18];
+    let t100 = t70 + t71 + 0.15 * x[state::J7_DOT];
     let t101 = pr33;
     let t102 = pr34;
     let t103 = t101 + t102;
     let t104 = pr8 + pr7 - pr6;
-    let t105 = x[16] * t19 + t15_ * t73 + t15 * t75;
-    let t106 = -x[17] * t103 - t65 * t104 + t65_ * t105;
+    let t105 = x[state::J5_DOT] * t19 + t15_ * t73 + t15 * t75;
+    let t106 = -x[state::J6_DOT] * t103 - t65 * t104 + t65_ * t105;
     let pr15 = t95_ * t106;
     let t107 = 0.15 * pr15;
     let t108 = -pr21 + pr10 - pr11;
     let pr14 = t95 * t108;
     let t109 = -0.15 * pr14;
-    let (t110_, t110) = ic_runtime::libm::sincos(x[7]);
-    let t112 = t101 + t102 + x[18];
+    let (t110_, t110) = ic_runtime::libm::sincos(x[state::J8]);
+    let t112 = t101 + t102 + x[state::J7_DOT];
     let t113 = -t110_ * t112 + t110 * t98;
     let pr37 = t110 * t112;
     let t114 = 0.15 * pr37;
     let pr38 = t110_ * t98;
     let t115 = 0.15 * pr38;
     let t116 = t114 + t115;
-    let t117 = t91 + t92 + 0.3 * x[18];
+    let t117 = t91 + t92 + 0.3 * x[state::J7_DOT];
     let t118 = 0.3 * pr23;
     let t119 = 0.3 * pr15;
     let t120 = -0.3 * pr14;
@@ -355,14 +485,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t126 = 0.3 * pr36;
     let t127 = -0.3 * pr35;
     let t128 = t126 + t127;
-    let t129 = t86 + t87 + -0.3 * x[17];
+    let t129 = t86 + t87 + -0.3 * x[state::J6_DOT];
     let t130 = -t65 * t84;
     let t131 = t65_ * t89;
     let t132 = t97 * t129 - t103 * t93 + t130 + t131;
     let t133 = t95 * t132;
     let pr103 = t66 * t88;
     let t134 = -pr103;
-    let pr22 = x[17] * t69;
+    let pr22 = x[state::J6_DOT] * t69;
     let t135 = 0.3 * pr22;
     let pr66 = t15 * t53;
     let t136 = -pr66;
@@ -382,32 +512,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t146 = t144 + t145;
     let pr112 = t113 * t146;
     let t147 = pr112;
-    let (t148_, t148) = ic_runtime::libm::sincos(x[8]);
-    let t150 = t123 + t124 + x[19];
+    let (t148_, t148) = ic_runtime::libm::sincos(x[state::J9]);
+    let t150 = t123 + t124 + x[state::J8_DOT];
     let t151 = t148 * t113 + t148_ * t150;
-    let pr25 = x[20] * t151;
+    let pr25 = x[state::J9_DOT] * t151;
     let t152 = 0.15 * pr25;
-    let t153 = t114 + t115 + 0.15 * x[20];
+    let t153 = t114 + t115 + 0.15 * x[state::J9_DOT];
     let t154 = pr37;
     let t155 = pr38;
     let t156 = t154 + t155;
     let t157 = pr22 + pr12 + pr13;
-    let t158 = x[18] * t125 + t95 * t106 + t95_ * t108;
-    let t159 = -x[19] * t156 - t110_ * t157 + t110 * t158;
+    let t158 = x[state::J7_DOT] * t125 + t95 * t106 + t95_ * t108;
+    let t159 = -x[state::J8_DOT] * t156 - t110_ * t157 + t110 * t158;
     let pr19 = t148_ * t159;
     let t160 = 0.15 * pr19;
     let t161 = -pr23 + pr14 - pr15;
     let pr18 = t148 * t161;
     let t162 = -0.15 * pr18;
-    let (t163_, t163) = ic_runtime::libm::sincos(x[9]);
-    let t165 = t154 + t155 + x[20];
+    let (t163_, t163) = ic_runtime::libm::sincos(x[state::J10]);
+    let t165 = t154 + t155 + x[state::J9_DOT];
     let t166 = -t163_ * t165 + t163 * t151;
     let pr41 = t163 * t165;
     let t167 = 0.15 * pr41;
     let pr42 = t163_ * t151;
     let t168 = 0.15 * pr42;
     let t169 = t167 + t168;
-    let t170 = t144 + t145 + 0.3 * x[20];
+    let t170 = t144 + t145 + 0.3 * x[state::J9_DOT];
     let t171 = 0.3 * pr25;
     let t172 = 0.3 * pr19;
     let t173 = -0.3 * pr18;
@@ -423,14 +553,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t179 = 0.3 * pr40;
     let t180 = -0.3 * pr39;
     let t181 = t179 + t180;
-    let t182 = t126 + t127 + -0.3 * x[19];
+    let t182 = t126 + t127 + -0.3 * x[state::J8_DOT];
     let t183 = -t110_ * t121;
     let t184 = t110 * t142;
     let t185 = t150 * t182 - t156 * t146 + t183 + t184;
     let t186 = t148 * t185;
     let pr109 = t98 * t128;
     let t187 = -pr109;
-    let pr24 = x[19] * t113;
+    let pr24 = x[state::J8_DOT] * t113;
     let t188 = 0.3 * pr24;
     let pr74 = t95_ * t132;
     let t189 = -pr74;
@@ -451,30 +581,30 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t199 = t197 + t198;
     let pr118 = t166 * t199;
     let t200 = pr118;
-    let (t201_, t201) = ic_runtime::libm::sincos(x[10]);
-    let t203 = t176 + t177 + x[21];
+    let (t201_, t201) = ic_runtime::libm::sincos(x[state::J11]);
+    let t203 = t176 + t177 + x[state::J10_DOT];
     let t204 = t201 * t166 + t201_ * t203;
-    let pr54 = x[22] * t204;
+    let pr54 = x[state::J11_DOT] * t204;
     let t205 = 0.15 * pr54;
-    let t206 = t167 + t168 + 0.15 * x[22];
+    let t206 = t167 + t168 + 0.15 * x[state::J11_DOT];
     let t207 = pr41;
     let t208 = pr42;
     let t209 = t207 + t208;
     let t210 = pr24 + pr16 + pr17;
-    let t211 = x[20] * t178 + t148 * t159 + t148_ * t161;
-    let t212 = -x[21] * t209 - t163_ * t210 + t163 * t211;
+    let t211 = x[state::J9_DOT] * t178 + t148 * t159 + t148_ * t161;
+    let t212 = -x[state::J10_DOT] * t209 - t163_ * t210 + t163 * t211;
     let pr47 = t201_ * t212;
     let t213 = 0.15 * pr47;
     let t214 = -pr25 + pr18 - pr19;
     let pr44 = t201 * t214;
     let t215 = -0.15 * pr44;
-    let (t216_, t216) = ic_runtime::libm::sincos(x[11]);
-    let t218 = t207 + t208 + x[22];
+    let (t216_, t216) = ic_runtime::libm::sincos(x[state::J12]);
+    let t218 = t207 + t208 + x[state::J11_DOT];
     let t219 = -t216_ * t218 + t216 * t204;
     let pr90 = t216 * t218;
     let pr93 = t216_ * t204;
     let t220 = 0.15 * pr90 + 0.15 * pr93;
-    let t221 = t197 + t198 + 0.3 * x[22];
+    let t221 = t197 + t198 + 0.3 * x[state::J11_DOT];
     let t222 = t171 + t200 + t204 * t221 + 0.3 * pr54 + t172 + t173 + t175 + t196
         + 0.3 * pr47 + -0.3 * pr44;
     let pr46 = t201_ * t166;
@@ -483,7 +613,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t224 = pr43;
     let t225 = t223 + t224;
     let t226 = 0.3 * pr46 + -0.3 * pr43;
-    let t227 = t179 + t180 + -0.3 * x[21];
+    let t227 = t179 + t180 + -0.3 * x[state::J10_DOT];
     let t228 = -t163_ * t174;
     let t229 = t163 * t195;
     let t230 = t203 * t227 - t209 * t199 + t228 + t229;
@@ -494,7 +624,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t233 = -pr82;
     let pr80 = t148 * t193;
     let t234 = pr80;
-    let pr4 = x[21] * t166;
+    let pr4 = x[state::J10_DOT] * t166;
     let pr2 = t163 * t210;
     let pr3 = t163_ * t211;
     let t235 = t188 + t232 - t166 * t227 + 0.3 * pr4 + t191 + t192 + t233 + t234
@@ -505,10 +635,10 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let pr91 = t216 * t222;
     let pr94 = t216_ * t237;
     let t238 = t205 + pr121 + t213 + t215 + pr91 + pr94;
-    let t239 = t223 + t224 + x[23];
+    let t239 = t223 + t224 + x[state::J12_DOT];
     let t240 = 0.15 * pr46;
     let t241 = -0.15 * pr43;
-    let t242 = t240 + t241 + -0.15 * x[23];
+    let t242 = t240 + t241 + -0.15 * x[state::J12_DOT];
     let t243 = pr90 + pr93;
     let t244 = t239 * t242 - t243 * t220 - t216_ * t222 + t216 * t237;
     let pr119 = t204 * t206;
@@ -520,14 +650,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t246 = t152 + pr116 + t160 + t162 + t175 + t196 + t245;
     let t247 = 0.15 * pr40;
     let t248 = -0.15 * pr39;
-    let t249 = t247 + t248 + -0.15 * x[21];
+    let t249 = t247 + t248 + -0.15 * x[state::J10_DOT];
     let t250 = t240 + t241;
     let t251 = t225 * t250 - t218 * t206 + t231 + t236 + t216_ * t238 + t216 * t244;
     let t252 = pr4 + pr2 + pr3;
-    let t253 = x[22] * t225 + t201 * t212 + t201_ * t214;
+    let t253 = x[state::J11_DOT] * t225 + t201 * t212 + t201_ * t214;
     let pr120 = t204 * t250;
     let pr55 = t204 * t226;
-    let pr56 = x[23] * t219;
+    let pr56 = x[state::J12_DOT] * t219;
     let pr57 = t219 * t242;
     let pr49 = t216 * t252;
     let pr50 = t216_ * t253;
@@ -546,7 +676,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t257 = t99 + pr110 + t107 + t109 + t122 + t143 + t256;
     let t258 = 0.15 * pr36;
     let t259 = -0.15 * pr35;
-    let t260 = t258 + t259 + -0.15 * x[19];
+    let t260 = t258 + t259 + -0.15 * x[state::J8_DOT];
     let t261 = t247 + t248;
     let t262 = t178 * t261 - t165 * t153 + t186 + t194 + t163_ * t246 + t163 * t255;
     let t263 = 0.15 * pr24;
@@ -567,7 +697,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
         - pr79;
     let pr104 = t69 * t72;
     let t270 = t67 + pr104 + t74 + t76 + t85 + t90 + t269;
-    let t271 = t20 + t21 + -0.15 * x[17];
+    let t271 = t20 + t21 + -0.15 * x[state::J6_DOT];
     let t272 = t258 + t259;
     let t273 = t125 * t272 - t112 * t100 + t133 + t141 + t110_ * t257 + t110 * t268;
     let t274 = 0.15 * pr22;
@@ -700,7 +830,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let t357 = -0.3 * t2_ * t356;
     let t358 = t11 * t14 - t32 * t354 + t43 + t52 + t15_ * t280 - t15 * t286;
     let t359 = 0.3 * t2 * t358;
-    let t360 = 0.15 * t0_ * x[12] + 0.15 * x[14];
+    let t360 = 0.15 * t0_ * x[state::J1_DOT] + 0.15 * x[state::J3_DOT];
     let pr97 = t7 * t360;
     let t361 = -0.15 * pr28 + -0.0075 * t7 * t4 + t351 + t352 + t355 + t357 + t359
         + 0.045 * pr52 + -0.15 * pr97;
@@ -713,44 +843,44 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
     let pr61 = t1_ * t363;
     let pr59 = t1 * t364;
     [
-        t0 * (t1 * t350 - t1_ * t361) + 4.4145 * t36_ + u[0] + 0.09 * pr1 + -0.3 * pr61
-            + -0.3 * pr59
+        t0 * (t1 * t350 - t1_ * t361) + 4.4145 * t36_ + u[input::TAU_J1] + 0.09 * pr1
+            + -0.3 * pr61 + -0.3 * pr59
             - t0_ * (-1.4715 * t36_ + -0.06 * pr1 + 0.3 * pr61 + 0.3 * pr59 + t365),
-        u[1]
+        u[input::TAU_J2]
             - (t344 + t345 + t357 + t359 + t1_ * t350 + t1 * t361 + -0.3 * pr97
                 + -0.44999999999999996 * pr28 + 0.12 * pr52),
-        u[2] - t365,
-        u[3] - t355,
-        u[4] - t337,
-        u[5] - t343,
-        u[6] - t326,
-        u[7] - t332,
-        u[8] - t315,
-        u[9] - t321,
-        u[10] - t302,
-        u[11] - (t304 + t307 + t305 + t306 + t308 + t309 + t310),
+        u[input::TAU_J3] - t365,
+        u[input::TAU_J4] - t355,
+        u[input::TAU_J5] - t337,
+        u[input::TAU_J6] - t343,
+        u[input::TAU_J7] - t326,
+        u[input::TAU_J8] - t332,
+        u[input::TAU_J9] - t315,
+        u[input::TAU_J10] - t321,
+        u[input::TAU_J11] - t302,
+        u[input::TAU_J12] - (t304 + t307 + t305 + t306 + t308 + t309 + t310),
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 12] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J2]);
     let pr1 = t0_ * t3;
     let t5 = 9.81 * t1_ * pr1;
     let t6 = -9.81 * t0 * t1;
-    let (t7, t7_) = ic_runtime::libm::sincos(x[3]);
-    let (t8_, t8) = ic_runtime::libm::sincos(x[5]);
-    let (t9_, t9) = ic_runtime::libm::sincos(x[7]);
-    let (t10_, t10) = ic_runtime::libm::sincos(x[9]);
-    let (t11_, t11) = ic_runtime::libm::sincos(x[11]);
+    let (t7, t7_) = ic_runtime::libm::sincos(x[state::J4]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::J6]);
+    let (t9_, t9) = ic_runtime::libm::sincos(x[state::J8]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[state::J10]);
+    let (t11_, t11) = ic_runtime::libm::sincos(x[state::J12]);
     let t14 = t5 + t6;
     let pr0 = t0_ * t3_;
     let pr4 = t7_ * pr0;
     let pr5 = t7 * t14;
     let t15 = 9.81 * pr4 + pr5;
-    let (t17_, t17) = ic_runtime::libm::sincos(x[4]);
+    let (t17_, t17) = ic_runtime::libm::sincos(x[state::J5]);
     let t18 = -9.81 * t7 * pr0;
     let t19 = t7_ * t14;
     let t20 = t18 + t19;
@@ -763,7 +893,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr8 = t8 * t15;
     let pr9 = t8_ * t25;
     let t26 = pr8 + pr9;
-    let (t28_, t28) = ic_runtime::libm::sincos(x[6]);
+    let (t28_, t28) = ic_runtime::libm::sincos(x[state::J7]);
     let t29 = -t8_ * t15;
     let t30 = t8 * t25;
     let t31 = t29 + t30;
@@ -776,7 +906,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr12 = t9 * t26;
     let pr13 = t9_ * t36;
     let t37 = pr12 + pr13;
-    let (t39_, t39) = ic_runtime::libm::sincos(x[8]);
+    let (t39_, t39) = ic_runtime::libm::sincos(x[state::J9]);
     let t40 = -t9_ * t26;
     let t41 = t9 * t36;
     let t42 = t40 + t41;
@@ -789,7 +919,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr16 = t10 * t37;
     let pr17 = t10_ * t47;
     let t48 = pr16 + pr17;
-    let (t50_, t50) = ic_runtime::libm::sincos(x[10]);
+    let (t50_, t50) = ic_runtime::libm::sincos(x[state::J11]);
     let t51 = -t10_ * t37;
     let t52 = t10 * t47;
     let t53 = t51 + t52;
@@ -2699,17 +2829,17 @@ pub fn aba(q: &[f64; 12], qd: &[f64; 12], tau: &[f64; 12], _p: &Params) -> [f64;
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[8]);
-    let (t4_, t4) = ic_runtime::libm::sincos(x[11]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J5]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::J7]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J9]);
+    let (t4_, t4) = ic_runtime::libm::sincos(x[state::J12]);
     let t5 = t4 * t4;
     let t6 = 0.12 + 0.03 * t5 + 0.09 * t4;
     let t7 = 1.0 / t6;
     let t8 = 0.44999999999999996 + 0.15 * t4;
     let t9 = 2.0 - t7 * (t8 * t8);
-    let (t10_, t10) = ic_runtime::libm::sincos(x[10]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[state::J11]);
     let t11 = t10 * t10;
     let t13 = t10_ * t10_;
     let t15 = t4_ * t4_;
@@ -2737,7 +2867,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t30 = 0.09 * pr84;
     let pr85 = t13 * t16;
     let t31 = 0.09 * pr85;
-    let (t32_, t32) = ic_runtime::libm::sincos(x[9]);
+    let (t32_, t32) = ic_runtime::libm::sincos(x[state::J10]);
     let t33 = 0.06749999999999999 * pr97 + 0.3 * pr86 + 0.06749999999999999 * pr64;
     let t34 = 0.03 + t30 + t31 - t26 * (t33 * t33);
     let pr142 = t10_ * t24;
@@ -2846,7 +2976,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t103 = 0.09 * pr82;
     let pr89 = t3_ * t70;
     let t104 = 0.09 * pr89;
-    let (t105_, t105) = ic_runtime::libm::sincos(x[7]);
+    let (t105_, t105) = ic_runtime::libm::sincos(x[state::J8]);
     let t106 = 0.3 * pr126 + 0.3 * pr177 + -0.09 * pr61 + -0.09 * pr67;
     let t107 = 0.03 + t103 + t104 - t92 * (t106 * t106);
     let t109 = t83 - t3_ * t78;
@@ -2964,7 +3094,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t182 = 0.09 * pr81;
     let pr92 = t2_ * t149;
     let t183 = 0.09 * pr92;
-    let (t184_, t184) = ic_runtime::libm::sincos(x[5]);
+    let (t184_, t184) = ic_runtime::libm::sincos(x[state::J6]);
     let t185 = 0.3 * pr117 + 0.3 * pr210 + -0.09 * pr60 + -0.09 * pr70;
     let t186 = 0.03 + t182 + t183 - t171 * (t185 * t185);
     let t188 = t162 - t2_ * t157;
@@ -3082,7 +3212,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t261 = 0.09 * pr80;
     let pr95 = t1_ * t228;
     let t262 = 0.09 * pr95;
-    let (t263_, t263) = ic_runtime::libm::sincos(x[3]);
+    let (t263_, t263) = ic_runtime::libm::sincos(x[state::J4]);
     let t264 = 0.3 * pr108 + 0.3 * pr243 + -0.09 * pr59 + -0.09 * pr73;
     let t265 = 0.03 + t261 + t262 - t250 * (t264 * t264);
     let t267 = t241 - t1_ * t236;
@@ -3146,7 +3276,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t308 = t300 + t0_ * t307;
     let pr273 = t0_ * t308;
     let t309 = 0.09 * pr273;
-    let (t310_, t310) = ic_runtime::libm::sincos(x[1]);
+    let (t310_, t310) = ic_runtime::libm::sincos(x[state::J2]);
     let t311 = t263 * t301 - pr265;
     let pr255 = t263 * t311;
     let t312 = 0.09 * pr255;
@@ -3222,28 +3352,28 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
             - t310_ * (t310 * t347 - t310_ * t348) + 0.6 * pr281 + -0.6 * pr283
             + -0.09 * t332 * t354);
     let t356 = 1.0 / t355;
-    let pr1 = x[12] * t310_;
-    let t357 = -t0 * pr1 + x[13] * t0_;
+    let pr1 = x[state::J1_DOT] * t310_;
+    let t357 = -t0 * pr1 + x[state::J2_DOT] * t0_;
     let pr56 = t0_ * pr1;
     let t358 = 0.03 * pr56;
-    let pr40 = x[13] * t0;
+    let pr40 = x[state::J2_DOT] * t0;
     let t359 = 0.03 * pr40;
-    let t360 = t358 + t359 + 0.045 * x[13];
-    let pr4 = x[12] * t310;
+    let t360 = t358 + t359 + 0.045 * x[state::J2_DOT];
+    let pr4 = x[state::J1_DOT] * t310;
     let t361 = 0.3 * pr4;
-    let t362 = 0.3 * x[12] + t361;
+    let t362 = 0.3 * x[state::J1_DOT] + t361;
     let pr5 = t0 * t362;
     let t363 = pr5;
-    let t364 = 0.15 * pr4 + 0.15 * x[14] + t363;
-    let t365 = x[14] + pr4;
+    let t364 = 0.15 * pr4 + 0.15 * x[state::J3_DOT] + t363;
+    let t365 = x[state::J3_DOT] + pr4;
     let t366 = -t263_ * t365 + t263 * t357;
     let t367 = 0.15 * pr5;
     let pr54 = t263 * t365;
     let t368 = 0.03 * pr54;
     let pr55 = t263_ * t357;
     let t369 = 0.03 * pr55;
-    let t370 = t367 + t368 + t369 + 0.045 * pr4 + 0.045 * x[14];
-    let t371 = -0.3 * x[13];
+    let t370 = t367 + t368 + t369 + 0.045 * pr4 + 0.045 * x[state::J3_DOT];
+    let t371 = -0.3 * x[state::J2_DOT];
     let t372 = -0.3 * pr56;
     let t373 = -0.3 * pr40;
     let t374 = t371 + t372 + t373;
@@ -3256,10 +3386,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t378 = -t263_ * t374 + t263 * pr2;
     let t379 = -0.15 * pr56;
     let t380 = -0.15 * pr40;
-    let t381 = t375 + t376 + t379 + t380 + -0.15 * x[15];
+    let t381 = t375 + t376 + t379 + t380 + -0.15 * x[state::J4_DOT];
     let t382 = pr56;
     let t383 = pr40;
-    let t384 = x[15] + t382 + t383;
+    let t384 = x[state::J4_DOT] + t382 + t383;
     let t385 = t1 * t366 + t1_ * t384;
     let t386 = -0.15 * pr258;
     let t387 = -0.15 * pr272;
@@ -3267,8 +3397,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t388 = -0.03 * pr53;
     let pr42 = t1 * t384;
     let t389 = 0.03 * pr42;
-    let t390 = t386 + t387 + t388 + t389 + 0.045 * pr56 + 0.045 * pr40 + 0.045 * x[15];
-    let t391 = 0.3 * x[14];
+    let t390 = t386 + t387 + t388 + t389 + 0.045 * pr56 + 0.045 * pr40
+        + 0.045 * x[state::J4_DOT];
+    let t391 = 0.3 * x[state::J3_DOT];
     let t392 = 0.3 * pr54;
     let t393 = 0.3 * pr55;
     let t394 = t361 + t363 + t391 + t392 + t393;
@@ -3279,11 +3410,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t398 = -pr246;
     let pr112 = t1 * t394;
     let t399 = pr112;
-    let t400 = t396 + t397 + 0.15 * x[16] + t398 + t399;
+    let t400 = t396 + t397 + 0.15 * x[state::J5_DOT] + t398 + t399;
     let t401 = t398 + t399;
     let t402 = pr54;
     let t403 = pr55;
-    let t404 = x[16] + t402 + t403;
+    let t404 = x[state::J5_DOT] + t402 + t403;
     let t405 = -t184_ * t404 + t184 * t385;
     let t406 = -0.15 * pr246;
     let t407 = 0.15 * pr112;
@@ -3291,8 +3422,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t408 = 0.03 * pr51;
     let pr52 = t184_ * t385;
     let t409 = 0.03 * pr52;
-    let t410 = t406 + t407 + t408 + t409 + 0.045 * pr54 + 0.045 * pr55 + 0.045 * x[16];
-    let t411 = -0.3 * x[15];
+    let t410 = t406 + t407 + t408 + t409 + 0.045 * pr54 + 0.045 * pr55
+        + 0.045 * x[state::J5_DOT];
+    let t411 = -0.3 * x[state::J4_DOT];
     let t412 = 0.3 * pr53;
     let t413 = -0.3 * pr42;
     let t414 = t372 + t373 + t375 + t376 + t411 + t412 + t413;
@@ -3304,10 +3436,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t418 = -t184_ * t414 + t184 * t395;
     let t419 = 0.15 * pr53;
     let t420 = -0.15 * pr42;
-    let t421 = t415 + t416 + t419 + t420 + -0.15 * x[17];
+    let t421 = t415 + t416 + t419 + t420 + -0.15 * x[state::J6_DOT];
     let t422 = pr42;
     let t423 = -pr53;
-    let t424 = x[17] + t422 + t423;
+    let t424 = x[state::J6_DOT] + t422 + t423;
     let t425 = t2 * t405 + t2_ * t424;
     let t426 = -0.15 * pr224;
     let t427 = -0.15 * pr235;
@@ -3315,8 +3447,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t428 = -0.03 * pr50;
     let pr43 = t2 * t424;
     let t429 = 0.03 * pr43;
-    let t430 = t426 + t427 + t428 + t429 + -0.045 * pr53 + 0.045 * pr42 + 0.045 * x[17];
-    let t431 = 0.3 * x[16];
+    let t430 = t426 + t427 + t428 + t429 + -0.045 * pr53 + 0.045 * pr42
+        + 0.045 * x[state::J6_DOT];
+    let t431 = 0.3 * x[state::J5_DOT];
     let t432 = 0.3 * pr51;
     let t433 = 0.3 * pr52;
     let t434 = t392 + t393 + t398 + t399 + t431 + t432 + t433;
@@ -3327,11 +3460,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t438 = -pr213;
     let pr121 = t2 * t434;
     let t439 = pr121;
-    let t440 = t436 + t437 + 0.15 * x[18] + t438 + t439;
+    let t440 = t436 + t437 + 0.15 * x[state::J7_DOT] + t438 + t439;
     let t441 = t438 + t439;
     let t442 = pr51;
     let t443 = pr52;
-    let t444 = x[18] + t442 + t443;
+    let t444 = x[state::J7_DOT] + t442 + t443;
     let t445 = -t105_ * t444 + t105 * t425;
     let t446 = -0.15 * pr213;
     let t447 = 0.15 * pr121;
@@ -3339,8 +3472,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t448 = 0.03 * pr48;
     let pr49 = t105_ * t425;
     let t449 = 0.03 * pr49;
-    let t450 = t446 + t447 + t448 + t449 + 0.045 * pr51 + 0.045 * pr52 + 0.045 * x[18];
-    let t451 = -0.3 * x[17];
+    let t450 = t446 + t447 + t448 + t449 + 0.045 * pr51 + 0.045 * pr52
+        + 0.045 * x[state::J7_DOT];
+    let t451 = -0.3 * x[state::J6_DOT];
     let t452 = 0.3 * pr50;
     let t453 = -0.3 * pr43;
     let t454 = t412 + t413 + t415 + t416 + t451 + t452 + t453;
@@ -3352,10 +3486,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t458 = -t105_ * t454 + t105 * t435;
     let t459 = 0.15 * pr50;
     let t460 = -0.15 * pr43;
-    let t461 = t455 + t456 + t459 + t460 + -0.15 * x[19];
+    let t461 = t455 + t456 + t459 + t460 + -0.15 * x[state::J8_DOT];
     let t462 = pr43;
     let t463 = -pr50;
-    let t464 = x[19] + t462 + t463;
+    let t464 = x[state::J8_DOT] + t462 + t463;
     let t465 = t3 * t445 + t3_ * t464;
     let t466 = -0.15 * pr191;
     let t467 = -0.15 * pr202;
@@ -3363,8 +3497,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t468 = -0.03 * pr47;
     let pr44 = t3 * t464;
     let t469 = 0.03 * pr44;
-    let t470 = t466 + t467 + t468 + t469 + -0.045 * pr50 + 0.045 * pr43 + 0.045 * x[19];
-    let t471 = 0.3 * x[18];
+    let t470 = t466 + t467 + t468 + t469 + -0.045 * pr50 + 0.045 * pr43
+        + 0.045 * x[state::J8_DOT];
+    let t471 = 0.3 * x[state::J7_DOT];
     let t472 = 0.3 * pr48;
     let t473 = 0.3 * pr49;
     let t474 = t432 + t433 + t438 + t439 + t471 + t472 + t473;
@@ -3375,11 +3510,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t478 = -pr180;
     let pr130 = t3 * t474;
     let t479 = pr130;
-    let t480 = t476 + t477 + 0.15 * x[20] + t478 + t479;
+    let t480 = t476 + t477 + 0.15 * x[state::J9_DOT] + t478 + t479;
     let t481 = t478 + t479;
     let t482 = pr48;
     let t483 = pr49;
-    let t484 = x[20] + t482 + t483;
+    let t484 = x[state::J9_DOT] + t482 + t483;
     let t485 = -t32_ * t484 + t32 * t465;
     let t486 = -0.15 * pr180;
     let t487 = 0.15 * pr130;
@@ -3387,9 +3522,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t488 = 0.03 * pr45;
     let pr46 = t32_ * t465;
     let t489 = 0.03 * pr46;
-    let t490 = t486 + t487 + t488 + t489 + 0.045 * pr48 + 0.045 * pr49 + 0.045 * x[20];
+    let t490 = t486 + t487 + t488 + t489 + 0.045 * pr48 + 0.045 * pr49
+        + 0.045 * x[state::J9_DOT];
     let t491 = t485 * t490;
-    let t492 = -0.3 * x[19];
+    let t492 = -0.3 * x[state::J8_DOT];
     let t493 = 0.3 * pr47;
     let t494 = -0.3 * pr44;
     let t495 = t452 + t453 + t455 + t456 + t492 + t493 + t494;
@@ -3400,24 +3536,24 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t499 = pr158;
     let pr169 = t32_ * t475;
     let t500 = pr169;
-    let t501 = t497 + t498 + -0.15 * x[21] + t499 + t500;
+    let t501 = t497 + t498 + -0.15 * x[state::J10_DOT] + t499 + t500;
     let t502 = t496 * t501;
     let t503 = t499 + t500;
     let t504 = -t496 * t503;
     let t505 = pr45;
     let t506 = pr46;
-    let t507 = x[22] + t505 + t506;
+    let t507 = x[state::J11_DOT] + t505 + t506;
     let t508 = pr44;
     let t509 = -pr47;
-    let t510 = x[21] + t508 + t509;
+    let t510 = x[state::J10_DOT] + t508 + t509;
     let t511 = t10 * t485 + t10_ * t510;
     let t512 = -t4_ * t507 + t4 * t511;
     let t513 = 0.3 * pr45;
     let t514 = 0.3 * pr46;
-    let t515 = 0.3 * x[22];
+    let t515 = 0.3 * x[state::J11_DOT];
     let pr143 = t10_ * t496;
     let t516 = -pr143;
-    let t517 = 0.3 * x[20];
+    let t517 = 0.3 * x[state::J9_DOT];
     let t518 = t472 + t473 + t478 + t479 + t513 + t514 + t517;
     let pr137 = t10 * t518;
     let t519 = pr137;
@@ -3427,50 +3563,51 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t521 = -pr63;
     let pr62 = t10 * t510;
     let t522 = pr62;
-    let t523 = x[23] + t521 + t522;
-    let t524 = -0.3 * x[21];
+    let t523 = x[state::J12_DOT] + t521 + t522;
+    let t524 = -0.3 * x[state::J10_DOT];
     let t525 = t493 + t494 + t499 + t500 + t524 + 0.3 * pr63 + -0.3 * pr62;
     let t526 = t10 * t496 + t10_ * t518;
     let t527 = -t4_ * t525 + t4 * t526;
     let t528 = -0.15 * pr143;
     let t529 = 0.15 * pr137;
     let t530 = t528 + t529 + 0.03 * pr83 + 0.03 * t4_ * t511 + 0.045 * pr45
-        + 0.045 * pr46 + 0.045 * x[22];
+        + 0.045 * pr46 + 0.045 * x[state::J11_DOT];
     let t531 = 0.15 * pr63;
     let t532 = -0.15 * pr62;
     let pr133 = t4 * t525;
     let t533 = pr133;
     let pr147 = t4_ * t526;
     let t534 = pr147;
-    let t535 = t531 + t532 + -0.15 * x[23] + t533 + t534;
+    let t535 = t531 + t532 + -0.15 * x[state::J12_DOT] + t533 + t534;
     let t536 = t533 + t534;
-    let pr98 = x[23] * t527;
+    let pr98 = x[state::J12_DOT] * t527;
     let pr286 = t512 * t530;
     let pr289 = t527 * t535;
     let pr290 = t527 * t536;
-    let t537 = -5.0 * u[11] + t512 * t520 - t523 * t527 + 0.25 * pr98 + -5.0 * pr286
-        + -5.0 * pr289 + 5.0 * pr290;
+    let t537 = -5.0 * u[input::TAU_J12] + t512 * t520 - t523 * t527 + 0.25 * pr98
+        + -5.0 * pr286 + -5.0 * pr289 + 5.0 * pr290;
     let pr134 = t4 * t537;
     let t538 = -0.3 * pr134;
     let t539 = pr83 + t4_ * t511;
-    let t540 = -x[23] * t536 + t523 * t535 - t520 * t539;
+    let t540 = -x[state::J12_DOT] * t536 + t523 * t535 - t520 * t539;
     let pr148 = t4_ * t540;
     let t541 = 0.3 * pr148;
     let t542 = t516 + t519;
-    let pr57 = x[22] * t542;
+    let pr57 = x[state::J11_DOT] * t542;
     let pr292 = pr0 * pr57;
     let t543 = 0.22499999999999998 * pr292;
     let t544 = -0.15 * pr158;
     let t545 = -0.15 * pr169;
     let t546 = -0.03 * pr63;
     let t547 = 0.03 * pr62;
-    let t548 = t544 + t545 + t546 + t547 + -0.045 * pr47 + 0.045 * pr44 + 0.045 * x[21];
+    let t548 = t544 + t545 + t546 + t547 + -0.045 * pr47 + 0.045 * pr44
+        + 0.045 * x[state::J10_DOT];
     let t549 = 0.15 * pr45;
     let t550 = 0.15 * pr46;
-    let t551 = t516 + t519 + t549 + t550 + 0.15 * x[22];
-    let t552 = t546 + t547 + 0.03 * x[23] + -0.15 * pr133 + -0.15 * pr147;
+    let t551 = t516 + t519 + t549 + t550 + 0.15 * x[state::J11_DOT];
+    let t552 = t546 + t547 + 0.03 * x[state::J12_DOT] + -0.15 * pr133 + -0.15 * pr147;
     let t553 = t513 + t514 + t515 + t516 + t519;
-    let pr79 = x[23] * t512;
+    let pr79 = x[state::J12_DOT] * t512;
     let t554 = 0.03 * pr79 + t512 * t552 + t520 * t527 - t527 * t553;
     let t555 = t523 * t530 - t539 * t552 + t535 * t553 - t520 * t536;
     let pr291 = t527 * t539;
@@ -3478,27 +3615,27 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t556 = -1.0
         * (0.045 * pr79 + t511 * t548 + t526 * t551 - t526 * t542 + t4 * t554
             - t4_ * t555 + 0.3 * pr291 + -0.3 * pr287);
-    let t557 = u[10] + t556;
+    let t557 = u[input::TAU_J11] + t556;
     let t558 = t521 + t522;
-    let t559 = t488 + t489 + t528 + t529 + 0.03 * x[22];
+    let t559 = t488 + t489 + t528 + t529 + 0.03 * x[state::J11_DOT];
     let t560 = t493 + t494 + t499 + t500 + t524 + t531 + t532;
     let t561 = t493 + t494 + t499 + t500 + t524;
-    let pr78 = x[22] * t558;
-    let pr77 = x[22] * t526;
+    let pr78 = x[state::J11_DOT] * t558;
+    let pr77 = x[state::J11_DOT] * t526;
     let t562 = t7 * t20 * t557
         + (t558 * t559 - t507 * t548 + t542 * t560 - t551 * t561 + t4_ * t554 + t4 * t555
             + t21 * pr78 - t27 * pr77);
-    let pr39 = x[22] * t511;
-    let t563 = u[11] + t538 + t541 + t543 - t511 * t559 + t526 * t561 - t526 * t560
-        - t19 * pr39;
+    let pr39 = x[state::J11_DOT] * t511;
+    let t563 = u[input::TAU_J12] + t538 + t541 + t543 - t511 * t559 + t526 * t561
+        - t526 * t560 - t19 * pr39;
     let pr285 = t511 * t551;
     let pr288 = t526 * t558;
     let pr150 = t24 * pr39;
     let t564 = -1.0
         * (t538 + t541 + t543 + t10_ * t562 + t10 * t563 + -0.3 * pr285 + 0.3 * pr288
             + 0.3 * pr150);
-    let t565 = u[9] + t491 + t502 + t504 + t564;
-    let t566 = t468 + t469 + t544 + t545 + 0.03 * x[21];
+    let t565 = u[input::TAU_J10] + t491 + t502 + t504 + t564;
+    let t566 = t468 + t469 + t544 + t545 + 0.03 * x[state::J10_DOT];
     let t567 = t472 + t473 + t478 + t479 + t517 + t549 + t550;
     let t568 = t472 + t473 + t478 + t479 + t517;
     let t569 = t558 * t560 - t507 * t551 + t4_ * t537 + t4 * t540
@@ -3509,13 +3646,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t571 = t505 + t506;
     let pr144 = t10_ * t569;
     let pr138 = t10 * t570;
-    let pr14 = x[21] * t485;
-    let pr38 = x[21] * t571;
-    let pr36 = x[21] * t496;
-    let pr37 = x[21] * t503;
+    let pr14 = x[state::J10_DOT] * t485;
+    let pr38 = x[state::J10_DOT] * t571;
+    let pr36 = x[state::J10_DOT] * t496;
+    let pr37 = x[state::J10_DOT] * t503;
     let t572 = t26 * t33 * t565
-        + (u[10] + t485 * t566 + t496 * t567 - t496 * t568 + 0.3 * pr144 + 0.3 * pr138
-            + t34 * pr14 - t37 * pr38 + t53 * pr36 - t54 * pr37);
+        + (u[input::TAU_J11] + t485 * t566 + t496 * t567 - t496 * t568 + 0.3 * pr144
+            + 0.3 * pr138 + t34 * pr14 - t37 * pr38 + t53 * pr36 - t54 * pr37);
     let t573 = t26 * t36 * t565
         + (t490 * t510 - t566 * t571 + t501 * t568 - t503 * t567 + t10 * t562
             - t10_ * t563 + t37 * pr14 - t39 * pr38 + t56 * pr36 - t57 * pr37);
@@ -3525,15 +3662,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t575 = -1.0
         * (t465 * t470 + t475 * t480 - t475 * t481 + t32 * t572 - t32_ * t573
             + 0.3 * t26 * pr151 + 0.3 * t574);
-    let t576 = u[8] + t575;
+    let t576 = u[input::TAU_J9] + t575;
     let t577 = t508 + t509;
-    let t578 = t448 + t449 + t486 + t487 + 0.03 * x[20];
+    let t578 = t448 + t449 + t486 + t487 + 0.03 * x[state::J9_DOT];
     let t579 = t452 + t453 + t455 + t456 + t492 + t497 + t498;
     let t580 = t452 + t453 + t455 + t456 + t492;
-    let pr13 = x[20] * t465;
-    let pr35 = x[20] * t577;
-    let pr33 = x[20] * t475;
-    let pr34 = x[20] * t481;
+    let pr13 = x[state::J9_DOT] * t465;
+    let pr35 = x[state::J9_DOT] * t577;
+    let pr33 = x[state::J9_DOT] * t475;
+    let pr34 = x[state::J9_DOT] * t481;
     let t581 = t45 * t81 * t576
         + (t577 * t578 - t470 * t484 + t481 * t579 - t480 * t580 + t32_ * t572
             + t32 * t573 - t82 * pr13 + t84 * pr35 - t96 * pr33 + t97 * pr34);
@@ -3546,16 +3683,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr159 = t32 * t582;
     let pr170 = t32_ * t583;
     let t584 = t45 * t77 * t576
-        + (u[9] - t465 * t578 + t475 * t580 - t475 * t579 + -0.3 * pr159 + 0.3 * pr170
-            - t78 * pr13 + t82 * pr35 - t93 * pr33 + t94 * pr34);
+        + (u[input::TAU_J10] - t465 * t578 + t475 * t580 - t475 * t579 + -0.3 * pr159
+            + 0.3 * pr170 - t78 * pr13 + t82 * pr35 - t93 * pr33 + t94 * pr34);
     let t585 = pr159 + t465 * t480 - t475 * t577 - pr170 - t88 * pr13 + t89 * pr35
         - t99 * pr33 + t100 * pr34;
     let pr183 = t87 * t576;
     let t586 = -1.0
         * (-t445 * t450 + t457 * t458 - t458 * t461 + t3_ * t581 + t3 * t584
             + -0.3 * t45 * pr183 + -0.3 * t585);
-    let t587 = u[7] + t586;
-    let t588 = t428 + t429 + t466 + t467 + 0.03 * x[19];
+    let t587 = u[input::TAU_J8] + t586;
+    let t588 = t428 + t429 + t466 + t467 + 0.03 * x[state::J8_DOT];
     let t589 = t432 + t433 + t438 + t439 + t471 + t476 + t477;
     let t590 = t432 + t433 + t438 + t439 + t471;
     let t591 = t45 * t59 * t576
@@ -3567,13 +3704,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t593 = t482 + t483;
     let pr181 = t3_ * t591;
     let pr131 = t3 * t592;
-    let pr12 = x[19] * t445;
-    let pr32 = x[19] * t593;
-    let pr31 = x[19] * t458;
-    let pr30 = x[19] * t457;
+    let pr12 = x[state::J8_DOT] * t445;
+    let pr32 = x[state::J8_DOT] * t593;
+    let pr31 = x[state::J8_DOT] * t458;
+    let pr30 = x[state::J8_DOT] * t457;
     let t594 = t92 * t106 * t587
-        + (u[8] + t445 * t588 + t458 * t589 - t458 * t590 + 0.3 * pr181 + 0.3 * pr131
-            + t107 * pr12 - t112 * pr32 + t132 * pr31 - t133 * pr30);
+        + (u[input::TAU_J9] + t445 * t588 + t458 * t589 - t458 * t590 + 0.3 * pr181
+            + 0.3 * pr131 + t107 * pr12 - t112 * pr32 + t132 * pr31 - t133 * pr30);
     let t595 = t92 * t111 * t587
         + (t450 * t464 - t588 * t593 + t461 * t590 - t457 * t589 + t3 * t581 - t3_ * t584
             + t112 * pr12 - t114 * pr32 + t135 * pr31 - t136 * pr30);
@@ -3583,15 +3720,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t597 = -1.0
         * (t425 * t430 + t435 * t440 - t435 * t441 + t105 * t594 - t105_ * t595
             + 0.3 * t92 * pr184 + 0.3 * t596);
-    let t598 = u[6] + t597;
+    let t598 = u[input::TAU_J7] + t597;
     let t599 = t462 + t463;
-    let t600 = t408 + t409 + t446 + t447 + 0.03 * x[18];
+    let t600 = t408 + t409 + t446 + t447 + 0.03 * x[state::J7_DOT];
     let t601 = t412 + t413 + t415 + t416 + t451 + t459 + t460;
     let t602 = t412 + t413 + t415 + t416 + t451;
-    let pr11 = x[18] * t425;
-    let pr29 = x[18] * t599;
-    let pr27 = x[18] * t435;
-    let pr28 = x[18] * t441;
+    let pr11 = x[state::J7_DOT] * t425;
+    let pr29 = x[state::J7_DOT] * t599;
+    let pr27 = x[state::J7_DOT] * t435;
+    let pr28 = x[state::J7_DOT] * t441;
     let t603 = t120 * t160 * t598
         + (t599 * t600 - t430 * t444 + t441 * t601 - t440 * t602 + t105_ * t594
             + t105 * t595 - t161 * pr11 + t163 * pr29 - t175 * pr27 + t176 * pr28);
@@ -3604,16 +3741,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr192 = t105 * t604;
     let pr203 = t105_ * t605;
     let t606 = t120 * t156 * t598
-        + (u[7] - t425 * t600 + t435 * t602 - t435 * t601 + -0.3 * pr192 + 0.3 * pr203
-            - t157 * pr11 + t161 * pr29 - t172 * pr27 + t173 * pr28);
+        + (u[input::TAU_J8] - t425 * t600 + t435 * t602 - t435 * t601 + -0.3 * pr192
+            + 0.3 * pr203 - t157 * pr11 + t161 * pr29 - t172 * pr27 + t173 * pr28);
     let t607 = pr192 + t425 * t440 - t435 * t599 - pr203 - t167 * pr11 + t168 * pr29
         - t178 * pr27 + t179 * pr28;
     let pr216 = t166 * t598;
     let t608 = -1.0
         * (-t405 * t410 + t417 * t418 - t418 * t421 + t2_ * t603 + t2 * t606
             + -0.3 * t120 * pr216 + -0.3 * t607);
-    let t609 = u[5] + t608;
-    let t610 = t388 + t389 + t426 + t427 + 0.03 * x[17];
+    let t609 = u[input::TAU_J6] + t608;
+    let t610 = t388 + t389 + t426 + t427 + 0.03 * x[state::J6_DOT];
     let t611 = t392 + t393 + t398 + t399 + t431 + t436 + t437;
     let t612 = t392 + t393 + t398 + t399 + t431;
     let t613 = t120 * t138 * t598
@@ -3625,13 +3762,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t615 = t442 + t443;
     let pr214 = t2_ * t613;
     let pr122 = t2 * t614;
-    let pr10 = x[17] * t405;
-    let pr26 = x[17] * t615;
-    let pr25 = x[17] * t418;
-    let pr24 = x[17] * t417;
+    let pr10 = x[state::J6_DOT] * t405;
+    let pr26 = x[state::J6_DOT] * t615;
+    let pr25 = x[state::J6_DOT] * t418;
+    let pr24 = x[state::J6_DOT] * t417;
     let t616 = t171 * t185 * t609
-        + (u[6] + t405 * t610 + t418 * t611 - t418 * t612 + 0.3 * pr214 + 0.3 * pr122
-            + t186 * pr10 - t191 * pr26 + t211 * pr25 - t212 * pr24);
+        + (u[input::TAU_J7] + t405 * t610 + t418 * t611 - t418 * t612 + 0.3 * pr214
+            + 0.3 * pr122 + t186 * pr10 - t191 * pr26 + t211 * pr25 - t212 * pr24);
     let t617 = t171 * t190 * t609
         + (t410 * t424 - t610 * t615 + t421 * t612 - t417 * t611 + t2 * t603 - t2_ * t606
             + t191 * pr10 - t193 * pr26 + t214 * pr25 - t215 * pr24);
@@ -3641,15 +3778,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t619 = -1.0
         * (t385 * t390 + t395 * t400 - t395 * t401 + t184 * t616 - t184_ * t617
             + 0.3 * t171 * pr217 + 0.3 * t618);
-    let t620 = u[4] + t619;
+    let t620 = u[input::TAU_J5] + t619;
     let t621 = t422 + t423;
-    let t622 = t368 + t369 + t406 + t407 + 0.03 * x[16];
+    let t622 = t368 + t369 + t406 + t407 + 0.03 * x[state::J5_DOT];
     let t623 = t372 + t373 + t375 + t376 + t411 + t419 + t420;
     let t624 = t372 + t373 + t375 + t376 + t411;
-    let pr9 = x[16] * t385;
-    let pr23 = x[16] * t621;
-    let pr21 = x[16] * t395;
-    let pr22 = x[16] * t401;
+    let pr9 = x[state::J5_DOT] * t385;
+    let pr23 = x[state::J5_DOT] * t621;
+    let pr21 = x[state::J5_DOT] * t395;
+    let pr22 = x[state::J5_DOT] * t401;
     let t625 = t199 * t239 * t620
         + (t621 * t622 - t390 * t404 + t401 * t623 - t400 * t624 + t184_ * t616
             + t184 * t617 - t240 * pr9 + t242 * pr23 - t254 * pr21 + t255 * pr22);
@@ -3662,16 +3799,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr225 = t184 * t626;
     let pr236 = t184_ * t627;
     let t628 = t199 * t235 * t620
-        + (u[5] - t385 * t622 + t395 * t624 - t395 * t623 + -0.3 * pr225 + 0.3 * pr236
-            - t236 * pr9 + t240 * pr23 - t251 * pr21 + t252 * pr22);
+        + (u[input::TAU_J6] - t385 * t622 + t395 * t624 - t395 * t623 + -0.3 * pr225
+            + 0.3 * pr236 - t236 * pr9 + t240 * pr23 - t251 * pr21 + t252 * pr22);
     let t629 = pr225 + t385 * t400 - t395 * t621 - pr236 - t246 * pr9 + t247 * pr23
         - t257 * pr21 + t258 * pr22;
     let pr249 = t245 * t620;
     let t630 = -1.0
         * (-t366 * t370 + t377 * t378 - t378 * t381 + t1_ * t625 + t1 * t628
             + -0.3 * t199 * pr249 + -0.3 * t629);
-    let t631 = u[3] + t630;
-    let t632 = t358 + t359 + t386 + t387 + 0.03 * x[15];
+    let t631 = u[input::TAU_J4] + t630;
+    let t632 = t358 + t359 + t386 + t387 + 0.03 * x[state::J4_DOT];
     let t633 = t361 + t363 + t391 + t396 + t397;
     let t634 = t361 + t363 + t391;
     let t635 = t199 * t217 * t620
@@ -3683,13 +3820,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t637 = t402 + t403;
     let pr247 = t1_ * t635;
     let pr113 = t1 * t636;
-    let pr8 = x[15] * t366;
-    let pr20 = x[15] * t637;
-    let pr19 = x[15] * t378;
-    let pr18 = x[15] * t377;
+    let pr8 = x[state::J4_DOT] * t366;
+    let pr20 = x[state::J4_DOT] * t637;
+    let pr19 = x[state::J4_DOT] * t378;
+    let pr18 = x[state::J4_DOT] * t377;
     let t638 = t250 * t264 * t631
-        + (u[4] + t366 * t632 + t378 * t633 - t378 * t634 + 0.3 * pr247 + 0.3 * pr113
-            + t265 * pr8 - t270 * pr20 + t290 * pr19 - t291 * pr18);
+        + (u[input::TAU_J5] + t366 * t632 + t378 * t633 - t378 * t634 + 0.3 * pr247
+            + 0.3 * pr113 + t265 * pr8 - t270 * pr20 + t290 * pr19 - t291 * pr18);
     let t639 = t250 * t269 * t631
         + (t370 * t384 - t632 * t637 + t381 * t634 - t377 * t633 + t1 * t625 - t1_ * t628
             + t270 * pr8 - t272 * pr20 + t293 * pr19 - t294 * pr18);
@@ -3699,7 +3836,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t641 = -1.0
         * (t357 * t360 + t364 * pr2 - t0 * t0_ * (t362 * t362) + t263 * t638
             - t263_ * t639 + 0.3 * t250 * pr250 + 0.3 * t640);
-    let t642 = u[2] + t641;
+    let t642 = u[input::TAU_J3] + t641;
     let t643 = t382 + t383;
     let t644 = t371 + t379 + t380;
     let t645 = t250 * t282 * t631
@@ -3708,10 +3845,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t646 = t250 * t288 * t631
         + (t381 * t384 - t633 * t637 + t1 * t635 - t1_ * t636 + t291 * pr8 - t294 * pr20
             + t302 * pr19 - t305 * pr18);
-    let pr7 = x[14] * t357;
-    let pr15 = x[14] * t643;
-    let pr16 = x[14] * pr2;
-    let pr17 = x[14] * pr5;
+    let pr7 = x[state::J3_DOT] * t357;
+    let pr15 = x[state::J3_DOT] * t643;
+    let pr16 = x[state::J3_DOT] * pr2;
+    let pr17 = x[state::J3_DOT] * pr5;
     let t647 = 0.3 * t0_
         * (t278 * t296 * t642
             + (t643 * t644 - t364 * t365 + t263_ * t645 + t263 * t646 - t334 * pr7
@@ -3721,43 +3858,46 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
             + (t640 + t250 * pr250 + t365 * pr2 - t357 * t644 - t333 * pr7 + t336 * pr15
                 - t280 * pr16 + t297 * pr17));
     let t649 = 0.03 * pr4;
-    let t650 = t649 + 0.045 * x[12];
+    let t650 = t649 + 0.045 * x[state::J1_DOT];
     let t651 = -t650 * pr1;
-    let t652 = t367 + t649 + 0.03 * x[14];
+    let t652 = t367 + t649 + 0.03 * x[state::J3_DOT];
     let t653 = t278 * t321 * t642
-        + (t643 * t652 - t360 * t365 + t644 * pr5 + 0.3 * x[13] * t364 + t263_ * t638
-            + t263 * t639 - t322 * pr7 + t324 * pr15 - t336 * pr16 + t337 * pr17);
+        + (t643 * t652 - t360 * t365 + t644 * pr5 + 0.3 * x[state::J2_DOT] * t364
+            + t263_ * t638 + t263 * t639 - t322 * pr7 + t324 * pr15 - t336 * pr16
+            + t337 * pr17);
     let t654 = -t0_ * t653;
     let pr259 = t263 * t645;
     let pr270 = t263_ * t646;
     let t655 = t278 * t317 * t642
-        + (u[3] - t357 * t652 + -0.3 * x[13] * pr2 - t644 * pr2 + -0.3 * pr259
-            + 0.3 * pr270 - t318 * pr7 + t322 * pr15 - t333 * pr16 + t334 * pr17);
+        + (u[input::TAU_J4] - t357 * t652 + -0.3 * x[state::J2_DOT] * pr2 - t644 * pr2
+            + -0.3 * pr259 + 0.3 * pr270 - t318 * pr7 + t322 * pr15 - t333 * pr16
+            + t334 * pr17);
     let t656 = -t0 * t655;
     let t657 = 0.3 * t278 * t327 * t642;
     let t658 = 0.3
         * (pr259 + t357 * t364 - t643 * pr2 - pr270 - t328 * pr7 + t329 * pr15
             - t339 * pr16 + t340 * pr17);
-    let t659 = u[1] + t651 + t654 + t656 + t657 + t658;
-    let (t660, t660_) = ic_runtime::libm::sincos(x[0]);
+    let t659 = u[input::TAU_J2] + t651 + t654 + t656 + t657 + t658;
+    let (t660, t660_) = ic_runtime::libm::sincos(x[state::J1]);
     let t662 = -0.44999999999999996 + t325 + t326 + pr100 + pr276 + 0.3 * t278 * t330;
     let t663 = t300 - t280 * t0_;
     let t664 = -t0_ * t297 + t0 * t307;
     let t665 = -t0_ * t333 + t0 * t334;
     let t666 = -t0_ * t336 + t0 * t337;
     let t667 = t0 * t665 + t0_ * t666 + 0.3 * t0_ * t339 + -0.3 * t0 * t340;
-    let pr6 = x[13] * pr1;
-    let pr41 = x[13] * pr4;
+    let pr6 = x[state::J2_DOT] * pr1;
+    let pr41 = x[state::J2_DOT] * pr4;
     let pr104 = t0 * t663;
     let pr279 = t0_ * t664;
-    let t668 = u[0]
+    let t668 = u[input::TAU_J1]
         - (-0.045 * pr6 + t647 + t648
             + t310
-                * (u[2] + t647 + t648 + -0.03 * pr6 - t342 * pr6 - t347 * pr41
-                    + t332 * t341 * t659)
+                * (u[input::TAU_J3] + t647 + t648 + -0.03 * pr6 - t342 * pr6
+                    - t347 * pr41 + t332 * t341 * t659)
             - t310_
                 * (t332 * t346 * t659
-                    + (x[13] * t650 + -0.03 * pr41 + -0.045 * x[12] * x[13] + t0 * t653
+                    + (x[state::J2_DOT] * t650 + -0.03 * pr41
+                        + -0.045 * x[state::J1_DOT] * x[state::J2_DOT] + t0 * t653
                         - t0_ * t655 - t347 * pr6 - t348 * pr41)) + -0.3 * t352 * pr6
             + -0.3 * t353 * pr41 + 0.3 * t332 * t351 * t659)
         + 9.81 * t660
@@ -3780,8 +3920,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t674 = 0.3 * t356 * t668;
     let pr284 = t310_ * t660_;
     let pr96 = t310 * t660_;
-    let t675 = u[1] + t651 + t654 + t656 + t657 + t658 - t341 * t671 - t346 * t672
-        - t351 * (t673 + t674) + -9.81 * t662 * pr284 + -9.81 * t667 * pr96;
+    let t675 = u[input::TAU_J2] + t651 + t654 + t656 + t657 + t658 - t341 * t671
+        - t346 * t672 - t351 * (t673 + t674) + -9.81 * t662 * pr284
+        + -9.81 * t667 * pr96;
     let t676 = -pr7;
     let pr280 = t0_ * t672;
     let t677 = -pr280;
@@ -3798,7 +3939,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t687 = 9.81 * pr284;
     let t688 = -0.3 * t332 * t675;
     let t689 = 9.81 * t0 * pr96 + pr17 + t0_ * t685;
-    let t690 = u[2] + t641 - t317 * t679 - t277 * t671 - t321 * t680
+    let t690 = u[input::TAU_J3] + t641 - t317 * t679 - t277 * t671 - t321 * t680
         - t279 * (t681 + t682 + t686) - t327 * (t687 + t688) - t296 * t689;
     let t691 = t278 * t690;
     let t692 = pr8;
@@ -3818,7 +3959,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t704 = t263 * t703;
     let t705 = t263_ * t689;
     let t706 = -pr18 - t263_ * t703 + t263 * t689;
-    let t707 = u[3] + t630 - t249 * t679 - t264 * t696 - t269 * t697
+    let t707 = u[input::TAU_J4] + t630 - t249 * t679 - t264 * t696 - t269 * t697
         - t259 * (t681 + t682 + t683 + t684 + t686 + t698) - t282 * (t699 + t704 + t705)
         - t288 * t706;
     let t708 = t250 * t707;
@@ -3839,7 +3980,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t721 = t1 * t720;
     let t722 = t699 + t700 + t701 + t702 + t704 + t705 + -0.3 * t250 * t707;
     let t723 = pr22 + t1 * t706 + t1_ * t720;
-    let t724 = u[4] + t619 - t235 * t713 - t198 * t696 - t239 * t714
+    let t724 = u[input::TAU_J5] + t619 - t235 * t713 - t198 * t696 - t239 * t714
         - t200 * (t715 + t716 + t721) - t245 * t722 - t217 * t723;
     let t725 = t199 * t724;
     let t726 = pr10;
@@ -3859,8 +4000,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t738 = t184 * t737;
     let t739 = t184_ * t723;
     let t740 = -pr24 - t184_ * t737 + t184 * t723;
-    let t741 = u[5] + t608 - t170 * t713 - t185 * t730 - t190 * t731 - t180 * t732
-        - t203 * (t733 + t738 + t739) - t209 * t740;
+    let t741 = u[input::TAU_J6] + t608 - t170 * t713 - t185 * t730 - t190 * t731
+        - t180 * t732 - t203 * (t733 + t738 + t739) - t209 * t740;
     let t742 = t171 * t741;
     let t743 = -pr11;
     let pr215 = t2_ * t731;
@@ -3879,7 +4020,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t755 = t2 * t754;
     let t756 = t733 + t734 + t735 + t736 + t738 + t739 + -0.3 * t171 * t741;
     let t757 = pr28 + t2 * t740 + t2_ * t754;
-    let t758 = u[6] + t597 - t156 * t747 - t119 * t730 - t160 * t748
+    let t758 = u[input::TAU_J7] + t597 - t156 * t747 - t119 * t730 - t160 * t748
         - t121 * (t749 + t750 + t755) - t166 * t756 - t138 * t757;
     let t759 = t120 * t758;
     let t760 = pr12;
@@ -3899,8 +4040,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t772 = t105 * t771;
     let t773 = t105_ * t757;
     let t774 = -pr30 - t105_ * t771 + t105 * t757;
-    let t775 = u[7] + t586 - t91 * t747 - t106 * t764 - t111 * t765 - t101 * t766
-        - t124 * (t767 + t772 + t773) - t130 * t774;
+    let t775 = u[input::TAU_J8] + t586 - t91 * t747 - t106 * t764 - t111 * t765
+        - t101 * t766 - t124 * (t767 + t772 + t773) - t130 * t774;
     let t776 = t92 * t775;
     let t777 = -pr13;
     let pr182 = t3_ * t765;
@@ -3919,7 +4060,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t789 = t3 * t788;
     let t790 = t767 + t768 + t769 + t770 + t772 + t773 + -0.3 * t92 * t775;
     let t791 = pr34 + t3 * t774 + t3_ * t788;
-    let t792 = u[8] + t575 - t77 * t781 - t44 * t764 - t81 * t782
+    let t792 = u[input::TAU_J9] + t575 - t77 * t781 - t44 * t764 - t81 * t782
         - t46 * (t783 + t784 + t789) - t87 * t790 - t59 * t791;
     let t793 = t45 * t792;
     let t794 = t760 + t762 + t763 + t793;
@@ -3936,26 +4077,26 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t803 = t32 * t802;
     let t804 = t32_ * t791;
     let t805 = -pr37 - t32_ * t802 + t32 * t791;
-    let t806 = u[9] + t491 + t502 + t504 + t564 - t25 * t781 - t33 * t795 - t36 * t796
-        - t28 * t797 - t49 * (t798 + t803 + t804) - t51 * t805;
+    let t806 = u[input::TAU_J10] + t491 + t502 + t504 + t564 - t25 * t781 - t33 * t795
+        - t36 * t796 - t28 * t797 - t49 * (t798 + t803 + t804) - t51 * t805;
     let t807 = t26 * t806;
     let t808 = t777 + t778 + t780 + t807;
     let t809 = t797 + 0.3 * pr14 + 0.3 * pr160 + 0.3 * pr171;
     let pr145 = t10_ * t796;
     let pr139 = t10 * t808;
     [
-        x[12],
-        x[13],
-        x[14],
-        x[15],
-        x[16],
-        x[17],
-        x[18],
-        x[19],
-        x[20],
-        x[21],
-        x[22],
-        x[23],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+        x[state::J4_DOT],
+        x[state::J5_DOT],
+        x[state::J6_DOT],
+        x[state::J7_DOT],
+        x[state::J8_DOT],
+        x[state::J9_DOT],
+        x[state::J10_DOT],
+        x[state::J11_DOT],
+        x[state::J12_DOT],
         t356 * t668,
         t332 * t675,
         t691,
@@ -3967,11 +4108,12 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
         t793,
         t807,
         t7
-            * (u[10] + t556 - t6 * t795 - t20 * (pr78 + t10 * t796 + t10_ * t808)
+            * (u[input::TAU_J11] + t556 - t6 * t795
+                - t20 * (pr78 + t10 * t796 + t10_ * t808)
                 - t8 * (-pr77 - t10_ * t805 + t10 * t809)),
         33.333333333333336
-            * (u[11] + pr286 + pr289 - pr290 + 0.03 * pr39 + 0.03 * pr145 + -0.03 * pr139
-                + 0.15 * pr98
+            * (u[input::TAU_J12] + pr286 + pr289 - pr290 + 0.03 * pr39 + 0.03 * pr145
+                + -0.03 * pr139 + 0.15 * pr98
                 + 0.15 * t4
                     * (0.3 * pr39
                         + (t798 + t799 + t800 + t801 + t803 + t804 + -0.3 * t26 * t806)
@@ -3987,11 +4129,11 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[8]);
-    let (t4_, t4) = ic_runtime::libm::sincos(x[11]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J5]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::J7]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J9]);
+    let (t4_, t4) = ic_runtime::libm::sincos(x[state::J12]);
     let t5 = t4 * t4;
     let t6 = 0.03 * t5;
     let t7 = 0.12 + t6 + 0.09 * t4;
@@ -4000,7 +4142,7 @@ pub fn f_x(
     let t10 = 0.44999999999999996 + t9;
     let t11 = t10 * t10;
     let t12 = 2.0 - t8 * t11;
-    let (t13_, t13) = ic_runtime::libm::sincos(x[10]);
+    let (t13_, t13) = ic_runtime::libm::sincos(x[state::J11]);
     let t14 = t13 * t13;
     let t16 = t13_ * t13_;
     let t18 = t4_ * t4_;
@@ -4031,7 +4173,7 @@ pub fn f_x(
     let t34 = 0.09 * pr391;
     let pr399 = t16 * t19;
     let t35 = 0.09 * pr399;
-    let (t36_, t36) = ic_runtime::libm::sincos(x[9]);
+    let (t36_, t36) = ic_runtime::libm::sincos(x[state::J10]);
     let t37 = 0.06749999999999999 * pr253 + 0.3 * pr401 + 0.06749999999999999 * pr228;
     let t38 = t37 * t37;
     let t39 = 0.03 + t34 + t35 - t30 * t38;
@@ -4202,7 +4344,7 @@ pub fn f_x(
     let t156 = 0.09 * pr793;
     let pr880 = t3_ * t104;
     let t157 = 0.09 * pr880;
-    let (t158_, t158) = ic_runtime::libm::sincos(x[7]);
+    let (t158_, t158) = ic_runtime::libm::sincos(x[state::J8]);
     let t159 = 0.3 * pr565 + 0.3 * pr623 + -0.09 * pr376 + -0.09 * pr437;
     let t160 = t159 * t159;
     let t161 = 0.03 + t156 + t157 - t141 * t160;
@@ -4413,7 +4555,7 @@ pub fn f_x(
     let t301 = 0.09 * pr775;
     let pr943 = t2_ * t249;
     let t302 = 0.09 * pr943;
-    let (t303_, t303) = ic_runtime::libm::sincos(x[5]);
+    let (t303_, t303) = ic_runtime::libm::sincos(x[state::J6]);
     let t304 = 0.3 * pr556 + 0.3 * pr655 + -0.09 * pr366 + -0.09 * pr483;
     let t305 = t304 * t304;
     let t306 = 0.03 + t301 + t302 - t286 * t305;
@@ -4620,7 +4762,7 @@ pub fn f_x(
     let t446 = 0.09 * pr753;
     let pr1025 = t1_ * t394;
     let t447 = 0.09 * pr1025;
-    let (t448_, t448) = ic_runtime::libm::sincos(x[3]);
+    let (t448_, t448) = ic_runtime::libm::sincos(x[state::J4]);
     let t449 = 0.3 * pr546 + 0.3 * pr684 + -0.09 * pr359 + -0.09 * pr513;
     let t450 = t449 * t449;
     let t451 = 0.03 + t446 + t447 - t431 * t450;
@@ -4742,7 +4884,7 @@ pub fn f_x(
     let t540 = t523 + t0_ * t539;
     let pr3066 = t0_ * t540;
     let t541 = 0.09 * pr3066;
-    let (t542_, t542) = ic_runtime::libm::sincos(x[1]);
+    let (t542_, t542) = ic_runtime::libm::sincos(x[state::J2]);
     let t543 = -t448_ * t530;
     let t544 = t448 * t527 + t543;
     let pr1080 = t448 * t544;
@@ -4859,7 +5001,7 @@ pub fn f_x(
     let t621 = 1.0 / t620;
     let t622 = 0.44999999999999996 + t612 + t613 + t542 * t615 - t542_ * t618
         + -0.3 * t579 * t619;
-    let (t623_, t623) = ic_runtime::libm::sincos(x[0]);
+    let (t623_, t623) = ic_runtime::libm::sincos(x[state::J1]);
     let t625 = 0.3 * t0 * t588;
     let t626 = 0.3 * t0_ * t591;
     let t627 = -0.44999999999999996 + t566 + t567 + t0 * t573 + t0_ * t576
@@ -4902,21 +5044,21 @@ pub fn f_x(
     let t651 = pr750 + pr1089 - t579 * pr140;
     let t652 = t542 * t642 - t542_ * t649 + 0.3 * t542_ * t650 + 0.3 * t542 * t651;
     let t653 = 9.81 * t622 * t623 + 9.81 * t623_ * t652;
-    let pr3 = x[12] * t542_;
+    let pr3 = x[state::J1_DOT] * t542_;
     let pr193 = t0 * pr3;
-    let t654 = -pr193 + x[13] * t0_;
+    let t654 = -pr193 + x[state::J2_DOT] * t0_;
     let pr122 = t0_ * pr3;
     let t655 = 0.03 * pr122;
-    let t656 = 0.03 * x[13] * t0;
-    let t657 = t655 + t656 + 0.045 * x[13];
-    let pr2 = x[12] * t542;
+    let t656 = 0.03 * x[state::J2_DOT] * t0;
+    let t657 = t655 + t656 + 0.045 * x[state::J2_DOT];
+    let pr2 = x[state::J1_DOT] * t542;
     let t658 = 0.3 * pr2;
-    let t659 = 0.3 * x[12] + t658;
+    let t659 = 0.3 * x[state::J1_DOT] + t658;
     let pr59 = t0 * t659;
     let t660 = pr59;
-    let t661 = 0.15 * pr2 + 0.15 * x[14] + t660;
+    let t661 = 0.15 * pr2 + 0.15 * x[state::J3_DOT] + t660;
     let t662 = t659 * t659;
-    let t663 = x[14] + pr2;
+    let t663 = x[state::J3_DOT] + pr2;
     let pr525 = t448_ * t663;
     let t664 = -pr525;
     let pr523 = t448 * t654;
@@ -4928,11 +5070,11 @@ pub fn f_x(
     let pr211 = t448_ * t654;
     let t669 = 0.03 * pr211;
     let t670 = 0.045 * pr2;
-    let t671 = 0.045 * x[14];
+    let t671 = 0.045 * x[state::J3_DOT];
     let t672 = t667 + t668 + t669 + t670 + t671;
-    let t673 = -0.3 * x[13];
+    let t673 = -0.3 * x[state::J2_DOT];
     let t674 = -0.3 * pr122;
-    let t675 = -0.3 * x[13] * t0;
+    let t675 = -0.3 * x[state::J2_DOT] * t0;
     let t676 = t673 + t674 + t675;
     let pr696 = t448 * t676;
     let t677 = pr696;
@@ -4947,11 +5089,11 @@ pub fn f_x(
     let t681 = pr529;
     let t682 = t680 + t681;
     let t683 = -0.15 * pr122;
-    let t684 = -0.15 * x[13] * t0;
-    let t685 = t677 + t678 + t683 + t684 + -0.15 * x[15];
+    let t684 = -0.15 * x[state::J2_DOT] * t0;
+    let t685 = t677 + t678 + t683 + t684 + -0.15 * x[state::J4_DOT];
     let t686 = pr122;
-    let t687 = x[13] * t0;
-    let t688 = x[15] + t686 + t687;
+    let t687 = x[state::J2_DOT] * t0;
+    let t688 = x[state::J4_DOT] + t686 + t687;
     let pr302 = t1 * t666;
     let pr336 = t1_ * t688;
     let t689 = pr302 + pr336;
@@ -4962,12 +5104,12 @@ pub fn f_x(
     let pr303 = t1 * t688;
     let t693 = 0.03 * pr303;
     let t694 = 0.045 * pr122;
-    let t695 = 0.045 * x[13] * t0;
-    let t696 = 0.045 * x[15];
+    let t695 = 0.045 * x[state::J2_DOT] * t0;
+    let t696 = 0.045 * x[state::J4_DOT];
     let t697 = t690 + t691 + t692 + t693 + t694 + t695 + t696;
     let pr360 = t1 * t682;
     let t698 = pr360;
-    let t699 = 0.3 * x[14];
+    let t699 = 0.3 * x[state::J3_DOT];
     let t700 = 0.3 * pr210;
     let t701 = 0.3 * pr211;
     let t702 = t658 + t660 + t699 + t700 + t701;
@@ -4980,11 +5122,11 @@ pub fn f_x(
     let t707 = -pr514;
     let pr361 = t1 * t702;
     let t708 = pr361;
-    let t709 = t705 + t706 + 0.15 * x[16] + t707 + t708;
+    let t709 = t705 + t706 + 0.15 * x[state::J5_DOT] + t707 + t708;
     let t710 = t707 + t708;
     let t711 = pr210;
     let t712 = pr211;
-    let t713 = x[16] + t711 + t712;
+    let t713 = x[state::J5_DOT] + t711 + t712;
     let pr506 = t303_ * t713;
     let t714 = -pr506;
     let pr500 = t303 * t689;
@@ -4998,9 +5140,9 @@ pub fn f_x(
     let t720 = 0.03 * pr176;
     let t721 = 0.045 * pr210;
     let t722 = 0.045 * pr211;
-    let t723 = 0.045 * x[16];
+    let t723 = 0.045 * x[state::J5_DOT];
     let t724 = t717 + t718 + t719 + t720 + t721 + t722 + t723;
-    let t725 = -0.3 * x[15];
+    let t725 = -0.3 * x[state::J4_DOT];
     let t726 = 0.3 * pr335;
     let t727 = -0.3 * pr303;
     let t728 = t674 + t675 + t677 + t678 + t725 + t726 + t727;
@@ -5016,10 +5158,10 @@ pub fn f_x(
     let t734 = t732 + t733;
     let t735 = 0.15 * pr335;
     let t736 = -0.15 * pr303;
-    let t737 = t729 + t730 + t735 + t736 + -0.15 * x[17];
+    let t737 = t729 + t730 + t735 + t736 + -0.15 * x[state::J6_DOT];
     let t738 = pr303;
     let t739 = -pr335;
-    let t740 = x[17] + t738 + t739;
+    let t740 = x[state::J6_DOT] + t738 + t739;
     let pr304 = t2 * t716;
     let pr323 = t2_ * t740;
     let t741 = pr304 + pr323;
@@ -5031,11 +5173,11 @@ pub fn f_x(
     let t745 = 0.03 * pr305;
     let t746 = -0.045 * pr335;
     let t747 = 0.045 * pr303;
-    let t748 = 0.045 * x[17];
+    let t748 = 0.045 * x[state::J6_DOT];
     let t749 = t742 + t743 + t744 + t745 + t746 + t747 + t748;
     let pr368 = t2 * t734;
     let t750 = pr368;
-    let t751 = 0.3 * x[16];
+    let t751 = 0.3 * x[state::J5_DOT];
     let t752 = 0.3 * pr175;
     let t753 = 0.3 * pr176;
     let t754 = t700 + t701 + t707 + t708 + t751 + t752 + t753;
@@ -5048,11 +5190,11 @@ pub fn f_x(
     let t759 = -pr484;
     let pr369 = t2 * t754;
     let t760 = pr369;
-    let t761 = t757 + t758 + 0.15 * x[18] + t759 + t760;
+    let t761 = t757 + t758 + 0.15 * x[state::J7_DOT] + t759 + t760;
     let t762 = t759 + t760;
     let t763 = pr175;
     let t764 = pr176;
-    let t765 = x[18] + t763 + t764;
+    let t765 = x[state::J7_DOT] + t763 + t764;
     let pr470 = t158_ * t765;
     let t766 = -pr470;
     let pr456 = t158 * t741;
@@ -5066,9 +5208,9 @@ pub fn f_x(
     let t772 = 0.03 * pr174;
     let t773 = 0.045 * pr175;
     let t774 = 0.045 * pr176;
-    let t775 = 0.045 * x[18];
+    let t775 = 0.045 * x[state::J7_DOT];
     let t776 = t769 + t770 + t771 + t772 + t773 + t774 + t775;
-    let t777 = -0.3 * x[17];
+    let t777 = -0.3 * x[state::J6_DOT];
     let t778 = 0.3 * pr322;
     let t779 = -0.3 * pr305;
     let t780 = t726 + t727 + t729 + t730 + t777 + t778 + t779;
@@ -5084,10 +5226,10 @@ pub fn f_x(
     let t786 = t784 + t785;
     let t787 = 0.15 * pr322;
     let t788 = -0.15 * pr305;
-    let t789 = t781 + t782 + t787 + t788 + -0.15 * x[19];
+    let t789 = t781 + t782 + t787 + t788 + -0.15 * x[state::J8_DOT];
     let t790 = pr305;
     let t791 = -pr322;
-    let t792 = x[19] + t790 + t791;
+    let t792 = x[state::J8_DOT] + t790 + t791;
     let pr306 = t3 * t768;
     let pr314 = t3_ * t792;
     let t793 = pr306 + pr314;
@@ -5099,11 +5241,11 @@ pub fn f_x(
     let t797 = 0.03 * pr307;
     let t798 = -0.045 * pr322;
     let t799 = 0.045 * pr305;
-    let t800 = 0.045 * x[19];
+    let t800 = 0.045 * x[state::J8_DOT];
     let t801 = t794 + t795 + t796 + t797 + t798 + t799 + t800;
     let pr378 = t3 * t786;
     let t802 = pr378;
-    let t803 = 0.3 * x[18];
+    let t803 = 0.3 * x[state::J7_DOT];
     let t804 = 0.3 * pr173;
     let t805 = 0.3 * pr174;
     let t806 = t752 + t753 + t759 + t760 + t803 + t804 + t805;
@@ -5116,11 +5258,11 @@ pub fn f_x(
     let t811 = -pr438;
     let pr379 = t3 * t806;
     let t812 = pr379;
-    let t813 = t809 + t810 + 0.15 * x[20] + t811 + t812;
+    let t813 = t809 + t810 + 0.15 * x[state::J9_DOT] + t811 + t812;
     let t814 = t811 + t812;
     let t815 = pr173;
     let t816 = pr174;
-    let t817 = x[20] + t815 + t816;
+    let t817 = x[state::J9_DOT] + t815 + t816;
     let pr419 = t36_ * t817;
     let t818 = -pr419;
     let pr404 = t36 * t793;
@@ -5134,10 +5276,10 @@ pub fn f_x(
     let t824 = 0.03 * pr172;
     let t825 = 0.045 * pr173;
     let t826 = 0.045 * pr174;
-    let t827 = 0.045 * x[20];
+    let t827 = 0.045 * x[state::J9_DOT];
     let t828 = t821 + t822 + t823 + t824 + t825 + t826 + t827;
     let t829 = t820 * t828;
-    let t830 = -0.3 * x[19];
+    let t830 = -0.3 * x[state::J8_DOT];
     let t831 = 0.3 * pr313;
     let t832 = -0.3 * pr307;
     let t833 = t778 + t779 + t781 + t782 + t830 + t831 + t832;
@@ -5152,16 +5294,16 @@ pub fn f_x(
     let t839 = pr613;
     let pr619 = t36_ * t808;
     let t840 = pr619;
-    let t841 = t837 + t838 + -0.15 * x[21] + t839 + t840;
+    let t841 = t837 + t838 + -0.15 * x[state::J10_DOT] + t839 + t840;
     let t842 = t836 * t841;
     let t843 = t839 + t840;
     let t844 = -t836 * t843;
     let t845 = pr171;
     let t846 = pr172;
-    let t847 = x[22] + t845 + t846;
+    let t847 = x[state::J11_DOT] + t845 + t846;
     let t848 = pr307;
     let t849 = -pr313;
-    let t850 = x[21] + t848 + t849;
+    let t850 = x[state::J10_DOT] + t848 + t849;
     let pr226 = t13 * t820;
     let pr227 = t13_ * t850;
     let t851 = pr226 + pr227;
@@ -5169,10 +5311,10 @@ pub fn f_x(
     let t852 = -pr310 + t4 * t851;
     let t853 = 0.3 * pr171;
     let t854 = 0.3 * pr172;
-    let t855 = 0.3 * x[22];
+    let t855 = 0.3 * x[state::J11_DOT];
     let pr397 = t13_ * t836;
     let t856 = -pr397;
-    let t857 = 0.3 * x[20];
+    let t857 = 0.3 * x[state::J9_DOT];
     let t858 = t804 + t805 + t811 + t812 + t853 + t854 + t857;
     let pr394 = t13 * t858;
     let t859 = pr394;
@@ -5182,8 +5324,8 @@ pub fn f_x(
     let t861 = -pr396;
     let pr393 = t13 * t850;
     let t862 = pr393;
-    let t863 = x[23] + t861 + t862;
-    let t864 = -0.3 * x[21];
+    let t863 = x[state::J12_DOT] + t861 + t862;
+    let t864 = -0.3 * x[state::J10_DOT];
     let t865 = 0.3 * pr396;
     let t866 = -0.3 * pr393;
     let t867 = t831 + t832 + t839 + t840 + t864 + t865 + t866;
@@ -5199,7 +5341,7 @@ pub fn f_x(
     let t873 = 0.15 * pr394;
     let t874 = 0.045 * pr171;
     let t875 = 0.045 * pr172;
-    let t876 = 0.045 * x[22];
+    let t876 = 0.045 * x[state::J11_DOT];
     let t877 = t872 + t873 + 0.03 * pr390 + 0.03 * t4_ * t851 + t874 + t875 + t876;
     let t878 = 0.15 * pr396;
     let t879 = -0.15 * pr393;
@@ -5207,21 +5349,21 @@ pub fn f_x(
     let t880 = pr571;
     let pr607 = t4_ * t870;
     let t881 = pr607;
-    let t882 = t878 + t879 + -0.15 * x[23] + t880 + t881;
+    let t882 = t878 + t879 + -0.15 * x[state::J12_DOT] + t880 + t881;
     let t883 = t880 + t881;
     let pr3310 = t852 * t860;
     let pr3355 = t863 * t871;
-    let pr1149 = x[23] * t871;
-    let t884 = -5.0 * u[11] + pr3310 - pr3355 + 0.25 * pr1149 + -5.0 * t852 * t877
-        + -5.0 * t871 * t882 + 5.0 * t871 * t883;
+    let pr1149 = x[state::J12_DOT] * t871;
+    let t884 = -5.0 * u[input::TAU_J12] + pr3310 - pr3355 + 0.25 * pr1149
+        + -5.0 * t852 * t877 + -5.0 * t871 * t882 + 5.0 * t871 * t883;
     let pr1550 = t4 * t884;
     let t885 = -0.3 * pr1550;
     let t886 = pr390 + t4_ * t851;
-    let t887 = -x[23] * t883 + t863 * t882 - t860 * t886;
+    let t887 = -x[state::J12_DOT] * t883 + t863 * t882 - t860 * t886;
     let pr1737 = t4_ * t887;
     let t888 = 0.3 * pr1737;
     let t889 = t856 + t859;
-    let pr4 = x[22] * pr1;
+    let pr4 = x[state::J11_DOT] * pr1;
     let pr1093 = t889 * pr4;
     let t890 = 0.22499999999999998 * pr1093;
     let t891 = -0.15 * pr613;
@@ -5230,14 +5372,14 @@ pub fn f_x(
     let t894 = 0.03 * pr393;
     let t895 = -0.045 * pr313;
     let t896 = 0.045 * pr307;
-    let t897 = 0.045 * x[21];
+    let t897 = 0.045 * x[state::J10_DOT];
     let t898 = t891 + t892 + t893 + t894 + t895 + t896 + t897;
     let t899 = 0.15 * pr171;
     let t900 = 0.15 * pr172;
-    let t901 = t856 + t859 + t899 + t900 + 0.15 * x[22];
-    let t902 = t893 + t894 + 0.03 * x[23] + -0.15 * pr571 + -0.15 * pr607;
+    let t901 = t856 + t859 + t899 + t900 + 0.15 * x[state::J11_DOT];
+    let t902 = t893 + t894 + 0.03 * x[state::J12_DOT] + -0.15 * pr571 + -0.15 * pr607;
     let t903 = t853 + t854 + t855 + t856 + t859;
-    let pr730 = x[23] * t852;
+    let pr730 = x[state::J12_DOT] * t852;
     let pr3312 = t852 * t902;
     let pr3354 = t860 * t871;
     let pr3376 = t871 * t903;
@@ -5250,9 +5392,9 @@ pub fn f_x(
     let t908 = -1.0
         * (0.045 * pr730 + t851 * t898 + t870 * t901 - t870 * t889 + t905 + t907
             + 0.3 * pr3375 + -0.3 * pr3311);
-    let t909 = u[10] + t908;
+    let t909 = u[input::TAU_J11] + t908;
     let t910 = t861 + t862;
-    let t911 = t823 + t824 + t872 + t873 + 0.03 * x[22];
+    let t911 = t823 + t824 + t872 + t873 + 0.03 * x[state::J11_DOT];
     let t912 = t831 + t832 + t839 + t840 + t864 + t878 + t879;
     let t913 = t831 + t832 + t839 + t840 + t864;
     let pr1779 = t23 * t909;
@@ -5260,36 +5402,36 @@ pub fn f_x(
     let pr3536 = t889 * t912;
     let pr1738 = t4_ * t904;
     let pr1551 = t4 * t906;
-    let pr70 = x[22] * t25;
-    let pr28 = x[22] * t31;
+    let pr70 = x[state::J11_DOT] * t25;
+    let pr28 = x[state::J11_DOT] * t31;
     let t914 = t8 * pr1779
         + (pr3559 - t847 * t898 + pr3536 - t901 * t913 + pr1738 + pr1551 + t910 * pr70
             - t870 * pr28);
-    let pr69 = x[22] * t22;
-    let t915 = u[11] + t885 + t888 + t890 - t851 * t911 + t870 * t913 - t870 * t912
-        - t851 * pr69;
+    let pr69 = x[state::J11_DOT] * t22;
+    let t915 = u[input::TAU_J12] + t885 + t888 + t890 - t851 * t911 + t870 * t913
+        - t870 * t912 - t851 * pr69;
     let pr1666 = t13_ * t914;
     let pr1597 = t13 * t915;
     let pr3288 = t851 * t901;
     let pr3356 = t870 * t910;
-    let pr23 = x[22] * t28;
+    let pr23 = x[state::J11_DOT] * t28;
     let pr3308 = t851 * pr23;
     let t916 = -1.0
         * (t885 + t888 + t890 + pr1666 + pr1597 + -0.3 * pr3288 + 0.3 * pr3356
             + 0.3 * pr3308);
-    let t917 = u[9] + t829 + t842 + t844 + t916;
-    let t918 = t796 + t797 + t891 + t892 + 0.03 * x[21];
+    let t917 = u[input::TAU_J10] + t829 + t842 + t844 + t916;
+    let t918 = t796 + t797 + t891 + t892 + 0.03 * x[state::J10_DOT];
     let t919 = t804 + t805 + t811 + t812 + t857 + t899 + t900;
     let t920 = t804 + t805 + t811 + t812 + t857;
     let pr3560 = t910 * t912;
     let pr841 = t4_ * t884;
     let pr808 = t4 * t887;
     let pr727 = t851 * pr4;
-    let pr76 = x[22] * t19;
+    let pr76 = x[state::J11_DOT] * t19;
     let t921 = pr3560 - t847 * t901 + pr841 + pr808 + -0.22499999999999998 * pr727
         + t889 * pr76;
     let pr1595 = t10 * t909;
-    let pr75 = x[22] * t12;
+    let pr75 = x[state::J11_DOT] * t12;
     let t922 = t8 * pr1595
         + (pr3375 + 0.15 * pr730 + t847 * t870 - t851 * t912 - pr3311 + t910 * pr28
             - t870 * pr75);
@@ -5299,38 +5441,38 @@ pub fn f_x(
     let pr3283 = t836 * t920;
     let pr833 = t13_ * t921;
     let pr827 = t13 * t922;
-    let pr79 = x[21] * t39;
-    let pr30 = x[21] * t44;
-    let pr31 = x[21] * t77;
-    let pr32 = x[21] * t78;
+    let pr79 = x[state::J10_DOT] * t39;
+    let pr30 = x[state::J10_DOT] * t44;
+    let pr31 = x[state::J10_DOT] * t77;
+    let pr32 = x[state::J10_DOT] * t78;
     let t924 = t30 * t37 * t917
-        + (u[10] + pr3276 + pr3282 - pr3283 + 0.3 * pr833 + 0.3 * pr827 + t820 * pr79
-            - t923 * pr30 + t836 * pr31 - t843 * pr32);
+        + (u[input::TAU_J11] + pr3276 + pr3282 - pr3283 + 0.3 * pr833 + 0.3 * pr827
+            + t820 * pr79 - t923 * pr30 + t836 * pr31 - t843 * pr32);
     let t925 = t36 * t924;
     let t926 = t13 * t914;
     let t927 = -t13_ * t915;
     let pr878 = t43 * t917;
     let pr3278 = t820 * pr30;
-    let pr80 = x[21] * t52;
-    let pr33 = x[21] * t81;
-    let pr34 = x[21] * t82;
+    let pr80 = x[state::J10_DOT] * t52;
+    let pr33 = x[state::J10_DOT] * t81;
+    let pr34 = x[state::J10_DOT] * t82;
     let t928 = t30 * pr878
         + (t828 * t850 - t918 * t923 + t841 * t920 - t843 * t919 + t926 + t927 + pr3278
             - t923 * pr80 + t836 * pr33 - t843 * pr34);
     let t929 = -t36_ * t928;
-    let pr73 = x[21] * t57;
-    let pr74 = x[21] * t60;
-    let pr87 = x[21] * t70;
-    let pr88 = x[21] * t75;
+    let pr73 = x[state::J10_DOT] * t57;
+    let pr74 = x[state::J10_DOT] * t60;
+    let pr87 = x[state::J10_DOT] * t70;
+    let pr88 = x[state::J10_DOT] * t75;
     let t930 = pr833 + pr827 + t836 * t923 - t820 * t841 + t820 * pr73 - t923 * pr74
         + t836 * pr87 - t843 * pr88;
     let pr312 = t32 * t917;
     let t931 = -1.0
         * (t793 * t801 + t808 * t813 - t808 * t814 + t925 + t929 + 0.3 * t30 * pr312
             + 0.3 * t930);
-    let t932 = u[8] + t931;
+    let t932 = u[input::TAU_J9] + t931;
     let t933 = t848 + t849;
-    let t934 = t771 + t772 + t821 + t822 + 0.03 * x[20];
+    let t934 = t771 + t772 + t821 + t822 + 0.03 * x[state::J9_DOT];
     let t935 = t778 + t779 + t781 + t782 + t830 + t837 + t838;
     let t936 = t778 + t779 + t781 + t782 + t830;
     let t937 = t36_ * t924;
@@ -5338,10 +5480,10 @@ pub fn f_x(
     let pr636 = t121 * t932;
     let pr3589 = t933 * t934;
     let pr3272 = t814 * t935;
-    let pr40 = x[20] * t122;
-    let pr95 = x[20] * t126;
-    let pr45 = x[20] * t145;
-    let pr46 = x[20] * t146;
+    let pr40 = x[state::J9_DOT] * t122;
+    let pr95 = x[state::J9_DOT] * t126;
+    let pr45 = x[state::J9_DOT] * t145;
+    let pr46 = x[state::J9_DOT] * t146;
     let t939 = t62 * pr636
         + (pr3589 - t801 * t817 + pr3272 - t813 * t936 + t937 + t938 - t793 * pr40
             + t933 * pr95 - t808 * pr45 + t814 * pr46);
@@ -5349,8 +5491,8 @@ pub fn f_x(
     let t941 = -pr1737;
     let pr3277 = t820 * t919;
     let pr3281 = t836 * t850;
-    let pr89 = x[21] * t92;
-    let pr37 = x[21] * t94;
+    let pr89 = x[state::J10_DOT] * t92;
+    let pr37 = x[state::J10_DOT] * t94;
     let pr892 = t69 * t917;
     let t942 = t940 + pr3288 + pr3277 - pr3281 - pr3356 + t941 - pr3308 + -0.75 * pr1093
         + t820 * pr31 - t923 * pr33 + t836 * pr89 - t843 * pr37 + t30 * pr892;
@@ -5360,26 +5502,26 @@ pub fn f_x(
     let t944 = -pr1667;
     let pr893 = t74 * t917;
     let pr3284 = t836 * pr37;
-    let pr90 = x[21] * t100;
+    let pr90 = x[state::J10_DOT] * t100;
     let t945 = t30 * pr893
         + (t841 * t850 - t919 * t923 + t943 + t944 + t820 * pr32 - t923 * pr34 + pr3284
             - t843 * pr90);
     let pr634 = t114 * t932;
     let pr1808 = t36 * t942;
     let pr1890 = t36_ * t945;
-    let pr94 = x[20] * t116;
+    let pr94 = x[state::J9_DOT] * t116;
     let pr3591 = t933 * pr40;
-    let pr43 = x[20] * t142;
-    let pr44 = x[20] * t143;
+    let pr43 = x[state::J9_DOT] * t142;
+    let pr44 = x[state::J9_DOT] * t143;
     let t946 = t62 * pr634
-        + (u[9] - t793 * t934 + t808 * t936 - t808 * t935 + -0.3 * pr1808 + 0.3 * pr1890
-            - t793 * pr94 + pr3591 - t808 * pr43 + t814 * pr44);
+        + (u[input::TAU_J10] - t793 * t934 + t808 * t936 - t808 * t935 + -0.3 * pr1808
+            + 0.3 * pr1890 - t793 * pr94 + pr3591 - t808 * pr43 + t814 * pr44);
     let t947 = pr1808;
     let t948 = -pr1890;
-    let pr84 = x[20] * t135;
-    let pr85 = x[20] * t138;
-    let pr101 = x[20] * t150;
-    let pr102 = x[20] * t153;
+    let pr84 = x[state::J9_DOT] * t135;
+    let pr85 = x[state::J9_DOT] * t138;
+    let pr101 = x[state::J9_DOT] * t150;
+    let pr102 = x[state::J9_DOT] * t153;
     let t949 = t947 + t793 * t813 - t808 * t933 + t948 - t793 * pr84 + t933 * pr85
         - t808 * pr101 + t814 * pr102;
     let pr1975 = t3_ * t939;
@@ -5388,20 +5530,20 @@ pub fn f_x(
     let t950 = -1.0
         * (-t768 * t776 + t783 * t786 - t786 * t789 + pr1975 + pr1470
             + -0.3 * t62 * pr195 + -0.3 * t949);
-    let t951 = u[7] + t950;
-    let t952 = t744 + t745 + t794 + t795 + 0.03 * x[19];
+    let t951 = u[input::TAU_J8] + t950;
+    let t952 = t744 + t745 + t794 + t795 + 0.03 * x[state::J8_DOT];
     let t953 = t752 + t753 + t759 + t760 + t803 + t809 + t810;
     let t954 = t752 + t753 + t759 + t760 + t803;
     let pr631 = t87 * t932;
     let pr3590 = t933 * t935;
     let pr868 = t36_ * t942;
     let pr857 = t36 * t945;
-    let pr48 = x[20] * t88;
-    let pr100 = x[20] * t103;
+    let pr48 = x[state::J9_DOT] * t88;
+    let pr100 = x[state::J9_DOT] * t103;
     let t955 = t62 * pr631
         + (pr3590 - t813 * t817 + pr868 + pr857 - t793 * pr44 + t933 * pr46 - t808 * pr48
             + t814 * pr100);
-    let pr99 = x[20] * t67;
+    let pr99 = x[state::J9_DOT] * t67;
     let pr3273 = t814 * pr48;
     let t956 = t62 * t65 * t932
         + (t930 + t30 * pr312 + t808 * t817 - t793 * t935 - t793 * pr43 + t933 * pr45
@@ -5413,13 +5555,13 @@ pub fn f_x(
     let pr3264 = t786 * t954;
     let pr882 = t3_ * t955;
     let pr796 = t3 * t956;
-    let pr36 = x[19] * t768;
-    let pr52 = x[19] * t957;
-    let pr39 = x[19] * t786;
-    let pr51 = x[19] * t783;
+    let pr36 = x[state::J8_DOT] * t768;
+    let pr52 = x[state::J8_DOT] * t957;
+    let pr39 = x[state::J8_DOT] * t786;
+    let pr51 = x[state::J8_DOT] * t783;
     let t958 = t141 * pr469
-        + (u[8] + pr3259 + pr3263 - pr3264 + 0.3 * pr882 + 0.3 * pr796 + t161 * pr36
-            - t171 * pr52 + t213 * pr39 - t216 * pr51);
+        + (u[input::TAU_J9] + pr3259 + pr3263 - pr3264 + 0.3 * pr882 + 0.3 * pr796
+            + t161 * pr36 - t171 * pr52 + t213 * pr39 - t216 * pr51);
     let t959 = t158 * t958;
     let pr482 = t170 * t951;
     let pr1469 = t3 * t939;
@@ -5435,9 +5577,9 @@ pub fn f_x(
     let t963 = -1.0
         * (t741 * t749 + t756 * t761 - t756 * t762 + t959 + t961 + 0.3 * t141 * pr149
             + 0.3 * t962);
-    let t964 = u[6] + t963;
+    let t964 = u[input::TAU_J7] + t963;
     let t965 = t790 + t791;
-    let t966 = t719 + t720 + t769 + t770 + 0.03 * x[18];
+    let t966 = t719 + t720 + t769 + t770 + 0.03 * x[state::J7_DOT];
     let t967 = t726 + t727 + t729 + t730 + t777 + t787 + t788;
     let t968 = t726 + t727 + t729 + t730 + t777;
     let t969 = t158_ * t958;
@@ -5445,10 +5587,10 @@ pub fn f_x(
     let pr332 = t266 * t964;
     let pr3603 = t965 * t966;
     let pr3258 = t762 * t967;
-    let pr35 = x[18] * t741;
-    let pr22 = x[18] * t965;
-    let pr38 = x[18] * t756;
-    let pr27 = x[18] * t762;
+    let pr35 = x[state::J7_DOT] * t741;
+    let pr22 = x[state::J7_DOT] * t965;
+    let pr38 = x[state::J7_DOT] * t756;
+    let pr27 = x[state::J7_DOT] * t762;
     let t971 = t189 * pr332
         + (pr3603 - t749 * t765 + pr3258 - t761 * t968 + t969 + t970 - t267 * pr35
             + t271 * pr22 - t290 * pr38 + t291 * pr27);
@@ -5472,8 +5614,8 @@ pub fn f_x(
     let pr2200 = t158_ * t975;
     let pr2398 = t267 * pr22;
     let t976 = t189 * pr330
-        + (u[7] - t741 * t966 + t756 * t968 - t756 * t967 + -0.3 * pr2112 + 0.3 * pr2200
-            - t261 * pr35 + pr2398 - t287 * pr38 + t288 * pr27);
+        + (u[input::TAU_J8] - t741 * t966 + t756 * t968 - t756 * t967 + -0.3 * pr2112
+            + 0.3 * pr2200 - t261 * pr35 + pr2398 - t287 * pr38 + t288 * pr27);
     let t977 = pr2112;
     let t978 = -pr2200;
     let t979 = t977 + t741 * t761 - t756 * t965 + t978 - t280 * pr35 + t283 * pr22
@@ -5484,8 +5626,8 @@ pub fn f_x(
     let t980 = -1.0
         * (-t716 * t724 + t731 * t734 - t734 * t737 + pr2300 + pr1378
             + -0.3 * t189 * pr121 + -0.3 * t979);
-    let t981 = u[5] + t980;
-    let t982 = t692 + t693 + t742 + t743 + 0.03 * x[17];
+    let t981 = u[input::TAU_J6] + t980;
+    let t982 = t692 + t693 + t742 + t743 + 0.03 * x[state::J6_DOT];
     let t983 = t700 + t701 + t707 + t708 + t751 + t757 + t758;
     let t984 = t700 + t701 + t707 + t708 + t751;
     let pr327 = t229 * t964;
@@ -5507,13 +5649,13 @@ pub fn f_x(
     let pr3256 = t734 * t984;
     let pr950 = t2_ * t985;
     let pr780 = t2 * t986;
-    let pr17 = x[17] * t716;
-    let pr26 = x[17] * t987;
-    let pr19 = x[17] * t734;
-    let pr25 = x[17] * t731;
+    let pr17 = x[state::J6_DOT] * t716;
+    let pr26 = x[state::J6_DOT] * t987;
+    let pr19 = x[state::J6_DOT] * t734;
+    let pr25 = x[state::J6_DOT] * t731;
     let t988 = t286 * pr238
-        + (u[6] + pr3251 + pr3255 - pr3256 + 0.3 * pr950 + 0.3 * pr780 + t306 * pr17
-            - t316 * pr26 + t358 * pr19 - t361 * pr25);
+        + (u[input::TAU_J7] + pr3251 + pr3255 - pr3256 + 0.3 * pr950 + 0.3 * pr780
+            + t306 * pr17 - t316 * pr26 + t358 * pr19 - t361 * pr25);
     let t989 = t303 * t988;
     let pr242 = t315 * t981;
     let pr1377 = t2 * t971;
@@ -5529,9 +5671,9 @@ pub fn f_x(
     let t993 = -1.0
         * (t689 * t697 + t704 * t709 - t704 * t710 + t989 + t991 + 0.3 * t286 * pr113
             + 0.3 * t992);
-    let t994 = u[4] + t993;
+    let t994 = u[input::TAU_J5] + t993;
     let t995 = t738 + t739;
-    let t996 = t668 + t669 + t717 + t718 + 0.03 * x[16];
+    let t996 = t668 + t669 + t717 + t718 + 0.03 * x[state::J5_DOT];
     let t997 = t674 + t675 + t677 + t678 + t725 + t735 + t736;
     let t998 = t674 + t675 + t677 + t678 + t725;
     let t999 = t303_ * t988;
@@ -5539,10 +5681,10 @@ pub fn f_x(
     let pr209 = t411 * t994;
     let pr3618 = t995 * t996;
     let pr3250 = t710 * t997;
-    let pr16 = x[16] * t689;
-    let pr11 = x[16] * t995;
-    let pr18 = x[16] * t704;
-    let pr14 = x[16] * t710;
+    let pr16 = x[state::J5_DOT] * t689;
+    let pr11 = x[state::J5_DOT] * t995;
+    let pr18 = x[state::J5_DOT] * t704;
+    let pr14 = x[state::J5_DOT] * t710;
     let t1001 = t334 * pr209
         + (pr3618 - t697 * t713 + pr3250 - t709 * t998 + t999 + t1000 - t412 * pr16
             + t416 * pr11 - t435 * pr18 + t436 * pr14);
@@ -5566,8 +5708,8 @@ pub fn f_x(
     let pr2546 = t303_ * t1005;
     let pr2765 = t412 * pr11;
     let t1006 = t334 * pr207
-        + (u[5] - t689 * t996 + t704 * t998 - t704 * t997 + -0.3 * pr2452 + 0.3 * pr2546
-            - t406 * pr16 + pr2765 - t432 * pr18 + t433 * pr14);
+        + (u[input::TAU_J6] - t689 * t996 + t704 * t998 - t704 * t997 + -0.3 * pr2452
+            + 0.3 * pr2546 - t406 * pr16 + pr2765 - t432 * pr18 + t433 * pr14);
     let t1007 = pr2452;
     let t1008 = -pr2546;
     let t1009 = t1007 + t689 * t709 - t704 * t995 + t1008 - t425 * pr16 + t428 * pr11
@@ -5578,8 +5720,8 @@ pub fn f_x(
     let t1010 = -1.0
         * (-t666 * t672 + t679 * t682 - t682 * t685 + pr2657 + pr1277
             + -0.3 * t334 * pr105 + -0.3 * t1009);
-    let t1011 = u[3] + t1010;
-    let t1012 = t655 + t656 + t690 + t691 + 0.03 * x[15];
+    let t1011 = u[input::TAU_J4] + t1010;
+    let t1012 = t655 + t656 + t690 + t691 + 0.03 * x[state::J4_DOT];
     let t1013 = t658 + t660 + t699 + t705 + t706;
     let t1014 = t658 + t660 + t699;
     let pr204 = t374 * t994;
@@ -5601,13 +5743,13 @@ pub fn f_x(
     let pr3248 = t682 * t1014;
     let pr1032 = t1_ * t1015;
     let pr758 = t1 * t1016;
-    let pr5 = x[15] * t666;
-    let pr13 = x[15] * t1017;
-    let pr7 = x[15] * t682;
-    let pr12 = x[15] * t679;
+    let pr5 = x[state::J4_DOT] * t666;
+    let pr13 = x[state::J4_DOT] * t1017;
+    let pr7 = x[state::J4_DOT] * t682;
+    let pr12 = x[state::J4_DOT] * t679;
     let t1018 = t431 * pr184
-        + (u[4] + pr3243 + pr3247 - pr3248 + 0.3 * pr1032 + 0.3 * pr758 + t451 * pr5
-            - t461 * pr13 + t503 * pr7 - t506 * pr12);
+        + (u[input::TAU_J5] + pr3243 + pr3247 - pr3248 + 0.3 * pr1032 + 0.3 * pr758
+            + t451 * pr5 - t461 * pr13 + t503 * pr7 - t506 * pr12);
     let t1019 = t448 * t1018;
     let pr187 = t460 * t1011;
     let pr1276 = t1 * t1001;
@@ -5623,7 +5765,7 @@ pub fn f_x(
     let t1023 = -1.0
         * (t654 * t657 + t0_ * t659 * t661 - t0 * t0_ * t662 + t1019 + t1021
             + 0.3 * t431 * pr92 + 0.3 * t1022);
-    let t1024 = u[2] + t1023;
+    let t1024 = u[input::TAU_J3] + t1023;
     let t1025 = t686 + t687;
     let t1026 = t673 + t683 + t684;
     let pr189 = t486 * t1011;
@@ -5641,15 +5783,15 @@ pub fn f_x(
     let t1030 = t431 * pr190
         + (t685 * t688 - t1013 * t1017 + t1028 + t1029 + t506 * pr5 - t514 * pr13
             + pr3162 - t536 * pr12);
-    let pr0 = x[14] * t659;
+    let pr0 = x[state::J3_DOT] * t659;
     let pr10 = t0_ * pr0;
     let t1031 = -t520 * pr10;
     let pr160 = t519 * t1024;
     let pr3628 = t1025 * t1026;
     let pr1087 = t448_ * t1027;
     let pr1082 = t448 * t1030;
-    let pr15 = x[14] * t654;
-    let pr8 = x[14] * t1025;
+    let pr15 = x[state::J3_DOT] * t654;
+    let pr8 = x[state::J3_DOT] * t1025;
     let pr9 = t0 * pr0;
     let t1032 = t479 * pr160
         + (pr3628 - t661 * t663 + pr1087 + pr1082 - t581 * pr15 + t584 * pr8 + t1031
@@ -5662,29 +5804,29 @@ pub fn f_x(
         + (t1022 + t431 * pr92 + t1034 - t654 * t1026 - t580 * pr15 + t583 * pr8
             - t484 * pr10 + pr3161);
     let t1036 = 0.3 * t0 * t1035;
-    let pr29 = x[13] * pr2;
+    let pr29 = x[state::J2_DOT] * pr2;
     let t1037 = -t604 * pr29;
     let t1038 = 0.03 * pr2;
-    let t1039 = t1038 + 0.045 * x[12];
+    let t1039 = t1038 + 0.045 * x[state::J1_DOT];
     let t1040 = -t1039 * pr3;
-    let t1041 = t667 + t1038 + 0.03 * x[14];
+    let t1041 = t667 + t1038 + 0.03 * x[state::J3_DOT];
     let t1042 = t448_ * t1018;
     let t1043 = t448 * t1020;
     let pr165 = t559 * t1024;
     let pr3629 = t1025 * t1041;
     let pr3630 = t1026 * pr59;
     let t1044 = t479 * pr165
-        + (pr3629 - t657 * t663 + pr3630 + 0.3 * x[13] * t661 + t1042 + t1043
+        + (pr3629 - t657 * t663 + pr3630 + 0.3 * x[state::J2_DOT] * t661 + t1042 + t1043
             - t560 * pr15 + t564 * pr8 - t583 * pr10 + t584 * pr9);
     let t1045 = -t0_ * t1044;
-    let t1046 = -0.3 * x[13] * t0_ * t659;
+    let t1046 = -0.3 * x[state::J2_DOT] * t0_ * t659;
     let t1047 = -t0_ * t659 * t1026;
     let pr163 = t552 * t1024;
     let pr2819 = t448 * t1027;
     let pr2935 = t448_ * t1030;
     let pr3186 = t560 * pr8;
     let t1048 = t479 * pr163
-        + (u[3] - t654 * t1041 + t1046 + t1047 + -0.3 * pr2819 + 0.3 * pr2935
+        + (u[input::TAU_J4] - t654 * t1041 + t1046 + t1047 + -0.3 * pr2819 + 0.3 * pr2935
             - t554 * pr15 + pr3186 - t580 * pr10 + t581 * pr9);
     let t1049 = -t0 * t1048;
     let pr166 = t572 * t1024;
@@ -5694,20 +5836,22 @@ pub fn f_x(
     let t1053 = 0.3
         * (t1051 + t654 * t661 - t0_ * t659 * t1025 + t1052 - t573 * pr15 + t576 * pr8
             - t588 * pr10 + t591 * pr9);
-    let t1054 = u[1] + t1040 + t1045 + t1049 + t1050 + t1053;
-    let pr21 = x[13] * pr3;
+    let t1054 = u[input::TAU_J2] + t1040 + t1045 + t1049 + t1050 + t1053;
+    let pr21 = x[state::J2_DOT] * pr3;
     let pr130 = t592 * t1054;
-    let t1055 = u[2] + t1033 + t1036 + -0.03 * pr21 - t594 * pr21 + t1037 + t579 * pr130;
+    let t1055 = u[input::TAU_J3] + t1033 + t1036 + -0.03 * pr21 - t594 * pr21 + t1037
+        + t579 * pr130;
     let t1056 = -0.03 * pr29;
     let pr135 = t603 * t1054;
     let pr1175 = t0 * t1044;
     let pr3069 = t0_ * t1048;
     let pr3218 = t604 * pr21;
     let t1057 = t579 * pr135
-        + (x[13] * t1039 + t1056 + -0.045 * x[12] * x[13] + pr1175 - pr3069 - pr3218
+        + (x[state::J2_DOT] * t1039 + t1056
+            + -0.045 * x[state::J1_DOT] * x[state::J2_DOT] + pr1175 - pr3069 - pr3218
             - t610 * pr29);
     let pr138 = t614 * t1054;
-    let t1058 = u[0]
+    let t1058 = u[input::TAU_J1]
         - (-0.045 * pr21 + t1033 + t1036 + t542 * t1055 - t542_ * t1057
             + -0.3 * t615 * pr21 + -0.3 * t618 * pr29 + 0.3 * t579 * pr138)
         + 9.81 * t623_ * t622 + -9.81 * t623 * t652;
@@ -5897,7 +6041,7 @@ pub fn f_x(
     let t1203 = pr1739;
     let t1204 = t1200 + t1201 + t1202 + t1203;
     let t1205 = t1202 + t1203;
-    let pr1150 = x[23] * t1196;
+    let pr1150 = x[state::J12_DOT] * t1196;
     let pr3434 = t877 * t1186;
     let pr3313 = t852 * t1199;
     let pr3454 = t882 * t1196;
@@ -5910,7 +6054,7 @@ pub fn f_x(
     let pr1553 = t4 * t1206;
     let t1207 = -0.3 * pr1553;
     let t1208 = pr810 + t4_ * t1185;
-    let t1209 = -x[23] * t1205 + t882 * t1193 + t863 * t1204 - t886 * t1192
+    let t1209 = -x[state::J12_DOT] * t1205 + t882 * t1193 + t863 * t1204 - t886 * t1192
         - t860 * t1208;
     let pr1740 = t4_ * t1209;
     let t1210 = 0.3 * pr1740;
@@ -5927,7 +6071,7 @@ pub fn f_x(
     let t1220 = t1189 + t1191 + t1218 + t1219;
     let t1221 = t1215 + t1216 + -0.15 * pr1552 + -0.15 * pr1739;
     let t1222 = t1187 + t1188 + t1189 + t1191;
-    let pr731 = x[23] * t1186;
+    let pr731 = x[state::J12_DOT] * t1186;
     let t1223 = 0.03 * pr731 + t902 * t1186 + t852 * t1221 + t871 * t1192 + t860 * t1196
         - t903 * t1196 - t871 * t1222;
     let t1224 = t877 * t1193 + t863 * t1199 - t902 * t1208 - t886 * t1221 + t903 * t1204
@@ -6015,22 +6159,23 @@ pub fn f_x(
             - t793 * t1243 - t1144 * pr43 + t1184 * pr45 - t1153 * pr99 + t1159 * pr48);
     let pr1981 = t3_ * t1254;
     let pr1475 = t3 * t1255;
-    let pr65 = x[19] * t171;
+    let pr65 = x[state::J8_DOT] * t171;
     let t1256 = -t141 * t159 * t1250
         + (t952 * t1127 + t768 * t1251 + t953 * t1139 + t786 * t1252 - t954 * t1139
-            - t786 * t1253 + 0.3 * pr1981 + 0.3 * pr1475 + x[19] * t161 * t1127
-            - t1160 * pr65 + x[19] * t213 * t1139 - x[19] * t216 * t1138);
-    let pr118 = x[19] * t179;
-    let pr64 = x[19] * t221;
-    let pr66 = x[19] * t224;
+            - t786 * t1253 + 0.3 * pr1981 + 0.3 * pr1475
+            + x[state::J8_DOT] * t161 * t1127 - t1160 * pr65
+            + x[state::J8_DOT] * t213 * t1139 - x[state::J8_DOT] * t216 * t1138);
+    let pr118 = x[state::J8_DOT] * t179;
+    let pr64 = x[state::J8_DOT] * t221;
+    let pr66 = x[state::J8_DOT] * t224;
     let t1257 = -t141 * t170 * t1250
         + (t792 * t1132 + t776 * t1143 - t957 * t1251 - t952 * t1160 + t954 * t1142
             + t789 * t1253 - t953 * t1138 - t783 * t1252 + t3 * t1245 - t3_ * t1248
             + t1127 * pr65 - t1160 * pr118 + t1139 * pr64 - t1138 * pr66);
-    let pr119 = x[19] * t187;
+    let pr119 = x[state::J8_DOT] * t187;
     let t1258 = pr1981 + pr1475 + t957 * t1139 + t786 * t1160 - t789 * t1127
-        - t768 * t1142 + x[19] * t184 * t1127 - t1160 * pr119 + x[19] * t197 * t1139
-        - x[19] * t210 * t1138;
+        - t768 * t1142 + x[state::J8_DOT] * t184 * t1127 - t1160 * pr119
+        + x[state::J8_DOT] * t197 * t1139 - x[state::J8_DOT] * t210 * t1138;
     let pr2084 = t154 * t1250;
     let t1259 = t749 * t1110 + t741 * t1115 + t761 * t1119 + t756 * t1124 - t762 * t1119
         - t756 * t1125 + t158 * t1256 - t158_ * t1257 + -0.3 * t141 * pr2084
@@ -6038,22 +6183,22 @@ pub fn f_x(
     let t1260 = t1095 + t1096 + t1128 + t1129;
     let t1261 = t1099 + t1100 + t1102 + t1103 + t1140 + t1141;
     let t1262 = t1099 + t1100 + t1102 + t1103;
-    let pr217 = x[18] * t1110;
-    let pr276 = x[18] * t1143;
-    let pr274 = x[18] * t1119;
-    let pr275 = x[18] * t1125;
+    let pr217 = x[state::J7_DOT] * t1110;
+    let pr276 = x[state::J7_DOT] * t1143;
+    let pr274 = x[state::J7_DOT] * t1119;
+    let pr275 = x[state::J7_DOT] * t1125;
     let t1263 = -t189 * t266 * t1259
         + (t966 * t1143 + t965 * t1260 - t765 * t1115 - t749 * t1126 + t967 * t1125
             + t762 * t1261 - t968 * t1124 - t761 * t1262 + t158_ * t1256 + t158 * t1257
             - t267 * pr217 + t271 * pr276 - t290 * pr274 + t291 * pr275);
     let t1264 = -t141 * t196 * t1250
         + (t1249 - t62 * pr2061 + t953 * t1127 + t768 * t1252 - t792 * t1139
-            - t786 * t1143 + x[19] * t213 * t1127 - t1160 * pr64 + x[19] * t236 * t1139
-            - x[19] * t239 * t1138);
+            - t786 * t1143 + x[state::J8_DOT] * t213 * t1127 - t1160 * pr64
+            + x[state::J8_DOT] * t236 * t1139 - x[state::J8_DOT] * t239 * t1138);
     let t1265 = -t141 * t209 * t1250
         + (t792 * t1142 + t789 * t1143 - t957 * t1252 - t953 * t1160 + t3 * t1254
-            - t3_ * t1255 + x[19] * t216 * t1127 - t1160 * pr66 + x[19] * t239 * t1139
-            - x[19] * t245 * t1138);
+            - t3_ * t1255 + x[state::J8_DOT] * t216 * t1127 - t1160 * pr66
+            + x[state::J8_DOT] * t239 * t1139 - x[state::J8_DOT] * t245 * t1138);
     let pr2116 = t158 * t1264;
     let pr2204 = t158_ * t1265;
     let t1266 = -t189 * t259 * t1259
@@ -6076,24 +6221,25 @@ pub fn f_x(
             - t741 * t1261 - t287 * pr217 + t290 * pr276 - t194 * pr274 + t230 * pr275);
     let pr2306 = t2_ * t1272;
     let pr1383 = t2 * t1273;
-    let pr98 = x[17] * t316;
-    let pr110 = x[17] * t358;
+    let pr98 = x[state::J6_DOT] * t316;
+    let pr110 = x[state::J6_DOT] * t358;
     let t1274 = -t286 * t304 * t1268
         + (t982 * t1092 + t716 * t1269 + t983 * t1105 + t734 * t1270 - t984 * t1105
-            - t734 * t1271 + 0.3 * pr2306 + 0.3 * pr1383 + x[17] * t306 * t1092
-            - t1126 * pr98 + t1105 * pr110 - x[17] * t361 * t1104);
-    let pr191 = x[17] * t324;
-    let pr93 = x[17] * t366;
-    let pr107 = x[17] * t369;
+            - t734 * t1271 + 0.3 * pr2306 + 0.3 * pr1383
+            + x[state::J6_DOT] * t306 * t1092 - t1126 * pr98 + t1105 * pr110
+            - x[state::J6_DOT] * t361 * t1104);
+    let pr191 = x[state::J6_DOT] * t324;
+    let pr93 = x[state::J6_DOT] * t366;
+    let pr107 = x[state::J6_DOT] * t369;
     let t1275 = -t286 * t315 * t1268
         + (t740 * t1097 + t724 * t1109 - t987 * t1269 - t982 * t1126 + t984 * t1108
             + t737 * t1271 - t983 * t1104 - t731 * t1270 + t2 * t1263 - t2_ * t1266
             + t1092 * pr98 - t1126 * pr191 + t1105 * pr93 - t1104 * pr107);
-    let pr192 = x[17] * t332;
-    let pr169 = x[17] * t342;
+    let pr192 = x[state::J6_DOT] * t332;
+    let pr169 = x[state::J6_DOT] * t342;
     let t1276 = pr2306 + pr1383 + t987 * t1105 + t734 * t1126 - t737 * t1092
-        - t716 * t1108 + x[17] * t329 * t1092 - t1126 * pr192 + t1105 * pr169
-        - x[17] * t355 * t1104;
+        - t716 * t1108 + x[state::J6_DOT] * t329 * t1092 - t1126 * pr192 + t1105 * pr169
+        - x[state::J6_DOT] * t355 * t1104;
     let pr2424 = t299 * t1268;
     let t1277 = t697 * t1074 + t689 * t1079 + t709 * t1084 + t704 * t1089 - t710 * t1084
         - t704 * t1090 + t303 * t1274 - t303_ * t1275 + -0.3 * t286 * pr2424
@@ -6101,24 +6247,24 @@ pub fn f_x(
     let t1278 = t1065 + t1066 + t1093 + t1094;
     let t1279 = t1098 + t1069 + t1070 + t1106 + t1107;
     let t1280 = t1098 + t1069 + t1070;
-    let pr213 = x[16] * t1074;
-    let pr260 = x[16] * t1109;
-    let pr258 = x[16] * t1084;
-    let pr259 = x[16] * t1090;
+    let pr213 = x[state::J5_DOT] * t1074;
+    let pr260 = x[state::J5_DOT] * t1109;
+    let pr258 = x[state::J5_DOT] * t1084;
+    let pr259 = x[state::J5_DOT] * t1090;
     let t1281 = -t334 * t411 * t1277
         + (t996 * t1109 + t995 * t1278 - t713 * t1079 - t697 * t1091 + t997 * t1090
             + t710 * t1279 - t998 * t1089 - t709 * t1280 + t303_ * t1274 + t303 * t1275
             - t412 * pr213 + t416 * pr260 - t435 * pr258 + t436 * pr259);
-    let pr170 = x[17] * t381;
-    let pr111 = x[17] * t384;
+    let pr170 = x[state::J6_DOT] * t381;
+    let pr111 = x[state::J6_DOT] * t384;
     let t1282 = -t286 * t341 * t1268
         + (t1267 - t189 * pr2399 + t983 * t1092 + t716 * t1270 - t740 * t1105
             - t734 * t1109 + t1092 * pr110 - t1126 * pr93 + t1105 * pr170
             - t1104 * pr111);
     let t1283 = -t286 * t354 * t1268
         + (t740 * t1108 + t737 * t1109 - t987 * t1270 - t983 * t1126 + t2 * t1272
-            - t2_ * t1273 + x[17] * t361 * t1092 - t1126 * pr107 + t1105 * pr111
-            - x[17] * t390 * t1104);
+            - t2_ * t1273 + x[state::J6_DOT] * t361 * t1092 - t1126 * pr107
+            + t1105 * pr111 - x[state::J6_DOT] * t390 * t1104);
     let pr2456 = t303 * t1282;
     let pr2550 = t303_ * t1283;
     let t1284 = -t334 * t404 * t1277
@@ -6141,25 +6287,25 @@ pub fn f_x(
             - t689 * t1279 - t432 * pr213 + t435 * pr260 - t339 * pr258 + t375 * pr259);
     let pr2663 = t1_ * t1290;
     let pr1282 = t1 * t1291;
-    let pr256 = x[15] * t451;
-    let pr123 = x[15] * t461;
-    let pr124 = x[15] * t503;
-    let pr141 = x[15] * t506;
+    let pr256 = x[state::J4_DOT] * t451;
+    let pr123 = x[state::J4_DOT] * t461;
+    let pr124 = x[state::J4_DOT] * t503;
+    let pr141 = x[state::J4_DOT] * t506;
     let t1292 = -t431 * t449 * t1286
         + (t1012 * t1063 + t666 * t1287 + t1013 * t1072 + t682 * t1288 - t1014 * t1072
             - t682 * t1289 + 0.3 * pr2663 + 0.3 * pr1282 + t1063 * pr256 - t1091 * pr123
             + t1072 * pr124 - t1071 * pr141);
-    let pr353 = x[15] * t469;
-    let pr142 = x[15] * t511;
-    let pr167 = x[15] * t514;
+    let pr353 = x[state::J4_DOT] * t469;
+    let pr142 = x[state::J4_DOT] * t511;
+    let pr167 = x[state::J4_DOT] * t514;
     let t1293 = -t431 * t460 * t1286
         + (t688 * t1068 + t672 * pr78 - t1017 * t1287 - t1012 * t1091 + t1014 * t1073
             + t685 * t1289 - t1013 * t1071 - t679 * t1288 + t1 * t1281 - t1_ * t1284
             + t1063 * pr123 - t1091 * pr353 + t1072 * pr142 - t1071 * pr167);
-    let pr212 = x[15] * t474;
-    let pr257 = x[15] * t477;
-    let pr354 = x[15] * t487;
-    let pr534 = x[15] * t500;
+    let pr212 = x[state::J4_DOT] * t474;
+    let pr257 = x[state::J4_DOT] * t477;
+    let pr354 = x[state::J4_DOT] * t487;
+    let pr534 = x[state::J4_DOT] * t500;
     let t1294 = pr2663 + pr1282 + t1017 * t1072 + t682 * t1091 - t685 * t1063
         - t666 * t1073 + t1063 * pr212 - t1091 * pr257 + t1072 * pr354 - t1071 * pr534;
     let pr3242 = t654 * pr78;
@@ -6167,20 +6313,20 @@ pub fn f_x(
     let t1295 = -t657 * pr143 + 0.03 * pr3242 + -0.3 * t661 * pr122 + t0_ * t659 * t1062
         + 0.6 * pr59 * pr122 + t448 * t1292 - t448_ * t1293 + -0.3 * t431 * pr2791
         + 0.3 * t1294;
-    let pr355 = x[15] * t527;
-    let pr168 = x[15] * t530;
+    let pr355 = x[state::J4_DOT] * t527;
+    let pr168 = x[state::J4_DOT] * t530;
     let t1296 = -t431 * t486 * t1286
         + (t1285 - t334 * pr2766 + t1013 * t1063 + t666 * t1288 - t688 * t1072
             - t682 * pr78 + t1063 * pr124 - t1091 * pr142 + t1072 * pr355
             - t1071 * pr168);
-    let pr535 = x[15] * t536;
+    let pr535 = x[state::J4_DOT] * t536;
     let t1297 = -t431 * t499 * t1286
         + (t688 * t1073 + t685 * pr78 - t1017 * t1288 - t1013 * t1091 + t1 * t1290
             - t1_ * t1291 + t1063 * pr141 - t1091 * pr167 + t1072 * pr168
             - t1071 * pr535);
-    let pr47 = x[14] * t0;
+    let pr47 = x[state::J3_DOT] * t0;
     let pr254 = pr2 * pr47;
-    let pr50 = x[14] * t0_;
+    let pr50 = x[state::J3_DOT] * t0_;
     let pr350 = pr2 * pr50;
     let pr352 = pr3 * pr50;
     let pr351 = pr3 * pr47;
@@ -6195,12 +6341,12 @@ pub fn f_x(
                 + 0.15 * pr3242 + t580 * pr254 + t583 * pr350 + 0.3 * t484 * pr352
                 + -0.3 * t520 * pr351));
     let t1300 = -t1039 * pr2;
-    let t1301 = 0.03 * (x[12] * x[12]) * (t542_ * t542_);
+    let t1301 = 0.03 * (x[state::J1_DOT] * x[state::J1_DOT]) * (t542_ * t542_);
     let t1302 = -0.03 * pr3;
     let t1303 = t1064 + t1302;
     let t1304 = -t479 * t559 * t1295
         + (t1041 * pr78 + t1025 * t1303 + -0.03 * t663 * pr78 + t657 * pr3
-            + -0.3 * t1026 * pr193 + -0.15 * pr59 * pr78 + 0.3 * x[13] * t1062
+            + -0.3 * t1026 * pr193 + -0.15 * pr59 * pr78 + 0.3 * x[state::J2_DOT] * t1062
             + t448_ * t1292 + t448 * t1293 + t560 * pr254 + t564 * pr350
             + 0.3 * t583 * pr352 + -0.3 * t584 * pr351);
     let t1305 = -t0_ * t1304;
@@ -6268,12 +6414,12 @@ pub fn f_x(
         + 0.09 * t1318 * pr3229 + -0.18 * t579 * pr3219;
     let t1332 = 0.3 * t0 * t1032;
     let t1333 = 0.03 * pr193;
-    let t1334 = -0.03 * x[13] * t0_;
+    let t1334 = -0.03 * x[state::J2_DOT] * t0_;
     let t1335 = t1333 + t1334;
     let pr68 = t448_ * t1025;
     let t1336 = 0.03 * pr68;
     let t1337 = -0.15 * t0_ * t659 + t1336;
-    let t1338 = 0.3 * x[13] * t0_;
+    let t1338 = 0.3 * x[state::J2_DOT] * t0_;
     let t1339 = t1061 + t1338;
     let pr2823 = t448 * t1339;
     let t1340 = pr2823;
@@ -6282,10 +6428,10 @@ pub fn f_x(
     let t1342 = t1340 + t1341;
     let t1343 = -t448_ * t1339 + t448 * pr59;
     let t1344 = -0.15 * pr193;
-    let t1345 = 0.15 * x[13] * t0_;
+    let t1345 = 0.15 * x[state::J2_DOT] * t0_;
     let t1346 = t1340 + t1341 + t1344 + t1345;
     let t1347 = pr193;
-    let t1348 = -x[13] * t0_;
+    let t1348 = -x[state::J2_DOT] * t0_;
     let t1349 = t1347 + t1348;
     let pr97 = t448 * t1025;
     let t1350 = t1 * pr97 + t1_ * t1349;
@@ -6295,7 +6441,8 @@ pub fn f_x(
     let t1353 = -0.03 * pr519;
     let pr362 = t1 * t1349;
     let t1354 = 0.03 * pr362;
-    let t1355 = t1351 + t1352 + t1353 + t1354 + 0.045 * pr193 + -0.045 * x[13] * t0_;
+    let t1355 = t1351 + t1352 + t1353 + t1354 + 0.045 * pr193
+        + -0.045 * x[state::J2_DOT] * t0_;
     let t1356 = -t0_ * t659;
     let t1357 = 0.3 * pr68;
     let t1358 = t1356 + t1357;
@@ -6448,7 +6595,7 @@ pub fn f_x(
     let t1475 = pr1741;
     let t1476 = t1472 + t1473 + t1474 + t1475;
     let t1477 = t1474 + t1475;
-    let pr1151 = x[23] * t1468;
+    let pr1151 = x[state::J12_DOT] * t1468;
     let pr3435 = t877 * t1458;
     let pr3315 = t852 * t1471;
     let pr3456 = t882 * t1468;
@@ -6461,7 +6608,7 @@ pub fn f_x(
     let pr1555 = t4 * t1478;
     let t1479 = -0.3 * pr1555;
     let t1480 = pr811 + t4_ * t1457;
-    let t1481 = -x[23] * t1477 + t882 * t1465 + t863 * t1476 - t886 * t1464
+    let t1481 = -x[state::J12_DOT] * t1477 + t882 * t1465 + t863 * t1476 - t886 * t1464
         - t860 * t1480;
     let pr1742 = t4_ * t1481;
     let t1482 = 0.3 * pr1742;
@@ -6478,7 +6625,7 @@ pub fn f_x(
     let t1492 = t1461 + t1463 + t1490 + t1491;
     let t1493 = t1487 + t1488 + -0.15 * pr1554 + -0.15 * pr1741;
     let t1494 = t1459 + t1460 + t1461 + t1463;
-    let pr732 = x[23] * t1458;
+    let pr732 = x[state::J12_DOT] * t1458;
     let t1495 = 0.03 * pr732 + t902 * t1458 + t852 * t1493 + t871 * t1464 + t860 * t1468
         - t903 * t1468 - t871 * t1494;
     let t1496 = t877 * t1465 + t863 * t1471 - t902 * t1480 - t886 * t1493 + t903 * t1476
@@ -6568,15 +6715,16 @@ pub fn f_x(
     let pr1477 = t3 * t1527;
     let t1528 = -t141 * t159 * t1522
         + (t952 * t1399 + t768 * t1523 + t953 * t1411 + t786 * t1524 - t954 * t1411
-            - t786 * t1525 + 0.3 * pr1983 + 0.3 * pr1477 + x[19] * t161 * t1399
-            - t1432 * pr65 + x[19] * t213 * t1411 - x[19] * t216 * t1410);
+            - t786 * t1525 + 0.3 * pr1983 + 0.3 * pr1477
+            + x[state::J8_DOT] * t161 * t1399 - t1432 * pr65
+            + x[state::J8_DOT] * t213 * t1411 - x[state::J8_DOT] * t216 * t1410);
     let t1529 = -t141 * t170 * t1522
         + (t792 * t1404 + t776 * t1415 - t957 * t1523 - t952 * t1432 + t954 * t1414
             + t789 * t1525 - t953 * t1410 - t783 * t1524 + t3 * t1517 - t3_ * t1520
             + t1399 * pr65 - t1432 * pr118 + t1411 * pr64 - t1410 * pr66);
     let t1530 = pr1983 + pr1477 + t957 * t1411 + t786 * t1432 - t789 * t1399
-        - t768 * t1414 + x[19] * t184 * t1399 - t1432 * pr119 + x[19] * t197 * t1411
-        - x[19] * t210 * t1410;
+        - t768 * t1414 + x[state::J8_DOT] * t184 * t1399 - t1432 * pr119
+        + x[state::J8_DOT] * t197 * t1411 - x[state::J8_DOT] * t210 * t1410;
     let pr2085 = t154 * t1522;
     let t1531 = t749 * t1382 + t741 * t1387 + t761 * t1391 + t756 * t1396 - t762 * t1391
         - t756 * t1397 + t158 * t1528 - t158_ * t1529 + -0.3 * t141 * pr2085
@@ -6584,22 +6732,22 @@ pub fn f_x(
     let t1532 = t1368 + t1369 + t1400 + t1401;
     let t1533 = t1371 + t1372 + t1374 + t1375 + t1412 + t1413;
     let t1534 = t1371 + t1372 + t1374 + t1375;
-    let pr218 = x[18] * t1382;
-    let pr279 = x[18] * t1415;
-    let pr277 = x[18] * t1391;
-    let pr278 = x[18] * t1397;
+    let pr218 = x[state::J7_DOT] * t1382;
+    let pr279 = x[state::J7_DOT] * t1415;
+    let pr277 = x[state::J7_DOT] * t1391;
+    let pr278 = x[state::J7_DOT] * t1397;
     let t1535 = -t189 * t266 * t1531
         + (t966 * t1415 + t965 * t1532 - t765 * t1387 - t749 * t1398 + t967 * t1397
             + t762 * t1533 - t968 * t1396 - t761 * t1534 + t158_ * t1528 + t158 * t1529
             - t267 * pr218 + t271 * pr279 - t290 * pr277 + t291 * pr278);
     let t1536 = -t141 * t196 * t1522
         + (t1521 - t62 * pr2062 + t953 * t1399 + t768 * t1524 - t792 * t1411
-            - t786 * t1415 + x[19] * t213 * t1399 - t1432 * pr64 + x[19] * t236 * t1411
-            - x[19] * t239 * t1410);
+            - t786 * t1415 + x[state::J8_DOT] * t213 * t1399 - t1432 * pr64
+            + x[state::J8_DOT] * t236 * t1411 - x[state::J8_DOT] * t239 * t1410);
     let t1537 = -t141 * t209 * t1522
         + (t792 * t1414 + t789 * t1415 - t957 * t1524 - t953 * t1432 + t3 * t1526
-            - t3_ * t1527 + x[19] * t216 * t1399 - t1432 * pr66 + x[19] * t239 * t1411
-            - x[19] * t245 * t1410);
+            - t3_ * t1527 + x[state::J8_DOT] * t216 * t1399 - t1432 * pr66
+            + x[state::J8_DOT] * t239 * t1411 - x[state::J8_DOT] * t245 * t1410);
     let pr2118 = t158 * t1536;
     let pr2206 = t158_ * t1537;
     let t1538 = -t189 * t259 * t1531
@@ -6624,15 +6772,16 @@ pub fn f_x(
     let pr1385 = t2 * t1545;
     let t1546 = -t286 * t304 * t1540
         + (t982 * t1365 + t716 * t1541 + t983 * t1377 + t734 * t1542 - t984 * t1377
-            - t734 * t1543 + 0.3 * pr2308 + 0.3 * pr1385 + x[17] * t306 * t1365
-            - t1398 * pr98 + t1377 * pr110 - x[17] * t361 * t1376);
+            - t734 * t1543 + 0.3 * pr2308 + 0.3 * pr1385
+            + x[state::J6_DOT] * t306 * t1365 - t1398 * pr98 + t1377 * pr110
+            - x[state::J6_DOT] * t361 * t1376);
     let t1547 = -t286 * t315 * t1540
         + (t740 * t1370 + t724 * t1381 - t987 * t1541 - t982 * t1398 + t984 * t1380
             + t737 * t1543 - t983 * t1376 - t731 * t1542 + t2 * t1535 - t2_ * t1538
             + t1365 * pr98 - t1398 * pr191 + t1377 * pr93 - t1376 * pr107);
     let t1548 = pr2308 + pr1385 + t987 * t1377 + t734 * t1398 - t737 * t1365
-        - t716 * t1380 + x[17] * t329 * t1365 - t1398 * pr192 + t1377 * pr169
-        - x[17] * t355 * t1376;
+        - t716 * t1380 + x[state::J6_DOT] * t329 * t1365 - t1398 * pr192 + t1377 * pr169
+        - x[state::J6_DOT] * t355 * t1376;
     let pr2425 = t299 * t1540;
     let t1549 = t697 * t1350 + t689 * t1355 + t709 * t1359 + t704 * t1363 - t710 * t1359
         - t704 * t1364 + t303 * t1546 - t303_ * t1547 + -0.3 * t286 * pr2425
@@ -6640,10 +6789,10 @@ pub fn f_x(
     let t1550 = t1336 + t1366 + t1367;
     let t1551 = t1061 + t1338 + t1340 + t1341 + t1378 + t1379;
     let t1552 = t1061 + t1338 + t1340 + t1341;
-    let pr214 = x[16] * t1350;
-    let pr263 = x[16] * t1381;
-    let pr261 = x[16] * t1359;
-    let pr262 = x[16] * t1364;
+    let pr214 = x[state::J5_DOT] * t1350;
+    let pr263 = x[state::J5_DOT] * t1381;
+    let pr261 = x[state::J5_DOT] * t1359;
+    let pr262 = x[state::J5_DOT] * t1364;
     let t1553 = -t334 * t411 * t1549
         + (t996 * t1381 + t995 * t1550 - t713 * t1355 - t697 * pr68 + t997 * t1364
             + t710 * t1551 - t998 * t1363 - t709 * t1552 + t303_ * t1546 + t303 * t1547
@@ -6654,8 +6803,8 @@ pub fn f_x(
             - t1376 * pr111);
     let t1555 = -t286 * t354 * t1540
         + (t740 * t1380 + t737 * t1381 - t987 * t1542 - t983 * t1398 + t2 * t1544
-            - t2_ * t1545 + x[17] * t361 * t1365 - t1398 * pr107 + t1377 * pr111
-            - x[17] * t390 * t1376);
+            - t2_ * t1545 + x[state::J6_DOT] * t361 * t1365 - t1398 * pr107
+            + t1377 * pr111 - x[state::J6_DOT] * t390 * t1376);
     let pr2458 = t303 * t1554;
     let pr2552 = t303_ * t1555;
     let t1556 = -t334 * t404 * t1549
@@ -6698,7 +6847,7 @@ pub fn f_x(
     let t1569 = -t431 * t499 * t1558
         + (t688 * t1346 + t685 * t1349 - t1017 * t1560 - t1013 * pr68 + t1 * t1561
             - t1_ * t1562 + pr97 * pr141 - pr68 * pr167 + t1343 * pr168 - t1342 * pr535);
-    let pr255 = x[14] * t1349;
+    let pr255 = x[state::J3_DOT] * t1349;
     let t1570 = 0.3 * t0_
         * (-t479 * t519 * t1566
             + (t1034 + t1026 * t1349 + t1025 * t1567 + t448_ * t1568 + t448 * t1569
@@ -6720,9 +6869,9 @@ pub fn f_x(
     let pr2824 = t448 * t1568;
     let pr2939 = t448_ * t1569;
     let t1577 = -t479 * t552 * t1566
-        + (-pr3629 + 0.15 * pr3240 + -0.3 * x[13] * pr59 - pr3630 - t0_ * t659 * t1567
-            + -0.3 * pr2824 + 0.3 * pr2939 - t554 * pr8 + t560 * pr255 - t580 * pr9
-            - t581 * pr10);
+        + (-pr3629 + 0.15 * pr3240 + -0.3 * x[state::J2_DOT] * pr59 - pr3630
+            - t0_ * t659 * t1567 + -0.3 * pr2824 + 0.3 * pr2939 - t554 * pr8
+            + t560 * pr255 - t580 * pr9 - t581 * pr10);
     let t1578 = -t0 * t1577;
     let t1579 = -0.3 * t479 * t572 * t1566;
     let t1580 = 0.3
@@ -7050,7 +7199,7 @@ pub fn f_x(
     let t1774 = pr1743;
     let t1775 = t1771 + t1772 + t1773 + t1774;
     let t1776 = t1773 + t1774;
-    let pr1152 = x[23] * t1767;
+    let pr1152 = x[state::J12_DOT] * t1767;
     let pr3436 = t877 * t1757;
     let pr3317 = t852 * t1770;
     let pr3458 = t882 * t1767;
@@ -7063,7 +7212,7 @@ pub fn f_x(
     let pr1557 = t4 * t1777;
     let t1778 = -0.3 * pr1557;
     let t1779 = pr812 + t4_ * t1756;
-    let t1780 = -x[23] * t1776 + t882 * t1764 + t863 * t1775 - t886 * t1763
+    let t1780 = -x[state::J12_DOT] * t1776 + t882 * t1764 + t863 * t1775 - t886 * t1763
         - t860 * t1779;
     let pr1744 = t4_ * t1780;
     let t1781 = 0.3 * pr1744;
@@ -7080,7 +7229,7 @@ pub fn f_x(
     let t1791 = t1760 + t1762 + t1789 + t1790;
     let t1792 = t1786 + t1787 + -0.15 * pr1556 + -0.15 * pr1743;
     let t1793 = t1758 + t1759 + t1760 + t1762;
-    let pr733 = x[23] * t1757;
+    let pr733 = x[state::J12_DOT] * t1757;
     let t1794 = 0.03 * pr733 + t902 * t1757 + t852 * t1792 + t871 * t1763 + t860 * t1767
         - t903 * t1767 - t871 * t1793;
     let t1795 = t877 * t1764 + t863 * t1770 - t902 * t1779 - t886 * t1792 + t903 * t1775
@@ -7170,15 +7319,16 @@ pub fn f_x(
     let pr1479 = t3 * t1826;
     let t1827 = -t141 * t159 * t1821
         + (t952 * t1698 + t768 * t1822 + t953 * t1710 + t786 * t1823 - t954 * t1710
-            - t786 * t1824 + 0.3 * pr1985 + 0.3 * pr1479 + x[19] * t161 * t1698
-            - t1731 * pr65 + x[19] * t213 * t1710 - x[19] * t216 * t1709);
+            - t786 * t1824 + 0.3 * pr1985 + 0.3 * pr1479
+            + x[state::J8_DOT] * t161 * t1698 - t1731 * pr65
+            + x[state::J8_DOT] * t213 * t1710 - x[state::J8_DOT] * t216 * t1709);
     let t1828 = -t141 * t170 * t1821
         + (t792 * t1703 + t776 * t1714 - t957 * t1822 - t952 * t1731 + t954 * t1713
             + t789 * t1824 - t953 * t1709 - t783 * t1823 + t3 * t1816 - t3_ * t1819
             + t1698 * pr65 - t1731 * pr118 + t1710 * pr64 - t1709 * pr66);
     let t1829 = pr1985 + pr1479 + t957 * t1710 + t786 * t1731 - t789 * t1698
-        - t768 * t1713 + x[19] * t184 * t1698 - t1731 * pr119 + x[19] * t197 * t1710
-        - x[19] * t210 * t1709;
+        - t768 * t1713 + x[state::J8_DOT] * t184 * t1698 - t1731 * pr119
+        + x[state::J8_DOT] * t197 * t1710 - x[state::J8_DOT] * t210 * t1709;
     let pr2086 = t154 * t1821;
     let t1830 = t749 * t1681 + t741 * t1686 + t761 * t1690 + t756 * t1695 - t762 * t1690
         - t756 * t1696 + t158 * t1827 - t158_ * t1828 + -0.3 * t141 * pr2086
@@ -7186,22 +7336,22 @@ pub fn f_x(
     let t1831 = t1670 + t1671 + t1699 + t1700;
     let t1832 = t1673 + t1675 + t1676 + t1711 + t1712;
     let t1833 = t1673 + t1675 + t1676;
-    let pr219 = x[18] * t1681;
-    let pr282 = x[18] * t1714;
-    let pr280 = x[18] * t1690;
-    let pr281 = x[18] * t1696;
+    let pr219 = x[state::J7_DOT] * t1681;
+    let pr282 = x[state::J7_DOT] * t1714;
+    let pr280 = x[state::J7_DOT] * t1690;
+    let pr281 = x[state::J7_DOT] * t1696;
     let t1834 = -t189 * t266 * t1830
         + (t966 * t1714 + t965 * t1831 - t765 * t1686 - t749 * t1697 + t967 * t1696
             + t762 * t1832 - t968 * t1695 - t761 * t1833 + t158_ * t1827 + t158 * t1828
             - t267 * pr219 + t271 * pr282 - t290 * pr280 + t291 * pr281);
     let t1835 = -t141 * t196 * t1821
         + (t1820 - t62 * pr2063 + t953 * t1698 + t768 * t1823 - t792 * t1710
-            - t786 * t1714 + x[19] * t213 * t1698 - t1731 * pr64 + x[19] * t236 * t1710
-            - x[19] * t239 * t1709);
+            - t786 * t1714 + x[state::J8_DOT] * t213 * t1698 - t1731 * pr64
+            + x[state::J8_DOT] * t236 * t1710 - x[state::J8_DOT] * t239 * t1709);
     let t1836 = -t141 * t209 * t1821
         + (t792 * t1713 + t789 * t1714 - t957 * t1823 - t953 * t1731 + t3 * t1825
-            - t3_ * t1826 + x[19] * t216 * t1698 - t1731 * pr66 + x[19] * t239 * t1710
-            - x[19] * t245 * t1709);
+            - t3_ * t1826 + x[state::J8_DOT] * t216 * t1698 - t1731 * pr66
+            + x[state::J8_DOT] * t239 * t1710 - x[state::J8_DOT] * t245 * t1709);
     let pr2120 = t158 * t1835;
     let pr2208 = t158_ * t1836;
     let t1837 = -t189 * t259 * t1830
@@ -7226,16 +7376,17 @@ pub fn f_x(
     let pr1387 = t2 * t1844;
     let t1845 = -t286 * t304 * t1839
         + (t982 * t1667 + t716 * t1840 + t983 * t1678 + t734 * t1841 - t984 * t1678
-            - t734 * t1842 + 0.3 * pr2310 + 0.3 * pr1387 + x[17] * t306 * t1667
-            - t1697 * pr98 + t1678 * pr110 - x[17] * t361 * t1677);
+            - t734 * t1842 + 0.3 * pr2310 + 0.3 * pr1387
+            + x[state::J6_DOT] * t306 * t1667 - t1697 * pr98 + t1678 * pr110
+            - x[state::J6_DOT] * t361 * t1677);
     let pr1029 = t1_ * t724;
     let t1846 = -t286 * t315 * t1839
         + (t740 * t1672 - t1646 * pr1029 - t987 * t1840 - t982 * t1697 + t984 * t1680
             + t737 * t1842 - t983 * t1677 - t731 * t1841 + t2 * t1834 - t2_ * t1837
             + t1667 * pr98 - t1697 * pr191 + t1678 * pr93 - t1677 * pr107);
     let t1847 = pr2310 + pr1387 + t987 * t1678 + t734 * t1697 - t737 * t1667
-        - t716 * t1680 + x[17] * t329 * t1667 - t1697 * pr192 + t1678 * pr169
-        - x[17] * t355 * t1677;
+        - t716 * t1680 + x[state::J6_DOT] * t329 * t1667 - t1697 * pr192 + t1678 * pr169
+        - x[state::J6_DOT] * t355 * t1677;
     let pr1274 = t1 * t697;
     let pr2426 = t299 * t1839;
     let t1848 = t1646 * pr1274 + t689 * t1656 + t709 * t1660 + t704 * t1665
@@ -7244,12 +7395,12 @@ pub fn f_x(
     let t1849 = t1647 + t1648 + t1668 + t1669;
     let t1850 = t680 + t681 + t1679;
     let pr1031 = t1_ * t996;
-    let pr53 = x[16] * t1;
+    let pr53 = x[state::J5_DOT] * t1;
     let pr251 = t1646 * pr53;
-    let pr57 = x[16] * t1_;
+    let pr57 = x[state::J5_DOT] * t1_;
     let pr340 = t1646 * pr57;
-    let pr264 = x[16] * t1660;
-    let pr265 = x[16] * t1666;
+    let pr264 = x[state::J5_DOT] * t1660;
+    let pr265 = x[state::J5_DOT] * t1666;
     let t1851 = -t334 * t411 * t1848
         + (-t1646 * pr1031 + t995 * t1849 - t713 * t1656 - t666 * t697 + t997 * t1666
             + t710 * t1850 - t998 * t1665 - t682 * t709 + t303_ * t1845 + t303 * t1846
@@ -7261,8 +7412,8 @@ pub fn f_x(
     let pr1030 = t1_ * t737;
     let t1853 = -t286 * t354 * t1839
         + (t740 * t1680 - t1646 * pr1030 - t987 * t1841 - t983 * t1697 + t2 * t1843
-            - t2_ * t1844 + x[17] * t361 * t1667 - t1697 * pr107 + t1678 * pr111
-            - x[17] * t390 * t1677);
+            - t2_ * t1844 + x[state::J6_DOT] * t361 * t1667 - t1697 * pr107
+            + t1678 * pr111 - x[state::J6_DOT] * t390 * t1677);
     let pr757 = t1 * t996;
     let pr2460 = t303 * t1852;
     let pr2554 = t303_ * t1853;
@@ -7697,7 +7848,7 @@ pub fn f_x(
     let t2094 = pr1745;
     let t2095 = t2091 + t2092 + t2093 + t2094;
     let t2096 = t2093 + t2094;
-    let pr1153 = x[23] * t2087;
+    let pr1153 = x[state::J12_DOT] * t2087;
     let pr3437 = t877 * t2077;
     let pr3319 = t852 * t2090;
     let pr3460 = t882 * t2087;
@@ -7710,7 +7861,7 @@ pub fn f_x(
     let pr1559 = t4 * t2097;
     let t2098 = -0.3 * pr1559;
     let t2099 = pr813 + t4_ * t2076;
-    let t2100 = -x[23] * t2096 + t882 * t2084 + t863 * t2095 - t886 * t2083
+    let t2100 = -x[state::J12_DOT] * t2096 + t882 * t2084 + t863 * t2095 - t886 * t2083
         - t860 * t2099;
     let pr1746 = t4_ * t2100;
     let t2101 = 0.3 * pr1746;
@@ -7727,7 +7878,7 @@ pub fn f_x(
     let t2111 = t2080 + t2082 + t2109 + t2110;
     let t2112 = t2106 + t2107 + -0.15 * pr1558 + -0.15 * pr1745;
     let t2113 = t2078 + t2079 + t2080 + t2082;
-    let pr734 = x[23] * t2077;
+    let pr734 = x[state::J12_DOT] * t2077;
     let t2114 = 0.03 * pr734 + t902 * t2077 + t852 * t2112 + t871 * t2083 + t860 * t2087
         - t903 * t2087 - t871 * t2113;
     let t2115 = t877 * t2084 + t863 * t2090 - t902 * t2099 - t886 * t2112 + t903 * t2095
@@ -7817,15 +7968,16 @@ pub fn f_x(
     let pr1481 = t3 * t2146;
     let t2147 = -t141 * t159 * t2141
         + (t952 * t2018 + t768 * t2142 + t953 * t2030 + t786 * t2143 - t954 * t2030
-            - t786 * t2144 + 0.3 * pr1987 + 0.3 * pr1481 + x[19] * t161 * t2018
-            - t2051 * pr65 + x[19] * t213 * t2030 - x[19] * t216 * t2029);
+            - t786 * t2144 + 0.3 * pr1987 + 0.3 * pr1481
+            + x[state::J8_DOT] * t161 * t2018 - t2051 * pr65
+            + x[state::J8_DOT] * t213 * t2030 - x[state::J8_DOT] * t216 * t2029);
     let t2148 = -t141 * t170 * t2141
         + (t792 * t2023 + t776 * t2034 - t957 * t2142 - t952 * t2051 + t954 * t2033
             + t789 * t2144 - t953 * t2029 - t783 * t2143 + t3 * t2136 - t3_ * t2139
             + t2018 * pr65 - t2051 * pr118 + t2030 * pr64 - t2029 * pr66);
     let t2149 = pr1987 + pr1481 + t957 * t2030 + t786 * t2051 - t789 * t2018
-        - t768 * t2033 + x[19] * t184 * t2018 - t2051 * pr119 + x[19] * t197 * t2030
-        - x[19] * t210 * t2029;
+        - t768 * t2033 + x[state::J8_DOT] * t184 * t2018 - t2051 * pr119
+        + x[state::J8_DOT] * t197 * t2030 - x[state::J8_DOT] * t210 * t2029;
     let pr2087 = t154 * t2141;
     let t2150 = t749 * t2002 + t741 * t2007 + t761 * t2012 + t756 * t2016 - t762 * t2012
         - t756 * t2017 + t158 * t2147 - t158_ * t2148 + -0.3 * t141 * pr2087
@@ -7833,22 +7985,22 @@ pub fn f_x(
     let t2151 = t1987 + t2019 + t2020;
     let t2152 = t1989 + t1990 + t1992 + t1993 + t2031 + t2032;
     let t2153 = t1989 + t1990 + t1992 + t1993;
-    let pr220 = x[18] * t2002;
-    let pr285 = x[18] * t2034;
-    let pr283 = x[18] * t2012;
-    let pr284 = x[18] * t2017;
+    let pr220 = x[state::J7_DOT] * t2002;
+    let pr285 = x[state::J7_DOT] * t2034;
+    let pr283 = x[state::J7_DOT] * t2012;
+    let pr284 = x[state::J7_DOT] * t2017;
     let t2154 = -t189 * t266 * t2150
         + (t966 * t2034 + t965 * t2151 - t765 * t2007 - t749 * pr67 + t967 * t2017
             + t762 * t2152 - t968 * t2016 - t761 * t2153 + t158_ * t2147 + t158 * t2148
             - t267 * pr220 + t271 * pr285 - t290 * pr283 + t291 * pr284);
     let t2155 = -t141 * t196 * t2141
         + (t2140 - t62 * pr2064 + t953 * t2018 + t768 * t2143 - t792 * t2030
-            - t786 * t2034 + x[19] * t213 * t2018 - t2051 * pr64 + x[19] * t236 * t2030
-            - x[19] * t239 * t2029);
+            - t786 * t2034 + x[state::J8_DOT] * t213 * t2018 - t2051 * pr64
+            + x[state::J8_DOT] * t236 * t2030 - x[state::J8_DOT] * t239 * t2029);
     let t2156 = -t141 * t209 * t2141
         + (t792 * t2033 + t789 * t2034 - t957 * t2143 - t953 * t2051 + t3 * t2145
-            - t3_ * t2146 + x[19] * t216 * t2018 - t2051 * pr66 + x[19] * t239 * t2030
-            - x[19] * t245 * t2029);
+            - t3_ * t2146 + x[state::J8_DOT] * t216 * t2018 - t2051 * pr66
+            + x[state::J8_DOT] * t239 * t2030 - x[state::J8_DOT] * t245 * t2029);
     let pr2122 = t158 * t2155;
     let pr2210 = t158_ * t2156;
     let t2157 = -t189 * t259 * t2150
@@ -7873,26 +8025,26 @@ pub fn f_x(
     let pr988 = t303 * t982;
     let pr2312 = t2_ * t2163;
     let pr1389 = t2 * t2164;
-    let pr54 = x[17] * t303;
+    let pr54 = x[state::J6_DOT] * t303;
     let pr250 = t995 * pr54;
     let t2165 = -t286 * t304 * t2159
         + (t995 * pr988 + t716 * t2160 + t983 * t1995 + t734 * t2161 - t984 * t1995
             - t734 * t2162 + 0.3 * pr2312 + 0.3 * pr1389 + t306 * pr250 - pr67 * pr98
-            + t1995 * pr110 - x[17] * t361 * t1994);
+            + t1995 * pr110 - x[state::J6_DOT] * t361 * t1994);
     let t2166 = -t286 * t315 * t2159
         + (t740 * t1988 + t724 * t2001 - t987 * t2160 - t982 * pr67 + t984 * t1998
             + t737 * t2162 - t983 * t1994 - t731 * t2161 + t2 * t2154 - t2_ * t2157
             + t316 * pr250 - pr67 * pr191 + t1995 * pr93 - t1994 * pr107);
     let t2167 = pr2312 + pr1389 + t987 * t1995 + t734 * pr67 - t303 * t737 * t995
         - t716 * t1998 + t329 * pr250 - pr67 * pr192 + t1995 * pr169
-        - x[17] * t355 * t1994;
+        - x[state::J6_DOT] * t355 * t1994;
     let pr2427 = t299 * t2159;
     let t2168 = t697 * t995 + t689 * t1984 + t709 * t710 - t710 * t710 + t303 * t2165
         - t303_ * t2166 + -0.3 * t286 * pr2427 + 0.3 * t2167;
     let t2169 = t1985 + t1986;
     let t2170 = t1996 + t1997;
-    let pr267 = x[16] * t2001;
-    let pr266 = x[16] * t2162;
+    let pr267 = x[state::J5_DOT] * t2001;
+    let pr266 = x[state::J5_DOT] * t2162;
     let t2171 = -t334 * t411 * t2168
         + (t996 * t2001 + t995 * t2169 - t713 * t1984 + t997 * t2162 + t710 * t2170
             - t998 * t2162 + t303_ * t2165 + t303 * t2166 - pr2765 + t416 * pr267
@@ -7905,7 +8057,7 @@ pub fn f_x(
     let t2174 = -t286 * t354 * t2159
         + (t740 * t1998 + t737 * t2001 - t987 * t2161 - t983 * pr67 + t2 * t2163
             - t2_ * t2164 + t361 * pr250 - pr67 * pr107 + t1995 * pr111
-            - x[17] * t390 * t1994);
+            - x[state::J6_DOT] * t390 * t1994);
     let pr2462 = t303 * t2173;
     let pr2555 = t303_ * t2174;
     let t2175 = -t334 * t404 * t2168
@@ -8397,7 +8549,7 @@ pub fn f_x(
     let t2441 = pr1747;
     let t2442 = t2438 + t2439 + t2440 + t2441;
     let t2443 = t2440 + t2441;
-    let pr1154 = x[23] * t2434;
+    let pr1154 = x[state::J12_DOT] * t2434;
     let pr3438 = t877 * t2424;
     let pr3321 = t852 * t2437;
     let pr3462 = t882 * t2434;
@@ -8410,7 +8562,7 @@ pub fn f_x(
     let pr1561 = t4 * t2444;
     let t2445 = -0.3 * pr1561;
     let t2446 = pr814 + t4_ * t2423;
-    let t2447 = -x[23] * t2443 + t882 * t2431 + t863 * t2442 - t886 * t2430
+    let t2447 = -x[state::J12_DOT] * t2443 + t882 * t2431 + t863 * t2442 - t886 * t2430
         - t860 * t2446;
     let pr1748 = t4_ * t2447;
     let t2448 = 0.3 * pr1748;
@@ -8427,7 +8579,7 @@ pub fn f_x(
     let t2458 = t2427 + t2429 + t2456 + t2457;
     let t2459 = t2453 + t2454 + -0.15 * pr1560 + -0.15 * pr1747;
     let t2460 = t2425 + t2426 + t2427 + t2429;
-    let pr735 = x[23] * t2424;
+    let pr735 = x[state::J12_DOT] * t2424;
     let t2461 = 0.03 * pr735 + t902 * t2424 + t852 * t2459 + t871 * t2430 + t860 * t2434
         - t903 * t2434 - t871 * t2460;
     let t2462 = t877 * t2431 + t863 * t2437 - t902 * t2446 - t886 * t2459 + t903 * t2442
@@ -8517,16 +8669,17 @@ pub fn f_x(
     let pr1483 = t3 * t2493;
     let t2494 = -t141 * t159 * t2488
         + (t952 * t2368 + t768 * t2489 + t953 * t2379 + t786 * t2490 - t954 * t2379
-            - t786 * t2491 + 0.3 * pr1989 + 0.3 * pr1483 + x[19] * t161 * t2368
-            - t2398 * pr65 + x[19] * t213 * t2379 - x[19] * t216 * t2378);
+            - t786 * t2491 + 0.3 * pr1989 + 0.3 * pr1483
+            + x[state::J8_DOT] * t161 * t2368 - t2398 * pr65
+            + x[state::J8_DOT] * t213 * t2379 - x[state::J8_DOT] * t216 * t2378);
     let pr947 = t2_ * t776;
     let t2495 = -t141 * t170 * t2488
         + (t792 * t2373 - t2347 * pr947 - t957 * t2489 - t952 * t2398 + t954 * t2381
             + t789 * t2491 - t953 * t2378 - t783 * t2490 + t3 * t2483 - t3_ * t2486
             + t2368 * pr65 - t2398 * pr118 + t2379 * pr64 - t2378 * pr66);
     let t2496 = pr1989 + pr1483 + t957 * t2379 + t786 * t2398 - t789 * t2368
-        - t768 * t2381 + x[19] * t184 * t2368 - t2398 * pr119 + x[19] * t197 * t2379
-        - x[19] * t210 * t2378;
+        - t768 * t2381 + x[state::J8_DOT] * t184 * t2368 - t2398 * pr119
+        + x[state::J8_DOT] * t197 * t2379 - x[state::J8_DOT] * t210 * t2378;
     let pr1375 = t2 * t749;
     let pr2088 = t154 * t2488;
     let t2497 = t2347 * pr1375 + t741 * t2357 + t761 * t2361 + t756 * t2366
@@ -8535,25 +8688,25 @@ pub fn f_x(
     let t2498 = t2348 + t2349 + t2369 + t2370;
     let t2499 = t732 + t733 + t2380;
     let pr949 = t2_ * t966;
-    let pr55 = x[18] * t2;
+    let pr55 = x[state::J7_DOT] * t2;
     let pr252 = t2347 * pr55;
-    let pr58 = x[18] * t2_;
+    let pr58 = x[state::J7_DOT] * t2_;
     let pr341 = t2347 * pr58;
-    let pr286 = x[18] * t2361;
-    let pr287 = x[18] * t2367;
+    let pr286 = x[state::J7_DOT] * t2361;
+    let pr287 = x[state::J7_DOT] * t2367;
     let t2500 = -t189 * t266 * t2497
         + (-t2347 * pr949 + t965 * t2498 - t765 * t2357 - t716 * t749 + t967 * t2367
             + t762 * t2499 - t968 * t2366 - t734 * t761 + t158_ * t2494 + t158 * t2495
             - t267 * pr252 - t271 * pr341 - t290 * pr286 + t291 * pr287);
     let t2501 = -t141 * t196 * t2488
         + (t2487 - t62 * pr2065 + t953 * t2368 + t768 * t2490 - t792 * t2379
-            + t2_ * t786 * t2347 + x[19] * t213 * t2368 - t2398 * pr64
-            + x[19] * t236 * t2379 - x[19] * t239 * t2378);
+            + t2_ * t786 * t2347 + x[state::J8_DOT] * t213 * t2368 - t2398 * pr64
+            + x[state::J8_DOT] * t236 * t2379 - x[state::J8_DOT] * t239 * t2378);
     let pr948 = t2_ * t789;
     let t2502 = -t141 * t209 * t2488
         + (t792 * t2381 - t2347 * pr948 - t957 * t2490 - t953 * t2398 + t3 * t2492
-            - t3_ * t2493 + x[19] * t216 * t2368 - t2398 * pr66 + x[19] * t239 * t2379
-            - x[19] * t245 * t2378);
+            - t3_ * t2493 + x[state::J8_DOT] * t216 * t2368 - t2398 * pr66
+            + x[state::J8_DOT] * t239 * t2379 - x[state::J8_DOT] * t245 * t2378);
     let pr779 = t2 * t966;
     let pr2124 = t158 * t2501;
     let pr2212 = t158_ * t2502;
@@ -8587,13 +8740,13 @@ pub fn f_x(
     let pr1391 = t2 * t2511;
     let t2512 = -t286 * t304 * t2505
         + (t982 * t2347 + t716 * t2506 + t983 * t2353 + t734 * t2507 - t984 * t2353
-            + 0.3 * pr2314 + 0.3 * pr1391 + x[17] * t306 * t2347 - pr2646 + t2353 * pr110
-            - t361 * pr19);
+            + 0.3 * pr2314 + 0.3 * pr1391 + x[state::J6_DOT] * t306 * t2347 - pr2646
+            + t2353 * pr110 - t361 * pr19);
     let t2513 = -t303 * t2512;
     let pr2428 = t299 * t2505;
     let t2514 = 0.3 * t286 * pr2428;
-    let t2515 = pr2314 + pr1391 + t987 * t2353 - t737 * t2347 + x[17] * t329 * t2347
-        - t332 * pr17 + t2353 * pr169 - t355 * pr19;
+    let t2515 = pr2314 + pr1391 + t987 * t2353 - t737 * t2347
+        + x[state::J6_DOT] * t329 * t2347 - t332 * pr17 + t2353 * pr169 - t355 * pr19;
     let t2516 = -0.3 * t2515;
     let t2517 = t999 + t1000 + t2509 + t2513 + t2514 + t2516;
     let t2518 = -t286 * t341 * t2505
@@ -8601,7 +8754,8 @@ pub fn f_x(
             + t2347 * pr110 - t366 * pr17 + t2353 * pr170 - pr2764);
     let t2519 = -t286 * t354 * t2505
         + (pr3254 - t987 * t2507 - pr3252 + t2 * t2510 - t2_ * t2511
-            + x[17] * t361 * t2347 - t369 * pr17 + t2353 * pr111 - t390 * pr19);
+            + x[state::J6_DOT] * t361 * t2347 - t369 * pr17 + t2353 * pr111
+            - t390 * pr19);
     let t2520 = -t2219 * t2218 * pr204 + t334 * t994 * t2222 + t334 * t374 * t2517
         + (t1007 + t1008 + t303_ * t2518 + t303 * t2519 - t2251 * pr16 + t2254 * pr11
             - t2223 * pr18 + t2226 * pr14);
@@ -9145,7 +9299,7 @@ pub fn f_x(
     let t2805 = pr1749;
     let t2806 = t2802 + t2803 + t2804 + t2805;
     let t2807 = t2804 + t2805;
-    let pr1155 = x[23] * t2798;
+    let pr1155 = x[state::J12_DOT] * t2798;
     let pr3439 = t877 * t2788;
     let pr3323 = t852 * t2801;
     let pr3464 = t882 * t2798;
@@ -9158,7 +9312,7 @@ pub fn f_x(
     let pr1563 = t4 * t2808;
     let t2809 = -0.3 * pr1563;
     let t2810 = pr815 + t4_ * t2787;
-    let t2811 = -x[23] * t2807 + t882 * t2795 + t863 * t2806 - t886 * t2794
+    let t2811 = -x[state::J12_DOT] * t2807 + t882 * t2795 + t863 * t2806 - t886 * t2794
         - t860 * t2810;
     let pr1750 = t4_ * t2811;
     let t2812 = 0.3 * pr1750;
@@ -9175,7 +9329,7 @@ pub fn f_x(
     let t2822 = t2791 + t2793 + t2820 + t2821;
     let t2823 = t2817 + t2818 + -0.15 * pr1562 + -0.15 * pr1749;
     let t2824 = t2789 + t2790 + t2791 + t2793;
-    let pr736 = x[23] * t2788;
+    let pr736 = x[state::J12_DOT] * t2788;
     let t2825 = 0.03 * pr736 + t902 * t2788 + t852 * t2823 + t871 * t2794 + t860 * t2798
         - t903 * t2798 - t871 * t2824;
     let t2826 = t877 * t2795 + t863 * t2801 - t902 * t2810 - t886 * t2823 + t903 * t2806
@@ -9265,26 +9419,26 @@ pub fn f_x(
     let pr911 = t158 * t952;
     let pr1991 = t3_ * t2856;
     let pr1485 = t3 * t2857;
-    let pr56 = x[19] * t158;
+    let pr56 = x[state::J8_DOT] * t158;
     let pr249 = t965 * pr56;
     let t2858 = -t141 * t159 * t2852
         + (t965 * pr911 + t768 * t2853 + t953 * t2740 + t786 * t2854 - t954 * t2740
             - t786 * t2855 + 0.3 * pr1991 + 0.3 * pr1485 + t161 * pr249 - pr63 * pr65
-            + x[19] * t213 * t2740 - x[19] * t216 * t2739);
+            + x[state::J8_DOT] * t213 * t2740 - x[state::J8_DOT] * t216 * t2739);
     let t2859 = -t141 * t170 * t2852
         + (t792 * t2733 + t776 * t2746 - t957 * t2853 - t952 * pr63 + t954 * t2743
             + t789 * t2855 - t953 * t2739 - t783 * t2854 + t3 * t2847 - t3_ * t2850
             + t171 * pr249 - pr63 * pr118 + t2740 * pr64 - t2739 * pr66);
     let t2860 = pr1991 + pr1485 + t957 * t2740 + t786 * pr63 - t158 * t789 * t965
-        - t768 * t2743 + t184 * pr249 - pr63 * pr119 + x[19] * t197 * t2740
-        - x[19] * t210 * t2739;
+        - t768 * t2743 + t184 * pr249 - pr63 * pr119 + x[state::J8_DOT] * t197 * t2740
+        - x[state::J8_DOT] * t210 * t2739;
     let pr2089 = t154 * t2852;
     let t2861 = t749 * t965 + t741 * t2729 + t761 * t762 - t762 * t762 + t158 * t2858
         - t158_ * t2859 + -0.3 * t141 * pr2089 + 0.3 * t2860;
     let t2862 = t2730 + t2731;
     let t2863 = t2741 + t2742;
-    let pr289 = x[18] * t2746;
-    let pr288 = x[18] * t2855;
+    let pr289 = x[state::J7_DOT] * t2746;
+    let pr288 = x[state::J7_DOT] * t2855;
     let t2864 = -t189 * t266 * t2861
         + (t966 * t2746 + t965 * t2862 - t765 * t2729 + t967 * t2855 + t762 * t2863
             - t968 * t2855 + t158_ * t2858 + t158 * t2859 - pr2398 + t271 * pr289
@@ -9293,12 +9447,12 @@ pub fn f_x(
     let pr641 = t158 * t953;
     let t2866 = -t141 * t196 * t2852
         + (t2851 - t62 * pr2066 + t965 * pr641 + t768 * t2854 - t792 * t2740
-            - t786 * t2746 + t213 * pr249 - pr63 * pr64 + x[19] * t236 * t2740
-            - x[19] * t239 * t2739);
+            - t786 * t2746 + t213 * pr249 - pr63 * pr64 + x[state::J8_DOT] * t236 * t2740
+            - x[state::J8_DOT] * t239 * t2739);
     let t2867 = -t141 * t209 * t2852
         + (t792 * t2743 + t789 * t2746 - t957 * t2854 - t953 * pr63 + t3 * t2856
-            - t3_ * t2857 + t216 * pr249 - pr63 * pr66 + x[19] * t239 * t2740
-            - x[19] * t245 * t2739);
+            - t3_ * t2857 + t216 * pr249 - pr63 * pr66 + x[state::J8_DOT] * t239 * t2740
+            - x[state::J8_DOT] * t245 * t2739);
     let pr2126 = t158 * t2866;
     let pr2213 = t158_ * t2867;
     let t2868 = -t189 * t259 * t2861
@@ -9940,7 +10094,7 @@ pub fn f_x(
     let t3186 = pr1751;
     let t3187 = t3183 + t3184 + t3185 + t3186;
     let t3188 = t3185 + t3186;
-    let pr1156 = x[23] * t3179;
+    let pr1156 = x[state::J12_DOT] * t3179;
     let pr3440 = t877 * t3169;
     let pr3325 = t852 * t3182;
     let pr3466 = t882 * t3179;
@@ -9953,7 +10107,7 @@ pub fn f_x(
     let pr1565 = t4 * t3189;
     let t3190 = -0.3 * pr1565;
     let t3191 = pr816 + t4_ * t3168;
-    let t3192 = -x[23] * t3188 + t882 * t3176 + t863 * t3187 - t886 * t3175
+    let t3192 = -x[state::J12_DOT] * t3188 + t882 * t3176 + t863 * t3187 - t886 * t3175
         - t860 * t3191;
     let pr1752 = t4_ * t3192;
     let t3193 = 0.3 * pr1752;
@@ -9970,7 +10124,7 @@ pub fn f_x(
     let t3203 = t3172 + t3174 + t3201 + t3202;
     let t3204 = t3198 + t3199 + -0.15 * pr1564 + -0.15 * pr1751;
     let t3205 = t3170 + t3171 + t3172 + t3174;
-    let pr737 = x[23] * t3169;
+    let pr737 = x[state::J12_DOT] * t3169;
     let t3206 = 0.03 * pr737 + t902 * t3169 + t852 * t3204 + t871 * t3175 + t860 * t3179
         - t903 * t3179 - t871 * t3205;
     let t3207 = t877 * t3176 + t863 * t3182 - t902 * t3191 - t886 * t3204 + t903 * t3187
@@ -10063,21 +10217,24 @@ pub fn f_x(
     let pr1487 = t3 * t3238;
     let t3239 = -t141 * t159 * t3232
         + (t952 * t3126 + t768 * t3233 + t953 * t3132 + t786 * t3234 - t954 * t3132
-            + 0.3 * pr1993 + 0.3 * pr1487 + x[19] * t161 * t3126 - pr2289
-            + x[19] * t213 * t3132 - t216 * pr39);
+            + 0.3 * pr1993 + 0.3 * pr1487 + x[state::J8_DOT] * t161 * t3126 - pr2289
+            + x[state::J8_DOT] * t213 * t3132 - t216 * pr39);
     let t3240 = -t158 * t3239;
     let pr2090 = t154 * t3232;
     let t3241 = 0.3 * t141 * pr2090;
-    let t3242 = pr1993 + pr1487 + t957 * t3132 - t789 * t3126 + x[19] * t184 * t3126
-        - t187 * pr36 + x[19] * t197 * t3132 - t210 * pr39;
+    let t3242 = pr1993 + pr1487 + t957 * t3132 - t789 * t3126
+        + x[state::J8_DOT] * t184 * t3126 - t187 * pr36 + x[state::J8_DOT] * t197 * t3132
+        - t210 * pr39;
     let t3243 = -0.3 * t3242;
     let t3244 = t969 + t970 + t3236 + t3240 + t3241 + t3243;
     let t3245 = -t141 * t196 * t3232
         + (t3231 - t62 * pr2067 + t953 * t3126 + t768 * t3234 - t792 * t3132
-            + x[19] * t213 * t3126 - t221 * pr36 + x[19] * t236 * t3132 - pr2397);
+            + x[state::J8_DOT] * t213 * t3126 - t221 * pr36
+            + x[state::J8_DOT] * t236 * t3132 - pr2397);
     let t3246 = -t141 * t209 * t3232
         + (pr3262 - t957 * t3234 - pr3260 + t3 * t3237 - t3_ * t3238
-            + x[19] * t216 * t3126 - t224 * pr36 + x[19] * t239 * t3132 - t245 * pr39);
+            + x[state::J8_DOT] * t216 * t3126 - t224 * pr36
+            + x[state::J8_DOT] * t239 * t3132 - t245 * pr39);
     let t3247 = -t2926 * t2925 * pr327 + t189 * t964 * t2929 + t189 * t229 * t3244
         + (t977 + t978 + t158_ * t3245 + t158 * t3246 - t2958 * pr35 + t2961 * pr22
             - t2930 * pr38 + t2933 * pr27);
@@ -10773,7 +10930,7 @@ pub fn f_x(
     let t3585 = pr1753;
     let t3586 = t3582 + t3583 + t3584 + t3585;
     let t3587 = t3584 + t3585;
-    let pr1157 = x[23] * t3578;
+    let pr1157 = x[state::J12_DOT] * t3578;
     let pr3441 = t877 * t3567;
     let pr3327 = t852 * t3581;
     let pr3468 = t882 * t3578;
@@ -10786,7 +10943,7 @@ pub fn f_x(
     let pr1567 = t4 * t3588;
     let t3589 = -0.3 * pr1567;
     let t3590 = pr825 + t4_ * t3566;
-    let t3591 = -x[23] * t3587 + t882 * t3575 + t863 * t3586 - t886 * t3574
+    let t3591 = -x[state::J12_DOT] * t3587 + t882 * t3575 + t863 * t3586 - t886 * t3574
         - t860 * t3590;
     let pr1754 = t4_ * t3591;
     let t3592 = 0.3 * pr1754;
@@ -10802,7 +10959,7 @@ pub fn f_x(
     let t3601 = t3569 + t3573 + t3600;
     let t3602 = t3597 + t3598 + -0.15 * pr1566 + -0.15 * pr1753;
     let t3603 = t3568 + t3569 + t3573;
-    let pr738 = x[23] * t3567;
+    let pr738 = x[state::J12_DOT] * t3567;
     let t3604 = 0.03 * pr738 + t902 * t3567 + t852 * t3602 + t871 * t3574 + t860 * t3578
         - t903 * t3578 - t871 * t3603;
     let t3605 = t877 * t3575 + t863 * t3581 - t902 * t3590 - t886 * t3602 + t903 * t3586
@@ -11664,7 +11821,7 @@ pub fn f_x(
     let t3999 = pr1755;
     let t4000 = t3997 + t3998 + t3999;
     let t4001 = t3998 + t3999;
-    let pr1158 = x[23] * t3993;
+    let pr1158 = x[state::J12_DOT] * t3993;
     let pr3442 = t877 * t3984;
     let pr3329 = t852 * t3996;
     let pr3470 = t882 * t3993;
@@ -11677,7 +11834,7 @@ pub fn f_x(
     let pr1569 = t4 * t4002;
     let t4003 = -0.3 * pr1569;
     let t4004 = pr806 + pr844;
-    let t4005 = -x[23] * t4001 - t882 * pr114 + t863 * t4000 - t886 * t3990
+    let t4005 = -x[state::J12_DOT] * t4001 - t882 * pr114 + t863 * t4000 - t886 * t3990
         - t860 * t4004;
     let pr1756 = t4_ * t4005;
     let t4006 = 0.3 * pr1756;
@@ -11693,7 +11850,7 @@ pub fn f_x(
     let t4015 = t3987 + t3989 + t4013 + t4014;
     let t4016 = t4011 + -0.15 * pr1568 + -0.15 * pr1755;
     let t4017 = t3985 + t3986 + t3987 + t3989;
-    let pr739 = x[23] * t3984;
+    let pr739 = x[state::J12_DOT] * t3984;
     let t4018 = 0.03 * pr739 + t902 * t3984 + t852 * t4016 + t871 * t3990 + t860 * t3993
         - t903 * t3993 - t871 * t4017;
     let t4019 = -t877 * pr114 + t863 * t3996 - t902 * t4004 - t886 * t4016 + t903 * t4000
@@ -11753,31 +11910,32 @@ pub fn f_x(
     let t4040 = t30 * t74 * t4026
         + (pr3281 - t923 * t4028 - pr3277 + t13 * t4031 - t13_ * t4032 + t3973 * pr32
             - t820 * pr34 + t3981 * pr37 - t836 * pr90);
-    let pr1103 = x[20] * t3733;
-    let pr1105 = x[20] * t3736;
-    let pr1100 = x[20] * t3705;
+    let pr1103 = x[state::J9_DOT] * t3733;
+    let pr1105 = x[state::J9_DOT] * t3736;
+    let pr1100 = x[state::J9_DOT] * t3705;
     let t4041 = -t3701 * t3700 * pr631 + t62 * t932 * t3704 + t62 * t87 * t4038
         + (t947 + t948 + t36_ * t4039 + t36 * t4040 - t793 * pr1103 + t933 * pr1105
-            - t808 * pr1100 + x[20] * t814 * t3708);
+            - t808 * pr1100 + x[state::J9_DOT] * t814 * t3708);
     let pr2004 = t3_ * t4041;
     let t4042 = 0.3 * pr2004;
-    let pr1102 = x[20] * t3732;
-    let pr1104 = x[20] * t3735;
+    let pr1102 = x[state::J9_DOT] * t3732;
+    let pr1104 = x[state::J9_DOT] * t3735;
     let t4043 = t30 * pr1788 + t4036 - t3701 * t932 * pr434 + t62 * t932 * t3702
-        + t62 * t65 * t4038 - t793 * pr1102 + t933 * pr1104 - x[20] * t808 * t3703
-        + t814 * pr1100;
+        + t62 * t65 * t4038 - t793 * pr1102 + t933 * pr1104
+        - x[state::J9_DOT] * t808 * t3703 + t814 * pr1100;
     let pr1496 = t3 * t4043;
     let t4044 = 0.3 * pr1496;
-    let pr1101 = x[20] * t3721;
+    let pr1101 = x[state::J9_DOT] * t3721;
     let t4045 = -t3701 * t3700 * pr636 + t62 * t932 * t3720 + t62 * t121 * t4038
         + (t925 + t929 + t36_ * t4033 + t36 * t4029 - t793 * pr1101
-            + x[20] * t933 * t3723 - t808 * pr1104 + t814 * pr1105);
+            + x[state::J9_DOT] * t933 * t3723 - t808 * pr1104 + t814 * pr1105);
     let t4046 = -t3_ * t4045;
     let pr1829 = t36 * t4039;
     let pr1910 = t36_ * t4040;
     let t4047 = -t3701 * t3700 * pr634 + t62 * t932 * t3718 + t62 * t114 * t4038
         + (0.3 * pr868 + -0.3 * pr1829 + 0.3 * pr857 + 0.3 * pr1910
-            - x[20] * t793 * t3719 + t933 * pr1101 - t808 * pr1102 + t814 * pr1103);
+            - x[state::J9_DOT] * t793 * t3719 + t933 * pr1101 - t808 * pr1102
+            + t814 * pr1103);
     let t4048 = -t3 * t4047;
     let pr3762 = t3700 * pr195;
     let t4049 = -0.3 * t3701 * pr3762;
@@ -11785,8 +11943,9 @@ pub fn f_x(
     let t4050 = 0.3 * t62 * pr3586;
     let pr2069 = t134 * t4038;
     let t4051 = 0.3 * t62 * pr2069;
-    let t4052 = pr1829 - pr868 - pr857 - pr1910 - x[20] * t793 * t3729
-        + x[20] * t933 * t3730 - x[20] * t808 * t3738 + x[20] * t814 * t3739;
+    let t4052 = pr1829 - pr868 - pr857 - pr1910 - x[state::J9_DOT] * t793 * t3729
+        + x[state::J9_DOT] * t933 * t3730 - x[state::J9_DOT] * t808 * t3738
+        + x[state::J9_DOT] * t814 * t3739;
     let t4053 = 0.3 * t4052;
     let t4054 = t4046 + t4048 + t4049 + t4050 + t4051 + t4053;
     let t4055 = -t3304 * t3731 * pr469 + t141 * t951 * t3743 + t141 * t159 * t4054
@@ -12595,7 +12754,7 @@ pub fn f_x(
     let t4426 = t4422 + t4423 + t4424 + t4425;
     let t4427 = t4424 + t4425;
     let pr570 = t4 * t860;
-    let pr1159 = x[23] * t4418;
+    let pr1159 = x[state::J12_DOT] * t4418;
     let pr573 = t4 * t877;
     let pr3581 = t910 * pr573;
     let pr3331 = t852 * t4421;
@@ -12608,7 +12767,7 @@ pub fn f_x(
         + 5.0 * pr3405;
     let pr1571 = t4 * t4428;
     let t4429 = -0.3 * pr1571;
-    let t4430 = -x[23] * t4427 + t882 * t4414 + t863 * t4426 - t886 * t4413
+    let t4430 = -x[state::J12_DOT] * t4427 + t882 * t4414 + t863 * t4426 - t886 * t4413
         - t4_ * t860 * t910;
     let pr1757 = t4_ * t4430;
     let t4431 = 0.3 * pr1757;
@@ -12619,7 +12778,7 @@ pub fn f_x(
     let t4435 = -0.03 * pr227;
     let t4436 = t4434 + t4435;
     let t4437 = t4434 + t4435 + -0.15 * pr1570 + -0.15 * t4_ * t889;
-    let pr225 = x[23] * t4;
+    let pr225 = x[state::J12_DOT] * t4;
     let pr1094 = t910 * pr225;
     let pr809 = t4 * t902;
     let t4438 = 0.03 * pr1094 + t910 * pr809 + t852 * t4437 + t871 * t4413 + t860 * t4418
@@ -12650,12 +12809,12 @@ pub fn f_x(
     let pr3578 = t910 * pr23;
     let t4445 = t926 + t927 + t4429 + t4431 + t4433 + t13_ * t4443 + t13 * t4444
         + -0.3 * pr3540 + -0.3 * pr3298 + 0.3 * pr3535 + 0.3 * pr3365 + 0.3 * pr3578;
-    let pr1128 = x[21] * t4119;
-    let pr1131 = x[21] * t4137;
-    let pr1132 = x[21] * t4138;
+    let pr1128 = x[state::J10_DOT] * t4119;
+    let pr1131 = x[state::J10_DOT] * t4137;
+    let pr1132 = x[state::J10_DOT] * t4138;
     let t4446 = -t4112 * t4111 * pr878 + t30 * t917 * t4118 - t30 * t43 * t4445
         + (-pr1666 + t13 * t4443 - pr1597 - t13_ * t4444 + t820 * pr1128
-            - x[21] * t923 * t4121 + t836 * pr1131 - t843 * pr1132);
+            - x[state::J10_DOT] * t923 * t4121 + t836 * pr1131 - t843 * pr1132);
     let t4447 = t36_ * t4446;
     let t4448 = t912 * t4414 + t910 * t4442 - t847 * t4432 + t4_ * t4428 + t4 * t4430
         + -0.22499999999999998 * t910 * pr4 + t4432 * pr76;
@@ -12664,11 +12823,12 @@ pub fn f_x(
             - pr3332 + t4414 * pr28 - t889 * pr75);
     let pr1688 = t13_ * t4448;
     let pr1619 = t13 * t4449;
-    let pr1129 = x[21] * t4134;
-    let pr1130 = x[21] * t4135;
+    let pr1129 = x[state::J10_DOT] * t4134;
+    let pr1130 = x[state::J10_DOT] * t4135;
     let t4450 = -t4112 * t917 * pr417 + t30 * t917 * t4116 - t30 * t37 * t4445
         + (0.3 * pr1598 + 0.3 * pr1688 + -0.3 * pr1667 + 0.3 * pr1619
-            + x[21] * t820 * t4117 - t923 * pr1128 + t836 * pr1129 - t843 * pr1130);
+            + x[state::J10_DOT] * t820 * t4117 - t923 * pr1128 + t836 * pr1129
+            - t843 * pr1130);
     let t4451 = -t36 * t4450;
     let pr3791 = t4111 * pr312;
     let t4452 = 0.3 * t4112 * pr3791;
@@ -12676,53 +12836,55 @@ pub fn f_x(
     let t4453 = -0.3 * t30 * pr3583;
     let pr1789 = t32 * t4445;
     let t4454 = 0.3 * t30 * pr1789;
-    let t4455 = t943 + t944 + pr1688 + pr1619 + x[21] * t820 * t4124
-        - x[21] * t923 * t4127 + x[21] * t836 * t4131 - x[21] * t843 * t4133;
+    let t4455 = t943 + t944 + pr1688 + pr1619 + x[state::J10_DOT] * t820 * t4124
+        - x[state::J10_DOT] * t923 * t4127 + x[state::J10_DOT] * t836 * t4131
+        - x[state::J10_DOT] * t843 * t4133;
     let t4456 = -0.3 * t4455;
     let t4457 = t4447 + t4451 + t4452 + t4453 + t4454 + t4456;
-    let pr1133 = x[21] * t4145;
+    let pr1133 = x[state::J10_DOT] * t4145;
     let t4458 = pr1571 + pr3540 + pr3298 - pr3535 - pr3365 - pr1757 - pr3578
-        + -0.75 * pr3820 + t820 * pr1129 - t923 * pr1131 + x[21] * t836 * t4144
-        - t843 * pr1133 - t4112 * t4111 * pr892 - t13_ * t28 * t30 * t917
-        - t30 * t69 * t4445;
+        + -0.75 * pr3820 + t820 * pr1129 - t923 * pr1131
+        + x[state::J10_DOT] * t836 * t4144 - t843 * pr1133 - t4112 * t4111 * pr892
+        - t13_ * t28 * t30 * t917 - t30 * t69 * t4445;
     let t4459 = -t4112 * t4111 * pr893 + t30 * t917 * t4132 - t30 * t74 * t4445
         + (-pr833 + t13 * t4448 - pr827 - t13_ * t4449 + t820 * pr1130 - t923 * pr1132
-            + t836 * pr1133 - x[21] * t843 * t4148);
-    let pr1111 = x[20] * t4173;
-    let pr1113 = x[20] * t4176;
-    let pr1106 = x[20] * t4141;
+            + t836 * pr1133 - x[state::J10_DOT] * t843 * t4148);
+    let pr1111 = x[state::J9_DOT] * t4173;
+    let pr1113 = x[state::J9_DOT] * t4176;
+    let pr1106 = x[state::J9_DOT] * t4141;
     let t4460 = -t3701 * t4128 * pr631 + t62 * t932 * t4140 + t62 * t87 * t4457
         + t36_ * t4458 + t36 * t4459 - t793 * pr1111 + t933 * pr1113 - t808 * pr1106
-        + x[20] * t814 * t4150;
+        + x[state::J9_DOT] * t814 * t4150;
     let pr2013 = t3_ * t4460;
     let t4461 = 0.3 * pr2013;
-    let pr1110 = x[20] * t4172;
-    let pr1112 = x[20] * t4175;
+    let pr1110 = x[state::J9_DOT] * t4172;
+    let pr1112 = x[state::J9_DOT] * t4175;
     let t4462 = -t3701 * t932 * pr435 + t62 * t932 * t4129 + t62 * t65 * t4457
         + (t30 * pr3583 + t4455 - t4112 * pr3791 - t30 * pr1789 - t793 * pr1110
-            + t933 * pr1112 - x[20] * t808 * t4130 + t814 * pr1106);
+            + t933 * pr1112 - x[state::J9_DOT] * t808 * t4130 + t814 * pr1106);
     let pr1503 = t3 * t4462;
     let t4463 = 0.3 * pr1503;
-    let pr1107 = x[20] * t4163;
+    let pr1107 = x[state::J9_DOT] * t4163;
     let t4464 = -t3701 * t4128 * pr636 + t62 * t932 * t4162 + t62 * t121 * t4457
-        + t36_ * t4450 + t36 * t4446 - t793 * pr1107 + x[20] * t933 * t4165
+        + t36_ * t4450 + t36 * t4446 - t793 * pr1107 + x[state::J9_DOT] * t933 * t4165
         - t808 * pr1112 + t814 * pr1113;
     let pr1836 = t36 * t4458;
     let t4465 = -0.3 * pr1836;
     let pr1919 = t36_ * t4459;
     let t4466 = 0.3 * pr1919;
     let t4467 = -t3701 * t4128 * pr634 + t62 * t932 * t4158 + t62 * t114 * t4457 + t4465
-        + t4466 - x[20] * t793 * t4159 + t933 * pr1107 - t808 * pr1110 + t814 * pr1111;
+        + t4466 - x[state::J9_DOT] * t793 * t4159 + t933 * pr1107 - t808 * pr1110
+        + t814 * pr1111;
     let pr3792 = t4128 * pr195;
     let pr3587 = t932 * t4168;
     let pr2070 = t134 * t4457;
-    let pr1108 = x[20] * t4169;
+    let pr1108 = x[state::J9_DOT] * t4169;
     let pr3267 = t793 * pr1108;
-    let pr1109 = x[20] * t4170;
+    let pr1109 = x[state::J9_DOT] * t4170;
     let pr3592 = t933 * pr1109;
-    let pr1114 = x[20] * t4178;
+    let pr1114 = x[state::J9_DOT] * t4178;
     let pr3270 = t808 * pr1114;
-    let pr1115 = x[20] * t4179;
+    let pr1115 = x[state::J9_DOT] * t4179;
     let pr3274 = t814 * pr1115;
     let t4468 = t3_ * t4464 + t4465 + t4466 + t3 * t4467 + 0.3 * t3701 * pr3792
         + -0.3 * t62 * pr3587 + -0.3 * t62 * pr2070 + 0.3 * pr3267 + -0.3 * pr3592
@@ -13535,7 +13697,7 @@ pub fn f_x(
     let t4830 = -0.15 * pr310 + 0.15 * t4 * t851;
     let t4831 = -pr571 - pr607;
     let t4832 = -0.03 * pr310 + 0.03 * t4 * t851;
-    let pr1160 = x[23] * t4831;
+    let pr1160 = x[state::J12_DOT] * t4831;
     let pr3443 = t877 * t4829;
     let pr3333 = t852 * t4832;
     let pr3473 = t882 * t4831;
@@ -13543,15 +13705,15 @@ pub fn f_x(
     let t4833 = t860 * t4829 + t852 * t4830 - t863 * t4831 + 0.25 * pr1160
         + -5.0 * pr3443 + -5.0 * pr3333 + -5.0 * pr3473 + 5.0 * pr3503;
     let t4834 = pr3355 - pr1149 - t886 * t4830 - pr3310;
-    let pr729 = x[22] * t18;
-    let pr728 = x[22] * t5;
+    let pr729 = x[state::J11_DOT] * t18;
+    let pr728 = x[state::J11_DOT] * t5;
     let t4835 = t940 + t941 + t4_ * t4833 + t4 * t4834
         + 0.22499999999999998 * t851 * pr729 + -0.22499999999999998 * t851 * pr728
         + -1.5 * pr1093;
     let pr1689 = t13_ * t4835;
     let t4836 = 0.3 * pr1689;
     let t4837 = 0.15 * pr840 + -0.15 * pr807;
-    let pr740 = x[23] * t4829;
+    let pr740 = x[state::J12_DOT] * t4829;
     let t4838 = 0.03 * pr740 + t902 * t4829 + t852 * t4837 + t871 * t4830 + t860 * t4831
         - t903 * t4831;
     let t4839 = pr3376 + t863 * t4832 - pr3312 - t886 * t4837 - t883 * t4830 - pr3354;
@@ -13559,10 +13721,10 @@ pub fn f_x(
     let pr3472 = t882 * t4829;
     let t4840 = 0.045 * pr740 - pr1738 + t4 * t4838 - pr1551 - t4_ * t4839 + 0.3 * pr3524
         + -0.3 * pr3472;
-    let pr1146 = x[22] * t4531;
+    let pr1146 = x[state::J11_DOT] * t4531;
     let t4841 = pr3524 - t4526 * t4525 * pr1595 + -0.15 * t8 * t4_ * t909
         - t8 * t10 * t4840 + 0.15 * pr740 - pr3472 + t910 * pr1146
-        - x[22] * t870 * t4527;
+        - x[state::J11_DOT] * t870 * t4527;
     let pr1620 = t13 * t4841;
     let t4842 = 0.3 * pr1620;
     let t4843 = 0.3 * pr841;
@@ -13576,79 +13738,81 @@ pub fn f_x(
     let pr3538 = t889 * pr728;
     let t4848 = 0.22499999999999998 * pr3538;
     let t4849 = t905 + t907 - t4526 * t4525 * pr1779 + t8 * t909 * t4528
-        - t8 * t23 * t4840 + t4_ * t4838 + t4 * t4839 + x[22] * t910 * t4529
+        - t8 * t23 * t4840 + t4_ * t4838 + t4 * t4839 + x[state::J11_DOT] * t910 * t4529
         - t870 * pr1146;
     let t4850 = t4843 + t4844 + t4845 + t4846 + t4847 + t4848 + -0.135 * pr727;
     let t4851 = t4843 + t4844 + t4845 + t4846 + t4847 + t4848 + t13_ * t4849
         + t13 * t4850 + -0.13499999999999998 * pr727;
-    let pr1134 = x[21] * t4538;
-    let pr1139 = x[21] * t4552;
-    let pr1140 = x[21] * t4553;
+    let pr1134 = x[state::J10_DOT] * t4538;
+    let pr1139 = x[state::J10_DOT] * t4552;
+    let pr1140 = x[state::J10_DOT] * t4553;
     let t4852 = -t4112 * t917 * pr418 + t30 * t917 * t4535 - t30 * t37 * t4851 + t4836
-        + t4842 + x[21] * t820 * t4536 - t923 * pr1134 + t836 * pr1139 - t843 * pr1140;
-    let pr1141 = x[21] * t4555;
-    let pr1142 = x[21] * t4556;
+        + t4842 + x[state::J10_DOT] * t820 * t4536 - t923 * pr1134 + t836 * pr1139
+        - t843 * pr1140;
+    let pr1141 = x[state::J10_DOT] * t4555;
+    let pr1142 = x[state::J10_DOT] * t4556;
     let t4853 = -t4112 * t4530 * pr878 + t30 * t917 * t4537 - t30 * t43 * t4851
-        + t13 * t4849 - t13_ * t4850 + t820 * pr1134 - x[21] * t923 * t4540
+        + t13 * t4849 - t13_ * t4850 + t820 * pr1134 - x[state::J10_DOT] * t923 * t4540
         + t836 * pr1141 - t843 * pr1142;
     let pr3822 = t4530 * pr312;
     let pr3584 = t917 * t4532;
     let pr1790 = t32 * t4851;
-    let pr1135 = x[21] * t4543;
+    let pr1135 = x[state::J10_DOT] * t4543;
     let pr3280 = t820 * pr1135;
-    let pr1136 = x[21] * t4544;
+    let pr1136 = x[state::J10_DOT] * t4544;
     let pr3585 = t923 * pr1136;
-    let pr1137 = x[21] * t4549;
+    let pr1137 = x[state::J10_DOT] * t4549;
     let pr3286 = t836 * pr1137;
-    let pr1138 = x[21] * t4551;
+    let pr1138 = x[state::J10_DOT] * t4551;
     let pr3287 = t843 * pr1138;
     let t4854 = t4836 + t4842 + t36 * t4852 - t36_ * t4853 + -0.3 * t4112 * pr3822
         + 0.3 * t30 * pr3584 + -0.3 * t30 * pr1790 + 0.3 * pr3280 + -0.3 * pr3585
         + 0.3 * pr3286 + -0.3 * pr3287;
-    let pr1143 = x[21] * t4563;
+    let pr1143 = x[state::J10_DOT] * t4563;
     let t4855 = pr1572 - pr841 - pr808 - pr1758 + 0.44999999999999996 * pr727
         + 0.75 * pr3539 + -0.75 * pr3538 + t820 * pr1139 - t923 * pr1141
-        + x[21] * t836 * t4562 - t843 * pr1143 - t4112 * t4530 * pr892
+        + x[state::J10_DOT] * t836 * t4562 - t843 * pr1143 - t4112 * t4530 * pr892
         + t30 * t917 * t4548 - t30 * t69 * t4851;
     let t4856 = -t4112 * t4530 * pr893 + t30 * t917 * t4550 - t30 * t74 * t4851
         + t13 * t4835 - t13_ * t4841 + t820 * pr1140 - t923 * pr1142 + t836 * pr1143
-        - x[21] * t843 * t4566;
-    let pr1121 = x[20] * t4591;
-    let pr1123 = x[20] * t4594;
-    let pr1116 = x[20] * t4559;
+        - x[state::J10_DOT] * t843 * t4566;
+    let pr1121 = x[state::J9_DOT] * t4591;
+    let pr1123 = x[state::J9_DOT] * t4594;
+    let pr1116 = x[state::J9_DOT] * t4559;
     let t4857 = -t3701 * t4545 * pr631 + t62 * t932 * t4558 - t62 * t87 * t4854
         + t36_ * t4855 + t36 * t4856 - t793 * pr1121 + t933 * pr1123 - t808 * pr1116
-        + x[20] * t814 * t4568;
+        + x[state::J9_DOT] * t814 * t4568;
     let pr2022 = t3_ * t4857;
     let t4858 = 0.3 * pr2022;
-    let pr1120 = x[20] * t4590;
-    let pr1122 = x[20] * t4593;
+    let pr1120 = x[state::J9_DOT] * t4590;
+    let pr1122 = x[state::J9_DOT] * t4593;
     let t4859 = -t3701 * t932 * pr436 + t62 * t932 * t4546 - t62 * t65 * t4854
         + (pr1689 + pr1620 + t30 * pr3584 + pr3280 - pr3585 + pr3286 - pr3287
             - t4112 * pr3822 - t30 * pr1790 - t793 * pr1120 + t933 * pr1122
-            - x[20] * t808 * t4547 + t814 * pr1116);
+            - x[state::J9_DOT] * t808 * t4547 + t814 * pr1116);
     let pr1510 = t3 * t4859;
     let t4860 = 0.3 * pr1510;
-    let pr1117 = x[20] * t4581;
+    let pr1117 = x[state::J9_DOT] * t4581;
     let t4861 = -t3701 * t4545 * pr636 + t62 * t932 * t4580 - t62 * t121 * t4854
-        + t36_ * t4852 + t36 * t4853 - t793 * pr1117 + x[20] * t933 * t4583
+        + t36_ * t4852 + t36 * t4853 - t793 * pr1117 + x[state::J9_DOT] * t933 * t4583
         - t808 * pr1122 + t814 * pr1123;
     let pr1843 = t36 * t4855;
     let t4862 = -0.3 * pr1843;
     let pr1928 = t36_ * t4856;
     let t4863 = 0.3 * pr1928;
     let t4864 = -t3701 * t4545 * pr634 + t62 * t932 * t4576 - t62 * t114 * t4854 + t4862
-        + t4863 - x[20] * t793 * t4577 + t933 * pr1117 - t808 * pr1120 + t814 * pr1121;
+        + t4863 - x[state::J9_DOT] * t793 * t4577 + t933 * pr1117 - t808 * pr1120
+        + t814 * pr1121;
     let pr3823 = t4545 * pr195;
     let pr3588 = t932 * t4586;
     let pr2071 = t134 * t4854;
-    let pr1118 = x[20] * t4587;
+    let pr1118 = x[state::J9_DOT] * t4587;
     let pr3268 = t793 * pr1118;
-    let pr1119 = x[20] * t4588;
+    let pr1119 = x[state::J9_DOT] * t4588;
     let pr3593 = t933 * pr1119;
-    let pr1124 = x[20] * t4596;
+    let pr1124 = x[state::J9_DOT] * t4596;
     let pr3271 = t808 * pr1124;
-    let pr1125 = x[20] * t4597;
+    let pr1125 = x[state::J9_DOT] * t4597;
     let pr3275 = t814 * pr1125;
     let t4865 = t3_ * t4861 + t4862 + t4863 + t3 * t4864 + 0.3 * t3701 * pr3823
         + -0.3 * t62 * pr3588 + 0.3 * t62 * pr2071 + 0.3 * pr3268 + -0.3 * pr3593
@@ -14033,7 +14197,7 @@ pub fn f_x(
     let t5064 = pr1759;
     let t5065 = t5061 + t5062 + t5063 + t5064;
     let t5066 = t5063 + t5064;
-    let pr1161 = x[23] * t5057;
+    let pr1161 = x[state::J12_DOT] * t5057;
     let pr3444 = t877 * t5047;
     let pr3334 = t852 * t5060;
     let pr3475 = t882 * t5057;
@@ -14046,7 +14210,7 @@ pub fn f_x(
     let pr1574 = t4 * t5067;
     let t5068 = -0.3 * pr1574;
     let t5069 = pr817 + t4_ * t5046;
-    let t5070 = -x[23] * t5066 + t882 * t5054 + t863 * t5065 - t886 * t5053
+    let t5070 = -x[state::J12_DOT] * t5066 + t882 * t5054 + t863 * t5065 - t886 * t5053
         - t860 * t5069;
     let pr1760 = t4_ * t5070;
     let t5071 = 0.3 * pr1760;
@@ -14063,7 +14227,7 @@ pub fn f_x(
     let t5081 = t5050 + t5052 + t5079 + t5080;
     let t5082 = t5076 + t5077 + -0.15 * pr1573 + -0.15 * pr1759;
     let t5083 = t5048 + t5049 + t5050 + t5052;
-    let pr741 = x[23] * t5047;
+    let pr741 = x[state::J12_DOT] * t5047;
     let t5084 = 0.03 * pr741 + t902 * t5047 + t852 * t5082 + t871 * t5053 + t860 * t5057
         - t903 * t5057 - t871 * t5083;
     let t5085 = t877 * t5054 + t863 * t5060 - t902 * t5069 - t886 * t5082 + t903 * t5065
@@ -14153,15 +14317,16 @@ pub fn f_x(
     let pr1512 = t3 * t5116;
     let t5117 = -t141 * t159 * t5111
         + (t952 * t4988 + t768 * t5112 + t953 * t5000 + t786 * t5113 - t954 * t5000
-            - t786 * t5114 + 0.3 * pr2024 + 0.3 * pr1512 + x[19] * t161 * t4988
-            - t5021 * pr65 + x[19] * t213 * t5000 - x[19] * t216 * t4999);
+            - t786 * t5114 + 0.3 * pr2024 + 0.3 * pr1512
+            + x[state::J8_DOT] * t161 * t4988 - t5021 * pr65
+            + x[state::J8_DOT] * t213 * t5000 - x[state::J8_DOT] * t216 * t4999);
     let t5118 = -t141 * t170 * t5111
         + (t792 * t4993 + t776 * t5004 - t957 * t5112 - t952 * t5021 + t954 * t5003
             + t789 * t5114 - t953 * t4999 - t783 * t5113 + t3 * t5106 - t3_ * t5109
             + t4988 * pr65 - t5021 * pr118 + t5000 * pr64 - t4999 * pr66);
     let t5119 = pr2024 + pr1512 + t957 * t5000 + t786 * t5021 - t789 * t4988
-        - t768 * t5003 + x[19] * t184 * t4988 - t5021 * pr119 + x[19] * t197 * t5000
-        - x[19] * t210 * t4999;
+        - t768 * t5003 + x[state::J8_DOT] * t184 * t4988 - t5021 * pr119
+        + x[state::J8_DOT] * t197 * t5000 - x[state::J8_DOT] * t210 * t4999;
     let pr2095 = t154 * t5111;
     let t5120 = t749 * t4971 + t741 * t4976 + t761 * t4980 + t756 * t4985 - t762 * t4980
         - t756 * t4986 + t158 * t5117 - t158_ * t5118 + -0.3 * t141 * pr2095
@@ -14169,22 +14334,22 @@ pub fn f_x(
     let t5121 = t4956 + t4957 + t4989 + t4990;
     let t5122 = t4960 + t4961 + t4963 + t4964 + t5001 + t5002;
     let t5123 = t4960 + t4961 + t4963 + t4964;
-    let pr221 = x[18] * t4971;
-    let pr292 = x[18] * t5004;
-    let pr290 = x[18] * t4980;
-    let pr291 = x[18] * t4986;
+    let pr221 = x[state::J7_DOT] * t4971;
+    let pr292 = x[state::J7_DOT] * t5004;
+    let pr290 = x[state::J7_DOT] * t4980;
+    let pr291 = x[state::J7_DOT] * t4986;
     let t5124 = -t189 * t266 * t5120
         + (t966 * t5004 + t965 * t5121 - t765 * t4976 - t749 * t4987 + t967 * t4986
             + t762 * t5122 - t968 * t4985 - t761 * t5123 + t158_ * t5117 + t158 * t5118
             - t267 * pr221 + t271 * pr292 - t290 * pr290 + t291 * pr291);
     let t5125 = -t141 * t196 * t5111
         + (t5110 - t62 * pr2072 + t953 * t4988 + t768 * t5113 - t792 * t5000
-            - t786 * t5004 + x[19] * t213 * t4988 - t5021 * pr64 + x[19] * t236 * t5000
-            - x[19] * t239 * t4999);
+            - t786 * t5004 + x[state::J8_DOT] * t213 * t4988 - t5021 * pr64
+            + x[state::J8_DOT] * t236 * t5000 - x[state::J8_DOT] * t239 * t4999);
     let t5126 = -t141 * t209 * t5111
         + (t792 * t5003 + t789 * t5004 - t957 * t5113 - t953 * t5021 + t3 * t5115
-            - t3_ * t5116 + x[19] * t216 * t4988 - t5021 * pr66 + x[19] * t239 * t5000
-            - x[19] * t245 * t4999);
+            - t3_ * t5116 + x[state::J8_DOT] * t216 * t4988 - t5021 * pr66
+            + x[state::J8_DOT] * t239 * t5000 - x[state::J8_DOT] * t245 * t4999);
     let pr2159 = t158 * t5125;
     let pr2254 = t158_ * t5126;
     let t5127 = -t189 * t259 * t5120
@@ -14209,15 +14374,16 @@ pub fn f_x(
     let pr1430 = t2 * t5134;
     let t5135 = -t286 * t304 * t5129
         + (t982 * t4953 + t716 * t5130 + t983 * t4966 + t734 * t5131 - t984 * t4966
-            - t734 * t5132 + 0.3 * pr2363 + 0.3 * pr1430 + x[17] * t306 * t4953
-            - t4987 * pr98 + t4966 * pr110 - x[17] * t361 * t4965);
+            - t734 * t5132 + 0.3 * pr2363 + 0.3 * pr1430
+            + x[state::J6_DOT] * t306 * t4953 - t4987 * pr98 + t4966 * pr110
+            - x[state::J6_DOT] * t361 * t4965);
     let t5136 = -t286 * t315 * t5129
         + (t740 * t4958 + t724 * t4970 - t987 * t5130 - t982 * t4987 + t984 * t4969
             + t737 * t5132 - t983 * t4965 - t731 * t5131 + t2 * t5124 - t2_ * t5127
             + t4953 * pr98 - t4987 * pr191 + t4966 * pr93 - t4965 * pr107);
     let t5137 = pr2363 + pr1430 + t987 * t4966 + t734 * t4987 - t737 * t4953
-        - t716 * t4969 + x[17] * t329 * t4953 - t4987 * pr192 + t4966 * pr169
-        - x[17] * t355 * t4965;
+        - t716 * t4969 + x[state::J6_DOT] * t329 * t4953 - t4987 * pr192 + t4966 * pr169
+        - x[state::J6_DOT] * t355 * t4965;
     let pr2435 = t299 * t5129;
     let t5138 = t697 * t4936 + t689 * t4941 + t709 * t4945 + t704 * t4950 - t710 * t4945
         - t704 * t4951 + t303 * t5135 - t303_ * t5136 + -0.3 * t286 * pr2435
@@ -14225,10 +14391,10 @@ pub fn f_x(
     let t5139 = t4928 + t4929 + t4954 + t4955;
     let t5140 = t4959 + t4931 + t4932 + t4967 + t4968;
     let t5141 = t4959 + t4931 + t4932;
-    let pr215 = x[16] * t4936;
-    let pr270 = x[16] * t4970;
-    let pr268 = x[16] * t4945;
-    let pr269 = x[16] * t4951;
+    let pr215 = x[state::J5_DOT] * t4936;
+    let pr270 = x[state::J5_DOT] * t4970;
+    let pr268 = x[state::J5_DOT] * t4945;
+    let pr269 = x[state::J5_DOT] * t4951;
     let t5142 = -t334 * t411 * t5138
         + (t996 * t4970 + t995 * t5139 - t713 * t4941 - t697 * t4952 + t997 * t4951
             + t710 * t5140 - t998 * t4950 - t709 * t5141 + t303_ * t5135 + t303 * t5136
@@ -14239,8 +14405,8 @@ pub fn f_x(
             - t4965 * pr111);
     let t5144 = -t286 * t354 * t5129
         + (t740 * t4969 + t737 * t4970 - t987 * t5131 - t983 * t4987 + t2 * t5133
-            - t2_ * t5134 + x[17] * t361 * t4953 - t4987 * pr107 + t4966 * pr111
-            - x[17] * t390 * t4965);
+            - t2_ * t5134 + x[state::J6_DOT] * t361 * t4953 - t4987 * pr107
+            + t4966 * pr111 - x[state::J6_DOT] * t390 * t4965);
     let pr2509 = t303 * t5143;
     let pr2614 = t303_ * t5144;
     let t5145 = -t334 * t404 * t5138
@@ -14308,7 +14474,7 @@ pub fn f_x(
     let t5165 = t4927 + t5162;
     let t5166 = -t479 * t559 * t5156
         + (t1041 * pr60 + t1025 * t5165 + -0.03 * t663 * pr60 - t542 * t657
-            + t0 * t1026 * t4923 + -0.15 * pr59 * pr60 + 0.3 * x[13] * t4925
+            + t0 * t1026 * t4923 + -0.15 * pr59 * pr60 + 0.3 * x[state::J2_DOT] * t4925
             + t448_ * t5153 + t448 * t5154 + t560 * pr248 + t564 * pr339 - t583 * pr343
             + t584 * pr342);
     let t5167 = -t0_ * t5166;
@@ -14316,24 +14482,26 @@ pub fn f_x(
     let pr2893 = t448 * t5157;
     let pr3024 = t448_ * t5158;
     let t5168 = -t479 * t552 * t5156
-        + (t0 * t542_ * t1041 - t654 * t5165 + -0.3 * x[13] * pr338 - t1026 * pr338
-            + 0.15 * pr3217 + -0.3 * pr2893 + 0.3 * pr3024 + t554 * pr248 + t560 * pr339
-            - t580 * pr343 + t581 * pr342);
+        + (t0 * t542_ * t1041 - t654 * t5165 + -0.3 * x[state::J2_DOT] * pr338
+            - t1026 * pr338 + 0.15 * pr3217 + -0.3 * pr2893 + 0.3 * pr3024 + t554 * pr248
+            + t560 * pr339 - t580 * pr343 + t581 * pr342);
     let t5169 = -t0 * t5168;
     let t5170 = -0.3 * t479 * t572 * t5156;
     let t5171 = 0.3
         * (pr2893 - t0 * t542_ * t661 + t654 * t4925 - t1025 * pr338 - pr3217 - pr3024
             + t573 * pr248 + t576 * pr339 - t588 * pr343 + t591 * pr342);
     let t5172 = t5161 + t5164 + t5167 + t5169 + t5170 + t5171;
-    let t5173 = -0.045 * x[13] * t542_ + t5159 + t5160
+    let t5173 = -0.045 * x[state::J2_DOT] * t542_ + t5159 + t5160
         + t542
-            * (t5159 + t5160 + -0.03 * x[13] * t542_ - x[13] * t594 * t542_
-                - x[13] * t542 * t604 + t579 * t592 * t5172)
+            * (t5159 + t5160 + -0.03 * x[state::J2_DOT] * t542_
+                - x[state::J2_DOT] * t594 * t542_ - x[state::J2_DOT] * t542 * t604
+                + t579 * t592 * t5172)
         - t542_
             * (t579 * t603 * t5172
-                + (x[13] * t5163 + -0.03 * x[13] * t542 + -0.045 * x[13] + t0 * t5166
-                    - t0_ * t5168 - x[13] * t542_ * t604 - x[13] * t542 * t610))
-        + -0.3 * x[13] * t542_ * t615 + -0.3 * x[13] * t542 * t618
+                + (x[state::J2_DOT] * t5163 + -0.03 * x[state::J2_DOT] * t542
+                    + -0.045 * x[state::J2_DOT] + t0 * t5166 - t0_ * t5168
+                    - x[state::J2_DOT] * t542_ * t604 - x[state::J2_DOT] * t542 * t610))
+        + -0.3 * x[state::J2_DOT] * t542_ * t615 + -0.3 * x[state::J2_DOT] * t542 * t618
         + 0.3 * t579 * t614 * t5172;
     let t5174 = -0.3 * t0;
     let t5175 = -0.3 + t5174;
@@ -14498,7 +14666,7 @@ pub fn f_x(
     let t5300 = pr1761;
     let t5301 = t5297 + t5298 + t5299 + t5300;
     let t5302 = t5299 + t5300;
-    let pr1162 = x[23] * t5293;
+    let pr1162 = x[state::J12_DOT] * t5293;
     let pr3445 = t877 * t5283;
     let pr3336 = t852 * t5296;
     let pr3477 = t882 * t5293;
@@ -14511,7 +14679,7 @@ pub fn f_x(
     let pr1576 = t4 * t5303;
     let t5304 = -0.3 * pr1576;
     let t5305 = pr818 + t4_ * t5282;
-    let t5306 = -x[23] * t5302 + t882 * t5290 + t863 * t5301 - t886 * t5289
+    let t5306 = -x[state::J12_DOT] * t5302 + t882 * t5290 + t863 * t5301 - t886 * t5289
         - t860 * t5305;
     let pr1762 = t4_ * t5306;
     let t5307 = 0.3 * pr1762;
@@ -14528,7 +14696,7 @@ pub fn f_x(
     let t5317 = t5286 + t5288 + t5315 + t5316;
     let t5318 = t5312 + t5313 + -0.15 * pr1575 + -0.15 * pr1761;
     let t5319 = t5284 + t5285 + t5286 + t5288;
-    let pr742 = x[23] * t5283;
+    let pr742 = x[state::J12_DOT] * t5283;
     let t5320 = 0.03 * pr742 + t902 * t5283 + t852 * t5318 + t871 * t5289 + t860 * t5293
         - t903 * t5293 - t871 * t5319;
     let t5321 = t877 * t5290 + t863 * t5296 - t902 * t5305 - t886 * t5318 + t903 * t5301
@@ -14618,15 +14786,16 @@ pub fn f_x(
     let pr1514 = t3 * t5352;
     let t5353 = -t141 * t159 * t5347
         + (t952 * t5224 + t768 * t5348 + t953 * t5236 + t786 * t5349 - t954 * t5236
-            - t786 * t5350 + 0.3 * pr2026 + 0.3 * pr1514 + x[19] * t161 * t5224
-            - t5257 * pr65 + x[19] * t213 * t5236 - x[19] * t216 * t5235);
+            - t786 * t5350 + 0.3 * pr2026 + 0.3 * pr1514
+            + x[state::J8_DOT] * t161 * t5224 - t5257 * pr65
+            + x[state::J8_DOT] * t213 * t5236 - x[state::J8_DOT] * t216 * t5235);
     let t5354 = -t141 * t170 * t5347
         + (t792 * t5229 + t776 * t5240 - t957 * t5348 - t952 * t5257 + t954 * t5239
             + t789 * t5350 - t953 * t5235 - t783 * t5349 + t3 * t5342 - t3_ * t5345
             + t5224 * pr65 - t5257 * pr118 + t5236 * pr64 - t5235 * pr66);
     let t5355 = pr2026 + pr1514 + t957 * t5236 + t786 * t5257 - t789 * t5224
-        - t768 * t5239 + x[19] * t184 * t5224 - t5257 * pr119 + x[19] * t197 * t5236
-        - x[19] * t210 * t5235;
+        - t768 * t5239 + x[state::J8_DOT] * t184 * t5224 - t5257 * pr119
+        + x[state::J8_DOT] * t197 * t5236 - x[state::J8_DOT] * t210 * t5235;
     let pr2096 = t154 * t5347;
     let t5356 = t749 * t5206 + t741 * t5211 + t761 * t5216 + t756 * t5221 - t762 * t5216
         - t756 * t5222 + t158 * t5353 - t158_ * t5354 + -0.3 * t141 * pr2096
@@ -14634,22 +14803,22 @@ pub fn f_x(
     let t5357 = t5192 + t5193 + t5225 + t5226;
     let t5358 = t5195 + t5196 + t5198 + t5199 + t5237 + t5238;
     let t5359 = t5195 + t5196 + t5198 + t5199;
-    let pr222 = x[18] * t5206;
-    let pr295 = x[18] * t5240;
-    let pr293 = x[18] * t5216;
-    let pr294 = x[18] * t5222;
+    let pr222 = x[state::J7_DOT] * t5206;
+    let pr295 = x[state::J7_DOT] * t5240;
+    let pr293 = x[state::J7_DOT] * t5216;
+    let pr294 = x[state::J7_DOT] * t5222;
     let t5360 = -t189 * t266 * t5356
         + (t966 * t5240 + t965 * t5357 - t765 * t5211 - t749 * t5223 + t967 * t5222
             + t762 * t5358 - t968 * t5221 - t761 * t5359 + t158_ * t5353 + t158 * t5354
             - t267 * pr222 + t271 * pr295 - t290 * pr293 + t291 * pr294);
     let t5361 = -t141 * t196 * t5347
         + (t5346 - t62 * pr2073 + t953 * t5224 + t768 * t5349 - t792 * t5236
-            - t786 * t5240 + x[19] * t213 * t5224 - t5257 * pr64 + x[19] * t236 * t5236
-            - x[19] * t239 * t5235);
+            - t786 * t5240 + x[state::J8_DOT] * t213 * t5224 - t5257 * pr64
+            + x[state::J8_DOT] * t236 * t5236 - x[state::J8_DOT] * t239 * t5235);
     let t5362 = -t141 * t209 * t5347
         + (t792 * t5239 + t789 * t5240 - t957 * t5349 - t953 * t5257 + t3 * t5351
-            - t3_ * t5352 + x[19] * t216 * t5224 - t5257 * pr66 + x[19] * t239 * t5236
-            - x[19] * t245 * t5235);
+            - t3_ * t5352 + x[state::J8_DOT] * t216 * t5224 - t5257 * pr66
+            + x[state::J8_DOT] * t239 * t5236 - x[state::J8_DOT] * t245 * t5235);
     let pr2161 = t158 * t5361;
     let pr2256 = t158_ * t5362;
     let t5363 = -t189 * t259 * t5356
@@ -14674,15 +14843,16 @@ pub fn f_x(
     let pr1432 = t2 * t5370;
     let t5371 = -t286 * t304 * t5365
         + (t982 * t5189 + t716 * t5366 + t983 * t5201 + t734 * t5367 - t984 * t5201
-            - t734 * t5368 + 0.3 * pr2365 + 0.3 * pr1432 + x[17] * t306 * t5189
-            - t5223 * pr98 + t5201 * pr110 - x[17] * t361 * t5200);
+            - t734 * t5368 + 0.3 * pr2365 + 0.3 * pr1432
+            + x[state::J6_DOT] * t306 * t5189 - t5223 * pr98 + t5201 * pr110
+            - x[state::J6_DOT] * t361 * t5200);
     let t5372 = -t286 * t315 * t5365
         + (t740 * t5194 + t724 * t5205 - t987 * t5366 - t982 * t5223 + t984 * t5204
             + t737 * t5368 - t983 * t5200 - t731 * t5367 + t2 * t5360 - t2_ * t5363
             + t5189 * pr98 - t5223 * pr191 + t5201 * pr93 - t5200 * pr107);
     let t5373 = pr2365 + pr1432 + t987 * t5201 + t734 * t5223 - t737 * t5189
-        - t716 * t5204 + x[17] * t329 * t5189 - t5223 * pr192 + t5201 * pr169
-        - x[17] * t355 * t5200;
+        - t716 * t5204 + x[state::J6_DOT] * t329 * t5189 - t5223 * pr192 + t5201 * pr169
+        - x[state::J6_DOT] * t355 * t5200;
     let pr2436 = t299 * t5365;
     let t5374 = t697 * t5179 + t689 * t5183 + t709 * t5184 + t704 * t5187 - t710 * t5184
         - t704 * t5188 + t303 * t5371 - t303_ * t5372 + -0.3 * t286 * pr2436
@@ -14690,10 +14860,10 @@ pub fn f_x(
     let t5375 = 0.03 * pr6 + t5190 + t5191;
     let t5376 = t5174 + t5176 + t5202 + t5203;
     let t5377 = t5174 + t5176;
-    let pr216 = x[16] * t5179;
-    let pr273 = x[16] * t5205;
-    let pr271 = x[16] * t5184;
-    let pr272 = x[16] * t5188;
+    let pr216 = x[state::J5_DOT] * t5179;
+    let pr273 = x[state::J5_DOT] * t5205;
+    let pr271 = x[state::J5_DOT] * t5184;
+    let pr272 = x[state::J5_DOT] * t5188;
     let t5378 = -t334 * t411 * t5374
         + (t996 * t5205 + t995 * t5375 - t713 * t5183 - t697 * pr6 + t997 * t5188
             + t710 * t5376 - t998 * t5187 - t709 * t5377 + t303_ * t5371 + t303 * t5372
@@ -14704,8 +14874,8 @@ pub fn f_x(
             - t5200 * pr111);
     let t5380 = -t286 * t354 * t5365
         + (t740 * t5204 + t737 * t5205 - t987 * t5367 - t983 * t5223 + t2 * t5369
-            - t2_ * t5370 + x[17] * t361 * t5189 - t5223 * pr107 + t5201 * pr111
-            - x[17] * t390 * t5200);
+            - t2_ * t5370 + x[state::J6_DOT] * t361 * t5189 - t5223 * pr107
+            + t5201 * pr111 - x[state::J6_DOT] * t390 * t5200);
     let pr2511 = t303 * t5379;
     let pr2616 = t303_ * t5380;
     let t5381 = -t334 * t404 * t5374
@@ -14926,7 +15096,7 @@ pub fn f_x(
     let t5526 = pr1763;
     let t5527 = t5523 + t5524 + t5525 + t5526;
     let t5528 = t5525 + t5526;
-    let pr1163 = x[23] * t5519;
+    let pr1163 = x[state::J12_DOT] * t5519;
     let pr3446 = t877 * t5509;
     let pr3338 = t852 * t5522;
     let pr3479 = t882 * t5519;
@@ -14939,7 +15109,7 @@ pub fn f_x(
     let pr1578 = t4 * t5529;
     let t5530 = -0.3 * pr1578;
     let t5531 = pr819 + t4_ * t5508;
-    let t5532 = -x[23] * t5528 + t882 * t5516 + t863 * t5527 - t886 * t5515
+    let t5532 = -x[state::J12_DOT] * t5528 + t882 * t5516 + t863 * t5527 - t886 * t5515
         - t860 * t5531;
     let pr1764 = t4_ * t5532;
     let t5533 = 0.3 * pr1764;
@@ -14956,7 +15126,7 @@ pub fn f_x(
     let t5543 = t5512 + t5514 + t5541 + t5542;
     let t5544 = t5538 + t5539 + -0.15 * pr1577 + -0.15 * pr1763;
     let t5545 = t5510 + t5511 + t5512 + t5514;
-    let pr743 = x[23] * t5509;
+    let pr743 = x[state::J12_DOT] * t5509;
     let t5546 = 0.03 * pr743 + t902 * t5509 + t852 * t5544 + t871 * t5515 + t860 * t5519
         - t903 * t5519 - t871 * t5545;
     let t5547 = t877 * t5516 + t863 * t5522 - t902 * t5531 - t886 * t5544 + t903 * t5527
@@ -15046,15 +15216,16 @@ pub fn f_x(
     let pr1516 = t3 * t5578;
     let t5579 = -t141 * t159 * t5573
         + (t952 * t5449 + t768 * t5574 + t953 * t5462 + t786 * t5575 - t954 * t5462
-            - t786 * t5576 + 0.3 * pr2028 + 0.3 * pr1516 + x[19] * t161 * t5449
-            - t5483 * pr65 + x[19] * t213 * t5462 - x[19] * t216 * t5461);
+            - t786 * t5576 + 0.3 * pr2028 + 0.3 * pr1516
+            + x[state::J8_DOT] * t161 * t5449 - t5483 * pr65
+            + x[state::J8_DOT] * t213 * t5462 - x[state::J8_DOT] * t216 * t5461);
     let t5580 = -t141 * t170 * t5573
         + (t792 * t5454 + t776 * t5466 - t957 * t5574 - t952 * t5483 + t954 * t5465
             + t789 * t5576 - t953 * t5461 - t783 * t5575 + t3 * t5568 - t3_ * t5571
             + t5449 * pr65 - t5483 * pr118 + t5462 * pr64 - t5461 * pr66);
     let t5581 = pr2028 + pr1516 + t957 * t5462 + t786 * t5483 - t789 * t5449
-        - t768 * t5465 + x[19] * t184 * t5449 - t5483 * pr119 + x[19] * t197 * t5462
-        - x[19] * t210 * t5461;
+        - t768 * t5465 + x[state::J8_DOT] * t184 * t5449 - t5483 * pr119
+        + x[state::J8_DOT] * t197 * t5462 - x[state::J8_DOT] * t210 * t5461;
     let pr2097 = t154 * t5573;
     let t5582 = t749 * t5432 + t741 * t5437 + t761 * t5441 + t756 * t5446 - t762 * t5441
         - t756 * t5447 + t158 * t5579 - t158_ * t5580 + -0.3 * t141 * pr2097
@@ -15062,22 +15233,22 @@ pub fn f_x(
     let t5583 = t5424 + t5425 + t5450 + t5451;
     let t5584 = t5455 + t5427 + t5428 + t5463 + t5464;
     let t5585 = t5455 + t5427 + t5428;
-    let pr223 = x[18] * t5432;
-    let pr298 = x[18] * t5466;
-    let pr296 = x[18] * t5441;
-    let pr297 = x[18] * t5447;
+    let pr223 = x[state::J7_DOT] * t5432;
+    let pr298 = x[state::J7_DOT] * t5466;
+    let pr296 = x[state::J7_DOT] * t5441;
+    let pr297 = x[state::J7_DOT] * t5447;
     let t5586 = -t189 * t266 * t5582
         + (t966 * t5466 + t965 * t5583 - t765 * t5437 - t749 * t5448 + t967 * t5447
             + t762 * t5584 - t968 * t5446 - t761 * t5585 + t158_ * t5579 + t158 * t5580
             - t267 * pr223 + t271 * pr298 - t290 * pr296 + t291 * pr297);
     let t5587 = -t141 * t196 * t5573
         + (t5572 - t62 * pr2074 + t953 * t5449 + t768 * t5575 - t792 * t5462
-            - t786 * t5466 + x[19] * t213 * t5449 - t5483 * pr64 + x[19] * t236 * t5462
-            - x[19] * t239 * t5461);
+            - t786 * t5466 + x[state::J8_DOT] * t213 * t5449 - t5483 * pr64
+            + x[state::J8_DOT] * t236 * t5462 - x[state::J8_DOT] * t239 * t5461);
     let t5588 = -t141 * t209 * t5573
         + (t792 * t5465 + t789 * t5466 - t957 * t5575 - t953 * t5483 + t3 * t5577
-            - t3_ * t5578 + x[19] * t216 * t5449 - t5483 * pr66 + x[19] * t239 * t5462
-            - x[19] * t245 * t5461);
+            - t3_ * t5578 + x[state::J8_DOT] * t216 * t5449 - t5483 * pr66
+            + x[state::J8_DOT] * t239 * t5462 - x[state::J8_DOT] * t245 * t5461);
     let pr2163 = t158 * t5587;
     let pr2258 = t158_ * t5588;
     let t5589 = -t189 * t259 * t5582
@@ -15102,15 +15273,16 @@ pub fn f_x(
     let pr1434 = t2 * t5596;
     let t5597 = -t286 * t304 * t5591
         + (t982 * t5422 + t716 * t5592 + t983 * t5430 + t734 * t5593 - t984 * t5430
-            - t734 * t5594 + 0.3 * pr2367 + 0.3 * pr1434 + x[17] * t306 * t5422
-            - t5448 * pr98 + t5430 * pr110 - x[17] * t361 * t5429);
+            - t734 * t5594 + 0.3 * pr2367 + 0.3 * pr1434
+            + x[state::J6_DOT] * t306 * t5422 - t5448 * pr98 + t5430 * pr110
+            - x[state::J6_DOT] * t361 * t5429);
     let t5598 = -t286 * t315 * t5591
         + (t740 * t5426 + t448_ * pr1029 - t987 * t5592 - t982 * t5448 + t984 * t5431
             + t737 * t5594 - t983 * t5429 - t731 * t5593 + t2 * t5586 - t2_ * t5589
             + t5422 * pr98 - t5448 * pr191 + t5430 * pr93 - t5429 * pr107);
     let t5599 = pr2367 + pr1434 + t987 * t5430 + t734 * t5448 - t737 * t5422
-        - t716 * t5431 + x[17] * t329 * t5422 - t5448 * pr192 + t5430 * pr169
-        - x[17] * t355 * t5429;
+        - t716 * t5431 + x[state::J6_DOT] * t329 * t5422 - t5448 * pr192 + t5430 * pr169
+        - x[state::J6_DOT] * t355 * t5429;
     let pr2653 = t1_ * t689;
     let pr3063 = t448_ * pr2653;
     let pr1028 = t1_ * t709;
@@ -15126,8 +15298,8 @@ pub fn f_x(
             - t5429 * pr111);
     let t5602 = -t286 * t354 * t5591
         + (t740 * t5431 + t448_ * pr1030 - t987 * t5593 - t983 * t5448 + t2 * t5595
-            - t2_ * t5596 + x[17] * t361 * t5422 - t5448 * pr107 + t5430 * pr111
-            - x[17] * t390 * t5429);
+            - t2_ * t5596 + x[state::J6_DOT] * t361 * t5422 - t5448 * pr107
+            + t5430 * pr111 - x[state::J6_DOT] * t390 * t5429);
     let pr2656 = t1_ * t995;
     let pr247 = t448_ * pr53;
     let pr337 = t448_ * pr57;
@@ -15175,8 +15347,8 @@ pub fn f_x(
             - t448_ * pr256 - t448 * pr123);
     let t5622 = t431 * t460 * t5619
         + (t688 * t5608 - t448 * t1012 + 0.3 * pr696 + 0.3 * pr726 + -0.045 * pr122
-            + -0.045 * x[13] * t0 + -0.045 * x[15] - t679 * t5620 + t1 * t5612
-            - t1_ * t5614 - t448_ * pr123 - t448 * pr353);
+            + -0.045 * x[state::J2_DOT] * t0 + -0.045 * x[state::J4_DOT] - t679 * t5620
+            + t1 * t5612 - t1_ * t5614 - t448_ * pr123 - t448 * pr353);
     let pr2804 = t444 * t5619;
     let pr3061 = t448_ * pr212;
     let pr2929 = t448 * pr257;
@@ -15202,8 +15374,8 @@ pub fn f_x(
             - t0_ * t588 * t659 + t591 * pr59);
     let t5632 = t5625 + t5629 + t5630 + t5631;
     let t5633 = -t479 * t519 * t5623
-        + (-pr59 + -0.3 * x[14] + -0.3 * pr2 + t448_ * t5626 + t448 * t5627 - t581 * t654
-            + t584 * t1025 - t0_ * t520 * t659 + t539 * pr59);
+        + (-pr59 + -0.3 * x[state::J3_DOT] + -0.3 * pr2 + t448_ * t5626 + t448 * t5627
+            - t581 * t654 + t584 * t1025 - t0_ * t520 * t659 + t539 * pr59);
     let t5634 = -t479 * t482 * t5623
         + (t0_ * t659 + pr2736 + pr1341 + t431 * pr2804 + t448 * t682 + t448_ * t685
             - pr3061 - pr2929 - t580 * t654 + t583 * t1025 - t484 * t0_ * t659
@@ -15333,7 +15505,7 @@ pub fn f_x(
     let t5728 = pr1765;
     let t5729 = t5725 + t5726 + t5727 + t5728;
     let t5730 = t5727 + t5728;
-    let pr1164 = x[23] * t5721;
+    let pr1164 = x[state::J12_DOT] * t5721;
     let pr3447 = t877 * t5711;
     let pr3340 = t852 * t5724;
     let pr3481 = t882 * t5721;
@@ -15346,7 +15518,7 @@ pub fn f_x(
     let pr1580 = t4 * t5731;
     let t5732 = -0.3 * pr1580;
     let t5733 = pr820 + t4_ * t5710;
-    let t5734 = -x[23] * t5730 + t882 * t5718 + t863 * t5729 - t886 * t5717
+    let t5734 = -x[state::J12_DOT] * t5730 + t882 * t5718 + t863 * t5729 - t886 * t5717
         - t860 * t5733;
     let pr1766 = t4_ * t5734;
     let t5735 = 0.3 * pr1766;
@@ -15363,7 +15535,7 @@ pub fn f_x(
     let t5745 = t5714 + t5716 + t5743 + t5744;
     let t5746 = t5740 + t5741 + -0.15 * pr1579 + -0.15 * pr1765;
     let t5747 = t5712 + t5713 + t5714 + t5716;
-    let pr744 = x[23] * t5711;
+    let pr744 = x[state::J12_DOT] * t5711;
     let t5748 = 0.03 * pr744 + t902 * t5711 + t852 * t5746 + t871 * t5717 + t860 * t5721
         - t903 * t5721 - t871 * t5747;
     let t5749 = t877 * t5718 + t863 * t5724 - t902 * t5733 - t886 * t5746 + t903 * t5729
@@ -15453,15 +15625,16 @@ pub fn f_x(
     let pr1518 = t3 * t5780;
     let t5781 = -t141 * t159 * t5775
         + (t952 * t5651 + t768 * t5776 + t953 * t5663 + t786 * t5777 - t954 * t5663
-            - t786 * t5778 + 0.3 * pr2030 + 0.3 * pr1518 + x[19] * t161 * t5651
-            - t5685 * pr65 + x[19] * t213 * t5663 - x[19] * t216 * t5662);
+            - t786 * t5778 + 0.3 * pr2030 + 0.3 * pr1518
+            + x[state::J8_DOT] * t161 * t5651 - t5685 * pr65
+            + x[state::J8_DOT] * t213 * t5663 - x[state::J8_DOT] * t216 * t5662);
     let t5782 = -t141 * t170 * t5775
         + (t792 * t5656 + t776 * t5667 - t957 * t5776 - t952 * t5685 + t954 * t5666
             + t789 * t5778 - t953 * t5662 - t783 * t5777 + t3 * t5770 - t3_ * t5773
             + t5651 * pr65 - t5685 * pr118 + t5663 * pr64 - t5662 * pr66);
     let t5783 = pr2030 + pr1518 + t957 * t5663 + t786 * t5685 - t789 * t5651
-        - t768 * t5666 + x[19] * t184 * t5651 - t5685 * pr119 + x[19] * t197 * t5663
-        - x[19] * t210 * t5662;
+        - t768 * t5666 + x[state::J8_DOT] * t184 * t5651 - t5685 * pr119
+        + x[state::J8_DOT] * t197 * t5663 - x[state::J8_DOT] * t210 * t5662;
     let pr2098 = t154 * t5775;
     let t5784 = t749 * t5641 + t741 * t5645 + t761 * t5646 + t756 * t5649 - t762 * t5646
         - t756 * t5650 + t158 * t5781 - t158_ * t5782 + -0.3 * t141 * pr2098
@@ -15469,22 +15642,22 @@ pub fn f_x(
     let t5785 = 0.03 * pr42 + t5652 + t5653;
     let t5786 = t5636 + t5638 + t5664 + t5665;
     let t5787 = t5636 + t5638;
-    let pr224 = x[18] * t5641;
-    let pr301 = x[18] * t5667;
-    let pr299 = x[18] * t5646;
-    let pr300 = x[18] * t5650;
+    let pr224 = x[state::J7_DOT] * t5641;
+    let pr301 = x[state::J7_DOT] * t5667;
+    let pr299 = x[state::J7_DOT] * t5646;
+    let pr300 = x[state::J7_DOT] * t5650;
     let t5788 = -t189 * t266 * t5784
         + (t966 * t5667 + t965 * t5785 - t765 * t5645 - t749 * pr42 + t967 * t5650
             + t762 * t5786 - t968 * t5649 - t761 * t5787 + t158_ * t5781 + t158 * t5782
             - t267 * pr224 + t271 * pr301 - t290 * pr299 + t291 * pr300);
     let t5789 = -t141 * t196 * t5775
         + (t5774 - t62 * pr2075 + t953 * t5651 + t768 * t5777 - t792 * t5663
-            - t786 * t5667 + x[19] * t213 * t5651 - t5685 * pr64 + x[19] * t236 * t5663
-            - x[19] * t239 * t5662);
+            - t786 * t5667 + x[state::J8_DOT] * t213 * t5651 - t5685 * pr64
+            + x[state::J8_DOT] * t236 * t5663 - x[state::J8_DOT] * t239 * t5662);
     let t5790 = -t141 * t209 * t5775
         + (t792 * t5666 + t789 * t5667 - t957 * t5777 - t953 * t5685 + t3 * t5779
-            - t3_ * t5780 + x[19] * t216 * t5651 - t5685 * pr66 + x[19] * t239 * t5663
-            - x[19] * t245 * t5662);
+            - t3_ * t5780 + x[state::J8_DOT] * t216 * t5651 - t5685 * pr66
+            + x[state::J8_DOT] * t239 * t5663 - x[state::J8_DOT] * t245 * t5662);
     let pr2165 = t158 * t5789;
     let pr2260 = t158_ * t5790;
     let t5791 = -t189 * t259 * t5784
@@ -15695,7 +15868,7 @@ pub fn f_x(
     let t5915 = pr1767;
     let t5916 = t5912 + t5913 + t5914 + t5915;
     let t5917 = t5914 + t5915;
-    let pr1165 = x[23] * t5908;
+    let pr1165 = x[state::J12_DOT] * t5908;
     let pr3448 = t877 * t5898;
     let pr3342 = t852 * t5911;
     let pr3483 = t882 * t5908;
@@ -15708,7 +15881,7 @@ pub fn f_x(
     let pr1582 = t4 * t5918;
     let t5919 = -0.3 * pr1582;
     let t5920 = pr821 + t4_ * t5897;
-    let t5921 = -x[23] * t5917 + t882 * t5905 + t863 * t5916 - t886 * t5904
+    let t5921 = -x[state::J12_DOT] * t5917 + t882 * t5905 + t863 * t5916 - t886 * t5904
         - t860 * t5920;
     let pr1768 = t4_ * t5921;
     let t5922 = 0.3 * pr1768;
@@ -15725,7 +15898,7 @@ pub fn f_x(
     let t5932 = t5901 + t5903 + t5930 + t5931;
     let t5933 = t5927 + t5928 + -0.15 * pr1581 + -0.15 * pr1767;
     let t5934 = t5899 + t5900 + t5901 + t5903;
-    let pr745 = x[23] * t5898;
+    let pr745 = x[state::J12_DOT] * t5898;
     let t5935 = 0.03 * pr745 + t902 * t5898 + t852 * t5933 + t871 * t5904 + t860 * t5908
         - t903 * t5908 - t871 * t5934;
     let t5936 = t877 * t5905 + t863 * t5911 - t902 * t5920 - t886 * t5933 + t903 * t5916
@@ -15815,15 +15988,16 @@ pub fn f_x(
     let pr1520 = t3 * t5967;
     let t5968 = -t141 * t159 * t5962
         + (t952 * t5845 + t768 * t5963 + t953 * t5853 + t786 * t5964 - t954 * t5853
-            - t786 * t5965 + 0.3 * pr2032 + 0.3 * pr1520 + x[19] * t161 * t5845
-            - t5871 * pr65 + x[19] * t213 * t5853 - x[19] * t216 * t5852);
+            - t786 * t5965 + 0.3 * pr2032 + 0.3 * pr1520
+            + x[state::J8_DOT] * t161 * t5845 - t5871 * pr65
+            + x[state::J8_DOT] * t213 * t5853 - x[state::J8_DOT] * t216 * t5852);
     let t5969 = -t141 * t170 * t5962
         + (t792 * t5849 + t303_ * pr947 - t957 * t5963 - t952 * t5871 + t954 * t5854
             + t789 * t5965 - t953 * t5852 - t783 * t5964 + t3 * t5957 - t3_ * t5960
             + t5845 * pr65 - t5871 * pr118 + t5853 * pr64 - t5852 * pr66);
     let t5970 = pr2032 + pr1520 + t957 * t5853 + t786 * t5871 - t789 * t5845
-        - t768 * t5854 + x[19] * t184 * t5845 - t5871 * pr119 + x[19] * t197 * t5853
-        - x[19] * t210 * t5852;
+        - t768 * t5854 + x[state::J8_DOT] * t184 * t5845 - t5871 * pr119
+        + x[state::J8_DOT] * t197 * t5853 - x[state::J8_DOT] * t210 * t5852;
     let pr2296 = t2_ * t741;
     let pr2645 = t303_ * pr2296;
     let pr946 = t2_ * t761;
@@ -15835,12 +16009,12 @@ pub fn f_x(
         + -0.3 * t141 * pr2099 + 0.3 * t5970;
     let t5972 = -t141 * t196 * t5962
         + (t5961 - t62 * pr2076 + t953 * t5845 + t768 * t5964 - t792 * t5853
-            - t2_ * t303_ * t786 + x[19] * t213 * t5845 - t5871 * pr64
-            + x[19] * t236 * t5853 - x[19] * t239 * t5852);
+            - t2_ * t303_ * t786 + x[state::J8_DOT] * t213 * t5845 - t5871 * pr64
+            + x[state::J8_DOT] * t236 * t5853 - x[state::J8_DOT] * t239 * t5852);
     let t5973 = -t141 * t209 * t5962
         + (t792 * t5854 + t303_ * pr948 - t957 * t5964 - t953 * t5871 + t3 * t5966
-            - t3_ * t5967 + x[19] * t216 * t5845 - t5871 * pr66 + x[19] * t239 * t5853
-            - x[19] * t245 * t5852);
+            - t3_ * t5967 + x[state::J8_DOT] * t216 * t5845 - t5871 * pr66
+            + x[state::J8_DOT] * t239 * t5853 - x[state::J8_DOT] * t245 * t5852);
     let pr2299 = t2_ * t965;
     let pr239 = t303_ * pr55;
     let pr334 = t303_ * pr58;
@@ -15885,13 +16059,13 @@ pub fn f_x(
     let t5991 = 0.3 + t5842;
     let t5992 = t286 * t304 * t5990
         + (-t303_ * t982 + t734 * t5991 + 0.3 * pr507 + -0.3 * pr501 + t5975 + t5977
-            - x[17] * pr1005 - t316 * pr54);
+            - x[state::J6_DOT] * pr1005 - t316 * pr54);
     let t5993 = t286 * t315 * t5990
         + (t740 * t5979 - pr988 + 0.3 * pr666 + 0.3 * pr677 + 0.045 * pr335
-            + -0.045 * pr303 + -0.045 * x[17] - t731 * t5991 + t2 * t5983 - t2_ * t5985
-            - t303_ * pr98 - t324 * pr54);
+            + -0.045 * pr303 + -0.045 * x[state::J6_DOT] - t731 * t5991 + t2 * t5983
+            - t2_ * t5985 - t303_ * pr98 - t324 * pr54);
     let pr2439 = t299 * t5990;
-    let pr1098 = x[17] * pr333;
+    let pr1098 = x[state::J6_DOT] * pr333;
     let pr2647 = t332 * pr54;
     let t5994 = 0.15 * pr360 + 0.15 * pr515 + t5975 + t5977 + t303 * t5992
         - t303_ * t5993 + 0.3 * t286 * pr2439 + 0.3 * pr987 + 0.3 * t303_ * t737
@@ -15903,7 +16077,7 @@ pub fn f_x(
     let t5997 = t5988 + t286 * t341 * t5990 - t189 * pr2414 - t303_ * t983 + t716 * t5991
         - t303_ * pr110 - t366 * pr54;
     let t5998 = t286 * t354 * t5990 - t987 * t5991 - pr667 + t2 * t5974 - t2_ * t5976
-        - x[17] * pr2540 - t369 * pr54;
+        - x[state::J6_DOT] * pr2540 - t369 * pr54;
     let pr2514 = t303 * t5997;
     let pr2619 = t303_ * t5998;
     let t5999 = -t334 * t404 * t5994
@@ -15919,8 +16093,9 @@ pub fn f_x(
     let t6005 = t431 * t460 * t6004 + t1 * t5995 - t1_ * t5999;
     let t6006 = t448_ * t6005;
     let t6007 = -t334 * t374 * t5994
-        + (pr514 - pr361 + -0.3 * x[16] + -0.3 * pr210 + -0.3 * pr211 + t303_ * t5997
-            + t303 * t5998 - t433 * t689 + t436 * t995 - t375 * t704 + t393 * t710);
+        + (pr514 - pr361 + -0.3 * x[state::J5_DOT] + -0.3 * pr210 + -0.3 * pr211
+            + t303_ * t5997 + t303 * t5998 - t433 * t689 + t436 * t995 - t375 * t704
+            + t393 * t710);
     let pr1041 = t1_ * t6007;
     let t6008 = -0.3 * pr1041;
     let t6009 = -t334 * t337 * t5994
@@ -16031,7 +16206,7 @@ pub fn f_x(
     let t6086 = pr1769;
     let t6087 = t6083 + t6084 + t6085 + t6086;
     let t6088 = t6085 + t6086;
-    let pr1166 = x[23] * t6079;
+    let pr1166 = x[state::J12_DOT] * t6079;
     let pr3449 = t877 * t6068;
     let pr3344 = t852 * t6082;
     let pr3485 = t882 * t6079;
@@ -16044,7 +16219,7 @@ pub fn f_x(
     let pr1584 = t4 * t6089;
     let t6090 = -0.3 * pr1584;
     let t6091 = pr822 + t4_ * t6067;
-    let t6092 = -x[23] * t6088 + t882 * t6076 + t863 * t6087 - t886 * t6075
+    let t6092 = -x[state::J12_DOT] * t6088 + t882 * t6076 + t863 * t6087 - t886 * t6075
         - t860 * t6091;
     let pr1770 = t4_ * t6092;
     let t6093 = 0.3 * pr1770;
@@ -16061,7 +16236,7 @@ pub fn f_x(
     let t6103 = t6071 + t6074 + t6101 + t6102;
     let t6104 = t6098 + t6099 + -0.15 * pr1583 + -0.15 * pr1769;
     let t6105 = t6069 + t6070 + t6071 + t6074;
-    let pr746 = x[23] * t6068;
+    let pr746 = x[state::J12_DOT] * t6068;
     let t6106 = 0.03 * pr746 + t902 * t6068 + t852 * t6104 + t871 * t6075 + t860 * t6079
         - t903 * t6079 - t871 * t6105;
     let t6107 = t877 * t6076 + t863 * t6082 - t902 * t6091 - t886 * t6104 + t903 * t6087
@@ -16163,7 +16338,7 @@ pub fn f_x(
     let pr3265 = t786 * pr41;
     let pr2033 = t3_ * t6141;
     let pr1521 = t3 * t6142;
-    let pr356 = x[19] * t6029;
+    let pr356 = x[state::J8_DOT] * t6029;
     let t6143 = -t141 * t159 * t6133
         + (t2_ * pr911 + t768 * t6135 - t158_ * t953 * t6029 + 0.15 * pr3265
             + t158_ * t954 * t6029 + 0.3 * pr2033 + 0.3 * pr1521 + t161 * pr230
@@ -16200,8 +16375,8 @@ pub fn f_x(
         + -0.3 * pr2423;
     let t6157 = -t286 * t315 * t6156
         + (t724 + -0.03 * pr175 + -0.03 * pr176 + -0.045 * pr210 + -0.045 * pr211
-            + 0.15 * pr514 + -0.15 * pr361 + -0.045 * x[16] + t2 * t6150 - t2_ * t6155
-            + t316 * t716 - t324 * t987 + t366 * t734 - t369 * t731);
+            + 0.15 * pr514 + -0.15 * pr361 + -0.045 * x[state::J5_DOT] + t2 * t6150
+            - t2_ * t6155 + t316 * t716 - t324 * t987 + t366 * t734 - t369 * t731);
     let t6158 = t303_ * t6157;
     let t6159 = t189 * t229 * t6148 + pr558 + t965 * t6149 + t158_ * t6151 + t158 * t6153
         - t288 * pr58 + t291 * pr55;
@@ -16327,7 +16502,7 @@ pub fn f_x(
     let t6241 = pr1771;
     let t6242 = t6238 + t6239 + t6240 + t6241;
     let t6243 = t6240 + t6241;
-    let pr1167 = x[23] * t6234;
+    let pr1167 = x[state::J12_DOT] * t6234;
     let pr3450 = t877 * t6223;
     let pr3346 = t852 * t6237;
     let pr3487 = t882 * t6234;
@@ -16340,7 +16515,7 @@ pub fn f_x(
     let pr1586 = t4 * t6244;
     let t6245 = -0.3 * pr1586;
     let t6246 = pr823 + t4_ * t6222;
-    let t6247 = -x[23] * t6243 + t882 * t6230 + t863 * t6242 - t886 * t6229
+    let t6247 = -x[state::J12_DOT] * t6243 + t882 * t6230 + t863 * t6242 - t886 * t6229
         - t860 * t6246;
     let pr1772 = t4_ * t6247;
     let t6248 = 0.3 * pr1772;
@@ -16357,7 +16532,7 @@ pub fn f_x(
     let t6258 = t6226 + t6228 + t6256 + t6257;
     let t6259 = t6253 + t6254 + -0.15 * pr1585 + -0.15 * pr1771;
     let t6260 = t6224 + t6225 + t6226 + t6228;
-    let pr747 = x[23] * t6223;
+    let pr747 = x[state::J12_DOT] * t6223;
     let t6261 = 0.03 * pr747 + t902 * t6223 + t852 * t6259 + t871 * t6229 + t860 * t6234
         - t903 * t6234 - t871 * t6260;
     let t6262 = t877 * t6230 + t863 * t6237 - t902 * t6246 - t886 * t6259 + t903 * t6242
@@ -16455,13 +16630,13 @@ pub fn f_x(
     let t6299 = 0.3 + t6202;
     let t6300 = t141 * t159 * t6298
         + (-t158_ * t952 + t786 * t6299 + 0.3 * pr471 + -0.3 * pr457 + t6283 + t6285
-            - x[19] * pr924 - t171 * pr56);
+            - x[state::J8_DOT] * pr924 - t171 * pr56);
     let t6301 = t141 * t170 * t6298
         + (t792 * t6287 - pr911 + 0.3 * pr640 + 0.3 * pr650 + 0.045 * pr322
-            + -0.045 * pr305 + -0.045 * x[19] - t783 * t6299 + t3 * t6291 - t3_ * t6293
-            - t158_ * pr65 - t179 * pr56);
+            + -0.045 * pr305 + -0.045 * x[state::J8_DOT] - t783 * t6299 + t3 * t6291
+            - t3_ * t6293 - t158_ * pr65 - t179 * pr56);
     let pr2101 = t154 * t6298;
-    let pr1099 = x[19] * pr315;
+    let pr1099 = x[state::J8_DOT] * pr315;
     let pr2290 = t187 * pr56;
     let t6302 = 0.15 * pr368 + 0.15 * pr485 + t6283 + t6285 + t158 * t6300
         - t158_ * t6301 + 0.3 * t141 * pr2101 + 0.3 * pr910 + 0.3 * pr929 + -0.3 * pr1099
@@ -16471,9 +16646,9 @@ pub fn f_x(
             + t158 * t6301 - t267 * t741 + t271 * t965 - t290 * t756 + t291 * t762);
     let t6304 = -t2_ * t6303;
     let t6305 = t6296 + t141 * t196 * t6298 - t62 * pr2078 - t158_ * t953 + t768 * t6299
-        - x[19] * pr647 - t221 * pr56;
+        - x[state::J8_DOT] * pr647 - t221 * pr56;
     let t6306 = t141 * t209 * t6298 - t957 * t6299 - pr641 + t3 * t6282 - t3_ * t6284
-        - x[19] * pr2194 - t224 * pr56;
+        - x[state::J8_DOT] * pr2194 - t224 * pr56;
     let pr2168 = t158 * t6305;
     let pr2263 = t158_ * t6306;
     let t6307 = -t189 * t259 * t6302
@@ -16489,8 +16664,9 @@ pub fn f_x(
     let t6313 = t286 * t315 * t6312 + t2 * t6303 - t2_ * t6307;
     let t6314 = t303_ * t6313;
     let t6315 = -t189 * t229 * t6302
-        + (pr484 - pr369 + -0.3 * x[18] + -0.3 * pr175 + -0.3 * pr176 + t158_ * t6305
-            + t158 * t6306 - t288 * t741 + t291 * t965 - t230 * t756 + t248 * t762);
+        + (pr484 - pr369 + -0.3 * x[state::J7_DOT] + -0.3 * pr175 + -0.3 * pr176
+            + t158_ * t6305 + t158 * t6306 - t288 * t741 + t291 * t965 - t230 * t756
+            + t248 * t762);
     let pr957 = t2_ * t6315;
     let t6316 = -0.3 * pr957;
     let t6317 = -t189 * t192 * t6302
@@ -16590,7 +16766,7 @@ pub fn f_x(
     let t6383 = pr1773;
     let t6384 = t6380 + t6381 + t6382 + t6383;
     let t6385 = t6382 + t6383;
-    let pr1168 = x[23] * t6376;
+    let pr1168 = x[state::J12_DOT] * t6376;
     let pr3451 = t877 * t6368;
     let pr3348 = t852 * t6379;
     let pr3489 = t882 * t6376;
@@ -16603,7 +16779,7 @@ pub fn f_x(
     let pr1588 = t4 * t6386;
     let t6387 = -0.3 * pr1588;
     let t6388 = pr824 + t4_ * t6367;
-    let t6389 = -x[23] * t6385 + t882 * t6373 + t863 * t6384 - t886 * t6372
+    let t6389 = -x[state::J12_DOT] * t6385 + t882 * t6373 + t863 * t6384 - t886 * t6372
         - t860 * t6388;
     let pr1774 = t4_ * t6389;
     let t6390 = 0.3 * pr1774;
@@ -16617,7 +16793,7 @@ pub fn f_x(
     let t6397 = t6370 + t6371 + 0.15 * pr49;
     let t6398 = t6394 + t6395 + -0.15 * pr1587 + -0.15 * pr1773;
     let t6399 = t6369 + t6370 + t6371;
-    let pr748 = x[23] * t6368;
+    let pr748 = x[state::J12_DOT] * t6368;
     let t6400 = 0.03 * pr748 + t902 * t6368 + t852 * t6398 + t871 * t6372 + t860 * t6376
         - t903 * t6376 - t871 * t6399;
     let t6401 = t877 * t6373 + t863 * t6379 - t902 * t6388 - t886 * t6398 + t903 * t6384
@@ -16704,8 +16880,8 @@ pub fn f_x(
         + -0.3 * pr1549;
     let t6433 = -t141 * t170 * t6432
         + (t776 + -0.03 * pr173 + -0.03 * pr174 + -0.045 * pr175 + -0.045 * pr176
-            + 0.15 * pr484 + -0.15 * pr369 + -0.045 * x[18] + t3 * t6426 - t3_ * t6431
-            + t171 * t768 - t179 * t957 + t221 * t786 - t224 * t783);
+            + 0.15 * pr484 + -0.15 * pr369 + -0.045 * x[state::J7_DOT] + t3 * t6426
+            - t3_ * t6431 + t171 * t768 - t179 * t957 + t221 * t786 - t224 * t783);
     let t6434 = t158_ * t6433;
     let t6435 = t62 * t87 * t6424 + t3 * t935 + t933 * t6425 + t36_ * t6427 + t36 * t6429
         - t3_ * pr44 + t3 * pr46;
@@ -16818,7 +16994,7 @@ pub fn f_x(
     let t6507 = pr1778;
     let t6508 = -0.15 * pr71 + t6506 + t6507;
     let t6509 = t6506 + t6507;
-    let pr1169 = x[23] * t6503;
+    let pr1169 = x[state::J12_DOT] * t6503;
     let pr3452 = t877 * t6501;
     let pr3350 = t852 * t6505;
     let pr3491 = t882 * t6503;
@@ -16829,7 +17005,7 @@ pub fn f_x(
         + -5.0 * pr3452 + -5.0 * pr3350 + -5.0 * pr3491 + -5.0 * pr3430 + 5.0 * pr3512
         + 5.0 * pr3431;
     let t6511 = pr805 - pr843;
-    let t6512 = -x[23] * t6509 + t882 * pr71 + t863 * t6508 - t886 * t6502
+    let t6512 = -x[state::J12_DOT] * t6509 + t882 * pr71 + t863 * t6508 - t886 * t6502
         - t860 * t6511;
     let t6513 = t912 * pr71 + -0.15 * t910 * pr71 - t36 * t901 - t847 * t6500
         + t4_ * t6510 + t4 * t6512 + 0.22499999999999998 * pr4 * pr103 + pr76 * pr194;
@@ -16837,7 +17013,7 @@ pub fn f_x(
     let t6514 = 0.3 * pr1705;
     let t6515 = 0.03 * pr71 + 0.045 * pr1592 + -0.15 * pr1778;
     let t6516 = t6496 + t6498;
-    let pr749 = x[23] * t6501;
+    let pr749 = x[state::J12_DOT] * t6501;
     let t6517 = 0.03 * pr749 + t902 * t6501 + t852 * t6515 + t871 * t6502 + t860 * t6503
         - t903 * t6503 - t871 * t6516;
     let t6518 = t877 * pr71 + t863 * t6505 - t902 * t6511 - t886 * t6515 + t903 * t6508
@@ -16886,9 +17062,9 @@ pub fn f_x(
         + (-t36_ * t918 + t836 * t6534 + 0.3 * pr620 + -0.3 * pr612 + t6514 + t6521
             - t36_ * pr79 - t36 * pr30);
     let t6536 = t30 * t43 * t6533
-        + (t850 * t6524 - t36 * t918 + 0.045 * pr313 + -0.045 * pr307 + -0.045 * x[21]
-            + 0.3 * pr613 + 0.3 * pr619 - t843 * t6534 + t13 * t6530 - t13_ * t6531
-            - t36_ * pr30 - t36 * pr80);
+        + (t850 * t6524 - t36 * t918 + 0.045 * pr313 + -0.045 * pr307
+            + -0.045 * x[state::J10_DOT] + 0.3 * pr613 + 0.3 * pr619 - t843 * t6534
+            + t13 * t6530 - t13_ * t6531 - t36_ * pr30 - t36 * pr80);
     let pr1799 = t32 * t6533;
     let pr1969 = t36_ * pr73;
     let pr1883 = t36 * pr74;
@@ -16918,8 +17094,9 @@ pub fn f_x(
     let t6548 = t141 * t170 * t6547 + t3 * t6538 - t3_ * t6542;
     let t6549 = t158_ * t6548;
     let t6550 = -t62 * t87 * t6537
-        + (pr438 - pr379 + -0.3 * x[20] + -0.3 * pr173 + -0.3 * pr174 + t36_ * t6540
-            + t36 * t6541 - t143 * t793 + t146 * t933 - t88 * t808 + t103 * t814);
+        + (pr438 - pr379 + -0.3 * x[state::J9_DOT] + -0.3 * pr173 + -0.3 * pr174
+            + t36_ * t6540 + t36 * t6541 - t143 * t793 + t146 * t933 - t88 * t808
+            + t103 * t814);
     let pr887 = t3_ * t6550;
     let t6551 = -0.3 * pr887;
     let t6552 = -t62 * t65 * t6537
@@ -17007,7 +17184,7 @@ pub fn f_x(
     let t6612 = -0.15 * t13;
     let t6613 = t6612 + t4 * t6611;
     let pr125 = t4_ * t6611;
-    let pr1170 = x[23] * pr125;
+    let pr1170 = x[state::J12_DOT] * pr125;
     let pr1732 = t13_ * pr573;
     let pr3492 = t882 * pr125;
     let pr3433 = t871 * t6613;
@@ -17049,8 +17226,8 @@ pub fn f_x(
     let t6628 = t4009 + t4010 + t6627;
     let t6629 = t30 * t43 * t6628
         + (t828 + -0.03 * pr171 + -0.03 * pr172 + -0.045 * pr173 + -0.045 * pr174
-            + 0.15 * pr438 + -0.15 * pr379 + -0.045 * x[20] + t13 * t6625 - t13_ * t6626
-            + t44 * t820 - t52 * t923 + t81 * t836 - t82 * t843);
+            + 0.15 * pr438 + -0.15 * pr379 + -0.045 * x[state::J9_DOT] + t13 * t6625
+            - t13_ * t6626 + t44 * t820 - t52 * t923 + t81 * t836 - t82 * t843);
     let t6630 = t36_ * t6629;
     let t6631 = t13 * t912 + t910 * t6624 + t4_ * t6614 + t4 * t6616
         + -0.22499999999999998 * t13_ * pr4;
@@ -17181,11 +17358,12 @@ pub fn f_x(
     let t6717 = 0.3 * pr1777;
     let pr3537 = t889 * pr1;
     let t6718 = 0.22499999999999998 * pr3537;
-    let t6719 = -0.03 * x[23] * t4_ - pr842 + t871 * t6712 + 0.3 * pr840 + -0.3 * pr807;
-    let t6720 = t863 * t6713 - pr809 + 0.045 * pr396 + -0.045 * pr393 + -0.045 * x[23]
-        + 0.3 * pr571 + 0.3 * pr607 - t883 * t6712;
-    let t6721 = -0.045 * x[23] * t4_ + 0.15 * pr392 + 0.15 * pr398 + t4 * t6719
-        - t4_ * t6720 + 0.3 * pr572 + 0.3 * t4_ * t882;
+    let t6719 = -0.03 * x[state::J12_DOT] * t4_ - pr842 + t871 * t6712 + 0.3 * pr840
+        + -0.3 * pr807;
+    let t6720 = t863 * t6713 - pr809 + 0.045 * pr396 + -0.045 * pr393
+        + -0.045 * x[state::J12_DOT] + 0.3 * pr571 + 0.3 * pr607 - t883 * t6712;
+    let t6721 = -0.045 * x[state::J12_DOT] * t4_ + 0.15 * pr392 + 0.15 * pr398
+        + t4 * t6719 - t4_ * t6720 + 0.3 * pr572 + 0.3 * t4_ * t882;
     let t6722 = -t8 * t23 * t6721
         + (t891 + t892 + t893 + t894 + t895 + t896 + t897 - t898 + t4_ * t6719
             + t4 * t6720 + t25 * t910 - t31 * t870);
@@ -17194,13 +17372,13 @@ pub fn f_x(
         + -0.045 * pr227 + 0.3 * t28 * t851;
     let t6725 = -t30 * t43 * t6724 + t13 * t6722 - t13_ * t6723;
     let t6726 = t36_ * t6725;
-    let t6727 = pr397 - pr394 + -0.3 * pr171 + -0.3 * pr172 + -0.3 * x[22] + t4_ * t6714
-        + t4 * t6716 + -0.22499999999999998 * t851 * pr1 + t19 * t889;
+    let t6727 = pr397 - pr394 + -0.3 * pr171 + -0.3 * pr172 + -0.3 * x[state::J11_DOT]
+        + t4_ * t6714 + t4 * t6716 + -0.22499999999999998 * t851 * pr1 + t19 * t889;
     let pr835 = t13_ * t6727;
     let t6728 = -0.3 * pr835;
     let t6729 = -t8 * t10 * t6721
-        + (t868 + t869 + pr572 + t4_ * t882 + -0.15 * x[23] * t4_ + t31 * t910
-            - t12 * t870);
+        + (t868 + t869 + pr572 + t4_ * t882 + -0.15 * x[state::J12_DOT] * t4_
+            + t31 * t910 - t12 * t870);
     let pr829 = t13 * t6729;
     let t6730 = -0.3 * pr829;
     let t6731 = -t30 * t37 * t6724 + 0.3 * pr835 + 0.3 * pr829;
@@ -17306,11 +17484,11 @@ pub fn f_x(
     let t6807 = t542_ * (t579 * t603 * t6804 + t0 * t6795 - t0_ * t6799) + -0.3 * pr3146
         + -0.3 * pr1241 - t542 * (0.3 * pr3146 + 0.3 * pr1241 + t579 * t592 * t6804)
         + -0.3 * t579 * t614 * t6804;
-    let t6808 = t865 + t866 + -0.3 * x[23];
+    let t6808 = t865 + t866 + -0.3 * x[state::J12_DOT];
     let pr608 = t4_ * t6808;
     let t6809 = -0.3 * pr608;
     let t6810 = t877 + -0.03 * pr390 + -0.03 * t4_ * t851 + -0.045 * pr171
-        + -0.045 * pr172 + -0.045 * x[22] + 0.15 * pr397 + -0.15 * pr394;
+        + -0.045 * pr172 + -0.045 * x[state::J11_DOT] + 0.15 * pr397 + -0.15 * pr394;
     let t6811 = t4_ * t6810;
     let t6812 = -0.06 * pr310 + 0.06 * t4 * t851;
     let t6813 = -t4 * t6812;
@@ -17462,7 +17640,7 @@ pub fn f_x(
     let t6919 = -9.81 * t623_;
     let t6920 = 0.3 * t621 * t1058;
     let t6921 = t6919 + t6920;
-    let t6922 = u[1] + t1040 + t1045 + t1049 + t1050 + t1053 - t592 * t6917
+    let t6922 = u[input::TAU_J2] + t1040 + t1045 + t1049 + t1050 + t1053 - t592 * t6917
         - t603 * t6918 - t614 * t6921 + -9.81 * t542_ * t623 * t627
         + -9.81 * t640 * pr106;
     let pr3680 = t1331 * pr61;
@@ -17583,11 +17761,11 @@ pub fn f_x(
         + t4912 + t4913 - t6917 * t4816 - t592 * t6988 - t6918 * t4820 - t603 * t6989
         - t6921 * t4825 - t614 * (t6990 + t6991) + -9.81 * t542_ * t623 * t4915
         + -9.81 * t4920 * pr106;
-    let t6993 = -x[13] * t542_;
+    let t6993 = -x[state::J2_DOT] * t542_;
     let pr3184 = t542 * t5173;
     let t6994 = -t621 * pr3184;
     let t6995 = t6993 + t6994;
-    let t6996 = -x[13] * t542 + t542_ * t621 * t5173;
+    let t6996 = -x[state::J2_DOT] * t542 + t542_ * t621 * t5173;
     let t6997 = t5161 + t5164 + t5167 + t5169 + t5170 + t5171 - t592 * t6995
         - t603 * t6996 + 0.3 * t614 * t621 * t5173;
     let t6998 = -pr3;
@@ -17702,8 +17880,8 @@ pub fn f_x(
     let t7077 = -0.3 * t579 * t6922;
     let t7078 = t7076 + t7077;
     let t7079 = 9.81 * pr1267 + pr9 + pr3073;
-    let t7080 = u[2] + t1023 - t552 * t7073 - t478 * t6917 - t559 * t7074 - t482 * t7075
-        - t572 * t7078 - t519 * t7079;
+    let t7080 = u[input::TAU_J3] + t1023 - t552 * t7073 - t478 * t6917 - t559 * t7074
+        - t482 * t7075 - t572 * t7078 - t519 * t7079;
     let pr3631 = t7080 * t1589;
     let t7081 = -t1590 * pr3631;
     let pr3150 = t0_ * t6933;
@@ -17887,7 +18065,7 @@ pub fn f_x(
     let t7201 = t7198 + t7199 + t7200;
     let t7202 = pr339 + t0 * t6996 + t0_ * t579 * t6997;
     let t7203 = -pr343;
-    let t7204 = -0.3 * x[13] * t542_;
+    let t7204 = -0.3 * x[state::J2_DOT] * t542_;
     let t7205 = -0.3 * t621 * pr3184;
     let t7206 = -0.3 * t621 * t5173 + t7204 + t7205;
     let t7207 = t0 * t7206;
@@ -18045,28 +18223,28 @@ pub fn f_x(
     let t7314 = -t430 * t7015 - t449 * t7305 - t460 * t7306
         - t444 * (t7017 + t7018 + t7020 + t7307) - t486 * (t7311 + t7312) - t499 * t7313;
     let t7315 = t431 * t7314;
-    let t7316 = x[15] * t1063;
+    let t7316 = x[state::J4_DOT] * t1063;
     let t7317 = t6906 + t6907 + t6908 + t6909 + t7043;
     let pr2906 = t448 * t7317;
     let t7318 = pr2906;
     let pr3037 = t448_ * t7030;
     let t7319 = pr3037;
     let t7320 = t7316 + t7318 + t7319;
-    let t7321 = -x[15] * t1091 - t448_ * t7317 + t448 * t7030;
+    let t7321 = -x[state::J4_DOT] * t1091 - t448_ * t7317 + t448 * t7030;
     let t7322 = 0.3 * t479 * t7042;
-    let t7323 = x[15] * t1072;
+    let t7323 = x[state::J4_DOT] * t1072;
     let t7324 = -0.3 * pr254;
     let t7325 = 0.3 * pr3148;
     let t7326 = -0.3 * t579 * pr1244;
     let t7327 = t7039 + t7040 + t7324 + t7325 + t7326;
     let t7328 = t448 * t7327;
     let t7329 = t448_ * t7041;
-    let t7330 = -x[15] * t1071 - t448_ * t7327 + t448 * t7041;
+    let t7330 = -x[state::J4_DOT] * t1071 - t448_ * t7327 + t448 * t7041;
     let t7331 = -t1286 - t430 * t7029 - t449 * t7320 - t460 * t7321
         - t444 * (t7031 + t7032 + t7033 + t7034 + t7035 + t7036 + t7038 + t7322)
         - t486 * (t7323 + t7328 + t7329) - t499 * t7330;
     let t7332 = t431 * t7331;
-    let pr1097 = x[15] * pr97;
+    let pr1097 = x[state::J4_DOT] * pr97;
     let t7333 = pr1097;
     let t7334 = t6923 + t6924 + t7071;
     let pr2907 = t448 * t7334;
@@ -18074,9 +18252,9 @@ pub fn f_x(
     let pr3038 = t448_ * t7053;
     let t7336 = pr3038;
     let t7337 = t7333 + t7335 + t7336;
-    let t7338 = -x[15] * pr68 - t448_ * t7334 + t448 * t7053;
+    let t7338 = -x[state::J4_DOT] * pr68 - t448_ * t7334 + t448 * t7053;
     let t7339 = 0.3 * t479 * t7070;
-    let t7340 = x[15] * t1343;
+    let t7340 = x[state::J4_DOT] * t1343;
     let t7341 = 0.3 * pr8;
     let t7342 = 0.3 * pr752;
     let t7343 = 0.3 * pr3149;
@@ -18086,7 +18264,7 @@ pub fn f_x(
     let t7347 = t7064 + t7065 + t7341 + t7342 + t7343 + t7344 + t7345 + t7346;
     let t7348 = t448 * t7347;
     let t7349 = t448_ * t7069;
-    let t7350 = -x[15] * t1342 - t448_ * t7347 + t448 * t7069;
+    let t7350 = -x[state::J4_DOT] * t1342 - t448_ * t7347 + t448 * t7069;
     let t7351 = -t1558 - t430 * t7050 - t449 * t7337 - t460 * t7338
         - t444 * (t7054 + t7055 + t7059 + t7060 + t7061 + t7063 + t7339)
         - t486 * (t7340 + t7348 + t7349) - t499 * t7350;
@@ -18096,7 +18274,7 @@ pub fn f_x(
     let t7354 = -pr2937;
     let pr2820 = t448 * t7074;
     let t7355 = pr2820;
-    let t7356 = x[15] * t1646;
+    let t7356 = x[state::J4_DOT] * t1646;
     let t7357 = t6930 + t6931 + t7081 + t7093;
     let pr2908 = t448 * t7357;
     let t7358 = pr2908;
@@ -18115,7 +18293,7 @@ pub fn f_x(
     let t7368 = t7076 + t7077 + t7365 + t7366 + t7367;
     let t7369 = -t448_ * t7368;
     let t7370 = t448 * t7079;
-    let t7371 = x[15] * t1652;
+    let t7371 = x[state::J4_DOT] * t1652;
     let t7372 = 0.3 * pr3150;
     let t7373 = 0.3 * t1318 * pr3683;
     let t7374 = -0.3 * t579 * pr1246;
@@ -18141,8 +18319,8 @@ pub fn f_x(
     let t7390 = pr2936;
     let t7391 = t7388 + t7389 + t7390;
     let t7392 = -pr12 + t7369 + t7370;
-    let t7393 = u[3] + t1010 - t430 * t7073 - t449 * t7384 - t460 * t7385 - t444 * t7387
-        - t486 * t7391 - t499 * t7392;
+    let t7393 = u[input::TAU_J4] + t1010 - t430 * t7073 - t449 * t7384 - t460 * t7385
+        - t444 * t7387 - t486 * t7391 - t499 * t7392;
     let pr3640 = t7393 * t1889;
     let t7394 = -t1890 * pr3640;
     let t7395 = t6937 + t6938 + t7094 + t7106;
@@ -18335,28 +18513,28 @@ pub fn f_x(
         - t444 * (t7191 + t7192 + t7526 + t7527 + t7528) - t7391 * t4760
         - t486 * (t7533 + t7534) - t7392 * t4766 - t499 * t7535;
     let t7537 = t431 * t7536;
-    let t7538 = x[15] * t4926;
+    let t7538 = x[state::J4_DOT] * t4926;
     let t7539 = t6993 + t6994 + t7210;
     let pr2917 = t448 * t7539;
     let t7540 = pr2917;
     let pr3048 = t448_ * t7202;
     let t7541 = pr3048;
     let t7542 = t7538 + t7540 + t7541;
-    let t7543 = -x[15] * t4952 - t448_ * t7539 + t448 * t7202;
+    let t7543 = -x[state::J4_DOT] * t4952 - t448_ * t7539 + t448 * t7202;
     let t7544 = 0.3 * t479 * t7209;
-    let t7545 = x[15] * t4934;
+    let t7545 = x[state::J4_DOT] * t4934;
     let t7546 = -0.3 * pr248;
     let t7547 = 0.3 * pr3159;
     let t7548 = -0.3 * t579 * pr1255;
     let t7549 = -0.3 * t579 * t6997 + t7546 + t7547 + t7548;
     let t7550 = t448 * t7549;
     let t7551 = t448_ * t7208;
-    let t7552 = -x[15] * t4933 - t448_ * t7549 + t448 * t7208;
+    let t7552 = -x[state::J4_DOT] * t4933 - t448_ * t7549 + t448 * t7208;
     let t7553 = -t5147 - t430 * t7201 - t449 * t7542 - t460 * t7543
         - t444 * (t7203 + t7204 + t7205 + t7207 + t7544) - t486 * (t7545 + t7550 + t7551)
         - t499 * t7552;
     let t7554 = t431 * t7553;
-    let pr1096 = x[15] * pr20;
+    let pr1096 = x[state::J4_DOT] * pr20;
     let t7555 = pr1096;
     let t7556 = t6998 + t6999 + t7219;
     let pr2918 = t448 * t7556;
@@ -18364,29 +18542,29 @@ pub fn f_x(
     let pr3049 = t448_ * t7215;
     let t7558 = pr3049;
     let t7559 = t7555 + t7557 + t7558;
-    let t7560 = -x[15] * pr6 - t448_ * t7556 + t448 * t7215;
+    let t7560 = -x[state::J4_DOT] * pr6 - t448_ * t7556 + t448 * t7215;
     let t7561 = t0 * t7217;
     let t7562 = 0.3 * t479 * t7218;
-    let t7563 = -x[15] * pr112;
+    let t7563 = -x[state::J4_DOT] * pr112;
     let t7564 = 0.3 * pr50;
     let t7565 = 0.3 * pr3160;
     let t7566 = -0.3 * t579 * pr1256;
     let t7567 = -0.3 * t579 * t7002 + t7564 + t7565 + t7566;
     let t7568 = t448 * t7567;
     let t7569 = t7217 * pr6;
-    let t7570 = -x[15] * pr151 - t448_ * t7567 + t7217 * pr20;
+    let t7570 = -x[state::J4_DOT] * pr151 - t448_ * t7567 + t7217 * pr20;
     let t7571 = -t5383 - t430 * t7214 - t449 * t7559 - t460 * t7560
         - t444 * (t1080 + t7216 + t7561 + t7562) - t486 * (t7563 + t7568 + t7569)
         - t499 * t7570;
     let t7572 = t431 * t7571;
-    let t7573 = -x[15] * t448_;
+    let t7573 = -x[state::J4_DOT] * t448_;
     let t7574 = t542 * t621 * t5635 + t7229;
     let pr2919 = t448 * t7574;
     let t7575 = pr2919;
     let pr3050 = t448_ * t7223;
     let t7576 = pr3050;
     let t7577 = t7573 + t7575 + t7576;
-    let t7578 = -x[15] * t448 - t448_ * t7574 + t448 * t7223;
+    let t7578 = -x[state::J4_DOT] * t448 - t448_ * t7574 + t448 * t7223;
     let t7579 = 0.3 * t479 * t7228;
     let t7580 = -0.3 * t621 * pr3859;
     let t7581 = -0.3 * t579 * pr1257;
@@ -18596,7 +18774,7 @@ pub fn f_x(
     let t7742 = pr260 + t1 * t7321 + t1_ * t7739;
     let t7743 = -pr258;
     let t7744 = -t1_ * t7330;
-    let t7745 = 0.3 * x[15] * t1063;
+    let t7745 = 0.3 * x[state::J4_DOT] * t1063;
     let t7746 = 0.3 * pr2906;
     let t7747 = 0.3 * pr3037;
     let t7748 = t7031 + t7032 + t7033 + t7034 + t7035 + t7036 + t7038 + t7322 + t7745
@@ -18639,7 +18817,7 @@ pub fn f_x(
     let t7776 = -pr340 + t1 * t7361 + t1_ * t7773;
     let t7777 = -pr264;
     let t7778 = -t1_ * t7378;
-    let t7779 = 0.3 * x[15] * t1646;
+    let t7779 = 0.3 * x[state::J4_DOT] * t1646;
     let t7780 = -0.3 * pr2937;
     let t7781 = 0.3 * pr2908;
     let t7782 = 0.3 * pr2820;
@@ -18699,8 +18877,8 @@ pub fn f_x(
     let t7823 = t7822 + t7814 + t7815;
     let t7824 = t7388 + t7365 + t7366 + t7367 + t7389 + t7390 + -0.3 * t431 * t7393;
     let t7825 = pr14 + pr1279 + pr2661;
-    let t7826 = u[4] + t993 - t404 * t7820 - t333 * t7384 - t411 * t7821 - t337 * t7823
-        - t424 * t7824 - t374 * t7825;
+    let t7826 = u[input::TAU_J5] + t993 - t404 * t7820 - t333 * t7384 - t411 * t7821
+        - t337 * t7823 - t424 * t7824 - t374 * t7825;
     let pr3648 = t7826 * t2218;
     let t7827 = -t2219 * pr3648;
     let pr2743 = t1_ * t7417;
@@ -18860,7 +19038,7 @@ pub fn f_x(
     let t7937 = pr270 + t1 * t7543 + t1_ * t7934;
     let t7938 = -pr268;
     let t7939 = -t1_ * t7552;
-    let t7940 = 0.3 * x[15] * t4926;
+    let t7940 = 0.3 * x[state::J4_DOT] * t4926;
     let t7941 = 0.3 * pr2917;
     let t7942 = 0.3 * pr3048;
     let t7943 = t7203 + t7204 + t7205 + t7207 + t7544 + t7940 + t7941 + t7942;
@@ -18900,7 +19078,7 @@ pub fn f_x(
     let t7971 = pr337 + t1 * t7578 + t1_ * t7968;
     let t7972 = -pr345;
     let t7973 = -t1_ * t7585;
-    let t7974 = -0.3 * x[15] * t448_;
+    let t7974 = -0.3 * x[state::J4_DOT] * t448_;
     let t7975 = 0.3 * pr2919;
     let t7976 = 0.3 * pr3050;
     let t7977 = t1356 + t7224 + t7226 + t7579 + t7974 + t7975 + t7976;
@@ -19091,64 +19269,64 @@ pub fn f_x(
         - t299 * (t7728 + t7729 + t7730 + t7732 + t8115) - t341 * (t8119 + t8120)
         - t354 * t8121;
     let t8123 = t286 * t8122;
-    let t8124 = x[17] * t1092;
+    let t8124 = x[state::J6_DOT] * t1092;
     let t8125 = t7316 + t7318 + t7319 + t7753;
     let pr2516 = t303 * t8125;
     let t8126 = pr2516;
     let pr2621 = t303_ * t7742;
     let t8127 = pr2621;
     let t8128 = t8124 + t8126 + t8127;
-    let t8129 = -x[17] * t1126 - t303_ * t8125 + t303 * t7742;
+    let t8129 = -x[state::J6_DOT] * t1126 - t303_ * t8125 + t303 * t7742;
     let t8130 = t7743 + t7744 + t7745 + t7746 + t7747 + t7749 + 0.3 * t334 * t7752;
-    let t8131 = x[17] * t1105;
+    let t8131 = x[state::J6_DOT] * t1105;
     let t8132 = 0.3 * pr213;
     let t8133 = 0.3 * pr2739;
     let t8134 = -0.3 * pr1344;
     let t8135 = t7750 + t8132 + t8133 + t8134;
     let t8136 = t303 * t8135;
     let t8137 = t303_ * t7751;
-    let t8138 = -x[17] * t1104 - t303_ * t8135 + t303 * t7751;
+    let t8138 = -x[state::J6_DOT] * t1104 - t303_ * t8135 + t303 * t7751;
     let t8139 = -t1268 - t285 * t7741 - t304 * t8128 - t315 * t8129 - t299 * t8130
         - t341 * (t8131 + t8136 + t8137) - t354 * t8138;
     let t8140 = t286 * t8139;
-    let t8141 = x[17] * t1365;
+    let t8141 = x[state::J6_DOT] * t1365;
     let t8142 = t7333 + t7335 + t7336 + t7770;
     let pr2517 = t303 * t8142;
     let t8143 = pr2517;
     let pr2622 = t303_ * t7759;
     let t8144 = pr2622;
     let t8145 = t8141 + t8143 + t8144;
-    let t8146 = -x[17] * t1398 - t303_ * t8142 + t303 * t7759;
+    let t8146 = -x[state::J6_DOT] * t1398 - t303_ * t8142 + t303 * t7759;
     let t8147 = t7760 + t7761 + t7762 + t7763 + t7764 + t7766 + 0.3 * t334 * t7769;
-    let t8148 = x[17] * t1377;
+    let t8148 = x[state::J6_DOT] * t1377;
     let t8149 = 0.3 * pr214;
     let t8150 = 0.3 * pr2740;
     let t8151 = -0.3 * pr1345;
     let t8152 = t7767 + t8149 + t8150 + t8151;
     let t8153 = t303 * t8152;
     let t8154 = t303_ * t7768;
-    let t8155 = -x[17] * t1376 - t303_ * t8152 + t303 * t7768;
+    let t8155 = -x[state::J6_DOT] * t1376 - t303_ * t8152 + t303 * t7768;
     let t8156 = -t1540 - t285 * t7758 - t304 * t8145 - t315 * t8146 - t299 * t8147
         - t341 * (t8148 + t8153 + t8154) - t354 * t8155;
     let t8157 = t286 * t8156;
-    let t8158 = x[17] * t1667;
+    let t8158 = x[state::J6_DOT] * t1667;
     let t8159 = t7354 + t7355 + t7356 + t7358 + t7359 + t7789;
     let pr2518 = t303 * t8159;
     let t8160 = pr2518;
     let pr2623 = t303_ * t7776;
     let t8161 = pr2623;
     let t8162 = t8158 + t8160 + t8161;
-    let t8163 = -x[17] * t1697 - t303_ * t8159 + t303 * t7776;
+    let t8163 = -x[state::J6_DOT] * t1697 - t303_ * t8159 + t303 * t7776;
     let t8164 = t7777 + t7778 + t7779 + t7780 + t7781 + t7782 + t7783 + t7785
         + 0.3 * t334 * t7788;
-    let t8165 = x[17] * t1678;
+    let t8165 = x[state::J6_DOT] * t1678;
     let t8166 = 0.3 * pr251;
     let t8167 = 0.3 * pr2741;
     let t8168 = -0.3 * pr1346;
     let t8169 = t7786 + t8166 + t8167 + t8168;
     let t8170 = t303 * t8169;
     let t8171 = t303_ * t7787;
-    let t8172 = -x[17] * t1677 - t303_ * t8169 + t303 * t7787;
+    let t8172 = -x[state::J6_DOT] * t1677 - t303_ * t8169 + t303 * t7787;
     let t8173 = -t1839 - t285 * t7775 - t304 * t8162 - t315 * t8163 - t299 * t8164
         - t341 * (t8165 + t8170 + t8171) - t354 * t8172;
     let t8174 = t286 * t8173;
@@ -19159,10 +19337,10 @@ pub fn f_x(
     let pr2624 = t303_ * t7800;
     let t8178 = pr2624;
     let t8179 = t8175 + t8177 + t8178;
-    let t8180 = -x[17] * pr67 - t303_ * t8176 + t303 * t7800;
+    let t8180 = -x[state::J6_DOT] * pr67 - t303_ * t8176 + t303 * t7800;
     let t8181 = t7801 + t7802 + t7803 + t7808 + t7809 + t7810 + t7812
         + 0.3 * t334 * t7817;
-    let t8182 = x[17] * t1995;
+    let t8182 = x[state::J6_DOT] * t1995;
     let t8183 = 0.3 * pr11;
     let t8184 = 0.3 * pr759;
     let t8185 = 0.3 * pr2742;
@@ -19171,7 +19349,7 @@ pub fn f_x(
     let t8188 = t7813 + t8183 + t8184 + t8185 + t8186 + t8187;
     let t8189 = t303 * t8188;
     let t8190 = t303_ * t7816;
-    let t8191 = -x[17] * t1994 - t303_ * t8188 + t303 * t7816;
+    let t8191 = -x[state::J6_DOT] * t1994 - t303_ * t8188 + t303 * t7816;
     let t8192 = -t2159 - t285 * t7797 - t304 * t8179 - t315 * t8180 - t299 * t8181
         - t341 * (t8182 + t8189 + t8190) - t354 * t8191;
     let t8193 = t286 * t8192;
@@ -19180,7 +19358,7 @@ pub fn f_x(
     let t8195 = -pr2548;
     let pr2453 = t303 * t7821;
     let t8196 = pr2453;
-    let t8197 = x[17] * t2347;
+    let t8197 = x[state::J6_DOT] * t2347;
     let t8198 = t7414 + t7415 + t7827 + t7841;
     let pr2520 = t303 * t8198;
     let t8199 = pr2520;
@@ -19198,7 +19376,7 @@ pub fn f_x(
     let t8208 = t7824 + t8205 + t8206 + t8207;
     let t8209 = -t303_ * t8208;
     let t8210 = t303 * t7825;
-    let t8211 = x[17] * t2353;
+    let t8211 = x[state::J6_DOT] * t2353;
     let t8212 = 0.3 * pr2743;
     let t8213 = -0.3 * pr1348;
     let t8214 = t7838 + t8212 + t8213;
@@ -19222,8 +19400,8 @@ pub fn f_x(
     let t8228 = pr2547;
     let t8229 = t8226 + t8227 + t8228;
     let t8230 = -pr25 + t8209 + t8210;
-    let t8231 = u[5] + t980 - t285 * t7820 - t304 * t8223 - t315 * t8224 - t299 * t8225
-        - t341 * t8229 - t354 * t8230;
+    let t8231 = u[input::TAU_J6] + t980 - t285 * t7820 - t304 * t8223 - t315 * t8224
+        - t299 * t8225 - t341 * t8229 - t354 * t8230;
     let pr3655 = t8231 * t2562;
     let t8232 = -t2563 * pr3655;
     let t8233 = t7432 + t7433 + t7842 + t7856;
@@ -19356,63 +19534,63 @@ pub fn f_x(
         - t299 * (t7923 + t7924 + t7925 + t7927 + t8318 + t8319) - t8229 * t4688
         - t341 * (t8323 + t8324) - t8230 * t4694 - t354 * t8325;
     let t8327 = t286 * t8326;
-    let t8328 = x[17] * t4953;
+    let t8328 = x[state::J6_DOT] * t4953;
     let t8329 = t7538 + t7540 + t7541 + t7948;
     let pr2527 = t303 * t8329;
     let t8330 = pr2527;
     let pr2632 = t303_ * t7937;
     let t8331 = pr2632;
     let t8332 = t8328 + t8330 + t8331;
-    let t8333 = -x[17] * t4987 - t303_ * t8329 + t303 * t7937;
+    let t8333 = -x[state::J6_DOT] * t4987 - t303_ * t8329 + t303 * t7937;
     let t8334 = t7938 + t7939 + t7940 + t7941 + t7942 + t7944 + 0.3 * t334 * t7947;
-    let t8335 = x[17] * t4966;
+    let t8335 = x[state::J6_DOT] * t4966;
     let t8336 = 0.3 * pr215;
     let t8337 = 0.3 * pr2750;
     let t8338 = -0.3 * pr1355;
     let t8339 = t7945 + t8336 + t8337 + t8338;
     let t8340 = t303 * t8339;
     let t8341 = t303_ * t7946;
-    let t8342 = -x[17] * t4965 - t303_ * t8339 + t303 * t7946;
+    let t8342 = -x[state::J6_DOT] * t4965 - t303_ * t8339 + t303 * t7946;
     let t8343 = -t5129 - t285 * t7936 - t304 * t8332 - t315 * t8333 - t299 * t8334
         - t341 * (t8335 + t8340 + t8341) - t354 * t8342;
     let t8344 = t286 * t8343;
-    let t8345 = x[17] * t5189;
+    let t8345 = x[state::J6_DOT] * t5189;
     let t8346 = t7555 + t7557 + t7558 + t7965;
     let pr2528 = t303 * t8346;
     let t8347 = pr2528;
     let pr2633 = t303_ * t7954;
     let t8348 = pr2633;
     let t8349 = t8345 + t8347 + t8348;
-    let t8350 = -x[17] * t5223 - t303_ * t8346 + t303 * t7954;
+    let t8350 = -x[state::J6_DOT] * t5223 - t303_ * t8346 + t303 * t7954;
     let t8351 = t7955 + t7956 + t7957 + t7958 + t7959 + t7961 + 0.3 * t334 * t7964;
-    let t8352 = x[17] * t5201;
+    let t8352 = x[state::J6_DOT] * t5201;
     let t8353 = 0.3 * pr216;
     let t8354 = 0.3 * pr2751;
     let t8355 = -0.3 * pr1356;
     let t8356 = t7962 + t8353 + t8354 + t8355;
     let t8357 = t303 * t8356;
     let t8358 = t303_ * t7963;
-    let t8359 = -x[17] * t5200 - t303_ * t8356 + t303 * t7963;
+    let t8359 = -x[state::J6_DOT] * t5200 - t303_ * t8356 + t303 * t7963;
     let t8360 = -t5365 - t285 * t7953 - t304 * t8349 - t315 * t8350 - t299 * t8351
         - t341 * (t8352 + t8357 + t8358) - t354 * t8359;
     let t8361 = t286 * t8360;
-    let t8362 = x[17] * t5422;
+    let t8362 = x[state::J6_DOT] * t5422;
     let t8363 = t7573 + t7575 + t7576 + t7982;
     let pr2529 = t303 * t8363;
     let t8364 = pr2529;
     let pr2634 = t303_ * t7971;
     let t8365 = pr2634;
     let t8366 = t8362 + t8364 + t8365;
-    let t8367 = -x[17] * t5448 - t303_ * t8363 + t303 * t7971;
+    let t8367 = -x[state::J6_DOT] * t5448 - t303_ * t8363 + t303 * t7971;
     let t8368 = t7972 + t7973 + t7974 + t7975 + t7976 + t7978 + 0.3 * t334 * t7981;
-    let t8369 = x[17] * t5430;
+    let t8369 = x[state::J6_DOT] * t5430;
     let t8370 = -0.3 * pr247;
     let t8371 = 0.3 * pr2752;
     let t8372 = -0.3 * pr1357;
     let t8373 = t7979 + t8370 + t8371 + t8372;
     let t8374 = t303 * t8373;
     let t8375 = t303_ * t7980;
-    let t8376 = -x[17] * t5429 - t303_ * t8373 + t303 * t7980;
+    let t8376 = -x[state::J6_DOT] * t5429 - t303_ * t8373 + t303 * t7980;
     let t8377 = -t5591 - t285 * t7970 - t304 * t8366 - t315 * t8367 - t299 * t8368
         - t341 * (t8369 + t8374 + t8375) - t354 * t8376;
     let t8378 = t286 * t8377;
@@ -19423,9 +19601,9 @@ pub fn f_x(
     let pr2635 = t303_ * t7988;
     let t8382 = pr2635;
     let t8383 = t8379 + t8381 + t8382;
-    let t8384 = -x[17] * pr42 - t303_ * t8380 + t303 * t7988;
+    let t8384 = -x[state::J6_DOT] * pr42 - t303_ * t8380 + t303 * t7988;
     let t8385 = t1657 + t1658 + t7989 + t7990 + t7991 + t7993 + 0.3 * t334 * t7996;
-    let t8386 = -x[17] * pr109;
+    let t8386 = -x[state::J6_DOT] * pr109;
     let t8387 = 0.3 * pr57;
     let t8388 = 0.3 * pr2753;
     let t8389 = -0.3 * pr1358;
@@ -19436,7 +19614,7 @@ pub fn f_x(
     let t8394 = -t5793 - t285 * t7987 - t304 * t8383 - t315 * t8384 - t299 * t8385
         - t341 * (t8386 + t8391 + t8392) - t354 * t8393;
     let t8395 = t286 * t8394;
-    let t8396 = -x[17] * t303_;
+    let t8396 = -x[state::J6_DOT] * t303_;
     let t8397 = t7604 + t7605 + t8011;
     let pr2531 = t303 * t8397;
     let t8398 = pr2531;
@@ -19608,7 +19786,7 @@ pub fn f_x(
     let t8528 = pr276 + t2 * t8129 + t2_ * t8525;
     let t8529 = -pr274;
     let t8530 = -t2_ * t8138;
-    let t8531 = 0.3 * x[17] * t1092;
+    let t8531 = 0.3 * x[state::J6_DOT] * t1092;
     let t8532 = 0.3 * pr2516;
     let t8533 = 0.3 * pr2621;
     let t8534 = t8130 + t8531 + t8532 + t8533;
@@ -19628,7 +19806,7 @@ pub fn f_x(
     let t8545 = pr279 + t2 * t8146 + t2_ * t8542;
     let t8546 = -pr277;
     let t8547 = -t2_ * t8155;
-    let t8548 = 0.3 * x[17] * t1365;
+    let t8548 = 0.3 * x[state::J6_DOT] * t1365;
     let t8549 = 0.3 * pr2517;
     let t8550 = 0.3 * pr2622;
     let t8551 = t8147 + t8548 + t8549 + t8550;
@@ -19648,7 +19826,7 @@ pub fn f_x(
     let t8562 = pr282 + t2 * t8163 + t2_ * t8559;
     let t8563 = -pr280;
     let t8564 = -t2_ * t8172;
-    let t8565 = 0.3 * x[17] * t1667;
+    let t8565 = 0.3 * x[state::J6_DOT] * t1667;
     let t8566 = 0.3 * pr2518;
     let t8567 = 0.3 * pr2623;
     let t8568 = t8164 + t8565 + t8566 + t8567;
@@ -19689,7 +19867,7 @@ pub fn f_x(
     let t8596 = -pr341 + t2 * t8202 + t2_ * t8593;
     let t8597 = -pr286;
     let t8598 = -t2_ * t8217;
-    let t8599 = 0.3 * x[17] * t2347;
+    let t8599 = 0.3 * x[state::J6_DOT] * t2347;
     let t8600 = -0.3 * pr2548;
     let t8601 = 0.3 * pr2520;
     let t8602 = 0.3 * pr2453;
@@ -19750,8 +19928,8 @@ pub fn f_x(
     let t8644 = t8643 + t8635 + t8636;
     let t8645 = t8226 + t8205 + t8206 + t8207 + t8227 + t8228 + -0.3 * t286 * t8231;
     let t8646 = pr27 + pr1380 + pr2304;
-    let t8647 = u[6] + t963 - t259 * t8641 - t188 * t8223 - t266 * t8642 - t192 * t8644
-        - t279 * t8645 - t229 * t8646;
+    let t8647 = u[input::TAU_J7] + t963 - t259 * t8641 - t188 * t8223 - t266 * t8642
+        - t192 * t8644 - t279 * t8645 - t229 * t8646;
     let pr3661 = t8647 * t2925;
     let t8648 = -t2926 * pr3661;
     let pr2378 = t2_ * t8253;
@@ -19874,7 +20052,7 @@ pub fn f_x(
     let t8733 = pr292 + t2 * t8333 + t2_ * t8730;
     let t8734 = -pr290;
     let t8735 = -t2_ * t8342;
-    let t8736 = 0.3 * x[17] * t4953;
+    let t8736 = 0.3 * x[state::J6_DOT] * t4953;
     let t8737 = 0.3 * pr2527;
     let t8738 = 0.3 * pr2632;
     let t8739 = t8334 + t8736 + t8737 + t8738;
@@ -19894,7 +20072,7 @@ pub fn f_x(
     let t8750 = pr295 + t2 * t8350 + t2_ * t8747;
     let t8751 = -pr293;
     let t8752 = -t2_ * t8359;
-    let t8753 = 0.3 * x[17] * t5189;
+    let t8753 = 0.3 * x[state::J6_DOT] * t5189;
     let t8754 = 0.3 * pr2528;
     let t8755 = 0.3 * pr2633;
     let t8756 = t8351 + t8753 + t8754 + t8755;
@@ -19914,7 +20092,7 @@ pub fn f_x(
     let t8767 = pr298 + t2 * t8367 + t2_ * t8764;
     let t8768 = -pr296;
     let t8769 = -t2_ * t8376;
-    let t8770 = 0.3 * x[17] * t5422;
+    let t8770 = 0.3 * x[state::J6_DOT] * t5422;
     let t8771 = 0.3 * pr2529;
     let t8772 = 0.3 * pr2634;
     let t8773 = t8368 + t8770 + t8771 + t8772;
@@ -19954,7 +20132,7 @@ pub fn f_x(
     let t8801 = pr334 + t2 * t8401 + t2_ * t8798;
     let t8802 = -pr348;
     let t8803 = -t2_ * t8408;
-    let t8804 = -0.3 * x[17] * t303_;
+    let t8804 = -0.3 * x[state::J6_DOT] * t303_;
     let t8805 = 0.3 * pr2531;
     let t8806 = 0.3 * pr2636;
     let t8807 = t8402 + t8804 + t8805 + t8806;
@@ -20109,104 +20287,104 @@ pub fn f_x(
         - t154 * (t8514 + t8515 + t8516 + t8518 + t8917) - t196 * (t8921 + t8922)
         - t209 * t8923;
     let t8925 = t141 * t8924;
-    let t8926 = x[19] * t1127;
+    let t8926 = x[state::J8_DOT] * t1127;
     let t8927 = t8124 + t8126 + t8127 + t8539;
     let pr2170 = t158 * t8927;
     let t8928 = pr2170;
     let pr2265 = t158_ * t8528;
     let t8929 = pr2265;
     let t8930 = t8926 + t8928 + t8929;
-    let t8931 = -x[19] * t1160 - t158_ * t8927 + t158 * t8528;
+    let t8931 = -x[state::J8_DOT] * t1160 - t158_ * t8927 + t158 * t8528;
     let t8932 = t8529 + t8530 + t8531 + t8532 + t8533 + t8535 + 0.3 * t189 * t8538;
-    let t8933 = x[19] * t1139;
+    let t8933 = x[state::J8_DOT] * t1139;
     let t8934 = 0.3 * pr217;
     let t8935 = 0.3 * pr2372;
     let t8936 = -0.3 * pr1439;
     let t8937 = t8536 + t8934 + t8935 + t8936;
     let t8938 = t158 * t8937;
     let t8939 = t158_ * t8537;
-    let t8940 = -x[19] * t1138 - t158_ * t8937 + t158 * t8537;
+    let t8940 = -x[state::J8_DOT] * t1138 - t158_ * t8937 + t158 * t8537;
     let t8941 = -t1250 - t140 * t8527 - t159 * t8930 - t170 * t8931 - t154 * t8932
         - t196 * (t8933 + t8938 + t8939) - t209 * t8940;
     let t8942 = t141 * t8941;
-    let t8943 = x[19] * t1399;
+    let t8943 = x[state::J8_DOT] * t1399;
     let t8944 = t8141 + t8143 + t8144 + t8556;
     let pr2171 = t158 * t8944;
     let t8945 = pr2171;
     let pr2266 = t158_ * t8545;
     let t8946 = pr2266;
     let t8947 = t8943 + t8945 + t8946;
-    let t8948 = -x[19] * t1432 - t158_ * t8944 + t158 * t8545;
+    let t8948 = -x[state::J8_DOT] * t1432 - t158_ * t8944 + t158 * t8545;
     let t8949 = t8546 + t8547 + t8548 + t8549 + t8550 + t8552 + 0.3 * t189 * t8555;
-    let t8950 = x[19] * t1411;
+    let t8950 = x[state::J8_DOT] * t1411;
     let t8951 = 0.3 * pr218;
     let t8952 = 0.3 * pr2373;
     let t8953 = -0.3 * pr1440;
     let t8954 = t8553 + t8951 + t8952 + t8953;
     let t8955 = t158 * t8954;
     let t8956 = t158_ * t8554;
-    let t8957 = -x[19] * t1410 - t158_ * t8954 + t158 * t8554;
+    let t8957 = -x[state::J8_DOT] * t1410 - t158_ * t8954 + t158 * t8554;
     let t8958 = -t1522 - t140 * t8544 - t159 * t8947 - t170 * t8948 - t154 * t8949
         - t196 * (t8950 + t8955 + t8956) - t209 * t8957;
     let t8959 = t141 * t8958;
-    let t8960 = x[19] * t1698;
+    let t8960 = x[state::J8_DOT] * t1698;
     let t8961 = t8158 + t8160 + t8161 + t8573;
     let pr2172 = t158 * t8961;
     let t8962 = pr2172;
     let pr2267 = t158_ * t8562;
     let t8963 = pr2267;
     let t8964 = t8960 + t8962 + t8963;
-    let t8965 = -x[19] * t1731 - t158_ * t8961 + t158 * t8562;
+    let t8965 = -x[state::J8_DOT] * t1731 - t158_ * t8961 + t158 * t8562;
     let t8966 = t8563 + t8564 + t8565 + t8566 + t8567 + t8569 + 0.3 * t189 * t8572;
-    let t8967 = x[19] * t1710;
+    let t8967 = x[state::J8_DOT] * t1710;
     let t8968 = 0.3 * pr219;
     let t8969 = 0.3 * pr2374;
     let t8970 = -0.3 * pr1441;
     let t8971 = t8570 + t8968 + t8969 + t8970;
     let t8972 = t158 * t8971;
     let t8973 = t158_ * t8571;
-    let t8974 = -x[19] * t1709 - t158_ * t8971 + t158 * t8571;
+    let t8974 = -x[state::J8_DOT] * t1709 - t158_ * t8971 + t158 * t8571;
     let t8975 = -t1821 - t140 * t8561 - t159 * t8964 - t170 * t8965 - t154 * t8966
         - t196 * (t8967 + t8972 + t8973) - t209 * t8974;
     let t8976 = t141 * t8975;
-    let t8977 = x[19] * t2018;
+    let t8977 = x[state::J8_DOT] * t2018;
     let t8978 = t8175 + t8177 + t8178 + t8590;
     let pr2173 = t158 * t8978;
     let t8979 = pr2173;
     let pr2268 = t158_ * t8579;
     let t8980 = pr2268;
     let t8981 = t8977 + t8979 + t8980;
-    let t8982 = -x[19] * t2051 - t158_ * t8978 + t158 * t8579;
+    let t8982 = -x[state::J8_DOT] * t2051 - t158_ * t8978 + t158 * t8579;
     let t8983 = t8580 + t8581 + t8582 + t8583 + t8584 + t8586 + 0.3 * t189 * t8589;
-    let t8984 = x[19] * t2030;
+    let t8984 = x[state::J8_DOT] * t2030;
     let t8985 = 0.3 * pr220;
     let t8986 = 0.3 * pr2375;
     let t8987 = -0.3 * pr1442;
     let t8988 = t8587 + t8985 + t8986 + t8987;
     let t8989 = t158 * t8988;
     let t8990 = t158_ * t8588;
-    let t8991 = -x[19] * t2029 - t158_ * t8988 + t158 * t8588;
+    let t8991 = -x[state::J8_DOT] * t2029 - t158_ * t8988 + t158 * t8588;
     let t8992 = -t2141 - t140 * t8578 - t159 * t8981 - t170 * t8982 - t154 * t8983
         - t196 * (t8984 + t8989 + t8990) - t209 * t8991;
     let t8993 = t141 * t8992;
-    let t8994 = x[19] * t2368;
+    let t8994 = x[state::J8_DOT] * t2368;
     let t8995 = t8195 + t8196 + t8197 + t8199 + t8200 + t8609;
     let pr2174 = t158 * t8995;
     let t8996 = pr2174;
     let pr2269 = t158_ * t8596;
     let t8997 = pr2269;
     let t8998 = t8994 + t8996 + t8997;
-    let t8999 = -x[19] * t2398 - t158_ * t8995 + t158 * t8596;
+    let t8999 = -x[state::J8_DOT] * t2398 - t158_ * t8995 + t158 * t8596;
     let t9000 = t8597 + t8598 + t8599 + t8600 + t8601 + t8602 + t8603 + t8605
         + 0.3 * t189 * t8608;
-    let t9001 = x[19] * t2379;
+    let t9001 = x[state::J8_DOT] * t2379;
     let t9002 = 0.3 * pr252;
     let t9003 = 0.3 * pr2376;
     let t9004 = -0.3 * pr1443;
     let t9005 = t8606 + t9002 + t9003 + t9004;
     let t9006 = t158 * t9005;
     let t9007 = t158_ * t8607;
-    let t9008 = -x[19] * t2378 - t158_ * t9005 + t158 * t8607;
+    let t9008 = -x[state::J8_DOT] * t2378 - t158_ * t9005 + t158 * t8607;
     let t9009 = -t2488 - t140 * t8595 - t159 * t8998 - t170 * t8999 - t154 * t9000
         - t196 * (t9001 + t9006 + t9007) - t209 * t9008;
     let t9010 = t141 * t9009;
@@ -20217,10 +20395,10 @@ pub fn f_x(
     let pr2270 = t158_ * t8620;
     let t9014 = pr2270;
     let t9015 = t9011 + t9013 + t9014;
-    let t9016 = -x[19] * pr63 - t158_ * t9012 + t158 * t8620;
+    let t9016 = -x[state::J8_DOT] * pr63 - t158_ * t9012 + t158 * t8620;
     let t9017 = t8621 + t8622 + t8623 + t8628 + t8629 + t8630 + t8632
         + 0.3 * t189 * t8638;
-    let t9018 = x[19] * t2740;
+    let t9018 = x[state::J8_DOT] * t2740;
     let t9019 = 0.3 * pr22;
     let t9020 = 0.3 * pr781;
     let t9021 = 0.3 * pr2377;
@@ -20230,7 +20408,7 @@ pub fn f_x(
         + t9022 + t9023;
     let t9025 = t158 * t9024;
     let t9026 = t158_ * t8637;
-    let t9027 = -x[19] * t2739 - t158_ * t9024 + t158 * t8637;
+    let t9027 = -x[state::J8_DOT] * t2739 - t158_ * t9024 + t158 * t8637;
     let t9028 = -t2852 - t140 * t8617 - t159 * t9015 - t170 * t9016 - t154 * t9017
         - t196 * (t9018 + t9025 + t9026) - t209 * t9027;
     let t9029 = t141 * t9028;
@@ -20239,7 +20417,7 @@ pub fn f_x(
     let t9031 = -pr2202;
     let pr2113 = t158 * t8642;
     let t9032 = pr2113;
-    let t9033 = x[19] * t3126;
+    let t9033 = x[state::J8_DOT] * t3126;
     let t9034 = t8250 + t8251 + t8648 + t8663;
     let pr2176 = t158 * t9034;
     let t9035 = pr2176;
@@ -20257,7 +20435,7 @@ pub fn f_x(
     let t9044 = t8645 + t9041 + t9042 + t9043;
     let t9045 = -t158_ * t9044;
     let t9046 = t158 * t8646;
-    let t9047 = x[19] * t3132;
+    let t9047 = x[state::J8_DOT] * t3132;
     let t9048 = 0.3 * pr2378;
     let t9049 = -0.3 * pr1445;
     let t9050 = t8256 + t8257 + t8259 + t8260 + t8659 + t8660 + t9048 + t9049;
@@ -20281,8 +20459,8 @@ pub fn f_x(
     let t9064 = pr2201;
     let t9065 = t9062 + t9063 + t9064;
     let t9066 = -pr51 + t9045 + t9046;
-    let t9067 = u[7] + t950 - t140 * t8641 - t159 * t9059 - t170 * t9060 - t154 * t9061
-        - t196 * t9065 - t209 * t9066;
+    let t9067 = u[input::TAU_J8] + t950 - t140 * t8641 - t159 * t9059 - t170 * t9060
+        - t154 * t9061 - t196 * t9065 - t209 * t9066;
     let pr3666 = t9067 * t3303;
     let t9068 = -t3304 * pr3666;
     let t9069 = t8266 + t8267 + t8664 + t8679;
@@ -20371,103 +20549,103 @@ pub fn f_x(
         - t154 * (t8718 + t8719 + t8720 + t8722 + t9122 + t9123) - t9065 * t4616
         - t196 * (t9127 + t9128) - t9066 * t4622 - t209 * t9129;
     let t9131 = t141 * t9130;
-    let t9132 = x[19] * t4988;
+    let t9132 = x[state::J8_DOT] * t4988;
     let t9133 = t8328 + t8330 + t8331 + t8744;
     let pr2181 = t158 * t9133;
     let t9134 = pr2181;
     let pr2276 = t158_ * t8733;
     let t9135 = pr2276;
     let t9136 = t9132 + t9134 + t9135;
-    let t9137 = -x[19] * t5021 - t158_ * t9133 + t158 * t8733;
+    let t9137 = -x[state::J8_DOT] * t5021 - t158_ * t9133 + t158 * t8733;
     let t9138 = t8734 + t8735 + t8736 + t8737 + t8738 + t8740 + 0.3 * t189 * t8743;
-    let t9139 = x[19] * t5000;
+    let t9139 = x[state::J8_DOT] * t5000;
     let t9140 = 0.3 * pr221;
     let t9141 = 0.3 * pr2383;
     let t9142 = -0.3 * pr1450;
     let t9143 = t8741 + t9140 + t9141 + t9142;
     let t9144 = t158 * t9143;
     let t9145 = t158_ * t8742;
-    let t9146 = -x[19] * t4999 - t158_ * t9143 + t158 * t8742;
+    let t9146 = -x[state::J8_DOT] * t4999 - t158_ * t9143 + t158 * t8742;
     let t9147 = -t5111 - t140 * t8732 - t159 * t9136 - t170 * t9137 - t154 * t9138
         - t196 * (t9139 + t9144 + t9145) - t209 * t9146;
     let t9148 = t141 * t9147;
-    let t9149 = x[19] * t5224;
+    let t9149 = x[state::J8_DOT] * t5224;
     let t9150 = t8345 + t8347 + t8348 + t8761;
     let pr2182 = t158 * t9150;
     let t9151 = pr2182;
     let pr2277 = t158_ * t8750;
     let t9152 = pr2277;
     let t9153 = t9149 + t9151 + t9152;
-    let t9154 = -x[19] * t5257 - t158_ * t9150 + t158 * t8750;
+    let t9154 = -x[state::J8_DOT] * t5257 - t158_ * t9150 + t158 * t8750;
     let t9155 = t8751 + t8752 + t8753 + t8754 + t8755 + t8757 + 0.3 * t189 * t8760;
-    let t9156 = x[19] * t5236;
+    let t9156 = x[state::J8_DOT] * t5236;
     let t9157 = 0.3 * pr222;
     let t9158 = 0.3 * pr2384;
     let t9159 = -0.3 * pr1451;
     let t9160 = t8758 + t9157 + t9158 + t9159;
     let t9161 = t158 * t9160;
     let t9162 = t158_ * t8759;
-    let t9163 = -x[19] * t5235 - t158_ * t9160 + t158 * t8759;
+    let t9163 = -x[state::J8_DOT] * t5235 - t158_ * t9160 + t158 * t8759;
     let t9164 = -t5347 - t140 * t8749 - t159 * t9153 - t170 * t9154 - t154 * t9155
         - t196 * (t9156 + t9161 + t9162) - t209 * t9163;
     let t9165 = t141 * t9164;
-    let t9166 = x[19] * t5449;
+    let t9166 = x[state::J8_DOT] * t5449;
     let t9167 = t8362 + t8364 + t8365 + t8778;
     let pr2183 = t158 * t9167;
     let t9168 = pr2183;
     let pr2278 = t158_ * t8767;
     let t9169 = pr2278;
     let t9170 = t9166 + t9168 + t9169;
-    let t9171 = -x[19] * t5483 - t158_ * t9167 + t158 * t8767;
+    let t9171 = -x[state::J8_DOT] * t5483 - t158_ * t9167 + t158 * t8767;
     let t9172 = t8768 + t8769 + t8770 + t8771 + t8772 + t8774 + 0.3 * t189 * t8777;
-    let t9173 = x[19] * t5462;
+    let t9173 = x[state::J8_DOT] * t5462;
     let t9174 = 0.3 * pr223;
     let t9175 = 0.3 * pr2385;
     let t9176 = -0.3 * pr1452;
     let t9177 = t8775 + t9174 + t9175 + t9176;
     let t9178 = t158 * t9177;
     let t9179 = t158_ * t8776;
-    let t9180 = -x[19] * t5461 - t158_ * t9177 + t158 * t8776;
+    let t9180 = -x[state::J8_DOT] * t5461 - t158_ * t9177 + t158 * t8776;
     let t9181 = -t5573 - t140 * t8766 - t159 * t9170 - t170 * t9171 - t154 * t9172
         - t196 * (t9173 + t9178 + t9179) - t209 * t9180;
     let t9182 = t141 * t9181;
-    let t9183 = x[19] * t5651;
+    let t9183 = x[state::J8_DOT] * t5651;
     let t9184 = t8379 + t8381 + t8382 + t8795;
     let pr2184 = t158 * t9184;
     let t9185 = pr2184;
     let pr2279 = t158_ * t8784;
     let t9186 = pr2279;
     let t9187 = t9183 + t9185 + t9186;
-    let t9188 = -x[19] * t5685 - t158_ * t9184 + t158 * t8784;
+    let t9188 = -x[state::J8_DOT] * t5685 - t158_ * t9184 + t158 * t8784;
     let t9189 = t8785 + t8786 + t8787 + t8788 + t8789 + t8791 + 0.3 * t189 * t8794;
-    let t9190 = x[19] * t5663;
+    let t9190 = x[state::J8_DOT] * t5663;
     let t9191 = 0.3 * pr224;
     let t9192 = 0.3 * pr2386;
     let t9193 = -0.3 * pr1453;
     let t9194 = t8792 + t9191 + t9192 + t9193;
     let t9195 = t158 * t9194;
     let t9196 = t158_ * t8793;
-    let t9197 = -x[19] * t5662 - t158_ * t9194 + t158 * t8793;
+    let t9197 = -x[state::J8_DOT] * t5662 - t158_ * t9194 + t158 * t8793;
     let t9198 = -t5775 - t140 * t8783 - t159 * t9187 - t170 * t9188 - t154 * t9189
         - t196 * (t9190 + t9195 + t9196) - t209 * t9197;
     let t9199 = t141 * t9198;
-    let t9200 = x[19] * t5845;
+    let t9200 = x[state::J8_DOT] * t5845;
     let t9201 = t8396 + t8398 + t8399 + t8812;
     let pr2185 = t158 * t9201;
     let t9202 = pr2185;
     let pr2280 = t158_ * t8801;
     let t9203 = pr2280;
     let t9204 = t9200 + t9202 + t9203;
-    let t9205 = -x[19] * t5871 - t158_ * t9201 + t158 * t8801;
+    let t9205 = -x[state::J8_DOT] * t5871 - t158_ * t9201 + t158 * t8801;
     let t9206 = t8802 + t8803 + t8804 + t8805 + t8806 + t8808 + 0.3 * t189 * t8811;
-    let t9207 = x[19] * t5853;
+    let t9207 = x[state::J8_DOT] * t5853;
     let t9208 = -0.3 * pr239;
     let t9209 = 0.3 * pr2387;
     let t9210 = -0.3 * pr1454;
     let t9211 = t8809 + t9208 + t9209 + t9210;
     let t9212 = t158 * t9211;
     let t9213 = t158_ * t8810;
-    let t9214 = -x[19] * t5852 - t158_ * t9211 + t158 * t8810;
+    let t9214 = -x[state::J8_DOT] * t5852 - t158_ * t9211 + t158 * t8810;
     let t9215 = -t5962 - t140 * t8800 - t159 * t9204 - t170 * t9205 - t154 * t9206
         - t196 * (t9207 + t9212 + t9213) - t209 * t9214;
     let t9216 = t141 * t9215;
@@ -20478,7 +20656,7 @@ pub fn f_x(
     let pr2281 = t158_ * t8818;
     let t9220 = pr2281;
     let t9221 = t9217 + t9219 + t9220;
-    let t9222 = -x[19] * pr41 - t158_ * t9218 + t158 * t8818;
+    let t9222 = -x[state::J8_DOT] * pr41 - t158_ * t9218 + t158 * t8818;
     let t9223 = t2358 + t2359 + t8819 + t8820 + t8821 + t8823 + 0.3 * t189 * t8826;
     let t9224 = -t158_ * pr356;
     let t9225 = 0.3 * pr58;
@@ -20491,7 +20669,7 @@ pub fn f_x(
     let t9232 = -t6133 - t140 * t8817 - t159 * t9221 - t170 * t9222 - t154 * t9223
         - t196 * (t9224 + t9229 + t9230) - t209 * t9231;
     let t9233 = t141 * t9232;
-    let t9234 = -x[19] * t158_;
+    let t9234 = -x[state::J8_DOT] * t158_;
     let t9235 = t8426 + t8427 + t8841;
     let pr2187 = t158 * t9235;
     let t9236 = pr2187;
@@ -20617,115 +20795,115 @@ pub fn f_x(
     let t9331 = -t114 * t9322 - t61 * t8915 - t121 * t9323 - t65 * (t9324 + t9328)
         - t134 * (t8918 + t8919 + t8921 + t8922 + t9329) - t87 * t9330;
     let t9332 = t62 * t9331;
-    let t9333 = -x[20] * t1144;
+    let t9333 = -x[state::J9_DOT] * t1144;
     let pr2037 = t3_ * t8931;
     let t9334 = -pr2037;
     let t9335 = t8523 + t8524 + t8526 + t8942;
     let pr1525 = t3 * t9335;
     let t9336 = pr1525;
     let t9337 = t9333 + t9334 + t9336;
-    let t9338 = x[20] * t1184 + t3 * t8931 + t3_ * t9335;
-    let t9339 = -x[20] * t1153;
+    let t9338 = x[state::J9_DOT] * t1184 + t3 * t8931 + t3_ * t9335;
+    let t9339 = -x[state::J9_DOT] * t1153;
     let t9340 = -t3_ * t8940;
-    let t9341 = 0.3 * x[19] * t1127;
+    let t9341 = 0.3 * x[state::J8_DOT] * t1127;
     let t9342 = 0.3 * pr2170;
     let t9343 = 0.3 * pr2265;
     let t9344 = t8932 + t9341 + t9342 + t9343;
     let t9345 = t3 * t9344;
     let t9346 = t8933 + t8934 + t8935 + t8936 + t8938 + t8939 + -0.3 * t141 * t8941;
-    let t9347 = x[20] * t1159 + t3 * t8940 + t3_ * t9344;
+    let t9347 = x[state::J9_DOT] * t1159 + t3 * t8940 + t3_ * t9344;
     let t9348 = -t1241 - t114 * t9337 - t61 * t8930 - t121 * t9338
         - t65 * (t9339 + t9340 + t9345) - t134 * t9346 - t87 * t9347;
     let t9349 = t62 * t9348;
-    let t9350 = -x[20] * t1416;
+    let t9350 = -x[state::J9_DOT] * t1416;
     let pr2038 = t3_ * t8948;
     let t9351 = -pr2038;
     let t9352 = t8540 + t8541 + t8543 + t8959;
     let pr1526 = t3 * t9352;
     let t9353 = pr1526;
     let t9354 = t9350 + t9351 + t9353;
-    let t9355 = x[20] * t1456 + t3 * t8948 + t3_ * t9352;
-    let t9356 = -x[20] * t1425;
+    let t9355 = x[state::J9_DOT] * t1456 + t3 * t8948 + t3_ * t9352;
+    let t9356 = -x[state::J9_DOT] * t1425;
     let t9357 = -t3_ * t8957;
-    let t9358 = 0.3 * x[19] * t1399;
+    let t9358 = 0.3 * x[state::J8_DOT] * t1399;
     let t9359 = 0.3 * pr2171;
     let t9360 = 0.3 * pr2266;
     let t9361 = t8949 + t9358 + t9359 + t9360;
     let t9362 = t3 * t9361;
     let t9363 = t8950 + t8951 + t8952 + t8953 + t8955 + t8956 + -0.3 * t141 * t8958;
-    let t9364 = x[20] * t1431 + t3 * t8957 + t3_ * t9361;
+    let t9364 = x[state::J9_DOT] * t1431 + t3 * t8957 + t3_ * t9361;
     let t9365 = -t1513 - t114 * t9354 - t61 * t8947 - t121 * t9355
         - t65 * (t9356 + t9357 + t9362) - t134 * t9363 - t87 * t9364;
     let t9366 = t62 * t9365;
-    let t9367 = -x[20] * t1715;
+    let t9367 = -x[state::J9_DOT] * t1715;
     let pr2039 = t3_ * t8965;
     let t9368 = -pr2039;
     let t9369 = t8557 + t8558 + t8560 + t8976;
     let pr1527 = t3 * t9369;
     let t9370 = pr1527;
     let t9371 = t9367 + t9368 + t9370;
-    let t9372 = x[20] * t1755 + t3 * t8965 + t3_ * t9369;
-    let t9373 = -x[20] * t1724;
+    let t9372 = x[state::J9_DOT] * t1755 + t3 * t8965 + t3_ * t9369;
+    let t9373 = -x[state::J9_DOT] * t1724;
     let t9374 = -t3_ * t8974;
-    let t9375 = 0.3 * x[19] * t1698;
+    let t9375 = 0.3 * x[state::J8_DOT] * t1698;
     let t9376 = 0.3 * pr2172;
     let t9377 = 0.3 * pr2267;
     let t9378 = t8966 + t9375 + t9376 + t9377;
     let t9379 = t3 * t9378;
     let t9380 = t8967 + t8968 + t8969 + t8970 + t8972 + t8973 + -0.3 * t141 * t8975;
-    let t9381 = x[20] * t1730 + t3 * t8974 + t3_ * t9378;
+    let t9381 = x[state::J9_DOT] * t1730 + t3 * t8974 + t3_ * t9378;
     let t9382 = -t1812 - t114 * t9371 - t61 * t8964 - t121 * t9372
         - t65 * (t9373 + t9374 + t9379) - t134 * t9380 - t87 * t9381;
     let t9383 = t62 * t9382;
-    let t9384 = -x[20] * t2035;
+    let t9384 = -x[state::J9_DOT] * t2035;
     let pr2040 = t3_ * t8982;
     let t9385 = -pr2040;
     let t9386 = t8574 + t8575 + t8577 + t8993;
     let pr1528 = t3 * t9386;
     let t9387 = pr1528;
     let t9388 = t9384 + t9385 + t9387;
-    let t9389 = x[20] * t2075 + t3 * t8982 + t3_ * t9386;
-    let t9390 = -x[20] * t2044;
+    let t9389 = x[state::J9_DOT] * t2075 + t3 * t8982 + t3_ * t9386;
+    let t9390 = -x[state::J9_DOT] * t2044;
     let t9391 = -t3_ * t8991;
-    let t9392 = 0.3 * x[19] * t2018;
+    let t9392 = 0.3 * x[state::J8_DOT] * t2018;
     let t9393 = 0.3 * pr2173;
     let t9394 = 0.3 * pr2268;
     let t9395 = t8983 + t9392 + t9393 + t9394;
     let t9396 = t3 * t9395;
     let t9397 = t8984 + t8985 + t8986 + t8987 + t8989 + t8990 + -0.3 * t141 * t8992;
-    let t9398 = x[20] * t2050 + t3 * t8991 + t3_ * t9395;
+    let t9398 = x[state::J9_DOT] * t2050 + t3 * t8991 + t3_ * t9395;
     let t9399 = -t2132 - t114 * t9388 - t61 * t8981 - t121 * t9389
         - t65 * (t9390 + t9391 + t9396) - t134 * t9397 - t87 * t9398;
     let t9400 = t62 * t9399;
-    let t9401 = -x[20] * t2382;
+    let t9401 = -x[state::J9_DOT] * t2382;
     let pr2041 = t3_ * t8999;
     let t9402 = -pr2041;
     let t9403 = t8591 + t8592 + t8594 + t9010;
     let pr1529 = t3 * t9403;
     let t9404 = pr1529;
     let t9405 = t9401 + t9402 + t9404;
-    let t9406 = x[20] * t2422 + t3 * t8999 + t3_ * t9403;
-    let t9407 = -x[20] * t2391;
+    let t9406 = x[state::J9_DOT] * t2422 + t3 * t8999 + t3_ * t9403;
+    let t9407 = -x[state::J9_DOT] * t2391;
     let t9408 = -t3_ * t9008;
-    let t9409 = 0.3 * x[19] * t2368;
+    let t9409 = 0.3 * x[state::J8_DOT] * t2368;
     let t9410 = 0.3 * pr2174;
     let t9411 = 0.3 * pr2269;
     let t9412 = t9000 + t9409 + t9410 + t9411;
     let t9413 = t3 * t9412;
     let t9414 = t9001 + t9002 + t9003 + t9004 + t9006 + t9007 + -0.3 * t141 * t9009;
-    let t9415 = x[20] * t2397 + t3 * t9008 + t3_ * t9412;
+    let t9415 = x[state::J9_DOT] * t2397 + t3 * t9008 + t3_ * t9412;
     let t9416 = -t2479 - t114 * t9405 - t61 * t8998 - t121 * t9406
         - t65 * (t9407 + t9408 + t9413) - t134 * t9414 - t87 * t9415;
     let t9417 = t62 * t9416;
-    let t9418 = -x[20] * t2747;
+    let t9418 = -x[state::J9_DOT] * t2747;
     let pr2042 = t3_ * t9016;
     let t9419 = -pr2042;
     let t9420 = t8610 + t8611 + t8612 + t8614 + t8616 + t9029;
     let pr1530 = t3 * t9420;
     let t9421 = pr1530;
     let t9422 = t9418 + t9419 + t9421;
-    let t9423 = x[20] * t2786 + t3 * t9016 + t3_ * t9420;
-    let t9424 = -x[20] * t2757;
+    let t9423 = x[state::J9_DOT] * t2786 + t3 * t9016 + t3_ * t9420;
+    let t9424 = -x[state::J9_DOT] * t2757;
     let t9425 = -t3_ * t9027;
     let t9426 = 0.3 * pr249;
     let t9427 = 0.3 * pr2175;
@@ -20734,11 +20912,11 @@ pub fn f_x(
     let t9430 = t3 * t9429;
     let t9431 = t9018 + t9019 + t9020 + t9021 + t9022 + t9023 + t9025 + t9026
         + -0.3 * t141 * t9028;
-    let t9432 = x[20] * t2762 + t3 * t9027 + t3_ * t9429;
+    let t9432 = x[state::J9_DOT] * t2762 + t3 * t9027 + t3_ * t9429;
     let t9433 = -t2843 - t114 * t9422 - t61 * t9015 - t121 * t9423
         - t65 * (t9424 + t9425 + t9430) - t134 * t9431 - t87 * t9432;
     let t9434 = t62 * t9433;
-    let pr1127 = x[20] * pr96;
+    let pr1127 = x[state::J9_DOT] * pr96;
     let t9435 = -pr1127;
     let pr2043 = t3_ * t9038;
     let t9436 = -pr2043;
@@ -20746,10 +20924,10 @@ pub fn f_x(
     let pr1531 = t3 * t9437;
     let t9438 = pr1531;
     let t9439 = t9435 + t9436 + t9438;
-    let t9440 = -x[20] * pr72 + t3 * t9038 + t3_ * t9437;
-    let t9441 = -x[20] * t3140;
+    let t9440 = -x[state::J9_DOT] * pr72 + t3 * t9038 + t3_ * t9437;
+    let t9441 = -x[state::J9_DOT] * t3140;
     let t9442 = -t3_ * t9053;
-    let t9443 = 0.3 * x[19] * t3126;
+    let t9443 = 0.3 * x[state::J8_DOT] * t3126;
     let t9444 = -0.3 * pr2202;
     let t9445 = 0.3 * pr2176;
     let t9446 = 0.3 * pr2113;
@@ -20759,11 +20937,11 @@ pub fn f_x(
     let t9449 = t3 * t9448;
     let t9450 = t9045 + t9046 + t9047 + t9048 + t9049 + t9051 + t9052
         + -0.3 * t141 * t9054;
-    let t9451 = x[20] * t3146 + t3 * t9053 + t3_ * t9448;
+    let t9451 = x[state::J9_DOT] * t3146 + t3 * t9053 + t3_ * t9448;
     let t9452 = -t3224 - t114 * t9439 - t61 * t9037 - t121 * t9440
         - t65 * (t9441 + t9442 + t9449) - t134 * t9450 - t87 * t9451;
     let t9453 = t62 * t9452;
-    let t9454 = -x[20] * t933;
+    let t9454 = -x[state::J9_DOT] * t933;
     let pr797 = t3 * t9060;
     let t9455 = -pr797;
     let pr2044 = t3_ * t9073;
@@ -20779,8 +20957,8 @@ pub fn f_x(
     let t9462 = -pr1978;
     let pr1473 = t3 * t9457;
     let t9463 = pr1473;
-    let t9464 = t9462 + t9463 + x[20] * t3565 + t3 * t9073 + t3_ * t9459;
-    let t9465 = -x[20] * t814;
+    let t9464 = t9462 + t9463 + x[state::J9_DOT] * t3565 + t3 * t9073 + t3_ * t9459;
+    let t9465 = -x[state::J9_DOT] * t814;
     let pr1472 = t3 * t9066;
     let t9466 = -pr1472;
     let t9467 = -t3_ * t9081;
@@ -20798,20 +20976,20 @@ pub fn f_x(
     let t9478 = -0.3 * t141 * t9082;
     let t9479 = -t3_ * t9066;
     let t9480 = t3 * t9471;
-    let t9481 = t9479 + t9480 + x[20] * t3616 + t3 * t9081 + t3_ * t9475;
+    let t9481 = t9479 + t9480 + x[state::J9_DOT] * t3616 + t3 * t9081 + t3_ * t9475;
     let t9482 = -t3622 - t114 * t9461 - t61 * t9072 - t121 * t9464
         - t65 * (t9465 + t9466 + t9467 + t9472 + t9476)
         - t134 * (t9076 + t9077 + t9079 + t9080 + t9477 + t9478) - t87 * t9481;
     let t9483 = t62 * t9482;
-    let t9484 = -x[20] * t793;
+    let t9484 = -x[state::J9_DOT] * t793;
     let t9485 = t9484 + t9462 + t9463;
-    let t9486 = x[20] * t933 + pr797 + pr883;
-    let t9487 = -x[20] * t808;
+    let t9486 = x[state::J9_DOT] * t933 + pr797 + pr883;
+    let t9487 = -x[state::J9_DOT] * t808;
     let t9488 = t9487 + t9479 + t9480;
     let t9489 = t9062 + t9041 + t9042 + t9043 + t9063 + t9064 + -0.3 * t141 * t9067;
-    let t9490 = x[20] * t814 + pr1472 + pr1979;
-    let t9491 = u[8] + t931 - t114 * t9485 - t61 * t9059 - t121 * t9486 - t65 * t9488
-        - t134 * t9489 - t87 * t9490;
+    let t9490 = x[state::J9_DOT] * t814 + pr1472 + pr1979;
+    let t9491 = u[input::TAU_J9] + t931 - t114 * t9485 - t61 * t9059 - t121 * t9486
+        - t65 * t9488 - t134 * t9489 - t87 * t9490;
     let pr3670 = t9491 * t3700;
     let t9492 = -t3701 * pr3670;
     let pr2045 = t3_ * t9089;
@@ -20880,115 +21058,115 @@ pub fn f_x(
         - t9489 * t4586 - t134 * (t9124 + t9125 + t9127 + t9128 + t9535 + t9536)
         - t9490 * t4558 - t87 * t9537;
     let t9539 = t62 * t9538;
-    let t9540 = -x[20] * t5005;
+    let t9540 = -x[state::J9_DOT] * t5005;
     let pr2048 = t3_ * t9137;
     let t9541 = -pr2048;
     let t9542 = t8728 + t8729 + t8731 + t9148;
     let pr1536 = t3 * t9542;
     let t9543 = pr1536;
     let t9544 = t9540 + t9541 + t9543;
-    let t9545 = x[20] * t5045 + t3 * t9137 + t3_ * t9542;
-    let t9546 = -x[20] * t5014;
+    let t9545 = x[state::J9_DOT] * t5045 + t3 * t9137 + t3_ * t9542;
+    let t9546 = -x[state::J9_DOT] * t5014;
     let t9547 = -t3_ * t9146;
-    let t9548 = 0.3 * x[19] * t4988;
+    let t9548 = 0.3 * x[state::J8_DOT] * t4988;
     let t9549 = 0.3 * pr2181;
     let t9550 = 0.3 * pr2276;
     let t9551 = t9138 + t9548 + t9549 + t9550;
     let t9552 = t3 * t9551;
     let t9553 = t9139 + t9140 + t9141 + t9142 + t9144 + t9145 + -0.3 * t141 * t9147;
-    let t9554 = x[20] * t5020 + t3 * t9146 + t3_ * t9551;
+    let t9554 = x[state::J9_DOT] * t5020 + t3 * t9146 + t3_ * t9551;
     let t9555 = -t5102 - t114 * t9544 - t61 * t9136 - t121 * t9545
         - t65 * (t9546 + t9547 + t9552) - t134 * t9553 - t87 * t9554;
     let t9556 = t62 * t9555;
-    let t9557 = -x[20] * t5241;
+    let t9557 = -x[state::J9_DOT] * t5241;
     let pr2049 = t3_ * t9154;
     let t9558 = -pr2049;
     let t9559 = t8745 + t8746 + t8748 + t9165;
     let pr1537 = t3 * t9559;
     let t9560 = pr1537;
     let t9561 = t9557 + t9558 + t9560;
-    let t9562 = x[20] * t5281 + t3 * t9154 + t3_ * t9559;
-    let t9563 = -x[20] * t5250;
+    let t9562 = x[state::J9_DOT] * t5281 + t3 * t9154 + t3_ * t9559;
+    let t9563 = -x[state::J9_DOT] * t5250;
     let t9564 = -t3_ * t9163;
-    let t9565 = 0.3 * x[19] * t5224;
+    let t9565 = 0.3 * x[state::J8_DOT] * t5224;
     let t9566 = 0.3 * pr2182;
     let t9567 = 0.3 * pr2277;
     let t9568 = t9155 + t9565 + t9566 + t9567;
     let t9569 = t3 * t9568;
     let t9570 = t9156 + t9157 + t9158 + t9159 + t9161 + t9162 + -0.3 * t141 * t9164;
-    let t9571 = x[20] * t5256 + t3 * t9163 + t3_ * t9568;
+    let t9571 = x[state::J9_DOT] * t5256 + t3 * t9163 + t3_ * t9568;
     let t9572 = -t5338 - t114 * t9561 - t61 * t9153 - t121 * t9562
         - t65 * (t9563 + t9564 + t9569) - t134 * t9570 - t87 * t9571;
     let t9573 = t62 * t9572;
-    let t9574 = -x[20] * t5467;
+    let t9574 = -x[state::J9_DOT] * t5467;
     let pr2050 = t3_ * t9171;
     let t9575 = -pr2050;
     let t9576 = t8762 + t8763 + t8765 + t9182;
     let pr1538 = t3 * t9576;
     let t9577 = pr1538;
     let t9578 = t9574 + t9575 + t9577;
-    let t9579 = x[20] * t5507 + t3 * t9171 + t3_ * t9576;
-    let t9580 = -x[20] * t5476;
+    let t9579 = x[state::J9_DOT] * t5507 + t3 * t9171 + t3_ * t9576;
+    let t9580 = -x[state::J9_DOT] * t5476;
     let t9581 = -t3_ * t9180;
-    let t9582 = 0.3 * x[19] * t5449;
+    let t9582 = 0.3 * x[state::J8_DOT] * t5449;
     let t9583 = 0.3 * pr2183;
     let t9584 = 0.3 * pr2278;
     let t9585 = t9172 + t9582 + t9583 + t9584;
     let t9586 = t3 * t9585;
     let t9587 = t9173 + t9174 + t9175 + t9176 + t9178 + t9179 + -0.3 * t141 * t9181;
-    let t9588 = x[20] * t5482 + t3 * t9180 + t3_ * t9585;
+    let t9588 = x[state::J9_DOT] * t5482 + t3 * t9180 + t3_ * t9585;
     let t9589 = -t5564 - t114 * t9578 - t61 * t9170 - t121 * t9579
         - t65 * (t9580 + t9581 + t9586) - t134 * t9587 - t87 * t9588;
     let t9590 = t62 * t9589;
-    let t9591 = -x[20] * t5668;
+    let t9591 = -x[state::J9_DOT] * t5668;
     let pr2051 = t3_ * t9188;
     let t9592 = -pr2051;
     let t9593 = t8779 + t8780 + t8782 + t9199;
     let pr1539 = t3 * t9593;
     let t9594 = pr1539;
     let t9595 = t9591 + t9592 + t9594;
-    let t9596 = x[20] * t5709 + t3 * t9188 + t3_ * t9593;
-    let t9597 = -x[20] * t5678;
+    let t9596 = x[state::J9_DOT] * t5709 + t3 * t9188 + t3_ * t9593;
+    let t9597 = -x[state::J9_DOT] * t5678;
     let t9598 = -t3_ * t9197;
-    let t9599 = 0.3 * x[19] * t5651;
+    let t9599 = 0.3 * x[state::J8_DOT] * t5651;
     let t9600 = 0.3 * pr2184;
     let t9601 = 0.3 * pr2279;
     let t9602 = t9189 + t9599 + t9600 + t9601;
     let t9603 = t3 * t9602;
     let t9604 = t9190 + t9191 + t9192 + t9193 + t9195 + t9196 + -0.3 * t141 * t9198;
-    let t9605 = x[20] * t5684 + t3 * t9197 + t3_ * t9602;
+    let t9605 = x[state::J9_DOT] * t5684 + t3 * t9197 + t3_ * t9602;
     let t9606 = -t5766 - t114 * t9595 - t61 * t9187 - t121 * t9596
         - t65 * (t9597 + t9598 + t9603) - t134 * t9604 - t87 * t9605;
     let t9607 = t62 * t9606;
-    let t9608 = -x[20] * t5855;
+    let t9608 = -x[state::J9_DOT] * t5855;
     let pr2052 = t3_ * t9205;
     let t9609 = -pr2052;
     let t9610 = t8796 + t8797 + t8799 + t9216;
     let pr1540 = t3 * t9610;
     let t9611 = pr1540;
     let t9612 = t9608 + t9609 + t9611;
-    let t9613 = x[20] * t5896 + t3 * t9205 + t3_ * t9610;
-    let t9614 = -x[20] * t5864;
+    let t9613 = x[state::J9_DOT] * t5896 + t3 * t9205 + t3_ * t9610;
+    let t9614 = -x[state::J9_DOT] * t5864;
     let t9615 = -t3_ * t9214;
-    let t9616 = 0.3 * x[19] * t5845;
+    let t9616 = 0.3 * x[state::J8_DOT] * t5845;
     let t9617 = 0.3 * pr2185;
     let t9618 = 0.3 * pr2280;
     let t9619 = t9206 + t9616 + t9617 + t9618;
     let t9620 = t3 * t9619;
     let t9621 = t9207 + t9208 + t9209 + t9210 + t9212 + t9213 + -0.3 * t141 * t9215;
-    let t9622 = x[20] * t5870 + t3 * t9214 + t3_ * t9619;
+    let t9622 = x[state::J9_DOT] * t5870 + t3 * t9214 + t3_ * t9619;
     let t9623 = -t5953 - t114 * t9612 - t61 * t9204 - t121 * t9613
         - t65 * (t9614 + t9615 + t9620) - t134 * t9621 - t87 * t9622;
     let t9624 = t62 * t9623;
-    let t9625 = -x[20] * t6033;
+    let t9625 = -x[state::J9_DOT] * t6033;
     let pr2053 = t3_ * t9222;
     let t9626 = -pr2053;
     let t9627 = t8813 + t8814 + t8816 + t9233;
     let pr1541 = t3 * t9627;
     let t9628 = pr1541;
     let t9629 = t9625 + t9626 + t9628;
-    let t9630 = x[20] * t6066 + t3 * t9222 + t3_ * t9627;
-    let t9631 = -x[20] * t6038;
+    let t9630 = x[state::J9_DOT] * t6066 + t3 * t9222 + t3_ * t9627;
+    let t9631 = -x[state::J9_DOT] * t6038;
     let t9632 = -t3_ * t9231;
     let t9633 = 0.3 * pr230;
     let t9634 = 0.3 * pr2186;
@@ -20996,11 +21174,11 @@ pub fn f_x(
     let t9636 = t9223 + t9633 + t9634 + t9635;
     let t9637 = t3 * t9636;
     let t9638 = t9224 + t9225 + t9226 + t9227 + t9229 + t9230 + -0.3 * t141 * t9232;
-    let t9639 = x[20] * t6042 + t3 * t9231 + t3_ * t9636;
+    let t9639 = x[state::J9_DOT] * t6042 + t3 * t9231 + t3_ * t9636;
     let t9640 = -t6124 - t114 * t9629 - t61 * t9221 - t121 * t9630
         - t65 * (t9631 + t9632 + t9637) - t134 * t9638 - t87 * t9639;
     let t9641 = t62 * t9640;
-    let pr1126 = x[20] * pr91;
+    let pr1126 = x[state::J9_DOT] * pr91;
     let t9642 = pr1126;
     let pr2054 = t3_ * t9239;
     let t9643 = -pr2054;
@@ -21008,27 +21186,27 @@ pub fn f_x(
     let pr1542 = t3 * t9644;
     let t9645 = pr1542;
     let t9646 = t9642 + t9643 + t9645;
-    let t9647 = x[20] * pr86 + t3 * t9239 + t3_ * t9644;
-    let t9648 = -x[20] * pr120;
+    let t9647 = x[state::J9_DOT] * pr86 + t3 * t9239 + t3_ * t9644;
+    let t9648 = -x[state::J9_DOT] * pr120;
     let t9649 = -t3_ * t9246;
-    let t9650 = -0.3 * x[19] * t158_;
+    let t9650 = -0.3 * x[state::J8_DOT] * t158_;
     let t9651 = 0.3 * pr2187;
     let t9652 = 0.3 * pr2282;
     let t9653 = t9240 + t9650 + t9651 + t9652;
     let t9654 = t3 * t9653;
     let t9655 = t2734 + t2735 + t9241 + t9242 + t9244 + t9245 + -0.3 * t141 * t9247;
-    let t9656 = x[20] * pr146 + t3 * t9246 + t3_ * t9653;
+    let t9656 = x[state::J9_DOT] * pr146 + t3 * t9246 + t3_ * t9653;
     let t9657 = -t6279 - t114 * t9646 - t61 * t9238 - t121 * t9647
         - t65 * (t9648 + t9649 + t9654) - t134 * t9655 - t87 * t9656;
     let t9658 = t62 * t9657;
-    let t9659 = -x[20] * t3_;
+    let t9659 = -x[state::J9_DOT] * t3_;
     let pr2055 = t3_ * t9253;
     let t9660 = -pr2055;
     let t9661 = t8842 + t8844 + t9262;
     let pr1543 = t3 * t9661;
     let t9662 = pr1543;
     let t9663 = t9659 + t9660 + t9662;
-    let t9664 = x[20] * t3 + t3 * t9253 + t3_ * t9661;
+    let t9664 = x[state::J9_DOT] * t3 + t3 * t9253 + t3_ * t9661;
     let t9665 = -t3_ * t9260;
     let t9666 = 0.3 * pr2188;
     let t9667 = 0.3 * pr2283;
@@ -21131,17 +21309,17 @@ pub fn f_x(
     let t9742 = t8926 + t8928 + t8929 + t9349;
     let pr1860 = t36 * t9742;
     let pr1945 = t36_ * t9338;
-    let t9743 = x[21] * t1161 + pr1860 + pr1945;
-    let t9744 = -x[21] * t1183 - t36_ * t9742 + t36 * t9338;
+    let t9743 = x[state::J10_DOT] * t1161 + pr1860 + pr1945;
+    let t9744 = -x[state::J10_DOT] * t1183 - t36_ * t9742 + t36 * t9338;
     let t9745 = t9339 + t9340 + t9341 + t9342 + t9343 + t9345 + 0.3 * t62 * t9348;
-    let t9746 = x[21] * t1172;
-    let t9747 = 0.3 * x[20] * t1144;
+    let t9746 = x[state::J10_DOT] * t1172;
+    let t9747 = 0.3 * x[state::J9_DOT] * t1144;
     let t9748 = 0.3 * pr2037;
     let t9749 = -0.3 * pr1525;
     let t9750 = t9346 + t9747 + t9748 + t9749;
     let t9751 = t36 * t9750;
     let t9752 = t36_ * t9347;
-    let t9753 = -x[21] * t1181 - t36_ * t9750 + t36 * t9347;
+    let t9753 = -x[state::J10_DOT] * t1181 - t36_ * t9750 + t36 * t9347;
     let t9754 = t1162 + t1168 + t1173 + t1179 + t1180 + t1182 + t1231 - t29 * t9337
         - t37 * t9743 - t43 * t9744 - t32 * t9745 - t69 * (t9746 + t9751 + t9752)
         - t74 * t9753;
@@ -21149,17 +21327,17 @@ pub fn f_x(
     let t9756 = t8943 + t8945 + t8946 + t9366;
     let pr1861 = t36 * t9756;
     let pr1946 = t36_ * t9355;
-    let t9757 = x[21] * t1433 + pr1861 + pr1946;
-    let t9758 = -x[21] * t1455 - t36_ * t9756 + t36 * t9355;
+    let t9757 = x[state::J10_DOT] * t1433 + pr1861 + pr1946;
+    let t9758 = -x[state::J10_DOT] * t1455 - t36_ * t9756 + t36 * t9355;
     let t9759 = t9356 + t9357 + t9358 + t9359 + t9360 + t9362 + 0.3 * t62 * t9365;
-    let t9760 = x[21] * t1444;
-    let t9761 = 0.3 * x[20] * t1416;
+    let t9760 = x[state::J10_DOT] * t1444;
+    let t9761 = 0.3 * x[state::J9_DOT] * t1416;
     let t9762 = 0.3 * pr2038;
     let t9763 = -0.3 * pr1526;
     let t9764 = t9363 + t9761 + t9762 + t9763;
     let t9765 = t36 * t9764;
     let t9766 = t36_ * t9364;
-    let t9767 = -x[21] * t1453 - t36_ * t9764 + t36 * t9364;
+    let t9767 = -x[state::J10_DOT] * t1453 - t36_ * t9764 + t36 * t9364;
     let t9768 = t1434 + t1440 + t1445 + t1451 + t1452 + t1454 + t1503 - t29 * t9354
         - t37 * t9757 - t43 * t9758 - t32 * t9759 - t69 * (t9760 + t9765 + t9766)
         - t74 * t9767;
@@ -21167,17 +21345,17 @@ pub fn f_x(
     let t9770 = t8960 + t8962 + t8963 + t9383;
     let pr1862 = t36 * t9770;
     let pr1947 = t36_ * t9372;
-    let t9771 = x[21] * t1732 + pr1862 + pr1947;
-    let t9772 = -x[21] * t1754 - t36_ * t9770 + t36 * t9372;
+    let t9771 = x[state::J10_DOT] * t1732 + pr1862 + pr1947;
+    let t9772 = -x[state::J10_DOT] * t1754 - t36_ * t9770 + t36 * t9372;
     let t9773 = t9373 + t9374 + t9375 + t9376 + t9377 + t9379 + 0.3 * t62 * t9382;
-    let t9774 = x[21] * t1743;
-    let t9775 = 0.3 * x[20] * t1715;
+    let t9774 = x[state::J10_DOT] * t1743;
+    let t9775 = 0.3 * x[state::J9_DOT] * t1715;
     let t9776 = 0.3 * pr2039;
     let t9777 = -0.3 * pr1527;
     let t9778 = t9380 + t9775 + t9776 + t9777;
     let t9779 = t36 * t9778;
     let t9780 = t36_ * t9381;
-    let t9781 = -x[21] * t1752 - t36_ * t9778 + t36 * t9381;
+    let t9781 = -x[state::J10_DOT] * t1752 - t36_ * t9778 + t36 * t9381;
     let t9782 = t1733 + t1739 + t1744 + t1750 + t1751 + t1753 + t1802 - t29 * t9371
         - t37 * t9771 - t43 * t9772 - t32 * t9773 - t69 * (t9774 + t9779 + t9780)
         - t74 * t9781;
@@ -21185,17 +21363,17 @@ pub fn f_x(
     let t9784 = t8977 + t8979 + t8980 + t9400;
     let pr1863 = t36 * t9784;
     let pr1948 = t36_ * t9389;
-    let t9785 = x[21] * t2052 + pr1863 + pr1948;
-    let t9786 = -x[21] * t2074 - t36_ * t9784 + t36 * t9389;
+    let t9785 = x[state::J10_DOT] * t2052 + pr1863 + pr1948;
+    let t9786 = -x[state::J10_DOT] * t2074 - t36_ * t9784 + t36 * t9389;
     let t9787 = t9390 + t9391 + t9392 + t9393 + t9394 + t9396 + 0.3 * t62 * t9399;
-    let t9788 = x[21] * t2063;
-    let t9789 = 0.3 * x[20] * t2035;
+    let t9788 = x[state::J10_DOT] * t2063;
+    let t9789 = 0.3 * x[state::J9_DOT] * t2035;
     let t9790 = 0.3 * pr2040;
     let t9791 = -0.3 * pr1528;
     let t9792 = t9397 + t9789 + t9790 + t9791;
     let t9793 = t36 * t9792;
     let t9794 = t36_ * t9398;
-    let t9795 = -x[21] * t2072 - t36_ * t9792 + t36 * t9398;
+    let t9795 = -x[state::J10_DOT] * t2072 - t36_ * t9792 + t36 * t9398;
     let t9796 = t2053 + t2059 + t2064 + t2070 + t2071 + t2073 + t2122 - t29 * t9388
         - t37 * t9785 - t43 * t9786 - t32 * t9787 - t69 * (t9788 + t9793 + t9794)
         - t74 * t9795;
@@ -21203,17 +21381,17 @@ pub fn f_x(
     let t9798 = t8994 + t8996 + t8997 + t9417;
     let pr1864 = t36 * t9798;
     let pr1949 = t36_ * t9406;
-    let t9799 = x[21] * t2399 + pr1864 + pr1949;
-    let t9800 = -x[21] * t2421 - t36_ * t9798 + t36 * t9406;
+    let t9799 = x[state::J10_DOT] * t2399 + pr1864 + pr1949;
+    let t9800 = -x[state::J10_DOT] * t2421 - t36_ * t9798 + t36 * t9406;
     let t9801 = t9407 + t9408 + t9409 + t9410 + t9411 + t9413 + 0.3 * t62 * t9416;
-    let t9802 = x[21] * t2410;
-    let t9803 = 0.3 * x[20] * t2382;
+    let t9802 = x[state::J10_DOT] * t2410;
+    let t9803 = 0.3 * x[state::J9_DOT] * t2382;
     let t9804 = 0.3 * pr2041;
     let t9805 = -0.3 * pr1529;
     let t9806 = t9414 + t9803 + t9804 + t9805;
     let t9807 = t36 * t9806;
     let t9808 = t36_ * t9415;
-    let t9809 = -x[21] * t2419 - t36_ * t9806 + t36 * t9415;
+    let t9809 = -x[state::J10_DOT] * t2419 - t36_ * t9806 + t36 * t9415;
     let t9810 = t2400 + t2406 + t2411 + t2417 + t2418 + t2420 + t2469 - t29 * t9405
         - t37 * t9799 - t43 * t9800 - t32 * t9801 - t69 * (t9802 + t9807 + t9808)
         - t74 * t9809;
@@ -21221,17 +21399,17 @@ pub fn f_x(
     let t9812 = t9011 + t9013 + t9014 + t9434;
     let pr1865 = t36 * t9812;
     let pr1950 = t36_ * t9423;
-    let t9813 = x[21] * t2763 + pr1865 + pr1950;
-    let t9814 = -x[21] * t2785 - t36_ * t9812 + t36 * t9423;
+    let t9813 = x[state::J10_DOT] * t2763 + pr1865 + pr1950;
+    let t9814 = -x[state::J10_DOT] * t2785 - t36_ * t9812 + t36 * t9423;
     let t9815 = t9424 + t9425 + t9426 + t9427 + t9428 + t9430 + 0.3 * t62 * t9433;
-    let t9816 = x[21] * t2774;
-    let t9817 = 0.3 * x[20] * t2747;
+    let t9816 = x[state::J10_DOT] * t2774;
+    let t9817 = 0.3 * x[state::J9_DOT] * t2747;
     let t9818 = 0.3 * pr2042;
     let t9819 = -0.3 * pr1530;
     let t9820 = t9431 + t9817 + t9818 + t9819;
     let t9821 = t36 * t9820;
     let t9822 = t36_ * t9432;
-    let t9823 = -x[21] * t2783 - t36_ * t9820 + t36 * t9432;
+    let t9823 = -x[state::J10_DOT] * t2783 - t36_ * t9820 + t36 * t9432;
     let t9824 = t2764 + t2770 + t2775 + t2781 + t2782 + t2784 + t2833 - t29 * t9422
         - t37 * t9813 - t43 * t9814 - t32 * t9815 - t69 * (t9816 + t9821 + t9822)
         - t74 * t9823;
@@ -21239,32 +21417,32 @@ pub fn f_x(
     let t9826 = t9031 + t9032 + t9033 + t9035 + t9036 + t9453;
     let pr1866 = t36 * t9826;
     let pr1951 = t36_ * t9440;
-    let t9827 = x[21] * t3147 + pr1866 + pr1951;
-    let t9828 = -x[21] * t3167 - t36_ * t9826 + t36 * t9440;
+    let t9827 = x[state::J10_DOT] * t3147 + pr1866 + pr1951;
+    let t9828 = -x[state::J10_DOT] * t3167 - t36_ * t9826 + t36 * t9440;
     let t9829 = t9441 + t9442 + t9443 + t9444 + t9445 + t9446 + t9447 + t9449
         + 0.3 * t62 * t9452;
-    let t9830 = x[21] * t3157;
+    let t9830 = x[state::J10_DOT] * t3157;
     let t9831 = 0.3 * pr1127;
     let t9832 = 0.3 * pr2043;
     let t9833 = -0.3 * pr1531;
     let t9834 = t9450 + t9831 + t9832 + t9833;
     let t9835 = t36 * t9834;
     let t9836 = t36_ * t9451;
-    let t9837 = -x[21] * t3165 - t36_ * t9834 + t36 * t9451;
+    let t9837 = -x[state::J10_DOT] * t3165 - t36_ * t9834 + t36 * t9451;
     let t9838 = t3148 + t3154 + t3158 + t3163 + t3164 + t3166 + t3214 - t29 * t9439
         - t37 * t9827 - t43 * t9828 - t32 * t9829 - t69 * (t9830 + t9835 + t9836)
         - t74 * t9837;
     let t9839 = t30 * t9838;
     let t9840 = t9070 + t9071 + t9483;
-    let pr1145 = x[21] * pr104;
+    let pr1145 = x[state::J10_DOT] * pr104;
     let pr1867 = t36 * t9840;
     let pr1952 = t36_ * t9464;
     let t9841 = pr1145 + pr1867 + pr1952;
-    let t9842 = -x[21] * pr77 - t36_ * t9840 + t36 * t9464;
+    let t9842 = -x[state::J10_DOT] * pr77 - t36_ * t9840 + t36 * t9464;
     let t9843 = t9465 + t9466 + t9467 + t9472 + t9473 + t9474 + t9476
         + 0.3 * t62 * t9482;
-    let t9844 = x[21] * t3552;
-    let t9845 = 0.3 * x[20] * t933;
+    let t9844 = x[state::J10_DOT] * t3552;
+    let t9845 = 0.3 * x[state::J9_DOT] * t933;
     let t9846 = 0.3 * pr797;
     let t9847 = 0.3 * pr2044;
     let t9848 = 0.3 * pr883;
@@ -21273,7 +21451,7 @@ pub fn f_x(
         + t9848 + t9849;
     let t9851 = t36 * t9850;
     let t9852 = t36_ * t9481;
-    let t9853 = -x[21] * t3561 - t36_ * t9850 + t36 * t9481;
+    let t9853 = -x[state::J10_DOT] * t3561 - t36_ * t9850 + t36 * t9481;
     let t9854 = t3543 + t3548 + t3553 + t3559 + t3560 + t3562 + t3612 - t29 * t9461
         - t37 * t9841 - t43 * t9842 - t32 * t9843 - t69 * (t9844 + t9851 + t9852)
         - t74 * t9853;
@@ -21286,19 +21464,19 @@ pub fn f_x(
     let t9859 = t9086 + t9087 + t9492 + t9507;
     let pr1868 = t36 * t9859;
     let pr1953 = t36_ * t9497;
-    let t9860 = t9857 + t9858 + x[21] * t3973 + pr1868 + pr1953;
+    let t9860 = t9857 + t9858 + x[state::J10_DOT] * t3973 + pr1868 + pr1953;
     let pr858 = t36 * t9856;
     let pr869 = t36_ * t9486;
-    let t9861 = -x[21] * t820 - pr858 - t36_ * t9859 - pr869 + t36 * t9497;
+    let t9861 = -x[state::J10_DOT] * t820 - pr858 - t36_ * t9859 - pr869 + t36 * t9497;
     let t9862 = -0.3 * t3701 * pr3670;
     let t9863 = 0.3 * t62 * t9506;
-    let t9864 = 0.3 * x[20] * t793;
+    let t9864 = 0.3 * x[state::J9_DOT] * t793;
     let t9865 = 0.3 * pr1978;
     let t9866 = -0.3 * pr1473;
     let t9867 = t9489 + t9864 + t9865 + t9866;
     let t9868 = -t36_ * t9867;
     let t9869 = t36 * t9490;
-    let t9870 = x[21] * t3981;
+    let t9870 = x[state::J10_DOT] * t3981;
     let t9871 = 0.3 * pr2045;
     let t9872 = -0.3 * pr1533;
     let t9873 = t9092 + t9093 + t9095 + t9096 + t9503 + t9504 + t9871 + t9872;
@@ -21306,20 +21484,20 @@ pub fn f_x(
     let t9875 = t36_ * t9505;
     let pr1810 = t36 * t9867;
     let pr1891 = t36_ * t9490;
-    let t9876 = -x[21] * t836 - pr1810 - t36_ * t9873 - pr1891 + t36 * t9505;
+    let t9876 = -x[state::J10_DOT] * t836 - pr1810 - t36_ * t9873 - pr1891 + t36 * t9505;
     let t9877 = t3974 + t3978 + t3982 + t3983 + t4025 - t29 * t9496 - t37 * t9860
         - t43 * t9861 - t32 * (t9498 + t9499 + t9500 + t9502 + t9862 + t9863)
         - t69 * (t9868 + t9869 + t9870 + t9874 + t9875) - t74 * t9876;
     let t9878 = t30 * t9877;
-    let t9879 = x[21] * t820 + pr858 + pr869;
-    let t9880 = -x[21] * t923 + t9857 + t9858;
+    let t9879 = x[state::J10_DOT] * t820 + pr858 + pr869;
+    let t9880 = -x[state::J10_DOT] * t923 + t9857 + t9858;
     let t9881 = t9487 + t9479 + t9468 + t9469 + t9470 + t9480 + 0.3 * t62 * t9491;
-    let t9882 = x[21] * t836;
+    let t9882 = x[state::J10_DOT] * t836;
     let t9883 = pr1810;
     let t9884 = pr1891;
     let t9885 = t9882 + t9883 + t9884;
-    let t9886 = -x[21] * t843 + t9868 + t9869;
-    let t9887 = u[9] + t829 + t842 + t844 + t916 - t29 * t9485 - t37 * t9879
+    let t9886 = -x[state::J10_DOT] * t843 + t9868 + t9869;
+    let t9887 = u[input::TAU_J10] + t829 + t842 + t844 + t916 - t29 * t9485 - t37 * t9879
         - t43 * t9880 - t32 * t9881 - t69 * t9885 - t74 * t9886;
     let pr3673 = t9887 * t4111;
     let t9888 = -t4112 * pr3673;
@@ -21364,17 +21542,17 @@ pub fn f_x(
     let t9916 = t9132 + t9134 + t9135 + t9556;
     let pr1871 = t36 * t9916;
     let pr1956 = t36_ * t9545;
-    let t9917 = x[21] * t5022 + pr1871 + pr1956;
-    let t9918 = -x[21] * t5044 - t36_ * t9916 + t36 * t9545;
+    let t9917 = x[state::J10_DOT] * t5022 + pr1871 + pr1956;
+    let t9918 = -x[state::J10_DOT] * t5044 - t36_ * t9916 + t36 * t9545;
     let t9919 = t9546 + t9547 + t9548 + t9549 + t9550 + t9552 + 0.3 * t62 * t9555;
-    let t9920 = x[21] * t5033;
-    let t9921 = 0.3 * x[20] * t5005;
+    let t9920 = x[state::J10_DOT] * t5033;
+    let t9921 = 0.3 * x[state::J9_DOT] * t5005;
     let t9922 = 0.3 * pr2048;
     let t9923 = -0.3 * pr1536;
     let t9924 = t9553 + t9921 + t9922 + t9923;
     let t9925 = t36 * t9924;
     let t9926 = t36_ * t9554;
-    let t9927 = -x[21] * t5042 - t36_ * t9924 + t36 * t9554;
+    let t9927 = -x[state::J10_DOT] * t5042 - t36_ * t9924 + t36 * t9554;
     let t9928 = t5023 + t5029 + t5034 + t5040 + t5041 + t5043 + t5092 - t29 * t9544
         - t37 * t9917 - t43 * t9918 - t32 * t9919 - t69 * (t9920 + t9925 + t9926)
         - t74 * t9927;
@@ -21382,17 +21560,17 @@ pub fn f_x(
     let t9930 = t9149 + t9151 + t9152 + t9573;
     let pr1872 = t36 * t9930;
     let pr1957 = t36_ * t9562;
-    let t9931 = x[21] * t5258 + pr1872 + pr1957;
-    let t9932 = -x[21] * t5280 - t36_ * t9930 + t36 * t9562;
+    let t9931 = x[state::J10_DOT] * t5258 + pr1872 + pr1957;
+    let t9932 = -x[state::J10_DOT] * t5280 - t36_ * t9930 + t36 * t9562;
     let t9933 = t9563 + t9564 + t9565 + t9566 + t9567 + t9569 + 0.3 * t62 * t9572;
-    let t9934 = x[21] * t5269;
-    let t9935 = 0.3 * x[20] * t5241;
+    let t9934 = x[state::J10_DOT] * t5269;
+    let t9935 = 0.3 * x[state::J9_DOT] * t5241;
     let t9936 = 0.3 * pr2049;
     let t9937 = -0.3 * pr1537;
     let t9938 = t9570 + t9935 + t9936 + t9937;
     let t9939 = t36 * t9938;
     let t9940 = t36_ * t9571;
-    let t9941 = -x[21] * t5278 - t36_ * t9938 + t36 * t9571;
+    let t9941 = -x[state::J10_DOT] * t5278 - t36_ * t9938 + t36 * t9571;
     let t9942 = t5259 + t5265 + t5270 + t5276 + t5277 + t5279 + t5328 - t29 * t9561
         - t37 * t9931 - t43 * t9932 - t32 * t9933 - t69 * (t9934 + t9939 + t9940)
         - t74 * t9941;
@@ -21400,17 +21578,17 @@ pub fn f_x(
     let t9944 = t9166 + t9168 + t9169 + t9590;
     let pr1873 = t36 * t9944;
     let pr1958 = t36_ * t9579;
-    let t9945 = x[21] * t5484 + pr1873 + pr1958;
-    let t9946 = -x[21] * t5506 - t36_ * t9944 + t36 * t9579;
+    let t9945 = x[state::J10_DOT] * t5484 + pr1873 + pr1958;
+    let t9946 = -x[state::J10_DOT] * t5506 - t36_ * t9944 + t36 * t9579;
     let t9947 = t9580 + t9581 + t9582 + t9583 + t9584 + t9586 + 0.3 * t62 * t9589;
-    let t9948 = x[21] * t5495;
-    let t9949 = 0.3 * x[20] * t5467;
+    let t9948 = x[state::J10_DOT] * t5495;
+    let t9949 = 0.3 * x[state::J9_DOT] * t5467;
     let t9950 = 0.3 * pr2050;
     let t9951 = -0.3 * pr1538;
     let t9952 = t9587 + t9949 + t9950 + t9951;
     let t9953 = t36 * t9952;
     let t9954 = t36_ * t9588;
-    let t9955 = -x[21] * t5504 - t36_ * t9952 + t36 * t9588;
+    let t9955 = -x[state::J10_DOT] * t5504 - t36_ * t9952 + t36 * t9588;
     let t9956 = t5485 + t5491 + t5496 + t5502 + t5503 + t5505 + t5554 - t29 * t9578
         - t37 * t9945 - t43 * t9946 - t32 * t9947 - t69 * (t9948 + t9953 + t9954)
         - t74 * t9955;
@@ -21418,17 +21596,17 @@ pub fn f_x(
     let t9958 = t9183 + t9185 + t9186 + t9607;
     let pr1874 = t36 * t9958;
     let pr1959 = t36_ * t9596;
-    let t9959 = x[21] * t5686 + pr1874 + pr1959;
-    let t9960 = -x[21] * t5708 - t36_ * t9958 + t36 * t9596;
+    let t9959 = x[state::J10_DOT] * t5686 + pr1874 + pr1959;
+    let t9960 = -x[state::J10_DOT] * t5708 - t36_ * t9958 + t36 * t9596;
     let t9961 = t9597 + t9598 + t9599 + t9600 + t9601 + t9603 + 0.3 * t62 * t9606;
-    let t9962 = x[21] * t5697;
-    let t9963 = 0.3 * x[20] * t5668;
+    let t9962 = x[state::J10_DOT] * t5697;
+    let t9963 = 0.3 * x[state::J9_DOT] * t5668;
     let t9964 = 0.3 * pr2051;
     let t9965 = -0.3 * pr1539;
     let t9966 = t9604 + t9963 + t9964 + t9965;
     let t9967 = t36 * t9966;
     let t9968 = t36_ * t9605;
-    let t9969 = -x[21] * t5706 - t36_ * t9966 + t36 * t9605;
+    let t9969 = -x[state::J10_DOT] * t5706 - t36_ * t9966 + t36 * t9605;
     let t9970 = t5687 + t5693 + t5698 + t5704 + t5705 + t5707 + t5756 - t29 * t9595
         - t37 * t9959 - t43 * t9960 - t32 * t9961 - t69 * (t9962 + t9967 + t9968)
         - t74 * t9969;
@@ -21436,17 +21614,17 @@ pub fn f_x(
     let t9972 = t9200 + t9202 + t9203 + t9624;
     let pr1875 = t36 * t9972;
     let pr1960 = t36_ * t9613;
-    let t9973 = x[21] * t5872 + pr1875 + pr1960;
-    let t9974 = -x[21] * t5895 - t36_ * t9972 + t36 * t9613;
+    let t9973 = x[state::J10_DOT] * t5872 + pr1875 + pr1960;
+    let t9974 = -x[state::J10_DOT] * t5895 - t36_ * t9972 + t36 * t9613;
     let t9975 = t9614 + t9615 + t9616 + t9617 + t9618 + t9620 + 0.3 * t62 * t9623;
-    let t9976 = x[21] * t5884;
-    let t9977 = 0.3 * x[20] * t5855;
+    let t9976 = x[state::J10_DOT] * t5884;
+    let t9977 = 0.3 * x[state::J9_DOT] * t5855;
     let t9978 = 0.3 * pr2052;
     let t9979 = -0.3 * pr1540;
     let t9980 = t9621 + t9977 + t9978 + t9979;
     let t9981 = t36 * t9980;
     let t9982 = t36_ * t9622;
-    let t9983 = -x[21] * t5893 - t36_ * t9980 + t36 * t9622;
+    let t9983 = -x[state::J10_DOT] * t5893 - t36_ * t9980 + t36 * t9622;
     let t9984 = t5873 + t5879 + t5885 + t5891 + t5892 + t5894 + t5943 - t29 * t9612
         - t37 * t9973 - t43 * t9974 - t32 * t9975 - t69 * (t9976 + t9981 + t9982)
         - t74 * t9983;
@@ -21454,17 +21632,17 @@ pub fn f_x(
     let t9986 = t9217 + t9219 + t9220 + t9641;
     let pr1876 = t36 * t9986;
     let pr1961 = t36_ * t9630;
-    let t9987 = x[21] * t6043 + pr1876 + pr1961;
-    let t9988 = -x[21] * t6065 - t36_ * t9986 + t36 * t9630;
+    let t9987 = x[state::J10_DOT] * t6043 + pr1876 + pr1961;
+    let t9988 = -x[state::J10_DOT] * t6065 - t36_ * t9986 + t36 * t9630;
     let t9989 = t9631 + t9632 + t9633 + t9634 + t9635 + t9637 + 0.3 * t62 * t9640;
-    let t9990 = x[21] * t6054;
-    let t9991 = 0.3 * x[20] * t6033;
+    let t9990 = x[state::J10_DOT] * t6054;
+    let t9991 = 0.3 * x[state::J9_DOT] * t6033;
     let t9992 = 0.3 * pr2053;
     let t9993 = -0.3 * pr1541;
     let t9994 = t9638 + t9991 + t9992 + t9993;
     let t9995 = t36 * t9994;
     let t9996 = t36_ * t9639;
-    let t9997 = -x[21] * t6063 - t36_ * t9994 + t36 * t9639;
+    let t9997 = -x[state::J10_DOT] * t6063 - t36_ * t9994 + t36 * t9639;
     let t9998 = t6044 + t6050 + t6055 + t6061 + t6062 + t6064 + t6114 - t29 * t9629
         - t37 * t9987 - t43 * t9988 - t32 * t9989 - t69 * (t9990 + t9995 + t9996)
         - t74 * t9997;
@@ -21472,36 +21650,36 @@ pub fn f_x(
     let t10000 = t9234 + t9236 + t9237 + t9658;
     let pr1877 = t36 * t10000;
     let pr1962 = t36_ * t9647;
-    let t10001 = x[21] * t6205 + pr1877 + pr1962;
-    let t10002 = -x[21] * t6221 - t36_ * t10000 + t36 * t9647;
+    let t10001 = x[state::J10_DOT] * t6205 + pr1877 + pr1962;
+    let t10002 = -x[state::J10_DOT] * t6221 - t36_ * t10000 + t36 * t9647;
     let t10003 = t9648 + t9649 + t9650 + t9651 + t9652 + t9654 + 0.3 * t62 * t9657;
-    let t10004 = x[21] * t6212;
+    let t10004 = x[state::J10_DOT] * t6212;
     let t10005 = -0.3 * pr1126;
     let t10006 = 0.3 * pr2054;
     let t10007 = -0.3 * pr1542;
     let t10008 = t9655 + t10005 + t10006 + t10007;
     let t10009 = t36 * t10008;
     let t10010 = t36_ * t9656;
-    let t10011 = -x[21] * t6219 - t36_ * t10008 + t36 * t9656;
+    let t10011 = -x[state::J10_DOT] * t6219 - t36_ * t10008 + t36 * t9656;
     let t10012 = t6206 + t6211 + t6213 + t6217 + t6218 + t6220 + t6269 - t29 * t9646
         - t37 * t10001 - t43 * t10002 - t32 * t10003 - t69 * (t10004 + t10009 + t10010)
         - t74 * t10011;
     let t10013 = t30 * t10012;
     let t10014 = t766 + t767 + t9250 + t9251 + t9673;
-    let pr1144 = x[21] * pr82;
+    let pr1144 = x[state::J10_DOT] * pr82;
     let pr1878 = t36 * t10014;
     let pr1963 = t36_ * t9664;
     let t10015 = pr1144 + pr1878 + pr1963;
-    let t10016 = -x[21] * pr49 - t36_ * t10014 + t36 * t9664;
+    let t10016 = -x[state::J10_DOT] * pr49 - t36_ * t10014 + t36 * t9664;
     let t10017 = t3137 + t3138 + t9665 + t9666 + t9667 + t9669 + 0.3 * t62 * t9672;
-    let t10018 = -x[21] * t36_ * t6359;
-    let t10019 = 0.3 * x[20] * t3_;
+    let t10018 = -x[state::J10_DOT] * t36_ * t6359;
+    let t10019 = 0.3 * x[state::J9_DOT] * t3_;
     let t10020 = 0.3 * pr2055;
     let t10021 = -0.3 * pr1543;
     let t10022 = t9670 + t10019 + t10020 + t10021;
     let t10023 = t36 * t10022;
     let t10024 = t36_ * t9671;
-    let t10025 = -x[21] * pr147 - t36_ * t10022 + t36 * t9671;
+    let t10025 = -x[state::J10_DOT] * pr147 - t36_ * t10022 + t36 * t9671;
     let t10026 = t6356 + t6357 + t6360 + t6364 + t6365 + t6366 + t6408 - t29 * t9663
         - t37 * t10015 - t43 * t10016 - t32 * t10017 - t69 * (t10018 + t10023 + t10024)
         - t74 * t10025;
@@ -21509,8 +21687,8 @@ pub fn f_x(
     let t10028 = t9264 + t9265 + t9687;
     let pr1879 = t36 * t10028;
     let pr1964 = t36_ * t9678;
-    let t10029 = -x[21] * t36_ + pr1879 + pr1964;
-    let t10030 = -x[21] * t36 - t36_ * t10028 + t36 * t9678;
+    let t10029 = -x[state::J10_DOT] * t36_ + pr1879 + pr1964;
+    let t10030 = -x[state::J10_DOT] * t36 - t36_ * t10028 + t36 * t9678;
     let t10031 = t3570 + t3571 + t9679 + t9680 + t9681 + t9683 + 0.3 * t62 * t9686;
     let t10032 = 0.3 * pr2056;
     let t10033 = -0.3 * pr1544;
@@ -21572,56 +21750,57 @@ pub fn f_x(
     let t10076 = t9319 + t9321 + t9741;
     let t10077 = t9324 + t9325 + t9326 + t9328 + t9733 + 0.3 * pr1859 + 0.3 * pr1944;
     let t10078 = t9333 + t9334 + t9336 + t9755;
-    let t10079 = t9745 + 0.3 * x[21] * t1161 + 0.3 * pr1860 + 0.3 * pr1945;
+    let t10079 = t9745 + 0.3 * x[state::J10_DOT] * t1161 + 0.3 * pr1860 + 0.3 * pr1945;
     let t10080 = t9350 + t9351 + t9353 + t9769;
-    let t10081 = t9759 + 0.3 * x[21] * t1433 + 0.3 * pr1861 + 0.3 * pr1946;
+    let t10081 = t9759 + 0.3 * x[state::J10_DOT] * t1433 + 0.3 * pr1861 + 0.3 * pr1946;
     let t10082 = t9367 + t9368 + t9370 + t9783;
-    let t10083 = t9773 + 0.3 * x[21] * t1732 + 0.3 * pr1862 + 0.3 * pr1947;
+    let t10083 = t9773 + 0.3 * x[state::J10_DOT] * t1732 + 0.3 * pr1862 + 0.3 * pr1947;
     let t10084 = t9384 + t9385 + t9387 + t9797;
-    let t10085 = t9787 + 0.3 * x[21] * t2052 + 0.3 * pr1863 + 0.3 * pr1948;
+    let t10085 = t9787 + 0.3 * x[state::J10_DOT] * t2052 + 0.3 * pr1863 + 0.3 * pr1948;
     let t10086 = t9401 + t9402 + t9404 + t9811;
-    let t10087 = t9801 + 0.3 * x[21] * t2399 + 0.3 * pr1864 + 0.3 * pr1949;
+    let t10087 = t9801 + 0.3 * x[state::J10_DOT] * t2399 + 0.3 * pr1864 + 0.3 * pr1949;
     let t10088 = t9418 + t9419 + t9421 + t9825;
-    let t10089 = t9815 + 0.3 * x[21] * t2763 + 0.3 * pr1865 + 0.3 * pr1950;
+    let t10089 = t9815 + 0.3 * x[state::J10_DOT] * t2763 + 0.3 * pr1865 + 0.3 * pr1950;
     let t10090 = t9435 + t9436 + t9438 + t9839;
-    let t10091 = t9829 + 0.3 * x[21] * t3147 + 0.3 * pr1866 + 0.3 * pr1951;
+    let t10091 = t9829 + 0.3 * x[state::J10_DOT] * t3147 + 0.3 * pr1866 + 0.3 * pr1951;
     let t10092 = t9454 + t9455 + t9456 + t9458 + t9460 + t9855;
     let t10093 = t9843 + 0.3 * pr1145 + 0.3 * pr1867 + 0.3 * pr1952;
     let t10094 = t9493 + t9495 + t9878;
-    let t10095 = t9498 + t9499 + t9500 + t9502 + t9862 + t9863 + 0.3 * x[21] * t3973
-        + -0.3 * pr1892 + 0.3 * pr1868 + 0.3 * pr1809 + 0.3 * pr1953;
+    let t10095 = t9498 + t9499 + t9500 + t9502 + t9862 + t9863
+        + 0.3 * x[state::J10_DOT] * t3973 + -0.3 * pr1892 + 0.3 * pr1868 + 0.3 * pr1809
+        + 0.3 * pr1953;
     let t10096 = t9484 + t9462 + t9463 + t30 * t9887;
     let t10097 = t9509 + t9511 + t9888 + t9901;
-    let t10098 = t9881 + 0.3 * x[21] * t820 + 0.3 * pr858 + 0.3 * pr869;
+    let t10098 = t9881 + 0.3 * x[state::J10_DOT] * t820 + 0.3 * pr858 + 0.3 * pr869;
     let t10099 = t9514 + t9515 + t9516 + t9518 + t9892 + t9893 + 0.3 * pr1869
         + 0.3 * pr1954;
     let pr828 = t13 * t9880;
     let pr834 = t13_ * t10096;
-    let t10100 = x[22] * t910 + pr828 + pr834;
+    let t10100 = x[state::J11_DOT] * t910 + pr828 + pr834;
     let t10101 = -t13_ * t9886;
     let t10102 = t13 * t10098;
-    let t10103 = -x[22] * t870 + t10101 + t10102;
+    let t10103 = -x[state::J11_DOT] * t870 + t10101 + t10102;
     let t10104 = t9525 + t9527 + t9902 + t9915;
     let t10105 = t9530 + t9531 + t9532 + t9534 + t9906 + t9907 + 0.3 * pr1870
         + 0.3 * pr1955;
     let t10106 = t9540 + t9541 + t9543 + t9929;
-    let t10107 = t9919 + 0.3 * x[21] * t5022 + 0.3 * pr1871 + 0.3 * pr1956;
+    let t10107 = t9919 + 0.3 * x[state::J10_DOT] * t5022 + 0.3 * pr1871 + 0.3 * pr1956;
     let t10108 = t9557 + t9558 + t9560 + t9943;
-    let t10109 = t9933 + 0.3 * x[21] * t5258 + 0.3 * pr1872 + 0.3 * pr1957;
+    let t10109 = t9933 + 0.3 * x[state::J10_DOT] * t5258 + 0.3 * pr1872 + 0.3 * pr1957;
     let t10110 = t9574 + t9575 + t9577 + t9957;
-    let t10111 = t9947 + 0.3 * x[21] * t5484 + 0.3 * pr1873 + 0.3 * pr1958;
+    let t10111 = t9947 + 0.3 * x[state::J10_DOT] * t5484 + 0.3 * pr1873 + 0.3 * pr1958;
     let t10112 = t9591 + t9592 + t9594 + t9971;
-    let t10113 = t9961 + 0.3 * x[21] * t5686 + 0.3 * pr1874 + 0.3 * pr1959;
+    let t10113 = t9961 + 0.3 * x[state::J10_DOT] * t5686 + 0.3 * pr1874 + 0.3 * pr1959;
     let t10114 = t9608 + t9609 + t9611 + t9985;
-    let t10115 = t9975 + 0.3 * x[21] * t5872 + 0.3 * pr1875 + 0.3 * pr1960;
+    let t10115 = t9975 + 0.3 * x[state::J10_DOT] * t5872 + 0.3 * pr1875 + 0.3 * pr1960;
     let t10116 = t9625 + t9626 + t9628 + t9999;
-    let t10117 = t9989 + 0.3 * x[21] * t6043 + 0.3 * pr1876 + 0.3 * pr1961;
+    let t10117 = t9989 + 0.3 * x[state::J10_DOT] * t6043 + 0.3 * pr1876 + 0.3 * pr1961;
     let t10118 = t9642 + t9643 + t9645 + t10013;
-    let t10119 = t10003 + 0.3 * x[21] * t6205 + 0.3 * pr1877 + 0.3 * pr1962;
+    let t10119 = t10003 + 0.3 * x[state::J10_DOT] * t6205 + 0.3 * pr1877 + 0.3 * pr1962;
     let t10120 = t9659 + t9660 + t9662 + t10027;
     let t10121 = t10017 + 0.3 * pr1144 + 0.3 * pr1878 + 0.3 * pr1963;
     let t10122 = t3563 + t3564 + t9674 + t9676 + t10039;
-    let t10123 = t10031 + -0.3 * x[21] * t36_ + 0.3 * pr1879 + 0.3 * pr1964;
+    let t10123 = t10031 + -0.3 * x[state::J10_DOT] * t36_ + 0.3 * pr1879 + 0.3 * pr1964;
     let t10124 = t9688 + t9690 + t10051;
     let t10125 = t3985 + t3986 + t9693 + t9694 + t9695 + t9697 + t10043 + 0.3 * pr1880
         + 0.3 * pr1965;
@@ -21651,7 +21830,7 @@ pub fn f_x(
     let pr1645 = t13 * t10090;
     let pr1715 = t13_ * t9842;
     let pr1646 = t13 * t10092;
-    let pr1148 = x[22] * pr108;
+    let pr1148 = x[state::J11_DOT] * pr108;
     let pr1716 = t13_ * t9861;
     let pr1647 = t13 * t10094;
     let pr1717 = t13_ * t9891;
@@ -21674,7 +21853,7 @@ pub fn f_x(
     let pr1656 = t13 * t10118;
     let pr1726 = t13_ * t10016;
     let pr1657 = t13 * t10120;
-    let pr1147 = x[22] * pr103;
+    let pr1147 = x[state::J11_DOT] * pr103;
     let pr1727 = t13_ * t10030;
     let pr1658 = t13 * t10122;
     let pr1728 = t13_ * t10042;
@@ -21939,71 +22118,95 @@ pub fn f_x(
         * (-t7 * t9731 - t23 * (t13 * t9732 + t13_ * t10076)
             - t10 * (-t13_ * t9739 + t13 * t10077));
     m[22][1] = t8
-        * (-t1225 - t7 * t9743 - t23 * (x[22] * t1193 + t13 * t9744 + t13_ * t10078)
-            - t10 * (-x[22] * t1195 - t13_ * t9753 + t13 * t10079));
+        * (-t1225 - t7 * t9743
+            - t23 * (x[state::J11_DOT] * t1193 + t13 * t9744 + t13_ * t10078)
+            - t10 * (-x[state::J11_DOT] * t1195 - t13_ * t9753 + t13 * t10079));
     m[22][2] = t8
-        * (-t1497 - t7 * t9757 - t23 * (x[22] * t1465 + t13 * t9758 + t13_ * t10080)
-            - t10 * (-x[22] * t1467 - t13_ * t9767 + t13 * t10081));
+        * (-t1497 - t7 * t9757
+            - t23 * (x[state::J11_DOT] * t1465 + t13 * t9758 + t13_ * t10080)
+            - t10 * (-x[state::J11_DOT] * t1467 - t13_ * t9767 + t13 * t10081));
     m[22][3] = t8
-        * (-t1796 - t7 * t9771 - t23 * (x[22] * t1764 + t13 * t9772 + t13_ * t10082)
-            - t10 * (-x[22] * t1766 - t13_ * t9781 + t13 * t10083));
+        * (-t1796 - t7 * t9771
+            - t23 * (x[state::J11_DOT] * t1764 + t13 * t9772 + t13_ * t10082)
+            - t10 * (-x[state::J11_DOT] * t1766 - t13_ * t9781 + t13 * t10083));
     m[22][4] = t8
-        * (-t2116 - t7 * t9785 - t23 * (x[22] * t2084 + t13 * t9786 + t13_ * t10084)
-            - t10 * (-x[22] * t2086 - t13_ * t9795 + t13 * t10085));
+        * (-t2116 - t7 * t9785
+            - t23 * (x[state::J11_DOT] * t2084 + t13 * t9786 + t13_ * t10084)
+            - t10 * (-x[state::J11_DOT] * t2086 - t13_ * t9795 + t13 * t10085));
     m[22][5] = t8
-        * (-t2463 - t7 * t9799 - t23 * (x[22] * t2431 + t13 * t9800 + t13_ * t10086)
-            - t10 * (-x[22] * t2433 - t13_ * t9809 + t13 * t10087));
+        * (-t2463 - t7 * t9799
+            - t23 * (x[state::J11_DOT] * t2431 + t13 * t9800 + t13_ * t10086)
+            - t10 * (-x[state::J11_DOT] * t2433 - t13_ * t9809 + t13 * t10087));
     m[22][6] = t8
-        * (-t2827 - t7 * t9813 - t23 * (x[22] * t2795 + t13 * t9814 + t13_ * t10088)
-            - t10 * (-x[22] * t2797 - t13_ * t9823 + t13 * t10089));
+        * (-t2827 - t7 * t9813
+            - t23 * (x[state::J11_DOT] * t2795 + t13 * t9814 + t13_ * t10088)
+            - t10 * (-x[state::J11_DOT] * t2797 - t13_ * t9823 + t13 * t10089));
     m[22][7] = t8
-        * (-t3208 - t7 * t9827 - t23 * (x[22] * t3176 + t13 * t9828 + t13_ * t10090)
-            - t10 * (-x[22] * t3178 - t13_ * t9837 + t13 * t10091));
+        * (-t3208 - t7 * t9827
+            - t23 * (x[state::J11_DOT] * t3176 + t13 * t9828 + t13_ * t10090)
+            - t10 * (-x[state::J11_DOT] * t3178 - t13_ * t9837 + t13 * t10091));
     m[22][8] = t8
-        * (-t3606 - t7 * t9841 - t23 * (x[22] * t3575 + t13 * t9842 + t13_ * t10092)
-            - t10 * (-x[22] * t3577 - t13_ * t9853 + t13 * t10093));
+        * (-t3606 - t7 * t9841
+            - t23 * (x[state::J11_DOT] * t3575 + t13 * t9842 + t13_ * t10092)
+            - t10 * (-x[state::J11_DOT] * t3577 - t13_ * t9853 + t13 * t10093));
     m[22][9] = t8
-        * (-t4020 - t7 * t9860 - t23 * (-x[22] * pr114 + t13 * t9861 + t13_ * t10094)
-            - t10 * (-x[22] * t3992 - t13_ * t9876 + t13 * t10095));
+        * (-t4020 - t7 * t9860
+            - t23 * (-x[state::J11_DOT] * pr114 + t13 * t9861 + t13_ * t10094)
+            - t10 * (-x[state::J11_DOT] * t3992 - t13_ * t9876 + t13 * t10095));
     m[22][10] = t8
         * (-t4440 - t7 * t9890
-            - t23 * (pr1600 + x[22] * t4414 - pr1668 + t13 * t9891 + t13_ * t10097)
-            - t10 * (-x[22] * t889 - pr1599 - t13_ * t9899 - pr1669 + t13 * t10099));
-    m[22][11] = -1.0 * (u[10] + t908 - t7 * t9879 - t23 * t10100 - t10 * t10103) * t4525
+            - t23
+                * (pr1600 + x[state::J11_DOT] * t4414 - pr1668 + t13 * t9891
+                    + t13_ * t10097)
+            - t10
+                * (-x[state::J11_DOT] * t889 - pr1599 - t13_ * t9899 - pr1669
+                    + t13 * t10099));
+    m[22][11] = -1.0
+        * (u[input::TAU_J11] + t908 - t7 * t9879 - t23 * t10100 - t10 * t10103) * t4525
         * t4526
         + t8
             * (-t4840 - t9879 * t4525 - t7 * t9904 - t10100 * t4528
                 - t23 * (t13 * t9905 + t13_ * t10104) + 0.15 * t4_ * t10103
                 - t10 * (-t13_ * t9913 + t13 * t10105));
     m[22][12] = t8
-        * (-t5086 - t7 * t9917 - t23 * (x[22] * t5054 + t13 * t9918 + t13_ * t10106)
-            - t10 * (-x[22] * t5056 - t13_ * t9927 + t13 * t10107));
+        * (-t5086 - t7 * t9917
+            - t23 * (x[state::J11_DOT] * t5054 + t13 * t9918 + t13_ * t10106)
+            - t10 * (-x[state::J11_DOT] * t5056 - t13_ * t9927 + t13 * t10107));
     m[22][13] = t8
-        * (-t5322 - t7 * t9931 - t23 * (x[22] * t5290 + t13 * t9932 + t13_ * t10108)
-            - t10 * (-x[22] * t5292 - t13_ * t9941 + t13 * t10109));
+        * (-t5322 - t7 * t9931
+            - t23 * (x[state::J11_DOT] * t5290 + t13 * t9932 + t13_ * t10108)
+            - t10 * (-x[state::J11_DOT] * t5292 - t13_ * t9941 + t13 * t10109));
     m[22][14] = t8
-        * (-t5548 - t7 * t9945 - t23 * (x[22] * t5516 + t13 * t9946 + t13_ * t10110)
-            - t10 * (-x[22] * t5518 - t13_ * t9955 + t13 * t10111));
+        * (-t5548 - t7 * t9945
+            - t23 * (x[state::J11_DOT] * t5516 + t13 * t9946 + t13_ * t10110)
+            - t10 * (-x[state::J11_DOT] * t5518 - t13_ * t9955 + t13 * t10111));
     m[22][15] = t8
-        * (-t5750 - t7 * t9959 - t23 * (x[22] * t5718 + t13 * t9960 + t13_ * t10112)
-            - t10 * (-x[22] * t5720 - t13_ * t9969 + t13 * t10113));
+        * (-t5750 - t7 * t9959
+            - t23 * (x[state::J11_DOT] * t5718 + t13 * t9960 + t13_ * t10112)
+            - t10 * (-x[state::J11_DOT] * t5720 - t13_ * t9969 + t13 * t10113));
     m[22][16] = t8
-        * (-t5937 - t7 * t9973 - t23 * (x[22] * t5905 + t13 * t9974 + t13_ * t10114)
-            - t10 * (-x[22] * t5907 - t13_ * t9983 + t13 * t10115));
+        * (-t5937 - t7 * t9973
+            - t23 * (x[state::J11_DOT] * t5905 + t13 * t9974 + t13_ * t10114)
+            - t10 * (-x[state::J11_DOT] * t5907 - t13_ * t9983 + t13 * t10115));
     m[22][17] = t8
-        * (-t6108 - t7 * t9987 - t23 * (x[22] * t6076 + t13 * t9988 + t13_ * t10116)
-            - t10 * (-x[22] * t6078 - t13_ * t9997 + t13 * t10117));
+        * (-t6108 - t7 * t9987
+            - t23 * (x[state::J11_DOT] * t6076 + t13 * t9988 + t13_ * t10116)
+            - t10 * (-x[state::J11_DOT] * t6078 - t13_ * t9997 + t13 * t10117));
     m[22][18] = t8
-        * (-t6263 - t7 * t10001 - t23 * (x[22] * t6230 + t13 * t10002 + t13_ * t10118)
-            - t10 * (-x[22] * t6233 - t13_ * t10011 + t13 * t10119));
+        * (-t6263 - t7 * t10001
+            - t23 * (x[state::J11_DOT] * t6230 + t13 * t10002 + t13_ * t10118)
+            - t10 * (-x[state::J11_DOT] * t6233 - t13_ * t10011 + t13 * t10119));
     m[22][19] = t8
-        * (-t6402 - t7 * t10015 - t23 * (x[22] * t6373 + t13 * t10016 + t13_ * t10120)
-            - t10 * (-x[22] * t6375 - t13_ * t10025 + t13 * t10121));
+        * (-t6402 - t7 * t10015
+            - t23 * (x[state::J11_DOT] * t6373 + t13 * t10016 + t13_ * t10120)
+            - t10 * (-x[state::J11_DOT] * t6375 - t13_ * t10025 + t13 * t10121));
     m[22][20] = t8
-        * (-t6519 - t7 * t10029 - t23 * (x[22] * pr71 + t13 * t10030 + t13_ * t10122)
-            - t10 * (-x[22] * pr115 - t13_ * t10037 + t13 * t10123));
+        * (-t6519 - t7 * t10029
+            - t23 * (x[state::J11_DOT] * pr71 + t13 * t10030 + t13_ * t10122)
+            - t10 * (-x[state::J11_DOT] * pr115 - t13_ * t10037 + t13 * t10123));
     m[22][21] = t8
-        * (-t6623 - t7 * t10041 - t23 * (x[22] * t13 + t13 * t10042 + t13_ * t10124)
+        * (-t6623 - t7 * t10041
+            - t23 * (x[state::J11_DOT] * t13 + t13 * t10042 + t13_ * t10124)
             - t10 * (-t13_ * t10049 + t13 * t10125));
     m[22][22] = t8
         * (-t6721 - t7 * t10053 - t23 * (t861 + t862 + t13 * t10054 + t13_ * t10126)
@@ -22017,69 +22220,77 @@ pub fn f_x(
             * (t9734 + t9735 + t9737 + t9738 + -0.3 * t30 * t9740 + 0.3 * pr1707
                 + -0.3 * pr1638) + 5.0 * t4_ * (t13 * t9739 + t13_ * t10077);
     m[23][1] = 33.333333333333336
-        * (pr3434 + pr3313 + pr3454 + pr3377 - pr3493 - pr3378 + 0.03 * x[22] * t1185
-            + 0.03 * pr1708 + -0.03 * pr1639 + 0.15 * pr1150
+        * (pr3434 + pr3313 + pr3454 + pr3377 - pr3493 - pr3378
+            + 0.03 * x[state::J11_DOT] * t1185 + 0.03 * pr1708 + -0.03 * pr1639
+            + 0.15 * pr1150
             + 0.15 * t4
-                * (0.3 * x[22] * t1185
+                * (0.3 * x[state::J11_DOT] * t1185
                     + (t9746 + t9747 + t9748 + t9749 + t9751 + t9752
                         + -0.3 * t30 * t9754) + 0.3 * pr1708 + -0.3 * pr1639)
-            + 0.15 * t4_ * (x[22] * t1211 + t13 * t9753 + t13_ * t10079));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t1211 + t13 * t9753 + t13_ * t10079));
     m[23][2] = 33.333333333333336
-        * (pr3435 + pr3315 + pr3456 + pr3380 - pr3494 - pr3381 + 0.03 * x[22] * t1457
-            + 0.03 * pr1709 + -0.03 * pr1640 + 0.15 * pr1151
+        * (pr3435 + pr3315 + pr3456 + pr3380 - pr3494 - pr3381
+            + 0.03 * x[state::J11_DOT] * t1457 + 0.03 * pr1709 + -0.03 * pr1640
+            + 0.15 * pr1151
             + 0.15 * t4
-                * (0.3 * x[22] * t1457
+                * (0.3 * x[state::J11_DOT] * t1457
                     + (t9760 + t9761 + t9762 + t9763 + t9765 + t9766
                         + -0.3 * t30 * t9768) + 0.3 * pr1709 + -0.3 * pr1640)
-            + 0.15 * t4_ * (x[22] * t1483 + t13 * t9767 + t13_ * t10081));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t1483 + t13 * t9767 + t13_ * t10081));
     m[23][3] = 33.333333333333336
-        * (pr3436 + pr3317 + pr3458 + pr3383 - pr3495 - pr3384 + 0.03 * x[22] * t1756
-            + 0.03 * pr1710 + -0.03 * pr1641 + 0.15 * pr1152
+        * (pr3436 + pr3317 + pr3458 + pr3383 - pr3495 - pr3384
+            + 0.03 * x[state::J11_DOT] * t1756 + 0.03 * pr1710 + -0.03 * pr1641
+            + 0.15 * pr1152
             + 0.15 * t4
-                * (0.3 * x[22] * t1756
+                * (0.3 * x[state::J11_DOT] * t1756
                     + (t9774 + t9775 + t9776 + t9777 + t9779 + t9780
                         + -0.3 * t30 * t9782) + 0.3 * pr1710 + -0.3 * pr1641)
-            + 0.15 * t4_ * (x[22] * t1782 + t13 * t9781 + t13_ * t10083));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t1782 + t13 * t9781 + t13_ * t10083));
     m[23][4] = 33.333333333333336
-        * (pr3437 + pr3319 + pr3460 + pr3386 - pr3496 - pr3387 + 0.03 * x[22] * t2076
-            + 0.03 * pr1711 + -0.03 * pr1642 + 0.15 * pr1153
+        * (pr3437 + pr3319 + pr3460 + pr3386 - pr3496 - pr3387
+            + 0.03 * x[state::J11_DOT] * t2076 + 0.03 * pr1711 + -0.03 * pr1642
+            + 0.15 * pr1153
             + 0.15 * t4
-                * (0.3 * x[22] * t2076
+                * (0.3 * x[state::J11_DOT] * t2076
                     + (t9788 + t9789 + t9790 + t9791 + t9793 + t9794
                         + -0.3 * t30 * t9796) + 0.3 * pr1711 + -0.3 * pr1642)
-            + 0.15 * t4_ * (x[22] * t2102 + t13 * t9795 + t13_ * t10085));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t2102 + t13 * t9795 + t13_ * t10085));
     m[23][5] = 33.333333333333336
-        * (pr3438 + pr3321 + pr3462 + pr3389 - pr3497 - pr3390 + 0.03 * x[22] * t2423
-            + 0.03 * pr1712 + -0.03 * pr1643 + 0.15 * pr1154
+        * (pr3438 + pr3321 + pr3462 + pr3389 - pr3497 - pr3390
+            + 0.03 * x[state::J11_DOT] * t2423 + 0.03 * pr1712 + -0.03 * pr1643
+            + 0.15 * pr1154
             + 0.15 * t4
-                * (0.3 * x[22] * t2423
+                * (0.3 * x[state::J11_DOT] * t2423
                     + (t9802 + t9803 + t9804 + t9805 + t9807 + t9808
                         + -0.3 * t30 * t9810) + 0.3 * pr1712 + -0.3 * pr1643)
-            + 0.15 * t4_ * (x[22] * t2449 + t13 * t9809 + t13_ * t10087));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t2449 + t13 * t9809 + t13_ * t10087));
     m[23][6] = 33.333333333333336
-        * (pr3439 + pr3323 + pr3464 + pr3392 - pr3498 - pr3393 + 0.03 * x[22] * t2787
-            + 0.03 * pr1713 + -0.03 * pr1644 + 0.15 * pr1155
+        * (pr3439 + pr3323 + pr3464 + pr3392 - pr3498 - pr3393
+            + 0.03 * x[state::J11_DOT] * t2787 + 0.03 * pr1713 + -0.03 * pr1644
+            + 0.15 * pr1155
             + 0.15 * t4
-                * (0.3 * x[22] * t2787
+                * (0.3 * x[state::J11_DOT] * t2787
                     + (t9816 + t9817 + t9818 + t9819 + t9821 + t9822
                         + -0.3 * t30 * t9824) + 0.3 * pr1713 + -0.3 * pr1644)
-            + 0.15 * t4_ * (x[22] * t2813 + t13 * t9823 + t13_ * t10089));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t2813 + t13 * t9823 + t13_ * t10089));
     m[23][7] = 33.333333333333336
-        * (pr3440 + pr3325 + pr3466 + pr3395 - pr3499 - pr3396 + 0.03 * x[22] * t3168
-            + 0.03 * pr1714 + -0.03 * pr1645 + 0.15 * pr1156
+        * (pr3440 + pr3325 + pr3466 + pr3395 - pr3499 - pr3396
+            + 0.03 * x[state::J11_DOT] * t3168 + 0.03 * pr1714 + -0.03 * pr1645
+            + 0.15 * pr1156
             + 0.15 * t4
-                * (0.3 * x[22] * t3168
+                * (0.3 * x[state::J11_DOT] * t3168
                     + (t9830 + t9831 + t9832 + t9833 + t9835 + t9836
                         + -0.3 * t30 * t9838) + 0.3 * pr1714 + -0.3 * pr1645)
-            + 0.15 * t4_ * (x[22] * t3194 + t13 * t9837 + t13_ * t10091));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t3194 + t13 * t9837 + t13_ * t10091));
     m[23][8] = 33.333333333333336
-        * (pr3441 + pr3327 + pr3468 + pr3398 - pr3500 - pr3399 + 0.03 * x[22] * t3566
-            + 0.03 * pr1715 + -0.03 * pr1646 + 0.15 * pr1157
+        * (pr3441 + pr3327 + pr3468 + pr3398 - pr3500 - pr3399
+            + 0.03 * x[state::J11_DOT] * t3566 + 0.03 * pr1715 + -0.03 * pr1646
+            + 0.15 * pr1157
             + 0.15 * t4
-                * (0.3 * x[22] * t3566
+                * (0.3 * x[state::J11_DOT] * t3566
                     + (t9844 + t9845 + t9846 + t9847 + t9848 + t9849 + t9851 + t9852
                         + -0.3 * t30 * t9854) + 0.3 * pr1715 + -0.3 * pr1646)
-            + 0.15 * t4_ * (x[22] * t3593 + t13 * t9853 + t13_ * t10093));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t3593 + t13 * t9853 + t13_ * t10093));
     m[23][9] = 33.333333333333336
         * (pr3442 + pr3329 + pr3470 + pr3401 - pr3501 - pr3402 + 0.03 * pr1148
             + 0.03 * pr1716 + -0.03 * pr1647 + 0.15 * pr1158
@@ -22087,93 +22298,102 @@ pub fn f_x(
                 * (0.3 * pr1148
                     + (t9868 + t9869 + t9870 + t9871 + t9872 + t9874 + t9875
                         + -0.3 * t30 * t9877) + 0.3 * pr1716 + -0.3 * pr1647)
-            + 0.15 * t4_ * (x[22] * t4007 + t13 * t9876 + t13_ * t10095));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t4007 + t13 * t9876 + t13_ * t10095));
     m[23][10] = 33.333333333333336
-        * (pr3581 + pr3331 + pr3471 + pr3404 - pr3502 - pr3405 + 0.03 * x[22] * t910
-            + 0.03 * pr828 + 0.03 * pr1717 + 0.03 * pr834 + -0.03 * pr1648
-            + 0.15 * pr1159
+        * (pr3581 + pr3331 + pr3471 + pr3404 - pr3502 - pr3405
+            + 0.03 * x[state::J11_DOT] * t910 + 0.03 * pr828 + 0.03 * pr1717
+            + 0.03 * pr834 + -0.03 * pr1648 + 0.15 * pr1159
             + 0.15 * t4
-                * (t9894 + t9895 + t9897 + t9898 + 0.3 * x[22] * t910
+                * (t9894 + t9895 + t9897 + t9898 + 0.3 * x[state::J11_DOT] * t910
                     + 0.3 * t4112 * pr3673 + -0.3 * t30 * t9900 + 0.3 * pr828
                     + 0.3 * pr1717 + 0.3 * pr834 + -0.3 * pr1648)
             + 0.15 * t4_
-                * (t10101 + t10102 + x[22] * t4432 + t13 * t9899 + t13_ * t10099));
+                * (t10101 + t10102 + x[state::J11_DOT] * t4432 + t13 * t9899
+                    + t13_ * t10099));
     m[23][11] = 33.333333333333336
         * (pr3443 + pr3333 + pr3473 - pr3503 + 0.03 * pr1718 + -0.03 * pr1649
             + 0.15 * pr1160
             + -0.15 * t4_
-                * (0.3 * x[22] * t851
+                * (0.3 * x[state::J11_DOT] * t851
                     + (t9882 + t9864 + t9865 + t9866 + t9883 + t9884
                         + -0.3 * t30 * t9887) + 0.3 * pr1668 + -0.3 * pr1600)
             + 0.15 * t4
                 * (t9908 + t9909 + t9911 + t9912 + 0.3 * t4112 * pr3674
                     + -0.3 * t30 * t9914 + 0.3 * pr1718 + -0.3 * pr1649)
-            + 0.15 * t4 * (x[22] * t889 + pr1599 + pr1669)
+            + 0.15 * t4 * (x[state::J11_DOT] * t889 + pr1599 + pr1669)
             + 0.15 * t4_ * (t13 * t9913 + t13_ * t10105));
     m[23][12] = 33.333333333333336
-        * (pr3444 + pr3334 + pr3475 + pr3406 - pr3504 - pr3407 + 0.03 * x[22] * t5046
-            + 0.03 * pr1719 + -0.03 * pr1650 + 0.15 * pr1161
+        * (pr3444 + pr3334 + pr3475 + pr3406 - pr3504 - pr3407
+            + 0.03 * x[state::J11_DOT] * t5046 + 0.03 * pr1719 + -0.03 * pr1650
+            + 0.15 * pr1161
             + 0.15 * t4
-                * (0.3 * x[22] * t5046
+                * (0.3 * x[state::J11_DOT] * t5046
                     + (t9920 + t9921 + t9922 + t9923 + t9925 + t9926
                         + -0.3 * t30 * t9928) + 0.3 * pr1719 + -0.3 * pr1650)
-            + 0.15 * t4_ * (x[22] * t5072 + t13 * t9927 + t13_ * t10107));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t5072 + t13 * t9927 + t13_ * t10107));
     m[23][13] = 33.333333333333336
-        * (pr3445 + pr3336 + pr3477 + pr3409 - pr3505 - pr3410 + 0.03 * x[22] * t5282
-            + 0.03 * pr1720 + -0.03 * pr1651 + 0.15 * pr1162
+        * (pr3445 + pr3336 + pr3477 + pr3409 - pr3505 - pr3410
+            + 0.03 * x[state::J11_DOT] * t5282 + 0.03 * pr1720 + -0.03 * pr1651
+            + 0.15 * pr1162
             + 0.15 * t4
-                * (0.3 * x[22] * t5282
+                * (0.3 * x[state::J11_DOT] * t5282
                     + (t9934 + t9935 + t9936 + t9937 + t9939 + t9940
                         + -0.3 * t30 * t9942) + 0.3 * pr1720 + -0.3 * pr1651)
-            + 0.15 * t4_ * (x[22] * t5308 + t13 * t9941 + t13_ * t10109));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t5308 + t13 * t9941 + t13_ * t10109));
     m[23][14] = 33.333333333333336
-        * (pr3446 + pr3338 + pr3479 + pr3412 - pr3506 - pr3413 + 0.03 * x[22] * t5508
-            + 0.03 * pr1721 + -0.03 * pr1652 + 0.15 * pr1163
+        * (pr3446 + pr3338 + pr3479 + pr3412 - pr3506 - pr3413
+            + 0.03 * x[state::J11_DOT] * t5508 + 0.03 * pr1721 + -0.03 * pr1652
+            + 0.15 * pr1163
             + 0.15 * t4
-                * (0.3 * x[22] * t5508
+                * (0.3 * x[state::J11_DOT] * t5508
                     + (t9948 + t9949 + t9950 + t9951 + t9953 + t9954
                         + -0.3 * t30 * t9956) + 0.3 * pr1721 + -0.3 * pr1652)
-            + 0.15 * t4_ * (x[22] * t5534 + t13 * t9955 + t13_ * t10111));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t5534 + t13 * t9955 + t13_ * t10111));
     m[23][15] = 33.333333333333336
-        * (pr3447 + pr3340 + pr3481 + pr3415 - pr3507 - pr3416 + 0.03 * x[22] * t5710
-            + 0.03 * pr1722 + -0.03 * pr1653 + 0.15 * pr1164
+        * (pr3447 + pr3340 + pr3481 + pr3415 - pr3507 - pr3416
+            + 0.03 * x[state::J11_DOT] * t5710 + 0.03 * pr1722 + -0.03 * pr1653
+            + 0.15 * pr1164
             + 0.15 * t4
-                * (0.3 * x[22] * t5710
+                * (0.3 * x[state::J11_DOT] * t5710
                     + (t9962 + t9963 + t9964 + t9965 + t9967 + t9968
                         + -0.3 * t30 * t9970) + 0.3 * pr1722 + -0.3 * pr1653)
-            + 0.15 * t4_ * (x[22] * t5736 + t13 * t9969 + t13_ * t10113));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t5736 + t13 * t9969 + t13_ * t10113));
     m[23][16] = 33.333333333333336
-        * (pr3448 + pr3342 + pr3483 + pr3418 - pr3508 - pr3419 + 0.03 * x[22] * t5897
-            + 0.03 * pr1723 + -0.03 * pr1654 + 0.15 * pr1165
+        * (pr3448 + pr3342 + pr3483 + pr3418 - pr3508 - pr3419
+            + 0.03 * x[state::J11_DOT] * t5897 + 0.03 * pr1723 + -0.03 * pr1654
+            + 0.15 * pr1165
             + 0.15 * t4
-                * (0.3 * x[22] * t5897
+                * (0.3 * x[state::J11_DOT] * t5897
                     + (t9976 + t9977 + t9978 + t9979 + t9981 + t9982
                         + -0.3 * t30 * t9984) + 0.3 * pr1723 + -0.3 * pr1654)
-            + 0.15 * t4_ * (x[22] * t5923 + t13 * t9983 + t13_ * t10115));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t5923 + t13 * t9983 + t13_ * t10115));
     m[23][17] = 33.333333333333336
-        * (pr3449 + pr3344 + pr3485 + pr3421 - pr3509 - pr3422 + 0.03 * x[22] * t6067
-            + 0.03 * pr1724 + -0.03 * pr1655 + 0.15 * pr1166
+        * (pr3449 + pr3344 + pr3485 + pr3421 - pr3509 - pr3422
+            + 0.03 * x[state::J11_DOT] * t6067 + 0.03 * pr1724 + -0.03 * pr1655
+            + 0.15 * pr1166
             + 0.15 * t4
-                * (0.3 * x[22] * t6067
+                * (0.3 * x[state::J11_DOT] * t6067
                     + (t9990 + t9991 + t9992 + t9993 + t9995 + t9996
                         + -0.3 * t30 * t9998) + 0.3 * pr1724 + -0.3 * pr1655)
-            + 0.15 * t4_ * (x[22] * t6094 + t13 * t9997 + t13_ * t10117));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t6094 + t13 * t9997 + t13_ * t10117));
     m[23][18] = 33.333333333333336
-        * (pr3450 + pr3346 + pr3487 + pr3424 - pr3510 - pr3425 + 0.03 * x[22] * t6222
-            + 0.03 * pr1725 + -0.03 * pr1656 + 0.15 * pr1167
+        * (pr3450 + pr3346 + pr3487 + pr3424 - pr3510 - pr3425
+            + 0.03 * x[state::J11_DOT] * t6222 + 0.03 * pr1725 + -0.03 * pr1656
+            + 0.15 * pr1167
             + 0.15 * t4
-                * (0.3 * x[22] * t6222
+                * (0.3 * x[state::J11_DOT] * t6222
                     + (t10004 + t10005 + t10006 + t10007 + t10009 + t10010
                         + -0.3 * t30 * t10012) + 0.3 * pr1725 + -0.3 * pr1656)
-            + 0.15 * t4_ * (x[22] * t6249 + t13 * t10011 + t13_ * t10119));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t6249 + t13 * t10011 + t13_ * t10119));
     m[23][19] = 33.333333333333336
-        * (pr3451 + pr3348 + pr3489 + pr3427 - pr3511 - pr3428 + 0.03 * x[22] * t6367
-            + 0.03 * pr1726 + -0.03 * pr1657 + 0.15 * pr1168
+        * (pr3451 + pr3348 + pr3489 + pr3427 - pr3511 - pr3428
+            + 0.03 * x[state::J11_DOT] * t6367 + 0.03 * pr1726 + -0.03 * pr1657
+            + 0.15 * pr1168
             + 0.15 * t4
-                * (0.3 * x[22] * t6367
+                * (0.3 * x[state::J11_DOT] * t6367
                     + (t10018 + t10019 + t10020 + t10021 + t10023 + t10024
                         + -0.3 * t30 * t10026) + 0.3 * pr1726 + -0.3 * pr1657)
-            + 0.15 * t4_ * (x[22] * t6391 + t13 * t10025 + t13_ * t10121));
+            + 0.15 * t4_ * (x[state::J11_DOT] * t6391 + t13 * t10025 + t13_ * t10121));
     m[23][20] = 33.333333333333336
         * (pr3452 + pr3350 + pr3491 + pr3430 - pr3512 - pr3431 + -0.03 * pr1147
             + 0.03 * pr1727 + -0.03 * pr1658 + 0.15 * pr1169
@@ -22181,12 +22401,13 @@ pub fn f_x(
                 * (-0.3 * pr1147
                     + (t3549 + t3550 + t10032 + t10033 + t10035 + t10036
                         + -0.3 * t30 * t10038) + 0.3 * pr1727 + -0.3 * pr1658)
-            + 0.15 * t4_ * (x[22] * pr194 + t13 * t10037 + t13_ * t10123));
+            + 0.15 * t4_ * (x[state::J11_DOT] * pr194 + t13 * t10037 + t13_ * t10123));
     m[23][21] = 33.333333333333336
         * (pr1732 + pr3433 + pr3513 + 0.03 * t13_ * t4_ * t852 - pr3492 - pr3880
-            + 0.03 * x[22] * t13_ + 0.03 * pr1728 + -0.03 * pr1659 + -0.15 * pr1170
+            + 0.03 * x[state::J11_DOT] * t13_ + 0.03 * pr1728 + -0.03 * pr1659
+            + -0.15 * pr1170
             + 0.15 * t4
-                * (0.3 * x[22] * t13_
+                * (0.3 * x[state::J11_DOT] * t13_
                     + (t834 + t835 + t10044 + t10045 + t10047 + t10048
                         + -0.3 * t30 * t10050) + 0.3 * pr1728 + -0.3 * pr1659)
             + 0.15 * t4_ * (t13 * t10049 + t13_ * t10125));
@@ -22210,17 +22431,17 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[8]);
-    let (t4_, t4) = ic_runtime::libm::sincos(x[11]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J5]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::J7]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J9]);
+    let (t4_, t4) = ic_runtime::libm::sincos(x[state::J12]);
     let t5 = t4 * t4;
     let t6 = 0.12 + 0.03 * t5 + 0.09 * t4;
     let t7 = 1.0 / t6;
     let t8 = 0.44999999999999996 + 0.15 * t4;
     let t9 = 2.0 - t7 * (t8 * t8);
-    let (t10_, t10) = ic_runtime::libm::sincos(x[10]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[state::J11]);
     let t11 = t10 * t10;
     let t13 = t10_ * t10_;
     let t15 = t4_ * t4_;
@@ -22248,7 +22469,7 @@ pub fn f_u(
     let t30 = 0.09 * pr50;
     let pr51 = t13 * t16;
     let t31 = 0.09 * pr51;
-    let (t32_, t32) = ic_runtime::libm::sincos(x[9]);
+    let (t32_, t32) = ic_runtime::libm::sincos(x[state::J10]);
     let t33 = 0.06749999999999999 * pr108 + 0.3 * pr52 + 0.06749999999999999 * pr16;
     let t34 = 0.03 + t30 + t31 - t26 * (t33 * t33);
     let pr205 = t10_ * t24;
@@ -22357,7 +22578,7 @@ pub fn f_u(
     let t103 = 0.09 * pr45;
     let pr60 = t3_ * t70;
     let t104 = 0.09 * pr60;
-    let (t105_, t105) = ic_runtime::libm::sincos(x[7]);
+    let (t105_, t105) = ic_runtime::libm::sincos(x[state::J8]);
     let t106 = 0.3 * pr173 + 0.3 * pr266 + -0.09 * pr15 + -0.09 * pr19;
     let t107 = 0.03 + t103 + t104 - t92 * (t106 * t106);
     let t109 = t83 - t3_ * t78;
@@ -22475,7 +22696,7 @@ pub fn f_u(
     let t182 = 0.09 * pr38;
     let pr77 = t2_ * t149;
     let t183 = 0.09 * pr77;
-    let (t184_, t184) = ic_runtime::libm::sincos(x[5]);
+    let (t184_, t184) = ic_runtime::libm::sincos(x[state::J6]);
     let t185 = 0.3 * pr155 + 0.3 * pr331 + -0.09 * pr14 + -0.09 * pr22;
     let t186 = 0.03 + t182 + t183 - t171 * (t185 * t185);
     let t188 = t162 - t2_ * t157;
@@ -22593,7 +22814,7 @@ pub fn f_u(
     let t261 = 0.09 * pr29;
     let pr100 = t1_ * t228;
     let t262 = 0.09 * pr100;
-    let (t263_, t263) = ic_runtime::libm::sincos(x[3]);
+    let (t263_, t263) = ic_runtime::libm::sincos(x[state::J4]);
     let t264 = 0.3 * pr137 + 0.3 * pr400 + -0.09 * pr13 + -0.09 * pr25;
     let t265 = 0.03 + t261 + t262 - t250 * (t264 * t264);
     let t267 = t241 - t1_ * t236;
@@ -22656,7 +22877,7 @@ pub fn f_u(
         + t0_ * (1.0 + t263_ * t302 + t263 * t304 - t278 * (t295 * t295));
     let pr488 = t0_ * t305;
     let t306 = 0.09 * pr488;
-    let (t307_, t307) = ic_runtime::libm::sincos(x[1]);
+    let (t307_, t307) = ic_runtime::libm::sincos(x[state::J2]);
     let t308 = t263 * t299 - pr463;
     let pr435 = t263 * t308;
     let t309 = 0.09 * pr435;
@@ -25258,30 +25479,30 @@ pub fn f_u(
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
     [
-        x[0],
-        x[1],
-        x[2],
-        x[3],
-        x[4],
-        x[5],
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
-        x[12],
-        x[13],
-        x[14],
-        x[15],
-        x[16],
-        x[17],
-        x[18],
-        x[19],
-        x[20],
-        x[21],
-        x[22],
-        x[23],
+        x[state::J1],
+        x[state::J2],
+        x[state::J3],
+        x[state::J4],
+        x[state::J5],
+        x[state::J6],
+        x[state::J7],
+        x[state::J8],
+        x[state::J9],
+        x[state::J10],
+        x[state::J11],
+        x[state::J12],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+        x[state::J4_DOT],
+        x[state::J5_DOT],
+        x[state::J6_DOT],
+        x[state::J7_DOT],
+        x[state::J8_DOT],
+        x[state::J9_DOT],
+        x[state::J10_DOT],
+        x[state::J11_DOT],
+        x[state::J12_DOT],
     ]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states

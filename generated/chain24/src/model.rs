@@ -172,6 +172,161 @@ pub const INPUT_UNITS: [&str; 24] = [
 pub const OUTPUT_UNITS: [&str; 1] = ["rad"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+    /// `j7`.
+    pub const J7: usize = 6;
+    /// `j8`.
+    pub const J8: usize = 7;
+    /// `j9`.
+    pub const J9: usize = 8;
+    /// `j10`.
+    pub const J10: usize = 9;
+    /// `j11`.
+    pub const J11: usize = 10;
+    /// `j12`.
+    pub const J12: usize = 11;
+    /// `j13`.
+    pub const J13: usize = 12;
+    /// `j14`.
+    pub const J14: usize = 13;
+    /// `j15`.
+    pub const J15: usize = 14;
+    /// `j16`.
+    pub const J16: usize = 15;
+    /// `j17`.
+    pub const J17: usize = 16;
+    /// `j18`.
+    pub const J18: usize = 17;
+    /// `j19`.
+    pub const J19: usize = 18;
+    /// `j20`.
+    pub const J20: usize = 19;
+    /// `j21`.
+    pub const J21: usize = 20;
+    /// `j22`.
+    pub const J22: usize = 21;
+    /// `j23`.
+    pub const J23: usize = 22;
+    /// `j24`.
+    pub const J24: usize = 23;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 24;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 25;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 26;
+    /// `j4_dot`.
+    pub const J4_DOT: usize = 27;
+    /// `j5_dot`.
+    pub const J5_DOT: usize = 28;
+    /// `j6_dot`.
+    pub const J6_DOT: usize = 29;
+    /// `j7_dot`.
+    pub const J7_DOT: usize = 30;
+    /// `j8_dot`.
+    pub const J8_DOT: usize = 31;
+    /// `j9_dot`.
+    pub const J9_DOT: usize = 32;
+    /// `j10_dot`.
+    pub const J10_DOT: usize = 33;
+    /// `j11_dot`.
+    pub const J11_DOT: usize = 34;
+    /// `j12_dot`.
+    pub const J12_DOT: usize = 35;
+    /// `j13_dot`.
+    pub const J13_DOT: usize = 36;
+    /// `j14_dot`.
+    pub const J14_DOT: usize = 37;
+    /// `j15_dot`.
+    pub const J15_DOT: usize = 38;
+    /// `j16_dot`.
+    pub const J16_DOT: usize = 39;
+    /// `j17_dot`.
+    pub const J17_DOT: usize = 40;
+    /// `j18_dot`.
+    pub const J18_DOT: usize = 41;
+    /// `j19_dot`.
+    pub const J19_DOT: usize = 42;
+    /// `j20_dot`.
+    pub const J20_DOT: usize = 43;
+    /// `j21_dot`.
+    pub const J21_DOT: usize = 44;
+    /// `j22_dot`.
+    pub const J22_DOT: usize = 45;
+    /// `j23_dot`.
+    pub const J23_DOT: usize = 46;
+    /// `j24_dot`.
+    pub const J24_DOT: usize = 47;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_j1`.
+    pub const TAU_J1: usize = 0;
+    /// `tau_j2`.
+    pub const TAU_J2: usize = 1;
+    /// `tau_j3`.
+    pub const TAU_J3: usize = 2;
+    /// `tau_j4`.
+    pub const TAU_J4: usize = 3;
+    /// `tau_j5`.
+    pub const TAU_J5: usize = 4;
+    /// `tau_j6`.
+    pub const TAU_J6: usize = 5;
+    /// `tau_j7`.
+    pub const TAU_J7: usize = 6;
+    /// `tau_j8`.
+    pub const TAU_J8: usize = 7;
+    /// `tau_j9`.
+    pub const TAU_J9: usize = 8;
+    /// `tau_j10`.
+    pub const TAU_J10: usize = 9;
+    /// `tau_j11`.
+    pub const TAU_J11: usize = 10;
+    /// `tau_j12`.
+    pub const TAU_J12: usize = 11;
+    /// `tau_j13`.
+    pub const TAU_J13: usize = 12;
+    /// `tau_j14`.
+    pub const TAU_J14: usize = 13;
+    /// `tau_j15`.
+    pub const TAU_J15: usize = 14;
+    /// `tau_j16`.
+    pub const TAU_J16: usize = 15;
+    /// `tau_j17`.
+    pub const TAU_J17: usize = 16;
+    /// `tau_j18`.
+    pub const TAU_J18: usize = 17;
+    /// `tau_j19`.
+    pub const TAU_J19: usize = 18;
+    /// `tau_j20`.
+    pub const TAU_J20: usize = 19;
+    /// `tau_j21`.
+    pub const TAU_J21: usize = 20;
+    /// `tau_j22`.
+    pub const TAU_J22: usize = 21;
+    /// `tau_j23`.
+    pub const TAU_J23: usize = 22;
+    /// `tau_j24`.
+    pub const TAU_J24: usize = 23;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `j1`.
+    pub const J1: usize = 0;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -218,21 +373,21 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[3]);
-    let t4 = t0_ * x[24] + x[26];
-    let t7 = -t0 * t1 * x[24] + t1_ * x[25];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::J4]);
+    let t4 = t0_ * x[state::J1_DOT] + x[state::J3_DOT];
+    let t7 = -t0 * t1 * x[state::J1_DOT] + t1_ * x[state::J2_DOT];
     let t8 = -t2 * t4 + t2_ * t7;
     let pr63 = t0 * t1_;
-    let pr111 = x[24] * pr63;
+    let pr111 = x[state::J1_DOT] * pr63;
     let t9 = pr111;
-    let t10 = t1 * x[25];
-    let t11 = t9 + t10 + x[27];
+    let t10 = t1 * x[state::J2_DOT];
+    let t11 = t9 + t10 + x[state::J4_DOT];
     let t12 = -0.15 * pr111;
-    let t13 = -0.15 * t1 * x[25];
-    let t14 = t12 + t13 + -0.15 * x[27];
-    let (t15, t15_) = ic_runtime::libm::sincos(x[4]);
+    let t13 = -0.15 * t1 * x[state::J2_DOT];
+    let t14 = t12 + t13 + -0.15 * x[state::J4_DOT];
+    let (t15, t15_) = ic_runtime::libm::sincos(x[state::J5]);
     let pr68 = t15 * t8;
     let t16 = -pr68;
     let pr67 = t15_ * t11;
@@ -245,24 +400,24 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t23 = pr65;
     let pr66 = t2 * t7;
     let t24 = pr66;
-    let t25 = t23 + t24 + x[28];
+    let t25 = t23 + t24 + x[state::J5_DOT];
     let t26 = 0.15 * pr65;
     let t27 = 0.15 * pr66;
-    let t28 = t26 + t27 + 0.15 * x[28];
+    let t28 = t26 + t27 + 0.15 * x[state::J5_DOT];
     let t29 = -0.3 * pr111;
-    let t30 = -0.3 * t1 * x[25];
-    let t31 = t29 + t30 + -0.3 * x[27];
+    let t30 = -0.3 * t1 * x[state::J2_DOT];
+    let t31 = t29 + t30 + -0.3 * x[state::J4_DOT];
     let t32 = t23 + t24;
     let t33 = 0.3 * pr65;
     let t34 = 0.3 * pr66;
     let t35 = t33 + t34;
-    let (t36_, t36) = ic_runtime::libm::sincos(x[0]);
-    let t37 = x[24] * x[24];
+    let (t36_, t36) = ic_runtime::libm::sincos(x[state::J1]);
+    let t37 = x[state::J1_DOT] * x[state::J1_DOT];
     let t38 = 9.81 * t36 + -0.3 * t37;
-    let t39 = 0.3 * t0_ * x[24] + 0.3 * x[26];
-    let pr44 = x[26] * t7;
+    let t39 = 0.3 * t0_ * x[state::J1_DOT] + 0.3 * x[state::J3_DOT];
+    let pr44 = x[state::J3_DOT] * t7;
     let t40 = 0.3 * pr44;
-    let pr0 = x[24] * x[25];
+    let pr0 = x[state::J1_DOT] * x[state::J2_DOT];
     let pr5 = t0_ * pr0;
     let pr9 = t1_ * pr5;
     let t41 = -0.3 * pr9;
@@ -271,7 +426,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let pr112 = t37 * pr62;
     let t42 = pr64 + -0.3 * pr112 + t7 * t39 + t40 + t41;
     let t43 = -t2 * t42;
-    let t44 = t0_ * t38 + -0.3 * (x[25] * x[25]) + -0.3 * t37 * (t0_ * t0_);
+    let t44 = t0_ * t38 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT])
+        + -0.3 * t37 * (t0_ * t0_);
     let t45 = t1 * t44;
     let t46 = t9 + t10;
     let t47 = t29 + t30;
@@ -286,20 +442,20 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let pr120 = t1_ * t44;
     let t56 = -pr120;
     let t57 = -t7 * t47;
-    let pr8 = x[27] * t8;
+    let pr8 = x[state::J4_DOT] * t8;
     let t58 = 0.3 * pr8;
     let pr118 = t1 * t49;
     let t59 = pr118;
     let pr6 = t2_ * pr1;
     let t60 = -0.3 * pr6;
-    let t61 = x[26] * t46 - t1 * pr5;
+    let t61 = x[state::J3_DOT] * t46 - t1 * pr5;
     let pr7 = t2 * t61;
     let t62 = 0.3 * pr7;
     let t63 = -t8 * t31 + (t55 + t56 + t57 + t58 + t59 + t60 + t62);
     let t64 = t15 * t63;
-    let (t65, t65_) = ic_runtime::libm::sincos(x[5]);
+    let (t65, t65_) = ic_runtime::libm::sincos(x[state::J6]);
     let t66 = t15_ * t8 + t15 * t11;
-    let pr45 = x[28] * t66;
+    let pr45 = x[state::J5_DOT] * t66;
     let t67 = 0.15 * pr45;
     let t69 = -t65 * t25 + t65_ * t66;
     let pr69 = t65_ * t25;
@@ -307,7 +463,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let pr70 = t65 * t66;
     let t71 = 0.15 * pr70;
     let t72 = t70 + t71;
-    let t73 = -x[27] * t32 + t2 * pr1 + t2_ * t61;
+    let t73 = -x[state::J4_DOT] * t32 + t2 * pr1 + t2_ * t61;
     let pr11 = t15 * t73;
     let t74 = 0.15 * pr11;
     let t75 = -pr44 + pr9;
@@ -315,7 +471,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t76 = -0.15 * pr10;
     let pr208 = t8 * t35;
     let t77 = pr208;
-    let t78 = t33 + t34 + 0.3 * x[28];
+    let t78 = t33 + t34 + 0.3 * x[state::J5_DOT];
     let t79 = 0.3 * pr45;
     let pr122 = t2_ * t42;
     let t80 = pr122;
@@ -337,32 +493,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t93 = t91 + t92;
     let pr214 = t69 * t93;
     let t94 = pr214;
-    let (t95_, t95) = ic_runtime::libm::sincos(x[6]);
-    let t97 = t16 + t18 + x[29];
+    let (t95_, t95) = ic_runtime::libm::sincos(x[state::J7]);
+    let t97 = t16 + t18 + x[state::J6_DOT];
     let t98 = t95 * t69 + t95_ * t97;
-    let pr47 = x[30] * t98;
+    let pr47 = x[state::J7_DOT] * t98;
     let t99 = 0.15 * pr47;
-    let t100 = t70 + t71 + 0.15 * x[30];
+    let t100 = t70 + t71 + 0.15 * x[state::J7_DOT];
     let t101 = pr69;
     let t102 = pr70;
     let t103 = t101 + t102;
     let t104 = pr8 + pr7 - pr6;
-    let t105 = x[28] * t19 + t15_ * t73 + t15 * t75;
-    let t106 = -x[29] * t103 - t65 * t104 + t65_ * t105;
+    let t105 = x[state::J5_DOT] * t19 + t15_ * t73 + t15 * t75;
+    let t106 = -x[state::J6_DOT] * t103 - t65 * t104 + t65_ * t105;
     let pr15 = t95_ * t106;
     let t107 = 0.15 * pr15;
     let t108 = -pr45 + pr10 - pr11;
     let pr14 = t95 * t108;
     let t109 = -0.15 * pr14;
-    let (t110_, t110) = ic_runtime::libm::sincos(x[7]);
-    let t112 = t101 + t102 + x[30];
+    let (t110_, t110) = ic_runtime::libm::sincos(x[state::J8]);
+    let t112 = t101 + t102 + x[state::J7_DOT];
     let t113 = -t110_ * t112 + t110 * t98;
     let pr73 = t110 * t112;
     let t114 = 0.15 * pr73;
     let pr74 = t110_ * t98;
     let t115 = 0.15 * pr74;
     let t116 = t114 + t115;
-    let t117 = t91 + t92 + 0.3 * x[30];
+    let t117 = t91 + t92 + 0.3 * x[state::J7_DOT];
     let t118 = 0.3 * pr47;
     let t119 = 0.3 * pr15;
     let t120 = -0.3 * pr14;
@@ -377,14 +533,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t126 = 0.3 * pr72;
     let t127 = -0.3 * pr71;
     let t128 = t126 + t127;
-    let t129 = t86 + t87 + -0.3 * x[29];
+    let t129 = t86 + t87 + -0.3 * x[state::J6_DOT];
     let t130 = -t65 * t84;
     let t131 = t65_ * t89;
     let t132 = t97 * t129 - t103 * t93 + t130 + t131;
     let t133 = t95 * t132;
     let pr211 = t66 * t88;
     let t134 = -pr211;
-    let pr46 = x[29] * t69;
+    let pr46 = x[state::J6_DOT] * t69;
     let t135 = 0.3 * pr46;
     let pr126 = t15 * t53;
     let t136 = -pr126;
@@ -404,32 +560,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t146 = t144 + t145;
     let pr220 = t113 * t146;
     let t147 = pr220;
-    let (t148_, t148) = ic_runtime::libm::sincos(x[8]);
-    let t150 = t123 + t124 + x[31];
+    let (t148_, t148) = ic_runtime::libm::sincos(x[state::J9]);
+    let t150 = t123 + t124 + x[state::J8_DOT];
     let t151 = t148 * t113 + t148_ * t150;
-    let pr49 = x[32] * t151;
+    let pr49 = x[state::J9_DOT] * t151;
     let t152 = 0.15 * pr49;
-    let t153 = t114 + t115 + 0.15 * x[32];
+    let t153 = t114 + t115 + 0.15 * x[state::J9_DOT];
     let t154 = pr73;
     let t155 = pr74;
     let t156 = t154 + t155;
     let t157 = pr46 + pr12 + pr13;
-    let t158 = x[30] * t125 + t95 * t106 + t95_ * t108;
-    let t159 = -x[31] * t156 - t110_ * t157 + t110 * t158;
+    let t158 = x[state::J7_DOT] * t125 + t95 * t106 + t95_ * t108;
+    let t159 = -x[state::J8_DOT] * t156 - t110_ * t157 + t110 * t158;
     let pr19 = t148_ * t159;
     let t160 = 0.15 * pr19;
     let t161 = -pr47 + pr14 - pr15;
     let pr18 = t148 * t161;
     let t162 = -0.15 * pr18;
-    let (t163_, t163) = ic_runtime::libm::sincos(x[9]);
-    let t165 = t154 + t155 + x[32];
+    let (t163_, t163) = ic_runtime::libm::sincos(x[state::J10]);
+    let t165 = t154 + t155 + x[state::J9_DOT];
     let t166 = -t163_ * t165 + t163 * t151;
     let pr77 = t163 * t165;
     let t167 = 0.15 * pr77;
     let pr78 = t163_ * t151;
     let t168 = 0.15 * pr78;
     let t169 = t167 + t168;
-    let t170 = t144 + t145 + 0.3 * x[32];
+    let t170 = t144 + t145 + 0.3 * x[state::J9_DOT];
     let t171 = 0.3 * pr49;
     let t172 = 0.3 * pr19;
     let t173 = -0.3 * pr18;
@@ -445,14 +601,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t179 = 0.3 * pr76;
     let t180 = -0.3 * pr75;
     let t181 = t179 + t180;
-    let t182 = t126 + t127 + -0.3 * x[31];
+    let t182 = t126 + t127 + -0.3 * x[state::J8_DOT];
     let t183 = -t110_ * t121;
     let t184 = t110 * t142;
     let t185 = t150 * t182 - t156 * t146 + t183 + t184;
     let t186 = t148 * t185;
     let pr217 = t98 * t128;
     let t187 = -pr217;
-    let pr48 = x[31] * t113;
+    let pr48 = x[state::J8_DOT] * t113;
     let t188 = 0.3 * pr48;
     let pr134 = t95_ * t132;
     let t189 = -pr134;
@@ -473,32 +629,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t199 = t197 + t198;
     let pr226 = t166 * t199;
     let t200 = pr226;
-    let (t201_, t201) = ic_runtime::libm::sincos(x[10]);
-    let t203 = t176 + t177 + x[33];
+    let (t201_, t201) = ic_runtime::libm::sincos(x[state::J11]);
+    let t203 = t176 + t177 + x[state::J10_DOT];
     let t204 = t201 * t166 + t201_ * t203;
-    let pr51 = x[34] * t204;
+    let pr51 = x[state::J11_DOT] * t204;
     let t205 = 0.15 * pr51;
-    let t206 = t167 + t168 + 0.15 * x[34];
+    let t206 = t167 + t168 + 0.15 * x[state::J11_DOT];
     let t207 = pr77;
     let t208 = pr78;
     let t209 = t207 + t208;
     let t210 = pr48 + pr16 + pr17;
-    let t211 = x[32] * t178 + t148 * t159 + t148_ * t161;
-    let t212 = -x[33] * t209 - t163_ * t210 + t163 * t211;
+    let t211 = x[state::J9_DOT] * t178 + t148 * t159 + t148_ * t161;
+    let t212 = -x[state::J10_DOT] * t209 - t163_ * t210 + t163 * t211;
     let pr23 = t201_ * t212;
     let t213 = 0.15 * pr23;
     let t214 = -pr49 + pr18 - pr19;
     let pr22 = t201 * t214;
     let t215 = -0.15 * pr22;
-    let (t216_, t216) = ic_runtime::libm::sincos(x[11]);
-    let t218 = t207 + t208 + x[34];
+    let (t216_, t216) = ic_runtime::libm::sincos(x[state::J12]);
+    let t218 = t207 + t208 + x[state::J11_DOT];
     let t219 = -t216_ * t218 + t216 * t204;
     let pr81 = t216 * t218;
     let t220 = 0.15 * pr81;
     let pr82 = t216_ * t204;
     let t221 = 0.15 * pr82;
     let t222 = t220 + t221;
-    let t223 = t197 + t198 + 0.3 * x[34];
+    let t223 = t197 + t198 + 0.3 * x[state::J11_DOT];
     let t224 = 0.3 * pr51;
     let t225 = 0.3 * pr23;
     let t226 = -0.3 * pr22;
@@ -514,14 +670,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t232 = 0.3 * pr80;
     let t233 = -0.3 * pr79;
     let t234 = t232 + t233;
-    let t235 = t179 + t180 + -0.3 * x[33];
+    let t235 = t179 + t180 + -0.3 * x[state::J10_DOT];
     let t236 = -t163_ * t174;
     let t237 = t163 * t195;
     let t238 = t203 * t235 - t209 * t199 + t236 + t237;
     let t239 = t201 * t238;
     let pr223 = t151 * t181;
     let t240 = -pr223;
-    let pr50 = x[33] * t166;
+    let pr50 = x[state::J10_DOT] * t166;
     let t241 = 0.3 * pr50;
     let pr142 = t148_ * t185;
     let t242 = -pr142;
@@ -542,32 +698,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t252 = t250 + t251;
     let pr232 = t219 * t252;
     let t253 = pr232;
-    let (t254_, t254) = ic_runtime::libm::sincos(x[12]);
-    let t256 = t229 + t230 + x[35];
+    let (t254_, t254) = ic_runtime::libm::sincos(x[state::J13]);
+    let t256 = t229 + t230 + x[state::J12_DOT];
     let t257 = t254 * t219 + t254_ * t256;
-    let pr53 = x[36] * t257;
+    let pr53 = x[state::J13_DOT] * t257;
     let t258 = 0.15 * pr53;
-    let t259 = t220 + t221 + 0.15 * x[36];
+    let t259 = t220 + t221 + 0.15 * x[state::J13_DOT];
     let t260 = pr81;
     let t261 = pr82;
     let t262 = t260 + t261;
     let t263 = pr50 + pr20 + pr21;
-    let t264 = x[34] * t231 + t201 * t212 + t201_ * t214;
-    let t265 = -x[35] * t262 - t216_ * t263 + t216 * t264;
+    let t264 = x[state::J11_DOT] * t231 + t201 * t212 + t201_ * t214;
+    let t265 = -x[state::J12_DOT] * t262 - t216_ * t263 + t216 * t264;
     let pr27 = t254_ * t265;
     let t266 = 0.15 * pr27;
     let t267 = -pr51 + pr22 - pr23;
     let pr26 = t254 * t267;
     let t268 = -0.15 * pr26;
-    let (t269_, t269) = ic_runtime::libm::sincos(x[13]);
-    let t271 = t260 + t261 + x[36];
+    let (t269_, t269) = ic_runtime::libm::sincos(x[state::J14]);
+    let t271 = t260 + t261 + x[state::J13_DOT];
     let t272 = -t269_ * t271 + t269 * t257;
     let pr85 = t269 * t271;
     let t273 = 0.15 * pr85;
     let pr86 = t269_ * t257;
     let t274 = 0.15 * pr86;
     let t275 = t273 + t274;
-    let t276 = t250 + t251 + 0.3 * x[36];
+    let t276 = t250 + t251 + 0.3 * x[state::J13_DOT];
     let t277 = 0.3 * pr53;
     let t278 = 0.3 * pr27;
     let t279 = -0.3 * pr26;
@@ -583,14 +739,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t285 = 0.3 * pr84;
     let t286 = -0.3 * pr83;
     let t287 = t285 + t286;
-    let t288 = t232 + t233 + -0.3 * x[35];
+    let t288 = t232 + t233 + -0.3 * x[state::J12_DOT];
     let t289 = -t216_ * t227;
     let t290 = t216 * t248;
     let t291 = t256 * t288 - t262 * t252 + t289 + t290;
     let t292 = t254 * t291;
     let pr229 = t204 * t234;
     let t293 = -pr229;
-    let pr52 = x[35] * t219;
+    let pr52 = x[state::J12_DOT] * t219;
     let t294 = 0.3 * pr52;
     let pr150 = t201_ * t238;
     let t295 = -pr150;
@@ -611,32 +767,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t305 = t303 + t304;
     let pr238 = t272 * t305;
     let t306 = pr238;
-    let (t307_, t307) = ic_runtime::libm::sincos(x[14]);
-    let t309 = t282 + t283 + x[37];
+    let (t307_, t307) = ic_runtime::libm::sincos(x[state::J15]);
+    let t309 = t282 + t283 + x[state::J14_DOT];
     let t310 = t307 * t272 + t307_ * t309;
-    let pr55 = x[38] * t310;
+    let pr55 = x[state::J15_DOT] * t310;
     let t311 = 0.15 * pr55;
-    let t312 = t273 + t274 + 0.15 * x[38];
+    let t312 = t273 + t274 + 0.15 * x[state::J15_DOT];
     let t313 = pr85;
     let t314 = pr86;
     let t315 = t313 + t314;
     let t316 = pr52 + pr24 + pr25;
-    let t317 = x[36] * t284 + t254 * t265 + t254_ * t267;
-    let t318 = -x[37] * t315 - t269_ * t316 + t269 * t317;
+    let t317 = x[state::J13_DOT] * t284 + t254 * t265 + t254_ * t267;
+    let t318 = -x[state::J14_DOT] * t315 - t269_ * t316 + t269 * t317;
     let pr31 = t307_ * t318;
     let t319 = 0.15 * pr31;
     let t320 = -pr53 + pr26 - pr27;
     let pr30 = t307 * t320;
     let t321 = -0.15 * pr30;
-    let (t322_, t322) = ic_runtime::libm::sincos(x[15]);
-    let t324 = t313 + t314 + x[38];
+    let (t322_, t322) = ic_runtime::libm::sincos(x[state::J16]);
+    let t324 = t313 + t314 + x[state::J15_DOT];
     let t325 = -t322_ * t324 + t322 * t310;
     let pr89 = t322 * t324;
     let t326 = 0.15 * pr89;
     let pr90 = t322_ * t310;
     let t327 = 0.15 * pr90;
     let t328 = t326 + t327;
-    let t329 = t303 + t304 + 0.3 * x[38];
+    let t329 = t303 + t304 + 0.3 * x[state::J15_DOT];
     let t330 = 0.3 * pr55;
     let t331 = 0.3 * pr31;
     let t332 = -0.3 * pr30;
@@ -652,14 +808,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t338 = 0.3 * pr88;
     let t339 = -0.3 * pr87;
     let t340 = t338 + t339;
-    let t341 = t285 + t286 + -0.3 * x[37];
+    let t341 = t285 + t286 + -0.3 * x[state::J14_DOT];
     let t342 = -t269_ * t280;
     let t343 = t269 * t301;
     let t344 = t309 * t341 - t315 * t305 + t342 + t343;
     let t345 = t307 * t344;
     let pr235 = t257 * t287;
     let t346 = -pr235;
-    let pr54 = x[37] * t272;
+    let pr54 = x[state::J14_DOT] * t272;
     let t347 = 0.3 * pr54;
     let pr158 = t254_ * t291;
     let t348 = -pr158;
@@ -680,32 +836,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t358 = t356 + t357;
     let pr244 = t325 * t358;
     let t359 = pr244;
-    let (t360_, t360) = ic_runtime::libm::sincos(x[16]);
-    let t362 = t335 + t336 + x[39];
+    let (t360_, t360) = ic_runtime::libm::sincos(x[state::J17]);
+    let t362 = t335 + t336 + x[state::J16_DOT];
     let t363 = t360 * t325 + t360_ * t362;
-    let pr57 = x[40] * t363;
+    let pr57 = x[state::J17_DOT] * t363;
     let t364 = 0.15 * pr57;
-    let t365 = t326 + t327 + 0.15 * x[40];
+    let t365 = t326 + t327 + 0.15 * x[state::J17_DOT];
     let t366 = pr89;
     let t367 = pr90;
     let t368 = t366 + t367;
     let t369 = pr54 + pr28 + pr29;
-    let t370 = x[38] * t337 + t307 * t318 + t307_ * t320;
-    let t371 = -x[39] * t368 - t322_ * t369 + t322 * t370;
+    let t370 = x[state::J15_DOT] * t337 + t307 * t318 + t307_ * t320;
+    let t371 = -x[state::J16_DOT] * t368 - t322_ * t369 + t322 * t370;
     let pr35 = t360_ * t371;
     let t372 = 0.15 * pr35;
     let t373 = -pr55 + pr30 - pr31;
     let pr34 = t360 * t373;
     let t374 = -0.15 * pr34;
-    let (t375_, t375) = ic_runtime::libm::sincos(x[17]);
-    let t377 = t366 + t367 + x[40];
+    let (t375_, t375) = ic_runtime::libm::sincos(x[state::J18]);
+    let t377 = t366 + t367 + x[state::J17_DOT];
     let t378 = -t375_ * t377 + t375 * t363;
     let pr93 = t375 * t377;
     let t379 = 0.15 * pr93;
     let pr94 = t375_ * t363;
     let t380 = 0.15 * pr94;
     let t381 = t379 + t380;
-    let t382 = t356 + t357 + 0.3 * x[40];
+    let t382 = t356 + t357 + 0.3 * x[state::J17_DOT];
     let t383 = 0.3 * pr57;
     let t384 = 0.3 * pr35;
     let t385 = -0.3 * pr34;
@@ -721,14 +877,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t391 = 0.3 * pr92;
     let t392 = -0.3 * pr91;
     let t393 = t391 + t392;
-    let t394 = t338 + t339 + -0.3 * x[39];
+    let t394 = t338 + t339 + -0.3 * x[state::J16_DOT];
     let t395 = -t322_ * t333;
     let t396 = t322 * t354;
     let t397 = t362 * t394 - t368 * t358 + t395 + t396;
     let t398 = t360 * t397;
     let pr241 = t310 * t340;
     let t399 = -pr241;
-    let pr56 = x[39] * t325;
+    let pr56 = x[state::J16_DOT] * t325;
     let t400 = 0.3 * pr56;
     let pr166 = t307_ * t344;
     let t401 = -pr166;
@@ -749,32 +905,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t411 = t409 + t410;
     let pr250 = t378 * t411;
     let t412 = pr250;
-    let (t413_, t413) = ic_runtime::libm::sincos(x[18]);
-    let t415 = t388 + t389 + x[41];
+    let (t413_, t413) = ic_runtime::libm::sincos(x[state::J19]);
+    let t415 = t388 + t389 + x[state::J18_DOT];
     let t416 = t413 * t378 + t413_ * t415;
-    let pr59 = x[42] * t416;
+    let pr59 = x[state::J19_DOT] * t416;
     let t417 = 0.15 * pr59;
-    let t418 = t379 + t380 + 0.15 * x[42];
+    let t418 = t379 + t380 + 0.15 * x[state::J19_DOT];
     let t419 = pr93;
     let t420 = pr94;
     let t421 = t419 + t420;
     let t422 = pr56 + pr32 + pr33;
-    let t423 = x[40] * t390 + t360 * t371 + t360_ * t373;
-    let t424 = -x[41] * t421 - t375_ * t422 + t375 * t423;
+    let t423 = x[state::J17_DOT] * t390 + t360 * t371 + t360_ * t373;
+    let t424 = -x[state::J18_DOT] * t421 - t375_ * t422 + t375 * t423;
     let pr39 = t413_ * t424;
     let t425 = 0.15 * pr39;
     let t426 = -pr57 + pr34 - pr35;
     let pr38 = t413 * t426;
     let t427 = -0.15 * pr38;
-    let (t428_, t428) = ic_runtime::libm::sincos(x[19]);
-    let t430 = t419 + t420 + x[42];
+    let (t428_, t428) = ic_runtime::libm::sincos(x[state::J20]);
+    let t430 = t419 + t420 + x[state::J19_DOT];
     let t431 = -t428_ * t430 + t428 * t416;
     let pr97 = t428 * t430;
     let t432 = 0.15 * pr97;
     let pr98 = t428_ * t416;
     let t433 = 0.15 * pr98;
     let t434 = t432 + t433;
-    let t435 = t409 + t410 + 0.3 * x[42];
+    let t435 = t409 + t410 + 0.3 * x[state::J19_DOT];
     let t436 = 0.3 * pr59;
     let t437 = 0.3 * pr39;
     let t438 = -0.3 * pr38;
@@ -790,14 +946,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t444 = 0.3 * pr96;
     let t445 = -0.3 * pr95;
     let t446 = t444 + t445;
-    let t447 = t391 + t392 + -0.3 * x[41];
+    let t447 = t391 + t392 + -0.3 * x[state::J18_DOT];
     let t448 = -t375_ * t386;
     let t449 = t375 * t407;
     let t450 = t415 * t447 - t421 * t411 + t448 + t449;
     let t451 = t413 * t450;
     let pr247 = t363 * t393;
     let t452 = -pr247;
-    let pr58 = x[41] * t378;
+    let pr58 = x[state::J18_DOT] * t378;
     let t453 = 0.3 * pr58;
     let pr174 = t360_ * t397;
     let t454 = -pr174;
@@ -818,32 +974,32 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t464 = t462 + t463;
     let pr256 = t431 * t464;
     let t465 = pr256;
-    let (t466_, t466) = ic_runtime::libm::sincos(x[20]);
-    let t468 = t441 + t442 + x[43];
+    let (t466_, t466) = ic_runtime::libm::sincos(x[state::J21]);
+    let t468 = t441 + t442 + x[state::J20_DOT];
     let t469 = t466 * t431 + t466_ * t468;
-    let pr61 = x[44] * t469;
+    let pr61 = x[state::J21_DOT] * t469;
     let t470 = 0.15 * pr61;
-    let t471 = t432 + t433 + 0.15 * x[44];
+    let t471 = t432 + t433 + 0.15 * x[state::J21_DOT];
     let t472 = pr97;
     let t473 = pr98;
     let t474 = t472 + t473;
     let t475 = pr58 + pr36 + pr37;
-    let t476 = x[42] * t443 + t413 * t424 + t413_ * t426;
-    let t477 = -x[43] * t474 - t428_ * t475 + t428 * t476;
+    let t476 = x[state::J19_DOT] * t443 + t413 * t424 + t413_ * t426;
+    let t477 = -x[state::J20_DOT] * t474 - t428_ * t475 + t428 * t476;
     let pr43 = t466_ * t477;
     let t478 = 0.15 * pr43;
     let t479 = -pr59 + pr38 - pr39;
     let pr42 = t466 * t479;
     let t480 = -0.15 * pr42;
-    let (t481_, t481) = ic_runtime::libm::sincos(x[21]);
-    let t483 = t472 + t473 + x[44];
+    let (t481_, t481) = ic_runtime::libm::sincos(x[state::J22]);
+    let t483 = t472 + t473 + x[state::J21_DOT];
     let t484 = -t481_ * t483 + t481 * t469;
     let pr101 = t481 * t483;
     let t485 = 0.15 * pr101;
     let pr102 = t481_ * t469;
     let t486 = 0.15 * pr102;
     let t487 = t485 + t486;
-    let t488 = t462 + t463 + 0.3 * x[44];
+    let t488 = t462 + t463 + 0.3 * x[state::J21_DOT];
     let t489 = 0.3 * pr61;
     let t490 = 0.3 * pr43;
     let t491 = -0.3 * pr42;
@@ -859,14 +1015,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t497 = 0.3 * pr100;
     let t498 = -0.3 * pr99;
     let t499 = t497 + t498;
-    let t500 = t444 + t445 + -0.3 * x[43];
+    let t500 = t444 + t445 + -0.3 * x[state::J20_DOT];
     let t501 = -t428_ * t439;
     let t502 = t428 * t460;
     let t503 = t468 * t500 - t474 * t464 + t501 + t502;
     let t504 = t466 * t503;
     let pr253 = t416 * t446;
     let t505 = -pr253;
-    let pr60 = x[43] * t431;
+    let pr60 = x[state::J20_DOT] * t431;
     let t506 = 0.3 * pr60;
     let pr182 = t413_ * t450;
     let t507 = -pr182;
@@ -887,30 +1043,30 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t517 = t515 + t516;
     let pr262 = t484 * t517;
     let t518 = pr262;
-    let (t519_, t519) = ic_runtime::libm::sincos(x[22]);
-    let t521 = t494 + t495 + x[45];
+    let (t519_, t519) = ic_runtime::libm::sincos(x[state::J23]);
+    let t521 = t494 + t495 + x[state::J22_DOT];
     let t522 = t519 * t484 + t519_ * t521;
-    let pr114 = x[46] * t522;
+    let pr114 = x[state::J23_DOT] * t522;
     let t523 = 0.15 * pr114;
-    let t524 = t485 + t486 + 0.15 * x[46];
+    let t524 = t485 + t486 + 0.15 * x[state::J23_DOT];
     let t525 = pr101;
     let t526 = pr102;
     let t527 = t525 + t526;
     let t528 = pr60 + pr40 + pr41;
-    let t529 = x[44] * t496 + t466 * t477 + t466_ * t479;
-    let t530 = -x[45] * t527 - t481_ * t528 + t481 * t529;
+    let t529 = x[state::J21_DOT] * t496 + t466 * t477 + t466_ * t479;
+    let t530 = -x[state::J22_DOT] * t527 - t481_ * t528 + t481 * t529;
     let pr107 = t519_ * t530;
     let t531 = 0.15 * pr107;
     let t532 = -pr61 + pr42 - pr43;
     let pr104 = t519 * t532;
     let t533 = -0.15 * pr104;
-    let (t534_, t534) = ic_runtime::libm::sincos(x[23]);
-    let t536 = t525 + t526 + x[46];
+    let (t534_, t534) = ic_runtime::libm::sincos(x[state::J24]);
+    let t536 = t525 + t526 + x[state::J23_DOT];
     let t537 = -t534_ * t536 + t534 * t522;
     let pr198 = t534 * t536;
     let pr201 = t534_ * t522;
     let t538 = 0.15 * pr198 + 0.15 * pr201;
-    let t539 = t515 + t516 + 0.3 * x[46];
+    let t539 = t515 + t516 + 0.3 * x[state::J23_DOT];
     let t540 = t489 + t518 + t522 * t539 + 0.3 * pr114 + t490 + t491 + t493 + t514
         + 0.3 * pr107 + -0.3 * pr104;
     let pr106 = t519_ * t484;
@@ -919,7 +1075,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t542 = pr103;
     let t543 = t541 + t542;
     let t544 = 0.3 * pr106 + -0.3 * pr103;
-    let t545 = t497 + t498 + -0.3 * x[45];
+    let t545 = t497 + t498 + -0.3 * x[state::J22_DOT];
     let t546 = -t481_ * t492;
     let t547 = t481 * t513;
     let t548 = t521 * t545 - t527 * t517 + t546 + t547;
@@ -930,7 +1086,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t551 = -pr190;
     let pr188 = t466 * t511;
     let t552 = pr188;
-    let pr4 = x[45] * t484;
+    let pr4 = x[state::J22_DOT] * t484;
     let pr2 = t481 * t528;
     let pr3 = t481_ * t529;
     let t553 = t506 + t550 - t484 * t545 + 0.3 * pr4 + t509 + t510 + t551 + t552
@@ -941,10 +1097,10 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let pr199 = t534 * t540;
     let pr202 = t534_ * t555;
     let t556 = t523 + pr265 + t531 + t533 + pr199 + pr202;
-    let t557 = t541 + t542 + x[47];
+    let t557 = t541 + t542 + x[state::J24_DOT];
     let t558 = 0.15 * pr106;
     let t559 = -0.15 * pr103;
-    let t560 = t558 + t559 + -0.15 * x[47];
+    let t560 = t558 + t559 + -0.15 * x[state::J24_DOT];
     let t561 = pr198 + pr201;
     let t562 = t557 * t560 - t561 * t538 - t534_ * t540 + t534 * t555;
     let pr263 = t522 * t524;
@@ -956,14 +1112,14 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t564 = t470 + pr260 + t478 + t480 + t493 + t514 + t563;
     let t565 = 0.15 * pr100;
     let t566 = -0.15 * pr99;
-    let t567 = t565 + t566 + -0.15 * x[45];
+    let t567 = t565 + t566 + -0.15 * x[state::J22_DOT];
     let t568 = t558 + t559;
     let t569 = t543 * t568 - t536 * t524 + t549 + t554 + t534_ * t556 + t534 * t562;
     let t570 = pr4 + pr2 + pr3;
-    let t571 = x[46] * t543 + t519 * t530 + t519_ * t532;
+    let t571 = x[state::J23_DOT] * t543 + t519 * t530 + t519_ * t532;
     let pr264 = t522 * t568;
     let pr115 = t522 * t544;
-    let pr116 = x[47] * t537;
+    let pr116 = x[state::J24_DOT] * t537;
     let pr117 = t537 * t560;
     let pr109 = t534 * t570;
     let pr110 = t534_ * t571;
@@ -982,7 +1138,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t575 = t417 + pr254 + t425 + t427 + t440 + t461 + t574;
     let t576 = 0.15 * pr96;
     let t577 = -0.15 * pr95;
-    let t578 = t576 + t577 + -0.15 * x[43];
+    let t578 = t576 + t577 + -0.15 * x[state::J20_DOT];
     let t579 = t565 + t566;
     let t580 = t496 * t579 - t483 * t471 + t504 + t512 + t481_ * t564 + t481 * t573;
     let t581 = 0.15 * pr60;
@@ -1005,7 +1161,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t588 = t364 + pr248 + t372 + t374 + t387 + t408 + t587;
     let t589 = 0.15 * pr92;
     let t590 = -0.15 * pr91;
-    let t591 = t589 + t590 + -0.15 * x[41];
+    let t591 = t589 + t590 + -0.15 * x[state::J18_DOT];
     let t592 = t576 + t577;
     let t593 = t443 * t592 - t430 * t418 + t451 + t459 + t428_ * t575 + t428 * t586;
     let t594 = 0.15 * pr58;
@@ -1028,7 +1184,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t601 = t311 + pr242 + t319 + t321 + t334 + t355 + t600;
     let t602 = 0.15 * pr88;
     let t603 = -0.15 * pr87;
-    let t604 = t602 + t603 + -0.15 * x[39];
+    let t604 = t602 + t603 + -0.15 * x[state::J16_DOT];
     let t605 = t589 + t590;
     let t606 = t390 * t605 - t377 * t365 + t398 + t406 + t375_ * t588 + t375 * t599;
     let t607 = 0.15 * pr56;
@@ -1051,7 +1207,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t614 = t258 + pr236 + t266 + t268 + t281 + t302 + t613;
     let t615 = 0.15 * pr84;
     let t616 = -0.15 * pr83;
-    let t617 = t615 + t616 + -0.15 * x[37];
+    let t617 = t615 + t616 + -0.15 * x[state::J14_DOT];
     let t618 = t602 + t603;
     let t619 = t337 * t618 - t324 * t312 + t345 + t353 + t322_ * t601 + t322 * t612;
     let t620 = 0.15 * pr54;
@@ -1074,7 +1230,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t627 = t205 + pr230 + t213 + t215 + t228 + t249 + t626;
     let t628 = 0.15 * pr80;
     let t629 = -0.15 * pr79;
-    let t630 = t628 + t629 + -0.15 * x[35];
+    let t630 = t628 + t629 + -0.15 * x[state::J12_DOT];
     let t631 = t615 + t616;
     let t632 = t284 * t631 - t271 * t259 + t292 + t300 + t269_ * t614 + t269 * t625;
     let t633 = 0.15 * pr52;
@@ -1097,7 +1253,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t640 = t152 + pr224 + t160 + t162 + t175 + t196 + t639;
     let t641 = 0.15 * pr76;
     let t642 = -0.15 * pr75;
-    let t643 = t641 + t642 + -0.15 * x[33];
+    let t643 = t641 + t642 + -0.15 * x[state::J10_DOT];
     let t644 = t628 + t629;
     let t645 = t231 * t644 - t218 * t206 + t239 + t247 + t216_ * t627 + t216 * t638;
     let t646 = 0.15 * pr50;
@@ -1120,7 +1276,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t653 = t99 + pr218 + t107 + t109 + t122 + t143 + t652;
     let t654 = 0.15 * pr72;
     let t655 = -0.15 * pr71;
-    let t656 = t654 + t655 + -0.15 * x[31];
+    let t656 = t654 + t655 + -0.15 * x[state::J8_DOT];
     let t657 = t641 + t642;
     let t658 = t178 * t657 - t165 * t153 + t186 + t194 + t163_ * t640 + t163 * t651;
     let t659 = 0.15 * pr48;
@@ -1141,7 +1297,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
         - pr139;
     let pr212 = t69 * t72;
     let t666 = t67 + pr212 + t74 + t76 + t85 + t90 + t665;
-    let t667 = t20 + t21 + -0.15 * x[29];
+    let t667 = t20 + t21 + -0.15 * x[state::J6_DOT];
     let t668 = t654 + t655;
     let t669 = t125 * t668 - t112 * t100 + t133 + t141 + t110_ * t653 + t110 * t664;
     let t670 = 0.15 * pr46;
@@ -1406,7 +1562,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let t849 = -0.3 * t2_ * t848;
     let t850 = t11 * t14 - t32 * t846 + t43 + t52 + t15_ * t676 - t15 * t682;
     let t851 = 0.3 * t2 * t850;
-    let t852 = 0.15 * t0_ * x[24] + 0.15 * x[26];
+    let t852 = 0.15 * t0_ * x[state::J1_DOT] + 0.15 * x[state::J3_DOT];
     let pr205 = t7 * t852;
     let t853 = -0.15 * pr64 + -0.0075 * t7 * t4 + t843 + t844 + t847 + t849 + t851
         + 0.045 * pr112 + -0.15 * pr205;
@@ -1420,62 +1576,62 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
     let pr121 = t1_ * t855;
     let pr119 = t1 * t856;
     [
-        t0 * (t1 * t842 - t1_ * t853) + 4.4145 * t36_ + u[0] + 0.09 * pr1 + -0.3 * pr121
-            + -0.3 * pr119
+        t0 * (t1 * t842 - t1_ * t853) + 4.4145 * t36_ + u[input::TAU_J1] + 0.09 * pr1
+            + -0.3 * pr121 + -0.3 * pr119
             - t0_ * (-1.4715 * t36_ + -0.06 * pr1 + 0.3 * pr121 + 0.3 * pr119 + t857),
-        u[1]
+        u[input::TAU_J2]
             - (t836 + t837 + t849 + t851 + t1_ * t842 + t1 * t853 + -0.3 * pr205
                 + -0.44999999999999996 * pr64 + 0.12 * pr112),
-        u[2] - t857,
-        u[3] - t847,
-        u[4] - t829,
-        u[5] - t835,
-        u[6] - t818,
-        u[7] - t824,
-        u[8] - t807,
-        u[9] - t813,
-        u[10] - t796,
-        u[11] - t802,
-        u[12] - t785,
-        u[13] - t791,
-        u[14] - t774,
-        u[15] - t780,
-        u[16] - t763,
-        u[17] - t769,
-        u[18] - t752,
-        u[19] - t758,
-        u[20] - t741,
-        u[21] - t747,
-        u[22] - t728,
-        u[23] - (t730 + t733 + t731 + t732 + t734 + t735 + t736),
+        u[input::TAU_J3] - t857,
+        u[input::TAU_J4] - t847,
+        u[input::TAU_J5] - t829,
+        u[input::TAU_J6] - t835,
+        u[input::TAU_J7] - t818,
+        u[input::TAU_J8] - t824,
+        u[input::TAU_J9] - t807,
+        u[input::TAU_J10] - t813,
+        u[input::TAU_J11] - t796,
+        u[input::TAU_J12] - t802,
+        u[input::TAU_J13] - t785,
+        u[input::TAU_J14] - t791,
+        u[input::TAU_J15] - t774,
+        u[input::TAU_J16] - t780,
+        u[input::TAU_J17] - t763,
+        u[input::TAU_J18] - t769,
+        u[input::TAU_J19] - t752,
+        u[input::TAU_J20] - t758,
+        u[input::TAU_J21] - t741,
+        u[input::TAU_J22] - t747,
+        u[input::TAU_J23] - t728,
+        u[input::TAU_J24] - (t730 + t733 + t731 + t732 + t734 + t735 + t736),
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 24] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J2]);
     let pr1 = t0_ * t3;
     let t5 = 9.81 * t1_ * pr1;
     let t6 = -9.81 * t0 * t1;
-    let (t7, t7_) = ic_runtime::libm::sincos(x[3]);
-    let (t8_, t8) = ic_runtime::libm::sincos(x[5]);
-    let (t9_, t9) = ic_runtime::libm::sincos(x[7]);
-    let (t10_, t10) = ic_runtime::libm::sincos(x[9]);
-    let (t11_, t11) = ic_runtime::libm::sincos(x[11]);
-    let (t12_, t12) = ic_runtime::libm::sincos(x[13]);
-    let (t13_, t13) = ic_runtime::libm::sincos(x[15]);
-    let (t14_, t14) = ic_runtime::libm::sincos(x[17]);
-    let (t15_, t15) = ic_runtime::libm::sincos(x[19]);
-    let (t16_, t16) = ic_runtime::libm::sincos(x[21]);
-    let (t17_, t17) = ic_runtime::libm::sincos(x[23]);
+    let (t7, t7_) = ic_runtime::libm::sincos(x[state::J4]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::J6]);
+    let (t9_, t9) = ic_runtime::libm::sincos(x[state::J8]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[state::J10]);
+    let (t11_, t11) = ic_runtime::libm::sincos(x[state::J12]);
+    let (t12_, t12) = ic_runtime::libm::sincos(x[state::J14]);
+    let (t13_, t13) = ic_runtime::libm::sincos(x[state::J16]);
+    let (t14_, t14) = ic_runtime::libm::sincos(x[state::J18]);
+    let (t15_, t15) = ic_runtime::libm::sincos(x[state::J20]);
+    let (t16_, t16) = ic_runtime::libm::sincos(x[state::J22]);
+    let (t17_, t17) = ic_runtime::libm::sincos(x[state::J24]);
     let t20 = t5 + t6;
     let pr0 = t0_ * t3_;
     let pr4 = t7_ * pr0;
     let pr5 = t7 * t20;
     let t21 = 9.81 * pr4 + pr5;
-    let (t23_, t23) = ic_runtime::libm::sincos(x[4]);
+    let (t23_, t23) = ic_runtime::libm::sincos(x[state::J5]);
     let t24 = -9.81 * t7 * pr0;
     let t25 = t7_ * t20;
     let t26 = t24 + t25;
@@ -1488,7 +1644,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr8 = t8 * t21;
     let pr9 = t8_ * t31;
     let t32 = pr8 + pr9;
-    let (t34_, t34) = ic_runtime::libm::sincos(x[6]);
+    let (t34_, t34) = ic_runtime::libm::sincos(x[state::J7]);
     let t35 = -t8_ * t21;
     let t36 = t8 * t31;
     let t37 = t35 + t36;
@@ -1501,7 +1657,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr12 = t9 * t32;
     let pr13 = t9_ * t42;
     let t43 = pr12 + pr13;
-    let (t45_, t45) = ic_runtime::libm::sincos(x[8]);
+    let (t45_, t45) = ic_runtime::libm::sincos(x[state::J9]);
     let t46 = -t9_ * t32;
     let t47 = t9 * t42;
     let t48 = t46 + t47;
@@ -1514,7 +1670,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr16 = t10 * t43;
     let pr17 = t10_ * t53;
     let t54 = pr16 + pr17;
-    let (t56_, t56) = ic_runtime::libm::sincos(x[10]);
+    let (t56_, t56) = ic_runtime::libm::sincos(x[state::J11]);
     let t57 = -t10_ * t43;
     let t58 = t10 * t53;
     let t59 = t57 + t58;
@@ -1527,7 +1683,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr20 = t11 * t54;
     let pr21 = t11_ * t64;
     let t65 = pr20 + pr21;
-    let (t67_, t67) = ic_runtime::libm::sincos(x[12]);
+    let (t67_, t67) = ic_runtime::libm::sincos(x[state::J13]);
     let t68 = -t11_ * t54;
     let t69 = t11 * t64;
     let t70 = t68 + t69;
@@ -1540,7 +1696,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr24 = t12 * t65;
     let pr25 = t12_ * t75;
     let t76 = pr24 + pr25;
-    let (t78_, t78) = ic_runtime::libm::sincos(x[14]);
+    let (t78_, t78) = ic_runtime::libm::sincos(x[state::J15]);
     let t79 = -t12_ * t65;
     let t80 = t12 * t75;
     let t81 = t79 + t80;
@@ -1553,7 +1709,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr28 = t13 * t76;
     let pr29 = t13_ * t86;
     let t87 = pr28 + pr29;
-    let (t89_, t89) = ic_runtime::libm::sincos(x[16]);
+    let (t89_, t89) = ic_runtime::libm::sincos(x[state::J17]);
     let t90 = -t13_ * t76;
     let t91 = t13 * t86;
     let t92 = t90 + t91;
@@ -1566,7 +1722,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr32 = t14 * t87;
     let pr33 = t14_ * t97;
     let t98 = pr32 + pr33;
-    let (t100_, t100) = ic_runtime::libm::sincos(x[18]);
+    let (t100_, t100) = ic_runtime::libm::sincos(x[state::J19]);
     let t101 = -t14_ * t87;
     let t102 = t14 * t97;
     let t103 = t101 + t102;
@@ -1579,7 +1735,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr36 = t15 * t98;
     let pr37 = t15_ * t108;
     let t109 = pr36 + pr37;
-    let (t111_, t111) = ic_runtime::libm::sincos(x[20]);
+    let (t111_, t111) = ic_runtime::libm::sincos(x[state::J21]);
     let t112 = -t15_ * t98;
     let t113 = t15 * t108;
     let t114 = t112 + t113;
@@ -1592,7 +1748,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let pr40 = t16 * t109;
     let pr41 = t16_ * t119;
     let t120 = pr40 + pr41;
-    let (t122_, t122) = ic_runtime::libm::sincos(x[22]);
+    let (t122_, t122) = ic_runtime::libm::sincos(x[state::J23]);
     let t123 = -t16_ * t109;
     let t124 = t16 * t119;
     let t125 = t123 + t124;
@@ -5850,23 +6006,23 @@ pub fn aba(q: &[f64; 24], qd: &[f64; 24], tau: &[f64; 24], _p: &Params) -> [f64;
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[8]);
-    let (t4_, t4) = ic_runtime::libm::sincos(x[10]);
-    let (t5_, t5) = ic_runtime::libm::sincos(x[12]);
-    let (t6_, t6) = ic_runtime::libm::sincos(x[14]);
-    let (t7_, t7) = ic_runtime::libm::sincos(x[16]);
-    let (t8_, t8) = ic_runtime::libm::sincos(x[18]);
-    let (t9_, t9) = ic_runtime::libm::sincos(x[20]);
-    let (t10_, t10) = ic_runtime::libm::sincos(x[23]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J5]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::J7]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J9]);
+    let (t4_, t4) = ic_runtime::libm::sincos(x[state::J11]);
+    let (t5_, t5) = ic_runtime::libm::sincos(x[state::J13]);
+    let (t6_, t6) = ic_runtime::libm::sincos(x[state::J15]);
+    let (t7_, t7) = ic_runtime::libm::sincos(x[state::J17]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::J19]);
+    let (t9_, t9) = ic_runtime::libm::sincos(x[state::J21]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[state::J24]);
     let t11 = t10 * t10;
     let t12 = 0.12 + 0.03 * t11 + 0.09 * t10;
     let t13 = 1.0 / t12;
     let t14 = 0.44999999999999996 + 0.15 * t10;
     let t15 = 2.0 - t13 * (t14 * t14);
-    let (t16_, t16) = ic_runtime::libm::sincos(x[22]);
+    let (t16_, t16) = ic_runtime::libm::sincos(x[state::J23]);
     let t17 = t16 * t16;
     let t19 = t16_ * t16_;
     let t21 = t10_ * t10_;
@@ -5894,7 +6050,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t36 = 0.09 * pr186;
     let pr187 = t19 * t22;
     let t37 = 0.09 * pr187;
-    let (t38_, t38) = ic_runtime::libm::sincos(x[21]);
+    let (t38_, t38) = ic_runtime::libm::sincos(x[state::J22]);
     let t39 = 0.06749999999999999 * pr217 + 0.3 * pr188 + 0.06749999999999999 * pr142;
     let t40 = 0.03 + t36 + t37 - t32 * (t39 * t39);
     let pr316 = t16_ * t30;
@@ -6003,7 +6159,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t109 = 0.09 * pr184;
     let pr191 = t9_ * t76;
     let t110 = 0.09 * pr191;
-    let (t111_, t111) = ic_runtime::libm::sincos(x[19]);
+    let (t111_, t111) = ic_runtime::libm::sincos(x[state::J20]);
     let t112 = 0.3 * pr300 + 0.3 * pr351 + -0.09 * pr139 + -0.09 * pr145;
     let t113 = 0.03 + t109 + t110 - t98 * (t112 * t112);
     let t115 = t89 - t9_ * t84;
@@ -6121,7 +6277,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t188 = 0.09 * pr183;
     let pr194 = t8_ * t155;
     let t189 = 0.09 * pr194;
-    let (t190_, t190) = ic_runtime::libm::sincos(x[17]);
+    let (t190_, t190) = ic_runtime::libm::sincos(x[state::J18]);
     let t191 = 0.3 * pr291 + 0.3 * pr384 + -0.09 * pr138 + -0.09 * pr148;
     let t192 = 0.03 + t188 + t189 - t177 * (t191 * t191);
     let t194 = t168 - t8_ * t163;
@@ -6239,7 +6395,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t267 = 0.09 * pr182;
     let pr197 = t7_ * t234;
     let t268 = 0.09 * pr197;
-    let (t269_, t269) = ic_runtime::libm::sincos(x[15]);
+    let (t269_, t269) = ic_runtime::libm::sincos(x[state::J16]);
     let t270 = 0.3 * pr282 + 0.3 * pr417 + -0.09 * pr137 + -0.09 * pr151;
     let t271 = 0.03 + t267 + t268 - t256 * (t270 * t270);
     let t273 = t247 - t7_ * t242;
@@ -6357,7 +6513,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t346 = 0.09 * pr181;
     let pr200 = t6_ * t313;
     let t347 = 0.09 * pr200;
-    let (t348_, t348) = ic_runtime::libm::sincos(x[13]);
+    let (t348_, t348) = ic_runtime::libm::sincos(x[state::J14]);
     let t349 = 0.3 * pr273 + 0.3 * pr450 + -0.09 * pr136 + -0.09 * pr154;
     let t350 = 0.03 + t346 + t347 - t335 * (t349 * t349);
     let t352 = t326 - t6_ * t321;
@@ -6475,7 +6631,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t425 = 0.09 * pr180;
     let pr203 = t5_ * t392;
     let t426 = 0.09 * pr203;
-    let (t427_, t427) = ic_runtime::libm::sincos(x[11]);
+    let (t427_, t427) = ic_runtime::libm::sincos(x[state::J12]);
     let t428 = 0.3 * pr264 + 0.3 * pr483 + -0.09 * pr135 + -0.09 * pr157;
     let t429 = 0.03 + t425 + t426 - t414 * (t428 * t428);
     let t431 = t405 - t5_ * t400;
@@ -6593,7 +6749,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t504 = 0.09 * pr179;
     let pr206 = t4_ * t471;
     let t505 = 0.09 * pr206;
-    let (t506_, t506) = ic_runtime::libm::sincos(x[9]);
+    let (t506_, t506) = ic_runtime::libm::sincos(x[state::J10]);
     let t507 = 0.3 * pr255 + 0.3 * pr516 + -0.09 * pr134 + -0.09 * pr160;
     let t508 = 0.03 + t504 + t505 - t493 * (t507 * t507);
     let t510 = t484 - t4_ * t479;
@@ -6711,7 +6867,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t583 = 0.09 * pr178;
     let pr209 = t3_ * t550;
     let t584 = 0.09 * pr209;
-    let (t585_, t585) = ic_runtime::libm::sincos(x[7]);
+    let (t585_, t585) = ic_runtime::libm::sincos(x[state::J8]);
     let t586 = 0.3 * pr246 + 0.3 * pr549 + -0.09 * pr133 + -0.09 * pr163;
     let t587 = 0.03 + t583 + t584 - t572 * (t586 * t586);
     let t589 = t563 - t3_ * t558;
@@ -6829,7 +6985,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t662 = 0.09 * pr177;
     let pr212 = t2_ * t629;
     let t663 = 0.09 * pr212;
-    let (t664_, t664) = ic_runtime::libm::sincos(x[5]);
+    let (t664_, t664) = ic_runtime::libm::sincos(x[state::J6]);
     let t665 = 0.3 * pr237 + 0.3 * pr582 + -0.09 * pr132 + -0.09 * pr166;
     let t666 = 0.03 + t662 + t663 - t651 * (t665 * t665);
     let t668 = t642 - t2_ * t637;
@@ -6947,7 +7103,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t741 = 0.09 * pr176;
     let pr215 = t1_ * t708;
     let t742 = 0.09 * pr215;
-    let (t743_, t743) = ic_runtime::libm::sincos(x[3]);
+    let (t743_, t743) = ic_runtime::libm::sincos(x[state::J4]);
     let t744 = 0.3 * pr228 + 0.3 * pr615 + -0.09 * pr131 + -0.09 * pr169;
     let t745 = 0.03 + t741 + t742 - t730 * (t744 * t744);
     let t747 = t721 - t1_ * t716;
@@ -7011,7 +7167,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t788 = t780 + t0_ * t787;
     let pr645 = t0_ * t788;
     let t789 = 0.09 * pr645;
-    let (t790_, t790) = ic_runtime::libm::sincos(x[1]);
+    let (t790_, t790) = ic_runtime::libm::sincos(x[state::J2]);
     let t791 = t743 * t781 - pr637;
     let pr627 = t743 * t791;
     let t792 = 0.09 * pr627;
@@ -7087,28 +7243,28 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
             - t790_ * (t790 * t827 - t790_ * t828) + 0.6 * pr653 + -0.6 * pr655
             + -0.09 * t812 * t834);
     let t836 = 1.0 / t835;
-    let pr1 = x[24] * t790_;
-    let t837 = -t0 * pr1 + x[25] * t0_;
+    let pr1 = x[state::J1_DOT] * t790_;
+    let t837 = -t0 * pr1 + x[state::J2_DOT] * t0_;
     let pr128 = t0_ * pr1;
     let t838 = 0.03 * pr128;
-    let pr88 = x[25] * t0;
+    let pr88 = x[state::J2_DOT] * t0;
     let t839 = 0.03 * pr88;
-    let t840 = t838 + t839 + 0.045 * x[25];
-    let pr4 = x[24] * t790;
+    let t840 = t838 + t839 + 0.045 * x[state::J2_DOT];
+    let pr4 = x[state::J1_DOT] * t790;
     let t841 = 0.3 * pr4;
-    let t842 = 0.3 * x[24] + t841;
+    let t842 = 0.3 * x[state::J1_DOT] + t841;
     let pr5 = t0 * t842;
     let t843 = pr5;
-    let t844 = 0.15 * pr4 + 0.15 * x[26] + t843;
-    let t845 = x[26] + pr4;
+    let t844 = 0.15 * pr4 + 0.15 * x[state::J3_DOT] + t843;
+    let t845 = x[state::J3_DOT] + pr4;
     let t846 = -t743_ * t845 + t743 * t837;
     let t847 = 0.15 * pr5;
     let pr126 = t743 * t845;
     let t848 = 0.03 * pr126;
     let pr127 = t743_ * t837;
     let t849 = 0.03 * pr127;
-    let t850 = t847 + t848 + t849 + 0.045 * pr4 + 0.045 * x[26];
-    let t851 = -0.3 * x[25];
+    let t850 = t847 + t848 + t849 + 0.045 * pr4 + 0.045 * x[state::J3_DOT];
+    let t851 = -0.3 * x[state::J2_DOT];
     let t852 = -0.3 * pr128;
     let t853 = -0.3 * pr88;
     let t854 = t851 + t852 + t853;
@@ -7121,10 +7277,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t858 = -t743_ * t854 + t743 * pr2;
     let t859 = -0.15 * pr128;
     let t860 = -0.15 * pr88;
-    let t861 = t855 + t856 + t859 + t860 + -0.15 * x[27];
+    let t861 = t855 + t856 + t859 + t860 + -0.15 * x[state::J4_DOT];
     let t862 = pr128;
     let t863 = pr88;
-    let t864 = x[27] + t862 + t863;
+    let t864 = x[state::J4_DOT] + t862 + t863;
     let t865 = t1 * t846 + t1_ * t864;
     let t866 = -0.15 * pr630;
     let t867 = -0.15 * pr644;
@@ -7132,8 +7288,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t868 = -0.03 * pr125;
     let pr90 = t1 * t864;
     let t869 = 0.03 * pr90;
-    let t870 = t866 + t867 + t868 + t869 + 0.045 * pr128 + 0.045 * pr88 + 0.045 * x[27];
-    let t871 = 0.3 * x[26];
+    let t870 = t866 + t867 + t868 + t869 + 0.045 * pr128 + 0.045 * pr88
+        + 0.045 * x[state::J4_DOT];
+    let t871 = 0.3 * x[state::J3_DOT];
     let t872 = 0.3 * pr126;
     let t873 = 0.3 * pr127;
     let t874 = t841 + t843 + t871 + t872 + t873;
@@ -7144,11 +7301,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t878 = -pr618;
     let pr232 = t1 * t874;
     let t879 = pr232;
-    let t880 = t876 + t877 + 0.15 * x[28] + t878 + t879;
+    let t880 = t876 + t877 + 0.15 * x[state::J5_DOT] + t878 + t879;
     let t881 = t878 + t879;
     let t882 = pr126;
     let t883 = pr127;
-    let t884 = x[28] + t882 + t883;
+    let t884 = x[state::J5_DOT] + t882 + t883;
     let t885 = -t664_ * t884 + t664 * t865;
     let t886 = -0.15 * pr618;
     let t887 = 0.15 * pr232;
@@ -7156,8 +7313,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t888 = 0.03 * pr123;
     let pr124 = t664_ * t865;
     let t889 = 0.03 * pr124;
-    let t890 = t886 + t887 + t888 + t889 + 0.045 * pr126 + 0.045 * pr127 + 0.045 * x[28];
-    let t891 = -0.3 * x[27];
+    let t890 = t886 + t887 + t888 + t889 + 0.045 * pr126 + 0.045 * pr127
+        + 0.045 * x[state::J5_DOT];
+    let t891 = -0.3 * x[state::J4_DOT];
     let t892 = 0.3 * pr125;
     let t893 = -0.3 * pr90;
     let t894 = t852 + t853 + t855 + t856 + t891 + t892 + t893;
@@ -7169,10 +7327,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t898 = -t664_ * t894 + t664 * t875;
     let t899 = 0.15 * pr125;
     let t900 = -0.15 * pr90;
-    let t901 = t895 + t896 + t899 + t900 + -0.15 * x[29];
+    let t901 = t895 + t896 + t899 + t900 + -0.15 * x[state::J6_DOT];
     let t902 = pr90;
     let t903 = -pr125;
-    let t904 = x[29] + t902 + t903;
+    let t904 = x[state::J6_DOT] + t902 + t903;
     let t905 = t2 * t885 + t2_ * t904;
     let t906 = -0.15 * pr596;
     let t907 = -0.15 * pr607;
@@ -7180,8 +7338,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t908 = -0.03 * pr122;
     let pr91 = t2 * t904;
     let t909 = 0.03 * pr91;
-    let t910 = t906 + t907 + t908 + t909 + -0.045 * pr125 + 0.045 * pr90 + 0.045 * x[29];
-    let t911 = 0.3 * x[28];
+    let t910 = t906 + t907 + t908 + t909 + -0.045 * pr125 + 0.045 * pr90
+        + 0.045 * x[state::J6_DOT];
+    let t911 = 0.3 * x[state::J5_DOT];
     let t912 = 0.3 * pr123;
     let t913 = 0.3 * pr124;
     let t914 = t872 + t873 + t878 + t879 + t911 + t912 + t913;
@@ -7192,11 +7351,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t918 = -pr585;
     let pr241 = t2 * t914;
     let t919 = pr241;
-    let t920 = t916 + t917 + 0.15 * x[30] + t918 + t919;
+    let t920 = t916 + t917 + 0.15 * x[state::J7_DOT] + t918 + t919;
     let t921 = t918 + t919;
     let t922 = pr123;
     let t923 = pr124;
-    let t924 = x[30] + t922 + t923;
+    let t924 = x[state::J7_DOT] + t922 + t923;
     let t925 = -t585_ * t924 + t585 * t905;
     let t926 = -0.15 * pr585;
     let t927 = 0.15 * pr241;
@@ -7204,8 +7363,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t928 = 0.03 * pr120;
     let pr121 = t585_ * t905;
     let t929 = 0.03 * pr121;
-    let t930 = t926 + t927 + t928 + t929 + 0.045 * pr123 + 0.045 * pr124 + 0.045 * x[30];
-    let t931 = -0.3 * x[29];
+    let t930 = t926 + t927 + t928 + t929 + 0.045 * pr123 + 0.045 * pr124
+        + 0.045 * x[state::J7_DOT];
+    let t931 = -0.3 * x[state::J6_DOT];
     let t932 = 0.3 * pr122;
     let t933 = -0.3 * pr91;
     let t934 = t892 + t893 + t895 + t896 + t931 + t932 + t933;
@@ -7217,10 +7377,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t938 = -t585_ * t934 + t585 * t915;
     let t939 = 0.15 * pr122;
     let t940 = -0.15 * pr91;
-    let t941 = t935 + t936 + t939 + t940 + -0.15 * x[31];
+    let t941 = t935 + t936 + t939 + t940 + -0.15 * x[state::J8_DOT];
     let t942 = pr91;
     let t943 = -pr122;
-    let t944 = x[31] + t942 + t943;
+    let t944 = x[state::J8_DOT] + t942 + t943;
     let t945 = t3 * t925 + t3_ * t944;
     let t946 = -0.15 * pr563;
     let t947 = -0.15 * pr574;
@@ -7228,8 +7388,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t948 = -0.03 * pr119;
     let pr92 = t3 * t944;
     let t949 = 0.03 * pr92;
-    let t950 = t946 + t947 + t948 + t949 + -0.045 * pr122 + 0.045 * pr91 + 0.045 * x[31];
-    let t951 = 0.3 * x[30];
+    let t950 = t946 + t947 + t948 + t949 + -0.045 * pr122 + 0.045 * pr91
+        + 0.045 * x[state::J8_DOT];
+    let t951 = 0.3 * x[state::J7_DOT];
     let t952 = 0.3 * pr120;
     let t953 = 0.3 * pr121;
     let t954 = t912 + t913 + t918 + t919 + t951 + t952 + t953;
@@ -7240,11 +7401,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t958 = -pr552;
     let pr250 = t3 * t954;
     let t959 = pr250;
-    let t960 = t956 + t957 + 0.15 * x[32] + t958 + t959;
+    let t960 = t956 + t957 + 0.15 * x[state::J9_DOT] + t958 + t959;
     let t961 = t958 + t959;
     let t962 = pr120;
     let t963 = pr121;
-    let t964 = x[32] + t962 + t963;
+    let t964 = x[state::J9_DOT] + t962 + t963;
     let t965 = -t506_ * t964 + t506 * t945;
     let t966 = -0.15 * pr552;
     let t967 = 0.15 * pr250;
@@ -7252,8 +7413,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t968 = 0.03 * pr117;
     let pr118 = t506_ * t945;
     let t969 = 0.03 * pr118;
-    let t970 = t966 + t967 + t968 + t969 + 0.045 * pr120 + 0.045 * pr121 + 0.045 * x[32];
-    let t971 = -0.3 * x[31];
+    let t970 = t966 + t967 + t968 + t969 + 0.045 * pr120 + 0.045 * pr121
+        + 0.045 * x[state::J9_DOT];
+    let t971 = -0.3 * x[state::J8_DOT];
     let t972 = 0.3 * pr119;
     let t973 = -0.3 * pr92;
     let t974 = t932 + t933 + t935 + t936 + t971 + t972 + t973;
@@ -7265,10 +7427,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t978 = -t506_ * t974 + t506 * t955;
     let t979 = 0.15 * pr119;
     let t980 = -0.15 * pr92;
-    let t981 = t975 + t976 + t979 + t980 + -0.15 * x[33];
+    let t981 = t975 + t976 + t979 + t980 + -0.15 * x[state::J10_DOT];
     let t982 = pr92;
     let t983 = -pr119;
-    let t984 = x[33] + t982 + t983;
+    let t984 = x[state::J10_DOT] + t982 + t983;
     let t985 = t4 * t965 + t4_ * t984;
     let t986 = -0.15 * pr530;
     let t987 = -0.15 * pr541;
@@ -7276,8 +7438,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t988 = -0.03 * pr116;
     let pr93 = t4 * t984;
     let t989 = 0.03 * pr93;
-    let t990 = t986 + t987 + t988 + t989 + -0.045 * pr119 + 0.045 * pr92 + 0.045 * x[33];
-    let t991 = 0.3 * x[32];
+    let t990 = t986 + t987 + t988 + t989 + -0.045 * pr119 + 0.045 * pr92
+        + 0.045 * x[state::J10_DOT];
+    let t991 = 0.3 * x[state::J9_DOT];
     let t992 = 0.3 * pr117;
     let t993 = 0.3 * pr118;
     let t994 = t952 + t953 + t958 + t959 + t991 + t992 + t993;
@@ -7288,11 +7451,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t998 = -pr519;
     let pr259 = t4 * t994;
     let t999 = pr259;
-    let t1000 = t996 + t997 + 0.15 * x[34] + t998 + t999;
+    let t1000 = t996 + t997 + 0.15 * x[state::J11_DOT] + t998 + t999;
     let t1001 = t998 + t999;
     let t1002 = pr117;
     let t1003 = pr118;
-    let t1004 = x[34] + t1002 + t1003;
+    let t1004 = x[state::J11_DOT] + t1002 + t1003;
     let t1005 = -t427_ * t1004 + t427 * t985;
     let t1006 = -0.15 * pr519;
     let t1007 = 0.15 * pr259;
@@ -7301,8 +7464,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr115 = t427_ * t985;
     let t1009 = 0.03 * pr115;
     let t1010 = t1006 + t1007 + t1008 + t1009 + 0.045 * pr117 + 0.045 * pr118
-        + 0.045 * x[34];
-    let t1011 = -0.3 * x[33];
+        + 0.045 * x[state::J11_DOT];
+    let t1011 = -0.3 * x[state::J10_DOT];
     let t1012 = 0.3 * pr116;
     let t1013 = -0.3 * pr93;
     let t1014 = t972 + t973 + t975 + t976 + t1011 + t1012 + t1013;
@@ -7314,10 +7477,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1018 = -t427_ * t1014 + t427 * t995;
     let t1019 = 0.15 * pr116;
     let t1020 = -0.15 * pr93;
-    let t1021 = t1015 + t1016 + t1019 + t1020 + -0.15 * x[35];
+    let t1021 = t1015 + t1016 + t1019 + t1020 + -0.15 * x[state::J12_DOT];
     let t1022 = pr93;
     let t1023 = -pr116;
-    let t1024 = x[35] + t1022 + t1023;
+    let t1024 = x[state::J12_DOT] + t1022 + t1023;
     let t1025 = t5 * t1005 + t5_ * t1024;
     let t1026 = -0.15 * pr497;
     let t1027 = -0.15 * pr508;
@@ -7326,8 +7489,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr94 = t5 * t1024;
     let t1029 = 0.03 * pr94;
     let t1030 = t1026 + t1027 + t1028 + t1029 + -0.045 * pr116 + 0.045 * pr93
-        + 0.045 * x[35];
-    let t1031 = 0.3 * x[34];
+        + 0.045 * x[state::J12_DOT];
+    let t1031 = 0.3 * x[state::J11_DOT];
     let t1032 = 0.3 * pr114;
     let t1033 = 0.3 * pr115;
     let t1034 = t992 + t993 + t998 + t999 + t1031 + t1032 + t1033;
@@ -7338,11 +7501,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1038 = -pr486;
     let pr268 = t5 * t1034;
     let t1039 = pr268;
-    let t1040 = t1036 + t1037 + 0.15 * x[36] + t1038 + t1039;
+    let t1040 = t1036 + t1037 + 0.15 * x[state::J13_DOT] + t1038 + t1039;
     let t1041 = t1038 + t1039;
     let t1042 = pr114;
     let t1043 = pr115;
-    let t1044 = x[36] + t1042 + t1043;
+    let t1044 = x[state::J13_DOT] + t1042 + t1043;
     let t1045 = -t348_ * t1044 + t348 * t1025;
     let t1046 = -0.15 * pr486;
     let t1047 = 0.15 * pr268;
@@ -7351,8 +7514,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr112 = t348_ * t1025;
     let t1049 = 0.03 * pr112;
     let t1050 = t1046 + t1047 + t1048 + t1049 + 0.045 * pr114 + 0.045 * pr115
-        + 0.045 * x[36];
-    let t1051 = -0.3 * x[35];
+        + 0.045 * x[state::J13_DOT];
+    let t1051 = -0.3 * x[state::J12_DOT];
     let t1052 = 0.3 * pr113;
     let t1053 = -0.3 * pr94;
     let t1054 = t1012 + t1013 + t1015 + t1016 + t1051 + t1052 + t1053;
@@ -7364,10 +7527,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1058 = -t348_ * t1054 + t348 * t1035;
     let t1059 = 0.15 * pr113;
     let t1060 = -0.15 * pr94;
-    let t1061 = t1055 + t1056 + t1059 + t1060 + -0.15 * x[37];
+    let t1061 = t1055 + t1056 + t1059 + t1060 + -0.15 * x[state::J14_DOT];
     let t1062 = pr94;
     let t1063 = -pr113;
-    let t1064 = x[37] + t1062 + t1063;
+    let t1064 = x[state::J14_DOT] + t1062 + t1063;
     let t1065 = t6 * t1045 + t6_ * t1064;
     let t1066 = -0.15 * pr464;
     let t1067 = -0.15 * pr475;
@@ -7376,8 +7539,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr95 = t6 * t1064;
     let t1069 = 0.03 * pr95;
     let t1070 = t1066 + t1067 + t1068 + t1069 + -0.045 * pr113 + 0.045 * pr94
-        + 0.045 * x[37];
-    let t1071 = 0.3 * x[36];
+        + 0.045 * x[state::J14_DOT];
+    let t1071 = 0.3 * x[state::J13_DOT];
     let t1072 = 0.3 * pr111;
     let t1073 = 0.3 * pr112;
     let t1074 = t1032 + t1033 + t1038 + t1039 + t1071 + t1072 + t1073;
@@ -7388,11 +7551,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1078 = -pr453;
     let pr277 = t6 * t1074;
     let t1079 = pr277;
-    let t1080 = t1076 + t1077 + 0.15 * x[38] + t1078 + t1079;
+    let t1080 = t1076 + t1077 + 0.15 * x[state::J15_DOT] + t1078 + t1079;
     let t1081 = t1078 + t1079;
     let t1082 = pr111;
     let t1083 = pr112;
-    let t1084 = x[38] + t1082 + t1083;
+    let t1084 = x[state::J15_DOT] + t1082 + t1083;
     let t1085 = -t269_ * t1084 + t269 * t1065;
     let t1086 = -0.15 * pr453;
     let t1087 = 0.15 * pr277;
@@ -7401,8 +7564,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr109 = t269_ * t1065;
     let t1089 = 0.03 * pr109;
     let t1090 = t1086 + t1087 + t1088 + t1089 + 0.045 * pr111 + 0.045 * pr112
-        + 0.045 * x[38];
-    let t1091 = -0.3 * x[37];
+        + 0.045 * x[state::J15_DOT];
+    let t1091 = -0.3 * x[state::J14_DOT];
     let t1092 = 0.3 * pr110;
     let t1093 = -0.3 * pr95;
     let t1094 = t1052 + t1053 + t1055 + t1056 + t1091 + t1092 + t1093;
@@ -7414,10 +7577,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1098 = -t269_ * t1094 + t269 * t1075;
     let t1099 = 0.15 * pr110;
     let t1100 = -0.15 * pr95;
-    let t1101 = t1095 + t1096 + t1099 + t1100 + -0.15 * x[39];
+    let t1101 = t1095 + t1096 + t1099 + t1100 + -0.15 * x[state::J16_DOT];
     let t1102 = pr95;
     let t1103 = -pr110;
-    let t1104 = x[39] + t1102 + t1103;
+    let t1104 = x[state::J16_DOT] + t1102 + t1103;
     let t1105 = t7 * t1085 + t7_ * t1104;
     let t1106 = -0.15 * pr431;
     let t1107 = -0.15 * pr442;
@@ -7426,8 +7589,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr96 = t7 * t1104;
     let t1109 = 0.03 * pr96;
     let t1110 = t1106 + t1107 + t1108 + t1109 + -0.045 * pr110 + 0.045 * pr95
-        + 0.045 * x[39];
-    let t1111 = 0.3 * x[38];
+        + 0.045 * x[state::J16_DOT];
+    let t1111 = 0.3 * x[state::J15_DOT];
     let t1112 = 0.3 * pr108;
     let t1113 = 0.3 * pr109;
     let t1114 = t1072 + t1073 + t1078 + t1079 + t1111 + t1112 + t1113;
@@ -7438,11 +7601,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1118 = -pr420;
     let pr286 = t7 * t1114;
     let t1119 = pr286;
-    let t1120 = t1116 + t1117 + 0.15 * x[40] + t1118 + t1119;
+    let t1120 = t1116 + t1117 + 0.15 * x[state::J17_DOT] + t1118 + t1119;
     let t1121 = t1118 + t1119;
     let t1122 = pr108;
     let t1123 = pr109;
-    let t1124 = x[40] + t1122 + t1123;
+    let t1124 = x[state::J17_DOT] + t1122 + t1123;
     let t1125 = -t190_ * t1124 + t190 * t1105;
     let t1126 = -0.15 * pr420;
     let t1127 = 0.15 * pr286;
@@ -7451,8 +7614,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr106 = t190_ * t1105;
     let t1129 = 0.03 * pr106;
     let t1130 = t1126 + t1127 + t1128 + t1129 + 0.045 * pr108 + 0.045 * pr109
-        + 0.045 * x[40];
-    let t1131 = -0.3 * x[39];
+        + 0.045 * x[state::J17_DOT];
+    let t1131 = -0.3 * x[state::J16_DOT];
     let t1132 = 0.3 * pr107;
     let t1133 = -0.3 * pr96;
     let t1134 = t1092 + t1093 + t1095 + t1096 + t1131 + t1132 + t1133;
@@ -7464,10 +7627,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1138 = -t190_ * t1134 + t190 * t1115;
     let t1139 = 0.15 * pr107;
     let t1140 = -0.15 * pr96;
-    let t1141 = t1135 + t1136 + t1139 + t1140 + -0.15 * x[41];
+    let t1141 = t1135 + t1136 + t1139 + t1140 + -0.15 * x[state::J18_DOT];
     let t1142 = pr96;
     let t1143 = -pr107;
-    let t1144 = x[41] + t1142 + t1143;
+    let t1144 = x[state::J18_DOT] + t1142 + t1143;
     let t1145 = t8 * t1125 + t8_ * t1144;
     let t1146 = -0.15 * pr398;
     let t1147 = -0.15 * pr409;
@@ -7476,8 +7639,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr97 = t8 * t1144;
     let t1149 = 0.03 * pr97;
     let t1150 = t1146 + t1147 + t1148 + t1149 + -0.045 * pr107 + 0.045 * pr96
-        + 0.045 * x[41];
-    let t1151 = 0.3 * x[40];
+        + 0.045 * x[state::J18_DOT];
+    let t1151 = 0.3 * x[state::J17_DOT];
     let t1152 = 0.3 * pr105;
     let t1153 = 0.3 * pr106;
     let t1154 = t1112 + t1113 + t1118 + t1119 + t1151 + t1152 + t1153;
@@ -7488,11 +7651,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1158 = -pr387;
     let pr295 = t8 * t1154;
     let t1159 = pr295;
-    let t1160 = t1156 + t1157 + 0.15 * x[42] + t1158 + t1159;
+    let t1160 = t1156 + t1157 + 0.15 * x[state::J19_DOT] + t1158 + t1159;
     let t1161 = t1158 + t1159;
     let t1162 = pr105;
     let t1163 = pr106;
-    let t1164 = x[42] + t1162 + t1163;
+    let t1164 = x[state::J19_DOT] + t1162 + t1163;
     let t1165 = -t111_ * t1164 + t111 * t1145;
     let t1166 = -0.15 * pr387;
     let t1167 = 0.15 * pr295;
@@ -7501,8 +7664,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr103 = t111_ * t1145;
     let t1169 = 0.03 * pr103;
     let t1170 = t1166 + t1167 + t1168 + t1169 + 0.045 * pr105 + 0.045 * pr106
-        + 0.045 * x[42];
-    let t1171 = -0.3 * x[41];
+        + 0.045 * x[state::J19_DOT];
+    let t1171 = -0.3 * x[state::J18_DOT];
     let t1172 = 0.3 * pr104;
     let t1173 = -0.3 * pr97;
     let t1174 = t1132 + t1133 + t1135 + t1136 + t1171 + t1172 + t1173;
@@ -7514,10 +7677,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1178 = -t111_ * t1174 + t111 * t1155;
     let t1179 = 0.15 * pr104;
     let t1180 = -0.15 * pr97;
-    let t1181 = t1175 + t1176 + t1179 + t1180 + -0.15 * x[43];
+    let t1181 = t1175 + t1176 + t1179 + t1180 + -0.15 * x[state::J20_DOT];
     let t1182 = pr97;
     let t1183 = -pr104;
-    let t1184 = x[43] + t1182 + t1183;
+    let t1184 = x[state::J20_DOT] + t1182 + t1183;
     let t1185 = t9 * t1165 + t9_ * t1184;
     let t1186 = -0.15 * pr365;
     let t1187 = -0.15 * pr376;
@@ -7526,8 +7689,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr98 = t9 * t1184;
     let t1189 = 0.03 * pr98;
     let t1190 = t1186 + t1187 + t1188 + t1189 + -0.045 * pr104 + 0.045 * pr97
-        + 0.045 * x[43];
-    let t1191 = 0.3 * x[42];
+        + 0.045 * x[state::J20_DOT];
+    let t1191 = 0.3 * x[state::J19_DOT];
     let t1192 = 0.3 * pr102;
     let t1193 = 0.3 * pr103;
     let t1194 = t1152 + t1153 + t1158 + t1159 + t1191 + t1192 + t1193;
@@ -7538,11 +7701,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1198 = -pr354;
     let pr304 = t9 * t1194;
     let t1199 = pr304;
-    let t1200 = t1196 + t1197 + 0.15 * x[44] + t1198 + t1199;
+    let t1200 = t1196 + t1197 + 0.15 * x[state::J21_DOT] + t1198 + t1199;
     let t1201 = t1198 + t1199;
     let t1202 = pr102;
     let t1203 = pr103;
-    let t1204 = x[44] + t1202 + t1203;
+    let t1204 = x[state::J21_DOT] + t1202 + t1203;
     let t1205 = -t38_ * t1204 + t38 * t1185;
     let t1206 = -0.15 * pr354;
     let t1207 = 0.15 * pr304;
@@ -7551,9 +7714,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr100 = t38_ * t1185;
     let t1209 = 0.03 * pr100;
     let t1210 = t1206 + t1207 + t1208 + t1209 + 0.045 * pr102 + 0.045 * pr103
-        + 0.045 * x[44];
+        + 0.045 * x[state::J21_DOT];
     let t1211 = t1205 * t1210;
-    let t1212 = -0.3 * x[43];
+    let t1212 = -0.3 * x[state::J20_DOT];
     let t1213 = 0.3 * pr101;
     let t1214 = -0.3 * pr98;
     let t1215 = t1172 + t1173 + t1175 + t1176 + t1212 + t1213 + t1214;
@@ -7564,24 +7727,24 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1219 = pr332;
     let pr343 = t38_ * t1195;
     let t1220 = pr343;
-    let t1221 = t1217 + t1218 + -0.15 * x[45] + t1219 + t1220;
+    let t1221 = t1217 + t1218 + -0.15 * x[state::J22_DOT] + t1219 + t1220;
     let t1222 = t1216 * t1221;
     let t1223 = t1219 + t1220;
     let t1224 = -t1216 * t1223;
     let t1225 = pr99;
     let t1226 = pr100;
-    let t1227 = x[46] + t1225 + t1226;
+    let t1227 = x[state::J23_DOT] + t1225 + t1226;
     let t1228 = pr98;
     let t1229 = -pr101;
-    let t1230 = x[45] + t1228 + t1229;
+    let t1230 = x[state::J22_DOT] + t1228 + t1229;
     let t1231 = t16 * t1205 + t16_ * t1230;
     let t1232 = -t10_ * t1227 + t10 * t1231;
     let t1233 = 0.3 * pr99;
     let t1234 = 0.3 * pr100;
-    let t1235 = 0.3 * x[46];
+    let t1235 = 0.3 * x[state::J23_DOT];
     let pr317 = t16_ * t1216;
     let t1236 = -pr317;
-    let t1237 = 0.3 * x[44];
+    let t1237 = 0.3 * x[state::J21_DOT];
     let t1238 = t1192 + t1193 + t1198 + t1199 + t1233 + t1234 + t1237;
     let pr311 = t16 * t1238;
     let t1239 = pr311;
@@ -7592,37 +7755,37 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1241 = -pr141;
     let pr140 = t16 * t1230;
     let t1242 = pr140;
-    let t1243 = x[47] + t1241 + t1242;
-    let t1244 = -0.3 * x[45];
+    let t1243 = x[state::J24_DOT] + t1241 + t1242;
+    let t1244 = -0.3 * x[state::J22_DOT];
     let t1245 = t1213 + t1214 + t1219 + t1220 + t1244 + 0.3 * pr141 + -0.3 * pr140;
     let t1246 = t16 * t1216 + t16_ * t1238;
     let t1247 = -t10_ * t1245 + t10 * t1246;
     let t1248 = -0.15 * pr317;
     let t1249 = 0.15 * pr311;
     let t1250 = t1248 + t1249 + 0.03 * pr185 + 0.03 * t10_ * t1231 + 0.045 * pr99
-        + 0.045 * pr100 + 0.045 * x[46];
+        + 0.045 * pr100 + 0.045 * x[state::J23_DOT];
     let t1251 = 0.15 * pr141;
     let t1252 = -0.15 * pr140;
     let pr307 = t10 * t1245;
     let t1253 = pr307;
     let pr321 = t10_ * t1246;
     let t1254 = pr321;
-    let t1255 = t1251 + t1252 + -0.15 * x[47] + t1253 + t1254;
+    let t1255 = t1251 + t1252 + -0.15 * x[state::J24_DOT] + t1253 + t1254;
     let t1256 = t1253 + t1254;
-    let pr218 = x[47] * t1247;
+    let pr218 = x[state::J24_DOT] * t1247;
     let pr658 = t1232 * t1250;
     let pr661 = t1247 * t1255;
     let pr662 = t1247 * t1256;
-    let t1257 = -5.0 * u[23] + t1232 * t1240 - t1243 * t1247 + 0.25 * pr218
+    let t1257 = -5.0 * u[input::TAU_J24] + t1232 * t1240 - t1243 * t1247 + 0.25 * pr218
         + -5.0 * pr658 + -5.0 * pr661 + 5.0 * pr662;
     let pr308 = t10 * t1257;
     let t1258 = -0.3 * pr308;
     let t1259 = pr185 + t10_ * t1231;
-    let t1260 = -x[47] * t1256 + t1243 * t1255 - t1240 * t1259;
+    let t1260 = -x[state::J24_DOT] * t1256 + t1243 * t1255 - t1240 * t1259;
     let pr322 = t10_ * t1260;
     let t1261 = 0.3 * pr322;
     let t1262 = t1236 + t1239;
-    let pr129 = x[46] * t1262;
+    let pr129 = x[state::J23_DOT] * t1262;
     let pr664 = pr0 * pr129;
     let t1263 = 0.22499999999999998 * pr664;
     let t1264 = -0.15 * pr332;
@@ -7630,13 +7793,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1266 = -0.03 * pr141;
     let t1267 = 0.03 * pr140;
     let t1268 = t1264 + t1265 + t1266 + t1267 + -0.045 * pr101 + 0.045 * pr98
-        + 0.045 * x[45];
+        + 0.045 * x[state::J22_DOT];
     let t1269 = 0.15 * pr99;
     let t1270 = 0.15 * pr100;
-    let t1271 = t1236 + t1239 + t1269 + t1270 + 0.15 * x[46];
-    let t1272 = t1266 + t1267 + 0.03 * x[47] + -0.15 * pr307 + -0.15 * pr321;
+    let t1271 = t1236 + t1239 + t1269 + t1270 + 0.15 * x[state::J23_DOT];
+    let t1272 = t1266 + t1267 + 0.03 * x[state::J24_DOT] + -0.15 * pr307 + -0.15 * pr321;
     let t1273 = t1233 + t1234 + t1235 + t1236 + t1239;
-    let pr175 = x[47] * t1232;
+    let pr175 = x[state::J24_DOT] * t1232;
     let t1274 = 0.03 * pr175 + t1232 * t1272 + t1240 * t1247 - t1247 * t1273;
     let t1275 = t1243 * t1250 - t1259 * t1272 + t1255 * t1273 - t1240 * t1256;
     let pr663 = t1247 * t1259;
@@ -7644,18 +7807,18 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1276 = -1.0
         * (0.045 * pr175 + t1231 * t1268 + t1246 * t1271 - t1246 * t1262 + t10 * t1274
             - t10_ * t1275 + 0.3 * pr663 + -0.3 * pr659);
-    let t1277 = u[22] + t1276;
+    let t1277 = u[input::TAU_J23] + t1276;
     let t1278 = t1241 + t1242;
-    let t1279 = t1208 + t1209 + t1248 + t1249 + 0.03 * x[46];
+    let t1279 = t1208 + t1209 + t1248 + t1249 + 0.03 * x[state::J23_DOT];
     let t1280 = t1213 + t1214 + t1219 + t1220 + t1244 + t1251 + t1252;
     let t1281 = t1213 + t1214 + t1219 + t1220 + t1244;
-    let pr174 = x[46] * t1278;
-    let pr173 = x[46] * t1246;
+    let pr174 = x[state::J23_DOT] * t1278;
+    let pr173 = x[state::J23_DOT] * t1246;
     let t1282 = t13 * t26 * t1277
         + (t1278 * t1279 - t1227 * t1268 + t1262 * t1280 - t1271 * t1281 + t10_ * t1274
             + t10 * t1275 + t27 * pr174 - t33 * pr173);
-    let pr87 = x[46] * t1231;
-    let t1283 = u[23] + t1258 + t1261 + t1263 - t1231 * t1279 + t1246 * t1281
+    let pr87 = x[state::J23_DOT] * t1231;
+    let t1283 = u[input::TAU_J24] + t1258 + t1261 + t1263 - t1231 * t1279 + t1246 * t1281
         - t1246 * t1280 - t25 * pr87;
     let pr657 = t1231 * t1271;
     let pr660 = t1246 * t1278;
@@ -7663,8 +7826,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1284 = -1.0
         * (t1258 + t1261 + t1263 + t16_ * t1282 + t16 * t1283 + -0.3 * pr657
             + 0.3 * pr660 + 0.3 * pr324);
-    let t1285 = u[21] + t1211 + t1222 + t1224 + t1284;
-    let t1286 = t1188 + t1189 + t1264 + t1265 + 0.03 * x[45];
+    let t1285 = u[input::TAU_J22] + t1211 + t1222 + t1224 + t1284;
+    let t1286 = t1188 + t1189 + t1264 + t1265 + 0.03 * x[state::J22_DOT];
     let t1287 = t1192 + t1193 + t1198 + t1199 + t1237 + t1269 + t1270;
     let t1288 = t1192 + t1193 + t1198 + t1199 + t1237;
     let t1289 = t1278 * t1280 - t1227 * t1271 + t10_ * t1257 + t10 * t1260
@@ -7675,13 +7838,14 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1291 = t1225 + t1226;
     let pr318 = t16_ * t1289;
     let pr312 = t16 * t1290;
-    let pr26 = x[45] * t1205;
-    let pr86 = x[45] * t1291;
-    let pr84 = x[45] * t1216;
-    let pr85 = x[45] * t1223;
+    let pr26 = x[state::J22_DOT] * t1205;
+    let pr86 = x[state::J22_DOT] * t1291;
+    let pr84 = x[state::J22_DOT] * t1216;
+    let pr85 = x[state::J22_DOT] * t1223;
     let t1292 = t32 * t39 * t1285
-        + (u[22] + t1205 * t1286 + t1216 * t1287 - t1216 * t1288 + 0.3 * pr318
-            + 0.3 * pr312 + t40 * pr26 - t43 * pr86 + t59 * pr84 - t60 * pr85);
+        + (u[input::TAU_J23] + t1205 * t1286 + t1216 * t1287 - t1216 * t1288
+            + 0.3 * pr318 + 0.3 * pr312 + t40 * pr26 - t43 * pr86 + t59 * pr84
+            - t60 * pr85);
     let t1293 = t32 * t42 * t1285
         + (t1210 * t1230 - t1286 * t1291 + t1221 * t1288 - t1223 * t1287 + t16 * t1282
             - t16_ * t1283 + t43 * pr26 - t45 * pr86 + t62 * pr84 - t63 * pr85);
@@ -7691,15 +7855,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1295 = -1.0
         * (t1185 * t1190 + t1195 * t1200 - t1195 * t1201 + t38 * t1292 - t38_ * t1293
             + 0.3 * t32 * pr325 + 0.3 * t1294);
-    let t1296 = u[20] + t1295;
+    let t1296 = u[input::TAU_J21] + t1295;
     let t1297 = t1228 + t1229;
-    let t1298 = t1168 + t1169 + t1206 + t1207 + 0.03 * x[44];
+    let t1298 = t1168 + t1169 + t1206 + t1207 + 0.03 * x[state::J21_DOT];
     let t1299 = t1172 + t1173 + t1175 + t1176 + t1212 + t1217 + t1218;
     let t1300 = t1172 + t1173 + t1175 + t1176 + t1212;
-    let pr25 = x[44] * t1185;
-    let pr83 = x[44] * t1297;
-    let pr81 = x[44] * t1195;
-    let pr82 = x[44] * t1201;
+    let pr25 = x[state::J21_DOT] * t1185;
+    let pr83 = x[state::J21_DOT] * t1297;
+    let pr81 = x[state::J21_DOT] * t1195;
+    let pr82 = x[state::J21_DOT] * t1201;
     let t1301 = t51 * t87 * t1296
         + (t1297 * t1298 - t1190 * t1204 + t1201 * t1299 - t1200 * t1300 + t38_ * t1292
             + t38 * t1293 - t88 * pr25 + t90 * pr83 - t102 * pr81 + t103 * pr82);
@@ -7712,16 +7876,17 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr333 = t38 * t1302;
     let pr344 = t38_ * t1303;
     let t1304 = t51 * t83 * t1296
-        + (u[21] - t1185 * t1298 + t1195 * t1300 - t1195 * t1299 + -0.3 * pr333
-            + 0.3 * pr344 - t84 * pr25 + t88 * pr83 - t99 * pr81 + t100 * pr82);
+        + (u[input::TAU_J22] - t1185 * t1298 + t1195 * t1300 - t1195 * t1299
+            + -0.3 * pr333 + 0.3 * pr344 - t84 * pr25 + t88 * pr83 - t99 * pr81
+            + t100 * pr82);
     let t1305 = pr333 + t1185 * t1200 - t1195 * t1297 - pr344 - t94 * pr25 + t95 * pr83
         - t105 * pr81 + t106 * pr82;
     let pr357 = t93 * t1296;
     let t1306 = -1.0
         * (-t1165 * t1170 + t1177 * t1178 - t1178 * t1181 + t9_ * t1301 + t9 * t1304
             + -0.3 * t51 * pr357 + -0.3 * t1305);
-    let t1307 = u[19] + t1306;
-    let t1308 = t1148 + t1149 + t1186 + t1187 + 0.03 * x[43];
+    let t1307 = u[input::TAU_J20] + t1306;
+    let t1308 = t1148 + t1149 + t1186 + t1187 + 0.03 * x[state::J20_DOT];
     let t1309 = t1152 + t1153 + t1158 + t1159 + t1191 + t1196 + t1197;
     let t1310 = t1152 + t1153 + t1158 + t1159 + t1191;
     let t1311 = t51 * t65 * t1296
@@ -7733,13 +7898,14 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1313 = t1202 + t1203;
     let pr355 = t9_ * t1311;
     let pr305 = t9 * t1312;
-    let pr24 = x[43] * t1165;
-    let pr80 = x[43] * t1313;
-    let pr79 = x[43] * t1178;
-    let pr78 = x[43] * t1177;
+    let pr24 = x[state::J20_DOT] * t1165;
+    let pr80 = x[state::J20_DOT] * t1313;
+    let pr79 = x[state::J20_DOT] * t1178;
+    let pr78 = x[state::J20_DOT] * t1177;
     let t1314 = t98 * t112 * t1307
-        + (u[20] + t1165 * t1308 + t1178 * t1309 - t1178 * t1310 + 0.3 * pr355
-            + 0.3 * pr305 + t113 * pr24 - t118 * pr80 + t138 * pr79 - t139 * pr78);
+        + (u[input::TAU_J21] + t1165 * t1308 + t1178 * t1309 - t1178 * t1310
+            + 0.3 * pr355 + 0.3 * pr305 + t113 * pr24 - t118 * pr80 + t138 * pr79
+            - t139 * pr78);
     let t1315 = t98 * t117 * t1307
         + (t1170 * t1184 - t1308 * t1313 + t1181 * t1310 - t1177 * t1309 + t9 * t1301
             - t9_ * t1304 + t118 * pr24 - t120 * pr80 + t141 * pr79 - t142 * pr78);
@@ -7749,15 +7915,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1317 = -1.0
         * (t1145 * t1150 + t1155 * t1160 - t1155 * t1161 + t111 * t1314 - t111_ * t1315
             + 0.3 * t98 * pr358 + 0.3 * t1316);
-    let t1318 = u[18] + t1317;
+    let t1318 = u[input::TAU_J19] + t1317;
     let t1319 = t1182 + t1183;
-    let t1320 = t1128 + t1129 + t1166 + t1167 + 0.03 * x[42];
+    let t1320 = t1128 + t1129 + t1166 + t1167 + 0.03 * x[state::J19_DOT];
     let t1321 = t1132 + t1133 + t1135 + t1136 + t1171 + t1179 + t1180;
     let t1322 = t1132 + t1133 + t1135 + t1136 + t1171;
-    let pr23 = x[42] * t1145;
-    let pr77 = x[42] * t1319;
-    let pr75 = x[42] * t1155;
-    let pr76 = x[42] * t1161;
+    let pr23 = x[state::J19_DOT] * t1145;
+    let pr77 = x[state::J19_DOT] * t1319;
+    let pr75 = x[state::J19_DOT] * t1155;
+    let pr76 = x[state::J19_DOT] * t1161;
     let t1323 = t126 * t166 * t1318
         + (t1319 * t1320 - t1150 * t1164 + t1161 * t1321 - t1160 * t1322 + t111_ * t1314
             + t111 * t1315 - t167 * pr23 + t169 * pr77 - t181 * pr75 + t182 * pr76);
@@ -7770,16 +7936,17 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr366 = t111 * t1324;
     let pr377 = t111_ * t1325;
     let t1326 = t126 * t162 * t1318
-        + (u[19] - t1145 * t1320 + t1155 * t1322 - t1155 * t1321 + -0.3 * pr366
-            + 0.3 * pr377 - t163 * pr23 + t167 * pr77 - t178 * pr75 + t179 * pr76);
+        + (u[input::TAU_J20] - t1145 * t1320 + t1155 * t1322 - t1155 * t1321
+            + -0.3 * pr366 + 0.3 * pr377 - t163 * pr23 + t167 * pr77 - t178 * pr75
+            + t179 * pr76);
     let t1327 = pr366 + t1145 * t1160 - t1155 * t1319 - pr377 - t173 * pr23 + t174 * pr77
         - t184 * pr75 + t185 * pr76;
     let pr390 = t172 * t1318;
     let t1328 = -1.0
         * (-t1125 * t1130 + t1137 * t1138 - t1138 * t1141 + t8_ * t1323 + t8 * t1326
             + -0.3 * t126 * pr390 + -0.3 * t1327);
-    let t1329 = u[17] + t1328;
-    let t1330 = t1108 + t1109 + t1146 + t1147 + 0.03 * x[41];
+    let t1329 = u[input::TAU_J18] + t1328;
+    let t1330 = t1108 + t1109 + t1146 + t1147 + 0.03 * x[state::J18_DOT];
     let t1331 = t1112 + t1113 + t1118 + t1119 + t1151 + t1156 + t1157;
     let t1332 = t1112 + t1113 + t1118 + t1119 + t1151;
     let t1333 = t126 * t144 * t1318
@@ -7791,13 +7958,14 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1335 = t1162 + t1163;
     let pr388 = t8_ * t1333;
     let pr296 = t8 * t1334;
-    let pr22 = x[41] * t1125;
-    let pr74 = x[41] * t1335;
-    let pr73 = x[41] * t1138;
-    let pr72 = x[41] * t1137;
+    let pr22 = x[state::J18_DOT] * t1125;
+    let pr74 = x[state::J18_DOT] * t1335;
+    let pr73 = x[state::J18_DOT] * t1138;
+    let pr72 = x[state::J18_DOT] * t1137;
     let t1336 = t177 * t191 * t1329
-        + (u[18] + t1125 * t1330 + t1138 * t1331 - t1138 * t1332 + 0.3 * pr388
-            + 0.3 * pr296 + t192 * pr22 - t197 * pr74 + t217 * pr73 - t218 * pr72);
+        + (u[input::TAU_J19] + t1125 * t1330 + t1138 * t1331 - t1138 * t1332
+            + 0.3 * pr388 + 0.3 * pr296 + t192 * pr22 - t197 * pr74 + t217 * pr73
+            - t218 * pr72);
     let t1337 = t177 * t196 * t1329
         + (t1130 * t1144 - t1330 * t1335 + t1141 * t1332 - t1137 * t1331 + t8 * t1323
             - t8_ * t1326 + t197 * pr22 - t199 * pr74 + t220 * pr73 - t221 * pr72);
@@ -7807,15 +7975,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1339 = -1.0
         * (t1105 * t1110 + t1115 * t1120 - t1115 * t1121 + t190 * t1336 - t190_ * t1337
             + 0.3 * t177 * pr391 + 0.3 * t1338);
-    let t1340 = u[16] + t1339;
+    let t1340 = u[input::TAU_J17] + t1339;
     let t1341 = t1142 + t1143;
-    let t1342 = t1088 + t1089 + t1126 + t1127 + 0.03 * x[40];
+    let t1342 = t1088 + t1089 + t1126 + t1127 + 0.03 * x[state::J17_DOT];
     let t1343 = t1092 + t1093 + t1095 + t1096 + t1131 + t1139 + t1140;
     let t1344 = t1092 + t1093 + t1095 + t1096 + t1131;
-    let pr21 = x[40] * t1105;
-    let pr71 = x[40] * t1341;
-    let pr69 = x[40] * t1115;
-    let pr70 = x[40] * t1121;
+    let pr21 = x[state::J17_DOT] * t1105;
+    let pr71 = x[state::J17_DOT] * t1341;
+    let pr69 = x[state::J17_DOT] * t1115;
+    let pr70 = x[state::J17_DOT] * t1121;
     let t1345 = t205 * t245 * t1340
         + (t1341 * t1342 - t1110 * t1124 + t1121 * t1343 - t1120 * t1344 + t190_ * t1336
             + t190 * t1337 - t246 * pr21 + t248 * pr71 - t260 * pr69 + t261 * pr70);
@@ -7828,16 +7996,17 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr399 = t190 * t1346;
     let pr410 = t190_ * t1347;
     let t1348 = t205 * t241 * t1340
-        + (u[17] - t1105 * t1342 + t1115 * t1344 - t1115 * t1343 + -0.3 * pr399
-            + 0.3 * pr410 - t242 * pr21 + t246 * pr71 - t257 * pr69 + t258 * pr70);
+        + (u[input::TAU_J18] - t1105 * t1342 + t1115 * t1344 - t1115 * t1343
+            + -0.3 * pr399 + 0.3 * pr410 - t242 * pr21 + t246 * pr71 - t257 * pr69
+            + t258 * pr70);
     let t1349 = pr399 + t1105 * t1120 - t1115 * t1341 - pr410 - t252 * pr21 + t253 * pr71
         - t263 * pr69 + t264 * pr70;
     let pr423 = t251 * t1340;
     let t1350 = -1.0
         * (-t1085 * t1090 + t1097 * t1098 - t1098 * t1101 + t7_ * t1345 + t7 * t1348
             + -0.3 * t205 * pr423 + -0.3 * t1349);
-    let t1351 = u[15] + t1350;
-    let t1352 = t1068 + t1069 + t1106 + t1107 + 0.03 * x[39];
+    let t1351 = u[input::TAU_J16] + t1350;
+    let t1352 = t1068 + t1069 + t1106 + t1107 + 0.03 * x[state::J16_DOT];
     let t1353 = t1072 + t1073 + t1078 + t1079 + t1111 + t1116 + t1117;
     let t1354 = t1072 + t1073 + t1078 + t1079 + t1111;
     let t1355 = t205 * t223 * t1340
@@ -7849,13 +8018,14 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1357 = t1122 + t1123;
     let pr421 = t7_ * t1355;
     let pr287 = t7 * t1356;
-    let pr20 = x[39] * t1085;
-    let pr68 = x[39] * t1357;
-    let pr67 = x[39] * t1098;
-    let pr66 = x[39] * t1097;
+    let pr20 = x[state::J16_DOT] * t1085;
+    let pr68 = x[state::J16_DOT] * t1357;
+    let pr67 = x[state::J16_DOT] * t1098;
+    let pr66 = x[state::J16_DOT] * t1097;
     let t1358 = t256 * t270 * t1351
-        + (u[16] + t1085 * t1352 + t1098 * t1353 - t1098 * t1354 + 0.3 * pr421
-            + 0.3 * pr287 + t271 * pr20 - t276 * pr68 + t296 * pr67 - t297 * pr66);
+        + (u[input::TAU_J17] + t1085 * t1352 + t1098 * t1353 - t1098 * t1354
+            + 0.3 * pr421 + 0.3 * pr287 + t271 * pr20 - t276 * pr68 + t296 * pr67
+            - t297 * pr66);
     let t1359 = t256 * t275 * t1351
         + (t1090 * t1104 - t1352 * t1357 + t1101 * t1354 - t1097 * t1353 + t7 * t1345
             - t7_ * t1348 + t276 * pr20 - t278 * pr68 + t299 * pr67 - t300 * pr66);
@@ -7865,15 +8035,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1361 = -1.0
         * (t1065 * t1070 + t1075 * t1080 - t1075 * t1081 + t269 * t1358 - t269_ * t1359
             + 0.3 * t256 * pr424 + 0.3 * t1360);
-    let t1362 = u[14] + t1361;
+    let t1362 = u[input::TAU_J15] + t1361;
     let t1363 = t1102 + t1103;
-    let t1364 = t1048 + t1049 + t1086 + t1087 + 0.03 * x[38];
+    let t1364 = t1048 + t1049 + t1086 + t1087 + 0.03 * x[state::J15_DOT];
     let t1365 = t1052 + t1053 + t1055 + t1056 + t1091 + t1099 + t1100;
     let t1366 = t1052 + t1053 + t1055 + t1056 + t1091;
-    let pr19 = x[38] * t1065;
-    let pr65 = x[38] * t1363;
-    let pr63 = x[38] * t1075;
-    let pr64 = x[38] * t1081;
+    let pr19 = x[state::J15_DOT] * t1065;
+    let pr65 = x[state::J15_DOT] * t1363;
+    let pr63 = x[state::J15_DOT] * t1075;
+    let pr64 = x[state::J15_DOT] * t1081;
     let t1367 = t284 * t324 * t1362
         + (t1363 * t1364 - t1070 * t1084 + t1081 * t1365 - t1080 * t1366 + t269_ * t1358
             + t269 * t1359 - t325 * pr19 + t327 * pr65 - t339 * pr63 + t340 * pr64);
@@ -7886,16 +8056,17 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr432 = t269 * t1368;
     let pr443 = t269_ * t1369;
     let t1370 = t284 * t320 * t1362
-        + (u[15] - t1065 * t1364 + t1075 * t1366 - t1075 * t1365 + -0.3 * pr432
-            + 0.3 * pr443 - t321 * pr19 + t325 * pr65 - t336 * pr63 + t337 * pr64);
+        + (u[input::TAU_J16] - t1065 * t1364 + t1075 * t1366 - t1075 * t1365
+            + -0.3 * pr432 + 0.3 * pr443 - t321 * pr19 + t325 * pr65 - t336 * pr63
+            + t337 * pr64);
     let t1371 = pr432 + t1065 * t1080 - t1075 * t1363 - pr443 - t331 * pr19 + t332 * pr65
         - t342 * pr63 + t343 * pr64;
     let pr456 = t330 * t1362;
     let t1372 = -1.0
         * (-t1045 * t1050 + t1057 * t1058 - t1058 * t1061 + t6_ * t1367 + t6 * t1370
             + -0.3 * t284 * pr456 + -0.3 * t1371);
-    let t1373 = u[13] + t1372;
-    let t1374 = t1028 + t1029 + t1066 + t1067 + 0.03 * x[37];
+    let t1373 = u[input::TAU_J14] + t1372;
+    let t1374 = t1028 + t1029 + t1066 + t1067 + 0.03 * x[state::J14_DOT];
     let t1375 = t1032 + t1033 + t1038 + t1039 + t1071 + t1076 + t1077;
     let t1376 = t1032 + t1033 + t1038 + t1039 + t1071;
     let t1377 = t284 * t302 * t1362
@@ -7907,13 +8078,14 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1379 = t1082 + t1083;
     let pr454 = t6_ * t1377;
     let pr278 = t6 * t1378;
-    let pr18 = x[37] * t1045;
-    let pr62 = x[37] * t1379;
-    let pr61 = x[37] * t1058;
-    let pr60 = x[37] * t1057;
+    let pr18 = x[state::J14_DOT] * t1045;
+    let pr62 = x[state::J14_DOT] * t1379;
+    let pr61 = x[state::J14_DOT] * t1058;
+    let pr60 = x[state::J14_DOT] * t1057;
     let t1380 = t335 * t349 * t1373
-        + (u[14] + t1045 * t1374 + t1058 * t1375 - t1058 * t1376 + 0.3 * pr454
-            + 0.3 * pr278 + t350 * pr18 - t355 * pr62 + t375 * pr61 - t376 * pr60);
+        + (u[input::TAU_J15] + t1045 * t1374 + t1058 * t1375 - t1058 * t1376
+            + 0.3 * pr454 + 0.3 * pr278 + t350 * pr18 - t355 * pr62 + t375 * pr61
+            - t376 * pr60);
     let t1381 = t335 * t354 * t1373
         + (t1050 * t1064 - t1374 * t1379 + t1061 * t1376 - t1057 * t1375 + t6 * t1367
             - t6_ * t1370 + t355 * pr18 - t357 * pr62 + t378 * pr61 - t379 * pr60);
@@ -7923,15 +8095,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1383 = -1.0
         * (t1025 * t1030 + t1035 * t1040 - t1035 * t1041 + t348 * t1380 - t348_ * t1381
             + 0.3 * t335 * pr457 + 0.3 * t1382);
-    let t1384 = u[12] + t1383;
+    let t1384 = u[input::TAU_J13] + t1383;
     let t1385 = t1062 + t1063;
-    let t1386 = t1008 + t1009 + t1046 + t1047 + 0.03 * x[36];
+    let t1386 = t1008 + t1009 + t1046 + t1047 + 0.03 * x[state::J13_DOT];
     let t1387 = t1012 + t1013 + t1015 + t1016 + t1051 + t1059 + t1060;
     let t1388 = t1012 + t1013 + t1015 + t1016 + t1051;
-    let pr17 = x[36] * t1025;
-    let pr59 = x[36] * t1385;
-    let pr57 = x[36] * t1035;
-    let pr58 = x[36] * t1041;
+    let pr17 = x[state::J13_DOT] * t1025;
+    let pr59 = x[state::J13_DOT] * t1385;
+    let pr57 = x[state::J13_DOT] * t1035;
+    let pr58 = x[state::J13_DOT] * t1041;
     let t1389 = t363 * t403 * t1384
         + (t1385 * t1386 - t1030 * t1044 + t1041 * t1387 - t1040 * t1388 + t348_ * t1380
             + t348 * t1381 - t404 * pr17 + t406 * pr59 - t418 * pr57 + t419 * pr58);
@@ -7944,16 +8116,17 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr465 = t348 * t1390;
     let pr476 = t348_ * t1391;
     let t1392 = t363 * t399 * t1384
-        + (u[13] - t1025 * t1386 + t1035 * t1388 - t1035 * t1387 + -0.3 * pr465
-            + 0.3 * pr476 - t400 * pr17 + t404 * pr59 - t415 * pr57 + t416 * pr58);
+        + (u[input::TAU_J14] - t1025 * t1386 + t1035 * t1388 - t1035 * t1387
+            + -0.3 * pr465 + 0.3 * pr476 - t400 * pr17 + t404 * pr59 - t415 * pr57
+            + t416 * pr58);
     let t1393 = pr465 + t1025 * t1040 - t1035 * t1385 - pr476 - t410 * pr17 + t411 * pr59
         - t421 * pr57 + t422 * pr58;
     let pr489 = t409 * t1384;
     let t1394 = -1.0
         * (-t1005 * t1010 + t1017 * t1018 - t1018 * t1021 + t5_ * t1389 + t5 * t1392
             + -0.3 * t363 * pr489 + -0.3 * t1393);
-    let t1395 = u[11] + t1394;
-    let t1396 = t988 + t989 + t1026 + t1027 + 0.03 * x[35];
+    let t1395 = u[input::TAU_J12] + t1394;
+    let t1396 = t988 + t989 + t1026 + t1027 + 0.03 * x[state::J12_DOT];
     let t1397 = t992 + t993 + t998 + t999 + t1031 + t1036 + t1037;
     let t1398 = t992 + t993 + t998 + t999 + t1031;
     let t1399 = t363 * t381 * t1384
@@ -7965,13 +8138,14 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1401 = t1042 + t1043;
     let pr487 = t5_ * t1399;
     let pr269 = t5 * t1400;
-    let pr16 = x[35] * t1005;
-    let pr56 = x[35] * t1401;
-    let pr55 = x[35] * t1018;
-    let pr54 = x[35] * t1017;
+    let pr16 = x[state::J12_DOT] * t1005;
+    let pr56 = x[state::J12_DOT] * t1401;
+    let pr55 = x[state::J12_DOT] * t1018;
+    let pr54 = x[state::J12_DOT] * t1017;
     let t1402 = t414 * t428 * t1395
-        + (u[12] + t1005 * t1396 + t1018 * t1397 - t1018 * t1398 + 0.3 * pr487
-            + 0.3 * pr269 + t429 * pr16 - t434 * pr56 + t454 * pr55 - t455 * pr54);
+        + (u[input::TAU_J13] + t1005 * t1396 + t1018 * t1397 - t1018 * t1398
+            + 0.3 * pr487 + 0.3 * pr269 + t429 * pr16 - t434 * pr56 + t454 * pr55
+            - t455 * pr54);
     let t1403 = t414 * t433 * t1395
         + (t1010 * t1024 - t1396 * t1401 + t1021 * t1398 - t1017 * t1397 + t5 * t1389
             - t5_ * t1392 + t434 * pr16 - t436 * pr56 + t457 * pr55 - t458 * pr54);
@@ -7981,15 +8155,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1405 = -1.0
         * (t985 * t990 + t995 * t1000 - t995 * t1001 + t427 * t1402 - t427_ * t1403
             + 0.3 * t414 * pr490 + 0.3 * t1404);
-    let t1406 = u[10] + t1405;
+    let t1406 = u[input::TAU_J11] + t1405;
     let t1407 = t1022 + t1023;
-    let t1408 = t968 + t969 + t1006 + t1007 + 0.03 * x[34];
+    let t1408 = t968 + t969 + t1006 + t1007 + 0.03 * x[state::J11_DOT];
     let t1409 = t972 + t973 + t975 + t976 + t1011 + t1019 + t1020;
     let t1410 = t972 + t973 + t975 + t976 + t1011;
-    let pr15 = x[34] * t985;
-    let pr53 = x[34] * t1407;
-    let pr51 = x[34] * t995;
-    let pr52 = x[34] * t1001;
+    let pr15 = x[state::J11_DOT] * t985;
+    let pr53 = x[state::J11_DOT] * t1407;
+    let pr51 = x[state::J11_DOT] * t995;
+    let pr52 = x[state::J11_DOT] * t1001;
     let t1411 = t442 * t482 * t1406
         + (t1407 * t1408 - t990 * t1004 + t1001 * t1409 - t1000 * t1410 + t427_ * t1402
             + t427 * t1403 - t483 * pr15 + t485 * pr53 - t497 * pr51 + t498 * pr52);
@@ -8002,7 +8176,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr498 = t427 * t1412;
     let pr509 = t427_ * t1413;
     let t1414 = t442 * t478 * t1406
-        + (u[11] - t985 * t1408 + t995 * t1410 - t995 * t1409 + -0.3 * pr498
+        + (u[input::TAU_J12] - t985 * t1408 + t995 * t1410 - t995 * t1409 + -0.3 * pr498
             + 0.3 * pr509 - t479 * pr15 + t483 * pr53 - t494 * pr51 + t495 * pr52);
     let t1415 = pr498 + t985 * t1000 - t995 * t1407 - pr509 - t489 * pr15 + t490 * pr53
         - t500 * pr51 + t501 * pr52;
@@ -8010,8 +8184,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1416 = -1.0
         * (-t965 * t970 + t977 * t978 - t978 * t981 + t4_ * t1411 + t4 * t1414
             + -0.3 * t442 * pr522 + -0.3 * t1415);
-    let t1417 = u[9] + t1416;
-    let t1418 = t948 + t949 + t986 + t987 + 0.03 * x[33];
+    let t1417 = u[input::TAU_J10] + t1416;
+    let t1418 = t948 + t949 + t986 + t987 + 0.03 * x[state::J10_DOT];
     let t1419 = t952 + t953 + t958 + t959 + t991 + t996 + t997;
     let t1420 = t952 + t953 + t958 + t959 + t991;
     let t1421 = t442 * t460 * t1406
@@ -8023,13 +8197,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1423 = t1002 + t1003;
     let pr520 = t4_ * t1421;
     let pr260 = t4 * t1422;
-    let pr14 = x[33] * t965;
-    let pr50 = x[33] * t1423;
-    let pr49 = x[33] * t978;
-    let pr48 = x[33] * t977;
+    let pr14 = x[state::J10_DOT] * t965;
+    let pr50 = x[state::J10_DOT] * t1423;
+    let pr49 = x[state::J10_DOT] * t978;
+    let pr48 = x[state::J10_DOT] * t977;
     let t1424 = t493 * t507 * t1417
-        + (u[10] + t965 * t1418 + t978 * t1419 - t978 * t1420 + 0.3 * pr520 + 0.3 * pr260
-            + t508 * pr14 - t513 * pr50 + t533 * pr49 - t534 * pr48);
+        + (u[input::TAU_J11] + t965 * t1418 + t978 * t1419 - t978 * t1420 + 0.3 * pr520
+            + 0.3 * pr260 + t508 * pr14 - t513 * pr50 + t533 * pr49 - t534 * pr48);
     let t1425 = t493 * t512 * t1417
         + (t970 * t984 - t1418 * t1423 + t981 * t1420 - t977 * t1419 + t4 * t1411
             - t4_ * t1414 + t513 * pr14 - t515 * pr50 + t536 * pr49 - t537 * pr48);
@@ -8039,15 +8213,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1427 = -1.0
         * (t945 * t950 + t955 * t960 - t955 * t961 + t506 * t1424 - t506_ * t1425
             + 0.3 * t493 * pr523 + 0.3 * t1426);
-    let t1428 = u[8] + t1427;
+    let t1428 = u[input::TAU_J9] + t1427;
     let t1429 = t982 + t983;
-    let t1430 = t928 + t929 + t966 + t967 + 0.03 * x[32];
+    let t1430 = t928 + t929 + t966 + t967 + 0.03 * x[state::J9_DOT];
     let t1431 = t932 + t933 + t935 + t936 + t971 + t979 + t980;
     let t1432 = t932 + t933 + t935 + t936 + t971;
-    let pr13 = x[32] * t945;
-    let pr47 = x[32] * t1429;
-    let pr45 = x[32] * t955;
-    let pr46 = x[32] * t961;
+    let pr13 = x[state::J9_DOT] * t945;
+    let pr47 = x[state::J9_DOT] * t1429;
+    let pr45 = x[state::J9_DOT] * t955;
+    let pr46 = x[state::J9_DOT] * t961;
     let t1433 = t521 * t561 * t1428
         + (t1429 * t1430 - t950 * t964 + t961 * t1431 - t960 * t1432 + t506_ * t1424
             + t506 * t1425 - t562 * pr13 + t564 * pr47 - t576 * pr45 + t577 * pr46);
@@ -8060,16 +8234,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr531 = t506 * t1434;
     let pr542 = t506_ * t1435;
     let t1436 = t521 * t557 * t1428
-        + (u[9] - t945 * t1430 + t955 * t1432 - t955 * t1431 + -0.3 * pr531 + 0.3 * pr542
-            - t558 * pr13 + t562 * pr47 - t573 * pr45 + t574 * pr46);
+        + (u[input::TAU_J10] - t945 * t1430 + t955 * t1432 - t955 * t1431 + -0.3 * pr531
+            + 0.3 * pr542 - t558 * pr13 + t562 * pr47 - t573 * pr45 + t574 * pr46);
     let t1437 = pr531 + t945 * t960 - t955 * t1429 - pr542 - t568 * pr13 + t569 * pr47
         - t579 * pr45 + t580 * pr46;
     let pr555 = t567 * t1428;
     let t1438 = -1.0
         * (-t925 * t930 + t937 * t938 - t938 * t941 + t3_ * t1433 + t3 * t1436
             + -0.3 * t521 * pr555 + -0.3 * t1437);
-    let t1439 = u[7] + t1438;
-    let t1440 = t908 + t909 + t946 + t947 + 0.03 * x[31];
+    let t1439 = u[input::TAU_J8] + t1438;
+    let t1440 = t908 + t909 + t946 + t947 + 0.03 * x[state::J8_DOT];
     let t1441 = t912 + t913 + t918 + t919 + t951 + t956 + t957;
     let t1442 = t912 + t913 + t918 + t919 + t951;
     let t1443 = t521 * t539 * t1428
@@ -8081,13 +8255,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1445 = t962 + t963;
     let pr553 = t3_ * t1443;
     let pr251 = t3 * t1444;
-    let pr12 = x[31] * t925;
-    let pr44 = x[31] * t1445;
-    let pr43 = x[31] * t938;
-    let pr42 = x[31] * t937;
+    let pr12 = x[state::J8_DOT] * t925;
+    let pr44 = x[state::J8_DOT] * t1445;
+    let pr43 = x[state::J8_DOT] * t938;
+    let pr42 = x[state::J8_DOT] * t937;
     let t1446 = t572 * t586 * t1439
-        + (u[8] + t925 * t1440 + t938 * t1441 - t938 * t1442 + 0.3 * pr553 + 0.3 * pr251
-            + t587 * pr12 - t592 * pr44 + t612 * pr43 - t613 * pr42);
+        + (u[input::TAU_J9] + t925 * t1440 + t938 * t1441 - t938 * t1442 + 0.3 * pr553
+            + 0.3 * pr251 + t587 * pr12 - t592 * pr44 + t612 * pr43 - t613 * pr42);
     let t1447 = t572 * t591 * t1439
         + (t930 * t944 - t1440 * t1445 + t941 * t1442 - t937 * t1441 + t3 * t1433
             - t3_ * t1436 + t592 * pr12 - t594 * pr44 + t615 * pr43 - t616 * pr42);
@@ -8097,15 +8271,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1449 = -1.0
         * (t905 * t910 + t915 * t920 - t915 * t921 + t585 * t1446 - t585_ * t1447
             + 0.3 * t572 * pr556 + 0.3 * t1448);
-    let t1450 = u[6] + t1449;
+    let t1450 = u[input::TAU_J7] + t1449;
     let t1451 = t942 + t943;
-    let t1452 = t888 + t889 + t926 + t927 + 0.03 * x[30];
+    let t1452 = t888 + t889 + t926 + t927 + 0.03 * x[state::J7_DOT];
     let t1453 = t892 + t893 + t895 + t896 + t931 + t939 + t940;
     let t1454 = t892 + t893 + t895 + t896 + t931;
-    let pr11 = x[30] * t905;
-    let pr41 = x[30] * t1451;
-    let pr39 = x[30] * t915;
-    let pr40 = x[30] * t921;
+    let pr11 = x[state::J7_DOT] * t905;
+    let pr41 = x[state::J7_DOT] * t1451;
+    let pr39 = x[state::J7_DOT] * t915;
+    let pr40 = x[state::J7_DOT] * t921;
     let t1455 = t600 * t640 * t1450
         + (t1451 * t1452 - t910 * t924 + t921 * t1453 - t920 * t1454 + t585_ * t1446
             + t585 * t1447 - t641 * pr11 + t643 * pr41 - t655 * pr39 + t656 * pr40);
@@ -8118,16 +8292,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr564 = t585 * t1456;
     let pr575 = t585_ * t1457;
     let t1458 = t600 * t636 * t1450
-        + (u[7] - t905 * t1452 + t915 * t1454 - t915 * t1453 + -0.3 * pr564 + 0.3 * pr575
-            - t637 * pr11 + t641 * pr41 - t652 * pr39 + t653 * pr40);
+        + (u[input::TAU_J8] - t905 * t1452 + t915 * t1454 - t915 * t1453 + -0.3 * pr564
+            + 0.3 * pr575 - t637 * pr11 + t641 * pr41 - t652 * pr39 + t653 * pr40);
     let t1459 = pr564 + t905 * t920 - t915 * t1451 - pr575 - t647 * pr11 + t648 * pr41
         - t658 * pr39 + t659 * pr40;
     let pr588 = t646 * t1450;
     let t1460 = -1.0
         * (-t885 * t890 + t897 * t898 - t898 * t901 + t2_ * t1455 + t2 * t1458
             + -0.3 * t600 * pr588 + -0.3 * t1459);
-    let t1461 = u[5] + t1460;
-    let t1462 = t868 + t869 + t906 + t907 + 0.03 * x[29];
+    let t1461 = u[input::TAU_J6] + t1460;
+    let t1462 = t868 + t869 + t906 + t907 + 0.03 * x[state::J6_DOT];
     let t1463 = t872 + t873 + t878 + t879 + t911 + t916 + t917;
     let t1464 = t872 + t873 + t878 + t879 + t911;
     let t1465 = t600 * t618 * t1450
@@ -8139,13 +8313,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1467 = t922 + t923;
     let pr586 = t2_ * t1465;
     let pr242 = t2 * t1466;
-    let pr10 = x[29] * t885;
-    let pr38 = x[29] * t1467;
-    let pr37 = x[29] * t898;
-    let pr36 = x[29] * t897;
+    let pr10 = x[state::J6_DOT] * t885;
+    let pr38 = x[state::J6_DOT] * t1467;
+    let pr37 = x[state::J6_DOT] * t898;
+    let pr36 = x[state::J6_DOT] * t897;
     let t1468 = t651 * t665 * t1461
-        + (u[6] + t885 * t1462 + t898 * t1463 - t898 * t1464 + 0.3 * pr586 + 0.3 * pr242
-            + t666 * pr10 - t671 * pr38 + t691 * pr37 - t692 * pr36);
+        + (u[input::TAU_J7] + t885 * t1462 + t898 * t1463 - t898 * t1464 + 0.3 * pr586
+            + 0.3 * pr242 + t666 * pr10 - t671 * pr38 + t691 * pr37 - t692 * pr36);
     let t1469 = t651 * t670 * t1461
         + (t890 * t904 - t1462 * t1467 + t901 * t1464 - t897 * t1463 + t2 * t1455
             - t2_ * t1458 + t671 * pr10 - t673 * pr38 + t694 * pr37 - t695 * pr36);
@@ -8155,15 +8329,15 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1471 = -1.0
         * (t865 * t870 + t875 * t880 - t875 * t881 + t664 * t1468 - t664_ * t1469
             + 0.3 * t651 * pr589 + 0.3 * t1470);
-    let t1472 = u[4] + t1471;
+    let t1472 = u[input::TAU_J5] + t1471;
     let t1473 = t902 + t903;
-    let t1474 = t848 + t849 + t886 + t887 + 0.03 * x[28];
+    let t1474 = t848 + t849 + t886 + t887 + 0.03 * x[state::J5_DOT];
     let t1475 = t852 + t853 + t855 + t856 + t891 + t899 + t900;
     let t1476 = t852 + t853 + t855 + t856 + t891;
-    let pr9 = x[28] * t865;
-    let pr35 = x[28] * t1473;
-    let pr33 = x[28] * t875;
-    let pr34 = x[28] * t881;
+    let pr9 = x[state::J5_DOT] * t865;
+    let pr35 = x[state::J5_DOT] * t1473;
+    let pr33 = x[state::J5_DOT] * t875;
+    let pr34 = x[state::J5_DOT] * t881;
     let t1477 = t679 * t719 * t1472
         + (t1473 * t1474 - t870 * t884 + t881 * t1475 - t880 * t1476 + t664_ * t1468
             + t664 * t1469 - t720 * pr9 + t722 * pr35 - t734 * pr33 + t735 * pr34);
@@ -8176,16 +8350,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr597 = t664 * t1478;
     let pr608 = t664_ * t1479;
     let t1480 = t679 * t715 * t1472
-        + (u[5] - t865 * t1474 + t875 * t1476 - t875 * t1475 + -0.3 * pr597 + 0.3 * pr608
-            - t716 * pr9 + t720 * pr35 - t731 * pr33 + t732 * pr34);
+        + (u[input::TAU_J6] - t865 * t1474 + t875 * t1476 - t875 * t1475 + -0.3 * pr597
+            + 0.3 * pr608 - t716 * pr9 + t720 * pr35 - t731 * pr33 + t732 * pr34);
     let t1481 = pr597 + t865 * t880 - t875 * t1473 - pr608 - t726 * pr9 + t727 * pr35
         - t737 * pr33 + t738 * pr34;
     let pr621 = t725 * t1472;
     let t1482 = -1.0
         * (-t846 * t850 + t857 * t858 - t858 * t861 + t1_ * t1477 + t1 * t1480
             + -0.3 * t679 * pr621 + -0.3 * t1481);
-    let t1483 = u[3] + t1482;
-    let t1484 = t838 + t839 + t866 + t867 + 0.03 * x[27];
+    let t1483 = u[input::TAU_J4] + t1482;
+    let t1484 = t838 + t839 + t866 + t867 + 0.03 * x[state::J4_DOT];
     let t1485 = t841 + t843 + t871 + t876 + t877;
     let t1486 = t841 + t843 + t871;
     let t1487 = t679 * t697 * t1472
@@ -8197,13 +8371,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1489 = t882 + t883;
     let pr619 = t1_ * t1487;
     let pr233 = t1 * t1488;
-    let pr8 = x[27] * t846;
-    let pr32 = x[27] * t1489;
-    let pr31 = x[27] * t858;
-    let pr30 = x[27] * t857;
+    let pr8 = x[state::J4_DOT] * t846;
+    let pr32 = x[state::J4_DOT] * t1489;
+    let pr31 = x[state::J4_DOT] * t858;
+    let pr30 = x[state::J4_DOT] * t857;
     let t1490 = t730 * t744 * t1483
-        + (u[4] + t846 * t1484 + t858 * t1485 - t858 * t1486 + 0.3 * pr619 + 0.3 * pr233
-            + t745 * pr8 - t750 * pr32 + t770 * pr31 - t771 * pr30);
+        + (u[input::TAU_J5] + t846 * t1484 + t858 * t1485 - t858 * t1486 + 0.3 * pr619
+            + 0.3 * pr233 + t745 * pr8 - t750 * pr32 + t770 * pr31 - t771 * pr30);
     let t1491 = t730 * t749 * t1483
         + (t850 * t864 - t1484 * t1489 + t861 * t1486 - t857 * t1485 + t1 * t1477
             - t1_ * t1480 + t750 * pr8 - t752 * pr32 + t773 * pr31 - t774 * pr30);
@@ -8213,7 +8387,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1493 = -1.0
         * (t837 * t840 + t844 * pr2 - t0 * t0_ * (t842 * t842) + t743 * t1490
             - t743_ * t1491 + 0.3 * t730 * pr622 + 0.3 * t1492);
-    let t1494 = u[2] + t1493;
+    let t1494 = u[input::TAU_J3] + t1493;
     let t1495 = t862 + t863;
     let t1496 = t851 + t859 + t860;
     let t1497 = t730 * t762 * t1483
@@ -8222,10 +8396,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1498 = t730 * t768 * t1483
         + (t861 * t864 - t1485 * t1489 + t1 * t1487 - t1_ * t1488 + t771 * pr8
             - t774 * pr32 + t782 * pr31 - t785 * pr30);
-    let pr7 = x[26] * t837;
-    let pr27 = x[26] * t1495;
-    let pr28 = x[26] * pr2;
-    let pr29 = x[26] * pr5;
+    let pr7 = x[state::J3_DOT] * t837;
+    let pr27 = x[state::J3_DOT] * t1495;
+    let pr28 = x[state::J3_DOT] * pr2;
+    let pr29 = x[state::J3_DOT] * pr5;
     let t1499 = 0.3 * t0_
         * (t758 * t776 * t1494
             + (t1495 * t1496 - t844 * t845 + t743_ * t1497 + t743 * t1498 - t814 * pr7
@@ -8235,43 +8409,46 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
             + (t1492 + t730 * pr622 + t845 * pr2 - t837 * t1496 - t813 * pr7
                 + t816 * pr27 - t760 * pr28 + t777 * pr29));
     let t1501 = 0.03 * pr4;
-    let t1502 = t1501 + 0.045 * x[24];
+    let t1502 = t1501 + 0.045 * x[state::J1_DOT];
     let t1503 = -t1502 * pr1;
-    let t1504 = t847 + t1501 + 0.03 * x[26];
+    let t1504 = t847 + t1501 + 0.03 * x[state::J3_DOT];
     let t1505 = t758 * t801 * t1494
-        + (t1495 * t1504 - t840 * t845 + t1496 * pr5 + 0.3 * x[25] * t844 + t743_ * t1490
-            + t743 * t1491 - t802 * pr7 + t804 * pr27 - t816 * pr28 + t817 * pr29);
+        + (t1495 * t1504 - t840 * t845 + t1496 * pr5 + 0.3 * x[state::J2_DOT] * t844
+            + t743_ * t1490 + t743 * t1491 - t802 * pr7 + t804 * pr27 - t816 * pr28
+            + t817 * pr29);
     let t1506 = -t0_ * t1505;
     let pr631 = t743 * t1497;
     let pr642 = t743_ * t1498;
     let t1507 = t758 * t797 * t1494
-        + (u[3] - t837 * t1504 + -0.3 * x[25] * pr2 - t1496 * pr2 + -0.3 * pr631
-            + 0.3 * pr642 - t798 * pr7 + t802 * pr27 - t813 * pr28 + t814 * pr29);
+        + (u[input::TAU_J4] - t837 * t1504 + -0.3 * x[state::J2_DOT] * pr2 - t1496 * pr2
+            + -0.3 * pr631 + 0.3 * pr642 - t798 * pr7 + t802 * pr27 - t813 * pr28
+            + t814 * pr29);
     let t1508 = -t0 * t1507;
     let t1509 = 0.3 * t758 * t807 * t1494;
     let t1510 = 0.3
         * (pr631 + t837 * t844 - t1495 * pr2 - pr642 - t808 * pr7 + t809 * pr27
             - t819 * pr28 + t820 * pr29);
-    let t1511 = u[1] + t1503 + t1506 + t1508 + t1509 + t1510;
-    let (t1512, t1512_) = ic_runtime::libm::sincos(x[0]);
+    let t1511 = u[input::TAU_J2] + t1503 + t1506 + t1508 + t1509 + t1510;
+    let (t1512, t1512_) = ic_runtime::libm::sincos(x[state::J1]);
     let t1514 = -0.44999999999999996 + t805 + t806 + pr220 + pr648 + 0.3 * t758 * t810;
     let t1515 = t780 - t760 * t0_;
     let t1516 = -t0_ * t777 + t0 * t787;
     let t1517 = -t0_ * t813 + t0 * t814;
     let t1518 = -t0_ * t816 + t0 * t817;
     let t1519 = t0 * t1517 + t0_ * t1518 + 0.3 * t0_ * t819 + -0.3 * t0 * t820;
-    let pr6 = x[25] * pr1;
-    let pr89 = x[25] * pr4;
+    let pr6 = x[state::J2_DOT] * pr1;
+    let pr89 = x[state::J2_DOT] * pr4;
     let pr224 = t0 * t1515;
     let pr651 = t0_ * t1516;
-    let t1520 = u[0]
+    let t1520 = u[input::TAU_J1]
         - (-0.045 * pr6 + t1499 + t1500
             + t790
-                * (u[2] + t1499 + t1500 + -0.03 * pr6 - t822 * pr6 - t827 * pr89
-                    + t812 * t821 * t1511)
+                * (u[input::TAU_J3] + t1499 + t1500 + -0.03 * pr6 - t822 * pr6
+                    - t827 * pr89 + t812 * t821 * t1511)
             - t790_
                 * (t812 * t826 * t1511
-                    + (x[25] * t1502 + -0.03 * pr89 + -0.045 * x[24] * x[25] + t0 * t1505
+                    + (x[state::J2_DOT] * t1502 + -0.03 * pr89
+                        + -0.045 * x[state::J1_DOT] * x[state::J2_DOT] + t0 * t1505
                         - t0_ * t1507 - t827 * pr6 - t828 * pr89)) + -0.3 * t832 * pr6
             + -0.3 * t833 * pr89 + 0.3 * t812 * t831 * t1511)
         + 9.81 * t1512
@@ -8294,7 +8471,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1526 = 0.3 * t836 * t1520;
     let pr656 = t790_ * t1512_;
     let pr216 = t790 * t1512_;
-    let t1527 = u[1] + t1503 + t1506 + t1508 + t1509 + t1510 - t821 * t1523
+    let t1527 = u[input::TAU_J2] + t1503 + t1506 + t1508 + t1509 + t1510 - t821 * t1523
         - t826 * t1524 - t831 * (t1525 + t1526) + -9.81 * t1514 * pr656
         + -9.81 * t1519 * pr216;
     let t1528 = -pr7;
@@ -8313,7 +8490,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1539 = 9.81 * pr656;
     let t1540 = -0.3 * t812 * t1527;
     let t1541 = 9.81 * t0 * pr216 + pr29 + t0_ * t1537;
-    let t1542 = u[2] + t1493 - t797 * t1531 - t757 * t1523 - t801 * t1532
+    let t1542 = u[input::TAU_J3] + t1493 - t797 * t1531 - t757 * t1523 - t801 * t1532
         - t759 * (t1533 + t1534 + t1538) - t807 * (t1539 + t1540) - t776 * t1541;
     let t1543 = t758 * t1542;
     let t1544 = pr8;
@@ -8333,7 +8510,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1556 = t743 * t1555;
     let t1557 = t743_ * t1541;
     let t1558 = -pr30 - t743_ * t1555 + t743 * t1541;
-    let t1559 = u[3] + t1482 - t729 * t1531 - t744 * t1548 - t749 * t1549
+    let t1559 = u[input::TAU_J4] + t1482 - t729 * t1531 - t744 * t1548 - t749 * t1549
         - t739 * (t1533 + t1534 + t1535 + t1536 + t1538 + t1550)
         - t762 * (t1551 + t1556 + t1557) - t768 * t1558;
     let t1560 = t730 * t1559;
@@ -8354,7 +8531,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1573 = t1 * t1572;
     let t1574 = t1551 + t1552 + t1553 + t1554 + t1556 + t1557 + -0.3 * t730 * t1559;
     let t1575 = pr34 + t1 * t1558 + t1_ * t1572;
-    let t1576 = u[4] + t1471 - t715 * t1565 - t678 * t1548 - t719 * t1566
+    let t1576 = u[input::TAU_J5] + t1471 - t715 * t1565 - t678 * t1548 - t719 * t1566
         - t680 * (t1567 + t1568 + t1573) - t725 * t1574 - t697 * t1575;
     let t1577 = t679 * t1576;
     let t1578 = pr10;
@@ -8374,8 +8551,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1590 = t664 * t1589;
     let t1591 = t664_ * t1575;
     let t1592 = -pr36 - t664_ * t1589 + t664 * t1575;
-    let t1593 = u[5] + t1460 - t650 * t1565 - t665 * t1582 - t670 * t1583 - t660 * t1584
-        - t683 * (t1585 + t1590 + t1591) - t689 * t1592;
+    let t1593 = u[input::TAU_J6] + t1460 - t650 * t1565 - t665 * t1582 - t670 * t1583
+        - t660 * t1584 - t683 * (t1585 + t1590 + t1591) - t689 * t1592;
     let t1594 = t651 * t1593;
     let t1595 = -pr11;
     let pr587 = t2_ * t1583;
@@ -8394,7 +8571,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1607 = t2 * t1606;
     let t1608 = t1585 + t1586 + t1587 + t1588 + t1590 + t1591 + -0.3 * t651 * t1593;
     let t1609 = pr40 + t2 * t1592 + t2_ * t1606;
-    let t1610 = u[6] + t1449 - t636 * t1599 - t599 * t1582 - t640 * t1600
+    let t1610 = u[input::TAU_J7] + t1449 - t636 * t1599 - t599 * t1582 - t640 * t1600
         - t601 * (t1601 + t1602 + t1607) - t646 * t1608 - t618 * t1609;
     let t1611 = t600 * t1610;
     let t1612 = pr12;
@@ -8414,8 +8591,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1624 = t585 * t1623;
     let t1625 = t585_ * t1609;
     let t1626 = -pr42 - t585_ * t1623 + t585 * t1609;
-    let t1627 = u[7] + t1438 - t571 * t1599 - t586 * t1616 - t591 * t1617 - t581 * t1618
-        - t604 * (t1619 + t1624 + t1625) - t610 * t1626;
+    let t1627 = u[input::TAU_J8] + t1438 - t571 * t1599 - t586 * t1616 - t591 * t1617
+        - t581 * t1618 - t604 * (t1619 + t1624 + t1625) - t610 * t1626;
     let t1628 = t572 * t1627;
     let t1629 = -pr13;
     let pr554 = t3_ * t1617;
@@ -8434,7 +8611,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1641 = t3 * t1640;
     let t1642 = t1619 + t1620 + t1621 + t1622 + t1624 + t1625 + -0.3 * t572 * t1627;
     let t1643 = pr46 + t3 * t1626 + t3_ * t1640;
-    let t1644 = u[8] + t1427 - t557 * t1633 - t520 * t1616 - t561 * t1634
+    let t1644 = u[input::TAU_J9] + t1427 - t557 * t1633 - t520 * t1616 - t561 * t1634
         - t522 * (t1635 + t1636 + t1641) - t567 * t1642 - t539 * t1643;
     let t1645 = t521 * t1644;
     let t1646 = pr14;
@@ -8454,8 +8631,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1658 = t506 * t1657;
     let t1659 = t506_ * t1643;
     let t1660 = -pr48 - t506_ * t1657 + t506 * t1643;
-    let t1661 = u[9] + t1416 - t492 * t1633 - t507 * t1650 - t512 * t1651 - t502 * t1652
-        - t525 * (t1653 + t1658 + t1659) - t531 * t1660;
+    let t1661 = u[input::TAU_J10] + t1416 - t492 * t1633 - t507 * t1650 - t512 * t1651
+        - t502 * t1652 - t525 * (t1653 + t1658 + t1659) - t531 * t1660;
     let t1662 = t493 * t1661;
     let t1663 = -pr15;
     let pr521 = t4_ * t1651;
@@ -8474,7 +8651,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1675 = t4 * t1674;
     let t1676 = t1653 + t1654 + t1655 + t1656 + t1658 + t1659 + -0.3 * t493 * t1661;
     let t1677 = pr52 + t4 * t1660 + t4_ * t1674;
-    let t1678 = u[10] + t1405 - t478 * t1667 - t441 * t1650 - t482 * t1668
+    let t1678 = u[input::TAU_J11] + t1405 - t478 * t1667 - t441 * t1650 - t482 * t1668
         - t443 * (t1669 + t1670 + t1675) - t488 * t1676 - t460 * t1677;
     let t1679 = t442 * t1678;
     let t1680 = pr16;
@@ -8494,8 +8671,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1692 = t427 * t1691;
     let t1693 = t427_ * t1677;
     let t1694 = -pr54 - t427_ * t1691 + t427 * t1677;
-    let t1695 = u[11] + t1394 - t413 * t1667 - t428 * t1684 - t433 * t1685 - t423 * t1686
-        - t446 * (t1687 + t1692 + t1693) - t452 * t1694;
+    let t1695 = u[input::TAU_J12] + t1394 - t413 * t1667 - t428 * t1684 - t433 * t1685
+        - t423 * t1686 - t446 * (t1687 + t1692 + t1693) - t452 * t1694;
     let t1696 = t414 * t1695;
     let t1697 = -pr17;
     let pr488 = t5_ * t1685;
@@ -8514,7 +8691,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1709 = t5 * t1708;
     let t1710 = t1687 + t1688 + t1689 + t1690 + t1692 + t1693 + -0.3 * t414 * t1695;
     let t1711 = pr58 + t5 * t1694 + t5_ * t1708;
-    let t1712 = u[12] + t1383 - t399 * t1701 - t362 * t1684 - t403 * t1702
+    let t1712 = u[input::TAU_J13] + t1383 - t399 * t1701 - t362 * t1684 - t403 * t1702
         - t364 * (t1703 + t1704 + t1709) - t409 * t1710 - t381 * t1711;
     let t1713 = t363 * t1712;
     let t1714 = pr18;
@@ -8534,8 +8711,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1726 = t348 * t1725;
     let t1727 = t348_ * t1711;
     let t1728 = -pr60 - t348_ * t1725 + t348 * t1711;
-    let t1729 = u[13] + t1372 - t334 * t1701 - t349 * t1718 - t354 * t1719 - t344 * t1720
-        - t367 * (t1721 + t1726 + t1727) - t373 * t1728;
+    let t1729 = u[input::TAU_J14] + t1372 - t334 * t1701 - t349 * t1718 - t354 * t1719
+        - t344 * t1720 - t367 * (t1721 + t1726 + t1727) - t373 * t1728;
     let t1730 = t335 * t1729;
     let t1731 = -pr19;
     let pr455 = t6_ * t1719;
@@ -8554,7 +8731,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1743 = t6 * t1742;
     let t1744 = t1721 + t1722 + t1723 + t1724 + t1726 + t1727 + -0.3 * t335 * t1729;
     let t1745 = pr64 + t6 * t1728 + t6_ * t1742;
-    let t1746 = u[14] + t1361 - t320 * t1735 - t283 * t1718 - t324 * t1736
+    let t1746 = u[input::TAU_J15] + t1361 - t320 * t1735 - t283 * t1718 - t324 * t1736
         - t285 * (t1737 + t1738 + t1743) - t330 * t1744 - t302 * t1745;
     let t1747 = t284 * t1746;
     let t1748 = pr20;
@@ -8574,8 +8751,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1760 = t269 * t1759;
     let t1761 = t269_ * t1745;
     let t1762 = -pr66 - t269_ * t1759 + t269 * t1745;
-    let t1763 = u[15] + t1350 - t255 * t1735 - t270 * t1752 - t275 * t1753 - t265 * t1754
-        - t288 * (t1755 + t1760 + t1761) - t294 * t1762;
+    let t1763 = u[input::TAU_J16] + t1350 - t255 * t1735 - t270 * t1752 - t275 * t1753
+        - t265 * t1754 - t288 * (t1755 + t1760 + t1761) - t294 * t1762;
     let t1764 = t256 * t1763;
     let t1765 = -pr21;
     let pr422 = t7_ * t1753;
@@ -8594,7 +8771,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1777 = t7 * t1776;
     let t1778 = t1755 + t1756 + t1757 + t1758 + t1760 + t1761 + -0.3 * t256 * t1763;
     let t1779 = pr70 + t7 * t1762 + t7_ * t1776;
-    let t1780 = u[16] + t1339 - t241 * t1769 - t204 * t1752 - t245 * t1770
+    let t1780 = u[input::TAU_J17] + t1339 - t241 * t1769 - t204 * t1752 - t245 * t1770
         - t206 * (t1771 + t1772 + t1777) - t251 * t1778 - t223 * t1779;
     let t1781 = t205 * t1780;
     let t1782 = pr22;
@@ -8614,8 +8791,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1794 = t190 * t1793;
     let t1795 = t190_ * t1779;
     let t1796 = -pr72 - t190_ * t1793 + t190 * t1779;
-    let t1797 = u[17] + t1328 - t176 * t1769 - t191 * t1786 - t196 * t1787 - t186 * t1788
-        - t209 * (t1789 + t1794 + t1795) - t215 * t1796;
+    let t1797 = u[input::TAU_J18] + t1328 - t176 * t1769 - t191 * t1786 - t196 * t1787
+        - t186 * t1788 - t209 * (t1789 + t1794 + t1795) - t215 * t1796;
     let t1798 = t177 * t1797;
     let t1799 = -pr23;
     let pr389 = t8_ * t1787;
@@ -8634,7 +8811,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1811 = t8 * t1810;
     let t1812 = t1789 + t1790 + t1791 + t1792 + t1794 + t1795 + -0.3 * t177 * t1797;
     let t1813 = pr76 + t8 * t1796 + t8_ * t1810;
-    let t1814 = u[18] + t1317 - t162 * t1803 - t125 * t1786 - t166 * t1804
+    let t1814 = u[input::TAU_J19] + t1317 - t162 * t1803 - t125 * t1786 - t166 * t1804
         - t127 * (t1805 + t1806 + t1811) - t172 * t1812 - t144 * t1813;
     let t1815 = t126 * t1814;
     let t1816 = pr24;
@@ -8654,8 +8831,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1828 = t111 * t1827;
     let t1829 = t111_ * t1813;
     let t1830 = -pr78 - t111_ * t1827 + t111 * t1813;
-    let t1831 = u[19] + t1306 - t97 * t1803 - t112 * t1820 - t117 * t1821 - t107 * t1822
-        - t130 * (t1823 + t1828 + t1829) - t136 * t1830;
+    let t1831 = u[input::TAU_J20] + t1306 - t97 * t1803 - t112 * t1820 - t117 * t1821
+        - t107 * t1822 - t130 * (t1823 + t1828 + t1829) - t136 * t1830;
     let t1832 = t98 * t1831;
     let t1833 = -pr25;
     let pr356 = t9_ * t1821;
@@ -8674,7 +8851,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1845 = t9 * t1844;
     let t1846 = t1823 + t1824 + t1825 + t1826 + t1828 + t1829 + -0.3 * t98 * t1831;
     let t1847 = pr82 + t9 * t1830 + t9_ * t1844;
-    let t1848 = u[20] + t1295 - t83 * t1837 - t50 * t1820 - t87 * t1838
+    let t1848 = u[input::TAU_J21] + t1295 - t83 * t1837 - t50 * t1820 - t87 * t1838
         - t52 * (t1839 + t1840 + t1845) - t93 * t1846 - t65 * t1847;
     let t1849 = t51 * t1848;
     let t1850 = t1816 + t1818 + t1819 + t1849;
@@ -8691,38 +8868,39 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t1859 = t38 * t1858;
     let t1860 = t38_ * t1847;
     let t1861 = -pr85 - t38_ * t1858 + t38 * t1847;
-    let t1862 = u[21] + t1211 + t1222 + t1224 + t1284 - t31 * t1837 - t39 * t1851
-        - t42 * t1852 - t34 * t1853 - t55 * (t1854 + t1859 + t1860) - t57 * t1861;
+    let t1862 = u[input::TAU_J22] + t1211 + t1222 + t1224 + t1284 - t31 * t1837
+        - t39 * t1851 - t42 * t1852 - t34 * t1853 - t55 * (t1854 + t1859 + t1860)
+        - t57 * t1861;
     let t1863 = t32 * t1862;
     let t1864 = t1833 + t1834 + t1836 + t1863;
     let t1865 = t1853 + 0.3 * pr26 + 0.3 * pr334 + 0.3 * pr345;
     let pr319 = t16_ * t1852;
     let pr313 = t16 * t1864;
     [
-        x[24],
-        x[25],
-        x[26],
-        x[27],
-        x[28],
-        x[29],
-        x[30],
-        x[31],
-        x[32],
-        x[33],
-        x[34],
-        x[35],
-        x[36],
-        x[37],
-        x[38],
-        x[39],
-        x[40],
-        x[41],
-        x[42],
-        x[43],
-        x[44],
-        x[45],
-        x[46],
-        x[47],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+        x[state::J4_DOT],
+        x[state::J5_DOT],
+        x[state::J6_DOT],
+        x[state::J7_DOT],
+        x[state::J8_DOT],
+        x[state::J9_DOT],
+        x[state::J10_DOT],
+        x[state::J11_DOT],
+        x[state::J12_DOT],
+        x[state::J13_DOT],
+        x[state::J14_DOT],
+        x[state::J15_DOT],
+        x[state::J16_DOT],
+        x[state::J17_DOT],
+        x[state::J18_DOT],
+        x[state::J19_DOT],
+        x[state::J20_DOT],
+        x[state::J21_DOT],
+        x[state::J22_DOT],
+        x[state::J23_DOT],
+        x[state::J24_DOT],
         t836 * t1520,
         t812 * t1527,
         t1543,
@@ -8746,11 +8924,12 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
         t1849,
         t1863,
         t13
-            * (u[22] + t1276 - t12 * t1851 - t26 * (pr174 + t16 * t1852 + t16_ * t1864)
+            * (u[input::TAU_J23] + t1276 - t12 * t1851
+                - t26 * (pr174 + t16 * t1852 + t16_ * t1864)
                 - t14 * (-pr173 - t16_ * t1861 + t16 * t1865)),
         33.333333333333336
-            * (u[23] + pr658 + pr661 - pr662 + 0.03 * pr87 + 0.03 * pr319 + -0.03 * pr313
-                + 0.15 * pr218
+            * (u[input::TAU_J24] + pr658 + pr661 - pr662 + 0.03 * pr87 + 0.03 * pr319
+                + -0.03 * pr313 + 0.15 * pr218
                 + 0.15 * t10
                     * (0.3 * pr87
                         + (t1854 + t1855 + t1856 + t1857 + t1859 + t1860
@@ -8761,7 +8940,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0]]
+    [x[state::J1]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

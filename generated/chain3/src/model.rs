@@ -24,6 +24,45 @@ pub const INPUT_UNITS: [&str; 3] = ["N·m", "N·m", "N·m"];
 pub const OUTPUT_UNITS: [&str; 6] = ["rad", "rad", "rad", "rad/s", "rad/s", "rad/s"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 3;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 4;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 5;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_j1`.
+    pub const TAU_J1: usize = 0;
+    /// `tau_j2`.
+    pub const TAU_J2: usize = 1;
+    /// `tau_j3`.
+    pub const TAU_J3: usize = 2;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 3;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 4;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 5;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -53,9 +92,9 @@ pub fn mass_matrix(
     _p: &Params,
 ) -> [[f64; 3]; 3] {
     let mut m = [[0.0; 3]; 3];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J2]);
     let t1 = 0.3 + 0.3 * t0;
-    let (t2, t2_) = ic_runtime::libm::sincos(x[2]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::J3]);
     let t3 = t2 * t2;
     let t4 = 0.3 * t1 * t3;
     let pr1 = t2_ * t1;
@@ -77,24 +116,25 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[1]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[2]);
-    let t6 = x[3] * x[3];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::J3]);
+    let t6 = x[state::J1_DOT] * x[state::J1_DOT];
     let t7 = 9.81 * t0_ + -0.3 * t6;
-    let t8 = t1_ * t7 + -0.3 * (x[4] * x[4]) + -0.3 * t6 * (t1_ * t1_);
-    let pr0 = t1 * x[3];
+    let t8 = t1_ * t7 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT])
+        + -0.3 * t6 * (t1_ * t1_);
+    let pr0 = t1 * x[state::J1_DOT];
     let pr12 = t2 * pr0;
-    let pr9 = t2_ * x[4];
+    let pr9 = t2_ * x[state::J2_DOT];
     let t9 = pr12 + pr9;
     let t10 = -0.15 * pr12 + -0.15 * pr9;
-    let pr2 = t1_ * x[3];
-    let t11 = pr2 + x[5];
-    let t12 = 0.15 * pr2 + 0.15 * x[5];
-    let pr1 = x[4] * pr0;
+    let pr2 = t1_ * x[state::J1_DOT];
+    let t11 = pr2 + x[state::J3_DOT];
+    let t12 = 0.15 * pr2 + 0.15 * x[state::J3_DOT];
+    let pr1 = x[state::J2_DOT] * pr0;
     let t13 = -9.81 * t0 + -0.6 * pr1;
     let t14 = t2_ * t8 + t9 * t10 - t11 * t12 + t2 * t13;
-    let pr4 = t2 * x[4];
+    let pr4 = t2 * x[state::J2_DOT];
     let t15 = -t2_ * pr0 + pr4;
     let pr5 = t2 * t8;
     let pr6 = t15 * t10;
@@ -105,28 +145,29 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
     let pr13 = t6 * pr7;
     let pr16 = t15 * t12;
     let pr17 = pr2 * pr4;
-    let pr14 = x[5] * t15;
+    let pr14 = x[state::J3_DOT] * t15;
     let t17 = -0.15 * pr8 + -0.0075 * t15 * t11 + 0.045 * pr13 + -0.15 * pr16
         + 0.03 * pr17 + -0.03 * pr14;
     let pr11 = t2 * t14;
     let pr10 = t2_ * t16;
     let pr15 = t15 * t9;
     [
-        4.4145 * t0 + u[0] + 0.09 * pr1 + -0.3 * pr11 + -0.3 * pr10
+        4.4145 * t0 + u[input::TAU_J1] + 0.09 * pr1 + -0.3 * pr11 + -0.3 * pr10
             - t1_
                 * (-1.4715 * t0 + 0.0075 * pr15 + -0.15 * pr5 + -0.15 * pr6 + -0.09 * pr1
                     + 0.3 * pr11 + 0.3 * pr10 + 0.15 * pr3) - t1 * t2 * t17,
-        u[1] - t2_ * t17 + 0.045 * pr14 + 0.3 * pr16 + -0.045 * pr17
+        u[input::TAU_J2] - t2_ * t17 + 0.045 * pr14 + 0.3 * pr16 + -0.045 * pr17
             + 0.44999999999999996 * pr8 + -0.12 * pr13,
-        u[2] + -0.0075 * pr15 + 0.15 * pr5 + 0.15 * pr6 + 0.03 * pr1 + -0.15 * pr3,
+        u[input::TAU_J3] + -0.0075 * pr15 + 0.15 * pr5 + 0.15 * pr6 + 0.03 * pr1
+            + -0.15 * pr3,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J2]);
     let pr0 = t0_ * t3;
     let t5 = 0.3 * t1 * (9.81 * t1_ * pr0 + -9.81 * t0 * t1);
     let pr3 = t1 * pr0;
@@ -274,9 +315,9 @@ pub fn aba(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3], _p: &Params) -> [f64; 3]
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[2]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J3]);
     let t1 = t0 * t0;
-    let (t2_, t2) = ic_runtime::libm::sincos(x[1]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::J2]);
     let t3 = 0.3 + 0.3 * t2;
     let pr13 = t1 * t3;
     let t4 = 0.3 * pr13;
@@ -304,26 +345,27 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr24 = t16 * t18;
     let t20 = t12 * t14 - t15 * pr3 - t19 * pr24;
     let t21 = 1.0 / t20;
-    let (t22, t22_) = ic_runtime::libm::sincos(x[0]);
-    let t24 = x[3] * x[3];
+    let (t22, t22_) = ic_runtime::libm::sincos(x[state::J1]);
+    let t24 = x[state::J1_DOT] * x[state::J1_DOT];
     let t25 = 9.81 * t22_ + -0.3 * t24;
-    let t26 = t2 * t25 + -0.3 * (x[4] * x[4]) + -0.3 * (t2 * t2) * t24;
-    let pr7 = x[3] * pr0;
-    let pr8 = x[4] * t0_;
+    let t26 = t2 * t25 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT])
+        + -0.3 * (t2 * t2) * t24;
+    let pr7 = x[state::J1_DOT] * pr0;
+    let pr8 = x[state::J2_DOT] * t0_;
     let t27 = pr7 + pr8;
     let t28 = -0.15 * pr7 + -0.15 * pr8;
-    let t29 = x[5] + x[3] * t2;
-    let t30 = 0.15 * x[3] * t2 + 0.15 * x[5];
-    let pr1 = x[3] * x[4];
+    let t29 = x[state::J3_DOT] + x[state::J1_DOT] * t2;
+    let t30 = 0.15 * x[state::J1_DOT] * t2 + 0.15 * x[state::J3_DOT];
+    let pr1 = x[state::J1_DOT] * x[state::J2_DOT];
     let pr2 = t2_ * pr1;
     let t31 = -9.81 * t22 + -0.6 * pr2;
     let t32 = t0_ * t26 + t27 * t28 - t29 * t30 + t0 * t31;
-    let t33 = -x[3] * t0_ * t2_ + x[4] * t0;
+    let t33 = -x[state::J1_DOT] * t0_ * t2_ + x[state::J2_DOT] * t0;
     let pr4 = t0 * t26;
     let pr6 = t33 * t28;
     let pr5 = t0_ * t31;
     let t34 = -0.15 * pr2 - pr4 - pr6 + pr5;
-    let pr9 = x[5] * t33;
+    let pr9 = x[state::J3_DOT] * t33;
     let pr21 = t2_ * t25;
     let pr19 = t2 * t2_;
     let pr26 = t24 * pr19;
@@ -335,20 +377,21 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr11 = t0 * t32;
     let pr17 = t0_ * t34;
     let pr22 = t27 * t33;
-    let t36 = u[0] + 4.4145 * t22 + 0.09 * pr2 + -0.3 * pr11 + -0.3 * pr17
+    let t36 = u[input::TAU_J1] + 4.4145 * t22 + 0.09 * pr2 + -0.3 * pr11 + -0.3 * pr17
         - t2
             * (-1.4715 * t22 + 0.0075 * pr22 + -0.15 * pr4 + -0.15 * pr6 + -0.09 * pr2
                 + 0.3 * pr11 + 0.3 * pr17 + 0.15 * pr5) - t35 * pr0;
-    let t37 = u[1] + 0.045 * pr9 - t0_ * t35 + 0.3 * pr23 + -0.045 * pr28
+    let t37 = u[input::TAU_J2] + 0.045 * pr9 - t0_ * t35 + 0.3 * pr23 + -0.045 * pr28
         + 0.44999999999999996 * pr21 + -0.12 * pr26;
-    let t38 = u[2] + 0.03 * pr2 + -0.0075 * pr22 + 0.15 * pr4 + 0.15 * pr6 + -0.15 * pr5;
+    let t38 = u[input::TAU_J3] + 0.03 * pr2 + -0.0075 * pr22 + 0.15 * pr4 + 0.15 * pr6
+        + -0.15 * pr5;
     let t39 = 0.03 * pr18 + 0.045 * pr0;
     let pr27 = t37 * pr3;
     let pr25 = t18 * t38;
     [
-        x[3],
-        x[4],
-        x[5],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
         t21 * (t14 * t36 + -0.03 * pr27 - t19 * pr25),
         t21
             * (-t15 * t36
@@ -366,9 +409,9 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0, t0_) = ic_runtime::libm::sincos(x[2]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J3]);
     let t1 = t0 * t0;
-    let (t2_, t2) = ic_runtime::libm::sincos(x[1]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::J2]);
     let t3 = 0.3 + 0.3 * t2;
     let t4 = 0.3 * t1 * t3;
     let t6 = 0.15 * t2 + t0_ * t3;
@@ -395,7 +438,7 @@ pub fn f_x(
     let pr6 = t16 * t20;
     let t21 = t12 * t14 - t15 * pr2 - t19 * pr6;
     let t22 = 1.0 / t21;
-    let (t23_, t23) = ic_runtime::libm::sincos(x[0]);
+    let (t23_, t23) = ic_runtime::libm::sincos(x[state::J1]);
     let pr63 = t0_ * t23_;
     let t25 = -9.81 * t2 * pr63 + -9.81 * t0 * t23;
     let pr16 = t0 * t23_;
@@ -409,37 +452,38 @@ pub fn f_x(
         + -1.4715 * t11 * pr16;
     let t28 = -1.4715 * t2_ * pr63 + -4.414499999999999 * t2_ * t23_;
     let t29 = -1.4715 * pr32 + 1.4715 * pr28;
-    let t30 = x[3] * x[3];
+    let t30 = x[state::J1_DOT] * x[state::J1_DOT];
     let t31 = 9.81 * t23 + -0.3 * t30;
     let t32 = t2 * t2;
     let pr31 = t2 * t31;
     let pr33 = t32 * t30;
-    let t33 = pr31 + -0.3 * (x[4] * x[4]) + -0.3 * pr33;
-    let pr13 = x[3] * pr0;
-    let t34 = pr13 + x[4] * t0_;
-    let t35 = -0.15 * pr13 + -0.15 * x[4] * t0_;
-    let pr1 = x[3] * t2;
-    let t36 = x[5] + pr1;
-    let t37 = 0.15 * pr1 + 0.15 * x[5];
-    let t38 = -9.81 * t23_ + -0.6 * x[3] * x[4] * t2_;
+    let t33 = pr31 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT]) + -0.3 * pr33;
+    let pr13 = x[state::J1_DOT] * pr0;
+    let t34 = pr13 + x[state::J2_DOT] * t0_;
+    let t35 = -0.15 * pr13 + -0.15 * x[state::J2_DOT] * t0_;
+    let pr1 = x[state::J1_DOT] * t2;
+    let t36 = x[state::J3_DOT] + pr1;
+    let t37 = 0.15 * pr1 + 0.15 * x[state::J3_DOT];
+    let t38 = -9.81 * t23_ + -0.6 * x[state::J1_DOT] * x[state::J2_DOT] * t2_;
     let pr18 = t0_ * t33;
     let pr23 = t34 * t35;
     let pr17 = t0 * t38;
     let t39 = pr18 + pr23 - t36 * t37 + pr17;
     let pr24 = t0 * t33;
     let t40 = -pr24;
-    let pr4 = x[4] * t0;
-    let t41 = -x[3] * t0_ * t2_ + pr4;
+    let pr4 = x[state::J2_DOT] * t0;
+    let t41 = -x[state::J1_DOT] * t0_ * t2_ + pr4;
     let pr29 = t0_ * t38;
     let t42 = pr29;
     let pr37 = t41 * t35;
-    let t43 = -0.15 * x[3] * x[4] * t2_ + t40 - pr37 + t42;
+    let t43 = -0.15 * x[state::J1_DOT] * x[state::J2_DOT] * t2_ + t40 - pr37 + t42;
     let pr88 = t34 * t41;
     let pr52 = t0 * t39;
     let pr66 = t0_ * t43;
     let t44 = -1.4715 * t23_ + 0.0075 * pr88 + -0.15 * pr24 + -0.15 * pr37
-        + -0.09 * x[3] * x[4] * t2_ + 0.3 * pr52 + 0.3 * pr66 + 0.15 * pr29;
-    let pr48 = x[5] * t41;
+        + -0.09 * x[state::J1_DOT] * x[state::J2_DOT] * t2_ + 0.3 * pr52 + 0.3 * pr66
+        + 0.15 * pr29;
+    let pr48 = x[state::J3_DOT] * t41;
     let pr34 = t2_ * t31;
     let pr30 = t2 * t30;
     let pr36 = t2_ * pr30;
@@ -447,13 +491,14 @@ pub fn f_x(
     let pr43 = pr1 * pr4;
     let t45 = -0.03 * pr48 + -0.15 * pr34 + -0.0075 * t36 * t41 + 0.045 * pr36
         + -0.15 * pr91 + 0.03 * pr43;
-    let t46 = u[0] + 4.4145 * t23_ + 0.09 * x[3] * x[4] * t2_ + -0.3 * pr52 + -0.3 * pr66
+    let t46 = u[input::TAU_J1] + 4.4145 * t23_
+        + 0.09 * x[state::J1_DOT] * x[state::J2_DOT] * t2_ + -0.3 * pr52 + -0.3 * pr66
         - t2 * t44 - t45 * pr0;
     let pr67 = t0_ * t45;
-    let t47 = u[1] + 0.045 * pr48 - pr67 + 0.3 * pr91 + -0.045 * pr43
+    let t47 = u[input::TAU_J2] + 0.045 * pr48 - pr67 + 0.3 * pr91 + -0.045 * pr43
         + 0.44999999999999996 * pr34 + -0.12 * pr36;
-    let t48 = u[2] + 0.03 * x[3] * x[4] * t2_ + -0.0075 * pr88 + 0.15 * pr24
-        + 0.15 * pr37 + -0.15 * pr29;
+    let t48 = u[input::TAU_J3] + 0.03 * x[state::J1_DOT] * x[state::J2_DOT] * t2_
+        + -0.0075 * pr88 + 0.15 * pr24 + 0.15 * pr37 + -0.15 * pr29;
     let pr97 = t47 * pr2;
     let pr10 = t19 * t20;
     let t49 = t14 * t46 + -0.03 * pr97 - t48 * pr10;
@@ -479,21 +524,22 @@ pub fn f_x(
     let pr7 = t0 * pr1;
     let pr35 = t2_ * t37;
     let pr84 = t2_ * t36;
-    let t61 = t0_ * t60 + t35 * pr7 + -0.15 * t34 * pr7 + x[3] * pr35
-        + 0.15 * x[3] * pr84 + -0.6 * pr43;
-    let pr15 = x[4] * pr1;
+    let t61 = t0_ * t60 + t35 * pr7 + -0.15 * t34 * pr7 + x[state::J1_DOT] * pr35
+        + 0.15 * x[state::J1_DOT] * pr84 + -0.6 * pr43;
+    let pr15 = x[state::J2_DOT] * pr1;
     let pr25 = t0 * t60;
     let pr3 = t0_ * pr1;
     let pr42 = t35 * pr3;
     let pr40 = t41 * pr7;
-    let pr14 = x[4] * pr3;
+    let pr14 = x[state::J2_DOT] * pr3;
     let t62 = -0.15 * pr15 - pr25 + pr42 + 0.15 * pr40 + -0.6 * pr14;
-    let pr49 = x[5] * pr3;
+    let pr49 = x[state::J3_DOT] * pr3;
     let pr87 = t11 * t30;
     let pr96 = t37 * pr3;
-    let pr44 = x[4] * pr13;
+    let pr44 = x[state::J2_DOT] * pr13;
     let t63 = 0.03 * pr49 + -0.15 * pr31 + 0.0075 * t36 * pr3 + -0.045 * pr87
-        + 0.045 * pr33 + 0.15 * pr96 + -0.03 * pr44 + 0.03 * x[3] * t2_ * t41;
+        + 0.045 * pr33 + 0.15 * pr96 + -0.03 * pr44
+        + 0.03 * x[state::J1_DOT] * t2_ * t41;
     let pr55 = t0 * t61;
     let pr70 = t0_ * t62;
     let pr90 = t34 * pr3;
@@ -501,8 +547,9 @@ pub fn f_x(
         - t2
             * (-0.0075 * pr90 + -0.15 * pr25 + 0.15 * pr42 + -0.09 * pr15 + 0.3 * pr55
                 + 0.3 * pr70 + -0.09 * pr14 + 0.03 * pr40) - t0 * t2 * t45 - t63 * pr0;
-    let t65 = -0.045 * pr49 - t0_ * t63 + -0.3 * pr96 + -0.045 * x[3] * t2_ * t41
-        + 0.045 * pr44 + 0.44999999999999996 * pr31 + 0.12 * pr87 + -0.12 * pr33;
+    let t65 = -0.045 * pr49 - t0_ * t63 + -0.3 * pr96
+        + -0.045 * x[state::J1_DOT] * t2_ * t41 + 0.045 * pr44
+        + 0.44999999999999996 * pr31 + 0.12 * pr87 + -0.12 * pr33;
     let t66 = 0.03 * pr15 + 0.0075 * pr90 + 0.15 * pr25 + -0.15 * pr42 + 0.09 * pr14
         + -0.03 * pr40;
     let pr50 = t0 * t6;
@@ -526,13 +573,13 @@ pub fn f_x(
     let pr93 = t16 * t76;
     let t77 = t14 * t70 + t12 * t71 - t15 * pr22 + 0.03 * t15 * pr5 - t73 * pr2
         + 0.15 * pr9 * pr10 - t75 * pr6 - t19 * pr93;
-    let t78 = x[3] * t0_ * t2_ - pr4;
-    let t79 = -0.15 * x[3] * t0_ * t2_ + 0.15 * pr4;
+    let t78 = x[state::J1_DOT] * t0_ * t2_ - pr4;
+    let t79 = -0.15 * x[state::J1_DOT] * t0_ * t2_ + 0.15 * pr4;
     let t80 = t40 + t42 + t35 * t78 + t34 * t79;
     let pr38 = t41 * t79;
     let t81 = -pr18 - pr23 - pr38 - pr17;
     let t82 = t34 * t34;
-    let pr47 = x[5] * t34;
+    let pr47 = x[state::J3_DOT] * t34;
     let pr89 = t34 * t37;
     let t83 = -0.03 * pr47 + -0.0075 * t34 * t36 + -0.15 * pr89 + 0.03 * pr14;
     let pr65 = t0_ * t39;
@@ -548,15 +595,15 @@ pub fn f_x(
     let t85 = 0.045 * pr47 + t0 * t45 - t0_ * t83 + 0.3 * pr89 + -0.045 * pr14;
     let t86 = -0.0075 * pr92 + -0.0075 * t82 + 0.15 * pr18 + 0.15 * pr23 + 0.15 * pr38
         + 0.15 * pr17;
-    let t87 = -0.6 * pr1 + -0.6 * x[3] * t32;
+    let t87 = -0.6 * pr1 + -0.6 * x[state::J1_DOT] * t32;
     let t88 = t0_ * t87 + t35 * pr0 + -0.15 * t34 * pr0 - t2 * t37 + -0.15 * t2 * t36
-        + -0.6 * x[4] * pr0;
+        + -0.6 * x[state::J2_DOT] * pr0;
     let pr26 = t0 * t87;
     let pr39 = t41 * pr0;
-    let t89 = -0.15 * x[4] * t2_ - pr26 + t0_ * t2_ * t35 + 0.15 * pr39
-        + -0.6 * x[4] * t0_ * t2_;
-    let t90 = 0.09 * x[3] * t2_;
-    let pr46 = x[5] * t2_;
+    let t89 = -0.15 * x[state::J2_DOT] * t2_ - pr26 + t0_ * t2_ * t35 + 0.15 * pr39
+        + -0.6 * x[state::J2_DOT] * t0_ * t2_;
+    let t90 = 0.09 * x[state::J1_DOT] * t2_;
+    let pr46 = x[state::J3_DOT] * t2_;
     let pr77 = t0_ * pr46;
     let pr86 = t2_ * pr1;
     let pr76 = t0_ * pr35;
@@ -565,35 +612,37 @@ pub fn f_x(
         + 0.03 * pr82 + -0.03 * t2 * t41;
     let pr57 = t0 * t88;
     let pr72 = t0_ * t89;
-    let t92 = 0.09 * x[4] * t2_ + -0.3 * pr57 + -0.3 * pr72
+    let t92 = 0.09 * x[state::J2_DOT] * t2_ + -0.3 * pr57 + -0.3 * pr72
         - t2
             * (-0.0075 * t0_ * t2_ * t34 + -0.15 * pr26 + 0.15 * t0_ * t2_ * t35
-                + -0.09 * x[4] * t2_ + 0.3 * pr57 + 0.3 * pr72 + -0.09 * x[4] * t0_ * t2_
-                + 0.03 * pr39) - t91 * pr0;
+                + -0.09 * x[state::J2_DOT] * t2_ + 0.3 * pr57 + 0.3 * pr72
+                + -0.09 * x[state::J2_DOT] * t0_ * t2_ + 0.03 * pr39) - t91 * pr0;
     let t93 = -0.045 * pr77 - t0_ * t91 + -0.3 * pr76 + 0.045 * t2 * t41 + -0.045 * pr82
-        + -0.26999999999999996 * x[3] * t2_ + -0.24 * pr86;
-    let t94 = 0.03 * x[4] * t2_ + 0.0075 * t0_ * t2_ * t34 + 0.15 * pr26
-        + -0.15 * t0_ * t2_ * t35 + 0.09 * x[4] * t0_ * t2_ + -0.03 * pr39;
-    let t95 = -0.6 * x[4] * t0_ + t0_ * t35 + -0.15 * t0_ * t34 + -0.6 * pr13;
+        + -0.26999999999999996 * x[state::J1_DOT] * t2_ + -0.24 * pr86;
+    let t94 = 0.03 * x[state::J2_DOT] * t2_ + 0.0075 * t0_ * t2_ * t34 + 0.15 * pr26
+        + -0.15 * t0_ * t2_ * t35 + 0.09 * x[state::J2_DOT] * t0_ * t2_ + -0.03 * pr39;
+    let t95 = -0.6 * x[state::J2_DOT] * t0_ + t0_ * t35 + -0.15 * t0_ * t34
+        + -0.6 * pr13;
     let pr27 = t0_ * t41;
-    let t96 = -0.15 * x[3] * t2_ + 0.6 * pr4 - t0 * t35 + 0.15 * pr27
-        + -0.6 * x[3] * t0_ * t2_;
+    let t96 = -0.15 * x[state::J1_DOT] * t2_ + 0.6 * pr4 - t0 * t35 + 0.15 * pr27
+        + -0.6 * x[state::J1_DOT] * t0_ * t2_;
     let t97 = 0.09 * pr4;
-    let t98 = -0.09 * x[3] * t0_ * t2_;
-    let pr45 = x[5] * t0;
+    let t98 = -0.09 * x[state::J1_DOT] * t0_ * t2_;
+    let pr45 = x[state::J3_DOT] * t0;
     let pr51 = t0 * t37;
     let t99 = -0.03 * pr45 + -0.0075 * t0 * t36 + -0.15 * pr51 + 0.03 * pr7;
     let pr58 = t0 * t95;
     let pr73 = t0_ * t96;
     let t100 = t90 + -0.3 * pr58 + -0.3 * pr73
         - t2
-            * (0.0075 * t0 * t34 + t97 + -0.15 * t0 * t35 + -0.09 * x[3] * t2_
-                + 0.3 * pr58 + 0.3 * pr73 + t98 + 0.03 * pr27) - t99 * pr0;
+            * (0.0075 * t0 * t34 + t97 + -0.15 * t0 * t35
+                + -0.09 * x[state::J1_DOT] * t2_ + 0.3 * pr58 + 0.3 * pr73 + t98
+                + 0.03 * pr27) - t99 * pr0;
     let t101 = 0.045 * pr45 - t0_ * t99 + 0.3 * pr51 + -0.045 * pr7;
-    let t102 = 0.03 * x[3] * t2_ + -0.0075 * t0 * t34 + -0.09 * pr4 + 0.15 * t0 * t35
-        + 0.09 * x[3] * t0_ * t2_ + -0.03 * pr27;
-    let t103 = -0.3 * pr1 + -0.3 * x[5];
-    let t104 = 0.06 * x[3] * t0_ * t2_ + -0.06 * pr4;
+    let t102 = 0.03 * x[state::J1_DOT] * t2_ + -0.0075 * t0 * t34 + -0.09 * pr4
+        + 0.15 * t0 * t35 + 0.09 * x[state::J1_DOT] * t0_ * t2_ + -0.03 * pr27;
+    let t103 = -0.3 * pr1 + -0.3 * x[state::J3_DOT];
+    let t104 = 0.06 * x[state::J1_DOT] * t0_ * t2_ + -0.06 * pr4;
     let pr59 = t0 * t103;
     let t105 = -0.3 * pr59 + -0.3 * t2 * pr59 - t104 * pr0;
     let t106 = t97 + t98 - t0_ * t104;
@@ -671,12 +720,12 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
     let t1 = 0.045 + 0.03 * t0;
     let pr7 = t0 * t1;
     let t2 = 0.0036 + 0.0013499999999999999 * t0 + 0.03 * pr7;
     let t4 = t0_ * t0_;
-    let (t5_, t5) = ic_runtime::libm::sincos(x[1]);
+    let (t5_, t5) = ic_runtime::libm::sincos(x[state::J2]);
     let t6 = 0.3 + 0.3 * t5;
     let pr4 = t4 * t6;
     let t7 = 0.3 * pr4;
@@ -717,7 +766,14 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1], x[2], x[3], x[4], x[5]]
+    [
+        x[state::J1],
+        x[state::J2],
+        x[state::J3],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+    ]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

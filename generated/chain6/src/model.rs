@@ -83,6 +83,75 @@ pub const OUTPUT_UNITS: [&str; 12] = [
 ];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 6;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 7;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 8;
+    /// `j4_dot`.
+    pub const J4_DOT: usize = 9;
+    /// `j5_dot`.
+    pub const J5_DOT: usize = 10;
+    /// `j6_dot`.
+    pub const J6_DOT: usize = 11;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_j1`.
+    pub const TAU_J1: usize = 0;
+    /// `tau_j2`.
+    pub const TAU_J2: usize = 1;
+    /// `tau_j3`.
+    pub const TAU_J3: usize = 2;
+    /// `tau_j4`.
+    pub const TAU_J4: usize = 3;
+    /// `tau_j5`.
+    pub const TAU_J5: usize = 4;
+    /// `tau_j6`.
+    pub const TAU_J6: usize = 5;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j4`.
+    pub const J4: usize = 3;
+    /// `j5`.
+    pub const J5: usize = 4;
+    /// `j6`.
+    pub const J6: usize = 5;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 6;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 7;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 8;
+    /// `j4_dot`.
+    pub const J4_DOT: usize = 9;
+    /// `j5_dot`.
+    pub const J5_DOT: usize = 10;
+    /// `j6_dot`.
+    pub const J6_DOT: usize = 11;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -129,21 +198,21 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[3]);
-    let t4 = t0_ * x[6] + x[8];
-    let t7 = -t0 * t1 * x[6] + t1_ * x[7];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::J4]);
+    let t4 = t0_ * x[state::J1_DOT] + x[state::J3_DOT];
+    let t7 = -t0 * t1 * x[state::J1_DOT] + t1_ * x[state::J2_DOT];
     let t8 = -t2 * t4 + t2_ * t7;
     let pr9 = t0 * t1_;
-    let pr21 = x[6] * pr9;
+    let pr21 = x[state::J1_DOT] * pr9;
     let t9 = pr21;
-    let t10 = t1 * x[7];
-    let t11 = t9 + t10 + x[9];
+    let t10 = t1 * x[state::J2_DOT];
+    let t11 = t9 + t10 + x[state::J4_DOT];
     let t12 = -0.15 * pr21;
-    let t13 = -0.15 * t1 * x[7];
-    let t14 = t12 + t13 + -0.15 * x[9];
-    let (t15, t15_) = ic_runtime::libm::sincos(x[4]);
+    let t13 = -0.15 * t1 * x[state::J2_DOT];
+    let t14 = t12 + t13 + -0.15 * x[state::J4_DOT];
+    let (t15, t15_) = ic_runtime::libm::sincos(x[state::J5]);
     let pr16 = t15 * t8;
     let t16 = -pr16;
     let pr13 = t15_ * t11;
@@ -156,24 +225,24 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t23 = pr11;
     let pr12 = t2 * t7;
     let t24 = pr12;
-    let t25 = t23 + t24 + x[10];
+    let t25 = t23 + t24 + x[state::J5_DOT];
     let t26 = 0.15 * pr11;
     let t27 = 0.15 * pr12;
-    let t28 = t26 + t27 + 0.15 * x[10];
+    let t28 = t26 + t27 + 0.15 * x[state::J5_DOT];
     let t29 = -0.3 * pr21;
-    let t30 = -0.3 * t1 * x[7];
-    let t31 = t29 + t30 + -0.3 * x[9];
+    let t30 = -0.3 * t1 * x[state::J2_DOT];
+    let t31 = t29 + t30 + -0.3 * x[state::J4_DOT];
     let t32 = t23 + t24;
     let t33 = 0.3 * pr11;
     let t34 = 0.3 * pr12;
     let t35 = t33 + t34;
-    let (t36_, t36) = ic_runtime::libm::sincos(x[0]);
-    let t37 = x[6] * x[6];
+    let (t36_, t36) = ic_runtime::libm::sincos(x[state::J1]);
+    let t37 = x[state::J1_DOT] * x[state::J1_DOT];
     let t38 = 9.81 * t36 + -0.3 * t37;
-    let t39 = 0.3 * t0_ * x[6] + 0.3 * x[8];
-    let pr7 = x[8] * t7;
+    let t39 = 0.3 * t0_ * x[state::J1_DOT] + 0.3 * x[state::J3_DOT];
+    let pr7 = x[state::J3_DOT] * t7;
     let t40 = 0.3 * pr7;
-    let pr0 = x[6] * x[7];
+    let pr0 = x[state::J1_DOT] * x[state::J2_DOT];
     let pr5 = t0_ * pr0;
     let pr6 = t1_ * pr5;
     let t41 = -0.3 * pr6;
@@ -182,7 +251,8 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let pr22 = t37 * pr8;
     let t42 = pr10 + -0.3 * pr22 + t7 * t39 + t40 + t41;
     let t43 = -t2 * t42;
-    let t44 = t0_ * t38 + -0.3 * (x[7] * x[7]) + -0.3 * t37 * (t0_ * t0_);
+    let t44 = t0_ * t38 + -0.3 * (x[state::J2_DOT] * x[state::J2_DOT])
+        + -0.3 * t37 * (t0_ * t0_);
     let t45 = t1 * t44;
     let t46 = t9 + t10;
     let t47 = t29 + t30;
@@ -199,21 +269,21 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t57 = -t7 * t47;
     let pr28 = t1 * t49;
     let t58 = pr28;
-    let t59 = x[8] * t46 - t1 * pr5;
-    let pr4 = x[9] * t8;
+    let t59 = x[state::J3_DOT] * t46 - t1 * pr5;
+    let pr4 = x[state::J4_DOT] * t8;
     let pr2 = t2_ * pr1;
     let pr3 = t2 * t59;
     let t60 = -t8 * t31 + (t55 + t56 + t57 + 0.3 * pr4 + t58 + -0.3 * pr2 + 0.3 * pr3);
     let t61 = t15 * t60;
-    let (t62, t62_) = ic_runtime::libm::sincos(x[5]);
+    let (t62, t62_) = ic_runtime::libm::sincos(x[state::J6]);
     let t63 = t15_ * t8 + t15 * t11;
-    let pr24 = x[10] * t63;
+    let pr24 = x[state::J5_DOT] * t63;
     let t64 = 0.15 * pr24;
     let t66 = -t62 * t25 + t62_ * t63;
     let pr36 = t62_ * t25;
     let pr39 = t62 * t63;
     let t67 = 0.15 * pr36 + 0.15 * pr39;
-    let t68 = -x[9] * t32 + t2 * pr1 + t2_ * t59;
+    let t68 = -x[state::J4_DOT] * t32 + t2 * pr1 + t2_ * t59;
     let pr17 = t15 * t68;
     let t69 = 0.15 * pr17;
     let t70 = -pr7 + pr6;
@@ -221,7 +291,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t71 = -0.15 * pr14;
     let pr46 = t8 * t35;
     let t72 = pr46;
-    let t73 = t33 + t34 + 0.3 * x[10];
+    let t73 = t33 + t34 + 0.3 * x[state::J5_DOT];
     let pr32 = t2_ * t42;
     let t74 = pr32;
     let pr33 = t2 * t51;
@@ -234,18 +304,18 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let pr37 = t62_ * t76;
     let pr40 = t62 * t78;
     let t79 = t64 + pr49 + t69 + t71 + pr37 + pr40;
-    let t80 = t16 + t18 + x[11];
-    let t81 = t20 + t21 + -0.15 * x[11];
+    let t80 = t16 + t18 + x[state::J6_DOT];
+    let t81 = t20 + t21 + -0.15 * x[state::J6_DOT];
     let t82 = pr36 + pr39;
     let t83 = t80 * t81 - t82 * t67 - t62 * t76 + t62_ * t78;
     let t84 = t19 * t22 - t25 * t28 + t54 + t61 + t62 * t79 + t62_ * t83;
     let pr35 = t15 * t84;
     let t85 = 0.3 * pr35;
     let t86 = pr4 + pr3 - pr2;
-    let t87 = x[10] * t19 + t15_ * t68 + t15 * t70;
+    let t87 = x[state::J5_DOT] * t19 + t15_ * t68 + t15 * t70;
     let pr48 = t63 * t22;
     let pr25 = t63 * t77;
-    let pr26 = x[11] * t66;
+    let pr26 = x[state::J6_DOT] * t66;
     let pr27 = t66 * t81;
     let pr19 = t62_ * t86;
     let pr20 = t62 * t87;
@@ -297,7 +367,7 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let t114 = -0.3 * t2_ * t113;
     let t115 = t11 * t14 - t32 * t111 + t43 + t52 + t15_ * t84 - t15 * t88;
     let t116 = 0.3 * t2 * t115;
-    let t117 = 0.15 * t0_ * x[6] + 0.15 * x[8];
+    let t117 = 0.15 * t0_ * x[state::J1_DOT] + 0.15 * x[state::J3_DOT];
     let pr43 = t7 * t117;
     let t118 = -0.15 * pr10 + -0.0075 * t7 * t4 + t108 + t109 + t112 + t114 + t116
         + 0.045 * pr22 + -0.15 * pr43;
@@ -310,35 +380,35 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
     let pr31 = t1_ * t120;
     let pr29 = t1 * t121;
     [
-        t0 * (t1 * t107 - t1_ * t118) + 4.4145 * t36_ + u[0] + 0.09 * pr1 + -0.3 * pr31
-            + -0.3 * pr29
+        t0 * (t1 * t107 - t1_ * t118) + 4.4145 * t36_ + u[input::TAU_J1] + 0.09 * pr1
+            + -0.3 * pr31 + -0.3 * pr29
             - t0_ * (-1.4715 * t36_ + -0.06 * pr1 + 0.3 * pr31 + 0.3 * pr29 + t122),
-        u[1]
+        u[input::TAU_J2]
             - (t101 + t102 + t114 + t116 + t1_ * t107 + t1 * t118 + -0.3 * pr43
                 + -0.44999999999999996 * pr10 + 0.12 * pr22),
-        u[2] - t122,
-        u[3] - t112,
-        u[4] - t92,
-        u[5] - (t94 + t97 + t95 + t96 + t98 + t99 + t100),
+        u[input::TAU_J3] - t122,
+        u[input::TAU_J4] - t112,
+        u[input::TAU_J5] - t92,
+        u[input::TAU_J6] - (t94 + t97 + t95 + t96 + t98 + t99 + t100),
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 6] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[2]);
-    let (t3_, t3) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[state::J2]);
     let pr1 = t0_ * t3;
     let t5 = 9.81 * t1_ * pr1;
     let t6 = -9.81 * t0 * t1;
-    let (t7, t7_) = ic_runtime::libm::sincos(x[3]);
-    let (t8_, t8) = ic_runtime::libm::sincos(x[5]);
+    let (t7, t7_) = ic_runtime::libm::sincos(x[state::J4]);
+    let (t8_, t8) = ic_runtime::libm::sincos(x[state::J6]);
     let t11 = t5 + t6;
     let pr0 = t0_ * t3_;
     let pr4 = t7_ * pr0;
     let pr5 = t7 * t11;
     let t12 = 9.81 * pr4 + pr5;
-    let (t14_, t14) = ic_runtime::libm::sincos(x[4]);
+    let (t14_, t14) = ic_runtime::libm::sincos(x[state::J5]);
     let t15 = -9.81 * t7 * pr0;
     let t16 = t7_ * t11;
     let t17 = t15 + t16;
@@ -1081,14 +1151,14 @@ pub fn aba(q: &[f64; 6], qd: &[f64; 6], tau: &[f64; 6], _p: &Params) -> [f64; 6]
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J6]);
     let t2 = t1 * t1;
     let t3 = 0.12 + 0.03 * t2 + 0.09 * t1;
     let t4 = 1.0 / t3;
     let t5 = 0.44999999999999996 + 0.15 * t1;
     let t6 = 2.0 - t4 * (t5 * t5);
-    let (t7_, t7) = ic_runtime::libm::sincos(x[4]);
+    let (t7_, t7) = ic_runtime::libm::sincos(x[state::J5]);
     let t8 = t7 * t7;
     let t10 = t7_ * t7_;
     let t12 = t1_ * t1_;
@@ -1116,7 +1186,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t27 = 0.09 * pr33;
     let pr34 = t10 * t13;
     let t28 = 0.09 * pr34;
-    let (t29_, t29) = ic_runtime::libm::sincos(x[3]);
+    let (t29_, t29) = ic_runtime::libm::sincos(x[state::J4]);
     let t30 = 0.06749999999999999 * pr37 + 0.3 * pr35 + 0.06749999999999999 * pr25;
     let t31 = 0.03 + t27 + t28 - t23 * (t30 * t30);
     let pr55 = t7_ * t21;
@@ -1171,7 +1241,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t68 = t60 + t0_ * t67;
     let pr87 = t0_ * t68;
     let t69 = 0.09 * pr87;
-    let (t70_, t70) = ic_runtime::libm::sincos(x[1]);
+    let (t70_, t70) = ic_runtime::libm::sincos(x[state::J2]);
     let t71 = t29 * t61 - pr79;
     let pr69 = t29 * t71;
     let t72 = 0.09 * pr69;
@@ -1247,29 +1317,29 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
             - t70_ * (t70 * t107 - t70_ * t108) + 0.6 * pr95 + -0.6 * pr97
             + -0.09 * t92 * t114);
     let t116 = 1.0 / t115;
-    let pr1 = x[6] * t70_;
-    let t117 = -t0 * pr1 + x[7] * t0_;
+    let pr1 = x[state::J1_DOT] * t70_;
+    let t117 = -t0 * pr1 + x[state::J2_DOT] * t0_;
     let pr20 = t0_ * pr1;
     let t118 = 0.03 * pr20;
-    let pr16 = x[7] * t0;
+    let pr16 = x[state::J2_DOT] * t0;
     let t119 = 0.03 * pr16;
-    let t120 = t118 + t119 + 0.045 * x[7];
-    let pr4 = x[6] * t70;
+    let t120 = t118 + t119 + 0.045 * x[state::J2_DOT];
+    let pr4 = x[state::J1_DOT] * t70;
     let t121 = 0.3 * pr4;
-    let t122 = 0.3 * x[6] + t121;
+    let t122 = 0.3 * x[state::J1_DOT] + t121;
     let pr5 = t0 * t122;
     let t123 = pr5;
-    let t124 = 0.15 * pr4 + 0.15 * x[8] + t123;
-    let t125 = x[8] + pr4;
+    let t124 = 0.15 * pr4 + 0.15 * x[state::J3_DOT] + t123;
+    let t125 = x[state::J3_DOT] + pr4;
     let t126 = -t29_ * t125 + t29 * t117;
     let t127 = 0.15 * pr5;
     let pr18 = t29 * t125;
     let t128 = 0.03 * pr18;
     let pr19 = t29_ * t117;
     let t129 = 0.03 * pr19;
-    let t130 = t127 + t128 + t129 + 0.045 * pr4 + 0.045 * x[8];
+    let t130 = t127 + t128 + t129 + 0.045 * pr4 + 0.045 * x[state::J3_DOT];
     let t131 = t126 * t130;
-    let t132 = -0.3 * x[7];
+    let t132 = -0.3 * x[state::J2_DOT];
     let t133 = -0.3 * pr20;
     let t134 = -0.3 * pr16;
     let t135 = t132 + t133 + t134;
@@ -1281,24 +1351,24 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t139 = pr72;
     let pr86 = t29_ * pr2;
     let t140 = pr86;
-    let t141 = t137 + t138 + -0.15 * x[9] + t139 + t140;
+    let t141 = t137 + t138 + -0.15 * x[state::J4_DOT] + t139 + t140;
     let t142 = t136 * t141;
     let t143 = t139 + t140;
     let t144 = -t136 * t143;
     let t145 = pr18;
     let t146 = pr19;
-    let t147 = x[10] + t145 + t146;
+    let t147 = x[state::J5_DOT] + t145 + t146;
     let t148 = pr20;
     let t149 = pr16;
-    let t150 = x[9] + t148 + t149;
+    let t150 = x[state::J4_DOT] + t148 + t149;
     let t151 = t7 * t126 + t7_ * t150;
     let t152 = -t1_ * t147 + t1 * t151;
     let t153 = 0.3 * pr18;
     let t154 = 0.3 * pr19;
-    let t155 = 0.3 * x[10];
+    let t155 = 0.3 * x[state::J5_DOT];
     let pr56 = t7_ * t136;
     let t156 = -pr56;
-    let t157 = 0.3 * x[8];
+    let t157 = 0.3 * x[state::J3_DOT];
     let t158 = t121 + t123 + t153 + t154 + t157;
     let pr50 = t7 * t158;
     let t159 = pr50;
@@ -1308,50 +1378,51 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t161 = -pr24;
     let pr23 = t7 * t150;
     let t162 = pr23;
-    let t163 = x[11] + t161 + t162;
-    let t164 = -0.3 * x[9];
+    let t163 = x[state::J6_DOT] + t161 + t162;
+    let t164 = -0.3 * x[state::J4_DOT];
     let t165 = t133 + t134 + t139 + t140 + t164 + 0.3 * pr24 + -0.3 * pr23;
     let t166 = t7 * t136 + t7_ * t158;
     let t167 = -t1_ * t165 + t1 * t166;
     let t168 = -0.15 * pr56;
     let t169 = 0.15 * pr50;
     let t170 = t168 + t169 + 0.03 * pr32 + 0.03 * t1_ * t151 + 0.045 * pr18
-        + 0.045 * pr19 + 0.045 * x[10];
+        + 0.045 * pr19 + 0.045 * x[state::J5_DOT];
     let t171 = 0.15 * pr24;
     let t172 = -0.15 * pr23;
     let pr46 = t1 * t165;
     let t173 = pr46;
     let pr60 = t1_ * t166;
     let t174 = pr60;
-    let t175 = t171 + t172 + -0.15 * x[11] + t173 + t174;
+    let t175 = t171 + t172 + -0.15 * x[state::J6_DOT] + t173 + t174;
     let t176 = t173 + t174;
-    let pr38 = x[11] * t167;
+    let pr38 = x[state::J6_DOT] * t167;
     let pr100 = t152 * t170;
     let pr103 = t167 * t175;
     let pr104 = t167 * t176;
-    let t177 = -5.0 * u[5] + t152 * t160 - t163 * t167 + 0.25 * pr38 + -5.0 * pr100
-        + -5.0 * pr103 + 5.0 * pr104;
+    let t177 = -5.0 * u[input::TAU_J6] + t152 * t160 - t163 * t167 + 0.25 * pr38
+        + -5.0 * pr100 + -5.0 * pr103 + 5.0 * pr104;
     let pr47 = t1 * t177;
     let t178 = -0.3 * pr47;
     let t179 = pr32 + t1_ * t151;
-    let t180 = -x[11] * t176 + t163 * t175 - t160 * t179;
+    let t180 = -x[state::J6_DOT] * t176 + t163 * t175 - t160 * t179;
     let pr61 = t1_ * t180;
     let t181 = 0.3 * pr61;
     let t182 = t156 + t159;
-    let pr21 = x[10] * t182;
+    let pr21 = x[state::J5_DOT] * t182;
     let pr106 = pr0 * pr21;
     let t183 = 0.22499999999999998 * pr106;
     let t184 = -0.15 * pr72;
     let t185 = -0.15 * pr86;
     let t186 = -0.03 * pr24;
     let t187 = 0.03 * pr23;
-    let t188 = t184 + t185 + t186 + t187 + 0.045 * pr20 + 0.045 * pr16 + 0.045 * x[9];
+    let t188 = t184 + t185 + t186 + t187 + 0.045 * pr20 + 0.045 * pr16
+        + 0.045 * x[state::J4_DOT];
     let t189 = 0.15 * pr18;
     let t190 = 0.15 * pr19;
-    let t191 = t156 + t159 + t189 + t190 + 0.15 * x[10];
-    let t192 = t186 + t187 + 0.03 * x[11] + -0.15 * pr46 + -0.15 * pr60;
+    let t191 = t156 + t159 + t189 + t190 + 0.15 * x[state::J5_DOT];
+    let t192 = t186 + t187 + 0.03 * x[state::J6_DOT] + -0.15 * pr46 + -0.15 * pr60;
     let t193 = t153 + t154 + t155 + t156 + t159;
-    let pr31 = x[11] * t152;
+    let pr31 = x[state::J6_DOT] * t152;
     let t194 = 0.03 * pr31 + t152 * t192 + t160 * t167 - t167 * t193;
     let t195 = t163 * t170 - t179 * t192 + t175 * t193 - t160 * t176;
     let pr105 = t167 * t179;
@@ -1359,27 +1430,27 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t196 = -1.0
         * (0.045 * pr31 + t151 * t188 + t166 * t191 - t166 * t182 + t1 * t194
             - t1_ * t195 + 0.3 * pr105 + -0.3 * pr101);
-    let t197 = u[4] + t196;
+    let t197 = u[input::TAU_J5] + t196;
     let t198 = t161 + t162;
-    let t199 = t128 + t129 + t168 + t169 + 0.03 * x[10];
+    let t199 = t128 + t129 + t168 + t169 + 0.03 * x[state::J5_DOT];
     let t200 = t133 + t134 + t139 + t140 + t164 + t171 + t172;
     let t201 = t133 + t134 + t139 + t140 + t164;
-    let pr30 = x[10] * t198;
-    let pr29 = x[10] * t166;
+    let pr30 = x[state::J5_DOT] * t198;
+    let pr29 = x[state::J5_DOT] * t166;
     let t202 = t4 * t17 * t197
         + (t198 * t199 - t147 * t188 + t182 * t200 - t191 * t201 + t1_ * t194 + t1 * t195
             + t18 * pr30 - t24 * pr29);
-    let pr15 = x[10] * t151;
-    let t203 = u[5] + t178 + t181 + t183 - t151 * t199 + t166 * t201 - t166 * t200
-        - t16 * pr15;
+    let pr15 = x[state::J5_DOT] * t151;
+    let t203 = u[input::TAU_J6] + t178 + t181 + t183 - t151 * t199 + t166 * t201
+        - t166 * t200 - t16 * pr15;
     let pr99 = t151 * t191;
     let pr102 = t166 * t198;
     let pr63 = t21 * pr15;
     let t204 = -1.0
         * (t178 + t181 + t183 + t7_ * t202 + t7 * t203 + -0.3 * pr99 + 0.3 * pr102
             + 0.3 * pr63);
-    let t205 = u[3] + t131 + t142 + t144 + t204;
-    let t206 = t118 + t119 + t184 + t185 + 0.03 * x[9];
+    let t205 = u[input::TAU_J4] + t131 + t142 + t144 + t204;
+    let t206 = t118 + t119 + t184 + t185 + 0.03 * x[state::J4_DOT];
     let t207 = t121 + t123 + t157 + t189 + t190;
     let t208 = t121 + t123 + t157;
     let t209 = t198 * t200 - t147 * t191 + t1_ * t177 + t1 * t180
@@ -1390,13 +1461,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t211 = t145 + t146;
     let pr57 = t7_ * t209;
     let pr51 = t7 * t210;
-    let pr8 = x[9] * t126;
-    let pr14 = x[9] * t211;
-    let pr12 = x[9] * t136;
-    let pr13 = x[9] * t143;
+    let pr8 = x[state::J4_DOT] * t126;
+    let pr14 = x[state::J4_DOT] * t211;
+    let pr12 = x[state::J4_DOT] * t136;
+    let pr13 = x[state::J4_DOT] * t143;
     let t212 = t23 * t30 * t205
-        + (u[4] + t126 * t206 + t136 * t207 - t136 * t208 + 0.3 * pr57 + 0.3 * pr51
-            + t31 * pr8 - t34 * pr14 + t50 * pr12 - t51 * pr13);
+        + (u[input::TAU_J5] + t126 * t206 + t136 * t207 - t136 * t208 + 0.3 * pr57
+            + 0.3 * pr51 + t31 * pr8 - t34 * pr14 + t50 * pr12 - t51 * pr13);
     let t213 = t23 * t33 * t205
         + (t130 * t150 - t206 * t211 + t141 * t208 - t143 * t207 + t7 * t202 - t7_ * t203
             + t34 * pr8 - t36 * pr14 + t53 * pr12 - t54 * pr13);
@@ -1406,7 +1477,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t215 = -1.0
         * (t117 * t120 + t124 * pr2 - t0 * t0_ * (t122 * t122) + t29 * t212 - t29_ * t213
             + 0.3 * t23 * pr64 + 0.3 * t214);
-    let t216 = u[2] + t215;
+    let t216 = u[input::TAU_J3] + t215;
     let t217 = t148 + t149;
     let t218 = t132 + t137 + t138;
     let t219 = pr47 + pr99 + t126 * t207 - t136 * t150 - pr102 - pr61 - pr63
@@ -1415,10 +1486,10 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t220 = t23 * t48 * t205
         + (t141 * t150 - t207 * t211 + t7 * t209 - t7_ * t210 + t51 * pr8 - t54 * pr14
             + t62 * pr12 - t65 * pr13);
-    let pr7 = x[8] * t117;
-    let pr9 = x[8] * t217;
-    let pr10 = x[8] * pr2;
-    let pr11 = x[8] * pr5;
+    let pr7 = x[state::J3_DOT] * t117;
+    let pr9 = x[state::J3_DOT] * t217;
+    let pr10 = x[state::J3_DOT] * pr2;
+    let pr11 = x[state::J3_DOT] * pr5;
     let t221 = 0.3 * t0_
         * (t42 * t56 * t216
             + (t217 * t218 - t124 * t125 + t29_ * t219 + t29 * t220 - t94 * pr7
@@ -1428,43 +1499,46 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
             + (t214 + t23 * pr64 + t125 * pr2 - t117 * t218 - t93 * pr7 + t96 * pr9
                 - t44 * pr10 + t57 * pr11));
     let t223 = 0.03 * pr4;
-    let t224 = t223 + 0.045 * x[6];
+    let t224 = t223 + 0.045 * x[state::J1_DOT];
     let t225 = -t224 * pr1;
-    let t226 = t127 + t223 + 0.03 * x[8];
+    let t226 = t127 + t223 + 0.03 * x[state::J3_DOT];
     let t227 = t42 * t81 * t216
-        + (t217 * t226 - t120 * t125 + t218 * pr5 + 0.3 * x[7] * t124 + t29_ * t212
-            + t29 * t213 - t82 * pr7 + t84 * pr9 - t96 * pr10 + t97 * pr11);
+        + (t217 * t226 - t120 * t125 + t218 * pr5 + 0.3 * x[state::J2_DOT] * t124
+            + t29_ * t212 + t29 * t213 - t82 * pr7 + t84 * pr9 - t96 * pr10
+            + t97 * pr11);
     let t228 = -t0_ * t227;
     let pr73 = t29 * t219;
     let pr84 = t29_ * t220;
     let t229 = t42 * t77 * t216
-        + (u[3] - t117 * t226 + -0.3 * x[7] * pr2 - t218 * pr2 + -0.3 * pr73 + 0.3 * pr84
-            - t78 * pr7 + t82 * pr9 - t93 * pr10 + t94 * pr11);
+        + (u[input::TAU_J4] - t117 * t226 + -0.3 * x[state::J2_DOT] * pr2 - t218 * pr2
+            + -0.3 * pr73 + 0.3 * pr84 - t78 * pr7 + t82 * pr9 - t93 * pr10
+            + t94 * pr11);
     let t230 = -t0 * t229;
     let t231 = 0.3 * t42 * t87 * t216;
     let t232 = 0.3
         * (pr73 + t117 * t124 - t217 * pr2 - pr84 - t88 * pr7 + t89 * pr9 - t99 * pr10
             + t100 * pr11);
-    let t233 = u[1] + t225 + t228 + t230 + t231 + t232;
-    let (t234, t234_) = ic_runtime::libm::sincos(x[0]);
+    let t233 = u[input::TAU_J2] + t225 + t228 + t230 + t231 + t232;
+    let (t234, t234_) = ic_runtime::libm::sincos(x[state::J1]);
     let t236 = -0.44999999999999996 + t85 + t86 + pr40 + pr90 + 0.3 * t42 * t90;
     let t237 = t60 - t44 * t0_;
     let t238 = -t0_ * t57 + t0 * t67;
     let t239 = -t0_ * t93 + t0 * t94;
     let t240 = -t0_ * t96 + t0 * t97;
     let t241 = t0 * t239 + t0_ * t240 + 0.3 * t0_ * t99 + -0.3 * t0 * t100;
-    let pr6 = x[7] * pr1;
-    let pr17 = x[7] * pr4;
+    let pr6 = x[state::J2_DOT] * pr1;
+    let pr17 = x[state::J2_DOT] * pr4;
     let pr44 = t0 * t237;
     let pr93 = t0_ * t238;
-    let t242 = u[0]
+    let t242 = u[input::TAU_J1]
         - (-0.045 * pr6 + t221 + t222
             + t70
-                * (u[2] + t221 + t222 + -0.03 * pr6 - t102 * pr6 - t107 * pr17
-                    + t92 * t101 * t233)
+                * (u[input::TAU_J3] + t221 + t222 + -0.03 * pr6 - t102 * pr6
+                    - t107 * pr17 + t92 * t101 * t233)
             - t70_
                 * (t92 * t106 * t233
-                    + (x[7] * t224 + -0.03 * pr17 + -0.045 * x[6] * x[7] + t0 * t227
+                    + (x[state::J2_DOT] * t224 + -0.03 * pr17
+                        + -0.045 * x[state::J1_DOT] * x[state::J2_DOT] + t0 * t227
                         - t0_ * t229 - t107 * pr6 - t108 * pr17)) + -0.3 * t112 * pr6
             + -0.3 * t113 * pr17 + 0.3 * t92 * t111 * t233)
         + 9.81 * t234
@@ -1487,8 +1561,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t248 = 0.3 * t116 * t242;
     let pr98 = t70_ * t234_;
     let pr36 = t70 * t234_;
-    let t249 = u[1] + t225 + t228 + t230 + t231 + t232 - t101 * t245 - t106 * t246
-        - t111 * (t247 + t248) + -9.81 * t236 * pr98 + -9.81 * t241 * pr36;
+    let t249 = u[input::TAU_J2] + t225 + t228 + t230 + t231 + t232 - t101 * t245
+        - t106 * t246 - t111 * (t247 + t248) + -9.81 * t236 * pr98 + -9.81 * t241 * pr36;
     let t250 = -pr7;
     let pr94 = t0_ * t246;
     let t251 = -pr94;
@@ -1505,7 +1579,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t261 = 9.81 * pr98;
     let t262 = -0.3 * t92 * t249;
     let t263 = 9.81 * t0 * pr36 + pr11 + t0_ * t259;
-    let t264 = u[2] + t215 - t77 * t253 - t41 * t245 - t81 * t254
+    let t264 = u[input::TAU_J3] + t215 - t77 * t253 - t41 * t245 - t81 * t254
         - t43 * (t255 + t256 + t260) - t87 * (t261 + t262) - t56 * t263;
     let t265 = t42 * t264;
     let t266 = t243 + t244 + t265;
@@ -1522,9 +1596,9 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t275 = t29 * t274;
     let t276 = t29_ * t263;
     let t277 = -pr13 - t29_ * t274 + t29 * t263;
-    let t278 = u[3] + t131 + t142 + t144 + t204 - t22 * t253 - t30 * t267 - t33 * t268
-        - t25 * (t255 + t256 + t257 + t258 + t260 + t269) - t46 * (t270 + t275 + t276)
-        - t48 * t277;
+    let t278 = u[input::TAU_J4] + t131 + t142 + t144 + t204 - t22 * t253 - t30 * t267
+        - t33 * t268 - t25 * (t255 + t256 + t257 + t258 + t260 + t269)
+        - t46 * (t270 + t275 + t276) - t48 * t277;
     let t279 = t23 * t278;
     let t280 = t250 + t251 + t252 + t279;
     let t281 = t255 + t256 + t257 + t258 + t260 + t269 + 0.3 * pr8 + 0.3 * pr74
@@ -1532,22 +1606,23 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr58 = t7_ * t268;
     let pr52 = t7 * t280;
     [
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+        x[state::J4_DOT],
+        x[state::J5_DOT],
+        x[state::J6_DOT],
         t116 * t242,
         t92 * t249,
         t265,
         t279,
         t4
-            * (u[4] + t196 - t3 * t267 - t17 * (pr30 + t7 * t268 + t7_ * t280)
+            * (u[input::TAU_J5] + t196 - t3 * t267
+                - t17 * (pr30 + t7 * t268 + t7_ * t280)
                 - t5 * (-pr29 - t7_ * t277 + t7 * t281)),
         33.333333333333336
-            * (u[5] + pr100 + pr103 - pr104 + 0.03 * pr15 + 0.03 * pr58 + -0.03 * pr52
-                + 0.15 * pr38
+            * (u[input::TAU_J6] + pr100 + pr103 - pr104 + 0.03 * pr15 + 0.03 * pr58
+                + -0.03 * pr52 + 0.15 * pr38
                 + 0.15 * t1
                     * (0.3 * pr15
                         + (t270 + t271 + t272 + t273 + t275 + t276 + -0.3 * t23 * t278)
@@ -1563,8 +1638,8 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J6]);
     let t2 = t1 * t1;
     let t3 = 0.03 * t2;
     let t4 = 0.12 + t3 + 0.09 * t1;
@@ -1573,7 +1648,7 @@ pub fn f_x(
     let t7 = 0.44999999999999996 + t6;
     let t8 = t7 * t7;
     let t9 = 2.0 - t5 * t8;
-    let (t10_, t10) = ic_runtime::libm::sincos(x[4]);
+    let (t10_, t10) = ic_runtime::libm::sincos(x[state::J5]);
     let t11 = t10 * t10;
     let t13 = t10_ * t10_;
     let t15 = t1_ * t1_;
@@ -1604,7 +1679,7 @@ pub fn f_x(
     let t31 = 0.09 * pr86;
     let pr94 = t13 * t16;
     let t32 = 0.09 * pr94;
-    let (t33_, t33) = ic_runtime::libm::sincos(x[3]);
+    let (t33_, t33) = ic_runtime::libm::sincos(x[state::J4]);
     let t34 = 0.06749999999999999 * pr60 + 0.3 * pr96 + 0.06749999999999999 * pr51;
     let t35 = t34 * t34;
     let t36 = 0.03 + t31 + t32 - t27 * t35;
@@ -1696,7 +1771,7 @@ pub fn f_x(
     let t102 = t88 + t0_ * t101;
     let pr547 = t0_ * t102;
     let t103 = 0.09 * pr547;
-    let (t104_, t104) = ic_runtime::libm::sincos(x[1]);
+    let (t104_, t104) = ic_runtime::libm::sincos(x[state::J2]);
     let t105 = -t33_ * t92;
     let t106 = t33 * t90 + t105;
     let pr227 = t33 * t106;
@@ -1812,7 +1887,7 @@ pub fn f_x(
     let t183 = 1.0 / t182;
     let t184 = 0.44999999999999996 + t174 + t175 + t104 * t177 - t104_ * t180
         + -0.3 * t141 * t181;
-    let (t185_, t185) = ic_runtime::libm::sincos(x[0]);
+    let (t185_, t185) = ic_runtime::libm::sincos(x[state::J1]);
     let t187 = 0.3 * t0 * t150;
     let t188 = 0.3 * t0_ * t153;
     let t189 = -0.44999999999999996 + t128 + t129 + t0 * t135 + t0_ * t138
@@ -1855,21 +1930,21 @@ pub fn f_x(
     let t213 = pr184 + pr246 - t141 * pr120;
     let t214 = t104 * t204 - t104_ * t211 + 0.3 * t104_ * t212 + 0.3 * t104 * t213;
     let t215 = 9.81 * t184 * t185 + 9.81 * t185_ * t214;
-    let pr1 = x[6] * t104_;
+    let pr1 = x[state::J1_DOT] * t104_;
     let pr35 = t0 * pr1;
-    let t216 = -pr35 + x[7] * t0_;
+    let t216 = -pr35 + x[state::J2_DOT] * t0_;
     let pr19 = t0_ * pr1;
     let t217 = 0.03 * pr19;
-    let pr43 = x[7] * t0;
+    let pr43 = x[state::J2_DOT] * t0;
     let t218 = 0.03 * pr43;
-    let t219 = t217 + t218 + 0.045 * x[7];
-    let pr0 = x[6] * t104;
+    let t219 = t217 + t218 + 0.045 * x[state::J2_DOT];
+    let pr0 = x[state::J1_DOT] * t104;
     let t220 = 0.3 * pr0;
-    let t221 = 0.3 * x[6] + t220;
+    let t221 = 0.3 * x[state::J1_DOT] + t220;
     let t222 = t0 * t221;
-    let t223 = 0.15 * pr0 + 0.15 * x[8] + t222;
+    let t223 = 0.15 * pr0 + 0.15 * x[state::J3_DOT] + t222;
     let t224 = t221 * t221;
-    let t225 = x[8] + pr0;
+    let t225 = x[state::J3_DOT] + pr0;
     let pr101 = t33_ * t225;
     let t226 = -pr101;
     let pr97 = t33 * t216;
@@ -1881,10 +1956,10 @@ pub fn f_x(
     let pr42 = t33_ * t216;
     let t231 = 0.03 * pr42;
     let t232 = 0.045 * pr0;
-    let t233 = 0.045 * x[8];
+    let t233 = 0.045 * x[state::J3_DOT];
     let t234 = t229 + t230 + t231 + t232 + t233;
     let t235 = t228 * t234;
-    let t236 = -0.3 * x[7];
+    let t236 = -0.3 * x[state::J2_DOT];
     let t237 = -0.3 * pr19;
     let t238 = -0.3 * pr43;
     let t239 = t236 + t237 + t238;
@@ -1900,16 +1975,16 @@ pub fn f_x(
     let t245 = pr142;
     let pr153 = t33_ * pr3;
     let t246 = pr153;
-    let t247 = t243 + t244 + -0.15 * x[9] + t245 + t246;
+    let t247 = t243 + t244 + -0.15 * x[state::J4_DOT] + t245 + t246;
     let t248 = t242 * t247;
     let t249 = t245 + t246;
     let t250 = -t242 * t249;
     let t251 = pr41;
     let t252 = pr42;
-    let t253 = x[10] + t251 + t252;
+    let t253 = x[state::J5_DOT] + t251 + t252;
     let t254 = pr19;
     let t255 = pr43;
-    let t256 = x[9] + t254 + t255;
+    let t256 = x[state::J4_DOT] + t254 + t255;
     let pr49 = t10 * t228;
     let pr50 = t10_ * t256;
     let t257 = pr49 + pr50;
@@ -1917,10 +1992,10 @@ pub fn f_x(
     let t258 = -pr76 + t1 * t257;
     let t259 = 0.3 * pr41;
     let t260 = 0.3 * pr42;
-    let t261 = 0.3 * x[10];
+    let t261 = 0.3 * x[state::J5_DOT];
     let pr92 = t10_ * t242;
     let t262 = -pr92;
-    let t263 = 0.3 * x[8];
+    let t263 = 0.3 * x[state::J3_DOT];
     let t264 = t220 + t222 + t259 + t260 + t263;
     let pr89 = t10 * t264;
     let t265 = pr89;
@@ -1930,8 +2005,8 @@ pub fn f_x(
     let t267 = -pr91;
     let pr88 = t10 * t256;
     let t268 = pr88;
-    let t269 = x[11] + t267 + t268;
-    let t270 = -0.3 * x[9];
+    let t269 = x[state::J6_DOT] + t267 + t268;
+    let t270 = -0.3 * x[state::J4_DOT];
     let t271 = 0.3 * pr91;
     let t272 = -0.3 * pr88;
     let t273 = t237 + t238 + t245 + t246 + t270 + t271 + t272;
@@ -1947,7 +2022,7 @@ pub fn f_x(
     let t279 = 0.15 * pr89;
     let t280 = 0.045 * pr41;
     let t281 = 0.045 * pr42;
-    let t282 = 0.045 * x[10];
+    let t282 = 0.045 * x[state::J5_DOT];
     let t283 = t278 + t279 + 0.03 * pr85 + 0.03 * t1_ * t257 + t280 + t281 + t282;
     let t284 = 0.15 * pr91;
     let t285 = -0.15 * pr88;
@@ -1955,21 +2030,21 @@ pub fn f_x(
     let t286 = pr128;
     let pr138 = t1_ * t276;
     let t287 = pr138;
-    let t288 = t284 + t285 + -0.15 * x[11] + t286 + t287;
+    let t288 = t284 + t285 + -0.15 * x[state::J6_DOT] + t286 + t287;
     let t289 = t286 + t287;
     let pr659 = t258 * t266;
     let pr680 = t269 * t277;
-    let pr259 = x[11] * t277;
-    let t290 = -5.0 * u[5] + pr659 - pr680 + 0.25 * pr259 + -5.0 * t258 * t283
-        + -5.0 * t277 * t288 + 5.0 * t277 * t289;
+    let pr259 = x[state::J6_DOT] * t277;
+    let t290 = -5.0 * u[input::TAU_J6] + pr659 - pr680 + 0.25 * pr259
+        + -5.0 * t258 * t283 + -5.0 * t277 * t288 + 5.0 * t277 * t289;
     let pr312 = t1 * t290;
     let t291 = -0.3 * pr312;
     let t292 = pr85 + t1_ * t257;
-    let t293 = -x[11] * t289 + t269 * t288 - t266 * t292;
+    let t293 = -x[state::J6_DOT] * t289 + t269 * t288 - t266 * t292;
     let pr403 = t1_ * t293;
     let t294 = 0.3 * pr403;
     let t295 = t262 + t265;
-    let pr6 = x[10] * pr2;
+    let pr6 = x[state::J5_DOT] * pr2;
     let pr253 = t295 * pr6;
     let t296 = 0.22499999999999998 * pr253;
     let t297 = -0.15 * pr142;
@@ -1978,14 +2053,14 @@ pub fn f_x(
     let t300 = 0.03 * pr88;
     let t301 = 0.045 * pr19;
     let t302 = 0.045 * pr43;
-    let t303 = 0.045 * x[9];
+    let t303 = 0.045 * x[state::J4_DOT];
     let t304 = t297 + t298 + t299 + t300 + t301 + t302 + t303;
     let t305 = 0.15 * pr41;
     let t306 = 0.15 * pr42;
-    let t307 = t262 + t265 + t305 + t306 + 0.15 * x[10];
-    let t308 = t299 + t300 + 0.03 * x[11] + -0.15 * pr128 + -0.15 * pr138;
+    let t307 = t262 + t265 + t305 + t306 + 0.15 * x[state::J5_DOT];
+    let t308 = t299 + t300 + 0.03 * x[state::J6_DOT] + -0.15 * pr128 + -0.15 * pr138;
     let t309 = t259 + t260 + t261 + t262 + t265;
-    let pr176 = x[11] * t258;
+    let pr176 = x[state::J6_DOT] * t258;
     let pr661 = t258 * t308;
     let pr679 = t266 * t277;
     let pr689 = t277 * t309;
@@ -1998,9 +2073,9 @@ pub fn f_x(
     let t314 = -1.0
         * (0.045 * pr176 + t257 * t304 + t276 * t307 - t276 * t295 + t311 + t313
             + 0.3 * pr688 + -0.3 * pr660);
-    let t315 = u[4] + t314;
+    let t315 = u[input::TAU_J5] + t314;
     let t316 = t267 + t268;
-    let t317 = t230 + t231 + t278 + t279 + 0.03 * x[10];
+    let t317 = t230 + t231 + t278 + t279 + 0.03 * x[state::J5_DOT];
     let t318 = t237 + t238 + t245 + t246 + t270 + t284 + t285;
     let t319 = t237 + t238 + t245 + t246 + t270;
     let pr421 = t20 * t315;
@@ -2008,36 +2083,36 @@ pub fn f_x(
     let pr753 = t295 * t318;
     let pr404 = t1_ * t310;
     let pr313 = t1 * t312;
-    let pr34 = x[10] * t22;
-    let pr24 = x[10] * t28;
+    let pr34 = x[state::J5_DOT] * t22;
+    let pr24 = x[state::J5_DOT] * t28;
     let t320 = t5 * pr421
         + (pr764 - t253 * t304 + pr753 - t307 * t319 + pr404 + pr313 + t316 * pr34
             - t276 * pr24);
-    let pr33 = x[10] * t19;
-    let t321 = u[5] + t291 + t294 + t296 - t257 * t317 + t276 * t319 - t276 * t318
-        - t257 * pr33;
+    let pr33 = x[state::J5_DOT] * t19;
+    let t321 = u[input::TAU_J6] + t291 + t294 + t296 - t257 * t317 + t276 * t319
+        - t276 * t318 - t257 * pr33;
     let pr368 = t10_ * t320;
     let pr336 = t10 * t321;
     let pr649 = t257 * t307;
     let pr681 = t276 * t316;
-    let pr20 = x[10] * t25;
+    let pr20 = x[state::J5_DOT] * t25;
     let pr658 = t257 * pr20;
     let t322 = -1.0
         * (t291 + t294 + t296 + pr368 + pr336 + -0.3 * pr649 + 0.3 * pr681
             + 0.3 * pr658);
-    let t323 = u[3] + t235 + t248 + t250 + t322;
-    let t324 = t217 + t218 + t297 + t298 + 0.03 * x[9];
+    let t323 = u[input::TAU_J4] + t235 + t248 + t250 + t322;
+    let t324 = t217 + t218 + t297 + t298 + 0.03 * x[state::J4_DOT];
     let t325 = t220 + t222 + t263 + t305 + t306;
     let t326 = t220 + t222 + t263;
     let pr765 = t316 * t318;
     let pr212 = t1_ * t290;
     let pr192 = t1 * t293;
     let pr172 = t257 * pr6;
-    let pr38 = x[10] * t16;
+    let pr38 = x[state::J5_DOT] * t16;
     let t327 = pr765 - t253 * t307 + pr212 + pr192 + -0.22499999999999998 * pr172
         + t295 * pr38;
     let pr333 = t7 * t315;
-    let pr37 = x[10] * t9;
+    let pr37 = x[state::J5_DOT] * t9;
     let t328 = t5 * pr333
         + (pr688 + 0.15 * pr176 + t253 * t276 - t257 * t318 - pr660 + t316 * pr24
             - t276 * pr37);
@@ -2047,13 +2122,13 @@ pub fn f_x(
     let pr648 = t242 * t326;
     let pr204 = t10_ * t327;
     let pr198 = t10 * t328;
-    let pr14 = x[9] * t228;
-    let pr23 = x[9] * t329;
-    let pr16 = x[9] * t242;
-    let pr22 = x[9] * t249;
+    let pr14 = x[state::J4_DOT] * t228;
+    let pr23 = x[state::J4_DOT] * t329;
+    let pr16 = x[state::J4_DOT] * t242;
+    let pr22 = x[state::J4_DOT] * t249;
     let t330 = t27 * t34 * t323
-        + (u[4] + pr644 + pr647 - pr648 + 0.3 * pr204 + 0.3 * pr198 + t36 * pr14
-            - t41 * pr23 + t74 * pr16 - t75 * pr22);
+        + (u[input::TAU_J5] + pr644 + pr647 - pr648 + 0.3 * pr204 + 0.3 * pr198
+            + t36 * pr14 - t41 * pr23 + t74 * pr16 - t75 * pr22);
     let t331 = t33 * t330;
     let t332 = t10 * t320;
     let t333 = -t10_ * t321;
@@ -2069,7 +2144,7 @@ pub fn f_x(
     let t337 = -1.0
         * (t216 * t219 + t223 * pr3 - t0 * t0_ * t224 + t331 + t335 + 0.3 * t27 * pr78
             + 0.3 * t336);
-    let t338 = u[2] + t337;
+    let t338 = u[input::TAU_J3] + t337;
     let t339 = t254 + t255;
     let t340 = t236 + t243 + t244;
     let t341 = pr312;
@@ -2088,15 +2163,15 @@ pub fn f_x(
     let t346 = t27 * pr250
         + (t247 * t256 - t325 * t329 + t344 + t345 + t75 * pr14 - t79 * pr23 + pr599
             - t98 * pr22);
-    let pr12 = x[8] * pr3;
+    let pr12 = x[state::J3_DOT] * pr3;
     let t347 = -t85 * pr12;
     let pr164 = t84 * t338;
     let pr778 = t339 * t340;
     let pr239 = t33_ * t343;
     let pr231 = t33 * t346;
-    let pr17 = x[8] * t216;
-    let pr7 = x[8] * t339;
-    let pr4 = x[8] * t0;
+    let pr17 = x[state::J3_DOT] * t216;
+    let pr7 = x[state::J3_DOT] * t339;
+    let pr4 = x[state::J3_DOT] * t0;
     let pr10 = t221 * pr4;
     let t348 = t59 * pr164
         + (pr778 - t223 * t225 + pr239 + pr231 - t143 * pr17 + t146 * pr7 + t347
@@ -2108,29 +2183,29 @@ pub fn f_x(
         + (t336 + t27 * pr78 + t350 - t216 * t340 - t142 * pr17 + t145 * pr7 - t64 * pr12
             + pr598);
     let t352 = 0.3 * t0 * t351;
-    let pr18 = x[7] * pr0;
+    let pr18 = x[state::J2_DOT] * pr0;
     let t353 = -t166 * pr18;
     let t354 = 0.03 * pr0;
-    let t355 = t354 + 0.045 * x[6];
+    let t355 = t354 + 0.045 * x[state::J1_DOT];
     let t356 = -t355 * pr1;
-    let t357 = t229 + t354 + 0.03 * x[8];
+    let t357 = t229 + t354 + 0.03 * x[state::J3_DOT];
     let t358 = t33_ * t330;
     let t359 = t33 * t334;
     let pr169 = t121 * t338;
     let pr779 = t339 * t357;
     let t360 = t59 * pr169
-        + (pr779 - t219 * t225 + t0 * t221 * t340 + 0.3 * x[7] * t223 + t358 + t359
-            - t122 * pr17 + t126 * pr7 - t145 * pr12 + t146 * pr10);
+        + (pr779 - t219 * t225 + t0 * t221 * t340 + 0.3 * x[state::J2_DOT] * t223 + t358
+            + t359 - t122 * pr17 + t126 * pr7 - t145 * pr12 + t146 * pr10);
     let t361 = -t0_ * t360;
-    let t362 = -0.3 * x[7] * pr3;
+    let t362 = -0.3 * x[state::J2_DOT] * pr3;
     let t363 = -t340 * pr3;
     let pr167 = t114 * t338;
     let pr440 = t33 * t343;
     let pr494 = t33_ * t346;
     let pr611 = t122 * pr7;
     let t364 = t59 * pr167
-        + (u[3] - t216 * t357 + t362 + t363 + -0.3 * pr440 + 0.3 * pr494 - t116 * pr17
-            + pr611 - t142 * pr12 + t143 * pr10);
+        + (u[input::TAU_J4] - t216 * t357 + t362 + t363 + -0.3 * pr440 + 0.3 * pr494
+            - t116 * pr17 + pr611 - t142 * pr12 + t143 * pr10);
     let t365 = -t0 * t364;
     let pr170 = t134 * t338;
     let t366 = 0.3 * t59 * pr170;
@@ -2140,20 +2215,21 @@ pub fn f_x(
     let t369 = 0.3
         * (t367 + t216 * t223 - pr780 + t368 - t135 * pr17 + t138 * pr7 - t150 * pr12
             + t153 * pr10);
-    let t370 = u[1] + t356 + t361 + t365 + t366 + t369;
-    let pr13 = x[7] * pr1;
+    let t370 = u[input::TAU_J2] + t356 + t361 + t365 + t366 + t369;
+    let pr13 = x[state::J2_DOT] * pr1;
     let pr109 = t154 * t370;
-    let t371 = u[2] + t349 + t352 + -0.03 * pr13 - t156 * pr13 + t353 + t141 * pr109;
+    let t371 = u[input::TAU_J3] + t349 + t352 + -0.03 * pr13 - t156 * pr13 + t353
+        + t141 * pr109;
     let t372 = -0.03 * pr18;
     let pr115 = t165 * t370;
     let pr273 = t0 * t360;
     let pr551 = t0_ * t364;
     let pr632 = t166 * pr13;
     let t373 = t141 * pr115
-        + (x[7] * t355 + t372 + -0.045 * x[6] * x[7] + pr273 - pr551 - pr632
-            - t172 * pr18);
+        + (x[state::J2_DOT] * t355 + t372 + -0.045 * x[state::J1_DOT] * x[state::J2_DOT]
+            + pr273 - pr551 - pr632 - t172 * pr18);
     let pr118 = t176 * t370;
-    let t374 = u[0]
+    let t374 = u[input::TAU_J1]
         - (-0.045 * pr13 + t349 + t352 + t104 * t371 - t104_ * t373 + -0.3 * t177 * pr13
             + -0.3 * t180 * pr18 + 0.3 * t141 * pr118) + 9.81 * t185_ * t184
         + -9.81 * t185 * t214;
@@ -2218,7 +2294,7 @@ pub fn f_x(
     let t417 = pr405;
     let t418 = t414 + t415 + t416 + t417;
     let t419 = t416 + t417;
-    let pr260 = x[11] * t410;
+    let pr260 = x[state::J6_DOT] * t410;
     let pr711 = t283 * t398;
     let pr662 = t258 * t413;
     let pr719 = t288 * t410;
@@ -2231,7 +2307,8 @@ pub fn f_x(
     let pr315 = t1 * t420;
     let t421 = -0.3 * pr315;
     let t422 = pr195 + t1_ * t397;
-    let t423 = -x[11] * t419 + t288 * t406 + t269 * t418 - t292 * t405 - t266 * t422;
+    let t423 = -x[state::J6_DOT] * t419 + t288 * t406 + t269 * t418 - t292 * t405
+        - t266 * t422;
     let pr406 = t1_ * t423;
     let t424 = 0.3 * pr406;
     let t425 = t401 + t404;
@@ -2247,7 +2324,7 @@ pub fn f_x(
     let t434 = t401 + t404 + t432 + t433;
     let t435 = t429 + t430 + -0.15 * pr314 + -0.15 * pr405;
     let t436 = t399 + t400 + t401 + t404;
-    let pr177 = x[11] * t398;
+    let pr177 = x[state::J6_DOT] * t398;
     let t437 = 0.03 * pr177 + t308 * t398 + t258 * t435 + t277 * t405 + t266 * t410
         - t309 * t410 - t277 * t436;
     let t438 = t283 * t406 + t269 * t413 - t308 * t422 - t292 * t435 + t309 * t418
@@ -2287,10 +2364,10 @@ pub fn f_x(
             - t257 * t441 - pr718 - pr663 + t406 * pr24 - t409 * pr37);
     let pr373 = t10_ * t450;
     let pr341 = t10 * t451;
-    let pr44 = x[9] * t379;
-    let pr66 = x[9] * t396;
-    let pr64 = x[9] * t387;
-    let pr65 = x[9] * t394;
+    let pr44 = x[state::J4_DOT] * t379;
+    let pr66 = x[state::J4_DOT] * t396;
+    let pr64 = x[state::J4_DOT] * t387;
+    let pr65 = x[state::J4_DOT] * t394;
     let t452 = t27 * t34 * t446
         + (t324 * t379 + t228 * t447 + t325 * t387 + t242 * t448 - t326 * t387
             - t242 * t449 + 0.3 * pr373 + 0.3 * pr341 + t36 * pr44 - t41 * pr66
@@ -2312,8 +2389,8 @@ pub fn f_x(
         + (t256 * t391 + t247 * pr9 - t329 * t448 - t325 * t396 + t10 * t450
             - t10_ * t451 + t75 * pr44 - t79 * pr66 + t92 * pr64 - t98 * pr65);
     let pr59 = pr0 * pr4;
-    let pr62 = x[8] * pr9;
-    let pr63 = x[8] * pr19;
+    let pr62 = x[state::J3_DOT] * pr9;
+    let pr63 = x[state::J3_DOT] * pr19;
     let pr84 = pr1 * pr4;
     let t458 = 0.3 * t0_
         * (-t59 * t84 * t455
@@ -2326,13 +2403,13 @@ pub fn f_x(
                 + 0.15 * pr642 + t142 * pr59 + t145 * pr62 + 0.3 * t64 * pr63
                 + -0.3 * t85 * pr84));
     let t460 = -t355 * pr0;
-    let t461 = 0.03 * (x[6] * x[6]) * (t104_ * t104_);
+    let t461 = 0.03 * (x[state::J1_DOT] * x[state::J1_DOT]) * (t104_ * t104_);
     let t462 = -0.03 * pr1;
     let t463 = t381 + t462;
     let t464 = -t59 * t121 * t455
         + (t357 * pr9 + t339 * t463 + -0.03 * t225 * pr9 + t219 * pr1
-            + -0.3 * t340 * pr35 + -0.15 * pr3 * pr73 + 0.3 * x[7] * t378 + t33_ * t452
-            + t33 * t453 + t122 * pr59 + t126 * pr62 + 0.3 * t145 * pr63
+            + -0.3 * t340 * pr35 + -0.15 * pr3 * pr73 + 0.3 * x[state::J2_DOT] * t378
+            + t33_ * t452 + t33 * t453 + t122 * pr59 + t126 * pr62 + 0.3 * t145 * pr63
             + -0.3 * t146 * pr84);
     let t465 = -t0_ * t464;
     let t466 = t0_ * t0_;
@@ -2396,19 +2473,19 @@ pub fn f_x(
         + 0.09 * t478 * pr637 + -0.18 * t141 * pr633;
     let t492 = 0.3 * t0 * t348;
     let t493 = 0.03 * pr35;
-    let t494 = -0.03 * x[7] * t0_;
+    let t494 = -0.03 * x[state::J2_DOT] * t0_;
     let t495 = t493 + t494;
     let pr438 = t33 * t234;
     let t496 = t339 * pr438;
     let t497 = 0.03 * t33_ * t339;
     let t498 = -0.15 * pr3 + t497;
     let t499 = t228 * t498;
-    let t500 = 0.3 * x[7] * t0_;
+    let t500 = 0.3 * x[state::J2_DOT] * t0_;
     let t501 = t377 + t500;
     let t502 = -t33_ * t501 + t0 * t33 * t221;
     let t503 = t247 * t502;
     let t504 = -0.15 * pr35;
-    let t505 = 0.15 * x[7] * t0_;
+    let t505 = 0.15 * x[state::J2_DOT] * t0_;
     let pr444 = t33 * t501;
     let t506 = pr444;
     let pr643 = t221 * pr29;
@@ -2419,7 +2496,7 @@ pub fn f_x(
     let t511 = t506 + t507;
     let t512 = -t242 * t511;
     let t513 = pr35;
-    let t514 = -x[7] * t0_;
+    let t514 = -x[state::J2_DOT] * t0_;
     let t515 = t513 + t514;
     let pr335 = t10 * t33;
     let t516 = t339 * pr335 + t10_ * t515;
@@ -2452,7 +2529,7 @@ pub fn f_x(
     let t534 = pr407;
     let t535 = t531 + t532 + t533 + t534;
     let t536 = t533 + t534;
-    let pr261 = x[11] * t527;
+    let pr261 = x[state::J6_DOT] * t527;
     let pr712 = t283 * t517;
     let pr664 = t258 * t530;
     let pr721 = t288 * t527;
@@ -2465,7 +2542,8 @@ pub fn f_x(
     let pr317 = t1 * t537;
     let t538 = -0.3 * pr317;
     let t539 = pr242 + t1_ * t516;
-    let t540 = -x[11] * t536 + t288 * t524 + t269 * t535 - t292 * t523 - t266 * t539;
+    let t540 = -x[state::J6_DOT] * t536 + t288 * t524 + t269 * t535 - t292 * t523
+        - t266 * t539;
     let pr408 = t1_ * t540;
     let t541 = 0.3 * pr408;
     let t542 = t519 + t522;
@@ -2475,12 +2553,13 @@ pub fn f_x(
     let t545 = -0.15 * pr643;
     let t546 = -0.03 * pr173;
     let t547 = 0.03 * pr134;
-    let t548 = t544 + t545 + t546 + t547 + 0.045 * pr35 + -0.045 * x[7] * t0_;
+    let t548 = t544 + t545 + t546 + t547 + 0.045 * pr35
+        + -0.045 * x[state::J2_DOT] * t0_;
     let t549 = 0.15 * t33_ * t339;
     let t550 = t519 + t522 + t549;
     let t551 = t546 + t547 + -0.15 * pr316 + -0.15 * pr407;
     let t552 = t518 + t519 + t522;
-    let pr178 = x[11] * t517;
+    let pr178 = x[state::J6_DOT] * t517;
     let t553 = 0.03 * pr178 + t308 * t517 + t258 * t551 + t277 * t523 + t266 * t527
         - t309 * t527 - t277 * t552;
     let t554 = t283 * t524 + t269 * t530 - t308 * t539 - t292 * t551 + t309 * t535
@@ -2520,12 +2599,12 @@ pub fn f_x(
     let pr230 = t33 * t324;
     let pr375 = t10_ * t565;
     let pr343 = t10 * t566;
-    let pr8 = x[9] * t33;
+    let pr8 = x[state::J4_DOT] * t33;
     let pr58 = t339 * pr8;
-    let pr11 = x[9] * t33_;
+    let pr11 = x[state::J4_DOT] * t33_;
     let pr80 = t339 * pr11;
-    let pr67 = x[9] * t502;
-    let pr68 = x[9] * t511;
+    let pr67 = x[state::J4_DOT] * t502;
+    let pr68 = x[state::J4_DOT] * t511;
     let t567 = t27 * t34 * t562
         + (t339 * pr230 + t228 * t563 + t325 * t502 + t242 * t564 - t326 * t502
             + t242 * pr3 + 0.3 * pr375 + 0.3 * pr343 + t36 * pr58 - t41 * pr80
@@ -2551,7 +2630,7 @@ pub fn f_x(
     let t573 = t27 * t71 * t562
         + (t256 * t508 + t247 * t515 - t329 * t564 - t339 * pr150 + t10 * t565
             - t10_ * t566 + t75 * pr58 - t79 * pr80 + t92 * pr67 - t98 * pr68);
-    let pr61 = x[8] * t515;
+    let pr61 = x[state::J3_DOT] * t515;
     let t574 = 0.3 * t0_
         * (-t59 * t84 * t570
             + (t350 + t340 * t515 + t339 * t571 + t33_ * t572 + t33 * t573 - t143 * pr7
@@ -2770,7 +2849,7 @@ pub fn f_x(
     let t676 = pr409;
     let t677 = t674 + t675 + t676;
     let t678 = t675 + t676;
-    let pr262 = x[11] * t670;
+    let pr262 = x[state::J6_DOT] * t670;
     let pr713 = t283 * t661;
     let pr666 = t258 * t673;
     let pr723 = t288 * t670;
@@ -2783,7 +2862,8 @@ pub fn f_x(
     let pr319 = t1 * t679;
     let t680 = -0.3 * pr319;
     let t681 = pr190 + pr215;
-    let t682 = -x[11] * t678 - t288 * pr26 + t269 * t677 - t292 * t667 - t266 * t681;
+    let t682 = -x[state::J6_DOT] * t678 - t288 * pr26 + t269 * t677 - t292 * t667
+        - t266 * t681;
     let pr410 = t1_ * t682;
     let t683 = 0.3 * pr410;
     let t684 = t664 + t666;
@@ -2798,7 +2878,7 @@ pub fn f_x(
     let t692 = t664 + t666 + t690 + t691;
     let t693 = t688 + -0.15 * pr318 + -0.15 * pr409;
     let t694 = t662 + t663 + t664 + t666;
-    let pr179 = x[11] * t661;
+    let pr179 = x[state::J6_DOT] * t661;
     let t695 = 0.03 * pr179 + t308 * t661 + t258 * t693 + t277 * t667 + t266 * t670
         - t309 * t670 - t277 * t694;
     let t696 = -t283 * pr26 + t269 * t673 - t308 * t681 - t292 * t693 + t309 * t677
@@ -2829,8 +2909,8 @@ pub fn f_x(
     let t703 = t651 + t655 + t659 + t660 + t702;
     let t704 = t686 + t687;
     let t705 = t690 + t691;
-    let pr45 = x[9] * t650;
-    let pr69 = x[9] * t658;
+    let pr45 = x[state::J4_DOT] * t650;
+    let pr69 = x[state::J4_DOT] * t658;
     let t706 = t27 * t40 * t703
         + (pr648 + t256 * t654 - t329 * t704 - pr644 - pr647 - t249 * t705 + t10 * t700
             - t10_ * t701 + t41 * pr45 - t49 * pr14 + t78 * pr69 - t79 * pr16);
@@ -3092,7 +3172,7 @@ pub fn f_x(
     let t835 = t831 + t832 + t833 + t834;
     let t836 = t833 + t834;
     let pr127 = t1 * t266;
-    let pr263 = x[11] * t827;
+    let pr263 = x[state::J6_DOT] * t827;
     let pr130 = t1 * t283;
     let pr774 = t316 * pr130;
     let pr668 = t258 * t830;
@@ -3105,7 +3185,7 @@ pub fn f_x(
         + 5.0 * pr700;
     let pr321 = t1 * t837;
     let t838 = -0.3 * pr321;
-    let t839 = -x[11] * t836 + t288 * t823 + t269 * t835 - t292 * t822
+    let t839 = -x[state::J6_DOT] * t836 + t288 * t823 + t269 * t835 - t292 * t822
         - t1_ * t266 * t316;
     let pr411 = t1_ * t839;
     let t840 = 0.3 * pr411;
@@ -3116,7 +3196,7 @@ pub fn f_x(
     let t844 = -0.03 * pr50;
     let t845 = t843 + t844;
     let t846 = t843 + t844 + -0.15 * pr320 + -0.15 * t1_ * t295;
-    let pr47 = x[11] * t1;
+    let pr47 = x[state::J6_DOT] * t1;
     let pr254 = t316 * pr47;
     let pr193 = t1 * t308;
     let t847 = 0.03 * pr254 + t316 * pr193 + t258 * t846 + t277 * t822 + t266 * t827
@@ -3415,7 +3495,7 @@ pub fn f_x(
     let t981 = -0.15 * pr76 + 0.15 * t1 * t257;
     let t982 = -pr128 - pr138;
     let t983 = -0.03 * pr76 + 0.03 * t1 * t257;
-    let pr264 = x[11] * t982;
+    let pr264 = x[state::J6_DOT] * t982;
     let pr714 = t283 * t980;
     let pr670 = t258 * t983;
     let pr726 = t288 * t982;
@@ -3423,14 +3503,14 @@ pub fn f_x(
     let t984 = t266 * t980 + t258 * t981 - t269 * t982 + 0.25 * pr264 + -5.0 * pr714
         + -5.0 * pr670 + -5.0 * pr726 + 5.0 * pr738;
     let t985 = pr680 - pr259 - t292 * t981 - pr659;
-    let pr175 = x[10] * t15;
-    let pr174 = x[10] * t2;
+    let pr175 = x[state::J5_DOT] * t15;
+    let pr174 = x[state::J5_DOT] * t2;
     let t986 = t341 + t342 + t1_ * t984 + t1 * t985 + 0.22499999999999998 * t257 * pr175
         + -0.22499999999999998 * t257 * pr174 + -1.5 * pr253;
     let pr379 = t10_ * t986;
     let t987 = 0.3 * pr379;
     let t988 = 0.15 * pr211 + -0.15 * pr191;
-    let pr180 = x[11] * t980;
+    let pr180 = x[state::J6_DOT] * t980;
     let t989 = 0.03 * pr180 + t308 * t980 + t258 * t988 + t277 * t981 + t266 * t982
         - t309 * t982;
     let t990 = pr689 + t269 * t983 - pr661 - t292 * t988 - t289 * t981 - pr679;
@@ -3438,9 +3518,9 @@ pub fn f_x(
     let pr725 = t288 * t980;
     let t991 = 0.045 * pr180 - pr404 + t1 * t989 - pr313 - t1_ * t990 + 0.3 * pr747
         + -0.3 * pr725;
-    let pr256 = x[10] * t898;
+    let pr256 = x[state::J5_DOT] * t898;
     let t992 = pr747 - t893 * t892 * pr333 + -0.15 * t5 * t1_ * t315 - t5 * t7 * t991
-        + 0.15 * pr180 - pr725 + t316 * pr256 - x[10] * t276 * t894;
+        + 0.15 * pr180 - pr725 + t316 * pr256 - x[state::J5_DOT] * t276 * t894;
     let pr347 = t10 * t992;
     let t993 = 0.3 * pr347;
     let t994 = 0.3 * pr212;
@@ -3454,7 +3534,7 @@ pub fn f_x(
     let pr755 = t295 * pr174;
     let t999 = 0.22499999999999998 * pr755;
     let t1000 = t311 + t313 - t893 * t892 * pr421 + t5 * t315 * t895 - t5 * t20 * t991
-        + t1_ * t989 + t1 * t990 + x[10] * t316 * t896 - t276 * pr256;
+        + t1_ * t989 + t1 * t990 + x[state::J5_DOT] * t316 * t896 - t276 * pr256;
     let t1001 = t994 + t995 + t996 + t997 + t998 + t999 + -0.135 * pr172;
     let t1002 = t994 + t995 + t996 + t997 + t998 + t999 + t10_ * t1000 + t10 * t1001
         + -0.13499999999999998 * pr172;
@@ -3602,7 +3682,7 @@ pub fn f_x(
     let t1071 = pr413;
     let t1072 = t1068 + t1069 + t1070 + t1071;
     let t1073 = t1070 + t1071;
-    let pr265 = x[11] * t1064;
+    let pr265 = x[state::J6_DOT] * t1064;
     let pr715 = t283 * t1053;
     let pr671 = t258 * t1067;
     let pr728 = t288 * t1064;
@@ -3615,7 +3695,7 @@ pub fn f_x(
     let pr324 = t1 * t1074;
     let t1075 = -0.3 * pr324;
     let t1076 = pr196 + t1_ * t1052;
-    let t1077 = -x[11] * t1073 + t288 * t1060 + t269 * t1072 - t292 * t1059
+    let t1077 = -x[state::J6_DOT] * t1073 + t288 * t1060 + t269 * t1072 - t292 * t1059
         - t266 * t1076;
     let pr414 = t1_ * t1077;
     let t1078 = 0.3 * pr414;
@@ -3632,7 +3712,7 @@ pub fn f_x(
     let t1088 = t1056 + t1058 + t1086 + t1087;
     let t1089 = t1083 + t1084 + -0.15 * pr323 + -0.15 * pr413;
     let t1090 = t1054 + t1055 + t1056 + t1058;
-    let pr181 = x[11] * t1053;
+    let pr181 = x[state::J6_DOT] * t1053;
     let t1091 = 0.03 * pr181 + t308 * t1053 + t258 * t1089 + t277 * t1059 + t266 * t1064
         - t309 * t1064 - t277 * t1090;
     let t1092 = t283 * t1060 + t269 * t1067 - t308 * t1076 - t292 * t1089 + t309 * t1072
@@ -3672,10 +3752,10 @@ pub fn f_x(
             - t257 * t1095 - pr727 - pr672 + t1060 * pr24 - t1063 * pr37);
     let pr381 = t10_ * t1104;
     let pr349 = t10 * t1105;
-    let pr46 = x[9] * t1035;
-    let pr72 = x[9] * t1051;
-    let pr70 = x[9] * t1042;
-    let pr71 = x[9] * t1049;
+    let pr46 = x[state::J4_DOT] * t1035;
+    let pr72 = x[state::J4_DOT] * t1051;
+    let pr70 = x[state::J4_DOT] * t1042;
+    let pr71 = x[state::J4_DOT] * t1049;
     let t1106 = t27 * t34 * t1100
         + (t324 * t1035 + t228 * t1101 + t325 * t1042 + t242 * t1102 - t326 * t1042
             - t242 * t1103 + 0.3 * pr381 + 0.3 * pr349 + t36 * pr46 - t41 * pr72
@@ -3705,12 +3785,13 @@ pub fn f_x(
         * (-t59 * t84 * t1109
             + (t0_ * t104_ * t340 + -0.15 * t0_ * t104_ * t339 - t225 * t1034
                 - t104 * t223 + t33_ * t1110 + t33 * t1111 + t143 * pr57
-                + x[8] * t0_ * t146 * t104_ - x[8] * t0_ * t85 * t1032 + t101 * pr81));
+                + x[state::J3_DOT] * t0_ * t146 * t104_
+                - x[state::J3_DOT] * t0_ * t85 * t1032 + t101 * pr81));
     let t1113 = 0.3 * t0
         * (-t59 * t62 * t1109
             + (t27 * pr427 + t1108 + t0_ * t225 * t1032 + t104 * pr3 + t0 * t104_ * t340
-                + 0.15 * pr619 + t142 * pr57 + x[8] * t0_ * t145 * t104_
-                - x[8] * t64 * t0_ * t1032 + t85 * pr81));
+                + 0.15 * pr619 + t142 * pr57 + x[state::J3_DOT] * t0_ * t145 * t104_
+                - x[state::J3_DOT] * t64 * t0_ * t1032 + t85 * pr81));
     let t1114 = -t104_ * t355;
     let t1115 = 0.03 * t104;
     let t1116 = 0.045 + t1115;
@@ -3720,33 +3801,37 @@ pub fn f_x(
     let pr781 = t340 * t1032;
     let t1119 = -t59 * t121 * t1109
         + (t0_ * pr620 + t339 * t1118 + -0.03 * t0_ * t104_ * t225 - t104 * t219
-            + t0 * pr781 + -0.15 * t104_ * pr187 + 0.3 * x[7] * t1034 + t33_ * t1106
-            + t33 * t1107 + t122 * pr57 + x[8] * t0_ * t126 * t104_
-            - x[8] * t0_ * t145 * t1032 + t146 * pr81);
+            + t0 * pr781 + -0.15 * t104_ * pr187 + 0.3 * x[state::J2_DOT] * t1034
+            + t33_ * t1106 + t33 * t1107 + t122 * pr57
+            + x[state::J3_DOT] * t0_ * t126 * t104_
+            - x[state::J3_DOT] * t0_ * t145 * t1032 + t146 * pr81);
     let t1120 = -t0_ * t1119;
     let pr626 = t104_ * pr171;
     let pr466 = t33 * t1110;
     let pr524 = t33_ * t1111;
     let t1121 = -t59 * t114 * t1109
-        + (t0 * pr620 - t216 * t1118 + -0.3 * x[7] * t0_ * t1032 - t0_ * pr781
-            + 0.15 * pr626 + -0.3 * pr466 + 0.3 * pr524 + t116 * pr57
-            + x[8] * t0_ * t122 * t104_ - x[8] * t0_ * t142 * t1032 + t143 * pr81);
+        + (t0 * pr620 - t216 * t1118 + -0.3 * x[state::J2_DOT] * t0_ * t1032
+            - t0_ * pr781 + 0.15 * pr626 + -0.3 * pr466 + 0.3 * pr524 + t116 * pr57
+            + x[state::J3_DOT] * t0_ * t122 * t104_
+            - x[state::J3_DOT] * t0_ * t142 * t1032 + t143 * pr81);
     let t1122 = -t0 * t1121;
     let t1123 = -0.3 * t59 * t134 * t1109;
     let t1124 = 0.3
         * (pr466 - t0 * t104_ * t223 + t216 * t1034 - t0_ * t339 * t1032 - pr626 - pr524
-            + t135 * pr57 + x[8] * t0_ * t138 * t104_ - x[8] * t0_ * t150 * t1032
-            + t153 * pr81);
+            + t135 * pr57 + x[state::J3_DOT] * t0_ * t138 * t104_
+            - x[state::J3_DOT] * t0_ * t150 * t1032 + t153 * pr81);
     let t1125 = t1114 + t1117 + t1120 + t1122 + t1123 + t1124;
-    let t1126 = -0.045 * x[7] * t104_ + t1112 + t1113
+    let t1126 = -0.045 * x[state::J2_DOT] * t104_ + t1112 + t1113
         + t104
-            * (t1112 + t1113 + -0.03 * x[7] * t104_ - x[7] * t156 * t104_
-                - x[7] * t104 * t166 + t141 * t154 * t1125)
+            * (t1112 + t1113 + -0.03 * x[state::J2_DOT] * t104_
+                - x[state::J2_DOT] * t156 * t104_ - x[state::J2_DOT] * t104 * t166
+                + t141 * t154 * t1125)
         - t104_
             * (t141 * t165 * t1125
-                + (x[7] * t1116 + -0.03 * x[7] * t104 + -0.045 * x[7] + t0 * t1119
-                    - t0_ * t1121 - x[7] * t104_ * t166 - x[7] * t104 * t172))
-        + -0.3 * x[7] * t104_ * t177 + -0.3 * x[7] * t104 * t180
+                + (x[state::J2_DOT] * t1116 + -0.03 * x[state::J2_DOT] * t104
+                    + -0.045 * x[state::J2_DOT] + t0 * t1119 - t0_ * t1121
+                    - x[state::J2_DOT] * t104_ * t166 - x[state::J2_DOT] * t104 * t172))
+        + -0.3 * x[state::J2_DOT] * t104_ * t177 + -0.3 * x[state::J2_DOT] * t104 * t180
         + 0.3 * t141 * t176 * t1125;
     let t1127 = t0_ * pr438;
     let pr490 = t33_ * t228;
@@ -3793,7 +3878,7 @@ pub fn f_x(
     let t1154 = pr415;
     let t1155 = t1151 + t1152 + t1153 + t1154;
     let t1156 = t1153 + t1154;
-    let pr266 = x[11] * t1147;
+    let pr266 = x[state::J6_DOT] * t1147;
     let pr716 = t283 * t1139;
     let pr673 = t258 * t1150;
     let pr730 = t288 * t1147;
@@ -3806,7 +3891,7 @@ pub fn f_x(
     let pr326 = t1 * t1157;
     let t1158 = -0.3 * pr326;
     let t1159 = pr241 + t1_ * t1138;
-    let t1160 = -x[11] * t1156 + t288 * t1144 + t269 * t1155 - t292 * t1143
+    let t1160 = -x[state::J6_DOT] * t1156 + t288 * t1144 + t269 * t1155 - t292 * t1143
         - t266 * t1159;
     let pr416 = t1_ * t1160;
     let t1161 = 0.3 * pr416;
@@ -3820,7 +3905,7 @@ pub fn f_x(
     let t1168 = t1141 + t1142 + 0.15 * t33_ * t0_;
     let t1169 = t1165 + t1166 + -0.15 * pr325 + -0.15 * pr415;
     let t1170 = t1140 + t1141 + t1142;
-    let pr182 = x[11] * t1139;
+    let pr182 = x[state::J6_DOT] * t1139;
     let t1171 = 0.03 * pr182 + t308 * t1139 + t258 * t1169 + t277 * t1143 + t266 * t1147
         - t309 * t1147 - t277 * t1170;
     let t1172 = t283 * t1144 + t269 * t1150 - t308 * t1159 - t292 * t1169 + t309 * t1155
@@ -3894,26 +3979,26 @@ pub fn f_x(
             - t10_ * t1189 + t75 * pr55 - t79 * pr79 - t92 * pr83 - t98 * pr82);
     let t1199 = 0.3 * t0_
         * (t59 * t84 * t1195 + t0 * t340 + t339 * t1196 + t33_ * t1197 + t33 * t1198
-            - x[8] * t0_ * t143 + t146 * pr4);
+            - x[state::J3_DOT] * t0_ * t143 + t146 * pr4);
     let t1200 = 0.3 * t0
         * (t27 * pr428 + t1193 + t59 * t62 * t1195 - t0_ * t340 - t216 * t1196
-            - x[8] * t0_ * t142 + t145 * pr4);
+            - x[state::J3_DOT] * t0_ * t142 + t145 * pr4);
     let t1201 = t59 * t121 * t1195
         + (t232 + t233 + t0 * t357 - t225 * t1186 + t0 * t221 * t1196 + 0.3 * t0 * t221
-            + t33_ * t1190 + t33 * t1183 - x[8] * t0_ * t122 + t126 * pr4);
+            + t33_ * t1190 + t33 * t1183 - x[state::J3_DOT] * t0_ * t122 + t126 * pr4);
     let t1202 = -t0_ * t1201;
     let pr467 = t33 * t1197;
     let pr525 = t33_ * t1198;
     let t1203 = t59 * t114 * t1195
         + (-t0_ * t357 + -0.3 * pr3 - t1196 * pr3 + -0.3 * pr467 + 0.3 * pr525
-            - x[8] * pr548 + t122 * pr4);
+            - x[state::J3_DOT] * pr548 + t122 * pr4);
     let t1204 = -t0 * t1203;
     let t1205 = 0.3 * t59 * t134 * t1195;
     let t1206 = 0.3 * pr467;
     let t1207 = 0.3 * t0_ * t223;
     let t1208 = -0.3 * pr187;
     let t1209 = -0.3 * pr525;
-    let t1210 = -0.3 * x[8] * pr154;
+    let t1210 = -0.3 * x[state::J3_DOT] * pr154;
     let t1211 = 0.3 * t138 * pr4;
     let t1212 = t1202 + t1204 + t1205 + t1206 + t1207 + t1208 + t1209 + t1210 + t1211;
     let t1213 = t384 + t1199 + t1200
@@ -3941,7 +4026,7 @@ pub fn f_x(
     let t1225 = pr420;
     let t1226 = -0.15 * pr15 + t1224 + t1225;
     let t1227 = t1224 + t1225;
-    let pr267 = x[11] * t1221;
+    let pr267 = x[state::J6_DOT] * t1221;
     let pr717 = t283 * t1219;
     let pr675 = t258 * t1223;
     let pr732 = t288 * t1221;
@@ -3952,7 +4037,7 @@ pub fn f_x(
         + -5.0 * pr717 + -5.0 * pr675 + -5.0 * pr732 + -5.0 * pr707 + 5.0 * pr741
         + 5.0 * pr708;
     let t1229 = pr188 - pr214;
-    let t1230 = -x[11] * t1227 + t288 * pr15 + t269 * t1226 - t292 * t1220
+    let t1230 = -x[state::J6_DOT] * t1227 + t288 * pr15 + t269 * t1226 - t292 * t1220
         - t266 * t1229;
     let t1231 = t318 * pr15 + -0.15 * t316 * pr15 - t33 * t307 - t253 * t1218
         + t1_ * t1228 + t1 * t1230 + 0.22499999999999998 * pr6 * pr21 + pr38 * pr39;
@@ -3960,7 +4045,7 @@ pub fn f_x(
     let t1232 = 0.3 * pr383;
     let t1233 = 0.03 * pr15 + 0.045 * pr330 + -0.15 * pr420;
     let t1234 = t1214 + t1216;
-    let pr183 = x[11] * t1219;
+    let pr183 = x[state::J6_DOT] * t1219;
     let t1235 = 0.03 * pr183 + t308 * t1219 + t258 * t1233 + t277 * t1220 + t266 * t1221
         - t309 * t1221 - t277 * t1234;
     let t1236 = t283 * pr15 + t269 * t1223 - t308 * t1229 - t292 * t1233 + t309 * t1226
@@ -4009,9 +4094,9 @@ pub fn f_x(
         + (-pr238 + t242 * t1252 + 0.3 * pr149 + -0.3 * pr146 + t1232 + t1239
             - t36 * pr11 - t41 * pr8);
     let t1254 = t27 * t40 * t1251
-        + (t256 * t1242 - pr230 + -0.045 * pr19 + -0.045 * pr43 + -0.045 * x[9]
-            + 0.3 * pr142 + 0.3 * pr153 - t249 * t1252 + t10 * t1248 - t10_ * t1249
-            - t41 * pr11 - t49 * pr8);
+        + (t256 * t1242 - pr230 + -0.045 * pr19 + -0.045 * pr43
+            + -0.045 * x[state::J4_DOT] + 0.3 * pr142 + 0.3 * pr153 - t249 * t1252
+            + t10 * t1248 - t10_ * t1249 - t41 * pr11 - t49 * pr8);
     let pr429 = t29 * t1251;
     let pr544 = t54 * pr11;
     let pr545 = t57 * pr8;
@@ -4036,7 +4121,7 @@ pub fn f_x(
             + t0 * t153 * t221);
     let t1264 = t1257 + t1261 + t1262 + t1263;
     let t1265 = -t59 * t84 * t1255
-        + (-t0 * t221 + -0.3 * x[8] + -0.3 * pr0 + t33_ * t1258 + t33 * t1259
+        + (-t0 * t221 + -0.3 * x[state::J3_DOT] + -0.3 * pr0 + t33_ * t1258 + t33 * t1259
             - t143 * t216 + t146 * t339 - t85 * pr3 + t0 * t101 * t221);
     let t1266 = -t59 * t62 * t1255
         + (pr3 + pr383 + pr351 + t27 * pr429 + pr229 + pr237 - pr544 - pr545
@@ -4050,7 +4135,7 @@ pub fn f_x(
     let t1269 = -0.15 * t10;
     let t1270 = t1269 + t1 * t1268;
     let pr30 = t1_ * t1268;
-    let pr268 = x[11] * pr30;
+    let pr268 = x[state::J6_DOT] * pr30;
     let pr398 = t10_ * pr130;
     let pr733 = t288 * pr30;
     let pr710 = t277 * t1270;
@@ -4144,10 +4229,11 @@ pub fn f_x(
     let t1314 = 0.3 * pr419;
     let pr754 = t295 * pr2;
     let t1315 = 0.22499999999999998 * pr754;
-    let t1316 = -0.03 * x[11] * t1_ - pr213 + t277 * t1309 + 0.3 * pr211 + -0.3 * pr191;
-    let t1317 = t269 * t1310 - pr193 + 0.045 * pr91 + -0.045 * pr88 + -0.045 * x[11]
-        + 0.3 * pr128 + 0.3 * pr138 - t289 * t1309;
-    let t1318 = -0.045 * x[11] * t1_ + 0.15 * pr87 + 0.15 * pr93 + t1 * t1316
+    let t1316 = -0.03 * x[state::J6_DOT] * t1_ - pr213 + t277 * t1309 + 0.3 * pr211
+        + -0.3 * pr191;
+    let t1317 = t269 * t1310 - pr193 + 0.045 * pr91 + -0.045 * pr88
+        + -0.045 * x[state::J6_DOT] + 0.3 * pr128 + 0.3 * pr138 - t289 * t1309;
+    let t1318 = -0.045 * x[state::J6_DOT] * t1_ + 0.15 * pr87 + 0.15 * pr93 + t1 * t1316
         - t1_ * t1317 + 0.3 * pr129 + 0.3 * t1_ * t288;
     let t1319 = -t5 * t20 * t1318
         + (t297 + t298 + t299 + t300 + t301 + t302 + t303 - t304 + t1_ * t1316
@@ -4157,12 +4243,12 @@ pub fn f_x(
         + -0.045 * pr50 + 0.3 * t25 * t257;
     let t1322 = -t27 * t40 * t1321 + t10 * t1319 - t10_ * t1320;
     let t1323 = t33_ * t1322;
-    let t1324 = pr92 - pr89 + -0.3 * pr41 + -0.3 * pr42 + -0.3 * x[10] + t1_ * t1311
-        + t1 * t1313 + -0.22499999999999998 * t257 * pr2 + t16 * t295;
+    let t1324 = pr92 - pr89 + -0.3 * pr41 + -0.3 * pr42 + -0.3 * x[state::J5_DOT]
+        + t1_ * t1311 + t1 * t1313 + -0.22499999999999998 * t257 * pr2 + t16 * t295;
     let pr206 = t10_ * t1324;
     let t1325 = -0.3 * pr206;
     let t1326 = -t5 * t7 * t1318
-        + (t274 + t275 + pr129 + t1_ * t288 + -0.15 * x[11] * t1_ + t28 * t316
+        + (t274 + t275 + pr129 + t1_ * t288 + -0.15 * x[state::J6_DOT] * t1_ + t28 * t316
             - t9 * t276);
     let pr200 = t10 * t1326;
     let t1327 = -0.3 * pr200;
@@ -4191,11 +4277,11 @@ pub fn f_x(
     let t1344 = t104_ * (t141 * t165 * t1341 + t0 * t1332 - t0_ * t1336) + -0.3 * pr583
         + -0.3 * pr297 - t104 * (0.3 * pr583 + 0.3 * pr297 + t141 * t154 * t1341)
         + -0.3 * t141 * t176 * t1341;
-    let t1345 = t271 + t272 + -0.3 * x[11];
+    let t1345 = t271 + t272 + -0.3 * x[state::J6_DOT];
     let pr139 = t1_ * t1345;
     let t1346 = -0.3 * pr139;
     let t1347 = t283 + -0.03 * pr85 + -0.03 * t1_ * t257 + -0.045 * pr41 + -0.045 * pr42
-        + -0.045 * x[10] + 0.15 * pr92 + -0.15 * pr89;
+        + -0.045 * x[state::J5_DOT] + 0.15 * pr92 + -0.15 * pr89;
     let t1348 = t1_ * t1347;
     let t1349 = -0.06 * pr76 + 0.06 * t1 * t257;
     let t1350 = -t1 * t1349;
@@ -4269,8 +4355,8 @@ pub fn f_x(
     let t1396 = -9.81 * t185_;
     let t1397 = 0.3 * t183 * t374;
     let t1398 = t1396 + t1397;
-    let t1399 = u[1] + t356 + t361 + t365 + t366 + t369 - t154 * t1394 - t165 * t1395
-        - t176 * t1398 + -9.81 * t189 * pr36 + -9.81 * t202 * pr32;
+    let t1399 = u[input::TAU_J2] + t356 + t361 + t365 + t366 + t369 - t154 * t1394
+        - t165 * t1395 - t176 * t1398 + -9.81 * t189 * pr36 + -9.81 * t202 * pr32;
     let pr791 = t491 * pr28;
     let t1400 = -t376 * pr791;
     let pr602 = t104 * t592;
@@ -4316,11 +4402,11 @@ pub fn f_x(
         + t1021 + t1022 - t1394 * t967 - t154 * t1423 - t1395 * t971 - t165 * t1424
         - t1398 * t976 - t176 * (t1425 + t1426) + -9.81 * t1024 * pr36
         + -9.81 * t1029 * pr32;
-    let t1428 = -x[7] * t104_;
+    let t1428 = -x[state::J2_DOT] * t104_;
     let pr609 = t104 * t1126;
     let t1429 = -t183 * pr609;
     let t1430 = t1428 + t1429;
-    let t1431 = -x[7] * t104 + t104_ * t183 * t1126;
+    let t1431 = -x[state::J2_DOT] * t104 + t104_ * t183 * t1126;
     let t1432 = t1114 + t1117 + t1120 + t1122 + t1123 + t1124 - t154 * t1430
         - t165 * t1431 + 0.3 * t176 * t183 * t1126;
     let t1433 = -pr1;
@@ -4424,8 +4510,8 @@ pub fn f_x(
     let t1506 = -0.3 * t141 * t1399;
     let t1507 = t1505 + t1506;
     let t1508 = 9.81 * pr311 + pr10 + pr555;
-    let t1509 = u[2] + t337 - t114 * t1502 - t58 * t1394 - t121 * t1503 - t62 * t1504
-        - t134 * t1507 - t84 * t1508;
+    let t1509 = u[input::TAU_J3] + t337 - t114 * t1502 - t58 * t1394 - t121 * t1503
+        - t62 * t1504 - t134 * t1507 - t84 * t1508;
     let pr782 = t1509 * t593;
     let t1510 = -t594 * pr782;
     let pr589 = t0_ * t1410;
@@ -4493,9 +4579,9 @@ pub fn f_x(
     let pr305 = t0 * t1432;
     let t1551 = t141 * pr305;
     let t1552 = t1549 + t1550 + t1551;
-    let t1553 = x[8] * t0_ * t104_ + t0 * t1431 + t0_ * t141 * t1432;
-    let t1554 = -x[8] * t0_ * t1032;
-    let t1555 = -0.3 * x[7] * t104_;
+    let t1553 = x[state::J3_DOT] * t0_ * t104_ + t0 * t1431 + t0_ * t141 * t1432;
+    let t1554 = -x[state::J3_DOT] * t0_ * t1032;
+    let t1555 = -0.3 * x[state::J2_DOT] * t104_;
     let t1556 = -0.3 * t183 * pr609;
     let t1557 = -0.3 * t183 * t1126 + t1555 + t1556;
     let t1558 = t0 * t1557;
@@ -4503,7 +4589,7 @@ pub fn f_x(
     let t1560 = -t1109 - t114 * t1552 - t58 * t1430 - t121 * t1553
         - t62 * (t1554 + t1558) + 0.3 * t134 * t141 * t1432 - t84 * t1559;
     let t1561 = t59 * t1560;
-    let t1562 = -x[8] * t0_;
+    let t1562 = -x[state::J3_DOT] * t0_;
     let pr593 = t0_ * t1436;
     let t1563 = -pr593;
     let pr306 = t0 * t1437;
@@ -4668,7 +4754,7 @@ pub fn f_x(
     let t1679 = pr495;
     let t1680 = t1677 + t1678 + t1679;
     let t1681 = -pr22 + t1661 + t1662;
-    let t1682 = u[3] + t235 + t248 + t250 + t322 - t26 * t1502 - t34 * t1673
+    let t1682 = u[input::TAU_J4] + t235 + t248 + t250 + t322 - t26 * t1502 - t34 * t1673
         - t40 * t1674 - t29 * t1676 - t66 * t1680 - t71 * t1681;
     let pr785 = t1682 * t736;
     let t1683 = -t737 * pr785;
@@ -4740,7 +4826,7 @@ pub fn f_x(
     let t1732 = t0 * t1568;
     let t1733 = 0.3 * t59 * t1569;
     let t1734 = -pr83;
-    let t1735 = 0.3 * x[8] * t0_;
+    let t1735 = 0.3 * x[state::J3_DOT] * t0_;
     let t1736 = 0.3 * pr593;
     let t1737 = -0.3 * t141 * pr306;
     let t1738 = -0.3 * t141 * t1437 + t1735 + t1736 + t1737;
@@ -4833,10 +4919,10 @@ pub fn f_x(
     let t1806 = t1529 + t1530 + t1687 + t1688 + t1689 + 0.3 * pr476 + 0.3 * pr534;
     let pr199 = t10 * t1674;
     let pr205 = t10_ * t1803;
-    let t1807 = x[10] * t316 + pr199 + pr205;
+    let t1807 = x[state::J5_DOT] * t316 + pr199 + pr205;
     let t1808 = -t10_ * t1681;
     let t1809 = t10 * t1805;
-    let t1810 = -x[10] * t276 + t1808 + t1809;
+    let t1810 = -x[state::J5_DOT] * t276 + t1808 + t1809;
     let t1811 = t1537 + t1538 + t1539 + t1699 + t1714;
     let t1812 = t1542 + t1543 + t1703 + t1704 + t1705 + 0.3 * pr477 + 0.3 * pr535;
     let t1813 = t1549 + t1550 + t1551 + t1728;
@@ -4862,7 +4948,7 @@ pub fn f_x(
     let pr354 = t10 * t1797;
     let pr387 = t10_ * t1633;
     let pr355 = t10 * t1799;
-    let pr258 = x[10] * pr25;
+    let pr258 = x[state::J5_DOT] * pr25;
     let pr388 = t10_ * t1653;
     let pr356 = t10 * t1801;
     let pr389 = t10_ * t1686;
@@ -4873,7 +4959,7 @@ pub fn f_x(
     let pr359 = t10 * t1813;
     let pr392 = t10_ * t1731;
     let pr360 = t10 * t1815;
-    let pr257 = x[10] * pr21;
+    let pr257 = x[state::J5_DOT] * pr21;
     let pr393 = t10_ * t1746;
     let pr361 = t10 * t1817;
     let pr394 = t10_ * t1758;
@@ -4940,34 +5026,45 @@ pub fn f_x(
         * (-t4 * t1606 - t20 * (t10 * t1607 + t10_ * t1795)
             - t7 * (-t10_ * t1614 + t10 * t1796));
     m[10][1] = t5
-        * (-t439 - t4 * t1618 - t20 * (x[10] * t406 + t10 * t1619 + t10_ * t1797)
-            - t7 * (-x[10] * t409 - t10_ * t1628 + t10 * t1798));
+        * (-t439 - t4 * t1618
+            - t20 * (x[state::J5_DOT] * t406 + t10 * t1619 + t10_ * t1797)
+            - t7 * (-x[state::J5_DOT] * t409 - t10_ * t1628 + t10 * t1798));
     m[10][2] = t5
-        * (-t555 - t4 * t1632 - t20 * (x[10] * t524 + t10 * t1633 + t10_ * t1799)
-            - t7 * (-x[10] * t526 - t10_ * t1645 + t10 * t1800));
+        * (-t555 - t4 * t1632
+            - t20 * (x[state::J5_DOT] * t524 + t10 * t1633 + t10_ * t1799)
+            - t7 * (-x[state::J5_DOT] * t526 - t10_ * t1645 + t10 * t1800));
     m[10][3] = t5
-        * (-t697 - t4 * t1652 - t20 * (-x[10] * pr26 + t10 * t1653 + t10_ * t1801)
-            - t7 * (-x[10] * t669 - t10_ * t1670 + t10 * t1802));
+        * (-t697 - t4 * t1652
+            - t20 * (-x[state::J5_DOT] * pr26 + t10 * t1653 + t10_ * t1801)
+            - t7 * (-x[state::J5_DOT] * t669 - t10_ * t1670 + t10 * t1802));
     m[10][4] = t5
         * (-t849 - t4 * t1685
-            - t20 * (pr339 + x[10] * t823 - pr370 + t10 * t1686 + t10_ * t1804)
-            - t7 * (-x[10] * t295 - pr338 - t10_ * t1696 - pr371 + t10 * t1806));
-    m[10][5] = -1.0 * (u[4] + t314 - t4 * t1673 - t20 * t1807 - t7 * t1810) * t892 * t893
+            - t20
+                * (pr339 + x[state::J5_DOT] * t823 - pr370 + t10 * t1686 + t10_ * t1804)
+            - t7
+                * (-x[state::J5_DOT] * t295 - pr338 - t10_ * t1696 - pr371
+                    + t10 * t1806));
+    m[10][5] = -1.0 * (u[input::TAU_J5] + t314 - t4 * t1673 - t20 * t1807 - t7 * t1810)
+        * t892 * t893
         + t5
             * (-t991 - t1673 * t892 - t4 * t1701 - t1807 * t895
                 - t20 * (t10 * t1702 + t10_ * t1811) + 0.15 * t1_ * t1810
                 - t7 * (-t10_ * t1712 + t10 * t1812));
     m[10][6] = t5
-        * (-t1093 - t4 * t1716 - t20 * (x[10] * t1060 + t10 * t1717 + t10_ * t1813)
-            - t7 * (-x[10] * t1063 - t10_ * t1726 + t10 * t1814));
+        * (-t1093 - t4 * t1716
+            - t20 * (x[state::J5_DOT] * t1060 + t10 * t1717 + t10_ * t1813)
+            - t7 * (-x[state::J5_DOT] * t1063 - t10_ * t1726 + t10 * t1814));
     m[10][7] = t5
-        * (-t1173 - t4 * t1730 - t20 * (x[10] * t1144 + t10 * t1731 + t10_ * t1815)
-            - t7 * (-x[10] * t1146 - t10_ * t1741 + t10 * t1816));
+        * (-t1173 - t4 * t1730
+            - t20 * (x[state::J5_DOT] * t1144 + t10 * t1731 + t10_ * t1815)
+            - t7 * (-x[state::J5_DOT] * t1146 - t10_ * t1741 + t10 * t1816));
     m[10][8] = t5
-        * (-t1237 - t4 * t1745 - t20 * (x[10] * pr15 + t10 * t1746 + t10_ * t1817)
-            - t7 * (-x[10] * pr27 - t10_ * t1753 + t10 * t1818));
+        * (-t1237 - t4 * t1745
+            - t20 * (x[state::J5_DOT] * pr15 + t10 * t1746 + t10_ * t1817)
+            - t7 * (-x[state::J5_DOT] * pr27 - t10_ * t1753 + t10 * t1818));
     m[10][9] = t5
-        * (-t1280 - t4 * t1757 - t20 * (x[10] * t10 + t10 * t1758 + t10_ * t1819)
+        * (-t1280 - t4 * t1757
+            - t20 * (x[state::J5_DOT] * t10 + t10 * t1758 + t10_ * t1819)
             - t7 * (-t10_ * t1766 + t10 * t1820));
     m[10][10] = t5
         * (-t1318 - t4 * t1770 - t20 * (t267 + t268 + t10 * t1771 + t10_ * t1821)
@@ -4980,21 +5077,21 @@ pub fn f_x(
             * (t1609 + t1610 + t1612 + t1613 + -0.3 * t27 * t1615 + 0.3 * pr385
                 + -0.3 * pr353) + 5.0 * t1_ * (t10 * t1614 + t10_ * t1796);
     m[11][1] = 33.333333333333336
-        * (pr711 + pr662 + pr719 + pr690 - pr734 - pr691 + 0.03 * x[10] * t397
+        * (pr711 + pr662 + pr719 + pr690 - pr734 - pr691 + 0.03 * x[state::J5_DOT] * t397
             + 0.03 * pr386 + -0.03 * pr354 + 0.15 * pr260
             + 0.15 * t1
-                * (0.3 * x[10] * t397
+                * (0.3 * x[state::J5_DOT] * t397
                     + (t1621 + t1622 + t1623 + t1624 + t1626 + t1627
                         + -0.3 * t27 * t1629) + 0.3 * pr386 + -0.3 * pr354)
-            + 0.15 * t1_ * (x[10] * t425 + t10 * t1628 + t10_ * t1798));
+            + 0.15 * t1_ * (x[state::J5_DOT] * t425 + t10 * t1628 + t10_ * t1798));
     m[11][2] = 33.333333333333336
-        * (pr712 + pr664 + pr721 + pr693 - pr735 - pr694 + 0.03 * x[10] * t516
+        * (pr712 + pr664 + pr721 + pr693 - pr735 - pr694 + 0.03 * x[state::J5_DOT] * t516
             + 0.03 * pr387 + -0.03 * pr355 + 0.15 * pr261
             + 0.15 * t1
-                * (0.3 * x[10] * t516
+                * (0.3 * x[state::J5_DOT] * t516
                     + (t1635 + t1636 + t1637 + t1638 + t1639 + t1640 + t1641 + t1643
                         + t1644 + -0.3 * t27 * t1646) + 0.3 * pr387 + -0.3 * pr355)
-            + 0.15 * t1_ * (x[10] * t542 + t10 * t1645 + t10_ * t1800));
+            + 0.15 * t1_ * (x[state::J5_DOT] * t542 + t10 * t1645 + t10_ * t1800));
     m[11][3] = 33.333333333333336
         * (pr713 + pr666 + pr723 + pr696 - pr736 - pr697 + 0.03 * pr258 + 0.03 * pr388
             + -0.03 * pr356 + 0.15 * pr262
@@ -5002,43 +5099,47 @@ pub fn f_x(
                 * (0.3 * pr258
                     + (t1661 + t1662 + t1663 + t1664 + t1665 + t1666 + t1668 + t1669
                         + -0.3 * t27 * t1671) + 0.3 * pr388 + -0.3 * pr356)
-            + 0.15 * t1_ * (x[10] * t684 + t10 * t1670 + t10_ * t1802));
+            + 0.15 * t1_ * (x[state::J5_DOT] * t684 + t10 * t1670 + t10_ * t1802));
     m[11][4] = 33.333333333333336
-        * (pr774 + pr668 + pr724 + pr699 - pr737 - pr700 + 0.03 * x[10] * t316
+        * (pr774 + pr668 + pr724 + pr699 - pr737 - pr700 + 0.03 * x[state::J5_DOT] * t316
             + 0.03 * pr199 + 0.03 * pr389 + 0.03 * pr205 + -0.03 * pr357 + 0.15 * pr263
             + 0.15 * t1
-                * (0.3 * x[10] * t316
+                * (0.3 * x[state::J5_DOT] * t316
                     + (t1690 + t1691 + t1692 + t1694 + t1695 + 0.3 * t737 * pr785
                         + -0.3 * t27 * t1697) + 0.3 * pr199 + 0.3 * pr389 + 0.3 * pr205
                     + -0.3 * pr357)
-            + 0.15 * t1_ * (t1808 + t1809 + x[10] * t841 + t10 * t1696 + t10_ * t1806));
+            + 0.15 * t1_
+                * (t1808 + t1809 + x[state::J5_DOT] * t841 + t10 * t1696
+                    + t10_ * t1806));
     m[11][5] = 33.333333333333336
         * (pr714 + pr670 + pr726 - pr738 + 0.03 * pr390 + -0.03 * pr358 + 0.15 * pr264
             + -0.15 * t1_
-                * (0.3 * x[10] * t257
+                * (0.3 * x[state::J5_DOT] * t257
                     + (t1677 + t1657 + t1658 + t1659 + t1678 + t1679
                         + -0.3 * t27 * t1682) + 0.3 * pr370 + -0.3 * pr339)
             + 0.15 * t1
                 * (t1706 + t1707 + t1708 + t1710 + t1711 + 0.3 * t737 * pr786
                     + -0.3 * t27 * t1713 + 0.3 * pr390 + -0.3 * pr358)
-            + 0.15 * t1 * (x[10] * t295 + pr338 + pr371)
+            + 0.15 * t1 * (x[state::J5_DOT] * t295 + pr338 + pr371)
             + 0.15 * t1_ * (t10 * t1712 + t10_ * t1812));
     m[11][6] = 33.333333333333336
-        * (pr715 + pr671 + pr728 + pr701 - pr739 - pr702 + 0.03 * x[10] * t1052
-            + 0.03 * pr391 + -0.03 * pr359 + 0.15 * pr265
+        * (pr715 + pr671 + pr728 + pr701 - pr739 - pr702
+            + 0.03 * x[state::J5_DOT] * t1052 + 0.03 * pr391 + -0.03 * pr359
+            + 0.15 * pr265
             + 0.15 * t1
-                * (0.3 * x[10] * t1052
+                * (0.3 * x[state::J5_DOT] * t1052
                     + (t1719 + t1720 + t1721 + t1722 + t1724 + t1725
                         + -0.3 * t27 * t1727) + 0.3 * pr391 + -0.3 * pr359)
-            + 0.15 * t1_ * (x[10] * t1079 + t10 * t1726 + t10_ * t1814));
+            + 0.15 * t1_ * (x[state::J5_DOT] * t1079 + t10 * t1726 + t10_ * t1814));
     m[11][7] = 33.333333333333336
-        * (pr716 + pr673 + pr730 + pr704 - pr740 - pr705 + 0.03 * x[10] * t1138
-            + 0.03 * pr392 + -0.03 * pr360 + 0.15 * pr266
+        * (pr716 + pr673 + pr730 + pr704 - pr740 - pr705
+            + 0.03 * x[state::J5_DOT] * t1138 + 0.03 * pr392 + -0.03 * pr360
+            + 0.15 * pr266
             + 0.15 * t1
-                * (0.3 * x[10] * t1138
+                * (0.3 * x[state::J5_DOT] * t1138
                     + (t1734 + t1735 + t1736 + t1737 + t1739 + t1740
                         + -0.3 * t27 * t1742) + 0.3 * pr392 + -0.3 * pr360)
-            + 0.15 * t1_ * (x[10] * t1162 + t10 * t1741 + t10_ * t1816));
+            + 0.15 * t1_ * (x[state::J5_DOT] * t1162 + t10 * t1741 + t10_ * t1816));
     m[11][8] = 33.333333333333336
         * (pr717 + pr675 + pr732 + pr707 - pr741 - pr708 + -0.03 * pr257 + 0.03 * pr393
             + -0.03 * pr361 + 0.15 * pr267
@@ -5046,12 +5147,13 @@ pub fn f_x(
                 * (-0.3 * pr257
                     + (t377 + t500 + t1748 + t1749 + t1751 + t1752 + -0.3 * t27 * t1754)
                     + 0.3 * pr393 + -0.3 * pr361)
-            + 0.15 * t1_ * (x[10] * pr39 + t10 * t1753 + t10_ * t1818));
+            + 0.15 * t1_ * (x[state::J5_DOT] * pr39 + t10 * t1753 + t10_ * t1818));
     m[11][9] = 33.333333333333336
         * (pr398 + pr710 + pr742 + 0.03 * t10_ * t1_ * t258 - pr733 - pr814
-            + 0.03 * x[10] * t10_ + 0.03 * pr394 + -0.03 * pr362 + -0.15 * pr268
+            + 0.03 * x[state::J5_DOT] * t10_ + 0.03 * pr394 + -0.03 * pr362
+            + -0.15 * pr268
             + 0.15 * t1
-                * (0.3 * x[10] * t10_
+                * (0.3 * x[state::J5_DOT] * t10_
                     + (t240 + t241 + t1761 + t1762 + t1764 + t1765 + -0.3 * t27 * t1767)
                     + 0.3 * pr394 + -0.3 * pr362)
             + 0.15 * t1_ * (t10 * t1766 + t10_ * t1820));
@@ -5075,14 +5177,14 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J6]);
     let t2 = t1 * t1;
     let t3 = 0.12 + 0.03 * t2 + 0.09 * t1;
     let t4 = 1.0 / t3;
     let t5 = 0.44999999999999996 + 0.15 * t1;
     let t6 = 2.0 - t4 * (t5 * t5);
-    let (t7_, t7) = ic_runtime::libm::sincos(x[4]);
+    let (t7_, t7) = ic_runtime::libm::sincos(x[state::J5]);
     let t8 = t7 * t7;
     let t10 = t7_ * t7_;
     let t12 = t1_ * t1_;
@@ -5110,7 +5212,7 @@ pub fn f_u(
     let t27 = 0.09 * pr17;
     let pr18 = t10 * t13;
     let t28 = 0.09 * pr18;
-    let (t29_, t29) = ic_runtime::libm::sincos(x[3]);
+    let (t29_, t29) = ic_runtime::libm::sincos(x[state::J4]);
     let t30 = 0.06749999999999999 * pr20 + 0.3 * pr19 + 0.06749999999999999 * pr12;
     let t31 = 0.03 + t27 + t28 - t23 * (t30 * t30);
     let pr44 = t7_ * t21;
@@ -5162,7 +5264,7 @@ pub fn f_u(
     let t65 = t0 * t56 + t0_ * (1.0 + t29_ * t62 + t29 * t64 - t42 * (t55 * t55));
     let pr88 = t0_ * t65;
     let t66 = 0.09 * pr88;
-    let (t67_, t67) = ic_runtime::libm::sincos(x[1]);
+    let (t67_, t67) = ic_runtime::libm::sincos(x[state::J2]);
     let t68 = t29 * t59 - pr75;
     let pr59 = t29 * t68;
     let t69 = 0.09 * pr59;
@@ -5582,7 +5684,20 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11]]
+    [
+        x[state::J1],
+        x[state::J2],
+        x[state::J3],
+        x[state::J4],
+        x[state::J5],
+        x[state::J6],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
+        x[state::J4_DOT],
+        x[state::J5_DOT],
+        x[state::J6_DOT],
+    ]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

@@ -24,6 +24,23 @@ pub const INPUT_UNITS: [&str; 1] = ["N·m"];
 pub const OUTPUT_UNITS: [&str; 1] = ["rad"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 3] = ["kg", "m", "N·m·s/rad"];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `q`.
+    pub const Q: usize = 0;
+    /// `q_dot`.
+    pub const Q_DOT: usize = 1;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau`.
+    pub const TAU: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `q`.
+    pub const Q: usize = 0;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -72,19 +89,23 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 1] {
-    [u[0] - x[1] * p.b + -9.81 * p.m * p.l * ic_runtime::libm::sin(x[0])]
+    [
+        u[input::TAU] - x[state::Q_DOT] * p.b
+            + -9.81 * p.m * p.l * ic_runtime::libm::sin(x[state::Q]),
+    ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], p: &Params) -> [f64; 1] {
-    [9.81 * p.m * p.l * ic_runtime::libm::sin(x[0])]
+    [9.81 * p.m * p.l * ic_runtime::libm::sin(x[state::Q])]
 }
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
     [
-        x[1],
-        (u[0] - p.b * x[1] + -9.81 * p.m * p.l * ic_runtime::libm::sin(x[0]))
+        x[state::Q_DOT],
+        (u[input::TAU] - p.b * x[state::Q_DOT]
+            + -9.81 * p.m * p.l * ic_runtime::libm::sin(x[state::Q]))
             / (p.m * (p.l * p.l)),
     ]
 }
@@ -97,7 +118,7 @@ pub fn f_x(
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
     m[0][1] = 1.0;
-    m[1][0] = -9.81 * ic_runtime::libm::cos(x[0]) / p.l;
+    m[1][0] = -9.81 * ic_runtime::libm::cos(x[state::Q]) / p.l;
     m[1][1] = -p.b / (p.m * (p.l * p.l));
     m
 }
@@ -115,12 +136,12 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0]]
+    [x[state::Q]]
 }
 /// The actuator map: the physical command `torque` that realises input `tau` (thesis (5.13)).
 #[inline]
 pub fn actuator(_x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 1] {
-    [u[0]]
+    [u[input::TAU]]
 }
 /// Saturation limits of the actuator command.
 pub const ACTUATOR_LIMIT: (f64, f64) = ((-5.0), 5.0);

@@ -24,6 +24,23 @@ pub const INPUT_UNITS: [&str; 1] = ["A"];
 pub const OUTPUT_UNITS: [&str; 1] = ["m"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 2] = ["kg", "m^3·kg·s^-2·A^-2"];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `x`.
+    pub const X: usize = 0;
+    /// `x_dot`.
+    pub const X_DOT: usize = 1;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `i`.
+    pub const I: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `x`.
+    pub const X: usize = 0;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -64,7 +81,7 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 1] {
-    [-p.c * (u[0] * u[0]) / (x[0] * x[0]) + 9.81 * p.m]
+    [-p.c * (u[input::I] * u[input::I]) / (x[state::X] * x[state::X]) + 9.81 * p.m]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
@@ -74,7 +91,12 @@ pub fn gravity(_x: &[f64; N_STATES], _u: &[f64; N_INPUTS], p: &Params) -> [f64; 
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
-    [x[1], (9.81 * p.m - p.c * (u[0] * u[0]) * (1.0 / (x[0] * x[0]))) / p.m]
+    [
+        x[state::X_DOT],
+        (9.81 * p.m
+            - p.c * (u[input::I] * u[input::I]) * (1.0 / (x[state::X] * x[state::X])))
+            / p.m,
+    ]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
 #[inline]
@@ -85,7 +107,8 @@ pub fn f_x(
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
     m[0][1] = 1.0;
-    m[1][0] = 2.0 * p.c * (u[0] * u[0]) / (p.m * (x[0] * x[0] * x[0]));
+    m[1][0] = 2.0 * p.c * (u[input::I] * u[input::I])
+        / (p.m * (x[state::X] * x[state::X] * x[state::X]));
     m
 }
 /// ∂f/∂u, row-major.
@@ -96,13 +119,13 @@ pub fn f_u(
     p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    m[1][0] = -2.0 * p.c * u[0] / (p.m * (x[0] * x[0]));
+    m[1][0] = -2.0 * p.c * u[input::I] / (p.m * (x[state::X] * x[state::X]));
     m
 }
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0]]
+    [x[state::X]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

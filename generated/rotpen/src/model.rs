@@ -52,6 +52,29 @@ pub const PARAM_UNITS: [&str; 13] = [
     "m^2·kg·s^-2·A^-1",
     "ohm",
 ];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `theta`.
+    pub const THETA: usize = 0;
+    /// `alpha`.
+    pub const ALPHA: usize = 1;
+    /// `theta_dot`.
+    pub const THETA_DOT: usize = 2;
+    /// `alpha_dot`.
+    pub const ALPHA_DOT: usize = 3;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau`.
+    pub const TAU: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `theta`.
+    pub const THETA: usize = 0;
+    /// `alpha`.
+    pub const ALPHA: usize = 1;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -167,7 +190,7 @@ pub fn mass_matrix(
 ) -> [[f64; 2]; 2] {
     let mut m = [[0.0; 2]; 2];
     let t0 = p.l_p * p.l_p;
-    let (t1, t1_) = ic_runtime::libm::sincos(x[1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::ALPHA]);
     let t3 = -p.m_p * p.L_r * p.l_p * t1_;
     let pr0 = p.m_p * t0;
     m[0][0] = p.J_r + p.m_p * (p.L_r * p.L_r) + t1 * t1 * pr0;
@@ -180,20 +203,23 @@ pub fn mass_matrix(
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 2] {
     let t0 = p.l_p * p.l_p;
-    let (t1, t1_) = ic_runtime::libm::sincos(x[1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::ALPHA]);
     let pr0 = p.m_p * t1;
     let pr2 = t0 * t1_;
     let pr3 = pr0 * pr2;
     let pr1 = p.l_p * pr0;
     [
-        u[0] - x[2] * p.D_r - x[3] * (2.0 * x[2] * pr3 + p.L_r * x[3] * pr1),
-        -x[3] * p.D_p + x[2] * x[2] * pr3 + 9.81 * pr1,
+        u[input::TAU] - x[state::THETA_DOT] * p.D_r
+            - x[state::ALPHA_DOT]
+                * (2.0 * x[state::THETA_DOT] * pr3 + p.L_r * x[state::ALPHA_DOT] * pr1),
+        -x[state::ALPHA_DOT] * p.D_p + x[state::THETA_DOT] * x[state::THETA_DOT] * pr3
+            + 9.81 * pr1,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], p: &Params) -> [f64; 2] {
-    [0.0, -9.81 * p.m_p * p.l_p * ic_runtime::libm::sin(x[1])]
+    [0.0, -9.81 * p.m_p * p.l_p * ic_runtime::libm::sin(x[state::ALPHA])]
 }
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
@@ -202,7 +228,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let pr1 = p.m_p * t0;
     let t1 = pr1 + p.J_p;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[state::ALPHA]);
     let t4 = p.J_r + p.m_p * t2 + t3 * t3 * pr1;
     let t6 = t1 * t4 - t2 * t0 * (p.m_p * p.m_p) * (t3_ * t3_);
     let t7 = 1.0 / t6;
@@ -210,10 +236,18 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let pr5 = pr1 * pr3;
     let pr0 = p.m_p * p.l_p;
     let pr2 = p.L_r * pr0;
-    let t8 = u[0] - p.D_r * x[2] - x[3] * (2.0 * x[2] * pr5 + x[3] * t3 * pr2);
-    let t9 = -p.D_p * x[3] + x[2] * x[2] * pr5 + 9.81 * t3 * pr0;
+    let t8 = u[input::TAU] - p.D_r * x[state::THETA_DOT]
+        - x[state::ALPHA_DOT]
+            * (2.0 * x[state::THETA_DOT] * pr5 + x[state::ALPHA_DOT] * t3 * pr2);
+    let t9 = -p.D_p * x[state::ALPHA_DOT]
+        + x[state::THETA_DOT] * x[state::THETA_DOT] * pr5 + 9.81 * t3 * pr0;
     let pr4 = t3_ * pr2;
-    [x[2], x[3], t7 * (t1 * t8 + t9 * pr4), t7 * (t8 * pr4 + t4 * t9)]
+    [
+        x[state::THETA_DOT],
+        x[state::ALPHA_DOT],
+        t7 * (t1 * t8 + t9 * pr4),
+        t7 * (t8 * pr4 + t4 * t9),
+    ]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
 #[inline]
@@ -225,18 +259,19 @@ pub fn f_x(
     let mut m = [[0.0; N_STATES]; N_STATES];
     let t0 = p.l_p * p.l_p;
     let t1 = p.m_p * t0 + p.J_p;
-    let (t2, t2_) = ic_runtime::libm::sincos(x[1]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::ALPHA]);
     let pr0 = p.m_p * t2_;
     let pr2 = t0 * t2;
     let pr4 = pr0 * pr2;
-    let pr10 = x[2] * pr4;
+    let pr10 = x[state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
     let pr5 = p.m_p * t2;
     let pr6 = pr1 * pr5;
-    let pr14 = x[3] * pr6;
-    let t4 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr10 + pr14);
-    let t5 = x[2] * x[2];
-    let t6 = -p.D_p * x[3] + t5 * pr4 + 9.81 * p.l_p * pr5;
+    let pr14 = x[state::ALPHA_DOT] * pr6;
+    let t4 = u[input::TAU] - p.D_r * x[state::THETA_DOT]
+        - x[state::ALPHA_DOT] * (2.0 * pr10 + pr14);
+    let t5 = x[state::THETA_DOT] * x[state::THETA_DOT];
+    let t6 = -p.D_p * x[state::ALPHA_DOT] + t5 * pr4 + 9.81 * p.l_p * pr5;
     let t7 = p.L_r * p.L_r;
     let t8 = p.m_p * p.m_p;
     let pr12 = t7 * t8;
@@ -252,17 +287,20 @@ pub fn f_x(
     let t15 = 1.0 / t13;
     let pr11 = p.m_p * pr8;
     let pr3 = pr0 * pr1;
-    let t16 = 2.0 * x[2] * pr11 + -2.0 * x[2] * pr9 + x[3] * pr3;
+    let t16 = 2.0 * x[state::THETA_DOT] * pr11 + -2.0 * x[state::THETA_DOT] * pr9
+        + x[state::ALPHA_DOT] * pr3;
     let t17 = t5 * pr11 - t5 * pr9 + 9.81 * p.l_p * pr0;
-    let t18 = -p.D_r + -2.0 * x[3] * pr4;
+    let t18 = -p.D_r + -2.0 * x[state::ALPHA_DOT] * pr4;
     let t19 = -2.0 * pr10 + -2.0 * pr14;
-    let pr13 = x[3] * t16;
+    let pr13 = x[state::ALPHA_DOT] * t16;
     m[0][2] = 1.0;
     m[1][3] = 1.0;
     m[2][1] = -1.0 * (t1 * t4 + t6 * pr3) * t9 * t14
         + t15 * (-t1 * pr13 - t6 * pr6 + t17 * pr3);
     m[2][2] = t15
-        * (t1 * t18 + 2.0 * p.L_r * t8 * x[2] * t2 * t12 * (p.l_p * p.l_p * p.l_p));
+        * (t1 * t18
+            + 2.0 * p.L_r * t8 * x[state::THETA_DOT] * t2 * t12
+                * (p.l_p * p.l_p * p.l_p));
     m[2][3] = t15 * (t1 * t19 - p.D_p * pr3);
     m[3][1] = -1.0 * (t4 * pr3 + t11 * t6) * t9 * t14
         + t15 * (-t4 * pr6 - pr3 * pr13 + 2.0 * t6 * pr4 + t11 * t17);
@@ -282,7 +320,7 @@ pub fn f_u(
     let pr0 = p.m_p * t0;
     let t1 = pr0 + p.J_p;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[state::ALPHA]);
     let t5 = t1 * (p.J_r + p.m_p * t2 + t3 * t3 * pr0)
         - t2 * t0 * (p.m_p * p.m_p) * (t3_ * t3_);
     let t6 = 1.0 / t5;
@@ -293,12 +331,15 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1]]
+    [x[state::THETA], x[state::ALPHA]]
 }
 /// The actuator map: the physical command `V_m` that realises input `tau` (thesis (5.13)).
 #[inline]
 pub fn actuator(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 1] {
-    [u[0] * p.R_m / (p.eta_g * p.eta_m * p.K_g * p.k_t) + x[2] * p.K_g * p.k_m]
+    [
+        u[input::TAU] * p.R_m / (p.eta_g * p.eta_m * p.K_g * p.k_t)
+            + x[state::THETA_DOT] * p.K_g * p.k_m,
+    ]
 }
 /// Saturation limits of the actuator command.
 pub const ACTUATOR_LIMIT: (f64, f64) = ((-10.0), 10.0);

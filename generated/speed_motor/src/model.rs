@@ -30,6 +30,23 @@ pub const PARAM_UNITS: [&str; 5] = [
     "ohm",
     "H",
 ];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `i`.
+    pub const I: usize = 0;
+    /// `omega`.
+    pub const OMEGA: usize = 1;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `v`.
+    pub const V: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `omega`.
+    pub const OMEGA: usize = 0;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -79,7 +96,10 @@ impl Default for Params {
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
     let t0 = 1.0 / p.L;
     let t1 = 1.0 / p.J;
-    [-p.R * t0 * x[0] - t0 * p.K * x[1] + t0 * u[0], x[0] * p.K * t1 - x[1] * t1 * p.b]
+    [
+        -p.R * t0 * x[state::I] - t0 * p.K * x[state::OMEGA] + t0 * u[input::V],
+        x[state::I] * p.K * t1 - x[state::OMEGA] * t1 * p.b,
+    ]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
 #[inline]
@@ -111,7 +131,7 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[1]]
+    [x[state::OMEGA]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

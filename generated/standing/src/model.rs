@@ -24,6 +24,27 @@ pub const INPUT_UNITS: [&str; 1] = [""];
 pub const OUTPUT_UNITS: [&str; 1] = [""];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 6] = ["", "", "", "", "", ""];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `theta_dot`.
+    pub const THETA_DOT: usize = 0;
+    /// `theta`.
+    pub const THETA: usize = 1;
+    /// `bias_rate`.
+    pub const BIAS_RATE: usize = 2;
+    /// `bias`.
+    pub const BIAS: usize = 3;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `u`.
+    pub const U: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `theta`.
+    pub const THETA: usize = 0;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -78,11 +99,11 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES
     let t0 = 1.0 / p.J;
     let pr0 = p.m * p.h;
     [
-        -p.V * t0 * x[0] + 9.81 * t0 * (1.0 - p.c) * x[1] * pr0
-            + 9.81 * t0 * p.c * p.nms_scale * x[3] * pr0,
-        x[0],
-        -10.0 * x[2] + 10.0 * u[0] / p.nms_scale,
-        x[2],
+        -p.V * t0 * x[state::THETA_DOT] + 9.81 * t0 * (1.0 - p.c) * x[state::THETA] * pr0
+            + 9.81 * t0 * p.c * p.nms_scale * x[state::BIAS] * pr0,
+        x[state::THETA_DOT],
+        -10.0 * x[state::BIAS_RATE] + 10.0 * u[input::U] / p.nms_scale,
+        x[state::BIAS_RATE],
     ]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
@@ -117,7 +138,7 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[1]]
+    [x[state::THETA]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

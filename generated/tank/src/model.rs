@@ -24,6 +24,21 @@ pub const INPUT_UNITS: [&str; 1] = ["m^3·s^-1"];
 pub const OUTPUT_UNITS: [&str; 1] = ["V"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 3] = ["m^2", "m^2·s^-1", "m·kg·s^-3·A^-1"];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `h`.
+    pub const H: usize = 0;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `q`.
+    pub const Q: usize = 0;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `level`.
+    pub const LEVEL: usize = 0;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -64,7 +79,7 @@ impl Default for Params {
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; N_STATES] {
     let t0 = 1.0 / p.area;
-    [-p.k * t0 * x[0] + t0 * u[0]]
+    [-p.k * t0 * x[state::H] + t0 * u[input::Q]]
 }
 /// ∂f/∂x, row-major; structural zeros are not computed.
 #[inline]
@@ -91,7 +106,7 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0] * p.gain]
+    [x[state::H] * p.gain]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

@@ -38,6 +38,45 @@ pub const INPUT_UNITS: [&str; 3] = ["N·m", "N·m", "N·m"];
 pub const OUTPUT_UNITS: [&str; 6] = ["rad", "rad", "rad", "rad/s", "rad/s", "rad/s"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `ankle`.
+    pub const ANKLE: usize = 0;
+    /// `knee`.
+    pub const KNEE: usize = 1;
+    /// `hip`.
+    pub const HIP: usize = 2;
+    /// `ankle_dot`.
+    pub const ANKLE_DOT: usize = 3;
+    /// `knee_dot`.
+    pub const KNEE_DOT: usize = 4;
+    /// `hip_dot`.
+    pub const HIP_DOT: usize = 5;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_ankle`.
+    pub const TAU_ANKLE: usize = 0;
+    /// `tau_knee`.
+    pub const TAU_KNEE: usize = 1;
+    /// `tau_hip`.
+    pub const TAU_HIP: usize = 2;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `ankle`.
+    pub const ANKLE: usize = 0;
+    /// `knee`.
+    pub const KNEE: usize = 1;
+    /// `hip`.
+    pub const HIP: usize = 2;
+    /// `ankle_dot`.
+    pub const ANKLE_DOT: usize = 3;
+    /// `knee_dot`.
+    pub const KNEE_DOT: usize = 4;
+    /// `hip_dot`.
+    pub const HIP_DOT: usize = 5;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -67,8 +106,8 @@ pub fn mass_matrix(
     _p: &Params,
 ) -> [[f64; 3]; 3] {
     let mut m = [[0.0; 3]; 3];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::KNEE]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::HIP]);
     let pr1 = t0_ * t2;
     let t3 = -0.49574354432 * pr1;
     let t5 = 0.275 + 0.32 * t0;
@@ -118,19 +157,22 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[1]);
-    let t3 = 9.81 * t0_ + -0.32 * (x[3] * x[3]);
-    let t4 = x[3] + x[4];
-    let t5 = -0.05 * x[3] + -0.05 * x[4];
-    let t7 = 0.097 * x[3] + 0.097 * x[4];
-    let t8 = x[3] + x[4] + x[5];
-    let t9 = -0.06 * x[3] + -0.06 * x[4] + -0.06 * x[5];
-    let t10 = 0.18989 * x[3] + 0.18989 * x[4] + 0.18989 * x[5];
-    let (t11, t11_) = ic_runtime::libm::sincos(x[2]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::ANKLE]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::KNEE]);
+    let t3 = 9.81 * t0_ + -0.32 * (x[state::ANKLE_DOT] * x[state::ANKLE_DOT]);
+    let t4 = x[state::ANKLE_DOT] + x[state::KNEE_DOT];
+    let t5 = -0.05 * x[state::ANKLE_DOT] + -0.05 * x[state::KNEE_DOT];
+    let t7 = 0.097 * x[state::ANKLE_DOT] + 0.097 * x[state::KNEE_DOT];
+    let t8 = x[state::ANKLE_DOT] + x[state::KNEE_DOT] + x[state::HIP_DOT];
+    let t9 = -0.06 * x[state::ANKLE_DOT] + -0.06 * x[state::KNEE_DOT]
+        + -0.06 * x[state::HIP_DOT];
+    let t10 = 0.18989 * x[state::ANKLE_DOT] + 0.18989 * x[state::KNEE_DOT]
+        + 0.18989 * x[state::HIP_DOT];
+    let (t11, t11_) = ic_runtime::libm::sincos(x[state::HIP]);
     let pr2 = t2_ * t3;
     let pr1 = t0 * t2;
-    let t12 = pr2 - t4 * (0.275 * x[3] + 0.275 * x[4]) + -9.81 * pr1;
+    let t12 = pr2 - t4 * (0.275 * x[state::ANKLE_DOT] + 0.275 * x[state::KNEE_DOT])
+        + -9.81 * pr1;
     let pr3 = t2 * t3;
     let pr0 = t0 * t2_;
     let t14 = -pr3 + -9.81 * pr0;
@@ -153,24 +195,24 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
             + 1.549198576 * pr5 + -0.489504 * pr4 + -0.489504 * pr7
             + 2.2435600000000004 * pr11 + 2.2435600000000004 * pr10);
     [
-        3.0106889999999997 * t0 + 0.7526722499999999 * t0_ + u[0] + t17
+        3.0106889999999997 * t0 + 0.7526722499999999 * t0_ + u[input::TAU_ANKLE] + t17
             + -0.32 * t2
                 * (4.28 * pr2 + -4.28 * pr12 + 8.1584 * t11_ * t15 + -8.1584 * t11 * t16
                     + -41.9868 * pr1)
             + -0.32 * t2_
                 * (-4.28 * pr3 + 4.28 * pr13 + 8.1584 * pr11 + 8.1584 * pr10
                     + -41.9868 * pr0),
-        u[1] + t17,
-        u[2] + -1.549198576 * pr9 + -0.489504 * pr8 + 1.549198576 * pr6
+        u[input::TAU_KNEE] + t17,
+        u[input::TAU_HIP] + -1.549198576 * pr9 + -0.489504 * pr8 + 1.549198576 * pr6
             + -1.549198576 * pr5 + 0.489504 * pr4 + 0.489504 * pr7,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[1]);
-    let (t4, t4_) = ic_runtime::libm::sincos(x[2]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::ANKLE]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::KNEE]);
+    let (t4, t4_) = ic_runtime::libm::sincos(x[state::HIP]);
     let pr3 = t0 * t2_;
     let pr0 = t0_ * t2;
     let t5 = -9.81 * pr3 + 9.81 * pr0;
@@ -363,8 +405,8 @@ pub fn aba(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3], _p: &Params) -> [f64; 3]
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::KNEE]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::HIP]);
     let t3 = 3.3963454776118693 * t1 + 1.5046778205449882 * t1_;
     let t4 = 1.5046778205449882 * t1;
     let t5 = t4 + 7.682963330176949 * t1_;
@@ -391,47 +433,48 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr19 = t0_ * t18;
     let t19 = 0.0560621875 + 0.1024 * pr12 + 0.1024 * pr19;
     let t20 = 1.0 / t19;
-    let pr1 = x[3] * t0;
-    let t21 = 0.41516000000000003 * x[3] + 0.41516000000000003 * x[4]
-        + 1.3696000000000002 * pr1;
-    let pr0 = x[3] * t0_;
-    let t22 = -0.21400000000000002 * x[3] + -0.21400000000000002 * x[4]
-        + 1.3696000000000002 * pr0;
-    let t23 = 0.275 * x[3] + 0.275 * x[4] + 0.32 * pr1;
+    let pr1 = x[state::ANKLE_DOT] * t0;
+    let t21 = 0.41516000000000003 * x[state::ANKLE_DOT]
+        + 0.41516000000000003 * x[state::KNEE_DOT] + 1.3696000000000002 * pr1;
+    let pr0 = x[state::ANKLE_DOT] * t0_;
+    let t22 = -0.21400000000000002 * x[state::ANKLE_DOT]
+        + -0.21400000000000002 * x[state::KNEE_DOT] + 1.3696000000000002 * pr0;
+    let t23 = 0.275 * x[state::ANKLE_DOT] + 0.275 * x[state::KNEE_DOT] + 0.32 * pr1;
     let pr18 = t1_ * pr0;
     let pr14 = t1 * t23;
     let t24 = -0.32 * pr18 + pr14;
-    let t25 = x[3] + x[4] + x[5];
-    let t26 = 1.549198576 * x[3] + 1.549198576 * x[4] + 1.549198576 * x[5]
-        + -2.610688 * pr18 + 8.1584 * pr14;
+    let t25 = x[state::ANKLE_DOT] + x[state::KNEE_DOT] + x[state::HIP_DOT];
+    let t26 = 1.549198576 * x[state::ANKLE_DOT] + 1.549198576 * x[state::KNEE_DOT]
+        + 1.549198576 * x[state::HIP_DOT] + -2.610688 * pr18 + 8.1584 * pr14;
     let pr15 = t1 * pr0;
     let pr17 = t1_ * t23;
     let t27 = 0.32 * pr15 + pr17;
-    let t28 = -0.489504 * x[3] + -0.489504 * x[4] + -0.489504 * x[5] + 2.610688 * pr15
-        + 8.1584 * pr17;
-    let pr5 = x[5] * t27;
-    let pr2 = x[5] * t24;
+    let t28 = -0.489504 * x[state::ANKLE_DOT] + -0.489504 * x[state::KNEE_DOT]
+        + -0.489504 * x[state::HIP_DOT] + 2.610688 * pr15 + 8.1584 * pr17;
+    let pr5 = x[state::HIP_DOT] * t27;
+    let pr2 = x[state::HIP_DOT] * t24;
     let pr10 = t24 * t28;
     let pr11 = t26 * t27;
-    let t29 = -0.9712620730842889 * u[2] - t25 * t26 + -1.5046778205449882 * pr5
-        + 7.682963330176949 * pr2 + -0.9712620730842889 * pr10
-        + 0.9712620730842889 * pr11;
-    let t30 = 3.073882584299594 * u[2] + t25 * t28 + -3.3963454776118693 * pr5
-        + 1.5046778205449882 * pr2 + 3.073882584299594 * pr10
+    let t29 = -0.9712620730842889 * u[input::TAU_HIP] - t25 * t26
+        + -1.5046778205449882 * pr5 + 7.682963330176949 * pr2
+        + -0.9712620730842889 * pr10 + 0.9712620730842889 * pr11;
+    let t30 = 3.073882584299594 * u[input::TAU_HIP] + t25 * t28
+        + -3.3963454776118693 * pr5 + 1.5046778205449882 * pr2 + 3.073882584299594 * pr10
         + -3.073882584299594 * pr11;
     let pr21 = t22 * pr1;
     let pr20 = t21 * pr0;
     let pr9 = t1_ * t29;
     let pr7 = t1 * t30;
-    let t31 = u[1] - u[2] + 0.32 * pr21 + -0.32 * pr20
+    let t31 = u[input::TAU_KNEE] - u[input::TAU_HIP] + 0.32 * pr21 + -0.32 * pr20
         + 0.00000000000000005551115123125783 * pr2 + -0.275 * pr9 + -0.275 * pr7;
-    let t32 = x[3] + x[4];
-    let (t33, t33_) = ic_runtime::libm::sincos(x[0]);
-    let pr3 = x[4] * pr0;
-    let pr4 = x[4] * pr1;
-    let t35 = u[0]
-        - (u[2] + 0.32 * pr20 + -0.32 * pr21 + -0.00000000000000005551115123125783 * pr2
-            + 0.275 * pr9 + 0.275 * pr7 + t31)
+    let t32 = x[state::ANKLE_DOT] + x[state::KNEE_DOT];
+    let (t33, t33_) = ic_runtime::libm::sincos(x[state::ANKLE]);
+    let pr3 = x[state::KNEE_DOT] * pr0;
+    let pr4 = x[state::KNEE_DOT] * pr1;
+    let t35 = u[input::TAU_ANKLE]
+        - (u[input::TAU_HIP] + 0.32 * pr20 + -0.32 * pr21
+            + -0.00000000000000005551115123125783 * pr2 + 0.275 * pr9 + 0.275 * pr7
+            + t31)
         + -0.32 * t0_
             * (-t21 * t32 + t1 * t29 - t1_ * t30 + -0.32 * t14 * pr3 + 0.32 * t17 * pr4
                 + t7 * t13 * t31)
@@ -450,13 +493,13 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t41 = t31 - t6 * t20 * t35 - t8 * (t36 + t37 + t39) - t13 * t40;
     let t42 = t36 + t37 + t39 + 0.275 * t20 * t35 + 0.275 * t7 * t41;
     [
-        x[3],
-        x[4],
-        x[5],
+        x[state::ANKLE_DOT],
+        x[state::KNEE_DOT],
+        x[state::HIP_DOT],
         t20 * t35,
         t7 * t41,
         1.9841759680907387
-            * (u[2] + pr10 - pr11
+            * (u[input::TAU_HIP] + pr10 - pr11
                 - (0.5039875575966399 * t20 * t35 + 0.5039875575966399 * t7 * t41
                     + -1.549198576 * pr5 + -1.549198576 * t1_ * t40
                     + 1.549198576 * t1 * t42 + -0.489504 * pr2 + -0.489504 * t1 * t40
@@ -471,8 +514,8 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::KNEE]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::HIP]);
     let t3 = 3.3963454776118693 * t1 + 1.5046778205449882 * t1_;
     let t4 = 1.5046778205449882 * t1;
     let t5 = t4 + 7.682963330176949 * t1_;
@@ -512,7 +555,7 @@ pub fn f_x(
     let t29 = 0.0560621875 + 0.1024 * pr49 + 0.1024 * pr75;
     let t30 = 1.0 / t29;
     let t31 = 0.30689999999999995 + 0.32 * pr49 + 0.32 * pr75;
-    let (t32_, t32) = ic_runtime::libm::sincos(x[0]);
+    let (t32_, t32) = ic_runtime::libm::sincos(x[state::ANKLE]);
     let t34 = t23 - t10 * t0_;
     let pr52 = t0 * t34;
     let t35 = 0.32 * pr52;
@@ -522,66 +565,68 @@ pub fn f_x(
     let t38 = 0.32 * pr76;
     let t39 = -0.07672499999999999 + t35 + t38;
     let t40 = 9.81 * t31 * t32 + 9.81 * t32_ * t39;
-    let pr1 = x[3] * t0;
-    let t41 = 0.41516000000000003 * x[3] + 0.41516000000000003 * x[4]
-        + 1.3696000000000002 * pr1;
-    let t42 = -0.21400000000000002 * x[3];
-    let t43 = -0.21400000000000002 * x[4];
-    let pr0 = x[3] * t0_;
+    let pr1 = x[state::ANKLE_DOT] * t0;
+    let t41 = 0.41516000000000003 * x[state::ANKLE_DOT]
+        + 0.41516000000000003 * x[state::KNEE_DOT] + 1.3696000000000002 * pr1;
+    let t42 = -0.21400000000000002 * x[state::ANKLE_DOT];
+    let t43 = -0.21400000000000002 * x[state::KNEE_DOT];
+    let pr0 = x[state::ANKLE_DOT] * t0_;
     let t44 = 1.3696000000000002 * pr0;
     let t45 = t42 + t43 + t44;
     let pr4 = t1_ * pr0;
     let t46 = -0.32 * pr4;
     let t47 = 0.32 * pr1;
-    let t48 = 0.275 * x[3] + 0.275 * x[4] + t47;
+    let t48 = 0.275 * x[state::ANKLE_DOT] + 0.275 * x[state::KNEE_DOT] + t47;
     let pr3 = t1 * t48;
     let t49 = t46 + pr3;
-    let t50 = x[3] + x[4] + x[5];
+    let t50 = x[state::ANKLE_DOT] + x[state::KNEE_DOT] + x[state::HIP_DOT];
     let t51 = -2.610688 * pr4;
     let t52 = 8.1584 * pr3;
-    let t53 = 1.549198576 * x[3] + 1.549198576 * x[4] + 1.549198576 * x[5] + t51 + t52;
+    let t53 = 1.549198576 * x[state::ANKLE_DOT] + 1.549198576 * x[state::KNEE_DOT]
+        + 1.549198576 * x[state::HIP_DOT] + t51 + t52;
     let pr7 = t1 * pr0;
     let pr8 = t1_ * t48;
     let t54 = 0.32 * pr7 + pr8;
-    let t55 = -0.489504 * x[3];
-    let t56 = -0.489504 * x[4];
-    let t57 = -0.489504 * x[5];
+    let t55 = -0.489504 * x[state::ANKLE_DOT];
+    let t56 = -0.489504 * x[state::KNEE_DOT];
+    let t57 = -0.489504 * x[state::HIP_DOT];
     let t58 = 2.610688 * pr7;
     let t59 = 8.1584 * pr8;
     let t60 = t55 + t56 + t57 + t58 + t59;
-    let pr47 = x[5] * t54;
-    let pr5 = x[5] * t49;
+    let pr47 = x[state::HIP_DOT] * t54;
+    let pr5 = x[state::HIP_DOT] * t49;
     let pr83 = t49 * t60;
     let pr84 = t53 * t54;
-    let t61 = -0.9712620730842889 * u[2] - t50 * t53 + -1.5046778205449882 * pr47
-        + 7.682963330176949 * pr5 + -0.9712620730842889 * pr83
-        + 0.9712620730842889 * pr84;
-    let t62 = 3.073882584299594 * u[2] + t50 * t60 + -3.3963454776118693 * pr47
-        + 1.5046778205449882 * pr5 + 3.073882584299594 * pr83
-        + -3.073882584299594 * pr84;
+    let t61 = -0.9712620730842889 * u[input::TAU_HIP] - t50 * t53
+        + -1.5046778205449882 * pr47 + 7.682963330176949 * pr5
+        + -0.9712620730842889 * pr83 + 0.9712620730842889 * pr84;
+    let t62 = 3.073882584299594 * u[input::TAU_HIP] + t50 * t60
+        + -3.3963454776118693 * pr47 + 1.5046778205449882 * pr5
+        + 3.073882584299594 * pr83 + -3.073882584299594 * pr84;
     let pr82 = t45 * pr1;
     let pr81 = t41 * pr0;
     let pr18 = t1_ * t61;
     let pr16 = t1 * t62;
-    let t63 = u[1] - u[2] + 0.32 * pr82 + -0.32 * pr81
+    let t63 = u[input::TAU_KNEE] - u[input::TAU_HIP] + 0.32 * pr82 + -0.32 * pr81
         + 0.00000000000000005551115123125783 * pr5 + -0.275 * pr18 + -0.275 * pr16;
-    let t64 = x[3] + x[4];
+    let t64 = x[state::ANKLE_DOT] + x[state::KNEE_DOT];
     let pr55 = t1 * t61;
     let t65 = pr55;
     let pr64 = t1_ * t62;
     let t66 = -pr64;
-    let pr6 = x[4] * pr0;
+    let pr6 = x[state::KNEE_DOT] * pr0;
     let t67 = -0.32 * t21 * pr6;
-    let pr2 = x[4] * pr1;
+    let pr2 = x[state::KNEE_DOT] * pr1;
     let pr79 = t20 * t63;
     let t68 = -t41 * t64 + t65 + t66 + t67 + 0.32 * t27 * pr2 + t7 * pr79;
     let pr80 = t21 * pr2;
     let pr73 = t8 * t63;
     let t69 = pr18 + pr16 + t45 * t64 + -0.32 * t10 * pr6 + 0.32 * pr80 + t7 * pr73;
-    let t70 = u[0]
-        - (u[2] + 0.32 * pr81 + -0.32 * pr82 + -0.00000000000000005551115123125783 * pr5
-            + 0.275 * pr18 + 0.275 * pr16 + t63) + -0.32 * t0_ * t68 + -0.32 * t0 * t69
-        + 9.81 * t32_ * t31 + -9.81 * t32 * t39;
+    let t70 = u[input::TAU_ANKLE]
+        - (u[input::TAU_HIP] + 0.32 * pr81 + -0.32 * pr82
+            + -0.00000000000000005551115123125783 * pr5 + 0.275 * pr18 + 0.275 * pr16
+            + t63) + -0.32 * t0_ * t68 + -0.32 * t0 * t69 + 9.81 * t32_ * t31
+        + -9.81 * t32 * t39;
     let pr74 = t0_ * t22;
     let pr50 = t0 * t28;
     let t71 = -0.1024 * pr74 + 0.1024 * pr52 + 0.1024 * pr50 + 0.1024 * pr76;
@@ -594,8 +639,8 @@ pub fn f_x(
     let t76 = -0.32 * pr7;
     let t77 = -0.32 * pr71 + t76;
     let t78 = t51 + 2.610688 * pr62;
-    let pr20 = x[5] * t75;
-    let pr13 = x[5] * t77;
+    let pr20 = x[state::HIP_DOT] * t75;
+    let pr13 = x[state::HIP_DOT] * t77;
     let pr43 = t60 * t77;
     let pr33 = t49 * t78;
     let pr39 = t54 * t74;
@@ -613,7 +658,7 @@ pub fn f_x(
     let t84 = -0.275 * pr66;
     let pr57 = t1 * t80;
     let t85 = -0.275 * pr57;
-    let t86 = 0.43827200000000005 * (x[3] * x[3]);
+    let t86 = 0.43827200000000005 * (x[state::ANKLE_DOT] * x[state::ANKLE_DOT]);
     let t87 = t81 + t82 + t83 + t84 + t85 + t86;
     let t88 = -0.32 * t0 * t68
         + -0.32 * t0_
@@ -652,7 +697,7 @@ pub fn f_x(
     let t102 = t73 + -8.1584 * pr8;
     let t103 = t76 - pr8;
     let t104 = t51 + t52;
-    let pr14 = x[5] * t103;
+    let pr14 = x[state::HIP_DOT] * t103;
     let pr44 = t60 * t103;
     let pr34 = t49 * t104;
     let pr40 = t54 * t102;
@@ -686,16 +731,16 @@ pub fn f_x(
     let pr56 = t1 * t116;
     let t117 = pr56 + -0.32 * t1_ * t0_;
     let t118 = 1.549198576 + -2.610688 * t1_ * t0_ + 8.1584 * pr56;
-    let t119 = -1.549198576 * x[3];
-    let t120 = -1.549198576 * x[4];
-    let t121 = -1.549198576 * x[5];
+    let t119 = -1.549198576 * x[state::ANKLE_DOT];
+    let t120 = -1.549198576 * x[state::KNEE_DOT];
+    let t121 = -1.549198576 * x[state::HIP_DOT];
     let t122 = 2.610688 * pr4;
     let t123 = -8.1584 * pr3;
     let pr65 = t1_ * t116;
     let t124 = pr65 + 0.32 * t1 * t0_;
     let t125 = -0.489504 + 2.610688 * t1 * t0_ + 8.1584 * pr65;
-    let pr21 = x[5] * t124;
-    let pr9 = x[5] * t117;
+    let pr21 = x[state::HIP_DOT] * t124;
+    let pr9 = x[state::HIP_DOT] * t117;
     let pr45 = t60 * t117;
     let pr35 = t49 * t125;
     let pr41 = t54 * t118;
@@ -719,16 +764,18 @@ pub fn f_x(
             + -0.00000000000000005551115123125783 * pr9 + 0.275 * pr29 + 0.275 * pr25
             + t128)
         + -0.32 * t0_
-            * (-t64 * t114 + -0.41516000000000003 * x[3] + -0.41516000000000003 * x[4]
-                + t129 + t1 * t126 - t1_ * t127 + -0.32 * x[4] * t0_ * t21
-                + 0.32 * x[4] * t0 * t27 + t7 * t20 * t128)
+            * (-t64 * t114 + -0.41516000000000003 * x[state::ANKLE_DOT]
+                + -0.41516000000000003 * x[state::KNEE_DOT] + t129 + t1 * t126
+                - t1_ * t127 + -0.32 * x[state::KNEE_DOT] * t0_ * t21
+                + 0.32 * x[state::KNEE_DOT] * t0 * t27 + t7 * t20 * t128)
         + -0.32 * t0
-            * (t42 + t43 + t44 + pr29 + pr25 + t64 * t115 + -0.32 * x[4] * t10 * t0_
-                + 0.32 * x[4] * t0 * t21 + t7 * t8 * t128);
+            * (t42 + t43 + t44 + pr29 + pr25 + t64 * t115
+                + -0.32 * x[state::KNEE_DOT] * t10 * t0_
+                + 0.32 * x[state::KNEE_DOT] * t0 * t21 + t7 * t8 * t128);
     let t131 = 1.549198576 + 2.2435600000000004 * t1;
     let t132 = -0.489504 + 2.2435600000000004 * t1_;
-    let pr19 = x[5] * t1_;
-    let pr12 = x[5] * t1;
+    let pr19 = x[state::HIP_DOT] * t1_;
+    let pr12 = x[state::HIP_DOT] * t1;
     let pr24 = t1 * t60;
     let pr36 = t49 * t132;
     let pr42 = t54 * t131;
@@ -750,17 +797,18 @@ pub fn f_x(
     let t139 = -0.275 * pr60;
     let t140 = t135 + t136 + t137 + t138 + t139;
     let t141 = -0.32 * t0_
-        * (t129 + -0.8303200000000001 * x[3] + -0.8303200000000001 * x[4] + t1 * t133
-            - t1_ * t134 + -0.32 * t21 * pr0 + 0.32 * t27 * pr1 + t7 * t20 * t140)
+        * (t129 + -0.8303200000000001 * x[state::ANKLE_DOT]
+            + -0.8303200000000001 * x[state::KNEE_DOT] + t1 * t133 - t1_ * t134
+            + -0.32 * t21 * pr0 + 0.32 * t27 * pr1 + t7 * t20 * t140)
         + -0.32 * t0
-            * (t44 + pr69 + pr60 + -0.42800000000000005 * x[3]
-                + -0.42800000000000005 * x[4] + -0.32 * t10 * pr0 + 0.32 * t21 * pr1
-                + t7 * t8 * t140);
-    let t142 = -3.098397152 * x[3] + -3.098397152 * x[4] + -3.098397152 * x[5]
-        + -0.0000000000000002220446049250313 * pr4
+            * (t44 + pr69 + pr60 + -0.42800000000000005 * x[state::ANKLE_DOT]
+                + -0.42800000000000005 * x[state::KNEE_DOT] + -0.32 * t10 * pr0
+                + 0.32 * t21 * pr1 + t7 * t8 * t140);
+    let t142 = -3.098397152 * x[state::ANKLE_DOT] + -3.098397152 * x[state::KNEE_DOT]
+        + -3.098397152 * x[state::HIP_DOT] + -0.0000000000000002220446049250313 * pr4
         + 0.00000000000000033306690738754696 * pr3;
-    let t143 = -0.979008 * x[3] + -0.979008 * x[4] + -0.979008 * x[5]
-        + 0.00000000000000005551115123125783 * pr4
+    let t143 = -0.979008 * x[state::ANKLE_DOT] + -0.979008 * x[state::KNEE_DOT]
+        + -0.979008 * x[state::HIP_DOT] + 0.00000000000000005551115123125783 * pr4
         + -0.0000000000000002220446049250313 * pr3;
     let t144 = -0.000000000000000017763568394002505 * pr4;
     let t145 = 0.00000000000000005551115123125783 * pr3;
@@ -800,9 +848,9 @@ pub fn f_x(
     let pr31 = t0_ * t169;
     let t170 = t107 + t108 + t109 + t110 + t111 - t30 * t70 * t89 + t72 * t6 * pr11
         - t6 * t30 * t113 - t166 * t91 - t169 * pr48 - t167 * t95 - t20 * pr31;
-    let t171 = -0.32 * x[4] * t0_;
+    let t171 = -0.32 * x[state::KNEE_DOT] * t0_;
     let t172 = 0.32 * t0 * t30 * t130;
-    let t173 = 0.32 * x[4] * t0 + 0.32 * t0_ * t30 * t130;
+    let t173 = 0.32 * x[state::KNEE_DOT] * t0 + 0.32 * t0_ * t30 * t130;
     let t174 = t128 - t6 * t30 * t130 - t8 * (t171 + t172) - t20 * t173;
     let t175 = -0.32 * pr0;
     let t176 = 0.32 * t0 * t30 * t141;
@@ -889,8 +937,8 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::KNEE]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::HIP]);
     let t3 = 3.3963454776118693 * t1 + 1.5046778205449882 * t1_;
     let t4 = 1.5046778205449882 * t1;
     let t5 = t4 + 7.682963330176949 * t1_;
@@ -953,7 +1001,14 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1], x[2], x[3], x[4], x[5]]
+    [
+        x[state::ANKLE],
+        x[state::KNEE],
+        x[state::HIP],
+        x[state::ANKLE_DOT],
+        x[state::KNEE_DOT],
+        x[state::HIP_DOT],
+    ]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

@@ -24,6 +24,39 @@ pub const INPUT_UNITS: [&str; 3] = ["N·m", "N·m", "N·m"];
 pub const OUTPUT_UNITS: [&str; 3] = ["rad", "rad", "rad"];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+    /// `j1_dot`.
+    pub const J1_DOT: usize = 3;
+    /// `j2_dot`.
+    pub const J2_DOT: usize = 4;
+    /// `j3_dot`.
+    pub const J3_DOT: usize = 5;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_j1`.
+    pub const TAU_J1: usize = 0;
+    /// `tau_j2`.
+    pub const TAU_J2: usize = 1;
+    /// `tau_j3`.
+    pub const TAU_J3: usize = 2;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `j1`.
+    pub const J1: usize = 0;
+    /// `j2`.
+    pub const J2: usize = 1;
+    /// `j3`.
+    pub const J3: usize = 2;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -53,9 +86,9 @@ pub fn mass_matrix(
     _p: &Params,
 ) -> [[f64; 3]; 3] {
     let mut m = [[0.0; 3]; 3];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J2]);
     let t1 = 0.18832000000000004 * t0;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[2]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[state::J3]);
     let pr0 = t0_ * t3;
     let t4 = -0.93232 * pr0;
     let t6 = 0.275 + 0.32 * t0;
@@ -96,18 +129,20 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1, t1_) = ic_runtime::libm::sincos(x[1]);
-    let t3 = 9.81 * t0_ + -0.32 * (x[3] * x[3]);
-    let (t5, t5_) = ic_runtime::libm::sincos(x[2]);
-    let t6 = x[3] + x[4];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1, t1_) = ic_runtime::libm::sincos(x[state::J2]);
+    let t3 = 9.81 * t0_ + -0.32 * (x[state::J1_DOT] * x[state::J1_DOT]);
+    let (t5, t5_) = ic_runtime::libm::sincos(x[state::J3]);
+    let t6 = x[state::J1_DOT] + x[state::J2_DOT];
     let pr7 = t1_ * t3;
     let pr6 = t0 * t1;
-    let t7 = pr7 - t6 * (0.275 * x[3] + 0.275 * x[4]) + -9.81 * pr6;
+    let t7 = pr7 - t6 * (0.275 * x[state::J1_DOT] + 0.275 * x[state::J2_DOT])
+        + -9.81 * pr6;
     let pr1 = t1 * t3;
     let pr0 = t0 * t1_;
     let t9 = -pr1 + -9.81 * pr0;
-    let t10 = -1.0 * (x[3] + x[4] + x[5]) * (0.25 * x[3] + 0.25 * x[4] + 0.25 * x[5])
+    let t10 = -1.0 * (x[state::J1_DOT] + x[state::J2_DOT] + x[state::J3_DOT])
+        * (0.25 * x[state::J1_DOT] + 0.25 * x[state::J2_DOT] + 0.25 * x[state::J3_DOT])
         + t5_ * t7 + t5 * t9;
     let pr4 = t5 * t7;
     let pr2 = t5_ * t9;
@@ -117,29 +152,31 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
     let pr5 = t5 * t10;
     let pr3 = t5_ * t11;
     [
-        3.2114016 * t0 + u[0]
+        3.2114016 * t0 + u[input::TAU_J1]
             - (-0.5885000000000001 * pr1 + -5.773185000000002 * pr0 + -2.9135 * pr4
                 + 2.9135 * pr2 + 3.2048500000000004 * pr5 + 3.2048500000000004 * pr3
                 + 0.32 * t1
-                    * (4.28 * pr7 + -4.28 * t6 * (0.1375 * x[3] + 0.1375 * x[4])
+                    * (4.28 * pr7
+                        + -4.28 * t6
+                            * (0.1375 * x[state::J1_DOT] + 0.1375 * x[state::J2_DOT])
                         + 11.654 * t5_ * t10 + -11.654 * t5 * t11 + -41.9868 * pr6)
                 + 0.32 * t1_
                     * (-4.28 * pr1 + 11.654 * pr5 + 11.654 * pr3 + -41.9868 * pr0)),
-        5.773185000000002 * pr0 + u[1] + 0.5885000000000001 * pr1 + t12 + t13
+        5.773185000000002 * pr0 + u[input::TAU_J2] + 0.5885000000000001 * pr1 + t12 + t13
             + -3.2048500000000004 * pr5 + -3.2048500000000004 * pr3,
-        u[2] + t12 + t13,
+        u[input::TAU_J3] + t12 + t13,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 3] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[0]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::J1]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J2]);
     let pr1 = t0 * t1;
     let t2 = -5.773185000000002 * pr1;
     let pr0 = t0_ * t1_;
     let t5 = -5.773185000000002 * pr0;
-    let (t6, t6_) = ic_runtime::libm::sincos(x[2]);
+    let (t6, t6_) = ic_runtime::libm::sincos(x[state::J3]);
     let pr3 = t0 * t1_;
     let pr2 = t0_ * t1;
     let t7 = -9.81 * pr3 + 9.81 * pr2;
@@ -297,8 +334,8 @@ pub fn aba(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3], _p: &Params) -> [f64; 3]
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
     let t2 = t1 * t1;
     let t4 = t1_ * t1_;
     let t5 = 0.10789166666666668 + 0.8813337500000001 * t4 + 0.22033343749999995 * t2;
@@ -316,40 +353,40 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr13 = t0_ * t14;
     let t15 = 0.06983679999999999 + 0.1024 * pr6 + 0.1024 * pr13;
     let t16 = 1.0 / t15;
-    let t17 = x[3] + x[4];
-    let pr1 = x[3] * t0;
-    let t18 = 0.5885000000000001 * x[3] + 0.5885000000000001 * x[4]
-        + 1.3696000000000002 * pr1;
-    let t19 = x[3] + x[4] + x[5];
-    let t20 = 0.275 * x[3] + 0.275 * x[4] + 0.32 * pr1;
-    let pr0 = x[3] * t0_;
+    let t17 = x[state::J1_DOT] + x[state::J2_DOT];
+    let pr1 = x[state::J1_DOT] * t0;
+    let t18 = 0.5885000000000001 * x[state::J1_DOT]
+        + 0.5885000000000001 * x[state::J2_DOT] + 1.3696000000000002 * pr1;
+    let t19 = x[state::J1_DOT] + x[state::J2_DOT] + x[state::J3_DOT];
+    let t20 = 0.275 * x[state::J1_DOT] + 0.275 * x[state::J2_DOT] + 0.32 * pr1;
+    let pr0 = x[state::J1_DOT] * t0_;
     let pr12 = t1_ * pr0;
     let pr7 = t1 * t20;
-    let t21 = 2.9135 * x[3] + 2.9135 * x[4] + 2.9135 * x[5] + -3.72928 * pr12
-        + 11.654 * pr7;
+    let t21 = 2.9135 * x[state::J1_DOT] + 2.9135 * x[state::J2_DOT]
+        + 2.9135 * x[state::J3_DOT] + -3.72928 * pr12 + 11.654 * pr7;
     let t22 = pr7 + -0.32 * pr12;
-    let t23 = -t19 * t21 + 11.654 * x[5] * t22;
+    let t23 = -t19 * t21 + 11.654 * x[state::J3_DOT] * t22;
     let pr9 = t1 * pr0;
     let pr10 = t1_ * t20;
     let t24 = 3.72928 * pr9 + 11.654 * pr10;
     let t25 = pr10 + 0.32 * pr9;
-    let pr5 = x[5] * t25;
+    let pr5 = x[state::J3_DOT] * t25;
     let pr15 = t22 * t24;
     let pr14 = t21 * t25;
-    let t26 = 3.0 * u[2] + t19 * t24 + -2.913499999999999 * pr5 + 3.0 * pr15
+    let t26 = 3.0 * u[input::TAU_J3] + t19 * t24 + -2.913499999999999 * pr5 + 3.0 * pr15
         + -3.0 * pr14;
-    let t27 = -u[2];
-    let t28 = 0.43827200000000005 * t0 * t0_ * (x[3] * x[3]);
+    let t27 = -u[input::TAU_J3];
+    let t28 = 0.43827200000000005 * t0 * t0_ * (x[state::J1_DOT] * x[state::J1_DOT]);
     let t29 = -0.32 * t18 * pr0;
     let pr11 = t1_ * t23;
     let t30 = -0.275 * pr11;
     let pr8 = t1 * t26;
     let t31 = -0.275 * pr8;
-    let t32 = u[1] + t27 + t28 + t29 + t30 + t31;
-    let (t33, t33_) = ic_runtime::libm::sincos(x[0]);
-    let pr3 = x[4] * pr0;
-    let pr4 = x[4] * pr1;
-    let t35 = u[0] - u[1]
+    let t32 = u[input::TAU_J2] + t27 + t28 + t29 + t30 + t31;
+    let (t33, t33_) = ic_runtime::libm::sincos(x[state::J1]);
+    let pr3 = x[state::J2_DOT] * pr0;
+    let pr4 = x[state::J2_DOT] * pr1;
+    let t35 = u[input::TAU_J1] - u[input::TAU_J2]
         + -0.32 * t0_
             * (-t17 * t18 + t1 * t23 - t1_ * t26 + -0.32 * t10 * pr3 + 0.32 * t13 * pr4
                 + 2.4036375000000003 * t6 * t32 * pr2)
@@ -364,16 +401,16 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t38 = -9.81 * t33 + 0.32 * t16 * t35;
     let t39 = t0 * t38;
     let t40 = 9.81 * t0 * t33_ + 0.32 * pr4 + t0_ * t38;
-    let t41 = u[1] + t27 + t28 + t29 + t30 + t31 - t5 * t16 * t35
+    let t41 = u[input::TAU_J2] + t27 + t28 + t29 + t30 + t31 - t5 * t16 * t35
         - t7 * (t36 + t37 + t39) + -2.4036375000000003 * t40 * pr2;
     [
-        x[3],
-        x[4],
-        x[5],
+        x[state::J1_DOT],
+        x[state::J2_DOT],
+        x[state::J3_DOT],
         t16 * t35,
         t6 * t41,
         1.029689377037927
-            * (u[2] + pr15 - pr14 + -0.9711666666666666 * t16 * t35
+            * (u[input::TAU_J3] + pr15 - pr14 + -0.9711666666666666 * t16 * t35
                 + -0.9711666666666666 * t6 * t41 + 2.9135 * pr5 + 2.9135 * t1_ * t40
                 + -2.9135 * t1
                     * (t36 + t37 + t39 + 0.275 * t16 * t35 + 0.275 * t6 * t41)),
@@ -387,8 +424,8 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
     let t2 = t1 * t1;
     let t4 = t1_ * t1_;
     let t5 = 0.10789166666666668 + 0.8813337500000001 * t4 + 0.22033343749999995 * t2;
@@ -410,7 +447,7 @@ pub fn f_x(
     let t16 = 0.06983679999999999 + 0.1024 * pr26 + 0.1024 * pr48;
     let t17 = 1.0 / t16;
     let t18 = 0.32736 + 0.32 * pr26 + 0.32 * pr48;
-    let (t19_, t19) = ic_runtime::libm::sincos(x[0]);
+    let (t19_, t19) = ic_runtime::libm::sincos(x[state::J1]);
     let t21 = t13 - t9 * t0_;
     let pr29 = t0 * t21;
     let t22 = 0.32 * pr29;
@@ -420,21 +457,23 @@ pub fn f_x(
     let t25 = 0.32 * pr49;
     let t26 = t22 + t25;
     let t27 = 9.81 * t18 * t19 + 9.81 * t19_ * t26;
-    let t28 = x[3] + x[4];
-    let t29 = 0.5885000000000001 * x[3] + 0.5885000000000001 * x[4]
-        + 1.3696000000000002 * x[3] * t0;
-    let t30 = x[3] + x[4] + x[5];
-    let pr1 = x[3] * t0_;
+    let t28 = x[state::J1_DOT] + x[state::J2_DOT];
+    let t29 = 0.5885000000000001 * x[state::J1_DOT]
+        + 0.5885000000000001 * x[state::J2_DOT]
+        + 1.3696000000000002 * x[state::J1_DOT] * t0;
+    let t30 = x[state::J1_DOT] + x[state::J2_DOT] + x[state::J3_DOT];
+    let pr1 = x[state::J1_DOT] * t0_;
     let pr15 = t1_ * pr1;
     let t31 = -3.72928 * pr15;
-    let t32 = 0.32 * x[3] * t0;
-    let t33 = 0.275 * x[3] + 0.275 * x[4] + t32;
+    let t32 = 0.32 * x[state::J1_DOT] * t0;
+    let t33 = 0.275 * x[state::J1_DOT] + 0.275 * x[state::J2_DOT] + t32;
     let pr11 = t1 * t33;
     let t34 = 11.654 * pr11;
-    let t35 = 2.9135 * x[3] + 2.9135 * x[4] + 2.9135 * x[5] + t31 + t34;
+    let t35 = 2.9135 * x[state::J1_DOT] + 2.9135 * x[state::J2_DOT]
+        + 2.9135 * x[state::J3_DOT] + t31 + t34;
     let t36 = -0.32 * pr15;
     let t37 = pr11 + t36;
-    let pr10 = x[5] * t37;
+    let pr10 = x[state::J3_DOT] * t37;
     let t38 = -t30 * t35 + 11.654 * pr10;
     let pr31 = t1 * t38;
     let t39 = pr31;
@@ -444,47 +483,48 @@ pub fn f_x(
     let t41 = 11.654 * pr9;
     let t42 = t40 + t41;
     let t43 = pr9 + 0.32 * pr7;
-    let t44 = 3.0 * u[2] + t30 * t42 + -2.913499999999999 * x[5] * t43 + 3.0 * t37 * t42
+    let t44 = 3.0 * u[input::TAU_J3] + t30 * t42
+        + -2.913499999999999 * x[state::J3_DOT] * t43 + 3.0 * t37 * t42
         + -3.0 * t35 * t43;
     let pr41 = t1_ * t44;
     let t45 = -pr41;
-    let pr4 = x[4] * pr1;
+    let pr4 = x[state::J2_DOT] * pr1;
     let t46 = -0.32 * t11 * pr4;
-    let t47 = -u[2];
-    let t48 = x[3] * x[3];
+    let t47 = -u[input::TAU_J3];
+    let t48 = x[state::J1_DOT] * x[state::J1_DOT];
     let t49 = 0.43827200000000005 * t0 * t0_ * t48;
     let t50 = -0.32 * t29 * pr1;
     let pr13 = t1_ * t38;
     let t51 = -0.275 * pr13;
     let pr12 = t1 * t44;
     let t52 = -0.275 * pr12;
-    let t53 = u[1] + t47 + t49 + t50 + t51 + t52;
-    let pr2 = x[4] * t0;
-    let pr3 = x[3] * pr2;
+    let t53 = u[input::TAU_J2] + t47 + t49 + t50 + t51 + t52;
+    let pr2 = x[state::J2_DOT] * t0;
+    let pr3 = x[state::J1_DOT] * pr2;
     let pr68 = t53 * pr0;
     let t54 = -t28 * t29 + t39 + t45 + t46 + 0.32 * t14 * pr3
         + 2.4036375000000003 * t6 * pr68;
     let t55 = 1.3696000000000002 * t28 * pr1;
     let pr54 = t11 * pr3;
     let t56 = pr13 + pr12 + t55 + -0.32 * t9 * pr4 + 0.32 * pr54 + t6 * t7 * t53;
-    let t57 = u[0] - u[1] + -0.32 * t0_ * t54 + -0.32 * t0 * t56 + 9.81 * t19_ * t18
-        + -9.81 * t19 * t26;
+    let t57 = u[input::TAU_J1] - u[input::TAU_J2] + -0.32 * t0_ * t54 + -0.32 * t0 * t56
+        + 9.81 * t19_ * t18 + -9.81 * t19 * t26;
     let pr47 = t0_ * t12;
     let pr27 = t0 * t15;
     let t58 = -0.1024 * pr47 + 0.1024 * pr29 + 0.1024 * pr27 + 0.1024 * pr49;
     let t59 = t17 * t17;
     let t60 = -3.72928 * pr7;
     let pr23 = t0 * t1_;
-    let pr24 = x[3] * pr23;
+    let pr24 = x[state::J1_DOT] * pr23;
     let t61 = -3.72928 * pr24 + t60;
     let t62 = -0.32 * pr7;
     let t63 = t62 + -0.32 * pr24;
-    let t64 = -t30 * t61 + 11.654 * x[5] * t63;
+    let t64 = -t30 * t61 + 11.654 * x[state::J3_DOT] * t63;
     let pr21 = t0 * t1;
-    let pr22 = x[3] * pr21;
+    let pr22 = x[state::J1_DOT] * pr21;
     let t65 = t31 + 3.72928 * pr22;
     let t66 = t36 + 0.32 * pr22;
-    let pr20 = x[5] * t66;
+    let pr20 = x[state::J3_DOT] * t66;
     let pr61 = t42 * t63;
     let pr58 = t37 * t65;
     let pr64 = t43 * t61;
@@ -492,7 +532,7 @@ pub fn f_x(
     let t67 = t30 * t65 + -2.913499999999999 * pr20 + 3.0 * pr61 + 3.0 * pr58
         + -3.0 * pr64 + -3.0 * pr57;
     let t68 = 0.43827200000000005 * t48 * (t0 * t0);
-    let t69 = -0.32 * x[3] * t0 * t29;
+    let t69 = -0.32 * x[state::J1_DOT] * t0 * t29;
     let pr43 = t1_ * t64;
     let t70 = -0.275 * pr43;
     let pr34 = t1 * t67;
@@ -503,7 +543,7 @@ pub fn f_x(
             * (t55 + t1 * t64 - t1_ * t67 + -0.32 * pr54 + -0.32 * t14 * pr4
                 + 2.4036375000000003 * t6 * t72 * pr0) + 0.32 * t0_ * t56
         + -0.32 * t0
-            * (t46 + pr43 + pr34 + 1.3696000000000002 * x[3] * t0 * t28
+            * (t46 + pr43 + pr34 + 1.3696000000000002 * x[state::J1_DOT] * t0 * t28
                 + -0.32 * t9 * pr3 + t6 * t7 * t72)
         + 9.81 * t19_ * (t22 + t25 + -0.32 * pr47 + 0.32 * pr27)
         + -9.81 * t19
@@ -527,7 +567,7 @@ pub fn f_x(
     let t83 = 0.1024 * pr30 + 0.1024 * pr51;
     let t84 = t60 + -11.654 * pr9;
     let t85 = t62 - pr9;
-    let t86 = -t30 * t84 + 11.654 * x[5] * t85;
+    let t86 = -t30 * t84 + 11.654 * x[state::J3_DOT] * t85;
     let t87 = t31 + t34;
     let pr62 = t42 * t85;
     let pr59 = t37 * t87;
@@ -554,21 +594,22 @@ pub fn f_x(
         + -9.81 * t19
             * (0.32 * t0 * (t78 - t0_ * t75) + 0.32 * t0_ * (-t0_ * t76 + t0 * t81));
     let t95 = 0.5885000000000001 + 1.3696000000000002 * t0;
-    let t96 = -1.3696000000000002 * x[3] * t0;
+    let t96 = -1.3696000000000002 * x[state::J1_DOT] * t0;
     let t97 = 0.275 + 0.32 * t0;
     let pr33 = t1 * t97;
     let t98 = 2.9135 + -3.72928 * t1_ * t0_ + 11.654 * pr33;
-    let t99 = -2.9135 * x[3];
-    let t100 = -2.9135 * x[4];
-    let t101 = -2.9135 * x[5];
+    let t99 = -2.9135 * x[state::J1_DOT];
+    let t100 = -2.9135 * x[state::J2_DOT];
+    let t101 = -2.9135 * x[state::J3_DOT];
     let t102 = 3.72928 * pr15;
     let t103 = -11.654 * pr11;
     let t104 = pr33 + -0.32 * t1_ * t0_;
-    let t105 = -t30 * t98 + t99 + t100 + t101 + t102 + t103 + 11.654 * x[5] * t104;
+    let t105 = -t30 * t98 + t99 + t100 + t101 + t102 + t103
+        + 11.654 * x[state::J3_DOT] * t104;
     let pr42 = t1_ * t97;
     let t106 = 3.72928 * t1 * t0_ + 11.654 * pr42;
     let t107 = 0.32 * t1 * t0_ + pr42;
-    let pr19 = x[5] * t107;
+    let pr19 = x[state::J3_DOT] * t107;
     let pr63 = t42 * t104;
     let pr60 = t37 * t106;
     let pr66 = t43 * t98;
@@ -585,16 +626,18 @@ pub fn f_x(
     let t114 = t109 + t110 + t111 + t112 + t113;
     let t115 = 1.3696000000000002 * pr1;
     let t116 = -0.32 * t0_
-        * (-t28 * t95 + -0.5885000000000001 * x[3] + -0.5885000000000001 * x[4] + t96
-            + t1 * t105 - t1_ * t108 + -0.32 * x[4] * t0_ * t11 + 0.32 * t14 * pr2
+        * (-t28 * t95 + -0.5885000000000001 * x[state::J1_DOT]
+            + -0.5885000000000001 * x[state::J2_DOT] + t96 + t1 * t105 - t1_ * t108
+            + -0.32 * x[state::J2_DOT] * t0_ * t11 + 0.32 * t14 * pr2
             + 2.4036375000000003 * t6 * t114 * pr0)
         + -0.32 * t0
             * (pr45 + pr36 + 1.3696000000000002 * t0_ * t28 + t115
-                + -0.32 * x[4] * t9 * t0_ + 0.32 * t11 * pr2 + t6 * t7 * t114);
+                + -0.32 * x[state::J2_DOT] * t9 * t0_ + 0.32 * t11 * pr2
+                + t6 * t7 * t114);
     let t117 = 2.9135 + 3.2048500000000004 * t1;
     let t118 = t99 + t100 + t101 + t102 + t103 - t30 * t117
-        + 3.2048500000000004 * x[5] * t1;
-    let pr18 = x[5] * t1_;
+        + 3.2048500000000004 * x[state::J3_DOT] * t1;
+    let pr18 = x[state::J3_DOT] * t1_;
     let pr32 = t1 * t42;
     let pr40 = t1_ * t37;
     let pr67 = t43 * t117;
@@ -609,13 +652,15 @@ pub fn f_x(
     let t122 = -0.275 * pr37;
     let t123 = t120 + t121 + t122;
     let t124 = -0.32 * t0_
-        * (t96 + -1.1770000000000003 * x[3] + -1.1770000000000003 * x[4] + t1 * t118
-            - t1_ * t119 + -0.32 * t11 * pr1 + 0.32 * x[3] * t0 * t14
+        * (t96 + -1.1770000000000003 * x[state::J1_DOT]
+            + -1.1770000000000003 * x[state::J2_DOT] + t1 * t118 - t1_ * t119
+            + -0.32 * t11 * pr1 + 0.32 * x[state::J1_DOT] * t0 * t14
             + 2.4036375000000003 * t6 * t123 * pr0)
         + -0.32 * t0
-            * (t115 + pr46 + pr37 + -0.32 * t9 * pr1 + 0.32 * x[3] * t0 * t11
+            * (t115 + pr46 + pr37 + -0.32 * t9 * pr1 + 0.32 * x[state::J1_DOT] * t0 * t11
                 + t6 * t7 * t123);
-    let t125 = -5.827 * x[3] + -5.827 * x[4] + -5.827 * x[5];
+    let t125 = -5.827 * x[state::J1_DOT] + -5.827 * x[state::J2_DOT]
+        + -5.827 * x[state::J3_DOT];
     let pr38 = t1 * t125;
     let pr14 = t1_ * t125;
     let t126 = -0.32 * t0_ * (pr38 + -0.6610003125000001 * t6 * t4 * pr38)
@@ -642,8 +687,8 @@ pub fn f_x(
         - t7 * (t132 + t133 + t135 + t137) + -2.4036375000000003 * t141 * pr0;
     let t143 = t138 + t139 + t140;
     let t144 = 9.81 * pr28 + 0.32 * pr3 + pr50;
-    let t145 = u[1] + t47 + t49 + t50 + t51 + t52 - t5 * t17 * t57 - t7 * t143
-        + -2.4036375000000003 * t144 * pr0;
+    let t145 = u[input::TAU_J2] + t47 + t49 + t50 + t51 + t52 - t5 * t17 * t57
+        - t7 * t143 + -2.4036375000000003 * t144 * pr0;
     let pr6 = t57 * t83;
     let t146 = -0.32 * t59 * pr6 + 0.32 * t17 * t94;
     let pr25 = t0 * t7;
@@ -652,7 +697,7 @@ pub fn f_x(
         + t59 * t5 * pr6 - t5 * t17 * t94 + -4.8072750000000015 * t143 * pr0
         - t146 * pr25 + 2.4036375000000003 * t4 * t144 + -2.4036375000000003 * t2 * t144
         + -2.4036375000000003 * pr0 * pr53;
-    let t148 = -0.32 * x[4] * t0_;
+    let t148 = -0.32 * x[state::J2_DOT] * t0_;
     let t149 = 0.32 * t0 * t17 * t116;
     let t150 = 0.32 * pr2 + 0.32 * t0_ * t17 * t116;
     let t151 = t109 + t110 + t111 + t112 + t113 - t5 * t17 * t116 - t7 * (t148 + t149)
@@ -720,8 +765,8 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[2]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::J2]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::J3]);
     let t2 = t1 * t1;
     let t4 = t1_ * t1_;
     let t5 = 0.10789166666666668 + 0.8813337500000001 * t4 + 0.22033343749999995 * t2;
@@ -769,7 +814,7 @@ pub fn f_u(
 /// y = h(x, u, φ): the measured outputs.
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
-    [x[0], x[1], x[2]]
+    [x[state::J1], x[state::J2], x[state::J3]]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).

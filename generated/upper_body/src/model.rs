@@ -100,6 +100,85 @@ pub const OUTPUT_UNITS: [&str; 14] = [
 ];
 /// The SI unit of each parameter ("1": dimensionless).
 pub const PARAM_UNITS: [&str; 0] = [];
+/// The index of each of the plant's states in `x`-like arrays, by name.
+pub mod state {
+    /// `waist_pitch`.
+    pub const WAIST_PITCH: usize = 0;
+    /// `waist_roll`.
+    pub const WAIST_ROLL: usize = 1;
+    /// `neck`.
+    pub const NECK: usize = 2;
+    /// `l_shoulder`.
+    pub const L_SHOULDER: usize = 3;
+    /// `l_elbow`.
+    pub const L_ELBOW: usize = 4;
+    /// `r_shoulder`.
+    pub const R_SHOULDER: usize = 5;
+    /// `r_elbow`.
+    pub const R_ELBOW: usize = 6;
+    /// `waist_pitch_dot`.
+    pub const WAIST_PITCH_DOT: usize = 7;
+    /// `waist_roll_dot`.
+    pub const WAIST_ROLL_DOT: usize = 8;
+    /// `neck_dot`.
+    pub const NECK_DOT: usize = 9;
+    /// `l_shoulder_dot`.
+    pub const L_SHOULDER_DOT: usize = 10;
+    /// `l_elbow_dot`.
+    pub const L_ELBOW_DOT: usize = 11;
+    /// `r_shoulder_dot`.
+    pub const R_SHOULDER_DOT: usize = 12;
+    /// `r_elbow_dot`.
+    pub const R_ELBOW_DOT: usize = 13;
+}
+/// The index of each of the plant's inputs in `x`-like arrays, by name.
+pub mod input {
+    /// `tau_waist_pitch`.
+    pub const TAU_WAIST_PITCH: usize = 0;
+    /// `tau_waist_roll`.
+    pub const TAU_WAIST_ROLL: usize = 1;
+    /// `tau_neck`.
+    pub const TAU_NECK: usize = 2;
+    /// `tau_l_shoulder`.
+    pub const TAU_L_SHOULDER: usize = 3;
+    /// `tau_l_elbow`.
+    pub const TAU_L_ELBOW: usize = 4;
+    /// `tau_r_shoulder`.
+    pub const TAU_R_SHOULDER: usize = 5;
+    /// `tau_r_elbow`.
+    pub const TAU_R_ELBOW: usize = 6;
+}
+/// The index of each of the plant's outputs in `x`-like arrays, by name.
+pub mod output {
+    /// `waist_pitch`.
+    pub const WAIST_PITCH: usize = 0;
+    /// `waist_roll`.
+    pub const WAIST_ROLL: usize = 1;
+    /// `neck`.
+    pub const NECK: usize = 2;
+    /// `l_shoulder`.
+    pub const L_SHOULDER: usize = 3;
+    /// `l_elbow`.
+    pub const L_ELBOW: usize = 4;
+    /// `r_shoulder`.
+    pub const R_SHOULDER: usize = 5;
+    /// `r_elbow`.
+    pub const R_ELBOW: usize = 6;
+    /// `waist_pitch_dot`.
+    pub const WAIST_PITCH_DOT: usize = 7;
+    /// `waist_roll_dot`.
+    pub const WAIST_ROLL_DOT: usize = 8;
+    /// `neck_dot`.
+    pub const NECK_DOT: usize = 9;
+    /// `l_shoulder_dot`.
+    pub const L_SHOULDER_DOT: usize = 10;
+    /// `l_elbow_dot`.
+    pub const L_ELBOW_DOT: usize = 11;
+    /// `r_shoulder_dot`.
+    pub const R_SHOULDER_DOT: usize = 12;
+    /// `r_elbow_dot`.
+    pub const R_ELBOW_DOT: usize = 13;
+}
 /// The plant's parameters φ, in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {}
@@ -146,45 +225,45 @@ pub fn mass_matrix(
 /// 𝒯 − C(q, q̇) q̇ − G(q): the right-hand side of M q̈ = rhs.
 #[inline]
 pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[0]);
-    let t3 = x[7] * x[7];
-    let (t4_, t4) = ic_runtime::libm::sincos(x[5]);
-    let (t5, t5_) = ic_runtime::libm::sincos(x[6]);
-    let pr0 = t0 * x[7];
-    let t8 = -t4 * pr0 + t4_ * x[8];
+    let (t0, t0_) = ic_runtime::libm::sincos(x[state::WAIST_ROLL]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::WAIST_PITCH]);
+    let t3 = x[state::WAIST_PITCH_DOT] * x[state::WAIST_PITCH_DOT];
+    let (t4_, t4) = ic_runtime::libm::sincos(x[state::R_SHOULDER]);
+    let (t5, t5_) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
+    let pr0 = t0 * x[state::WAIST_PITCH_DOT];
+    let t8 = -t4 * pr0 + t4_ * x[state::WAIST_ROLL_DOT];
     let pr24 = t4_ * pr0;
-    let t9 = pr24 + t4 * x[8];
+    let t9 = pr24 + t4 * x[state::WAIST_ROLL_DOT];
     let t10 = t5_ * t8 + t5 * t9;
-    let pr1 = t0_ * x[7];
+    let pr1 = t0_ * x[state::WAIST_PITCH_DOT];
     let t11 = pr1;
-    let t12 = t11 + x[12] + x[13];
+    let t12 = t11 + x[state::R_SHOULDER_DOT] + x[state::R_ELBOW_DOT];
     let t13 = 0.3 * pr1;
-    let t14 = t13 + 0.3 * x[12];
+    let t14 = t13 + 0.3 * x[state::R_SHOULDER_DOT];
     let t15 = 0.14 * pr1;
-    let t16 = t15 + 0.14 * x[12] + 0.14 * x[13];
-    let pr2 = x[8] * pr1;
-    let t17 = x[12] * t9 - t4 * pr2;
-    let pr10 = x[12] * t8;
+    let t16 = t15 + 0.14 * x[state::R_SHOULDER_DOT] + 0.14 * x[state::R_ELBOW_DOT];
+    let pr2 = x[state::WAIST_ROLL_DOT] * pr1;
+    let t17 = x[state::R_SHOULDER_DOT] * t9 - t4 * pr2;
+    let pr10 = x[state::R_SHOULDER_DOT] * t8;
     let pr7 = t4_ * pr2;
     let t18 = -pr10 + pr7;
     let pr4 = t2 * t0;
     let t19 = -1.6480800000000002 * pr4;
-    let t20 = x[8] * x[8];
+    let t20 = x[state::WAIST_ROLL_DOT] * x[state::WAIST_ROLL_DOT];
     let t21 = 0.45 * pr1;
     let t22 = t21 + -0.22 * pr0;
     let pr39 = t8 * t14;
     let pr41 = t10 * t16;
-    let pr40 = x[13] * t10;
+    let pr40 = x[state::R_ELBOW_DOT] * t10;
     let pr28 = t5 * t17;
     let pr26 = t5_ * t18;
     let pr16 = t22 * pr0;
     let t23 = -0.00784 * t10 * t12 + -0.168 * pr39 + -0.168 * pr41 + -0.03136 * pr40
         + -0.03136 * pr28 + 0.03136 * pr26 + t19 + -0.03696 * t20 + 0.168 * pr16
         + -0.0504 * pr10 + 0.0504 * pr7;
-    let t24 = t11 + x[12];
+    let t24 = t11 + x[state::R_SHOULDER_DOT];
     let t25 = 0.15 * pr1;
-    let t26 = t25 + 0.15 * x[12];
+    let t26 = t25 + 0.15 * x[state::R_SHOULDER_DOT];
     let t27 = -3.5316 * pr4;
     let t28 = -2.943 * pr4;
     let pr76 = t8 * t26;
@@ -193,18 +272,18 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
             + 0.0504 * pr26 + t27 + -0.07919999999999999 * t20 + 0.36 * pr16
             + -0.108 * pr10 + 0.108 * pr7) + t28 + -0.066 * t20 + 0.3 * pr16 + 0.06 * pr7
         + -0.06 * pr10;
-    let t30 = -0.15 * pr24 + -0.15 * t4 * x[8];
+    let t30 = -0.15 * pr24 + -0.15 * t4 * x[state::WAIST_ROLL_DOT];
     let pr65 = t5 * t8;
     let pr63 = t5_ * t9;
     let t31 = -pr65 + pr63;
     let t32 = 0.14 * pr65 + -0.14 * pr63;
-    let t33 = -0.3 * pr24 + -0.3 * t4 * x[8];
+    let t33 = -0.3 * pr24 + -0.3 * t4 * x[state::WAIST_ROLL_DOT];
     let pr43 = t2 * t0_;
     let t34 = 9.81 * pr43;
     let t35 = -0.45 * t20;
     let t36 = t34 + t35 - t22 * pr1;
     let t38 = -9.81 * t2_;
-    let pr3 = x[8] * pr0;
+    let pr3 = x[state::WAIST_ROLL_DOT] * pr0;
     let t39 = -0.9 * pr3;
     let t40 = t38 + t39 + -0.44 * pr2;
     let pr59 = t4 * t36;
@@ -226,43 +305,43 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
     let pr66 = t5 * t44;
     let pr64 = t5_ * t46;
     let t48 = t42 + -2.0 * pr38 + 1.2 * pr66 + 1.2 * pr64 + -2.0 * pr14 + 2.0 * pr13;
-    let (t49_, t49) = ic_runtime::libm::sincos(x[3]);
-    let (t50, t50_) = ic_runtime::libm::sincos(x[4]);
-    let t53 = -t49 * pr0 + t49_ * x[8];
+    let (t49_, t49) = ic_runtime::libm::sincos(x[state::L_SHOULDER]);
+    let (t50, t50_) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
+    let t53 = -t49 * pr0 + t49_ * x[state::WAIST_ROLL_DOT];
     let pr19 = t49_ * pr0;
-    let t54 = pr19 + t49 * x[8];
+    let t54 = pr19 + t49 * x[state::WAIST_ROLL_DOT];
     let t55 = t50_ * t53 + t50 * t54;
-    let t56 = t11 + x[10] + x[11];
-    let t57 = t13 + 0.3 * x[10];
-    let t58 = t15 + 0.14 * x[10] + 0.14 * x[11];
-    let t59 = x[10] * t54 - t49 * pr2;
-    let pr9 = x[10] * t53;
+    let t56 = t11 + x[state::L_SHOULDER_DOT] + x[state::L_ELBOW_DOT];
+    let t57 = t13 + 0.3 * x[state::L_SHOULDER_DOT];
+    let t58 = t15 + 0.14 * x[state::L_SHOULDER_DOT] + 0.14 * x[state::L_ELBOW_DOT];
+    let t59 = x[state::L_SHOULDER_DOT] * t54 - t49 * pr2;
+    let pr9 = x[state::L_SHOULDER_DOT] * t53;
     let pr6 = t49_ * pr2;
     let t60 = -pr9 + pr6;
     let t61 = t21 + 0.22 * pr0;
     let pr34 = t53 * t57;
     let pr36 = t55 * t58;
-    let pr35 = x[11] * t55;
+    let pr35 = x[state::L_ELBOW_DOT] * t55;
     let pr23 = t50 * t59;
     let pr21 = t50_ * t60;
     let pr15 = t61 * pr0;
     let t62 = -0.00784 * t55 * t56 + -0.168 * pr34 + -0.168 * pr36 + -0.03136 * pr35
         + t19 + -0.03136 * pr23 + 0.03136 * pr21 + 0.168 * pr15 + 0.03696 * t20
         + -0.0504 * pr9 + 0.0504 * pr6;
-    let t63 = t11 + x[10];
-    let t64 = t25 + 0.15 * x[10];
+    let t63 = t11 + x[state::L_SHOULDER_DOT];
+    let t64 = t25 + 0.15 * x[state::L_SHOULDER_DOT];
     let pr73 = t53 * t64;
     let t65 = -0.015 * t53 * t63 + -0.3 * pr73 + t28
         + (-0.36 * pr34 + -0.0504 * pr35 + -0.36 * pr36 + t27 + t50_ * t62
             + -0.0504 * pr23 + 0.0504 * pr21 + 0.36 * pr15 + 0.07919999999999999 * t20
             + -0.108 * pr9 + 0.108 * pr6) + 0.3 * pr15 + 0.066 * t20 + 0.06 * pr6
         + -0.06 * pr9;
-    let t66 = -0.15 * pr19 + -0.15 * t49 * x[8];
+    let t66 = -0.15 * pr19 + -0.15 * t49 * x[state::WAIST_ROLL_DOT];
     let pr56 = t50 * t53;
     let pr54 = t50_ * t54;
     let t67 = -pr56 + pr54;
     let t68 = 0.14 * pr56 + -0.14 * pr54;
-    let t69 = -0.3 * pr19 + -0.3 * t49 * x[8];
+    let t69 = -0.3 * pr19 + -0.3 * t49 * x[state::WAIST_ROLL_DOT];
     let t70 = t34 + t35 - t61 * pr1;
     let t71 = t38 + 0.44 * pr2 + t39;
     let pr50 = t49 * t70;
@@ -282,28 +361,28 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
     let pr57 = t50 * t74;
     let pr55 = t50_ * t75;
     let t77 = t42 + -2.0 * pr33 + 1.2 * pr57 + 1.2 * pr55 + -2.0 * pr12 + 2.0 * pr11;
-    let (t78_, t78) = ic_runtime::libm::sincos(x[2]);
+    let (t78_, t78) = ic_runtime::libm::sincos(x[state::NECK]);
     let pr46 = t78 * pr0;
-    let t80 = -pr46 + t78_ * x[8];
-    let t81 = 0.1 * pr1 + 0.1 * x[9];
+    let t80 = -pr46 + t78_ * x[state::WAIST_ROLL_DOT];
+    let t81 = 0.1 * pr1 + 0.1 * x[state::NECK_DOT];
     let pr49 = t78_ * pr0;
-    let t82 = pr49 + t78 * x[8];
-    let t83 = -0.01 * pr1 + -0.01 * x[9];
+    let t82 = pr49 + t78 * x[state::WAIST_ROLL_DOT];
+    let t83 = -0.01 * pr1 + -0.01 * x[state::NECK_DOT];
     let pr31 = t80 * t81;
     let pr32 = t82 * t83;
     let pr5 = t0_ * t0;
     let pr8 = t3 * pr5;
-    let pr29 = x[9] * t80;
+    let pr29 = x[state::NECK_DOT] * t80;
     let pr18 = t78_ * pr2;
     let pr17 = t78 * pr2;
-    let pr30 = x[9] * t82;
+    let pr30 = x[state::NECK_DOT] * t82;
     let t84 = 0.03 * pr31 + -0.03 * pr32 + 0.2943 * pr4 + -0.015 * pr8 + 0.003 * pr29
         + -0.003 * pr18 + -0.0123 * pr17 + 0.0123 * pr30;
     let t85 = -0.30000000000000004 * pr31 + 0.30000000000000004 * pr32
         + -2.9430000000000005 * pr4 + 0.15000000000000002 * pr8
         + -0.0030000000000000005 * pr30 + 0.0030000000000000005 * pr17
         + 0.04200000000000001 * pr18 + -0.04200000000000001 * pr29;
-    let t86 = -0.02 * pr0 + -0.22 * x[8];
+    let t86 = -0.02 * pr0 + -0.22 * x[state::WAIST_ROLL_DOT];
     let t87 = -0.03136 * pr3;
     let pr77 = t10 * t31;
     let t88 = 0.00784 * pr77 + 0.36 * pr66 + 0.36 * pr64 + -0.168 * pr42 + -0.168 * pr27
@@ -312,8 +391,9 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
     let t89 = 0.00784 * pr74 + t87 + 0.36 * pr57 + 0.36 * pr55 + -0.168 * pr37
         + -0.168 * pr22 + 0.168 * pr20;
     let t90 = t34 + -0.5 * t20 + -0.5 * (t0_ * t0_) * t3;
-    let t91 = -0.01 * pr46 + 0.01 * t78_ * x[8] + -0.1 * pr49 + -0.1 * t78 * x[8];
-    let t92 = t11 + x[9];
+    let t91 = -0.01 * pr46 + 0.01 * t78_ * x[state::WAIST_ROLL_DOT] + -0.1 * pr49
+        + -0.1 * t78 * x[state::WAIST_ROLL_DOT];
+    let t92 = t11 + x[state::NECK_DOT];
     let t93 = t38 - pr3;
     let pr47 = t78_ * t90;
     let t94 = -0.30000000000000004 * pr47;
@@ -348,18 +428,19 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
             * (-0.11 * pr2 + 1.9620000000000002 * pr4 + -0.044000000000000004 * pr8
                 - t4 * pr67 - t4_ * t29 + 0.22 * pr62 + 0.22 * pr60 - t49 * pr58
                 - t49_ * t65 + -0.22 * pr53 + -0.22 * pr51 + t78 * t84 - t78_ * t85)
-            + u[0]
+            + u[input::TAU_WAIST_PITCH]
             - t0_
                 * (0.015 * pr72 + -0.3 * pr33 + -0.06 * pr3 + -0.3 * pr12 + 0.3 * pr11
                     + (-21.582000000000004 * t2_ + 2.2 * t86 * pr0
-                        + -1.9620000000000002 * pr43 + -0.2 * x[8] * t86 + 0.015 * pr75
+                        + -1.9620000000000002 * pr43
+                        + -0.2 * x[state::WAIST_ROLL_DOT] * t86 + 0.015 * pr75
                         + -0.3 * pr38 + -0.3 * pr14 + 0.3 * pr13 + t88 + 0.45 * pr62
                         + 0.45 * pr60 + -0.9380000000000002 * pr3) + t89 + 0.45 * pr53
                     + 0.45 * pr51
                     + (1.5 * t78_ * (pr44 + 0.01 * pr3 + pr69 - pr70 + pr48)
                         + 1.5 * t78 * (-pr47 + -0.1 * pr3 + pr71 - pr68 + pr45) + t94
                         + t95 + t96 + t97 + t98 + t99 + t100 + t101 + t102)),
-        u[1]
+        u[input::TAU_WAIST_ROLL]
             - (-1.5 * pr31 + 1.5 * pr32
                 + (-21.582000000000004 * pr4 + 0.6240000000000001 * pr8 - t4_ * pr67
                     + t4 * t29
@@ -377,30 +458,34 @@ pub fn rhs(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
                 + -14.715 * pr4 + 0.75 * pr8 + -0.015 * pr30
                 + -0.15000000000000002 * pr29 + 0.015 * pr17
                 + 0.15000000000000002 * pr18),
-        u[2] - (t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101 + t102),
-        u[3] + -0.015 * pr72 + 0.3 * pr33 + t104 + 0.3 * pr12 + -0.3 * pr11 - t89,
-        u[4] + -0.00784 * pr74 + t105 + 0.168 * pr37 + 0.168 * pr22 + -0.168 * pr20,
-        u[5] + t104 + -0.015 * pr75 + 0.3 * pr38 + 0.3 * pr14 + -0.3 * pr13 - t88,
-        u[6] + t105 + -0.00784 * pr77 + 0.168 * pr42 + 0.168 * pr27 + -0.168 * pr25,
+        u[input::TAU_NECK] - (t94 + t95 + t96 + t97 + t98 + t99 + t100 + t101 + t102),
+        u[input::TAU_L_SHOULDER] + -0.015 * pr72 + 0.3 * pr33 + t104 + 0.3 * pr12
+            + -0.3 * pr11 - t89,
+        u[input::TAU_L_ELBOW] + -0.00784 * pr74 + t105 + 0.168 * pr37 + 0.168 * pr22
+            + -0.168 * pr20,
+        u[input::TAU_R_SHOULDER] + t104 + -0.015 * pr75 + 0.3 * pr38 + 0.3 * pr14
+            + -0.3 * pr13 - t88,
+        u[input::TAU_R_ELBOW] + t105 + -0.00784 * pr77 + 0.168 * pr42 + 0.168 * pr27
+            + -0.168 * pr25,
     ]
 }
 /// G(q), the gravity terms (4.14) with q̇ = q̈ = 0.
 #[inline]
 pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 7] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[0]);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[3]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::WAIST_ROLL]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::WAIST_PITCH]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[state::L_SHOULDER]);
     let pr0 = t1 * t0;
     let pr4 = t2 * pr0;
     let t3 = -2.943 * pr4;
     let pr2 = t1_ * t2_;
     let t6 = -2.943 * pr2;
-    let (t7, t7_) = ic_runtime::libm::sincos(x[5]);
+    let (t7, t7_) = ic_runtime::libm::sincos(x[state::R_SHOULDER]);
     let pr5 = t7 * pr0;
     let t8 = -2.943 * pr5;
     let pr3 = t1_ * t7_;
     let t10 = -2.943 * pr3;
-    let (t11, t11_) = ic_runtime::libm::sincos(x[6]);
+    let (t11, t11_) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let pr23 = t7_ * pr0;
     let pr9 = t1_ * t7;
     let t13 = 9.81 * pr23 + -9.81 * pr9;
@@ -417,7 +502,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let t20 = 0.168 * pr25;
     let t21 = 1.2 * t11_ * t15 + -1.2 * t11 * t17 + 19.62 * pr23 + -19.62 * pr9;
     let t22 = 1.2 * pr28 + 1.2 * pr26 + -19.62 * pr5 + -19.62 * pr3;
-    let (t23, t23_) = ic_runtime::libm::sincos(x[4]);
+    let (t23, t23_) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let pr15 = t2_ * pr0;
     let pr8 = t1_ * t2;
     let t25 = 9.81 * pr15 + -9.81 * pr8;
@@ -434,7 +519,7 @@ pub fn gravity(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; 
     let t32 = 0.168 * pr17;
     let t33 = 1.2 * t23_ * t27 + -1.2 * t23 * t29 + 19.62 * pr15 + -19.62 * pr8;
     let t34 = 1.2 * pr20 + 1.2 * pr18 + -19.62 * pr4 + -19.62 * pr2;
-    let (t35, t35_) = ic_runtime::libm::sincos(x[2]);
+    let (t35, t35_) = ic_runtime::libm::sincos(x[state::NECK]);
     let pr12 = t35 * pr0;
     let t37 = -2.9430000000000005 * pr12;
     let pr6 = t1_ * t35_;
@@ -1141,9 +1226,9 @@ pub fn aba(q: &[f64; 7], qd: &[f64; 7], tau: &[f64; 7], _p: &Params) -> [f64; 7]
 /// ẋ = f(x, u, φ): the equations of motion in state form.
 #[inline]
 pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATES] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::WAIST_ROLL]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::R_SHOULDER]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let t3 = t2 * t2;
     let t5 = t2_ * t2_;
     let t6 = 0.06 + 0.108 * t5 + 0.026999999999999982 * t3;
@@ -1157,8 +1242,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t13 = t1 * t11;
     let t14 = 2.0 + 0.2999999999999998 * t5 + 1.2 * t3 + -0.0729 * t3 * t5 * t7;
     let t15 = t13 + t1_ * t14;
-    let (t16_, t16) = ic_runtime::libm::sincos(x[3]);
-    let (t17_, t17) = ic_runtime::libm::sincos(x[4]);
+    let (t16_, t16) = ic_runtime::libm::sincos(x[state::L_SHOULDER]);
+    let (t17_, t17) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let t18 = t17 * t17;
     let t20 = t17_ * t17_;
     let t21 = 0.06 + 0.108 * t20 + 0.026999999999999982 * t18;
@@ -1172,7 +1257,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t28 = t16 * t26;
     let t29 = 2.0 + 0.2999999999999998 * t20 + 1.2 * t18 + -0.0729 * t18 * t20 * t22;
     let t30 = t28 + t16_ * t29;
-    let (t31_, t31) = ic_runtime::libm::sincos(x[2]);
+    let (t31_, t31) = ic_runtime::libm::sincos(x[state::NECK]);
     let t33 = 0.8723404255319145 * t31 + 0.2127659574468085 * t31_;
     let t34 = 0.2127659574468085 * t31;
     let t35 = t34 + 2.978723404255319 * t31_;
@@ -1242,31 +1327,31 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
         - t50 * (t60 * t60);
     let t63 = 0.002 + t0 * (t0 * t52 - t0_ * t61) - t0_ * (t0 * t61 - t0_ * t62);
     let t64 = 1.0 / t63;
-    let pr1 = x[7] * t0_;
-    let t65 = 0.734 * x[8] + 0.044000000000000004 * pr1;
+    let pr1 = x[state::WAIST_PITCH_DOT] * t0_;
+    let t65 = 0.734 * x[state::WAIST_ROLL_DOT] + 0.044000000000000004 * pr1;
     let pr14 = t1_ * pr1;
-    let pr5 = x[8] * t1;
+    let pr5 = x[state::WAIST_ROLL_DOT] * t1;
     let t66 = pr14 + pr5;
-    let pr0 = x[7] * t0;
+    let pr0 = x[state::WAIST_PITCH_DOT] * t0;
     let t67 = 0.06 * pr0;
     let t68 = 0.45 * pr0;
     let t69 = t68 + -0.22 * pr1;
-    let pr21 = x[8] * t1_;
+    let pr21 = x[state::WAIST_ROLL_DOT] * t1_;
     let pr42 = t1 * t69;
-    let t70 = t67 + 0.06 * x[12] + 0.066 * pr21 + 0.3 * pr42;
+    let t70 = t67 + 0.06 * x[state::R_SHOULDER_DOT] + 0.066 * pr21 + 0.3 * pr42;
     let t71 = pr0;
-    let t72 = x[12] + t71;
-    let t73 = 0.135 * x[8];
+    let t72 = x[state::R_SHOULDER_DOT] + t71;
+    let t73 = 0.135 * x[state::WAIST_ROLL_DOT];
     let t74 = t73 + 0.06 * pr14 + 0.06 * pr5;
     let t75 = pr42;
     let t76 = 0.22 * pr21;
     let t77 = t75 + t76;
     let t78 = -0.3 * pr14;
     let t79 = -0.3 * pr5;
-    let t80 = -0.9 * x[8];
+    let t80 = -0.9 * x[state::WAIST_ROLL_DOT];
     let t81 = t78 + t79 + t80;
     let t82 = 0.3 * pr0;
-    let t83 = 0.3 * x[12];
+    let t83 = 0.3 * x[state::R_SHOULDER_DOT];
     let t84 = t82 + t83 + 0.44 * pr21 + 2.0 * pr42;
     let t85 = pr21 - t1 * pr1;
     let pr46 = t2_ * t85;
@@ -1278,40 +1363,43 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t89 = t75 + t76 + t82 + t83;
     let pr47 = t2_ * t88;
     let pr44 = t2 * t89;
-    let t90 = t87 + 0.03136 * x[12] + 0.03136 * x[13] + -0.168 * pr47 + 0.168 * pr44;
-    let t91 = x[12] + x[13] + t71;
-    let t92 = 0.0756 * x[8];
+    let t90 = t87 + 0.03136 * x[state::R_SHOULDER_DOT] + 0.03136 * x[state::R_ELBOW_DOT]
+        + -0.168 * pr47 + 0.168 * pr44;
+    let t91 = x[state::R_SHOULDER_DOT] + x[state::R_ELBOW_DOT] + t71;
+    let t92 = 0.0756 * x[state::WAIST_ROLL_DOT];
     let t93 = t92 + -0.03136 * pr46 + 0.03136 * pr43 + 0.0504 * pr14 + 0.0504 * pr5;
     let t94 = pr44 - pr47;
-    let t95 = -0.54 * x[8];
+    let t95 = -0.54 * x[state::WAIST_ROLL_DOT];
     let t96 = t95 + 0.168 * pr46 + -0.168 * pr43 + -0.36 * pr14 + -0.36 * pr5;
-    let t97 = -0.45 * x[8];
+    let t97 = -0.45 * x[state::WAIST_ROLL_DOT];
     let t98 = t78 + t79 + t97;
     let t99 = 0.168 * pr0;
-    let t100 = t99 + 0.168 * x[12] + 0.168 * x[13] + -1.2 * pr47 + 1.2 * pr44;
+    let t100 = t99 + 0.168 * x[state::R_SHOULDER_DOT] + 0.168 * x[state::R_ELBOW_DOT]
+        + -1.2 * pr47 + 1.2 * pr44;
     let t101 = t86 * t90 - t91 * t93 + t94 * t96 - t98 * t100;
     let t102 = t2 * t85 + t2_ * t66;
     let pr67 = t2 * t88;
     let pr69 = t2_ * t89;
     let t103 = 1.2 * pr67 + 1.2 * pr69;
     let t104 = pr67 + pr69;
-    let pr41 = x[13] * t102;
+    let pr41 = x[state::R_ELBOW_DOT] * t102;
     let t105 = -0.03136 * pr41 - t90 * t102 + t98 * t103 - t96 * t104;
-    let pr39 = x[12] * t85;
-    let pr37 = x[12] * t66;
-    let t106 = t66 * t70 - t72 * t74 + t77 * t81 + 0.45 * x[8] * t84 + t2 * t101
-        - t2_ * t105 - t37 * pr39 + 0.03136 * t5 * pr37;
+    let pr39 = x[state::R_SHOULDER_DOT] * t85;
+    let pr37 = x[state::R_SHOULDER_DOT] * t66;
+    let t106 = t66 * t70 - t72 * t74 + t77 * t81 + 0.45 * x[state::WAIST_ROLL_DOT] * t84
+        + t2 * t101 - t2_ * t105 - t37 * pr39 + 0.03136 * t5 * pr37;
     let t107 = -0.44 * pr5 + 2.0 * pr74;
     let pr98 = t100 * t102;
     let pr95 = t86 * t103;
-    let t108 = -0.0504 * pr41 - t70 * t85 + -0.45 * x[8] * t107 - t81 * t88 + t2_ * t101
-        + t2 * t105 + -0.3 * pr98 + 0.3 * pr95 - t36 * pr39 + t37 * pr37;
-    let t109 = t86 * t96 - t91 * t100 + 1.2 * x[13] * t94;
-    let pr62 = x[13] * t104;
+    let t108 = -0.0504 * pr41 - t70 * t85 + -0.45 * x[state::WAIST_ROLL_DOT] * t107
+        - t81 * t88 + t2_ * t101 + t2 * t105 + -0.3 * pr98 + 0.3 * pr95 - t36 * pr39
+        + t37 * pr37;
+    let t109 = t86 * t96 - t91 * t100 + 1.2 * x[state::R_ELBOW_DOT] * t94;
+    let pr62 = x[state::R_ELBOW_DOT] * t104;
     let pr97 = t94 * t103;
     let pr96 = t93 * t102;
     let pr99 = t100 * t104;
-    let t110 = 5.357142857142858 * u[6] + t91 * t103 - t96 * t102
+    let t110 = 5.357142857142858 * u[input::TAU_R_ELBOW] + t91 * t103 - t96 * t102
         + -0.2999999999999998 * pr62 + 5.357142857142858 * pr97
         + -5.357142857142858 * pr96 + -5.357142857142858 * pr99;
     let pr93 = t77 * t107;
@@ -1319,21 +1407,22 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr94 = t84 * t88;
     let pr48 = t2_ * t109;
     let pr45 = t2 * t110;
-    let t111 = u[5] - u[6] + pr93 - pr92 - pr94 + -0.3 * pr48 + -0.3 * pr45;
-    let pr40 = x[12] * t88;
-    let pr38 = x[12] * t77;
+    let t111 = u[input::TAU_R_SHOULDER] - u[input::TAU_R_ELBOW] + pr93 - pr92 - pr94
+        + -0.3 * pr48 + -0.3 * pr45;
+    let pr40 = x[state::R_SHOULDER_DOT] * t88;
+    let pr38 = x[state::R_SHOULDER_DOT] * t77;
     let t112 = t66 * t81 - t72 * t84 + t2 * t109 - t2_ * t110 - t11 * pr40 + t14 * pr38
         + 0.27 * t7 * t111 * pr11;
     let t113 = pr48 + pr45 + t72 * t107 - t81 * t85 - t9 * pr40 + t11 * pr38
         + t7 * t8 * t111;
     let pr20 = t16_ * pr1;
-    let pr6 = x[8] * t16;
+    let pr6 = x[state::WAIST_ROLL_DOT] * t16;
     let t114 = pr20 + pr6;
     let t115 = t68 + 0.22 * pr1;
-    let pr22 = x[8] * t16_;
+    let pr22 = x[state::WAIST_ROLL_DOT] * t16_;
     let pr49 = t16 * t115;
-    let t116 = t67 + 0.06 * x[10] + -0.066 * pr22 + 0.3 * pr49;
-    let t117 = x[10] + t71;
+    let t116 = t67 + 0.06 * x[state::L_SHOULDER_DOT] + -0.066 * pr22 + 0.3 * pr49;
+    let t117 = x[state::L_SHOULDER_DOT] + t71;
     let t118 = t73 + 0.06 * pr20 + 0.06 * pr6;
     let t119 = pr49;
     let t120 = -0.22 * pr22;
@@ -1341,7 +1430,7 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t122 = -0.3 * pr20;
     let t123 = -0.3 * pr6;
     let t124 = t80 + t122 + t123;
-    let t125 = 0.3 * x[10];
+    let t125 = 0.3 * x[state::L_SHOULDER_DOT];
     let t126 = t82 + t125 + -0.44 * pr22 + 2.0 * pr49;
     let t127 = pr22 - t16 * pr1;
     let pr53 = t17_ * t127;
@@ -1352,37 +1441,40 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t130 = t82 + t119 + t120 + t125;
     let pr54 = t17_ * t129;
     let pr51 = t17 * t130;
-    let t131 = t87 + 0.03136 * x[10] + 0.03136 * x[11] + -0.168 * pr54 + 0.168 * pr51;
-    let t132 = x[10] + x[11] + t71;
+    let t131 = t87 + 0.03136 * x[state::L_SHOULDER_DOT] + 0.03136 * x[state::L_ELBOW_DOT]
+        + -0.168 * pr54 + 0.168 * pr51;
+    let t132 = x[state::L_SHOULDER_DOT] + x[state::L_ELBOW_DOT] + t71;
     let t133 = t92 + -0.03136 * pr53 + 0.03136 * pr50 + 0.0504 * pr20 + 0.0504 * pr6;
     let t134 = pr51 - pr54;
     let t135 = t95 + 0.168 * pr53 + -0.168 * pr50 + -0.36 * pr20 + -0.36 * pr6;
     let t136 = t97 + t122 + t123;
-    let t137 = t99 + 0.168 * x[10] + 0.168 * x[11] + -1.2 * pr54 + 1.2 * pr51;
+    let t137 = t99 + 0.168 * x[state::L_SHOULDER_DOT] + 0.168 * x[state::L_ELBOW_DOT]
+        + -1.2 * pr54 + 1.2 * pr51;
     let t138 = t128 * t131 - t132 * t133 + t134 * t135 - t136 * t137;
     let t139 = t17 * t127 + t17_ * t114;
     let pr80 = t17 * t129;
     let pr82 = t17_ * t130;
     let t140 = 1.2 * pr80 + 1.2 * pr82;
     let t141 = pr80 + pr82;
-    let pr36 = x[11] * t139;
+    let pr36 = x[state::L_ELBOW_DOT] * t139;
     let t142 = -0.03136 * pr36 - t131 * t139 + t136 * t140 - t135 * t141;
-    let pr34 = x[10] * t127;
-    let pr32 = x[10] * t114;
-    let t143 = t114 * t116 - t117 * t118 + t121 * t124 + 0.45 * x[8] * t126 + t17 * t138
-        - t17_ * t142 - t43 * pr34 + 0.03136 * t20 * pr32;
+    let pr34 = x[state::L_SHOULDER_DOT] * t127;
+    let pr32 = x[state::L_SHOULDER_DOT] * t114;
+    let t143 = t114 * t116 - t117 * t118 + t121 * t124
+        + 0.45 * x[state::WAIST_ROLL_DOT] * t126 + t17 * t138 - t17_ * t142 - t43 * pr34
+        + 0.03136 * t20 * pr32;
     let t144 = 0.44 * pr6 + 2.0 * pr87;
     let pr106 = t137 * t139;
     let pr103 = t128 * t140;
-    let t145 = -0.0504 * pr36 - t116 * t127 + -0.45 * x[8] * t144 - t124 * t129
-        + t17_ * t138 + t17 * t142 + -0.3 * pr106 + 0.3 * pr103 - t42 * pr34
-        + t43 * pr32;
-    let t146 = t128 * t135 - t132 * t137 + 1.2 * x[11] * t134;
-    let pr61 = x[11] * t141;
+    let t145 = -0.0504 * pr36 - t116 * t127 + -0.45 * x[state::WAIST_ROLL_DOT] * t144
+        - t124 * t129 + t17_ * t138 + t17 * t142 + -0.3 * pr106 + 0.3 * pr103
+        - t42 * pr34 + t43 * pr32;
+    let t146 = t128 * t135 - t132 * t137 + 1.2 * x[state::L_ELBOW_DOT] * t134;
+    let pr61 = x[state::L_ELBOW_DOT] * t141;
     let pr105 = t134 * t140;
     let pr104 = t133 * t139;
     let pr107 = t137 * t141;
-    let t147 = 5.357142857142858 * u[4] + t132 * t140 - t135 * t139
+    let t147 = 5.357142857142858 * u[input::TAU_L_ELBOW] + t132 * t140 - t135 * t139
         + -0.2999999999999998 * pr61 + 5.357142857142858 * pr105
         + -5.357142857142858 * pr104 + -5.357142857142858 * pr107;
     let pr101 = t121 * t144;
@@ -1390,42 +1482,47 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let pr102 = t126 * t129;
     let pr55 = t17_ * t146;
     let pr52 = t17 * t147;
-    let t148 = u[3] - u[4] + pr101 - pr100 - pr102 + -0.3 * pr55 + -0.3 * pr52;
-    let pr35 = x[10] * t129;
-    let pr33 = x[10] * t121;
+    let t148 = u[input::TAU_L_SHOULDER] - u[input::TAU_L_ELBOW] + pr101 - pr100 - pr102
+        + -0.3 * pr55 + -0.3 * pr52;
+    let pr35 = x[state::L_SHOULDER_DOT] * t129;
+    let pr33 = x[state::L_SHOULDER_DOT] * t121;
     let t149 = t114 * t124 - t117 * t126 + t17 * t146 - t17_ * t147 - t26 * pr35
         + t29 * pr33 + 0.27 * t22 * t148 * pr17;
     let t150 = pr55 + pr52 + t117 * t144 - t124 * t127 - t24 * pr35 + t26 * pr33
         + t22 * t23 * t148;
     let pr26 = t31 * pr1;
-    let pr24 = x[8] * t31_;
+    let pr24 = x[state::WAIST_ROLL_DOT] * t31_;
     let t151 = -pr26 + pr24;
     let pr27 = t31_ * pr1;
-    let pr23 = x[8] * t31;
+    let pr23 = x[state::WAIST_ROLL_DOT] * t31;
     let t152 = pr27 + pr23;
     let pr2 = t31 * pr0;
     let pr3 = t31_ * pr0;
-    let t153 = 0.042300000000000004 * pr0 + 0.042300000000000004 * x[9]
+    let t153 = 0.042300000000000004 * pr0 + 0.042300000000000004 * x[state::NECK_DOT]
         + 0.15000000000000002 * pr2 + -0.015 * pr3;
-    let t154 = x[9] + t71;
+    let t154 = x[state::NECK_DOT] + t71;
     let t155 = 0.04200000000000001 * pr27 + 0.04200000000000001 * pr23 + 0.003 * pr26
-        + -0.003 * pr24 + 0.15000000000000002 * x[8];
+        + -0.003 * pr24 + 0.15000000000000002 * x[state::WAIST_ROLL_DOT];
     let t156 = -0.30000000000000004 * pr27 + -0.30000000000000004 * pr23 + -0.03 * pr26
-        + 0.03 * pr24 + -1.5 * x[8];
-    let t157 = 0.30000000000000004 * pr0 + 0.30000000000000004 * x[9] + 1.5 * pr2;
-    let pr28 = x[9] * t151;
-    let pr29 = x[9] * t152;
+        + 0.03 * pr24 + -1.5 * x[state::WAIST_ROLL_DOT];
+    let t157 = 0.30000000000000004 * pr0 + 0.30000000000000004 * x[state::NECK_DOT]
+        + 1.5 * pr2;
+    let pr28 = x[state::NECK_DOT] * t151;
+    let pr29 = x[state::NECK_DOT] * t152;
     let t158 = 0.003 * pr28 + 0.0123 * pr29 + t152 * t153 - t154 * t155
-        + 0.5 * t156 * pr2 + 0.5 * x[8] * t157;
+        + 0.5 * t156 * pr2 + 0.5 * x[state::WAIST_ROLL_DOT] * t157;
     let t159 = -0.003 * pr27 + -0.003 * pr23 + -0.0123 * pr26 + 0.0123 * pr24
-        + -0.015 * x[8];
-    let t160 = -0.03 * pr0 + -0.03 * x[9] + 1.5 * pr3;
+        + -0.015 * x[state::WAIST_ROLL_DOT];
+    let t160 = -0.03 * pr0 + -0.03 * x[state::NECK_DOT] + 1.5 * pr3;
     let t161 = -0.04200000000000001 * pr28 + t154 * t159 - t151 * t153
-        + -0.5 * x[8] * t160 + -0.5 * t156 * pr3 + -0.003 * pr29;
-    let t162 = -0.044000000000000004 * x[8] + -0.084 * pr1;
+        + -0.5 * x[state::WAIST_ROLL_DOT] * t160 + -0.5 * t156 * pr3 + -0.003 * pr29;
+    let t162 = -0.044000000000000004 * x[state::WAIST_ROLL_DOT] + -0.084 * pr1;
     let t163 = -1.0
         * (-0.015 * pr29 + -0.15000000000000002 * pr28
-            + (t162 * pr0 + 0.708 * t0 * t0_ * (x[7] * x[7]) + t1_ * t106 + t1 * t108
+            + (t162 * pr0
+                + 0.708 * t0 * t0_
+                    * (x[state::WAIST_PITCH_DOT] * x[state::WAIST_PITCH_DOT])
+                + t1_ * t106 + t1 * t108
                 + -0.45
                     * (pr98 + 0.168 * pr41 + t84 * t85 - t66 * t107 - pr95 - t39 * pr39
                         + 0.168 * t2_ * pr37) + -0.22 * t1 * t112 + 0.22 * t1_ * t113)
@@ -1434,44 +1531,45 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
                 * (pr106 + 0.168 * pr36 + t126 * t127 - t114 * t144 - pr103 - t45 * pr34
                     + 0.168 * t17_ * pr32) + 0.22 * t16 * t149 + -0.22 * t16_ * t150
             + t31_ * t158 + t31 * t161 + -0.5 * t151 * t157 + 0.5 * t152 * t160);
-    let t164 = u[1] + t163;
-    let (t165, t165_) = ic_runtime::libm::sincos(x[0]);
+    let t164 = u[input::TAU_WAIST_ROLL] + t163;
+    let (t165, t165_) = ic_runtime::libm::sincos(x[state::WAIST_PITCH]);
     let t166 = -0.22 * pr10 + -0.22 * pr13 + 0.22 * pr16 + 0.22 * pr19;
     let t168 = -6.580000000000001 + pr64 + pr77 + 0.168 * pr68 + 0.168 * pr81
         + -0.30000000000000004 * t31 + 0.03 * t31_;
     let t169 = 0.22 * pr73 + -0.22 * pr65 + -0.22 * pr86 + 0.22 * pr78;
-    let pr7 = x[8] * pr0;
+    let pr7 = x[state::WAIST_ROLL_DOT] * pr0;
     let pr75 = t1_ * t112;
     let pr66 = t1 * t113;
     let pr88 = t16_ * t149;
     let pr79 = t16 * t150;
-    let pr4 = x[8] * pr1;
-    let pr31 = x[9] * pr3;
-    let pr30 = x[9] * pr2;
+    let pr4 = x[state::WAIST_ROLL_DOT] * pr1;
+    let pr31 = x[state::NECK_DOT] * pr3;
+    let pr30 = x[state::NECK_DOT] * pr2;
     let pr58 = t152 * t159;
     let pr60 = t160 * pr2;
     let pr57 = t151 * t155;
     let pr59 = t157 * pr3;
     let pr91 = t0_ * t168;
-    let t170 = u[0]
+    let t170 = u[input::TAU_WAIST_PITCH]
         + t0_
             * (0.708 * pr7 - t65 * pr0 + t1 * t106 - t1_ * t108 + 0.22 * pr75
                 + 0.22 * pr66 + t16 * t143 - t16_ * t145 + -0.22 * pr88 + -0.22 * pr79
                 + t31 * t158 - t31_ * t161 - t61 * pr4 - t62 * pr7 + t50 * t60 * t164)
         - t0
-            * (u[2]
-                + (-t65 * pr1 - x[8] * t162
-                    + (u[6] + pr92 + pr94 + t111 - pr93 + 0.3 * pr48 + 0.3 * pr45)
-                    + 0.45 * pr75 + 0.45 * pr66
-                    + (u[4] + pr100 + pr102 + t148 - pr101 + 0.3 * pr55 + 0.3 * pr52)
-                    + 0.45 * pr88 + 0.45 * pr79)
+            * (u[input::TAU_NECK]
+                + (-t65 * pr1 - x[state::WAIST_ROLL_DOT] * t162
+                    + (u[input::TAU_R_ELBOW] + pr92 + pr94 + t111 - pr93 + 0.3 * pr48
+                        + 0.3 * pr45) + 0.45 * pr75 + 0.45 * pr66
+                    + (u[input::TAU_L_ELBOW] + pr100 + pr102 + t148 - pr101 + 0.3 * pr55
+                        + 0.3 * pr52) + 0.45 * pr88 + 0.45 * pr79)
                 + 0.5 * t31_
-                    * (-0.7092198581560283 * u[2] + t152 * t156 - t154 * t157
-                        + -0.10638297872340426 * pr31 + 1.4893617021276595 * pr30
-                        + -0.7092198581560283 * pr58 + -0.35460992907801414 * pr60
-                        + 0.7092198581560283 * pr57 + 0.35460992907801414 * pr59)
+                    * (-0.7092198581560283 * u[input::TAU_NECK] + t152 * t156
+                        - t154 * t157 + -0.10638297872340426 * pr31
+                        + 1.4893617021276595 * pr30 + -0.7092198581560283 * pr58
+                        + -0.35460992907801414 * pr60 + 0.7092198581560283 * pr57
+                        + 0.35460992907801414 * pr59)
                 + 0.5 * t31
-                    * (7.092198581560284 * u[2] + t154 * t160 - t151 * t156
+                    * (7.092198581560284 * u[input::TAU_NECK] + t154 * t160 - t151 * t156
                         + -0.43617021276595724 * pr31 + 0.10638297872340426 * pr30
                         + 7.092198581560284 * pr58 + 3.546099290780142 * pr60
                         + -7.092198581560284 * pr57 + -3.546099290780142 * pr59)
@@ -1503,8 +1601,8 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t171 = -pr4 + t64 * pr8;
     let pr56 = t0_ * t170;
     let pr25 = t0 * t165_;
-    let t172 = u[1] + t163 - t51 * t171 - t60 * (-pr7 - t64 * pr56) + 9.81 * t165 * t166
-        + -9.81 * t165_ * pr91 + -9.81 * t169 * pr25;
+    let t172 = u[input::TAU_WAIST_ROLL] + t163 - t51 * t171 - t60 * (-pr7 - t64 * pr56)
+        + 9.81 * t165 * t166 + -9.81 * t165_ * pr91 + -9.81 * t169 * pr25;
     let t173 = -9.81 * t165;
     let t174 = t173 + -0.5 * pr4 + 0.5 * t64 * pr8;
     let t175 = -pr35;
@@ -1529,30 +1627,30 @@ pub fn f(x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_STATE
     let t194 = pr38 + t1 * t190 + t1_ * t192;
     let t195 = t111 - t6 * t171 - t8 * (t189 + t191 + t193) + -0.27 * t194 * pr11;
     [
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
-        x[12],
-        x[13],
+        x[state::WAIST_PITCH_DOT],
+        x[state::WAIST_ROLL_DOT],
+        x[state::NECK_DOT],
+        x[state::L_SHOULDER_DOT],
+        x[state::L_ELBOW_DOT],
+        x[state::R_SHOULDER_DOT],
+        x[state::R_ELBOW_DOT],
         t64 * t170,
         t50 * t172,
         23.640661938534276
-            * (u[2] + pr58 + 0.5 * pr60 - pr57 + -0.5 * pr59
+            * (u[input::TAU_NECK] + pr58 + 0.5 * pr60 - pr57 + -0.5 * pr59
                 - (-2.9430000000000005 * t31_ * pr25 + -0.2943 * t31 * pr25
                     + -0.042300000000000004 * pr4 + 0.042300000000000004 * t64 * pr8
                     + -0.15000000000000002 * pr31 + 0.30000000000000004 * t31 * t174
                     + -0.015 * pr30 + -0.03 * t31_ * t174)),
         t22 * t184,
         31.887755102040817
-            * (u[4] + pr105 + t185 - pr104 - pr107 + t186 + -0.03136 * t22 * t184
-                + 0.168 * pr61 + 0.168 * t17_ * t183
+            * (u[input::TAU_L_ELBOW] + pr105 + t185 - pr104 - pr107 + t186
+                + -0.03136 * t22 * t184 + 0.168 * pr61 + 0.168 * t17_ * t183
                 + -0.168 * t17 * (t175 + t178 + t182 + t187 + t188 + 0.3 * t22 * t184)),
         t7 * t195,
         31.887755102040817
-            * (u[6] + pr97 + t185 + t186 - pr96 - pr99 + -0.03136 * t7 * t195
-                + 0.168 * pr62 + 0.168 * t2_ * t194
+            * (u[input::TAU_R_ELBOW] + pr97 + t185 + t186 - pr96 - pr99
+                + -0.03136 * t7 * t195 + 0.168 * pr62 + 0.168 * t2_ * t194
                 + -0.168 * t2 * (t187 + t188 + t189 + t191 + t193 + 0.3 * t7 * t195)),
     ]
 }
@@ -1564,9 +1662,9 @@ pub fn f_x(
     _p: &Params,
 ) -> [[f64; N_STATES]; N_STATES] {
     let mut m = [[0.0; N_STATES]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::WAIST_ROLL]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::R_SHOULDER]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let t3 = t2 * t2;
     let t5 = t2_ * t2_;
     let t6 = 0.06 + 0.108 * t5 + 0.026999999999999982 * t3;
@@ -1582,8 +1680,8 @@ pub fn f_x(
     let pr129 = t3 * t5;
     let t15 = 2.0 + 0.2999999999999998 * t5 + 1.2 * t3 + -0.0729 * t7 * pr129;
     let t16 = t14 + t1_ * t15;
-    let (t17_, t17) = ic_runtime::libm::sincos(x[3]);
-    let (t18_, t18) = ic_runtime::libm::sincos(x[4]);
+    let (t17_, t17) = ic_runtime::libm::sincos(x[state::L_SHOULDER]);
+    let (t18_, t18) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let t19 = t18 * t18;
     let t21 = t18_ * t18_;
     let t22 = 0.06 + 0.108 * t21 + 0.026999999999999982 * t19;
@@ -1599,7 +1697,7 @@ pub fn f_x(
     let pr134 = t19 * t21;
     let t31 = 2.0 + 0.2999999999999998 * t21 + 1.2 * t19 + -0.0729 * t23 * pr134;
     let t32 = t30 + t17_ * t31;
-    let (t33_, t33) = ic_runtime::libm::sincos(x[2]);
+    let (t33_, t33) = ic_runtime::libm::sincos(x[state::NECK]);
     let t35 = 0.8723404255319145 * t33 + 0.2127659574468085 * t33_;
     let t36 = 0.2127659574468085 * t33;
     let t37 = t36 + 2.978723404255319 * t33_;
@@ -1706,7 +1804,7 @@ pub fn f_x(
     let pr81 = t89 * t104;
     let t106 = 0.22 * pr100 + 0.22 * pr109 + -0.22 * pr113 + -0.22 * pr122 - t65 * pr81;
     let t107 = t0 * t105 - t0_ * t106;
-    let (t108_, t108) = ic_runtime::libm::sincos(x[0]);
+    let (t108_, t108) = ic_runtime::libm::sincos(x[state::WAIST_PITCH]);
     let t110 = 0.168 * t2_ * t1_;
     let t111 = 0.168 * t18_ * t17_;
     let t112 = -0.30000000000000004 * t33;
@@ -1750,37 +1848,39 @@ pub fn f_x(
     let t143 = t0_ * t137 + t0 * t142;
     let t144 = t0 * t130 - t0_ * t143;
     let t145 = 9.81 * t107 * t108 + 9.81 * t108_ * t144;
-    let t146 = 0.734 * x[8] + 0.044000000000000004 * x[7] * t0_;
-    let pr0 = x[7] * t0;
+    let t146 = 0.734 * x[state::WAIST_ROLL_DOT]
+        + 0.044000000000000004 * x[state::WAIST_PITCH_DOT] * t0_;
+    let pr0 = x[state::WAIST_PITCH_DOT] * t0;
     let t147 = -t146 * pr0;
     let pr9 = t1_ * t0_;
-    let pr55 = x[7] * pr9;
-    let pr24 = x[8] * t1;
+    let pr55 = x[state::WAIST_PITCH_DOT] * pr9;
+    let pr24 = x[state::WAIST_ROLL_DOT] * t1;
     let t148 = pr55 + pr24;
     let t149 = 0.06 * pr0;
     let t150 = 0.45 * pr0;
-    let t151 = t150 + -0.22 * x[7] * t0_;
+    let t151 = t150 + -0.22 * x[state::WAIST_PITCH_DOT] * t0_;
     let pr102 = t1 * t151;
-    let t152 = t149 + 0.06 * x[12] + 0.066 * x[8] * t1_ + 0.3 * pr102;
+    let t152 = t149 + 0.06 * x[state::R_SHOULDER_DOT]
+        + 0.066 * x[state::WAIST_ROLL_DOT] * t1_ + 0.3 * pr102;
     let t153 = pr0;
-    let t154 = x[12] + t153;
-    let t155 = 0.135 * x[8];
+    let t154 = x[state::R_SHOULDER_DOT] + t153;
+    let t155 = 0.135 * x[state::WAIST_ROLL_DOT];
     let t156 = t155 + 0.06 * pr55 + 0.06 * pr24;
     let t157 = pr102;
-    let t158 = 0.22 * x[8] * t1_;
+    let t158 = 0.22 * x[state::WAIST_ROLL_DOT] * t1_;
     let t159 = t157 + t158;
     let t160 = -0.3 * pr55;
     let t161 = -0.3 * pr24;
-    let t162 = -0.9 * x[8];
+    let t162 = -0.9 * x[state::WAIST_ROLL_DOT];
     let t163 = t160 + t161 + t162;
     let t164 = 0.3 * pr0;
-    let t165 = 0.3 * x[12];
-    let t166 = 0.44 * x[8] * t1_;
+    let t165 = 0.3 * x[state::R_SHOULDER_DOT];
+    let t166 = 0.44 * x[state::WAIST_ROLL_DOT] * t1_;
     let t167 = 2.0 * pr102;
     let t168 = t164 + t165 + t166 + t167;
     let pr17 = t1 * t0_;
-    let pr49 = x[7] * pr17;
-    let t169 = x[8] * t1_ - pr49;
+    let pr49 = x[state::WAIST_PITCH_DOT] * pr17;
+    let t169 = x[state::WAIST_ROLL_DOT] * t1_ - pr49;
     let t170 = t2 * t148;
     let t171 = -t2_ * t169 + t170;
     let t172 = 0.03136 * pr0;
@@ -1789,21 +1889,23 @@ pub fn f_x(
     let t174 = t157 + t158 + t164 + t165;
     let pr130 = t2_ * t173;
     let pr127 = t2 * t174;
-    let t175 = t172 + 0.03136 * x[12] + 0.03136 * x[13] + -0.168 * pr130 + 0.168 * pr127;
-    let t176 = x[12] + x[13] + t153;
-    let t177 = 0.0756 * x[8];
+    let t175 = t172 + 0.03136 * x[state::R_SHOULDER_DOT]
+        + 0.03136 * x[state::R_ELBOW_DOT] + -0.168 * pr130 + 0.168 * pr127;
+    let t176 = x[state::R_SHOULDER_DOT] + x[state::R_ELBOW_DOT] + t153;
+    let t177 = 0.0756 * x[state::WAIST_ROLL_DOT];
     let t178 = t177 + -0.03136 * t2_ * t169 + 0.03136 * t2 * t148 + 0.0504 * pr55
         + 0.0504 * pr24;
     let t179 = pr127 - pr130;
-    let t180 = -0.54 * x[8];
+    let t180 = -0.54 * x[state::WAIST_ROLL_DOT];
     let t181 = t180 + 0.168 * t2_ * t169 + -0.168 * t2 * t148 + -0.36 * pr55
         + -0.36 * pr24;
-    let t182 = -0.45 * x[8];
+    let t182 = -0.45 * x[state::WAIST_ROLL_DOT];
     let t183 = t160 + t161 + t182;
     let t184 = 0.168 * pr0;
     let t185 = -1.2 * pr130;
     let t186 = 1.2 * pr127;
-    let t187 = t184 + 0.168 * x[12] + 0.168 * x[13] + t185 + t186;
+    let t187 = t184 + 0.168 * x[state::R_SHOULDER_DOT] + 0.168 * x[state::R_ELBOW_DOT]
+        + t185 + t186;
     let pr409 = t171 * t175;
     let pr426 = t179 * t181;
     let t188 = pr409 - t176 * t178 + pr426 - t183 * t187;
@@ -1816,15 +1918,15 @@ pub fn f_x(
     let t192 = 1.2 * pr107;
     let t193 = t191 + t192;
     let t194 = pr106 + pr107;
-    let pr154 = x[13] * t190;
+    let pr154 = x[state::R_ELBOW_DOT] * t190;
     let t195 = -0.03136 * pr154 - t175 * t190 + t183 * t193 - t181 * t194;
     let t196 = -t2_ * t195;
     let pr390 = t148 * t152;
     let pr397 = t159 * t163;
-    let pr32 = x[12] * t39;
-    let pr95 = x[12] * t5;
-    let t197 = pr390 - t154 * t156 + pr397 + 0.45 * x[8] * t168 + t189 + t196
-        - t169 * pr32 + 0.03136 * t148 * pr95;
+    let pr32 = x[state::R_SHOULDER_DOT] * t39;
+    let pr95 = x[state::R_SHOULDER_DOT] * t5;
+    let t197 = pr390 - t154 * t156 + pr397 + 0.45 * x[state::WAIST_ROLL_DOT] * t168
+        + t189 + t196 - t169 * pr32 + 0.03136 * t148 * pr95;
     let t198 = t1 * t197;
     let t199 = -0.44 * pr24;
     let t200 = 2.0 * pr70;
@@ -1833,19 +1935,20 @@ pub fn f_x(
     let pr288 = t2 * t195;
     let pr433 = t187 * t190;
     let pr413 = t171 * t193;
-    let pr98 = x[12] * t38;
+    let pr98 = x[state::R_SHOULDER_DOT] * t38;
     let pr393 = t148 * pr32;
-    let t202 = -0.0504 * pr154 - t152 * t169 + -0.45 * x[8] * t201 - t163 * t173 + pr298
-        + pr288 + -0.3 * pr433 + 0.3 * pr413 - t169 * pr98 + pr393;
+    let t202 = -0.0504 * pr154 - t152 * t169 + -0.45 * x[state::WAIST_ROLL_DOT] * t201
+        - t163 * t173 + pr298 + pr288 + -0.3 * pr433 + 0.3 * pr413 - t169 * pr98 + pr393;
     let t203 = -t1_ * t202;
     let pr411 = t171 * t181;
-    let pr153 = x[13] * t179;
+    let pr153 = x[state::R_ELBOW_DOT] * t179;
     let t204 = pr411 - t176 * t187 + 1.2 * pr153;
     let pr289 = t2 * t204;
     let t205 = pr289;
-    let t206 = 5.357142857142858 * u[6] + t176 * t193 - t181 * t190
-        + -0.2999999999999998 * x[13] * t194 + 5.357142857142858 * t179 * t193
-        + -5.357142857142858 * t178 * t190 + -5.357142857142858 * t187 * t194;
+    let t206 = 5.357142857142858 * u[input::TAU_R_ELBOW] + t176 * t193 - t181 * t190
+        + -0.2999999999999998 * x[state::R_ELBOW_DOT] * t194
+        + 5.357142857142858 * t179 * t193 + -5.357142857142858 * t178 * t190
+        + -5.357142857142858 * t187 * t194;
     let pr299 = t2_ * t206;
     let t207 = -pr299;
     let pr399 = t159 * t201;
@@ -1853,43 +1956,45 @@ pub fn f_x(
     let pr404 = t168 * t173;
     let pr131 = t2_ * t204;
     let pr128 = t2 * t206;
-    let t208 = u[5] - u[6] + pr399 - pr394 - pr404 + -0.3 * pr131 + -0.3 * pr128;
+    let t208 = u[input::TAU_R_SHOULDER] - u[input::TAU_R_ELBOW] + pr399 - pr394 - pr404
+        + -0.3 * pr131 + -0.3 * pr128;
     let pr392 = t148 * t163;
-    let pr31 = x[12] * t12;
-    let pr97 = x[12] * t15;
+    let pr31 = x[state::R_SHOULDER_DOT] * t12;
+    let pr97 = x[state::R_SHOULDER_DOT] * t15;
     let pr472 = t208 * pr3;
     let t209 = pr392 - t154 * t168 + t205 + t207 - t173 * pr31 + t159 * pr97
         + 0.27 * t7 * pr472;
     let pr309 = t1_ * t209;
     let t210 = 0.22 * pr309;
-    let pr96 = x[12] * t10;
+    let pr96 = x[state::R_SHOULDER_DOT] * t10;
     let pr403 = t159 * pr31;
     let t211 = pr131 + pr128 + t154 * t201 - t163 * t169 - t173 * pr96 + pr403
         + t7 * t8 * t208;
     let pr275 = t1 * t211;
     let t212 = 0.22 * pr275;
     let pr10 = t17_ * t0_;
-    let pr56 = x[7] * pr10;
-    let pr25 = x[8] * t17;
+    let pr56 = x[state::WAIST_PITCH_DOT] * pr10;
+    let pr25 = x[state::WAIST_ROLL_DOT] * t17;
     let t213 = pr56 + pr25;
-    let t214 = t150 + 0.22 * x[7] * t0_;
+    let t214 = t150 + 0.22 * x[state::WAIST_PITCH_DOT] * t0_;
     let pr115 = t17 * t214;
-    let t215 = t149 + 0.06 * x[10] + -0.066 * x[8] * t17_ + 0.3 * pr115;
-    let t216 = x[10] + t153;
+    let t215 = t149 + 0.06 * x[state::L_SHOULDER_DOT]
+        + -0.066 * x[state::WAIST_ROLL_DOT] * t17_ + 0.3 * pr115;
+    let t216 = x[state::L_SHOULDER_DOT] + t153;
     let t217 = t155 + 0.06 * pr56 + 0.06 * pr25;
     let t218 = pr115;
-    let t219 = -0.22 * x[8] * t17_;
+    let t219 = -0.22 * x[state::WAIST_ROLL_DOT] * t17_;
     let t220 = t218 + t219;
     let t221 = -0.3 * pr56;
     let t222 = -0.3 * pr25;
     let t223 = t162 + t221 + t222;
-    let t224 = 0.3 * x[10];
-    let t225 = -0.44 * x[8] * t17_;
+    let t224 = 0.3 * x[state::L_SHOULDER_DOT];
+    let t225 = -0.44 * x[state::WAIST_ROLL_DOT] * t17_;
     let t226 = 2.0 * pr115;
     let t227 = t164 + t224 + t225 + t226;
     let pr18 = t17 * t0_;
-    let pr50 = x[7] * pr18;
-    let t228 = x[8] * t17_ - pr50;
+    let pr50 = x[state::WAIST_PITCH_DOT] * pr18;
+    let t228 = x[state::WAIST_ROLL_DOT] * t17_ - pr50;
     let t229 = t18 * t213;
     let t230 = -t18_ * t228 + t229;
     let pr73 = t17_ * t214;
@@ -1897,8 +2002,9 @@ pub fn f_x(
     let t232 = t164 + t218 + t219 + t224;
     let pr135 = t18_ * t231;
     let pr132 = t18 * t232;
-    let t233 = t172 + 0.03136 * x[10] + 0.03136 * x[11] + -0.168 * pr135 + 0.168 * pr132;
-    let t234 = x[10] + x[11] + t153;
+    let t233 = t172 + 0.03136 * x[state::L_SHOULDER_DOT]
+        + 0.03136 * x[state::L_ELBOW_DOT] + -0.168 * pr135 + 0.168 * pr132;
+    let t234 = x[state::L_SHOULDER_DOT] + x[state::L_ELBOW_DOT] + t153;
     let t235 = t177 + -0.03136 * t18_ * t228 + 0.03136 * t18 * t213 + 0.0504 * pr56
         + 0.0504 * pr25;
     let t236 = pr132 - pr135;
@@ -1907,7 +2013,8 @@ pub fn f_x(
     let t238 = t182 + t221 + t222;
     let t239 = -1.2 * pr135;
     let t240 = 1.2 * pr132;
-    let t241 = t184 + 0.168 * x[10] + 0.168 * x[11] + t239 + t240;
+    let t241 = t184 + 0.168 * x[state::L_SHOULDER_DOT] + 0.168 * x[state::L_ELBOW_DOT]
+        + t239 + t240;
     let pr492 = t230 * t233;
     let pr509 = t236 * t237;
     let t242 = pr492 - t234 * t235 + pr509 - t238 * t241;
@@ -1920,15 +2027,15 @@ pub fn f_x(
     let t246 = 1.2 * pr120;
     let t247 = t245 + t246;
     let t248 = pr119 + pr120;
-    let pr147 = x[11] * t244;
+    let pr147 = x[state::L_ELBOW_DOT] * t244;
     let t249 = -0.03136 * pr147 - t233 * t244 + t238 * t247 - t237 * t248;
     let t250 = -t18_ * t249;
     let pr473 = t213 * t215;
     let pr480 = t220 * t223;
-    let pr30 = x[10] * t48;
-    let pr90 = x[10] * t21;
-    let t251 = pr473 - t216 * t217 + pr480 + 0.45 * x[8] * t227 + t243 + t250
-        - t228 * pr30 + 0.03136 * t213 * pr90;
+    let pr30 = x[state::L_SHOULDER_DOT] * t48;
+    let pr90 = x[state::L_SHOULDER_DOT] * t21;
+    let t251 = pr473 - t216 * t217 + pr480 + 0.45 * x[state::WAIST_ROLL_DOT] * t227
+        + t243 + t250 - t228 * pr30 + 0.03136 * t213 * pr90;
     let t252 = t17 * t251;
     let t253 = 0.44 * pr25;
     let t254 = 2.0 * pr73;
@@ -1937,19 +2044,20 @@ pub fn f_x(
     let pr338 = t18 * t249;
     let pr516 = t241 * t244;
     let pr496 = t230 * t247;
-    let pr93 = x[10] * t47;
+    let pr93 = x[state::L_SHOULDER_DOT] * t47;
     let pr476 = t213 * pr30;
-    let t256 = -0.0504 * pr147 - t215 * t228 + -0.45 * x[8] * t255 - t223 * t231 + pr348
-        + pr338 + -0.3 * pr516 + 0.3 * pr496 - t228 * pr93 + pr476;
+    let t256 = -0.0504 * pr147 - t215 * t228 + -0.45 * x[state::WAIST_ROLL_DOT] * t255
+        - t223 * t231 + pr348 + pr338 + -0.3 * pr516 + 0.3 * pr496 - t228 * pr93 + pr476;
     let t257 = -t17_ * t256;
     let pr494 = t230 * t237;
-    let pr146 = x[11] * t236;
+    let pr146 = x[state::L_ELBOW_DOT] * t236;
     let t258 = pr494 - t234 * t241 + 1.2 * pr146;
     let pr339 = t18 * t258;
     let t259 = pr339;
-    let t260 = 5.357142857142858 * u[4] + t234 * t247 - t237 * t244
-        + -0.2999999999999998 * x[11] * t248 + 5.357142857142858 * t236 * t247
-        + -5.357142857142858 * t235 * t244 + -5.357142857142858 * t241 * t248;
+    let t260 = 5.357142857142858 * u[input::TAU_L_ELBOW] + t234 * t247 - t237 * t244
+        + -0.2999999999999998 * x[state::L_ELBOW_DOT] * t248
+        + 5.357142857142858 * t236 * t247 + -5.357142857142858 * t235 * t244
+        + -5.357142857142858 * t241 * t248;
     let pr349 = t18_ * t260;
     let t261 = -pr349;
     let pr482 = t220 * t255;
@@ -1957,67 +2065,74 @@ pub fn f_x(
     let pr487 = t227 * t231;
     let pr136 = t18_ * t258;
     let pr133 = t18 * t260;
-    let t262 = u[3] - u[4] + pr482 - pr477 - pr487 + -0.3 * pr136 + -0.3 * pr133;
+    let t262 = u[input::TAU_L_SHOULDER] - u[input::TAU_L_ELBOW] + pr482 - pr477 - pr487
+        + -0.3 * pr136 + -0.3 * pr133;
     let pr475 = t213 * t223;
-    let pr29 = x[10] * t28;
-    let pr92 = x[10] * t31;
+    let pr29 = x[state::L_SHOULDER_DOT] * t28;
+    let pr92 = x[state::L_SHOULDER_DOT] * t31;
     let pr555 = t262 * pr4;
     let t263 = pr475 - t216 * t227 + t259 + t261 - t231 * pr29 + t220 * pr92
         + 0.27 * t23 * pr555;
     let pr359 = t17_ * t263;
     let t264 = -0.22 * pr359;
-    let pr91 = x[10] * t26;
+    let pr91 = x[state::L_SHOULDER_DOT] * t26;
     let pr486 = t220 * pr29;
     let t265 = pr136 + pr133 + t216 * t255 - t223 * t228 - t231 * pr91 + pr486
         + t23 * t24 * t262;
     let pr325 = t17 * t265;
     let t266 = -0.22 * pr325;
     let pr6 = t33 * t0_;
-    let pr16 = x[7] * pr6;
-    let t267 = -pr16 + x[8] * t33_;
+    let pr16 = x[state::WAIST_PITCH_DOT] * pr6;
+    let t267 = -pr16 + x[state::WAIST_ROLL_DOT] * t33_;
     let pr8 = t33_ * t0_;
-    let pr19 = x[7] * pr8;
-    let t268 = pr19 + x[8] * t33;
+    let pr19 = x[state::WAIST_PITCH_DOT] * pr8;
+    let t268 = pr19 + x[state::WAIST_ROLL_DOT] * t33;
     let pr2 = t33 * pr0;
     let pr5 = t33_ * pr0;
-    let t269 = 0.042300000000000004 * pr0 + 0.042300000000000004 * x[9]
+    let t269 = 0.042300000000000004 * pr0 + 0.042300000000000004 * x[state::NECK_DOT]
         + 0.15000000000000002 * pr2 + -0.015 * pr5;
-    let t270 = x[9] + t153;
-    let t271 = 0.04200000000000001 * pr19 + 0.04200000000000001 * x[8] * t33
-        + 0.003 * pr16 + -0.003 * x[8] * t33_ + 0.15000000000000002 * x[8];
-    let t272 = -0.30000000000000004 * pr19 + -0.30000000000000004 * x[8] * t33
-        + -0.03 * pr16 + 0.03 * x[8] * t33_ + -1.5 * x[8];
-    let t273 = 0.30000000000000004 * pr0 + 0.30000000000000004 * x[9] + 1.5 * pr2;
-    let pr139 = x[9] * t267;
-    let pr57 = x[9] * t268;
+    let t270 = x[state::NECK_DOT] + t153;
+    let t271 = 0.04200000000000001 * pr19
+        + 0.04200000000000001 * x[state::WAIST_ROLL_DOT] * t33 + 0.003 * pr16
+        + -0.003 * x[state::WAIST_ROLL_DOT] * t33_
+        + 0.15000000000000002 * x[state::WAIST_ROLL_DOT];
+    let t272 = -0.30000000000000004 * pr19
+        + -0.30000000000000004 * x[state::WAIST_ROLL_DOT] * t33 + -0.03 * pr16
+        + 0.03 * x[state::WAIST_ROLL_DOT] * t33_ + -1.5 * x[state::WAIST_ROLL_DOT];
+    let t273 = 0.30000000000000004 * pr0 + 0.30000000000000004 * x[state::NECK_DOT]
+        + 1.5 * pr2;
+    let pr139 = x[state::NECK_DOT] * t267;
+    let pr57 = x[state::NECK_DOT] * t268;
     let pr557 = t268 * t269;
     let pr231 = t272 * pr2;
     let t274 = 0.003 * pr139 + 0.0123 * pr57 + pr557 - t270 * t271 + 0.5 * pr231
-        + 0.5 * x[8] * t273;
+        + 0.5 * x[state::WAIST_ROLL_DOT] * t273;
     let t275 = t33 * t274;
     let t276 = -0.003 * pr19;
-    let t277 = -0.003 * x[8] * t33;
-    let t278 = t276 + t277 + -0.0123 * pr16 + 0.0123 * x[8] * t33_ + -0.015 * x[8];
-    let t279 = -0.03 * pr0 + -0.03 * x[9] + 1.5 * pr5;
+    let t277 = -0.003 * x[state::WAIST_ROLL_DOT] * t33;
+    let t278 = t276 + t277 + -0.0123 * pr16 + 0.0123 * x[state::WAIST_ROLL_DOT] * t33_
+        + -0.015 * x[state::WAIST_ROLL_DOT];
+    let t279 = -0.03 * pr0 + -0.03 * x[state::NECK_DOT] + 1.5 * pr5;
     let pr560 = t272 * pr5;
     let t280 = -0.5 * pr560;
     let t281 = -0.04200000000000001 * pr139 + t270 * t278 - t267 * t269
-        + -0.5 * x[8] * t279 + t280 + -0.003 * pr57;
+        + -0.5 * x[state::WAIST_ROLL_DOT] * t279 + t280 + -0.003 * pr57;
     let t282 = -t33_ * t281;
-    let t283 = -0.044000000000000004 * x[8] + -0.084 * x[7] * t0_;
-    let t284 = x[7] * x[7];
+    let t283 = -0.044000000000000004 * x[state::WAIST_ROLL_DOT]
+        + -0.084 * x[state::WAIST_PITCH_DOT] * t0_;
+    let t284 = x[state::WAIST_PITCH_DOT] * x[state::WAIST_PITCH_DOT];
     let pr271 = t0 * t284;
     let pr388 = t0_ * pr271;
     let pr308 = t1_ * t197;
     let pr274 = t1 * t202;
-    let pr99 = x[12] * t43;
-    let pr59 = x[12] * t2_;
+    let pr99 = x[state::R_SHOULDER_DOT] * t43;
+    let pr59 = x[state::R_SHOULDER_DOT] * t2_;
     let pr159 = t1 * t209;
     let pr181 = t1_ * t211;
     let pr358 = t17_ * t251;
     let pr324 = t17 * t256;
-    let pr94 = x[10] * t52;
-    let pr58 = x[10] * t18_;
+    let pr94 = x[state::L_SHOULDER_DOT] * t52;
+    let pr58 = x[state::L_SHOULDER_DOT] * t18_;
     let pr182 = t17 * t263;
     let pr204 = t17_ * t265;
     let pr380 = t33_ * t274;
@@ -2033,60 +2148,61 @@ pub fn f_x(
                 * (pr516 + 0.168 * pr147 + t227 * t228 - t213 * t255 - pr496
                     - t228 * pr94 + 0.168 * t213 * pr58) + 0.22 * pr182 + -0.22 * pr204
             + pr380 + pr375 + -0.5 * t267 * t273 + 0.5 * t268 * t279);
-    let t286 = u[1] + t285;
-    let pr12 = x[8] * pr0;
-    let pr7 = x[8] * t0_;
-    let pr13 = x[7] * pr7;
+    let t286 = u[input::TAU_WAIST_ROLL] + t285;
+    let pr12 = x[state::WAIST_ROLL_DOT] * pr0;
+    let pr7 = x[state::WAIST_ROLL_DOT] * t0_;
+    let pr13 = x[state::WAIST_PITCH_DOT] * pr7;
     let pr389 = t90 * pr13;
     let pr80 = t89 * t286;
     let t287 = 0.708 * pr12 + t147 + t198 + t203 + t210 + t212 + t252 + t257 + t264
         + t266 + t275 + t282 - pr389 - t100 * pr12 + t65 * pr80;
-    let pr51 = x[9] * pr5;
+    let pr51 = x[state::NECK_DOT] * pr5;
     let t288 = -0.10638297872340426 * pr51;
     let pr558 = t268 * t272;
-    let pr40 = x[9] * pr2;
+    let pr40 = x[state::NECK_DOT] * pr2;
     let pr559 = t268 * t278;
     let pr562 = t279 * pr2;
     let pr556 = t267 * t271;
     let pr561 = t273 * pr5;
-    let t289 = -0.7092198581560283 * u[2] + pr558 - t270 * t273 + t288
+    let t289 = -0.7092198581560283 * u[input::TAU_NECK] + pr558 - t270 * t273 + t288
         + 1.4893617021276595 * pr40 + -0.7092198581560283 * pr559
         + -0.35460992907801414 * pr562 + 0.7092198581560283 * pr556
         + 0.35460992907801414 * pr561;
-    let t290 = 7.092198581560284 * u[2] + t270 * t279 - t267 * t272
+    let t290 = 7.092198581560284 * u[input::TAU_NECK] + t270 * t279 - t267 * t272
         + -0.43617021276595724 * pr51 + 0.10638297872340426 * pr40
         + 7.092198581560284 * pr559 + 3.546099290780142 * pr562
         + -7.092198581560284 * pr556 + -3.546099290780142 * pr561;
     let t291 = -t90 * pr12;
     let pr207 = t0_ * t146;
-    let pr256 = x[7] * pr207;
+    let pr256 = x[state::WAIST_PITCH_DOT] * pr207;
     let pr75 = t66 * t286;
-    let t292 = u[2]
-        + (-pr256 - x[8] * t283
-            + (u[6] + pr394 + pr404 + t208 - pr399 + 0.3 * pr131 + 0.3 * pr128)
-            + 0.45 * pr309 + 0.45 * pr275
-            + (u[4] + pr477 + pr487 + t262 - pr482 + 0.3 * pr136 + 0.3 * pr133)
-            + 0.45 * pr359 + 0.45 * pr325) + 0.5 * t33_ * t289 + 0.5 * t33 * t290
-        - t68 * pr13 + t291 + t65 * pr75;
-    let t293 = u[0] + t0_ * t287 - t0 * t292 + 9.81 * t108_ * t107 + -9.81 * t108 * t144;
+    let t292 = u[input::TAU_NECK]
+        + (-pr256 - x[state::WAIST_ROLL_DOT] * t283
+            + (u[input::TAU_R_ELBOW] + pr394 + pr404 + t208 - pr399 + 0.3 * pr131
+                + 0.3 * pr128) + 0.45 * pr309 + 0.45 * pr275
+            + (u[input::TAU_L_ELBOW] + pr477 + pr487 + t262 - pr482 + 0.3 * pr136
+                + 0.3 * pr133) + 0.45 * pr359 + 0.45 * pr325) + 0.5 * t33_ * t289
+        + 0.5 * t33 * t290 - t68 * pr13 + t291 + t65 * pr75;
+    let t293 = u[input::TAU_WAIST_PITCH] + t0_ * t287 - t0 * t292 + 9.81 * t108_ * t107
+        + -9.81 * t108 * t144;
     let t294 = -t0_ * t92 + t0 * (-t68 * t0_ - t0 * t90) - t0 * t101
         - t0_ * (t91 - t0 * t100);
     let t295 = t103 * t103;
     let t296 = t0 * t0;
-    let t297 = -0.06 * x[7] * t0_;
-    let t298 = -0.45 * x[7] * t0_;
+    let t297 = -0.06 * x[state::WAIST_PITCH_DOT] * t0_;
+    let t298 = -0.45 * x[state::WAIST_PITCH_DOT] * t0_;
     let t299 = -0.22 * pr0;
     let t300 = t298 + t299;
     let pr36 = t1 * t300;
     let t301 = t297 + 0.3 * pr36;
-    let t302 = -0.3 * x[7] * t0_;
+    let t302 = -0.3 * x[state::WAIST_PITCH_DOT] * t0_;
     let t303 = t302 + 2.0 * pr36;
     let pr26 = t1 * pr0;
     let pr179 = t2_ * pr26;
     let pr14 = t1_ * pr0;
     let pr169 = t2 * pr14;
     let t304 = pr179 + pr169;
-    let t305 = -0.03136 * x[7] * t0_;
+    let t305 = -0.03136 * x[state::WAIST_PITCH_DOT] * t0_;
     let t306 = pr36 + t302;
     let pr20 = t1_ * t300;
     let pr177 = t2_ * pr20;
@@ -2095,39 +2211,41 @@ pub fn f_x(
     let t308 = 0.03136 * pr179 + 0.03136 * pr169 + 0.0504 * pr14;
     let t309 = pr160 - pr177;
     let t310 = -0.168 * pr179 + -0.168 * pr169 + -0.36 * pr14;
-    let t311 = -0.168 * x[7] * t0_;
+    let t311 = -0.168 * x[state::WAIST_PITCH_DOT] * t0_;
     let t312 = t311 + -1.2 * pr177 + 1.2 * pr160;
-    let t313 = t175 * t304 + t171 * t307 + x[7] * t0_ * t178 - t176 * t308 + t181 * t309
-        + t179 * t310 + 0.3 * t187 * pr14 - t183 * t312;
+    let t313 = t175 * t304 + t171 * t307 + x[state::WAIST_PITCH_DOT] * t0_ * t178
+        - t176 * t308 + t181 * t309 + t179 * t310 + 0.3 * t187 * pr14 - t183 * t312;
     let t314 = -t2 * pr26 + t2_ * pr14;
     let pr293 = t2 * pr20;
     let pr300 = t2_ * t306;
     let t315 = 1.2 * pr293 + 1.2 * pr300;
     let t316 = pr293 + pr300;
-    let pr155 = x[13] * t314;
+    let pr155 = x[state::R_ELBOW_DOT] * t314;
     let t317 = -0.03136 * pr155 - t190 * t307 - t175 * t314 + -0.3 * t193 * pr14
         + t183 * t315 - t194 * t310 - t181 * t316;
-    let t318 = t152 * pr14 + t148 * t301 + x[7] * t0_ * t156 + -0.06 * t154 * pr14
-        + t163 * pr36 + -0.3 * t159 * pr14 + 0.45 * x[8] * t303 + t2 * t313 - t2_ * t317
-        + pr26 * pr32 + 0.03136 * pr14 * pr95;
+    let t318 = t152 * pr14 + t148 * t301 + x[state::WAIST_PITCH_DOT] * t0_ * t156
+        + -0.06 * t154 * pr14 + t163 * pr36 + -0.3 * t159 * pr14
+        + 0.45 * x[state::WAIST_ROLL_DOT] * t303 + t2 * t313 - t2_ * t317 + pr26 * pr32
+        + 0.03136 * pr14 * pr95;
     let pr443 = t190 * t312;
     let pr434 = t187 * t314;
     let pr453 = t193 * t304;
     let pr414 = t171 * t315;
-    let t319 = -0.0504 * pr155 - t169 * t301 + t152 * pr26 + -0.9 * x[8] * pr20
-        + 0.3 * t173 * pr14 - t163 * pr20 + t2_ * t313 + t2 * t317 + -0.3 * pr443
-        + -0.3 * pr434 + 0.3 * pr453 + 0.3 * pr414 + pr26 * pr98 + pr14 * pr32;
-    let t320 = t181 * t304 + t171 * t310 + x[7] * t0_ * t187 - t176 * t312
-        + 1.2 * x[13] * t309;
-    let pr267 = x[13] * t316;
+    let t319 = -0.0504 * pr155 - t169 * t301 + t152 * pr26
+        + -0.9 * x[state::WAIST_ROLL_DOT] * pr20 + 0.3 * t173 * pr14 - t163 * pr20
+        + t2_ * t313 + t2 * t317 + -0.3 * pr443 + -0.3 * pr434 + 0.3 * pr453
+        + 0.3 * pr414 + pr26 * pr98 + pr14 * pr32;
+    let t320 = t181 * t304 + t171 * t310 + x[state::WAIST_PITCH_DOT] * t0_ * t187
+        - t176 * t312 + 1.2 * x[state::R_ELBOW_DOT] * t309;
+    let pr267 = x[state::R_ELBOW_DOT] * t316;
     let pr454 = t193 * t309;
     let pr428 = t179 * t315;
     let pr442 = t190 * t308;
     let pr422 = t178 * t314;
     let pr463 = t194 * t312;
     let pr435 = t187 * t316;
-    let t321 = -x[7] * t0_ * t193 + t176 * t315 - t190 * t310 - t181 * t314
-        + -0.2999999999999998 * pr267 + 5.357142857142858 * pr454
+    let t321 = -x[state::WAIST_PITCH_DOT] * t0_ * t193 + t176 * t315 - t190 * t310
+        - t181 * t314 + -0.2999999999999998 * pr267 + 5.357142857142858 * pr454
         + 5.357142857142858 * pr428 + -5.357142857142858 * pr442
         + -5.357142857142858 * pr422 + -5.357142857142858 * pr463
         + -5.357142857142858 * pr435;
@@ -2141,10 +2259,11 @@ pub fn f_x(
     let pr161 = t2 * t321;
     let t322 = pr470 + 2.0 * pr401 + -0.06 * pr217 + pr396 - pr419 - pr405 + -0.3 * pr171
         + -0.3 * pr161;
-    let t323 = t163 * pr14 + -0.3 * t148 * pr14 + x[7] * t0_ * t168 - t154 * t303
-        + t2 * t320 - t2_ * t321 - pr20 * pr31 + pr36 * pr97 + 0.27 * t7 * t322 * pr3;
-    let t324 = pr171 + pr161 - x[7] * t0_ * t201 + 2.0 * t154 * pr20 + 0.3 * pr217
-        + t163 * pr26 - pr20 * pr96 + pr31 * pr36 + t7 * t8 * t322;
+    let t323 = t163 * pr14 + -0.3 * t148 * pr14 + x[state::WAIST_PITCH_DOT] * t0_ * t168
+        - t154 * t303 + t2 * t320 - t2_ * t321 - pr20 * pr31 + pr36 * pr97
+        + 0.27 * t7 * t322 * pr3;
+    let t324 = pr171 + pr161 - x[state::WAIST_PITCH_DOT] * t0_ * t201 + 2.0 * t154 * pr20
+        + 0.3 * pr217 + t163 * pr26 - pr20 * pr96 + pr31 * pr36 + t7 * t8 * t322;
     let t325 = 0.22 * pr0;
     let t326 = t298 + t325;
     let pr38 = t17 * t326;
@@ -2164,37 +2283,39 @@ pub fn f_x(
     let t333 = pr183 - pr200;
     let t334 = -0.168 * pr202 + -0.168 * pr192 + -0.36 * pr15;
     let t335 = t311 + -1.2 * pr200 + 1.2 * pr183;
-    let t336 = t233 * t329 + t230 * t331 + x[7] * t0_ * t235 - t234 * t332 + t237 * t333
-        + t236 * t334 + 0.3 * t241 * pr15 - t238 * t335;
+    let t336 = t233 * t329 + t230 * t331 + x[state::WAIST_PITCH_DOT] * t0_ * t235
+        - t234 * t332 + t237 * t333 + t236 * t334 + 0.3 * t241 * pr15 - t238 * t335;
     let t337 = -t18 * pr27 + t18_ * pr15;
     let pr343 = t18 * pr22;
     let pr350 = t18_ * t330;
     let t338 = 1.2 * pr343 + 1.2 * pr350;
     let t339 = pr343 + pr350;
-    let pr148 = x[11] * t337;
+    let pr148 = x[state::L_ELBOW_DOT] * t337;
     let t340 = -0.03136 * pr148 - t244 * t331 - t233 * t337 + -0.3 * t247 * pr15
         + t238 * t338 - t248 * t334 - t237 * t339;
-    let t341 = t215 * pr15 + t213 * t327 + x[7] * t0_ * t217 + -0.06 * t216 * pr15
-        + t223 * pr38 + -0.3 * t220 * pr15 + 0.45 * x[8] * t328 + t18 * t336
-        - t18_ * t340 + pr27 * pr30 + 0.03136 * pr15 * pr90;
+    let t341 = t215 * pr15 + t213 * t327 + x[state::WAIST_PITCH_DOT] * t0_ * t217
+        + -0.06 * t216 * pr15 + t223 * pr38 + -0.3 * t220 * pr15
+        + 0.45 * x[state::WAIST_ROLL_DOT] * t328 + t18 * t336 - t18_ * t340 + pr27 * pr30
+        + 0.03136 * pr15 * pr90;
     let pr526 = t244 * t335;
     let pr517 = t241 * t337;
     let pr536 = t247 * t329;
     let pr497 = t230 * t338;
-    let t342 = -0.0504 * pr148 - t228 * t327 + t215 * pr27 + -0.9 * x[8] * pr22
-        + 0.3 * t231 * pr15 - t223 * pr22 + t18_ * t336 + t18 * t340 + -0.3 * pr526
-        + -0.3 * pr517 + 0.3 * pr536 + 0.3 * pr497 + pr27 * pr93 + pr15 * pr30;
-    let t343 = t237 * t329 + t230 * t334 + x[7] * t0_ * t241 - t234 * t335
-        + 1.2 * x[11] * t333;
-    let pr260 = x[11] * t339;
+    let t342 = -0.0504 * pr148 - t228 * t327 + t215 * pr27
+        + -0.9 * x[state::WAIST_ROLL_DOT] * pr22 + 0.3 * t231 * pr15 - t223 * pr22
+        + t18_ * t336 + t18 * t340 + -0.3 * pr526 + -0.3 * pr517 + 0.3 * pr536
+        + 0.3 * pr497 + pr27 * pr93 + pr15 * pr30;
+    let t343 = t237 * t329 + t230 * t334 + x[state::WAIST_PITCH_DOT] * t0_ * t241
+        - t234 * t335 + 1.2 * x[state::L_ELBOW_DOT] * t333;
+    let pr260 = x[state::L_ELBOW_DOT] * t339;
     let pr537 = t247 * t333;
     let pr511 = t236 * t338;
     let pr525 = t244 * t332;
     let pr505 = t235 * t337;
     let pr546 = t248 * t335;
     let pr518 = t241 * t339;
-    let t344 = -x[7] * t0_ * t247 + t234 * t338 - t244 * t334 - t237 * t337
-        + -0.2999999999999998 * pr260 + 5.357142857142858 * pr537
+    let t344 = -x[state::WAIST_PITCH_DOT] * t0_ * t247 + t234 * t338 - t244 * t334
+        - t237 * t337 + -0.2999999999999998 * pr260 + 5.357142857142858 * pr537
         + 5.357142857142858 * pr511 + -5.357142857142858 * pr525
         + -5.357142857142858 * pr505 + -5.357142857142858 * pr546
         + -5.357142857142858 * pr518;
@@ -2208,29 +2329,31 @@ pub fn f_x(
     let pr184 = t18 * t344;
     let t345 = pr553 + 2.0 * pr484 + -0.06 * pr219 + pr479 - pr502 - pr488 + -0.3 * pr194
         + -0.3 * pr184;
-    let t346 = t223 * pr15 + -0.3 * t213 * pr15 + x[7] * t0_ * t227 - t216 * t328
-        + t18 * t343 - t18_ * t344 - pr22 * pr29 + pr38 * pr92 + 0.27 * t23 * t345 * pr4;
-    let t347 = pr194 + pr184 - x[7] * t0_ * t255 + 2.0 * t216 * pr22 + 0.3 * pr219
-        + t223 * pr27 - pr22 * pr91 + pr29 * pr38 + t23 * t24 * t345;
-    let t348 = -0.042300000000000004 * x[7] * t0_ + -0.15000000000000002 * pr16
-        + 0.015 * pr19;
+    let t346 = t223 * pr15 + -0.3 * t213 * pr15 + x[state::WAIST_PITCH_DOT] * t0_ * t227
+        - t216 * t328 + t18 * t343 - t18_ * t344 - pr22 * pr29 + pr38 * pr92
+        + 0.27 * t23 * t345 * pr4;
+    let t347 = pr194 + pr184 - x[state::WAIST_PITCH_DOT] * t0_ * t255 + 2.0 * t216 * pr22
+        + 0.3 * pr219 + t223 * pr27 - pr22 * pr91 + pr29 * pr38 + t23 * t24 * t345;
+    let t348 = -0.042300000000000004 * x[state::WAIST_PITCH_DOT] * t0_
+        + -0.15000000000000002 * pr16 + 0.015 * pr19;
     let t349 = 0.04200000000000001 * pr5 + 0.003 * pr2;
     let t350 = -0.30000000000000004 * pr5 + -0.03 * pr2;
-    let t351 = -0.30000000000000004 * x[7] * t0_ + -1.5 * pr16;
+    let t351 = -0.30000000000000004 * x[state::WAIST_PITCH_DOT] * t0_ + -1.5 * pr16;
     let t352 = -0.003 * pr40 + 0.0123 * pr51 + t269 * pr5 + t268 * t348
-        + x[7] * t0_ * t271 - t270 * t349 + -0.5 * t272 * pr16 + 0.5 * t350 * pr2
-        + 0.5 * x[8] * t351;
+        + x[state::WAIST_PITCH_DOT] * t0_ * t271 - t270 * t349 + -0.5 * t272 * pr16
+        + 0.5 * t350 * pr2 + 0.5 * x[state::WAIST_ROLL_DOT] * t351;
     let t353 = -0.003 * pr5 + -0.0123 * pr2;
-    let t354 = 0.03 * x[7] * t0_ + -1.5 * pr19;
-    let t355 = 0.04200000000000001 * pr40 - x[7] * t0_ * t278 + t270 * t353 + t269 * pr2
-        - t267 * t348 + -0.5 * x[8] * t354 + 0.5 * t272 * pr19 + -0.5 * t350 * pr5
-        + -0.003 * pr51;
+    let t354 = 0.03 * x[state::WAIST_PITCH_DOT] * t0_ + -1.5 * pr19;
+    let t355 = 0.04200000000000001 * pr40 - x[state::WAIST_PITCH_DOT] * t0_ * t278
+        + t270 * t353 + t269 * pr2 - t267 * t348 + -0.5 * x[state::WAIST_ROLL_DOT] * t354
+        + 0.5 * t272 * pr19 + -0.5 * t350 * pr5 + -0.003 * pr51;
     let t356 = t0_ * t0_;
     let pr48 = t284 * t296;
     let pr137 = t273 * pr2;
     let pr138 = t279 * pr5;
     let t357 = -0.015 * pr51 + 0.15000000000000002 * pr40
-        + (-x[7] * t0_ * t283 + -0.708 * t284 * t356 + t1_ * t318 + t1 * t319
+        + (-x[state::WAIST_PITCH_DOT] * t0_ * t283 + -0.708 * t284 * t356 + t1_ * t318
+            + t1 * t319
             + -0.45
                 * (pr443 + pr434 + 0.168 * pr155 + t169 * t303 - t168 * pr26
                     - t201 * pr14 + -2.0 * t148 * pr20 - pr453 - pr414 + pr26 * pr99
@@ -2245,8 +2368,8 @@ pub fn f_x(
     let pr277 = t1 * t324;
     let pr361 = t17_ * t346;
     let pr327 = t17 * t347;
-    let pr144 = x[9] * pr19;
-    let pr143 = x[9] * pr16;
+    let pr144 = x[state::NECK_DOT] * pr19;
+    let pr143 = x[state::NECK_DOT] * pr16;
     let pr234 = t278 * pr5;
     let pr225 = t268 * t353;
     let pr236 = t279 * pr16;
@@ -2270,20 +2393,21 @@ pub fn f_x(
                     + (pr502 + pr488 + t345 + 0.06 * pr219 - pr479 - pr553 + -2.0 * pr484
                         + 0.3 * pr194 + 0.3 * pr184) + 0.45 * pr361 + 0.45 * pr327)
                 + 0.5 * t33_
-                    * (pr560 + t268 * t350 + x[7] * t0_ * t273 - t270 * t351
-                        + 0.10638297872340426 * pr144 + -1.4893617021276595 * pr143
-                        + -0.7092198581560283 * pr234 + -0.7092198581560283 * pr225
-                        + 0.35460992907801414 * pr236 + -0.35460992907801414 * pr246
-                        + -0.7092198581560283 * pr229 + 0.7092198581560283 * pr220
-                        + -0.35460992907801414 * pr232 + 0.35460992907801414 * pr245)
+                    * (pr560 + t268 * t350 + x[state::WAIST_PITCH_DOT] * t0_ * t273
+                        - t270 * t351 + 0.10638297872340426 * pr144
+                        + -1.4893617021276595 * pr143 + -0.7092198581560283 * pr234
+                        + -0.7092198581560283 * pr225 + 0.35460992907801414 * pr236
+                        + -0.35460992907801414 * pr246 + -0.7092198581560283 * pr229
+                        + 0.7092198581560283 * pr220 + -0.35460992907801414 * pr232
+                        + 0.35460992907801414 * pr245)
                 + 0.5 * t33
-                    * (pr231 - x[7] * t0_ * t279 + t270 * t354 - t267 * t350
-                        + 0.43617021276595724 * pr144 + -0.10638297872340426 * pr143
-                        + 7.092198581560284 * pr234 + 7.092198581560284 * pr225
-                        + -3.546099290780142 * pr236 + 3.546099290780142 * pr246
-                        + 7.092198581560284 * pr229 + -7.092198581560284 * pr220
-                        + 3.546099290780142 * pr232 + -3.546099290780142 * pr245)
-                - t68 * pr12 - t65 * t66 * t357)
+                    * (pr231 - x[state::WAIST_PITCH_DOT] * t0_ * t279 + t270 * t354
+                        - t267 * t350 + 0.43617021276595724 * pr144
+                        + -0.10638297872340426 * pr143 + 7.092198581560284 * pr234
+                        + 7.092198581560284 * pr225 + -3.546099290780142 * pr236
+                        + 3.546099290780142 * pr246 + 7.092198581560284 * pr229
+                        + -7.092198581560284 * pr220 + 3.546099290780142 * pr232
+                        + -3.546099290780142 * pr245) - t68 * pr12 - t65 * t66 * t357)
         + 9.81 * t108_ * (-t0_ * t105 - t0 * t106)
         + -9.81 * t108
             * (-t0_ * t130 + t0 * (-t0 * t65 * t66 * t114 - t0_ * t129) - t0 * t143
@@ -2303,21 +2427,23 @@ pub fn f_x(
     let t366 = -pr374 - t33_ * t362 - pr379 + t33 * t363 + t99 * t359 * t360
         + -2.0 * t65 * t89 * t364;
     let t367 = t0 * (t0 * t361 - t0_ * t365) - t0_ * (t0 * t365 - t0_ * t366);
-    let t368 = pr16 - x[8] * t33_;
+    let t368 = pr16 - x[state::WAIST_ROLL_DOT] * t33_;
     let t369 = -0.15000000000000002 * pr5 + -0.015 * pr2;
     let t370 = t276 + t277 + 0.04200000000000001 * pr16
-        + -0.04200000000000001 * x[8] * t33_;
+        + -0.04200000000000001 * x[state::WAIST_ROLL_DOT] * t33_;
     let t371 = -0.30000000000000004 * pr16;
-    let t372 = 0.30000000000000004 * x[8] * t33_;
+    let t372 = 0.30000000000000004 * x[state::WAIST_ROLL_DOT] * t33_;
     let t373 = 0.03 * pr19;
-    let t374 = 0.03 * x[8] * t33;
+    let t374 = 0.03 * x[state::WAIST_ROLL_DOT] * t33;
     let t375 = t371 + t372 + t373 + t374;
-    let pr140 = x[9] * t368;
+    let pr140 = x[state::NECK_DOT] * t368;
     let t376 = t280 + 0.003 * pr57 + 0.0123 * pr140 + t269 * t368 + t268 * t369
-        - t270 * t370 + 0.5 * t375 * pr2 + -0.75 * x[8] * pr5;
-    let t377 = -0.003 * pr16 + 0.003 * x[8] * t33_ + 0.0123 * pr19 + 0.0123 * x[8] * t33;
+        - t270 * t370 + 0.5 * t375 * pr2 + -0.75 * x[state::WAIST_ROLL_DOT] * pr5;
+    let t377 = -0.003 * pr16 + 0.003 * x[state::WAIST_ROLL_DOT] * t33_ + 0.0123 * pr19
+        + 0.0123 * x[state::WAIST_ROLL_DOT] * t33;
     let t378 = -0.04200000000000001 * pr57 + t270 * t377 - pr557 - t267 * t369
-        + -0.75 * x[8] * pr2 + -0.5 * pr231 + -0.5 * t375 * pr5 + -0.003 * pr140;
+        + -0.75 * x[state::WAIST_ROLL_DOT] * pr2 + -0.5 * pr231 + -0.5 * t375 * pr5
+        + -0.003 * pr140;
     let t379 = t275 + t282 + -0.015 * pr140 + -0.15000000000000002 * pr57 + t33_ * t376
         + t33 * t378 + -0.5 * t268 * t273 + 0.75 * t267 * pr5 + 0.5 * t279 * t368
         + 0.75 * t268 * pr2;
@@ -2395,17 +2521,17 @@ pub fn f_x(
         + 0.0484 * pr46 + 0.0484 * pr114 + 0.0484 * pr47 + t99 * t360 * t387
         + -2.0 * t65 * t89 * t393;
     let t396 = t0 * (t0 * t389 - t0_ * t394) - t0_ * (t0 * t394 - t0_ * t395);
-    let t397 = pr50 - x[8] * t17_;
+    let t397 = pr50 - x[state::WAIST_ROLL_DOT] * t17_;
     let t398 = -0.066 * pr25;
     let t399 = -0.3 * pr73;
     let t400 = t398 + t399;
     let t401 = 0.06 * pr50;
-    let t402 = -0.06 * x[8] * t17_;
+    let t402 = -0.06 * x[state::WAIST_ROLL_DOT] * t17_;
     let t403 = t401 + t402;
     let t404 = -pr73;
     let t405 = -0.22 * pr25;
     let t406 = t404 + t405;
-    let t407 = -0.3 * pr50 + 0.3 * x[8] * t17_;
+    let t407 = -0.3 * pr50 + 0.3 * x[state::WAIST_ROLL_DOT] * t17_;
     let t408 = -0.44 * pr25 + -2.0 * pr73;
     let t409 = -t18_ * t213;
     let pr185 = t18 * t397;
@@ -2414,10 +2540,12 @@ pub fn f_x(
     let pr186 = t18 * t406;
     let t411 = -0.168 * pr193 + 0.168 * pr186;
     let t412 = -0.03136 * t18_ * t213;
-    let t413 = t412 + 0.03136 * pr185 + 0.0504 * pr50 + -0.0504 * x[8] * t17_;
+    let t413 = t412 + 0.03136 * pr185 + 0.0504 * pr50
+        + -0.0504 * x[state::WAIST_ROLL_DOT] * t17_;
     let t414 = pr186 - pr193;
     let t415 = 0.168 * t18_ * t213;
-    let t416 = t415 + -0.168 * pr185 + -0.36 * pr50 + 0.36 * x[8] * t17_;
+    let t416 = t415 + -0.168 * pr185 + -0.36 * pr50
+        + 0.36 * x[state::WAIST_ROLL_DOT] * t17_;
     let t417 = -1.2 * pr193 + 1.2 * pr186;
     let t418 = t233 * t410 + t230 * t411 - t234 * t413 + t237 * t414 + t236 * t416
         - t241 * t407 - t238 * t417;
@@ -2426,21 +2554,24 @@ pub fn f_x(
     let pr351 = t18_ * t406;
     let t420 = 1.2 * pr336 + 1.2 * pr351;
     let t421 = pr336 + pr351;
-    let pr149 = x[11] * t419;
+    let pr149 = x[state::L_ELBOW_DOT] * t419;
     let t422 = -0.03136 * pr149 - t244 * t411 - t233 * t419 + t247 * t407 + t238 * t420
         - t248 * t416 - t237 * t421;
     let t423 = t215 * t397 + t213 * t400 - t216 * t403 + t223 * t406 + t220 * t407
-        + 0.45 * x[8] * t408 + t18 * t418 - t18_ * t422 - pr476 + 0.03136 * t397 * pr90;
+        + 0.45 * x[state::WAIST_ROLL_DOT] * t408 + t18 * t418 - t18_ * t422 - pr476
+        + 0.03136 * t397 * pr90;
     let t424 = t225 + t226;
     let pr528 = t244 * t417;
     let pr519 = t241 * t419;
     let pr538 = t247 * t410;
     let pr498 = t230 * t420;
-    let t425 = -0.0504 * pr149 - t228 * t400 - pr473 + -0.45 * x[8] * t424 - t231 * t407
-        - pr480 + t18_ * t418 + t18 * t422 + -0.3 * pr528 + -0.3 * pr519 + 0.3 * pr538
-        + 0.3 * pr498 - t213 * pr93 + t397 * pr30;
-    let t426 = t237 * t410 + t230 * t416 - t234 * t417 + 1.2 * x[11] * t414;
-    let pr261 = x[11] * t421;
+    let t425 = -0.0504 * pr149 - t228 * t400 - pr473
+        + -0.45 * x[state::WAIST_ROLL_DOT] * t424 - t231 * t407 - pr480 + t18_ * t418
+        + t18 * t422 + -0.3 * pr528 + -0.3 * pr519 + 0.3 * pr538 + 0.3 * pr498
+        - t213 * pr93 + t397 * pr30;
+    let t426 = t237 * t410 + t230 * t416 - t234 * t417
+        + 1.2 * x[state::L_ELBOW_DOT] * t414;
+    let pr261 = x[state::L_ELBOW_DOT] * t421;
     let pr539 = t247 * t414;
     let pr512 = t236 * t420;
     let pr527 = t244 * t413;
@@ -2556,19 +2687,21 @@ pub fn f_x(
     let t466 = t233 * t460 + t230 * t461 - t234 * t462 + t237 * t463 + t236 * t464
         - t238 * t465;
     let t467 = t239 + t240;
-    let pr145 = x[11] * t230;
+    let pr145 = x[state::L_ELBOW_DOT] * t230;
     let t468 = -0.03136 * pr145 - t244 * t461 - pr492 + t238 * t467 - t248 * t464
         - pr509;
-    let pr258 = x[10] * t447;
+    let pr258 = x[state::L_SHOULDER_DOT] * t447;
     let t469 = -pr348 + t18 * t466 - pr338 - t18_ * t468 - t228 * pr258
-        + 0.06272 * x[10] * t213 * pr4;
+        + 0.06272 * x[state::L_SHOULDER_DOT] * t213 * pr4;
     let pr530 = t244 * t465;
     let pr495 = t230 * t241;
     let pr540 = t247 * t460;
     let pr499 = t230 * t467;
     let t470 = t243 + t250 + -0.0504 * pr145 + t18_ * t466 + t18 * t468 + -0.3 * pr530
-        + -0.3 * pr495 + 0.3 * pr540 + 0.3 * pr499 - x[10] * t228 * t446 + t213 * pr258;
-    let t471 = t237 * t460 + t230 * t464 - t234 * t465 + 1.2 * x[11] * t463;
+        + -0.3 * pr495 + 0.3 * pr540 + 0.3 * pr499
+        - x[state::L_SHOULDER_DOT] * t228 * t446 + t213 * pr258;
+    let t471 = t237 * t460 + t230 * t464 - t234 * t465
+        + 1.2 * x[state::L_ELBOW_DOT] * t463;
     let pr541 = t247 * t463;
     let pr513 = t236 * t467;
     let pr529 = t244 * t462;
@@ -2586,18 +2719,19 @@ pub fn f_x(
     let pr340 = t18 * t472;
     let t476 = -0.3 * pr340;
     let t477 = t473 + t474 + t475 + t476;
-    let pr257 = x[10] * t439;
+    let pr257 = x[state::L_SHOULDER_DOT] * t439;
     let t478 = -pr136 + t18 * t471 - pr133 - t18_ * t472 - t231 * pr257
-        + x[10] * t220 * t444 + -0.27 * t21 * t23 * t262 + 0.27 * t19 * t23 * t262
-        + -0.043740000000000015 * t437 * t262 * pr134 + 0.27 * t23 * t477 * pr4;
-    let t479 = t259 + t261 + pr352 + pr340 - x[10] * t231 * t438 + t220 * pr257
-        + -0.16200000000000003 * t437 * t262 * pr203 + 0.54 * t23 * pr555
+        + x[state::L_SHOULDER_DOT] * t220 * t444 + -0.27 * t21 * t23 * t262
+        + 0.27 * t19 * t23 * t262 + -0.043740000000000015 * t437 * t262 * pr134
+        + 0.27 * t23 * t477 * pr4;
+    let t479 = t259 + t261 + pr352 + pr340 - x[state::L_SHOULDER_DOT] * t231 * t438
+        + t220 * pr257 + -0.16200000000000003 * t437 * t262 * pr203 + 0.54 * t23 * pr555
         + t23 * t24 * t477;
     let t480 = -t17_ * t469;
     let t481 = -t17 * t470;
     let t482 = 0.45
         * (pr530 + pr495 + 0.168 * pr145 - pr540 - pr499 + -0.168 * t228 * pr58
-            + 0.168 * x[10] * t18 * t213);
+            + 0.168 * x[state::L_SHOULDER_DOT] * t18 * t213);
     let t483 = -0.22 * t17 * t478;
     let t484 = 0.22 * t17_ * t479;
     let t485 = t480 + t481 + t482 + t483 + t484;
@@ -2657,17 +2791,17 @@ pub fn f_x(
     let t501 = -pr272 - t1_ * t496 - pr306 + t1 * t497 + -0.0484 * pr108 + 0.0484 * pr44
         + 0.0484 * pr101 + 0.0484 * pr45 + t99 * t360 * t493 + -2.0 * t65 * t89 * t499;
     let t502 = t0 * (t0 * t495 - t0_ * t500) - t0_ * (t0 * t500 - t0_ * t501);
-    let t503 = pr49 - x[8] * t1_;
+    let t503 = pr49 - x[state::WAIST_ROLL_DOT] * t1_;
     let t504 = 0.066 * pr24;
     let t505 = -0.3 * pr70;
     let t506 = t504 + t505;
     let t507 = 0.06 * pr49;
-    let t508 = -0.06 * x[8] * t1_;
+    let t508 = -0.06 * x[state::WAIST_ROLL_DOT] * t1_;
     let t509 = t507 + t508;
     let t510 = -pr70;
     let t511 = 0.22 * pr24;
     let t512 = t510 + t511;
-    let t513 = -0.3 * pr49 + 0.3 * x[8] * t1_;
+    let t513 = -0.3 * pr49 + 0.3 * x[state::WAIST_ROLL_DOT] * t1_;
     let t514 = 0.44 * pr24 + -2.0 * pr70;
     let t515 = -t2_ * t148;
     let pr162 = t2 * t503;
@@ -2676,10 +2810,12 @@ pub fn f_x(
     let pr163 = t2 * t512;
     let t517 = -0.168 * pr170 + 0.168 * pr163;
     let t518 = -0.03136 * t2_ * t148;
-    let t519 = t518 + 0.03136 * pr162 + 0.0504 * pr49 + -0.0504 * x[8] * t1_;
+    let t519 = t518 + 0.03136 * pr162 + 0.0504 * pr49
+        + -0.0504 * x[state::WAIST_ROLL_DOT] * t1_;
     let t520 = pr163 - pr170;
     let t521 = 0.168 * t2_ * t148;
-    let t522 = t521 + -0.168 * pr162 + -0.36 * pr49 + 0.36 * x[8] * t1_;
+    let t522 = t521 + -0.168 * pr162 + -0.36 * pr49
+        + 0.36 * x[state::WAIST_ROLL_DOT] * t1_;
     let t523 = -1.2 * pr170 + 1.2 * pr163;
     let t524 = t175 * t516 + t171 * t517 - t176 * t519 + t181 * t520 + t179 * t522
         - t187 * t513 - t183 * t523;
@@ -2688,21 +2824,24 @@ pub fn f_x(
     let pr301 = t2_ * t512;
     let t526 = 1.2 * pr286 + 1.2 * pr301;
     let t527 = pr286 + pr301;
-    let pr156 = x[13] * t525;
+    let pr156 = x[state::R_ELBOW_DOT] * t525;
     let t528 = -0.03136 * pr156 - t190 * t517 - t175 * t525 + t193 * t513 + t183 * t526
         - t194 * t522 - t181 * t527;
     let t529 = t152 * t503 + t148 * t506 - t154 * t509 + t163 * t512 + t159 * t513
-        + 0.45 * x[8] * t514 + t2 * t524 - t2_ * t528 - pr393 + 0.03136 * t503 * pr95;
+        + 0.45 * x[state::WAIST_ROLL_DOT] * t514 + t2 * t524 - t2_ * t528 - pr393
+        + 0.03136 * t503 * pr95;
     let t530 = t166 + t167;
     let pr445 = t190 * t523;
     let pr436 = t187 * t525;
     let pr455 = t193 * t516;
     let pr415 = t171 * t526;
-    let t531 = -0.0504 * pr156 - t169 * t506 - pr390 + -0.45 * x[8] * t530 - t173 * t513
-        - pr397 + t2_ * t524 + t2 * t528 + -0.3 * pr445 + -0.3 * pr436 + 0.3 * pr455
-        + 0.3 * pr415 - t148 * pr98 + t503 * pr32;
-    let t532 = t181 * t516 + t171 * t522 - t176 * t523 + 1.2 * x[13] * t520;
-    let pr268 = x[13] * t527;
+    let t531 = -0.0504 * pr156 - t169 * t506 - pr390
+        + -0.45 * x[state::WAIST_ROLL_DOT] * t530 - t173 * t513 - pr397 + t2_ * t524
+        + t2 * t528 + -0.3 * pr445 + -0.3 * pr436 + 0.3 * pr455 + 0.3 * pr415
+        - t148 * pr98 + t503 * pr32;
+    let t532 = t181 * t516 + t171 * t522 - t176 * t523
+        + 1.2 * x[state::R_ELBOW_DOT] * t520;
+    let pr268 = x[state::R_ELBOW_DOT] * t527;
     let pr456 = t193 * t520;
     let pr429 = t179 * t526;
     let pr444 = t190 * t519;
@@ -2818,19 +2957,21 @@ pub fn f_x(
     let t572 = t175 * t566 + t171 * t567 - t176 * t568 + t181 * t569 + t179 * t570
         - t183 * t571;
     let t573 = t185 + t186;
-    let pr152 = x[13] * t171;
+    let pr152 = x[state::R_ELBOW_DOT] * t171;
     let t574 = -0.03136 * pr152 - t190 * t567 - pr409 + t183 * t573 - t194 * t570
         - pr426;
-    let pr265 = x[12] * t553;
+    let pr265 = x[state::R_SHOULDER_DOT] * t553;
     let t575 = -pr298 + t2 * t572 - pr288 - t2_ * t574 - t169 * pr265
-        + 0.06272 * x[12] * t148 * pr3;
+        + 0.06272 * x[state::R_SHOULDER_DOT] * t148 * pr3;
     let pr447 = t190 * t571;
     let pr412 = t171 * t187;
     let pr457 = t193 * t566;
     let pr416 = t171 * t573;
     let t576 = t189 + t196 + -0.0504 * pr152 + t2_ * t572 + t2 * t574 + -0.3 * pr447
-        + -0.3 * pr412 + 0.3 * pr457 + 0.3 * pr416 - x[12] * t169 * t552 + t148 * pr265;
-    let t577 = t181 * t566 + t171 * t570 - t176 * t571 + 1.2 * x[13] * t569;
+        + -0.3 * pr412 + 0.3 * pr457 + 0.3 * pr416
+        - x[state::R_SHOULDER_DOT] * t169 * t552 + t148 * pr265;
+    let t577 = t181 * t566 + t171 * t570 - t176 * t571
+        + 1.2 * x[state::R_ELBOW_DOT] * t569;
     let pr458 = t193 * t569;
     let pr430 = t179 * t573;
     let pr446 = t190 * t568;
@@ -2848,18 +2989,19 @@ pub fn f_x(
     let pr290 = t2 * t578;
     let t582 = -0.3 * pr290;
     let t583 = t579 + t580 + t581 + t582;
-    let pr264 = x[12] * t545;
+    let pr264 = x[state::R_SHOULDER_DOT] * t545;
     let t584 = -pr131 + t2 * t577 - pr128 - t2_ * t578 - t173 * pr264
-        + x[12] * t159 * t550 + -0.27 * t5 * t7 * t208 + 0.27 * t3 * t7 * t208
-        + -0.043740000000000015 * t543 * t208 * pr129 + 0.27 * t7 * t583 * pr3;
-    let t585 = t205 + t207 + pr302 + pr290 - x[12] * t173 * t544 + t159 * pr264
-        + -0.16200000000000003 * t543 * t208 * pr180 + 0.54 * t7 * pr472
+        + x[state::R_SHOULDER_DOT] * t159 * t550 + -0.27 * t5 * t7 * t208
+        + 0.27 * t3 * t7 * t208 + -0.043740000000000015 * t543 * t208 * pr129
+        + 0.27 * t7 * t583 * pr3;
+    let t585 = t205 + t207 + pr302 + pr290 - x[state::R_SHOULDER_DOT] * t173 * t544
+        + t159 * pr264 + -0.16200000000000003 * t543 * t208 * pr180 + 0.54 * t7 * pr472
         + t7 * t8 * t583;
     let t586 = -t1_ * t575;
     let t587 = -t1 * t576;
     let t588 = 0.45
         * (pr447 + pr412 + 0.168 * pr152 - pr457 - pr416 + -0.168 * t169 * pr59
-            + 0.168 * x[12] * t2 * t148);
+            + 0.168 * x[state::R_SHOULDER_DOT] * t2 * t148);
     let t589 = 0.22 * t1 * t584;
     let t590 = -0.22 * t1_ * t585;
     let t591 = t586 + t587 + t588 + t589 + t590;
@@ -2923,21 +3065,23 @@ pub fn f_x(
     let pr303 = t2_ * t604;
     let t613 = 1.2 * pr294 + 1.2 * pr303;
     let t614 = pr294 + pr303;
-    let pr157 = x[13] * t612;
+    let pr157 = x[state::R_ELBOW_DOT] * t612;
     let t615 = -0.03136 * pr157 - t190 * t605 - t175 * t612 + -0.3 * t193 * pr9
         + t183 * t613 - t194 * t608 - t181 * t614;
     let t616 = t152 * pr9 + t148 * t599 - t0 * t156 + -0.06 * t154 * pr9 + t163 * pr37
-        + -0.3 * t159 * pr9 + 0.45 * x[8] * t601 + t2 * t611 - t2_ * t615 + pr17 * pr32
-        + 0.03136 * pr9 * pr95;
+        + -0.3 * t159 * pr9 + 0.45 * x[state::WAIST_ROLL_DOT] * t601 + t2 * t611
+        - t2_ * t615 + pr17 * pr32 + 0.03136 * pr9 * pr95;
     let pr449 = t190 * t610;
     let pr438 = t187 * t612;
     let pr459 = t193 * t602;
     let pr417 = t171 * t613;
-    let t617 = -0.0504 * pr157 - t169 * t599 + t152 * pr17 + -0.9 * x[8] * pr21
-        + 0.3 * t173 * pr9 - t163 * pr21 + t2_ * t611 + t2 * t615 + -0.3 * pr449
-        + -0.3 * pr438 + 0.3 * pr459 + 0.3 * pr417 + pr17 * pr98 + pr9 * pr32;
-    let t618 = t181 * t602 + t171 * t608 - t0 * t187 - t176 * t610 + 1.2 * x[13] * t607;
-    let pr269 = x[13] * t614;
+    let t617 = -0.0504 * pr157 - t169 * t599 + t152 * pr17
+        + -0.9 * x[state::WAIST_ROLL_DOT] * pr21 + 0.3 * t173 * pr9 - t163 * pr21
+        + t2_ * t611 + t2 * t615 + -0.3 * pr449 + -0.3 * pr438 + 0.3 * pr459
+        + 0.3 * pr417 + pr17 * pr98 + pr9 * pr32;
+    let t618 = t181 * t602 + t171 * t608 - t0 * t187 - t176 * t610
+        + 1.2 * x[state::R_ELBOW_DOT] * t607;
+    let pr269 = x[state::R_ELBOW_DOT] * t614;
     let pr460 = t193 * t607;
     let pr431 = t179 * t613;
     let pr448 = t190 * t606;
@@ -2986,21 +3130,23 @@ pub fn f_x(
     let pr353 = t18_ * t627;
     let t635 = 1.2 * pr344 + 1.2 * pr353;
     let t636 = pr344 + pr353;
-    let pr150 = x[11] * t634;
+    let pr150 = x[state::L_ELBOW_DOT] * t634;
     let t637 = -0.03136 * pr150 - t244 * t628 - t233 * t634 + -0.3 * t247 * pr10
         + t238 * t635 - t248 * t631 - t237 * t636;
     let t638 = t215 * pr10 + t213 * t624 - t0 * t217 + -0.06 * t216 * pr10 + t223 * pr39
-        + -0.3 * t220 * pr10 + 0.45 * x[8] * t625 + t18 * t633 - t18_ * t637
-        + pr18 * pr30 + 0.03136 * pr10 * pr90;
+        + -0.3 * t220 * pr10 + 0.45 * x[state::WAIST_ROLL_DOT] * t625 + t18 * t633
+        - t18_ * t637 + pr18 * pr30 + 0.03136 * pr10 * pr90;
     let pr532 = t244 * t632;
     let pr521 = t241 * t634;
     let pr542 = t247 * t626;
     let pr500 = t230 * t635;
-    let t639 = -0.0504 * pr150 - t228 * t624 + t215 * pr18 + -0.9 * x[8] * pr23
-        + 0.3 * t231 * pr10 - t223 * pr23 + t18_ * t633 + t18 * t637 + -0.3 * pr532
-        + -0.3 * pr521 + 0.3 * pr542 + 0.3 * pr500 + pr18 * pr93 + pr10 * pr30;
-    let t640 = t237 * t626 + t230 * t631 - t0 * t241 - t234 * t632 + 1.2 * x[11] * t630;
-    let pr262 = x[11] * t636;
+    let t639 = -0.0504 * pr150 - t228 * t624 + t215 * pr18
+        + -0.9 * x[state::WAIST_ROLL_DOT] * pr23 + 0.3 * t231 * pr10 - t223 * pr23
+        + t18_ * t633 + t18 * t637 + -0.3 * pr532 + -0.3 * pr521 + 0.3 * pr542
+        + 0.3 * pr500 + pr18 * pr93 + pr10 * pr30;
+    let t640 = t237 * t626 + t230 * t631 - t0 * t241 - t234 * t632
+        + 1.2 * x[state::L_ELBOW_DOT] * t630;
+    let pr262 = x[state::L_ELBOW_DOT] * t636;
     let pr543 = t247 * t630;
     let pr514 = t236 * t635;
     let pr531 = t244 * t629;
@@ -3031,15 +3177,16 @@ pub fn f_x(
     let t646 = 0.04200000000000001 * pr8 + 0.003 * pr6;
     let t647 = -0.30000000000000004 * pr8 + -0.03 * pr6;
     let t648 = 0.30000000000000004 * t0 + 1.5 * t0 * t33;
-    let pr141 = x[9] * pr6;
-    let pr142 = x[9] * pr8;
+    let pr141 = x[state::NECK_DOT] * pr6;
+    let pr142 = x[state::NECK_DOT] * pr8;
     let t649 = -0.003 * pr141 + 0.0123 * pr142 + t269 * pr8 + t268 * t645 - t0 * t271
-        - t270 * t646 + 0.5 * t0 * t33 * t272 + 0.5 * t647 * pr2 + 0.5 * x[8] * t648;
+        - t270 * t646 + 0.5 * t0 * t33 * t272 + 0.5 * t647 * pr2
+        + 0.5 * x[state::WAIST_ROLL_DOT] * t648;
     let t650 = -0.003 * pr8 + -0.0123 * pr6;
     let t651 = -0.03 * t0 + 1.5 * t0 * t33_;
     let t652 = 0.04200000000000001 * pr141 + t0 * t278 + t270 * t650 + t269 * pr6
-        - t267 * t645 + -0.5 * x[8] * t651 + -0.5 * t0 * t33_ * t272 + -0.5 * t647 * pr5
-        + -0.003 * pr142;
+        - t267 * t645 + -0.5 * x[state::WAIST_ROLL_DOT] * t651 + -0.5 * t0 * t33_ * t272
+        + -0.5 * t647 * pr5 + -0.003 * pr142;
     let pr387 = t0_ * pr0;
     let t653 = -0.015 * pr142 + 0.15000000000000002 * pr141
         + (t0 * t283 + t1_ * t616 + t1 * t617
@@ -3064,20 +3211,22 @@ pub fn f_x(
     let pr222 = t267 * t646;
     let pr254 = t648 * pr5;
     let t654 = t0_
-        * (0.708 * x[8] * t0 - t0 * t146 + -0.044000000000000004 * pr387 + t1 * t616
-            - t1_ * t617 + 0.22 * pr318 + 0.22 * pr282 + t17 * t638 - t17_ * t639
-            + -0.22 * pr368 + -0.22 * pr332 + t33 * t649 - t33_ * t652 - t90 * pr7
-            - x[8] * t0 * t100 - t65 * t89 * t653)
+        * (0.708 * x[state::WAIST_ROLL_DOT] * t0 - t0 * t146
+            + -0.044000000000000004 * pr387 + t1 * t616 - t1_ * t617 + 0.22 * pr318
+            + 0.22 * pr282 + t17 * t638 - t17_ * t639 + -0.22 * pr368 + -0.22 * pr332
+            + t33 * t649 - t33_ * t652 - t90 * pr7 - x[state::WAIST_ROLL_DOT] * t0 * t100
+            - t65 * t89 * t653)
         - t0
-            * (-pr207 + -0.044000000000000004 * x[7] * t356 + 0.084 * pr7
+            * (-pr207 + -0.044000000000000004 * x[state::WAIST_PITCH_DOT] * t356
+                + 0.084 * pr7
                 + (pr421 + pr406 + t620 + 0.06 * pr216 - pr395 - pr471 + -2.0 * pr402
                     + 0.3 * pr173 + 0.3 * pr166) + 0.45 * pr318 + 0.45 * pr282
                 + (pr504 + pr489 + t642 + 0.06 * pr218 - pr478 - pr554 + -2.0 * pr485
                     + 0.3 * pr196 + 0.3 * pr189) + 0.45 * pr368 + 0.45 * pr332
                 + 0.5 * t33_
                     * (t272 * pr8 + t268 * t647 - t0 * t273 - t270 * t648
-                        + -0.10638297872340426 * x[9] * t0 * t33_
-                        + 1.4893617021276595 * x[9] * t0 * t33
+                        + -0.10638297872340426 * x[state::NECK_DOT] * t0 * t33_
+                        + 1.4893617021276595 * x[state::NECK_DOT] * t0 * t33
                         + -0.7092198581560283 * pr235 + -0.7092198581560283 * pr227
                         + -0.35460992907801414 * t0 * t33 * t279
                         + -0.35460992907801414 * pr255 + -0.7092198581560283 * pr230
@@ -3086,14 +3235,14 @@ pub fn f_x(
                         + 0.35460992907801414 * pr254)
                 + 0.5 * t33
                     * (t0 * t279 + t270 * t651 + t272 * pr6 - t267 * t647
-                        + -0.43617021276595724 * x[9] * t0 * t33_
-                        + 0.10638297872340426 * x[9] * t0 * t33
+                        + -0.43617021276595724 * x[state::NECK_DOT] * t0 * t33_
+                        + 0.10638297872340426 * x[state::NECK_DOT] * t0 * t33
                         + 7.092198581560284 * pr235 + 7.092198581560284 * pr227
                         + 3.546099290780142 * t0 * t33 * t279 + 3.546099290780142 * pr255
                         + 7.092198581560284 * pr230 + -7.092198581560284 * pr222
                         + -3.546099290780142 * t0 * t33_ * t273
-                        + -3.546099290780142 * pr254) - t68 * pr7 - x[8] * t0 * t90
-                - t65 * t66 * t653);
+                        + -3.546099290780142 * pr254) - t68 * pr7
+                - x[state::WAIST_ROLL_DOT] * t0 * t90 - t65 * t66 * t653);
     let t655 = 0.135 + 0.06 * t1;
     let t656 = -0.3 * t1;
     let t657 = -0.9 + t656;
@@ -3110,12 +3259,13 @@ pub fn f_x(
     let t667 = t1 * t2_ + t2 * t1_;
     let t668 = -0.264 * t1 * t2 + 0.264 * t2_ * t1_;
     let t669 = -0.22 * t1 * t2 + 0.22 * t2_ * t1_;
-    let pr158 = x[13] * t667;
+    let pr158 = x[state::R_ELBOW_DOT] * t667;
     let t670 = -0.03136 * pr158 - t190 * t660 - t175 * t667 + t193 * t664 + t183 * t668
         - t194 * t663 - t181 * t669;
     let t671 = t1 * t152 + 0.066 * t1_ * t148 - t154 * t655 + 0.22 * t1_ * t163
-        + t159 * t657 + t658 + 0.135 * x[12] + 0.9 * pr102 + 0.396 * x[8] * t1_
-        + t2 * t666 - t2_ * t670 - t1_ * pr32 + 0.03136 * t1 * pr95;
+        + t159 * t657 + t658 + 0.135 * x[state::R_SHOULDER_DOT] + 0.9 * pr102
+        + 0.396 * x[state::WAIST_ROLL_DOT] * t1_ + t2 * t666 - t2_ * t670 - t1_ * pr32
+        + 0.03136 * t1 * pr95;
     let pr451 = t190 * t665;
     let pr440 = t187 * t667;
     let pr461 = t193 * t659;
@@ -3124,8 +3274,9 @@ pub fn f_x(
         + 0.396 * pr24 - t173 * t657 + 0.22 * t1 * t163 + t2_ * t666 + t2 * t670
         + -0.3 * pr451 + -0.3 * pr440 + 0.3 * pr461 + 0.3 * pr418 - t1_ * pr98
         + t1 * pr32;
-    let t673 = t181 * t659 + t171 * t663 - t176 * t665 + 1.2 * x[13] * t662;
-    let pr270 = x[13] * t669;
+    let t673 = t181 * t659 + t171 * t663 - t176 * t665
+        + 1.2 * x[state::R_ELBOW_DOT] * t662;
+    let pr270 = x[state::R_ELBOW_DOT] * t669;
     let pr462 = t193 * t662;
     let pr432 = t179 * t668;
     let pr450 = t190 * t661;
@@ -3162,13 +3313,13 @@ pub fn f_x(
     let t689 = t17 * t18_ + t18 * t17_;
     let t690 = 0.264 * t17 * t18 + -0.264 * t18_ * t17_;
     let t691 = 0.22 * t17 * t18 + -0.22 * t18_ * t17_;
-    let pr151 = x[11] * t689;
+    let pr151 = x[state::L_ELBOW_DOT] * t689;
     let t692 = -0.03136 * pr151 - t244 * t682 - t233 * t689 + t247 * t686 + t238 * t690
         - t248 * t685 - t237 * t691;
     let t693 = t658 + t17 * t215 + -0.066 * t17_ * t213 - t216 * t678
-        + -0.22 * t17_ * t223 + t220 * t680 + 0.135 * x[10] + 0.9 * pr115
-        + -0.396 * x[8] * t17_ + t18 * t688 - t18_ * t692 - t17_ * pr30
-        + 0.03136 * t17 * pr90;
+        + -0.22 * t17_ * t223 + t220 * t680 + 0.135 * x[state::L_SHOULDER_DOT]
+        + 0.9 * pr115 + -0.396 * x[state::WAIST_ROLL_DOT] * t17_ + t18 * t688
+        - t18_ * t692 - t17_ * pr30 + 0.03136 * t17 * pr90;
     let pr534 = t244 * t687;
     let pr523 = t241 * t689;
     let pr544 = t247 * t681;
@@ -3177,8 +3328,9 @@ pub fn f_x(
         + -0.396 * pr25 - t231 * t680 + -0.22 * t17 * t223 + t18_ * t688 + t18 * t692
         + -0.3 * pr534 + -0.3 * pr523 + 0.3 * pr544 + 0.3 * pr501 - t17_ * pr93
         + t17 * pr30;
-    let t695 = t237 * t681 + t230 * t685 - t234 * t687 + 1.2 * x[11] * t684;
-    let pr263 = x[11] * t691;
+    let t695 = t237 * t681 + t230 * t685 - t234 * t687
+        + 1.2 * x[state::L_ELBOW_DOT] * t684;
+    let pr263 = x[state::L_ELBOW_DOT] * t691;
     let pr545 = t247 * t684;
     let pr515 = t236 * t690;
     let pr533 = t244 * t683;
@@ -3202,15 +3354,16 @@ pub fn f_x(
         + -0.22 * t17 * pr91 + -0.22 * t17_ * pr29 + t23 * t24 * t697;
     let t700 = 0.15000000000000002 + t56 + t57;
     let t701 = -1.5 + t112 + t113;
-    let t702 = 0.003 * x[9] * t33_ + 0.0123 * x[9] * t33 + t33 * t269 - t270 * t700
-        + 0.5 * t701 * pr2 + 0.15000000000000002 * pr0 + 0.15000000000000002 * x[9]
-        + 0.75 * pr2;
+    let t702 = 0.003 * x[state::NECK_DOT] * t33_ + 0.0123 * x[state::NECK_DOT] * t33
+        + t33 * t269 - t270 * t700 + 0.5 * t701 * pr2 + 0.15000000000000002 * pr0
+        + 0.15000000000000002 * x[state::NECK_DOT] + 0.75 * pr2;
     let t703 = -0.015 + t59 + t60;
-    let t704 = -0.04200000000000001 * x[9] * t33_ + t270 * t703 - t33_ * t269
-        + 0.015 * pr0 + 0.015 * x[9] + -0.75 * pr5 + -0.5 * t701 * pr5
-        + -0.003 * x[9] * t33;
-    let t705 = -0.015 * x[9] * t33 + -0.15000000000000002 * x[9] * t33_
-        + -0.044000000000000004 * pr0 + t1_ * t671 + t1 * t672
+    let t704 = -0.04200000000000001 * x[state::NECK_DOT] * t33_ + t270 * t703
+        - t33_ * t269 + 0.015 * pr0 + 0.015 * x[state::NECK_DOT] + -0.75 * pr5
+        + -0.5 * t701 * pr5 + -0.003 * x[state::NECK_DOT] * t33;
+    let t705 = -0.015 * x[state::NECK_DOT] * t33
+        + -0.15000000000000002 * x[state::NECK_DOT] * t33_ + -0.044000000000000004 * pr0
+        + t1_ * t671 + t1 * t672
         + -0.45
             * (pr451 + pr440 + 0.168 * pr158 + 0.44 * t1_ * t169 + t1_ * t168 - t1 * t201
                 + 0.44 * t1 * t148 - pr461 - pr418 - t1_ * pr99 + 0.168 * t1 * pr59)
@@ -3231,16 +3384,16 @@ pub fn f_x(
     let t706 = t0_
         * (t1 * t671 - t1_ * t672 + 0.22 * pr319 + 0.22 * pr283 + t17 * t693
             - t17_ * t694 + -0.22 * pr369 + -0.22 * pr333 + -0.026000000000000023 * pr0
-            + t33 * t702 - t33_ * t704 - x[7] * t0_ * t90 - t100 * pr0
-            - t65 * t89 * t705)
+            + t33 * t702 - t33_ * t704 - x[state::WAIST_PITCH_DOT] * t0_ * t90
+            - t100 * pr0 - t65 * t89 * t705)
         - t0
-            * (0.08800000000000001 * x[8]
+            * (0.08800000000000001 * x[state::WAIST_ROLL_DOT]
                 + (pr408 + pr307 + t675 + 0.44 * t1_ * t173 + -0.22 * t1 * t168
                     + -0.22 * t1_ * t201 + 0.44 * pr273 + 0.3 * pr174 + 0.3 * pr167)
                 + 0.45 * pr319 + 0.45 * pr283
                 + (pr491 + pr357 + t697 + -0.44 * t17_ * t231 + 0.22 * t17 * t227
                     + 0.22 * t17_ * t255 + -0.44 * pr323 + 0.3 * pr197 + 0.3 * pr190)
-                + 0.45 * pr369 + 0.45 * pr333 + -0.65 * x[7] * t0_
+                + 0.45 * pr369 + 0.45 * pr333 + -0.65 * x[state::WAIST_PITCH_DOT] * t0_
                 + 0.5 * t33_
                     * (t33 * t272 + t268 * t701 + -0.7092198581560283 * pr205
                         + -0.7092198581560283 * pr228 + 0.7092198581560283 * pr206
@@ -3248,23 +3401,26 @@ pub fn f_x(
                 + 0.5 * t33
                     * (-t33_ * t272 - t267 * t701 + 7.092198581560284 * pr205
                         + 7.092198581560284 * pr228 + -7.092198581560284 * pr206
-                        + -7.092198581560284 * pr223) - x[7] * t68 * t0_ - t90 * pr0
-                - t65 * t66 * t705);
-    let t707 = -0.006 * pr16 + 0.006 * x[8] * t33_ + 0.012599999999999993 * pr19
-        + 0.012599999999999993 * x[8] * t33;
-    let t708 = 0.07200000000000001 * pr16 + -0.07200000000000001 * x[8] * t33_
-        + -0.006 * pr19 + -0.006 * x[8] * t33;
+                        + -7.092198581560284 * pr223)
+                - x[state::WAIST_PITCH_DOT] * t68 * t0_ - t90 * pr0 - t65 * t66 * t705);
+    let t707 = -0.006 * pr16 + 0.006 * x[state::WAIST_ROLL_DOT] * t33_
+        + 0.012599999999999993 * pr19
+        + 0.012599999999999993 * x[state::WAIST_ROLL_DOT] * t33;
+    let t708 = 0.07200000000000001 * pr16
+        + -0.07200000000000001 * x[state::WAIST_ROLL_DOT] * t33_ + -0.006 * pr19
+        + -0.006 * x[state::WAIST_ROLL_DOT] * t33;
     let t709 = -t33_ * t707;
     let t710 = -t33 * t708;
     let t711 = t371 + t372 + t373 + t374 + t709 + t710;
     let t712 = t0_ * (t33 * t707 - t33_ * t708 + t65 * t89 * t711)
         - t0
             * (0.5 * t33_
-                * (-0.6000000000000001 * pr0 + -0.6000000000000001 * x[9]
+                * (-0.6000000000000001 * pr0 + -0.6000000000000001 * x[state::NECK_DOT]
                     + -0.0000000000000000728583859910259 * pr2)
-                + 0.5 * t33 * (-0.06 * pr0 + -0.06 * x[9]) + t65 * t66 * t711);
+                + 0.5 * t33 * (-0.06 * pr0 + -0.06 * x[state::NECK_DOT])
+                + t65 * t66 * t711);
     let t713 = 0.03136 + 0.0504 * t18;
-    let t714 = -0.0756 * x[8];
+    let t714 = -0.0756 * x[state::WAIST_ROLL_DOT];
     let t715 = 0.168 + 0.36 * t18;
     let t716 = t230 * t713 + t714 + 0.03136 * t18_ * t228 + -0.03136 * t18 * t213
         + -0.0504 * pr56 + -0.0504 * pr25 + 0.3 * t18 * t237 - t238 * t715;
@@ -3276,9 +3432,10 @@ pub fn f_x(
         - t47 * t228 + t48 * t213;
     let t720 = -0.6 * pr0;
     let t721 = -0.168 * pr0;
-    let t722 = -t234 * t715 + t721 + -0.168 * x[10] + -0.168 * x[11] + 1.2 * pr135
-        + -1.2 * pr132 + 0.36 * x[11] * t18;
-    let pr259 = x[11] * t18_;
+    let t722 = -t234 * t715 + t721 + -0.168 * x[state::L_SHOULDER_DOT]
+        + -0.168 * x[state::L_ELBOW_DOT] + 1.2 * pr135 + -1.2 * pr132
+        + 0.36 * x[state::L_ELBOW_DOT] * t18;
+    let pr259 = x[state::L_ELBOW_DOT] * t18_;
     let pr337 = t18 * t247;
     let pr346 = t18_ * t236;
     let pr551 = t248 * t715;
@@ -3291,12 +3448,14 @@ pub fn f_x(
     let pr341 = t18 * t723;
     let t725 = -0.3 * pr341;
     let t726 = t398 + t399 + t724 + t725;
-    let t727 = 0.44 * x[8] * t17_ + -2.0 * pr115 + t720 + -0.6 * x[10] + t18 * t722
-        - t18_ * t723 - t28 * t231 + t31 * t220 + 0.27 * t23 * t726 * pr4;
+    let t727 = 0.44 * x[state::WAIST_ROLL_DOT] * t17_ + -2.0 * pr115 + t720
+        + -0.6 * x[state::L_SHOULDER_DOT] + t18 * t722 - t18_ * t723 - t28 * t231
+        + t31 * t220 + 0.27 * t23 * t726 * pr4;
     let t728 = t253 + t254 + pr354 + pr341 - t26 * t231 + t28 * t220 + t23 * t24 * t726;
-    let t729 = t17_ * t718 + t17 * t719 + 0.135 * pr50 + -0.135 * x[8] * t17_
-        + -0.0756 * t18_ * t213 + -0.45 * pr535 + 0.162 * pr345 + 0.45 * t52 * t228
-        + 0.22 * t17 * t727 + -0.22 * t17_ * t728;
+    let t729 = t17_ * t718 + t17 * t719 + 0.135 * pr50
+        + -0.135 * x[state::WAIST_ROLL_DOT] * t17_ + -0.0756 * t18_ * t213
+        + -0.45 * pr535 + 0.162 * pr345 + 0.45 * t52 * t228 + 0.22 * t17 * t727
+        + -0.22 * t17_ * t728;
     let pr370 = t17_ * t727;
     let pr334 = t17 * t728;
     let t730 = t0_
@@ -3305,7 +3464,7 @@ pub fn f_x(
     let t731 = -0.06272 * t18_ * t213 + -0.06272 * pr54;
     let t732 = t18 * t731 + -0.1008 * pr54 + -0.1008 * t18_ * t213;
     let t733 = -0.336 * pr0;
-    let t734 = t733 + -0.336 * x[10] + -0.336 * x[11];
+    let t734 = t733 + -0.336 * x[state::L_SHOULDER_DOT] + -0.336 * x[state::L_ELBOW_DOT];
     let pr342 = t18 * t734;
     let t735 = pr342 + -0.081 * t23 * t21 * pr342;
     let pr198 = t18_ * t734;
@@ -3333,9 +3492,10 @@ pub fn f_x(
     let pr295 = t2_ * t171;
     let t750 = t507 + t508 + t2_ * t747 + t2 * t748 + -0.3 * pr452 + 0.108 * pr295
         - t38 * t169 + t39 * t148;
-    let t751 = t721 - t176 * t746 + -0.168 * x[12] + -0.168 * x[13] + 1.2 * pr130
-        + -1.2 * pr127 + 0.36 * x[13] * t2;
-    let pr266 = x[13] * t2_;
+    let t751 = t721 - t176 * t746 + -0.168 * x[state::R_SHOULDER_DOT]
+        + -0.168 * x[state::R_ELBOW_DOT] + 1.2 * pr130 + -1.2 * pr127
+        + 0.36 * x[state::R_ELBOW_DOT] * t2;
+    let pr266 = x[state::R_ELBOW_DOT] * t2_;
     let pr287 = t2 * t193;
     let pr296 = t2_ * t179;
     let pr468 = t194 * t746;
@@ -3348,12 +3508,13 @@ pub fn f_x(
     let pr291 = t2 * t752;
     let t754 = -0.3 * pr291;
     let t755 = t504 + t505 + t753 + t754;
-    let t756 = t720 + -0.44 * x[8] * t1_ + -2.0 * pr102 + -0.6 * x[12] + t2 * t751
-        - t2_ * t752 - t12 * t173 + t15 * t159 + 0.27 * t7 * t755 * pr3;
+    let t756 = t720 + -0.44 * x[state::WAIST_ROLL_DOT] * t1_ + -2.0 * pr102
+        + -0.6 * x[state::R_SHOULDER_DOT] + t2 * t751 - t2_ * t752 - t12 * t173
+        + t15 * t159 + 0.27 * t7 * t755 * pr3;
     let t757 = t199 + t200 + pr304 + pr291 - t10 * t173 + t12 * t159 + t7 * t8 * t755;
-    let t758 = t1_ * t749 + t1 * t750 + 0.135 * pr49 + -0.135 * x[8] * t1_
-        + -0.0756 * t2_ * t148 + -0.45 * pr452 + 0.162 * pr295 + 0.45 * t43 * t169
-        + -0.22 * t1 * t756 + 0.22 * t1_ * t757;
+    let t758 = t1_ * t749 + t1 * t750 + 0.135 * pr49
+        + -0.135 * x[state::WAIST_ROLL_DOT] * t1_ + -0.0756 * t2_ * t148 + -0.45 * pr452
+        + 0.162 * pr295 + 0.45 * t43 * t169 + -0.22 * t1 * t756 + 0.22 * t1_ * t757;
     let pr320 = t1_ * t756;
     let pr284 = t1 * t757;
     let t759 = t0_
@@ -3361,7 +3522,7 @@ pub fn f_x(
         - t0 * (0.45 * pr320 + 0.45 * pr284 - t65 * t66 * t758);
     let t760 = -0.06272 * t2_ * t148 + -0.06272 * pr53;
     let t761 = t2 * t760 + -0.1008 * pr53 + -0.1008 * t2_ * t148;
-    let t762 = t733 + -0.336 * x[12] + -0.336 * x[13];
+    let t762 = t733 + -0.336 * x[state::R_SHOULDER_DOT] + -0.336 * x[state::R_ELBOW_DOT];
     let pr292 = t2 * t762;
     let t763 = pr292 + -0.081 * t7 * t5 * pr292;
     let pr175 = t2_ * t762;
@@ -3399,8 +3560,8 @@ pub fn f_x(
         + 9.81 * t0_ * t108 * t128;
     let t778 = -pr13 + t103 * pr1;
     let t779 = t774 + t775;
-    let t780 = u[1] + t285 - t66 * t778 - t89 * t779 + 9.81 * t108_ * t104
-        + -9.81 * t108 * pr28 + -9.81 * t128 * pr33;
+    let t780 = u[input::TAU_WAIST_ROLL] + t285 - t66 * t778 - t89 * t779
+        + 9.81 * t108_ * t104 + -9.81 * t108 * pr28 + -9.81 * t128 * pr33;
     let pr85 = t367 * pr1;
     let pr61 = t0 * t383;
     let t781 = -t295 * pr85 + t103 * pr61;
@@ -3443,9 +3604,10 @@ pub fn f_x(
     let pr66 = t0 * t654;
     let t791 = -pr7 + t103 * pr66;
     let pr214 = t0_ * t654;
-    let t792 = -t653 - t66 * t791 - t89 * (-x[8] * t0 - t103 * pr214);
+    let t792 = -t653 - t66 * t791
+        - t89 * (-x[state::WAIST_ROLL_DOT] * t0 - t103 * pr214);
     let pr67 = t0 * t706;
-    let t793 = -x[7] * t0_ + t103 * pr67;
+    let t793 = -x[state::WAIST_PITCH_DOT] * t0_ + t103 * pr67;
     let pr215 = t0_ * t706;
     let t794 = -t705 - t66 * t793 - t89 * (-pr0 - t103 * pr215);
     let pr41 = t0 * t712;
@@ -3481,7 +3643,7 @@ pub fn f_x(
     let t817 = -t103 * pr65;
     let t818 = -0.5 * t295 * pr89 + 0.5 * t103 * pr65;
     let t819 = -0.5 * pr7 + 0.5 * t103 * pr66;
-    let t820 = -0.5 * x[7] * t0_ + 0.5 * t103 * pr67;
+    let t820 = -0.5 * x[state::WAIST_PITCH_DOT] * t0_ + 0.5 * t103 * pr67;
     let t821 = -t103 * pr41;
     let t822 = -t103 * pr34;
     let t823 = -t103 * pr42;
@@ -3495,7 +3657,7 @@ pub fn f_x(
     let t831 = t17 * t830;
     let t832 = t17 * t827 + t17_ * t830;
     let t833 = -t103 * t22 * pr52 - t24 * (t828 + t831) + -0.27 * t832 * pr4;
-    let t834 = -x[10] * pr22;
+    let t834 = -x[state::L_SHOULDER_DOT] * pr22;
     let t835 = -9.81 * t0_ * t108;
     let t836 = t835 + 0.22 * t65 * t777;
     let t837 = -t17_ * t836;
@@ -3506,7 +3668,7 @@ pub fn f_x(
     let t842 = -0.22 * pr13 + t838 + 0.22 * t103 * pr1 + -0.22 * t295 * pr244
         + 0.22 * t103 * pr208 + t839 + t840 + t841;
     let t843 = t17 * t842;
-    let t844 = x[10] * pr38 + t17 * t836 + t17_ * t842;
+    let t844 = x[state::L_SHOULDER_DOT] * pr38 + t17 * t836 + t17_ * t842;
     let t845 = t345 - t22 * t776 - t24 * (t834 + t837 + t843) + -0.27 * t844 * pr4;
     let pr237 = t780 * t359;
     let t846 = -0.22 * t360 * pr237 + 0.22 * t65 * t782;
@@ -3517,7 +3679,7 @@ pub fn f_x(
     let t851 = t17 * t850;
     let t852 = t17 * t846 + t17_ * t850;
     let t853 = -t22 * t781 - t24 * (t847 + t851) + -0.27 * t852 * pr4;
-    let t854 = -x[10] * t220;
+    let t854 = -x[state::L_SHOULDER_DOT] * t220;
     let t855 = 9.81 * pr33;
     let t856 = t855 + 0.22 * t65 * t780;
     let pr326 = t17 * t856;
@@ -3536,12 +3698,12 @@ pub fn f_x(
     let t867 = t17 * t866;
     let t868 = -t17_ * t856;
     let t869 = t17 * t862;
-    let t870 = t868 + t869 + x[10] * t406 + t17 * t858 + t17_ * t866;
+    let t870 = t868 + t869 + x[state::L_SHOULDER_DOT] * t406 + t17 * t858 + t17_ * t866;
     let t871 = t428 - t22 * t783 - t24 * (t854 + t857 + t859 + t863 + t867)
         + -0.27 * t870 * pr4;
-    let t872 = -x[10] * t231;
+    let t872 = -x[state::L_SHOULDER_DOT] * t231;
     let t873 = t872 + t868 + t869;
-    let t874 = x[10] * t220 + pr326 + pr360;
+    let t874 = x[state::L_SHOULDER_DOT] * t220 + pr326 + pr360;
     let t875 = t262 - t22 * t778 - t24 * t873 + -0.27 * t874 * pr4;
     let pr239 = t780 * t451;
     let t876 = -0.22 * t360 * pr239 + 0.22 * t65 * t786;
@@ -3572,20 +3734,21 @@ pub fn f_x(
     let t897 = t17 * t896;
     let t898 = t17 * t892 + t17_ * t896;
     let t899 = -t22 * t789 - t24 * (t893 + t897) + -0.27 * t898 * pr4;
-    let t900 = -x[10] * pr23;
+    let t900 = -x[state::L_SHOULDER_DOT] * pr23;
     let t901 = -0.22 * t17_ * t65 * t792;
     let t902 = -0.45 * pr7;
     let t903 = 0.45 * t103 * pr66;
-    let t904 = 0.22 * x[8] * t0 + t902 + 0.22 * t103 * pr214 + t903;
+    let t904 = 0.22 * x[state::WAIST_ROLL_DOT] * t0 + t902 + 0.22 * t103 * pr214 + t903;
     let t905 = t17 * t904;
-    let t906 = x[10] * pr39 + 0.22 * t17 * t65 * t792 + t17_ * t904;
+    let t906 = x[state::L_SHOULDER_DOT] * pr39 + 0.22 * t17 * t65 * t792 + t17_ * t904;
     let t907 = t642 - t22 * t791 - t24 * (t900 + t901 + t905) + -0.27 * t906 * pr4;
-    let t908 = -0.22 * x[10] * t17;
+    let t908 = -0.22 * x[state::L_SHOULDER_DOT] * t17;
     let t909 = -0.22 * t17_ * t65 * t794;
     let t910 = 0.45 * t103 * pr67;
     let t911 = t298 + t325 + 0.22 * t103 * pr215 + t910;
     let t912 = t17 * t911;
-    let t913 = -0.22 * x[10] * t17_ + 0.22 * t17 * t65 * t794 + t17_ * t911;
+    let t913 = -0.22 * x[state::L_SHOULDER_DOT] * t17_ + 0.22 * t17 * t65 * t794
+        + t17_ * t911;
     let t914 = t697 - t22 * t793 - t24 * (t908 + t909 + t912) + -0.27 * t913 * pr4;
     let t915 = -0.22 * t17_ * t65 * t795;
     let t916 = 0.45 * t103 * pr41;
@@ -3646,7 +3809,7 @@ pub fn f_x(
     let t969 = -0.03136 * t103 * pr66;
     let t970 = -0.3 * pr7;
     let t971 = 0.3 * t103 * pr66;
-    let t972 = 0.03136 * x[7] * t0_;
+    let t972 = 0.03136 * x[state::WAIST_PITCH_DOT] * t0_;
     let t973 = -0.03136 * t103 * pr67;
     let t974 = 0.3 * t103 * pr67;
     let t975 = 0.3 * t103 * pr41;
@@ -3660,13 +3823,13 @@ pub fn f_x(
     let t983 = t1 * t982;
     let t984 = t1 * t980 + t1_ * t982;
     let t985 = -t103 * t6 * pr52 - t8 * (t981 + t983) + -0.27 * t984 * pr3;
-    let t986 = -x[12] * pr20;
+    let t986 = -x[state::R_SHOULDER_DOT] * pr20;
     let t987 = t835 + -0.22 * t65 * t777;
     let t988 = -t1_ * t987;
     let t989 = t838 + t839 + t840 + t841 + 0.22 * pr13 + -0.22 * t103 * pr1
         + 0.22 * t295 * pr244 + -0.22 * t103 * pr208;
     let t990 = t1 * t989;
-    let t991 = x[12] * pr36 + t1 * t987 + t1_ * t989;
+    let t991 = x[state::R_SHOULDER_DOT] * pr36 + t1 * t987 + t1_ * t989;
     let t992 = t322 - t6 * t776 - t8 * (t986 + t988 + t990) + -0.27 * t991 * pr3;
     let t993 = 0.22 * t360 * pr237 + -0.22 * t65 * t782;
     let t994 = -t1_ * t993;
@@ -3686,7 +3849,7 @@ pub fn f_x(
     let t1008 = t1 * t1007;
     let t1009 = t1 * t1005 + t1_ * t1007;
     let t1010 = -t6 * t785 - t8 * (t1006 + t1008) + -0.27 * t1009 * pr3;
-    let t1011 = -x[12] * t159;
+    let t1011 = -x[state::R_SHOULDER_DOT] * t159;
     let t1012 = t855 + -0.22 * t65 * t780;
     let pr276 = t1 * t1012;
     let t1013 = -pr276;
@@ -3699,12 +3862,13 @@ pub fn f_x(
     let t1019 = t1 * t1018;
     let t1020 = -t1_ * t1012;
     let t1021 = t1 * t1016;
-    let t1022 = t1020 + t1021 + x[12] * t512 + t1 * t1014 + t1_ * t1018;
+    let t1022 = t1020 + t1021 + x[state::R_SHOULDER_DOT] * t512 + t1 * t1014
+        + t1_ * t1018;
     let t1023 = t534 - t6 * t787 - t8 * (t1011 + t1013 + t1015 + t1017 + t1019)
         + -0.27 * t1022 * pr3;
-    let t1024 = -x[12] * t173;
+    let t1024 = -x[state::R_SHOULDER_DOT] * t173;
     let t1025 = t1024 + t1020 + t1021;
-    let t1026 = x[12] * t159 + pr276 + pr310;
+    let t1026 = x[state::R_SHOULDER_DOT] * t159 + pr276 + pr310;
     let t1027 = t208 - t6 * t778 - t8 * t1025 + -0.27 * t1026 * pr3;
     let t1028 = 0.22 * t360 * pr241 + -0.22 * t65 * t790;
     let t1029 = -t1_ * t1028;
@@ -3714,17 +3878,19 @@ pub fn f_x(
     let t1033 = t579 + t580 + t581 + t582 + -0.16200000000000003 * t778 * pr3 - t6 * t789
         + -0.54 * t1025 * pr3 - t8 * (t1029 + t1031) + 0.27 * t5 * t1026
         + -0.27 * t3 * t1026 + -0.27 * t1032 * pr3;
-    let t1034 = -x[12] * pr21;
+    let t1034 = -x[state::R_SHOULDER_DOT] * pr21;
     let t1035 = 0.22 * t1_ * t65 * t792;
-    let t1036 = t902 + t903 + -0.22 * x[8] * t0 + -0.22 * t103 * pr214;
+    let t1036 = t902 + t903 + -0.22 * x[state::WAIST_ROLL_DOT] * t0
+        + -0.22 * t103 * pr214;
     let t1037 = t1 * t1036;
-    let t1038 = x[12] * pr37 + -0.22 * t1 * t65 * t792 + t1_ * t1036;
+    let t1038 = x[state::R_SHOULDER_DOT] * pr37 + -0.22 * t1 * t65 * t792 + t1_ * t1036;
     let t1039 = t620 - t6 * t791 - t8 * (t1034 + t1035 + t1037) + -0.27 * t1038 * pr3;
-    let t1040 = 0.22 * x[12] * t1;
+    let t1040 = 0.22 * x[state::R_SHOULDER_DOT] * t1;
     let t1041 = 0.22 * t1_ * t65 * t794;
     let t1042 = t298 + t299 + t910 + -0.22 * t103 * pr215;
     let t1043 = t1 * t1042;
-    let t1044 = 0.22 * x[12] * t1_ + -0.22 * t1 * t65 * t794 + t1_ * t1042;
+    let t1044 = 0.22 * x[state::R_SHOULDER_DOT] * t1_ + -0.22 * t1 * t65 * t794
+        + t1_ * t1042;
     let t1045 = t675 - t6 * t793 - t8 * (t1040 + t1041 + t1043) + -0.27 * t1044 * pr3;
     let t1046 = 0.22 * t1_ * t65 * t795;
     let t1047 = t916 + -0.22 * t0_ * t103 * t712;
@@ -3821,10 +3987,12 @@ pub fn f_x(
         * (pr235 + pr227 + pr230 + 0.5 * t0 * t33 * t279 + 0.5 * pr255 - pr222
             + -0.5 * t0 * t33_ * t273 + -0.5 * pr254 + 0.042300000000000004 * pr7
             + -0.042300000000000004 * t103 * pr66
-            + 0.15000000000000002 * x[9] * t0 * t33_ + -0.30000000000000004 * t33 * t819
-            + 0.015 * x[9] * t0 * t33 + 0.03 * t33_ * t819);
+            + 0.15000000000000002 * x[state::NECK_DOT] * t0 * t33_
+            + -0.30000000000000004 * t33 * t819 + 0.015 * x[state::NECK_DOT] * t0 * t33
+            + 0.03 * t33_ * t819);
     m[9][8] = 23.640661938534276
-        * (pr205 + pr228 - pr206 - pr223 + 0.042300000000000004 * x[7] * t0_
+        * (pr205 + pr228 - pr206 - pr223
+            + 0.042300000000000004 * x[state::WAIST_PITCH_DOT] * t0_
             + -0.042300000000000004 * t103 * pr67 + -0.30000000000000004 * t33 * t820
             + 0.03 * t33_ * t820);
     m[9][9] = t821 + -3.546099290780142 * t103 * t33 * pr41
@@ -3970,9 +4138,9 @@ pub fn f_u(
     _p: &Params,
 ) -> [[f64; N_INPUTS]; N_STATES] {
     let mut m = [[0.0; N_INPUTS]; N_STATES];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[1]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[5]);
-    let (t2_, t2) = ic_runtime::libm::sincos(x[6]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[state::WAIST_ROLL]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[state::R_SHOULDER]);
+    let (t2_, t2) = ic_runtime::libm::sincos(x[state::R_ELBOW]);
     let t3 = t2 * t2;
     let t5 = t2_ * t2_;
     let t6 = 0.06 + 0.108 * t5 + 0.026999999999999982 * t3;
@@ -3986,8 +4154,8 @@ pub fn f_u(
     let t13 = t1 * t11;
     let t14 = 2.0 + 0.2999999999999998 * t5 + 1.2 * t3 + -0.0729 * t3 * t5 * t7;
     let t15 = t13 + t1_ * t14;
-    let (t16_, t16) = ic_runtime::libm::sincos(x[3]);
-    let (t17_, t17) = ic_runtime::libm::sincos(x[4]);
+    let (t16_, t16) = ic_runtime::libm::sincos(x[state::L_SHOULDER]);
+    let (t17_, t17) = ic_runtime::libm::sincos(x[state::L_ELBOW]);
     let t18 = t17 * t17;
     let t20 = t17_ * t17_;
     let t21 = 0.06 + 0.108 * t20 + 0.026999999999999982 * t18;
@@ -4001,7 +4169,7 @@ pub fn f_u(
     let t28 = t16 * t26;
     let t29 = 2.0 + 0.2999999999999998 * t20 + 1.2 * t18 + -0.0729 * t18 * t20 * t22;
     let t30 = t28 + t16_ * t29;
-    let (t31_, t31) = ic_runtime::libm::sincos(x[2]);
+    let (t31_, t31) = ic_runtime::libm::sincos(x[state::NECK]);
     let t33 = 0.16799999999999998 + 0.03136 * t3 + 0.1008 * t2;
     let t34 = -0.03136 * pr0 + -0.0504 * t2_;
     let t35 = t1 * t34;
@@ -4288,20 +4456,20 @@ pub fn f_u(
 #[inline]
 pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTPUTS] {
     [
-        x[0],
-        x[1],
-        x[2],
-        x[3],
-        x[4],
-        x[5],
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
-        x[12],
-        x[13],
+        x[state::WAIST_PITCH],
+        x[state::WAIST_ROLL],
+        x[state::NECK],
+        x[state::L_SHOULDER],
+        x[state::L_ELBOW],
+        x[state::R_SHOULDER],
+        x[state::R_ELBOW],
+        x[state::WAIST_PITCH_DOT],
+        x[state::WAIST_ROLL_DOT],
+        x[state::NECK_DOT],
+        x[state::L_SHOULDER_DOT],
+        x[state::L_ELBOW_DOT],
+        x[state::R_SHOULDER_DOT],
+        x[state::R_ELBOW_DOT],
     ]
 }
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states

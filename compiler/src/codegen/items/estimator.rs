@@ -4,7 +4,7 @@
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
-use super::{at, matrix_fn, param_leaf, vector_fn, Ctx, Sig};
+use super::{matrix_fn, param_leaf, vector_fn, Ctx, Sig};
 use crate::codegen::emit_expr::{block, matrix_const, number};
 use crate::design::fused::{self, Prediction};
 use crate::design::{augment, Augmented};
@@ -102,9 +102,14 @@ fn shared_module(
 /// How the augmented model's functions read a symbol: states and inputs from `x` and `u`,
 /// parameters from `p`.
 fn leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
+    let (states, inputs) = (
+        super::indices::constants(&plant.states),
+        super::indices::constants(&plant.inputs),
+    );
+    let (s, i) = (quote!(super::state::), quote!(super::input::));
     move |v| match v {
-        Var::State(i) => at("x", i, 0),
-        Var::Input(j) => at("u", j, 0),
+        Var::State(k) => super::indices::at(states.as_deref(), &s, "x", k as usize),
+        Var::Input(j) => super::indices::at(inputs.as_deref(), &i, "u", j as usize),
         Var::Param(k) => param_leaf(plant, k),
         _ => quote!(0.0),
     }

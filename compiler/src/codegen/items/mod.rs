@@ -5,6 +5,7 @@ use quote::{format_ident, quote};
 
 mod doc;
 mod estimator;
+mod indices;
 
 use super::emit_expr::{block, matrix_const, number, Leaf};
 use crate::design::linearize;
@@ -205,6 +206,7 @@ pub fn crate_tokens(
         }
     }
     let sizes = sizes(plant);
+    let index_modules = indices::modules(plant);
     let params = params_struct(plant);
     let dynamics = dynamics_fns(&mut ctx)?;
     let linear = linear_fns(&mut ctx);
@@ -217,6 +219,7 @@ pub fn crate_tokens(
     let shared = ctx.shared.iter().map(|(_, t)| t);
     let items = quote! {
         #sizes
+        #index_modules
         #params
         #dynamics
         #linear
@@ -390,12 +393,16 @@ fn state_args() -> TokenStream {
 /// plant's coordinates and velocities as the two halves of x.
 fn state_leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
     let n = plant.states.len();
+    let (states, inputs) = (
+        indices::constants(&plant.states),
+        indices::constants(&plant.inputs),
+    );
+    let (s, i) = (quote!(state::), quote!(input::));
     move |v| match v {
-        Var::State(i) => at("x", i, 0),
-        Var::Input(j) => at("u", j, 0),
+        Var::State(k) | Var::Coord(k) => indices::at(states.as_deref(), &s, "x", k as usize),
+        Var::Vel(k) => indices::at(states.as_deref(), &s, "x", k as usize + n / 2),
+        Var::Input(j) => indices::at(inputs.as_deref(), &i, "u", j as usize),
         Var::Param(k) => param_leaf(plant, k),
-        Var::Coord(i) => at("x", i, 0),
-        Var::Vel(i) => at("x", i, n / 2),
         Var::Acc(_) | Var::Aux(_) => quote!(0.0),
     }
 }

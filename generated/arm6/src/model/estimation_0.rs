@@ -9,10 +9,10 @@ pub fn f_aug(
     u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; N_AUG] {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[super::state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::J5]);
     let t2 = t1 * t1;
-    let (t3_, t3) = ic_runtime::libm::sincos(x[5]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::J6]);
     let t4 = t3 * t3;
     let pr20 = t4 * x[12];
     let pr0 = t3 * x[12];
@@ -47,7 +47,7 @@ pub fn f_aug(
     let t27 = 0.09 * pr36;
     let pr37 = t10 * t13;
     let t28 = 0.09 * pr37;
-    let (t29_, t29) = ic_runtime::libm::sincos(x[3]);
+    let (t29_, t29) = ic_runtime::libm::sincos(x[super::state::J4]);
     let t30 = 0.06749999999999999 * pr41 + 0.3 * pr40 + 0.06749999999999999 * pr27;
     let t31 = 0.03 + t27 + t28 - t23 * (t30 * t30);
     let pr57 = t1_ * t21;
@@ -102,7 +102,7 @@ pub fn f_aug(
     let t68 = t60 + t0_ * t67;
     let pr84 = t0_ * t68;
     let t69 = 0.09 * pr84;
-    let (t70_, t70) = ic_runtime::libm::sincos(x[1]);
+    let (t70_, t70) = ic_runtime::libm::sincos(x[super::state::J2]);
     let t71 = t29 * t61 - pr76;
     let pr67 = t29 * t71;
     let t72 = 0.09 * pr67;
@@ -178,29 +178,29 @@ pub fn f_aug(
             - t70_ * (t70 * t107 - t70_ * t108) + 0.6 * pr92 + -0.6 * pr95
             + -0.09 * t92 * t114);
     let t116 = 1.0 / t115;
-    let pr2 = x[6] * t70_;
-    let t117 = -t0 * pr2 + x[7] * t0_;
+    let pr2 = x[super::state::J1_DOT] * t70_;
+    let t117 = -t0 * pr2 + x[super::state::J2_DOT] * t0_;
     let pr22 = t0_ * pr2;
     let t118 = 0.03 * pr22;
-    let pr18 = x[7] * t0;
+    let pr18 = x[super::state::J2_DOT] * t0;
     let t119 = 0.03 * pr18;
-    let t120 = t118 + t119 + 0.045 * x[7];
-    let pr5 = x[6] * t70;
+    let t120 = t118 + t119 + 0.045 * x[super::state::J2_DOT];
+    let pr5 = x[super::state::J1_DOT] * t70;
     let t121 = 0.3 * pr5;
-    let t122 = 0.3 * x[6] + t121;
+    let t122 = 0.3 * x[super::state::J1_DOT] + t121;
     let pr6 = t0 * t122;
     let t123 = pr6;
-    let t124 = 0.15 * pr5 + 0.15 * x[8] + t123;
-    let t125 = x[8] + pr5;
+    let t124 = 0.15 * pr5 + 0.15 * x[super::state::J3_DOT] + t123;
+    let t125 = x[super::state::J3_DOT] + pr5;
     let t126 = -t29_ * t125 + t29 * t117;
     let t127 = 0.15 * pr6;
     let pr28 = t29 * t125;
     let t128 = 0.03 * pr28;
     let pr30 = t29_ * t117;
     let t129 = 0.03 * pr30;
-    let t130 = t127 + t128 + t129 + 0.045 * pr5 + 0.045 * x[8];
+    let t130 = t127 + t128 + t129 + 0.045 * pr5 + 0.045 * x[super::state::J3_DOT];
     let t131 = t126 * t130;
-    let t132 = -0.3 * x[7];
+    let t132 = -0.3 * x[super::state::J2_DOT];
     let t133 = -0.3 * pr22;
     let t134 = -0.3 * pr18;
     let t135 = t132 + t133 + t134;
@@ -212,25 +212,25 @@ pub fn f_aug(
     let t139 = pr62;
     let pr83 = t29_ * pr3;
     let t140 = pr83;
-    let t141 = t137 + t138 + -0.15 * x[9] + t139 + t140;
+    let t141 = t137 + t138 + -0.15 * x[super::state::J4_DOT] + t139 + t140;
     let t142 = t136 * t141;
     let t143 = t139 + t140;
     let t144 = -t136 * t143;
     let t145 = pr22;
     let t146 = pr18;
-    let t147 = x[9] + t145 + t146;
+    let t147 = x[super::state::J4_DOT] + t145 + t146;
     let t148 = t1 * t126 + t1_ * t147;
     let pr56 = t1_ * t136;
     let t149 = -pr56;
     let t150 = 0.3 * pr28;
     let t151 = 0.3 * pr30;
-    let t152 = 0.3 * x[8];
+    let t152 = 0.3 * x[super::state::J3_DOT];
     let t153 = t121 + t123 + t150 + t151 + t152;
     let pr50 = t1 * t153;
     let t154 = pr50;
     let t155 = 0.15 * pr28;
     let t156 = 0.15 * pr30;
-    let t157 = t149 + t154 + t155 + t156 + 0.15 * x[10];
+    let t157 = t149 + t154 + t155 + t156 + 0.15 * x[super::state::J5_DOT];
     let t158 = t1 * t136 + t1_ * t153;
     let pr26 = t1_ * t126;
     let t159 = -pr26;
@@ -239,13 +239,13 @@ pub fn f_aug(
     let t161 = t159 + t160;
     let t162 = pr28;
     let t163 = pr30;
-    let t164 = x[10] + t162 + t163;
+    let t164 = x[super::state::J5_DOT] + t162 + t163;
     let t165 = -t3_ * t164 + t3 * t148;
-    let t166 = t150 + t151 + 0.3 * x[10] + t149 + t154;
+    let t166 = t150 + t151 + 0.3 * x[super::state::J5_DOT] + t149 + t154;
     let t167 = t3 * t164 + t3_ * t148;
     let t168 = t166 * x[12] + 0.15 * t167 * x[12];
-    let t169 = x[11] + t159 + t160;
-    let t170 = -0.3 * x[9];
+    let t169 = x[super::state::J6_DOT] + t159 + t160;
+    let t170 = -0.3 * x[super::state::J4_DOT];
     let t171 = t133 + t134 + t139 + t140 + t170 + 0.3 * pr26 + -0.3 * pr25;
     let t172 = -t3_ * t171 + t3 * t158;
     let t173 = 0.03 * t167 * x[12] + 0.15 * t166 * x[12];
@@ -255,23 +255,24 @@ pub fn f_aug(
     let pr97 = t165 * t173;
     let pr101 = t172 * t175;
     let pr102 = t174 * pr10;
-    let t176 = -5.0 * u[5] + t165 * t168 - t169 * pr10 + 0.25 * x[11] * pr10
-        + -5.0 * pr97 + -5.0 * pr101 + 5.0 * pr102;
+    let t176 = -5.0 * u[super::input::TAU_J6] + t165 * t168 - t169 * pr10
+        + 0.25 * x[super::state::J6_DOT] * pr10 + -5.0 * pr97 + -5.0 * pr101
+        + 5.0 * pr102;
     let pr49 = t3 * t176;
     let t177 = -0.3 * pr49;
-    let t178 = t169 * t175 - t167 * t168 - x[11] * t174 * x[12];
+    let t178 = t169 * t175 - t167 * t168 - x[super::state::J6_DOT] * t174 * x[12];
     let pr61 = t3_ * t178;
     let t179 = 0.3 * pr61;
     let t180 = t149 + t154;
-    let pr23 = x[10] * t180;
+    let pr23 = x[super::state::J5_DOT] * t180;
     let pr107 = pr1 * pr23;
     let t181 = 0.22499999999999998 * pr107;
     let t182 = -0.15 * pr62;
     let t183 = -0.15 * pr83;
     let t184 = t182 + t183 + -0.03 * pr26 + 0.03 * pr25 + 0.045 * pr22 + 0.045 * pr18
-        + 0.045 * x[9];
+        + 0.045 * x[super::state::J4_DOT];
     let t185 = 0.03 * t169 * x[12] + -0.15 * t174 * x[12];
-    let pr35 = x[11] * t165;
+    let pr35 = x[super::state::J6_DOT] * t165;
     let pr39 = x[12] * pr35;
     let t186 = t165 * t185 + t172 * t168 - t166 * pr10 + 0.03 * pr39;
     let t187 = t169 * t173 - t167 * t185 + t166 * t175 - t174 * t168;
@@ -280,26 +281,26 @@ pub fn f_aug(
     let t188 = -1.0
         * (t148 * t184 + t158 * t157 - t158 * t180 + t3 * t186 - t3_ * t187 + 0.3 * pr99
             + -0.3 * pr98 + 0.045 * pr39);
-    let t189 = u[4] + t188;
-    let t190 = t128 + t129 + 0.03 * x[10] + -0.15 * pr56 + 0.15 * pr50;
+    let t189 = u[super::input::TAU_J5] + t188;
+    let t190 = t128 + t129 + 0.03 * x[super::state::J5_DOT] + -0.15 * pr56 + 0.15 * pr50;
     let t191 = t133 + t134 + t139 + t140 + t170 + 0.15 * pr26 + -0.15 * pr25;
     let t192 = t133 + t134 + t139 + t140 + t170;
-    let pr34 = x[10] * t161;
-    let pr33 = x[10] * t158;
+    let pr34 = x[super::state::J5_DOT] * t161;
+    let pr33 = x[super::state::J5_DOT] * t158;
     let t193 = t6 * t17 * t189
         + (t161 * t190 - t164 * t184 + t180 * t191 - t157 * t192 + t3_ * t186 + t3 * t187
             + t18 * pr34 - t24 * pr33);
-    let pr17 = x[10] * t148;
-    let t194 = u[5] - t148 * t190 + t158 * t192 - t158 * t191 + t177 + t179 + t181
-        - t16 * pr17;
+    let pr17 = x[super::state::J5_DOT] * t148;
+    let t194 = u[super::input::TAU_J6] - t148 * t190 + t158 * t192 - t158 * t191 + t177
+        + t179 + t181 - t16 * pr17;
     let pr96 = t148 * t157;
     let pr100 = t158 * t161;
     let pr105 = t21 * pr17;
     let t195 = -1.0
         * (-0.3 * pr96 + 0.3 * pr100 + t177 + t179 + t181 + t1_ * t193 + t1 * t194
             + 0.3 * pr105);
-    let t196 = u[3] + t131 + t142 + t144 + t195;
-    let t197 = t118 + t119 + t182 + t183 + 0.03 * x[9];
+    let t196 = u[super::input::TAU_J4] + t131 + t142 + t144 + t195;
+    let t197 = t118 + t119 + t182 + t183 + 0.03 * x[super::state::J4_DOT];
     let t198 = t121 + t123 + t152 + t155 + t156;
     let t199 = t121 + t123 + t152;
     let t200 = t161 * t191 - t164 * t157 + t3_ * t176 + t3 * t178
@@ -310,13 +311,13 @@ pub fn f_aug(
     let t202 = t162 + t163;
     let pr58 = t1_ * t200;
     let pr52 = t1 * t201;
-    let pr9 = x[9] * t126;
-    let pr16 = x[9] * t202;
-    let pr14 = x[9] * t136;
-    let pr15 = x[9] * t143;
+    let pr9 = x[super::state::J4_DOT] * t126;
+    let pr16 = x[super::state::J4_DOT] * t202;
+    let pr14 = x[super::state::J4_DOT] * t136;
+    let pr15 = x[super::state::J4_DOT] * t143;
     let t203 = t23 * t30 * t196
-        + (u[4] + t126 * t197 + t136 * t198 - t136 * t199 + 0.3 * pr58 + 0.3 * pr52
-            + t31 * pr9 - t34 * pr16 + t50 * pr14 - t51 * pr15);
+        + (u[super::input::TAU_J5] + t126 * t197 + t136 * t198 - t136 * t199 + 0.3 * pr58
+            + 0.3 * pr52 + t31 * pr9 - t34 * pr16 + t50 * pr14 - t51 * pr15);
     let t204 = t23 * t33 * t196
         + (t130 * t147 - t197 * t202 + t141 * t199 - t143 * t198 + t1 * t193 - t1_ * t194
             + t34 * pr9 - t36 * pr16 + t53 * pr14 - t54 * pr15);
@@ -326,7 +327,7 @@ pub fn f_aug(
     let t206 = -1.0
         * (t117 * t120 + t124 * pr3 - t0 * t0_ * (t122 * t122) + t29 * t203 - t29_ * t204
             + 0.3 * t23 * pr106 + 0.3 * t205);
-    let t207 = u[2] + t206;
+    let t207 = u[super::input::TAU_J3] + t206;
     let t208 = t145 + t146;
     let t209 = t132 + t137 + t138;
     let t210 = pr96 + t126 * t198 - t136 * t147 - pr100 + pr49 - pr61 - pr105
@@ -335,10 +336,10 @@ pub fn f_aug(
     let t211 = t23 * t48 * t196
         + (t141 * t147 - t198 * t202 + t1 * t200 - t1_ * t201 + t51 * pr9 - t54 * pr16
             + t62 * pr14 - t65 * pr15);
-    let pr8 = x[8] * t117;
-    let pr11 = x[8] * t208;
-    let pr12 = x[8] * pr3;
-    let pr13 = x[8] * pr6;
+    let pr8 = x[super::state::J3_DOT] * t117;
+    let pr11 = x[super::state::J3_DOT] * t208;
+    let pr12 = x[super::state::J3_DOT] * pr3;
+    let pr13 = x[super::state::J3_DOT] * pr6;
     let t212 = 0.3 * t0_
         * (t42 * t56 * t207
             + (t208 * t209 - t124 * t125 + t29_ * t210 + t29 * t211 - t94 * pr8
@@ -348,45 +349,48 @@ pub fn f_aug(
             + (t125 * pr3 - t117 * t209 + t205 + t23 * pr106 - t93 * pr8 + t96 * pr11
                 - t44 * pr12 + t57 * pr13));
     let t214 = 0.03 * pr5;
-    let t215 = t214 + 0.045 * x[6];
+    let t215 = t214 + 0.045 * x[super::state::J1_DOT];
     let t216 = -t215 * pr2;
-    let t217 = t127 + t214 + 0.03 * x[8];
+    let t217 = t127 + t214 + 0.03 * x[super::state::J3_DOT];
     let t218 = t42 * t81 * t207
-        + (t208 * t217 - t120 * t125 + t209 * pr6 + 0.3 * x[7] * t124 + t29_ * t203
-            + t29 * t204 - t82 * pr8 + t84 * pr11 - t96 * pr12 + t97 * pr13);
+        + (t208 * t217 - t120 * t125 + t209 * pr6 + 0.3 * x[super::state::J2_DOT] * t124
+            + t29_ * t203 + t29 * t204 - t82 * pr8 + t84 * pr11 - t96 * pr12
+            + t97 * pr13);
     let t219 = -t0_ * t218;
     let pr70 = t29 * t210;
     let pr81 = t29_ * t211;
     let t220 = t42 * t77 * t207
-        + (u[3] - t117 * t217 + -0.3 * x[7] * pr3 - t209 * pr3 + -0.3 * pr70 + 0.3 * pr81
-            - t78 * pr8 + t82 * pr11 - t93 * pr12 + t94 * pr13);
+        + (u[super::input::TAU_J4] - t117 * t217 + -0.3 * x[super::state::J2_DOT] * pr3
+            - t209 * pr3 + -0.3 * pr70 + 0.3 * pr81 - t78 * pr8 + t82 * pr11 - t93 * pr12
+            + t94 * pr13);
     let t221 = -t0 * t220;
     let t222 = 0.3 * t42 * t87 * t207;
     let t223 = 0.3
         * (t117 * t124 - t208 * pr3 + pr70 - pr81 - t88 * pr8 + t89 * pr11 - t99 * pr12
             + t100 * pr13);
-    let t224 = u[1] + t216 + t219 + t221 + t222 + t223;
-    let (t225, t225_) = ic_runtime::libm::sincos(x[0]);
+    let t224 = u[super::input::TAU_J2] + t216 + t219 + t221 + t222 + t223;
+    let (t225, t225_) = ic_runtime::libm::sincos(x[super::state::J1]);
     let t227 = -0.44999999999999996 + t85 + t86 + pr43 + pr87 + 0.3 * t42 * t90;
     let t228 = t60 - t0_ * t44;
     let t229 = -t0_ * t57 + t0 * t67;
     let t230 = -t0_ * t93 + t0 * t94;
     let t231 = -t0_ * t96 + t0 * t97;
     let t232 = t0 * t230 + t0_ * t231 + 0.3 * t0_ * t99 + -0.3 * t0 * t100;
-    let pr7 = x[7] * pr2;
-    let pr19 = x[7] * pr5;
+    let pr7 = x[super::state::J2_DOT] * pr2;
+    let pr19 = x[super::state::J2_DOT] * pr5;
     let pr47 = t0 * t228;
     let pr90 = t0_ * t229;
-    let t233 = u[0]
+    let t233 = u[super::input::TAU_J1]
         - (-0.045 * pr7 + t212 + t213
             + t70
-                * (u[2] + -0.03 * pr7 + t212 + t213 - t102 * pr7 - t107 * pr19
-                    + t92 * t101 * t224)
+                * (u[super::input::TAU_J3] + -0.03 * pr7 + t212 + t213 - t102 * pr7
+                    - t107 * pr19 + t92 * t101 * t224)
             - t70_
                 * (t92 * t106 * t224
-                    + (x[7] * t215 + -0.03 * pr19 + -0.045 * x[6] * x[7] + t0 * t218
-                        - t0_ * t220 - t107 * pr7 - t108 * pr19)) + -0.3 * t112 * pr7
-            + -0.3 * t113 * pr19 + 0.3 * t92 * t111 * t224)
+                    + (x[super::state::J2_DOT] * t215 + -0.03 * pr19
+                        + -0.045 * x[super::state::J1_DOT] * x[super::state::J2_DOT]
+                        + t0 * t218 - t0_ * t220 - t107 * pr7 - t108 * pr19))
+            + -0.3 * t112 * pr7 + -0.3 * t113 * pr19 + 0.3 * t92 * t111 * t224)
         + 9.81 * t225
             * (0.44999999999999996 + t109 + t110 + pr92 - pr95 + -0.3 * t92 * t114)
         + -9.81 * t225_
@@ -407,8 +411,8 @@ pub fn f_aug(
     let t239 = 0.3 * t116 * t233;
     let pr94 = t70_ * t225_;
     let pr38 = t70 * t225_;
-    let t240 = u[1] + t216 + t219 + t221 + t222 + t223 - t101 * t236 - t106 * t237
-        - t111 * (t238 + t239) + -9.81 * t227 * pr94 + -9.81 * t232 * pr38;
+    let t240 = u[super::input::TAU_J2] + t216 + t219 + t221 + t222 + t223 - t101 * t236
+        - t106 * t237 - t111 * (t238 + t239) + -9.81 * t227 * pr94 + -9.81 * t232 * pr38;
     let t241 = -pr8;
     let pr91 = t0_ * t237;
     let t242 = -pr91;
@@ -425,7 +429,7 @@ pub fn f_aug(
     let t252 = 9.81 * pr94;
     let t253 = -0.3 * t92 * t240;
     let t254 = 9.81 * t0 * pr38 + pr13 + t0_ * t250;
-    let t255 = u[2] + t206 - t77 * t244 - t41 * t236 - t81 * t245
+    let t255 = u[super::input::TAU_J3] + t206 - t77 * t244 - t41 * t236 - t81 * t245
         - t43 * (t246 + t247 + t251) - t87 * (t252 + t253) - t56 * t254;
     let t256 = t42 * t255;
     let t257 = t234 + t235 + t256;
@@ -442,9 +446,9 @@ pub fn f_aug(
     let t266 = t29 * t265;
     let t267 = t29_ * t254;
     let t268 = -pr15 - t29_ * t265 + t29 * t254;
-    let t269 = u[3] + t131 + t142 + t144 + t195 - t22 * t244 - t30 * t258 - t33 * t259
-        - t25 * (t246 + t247 + t248 + t249 + t251 + t260) - t46 * (t261 + t266 + t267)
-        - t48 * t268;
+    let t269 = u[super::input::TAU_J4] + t131 + t142 + t144 + t195 - t22 * t244
+        - t30 * t258 - t33 * t259 - t25 * (t246 + t247 + t248 + t249 + t251 + t260)
+        - t46 * (t261 + t266 + t267) - t48 * t268;
     let t270 = t23 * t269;
     let t271 = t241 + t242 + t243 + t270;
     let t272 = t246 + t247 + t248 + 0.3 * pr9 + t249 + t251 + t260 + 0.3 * pr71
@@ -452,23 +456,25 @@ pub fn f_aug(
     let pr59 = t1_ * t259;
     let pr53 = t1 * t271;
     [
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
+        x[super::state::J1_DOT],
+        x[super::state::J2_DOT],
+        x[super::state::J3_DOT],
+        x[super::state::J4_DOT],
+        x[super::state::J5_DOT],
+        x[super::state::J6_DOT],
         t116 * t233,
         t92 * t240,
         t256,
         t270,
         t6
-            * (u[4] + t188 - t5 * t258 - t17 * (pr34 + t1 * t259 + t1_ * t271)
+            * (u[super::input::TAU_J5] + t188 - t5 * t258
+                - t17 * (pr34 + t1 * t259 + t1_ * t271)
                 - t7 * (-pr33 - t1_ * t268 + t1 * t272)),
         33.333333333333336
-            * (u[5] + pr97 + pr101 - pr102 + -0.03 * x[12] * (-pr17 - pr59 + pr53)
+            * (u[super::input::TAU_J6] + pr97 + pr101 - pr102
+                + -0.03 * x[12] * (-pr17 - pr59 + pr53)
                 + 0.15 * x[12]
-                    * (x[11] * t172
+                    * (x[super::state::J6_DOT] * t172
                         + t3
                             * (0.3 * pr17
                                 + (t261 + t262 + t263 + t264 + t266 + t267
@@ -485,10 +491,10 @@ pub fn f_aug_x(
     _p: &super::Params,
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[super::state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::J5]);
     let t2 = t1 * t1;
-    let (t3_, t3) = ic_runtime::libm::sincos(x[5]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::J6]);
     let t4 = t3 * t3;
     let pr24 = t4 * x[12];
     let t5 = 0.03 * pr24;
@@ -530,7 +536,7 @@ pub fn f_aug_x(
     let t32 = 0.09 * pr114;
     let pr117 = t14 * t17;
     let t33 = 0.09 * pr117;
-    let (t34_, t34) = ic_runtime::libm::sincos(x[3]);
+    let (t34_, t34) = ic_runtime::libm::sincos(x[super::state::J4]);
     let t35 = 0.06749999999999999 * pr75 + 0.3 * pr121 + 0.06749999999999999 * pr57;
     let t36 = t35 * t35;
     let t37 = 0.03 + t32 + t33 - t28 * t36;
@@ -623,7 +629,7 @@ pub fn f_aug_x(
     let t103 = t89 + t0_ * t102;
     let pr586 = t0_ * t103;
     let t104 = 0.09 * pr586;
-    let (t105_, t105) = ic_runtime::libm::sincos(x[1]);
+    let (t105_, t105) = ic_runtime::libm::sincos(x[super::state::J2]);
     let t106 = -t34_ * t93;
     let t107 = t34 * t91 + t106;
     let pr250 = t34 * t107;
@@ -740,7 +746,7 @@ pub fn f_aug_x(
         + (0.09 + t88 + t104 + t105 * t169 - t105_ * t174 + 0.6 * t105 * t178
             + -0.6 * t105_ * t181 + -0.09 * t142 * t182);
     let t184 = 1.0 / t183;
-    let (t185_, t185) = ic_runtime::libm::sincos(x[0]);
+    let (t185_, t185) = ic_runtime::libm::sincos(x[super::state::J1]);
     let t186 = 0.44999999999999996 + t175 + t176 + t105 * t178 - t105_ * t181
         + -0.3 * t142 * t182;
     let t188 = 0.3 * t0 * t151;
@@ -785,21 +791,21 @@ pub fn f_aug_x(
     let t214 = pr219 + pr262 - t142 * pr111;
     let t215 = t105 * t205 - t105_ * t212 + 0.3 * t105_ * t213 + 0.3 * t105 * t214;
     let t216 = 9.81 * t185 * t186 + 9.81 * t185_ * t215;
-    let pr2 = x[6] * t105_;
+    let pr2 = x[super::state::J1_DOT] * t105_;
     let pr41 = t0 * pr2;
-    let t217 = -pr41 + x[7] * t0_;
+    let t217 = -pr41 + x[super::state::J2_DOT] * t0_;
     let pr25 = t0_ * pr2;
     let t218 = 0.03 * pr25;
-    let pr50 = x[7] * t0;
+    let pr50 = x[super::state::J2_DOT] * t0;
     let t219 = 0.03 * pr50;
-    let t220 = t218 + t219 + 0.045 * x[7];
-    let pr1 = x[6] * t105;
+    let t220 = t218 + t219 + 0.045 * x[super::state::J2_DOT];
+    let pr1 = x[super::state::J1_DOT] * t105;
     let t221 = 0.3 * pr1;
-    let t222 = 0.3 * x[6] + t221;
+    let t222 = 0.3 * x[super::state::J1_DOT] + t221;
     let t223 = t0 * t222;
-    let t224 = 0.15 * pr1 + 0.15 * x[8] + t223;
+    let t224 = 0.15 * pr1 + 0.15 * x[super::state::J3_DOT] + t223;
     let t225 = t222 * t222;
-    let t226 = x[8] + pr1;
+    let t226 = x[super::state::J3_DOT] + pr1;
     let pr176 = t34_ * t226;
     let t227 = -pr176;
     let pr166 = t34 * t217;
@@ -811,10 +817,10 @@ pub fn f_aug_x(
     let pr60 = t34_ * t217;
     let t232 = 0.03 * pr60;
     let t233 = 0.045 * pr1;
-    let t234 = 0.045 * x[8];
+    let t234 = 0.045 * x[super::state::J3_DOT];
     let t235 = t230 + t231 + t232 + t233 + t234;
     let t236 = t229 * t235;
-    let t237 = -0.3 * x[7];
+    let t237 = -0.3 * x[super::state::J2_DOT];
     let t238 = -0.3 * pr25;
     let t239 = -0.3 * pr50;
     let t240 = t237 + t238 + t239;
@@ -830,13 +836,13 @@ pub fn f_aug_x(
     let t246 = pr167;
     let pr184 = t34_ * pr4;
     let t247 = pr184;
-    let t248 = t244 + t245 + -0.15 * x[9] + t246 + t247;
+    let t248 = t244 + t245 + -0.15 * x[super::state::J4_DOT] + t246 + t247;
     let t249 = t243 * t248;
     let t250 = t246 + t247;
     let t251 = -t243 * t250;
     let t252 = pr25;
     let t253 = pr50;
-    let t254 = x[9] + t252 + t253;
+    let t254 = x[super::state::J4_DOT] + t252 + t253;
     let pr90 = t1 * t229;
     let pr92 = t1_ * t254;
     let t255 = pr90 + pr92;
@@ -844,13 +850,13 @@ pub fn f_aug_x(
     let t256 = -pr158;
     let t257 = 0.3 * pr59;
     let t258 = 0.3 * pr60;
-    let t259 = 0.3 * x[8];
+    let t259 = 0.3 * x[super::state::J3_DOT];
     let t260 = t221 + t223 + t257 + t258 + t259;
     let pr154 = t1 * t260;
     let t261 = pr154;
     let t262 = 0.15 * pr59;
     let t263 = 0.15 * pr60;
-    let t264 = t256 + t261 + t262 + t263 + 0.15 * x[10];
+    let t264 = t256 + t261 + t262 + t263 + 0.15 * x[super::state::J5_DOT];
     let pr113 = t1 * t243;
     let t265 = pr113;
     let pr116 = t1_ * t260;
@@ -863,15 +869,15 @@ pub fn f_aug_x(
     let t270 = t268 + t269;
     let t271 = pr59;
     let t272 = pr60;
-    let t273 = x[10] + t271 + t272;
+    let t273 = x[super::state::J5_DOT] + t271 + t272;
     let t274 = -t3_ * t273 + t3 * t255;
-    let t275 = 0.3 * x[10];
+    let t275 = 0.3 * x[super::state::J5_DOT];
     let t276 = t257 + t258 + t275 + t256 + t261;
     let pr146 = t3 * t273;
     let t277 = pr146 + t3_ * t255;
     let t278 = t276 * x[12] + 0.15 * t277 * x[12];
-    let t279 = x[11] + t268 + t269;
-    let t280 = -0.3 * x[9];
+    let t279 = x[super::state::J6_DOT] + t268 + t269;
+    let t280 = -0.3 * x[super::state::J4_DOT];
     let t281 = t238 + t239 + t246 + t247 + t280 + 0.3 * pr157 + -0.3 * pr153;
     let t282 = -t3_ * t281;
     let t283 = t3 * t267;
@@ -886,20 +892,20 @@ pub fn f_aug_x(
     let pr691 = t274 * t278;
     let pr22 = t284 * x[12];
     let pr723 = t279 * pr22;
-    let pr299 = x[11] * pr22;
+    let pr299 = x[super::state::J6_DOT] * pr22;
     let pr692 = t274 * t285;
     let pr733 = t284 * t289;
     let pr744 = t288 * pr22;
-    let t290 = -5.0 * u[5] + pr691 - pr723 + 0.25 * pr299 + -5.0 * pr692 + -5.0 * pr733
-        + 5.0 * pr744;
+    let t290 = -5.0 * u[super::input::TAU_J6] + pr691 - pr723 + 0.25 * pr299
+        + -5.0 * pr692 + -5.0 * pr733 + 5.0 * pr744;
     let pr350 = t3 * t290;
     let t291 = -0.3 * pr350;
-    let pr298 = x[11] * t288;
+    let pr298 = x[super::state::J6_DOT] * t288;
     let t292 = t279 * t289 - t277 * t278 - x[12] * pr298;
     let pr442 = t3_ * t292;
     let t293 = 0.3 * pr442;
     let t294 = t256 + t261;
-    let pr12 = x[10] * pr3;
+    let pr12 = x[super::state::J5_DOT] * pr3;
     let pr269 = t294 * pr12;
     let t295 = 0.22499999999999998 * pr269;
     let t296 = -0.15 * pr167;
@@ -908,13 +914,13 @@ pub fn f_aug_x(
     let t299 = 0.03 * pr153;
     let t300 = 0.045 * pr25;
     let t301 = 0.045 * pr50;
-    let t302 = 0.045 * x[9];
+    let t302 = 0.045 * x[super::state::J4_DOT];
     let t303 = t296 + t297 + t298 + t299 + t300 + t301 + t302;
     let t304 = 0.03 * t279 * x[12] + -0.15 * t288 * x[12];
     let pr694 = t274 * t304;
     let pr732 = t284 * t278;
     let pr713 = t276 * pr22;
-    let pr88 = x[11] * t274;
+    let pr88 = x[super::state::J6_DOT] * t274;
     let pr271 = x[12] * pr88;
     let t305 = pr694 + pr732 - pr713 + 0.03 * pr271;
     let t306 = t3 * t305;
@@ -925,10 +931,10 @@ pub fn f_aug_x(
     let t309 = -1.0
         * (t255 * t303 + t267 * t264 - t267 * t294 + t306 + t308 + 0.3 * pr265
             + -0.3 * pr693 + 0.045 * pr271);
-    let t310 = u[4] + t309;
+    let t310 = u[super::input::TAU_J5] + t309;
     let t311 = -0.15 * pr158;
     let t312 = 0.15 * pr154;
-    let t313 = t231 + t232 + 0.03 * x[10] + t311 + t312;
+    let t313 = t231 + t232 + 0.03 * x[super::state::J5_DOT] + t311 + t312;
     let t314 = 0.15 * pr157;
     let t315 = -0.15 * pr153;
     let t316 = t238 + t239 + t246 + t247 + t280 + t314 + t315;
@@ -938,36 +944,36 @@ pub fn f_aug_x(
     let pr755 = t294 * t316;
     let pr443 = t3_ * t305;
     let pr351 = t3 * t307;
-    let pr40 = x[10] * t23;
-    let pr27 = x[10] * t29;
+    let pr40 = x[super::state::J5_DOT] * t23;
+    let pr27 = x[super::state::J5_DOT] * t29;
     let t318 = t7 * pr282
         + (pr764 - t273 * t303 + pr755 - t264 * t317 + pr443 + pr351 + t270 * pr40
             - t267 * pr27);
-    let pr37 = x[10] * t255;
-    let t319 = u[5] - t255 * t313 + t267 * t317 - t267 * t316 + t291 + t293 + t295
-        - t20 * pr37;
+    let pr37 = x[super::state::J5_DOT] * t255;
+    let t319 = u[super::input::TAU_J6] - t255 * t313 + t267 * t317 - t267 * t316 + t291
+        + t293 + t295 - t20 * pr37;
     let pr681 = t255 * t264;
     let pr725 = t267 * t270;
     let pr406 = t1_ * t318;
     let pr368 = t1 * t319;
-    let pr26 = x[10] * t26;
+    let pr26 = x[super::state::J5_DOT] * t26;
     let pr690 = t255 * pr26;
     let t320 = -1.0
         * (-0.3 * pr681 + 0.3 * pr725 + t291 + t293 + t295 + pr406 + pr368
             + 0.3 * pr690);
-    let t321 = u[3] + t236 + t249 + t251 + t320;
-    let t322 = t218 + t219 + t296 + t297 + 0.03 * x[9];
+    let t321 = u[super::input::TAU_J4] + t236 + t249 + t251 + t320;
+    let t322 = t218 + t219 + t296 + t297 + 0.03 * x[super::state::J4_DOT];
     let t323 = t221 + t223 + t259 + t262 + t263;
     let t324 = t221 + t223 + t259;
     let pr765 = t270 * t316;
     let pr244 = t3_ * t290;
     let pr224 = t3 * t292;
     let pr195 = t255 * pr12;
-    let pr33 = x[10] * t294;
+    let pr33 = x[super::state::J5_DOT] * t294;
     let t325 = pr765 - t273 * t264 + pr244 + pr224 + -0.22499999999999998 * pr195
         + t17 * pr33;
     let pr280 = t10 * t310;
-    let pr54 = x[10] * t12;
+    let pr54 = x[super::state::J5_DOT] * t12;
     let t326 = t7 * pr280
         + (t273 * t267 - t255 * t316 + pr265 - pr693 + 0.15 * pr271 + t270 * pr27
             - t267 * pr54);
@@ -977,13 +983,13 @@ pub fn f_aug_x(
     let pr680 = t243 * t324;
     let pr235 = t1_ * t325;
     let pr227 = t1 * t326;
-    let pr10 = x[9] * t229;
-    let pr20 = x[9] * t327;
-    let pr11 = x[9] * t243;
-    let pr19 = x[9] * t250;
+    let pr10 = x[super::state::J4_DOT] * t229;
+    let pr20 = x[super::state::J4_DOT] * t327;
+    let pr11 = x[super::state::J4_DOT] * t243;
+    let pr19 = x[super::state::J4_DOT] * t250;
     let t328 = t28 * t35 * t321
-        + (u[4] + pr676 + pr679 - pr680 + 0.3 * pr235 + 0.3 * pr227 + t37 * pr10
-            - t42 * pr20 + t75 * pr11 - t76 * pr19);
+        + (u[super::input::TAU_J5] + pr676 + pr679 - pr680 + 0.3 * pr235 + 0.3 * pr227
+            + t37 * pr10 - t42 * pr20 + t75 * pr11 - t76 * pr19);
     let t329 = t34 * t328;
     let t330 = t1 * t318;
     let t331 = -t1_ * t319;
@@ -999,7 +1005,7 @@ pub fn f_aug_x(
     let t335 = -1.0
         * (t217 * t220 + t224 * pr4 - t0 * t0_ * t225 + t329 + t333 + 0.3 * t28 * pr49
             + 0.3 * t334);
-    let t336 = u[2] + t335;
+    let t336 = u[super::input::TAU_J3] + t335;
     let t337 = t252 + t253;
     let t338 = t237 + t244 + t245;
     let t339 = pr350;
@@ -1018,15 +1024,15 @@ pub fn f_aug_x(
     let t344 = t28 * pr207
         + (t248 * t254 - t323 * t327 + t342 + t343 + t76 * pr10 - t80 * pr20 + pr845
             - t99 * pr19);
-    let pr9 = x[8] * pr4;
+    let pr9 = x[super::state::J3_DOT] * pr4;
     let t345 = -t86 * pr9;
     let pr133 = t85 * t336;
     let pr775 = t337 * t338;
     let pr260 = t34_ * t341;
     let pr252 = t34 * t344;
-    let pr14 = x[8] * t217;
-    let pr7 = x[8] * t337;
-    let pr5 = x[8] * t0;
+    let pr14 = x[super::state::J3_DOT] * t217;
+    let pr7 = x[super::state::J3_DOT] * t337;
+    let pr5 = x[super::state::J3_DOT] * t0;
     let pr8 = t222 * pr5;
     let t346 = t60 * pr133
         + (pr775 - t224 * t226 + pr260 + pr252 - t144 * pr14 + t147 * pr7 + t345
@@ -1039,29 +1045,29 @@ pub fn f_aug_x(
         + (t348 - t217 * t338 + t334 + t28 * pr49 - t143 * pr14 + t146 * pr7 - t65 * pr9
             + pr844);
     let t350 = 0.3 * t0 * t349;
-    let pr18 = x[7] * pr1;
+    let pr18 = x[super::state::J2_DOT] * pr1;
     let t351 = -t167 * pr18;
     let t352 = 0.03 * pr1;
-    let t353 = t352 + 0.045 * x[6];
+    let t353 = t352 + 0.045 * x[super::state::J1_DOT];
     let t354 = -t353 * pr2;
-    let t355 = t230 + t352 + 0.03 * x[8];
+    let t355 = t230 + t352 + 0.03 * x[super::state::J3_DOT];
     let t356 = t34_ * t328;
     let t357 = t34 * t332;
     let pr138 = t122 * t336;
     let pr776 = t337 * t355;
     let t358 = t60 * pr138
-        + (pr776 - t220 * t226 + t0 * t222 * t338 + 0.3 * x[7] * t224 + t356 + t357
-            - t123 * pr14 + t127 * pr7 - t146 * pr9 + t147 * pr8);
+        + (pr776 - t220 * t226 + t0 * t222 * t338 + 0.3 * x[super::state::J2_DOT] * t224
+            + t356 + t357 - t123 * pr14 + t127 * pr7 - t146 * pr9 + t147 * pr8);
     let t359 = -t0_ * t358;
-    let t360 = -0.3 * x[7] * pr4;
+    let t360 = -0.3 * x[super::state::J2_DOT] * pr4;
     let t361 = -t338 * pr4;
     let pr136 = t115 * t336;
     let pr463 = t34 * t341;
     let pr526 = t34_ * t344;
     let pr846 = t123 * pr7;
     let t362 = t60 * pr136
-        + (u[3] - t217 * t355 + t360 + t361 + -0.3 * pr463 + 0.3 * pr526 - t117 * pr14
-            + pr846 - t143 * pr9 + t144 * pr8);
+        + (u[super::input::TAU_J4] - t217 * t355 + t360 + t361 + -0.3 * pr463
+            + 0.3 * pr526 - t117 * pr14 + pr846 - t143 * pr9 + t144 * pr8);
     let t363 = -t0 * t362;
     let pr139 = t135 * t336;
     let t364 = 0.3 * t60 * pr139;
@@ -1071,20 +1077,22 @@ pub fn f_aug_x(
     let t367 = 0.3
         * (t217 * t224 - pr777 + t365 + t366 - t136 * pr14 + t139 * pr7 - t151 * pr9
             + t154 * pr8);
-    let t368 = u[1] + t354 + t359 + t363 + t364 + t367;
-    let pr13 = x[7] * pr2;
+    let t368 = u[super::input::TAU_J2] + t354 + t359 + t363 + t364 + t367;
+    let pr13 = x[super::state::J2_DOT] * pr2;
     let pr102 = t155 * t368;
-    let t369 = u[2] + -0.03 * pr13 + t347 + t350 - t157 * pr13 + t351 + t142 * pr102;
+    let t369 = u[super::input::TAU_J3] + -0.03 * pr13 + t347 + t350 - t157 * pr13 + t351
+        + t142 * pr102;
     let t370 = -0.03 * pr18;
     let pr106 = t166 * t368;
     let pr304 = t0 * t358;
     let pr590 = t0_ * t362;
     let pr855 = t167 * pr13;
     let t371 = t142 * pr106
-        + (x[7] * t353 + t370 + -0.045 * x[6] * x[7] + pr304 - pr590 - pr855
-            - t173 * pr18);
+        + (x[super::state::J2_DOT] * t353 + t370
+            + -0.045 * x[super::state::J1_DOT] * x[super::state::J2_DOT] + pr304 - pr590
+            - pr855 - t173 * pr18);
     let pr109 = t177 * t368;
-    let t372 = u[0]
+    let t372 = u[super::input::TAU_J1]
         - (-0.045 * pr13 + t347 + t350 + t105 * t369 - t105_ * t371 + -0.3 * t178 * pr13
             + -0.3 * t181 * pr18 + 0.3 * t142 * pr109) + 9.81 * t185_ * t186
         + -9.81 * t185 * t215;
@@ -1152,12 +1160,12 @@ pub fn f_aug_x(
     let pr745 = t288 * pr64;
     let pr784 = t415 * pr22;
     let t417 = t407 * t278 + t274 * t410 - t405 * pr22 - t279 * pr64
-        + 0.25 * x[11] * pr64 + -5.0 * pr780 + -5.0 * pr695 + -5.0 * pr783 + -5.0 * pr734
-        + 5.0 * pr745 + 5.0 * pr784;
+        + 0.25 * x[super::state::J6_DOT] * pr64 + -5.0 * pr780 + -5.0 * pr695
+        + -5.0 * pr783 + -5.0 * pr734 + 5.0 * pr745 + 5.0 * pr784;
     let pr353 = t3 * t417;
     let t418 = -0.3 * pr353;
     let t419 = t405 * t289 + t279 * t416 - t409 * t278 - t277 * t410
-        - x[11] * t415 * x[12];
+        - x[super::state::J6_DOT] * t415 * x[12];
     let pr445 = t3_ * t419;
     let t420 = 0.3 * pr445;
     let t421 = t395 + t400;
@@ -1167,7 +1175,7 @@ pub fn f_aug_x(
     let t424 = 0.045 * pr584;
     let t425 = t423 + t424 + -0.03 * pr159 + 0.03 * pr156 + 0.045 * pr16;
     let t426 = 0.03 * t405 * x[12] + -0.15 * t415 * x[12];
-    let pr211 = x[11] * t407;
+    let pr211 = x[super::state::J6_DOT] * t407;
     let pr272 = x[12] * pr211;
     let t427 = t407 * t304 + t274 * t426 + t413 * t278 + t284 * t410 - t408 * pr22
         - t276 * pr64 + 0.03 * pr272;
@@ -1188,7 +1196,7 @@ pub fn f_aug_x(
             + t294 * t431 - t317 * t403 - t264 * t432 + t3_ * t427 + t3 * t428
             + t405 * pr40 - t404 * pr27);
     let t434 = -t313 * t394 - t255 * t430 + t317 * t404 + t267 * t432 - t316 * t404
-        - t267 * t431 + t418 + t420 + t422 - x[10] * t394 * t20;
+        - t267 * t431 + t418 + t420 + t422 - x[super::state::J5_DOT] * t394 * t20;
     let pr758 = t264 * t394;
     let pr682 = t255 * t403;
     let pr766 = t270 * t404;
@@ -1201,7 +1209,7 @@ pub fn f_aug_x(
     let t437 = 0.03 * pr16 + t423 + t424;
     let t438 = t396 + t375 + t401 + t402;
     let t439 = t396 + t375;
-    let pr55 = x[10] * t17;
+    let pr55 = x[super::state::J5_DOT] * t17;
     let t440 = t316 * t405 + t270 * t431 - t264 * t406 - t273 * t403 + t3_ * t417
         + t3 * t419 + -0.22499999999999998 * t394 * pr12 + t421 * pr55;
     let t441 = -t7 * t10 * t429
@@ -1209,10 +1217,10 @@ pub fn f_aug_x(
             - pr696 + 0.15 * pr272 + t405 * pr27 - t404 * pr54);
     let pr409 = t1_ * t440;
     let pr371 = t1 * t441;
-    let pr51 = x[9] * t377;
-    let pr81 = x[9] * t406;
-    let pr79 = x[9] * t385;
-    let pr80 = x[9] * t392;
+    let pr51 = x[super::state::J4_DOT] * t377;
+    let pr81 = x[super::state::J4_DOT] * t406;
+    let pr79 = x[super::state::J4_DOT] * t385;
+    let pr80 = x[super::state::J4_DOT] * t392;
     let t442 = t28 * t35 * t436
         + (t322 * t377 + t229 * t437 + t323 * t385 + t243 * t438 - t324 * t385
             - t243 * t439 + 0.3 * pr409 + 0.3 * pr371 + t37 * pr51 - t42 * pr81
@@ -1234,8 +1242,8 @@ pub fn f_aug_x(
         + (t254 * t389 + t248 * pr16 - t327 * t438 - t323 * t406 + t1 * t440 - t1_ * t441
             + t76 * pr51 - t80 * pr81 + t93 * pr79 - t99 * pr80);
     let pr74 = pr1 * pr5;
-    let pr77 = x[8] * pr16;
-    let pr78 = x[8] * pr25;
+    let pr77 = x[super::state::J3_DOT] * pr16;
+    let pr78 = x[super::state::J3_DOT] * pr25;
     let pr112 = pr2 * pr5;
     let t448 = 0.3 * t0_
         * (-t60 * t85 * t445
@@ -1248,14 +1256,15 @@ pub fn f_aug_x(
                 + t444 + t143 * pr74 + t146 * pr77 + 0.3 * t65 * pr78
                 + -0.3 * t86 * pr112));
     let t450 = -t353 * pr1;
-    let t451 = 0.03 * (x[6] * x[6]) * (t105_ * t105_);
+    let t451 = 0.03 * (x[super::state::J1_DOT] * x[super::state::J1_DOT])
+        * (t105_ * t105_);
     let t452 = -0.03 * pr2;
     let t453 = t379 + t452;
     let t454 = -t60 * t122 * t445
         + (t355 * pr16 + t337 * t453 + -0.03 * t226 * pr16 + t220 * pr2
-            + -0.3 * t338 * pr41 + -0.15 * pr4 * pr89 + 0.3 * x[7] * t376 + t34_ * t442
-            + t34 * t443 + t123 * pr74 + t127 * pr77 + 0.3 * t146 * pr78
-            + -0.3 * t147 * pr112);
+            + -0.3 * t338 * pr41 + -0.15 * pr4 * pr89
+            + 0.3 * x[super::state::J2_DOT] * t376 + t34_ * t442 + t34 * t443
+            + t123 * pr74 + t127 * pr77 + 0.3 * t146 * pr78 + -0.3 * t147 * pr112);
     let t455 = -t0_ * t454;
     let t456 = t0_ * t0_;
     let pr194 = t222 * t456;
@@ -1318,19 +1327,19 @@ pub fn f_aug_x(
         + 0.09 * t468 * pr861 + -0.18 * t142 * pr856;
     let t482 = 0.3 * t0 * t346;
     let t483 = 0.03 * pr41;
-    let t484 = -0.03 * x[7] * t0_;
+    let t484 = -0.03 * x[super::state::J2_DOT] * t0_;
     let t485 = t483 + t484;
     let pr455 = t34 * t235;
     let t486 = t337 * pr455;
     let t487 = 0.03 * t34_ * t337;
     let t488 = -0.15 * pr4 + t487;
     let t489 = t229 * t488;
-    let t490 = 0.3 * x[7] * t0_;
+    let t490 = 0.3 * x[super::state::J2_DOT] * t0_;
     let t491 = t375 + t490;
     let t492 = -t34_ * t491 + t0 * t34 * t222;
     let t493 = t248 * t492;
     let t494 = -0.15 * pr41;
-    let t495 = 0.15 * x[7] * t0_;
+    let t495 = 0.15 * x[super::state::J2_DOT] * t0_;
     let pr457 = t34 * t491;
     let t496 = pr457;
     let pr675 = t222 * pr38;
@@ -1341,7 +1350,7 @@ pub fn f_aug_x(
     let t501 = t496 + t497;
     let t502 = -t243 * t501;
     let t503 = pr41;
-    let t504 = -x[7] * t0_;
+    let t504 = -x[super::state::J2_DOT] * t0_;
     let t505 = t503 + t504;
     let pr363 = t1 * t34;
     let t506 = t337 * pr363 + t1_ * t505;
@@ -1376,12 +1385,12 @@ pub fn f_aug_x(
     let pr746 = t288 * pr65;
     let pr791 = t523 * pr22;
     let t525 = t516 * t278 + t274 * t519 - t515 * pr22 - t279 * pr65
-        + 0.25 * x[11] * pr65 + -5.0 * pr787 + -5.0 * pr697 + -5.0 * pr790 + -5.0 * pr735
-        + 5.0 * pr746 + 5.0 * pr791;
+        + 0.25 * x[super::state::J6_DOT] * pr65 + -5.0 * pr787 + -5.0 * pr697
+        + -5.0 * pr790 + -5.0 * pr735 + 5.0 * pr746 + 5.0 * pr791;
     let pr354 = t3 * t525;
     let t526 = -0.3 * pr354;
     let t527 = t515 * t289 + t279 * t524 - t518 * t278 - t277 * t519
-        - x[11] * t523 * x[12];
+        - x[super::state::J6_DOT] * t523 * x[12];
     let pr446 = t3_ * t527;
     let t528 = 0.3 * pr446;
     let t529 = t507 + t511;
@@ -1390,9 +1399,9 @@ pub fn f_aug_x(
     let t531 = -0.15 * pr457;
     let t532 = -0.15 * pr675;
     let t533 = t531 + t532 + -0.03 * pr197 + 0.03 * pr155 + 0.045 * pr41
-        + -0.045 * x[7] * t0_;
+        + -0.045 * x[super::state::J2_DOT] * t0_;
     let t534 = 0.03 * t515 * x[12] + -0.15 * t523 * x[12];
-    let pr212 = x[11] * t516;
+    let pr212 = x[super::state::J6_DOT] * t516;
     let pr273 = x[12] * pr212;
     let t535 = t516 * t304 + t274 * t534 + t521 * t278 + t284 * t519 - t517 * pr22
         - t276 * pr65 + 0.03 * pr273;
@@ -1413,7 +1422,7 @@ pub fn f_aug_x(
             + t294 * t539 - t317 * t513 - t264 * t540 + t3_ * t535 + t3 * t536
             + t515 * pr40 - t514 * pr27);
     let t542 = -t313 * t506 - t255 * t538 + t317 * t514 + t267 * t540 - t316 * t514
-        - t267 * t539 + t526 + t528 + t530 - x[10] * t506 * t20;
+        - t267 * t539 + t526 + t528 + t530 - x[super::state::J5_DOT] * t506 * t20;
     let pr759 = t264 * t506;
     let pr683 = t255 * t513;
     let pr767 = t270 * t514;
@@ -1433,12 +1442,12 @@ pub fn f_aug_x(
     let pr248 = t34 * t322;
     let pr410 = t1_ * t547;
     let pr372 = t1 * t548;
-    let pr15 = x[9] * t34;
+    let pr15 = x[super::state::J4_DOT] * t34;
     let pr63 = t337 * pr15;
-    let pr17 = x[9] * t34_;
+    let pr17 = x[super::state::J4_DOT] * t34_;
     let pr94 = t337 * pr17;
-    let pr82 = x[9] * t492;
-    let pr83 = x[9] * t501;
+    let pr82 = x[super::state::J4_DOT] * t492;
+    let pr83 = x[super::state::J4_DOT] * t501;
     let t549 = t28 * t35 * t544
         + (t337 * pr248 + t229 * t545 + t323 * t492 + t243 * t546 - t324 * t492
             + t243 * pr4 + 0.3 * pr410 + 0.3 * pr372 + t37 * pr63 - t42 * pr94
@@ -1464,7 +1473,7 @@ pub fn f_aug_x(
     let t555 = t28 * t72 * t544
         + (t254 * t498 + t248 * t505 - t327 * t546 - t337 * pr178 + t1 * t547
             - t1_ * t548 + t76 * pr63 - t80 * pr94 + t93 * pr82 - t99 * pr83);
-    let pr76 = x[8] * t505;
+    let pr76 = x[super::state::J3_DOT] * t505;
     let t556 = 0.3 * t0_
         * (-t60 * t85 * t552
             + (t348 + t338 * t505 + t337 * t553 + t34_ * t554 + t34 * t555 - t144 * pr7
@@ -1686,12 +1695,12 @@ pub fn f_aug_x(
     let pr747 = t288 * pr66;
     let pr797 = t659 * pr22;
     let t661 = t652 * t278 + t274 * t655 + pr22 * pr30 - t279 * pr66
-        + 0.25 * x[11] * pr66 + -5.0 * pr793 + -5.0 * pr699 + -5.0 * pr796 + -5.0 * pr736
-        + 5.0 * pr747 + 5.0 * pr797;
+        + 0.25 * x[super::state::J6_DOT] * pr66 + -5.0 * pr793 + -5.0 * pr699
+        + -5.0 * pr796 + -5.0 * pr736 + 5.0 * pr747 + 5.0 * pr797;
     let pr355 = t3 * t661;
     let t662 = -0.3 * pr355;
     let t663 = -t289 * pr30 + t279 * t660 - t654 * t278 - t277 * t655
-        - x[11] * t659 * x[12];
+        - x[super::state::J6_DOT] * t659 * x[12];
     let pr447 = t3_ * t663;
     let t664 = 0.3 * pr447;
     let t665 = t643 + t647;
@@ -1701,7 +1710,7 @@ pub fn f_aug_x(
     let t668 = -0.15 * pr175;
     let t669 = t667 + t668 + -0.03 * pr30;
     let t670 = -0.03 * pr828 + -0.15 * t659 * x[12];
-    let pr213 = x[11] * t652;
+    let pr213 = x[super::state::J6_DOT] * t652;
     let pr274 = x[12] * pr213;
     let t671 = t652 * t304 + t274 * t670 + t657 * t278 + t284 * t655 - t653 * pr22
         - t276 * pr66 + 0.03 * pr274;
@@ -1720,7 +1729,7 @@ pub fn f_aug_x(
         + (-t313 * pr30 + t270 * t674 - t229 * t303 - t273 * t669 + t316 * t665
             + t294 * t675 - t317 * t650 - t243 * t264 + t3_ * t671 + t3 * t672
             - pr30 * pr40 - t651 * pr27);
-    let pr210 = x[10] * pr32;
+    let pr210 = x[super::state::J5_DOT] * pr32;
     let t677 = -t313 * pr32 - t255 * t674 + t317 * t651 + t243 * t267 - t316 * t651
         - t267 * t675 + t662 + t664 + t666 - t20 * pr210;
     let pr763 = t264 * pr32;
@@ -1734,8 +1743,8 @@ pub fn f_aug_x(
     let t679 = t633 + t637 + t641 + t642 + t678;
     let t680 = t667 + t668;
     let t681 = t648 + t649;
-    let pr52 = x[9] * t632;
-    let pr84 = x[9] * t640;
+    let pr52 = x[super::state::J4_DOT] * t632;
+    let pr84 = x[super::state::J4_DOT] * t640;
     let t682 = t28 * t41 * t679
         + (pr680 + t254 * t636 - t327 * t680 - pr676 - pr679 - t250 * t681 + t1 * t676
             - t1_ * t677 + t42 * pr52 - t50 * pr10 + t79 * pr84 - t80 * pr11);
@@ -2002,13 +2011,13 @@ pub fn f_aug_x(
     let pr748 = t288 * pr67;
     let pr801 = t808 * pr22;
     let t810 = t270 * pr148 + t274 * t802 - t801 * pr22 - t279 * pr67
-        + 0.25 * x[11] * pr67 + -5.0 * pr773 + -5.0 * pr701 + -5.0 * pr800 + -5.0 * pr737
-        + 5.0 * pr748 + 5.0 * pr801;
+        + 0.25 * x[super::state::J6_DOT] * pr67 + -5.0 * pr773 + -5.0 * pr701
+        + -5.0 * pr800 + -5.0 * pr737 + 5.0 * pr748 + 5.0 * pr801;
     let pr356 = t3 * t810;
     let t811 = -0.3 * pr356;
     let pr164 = t3_ * t278;
     let t812 = t801 * t289 + t279 * t809 - t270 * pr164 - t277 * t802
-        - x[11] * t808 * x[12];
+        - x[super::state::J6_DOT] * t808 * x[12];
     let pr448 = t3_ * t812;
     let t813 = 0.3 * pr448;
     let pr799 = t798 * pr12;
@@ -2018,7 +2027,7 @@ pub fn f_aug_x(
     let t817 = t815 + t816;
     let t818 = 0.03 * t801 * x[12] + -0.15 * t808 * x[12];
     let pr225 = t3 * t304;
-    let pr56 = x[11] * t3;
+    let pr56 = x[super::state::J6_DOT] * t3;
     let pr73 = x[12] * pr56;
     let pr270 = t270 * pr73;
     let t819 = t270 * pr225 + t274 * t818 + t806 * t278 + t284 * t802 - t798 * pr22
@@ -2042,7 +2051,7 @@ pub fn f_aug_x(
         + (t313 * t801 + t270 * t822 - t273 * t817 + t316 * t798 + t294 * t825
             - t317 * t798 + t3_ * t819 + t3 * t820 + t801 * pr40 - t294 * pr27);
     let t827 = -pr764 - t255 * t822 + t294 * t317 - pr755 - t267 * t825 + t811 + t813
-        + t814 - x[10] * t270 * t20;
+        + t814 - x[super::state::J5_DOT] * t270 * t20;
     let pr757 = t264 * t270;
     let pr685 = t255 * t798;
     let pr754 = t294 * t270;
@@ -2324,14 +2333,14 @@ pub fn f_aug_x(
     let pr802 = t954 * t285;
     let pr804 = t955 * t289;
     let pr749 = t288 * pr68;
-    let t956 = t954 * t278 - t279 * pr68 + 0.25 * x[11] * pr68 + -5.0 * pr802
-        + -5.0 * pr804 + 5.0 * pr749;
+    let t956 = t954 * t278 - t279 * pr68 + 0.25 * x[super::state::J6_DOT] * pr68
+        + -5.0 * pr802 + -5.0 * pr804 + 5.0 * pr749;
     let t957 = pr723 - pr691 + -0.15 * t274 * t277 * x[12] - pr299;
     let t958 = t339 + t340 + t3_ * t956 + t3 * t957 + 0.22499999999999998 * pr23 * pr37
         + -0.22499999999999998 * pr24 * pr37 + -1.5 * pr269;
     let pr413 = t1_ * t958;
     let t959 = 0.3 * pr413;
-    let pr214 = x[11] * t954;
+    let pr214 = x[super::state::J6_DOT] * t954;
     let pr275 = x[12] * pr214;
     let t960 = t954 * t304 + t955 * t278 - t276 * pr68 + 0.03 * pr275;
     let t961 = pr713 + 0.03 * t274 * t279 * x[12] - pr694 + 0.15 * pr265 - pr732
@@ -2340,9 +2349,9 @@ pub fn f_aug_x(
     let pr803 = t954 * t289;
     let t962 = -pr443 + t3 * t960 - pr351 - t3_ * t961 + 0.3 * pr718 + -0.3 * pr803
         + 0.045 * pr275;
-    let pr296 = x[10] * t872;
+    let pr296 = x[super::state::J5_DOT] * t872;
     let t963 = pr718 - t867 * t866 * pr280 + -0.15 * t7 * t310 * pr0 - t7 * t10 * t962
-        - pr803 + 0.15 * pr275 + t270 * pr296 - x[10] * t267 * t868;
+        - pr803 + 0.15 * pr275 + t270 * pr296 - x[super::state::J5_DOT] * t267 * t868;
     let pr375 = t1 * t963;
     let t964 = 0.3 * pr375;
     let t965 = 0.3 * pr244;
@@ -2356,7 +2365,7 @@ pub fn f_aug_x(
     let pr905 = pr24 * pr33;
     let t970 = 0.22499999999999998 * pr905;
     let t971 = t306 + t308 - t867 * t866 * pr282 + t7 * t310 * t869 - t7 * t21 * t962
-        + t3_ * t960 + t3 * t961 + x[10] * t270 * t870 - t267 * pr296;
+        + t3_ * t960 + t3 * t961 + x[super::state::J5_DOT] * t270 * t870 - t267 * pr296;
     let t972 = t965 + t966 + t967 + t968 + t969 + t970 + -0.135 * pr195;
     let t973 = t965 + t966 + t967 + t968 + t969 + t970 + t1_ * t971 + t1 * t972
         + -0.13499999999999998 * pr195;
@@ -2505,12 +2514,12 @@ pub fn f_aug_x(
     let pr750 = t288 * pr69;
     let pr810 = t1042 * pr22;
     let t1044 = t1034 * t278 + t274 * t1037 - t1032 * pr22 - t279 * pr69
-        + 0.25 * x[11] * pr69 + -5.0 * pr806 + -5.0 * pr703 + -5.0 * pr809 + -5.0 * pr738
-        + 5.0 * pr750 + 5.0 * pr810;
+        + 0.25 * x[super::state::J6_DOT] * pr69 + -5.0 * pr806 + -5.0 * pr703
+        + -5.0 * pr809 + -5.0 * pr738 + 5.0 * pr750 + 5.0 * pr810;
     let pr358 = t3 * t1044;
     let t1045 = -0.3 * pr358;
     let t1046 = t1032 * t289 + t279 * t1043 - t1036 * t278 - t277 * t1037
-        - x[11] * t1042 * x[12];
+        - x[super::state::J6_DOT] * t1042 * x[12];
     let pr450 = t3_ * t1046;
     let t1047 = 0.3 * pr450;
     let t1048 = t1023 + t1027;
@@ -2520,7 +2529,7 @@ pub fn f_aug_x(
     let t1051 = -0.15 * pr644;
     let t1052 = t1050 + t1051 + -0.03 * pr160 + 0.03 * pr192 + 0.045 * t0_ * t105_;
     let t1053 = 0.03 * t1032 * x[12] + -0.15 * t1042 * x[12];
-    let pr215 = x[11] * t1034;
+    let pr215 = x[super::state::J6_DOT] * t1034;
     let pr276 = x[12] * pr215;
     let t1054 = t1034 * t304 + t274 * t1053 + t1040 * t278 + t284 * t1037 - t1035 * pr22
         - t276 * pr69 + 0.03 * pr276;
@@ -2541,7 +2550,7 @@ pub fn f_aug_x(
             + t294 * t1058 - t317 * t1030 - t264 * t1059 + t3_ * t1054 + t3 * t1055
             + t1032 * pr40 - t1031 * pr27);
     let t1061 = -t313 * t1022 - t255 * t1057 + t317 * t1031 + t267 * t1059 - t316 * t1031
-        - t267 * t1058 + t1045 + t1047 + t1049 - x[10] * t1022 * t20;
+        - t267 * t1058 + t1045 + t1047 + t1049 - x[super::state::J5_DOT] * t1022 * t20;
     let pr760 = t264 * t1022;
     let pr686 = t255 * t1030;
     let pr769 = t270 * t1031;
@@ -2561,10 +2570,10 @@ pub fn f_aug_x(
             - pr807 - pr704 + 0.15 * pr276 + t1032 * pr27 - t1031 * pr54);
     let pr414 = t1_ * t1067;
     let pr376 = t1 * t1068;
-    let pr53 = x[9] * t1006;
-    let pr87 = x[9] * t1033;
-    let pr85 = x[9] * t1013;
-    let pr86 = x[9] * t1020;
+    let pr53 = x[super::state::J4_DOT] * t1006;
+    let pr87 = x[super::state::J4_DOT] * t1033;
+    let pr85 = x[super::state::J4_DOT] * t1013;
+    let pr86 = x[super::state::J4_DOT] * t1020;
     let t1069 = t28 * t35 * t1063
         + (t322 * t1006 + t229 * t1064 + t323 * t1013 + t243 * t1065 - t324 * t1013
             - t243 * t1066 + 0.3 * pr414 + 0.3 * pr376 + t37 * pr53 - t42 * pr87
@@ -2594,12 +2603,14 @@ pub fn f_aug_x(
         * (-t60 * t85 * t1072
             + (t0_ * t105_ * t338 + -0.15 * t0_ * t105_ * t337 - t226 * t1005
                 - t105 * t224 + t34_ * t1073 + t34 * t1074 + t144 * pr62
-                + x[8] * t0_ * t105_ * t147 - x[8] * t0_ * t1003 * t86 + t102 * pr95));
+                + x[super::state::J3_DOT] * t0_ * t105_ * t147
+                - x[super::state::J3_DOT] * t0_ * t1003 * t86 + t102 * pr95));
     let t1076 = 0.3 * t0
         * (-t60 * t63 * t1072
             + (t0_ * t226 * t1003 + t105 * pr4 + t0 * t105_ * t338 + 0.15 * pr659
-                + t28 * pr834 + t1071 + t143 * pr62 + x[8] * t0_ * t105_ * t146
-                - x[8] * t0_ * t1003 * t65 + t86 * pr95));
+                + t28 * pr834 + t1071 + t143 * pr62
+                + x[super::state::J3_DOT] * t0_ * t105_ * t146
+                - x[super::state::J3_DOT] * t0_ * t1003 * t65 + t86 * pr95));
     let t1077 = -t105_ * t353;
     let t1078 = 0.03 * t105;
     let t1079 = 0.045 + t1078;
@@ -2609,34 +2620,40 @@ pub fn f_aug_x(
     let pr778 = t338 * t1003;
     let t1082 = -t60 * t122 * t1072
         + (t0_ * pr660 + t337 * t1081 + -0.03 * t0_ * t105_ * t226 - t105 * t220
-            + t0 * pr778 + -0.15 * t105_ * pr222 + 0.3 * x[7] * t1005 + t34_ * t1069
-            + t34 * t1070 + t123 * pr62 + x[8] * t0_ * t105_ * t127
-            - x[8] * t0_ * t1003 * t146 + t147 * pr95);
+            + t0 * pr778 + -0.15 * t105_ * pr222 + 0.3 * x[super::state::J2_DOT] * t1005
+            + t34_ * t1069 + t34 * t1070 + t123 * pr62
+            + x[super::state::J3_DOT] * t0_ * t105_ * t127
+            - x[super::state::J3_DOT] * t0_ * t1003 * t146 + t147 * pr95);
     let t1083 = -t0_ * t1082;
     let pr667 = t105_ * pr194;
     let pr488 = t34 * t1073;
     let pr555 = t34_ * t1074;
     let t1084 = -t60 * t115 * t1072
-        + (t0 * pr660 - t217 * t1081 + -0.3 * x[7] * t0_ * t1003 - t0_ * pr778
-            + 0.15 * pr667 + -0.3 * pr488 + 0.3 * pr555 + t117 * pr62
-            + x[8] * t0_ * t105_ * t123 - x[8] * t0_ * t1003 * t143 + t144 * pr95);
+        + (t0 * pr660 - t217 * t1081 + -0.3 * x[super::state::J2_DOT] * t0_ * t1003
+            - t0_ * pr778 + 0.15 * pr667 + -0.3 * pr488 + 0.3 * pr555 + t117 * pr62
+            + x[super::state::J3_DOT] * t0_ * t105_ * t123
+            - x[super::state::J3_DOT] * t0_ * t1003 * t143 + t144 * pr95);
     let t1085 = -t0 * t1084;
     let t1086 = -0.3 * t60 * t135 * t1072;
     let t1087 = 0.3
         * (-t0 * t105_ * t224 + t217 * t1005 - t0_ * t337 * t1003 - pr667 + pr488 - pr555
-            + t136 * pr62 + x[8] * t0_ * t105_ * t139 - x[8] * t0_ * t1003 * t151
-            + t154 * pr95);
+            + t136 * pr62 + x[super::state::J3_DOT] * t0_ * t105_ * t139
+            - x[super::state::J3_DOT] * t0_ * t1003 * t151 + t154 * pr95);
     let t1088 = t1077 + t1080 + t1083 + t1085 + t1086 + t1087;
-    let t1089 = -0.045 * x[7] * t105_ + t1075 + t1076
+    let t1089 = -0.045 * x[super::state::J2_DOT] * t105_ + t1075 + t1076
         + t105
-            * (-0.03 * x[7] * t105_ + t1075 + t1076 - x[7] * t105_ * t157
-                - x[7] * t105 * t167 + t142 * t155 * t1088)
+            * (-0.03 * x[super::state::J2_DOT] * t105_ + t1075 + t1076
+                - x[super::state::J2_DOT] * t105_ * t157
+                - x[super::state::J2_DOT] * t105 * t167 + t142 * t155 * t1088)
         - t105_
             * (t142 * t166 * t1088
-                + (x[7] * t1079 + -0.03 * x[7] * t105 + -0.045 * x[7] + t0 * t1082
-                    - t0_ * t1084 - x[7] * t105_ * t167 - x[7] * t105 * t173))
-        + -0.3 * x[7] * t105_ * t178 + -0.3 * x[7] * t105 * t181
-        + 0.3 * t142 * t177 * t1088;
+                + (x[super::state::J2_DOT] * t1079
+                    + -0.03 * x[super::state::J2_DOT] * t105
+                    + -0.045 * x[super::state::J2_DOT] + t0 * t1082 - t0_ * t1084
+                    - x[super::state::J2_DOT] * t105_ * t167
+                    - x[super::state::J2_DOT] * t105 * t173))
+        + -0.3 * x[super::state::J2_DOT] * t105_ * t178
+        + -0.3 * x[super::state::J2_DOT] * t105 * t181 + 0.3 * t142 * t177 * t1088;
     let t1090 = -0.15 * t0;
     let t1091 = -0.3 + t1090;
     let t1092 = -t0_ * t220;
@@ -2687,12 +2704,12 @@ pub fn f_aug_x(
     let pr751 = t288 * pr70;
     let pr818 = t1119 * pr22;
     let t1121 = t1112 * t278 + t274 * t1115 - t1111 * pr22 - t279 * pr70
-        + 0.25 * x[11] * pr70 + -5.0 * pr814 + -5.0 * pr705 + -5.0 * pr817 + -5.0 * pr739
-        + 5.0 * pr751 + 5.0 * pr818;
+        + 0.25 * x[super::state::J6_DOT] * pr70 + -5.0 * pr814 + -5.0 * pr705
+        + -5.0 * pr817 + -5.0 * pr739 + 5.0 * pr751 + 5.0 * pr818;
     let pr359 = t3 * t1121;
     let t1122 = -0.3 * pr359;
     let t1123 = t1111 * t289 + t279 * t1120 - t1114 * t278 - t277 * t1115
-        - x[11] * t1119 * x[12];
+        - x[super::state::J6_DOT] * t1119 * x[12];
     let pr451 = t3_ * t1123;
     let t1124 = 0.3 * pr451;
     let t1125 = t1107 + t1108;
@@ -2701,7 +2718,7 @@ pub fn f_aug_x(
     let t1127 = -0.15 * t34 * t1099;
     let t1128 = t1127 + -0.03 * pr191 + 0.03 * pr140 + 0.045 * t0;
     let t1129 = 0.03 * t1111 * x[12] + -0.15 * t1119 * x[12];
-    let pr216 = x[11] * t1112;
+    let pr216 = x[super::state::J6_DOT] * t1112;
     let pr277 = x[12] * pr216;
     let t1130 = t1112 * t304 + t274 * t1129 + t1117 * t278 + t284 * t1115 - t1113 * pr22
         - t276 * pr70 + 0.03 * pr277;
@@ -2722,7 +2739,7 @@ pub fn f_aug_x(
             + t294 * t1134 - t317 * t1109 - t264 * t1135 + t3_ * t1130 + t3 * t1131
             + t1111 * pr40 - t1110 * pr27);
     let t1137 = -t313 * t1106 - t255 * t1133 + t317 * t1110 + t267 * t1135 - t316 * t1110
-        - t267 * t1134 + t1122 + t1124 + t1126 - x[10] * t1106 * t20;
+        - t267 * t1134 + t1122 + t1124 + t1126 - x[super::state::J5_DOT] * t1106 * t20;
     let pr761 = t264 * t1106;
     let pr687 = t255 * t1109;
     let pr770 = t270 * t1110;
@@ -2771,26 +2788,27 @@ pub fn f_aug_x(
             - t1_ * t1144 + t76 * pr61 - t80 * pr93 - t93 * pr97 - t99 * pr96);
     let t1153 = 0.3 * t0_
         * (t0 * t338 + t337 * t1091 + t60 * t85 * t1150 + t34_ * t1151 + t34 * t1152
-            - x[8] * t0_ * t144 + t147 * pr5);
+            - x[super::state::J3_DOT] * t0_ * t144 + t147 * pr5);
     let t1154 = 0.3 * t0
         * (-t0_ * t338 - t217 * t1091 + t28 * pr835 + t1148 + t60 * t63 * t1150
-            - x[8] * t0_ * t143 + t146 * pr5);
+            - x[super::state::J3_DOT] * t0_ * t143 + t146 * pr5);
     let t1155 = 0.3 * t0_ * t224;
     let t1156 = -0.3 * pr222;
     let t1157 = t60 * t122 * t1150
         + (t233 + t234 + t0 * t355 - t226 * t1094 + t0 * t222 * t1091 + 0.3 * t0 * t222
-            + t34_ * t1145 + t34 * t1141 - x[8] * t0_ * t123 + t127 * pr5);
+            + t34_ * t1145 + t34 * t1141 - x[super::state::J3_DOT] * t0_ * t123
+            + t127 * pr5);
     let t1158 = -t0_ * t1157;
     let pr489 = t34 * t1151;
     let pr556 = t34_ * t1152;
     let t1159 = t60 * t115 * t1150
         + (-t0_ * t355 + -0.3 * pr4 - t1091 * pr4 + -0.3 * pr489 + 0.3 * pr556
-            - x[8] * pr587 + t123 * pr5);
+            - x[super::state::J3_DOT] * pr587 + t123 * pr5);
     let t1160 = -t0 * t1159;
     let t1161 = 0.3 * t60 * t135 * t1150;
     let t1162 = 0.3 * pr489;
     let t1163 = -0.3 * pr556;
-    let t1164 = -0.3 * x[8] * pr185;
+    let t1164 = -0.3 * x[super::state::J3_DOT] * pr185;
     let t1165 = 0.3 * t139 * pr5;
     let t1166 = t1155 + t1156 + t1158 + t1160 + t1161 + t1162 + t1163 + t1164 + t1165;
     let t1167 = t382 + t1153 + t1154
@@ -2822,16 +2840,16 @@ pub fn f_aug_x(
     let pr752 = t288 * pr71;
     let pr824 = t1179 * pr22;
     let t1181 = t1173 * t278 + t274 * t1176 - pr21 * pr22 - t279 * pr71
-        + 0.25 * x[11] * pr71 + -5.0 * pr820 + -5.0 * pr707 + -5.0 * pr823 + -5.0 * pr740
-        + 5.0 * pr752 + 5.0 * pr824;
+        + 0.25 * x[super::state::J6_DOT] * pr71 + -5.0 * pr820 + -5.0 * pr707
+        + -5.0 * pr823 + -5.0 * pr740 + 5.0 * pr752 + 5.0 * pr824;
     let t1182 = t289 * pr21 + t279 * t1180 - t1175 * t278 - t277 * t1176
-        - x[11] * t1179 * x[12];
+        - x[super::state::J6_DOT] * t1179 * x[12];
     let t1183 = t316 * pr21 + -0.15 * t270 * pr21 - t34 * t264 - t273 * t1172
         + t3_ * t1181 + t3 * t1182 + 0.22499999999999998 * pr12 * pr29 + pr43 * pr55;
     let pr416 = t1_ * t1183;
     let t1184 = 0.3 * pr416;
     let t1185 = 0.03 * pr827 + -0.15 * t1179 * x[12];
-    let pr217 = x[11] * t1173;
+    let pr217 = x[super::state::J6_DOT] * t1173;
     let pr278 = x[12] * pr217;
     let t1186 = t1173 * t304 + t274 * t1185 + t1177 * t278 + t284 * t1176 - t1174 * pr22
         - t276 * pr71 + 0.03 * pr278;
@@ -2866,7 +2884,7 @@ pub fn f_aug_x(
             + -0.15 * t294 * pr21 - t317 * t1172 + t3_ * t1186 + t3 * t1187 + pr21 * pr40
             - pr27 * pr35);
     let pr267 = t267 * pr21;
-    let pr209 = x[10] * pr29;
+    let pr209 = x[super::state::J5_DOT] * pr29;
     let t1200 = t313 * pr29 - t255 * t1198 + t317 * pr35 - t316 * pr35 + 0.15 * pr267
         + t1195 + t1196 + t1197 + t20 * pr209;
     let pr762 = t264 * pr29;
@@ -2882,9 +2900,9 @@ pub fn f_aug_x(
         + (-pr256 + t243 * t1203 + 0.3 * pr177 + -0.3 * pr175 + t1184 + t1190
             - t37 * pr17 - t42 * pr15);
     let t1205 = t28 * t41 * t1202
-        + (t254 * t1193 - pr248 + -0.045 * pr25 + -0.045 * pr50 + -0.045 * x[9]
-            + 0.3 * pr167 + 0.3 * pr184 - t250 * t1203 + t1 * t1199 - t1_ * t1200
-            - t42 * pr17 - t50 * pr15);
+        + (t254 * t1193 - pr248 + -0.045 * pr25 + -0.045 * pr50
+            + -0.045 * x[super::state::J4_DOT] + 0.3 * pr167 + 0.3 * pr184 - t250 * t1203
+            + t1 * t1199 - t1_ * t1200 - t42 * pr17 - t50 * pr15);
     let pr836 = t30 * t1202;
     let pr842 = t55 * pr17;
     let pr843 = t58 * pr15;
@@ -2909,8 +2927,8 @@ pub fn f_aug_x(
             + t0 * t222 * t154);
     let t1215 = t1208 + t1212 + t1213 + t1214;
     let t1216 = -t60 * t85 * t1206
-        + (-t0 * t222 + -0.3 * x[8] + -0.3 * pr1 + t34_ * t1209 + t34 * t1210
-            - t217 * t144 + t337 * t147 - t86 * pr4 + t0 * t222 * t102);
+        + (-t0 * t222 + -0.3 * x[super::state::J3_DOT] + -0.3 * pr1 + t34_ * t1209
+            + t34 * t1210 - t217 * t144 + t337 * t147 - t86 * pr4 + t0 * t222 * t102);
     let t1217 = -t60 * t63 * t1206
         + (pr4 + pr247 + pr255 + pr416 + pr378 + t28 * pr836 - pr842 - pr843
             - t217 * t143 + t337 * t146 - t65 * pr4 + t0 * t222 * t86);
@@ -2929,8 +2947,9 @@ pub fn f_aug_x(
     let pr753 = t288 * pr72;
     let pr151 = t3 * pr22;
     let pr825 = t1219 * pr151;
-    let t1221 = t1_ * pr148 - t1 * pr22 + t279 * pr72 + -0.25 * x[11] * pr72
-        + -5.0 * pr434 + 5.0 * pr826 + -5.0 * pr741 + -5.0 * pr753 + 5.0 * pr825;
+    let t1221 = t1_ * pr148 - t1 * pr22 + t279 * pr72
+        + -0.25 * x[super::state::J6_DOT] * pr72 + -5.0 * pr434 + 5.0 * pr826
+        + -5.0 * pr741 + -5.0 * pr753 + 5.0 * pr825;
     let pr361 = t3 * t1221;
     let t1222 = -0.3 * pr361;
     let pr45 = t1_ * pr0;
@@ -2955,12 +2974,12 @@ pub fn f_aug_x(
     let t1230 = -0.3 + -0.15 * t1;
     let t1231 = 0.045 * pr59;
     let t1232 = 0.045 * pr60;
-    let t1233 = 0.045 * x[10];
+    let t1233 = 0.045 * x[super::state::J5_DOT];
     let t1234 = -t7 * t21 * t1229
         + (t1 * t313 - t273 * t1225 + t294 * t1230 + -0.3 * pr158 + 0.3 * pr154 + t1231
             + t1232 + t1233 + t3_ * t1227 + t3 * t1228 + t1 * pr40);
     let t1235 = -t1_ * t313 + -0.3 * pr113 + -0.3 * pr116 - t267 * t1230 + t1222 + t1224
-        - x[10] * t1_ * t20;
+        - x[super::state::J5_DOT] * t1_ * t20;
     let pr433 = t1_ * pr26;
     let t1236 = -1.0
         * (-0.3 * t1_ * t264 + 0.3 * t1 * t267 + t1222 + t1224 + t1_ * t1234 + t1 * t1235
@@ -3020,7 +3039,7 @@ pub fn f_aug_x(
     let t1266 = 0.3 * pr454;
     let pr756 = t294 * pr3;
     let t1267 = 0.22499999999999998 * pr756;
-    let pr218 = x[11] * pr0;
+    let pr218 = x[super::state::J6_DOT] * pr0;
     let t1268 = -pr245 + t284 * t1261 + -0.3 * pr22 + -0.03 * pr218;
     let t1269 = t279 * t1262 - pr225 + 0.3 * t288 * x[12] + -0.045 * t279 * x[12]
         - t288 * t1261;
@@ -3034,8 +3053,9 @@ pub fn f_aug_x(
         + t1 * t1272 + 0.3 * t255 * t26;
     let t1274 = -t28 * t41 * t1273 + t1 * t1271 - t1_ * t1272;
     let t1275 = t34_ * t1274;
-    let t1276 = pr158 - pr154 + -0.3 * pr59 + -0.3 * pr60 + -0.3 * x[10] + t3_ * t1263
-        + t3 * t1265 + -0.22499999999999998 * t255 * pr3 + t294 * t17;
+    let t1276 = pr158 - pr154 + -0.3 * pr59 + -0.3 * pr60
+        + -0.3 * x[super::state::J5_DOT] + t3_ * t1263 + t3 * t1265
+        + -0.22499999999999998 * t255 * pr3 + t294 * t17;
     let pr238 = t1_ * t1276;
     let t1277 = -0.3 * pr238;
     let t1278 = -t7 * t10 * t1270
@@ -3291,17 +3311,18 @@ pub fn f_aug_x(
         + 0.09 * t468 * pr865 + -0.18 * t142 * pr860;
     let t1422 = t257 + t258 + t275 + t256 + t261 + 0.15 * pr146 + 0.15 * t3_ * t255;
     let t1423 = t311 + t312 + t1231 + t1232 + t1233 + 0.03 * pr146 + 0.03 * t3_ * t255;
-    let t1424 = t286 + t287 + t314 + t315 + -0.15 * x[11];
+    let t1424 = t286 + t287 + t314 + t315 + -0.15 * x[super::state::J6_DOT];
     let pr711 = t274 * t1423;
     let pr742 = t284 * t1424;
-    let t1425 = t274 * t1422 - t279 * t284 + 0.25 * x[11] * t284 + -5.0 * pr711
-        + -5.0 * pr742 + 5.0 * t284 * t288;
+    let t1425 = t274 * t1422 - t279 * t284 + 0.25 * x[super::state::J6_DOT] * t284
+        + -5.0 * pr711 + -5.0 * pr742 + 5.0 * t284 * t288;
     let t1426 = t279 * t1424 - t277 * t1422 - pr298;
     let t1427 = t3_ * t1425 + t3 * t1426 + -0.22499999999999998 * pr28 * pr37
         + t1330 * pr33;
     let pr419 = t1_ * t1427;
     let t1428 = 0.3 * pr419;
-    let t1429 = t298 + t299 + 0.03 * x[11] + -0.15 * pr223 + -0.15 * pr243;
+    let t1429 = t298 + t299 + 0.03 * x[super::state::J6_DOT] + -0.15 * pr223
+        + -0.15 * pr243;
     let t1430 = t279 * t1423 - t277 * t1429 + t276 * t1424 - t288 * t1422;
     let t1431 = t3_ * t1430;
     let t1432 = t274 * t1429 + t284 * t1422 - t276 * t284 + 0.03 * pr88;
@@ -3311,9 +3332,9 @@ pub fn f_aug_x(
     let t1435 = 0.3 * pr712;
     let t1436 = -0.045 * pr88;
     let t1437 = t1431 + t1433 + t1434 + t1435 + t1436;
-    let pr297 = x[10] * t1340;
+    let pr297 = x[super::state::J5_DOT] * t1340;
     let t1438 = t277 * t284 - t867 * t1327 * pr280 + t7 * t310 * t1328 + t7 * t10 * t1437
-        - pr712 + 0.15 * pr88 + t270 * pr297 - x[10] * t267 * t1329;
+        - pr712 + 0.15 * pr88 + t270 * pr297 - x[super::state::J5_DOT] * t267 * t1329;
     let pr381 = t1 * t1438;
     let t1439 = 0.3 * pr381;
     let pr226 = t3 * t1425;
@@ -3323,7 +3344,8 @@ pub fn f_aug_x(
     let pr295 = pr28 * pr33;
     let t1442 = -0.22499999999999998 * pr295;
     let t1443 = -t867 * t1327 * pr282 + t7 * t310 * t1334 + t7 * t21 * t1437
-        + t3_ * t1432 + t3 * t1430 + x[10] * t270 * t1335 - t267 * pr297;
+        + t3_ * t1432 + t3 * t1430 + x[super::state::J5_DOT] * t270 * t1335
+        - t267 * pr297;
     let t1444 = -t1_ * t1443;
     let t1445 = -0.3 * pr226 + 0.3 * pr246 + 0.22499999999999998 * pr295 - t1333 * pr37;
     let t1446 = -t1 * t1445;
@@ -3452,8 +3474,8 @@ pub fn f_aug_x(
     let t1493 = -9.81 * t185_;
     let t1494 = 0.3 * t184 * t372;
     let t1495 = t1493 + t1494;
-    let t1496 = u[1] + t354 + t359 + t363 + t364 + t367 - t155 * t1491 - t166 * t1492
-        - t177 * t1495 + -9.81 * t190 * pr39 + -9.81 * t203 * pr36;
+    let t1496 = u[super::input::TAU_J2] + t354 + t359 + t363 + t364 + t367 - t155 * t1491
+        - t166 * t1492 - t177 * t1495 + -9.81 * t190 * pr39 + -9.81 * t203 * pr36;
     let pr878 = t481 * pr31;
     let t1497 = -t374 * pr878;
     let pr647 = t105 * t574;
@@ -3498,11 +3520,11 @@ pub fn f_aug_x(
     let t1524 = t982 + t984 + t985 + t986 + t987 + t988 + t989 + t990 + t991 + t992
         + t993 - t1491 * t941 - t155 * t1520 - t1492 * t945 - t166 * t1521 - t1495 * t950
         - t177 * (t1522 + t1523) + -9.81 * t995 * pr39 + -9.81 * t1000 * pr36;
-    let t1525 = -x[7] * t105_;
+    let t1525 = -x[super::state::J2_DOT] * t105_;
     let pr654 = t105 * t1089;
     let t1526 = -t184 * pr654;
     let t1527 = t1525 + t1526;
-    let t1528 = -x[7] * t105 + t105_ * t184 * t1089;
+    let t1528 = -x[super::state::J2_DOT] * t105 + t105_ * t184 * t1089;
     let t1529 = t1077 + t1080 + t1083 + t1085 + t1086 + t1087 - t155 * t1527
         - t166 * t1528 + 0.3 * t177 * t184 * t1089;
     let t1530 = -pr2;
@@ -3618,8 +3640,8 @@ pub fn f_aug_x(
     let t1610 = -0.3 * t142 * t1496;
     let t1611 = t1609 + t1610;
     let t1612 = 9.81 * pr349 + pr8 + pr594;
-    let t1613 = u[2] + t335 - t115 * t1606 - t59 * t1491 - t122 * t1607 - t63 * t1608
-        - t135 * t1611 - t85 * t1612;
+    let t1613 = u[super::input::TAU_J3] + t335 - t115 * t1606 - t59 * t1491
+        - t122 * t1607 - t63 * t1608 - t135 * t1611 - t85 * t1612;
     let pr869 = t1613 * t575;
     let t1614 = -t576 * pr869;
     let pr635 = t0_ * t1507;
@@ -3687,9 +3709,9 @@ pub fn f_aug_x(
     let pr342 = t0 * t1529;
     let t1655 = t142 * pr342;
     let t1656 = t1653 + t1654 + t1655;
-    let t1657 = x[8] * t0_ * t105_ + t0 * t1528 + t0_ * t142 * t1529;
-    let t1658 = -x[8] * t0_ * t1003;
-    let t1659 = -0.3 * x[7] * t105_;
+    let t1657 = x[super::state::J3_DOT] * t0_ * t105_ + t0 * t1528 + t0_ * t142 * t1529;
+    let t1658 = -x[super::state::J3_DOT] * t0_ * t1003;
+    let t1659 = -0.3 * x[super::state::J2_DOT] * t105_;
     let t1660 = -0.3 * t184 * pr654;
     let t1661 = t1659 + -0.3 * t184 * t1089 + t1660;
     let t1662 = t0 * t1661;
@@ -3697,7 +3719,7 @@ pub fn f_aug_x(
     let t1664 = -t1072 - t115 * t1656 - t59 * t1527 - t122 * t1657
         - t63 * (t1658 + t1662) + 0.3 * t135 * t142 * t1529 - t85 * t1663;
     let t1665 = t60 * t1664;
-    let t1666 = -x[8] * t0_;
+    let t1666 = -x[super::state::J3_DOT] * t0_;
     let pr639 = t0_ * t1533;
     let t1667 = -pr639;
     let pr343 = t0 * t1534;
@@ -3881,8 +3903,8 @@ pub fn f_aug_x(
     let t1796 = pr527;
     let t1797 = t1794 + t1795 + t1796;
     let t1798 = -pr19 + t1779 + t1780;
-    let t1799 = u[3] + t236 + t249 + t251 + t320 - t27 * t1606 - t35 * t1790
-        - t41 * t1791 - t30 * t1793 - t67 * t1797 - t72 * t1798;
+    let t1799 = u[super::input::TAU_J4] + t236 + t249 + t251 + t320 - t27 * t1606
+        - t35 * t1790 - t41 * t1791 - t30 * t1793 - t67 * t1797 - t72 * t1798;
     let pr873 = t1799 * t712;
     let t1800 = -t713 * pr873;
     let t1801 = t1511 + t1512 + t1627 + t1639;
@@ -3953,7 +3975,7 @@ pub fn f_aug_x(
     let t1849 = t0 * t1672;
     let t1850 = 0.3 * t60 * t1673;
     let t1851 = -pr97;
-    let t1852 = 0.3 * x[8] * t0_;
+    let t1852 = 0.3 * x[super::state::J3_DOT] * t0_;
     let t1853 = 0.3 * pr639;
     let t1854 = -0.3 * t142 * pr343;
     let t1855 = t1852 + -0.3 * t142 * t1534 + t1853 + t1854;
@@ -4072,11 +4094,11 @@ pub fn f_aug_x(
     let t1941 = t1633 + t1634 + t1804 + t1805 + t1806 + 0.3 * pr506 + 0.3 * pr575;
     let pr228 = t1 * t1791;
     let pr237 = t1_ * t1937;
-    let t1942 = x[10] * t270 + pr228 + pr237;
+    let t1942 = x[super::state::J5_DOT] * t270 + pr228 + pr237;
     let t1943 = -t1_ * t1798;
     let t1944 = t1 * t1940;
-    let t1945 = -x[10] * t267 + t1943 + t1944;
-    let t1946 = u[4] + t309 - t6 * t1790 - t21 * t1942 - t10 * t1945;
+    let t1945 = -x[super::state::J5_DOT] * t267 + t1943 + t1944;
+    let t1946 = u[super::input::TAU_J5] + t309 - t6 * t1790 - t21 * t1942 - t10 * t1945;
     let t1947 = t1641 + t1642 + t1643 + t1816 + t1831;
     let t1948 = t1646 + t1647 + t1820 + t1821 + t1822 + 0.3 * pr507 + 0.3 * pr576;
     let t1949 = t1653 + t1654 + t1655 + t1845;
@@ -4191,17 +4213,22 @@ pub fn f_aug_x(
         * (-t6 * t1723 - t21 * (t1 * t1724 + t1_ * t1928)
             - t10 * (-t1_ * t1731 + t1 * t1929));
     m[10][1] = t7
-        * (-t429 - t6 * t1735 - t21 * (x[10] * t405 + t1 * t1736 + t1_ * t1930)
-            - t10 * (-x[10] * t404 - t1_ * t1745 + t1 * t1931));
+        * (-t429 - t6 * t1735
+            - t21 * (x[super::state::J5_DOT] * t405 + t1 * t1736 + t1_ * t1930)
+            - t10 * (-x[super::state::J5_DOT] * t404 - t1_ * t1745 + t1 * t1931));
     m[10][2] = t7
-        * (-t537 - t6 * t1749 - t21 * (x[10] * t515 + t1 * t1750 + t1_ * t1932)
-            - t10 * (-x[10] * t514 - t1_ * t1762 + t1 * t1933));
+        * (-t537 - t6 * t1749
+            - t21 * (x[super::state::J5_DOT] * t515 + t1 * t1750 + t1_ * t1932)
+            - t10 * (-x[super::state::J5_DOT] * t514 - t1_ * t1762 + t1 * t1933));
     m[10][3] = t7
-        * (-t673 - t6 * t1769 - t21 * (-x[10] * pr30 + t1 * t1770 + t1_ * t1934)
-            - t10 * (-x[10] * t651 - t1_ * t1787 + t1 * t1935));
+        * (-t673 - t6 * t1769
+            - t21 * (-x[super::state::J5_DOT] * pr30 + t1 * t1770 + t1_ * t1934)
+            - t10 * (-x[super::state::J5_DOT] * t651 - t1_ * t1787 + t1 * t1935));
     m[10][4] = t7
         * (-t821 - t6 * t1802
-            - t21 * (x[10] * t801 + t1936 + t1938 + t1 * t1803 + t1_ * t1939)
+            - t21
+                * (x[super::state::J5_DOT] * t801 + t1936 + t1938 + t1 * t1803
+                    + t1_ * t1939)
             - t10 * (-pr33 - pr370 - t1_ * t1813 - pr408 + t1 * t1941));
     m[10][5] = -t1946 * t866 * t867
         + t7
@@ -4209,16 +4236,20 @@ pub fn f_aug_x(
                 - t21 * (t1 * t1819 + t1_ * t1947) + 0.15 * t1945 * pr0
                 - t10 * (-t1_ * t1829 + t1 * t1948));
     m[10][6] = t7
-        * (-t1056 - t6 * t1833 - t21 * (x[10] * t1032 + t1 * t1834 + t1_ * t1949)
-            - t10 * (-x[10] * t1031 - t1_ * t1843 + t1 * t1950));
+        * (-t1056 - t6 * t1833
+            - t21 * (x[super::state::J5_DOT] * t1032 + t1 * t1834 + t1_ * t1949)
+            - t10 * (-x[super::state::J5_DOT] * t1031 - t1_ * t1843 + t1 * t1950));
     m[10][7] = t7
-        * (-t1132 - t6 * t1847 - t21 * (x[10] * t1111 + t1 * t1848 + t1_ * t1951)
-            - t10 * (-x[10] * t1110 - t1_ * t1858 + t1 * t1952));
+        * (-t1132 - t6 * t1847
+            - t21 * (x[super::state::J5_DOT] * t1111 + t1 * t1848 + t1_ * t1951)
+            - t10 * (-x[super::state::J5_DOT] * t1110 - t1_ * t1858 + t1 * t1952));
     m[10][8] = t7
-        * (-t1188 - t6 * t1862 - t21 * (x[10] * pr21 + t1 * t1863 + t1_ * t1953)
-            - t10 * (-x[10] * pr35 - t1_ * t1870 + t1 * t1954));
+        * (-t1188 - t6 * t1862
+            - t21 * (x[super::state::J5_DOT] * pr21 + t1 * t1863 + t1_ * t1953)
+            - t10 * (-x[super::state::J5_DOT] * pr35 - t1_ * t1870 + t1 * t1954));
     m[10][9] = t7
-        * (-t1229 - t6 * t1874 - t21 * (x[10] * t1 + t1 * t1875 + t1_ * t1955)
+        * (-t1229 - t6 * t1874
+            - t21 * (x[super::state::J5_DOT] * t1 + t1 * t1875 + t1_ * t1955)
             - t10 * (-t1_ * t1883 + t1 * t1956));
     m[10][10] = t7
         * (-t1270 - t6 * t1887 - t21 * (t268 + t269 + t1 * t1888 + t1_ * t1957)
@@ -4239,92 +4270,101 @@ pub fn f_aug_x(
                         + -0.3 * pr382) + t3_ * (t1 * t1731 + t1_ * t1929)));
     m[11][1] = 33.333333333333336 * t1963
         * (pr780 + pr695 + pr783 + pr734 - pr745 - pr784
-            + -0.03 * x[12] * (-x[10] * t394 - pr421 + pr383)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t394 - pr421 + pr383)
             + 0.15 * x[12]
-                * (x[11] * t413
+                * (x[super::state::J6_DOT] * t413
                     + t3
-                        * (0.3 * x[10] * t394
+                        * (0.3 * x[super::state::J5_DOT] * t394
                             + (t1738 + t1739 + t1740 + t1741 + t1743 + t1744
                                 + -0.3 * t28 * t1746) + 0.3 * pr421 + -0.3 * pr383)
-                    + t3_ * (x[10] * t421 + t1 * t1745 + t1_ * t1931)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t421 + t1 * t1745 + t1_ * t1931)));
     m[11][2] = 33.333333333333336 * t1963
         * (pr787 + pr697 + pr790 + pr735 - pr746 - pr791
-            + -0.03 * x[12] * (-x[10] * t506 - pr422 + pr384)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t506 - pr422 + pr384)
             + 0.15 * x[12]
-                * (x[11] * t521
+                * (x[super::state::J6_DOT] * t521
                     + t3
-                        * (0.3 * x[10] * t506
+                        * (0.3 * x[super::state::J5_DOT] * t506
                             + (t1752 + t1753 + t1754 + t1755 + t1756 + t1757 + t1758
                                 + t1760 + t1761 + -0.3 * t28 * t1763) + 0.3 * pr422
                             + -0.3 * pr384)
-                    + t3_ * (x[10] * t529 + t1 * t1762 + t1_ * t1933)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t529 + t1 * t1762 + t1_ * t1933)));
     m[11][3] = 33.333333333333336 * t1963
         * (pr793 + pr699 + pr796 + pr736 - pr747 - pr797
             + -0.03 * x[12] * (-pr210 - pr423 + pr385)
             + 0.15 * x[12]
-                * (x[11] * t657
+                * (x[super::state::J6_DOT] * t657
                     + t3
                         * (0.3 * pr210
                             + (t1774 + t1779 + t1780 + t1781 + t1782 + t1783 + t1785
                                 + t1786 + -0.3 * t28 * t1788) + 0.3 * pr423 + -0.3 * pr385)
-                    + t3_ * (x[10] * t665 + t1 * t1787 + t1_ * t1935)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t665 + t1 * t1787 + t1_ * t1935)));
     m[11][4] = 33.333333333333336 * t1963
         * (pr773 + pr701 + pr800 + pr737 - pr748 - pr801
-            + -0.03 * x[12] * (-x[10] * t270 - pr228 - pr424 - pr237 + pr386)
+            + -0.03 * x[12]
+                * (-x[super::state::J5_DOT] * t270 - pr228 - pr424 - pr237 + pr386)
             + 0.15 * x[12]
-                * (x[11] * t806
+                * (x[super::state::J6_DOT] * t806
                     + t3
-                        * (0.3 * x[10] * t270
+                        * (0.3 * x[super::state::J5_DOT] * t270
                             + (t1807 + t1808 + t1809 + t1811 + t1812 + 0.3 * t713 * pr873
                                 + -0.3 * t28 * t1814) + 0.3 * pr228 + 0.3 * pr424
                             + 0.3 * pr237 + -0.3 * pr386)
-                    + t3_ * (x[10] * t798 + t1943 + t1944 + t1 * t1813 + t1_ * t1941)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t798 + t1943 + t1944 + t1 * t1813
+                            + t1_ * t1941)));
     m[11][5] = 33.333333333333336 * t1963
         * (pr802 + pr804 + 0.03 * (t274 * t274) * x[12] - pr749
             + -0.03 * x[12] * (-pr425 + pr387)
             + 0.15 * x[12]
-                * (x[11] * t955 - t3_ * t1964
+                * (x[super::state::J6_DOT] * t955 - t3_ * t1964
                     + t3
                         * (t1823 + t1824 + t1825 + t1827 + t1828 + 0.3 * t713 * pr874
                             + -0.3 * t28 * t1830 + 0.3 * pr425 + -0.3 * pr387)
                     + t3 * t1965 + t3_ * (t1 * t1829 + t1_ * t1948)));
     m[11][6] = 33.333333333333336 * t1963
         * (pr806 + pr703 + pr809 + pr738 - pr750 - pr810
-            + -0.03 * x[12] * (-x[10] * t1022 - pr426 + pr388)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1022 - pr426 + pr388)
             + 0.15 * x[12]
-                * (x[11] * t1040
+                * (x[super::state::J6_DOT] * t1040
                     + t3
-                        * (0.3 * x[10] * t1022
+                        * (0.3 * x[super::state::J5_DOT] * t1022
                             + (t1836 + t1837 + t1838 + t1839 + t1841 + t1842
                                 + -0.3 * t28 * t1844) + 0.3 * pr426 + -0.3 * pr388)
-                    + t3_ * (x[10] * t1048 + t1 * t1843 + t1_ * t1950)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t1048 + t1 * t1843 + t1_ * t1950)));
     m[11][7] = 33.333333333333336 * t1963
         * (pr814 + pr705 + pr817 + pr739 - pr751 - pr818
-            + -0.03 * x[12] * (-x[10] * t1106 - pr427 + pr389)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1106 - pr427 + pr389)
             + 0.15 * x[12]
-                * (x[11] * t1117
+                * (x[super::state::J6_DOT] * t1117
                     + t3
-                        * (0.3 * x[10] * t1106
+                        * (0.3 * x[super::state::J5_DOT] * t1106
                             + (t1851 + t1852 + t1853 + t1854 + t1856 + t1857
                                 + -0.3 * t28 * t1859) + 0.3 * pr427 + -0.3 * pr389)
-                    + t3_ * (x[10] * t1125 + t1 * t1858 + t1_ * t1952)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t1125 + t1 * t1858 + t1_ * t1952)));
     m[11][8] = 33.333333333333336 * t1963
         * (pr820 + pr707 + pr823 + pr740 - pr752 - pr824
             + -0.03 * x[12] * (pr209 - pr428 + pr390)
             + 0.15 * x[12]
-                * (x[11] * t1177
+                * (x[super::state::J6_DOT] * t1177
                     + t3
                         * (-0.3 * pr209
                             + (t375 + t490 + t1865 + t1866 + t1868 + t1869
                                 + -0.3 * t28 * t1871) + 0.3 * pr428 + -0.3 * pr390)
-                    + t3_ * (x[10] * pr43 + t1 * t1870 + t1_ * t1954)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * pr43 + t1 * t1870 + t1_ * t1954)));
     m[11][9] = 33.333333333333336 * t1963
         * (pr434 + pr741 + pr753 + 0.03 * t274 * pr45 - pr826 - pr825
-            + -0.03 * x[12] * (-x[10] * t1_ - pr429 + pr391)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1_ - pr429 + pr391)
             + 0.15 * x[12]
-                * (-x[11] * t3_ * t1219
+                * (-x[super::state::J6_DOT] * t3_ * t1219
                     + t3
-                        * (0.3 * x[10] * t1_
+                        * (0.3 * x[super::state::J5_DOT] * t1_
                             + (t241 + t242 + t1878 + t1879 + t1881 + t1882
                                 + -0.3 * t28 * t1884) + 0.3 * pr429 + -0.3 * pr391)
                     + t3_ * (t1 * t1883 + t1_ * t1956)));
@@ -4344,8 +4384,10 @@ pub fn f_aug_x(
                             + 0.3 * pr431 + -0.3 * pr393)
                     + t3_ * (t1 * t1909 + t1_ * t1960)));
     m[11][12] = -33.333333333333336
-        * (u[5] + pr692 + pr733 - pr744 + -0.03 * x[12] * (-pr37 + t1936 + t1938)
-            + 0.15 * x[12] * (x[11] * t284 + pr352 + pr444)) * (t1963 * t1963)
+        * (u[super::input::TAU_J6] + pr692 + pr733 - pr744
+            + -0.03 * x[12] * (-pr37 + t1936 + t1938)
+            + 0.15 * x[12] * (x[super::state::J6_DOT] * t284 + pr352 + pr444))
+        * (t1963 * t1963)
         + 33.333333333333336 * t1963
             * (pr711 + pr742 - t284 * t288 + -0.03 * x[12] * (-pr432 + pr394)
                 + 0.03 * pr37 + 0.03 * pr236 + -0.03 * pr229
@@ -4353,8 +4395,8 @@ pub fn f_aug_x(
                     * (t3
                         * (t1919 + t1920 + t1921 + t1923 + t1924 + 0.3 * t713 * pr875
                             + -0.3 * t28 * t1926 + 0.3 * pr432 + -0.3 * pr394)
-                        + t3_ * (t1 * t1925 + t1_ * t1962)) + 0.15 * x[11] * t284
-                + 0.15 * pr352 + 0.15 * pr444);
+                        + t3_ * (t1 * t1925 + t1_ * t1962))
+                + 0.15 * x[super::state::J6_DOT] * t284 + 0.15 * pr352 + 0.15 * pr444);
     m
 }
 /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -4364,10 +4406,10 @@ pub fn f_aug_and_jacobian(
     u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-    let (t0_, t0) = ic_runtime::libm::sincos(x[2]);
-    let (t1_, t1) = ic_runtime::libm::sincos(x[4]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[super::state::J3]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::J5]);
     let t2 = t1 * t1;
-    let (t3_, t3) = ic_runtime::libm::sincos(x[5]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::J6]);
     let t4 = t3 * t3;
     let pr24 = t4 * x[12];
     let t5 = 0.03 * pr24;
@@ -4409,7 +4451,7 @@ pub fn f_aug_and_jacobian(
     let t32 = 0.09 * pr114;
     let pr117 = t14 * t17;
     let t33 = 0.09 * pr117;
-    let (t34_, t34) = ic_runtime::libm::sincos(x[3]);
+    let (t34_, t34) = ic_runtime::libm::sincos(x[super::state::J4]);
     let t35 = 0.06749999999999999 * pr75 + 0.3 * pr121 + 0.06749999999999999 * pr57;
     let t36 = t35 * t35;
     let t37 = 0.03 + t32 + t33 - t28 * t36;
@@ -4502,7 +4544,7 @@ pub fn f_aug_and_jacobian(
     let t103 = t89 + t0_ * t102;
     let pr586 = t0_ * t103;
     let t104 = 0.09 * pr586;
-    let (t105_, t105) = ic_runtime::libm::sincos(x[1]);
+    let (t105_, t105) = ic_runtime::libm::sincos(x[super::state::J2]);
     let t106 = -t34_ * t93;
     let t107 = t34 * t91 + t106;
     let pr250 = t34 * t107;
@@ -4619,21 +4661,21 @@ pub fn f_aug_and_jacobian(
         + (0.09 + t88 + t104 + t105 * t169 - t105_ * t174 + 0.6 * t105 * t178
             + -0.6 * t105_ * t181 + -0.09 * t142 * t182);
     let t184 = 1.0 / t183;
-    let pr2 = x[6] * t105_;
+    let pr2 = x[super::state::J1_DOT] * t105_;
     let pr41 = t0 * pr2;
-    let t185 = -pr41 + x[7] * t0_;
+    let t185 = -pr41 + x[super::state::J2_DOT] * t0_;
     let pr25 = t0_ * pr2;
     let t186 = 0.03 * pr25;
-    let pr50 = x[7] * t0;
+    let pr50 = x[super::state::J2_DOT] * t0;
     let t187 = 0.03 * pr50;
-    let t188 = t186 + t187 + 0.045 * x[7];
-    let pr1 = x[6] * t105;
+    let t188 = t186 + t187 + 0.045 * x[super::state::J2_DOT];
+    let pr1 = x[super::state::J1_DOT] * t105;
     let t189 = 0.3 * pr1;
-    let t190 = 0.3 * x[6] + t189;
+    let t190 = 0.3 * x[super::state::J1_DOT] + t189;
     let t191 = t0 * t190;
-    let t192 = 0.15 * pr1 + 0.15 * x[8] + t191;
+    let t192 = 0.15 * pr1 + 0.15 * x[super::state::J3_DOT] + t191;
     let t193 = t190 * t190;
-    let t194 = x[8] + pr1;
+    let t194 = x[super::state::J3_DOT] + pr1;
     let pr176 = t34_ * t194;
     let t195 = -pr176;
     let pr166 = t34 * t185;
@@ -4645,10 +4687,10 @@ pub fn f_aug_and_jacobian(
     let pr60 = t34_ * t185;
     let t200 = 0.03 * pr60;
     let t201 = 0.045 * pr1;
-    let t202 = 0.045 * x[8];
+    let t202 = 0.045 * x[super::state::J3_DOT];
     let t203 = t198 + t199 + t200 + t201 + t202;
     let t204 = t197 * t203;
-    let t205 = -0.3 * x[7];
+    let t205 = -0.3 * x[super::state::J2_DOT];
     let t206 = -0.3 * pr25;
     let t207 = -0.3 * pr50;
     let t208 = t205 + t206 + t207;
@@ -4664,13 +4706,13 @@ pub fn f_aug_and_jacobian(
     let t214 = pr167;
     let pr184 = t34_ * pr4;
     let t215 = pr184;
-    let t216 = t212 + t213 + -0.15 * x[9] + t214 + t215;
+    let t216 = t212 + t213 + -0.15 * x[super::state::J4_DOT] + t214 + t215;
     let t217 = t211 * t216;
     let t218 = t214 + t215;
     let t219 = -t211 * t218;
     let t220 = pr25;
     let t221 = pr50;
-    let t222 = x[9] + t220 + t221;
+    let t222 = x[super::state::J4_DOT] + t220 + t221;
     let pr90 = t1 * t197;
     let pr92 = t1_ * t222;
     let t223 = pr90 + pr92;
@@ -4678,13 +4720,13 @@ pub fn f_aug_and_jacobian(
     let t224 = -pr158;
     let t225 = 0.3 * pr59;
     let t226 = 0.3 * pr60;
-    let t227 = 0.3 * x[8];
+    let t227 = 0.3 * x[super::state::J3_DOT];
     let t228 = t189 + t191 + t225 + t226 + t227;
     let pr154 = t1 * t228;
     let t229 = pr154;
     let t230 = 0.15 * pr59;
     let t231 = 0.15 * pr60;
-    let t232 = t224 + t229 + t230 + t231 + 0.15 * x[10];
+    let t232 = t224 + t229 + t230 + t231 + 0.15 * x[super::state::J5_DOT];
     let pr113 = t1 * t211;
     let t233 = pr113;
     let pr116 = t1_ * t228;
@@ -4697,15 +4739,15 @@ pub fn f_aug_and_jacobian(
     let t238 = t236 + t237;
     let t239 = pr59;
     let t240 = pr60;
-    let t241 = x[10] + t239 + t240;
+    let t241 = x[super::state::J5_DOT] + t239 + t240;
     let t242 = -t3_ * t241 + t3 * t223;
-    let t243 = 0.3 * x[10];
+    let t243 = 0.3 * x[super::state::J5_DOT];
     let t244 = t225 + t226 + t243 + t224 + t229;
     let pr146 = t3 * t241;
     let t245 = pr146 + t3_ * t223;
     let t246 = t244 * x[12] + 0.15 * t245 * x[12];
-    let t247 = x[11] + t236 + t237;
-    let t248 = -0.3 * x[9];
+    let t247 = x[super::state::J6_DOT] + t236 + t237;
+    let t248 = -0.3 * x[super::state::J4_DOT];
     let t249 = t206 + t207 + t214 + t215 + t248 + 0.3 * pr157 + -0.3 * pr153;
     let t250 = -t3_ * t249;
     let t251 = t3 * t235;
@@ -4720,20 +4762,20 @@ pub fn f_aug_and_jacobian(
     let pr691 = t242 * t246;
     let pr22 = t252 * x[12];
     let pr723 = t247 * pr22;
-    let pr299 = x[11] * pr22;
+    let pr299 = x[super::state::J6_DOT] * pr22;
     let pr692 = t242 * t253;
     let pr733 = t252 * t257;
     let pr744 = t256 * pr22;
-    let t258 = -5.0 * u[5] + pr691 - pr723 + 0.25 * pr299 + -5.0 * pr692 + -5.0 * pr733
-        + 5.0 * pr744;
+    let t258 = -5.0 * u[super::input::TAU_J6] + pr691 - pr723 + 0.25 * pr299
+        + -5.0 * pr692 + -5.0 * pr733 + 5.0 * pr744;
     let pr350 = t3 * t258;
     let t259 = -0.3 * pr350;
-    let pr298 = x[11] * t256;
+    let pr298 = x[super::state::J6_DOT] * t256;
     let t260 = t247 * t257 - t245 * t246 - x[12] * pr298;
     let pr442 = t3_ * t260;
     let t261 = 0.3 * pr442;
     let t262 = t224 + t229;
-    let pr12 = x[10] * pr3;
+    let pr12 = x[super::state::J5_DOT] * pr3;
     let pr269 = t262 * pr12;
     let t263 = 0.22499999999999998 * pr269;
     let t264 = -0.15 * pr167;
@@ -4742,13 +4784,13 @@ pub fn f_aug_and_jacobian(
     let t267 = 0.03 * pr153;
     let t268 = 0.045 * pr25;
     let t269 = 0.045 * pr50;
-    let t270 = 0.045 * x[9];
+    let t270 = 0.045 * x[super::state::J4_DOT];
     let t271 = t264 + t265 + t266 + t267 + t268 + t269 + t270;
     let t272 = 0.03 * t247 * x[12] + -0.15 * t256 * x[12];
     let pr694 = t242 * t272;
     let pr732 = t252 * t246;
     let pr713 = t244 * pr22;
-    let pr88 = x[11] * t242;
+    let pr88 = x[super::state::J6_DOT] * t242;
     let pr271 = x[12] * pr88;
     let t273 = pr694 + pr732 - pr713 + 0.03 * pr271;
     let t274 = t3 * t273;
@@ -4759,10 +4801,10 @@ pub fn f_aug_and_jacobian(
     let t277 = -1.0
         * (t223 * t271 + t235 * t232 - t235 * t262 + t274 + t276 + 0.3 * pr265
             + -0.3 * pr693 + 0.045 * pr271);
-    let t278 = u[4] + t277;
+    let t278 = u[super::input::TAU_J5] + t277;
     let t279 = -0.15 * pr158;
     let t280 = 0.15 * pr154;
-    let t281 = t199 + t200 + 0.03 * x[10] + t279 + t280;
+    let t281 = t199 + t200 + 0.03 * x[super::state::J5_DOT] + t279 + t280;
     let t282 = 0.15 * pr157;
     let t283 = -0.15 * pr153;
     let t284 = t206 + t207 + t214 + t215 + t248 + t282 + t283;
@@ -4772,36 +4814,36 @@ pub fn f_aug_and_jacobian(
     let pr755 = t262 * t284;
     let pr443 = t3_ * t273;
     let pr351 = t3 * t275;
-    let pr40 = x[10] * t23;
-    let pr27 = x[10] * t29;
+    let pr40 = x[super::state::J5_DOT] * t23;
+    let pr27 = x[super::state::J5_DOT] * t29;
     let t286 = t7 * pr282
         + (pr764 - t241 * t271 + pr755 - t232 * t285 + pr443 + pr351 + t238 * pr40
             - t235 * pr27);
-    let pr37 = x[10] * t223;
-    let t287 = u[5] - t223 * t281 + t235 * t285 - t235 * t284 + t259 + t261 + t263
-        - t20 * pr37;
+    let pr37 = x[super::state::J5_DOT] * t223;
+    let t287 = u[super::input::TAU_J6] - t223 * t281 + t235 * t285 - t235 * t284 + t259
+        + t261 + t263 - t20 * pr37;
     let pr681 = t223 * t232;
     let pr725 = t235 * t238;
     let pr406 = t1_ * t286;
     let pr368 = t1 * t287;
-    let pr26 = x[10] * t26;
+    let pr26 = x[super::state::J5_DOT] * t26;
     let pr690 = t223 * pr26;
     let t288 = -1.0
         * (-0.3 * pr681 + 0.3 * pr725 + t259 + t261 + t263 + pr406 + pr368
             + 0.3 * pr690);
-    let t289 = u[3] + t204 + t217 + t219 + t288;
-    let t290 = t186 + t187 + t264 + t265 + 0.03 * x[9];
+    let t289 = u[super::input::TAU_J4] + t204 + t217 + t219 + t288;
+    let t290 = t186 + t187 + t264 + t265 + 0.03 * x[super::state::J4_DOT];
     let t291 = t189 + t191 + t227 + t230 + t231;
     let t292 = t189 + t191 + t227;
     let pr765 = t238 * t284;
     let pr244 = t3_ * t258;
     let pr224 = t3 * t260;
     let pr195 = t223 * pr12;
-    let pr33 = x[10] * t262;
+    let pr33 = x[super::state::J5_DOT] * t262;
     let t293 = pr765 - t241 * t232 + pr244 + pr224 + -0.22499999999999998 * pr195
         + t17 * pr33;
     let pr280 = t10 * t278;
-    let pr54 = x[10] * t12;
+    let pr54 = x[super::state::J5_DOT] * t12;
     let t294 = t7 * pr280
         + (t241 * t235 - t223 * t284 + pr265 - pr693 + 0.15 * pr271 + t238 * pr27
             - t235 * pr54);
@@ -4811,13 +4853,13 @@ pub fn f_aug_and_jacobian(
     let pr680 = t211 * t292;
     let pr235 = t1_ * t293;
     let pr227 = t1 * t294;
-    let pr10 = x[9] * t197;
-    let pr20 = x[9] * t295;
-    let pr11 = x[9] * t211;
-    let pr19 = x[9] * t218;
+    let pr10 = x[super::state::J4_DOT] * t197;
+    let pr20 = x[super::state::J4_DOT] * t295;
+    let pr11 = x[super::state::J4_DOT] * t211;
+    let pr19 = x[super::state::J4_DOT] * t218;
     let t296 = t28 * t35 * t289
-        + (u[4] + pr676 + pr679 - pr680 + 0.3 * pr235 + 0.3 * pr227 + t37 * pr10
-            - t42 * pr20 + t75 * pr11 - t76 * pr19);
+        + (u[super::input::TAU_J5] + pr676 + pr679 - pr680 + 0.3 * pr235 + 0.3 * pr227
+            + t37 * pr10 - t42 * pr20 + t75 * pr11 - t76 * pr19);
     let t297 = t34 * t296;
     let t298 = t1 * t286;
     let t299 = -t1_ * t287;
@@ -4833,7 +4875,7 @@ pub fn f_aug_and_jacobian(
     let t303 = -1.0
         * (t185 * t188 + t192 * pr4 - t0 * t0_ * t193 + t297 + t301 + 0.3 * t28 * pr49
             + 0.3 * t302);
-    let t304 = u[2] + t303;
+    let t304 = u[super::input::TAU_J3] + t303;
     let t305 = t220 + t221;
     let t306 = t205 + t212 + t213;
     let t307 = pr350;
@@ -4852,15 +4894,15 @@ pub fn f_aug_and_jacobian(
     let t312 = t28 * pr207
         + (t216 * t222 - t291 * t295 + t310 + t311 + t76 * pr10 - t80 * pr20 + pr845
             - t99 * pr19);
-    let pr9 = x[8] * pr4;
+    let pr9 = x[super::state::J3_DOT] * pr4;
     let t313 = -t86 * pr9;
     let pr133 = t85 * t304;
     let pr775 = t305 * t306;
     let pr260 = t34_ * t309;
     let pr252 = t34 * t312;
-    let pr14 = x[8] * t185;
-    let pr7 = x[8] * t305;
-    let pr5 = x[8] * t0;
+    let pr14 = x[super::state::J3_DOT] * t185;
+    let pr7 = x[super::state::J3_DOT] * t305;
+    let pr5 = x[super::state::J3_DOT] * t0;
     let pr8 = t190 * pr5;
     let t314 = t60 * pr133
         + (pr775 - t192 * t194 + pr260 + pr252 - t144 * pr14 + t147 * pr7 + t313
@@ -4873,29 +4915,29 @@ pub fn f_aug_and_jacobian(
         + (t316 - t185 * t306 + t302 + t28 * pr49 - t143 * pr14 + t146 * pr7 - t65 * pr9
             + pr844);
     let t318 = 0.3 * t0 * t317;
-    let pr18 = x[7] * pr1;
+    let pr18 = x[super::state::J2_DOT] * pr1;
     let t319 = -t167 * pr18;
     let t320 = 0.03 * pr1;
-    let t321 = t320 + 0.045 * x[6];
+    let t321 = t320 + 0.045 * x[super::state::J1_DOT];
     let t322 = -t321 * pr2;
-    let t323 = t198 + t320 + 0.03 * x[8];
+    let t323 = t198 + t320 + 0.03 * x[super::state::J3_DOT];
     let t324 = t34_ * t296;
     let t325 = t34 * t300;
     let pr138 = t122 * t304;
     let pr776 = t305 * t323;
     let t326 = t60 * pr138
-        + (pr776 - t188 * t194 + t0 * t190 * t306 + 0.3 * x[7] * t192 + t324 + t325
-            - t123 * pr14 + t127 * pr7 - t146 * pr9 + t147 * pr8);
+        + (pr776 - t188 * t194 + t0 * t190 * t306 + 0.3 * x[super::state::J2_DOT] * t192
+            + t324 + t325 - t123 * pr14 + t127 * pr7 - t146 * pr9 + t147 * pr8);
     let t327 = -t0_ * t326;
-    let t328 = -0.3 * x[7] * pr4;
+    let t328 = -0.3 * x[super::state::J2_DOT] * pr4;
     let t329 = -t306 * pr4;
     let pr136 = t115 * t304;
     let pr463 = t34 * t309;
     let pr526 = t34_ * t312;
     let pr846 = t123 * pr7;
     let t330 = t60 * pr136
-        + (u[3] - t185 * t323 + t328 + t329 + -0.3 * pr463 + 0.3 * pr526 - t117 * pr14
-            + pr846 - t143 * pr9 + t144 * pr8);
+        + (u[super::input::TAU_J4] - t185 * t323 + t328 + t329 + -0.3 * pr463
+            + 0.3 * pr526 - t117 * pr14 + pr846 - t143 * pr9 + t144 * pr8);
     let t331 = -t0 * t330;
     let pr139 = t135 * t304;
     let t332 = 0.3 * t60 * pr139;
@@ -4905,19 +4947,21 @@ pub fn f_aug_and_jacobian(
     let t335 = 0.3
         * (t185 * t192 - pr777 + t333 + t334 - t136 * pr14 + t139 * pr7 - t151 * pr9
             + t154 * pr8);
-    let t336 = u[1] + t322 + t327 + t331 + t332 + t335;
-    let pr13 = x[7] * pr2;
+    let t336 = u[super::input::TAU_J2] + t322 + t327 + t331 + t332 + t335;
+    let pr13 = x[super::state::J2_DOT] * pr2;
     let pr102 = t155 * t336;
-    let t337 = u[2] + -0.03 * pr13 + t315 + t318 - t157 * pr13 + t319 + t142 * pr102;
+    let t337 = u[super::input::TAU_J3] + -0.03 * pr13 + t315 + t318 - t157 * pr13 + t319
+        + t142 * pr102;
     let t338 = -0.03 * pr18;
     let pr106 = t166 * t336;
     let pr304 = t0 * t326;
     let pr590 = t0_ * t330;
     let pr855 = t167 * pr13;
     let t339 = t142 * pr106
-        + (x[7] * t321 + t338 + -0.045 * x[6] * x[7] + pr304 - pr590 - pr855
-            - t173 * pr18);
-    let (t340, t340_) = ic_runtime::libm::sincos(x[0]);
+        + (x[super::state::J2_DOT] * t321 + t338
+            + -0.045 * x[super::state::J1_DOT] * x[super::state::J2_DOT] + pr304 - pr590
+            - pr855 - t173 * pr18);
+    let (t340, t340_) = ic_runtime::libm::sincos(x[super::state::J1]);
     let t341 = 0.44999999999999996 + t175 + t176 + t105 * t178 - t105_ * t181
         + -0.3 * t142 * t182;
     let t343 = 0.3 * t0 * t151;
@@ -4962,7 +5006,7 @@ pub fn f_aug_and_jacobian(
     let t369 = pr219 + pr262 - t142 * pr111;
     let t370 = t105 * t360 - t105_ * t367 + 0.3 * t105_ * t368 + 0.3 * t105 * t369;
     let pr109 = t177 * t336;
-    let t371 = u[0]
+    let t371 = u[super::input::TAU_J1]
         - (-0.045 * pr13 + t315 + t318 + t105 * t337 - t105_ * t339 + -0.3 * t178 * pr13
             + -0.3 * t181 * pr18 + 0.3 * t142 * pr109) + 9.81 * t340 * t341
         + -9.81 * t340_ * t370;
@@ -4979,8 +5023,8 @@ pub fn f_aug_and_jacobian(
     let t380 = t378 + t379;
     let pr39 = t105_ * t340_;
     let pr36 = t105 * t340_;
-    let t381 = u[1] + t322 + t327 + t331 + t332 + t335 - t155 * t374 - t166 * t377
-        - t177 * t380 + -9.81 * t345 * pr39 + -9.81 * t358 * pr36;
+    let t381 = u[super::input::TAU_J2] + t322 + t327 + t331 + t332 + t335 - t155 * t374
+        - t166 * t377 - t177 * t380 + -9.81 * t345 * pr39 + -9.81 * t358 * pr36;
     let t382 = -pr14;
     let pr593 = t0_ * t377;
     let t383 = -pr593;
@@ -5003,8 +5047,8 @@ pub fn f_aug_and_jacobian(
     let pr349 = t0 * pr36;
     let pr594 = t0_ * t391;
     let t397 = 9.81 * pr349 + pr8 + pr594;
-    let t398 = u[2] + t303 - t115 * t385 - t59 * t374 - t122 * t386 - t63 * t393
-        - t135 * t396 - t85 * t397;
+    let t398 = u[super::input::TAU_J3] + t303 - t115 * t385 - t59 * t374 - t122 * t386
+        - t63 * t393 - t135 * t396 - t85 * t397;
     let t399 = t60 * t398;
     let t400 = t372 + t373 + t399;
     let pr253 = t34 * t400;
@@ -5030,19 +5074,19 @@ pub fn f_aug_and_jacobian(
     let t415 = -t34_ * t411;
     let t416 = t34 * t397;
     let t417 = -pr19 + t415 + t416;
-    let t418 = u[3] + t204 + t217 + t219 + t288 - t27 * t385 - t35 * t401 - t41 * t404
-        - t30 * t406 - t67 * t414 - t72 * t417;
+    let t418 = u[super::input::TAU_J4] + t204 + t217 + t219 + t288 - t27 * t385
+        - t35 * t401 - t41 * t404 - t30 * t406 - t67 * t414 - t72 * t417;
     let t419 = t28 * t418;
     let t420 = t382 + t383 + t384 + t419;
     let pr228 = t1 * t404;
     let pr237 = t1_ * t420;
-    let t421 = x[10] * t238 + pr228 + pr237;
+    let t421 = x[super::state::J5_DOT] * t238 + pr228 + pr237;
     let t422 = -t1_ * t417;
     let t423 = t387 + t388 + t389 + 0.3 * pr10 + t390 + t392 + t405 + 0.3 * pr253
         + 0.3 * pr261;
     let t424 = t1 * t423;
-    let t425 = -x[10] * t235 + t422 + t424;
-    let t426 = u[4] + t277 - t6 * t401 - t21 * t421 - t10 * t425;
+    let t425 = -x[super::state::J5_DOT] * t235 + t422 + t424;
+    let t426 = u[super::input::TAU_J5] + t277 - t6 * t401 - t21 * t421 - t10 * t425;
     let t427 = 1.0 / x[12];
     let pr236 = t1_ * t404;
     let t428 = -pr236;
@@ -5055,8 +5099,9 @@ pub fn f_aug_and_jacobian(
     let t431 = pr33 + pr370 + pr408;
     let pr352 = t3 * t430;
     let pr444 = t3_ * t431;
-    let t432 = u[5] + pr692 + pr733 - pr744 + -0.03 * x[12] * (-pr37 + t428 + t429)
-        + 0.15 * x[12] * (x[11] * t252 + pr352 + pr444);
+    let t432 = u[super::input::TAU_J6] + pr692 + pr733 - pr744
+        + -0.03 * x[12] * (-pr37 + t428 + t429)
+        + 0.15 * x[12] * (x[super::state::J6_DOT] * t252 + pr352 + pr444);
     let t433 = 9.81 * t340_ * t341 + 9.81 * t340 * t370;
     let t434 = -t105_ * t169 + t105 * (-t105_ * t157 - t105 * t167) - t105 * t174
         - t105_ * (t168 - t105 * t173) + -0.6 * t105_ * t178 + -0.6 * t105 * t181;
@@ -5122,12 +5167,12 @@ pub fn f_aug_and_jacobian(
     let pr745 = t256 * pr64;
     let pr784 = t476 * pr22;
     let t478 = t468 * t246 + t242 * t471 - t466 * pr22 - t247 * pr64
-        + 0.25 * x[11] * pr64 + -5.0 * pr780 + -5.0 * pr695 + -5.0 * pr783 + -5.0 * pr734
-        + 5.0 * pr745 + 5.0 * pr784;
+        + 0.25 * x[super::state::J6_DOT] * pr64 + -5.0 * pr780 + -5.0 * pr695
+        + -5.0 * pr783 + -5.0 * pr734 + 5.0 * pr745 + 5.0 * pr784;
     let pr353 = t3 * t478;
     let t479 = -0.3 * pr353;
     let t480 = t466 * t257 + t247 * t477 - t470 * t246 - t245 * t471
-        - x[11] * t476 * x[12];
+        - x[super::state::J6_DOT] * t476 * x[12];
     let pr445 = t3_ * t480;
     let t481 = 0.3 * pr445;
     let t482 = t456 + t461;
@@ -5137,7 +5182,7 @@ pub fn f_aug_and_jacobian(
     let t485 = 0.045 * pr584;
     let t486 = t484 + t485 + -0.03 * pr159 + 0.03 * pr156 + 0.045 * pr16;
     let t487 = 0.03 * t466 * x[12] + -0.15 * t476 * x[12];
-    let pr211 = x[11] * t468;
+    let pr211 = x[super::state::J6_DOT] * t468;
     let pr272 = x[12] * pr211;
     let t488 = t468 * t272 + t242 * t487 + t474 * t246 + t252 * t471 - t469 * pr22
         - t244 * pr64 + 0.03 * pr272;
@@ -5158,7 +5203,7 @@ pub fn f_aug_and_jacobian(
             + t262 * t492 - t285 * t464 - t232 * t493 + t3_ * t488 + t3 * t489
             + t466 * pr40 - t465 * pr27);
     let t495 = -t281 * t455 - t223 * t491 + t285 * t465 + t235 * t493 - t284 * t465
-        - t235 * t492 + t479 + t481 + t483 - x[10] * t455 * t20;
+        - t235 * t492 + t479 + t481 + t483 - x[super::state::J5_DOT] * t455 * t20;
     let pr758 = t232 * t455;
     let pr682 = t223 * t464;
     let pr766 = t238 * t465;
@@ -5171,7 +5216,7 @@ pub fn f_aug_and_jacobian(
     let t498 = 0.03 * pr16 + t484 + t485;
     let t499 = t457 + t436 + t462 + t463;
     let t500 = t457 + t436;
-    let pr55 = x[10] * t17;
+    let pr55 = x[super::state::J5_DOT] * t17;
     let t501 = t284 * t466 + t238 * t492 - t232 * t467 - t241 * t464 + t3_ * t478
         + t3 * t480 + -0.22499999999999998 * t455 * pr12 + t482 * pr55;
     let t502 = -t7 * t10 * t490
@@ -5179,10 +5224,10 @@ pub fn f_aug_and_jacobian(
             - pr696 + 0.15 * pr272 + t466 * pr27 - t465 * pr54);
     let pr409 = t1_ * t501;
     let pr371 = t1 * t502;
-    let pr51 = x[9] * t438;
-    let pr81 = x[9] * t467;
-    let pr79 = x[9] * t446;
-    let pr80 = x[9] * t453;
+    let pr51 = x[super::state::J4_DOT] * t438;
+    let pr81 = x[super::state::J4_DOT] * t467;
+    let pr79 = x[super::state::J4_DOT] * t446;
+    let pr80 = x[super::state::J4_DOT] * t453;
     let t503 = t28 * t35 * t497
         + (t290 * t438 + t197 * t498 + t291 * t446 + t211 * t499 - t292 * t446
             - t211 * t500 + 0.3 * pr409 + 0.3 * pr371 + t37 * pr51 - t42 * pr81
@@ -5204,8 +5249,8 @@ pub fn f_aug_and_jacobian(
         + (t222 * t450 + t216 * pr16 - t295 * t499 - t291 * t467 + t1 * t501 - t1_ * t502
             + t76 * pr51 - t80 * pr81 + t93 * pr79 - t99 * pr80);
     let pr74 = pr1 * pr5;
-    let pr77 = x[8] * pr16;
-    let pr78 = x[8] * pr25;
+    let pr77 = x[super::state::J3_DOT] * pr16;
+    let pr78 = x[super::state::J3_DOT] * pr25;
     let pr112 = pr2 * pr5;
     let t509 = 0.3 * t0_
         * (-t60 * t85 * t506
@@ -5218,14 +5263,15 @@ pub fn f_aug_and_jacobian(
                 + t505 + t143 * pr74 + t146 * pr77 + 0.3 * t65 * pr78
                 + -0.3 * t86 * pr112));
     let t511 = -t321 * pr1;
-    let t512 = 0.03 * (x[6] * x[6]) * (t105_ * t105_);
+    let t512 = 0.03 * (x[super::state::J1_DOT] * x[super::state::J1_DOT])
+        * (t105_ * t105_);
     let t513 = -0.03 * pr2;
     let t514 = t440 + t513;
     let t515 = -t60 * t122 * t506
         + (t323 * pr16 + t305 * t514 + -0.03 * t194 * pr16 + t188 * pr2
-            + -0.3 * t306 * pr41 + -0.15 * pr4 * pr89 + 0.3 * x[7] * t437 + t34_ * t503
-            + t34 * t504 + t123 * pr74 + t127 * pr77 + 0.3 * t146 * pr78
-            + -0.3 * t147 * pr112);
+            + -0.3 * t306 * pr41 + -0.15 * pr4 * pr89
+            + 0.3 * x[super::state::J2_DOT] * t437 + t34_ * t503 + t34 * t504
+            + t123 * pr74 + t127 * pr77 + 0.3 * t146 * pr78 + -0.3 * t147 * pr112);
     let t516 = -t0_ * t515;
     let t517 = t0_ * t0_;
     let pr194 = t190 * t517;
@@ -5288,19 +5334,19 @@ pub fn f_aug_and_jacobian(
         + 0.09 * t529 * pr861 + -0.18 * t142 * pr856;
     let t543 = 0.3 * t0 * t314;
     let t544 = 0.03 * pr41;
-    let t545 = -0.03 * x[7] * t0_;
+    let t545 = -0.03 * x[super::state::J2_DOT] * t0_;
     let t546 = t544 + t545;
     let pr455 = t34 * t203;
     let t547 = t305 * pr455;
     let t548 = 0.03 * t34_ * t305;
     let t549 = -0.15 * pr4 + t548;
     let t550 = t197 * t549;
-    let t551 = 0.3 * x[7] * t0_;
+    let t551 = 0.3 * x[super::state::J2_DOT] * t0_;
     let t552 = t436 + t551;
     let t553 = -t34_ * t552 + t0 * t34 * t190;
     let t554 = t216 * t553;
     let t555 = -0.15 * pr41;
-    let t556 = 0.15 * x[7] * t0_;
+    let t556 = 0.15 * x[super::state::J2_DOT] * t0_;
     let pr457 = t34 * t552;
     let t557 = pr457;
     let pr675 = t190 * pr38;
@@ -5311,7 +5357,7 @@ pub fn f_aug_and_jacobian(
     let t562 = t557 + t558;
     let t563 = -t211 * t562;
     let t564 = pr41;
-    let t565 = -x[7] * t0_;
+    let t565 = -x[super::state::J2_DOT] * t0_;
     let t566 = t564 + t565;
     let pr363 = t1 * t34;
     let t567 = t305 * pr363 + t1_ * t566;
@@ -5346,12 +5392,12 @@ pub fn f_aug_and_jacobian(
     let pr746 = t256 * pr65;
     let pr791 = t584 * pr22;
     let t586 = t577 * t246 + t242 * t580 - t576 * pr22 - t247 * pr65
-        + 0.25 * x[11] * pr65 + -5.0 * pr787 + -5.0 * pr697 + -5.0 * pr790 + -5.0 * pr735
-        + 5.0 * pr746 + 5.0 * pr791;
+        + 0.25 * x[super::state::J6_DOT] * pr65 + -5.0 * pr787 + -5.0 * pr697
+        + -5.0 * pr790 + -5.0 * pr735 + 5.0 * pr746 + 5.0 * pr791;
     let pr354 = t3 * t586;
     let t587 = -0.3 * pr354;
     let t588 = t576 * t257 + t247 * t585 - t579 * t246 - t245 * t580
-        - x[11] * t584 * x[12];
+        - x[super::state::J6_DOT] * t584 * x[12];
     let pr446 = t3_ * t588;
     let t589 = 0.3 * pr446;
     let t590 = t568 + t572;
@@ -5360,9 +5406,9 @@ pub fn f_aug_and_jacobian(
     let t592 = -0.15 * pr457;
     let t593 = -0.15 * pr675;
     let t594 = t592 + t593 + -0.03 * pr197 + 0.03 * pr155 + 0.045 * pr41
-        + -0.045 * x[7] * t0_;
+        + -0.045 * x[super::state::J2_DOT] * t0_;
     let t595 = 0.03 * t576 * x[12] + -0.15 * t584 * x[12];
-    let pr212 = x[11] * t577;
+    let pr212 = x[super::state::J6_DOT] * t577;
     let pr273 = x[12] * pr212;
     let t596 = t577 * t272 + t242 * t595 + t582 * t246 + t252 * t580 - t578 * pr22
         - t244 * pr65 + 0.03 * pr273;
@@ -5383,7 +5429,7 @@ pub fn f_aug_and_jacobian(
             + t262 * t600 - t285 * t574 - t232 * t601 + t3_ * t596 + t3 * t597
             + t576 * pr40 - t575 * pr27);
     let t603 = -t281 * t567 - t223 * t599 + t285 * t575 + t235 * t601 - t284 * t575
-        - t235 * t600 + t587 + t589 + t591 - x[10] * t567 * t20;
+        - t235 * t600 + t587 + t589 + t591 - x[super::state::J5_DOT] * t567 * t20;
     let pr759 = t232 * t567;
     let pr683 = t223 * t574;
     let pr767 = t238 * t575;
@@ -5403,12 +5449,12 @@ pub fn f_aug_and_jacobian(
     let pr248 = t34 * t290;
     let pr410 = t1_ * t608;
     let pr372 = t1 * t609;
-    let pr15 = x[9] * t34;
+    let pr15 = x[super::state::J4_DOT] * t34;
     let pr63 = t305 * pr15;
-    let pr17 = x[9] * t34_;
+    let pr17 = x[super::state::J4_DOT] * t34_;
     let pr94 = t305 * pr17;
-    let pr82 = x[9] * t553;
-    let pr83 = x[9] * t562;
+    let pr82 = x[super::state::J4_DOT] * t553;
+    let pr83 = x[super::state::J4_DOT] * t562;
     let t610 = t28 * t35 * t605
         + (t305 * pr248 + t197 * t606 + t291 * t553 + t211 * t607 - t292 * t553
             + t211 * pr4 + 0.3 * pr410 + 0.3 * pr372 + t37 * pr63 - t42 * pr94
@@ -5434,7 +5480,7 @@ pub fn f_aug_and_jacobian(
     let t616 = t28 * t72 * t605
         + (t222 * t559 + t216 * t566 - t295 * t607 - t305 * pr178 + t1 * t608
             - t1_ * t609 + t76 * pr63 - t80 * pr94 + t93 * pr82 - t99 * pr83);
-    let pr76 = x[8] * t566;
+    let pr76 = x[super::state::J3_DOT] * t566;
     let t617 = 0.3 * t0_
         * (-t60 * t85 * t613
             + (t316 + t306 * t566 + t305 * t614 + t34_ * t615 + t34 * t616 - t144 * pr7
@@ -5656,12 +5702,12 @@ pub fn f_aug_and_jacobian(
     let pr747 = t256 * pr66;
     let pr797 = t720 * pr22;
     let t722 = t713 * t246 + t242 * t716 + pr22 * pr30 - t247 * pr66
-        + 0.25 * x[11] * pr66 + -5.0 * pr793 + -5.0 * pr699 + -5.0 * pr796 + -5.0 * pr736
-        + 5.0 * pr747 + 5.0 * pr797;
+        + 0.25 * x[super::state::J6_DOT] * pr66 + -5.0 * pr793 + -5.0 * pr699
+        + -5.0 * pr796 + -5.0 * pr736 + 5.0 * pr747 + 5.0 * pr797;
     let pr355 = t3 * t722;
     let t723 = -0.3 * pr355;
     let t724 = -t257 * pr30 + t247 * t721 - t715 * t246 - t245 * t716
-        - x[11] * t720 * x[12];
+        - x[super::state::J6_DOT] * t720 * x[12];
     let pr447 = t3_ * t724;
     let t725 = 0.3 * pr447;
     let t726 = t704 + t708;
@@ -5671,7 +5717,7 @@ pub fn f_aug_and_jacobian(
     let t729 = -0.15 * pr175;
     let t730 = t728 + t729 + -0.03 * pr30;
     let t731 = -0.03 * pr828 + -0.15 * t720 * x[12];
-    let pr213 = x[11] * t713;
+    let pr213 = x[super::state::J6_DOT] * t713;
     let pr274 = x[12] * pr213;
     let t732 = t713 * t272 + t242 * t731 + t718 * t246 + t252 * t716 - t714 * pr22
         - t244 * pr66 + 0.03 * pr274;
@@ -5690,7 +5736,7 @@ pub fn f_aug_and_jacobian(
         + (-t281 * pr30 + t238 * t735 - t197 * t271 - t241 * t730 + t284 * t726
             + t262 * t736 - t285 * t711 - t211 * t232 + t3_ * t732 + t3 * t733
             - pr30 * pr40 - t712 * pr27);
-    let pr210 = x[10] * pr32;
+    let pr210 = x[super::state::J5_DOT] * pr32;
     let t738 = -t281 * pr32 - t223 * t735 + t285 * t712 + t211 * t235 - t284 * t712
         - t235 * t736 + t723 + t725 + t727 - t20 * pr210;
     let pr763 = t232 * pr32;
@@ -5704,8 +5750,8 @@ pub fn f_aug_and_jacobian(
     let t740 = t694 + t698 + t702 + t703 + t739;
     let t741 = t728 + t729;
     let t742 = t709 + t710;
-    let pr52 = x[9] * t693;
-    let pr84 = x[9] * t701;
+    let pr52 = x[super::state::J4_DOT] * t693;
+    let pr84 = x[super::state::J4_DOT] * t701;
     let t743 = t28 * t41 * t740
         + (pr680 + t222 * t697 - t295 * t741 - pr676 - pr679 - t218 * t742 + t1 * t737
             - t1_ * t738 + t42 * pr52 - t50 * pr10 + t79 * pr84 - t80 * pr11);
@@ -5972,13 +6018,13 @@ pub fn f_aug_and_jacobian(
     let pr748 = t256 * pr67;
     let pr801 = t869 * pr22;
     let t871 = t238 * pr148 + t242 * t863 - t862 * pr22 - t247 * pr67
-        + 0.25 * x[11] * pr67 + -5.0 * pr773 + -5.0 * pr701 + -5.0 * pr800 + -5.0 * pr737
-        + 5.0 * pr748 + 5.0 * pr801;
+        + 0.25 * x[super::state::J6_DOT] * pr67 + -5.0 * pr773 + -5.0 * pr701
+        + -5.0 * pr800 + -5.0 * pr737 + 5.0 * pr748 + 5.0 * pr801;
     let pr356 = t3 * t871;
     let t872 = -0.3 * pr356;
     let pr164 = t3_ * t246;
     let t873 = t862 * t257 + t247 * t870 - t238 * pr164 - t245 * t863
-        - x[11] * t869 * x[12];
+        - x[super::state::J6_DOT] * t869 * x[12];
     let pr448 = t3_ * t873;
     let t874 = 0.3 * pr448;
     let pr799 = t859 * pr12;
@@ -5988,7 +6034,7 @@ pub fn f_aug_and_jacobian(
     let t878 = t876 + t877;
     let t879 = 0.03 * t862 * x[12] + -0.15 * t869 * x[12];
     let pr225 = t3 * t272;
-    let pr56 = x[11] * t3;
+    let pr56 = x[super::state::J6_DOT] * t3;
     let pr73 = x[12] * pr56;
     let pr270 = t238 * pr73;
     let t880 = t238 * pr225 + t242 * t879 + t867 * t246 + t252 * t863 - t859 * pr22
@@ -6012,7 +6058,7 @@ pub fn f_aug_and_jacobian(
         + (t281 * t862 + t238 * t883 - t241 * t878 + t284 * t859 + t262 * t886
             - t285 * t859 + t3_ * t880 + t3 * t881 + t862 * pr40 - t262 * pr27);
     let t888 = -pr764 - t223 * t883 + t262 * t285 - pr755 - t235 * t886 + t872 + t874
-        + t875 - x[10] * t238 * t20;
+        + t875 - x[super::state::J5_DOT] * t238 * t20;
     let pr757 = t232 * t238;
     let pr685 = t223 * t859;
     let pr754 = t262 * t238;
@@ -6295,15 +6341,15 @@ pub fn f_aug_and_jacobian(
     let pr802 = t1015 * t253;
     let pr804 = t1016 * t257;
     let pr749 = t256 * pr68;
-    let t1017 = t1015 * t246 - t247 * pr68 + 0.25 * x[11] * pr68 + -5.0 * pr802
-        + -5.0 * pr804 + 5.0 * pr749;
+    let t1017 = t1015 * t246 - t247 * pr68 + 0.25 * x[super::state::J6_DOT] * pr68
+        + -5.0 * pr802 + -5.0 * pr804 + 5.0 * pr749;
     let t1018 = pr723 - pr691 + -0.15 * t242 * t245 * x[12] - pr299;
     let t1019 = t307 + t308 + t3_ * t1017 + t3 * t1018
         + 0.22499999999999998 * pr23 * pr37 + -0.22499999999999998 * pr24 * pr37
         + -1.5 * pr269;
     let pr413 = t1_ * t1019;
     let t1020 = 0.3 * pr413;
-    let pr214 = x[11] * t1015;
+    let pr214 = x[super::state::J6_DOT] * t1015;
     let pr275 = x[12] * pr214;
     let t1021 = t1015 * t272 + t1016 * t246 - t244 * pr68 + 0.03 * pr275;
     let t1022 = pr713 + 0.03 * t242 * t247 * x[12] - pr694 + 0.15 * pr265 - pr732
@@ -6312,9 +6358,9 @@ pub fn f_aug_and_jacobian(
     let pr803 = t1015 * t257;
     let t1023 = -pr443 + t3 * t1021 - pr351 - t3_ * t1022 + 0.3 * pr718 + -0.3 * pr803
         + 0.045 * pr275;
-    let pr296 = x[10] * t933;
+    let pr296 = x[super::state::J5_DOT] * t933;
     let t1024 = pr718 - t928 * t927 * pr280 + -0.15 * t7 * t278 * pr0 - t7 * t10 * t1023
-        - pr803 + 0.15 * pr275 + t238 * pr296 - x[10] * t235 * t929;
+        - pr803 + 0.15 * pr275 + t238 * pr296 - x[super::state::J5_DOT] * t235 * t929;
     let pr375 = t1 * t1024;
     let t1025 = 0.3 * pr375;
     let t1026 = 0.3 * pr244;
@@ -6328,7 +6374,8 @@ pub fn f_aug_and_jacobian(
     let pr905 = pr24 * pr33;
     let t1031 = 0.22499999999999998 * pr905;
     let t1032 = t274 + t276 - t928 * t927 * pr282 + t7 * t278 * t930 - t7 * t21 * t1023
-        + t3_ * t1021 + t3 * t1022 + x[10] * t238 * t931 - t235 * pr296;
+        + t3_ * t1021 + t3 * t1022 + x[super::state::J5_DOT] * t238 * t931
+        - t235 * pr296;
     let t1033 = t1026 + t1027 + t1028 + t1029 + t1030 + t1031 + -0.135 * pr195;
     let t1034 = t1026 + t1027 + t1028 + t1029 + t1030 + t1031 + t1_ * t1032 + t1 * t1033
         + -0.13499999999999998 * pr195;
@@ -6478,12 +6525,12 @@ pub fn f_aug_and_jacobian(
     let pr750 = t256 * pr69;
     let pr810 = t1103 * pr22;
     let t1105 = t1095 * t246 + t242 * t1098 - t1093 * pr22 - t247 * pr69
-        + 0.25 * x[11] * pr69 + -5.0 * pr806 + -5.0 * pr703 + -5.0 * pr809 + -5.0 * pr738
-        + 5.0 * pr750 + 5.0 * pr810;
+        + 0.25 * x[super::state::J6_DOT] * pr69 + -5.0 * pr806 + -5.0 * pr703
+        + -5.0 * pr809 + -5.0 * pr738 + 5.0 * pr750 + 5.0 * pr810;
     let pr358 = t3 * t1105;
     let t1106 = -0.3 * pr358;
     let t1107 = t1093 * t257 + t247 * t1104 - t1097 * t246 - t245 * t1098
-        - x[11] * t1103 * x[12];
+        - x[super::state::J6_DOT] * t1103 * x[12];
     let pr450 = t3_ * t1107;
     let t1108 = 0.3 * pr450;
     let t1109 = t1084 + t1088;
@@ -6493,7 +6540,7 @@ pub fn f_aug_and_jacobian(
     let t1112 = -0.15 * pr644;
     let t1113 = t1111 + t1112 + -0.03 * pr160 + 0.03 * pr192 + 0.045 * t0_ * t105_;
     let t1114 = 0.03 * t1093 * x[12] + -0.15 * t1103 * x[12];
-    let pr215 = x[11] * t1095;
+    let pr215 = x[super::state::J6_DOT] * t1095;
     let pr276 = x[12] * pr215;
     let t1115 = t1095 * t272 + t242 * t1114 + t1101 * t246 + t252 * t1098 - t1096 * pr22
         - t244 * pr69 + 0.03 * pr276;
@@ -6514,7 +6561,7 @@ pub fn f_aug_and_jacobian(
             + t262 * t1119 - t285 * t1091 - t232 * t1120 + t3_ * t1115 + t3 * t1116
             + t1093 * pr40 - t1092 * pr27);
     let t1122 = -t281 * t1083 - t223 * t1118 + t285 * t1092 + t235 * t1120 - t284 * t1092
-        - t235 * t1119 + t1106 + t1108 + t1110 - x[10] * t1083 * t20;
+        - t235 * t1119 + t1106 + t1108 + t1110 - x[super::state::J5_DOT] * t1083 * t20;
     let pr760 = t232 * t1083;
     let pr686 = t223 * t1091;
     let pr769 = t238 * t1092;
@@ -6534,10 +6581,10 @@ pub fn f_aug_and_jacobian(
             - pr807 - pr704 + 0.15 * pr276 + t1093 * pr27 - t1092 * pr54);
     let pr414 = t1_ * t1128;
     let pr376 = t1 * t1129;
-    let pr53 = x[9] * t1067;
-    let pr87 = x[9] * t1094;
-    let pr85 = x[9] * t1074;
-    let pr86 = x[9] * t1081;
+    let pr53 = x[super::state::J4_DOT] * t1067;
+    let pr87 = x[super::state::J4_DOT] * t1094;
+    let pr85 = x[super::state::J4_DOT] * t1074;
+    let pr86 = x[super::state::J4_DOT] * t1081;
     let t1130 = t28 * t35 * t1124
         + (t290 * t1067 + t197 * t1125 + t291 * t1074 + t211 * t1126 - t292 * t1074
             - t211 * t1127 + 0.3 * pr414 + 0.3 * pr376 + t37 * pr53 - t42 * pr87
@@ -6567,12 +6614,14 @@ pub fn f_aug_and_jacobian(
         * (-t60 * t85 * t1133
             + (t0_ * t105_ * t306 + -0.15 * t0_ * t105_ * t305 - t194 * t1066
                 - t105 * t192 + t34_ * t1134 + t34 * t1135 + t144 * pr62
-                + x[8] * t0_ * t105_ * t147 - x[8] * t0_ * t1064 * t86 + t102 * pr95));
+                + x[super::state::J3_DOT] * t0_ * t105_ * t147
+                - x[super::state::J3_DOT] * t0_ * t1064 * t86 + t102 * pr95));
     let t1137 = 0.3 * t0
         * (-t60 * t63 * t1133
             + (t0_ * t194 * t1064 + t105 * pr4 + t0 * t105_ * t306 + 0.15 * pr659
-                + t28 * pr834 + t1132 + t143 * pr62 + x[8] * t0_ * t105_ * t146
-                - x[8] * t0_ * t1064 * t65 + t86 * pr95));
+                + t28 * pr834 + t1132 + t143 * pr62
+                + x[super::state::J3_DOT] * t0_ * t105_ * t146
+                - x[super::state::J3_DOT] * t0_ * t1064 * t65 + t86 * pr95));
     let t1138 = -t105_ * t321;
     let t1139 = 0.03 * t105;
     let t1140 = 0.045 + t1139;
@@ -6582,34 +6631,40 @@ pub fn f_aug_and_jacobian(
     let pr778 = t306 * t1064;
     let t1143 = -t60 * t122 * t1133
         + (t0_ * pr660 + t305 * t1142 + -0.03 * t0_ * t105_ * t194 - t105 * t188
-            + t0 * pr778 + -0.15 * t105_ * pr222 + 0.3 * x[7] * t1066 + t34_ * t1130
-            + t34 * t1131 + t123 * pr62 + x[8] * t0_ * t105_ * t127
-            - x[8] * t0_ * t1064 * t146 + t147 * pr95);
+            + t0 * pr778 + -0.15 * t105_ * pr222 + 0.3 * x[super::state::J2_DOT] * t1066
+            + t34_ * t1130 + t34 * t1131 + t123 * pr62
+            + x[super::state::J3_DOT] * t0_ * t105_ * t127
+            - x[super::state::J3_DOT] * t0_ * t1064 * t146 + t147 * pr95);
     let t1144 = -t0_ * t1143;
     let pr667 = t105_ * pr194;
     let pr488 = t34 * t1134;
     let pr555 = t34_ * t1135;
     let t1145 = -t60 * t115 * t1133
-        + (t0 * pr660 - t185 * t1142 + -0.3 * x[7] * t0_ * t1064 - t0_ * pr778
-            + 0.15 * pr667 + -0.3 * pr488 + 0.3 * pr555 + t117 * pr62
-            + x[8] * t0_ * t105_ * t123 - x[8] * t0_ * t1064 * t143 + t144 * pr95);
+        + (t0 * pr660 - t185 * t1142 + -0.3 * x[super::state::J2_DOT] * t0_ * t1064
+            - t0_ * pr778 + 0.15 * pr667 + -0.3 * pr488 + 0.3 * pr555 + t117 * pr62
+            + x[super::state::J3_DOT] * t0_ * t105_ * t123
+            - x[super::state::J3_DOT] * t0_ * t1064 * t143 + t144 * pr95);
     let t1146 = -t0 * t1145;
     let t1147 = -0.3 * t60 * t135 * t1133;
     let t1148 = 0.3
         * (-t0 * t105_ * t192 + t185 * t1066 - t0_ * t305 * t1064 - pr667 + pr488 - pr555
-            + t136 * pr62 + x[8] * t0_ * t105_ * t139 - x[8] * t0_ * t1064 * t151
-            + t154 * pr95);
+            + t136 * pr62 + x[super::state::J3_DOT] * t0_ * t105_ * t139
+            - x[super::state::J3_DOT] * t0_ * t1064 * t151 + t154 * pr95);
     let t1149 = t1138 + t1141 + t1144 + t1146 + t1147 + t1148;
-    let t1150 = -0.045 * x[7] * t105_ + t1136 + t1137
+    let t1150 = -0.045 * x[super::state::J2_DOT] * t105_ + t1136 + t1137
         + t105
-            * (-0.03 * x[7] * t105_ + t1136 + t1137 - x[7] * t105_ * t157
-                - x[7] * t105 * t167 + t142 * t155 * t1149)
+            * (-0.03 * x[super::state::J2_DOT] * t105_ + t1136 + t1137
+                - x[super::state::J2_DOT] * t105_ * t157
+                - x[super::state::J2_DOT] * t105 * t167 + t142 * t155 * t1149)
         - t105_
             * (t142 * t166 * t1149
-                + (x[7] * t1140 + -0.03 * x[7] * t105 + -0.045 * x[7] + t0 * t1143
-                    - t0_ * t1145 - x[7] * t105_ * t167 - x[7] * t105 * t173))
-        + -0.3 * x[7] * t105_ * t178 + -0.3 * x[7] * t105 * t181
-        + 0.3 * t142 * t177 * t1149;
+                + (x[super::state::J2_DOT] * t1140
+                    + -0.03 * x[super::state::J2_DOT] * t105
+                    + -0.045 * x[super::state::J2_DOT] + t0 * t1143 - t0_ * t1145
+                    - x[super::state::J2_DOT] * t105_ * t167
+                    - x[super::state::J2_DOT] * t105 * t173))
+        + -0.3 * x[super::state::J2_DOT] * t105_ * t178
+        + -0.3 * x[super::state::J2_DOT] * t105 * t181 + 0.3 * t142 * t177 * t1149;
     let t1151 = -0.15 * t0;
     let t1152 = -0.3 + t1151;
     let t1153 = -t0_ * t188;
@@ -6660,12 +6715,12 @@ pub fn f_aug_and_jacobian(
     let pr751 = t256 * pr70;
     let pr818 = t1180 * pr22;
     let t1182 = t1173 * t246 + t242 * t1176 - t1172 * pr22 - t247 * pr70
-        + 0.25 * x[11] * pr70 + -5.0 * pr814 + -5.0 * pr705 + -5.0 * pr817 + -5.0 * pr739
-        + 5.0 * pr751 + 5.0 * pr818;
+        + 0.25 * x[super::state::J6_DOT] * pr70 + -5.0 * pr814 + -5.0 * pr705
+        + -5.0 * pr817 + -5.0 * pr739 + 5.0 * pr751 + 5.0 * pr818;
     let pr359 = t3 * t1182;
     let t1183 = -0.3 * pr359;
     let t1184 = t1172 * t257 + t247 * t1181 - t1175 * t246 - t245 * t1176
-        - x[11] * t1180 * x[12];
+        - x[super::state::J6_DOT] * t1180 * x[12];
     let pr451 = t3_ * t1184;
     let t1185 = 0.3 * pr451;
     let t1186 = t1168 + t1169;
@@ -6674,7 +6729,7 @@ pub fn f_aug_and_jacobian(
     let t1188 = -0.15 * t34 * t1160;
     let t1189 = t1188 + -0.03 * pr191 + 0.03 * pr140 + 0.045 * t0;
     let t1190 = 0.03 * t1172 * x[12] + -0.15 * t1180 * x[12];
-    let pr216 = x[11] * t1173;
+    let pr216 = x[super::state::J6_DOT] * t1173;
     let pr277 = x[12] * pr216;
     let t1191 = t1173 * t272 + t242 * t1190 + t1178 * t246 + t252 * t1176 - t1174 * pr22
         - t244 * pr70 + 0.03 * pr277;
@@ -6695,7 +6750,7 @@ pub fn f_aug_and_jacobian(
             + t262 * t1195 - t285 * t1170 - t232 * t1196 + t3_ * t1191 + t3 * t1192
             + t1172 * pr40 - t1171 * pr27);
     let t1198 = -t281 * t1167 - t223 * t1194 + t285 * t1171 + t235 * t1196 - t284 * t1171
-        - t235 * t1195 + t1183 + t1185 + t1187 - x[10] * t1167 * t20;
+        - t235 * t1195 + t1183 + t1185 + t1187 - x[super::state::J5_DOT] * t1167 * t20;
     let pr761 = t232 * t1167;
     let pr687 = t223 * t1170;
     let pr770 = t238 * t1171;
@@ -6744,26 +6799,27 @@ pub fn f_aug_and_jacobian(
             - t1_ * t1205 + t76 * pr61 - t80 * pr93 - t93 * pr97 - t99 * pr96);
     let t1214 = 0.3 * t0_
         * (t0 * t306 + t305 * t1152 + t60 * t85 * t1211 + t34_ * t1212 + t34 * t1213
-            - x[8] * t0_ * t144 + t147 * pr5);
+            - x[super::state::J3_DOT] * t0_ * t144 + t147 * pr5);
     let t1215 = 0.3 * t0
         * (-t0_ * t306 - t185 * t1152 + t28 * pr835 + t1209 + t60 * t63 * t1211
-            - x[8] * t0_ * t143 + t146 * pr5);
+            - x[super::state::J3_DOT] * t0_ * t143 + t146 * pr5);
     let t1216 = 0.3 * t0_ * t192;
     let t1217 = -0.3 * pr222;
     let t1218 = t60 * t122 * t1211
         + (t201 + t202 + t0 * t323 - t194 * t1155 + t0 * t190 * t1152 + 0.3 * t0 * t190
-            + t34_ * t1206 + t34 * t1202 - x[8] * t0_ * t123 + t127 * pr5);
+            + t34_ * t1206 + t34 * t1202 - x[super::state::J3_DOT] * t0_ * t123
+            + t127 * pr5);
     let t1219 = -t0_ * t1218;
     let pr489 = t34 * t1212;
     let pr556 = t34_ * t1213;
     let t1220 = t60 * t115 * t1211
         + (-t0_ * t323 + -0.3 * pr4 - t1152 * pr4 + -0.3 * pr489 + 0.3 * pr556
-            - x[8] * pr587 + t123 * pr5);
+            - x[super::state::J3_DOT] * pr587 + t123 * pr5);
     let t1221 = -t0 * t1220;
     let t1222 = 0.3 * t60 * t135 * t1211;
     let t1223 = 0.3 * pr489;
     let t1224 = -0.3 * pr556;
-    let t1225 = -0.3 * x[8] * pr185;
+    let t1225 = -0.3 * x[super::state::J3_DOT] * pr185;
     let t1226 = 0.3 * t139 * pr5;
     let t1227 = t1216 + t1217 + t1219 + t1221 + t1222 + t1223 + t1224 + t1225 + t1226;
     let t1228 = t443 + t1214 + t1215
@@ -6795,16 +6851,16 @@ pub fn f_aug_and_jacobian(
     let pr752 = t256 * pr71;
     let pr824 = t1240 * pr22;
     let t1242 = t1234 * t246 + t242 * t1237 - pr21 * pr22 - t247 * pr71
-        + 0.25 * x[11] * pr71 + -5.0 * pr820 + -5.0 * pr707 + -5.0 * pr823 + -5.0 * pr740
-        + 5.0 * pr752 + 5.0 * pr824;
+        + 0.25 * x[super::state::J6_DOT] * pr71 + -5.0 * pr820 + -5.0 * pr707
+        + -5.0 * pr823 + -5.0 * pr740 + 5.0 * pr752 + 5.0 * pr824;
     let t1243 = t257 * pr21 + t247 * t1241 - t1236 * t246 - t245 * t1237
-        - x[11] * t1240 * x[12];
+        - x[super::state::J6_DOT] * t1240 * x[12];
     let t1244 = t284 * pr21 + -0.15 * t238 * pr21 - t34 * t232 - t241 * t1233
         + t3_ * t1242 + t3 * t1243 + 0.22499999999999998 * pr12 * pr29 + pr43 * pr55;
     let pr416 = t1_ * t1244;
     let t1245 = 0.3 * pr416;
     let t1246 = 0.03 * pr827 + -0.15 * t1240 * x[12];
-    let pr217 = x[11] * t1234;
+    let pr217 = x[super::state::J6_DOT] * t1234;
     let pr278 = x[12] * pr217;
     let t1247 = t1234 * t272 + t242 * t1246 + t1238 * t246 + t252 * t1237 - t1235 * pr22
         - t244 * pr71 + 0.03 * pr278;
@@ -6839,7 +6895,7 @@ pub fn f_aug_and_jacobian(
             + -0.15 * t262 * pr21 - t285 * t1233 + t3_ * t1247 + t3 * t1248 + pr21 * pr40
             - pr27 * pr35);
     let pr267 = t235 * pr21;
-    let pr209 = x[10] * pr29;
+    let pr209 = x[super::state::J5_DOT] * pr29;
     let t1261 = t281 * pr29 - t223 * t1259 + t285 * pr35 - t284 * pr35 + 0.15 * pr267
         + t1256 + t1257 + t1258 + t20 * pr209;
     let pr762 = t232 * pr29;
@@ -6855,9 +6911,9 @@ pub fn f_aug_and_jacobian(
         + (-pr256 + t211 * t1264 + 0.3 * pr177 + -0.3 * pr175 + t1245 + t1251
             - t37 * pr17 - t42 * pr15);
     let t1266 = t28 * t41 * t1263
-        + (t222 * t1254 - pr248 + -0.045 * pr25 + -0.045 * pr50 + -0.045 * x[9]
-            + 0.3 * pr167 + 0.3 * pr184 - t218 * t1264 + t1 * t1260 - t1_ * t1261
-            - t42 * pr17 - t50 * pr15);
+        + (t222 * t1254 - pr248 + -0.045 * pr25 + -0.045 * pr50
+            + -0.045 * x[super::state::J4_DOT] + 0.3 * pr167 + 0.3 * pr184 - t218 * t1264
+            + t1 * t1260 - t1_ * t1261 - t42 * pr17 - t50 * pr15);
     let pr836 = t30 * t1263;
     let pr842 = t55 * pr17;
     let pr843 = t58 * pr15;
@@ -6882,8 +6938,8 @@ pub fn f_aug_and_jacobian(
             + t0 * t190 * t154);
     let t1276 = t1269 + t1273 + t1274 + t1275;
     let t1277 = -t60 * t85 * t1267
-        + (-t0 * t190 + -0.3 * x[8] + -0.3 * pr1 + t34_ * t1270 + t34 * t1271
-            - t185 * t144 + t305 * t147 - t86 * pr4 + t0 * t190 * t102);
+        + (-t0 * t190 + -0.3 * x[super::state::J3_DOT] + -0.3 * pr1 + t34_ * t1270
+            + t34 * t1271 - t185 * t144 + t305 * t147 - t86 * pr4 + t0 * t190 * t102);
     let t1278 = -t60 * t63 * t1267
         + (pr4 + pr247 + pr255 + pr416 + pr378 + t28 * pr836 - pr842 - pr843
             - t185 * t143 + t305 * t146 - t65 * pr4 + t0 * t190 * t86);
@@ -6902,8 +6958,9 @@ pub fn f_aug_and_jacobian(
     let pr753 = t256 * pr72;
     let pr151 = t3 * pr22;
     let pr825 = t1280 * pr151;
-    let t1282 = t1_ * pr148 - t1 * pr22 + t247 * pr72 + -0.25 * x[11] * pr72
-        + -5.0 * pr434 + 5.0 * pr826 + -5.0 * pr741 + -5.0 * pr753 + 5.0 * pr825;
+    let t1282 = t1_ * pr148 - t1 * pr22 + t247 * pr72
+        + -0.25 * x[super::state::J6_DOT] * pr72 + -5.0 * pr434 + 5.0 * pr826
+        + -5.0 * pr741 + -5.0 * pr753 + 5.0 * pr825;
     let pr361 = t3 * t1282;
     let t1283 = -0.3 * pr361;
     let pr45 = t1_ * pr0;
@@ -6928,12 +6985,12 @@ pub fn f_aug_and_jacobian(
     let t1291 = -0.3 + -0.15 * t1;
     let t1292 = 0.045 * pr59;
     let t1293 = 0.045 * pr60;
-    let t1294 = 0.045 * x[10];
+    let t1294 = 0.045 * x[super::state::J5_DOT];
     let t1295 = -t7 * t21 * t1290
         + (t1 * t281 - t241 * t1286 + t262 * t1291 + -0.3 * pr158 + 0.3 * pr154 + t1292
             + t1293 + t1294 + t3_ * t1288 + t3 * t1289 + t1 * pr40);
     let t1296 = -t1_ * t281 + -0.3 * pr113 + -0.3 * pr116 - t235 * t1291 + t1283 + t1285
-        - x[10] * t1_ * t20;
+        - x[super::state::J5_DOT] * t1_ * t20;
     let pr433 = t1_ * pr26;
     let t1297 = -1.0
         * (-0.3 * t1_ * t232 + 0.3 * t1 * t235 + t1283 + t1285 + t1_ * t1295 + t1 * t1296
@@ -6993,7 +7050,7 @@ pub fn f_aug_and_jacobian(
     let t1327 = 0.3 * pr454;
     let pr756 = t262 * pr3;
     let t1328 = 0.22499999999999998 * pr756;
-    let pr218 = x[11] * pr0;
+    let pr218 = x[super::state::J6_DOT] * pr0;
     let t1329 = -pr245 + t252 * t1322 + -0.3 * pr22 + -0.03 * pr218;
     let t1330 = t247 * t1323 - pr225 + 0.3 * t256 * x[12] + -0.045 * t247 * x[12]
         - t256 * t1322;
@@ -7007,8 +7064,9 @@ pub fn f_aug_and_jacobian(
         + t1 * t1333 + 0.3 * t223 * t26;
     let t1335 = -t28 * t41 * t1334 + t1 * t1332 - t1_ * t1333;
     let t1336 = t34_ * t1335;
-    let t1337 = pr158 - pr154 + -0.3 * pr59 + -0.3 * pr60 + -0.3 * x[10] + t3_ * t1324
-        + t3 * t1326 + -0.22499999999999998 * t223 * pr3 + t262 * t17;
+    let t1337 = pr158 - pr154 + -0.3 * pr59 + -0.3 * pr60
+        + -0.3 * x[super::state::J5_DOT] + t3_ * t1324 + t3 * t1326
+        + -0.22499999999999998 * t223 * pr3 + t262 * t17;
     let pr238 = t1_ * t1337;
     let t1338 = -0.3 * pr238;
     let t1339 = -t7 * t10 * t1331
@@ -7264,17 +7322,18 @@ pub fn f_aug_and_jacobian(
         + 0.09 * t529 * pr865 + -0.18 * t142 * pr860;
     let t1483 = t225 + t226 + t243 + t224 + t229 + 0.15 * pr146 + 0.15 * t3_ * t223;
     let t1484 = t279 + t280 + t1292 + t1293 + t1294 + 0.03 * pr146 + 0.03 * t3_ * t223;
-    let t1485 = t254 + t255 + t282 + t283 + -0.15 * x[11];
+    let t1485 = t254 + t255 + t282 + t283 + -0.15 * x[super::state::J6_DOT];
     let pr711 = t242 * t1484;
     let pr742 = t252 * t1485;
-    let t1486 = t242 * t1483 - t247 * t252 + 0.25 * x[11] * t252 + -5.0 * pr711
-        + -5.0 * pr742 + 5.0 * t252 * t256;
+    let t1486 = t242 * t1483 - t247 * t252 + 0.25 * x[super::state::J6_DOT] * t252
+        + -5.0 * pr711 + -5.0 * pr742 + 5.0 * t252 * t256;
     let t1487 = t247 * t1485 - t245 * t1483 - pr298;
     let t1488 = t3_ * t1486 + t3 * t1487 + -0.22499999999999998 * pr28 * pr37
         + t1391 * pr33;
     let pr419 = t1_ * t1488;
     let t1489 = 0.3 * pr419;
-    let t1490 = t266 + t267 + 0.03 * x[11] + -0.15 * pr223 + -0.15 * pr243;
+    let t1490 = t266 + t267 + 0.03 * x[super::state::J6_DOT] + -0.15 * pr223
+        + -0.15 * pr243;
     let t1491 = t247 * t1484 - t245 * t1490 + t244 * t1485 - t256 * t1483;
     let t1492 = t3_ * t1491;
     let t1493 = t242 * t1490 + t252 * t1483 - t244 * t252 + 0.03 * pr88;
@@ -7284,9 +7343,9 @@ pub fn f_aug_and_jacobian(
     let t1496 = 0.3 * pr712;
     let t1497 = -0.045 * pr88;
     let t1498 = t1492 + t1494 + t1495 + t1496 + t1497;
-    let pr297 = x[10] * t1401;
+    let pr297 = x[super::state::J5_DOT] * t1401;
     let t1499 = t245 * t252 - t928 * t1388 * pr280 + t7 * t278 * t1389 + t7 * t10 * t1498
-        - pr712 + 0.15 * pr88 + t238 * pr297 - x[10] * t235 * t1390;
+        - pr712 + 0.15 * pr88 + t238 * pr297 - x[super::state::J5_DOT] * t235 * t1390;
     let pr381 = t1 * t1499;
     let t1500 = 0.3 * pr381;
     let pr226 = t3 * t1486;
@@ -7296,7 +7355,8 @@ pub fn f_aug_and_jacobian(
     let pr295 = pr28 * pr33;
     let t1503 = -0.22499999999999998 * pr295;
     let t1504 = -t928 * t1388 * pr282 + t7 * t278 * t1395 + t7 * t21 * t1498
-        + t3_ * t1493 + t3 * t1491 + x[10] * t238 * t1396 - t235 * pr297;
+        + t3_ * t1493 + t3 * t1491 + x[super::state::J5_DOT] * t238 * t1396
+        - t235 * pr297;
     let t1505 = -t1_ * t1504;
     let t1506 = -0.3 * pr226 + 0.3 * pr246 + 0.22499999999999998 * pr295 - t1394 * pr37;
     let t1507 = -t1 * t1506;
@@ -7457,11 +7517,11 @@ pub fn f_aug_and_jacobian(
         + t1053 + t1054 - t374 * t1002 - t155 * t1571 - t377 * t1006 - t166 * t1572
         - t380 * t1011 - t177 * (t1573 + t1574) + -9.81 * t1056 * pr39
         + -9.81 * t1061 * pr36;
-    let t1576 = -x[7] * t105_;
+    let t1576 = -x[super::state::J2_DOT] * t105_;
     let pr654 = t105 * t1150;
     let t1577 = -t184 * pr654;
     let t1578 = t1576 + t1577;
-    let t1579 = -x[7] * t105 + t105_ * t184 * t1150;
+    let t1579 = -x[super::state::J2_DOT] * t105 + t105_ * t184 * t1150;
     let t1580 = t1138 + t1141 + t1144 + t1146 + t1147 + t1148 - t155 * t1578
         - t166 * t1579 + 0.3 * t177 * t184 * t1150;
     let t1581 = -pr2;
@@ -7622,9 +7682,9 @@ pub fn f_aug_and_jacobian(
     let pr342 = t0 * t1580;
     let t1689 = t142 * pr342;
     let t1690 = t1687 + t1688 + t1689;
-    let t1691 = x[8] * t0_ * t105_ + t0 * t1579 + t0_ * t142 * t1580;
-    let t1692 = -x[8] * t0_ * t1064;
-    let t1693 = -0.3 * x[7] * t105_;
+    let t1691 = x[super::state::J3_DOT] * t0_ * t105_ + t0 * t1579 + t0_ * t142 * t1580;
+    let t1692 = -x[super::state::J3_DOT] * t0_ * t1064;
+    let t1693 = -0.3 * x[super::state::J2_DOT] * t105_;
     let t1694 = -0.3 * t184 * pr654;
     let t1695 = t1693 + -0.3 * t184 * t1150 + t1694;
     let t1696 = t0 * t1695;
@@ -7632,7 +7692,7 @@ pub fn f_aug_and_jacobian(
     let t1698 = -t1133 - t115 * t1690 - t59 * t1578 - t122 * t1691
         - t63 * (t1692 + t1696) + 0.3 * t135 * t142 * t1580 - t85 * t1697;
     let t1699 = t60 * t1698;
-    let t1700 = -x[8] * t0_;
+    let t1700 = -x[super::state::J3_DOT] * t0_;
     let pr639 = t0_ * t1584;
     let t1701 = -pr639;
     let pr343 = t0 * t1585;
@@ -7862,7 +7922,7 @@ pub fn f_aug_and_jacobian(
     let t1864 = t0 * t1706;
     let t1865 = 0.3 * t60 * t1707;
     let t1866 = -pr97;
-    let t1867 = 0.3 * x[8] * t0_;
+    let t1867 = 0.3 * x[super::state::J3_DOT] * t0_;
     let t1868 = 0.3 * pr639;
     let t1869 = -0.3 * t142 * pr343;
     let t1870 = t1867 + -0.3 * t142 * t1585 + t1868 + t1869;
@@ -8078,17 +8138,22 @@ pub fn f_aug_and_jacobian(
         * (-t6 * t1757 - t21 * (t1 * t1758 + t1_ * t1943)
             - t10 * (-t1_ * t1765 + t1 * t1944));
     m[10][1] = t7
-        * (-t490 - t6 * t1769 - t21 * (x[10] * t466 + t1 * t1770 + t1_ * t1945)
-            - t10 * (-x[10] * t465 - t1_ * t1779 + t1 * t1946));
+        * (-t490 - t6 * t1769
+            - t21 * (x[super::state::J5_DOT] * t466 + t1 * t1770 + t1_ * t1945)
+            - t10 * (-x[super::state::J5_DOT] * t465 - t1_ * t1779 + t1 * t1946));
     m[10][2] = t7
-        * (-t598 - t6 * t1783 - t21 * (x[10] * t576 + t1 * t1784 + t1_ * t1947)
-            - t10 * (-x[10] * t575 - t1_ * t1796 + t1 * t1948));
+        * (-t598 - t6 * t1783
+            - t21 * (x[super::state::J5_DOT] * t576 + t1 * t1784 + t1_ * t1947)
+            - t10 * (-x[super::state::J5_DOT] * t575 - t1_ * t1796 + t1 * t1948));
     m[10][3] = t7
-        * (-t734 - t6 * t1800 - t21 * (-x[10] * pr30 + t1 * t1801 + t1_ * t1949)
-            - t10 * (-x[10] * t712 - t1_ * t1812 + t1 * t1950));
+        * (-t734 - t6 * t1800
+            - t21 * (-x[super::state::J5_DOT] * pr30 + t1 * t1801 + t1_ * t1949)
+            - t10 * (-x[super::state::J5_DOT] * t712 - t1_ * t1812 + t1 * t1950));
     m[10][4] = t7
         * (-t882 - t6 * t1817
-            - t21 * (x[10] * t862 + t428 + t429 + t1 * t1818 + t1_ * t1951)
+            - t21
+                * (x[super::state::J5_DOT] * t862 + t428 + t429 + t1 * t1818
+                    + t1_ * t1951)
             - t10 * (-pr33 - pr370 - t1_ * t1828 - pr408 + t1 * t1952));
     m[10][5] = -t426 * t927 * t928
         + t7
@@ -8096,16 +8161,20 @@ pub fn f_aug_and_jacobian(
                 - t21 * (t1 * t1834 + t1_ * t1953) + 0.15 * t425 * pr0
                 - t10 * (-t1_ * t1844 + t1 * t1954));
     m[10][6] = t7
-        * (-t1117 - t6 * t1848 - t21 * (x[10] * t1093 + t1 * t1849 + t1_ * t1955)
-            - t10 * (-x[10] * t1092 - t1_ * t1858 + t1 * t1956));
+        * (-t1117 - t6 * t1848
+            - t21 * (x[super::state::J5_DOT] * t1093 + t1 * t1849 + t1_ * t1955)
+            - t10 * (-x[super::state::J5_DOT] * t1092 - t1_ * t1858 + t1 * t1956));
     m[10][7] = t7
-        * (-t1193 - t6 * t1862 - t21 * (x[10] * t1172 + t1 * t1863 + t1_ * t1957)
-            - t10 * (-x[10] * t1171 - t1_ * t1873 + t1 * t1958));
+        * (-t1193 - t6 * t1862
+            - t21 * (x[super::state::J5_DOT] * t1172 + t1 * t1863 + t1_ * t1957)
+            - t10 * (-x[super::state::J5_DOT] * t1171 - t1_ * t1873 + t1 * t1958));
     m[10][8] = t7
-        * (-t1249 - t6 * t1877 - t21 * (x[10] * pr21 + t1 * t1878 + t1_ * t1959)
-            - t10 * (-x[10] * pr35 - t1_ * t1885 + t1 * t1960));
+        * (-t1249 - t6 * t1877
+            - t21 * (x[super::state::J5_DOT] * pr21 + t1 * t1878 + t1_ * t1959)
+            - t10 * (-x[super::state::J5_DOT] * pr35 - t1_ * t1885 + t1 * t1960));
     m[10][9] = t7
-        * (-t1290 - t6 * t1889 - t21 * (x[10] * t1 + t1 * t1890 + t1_ * t1961)
+        * (-t1290 - t6 * t1889
+            - t21 * (x[super::state::J5_DOT] * t1 + t1 * t1890 + t1_ * t1961)
             - t10 * (-t1_ * t1898 + t1 * t1962));
     m[10][10] = t7
         * (-t1331 - t6 * t1902 - t21 * (t236 + t237 + t1 * t1903 + t1_ * t1963)
@@ -8126,92 +8195,101 @@ pub fn f_aug_and_jacobian(
                         + -0.3 * pr382) + t3_ * (t1 * t1765 + t1_ * t1944)));
     m[11][1] = 33.333333333333336 * t427
         * (pr780 + pr695 + pr783 + pr734 - pr745 - pr784
-            + -0.03 * x[12] * (-x[10] * t455 - pr421 + pr383)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t455 - pr421 + pr383)
             + 0.15 * x[12]
-                * (x[11] * t474
+                * (x[super::state::J6_DOT] * t474
                     + t3
-                        * (0.3 * x[10] * t455
+                        * (0.3 * x[super::state::J5_DOT] * t455
                             + (t1772 + t1773 + t1774 + t1775 + t1777 + t1778
                                 + -0.3 * t28 * t1780) + 0.3 * pr421 + -0.3 * pr383)
-                    + t3_ * (x[10] * t482 + t1 * t1779 + t1_ * t1946)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t482 + t1 * t1779 + t1_ * t1946)));
     m[11][2] = 33.333333333333336 * t427
         * (pr787 + pr697 + pr790 + pr735 - pr746 - pr791
-            + -0.03 * x[12] * (-x[10] * t567 - pr422 + pr384)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t567 - pr422 + pr384)
             + 0.15 * x[12]
-                * (x[11] * t582
+                * (x[super::state::J6_DOT] * t582
                     + t3
-                        * (0.3 * x[10] * t567
+                        * (0.3 * x[super::state::J5_DOT] * t567
                             + (t1786 + t1787 + t1788 + t1789 + t1790 + t1791 + t1792
                                 + t1794 + t1795 + -0.3 * t28 * t1797) + 0.3 * pr422
                             + -0.3 * pr384)
-                    + t3_ * (x[10] * t590 + t1 * t1796 + t1_ * t1948)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t590 + t1 * t1796 + t1_ * t1948)));
     m[11][3] = 33.333333333333336 * t427
         * (pr793 + pr699 + pr796 + pr736 - pr747 - pr797
             + -0.03 * x[12] * (-pr210 - pr423 + pr385)
             + 0.15 * x[12]
-                * (x[11] * t718
+                * (x[super::state::J6_DOT] * t718
                     + t3
                         * (0.3 * pr210
                             + (t1805 + t415 + t416 + t1806 + t1807 + t1808 + t1810
                                 + t1811 + -0.3 * t28 * t1813) + 0.3 * pr423 + -0.3 * pr385)
-                    + t3_ * (x[10] * t726 + t1 * t1812 + t1_ * t1950)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t726 + t1 * t1812 + t1_ * t1950)));
     m[11][4] = 33.333333333333336 * t427
         * (pr773 + pr701 + pr800 + pr737 - pr748 - pr801
-            + -0.03 * x[12] * (-x[10] * t238 - pr228 - pr424 - pr237 + pr386)
+            + -0.03 * x[12]
+                * (-x[super::state::J5_DOT] * t238 - pr228 - pr424 - pr237 + pr386)
             + 0.15 * x[12]
-                * (x[11] * t867
+                * (x[super::state::J6_DOT] * t867
                     + t3
-                        * (0.3 * x[10] * t238
+                        * (0.3 * x[super::state::J5_DOT] * t238
                             + (t1822 + t1823 + t1824 + t1826 + t1827 + 0.3 * t774 * pr873
                                 + -0.3 * t28 * t1829) + 0.3 * pr228 + 0.3 * pr424
                             + 0.3 * pr237 + -0.3 * pr386)
-                    + t3_ * (x[10] * t859 + t422 + t424 + t1 * t1828 + t1_ * t1952)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t859 + t422 + t424 + t1 * t1828
+                            + t1_ * t1952)));
     m[11][5] = 33.333333333333336 * t427
         * (pr802 + pr804 + 0.03 * (t242 * t242) * x[12] - pr749
             + -0.03 * x[12] * (-pr425 + pr387)
             + 0.15 * x[12]
-                * (x[11] * t1016 - t3_ * t430
+                * (x[super::state::J6_DOT] * t1016 - t3_ * t430
                     + t3
                         * (t1838 + t1839 + t1840 + t1842 + t1843 + 0.3 * t774 * pr874
                             + -0.3 * t28 * t1845 + 0.3 * pr425 + -0.3 * pr387)
                     + t3 * t431 + t3_ * (t1 * t1844 + t1_ * t1954)));
     m[11][6] = 33.333333333333336 * t427
         * (pr806 + pr703 + pr809 + pr738 - pr750 - pr810
-            + -0.03 * x[12] * (-x[10] * t1083 - pr426 + pr388)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1083 - pr426 + pr388)
             + 0.15 * x[12]
-                * (x[11] * t1101
+                * (x[super::state::J6_DOT] * t1101
                     + t3
-                        * (0.3 * x[10] * t1083
+                        * (0.3 * x[super::state::J5_DOT] * t1083
                             + (t1851 + t1852 + t1853 + t1854 + t1856 + t1857
                                 + -0.3 * t28 * t1859) + 0.3 * pr426 + -0.3 * pr388)
-                    + t3_ * (x[10] * t1109 + t1 * t1858 + t1_ * t1956)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t1109 + t1 * t1858 + t1_ * t1956)));
     m[11][7] = 33.333333333333336 * t427
         * (pr814 + pr705 + pr817 + pr739 - pr751 - pr818
-            + -0.03 * x[12] * (-x[10] * t1167 - pr427 + pr389)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1167 - pr427 + pr389)
             + 0.15 * x[12]
-                * (x[11] * t1178
+                * (x[super::state::J6_DOT] * t1178
                     + t3
-                        * (0.3 * x[10] * t1167
+                        * (0.3 * x[super::state::J5_DOT] * t1167
                             + (t1866 + t1867 + t1868 + t1869 + t1871 + t1872
                                 + -0.3 * t28 * t1874) + 0.3 * pr427 + -0.3 * pr389)
-                    + t3_ * (x[10] * t1186 + t1 * t1873 + t1_ * t1958)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * t1186 + t1 * t1873 + t1_ * t1958)));
     m[11][8] = 33.333333333333336 * t427
         * (pr820 + pr707 + pr823 + pr740 - pr752 - pr824
             + -0.03 * x[12] * (pr209 - pr428 + pr390)
             + 0.15 * x[12]
-                * (x[11] * t1238
+                * (x[super::state::J6_DOT] * t1238
                     + t3
                         * (-0.3 * pr209
                             + (t436 + t551 + t1880 + t1881 + t1883 + t1884
                                 + -0.3 * t28 * t1886) + 0.3 * pr428 + -0.3 * pr390)
-                    + t3_ * (x[10] * pr43 + t1 * t1885 + t1_ * t1960)));
+                    + t3_
+                        * (x[super::state::J5_DOT] * pr43 + t1 * t1885 + t1_ * t1960)));
     m[11][9] = 33.333333333333336 * t427
         * (pr434 + pr741 + pr753 + 0.03 * t242 * pr45 - pr826 - pr825
-            + -0.03 * x[12] * (-x[10] * t1_ - pr429 + pr391)
+            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1_ - pr429 + pr391)
             + 0.15 * x[12]
-                * (-x[11] * t3_ * t1280
+                * (-x[super::state::J6_DOT] * t3_ * t1280
                     + t3
-                        * (0.3 * x[10] * t1_
+                        * (0.3 * x[super::state::J5_DOT] * t1_
                             + (t209 + t210 + t1893 + t1894 + t1896 + t1897
                                 + -0.3 * t28 * t1899) + 0.3 * pr429 + -0.3 * pr391)
                     + t3_ * (t1 * t1898 + t1_ * t1962)));
@@ -8238,16 +8316,16 @@ pub fn f_aug_and_jacobian(
                     * (t3
                         * (t1934 + t1935 + t1936 + t1938 + t1939 + 0.3 * t774 * pr875
                             + -0.3 * t28 * t1941 + 0.3 * pr432 + -0.3 * pr394)
-                        + t3_ * (t1 * t1940 + t1_ * t1968)) + 0.15 * x[11] * t252
-                + 0.15 * pr352 + 0.15 * pr444);
+                        + t3_ * (t1 * t1940 + t1_ * t1968))
+                + 0.15 * x[super::state::J6_DOT] * t252 + 0.15 * pr352 + 0.15 * pr444);
     (
         [
-            x[6],
-            x[7],
-            x[8],
-            x[9],
-            x[10],
-            x[11],
+            x[super::state::J1_DOT],
+            x[super::state::J2_DOT],
+            x[super::state::J3_DOT],
+            x[super::state::J4_DOT],
+            x[super::state::J5_DOT],
+            x[super::state::J6_DOT],
             t184 * t371,
             t142 * t381,
             t399,
@@ -8266,7 +8344,14 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0], x[1], x[2], x[3], x[4], x[5]]
+    [
+        x[super::state::J1],
+        x[super::state::J2],
+        x[super::state::J3],
+        x[super::state::J4],
+        x[super::state::J5],
+        x[super::state::J6],
+    ]
 }
 /// ∂h/∂x_aug.
 #[inline]

@@ -10,16 +10,18 @@ pub fn f_aug(
     _p: &super::Params,
 ) -> [f64; N_AUG] {
     let t0 = 0.57 + x[4];
-    let (t1_, t1) = ic_runtime::libm::sincos(x[1]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::POLE]);
     let t2 = x[4] * x[4];
     let t3 = 0.1453760533333333 * x[4] * t0 + -0.10903204 * (t1 * t1) * t2;
     let t4 = 1.0 / t3;
     let pr0 = t1_ * x[4];
-    let t6 = u[0] + 9.81 * t1 * pr0 - (9.81 * t1 + -0.3302 * (x[3] * x[3])) * pr0;
+    let t6 = u[super::input::F] + 9.81 * t1 * pr0
+        - (9.81 * t1 + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]))
+            * pr0;
     let pr1 = x[4] * t6;
     [
-        x[2],
-        x[3],
+        x[super::state::CART_DOT],
+        x[super::state::POLE_DOT],
         t4 * (0.1453760533333333 * pr1 + -1.0696043124 * t1_ * t1 * t2),
         t4 * (-0.3302 * t1 * pr1 + 3.239262 * t0 * pr0),
         0.0,
@@ -33,14 +35,15 @@ pub fn f_aug_x(
     _p: &super::Params,
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
-    let (t0, t0_) = ic_runtime::libm::sincos(x[1]);
+    let (t0, t0_) = ic_runtime::libm::sincos(x[super::state::POLE]);
     let t2 = x[4] * x[4];
-    let t3 = 9.81 * t0_ + -0.3302 * (x[3] * x[3]);
+    let t3 = 9.81 * t0_
+        + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]);
     let pr0 = t0 * t0_;
     let pr9 = x[4] * pr0;
     let pr2 = t0 * t3;
     let pr10 = x[4] * pr2;
-    let t4 = u[0] + 9.81 * pr9 - pr10;
+    let t4 = u[super::input::F] + 9.81 * pr9 - pr10;
     let pr4 = x[4] * t4;
     let pr1 = t2 * pr0;
     let t5 = 0.1453760533333333 * pr4 + -1.0696043124 * pr1;
@@ -64,14 +67,14 @@ pub fn f_aug_x(
         + t10
             * (0.1453760533333333 * pr7 + -1.0696043124 * pr6
                 + 1.0696043124 * (t0 * t0) * t2);
-    m[2][3] = 0.09600634562133331 * x[3] * t0 * t2 * t10;
+    m[2][3] = 0.09600634562133331 * x[super::state::POLE_DOT] * t0 * t2 * t10;
     m[2][4] = -t5 * t9 * t12
         + t10
-            * (0.1453760533333333 * pr8 + 0.1453760533333333 * u[0]
+            * (0.1453760533333333 * pr8 + 0.1453760533333333 * u[super::input::F]
                 + -0.1453760533333333 * pr10 + -0.7130695416000004 * pr9);
     m[3][1] = -0.21806408 * t9 * t14 * pr1
         + t10 * (0.3302 * t0 * pr4 + -0.3302 * t0_ * pr7 + 3.239262 * t0_ * pr3);
-    m[3][3] = -0.21806408 * t10 * x[3] * pr1;
+    m[3][3] = -0.21806408 * t10 * x[super::state::POLE_DOT] * pr1;
     m[3][4] = -t14 * t9 * t12
         + t10
             * (-0.3302 * t0_ * t4 + -0.3302 * t0_ * pr8 + 3.239262 * t0 * t6
@@ -86,19 +89,20 @@ pub fn f_aug_and_jacobian(
     _p: &super::Params,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let t0 = 0.57 + x[4];
-    let (t1_, t1) = ic_runtime::libm::sincos(x[1]);
+    let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::POLE]);
     let t2 = t1 * t1;
     let t3 = x[4] * x[4];
     let pr3 = x[4] * t0;
     let pr6 = t2 * t3;
     let t4 = 0.1453760533333333 * pr3 + -0.10903204 * pr6;
     let t5 = 1.0 / t4;
-    let t7 = 9.81 * t1 + -0.3302 * (x[3] * x[3]);
+    let t7 = 9.81 * t1
+        + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]);
     let pr0 = t1_ * t1;
     let pr9 = x[4] * pr0;
     let pr2 = t1_ * t7;
     let pr10 = x[4] * pr2;
-    let t8 = u[0] + 9.81 * pr9 - pr10;
+    let t8 = u[super::input::F] + 9.81 * pr9 - pr10;
     let pr4 = x[4] * t8;
     let pr1 = t3 * pr0;
     let t9 = 0.1453760533333333 * pr4 + -1.0696043124 * pr1;
@@ -117,19 +121,19 @@ pub fn f_aug_and_jacobian(
         + t5
             * (0.1453760533333333 * pr7 + -1.0696043124 * pr6
                 + 1.0696043124 * (t1_ * t1_) * t3);
-    m[2][3] = 0.09600634562133331 * x[3] * t1_ * t3 * t5;
+    m[2][3] = 0.09600634562133331 * x[super::state::POLE_DOT] * t1_ * t3 * t5;
     m[2][4] = -t9 * t11 * t13
         + t5
-            * (0.1453760533333333 * pr8 + 0.1453760533333333 * u[0]
+            * (0.1453760533333333 * pr8 + 0.1453760533333333 * u[super::input::F]
                 + -0.1453760533333333 * pr10 + -0.7130695416000004 * pr9);
     m[3][1] = -0.21806408 * t11 * t10 * pr1
         + t5 * (0.3302 * t1_ * pr4 + -0.3302 * t1 * pr7 + 3.239262 * t1 * pr3);
-    m[3][3] = -0.21806408 * t5 * x[3] * pr1;
+    m[3][3] = -0.21806408 * t5 * x[super::state::POLE_DOT] * pr1;
     m[3][4] = -t10 * t11 * t13
         + t5
             * (-0.3302 * t1 * t8 + -0.3302 * t1 * pr8 + 3.239262 * t1_ * t0
                 + 3.239262 * t1_ * x[4]);
-    ([x[2], x[3], t5 * t9, t5 * t10, 0.0], m)
+    ([x[super::state::CART_DOT], x[super::state::POLE_DOT], t5 * t9, t5 * t10, 0.0], m)
 }
 /// y = h(x_aug).
 #[inline]
@@ -138,7 +142,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0], x[1]]
+    [x[super::state::CART], x[super::state::POLE]]
 }
 /// ∂h/∂x_aug.
 #[inline]
@@ -171,28 +175,29 @@ pub fn ekf_predict(
     let pr4 = x[4] * t0;
     let t1 = 0.1453760533333333 * pr4;
     let t2 = x[4] * x[4];
-    let (t3_, t3) = ic_runtime::libm::sincos(x[1]);
+    let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::POLE]);
     let t4 = t3 * t3;
     let pr44 = t4 * t2;
     let t5 = t1 + -0.10903204 * pr44;
     let t6 = 1.0 / t5;
-    let t8 = 9.81 * t3 + -0.3302 * (x[3] * x[3]);
+    let t8 = 9.81 * t3
+        + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]);
     let pr3 = t3_ * t3;
     let pr57 = x[4] * pr3;
     let pr32 = t3_ * t8;
     let pr58 = x[4] * pr32;
-    let t9 = u[0] + 9.81 * pr57 - pr58;
+    let t9 = u[super::input::F] + 9.81 * pr57 - pr58;
     let pr33 = x[4] * t9;
     let t10 = -0.3302 * t3 * pr33 + 3.239262 * t3_ * pr4;
     let pr64 = t10 * h2;
-    let t11 = x[3] + t6 * pr64;
-    let t12 = x[1] + h2 * t11;
+    let t11 = x[super::state::POLE_DOT] + t6 * pr64;
+    let t12 = x[super::state::POLE] + h2 * t11;
     let (t13_, t13) = ic_runtime::libm::sincos(t12);
     let t14 = t13 * t13;
     let pr61 = t2 * t14;
     let t15 = t1 + -0.10903204 * pr61;
     let t16 = 1.0 / t15;
-    let t18 = x[1] + x[3] * h2;
+    let t18 = x[super::state::POLE] + x[super::state::POLE_DOT] * h2;
     let (t19_, t19) = ic_runtime::libm::sincos(t18);
     let t20 = t19 * t19;
     let pr59 = t2 * t20;
@@ -203,15 +208,15 @@ pub fn ekf_predict(
     let pr56 = x[4] * pr1;
     let pr34 = x[4] * t24;
     let pr72 = t19_ * pr34;
-    let t25 = u[0] + 9.81 * pr56 - pr72;
+    let t25 = u[super::input::F] + 9.81 * pr56 - pr72;
     let pr35 = x[4] * t25;
     let t26 = -0.3302 * t19 * pr35 + 3.239262 * t19_ * pr4;
     let pr65 = h2 * t26;
-    let t27 = x[3] + t22 * pr65;
+    let t27 = x[super::state::POLE_DOT] + t22 * pr65;
     let t28 = 9.81 * t13 + -0.3302 * (t27 * t27);
     let pr36 = x[4] * t28;
     let pr80 = t13_ * pr36;
-    let t29 = u[0] + 9.81 * x[4] * t13 * t13_ - pr80;
+    let t29 = u[super::input::F] + 9.81 * x[4] * t13 * t13_ - pr80;
     let pr37 = x[4] * t29;
     let pr20 = t2 * t13;
     let pr41 = t13_ * pr20;
@@ -222,17 +227,17 @@ pub fn ekf_predict(
     let t32 = 0.1453760533333333 * pr35 + -1.0696043124 * pr8;
     let t33 = -0.3302 * t13 * pr37 + 3.239262 * t13_ * pr4;
     let t34 = h * t16 * t33;
-    let t35 = x[1] + h * t27;
+    let t35 = x[super::state::POLE] + h * t27;
     let (t36_, t36) = ic_runtime::libm::sincos(t35);
     let t37 = t36 * t36;
     let pr62 = t2 * t37;
     let t38 = t1 + -0.10903204 * pr62;
     let t39 = 1.0 / t38;
-    let t41 = x[3] + t34;
+    let t41 = x[super::state::POLE_DOT] + t34;
     let t42 = 9.81 * t36 + -0.3302 * (t41 * t41);
     let pr38 = x[4] * t42;
     let pr91 = t36_ * pr38;
-    let t43 = u[0] + 9.81 * x[4] * t36 * t36_ - pr91;
+    let t43 = u[super::input::F] + 9.81 * x[4] * t36 * t36_ - pr91;
     let pr39 = x[4] * t43;
     let pr5 = t2 * t36_;
     let pr42 = t36 * pr5;
@@ -284,7 +289,7 @@ pub fn ekf_predict(
     let pr70 = t19_ * pr22;
     let t67 = h * (pr83 + 0.09600634562133331 * t16 * pr28) + 2.0 * (t62 + t63) * h2
         + 2.0 * h2 * (t64 + t66 + 0.09600634562133331 * t22 * pr70);
-    let pr31 = x[3] * pr0;
+    let pr31 = x[super::state::POLE_DOT] * pr0;
     let pr95 = pr3 * pr31;
     let t68 = 1.0 + -0.21806408 * t6 * pr95;
     let t69 = t57 + t60;
@@ -307,7 +312,7 @@ pub fn ekf_predict(
         + 2.0 * h2 * (pr66 + 0.09600634562133331 * t22 * pr98);
     let t74 = 0.2907521066666666 * x[4];
     let t75 = 0.08286435039999998 + t74 + -0.21806408 * pr50;
-    let t76 = 0.1453760533333333 * u[0];
+    let t76 = 0.1453760533333333 * u[super::input::F];
     let t77 = 9.81 * t13 * t13_ - t13_ * t28;
     let pr52 = x[4] * t77;
     let t78 = t76 + 0.1453760533333333 * pr52 + -0.1453760533333333 * pr80
@@ -393,8 +398,8 @@ pub fn ekf_predict(
     let t112 = 1.0 + t102;
     let pr69 = h * t71;
     let pr92 = t112 * pr19;
-    let t113 = 0.09600634562133331 * x[3] * t3_ * t2 * t6 + t109 * pr69
-        + 0.09600634562133331 * t39 * pr92 + 2.0 * pr66
+    let t113 = 0.09600634562133331 * x[super::state::POLE_DOT] * t3_ * t2 * t6
+        + t109 * pr69 + 0.09600634562133331 * t39 * pr92 + 2.0 * pr66
         + 0.19201269124266662 * t22 * pr98 + 2.0 * pr85
         + 0.19201269124266662 * t16 * pr63;
     let t114 = 0.08286435039999998 + t74 + -0.21806408 * pr53;
@@ -416,7 +421,7 @@ pub fn ekf_predict(
         + 2.0 * pr86 + -0.43612816 * t16 * pr78;
     let t119 = 1.0
         + h6
-            * (-0.21806408 * t6 * x[3] * pr21 + t117 * pr69
+            * (-0.21806408 * t6 * x[super::state::POLE_DOT] * pr21 + t117 * pr69
                 + -0.21806408 * t39 * t36 * pr92 + 2.0 * pr67 + -0.43612816 * t22 * pr96
                 + 2.0 * pr88 + -0.43612816 * t16 * pr97);
     let t120 = t80 + t82 - t45 * t107 * t114
@@ -472,13 +477,18 @@ pub fn ekf_predict(
     out[4][4] = cov[4][4];
     (
         [
-            x[0]
+            x[super::state::CART]
                 + h6
                     * (h * t16 * t30 + 2.0 * t6 * t31 * h2 + 2.0 * h2 * t22 * t32
-                        + 6.0 * x[2]),
-            x[1] + h6 * (t34 + 2.0 * t6 * pr64 + 2.0 * t22 * pr65 + 6.0 * x[3]),
-            x[2] + h6 * (t6 * t31 + t39 * t44 + 2.0 * t22 * t32 + 2.0 * t16 * t30),
-            x[3] + h6 * (t6 * t10 + t39 * t45 + 2.0 * t22 * t26 + 2.0 * t16 * t33),
+                        + 6.0 * x[super::state::CART_DOT]),
+            x[super::state::POLE]
+                + h6
+                    * (t34 + 2.0 * t6 * pr64 + 2.0 * t22 * pr65
+                        + 6.0 * x[super::state::POLE_DOT]),
+            x[super::state::CART_DOT]
+                + h6 * (t6 * t31 + t39 * t44 + 2.0 * t22 * t32 + 2.0 * t16 * t30),
+            x[super::state::POLE_DOT]
+                + h6 * (t6 * t10 + t39 * t45 + 2.0 * t22 * t26 + 2.0 * t16 * t33),
             x[4],
         ],
         out,

@@ -10,8 +10,9 @@ pub fn f_aug(
     p: &super::Params,
 ) -> [f64; N_AUG] {
     [
-        x[1],
-        (u[0] - p.b * x[1] + -9.81 * p.l * ic_runtime::libm::sin(x[0]) * x[2])
+        x[super::state::Q_DOT],
+        (u[super::input::TAU] - p.b * x[super::state::Q_DOT]
+            + -9.81 * p.l * ic_runtime::libm::sin(x[super::state::Q]) * x[2])
             / (p.l * p.l * x[2]),
         0.0,
     ]
@@ -24,15 +25,16 @@ pub fn f_aug_x(
     p: &super::Params,
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
-    let (t0_, t0) = ic_runtime::libm::sincos(x[0]);
+    let (t0_, t0) = ic_runtime::libm::sincos(x[super::state::Q]);
     let t1 = 1.0 / p.l;
     let t2 = t1 * t1;
     let t3 = 1.0 / x[2];
     m[0][1] = 1.0;
     m[1][0] = -9.81 * t0 * t1;
     m[1][1] = -p.b * t2 * t3;
-    m[1][2] = -t2 * (u[0] - p.b * x[1] + -9.81 * p.l * t0_ * x[2]) * (t3 * t3)
-        + -9.81 * t0_ * t1 * t3;
+    m[1][2] = -t2
+        * (u[super::input::TAU] - p.b * x[super::state::Q_DOT]
+            + -9.81 * p.l * t0_ * x[2]) * (t3 * t3) + -9.81 * t0_ * t1 * t3;
     m
 }
 /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -44,15 +46,16 @@ pub fn f_aug_and_jacobian(
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let t0 = 1.0 / (p.l * p.l);
     let t1 = 1.0 / x[2];
-    let (t2, t2_) = ic_runtime::libm::sincos(x[0]);
-    let t3 = u[0] - p.b * x[1] + -9.81 * p.l * t2 * x[2];
+    let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::Q]);
+    let t3 = u[super::input::TAU] - p.b * x[super::state::Q_DOT]
+        + -9.81 * p.l * t2 * x[2];
     let t5 = 1.0 / p.l;
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][1] = 1.0;
     m[1][0] = -9.81 * t2_ * t5;
     m[1][1] = -p.b * t0 * t1;
     m[1][2] = -t0 * t3 * (t1 * t1) + -9.81 * t2 * t5 * t1;
-    ([x[1], t0 * t1 * t3, 0.0], m)
+    ([x[super::state::Q_DOT], t0 * t1 * t3, 0.0], m)
 }
 /// y = h(x_aug).
 #[inline]
@@ -61,7 +64,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0]]
+    [x[super::state::Q]]
 }
 /// ∂h/∂x_aug.
 #[inline]
@@ -91,23 +94,24 @@ pub fn ekf_predict(
     let (h2, h6) = (0.5 * h, h / 6.0);
     let t0 = 1.0 / (p.l * p.l);
     let t1 = 1.0 / x[2];
-    let (t2, t2_) = ic_runtime::libm::sincos(x[0]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::Q]);
     let pr3 = p.l * x[2];
-    let t3 = u[0] - p.b * x[1] + -9.81 * t2 * pr3;
+    let t3 = u[super::input::TAU] - p.b * x[super::state::Q_DOT] + -9.81 * t2 * pr3;
     let pr10 = t3 * h2;
-    let t4 = x[1] + t0 * t1 * pr10;
-    let t5 = x[0] + x[1] * h2;
+    let t4 = x[super::state::Q_DOT] + t0 * t1 * pr10;
+    let t5 = x[super::state::Q] + x[super::state::Q_DOT] * h2;
     let (t6, t6_) = ic_runtime::libm::sincos(t5);
-    let t7 = u[0] - p.b * t4 + -9.81 * t6 * pr3;
+    let t7 = u[super::input::TAU] - p.b * t4 + -9.81 * t6 * pr3;
     let pr14 = h2 * t7;
-    let t8 = x[1] + t0 * t1 * pr14;
-    let t9 = x[0] + h2 * t4;
+    let t8 = x[super::state::Q_DOT] + t0 * t1 * pr14;
+    let t9 = x[super::state::Q] + h2 * t4;
     let (t10, t10_) = ic_runtime::libm::sincos(t9);
-    let t11 = u[0] - p.b * t8 + -9.81 * t10 * pr3;
+    let t11 = u[super::input::TAU] - p.b * t8 + -9.81 * t10 * pr3;
     let t12 = t0 * t1 * h * t11;
-    let t13 = x[0] + h * t8;
+    let t13 = x[super::state::Q] + h * t8;
     let (t14, t14_) = ic_runtime::libm::sincos(t13);
-    let t15 = u[0] - p.b * (x[1] + t12) + -9.81 * t14 * pr3;
+    let t15 = u[super::input::TAU] - p.b * (x[super::state::Q_DOT] + t12)
+        + -9.81 * t14 * pr3;
     let t16 = 1.0 / p.l;
     let t19 = h2 * h2;
     let t20 = 1.0 + -9.81 * t2_ * t16 * t19;
@@ -177,8 +181,11 @@ pub fn ekf_predict(
     out[2][2] = cov[2][2];
     (
         [
-            x[0] + h6 * (t12 + 2.0 * t0 * t1 * pr10 + 2.0 * t0 * t1 * pr14 + 6.0 * x[1]),
-            x[1]
+            x[super::state::Q]
+                + h6
+                    * (t12 + 2.0 * t0 * t1 * pr10 + 2.0 * t0 * t1 * pr14
+                        + 6.0 * x[super::state::Q_DOT]),
+            x[super::state::Q_DOT]
                 + h6
                     * (t0 * t1 * t3 + t0 * t1 * t15 + 2.0 * t0 * t1 * t7
                         + 2.0 * t0 * t1 * t11),

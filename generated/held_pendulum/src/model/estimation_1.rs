@@ -10,8 +10,9 @@ pub fn f_aug(
     p: &super::Params,
 ) -> [f64; N_AUG] {
     [
-        x[1],
-        (u[0] - p.b * x[1] + -9.81 * p.m * p.l * ic_runtime::libm::sin(x[0]))
+        x[super::state::Q_DOT],
+        (u[super::input::TAU] - p.b * x[super::state::Q_DOT]
+            + -9.81 * p.m * p.l * ic_runtime::libm::sin(x[super::state::Q]))
             / (p.m * (p.l * p.l)),
     ]
 }
@@ -24,7 +25,7 @@ pub fn f_aug_x(
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][1] = 1.0;
-    m[1][0] = -9.81 * ic_runtime::libm::cos(x[0]) / p.l;
+    m[1][0] = -9.81 * ic_runtime::libm::cos(x[super::state::Q]) / p.l;
     m[1][1] = -p.b / (p.m * (p.l * p.l));
     m
 }
@@ -37,12 +38,20 @@ pub fn f_aug_and_jacobian(
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let t0 = 1.0 / p.m;
     let t1 = 1.0 / (p.l * p.l);
-    let (t2, t2_) = ic_runtime::libm::sincos(x[0]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::Q]);
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][1] = 1.0;
     m[1][0] = -9.81 * t2_ / p.l;
     m[1][1] = -p.b * t0 * t1;
-    ([x[1], t0 * t1 * (u[0] - p.b * x[1] + -9.81 * p.m * p.l * t2)], m)
+    (
+        [
+            x[super::state::Q_DOT],
+            t0 * t1
+                * (u[super::input::TAU] - p.b * x[super::state::Q_DOT]
+                    + -9.81 * p.m * p.l * t2),
+        ],
+        m,
+    )
 }
 /// y = h(x_aug).
 #[inline]
@@ -51,7 +60,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0]]
+    [x[super::state::Q]]
 }
 /// ∂h/∂x_aug.
 #[inline]

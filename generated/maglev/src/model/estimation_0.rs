@@ -9,7 +9,12 @@ pub fn f_aug(
     u: &[f64; super::N_INPUTS],
     p: &super::Params,
 ) -> [f64; N_AUG] {
-    [x[1], (9.81 * p.m - p.c * (u[0] * u[0]) * (1.0 / (x[0] * x[0]))) / p.m]
+    [
+        x[super::state::X_DOT],
+        (9.81 * p.m
+            - p.c * (u[super::input::I] * u[super::input::I])
+                * (1.0 / (x[super::state::X] * x[super::state::X]))) / p.m,
+    ]
 }
 /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
 #[inline]
@@ -20,7 +25,8 @@ pub fn f_aug_x(
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][1] = 1.0;
-    m[1][0] = 2.0 * p.c * (u[0] * u[0]) / (p.m * (x[0] * x[0] * x[0]));
+    m[1][0] = 2.0 * p.c * (u[super::input::I] * u[super::input::I])
+        / (p.m * (x[super::state::X] * x[super::state::X] * x[super::state::X]));
     m
 }
 /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -31,12 +37,19 @@ pub fn f_aug_and_jacobian(
     p: &super::Params,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let t0 = 1.0 / p.m;
-    let t1 = u[0] * u[0];
+    let t1 = u[super::input::I] * u[super::input::I];
     let pr0 = p.c * t1;
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][1] = 1.0;
-    m[1][0] = 2.0 * t0 * pr0 / (x[0] * x[0] * x[0]);
-    ([x[1], t0 * (9.81 * p.m - 1.0 / (x[0] * x[0]) * pr0)], m)
+    m[1][0] = 2.0 * t0 * pr0
+        / (x[super::state::X] * x[super::state::X] * x[super::state::X]);
+    (
+        [
+            x[super::state::X_DOT],
+            t0 * (9.81 * p.m - 1.0 / (x[super::state::X] * x[super::state::X]) * pr0),
+        ],
+        m,
+    )
 }
 /// y = h(x_aug).
 #[inline]
@@ -45,7 +58,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0]]
+    [x[super::state::X]]
 }
 /// ∂h/∂x_aug.
 #[inline]
@@ -75,18 +88,18 @@ pub fn ekf_predict(
     let (h2, h6) = (0.5 * h, h / 6.0);
     let t0 = 1.0 / p.m;
     let t1 = 9.81 * p.m;
-    let t2 = u[0] * u[0];
+    let t2 = u[super::input::I] * u[super::input::I];
     let pr0 = p.c * t2;
-    let t3 = t1 - 1.0 / (x[0] * x[0]) * pr0;
+    let t3 = t1 - 1.0 / (x[super::state::X] * x[super::state::X]) * pr0;
     let pr5 = t3 * h2;
-    let t4 = x[0] + h2 * (x[1] + t0 * pr5);
+    let t4 = x[super::state::X] + h2 * (x[super::state::X_DOT] + t0 * pr5);
     let t5 = t1 - 1.0 / (t4 * t4) * pr0;
-    let t6 = x[0] + x[1] * h2;
+    let t6 = x[super::state::X] + x[super::state::X_DOT] * h2;
     let t7 = t1 - 1.0 / (t6 * t6) * pr0;
     let pr6 = h2 * t7;
-    let t8 = x[0] + h * (x[1] + t0 * pr6);
+    let t8 = x[super::state::X] + h * (x[super::state::X_DOT] + t0 * pr6);
     let t9 = 1.0 / (t4 * t4 * t4);
-    let t10 = 1.0 / (x[0] * x[0] * x[0]);
+    let t10 = 1.0 / (x[super::state::X] * x[super::state::X] * x[super::state::X]);
     let t11 = h2 * h2;
     let pr4 = t11 * pr0;
     let t12 = 1.0 + 2.0 * t0 * t10 * pr4;
@@ -116,8 +129,11 @@ pub fn ekf_predict(
         + t21 * (cov[0][1] * pr2 + t21 * cov[1][1]);
     (
         [
-            x[0] + h6 * (t0 * h * t5 + 2.0 * t0 * pr5 + 2.0 * t0 * pr6 + 6.0 * x[1]),
-            x[1]
+            x[super::state::X]
+                + h6
+                    * (t0 * h * t5 + 2.0 * t0 * pr5 + 2.0 * t0 * pr6
+                        + 6.0 * x[super::state::X_DOT]),
+            x[super::state::X_DOT]
                 + h6
                     * (t0 * t3 + t0 * (t1 - 1.0 / (t8 * t8) * pr0) + 2.0 * t0 * t7
                         + 2.0 * t0 * t5),

@@ -13,7 +13,7 @@ pub fn f_aug(
     let pr1 = p.m_p * t0;
     let t1 = pr1 + p.J_p;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t4 = p.J_r + p.m_p * t2 + t3 * t3 * pr1;
     let t6 = t1 * t4 - t2 * t0 * (p.m_p * p.m_p) * (t3_ * t3_);
     let t7 = 1.0 / t6;
@@ -21,10 +21,20 @@ pub fn f_aug(
     let pr5 = pr1 * pr3;
     let pr0 = p.m_p * p.l_p;
     let pr2 = p.L_r * pr0;
-    let t8 = u[0] - p.D_r * x[2] - x[3] * (2.0 * x[2] * pr5 + x[3] * t3 * pr2);
-    let t9 = -p.D_p * x[3] + x[2] * x[2] * pr5 + 9.81 * t3 * pr0;
+    let t8 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT]
+            * (2.0 * x[super::state::THETA_DOT] * pr5
+                + x[super::state::ALPHA_DOT] * t3 * pr2);
+    let t9 = -p.D_p * x[super::state::ALPHA_DOT]
+        + x[super::state::THETA_DOT] * x[super::state::THETA_DOT] * pr5
+        + 9.81 * t3 * pr0;
     let pr4 = t3_ * pr2;
-    [x[2], x[3], t7 * (t1 * t8 + t9 * pr4), t7 * (t8 * pr4 + t4 * t9)]
+    [
+        x[super::state::THETA_DOT],
+        x[super::state::ALPHA_DOT],
+        t7 * (t1 * t8 + t9 * pr4),
+        t7 * (t8 * pr4 + t4 * t9),
+    ]
 }
 /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
 #[inline]
@@ -36,18 +46,19 @@ pub fn f_aug_x(
     let mut m = [[0.0; N_AUG]; N_AUG];
     let t0 = p.l_p * p.l_p;
     let t1 = p.m_p * t0 + p.J_p;
-    let (t2, t2_) = ic_runtime::libm::sincos(x[1]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let pr0 = p.m_p * t2_;
     let pr2 = t0 * t2;
     let pr4 = pr0 * pr2;
-    let pr10 = x[2] * pr4;
+    let pr10 = x[super::state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
     let pr5 = p.m_p * t2;
     let pr6 = pr1 * pr5;
-    let pr14 = x[3] * pr6;
-    let t4 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr10 + pr14);
-    let t5 = x[2] * x[2];
-    let t6 = -p.D_p * x[3] + t5 * pr4 + 9.81 * p.l_p * pr5;
+    let pr14 = x[super::state::ALPHA_DOT] * pr6;
+    let t4 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (2.0 * pr10 + pr14);
+    let t5 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t6 = -p.D_p * x[super::state::ALPHA_DOT] + t5 * pr4 + 9.81 * p.l_p * pr5;
     let t7 = p.L_r * p.L_r;
     let t8 = p.m_p * p.m_p;
     let pr12 = t7 * t8;
@@ -63,17 +74,20 @@ pub fn f_aug_x(
     let t15 = 1.0 / t13;
     let pr11 = p.m_p * pr8;
     let pr3 = pr0 * pr1;
-    let t16 = 2.0 * x[2] * pr11 + -2.0 * x[2] * pr9 + x[3] * pr3;
+    let t16 = 2.0 * x[super::state::THETA_DOT] * pr11
+        + -2.0 * x[super::state::THETA_DOT] * pr9 + x[super::state::ALPHA_DOT] * pr3;
     let t17 = t5 * pr11 - t5 * pr9 + 9.81 * p.l_p * pr0;
-    let t18 = -p.D_r + -2.0 * x[3] * pr4;
+    let t18 = -p.D_r + -2.0 * x[super::state::ALPHA_DOT] * pr4;
     let t19 = -2.0 * pr10 + -2.0 * pr14;
-    let pr13 = x[3] * t16;
+    let pr13 = x[super::state::ALPHA_DOT] * t16;
     m[0][2] = 1.0;
     m[1][3] = 1.0;
     m[2][1] = -1.0 * (t1 * t4 + t6 * pr3) * t9 * t14
         + t15 * (-t1 * pr13 - t6 * pr6 + t17 * pr3);
     m[2][2] = t15
-        * (t1 * t18 + 2.0 * p.L_r * t8 * x[2] * t2 * t12 * (p.l_p * p.l_p * p.l_p));
+        * (t1 * t18
+            + 2.0 * p.L_r * t8 * x[super::state::THETA_DOT] * t2 * t12
+                * (p.l_p * p.l_p * p.l_p));
     m[2][3] = t15 * (t1 * t19 - p.D_p * pr3);
     m[3][1] = -1.0 * (t4 * pr3 + t11 * t6) * t9 * t14
         + t15 * (-t4 * pr6 - pr3 * pr13 + 2.0 * t6 * pr4 + t11 * t17);
@@ -91,7 +105,7 @@ pub fn f_aug_and_jacobian(
     let t0 = p.l_p * p.l_p;
     let t1 = p.m_p * t0 + p.J_p;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t4 = t3 * t3;
     let pr7 = p.m_p * t4;
     let pr9 = t0 * pr7;
@@ -105,37 +119,41 @@ pub fn f_aug_and_jacobian(
     let pr0 = p.m_p * t3_;
     let pr2 = t0 * t3;
     let pr4 = pr0 * pr2;
-    let pr10 = x[2] * pr4;
+    let pr10 = x[super::state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
     let pr5 = p.m_p * t3;
     let pr6 = pr1 * pr5;
-    let pr14 = x[3] * pr6;
-    let t11 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr10 + pr14);
-    let t12 = x[2] * x[2];
-    let t13 = -p.D_p * x[3] + t12 * pr4 + 9.81 * p.l_p * pr5;
+    let pr14 = x[super::state::ALPHA_DOT] * pr6;
+    let t11 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (2.0 * pr10 + pr14);
+    let t12 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t13 = -p.D_p * x[super::state::ALPHA_DOT] + t12 * pr4 + 9.81 * p.l_p * pr5;
     let pr3 = pr0 * pr1;
     let t14 = t1 * t11 + t13 * pr3;
     let t15 = t11 * pr3 + t5 * t13;
     let t16 = 2.0 * t1 * pr4 + 2.0 * t3_ * pr2 * pr12;
     let t17 = t10 * t10;
     let pr11 = p.m_p * pr8;
-    let t18 = 2.0 * x[2] * pr11 + -2.0 * x[2] * pr9 + x[3] * pr3;
+    let t18 = 2.0 * x[super::state::THETA_DOT] * pr11
+        + -2.0 * x[super::state::THETA_DOT] * pr9 + x[super::state::ALPHA_DOT] * pr3;
     let t19 = t12 * pr11 - t12 * pr9 + 9.81 * p.l_p * pr0;
-    let t20 = -p.D_r + -2.0 * x[3] * pr4;
+    let t20 = -p.D_r + -2.0 * x[super::state::ALPHA_DOT] * pr4;
     let t21 = -2.0 * pr10 + -2.0 * pr14;
-    let pr13 = x[3] * t18;
+    let pr13 = x[super::state::ALPHA_DOT] * t18;
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][2] = 1.0;
     m[1][3] = 1.0;
     m[2][1] = -t14 * t16 * t17 + t10 * (-t1 * pr13 - t13 * pr6 + t19 * pr3);
     m[2][2] = t10
-        * (t1 * t20 + 2.0 * p.L_r * t6 * x[2] * t3 * t8 * (p.l_p * p.l_p * p.l_p));
+        * (t1 * t20
+            + 2.0 * p.L_r * t6 * x[super::state::THETA_DOT] * t3 * t8
+                * (p.l_p * p.l_p * p.l_p));
     m[2][3] = t10 * (t1 * t21 - p.D_p * pr3);
     m[3][1] = -t15 * t16 * t17
         + t10 * (-t11 * pr6 - pr3 * pr13 + 2.0 * t13 * pr4 + t5 * t19);
     m[3][2] = t10 * (t20 * pr3 + 2.0 * t5 * pr10);
     m[3][3] = t10 * (t21 * pr3 - p.D_p * t5);
-    ([x[2], x[3], t10 * t14, t10 * t15], m)
+    ([x[super::state::THETA_DOT], x[super::state::ALPHA_DOT], t10 * t14, t10 * t15], m)
 }
 /// y = h(x_aug).
 #[inline]
@@ -144,7 +162,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0], x[1]]
+    [x[super::state::THETA], x[super::state::ALPHA]]
 }
 /// ∂h/∂x_aug.
 #[inline]
@@ -178,7 +196,7 @@ pub fn ekf_predict(
     let t1 = pr1 + p.J_p;
     let t2 = p.L_r * p.L_r;
     let t3 = p.m_p * t2;
-    let (t4, t4_) = ic_runtime::libm::sincos(x[1]);
+    let (t4, t4_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t5 = t4 * t4;
     let pr43 = t5 * pr1;
     let t6 = p.J_r + t3 + pr43;
@@ -190,19 +208,20 @@ pub fn ekf_predict(
     let t11 = 1.0 / t10;
     let pr5 = t4 * t4_;
     let pr16 = pr1 * pr5;
-    let pr42 = x[2] * pr16;
+    let pr42 = x[super::state::THETA_DOT] * pr16;
     let pr0 = p.m_p * p.l_p;
     let pr2 = p.L_r * pr0;
     let pr35 = t4 * pr2;
-    let pr56 = x[3] * pr35;
-    let t12 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr42 + pr56);
-    let t13 = x[2] * x[2];
-    let t14 = -p.D_p * x[3] + t13 * pr16 + 9.81 * t4 * pr0;
+    let pr56 = x[super::state::ALPHA_DOT] * pr35;
+    let t12 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (2.0 * pr42 + pr56);
+    let t13 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t14 = -p.D_p * x[super::state::ALPHA_DOT] + t13 * pr16 + 9.81 * t4 * pr0;
     let pr6 = t4_ * pr2;
     let t15 = t12 * pr6 + t6 * t14;
     let pr58 = t15 * h2;
-    let t16 = x[3] + t11 * pr58;
-    let t17 = x[1] + h2 * t16;
+    let t16 = x[super::state::ALPHA_DOT] + t11 * pr58;
+    let t17 = x[super::state::ALPHA] + h2 * t16;
     let (t18, t18_) = ic_runtime::libm::sincos(t17);
     let t19 = t18 * t18;
     let pr51 = t19 * pr1;
@@ -210,7 +229,7 @@ pub fn ekf_predict(
     let t22 = t18_ * t18_;
     let t23 = t1 * t20 - t22 * pr4;
     let t24 = 1.0 / t23;
-    let t25 = x[1] + x[3] * h2;
+    let t25 = x[super::state::ALPHA] + x[super::state::ALPHA_DOT] * h2;
     let (t26, t26_) = ic_runtime::libm::sincos(t25);
     let t27 = t26 * t26;
     let pr48 = t27 * pr1;
@@ -220,28 +239,28 @@ pub fn ekf_predict(
     let t32 = 1.0 / t31;
     let t33 = t1 * t12 + t14 * pr6;
     let pr57 = t33 * h2;
-    let t34 = x[2] + t11 * pr57;
+    let t34 = x[super::state::THETA_DOT] + t11 * pr57;
     let pr7 = t26 * t26_;
     let pr17 = pr1 * pr7;
     let pr49 = t34 * pr17;
     let pr39 = t26 * pr2;
     let pr71 = t16 * pr39;
-    let t35 = u[0] - p.D_r * t34 - t16 * (2.0 * pr49 + pr71);
+    let t35 = u[super::input::TAU] - p.D_r * t34 - t16 * (2.0 * pr49 + pr71);
     let t36 = t34 * t34;
     let t37 = -p.D_p * t16 + t36 * pr17 + 9.81 * t26 * pr0;
     let pr8 = t26_ * pr2;
     let t38 = t1 * t35 + t37 * pr8;
     let pr61 = h2 * t38;
-    let t39 = x[2] + t32 * pr61;
+    let t39 = x[super::state::THETA_DOT] + t32 * pr61;
     let t40 = t35 * pr8 + t28 * t37;
     let pr62 = h2 * t40;
-    let t41 = x[3] + t32 * pr62;
+    let t41 = x[super::state::ALPHA_DOT] + t32 * pr62;
     let pr9 = t18 * t18_;
     let pr18 = pr1 * pr9;
     let pr50 = t39 * pr18;
     let pr40 = t18 * pr2;
     let pr88 = t41 * pr40;
-    let t42 = u[0] - p.D_r * t39 - t41 * (2.0 * pr50 + pr88);
+    let t42 = u[super::input::TAU] - p.D_r * t39 - t41 * (2.0 * pr50 + pr88);
     let t43 = t39 * t39;
     let t44 = -p.D_p * t41 + t43 * pr18 + 9.81 * t18 * pr0;
     let pr10 = t18_ * pr2;
@@ -249,7 +268,7 @@ pub fn ekf_predict(
     let t46 = h * t24 * t45;
     let t47 = t42 * pr10 + t20 * t44;
     let t48 = h * t24 * t47;
-    let t49 = x[1] + h * t41;
+    let t49 = x[super::state::ALPHA] + h * t41;
     let (t50, t50_) = ic_runtime::libm::sincos(t49);
     let t51 = t50 * t50;
     let pr53 = t51 * pr1;
@@ -257,14 +276,14 @@ pub fn ekf_predict(
     let t54 = t50_ * t50_;
     let t55 = t1 * t52 - t54 * pr4;
     let t56 = 1.0 / t55;
-    let t57 = x[2] + t46;
-    let t58 = x[3] + t48;
+    let t57 = x[super::state::THETA_DOT] + t46;
+    let t58 = x[super::state::ALPHA_DOT] + t48;
     let pr11 = t50 * t50_;
     let pr19 = pr1 * pr11;
     let pr52 = t57 * pr19;
     let pr41 = t50 * pr2;
     let pr109 = t58 * pr41;
-    let t59 = u[0] - p.D_r * t57 - t58 * (2.0 * pr52 + pr109);
+    let t59 = u[super::input::TAU] - p.D_r * t57 - t58 * (2.0 * pr52 + pr109);
     let t60 = t57 * t57;
     let t61 = -p.D_p * t58 + t60 * pr19 + 9.81 * t50 * pr0;
     let pr12 = t50_ * pr2;
@@ -280,10 +299,11 @@ pub fn ekf_predict(
     let t69 = 2.0 * t1 * pr16 + 2.0 * pr4 * pr5;
     let t70 = t11 * t11;
     let t71 = -t15 * t69 * t70;
-    let pr54 = x[2] * t9;
-    let t72 = 2.0 * pr1 * pr54 + -2.0 * x[2] * pr43 + x[3] * pr6;
+    let pr54 = x[super::state::THETA_DOT] * t9;
+    let t72 = 2.0 * pr1 * pr54 + -2.0 * x[super::state::THETA_DOT] * pr43
+        + x[super::state::ALPHA_DOT] * pr6;
     let t73 = t9 * t13 * pr1 - t13 * pr43 + 9.81 * t4_ * pr0;
-    let pr55 = x[3] * t72;
+    let pr55 = x[super::state::ALPHA_DOT] * t72;
     let t74 = t11 * (-t12 * pr35 - pr6 * pr55 + 2.0 * t14 * pr16 + t6 * t73);
     let t75 = t71 + t74;
     let t76 = h2 * h2;
@@ -335,7 +355,7 @@ pub fn ekf_predict(
     let t105 = pr89 + t24 * pr93 + t24 * pr97;
     let pr44 = h * t105;
     let t106 = pr44 + 2.0 * pr23 + 2.0 * pr27;
-    let t107 = t88 + -2.0 * x[3] * pr16;
+    let t107 = t88 + -2.0 * x[super::state::ALPHA_DOT] * pr16;
     let t108 = t107 * pr6 + 2.0 * t6 * pr42;
     let t109 = t1 * t107 + 2.0 * t4 * pr36 * pr54;
     let pr59 = t109 * h2;
@@ -485,10 +505,18 @@ pub fn ekf_predict(
         + t159 * (cov[1][3] * pr14 + cov[2][3] * pr15 + cov[3][3] * t159);
     (
         [
-            x[0] + h6 * (6.0 * x[2] + t46 + 2.0 * t11 * pr57 + 2.0 * t32 * pr61),
-            x[1] + h6 * (6.0 * x[3] + t48 + 2.0 * t11 * pr58 + 2.0 * t32 * pr62),
-            x[2] + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
-            x[3] + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
+            x[super::state::THETA]
+                + h6
+                    * (6.0 * x[super::state::THETA_DOT] + t46 + 2.0 * t11 * pr57
+                        + 2.0 * t32 * pr61),
+            x[super::state::ALPHA]
+                + h6
+                    * (6.0 * x[super::state::ALPHA_DOT] + t48 + 2.0 * t11 * pr58
+                        + 2.0 * t32 * pr62),
+            x[super::state::THETA_DOT]
+                + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
+            x[super::state::ALPHA_DOT]
+                + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
         ],
         out,
     )

@@ -13,7 +13,7 @@ pub fn f_aug(
     let pr1 = t0 * x[4];
     let t1 = p.J_p + 0.07 * pr1;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t4 = p.J_r + 0.07 * t2 * x[4] + 0.07 * (t3 * t3) * pr1;
     let t6 = t1 * t4 + -0.004900000000000001 * t2 * t0 * (t3_ * t3_) * (x[4] * x[4]);
     let t7 = 1.0 / t6;
@@ -21,10 +21,21 @@ pub fn f_aug(
     let pr5 = pr1 * pr3;
     let pr0 = p.l_p * x[4];
     let pr2 = p.L_r * pr0;
-    let t8 = u[0] - p.D_r * x[2] - x[3] * (0.14 * x[2] * pr5 + 0.07 * x[3] * t3 * pr2);
-    let t9 = -p.D_p * x[3] + 0.07 * (x[2] * x[2]) * pr5 + 0.6867000000000001 * t3 * pr0;
+    let t8 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT]
+            * (0.14 * x[super::state::THETA_DOT] * pr5
+                + 0.07 * x[super::state::ALPHA_DOT] * t3 * pr2);
+    let t9 = -p.D_p * x[super::state::ALPHA_DOT]
+        + 0.07 * (x[super::state::THETA_DOT] * x[super::state::THETA_DOT]) * pr5
+        + 0.6867000000000001 * t3 * pr0;
     let pr4 = t3_ * pr2;
-    [x[2], x[3], t7 * (t1 * t8 + 0.07 * t9 * pr4), t7 * (0.07 * t8 * pr4 + t4 * t9), 0.0]
+    [
+        x[super::state::THETA_DOT],
+        x[super::state::ALPHA_DOT],
+        t7 * (t1 * t8 + 0.07 * t9 * pr4),
+        t7 * (0.07 * t8 * pr4 + t4 * t9),
+        0.0,
+    ]
 }
 /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
 #[inline]
@@ -36,18 +47,20 @@ pub fn f_aug_x(
     let mut m = [[0.0; N_AUG]; N_AUG];
     let t0 = p.l_p * p.l_p;
     let t1 = p.J_p + 0.07 * t0 * x[4];
-    let (t2, t2_) = ic_runtime::libm::sincos(x[1]);
+    let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let pr0 = t2_ * x[4];
     let pr2 = t0 * t2;
     let pr4 = pr0 * pr2;
-    let pr9 = x[2] * pr4;
+    let pr9 = x[super::state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
     let pr5 = t2 * x[4];
     let pr8 = pr1 * pr5;
-    let pr16 = x[3] * pr8;
-    let t4 = u[0] - p.D_r * x[2] - x[3] * (0.14 * pr9 + 0.07 * pr16);
-    let t5 = x[2] * x[2];
-    let t6 = -p.D_p * x[3] + 0.07 * t5 * pr4 + 0.6867000000000001 * p.l_p * pr5;
+    let pr16 = x[super::state::ALPHA_DOT] * pr8;
+    let t4 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (0.14 * pr9 + 0.07 * pr16);
+    let t5 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t6 = -p.D_p * x[super::state::ALPHA_DOT] + 0.07 * t5 * pr4
+        + 0.6867000000000001 * p.l_p * pr5;
     let pr3 = pr0 * pr1;
     let t7 = t1 * t4 + 0.07 * t6 * pr3;
     let t8 = p.L_r * p.L_r;
@@ -65,17 +78,19 @@ pub fn f_aug_x(
     let t15 = 1.0 / (t14 * t14);
     let t16 = 1.0 / t14;
     let pr13 = x[4] * pr7;
-    let pr10 = x[3] * pr3;
-    let t17 = 0.14 * x[2] * pr13 + -0.14 * x[2] * pr12 + 0.07 * pr10;
+    let pr10 = x[super::state::ALPHA_DOT] * pr3;
+    let t17 = 0.14 * x[super::state::THETA_DOT] * pr13
+        + -0.14 * x[super::state::THETA_DOT] * pr12 + 0.07 * pr10;
     let t18 = 0.07 * t5 * pr13 + -0.07 * t5 * pr12 + 0.6867000000000001 * p.l_p * pr0;
-    let t19 = -p.D_r + -0.14 * x[3] * pr4;
+    let t19 = -p.D_r + -0.14 * x[super::state::ALPHA_DOT] * pr4;
     let t20 = -0.14 * pr9 + -0.14 * pr16;
     let t21 = 0.07 * t8 + 0.07 * pr6;
     let t22 = 0.07 * t0 * t12 + t1 * t21 + -0.009800000000000001 * t8 * pr13;
-    let t23 = 0.14 * x[2] * pr11 + 0.07 * x[3] * t2 * pr1;
+    let t23 = 0.14 * x[super::state::THETA_DOT] * pr11
+        + 0.07 * x[super::state::ALPHA_DOT] * t2 * pr1;
     let t24 = 0.07 * t5 * pr11 + 0.6867000000000001 * p.l_p * t2;
     let t25 = 0.07 * t4 * pr3 + t12 * t6;
-    let pr15 = x[3] * t1;
+    let pr15 = x[super::state::ALPHA_DOT] * t1;
     let pr17 = t2_ * pr1;
     m[0][2] = 1.0;
     m[1][3] = 1.0;
@@ -83,8 +98,8 @@ pub fn f_aug_x(
         + t16 * (-t17 * pr15 + -0.07 * t6 * pr8 + 0.07 * t18 * pr3);
     m[2][2] = t16
         * (t1 * t19
-            + 0.009800000000000001 * p.L_r * x[2] * t2 * t13 * (p.l_p * p.l_p * p.l_p)
-                * t9);
+            + 0.009800000000000001 * p.L_r * x[super::state::THETA_DOT] * t2 * t13
+                * (p.l_p * p.l_p * p.l_p) * t9);
     m[2][3] = t16 * (t1 * t20 + -0.07 * p.D_p * pr3);
     m[2][4] = -t7 * t15 * t22
         + t16 * (0.07 * t0 * t4 - t23 * pr15 + 0.07 * t6 * pr17 + 0.07 * t24 * pr3);
@@ -106,7 +121,7 @@ pub fn f_aug_and_jacobian(
     let t0 = p.l_p * p.l_p;
     let t1 = p.J_p + 0.07 * t0 * x[4];
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t4 = t3 * t3;
     let pr6 = t0 * t4;
     let pr12 = x[4] * pr6;
@@ -120,14 +135,16 @@ pub fn f_aug_and_jacobian(
     let pr0 = t3_ * x[4];
     let pr2 = t0 * t3;
     let pr4 = pr0 * pr2;
-    let pr9 = x[2] * pr4;
+    let pr9 = x[super::state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
     let pr5 = t3 * x[4];
     let pr8 = pr1 * pr5;
-    let pr16 = x[3] * pr8;
-    let t11 = u[0] - p.D_r * x[2] - x[3] * (0.14 * pr9 + 0.07 * pr16);
-    let t12 = x[2] * x[2];
-    let t13 = -p.D_p * x[3] + 0.07 * t12 * pr4 + 0.6867000000000001 * p.l_p * pr5;
+    let pr16 = x[super::state::ALPHA_DOT] * pr8;
+    let t11 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (0.14 * pr9 + 0.07 * pr16);
+    let t12 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t13 = -p.D_p * x[super::state::ALPHA_DOT] + 0.07 * t12 * pr4
+        + 0.6867000000000001 * p.l_p * pr5;
     let pr3 = pr0 * pr1;
     let t14 = t1 * t11 + 0.07 * t13 * pr3;
     let t15 = 0.07 * t11 * pr3 + t5 * t13;
@@ -135,16 +152,18 @@ pub fn f_aug_and_jacobian(
     let t16 = 0.14 * t1 * pr4 + 0.009800000000000001 * pr11 * pr14;
     let t17 = t10 * t10;
     let pr13 = x[4] * pr7;
-    let pr10 = x[3] * pr3;
-    let t18 = 0.14 * x[2] * pr13 + -0.14 * x[2] * pr12 + 0.07 * pr10;
+    let pr10 = x[super::state::ALPHA_DOT] * pr3;
+    let t18 = 0.14 * x[super::state::THETA_DOT] * pr13
+        + -0.14 * x[super::state::THETA_DOT] * pr12 + 0.07 * pr10;
     let t19 = 0.07 * t12 * pr13 + -0.07 * t12 * pr12 + 0.6867000000000001 * p.l_p * pr0;
-    let t20 = -p.D_r + -0.14 * x[3] * pr4;
+    let t20 = -p.D_r + -0.14 * x[super::state::ALPHA_DOT] * pr4;
     let t21 = -0.14 * pr9 + -0.14 * pr16;
     let t22 = 0.07 * t2 + 0.07 * pr6;
     let t23 = 0.07 * t0 * t5 + t1 * t22 + -0.009800000000000001 * t2 * pr13;
-    let t24 = 0.14 * x[2] * pr11 + 0.07 * x[3] * t3 * pr1;
+    let t24 = 0.14 * x[super::state::THETA_DOT] * pr11
+        + 0.07 * x[super::state::ALPHA_DOT] * t3 * pr1;
     let t25 = 0.07 * t12 * pr11 + 0.6867000000000001 * p.l_p * t3;
-    let pr15 = x[3] * t1;
+    let pr15 = x[super::state::ALPHA_DOT] * t1;
     let pr17 = t3_ * pr1;
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][2] = 1.0;
@@ -153,8 +172,8 @@ pub fn f_aug_and_jacobian(
         + t10 * (-t18 * pr15 + -0.07 * t13 * pr8 + 0.07 * t19 * pr3);
     m[2][2] = t10
         * (t1 * t20
-            + 0.009800000000000001 * p.L_r * x[2] * t3 * t7 * (p.l_p * p.l_p * p.l_p)
-                * t8);
+            + 0.009800000000000001 * p.L_r * x[super::state::THETA_DOT] * t3 * t7
+                * (p.l_p * p.l_p * p.l_p) * t8);
     m[2][3] = t10 * (t1 * t21 + -0.07 * p.D_p * pr3);
     m[2][4] = -t14 * t17 * t23
         + t10 * (0.07 * t0 * t11 - t24 * pr15 + 0.07 * t13 * pr17 + 0.07 * t25 * pr3);
@@ -164,7 +183,16 @@ pub fn f_aug_and_jacobian(
     m[3][3] = t10 * (0.07 * t21 * pr3 - p.D_p * t5);
     m[3][4] = -t15 * t17 * t23
         + t10 * (0.07 * t11 * pr17 + -0.07 * t24 * pr10 + t13 * t22 + t5 * t25);
-    ([x[2], x[3], t10 * t14, t10 * t15, 0.0], m)
+    (
+        [
+            x[super::state::THETA_DOT],
+            x[super::state::ALPHA_DOT],
+            t10 * t14,
+            t10 * t15,
+            0.0,
+        ],
+        m,
+    )
 }
 /// y = h(x_aug).
 #[inline]
@@ -173,7 +201,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[0], x[1]]
+    [x[super::state::THETA], x[super::state::ALPHA]]
 }
 /// ∂h/∂x_aug.
 #[inline]
@@ -207,7 +235,7 @@ pub fn ekf_predict(
     let t1 = p.J_p + 0.07 * pr2;
     let t2 = p.L_r * p.L_r;
     let t3 = 0.07 * t2 * x[4];
-    let (t4, t4_) = ic_runtime::libm::sincos(x[1]);
+    let (t4, t4_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t5 = t4 * t4;
     let pr51 = t5 * pr2;
     let t6 = p.J_r + t3 + 0.07 * pr51;
@@ -219,19 +247,21 @@ pub fn ekf_predict(
     let t11 = 1.0 / t10;
     let pr3 = t4 * t4_;
     let pr21 = pr2 * pr3;
-    let pr49 = x[2] * pr21;
+    let pr49 = x[super::state::THETA_DOT] * pr21;
     let pr0 = p.L_r * p.l_p;
     let pr1 = x[4] * pr0;
     let pr41 = t4 * pr1;
-    let pr75 = x[3] * pr41;
-    let t12 = u[0] - p.D_r * x[2] - x[3] * (0.14 * pr49 + 0.07 * pr75);
-    let t13 = x[2] * x[2];
-    let t14 = -p.D_p * x[3] + 0.07 * t13 * pr21 + 0.6867000000000001 * p.l_p * t4 * x[4];
+    let pr75 = x[super::state::ALPHA_DOT] * pr41;
+    let t12 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (0.14 * pr49 + 0.07 * pr75);
+    let t13 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t14 = -p.D_p * x[super::state::ALPHA_DOT] + 0.07 * t13 * pr21
+        + 0.6867000000000001 * p.l_p * t4 * x[4];
     let pr4 = t4_ * pr1;
     let t15 = 0.07 * t12 * pr4 + t6 * t14;
     let pr78 = h2 * t15;
-    let t16 = x[3] + t11 * pr78;
-    let t17 = x[1] + h2 * t16;
+    let t16 = x[super::state::ALPHA_DOT] + t11 * pr78;
+    let t17 = x[super::state::ALPHA] + h2 * t16;
     let (t18, t18_) = ic_runtime::libm::sincos(t17);
     let t19 = t18 * t18;
     let pr65 = t19 * pr2;
@@ -239,7 +269,7 @@ pub fn ekf_predict(
     let t22 = t18_ * t18_;
     let t23 = t1 * t20 + -0.004900000000000001 * t22 * pr12;
     let t24 = 1.0 / t23;
-    let t25 = x[1] + x[3] * h2;
+    let t25 = x[super::state::ALPHA] + x[super::state::ALPHA_DOT] * h2;
     let (t26, t26_) = ic_runtime::libm::sincos(t25);
     let t27 = t26 * t26;
     let pr60 = t27 * pr2;
@@ -249,28 +279,28 @@ pub fn ekf_predict(
     let t32 = 1.0 / t31;
     let t33 = t1 * t12 + 0.07 * t14 * pr4;
     let pr77 = h2 * t33;
-    let t34 = x[2] + t11 * pr77;
+    let t34 = x[super::state::THETA_DOT] + t11 * pr77;
     let pr5 = t26 * t26_;
     let pr22 = pr2 * pr5;
     let pr61 = t34 * pr22;
     let pr44 = t26 * pr1;
     let pr104 = t16 * pr44;
-    let t35 = u[0] - p.D_r * t34 - t16 * (0.14 * pr61 + 0.07 * pr104);
+    let t35 = u[super::input::TAU] - p.D_r * t34 - t16 * (0.14 * pr61 + 0.07 * pr104);
     let t36 = t34 * t34;
     let t37 = -p.D_p * t16 + 0.07 * t36 * pr22 + 0.6867000000000001 * p.l_p * x[4] * t26;
     let pr6 = t26_ * pr1;
     let t38 = t1 * t35 + 0.07 * t37 * pr6;
     let pr81 = h2 * t38;
-    let t39 = x[2] + t32 * pr81;
+    let t39 = x[super::state::THETA_DOT] + t32 * pr81;
     let t40 = 0.07 * t35 * pr6 + t28 * t37;
     let pr82 = h2 * t40;
-    let t41 = x[3] + t32 * pr82;
+    let t41 = x[super::state::ALPHA_DOT] + t32 * pr82;
     let pr7 = t18 * t18_;
     let pr23 = pr2 * pr7;
     let pr63 = t39 * pr23;
     let pr47 = t18 * pr1;
     let pr120 = t41 * pr47;
-    let t42 = u[0] - p.D_r * t39 - t41 * (0.14 * pr63 + 0.07 * pr120);
+    let t42 = u[super::input::TAU] - p.D_r * t39 - t41 * (0.14 * pr63 + 0.07 * pr120);
     let t43 = t39 * t39;
     let t44 = -p.D_p * t41 + 0.07 * t43 * pr23 + 0.6867000000000001 * p.l_p * x[4] * t18;
     let pr8 = t18_ * pr1;
@@ -278,7 +308,7 @@ pub fn ekf_predict(
     let t46 = h * t24 * t45;
     let t47 = 0.07 * t42 * pr8 + t20 * t44;
     let t48 = h * t24 * t47;
-    let t49 = x[1] + h * t41;
+    let t49 = x[super::state::ALPHA] + h * t41;
     let (t50, t50_) = ic_runtime::libm::sincos(t49);
     let t51 = t50 * t50;
     let pr68 = t51 * pr2;
@@ -286,14 +316,14 @@ pub fn ekf_predict(
     let t54 = t50_ * t50_;
     let t55 = t1 * t52 + -0.004900000000000001 * t54 * pr12;
     let t56 = 1.0 / t55;
-    let t57 = x[2] + t46;
-    let t58 = x[3] + t48;
+    let t57 = x[super::state::THETA_DOT] + t46;
+    let t58 = x[super::state::ALPHA_DOT] + t48;
     let pr9 = t50 * t50_;
     let pr24 = pr2 * pr9;
     let pr66 = t57 * pr24;
     let pr48 = t50 * pr1;
     let pr143 = t58 * pr48;
-    let t59 = u[0] - p.D_r * t57 - t58 * (0.14 * pr66 + 0.07 * pr143);
+    let t59 = u[super::input::TAU] - p.D_r * t57 - t58 * (0.14 * pr66 + 0.07 * pr143);
     let t60 = t57 * t57;
     let t61 = -p.D_p * t58 + 0.07 * t60 * pr24 + 0.6867000000000001 * p.l_p * x[4] * t50;
     let pr10 = t50_ * pr1;
@@ -313,9 +343,10 @@ pub fn ekf_predict(
     let t70 = 0.14 * t1 * pr21 + 0.009800000000000001 * pr3 * pr12;
     let t71 = t11 * t11;
     let t72 = -t15 * t70 * t71;
-    let pr73 = x[2] * t8;
-    let pr50 = x[3] * pr4;
-    let t73 = 0.14 * pr2 * pr73 + -0.14 * x[2] * pr51 + 0.07 * pr50;
+    let pr73 = x[super::state::THETA_DOT] * t8;
+    let pr50 = x[super::state::ALPHA_DOT] * pr4;
+    let t73 = 0.14 * pr2 * pr73 + -0.14 * x[super::state::THETA_DOT] * pr51
+        + 0.07 * pr50;
     let t74 = 0.07 * t8 * t13 * pr2 + -0.07 * t13 * pr51
         + 0.6867000000000001 * p.l_p * t4_ * x[4];
     let t75 = t11
@@ -335,7 +366,7 @@ pub fn ekf_predict(
     let t83 = -t81 * pr89 + -0.07 * t37 * pr44 + 0.07 * t82 * pr6;
     let t84 = t32 * t83;
     let t85 = -t33 * t70 * t71;
-    let pr74 = x[3] * t1;
+    let pr74 = x[super::state::ALPHA_DOT] * t1;
     let t86 = t11 * (-t73 * pr74 + -0.07 * t14 * pr41 + 0.07 * t74 * pr4);
     let t87 = t85 + t86;
     let t88 = -p.D_r;
@@ -374,7 +405,7 @@ pub fn ekf_predict(
     let t105 = pr124 + t24 * pr113 + t24 * pr132;
     let pr52 = h * t105;
     let t106 = pr52 + 2.0 * h2 * t87 + 2.0 * h2 * t94;
-    let t107 = t88 + -0.14 * x[3] * pr21;
+    let t107 = t88 + -0.14 * x[super::state::ALPHA_DOT] * pr21;
     let t108 = 0.07 * t107 * pr4 + 0.14 * t6 * pr49;
     let t109 = t1 * t107 + 0.009800000000000001 * t4 * pr42 * pr73;
     let pr79 = h2 * t109;
@@ -431,7 +462,8 @@ pub fn ekf_predict(
     let t134 = 0.07 * t0 * t6 + t1 * t133 + -0.009800000000000001 * t8 * pr40;
     let t135 = -t15 * t71 * t134;
     let pr69 = t0 * pr3;
-    let t136 = 0.14 * x[2] * pr69 + 0.07 * x[3] * t4 * pr0;
+    let t136 = 0.14 * x[super::state::THETA_DOT] * pr69
+        + 0.07 * x[super::state::ALPHA_DOT] * t4 * pr0;
     let t137 = 0.07 * t13 * pr69 + 0.6867000000000001 * p.l_p * t4;
     let pr76 = t4_ * pr0;
     let t138 = t11 * (0.07 * t12 * pr76 + -0.07 * t136 * pr50 + t14 * t133 + t6 * t137);
@@ -624,10 +656,18 @@ pub fn ekf_predict(
     out[4][4] = cov[4][4];
     (
         [
-            x[0] + h6 * (6.0 * x[2] + t46 + 2.0 * t11 * pr77 + 2.0 * t32 * pr81),
-            x[1] + h6 * (6.0 * x[3] + t48 + 2.0 * t11 * pr78 + 2.0 * t32 * pr82),
-            x[2] + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
-            x[3] + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
+            x[super::state::THETA]
+                + h6
+                    * (6.0 * x[super::state::THETA_DOT] + t46 + 2.0 * t11 * pr77
+                        + 2.0 * t32 * pr81),
+            x[super::state::ALPHA]
+                + h6
+                    * (6.0 * x[super::state::ALPHA_DOT] + t48 + 2.0 * t11 * pr78
+                        + 2.0 * t32 * pr82),
+            x[super::state::THETA_DOT]
+                + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
+            x[super::state::ALPHA_DOT]
+                + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
             x[4],
         ],
         out,

@@ -12,7 +12,7 @@ pub fn f_aug(
     let t0 = x[5] * x[5];
     let t1 = p.J_p + x[4] * t0;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::f32::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
     let t4 = p.J_r + t2 * x[4] + t3 * t3 * x[4] * t0;
     let t6 = t1 * t4 - t2 * (t3_ * t3_) * t0 * (x[4] * x[4]);
     let t7 = 1.0 / t6;
@@ -20,11 +20,23 @@ pub fn f_aug(
     let pr3 = t3_ * t0;
     let pr4 = pr0 * pr3;
     let pr1 = p.L_r * x[5];
-    let t8 = u[0] - p.D_r * x[2] - x[3] * (2.0 * x[2] * pr4 + x[3] * pr0 * pr1);
-    let t9 = -p.D_p * x[3] + x[2] * x[2] * pr4 + 9.81 * x[5] * pr0;
+    let t8 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT]
+            * (2.0 * x[super::state::THETA_DOT] * pr4
+                + x[super::state::ALPHA_DOT] * pr0 * pr1);
+    let t9 = -p.D_p * x[super::state::ALPHA_DOT]
+        + x[super::state::THETA_DOT] * x[super::state::THETA_DOT] * pr4
+        + 9.81 * x[5] * pr0;
     let pr2 = t3_ * x[4];
     let pr5 = pr1 * pr2;
-    [x[2], x[3], t7 * (t1 * t8 + t9 * pr5), t7 * (t8 * pr5 + t4 * t9), 0.0, 0.0]
+    [
+        x[super::state::THETA_DOT],
+        x[super::state::ALPHA_DOT],
+        t7 * (t1 * t8 + t9 * pr5),
+        t7 * (t8 * pr5 + t4 * t9),
+        0.0,
+        0.0,
+    ]
 }
 /// ∂f_aug/∂x_aug, with the fixed sparsity of the augmented model.
 #[inline]
@@ -36,18 +48,19 @@ pub fn f_aug_x(
     let mut m = [[0.0; N_AUG]; N_AUG];
     let t0 = x[5] * x[5];
     let t1 = p.J_p + x[4] * t0;
-    let (t2, t2_) = ic_runtime::f32::libm::sincos(x[1]);
+    let (t2, t2_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
     let pr0 = t2_ * x[4];
     let pr3 = t2 * t0;
     let pr5 = pr0 * pr3;
-    let pr11 = x[2] * pr5;
+    let pr11 = x[super::state::THETA_DOT] * pr5;
     let pr1 = p.L_r * x[5];
     let pr4 = t2 * x[4];
     let pr9 = pr1 * pr4;
-    let pr19 = x[3] * pr9;
-    let t4 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr11 + pr19);
-    let t5 = x[2] * x[2];
-    let t6 = -p.D_p * x[3] + t5 * pr5 + 9.81 * x[5] * pr4;
+    let pr19 = x[super::state::ALPHA_DOT] * pr9;
+    let t4 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (2.0 * pr11 + pr19);
+    let t5 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t6 = -p.D_p * x[super::state::ALPHA_DOT] + t5 * pr5 + 9.81 * x[5] * pr4;
     let pr2 = pr0 * pr1;
     let t7 = t1 * t4 + t6 * pr2;
     let t8 = p.L_r * p.L_r;
@@ -65,23 +78,25 @@ pub fn f_aug_x(
     let t15 = 1.0 / (t14 * t14);
     let t16 = 1.0 / t14;
     let pr14 = x[4] * pr8;
-    let pr7 = x[3] * pr2;
-    let t17 = 2.0 * x[2] * pr14 + -2.0 * x[2] * pr16 + pr7;
+    let pr7 = x[super::state::ALPHA_DOT] * pr2;
+    let t17 = 2.0 * x[super::state::THETA_DOT] * pr14
+        + -2.0 * x[super::state::THETA_DOT] * pr16 + pr7;
     let pr15 = x[5] * pr0;
     let t18 = t5 * pr14 - t5 * pr16 + 9.81 * pr15;
-    let t19 = -p.D_r + -2.0 * x[3] * pr5;
+    let t19 = -p.D_r + -2.0 * x[super::state::ALPHA_DOT] * pr5;
     let t20 = -2.0 * pr11 + -2.0 * pr19;
     let t21 = t8 + t11 * t0;
     let t22 = t0 * t12 + t1 * t21 + -2.0 * t8 * pr14;
-    let t23 = 2.0 * x[2] * pr13 + x[3] * t2 * pr1;
+    let t23 = 2.0 * x[super::state::THETA_DOT] * pr13
+        + x[super::state::ALPHA_DOT] * t2 * pr1;
     let t24 = t5 * pr13 + 9.81 * t2 * x[5];
     let pr21 = x[5] * pr6;
     let t25 = 2.0 * x[4] * x[5] * t12 + 2.0 * t1 * pr21 + -2.0 * t13 * x[5] * pr10;
-    let pr18 = x[2] * t2;
-    let t26 = 4.0 * pr15 * pr18 + p.L_r * x[3] * pr4;
+    let pr18 = x[super::state::THETA_DOT] * t2;
+    let t26 = 4.0 * pr15 * pr18 + p.L_r * x[super::state::ALPHA_DOT] * pr4;
     let t27 = 2.0 * t2 * t5 * pr15 + 9.81 * pr4;
     let t28 = t4 * pr2 + t12 * t6;
-    let pr12 = x[3] * t1;
+    let pr12 = x[super::state::ALPHA_DOT] * t1;
     let pr20 = t2_ * pr1;
     let pr17 = p.L_r * pr0;
     m[0][2] = 1.0;
@@ -111,7 +126,7 @@ pub fn f_aug_and_jacobian(
     let t0 = x[5] * x[5];
     let t1 = p.J_p + x[4] * t0;
     let t2 = p.L_r * p.L_r;
-    let (t3, t3_) = ic_runtime::f32::libm::sincos(x[1]);
+    let (t3, t3_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
     let t4 = t3 * t3;
     let pr6 = t4 * x[4];
     let pr16 = t0 * pr6;
@@ -125,14 +140,15 @@ pub fn f_aug_and_jacobian(
     let pr0 = t3_ * x[4];
     let pr3 = t3 * t0;
     let pr5 = pr0 * pr3;
-    let pr11 = x[2] * pr5;
+    let pr11 = x[super::state::THETA_DOT] * pr5;
     let pr1 = p.L_r * x[5];
     let pr4 = t3 * x[4];
     let pr9 = pr1 * pr4;
-    let pr19 = x[3] * pr9;
-    let t11 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr11 + pr19);
-    let t12 = x[2] * x[2];
-    let t13 = -p.D_p * x[3] + t12 * pr5 + 9.81 * x[5] * pr4;
+    let pr19 = x[super::state::ALPHA_DOT] * pr9;
+    let t11 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (2.0 * pr11 + pr19);
+    let t12 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t13 = -p.D_p * x[super::state::ALPHA_DOT] + t12 * pr5 + 9.81 * x[5] * pr4;
     let pr2 = pr0 * pr1;
     let t14 = t1 * t11 + t13 * pr2;
     let t15 = t11 * pr2 + t5 * t13;
@@ -140,22 +156,24 @@ pub fn f_aug_and_jacobian(
     let t16 = 2.0 * t1 * pr5 + 2.0 * pr10 * pr13;
     let t17 = t10 * t10;
     let pr14 = x[4] * pr8;
-    let pr7 = x[3] * pr2;
-    let t18 = 2.0 * x[2] * pr14 + -2.0 * x[2] * pr16 + pr7;
+    let pr7 = x[super::state::ALPHA_DOT] * pr2;
+    let t18 = 2.0 * x[super::state::THETA_DOT] * pr14
+        + -2.0 * x[super::state::THETA_DOT] * pr16 + pr7;
     let pr15 = x[5] * pr0;
     let t19 = t12 * pr14 - t12 * pr16 + 9.81 * pr15;
-    let t20 = -p.D_r + -2.0 * x[3] * pr5;
+    let t20 = -p.D_r + -2.0 * x[super::state::ALPHA_DOT] * pr5;
     let t21 = -2.0 * pr11 + -2.0 * pr19;
     let t22 = t2 + t4 * t0;
     let t23 = t0 * t5 + t1 * t22 + -2.0 * t2 * pr14;
-    let t24 = 2.0 * x[2] * pr13 + x[3] * t3 * pr1;
+    let t24 = 2.0 * x[super::state::THETA_DOT] * pr13
+        + x[super::state::ALPHA_DOT] * t3 * pr1;
     let t25 = t12 * pr13 + 9.81 * t3 * x[5];
     let pr21 = x[5] * pr6;
     let t26 = 2.0 * x[4] * x[5] * t5 + 2.0 * t1 * pr21 + -2.0 * t7 * x[5] * pr10;
-    let pr18 = x[2] * t3;
-    let t27 = 4.0 * pr15 * pr18 + p.L_r * x[3] * pr4;
+    let pr18 = x[super::state::THETA_DOT] * t3;
+    let t27 = 4.0 * pr15 * pr18 + p.L_r * x[super::state::ALPHA_DOT] * pr4;
     let t28 = 2.0 * t3 * t12 * pr15 + 9.81 * pr4;
-    let pr12 = x[3] * t1;
+    let pr12 = x[super::state::ALPHA_DOT] * t1;
     let pr20 = t3_ * pr1;
     let pr17 = p.L_r * pr0;
     let mut m = [[0.0; N_AUG]; N_AUG];
@@ -174,7 +192,17 @@ pub fn f_aug_and_jacobian(
     m[3][4] = -t15 * t17 * t23 + t10 * (t11 * pr20 - t24 * pr7 + t13 * t22 + t5 * t25);
     m[3][5] = -t15 * t17 * t26
         + t10 * (t11 * pr17 - t27 * pr7 + 2.0 * t13 * pr21 + t5 * t28);
-    ([x[2], x[3], t10 * t14, t10 * t15, 0.0, 0.0], m)
+    (
+        [
+            x[super::state::THETA_DOT],
+            x[super::state::ALPHA_DOT],
+            t10 * t14,
+            t10 * t15,
+            0.0,
+            0.0,
+        ],
+        m,
+    )
 }
 /// y = h(x_aug).
 #[inline]
@@ -183,7 +211,7 @@ pub fn h_aug(
     _u: &[f32; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f32; super::N_OUTPUTS] {
-    [x[0], x[1]]
+    [x[super::state::THETA], x[super::state::ALPHA]]
 }
 /// ∂h/∂x_aug.
 #[inline]
@@ -217,7 +245,7 @@ pub fn ekf_predict(
     let t1 = p.J_p + pr2;
     let t2 = p.L_r * p.L_r;
     let t3 = t2 * x[4];
-    let (t4, t4_) = ic_runtime::f32::libm::sincos(x[1]);
+    let (t4, t4_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
     let t5 = t4 * t4;
     let pr65 = t5 * pr2;
     let t6 = p.J_r + t3 + pr65;
@@ -229,19 +257,20 @@ pub fn ekf_predict(
     let t11 = 1.0 / t10;
     let pr4 = t4 * t4_;
     let pr39 = pr2 * pr4;
-    let pr63 = x[2] * pr39;
+    let pr63 = x[super::state::THETA_DOT] * pr39;
     let pr0 = x[4] * x[5];
     let pr1 = p.L_r * pr0;
     let pr48 = t4 * pr1;
-    let pr79 = x[3] * pr48;
-    let t12 = u[0] - p.D_r * x[2] - x[3] * (2.0 * pr63 + pr79);
-    let t13 = x[2] * x[2];
-    let t14 = -p.D_p * x[3] + t13 * pr39 + 9.81 * t4 * pr0;
+    let pr79 = x[super::state::ALPHA_DOT] * pr48;
+    let t12 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
+        - x[super::state::ALPHA_DOT] * (2.0 * pr63 + pr79);
+    let t13 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
+    let t14 = -p.D_p * x[super::state::ALPHA_DOT] + t13 * pr39 + 9.81 * t4 * pr0;
     let pr5 = t4_ * pr1;
     let t15 = t12 * pr5 + t6 * t14;
     let pr85 = t15 * h2;
-    let t16 = x[3] + t11 * pr85;
-    let t17 = x[1] + h2 * t16;
+    let t16 = x[super::state::ALPHA_DOT] + t11 * pr85;
+    let t17 = x[super::state::ALPHA] + h2 * t16;
     let (t18, t18_) = ic_runtime::f32::libm::sincos(t17);
     let t19 = t18 * t18;
     let pr72 = t19 * pr2;
@@ -249,7 +278,7 @@ pub fn ekf_predict(
     let t22 = t18_ * t18_;
     let t23 = t1 * t20 - t22 * pr16;
     let t24 = 1.0 / t23;
-    let t25 = x[1] + x[3] * h2;
+    let t25 = x[super::state::ALPHA] + x[super::state::ALPHA_DOT] * h2;
     let (t26, t26_) = ic_runtime::f32::libm::sincos(t25);
     let t27 = t26 * t26;
     let pr70 = t27 * pr2;
@@ -259,28 +288,28 @@ pub fn ekf_predict(
     let t32 = 1.0 / t31;
     let t33 = t1 * t12 + t14 * pr5;
     let pr84 = t33 * h2;
-    let t34 = x[2] + t11 * pr84;
+    let t34 = x[super::state::THETA_DOT] + t11 * pr84;
     let pr6 = t26 * t26_;
     let pr40 = pr2 * pr6;
     let pr69 = t34 * pr40;
     let pr58 = t26 * pr1;
     let pr118 = t16 * pr58;
-    let t35 = u[0] - p.D_r * t34 - t16 * (2.0 * pr69 + pr118);
+    let t35 = u[super::input::TAU] - p.D_r * t34 - t16 * (2.0 * pr69 + pr118);
     let t36 = t34 * t34;
     let t37 = -p.D_p * t16 + t36 * pr40 + 9.81 * t26 * pr0;
     let pr7 = t26_ * pr1;
     let t38 = t1 * t35 + t37 * pr7;
     let pr110 = h2 * t38;
-    let t39 = x[2] + t32 * pr110;
+    let t39 = x[super::state::THETA_DOT] + t32 * pr110;
     let t40 = t35 * pr7 + t28 * t37;
     let pr111 = h2 * t40;
-    let t41 = x[3] + t32 * pr111;
+    let t41 = x[super::state::ALPHA_DOT] + t32 * pr111;
     let pr8 = t18 * t18_;
     let pr41 = pr2 * pr8;
     let pr71 = t39 * pr41;
     let pr60 = t18 * pr1;
     let pr146 = t41 * pr60;
-    let t42 = u[0] - p.D_r * t39 - t41 * (2.0 * pr71 + pr146);
+    let t42 = u[super::input::TAU] - p.D_r * t39 - t41 * (2.0 * pr71 + pr146);
     let t43 = t39 * t39;
     let t44 = -p.D_p * t41 + t43 * pr41 + 9.81 * t18 * pr0;
     let pr9 = t18_ * pr1;
@@ -288,7 +317,7 @@ pub fn ekf_predict(
     let t46 = h * t24 * t45;
     let t47 = t42 * pr9 + t20 * t44;
     let t48 = h * t24 * t47;
-    let t49 = x[1] + h * t41;
+    let t49 = x[super::state::ALPHA] + h * t41;
     let (t50, t50_) = ic_runtime::f32::libm::sincos(t49);
     let t51 = t50 * t50;
     let pr74 = t51 * pr2;
@@ -296,14 +325,14 @@ pub fn ekf_predict(
     let t54 = t50_ * t50_;
     let t55 = t1 * t52 - t54 * pr16;
     let t56 = 1.0 / t55;
-    let t57 = x[2] + t46;
-    let t58 = x[3] + t48;
+    let t57 = x[super::state::THETA_DOT] + t46;
+    let t58 = x[super::state::ALPHA_DOT] + t48;
     let pr10 = t50 * t50_;
     let pr42 = pr2 * pr10;
     let pr73 = t57 * pr42;
     let pr62 = t50 * pr1;
     let pr160 = t58 * pr62;
-    let t59 = u[0] - p.D_r * t57 - t58 * (2.0 * pr73 + pr160);
+    let t59 = u[super::input::TAU] - p.D_r * t57 - t58 * (2.0 * pr73 + pr160);
     let t60 = t57 * t57;
     let t61 = -p.D_p * t58 + t60 * pr42 + 9.81 * t50 * pr0;
     let pr11 = t50_ * pr1;
@@ -320,9 +349,9 @@ pub fn ekf_predict(
     let t69 = 2.0 * t1 * pr39 + 2.0 * pr4 * pr16;
     let t70 = t11 * t11;
     let t71 = -t15 * t69 * t70;
-    let pr77 = x[2] * t8;
-    let pr47 = x[3] * pr5;
-    let t72 = 2.0 * pr2 * pr77 + -2.0 * x[2] * pr65 + pr47;
+    let pr77 = x[super::state::THETA_DOT] * t8;
+    let pr47 = x[super::state::ALPHA_DOT] * pr5;
+    let t72 = 2.0 * pr2 * pr77 + -2.0 * x[super::state::THETA_DOT] * pr65 + pr47;
     let t73 = t8 * t13 * pr2 - t13 * pr65 + 9.81 * t4_ * pr0;
     let t74 = t11 * (-t12 * pr48 - t72 * pr47 + 2.0 * t14 * pr39 + t6 * t73);
     let t75 = t71 + t74;
@@ -340,7 +369,7 @@ pub fn ekf_predict(
     let t83 = -t81 * pr66 - t37 * pr58 + t82 * pr7;
     let t84 = t32 * t83;
     let t85 = -t33 * t69 * t70;
-    let pr64 = x[3] * t1;
+    let pr64 = x[super::state::ALPHA_DOT] * t1;
     let t86 = t11 * (-t72 * pr64 - t14 * pr48 + t73 * pr5);
     let t87 = t85 + t86;
     let t88 = -p.D_r;
@@ -378,7 +407,7 @@ pub fn ekf_predict(
     let pr137 = t102 * pr22;
     let t105 = pr151 + t24 * pr129 + t24 * pr137;
     let t106 = h * t105 + 2.0 * t87 * h2 + 2.0 * h2 * t94;
-    let t107 = t88 + -2.0 * x[3] * pr39;
+    let t107 = t88 + -2.0 * x[super::state::ALPHA_DOT] * pr39;
     let t108 = t107 * pr5 + 2.0 * t6 * pr63;
     let t109 = t1 * t107 + 2.0 * t4 * pr51 * pr77;
     let pr88 = t109 * h2;
@@ -430,8 +459,8 @@ pub fn ekf_predict(
     let t132 = t2 + t5 * t0;
     let t133 = t0 * t6 + t1 * t132 + -2.0 * t8 * pr46;
     let t134 = -t15 * t70 * t133;
-    let pr78 = x[2] * pr4;
-    let t135 = 2.0 * t0 * pr78 + p.L_r * x[3] * t4 * x[5];
+    let pr78 = x[super::state::THETA_DOT] * pr4;
+    let t135 = 2.0 * t0 * pr78 + p.L_r * x[super::state::ALPHA_DOT] * t4 * x[5];
     let pr80 = t13 * pr4;
     let t136 = t0 * pr80 + 9.81 * t4 * x[5];
     let t137 = t11 * (p.L_r * t4_ * x[5] * t12 - t135 * pr47 + t14 * t132 + t6 * t136);
@@ -469,7 +498,7 @@ pub fn ekf_predict(
     let t155 = 2.0 * t42 * pr0 - t153 * pr67 + p.L_r * x[4] * t18_ * t44 + t154 * pr9;
     let t156 = 2.0 * t6 * pr0 + 2.0 * t5 * pr50 + -2.0 * t8 * pr49;
     let t157 = -t15 * t70 * t156;
-    let t158 = 4.0 * pr0 * pr78 + p.L_r * x[3] * t4 * x[4];
+    let t158 = 4.0 * pr0 * pr78 + p.L_r * x[super::state::ALPHA_DOT] * t4 * x[4];
     let t159 = 2.0 * pr0 * pr80 + 9.81 * t4 * x[4];
     let t160 = t11
         * (p.L_r * t4_ * x[4] * t12 - t158 * pr47 + 2.0 * t5 * t14 * pr0 + t6 * t159);
@@ -714,10 +743,18 @@ pub fn ekf_predict(
     out[5][5] = cov[5][5];
     (
         [
-            x[0] + h6 * (t46 + 2.0 * t11 * pr84 + 2.0 * t32 * pr110 + 6.0 * x[2]),
-            x[1] + h6 * (t48 + 2.0 * t11 * pr85 + 2.0 * t32 * pr111 + 6.0 * x[3]),
-            x[2] + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
-            x[3] + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
+            x[super::state::THETA]
+                + h6
+                    * (t46 + 2.0 * t11 * pr84 + 2.0 * t32 * pr110
+                        + 6.0 * x[super::state::THETA_DOT]),
+            x[super::state::ALPHA]
+                + h6
+                    * (t48 + 2.0 * t11 * pr85 + 2.0 * t32 * pr111
+                        + 6.0 * x[super::state::ALPHA_DOT]),
+            x[super::state::THETA_DOT]
+                + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
+            x[super::state::ALPHA_DOT]
+                + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
             x[4],
             x[5],
         ],

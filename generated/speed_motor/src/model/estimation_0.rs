@@ -12,8 +12,9 @@ pub fn f_aug(
     let t0 = 1.0 / p.L;
     let t1 = 1.0 / p.J;
     [
-        -p.R * t0 * x[0] - t0 * p.K * x[1] + t0 * (u[0] + x[2]),
-        x[0] * p.K * t1 - x[1] * t1 * p.b,
+        -p.R * t0 * x[super::state::I] - t0 * p.K * x[super::state::OMEGA]
+            + t0 * (u[super::input::V] + x[2]),
+        x[super::state::I] * p.K * t1 - x[super::state::OMEGA] * t1 * p.b,
         0.0,
     ]
 }
@@ -51,8 +52,9 @@ pub fn f_aug_and_jacobian(
     m[1][1] = -t1 * p.b;
     (
         [
-            -p.R * t0 * x[0] - t0 * p.K * x[1] + t0 * (u[0] + x[2]),
-            x[0] * p.K * t1 - x[1] * t1 * p.b,
+            -p.R * t0 * x[super::state::I] - t0 * p.K * x[super::state::OMEGA]
+                + t0 * (u[super::input::V] + x[2]),
+            x[super::state::I] * p.K * t1 - x[super::state::OMEGA] * t1 * p.b,
             0.0,
         ],
         m,
@@ -65,7 +67,7 @@ pub fn h_aug(
     _u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; super::N_OUTPUTS] {
-    [x[1]]
+    [x[super::state::OMEGA]]
 }
 /// ∂h/∂x_aug.
 #[inline]
