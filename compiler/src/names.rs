@@ -26,6 +26,9 @@ pub const INDEX_MODULES: &[&str] = &["state", "input", "output"];
 /// Prefix of the generated estimation modules (`estimation_0`, …) at the crate root.
 pub const ESTIMATION_PREFIX: &str = "estimation_";
 
+/// Prefix of the generated modules of shared offline designs (`design_0`, …) at the crate root.
+pub const DESIGN_PREFIX: &str = "design_";
+
 /// Names a root module would shadow in the paths and types the generated code uses.
 pub const PATH_ROOTS: &[&str] = &[
     "core",
@@ -86,9 +89,12 @@ pub fn refusal(name: &str, role: Role) -> Option<String> {
     }
     match role {
         Role::Controller => {
-            let estimation = name
-                .strip_prefix(ESTIMATION_PREFIX)
-                .is_some_and(|rest| !rest.is_empty() && rest.bytes().all(|b| b.is_ascii_digit()));
+            let numbered = |prefix: &str| {
+                name.strip_prefix(prefix).is_some_and(|rest| {
+                    !rest.is_empty() && rest.bytes().all(|b| b.is_ascii_digit())
+                })
+            };
+            let estimation = numbered(ESTIMATION_PREFIX) || numbered(DESIGN_PREFIX);
             if ROOT_TYPES.contains(&name) || INDEX_MODULES.contains(&name) || estimation {
                 Some(format!(
                     "the generated crate defines its own `{name}` beside the controllers' modules"

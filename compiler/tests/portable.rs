@@ -308,11 +308,16 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         } else {
             "f64"
         };
-        // The crate-level modules are the controllers and the shared `estimation_N` models.
+        // The crate-level modules are the controllers, the shared `estimation_N` models and the
+        // shared `design_N` designs.
         let modules = model
             .lines()
             .filter_map(|l| l.strip_prefix("pub mod ")?.strip_suffix(';'))
-            .filter(|m| !m.starts_with("estimation_"));
+            .filter(|m| {
+                ![icc::names::ESTIMATION_PREFIX, icc::names::DESIGN_PREFIX]
+                    .iter()
+                    .any(|prefix| m.starts_with(prefix))
+            });
         for module in modules {
             count += 1;
             let m = format!("{krate}::{module}");

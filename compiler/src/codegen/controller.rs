@@ -12,14 +12,16 @@ use crate::design::{Designed, Observer};
 use crate::ir::{self, EstimatorKind, Law, ParamReading, Redesign, TriggerKind};
 use ic_runtime::design::HoldSpec;
 
-/// The controller items for block `c` of the model, inside its module. `has_aug` says whether
-/// the module already defines the augmented `Model` (EKF/UKF blocks).
+/// The controller items for block `c` of the model, inside its module, and apart from them the
+/// offline design's `DESIGN_*` constants, which controllers with the same design share (the
+/// caller puts them in a module the items import). `has_aug` says whether the module already
+/// defines the augmented `Model` (EKF/UKF blocks).
 pub fn controller_items(
     model: &Designed,
     c: &ir::Controller,
     has_aug: bool,
     has_a_of_phi: bool,
-) -> Result<TokenStream, String> {
+) -> Result<(TokenStream, Vec<TokenStream>), String> {
     let plant = model.plant_of(c);
     // The design stage linearised the design plant at the design parameters.
     let design = model
@@ -55,7 +57,7 @@ pub fn controller_items(
     };
     let policy = policy(c.redesign);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi);
-    Ok(quote! {
+    let items = quote! {
         /// Capacity of the design matrices.
         pub const S: usize = #cap;
         /// Hold states.
@@ -65,7 +67,6 @@ pub fn controller_items(
         #integral_consts
         #op_consts
         #(#consts)*
-        #(#discrete_consts)*
         #estimator_consts
         /// The ready controller: estimator, design and law wired together.
         pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L>;
@@ -91,7 +92,8 @@ pub fn controller_items(
         pub fn step(controller: &mut Controller, t: f64, y: &[f64; super::N_OUTPUTS], w: &[f64; super::N_OUTPUTS]) -> [f64; super::N_INPUTS] {
             controller.step_array(t, y, w)
         }
-    })
+    };
+    Ok((items, discrete_consts))
 }
 
 /// The design problem's construction in `new()` and the constants of integral action: `L`

@@ -13,7 +13,9 @@ use crate::sym::{schedule, Func, Graph, Id, Node, Var};
 /// Turns a symbol into the expression that reads it (`x[2]`, `u[0]`, `p.m_p`).
 pub type Leaf<'a> = &'a dyn Fn(Var) -> TokenStream;
 
-/// A number literal; negative numbers are parenthesised.
+/// A number literal, `-1.5` for a negative one (unary minus binds tighter than any operator
+/// the generated code applies to a number, and a constant's or an argument's position needs no
+/// group).
 ///
 /// A non-finite value (which `design::sanity` keeps out of checked models) is spelled as the
 /// `f64` constant rather than panicking in the printer; `codegen::generate` refuses a crate
@@ -31,7 +33,7 @@ pub fn number(v: f64) -> TokenStream {
     }
     let lit = Literal::f64_unsuffixed(v.abs());
     if v < 0.0 || (v == 0.0 && v.is_sign_negative()) {
-        quote!((-#lit))
+        quote!(-#lit)
     } else {
         quote!(#lit)
     }
@@ -78,16 +80,13 @@ impl Emitted {
     }
 }
 
-/// A number inside an expression: `-1.5` (unary) rather than [`number`]'s `(-1.5)`.
+/// A number inside an expression, binding as a unary minus where it is negative.
 fn number_in(v: f64) -> Emitted {
-    if v.is_finite() && (v < 0.0 || (v == 0.0 && v.is_sign_negative())) {
-        let lit = Literal::f64_unsuffixed(v.abs());
-        return Emitted {
-            tokens: quote!(-#lit),
-            prec: Prec::Unary,
-        };
+    let negative = v.is_finite() && (v < 0.0 || (v == 0.0 && v.is_sign_negative()));
+    Emitted {
+        tokens: number(v),
+        prec: if negative { Prec::Unary } else { Prec::Atom },
     }
-    Emitted::atom(number(v))
 }
 
 /// `a * b * c`, left to right (a later factor that is itself a product is parenthesised, as

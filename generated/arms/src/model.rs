@@ -1660,14 +1660,7 @@ pub const X_EQ: [f64; N_STATES] = [
     0.0,
 ];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
-pub const U_EQ: [f64; N_INPUTS] = [
-    (-0.11772),
-    0.0,
-    (-0.11772),
-    (-0.11772),
-    0.0,
-    (-0.11772),
-];
+pub const U_EQ: [f64; N_INPUTS] = [-0.11772, 0.0, -0.11772, -0.11772, 0.0, -0.11772];
 /// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
 pub const Y_EQ: [f64; N_OUTPUTS] = [
     0.0,
@@ -1721,6 +1714,8 @@ pub fn b_matrix(_p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[11][5] = 100.1547466512877;
     m
 }
+#[rustfmt::skip]
+pub mod design_0;
 #[rustfmt::skip]
 pub mod cc;
 #[rustfmt::skip]

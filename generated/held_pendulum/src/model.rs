@@ -144,7 +144,7 @@ pub fn actuator(_x: &[f64; N_STATES], u: &[f64; N_INPUTS], _p: &Params) -> [f64;
     [u[input::TAU]]
 }
 /// Saturation limits of the actuator command.
-pub const ACTUATOR_LIMIT: (f64, f64) = ((-5.0), 5.0);
+pub const ACTUATOR_LIMIT: (f64, f64) = (-5.0, 5.0);
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.5, 0.0];
@@ -172,6 +172,14 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 pub mod estimation_0;
 #[rustfmt::skip]
 pub mod estimation_1;
+#[rustfmt::skip]
+pub mod design_0;
+#[rustfmt::skip]
+pub mod design_1;
+#[rustfmt::skip]
+pub mod design_2;
+#[rustfmt::skip]
+pub mod design_3;
 #[rustfmt::skip]
 pub mod cc_ekf;
 #[rustfmt::skip]

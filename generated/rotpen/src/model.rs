@@ -342,7 +342,7 @@ pub fn actuator(x: &[f64; N_STATES], u: &[f64; N_INPUTS], p: &Params) -> [f64; 1
     ]
 }
 /// Saturation limits of the actuator command.
-pub const ACTUATOR_LIMIT: (f64, f64) = ((-10.0), 10.0);
+pub const ACTUATOR_LIMIT: (f64, f64) = (-10.0, 10.0);
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -393,6 +393,14 @@ pub mod estimation_0;
 pub mod estimation_1;
 #[rustfmt::skip]
 pub mod estimation_2;
+#[rustfmt::skip]
+pub mod design_0;
+#[rustfmt::skip]
+pub mod design_1;
+#[rustfmt::skip]
+pub mod design_2;
+#[rustfmt::skip]
+pub mod design_3;
 #[rustfmt::skip]
 pub mod cc_ekf;
 #[rustfmt::skip]

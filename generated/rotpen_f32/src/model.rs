@@ -342,7 +342,7 @@ pub fn actuator(x: &[f32; N_STATES], u: &[f32; N_INPUTS], p: &Params) -> [f32; 1
     ]
 }
 /// Saturation limits of the actuator command.
-pub const ACTUATOR_LIMIT: (f32, f32) = ((-10.0), 10.0);
+pub const ACTUATOR_LIMIT: (f32, f32) = (-10.0, 10.0);
 /// The equilibrium state x_eq at the nominal parameters (as declared, with the states
 /// the trim solves for).
 pub const X_EQ: [f32; N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -391,6 +391,10 @@ pub fn b_matrix(p: &Params) -> [[f32; N_INPUTS]; N_STATES] {
 pub mod estimation_0;
 #[rustfmt::skip]
 pub mod estimation_1;
+#[rustfmt::skip]
+pub mod design_0;
+#[rustfmt::skip]
+pub mod design_1;
 #[rustfmt::skip]
 pub mod smh_ekf;
 #[rustfmt::skip]

@@ -162,6 +162,14 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 #[rustfmt::skip]
 pub mod estimation_0;
 #[rustfmt::skip]
+pub mod design_0;
+#[rustfmt::skip]
+pub mod design_1;
+#[rustfmt::skip]
+pub mod design_2;
+#[rustfmt::skip]
+pub mod design_3;
+#[rustfmt::skip]
 pub mod cc;
 #[rustfmt::skip]
 pub mod smh;

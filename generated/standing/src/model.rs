@@ -169,6 +169,10 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m
 }
 #[rustfmt::skip]
+pub mod design_0;
+#[rustfmt::skip]
+pub mod design_1;
+#[rustfmt::skip]
 pub mod smh_luenberger;
 #[rustfmt::skip]
 pub mod smh_kalman;

@@ -1014,11 +1014,7 @@ pub fn h(x: &[f64; N_STATES], _u: &[f64; N_INPUTS], _p: &Params) -> [f64; N_OUTP
 /// the trim solves for).
 pub const X_EQ: [f64; N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
-pub const U_EQ: [f64; N_INPUTS] = [
-    (-7.654046490000001),
-    (-6.901374240000001),
-    (-4.80203424),
-];
+pub const U_EQ: [f64; N_INPUTS] = [-7.654046490000001, -6.901374240000001, -4.80203424];
 /// The outputs at the equilibrium, h(x_eq, u_eq), at the nominal parameters.
 pub const Y_EQ: [f64; N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 /// A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).
@@ -1054,6 +1050,12 @@ pub fn b_matrix(_p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[5][2] = 21.391751401886392;
     m
 }
+#[rustfmt::skip]
+pub mod design_0;
+#[rustfmt::skip]
+pub mod design_1;
+#[rustfmt::skip]
+pub mod design_2;
 #[rustfmt::skip]
 pub mod cc_medium;
 #[rustfmt::skip]

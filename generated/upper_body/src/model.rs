@@ -4492,9 +4492,9 @@ pub const X_EQ: [f64; N_STATES] = [
 ];
 /// The input that holds x_eq at the nominal parameters (u_ss of (4.14) for chains).
 pub const U_EQ: [f64; N_INPUTS] = [
-    (-2.2563000000000004),
+    -2.2563000000000004,
     0.0,
-    (-0.2943),
+    -0.2943,
     0.0,
     0.0,
     0.0,
@@ -4618,6 +4618,8 @@ pub fn b_matrix(_p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m[13][6] = 117.06274542987029;
     m
 }
+#[rustfmt::skip]
+pub mod design_0;
 #[rustfmt::skip]
 pub mod cc;
 #[rustfmt::skip]

@@ -3,6 +3,7 @@
 use proc_macro2::{TokenStream, TokenTree};
 use quote::{format_ident, quote};
 
+mod designs;
 mod doc;
 mod estimator;
 mod indices;
@@ -139,6 +140,9 @@ struct Ctx<'a> {
     dynamics: Dynamics,
     /// Augmented models shared by several controllers: (key, module).
     shared: Vec<(String, TokenStream)>,
+    /// Offline designs shared by several controllers: (their `DESIGN_*` constants, the
+    /// controllers' names).
+    designs: Vec<(Vec<TokenStream>, Vec<String>)>,
     /// The crate's own name, as its doc-tested examples `use` it.
     crate_name: &'a str,
 }
@@ -184,6 +188,7 @@ pub fn crate_tokens(
         plant,
         dynamics: model.graph_of(plant_idx),
         shared: Vec::new(),
+        designs: Vec::new(),
         crate_name,
     };
     let mut header = format!(
@@ -217,6 +222,7 @@ pub fn crate_tokens(
         .map(|c| controller_module(&mut ctx, c))
         .collect::<Result<_, _>>()?;
     let shared = ctx.shared.iter().map(|(_, t)| t);
+    let designs = ctx.designs.iter().enumerate().map(designs::module);
     let items = quote! {
         #sizes
         #index_modules
@@ -224,6 +230,7 @@ pub fn crate_tokens(
         #dynamics
         #linear
         #(#shared)*
+        #(#designs)*
         #(#controllers)*
     };
     Ok((header, items))
@@ -740,7 +747,9 @@ fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStrea
     };
     let has_aug = !estimator.is_empty();
     let has_a_of_phi = ctx.dynamics.differentiable_f().is_some();
-    let ready = crate::codegen::controller::controller_items(ctx.model, c, has_aug, has_a_of_phi)?;
+    let (ready, design) =
+        crate::codegen::controller::controller_items(ctx.model, c, has_aug, has_a_of_phi)?;
+    let design = designs::shared(ctx, &c.name, design);
     Ok(quote! {
         #(#[doc = #doc])*
         pub mod #name {
@@ -756,6 +765,7 @@ fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStrea
             /// The parameters the design starts from.
             pub const DESIGN_PARAMS: super::Params = #design_params;
             #estimator
+            #design
             #ready
         }
     })

@@ -90,6 +90,7 @@ pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
     beta: 2.0,
     kappa: 0.0,
 };
+pub use super::design_1::*;
 /// Capacity of the design matrices.
 pub const S: usize = 8;
 /// Hold states.
@@ -110,55 +111,13 @@ pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
 /// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [(-17.218169864289113), (-0.2)]];
+pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [-17.218169864289113, -0.2]];
 /// B of the design model.
 pub const B0: [[f64; 1]; 2] = [[0.0], [4.0]];
 /// C of the design model.
 pub const C0: [[f64; 2]; 1] = [[1.0, 0.0]];
 /// The trigger weight Q_t (3.65).
 pub const QT: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 0.0]];
-/// The design's state feedback gain k.
-pub const DESIGN_K: [[f64; 2]; 1] = [[1.0367201039779539, 1.1832315484080744]];
-/// The design's Φ = e^{Ah}.
-pub const DESIGN_PHI: [[f64; 2]; 2] = [
-    [0.9999913915013299, 0.0009998971372607785],
-    [(-0.017216398756172493), 0.9997914120738777],
-];
-/// The design's Γ = ∫₀ʰ e^{As} ds B.
-pub const DESIGN_GAMMA: [[f64; 1]; 2] = [
-    [0.0000019998638038693004],
-    [0.003999588549043114],
-];
-/// The design's Φ − Γk.
-pub const DESIGN_PHI_C: [[f64; 2]; 2] = [
-    [0.9999893182023192, 0.000997530835315521],
-    [(-0.021362852612605503), 0.9950589727219982],
-];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 2]; 2] = [
-    [0.9851119396030628, 0.0],
-    [(-0.029553358188091877), 0.9851119396030628],
-];
-/// The design's hold gain K_h.
-pub const DESIGN_K_H: [[f64; 2]; 2] = [
-    [0.7536074126622612, (-0.5300658252700593)],
-    [0.37892047707072235, 1.6926599622251592],
-];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = [[1.0, 1.0]];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's discrete predictor, hold block.
-pub const DESIGN_E_PH: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
-/// The design's steady state per reference.
-pub const DESIGN_X_SS: [[f64; 1]; 2] = [[1.0], [0.0]];
-/// The design's steady-state input per reference.
-pub const DESIGN_U_SS: [[f64; 1]; 1] = [[4.304542466072278]];
-/// The design's Riccati solution (the warm start of a redesign).
-pub const DESIGN_P: [[f64; 2]; 2] = [
-    [6.3717863864135245, 0.25918002599448847],
-    [0.25918002599448847, 0.2958078871020186],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     Model,

@@ -78,6 +78,7 @@ pub const Q: [[f64; 2]; 2] = [[0.00000001, 0.0], [0.0, 0.00000001]];
 pub const R: [[f64; 1]; 1] = [[0.000001]];
 /// Initial estimate x0 (absolute).
 pub const X0: [f64; N_AUG] = [0.5, 0.0];
+pub use super::design_2::*;
 /// Capacity of the design matrices.
 pub const S: usize = 6;
 /// Hold states.
@@ -98,73 +99,13 @@ pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
 /// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [(-17.218169864289113), (-0.2)]];
+pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [-17.218169864289113, -0.2]];
 /// B of the design model.
 pub const B0: [[f64; 1]; 2] = [[0.0], [4.0]];
 /// C of the design model.
 pub const C0: [[f64; 2]; 1] = [[1.0, 0.0]];
 /// The trigger weight Q_t (3.65).
 pub const QT: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
-/// The design's state feedback gain k.
-pub const DESIGN_K: [[f64; 3]; 1] = [
-    [8.993752283305941, 2.295074869093303, 31.622776601683793],
-];
-/// The design's Φ = e^{Ah}.
-pub const DESIGN_PHI: [[f64; 3]; 3] = [
-    [0.9999913915013299, 0.0009998971372607785, 0.0],
-    [(-0.017216398756172493), 0.9997914120738777, 0.0],
-    [0.0009999971304509722, 0.0000004999659509673251, 1.0],
-];
-/// The design's Γ = ∫₀ʰ e^{As} ds B.
-pub const DESIGN_GAMMA: [[f64; 1]; 3] = [
-    [0.0000019998638038693004],
-    [0.003999588549043114],
-    [0.0000000006666327607661231],
-];
-/// The design's Φ − Γk.
-pub const DESIGN_PHI_C: [[f64; 3]; 3] = [
-    [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
-    [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
-    [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
-];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 3]; 3] = [
-    [0.9999734052216775, 0.0009953073001029086, (-0.00006324124630355246)],
-    [(-0.0531877074014133), 0.9906120569082555, (-0.12647809518504302)],
-    [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
-];
-/// The design's hold gain K_h.
-pub const DESIGN_K_H: [[f64; 3]; 3] = [
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 0.0, 1.0],
-];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 3]; 1] = [
-    [8.993752283305941, 2.295074869093303, 31.622776601683793],
-];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 3]; 3] = [
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 0.0, 1.0],
-];
-/// The design's discrete predictor, hold block.
-pub const DESIGN_E_PH: [[f64; 3]; 3] = [
-    [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0],
-];
-/// The design's steady state per reference.
-pub const DESIGN_X_SS: [[f64; 1]; 3] = [[1.0], [0.0], [0.0]];
-/// The design's steady-state input per reference.
-pub const DESIGN_U_SS: [[f64; 1]; 1] = [[4.304542466072278]];
-/// The design's Riccati solution (the warm start of a redesign).
-pub const DESIGN_P: [[f64; 3]; 3] = [
-    [23.064575544837723, 2.2484380708264853, 74.15777869956038],
-    [2.2484380708264853, 0.5737687172733258, 7.905694150420948],
-    [74.15777869956038, 7.905694150420948, 420.52900404293194],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     Model,

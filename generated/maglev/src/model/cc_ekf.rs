@@ -76,6 +76,7 @@ pub const Q: [[f64; 2]; 2] = [[0.000000000001, 0.0], [0.0, 0.00000001]];
 pub const R: [[f64; 1]; 1] = [[0.0000000001]];
 /// Initial estimate x0 (absolute).
 pub const X0: [f64; N_AUG] = [0.01, 0.0];
+pub use super::design_0::*;
 /// Capacity of the design matrices.
 pub const S: usize = 4;
 /// Hold states.
@@ -98,52 +99,11 @@ pub const Y_OP: [f64; super::N_OUTPUTS] = [0.01];
 /// A of the design model at the design parameters.
 pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [1962.0000000000002, 0.0]];
 /// B of the design model.
-pub const B0: [[f64; 1]; 2] = [[0.0], [(-28.014282071829008)]];
+pub const B0: [[f64; 1]; 2] = [[0.0], [-28.014282071829008]];
 /// C of the design model.
 pub const C0: [[f64; 2]; 1] = [[1.0, 0.0]];
 /// The trigger weight Q_t (3.65).
 pub const QT: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
-/// The design's state feedback gain k.
-pub const DESIGN_K: [[f64; 2]; 1] = [[(-192.12174041702298), (-3.836141980031662)]];
-/// The design's Φ = e^{Ah}.
-pub const DESIGN_PHI: [[f64; 2]; 2] = [
-    [1.00098116040399, 0.0010003270320801988],
-    [1.96264163694135, 1.0009811604039902],
-];
-/// The design's Γ = ∫₀ʰ e^{As} ds B.
-pub const DESIGN_GAMMA: [[f64; 1]; 2] = [
-    [(-0.000014009431353256085)],
-    [(-0.028023443640770227)],
-];
-/// The design's Φ − Γk.
-pub const DESIGN_PHI_C: [[f64; 2]; 2] = [
-    [0.9982896440701496, 0.0009465848643496013],
-    [(-3.4212711278017807), 0.8934792518285802],
-];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 2]; 2] = [
-    [0.9982896440701496, 0.0009465848643496013],
-    [(-3.4212711278017807), 0.8934792518285802],
-];
-/// The design's hold gain K_h.
-pub const DESIGN_K_H: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = [
-    [(-192.12174041702298), (-3.836141980031662)],
-];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's discrete predictor, hold block.
-pub const DESIGN_E_PH: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
-/// The design's steady state per reference.
-pub const DESIGN_X_SS: [[f64; 1]; 2] = [[0.9999999999999999], [0.0]];
-/// The design's steady-state input per reference.
-pub const DESIGN_U_SS: [[f64; 1]; 1] = [[70.0357051795725]];
-/// The design's Riccati solution (the warm start of a redesign).
-pub const DESIGN_P: [[f64; 2]; 2] = [
-    [468.33936495000853, 6.857992645480622],
-    [6.857992645480622, 0.1369352236190005],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     Model,

@@ -65,6 +65,7 @@ pub const LQR_R: [[f64; 1]; 1] = [[0.01]];
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
     &[0.01, 0.1, 0.5, 1.0, 0.5],
 );
+pub use super::design_0::*;
 /// Capacity of the design matrices.
 pub const S: usize = 4;
 /// Hold states.
@@ -85,52 +86,13 @@ pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
 /// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[(-2.0), (-1.0)], [50.0, (-10.0)]];
+pub const A0: [[f64; 2]; 2] = [[-2.0, -1.0], [50.0, -10.0]];
 /// B of the design model.
 pub const B0: [[f64; 1]; 2] = [[2.0], [0.0]];
 /// C of the design model.
 pub const C0: [[f64; 2]; 1] = [[0.0, 1.0]];
 /// The trigger weight Q_t (3.65).
 pub const QT: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
-/// The design's state feedback gain k.
-pub const DESIGN_K: [[f64; 2]; 1] = [[16.410343661807385, 6.042401328444731]];
-/// The design's Φ = e^{Ah}.
-pub const DESIGN_PHI: [[f64; 2]; 2] = [
-    [0.9979771151216049, (-0.000994012331295048)],
-    [0.0497006165647524, 0.9900250164712446],
-];
-/// The design's Γ = ∫₀ʰ e^{As} ds B.
-pub const DESIGN_GAMMA: [[f64; 1]; 2] = [
-    [0.001997984724248635],
-    [0.000049800308292695054],
-];
-/// The design's Φ − Γk.
-pub const DESIGN_PHI_C: [[f64; 2]; 2] = [
-    [0.9651894991656433, (-0.013066637883307279)],
-    [0.04888337639120532, 0.9897241030222599],
-];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 2]; 2] = [
-    [0.9651894991656433, (-0.013066637883307279)],
-    [0.04888337639120532, 0.9897241030222599],
-];
-/// The design's hold gain K_h.
-pub const DESIGN_K_H: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = [[16.410343661807385, 6.042401328444731]];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's discrete predictor, hold block.
-pub const DESIGN_E_PH: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
-/// The design's steady state per reference.
-pub const DESIGN_X_SS: [[f64; 1]; 2] = [[0.2], [1.0]];
-/// The design's steady-state input per reference.
-pub const DESIGN_U_SS: [[f64; 1]; 1] = [[0.7]];
-/// The design's Riccati solution (the warm start of a redesign).
-pub const DESIGN_P: [[f64; 2]; 2] = [
-    [0.08205171830903692, 0.030212006642223652],
-    [0.030212006642223652, 0.028723492428782315],
-];
 /// Initial covariance P0.
 pub const P0: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
 /// Process noise Q (Luenberger: Q_o).
@@ -141,7 +103,7 @@ pub const R: [[f64; 1]; 1] = [[0.0001]];
 pub const X0: [f64; 2] = [4.0, 20.0];
 /// The observer's ZOH model Φ = e^{Ah}, computed offline.
 pub const OBSERVER_PHI: [[f64; 2]; 2] = [
-    [0.9979771151216049, (-0.000994012331295048)],
+    [0.9979771151216049, -0.000994012331295048],
     [0.0497006165647524, 0.9900250164712446],
 ];
 /// The observer's ZOH model Γ = ∫₀ʰ e^{As} ds B, computed offline.

@@ -67,6 +67,7 @@ pub const LQR_R: [[f64; 1]; 1] = [[0.01]];
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
     &[0.01, 0.1, 0.5, 1.0, 0.5],
 );
+pub use super::design_2::*;
 /// Capacity of the design matrices.
 pub const S: usize = 6;
 /// Hold states.
@@ -87,71 +88,13 @@ pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
 /// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[(-2.0), (-1.0)], [50.0, (-10.0)]];
+pub const A0: [[f64; 2]; 2] = [[-2.0, -1.0], [50.0, -10.0]];
 /// B of the design model.
 pub const B0: [[f64; 1]; 2] = [[2.0], [0.0]];
 /// C of the design model.
 pub const C0: [[f64; 2]; 1] = [[0.0, 1.0]];
 /// The trigger weight Q_t (3.65).
 pub const QT: [[f64; 3]; 3] = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]];
-/// The design's state feedback gain k.
-pub const DESIGN_K: [[f64; 3]; 1] = [[20.871310700122628, 9.54708463482596, 100.0]];
-/// The design's Φ = e^{Ah}.
-pub const DESIGN_PHI: [[f64; 3]; 3] = [
-    [0.9979771151216049, (-0.000994012331295048), 0.0],
-    [0.0497006165647524, 0.9900250164712446, 0.0],
-    [0.000024900154146347524, 0.000995008337460902, 1.0],
-];
-/// The design's Γ = ∫₀ʰ e^{As} ds B.
-pub const DESIGN_GAMMA: [[f64; 1]; 3] = [
-    [0.001997984724248635],
-    [0.000049800308292695054],
-    [0.00000001661672832657546],
-];
-/// The design's Φ − Γk.
-pub const DESIGN_PHI_C: [[f64; 3]; 3] = [
-    [0.9562765551677128, (-0.020068941592786178), (-0.1997984724248635)],
-    [0.04866121885741367, 0.9895495687131338, (-0.004980030829269505)],
-    [0.000024553341246624037, 0.0009948496961492144, 0.9999983383271673],
-];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 3]; 3] = [
-    [0.9562765551677128, (-0.020068941592786178), (-0.1997984724248635)],
-    [0.04866121885741367, 0.9895495687131338, (-0.004980030829269505)],
-    [0.000024553341246624037, 0.0009948496961492144, 0.9999983383271673],
-];
-/// The design's hold gain K_h.
-pub const DESIGN_K_H: [[f64; 3]; 3] = [
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 0.0, 1.0],
-];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 3]; 1] = [
-    [20.871310700122628, 9.54708463482596, 100.0],
-];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 3]; 3] = [
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 0.0, 1.0],
-];
-/// The design's discrete predictor, hold block.
-pub const DESIGN_E_PH: [[f64; 3]; 3] = [
-    [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0],
-];
-/// The design's steady state per reference.
-pub const DESIGN_X_SS: [[f64; 1]; 3] = [[0.2], [1.0], [0.0]];
-/// The design's steady-state input per reference.
-pub const DESIGN_U_SS: [[f64; 1]; 1] = [[0.7]];
-/// The design's Riccati solution (the warm start of a redesign).
-pub const DESIGN_P: [[f64; 3]; 3] = [
-    [0.10435655350061314, 0.04773542317412981, 0.5],
-    [0.04773542317412981, 0.0433956665705673, 0.4374262140024526],
-    [0.5, 0.4374262140024526, 14.421346774850488],
-];
 /// Initial covariance P0.
 pub const P0: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
 /// Process noise Q (Luenberger: Q_o).
@@ -162,7 +105,7 @@ pub const R: [[f64; 1]; 1] = [[0.0001]];
 pub const X0: [f64; 2] = [4.0, 20.0];
 /// The observer's ZOH model Φ = e^{Ah}, computed offline.
 pub const OBSERVER_PHI: [[f64; 2]; 2] = [
-    [0.9979771151216049, (-0.000994012331295048)],
+    [0.9979771151216049, -0.000994012331295048],
     [0.0497006165647524, 0.9900250164712446],
 ];
 /// The observer's ZOH model Γ = ∫₀ʰ e^{As} ds B, computed offline.

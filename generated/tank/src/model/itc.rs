@@ -65,6 +65,7 @@ pub const LQR_Q: [[f64; 1]; 1] = [[10.0]];
 pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.5, 0.01, 10.0]);
+pub use super::design_1::*;
 /// Capacity of the design matrices.
 pub const S: usize = 6;
 /// Hold states.
@@ -85,40 +86,13 @@ pub const U_OP: [f64; super::N_INPUTS] = [0.004];
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [4.0];
 /// A of the design model at the design parameters.
-pub const A0: [[f64; 1]; 1] = [[(-0.02)]];
+pub const A0: [[f64; 1]; 1] = [[-0.02]];
 /// B of the design model.
 pub const B0: [[f64; 1]; 1] = [[2.0]];
 /// C of the design model.
 pub const C0: [[f64; 1]; 1] = [[10.0]];
 /// The trigger weight Q_t (3.65).
 pub const QT: [[f64; 1]; 1] = [[1.0]];
-/// The design's state feedback gain k.
-pub const DESIGN_K: [[f64; 1]; 1] = [[3.1522934715171522]];
-/// The design's Φ = e^{Ah}.
-pub const DESIGN_PHI: [[f64; 1]; 1] = [[0.9998000199986669]];
-/// The design's Γ = ∫₀ʰ e^{As} ds B.
-pub const DESIGN_GAMMA: [[f64; 1]; 1] = [[0.01999800013332667]];
-/// The design's Φ − Γk.
-pub const DESIGN_PHI_C: [[f64; 1]; 1] = [[0.936760454734982]];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 2]; 2] = [
-    [0.9801986733067553, 0.0],
-    [(-0.03920794693227021), 0.9801986733067553],
-];
-/// The design's hold gain K_h.
-pub const DESIGN_K_H: [[f64; 1]; 2] = [[0.9115187368272022], [1.4390119152766914]];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = [[1.0, 1.0]];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 1]; 1] = [[1.0]];
-/// The design's discrete predictor, hold block.
-pub const DESIGN_E_PH: [[f64; 2]; 1] = [[0.0, 0.0]];
-/// The design's steady state per reference.
-pub const DESIGN_X_SS: [[f64; 1]; 1] = [[0.1]];
-/// The design's steady-state input per reference.
-pub const DESIGN_U_SS: [[f64; 1]; 1] = [[0.001]];
-/// The design's Riccati solution (the warm start of a redesign).
-pub const DESIGN_P: [[f64; 1]; 1] = [[1.5761467357585761]];
 /// Initial covariance P0.
 pub const P0: [[f64; 1]; 1] = [[1.0]];
 /// Process noise Q (Luenberger: Q_o).
