@@ -597,3 +597,139 @@ fn generated_code_has_no_suffixes_silenced_arguments_or_allowed_parens() {
     }
     assert!(files > 3 * CRATES.len(), "{files} files read");
 }
+
+/// The names a Rust source defines at its top level (`pub const`, `pub type`, `pub struct`,
+/// `pub fn`) and the sibling modules it re-exports (`pub use super::m::*;`).
+fn defined(text: &str) -> (Vec<String>, Vec<String>) {
+    let mut names = Vec::new();
+    let mut glob = Vec::new();
+    for line in text.lines() {
+        for kw in [
+            "pub const ",
+            "pub type ",
+            "pub struct ",
+            "pub fn ",
+            "pub mod ",
+        ] {
+            if let Some(rest) = line.strip_prefix(kw) {
+                names.push(
+                    rest.chars()
+                        .take_while(|c| c.is_alphanumeric() || *c == '_')
+                        .collect(),
+                );
+            }
+        }
+        if let Some(m) = line
+            .strip_prefix("pub use super::")
+            .and_then(|r| r.strip_suffix("::*;"))
+        {
+            glob.push(m.to_string());
+        }
+    }
+    (names, glob)
+}
+
+/// The constants a doc names in backticks: `SAMPLE`, `DESIGN_*` (a family), `super::X_EQ`.
+fn named_constants(doc: &str) -> Vec<String> {
+    doc.split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|s| s.trim_start_matches("super::"))
+        .filter(|s| {
+            let body = s.trim_end_matches('*');
+            body.len() > 1
+                && body.starts_with(|c: char| c.is_ascii_uppercase())
+                && body
+                    .chars()
+                    .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+        })
+        .map(str::to_string)
+        .collect()
+}
+
+/// Every doc sentence's facts hold in every checked-in crate: each constant a module's doc
+/// names in capitals (`OBSERVER_*`, `X_OP`, `ACTUATOR_LIMIT`) exists in the module, in what it
+/// re-exports or in the plant's items, and the crate header's counts are the crate's sizes.
+#[test]
+fn the_docs_name_only_constants_the_crates_define() {
+    let mut checked = 0;
+    for (_, dir) in CRATES {
+        let src = Path::new("../generated").join(dir).join("src");
+        let read = |p: &Path| std::fs::read_to_string(p).expect("a source file");
+        let plant = read(&src.join("model.rs"));
+        let (plant_names, _) = defined(&plant);
+        let files: Vec<std::path::PathBuf> = std::fs::read_dir(src.join("model"))
+            .map(|d| d.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        let modules: Vec<(String, String)> = files
+            .iter()
+            .map(|p| {
+                (
+                    p.file_stem().unwrap().to_string_lossy().into_owned(),
+                    read(p),
+                )
+            })
+            .collect();
+        let names_of = |text: &str| -> Vec<String> {
+            let (mut names, globs) = defined(text);
+            for g in globs {
+                if let Some((_, t)) = modules.iter().find(|(m, _)| *m == g) {
+                    names.extend(defined(t).0);
+                }
+            }
+            names.extend(plant_names.iter().cloned());
+            names
+        };
+        let holds = |name: &str, names: &[String]| match name.strip_suffix('*') {
+            Some(family) => names.iter().any(|n| n.starts_with(family)),
+            None => names.iter().any(|n| n == name),
+        };
+        let controllers: Vec<Vec<String>> = modules
+            .iter()
+            .filter(|(_, t)| t.contains("pub type Controller"))
+            .map(|(_, t)| names_of(t))
+            .collect();
+        for (module, text) in &modules {
+            let doc: String = text.lines().filter_map(|l| l.strip_prefix("//!")).collect();
+            let names = names_of(text);
+            for c in named_constants(&doc) {
+                assert!(
+                    holds(&c, &names),
+                    "{dir}::{module}: its doc names `{c}`, which it lacks"
+                );
+                checked += 1;
+            }
+        }
+        // The crate's doc: the plant's items, or what every controller module has.
+        let lib = read(&src.join("lib.rs"));
+        let doc: String = lib.lines().filter_map(|l| l.strip_prefix("//!")).collect();
+        for c in named_constants(&doc) {
+            let everywhere = !controllers.is_empty() && controllers.iter().all(|n| holds(&c, n));
+            assert!(
+                holds(&c, &plant_names) || everywhere,
+                "{dir}: the crate doc names `{c}`"
+            );
+            checked += 1;
+        }
+        let size = |konst: &str| -> usize {
+            let at = plant
+                .find(&format!("pub const {konst}: usize = "))
+                .expect(konst);
+            let rest = &plant[at + konst.len() + 20..];
+            rest[..rest.find(';').unwrap()].parse().expect("a size")
+        };
+        let count = |n: usize, noun: &str| format!("{n} {noun}{}", if n == 1 { "" } else { "s" });
+        let header = format!(
+            "{}, {}, {}, {}.",
+            count(size("N_STATES"), "state"),
+            count(size("N_INPUTS"), "input"),
+            count(size("N_OUTPUTS"), "output"),
+            count(size("N_PARAMS"), "parameter")
+        );
+        assert!(
+            lib.contains(&header),
+            "{dir}: the header does not say {header}"
+        );
+    }
+    assert!(checked > 100, "{checked} names checked");
+}
