@@ -297,7 +297,16 @@ fn op(name: &str) -> Box<dyn FnMut(u64)> {
     }
 }
 
+/// Every op the bench times, by name: the estimator's, the controller's and the numerics'.
 fn ops() -> Vec<Op> {
+    let mut v = estimator_ops();
+    v.extend(controller_ops());
+    v.extend(numeric_ops());
+    v
+}
+
+/// The rotary pendulum's model functions and filter steps.
+fn estimator_ops() -> Vec<Op> {
     let params = rotpen::Params::NOMINAL;
     let model = aug::Model { params };
     let mut v: Vec<Op> = Vec::new();
@@ -380,6 +389,12 @@ fn ops() -> Vec<Op> {
             black_box(f.ekf_step(&generic, &SVector::from(i.u), black_box(&i.y), 0.001));
         })),
     ));
+    v
+}
+
+/// The rotary pendulum's redesigns and controller steps.
+fn controller_ops() -> Vec<Op> {
+    let mut v: Vec<Op> = Vec::new();
     let mut smh = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
     let inp = pendulum_inputs();
     v.push((
@@ -417,6 +432,12 @@ fn ops() -> Vec<Op> {
         "rotpen.controller_step_smh_fixed",
         controller_op(fixed, rotpen::smh_fixed::SAMPLE, rotpen::smh_fixed::step),
     ));
+    v
+}
+
+/// The CARE, expm and the robots' dynamics and filters.
+fn numeric_ops() -> Vec<Op> {
+    let mut v: Vec<Op> = Vec::new();
     let (q, r) = (dense(&aug::LQR_Q), dense(&aug::LQR_R));
     let problems: Vec<(D, D)> = (0..8)
         .map(|i| pendulum_ab(1.0 + 0.001 * i as f64))

@@ -390,26 +390,23 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
     }
 
-    /// UKF step (3.85)–(3.99) with spread α, prior β and scaling κ; when the model's outputs
-    /// are states ([`Model::output_states`]) the correction uses the exact linear update.
-    pub fn ukf_step<const M: usize>(
+    /// The unscented prediction through the dynamics: the 2n + 1 sigma points of P's Cholesky
+    /// factor through RK4, the mean taken relative to the centre point; `None` if P has no
+    /// factor even repaired.
+    fn ukf_predict<const M: usize>(
         &mut self,
         model: &impl Model<N, M, P>,
         u: &SVector<Real, M>,
-        y: &SVector<Real, P>,
         h: Real,
         ukf: &Ukf,
-    ) -> Status {
-        let saved = (self.x, self.p);
-        let mut status = Status::Ok;
+    ) -> Option<Status> {
         let (_, wc0, wi, gamma) = ukf.weights(N);
-        // Prediction through the dynamics.
-        let Some((l, repaired)) = chol_repaired(&mut self.p) else {
-            return Status::NumericFailure;
+        let (l, repaired) = chol_repaired(&mut self.p)?;
+        let status = if repaired {
+            Status::CovarianceRepaired
+        } else {
+            Status::Ok
         };
-        if repaired {
-            status = Status::CovarianceRepaired;
-        }
         let center = rk4(model, &self.x, u, h);
         let mut plus = [SVector::<Real, N>::zeros(); N];
         let mut minus = [SVector::<Real, N>::zeros(); N];
@@ -431,6 +428,24 @@ impl<const N: usize, const P: usize> Filter<N, P> {
         }
         self.x = mean;
         self.p = symmetrize(&p);
+        Some(status)
+    }
+
+    /// UKF step (3.85)–(3.99) with spread α, prior β and scaling κ; when the model's outputs
+    /// are states ([`Model::output_states`]) the correction uses the exact linear update.
+    pub fn ukf_step<const M: usize>(
+        &mut self,
+        model: &impl Model<N, M, P>,
+        u: &SVector<Real, M>,
+        y: &SVector<Real, P>,
+        h: Real,
+        ukf: &Ukf,
+    ) -> Status {
+        let saved = (self.x, self.p);
+        let (_, wc0, wi, gamma) = ukf.weights(N);
+        let Some(mut status) = self.ukf_predict(model, u, h, ukf) else {
+            return Status::NumericFailure;
+        };
         if !finite(y) {
             self.clamp(model);
             return self.finish(saved, Status::MeasurementRejected);

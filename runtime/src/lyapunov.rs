@@ -89,6 +89,26 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
             rhs[row][1] = if i == j { -1.0 } else { 0.0 };
         }
     }
+    eliminate(&mut a, &mut rhs, m)?;
+    let x = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][0])?.finite()?;
+    let certificate = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][1])?;
+    match certificate.cholesky() {
+        Ok(_) => Ok(x),
+        Err(Error::NonFinite) => Err(Error::NonFinite),
+        Err(_) => Err(Error::NotStabilizable),
+    }
+}
+
+/// Solves the first `m` rows and columns of `a` for both right-hand sides of `rhs`, in place, by
+/// Gaussian elimination with partial pivoting; a (numerically) singular operator means
+/// λᵢ + λⱼ = 0 for two eigenvalues of F: `NotStabilizable`.
+fn eliminate(
+    a: &mut [[Real; SYM_MAX]; SYM_MAX],
+    rhs: &mut [[Real; 2]; SYM_MAX],
+    m: usize,
+) -> Result<()> {
+    // As in the caller: the clamp lets the compiler prove every index in bounds.
+    let m = m.min(SYM_MAX);
     let mut scale = 0.0 as Real;
     for row in a.iter().take(m) {
         for v in row.iter().take(m) {
@@ -118,7 +138,7 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
                 a[k][j] = a[p][j];
                 a[p][j] = t;
             }
-            super::dense::swap_rows(&mut rhs, k, p);
+            super::dense::swap_rows(rhs, k, p);
         }
         for i in k + 1..m {
             let g = a[i][k] / a[k][k];
@@ -142,13 +162,7 @@ pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>>
             rhs[k][c] = s / a[k][k];
         }
     }
-    let x = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][0])?.finite()?;
-    let certificate = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][1])?;
-    match certificate.cholesky() {
-        Ok(_) => Ok(x),
-        Err(Error::NonFinite) => Err(Error::NonFinite),
-        Err(_) => Err(Error::NotStabilizable),
-    }
+    Ok(())
 }
 
 /// The sign-function method: sign([[Fᵀ, Q], [0, −F]]) = [[−I, 2X], [0, I]].

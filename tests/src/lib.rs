@@ -138,54 +138,9 @@ pub fn random_model<C: Choices>(c: &mut C) -> String {
         ));
     }
     let (states, outputs) = if c.below(3) == 0 {
-        let n = 1 + c.below(3);
-        let states: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
-        let num = |c: &mut C| pick(c, &["0", "1", "-1", "-1e6", "2", "1e300", "0.5"]).to_string();
-        let mat = |c: &mut C, r: usize, k: usize| {
-            let rows: Vec<String> = (0..r)
-                .map(|_| (0..k).map(|_| num(c)).collect::<Vec<_>>().join(", "))
-                .collect();
-            format!("[{}]", rows.join("; "))
-        };
-        // Some states declare a unit (right or wrong for the matrices that follow).
-        let declared: Vec<String> = states
-            .iter()
-            .map(|x| match c.below(8) {
-                0 => format!("{x} : {}", pick(c, &["m", "rad", "m/s", "A", "mm"])),
-                _ => x.clone(),
-            })
-            .collect();
-        text.push_str(&format!(
-            "    state {}\n    input u\n    output {}\n",
-            declared.join(", "),
-            states.join(", ")
-        ));
-        text.push_str(&format!(
-            "    A = {}\n    B = {}\n    C = {}\n",
-            mat(c, n, n),
-            mat(c, n, 1),
-            mat(c, n, n)
-        ));
-        (n, states)
+        state_space(c, &mut text)
     } else {
-        let q = "q";
-        let mass = params.first().cloned().unwrap_or_else(|| "1".into());
-        let kinetic = match c.below(3) {
-            0 => format!("1/2*{mass}*q'^2"),
-            1 => format!("1/2*({})*q'^2", expr(c, &params, q, 2)),
-            _ => format!("1/2*q'^2 + {mass}*q'^2*{}", expr(c, &params, q, 1)),
-        };
-        text.push_str(match c.below(8) {
-            0 => "    coord q : rad\n    input u\n",
-            1 => "    coord q : m\n    input u\n",
-            _ => "    coord q\n    input u\n",
-        });
-        text.push_str(&format!("    kinetic = {kinetic}\n"));
-        if c.below(4) != 0 {
-            text.push_str(&format!("    potential = {}\n", expr(c, &params, q, 3)));
-        }
-        text.push_str("    force q = u\n    output q\n}\n");
-        (2, vec!["q".to_string()])
+        lagrangian(c, &params, &mut text)
     };
     if !text.ends_with("}\n") {
         text.push_str("}\n");
@@ -200,40 +155,7 @@ pub fn random_model<C: Choices>(c: &mut C) -> String {
         if controllers.contains(&name) {
             continue;
         }
-        let q = (0..states)
-            .map(|_| pick(c, &["1", "10", "0"]))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let mut body = format!(
-            "    sample {}\n    lqr Q = diag({q}), R = {}\n",
-            pick(c, &["1 ms", "10 ms", "0.1 s"]),
-            pick(c, &["1", "0.01", "1e-12"])
-        );
-        match c.below(3) {
-            0 => body.push_str("    continuous\n"),
-            1 => body.push_str(&format!(
-                "    hold system_matched\n    trigger prediction_error threshold {} min_interval {}\n",
-                pick(c, &["0.01", "0", "1"]),
-                pick(c, &["10 ms", "100 ms", "1 s"])
-            )),
-            _ => body.push_str("    hold system_matched\n    trigger clock min_interval 50 ms\n"),
-        }
-        let lagrangian = outputs[0] == "q";
-        match c.below(3) {
-            0 => body.push_str(&format!(
-                "    estimator kalman {{\n        Q = {} * I\n        R = {} * I\n    }}\n",
-                pick(c, &["1e-3", "1", "0"]),
-                pick(c, &["1e-4", "1"])
-            )),
-            1 if lagrangian && estimated => body.push_str(&format!(
-                "    redesign {}\n    estimator {} {{\n        estimate {} as {}\n        P0 = 0.1 * I\n        Q = 1e-6 * I\n        R = 1e-3 * I\n    }}\n",
-                pick(c, &["at_events", "every_sample", "never"]),
-                pick(c, &["ekf", "ukf"]),
-                params[0],
-                pick(c, &["value", "factor"])
-            )),
-            _ => {}
-        }
+        let body = controller_body(c, states, &outputs, estimated.then(|| &params[0]));
         text.push_str(&format!("controller {name} for p {{\n{body}}}\n"));
         controllers.push(name);
     }
@@ -295,4 +217,106 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         }
         Err(e @ icc::codegen::GenError::Bug(_)) => Err(e.to_string()),
     }
+}
+
+/// A random state-space plant's statements (the plant's block is open in `text`): its state
+/// count and output names.
+fn state_space<C: Choices>(c: &mut C, text: &mut String) -> (usize, Vec<String>) {
+    let n = 1 + c.below(3);
+    let states: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
+    let num = |c: &mut C| pick(c, &["0", "1", "-1", "-1e6", "2", "1e300", "0.5"]).to_string();
+    let mat = |c: &mut C, r: usize, k: usize| {
+        let rows: Vec<String> = (0..r)
+            .map(|_| (0..k).map(|_| num(c)).collect::<Vec<_>>().join(", "))
+            .collect();
+        format!("[{}]", rows.join("; "))
+    };
+    // Some states declare a unit (right or wrong for the matrices that follow).
+    let declared: Vec<String> = states
+        .iter()
+        .map(|x| match c.below(8) {
+            0 => format!("{x} : {}", pick(c, &["m", "rad", "m/s", "A", "mm"])),
+            _ => x.clone(),
+        })
+        .collect();
+    text.push_str(&format!(
+        "    state {}\n    input u\n    output {}\n",
+        declared.join(", "),
+        states.join(", ")
+    ));
+    text.push_str(&format!(
+        "    A = {}\n    B = {}\n    C = {}\n",
+        mat(c, n, n),
+        mat(c, n, 1),
+        mat(c, n, n)
+    ));
+    (n, states)
+}
+
+/// A random one-coordinate Lagrangian plant's statements, closing its block: its state count
+/// and output names.
+fn lagrangian<C: Choices>(c: &mut C, params: &[String], text: &mut String) -> (usize, Vec<String>) {
+    let q = "q";
+    let mass = params.first().cloned().unwrap_or_else(|| "1".into());
+    let kinetic = match c.below(3) {
+        0 => format!("1/2*{mass}*q'^2"),
+        1 => format!("1/2*({})*q'^2", expr(c, params, q, 2)),
+        _ => format!("1/2*q'^2 + {mass}*q'^2*{}", expr(c, params, q, 1)),
+    };
+    text.push_str(match c.below(8) {
+        0 => "    coord q : rad\n    input u\n",
+        1 => "    coord q : m\n    input u\n",
+        _ => "    coord q\n    input u\n",
+    });
+    text.push_str(&format!("    kinetic = {kinetic}\n"));
+    if c.below(4) != 0 {
+        text.push_str(&format!("    potential = {}\n", expr(c, params, q, 3)));
+    }
+    text.push_str("    force q = u\n    output q\n}\n");
+    (2, vec!["q".to_string()])
+}
+
+/// A random controller block's statements, for a plant of `states` states whose first output
+/// is `outputs[0]`; `estimated`, the parameter an EKF or UKF may estimate.
+fn controller_body<C: Choices>(
+    c: &mut C,
+    states: usize,
+    outputs: &[String],
+    estimated: Option<&String>,
+) -> String {
+    let q = (0..states)
+        .map(|_| pick(c, &["1", "10", "0"]))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mut body = format!(
+        "    sample {}\n    lqr Q = diag({q}), R = {}\n",
+        pick(c, &["1 ms", "10 ms", "0.1 s"]),
+        pick(c, &["1", "0.01", "1e-12"])
+    );
+    match c.below(3) {
+        0 => body.push_str("    continuous\n"),
+        1 => body.push_str(&format!(
+            "    hold system_matched\n    trigger prediction_error threshold {} min_interval {}\n",
+            pick(c, &["0.01", "0", "1"]),
+            pick(c, &["10 ms", "100 ms", "1 s"])
+        )),
+        _ => body.push_str("    hold system_matched\n    trigger clock min_interval 50 ms\n"),
+    }
+    let lagrangian = outputs[0] == "q";
+    match (c.below(3), estimated) {
+        (0, _) => body.push_str(&format!(
+            "    estimator kalman {{\n        Q = {} * I\n        R = {} * I\n    }}\n",
+            pick(c, &["1e-3", "1", "0"]),
+            pick(c, &["1e-4", "1"])
+        )),
+        (1, Some(param)) if lagrangian => body.push_str(&format!(
+            "    redesign {}\n    estimator {} {{\n        estimate {} as {}\n        P0 = 0.1 * I\n        Q = 1e-6 * I\n        R = 1e-3 * I\n    }}\n",
+            pick(c, &["at_events", "every_sample", "never"]),
+            pick(c, &["ekf", "ukf"]),
+            param,
+            pick(c, &["value", "factor"])
+        )),
+        _ => {}
+    }
+    body
 }
