@@ -300,8 +300,10 @@ fn op(name: &str) -> Box<dyn FnMut(u64)> {
 /// Every op the bench times, by name: the estimator's, the controller's and the numerics'.
 fn ops() -> Vec<Op> {
     let mut v = estimator_ops();
+    v.extend(filter_variant_ops());
     v.extend(controller_ops());
     v.extend(numeric_ops());
+    v.extend(robot_ops());
     v
 }
 
@@ -357,6 +359,14 @@ fn estimator_ops() -> Vec<Op> {
             black_box(f.ukf_step(&model, &SVector::from(i.u), black_box(&i.y), 0.001, &ukf));
         })),
     ));
+    v
+}
+
+/// The rotary pendulum's EKF step by the composed and the finite-difference prediction, and the fused prediction alone.
+fn filter_variant_ops() -> Vec<Op> {
+    let params = rotpen::Params::NOMINAL;
+    let model = aug::Model { params };
+    let mut v: Vec<Op> = Vec::new();
     let composed = Composed(model);
     let inp = pendulum_inputs();
     v.push((
@@ -435,7 +445,7 @@ fn controller_ops() -> Vec<Op> {
     v
 }
 
-/// The CARE, expm and the robots' dynamics and filters.
+/// The CARE, cold and warm, and the matrix exponential.
 fn numeric_ops() -> Vec<Op> {
     let mut v: Vec<Op> = Vec::new();
     let (q, r) = (dense(&aug::LQR_Q), dense(&aug::LQR_R));
@@ -489,6 +499,12 @@ fn numeric_ops() -> Vec<Op> {
             );
         }),
     ));
+    v
+}
+
+/// The robots' dynamics and filters: TUlip's CRBA, the 3-link chain's and the 6-DoF arm's EKF.
+fn robot_ops() -> Vec<Op> {
+    let mut v: Vec<Op> = Vec::new();
     let states = Table::new(|k| -> [f64; 6] { std::array::from_fn(|i| 0.3 * wobble(k, i)) });
     v.push((
         "tulip3.crba",

@@ -461,6 +461,59 @@ fn at_most_ten_functions_are_over_80_lines_and_no_stage_function() {
     );
 }
 
+/// Across the workspace's hand-written crates (the runtime, the host library, the bench, the
+/// tests' generator and the examples besides the compiler), functions over 80 lines stay at
+/// most eleven: the compiler's nine and the runtime's Schur routines (`schur`, `care_schur`),
+/// which are the next to split (the goal is ten in all).
+#[test]
+fn at_most_eleven_functions_in_the_workspace_are_over_80_lines() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut long = Vec::new();
+    let mut files = 0;
+    let mut stack: Vec<PathBuf> = [
+        "compiler/src",
+        "runtime/src",
+        "host/src",
+        "bench/src",
+        "tests/src",
+        "examples",
+    ]
+    .iter()
+    .map(|d| root.join(d))
+    .collect();
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).expect("dir") {
+            let path = entry.expect("entry").path();
+            let name = path
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned();
+            if path.is_dir() {
+                if !name.starts_with("target") && !name.starts_with('.') {
+                    stack.push(path);
+                }
+            } else if name.ends_with(".rs") && name != "tests.rs" {
+                files += 1;
+                let text = std::fs::read_to_string(&path).expect("source");
+                let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+                for (f, lines) in function_lengths(code) {
+                    if lines > 80 {
+                        long.push(format!("{}::{f} ({lines} lines)", path.display()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(files > 100, "{files} files read");
+    assert!(
+        long.len() <= 11,
+        "{} functions are over 80 lines (at most 11):\n{}",
+        long.len(),
+        long.join("\n")
+    );
+}
+
 #[test]
 fn function_lengths_count_from_fn_to_its_closing_brace() {
     let code = "fn a() {\n    let s = \"}\";\n    let c = '{';\n    // }\n}\npub(crate) fn b(x: u8) -> u8 {\n    x\n}\nfn c();\n";
