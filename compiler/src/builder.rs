@@ -46,6 +46,9 @@ impl Builder {
         let generated = match result {
             Ok((_, generated)) => generated,
             Err(crate::BuildError::Check(crate::CheckError::Io(msg))) => return Err(msg),
+            Err(crate::BuildError::Check(crate::CheckError::Bug(msg))) => {
+                return Err(format!("internal error: {msg}"))
+            }
             Err(crate::BuildError::Check(crate::CheckError::Invalid(diags))) => {
                 return Err(crate::diag::render(&map, &diags, false))
             }

@@ -103,7 +103,7 @@ fn sane(model: ir::Model) -> Result<Designed, CheckError> {
     let designs = designs
         .into_iter()
         .collect::<Option<Vec<_>>>()
-        .ok_or_else(|| CheckError::Io("internal error: a controller was not designed".into()))?;
+        .ok_or_else(|| CheckError::Bug("a controller was not designed".into()))?;
     derived.set_warnings(warnings);
     Ok(Designed::new(derived, designs))
 }

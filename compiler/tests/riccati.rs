@@ -271,7 +271,7 @@ fn every_carex_case_through_icc_check_and_icc_design() {
                 ));
                 continue;
             }
-            Err(icc::CheckError::Io(e)) => panic!("{e}"),
+            Err(icc::CheckError::Io(e) | icc::CheckError::Bug(e)) => panic!("{e}"),
         };
         let d = match icc::design::offline(&model, &model.controllers[0]) {
             Ok(d) => d,

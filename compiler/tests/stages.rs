@@ -47,7 +47,7 @@ fn load(text: &str) -> icc::Designed {
     let (map, result) = icc::load_str(Path::new("stage.icm"), text);
     result.unwrap_or_else(|e| match e {
         icc::CheckError::Invalid(d) => panic!("{}", icc::diag::render(&map, &d, false)),
-        icc::CheckError::Io(e) => panic!("{e}"),
+        icc::CheckError::Io(e) | icc::CheckError::Bug(e) => panic!("{e}"),
     })
 }
 

@@ -73,6 +73,7 @@ fn random_edits_never_panic() {
                         true
                     }
                     Err(icc::CheckError::Io(_)) => true,
+                    Err(icc::CheckError::Bug(m)) => panic!("internal error: {m}"),
                 }
             });
             match outcome {

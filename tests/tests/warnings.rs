@@ -64,7 +64,7 @@ fn every_shipped_model_checks_and_explains_its_warnings() {
                     icc::diag::render(&map, &d, false)
                 )
             }
-            icc::CheckError::Io(e) => panic!("{e}"),
+            icc::CheckError::Io(e) | icc::CheckError::Bug(e) => panic!("{e}"),
         });
         let text = std::fs::read_to_string(&path).expect("readable");
         let comments: Vec<&str> = text

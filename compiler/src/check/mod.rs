@@ -68,6 +68,18 @@ pub enum CheckError {
     Io(String),
     /// The model has problems; every one is listed.
     Invalid(Vec<Diagnostic>),
+    /// icc failed its own invariant (a bug to report, not the user's input).
+    Bug(String),
+}
+
+impl CheckError {
+    /// The exit code of the contract: 1 for the user's input or environment, 2 for a bug in icc.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CheckError::Io(_) | CheckError::Invalid(_) => 1,
+            CheckError::Bug(_) => 2,
+        }
+    }
 }
 
 /// Loads `path` (and everything it imports) into `map` and checks it.

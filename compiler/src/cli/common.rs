@@ -40,6 +40,7 @@ pub fn load(file: &Path, global: Global) -> Result<(icc::SourceMap, icc::Designe
 
 /// Prints a check error (rendered diagnostics, or an I/O message); the user's exit code.
 pub fn report(map: &icc::SourceMap, err: icc::CheckError) -> u8 {
+    let code = err.exit_code();
     match err {
         icc::CheckError::Io(msg) => eprintln!("error: {msg}"),
         icc::CheckError::Invalid(diags) => {
@@ -47,8 +48,9 @@ pub fn report(map: &icc::SourceMap, err: icc::CheckError) -> u8 {
             eprint!("{}", icc::diag::render(map, &diags, color));
             eprintln!("{} error(s)", diags.len());
         }
+        icc::CheckError::Bug(msg) => eprintln!("internal error: {msg}"),
     }
-    USER_ERROR
+    code
 }
 
 /// Starts an output directory (see `icc::output`), or says why not; the commit will neither
