@@ -196,6 +196,7 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
             return Ok(Reached::Refused);
         }
         Err(icc::CheckError::Io(e)) => return Err(format!("I/O error on text: {e}")),
+        Err(icc::CheckError::Bug(e)) => return Err(format!("internal error: {e}")),
     };
     for plant in model.plant_ids() {
         let _ = icc::report::linear_report(&model, plant, None).json();

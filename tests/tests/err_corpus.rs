@@ -12,6 +12,7 @@ fn render(path: &Path) -> String {
             model.plants.len()
         ),
         Err(icc::CheckError::Io(msg)) => msg,
+        Err(icc::CheckError::Bug(msg)) => panic!("{}: internal error: {msg}", path.display()),
         Err(icc::CheckError::Invalid(diags)) => {
             assert!(!diags.is_empty());
             icc::diag::render(&map, &diags, false)

@@ -68,7 +68,7 @@ fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
     let (map, result) = icc::load_str(&source, &text);
     let model = result.unwrap_or_else(|e| match e {
         icc::CheckError::Invalid(d) => panic!("{}", icc::diag::render(&map, &d, false)),
-        icc::CheckError::Io(e) => panic!("{e}"),
+        icc::CheckError::Io(e) | icc::CheckError::Bug(e) => panic!("{e}"),
     });
     let sc = model
         .scenarios
