@@ -34,11 +34,7 @@ pub(super) fn estimator_items(
         .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?
         .operating_point;
     let x0 = e.initial(&op.x).into_iter().map(number);
-    let estimated: Vec<String> = e
-        .estimated
-        .iter()
-        .map(|&i| plant.params[i].name.clone())
-        .collect();
+    let estimated = estimated_names(plant, &aug);
     let reading = match e.reading {
         ParamReading::Value => "value",
         ParamReading::Factor => "factor",
@@ -87,11 +83,13 @@ fn shared_module(
     let predict = predict_fn(ctx, aug, prediction, stage_ops);
     let fused = predict.is_some();
     let model = model_impl(ctx, c, aug, fused);
+    let indices = estimated_indices(ctx.plant, aug);
     quote! {
         #[doc = #doc]
         pub mod #module {
             /// Size of the augmented state [x; φ_est].
             pub const N_AUG: usize = #n_aug;
+            #indices
             #fns
             #predict
             #model
@@ -99,16 +97,57 @@ fn shared_module(
     }
 }
 
-/// How the augmented model's functions read a symbol: states and inputs from `x` and `u`,
-/// parameters from `p`.
-fn leaf(plant: &ir::Plant) -> impl Fn(Var) -> TokenStream + '_ {
-    let (states, inputs) = (
+/// The names of the estimated parameters, in augmented-state order after the plant's states.
+fn estimated_names(plant: &ir::Plant, aug: &Augmented) -> Vec<String> {
+    aug.estimated
+        .iter()
+        .map(|&i| plant.params[i].name.clone())
+        .collect()
+}
+
+/// The module `estimated` of an augmented model: each estimated parameter's index in the
+/// augmented state, by name (none where the names cannot all be spelled in capitals).
+fn estimated_indices(plant: &ir::Plant, aug: &Augmented) -> TokenStream {
+    let names = estimated_names(plant, aug);
+    let Some(consts) = super::indices::constants(&names) else {
+        return TokenStream::new();
+    };
+    let n = plant.states.len();
+    let items = consts.iter().zip(&names).enumerate().map(|(k, (c, name))| {
+        let k = proc_macro2::Literal::usize_unsuffixed(n + k);
+        let doc = format!(" `{name}`.");
+        quote!(#[doc = #doc] pub const #c: usize = #k;)
+    });
+    quote! {
+        /// The index of each estimated parameter in the augmented state, by name.
+        pub mod estimated {
+            #(#items)*
+        }
+    }
+}
+
+/// How the augmented model's functions read a symbol: states (the plant's by `super::state`,
+/// the estimated parameters by `estimated`) and inputs from `x` and `u`, parameters from `p`.
+fn leaf<'a>(plant: &'a ir::Plant, aug: &Augmented) -> impl Fn(Var) -> TokenStream + 'a {
+    let n = plant.states.len();
+    let (states, inputs, estimated) = (
         super::indices::constants(&plant.states),
         super::indices::constants(&plant.inputs),
+        super::indices::constants(&estimated_names(plant, aug)),
     );
-    let (s, i) = (quote!(super::state::), quote!(super::input::));
+    let (s, i, e) = (
+        quote!(super::state::),
+        quote!(super::input::),
+        quote!(estimated::),
+    );
     move |v| match v {
-        Var::State(k) => super::indices::at(states.as_deref(), &s, "x", k as usize),
+        Var::State(k) if (k as usize) < n => {
+            super::indices::at(states.as_deref(), &s, "x", k as usize)
+        }
+        Var::State(k) => match estimated.as_deref().and_then(|c| c.get(k as usize - n)) {
+            Some(c) => quote!(x[#e #c]),
+            None => super::indices::at(None, &s, "x", k as usize),
+        },
         Var::Input(j) => super::indices::at(inputs.as_deref(), &i, "u", j as usize),
         Var::Param(k) => param_leaf(plant, k),
         _ => quote!(0.0),
@@ -162,7 +201,7 @@ fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
         doc,
         args: &args,
     };
-    let leaf = leaf(ctx.plant);
+    let leaf = leaf(ctx.plant, aug);
     let g = &ctx.dynamics.graph;
     let na = quote!(N_AUG);
     let np = quote!(super::N_OUTPUTS);
@@ -219,7 +258,7 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
             }
         }
     }
-    let (lets, exprs) = block(g, &roots, &leaf(ctx.plant));
+    let (lets, exprs) = block(g, &roots, &leaf(ctx.plant, aug));
     let ops = lets.iter().chain(&exprs).map(op_count).sum();
     let (fv, jv) = exprs.split_at(aug.f.len());
     let sets = places
@@ -293,7 +332,7 @@ fn predict_fn(
     let entries: std::collections::HashMap<u32, (usize, usize)> = (0..n)
         .flat_map(|i| (i..n).map(move |j| (fused::cov(n, i, j), (i, j))))
         .collect();
-    let model_leaf = leaf(ctx.plant);
+    let model_leaf = leaf(ctx.plant, aug);
     let leaf = |v: Var| match v {
         Var::Aux(fused::HALF) => quote!(h2),
         Var::Aux(fused::FULL) => quote!(h),

@@ -2,6 +2,11 @@
 //! The augmented model (3.77) estimating m_tip (held as value) with the state, shared by the controllers that use it.
 /// Size of the augmented state [x; φ_est].
 pub const N_AUG: usize = 13;
+/// The index of each estimated parameter in the augmented state, by name.
+pub mod estimated {
+    /// `m_tip`.
+    pub const M_TIP: usize = 12;
+}
 /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
 #[inline]
 pub fn f_aug(
@@ -14,21 +19,21 @@ pub fn f_aug(
     let t2 = t1 * t1;
     let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::J6]);
     let t4 = t3 * t3;
-    let pr20 = t4 * x[12];
-    let pr0 = t3 * x[12];
-    let t5 = 0.03 + 0.09 * x[12] + 0.03 * pr20 + 0.09 * pr0;
+    let pr20 = t4 * x[estimated::M_TIP];
+    let pr0 = t3 * x[estimated::M_TIP];
+    let t5 = 0.03 + 0.09 * x[estimated::M_TIP] + 0.03 * pr20 + 0.09 * pr0;
     let t6 = 1.0 / t5;
-    let t7 = 0.15 + 0.3 * x[12] + 0.15 * pr0;
-    let t8 = 1.0 + x[12] - t6 * (t7 * t7);
+    let t7 = 0.15 + 0.3 * x[estimated::M_TIP] + 0.15 * pr0;
+    let t8 = 1.0 + x[estimated::M_TIP] - t6 * (t7 * t7);
     let t10 = t1_ * t1_;
     let t12 = t3_ * t3_;
-    let pr21 = t12 * x[12];
+    let pr21 = t12 * x[estimated::M_TIP];
     let t13 = 1.0 + pr20 + 0.25 * pr21;
     let t14 = 0.09 * pr21;
     let t15 = 0.0225 * pr20;
     let t16 = 0.03 + t14 + t15;
     let pr1 = t3_ * pr0;
-    let t17 = 0.03 * pr1 + 0.045 * t3_ * x[12];
+    let t17 = 0.03 * pr1 + 0.045 * t3_ * x[estimated::M_TIP];
     let t18 = 0.03 * pr21 - t6 * (t17 * t17);
     let t19 = -0.3 * pr21;
     let t20 = -0.075 * pr20;
@@ -36,7 +41,7 @@ pub fn f_aug(
     let pr51 = t1 * t21;
     let t22 = 0.12 + t14 + t15 + t2 * t16 + t10 * t18 + -0.6 * pr51;
     let t23 = 1.0 / t22;
-    let t24 = 0.15 * t3_ * x[12] - t6 * t7 * t17;
+    let t24 = 0.15 * t3_ * x[estimated::M_TIP] - t6 * t7 * t17;
     let pr27 = t1_ * pr1;
     let pr4 = t1 * t1_;
     let pr41 = pr1 * pr4;
@@ -243,15 +248,15 @@ pub fn f_aug(
     let t165 = -t3_ * t164 + t3 * t148;
     let t166 = t150 + t151 + 0.3 * x[super::state::J5_DOT] + t149 + t154;
     let t167 = t3 * t164 + t3_ * t148;
-    let t168 = t166 * x[12] + 0.15 * t167 * x[12];
+    let t168 = t166 * x[estimated::M_TIP] + 0.15 * t167 * x[estimated::M_TIP];
     let t169 = x[super::state::J6_DOT] + t159 + t160;
     let t170 = -0.3 * x[super::state::J4_DOT];
     let t171 = t133 + t134 + t139 + t140 + t170 + 0.3 * pr26 + -0.3 * pr25;
     let t172 = -t3_ * t171 + t3 * t158;
-    let t173 = 0.03 * t167 * x[12] + 0.15 * t166 * x[12];
+    let t173 = 0.03 * t167 * x[estimated::M_TIP] + 0.15 * t166 * x[estimated::M_TIP];
     let t174 = t3 * t171 + t3_ * t158;
-    let t175 = t174 * x[12] + -0.15 * t169 * x[12];
-    let pr10 = t172 * x[12];
+    let t175 = t174 * x[estimated::M_TIP] + -0.15 * t169 * x[estimated::M_TIP];
+    let pr10 = t172 * x[estimated::M_TIP];
     let pr97 = t165 * t173;
     let pr101 = t172 * t175;
     let pr102 = t174 * pr10;
@@ -260,7 +265,8 @@ pub fn f_aug(
         + 5.0 * pr102;
     let pr49 = t3 * t176;
     let t177 = -0.3 * pr49;
-    let t178 = t169 * t175 - t167 * t168 - x[super::state::J6_DOT] * t174 * x[12];
+    let t178 = t169 * t175 - t167 * t168
+        - x[super::state::J6_DOT] * t174 * x[estimated::M_TIP];
     let pr61 = t3_ * t178;
     let t179 = 0.3 * pr61;
     let t180 = t149 + t154;
@@ -271,9 +277,9 @@ pub fn f_aug(
     let t183 = -0.15 * pr83;
     let t184 = t182 + t183 + -0.03 * pr26 + 0.03 * pr25 + 0.045 * pr22 + 0.045 * pr18
         + 0.045 * x[super::state::J4_DOT];
-    let t185 = 0.03 * t169 * x[12] + -0.15 * t174 * x[12];
+    let t185 = 0.03 * t169 * x[estimated::M_TIP] + -0.15 * t174 * x[estimated::M_TIP];
     let pr35 = x[super::state::J6_DOT] * t165;
-    let pr39 = x[12] * pr35;
+    let pr39 = x[estimated::M_TIP] * pr35;
     let t186 = t165 * t185 + t172 * t168 - t166 * pr10 + 0.03 * pr39;
     let t187 = t169 * t173 - t167 * t185 + t166 * t175 - t174 * t168;
     let pr99 = t167 * pr10;
@@ -472,14 +478,14 @@ pub fn f_aug(
                 - t7 * (-pr33 - t1_ * t268 + t1 * t272)),
         33.333333333333336
             * (u[super::input::TAU_J6] + pr97 + pr101 - pr102
-                + -0.03 * x[12] * (-pr17 - pr59 + pr53)
-                + 0.15 * x[12]
+                + -0.03 * x[estimated::M_TIP] * (-pr17 - pr59 + pr53)
+                + 0.15 * x[estimated::M_TIP]
                     * (x[super::state::J6_DOT] * t172
                         + t3
                             * (0.3 * pr17
                                 + (t261 + t262 + t263 + t264 + t266 + t267
                                     + -0.3 * t23 * t269) + 0.3 * pr59 + -0.3 * pr53)
-                        + t3_ * (pr23 + t1 * t268 + t1_ * t272))) / x[12],
+                        + t3_ * (pr23 + t1 * t268 + t1_ * t272))) / x[estimated::M_TIP],
         0.0,
     ]
 }
@@ -496,23 +502,23 @@ pub fn f_aug_x(
     let t2 = t1 * t1;
     let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::J6]);
     let t4 = t3 * t3;
-    let pr24 = t4 * x[12];
+    let pr24 = t4 * x[estimated::M_TIP];
     let t5 = 0.03 * pr24;
-    let t6 = 0.03 + 0.09 * x[12] + t5 + 0.09 * t3 * x[12];
+    let t6 = 0.03 + 0.09 * x[estimated::M_TIP] + t5 + 0.09 * t3 * x[estimated::M_TIP];
     let t7 = 1.0 / t6;
-    let t8 = 0.3 * x[12];
-    let t9 = 0.15 * t3 * x[12];
+    let t8 = 0.3 * x[estimated::M_TIP];
+    let t9 = 0.15 * t3 * x[estimated::M_TIP];
     let t10 = 0.15 + t8 + t9;
     let t11 = t10 * t10;
-    let t12 = 1.0 + x[12] - t7 * t11;
+    let t12 = 1.0 + x[estimated::M_TIP] - t7 * t11;
     let t14 = t1_ * t1_;
     let t16 = t3_ * t3_;
-    let pr23 = t16 * x[12];
+    let pr23 = t16 * x[estimated::M_TIP];
     let t17 = 1.0 + pr24 + 0.25 * pr23;
     let t18 = 0.09 * pr23;
     let t19 = 0.0225 * pr24;
     let t20 = 0.03 + t18 + t19;
-    let pr0 = t3_ * x[12];
+    let pr0 = t3_ * x[estimated::M_TIP];
     let pr3 = t3 * pr0;
     let t21 = 0.03 * pr3 + 0.045 * pr0;
     let t22 = t21 * t21;
@@ -875,22 +881,22 @@ pub fn f_aug_x(
     let t276 = t257 + t258 + t275 + t256 + t261;
     let pr146 = t3 * t273;
     let t277 = pr146 + t3_ * t255;
-    let t278 = t276 * x[12] + 0.15 * t277 * x[12];
+    let t278 = t276 * x[estimated::M_TIP] + 0.15 * t277 * x[estimated::M_TIP];
     let t279 = x[super::state::J6_DOT] + t268 + t269;
     let t280 = -0.3 * x[super::state::J4_DOT];
     let t281 = t238 + t239 + t246 + t247 + t280 + 0.3 * pr157 + -0.3 * pr153;
     let t282 = -t3_ * t281;
     let t283 = t3 * t267;
     let t284 = t282 + t283;
-    let t285 = 0.03 * t277 * x[12] + 0.15 * t276 * x[12];
+    let t285 = 0.03 * t277 * x[estimated::M_TIP] + 0.15 * t276 * x[estimated::M_TIP];
     let pr223 = t3 * t281;
     let t286 = pr223;
     let pr243 = t3_ * t267;
     let t287 = pr243;
     let t288 = t286 + t287;
-    let t289 = t288 * x[12] + -0.15 * t279 * x[12];
+    let t289 = t288 * x[estimated::M_TIP] + -0.15 * t279 * x[estimated::M_TIP];
     let pr691 = t274 * t278;
-    let pr22 = t284 * x[12];
+    let pr22 = t284 * x[estimated::M_TIP];
     let pr723 = t279 * pr22;
     let pr299 = x[super::state::J6_DOT] * pr22;
     let pr692 = t274 * t285;
@@ -901,7 +907,7 @@ pub fn f_aug_x(
     let pr350 = t3 * t290;
     let t291 = -0.3 * pr350;
     let pr298 = x[super::state::J6_DOT] * t288;
-    let t292 = t279 * t289 - t277 * t278 - x[12] * pr298;
+    let t292 = t279 * t289 - t277 * t278 - x[estimated::M_TIP] * pr298;
     let pr442 = t3_ * t292;
     let t293 = 0.3 * pr442;
     let t294 = t256 + t261;
@@ -916,12 +922,12 @@ pub fn f_aug_x(
     let t301 = 0.045 * pr50;
     let t302 = 0.045 * x[super::state::J4_DOT];
     let t303 = t296 + t297 + t298 + t299 + t300 + t301 + t302;
-    let t304 = 0.03 * t279 * x[12] + -0.15 * t288 * x[12];
+    let t304 = 0.03 * t279 * x[estimated::M_TIP] + -0.15 * t288 * x[estimated::M_TIP];
     let pr694 = t274 * t304;
     let pr732 = t284 * t278;
     let pr713 = t276 * pr22;
     let pr88 = x[super::state::J6_DOT] * t274;
-    let pr271 = x[12] * pr88;
+    let pr271 = x[estimated::M_TIP] * pr88;
     let t305 = pr694 + pr732 - pr713 + 0.03 * pr271;
     let t306 = t3 * t305;
     let t307 = t279 * t285 - t277 * t304 + t276 * t289 - t288 * t278;
@@ -1145,14 +1151,14 @@ pub fn f_aug_x(
     let t407 = -t3_ * t406 + t3 * t394;
     let t408 = t397 + t398 + t395 + t400;
     let t409 = t3 * t406 + t3_ * t394;
-    let t410 = t408 * x[12] + 0.15 * t409 * x[12];
+    let t410 = t408 * x[estimated::M_TIP] + 0.15 * t409 * x[estimated::M_TIP];
     let t411 = -0.3 * pr16;
     let t412 = t411 + t387 + t388 + 0.3 * pr159 + -0.3 * pr156;
     let t413 = -t3_ * t412 + t3 * t404;
-    let t414 = 0.03 * t409 * x[12] + 0.15 * t408 * x[12];
+    let t414 = 0.03 * t409 * x[estimated::M_TIP] + 0.15 * t408 * x[estimated::M_TIP];
     let t415 = t3 * t412 + t3_ * t404;
-    let t416 = t415 * x[12] + -0.15 * t405 * x[12];
-    let pr64 = t413 * x[12];
+    let t416 = t415 * x[estimated::M_TIP] + -0.15 * t405 * x[estimated::M_TIP];
+    let pr64 = t413 * x[estimated::M_TIP];
     let pr780 = t407 * t285;
     let pr695 = t274 * t414;
     let pr783 = t413 * t289;
@@ -1165,7 +1171,7 @@ pub fn f_aug_x(
     let pr353 = t3 * t417;
     let t418 = -0.3 * pr353;
     let t419 = t405 * t289 + t279 * t416 - t409 * t278 - t277 * t410
-        - x[super::state::J6_DOT] * t415 * x[12];
+        - x[super::state::J6_DOT] * t415 * x[estimated::M_TIP];
     let pr445 = t3_ * t419;
     let t420 = 0.3 * pr445;
     let t421 = t395 + t400;
@@ -1174,9 +1180,9 @@ pub fn f_aug_x(
     let t423 = 0.045 * pr515;
     let t424 = 0.045 * pr584;
     let t425 = t423 + t424 + -0.03 * pr159 + 0.03 * pr156 + 0.045 * pr16;
-    let t426 = 0.03 * t405 * x[12] + -0.15 * t415 * x[12];
+    let t426 = 0.03 * t405 * x[estimated::M_TIP] + -0.15 * t415 * x[estimated::M_TIP];
     let pr211 = x[super::state::J6_DOT] * t407;
-    let pr272 = x[12] * pr211;
+    let pr272 = x[estimated::M_TIP] * pr211;
     let t427 = t407 * t304 + t274 * t426 + t413 * t278 + t284 * t410 - t408 * pr22
         - t276 * pr64 + 0.03 * pr272;
     let t428 = t405 * t285 + t279 * t414 - t409 * t304 - t277 * t426 + t408 * t289
@@ -1371,13 +1377,13 @@ pub fn f_aug_x(
     let t516 = -t3_ * t34_ * t337 + t3 * t506;
     let t517 = t509 + t507 + t511;
     let t518 = t3 * t34_ * t337 + t3_ * t506;
-    let t519 = t517 * x[12] + 0.15 * t518 * x[12];
+    let t519 = t517 * x[estimated::M_TIP] + 0.15 * t518 * x[estimated::M_TIP];
     let t520 = t375 + t490 + t496 + t497 + 0.3 * pr197 + -0.3 * pr155;
     let t521 = -t3_ * t520 + t3 * t514;
-    let t522 = 0.03 * t518 * x[12] + 0.15 * t517 * x[12];
+    let t522 = 0.03 * t518 * x[estimated::M_TIP] + 0.15 * t517 * x[estimated::M_TIP];
     let t523 = t3 * t520 + t3_ * t514;
-    let t524 = t523 * x[12] + -0.15 * t515 * x[12];
-    let pr65 = t521 * x[12];
+    let t524 = t523 * x[estimated::M_TIP] + -0.15 * t515 * x[estimated::M_TIP];
+    let pr65 = t521 * x[estimated::M_TIP];
     let pr787 = t516 * t285;
     let pr697 = t274 * t522;
     let pr790 = t521 * t289;
@@ -1390,7 +1396,7 @@ pub fn f_aug_x(
     let pr354 = t3 * t525;
     let t526 = -0.3 * pr354;
     let t527 = t515 * t289 + t279 * t524 - t518 * t278 - t277 * t519
-        - x[super::state::J6_DOT] * t523 * x[12];
+        - x[super::state::J6_DOT] * t523 * x[estimated::M_TIP];
     let pr446 = t3_ * t527;
     let t528 = 0.3 * pr446;
     let t529 = t507 + t511;
@@ -1400,9 +1406,9 @@ pub fn f_aug_x(
     let t532 = -0.15 * pr675;
     let t533 = t531 + t532 + -0.03 * pr197 + 0.03 * pr155 + 0.045 * pr41
         + -0.045 * x[super::state::J2_DOT] * t0_;
-    let t534 = 0.03 * t515 * x[12] + -0.15 * t523 * x[12];
+    let t534 = 0.03 * t515 * x[estimated::M_TIP] + -0.15 * t523 * x[estimated::M_TIP];
     let pr212 = x[super::state::J6_DOT] * t516;
-    let pr273 = x[12] * pr212;
+    let pr273 = x[estimated::M_TIP] * pr212;
     let t535 = t516 * t304 + t274 * t534 + t521 * t278 + t284 * t519 - t517 * pr22
         - t276 * pr65 + 0.03 * pr273;
     let t536 = t515 * t285 + t279 * t522 - t518 * t304 - t277 * t534 + t517 * t289
@@ -1679,15 +1685,15 @@ pub fn f_aug_x(
     let t652 = -t3_ * t229 + t3 * pr32;
     let t653 = t644 + t645 + t643 + t647;
     let t654 = t3 * t229 + t3_ * pr32;
-    let t655 = t653 * x[12] + 0.15 * t654 * x[12];
+    let t655 = t653 * x[estimated::M_TIP] + 0.15 * t654 * x[estimated::M_TIP];
     let pr30 = t1_ * t632;
     let t656 = t241 + t242 + 0.3 * pr30;
     let t657 = -t3_ * t656 + t3 * t651;
-    let t658 = 0.03 * t654 * x[12] + 0.15 * t653 * x[12];
+    let t658 = 0.03 * t654 * x[estimated::M_TIP] + 0.15 * t653 * x[estimated::M_TIP];
     let t659 = t3 * t656 + t3_ * t651;
-    let pr828 = x[12] * pr30;
-    let t660 = t659 * x[12] + 0.15 * pr828;
-    let pr66 = t657 * x[12];
+    let pr828 = x[estimated::M_TIP] * pr30;
+    let t660 = t659 * x[estimated::M_TIP] + 0.15 * pr828;
+    let pr66 = t657 * x[estimated::M_TIP];
     let pr793 = t652 * t285;
     let pr699 = t274 * t658;
     let pr796 = t657 * t289;
@@ -1700,7 +1706,7 @@ pub fn f_aug_x(
     let pr355 = t3 * t661;
     let t662 = -0.3 * pr355;
     let t663 = -t289 * pr30 + t279 * t660 - t654 * t278 - t277 * t655
-        - x[super::state::J6_DOT] * t659 * x[12];
+        - x[super::state::J6_DOT] * t659 * x[estimated::M_TIP];
     let pr447 = t3_ * t663;
     let t664 = 0.3 * pr447;
     let t665 = t643 + t647;
@@ -1709,9 +1715,9 @@ pub fn f_aug_x(
     let t667 = 0.15 * pr177;
     let t668 = -0.15 * pr175;
     let t669 = t667 + t668 + -0.03 * pr30;
-    let t670 = -0.03 * pr828 + -0.15 * t659 * x[12];
+    let t670 = -0.03 * pr828 + -0.15 * t659 * x[estimated::M_TIP];
     let pr213 = x[super::state::J6_DOT] * t652;
-    let pr274 = x[12] * pr213;
+    let pr274 = x[estimated::M_TIP] * pr213;
     let t671 = t652 * t304 + t274 * t670 + t657 * t278 + t284 * t655 - t653 * pr22
         - t276 * pr66 + 0.03 * pr274;
     let t672 = -t285 * pr30 + t279 * t658 - t654 * t304 - t277 * t670 + t653 * t289
@@ -1993,16 +1999,16 @@ pub fn f_aug_x(
     let t800 = -pr92;
     let t801 = t799 + t800;
     let pr196 = t270 * pr0;
-    let t802 = t798 * x[12] + 0.15 * pr196;
+    let t802 = t798 * x[estimated::M_TIP] + 0.15 * pr196;
     let t803 = 0.3 * pr90;
     let t804 = 0.3 * pr92;
     let t805 = t803 + t804;
     let t806 = -t3_ * t805 + t3 * t294;
-    let t807 = 0.03 * pr196 + 0.15 * t798 * x[12];
+    let t807 = 0.03 * pr196 + 0.15 * t798 * x[estimated::M_TIP];
     let t808 = t3 * t805 + t3_ * t294;
-    let t809 = t808 * x[12] + -0.15 * t801 * x[12];
+    let t809 = t808 * x[estimated::M_TIP] + -0.15 * t801 * x[estimated::M_TIP];
     let pr148 = t3 * t278;
-    let pr67 = t806 * x[12];
+    let pr67 = t806 * x[estimated::M_TIP];
     let pr149 = t3 * t285;
     let pr773 = t270 * pr149;
     let pr701 = t274 * t807;
@@ -2017,7 +2023,7 @@ pub fn f_aug_x(
     let t811 = -0.3 * pr356;
     let pr164 = t3_ * t278;
     let t812 = t801 * t289 + t279 * t809 - t270 * pr164 - t277 * t802
-        - x[super::state::J6_DOT] * t808 * x[12];
+        - x[super::state::J6_DOT] * t808 * x[estimated::M_TIP];
     let pr448 = t3_ * t812;
     let t813 = 0.3 * pr448;
     let pr799 = t798 * pr12;
@@ -2025,10 +2031,10 @@ pub fn f_aug_x(
     let t815 = -0.03 * pr90;
     let t816 = -0.03 * pr92;
     let t817 = t815 + t816;
-    let t818 = 0.03 * t801 * x[12] + -0.15 * t808 * x[12];
+    let t818 = 0.03 * t801 * x[estimated::M_TIP] + -0.15 * t808 * x[estimated::M_TIP];
     let pr225 = t3 * t304;
     let pr56 = x[super::state::J6_DOT] * t3;
-    let pr73 = x[12] * pr56;
+    let pr73 = x[estimated::M_TIP] * pr56;
     let pr270 = t270 * pr73;
     let t819 = t270 * pr225 + t274 * t818 + t806 * t278 + t284 * t802 - t798 * pr22
         - t276 * pr67 + 0.03 * pr270;
@@ -2161,7 +2167,7 @@ pub fn f_aug_x(
     let t866 = -0.06 * pr3 + -0.09 * pr0;
     let t867 = t7 * t7;
     let t868 = t11 * t866 * t867 + 0.3 * t7 * t10 * pr0;
-    let t869 = t5 + -0.03 * pr23 + 0.045 * t3 * x[12];
+    let t869 = t5 + -0.03 * pr23 + 0.045 * t3 * x[estimated::M_TIP];
     let t870 = 0.06 * pr3 + t22 * t866 * t867 + -2.0 * t7 * t21 * t869;
     let t871 = 0.135 * pr3 + 0.135 * pr115 + t14 * t870 + 0.26999999999999996 * pr91;
     let t872 = t9 + t867 * t866 * pr279 + 0.15 * t7 * t21 * pr0 - t7 * t10 * t869;
@@ -2329,22 +2335,22 @@ pub fn f_aug_x(
         + 0.09 * t468 * pr864 + -0.18 * t142 * pr859;
     let t954 = -pr146 - t3_ * t255;
     let t955 = -pr223 - pr243;
-    let pr68 = t955 * x[12];
+    let pr68 = t955 * x[estimated::M_TIP];
     let pr802 = t954 * t285;
     let pr804 = t955 * t289;
     let pr749 = t288 * pr68;
     let t956 = t954 * t278 - t279 * pr68 + 0.25 * x[super::state::J6_DOT] * pr68
         + -5.0 * pr802 + -5.0 * pr804 + 5.0 * pr749;
-    let t957 = pr723 - pr691 + -0.15 * t274 * t277 * x[12] - pr299;
+    let t957 = pr723 - pr691 + -0.15 * t274 * t277 * x[estimated::M_TIP] - pr299;
     let t958 = t339 + t340 + t3_ * t956 + t3 * t957 + 0.22499999999999998 * pr23 * pr37
         + -0.22499999999999998 * pr24 * pr37 + -1.5 * pr269;
     let pr413 = t1_ * t958;
     let t959 = 0.3 * pr413;
     let pr214 = x[super::state::J6_DOT] * t954;
-    let pr275 = x[12] * pr214;
+    let pr275 = x[estimated::M_TIP] * pr214;
     let t960 = t954 * t304 + t955 * t278 - t276 * pr68 + 0.03 * pr275;
-    let t961 = pr713 + 0.03 * t274 * t279 * x[12] - pr694 + 0.15 * pr265 - pr732
-        + -0.15 * t274 * t288 * x[12];
+    let t961 = pr713 + 0.03 * t274 * t279 * x[estimated::M_TIP] - pr694 + 0.15 * pr265
+        - pr732 + -0.15 * t274 * t288 * x[estimated::M_TIP];
     let pr718 = t277 * pr68;
     let pr803 = t954 * t289;
     let t962 = -pr443 + t3 * t960 - pr351 - t3_ * t961 + 0.3 * pr718 + -0.3 * pr803
@@ -2499,14 +2505,14 @@ pub fn f_aug_x(
     let t1034 = -t3_ * t1033 + t3 * t1022;
     let t1035 = t1024 + t1025 + t1023 + t1027;
     let t1036 = t3 * t1033 + t3_ * t1022;
-    let t1037 = t1035 * x[12] + 0.15 * t1036 * x[12];
+    let t1037 = t1035 * x[estimated::M_TIP] + 0.15 * t1036 * x[estimated::M_TIP];
     let t1038 = -0.3 * t0_ * t105_;
     let t1039 = t1038 + t1015 + t1016 + 0.3 * pr160 + -0.3 * pr192;
     let t1040 = -t3_ * t1039 + t3 * t1031;
-    let t1041 = 0.03 * t1036 * x[12] + 0.15 * t1035 * x[12];
+    let t1041 = 0.03 * t1036 * x[estimated::M_TIP] + 0.15 * t1035 * x[estimated::M_TIP];
     let t1042 = t3 * t1039 + t3_ * t1031;
-    let t1043 = t1042 * x[12] + -0.15 * t1032 * x[12];
-    let pr69 = t1040 * x[12];
+    let t1043 = t1042 * x[estimated::M_TIP] + -0.15 * t1032 * x[estimated::M_TIP];
+    let pr69 = t1040 * x[estimated::M_TIP];
     let pr806 = t1034 * t285;
     let pr703 = t274 * t1041;
     let pr809 = t1040 * t289;
@@ -2519,7 +2525,7 @@ pub fn f_aug_x(
     let pr358 = t3 * t1044;
     let t1045 = -0.3 * pr358;
     let t1046 = t1032 * t289 + t279 * t1043 - t1036 * t278 - t277 * t1037
-        - x[super::state::J6_DOT] * t1042 * x[12];
+        - x[super::state::J6_DOT] * t1042 * x[estimated::M_TIP];
     let pr450 = t3_ * t1046;
     let t1047 = 0.3 * pr450;
     let t1048 = t1023 + t1027;
@@ -2528,9 +2534,9 @@ pub fn f_aug_x(
     let t1050 = 0.045 * t34 * t0_ * t105_;
     let t1051 = -0.15 * pr644;
     let t1052 = t1050 + t1051 + -0.03 * pr160 + 0.03 * pr192 + 0.045 * t0_ * t105_;
-    let t1053 = 0.03 * t1032 * x[12] + -0.15 * t1042 * x[12];
+    let t1053 = 0.03 * t1032 * x[estimated::M_TIP] + -0.15 * t1042 * x[estimated::M_TIP];
     let pr215 = x[super::state::J6_DOT] * t1034;
-    let pr276 = x[12] * pr215;
+    let pr276 = x[estimated::M_TIP] * pr215;
     let t1054 = t1034 * t304 + t274 * t1053 + t1040 * t278 + t284 * t1037 - t1035 * pr22
         - t276 * pr69 + 0.03 * pr276;
     let t1055 = t1032 * t285 + t279 * t1041 - t1036 * t304 - t277 * t1053 + t1035 * t289
@@ -2690,13 +2696,13 @@ pub fn f_aug_x(
     let t1112 = -t3_ * t34_ * t0_ + t3 * t1106;
     let t1113 = 0.3 * t34_ * t0_ + t1107 + t1108;
     let t1114 = t3 * t34_ * t0_ + t3_ * t1106;
-    let t1115 = t1113 * x[12] + 0.15 * t1114 * x[12];
+    let t1115 = t1113 * x[estimated::M_TIP] + 0.15 * t1114 * x[estimated::M_TIP];
     let t1116 = t1098 + t1101 + 0.3 * pr191 + -0.3 * pr140;
     let t1117 = -t3_ * t1116 + t3 * t1110;
-    let t1118 = 0.03 * t1114 * x[12] + 0.15 * t1113 * x[12];
+    let t1118 = 0.03 * t1114 * x[estimated::M_TIP] + 0.15 * t1113 * x[estimated::M_TIP];
     let t1119 = t3 * t1116 + t3_ * t1110;
-    let t1120 = t1119 * x[12] + -0.15 * t1111 * x[12];
-    let pr70 = t1117 * x[12];
+    let t1120 = t1119 * x[estimated::M_TIP] + -0.15 * t1111 * x[estimated::M_TIP];
+    let pr70 = t1117 * x[estimated::M_TIP];
     let pr814 = t1112 * t285;
     let pr705 = t274 * t1118;
     let pr817 = t1117 * t289;
@@ -2709,7 +2715,7 @@ pub fn f_aug_x(
     let pr359 = t3 * t1121;
     let t1122 = -0.3 * pr359;
     let t1123 = t1111 * t289 + t279 * t1120 - t1114 * t278 - t277 * t1115
-        - x[super::state::J6_DOT] * t1119 * x[12];
+        - x[super::state::J6_DOT] * t1119 * x[estimated::M_TIP];
     let pr451 = t3_ * t1123;
     let t1124 = 0.3 * pr451;
     let t1125 = t1107 + t1108;
@@ -2717,9 +2723,9 @@ pub fn f_aug_x(
     let t1126 = 0.22499999999999998 * pr819;
     let t1127 = -0.15 * t34 * t1099;
     let t1128 = t1127 + -0.03 * pr191 + 0.03 * pr140 + 0.045 * t0;
-    let t1129 = 0.03 * t1111 * x[12] + -0.15 * t1119 * x[12];
+    let t1129 = 0.03 * t1111 * x[estimated::M_TIP] + -0.15 * t1119 * x[estimated::M_TIP];
     let pr216 = x[super::state::J6_DOT] * t1112;
-    let pr277 = x[12] * pr216;
+    let pr277 = x[estimated::M_TIP] * pr216;
     let t1130 = t1112 * t304 + t274 * t1129 + t1117 * t278 + t284 * t1115 - t1113 * pr22
         - t276 * pr70 + 0.03 * pr277;
     let t1131 = t1111 * t285 + t279 * t1118 - t1114 * t304 - t277 * t1129 + t1113 * t289
@@ -2825,14 +2831,14 @@ pub fn f_aug_x(
     let t1173 = -t3_ * t34 - t3 * pr29;
     let t1174 = t1168 + t1170;
     let t1175 = t3 * t34 - t3_ * pr29;
-    let t1176 = t1174 * x[12] + 0.15 * t1175 * x[12];
+    let t1176 = t1174 * x[estimated::M_TIP] + 0.15 * t1175 * x[estimated::M_TIP];
     let pr35 = t1_ * t1169;
     let t1177 = 0.3 * t3_ * pr21 + t3 * pr35;
-    let t1178 = 0.03 * t1175 * x[12] + 0.15 * t1174 * x[12];
+    let t1178 = 0.03 * t1175 * x[estimated::M_TIP] + 0.15 * t1174 * x[estimated::M_TIP];
     let t1179 = -0.3 * t3 * pr21 + t3_ * pr35;
-    let pr827 = x[12] * pr21;
-    let t1180 = t1179 * x[12] + -0.15 * pr827;
-    let pr71 = t1177 * x[12];
+    let pr827 = x[estimated::M_TIP] * pr21;
+    let t1180 = t1179 * x[estimated::M_TIP] + -0.15 * pr827;
+    let pr71 = t1177 * x[estimated::M_TIP];
     let pr820 = t1173 * t285;
     let pr707 = t274 * t1178;
     let pr823 = t1177 * t289;
@@ -2843,14 +2849,14 @@ pub fn f_aug_x(
         + 0.25 * x[super::state::J6_DOT] * pr71 + -5.0 * pr820 + -5.0 * pr707
         + -5.0 * pr823 + -5.0 * pr740 + 5.0 * pr752 + 5.0 * pr824;
     let t1182 = t289 * pr21 + t279 * t1180 - t1175 * t278 - t277 * t1176
-        - x[super::state::J6_DOT] * t1179 * x[12];
+        - x[super::state::J6_DOT] * t1179 * x[estimated::M_TIP];
     let t1183 = t316 * pr21 + -0.15 * t270 * pr21 - t34 * t264 - t273 * t1172
         + t3_ * t1181 + t3 * t1182 + 0.22499999999999998 * pr12 * pr29 + pr43 * pr55;
     let pr416 = t1_ * t1183;
     let t1184 = 0.3 * pr416;
-    let t1185 = 0.03 * pr827 + -0.15 * t1179 * x[12];
+    let t1185 = 0.03 * pr827 + -0.15 * t1179 * x[estimated::M_TIP];
     let pr217 = x[super::state::J6_DOT] * t1173;
-    let pr278 = x[12] * pr217;
+    let pr278 = x[estimated::M_TIP] * pr217;
     let t1186 = t1173 * t304 + t274 * t1185 + t1177 * t278 + t284 * t1176 - t1174 * pr22
         - t276 * pr71 + 0.03 * pr278;
     let t1187 = t285 * pr21 + t279 * t1178 - t1175 * t304 - t277 * t1185 + t1174 * t289
@@ -2938,7 +2944,7 @@ pub fn f_aug_x(
         + -0.3 * pr326 - t105 * (0.3 * pr618 + 0.3 * pr326 + t142 * t155 * t1215)
         + -0.3 * t142 * t177 * t1215;
     let t1219 = -0.3 + -0.3 * t1;
-    let t1220 = t3 * t1219 * x[12] + -0.15 * t1 * x[12];
+    let t1220 = t3 * t1219 * x[estimated::M_TIP] + -0.15 * t1 * x[estimated::M_TIP];
     let pr72 = t1219 * pr0;
     let pr434 = t1_ * pr149;
     let pr165 = t3_ * t289;
@@ -2958,7 +2964,8 @@ pub fn f_aug_x(
     let pr453 = t3_ * t1223;
     let t1224 = 0.3 * pr453;
     let t1225 = 0.045 + 0.03 * t1;
-    let t1226 = 0.03 * t1 * x[12] + -0.15 * t3 * t1219 * x[12];
+    let t1226 = 0.03 * t1 * x[estimated::M_TIP]
+        + -0.15 * t3 * t1219 * x[estimated::M_TIP];
     let pr268 = t284 * pr45;
     let pr239 = t1_ * pr73;
     let t1227 = t1_ * pr225 + t274 * t1226 - t1219 * pr164 + 0.15 * pr268 + t276 * pr72
@@ -3028,7 +3035,7 @@ pub fn f_aug_x(
         + -0.3 * pr327 - t105 * (0.3 * pr620 + 0.3 * pr327 + t142 * t155 * t1257)
         + -0.3 * t142 * t177 * t1257;
     let t1261 = t8 + t9;
-    let t1262 = 0.03 * t3 * x[12] + 0.045 * x[12];
+    let t1262 = 0.03 * t3 * x[estimated::M_TIP] + 0.045 * x[estimated::M_TIP];
     let pr441 = t3_ * t285;
     let pr710 = t274 * t1262;
     let t1263 = -pr164 + t274 * t1261 + 5.0 * pr441 + -5.0 * pr710;
@@ -3041,8 +3048,8 @@ pub fn f_aug_x(
     let t1267 = 0.22499999999999998 * pr756;
     let pr218 = x[super::state::J6_DOT] * pr0;
     let t1268 = -pr245 + t284 * t1261 + -0.3 * pr22 + -0.03 * pr218;
-    let t1269 = t279 * t1262 - pr225 + 0.3 * t288 * x[12] + -0.045 * t279 * x[12]
-        - t288 * t1261;
+    let t1269 = t279 * t1262 - pr225 + 0.3 * t288 * x[estimated::M_TIP]
+        + -0.045 * t279 * x[estimated::M_TIP] - t288 * t1261;
     let t1270 = 0.15 * pr113 + 0.15 * pr116 + t3 * t1268 - t3_ * t1269 + 0.3 * pr151
         + 0.3 * pr165 + -0.045 * pr218;
     let t1271 = -t7 * t21 * t1270
@@ -3089,8 +3096,8 @@ pub fn f_aug_x(
         + -0.3 * t142 * t177 * t1293;
     let pr266 = t279 * pr0;
     let t1297 = 0.09 * pr266;
-    let t1298 = -0.06 * t3 * t274 * x[12];
-    let t1299 = -0.09 * t274 * x[12];
+    let t1298 = -0.06 * t3 * t274 * x[estimated::M_TIP];
+    let t1299 = -0.09 * t274 * x[estimated::M_TIP];
     let t1300 = t1298 + t1299;
     let t1301 = t7 * t21 * t1300 + 0.06 * t274 * pr0;
     let t1302 = -t1_ * t1301;
@@ -3099,10 +3106,10 @@ pub fn f_aug_x(
     let t1305 = t28 * t41 * t1304 + t1 * t1301 + 0.09 * pr724;
     let t1306 = t34_ * t1305;
     let pr147 = t3 * t279;
-    let pr198 = x[12] * pr147;
+    let pr198 = x[estimated::M_TIP] * pr147;
     let pr240 = t1_ * pr198;
     let t1307 = 0.09 * pr240;
-    let t1308 = t7 * t10 * t1300 + 0.3 * t274 * x[12];
+    let t1308 = t7 * t10 * t1300 + 0.3 * t274 * x[estimated::M_TIP];
     let pr231 = t1 * t1308;
     let t1309 = -0.3 * pr231;
     let t1310 = t28 * t35 * t1304 + -0.09 * pr240 + 0.3 * pr231;
@@ -4116,7 +4123,7 @@ pub fn f_aug_x(
     let t1960 = t1705 + t1902 + t1903 + 0.3 * pr513 + 0.3 * pr582;
     let t1961 = t1710 + t1711 + t1712 + t1912 + t1927;
     let t1962 = t1715 + t1716 + t1916 + t1917 + t1918 + 0.3 * pr514 + 0.3 * pr583;
-    let t1963 = 1.0 / x[12];
+    let t1963 = 1.0 / x[estimated::M_TIP];
     let t1964 = 0.3 * pr37
         + (t1794 + t1775 + t1776 + t1777 + t1795 + t1796 + -0.3 * t28 * t1799)
         + 0.3 * pr236 + -0.3 * pr229;
@@ -4263,15 +4270,16 @@ pub fn f_aug_x(
                 - t1942 * t1334 - t21 * (t1 * t1915 + t1_ * t1961) - t1945 * t1328
                 - t10 * (-t1_ * t1925 + t1 * t1962));
     m[11][0] = 33.333333333333336 * t1963
-        * (-0.03 * x[12] * (-pr420 + pr382)
-            + 0.15 * x[12]
+        * (-0.03 * x[estimated::M_TIP] * (-pr420 + pr382)
+            + 0.15 * x[estimated::M_TIP]
                 * (t3
                     * (t1726 + t1727 + t1729 + t1730 + -0.3 * t28 * t1732 + 0.3 * pr420
                         + -0.3 * pr382) + t3_ * (t1 * t1731 + t1_ * t1929)));
     m[11][1] = 33.333333333333336 * t1963
         * (pr780 + pr695 + pr783 + pr734 - pr745 - pr784
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t394 - pr421 + pr383)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t394 - pr421 + pr383)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t413
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t394
@@ -4281,8 +4289,9 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * t421 + t1 * t1745 + t1_ * t1931)));
     m[11][2] = 33.333333333333336 * t1963
         * (pr787 + pr697 + pr790 + pr735 - pr746 - pr791
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t506 - pr422 + pr384)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t506 - pr422 + pr384)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t521
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t506
@@ -4293,8 +4302,8 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * t529 + t1 * t1762 + t1_ * t1933)));
     m[11][3] = 33.333333333333336 * t1963
         * (pr793 + pr699 + pr796 + pr736 - pr747 - pr797
-            + -0.03 * x[12] * (-pr210 - pr423 + pr385)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP] * (-pr210 - pr423 + pr385)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t657
                     + t3
                         * (0.3 * pr210
@@ -4304,9 +4313,9 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * t665 + t1 * t1787 + t1_ * t1935)));
     m[11][4] = 33.333333333333336 * t1963
         * (pr773 + pr701 + pr800 + pr737 - pr748 - pr801
-            + -0.03 * x[12]
+            + -0.03 * x[estimated::M_TIP]
                 * (-x[super::state::J5_DOT] * t270 - pr228 - pr424 - pr237 + pr386)
-            + 0.15 * x[12]
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t806
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t270
@@ -4317,9 +4326,9 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * t798 + t1943 + t1944 + t1 * t1813
                             + t1_ * t1941)));
     m[11][5] = 33.333333333333336 * t1963
-        * (pr802 + pr804 + 0.03 * (t274 * t274) * x[12] - pr749
-            + -0.03 * x[12] * (-pr425 + pr387)
-            + 0.15 * x[12]
+        * (pr802 + pr804 + 0.03 * (t274 * t274) * x[estimated::M_TIP] - pr749
+            + -0.03 * x[estimated::M_TIP] * (-pr425 + pr387)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t955 - t3_ * t1964
                     + t3
                         * (t1823 + t1824 + t1825 + t1827 + t1828 + 0.3 * t713 * pr874
@@ -4327,8 +4336,9 @@ pub fn f_aug_x(
                     + t3 * t1965 + t3_ * (t1 * t1829 + t1_ * t1948)));
     m[11][6] = 33.333333333333336 * t1963
         * (pr806 + pr703 + pr809 + pr738 - pr750 - pr810
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1022 - pr426 + pr388)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t1022 - pr426 + pr388)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1040
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t1022
@@ -4338,8 +4348,9 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * t1048 + t1 * t1843 + t1_ * t1950)));
     m[11][7] = 33.333333333333336 * t1963
         * (pr814 + pr705 + pr817 + pr739 - pr751 - pr818
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1106 - pr427 + pr389)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t1106 - pr427 + pr389)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1117
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t1106
@@ -4349,8 +4360,8 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * t1125 + t1 * t1858 + t1_ * t1952)));
     m[11][8] = 33.333333333333336 * t1963
         * (pr820 + pr707 + pr823 + pr740 - pr752 - pr824
-            + -0.03 * x[12] * (pr209 - pr428 + pr390)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP] * (pr209 - pr428 + pr390)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1177
                     + t3
                         * (-0.3 * pr209
@@ -4360,8 +4371,9 @@ pub fn f_aug_x(
                         * (x[super::state::J5_DOT] * pr43 + t1 * t1870 + t1_ * t1954)));
     m[11][9] = 33.333333333333336 * t1963
         * (pr434 + pr741 + pr753 + 0.03 * t274 * pr45 - pr826 - pr825
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1_ - pr429 + pr391)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t1_ - pr429 + pr391)
+            + 0.15 * x[estimated::M_TIP]
                 * (-x[super::state::J6_DOT] * t3_ * t1219
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t1_
@@ -4369,15 +4381,15 @@ pub fn f_aug_x(
                                 + -0.3 * t28 * t1884) + 0.3 * pr429 + -0.3 * pr391)
                     + t3_ * (t1 * t1883 + t1_ * t1956)));
     m[11][10] = 33.333333333333336 * t1963
-        * (pr710 - pr441 + -0.03 * x[12] * (t799 + t800 - pr430 + pr392)
-            + 0.15 * x[12]
+        * (pr710 - pr441 + -0.03 * x[estimated::M_TIP] * (t799 + t800 - pr430 + pr392)
+            + 0.15 * x[estimated::M_TIP]
                 * (t3
                     * (t803 + t804 + t1891 + t1892 + t1894 + t1895 + -0.3 * t28 * t1897
                         + 0.3 * pr430 + -0.3 * pr392)
                     + t3_ * (t256 + t261 + t1 * t1896 + t1_ * t1958)));
     m[11][11] = 33.333333333333336 * t1963
-        * (-0.15 * pr22 + -0.03 * x[12] * (-pr431 + pr393)
-            + 0.15 * x[12]
+        * (-0.15 * pr22 + -0.03 * x[estimated::M_TIP] * (-pr431 + pr393)
+            + 0.15 * x[estimated::M_TIP]
                 * (t282 + t283
                     + t3
                         * (t1904 + t1905 + t1907 + t1908 + -0.3 * t28 * t1910
@@ -4385,13 +4397,14 @@ pub fn f_aug_x(
                     + t3_ * (t1 * t1909 + t1_ * t1960)));
     m[11][12] = -33.333333333333336
         * (u[super::input::TAU_J6] + pr692 + pr733 - pr744
-            + -0.03 * x[12] * (-pr37 + t1936 + t1938)
-            + 0.15 * x[12] * (x[super::state::J6_DOT] * t284 + pr352 + pr444))
-        * (t1963 * t1963)
+            + -0.03 * x[estimated::M_TIP] * (-pr37 + t1936 + t1938)
+            + 0.15 * x[estimated::M_TIP]
+                * (x[super::state::J6_DOT] * t284 + pr352 + pr444)) * (t1963 * t1963)
         + 33.333333333333336 * t1963
-            * (pr711 + pr742 - t284 * t288 + -0.03 * x[12] * (-pr432 + pr394)
-                + 0.03 * pr37 + 0.03 * pr236 + -0.03 * pr229
-                + 0.15 * x[12]
+            * (pr711 + pr742 - t284 * t288
+                + -0.03 * x[estimated::M_TIP] * (-pr432 + pr394) + 0.03 * pr37
+                + 0.03 * pr236 + -0.03 * pr229
+                + 0.15 * x[estimated::M_TIP]
                     * (t3
                         * (t1919 + t1920 + t1921 + t1923 + t1924 + 0.3 * t713 * pr875
                             + -0.3 * t28 * t1926 + 0.3 * pr432 + -0.3 * pr394)
@@ -4411,23 +4424,23 @@ pub fn f_aug_and_jacobian(
     let t2 = t1 * t1;
     let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::J6]);
     let t4 = t3 * t3;
-    let pr24 = t4 * x[12];
+    let pr24 = t4 * x[estimated::M_TIP];
     let t5 = 0.03 * pr24;
-    let t6 = 0.03 + 0.09 * x[12] + t5 + 0.09 * t3 * x[12];
+    let t6 = 0.03 + 0.09 * x[estimated::M_TIP] + t5 + 0.09 * t3 * x[estimated::M_TIP];
     let t7 = 1.0 / t6;
-    let t8 = 0.3 * x[12];
-    let t9 = 0.15 * t3 * x[12];
+    let t8 = 0.3 * x[estimated::M_TIP];
+    let t9 = 0.15 * t3 * x[estimated::M_TIP];
     let t10 = 0.15 + t8 + t9;
     let t11 = t10 * t10;
-    let t12 = 1.0 + x[12] - t7 * t11;
+    let t12 = 1.0 + x[estimated::M_TIP] - t7 * t11;
     let t14 = t1_ * t1_;
     let t16 = t3_ * t3_;
-    let pr23 = t16 * x[12];
+    let pr23 = t16 * x[estimated::M_TIP];
     let t17 = 1.0 + pr24 + 0.25 * pr23;
     let t18 = 0.09 * pr23;
     let t19 = 0.0225 * pr24;
     let t20 = 0.03 + t18 + t19;
-    let pr0 = t3_ * x[12];
+    let pr0 = t3_ * x[estimated::M_TIP];
     let pr3 = t3 * pr0;
     let t21 = 0.03 * pr3 + 0.045 * pr0;
     let t22 = t21 * t21;
@@ -4745,22 +4758,22 @@ pub fn f_aug_and_jacobian(
     let t244 = t225 + t226 + t243 + t224 + t229;
     let pr146 = t3 * t241;
     let t245 = pr146 + t3_ * t223;
-    let t246 = t244 * x[12] + 0.15 * t245 * x[12];
+    let t246 = t244 * x[estimated::M_TIP] + 0.15 * t245 * x[estimated::M_TIP];
     let t247 = x[super::state::J6_DOT] + t236 + t237;
     let t248 = -0.3 * x[super::state::J4_DOT];
     let t249 = t206 + t207 + t214 + t215 + t248 + 0.3 * pr157 + -0.3 * pr153;
     let t250 = -t3_ * t249;
     let t251 = t3 * t235;
     let t252 = t250 + t251;
-    let t253 = 0.03 * t245 * x[12] + 0.15 * t244 * x[12];
+    let t253 = 0.03 * t245 * x[estimated::M_TIP] + 0.15 * t244 * x[estimated::M_TIP];
     let pr223 = t3 * t249;
     let t254 = pr223;
     let pr243 = t3_ * t235;
     let t255 = pr243;
     let t256 = t254 + t255;
-    let t257 = t256 * x[12] + -0.15 * t247 * x[12];
+    let t257 = t256 * x[estimated::M_TIP] + -0.15 * t247 * x[estimated::M_TIP];
     let pr691 = t242 * t246;
-    let pr22 = t252 * x[12];
+    let pr22 = t252 * x[estimated::M_TIP];
     let pr723 = t247 * pr22;
     let pr299 = x[super::state::J6_DOT] * pr22;
     let pr692 = t242 * t253;
@@ -4771,7 +4784,7 @@ pub fn f_aug_and_jacobian(
     let pr350 = t3 * t258;
     let t259 = -0.3 * pr350;
     let pr298 = x[super::state::J6_DOT] * t256;
-    let t260 = t247 * t257 - t245 * t246 - x[12] * pr298;
+    let t260 = t247 * t257 - t245 * t246 - x[estimated::M_TIP] * pr298;
     let pr442 = t3_ * t260;
     let t261 = 0.3 * pr442;
     let t262 = t224 + t229;
@@ -4786,12 +4799,12 @@ pub fn f_aug_and_jacobian(
     let t269 = 0.045 * pr50;
     let t270 = 0.045 * x[super::state::J4_DOT];
     let t271 = t264 + t265 + t266 + t267 + t268 + t269 + t270;
-    let t272 = 0.03 * t247 * x[12] + -0.15 * t256 * x[12];
+    let t272 = 0.03 * t247 * x[estimated::M_TIP] + -0.15 * t256 * x[estimated::M_TIP];
     let pr694 = t242 * t272;
     let pr732 = t252 * t246;
     let pr713 = t244 * pr22;
     let pr88 = x[super::state::J6_DOT] * t242;
-    let pr271 = x[12] * pr88;
+    let pr271 = x[estimated::M_TIP] * pr88;
     let t273 = pr694 + pr732 - pr713 + 0.03 * pr271;
     let t274 = t3 * t273;
     let t275 = t247 * t253 - t245 * t272 + t244 * t257 - t256 * t246;
@@ -5087,7 +5100,7 @@ pub fn f_aug_and_jacobian(
     let t424 = t1 * t423;
     let t425 = -x[super::state::J5_DOT] * t235 + t422 + t424;
     let t426 = u[super::input::TAU_J5] + t277 - t6 * t401 - t21 * t421 - t10 * t425;
-    let t427 = 1.0 / x[12];
+    let t427 = 1.0 / x[estimated::M_TIP];
     let pr236 = t1_ * t404;
     let t428 = -pr236;
     let pr229 = t1 * t420;
@@ -5100,8 +5113,8 @@ pub fn f_aug_and_jacobian(
     let pr352 = t3 * t430;
     let pr444 = t3_ * t431;
     let t432 = u[super::input::TAU_J6] + pr692 + pr733 - pr744
-        + -0.03 * x[12] * (-pr37 + t428 + t429)
-        + 0.15 * x[12] * (x[super::state::J6_DOT] * t252 + pr352 + pr444);
+        + -0.03 * x[estimated::M_TIP] * (-pr37 + t428 + t429)
+        + 0.15 * x[estimated::M_TIP] * (x[super::state::J6_DOT] * t252 + pr352 + pr444);
     let t433 = 9.81 * t340_ * t341 + 9.81 * t340 * t370;
     let t434 = -t105_ * t169 + t105 * (-t105_ * t157 - t105 * t167) - t105 * t174
         - t105_ * (t168 - t105 * t173) + -0.6 * t105_ * t178 + -0.6 * t105 * t181;
@@ -5152,14 +5165,14 @@ pub fn f_aug_and_jacobian(
     let t468 = -t3_ * t467 + t3 * t455;
     let t469 = t458 + t459 + t456 + t461;
     let t470 = t3 * t467 + t3_ * t455;
-    let t471 = t469 * x[12] + 0.15 * t470 * x[12];
+    let t471 = t469 * x[estimated::M_TIP] + 0.15 * t470 * x[estimated::M_TIP];
     let t472 = -0.3 * pr16;
     let t473 = t472 + t448 + t449 + 0.3 * pr159 + -0.3 * pr156;
     let t474 = -t3_ * t473 + t3 * t465;
-    let t475 = 0.03 * t470 * x[12] + 0.15 * t469 * x[12];
+    let t475 = 0.03 * t470 * x[estimated::M_TIP] + 0.15 * t469 * x[estimated::M_TIP];
     let t476 = t3 * t473 + t3_ * t465;
-    let t477 = t476 * x[12] + -0.15 * t466 * x[12];
-    let pr64 = t474 * x[12];
+    let t477 = t476 * x[estimated::M_TIP] + -0.15 * t466 * x[estimated::M_TIP];
+    let pr64 = t474 * x[estimated::M_TIP];
     let pr780 = t468 * t253;
     let pr695 = t242 * t475;
     let pr783 = t474 * t257;
@@ -5172,7 +5185,7 @@ pub fn f_aug_and_jacobian(
     let pr353 = t3 * t478;
     let t479 = -0.3 * pr353;
     let t480 = t466 * t257 + t247 * t477 - t470 * t246 - t245 * t471
-        - x[super::state::J6_DOT] * t476 * x[12];
+        - x[super::state::J6_DOT] * t476 * x[estimated::M_TIP];
     let pr445 = t3_ * t480;
     let t481 = 0.3 * pr445;
     let t482 = t456 + t461;
@@ -5181,9 +5194,9 @@ pub fn f_aug_and_jacobian(
     let t484 = 0.045 * pr515;
     let t485 = 0.045 * pr584;
     let t486 = t484 + t485 + -0.03 * pr159 + 0.03 * pr156 + 0.045 * pr16;
-    let t487 = 0.03 * t466 * x[12] + -0.15 * t476 * x[12];
+    let t487 = 0.03 * t466 * x[estimated::M_TIP] + -0.15 * t476 * x[estimated::M_TIP];
     let pr211 = x[super::state::J6_DOT] * t468;
-    let pr272 = x[12] * pr211;
+    let pr272 = x[estimated::M_TIP] * pr211;
     let t488 = t468 * t272 + t242 * t487 + t474 * t246 + t252 * t471 - t469 * pr22
         - t244 * pr64 + 0.03 * pr272;
     let t489 = t466 * t253 + t247 * t475 - t470 * t272 - t245 * t487 + t469 * t257
@@ -5378,13 +5391,13 @@ pub fn f_aug_and_jacobian(
     let t577 = -t3_ * t34_ * t305 + t3 * t567;
     let t578 = t570 + t568 + t572;
     let t579 = t3 * t34_ * t305 + t3_ * t567;
-    let t580 = t578 * x[12] + 0.15 * t579 * x[12];
+    let t580 = t578 * x[estimated::M_TIP] + 0.15 * t579 * x[estimated::M_TIP];
     let t581 = t436 + t551 + t557 + t558 + 0.3 * pr197 + -0.3 * pr155;
     let t582 = -t3_ * t581 + t3 * t575;
-    let t583 = 0.03 * t579 * x[12] + 0.15 * t578 * x[12];
+    let t583 = 0.03 * t579 * x[estimated::M_TIP] + 0.15 * t578 * x[estimated::M_TIP];
     let t584 = t3 * t581 + t3_ * t575;
-    let t585 = t584 * x[12] + -0.15 * t576 * x[12];
-    let pr65 = t582 * x[12];
+    let t585 = t584 * x[estimated::M_TIP] + -0.15 * t576 * x[estimated::M_TIP];
+    let pr65 = t582 * x[estimated::M_TIP];
     let pr787 = t577 * t253;
     let pr697 = t242 * t583;
     let pr790 = t582 * t257;
@@ -5397,7 +5410,7 @@ pub fn f_aug_and_jacobian(
     let pr354 = t3 * t586;
     let t587 = -0.3 * pr354;
     let t588 = t576 * t257 + t247 * t585 - t579 * t246 - t245 * t580
-        - x[super::state::J6_DOT] * t584 * x[12];
+        - x[super::state::J6_DOT] * t584 * x[estimated::M_TIP];
     let pr446 = t3_ * t588;
     let t589 = 0.3 * pr446;
     let t590 = t568 + t572;
@@ -5407,9 +5420,9 @@ pub fn f_aug_and_jacobian(
     let t593 = -0.15 * pr675;
     let t594 = t592 + t593 + -0.03 * pr197 + 0.03 * pr155 + 0.045 * pr41
         + -0.045 * x[super::state::J2_DOT] * t0_;
-    let t595 = 0.03 * t576 * x[12] + -0.15 * t584 * x[12];
+    let t595 = 0.03 * t576 * x[estimated::M_TIP] + -0.15 * t584 * x[estimated::M_TIP];
     let pr212 = x[super::state::J6_DOT] * t577;
-    let pr273 = x[12] * pr212;
+    let pr273 = x[estimated::M_TIP] * pr212;
     let t596 = t577 * t272 + t242 * t595 + t582 * t246 + t252 * t580 - t578 * pr22
         - t244 * pr65 + 0.03 * pr273;
     let t597 = t576 * t253 + t247 * t583 - t579 * t272 - t245 * t595 + t578 * t257
@@ -5686,15 +5699,15 @@ pub fn f_aug_and_jacobian(
     let t713 = -t3_ * t197 + t3 * pr32;
     let t714 = t705 + t706 + t704 + t708;
     let t715 = t3 * t197 + t3_ * pr32;
-    let t716 = t714 * x[12] + 0.15 * t715 * x[12];
+    let t716 = t714 * x[estimated::M_TIP] + 0.15 * t715 * x[estimated::M_TIP];
     let pr30 = t1_ * t693;
     let t717 = t209 + t210 + 0.3 * pr30;
     let t718 = -t3_ * t717 + t3 * t712;
-    let t719 = 0.03 * t715 * x[12] + 0.15 * t714 * x[12];
+    let t719 = 0.03 * t715 * x[estimated::M_TIP] + 0.15 * t714 * x[estimated::M_TIP];
     let t720 = t3 * t717 + t3_ * t712;
-    let pr828 = x[12] * pr30;
-    let t721 = t720 * x[12] + 0.15 * pr828;
-    let pr66 = t718 * x[12];
+    let pr828 = x[estimated::M_TIP] * pr30;
+    let t721 = t720 * x[estimated::M_TIP] + 0.15 * pr828;
+    let pr66 = t718 * x[estimated::M_TIP];
     let pr793 = t713 * t253;
     let pr699 = t242 * t719;
     let pr796 = t718 * t257;
@@ -5707,7 +5720,7 @@ pub fn f_aug_and_jacobian(
     let pr355 = t3 * t722;
     let t723 = -0.3 * pr355;
     let t724 = -t257 * pr30 + t247 * t721 - t715 * t246 - t245 * t716
-        - x[super::state::J6_DOT] * t720 * x[12];
+        - x[super::state::J6_DOT] * t720 * x[estimated::M_TIP];
     let pr447 = t3_ * t724;
     let t725 = 0.3 * pr447;
     let t726 = t704 + t708;
@@ -5716,9 +5729,9 @@ pub fn f_aug_and_jacobian(
     let t728 = 0.15 * pr177;
     let t729 = -0.15 * pr175;
     let t730 = t728 + t729 + -0.03 * pr30;
-    let t731 = -0.03 * pr828 + -0.15 * t720 * x[12];
+    let t731 = -0.03 * pr828 + -0.15 * t720 * x[estimated::M_TIP];
     let pr213 = x[super::state::J6_DOT] * t713;
-    let pr274 = x[12] * pr213;
+    let pr274 = x[estimated::M_TIP] * pr213;
     let t732 = t713 * t272 + t242 * t731 + t718 * t246 + t252 * t716 - t714 * pr22
         - t244 * pr66 + 0.03 * pr274;
     let t733 = -t253 * pr30 + t247 * t719 - t715 * t272 - t245 * t731 + t714 * t257
@@ -6000,16 +6013,16 @@ pub fn f_aug_and_jacobian(
     let t861 = -pr92;
     let t862 = t860 + t861;
     let pr196 = t238 * pr0;
-    let t863 = t859 * x[12] + 0.15 * pr196;
+    let t863 = t859 * x[estimated::M_TIP] + 0.15 * pr196;
     let t864 = 0.3 * pr90;
     let t865 = 0.3 * pr92;
     let t866 = t864 + t865;
     let t867 = -t3_ * t866 + t3 * t262;
-    let t868 = 0.03 * pr196 + 0.15 * t859 * x[12];
+    let t868 = 0.03 * pr196 + 0.15 * t859 * x[estimated::M_TIP];
     let t869 = t3 * t866 + t3_ * t262;
-    let t870 = t869 * x[12] + -0.15 * t862 * x[12];
+    let t870 = t869 * x[estimated::M_TIP] + -0.15 * t862 * x[estimated::M_TIP];
     let pr148 = t3 * t246;
-    let pr67 = t867 * x[12];
+    let pr67 = t867 * x[estimated::M_TIP];
     let pr149 = t3 * t253;
     let pr773 = t238 * pr149;
     let pr701 = t242 * t868;
@@ -6024,7 +6037,7 @@ pub fn f_aug_and_jacobian(
     let t872 = -0.3 * pr356;
     let pr164 = t3_ * t246;
     let t873 = t862 * t257 + t247 * t870 - t238 * pr164 - t245 * t863
-        - x[super::state::J6_DOT] * t869 * x[12];
+        - x[super::state::J6_DOT] * t869 * x[estimated::M_TIP];
     let pr448 = t3_ * t873;
     let t874 = 0.3 * pr448;
     let pr799 = t859 * pr12;
@@ -6032,10 +6045,10 @@ pub fn f_aug_and_jacobian(
     let t876 = -0.03 * pr90;
     let t877 = -0.03 * pr92;
     let t878 = t876 + t877;
-    let t879 = 0.03 * t862 * x[12] + -0.15 * t869 * x[12];
+    let t879 = 0.03 * t862 * x[estimated::M_TIP] + -0.15 * t869 * x[estimated::M_TIP];
     let pr225 = t3 * t272;
     let pr56 = x[super::state::J6_DOT] * t3;
-    let pr73 = x[12] * pr56;
+    let pr73 = x[estimated::M_TIP] * pr56;
     let pr270 = t238 * pr73;
     let t880 = t238 * pr225 + t242 * t879 + t867 * t246 + t252 * t863 - t859 * pr22
         - t244 * pr67 + 0.03 * pr270;
@@ -6168,7 +6181,7 @@ pub fn f_aug_and_jacobian(
     let t927 = -0.06 * pr3 + -0.09 * pr0;
     let t928 = t7 * t7;
     let t929 = t11 * t927 * t928 + 0.3 * t7 * t10 * pr0;
-    let t930 = t5 + -0.03 * pr23 + 0.045 * t3 * x[12];
+    let t930 = t5 + -0.03 * pr23 + 0.045 * t3 * x[estimated::M_TIP];
     let t931 = 0.06 * pr3 + t22 * t927 * t928 + -2.0 * t7 * t21 * t930;
     let t932 = 0.135 * pr3 + 0.135 * pr115 + t14 * t931 + 0.26999999999999996 * pr91;
     let t933 = t9 + t928 * t927 * pr279 + 0.15 * t7 * t21 * pr0 - t7 * t10 * t930;
@@ -6337,23 +6350,23 @@ pub fn f_aug_and_jacobian(
         + 0.09 * t529 * pr864 + -0.18 * t142 * pr859;
     let t1015 = -pr146 - t3_ * t223;
     let t1016 = -pr223 - pr243;
-    let pr68 = t1016 * x[12];
+    let pr68 = t1016 * x[estimated::M_TIP];
     let pr802 = t1015 * t253;
     let pr804 = t1016 * t257;
     let pr749 = t256 * pr68;
     let t1017 = t1015 * t246 - t247 * pr68 + 0.25 * x[super::state::J6_DOT] * pr68
         + -5.0 * pr802 + -5.0 * pr804 + 5.0 * pr749;
-    let t1018 = pr723 - pr691 + -0.15 * t242 * t245 * x[12] - pr299;
+    let t1018 = pr723 - pr691 + -0.15 * t242 * t245 * x[estimated::M_TIP] - pr299;
     let t1019 = t307 + t308 + t3_ * t1017 + t3 * t1018
         + 0.22499999999999998 * pr23 * pr37 + -0.22499999999999998 * pr24 * pr37
         + -1.5 * pr269;
     let pr413 = t1_ * t1019;
     let t1020 = 0.3 * pr413;
     let pr214 = x[super::state::J6_DOT] * t1015;
-    let pr275 = x[12] * pr214;
+    let pr275 = x[estimated::M_TIP] * pr214;
     let t1021 = t1015 * t272 + t1016 * t246 - t244 * pr68 + 0.03 * pr275;
-    let t1022 = pr713 + 0.03 * t242 * t247 * x[12] - pr694 + 0.15 * pr265 - pr732
-        + -0.15 * t242 * t256 * x[12];
+    let t1022 = pr713 + 0.03 * t242 * t247 * x[estimated::M_TIP] - pr694 + 0.15 * pr265
+        - pr732 + -0.15 * t242 * t256 * x[estimated::M_TIP];
     let pr718 = t245 * pr68;
     let pr803 = t1015 * t257;
     let t1023 = -pr443 + t3 * t1021 - pr351 - t3_ * t1022 + 0.3 * pr718 + -0.3 * pr803
@@ -6510,14 +6523,14 @@ pub fn f_aug_and_jacobian(
     let t1095 = -t3_ * t1094 + t3 * t1083;
     let t1096 = t1085 + t1086 + t1084 + t1088;
     let t1097 = t3 * t1094 + t3_ * t1083;
-    let t1098 = t1096 * x[12] + 0.15 * t1097 * x[12];
+    let t1098 = t1096 * x[estimated::M_TIP] + 0.15 * t1097 * x[estimated::M_TIP];
     let t1099 = -0.3 * t0_ * t105_;
     let t1100 = t1099 + t1076 + t1077 + 0.3 * pr160 + -0.3 * pr192;
     let t1101 = -t3_ * t1100 + t3 * t1092;
-    let t1102 = 0.03 * t1097 * x[12] + 0.15 * t1096 * x[12];
+    let t1102 = 0.03 * t1097 * x[estimated::M_TIP] + 0.15 * t1096 * x[estimated::M_TIP];
     let t1103 = t3 * t1100 + t3_ * t1092;
-    let t1104 = t1103 * x[12] + -0.15 * t1093 * x[12];
-    let pr69 = t1101 * x[12];
+    let t1104 = t1103 * x[estimated::M_TIP] + -0.15 * t1093 * x[estimated::M_TIP];
+    let pr69 = t1101 * x[estimated::M_TIP];
     let pr806 = t1095 * t253;
     let pr703 = t242 * t1102;
     let pr809 = t1101 * t257;
@@ -6530,7 +6543,7 @@ pub fn f_aug_and_jacobian(
     let pr358 = t3 * t1105;
     let t1106 = -0.3 * pr358;
     let t1107 = t1093 * t257 + t247 * t1104 - t1097 * t246 - t245 * t1098
-        - x[super::state::J6_DOT] * t1103 * x[12];
+        - x[super::state::J6_DOT] * t1103 * x[estimated::M_TIP];
     let pr450 = t3_ * t1107;
     let t1108 = 0.3 * pr450;
     let t1109 = t1084 + t1088;
@@ -6539,9 +6552,9 @@ pub fn f_aug_and_jacobian(
     let t1111 = 0.045 * t34 * t0_ * t105_;
     let t1112 = -0.15 * pr644;
     let t1113 = t1111 + t1112 + -0.03 * pr160 + 0.03 * pr192 + 0.045 * t0_ * t105_;
-    let t1114 = 0.03 * t1093 * x[12] + -0.15 * t1103 * x[12];
+    let t1114 = 0.03 * t1093 * x[estimated::M_TIP] + -0.15 * t1103 * x[estimated::M_TIP];
     let pr215 = x[super::state::J6_DOT] * t1095;
-    let pr276 = x[12] * pr215;
+    let pr276 = x[estimated::M_TIP] * pr215;
     let t1115 = t1095 * t272 + t242 * t1114 + t1101 * t246 + t252 * t1098 - t1096 * pr22
         - t244 * pr69 + 0.03 * pr276;
     let t1116 = t1093 * t253 + t247 * t1102 - t1097 * t272 - t245 * t1114 + t1096 * t257
@@ -6701,13 +6714,13 @@ pub fn f_aug_and_jacobian(
     let t1173 = -t3_ * t34_ * t0_ + t3 * t1167;
     let t1174 = 0.3 * t34_ * t0_ + t1168 + t1169;
     let t1175 = t3 * t34_ * t0_ + t3_ * t1167;
-    let t1176 = t1174 * x[12] + 0.15 * t1175 * x[12];
+    let t1176 = t1174 * x[estimated::M_TIP] + 0.15 * t1175 * x[estimated::M_TIP];
     let t1177 = t1159 + t1162 + 0.3 * pr191 + -0.3 * pr140;
     let t1178 = -t3_ * t1177 + t3 * t1171;
-    let t1179 = 0.03 * t1175 * x[12] + 0.15 * t1174 * x[12];
+    let t1179 = 0.03 * t1175 * x[estimated::M_TIP] + 0.15 * t1174 * x[estimated::M_TIP];
     let t1180 = t3 * t1177 + t3_ * t1171;
-    let t1181 = t1180 * x[12] + -0.15 * t1172 * x[12];
-    let pr70 = t1178 * x[12];
+    let t1181 = t1180 * x[estimated::M_TIP] + -0.15 * t1172 * x[estimated::M_TIP];
+    let pr70 = t1178 * x[estimated::M_TIP];
     let pr814 = t1173 * t253;
     let pr705 = t242 * t1179;
     let pr817 = t1178 * t257;
@@ -6720,7 +6733,7 @@ pub fn f_aug_and_jacobian(
     let pr359 = t3 * t1182;
     let t1183 = -0.3 * pr359;
     let t1184 = t1172 * t257 + t247 * t1181 - t1175 * t246 - t245 * t1176
-        - x[super::state::J6_DOT] * t1180 * x[12];
+        - x[super::state::J6_DOT] * t1180 * x[estimated::M_TIP];
     let pr451 = t3_ * t1184;
     let t1185 = 0.3 * pr451;
     let t1186 = t1168 + t1169;
@@ -6728,9 +6741,9 @@ pub fn f_aug_and_jacobian(
     let t1187 = 0.22499999999999998 * pr819;
     let t1188 = -0.15 * t34 * t1160;
     let t1189 = t1188 + -0.03 * pr191 + 0.03 * pr140 + 0.045 * t0;
-    let t1190 = 0.03 * t1172 * x[12] + -0.15 * t1180 * x[12];
+    let t1190 = 0.03 * t1172 * x[estimated::M_TIP] + -0.15 * t1180 * x[estimated::M_TIP];
     let pr216 = x[super::state::J6_DOT] * t1173;
-    let pr277 = x[12] * pr216;
+    let pr277 = x[estimated::M_TIP] * pr216;
     let t1191 = t1173 * t272 + t242 * t1190 + t1178 * t246 + t252 * t1176 - t1174 * pr22
         - t244 * pr70 + 0.03 * pr277;
     let t1192 = t1172 * t253 + t247 * t1179 - t1175 * t272 - t245 * t1190 + t1174 * t257
@@ -6836,14 +6849,14 @@ pub fn f_aug_and_jacobian(
     let t1234 = -t3_ * t34 - t3 * pr29;
     let t1235 = t1229 + t1231;
     let t1236 = t3 * t34 - t3_ * pr29;
-    let t1237 = t1235 * x[12] + 0.15 * t1236 * x[12];
+    let t1237 = t1235 * x[estimated::M_TIP] + 0.15 * t1236 * x[estimated::M_TIP];
     let pr35 = t1_ * t1230;
     let t1238 = 0.3 * t3_ * pr21 + t3 * pr35;
-    let t1239 = 0.03 * t1236 * x[12] + 0.15 * t1235 * x[12];
+    let t1239 = 0.03 * t1236 * x[estimated::M_TIP] + 0.15 * t1235 * x[estimated::M_TIP];
     let t1240 = -0.3 * t3 * pr21 + t3_ * pr35;
-    let pr827 = x[12] * pr21;
-    let t1241 = t1240 * x[12] + -0.15 * pr827;
-    let pr71 = t1238 * x[12];
+    let pr827 = x[estimated::M_TIP] * pr21;
+    let t1241 = t1240 * x[estimated::M_TIP] + -0.15 * pr827;
+    let pr71 = t1238 * x[estimated::M_TIP];
     let pr820 = t1234 * t253;
     let pr707 = t242 * t1239;
     let pr823 = t1238 * t257;
@@ -6854,14 +6867,14 @@ pub fn f_aug_and_jacobian(
         + 0.25 * x[super::state::J6_DOT] * pr71 + -5.0 * pr820 + -5.0 * pr707
         + -5.0 * pr823 + -5.0 * pr740 + 5.0 * pr752 + 5.0 * pr824;
     let t1243 = t257 * pr21 + t247 * t1241 - t1236 * t246 - t245 * t1237
-        - x[super::state::J6_DOT] * t1240 * x[12];
+        - x[super::state::J6_DOT] * t1240 * x[estimated::M_TIP];
     let t1244 = t284 * pr21 + -0.15 * t238 * pr21 - t34 * t232 - t241 * t1233
         + t3_ * t1242 + t3 * t1243 + 0.22499999999999998 * pr12 * pr29 + pr43 * pr55;
     let pr416 = t1_ * t1244;
     let t1245 = 0.3 * pr416;
-    let t1246 = 0.03 * pr827 + -0.15 * t1240 * x[12];
+    let t1246 = 0.03 * pr827 + -0.15 * t1240 * x[estimated::M_TIP];
     let pr217 = x[super::state::J6_DOT] * t1234;
-    let pr278 = x[12] * pr217;
+    let pr278 = x[estimated::M_TIP] * pr217;
     let t1247 = t1234 * t272 + t242 * t1246 + t1238 * t246 + t252 * t1237 - t1235 * pr22
         - t244 * pr71 + 0.03 * pr278;
     let t1248 = t253 * pr21 + t247 * t1239 - t1236 * t272 - t245 * t1246 + t1235 * t257
@@ -6949,7 +6962,7 @@ pub fn f_aug_and_jacobian(
         + -0.3 * pr326 - t105 * (0.3 * pr618 + 0.3 * pr326 + t142 * t155 * t1276)
         + -0.3 * t142 * t177 * t1276;
     let t1280 = -0.3 + -0.3 * t1;
-    let t1281 = t3 * t1280 * x[12] + -0.15 * t1 * x[12];
+    let t1281 = t3 * t1280 * x[estimated::M_TIP] + -0.15 * t1 * x[estimated::M_TIP];
     let pr72 = t1280 * pr0;
     let pr434 = t1_ * pr149;
     let pr165 = t3_ * t257;
@@ -6969,7 +6982,8 @@ pub fn f_aug_and_jacobian(
     let pr453 = t3_ * t1284;
     let t1285 = 0.3 * pr453;
     let t1286 = 0.045 + 0.03 * t1;
-    let t1287 = 0.03 * t1 * x[12] + -0.15 * t3 * t1280 * x[12];
+    let t1287 = 0.03 * t1 * x[estimated::M_TIP]
+        + -0.15 * t3 * t1280 * x[estimated::M_TIP];
     let pr268 = t252 * pr45;
     let pr239 = t1_ * pr73;
     let t1288 = t1_ * pr225 + t242 * t1287 - t1280 * pr164 + 0.15 * pr268 + t244 * pr72
@@ -7039,7 +7053,7 @@ pub fn f_aug_and_jacobian(
         + -0.3 * pr327 - t105 * (0.3 * pr620 + 0.3 * pr327 + t142 * t155 * t1318)
         + -0.3 * t142 * t177 * t1318;
     let t1322 = t8 + t9;
-    let t1323 = 0.03 * t3 * x[12] + 0.045 * x[12];
+    let t1323 = 0.03 * t3 * x[estimated::M_TIP] + 0.045 * x[estimated::M_TIP];
     let pr441 = t3_ * t253;
     let pr710 = t242 * t1323;
     let t1324 = -pr164 + t242 * t1322 + 5.0 * pr441 + -5.0 * pr710;
@@ -7052,8 +7066,8 @@ pub fn f_aug_and_jacobian(
     let t1328 = 0.22499999999999998 * pr756;
     let pr218 = x[super::state::J6_DOT] * pr0;
     let t1329 = -pr245 + t252 * t1322 + -0.3 * pr22 + -0.03 * pr218;
-    let t1330 = t247 * t1323 - pr225 + 0.3 * t256 * x[12] + -0.045 * t247 * x[12]
-        - t256 * t1322;
+    let t1330 = t247 * t1323 - pr225 + 0.3 * t256 * x[estimated::M_TIP]
+        + -0.045 * t247 * x[estimated::M_TIP] - t256 * t1322;
     let t1331 = 0.15 * pr113 + 0.15 * pr116 + t3 * t1329 - t3_ * t1330 + 0.3 * pr151
         + 0.3 * pr165 + -0.045 * pr218;
     let t1332 = -t7 * t21 * t1331
@@ -7100,8 +7114,8 @@ pub fn f_aug_and_jacobian(
         + -0.3 * t142 * t177 * t1354;
     let pr266 = t247 * pr0;
     let t1358 = 0.09 * pr266;
-    let t1359 = -0.06 * t3 * t242 * x[12];
-    let t1360 = -0.09 * t242 * x[12];
+    let t1359 = -0.06 * t3 * t242 * x[estimated::M_TIP];
+    let t1360 = -0.09 * t242 * x[estimated::M_TIP];
     let t1361 = t1359 + t1360;
     let t1362 = t7 * t21 * t1361 + 0.06 * t242 * pr0;
     let t1363 = -t1_ * t1362;
@@ -7110,10 +7124,10 @@ pub fn f_aug_and_jacobian(
     let t1366 = t28 * t41 * t1365 + t1 * t1362 + 0.09 * pr724;
     let t1367 = t34_ * t1366;
     let pr147 = t3 * t247;
-    let pr198 = x[12] * pr147;
+    let pr198 = x[estimated::M_TIP] * pr147;
     let pr240 = t1_ * pr198;
     let t1368 = 0.09 * pr240;
-    let t1369 = t7 * t10 * t1361 + 0.3 * t242 * x[12];
+    let t1369 = t7 * t10 * t1361 + 0.3 * t242 * x[estimated::M_TIP];
     let pr231 = t1 * t1369;
     let t1370 = -0.3 * pr231;
     let t1371 = t28 * t35 * t1365 + -0.09 * pr240 + 0.3 * pr231;
@@ -8188,15 +8202,16 @@ pub fn f_aug_and_jacobian(
                 - t421 * t1395 - t21 * (t1 * t1930 + t1_ * t1967) - t425 * t1389
                 - t10 * (-t1_ * t1940 + t1 * t1968));
     m[11][0] = 33.333333333333336 * t427
-        * (-0.03 * x[12] * (-pr420 + pr382)
-            + 0.15 * x[12]
+        * (-0.03 * x[estimated::M_TIP] * (-pr420 + pr382)
+            + 0.15 * x[estimated::M_TIP]
                 * (t3
                     * (t1760 + t1761 + t1763 + t1764 + -0.3 * t28 * t1766 + 0.3 * pr420
                         + -0.3 * pr382) + t3_ * (t1 * t1765 + t1_ * t1944)));
     m[11][1] = 33.333333333333336 * t427
         * (pr780 + pr695 + pr783 + pr734 - pr745 - pr784
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t455 - pr421 + pr383)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t455 - pr421 + pr383)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t474
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t455
@@ -8206,8 +8221,9 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * t482 + t1 * t1779 + t1_ * t1946)));
     m[11][2] = 33.333333333333336 * t427
         * (pr787 + pr697 + pr790 + pr735 - pr746 - pr791
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t567 - pr422 + pr384)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t567 - pr422 + pr384)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t582
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t567
@@ -8218,8 +8234,8 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * t590 + t1 * t1796 + t1_ * t1948)));
     m[11][3] = 33.333333333333336 * t427
         * (pr793 + pr699 + pr796 + pr736 - pr747 - pr797
-            + -0.03 * x[12] * (-pr210 - pr423 + pr385)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP] * (-pr210 - pr423 + pr385)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t718
                     + t3
                         * (0.3 * pr210
@@ -8229,9 +8245,9 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * t726 + t1 * t1812 + t1_ * t1950)));
     m[11][4] = 33.333333333333336 * t427
         * (pr773 + pr701 + pr800 + pr737 - pr748 - pr801
-            + -0.03 * x[12]
+            + -0.03 * x[estimated::M_TIP]
                 * (-x[super::state::J5_DOT] * t238 - pr228 - pr424 - pr237 + pr386)
-            + 0.15 * x[12]
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t867
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t238
@@ -8242,9 +8258,9 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * t859 + t422 + t424 + t1 * t1828
                             + t1_ * t1952)));
     m[11][5] = 33.333333333333336 * t427
-        * (pr802 + pr804 + 0.03 * (t242 * t242) * x[12] - pr749
-            + -0.03 * x[12] * (-pr425 + pr387)
-            + 0.15 * x[12]
+        * (pr802 + pr804 + 0.03 * (t242 * t242) * x[estimated::M_TIP] - pr749
+            + -0.03 * x[estimated::M_TIP] * (-pr425 + pr387)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1016 - t3_ * t430
                     + t3
                         * (t1838 + t1839 + t1840 + t1842 + t1843 + 0.3 * t774 * pr874
@@ -8252,8 +8268,9 @@ pub fn f_aug_and_jacobian(
                     + t3 * t431 + t3_ * (t1 * t1844 + t1_ * t1954)));
     m[11][6] = 33.333333333333336 * t427
         * (pr806 + pr703 + pr809 + pr738 - pr750 - pr810
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1083 - pr426 + pr388)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t1083 - pr426 + pr388)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1101
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t1083
@@ -8263,8 +8280,9 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * t1109 + t1 * t1858 + t1_ * t1956)));
     m[11][7] = 33.333333333333336 * t427
         * (pr814 + pr705 + pr817 + pr739 - pr751 - pr818
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1167 - pr427 + pr389)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t1167 - pr427 + pr389)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1178
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t1167
@@ -8274,8 +8292,8 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * t1186 + t1 * t1873 + t1_ * t1958)));
     m[11][8] = 33.333333333333336 * t427
         * (pr820 + pr707 + pr823 + pr740 - pr752 - pr824
-            + -0.03 * x[12] * (pr209 - pr428 + pr390)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP] * (pr209 - pr428 + pr390)
+            + 0.15 * x[estimated::M_TIP]
                 * (x[super::state::J6_DOT] * t1238
                     + t3
                         * (-0.3 * pr209
@@ -8285,8 +8303,9 @@ pub fn f_aug_and_jacobian(
                         * (x[super::state::J5_DOT] * pr43 + t1 * t1885 + t1_ * t1960)));
     m[11][9] = 33.333333333333336 * t427
         * (pr434 + pr741 + pr753 + 0.03 * t242 * pr45 - pr826 - pr825
-            + -0.03 * x[12] * (-x[super::state::J5_DOT] * t1_ - pr429 + pr391)
-            + 0.15 * x[12]
+            + -0.03 * x[estimated::M_TIP]
+                * (-x[super::state::J5_DOT] * t1_ - pr429 + pr391)
+            + 0.15 * x[estimated::M_TIP]
                 * (-x[super::state::J6_DOT] * t3_ * t1280
                     + t3
                         * (0.3 * x[super::state::J5_DOT] * t1_
@@ -8294,15 +8313,15 @@ pub fn f_aug_and_jacobian(
                                 + -0.3 * t28 * t1899) + 0.3 * pr429 + -0.3 * pr391)
                     + t3_ * (t1 * t1898 + t1_ * t1962)));
     m[11][10] = 33.333333333333336 * t427
-        * (pr710 - pr441 + -0.03 * x[12] * (t860 + t861 - pr430 + pr392)
-            + 0.15 * x[12]
+        * (pr710 - pr441 + -0.03 * x[estimated::M_TIP] * (t860 + t861 - pr430 + pr392)
+            + 0.15 * x[estimated::M_TIP]
                 * (t3
                     * (t864 + t865 + t1906 + t1907 + t1909 + t1910 + -0.3 * t28 * t1912
                         + 0.3 * pr430 + -0.3 * pr392)
                     + t3_ * (t224 + t229 + t1 * t1911 + t1_ * t1964)));
     m[11][11] = 33.333333333333336 * t427
-        * (-0.15 * pr22 + -0.03 * x[12] * (-pr431 + pr393)
-            + 0.15 * x[12]
+        * (-0.15 * pr22 + -0.03 * x[estimated::M_TIP] * (-pr431 + pr393)
+            + 0.15 * x[estimated::M_TIP]
                 * (t250 + t251
                     + t3
                         * (t1919 + t1920 + t1922 + t1923 + -0.3 * t28 * t1925
@@ -8310,9 +8329,10 @@ pub fn f_aug_and_jacobian(
                     + t3_ * (t1 * t1924 + t1_ * t1966)));
     m[11][12] = -33.333333333333336 * t432 * (t427 * t427)
         + 33.333333333333336 * t427
-            * (pr711 + pr742 - t252 * t256 + -0.03 * x[12] * (-pr432 + pr394)
-                + 0.03 * pr37 + 0.03 * pr236 + -0.03 * pr229
-                + 0.15 * x[12]
+            * (pr711 + pr742 - t252 * t256
+                + -0.03 * x[estimated::M_TIP] * (-pr432 + pr394) + 0.03 * pr37
+                + 0.03 * pr236 + -0.03 * pr229
+                + 0.15 * x[estimated::M_TIP]
                     * (t3
                         * (t1934 + t1935 + t1936 + t1938 + t1939 + 0.3 * t774 * pr875
                             + -0.3 * t28 * t1941 + 0.3 * pr432 + -0.3 * pr394)

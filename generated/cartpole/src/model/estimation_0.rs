@@ -2,6 +2,11 @@
 //! The augmented model (3.77) estimating m_p (held as value) with the state, shared by the controllers that use it.
 /// Size of the augmented state [x; φ_est].
 pub const N_AUG: usize = 5;
+/// The index of each estimated parameter in the augmented state, by name.
+pub mod estimated {
+    /// `m_p`.
+    pub const M_P: usize = 4;
+}
 /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
 #[inline]
 pub fn f_aug(
@@ -9,16 +14,16 @@ pub fn f_aug(
     u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> [f64; N_AUG] {
-    let t0 = 0.57 + x[4];
+    let t0 = 0.57 + x[estimated::M_P];
     let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::POLE]);
-    let t2 = x[4] * x[4];
-    let t3 = 0.1453760533333333 * x[4] * t0 + -0.10903204 * (t1 * t1) * t2;
+    let t2 = x[estimated::M_P] * x[estimated::M_P];
+    let t3 = 0.1453760533333333 * x[estimated::M_P] * t0 + -0.10903204 * (t1 * t1) * t2;
     let t4 = 1.0 / t3;
-    let pr0 = t1_ * x[4];
+    let pr0 = t1_ * x[estimated::M_P];
     let t6 = u[super::input::F] + 9.81 * t1 * pr0
         - (9.81 * t1 + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]))
             * pr0;
-    let pr1 = x[4] * t6;
+    let pr1 = x[estimated::M_P] * t6;
     [
         x[super::state::CART_DOT],
         x[super::state::POLE_DOT],
@@ -36,31 +41,32 @@ pub fn f_aug_x(
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
     let (t0, t0_) = ic_runtime::libm::sincos(x[super::state::POLE]);
-    let t2 = x[4] * x[4];
+    let t2 = x[estimated::M_P] * x[estimated::M_P];
     let t3 = 9.81 * t0_
         + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]);
     let pr0 = t0 * t0_;
-    let pr9 = x[4] * pr0;
+    let pr9 = x[estimated::M_P] * pr0;
     let pr2 = t0 * t3;
-    let pr10 = x[4] * pr2;
+    let pr10 = x[estimated::M_P] * pr2;
     let t4 = u[super::input::F] + 9.81 * pr9 - pr10;
-    let pr4 = x[4] * t4;
+    let pr4 = x[estimated::M_P] * t4;
     let pr1 = t2 * pr0;
     let t5 = 0.1453760533333333 * pr4 + -1.0696043124 * pr1;
-    let t6 = 0.57 + x[4];
+    let t6 = 0.57 + x[estimated::M_P];
     let t7 = t0_ * t0_;
-    let pr3 = x[4] * t6;
+    let pr3 = x[estimated::M_P] * t6;
     let pr6 = t7 * t2;
     let t8 = 0.1453760533333333 * pr3 + -0.10903204 * pr6;
     let t9 = 1.0 / (t8 * t8);
     let t10 = 1.0 / t8;
-    let pr5 = t7 * x[4];
-    let t11 = 9.81 * pr5 - t0_ * t3 * x[4];
-    let t12 = 0.08286435039999998 + 0.2907521066666666 * x[4] + -0.21806408 * pr5;
+    let pr5 = t7 * x[estimated::M_P];
+    let t11 = 9.81 * pr5 - t0_ * t3 * x[estimated::M_P];
+    let t12 = 0.08286435039999998 + 0.2907521066666666 * x[estimated::M_P]
+        + -0.21806408 * pr5;
     let t13 = 9.81 * pr0 - pr2;
     let t14 = -0.3302 * t0_ * pr4 + 3.239262 * t0 * pr3;
-    let pr7 = x[4] * t11;
-    let pr8 = x[4] * t13;
+    let pr7 = x[estimated::M_P] * t11;
+    let pr8 = x[estimated::M_P] * t13;
     m[0][2] = 1.0;
     m[1][3] = 1.0;
     m[2][1] = -0.21806408 * t9 * t5 * pr1
@@ -78,7 +84,7 @@ pub fn f_aug_x(
     m[3][4] = -t14 * t9 * t12
         + t10
             * (-0.3302 * t0_ * t4 + -0.3302 * t0_ * pr8 + 3.239262 * t0 * t6
-                + 3.239262 * t0 * x[4]);
+                + 3.239262 * t0 * x[estimated::M_P]);
     m
 }
 /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -88,32 +94,33 @@ pub fn f_aug_and_jacobian(
     u: &[f64; super::N_INPUTS],
     _p: &super::Params,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-    let t0 = 0.57 + x[4];
+    let t0 = 0.57 + x[estimated::M_P];
     let (t1_, t1) = ic_runtime::libm::sincos(x[super::state::POLE]);
     let t2 = t1 * t1;
-    let t3 = x[4] * x[4];
-    let pr3 = x[4] * t0;
+    let t3 = x[estimated::M_P] * x[estimated::M_P];
+    let pr3 = x[estimated::M_P] * t0;
     let pr6 = t2 * t3;
     let t4 = 0.1453760533333333 * pr3 + -0.10903204 * pr6;
     let t5 = 1.0 / t4;
     let t7 = 9.81 * t1
         + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]);
     let pr0 = t1_ * t1;
-    let pr9 = x[4] * pr0;
+    let pr9 = x[estimated::M_P] * pr0;
     let pr2 = t1_ * t7;
-    let pr10 = x[4] * pr2;
+    let pr10 = x[estimated::M_P] * pr2;
     let t8 = u[super::input::F] + 9.81 * pr9 - pr10;
-    let pr4 = x[4] * t8;
+    let pr4 = x[estimated::M_P] * t8;
     let pr1 = t3 * pr0;
     let t9 = 0.1453760533333333 * pr4 + -1.0696043124 * pr1;
     let t10 = -0.3302 * t1 * pr4 + 3.239262 * t1_ * pr3;
     let t11 = t5 * t5;
-    let pr5 = t2 * x[4];
-    let t12 = 9.81 * pr5 - t1 * t7 * x[4];
-    let t13 = 0.08286435039999998 + 0.2907521066666666 * x[4] + -0.21806408 * pr5;
+    let pr5 = t2 * x[estimated::M_P];
+    let t12 = 9.81 * pr5 - t1 * t7 * x[estimated::M_P];
+    let t13 = 0.08286435039999998 + 0.2907521066666666 * x[estimated::M_P]
+        + -0.21806408 * pr5;
     let t14 = 9.81 * pr0 - pr2;
-    let pr7 = x[4] * t12;
-    let pr8 = x[4] * t14;
+    let pr7 = x[estimated::M_P] * t12;
+    let pr8 = x[estimated::M_P] * t14;
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][2] = 1.0;
     m[1][3] = 1.0;
@@ -132,7 +139,7 @@ pub fn f_aug_and_jacobian(
     m[3][4] = -t10 * t11 * t13
         + t5
             * (-0.3302 * t1 * t8 + -0.3302 * t1 * pr8 + 3.239262 * t1_ * t0
-                + 3.239262 * t1_ * x[4]);
+                + 3.239262 * t1_ * x[estimated::M_P]);
     ([x[super::state::CART_DOT], x[super::state::POLE_DOT], t5 * t9, t5 * t10, 0.0], m)
 }
 /// y = h(x_aug).
@@ -171,10 +178,10 @@ pub fn ekf_predict(
     h: f64,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let (h2, h6) = (0.5 * h, h / 6.0);
-    let t0 = 0.57 + x[4];
-    let pr4 = x[4] * t0;
+    let t0 = 0.57 + x[estimated::M_P];
+    let pr4 = x[estimated::M_P] * t0;
     let t1 = 0.1453760533333333 * pr4;
-    let t2 = x[4] * x[4];
+    let t2 = x[estimated::M_P] * x[estimated::M_P];
     let (t3_, t3) = ic_runtime::libm::sincos(x[super::state::POLE]);
     let t4 = t3 * t3;
     let pr44 = t4 * t2;
@@ -183,11 +190,11 @@ pub fn ekf_predict(
     let t8 = 9.81 * t3
         + -0.3302 * (x[super::state::POLE_DOT] * x[super::state::POLE_DOT]);
     let pr3 = t3_ * t3;
-    let pr57 = x[4] * pr3;
+    let pr57 = x[estimated::M_P] * pr3;
     let pr32 = t3_ * t8;
-    let pr58 = x[4] * pr32;
+    let pr58 = x[estimated::M_P] * pr32;
     let t9 = u[super::input::F] + 9.81 * pr57 - pr58;
-    let pr33 = x[4] * t9;
+    let pr33 = x[estimated::M_P] * t9;
     let t10 = -0.3302 * t3 * pr33 + 3.239262 * t3_ * pr4;
     let pr64 = t10 * h2;
     let t11 = x[super::state::POLE_DOT] + t6 * pr64;
@@ -205,19 +212,19 @@ pub fn ekf_predict(
     let t22 = 1.0 / t21;
     let t24 = 9.81 * t19 + -0.3302 * (t11 * t11);
     let pr1 = t19 * t19_;
-    let pr56 = x[4] * pr1;
-    let pr34 = x[4] * t24;
+    let pr56 = x[estimated::M_P] * pr1;
+    let pr34 = x[estimated::M_P] * t24;
     let pr72 = t19_ * pr34;
     let t25 = u[super::input::F] + 9.81 * pr56 - pr72;
-    let pr35 = x[4] * t25;
+    let pr35 = x[estimated::M_P] * t25;
     let t26 = -0.3302 * t19 * pr35 + 3.239262 * t19_ * pr4;
     let pr65 = h2 * t26;
     let t27 = x[super::state::POLE_DOT] + t22 * pr65;
     let t28 = 9.81 * t13 + -0.3302 * (t27 * t27);
-    let pr36 = x[4] * t28;
+    let pr36 = x[estimated::M_P] * t28;
     let pr80 = t13_ * pr36;
-    let t29 = u[super::input::F] + 9.81 * x[4] * t13 * t13_ - pr80;
-    let pr37 = x[4] * t29;
+    let t29 = u[super::input::F] + 9.81 * x[estimated::M_P] * t13 * t13_ - pr80;
+    let pr37 = x[estimated::M_P] * t29;
     let pr20 = t2 * t13;
     let pr41 = t13_ * pr20;
     let t30 = 0.1453760533333333 * pr37 + -1.0696043124 * pr41;
@@ -235,27 +242,27 @@ pub fn ekf_predict(
     let t39 = 1.0 / t38;
     let t41 = x[super::state::POLE_DOT] + t34;
     let t42 = 9.81 * t36 + -0.3302 * (t41 * t41);
-    let pr38 = x[4] * t42;
+    let pr38 = x[estimated::M_P] * t42;
     let pr91 = t36_ * pr38;
-    let t43 = u[super::input::F] + 9.81 * x[4] * t36 * t36_ - pr91;
-    let pr39 = x[4] * t43;
+    let t43 = u[super::input::F] + 9.81 * x[estimated::M_P] * t36 * t36_ - pr91;
+    let pr39 = x[estimated::M_P] * t43;
     let pr5 = t2 * t36_;
     let pr42 = t36 * pr5;
     let t44 = 0.1453760533333333 * pr39 + -1.0696043124 * pr42;
     let t45 = -0.3302 * t36 * pr39 + 3.239262 * t36_ * pr4;
     let t46 = t16 * t16;
-    let pr50 = x[4] * t14;
+    let pr50 = x[estimated::M_P] * t14;
     let t47 = 9.81 * pr50 - t13 * pr36;
-    let pr51 = x[4] * t47;
+    let pr51 = x[estimated::M_P] * t47;
     let t48 = -0.21806408 * t46 * t30 * pr41
         + t16
             * (0.1453760533333333 * pr51 + -1.0696043124 * pr61
                 + 1.0696043124 * t2 * (t13_ * t13_));
     let t49 = t6 * t6;
     let t50 = -0.21806408 * t49 * t10 * pr21;
-    let pr43 = t4 * x[4];
-    let t51 = 9.81 * pr43 - t3 * t8 * x[4];
-    let pr45 = x[4] * t51;
+    let pr43 = t4 * x[estimated::M_P];
+    let t51 = 9.81 * pr43 - t3 * t8 * x[estimated::M_P];
+    let pr45 = x[estimated::M_P] * t51;
     let t52 = t6 * (0.3302 * t3_ * pr33 + -0.3302 * t3 * pr45 + 3.239262 * t3 * pr4);
     let t53 = t50 + t52;
     let t54 = h2 * h2;
@@ -263,9 +270,9 @@ pub fn ekf_predict(
     let t56 = t22 * t22;
     let pr76 = t26 * pr8;
     let t57 = -0.21806408 * t56 * pr76;
-    let pr47 = x[4] * t20;
+    let pr47 = x[estimated::M_P] * t20;
     let t58 = 9.81 * pr47 - t19 * pr34;
-    let pr48 = x[4] * t58;
+    let pr48 = x[estimated::M_P] * t58;
     let t59 = 0.3302 * t19_ * pr35 + -0.3302 * t19 * pr48 + 3.239262 * t19 * pr4;
     let t60 = t22 * t59;
     let pr0 = t2 * h2;
@@ -310,26 +317,26 @@ pub fn ekf_predict(
     let t73 = h * (pr85 + 0.09600634562133331 * t16 * pr63)
         + 0.19201269124266662 * t6 * t3_ * pr31
         + 2.0 * h2 * (pr66 + 0.09600634562133331 * t22 * pr98);
-    let t74 = 0.2907521066666666 * x[4];
+    let t74 = 0.2907521066666666 * x[estimated::M_P];
     let t75 = 0.08286435039999998 + t74 + -0.21806408 * pr50;
     let t76 = 0.1453760533333333 * u[super::input::F];
     let t77 = 9.81 * t13 * t13_ - t13_ * t28;
-    let pr52 = x[4] * t77;
+    let pr52 = x[estimated::M_P] * t77;
     let t78 = t76 + 0.1453760533333333 * pr52 + -0.1453760533333333 * pr80
-        + -0.7130695416000004 * x[4] * t13 * t13_;
+        + -0.7130695416000004 * x[estimated::M_P] * t13 * t13_;
     let t79 = 0.08286435039999998 + t74 + -0.21806408 * pr43;
     let t80 = -t10 * t49 * t79;
     let t81 = 9.81 * pr3 - pr32;
-    let pr46 = x[4] * t81;
+    let pr46 = x[estimated::M_P] * t81;
     let t82 = t6
         * (-0.3302 * t3 * t9 + -0.3302 * t3 * pr46 + 3.239262 * t3_ * t0
-            + 3.239262 * t3_ * x[4]);
+            + 3.239262 * t3_ * x[estimated::M_P]);
     let t83 = t80 + t82;
     let t84 = 0.08286435039999998 + t74 + -0.21806408 * pr47;
     let t85 = 9.81 * pr1 - t19_ * t24;
-    let pr49 = x[4] * t85;
+    let pr49 = x[estimated::M_P] * t85;
     let t86 = -0.3302 * t19 * t25 + -0.3302 * t19 * pr49 + 3.239262 * t0 * t19_
-        + 3.239262 * x[4] * t19_;
+        + 3.239262 * x[estimated::M_P] * t19_;
     let pr75 = t26 * t84;
     let pr24 = t83 * pr6;
     let pr94 = pr1 * pr24;
@@ -373,16 +380,16 @@ pub fn ekf_predict(
     let t102 = h * (pr88 + -0.21806408 * t16 * pr97);
     let t103 = 6.0 + t102 + -0.43612816 * t6 * pr95 + 2.0 * pr68;
     let t104 = -0.3302 * t13 * t29 + -0.3302 * t13 * pr52 + 3.239262 * t0 * t13_
-        + 3.239262 * x[4] * t13_;
+        + 3.239262 * x[estimated::M_P] * t13_;
     let pr82 = t33 * t75;
     let pr87 = t99 * pr23;
     let pr79 = t13 * pr29;
     let t105 = -t46 * pr82 + t16 * t104 + pr87 + -0.21806408 * t16 * pr79;
     let t106 = h * t105 + 2.0 * t83 * h2 + 2.0 * h2 * t87;
     let t107 = t39 * t39;
-    let pr53 = x[4] * t37;
+    let pr53 = x[estimated::M_P] * t37;
     let t108 = 9.81 * pr53 - t36 * pr38;
-    let pr54 = x[4] * t108;
+    let pr54 = x[estimated::M_P] * t108;
     let t109 = -0.21806408 * t107 * t44 * pr42
         + t39
             * (0.1453760533333333 * pr54 + -1.0696043124 * pr62
@@ -404,13 +411,13 @@ pub fn ekf_predict(
         + 0.19201269124266662 * t16 * pr63;
     let t114 = 0.08286435039999998 + t74 + -0.21806408 * pr53;
     let t115 = 9.81 * t36 * t36_ - t36_ * t42;
-    let pr55 = x[4] * t115;
+    let pr55 = x[estimated::M_P] * t115;
     let pr77 = t87 * pr40;
     let pr90 = t105 * pr26;
     let t116 = t88 + t89 - t44 * t107 * t114
         + t39
             * (t76 + 0.1453760533333333 * pr55 + -0.1453760533333333 * pr91
-                + -0.7130695416000004 * x[4] * t36 * t36_) + t109 * pr77
+                + -0.7130695416000004 * x[estimated::M_P] * t36 * t36_) + t109 * pr77
         + 0.09600634562133331 * t39 * pr90 + -2.0 * t56 * pr73 + 2.0 * t22 * t90
         + 0.19201269124266662 * t22 * pr71 + -2.0 * t46 * pr81 + 2.0 * t16 * t78
         + 2.0 * pr84 + 0.19201269124266662 * t16 * pr29;
@@ -427,9 +434,10 @@ pub fn ekf_predict(
     let t120 = t80 + t82 - t45 * t107 * t114
         + t39
             * (-0.3302 * t36 * t43 + -0.3302 * t36 * pr55 + 3.239262 * t0 * t36_
-                + 3.239262 * x[4] * t36_) + t117 * pr77 + -0.21806408 * t39 * t36 * pr90
-        + -2.0 * t56 * pr75 + 2.0 * t22 * t86 + -0.43612816 * t22 * pr94
-        + -2.0 * t46 * pr82 + 2.0 * t16 * t104 + 2.0 * pr87 + -0.43612816 * t16 * pr79;
+                + 3.239262 * x[estimated::M_P] * t36_) + t117 * pr77
+        + -0.21806408 * t39 * t36 * pr90 + -2.0 * t56 * pr75 + 2.0 * t22 * t86
+        + -0.43612816 * t22 * pr94 + -2.0 * t46 * pr82 + 2.0 * t16 * t104 + 2.0 * pr87
+        + -0.43612816 * t16 * pr79;
     let pr17 = h6 * t103;
     let pr18 = h6 * t106;
     let t121 = t101 * cov[1][1] + cov[1][3] * pr17 + cov[1][4] * pr18;
@@ -489,7 +497,7 @@ pub fn ekf_predict(
                 + h6 * (t6 * t31 + t39 * t44 + 2.0 * t22 * t32 + 2.0 * t16 * t30),
             x[super::state::POLE_DOT]
                 + h6 * (t6 * t10 + t39 * t45 + 2.0 * t22 * t26 + 2.0 * t16 * t33),
-            x[4],
+            x[estimated::M_P],
         ],
         out,
     )

@@ -2,6 +2,8 @@
 //! The model the estimator runs on: the plant's state alone, nothing augmented; shared by the controllers that use it.
 /// Size of the augmented state [x; φ_est].
 pub const N_AUG: usize = 6;
+/// The index of each estimated parameter in the augmented state, by name.
+pub mod estimated {}
 /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
 #[inline]
 pub fn f_aug(

@@ -2,6 +2,11 @@
 //! The augmented model (3.77) estimating m (held as value) with the state, shared by the controllers that use it.
 /// Size of the augmented state [x; φ_est].
 pub const N_AUG: usize = 3;
+/// The index of each estimated parameter in the augmented state, by name.
+pub mod estimated {
+    /// `m`.
+    pub const M: usize = 2;
+}
 /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
 #[inline]
 pub fn f_aug(
@@ -12,8 +17,8 @@ pub fn f_aug(
     [
         x[super::state::Q_DOT],
         (u[super::input::TAU] - p.b * x[super::state::Q_DOT]
-            + -9.81 * p.l * ic_runtime::libm::sin(x[super::state::Q]) * x[2])
-            / (p.l * p.l * x[2]),
+            + -9.81 * p.l * ic_runtime::libm::sin(x[super::state::Q]) * x[estimated::M])
+            / (p.l * p.l * x[estimated::M]),
         0.0,
     ]
 }
@@ -28,13 +33,13 @@ pub fn f_aug_x(
     let (t0_, t0) = ic_runtime::libm::sincos(x[super::state::Q]);
     let t1 = 1.0 / p.l;
     let t2 = t1 * t1;
-    let t3 = 1.0 / x[2];
+    let t3 = 1.0 / x[estimated::M];
     m[0][1] = 1.0;
     m[1][0] = -9.81 * t0 * t1;
     m[1][1] = -p.b * t2 * t3;
     m[1][2] = -t2
         * (u[super::input::TAU] - p.b * x[super::state::Q_DOT]
-            + -9.81 * p.l * t0_ * x[2]) * (t3 * t3) + -9.81 * t0_ * t1 * t3;
+            + -9.81 * p.l * t0_ * x[estimated::M]) * (t3 * t3) + -9.81 * t0_ * t1 * t3;
     m
 }
 /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
@@ -45,10 +50,10 @@ pub fn f_aug_and_jacobian(
     p: &super::Params,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let t0 = 1.0 / (p.l * p.l);
-    let t1 = 1.0 / x[2];
+    let t1 = 1.0 / x[estimated::M];
     let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::Q]);
     let t3 = u[super::input::TAU] - p.b * x[super::state::Q_DOT]
-        + -9.81 * p.l * t2 * x[2];
+        + -9.81 * p.l * t2 * x[estimated::M];
     let t5 = 1.0 / p.l;
     let mut m = [[0.0; N_AUG]; N_AUG];
     m[0][1] = 1.0;
@@ -93,9 +98,9 @@ pub fn ekf_predict(
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let (h2, h6) = (0.5 * h, h / 6.0);
     let t0 = 1.0 / (p.l * p.l);
-    let t1 = 1.0 / x[2];
+    let t1 = 1.0 / x[estimated::M];
     let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::Q]);
-    let pr3 = p.l * x[2];
+    let pr3 = p.l * x[estimated::M];
     let t3 = u[super::input::TAU] - p.b * x[super::state::Q_DOT] + -9.81 * t2 * pr3;
     let pr10 = t3 * h2;
     let t4 = x[super::state::Q_DOT] + t0 * t1 * pr10;
@@ -189,7 +194,7 @@ pub fn ekf_predict(
                 + h6
                     * (t0 * t1 * t3 + t0 * t1 * t15 + 2.0 * t0 * t1 * t7
                         + 2.0 * t0 * t1 * t11),
-            x[2],
+            x[estimated::M],
         ],
         out,
     )

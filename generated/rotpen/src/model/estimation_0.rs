@@ -2,6 +2,13 @@
 //! The augmented model (3.77) estimating m_p, l_p (held as value) with the state, shared by the controllers that use it.
 /// Size of the augmented state [x; φ_est].
 pub const N_AUG: usize = 6;
+/// The index of each estimated parameter in the augmented state, by name.
+pub mod estimated {
+    /// `m_p`.
+    pub const M_P: usize = 4;
+    /// `l_p`.
+    pub const L_P: usize = 5;
+}
 /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
 #[inline]
 pub fn f_aug(
@@ -9,25 +16,25 @@ pub fn f_aug(
     u: &[f64; super::N_INPUTS],
     p: &super::Params,
 ) -> [f64; N_AUG] {
-    let t0 = x[5] * x[5];
-    let t1 = p.J_p + x[4] * t0;
+    let t0 = x[estimated::L_P] * x[estimated::L_P];
+    let t1 = p.J_p + x[estimated::M_P] * t0;
     let t2 = p.L_r * p.L_r;
     let (t3, t3_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
-    let t4 = p.J_r + t2 * x[4] + t3 * t3 * x[4] * t0;
-    let t6 = t1 * t4 - t2 * (t3_ * t3_) * t0 * (x[4] * x[4]);
+    let t4 = p.J_r + t2 * x[estimated::M_P] + t3 * t3 * x[estimated::M_P] * t0;
+    let t6 = t1 * t4 - t2 * (t3_ * t3_) * t0 * (x[estimated::M_P] * x[estimated::M_P]);
     let t7 = 1.0 / t6;
-    let pr0 = t3 * x[4];
+    let pr0 = t3 * x[estimated::M_P];
     let pr3 = t3_ * t0;
     let pr4 = pr0 * pr3;
-    let pr1 = p.L_r * x[5];
+    let pr1 = p.L_r * x[estimated::L_P];
     let t8 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
         - x[super::state::ALPHA_DOT]
             * (2.0 * x[super::state::THETA_DOT] * pr4
                 + x[super::state::ALPHA_DOT] * pr0 * pr1);
     let t9 = -p.D_p * x[super::state::ALPHA_DOT]
         + x[super::state::THETA_DOT] * x[super::state::THETA_DOT] * pr4
-        + 9.81 * x[5] * pr0;
-    let pr2 = t3_ * x[4];
+        + 9.81 * x[estimated::L_P] * pr0;
+    let pr2 = t3_ * x[estimated::M_P];
     let pr5 = pr1 * pr2;
     [
         x[super::state::THETA_DOT],
@@ -46,42 +53,43 @@ pub fn f_aug_x(
     p: &super::Params,
 ) -> [[f64; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
-    let t0 = x[5] * x[5];
-    let t1 = p.J_p + x[4] * t0;
+    let t0 = x[estimated::L_P] * x[estimated::L_P];
+    let t1 = p.J_p + x[estimated::M_P] * t0;
     let (t2, t2_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
-    let pr0 = t2_ * x[4];
+    let pr0 = t2_ * x[estimated::M_P];
     let pr3 = t2 * t0;
     let pr5 = pr0 * pr3;
     let pr11 = x[super::state::THETA_DOT] * pr5;
-    let pr1 = p.L_r * x[5];
-    let pr4 = t2 * x[4];
+    let pr1 = p.L_r * x[estimated::L_P];
+    let pr4 = t2 * x[estimated::M_P];
     let pr9 = pr1 * pr4;
     let pr19 = x[super::state::ALPHA_DOT] * pr9;
     let t4 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
         - x[super::state::ALPHA_DOT] * (2.0 * pr11 + pr19);
     let t5 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
-    let t6 = -p.D_p * x[super::state::ALPHA_DOT] + t5 * pr5 + 9.81 * x[5] * pr4;
+    let t6 = -p.D_p * x[super::state::ALPHA_DOT] + t5 * pr5
+        + 9.81 * x[estimated::L_P] * pr4;
     let pr2 = pr0 * pr1;
     let t7 = t1 * t4 + t6 * pr2;
     let t8 = p.L_r * p.L_r;
-    let t9 = x[4] * x[4];
+    let t9 = x[estimated::M_P] * x[estimated::M_P];
     let pr10 = t8 * t9;
     let pr13 = t2_ * pr3;
     let t10 = 2.0 * t1 * pr5 + 2.0 * pr10 * pr13;
     let t11 = t2 * t2;
-    let pr6 = t11 * x[4];
+    let pr6 = t11 * x[estimated::M_P];
     let pr16 = t0 * pr6;
-    let t12 = p.J_r + t8 * x[4] + pr16;
+    let t12 = p.J_r + t8 * x[estimated::M_P] + pr16;
     let t13 = t2_ * t2_;
     let pr8 = t13 * t0;
     let t14 = t1 * t12 - pr8 * pr10;
     let t15 = 1.0 / (t14 * t14);
     let t16 = 1.0 / t14;
-    let pr14 = x[4] * pr8;
+    let pr14 = x[estimated::M_P] * pr8;
     let pr7 = x[super::state::ALPHA_DOT] * pr2;
     let t17 = 2.0 * x[super::state::THETA_DOT] * pr14
         + -2.0 * x[super::state::THETA_DOT] * pr16 + pr7;
-    let pr15 = x[5] * pr0;
+    let pr15 = x[estimated::L_P] * pr0;
     let t18 = t5 * pr14 - t5 * pr16 + 9.81 * pr15;
     let t19 = -p.D_r + -2.0 * x[super::state::ALPHA_DOT] * pr5;
     let t20 = -2.0 * pr11 + -2.0 * pr19;
@@ -89,9 +97,10 @@ pub fn f_aug_x(
     let t22 = t0 * t12 + t1 * t21 + -2.0 * t8 * pr14;
     let t23 = 2.0 * x[super::state::THETA_DOT] * pr13
         + x[super::state::ALPHA_DOT] * t2 * pr1;
-    let t24 = t5 * pr13 + 9.81 * t2 * x[5];
-    let pr21 = x[5] * pr6;
-    let t25 = 2.0 * x[4] * x[5] * t12 + 2.0 * t1 * pr21 + -2.0 * t13 * x[5] * pr10;
+    let t24 = t5 * pr13 + 9.81 * t2 * x[estimated::L_P];
+    let pr21 = x[estimated::L_P] * pr6;
+    let t25 = 2.0 * x[estimated::M_P] * x[estimated::L_P] * t12 + 2.0 * t1 * pr21
+        + -2.0 * t13 * x[estimated::L_P] * pr10;
     let pr18 = x[super::state::THETA_DOT] * t2;
     let t26 = 4.0 * pr15 * pr18 + p.L_r * x[super::state::ALPHA_DOT] * pr4;
     let t27 = 2.0 * t2 * t5 * pr15 + 9.81 * pr4;
@@ -102,11 +111,16 @@ pub fn f_aug_x(
     m[0][2] = 1.0;
     m[1][3] = 1.0;
     m[2][1] = -t7 * t10 * t15 + t16 * (-t17 * pr12 - t6 * pr9 + t18 * pr2);
-    m[2][2] = t16 * (t1 * t19 + 2.0 * p.L_r * t13 * t9 * (x[5] * x[5] * x[5]) * pr18);
+    m[2][2] = t16
+        * (t1 * t19
+            + 2.0 * p.L_r * t13 * t9
+                * (x[estimated::L_P] * x[estimated::L_P] * x[estimated::L_P]) * pr18);
     m[2][3] = t16 * (t1 * t20 - p.D_p * pr2);
     m[2][4] = -t7 * t15 * t22 + t16 * (t0 * t4 - t23 * pr12 + t6 * pr20 + t24 * pr2);
     m[2][5] = -t7 * t15 * t25
-        + t16 * (2.0 * x[4] * x[5] * t4 - t26 * pr12 + t6 * pr17 + t27 * pr2);
+        + t16
+            * (2.0 * x[estimated::M_P] * x[estimated::L_P] * t4 - t26 * pr12 + t6 * pr17
+                + t27 * pr2);
     m[3][1] = -t28 * t10 * t15
         + t16 * (-t4 * pr9 - t17 * pr7 + 2.0 * t6 * pr5 + t12 * t18);
     m[3][2] = t16 * (t19 * pr2 + 2.0 * t12 * pr11);
@@ -123,43 +137,44 @@ pub fn f_aug_and_jacobian(
     u: &[f64; super::N_INPUTS],
     p: &super::Params,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
-    let t0 = x[5] * x[5];
-    let t1 = p.J_p + x[4] * t0;
+    let t0 = x[estimated::L_P] * x[estimated::L_P];
+    let t1 = p.J_p + x[estimated::M_P] * t0;
     let t2 = p.L_r * p.L_r;
     let (t3, t3_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t4 = t3 * t3;
-    let pr6 = t4 * x[4];
+    let pr6 = t4 * x[estimated::M_P];
     let pr16 = t0 * pr6;
-    let t5 = p.J_r + t2 * x[4] + pr16;
+    let t5 = p.J_r + t2 * x[estimated::M_P] + pr16;
     let t7 = t3_ * t3_;
-    let t8 = x[4] * x[4];
+    let t8 = x[estimated::M_P] * x[estimated::M_P];
     let pr8 = t7 * t0;
     let pr10 = t2 * t8;
     let t9 = t1 * t5 - pr8 * pr10;
     let t10 = 1.0 / t9;
-    let pr0 = t3_ * x[4];
+    let pr0 = t3_ * x[estimated::M_P];
     let pr3 = t3 * t0;
     let pr5 = pr0 * pr3;
     let pr11 = x[super::state::THETA_DOT] * pr5;
-    let pr1 = p.L_r * x[5];
-    let pr4 = t3 * x[4];
+    let pr1 = p.L_r * x[estimated::L_P];
+    let pr4 = t3 * x[estimated::M_P];
     let pr9 = pr1 * pr4;
     let pr19 = x[super::state::ALPHA_DOT] * pr9;
     let t11 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
         - x[super::state::ALPHA_DOT] * (2.0 * pr11 + pr19);
     let t12 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
-    let t13 = -p.D_p * x[super::state::ALPHA_DOT] + t12 * pr5 + 9.81 * x[5] * pr4;
+    let t13 = -p.D_p * x[super::state::ALPHA_DOT] + t12 * pr5
+        + 9.81 * x[estimated::L_P] * pr4;
     let pr2 = pr0 * pr1;
     let t14 = t1 * t11 + t13 * pr2;
     let t15 = t11 * pr2 + t5 * t13;
     let pr13 = t3_ * pr3;
     let t16 = 2.0 * t1 * pr5 + 2.0 * pr10 * pr13;
     let t17 = t10 * t10;
-    let pr14 = x[4] * pr8;
+    let pr14 = x[estimated::M_P] * pr8;
     let pr7 = x[super::state::ALPHA_DOT] * pr2;
     let t18 = 2.0 * x[super::state::THETA_DOT] * pr14
         + -2.0 * x[super::state::THETA_DOT] * pr16 + pr7;
-    let pr15 = x[5] * pr0;
+    let pr15 = x[estimated::L_P] * pr0;
     let t19 = t12 * pr14 - t12 * pr16 + 9.81 * pr15;
     let t20 = -p.D_r + -2.0 * x[super::state::ALPHA_DOT] * pr5;
     let t21 = -2.0 * pr11 + -2.0 * pr19;
@@ -167,9 +182,10 @@ pub fn f_aug_and_jacobian(
     let t23 = t0 * t5 + t1 * t22 + -2.0 * t2 * pr14;
     let t24 = 2.0 * x[super::state::THETA_DOT] * pr13
         + x[super::state::ALPHA_DOT] * t3 * pr1;
-    let t25 = t12 * pr13 + 9.81 * t3 * x[5];
-    let pr21 = x[5] * pr6;
-    let t26 = 2.0 * x[4] * x[5] * t5 + 2.0 * t1 * pr21 + -2.0 * t7 * x[5] * pr10;
+    let t25 = t12 * pr13 + 9.81 * t3 * x[estimated::L_P];
+    let pr21 = x[estimated::L_P] * pr6;
+    let t26 = 2.0 * x[estimated::M_P] * x[estimated::L_P] * t5 + 2.0 * t1 * pr21
+        + -2.0 * t7 * x[estimated::L_P] * pr10;
     let pr18 = x[super::state::THETA_DOT] * t3;
     let t27 = 4.0 * pr15 * pr18 + p.L_r * x[super::state::ALPHA_DOT] * pr4;
     let t28 = 2.0 * t3 * t12 * pr15 + 9.81 * pr4;
@@ -180,11 +196,16 @@ pub fn f_aug_and_jacobian(
     m[0][2] = 1.0;
     m[1][3] = 1.0;
     m[2][1] = -t14 * t16 * t17 + t10 * (-t18 * pr12 - t13 * pr9 + t19 * pr2);
-    m[2][2] = t10 * (t1 * t20 + 2.0 * p.L_r * t7 * t8 * (x[5] * x[5] * x[5]) * pr18);
+    m[2][2] = t10
+        * (t1 * t20
+            + 2.0 * p.L_r * t7 * t8
+                * (x[estimated::L_P] * x[estimated::L_P] * x[estimated::L_P]) * pr18);
     m[2][3] = t10 * (t1 * t21 - p.D_p * pr2);
     m[2][4] = -t14 * t17 * t23 + t10 * (t0 * t11 - t24 * pr12 + t13 * pr20 + t25 * pr2);
     m[2][5] = -t14 * t17 * t26
-        + t10 * (2.0 * x[4] * x[5] * t11 - t27 * pr12 + t13 * pr17 + t28 * pr2);
+        + t10
+            * (2.0 * x[estimated::M_P] * x[estimated::L_P] * t11 - t27 * pr12
+                + t13 * pr17 + t28 * pr2);
     m[3][1] = -t15 * t16 * t17
         + t10 * (-t11 * pr9 - t18 * pr7 + 2.0 * t13 * pr5 + t5 * t19);
     m[3][2] = t10 * (t20 * pr2 + 2.0 * t5 * pr11);
@@ -240,17 +261,17 @@ pub fn ekf_predict(
     h: f64,
 ) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
     let (h2, h6) = (0.5 * h, h / 6.0);
-    let t0 = x[5] * x[5];
-    let pr2 = x[4] * t0;
+    let t0 = x[estimated::L_P] * x[estimated::L_P];
+    let pr2 = x[estimated::M_P] * t0;
     let t1 = p.J_p + pr2;
     let t2 = p.L_r * p.L_r;
-    let t3 = t2 * x[4];
+    let t3 = t2 * x[estimated::M_P];
     let (t4, t4_) = ic_runtime::libm::sincos(x[super::state::ALPHA]);
     let t5 = t4 * t4;
     let pr65 = t5 * pr2;
     let t6 = p.J_r + t3 + pr65;
     let t8 = t4_ * t4_;
-    let t9 = x[4] * x[4];
+    let t9 = x[estimated::M_P] * x[estimated::M_P];
     let pr3 = t2 * t9;
     let pr16 = t0 * pr3;
     let t10 = t1 * t6 - t8 * pr16;
@@ -258,7 +279,7 @@ pub fn ekf_predict(
     let pr4 = t4 * t4_;
     let pr39 = pr2 * pr4;
     let pr63 = x[super::state::THETA_DOT] * pr39;
-    let pr0 = x[4] * x[5];
+    let pr0 = x[estimated::M_P] * x[estimated::L_P];
     let pr1 = p.L_r * pr0;
     let pr48 = t4 * pr1;
     let pr79 = x[super::state::ALPHA_DOT] * pr48;
@@ -374,7 +395,7 @@ pub fn ekf_predict(
     let t87 = t85 + t86;
     let t88 = -p.D_r;
     let t89 = t88 + -2.0 * t16 * pr40;
-    let t90 = x[5] * x[5] * x[5];
+    let t90 = x[estimated::L_P] * x[estimated::L_P] * x[estimated::L_P];
     let pr45 = p.L_r * t9;
     let pr51 = t90 * pr45;
     let t91 = t1 * t89 + 2.0 * t26 * pr51 * pr117;
@@ -453,32 +474,38 @@ pub fn ekf_predict(
     let pr46 = t2 * pr2;
     let t128 = t0 * t20 + t1 * t127 + -2.0 * t22 * pr46;
     let pr82 = t0 * pr8;
-    let t129 = 2.0 * t39 * pr82 + p.L_r * x[5] * t41 * t18;
-    let t130 = t43 * pr82 + 9.81 * x[5] * t18;
-    let t131 = t0 * t42 - t129 * pr67 + p.L_r * x[5] * t18_ * t44 + t130 * pr9;
+    let t129 = 2.0 * t39 * pr82 + p.L_r * x[estimated::L_P] * t41 * t18;
+    let t130 = t43 * pr82 + 9.81 * x[estimated::L_P] * t18;
+    let t131 = t0 * t42 - t129 * pr67 + p.L_r * x[estimated::L_P] * t18_ * t44
+        + t130 * pr9;
     let t132 = t2 + t5 * t0;
     let t133 = t0 * t6 + t1 * t132 + -2.0 * t8 * pr46;
     let t134 = -t15 * t70 * t133;
     let pr78 = x[super::state::THETA_DOT] * pr4;
-    let t135 = 2.0 * t0 * pr78 + p.L_r * x[super::state::ALPHA_DOT] * t4 * x[5];
+    let t135 = 2.0 * t0 * pr78
+        + p.L_r * x[super::state::ALPHA_DOT] * t4 * x[estimated::L_P];
     let pr80 = t13 * pr4;
-    let t136 = t0 * pr80 + 9.81 * t4 * x[5];
-    let t137 = t11 * (p.L_r * t4_ * x[5] * t12 - t135 * pr47 + t14 * t132 + t6 * t136);
+    let t136 = t0 * pr80 + 9.81 * t4 * x[estimated::L_P];
+    let t137 = t11
+        * (p.L_r * t4_ * x[estimated::L_P] * t12 - t135 * pr47 + t14 * t132 + t6 * t136);
     let t138 = t134 + t137;
     let t139 = t2 + t0 * t27;
     let t140 = t0 * t28 + t1 * t139 + -2.0 * t30 * pr46;
     let pr81 = t0 * pr6;
-    let t141 = 2.0 * t34 * pr81 + p.L_r * x[5] * t16 * t26;
-    let t142 = t36 * pr81 + 9.81 * x[5] * t26;
-    let t143 = t0 * t35 - t141 * pr66 + p.L_r * x[5] * t26_ * t37 + t142 * pr7;
+    let t141 = 2.0 * t34 * pr81 + p.L_r * x[estimated::L_P] * t16 * t26;
+    let t142 = t36 * pr81 + 9.81 * x[estimated::L_P] * t26;
+    let t143 = t0 * t35 - t141 * pr66 + p.L_r * x[estimated::L_P] * t26_ * t37
+        + t142 * pr7;
     let t144 = -t33 * t70 * t133;
-    let t145 = t11 * (t0 * t12 - t135 * pr64 + p.L_r * t4_ * x[5] * t14 + t136 * pr5);
+    let t145 = t11
+        * (t0 * t12 - t135 * pr64 + p.L_r * t4_ * x[estimated::L_P] * t14 + t136 * pr5);
     let t146 = t144 + t145;
     let pr120 = t38 * t140;
     let pr91 = t146 * pr17;
     let pr102 = t138 * pr18;
     let t147 = -t79 * pr120 + t32 * t143 + t32 * pr91 + t32 * pr102;
-    let t148 = p.L_r * x[5] * t26_ * t35 - t141 * pr57 + t37 * t139 + t28 * t142;
+    let t148 = p.L_r * x[estimated::L_P] * t26_ * t35 - t141 * pr57 + t37 * t139
+        + t28 * t142;
     let pr123 = t40 * t140;
     let pr92 = t146 * pr19;
     let pr103 = t138 * pr20;
@@ -490,34 +517,39 @@ pub fn ekf_predict(
     let t150 = -t65 * pr147 + t24 * t131 + pr104 + t24 * pr133 + t24 * pr141;
     let t151 = h * t150 + 2.0 * t146 * h2 + 2.0 * h2 * t147;
     let pr50 = t1 * pr0;
-    let pr49 = x[5] * pr3;
+    let pr49 = x[estimated::L_P] * pr3;
     let t152 = 2.0 * t20 * pr0 + 2.0 * t19 * pr50 + -2.0 * t22 * pr49;
     let pr162 = pr0 * pr8;
-    let t153 = 4.0 * t39 * pr162 + p.L_r * x[4] * t41 * t18;
-    let t154 = 2.0 * t43 * pr162 + 9.81 * x[4] * t18;
-    let t155 = 2.0 * t42 * pr0 - t153 * pr67 + p.L_r * x[4] * t18_ * t44 + t154 * pr9;
+    let t153 = 4.0 * t39 * pr162 + p.L_r * x[estimated::M_P] * t41 * t18;
+    let t154 = 2.0 * t43 * pr162 + 9.81 * x[estimated::M_P] * t18;
+    let t155 = 2.0 * t42 * pr0 - t153 * pr67 + p.L_r * x[estimated::M_P] * t18_ * t44
+        + t154 * pr9;
     let t156 = 2.0 * t6 * pr0 + 2.0 * t5 * pr50 + -2.0 * t8 * pr49;
     let t157 = -t15 * t70 * t156;
-    let t158 = 4.0 * pr0 * pr78 + p.L_r * x[super::state::ALPHA_DOT] * t4 * x[4];
-    let t159 = 2.0 * pr0 * pr80 + 9.81 * t4 * x[4];
+    let t158 = 4.0 * pr0 * pr78
+        + p.L_r * x[super::state::ALPHA_DOT] * t4 * x[estimated::M_P];
+    let t159 = 2.0 * pr0 * pr80 + 9.81 * t4 * x[estimated::M_P];
     let t160 = t11
-        * (p.L_r * t4_ * x[4] * t12 - t158 * pr47 + 2.0 * t5 * t14 * pr0 + t6 * t159);
+        * (p.L_r * t4_ * x[estimated::M_P] * t12 - t158 * pr47 + 2.0 * t5 * t14 * pr0
+            + t6 * t159);
     let t161 = t157 + t160;
     let t162 = 2.0 * t28 * pr0 + 2.0 * t27 * pr50 + -2.0 * t30 * pr49;
     let pr161 = pr0 * pr6;
-    let t163 = 4.0 * t34 * pr161 + p.L_r * x[4] * t16 * t26;
-    let t164 = 2.0 * t36 * pr161 + 9.81 * x[4] * t26;
-    let t165 = 2.0 * t35 * pr0 - t163 * pr66 + p.L_r * x[4] * t26_ * t37 + t164 * pr7;
+    let t163 = 4.0 * t34 * pr161 + p.L_r * x[estimated::M_P] * t16 * t26;
+    let t164 = 2.0 * t36 * pr161 + 9.81 * x[estimated::M_P] * t26;
+    let t165 = 2.0 * t35 * pr0 - t163 * pr66 + p.L_r * x[estimated::M_P] * t26_ * t37
+        + t164 * pr7;
     let t166 = -t33 * t70 * t156;
     let t167 = t11
-        * (2.0 * t12 * pr0 - t158 * pr64 + p.L_r * t4_ * x[4] * t14 + t159 * pr5);
+        * (2.0 * t12 * pr0 - t158 * pr64 + p.L_r * t4_ * x[estimated::M_P] * t14
+            + t159 * pr5);
     let t168 = t166 + t167;
     let pr121 = t38 * t162;
     let pr93 = t168 * pr17;
     let pr106 = t161 * pr18;
     let t169 = -t79 * pr121 + t32 * t165 + t32 * pr93 + t32 * pr106;
-    let t170 = p.L_r * x[4] * t26_ * t35 - t163 * pr57 + 2.0 * t27 * t37 * pr0
-        + t28 * t164;
+    let t170 = p.L_r * x[estimated::M_P] * t26_ * t35 - t163 * pr57
+        + 2.0 * t27 * t37 * pr0 + t28 * t164;
     let pr124 = t40 * t162;
     let pr94 = t168 * pr19;
     let pr107 = t161 * pr20;
@@ -565,15 +597,16 @@ pub fn ekf_predict(
     let pr158 = t181 * t124;
     let t186 = h * (pr156 + t24 * pr132 + t24 * pr158);
     let t187 = 6.0 + t186 + 2.0 * t11 * pr101 + 2.0 * pr115;
-    let t188 = p.L_r * x[5] * t18_ * t42 - t129 * pr59 + t44 * t127 + t20 * t130;
+    let t188 = p.L_r * x[estimated::L_P] * t18_ * t42 - t129 * pr59 + t44 * t127
+        + t20 * t130;
     let pr149 = t47 * t128;
     let pr105 = t138 * pr44;
     let pr134 = t147 * pr23;
     let pr142 = t149 * pr24;
     let t189 = -t65 * pr149 + t24 * t188 + pr105 + t24 * pr134 + t24 * pr142;
     let t190 = h * t189 + 2.0 * t138 * h2 + 2.0 * h2 * t149;
-    let t191 = p.L_r * x[4] * t18_ * t42 - t153 * pr59 + 2.0 * t19 * t44 * pr0
-        + t20 * t154;
+    let t191 = p.L_r * x[estimated::M_P] * t18_ * t42 - t153 * pr59
+        + 2.0 * t19 * t44 * pr0 + t20 * t154;
     let pr150 = t47 * t152;
     let pr109 = t161 * pr44;
     let pr136 = t169 * pr23;
@@ -614,22 +647,26 @@ pub fn ekf_predict(
     let t209 = t2 + t0 * t51;
     let t210 = t0 * t52 + t1 * t209 + -2.0 * t54 * pr46;
     let pr83 = t0 * pr10;
-    let t211 = 2.0 * t57 * pr83 + p.L_r * x[5] * t58 * t50;
-    let t212 = t60 * pr83 + 9.81 * x[5] * t50;
+    let t211 = 2.0 * t57 * pr83 + p.L_r * x[estimated::L_P] * t58 * t50;
+    let t212 = t60 * pr83 + 9.81 * x[estimated::L_P] * t50;
     let t213 = t144 + t145 - t62 * t195 * t210
-        + t56 * (t0 * t59 - t211 * pr68 + p.L_r * x[5] * t50_ * t61 + t212 * pr11)
-        + t149 * pr75 + t56 * t150 * pr53 + t56 * t189 * pr54 + -2.0 * t79 * pr120
-        + 2.0 * t32 * t143 + 2.0 * t32 * pr91 + 2.0 * t32 * pr102 + -2.0 * t65 * pr147
-        + 2.0 * t24 * t131 + 2.0 * pr104 + 2.0 * t24 * pr133 + 2.0 * t24 * pr141;
+        + t56
+            * (t0 * t59 - t211 * pr68 + p.L_r * x[estimated::L_P] * t50_ * t61
+                + t212 * pr11) + t149 * pr75 + t56 * t150 * pr53 + t56 * t189 * pr54
+        + -2.0 * t79 * pr120 + 2.0 * t32 * t143 + 2.0 * t32 * pr91 + 2.0 * t32 * pr102
+        + -2.0 * t65 * pr147 + 2.0 * t24 * t131 + 2.0 * pr104 + 2.0 * t24 * pr133
+        + 2.0 * t24 * pr141;
     let t214 = 2.0 * t52 * pr0 + 2.0 * t51 * pr50 + -2.0 * t54 * pr49;
     let pr163 = pr0 * pr10;
-    let t215 = 4.0 * t57 * pr163 + p.L_r * x[4] * t58 * t50;
-    let t216 = 2.0 * t60 * pr163 + 9.81 * x[4] * t50;
+    let t215 = 4.0 * t57 * pr163 + p.L_r * x[estimated::M_P] * t58 * t50;
+    let t216 = 2.0 * t60 * pr163 + 9.81 * x[estimated::M_P] * t50;
     let t217 = t166 + t167 - t62 * t195 * t214
-        + t56 * (2.0 * t59 * pr0 - t215 * pr68 + p.L_r * x[4] * t50_ * t61 + t216 * pr11)
-        + t171 * pr75 + t56 * t172 * pr53 + t56 * t192 * pr54 + -2.0 * t79 * pr121
-        + 2.0 * t32 * t165 + 2.0 * t32 * pr93 + 2.0 * t32 * pr106 + -2.0 * t65 * pr148
-        + 2.0 * t24 * t155 + 2.0 * pr108 + 2.0 * t24 * pr135 + 2.0 * t24 * pr143;
+        + t56
+            * (2.0 * t59 * pr0 - t215 * pr68 + p.L_r * x[estimated::M_P] * t50_ * t61
+                + t216 * pr11) + t171 * pr75 + t56 * t172 * pr53 + t56 * t192 * pr54
+        + -2.0 * t79 * pr121 + 2.0 * t32 * t165 + 2.0 * t32 * pr93 + 2.0 * t32 * pr106
+        + -2.0 * t65 * pr148 + 2.0 * t24 * t155 + 2.0 * pr108 + 2.0 * t24 * pr135
+        + 2.0 * t24 * pr143;
     let t218 = -t63 * t194 * t195
         + t56 * (-t59 * pr62 - t196 * pr61 + 2.0 * t61 * pr42 + t52 * t197);
     let t219 = t200 * pr11 + 2.0 * t52 * pr73;
@@ -649,17 +686,19 @@ pub fn ekf_predict(
                 + 2.0 * pr113 + 2.0 * t11 * t32 * pr90 + 2.0 * t32 * pr128 + 2.0 * pr156
                 + 2.0 * t24 * pr132 + 2.0 * t24 * pr158);
     let t224 = t134 + t137 - t63 * t195 * t210
-        + t56 * (p.L_r * x[5] * t50_ * t59 - t211 * pr61 + t61 * t209 + t52 * t212)
-        + t149 * pr76 + t56 * t150 * pr55 + t56 * t189 * pr56 + -2.0 * t79 * pr123
-        + 2.0 * t32 * t148 + 2.0 * t32 * pr92 + 2.0 * t32 * pr103 + -2.0 * t65 * pr149
-        + 2.0 * t24 * t188 + 2.0 * pr105 + 2.0 * t24 * pr134 + 2.0 * t24 * pr142;
+        + t56
+            * (p.L_r * x[estimated::L_P] * t50_ * t59 - t211 * pr61 + t61 * t209
+                + t52 * t212) + t149 * pr76 + t56 * t150 * pr55 + t56 * t189 * pr56
+        + -2.0 * t79 * pr123 + 2.0 * t32 * t148 + 2.0 * t32 * pr92 + 2.0 * t32 * pr103
+        + -2.0 * t65 * pr149 + 2.0 * t24 * t188 + 2.0 * pr105 + 2.0 * t24 * pr134
+        + 2.0 * t24 * pr142;
     let t225 = t157 + t160 - t63 * t195 * t214
         + t56
-            * (p.L_r * x[4] * t50_ * t59 - t215 * pr61 + 2.0 * t51 * t61 * pr0
-                + t52 * t216) + t171 * pr76 + t56 * t172 * pr55 + t56 * t192 * pr56
-        + -2.0 * t79 * pr124 + 2.0 * t32 * t170 + 2.0 * t32 * pr94 + 2.0 * t32 * pr107
-        + -2.0 * t65 * pr150 + 2.0 * t24 * t191 + 2.0 * pr109 + 2.0 * t24 * pr136
-        + 2.0 * t24 * pr144;
+            * (p.L_r * x[estimated::M_P] * t50_ * t59 - t215 * pr61
+                + 2.0 * t51 * t61 * pr0 + t52 * t216) + t171 * pr76 + t56 * t172 * pr55
+        + t56 * t192 * pr56 + -2.0 * t79 * pr124 + 2.0 * t32 * t170 + 2.0 * t32 * pr94
+        + 2.0 * t32 * pr107 + -2.0 * t65 * pr150 + 2.0 * t24 * t191 + 2.0 * pr109
+        + 2.0 * t24 * pr136 + 2.0 * t24 * pr144;
     let pr35 = h6 * t185;
     let pr36 = h6 * t187;
     let pr37 = h6 * t190;
@@ -755,8 +794,8 @@ pub fn ekf_predict(
                 + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
             x[super::state::ALPHA_DOT]
                 + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
-            x[4],
-            x[5],
+            x[estimated::M_P],
+            x[estimated::L_P],
         ],
         out,
     )

@@ -2,6 +2,11 @@
 //! The augmented model (3.77) estimating m_p (held as factor) with the state, shared by the controllers that use it.
 /// Size of the augmented state [x; φ_est].
 pub const N_AUG: usize = 5;
+/// The index of each estimated parameter in the augmented state, by name.
+pub mod estimated {
+    /// `m_p`.
+    pub const M_P: usize = 4;
+}
 /// ẋ_aug = [f(x, u, φ); 0]: the augmented model (3.77) for joint estimation.
 #[inline]
 pub fn f_aug(
@@ -10,16 +15,18 @@ pub fn f_aug(
     p: &super::Params,
 ) -> [f32; N_AUG] {
     let t0 = p.l_p * p.l_p;
-    let pr1 = t0 * x[4];
+    let pr1 = t0 * x[estimated::M_P];
     let t1 = p.J_p + 0.07 * pr1;
     let t2 = p.L_r * p.L_r;
     let (t3, t3_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
-    let t4 = p.J_r + 0.07 * t2 * x[4] + 0.07 * (t3 * t3) * pr1;
-    let t6 = t1 * t4 + -0.004900000000000001 * t2 * t0 * (t3_ * t3_) * (x[4] * x[4]);
+    let t4 = p.J_r + 0.07 * t2 * x[estimated::M_P] + 0.07 * (t3 * t3) * pr1;
+    let t6 = t1 * t4
+        + -0.004900000000000001 * t2 * t0 * (t3_ * t3_)
+            * (x[estimated::M_P] * x[estimated::M_P]);
     let t7 = 1.0 / t6;
     let pr3 = t3 * t3_;
     let pr5 = pr1 * pr3;
-    let pr0 = p.l_p * x[4];
+    let pr0 = p.l_p * x[estimated::M_P];
     let pr2 = p.L_r * pr0;
     let t8 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
         - x[super::state::ALPHA_DOT]
@@ -46,14 +53,14 @@ pub fn f_aug_x(
 ) -> [[f32; N_AUG]; N_AUG] {
     let mut m = [[0.0; N_AUG]; N_AUG];
     let t0 = p.l_p * p.l_p;
-    let t1 = p.J_p + 0.07 * t0 * x[4];
+    let t1 = p.J_p + 0.07 * t0 * x[estimated::M_P];
     let (t2, t2_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
-    let pr0 = t2_ * x[4];
+    let pr0 = t2_ * x[estimated::M_P];
     let pr2 = t0 * t2;
     let pr4 = pr0 * pr2;
     let pr9 = x[super::state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
-    let pr5 = t2 * x[4];
+    let pr5 = t2 * x[estimated::M_P];
     let pr8 = pr1 * pr5;
     let pr16 = x[super::state::ALPHA_DOT] * pr8;
     let t4 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
@@ -64,20 +71,20 @@ pub fn f_aug_x(
     let pr3 = pr0 * pr1;
     let t7 = t1 * t4 + 0.07 * t6 * pr3;
     let t8 = p.L_r * p.L_r;
-    let t9 = x[4] * x[4];
+    let t9 = x[estimated::M_P] * x[estimated::M_P];
     let pr11 = t2_ * pr2;
     let pr14 = t8 * t9;
     let t10 = 0.14 * t1 * pr4 + 0.009800000000000001 * pr11 * pr14;
     let t11 = t2 * t2;
     let pr6 = t0 * t11;
-    let pr12 = x[4] * pr6;
-    let t12 = p.J_r + 0.07 * t8 * x[4] + 0.07 * pr12;
+    let pr12 = x[estimated::M_P] * pr6;
+    let t12 = p.J_r + 0.07 * t8 * x[estimated::M_P] + 0.07 * pr12;
     let t13 = t2_ * t2_;
     let pr7 = t0 * t13;
     let t14 = t1 * t12 + -0.004900000000000001 * pr7 * pr14;
     let t15 = 1.0 / (t14 * t14);
     let t16 = 1.0 / t14;
-    let pr13 = x[4] * pr7;
+    let pr13 = x[estimated::M_P] * pr7;
     let pr10 = x[super::state::ALPHA_DOT] * pr3;
     let t17 = 0.14 * x[super::state::THETA_DOT] * pr13
         + -0.14 * x[super::state::THETA_DOT] * pr12 + 0.07 * pr10;
@@ -119,25 +126,25 @@ pub fn f_aug_and_jacobian(
     p: &super::Params,
 ) -> ([f32; N_AUG], [[f32; N_AUG]; N_AUG]) {
     let t0 = p.l_p * p.l_p;
-    let t1 = p.J_p + 0.07 * t0 * x[4];
+    let t1 = p.J_p + 0.07 * t0 * x[estimated::M_P];
     let t2 = p.L_r * p.L_r;
     let (t3, t3_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
     let t4 = t3 * t3;
     let pr6 = t0 * t4;
-    let pr12 = x[4] * pr6;
-    let t5 = p.J_r + 0.07 * t2 * x[4] + 0.07 * pr12;
+    let pr12 = x[estimated::M_P] * pr6;
+    let t5 = p.J_r + 0.07 * t2 * x[estimated::M_P] + 0.07 * pr12;
     let t7 = t3_ * t3_;
-    let t8 = x[4] * x[4];
+    let t8 = x[estimated::M_P] * x[estimated::M_P];
     let pr7 = t0 * t7;
     let pr14 = t2 * t8;
     let t9 = t1 * t5 + -0.004900000000000001 * pr7 * pr14;
     let t10 = 1.0 / t9;
-    let pr0 = t3_ * x[4];
+    let pr0 = t3_ * x[estimated::M_P];
     let pr2 = t0 * t3;
     let pr4 = pr0 * pr2;
     let pr9 = x[super::state::THETA_DOT] * pr4;
     let pr1 = p.L_r * p.l_p;
-    let pr5 = t3 * x[4];
+    let pr5 = t3 * x[estimated::M_P];
     let pr8 = pr1 * pr5;
     let pr16 = x[super::state::ALPHA_DOT] * pr8;
     let t11 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
@@ -151,7 +158,7 @@ pub fn f_aug_and_jacobian(
     let pr11 = t3_ * pr2;
     let t16 = 0.14 * t1 * pr4 + 0.009800000000000001 * pr11 * pr14;
     let t17 = t10 * t10;
-    let pr13 = x[4] * pr7;
+    let pr13 = x[estimated::M_P] * pr7;
     let pr10 = x[super::state::ALPHA_DOT] * pr3;
     let t18 = 0.14 * x[super::state::THETA_DOT] * pr13
         + -0.14 * x[super::state::THETA_DOT] * pr12 + 0.07 * pr10;
@@ -231,16 +238,16 @@ pub fn ekf_predict(
 ) -> ([f32; N_AUG], [[f32; N_AUG]; N_AUG]) {
     let (h2, h6) = (0.5 * h, h / 6.0);
     let t0 = p.l_p * p.l_p;
-    let pr2 = t0 * x[4];
+    let pr2 = t0 * x[estimated::M_P];
     let t1 = p.J_p + 0.07 * pr2;
     let t2 = p.L_r * p.L_r;
-    let t3 = 0.07 * t2 * x[4];
+    let t3 = 0.07 * t2 * x[estimated::M_P];
     let (t4, t4_) = ic_runtime::f32::libm::sincos(x[super::state::ALPHA]);
     let t5 = t4 * t4;
     let pr51 = t5 * pr2;
     let t6 = p.J_r + t3 + 0.07 * pr51;
     let t8 = t4_ * t4_;
-    let t9 = x[4] * x[4];
+    let t9 = x[estimated::M_P] * x[estimated::M_P];
     let pr11 = t2 * t0;
     let pr12 = t9 * pr11;
     let t10 = t1 * t6 + -0.004900000000000001 * t8 * pr12;
@@ -249,14 +256,14 @@ pub fn ekf_predict(
     let pr21 = pr2 * pr3;
     let pr49 = x[super::state::THETA_DOT] * pr21;
     let pr0 = p.L_r * p.l_p;
-    let pr1 = x[4] * pr0;
+    let pr1 = x[estimated::M_P] * pr0;
     let pr41 = t4 * pr1;
     let pr75 = x[super::state::ALPHA_DOT] * pr41;
     let t12 = u[super::input::TAU] - p.D_r * x[super::state::THETA_DOT]
         - x[super::state::ALPHA_DOT] * (0.14 * pr49 + 0.07 * pr75);
     let t13 = x[super::state::THETA_DOT] * x[super::state::THETA_DOT];
     let t14 = -p.D_p * x[super::state::ALPHA_DOT] + 0.07 * t13 * pr21
-        + 0.6867000000000001 * p.l_p * t4 * x[4];
+        + 0.6867000000000001 * p.l_p * t4 * x[estimated::M_P];
     let pr4 = t4_ * pr1;
     let t15 = 0.07 * t12 * pr4 + t6 * t14;
     let pr78 = h2 * t15;
@@ -287,7 +294,8 @@ pub fn ekf_predict(
     let pr104 = t16 * pr44;
     let t35 = u[super::input::TAU] - p.D_r * t34 - t16 * (0.14 * pr61 + 0.07 * pr104);
     let t36 = t34 * t34;
-    let t37 = -p.D_p * t16 + 0.07 * t36 * pr22 + 0.6867000000000001 * p.l_p * x[4] * t26;
+    let t37 = -p.D_p * t16 + 0.07 * t36 * pr22
+        + 0.6867000000000001 * p.l_p * x[estimated::M_P] * t26;
     let pr6 = t26_ * pr1;
     let t38 = t1 * t35 + 0.07 * t37 * pr6;
     let pr81 = h2 * t38;
@@ -302,7 +310,8 @@ pub fn ekf_predict(
     let pr120 = t41 * pr47;
     let t42 = u[super::input::TAU] - p.D_r * t39 - t41 * (0.14 * pr63 + 0.07 * pr120);
     let t43 = t39 * t39;
-    let t44 = -p.D_p * t41 + 0.07 * t43 * pr23 + 0.6867000000000001 * p.l_p * x[4] * t18;
+    let t44 = -p.D_p * t41 + 0.07 * t43 * pr23
+        + 0.6867000000000001 * p.l_p * x[estimated::M_P] * t18;
     let pr8 = t18_ * pr1;
     let t45 = t1 * t42 + 0.07 * t44 * pr8;
     let t46 = h * t24 * t45;
@@ -325,7 +334,8 @@ pub fn ekf_predict(
     let pr143 = t58 * pr48;
     let t59 = u[super::input::TAU] - p.D_r * t57 - t58 * (0.14 * pr66 + 0.07 * pr143);
     let t60 = t57 * t57;
-    let t61 = -p.D_p * t58 + 0.07 * t60 * pr24 + 0.6867000000000001 * p.l_p * x[4] * t50;
+    let t61 = -p.D_p * t58 + 0.07 * t60 * pr24
+        + 0.6867000000000001 * p.l_p * x[estimated::M_P] * t50;
     let pr10 = t50_ * pr1;
     let t62 = t1 * t59 + 0.07 * t61 * pr10;
     let t63 = 0.07 * t59 * pr10 + t52 * t61;
@@ -335,7 +345,7 @@ pub fn ekf_predict(
     let pr64 = t41 * pr8;
     let t66 = 0.14 * pr2 * pr119 + -0.14 * t39 * pr65 + 0.07 * pr64;
     let t67 = 0.07 * t22 * t43 * pr2 + -0.07 * t43 * pr65
-        + 0.6867000000000001 * p.l_p * x[4] * t18_;
+        + 0.6867000000000001 * p.l_p * x[estimated::M_P] * t18_;
     let pr90 = t1 * t41;
     let t68 = -t45 * t64 * t65
         + t24 * (-t66 * pr90 + -0.07 * t44 * pr47 + 0.07 * t67 * pr8);
@@ -348,7 +358,7 @@ pub fn ekf_predict(
     let t73 = 0.14 * pr2 * pr73 + -0.14 * x[super::state::THETA_DOT] * pr51
         + 0.07 * pr50;
     let t74 = 0.07 * t8 * t13 * pr2 + -0.07 * t13 * pr51
-        + 0.6867000000000001 * p.l_p * t4_ * x[4];
+        + 0.6867000000000001 * p.l_p * t4_ * x[estimated::M_P];
     let t75 = t11
         * (-0.07 * t12 * pr41 + -0.07 * t73 * pr50 + 0.14 * t14 * pr21 + t6 * t74);
     let t76 = t72 + t75;
@@ -361,7 +371,7 @@ pub fn ekf_predict(
     let pr62 = t16 * pr6;
     let t81 = 0.14 * pr2 * pr88 + -0.14 * t34 * pr60 + 0.07 * pr62;
     let t82 = 0.07 * t30 * t36 * pr2 + -0.07 * t36 * pr60
-        + 0.6867000000000001 * p.l_p * x[4] * t26_;
+        + 0.6867000000000001 * p.l_p * x[estimated::M_P] * t26_;
     let pr89 = t1 * t16;
     let t83 = -t81 * pr89 + -0.07 * t37 * pr44 + 0.07 * t82 * pr6;
     let t84 = t32 * t83;
@@ -546,7 +556,7 @@ pub fn ekf_predict(
     let pr67 = t58 * pr10;
     let t171 = 0.14 * pr2 * pr142 + -0.14 * t57 * pr68 + 0.07 * pr67;
     let t172 = 0.07 * t54 * t60 * pr2 + -0.07 * t60 * pr68
-        + 0.6867000000000001 * p.l_p * x[4] * t50_;
+        + 0.6867000000000001 * p.l_p * x[estimated::M_P] * t50_;
     let pr91 = t1 * t58;
     let t173 = -t62 * t169 * t170
         + t56 * (-t171 * pr91 + -0.07 * t61 * pr48 + 0.07 * t172 * pr10);
@@ -668,7 +678,7 @@ pub fn ekf_predict(
                 + h6 * (t11 * t33 + t56 * t62 + 2.0 * t32 * t38 + 2.0 * t24 * t45),
             x[super::state::ALPHA_DOT]
                 + h6 * (t11 * t15 + t56 * t63 + 2.0 * t32 * t40 + 2.0 * t24 * t47),
-            x[4],
+            x[estimated::M_P],
         ],
         out,
     )
