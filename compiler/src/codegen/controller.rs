@@ -51,10 +51,7 @@ pub fn controller_items(
         ),
     };
 
-    let new_doc = match design.offline.observer {
-        Some(_) => " Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor, the linear estimator), which icc computed offline in f64: the `DESIGN_*` and `OBSERVER_*` constants.",
-        None => " Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.",
-    };
+    let new_doc = new_doc(design.offline.observer.is_some());
     let policy = policy(c.redesign);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi);
     let items = quote! {
@@ -220,6 +217,18 @@ fn design_consts(
         matrix_const("C0", " C of the design model.", &lin.c),
         matrix_const("QT", " The trigger weight Q_t (3.65).", trigger_weights),
     ]
+}
+
+/// The doc of `new()`: what it assembles, naming the constants the controller has.
+fn new_doc(observer: bool) -> String {
+    let (parts, constants) = match observer {
+        true => (
+            ", the linear estimator",
+            "`DESIGN_*` and `OBSERVER_*` constants",
+        ),
+        false => ("", "`DESIGN_*` constants"),
+    };
+    format!(" Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor{parts}), which icc computed offline in f64: the {constants}.")
 }
 
 /// The offline design's discrete matrices as `DESIGN_*` constants, and the expression that

@@ -85,30 +85,30 @@ pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
 /// nominal values, each parameter set, each design point of a controller designed on it.
 fn operating_points(model: &Derived, pi: ir::PlantId) -> Vec<(String, Vec<f64>)> {
     let plant = &model.plants[pi];
-    let mut points = vec![(
-        "the nominal parameters".to_string(),
-        plant.param_values(None),
-    )];
-    for set in plant.param_sets.keys() {
-        points.push((
+    let sets = plant.param_sets.keys().map(|set| {
+        (
             format!("parameter set `{set}`"),
             plant.param_values(Some(set)),
-        ));
-    }
-    for c in model.controllers.iter().filter(|c| c.design_plant == pi) {
-        points.push((
-            format!("the design parameters of controller `{}`", c.name),
-            crate::design::design_params(model, c),
-        ));
-    }
-    let mut seen: Vec<Vec<f64>> = Vec::new();
-    points.retain(|(_, p)| {
-        let new = !seen.contains(p);
-        if new {
-            seen.push(p.clone());
-        }
-        new
+        )
     });
+    let designs = model
+        .controllers
+        .iter()
+        .filter(|c| c.design_plant == pi)
+        .map(|c| {
+            let what = format!("the design parameters of controller `{}`", c.name);
+            (what, crate::design::design_params(model, c))
+        });
+    let nominal = (
+        "the nominal parameters".to_string(),
+        plant.param_values(None),
+    );
+    let mut points: Vec<(String, Vec<f64>)> = Vec::new();
+    for (what, params) in std::iter::once(nominal).chain(sets).chain(designs) {
+        if points.iter().all(|(_, p)| *p != params) {
+            points.push((what, params));
+        }
+    }
     points
 }
 

@@ -108,22 +108,12 @@ fn estimated_names(plant: &ir::Plant, aug: &Augmented) -> Vec<String> {
 /// The module `estimated` of an augmented model: each estimated parameter's index in the
 /// augmented state, by name (none where the names cannot all be spelled in capitals).
 fn estimated_indices(plant: &ir::Plant, aug: &Augmented) -> TokenStream {
-    let names = estimated_names(plant, aug);
-    let Some(consts) = super::indices::constants(&names) else {
-        return TokenStream::new();
-    };
-    let n = plant.states.len();
-    let items = consts.iter().zip(&names).enumerate().map(|(k, (c, name))| {
-        let k = proc_macro2::Literal::usize_unsuffixed(n + k);
-        let doc = format!(" `{name}`.");
-        quote!(#[doc = #doc] pub const #c: usize = #k;)
-    });
-    quote! {
-        /// The index of each estimated parameter in the augmented state, by name.
-        pub mod estimated {
-            #(#items)*
-        }
-    }
+    super::indices::module_of(
+        "estimated",
+        " The index of each estimated parameter in the augmented state, by name.",
+        &estimated_names(plant, aug),
+        plant.states.len(),
+    )
 }
 
 /// How the augmented model's functions read a symbol: states (the plant's by `super::state`,

@@ -31,26 +31,34 @@ pub(super) fn modules(plant: &ir::Plant) -> TokenStream {
         ("input", "inputs", &plant.inputs),
         ("output", "outputs", &plant.outputs),
     ];
-    let mut out = TokenStream::new();
-    for (module, what, names) in lists {
-        let Some(consts) = constants(names) else {
-            continue;
-        };
-        let module = format_ident!("{}", module);
-        let doc = format!(" The index of each of the plant's {what} in `x`-like arrays, by name.");
-        let items = consts.iter().zip(names).enumerate().map(|(i, (c, name))| {
-            let i = Literal::usize_unsuffixed(i);
-            let doc = format!(" `{name}`.");
-            quote!(#[doc = #doc] pub const #c: usize = #i;)
-        });
-        out.extend(quote! {
-            #[doc = #doc]
-            pub mod #module {
-                #(#items)*
-            }
-        });
+    lists
+        .into_iter()
+        .map(|(module, what, names)| {
+            let doc =
+                format!(" The index of each of the plant's {what} in `x`-like arrays, by name.");
+            module_of(module, &doc, names, 0)
+        })
+        .collect()
+}
+
+/// The module `module` of the index constants of `names`, the first at `offset` (nothing where
+/// the names cannot all be spelled in capitals).
+pub(super) fn module_of(module: &str, doc: &str, names: &[String], offset: usize) -> TokenStream {
+    let Some(consts) = constants(names) else {
+        return TokenStream::new();
+    };
+    let module = format_ident!("{}", module);
+    let items = consts.iter().zip(names).enumerate().map(|(i, (c, name))| {
+        let i = Literal::usize_unsuffixed(offset + i);
+        let doc = format!(" `{name}`.");
+        quote!(#[doc = #doc] pub const #c: usize = #i;)
+    });
+    quote! {
+        #[doc = #doc]
+        pub mod #module {
+            #(#items)*
+        }
     }
-    out
 }
 
 /// How emitted code reads entry `k` of `array` whose entries `consts` names: `x[state::THETA]`

@@ -140,9 +140,8 @@ struct Ctx<'a> {
     dynamics: Dynamics,
     /// Augmented models shared by several controllers: (key, module).
     shared: Vec<(String, TokenStream)>,
-    /// Offline designs shared by several controllers: (their `DESIGN_*` constants, the
-    /// controllers' names).
-    designs: Vec<(Vec<TokenStream>, Vec<String>)>,
+    /// Offline designs shared by several controllers.
+    designs: Vec<designs::Shared>,
     /// The crate's own name, as its doc-tested examples `use` it.
     crate_name: &'a str,
 }
