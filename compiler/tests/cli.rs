@@ -710,3 +710,80 @@ fn figures_list_only_the_controllers_that_have_the_signal() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Several models make one C library only with `--c-abi` and `-o`; two models that would define
+/// one C symbol (the same plant twice, or plant `a` + controller `b_c` against plant `a_b` +
+/// controller `c`) are refused at the second model's plant, and nothing is written.
+#[test]
+fn a_c_library_of_several_models_is_refused_when_it_cannot_be_one() {
+    let dir = std::env::temp_dir().join(format!("icc-c-library-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("lib");
+    let o = out.to_str().unwrap();
+    let refused = |args: &[&str], says: &str| {
+        let r = icc(args);
+        let err = String::from_utf8_lossy(&r.stderr).into_owned();
+        assert_eq!(code(&r), 1, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote {o}");
+    };
+    let (tank, maglev) = ("models/tank.icm", "models/maglev.icm");
+    refused(&["build", tank, maglev, "-o", o], "add --c-abi");
+    refused(&["build", "--c-abi", tank, maglev], "needs -o DIR");
+    refused(
+        &[
+            "build",
+            "--c-abi",
+            tank,
+            maglev,
+            "-o",
+            o,
+            "--example",
+            "firmware",
+        ],
+        "takes one model",
+    );
+    refused(
+        &["build", "--c-abi", tank, tank, "-o", o],
+        "the C symbol `icc_tank_report` is defined by",
+    );
+    let plant = |name: &str, ctrl: &str| {
+        format!(
+            "plant {name} {{\n    state x : m\n    input u\n    output y\n    A = [-1]\n    B = [1]\n    C = [1]\n}}\n\ncontroller {ctrl} for {name} {{\n    sample 10 ms\n    lqr Q = diag(1), R = 1\n    continuous\n}}\n"
+        )
+    };
+    std::fs::create_dir_all(&dir).unwrap();
+    let (first, second) = (dir.join("first.icm"), dir.join("second.icm"));
+    std::fs::write(&first, plant("a", "b_c")).unwrap();
+    std::fs::write(&second, plant("a_b", "c")).unwrap();
+    let r = icc(&[
+        "build",
+        "--c-abi",
+        first.to_str().unwrap(),
+        second.to_str().unwrap(),
+        "-o",
+        o,
+    ]);
+    let err = String::from_utf8_lossy(&r.stderr).into_owned();
+    assert_eq!(code(&r), 1, "{err}");
+    assert!(
+        err.contains("icc_a_b_c_init") && err.contains("second.icm:1:"),
+        "the collision, at the second model's plant: {err}"
+    );
+    assert!(!out.exists());
+    // Apart, the same two models make one library.
+    std::fs::write(&second, plant("d", "c")).unwrap();
+    let r = icc(&[
+        "build",
+        "--c-abi",
+        first.to_str().unwrap(),
+        second.to_str().unwrap(),
+        "-o",
+        o,
+    ]);
+    assert_eq!(code(&r), 0, "{}", String::from_utf8_lossy(&r.stderr));
+    let lib = std::fs::read_to_string(out.join("capi/src/lib.rs")).unwrap();
+    assert!(lib.contains("pub extern \"C\" fn icc_a_b_c_init") && lib.contains("fn icc_d_c_init"));
+    assert_eq!(lib.matches("fn rust_eh_personality").count(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

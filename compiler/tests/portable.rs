@@ -1,6 +1,7 @@
 //! Generated crates outside this workspace, as a user takes them: a crate generated elsewhere
 //! and copied builds and passes its doc-tests where it lands; the C ABI links into a C program
-//! that keeps the pendulum up (examples/c-host).
+//! that keeps the pendulum up, and one C library of two models into one program
+//! (examples/c-host).
 
 mod common;
 
@@ -221,6 +222,79 @@ fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
         "m_p factor {} against {truth}",
         field("m_p_factor")
     );
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Two models, one static library: `icc build --c-abi rotpen.icm tank.icm -o DIR` builds one
+/// `libicc_capi.a` (two single-model libraries each carry `core` and `rust_eh_personality`, so
+/// they do not link together), and a C program drives the tank through its static and its
+/// context API to the closed-form operating point while the pendulum's controller, in the same
+/// program, commands its u_eq at its operating point (examples/c-host/two_models.c).
+#[test]
+fn one_c_library_of_two_models_links_into_one_program() {
+    let base = scratch("c-library");
+    let dir = base.join("lib");
+    let runtime = root().join("runtime");
+    let out = icc(&[
+        "build",
+        "--c-abi",
+        "models/rotpen.icm",
+        "models/tank.icm",
+        "-o",
+        dir.to_str().expect("utf-8 temp dir"),
+        "--runtime-path",
+        runtime.to_str().expect("utf-8 root"),
+    ]);
+    assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+    for file in [
+        "rotpen/Cargo.toml",
+        "tank/src/model.rs",
+        "include/icc_gen_rotpen.h",
+        "include/icc_gen_tank.h",
+        "README.md",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} is written");
+    }
+    let build = cargo(&["build", "-q", "--release"], &dir.join("capi/Cargo.toml"));
+    assert!(
+        build.status.success(),
+        "{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    let lib = root().join("target/icc-portable/release/libicc_capi.a");
+    let exe = base.join("two-models");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let compiled = Command::new(&cc)
+        .args([
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+        ])
+        .arg("-I")
+        .arg(dir.join("include"))
+        .arg(root().join("examples/c-host/two_models.c"))
+        .arg(&lib)
+        .arg("-lm")
+        .arg("-o")
+        .arg(&exe)
+        .output()
+        .unwrap_or_else(|e| panic!("the C compiler `{cc}` runs: {e}"));
+    assert!(
+        compiled.status.success(),
+        "{}",
+        String::from_utf8_lossy(&compiled.stderr)
+    );
+    let run = Command::new(&exe).output().expect("the C program runs");
+    let line = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert_eq!(run.status.code(), Some(0), "{line}");
+    let field = |name: &str| common::field(&line, name);
+    // The event-driven loop had events, the continuous one one per sample.
+    assert_eq!(field("cc_events"), 6000.0, "{line}");
+    assert!(field("smh_events") >= 1.0, "{line}");
+    assert_eq!(field("pendulum_at_u_eq"), 1000.0, "{line}");
     let _ = std::fs::remove_dir_all(&base);
 }
 

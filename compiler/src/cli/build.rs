@@ -7,8 +7,9 @@ use super::common::{inputs, load, report, Global, INTERNAL_ERROR, USER_ERROR};
 /// The arguments of `icc build` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
 pub struct Args {
-    /// The .icm file.
-    file: PathBuf,
+    /// The .icm file; with `--c-abi` and `-o`, several: one C library for all of them.
+    #[arg(required = true, value_name = "FILE")]
+    files: Vec<PathBuf>,
     /// Output directory (default: generated/<plant>).
     #[arg(short, long)]
     out: Option<PathBuf>,
@@ -35,7 +36,7 @@ pub struct Args {
 /// Runs `icc build`.
 pub fn run(args: Args, global: Global) -> u8 {
     let Args {
-        file,
+        files,
         out,
         force,
         runtime_path,
@@ -43,6 +44,22 @@ pub fn run(args: Args, global: Global) -> u8 {
         scalar,
         example,
     } = args;
+    let runtime_path = match utf8_runtime_path(runtime_path) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let options = icc::codegen::Options {
+        runtime_path,
+        c_abi,
+        scalar,
+        ..Default::default()
+    };
+    let file = match <[PathBuf; 1]>::try_from(files) {
+        Ok([file]) => file,
+        Err(files) => {
+            return library(&files, out, force, example.is_some(), &options, global);
+        }
+    };
     let (map, model) = match load(&file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
@@ -57,42 +74,10 @@ pub fn run(args: Args, global: Global) -> u8 {
     // Every controller was designed by `load` (design::verify): no crate whose controller
     // cannot start is written.
     let dir = out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
-    // A path that is not UTF-8 cannot be written into Cargo.toml as it is: refused, not
-    // replaced by U+FFFD (which names another directory).
-    let runtime_path = match runtime_path
-        .map(|p| p.into_os_string().into_string())
-        .transpose()
-    {
-        Ok(p) => p,
-        Err(p) => {
-            eprintln!(
-                "error: --runtime-path {}: not valid UTF-8, so Cargo.toml cannot name it",
-                std::path::Path::new(&p).display()
-            );
-            return USER_ERROR;
-        }
-    };
-    let options = icc::codegen::Options {
-        runtime_path,
-        c_abi,
-        scalar,
-        ..Default::default()
-    };
-    let generated = match icc::codegen::generate(&model, &file, &options) {
+    let mut generated = match icc::codegen::generate(&model, &file, &options) {
         Ok(g) => g,
-        Err(e @ icc::codegen::GenError::Bug(_)) => {
-            eprintln!("{e}");
-            return INTERNAL_ERROR;
-        }
-        Err(icc::codegen::GenError::Model(d)) => {
-            return report(&map, icc::CheckError::Invalid(vec![d]));
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            return USER_ERROR;
-        }
+        Err(e) => return generation_failed(&map, e),
     };
-    let mut generated = generated;
     if example.is_some() {
         match firmware_files(&model, plant, &generated.package, &options) {
             Ok(files) => generated.files.extend(files),
@@ -107,6 +92,89 @@ pub fn run(args: Args, global: Global) -> u8 {
         return USER_ERROR;
     }
     say!("wrote {} to {}", generated.package, dir.display());
+    0
+}
+
+/// `--runtime-path` as the string Cargo.toml will hold: a path that is not UTF-8 cannot be
+/// written there as it is, so it is refused, not replaced by U+FFFD (which names another
+/// directory).
+fn utf8_runtime_path(path: Option<PathBuf>) -> Result<Option<String>, u8> {
+    path.map(|p| p.into_os_string().into_string())
+        .transpose()
+        .map_err(|p| {
+            eprintln!(
+                "error: --runtime-path {}: not valid UTF-8, so Cargo.toml cannot name it",
+                std::path::Path::new(&p).display()
+            );
+            USER_ERROR
+        })
+}
+
+/// Reports why a crate could not be generated for the model of `map`: the exit code.
+fn generation_failed(map: &icc::SourceMap, e: icc::codegen::GenError) -> u8 {
+    match e {
+        icc::codegen::GenError::Bug(_) => {
+            eprintln!("{e}");
+            INTERNAL_ERROR
+        }
+        icc::codegen::GenError::Model(d) => report(map, icc::CheckError::Invalid(vec![d])),
+        e => {
+            eprintln!("error: {e}");
+            USER_ERROR
+        }
+    }
+}
+
+/// `icc build --c-abi A.icm B.icm … -o DIR`: one C library for several models
+/// ([`icc::codegen::generate_library`]).
+fn library(
+    files: &[PathBuf],
+    out: Option<PathBuf>,
+    force: bool,
+    example: bool,
+    options: &icc::codegen::Options,
+    global: Global,
+) -> u8 {
+    let refusal = match &out {
+        _ if !options.c_abi => Some(
+            "several models make one C library: add --c-abi (a Rust crate is built per model)",
+        ),
+        None => Some(
+            "one C library of several models needs -o DIR (it holds a crate per model, capi/ and include/)",
+        ),
+        Some(_) if example => Some("--example firmware takes one model"),
+        Some(_) => None,
+    };
+    let (Some(dir), None) = (out, refusal) else {
+        eprintln!("error: {}", refusal.unwrap_or_default());
+        return USER_ERROR;
+    };
+    let mut loaded = Vec::new();
+    for file in files {
+        match load(file, global) {
+            Ok(l) => loaded.push(l),
+            Err(code) => return code,
+        }
+    }
+    let models: Vec<(&icc::Designed, &std::path::Path)> = loaded
+        .iter()
+        .zip(files)
+        .map(|((_, model), file)| (model, file.as_path()))
+        .collect();
+    let generated = match icc::codegen::generate_library(&models, options) {
+        Ok(g) => g,
+        Err((i, e)) => return generation_failed(&loaded[i].0, e),
+    };
+    let inputs: Vec<PathBuf> = loaded.iter().flat_map(|(map, _)| inputs(map)).collect();
+    if let Err(e) = icc::codegen::write_crate(&generated, &dir, force, &inputs) {
+        eprintln!("error: {e}");
+        return USER_ERROR;
+    }
+    say!(
+        "wrote one C library of {} models to {}",
+        files.len(),
+        dir.display()
+    );
     0
 }
 

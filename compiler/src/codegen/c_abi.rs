@@ -1,8 +1,10 @@
 //! The C ABI of a generated crate (`icc build --c-abi`): a sibling crate `capi/` that builds the
-//! controllers as a `staticlib` with `extern "C"` functions, and the header `include/<crate>.h`.
+//! controllers as a `staticlib` with `extern "C"` functions, and the header `include/<crate>.h`;
+//! or one `capi/` for several models' crates ([`library`]), which carries `core` once.
 //!
-//! No allocation: each controller is one static instance, initialised by `<prefix>_init`. The
-//! functions are not reentrant (one context, e.g. the timer interrupt, calls them). Arrays are
+//! No allocation: each controller has one static instance, initialised by `<prefix>_init`
+//! (not reentrant: one context, e.g. the timer interrupt, calls it), and as many more as
+//! contexts the caller provides (`<prefix>_init_in`). Arrays are
 //! doubles in SI units; every function returns a status code (0, or a negative `ICC_E_*`). The
 //! codes and the static storage do not depend on the model: they are `ic_runtime::capi`.
 
@@ -28,31 +30,56 @@ pub fn files(
     package: &str,
     banner: &str,
 ) -> Result<Vec<(PathBuf, String)>, String> {
-    let plant = &model.plants[plant_idx];
-    let controllers: Vec<&ir::Controller> = model
-        .controllers
-        .iter()
-        .filter(|c| c.plant == plant_idx)
-        .collect();
-    let krate = format_ident!("{}", crate_name(plant));
-    let report = format_ident!("icc_{}_report", plant.name);
-    let fns = controllers
-        .iter()
-        .map(|c| controller_fns(plant, c, &report));
-    let report_struct = report_struct(&report);
+    let part = Part {
+        model,
+        plant: plant_idx,
+        package,
+        path: "..",
+    };
+    library(&[part], &format!("{package}-capi"), banner)
+}
+
+/// One model's share of a C library: its plant, its crate's package and the path from `capi/`
+/// to that crate.
+pub struct Part<'a> {
+    /// The model.
+    pub model: &'a Model,
+    /// The plant whose controllers the library exports.
+    pub plant: ir::PlantId,
+    /// The generated crate's package name.
+    pub package: &'a str,
+    /// The crate's directory, relative to `capi/`.
+    pub path: &'a str,
+}
+
+/// The C symbols a plant defines beside its controllers' ([`crate::names::c_symbols`]): its
+/// report type, its size macros, its header's guard and its module in the library.
+pub fn plant_symbols(plant: &ir::Plant) -> Vec<String> {
+    let up = plant.name.to_uppercase();
+    let mut out = vec![
+        format!("icc_{}_report", plant.name),
+        format!("icc_{}", plant.name),
+        format!("{}_H", crate_name(plant).to_uppercase()),
+    ];
+    out.extend(["N_STATES", "N_INPUTS", "N_OUTPUTS"].map(|m| format!("ICC_{up}_{m}")));
+    out
+}
+
+/// The static library `capi` (Cargo package `capi_package`) exporting the controllers of every
+/// part, and one header per part: `capi/Cargo.toml`, `capi/src/lib.rs`, `include/<crate>.h`.
+/// One library carries `core` and the panic handler once, so several models link into one
+/// firmware image.
+pub fn library(
+    parts: &[Part],
+    capi_package: &str,
+    banner: &str,
+) -> Result<Vec<(PathBuf, String)>, String> {
+    let lib_name = capi_package.replace('-', "_");
+    let modules = parts.iter().map(module);
     let lib = quote! {
-        //! The C ABI: one static instance per controller; see the header.
+        //! The C ABI: one static instance per controller; see the headers.
         #![no_std]
         #![allow(non_camel_case_types, clippy::missing_safety_doc)]
-
-        use #krate as g;
-        use g::ic_runtime;
-        use core::ffi::c_void;
-        use ic_runtime::capi::{context_align, context_size, error_code, instance, place, status_code, Slot, ICC_E_NON_FINITE, ICC_E_NOT_INITIALISED, ICC_E_NULL, ICC_OK};
-        use ic_runtime::nalgebra::SVector;
-
-
-        #report_struct
 
         /// Unreachable: `tests/no_panic` proves that no API function can panic. Halts.
         #[cfg(not(test))]
@@ -67,24 +94,70 @@ pub fn files(
         #[no_mangle]
         pub extern "C" fn rust_eh_personality() {}
 
-        #(#fns)*
+        #(#modules)*
     };
     let file: syn::File = syn::parse2(super::unsuffixed(lib))
         .map_err(|e| format!("internal error: the C ABI does not parse: {e}"))?;
     let lib_rs = format!("// {banner}\n{}", prettyplease::unparse(&file));
+    let dependencies: String = parts
+        .iter()
+        .map(|p| format!("{} = {{ path = \"{}\" }}\n", p.package, p.path))
+        .collect();
+    let headers: Vec<String> = parts
+        .iter()
+        .map(|p| format!("include/{}.h", crate_name(&p.model.plants[p.plant])))
+        .collect();
+    let packages: Vec<&str> = parts.iter().map(|p| p.package).collect();
     let cargo = format!(
-        "# {banner}\n[package]\nname = \"{package}-capi\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\ndescription = \"C ABI of {package}: a static library and include/{}.h\"\n\n[lib]\nname = \"{}_capi\"\ncrate-type = [\"staticlib\"]\n\n[dependencies]\n{package} = {{ path = \"..\" }}\n\n[profile.dev]\npanic = \"abort\"\n\n[profile.release]\npanic = \"abort\"\nlto = true\ncodegen-units = 1\n\n# Its own workspace: built on its own, wherever the crate is.\n[workspace]\n",
-        crate_name(plant),
-        crate_name(plant)
+        "# {banner}\n[package]\nname = \"{capi_package}\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\ndescription = \"C ABI of {}: a static library and {}\"\n\n[lib]\nname = \"{lib_name}\"\ncrate-type = [\"staticlib\"]\n\n[dependencies]\n{dependencies}\n[profile.dev]\npanic = \"abort\"\n\n[profile.release]\npanic = \"abort\"\nlto = true\ncodegen-units = 1\n\n# Its own workspace: built on its own, wherever the crate is.\n[workspace]\n",
+        packages.join(", "),
+        headers.join(", "),
     );
-    Ok(vec![
+    let mut out = vec![
         (PathBuf::from("capi/Cargo.toml"), cargo),
         (PathBuf::from("capi/src/lib.rs"), lib_rs),
-        (
-            PathBuf::from(format!("include/{}.h", crate_name(plant))),
-            header(model, plant_idx, &controllers, banner),
-        ),
-    ])
+    ];
+    for (part, path) in parts.iter().zip(headers) {
+        out.push((
+            PathBuf::from(path),
+            header(part.model, part.plant, &format!("lib{lib_name}.a"), banner),
+        ));
+    }
+    Ok(out)
+}
+
+/// The module of one part in the library: the plant's report type and its controllers'
+/// functions, on its crate (`g`).
+fn module(part: &Part) -> TokenStream {
+    let plant = &part.model.plants[part.plant];
+    let krate = format_ident!("{}", part.package.replace('-', "_"));
+    let name = format_ident!("icc_{}", plant.name);
+    let report = format_ident!("icc_{}_report", plant.name);
+    let fns = part
+        .model
+        .controllers
+        .iter()
+        .filter(|c| c.plant == part.plant)
+        .map(|c| controller_fns(plant, c, &report));
+    let report_struct = report_struct(&report);
+    let doc = format!(
+        " The controllers of plant `{}` (`{}`).",
+        plant.name, part.package
+    );
+    quote! {
+        #[doc = #doc]
+        pub mod #name {
+            use #krate as g;
+            use g::ic_runtime;
+            use core::ffi::c_void;
+            use ic_runtime::capi::{context_align, context_size, error_code, instance, place, status_code, Slot, ICC_E_NON_FINITE, ICC_E_NOT_INITIALISED, ICC_E_NULL, ICC_OK};
+            use ic_runtime::nalgebra::SVector;
+
+            #report_struct
+
+            #(#fns)*
+        }
+    }
 }
 
 /// The C-layout report of one step.
@@ -398,18 +471,14 @@ fn operating_point_fn(p: &str, slot: &Ident) -> TokenStream {
 }
 
 /// The C header.
-fn header(
-    model: &Model,
-    plant_idx: ir::PlantId,
-    controllers: &[&ir::Controller],
-    banner: &str,
-) -> String {
+fn header(model: &Model, plant_idx: ir::PlantId, library: &str, banner: &str) -> String {
     let plant = &model.plants[plant_idx];
+    let controllers = model.controllers.iter().filter(|c| c.plant == plant_idx);
     let name = crate_name(plant);
     let guard = format!("{}_H", name.to_uppercase());
     let up = plant.name.to_uppercase();
     let mut h = format!(
-        "/* {banner} */\n/*\n * C interface of the controllers of plant `{p}`, generated by icc.\n *\n * Link capi's static library (cargo build --release --manifest-path capi/Cargo.toml\n * gives target/release/lib{name}_capi.a) and libm. Each controller is one static\n * instance: call <prefix>_init() once (it assembles the controller from icc's offline design; <prefix>_reset() starts over),\n * then <prefix>_step() once per sample period from one context (not reentrant).\n * All arrays are doubles in SI units; every function returns ICC_OK (0) or an ICC_E_* code.\n */\n#ifndef {guard}\n#define {guard}\n\n#include <stddef.h>\n#include <stdint.h>\n\n#ifdef __cplusplus\nextern \"C\" {{\n#endif\n\n#ifndef ICC_OK\n",
+        "/* {banner} */\n/*\n * C interface of the controllers of plant `{p}`, generated by icc.\n *\n * Link capi's static library (cargo build --release --manifest-path capi/Cargo.toml\n * gives target/release/{library}) and libm. Each controller has one static\n * instance: call <prefix>_init() once (it assembles the controller from icc's offline design; <prefix>_reset() starts over),\n * then <prefix>_step() once per sample period from one context (not reentrant); the _in\n * functions keep as many more instances as contexts the caller provides.\n * All arrays are doubles in SI units; every function returns ICC_OK (0) or an ICC_E_* code.\n */\n#ifndef {guard}\n#define {guard}\n\n#include <stddef.h>\n#include <stdint.h>\n\n#ifdef __cplusplus\nextern \"C\" {{\n#endif\n\n#ifndef ICC_OK\n",
         p = plant.name
     );
     for (code, value, doc) in ic_runtime::capi::CODES {
