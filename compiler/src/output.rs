@@ -160,7 +160,7 @@ pub(crate) fn sibling(target: &Path, what: &str) -> PathBuf {
 }
 
 /// Removes staging in `dir` left by processes that no longer run (Linux: `/proc/<pid>`).
-fn remove_stale(dir: &Path) {
+pub(crate) fn remove_stale(dir: &Path) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
@@ -178,7 +178,8 @@ fn remove_stale(dir: &Path) {
             parts.next(),
             parts.next().and_then(|p| p.parse::<u32>().ok()),
         );
-        let ours = matches!(what, Some("tmp" | "old" | "staging"));
+        // Every `what` of this crate's `sibling` and `Staging` (a runner's `copy` included).
+        let ours = matches!(what, Some("tmp" | "old" | "staging" | "copy"));
         let Some(pid) = pid.filter(|_| ours) else {
             continue;
         };
@@ -659,11 +660,17 @@ mod tests {
             // PID 0 is never a process of ours, and never in /proc.
             let stale = root.join(".icc-tmp-4294967294-0");
             let old_style = root.join(".out.icc-tmp-4294967294-3");
+            // A runner's copy, a file: what an icc interrupted while installing one leaves.
+            let copy = root.join(".icc-copy-4294967294-1");
+            let mine = root.join(".icc-copy-notes");
             std::fs::create_dir_all(&stale).unwrap();
             std::fs::create_dir_all(&old_style).unwrap();
+            std::fs::write(&copy, "runner").unwrap();
+            std::fs::write(&mine, "mine").unwrap();
             let s = Staging::new(&root.join("out"), false, Extra::Drop).unwrap();
             drop(s);
-            assert!(!stale.exists() && !old_style.exists());
+            assert!(!stale.exists() && !old_style.exists() && !copy.exists());
+            assert!(mine.exists(), "not a staging name: kept");
         }
     }
 

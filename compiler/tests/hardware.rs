@@ -494,6 +494,45 @@ fn a_hostile_second_client_cannot_disturb_a_running_loop() {
 /// examples/host-run — a user's own program outside the workspace layout (its own workspace,
 /// the generated crate by path, the runtime by version with a `[patch]`) — built with cargo and
 /// run against the served §5.4 rig over UDP for 4 s: the true pendulum stays up.
+/// Ctrl-C on `icc run` (#40) keeps what ran: the trace up to the interrupt, the summary and
+/// `loop.json`, and icc exits 1 (the run did not finish as asked).
+#[cfg(target_os = "linux")]
+#[test]
+fn an_interrupted_run_keeps_the_trace_summary_and_loop_of_what_ran() {
+    let _turn = turn();
+    let dir = scratch("interrupted");
+    let port = free_port();
+    let (plant_dir, run_dir) = (dir.join("plant"), dir.join("run"));
+    let _server = serve("udp", port, 120, &plant_dir, &[]);
+    let mut client = run("udp", port, 100, &run_dir, &[]);
+    let end = Instant::now() + Duration::from_secs(600);
+    while !common::children(client.0.id())
+        .iter()
+        .any(|(_, exe)| exe.to_string_lossy().contains("icc-sim"))
+    {
+        assert!(
+            client.0.try_wait().ok().flatten().is_none(),
+            "icc run ended before its loop started"
+        );
+        assert!(Instant::now() < end, "no loop within 600 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    common::send("INT", client.0.id());
+    assert_eq!(client.finish(Duration::from_secs(60)), 1);
+    let trace = column(&run_dir.join("trace.csv"), "y.alpha");
+    let last = trace.last().expect("rows").0;
+    assert!(
+        trace.len() > 1000 && last > 1.0 && last < 90.0,
+        "{} rows up to t = {last} s",
+        trace.len()
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    assert!(summary["loop"].is_object(), "{summary:#}");
+    assert!(json(&run_dir.join("loop.json")).is_object());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_users_own_host_program_drives_the_served_rig() {
     let _turn = turn();

@@ -159,3 +159,75 @@ fn a_merge_into_a_shards_directory_keeps_the_shards() {
     assert!(dir.join("sweep.csv").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// SIGINT, SIGTERM and SIGHUP during `icc sim` (#40): icc exits 1, the runner it started is
+/// stopped with it, and neither the output directory nor any staging is left behind.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_interrupted_simulation_stops_its_runner_and_leaves_nothing() {
+    use common::{alive, children, send};
+    use std::time::{Duration, Instant};
+    let dir = std::env::temp_dir().join(format!("icc-interrupted-sim-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // The tank's continuous controller for 30,000 s at 10 ms: 3 million samples, seconds of
+    // runner time (a trace of ≈ 300 MB in the staging, removed on the signal).
+    let model = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/tank.icm"))
+        .unwrap()
+        .replace(
+            "scenario level for cc, smh, itc {",
+            "scenario level for cc {",
+        )
+        .replace("duration 60 s", "duration 30000 s");
+    let file = dir.join("long.icm");
+    std::fs::write(&file, model).unwrap();
+    for signal in ["INT", "TERM", "HUP"] {
+        let out = dir.join(format!("out-{signal}"));
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_icc"))
+            .args(["sim", file.to_str().unwrap(), "--scenario", "level", "-o"])
+            .arg(&out)
+            .arg("--quiet")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("icc starts");
+        // Wait for the runner (the first time, it is built: minutes at most).
+        let end = Instant::now() + Duration::from_secs(600);
+        let runner = loop {
+            let runner = children(child.id())
+                .into_iter()
+                .find(|(_, exe)| exe.to_string_lossy().contains("icc-sim"));
+            if let Some((pid, _)) = runner {
+                break pid;
+            }
+            if let Ok(Some(status)) = child.try_wait() {
+                panic!("icc ended before its runner was seen: {status}");
+            }
+            assert!(Instant::now() < end, "no runner within 600 s");
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        std::thread::sleep(Duration::from_millis(200));
+        send(signal, child.id());
+        let output = child.wait_with_output().expect("icc ends");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "SIG{signal}: {stderr}");
+        assert!(stderr.contains("interrupted"), "SIG{signal}: {stderr}");
+        let end = Instant::now() + Duration::from_secs(10);
+        while alive(runner) {
+            assert!(
+                Instant::now() < end,
+                "SIG{signal}: the runner {runner} runs on"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(!out.exists(), "SIG{signal}: {} was written", out.display());
+        let left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with('.'))
+            .collect();
+        assert!(left.is_empty(), "SIG{signal} left {left:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -264,7 +264,9 @@ fn cargo_build(runner: &Path, target: &Path, package: &str) -> Result<PathBuf, S
     cmd.args(["build", "-q", "--release", "--manifest-path"])
         .arg(runner.join("Cargo.toml"))
         .env("CARGO_TARGET_DIR", target);
-    let result = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+    // A registered child: interrupting icc stops the build too.
+    let result =
+        crate::output::run_child(&mut cmd, true).map_err(|e| format!("cannot run cargo: {e}"))?;
     if !result.status.success() {
         return Err(format!(
             "building the simulation failed:\n{}",
@@ -283,6 +285,10 @@ fn cargo_build(runner: &Path, target: &Path, package: &str) -> Result<PathBuf, S
 /// directory entry does not). The staging name is unique per call, as two threads of one
 /// process (two tests, a library user's parallel runs) may install the same runner at once.
 fn install(built: &Path, binary: &Path) -> std::io::Result<()> {
+    // The copies an interrupted icc left (a runner's size each) go first.
+    if let Some(dir) = binary.parent() {
+        crate::output::remove_stale(dir);
+    }
     let staging = crate::output::sibling(binary, "copy");
     std::fs::copy(built, &staging)?;
     std::fs::rename(&staging, binary)

@@ -107,3 +107,46 @@ pub fn converged(s: &Value, param: &str, seconds: f64) {
         );
     }
 }
+
+/// The processes whose parent is `pid` (Linux: `/proc/<child>/stat`), with their executables.
+#[allow(dead_code)] // the files that interrupt icc
+pub fn children(pid: u32) -> Vec<(u32, PathBuf)> {
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|e| {
+            let child: u32 = e.file_name().to_str()?.parse().ok()?;
+            let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+            // `pid (comm) state ppid …`: comm may hold spaces and parentheses.
+            let ppid: u32 = stat[stat.rfind(')')? + 1..]
+                .split_whitespace()
+                .nth(1)?
+                .parse()
+                .ok()?;
+            let exe = std::fs::read_link(e.path().join("exe")).ok()?;
+            (ppid == pid).then_some((child, exe))
+        })
+        .collect()
+}
+
+/// Whether process `pid` still runs (a zombie, ended but not yet reaped, does not).
+#[allow(dead_code)] // the files that interrupt icc
+pub fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        stat.rfind(')')
+            .and_then(|i| stat[i + 1..].split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X")
+    })
+}
+
+/// Sends `signal` (`"INT"`, `"TERM"`, `"HUP"`) to `pid` with kill(1).
+#[allow(dead_code)] // the files that interrupt icc
+pub fn send(signal: &str, pid: u32) {
+    let status = Command::new("kill")
+        .args([format!("-{signal}"), pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success(), "kill -{signal} {pid}");
+}
