@@ -463,10 +463,9 @@ fn at_most_ten_functions_are_over_80_lines_and_no_stage_function() {
 
 /// Across the workspace's hand-written crates (the runtime, the host library, the bench, the
 /// tests' generator and the examples besides the compiler), functions over 80 lines stay at
-/// most eleven: the compiler's nine and the runtime's Schur routines (`schur`, `care_schur`),
-/// which are the next to split (the goal is ten in all).
+/// at most ten (#39): the compiler's nine and the runtime's `care_schur`.
 #[test]
-fn at_most_eleven_functions_in_the_workspace_are_over_80_lines() {
+fn at_most_ten_functions_in_the_workspace_are_over_80_lines() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut long = Vec::new();
     let mut files = 0;
@@ -507,8 +506,8 @@ fn at_most_eleven_functions_in_the_workspace_are_over_80_lines() {
     }
     assert!(files > 100, "{files} files read");
     assert!(
-        long.len() <= 11,
-        "{} functions are over 80 lines (at most 11):\n{}",
+        long.len() <= 10,
+        "{} functions are over 80 lines (at most 10):\n{}",
         long.len(),
         long.join("\n")
     );

@@ -137,22 +137,9 @@ fn dot_tail<const S: usize>(row: &[Cx; S], v: &[Real; S], from: usize, to: usize
 /// Most QR iterations per eigenvalue.
 const ITERATIONS_PER_EIGENVALUE: usize = 60;
 
-/// Complex Schur form of the real `h` (N × N, N ≤ S): returns (T, Z) with H = Z T Zᴴ, T upper
-/// triangular.
-#[allow(clippy::type_complexity)]
-fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
-    // Clamps like this one change nothing (a Mat never exceeds its capacity) but let the
-    // compiler prove the indices in bounds: no panic path.
-    let n = h.rows().min(S);
-    let mut t = [[Cx::ZERO; S]; S];
-    let mut z = [[Cx::ZERO; S]; S];
-    for i in 0..n {
-        z[i][i] = Cx::new(1.0, 0.0);
-        for j in 0..n {
-            t[i][j] = Cx::new(h.at(i, j), 0.0);
-        }
-    }
-    // Hessenberg form by Householder reflections (real data, kept in the complex arrays).
+/// Brings `t` (real, in the complex arrays) to upper Hessenberg form by Householder
+/// reflections, accumulating them into `z`.
+fn hessenberg<const S: usize>(t: &mut [[Cx; S]; S], z: &mut [[Cx; S]; S], n: usize) {
     for k in 0..n.saturating_sub(2) {
         let alpha = super::libm::sqrt(
             t.iter()
@@ -165,7 +152,7 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
             continue;
         }
         let mut v = [0.0 as Real; S];
-        let x0 = entry(&t, k + 1, k).re;
+        let x0 = entry(t, k + 1, k).re;
         let a = if x0 > 0.0 { -alpha } else { alpha };
         for i in k + 1..n {
             v[i] = t[i][k].re;
@@ -209,6 +196,78 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
             row[k] = Cx::ZERO;
         }
     }
+}
+
+/// The Wilkinson shift of the window ending at `hi`: the eigenvalue of the trailing 2 × 2 block
+/// closer to its last entry; an exceptional shift every tenth iteration without deflation
+/// (`since`).
+fn shift<const S: usize>(t: &[[Cx; S]; S], hi: usize, since: usize) -> Cx {
+    let (a, b, c, d) = (
+        entry(t, hi - 2, hi - 2),
+        entry(t, hi - 2, hi - 1),
+        entry(t, hi - 1, hi - 2),
+        entry(t, hi - 1, hi - 1),
+    );
+    if since.is_multiple_of(10) {
+        d.add(Cx::new(0.75 * c.abs(), 0.0))
+    } else {
+        let half = a.sub(d).scale(0.5);
+        let disc = half.mul(half).add(b.mul(c)).sqrt();
+        let (l1, l2) = (d.add(half).add(disc), d.add(half).sub(disc));
+        if l1.sub(d).abs() < l2.sub(d).abs() {
+            l1
+        } else {
+            l2
+        }
+    }
+}
+
+/// One shifted QR step on the window [lo, hi) of `t` by Givens rotations, accumulated into `z`.
+fn qr_step<const S: usize>(
+    t: &mut [[Cx; S]; S],
+    z: &mut [[Cx; S]; S],
+    lo: usize,
+    hi: usize,
+    n: usize,
+    mu: Cx,
+) {
+    // The window, clamped (a no-op) so that its indices are provably inside the arrays.
+    let (lo, end) = (lo.min(S), hi.min(S));
+    for i in lo..end {
+        t[i][i] = t[i][i].sub(mu);
+    }
+    let mut rots = [(1.0, Cx::ZERO); S];
+    for k in lo..end.saturating_sub(1) {
+        let g = givens(t[k][k], t[k + 1][k]);
+        rots[k] = g;
+        rotate_rows(t, k, g, k..n);
+        t[k + 1][k] = Cx::ZERO;
+    }
+    for k in lo..end.saturating_sub(1) {
+        rotate_cols(t, k, rots[k], 0..(k + 2).min(end));
+        rotate_cols(z, k, rots[k], 0..n);
+    }
+    for i in lo..end {
+        t[i][i] = t[i][i].add(mu);
+    }
+}
+
+/// Complex Schur form of the real `h` (N × N, N ≤ S): returns (T, Z) with H = Z T Zᴴ, T upper
+/// triangular.
+#[allow(clippy::type_complexity)]
+fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
+    // Clamps like this one change nothing (a Mat never exceeds its capacity) but let the
+    // compiler prove the indices in bounds: no panic path.
+    let n = h.rows().min(S);
+    let mut t = [[Cx::ZERO; S]; S];
+    let mut z = [[Cx::ZERO; S]; S];
+    for i in 0..n {
+        z[i][i] = Cx::new(1.0, 0.0);
+        for j in 0..n {
+            t[i][j] = Cx::new(h.at(i, j), 0.0);
+        }
+    }
+    hessenberg(&mut t, &mut z, n);
     // Shifted QR on the active window [lo, hi], deflating from the bottom.
     let mut hi = n;
     let mut budget = ITERATIONS_PER_EIGENVALUE * n.max(1);
@@ -237,45 +296,8 @@ fn schur<const S: usize>(h: &Mat<S>) -> Result<([[Cx; S]; S], [[Cx; S]; S])> {
         }
         budget -= 1;
         since += 1;
-        // Wilkinson shift: the eigenvalue of the trailing 2 × 2 block closer to its last entry;
-        // an exceptional shift every tenth iteration without deflation.
-        let (a, b, c, d) = (
-            entry(&t, hi - 2, hi - 2),
-            entry(&t, hi - 2, hi - 1),
-            entry(&t, hi - 1, hi - 2),
-            entry(&t, hi - 1, hi - 1),
-        );
-        let mu = if since % 10 == 0 {
-            d.add(Cx::new(0.75 * c.abs(), 0.0))
-        } else {
-            let half = a.sub(d).scale(0.5);
-            let disc = half.mul(half).add(b.mul(c)).sqrt();
-            let (l1, l2) = (d.add(half).add(disc), d.add(half).sub(disc));
-            if l1.sub(d).abs() < l2.sub(d).abs() {
-                l1
-            } else {
-                l2
-            }
-        };
-        // The window, clamped (a no-op) so that its indices are provably inside the arrays.
-        let (lo, end) = (lo.min(S), hi.min(S));
-        for i in lo..end {
-            t[i][i] = t[i][i].sub(mu);
-        }
-        let mut rots = [(1.0, Cx::ZERO); S];
-        for k in lo..end.saturating_sub(1) {
-            let g = givens(t[k][k], t[k + 1][k]);
-            rots[k] = g;
-            rotate_rows(&mut t, k, g, k..n);
-            t[k + 1][k] = Cx::ZERO;
-        }
-        for k in lo..end.saturating_sub(1) {
-            rotate_cols(&mut t, k, rots[k], 0..(k + 2).min(end));
-            rotate_cols(&mut z, k, rots[k], 0..n);
-        }
-        for i in lo..end {
-            t[i][i] = t[i][i].add(mu);
-        }
+        let mu = shift(&t, hi, since);
+        qr_step(&mut t, &mut z, lo, hi, n, mu);
     }
     for (i, row) in t.iter_mut().enumerate().take(n) {
         for x in row.iter_mut().take(i) {
