@@ -247,7 +247,7 @@ pub struct RunOutcome {
     /// The trace.
     pub trace: PathBuf,
     /// summary.json's content (with the loop statistics under `loop`).
-    pub summary: serde_json::Value,
+    pub summary: crate::simulate::Summary,
     /// Plots written.
     pub plots: Vec<PathBuf>,
 }
@@ -261,13 +261,14 @@ impl RunOutcome {
     /// innovation gate: the summary's `measurements_rejected`, stale samples included) is no
     /// data, so a rig that sends finite garbage fails as one that sends nothing does.
     pub fn problem(&self, url: &str) -> Option<String> {
-        let l = &self.summary["loop"];
+        let l = self
+            .summary
+            .loop_stats
+            .as_ref()
+            .unwrap_or(&serde_json::Value::Null);
         let samples = l["samples"].as_u64().unwrap_or(0);
         let missing = l["no_data"].as_u64().unwrap_or(samples).min(samples);
-        let rejected = self.summary["measurements_rejected"]
-            .as_u64()
-            .unwrap_or(0)
-            .min(samples);
+        let rejected = (self.summary.measurements_rejected as u64).min(samples);
         let without = missing.max(rejected);
         let fresh = l["link"]["fresh"].as_u64().unwrap_or(0);
         let fraction = if samples > 0 {
@@ -310,8 +311,9 @@ pub fn run_controller(
     let trace_path = out.join("trace.csv");
     let trace = crate::simulate::read_trace(model, sc, ci, &trace_path, false)?;
     let mut summary = crate::simulate::summarize(model, sc, ci, &trace)?;
-    summary["loop"] = read_json(&out.join("loop.json"))?;
-    std::fs::write(out.join("summary.json"), format!("{summary:#}\n"))
+    summary.loop_stats = Some(read_json(&out.join("loop.json"))?);
+    let text = crate::simulate::Summary::file_text(std::slice::from_ref(&summary));
+    std::fs::write(out.join("summary.json"), text)
         .map_err(|e| format!("cannot write summary.json: {e}"))?;
     let plots = crate::simulate::plot(model, sc, &[(ci, trace)], out)?;
     Ok(RunOutcome {
@@ -365,10 +367,13 @@ mod tests {
     fn rejected_measurements_are_not_data() {
         let outcome = |rejected: u64, no_data: u64| RunOutcome {
             trace: PathBuf::new(),
-            summary: serde_json::json!({
-                "measurements_rejected": rejected,
-                "loop": {"samples": 3002, "no_data": no_data, "link": {"fresh": 3000}},
-            }),
+            summary: crate::simulate::Summary {
+                measurements_rejected: rejected as usize,
+                loop_stats: Some(serde_json::json!({
+                    "samples": 3002, "no_data": no_data, "link": {"fresh": 3000},
+                })),
+                ..Default::default()
+            },
             plots: Vec::new(),
         };
         let why = outcome(2998, 2).problem("udp://rig:1").expect("a failure");

@@ -100,12 +100,12 @@ pub fn run(args: Args, global: Global) -> u8 {
         }
     };
     let s = &outcome.summary;
-    let l = &s["loop"];
+    let l = s.loop_stats.as_ref().unwrap_or(&serde_json::Value::Null);
     say!(
         "{:<16} rms {}  events {}  samples {}  deadline misses {}  safe outputs {}  jitter p50/p99/max {}/{}/{} µs  link {}",
         controller,
-        s["rms"],
-        s["events"],
+        serde_json::json!(s.rms),
+        s.events,
         l["samples"],
         l["deadline_misses"],
         l["safe_outputs"],

@@ -69,7 +69,7 @@ pub fn run(args: Args, global: Global) -> u8 {
     }
     // Each controller's trace is read and summarised on its own thread.
     use rayon::prelude::*;
-    let read: Vec<Result<(serde_json::Value, icc::simulate::Trace), String>> = sc
+    let read: Vec<Result<(icc::simulate::Summary, icc::simulate::Trace), String>> = sc
         .controllers
         .par_iter()
         .zip(&outcome.traces)
@@ -78,11 +78,11 @@ pub fn run(args: Args, global: Global) -> u8 {
             let trace = icc::simulate::read_trace(&model, sc, ci, path, true)?;
             let mut summary = icc::simulate::summarize(&model, sc, ci, &trace)?;
             let factor = timing.as_ref().and_then(icc::simulate::realtime_factor);
-            summary["realtime_factor"] = serde_json::json!(factor);
+            summary.realtime_factor = Some(factor);
             // A run that ended early says how; its trace holds every sample up to then.
             match timing.as_ref().and_then(|t| t.ended.as_ref()) {
-                Some(ic_host::Ended::Failed(m)) => summary["failed"] = m.as_str().into(),
-                Some(ic_host::Ended::Stopped(m)) => summary["stopped"] = m.as_str().into(),
+                Some(ic_host::Ended::Failed(m)) => summary.failed = Some(m.clone()),
+                Some(ic_host::Ended::Stopped(m)) => summary.stopped = Some(m.clone()),
                 None => {}
             }
             Ok((summary, trace))
@@ -102,12 +102,8 @@ pub fn run(args: Args, global: Global) -> u8 {
             }
         }
     }
-    let summary = if summaries.len() == 1 {
-        summaries[0].clone()
-    } else {
-        serde_json::Value::Array(summaries.clone())
-    };
-    if let Err(e) = std::fs::write(dir.join("summary.json"), format!("{summary:#}\n")) {
+    let text = icc::simulate::Summary::file_text(&summaries);
+    if let Err(e) = std::fs::write(dir.join("summary.json"), text) {
         eprintln!("error: cannot write summary.json: {e}");
         return USER_ERROR;
     }
@@ -121,21 +117,19 @@ pub fn run(args: Args, global: Global) -> u8 {
     for s in &summaries {
         say!(
             "{:<16} rms {}  events {}  open-loop median {:.3} s  energy {}  {:.0}× real time",
-            s["controller"].as_str().unwrap_or("?"),
-            s["rms"],
-            s["events"],
-            s["open_loop_interval"]["median"]
-                .as_f64()
-                .unwrap_or(f64::NAN),
-            short(s["control_energy"].as_f64().unwrap_or(f64::NAN)),
-            s["realtime_factor"].as_f64().unwrap_or(f64::NAN)
+            s.controller,
+            serde_json::json!(s.rms),
+            s.events,
+            s.open_loop_interval.median.0,
+            short(s.control_energy.0),
+            s.realtime_factor.flatten().unwrap_or(f64::NAN)
         );
-        if s["non_finite"].as_bool() == Some(true) {
+        if s.non_finite {
             eprintln!(
                 "warning: controller `{}`: `non_finite` is true in summary.json: a signal was \
                  not finite, or a metric overflowed (an RMS or the energy of finite signals \
                  too large to square is null there)",
-                s["controller"].as_str().unwrap_or("?")
+                s.controller
             );
         }
     }

@@ -17,7 +17,7 @@ use crate::ir::{Model, Scenario};
 
 pub use plot::plot;
 pub use runner::runner_source;
-pub use summary::summarize;
+pub use summary::{summarize, Metric, Metrics, Summary};
 pub use trace::{read_trace, Column, Schema, Trace};
 
 /// What a run produced.

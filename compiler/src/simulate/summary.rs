@@ -1,6 +1,9 @@
-//! `summary.json`: the metrics of one controller's trace.
+//! `summary.json`: the metrics of one controller's trace, as one typed [`Summary`] that the
+//! simulation and the rig run write and the sweep, the reports and the tests read.
 
-use serde_json::json;
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Deserializer, Serialize};
 
 use super::trace::{Column, Trace};
 use crate::ir::{ControllerId, Model, Scenario};
@@ -27,7 +30,155 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-type Map = serde_json::Map<String, serde_json::Value>;
+/// A metric: a number, written as JSON `null` when it is not finite (JSON has no infinity: an
+/// RMS that overflowed, a median of nothing) and read back from `null` as NaN.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct Metric(pub f64);
+
+impl<'de> Deserialize<'de> for Metric {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(Metric(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN)))
+    }
+}
+
+impl Metric {
+    /// Whether the metric is a finite number.
+    pub fn is_finite(self) -> bool {
+        self.0.is_finite()
+    }
+}
+
+/// A metric per name (an output, an estimated parameter), in name order.
+pub type Metrics = BTreeMap<String, Metric>;
+
+/// The summary of one controller's run: `summary.json` (docs/cli.md), an object per controller.
+/// Its fields are in name order, as the file has them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The controller's step time (ns), from the trace's `compute_ns`.
+    pub compute_ns_per_step: Spread,
+    /// Σ u² h over the inputs.
+    pub control_energy: Metric,
+    /// The controller's name.
+    pub controller: String,
+    /// Per estimated parameter whose truth the trace knows: after the start and after each
+    /// scheduled change, how long the estimate took to settle within 5 %.
+    pub convergence: BTreeMap<String, Vec<Settling>>,
+    /// How many events.
+    pub events: usize,
+    /// How the run failed, when the simulated plant went non-finite (`icc sim`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failed: Option<String>,
+    /// The loop statistics of a rig run (`icc run`: `loop.json`).
+    #[serde(default, rename = "loop", skip_serializing_if = "Option::is_none")]
+    pub loop_stats: Option<serde_json::Value>,
+    /// Per output, the largest |y − w| (infinite, so `null`, once it was NaN).
+    pub max_abs_error: Metrics,
+    /// Measurements the estimator rejected (status 1).
+    pub measurements_rejected: usize,
+    /// An output went non-finite, or a metric overflowed.
+    pub non_finite: bool,
+    /// The time between events, s.
+    pub open_loop_interval: Intervals,
+    /// `icc sim`: simulated seconds per wall-clock second (`null` when too short to time);
+    /// absent from a rig run's summary.
+    #[serde(
+        default,
+        deserialize_with = "present",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub realtime_factor: Option<Option<f64>>,
+    /// Redesigns that failed (the previous design kept).
+    pub redesign_failures: usize,
+    /// Redesigns.
+    pub redesigns: usize,
+    /// Per output, the RMS of y − w over the run.
+    pub rms: Metrics,
+    /// Per estimated parameter whose truth the trace knows, the RMS of its estimation error.
+    pub rms_param: Metrics,
+    /// The scenario's name.
+    pub scenario: String,
+    /// Per output, the mean's shift (4.19) from the first window to the second.
+    pub shift: Metrics,
+    /// How the run stopped early, at a `stop when` of the scenario (`icc sim`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
+    /// The scenario's windows by name.
+    pub windows: BTreeMap<String, Window>,
+}
+
+/// A field that may be `null` when present: `Some(None)`, where a missing one is `None`.
+fn present<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Option<f64>>, D::Error> {
+    Option::<f64>::deserialize(d).map(Some)
+}
+
+/// The median and the largest of a series.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    /// The largest value.
+    pub max: Metric,
+    /// The median of the finite values.
+    pub median: Metric,
+}
+
+/// The open-loop intervals: the time between consecutive events.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Intervals {
+    /// The longest (`null` with fewer than two events).
+    pub max: Metric,
+    /// The median.
+    pub median: Metric,
+    /// The shortest.
+    pub min: Metric,
+}
+
+/// An estimate's settling after the start or a change.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settling {
+    /// When the epoch began, s.
+    pub change_at: f64,
+    /// Seconds until the estimate came within 5 % and stayed for a second (`None`: never).
+    pub within_5pct_after: Option<f64>,
+}
+
+/// One window's metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Window {
+    /// Per output: the mean (4.18) and the mean and variance of |y − w| ((4.20), (4.21)).
+    pub outputs: BTreeMap<String, OutputStats>,
+    /// Per output, the RMS of y − w in the window.
+    pub rms: Metrics,
+    /// Per estimated parameter, the RMS of its estimation error in the window.
+    pub rms_param: Metrics,
+}
+
+/// An output's steady-state measures over a window.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutputStats {
+    /// The mean of y (4.18).
+    pub mean: Metric,
+    /// The mean of |y − w| (4.20).
+    pub mean_abs_error: Metric,
+    /// The variance of |y − w| (4.21).
+    pub var_abs_error: Metric,
+}
+
+impl Summary {
+    /// The summary as `summary.json` holds it.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+
+    /// `summary.json`'s text: one summary, or an array of several.
+    pub fn file_text(summaries: &[Summary]) -> String {
+        let text = match summaries {
+            [one] => serde_json::to_string_pretty(one),
+            many => serde_json::to_string_pretty(many),
+        };
+        text.unwrap_or_default() + "\n"
+    }
+}
 
 /// What the metrics are computed from, read from the trace once: the time, each output's
 /// (name, y, reference) and each estimated parameter's (name, estimate, truth) where the trace
@@ -47,27 +198,30 @@ impl Series<'_> {
     }
 
     /// Per output, the RMS of y − w over the rows `idx`.
-    fn output_rms(&self, idx: &[usize]) -> Map {
+    fn output_rms(&self, idx: &[usize]) -> Metrics {
         self.outputs
             .iter()
-            .map(|(o, y, r)| (o.to_string(), json!(rms(idx.iter().map(|&i| y[i] - r[i])))))
+            .map(|(o, y, r)| {
+                let e = rms(idx.iter().map(|&i| y[i] - r[i]));
+                (o.to_string(), Metric(e))
+            })
             .collect()
     }
 
     /// Per estimated parameter, the RMS of its estimation error over the rows `idx`.
-    fn param_rms(&self, idx: &[usize]) -> Map {
+    fn param_rms(&self, idx: &[usize]) -> Metrics {
         self.params
             .iter()
             .map(|(name, est, truth)| {
                 let e = rms(idx.iter().map(|&i| truth[i] - est[i]));
-                (name.to_string(), json!(e))
+                (name.to_string(), Metric(e))
             })
             .collect()
     }
 
     /// Per output over a window: the mean (4.18), and the mean and variance of |y − w| ((4.20),
     /// (4.21)), the thesis' steady-state measures for the TUlip experiments.
-    fn output_stats(&self, idx: &[usize]) -> Map {
+    fn output_stats(&self, idx: &[usize]) -> BTreeMap<String, OutputStats> {
         self.outputs
             .iter()
             .map(|(o, y, r)| {
@@ -76,30 +230,34 @@ impl Series<'_> {
                 let e: Vec<f64> = idx.iter().map(|&i| (y[i] - r[i]).abs()).collect();
                 let e_w = e.iter().sum::<f64>() / m;
                 let var = e.iter().map(|v| (v - e_w) * (v - e_w)).sum::<f64>() / (m - 1.0);
-                (
-                    o.to_string(),
-                    json!({"mean": mean, "mean_abs_error": e_w, "var_abs_error": var}),
-                )
+                let stats = OutputStats {
+                    mean: Metric(mean),
+                    mean_abs_error: Metric(e_w),
+                    var_abs_error: Metric(var),
+                };
+                (o.to_string(), stats)
             })
             .collect()
     }
 
     /// The scenario's windows, each with its RMS errors and output statistics.
-    fn windows(&self, sc: &Scenario) -> Map {
+    fn windows(&self, sc: &Scenario) -> BTreeMap<String, Window> {
         sc.windows
             .iter()
             .map(|w| {
                 let idx = self.within(w.from, w.to);
-                (
-                    w.name.clone(),
-                    json!({"rms": self.output_rms(&idx), "rms_param": self.param_rms(&idx), "outputs": self.output_stats(&idx)}),
-                )
+                let window = Window {
+                    outputs: self.output_stats(&idx),
+                    rms: self.output_rms(&idx),
+                    rms_param: self.param_rms(&idx),
+                };
+                (w.name.clone(), window)
             })
             .collect()
     }
 
     /// Per output, the largest |y − w| (infinite once it was NaN).
-    fn max_abs_error(&self) -> Map {
+    fn max_abs_error(&self) -> Metrics {
         self.outputs
             .iter()
             .map(|(o, y, r)| {
@@ -111,14 +269,14 @@ impl Series<'_> {
                         0.0f64,
                         |m, e| if e.is_nan() { f64::INFINITY } else { m.max(e) },
                     );
-                (o.to_string(), json!(m))
+                (o.to_string(), Metric(m))
             })
             .collect()
     }
 
     /// After the start and after each scheduled change: how long each estimate takes to come
     /// within 5 % of the true value and stay there for a second (or until the next change).
-    fn convergence(&self, sc: &Scenario) -> Map {
+    fn convergence(&self, sc: &Scenario) -> BTreeMap<String, Vec<Settling>> {
         let t = &self.t;
         let mut epochs: Vec<f64> = std::iter::once(0.0)
             .chain(sc.changes.iter().map(|ch| ch.time))
@@ -128,7 +286,7 @@ impl Series<'_> {
         self.params
             .iter()
             .map(|(name, est, truth)| {
-                let list: Vec<serde_json::Value> = epochs
+                let list: Vec<Settling> = epochs
                     .iter()
                     .enumerate()
                     .map(|(k, &from)| {
@@ -141,30 +299,34 @@ impl Series<'_> {
                                 .filter(|&&j| t[j] >= t[i] && t[j] < hold_to)
                                 .all(|&j| close(j))
                         });
-                        json!({"change_at": from, "within_5pct_after": settled.map(|s| t[idx[s]] - from)})
+                        Settling {
+                            change_at: from,
+                            within_5pct_after: settled.map(|s| t[idx[s]] - from),
+                        }
                     })
                     .collect();
-                (name.to_string(), json!(list))
+                (name.to_string(), list)
             })
             .collect()
     }
 }
 
 /// The joint-angle shift (4.19) of each output from the first window to the second.
-fn shift(outputs: &[String], sc: &Scenario, windows: &Map) -> Map {
+fn shift(outputs: &[String], sc: &Scenario, windows: &BTreeMap<String, Window>) -> Metrics {
     match sc.windows.as_slice() {
         [a, b, ..] => outputs
             .iter()
             .map(|o| {
                 let m = |w: &str| {
-                    windows[w]["outputs"][o]["mean"]
-                        .as_f64()
-                        .unwrap_or(f64::NAN)
+                    windows
+                        .get(w)
+                        .and_then(|w| w.outputs.get(o))
+                        .map_or(f64::NAN, |s| s.mean.0)
                 };
-                (o.clone(), json!(m(&b.name) - m(&a.name)))
+                (o.clone(), Metric(m(&b.name) - m(&a.name)))
             })
             .collect(),
-        _ => Map::new(),
+        _ => Metrics::new(),
     }
 }
 
@@ -188,7 +350,7 @@ pub fn summarize(
     sc: &Scenario,
     ci: ControllerId,
     trace: &Trace,
-) -> Result<serde_json::Value, String> {
+) -> Result<Summary, String> {
     let c = &model.controllers[ci];
     let p = model.plant_of(c);
     let series = Series {
@@ -229,45 +391,53 @@ pub fn summarize(
     let count = |column| -> Result<usize, String> {
         Ok(trace.get(column)?.iter().filter(|&&v| v > 0.5).count())
     };
-    let mut summary = json!({
-        "shift": shift,
-        "max_abs_error": series.max_abs_error(),
-        "convergence": series.convergence(sc),
-        "controller": c.name,
-        "scenario": sc.name,
-        "rms": series.output_rms(&all),
-        "rms_param": series.param_rms(&all),
-        "windows": windows,
-        "events": event_times.len(),
-        "redesigns": count(Column::Redesign)?,
-        "redesign_failures": count(Column::RedesignFailed)?,
-        "measurements_rejected": trace.get(Column::EstimatorStatus)?.iter().filter(|&&v| v == 1.0).count(),
-        "open_loop_interval": {
-            "min": intervals.iter().copied().fold(f64::INFINITY, f64::min),
-            "median": median(intervals.clone()),
-            "max": intervals.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    let non_finite = t.is_empty()
+        || series
+            .outputs
+            .iter()
+            .any(|(_, y, _)| y.iter().any(|v| !v.is_finite()));
+    let mut summary = Summary {
+        compute_ns_per_step: Spread {
+            max: Metric(ns.iter().copied().fold(0.0, f64::max)),
+            median: Metric(median(ns.clone())),
         },
-        "control_energy": energy,
-        "compute_ns_per_step": {"median": median(ns.clone()), "max": ns.iter().copied().fold(0.0, f64::max)},
-        "non_finite": t.is_empty() || series.outputs.iter().any(|(_, y, _)| y.iter().any(|v| !v.is_finite())),
-    });
+        control_energy: Metric(energy),
+        controller: c.name.clone(),
+        convergence: series.convergence(sc),
+        events: event_times.len(),
+        failed: None,
+        loop_stats: None,
+        max_abs_error: series.max_abs_error(),
+        measurements_rejected: trace
+            .get(Column::EstimatorStatus)?
+            .iter()
+            .filter(|&&v| v == 1.0)
+            .count(),
+        non_finite,
+        open_loop_interval: Intervals {
+            max: Metric(intervals.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+            median: Metric(median(intervals.clone())),
+            min: Metric(intervals.iter().copied().fold(f64::INFINITY, f64::min)),
+        },
+        realtime_factor: None,
+        redesign_failures: count(Column::RedesignFailed)?,
+        redesigns: count(Column::Redesign)?,
+        rms: series.output_rms(&all),
+        rms_param: series.param_rms(&all),
+        scenario: sc.name.clone(),
+        shift,
+        stopped: None,
+        windows,
+    };
     mark_overflow(&mut summary);
     Ok(summary)
 }
 
-/// A metric that overflowed (a reference of 1e300 squares to infinity) is JSON null: says so
-/// in `non_finite`.
-fn mark_overflow(summary: &mut serde_json::Value) {
-    let overflowed = |v: &serde_json::Value| {
-        v.as_object()
-            .is_some_and(|o| o.values().any(|x| !x.as_f64().is_some_and(f64::is_finite)))
-    };
-    if overflowed(&summary["rms"])
-        || !summary["control_energy"]
-            .as_f64()
-            .is_some_and(f64::is_finite)
-    {
-        summary["non_finite"] = json!(true);
+/// A metric that overflowed (a reference of 1e300 squares to infinity, written as JSON null)
+/// says so in `non_finite`.
+fn mark_overflow(summary: &mut Summary) {
+    if summary.rms.values().any(|m| !m.is_finite()) || !summary.control_energy.is_finite() {
+        summary.non_finite = true;
     }
 }
 
@@ -275,20 +445,90 @@ fn mark_overflow(summary: &mut serde_json::Value) {
 mod tests {
     use super::*;
 
-    /// An RMS or energy that overflowed to JSON null marks the run non-finite; finite metrics
-    /// leave the flag as the trace set it.
+    /// An RMS or energy that overflowed marks the run non-finite; finite metrics leave the flag
+    /// as the trace set it.
     #[test]
     fn an_overflowed_metric_marks_the_run_non_finite() {
-        let base = |rms: serde_json::Value, energy: serde_json::Value| json!({"rms": rms, "control_energy": energy, "non_finite": false});
         let squared = 1e300f64 * 1e300;
-        for (mut s, flagged) in [
-            (base(json!({"theta": 0.1}), json!(2.0)), false),
-            (base(json!({"theta": null}), json!(2.0)), true),
-            (base(json!({"theta": 0.1}), json!(squared)), true),
-            (base(json!({"theta": 0.1, "alpha": null}), json!(1.0)), true),
+        for (rms, energy, flagged) in [
+            (vec![("theta", 0.1)], 2.0, false),
+            (vec![("theta", f64::NAN)], 2.0, true),
+            (vec![("theta", 0.1)], squared, true),
+            (vec![("theta", 0.1), ("alpha", squared)], 1.0, true),
         ] {
+            let mut s = example();
+            s.rms = rms
+                .iter()
+                .map(|(k, v)| (k.to_string(), Metric(*v)))
+                .collect();
+            s.control_energy = Metric(energy);
             mark_overflow(&mut s);
-            assert_eq!(s["non_finite"], json!(flagged), "{s}");
+            assert_eq!(s.non_finite, flagged, "{s:?}");
         }
+    }
+
+    fn example() -> Summary {
+        let nan = Metric(f64::NAN);
+        Summary {
+            compute_ns_per_step: Spread {
+                max: Metric(2.0),
+                median: Metric(1.0),
+            },
+            control_energy: Metric(0.5),
+            controller: "c".into(),
+            convergence: [(
+                "m".to_string(),
+                vec![Settling {
+                    change_at: 0.0,
+                    within_5pct_after: None,
+                }],
+            )]
+            .into(),
+            events: 3,
+            failed: None,
+            loop_stats: None,
+            max_abs_error: [("y".to_string(), Metric(f64::INFINITY))].into(),
+            measurements_rejected: 0,
+            non_finite: false,
+            open_loop_interval: Intervals {
+                max: nan,
+                median: Metric(0.25),
+                min: Metric(0.125),
+            },
+            realtime_factor: Some(None),
+            redesign_failures: 0,
+            redesigns: 1,
+            rms: [("y".to_string(), Metric(0.1))].into(),
+            rms_param: Metrics::new(),
+            scenario: "s".into(),
+            shift: Metrics::new(),
+            stopped: Some("at t = 1 s".into()),
+            windows: BTreeMap::new(),
+        }
+    }
+
+    /// `summary.json` read back is the summary written, a metric that was not finite as NaN,
+    /// a `realtime_factor` of `null` as present and unknown, and the file's keys are in name
+    /// order (as `serde_json`'s maps wrote them before the type).
+    #[test]
+    fn a_summary_reads_back_as_written() {
+        let s = example();
+        let text = Summary::file_text(std::slice::from_ref(&s));
+        let back: Summary = serde_json::from_str(&text).unwrap();
+        assert!(back.max_abs_error["y"].0.is_nan() && back.open_loop_interval.max.0.is_nan());
+        assert_eq!(back.realtime_factor, Some(None));
+        assert_eq!(back.stopped, s.stopped);
+        assert_eq!(Summary::file_text(&[back]), text);
+        let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let keys: Vec<&String> = value.as_object().unwrap().keys().collect();
+        let mut sorted = keys.clone();
+        sorted.sort();
+        assert_eq!(keys, sorted);
+        assert_eq!(text, format!("{value:#}\n"));
+        let rig = Summary {
+            realtime_factor: None,
+            ..example()
+        };
+        assert!(!Summary::file_text(&[rig]).contains("realtime_factor"));
     }
 }

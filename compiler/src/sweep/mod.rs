@@ -20,7 +20,7 @@ pub use merge::merge;
 
 use crate::design::Designed;
 use crate::ir::{Model, Scenario};
-use crate::simulate::{build_runner, execute, read_trace, summarize, trace_paths};
+use crate::simulate::{build_runner, execute, read_trace, summarize, trace_paths, Summary};
 
 use crate::check::units::Dim;
 use ic_host::settings::{Quantity, Setting, Target};
@@ -410,42 +410,32 @@ pub fn columns(model: &Model, sc: &Scenario, axes: &[Axis]) -> Vec<String> {
 }
 
 /// The metric columns of the CSV for one controller's summary.
-fn metrics(model: &Model, sc: &Scenario, s: &serde_json::Value) -> Vec<(String, f64)> {
+fn metrics(model: &Model, sc: &Scenario, s: &Summary) -> Vec<(String, f64)> {
     let p = model.scenario_plant(sc);
-    let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let of = |m: &crate::simulate::Metrics, o: &str| m.get(o).map_or(f64::NAN, |v| v.0);
     let mut out = Vec::new();
     for o in &p.outputs {
-        out.push((format!("rms.{o}"), num(&s["rms"][o])));
+        out.push((format!("rms.{o}"), of(&s.rms, o)));
     }
     for o in &p.outputs {
-        out.push((format!("max_abs_error.{o}"), num(&s["max_abs_error"][o])));
+        out.push((format!("max_abs_error.{o}"), of(&s.max_abs_error, o)));
     }
-    for key in ["min", "median", "max"] {
-        out.push((
-            format!("interval_{key}"),
-            num(&s["open_loop_interval"][key]),
-        ));
+    let i = &s.open_loop_interval;
+    for (key, v) in [("min", i.min), ("median", i.median), ("max", i.max)] {
+        out.push((format!("interval_{key}"), v.0));
     }
     // Seconds each estimate took to settle within 5 % after the start and after each change
     // (NaN: it did not).
-    if let Some(conv) = s["convergence"].as_object() {
-        for (param, list) in conv {
-            for (k, e) in list.as_array().into_iter().flatten().enumerate() {
-                out.push((format!("settle.{param}.{k}"), num(&e["within_5pct_after"])));
-            }
+    for (param, list) in &s.convergence {
+        for (k, e) in list.iter().enumerate() {
+            let after = e.within_5pct_after.unwrap_or(f64::NAN);
+            out.push((format!("settle.{param}.{k}"), after));
         }
     }
-    out.push(("events".into(), num(&s["events"])));
-    out.push(("redesigns".into(), num(&s["redesigns"])));
-    out.push(("control_energy".into(), num(&s["control_energy"])));
-    out.push((
-        "non_finite".into(),
-        if s["non_finite"].as_bool().unwrap_or(true) {
-            1.0
-        } else {
-            0.0
-        },
-    ));
+    out.push(("events".into(), s.events as f64));
+    out.push(("redesigns".into(), s.redesigns as f64));
+    out.push(("control_energy".into(), s.control_energy.0));
+    out.push(("non_finite".into(), if s.non_finite { 1.0 } else { 0.0 }));
     out
 }
 
@@ -535,7 +525,7 @@ pub fn run(
             m.insert("grid_points".into(), grid.len as f64);
             let mut cells = vec![k.to_string()];
             cells.extend(values.iter().map(|v| format!("{v}")));
-            cells.push(s["controller"].as_str().unwrap_or("?").to_string());
+            cells.push(s.controller.clone());
             // A metric the controller does not have (an estimate's settling time for a
             // controller that estimates nothing) is an empty cell.
             cells.extend(
@@ -551,7 +541,7 @@ pub fn run(
     let p = model.scenario_plant(sc);
     let figures = match p.outputs.first() {
         Some(output) if !rows.is_empty() => {
-            let value = |s: &serde_json::Value| s["rms"][output].as_f64().unwrap_or(f64::NAN);
+            let value = |s: &Summary| s.rms.get(output).map_or(f64::NAN, |v| v.0);
             let table = figures::Table {
                 scenario: &sc.name,
                 output,
@@ -580,7 +570,7 @@ pub fn run(
     })
 }
 
-type Row = (usize, Vec<f64>, Vec<serde_json::Value>);
+type Row = (usize, Vec<f64>, Vec<Summary>);
 
 #[cfg(test)]
 mod tests {
