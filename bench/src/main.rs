@@ -735,7 +735,8 @@ fn plot_chains(
     let stem = path.file_stem().map_or("chain_rnea_cost".into(), |s| {
         s.to_string_lossy().into_owned()
     });
-    icc::plotting::save(&ChainCost { points, slope }, dir, &stem, (640, 400))?;
+    icc::plotting::save(&ChainCost { points, slope }, dir, &stem, (640, 400))
+        .map_err(|e| e.to_string())?;
     Ok(())
 }
 
@@ -749,7 +750,7 @@ impl icc::plotting::Draw for ChainCost {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
+    ) -> Result<(), icc::Failure> {
         use plotters::prelude::*;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         let top = self.points.iter().map(|p| p.1).fold(0.0, f64::max) * 1.15;

@@ -3,6 +3,7 @@
 //! behind one. This module builds the runner, passes it the link and its faults, and turns what
 //! it wrote into the same summary and plots as `icc sim`, plus the loop statistics.
 
+use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use ic_host::settings::{self, Values};
@@ -123,7 +124,7 @@ impl Session {
         sc: &Scenario,
         source: &Path,
         mode: &[&str],
-    ) -> Result<(), String> {
+    ) -> Result<(), Failure> {
         check_url(&self.url)?;
         let mut settings = self.faults.settings()?;
         if let Some(w) = &self.wait {
@@ -231,9 +232,9 @@ pub fn serve_plant(
     sc: &Scenario,
     source: &Path,
     session: &Session,
-) -> Result<serde_json::Value, String> {
+) -> Result<serde_json::Value, Failure> {
     session.launch(model, sc, source, &["--serve"])?;
-    read_json(&session.out.join("plant_loop.json"))
+    Ok(read_json(&session.out.join("plant_loop.json"))?)
 }
 
 fn read_json(path: &Path) -> Result<serde_json::Value, String> {
@@ -302,7 +303,7 @@ pub fn run_controller(
     ci: ir::ControllerId,
     source: &Path,
     session: &Session,
-) -> Result<RunOutcome, String> {
+) -> Result<RunOutcome, Failure> {
     // A controller without an estimator measures its whole state (`icc check` refuses it
     // otherwise), so it runs on a rig like any other.
     let c = &model.controllers[ci];

@@ -23,6 +23,7 @@ pub mod codegen;
 pub mod derive;
 pub mod design;
 pub mod diag;
+pub mod failure;
 #[cfg(feature = "cli")]
 pub mod hardware;
 pub mod ir;
@@ -49,6 +50,7 @@ pub use check::CheckError;
 pub use derive::Derived;
 pub use design::Designed;
 pub use diag::{Diagnostic, SourceMap};
+pub use failure::Failure;
 
 /// Parses and checks a model file and its imports, derives its plants, then checks their
 /// operating points and its controllers ([`design::sanity`]).

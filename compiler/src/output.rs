@@ -229,8 +229,17 @@ pub fn run_child(
     register_child(pid);
     let out = child.wait_with_output();
     forget_child(pid);
+    // A child stopped by the signal handler: the handler removes the staging, says so and
+    // exits; this thread must not race it to an exit of its own (with a message of its own
+    // and the staging half removed).
+    while STOPPING.load(Ordering::SeqCst) {
+        std::thread::park();
+    }
     out
 }
+
+/// Set by the signal handler before it stops the children (see [`run_child`]).
+static STOPPING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Set by [`keep_on_signal`].
 static KEEP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
@@ -271,6 +280,7 @@ pub fn cleanup_on_signal() {
             signal_children("-INT");
             return;
         }
+        STOPPING.store(true, Ordering::SeqCst);
         signal_children("-TERM");
         if let Ok(live) = LIVE.lock() {
             for dir in live.iter() {

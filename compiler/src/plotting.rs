@@ -27,7 +27,7 @@ pub trait Draw {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String>;
+    ) -> Result<(), crate::Failure>;
 }
 
 /// Writes `figure` as `<stem>.svg` and `<stem>.png` in `out`; returns both paths.
@@ -36,7 +36,7 @@ pub fn save(
     out: &std::path::Path,
     stem: &str,
     size: (u32, u32),
-) -> Result<[std::path::PathBuf; 2], String> {
+) -> Result<[std::path::PathBuf; 2], crate::Failure> {
     use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend};
     register_fonts();
     let svg = out.join(format!("{stem}.svg"));

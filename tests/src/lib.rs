@@ -205,10 +205,10 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         let _ = icc::design::offline(&model, c);
     }
     for sc in &model.scenarios {
-        if let Err(e) = icc::simulate::runner_source(&model, sc, "icc-gen-p", "icc-gen-p") {
-            if e.starts_with("internal error") {
-                return Err(e);
-            }
+        if let Err(e @ icc::Failure::Bug(_)) =
+            icc::simulate::runner_source(&model, sc, "icc-gen-p", "icc-gen-p")
+        {
+            return Err(e.to_string());
         }
     }
     match icc::codegen::generate(&model, path, &icc::codegen::Options::default()) {

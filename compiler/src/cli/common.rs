@@ -78,15 +78,6 @@ pub fn commit(staging: icc::output::Staging) -> bool {
         .is_ok()
 }
 
-/// The exit code for an error message from a later stage: 2 only for icc's own bugs.
-pub fn exit_code(message: &str) -> u8 {
-    if message.starts_with("internal error") {
-        INTERNAL_ERROR
-    } else {
-        USER_ERROR
-    }
-}
-
 /// The parameter set `name` of `plant` (`nominal` = no set), or an error naming the sets.
 pub fn param_set<'a>(plant: &icc::ir::Plant, name: &'a str) -> Result<Option<&'a str>, u8> {
     if name == "nominal" {

@@ -96,7 +96,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         Ok(o) => o,
         Err(e) => {
             eprintln!("error: {e}");
-            return USER_ERROR;
+            return e.exit_code();
         }
     };
     let s = &outcome.summary;

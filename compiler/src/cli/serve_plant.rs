@@ -98,7 +98,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         }
         Err(e) => {
             eprintln!("error: {e}");
-            USER_ERROR
+            e.exit_code()
         }
     }
 }

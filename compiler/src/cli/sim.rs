@@ -2,9 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{
-    commit, exit_code, find_scenario, inputs, load, stage, Global, INTERNAL_ERROR, USER_ERROR,
-};
+use super::common::{commit, find_scenario, inputs, load, stage, Global, USER_ERROR};
 
 /// The arguments of `icc sim` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -58,7 +56,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         Ok(o) => o,
         Err(e) => {
             eprintln!("error: {e}");
-            return exit_code(&e);
+            return e.exit_code();
         }
     };
     for what in &outcome.ignored {
@@ -69,7 +67,7 @@ pub fn run(args: Args, global: Global) -> u8 {
     }
     // Each controller's trace is read and summarised on its own thread.
     use rayon::prelude::*;
-    let read: Vec<Result<(icc::simulate::Summary, icc::simulate::Trace), String>> = sc
+    let read: Vec<Result<(icc::simulate::Summary, icc::simulate::Trace), icc::Failure>> = sc
         .controllers
         .par_iter()
         .zip(&outcome.traces)
@@ -98,7 +96,7 @@ pub fn run(args: Args, global: Global) -> u8 {
             }
             Err(e) => {
                 eprintln!("error: {e}");
-                return INTERNAL_ERROR;
+                return e.exit_code();
             }
         }
     }
@@ -111,7 +109,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: plotting failed: {e}");
-            return INTERNAL_ERROR;
+            return e.exit_code();
         }
     };
     for s in &summaries {

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{commit, exit_code, find_scenario, inputs, load, stage, Global, USER_ERROR};
+use super::common::{commit, find_scenario, inputs, load, stage, Global, USER_ERROR};
 
 /// The arguments of `icc sweep` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -127,7 +127,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         }
         Err(e) => {
             eprintln!("error: {e}");
-            exit_code(&e)
+            e.exit_code()
         }
     }
 }

@@ -8,6 +8,7 @@ mod runner;
 mod summary;
 mod trace;
 
+use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use crate::codegen::relative_path;
@@ -102,7 +103,7 @@ pub fn build_runner(
     scenario: &Scenario,
     source: &Path,
     quiet: bool,
-) -> Result<PathBuf, String> {
+) -> Result<PathBuf, Failure> {
     let plant = model.scenario_plant(scenario);
     // The runner links its own copy of the generated crate, so a simulation never rewrites the
     // checked-in `generated/` tree. Its directory and package are named by the hash of what is
@@ -258,7 +259,7 @@ fn write_runner_crate(
 
 /// Builds the runner crate with cargo (release, into the shared `target`) and installs its
 /// binary beside its sources.
-fn cargo_build(runner: &Path, target: &Path, package: &str) -> Result<PathBuf, String> {
+fn cargo_build(runner: &Path, target: &Path, package: &str) -> Result<PathBuf, Failure> {
     let mut cmd =
         std::process::Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     cmd.args(["build", "-q", "--release", "--manifest-path"])
@@ -271,7 +272,8 @@ fn cargo_build(runner: &Path, target: &Path, package: &str) -> Result<PathBuf, S
         return Err(format!(
             "building the simulation failed:\n{}",
             String::from_utf8_lossy(&result.stderr)
-        ));
+        )
+        .into());
     }
     let exe = format!("{package}{}", std::env::consts::EXE_SUFFIX);
     let binary = runner.join(&exe);
@@ -349,7 +351,7 @@ pub fn run(
     source: &Path,
     out: &Path,
     quiet: bool,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, Failure> {
     let binary = build_runner(model, scenario, source, quiet)?;
     execute(&binary, out, &Default::default(), !quiet)?;
     Ok(Outcome {

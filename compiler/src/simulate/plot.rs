@@ -1,5 +1,6 @@
 //! The figures of a run: one SVG and PNG per quantity, all controllers overlaid.
 
+use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use super::trace::{Column, Trace};
@@ -15,7 +16,7 @@ pub fn plot(
     sc: &Scenario,
     traces: &[(ir::ControllerId, Trace)],
     out: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, Failure> {
     let p = model.scenario_plant(sc);
     let mut figures: Vec<Spec> = Vec::new();
     let axis = |name: &str, unit: Option<&String>| match unit.filter(|u| !u.is_empty()) {
@@ -72,7 +73,7 @@ pub fn plot(
     ));
     // The figures are independent: drawn in parallel, listed in their fixed order.
     use rayon::prelude::*;
-    let drawn: Vec<Result<Vec<PathBuf>, String>> = figures
+    let drawn: Vec<Result<Vec<PathBuf>, Failure>> = figures
         .par_iter()
         .map(|(stem, y_label, series)| {
             let mut lo = f64::INFINITY;
@@ -186,7 +187,7 @@ impl crate::plotting::Draw for BoxChart<'_> {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
+    ) -> Result<(), Failure> {
         use plotters::prelude::*;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(err)?;
@@ -292,7 +293,7 @@ impl crate::plotting::Draw for Figure<'_> {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
+    ) -> Result<(), Failure> {
         use plotters::prelude::*;
         let colours = [
             RGBColor(0, 114, 178),

@@ -1,6 +1,7 @@
 //! The runner's source: model glue around [`ic_host`] — the scenario's plant on the simulated
 //! rig, each controller's constructor and loop, and the trace rows they write.
 
+use crate::Failure;
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
@@ -710,7 +711,7 @@ pub fn runner_source(
     sc: &Scenario,
     package: &str,
     world: &str,
-) -> Result<String, String> {
+) -> Result<String, Failure> {
     let krate = format_ident!("{}", package.replace('-', "_"));
     let world = format_ident!("{}", world.replace('-', "_"));
     let (scalar, runtime) = match model.scalar() {
@@ -767,7 +768,7 @@ pub fn runner_source(
             ic_host::main(Scenario)
         }
     };
-    let file: syn::File = syn::parse2(tokens)
-        .map_err(|e| format!("internal error: the runner does not parse: {e}"))?;
+    let file: syn::File =
+        syn::parse2(tokens).map_err(|e| Failure::bug(format!("the runner does not parse: {e}")))?;
     Ok(prettyplease::unparse(&file))
 }

@@ -7,6 +7,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use super::trace::{Column, Trace};
 use crate::ir::{ControllerId, Model, Scenario};
+use crate::Failure;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
@@ -331,7 +332,7 @@ fn shift(outputs: &[String], sc: &Scenario, windows: &BTreeMap<String, Window>) 
 }
 
 /// Σ u² h over the inputs: the control energy.
-fn control_energy(trace: &Trace, inputs: usize, h: f64) -> Result<f64, String> {
+fn control_energy(trace: &Trace, inputs: usize, h: f64) -> Result<f64, Failure> {
     let mut energy = 0.0;
     for j in 0..inputs {
         energy += trace
@@ -350,7 +351,7 @@ pub fn summarize(
     sc: &Scenario,
     ci: ControllerId,
     trace: &Trace,
-) -> Result<Summary, String> {
+) -> Result<Summary, Failure> {
     let c = &model.controllers[ci];
     let p = model.plant_of(c);
     let series = Series {
@@ -363,7 +364,7 @@ pub fn summarize(
                 let (y, r) = trace.output(i)?;
                 Ok((o, y, r))
             })
-            .collect::<Result<_, String>>()?,
+            .collect::<Result<_, Failure>>()?,
         params: c
             .estimator
             .iter()
@@ -374,7 +375,7 @@ pub fn summarize(
                 let truth = trace.get(Column::ParamTruth(pi))?;
                 Ok((&p.params[pi].name, est, truth))
             })
-            .collect::<Result<_, String>>()?,
+            .collect::<Result<_, Failure>>()?,
     };
     let t = &series.t;
     let all: Vec<usize> = (0..t.len()).collect();
@@ -388,7 +389,7 @@ pub fn summarize(
     let intervals: Vec<f64> = event_times.windows(2).map(|w| w[1] - w[0]).collect();
     let energy = control_energy(trace, p.inputs.len(), c.sample)?;
     let ns = trace.get(Column::ComputeNs)?;
-    let count = |column| -> Result<usize, String> {
+    let count = |column| -> Result<usize, Failure> {
         Ok(trace.get(column)?.iter().filter(|&&v| v > 0.5).count())
     };
     let non_finite = t.is_empty()

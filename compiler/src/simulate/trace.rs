@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use crate::ir::{self, Model, Scenario};
+use crate::Failure;
 
 /// One column of a trace (indices into the plant's outputs, inputs, states or parameters).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -129,7 +130,7 @@ pub fn read_trace(
     ci: ir::ControllerId,
     path: &Path,
     simulated: bool,
-) -> Result<Trace, String> {
+) -> Result<Trace, Failure> {
     Trace::read(
         path,
         Schema::of(model, sc, &model.controllers[ci], simulated),
@@ -147,16 +148,16 @@ pub struct Trace {
 
 impl Trace {
     /// Reads a trace CSV that must have exactly the columns of `schema`.
-    pub fn read(path: &Path, schema: Schema) -> Result<Trace, String> {
+    pub fn read(path: &Path, schema: Schema) -> Result<Trace, Failure> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut lines = text.lines();
         let header = lines.next().unwrap_or_default();
         if header != schema.header() {
-            return Err(format!(
-                "internal error: {} has the columns {header} where the runner writes {}",
+            return Err(Failure::bug(format!(
+                "{} has the columns {header} where the runner writes {}",
                 path.display(),
                 schema.header()
-            ));
+            )));
         }
         let width = schema.columns.len();
         let mut columns = vec![Vec::new(); width];
@@ -174,13 +175,13 @@ impl Trace {
     }
 
     /// A column of the schema, or an error naming it.
-    pub fn get(&self, column: Column) -> Result<Vec<f64>, String> {
+    pub fn get(&self, column: Column) -> Result<Vec<f64>, Failure> {
         let i = self
             .schema
             .columns
             .iter()
             .position(|&c| c == column)
-            .ok_or_else(|| format!("internal error: the trace has no column {column:?}"))?;
+            .ok_or_else(|| Failure::bug(format!("the trace has no column {column:?}")))?;
         Ok(self.columns.get(i).cloned().unwrap_or_default())
     }
 
@@ -190,7 +191,7 @@ impl Trace {
     }
 
     /// Output `i`'s true value and its reference.
-    pub fn output(&self, i: usize) -> Result<(Vec<f64>, Vec<f64>), String> {
+    pub fn output(&self, i: usize) -> Result<(Vec<f64>, Vec<f64>), Failure> {
         Ok((
             self.get(Column::Output(i))?,
             self.get(Column::Reference(i))?,

@@ -24,7 +24,7 @@ pub(super) struct Table<'a> {
 }
 
 /// Writes the figures of `table` into `out`.
-pub(super) fn figures(table: &Table<'_>, out: &Path) -> Result<Vec<PathBuf>, String> {
+pub(super) fn figures(table: &Table<'_>, out: &Path) -> Result<Vec<PathBuf>, crate::Failure> {
     let axes = table.axes;
     if axes.is_empty() || axes.len() > 2 {
         return Ok(Vec::new());
@@ -83,7 +83,7 @@ impl crate::plotting::Draw for Cells<'_> {
     fn draw<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
+    ) -> Result<(), crate::Failure> {
         use plotters::prelude::*;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(err)?;
@@ -114,7 +114,7 @@ impl Cells<'_> {
     fn curve<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
+    ) -> Result<(), crate::Failure> {
         use plotters::prelude::*;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         let (lo, hi) = self.range;
@@ -153,7 +153,7 @@ impl Cells<'_> {
     fn heatmap<DB: plotters::prelude::DrawingBackend>(
         &self,
         root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    ) -> Result<(), String> {
+    ) -> Result<(), crate::Failure> {
         use plotters::prelude::*;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         let (lo, hi) = self.range;

@@ -5,6 +5,7 @@
 //! by them, [`super::columns`]) and together hold every point of the grid exactly once, each
 //! with the same controllers; the grid is read back from the axis columns.
 
+use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use super::figures::{figures, Table};
@@ -86,7 +87,7 @@ fn read(path: &Path) -> Result<(String, Vec<Vec<String>>), String> {
 }
 
 /// Merges the shard CSVs `inputs` into `out/sweep.csv` and draws the figures there.
-pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
+pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, Failure> {
     let Some(first) = inputs.first() else {
         return Err("--merge needs at least one shard CSV".into());
     };
@@ -98,13 +99,14 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Report, String> {
                 "{} has the columns {h} where {} has {header}: shards of different sweeps",
                 path.display(),
                 first.display()
-            ));
+            )
+            .into());
         }
         rows.extend(r);
     }
     let cols: Vec<&str> = header.split(',').collect();
     let Some(controller_col) = cols.iter().position(|c| *c == "controller") else {
-        return Err(format!("{}: no `controller` column", first.display()));
+        return Err(format!("{}: no `controller` column", first.display()).into());
     };
     let point = |r: &[String]| -> Result<usize, String> {
         r[0].parse()
@@ -323,9 +325,14 @@ mod tests {
             .collect();
         let out = dir.join("out");
         let err = merge(&parts[..3], &out).unwrap_err();
-        assert!(err.contains("grid of 4 points but hold 3"), "{err}");
+        assert_eq!(err.exit_code(), 1, "the user's shards");
+        assert!(
+            err.to_string().contains("grid of 4 points but hold 3"),
+            "{err}"
+        );
         let empty = shard(&dir, "empty.csv", 2, &[]);
-        assert!(merge(&[empty], &out).unwrap_err().contains("no point"));
+        let err = merge(&[empty], &out).unwrap_err().to_string();
+        assert!(err.contains("no point"), "{err}");
         let report = merge(&parts, &out).unwrap();
         assert_eq!(report.points, 4);
         let _ = std::fs::remove_dir_all(&dir);

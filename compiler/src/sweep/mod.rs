@@ -9,6 +9,7 @@
 //! threshold q and minimum interval Δmin, the tapping hold's pole p and horizon τ1 (redesigned
 //! at start), the noise seed and the noise levels.
 
+use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -450,7 +451,7 @@ pub fn run(
     out: &Path,
     jobs: Option<usize>,
     quiet: bool,
-) -> Result<Report, String> {
+) -> Result<Report, Failure> {
     let grid = Grid::new(axes)?;
     validate(model, sc, axes)?;
     let (i, n) = shard.unwrap_or((0, 1));
@@ -472,7 +473,7 @@ pub fn run(
         );
     }
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<Result<Row, String>> = pool.install(|| {
+    let results: Vec<Result<Row, Failure>> = pool.install(|| {
         indices
             .par_iter()
             .map(|&k| {
@@ -485,7 +486,7 @@ pub fn run(
                 execute(&binary, &dir, &settings, false)
                     .map_err(|e| format!("point {k} ({settings}): {e}"))?;
                 if let Some(why) = crate::simulate::ended_early(model, sc, &dir) {
-                    return Err(format!("point {k} ({settings}): {why}"));
+                    return Err(format!("point {k} ({settings}): {why}").into());
                 }
                 let mut summaries = Vec::new();
                 for (&ci, path) in sc.controllers.iter().zip(trace_paths(model, sc, &dir)) {
