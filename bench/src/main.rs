@@ -735,8 +735,7 @@ fn plot_chains(
     let stem = path.file_stem().map_or("chain_rnea_cost".into(), |s| {
         s.to_string_lossy().into_owned()
     });
-    icc::plotting::save(&ChainCost { points, slope }, dir, &stem, (640, 400))
-        .map_err(|e| e.to_string())?;
+    icc::plotting::save(&ChainCost { points, slope }, dir, &stem, (640, 400))?;
     Ok(())
 }
 

@@ -54,6 +54,13 @@ impl From<&str> for Failure {
     }
 }
 
+/// For a caller that only reports the message (a benchmark, a test helper).
+impl From<Failure> for String {
+    fn from(f: Failure) -> String {
+        f.to_string()
+    }
+}
+
 /// Generating a crate keeps its distinction: icc's bug, or the model's to fix.
 impl From<GenError> for Failure {
     fn from(e: GenError) -> Failure {

@@ -2,9 +2,11 @@
 //! SI (angles in rad, times in s); all names are resolved to indices.
 
 mod chain;
+mod law;
 mod scenario;
 
 pub use chain::{Chain, Joint, JointKind, Link};
+pub use law::{Hold, HoldCost, Law};
 pub use scenario::{ChangeOp, Noise, ParamChange, Pull, Pulse, Scenario, Signal, Stop, Window};
 
 use std::collections::BTreeMap;
@@ -497,47 +499,6 @@ pub struct Actuator {
     pub expr: Expr,
     /// Saturation of the physical command.
     pub limit: Option<(f64, f64)>,
-}
-
-/// How the control law runs.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Law {
-    /// Continuous (every-sample) LQR with a predictor for the delay: CC.
-    Continuous,
-    /// Intermittent control with a hold and a trigger.
-    Intermittent {
-        /// The generalised hold.
-        hold: Hold,
-        /// The event trigger.
-        trigger: Trigger,
-    },
-}
-
-/// The generalised hold (3.30)–(3.31).
-#[derive(Clone, Debug, PartialEq)]
-pub enum Hold {
-    /// System-matched hold (3.32)–(3.34).
-    SystemMatched,
-    /// Tapping hold with Laguerre basis (3.35)–(3.40).
-    Tapping {
-        /// Laguerre pole p.
-        p: f64,
-        /// Number of Laguerre functions per input.
-        n: usize,
-        /// Optimisation horizon τ1, s.
-        horizon: f64,
-        /// Which cost gives K_h.
-        cost: HoldCost,
-    },
-}
-
-/// The hold-gain cost.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum HoldCost {
-    /// Terminal cost only (3.42).
-    Terminal,
-    /// Terminal plus integral cost (3.41).
-    Full,
 }
 
 /// What the trigger compares with the threshold.

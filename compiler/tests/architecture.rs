@@ -521,3 +521,112 @@ fn function_lengths_count_from_fn_to_its_closing_brace() {
         vec![("a".to_string(), 5), ("b".to_string(), 3)]
     );
 }
+
+use quote::ToTokens as _;
+
+/// The kinds whose "How to add" list ARCHITECTURE.md keeps: the enum and the bullet's title.
+const KINDS: &[(&str, &str)] = &[("EstimatorKind", "An estimator"), ("Hold", "A hold")];
+
+/// The partial matches on a kind in one file's syntax tree: a `matches!`, an `if let` or a
+/// `let … else` naming one of its variants, or a `match` on it with a wildcard arm. A new
+/// variant would fall silently into their "otherwise" (#39).
+struct Partial<'a> {
+    kind: &'a str,
+    found: Vec<String>,
+}
+
+impl Partial<'_> {
+    fn names(&self, tokens: &impl quote::ToTokens) -> bool {
+        let text = tokens.to_token_stream().to_string();
+        text.contains(&format!("{} ::", self.kind))
+    }
+}
+
+impl<'ast> syn::visit::Visit<'ast> for Partial<'_> {
+    fn visit_expr_match(&mut self, m: &'ast syn::ExprMatch) {
+        let catch_all = |p: &syn::Pat| match p {
+            syn::Pat::Wild(_) => true,
+            syn::Pat::Ident(i) => i.subpat.is_none(),
+            _ => false,
+        };
+        if m.arms.iter().any(|a| self.names(&a.pat)) && m.arms.iter().any(|a| catch_all(&a.pat)) {
+            let on = m.expr.to_token_stream().to_string();
+            self.found
+                .push(format!("a match on `{on}` with a catch-all arm"));
+        }
+        syn::visit::visit_expr_match(self, m);
+    }
+
+    fn visit_macro(&mut self, mac: &'ast syn::Macro) {
+        if mac.path.is_ident("matches") && self.names(&mac.tokens) {
+            self.found.push(format!("matches!({})", mac.tokens));
+        }
+        syn::visit::visit_macro(self, mac);
+    }
+
+    fn visit_expr_let(&mut self, e: &'ast syn::ExprLet) {
+        if self.names(&e.pat) {
+            let pat = e.pat.to_token_stream().to_string();
+            self.found.push(format!("if let {pat}"));
+        }
+        syn::visit::visit_expr_let(self, e);
+    }
+
+    fn visit_local(&mut self, l: &'ast syn::Local) {
+        if l.init.as_ref().is_some_and(|i| i.diverge.is_some()) && self.names(&l.pat) {
+            let pat = l.pat.to_token_stream().to_string();
+            self.found.push(format!("let {pat} else"));
+        }
+        syn::visit::visit_local(self, l);
+    }
+
+    fn visit_item_mod(&mut self, m: &'ast syn::ItemMod) {
+        // Unit tests may match as they like.
+        let test = m
+            .attrs
+            .iter()
+            .any(|a| a.path().is_ident("cfg") && a.to_token_stream().to_string().contains("test"));
+        if !test {
+            syn::visit::visit_item_mod(self, m);
+        }
+    }
+}
+
+/// A kind answers for itself (#39): every match on an estimator kind or a hold outside its
+/// own `impl` is exhaustive, so adding a variant makes the compiler list each place that must
+/// answer for it, and every file that names the kind is on ARCHITECTURE.md's "How to add" list
+/// for it.
+#[test]
+fn kinds_are_matched_exhaustively_and_their_files_are_listed() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let architecture = std::fs::read_to_string(root.join("../../ARCHITECTURE.md")).unwrap();
+    let mut problems = Vec::new();
+    for (kind, title) in KINDS {
+        let bullet: String = architecture
+            .split("\n- **")
+            .find(|b| b.starts_with(&format!("{title}**")))
+            .unwrap_or_else(|| panic!("ARCHITECTURE.md has no \"How to add\" bullet `{title}`"))
+            .to_string();
+        for (rel, code) in sources() {
+            let full = std::fs::read_to_string(root.join(&rel)).unwrap();
+            let file = syn::parse_file(&full).unwrap_or_else(|e| panic!("{}: {e}", rel.display()));
+            let mut partial = Partial {
+                kind,
+                found: Vec::new(),
+            };
+            syn::visit::Visit::visit_file(&mut partial, &file);
+            for f in partial.found {
+                problems.push(format!("{}: {f}", rel.display()));
+            }
+            let named = code.contains(&format!("{kind}::")) || code.contains(&format!("{kind} {{"));
+            let listed = bullet.contains(&format!("`{}", rel.display()));
+            if named && !listed {
+                problems.push(format!(
+                    "{} names `{kind}` but is not on ARCHITECTURE.md's list for {title}",
+                    rel.display()
+                ));
+            }
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}

@@ -34,13 +34,8 @@ pub fn design_params(model: &ir::Model, c: &ir::Controller) -> Vec<f64> {
 /// Hold states n_h of `c`'s law (the system-matched hold and CC hold the n plant states).
 pub fn hold_states(model: &ir::Model, c: &ir::Controller) -> usize {
     let plant = &model.plants[c.design_plant];
-    match &c.law {
-        Law::Intermittent {
-            hold: Hold::Tapping { n, .. },
-            ..
-        } => plant.inputs.len() * n,
-        _ => design_states(model, c),
-    }
+    let n = design_states(model, c);
+    c.law.hold().map_or(n, |h| h.states(plant.inputs.len(), n))
 }
 
 /// The states of `c`'s design system: the design plant's and one integrator per integrated
@@ -78,16 +73,7 @@ pub fn capacity(model: &ir::Model, c: &ir::Controller) -> usize {
         plant.inputs.len(),
         hold_states(model, c),
     );
-    let full_tapping = matches!(
-        &c.law,
-        Law::Intermittent {
-            hold: Hold::Tapping {
-                cost: HoldCost::Full,
-                ..
-            },
-            ..
-        }
-    );
+    let full_tapping = c.law.hold().is_some_and(ir::Hold::needs_gramian);
     (2 * n)
         .max(n + nh)
         .max(n + m)

@@ -165,6 +165,18 @@ pub struct OutputStats {
     pub var_abs_error: Metric,
 }
 
+impl Intervals {
+    /// The intervals between consecutive `events` (times, s).
+    fn between(events: &[f64]) -> Intervals {
+        let intervals: Vec<f64> = events.windows(2).map(|w| w[1] - w[0]).collect();
+        Intervals {
+            max: Metric(intervals.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+            min: Metric(intervals.iter().copied().fold(f64::INFINITY, f64::min)),
+            median: Metric(median(intervals)),
+        }
+    }
+}
+
 impl Summary {
     /// The summary as `summary.json` holds it.
     pub fn to_json(&self) -> serde_json::Value {
@@ -188,6 +200,39 @@ struct Series<'m> {
     t: Vec<f64>,
     outputs: Vec<(&'m String, Vec<f64>, Vec<f64>)>,
     params: Vec<(&'m String, Vec<f64>, Vec<f64>)>,
+}
+
+impl<'m> Series<'m> {
+    /// The series of controller `c` of plant `p` from its trace.
+    fn read(
+        p: &'m crate::ir::Plant,
+        c: &crate::ir::Controller,
+        trace: &Trace,
+    ) -> Result<Self, Failure> {
+        Ok(Series {
+            t: trace.get(Column::Time)?,
+            outputs: p
+                .outputs
+                .iter()
+                .enumerate()
+                .map(|(i, o)| {
+                    let (y, r) = trace.output(i)?;
+                    Ok((o, y, r))
+                })
+                .collect::<Result<_, Failure>>()?,
+            params: c
+                .estimator
+                .iter()
+                .flat_map(|e| e.estimated.iter())
+                .filter(|&&pi| trace.has(Column::ParamTruth(pi)))
+                .map(|&pi| {
+                    let est = trace.get(Column::ParamEstimate(pi))?;
+                    let truth = trace.get(Column::ParamTruth(pi))?;
+                    Ok((&p.params[pi].name, est, truth))
+                })
+                .collect::<Result<_, Failure>>()?,
+        })
+    }
 }
 
 impl Series<'_> {
@@ -354,29 +399,7 @@ pub fn summarize(
 ) -> Result<Summary, Failure> {
     let c = &model.controllers[ci];
     let p = model.plant_of(c);
-    let series = Series {
-        t: trace.get(Column::Time)?,
-        outputs: p
-            .outputs
-            .iter()
-            .enumerate()
-            .map(|(i, o)| {
-                let (y, r) = trace.output(i)?;
-                Ok((o, y, r))
-            })
-            .collect::<Result<_, Failure>>()?,
-        params: c
-            .estimator
-            .iter()
-            .flat_map(|e| e.estimated.iter())
-            .filter(|&&pi| trace.has(Column::ParamTruth(pi)))
-            .map(|&pi| {
-                let est = trace.get(Column::ParamEstimate(pi))?;
-                let truth = trace.get(Column::ParamTruth(pi))?;
-                Ok((&p.params[pi].name, est, truth))
-            })
-            .collect::<Result<_, Failure>>()?,
-    };
+    let series = Series::read(p, c, trace)?;
     let t = &series.t;
     let all: Vec<usize> = (0..t.len()).collect();
     let windows = series.windows(sc);
@@ -386,7 +409,6 @@ pub fn summarize(
         .filter(|&i| events[i] > 0.5)
         .map(|i| t[i])
         .collect();
-    let intervals: Vec<f64> = event_times.windows(2).map(|w| w[1] - w[0]).collect();
     let energy = control_energy(trace, p.inputs.len(), c.sample)?;
     let ns = trace.get(Column::ComputeNs)?;
     let count = |column| -> Result<usize, Failure> {
@@ -400,7 +422,7 @@ pub fn summarize(
     let mut summary = Summary {
         compute_ns_per_step: Spread {
             max: Metric(ns.iter().copied().fold(0.0, f64::max)),
-            median: Metric(median(ns.clone())),
+            median: Metric(median(ns)),
         },
         control_energy: Metric(energy),
         controller: c.name.clone(),
@@ -415,11 +437,7 @@ pub fn summarize(
             .filter(|&&v| v == 1.0)
             .count(),
         non_finite,
-        open_loop_interval: Intervals {
-            max: Metric(intervals.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
-            median: Metric(median(intervals.clone())),
-            min: Metric(intervals.iter().copied().fold(f64::INFINITY, f64::min)),
-        },
+        open_loop_interval: Intervals::between(&event_times),
         realtime_factor: None,
         redesign_failures: count(Column::RedesignFailed)?,
         redesigns: count(Column::Redesign)?,

@@ -270,13 +270,11 @@ impl<'a> Grid<'a> {
 
 /// Whether `setting` changes anything in controller `c`.
 fn applies(setting: &Setting, c: &crate::ir::Controller) -> bool {
-    use crate::ir::{Hold, Law, TriggerKind};
+    use crate::ir::{Law, TriggerKind};
     match (setting.target, &c.law) {
         (Target::Trigger, Law::Intermittent { trigger, .. }) => trigger.kind != TriggerKind::Clock,
         (Target::Intermittent, Law::Intermittent { .. }) => true,
-        (Target::TappingHold, Law::Intermittent { hold, .. }) => {
-            matches!(hold, Hold::Tapping { .. })
-        }
+        (Target::TappingHold, Law::Intermittent { hold, .. }) => hold.is_tapping(),
         (Target::Estimator, _) => c.estimator.as_ref().is_some_and(|e| e.kind.is_stochastic()),
         (Target::Plant, _) => true,
         _ => false,

@@ -137,7 +137,7 @@ impl Checker {
         assigns: &BTreeMap<String, &Expr>,
         span: Span,
     ) -> Option<()> {
-        if matches!(kind, ir::EstimatorKind::Luenberger) {
+        if !kind.is_stochastic() {
             return Some(());
         }
         let missing: Vec<&str> = ["Q", "R"]
