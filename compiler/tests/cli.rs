@@ -756,14 +756,11 @@ fn a_c_library_of_several_models_is_refused_when_it_cannot_be_one() {
     let (first, second) = (dir.join("first.icm"), dir.join("second.icm"));
     std::fs::write(&first, plant("a", "b_c")).unwrap();
     std::fs::write(&second, plant("a_b", "c")).unwrap();
-    let r = icc(&[
-        "build",
-        "--c-abi",
-        first.to_str().unwrap(),
-        second.to_str().unwrap(),
-        "-o",
-        o,
-    ]);
+    let both = || {
+        let (a, b) = (first.to_str().unwrap(), second.to_str().unwrap());
+        icc(&["build", "--c-abi", a, b, "-o", o])
+    };
+    let r = both();
     let err = String::from_utf8_lossy(&r.stderr).into_owned();
     assert_eq!(code(&r), 1, "{err}");
     assert!(
@@ -773,14 +770,7 @@ fn a_c_library_of_several_models_is_refused_when_it_cannot_be_one() {
     assert!(!out.exists());
     // Apart, the same two models make one library.
     std::fs::write(&second, plant("d", "c")).unwrap();
-    let r = icc(&[
-        "build",
-        "--c-abi",
-        first.to_str().unwrap(),
-        second.to_str().unwrap(),
-        "-o",
-        o,
-    ]);
+    let r = both();
     assert_eq!(code(&r), 0, "{}", String::from_utf8_lossy(&r.stderr));
     let lib = std::fs::read_to_string(out.join("capi/src/lib.rs")).unwrap();
     assert!(lib.contains("pub extern \"C\" fn icc_a_b_c_init") && lib.contains("fn icc_d_c_init"));

@@ -155,6 +155,35 @@ fn without_a_runtime_path_the_crate_asks_for_the_runtime_by_version() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
+/// Compiles `examples/c-host/<source>` against the headers in `include` and the static
+/// library `lib` into `exe`, strictly (C99, every warning an error).
+fn compile_c(include: &Path, source: &str, lib: &Path, exe: &Path) {
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let compiled = Command::new(&cc)
+        .args([
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+        ])
+        .arg("-I")
+        .arg(include)
+        .arg(root().join("examples/c-host").join(source))
+        .arg(lib)
+        .arg("-lm")
+        .arg("-o")
+        .arg(exe)
+        .output()
+        .unwrap_or_else(|e| panic!("the C compiler `{cc}` runs: {e}"));
+    assert!(
+        compiled.status.success(),
+        "{}",
+        String::from_utf8_lossy(&compiled.stderr)
+    );
+}
+
 #[test]
 fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
     let base = scratch("c-host");
@@ -174,30 +203,7 @@ fn a_c_program_links_the_c_abi_and_keeps_the_pendulum_up() {
     let lib = root().join("target/icc-portable/release/libicc_gen_rotpen_capi.a");
     assert!(lib.is_file(), "{} is built", lib.display());
     let exe = base.join("c-host");
-    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-    let compiled = Command::new(&cc)
-        .args([
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-        ])
-        .arg("-I")
-        .arg(krate.join("include"))
-        .arg(root().join("examples/c-host/main.c"))
-        .arg(&lib)
-        .arg("-lm")
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .unwrap_or_else(|e| panic!("the C compiler `{cc}` runs: {e}"));
-    assert!(
-        compiled.status.success(),
-        "{}",
-        String::from_utf8_lossy(&compiled.stderr)
-    );
+    compile_c(&krate.join("include"), "main.c", &lib, &exe);
     let run = Command::new(&exe).output().expect("the C host runs");
     let line = String::from_utf8_lossy(&run.stdout).into_owned();
     assert_eq!(
@@ -263,30 +269,7 @@ fn one_c_library_of_two_models_links_into_one_program() {
     );
     let lib = root().join("target/icc-portable/release/libicc_capi.a");
     let exe = base.join("two-models");
-    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-    let compiled = Command::new(&cc)
-        .args([
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-        ])
-        .arg("-I")
-        .arg(dir.join("include"))
-        .arg(root().join("examples/c-host/two_models.c"))
-        .arg(&lib)
-        .arg("-lm")
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .unwrap_or_else(|e| panic!("the C compiler `{cc}` runs: {e}"));
-    assert!(
-        compiled.status.success(),
-        "{}",
-        String::from_utf8_lossy(&compiled.stderr)
-    );
+    compile_c(&dir.join("include"), "two_models.c", &lib, &exe);
     let run = Command::new(&exe).output().expect("the C program runs");
     let line = String::from_utf8_lossy(&run.stdout).into_owned();
     assert_eq!(run.status.code(), Some(0), "{line}");
