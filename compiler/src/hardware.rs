@@ -3,13 +3,13 @@
 //! behind one. This module builds the runner, passes it the link and its faults, and turns what
 //! it wrote into the same summary and plots as `icc sim`, plus the loop statistics.
 
-use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use ic_host::settings::{self, Values};
 
 use crate::design::Designed;
 use crate::ir::{self, Model, Scenario, Signal};
+use crate::Failure;
 
 /// Faults to inject on what one end sends, and its watchdog, as the command line gives them
 /// (the `icc run` and `icc serve-plant` options).

@@ -140,6 +140,8 @@ const ITERATIONS_PER_EIGENVALUE: usize = 60;
 /// Brings `t` (real, in the complex arrays) to upper Hessenberg form by Householder
 /// reflections, accumulating them into `z`.
 fn hessenberg<const S: usize>(t: &mut [[Cx; S]; S], z: &mut [[Cx; S]; S], n: usize) {
+    // A no-op (n ≤ S), so that the indices below are provably inside the arrays.
+    let n = n.min(S);
     for k in 0..n.saturating_sub(2) {
         let alpha = super::libm::sqrt(
             t.iter()
@@ -231,8 +233,8 @@ fn qr_step<const S: usize>(
     n: usize,
     mu: Cx,
 ) {
-    // The window, clamped (a no-op) so that its indices are provably inside the arrays.
-    let (lo, end) = (lo.min(S), hi.min(S));
+    // The window and n, clamped (no-ops) so that the indices are provably inside the arrays.
+    let (lo, end, n) = (lo.min(S), hi.min(S), n.min(S));
     for i in lo..end {
         t[i][i] = t[i][i].sub(mu);
     }

@@ -8,13 +8,13 @@ mod runner;
 mod summary;
 mod trace;
 
-use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use crate::codegen::relative_path;
 use crate::derive::Derived;
 use crate::design::Designed;
 use crate::ir::{Model, Scenario};
+use crate::Failure;
 
 pub use plot::plot;
 pub use runner::runner_source;

@@ -1,10 +1,10 @@
 //! The figures of a run: one SVG and PNG per quantity, all controllers overlaid.
 
-use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use super::trace::{Column, Trace};
 use crate::ir::{self, Model, Scenario};
+use crate::Failure;
 
 /// One figure to draw: its file stem, its y-axis label, and its series (legend label, column).
 type Spec = (String, String, Vec<(String, Column)>);

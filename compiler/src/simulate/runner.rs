@@ -1,7 +1,6 @@
 //! The runner's source: model glue around [`ic_host`] — the scenario's plant on the simulated
 //! rig, each controller's constructor and loop, and the trace rows they write.
 
-use crate::Failure;
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
@@ -10,6 +9,7 @@ use super::MAX_SUBSTEPS;
 use crate::codegen::number;
 use crate::derive::Derived;
 use crate::ir::{self, ChangeOp, Model, ParamReading, Scenario, Signal};
+use crate::Failure;
 
 /// Reference `i` of controller module `module` at time `t` (absolute; a reference the scenario
 /// does not give is the controller's operating point).

@@ -5,11 +5,11 @@
 //! by them, [`super::columns`]) and together hold every point of the grid exactly once, each
 //! with the same controllers; the grid is read back from the axis columns.
 
-use crate::Failure;
 use std::path::{Path, PathBuf};
 
 use super::figures::{figures, Table};
 use super::{Axis, Report};
+use crate::Failure;
 
 /// Most controllers a sweep's point may have (each draws figures of its own).
 const MAX_CONTROLLERS: usize = 64;
