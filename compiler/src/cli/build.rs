@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{inputs, load, report, Global, INTERNAL_ERROR, USER_ERROR};
+use super::common::{inputs, load, report, warnings, Global, INTERNAL_ERROR, USER_ERROR};
 
 /// The arguments of `icc build` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -60,10 +60,17 @@ pub fn run(args: Args, global: Global) -> u8 {
             return library(&files, out, force, example.is_some(), &options, global);
         }
     };
-    let (map, model) = match load(&file, global) {
-        Ok(loaded) => loaded,
-        Err(code) => return code,
+    // The whole pipeline in one call, as a library user's: every controller was designed
+    // while loading, so no crate whose controller cannot start is written.
+    let (map, built) = icc::build(&file, &options);
+    let (model, mut generated) = match built {
+        Ok(built) => built,
+        Err(icc::BuildError::Check(e)) => return report(&map, e),
+        Err(icc::BuildError::Generate(e)) => return generation_failed(&map, e),
     };
+    if let Err(code) = warnings(&map, &model, global) {
+        return code;
+    }
     let Some(plant) = icc::codegen::main_plant(&model) else {
         eprintln!(
             "error: {} defines no plant to generate code for",
@@ -71,13 +78,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         );
         return USER_ERROR;
     };
-    // Every controller was designed by `load` (design::verify): no crate whose controller
-    // cannot start is written.
     let dir = out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
-    let mut generated = match icc::codegen::generate(&model, &file, &options) {
-        Ok(g) => g,
-        Err(e) => return generation_failed(&map, e),
-    };
     if example.is_some() {
         match firmware_files(&model, plant, &generated.package, &options) {
             Ok(files) => generated.files.extend(files),

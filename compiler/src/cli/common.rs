@@ -21,6 +21,12 @@ pub struct Global {
 pub fn load(file: &Path, global: Global) -> Result<(icc::SourceMap, icc::Designed), u8> {
     let (map, result) = icc::load(file);
     let model = result.map_err(|e| report(&map, e))?;
+    warnings(&map, &model, global)?;
+    Ok((map, model))
+}
+
+/// Prints a loaded model's warnings, or refuses them under `--deny-warnings` (the exit code).
+pub fn warnings(map: &icc::SourceMap, model: &icc::Designed, global: Global) -> Result<(), u8> {
     if !model.warnings.is_empty() {
         if global.deny_warnings {
             let denied = model
@@ -29,13 +35,13 @@ pub fn load(file: &Path, global: Global) -> Result<(icc::SourceMap, icc::Designe
                 .cloned()
                 .map(icc::Diagnostic::denied)
                 .collect();
-            return Err(report(&map, icc::CheckError::Invalid(denied)));
+            return Err(report(map, icc::CheckError::Invalid(denied)));
         }
         let color = std::io::stderr().is_terminal();
-        eprint!("{}", icc::diag::render(&map, &model.warnings, color));
+        eprint!("{}", icc::diag::render(map, &model.warnings, color));
         eprintln!("{} warning(s)", model.warnings.len());
     }
-    Ok((map, model))
+    Ok(())
 }
 
 /// Prints a check error (rendered diagnostics, or an I/O message); the user's exit code.

@@ -49,7 +49,7 @@ pub enum GenError {
 impl std::fmt::Display for GenError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            GenError::NoPlant => f.write_str("the model has no plant"),
+            GenError::NoPlant => f.write_str("the model defines no plant to generate code for"),
             GenError::Model(d) => {
                 f.write_str(&d.message)?;
                 d.notes.iter().try_for_each(|n| write!(f, "; {n}"))
