@@ -262,11 +262,7 @@ impl RunOutcome {
     /// innovation gate: the summary's `measurements_rejected`, stale samples included) is no
     /// data, so a rig that sends finite garbage fails as one that sends nothing does.
     pub fn problem(&self, url: &str) -> Option<String> {
-        let l = self
-            .summary
-            .loop_stats
-            .as_ref()
-            .unwrap_or(&serde_json::Value::Null);
+        let l = self.summary.loop_json();
         let samples = l["samples"].as_u64().unwrap_or(0);
         let missing = l["no_data"].as_u64().unwrap_or(samples).min(samples);
         let rejected = (self.summary.measurements_rejected as u64).min(samples);

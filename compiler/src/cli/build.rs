@@ -71,16 +71,9 @@ pub fn run(args: Args, global: Global) -> u8 {
     if let Err(code) = warnings(&map, &model, global) {
         return code;
     }
-    let Some(plant) = icc::codegen::main_plant(&model) else {
-        eprintln!(
-            "error: {} defines no plant to generate code for",
-            file.display()
-        );
-        return USER_ERROR;
-    };
-    let dir = out.unwrap_or_else(|| PathBuf::from("generated").join(&model.plants[plant].name));
+    let dir = out.unwrap_or_else(|| PathBuf::from("generated").join(&generated.dir));
     if example.is_some() {
-        match firmware_files(&model, plant, &generated.package, &options) {
+        match firmware_files(&model, &generated.package, &options) {
             Ok(files) => generated.files.extend(files),
             Err(e) => {
                 eprintln!("error: --example firmware: {e}");
@@ -136,19 +129,20 @@ fn library(
     options: &icc::codegen::Options,
     global: Global,
 ) -> u8 {
-    let refusal = match &out {
-        _ if !options.c_abi => Some(
-            "several models make one C library: add --c-abi (a Rust crate is built per model)",
-        ),
-        None => Some(
-            "one C library of several models needs -o DIR (it holds a crate per model, capi/ and include/)",
-        ),
-        Some(_) if example => Some("--example firmware takes one model"),
-        Some(_) => None,
+    let refuse = |why: &str| {
+        eprintln!("error: {why}");
+        USER_ERROR
     };
-    let (Some(dir), None) = (out, refusal) else {
-        eprintln!("error: {}", refusal.unwrap_or_default());
-        return USER_ERROR;
+    if !options.c_abi {
+        return refuse(
+            "several models make one C library: add --c-abi (a Rust crate is built per model)",
+        );
+    }
+    if example {
+        return refuse("--example firmware takes one model");
+    }
+    let Some(dir) = out else {
+        return refuse("one C library of several models needs -o DIR (it holds a crate per model, capi/ and include/)");
     };
     let mut loaded = Vec::new();
     for file in files {
@@ -183,13 +177,15 @@ fn library(
 /// `ic-runtime` at `--runtime-path` (seen from `firmware/`) or at this icc's own runtime source.
 fn firmware_files(
     model: &icc::Designed,
-    plant: icc::ir::PlantId,
     package: &str,
     options: &icc::codegen::Options,
 ) -> Result<Vec<(PathBuf, String)>, String> {
     if options.scalar.unwrap_or_else(|| model.scalar()) == icc::ir::Scalar::F32 {
         return Err("the firmware example is written for an f64 crate".into());
     }
+    let Some(plant) = icc::codegen::main_plant(model) else {
+        return Err("the model has no plant".into());
+    };
     let Some(c) = model.controllers.iter().find(|c| c.plant == plant) else {
         return Err("the plant has no controller to run".into());
     };

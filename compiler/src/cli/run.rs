@@ -100,7 +100,7 @@ pub fn run(args: Args, global: Global) -> u8 {
         }
     };
     let s = &outcome.summary;
-    let l = s.loop_stats.as_ref().unwrap_or(&serde_json::Value::Null);
+    let l = s.loop_json();
     say!(
         "{:<16} rms {}  events {}  samples {}  deadline misses {}  safe outputs {}  jitter p50/p99/max {}/{}/{} µs  link {}",
         controller,

@@ -178,9 +178,9 @@ impl Intervals {
 }
 
 impl Summary {
-    /// The summary as `summary.json` holds it.
-    pub fn to_json(&self) -> serde_json::Value {
-        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    /// A rig run's loop statistics (`null` for a simulation's summary), read by key.
+    pub fn loop_json(&self) -> &serde_json::Value {
+        self.loop_stats.as_ref().unwrap_or(&serde_json::Value::Null)
     }
 
     /// `summary.json`'s text: one summary, or an array of several.
