@@ -5,7 +5,7 @@
 //! firmware entry `step(t, y, w) -> u`.
 
 use proc_macro2::TokenStream;
-use quote::quote;
+use quote::{format_ident, quote};
 
 use super::emit_expr::{matrix_const, number};
 use crate::design::{Designed, Observer};
@@ -237,9 +237,25 @@ fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, Toke
     use crate::design::DiscreteDesign;
     let mut consts = Vec::new();
     let mut fields = Vec::new();
-    for ((name, what), m) in DiscreteDesign::FIELDS.iter().zip(&d.0) {
-        let konst = format!("DESIGN_{}", name.to_uppercase());
-        consts.push(matrix_const(&konst, &format!(" The design's {what}."), m));
+    let named = |name: &str| format!("DESIGN_{}", name.to_uppercase());
+    for (i, ((name, what), m)) in DiscreteDesign::FIELDS.iter().zip(&d.0).enumerate() {
+        let konst = named(name);
+        let doc = format!(" The design's {what}.");
+        // A matrix equal to an earlier one (a system-matched hold's Φ_h is Φ − Γk) is that
+        // constant again, by name: the value is printed once.
+        let bits = |row: &Vec<f64>| row.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let same = |e: &ir::Mat| e.iter().map(bits).eq(m.iter().map(bits));
+        let earlier = d.0[..i].iter().position(|e| !m.is_empty() && same(e));
+        consts.push(match earlier {
+            Some(j) => {
+                let (r, c) = (m.len(), m[0].len());
+                let (name, first) = (format_ident!("{konst}"), named(DiscreteDesign::FIELDS[j].0));
+                let doc = format!("{doc} Equal to [`{first}`] in value.");
+                let first = format_ident!("{first}");
+                quote!(#[doc = #doc] pub const #name: [[f64; #c]; #r] = #first;)
+            }
+            None => matrix_const(&konst, &doc, m),
+        });
         let (field, konst) = (
             quote::format_ident!("{}", name),
             quote::format_ident!("{}", konst),

@@ -50,33 +50,8 @@ pub const DESIGN_PHI_C: [[f64; 4]; 4] = [
         0.9703491523352438,
     ],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 4]; 4] = [
-    [
-        1.0000079681315572,
-        0.00003186692783763431,
-        0.001006618113531625,
-        0.000006529789586021624,
-    ],
-    [
-        -0.000018098454768591073,
-        0.9999387598927136,
-        -0.000015032084691860876,
-        0.000985172243997782,
-    ],
-    [
-        0.015936271249205113,
-        0.06373388320036596,
-        1.0132362338195997,
-        0.013059136374616611,
-    ],
-    [
-        -0.036196995225082136,
-        -0.12248050451694537,
-        -0.030064240553762854,
-        0.9703491523352438,
-    ],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 4]; 4] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 4]; 4] = [
     [1.0, 0.0, 0.0, 0.0],
@@ -84,17 +59,10 @@ pub const DESIGN_K_H: [[f64; 4]; 4] = [
     [0.0, 0.0, 1.0, 0.0],
     [0.0, 0.0, 0.0, 1.0],
 ];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 4]; 1] = [
-    [-10.0, -41.68520216424882, -8.305728242583603, -8.195445822945715],
-];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 4]; 4] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, 1.0, 0.0],
-    [0.0, 0.0, 0.0, 1.0],
-];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 4]; 1] = DESIGN_K;
+/// The design's discrete predictor over the delay, state block. Equal to [`DESIGN_K_H`] in value.
+pub const DESIGN_E_PP: [[f64; 4]; 4] = DESIGN_K_H;
 /// The design's discrete predictor, hold block.
 pub const DESIGN_E_PH: [[f64; 4]; 4] = [
     [0.0, 0.0, 0.0, 0.0],

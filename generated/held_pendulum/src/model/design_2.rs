@@ -22,28 +22,18 @@ pub const DESIGN_PHI_C: [[f64; 3]; 3] = [
     [-0.0531877074014133, 0.9906120569082555, -0.12647809518504302],
     [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 3]; 3] = [
-    [0.9999734052216775, 0.0009953073001029086, -0.00006324124630355246],
-    [-0.0531877074014133, 0.9906120569082555, -0.12647809518504302],
-    [0.0009999911349210578, 0.0000004984359788711765, 0.9999999789192211],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 3]; 3] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 3]; 3] = [
     [1.0, 0.0, 0.0],
     [0.0, 1.0, 0.0],
     [0.0, 0.0, 1.0],
 ];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 3]; 1] = [
-    [8.993752283305941, 2.295074869093303, 31.622776601683793],
-];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 3]; 3] = [
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 0.0, 1.0],
-];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 3]; 1] = DESIGN_K;
+/// The design's discrete predictor over the delay, state block. Equal to [`DESIGN_K_H`] in value.
+pub const DESIGN_E_PP: [[f64; 3]; 3] = DESIGN_K_H;
 /// The design's discrete predictor, hold block.
 pub const DESIGN_E_PH: [[f64; 3]; 3] = [
     [0.0, 0.0, 0.0],

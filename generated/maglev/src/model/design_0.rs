@@ -17,17 +17,14 @@ pub const DESIGN_PHI_C: [[f64; 2]; 2] = [
     [0.9982896440701496, 0.0009465848643496013],
     [-3.4212711278017807, 0.8934792518285802],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 2]; 2] = [
-    [0.9982896440701496, 0.0009465848643496013],
-    [-3.4212711278017807, 0.8934792518285802],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 2]; 2] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = [[-192.12174041702298, -3.836141980031662]];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = DESIGN_K;
+/// The design's discrete predictor over the delay, state block. Equal to [`DESIGN_K_H`] in value.
+pub const DESIGN_E_PP: [[f64; 2]; 2] = DESIGN_K_H;
 /// The design's discrete predictor, hold block.
 pub const DESIGN_E_PH: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
 /// The design's steady state per reference.

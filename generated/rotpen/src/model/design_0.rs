@@ -35,23 +35,8 @@ pub const DESIGN_PHI_C: [[f64; 4]; 4] = [
     [0.26865213951001576, -1.703320047916755, 1.1400517856765275, -0.34811354149236146],
     [0.135356810778628, -0.8353125891833661, 0.07056323127596009, 0.824542997050076],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 4]; 4] = [
-    [
-        1.000134343624609,
-        -0.0008517707995091584,
-        0.001070035044407529,
-        -0.00017408766702282582,
-    ],
-    [
-        0.00006768797938183932,
-        0.9995822833924706,
-        0.00003528660668235315,
-        0.0009122530795269697,
-    ],
-    [0.26865213951001576, -1.703320047916755, 1.1400517856765275, -0.34811354149236146],
-    [0.135356810778628, -0.8353125891833661, 0.07056323127596009, 0.824542997050076],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 4]; 4] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 4]; 4] = [
     [1.0, 0.0, 0.0, 0.0],
@@ -59,10 +44,8 @@ pub const DESIGN_K_H: [[f64; 4]; 4] = [
     [0.0, 0.0, 1.0, 0.0],
     [0.0, 0.0, 0.0, 1.0],
 ];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 4]; 1] = [
-    [-1.0, 6.7040219158230485, -0.523712750130942, 1.2947507419260518],
-];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 4]; 1] = DESIGN_K;
 /// The design's discrete predictor over the delay, state block.
 pub const DESIGN_E_PP: [[f64; 4]; 4] = [
     [1.0, 0.0004396080565996786, 0.002997099646222449, -0.000001021572862445862],

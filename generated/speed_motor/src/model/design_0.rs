@@ -17,17 +17,14 @@ pub const DESIGN_PHI_C: [[f64; 2]; 2] = [
     [0.9651894991656433, -0.013066637883307279],
     [0.04888337639120532, 0.9897241030222599],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 2]; 2] = [
-    [0.9651894991656433, -0.013066637883307279],
-    [0.04888337639120532, 0.9897241030222599],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 2]; 2] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = [[16.410343661807385, 6.042401328444731]];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 2]; 1] = DESIGN_K;
+/// The design's discrete predictor over the delay, state block. Equal to [`DESIGN_K_H`] in value.
+pub const DESIGN_E_PP: [[f64; 2]; 2] = DESIGN_K_H;
 /// The design's discrete predictor, hold block.
 pub const DESIGN_E_PH: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
 /// The design's steady state per reference.

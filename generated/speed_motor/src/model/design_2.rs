@@ -20,28 +20,18 @@ pub const DESIGN_PHI_C: [[f64; 3]; 3] = [
     [0.04866121885741367, 0.9895495687131338, -0.004980030829269505],
     [0.000024553341246624037, 0.0009948496961492144, 0.9999983383271673],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 3]; 3] = [
-    [0.9562765551677128, -0.020068941592786178, -0.1997984724248635],
-    [0.04866121885741367, 0.9895495687131338, -0.004980030829269505],
-    [0.000024553341246624037, 0.0009948496961492144, 0.9999983383271673],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 3]; 3] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 3]; 3] = [
     [1.0, 0.0, 0.0],
     [0.0, 1.0, 0.0],
     [0.0, 0.0, 1.0],
 ];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 3]; 1] = [
-    [20.871310700122628, 9.54708463482596, 100.0],
-];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 3]; 3] = [
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 0.0, 1.0],
-];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 3]; 1] = DESIGN_K;
+/// The design's discrete predictor over the delay, state block. Equal to [`DESIGN_K_H`] in value.
+pub const DESIGN_E_PP: [[f64; 3]; 3] = DESIGN_K_H;
 /// The design's discrete predictor, hold block.
 pub const DESIGN_E_PH: [[f64; 3]; 3] = [
     [0.0, 0.0, 0.0],

@@ -55,33 +55,8 @@ pub const DESIGN_PHI_C: [[f64; 4]; 4] = [
         0.9999700004319109,
     ],
 ];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 4]; 4] = [
-    [
-        0.9999629318642704,
-        0.001230662256643328,
-        0.000008674382604582936,
-        0.017434546221055967,
-    ],
-    [
-        0.000999981368717558,
-        1.0000006153409027,
-        0.0000000028950504391290203,
-        0.000008717370536838679,
-    ],
-    [
-        -0.0074994293002636735,
-        -0.00820825267711571,
-        0.985228154638587,
-        -0.05989930417109153,
-    ],
-    [
-        -0.000003755964164132875,
-        -0.000004110966537721796,
-        0.0009926017674686755,
-        0.9999700004319109,
-    ],
-];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 4]; 4] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 4]; 4] = [
     [1.0, 0.0, 0.0, 0.0],
@@ -89,10 +64,8 @@ pub const DESIGN_K_H: [[f64; 4]; 4] = [
     [0.0, 0.0, 1.0, 0.0],
     [0.0, 0.0, 0.0, 1.0],
 ];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 4]; 1] = [
-    [1.8842472354762505, 2.062340585623232, 1.2114569216815505, 15.049824962995787],
-];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 4]; 1] = DESIGN_K;
 /// The design's discrete predictor over the delay, state block.
 pub const DESIGN_E_PP: [[f64; 4]; 4] = [
     [

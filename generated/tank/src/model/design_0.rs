@@ -8,14 +8,14 @@ pub const DESIGN_PHI: [[f64; 1]; 1] = [[0.9998000199986669]];
 pub const DESIGN_GAMMA: [[f64; 1]; 1] = [[0.01999800013332667]];
 /// The design's Φ − Γk.
 pub const DESIGN_PHI_C: [[f64; 1]; 1] = [[0.936760454734982]];
-/// The design's hold dynamics per sample.
-pub const DESIGN_PHI_H: [[f64; 1]; 1] = [[0.936760454734982]];
+/// The design's hold dynamics per sample. Equal to [`DESIGN_PHI_C`] in value.
+pub const DESIGN_PHI_H: [[f64; 1]; 1] = DESIGN_PHI_C;
 /// The design's hold gain K_h.
 pub const DESIGN_K_H: [[f64; 1]; 1] = [[1.0]];
-/// The design's hold output (u = −hold_out·x_h).
-pub const DESIGN_HOLD_OUT: [[f64; 1]; 1] = [[3.1522934715171522]];
-/// The design's discrete predictor over the delay, state block.
-pub const DESIGN_E_PP: [[f64; 1]; 1] = [[1.0]];
+/// The design's hold output (u = −hold_out·x_h). Equal to [`DESIGN_K`] in value.
+pub const DESIGN_HOLD_OUT: [[f64; 1]; 1] = DESIGN_K;
+/// The design's discrete predictor over the delay, state block. Equal to [`DESIGN_K_H`] in value.
+pub const DESIGN_E_PP: [[f64; 1]; 1] = DESIGN_K_H;
 /// The design's discrete predictor, hold block.
 pub const DESIGN_E_PH: [[f64; 1]; 1] = [[0.0]];
 /// The design's steady state per reference.
