@@ -240,6 +240,10 @@ impl Model {
     pub fn plant_ids(&self) -> impl Iterator<Item = PlantId> {
         (0..self.plants.len()).map(PlantId)
     }
+    /// The ids of the model's controllers, in order.
+    pub fn controller_ids(&self) -> impl Iterator<Item = ControllerId> {
+        (0..self.controllers.len()).map(ControllerId)
+    }
     /// The plant controller `c` controls.
     pub fn plant_of(&self, c: &Controller) -> &Plant {
         &self.plants[c.plant]

@@ -96,7 +96,7 @@ pub fn build(
 
 fn sane(model: ir::Model) -> Result<Designed, CheckError> {
     let mut derived = derive::derive(model);
-    let (diags, designs) = design::sanity::check_model(&derived);
+    let (diags, designs, equations) = design::sanity::check_model(&derived);
     let (warnings, errors): (Vec<_>, Vec<_>) = diags.into_iter().partition(Diagnostic::is_warning);
     if !errors.is_empty() {
         return Err(CheckError::Invalid(errors));
@@ -107,5 +107,5 @@ fn sane(model: ir::Model) -> Result<Designed, CheckError> {
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| CheckError::Bug("a controller was not designed".into()))?;
     derived.set_warnings(warnings);
-    Ok(Designed::new(derived, designs))
+    Ok(Designed::new(derived, designs, equations))
 }

@@ -2,8 +2,7 @@
 
 use serde_json::{json, Value};
 
-use crate::derive::Derived;
-use crate::design::{linearize, rank, Linearization};
+use crate::design::{Designed, Linearization};
 use crate::ir::{self, Mat};
 use crate::mechanics::Dynamics;
 use crate::sym::Var;
@@ -30,43 +29,31 @@ pub struct LinearReport {
     pub symbolic: Vec<String>,
 }
 
-fn dm(m: &Mat, rows: usize, cols: usize) -> nalgebra::DMatrix<f64> {
-    nalgebra::DMatrix::from_fn(rows, cols, |i, j| m[i][j])
-}
-
-/// Linearises plant `plant` of `model` at its nominal parameters (or parameter set `set`).
-pub fn linear_report(model: &Derived, plant: ir::PlantId, set: Option<&str>) -> LinearReport {
-    let mut dynamics = model.graph_of(plant);
+/// The report of plant `plant` of `model` linearised at its nominal parameters (or parameter set
+/// `set`), as the design stage linearised it there; `None` if `set` is not one of the plant's.
+pub fn linear_report(
+    model: &Designed,
+    plant: ir::PlantId,
+    set: Option<&str>,
+) -> Option<LinearReport> {
+    let equations = model.equations(plant);
+    let dynamics = &equations.dynamics;
     let plant = &model.plants[plant];
-    let params = plant.param_values(set);
-    let lin = linearize(plant, &mut dynamics, &params);
-    let (n, m, p) = (plant.states.len(), plant.inputs.len(), plant.outputs.len());
-    let a = dm(&lin.a, n, n);
-    let b = dm(&lin.b, n, m);
-    let c = dm(&lin.c, p, n);
-    let mut ctrb = nalgebra::DMatrix::zeros(n, n * m);
-    let mut obsv = nalgebra::DMatrix::zeros(n * p, n);
-    let (mut ab, mut ca) = (b.clone(), c.clone());
-    for k in 0..n {
-        ctrb.view_mut((0, k * m), (n, m)).copy_from(&ab);
-        obsv.view_mut((k * p, 0), (p, n)).copy_from(&ca);
-        ab = &a * ab;
-        ca *= &a;
-    }
+    let lin = equations.at(&plant.param_values(set))?.clone();
     // Empty when they cannot be computed (the report says so).
-    let eigenvalues = crate::linalg::eigenvalues(&a).unwrap_or_default();
-    let symbolic = symbolic_entries(plant, &dynamics, &lin);
-    LinearReport {
+    let eigenvalues = lin.eigenvalues().unwrap_or_default();
+    let symbolic = symbolic_entries(plant, dynamics, &lin);
+    Some(LinearReport {
         plant: plant.name.clone(),
         states: plant.states.clone(),
         inputs: plant.inputs.clone(),
         outputs: plant.outputs.clone(),
-        controllable_rank: rank(&ctrb),
-        observable_rank: rank(&obsv),
+        controllable_rank: lin.controllable_rank(),
+        observable_rank: lin.observable_rank(),
         eigenvalues,
         symbolic,
         lin,
-    }
+    })
 }
 
 fn symbolic_entries(plant: &ir::Plant, d: &Dynamics, lin: &Linearization) -> Vec<String> {

@@ -244,31 +244,156 @@ fn check_imports_no_later_stage() {
     assert!(files > 10, "read check/");
 }
 
-/// Codegen prints the design stage's `Design`: it does not recompute a controller's sizes,
-/// delays, hold, weights or operating point by calling the design stage's functions.
-#[test]
-fn codegen_reads_the_design_rather_than_recomputing_it() {
-    let recomputing = [
-        "design::capacity",
-        "design::delay_samples",
-        "design::hold_spec",
-        "design::design_states",
-        "design::design_weight",
-        "design::equilibrium",
-        "design::offline",
-    ];
-    for (path, code) in sources() {
-        if !path.starts_with("codegen") {
-            continue;
+/// The calls into the derive and design stages in one file's syntax tree: a call of a
+/// function of `derive`, `design` or `mechanics` (by path or imported), or of a method that
+/// extends a graph. Pure helpers (an index layout, a diagnostic's text) are allowed.
+struct StageCalls {
+    imported: BTreeSet<String>,
+    found: Vec<String>,
+}
+
+const STAGES: &[&str] = &["derive", "design", "mechanics", "sanity", "verify", "fused"];
+const STAGE_MODULES: &[&str] = &["fused", "sanity", "verify"];
+const PURE: &[&str] = &["cov", "design_failed"];
+const EXTENDING: &[&str] = &[
+    "jacobian",
+    "graph_of",
+    "from_ir",
+    "linearize",
+    "add_estimations",
+    "add_pulls",
+];
+
+impl StageCalls {
+    fn is_function(name: &str) -> bool {
+        name.starts_with(|c: char| c.is_ascii_lowercase())
+            && !STAGE_MODULES.contains(&name)
+            && !PURE.contains(&name)
+    }
+}
+
+impl<'ast> syn::visit::Visit<'ast> for StageCalls {
+    fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
+        fn walk(tree: &syn::UseTree, in_stage: bool, out: &mut BTreeSet<String>) {
+            match tree {
+                syn::UseTree::Path(p) => {
+                    let stage = in_stage || STAGES.contains(&p.ident.to_string().as_str());
+                    walk(&p.tree, stage, out);
+                }
+                syn::UseTree::Name(n) if in_stage => {
+                    out.insert(n.ident.to_string());
+                }
+                syn::UseTree::Rename(r) if in_stage => {
+                    out.insert(r.rename.to_string());
+                }
+                syn::UseTree::Group(g) => g.items.iter().for_each(|t| walk(t, in_stage, out)),
+                _ => {}
+            }
         }
-        for call in recomputing {
-            assert!(
-                !code.contains(call),
-                "{} calls {call}: read it from `Design`",
-                path.display()
-            );
+        walk(&u.tree, false, &mut self.imported);
+    }
+
+    fn visit_expr_call(&mut self, call: &'ast syn::ExprCall) {
+        if let syn::Expr::Path(p) = &*call.func {
+            let segs: Vec<String> = p
+                .path
+                .segments
+                .iter()
+                .map(|s| s.ident.to_string())
+                .collect();
+            let last = segs.last().cloned().unwrap_or_default();
+            // `crate::design::f`, `icc::mechanics::f`, or through an import (`use
+            // crate::design::{fused, linearize}`: `fused::f`, `linearize`); `design::run` in
+            // cli/ is the subcommand's module.
+            let rooted = matches!(segs[0].as_str(), "crate" | "icc")
+                && segs[..segs.len() - 1]
+                    .iter()
+                    .any(|s| STAGES.contains(&s.as_str()));
+            let staged = rooted || self.imported.contains(&segs[0]);
+            if staged && StageCalls::is_function(&last) {
+                self.found.push(format!("calls `{}`", segs.join("::")));
+            }
+        }
+        syn::visit::visit_expr_call(self, call);
+    }
+
+    fn visit_expr_method_call(&mut self, call: &'ast syn::ExprMethodCall) {
+        let name = call.method.to_string();
+        if EXTENDING.contains(&name.as_str()) {
+            self.found.push(format!("calls `.{name}(…)`"));
+        }
+        syn::visit::visit_expr_method_call(self, call);
+    }
+
+    fn visit_item_mod(&mut self, m: &'ast syn::ItemMod) {
+        let test = m
+            .attrs
+            .iter()
+            .any(|a| a.path().is_ident("cfg") && a.to_token_stream().to_string().contains("test"));
+        if !test {
+            syn::visit::visit_item_mod(self, m);
         }
     }
+}
+
+/// The stages after design print what it made (#39): codegen, the runner generator, the
+/// reports, the rigs and the subcommands call no function of `derive`, `design` or `mechanics`
+/// and extend no graph; they read [`icc::Designed`] (its designs, its plants' `Equations`).
+#[test]
+fn later_stages_print_the_design_rather_than_recomputing_it() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let later = [
+        "codegen",
+        "simulate",
+        "cli",
+        "report.rs",
+        "hardware.rs",
+        "builder.rs",
+        "sweep",
+    ];
+    let mut problems = Vec::new();
+    let mut files = 0;
+    for rel in sources().keys() {
+        if !later.iter().any(|l| rel.starts_with(l)) {
+            continue;
+        }
+        files += 1;
+        let full = std::fs::read_to_string(root.join(rel)).unwrap();
+        let file = syn::parse_file(&full).unwrap_or_else(|e| panic!("{}: {e}", rel.display()));
+        let mut calls = StageCalls {
+            imported: BTreeSet::new(),
+            found: Vec::new(),
+        };
+        syn::visit::Visit::visit_file(&mut calls, &file);
+        problems.extend(
+            calls
+                .found
+                .into_iter()
+                .map(|f| format!("{}: {f}", rel.display())),
+        );
+    }
+    assert!(files > 20, "read the later stages ({files} files)");
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+/// The check above finds a stage call by path, by import and by method.
+#[test]
+fn stage_calls_are_found_by_path_import_and_method() {
+    let code = "use crate::design::{linearize, fused};
+        fn a() { crate::mechanics::aba(g, c, t); linearize(p, d, x); fused::cov(1, 0, 0); g.jacobian(&f, &x); other(); }";
+    let mut calls = StageCalls {
+        imported: BTreeSet::new(),
+        found: Vec::new(),
+    };
+    syn::visit::Visit::visit_file(&mut calls, &syn::parse_file(code).unwrap());
+    assert_eq!(
+        calls.found,
+        [
+            "calls `crate::mechanics::aba`",
+            "calls `linearize`",
+            "calls `.jacobian(…)`"
+        ]
+    );
 }
 
 #[test]

@@ -39,12 +39,19 @@ fn every_command_derives_each_plant_once() {
 }
 
 /// Each plant is linearised once per distinct operating point the design stage checks (its
-/// nominal parameters, each parameter set, each controller's design parameters), and the
-/// controllers designed at a point share its linearisation; code generation linearises each
-/// generated plant once more, for its symbolic A(φ), B(φ) in the crate's own graph.
+/// nominal parameters, each parameter set, each controller's design parameters, each scenario's
+/// true parameters and each controller's own), the controllers designed at a point share its
+/// linearisation, and nothing after the design stage linearises again: code generation, the
+/// simulation runner's generator and `icc linearize`'s report read the design's.
 #[test]
 fn each_operating_point_is_linearised_once() {
-    for name in ["rotpen", "standing", "tulip", "speed_motor"] {
+    for name in [
+        "rotpen",
+        "standing",
+        "tulip",
+        "speed_motor",
+        "held_pendulum",
+    ] {
         let path = format!("{}/../models/{name}.icm", env!("CARGO_MANIFEST_DIR"));
         let path = Path::new(&path);
         let before = icc::design::linearizations();
@@ -58,14 +65,24 @@ fn each_operating_point_is_linearised_once() {
                 .iter()
                 .filter(|c| c.design_plant == pi)
                 .map(|c| icc::design::design_params(&model, c));
-            for p in sets.chain(designs) {
+            let scenarios = model
+                .scenarios
+                .iter()
+                .filter(|sc| model.controllers[sc.controllers[0]].plant == pi)
+                .map(|sc| sc.params.clone());
+            let own = model
+                .controllers
+                .iter()
+                .filter(|c| c.plant == pi)
+                .map(|c| c.params.clone());
+            for p in sets.chain(designs).chain(scenarios).chain(own) {
                 if !distinct.contains(&p) {
                     distinct.push(p);
                 }
             }
             points += distinct.len();
         }
-        assert!(points < model.controllers.len() + model.plants.len() + 4);
+        assert!(points < model.controllers.len() + model.plants.len() + 8);
         assert_eq!(
             icc::design::linearizations() - before,
             points,
@@ -73,10 +90,16 @@ fn each_operating_point_is_linearised_once() {
         );
         let before = icc::design::linearizations();
         icc::codegen::generate(&model, path, &icc::codegen::Options::default()).expect("generates");
+        for sc in &model.scenarios {
+            icc::simulate::runner_source(&model, sc, "icc-gen-x", "icc-gen-x").expect("a runner");
+        }
+        for pi in model.plant_ids() {
+            icc::report::linear_report(&model, pi, None).expect("the nominal linearisation");
+        }
         assert_eq!(
             icc::design::linearizations() - before,
-            1,
-            "{name}: the crate's plant, once"
+            0,
+            "{name}: codegen, the runner and the report linearise nothing"
         );
     }
 }

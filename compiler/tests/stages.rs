@@ -80,8 +80,8 @@ fn derived(model: &icc::Designed) -> String {
 /// The design stage's value: each controller's linearisation and offline design.
 fn designed(model: &icc::Designed) -> String {
     let mut out = String::new();
-    for c in &model.controllers {
-        let d = model.design_of(c).expect("designed");
+    for (ci, c) in model.controller_ids().zip(&model.controllers) {
+        let d = model.design(ci);
         out += &format!(
             "controller {}\n  A = {:?}\n  B = {:?}\n{}",
             c.name,
@@ -108,10 +108,7 @@ fn the_pendulum_derives_and_designs() {
         }
     }
     // Upright: A = [0 1; g 0], B = [0; 1/m].
-    let lin = &model
-        .design_of(&model.controllers[0])
-        .expect("designed")
-        .linearization;
+    let lin = &model.design(icc::ir::ControllerId(0)).linearization;
     assert_eq!(lin.a, vec![vec![0.0, 1.0], vec![9.81, 0.0]]);
     assert_eq!(lin.b, vec![vec![0.0], vec![0.5]]);
 }
@@ -120,11 +117,7 @@ fn the_pendulum_derives_and_designs() {
 fn the_double_integrator_designs_the_closed_form_gain() {
     let model = load(DOUBLE_INTEGRATOR);
     insta::assert_snapshot!("double_integrator_derived", derived(&model));
-    let k = &model
-        .design_of(&model.controllers[0])
-        .expect("designed")
-        .offline
-        .k;
+    let k = &model.design(icc::ir::ControllerId(0)).offline.k;
     assert!((k[0][0] - 1.0).abs() < 1e-9, "k = {k:?}");
     assert!((k[0][1] - 3f64.sqrt()).abs() < 1e-9, "k = {k:?}");
 }

@@ -199,7 +199,10 @@ pub fn pipeline(text: &str) -> Result<Reached, String> {
         Err(icc::CheckError::Bug(e)) => return Err(format!("internal error: {e}")),
     };
     for plant in model.plant_ids() {
-        let _ = icc::report::linear_report(&model, plant, None).json();
+        match icc::report::linear_report(&model, plant, None) {
+            Some(r) => drop(r.json()),
+            None => return Err("a designed plant has no nominal linearisation".into()),
+        }
     }
     for c in &model.controllers {
         let _ = icc::design::offline(&model, c);

@@ -86,7 +86,7 @@ fn linearisations() {
     ] {
         let m = model(file);
         let index = m.plant_id(plant).unwrap();
-        let r = icc::report::linear_report(&m, index, None);
+        let r = icc::report::linear_report(&m, index, None).expect("linearised");
         insta::assert_snapshot!(format!("linearize_{plant}"), r.text());
     }
 }

@@ -36,24 +36,25 @@ pub fn run(args: Args, global: Global) -> u8 {
     let Some(ci) = find_controller(&model, &file, &controller) else {
         return USER_ERROR;
     };
-    let mut ctrl = model.controllers[ci].clone();
     // The design stage designed every controller at its own parameters; another parameter
     // set is a new design.
-    let design = match &params {
-        None => model
-            .design_of(&ctrl)
-            .map(|d| d.offline.clone())
-            .ok_or_else(|| "internal error: the controller was not designed".to_string()),
-        Some(name) => {
-            let plant = model.plant_of(&ctrl);
-            let set = match param_set(plant, name) {
-                Ok(set) => set,
-                Err(code) => return code,
-            };
-            ctrl.params = plant.param_values(set);
-            ctrl.param_set = set.map(str::to_string);
-            icc::design::offline(&model, &ctrl)
-        }
+    let set = match params
+        .as_deref()
+        .map(|name| param_set(model.plant_of(&model.controllers[ci]), name))
+        .transpose()
+    {
+        Ok(set) => set.flatten(),
+        Err(code) => return code,
+    };
+    let (ctrl, design) = match &params {
+        None => (
+            model.controllers[ci].clone(),
+            Ok(model.design(ci).offline.clone()),
+        ),
+        Some(_) => match model.design_at(ci, set) {
+            Ok((ctrl, d)) => (ctrl, Ok(d)),
+            Err(e) => (model.controllers[ci].clone(), Err(e)),
+        },
     };
     let ctrl = &ctrl;
     match design {

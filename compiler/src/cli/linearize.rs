@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{load, param_set, Global, USER_ERROR};
+use super::common::{load, param_set, Global, INTERNAL_ERROR, USER_ERROR};
 
 /// The arguments of `icc linearize` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -54,7 +54,10 @@ pub fn run(args: Args, global: Global) -> u8 {
         Ok(set) => set.flatten(),
         Err(code) => return code,
     };
-    let r = icc::report::linear_report(&model, index, set);
+    let Some(r) = icc::report::linear_report(&model, index, set) else {
+        eprintln!("error: internal: the design stage did not linearise this plant there");
+        return INTERNAL_ERROR;
+    };
     if json {
         say!("{}", r.json());
     } else {

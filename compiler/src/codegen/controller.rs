@@ -18,15 +18,14 @@ use ic_runtime::design::HoldSpec;
 /// defines the augmented `Model` (EKF/UKF blocks).
 pub fn controller_items(
     model: &Designed,
-    c: &ir::Controller,
+    ci: ir::ControllerId,
     has_aug: bool,
     has_a_of_phi: bool,
 ) -> Result<(TokenStream, Vec<TokenStream>), String> {
+    let c = &model.controllers[ci.0];
     let plant = model.plant_of(c);
     // The design stage linearised the design plant at the design parameters.
-    let design = model
-        .design_of(c)
-        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?;
+    let design = model.design(ci);
     let lin = &design.linearization;
     let (l, m) = (design.states, plant.inputs.len());
     let (hold_spec, nh) = hold_spec(design.hold, l, m);

@@ -281,6 +281,49 @@ pub struct Linearization {
     pub b_sym: Option<Vec<Vec<Id>>>,
 }
 
+impl Linearization {
+    /// The eigenvalues of A as (re, im), `None` where they cannot be computed.
+    pub fn eigenvalues(&self) -> Option<Vec<(f64, f64)>> {
+        crate::linalg::eigenvalues(&dense(&self.a, self.a.len()))
+    }
+
+    /// The rank of the controllability matrix [B, AB, …, Aⁿ⁻¹B].
+    pub fn controllable_rank(&self) -> usize {
+        let n = self.a.len();
+        let (a, b) = (
+            dense(&self.a, n),
+            dense(&self.b, self.b.first().map_or(0, Vec::len)),
+        );
+        let m = b.ncols();
+        let mut ctrb = nalgebra::DMatrix::zeros(n, n * m);
+        let mut ab = b;
+        for k in 0..n {
+            ctrb.view_mut((0, k * m), (n, m)).copy_from(&ab);
+            ab = &a * ab;
+        }
+        rank(&ctrb)
+    }
+
+    /// The rank of the observability matrix [C; CA; …; CAⁿ⁻¹].
+    pub fn observable_rank(&self) -> usize {
+        let n = self.a.len();
+        let (a, c) = (dense(&self.a, n), dense(&self.c, n));
+        let p = c.nrows();
+        let mut obsv = nalgebra::DMatrix::zeros(n * p, n);
+        let mut ca = c;
+        for k in 0..n {
+            obsv.view_mut((k * p, 0), (p, n)).copy_from(&ca);
+            ca *= &a;
+        }
+        rank(&obsv)
+    }
+}
+
+/// `m` (rows as given, `cols` columns) as a dense matrix.
+fn dense(m: &ir::Mat, cols: usize) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_fn(m.len(), cols, |i, j| m[i][j])
+}
+
 thread_local! {
     static LINEARIZATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }

@@ -4,11 +4,13 @@
 //! is [`Designed`]: the derived model with each controller's linearisation and design.
 
 mod augment;
+mod equations;
 pub mod fused;
 
 mod linearize;
 
 pub use augment::{augment, Augmented};
+pub use equations::{Apart, Equations, Estimation};
 pub use linearize::{
     equilibrium, linearizations, linearize, rank, Equilibrium, Linearization, EQUILIBRIUM_TOLERANCE,
 };
@@ -80,12 +82,28 @@ impl Design {
 pub struct Designed {
     derived: Derived,
     designs: Vec<Design>,
+    equations: Vec<Equations>,
 }
 
 impl Designed {
-    /// Puts a derived model and its designs (one per controller, in order) together.
-    pub(crate) fn new(derived: Derived, designs: Vec<Design>) -> Designed {
-        Designed { derived, designs }
+    /// Puts a derived model, its designs (one per controller, in order) and its plants' printed
+    /// equations (one per plant) together.
+    pub(crate) fn new(
+        derived: Derived,
+        designs: Vec<Design>,
+        equations: Vec<Equations>,
+    ) -> Designed {
+        Designed {
+            derived,
+            designs,
+            equations,
+        }
+    }
+
+    /// Plant `plant`'s printed equations: what codegen, the runner generator and the reports
+    /// print of it.
+    pub fn equations(&self, plant: ir::PlantId) -> &Equations {
+        &self.equations[plant.0]
     }
 
     /// Every controller computes in `scalar` (`--scalar`, over the `scalar` statements): it
@@ -94,10 +112,27 @@ impl Designed {
         self.derived.set_scalar(scalar);
     }
 
-    /// The design of controller `c`, if it is one of this model's (by name).
-    pub fn design_of(&self, c: &ir::Controller) -> Option<&Design> {
-        let i = self.controllers.iter().position(|x| x.name == c.name)?;
-        self.designs.get(i)
+    /// The design of controller `c`.
+    pub fn design(&self, c: ir::ControllerId) -> &Design {
+        &self.designs[c.0]
+    }
+
+    /// Controller `c` at parameter set `set` of its plant and its design there (`icc design
+    /// --params`), on the linearisation the design stage made at that set.
+    pub fn design_at(
+        &self,
+        c: ir::ControllerId,
+        set: Option<&str>,
+    ) -> Result<(ir::Controller, Offline), String> {
+        let mut c = self.controllers[c.0].clone();
+        c.params = self.plant_of(&c).param_values(set);
+        c.param_set = set.map(str::to_string);
+        let lin = self
+            .equations(c.design_plant)
+            .at(&design_params(self, &c))
+            .ok_or("internal error: the design plant was not linearised at this parameter set")?;
+        let offline = offline_at(self, &c, lin)?;
+        Ok((c, offline))
     }
 }
 

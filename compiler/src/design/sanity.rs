@@ -5,7 +5,7 @@
 //! an SVD or in the code printer, or as an SVD that never converges.
 
 use crate::derive::Derived;
-use crate::design::{linearize, Design, Linearization};
+use crate::design::{linearize, Design, Equations, Linearization};
 use crate::diag::Diagnostic;
 use crate::ir;
 use crate::mechanics::Dynamics;
@@ -19,66 +19,105 @@ pub const SINGULAR_MASS: f64 = 1e-12;
 /// control-theoretic checks and offline design ([`crate::design::verify`]). Errors and
 /// warnings come together ([`crate::load`] separates them), with each controller's design
 /// (by controller index) where it succeeded.
-pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>) {
+pub fn check_model(model: &Derived) -> (Vec<Diagnostic>, Vec<Option<Design>>, Vec<Equations>) {
     let mut diags = Vec::new();
     let mut designs: Vec<Option<Design>> = vec![None; model.controllers.len()];
+    let mut all = Vec::new();
     for (pi, plant) in model.plant_ids().zip(&model.plants) {
-        let mut dynamics = model.graph_of(pi);
-        if dynamics.graph.exhausted() {
+        if model.dynamics(pi).graph.exhausted() {
+            // An error: the model is not designed, and needs no equations.
             diags.push(budget_exceeded(plant, "derive its equations of motion"));
             continue;
         }
-        let points = operating_points(model, pi);
-        let mut linearized: Vec<(&[f64], Linearization)> = Vec::new();
-        let mut usable = true;
-        for (what, params) in &points {
-            let found = check_point(plant, &mut dynamics, params);
-            if let Some(d) = found
-                .as_ref()
-                .ok()
-                .and_then(|lin| operating_point(plant, lin, what))
-            {
-                usable = false;
-                diags.push(d);
-                break;
-            }
-            if let Err(problem) = found {
-                usable = false;
-                diags.push(
-                    Diagnostic::error(
-                        plant.span,
-                        format!("plant `{}` has no usable operating point at {what}", plant.name),
-                        "this plant",
-                    )
-                    .with_note(problem)
-                    .with_note(
-                        "check the parameter values and their units (a zero mass or inertia, a length in degrees?)",
-                    ),
-                );
-                break;
-            }
-            if let Ok(lin) = found {
-                linearized.push((params, lin));
-            }
+        let mut equations = Equations::new(model, pi);
+        if check_plant(model, pi, &mut equations, &mut diags) {
+            design_controllers(model, pi, &mut equations, &mut diags, &mut designs);
         }
-        if usable {
-            for (ci, c) in model.controllers.iter().enumerate() {
-                if c.design_plant != pi {
-                    continue;
-                }
-                let params = crate::design::design_params(model, c);
-                let linearization = match linearized.iter().find(|(p, _)| *p == params) {
-                    Some((_, lin)) => lin.clone(),
-                    None => linearize(plant, &mut dynamics, &params),
-                };
-                let (found, offline) = crate::design::verify::controller(model, c, &linearization);
-                diags.extend(found);
-                designs[ci] = offline.map(|offline| Design::new(model, c, linearization, offline));
-            }
-        }
+        all.push(equations);
     }
     diags.extend(crate::design::verify::scenarios(model));
-    (diags, designs)
+    (diags, designs, all)
+}
+
+/// Checks plant `pi` at each of its operating points, linearising it there once on
+/// `equations` (the nominal point first, then its estimators' augmented models, so that the
+/// crate prints them in this order); false, with a diagnostic, if one is unusable.
+fn check_plant(
+    model: &Derived,
+    pi: ir::PlantId,
+    equations: &mut Equations,
+    diags: &mut Vec<Diagnostic>,
+) -> bool {
+    let plant = &model.plants[pi];
+    for (k, (what, params)) in operating_points(model, pi).iter().enumerate() {
+        let found = equations.linearize(plant, params, Some(&check_point));
+        if let Some(d) = found
+            .as_ref()
+            .ok()
+            .and_then(|lin| operating_point(plant, lin, what))
+        {
+            diags.push(d);
+            return false;
+        }
+        if let Err(problem) = found {
+            diags.push(
+                Diagnostic::error(
+                    plant.span,
+                    format!("plant `{}` has no usable operating point at {what}", plant.name),
+                    "this plant",
+                )
+                .with_note(problem)
+                .with_note(
+                    "check the parameter values and their units (a zero mass or inertia, a length in degrees?)",
+                ),
+            );
+            return false;
+        }
+        if k == 0 {
+            equations.add_estimations(model, pi);
+        }
+    }
+    true
+}
+
+/// Designs each controller whose design plant is `pi` at its design point, and linearises
+/// `pi` at each scenario's true parameters (its runner's step size and trimmed initial state)
+/// and each controller's parameters (`icc run`'s bare scenario).
+fn design_controllers(
+    model: &Derived,
+    pi: ir::PlantId,
+    equations: &mut Equations,
+    diags: &mut Vec<Diagnostic>,
+    designs: &mut [Option<Design>],
+) {
+    let plant = &model.plants[pi];
+    for (ci, c) in model.controllers.iter().enumerate() {
+        if c.design_plant != pi {
+            continue;
+        }
+        let params = crate::design::design_params(model, c);
+        let Ok(linearization) = equations.linearize(plant, &params, None).cloned() else {
+            continue;
+        };
+        let (found, offline) = crate::design::verify::controller(model, c, &linearization);
+        diags.extend(found);
+        designs[ci] = offline.map(|offline| Design::new(model, c, linearization, offline));
+    }
+    let scenarios = model
+        .scenarios
+        .iter()
+        .filter(|sc| sc.controllers.first().map(|&c| model.controllers[c].plant) == Some(pi));
+    for sc in scenarios {
+        if sc.params.len() == plant.params.len() {
+            let _ = equations.linearize(plant, &sc.params, None);
+        }
+        equations.add_pulls(plant, sc);
+    }
+    for c in model.controllers.iter().filter(|c| c.plant == pi) {
+        if c.params.len() == plant.params.len() {
+            let _ = equations.linearize(plant, &c.params, None);
+        }
+    }
 }
 
 /// The parameter values plant `pi` is checked at, each once and named by its first use: the

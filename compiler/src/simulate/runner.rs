@@ -8,6 +8,7 @@ use super::trace::{Column, Schema};
 use super::MAX_SUBSTEPS;
 use crate::codegen::number;
 use crate::derive::Derived;
+use crate::design::Designed;
 use crate::ir::{self, ChangeOp, Model, ParamReading, Scenario, Signal};
 use crate::Failure;
 
@@ -112,18 +113,30 @@ fn actuator_fns(p: &ir::Plant) -> TokenStream {
     }
 }
 
-fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts {
+fn plant_parts(model: &Designed, sc: &Scenario, plant: ir::PlantId) -> Result<PlantParts, Failure> {
     let p = &model.plants[plant];
+    // The design stage linearised the plant at the scenario's parameters (for the step size
+    // and a trimmed initial state) and built its pulls' torques.
+    let equations = model.equations(plant);
+    let bug = |what: &str| {
+        Failure::Bug(format!(
+            "scenario `{}`: the design stage made no {what}",
+            sc.name
+        ))
+    };
+    let at = equations
+        .at(&sc.params)
+        .ok_or_else(|| bug("linearisation at its parameters"))?;
+    let pulls = equations
+        .pulls(sc)
+        .ok_or_else(|| bug("torques of its pulls"))?;
     let true_params = {
         let vals = sc.params.iter().map(|&v| number(v));
         quote!(w::Params::from_array(&[#(#vals),*]))
     };
     // A state the trim solves for starts at its solved value unless the scenario gives it.
     let solved = p.trimmed_states();
-    let eq = solved
-        .iter()
-        .any(|&t| t)
-        .then(|| crate::design::equilibrium(p, model.dynamics(plant), &sc.params));
+    let eq = solved.iter().any(|&t| t).then_some(&at.equilibrium);
     let x0 = (0..p.states.len()).map(|i| match &eq {
         Some(eq) if solved[i] && !sc.initial_given[i] => number(eq.x[i]),
         _ => number(sc.initial[i]),
@@ -137,12 +150,12 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts
         sc.noise.seed,
     );
     let duration = number(sc.duration);
-    let mut dynamics = model.graph_of(plant);
-    let rho = rk4_radius(p, &mut dynamics, sc);
+    let dynamics = model.dynamics(plant);
+    let rho = rk4_radius(at);
     let rho = number(2.0 * rho);
     let max_substeps = MAX_SUBSTEPS;
     let k = dynamics.mechanical.as_ref().map_or(0, |m| m.n);
-    let pull_terms = pull_terms(p, sc, k);
+    let pull_terms = pull_terms(p, pulls, k);
     let n_pulls = pull_terms.len();
     let stops = end_stops(p, k);
     let pull_windows = sc.pulls.iter().enumerate().map(|(n_pull, pl)| {
@@ -178,11 +191,11 @@ fn plant_parts(model: &Derived, sc: &Scenario, plant: ir::PlantId) -> PlantParts
         let mut disturbance_rng = ic_runtime::sim::Rng::new(seed ^ 0xD157);
         let mut actuator_rng = ic_runtime::sim::Rng::new(seed ^ 0xAC7);
     };
-    PlantParts {
+    Ok(PlantParts {
         setup,
         apply: apply_inputs(sc),
         after: quote!(#(#pull_windows)*),
-    }
+    })
 }
 
 /// The scheduled changes of the true plant, as `schedule`, which applies those due at t.
@@ -241,45 +254,34 @@ fn apply_inputs(sc: &Scenario) -> TokenStream {
 /// The spectral radius of A at the scenario's true parameters. RK4 is stable for |λ h| below
 /// about 2.8: the sub-steps are chosen from it (twice it, for schedules and margin), so a stiff
 /// but stable plant stays stable in simulation.
-fn rk4_radius(p: &ir::Plant, dynamics: &mut crate::mechanics::Dynamics, sc: &Scenario) -> f64 {
-    let lin = crate::design::linearize(p, dynamics, &sc.params);
-    let n = p.states.len();
-    let a = nalgebra::DMatrix::from_fn(n, n, |i, j| lin.a[i][j]);
-    crate::linalg::eigenvalues(&a).map_or(0.0, |ev| {
+fn rk4_radius(lin: &crate::design::Linearization) -> f64 {
+    lin.eigenvalues().map_or(0.0, |ev| {
         ev.iter().fold(0.0f64, |r, &(re, im)| r.max(re.hypot(im)))
     })
 }
 
 /// A pull (a force at a point of a chain link) enters as Jᵀ F (virtual work), while active.
-fn pull_terms(p: &ir::Plant, sc: &Scenario, k: usize) -> Vec<TokenStream> {
-    match &p.kind {
-        ir::PlantKind::Chain(chain) => sc
-            .pulls
-            .iter()
-            .enumerate()
-            .map(|(n_pull, pl)| {
-                let mut graph = crate::sym::Graph::new();
-                let tau = crate::mechanics::point_force_torques(
-                    &mut graph, chain, pl.link, pl.point, pl.force,
-                );
-                let leaf = |v: crate::sym::Var| match v {
-                    crate::sym::Var::Coord(i) => {
-                        let i = i as usize;
-                        quote!(x[#i])
-                    }
-                    crate::sym::Var::Param(j) => crate::codegen::param_leaf(p, j),
-                    _ => quote!(0.0),
-                };
-                let (lets, exprs) = crate::codegen::block(&graph, &tau, &leaf);
-                quote!(if pulls[#n_pull].get() {
-                    #(#lets)*
-                    let add: [f64; #k] = [#(#exprs),*];
-                    for i in 0..#k { tau[i] += add[i]; }
-                })
+fn pull_terms(p: &ir::Plant, pulls: &[crate::design::Apart], k: usize) -> Vec<TokenStream> {
+    pulls
+        .iter()
+        .enumerate()
+        .map(|(n_pull, tau)| {
+            let leaf = |v: crate::sym::Var| match v {
+                crate::sym::Var::Coord(i) => {
+                    let i = i as usize;
+                    quote!(x[#i])
+                }
+                crate::sym::Var::Param(j) => crate::codegen::param_leaf(p, j),
+                _ => quote!(0.0),
+            };
+            let (lets, exprs) = crate::codegen::block(&tau.graph, &tau.roots, &leaf);
+            quote!(if pulls[#n_pull].get() {
+                #(#lets)*
+                let add: [f64; #k] = [#(#exprs),*];
+                for i in 0..#k { tau[i] += add[i]; }
             })
-            .collect(),
-        _ => Vec::new(),
-    }
+        })
+        .collect()
 }
 
 /// Joint limits as stiff end stops (1000 N·m/rad, damped while pressing in): the TUlip knee is
@@ -707,7 +709,7 @@ fn controller_pieces(
 /// `world` (`w`, the same crate for an f64 model; its f64 copy for an f32 one, so that the
 /// plant is simulated in f64 whatever the controllers compute in).
 pub fn runner_source(
-    model: &Derived,
+    model: &Designed,
     sc: &Scenario,
     package: &str,
     world: &str,
@@ -719,7 +721,7 @@ pub fn runner_source(
         ir::Scalar::F32 => (quote!(f32), quote!(ic_runtime::f32)),
     };
     // Every controller of a scenario drives the same true plant: its simulation is built once.
-    let parts = plant_parts(model, sc, model.controllers[sc.controllers[0]].plant);
+    let parts = plant_parts(model, sc, model.controllers[sc.controllers[0]].plant)?;
     let (fns, calls, links) = controller_pieces(model, sc, &parts);
     let plant = model.scenario_plant(sc);
     let actuator = actuator_fns(plant);

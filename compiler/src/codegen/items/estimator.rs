@@ -7,18 +7,20 @@ use quote::{format_ident, quote};
 use super::{matrix_fn, param_leaf, vector_fn, Ctx, Sig};
 use crate::codegen::emit_expr::{block, matrix_const, number};
 use crate::design::fused::{self, Prediction};
-use crate::design::{augment, Augmented};
+use crate::design::Augmented;
 use crate::ir::{self, EstimatorKind, ParamReading};
 use crate::sym::Var;
 
 pub(super) fn estimator_items(
     ctx: &mut Ctx<'_>,
-    c: &ir::Controller,
+    ci: ir::ControllerId,
     e: &ir::Estimator,
 ) -> Result<TokenStream, String> {
+    let model = ctx.model;
+    let c = &model.controllers[ci.0];
     // The checker refuses a nonlinear estimator on a plant whose f is not differentiated
     // symbolically, so a missing augmented model is a bug, never a silent filterless controller.
-    let Some(aug) = augment(&mut ctx.dynamics, e, &c.params) else {
+    let Some((index, estimation)) = ctx.eq.estimation_of(ci) else {
         return Err(format!(
             "controller `{}`: no augmented model for its estimator (f is not differentiated symbolically)",
             c.name
@@ -28,29 +30,21 @@ pub(super) fn estimator_items(
     let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
     let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
     let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
-    let model = ctx.model;
-    let op = &model
-        .design_of(c)
-        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?
-        .operating_point;
+    let aug = &estimation.augmented;
+    let op = &model.design(ci).operating_point;
     let x0 = e.initial(&op.x).into_iter().map(number);
-    let estimated = estimated_names(plant, &aug);
+    let estimated = estimated_names(plant, aug);
     let reading = match e.reading {
         ParamReading::Value => "value",
         ParamReading::Factor => "factor",
     };
     let ukf = ukf_const(e.kind);
-    let key = shared_key(c, e);
-    let index = match ctx.shared.iter().position(|(k, _)| *k == key) {
-        Some(i) => i,
-        None => {
-            let doc = augmented_doc(plant, e, &estimated, reading);
-            let prediction = fused::ekf_prediction(&mut ctx.dynamics.graph, &aug);
-            let module = shared_module(ctx, c, &aug, &prediction, &doc);
-            ctx.shared.push((key, module));
-            ctx.shared.len() - 1
-        }
-    };
+    // The augmented models are numbered in the order of their first controller.
+    if index == ctx.shared.len() {
+        let doc = augmented_doc(plant, e, &estimated, reading);
+        let module = shared_module(ctx, c, aug, &estimation.prediction, &doc);
+        ctx.shared.push(module);
+    }
     let module = format_ident!("estimation_{}", index);
     let n_est = e.estimated.len();
     Ok(quote! {
@@ -160,23 +154,6 @@ fn ukf_const(kind: EstimatorKind) -> TokenStream {
     }
 }
 
-/// What makes two controllers' augmented models one: the same estimated parameters, held the
-/// same way (and, as factors, of the same design values), disturbances and biases.
-fn shared_key(c: &ir::Controller, e: &ir::Estimator) -> String {
-    format!(
-        "{:?}|{:?}|{:?}|{:?}|{}",
-        e.estimated,
-        e.reading,
-        e.disturbances,
-        e.biases,
-        if e.reading == ParamReading::Factor {
-            format!("{:?}", c.params)
-        } else {
-            String::new()
-        }
-    )
-}
-
 /// The arguments of the augmented model's functions.
 fn aug_args() -> TokenStream {
     quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params)
@@ -192,7 +169,7 @@ fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
         args: &args,
     };
     let leaf = leaf(ctx.plant, aug);
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let na = quote!(N_AUG);
     let np = quote!(super::N_OUTPUTS);
     let f_fn = vector_fn(
@@ -237,7 +214,7 @@ fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
 /// `f_aug_and_jacobian`: f_aug and its Jacobian from one straight-line block, sharing every
 /// subexpression; and the block's arithmetic operations.
 fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let mut roots = aug.f.clone();
     let mut places = Vec::new();
     for (i, row) in aug.f_x.iter().enumerate() {
@@ -289,7 +266,7 @@ fn op_count(ts: &TokenStream) -> usize {
 /// of the stage Jacobians and the identity-tail propagation (`ekf_step` and
 /// `propagate_identity_tail` in ic-runtime).
 fn composed_op_count(ctx: &Ctx<'_>, aug: &Augmented, stage: usize) -> usize {
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let n = aug.n_aug;
     let k = ctx.plant.states.len();
     let nnz = aug
@@ -316,7 +293,7 @@ fn predict_fn(
     prediction: &Prediction,
     stage_ops: usize,
 ) -> Option<TokenStream> {
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let n = aug.n_aug;
     // P's entries by their auxiliary index (`fused::cov`, the one place that lays them out).
     let entries: std::collections::HashMap<u32, (usize, usize)> = (0..n)
@@ -385,7 +362,7 @@ fn predict_fn(
 /// exploit: the sparse Jacobian product, the identity tail of the parameter block, the output
 /// as a state selection where it is one, and the parameters' bounds.
 fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -> TokenStream {
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let plant = ctx.plant;
     // y = x[idx]: the update can read P's columns instead of multiplying by H.
     let selection: Option<Vec<usize>> = aug
@@ -488,7 +465,7 @@ fn predict_impl() -> TokenStream {
 
 /// (∂f/∂x · m)[i][c] over the structural non-zeros of ∂f/∂x only; unit entries need no multiply.
 fn sparse_products(ctx: &Ctx<'_>, aug: &Augmented) -> Vec<TokenStream> {
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     aug.f_x
         .iter()
         .enumerate()

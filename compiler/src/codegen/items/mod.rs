@@ -9,10 +9,8 @@ mod estimator;
 mod indices;
 
 use super::emit_expr::{block, matrix_const, number, Leaf};
-use crate::design::linearize;
-use crate::design::Designed;
+use crate::design::{Apart, Designed, Equations};
 use crate::ir;
-use crate::mechanics::Dynamics;
 use crate::sym::{Graph, Id, Var};
 
 use crate::names::ident;
@@ -137,9 +135,10 @@ fn matrix_fn(
 struct Ctx<'a> {
     model: &'a Designed,
     plant: &'a ir::Plant,
-    dynamics: Dynamics,
-    /// Augmented models shared by several controllers: (key, module).
-    shared: Vec<(String, TokenStream)>,
+    /// What the design stage built of the plant for printing.
+    eq: &'a Equations,
+    /// The modules of the augmented models printed so far, by index in `eq.estimations`.
+    shared: Vec<TokenStream>,
     /// Offline designs shared by several controllers.
     designs: Vec<designs::Shared>,
     /// The crate's own name, as its doc-tested examples `use` it.
@@ -185,7 +184,7 @@ pub fn crate_tokens(
     let mut ctx = Ctx {
         model,
         plant,
-        dynamics: model.graph_of(plant_idx),
+        eq: model.equations(plant_idx),
         shared: Vec::new(),
         designs: Vec::new(),
         crate_name,
@@ -200,7 +199,7 @@ pub fn crate_tokens(
         count(plant.outputs.len(), "output"),
         count(plant.params.len(), "parameter")
     );
-    if let Some(forward) = &ctx.dynamics.forward {
+    if let Some(forward) = &ctx.eq.dynamics.forward {
         header.push_str(&forward_note(forward));
     }
     if model.controllers.iter().any(|c| c.plant == plant_idx) {
@@ -212,15 +211,14 @@ pub fn crate_tokens(
     let sizes = sizes(plant);
     let index_modules = indices::modules(plant);
     let params = params_struct(plant);
-    let dynamics = dynamics_fns(&mut ctx)?;
-    let linear = linear_fns(&mut ctx);
+    let dynamics = dynamics_fns(&ctx)?;
+    let linear = linear_fns(&ctx)?;
     let controllers: Vec<TokenStream> = model
-        .controllers
-        .iter()
-        .filter(|c| c.plant == plant_idx)
-        .map(|c| controller_module(&mut ctx, c))
+        .controller_ids()
+        .filter(|&ci| model.controllers[ci.0].plant == plant_idx)
+        .map(|ci| controller_module(&mut ctx, ci))
         .collect::<Result<_, _>>()?;
-    let shared = ctx.shared.iter().map(|(_, t)| t);
+    let shared = &ctx.shared;
     let designs = ctx.designs.iter().enumerate().map(designs::module);
     let items = quote! {
         #sizes
@@ -358,10 +356,8 @@ fn params_struct(plant: &ir::Plant) -> TokenStream {
     }
 }
 
-fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
-    // First, as the Jacobians add to the graph that the other functions are written from.
+fn dynamics_fns(ctx: &Ctx<'_>) -> Result<TokenStream, String> {
     let state = state_fns(ctx);
-    let ctx = &*ctx;
     let args = state_args();
     let h = vector_fn(
         Sig {
@@ -370,22 +366,22 @@ fn dynamics_fns(ctx: &mut Ctx<'_>) -> Result<TokenStream, String> {
             args: &args,
         },
         &quote!(N_OUTPUTS),
-        &ctx.dynamics.graph,
-        &ctx.dynamics.h,
+        &ctx.eq.dynamics.graph,
+        &ctx.eq.dynamics.h,
         &state_leaf(ctx.plant),
     );
     let mut out = TokenStream::new();
-    if let Some(mech) = &ctx.dynamics.mechanical {
+    if let Some(mech) = &ctx.eq.dynamics.mechanical {
         out.extend(mechanical_fns(ctx, mech));
     }
-    if let ir::PlantKind::Chain(chain) = &ctx.plant.kind {
-        out.extend(rnea_fn(ctx, chain));
-        out.extend(aba_fn(ctx, chain));
+    if let (Some(rnea), Some(aba)) = (&ctx.eq.rnea, &ctx.eq.aba) {
+        out.extend(rnea_fn(ctx, rnea));
+        out.extend(aba_fn(ctx, aba));
     }
     out.extend(state);
     out.extend(h);
-    if let Some(act) = &ctx.plant.actuator {
-        out.extend(actuator_fns(ctx, act));
+    if let (Some(act), Some(map)) = (&ctx.plant.actuator, &ctx.eq.actuator) {
+        out.extend(actuator_fns(ctx, act, map));
     }
     Ok(out)
 }
@@ -418,7 +414,7 @@ fn mechanical_fns(ctx: &Ctx<'_>, mech: &crate::mechanics::Mechanical) -> TokenSt
     let plant = ctx.plant;
     let args = state_args();
     let leaf = state_leaf(plant);
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let mut out = TokenStream::new();
     let k = mech.n;
     let kk = quote!(#k);
@@ -487,37 +483,23 @@ fn mechanical_fns(ctx: &Ctx<'_>, mech: &crate::mechanics::Mechanical) -> TokenSt
 
 /// `aba`: q̈(q, q̇, τ) of a chain or tree by the articulated-body algorithm, unrolled, with an
 /// effort for every joint (the bench's and a user's forward dynamics, whichever form `f` uses).
-fn aba_fn(ctx: &Ctx<'_>, chain: &ir::Chain) -> TokenStream {
+fn aba_fn(ctx: &Ctx<'_>, aba: &Apart) -> TokenStream {
     let doc = " Joint accelerations q̈(q, q̇, τ) by Featherstone's articulated-body algorithm, unrolled: τ has an effort (torque or force) for every joint, actuated or not.";
     // The efforts are this function's own arguments; `Var::Acc` carries them (q̈ is the result).
-    chain_fn(ctx, chain, ("aba", doc, "tau"), |g| {
-        let tau: Vec<crate::sym::Id> = (0..chain.joints.len() as u32)
-            .map(|i| g.var(Var::Acc(i)))
-            .collect();
-        crate::mechanics::aba(g, chain, &tau)
-    })
+    chain_fn(ctx, aba, ("aba", doc, "tau"))
 }
 
 /// `rnea`: τ(q, q̇, q̈) of a chain by the recursive Newton–Euler algorithm (App. B), unrolled.
-fn rnea_fn(ctx: &Ctx<'_>, chain: &ir::Chain) -> TokenStream {
+fn rnea_fn(ctx: &Ctx<'_>, rnea: &Apart) -> TokenStream {
     let doc = " Joint torques τ(q, q̇, q̈) by the recursive Newton–Euler algorithm (thesis App. B, (B.1)–(B.4)); with q̇ = q̈ = 0 they are the gravity-compensating torques u_ss of (4.14).";
-    chain_fn(ctx, chain, ("rnea", doc, "qdd"), |g| {
-        crate::mechanics::rnea(g, chain)
-    })
+    chain_fn(ctx, rnea, ("rnea", doc, "qdd"))
 }
 
-/// A chain function `name(q, qd, x, p) -> [f64; N]` of the expressions `build` adds to a copy of
-/// the plant's graph, over `Var::Coord`, `Var::Vel` and, for its third argument `x`, `Var::Acc`.
-fn chain_fn(
-    ctx: &Ctx<'_>,
-    chain: &ir::Chain,
-    (name, doc, x): (&str, &str, &str),
-    build: impl FnOnce(&mut crate::sym::Graph) -> Vec<crate::sym::Id>,
-) -> TokenStream {
+/// A chain function `name(q, qd, x, p) -> [f64; N]` of the design stage's expressions, over
+/// `Var::Coord`, `Var::Vel` and, for its third argument `x`, `Var::Acc`.
+fn chain_fn(ctx: &Ctx<'_>, values: &Apart, (name, doc, x): (&str, &str, &str)) -> TokenStream {
     let plant = ctx.plant;
-    let mut g2 = ctx.dynamics.graph.clone();
-    let values = build(&mut g2);
-    let k = chain.joints.len();
+    let k = values.roots.len();
     let leaf = |v: Var| -> TokenStream {
         match v {
             Var::Coord(i) => at("q", i, 0),
@@ -536,29 +518,21 @@ fn chain_fn(
             args: &args,
         },
         &quote!(#k),
-        &g2,
-        &values,
+        &values.graph,
+        &values.roots,
         &leaf,
     )
 }
 
 /// `f`, `f_x` and `f_u` where f is explicit; otherwise `f` by an LU solve of M(q) q̈ = rhs.
-fn state_fns(ctx: &mut Ctx<'_>) -> TokenStream {
-    let (n, m) = (ctx.plant.states.len(), ctx.plant.inputs.len());
-    let jacobians = ctx.dynamics.differentiable_f().cloned().map(|f| {
-        let xs: Vec<Var> = (0..n as u32).map(Var::State).collect();
-        let us: Vec<Var> = (0..m as u32).map(Var::Input).collect();
-        (
-            ctx.dynamics.graph.jacobian(&f, &xs),
-            ctx.dynamics.graph.jacobian(&f, &us),
-        )
-    });
+fn state_fns(ctx: &Ctx<'_>) -> TokenStream {
+    let n = ctx.plant.states.len();
     let args = state_args();
     let leaf = state_leaf(ctx.plant);
-    let g = &ctx.dynamics.graph;
+    let g = &ctx.eq.dynamics.graph;
     let ns = quote!(N_STATES);
     let mut out = TokenStream::new();
-    match &ctx.dynamics.f {
+    match &ctx.eq.dynamics.f {
         Some(f) => {
             out.extend(vector_fn(
                 Sig {
@@ -571,7 +545,7 @@ fn state_fns(ctx: &mut Ctx<'_>) -> TokenStream {
                 f,
                 &leaf,
             ));
-            if let Some((fx, fu)) = jacobians.clone() {
+            if let Some((fx, fu)) = &ctx.eq.jacobians {
                 out.extend(matrix_fn(
                     Sig {
                         name: "f_x",
@@ -580,7 +554,7 @@ fn state_fns(ctx: &mut Ctx<'_>) -> TokenStream {
                     },
                     (&ns, &ns),
                     g,
-                    &fx,
+                    fx,
                     &leaf,
                 ));
                 out.extend(matrix_fn(
@@ -591,7 +565,7 @@ fn state_fns(ctx: &mut Ctx<'_>) -> TokenStream {
                     },
                     (&ns, &quote!(N_INPUTS)),
                     g,
-                    &fu,
+                    fu,
                     &leaf,
                 ));
             }
@@ -620,19 +594,11 @@ fn state_fns(ctx: &mut Ctx<'_>) -> TokenStream {
 }
 
 /// `actuator`, the map from the model input to the physical command, and its limits.
-fn actuator_fns(ctx: &Ctx<'_>, act: &ir::Actuator) -> TokenStream {
+fn actuator_fns(ctx: &Ctx<'_>, act: &ir::Actuator, map: &Apart) -> TokenStream {
     let plant = ctx.plant;
-    let n = plant.states.len();
     let args = state_args();
     let leaf = state_leaf(plant);
     let mut out = TokenStream::new();
-    let mut g2 = ctx.dynamics.graph.clone();
-    let map = |e: &ir::Expr| match e {
-        ir::Expr::Coord(i) => Var::State(*i as u32),
-        ir::Expr::Vel(i) => Var::State((n / 2 + i) as u32),
-        other => crate::sym::ir_leaf(other),
-    };
-    let e = g2.from_ir(&act.expr, &map);
     let doc = format!(
         " The actuator map: the physical command `{}` that realises input `{}` (thesis (5.13)).",
         act.name, plant.inputs[act.input]
@@ -644,8 +610,8 @@ fn actuator_fns(ctx: &Ctx<'_>, act: &ir::Actuator) -> TokenStream {
             args: &args,
         },
         &quote!(1),
-        &g2,
-        &[e],
+        &map.graph,
+        &map.roots,
         &leaf,
     ));
     if let Some((lo, hi)) = act.limit {
@@ -658,9 +624,12 @@ fn actuator_fns(ctx: &Ctx<'_>, act: &ir::Actuator) -> TokenStream {
     out
 }
 
-fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
+fn linear_fns(ctx: &Ctx<'_>) -> Result<TokenStream, String> {
     let plant = ctx.plant;
-    let lin = linearize(plant, &mut ctx.dynamics, &plant.param_values(None));
+    let lin = ctx
+        .eq
+        .nominal()
+        .ok_or_else(|| format!("internal error: plant `{}` was not linearised", plant.name))?;
     let xeq: Vec<TokenStream> = lin.equilibrium.x.iter().map(|&v| number(v)).collect();
     let ueq: Vec<TokenStream> = lin.equilibrium.u.iter().map(|&v| number(v)).collect();
     let yeq: Vec<TokenStream> = lin.equilibrium.y.iter().map(|&v| number(v)).collect();
@@ -679,7 +648,7 @@ fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
         _ => quote!(0.0),
     };
     if let (Some(a), Some(b)) = (&lin.a_sym, &lin.b_sym) {
-        let g = &ctx.dynamics.graph;
+        let g = &ctx.eq.dynamics.graph;
         out.extend(matrix_fn(Sig { name: "a_matrix", doc: " A(φ) at the equilibrium, rebuilt at each event from the estimated parameters (3.104).", args: &args }, (&quote!(N_STATES), &quote!(N_STATES)), g, a, &leaf));
         out.extend(matrix_fn(
             Sig {
@@ -693,7 +662,7 @@ fn linear_fns(ctx: &mut Ctx<'_>) -> TokenStream {
             &leaf,
         ));
     }
-    out
+    Ok(out)
 }
 
 /// The Cargo package name of a plant's generated crate (`icc-gen-rotpen`).
@@ -711,20 +680,19 @@ pub fn crate_name(plant: &ir::Plant) -> String {
     package_name(plant).replace('-', "_")
 }
 
-fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStream, String> {
+fn controller_module(ctx: &mut Ctx<'_>, ci: ir::ControllerId) -> Result<TokenStream, String> {
+    let model = ctx.model;
+    let c = &model.controllers[ci.0];
     let name = ident(&c.name);
     let sample = number(c.sample);
     let delay = number(c.delay);
-    let model = ctx.model;
-    let design = model
-        .design_of(c)
-        .ok_or_else(|| format!("internal error: controller `{}` was not designed", c.name))?;
+    let design = model.design(ci);
     let observer = design.offline.observer.is_some();
     let doc = doc::controller_doc(
         ctx.plant,
         c,
         doc::Facts {
-            explicit_f: ctx.dynamics.f.is_some(),
+            explicit_f: ctx.eq.dynamics.f.is_some(),
             observer,
         },
         ctx.crate_name,
@@ -741,13 +709,13 @@ fn controller_module(ctx: &mut Ctx<'_>, c: &ir::Controller) -> Result<TokenStrea
         quote!(super::Params::from_array(&[#(#vals),*]))
     };
     let estimator = match &c.estimator {
-        Some(e) if e.kind.is_nonlinear() => estimator::estimator_items(ctx, c, e)?,
+        Some(e) if e.kind.is_nonlinear() => estimator::estimator_items(ctx, ci, e)?,
         _ => TokenStream::new(),
     };
     let has_aug = !estimator.is_empty();
-    let has_a_of_phi = ctx.dynamics.differentiable_f().is_some();
+    let has_a_of_phi = ctx.eq.dynamics.differentiable_f().is_some();
     let (ready, design) =
-        crate::codegen::controller::controller_items(ctx.model, c, has_aug, has_a_of_phi)?;
+        crate::codegen::controller::controller_items(ctx.model, ci, has_aug, has_a_of_phi)?;
     let design = designs::shared(ctx, &c.name, design);
     Ok(quote! {
         #(#[doc = #doc])*
