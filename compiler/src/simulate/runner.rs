@@ -113,10 +113,13 @@ fn actuator_fns(p: &ir::Plant) -> TokenStream {
     }
 }
 
-fn plant_parts(model: &Designed, sc: &Scenario, plant: ir::PlantId) -> Result<PlantParts, Failure> {
-    let p = &model.plants[plant];
-    // The design stage linearised the plant at the scenario's parameters (for the step size
-    // and a trimmed initial state) and built its pulls' torques.
+/// The design stage's linearisation of the plant at the scenario's parameters (for the step
+/// size and a trimmed initial state) and its pulls' torques.
+fn printed<'a>(
+    model: &'a Designed,
+    sc: &Scenario,
+    plant: ir::PlantId,
+) -> Result<(&'a crate::design::Linearization, &'a [crate::design::Apart]), Failure> {
     let equations = model.equations(plant);
     let bug = |what: &str| {
         Failure::Bug(format!(
@@ -130,6 +133,12 @@ fn plant_parts(model: &Designed, sc: &Scenario, plant: ir::PlantId) -> Result<Pl
     let pulls = equations
         .pulls(sc)
         .ok_or_else(|| bug("torques of its pulls"))?;
+    Ok((at, pulls))
+}
+
+fn plant_parts(model: &Designed, sc: &Scenario, plant: ir::PlantId) -> Result<PlantParts, Failure> {
+    let p = &model.plants[plant];
+    let (at, pulls) = printed(model, sc, plant)?;
     let true_params = {
         let vals = sc.params.iter().map(|&v| number(v));
         quote!(w::Params::from_array(&[#(#vals),*]))
