@@ -326,3 +326,26 @@ fn a_run_without_a_rig_is_not_a_success() {
         );
     }
 }
+
+/// A number an f32 crate cannot hold (beyond ±3.4e38, where it would round to infinity) is
+/// refused at the plant, naming the item that holds it, and nothing is written; the same model
+/// in f64 builds.
+#[test]
+fn a_constant_beyond_f32_is_refused_naming_its_item() {
+    let text = "plant p {\n  param m = 1 kg\n  param k = 1 N/m\n  param z = 1e39\n  coord q\n  input u\n  kinetic = 1/2*m*q'^2\n  potential = 1/2*k*q^2\n  force q = u\n  output q, q_dot\n}\ncontroller c for p {\n  scalar f32\n  sample 10 ms\n  lqr Q = diag(1, 1), R = 1\n  continuous\n}\n";
+    let m = model_file("beyond_f32.icm", text);
+    let out_dir = m.with_file_name("crate");
+    let out = icc(&["build", s(&m), "-o", s(&out_dir)]);
+    let err = stderr(&out);
+    assert_eq!(code(&out), 1, "{err}");
+    assert!(err.contains("beyond_f32.icm:1:"), "{err}");
+    assert!(
+        err.contains("`NOMINAL`") && err.contains("range of f32"),
+        "{err}"
+    );
+    assert!(!out_dir.exists(), "nothing is written");
+    let f64_model = m.with_file_name("in_f64.icm");
+    std::fs::write(&f64_model, text.replace("scalar f32", "scalar f64")).unwrap();
+    let out = icc(&["build", s(&f64_model), "-o", s(&out_dir)]);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+}

@@ -9,6 +9,7 @@ pub mod firmware;
 mod items;
 pub mod layout;
 
+mod numbers;
 mod products;
 pub(crate) mod scalar;
 
@@ -70,18 +71,14 @@ impl From<GenError> for String {
 pub const MAX_EMITTED_LINES: usize = 400_000;
 
 /// Why no crate can be made of the emitted sources, if there is a reason: together they are
-/// over `budget` lines, or an item would hold a non-finite number.
-fn refusal(sources: &[(PathBuf, String)], budget: usize) -> Option<String> {
+/// over `budget` lines.
+fn over_budget(sources: &[(PathBuf, String)], budget: usize) -> Option<String> {
     let lines: usize = sources.iter().map(|(_, text)| text.lines().count()).sum();
-    if lines > budget {
-        return Some(format!(
-            "the generated code would have {lines} lines, more than the budget of {budget} (docs/language.md, Limits): split the model or reduce its size"
-        ));
-    }
-    sources.iter().find_map(|(_, text)| non_finite_item(text)).map(|item| format!(
-        "the generated `{item}` would hold a non-finite number (NaN or infinity): the model overflows at its operating point; check the parameter values and their units"
+    (lines > budget).then(|| format!(
+        "the generated code would have {lines} lines, more than the budget of {budget} (docs/language.md, Limits): split the model or reduce its size"
     ))
 }
+
 /// A refusal as the user's diagnostic, at the plant.
 fn refused(plant: &crate::ir::Plant, why: String) -> GenError {
     GenError::Model(
@@ -92,33 +89,6 @@ fn refused(plant: &crate::ir::Plant, why: String) -> GenError {
         )
         .with_note(why),
     )
-}
-
-/// The item (const or fn) of the first non-finite constant in generated code, if any (doc
-/// comments, whose examples may spell `f64::NAN` as a fallback, are not code).
-fn non_finite_item(body: &str) -> Option<String> {
-    let code: String = body
-        .lines()
-        .filter(|l| !l.trim_start().starts_with("//"))
-        .flat_map(|l| [l, "\n"])
-        .collect();
-    let body = code.as_str();
-    let at = ["f64::NAN", "f64::INFINITY", "f64::NEG_INFINITY"]
-        .iter()
-        .filter_map(|pat| body.find(pat))
-        .min()?;
-    let before = &body[..at];
-    let item = ["pub const ", "pub fn ", "const ", "fn "]
-        .iter()
-        .filter_map(|kw| before.rfind(kw).map(|i| (i, kw.len())))
-        .max()
-        .map_or("?".to_string(), |(i, len)| {
-            before[i + len..]
-                .chars()
-                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                .collect()
-        });
-    Some(item)
 }
 
 /// The plant a model's crate is generated for: the one the first controller controls, or the
@@ -307,7 +277,7 @@ pub fn generate(model: &Designed, source: &Path, options: &Options) -> Result<Ge
     let (header, tokens) =
         items::crate_tokens(model, plant_idx, &source_name, &package.replace('-', "_"))
             .map_err(GenError::Bug)?;
-    let tokens = unsuffixed(scalar::retarget(tokens, scalar).map_err(|why| refused(plant, why))?);
+    let tokens = unsuffixed(scalar::retarget(tokens, scalar));
     let header = match scalar {
         crate::ir::Scalar::F64 => header,
         crate::ir::Scalar::F32 => format!(
@@ -317,8 +287,11 @@ pub fn generate(model: &Designed, source: &Path, options: &Options) -> Result<Ge
     };
     let file: syn::File = syn::parse2(tokens)
         .map_err(|e| GenError::Bug(format!("generated code does not parse: {e}")))?;
+    if let Some(why) = numbers::refusal(&file, scalar) {
+        return Err(refused(plant, why));
+    }
     let sources = rust_sources(file, options.single_file, &source_name);
-    if let Some(why) = refusal(&sources, MAX_EMITTED_LINES) {
+    if let Some(why) = over_budget(&sources, MAX_EMITTED_LINES) {
         return Err(refused(plant, why));
     }
     let doc: String = header.lines().map(|l| format!("//!{l}\n")).collect();
@@ -614,15 +587,16 @@ mod tests {
     fn refusals_name_the_budget_or_the_item_at_the_plant() {
         let body = "/// Doc with f64::NAN in a comment.\npub const X_EQ: [f64; 1] = [0.0];\npub fn f(x: f64) -> f64 {\n    x\n}\n";
         let file = |text: &str| (PathBuf::from("src/model/c.rs"), text.to_string());
-        assert_eq!(refusal(&[file(body)], 100), None);
+        assert_eq!(over_budget(&[file(body)], 100), None);
         // The budget counts every file of the crate.
-        let why = refusal(&[file(body), file(body)], 9).expect("over budget");
+        let why = over_budget(&[file(body), file(body)], 9).expect("over budget");
         assert!(
             why.contains("10 lines") && why.contains("budget of 9"),
             "{why}"
         );
         let bad = format!("{body}pub const GAIN: [f64; 2] = [1.0, f64::INFINITY];\n");
-        let why = refusal(&[file(body), file(&bad)], 100).expect("non-finite");
+        let bad = syn::parse_file(&bad).unwrap();
+        let why = numbers::refusal(&bad, crate::ir::Scalar::F64).expect("non-finite");
         assert!(why.contains("`GAIN`"), "{why}");
         let (_, designed) = crate::load_str(
             Path::new("p.icm"),

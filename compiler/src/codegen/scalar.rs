@@ -2,22 +2,21 @@
 //! `f32` — the type, the runtime (`ic_runtime::…` → `ic_runtime::f32::…`, the same numerics
 //! compiled in f32, with its `libm` under the f64 names) and the documentation's code. The design
 //! constants were computed offline in f64; in an f32 crate they are those numbers rounded once,
-//! by the Rust compiler, to the nearest f32.
+//! by the Rust compiler, to the nearest f32 (`numbers.rs` refuses one beyond f32's range).
 
 use proc_macro2::{Group, Ident, Literal, Punct, Spacing, TokenStream, TokenTree};
 
 use crate::ir::Scalar;
 
-/// `tokens` (emitted for f64) for `scalar`; a literal that f32 cannot hold (beyond ±3.4e38,
-/// where it would round to infinity) is refused with its text.
-pub fn retarget(tokens: TokenStream, scalar: Scalar) -> Result<TokenStream, String> {
+/// `tokens` (emitted for f64) for `scalar`.
+pub fn retarget(tokens: TokenStream, scalar: Scalar) -> TokenStream {
     match scalar {
-        Scalar::F64 => Ok(tokens),
+        Scalar::F64 => tokens,
         Scalar::F32 => to_f32(tokens),
     }
 }
 
-fn to_f32(tokens: TokenStream) -> Result<TokenStream, String> {
+fn to_f32(tokens: TokenStream) -> TokenStream {
     let mut out = Vec::new();
     let mut it = tokens.into_iter().peekable();
     while let Some(tt) = it.next() {
@@ -47,53 +46,44 @@ fn to_f32(tokens: TokenStream) -> Result<TokenStream, String> {
                 }
             }
             TokenTree::Group(g) => {
-                let mut inner = Group::new(g.delimiter(), to_f32(g.stream())?);
+                let mut inner = Group::new(g.delimiter(), to_f32(g.stream()));
                 inner.set_span(g.span());
                 out.push(TokenTree::Group(inner));
             }
-            TokenTree::Literal(lit) => out.push(TokenTree::Literal(literal(lit)?)),
+            TokenTree::Literal(lit) => out.push(TokenTree::Literal(literal(lit))),
             other => out.push(other),
         }
     }
-    Ok(out.into_iter().collect())
+    out.into_iter().collect()
 }
 
-/// A string literal (documentation, with its code) says `f32` and the f32 runtime; a float
-/// literal must be finite in f32.
-fn literal(lit: Literal) -> Result<Literal, String> {
+/// A string literal (documentation, with its code) says `f32` and the f32 runtime; an
+/// `f64`-suffixed literal becomes `f32`-suffixed.
+fn literal(lit: Literal) -> Literal {
     let text = lit.to_string();
     if text.starts_with('"') {
         let Ok(syn::Lit::Str(s)) = syn::parse_str::<syn::Lit>(&text) else {
-            return Ok(lit);
+            return lit;
         };
         let doc = s.value();
         let new = retarget_text(&doc);
         if new == doc {
-            return Ok(lit);
+            return lit;
         }
         let mut l = Literal::string(&new);
         l.set_span(lit.span());
-        return Ok(l);
+        return l;
     }
-    let numeric = text.trim_end_matches("f64");
-    let is_float = numeric.contains(['.', 'e', 'E']) && !numeric.starts_with(['\'', 'b']);
-    if is_float {
-        if let Ok(v) = numeric.replace('_', "").parse::<f64>() {
-            if v.is_finite() && v.abs() > f64::from(f32::MAX) {
-                return Err(format!(
-                    "the constant {text} is beyond the range of f32 (±3.4e38); build this model in f64"
-                ));
-            }
-        }
-        if numeric.len() != text.len() {
-            let mut l: Literal = format!("{numeric}f32")
-                .parse()
-                .map_err(|e| format!("{e}"))?;
+    match text
+        .strip_suffix("f64")
+        .map(|v| format!("{v}f32").parse::<Literal>())
+    {
+        Some(Ok(mut l)) => {
             l.set_span(lit.span());
-            return Ok(l);
+            l
         }
+        _ => lit,
     }
-    Ok(lit)
 }
 
 /// Prose and code in documentation, retargeted like the tokens.
@@ -139,7 +129,7 @@ mod tests {
     use super::*;
 
     fn f32_of(t: TokenStream) -> String {
-        retarget(t, Scalar::F32).unwrap().to_string()
+        retarget(t, Scalar::F32).to_string()
     }
 
     #[test]
@@ -162,28 +152,6 @@ mod tests {
                 ic_runtime::libm::sin(x)
             }
         );
-        assert_eq!(
-            retarget(t.clone(), Scalar::F64).unwrap().to_string(),
-            t.to_string()
-        );
-    }
-
-    #[test]
-    fn a_constant_beyond_f32_is_refused() {
-        let err = retarget(
-            quote!(
-                const K: f64 = 1e39;
-            ),
-            Scalar::F32,
-        )
-        .unwrap_err();
-        assert!(err.contains("1e39") && err.contains("f32"), "{err}");
-        assert!(retarget(
-            quote!(
-                const K: f64 = 3e38;
-            ),
-            Scalar::F32
-        )
-        .is_ok());
+        assert_eq!(retarget(t.clone(), Scalar::F64).to_string(), t.to_string());
     }
 }
