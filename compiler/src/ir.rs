@@ -360,7 +360,7 @@ impl Plant {
     pub fn trimmed_states(&self) -> Vec<bool> {
         match &self.kind {
             PlantKind::StateSpace(s) => s.equilibrium.iter().map(Option::is_none).collect(),
-            _ => vec![false; self.states.len()],
+            PlantKind::Lagrangian(_) | PlantKind::Chain(_) => vec![false; self.states.len()],
         }
     }
 
@@ -392,7 +392,7 @@ impl Plant {
     /// For each output, the state it measures when its row of C is a unit vector (and D's row is
     /// zero); `None` for an output that mixes states or inputs.
     pub fn state_of_outputs(&self, params: &[f64]) -> Vec<Option<usize>> {
-        let PlantKind::StateSpace(ss) = &self.kind else {
+        let Some(ss) = self.state_space() else {
             // Lagrangian plants and chains measure coordinates: C's rows are unit rows.
             return self
                 .output_matrix(params)
@@ -442,6 +442,51 @@ impl Plant {
             PlantKind::Lagrangian(_) => "lagrangian",
             PlantKind::StateSpace(_) => "state_space",
             PlantKind::Chain(_) => "chain",
+        }
+    }
+
+    /// The chain (or tree) of a kinematic-chain plant.
+    pub fn chain(&self) -> Option<&Chain> {
+        match &self.kind {
+            PlantKind::Chain(c) => Some(c),
+            PlantKind::Lagrangian(_) | PlantKind::StateSpace(_) => None,
+        }
+    }
+
+    /// The matrices of a state-space plant.
+    pub fn state_space(&self) -> Option<&StateSpace> {
+        match &self.kind {
+            PlantKind::StateSpace(s) => Some(s),
+            PlantKind::Lagrangian(_) | PlantKind::Chain(_) => None,
+        }
+    }
+
+    /// The outputs the operating point holds at a declared value (a state-space plant's
+    /// `equilibrium … y = …`), as (output, value); none for the other kinds.
+    pub fn outputs_fixed(&self) -> &[(usize, f64)] {
+        self.state_space().map_or(&[], |s| &s.outputs_fixed)
+    }
+
+    /// Whether parameter `i` occurs anywhere in the plant's dynamics.
+    pub fn mentions_param(&self, i: usize) -> bool {
+        match &self.kind {
+            PlantKind::Lagrangian(l) => {
+                l.kinetic.mentions_param(i)
+                    || l.potential.mentions_param(i)
+                    || l.forces.iter().any(|f| f.mentions_param(i))
+            }
+            PlantKind::StateSpace(s) => [&s.a, &s.b, &s.c, &s.d]
+                .iter()
+                .any(|m| m.iter().flatten().any(|e| e.mentions_param(i))),
+            PlantKind::Chain(c) => c.links.iter().any(|l| {
+                l.mass.mentions_param(i)
+                    || l.length.mentions_param(i)
+                    || l.com
+                        .iter()
+                        .chain(&l.inertia)
+                        .chain(&l.origin)
+                        .any(|e| e.mentions_param(i))
+            }),
         }
     }
 }

@@ -650,7 +650,11 @@ fn function_lengths_count_from_fn_to_its_closing_brace() {
 use quote::ToTokens as _;
 
 /// The kinds whose "How to add" list ARCHITECTURE.md keeps: the enum and the bullet's title.
-const KINDS: &[(&str, &str)] = &[("EstimatorKind", "An estimator"), ("Hold", "A hold")];
+const KINDS: &[(&str, &str)] = &[
+    ("PlantKind", "A plant kind"),
+    ("EstimatorKind", "An estimator"),
+    ("Hold", "A hold"),
+];
 
 /// The partial matches on a kind in one file's syntax tree: a `matches!`, an `if let` or a
 /// `let … else` naming one of its variants, or a `match` on it with a wildcard arm. A new
@@ -717,7 +721,7 @@ impl<'ast> syn::visit::Visit<'ast> for Partial<'_> {
     }
 }
 
-/// A kind answers for itself (#39): every match on an estimator kind or a hold outside its
+/// A kind answers for itself (#39): every match on a plant kind, an estimator kind or a hold outside its
 /// own `impl` is exhaustive, so adding a variant makes the compiler list each place that must
 /// answer for it, and every file that names the kind is on ARCHITECTURE.md's "How to add" list
 /// for it.

@@ -7,7 +7,7 @@ use super::expr::Scope;
 use super::plant_dims::PlantDims;
 use super::Checker;
 use crate::diag::{Diagnostic, Span};
-use crate::ir::{self, PlantKind, Signal};
+use crate::ir::{self, Signal};
 use crate::syntax::ast::{self, Expr, ExprKind, ScenarioStmt};
 
 const SCENARIO_STATEMENTS: &[(&str, &str)] = &[
@@ -475,7 +475,7 @@ impl Checker {
         from: &Expr,
         duration: &Expr,
     ) {
-        let PlantKind::Chain(chain) = &cx.plant.kind else {
+        let Some(chain) = cx.plant.chain() else {
             self.diags.push(Diagnostic::error(
                 span,
                 "`pull` applies a force to a chain link; this plant is not a chain",

@@ -69,7 +69,7 @@ fn blocks(top: [&SymMat; 2], bottom: [&SymMat; 2]) -> SymMat {
 /// x = [x1; x2]: ẋ1 = A1x1 + B1u, ẋ2 = A2x2 + B2(C1x1 + D1u), y = C2x2 + D2(C1x1 + D1u).
 /// Returns `None` if state or parameter names clash.
 pub fn connect(first: &ir::Plant, second: &ir::Plant, name: &str) -> Option<ir::Plant> {
-    let (PlantKind::StateSpace(s1), PlantKind::StateSpace(s2)) = (&first.kind, &second.kind) else {
+    let (Some(s1), Some(s2)) = (first.state_space(), second.state_space()) else {
         return None;
     };
     let clash = |a: &[String], b: &[String]| a.iter().any(|x| b.contains(x));
@@ -118,9 +118,9 @@ pub fn connect(first: &ir::Plant, second: &ir::Plant, name: &str) -> Option<ir::
             d,
             equilibrium: [first, second]
                 .iter()
-                .flat_map(|p| match &p.kind {
-                    PlantKind::StateSpace(s) => s.equilibrium.clone(),
-                    _ => vec![Some(0.0); p.states.len()],
+                .flat_map(|p| match p.state_space() {
+                    Some(s) => s.equilibrium.clone(),
+                    None => vec![Some(0.0); p.states.len()],
                 })
                 .collect(),
             outputs_fixed: Vec::new(),
@@ -134,7 +134,7 @@ pub fn connect(first: &ir::Plant, second: &ir::Plant, name: &str) -> Option<ir::
 
 /// Reorders states: new state k is old state `perm[k]`.
 pub fn permute(plant: ir::Plant, perm: &[usize]) -> ir::Plant {
-    let PlantKind::StateSpace(s) = &plant.kind else {
+    let Some(s) = plant.state_space() else {
         return plant;
     };
     let a = perm

@@ -502,11 +502,9 @@ fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStre
     });
     // With outputs held the trim needs h too: a redesign keeps the states and re-solves the
     // inputs only.
-    let trimmed = match &plant.kind {
-        ir::PlantKind::StateSpace(ss) if !ss.outputs_fixed.is_empty() => {
-            vec![false; plant.states.len()]
-        }
-        _ => plant.trimmed_states(),
+    let trimmed = match plant.outputs_fixed().is_empty() {
+        false => vec![false; plant.states.len()],
+        true => plant.trimmed_states(),
     };
     let rebuild = quote! {
         /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)

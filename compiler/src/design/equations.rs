@@ -68,10 +68,7 @@ impl Equations {
     pub(crate) fn new(model: &Derived, pi: ir::PlantId) -> Equations {
         let plant = &model.plants[pi];
         let mut dynamics = model.graph_of(pi);
-        let chain = match &plant.kind {
-            ir::PlantKind::Chain(chain) => Some(chain),
-            ir::PlantKind::Lagrangian(_) | ir::PlantKind::StateSpace(_) => None,
-        };
+        let chain = plant.chain();
         let apart = |build: &dyn Fn(&mut Graph) -> Vec<Id>| {
             let mut graph = dynamics.graph.clone();
             let roots = build(&mut graph);
@@ -196,9 +193,8 @@ impl Equations {
 
     /// The torques of each pull of scenario `sc` on a chain, Jᵀ F (virtual work).
     pub(crate) fn add_pulls(&mut self, plant: &ir::Plant, sc: &ir::Scenario) {
-        let chain = match &plant.kind {
-            ir::PlantKind::Chain(chain) => chain,
-            ir::PlantKind::Lagrangian(_) | ir::PlantKind::StateSpace(_) => return,
+        let Some(chain) = plant.chain() else {
+            return;
         };
         let pulls = sc
             .pulls

@@ -101,10 +101,7 @@ impl<'a> Trim<'a> {
         let trimmed = plant.trimmed_states();
         let inputs = (0..m as u32).map(Var::Input);
         // A state-space plant's fixed outputs add h_o(x, u) = value to f(x, u) = 0.
-        let held_outputs = match &plant.kind {
-            ir::PlantKind::StateSpace(ss) => ss.outputs_fixed.clone(),
-            _ => Vec::new(),
-        };
+        let held_outputs = plant.outputs_fixed().to_vec();
         let (roots, vars): (Vec<Id>, Vec<Var>) = match (&dynamics.mechanical, &dynamics.f) {
             (Some(mech), _) => (mech.rhs.clone(), inputs.collect()),
             (None, Some(f)) => (

@@ -158,10 +158,7 @@ fn operating_point(plant: &ir::Plant, lin: &Linearization, what: &str) -> Option
     let eq = &lin.equilibrium;
     let span = plant.equilibrium_span.unwrap_or(plant.span);
     let state = |i: usize| plant.states.get(i).map_or("?", String::as_str);
-    let held: &[(usize, f64)] = match &plant.kind {
-        ir::PlantKind::StateSpace(ss) => &ss.outputs_fixed,
-        _ => &[],
-    };
+    let held = plant.outputs_fixed();
     if eq.residual > crate::design::EQUILIBRIUM_TOLERANCE {
         let trimmed = plant.trimmed_states().iter().any(|&t| t);
         return Some(
@@ -181,14 +178,14 @@ fn operating_point(plant: &ir::Plant, lin: &Linearization, what: &str) -> Option
                 eq.residual,
                 crate::design::EQUILIBRIUM_TOLERANCE
             ))
-            .with_note(match (&plant.kind, trimmed) {
-                (ir::PlantKind::StateSpace(_), true) => {
+            .with_note(match (plant.state_space().is_some(), trimmed) {
+                (true, true) => {
                     "declare the states that fix the operating point, or check that the inputs reach the others"
                 }
-                (ir::PlantKind::StateSpace(_), false) => {
+                (true, false) => {
                     "the inputs cannot cancel this state's derivative: declare only the states that fix the point (the trim solves for the others), or check the values"
                 }
-                _ => "an unactuated coordinate must be at rest by itself (zero generalised force there), or be actuated",
+                (false, _) => "an unactuated coordinate must be at rest by itself (zero generalised force there), or be actuated",
             }),
         );
     }

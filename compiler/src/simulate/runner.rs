@@ -296,8 +296,8 @@ fn pull_terms(p: &ir::Plant, pulls: &[crate::design::Apart], k: usize) -> Vec<To
 /// Joint limits as stiff end stops (1000 N·m/rad, damped while pressing in): the TUlip knee is
 /// "locked via software while allowing small rotations" (§4.4.2); the controller is not told.
 fn end_stops(p: &ir::Plant, k: usize) -> Vec<TokenStream> {
-    match &p.kind {
-        ir::PlantKind::Chain(chain) => chain
+    match p.chain() {
+        Some(chain) => chain
             .joints
             .iter()
             .enumerate()
@@ -313,7 +313,7 @@ fn end_stops(p: &ir::Plant, k: usize) -> Vec<TokenStream> {
                 })
             })
             .collect(),
-        _ => Vec::new(),
+        None => Vec::new(),
     }
 }
 

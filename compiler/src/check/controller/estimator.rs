@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use super::{plant_mentions, ESTIMATOR_ITEMS};
+use super::ESTIMATOR_ITEMS;
 use crate::check::expr::Scope;
 use crate::check::Checker;
 use crate::diag::{Diagnostic, Span};
@@ -166,7 +166,7 @@ impl Checker {
     /// [`crate::ir::MAX_SYMBOLIC_JACOBIAN`] joints).
     fn differentiable(&mut self, plant: &ir::Plant, kind: ir::EstimatorKind, span: Span) -> bool {
         let max = crate::ir::MAX_SYMBOLIC_JACOBIAN;
-        let ir::PlantKind::Chain(c) = &plant.kind else {
+        let Some(c) = plant.chain() else {
             return true;
         };
         if c.joints.len() <= max {
@@ -258,7 +258,7 @@ impl Checker {
             );
             return None;
         }
-        if !plant_mentions(plant, i) {
+        if !plant.mentions_param(i) {
             self.diags.push(
                 Diagnostic::error(
                     id.span,

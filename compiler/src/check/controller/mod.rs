@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use super::expr::{Binding, Scope};
 use super::Checker;
 use crate::diag::{Diagnostic, Span};
-use crate::ir::{self, Mat, PlantKind};
+use crate::ir::{self, Mat};
 use crate::syntax::ast::{self, Arg, ControllerStmt, Expr, ExprKind, Ident};
 
 const CONTROLLER_STATEMENTS: &[(&str, &str)] = &[
@@ -608,29 +608,6 @@ impl Checker {
     }
 }
 
-/// Whether parameter `i` occurs anywhere in the plant's dynamics.
-pub(super) fn plant_mentions(plant: &ir::Plant, i: usize) -> bool {
-    match &plant.kind {
-        PlantKind::Lagrangian(l) => {
-            l.kinetic.mentions_param(i)
-                || l.potential.mentions_param(i)
-                || l.forces.iter().any(|f| f.mentions_param(i))
-        }
-        PlantKind::StateSpace(s) => [&s.a, &s.b, &s.c, &s.d]
-            .iter()
-            .any(|m| m.iter().flatten().any(|e| e.mentions_param(i))),
-        PlantKind::Chain(c) => c.links.iter().any(|l| {
-            l.mass.mentions_param(i)
-                || l.length.mentions_param(i)
-                || l.com
-                    .iter()
-                    .chain(&l.inertia)
-                    .chain(&l.origin)
-                    .any(|e| e.mentions_param(i))
-        }),
-    }
-}
-
 impl Checker {
     /// A controller without an estimator feeds its law the measured outputs as the state, so
     /// they must be the whole state: C a permutation of the identity and D = 0.
@@ -672,7 +649,7 @@ impl Checker {
             plant.states.join(", "),
             if missing.is_empty() { "outputs that mix states".to_string() } else { missing.join(", ") }
         ));
-        d = d.with_note(if matches!(plant.kind, PlantKind::StateSpace(_)) {
+        d = d.with_note(if plant.state_space().is_some() {
             "add an estimator (`estimator kalman { ... }`, `luenberger`, `ekf` or `ukf`), or measure every state (C a permutation of I, D = 0)".to_string()
         } else {
             format!(
@@ -687,7 +664,7 @@ impl Checker {
 /// A, B, C, D of a state-space plant at the given parameters, by name, for use in weights.
 fn nominal_matrices(plant: &ir::Plant, params: &[f64]) -> BTreeMap<String, Mat> {
     let mut out = BTreeMap::new();
-    if let PlantKind::StateSpace(s) = &plant.kind {
+    if let Some(s) = plant.state_space() {
         let env = ir::Env {
             params,
             ..Default::default()

@@ -280,7 +280,7 @@ impl Checker {
         for id in ids {
             let names: Vec<&str> = self.model.plants.iter().map(|p| p.name.as_str()).collect();
             match self.model.plant(&id.name) {
-                Some(p) if matches!(p.kind, PlantKind::StateSpace(_)) => parts.push(p.clone()),
+                Some(p) if p.state_space().is_some() => parts.push(p.clone()),
                 Some(_) => {
                     self.diags.push(Diagnostic::error(
                         id.span,

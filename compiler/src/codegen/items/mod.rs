@@ -418,7 +418,7 @@ fn mechanical_fns(ctx: &Ctx<'_>, mech: &crate::mechanics::Mechanical) -> TokenSt
     let mut out = TokenStream::new();
     let k = mech.n;
     let kk = quote!(#k);
-    let is_chain = matches!(plant.kind, ir::PlantKind::Chain(_));
+    let is_chain = plant.chain().is_some();
     if is_chain && k > crate::mechanics::MAX_EXPLICIT {
         // A large chain: M written out symbolically grows like N³ in code (and overflows
         // rustc's debug-info pass near N = 24); its columns from the unrolled RNEA,
