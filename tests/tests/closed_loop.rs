@@ -192,7 +192,7 @@ fn tulip_controllers_hold_the_design_model_upright() {
         ($m:ident) => {{
             let mut c = g::$m::new().unwrap_or_else(|e| panic!("{}: {e:?}", stringify!($m)));
             let h = g::$m::SAMPLE;
-            let (a, b) = (g::$m::A0, g::$m::B0);
+            let (a, b) = (g::$m::design::A0, g::$m::design::B0);
             let u_eq = g::U_EQ;
             let mut x = [0.02, 0.0, -0.02, 0.0, 0.0, 0.0];
             for k in 0..5000 {

@@ -100,11 +100,11 @@ macro_rules! same_design {
             &double::DESIGN_PARAMS.to_array(),
             &single::DESIGN_PARAMS.to_array()
         ));
-        assert!(inputs(double::LQR_Q.as_flattened(), single::LQR_Q.as_flattened()));
-        assert!(inputs(double::LQR_R.as_flattened(), single::LQR_R.as_flattened()));
-        assert!(inputs(double::A0.as_flattened(), single::A0.as_flattened()));
-        assert!(inputs(double::B0.as_flattened(), single::B0.as_flattened()));
-        assert!(close(single::DELAY as f64, double::DELAY));
+        assert!(inputs(double::design::LQR_Q.as_flattened(), single::design::LQR_Q.as_flattened()));
+        assert!(inputs(double::design::LQR_R.as_flattened(), single::design::LQR_R.as_flattened()));
+        assert!(inputs(double::design::A0.as_flattened(), single::design::A0.as_flattened()));
+        assert!(inputs(double::design::B0.as_flattened(), single::design::B0.as_flattened()));
+        assert!(close(single::design::DELAY as f64, double::design::DELAY));
         assert!(close(single::SAMPLE as f64, double::SAMPLE));
         let s = single::new().expect("the f32 controller");
         let d = double::new().expect("the f64 controller");

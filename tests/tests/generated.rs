@@ -156,10 +156,14 @@ fn rotpen_augmented_models_match_the_oracle() {
     for (name, f_aug, f_aug_x) in [
         (
             "smh_ukf",
-            g::smh_ukf::f_aug as fn(&[f64; 6], &[f64; 1], &g::Params) -> [f64; 6],
-            g::smh_ukf::f_aug_x as fn(&[f64; 6], &[f64; 1], &g::Params) -> [[f64; 6]; 6],
+            g::smh_ukf::design::f_aug as fn(&[f64; 6], &[f64; 1], &g::Params) -> [f64; 6],
+            g::smh_ukf::design::f_aug_x as fn(&[f64; 6], &[f64; 1], &g::Params) -> [[f64; 6]; 6],
         ),
-        ("cc_ekf", g::cc_ekf::f_aug, g::cc_ekf::f_aug_x),
+        (
+            "cc_ekf",
+            g::cc_ekf::design::f_aug,
+            g::cc_ekf::design::f_aug_x,
+        ),
     ] {
         let c = m.controller(name).unwrap();
         let plant = &m.plants[c.plant];
@@ -295,7 +299,7 @@ fn large_chain_mass_matrix_and_dynamics_match_the_oracle() {
 }
 
 /// The generated model with the runtime's finite-difference Jacobians instead of the exact ones.
-struct FiniteDifference(icc_gen_rotpen::smh_ekf::Model);
+struct FiniteDifference(icc_gen_rotpen::smh_ekf::design::Model);
 impl ic_runtime::estimate::Model<6, 1, 2> for FiniteDifference {
     fn f(
         &self,
@@ -383,7 +387,7 @@ fn fused_ekf_prediction_equals_the_composed_one() {
 fn generated_ekf_agrees_with_the_generic_finite_difference_ekf() {
     use ic_runtime::estimate::{Filter, Model};
     use icc_gen_rotpen::smh_ekf as c;
-    let exact = c::Model {
+    let exact = c::design::Model {
         params: c::DESIGN_PARAMS,
     };
     let generic = FiniteDifference(exact);
@@ -392,9 +396,9 @@ fn generated_ekf_agrees_with_the_generic_finite_difference_ekf() {
     // that rounding-level Jacobian differences separate the two runs.
     let start = Filter {
         x: nalgebra::SVector::from([0.0, 0.04, 0.0, 0.0, 0.25, 0.3]),
-        p: mat(c::P0),
-        q: mat(c::Q),
-        r: nalgebra::SMatrix::<f64, 2, 2>::from_fn(|i, j| c::R[i][j]),
+        p: mat(c::design::P0),
+        q: mat(c::design::Q),
+        r: nalgebra::SMatrix::<f64, 2, 2>::from_fn(|i, j| c::design::R[i][j]),
     };
     let (mut a, mut b) = (start, start);
     let mut truth = nalgebra::SVector::<f64, 6>::from([0.0, 0.05, 0.0, 0.0, 0.23, 0.32]);
@@ -525,42 +529,53 @@ fn standing_observers_are_the_runtime_design_and_the_exact_discretisation() {
     use g::smh_luenberger as lu;
     let d = model("standing");
     let l = ic_runtime::design::observer_gain(
-        &dense(&lu::A0),
-        &dense(&lu::C0),
-        &dense(&lu::Q),
-        &dense(&lu::R),
+        &dense(&lu::design::A0),
+        &dense(&lu::design::C0),
+        &dense(&lu::design::Q),
+        &dense(&lu::design::R),
     )
     .unwrap();
     let [phi, gamma_u, gamma_y] = ic_runtime::design::luenberger_discrete(
-        &dense(&lu::A0),
-        &dense(&lu::B0),
-        &dense(&lu::C0),
+        &dense(&lu::design::A0),
+        &dense(&lu::design::B0),
+        &dense(&lu::design::C0),
         &l,
         lu::SAMPLE,
     )
     .unwrap();
-    same(&lu::OBSERVER_PHI, &phi, "Φ_o");
-    same(&lu::OBSERVER_GAMMA_U, &gamma_u, "Γ_u");
-    same(&lu::OBSERVER_GAMMA_Y, &gamma_y, "Γ_y");
+    same(&lu::design::OBSERVER_PHI, &phi, "Φ_o");
+    same(&lu::design::OBSERVER_GAMMA_U, &gamma_u, "Γ_u");
+    same(&lu::design::OBSERVER_GAMMA_Y, &gamma_y, "Γ_y");
     let offline = icc::design::offline(&d, d.controller("smh_luenberger").unwrap()).unwrap();
     let l = offline.l.expect("an observer gain");
     let l = DMatrix::from_fn(4, 1, |i, j| l[i][j]);
-    let (a, c) = (dyn_matrix(&lu::A0), dyn_matrix(&lu::C0));
+    let (a, c) = (dyn_matrix(&lu::design::A0), dyn_matrix(&lu::design::C0));
     let e = block_exp(
         &(&a - &l * &c),
-        &DMatrix::from_fn(4, 2, |i, j| if j == 0 { lu::B0[i][0] } else { l[(i, 0)] }),
+        &DMatrix::from_fn(4, 2, |i, j| {
+            if j == 0 {
+                lu::design::B0[i][0]
+            } else {
+                l[(i, 0)]
+            }
+        }),
         lu::SAMPLE,
     );
-    near(&lu::OBSERVER_PHI, &e, 0);
-    near(&lu::OBSERVER_GAMMA_U, &e, 4);
-    near(&lu::OBSERVER_GAMMA_Y, &e, 5);
+    near(&lu::design::OBSERVER_PHI, &e, 0);
+    near(&lu::design::OBSERVER_GAMMA_U, &e, 4);
+    near(&lu::design::OBSERVER_GAMMA_Y, &e, 5);
     // The Kalman filter's model is the plant's ZOH discretisation (Φ, Γ) = e^{[[A, B], 0]h}.
-    let (phi, gamma) = ic_runtime::expm::zoh(&dense(&k::A0), &dense(&k::B0), k::SAMPLE).unwrap();
-    same(&k::OBSERVER_PHI, &phi, "Φ");
-    same(&k::OBSERVER_GAMMA, &gamma, "Γ");
-    let e = block_exp(&dyn_matrix(&k::A0), &dyn_matrix(&k::B0), k::SAMPLE);
-    near(&k::OBSERVER_PHI, &e, 0);
-    near(&k::OBSERVER_GAMMA, &e, 4);
+    let (phi, gamma) =
+        ic_runtime::expm::zoh(&dense(&k::design::A0), &dense(&k::design::B0), k::SAMPLE).unwrap();
+    same(&k::design::OBSERVER_PHI, &phi, "Φ");
+    same(&k::design::OBSERVER_GAMMA, &gamma, "Γ");
+    let e = block_exp(
+        &dyn_matrix(&k::design::A0),
+        &dyn_matrix(&k::design::B0),
+        k::SAMPLE,
+    );
+    near(&k::design::OBSERVER_PHI, &e, 0);
+    near(&k::design::OBSERVER_GAMMA, &e, 4);
 }
 
 /// The checked-in crates read as a person would write them: no `2usize` literals, no
@@ -598,12 +613,14 @@ fn generated_code_has_no_suffixes_silenced_arguments_or_allowed_parens() {
     assert!(files > 3 * CRATES.len(), "{files} files read");
 }
 
-/// The names a Rust source defines at its top level (`pub const`, `pub type`, `pub struct`,
-/// `pub fn`) and the sibling modules it re-exports (`pub use super::m::*;`).
+/// The names a Rust source defines at its top level or in a module one level in (a
+/// controller's `design`) — `pub const`, `pub type`, `pub struct`, `pub fn` — and the sibling
+/// modules it re-exports (`pub use super::m::*;`).
 fn defined(text: &str) -> (Vec<String>, Vec<String>) {
     let mut names = Vec::new();
     let mut glob = Vec::new();
     for line in text.lines() {
+        let line = line.strip_prefix("    ").unwrap_or(line);
         for kw in [
             "pub const ",
             "pub type ",
@@ -619,6 +636,8 @@ fn defined(text: &str) -> (Vec<String>, Vec<String>) {
                 );
             }
         }
+        // A controller's `design` submodule re-exports its shared modules from two levels up.
+        let line = line.replacen("pub use super::super::", "pub use super::", 1);
         if let Some(m) = line
             .strip_prefix("pub use super::")
             .and_then(|r| r.strip_suffix("::*;"))

@@ -12,16 +12,27 @@ use crate::design::{Designed, Observer};
 use crate::ir::{self, EstimatorKind, Law, ParamReading, Redesign, TriggerKind};
 use ic_runtime::design::HoldSpec;
 
-/// The controller items for block `c` of the model, inside its module, and apart from them the
-/// offline design's `DESIGN_*` constants, which controllers with the same design share (the
-/// caller puts them in a module the items import). `has_aug` says whether the module already
-/// defines the augmented `Model` (EKF/UKF blocks).
+/// A controller module's items, in three parts.
+pub struct Parts {
+    /// The public surface: the operating point, `Controller`, `new()`, `step()` and their
+    /// private helpers.
+    pub items: TokenStream,
+    /// The constants of the module's `design` submodule (sizes, design model, trigger weight,
+    /// linear estimator).
+    pub design: TokenStream,
+    /// The offline design's `DESIGN_*` constants, which controllers with the same design share
+    /// (the caller puts them in a module `design` re-exports).
+    pub discrete: Vec<TokenStream>,
+}
+
+/// The items of controller `ci`'s module. `has_aug` says whether the module already imports
+/// the augmented `Model` (EKF/UKF blocks).
 pub fn controller_items(
     model: &Designed,
     ci: ir::ControllerId,
     has_aug: bool,
     has_a_of_phi: bool,
-) -> Result<(TokenStream, Vec<TokenStream>), String> {
+) -> Result<Parts, String> {
     let c = &model.controllers[ci.0];
     let plant = model.plant_of(c);
     // The design stage linearised the design plant at the design parameters.
@@ -30,7 +41,7 @@ pub fn controller_items(
     let (l, m) = (design.states, plant.inputs.len());
     let (hold_spec, nh) = hold_spec(design.hold, l, m);
     let (delay_steps, s_steps) = design.delay_samples;
-    let (law_spec, trigger_weights) = law_spec(c, delay_steps, s_steps, l);
+    let (law_spec, trigger_weights) = law_spec(c, (delay_steps, s_steps, design.min_steps), l);
     let (integral_consts, problem) = design_problem(c, &hold_spec);
     let (saturate, finish) = loop_settings(plant, c);
     let cap = design.capacity;
@@ -53,7 +64,7 @@ pub fn controller_items(
     let new_doc = new_doc(design.offline.observer.is_some());
     let policy = policy(c.redesign);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi);
-    let items = quote! {
+    let design = quote! {
         /// Capacity of the design matrices.
         pub const S: usize = #cap;
         /// Hold states.
@@ -61,9 +72,11 @@ pub fn controller_items(
         /// Capacity of the delay lines, samples.
         pub const D: usize = #dcap;
         #integral_consts
-        #op_consts
         #(#consts)*
         #estimator_consts
+    };
+    let items = quote! {
+        #op_consts
         /// The ready controller: estimator, design and law wired together.
         pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L>;
         fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
@@ -89,7 +102,11 @@ pub fn controller_items(
             controller.step_array(t, y, w)
         }
     };
-    Ok((items, discrete_consts))
+    Ok(Parts {
+        items,
+        design,
+        discrete: discrete_consts,
+    })
 }
 
 /// The design problem's construction in `new()` and the constants of integral action: `L`
@@ -223,9 +240,9 @@ fn new_doc(observer: bool) -> String {
     let (parts, constants) = match observer {
         true => (
             ", the linear estimator",
-            "`DESIGN_*` and `OBSERVER_*` constants",
+            "`DESIGN_*` and `OBSERVER_*` constants of [`design`]",
         ),
-        false => ("", "`DESIGN_*` constants"),
+        false => ("", "`DESIGN_*` constants of [`design`]"),
     };
     format!(" Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor{parts}), which icc computed offline in f64: the {constants}.")
 }
@@ -286,17 +303,16 @@ fn hold_spec(hold: HoldSpec, n: usize, m: usize) -> (TokenStream, usize) {
     }
 }
 
-/// The law's specification for the runtime (`delay_steps` and `s_steps` from
-/// [`crate::design::delay_samples`]) and the trigger weight Q_t (zero for a continuous law).
+/// The law's specification for the runtime (the delay, sampling delay and Δmin in samples, from
+/// the `Design`) and the trigger weight Q_t (zero for a continuous law).
 fn law_spec(
     c: &ir::Controller,
-    delay_steps: usize,
-    s_steps: usize,
+    (delay_steps, s_steps, min_steps): (usize, usize, u32),
     n: usize,
 ) -> (TokenStream, Vec<Vec<f64>>) {
     match &c.law {
         Law::Intermittent { trigger, .. } => {
-            let min_steps = ((trigger.min_interval / c.sample).round() as u32).max(1);
+            let min_steps = proc_macro2::Literal::u32_unsuffixed(min_steps);
             let threshold = number(trigger.threshold);
             let kind = match trigger.kind {
                 TriggerKind::ClosedLoopError => {

@@ -22,7 +22,7 @@ mod tests;
 pub mod verify;
 pub use offline::{
     capacity, delay_samples, design_params, design_states, design_weight, hold_spec, hold_states,
-    offline, offline_at, DiscreteDesign, Observer, Offline, CAPACITY, MAX_CAPACITY,
+    min_steps, offline, offline_at, DiscreteDesign, Observer, Offline, CAPACITY, MAX_CAPACITY,
 };
 
 use std::ops::Deref;
@@ -45,6 +45,8 @@ pub struct Design {
     pub capacity: usize,
     /// The delay and the sampling delay in samples ([`delay_samples`]).
     pub delay_samples: (usize, usize),
+    /// The minimum open-loop interval Δmin in samples ([`min_steps`]).
+    pub min_steps: u32,
     /// The hold's generator ([`hold_spec`]).
     pub hold: ic_runtime::design::HoldSpec,
     /// The LQR state weight with the integrators' ([`design_weight`]).
@@ -69,6 +71,7 @@ impl Design {
             states: design_states(model, c),
             capacity: capacity(model, c),
             delay_samples: delay_samples(c),
+            min_steps: min_steps(c),
             hold: hold_spec(&c.law),
             weight: design_weight(c),
             operating_point: equilibrium(plant, model.dynamics(c.plant), &c.params),

@@ -205,6 +205,17 @@ pub fn delay_samples(c: &ir::Controller) -> (usize, usize) {
     (steps(c.delay), sampling)
 }
 
+/// Samples of `c`'s minimum open-loop interval Δmin, at least one (intermittent laws; 1 for a
+/// continuous one, which has no trigger).
+pub fn min_steps(c: &ir::Controller) -> u32 {
+    match &c.law {
+        Law::Intermittent { trigger, .. } => {
+            ((trigger.min_interval / c.sample).round() as u32).max(1)
+        }
+        Law::Continuous => 1,
+    }
+}
+
 fn to_mat<const S: usize>(m: &ir::Mat) -> Result<Mat<S>, String> {
     let cols = m.first().map_or(0, Vec::len);
     Mat::<S>::from_fn(m.len(), cols, |i, j| m[i][j]).map_err(|e| format!("{e}"))

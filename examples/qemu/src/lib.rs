@@ -320,7 +320,7 @@ extern "C" {
 #[inline(never)]
 fn icc_ekf_step(
     filter: &mut ic_runtime::estimate::Filter<6, 2>,
-    model: &plant::smh_ekf::Model,
+    model: &plant::smh_ekf::design::Model,
     u: [f64; 1],
     y: [f64; 2],
 ) {
@@ -335,7 +335,7 @@ fn icc_ekf_step(
 pub fn casadi_peer(out: &mut impl Write, meter: &mut impl Meter) {
     use ic_runtime::estimate::Filter;
     use ic_runtime::nalgebra::SMatrix;
-    use plant::smh_ekf as aug;
+    use plant::smh_ekf::design as aug;
     let model = aug::Model {
         params: plant::Params::NOMINAL,
     };

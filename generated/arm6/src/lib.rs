@@ -9,26 +9,27 @@
 //!
 //! Every controller module `c` has `c::step(&mut controller, t, y, w) -> u`:
 //!
-//! - `y`: the measured outputs `j1` [rad], `j2` [rad], `j3` [rad], `j4` [rad], `j5` [rad], `j6`
-//!   [rad], in SI units. A non-finite entry is rejected by the estimator (prediction only).
+//! - `y`: the measured outputs `j1` \[rad\], `j2` \[rad\], `j3` \[rad\], `j4` \[rad\], `j5`
+//!   \[rad\], `j6` \[rad\], in SI units. A non-finite entry is rejected by the estimator
+//!   (prediction only).
 //! - `w`: the reference, one per output, absolute, in the same units; the module's `Y_OP` (the
 //!   outputs at its operating point `X_OP`, `U_OP`) regulates to the operating point. The law
 //!   works in deviations from that point; every signal here is absolute.
-//! - the returned `u`: the inputs `tau_j1` [N·m], `tau_j2` [N·m], `tau_j3` [N·m], `tau_j4` [N·m],
-//!   `tau_j5` [N·m], `tau_j6` [N·m]. The controller does not saturate it: your driver limits what
-//!   it applies.
+//! - the returned `u`: the inputs `tau_j1` \[N·m\], `tau_j2` \[N·m\], `tau_j3` \[N·m\], `tau_j4`
+//!   \[N·m\], `tau_j5` \[N·m\], `tau_j6` \[N·m\]. The controller does not saturate it: your driver
+//!   limits what it applies.
 //! - the module's `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not
 //!   finite.
 //!
 //! # Life cycle
 //!
 //! A module's `new()` assembles its controller from the design icc computed offline at the
-//! module's `DESIGN_PARAMS`, so it designs nothing (an error, never a panic).
-//! `Controller::set_state` sets the initial estimate. Call `step` (the command only) or
-//! `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
-//! outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the previous design
-//! and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds
-//! no references and allocates nothing; it is `Copy`.
+//! module's `DESIGN_PARAMS` (the constants of its `design` submodule), so it designs nothing (an
+//! error, never a panic). `Controller::set_state` sets the initial estimate. Call `step` (the
+//! command only) or `Controller::step` (a report: event flag, open-loop interval, estimator
+//! status, redesign outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the
+//! previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The
+//! controller holds no references and allocates nothing; it is `Copy`.
 #![no_std]
 #![warn(missing_docs)]
 

@@ -9,29 +9,31 @@
 //!
 //! Every controller module `c` has `c::step(&mut controller, t, y, w) -> u`:
 //!
-//! - `y`: the measured outputs `waist_pitch` [rad], `waist_roll` [rad], `neck` [rad], `l_shoulder`
-//!   [rad], `l_elbow` [rad], `r_shoulder` [rad], `r_elbow` [rad], `waist_pitch_dot` [rad/s],
-//!   `waist_roll_dot` [rad/s], `neck_dot` [rad/s], `l_shoulder_dot` [rad/s], `l_elbow_dot`
-//!   [rad/s], `r_shoulder_dot` [rad/s], `r_elbow_dot` [rad/s], in SI units. A non-finite entry is
-//!   rejected by the estimator (prediction only).
+//! - `y`: the measured outputs `waist_pitch` \[rad\], `waist_roll` \[rad\], `neck` \[rad\],
+//!   `l_shoulder` \[rad\], `l_elbow` \[rad\], `r_shoulder` \[rad\], `r_elbow` \[rad\],
+//!   `waist_pitch_dot` \[rad/s\], `waist_roll_dot` \[rad/s\], `neck_dot` \[rad/s\],
+//!   `l_shoulder_dot` \[rad/s\], `l_elbow_dot` \[rad/s\], `r_shoulder_dot` \[rad/s\],
+//!   `r_elbow_dot` \[rad/s\], in SI units. A non-finite entry is rejected by the estimator
+//!   (prediction only).
 //! - `w`: the reference, one per output, absolute, in the same units; the module's `Y_OP` (the
 //!   outputs at its operating point `X_OP`, `U_OP`) regulates to the operating point. The law
 //!   works in deviations from that point; every signal here is absolute.
-//! - the returned `u`: the inputs `tau_waist_pitch` [N·m], `tau_waist_roll` [N·m], `tau_neck`
-//!   [N·m], `tau_l_shoulder` [N·m], `tau_l_elbow` [N·m], `tau_r_shoulder` [N·m], `tau_r_elbow`
-//!   [N·m]. The controller does not saturate it: your driver limits what it applies.
+//! - the returned `u`: the inputs `tau_waist_pitch` \[N·m\], `tau_waist_roll` \[N·m\], `tau_neck`
+//!   \[N·m\], `tau_l_shoulder` \[N·m\], `tau_l_elbow` \[N·m\], `tau_r_shoulder` \[N·m\],
+//!   `tau_r_elbow` \[N·m\]. The controller does not saturate it: your driver limits what it
+//!   applies.
 //! - the module's `SAFE_OUTPUT`: what to apply instead when measurements stop or a command is not
 //!   finite.
 //!
 //! # Life cycle
 //!
 //! A module's `new()` assembles its controller from the design icc computed offline at the
-//! module's `DESIGN_PARAMS`, so it designs nothing (an error, never a panic).
-//! `Controller::set_state` sets the initial estimate. Call `step` (the command only) or
-//! `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign
-//! outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the previous design
-//! and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds
-//! no references and allocates nothing; it is `Copy`.
+//! module's `DESIGN_PARAMS` (the constants of its `design` submodule), so it designs nothing (an
+//! error, never a panic). `Controller::set_state` sets the initial estimate. Call `step` (the
+//! command only) or `Controller::step` (a report: event flag, open-loop interval, estimator
+//! status, redesign outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the
+//! previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The
+//! controller holds no references and allocates nothing; it is `Copy`.
 #![no_std]
 #![warn(missing_docs)]
 

@@ -32,7 +32,7 @@ pub(super) fn shared(ctx: &mut Ctx<'_>, name: &str, consts: Vec<TokenStream>) ->
     };
     ctx.designs[k].users.push(name.to_string());
     let module = format_ident!("{}{}", crate::names::DESIGN_PREFIX, k);
-    quote!(pub use super::#module::*;)
+    quote!(pub use super::super::#module::*;)
 }
 
 /// The module `design_K` of a shared offline design, naming the controllers that use it.

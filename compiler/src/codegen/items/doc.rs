@@ -10,7 +10,7 @@ fn with_units(names: &[String], units: &[String]) -> String {
         .enumerate()
         .map(|(i, n)| match units.get(i).map(String::as_str) {
             None | Some("") => format!("`{n}`"),
-            Some(u) => format!("`{n}` [{u}]"),
+            Some(u) => format!("`{n}` \\[{u}\\]"),
         })
         .collect::<Vec<_>>()
         .join(", ")
@@ -128,7 +128,7 @@ pub(super) fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
         String::new(),
         " # Life cycle".into(),
         String::new(),
-        " A module's `new()` assembles its controller from the design icc computed offline at the module's `DESIGN_PARAMS`, so it designs nothing (an error, never a panic). `Controller::set_state` sets the initial estimate. Call `step` (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
+        " A module's `new()` assembles its controller from the design icc computed offline at the module's `DESIGN_PARAMS` (the constants of its `design` submodule), so it designs nothing (an error, never a panic). `Controller::set_state` sets the initial estimate. Call `step` (the command only) or `Controller::step` (a report: event flag, open-loop interval, estimator status, redesign outcome) once per the module's `SAMPLE` seconds. A failed redesign keeps the previous design and is counted in `redesign_failures`. To reset, assign a fresh `new()`. The controller holds no references and allocates nothing; it is `Copy`.".into(),
     ];
     wrap_prose(&lines, 96)
 }
@@ -137,9 +137,9 @@ pub(super) fn signals_and_life_cycle(plant: &ir::Plant) -> Vec<String> {
 /// assembles, and the link to the crate's sections.
 fn life_cycle(observer: bool) -> Vec<String> {
     let constants = if observer {
-        "the `DESIGN_*` constants (LQR, steady state, hold, predictor) and the linear estimator's `OBSERVER_*`"
+        "the constants of [`design`]: its `DESIGN_*` matrices (LQR, steady state, hold, predictor) and the linear estimator's `OBSERVER_*`"
     } else {
-        "the `DESIGN_*` constants (LQR, steady state, hold, predictor)"
+        "the constants of [`design`]: its `DESIGN_*` matrices (LQR, steady state, hold, predictor)"
     };
     vec![
         String::new(),

@@ -15,7 +15,7 @@ pub(super) fn estimator_items(
     ctx: &mut Ctx<'_>,
     ci: ir::ControllerId,
     e: &ir::Estimator,
-) -> Result<TokenStream, String> {
+) -> Result<(TokenStream, TokenStream), String> {
     let model = ctx.model;
     let c = &model.controllers[ci.0];
     // The checker refuses a nonlinear estimator on a plant whose f is not differentiated
@@ -47,19 +47,23 @@ pub(super) fn estimator_items(
     }
     let module = format_ident!("estimation_{}", index);
     let n_est = e.estimated.len();
-    Ok(quote! {
-        pub use super::#module::*;
-        /// The estimated parameters, in augmented-state order.
+    let public = quote! {
+        /// The estimated parameters, in augmented-state order (as `parameter_estimates()`
+        /// returns them).
         pub const ESTIMATED: [&str; #n_est] = [#(#estimated),*];
         /// How they are held: `value` (physical units) or `factor` (of the design value).
         pub const READING: &str = #reading;
+    };
+    let design = quote! {
+        pub use super::super::#module::*;
         #p0
         #qn
         #rn
         /// Initial estimate x0 (absolute).
         pub const X0: [f64; N_AUG] = [#(#x0),*];
         #ukf
-    })
+    };
+    Ok((public, design))
 }
 
 /// The module `estimation_K` (K the next free index) of one augmented model: its functions and

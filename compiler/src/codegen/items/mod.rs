@@ -708,15 +708,19 @@ fn controller_module(ctx: &mut Ctx<'_>, ci: ir::ControllerId) -> Result<TokenStr
         let vals = c.params.iter().map(|&v| number(v));
         quote!(super::Params::from_array(&[#(#vals),*]))
     };
-    let estimator = match &c.estimator {
+    let (estimated, estimation) = match &c.estimator {
         Some(e) if e.kind.is_nonlinear() => estimator::estimator_items(ctx, ci, e)?,
-        _ => TokenStream::new(),
+        _ => (TokenStream::new(), TokenStream::new()),
     };
-    let has_aug = !estimator.is_empty();
+    let has_aug = !estimation.is_empty();
     let has_a_of_phi = ctx.eq.dynamics.differentiable_f().is_some();
-    let (ready, design) =
-        crate::codegen::controller::controller_items(ctx.model, ci, has_aug, has_a_of_phi)?;
-    let design = designs::shared(ctx, &c.name, design);
+    let parts = crate::codegen::controller::controller_items(ctx.model, ci, has_aug, has_a_of_phi)?;
+    let shared = designs::shared(ctx, &c.name, parts.discrete);
+    let (ready, constants) = (parts.items, parts.design);
+    let design_doc = format!(
+        " The design of `{}` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].",
+        c.name
+    );
     Ok(quote! {
         #(#[doc = #doc])*
         pub mod #name {
@@ -725,14 +729,20 @@ fn controller_module(ctx: &mut Ctx<'_>, ci: ir::ControllerId) -> Result<TokenStr
             /// The command to apply when measurements stop or a command is not finite (the
             /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
             pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [#(#safe),*];
-            /// Delay t_d, s.
-            pub const DELAY: f64 = #delay;
-            #q
-            #r
             /// The parameters the design starts from.
             pub const DESIGN_PARAMS: super::Params = #design_params;
-            #estimator
-            #design
+            #estimated
+            #[doc = #design_doc]
+            pub mod design {
+                /// Delay t_d, s.
+                pub const DELAY: f64 = #delay;
+                #q
+                #r
+                #estimation
+                #shared
+                #constants
+            }
+            use design::*;
             #ready
         }
     })

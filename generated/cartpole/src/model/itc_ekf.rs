@@ -11,10 +11,10 @@
 //! (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
 //! event.
 //!
-//! [`new`] assembles the controller from the `DESIGN_*` constants (LQR, steady state, hold,
-//! predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the
-//! [crate's documentation](crate#signals) describes the signals (all absolute, in SI units) and
-//! the [life cycle](crate#life-cycle).
+//! [`new`] assembles the controller from the constants of [`design`]: its `DESIGN_*` matrices
+//! (LQR, steady state, hold, predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once
+//! per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the signals (all
+//! absolute, in SI units) and the [life cycle](crate#life-cycle).
 //!
 //! # Example
 //!
@@ -59,55 +59,83 @@ pub const SAMPLE: f64 = 0.001;
 /// The command to apply when measurements stop or a command is not finite (the
 /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
 pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
-/// Delay t_d, s.
-pub const DELAY: f64 = 0.0;
-/// LQR state weight Q_c (with integral action: then the integrators' weights).
-pub const LQR_Q: [[f64; 4]; 4] = [
-    [10.0, 0.0, 0.0, 0.0],
-    [0.0, 10.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-];
-/// LQR input weight R_c.
-pub const LQR_R: [[f64; 1]; 1] = [[0.1]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.23]);
-pub use super::estimation_0::*;
-/// The estimated parameters, in augmented-state order.
+/// The estimated parameters, in augmented-state order (as `parameter_estimates()`
+/// returns them).
 pub const ESTIMATED: [&str; 1] = ["m_p"];
 /// How they are held: `value` (physical units) or `factor` (of the design value).
 pub const READING: &str = "value";
-/// Initial covariance P0.
-pub const P0: [[f64; 5]; 5] = [
-    [0.0001, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0001, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.001, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.001, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.01],
-];
-/// Process noise covariance Q.
-pub const Q: [[f64; 5]; 5] = [
-    [0.000000001, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.000000001, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.000001, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.000001, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.000001],
-];
-/// Measurement noise covariance R.
-pub const R: [[f64; 2]; 2] = [[0.000001, 0.0], [0.0, 0.000001]];
-/// Initial estimate x0 (absolute).
-pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.23];
-pub use super::design_1::*;
-/// Capacity of the design matrices.
-pub const S: usize = 12;
-/// Hold states.
-pub const H: usize = 2;
-/// Capacity of the delay lines, samples.
-pub const D: usize = 1;
-/// States of the design system: the plant's, then one integrator per integrated output.
-pub const L: usize = 4;
-/// The outputs whose errors the integrators of integral action accumulate.
-pub const INTEGRATED: [usize; 0] = [];
+/// The design of `itc_ekf` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].
+pub mod design {
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 4]; 4] = [
+        [10.0, 0.0, 0.0, 0.0],
+        [0.0, 10.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1]; 1] = [[0.1]];
+    pub use super::super::estimation_0::*;
+    /// Initial covariance P0.
+    pub const P0: [[f64; 5]; 5] = [
+        [0.0001, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0001, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.001, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.001, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.01],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 5]; 5] = [
+        [0.000000001, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.000000001, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.000001, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.000001, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.000001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 2]; 2] = [[0.000001, 0.0], [0.0, 0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.0, 0.0, 0.0, 0.0, 0.23];
+    pub use super::super::design_1::*;
+    /// Capacity of the design matrices.
+    pub const S: usize = 12;
+    /// Hold states.
+    pub const H: usize = 2;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0] = [];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 4]; 4] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, -2.696772908366534, 0.0, 0.0],
+        [0.0, 28.407267356980316, 0.0, 0.0],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 1]; 4] = [
+        [0.0],
+        [0.0],
+        [1.5936254980079683],
+        [-3.61968238493633],
+    ];
+    /// C of the design model.
+    pub const C0: [[f64; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 4]; 4] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.3282806350011744, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+}
+use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
 /// the hold and the predictor work in deviations from it.
 pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -117,24 +145,6 @@ pub const U_OP: [f64; super::N_INPUTS] = [0.0];
 /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0];
-/// A of the design model at the design parameters.
-pub const A0: [[f64; 4]; 4] = [
-    [0.0, 0.0, 1.0, 0.0],
-    [0.0, 0.0, 0.0, 1.0],
-    [0.0, -2.696772908366534, 0.0, 0.0],
-    [0.0, 28.407267356980316, 0.0, 0.0],
-];
-/// B of the design model.
-pub const B0: [[f64; 1]; 4] = [[0.0], [0.0], [1.5936254980079683], [-3.61968238493633]];
-/// C of the design model.
-pub const C0: [[f64; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-/// The trigger weight Q_t (3.65).
-pub const QT: [[f64; 4]; 4] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [0.0, 0.3282806350011744, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     Model,
@@ -197,7 +207,7 @@ fn rebuild(
         op,
     })
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::Result<Controller> {
     let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
@@ -235,7 +245,7 @@ pub fn new() -> ic_runtime::Result<Controller> {
         ic_runtime::adaptive::LawSpec::Intermittent {
             timing: ic_runtime::control::Timing {
                 sample: SAMPLE,
-                min_steps: 20u32,
+                min_steps: 20,
                 threshold: 0.005,
                 delay_steps: 0,
                 sampling_delay_steps: 0,

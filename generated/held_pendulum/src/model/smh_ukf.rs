@@ -11,10 +11,10 @@
 //! (3.76)–(3.77), held as values in SI units; the design is rebuilt from them (3.104) at each
 //! event.
 //!
-//! [`new`] assembles the controller from the `DESIGN_*` constants (LQR, steady state, hold,
-//! predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the
-//! [crate's documentation](crate#signals) describes the signals (all absolute, in SI units) and
-//! the [life cycle](crate#life-cycle).
+//! [`new`] assembles the controller from the constants of [`design`]: its `DESIGN_*` matrices
+//! (LQR, steady state, hold, predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once
+//! per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the signals (all
+//! absolute, in SI units) and the [life cycle](crate#life-cycle).
 //!
 //! # Example
 //!
@@ -59,48 +59,65 @@ pub const SAMPLE: f64 = 0.001;
 /// The command to apply when measurements stop or a command is not finite (the
 /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
 pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
-/// Delay t_d, s.
-pub const DELAY: f64 = 0.0;
-/// LQR state weight Q_c (with integral action: then the integrators' weights).
-pub const LQR_Q: [[f64; 2]; 2] = [[10.0, 0.0], [0.0, 1.0]];
-/// LQR input weight R_c.
-pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[1.0, 0.5, 0.05]);
-pub use super::estimation_0::*;
-/// The estimated parameters, in augmented-state order.
+/// The estimated parameters, in augmented-state order (as `parameter_estimates()`
+/// returns them).
 pub const ESTIMATED: [&str; 1] = ["m"];
 /// How they are held: `value` (physical units) or `factor` (of the design value).
 pub const READING: &str = "value";
-/// Initial covariance P0.
-pub const P0: [[f64; 3]; 3] = [[0.0001, 0.0, 0.0], [0.0, 0.0001, 0.0], [0.0, 0.0, 0.1]];
-/// Process noise covariance Q.
-pub const Q: [[f64; 3]; 3] = [
-    [0.00000001, 0.0, 0.0],
-    [0.0, 0.00000001, 0.0],
-    [0.0, 0.0, 0.000001],
-];
-/// Measurement noise covariance R.
-pub const R: [[f64; 1]; 1] = [[0.000001]];
-/// Initial estimate x0 (absolute).
-pub const X0: [f64; N_AUG] = [0.5, 0.0, 1.0];
-/// UKF spread, prior and scaling (α, β, κ).
-pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
-    alpha: 0.001,
-    beta: 2.0,
-    kappa: 0.0,
-};
-pub use super::design_0::*;
-/// Capacity of the design matrices.
-pub const S: usize = 4;
-/// Hold states.
-pub const H: usize = 2;
-/// Capacity of the delay lines, samples.
-pub const D: usize = 1;
-/// States of the design system: the plant's, then one integrator per integrated output.
-pub const L: usize = 2;
-/// The outputs whose errors the integrators of integral action accumulate.
-pub const INTEGRATED: [usize; 0] = [];
+/// The design of `smh_ukf` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].
+pub mod design {
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2]; 2] = [[10.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
+    pub use super::super::estimation_0::*;
+    /// Initial covariance P0.
+    pub const P0: [[f64; 3]; 3] = [
+        [0.0001, 0.0, 0.0],
+        [0.0, 0.0001, 0.0],
+        [0.0, 0.0, 0.1],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 3]; 3] = [
+        [0.00000001, 0.0, 0.0],
+        [0.0, 0.00000001, 0.0],
+        [0.0, 0.0, 0.000001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1]; 1] = [[0.000001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [0.5, 0.0, 1.0];
+    /// UKF spread, prior and scaling (α, β, κ).
+    pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf {
+        alpha: 0.001,
+        beta: 2.0,
+        kappa: 0.0,
+    };
+    pub use super::super::design_0::*;
+    /// Capacity of the design matrices.
+    pub const S: usize = 4;
+    /// Hold states.
+    pub const H: usize = 2;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0] = [];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [-17.218169864289113, -0.2]];
+    /// B of the design model.
+    pub const B0: [[f64; 1]; 2] = [[0.0], [4.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2]; 1] = [[1.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 0.0]];
+}
+use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
 /// the hold and the predictor work in deviations from it.
 pub const X_OP: [f64; super::N_STATES] = [0.5, 0.0];
@@ -110,14 +127,6 @@ pub const U_OP: [f64; super::N_INPUTS] = [2.3515822668536157];
 /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [0.5];
-/// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [-17.218169864289113, -0.2]];
-/// B of the design model.
-pub const B0: [[f64; 1]; 2] = [[0.0], [4.0]];
-/// C of the design model.
-pub const C0: [[f64; 2]; 1] = [[1.0, 0.0]];
-/// The trigger weight Q_t (3.65).
-pub const QT: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 0.0]];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     Model,
@@ -180,7 +189,7 @@ fn rebuild(
         op,
     })
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::Result<Controller> {
     let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
@@ -213,7 +222,7 @@ pub fn new() -> ic_runtime::Result<Controller> {
         ic_runtime::adaptive::LawSpec::Intermittent {
             timing: ic_runtime::control::Timing {
                 sample: SAMPLE,
-                min_steps: 50u32,
+                min_steps: 50,
                 threshold: 0.003490658503988659,
                 delay_steps: 0,
                 sampling_delay_steps: 0,

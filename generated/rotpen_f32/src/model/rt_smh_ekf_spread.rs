@@ -12,10 +12,10 @@
 //! (3.76)–(3.77), held as factors of their design values; the design is rebuilt from them (3.104)
 //! at each event, spread over the open-loop interval that follows.
 //!
-//! [`new`] assembles the controller from the `DESIGN_*` constants (LQR, steady state, hold,
-//! predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the
-//! [crate's documentation](crate#signals) describes the signals (all absolute, in SI units) and
-//! the [life cycle](crate#life-cycle).
+//! [`new`] assembles the controller from the constants of [`design`]: its `DESIGN_*` matrices
+//! (LQR, steady state, hold, predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once
+//! per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the signals (all
+//! absolute, in SI units) and the [life cycle](crate#life-cycle).
 //!
 //! # Example
 //!
@@ -60,17 +60,6 @@ pub const SAMPLE: f32 = 0.001;
 /// The command to apply when measurements stop or a command is not finite (the
 /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
 pub const SAFE_OUTPUT: [f32; super::N_INPUTS] = [0.0];
-/// Delay t_d, s.
-pub const DELAY: f32 = 0.003;
-/// LQR state weight Q_c (with integral action: then the integrators' weights).
-pub const LQR_Q: [[f32; 4]; 4] = [
-    [1.5, 0.0, 0.0, 0.0],
-    [0.0, 1.5, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-];
-/// LQR input weight R_c.
-pub const LQR_R: [[f32; 1]; 1] = [[1.0]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
     &[
@@ -89,42 +78,81 @@ pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
         2.6,
     ],
 );
-pub use super::estimation_1::*;
-/// The estimated parameters, in augmented-state order.
+/// The estimated parameters, in augmented-state order (as `parameter_estimates()`
+/// returns them).
 pub const ESTIMATED: [&str; 1] = ["m_p"];
 /// How they are held: `value` (physical units) or `factor` (of the design value).
 pub const READING: &str = "factor";
-/// Initial covariance P0.
-pub const P0: [[f32; 5]; 5] = [
-    [0.1, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.1, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.1, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.1, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 1.0],
-];
-/// Process noise covariance Q.
-pub const Q: [[f32; 5]; 5] = [
-    [0.0000001, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0000001, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.001, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.001, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.000001],
-];
-/// Measurement noise covariance R.
-pub const R: [[f32; 2]; 2] = [[0.002, 0.0], [0.0, 0.002]];
-/// Initial estimate x0 (absolute).
-pub const X0: [f32; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
-pub use super::design_1::*;
-/// Capacity of the design matrices.
-pub const S: usize = 8;
-/// Hold states.
-pub const H: usize = 4;
-/// Capacity of the delay lines, samples.
-pub const D: usize = 4;
-/// States of the design system: the plant's, then one integrator per integrated output.
-pub const L: usize = 4;
-/// The outputs whose errors the integrators of integral action accumulate.
-pub const INTEGRATED: [usize; 0] = [];
+/// The design of `rt_smh_ekf_spread` and its estimator's constants: what [`new`] assembles, computed offline by icc in f32 at [`DESIGN_PARAMS`].
+pub mod design {
+    /// Delay t_d, s.
+    pub const DELAY: f32 = 0.003;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f32; 4]; 4] = [
+        [1.5, 0.0, 0.0, 0.0],
+        [0.0, 1.5, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f32; 1]; 1] = [[1.0]];
+    pub use super::super::estimation_1::*;
+    /// Initial covariance P0.
+    pub const P0: [[f32; 5]; 5] = [
+        [0.1, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.1, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.1, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.1, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// Process noise covariance Q.
+    pub const Q: [[f32; 5]; 5] = [
+        [0.0000001, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0000001, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.001, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.001, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.000001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f32; 2]; 2] = [[0.002, 0.0], [0.0, 0.002]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f32; N_AUG] = [0.0, 0.0, 0.0, 0.0, 2.0];
+    pub use super::super::design_1::*;
+    /// Capacity of the design matrices.
+    pub const S: usize = 8;
+    /// Hold states.
+    pub const H: usize = 4;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 4;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 4;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0] = [];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f32; 4]; 4] = [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 43.876832708256316, -1.1061222333738316, -0.9584279752786438],
+        [0.0, 77.37064243832869, -0.9584279752786438, -1.6900533516454495],
+    ];
+    /// B of the design model.
+    pub const B0: [[f32; 1]; 4] = [
+        [0.0],
+        [0.0],
+        [460.8842639057632],
+        [399.3449896994349],
+    ];
+    /// C of the design model.
+    pub const C0: [[f32; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f32; 4]; 4] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+}
+use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
 /// the hold and the predictor work in deviations from it.
 pub const X_OP: [f32; super::N_STATES] = [0.0, 0.0, 0.0, 0.0];
@@ -134,24 +162,6 @@ pub const U_OP: [f32; super::N_INPUTS] = [0.0];
 /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
 /// point.
 pub const Y_OP: [f32; super::N_OUTPUTS] = [0.0, 0.0];
-/// A of the design model at the design parameters.
-pub const A0: [[f32; 4]; 4] = [
-    [0.0, 0.0, 1.0, 0.0],
-    [0.0, 0.0, 0.0, 1.0],
-    [0.0, 43.876832708256316, -1.1061222333738316, -0.9584279752786438],
-    [0.0, 77.37064243832869, -0.9584279752786438, -1.6900533516454495],
-];
-/// B of the design model.
-pub const B0: [[f32; 1]; 4] = [[0.0], [0.0], [460.8842639057632], [399.3449896994349]];
-/// C of the design model.
-pub const C0: [[f32; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
-/// The trigger weight Q_t (3.65).
-pub const QT: [[f32; 4]; 4] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::f32::adaptive::Loop<
     Model,
@@ -214,7 +224,7 @@ fn rebuild(
         op,
     })
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f32: the `DESIGN_*` constants.
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f32: the `DESIGN_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::f32::Result<Controller> {
     let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
@@ -247,7 +257,7 @@ pub fn new() -> ic_runtime::f32::Result<Controller> {
         ic_runtime::f32::adaptive::LawSpec::Intermittent {
             timing: ic_runtime::f32::control::Timing {
                 sample: SAMPLE,
-                min_steps: 10u32,
+                min_steps: 10,
                 threshold: 0.017453292519943295,
                 delay_steps: 3,
                 sampling_delay_steps: 0,

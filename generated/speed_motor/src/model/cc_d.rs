@@ -7,10 +7,10 @@
 //!
 //! Estimator: an extended Kalman filter (3.78)–(3.84) of the state.
 //!
-//! [`new`] assembles the controller from the `DESIGN_*` constants (LQR, steady state, hold,
-//! predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the
-//! [crate's documentation](crate#signals) describes the signals (all absolute, in SI units) and
-//! the [life cycle](crate#life-cycle).
+//! [`new`] assembles the controller from the constants of [`design`]: its `DESIGN_*` matrices
+//! (LQR, steady state, hold, predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once
+//! per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the signals (all
+//! absolute, in SI units) and the [life cycle](crate#life-cycle).
 //!
 //! # Example
 //!
@@ -55,44 +55,57 @@ pub const SAMPLE: f64 = 0.001;
 /// The command to apply when measurements stop or a command is not finite (the
 /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
 pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
-/// Delay t_d, s.
-pub const DELAY: f64 = 0.0;
-/// LQR state weight Q_c (with integral action: then the integrators' weights).
-pub const LQR_Q: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 1.0]];
-/// LQR input weight R_c.
-pub const LQR_R: [[f64; 1]; 1] = [[0.01]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
     &[0.01, 0.1, 0.5, 1.0, 0.5],
 );
-pub use super::estimation_0::*;
-/// The estimated parameters, in augmented-state order.
+/// The estimated parameters, in augmented-state order (as `parameter_estimates()`
+/// returns them).
 pub const ESTIMATED: [&str; 0] = [];
 /// How they are held: `value` (physical units) or `factor` (of the design value).
 pub const READING: &str = "value";
-/// Initial covariance P0.
-pub const P0: [[f64; 3]; 3] = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 1.0]];
-/// Process noise covariance Q.
-pub const Q: [[f64; 3]; 3] = [
-    [0.000001, 0.0, 0.0],
-    [0.0, 0.000001, 0.0],
-    [0.0, 0.0, 0.00001],
-];
-/// Measurement noise covariance R.
-pub const R: [[f64; 1]; 1] = [[0.0001]];
-/// Initial estimate x0 (absolute).
-pub const X0: [f64; N_AUG] = [4.0, 20.0, 0.0];
-pub use super::design_0::*;
-/// Capacity of the design matrices.
-pub const S: usize = 4;
-/// Hold states.
-pub const H: usize = 2;
-/// Capacity of the delay lines, samples.
-pub const D: usize = 1;
-/// States of the design system: the plant's, then one integrator per integrated output.
-pub const L: usize = 2;
-/// The outputs whose errors the integrators of integral action accumulate.
-pub const INTEGRATED: [usize; 0] = [];
+/// The design of `cc_d` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].
+pub mod design {
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 1.0]];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1]; 1] = [[0.01]];
+    pub use super::super::estimation_0::*;
+    /// Initial covariance P0.
+    pub const P0: [[f64; 3]; 3] = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 1.0]];
+    /// Process noise covariance Q.
+    pub const Q: [[f64; 3]; 3] = [
+        [0.000001, 0.0, 0.0],
+        [0.0, 0.000001, 0.0],
+        [0.0, 0.0, 0.00001],
+    ];
+    /// Measurement noise covariance R.
+    pub const R: [[f64; 1]; 1] = [[0.0001]];
+    /// Initial estimate x0 (absolute).
+    pub const X0: [f64; N_AUG] = [4.0, 20.0, 0.0];
+    pub use super::super::design_0::*;
+    /// Capacity of the design matrices.
+    pub const S: usize = 4;
+    /// Hold states.
+    pub const H: usize = 2;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 2;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0] = [];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2]; 2] = [[-2.0, -1.0], [50.0, -10.0]];
+    /// B of the design model.
+    pub const B0: [[f64; 1]; 2] = [[2.0], [0.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2]; 1] = [[0.0, 1.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
+}
+use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
 /// the hold and the predictor work in deviations from it.
 pub const X_OP: [f64; super::N_STATES] = [4.0, 20.0];
@@ -102,14 +115,6 @@ pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
 /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
-/// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[-2.0, -1.0], [50.0, -10.0]];
-/// B of the design model.
-pub const B0: [[f64; 1]; 2] = [[2.0], [0.0]];
-/// C of the design model.
-pub const C0: [[f64; 2]; 1] = [[0.0, 1.0]];
-/// The trigger weight Q_t (3.65).
-pub const QT: [[f64; 2]; 2] = [[0.0, 0.0], [0.0, 0.0]];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     Model,
@@ -127,7 +132,7 @@ fn dense<const R: usize, const C: usize>(
 ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
     ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::Result<Controller> {
     let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);

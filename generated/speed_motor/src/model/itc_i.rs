@@ -9,10 +9,11 @@
 //!
 //! Estimator: a linear Kalman filter (3.16)–(3.23) of the state.
 //!
-//! [`new`] assembles the controller from the `DESIGN_*` constants (LQR, steady state, hold,
-//! predictor) and the linear estimator's `OBSERVER_*`, computed offline at `DESIGN_PARAMS`. Call
-//! [`step`] once per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the
-//! signals (all absolute, in SI units) and the [life cycle](crate#life-cycle).
+//! [`new`] assembles the controller from the constants of [`design`]: its `DESIGN_*` matrices
+//! (LQR, steady state, hold, predictor) and the linear estimator's `OBSERVER_*`, computed offline
+//! at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the [crate's
+//! documentation](crate#signals) describes the signals (all absolute, in SI units) and the [life
+//! cycle](crate#life-cycle).
 //!
 //! # Example
 //!
@@ -57,27 +58,61 @@ pub const SAMPLE: f64 = 0.001;
 /// The command to apply when measurements stop or a command is not finite (the
 /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
 pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0];
-/// Delay t_d, s.
-pub const DELAY: f64 = 0.0;
-/// LQR state weight Q_c (with integral action: then the integrators' weights).
-pub const LQR_Q: [[f64; 3]; 3] = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 100.0]];
-/// LQR input weight R_c.
-pub const LQR_R: [[f64; 1]; 1] = [[0.01]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
     &[0.01, 0.1, 0.5, 1.0, 0.5],
 );
-pub use super::design_3::*;
-/// Capacity of the design matrices.
-pub const S: usize = 10;
-/// Hold states.
-pub const H: usize = 2;
-/// Capacity of the delay lines, samples.
-pub const D: usize = 1;
-/// States of the design system: the plant's, then one integrator per integrated output.
-pub const L: usize = 3;
-/// The outputs whose errors the integrators of integral action accumulate.
-pub const INTEGRATED: [usize; 1] = [0];
+/// The design of `itc_i` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].
+pub mod design {
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.0;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 3]; 3] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 100.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 1]; 1] = [[0.01]];
+    pub use super::super::design_3::*;
+    /// Capacity of the design matrices.
+    pub const S: usize = 10;
+    /// Hold states.
+    pub const H: usize = 2;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 1;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 3;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 1] = [0];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 2]; 2] = [[-2.0, -1.0], [50.0, -10.0]];
+    /// B of the design model.
+    pub const B0: [[f64; 1]; 2] = [[2.0], [0.0]];
+    /// C of the design model.
+    pub const C0: [[f64; 2]; 1] = [[0.0, 1.0]];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 3]; 3] = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]];
+    /// Initial covariance P0.
+    pub const P0: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
+    /// Process noise Q (Luenberger: Q_o).
+    pub const Q: [[f64; 2]; 2] = [[0.000001, 0.0], [0.0, 0.000001]];
+    /// Measurement noise R (Luenberger: R_o).
+    pub const R: [[f64; 1]; 1] = [[0.0001]];
+    /// Initial estimate (absolute).
+    pub const X0: [f64; 2] = [4.0, 20.0];
+    /// The observer's ZOH model Φ = e^{Ah}, computed offline.
+    pub const OBSERVER_PHI: [[f64; 2]; 2] = [
+        [0.9979771151216049, -0.000994012331295048],
+        [0.0497006165647524, 0.9900250164712446],
+    ];
+    /// The observer's ZOH model Γ = ∫₀ʰ e^{As} ds B, computed offline.
+    pub const OBSERVER_GAMMA: [[f64; 1]; 2] = [
+        [0.001997984724248635],
+        [0.000049800308292695054],
+    ];
+}
+use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
 /// the hold and the predictor work in deviations from it.
 pub const X_OP: [f64; super::N_STATES] = [4.0, 20.0];
@@ -87,32 +122,6 @@ pub const U_OP: [f64; super::N_INPUTS] = [13.999999999999993];
 /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [20.0];
-/// A of the design model at the design parameters.
-pub const A0: [[f64; 2]; 2] = [[-2.0, -1.0], [50.0, -10.0]];
-/// B of the design model.
-pub const B0: [[f64; 1]; 2] = [[2.0], [0.0]];
-/// C of the design model.
-pub const C0: [[f64; 2]; 1] = [[0.0, 1.0]];
-/// The trigger weight Q_t (3.65).
-pub const QT: [[f64; 3]; 3] = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]];
-/// Initial covariance P0.
-pub const P0: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
-/// Process noise Q (Luenberger: Q_o).
-pub const Q: [[f64; 2]; 2] = [[0.000001, 0.0], [0.0, 0.000001]];
-/// Measurement noise R (Luenberger: R_o).
-pub const R: [[f64; 1]; 1] = [[0.0001]];
-/// Initial estimate (absolute).
-pub const X0: [f64; 2] = [4.0, 20.0];
-/// The observer's ZOH model Φ = e^{Ah}, computed offline.
-pub const OBSERVER_PHI: [[f64; 2]; 2] = [
-    [0.9979771151216049, -0.000994012331295048],
-    [0.0497006165647524, 0.9900250164712446],
-];
-/// The observer's ZOH model Γ = ∫₀ʰ e^{As} ds B, computed offline.
-pub const OBSERVER_GAMMA: [[f64; 1]; 2] = [
-    [0.001997984724248635],
-    [0.000049800308292695054],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     ic_runtime::adaptive::NoModel,
@@ -130,7 +139,7 @@ fn dense<const R: usize, const C: usize>(
 ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
     ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor, the linear estimator), which icc computed offline in f64: the `DESIGN_*` and `OBSERVER_*` constants.
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor, the linear estimator), which icc computed offline in f64: the `DESIGN_*` and `OBSERVER_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::Result<Controller> {
     let (a, b, c) = ic_runtime::design::with_integrators(
@@ -173,7 +182,7 @@ pub fn new() -> ic_runtime::Result<Controller> {
         ic_runtime::adaptive::LawSpec::Intermittent {
             timing: ic_runtime::control::Timing {
                 sample: SAMPLE,
-                min_steps: 20u32,
+                min_steps: 20,
                 threshold: 0.2,
                 delay_steps: 0,
                 sampling_delay_steps: 0,

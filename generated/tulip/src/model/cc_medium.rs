@@ -7,10 +7,10 @@
 //!
 //! Estimator: none. The measured outputs are the state (full state feedback).
 //!
-//! [`new`] assembles the controller from the `DESIGN_*` constants (LQR, steady state, hold,
-//! predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once per `SAMPLE` seconds; the
-//! [crate's documentation](crate#signals) describes the signals (all absolute, in SI units) and
-//! the [life cycle](crate#life-cycle).
+//! [`new`] assembles the controller from the constants of [`design`]: its `DESIGN_*` matrices
+//! (LQR, steady state, hold, predictor), computed offline at `DESIGN_PARAMS`. Call [`step`] once
+//! per `SAMPLE` seconds; the [crate's documentation](crate#signals) describes the signals (all
+//! absolute, in SI units) and the [life cycle](crate#life-cycle).
 //!
 //! # Example
 //!
@@ -55,32 +55,72 @@ pub const SAMPLE: f64 = 0.002;
 /// The command to apply when measurements stop or a command is not finite (the
 /// model's `safe_output`, in the units of `super::INPUT_UNITS`).
 pub const SAFE_OUTPUT: [f64; super::N_INPUTS] = [0.0, 0.0, 0.0];
-/// Delay t_d, s.
-pub const DELAY: f64 = 0.014;
-/// LQR state weight Q_c (with integral action: then the integrators' weights).
-pub const LQR_Q: [[f64; 6]; 6] = [
-    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-];
-/// LQR input weight R_c.
-pub const LQR_R: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 /// The parameters the design starts from.
 pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
-pub use super::design_0::*;
-/// Capacity of the design matrices.
-pub const S: usize = 12;
-/// Hold states.
-pub const H: usize = 6;
-/// Capacity of the delay lines, samples.
-pub const D: usize = 8;
-/// States of the design system: the plant's, then one integrator per integrated output.
-pub const L: usize = 6;
-/// The outputs whose errors the integrators of integral action accumulate.
-pub const INTEGRATED: [usize; 0] = [];
+/// The design of `cc_medium` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].
+pub mod design {
+    /// Delay t_d, s.
+    pub const DELAY: f64 = 0.014;
+    /// LQR state weight Q_c (with integral action: then the integrators' weights).
+    pub const LQR_Q: [[f64; 6]; 6] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    /// LQR input weight R_c.
+    pub const LQR_R: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    pub use super::super::design_0::*;
+    /// Capacity of the design matrices.
+    pub const S: usize = 12;
+    /// Hold states.
+    pub const H: usize = 6;
+    /// Capacity of the delay lines, samples.
+    pub const D: usize = 8;
+    /// States of the design system: the plant's, then one integrator per integrated output.
+    pub const L: usize = 6;
+    /// The outputs whose errors the integrators of integral action accumulate.
+    pub const INTEGRATED: [usize; 0] = [];
+    /// A of the design model at the design parameters.
+    pub const A0: [[f64; 6]; 6] = [
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [35.682457987759534, -126.96874904959105, 9.20574726557291, 0.0, 0.0, 0.0],
+        [-42.46601779649893, 339.6922956199037, -61.781919098118635, 0.0, 0.0, 0.0],
+        [7.555975119441882, -237.41745790038414, 118.11069277885642, 0.0, 0.0, 0.0],
+    ];
+    /// B of the design model.
+    pub const B0: [[f64; 3]; 6] = [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.868686988020612, -9.089701339495344, 5.82673531907395],
+        [-9.089701339495344, 24.48247086322904, -19.45790435056082],
+        [5.82673531907395, -19.45790435056082, 21.402631906789964],
+    ];
+    /// C of the design model.
+    pub const C0: [[f64; 6]; 6] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    /// The trigger weight Q_t (3.65).
+    pub const QT: [[f64; 6]; 6] = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+}
+use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
 /// the hold and the predictor work in deviations from it.
 pub const X_OP: [f64; super::N_STATES] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -94,42 +134,6 @@ pub const U_OP: [f64; super::N_INPUTS] = [
 /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
 /// point.
 pub const Y_OP: [f64; super::N_OUTPUTS] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-/// A of the design model at the design parameters.
-pub const A0: [[f64; 6]; 6] = [
-    [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    [35.682457987759534, -126.96874904959105, 9.20574726557291, 0.0, 0.0, 0.0],
-    [-42.46601779649893, 339.6922956199037, -61.781919098118635, 0.0, 0.0, 0.0],
-    [7.555975119441882, -237.41745790038414, 118.11069277885642, 0.0, 0.0, 0.0],
-];
-/// B of the design model.
-pub const B0: [[f64; 3]; 6] = [
-    [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0],
-    [3.868686988020612, -9.089701339495344, 5.82673531907395],
-    [-9.089701339495344, 24.48247086322904, -19.45790435056082],
-    [5.82673531907395, -19.45790435056082, 21.402631906789964],
-];
-/// C of the design model.
-pub const C0: [[f64; 6]; 6] = [
-    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-];
-/// The trigger weight Q_t (3.65).
-pub const QT: [[f64; 6]; 6] = [
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-];
 /// The ready controller: estimator, design and law wired together.
 pub type Controller = ic_runtime::adaptive::Loop<
     ic_runtime::adaptive::NoModel,
@@ -147,7 +151,7 @@ fn dense<const R: usize, const C: usize>(
 ) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
     ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants.
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::Result<Controller> {
     let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
