@@ -451,7 +451,7 @@ impl CasadiFilter {
 /// 1e-9 relative at a spread of the bench's inputs: two independent derivations.
 fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
     let params = rotpen::Params::NOMINAL;
-    let model = aug::design::Model { params };
+    let model = aug::Model { params };
     let inp = pendulum_inputs();
     // The EKF runs both filters over the same inputs from the same start and compares each step.
     let mut filters = (rotpen_filter(), CasadiFilter::new());
@@ -459,9 +459,9 @@ fn agrees(op: &str, fun: &mut peers::Function) -> Result<(), String> {
         let i = inp.at(k);
         // icc's outputs in CasADi's order: the value, then its Jacobian row by row.
         let ours: Vec<f64> = match op {
-            "rotpen.f" => aug::design::f_aug(&i.x, &i.u, &params).to_vec(),
+            "rotpen.f" => aug::f_aug(&i.x, &i.u, &params).to_vec(),
             "rotpen.f_jac" => {
-                let (f, j) = aug::design::f_aug_and_jacobian(&i.x, &i.u, &params);
+                let (f, j) = aug::f_aug_and_jacobian(&i.x, &i.u, &params);
                 f.iter().chain(j.iter().flatten()).copied().collect()
             }
             "rotpen.ekf_step" => {

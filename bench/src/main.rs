@@ -31,7 +31,7 @@ use ic_runtime::care::{care, care_warm};
 use ic_runtime::dense::Mat;
 use ic_runtime::estimate::{rk4_with_jacobian, Filter, Model, Ukf};
 use icc_gen_rotpen as rotpen;
-use icc_gen_rotpen::smh_ekf as aug;
+use icc_gen_rotpen::smh_ekf::{self, design as aug};
 use nalgebra::{SMatrix, SVector};
 
 use crate::timing::measure;
@@ -121,7 +121,7 @@ fn measurement(k: u64) -> SVector<f64, 2> {
 }
 
 /// The runtime's generic EKF path: the same model with the trait's finite-difference Jacobians.
-struct FiniteDifference(aug::design::Model);
+struct FiniteDifference(aug::Model);
 impl Model<6, 1, 2> for FiniteDifference {
     fn f(&self, x: &SVector<f64, 6>, u: &SVector<f64, 1>) -> SVector<f64, 6> {
         self.0.f(x, u)
@@ -133,7 +133,7 @@ impl Model<6, 1, 2> for FiniteDifference {
 
 /// The generated model's EKF composed by the runtime (before the fused `ekf_predict`): the exact
 /// stage Jacobians with their sparse products and the identity-tail propagation, in loops.
-struct Composed(aug::design::Model);
+struct Composed(aug::Model);
 impl Model<6, 1, 2> for Composed {
     fn f(&self, x: &SVector<f64, 6>, u: &SVector<f64, 1>) -> SVector<f64, 6> {
         self.0.f(x, u)
@@ -171,9 +171,9 @@ impl Model<6, 1, 2> for Composed {
 fn rotpen_filter() -> Filter<6, 2> {
     Filter {
         x: SVector::from([0.0, 0.04, 0.0, 0.0, 0.25, 0.3]),
-        p: SMatrix::from_fn(|i, j| aug::design::P0[i][j]),
-        q: SMatrix::from_fn(|i, j| aug::design::Q[i][j]),
-        r: SMatrix::from_fn(|i, j| aug::design::R[i][j]),
+        p: SMatrix::from_fn(|i, j| aug::P0[i][j]),
+        q: SMatrix::from_fn(|i, j| aug::Q[i][j]),
+        r: SMatrix::from_fn(|i, j| aug::R[i][j]),
     }
 }
 
@@ -193,7 +193,7 @@ fn filter_op<const N: usize, const P: usize>(
     }
 }
 
-type D = Mat<{ aug::design::S }>;
+type D = Mat<{ aug::S }>;
 
 fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> D {
     D::from_fn(R, C, |i, j| m[i][j]).unwrap_or_else(|e| fail(&format!("matrix: {e:?}")))
@@ -310,14 +310,14 @@ fn ops() -> Vec<Op> {
 /// The rotary pendulum's model functions and filter steps.
 fn estimator_ops() -> Vec<Op> {
     let params = rotpen::Params::NOMINAL;
-    let model = aug::design::Model { params };
+    let model = aug::Model { params };
     let mut v: Vec<Op> = Vec::new();
     let inp = pendulum_inputs();
     v.push((
         "rotpen.f",
         Box::new(move |k| {
             let i = inp.at(k);
-            black_box(aug::design::f_aug(black_box(&i.x), &i.u, &params));
+            black_box(aug::f_aug(black_box(&i.x), &i.u, &params));
         }),
     ));
     let inp = pendulum_inputs();
@@ -325,11 +325,7 @@ fn estimator_ops() -> Vec<Op> {
         "rotpen.f_jac",
         Box::new(move |k| {
             let i = inp.at(k);
-            black_box(aug::design::f_aug_and_jacobian(
-                black_box(&i.x),
-                &i.u,
-                &params,
-            ));
+            black_box(aug::f_aug_and_jacobian(black_box(&i.x), &i.u, &params));
         }),
     ));
     let inp = pendulum_inputs();
@@ -369,7 +365,7 @@ fn estimator_ops() -> Vec<Op> {
 /// The rotary pendulum's EKF step by the composed and the finite-difference prediction, and the fused prediction alone.
 fn filter_variant_ops() -> Vec<Op> {
     let params = rotpen::Params::NOMINAL;
-    let model = aug::design::Model { params };
+    let model = aug::Model { params };
     let mut v: Vec<Op> = Vec::new();
     let composed = Composed(model);
     let inp = pendulum_inputs();
@@ -385,9 +381,9 @@ fn filter_variant_ops() -> Vec<Op> {
         "rotpen.ekf_predict",
         Box::new(move |k| {
             let i = inp.at(k);
-            black_box(aug::design::ekf_predict(
+            black_box(aug::ekf_predict(
                 black_box(&i.x),
-                &aug::design::P0,
+                &aug::P0,
                 &i.u,
                 &params,
                 0.001,
@@ -409,7 +405,7 @@ fn filter_variant_ops() -> Vec<Op> {
 /// The rotary pendulum's redesigns and controller steps.
 fn controller_ops() -> Vec<Op> {
     let mut v: Vec<Op> = Vec::new();
-    let mut smh = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
+    let mut smh = smh_ekf::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
     let inp = pendulum_inputs();
     v.push((
         "rotpen.redesign_smh",
@@ -436,10 +432,10 @@ fn controller_ops() -> Vec<Op> {
             }
         }),
     ));
-    let ctrl = aug::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
+    let ctrl = smh_ekf::new().unwrap_or_else(|e| fail(&format!("smh_ekf design: {e:?}")));
     v.push((
         "rotpen.controller_step_smh_ekf",
-        controller_op(ctrl, aug::SAMPLE, aug::step),
+        controller_op(ctrl, smh_ekf::SAMPLE, smh_ekf::step),
     ));
     let fixed = rotpen::smh_fixed::new().unwrap_or_else(|e| fail(&format!("smh_fixed: {e:?}")));
     v.push((
@@ -452,7 +448,7 @@ fn controller_ops() -> Vec<Op> {
 /// The CARE, cold and warm, and the matrix exponential.
 fn numeric_ops() -> Vec<Op> {
     let mut v: Vec<Op> = Vec::new();
-    let (q, r) = (dense(&aug::design::LQR_Q), dense(&aug::design::LQR_R));
+    let (q, r) = (dense(&aug::LQR_Q), dense(&aug::LQR_R));
     let problems: Vec<(D, D)> = (0..8)
         .map(|i| pendulum_ab(1.0 + 0.001 * i as f64))
         .collect();
@@ -521,8 +517,8 @@ fn robot_ops() -> Vec<Op> {
         }),
     ));
     v.extend(chain_ops());
-    use icc_gen_chain3::cc_ekf as chain_ekf;
-    let chain_model = chain_ekf::design::Model {
+    use icc_gen_chain3::cc_ekf::design as chain_ekf;
+    let chain_model = chain_ekf::Model {
         params: icc_gen_chain3::Params::NOMINAL,
     };
     let chain_inputs = Table::new(|k| {
@@ -544,9 +540,9 @@ fn robot_ops() -> Vec<Op> {
         Box::new(filter_op(
             || Filter::<6, 6> {
                 x: SVector::zeros(),
-                p: SMatrix::from_fn(|i, j| chain_ekf::design::P0[i][j]),
-                q: SMatrix::from_fn(|i, j| chain_ekf::design::Q[i][j]),
-                r: SMatrix::from_fn(|i, j| chain_ekf::design::R[i][j]),
+                p: SMatrix::from_fn(|i, j| chain_ekf::P0[i][j]),
+                q: SMatrix::from_fn(|i, j| chain_ekf::Q[i][j]),
+                r: SMatrix::from_fn(|i, j| chain_ekf::R[i][j]),
             },
             move |f, k| {
                 let (u, y) = chain_inputs.at(k);
@@ -555,8 +551,8 @@ fn robot_ops() -> Vec<Op> {
         )),
     ));
     // The 6-link arm's EKF: 12 states and its payload mass, from the six joint angles.
-    use icc_gen_arm6::smh_ekf as arm_ekf;
-    let arm_model = arm_ekf::design::Model {
+    use icc_gen_arm6::smh_ekf::design as arm_ekf;
+    let arm_model = arm_ekf::Model {
         params: icc_gen_arm6::Params::NOMINAL,
     };
     let arm_inputs = Table::new(|k| {
@@ -568,10 +564,10 @@ fn robot_ops() -> Vec<Op> {
         "arm6.ekf_step",
         Box::new(filter_op(
             || Filter::<13, 6> {
-                x: SVector::from_fn(|i, _| arm_ekf::design::X0[i]),
-                p: SMatrix::from_fn(|i, j| arm_ekf::design::P0[i][j]),
-                q: SMatrix::from_fn(|i, j| arm_ekf::design::Q[i][j]),
-                r: SMatrix::from_fn(|i, j| arm_ekf::design::R[i][j]),
+                x: SVector::from_fn(|i, _| arm_ekf::X0[i]),
+                p: SMatrix::from_fn(|i, j| arm_ekf::P0[i][j]),
+                q: SMatrix::from_fn(|i, j| arm_ekf::Q[i][j]),
+                r: SMatrix::from_fn(|i, j| arm_ekf::R[i][j]),
             },
             move |f, k| {
                 let (u, y) = arm_inputs.at(k);

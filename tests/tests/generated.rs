@@ -749,6 +749,15 @@ fn the_docs_name_only_constants_the_crates_define() {
             lib.contains(&header),
             "{dir}: the header does not say {header}"
         );
+        // icc designs offline in f64 whatever the crate computes in: no doc says otherwise.
+        for (module, text) in &modules {
+            for line in text.lines().filter(|l| l.contains("offline")) {
+                assert!(
+                    !line.contains("in f32"),
+                    "{dir}::{module}: a doc says the offline design is in f32: {line}"
+                );
+            }
+        }
     }
     assert!(checked > 100, "{checked} names checked");
 }

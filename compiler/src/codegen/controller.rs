@@ -8,6 +8,7 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use super::emit_expr::{matrix_const, number};
+use crate::codegen::scalar::Spelling;
 use crate::design::{Designed, Observer};
 use crate::ir::{self, EstimatorKind, Law, ParamReading, Redesign, TriggerKind};
 use ic_runtime::design::HoldSpec;
@@ -32,38 +33,37 @@ pub fn controller_items(
     ci: ir::ControllerId,
     has_aug: bool,
     has_a_of_phi: bool,
+    sp: Spelling,
 ) -> Result<Parts, String> {
+    let (real, rt) = (sp.real(), sp.rt());
     let c = &model.controllers[ci.0];
     let plant = model.plant_of(c);
     // The design stage linearised the design plant at the design parameters.
     let design = model.design(ci);
     let lin = &design.linearization;
     let (l, m) = (design.states, plant.inputs.len());
-    let (hold_spec, nh) = hold_spec(design.hold, l, m);
+    let (hold_spec, nh) = hold_spec(design.hold, l, m, sp);
     let (delay_steps, s_steps) = design.delay_samples;
-    let (law_spec, trigger_weights) = law_spec(c, (delay_steps, s_steps, design.min_steps), l);
-    let (integral_consts, problem) = design_problem(c, &hold_spec);
-    let (saturate, finish) = loop_settings(plant, c);
+    let (law_spec, trigger_weights) = law_spec(c, (delay_steps, s_steps, design.min_steps), l, sp);
+    let (integral_consts, problem) = design_problem(c, &hold_spec, sp);
+    let (saturate, finish) = loop_settings(plant, c, sp);
     let cap = design.capacity;
     let dcap = delay_steps + s_steps + 1;
-    let consts = design_consts(lin, &trigger_weights);
-    let (discrete_consts, matrices) = discrete_design(&design.offline.discrete);
+    let consts = design_consts(lin, &trigger_weights, sp);
+    let (discrete_consts, matrices) = discrete_design(&design.offline.discrete, sp);
     let op = &design.operating_point;
-    let op_consts = operating_consts(op);
+    let op_consts = operating_consts(op, sp);
+    let observer = design.offline.observer.as_ref();
     let (model_val, estimator_consts, filter, estimator) =
-        estimator_parts(plant, c, has_aug, design.offline.observer.as_ref(), &op.x)?;
+        estimator_parts(plant, c, has_aug, observer, &op.x, sp)?;
     // The estimation model and its state size: the augmented model of an EKF/UKF, or none.
     let (na, model_ty) = match has_aug {
         true => (quote!(N_AUG), quote!(Model)),
-        false => (
-            quote!({ super::N_STATES }),
-            quote!(ic_runtime::adaptive::NoModel),
-        ),
+        false => (quote!({ super::N_STATES }), quote!(#rt::adaptive::NoModel)),
     };
-
-    let new_doc = new_doc(design.offline.observer.is_some());
-    let policy = policy(c.redesign);
-    let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi);
+    let new_doc = new_doc(observer.is_some());
+    let policy = policy(c.redesign, sp);
+    let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi, sp);
     let design = quote! {
         /// Capacity of the design matrices.
         pub const S: usize = #cap;
@@ -78,27 +78,27 @@ pub fn controller_items(
     let items = quote! {
         #op_consts
         /// The ready controller: estimator, design and law wired together.
-        pub type Controller = ic_runtime::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L>;
-        fn dense<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> ic_runtime::Result<ic_runtime::dense::Mat<S>> {
-            ic_runtime::dense::Mat::from_fn(R, C, |i, j| m[i][j])
+        pub type Controller = #rt::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L>;
+        fn dense<const R: usize, const C: usize>(m: &[[#real; C]; R]) -> #rt::Result<#rt::dense::Mat<S>> {
+            #rt::dense::Mat::from_fn(R, C, |i, j| m[i][j])
         }
         #rebuild
         #saturate
         #[doc = #new_doc]
         /// Redesigns at run time start from it. Every failure is an error, never a panic.
-        pub fn new() -> ic_runtime::Result<Controller> {
+        pub fn new() -> #rt::Result<Controller> {
             #problem
             let design = #matrices;
-            let law = ic_runtime::adaptive::Law::from_matrices(design, #law_spec)?;
+            let law = #rt::adaptive::Law::from_matrices(design, #law_spec)?;
             #filter
             let estimator = #estimator;
-            let op = ic_runtime::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
-            let ctrl = ic_runtime::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op, &INTEGRATED);
+            let op = #rt::adaptive::OperatingPoint::new(&X_OP, &U_OP, &Y_OP);
+            let ctrl = #rt::adaptive::Loop::new(#model_val, filter, estimator, law, problem, #policy, #rebuild_arg, SAMPLE, op, &INTEGRATED);
             #finish
         }
         /// The firmware entry: call once per sample period from the timer interrupt. `y`, `w`
         /// and the command are absolute; `w = Y_OP` regulates to the operating point.
-        pub fn step(controller: &mut Controller, t: f64, y: &[f64; super::N_OUTPUTS], w: &[f64; super::N_OUTPUTS]) -> [f64; super::N_INPUTS] {
+        pub fn step(controller: &mut Controller, t: #real, y: &[#real; super::N_OUTPUTS], w: &[#real; super::N_OUTPUTS]) -> [#real; super::N_INPUTS] {
             controller.step_array(t, y, w)
         }
     };
@@ -112,7 +112,12 @@ pub fn controller_items(
 /// The design problem's construction in `new()` and the constants of integral action: `L`
 /// (the design states) and `INTEGRATED` (the integrated outputs), with the design system
 /// augmented by the runtime's `with_integrators` when there are any.
-fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, TokenStream) {
+fn design_problem(
+    c: &ir::Controller,
+    hold_spec: &TokenStream,
+    sp: Spelling,
+) -> (TokenStream, TokenStream) {
+    let rt = sp.rt();
     let integrated: Vec<usize> = c.integral.outputs.iter().map(|i| i.0).collect();
     let (ni, l) = (integrated.len(), c.lqr_q.len() + integrated.len());
     let consts = quote! {
@@ -124,12 +129,12 @@ fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, 
     let system = match ni {
         0 => quote!(let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);),
         _ => {
-            quote!(let (a, b, c) = ic_runtime::design::with_integrators(&dense(&A0)?, &dense(&B0)?, &dense(&C0)?, &INTEGRATED)?;)
+            quote!(let (a, b, c) = #rt::design::with_integrators(&dense(&A0)?, &dense(&B0)?, &dense(&C0)?, &INTEGRATED)?;)
         }
     };
     let problem = quote! {
         #system
-        let problem = ic_runtime::design::Problem { a, b, c, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY, integrators: #ni };
+        let problem = #rt::design::Problem { a, b, c, q: dense(&LQR_Q)?, r: dense(&LQR_R)?, hold: #hold_spec, delay: DELAY, integrators: #ni };
     };
     (consts, problem)
 }
@@ -138,7 +143,8 @@ fn design_problem(c: &ir::Controller, hold_spec: &TokenStream) -> (TokenStream, 
 /// plant whose actuator has a limit: the function `saturate` (the command mapped through the
 /// actuator at the estimate, clamped to `ACTUATOR_LIMIT` and mapped back by the map's slope in
 /// its input, exact for a map affine in it) and the statement of `new()` that installs it.
-fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStream) {
+fn saturation(plant: &ir::Plant, c: &ir::Controller, sp: Spelling) -> (TokenStream, TokenStream) {
+    let real = sp.real();
     let act = plant.actuator.as_ref().filter(|a| a.limit.is_some());
     let (Some(act), true) = (
         act,
@@ -151,9 +157,9 @@ fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStrea
         /// The input the plant receives for the command `u` at the estimate `x`: the actuator's
         /// command clamped to `ACTUATOR_LIMIT` and mapped back (the anti-windup's and the
         /// estimator's model of the saturation).
-        fn saturate(x: &nalgebra::SVector<f64, { super::N_STATES }>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SVector<f64, { super::N_INPUTS }> {
+        fn saturate(x: &nalgebra::SVector<#real, { super::N_STATES }>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>) -> nalgebra::SVector<#real, { super::N_INPUTS }> {
             let (lo, hi) = super::ACTUATOR_LIMIT;
-            let (xa, ua): ([f64; super::N_STATES], [f64; super::N_INPUTS]) = ((*x).into(), (*u).into());
+            let (xa, ua): ([#real; super::N_STATES], [#real; super::N_INPUTS]) = ((*x).into(), (*u).into());
             let [v] = super::actuator(&xa, &ua, &DESIGN_PARAMS);
             let clamped = v.max(lo).min(hi);
             let mut out = *u;
@@ -177,8 +183,12 @@ fn saturation(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStrea
 
 /// The items and the end of `new()` that set what `Loop::new` leaves at its default: the
 /// saturation model and the disturbance compensation.
-fn loop_settings(plant: &ir::Plant, c: &ir::Controller) -> (TokenStream, TokenStream) {
-    let (saturate, mut set) = saturation(plant, c);
+fn loop_settings(
+    plant: &ir::Plant,
+    c: &ir::Controller,
+    sp: Spelling,
+) -> (TokenStream, TokenStream) {
+    let (saturate, mut set) = saturation(plant, c, sp);
     set.extend(disturbance_compensation(plant, c));
     let finish = match set.is_empty() {
         true => quote!(Ok(ctrl)),
@@ -202,19 +212,20 @@ fn disturbance_compensation(plant: &ir::Plant, c: &ir::Controller) -> TokenStrea
 }
 
 /// The operating point's constants: `X_OP`, `U_OP`, `Y_OP` and `TRIMMED`.
-fn operating_consts(op: &crate::design::Equilibrium) -> TokenStream {
+fn operating_consts(op: &crate::design::Equilibrium, sp: Spelling) -> TokenStream {
+    let real = sp.real();
     let vector = |v: &[f64]| v.iter().map(|&e| number(e)).collect::<Vec<_>>();
     let (x, u, y) = (vector(&op.x), vector(&op.u), vector(&op.y));
     quote! {
         /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
         /// the hold and the predictor work in deviations from it.
-        pub const X_OP: [f64; super::N_STATES] = [#(#x),*];
+        pub const X_OP: [#real; super::N_STATES] = [#(#x),*];
         /// The input u_eq that holds `X_OP` at the design parameters: the law's commands are
         /// deviations from it (a redesign moves it with the estimated parameters).
-        pub const U_OP: [f64; super::N_INPUTS] = [#(#u),*];
+        pub const U_OP: [#real; super::N_INPUTS] = [#(#u),*];
         /// The outputs y_eq = h(`X_OP`, `U_OP`): the reference that regulates to the operating
         /// point.
-        pub const Y_OP: [f64; super::N_OUTPUTS] = [#(#y),*];
+        pub const Y_OP: [#real; super::N_OUTPUTS] = [#(#y),*];
     }
 }
 
@@ -222,16 +233,18 @@ fn operating_consts(op: &crate::design::Equilibrium) -> TokenStream {
 fn design_consts(
     lin: &crate::design::Linearization,
     trigger_weights: &ir::Mat,
+    sp: Spelling,
 ) -> [TokenStream; 4] {
     [
         matrix_const(
             "A0",
             " A of the design model at the design parameters.",
             &lin.a,
+            sp,
         ),
-        matrix_const("B0", " B of the design model.", &lin.b),
-        matrix_const("C0", " C of the design model.", &lin.c),
-        matrix_const("QT", " The trigger weight Q_t (3.65).", trigger_weights),
+        matrix_const("B0", " B of the design model.", &lin.b, sp),
+        matrix_const("C0", " C of the design model.", &lin.c, sp),
+        matrix_const("QT", " The trigger weight Q_t (3.65).", trigger_weights, sp),
     ]
 }
 
@@ -249,7 +262,11 @@ fn new_doc(observer: bool) -> String {
 
 /// The offline design's discrete matrices as `DESIGN_*` constants, and the expression that
 /// builds the runtime's `Matrices` from them.
-fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, TokenStream) {
+fn discrete_design(
+    d: &crate::design::DiscreteDesign,
+    sp: Spelling,
+) -> (Vec<TokenStream>, TokenStream) {
+    let (real, rt) = (sp.real(), sp.rt());
     use crate::design::DiscreteDesign;
     let mut consts = Vec::new();
     let mut fields = Vec::new();
@@ -268,9 +285,9 @@ fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, Toke
                 let (name, first) = (format_ident!("{konst}"), named(DiscreteDesign::FIELDS[j].0));
                 let doc = format!("{doc} Equal to [`{first}`] in value.");
                 let first = format_ident!("{first}");
-                quote!(#[doc = #doc] pub const #name: [[f64; #c]; #r] = #first;)
+                quote!(#[doc = #doc] pub const #name: [[#real; #c]; #r] = #first;)
             }
-            None => matrix_const(&konst, &doc, m),
+            None => matrix_const(&konst, &doc, m, sp),
         });
         let (field, konst) = (
             quote::format_ident!("{}", name),
@@ -278,16 +295,14 @@ fn discrete_design(d: &crate::design::DiscreteDesign) -> (Vec<TokenStream>, Toke
         );
         fields.push(quote!(#field: nalgebra::SMatrix::from_fn(|i, j| #konst[i][j])));
     }
-    (
-        consts,
-        quote!(ic_runtime::control::Matrices { #(#fields),* }),
-    )
+    (consts, quote!(#rt::control::Matrices { #(#fields),* }))
 }
 
 /// The hold's specification for the runtime's design and its number of states n_h.
-fn hold_spec(hold: HoldSpec, n: usize, m: usize) -> (TokenStream, usize) {
+fn hold_spec(hold: HoldSpec, n: usize, m: usize, sp: Spelling) -> (TokenStream, usize) {
+    let rt = sp.rt();
     match hold {
-        HoldSpec::SystemMatched => (quote!(ic_runtime::design::HoldSpec::SystemMatched), n),
+        HoldSpec::SystemMatched => (quote!(#rt::design::HoldSpec::SystemMatched), n),
         HoldSpec::Tapping {
             pole,
             n: nl,
@@ -296,7 +311,7 @@ fn hold_spec(hold: HoldSpec, n: usize, m: usize) -> (TokenStream, usize) {
         } => {
             let (pole, horizon) = (number(pole), number(horizon));
             (
-                quote!(ic_runtime::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
+                quote!(#rt::design::HoldSpec::Tapping { pole: #pole, n: #nl, horizon: #horizon, full: #full }),
                 m * nl,
             )
         }
@@ -309,18 +324,20 @@ fn law_spec(
     c: &ir::Controller,
     (delay_steps, s_steps, min_steps): (usize, usize, u32),
     n: usize,
+    sp: Spelling,
 ) -> (TokenStream, Vec<Vec<f64>>) {
+    let rt = sp.rt();
     match &c.law {
         Law::Intermittent { trigger, .. } => {
             let min_steps = proc_macro2::Literal::u32_unsuffixed(min_steps);
             let threshold = number(trigger.threshold);
             let kind = match trigger.kind {
                 TriggerKind::ClosedLoopError => {
-                    quote!(ic_runtime::control::Trigger::ClosedLoopError)
+                    quote!(#rt::control::Trigger::ClosedLoopError)
                 }
-                _ => quote!(ic_runtime::control::Trigger::PredictionError),
+                _ => quote!(#rt::control::Trigger::PredictionError),
             };
-            let timing = quote!(ic_runtime::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind });
+            let timing = quote!(#rt::control::Timing { sample: SAMPLE, min_steps: #min_steps, threshold: #threshold, delay_steps: #delay_steps, sampling_delay_steps: #s_steps, trigger: #kind });
             // The integrators carry no trigger weight: events come from the plant's states.
             let padded = (0..n)
                 .map(|i| {
@@ -337,24 +354,25 @@ fn law_spec(
                 })
                 .collect();
             (
-                quote!(ic_runtime::adaptive::LawSpec::Intermittent { timing: #timing, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) }),
+                quote!(#rt::adaptive::LawSpec::Intermittent { timing: #timing, q_t: nalgebra::SMatrix::from_fn(|i, j| QT[i][j]) }),
                 padded,
             )
         }
         Law::Continuous => (
-            quote!(ic_runtime::adaptive::LawSpec::Continuous { delay_steps: #delay_steps }),
+            quote!(#rt::adaptive::LawSpec::Continuous { delay_steps: #delay_steps }),
             vec![vec![0.0; n]; n],
         ),
     }
 }
 
 /// The runtime's redesign policy.
-fn policy(redesign: Redesign) -> TokenStream {
+fn policy(redesign: Redesign, sp: Spelling) -> TokenStream {
+    let rt = sp.rt();
     match redesign {
-        Redesign::Never => quote!(ic_runtime::adaptive::Policy::Never),
-        Redesign::AtEvents => quote!(ic_runtime::adaptive::Policy::AtEvents),
-        Redesign::EverySample => quote!(ic_runtime::adaptive::Policy::EverySample),
-        Redesign::Spread => quote!(ic_runtime::adaptive::Policy::Spread),
+        Redesign::Never => quote!(#rt::adaptive::Policy::Never),
+        Redesign::AtEvents => quote!(#rt::adaptive::Policy::AtEvents),
+        Redesign::EverySample => quote!(#rt::adaptive::Policy::EverySample),
+        Redesign::Spread => quote!(#rt::adaptive::Policy::Spread),
     }
 }
 
@@ -365,10 +383,12 @@ fn estimator_parts(
     has_aug: bool,
     observer: Option<&Observer>,
     x_eq: &[f64],
+    sp: Spelling,
 ) -> Result<(TokenStream, TokenStream, TokenStream, TokenStream), String> {
+    let rt = sp.rt();
     let filter_from = |dim: TokenStream| {
         quote! {
-            let filter = ic_runtime::estimate::Filter::<#dim, { super::N_OUTPUTS }> {
+            let filter = #rt::estimate::Filter::<#dim, { super::N_OUTPUTS }> {
                 x: nalgebra::SVector::from(X0),
                 p: nalgebra::SMatrix::from_fn(|i, j| P0[i][j]),
                 q: nalgebra::SMatrix::from_fn(|i, j| Q[i][j]),
@@ -379,8 +399,8 @@ fn estimator_parts(
     Ok(match c.estimator.as_ref() {
         Some(e) if has_aug => {
             let estimator = match e.kind {
-                EstimatorKind::Ukf { .. } => quote!(ic_runtime::adaptive::Estimator::Ukf(UKF)),
-                EstimatorKind::Ekf => quote!(ic_runtime::adaptive::Estimator::Ekf),
+                EstimatorKind::Ukf { .. } => quote!(#rt::adaptive::Estimator::Ukf(UKF)),
+                EstimatorKind::Ekf => quote!(#rt::adaptive::Estimator::Ekf),
                 EstimatorKind::Luenberger | EstimatorKind::Kalman => {
                     return Err(format!(
                         "internal error: controller `{}`: a linear estimator on an augmented model",
@@ -398,10 +418,10 @@ fn estimator_parts(
             )
         }
         Some(e) => {
-            let (observer_consts, estimator) = linear_estimator(observer)?;
-            let consts = linear_estimator_consts(e, plant.states.len(), x_eq);
+            let (observer_consts, estimator) = linear_estimator(observer, sp)?;
+            let consts = linear_estimator_consts(e, plant.states.len(), x_eq, sp);
             (
-                quote!(ic_runtime::adaptive::NoModel),
+                quote!(#rt::adaptive::NoModel),
                 quote!(#consts #(#observer_consts)*),
                 filter_from(quote!({ super::N_STATES })),
                 estimator,
@@ -415,7 +435,7 @@ fn estimator_parts(
                 .map(|o| o.unwrap_or(0))
                 .collect();
             let filter = quote! {
-                let filter = ic_runtime::estimate::Filter::<{ super::N_STATES }, { super::N_OUTPUTS }> {
+                let filter = #rt::estimate::Filter::<{ super::N_STATES }, { super::N_OUTPUTS }> {
                     x: nalgebra::SVector::from(X_OP),
                     p: nalgebra::SMatrix::identity(),
                     q: nalgebra::SMatrix::zeros(),
@@ -423,13 +443,13 @@ fn estimator_parts(
                 };
             };
             (
-                quote!(ic_runtime::adaptive::NoModel),
+                quote!(#rt::adaptive::NoModel),
                 TokenStream::new(),
                 filter,
                 if order.iter().enumerate().all(|(i, &s)| i == s) {
-                    quote!(ic_runtime::adaptive::Estimator::None)
+                    quote!(#rt::adaptive::Estimator::None)
                 } else {
-                    quote!(ic_runtime::adaptive::Estimator::Measured([#(#order),*]))
+                    quote!(#rt::adaptive::Estimator::Measured([#(#order),*]))
                 },
             )
         }
@@ -437,17 +457,18 @@ fn estimator_parts(
 }
 
 /// The constants of a Luenberger observer or a Kalman filter: P0, Q, R and X0.
-fn linear_estimator_consts(e: &ir::Estimator, n: usize, x_eq: &[f64]) -> TokenStream {
+fn linear_estimator_consts(e: &ir::Estimator, n: usize, x_eq: &[f64], sp: Spelling) -> TokenStream {
+    let real = sp.real();
     let consts = [
-        matrix_const("P0", " Initial covariance P0.", &e.p0),
-        matrix_const("Q", " Process noise Q (Luenberger: Q_o).", &e.q),
-        matrix_const("R", " Measurement noise R (Luenberger: R_o).", &e.r),
+        matrix_const("P0", " Initial covariance P0.", &e.p0, sp),
+        matrix_const("Q", " Process noise Q (Luenberger: Q_o).", &e.q, sp),
+        matrix_const("R", " Measurement noise R (Luenberger: R_o).", &e.r, sp),
     ];
     let x0 = e.initial(x_eq).into_iter().map(number);
     quote! {
         #(#consts)*
         /// Initial estimate (absolute).
-        pub const X0: [f64; #n] = [#(#x0),*];
+        pub const X0: [#real; #n] = [#(#x0),*];
     }
 }
 
@@ -455,13 +476,15 @@ fn linear_estimator_consts(e: &ir::Estimator, n: usize, x_eq: &[f64]) -> TokenSt
 /// constants (computed offline, [`Observer`]) and the estimator built from them.
 fn linear_estimator(
     observer: Option<&Observer>,
+    sp: Spelling,
 ) -> Result<(Vec<TokenStream>, TokenStream), String> {
+    let rt = sp.rt();
     let konst = |field: &str, what: &str, m: &ir::Mat| {
         let name = format!("OBSERVER_{}", field.to_uppercase());
         let doc = format!(" The observer's {what}, computed offline.");
         let ident = quote::format_ident!("{}", name);
         (
-            matrix_const(&name, &doc, m),
+            matrix_const(&name, &doc, m, sp),
             quote!(nalgebra::SMatrix::from_fn(|i, j| #ident[i][j])),
         )
     };
@@ -476,8 +499,8 @@ fn linear_estimator(
             let (c_y, gamma_y) = konst("gamma_y", "output gain Γ_y", gamma_y);
             Ok((
                 vec![c_phi, c_u, c_y],
-                quote!(ic_runtime::adaptive::Estimator::Luenberger(
-                    ic_runtime::estimate::Luenberger { x: nalgebra::SVector::from(X0), phi: #phi, gamma_u: #gamma_u, gamma_y: #gamma_y },
+                quote!(#rt::adaptive::Estimator::Luenberger(
+                    #rt::estimate::Luenberger { x: nalgebra::SVector::from(X0), phi: #phi, gamma_u: #gamma_u, gamma_y: #gamma_y },
                     nalgebra::SMatrix::from_fn(|i, j| C0[i][j])
                 )),
             ))
@@ -487,7 +510,7 @@ fn linear_estimator(
             let (c_g, gamma) = konst("gamma", "ZOH model Γ = ∫₀ʰ e^{As} ds B", gamma);
             Ok((
                 vec![c_phi, c_g],
-                quote!(ic_runtime::adaptive::Estimator::Kalman(ic_runtime::estimate::Linear {
+                quote!(#rt::adaptive::Estimator::Kalman(#rt::estimate::Linear {
                     phi: #phi, gamma: #gamma, c: nalgebra::SMatrix::from_fn(|i, j| C0[i][j])
                 })),
             ))
@@ -501,7 +524,13 @@ fn linear_estimator(
 /// loop's argument for it (`Some(rebuild)` or `None`). `enabled`: the module has the augmented
 /// model and A(φ), B(φ); a redesign also needs the design model to be the plant itself and its
 /// explicit f for the trim.
-fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStream, TokenStream) {
+fn rebuild_fn(
+    model: &Designed,
+    c: &ir::Controller,
+    enabled: bool,
+    sp: Spelling,
+) -> (TokenStream, TokenStream) {
+    let (real, rt) = (sp.real(), sp.rt());
     let plant = model.plant_of(c);
     let enabled = enabled && c.design_plant == c.plant && model.dynamics(c.plant).f.is_some();
     let Some(e) = c.estimator.as_ref().filter(|e| enabled && e.is_augmented()) else {
@@ -526,14 +555,14 @@ fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStre
         /// A(φ̂), B(φ̂) and the operating point at the estimated parameters (3.104): u_eq(φ̂)
         /// (and the states the trim solves for) by the runtime's trim from `X_OP`, `U_OP`, and
         /// y_eq = h(x_eq, u_eq); `None` if a number is not finite or the trim fails.
-        fn rebuild(x: &nalgebra::SVector<f64, N_AUG>) -> Option<ic_runtime::adaptive::Rebuilt<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, S>> {
+        fn rebuild(x: &nalgebra::SVector<#real, N_AUG>) -> Option<#rt::adaptive::Rebuilt<{ super::N_STATES }, { super::N_INPUTS }, { super::N_OUTPUTS }, S>> {
             let mut p = DESIGN_PARAMS;
             #(#sets)*
             let (a, b) = (super::a_matrix(&p), super::b_matrix(&p));
-            let f = |x: &nalgebra::SVector<f64, { super::N_STATES }>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>| {
+            let f = |x: &nalgebra::SVector<#real, { super::N_STATES }>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>| {
                 nalgebra::SVector::from(super::f(&(*x).into(), &(*u).into(), &p))
             };
-            let (x_eq, u_eq) = ic_runtime::adaptive::trim::<{ super::N_STATES }, { super::N_INPUTS }, S>(
+            let (x_eq, u_eq) = #rt::adaptive::trim::<{ super::N_STATES }, { super::N_INPUTS }, S>(
                 f,
                 &nalgebra::SMatrix::from_fn(|i, j| a[i][j]),
                 &nalgebra::SMatrix::from_fn(|i, j| b[i][j]),
@@ -543,8 +572,8 @@ fn rebuild_fn(model: &Designed, c: &ir::Controller, enabled: bool) -> (TokenStre
             )?;
             let y_eq = super::h(&x_eq.into(), &u_eq.into(), &p);
             let (a, b) = (dense(&a).ok()?.finite().ok()?, dense(&b).ok()?.finite().ok()?);
-            let op = ic_runtime::adaptive::OperatingPoint { x: x_eq, u: u_eq, y: nalgebra::SVector::from(y_eq) };
-            Some(ic_runtime::adaptive::Rebuilt { a, b, op })
+            let op = #rt::adaptive::OperatingPoint { x: x_eq, u: u_eq, y: nalgebra::SVector::from(y_eq) };
+            Some(#rt::adaptive::Rebuilt { a, b, op })
         }
     };
     (rebuild, quote!(Some(rebuild)))

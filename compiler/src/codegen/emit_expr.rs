@@ -8,6 +8,7 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use super::products::{pair, Factor, Pairing};
+use super::scalar::Spelling;
 use crate::sym::{schedule, Func, Graph, Id, Node, Var};
 
 /// Turns a symbol into the expression that reads it (`x[2]`, `u[0]`, `p.m_p`).
@@ -144,11 +145,18 @@ struct Emitter<'a> {
     pair_names: RefCell<HashMap<u32, proc_macro2::Ident>>,
     /// `let`s of pairs bound while building the current expression, to go before it.
     pending: RefCell<Vec<TokenStream>>,
+    /// The runtime whose `libm` and `math` the expressions call.
+    rt: TokenStream,
 }
 
 impl<'a> Emitter<'a> {
     /// An emitter for the schedule `steps`, with its products' shared pairs planned.
-    fn new(graph: &'a Graph, leaf: Leaf<'a>, steps: &[crate::sym::Step]) -> Emitter<'a> {
+    fn new(
+        graph: &'a Graph,
+        leaf: Leaf<'a>,
+        steps: &[crate::sym::Step],
+        sp: Spelling,
+    ) -> Emitter<'a> {
         let muls: Vec<Id> = steps
             .iter()
             .map(|s| s.id)
@@ -168,6 +176,7 @@ impl<'a> Emitter<'a> {
             pairing: pair(graph, &muls, &pairable),
             pair_names: RefCell::new(HashMap::new()),
             pending: RefCell::new(Vec::new()),
+            rt: sp.rt(),
         }
     }
 
@@ -180,7 +189,7 @@ impl<'a> Emitter<'a> {
 
     /// The expression of a node, its children through `expr`.
     fn build(&self, id: Id) -> Emitted {
-        let g = self.graph;
+        let (g, rt) = (self.graph, &self.rt);
         match g.node(id) {
             Node::Num(bits) => number_in(f64::from_bits(*bits)),
             Node::Var(v) => Emitted::atom((self.leaf)(*v)),
@@ -202,11 +211,11 @@ impl<'a> Emitter<'a> {
                 }
                 Some(0.5) => {
                     let b = self.expr(*b).tokens;
-                    Emitted::atom(quote!(ic_runtime::math::sqrt(#b)))
+                    Emitted::atom(quote!(#rt::math::sqrt(#b)))
                 }
                 _ => {
                     let (b, e) = (self.expr(*b).tokens, self.expr(*e).tokens);
-                    Emitted::atom(quote!(ic_runtime::libm::pow(#b, #e)))
+                    Emitted::atom(quote!(#rt::libm::pow(#b, #e)))
                 }
             },
             Node::Call(f, x) => {
@@ -223,7 +232,7 @@ impl<'a> Emitter<'a> {
                         Func::Abs => "fabs",
                     }
                 );
-                Emitted::atom(quote!(ic_runtime::libm::#name(#x)))
+                Emitted::atom(quote!(#rt::libm::#name(#x)))
             }
         }
     }
@@ -397,9 +406,15 @@ fn first_use_order(graph: &Graph, roots: &[Id]) -> HashMap<Id, usize> {
 }
 
 /// `let` bindings for the shared subexpressions of `roots`, and one expression per root.
-pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, Vec<TokenStream>) {
+pub fn block(
+    graph: &Graph,
+    roots: &[Id],
+    leaf: Leaf<'_>,
+    sp: Spelling,
+) -> (Vec<TokenStream>, Vec<TokenStream>) {
     let plan = schedule(graph, roots);
-    let mut em = Emitter::new(graph, leaf, &plan.steps);
+    let mut em = Emitter::new(graph, leaf, &plan.steps, sp);
+    let rt = sp.rt();
     // Bases of small integer powers are bound too, so that x^2 → t * t evaluates x once.
     let mut bind: Vec<Id> = plan
         .steps
@@ -460,7 +475,7 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
             } else {
                 (twin.clone(), name.clone())
             };
-            lets.push(quote!(let (#s_name, #c_name) = ic_runtime::libm::sincos(#arg);));
+            lets.push(quote!(let (#s_name, #c_name) = #rt::libm::sincos(#arg);));
             em.temps.insert(id, name);
             em.temps.insert(other, twin);
             continue;
@@ -481,19 +496,23 @@ pub fn block(graph: &Graph, roots: &[Id], leaf: Leaf<'_>) -> (Vec<TokenStream>, 
 }
 
 /// `pub const NAME: [[f64; cols]; rows]` holding `m`, with `doc` as its rustdoc.
-pub(super) fn matrix_const(name: &str, doc: &str, m: &crate::ir::Mat) -> TokenStream {
+pub(super) fn matrix_const(name: &str, doc: &str, m: &crate::ir::Mat, sp: Spelling) -> TokenStream {
+    let real = sp.real();
     let name = format_ident!("{}", name);
     let (r, c) = (m.len(), m.first().map_or(0, Vec::len));
     let rows = m.iter().map(|row| {
         let vals = row.iter().map(|&v| number(v));
         quote!([#(#vals),*])
     });
-    quote!(#[doc = #doc] pub const #name: [[f64; #c]; #r] = [#(#rows),*];)
+    quote!(#[doc = #doc] pub const #name: [[#real; #c]; #r] = [#(#rows),*];)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ir::Scalar;
+
+    const F64: Spelling = Spelling(Scalar::F64);
     use crate::sym::Values;
     use std::collections::HashMap;
 
@@ -651,7 +670,7 @@ mod tests {
         let square = g.mul2(a, b2);
         let bc = g.mul2(b, c);
         let quotient = g.div(a, bc);
-        let (lets, exprs) = block(&g, &[square, quotient], &leaf);
+        let (lets, exprs) = block(&g, &[square, quotient], &leaf, F64);
         let mut differs = [false; 2];
         for k in 1..200 {
             let x = [
@@ -693,7 +712,7 @@ mod tests {
             let mut g = Graph::new();
             let roots: Vec<Id> = (0..3).map(|_| random_expr(&mut g, &mut seed, 5)).collect();
             let want = g.eval_many(&roots, &values);
-            let (lets, exprs) = block(&g, &roots, &leaf);
+            let (lets, exprs) = block(&g, &roots, &leaf, F64);
             let got = run(&lets, &exprs, &x);
             for ((w, v), e) in want.iter().zip(&got).zip(&exprs) {
                 if w.is_finite() && w.abs() < 1e6 {

@@ -11,7 +11,7 @@ pub mod layout;
 
 mod numbers;
 mod products;
-pub(crate) mod scalar;
+pub mod scalar;
 
 use std::path::{Path, PathBuf};
 
@@ -274,15 +274,19 @@ pub fn generate(model: &Designed, source: &Path, options: &Options) -> Result<Ge
         crate::ir::Scalar::F32 => format!("{}-f32", items::package_name(plant)),
     });
     // The doc-tested examples `use` the crate by its own name.
-    let (header, tokens) =
-        items::crate_tokens(model, plant_idx, &source_name, &package.replace('-', "_"))
-            .map_err(GenError::Bug)?;
-    let tokens = unsuffixed(scalar::retarget(tokens, scalar));
+    let (header, tokens) = items::crate_tokens(
+        model,
+        plant_idx,
+        &source_name,
+        &package.replace('-', "_"),
+        scalar::Spelling(scalar),
+    )
+    .map_err(GenError::Bug)?;
+    let tokens = unsuffixed(tokens);
     let header = match scalar {
         crate::ir::Scalar::F64 => header,
         crate::ir::Scalar::F32 => format!(
-            "{}\n\nComputes in **f32** (`--scalar f32`): every function, constant and controller is\nsingle precision, on `ic_runtime::f32`. The design constants were computed in f64 and\nrounded once.",
-            scalar::retarget_text(&header)
+            "{header}\n\nComputes in **f32** (`--scalar f32`): every function, constant and controller is\nsingle precision, on `ic_runtime::f32`. The design constants were computed in f64 and\nrounded once."
         ),
     };
     let file: syn::File = syn::parse2(tokens)

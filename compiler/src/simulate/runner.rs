@@ -283,7 +283,9 @@ fn pull_terms(p: &ir::Plant, pulls: &[crate::design::Apart], k: usize) -> Vec<To
                 crate::sym::Var::Param(j) => crate::codegen::param_leaf(p, j),
                 _ => quote!(0.0),
             };
-            let (lets, exprs) = crate::codegen::block(&tau.graph, &tau.roots, &leaf);
+            // The world the runner simulates is f64.
+            let f64 = crate::codegen::scalar::Spelling(ir::Scalar::F64);
+            let (lets, exprs) = crate::codegen::block(&tau.graph, &tau.roots, &leaf, f64);
             quote!(if pulls[#n_pull].get() {
                 #(#lets)*
                 let add: [f64; #k] = [#(#exprs),*];

@@ -1,5 +1,6 @@
 //! The rustdoc of a generated controller module.
 
+use crate::codegen::scalar::Spelling;
 use crate::ir;
 use crate::names::ident;
 
@@ -23,6 +24,8 @@ fn with_units(names: &[String], units: &[String]) -> String {
 pub(super) struct Facts {
     pub explicit_f: bool,
     pub observer: bool,
+    /// The crate's scalar, as the example spells it.
+    pub sp: Spelling,
 }
 
 /// The rustdoc of a controller module: what the controller is, its signals with units, the
@@ -96,7 +99,7 @@ pub(super) fn controller_doc(
         }
     });
     doc.extend(life_cycle(facts.observer));
-    doc.extend(example(c, facts.explicit_f, crate_name));
+    doc.extend(example(c, facts.explicit_f, crate_name, facts.sp));
     wrap_prose(&doc, 96)
 }
 
@@ -148,7 +151,8 @@ fn life_cycle(observer: bool) -> Vec<String> {
 }
 
 /// The doc-tested example: the controller against the crate's own nonlinear model.
-fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str) -> Vec<String> {
+fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str, sp: Spelling) -> Vec<String> {
+    let (rt, real) = (sp.runtime(), sp.name());
     let mut doc: Vec<String> = vec![
         String::new(),
         " # Example".into(),
@@ -158,8 +162,8 @@ fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str) -> Vec<String
         " ```".into(),
         format!(" use {crate_name} as plant;"),
         format!(" use plant::{} as controller;", ident(&c.name)),
-        " use ic_runtime::backend::Backend;".into(),
-        " use ic_runtime::nalgebra::SVector;".into(),
+        format!(" use {rt}::backend::Backend;"),
+        format!(" use {rt}::nalgebra::SVector;"),
         String::new(),
         " let mut ctrl = controller::new().expect(\"the design at DESIGN_PARAMS succeeds\");"
             .into(),
@@ -171,35 +175,35 @@ fn example(c: &ir::Controller, explicit_f: bool, crate_name: &str) -> Vec<String
         " // The plant: the model's f and h integrated by RK4 between samples, for 20 samples."
             .into(),
         " let end = 20.0 * controller::SAMPLE;".into(),
-        " let no_change = |_: f64, _: &mut plant::Params| {};".into(),
+        format!(" let no_change = |_: {real}, _: &mut plant::Params| {{}};"),
     ];
     if explicit_f {
         doc.push(" let f = plant::f;".into());
     } else {
         doc.extend([
             " // This plant's f solves M(q) q̈ = rhs and is `None` where M is singular.".into(),
-            " let f = |x: &[f64; plant::N_STATES], u: &[f64; plant::N_INPUTS], p: &plant::Params| {".into(),
-            "     plant::f(x, u, p).unwrap_or([f64::NAN; plant::N_STATES])".into(),
+            format!(" let f = |x: &[{real}; plant::N_STATES], u: &[{real}; plant::N_INPUTS], p: &plant::Params| {{"),
+            format!("     plant::f(x, u, p).unwrap_or([{real}::NAN; plant::N_STATES])"),
             " };".into(),
         ]);
     }
     doc.extend([
-        " let mut rig = ic_runtime::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);".into(),
+        format!(" let mut rig = {rt}::sim::Rig::new(f, plant::h, no_change, controller::DESIGN_PARAMS, x0, controller::SAMPLE, end);"),
         " // Regulate to the operating point.".into(),
         " let w = controller::Y_OP;".into(),
         " let mut events = 0;".into(),
         " while let Some(t) = rig.tick() {".into(),
         "     let y = rig.read();".into(),
         "     let report = ctrl.step(t, &SVector::from(y), &SVector::from(w));".into(),
-        "     let u: [f64; plant::N_INPUTS] = report.output.u.into();".into(),
+        format!("     let u: [{real}; plant::N_INPUTS] = report.output.u.into();"),
         "     assert!(u.iter().all(|v| v.is_finite()));".into(),
         "     events += usize::from(report.output.event);".into(),
         "     assert!(report.output.open_loop_interval >= 0.0);".into(),
-        "     assert_ne!(report.estimator, ic_runtime::estimate::Status::NumericFailure);".into(),
+        format!("     assert_ne!(report.estimator, {rt}::estimate::Status::NumericFailure);"),
         "     rig.write(&u);".into(),
         " }".into(),
         " assert!(events >= 1, \"the first sample is an event\");".into(),
-        " let theta: &[f64] = ctrl.parameter_estimates();".into(),
+        format!(" let theta: &[{real}] = ctrl.parameter_estimates();"),
         " assert!(theta.iter().all(|v| v.is_finite()));".into(),
         " assert_eq!(ctrl.redesign_failures, 0);".into(),
         " ```".into(),

@@ -6,6 +6,7 @@ use quote::{format_ident, quote};
 
 use super::{matrix_fn, param_leaf, vector_fn, Ctx, Sig};
 use crate::codegen::emit_expr::{block, matrix_const, number};
+use crate::codegen::scalar::Spelling;
 use crate::design::fused::{self, Prediction};
 use crate::design::Augmented;
 use crate::ir::{self, EstimatorKind, ParamReading};
@@ -16,7 +17,7 @@ pub(super) fn estimator_items(
     ci: ir::ControllerId,
     e: &ir::Estimator,
 ) -> Result<(TokenStream, TokenStream), String> {
-    let model = ctx.model;
+    let (model, real) = (ctx.model, ctx.sp.real());
     let c = &model.controllers[ci.0];
     // The checker refuses a nonlinear estimator on a plant whose f is not differentiated
     // symbolically, so a missing augmented model is a bug, never a silent filterless controller.
@@ -27,9 +28,9 @@ pub(super) fn estimator_items(
         ));
     };
     let plant = ctx.plant;
-    let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0);
-    let qn = matrix_const("Q", " Process noise covariance Q.", &e.q);
-    let rn = matrix_const("R", " Measurement noise covariance R.", &e.r);
+    let p0 = matrix_const("P0", " Initial covariance P0.", &e.p0, ctx.sp);
+    let qn = matrix_const("Q", " Process noise covariance Q.", &e.q, ctx.sp);
+    let rn = matrix_const("R", " Measurement noise covariance R.", &e.r, ctx.sp);
     let aug = &estimation.augmented;
     let op = &model.design(ci).operating_point;
     let x0 = e.initial(&op.x).into_iter().map(number);
@@ -38,7 +39,7 @@ pub(super) fn estimator_items(
         ParamReading::Value => "value",
         ParamReading::Factor => "factor",
     };
-    let ukf = ukf_const(e.kind);
+    let ukf = ukf_const(e.kind, ctx.sp);
     // The augmented models are numbered in the order of their first controller.
     if index == ctx.shared.len() {
         let doc = augmented_doc(plant, e, &estimated, reading);
@@ -60,7 +61,7 @@ pub(super) fn estimator_items(
         #qn
         #rn
         /// Initial estimate x0 (absolute).
-        pub const X0: [f64; N_AUG] = [#(#x0),*];
+        pub const X0: [#real; N_AUG] = [#(#x0),*];
         #ukf
     };
     Ok((public, design))
@@ -143,13 +144,14 @@ fn leaf<'a>(plant: &'a ir::Plant, aug: &Augmented) -> impl Fn(Var) -> TokenStrea
 }
 
 /// A UKF's spread, prior and scaling as the constant `UKF`; nothing for the other kinds.
-fn ukf_const(kind: EstimatorKind) -> TokenStream {
+fn ukf_const(kind: EstimatorKind, sp: Spelling) -> TokenStream {
+    let rt = sp.rt();
     match kind {
         EstimatorKind::Ukf { alpha, beta, kappa } => {
             let (a, b, k) = (number(alpha), number(beta), number(kappa));
             quote!(
                 /// UKF spread, prior and scaling (α, β, κ).
-                pub const UKF: ic_runtime::estimate::Ukf = ic_runtime::estimate::Ukf { alpha: #a, beta: #b, kappa: #k };
+                pub const UKF: #rt::estimate::Ukf = #rt::estimate::Ukf { alpha: #a, beta: #b, kappa: #k };
             )
         }
         EstimatorKind::Ekf | EstimatorKind::Luenberger | EstimatorKind::Kalman => {
@@ -159,15 +161,17 @@ fn ukf_const(kind: EstimatorKind) -> TokenStream {
 }
 
 /// The arguments of the augmented model's functions.
-fn aug_args() -> TokenStream {
-    quote!(x: &[f64; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params)
+fn aug_args(sp: Spelling) -> TokenStream {
+    let real = sp.real();
+    quote!(x: &[#real; N_AUG], u: &[#real; super::N_INPUTS], p: &super::Params)
 }
 
 /// `f_aug`, `f_aug_x`, `f_aug_and_jacobian`, `h_aug` and `h_aug_x`.
 /// Also returns the arithmetic operations of one `f_aug_and_jacobian`.
 fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
-    let args = aug_args();
+    let args = aug_args(ctx.sp);
     let sig = |name, doc| Sig {
+        sp: ctx.sp,
         name,
         doc,
         args: &args,
@@ -218,7 +222,7 @@ fn augmented_fns(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
 /// `f_aug_and_jacobian`: f_aug and its Jacobian from one straight-line block, sharing every
 /// subexpression; and the block's arithmetic operations.
 fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
-    let g = &ctx.eq.dynamics.graph;
+    let (g, real) = (&ctx.eq.dynamics.graph, ctx.sp.real());
     let mut roots = aug.f.clone();
     let mut places = Vec::new();
     for (i, row) in aug.f_x.iter().enumerate() {
@@ -229,7 +233,7 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
             }
         }
     }
-    let (lets, exprs) = block(g, &roots, &leaf(ctx.plant, aug));
+    let (lets, exprs) = block(g, &roots, &leaf(ctx.plant, aug), ctx.sp);
     let ops = lets.iter().chain(&exprs).map(op_count).sum();
     let (fv, jv) = exprs.split_at(aug.f.len());
     let sets = places
@@ -242,11 +246,11 @@ fn fused_fn(ctx: &Ctx<'_>, aug: &Augmented) -> (TokenStream, usize) {
         #(#sets)*
         ([#(#fv),*], m)
     };
-    let args = super::mark_unused(&aug_args(), &body);
+    let args = super::mark_unused(&aug_args(ctx.sp), &body);
     let tokens = quote! {
         /// f_aug and ∂f_aug/∂x_aug together, for the filters' RK4 stages.
         #[inline]
-        pub fn f_aug_and_jacobian(#args) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        pub fn f_aug_and_jacobian(#args) -> ([#real; N_AUG], [[#real; N_AUG]; N_AUG]) {
             #body
         }
     };
@@ -297,7 +301,7 @@ fn predict_fn(
     prediction: &Prediction,
     stage_ops: usize,
 ) -> Option<TokenStream> {
-    let g = &ctx.eq.dynamics.graph;
+    let (g, real) = (&ctx.eq.dynamics.graph, ctx.sp.real());
     let n = aug.n_aug;
     // P's entries by their auxiliary index (`fused::cov`, the one place that lays them out).
     let entries: std::collections::HashMap<u32, (usize, usize)> = (0..n)
@@ -310,13 +314,13 @@ fn predict_fn(
         Var::Aux(fused::SIXTH) => quote!(h6),
         Var::Aux(k) => match entries.get(&k) {
             Some((i, j)) => quote!(cov[#i][#j]),
-            None => quote!(f64::NAN),
+            None => quote!(#real::NAN),
         },
         other => model_leaf(other),
     };
     let mut roots = prediction.x.clone();
     roots.extend(prediction.p.iter().map(|&(_, e)| e));
-    let (lets, exprs) = block(g, &roots, &leaf);
+    let (lets, exprs) = block(g, &roots, &leaf, ctx.sp);
     let fused_ops = lets.iter().chain(&exprs).map(op_count).sum::<usize>();
     let composed_ops = composed_op_count(ctx, aug, stage_ops);
     if fused_ops >= composed_ops || fused_ops > MAX_FUSED_OPS {
@@ -344,7 +348,7 @@ fn predict_fn(
         (false, true) => quote!(let h6 = h / 6.0;),
         (false, false) => TokenStream::new(),
     };
-    let args = quote!(x: &[f64; N_AUG], cov: &[[f64; N_AUG]; N_AUG], u: &[f64; super::N_INPUTS], p: &super::Params, h: f64);
+    let args = quote!(x: &[#real; N_AUG], cov: &[[#real; N_AUG]; N_AUG], u: &[#real; super::N_INPUTS], p: &super::Params, h: #real);
     let args = super::mark_unused(&args, &quote!(#steps #body));
     let cost = format!(" {fused_ops} arithmetic operations, against about {composed_ops} for the runtime's composition of `f_aug_and_jacobian`; `Model::predict` uses it.");
     Some(quote! {
@@ -355,7 +359,7 @@ fn predict_fn(
         ///
         #[doc = #cost]
         #[inline]
-        pub fn ekf_predict(#args) -> ([f64; N_AUG], [[f64; N_AUG]; N_AUG]) {
+        pub fn ekf_predict(#args) -> ([#real; N_AUG], [[#real; N_AUG]; N_AUG]) {
             #steps
             #body
         }
@@ -366,7 +370,7 @@ fn predict_fn(
 /// exploit: the sparse Jacobian product, the identity tail of the parameter block, the output
 /// as a state selection where it is one, and the parameters' bounds.
 fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -> TokenStream {
-    let g = &ctx.eq.dynamics.graph;
+    let (g, real, rt) = (&ctx.eq.dynamics.graph, ctx.sp.real(), ctx.sp.rt());
     let plant = ctx.plant;
     // y = x[idx]: the update can read P's columns instead of multiplying by H.
     let selection: Option<Vec<usize>> = aug
@@ -397,7 +401,7 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -
         Some(quote!(#idx => Some((#lo, #hi)),))
     });
     let sparse_products = sparse_products(ctx, aug);
-    let predict = fused.then(predict_impl);
+    let predict = fused.then(|| predict_impl(ctx.sp));
     quote! {
         /// The augmented model for the runtime's EKF/UKF, with the exact Jacobians above.
         #[derive(Clone, Copy, Debug)]
@@ -405,45 +409,45 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -
             /// Values of the parameters that are not estimated.
             pub params: super::Params,
         }
-        impl ic_runtime::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }> for Model {
+        impl #rt::estimate::Model<N_AUG, { super::N_INPUTS }, { super::N_OUTPUTS }> for Model {
             // Inlined into the runtime's RK4 on hosts (the UKF's 4 × (2n + 1) evaluations per
             // step): called, f returns its state through memory, and with AVX the stages' 32-byte
             // loads of those scalar stores cannot be forwarded (docs/performance.md, "The AVX
             // build"). On bare metal the compiler decides: there text is the budget.
             #[cfg_attr(not(target_os = "none"), inline)]
-            fn f(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SVector<f64, N_AUG> {
+            fn f(&self, x: &nalgebra::SVector<#real, N_AUG>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>) -> nalgebra::SVector<#real, N_AUG> {
                 nalgebra::SVector::from(f_aug(&(*x).into(), &(*u).into(), &self.params))
             }
-            fn h(&self, x: &nalgebra::SVector<f64, N_AUG>) -> nalgebra::SVector<f64, { super::N_OUTPUTS }> {
+            fn h(&self, x: &nalgebra::SVector<#real, N_AUG>) -> nalgebra::SVector<#real, { super::N_OUTPUTS }> {
                 let u = [0.0; super::N_INPUTS];
                 nalgebra::SVector::from(h_aug(&(*x).into(), &u, &self.params))
             }
-            fn f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
+            fn f_x(&self, x: &nalgebra::SVector<#real, N_AUG>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>) -> nalgebra::SMatrix<#real, N_AUG, N_AUG> {
                 let m = f_aug_x(&(*x).into(), &(*u).into(), &self.params);
                 nalgebra::SMatrix::from_fn(|i, j| m[i][j])
             }
-            fn f_and_f_x(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            fn f_and_f_x(&self, x: &nalgebra::SVector<#real, N_AUG>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>) -> (nalgebra::SVector<#real, N_AUG>, nalgebra::SMatrix<#real, N_AUG, N_AUG>) {
                 let (f, m) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
                 (nalgebra::SVector::from(f), nalgebra::SMatrix::from_fn(|i, j| m[i][j]))
             }
-            fn f_and_f_x_mul(&self, x: &nalgebra::SVector<f64, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>, m: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> (nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>) {
+            fn f_and_f_x_mul(&self, x: &nalgebra::SVector<#real, N_AUG>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>, m: &nalgebra::SMatrix<#real, N_AUG, N_AUG>) -> (nalgebra::SVector<#real, N_AUG>, nalgebra::SMatrix<#real, N_AUG, N_AUG>) {
                 let (f, j) = f_aug_and_jacobian(&(*x).into(), &(*u).into(), &self.params);
-                let mut out = nalgebra::SMatrix::<f64, N_AUG, N_AUG>::zeros();
+                let mut out = nalgebra::SMatrix::<#real, N_AUG, N_AUG>::zeros();
                 for c in 0..N_AUG {
                     #(#sparse_products)*
                 }
                 (nalgebra::SVector::from(f), out)
             }
             #predict
-            fn propagate(&self, f: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, p: &nalgebra::SMatrix<f64, N_AUG, N_AUG>) -> nalgebra::SMatrix<f64, N_AUG, N_AUG> {
-                ic_runtime::estimate::propagate_identity_tail::<N_AUG, { super::N_STATES }>(f, p)
+            fn propagate(&self, f: &nalgebra::SMatrix<#real, N_AUG, N_AUG>, p: &nalgebra::SMatrix<#real, N_AUG, N_AUG>) -> nalgebra::SMatrix<#real, N_AUG, N_AUG> {
+                #rt::estimate::propagate_identity_tail::<N_AUG, { super::N_STATES }>(f, p)
             }
-            fn h_x(&self, x: &nalgebra::SVector<f64, N_AUG>) -> nalgebra::SMatrix<f64, { super::N_OUTPUTS }, N_AUG> {
+            fn h_x(&self, x: &nalgebra::SVector<#real, N_AUG>) -> nalgebra::SMatrix<#real, { super::N_OUTPUTS }, N_AUG> {
                 let u = [0.0; super::N_INPUTS];
                 let m = h_aug_x(&(*x).into(), &u, &self.params);
                 nalgebra::SMatrix::from_fn(|i, j| m[i][j])
             }
-            fn bounds(&self, i: usize) -> Option<(f64, f64)> {
+            fn bounds(&self, i: usize) -> Option<(#real, #real)> {
                 match i {
                     #(#bounds)*
                     _ => None,
@@ -455,9 +459,10 @@ fn model_impl(ctx: &Ctx<'_>, c: &ir::Controller, aug: &Augmented, fused: bool) -
 }
 
 /// `Model::predict` over the fused `ekf_predict`.
-fn predict_impl() -> TokenStream {
+fn predict_impl(sp: Spelling) -> TokenStream {
+    let real = sp.real();
     quote! {
-        fn predict(&self, x: &nalgebra::SVector<f64, N_AUG>, cov: &nalgebra::SMatrix<f64, N_AUG, N_AUG>, u: &nalgebra::SVector<f64, { super::N_INPUTS }>, h: f64) -> Option<(nalgebra::SVector<f64, N_AUG>, nalgebra::SMatrix<f64, N_AUG, N_AUG>)> {
+        fn predict(&self, x: &nalgebra::SVector<#real, N_AUG>, cov: &nalgebra::SMatrix<#real, N_AUG, N_AUG>, u: &nalgebra::SVector<#real, { super::N_INPUTS }>, h: #real) -> Option<(nalgebra::SVector<#real, N_AUG>, nalgebra::SMatrix<#real, N_AUG, N_AUG>)> {
             // nalgebra stores columns: `cov.data.0[j][i]` is P[i][j], which for a symmetric P
             // is the row-major array `ekf_predict` reads, and its symmetric result is
             // stored back the same way, without a copy in either direction.

@@ -82,7 +82,7 @@ pub const DESIGN_PARAMS: super::Params = super::Params::from_array(
 pub const ESTIMATED: [&str; 2] = ["m_p", "l_p"];
 /// How they are held: `value` (physical units) or `factor` (of the design value).
 pub const READING: &str = "value";
-/// The design of `smh_ekf` and its estimator's constants: what [`new`] assembles, computed offline by icc in f32 at [`DESIGN_PARAMS`].
+/// The design of `smh_ekf` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f32 = 0.003;
@@ -226,7 +226,7 @@ fn rebuild(
         op,
     })
 }
-/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f32: the `DESIGN_*` constants of [`design`].
+/// Assembles the controller from its design at the design parameters (LQR, steady state, hold, predictor), which icc computed offline in f64: the `DESIGN_*` constants of [`design`].
 /// Redesigns at run time start from it. Every failure is an error, never a panic.
 pub fn new() -> ic_runtime::f32::Result<Controller> {
     let (a, b, c) = (dense(&A0)?, dense(&B0)?, dense(&C0)?);
