@@ -654,6 +654,7 @@ const KINDS: &[(&str, &str)] = &[
     ("PlantKind", "A plant kind"),
     ("EstimatorKind", "An estimator"),
     ("Hold", "A hold"),
+    ("Law", "A law"),
 ];
 
 /// The partial matches on a kind in one file's syntax tree: a `matches!`, an `if let` or a
@@ -721,7 +722,7 @@ impl<'ast> syn::visit::Visit<'ast> for Partial<'_> {
     }
 }
 
-/// A kind answers for itself (#39): every match on a plant kind, an estimator kind or a hold outside its
+/// A kind answers for itself (#39): every match on a plant kind, an estimator kind, a hold or a law outside its
 /// own `impl` is exhaustive, so adding a variant makes the compiler list each place that must
 /// answer for it, and every file that names the kind is on ARCHITECTURE.md's "How to add" list
 /// for it.

@@ -9,7 +9,7 @@ use nalgebra::{Complex, DMatrix};
 
 use crate::design::Linearization;
 use crate::diag::Diagnostic;
-use crate::ir::{self, Law, Model};
+use crate::ir::{self, Model};
 use crate::linalg;
 
 /// A mode whose PBH margin (the smallest singular value of [A − λI, B], relative to ‖[A, B]‖)
@@ -649,7 +649,7 @@ pub fn scenarios(model: &Model) -> Vec<Diagnostic> {
     for sc in &model.scenarios {
         for &ci in &sc.controllers {
             let c = &model.controllers[ci];
-            let Law::Intermittent { trigger, .. } = &c.law else {
+            let Some(trigger) = c.law.trigger() else {
                 continue;
             };
             if trigger.min_interval >= sc.duration {

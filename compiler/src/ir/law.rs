@@ -25,6 +25,22 @@ impl Law {
             Law::Intermittent { hold, .. } => Some(hold),
         }
     }
+
+    /// The event trigger of an intermittent law (CC has none).
+    pub fn trigger(&self) -> Option<&Trigger> {
+        match self {
+            Law::Continuous => None,
+            Law::Intermittent { trigger, .. } => Some(trigger),
+        }
+    }
+
+    /// Whether the law runs open loop between events (IC), as against every sample (CC).
+    pub fn is_intermittent(&self) -> bool {
+        match self {
+            Law::Continuous => false,
+            Law::Intermittent { .. } => true,
+        }
+    }
 }
 
 /// The generalised hold (3.30)–(3.31).

@@ -270,14 +270,18 @@ impl<'a> Grid<'a> {
 
 /// Whether `setting` changes anything in controller `c`.
 fn applies(setting: &Setting, c: &crate::ir::Controller) -> bool {
-    use crate::ir::{Law, TriggerKind};
-    match (setting.target, &c.law) {
-        (Target::Trigger, Law::Intermittent { trigger, .. }) => trigger.kind != TriggerKind::Clock,
-        (Target::Intermittent, Law::Intermittent { .. }) => true,
-        (Target::TappingHold, Law::Intermittent { hold, .. }) => hold.is_tapping(),
-        (Target::Estimator, _) => c.estimator.as_ref().is_some_and(|e| e.kind.is_stochastic()),
-        (Target::Plant, _) => true,
-        _ => false,
+    use crate::ir::TriggerKind;
+    match setting.target {
+        Target::Trigger => c
+            .law
+            .trigger()
+            .is_some_and(|t| t.kind != TriggerKind::Clock),
+        Target::Intermittent => c.law.is_intermittent(),
+        Target::TappingHold => c.law.hold().is_some_and(|h| h.is_tapping()),
+        Target::Estimator => c.estimator.as_ref().is_some_and(|e| e.kind.is_stochastic()),
+        Target::Plant => true,
+        // The link's settings are the rig's, not a controller's.
+        Target::Link => false,
     }
 }
 
@@ -342,7 +346,7 @@ pub fn validate(model: &Model, sc: &Scenario, axes: &[Axis]) -> Result<(), Strin
 /// A threshold written in a unit of `written`'s dimension fits the state `c`'s trigger
 /// compares first (the one whose unit the threshold q is in).
 fn threshold_unit(model: &Model, c: &crate::ir::Controller, written: Dim) -> Result<(), String> {
-    let crate::ir::Law::Intermittent { trigger: t, .. } = &c.law else {
+    let Some(t) = c.law.trigger() else {
         return Ok(());
     };
     let plant = model.plant_of(c);

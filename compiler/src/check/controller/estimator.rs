@@ -32,7 +32,7 @@ impl Checker {
                 return None;
             }
         };
-        let continuous = matches!(law, Some(ir::Law::Continuous));
+        let continuous = law.as_ref().is_some_and(|l| !l.is_intermittent());
         if r == ir::Redesign::AtEvents && continuous {
             self.diags.push(Diagnostic::error(
                 id.span,
@@ -47,7 +47,7 @@ impl Checker {
                 "use `every_sample`",
             ));
         }
-        if r == ir::Redesign::EverySample && matches!(law, Some(ir::Law::Intermittent { .. })) {
+        if r == ir::Redesign::EverySample && law.as_ref().is_some_and(|l| l.is_intermittent()) {
             self.diags.push(Diagnostic::error(
                 id.span,
                 "an intermittent controller redesigns `at_events`",

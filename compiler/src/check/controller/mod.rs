@@ -262,7 +262,7 @@ impl Checker {
 
     /// The intermittent predictor (3.114) needs the delay t_d below Δmin.
     fn delay_within_interval(&mut self, delay: f64, e: &Expr, law: &ir::Law) {
-        let ir::Law::Intermittent { trigger, .. } = law else {
+        let Some(trigger) = law.trigger() else {
             return;
         };
         if delay >= trigger.min_interval {
