@@ -94,6 +94,34 @@ pub fn build(
     (map, result)
 }
 
+/// A model that loaded, with its source map (for its warnings).
+pub type Loaded = (SourceMap, Designed);
+
+/// `icc build --c-abi A.icm B.icm …` as one function: load each model, then generate one C
+/// library over them ([`codegen::generate_library`]). A failure carries the source map of the
+/// model it is in.
+pub fn build_library(
+    paths: &[&Path],
+    options: &codegen::Options,
+) -> Result<(Vec<Loaded>, codegen::Generated), (SourceMap, BuildError)> {
+    let mut loaded = Vec::new();
+    for path in paths {
+        match load(path) {
+            (map, Ok(model)) => loaded.push((map, model)),
+            (map, Err(e)) => return Err((map, BuildError::Check(e))),
+        }
+    }
+    let models: Vec<(&Designed, &Path)> = loaded
+        .iter()
+        .zip(paths)
+        .map(|((_, model), path)| (model, *path))
+        .collect();
+    match codegen::generate_library(&models, options) {
+        Ok(generated) => Ok((loaded, generated)),
+        Err((i, e)) => Err((loaded.swap_remove(i).0, BuildError::Generate(e))),
+    }
+}
+
 fn sane(model: ir::Model) -> Result<Designed, CheckError> {
     let mut derived = derive::derive(model);
     let (diags, designs, equations) = design::sanity::check_model(&derived);

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::common::{inputs, load, report, warnings, Global, INTERNAL_ERROR, USER_ERROR};
+use super::common::{inputs, report, warnings, Global, INTERNAL_ERROR, USER_ERROR};
 
 /// The arguments of `icc build` (its help text is on [`super::Command`]).
 #[derive(clap::Args)]
@@ -144,22 +144,17 @@ fn library(
     let Some(dir) = out else {
         return refuse("one C library of several models needs -o DIR (it holds a crate per model, capi/ and include/)");
     };
-    let mut loaded = Vec::new();
-    for file in files {
-        match load(file, global) {
-            Ok(l) => loaded.push(l),
-            Err(code) => return code,
+    let paths: Vec<&std::path::Path> = files.iter().map(PathBuf::as_path).collect();
+    let (loaded, generated) = match icc::build_library(&paths, options) {
+        Ok(built) => built,
+        Err((map, icc::BuildError::Check(e))) => return report(&map, e),
+        Err((map, icc::BuildError::Generate(e))) => return generation_failed(&map, e),
+    };
+    for (map, model) in &loaded {
+        if let Err(code) = warnings(map, model, global) {
+            return code;
         }
     }
-    let models: Vec<(&icc::Designed, &std::path::Path)> = loaded
-        .iter()
-        .zip(files)
-        .map(|((_, model), file)| (model, file.as_path()))
-        .collect();
-    let generated = match icc::codegen::generate_library(&models, options) {
-        Ok(g) => g,
-        Err((i, e)) => return generation_failed(&loaded[i].0, e),
-    };
     let inputs: Vec<PathBuf> = loaded.iter().flat_map(|(map, _)| inputs(map)).collect();
     if let Err(e) = icc::codegen::write_crate(&generated, &dir, force, &inputs) {
         eprintln!("error: {e}");
