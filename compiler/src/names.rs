@@ -29,6 +29,9 @@ pub const ESTIMATION_PREFIX: &str = "estimation_";
 /// Prefix of the generated modules of shared offline designs (`design_0`, …) at the crate root.
 pub const DESIGN_PREFIX: &str = "design_";
 
+/// Prefix of the generated modules of shared design models and weights (`linear_0`, …).
+pub const LINEAR_PREFIX: &str = "linear_";
+
 /// Names a root module would shadow in the paths and types the generated code uses.
 pub const PATH_ROOTS: &[&str] = &[
     "core",
@@ -94,7 +97,8 @@ pub fn refusal(name: &str, role: Role) -> Option<String> {
                     !rest.is_empty() && rest.bytes().all(|b| b.is_ascii_digit())
                 })
             };
-            let estimation = numbered(ESTIMATION_PREFIX) || numbered(DESIGN_PREFIX);
+            let estimation =
+                numbered(ESTIMATION_PREFIX) || numbered(DESIGN_PREFIX) || numbered(LINEAR_PREFIX);
             if ROOT_TYPES.contains(&name) || INDEX_MODULES.contains(&name) || estimation {
                 Some(format!(
                     "the generated crate defines its own `{name}` beside the controllers' modules"

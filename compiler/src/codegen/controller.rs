@@ -24,6 +24,8 @@ pub struct Parts {
     /// The offline design's `DESIGN_*` constants, which controllers with the same design share
     /// (the caller puts them in a module `design` re-exports).
     pub discrete: Vec<TokenStream>,
+    /// The LQR weights and the design model, shared likewise.
+    pub linear: Vec<TokenStream>,
 }
 
 /// The items of controller `ci`'s module. `has_aug` says whether the module already imports
@@ -47,9 +49,10 @@ pub fn controller_items(
     let (law_spec, trigger_weights) = law_spec(c, (delay_steps, s_steps, design.min_steps), l, sp);
     let (integral_consts, problem) = design_problem(c, &hold_spec, sp);
     let (saturate, finish) = loop_settings(plant, c, sp);
-    let cap = design.capacity;
-    let dcap = delay_steps + s_steps + 1;
-    let consts = design_consts(lin, &trigger_weights, sp);
+    let linear = linear_consts(c, &design.weight, lin, sp);
+    let qt = " The trigger weight Q_t (3.65).";
+    let qt = matrix_const("QT", qt, &trigger_weights, sp);
+    let sizes = sizes(design.capacity, nh, delay_steps + s_steps + 1);
     let (discrete_consts, matrices) = discrete_design(&design.offline.discrete, sp);
     let op = &design.operating_point;
     let op_consts = operating_consts(op, sp);
@@ -64,17 +67,7 @@ pub fn controller_items(
     let new_doc = new_doc(observer.is_some());
     let policy = policy(c.redesign, sp);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi, sp);
-    let design = quote! {
-        /// Capacity of the design matrices.
-        pub const S: usize = #cap;
-        /// Hold states.
-        pub const H: usize = #nh;
-        /// Capacity of the delay lines, samples.
-        pub const D: usize = #dcap;
-        #integral_consts
-        #(#consts)*
-        #estimator_consts
-    };
+    let design = quote!(#sizes #integral_consts #qt #estimator_consts);
     let items = quote! {
         #op_consts
         /// The ready controller: estimator, design and law wired together.
@@ -106,6 +99,7 @@ pub fn controller_items(
         items,
         design,
         discrete: discrete_consts,
+        linear,
     })
 }
 
@@ -229,13 +223,31 @@ fn operating_consts(op: &crate::design::Equilibrium, sp: Spelling) -> TokenStrea
     }
 }
 
-/// A0, B0, C0 of the design model and the trigger weight QT, as constants.
-fn design_consts(
+/// The sizes the controller's `Loop` is generic over: the design matrices' capacity `S`, the
+/// hold states `H` and the delay lines' capacity `D`.
+fn sizes(cap: usize, nh: usize, dcap: usize) -> TokenStream {
+    quote! {
+        /// Capacity of the design matrices.
+        pub const S: usize = #cap;
+        /// Hold states.
+        pub const H: usize = #nh;
+        /// Capacity of the delay lines, samples.
+        pub const D: usize = #dcap;
+    }
+}
+
+/// The LQR weights and A0, B0, C0 of the design model, as constants (which controllers on the
+/// same design model with the same weights share).
+fn linear_consts(
+    c: &ir::Controller,
+    weight: &ir::Mat,
     lin: &crate::design::Linearization,
-    trigger_weights: &ir::Mat,
     sp: Spelling,
-) -> [TokenStream; 4] {
-    [
+) -> Vec<TokenStream> {
+    let q = " LQR state weight Q_c (with integral action: then the integrators' weights).";
+    vec![
+        matrix_const("LQR_Q", q, weight, sp),
+        matrix_const("LQR_R", " LQR input weight R_c.", &c.lqr_r, sp),
         matrix_const(
             "A0",
             " A of the design model at the design parameters.",
@@ -244,7 +256,6 @@ fn design_consts(
         ),
         matrix_const("B0", " B of the design model.", &lin.b, sp),
         matrix_const("C0", " C of the design model.", &lin.c, sp),
-        matrix_const("QT", " The trigger weight Q_t (3.65).", trigger_weights, sp),
     ]
 }
 

@@ -5787,6 +5787,8 @@ pub fn b_matrix(_p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m
 }
 #[rustfmt::skip]
+pub mod linear_0;
+#[rustfmt::skip]
 pub mod design_0;
 #[rustfmt::skip]
 pub mod cc;

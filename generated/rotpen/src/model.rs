@@ -394,6 +394,10 @@ pub mod estimation_1;
 #[rustfmt::skip]
 pub mod estimation_2;
 #[rustfmt::skip]
+pub mod linear_0;
+#[rustfmt::skip]
+pub mod linear_1;
+#[rustfmt::skip]
 pub mod design_0;
 #[rustfmt::skip]
 pub mod design_1;

@@ -392,6 +392,10 @@ pub mod estimation_0;
 #[rustfmt::skip]
 pub mod estimation_1;
 #[rustfmt::skip]
+pub mod linear_0;
+#[rustfmt::skip]
+pub mod linear_1;
+#[rustfmt::skip]
 pub mod design_0;
 #[rustfmt::skip]
 pub mod design_1;

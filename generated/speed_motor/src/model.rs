@@ -162,6 +162,10 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
 #[rustfmt::skip]
 pub mod estimation_0;
 #[rustfmt::skip]
+pub mod linear_0;
+#[rustfmt::skip]
+pub mod linear_1;
+#[rustfmt::skip]
 pub mod design_0;
 #[rustfmt::skip]
 pub mod design_1;

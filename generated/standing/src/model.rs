@@ -169,6 +169,8 @@ pub fn b_matrix(p: &Params) -> [[f64; N_INPUTS]; N_STATES] {
     m
 }
 #[rustfmt::skip]
+pub mod linear_0;
+#[rustfmt::skip]
 pub mod design_0;
 #[rustfmt::skip]
 pub mod design_1;

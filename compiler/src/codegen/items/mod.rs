@@ -8,11 +8,12 @@ mod doc;
 mod estimator;
 mod indices;
 
-use super::emit_expr::{block, matrix_const, number, Leaf};
+use super::emit_expr::{block, number, Leaf};
 use super::scalar::Spelling;
 use crate::design::{Apart, Designed, Equations};
 use crate::ir;
 use crate::sym::{Graph, Id, Var};
+use designs::Family;
 
 use crate::names::ident;
 
@@ -154,6 +155,8 @@ struct Ctx<'a> {
     shared: Vec<TokenStream>,
     /// Offline designs shared by several controllers.
     designs: Vec<designs::Shared>,
+    /// Design models and weights shared by several controllers.
+    linears: Vec<designs::Shared>,
     /// The crate's own name, as its doc-tested examples `use` it.
     crate_name: &'a str,
     /// The crate's scalar.
@@ -203,6 +206,7 @@ pub fn crate_tokens(
         eq: model.equations(plant_idx),
         shared: Vec::new(),
         designs: Vec::new(),
+        linears: Vec::new(),
         crate_name,
         sp,
     };
@@ -236,7 +240,8 @@ pub fn crate_tokens(
         .map(|ci| controller_module(&mut ctx, ci))
         .collect::<Result<_, _>>()?;
     let shared = &ctx.shared;
-    let designs = ctx.designs.iter().enumerate().map(designs::module);
+    let linears = designs::modules(Family::Linear, &ctx.linears);
+    let designs = designs::modules(Family::Design, &ctx.designs);
     let items = quote! {
         #sizes
         #index_modules
@@ -244,6 +249,7 @@ pub fn crate_tokens(
         #dynamics
         #linear
         #(#shared)*
+        #(#linears)*
         #(#designs)*
         #(#controllers)*
     };
@@ -734,13 +740,6 @@ fn controller_module(ctx: &mut Ctx<'_>, ci: ir::ControllerId) -> Result<TokenStr
         ctx.crate_name,
     );
     let safe = c.safe_output.iter().map(|&v| number(v));
-    let q = matrix_const(
-        "LQR_Q",
-        " LQR state weight Q_c (with integral action: then the integrators' weights).",
-        &design.weight,
-        ctx.sp,
-    );
-    let r = matrix_const("LQR_R", " LQR input weight R_c.", &c.lqr_r, ctx.sp);
     let design_params = {
         let vals = c.params.iter().map(|&v| number(v));
         quote!(super::Params::from_array(&[#(#vals),*]))
@@ -753,7 +752,8 @@ fn controller_module(ctx: &mut Ctx<'_>, ci: ir::ControllerId) -> Result<TokenStr
     let has_a_of_phi = ctx.eq.dynamics.differentiable_f().is_some();
     let parts =
         crate::codegen::controller::controller_items(ctx.model, ci, has_aug, has_a_of_phi, ctx.sp)?;
-    let shared = designs::shared(ctx, &c.name, parts.discrete);
+    let linear = designs::shared(&mut ctx.linears, Family::Linear, &c.name, parts.linear);
+    let shared = designs::shared(&mut ctx.designs, Family::Design, &c.name, parts.discrete);
     let (ready, constants) = (parts.items, parts.design);
     let design_doc = format!(
         " The design of `{}` and its estimator's constants: what [`new`] assembles, computed offline by icc in f64 at [`DESIGN_PARAMS`].",
@@ -774,8 +774,7 @@ fn controller_module(ctx: &mut Ctx<'_>, ci: ir::ControllerId) -> Result<TokenStr
             pub mod design {
                 /// Delay t_d, s.
                 pub const DELAY: #real = #delay;
-                #q
-                #r
+                #linear
                 #estimation
                 #shared
                 #constants

@@ -66,17 +66,7 @@ pub const READING: &str = "value";
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c (with integral action: then the integrators' weights).
-    pub const LQR_Q: [[f64; 6]; 6] = [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    ];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    pub use super::super::linear_0::*;
     pub use super::super::estimation_0::*;
     /// Initial covariance P0.
     pub const P0: [[f64; 6]; 6] = [
@@ -118,33 +108,6 @@ pub mod design {
     pub const L: usize = 6;
     /// The outputs whose errors the integrators of integral action accumulate.
     pub const INTEGRATED: [usize; 0] = [];
-    /// A of the design model at the design parameters.
-    pub const A0: [[f64; 6]; 6] = [
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        [22.29545454545455, 0.0, -13.377272727272729, 0.0, 0.0, 0.0],
-        [0.0, 24.524999999999995, 0.0, 0.0, 0.0, 0.0],
-        [-40.131818181818204, 0.0, 102.55909090909091, 0.0, 0.0, 0.0],
-    ];
-    /// B of the design model.
-    pub const B0: [[f64; 3]; 6] = [
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [3.0303030303030307, 0.0, -12.121212121212123],
-        [0.0, 4.166666666666666, 0.0],
-        [-12.121212121212123, 0.0, 81.81818181818183],
-    ];
-    /// C of the design model.
-    pub const C0: [[f64; 6]; 6] = [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6]; 6] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],

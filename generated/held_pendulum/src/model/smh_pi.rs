@@ -68,14 +68,7 @@ pub const READING: &str = "value";
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c (with integral action: then the integrators' weights).
-    pub const LQR_Q: [[f64; 3]; 3] = [
-        [10.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [0.0, 0.0, 1000.0],
-    ];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
+    pub use super::super::linear_1::*;
     pub use super::super::estimation_1::*;
     /// Initial covariance P0.
     pub const P0: [[f64; 2]; 2] = [[0.0001, 0.0], [0.0, 0.0001]];
@@ -96,12 +89,6 @@ pub mod design {
     pub const L: usize = 3;
     /// The outputs whose errors the integrators of integral action accumulate.
     pub const INTEGRATED: [usize; 1] = [0];
-    /// A of the design model at the design parameters.
-    pub const A0: [[f64; 2]; 2] = [[0.0, 1.0], [-17.218169864289113, -0.2]];
-    /// B of the design model.
-    pub const B0: [[f64; 1]; 2] = [[0.0], [4.0]];
-    /// C of the design model.
-    pub const C0: [[f64; 2]; 1] = [[1.0, 0.0]];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
 }

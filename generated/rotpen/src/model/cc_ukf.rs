@@ -84,15 +84,7 @@ pub const READING: &str = "value";
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
-    /// LQR state weight Q_c (with integral action: then the integrators' weights).
-    pub const LQR_Q: [[f64; 4]; 4] = [
-        [1.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0],
-    ];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
+    pub use super::super::linear_0::*;
     pub use super::super::estimation_0::*;
     /// Initial covariance P0.
     pub const P0: [[f64; 6]; 6] = [
@@ -133,22 +125,6 @@ pub mod design {
     pub const L: usize = 4;
     /// The outputs whose errors the integrators of integral action accumulate.
     pub const INTEGRATED: [usize; 0] = [];
-    /// A of the design model at the design parameters.
-    pub const A0: [[f64; 4]; 4] = [
-        [0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0],
-        [0.0, 97.77185198107242, -0.6450206066420985, -0.32499618395516683],
-        [0.0, 72.14610148498657, -0.32499618395516683, -0.2398155214897838],
-    ];
-    /// B of the design model.
-    pub const B0: [[f64; 1]; 4] = [
-        [0.0],
-        [0.0],
-        [268.7585861008744],
-        [135.4150766479862],
-    ];
-    /// C of the design model.
-    pub const C0: [[f64; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4]; 4] = [
         [0.0, 0.0, 0.0, 0.0],

@@ -84,15 +84,7 @@ pub const READING: &str = "factor";
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.003;
-    /// LQR state weight Q_c (with integral action: then the integrators' weights).
-    pub const LQR_Q: [[f64; 4]; 4] = [
-        [1.5, 0.0, 0.0, 0.0],
-        [0.0, 1.5, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0],
-    ];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
+    pub use super::super::linear_1::*;
     pub use super::super::estimation_2::*;
     /// Initial covariance P0.
     pub const P0: [[f64; 5]; 5] = [
@@ -131,22 +123,6 @@ pub mod design {
     pub const L: usize = 4;
     /// The outputs whose errors the integrators of integral action accumulate.
     pub const INTEGRATED: [usize; 0] = [];
-    /// A of the design model at the design parameters.
-    pub const A0: [[f64; 4]; 4] = [
-        [0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0],
-        [0.0, 43.876832708256316, -1.1061222333738316, -0.9584279752786438],
-        [0.0, 77.37064243832869, -0.9584279752786438, -1.6900533516454495],
-    ];
-    /// B of the design model.
-    pub const B0: [[f64; 1]; 4] = [
-        [0.0],
-        [0.0],
-        [460.8842639057632],
-        [399.3449896994349],
-    ];
-    /// C of the design model.
-    pub const C0: [[f64; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 4]; 4] = [
         [0.0, 0.0, 0.0, 0.0],

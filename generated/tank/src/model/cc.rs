@@ -62,10 +62,7 @@ pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[0.5, 0.01, 
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.0;
-    /// LQR state weight Q_c (with integral action: then the integrators' weights).
-    pub const LQR_Q: [[f64; 1]; 1] = [[10.0]];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 1]; 1] = [[1.0]];
+    pub use super::super::linear_0::*;
     pub use super::super::design_0::*;
     /// Capacity of the design matrices.
     pub const S: usize = 2;
@@ -77,12 +74,6 @@ pub mod design {
     pub const L: usize = 1;
     /// The outputs whose errors the integrators of integral action accumulate.
     pub const INTEGRATED: [usize; 0] = [];
-    /// A of the design model at the design parameters.
-    pub const A0: [[f64; 1]; 1] = [[-0.02]];
-    /// B of the design model.
-    pub const B0: [[f64; 1]; 1] = [[2.0]];
-    /// C of the design model.
-    pub const C0: [[f64; 1]; 1] = [[10.0]];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 1]; 1] = [[0.0]];
     /// Initial covariance P0.

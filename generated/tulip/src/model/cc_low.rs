@@ -61,21 +61,7 @@ pub const DESIGN_PARAMS: super::Params = super::Params::from_array(&[]);
 pub mod design {
     /// Delay t_d, s.
     pub const DELAY: f64 = 0.014;
-    /// LQR state weight Q_c (with integral action: then the integrators' weights).
-    pub const LQR_Q: [[f64; 6]; 6] = [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    ];
-    /// LQR input weight R_c.
-    pub const LQR_R: [[f64; 3]; 3] = [
-        [1.25, 0.0, 0.0],
-        [0.0, 1.25, 0.0],
-        [0.0, 0.0, 1.25],
-    ];
+    pub use super::super::linear_2::*;
     pub use super::super::design_2::*;
     /// Capacity of the design matrices.
     pub const S: usize = 12;
@@ -87,33 +73,6 @@ pub mod design {
     pub const L: usize = 6;
     /// The outputs whose errors the integrators of integral action accumulate.
     pub const INTEGRATED: [usize; 0] = [];
-    /// A of the design model at the design parameters.
-    pub const A0: [[f64; 6]; 6] = [
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        [35.682457987759534, -126.96874904959105, 9.20574726557291, 0.0, 0.0, 0.0],
-        [-42.46601779649893, 339.6922956199037, -61.781919098118635, 0.0, 0.0, 0.0],
-        [7.555975119441882, -237.41745790038414, 118.11069277885642, 0.0, 0.0, 0.0],
-    ];
-    /// B of the design model.
-    pub const B0: [[f64; 3]; 6] = [
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [3.868686988020612, -9.089701339495344, 5.82673531907395],
-        [-9.089701339495344, 24.48247086322904, -19.45790435056082],
-        [5.82673531907395, -19.45790435056082, 21.402631906789964],
-    ];
-    /// C of the design model.
-    pub const C0: [[f64; 6]; 6] = [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-    ];
     /// The trigger weight Q_t (3.65).
     pub const QT: [[f64; 6]; 6] = [
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
