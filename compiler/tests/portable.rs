@@ -365,15 +365,14 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         } else {
             "f64"
         };
-        // The crate-level modules are the controllers, the shared `estimation_N` models and the
-        // shared `design_N` designs.
+        // The crate-level modules are the controllers (which define `Controller`) and the
+        // constants and models they share (`estimation_N`, `linear_N`, `design_N`).
         let modules = model
             .lines()
             .filter_map(|l| l.strip_prefix("pub mod ")?.strip_suffix(';'))
             .filter(|m| {
-                ![icc::names::ESTIMATION_PREFIX, icc::names::DESIGN_PREFIX]
-                    .iter()
-                    .any(|prefix| m.starts_with(prefix))
+                std::fs::read_to_string(dir.join(format!("src/model/{m}.rs")))
+                    .is_ok_and(|text| text.contains("pub type Controller"))
             });
         for module in modules {
             count += 1;
