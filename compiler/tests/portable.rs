@@ -413,34 +413,51 @@ fn the_firmware_example_builds_for_a_cortex_m() {
         return;
     }
     let base = scratch("firmware-example");
-    let krate = base.join("rotpen");
-    generate(&krate, &["--example", "firmware"]);
-    let fw = krate.join("firmware");
-    assert!(fw.join("src/main.rs").is_file() && fw.join("memory.x").is_file());
-    // The versions examples/qemu builds with (cortex-m, cortex-m-rt), as the CI has them.
-    std::fs::copy(
-        root().join("examples/qemu/Cargo.lock"),
-        fw.join("Cargo.lock"),
-    )
-    .expect("lock");
-    let target_dir = root().join("target/icc-firmware-example");
-    let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-        .args(["build", "-q", "--release"])
-        .current_dir(&fw)
-        .env("CARGO_TARGET_DIR", &target_dir)
-        .env_remove("RUSTFLAGS")
-        .output()
-        .expect("cargo runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let elf = target_dir.join("thumbv7em-none-eabihf/release/icc-gen-rotpen-firmware");
-    assert!(elf.is_file(), "{} is built", elf.display());
-    // An ARM ELF (e_machine 40), linked by cortex-m-rt's script.
-    let bytes = std::fs::read(&elf).expect("elf");
-    assert_eq!(&bytes[..4], b"\x7fELF");
-    assert_eq!(u16::from_le_bytes([bytes[18], bytes[19]]), 40);
+    // An f64 crate, and an f32 one as a Cortex-M4F's single-precision FPU wants.
+    for (model, package) in [
+        ("models/rotpen.icm", "icc-gen-rotpen"),
+        ("models/rotpen_f32.icm", "icc-gen-rotpen-f32"),
+    ] {
+        let krate = base.join(package);
+        let runtime = root().join("runtime");
+        let out = icc(&[
+            "build",
+            model,
+            "-o",
+            krate.to_str().expect("utf-8 temp dir"),
+            "--runtime-path",
+            runtime.to_str().expect("utf-8 root"),
+            "--example",
+            "firmware",
+        ]);
+        assert_eq!(code(&out), 0, "{}", String::from_utf8_lossy(&out.stderr));
+        let fw = krate.join("firmware");
+        assert!(fw.join("src/main.rs").is_file() && fw.join("memory.x").is_file());
+        // The versions examples/qemu builds with (cortex-m, cortex-m-rt), as the CI has them.
+        std::fs::copy(
+            root().join("examples/qemu/Cargo.lock"),
+            fw.join("Cargo.lock"),
+        )
+        .expect("lock");
+        let target_dir = root().join("target/icc-firmware-example");
+        let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+            .args(["build", "-q", "--release"])
+            .current_dir(&fw)
+            .env("CARGO_TARGET_DIR", &target_dir)
+            .env_remove("RUSTFLAGS")
+            .output()
+            .expect("cargo runs");
+        assert!(
+            out.status.success(),
+            "{model}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let elf = target_dir.join(format!("thumbv7em-none-eabihf/release/{package}-firmware"));
+        assert!(elf.is_file(), "{} is built", elf.display());
+        // An ARM ELF (e_machine 40), linked by cortex-m-rt's script.
+        let bytes = std::fs::read(&elf).expect("elf");
+        assert_eq!(&bytes[..4], b"\x7fELF");
+        assert_eq!(u16::from_le_bytes([bytes[18], bytes[19]]), 40);
+    }
     let _ = std::fs::remove_dir_all(&base);
 }

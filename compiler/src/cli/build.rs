@@ -175,9 +175,7 @@ fn firmware_files(
     package: &str,
     options: &icc::codegen::Options,
 ) -> Result<Vec<(PathBuf, String)>, String> {
-    if options.scalar.unwrap_or_else(|| model.scalar()) == icc::ir::Scalar::F32 {
-        return Err("the firmware example is written for an f64 crate".into());
-    }
+    let scalar = options.scalar.unwrap_or_else(|| model.scalar());
     let Some(plant) = icc::codegen::main_plant(model) else {
         return Err("the model has no plant".into());
     };
@@ -196,5 +194,6 @@ fn firmware_files(
         c,
         package,
         runtime.as_deref(),
+        icc::codegen::scalar::Spelling(scalar),
     ))
 }

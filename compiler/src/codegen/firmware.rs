@@ -8,13 +8,15 @@ use std::path::PathBuf;
 use crate::ir;
 
 /// The files of `firmware/` (relative to the generated crate's root) for controller `c` of
-/// `plant`, in crate `package`; `runtime` is where `ic-runtime`'s source is, as the firmware's
-/// `Cargo.toml` should name it (`None`: a placeholder the user fills in).
+/// `plant`, in crate `package`, which computes in `sp`; `runtime` is where `ic-runtime`'s
+/// source is, as the firmware's `Cargo.toml` should name it (`None`: a placeholder the user
+/// fills in).
 pub fn files(
     plant: &ir::Plant,
     c: &ir::Controller,
     package: &str,
     runtime: Option<&str>,
+    sp: super::scalar::Spelling,
 ) -> Vec<(PathBuf, String)> {
     let krate = package.replace('-', "_");
     let patch = match runtime {
@@ -50,23 +52,23 @@ use {krate} as g;
 use g::{module} as ctrl;
 
 /// The core clock SysTick counts, Hz: EDIT to your board's.
-const CORE_HZ: f64 = 168e6;
+const CORE_HZ: {real} = 168e6;
 
 /// The controller, once `main` has made it.
 static CONTROLLER: Mutex<RefCell<Option<ctrl::Controller>>> = Mutex::new(RefCell::new(None));
 
 /// EDIT: the measured outputs ({outputs}), absolute, SI units, in the plant's order.
-fn read_outputs() -> [f64; g::N_OUTPUTS] {{
+fn read_outputs() -> [{real}; g::N_OUTPUTS] {{
     ctrl::Y_OP
 }}
 
 /// EDIT: drive the inputs ({inputs}), SI units (the model's input, before any actuator map).
-fn write_inputs(u: &[f64; g::N_INPUTS]) {{
+fn write_inputs(u: &[{real}; g::N_INPUTS]) {{
     let _ = u;
 }}
 
 /// The reference: the operating point's output (EDIT for a setpoint that moves).
-fn reference(_t: f64) -> [f64; g::N_OUTPUTS] {{
+fn reference(_t: {real}) -> [{real}; g::N_OUTPUTS] {{
     ctrl::Y_OP
 }}
 
@@ -97,7 +99,7 @@ fn main() -> ! {{
 
 #[exception]
 fn SysTick() {{
-    static mut T: f64 = 0.0;
+    static mut T: {real} = 0.0;
     let (y, w) = (read_outputs(), reference(*T));
     cortex_m::interrupt::free(|cs| {{
         if let Some(c) = CONTROLLER.borrow(cs).borrow_mut().as_mut() {{
@@ -118,6 +120,7 @@ fn panic(_: &core::panic::PanicInfo) -> ! {{
     }}
 }}
 "#,
+        real = sp.name(),
         ctrl = c.name,
         plant = plant.name,
         sample = c.sample,
