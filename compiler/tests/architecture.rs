@@ -244,6 +244,13 @@ fn check_imports_no_later_stage() {
     assert!(files > 10, "read check/");
 }
 
+/// Whether module `m` is a `#[cfg(test)]` module (the syntax-tree checks skip unit tests).
+fn is_unit_test(m: &syn::ItemMod) -> bool {
+    m.attrs
+        .iter()
+        .any(|a| a.path().is_ident("cfg") && a.to_token_stream().to_string().contains("test"))
+}
+
 /// The calls into the derive and design stages in one file's syntax tree: a call of a
 /// function of `derive`, `design` or `mechanics` (by path or imported), or of a method that
 /// extends a graph. Pure helpers (an index layout, a diagnostic's text) are allowed.
@@ -326,11 +333,7 @@ impl<'ast> syn::visit::Visit<'ast> for StageCalls {
     }
 
     fn visit_item_mod(&mut self, m: &'ast syn::ItemMod) {
-        let test = m
-            .attrs
-            .iter()
-            .any(|a| a.path().is_ident("cfg") && a.to_token_stream().to_string().contains("test"));
-        if !test {
+        if !is_unit_test(m) {
             syn::visit::visit_item_mod(self, m);
         }
     }
@@ -712,11 +715,7 @@ impl<'ast> syn::visit::Visit<'ast> for Partial<'_> {
 
     fn visit_item_mod(&mut self, m: &'ast syn::ItemMod) {
         // Unit tests may match as they like.
-        let test = m
-            .attrs
-            .iter()
-            .any(|a| a.path().is_ident("cfg") && a.to_token_stream().to_string().contains("test"));
-        if !test {
+        if !is_unit_test(m) {
             syn::visit::visit_item_mod(self, m);
         }
     }
