@@ -30,6 +30,21 @@ struct Sig<'a> {
     sp: Spelling,
 }
 
+impl Sig<'_> {
+    /// The documented, inlined function returning `ret` by `body`, its unread arguments marked.
+    fn function(&self, ret: TokenStream, body: TokenStream) -> TokenStream {
+        let (name, doc) = (ident(self.name), self.doc);
+        let args = mark_unused(self.args, &body);
+        quote! {
+            #[doc = #doc]
+            #[inline]
+            pub fn #name(#args) -> #ret {
+                #body
+            }
+        }
+    }
+}
+
 /// `args` with each parameter that `body` does not read spelled `_name`, as Rust marks an
 /// argument a function does not need (a plant's functions share one signature).
 pub(super) fn mark_unused(args: &TokenStream, body: &TokenStream) -> TokenStream {
@@ -73,26 +88,13 @@ fn vector_fn(
     roots: &[Id],
     leaf: Leaf<'_>,
 ) -> TokenStream {
-    let Sig {
-        name,
-        doc,
-        args,
-        sp,
-    } = sig;
-    let (name, real) = (ident(name), sp.real());
-    let (lets, exprs) = block(graph, roots, leaf, sp);
+    let real = sig.sp.real();
+    let (lets, exprs) = block(graph, roots, leaf, sig.sp);
     let body = quote! {
         #(#lets)*
         [#(#exprs),*]
     };
-    let args = mark_unused(args, &body);
-    quote! {
-        #[doc = #doc]
-        #[inline]
-        pub fn #name(#args) -> [#real; #len] {
-            #body
-        }
-    }
+    sig.function(quote!([#real; #len]), body)
 }
 
 /// A function returning a row-major `[[f64; cols]; rows]`; only non-zero entries are computed.
@@ -103,14 +105,7 @@ fn matrix_fn(
     entries: &[Vec<Id>],
     leaf: Leaf<'_>,
 ) -> TokenStream {
-    let Sig {
-        name,
-        doc,
-        args,
-        sp,
-    } = sig;
-    let (name, real) = (ident(name), sp.real());
-    let (rows, cols) = dims;
+    let (real, (rows, cols)) = (sig.sp.real(), dims);
     let mut places = Vec::new();
     let mut roots = Vec::new();
     for (i, row) in entries.iter().enumerate() {
@@ -121,7 +116,7 @@ fn matrix_fn(
             }
         }
     }
-    let (lets, exprs) = block(graph, &roots, leaf, sp);
+    let (lets, exprs) = block(graph, &roots, leaf, sig.sp);
     let body = if places.is_empty() {
         quote!([[0.0; #cols]; #rows])
     } else {
@@ -136,14 +131,7 @@ fn matrix_fn(
             m
         }
     };
-    let args = mark_unused(args, &body);
-    quote! {
-        #[doc = #doc]
-        #[inline]
-        pub fn #name(#args) -> [[#real; #cols]; #rows] {
-            #body
-        }
-    }
+    sig.function(quote!([[#real; #cols]; #rows]), body)
 }
 
 struct Ctx<'a> {
