@@ -17,6 +17,8 @@
 //! (`simulate`, `sweep`, `hardware`); a `build.rs` takes `default-features = false`.
 #![deny(missing_docs)]
 
+#[cfg(feature = "cli")]
+pub mod budget;
 pub mod builder;
 pub mod check;
 pub mod codegen;

@@ -353,6 +353,7 @@ fn later_stages_print_the_design_rather_than_recomputing_it() {
         "hardware.rs",
         "builder.rs",
         "sweep",
+        "budget",
     ];
     let mut problems = Vec::new();
     let mut files = 0;
@@ -450,6 +451,7 @@ fn only_the_listed_modules_touch_the_file_system() {
         let listed = path.starts_with("cli")
             || path.starts_with("simulate")
             || path.starts_with("sweep")
+            || path.starts_with("budget")
             || allowed.iter().any(|a| path == Path::new(a));
         assert!(
             !touches || listed,

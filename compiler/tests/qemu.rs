@@ -179,3 +179,118 @@ fn the_generated_controller_balances_the_pendulum_on_emulated_cortex_m4f_and_m7(
         }
     }
 }
+
+/// A newcomer's model the project's models do not contain: a mass on a spring held away from
+/// its rest position by a constant force (the operating point is not zero), measured by its
+/// position, with a continuous and an intermittent controller.
+const HELD_MASS: &str = r#"plant held_mass {
+    param m = 0.5 kg
+    param k = 20 N/m
+    param c = 0.4 N.s/m
+    state x : m, v : m/s
+    input f
+    output x
+    A = [0, 1; -k/m, -c/m]
+    B = [0; 1/m]
+    C = [1, 0]
+    equilibrium x = 0.05 m
+}
+
+controller cc for held_mass {
+    sample 2 ms
+    lqr Q = diag(100, 1), R = 0.1
+    continuous
+    estimator kalman { Q = 1e-6 * I; R = 1e-6 }
+}
+
+controller smh for held_mass {
+    sample 2 ms
+    lqr Q = diag(100, 1), R = 0.1
+    hold system_matched
+    trigger prediction_error on (x) threshold 1 mm min_interval 20 ms
+    estimator kalman { Q = 1e-6 * I; R = 1e-6 }
+}
+"#;
+
+/// `icc budget` without QEMU exits 1 and names the command that installs it; an unknown core
+/// is refused the same way. Neither needs the tools.
+#[test]
+fn icc_budget_without_its_tools_says_how_to_install_them() {
+    let dir = std::env::temp_dir().join(format!("icc-budget-missing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let model = dir.join("held_mass.icm");
+    std::fs::write(&model, HELD_MASS).expect("model");
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .arg("budget")
+        .arg(&model)
+        .env("ICC_QEMU", dir.join("no-such-qemu"))
+        .output()
+        .expect("icc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("apt-get install qemu-system-arm"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(["budget", "--core", "cortex-m33"])
+        .arg(&model)
+        .output()
+        .expect("icc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("cortex-m4f, cortex-m7, cortex-m0"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `icc budget` on a model it has not seen, on the Cortex-M4F with the text builds: every
+/// controller reported, a continuous controller's every sample an event, an intermittent one's
+/// first sample an event and the rest counted, the steps adding up to the samples, the stack at
+/// least the controller it holds, and each text a plausible firmware.
+#[test]
+fn icc_budget_measures_a_new_model_on_an_emulated_cortex_m4f() {
+    if let Some(missing) = missing_tools() {
+        eprintln!("SKIPPED: {missing}run scripts/setup-embedded");
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("icc-budget-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let model = dir.join("held_mass.icm");
+    std::fs::write(&model, HELD_MASS).expect("model");
+    let samples = 300u64;
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args(["budget", "--core", "cortex-m4f", "--json", "--samples"])
+        .arg(samples.to_string())
+        .arg(&model)
+        .output()
+        .expect("icc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(json["core"], "cortex-m4f");
+    let controllers = json["controllers"].as_array().expect("controllers");
+    let names: Vec<&str> = controllers
+        .iter()
+        .map(|c| c["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["cc", "smh"]);
+    let n = |v: &serde_json::Value| v.as_u64().unwrap_or_else(|| panic!("a count: {v}"));
+    for c in controllers {
+        let run = &c["run"];
+        let (quiet, events) = (n(&run["quiet"]["count"]), n(&run["event"]["count"]));
+        assert_eq!(quiet + events, samples, "{c}");
+        if c["controller"] == "cc" {
+            assert_eq!(
+                events, samples,
+                "every sample of a continuous law is an event"
+            );
+        } else {
+            assert!(events >= 1 && quiet > 0, "{c}");
+            assert!(n(&run["quiet"]["max"]) >= n(&run["quiet"]["mean"]));
+        }
+        assert!(n(&c["new"]) > 0 && n(&run["event"]["mean"]) > 0, "{c}");
+        assert!(n(&c["stack_new"]) >= n(&c["bytes"]), "{c}");
+        assert!(n(&run["stack"]) >= n(&c["bytes"]), "{c}");
+        let text: Vec<u64> = c["text"].as_array().expect("text").iter().map(n).collect();
+        assert_eq!(text.len(), 3);
+        assert!(text.iter().all(|&t| (1024..4 << 20).contains(&t)), "{c}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -257,6 +257,14 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             }
         }
     }
+
+    /// Whether it is intermittent (open loop between events).
+    pub fn is_intermittent(&self) -> bool {
+        match self {
+            Law::Intermittent(_) => true,
+            Law::Continuous(_) => false,
+        }
+    }
 }
 
 impl<
@@ -576,6 +584,12 @@ where
             ic.timing.min_steps = (super::libm::round(d / sample) as u32).max(1);
         }
         Ok(())
+    }
+
+    /// Whether its redesigns could be spread over the open-loop intervals instead
+    /// (`Policy::Spread`): an intermittent law that redesigns at events.
+    pub fn can_spread(&self) -> bool {
+        self.policy == Policy::AtEvents && self.law.is_intermittent()
     }
 
     /// Redesigns now from the current estimate (what the loop does at an event under

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+mod budget;
 mod build;
 mod check;
 mod common;
@@ -92,6 +93,13 @@ enum Command {
         after_help = "Example:\n  icc design models/standing.icm --controller itc_luenberger\n  icc design models/rotpen.icm --controller smh_ukf --json"
     )]
     Design(design::Args),
+    /// Measure each controller on an emulated Cortex-M core: instructions of new(), of steps
+    /// without and with an event (and with redesign spread), peak stack, size and text, by a
+    /// probe firmware run under qemu-system-arm -icount.
+    #[command(
+        after_help = "Needs qemu-system-arm and the core's Rust target (`rustup target add thumbv7em-none-eabihf`,\nor thumbv6m-none-eabi for cortex-m0); without them it exits 1 and says which command installs them.\n\nExample:\n  icc budget models/rotpen.icm --controller rt_smh_ekf --core cortex-m7\n  icc budget models/rotpen_f32.icm --core cortex-m4f --json"
+    )]
+    Budget(budget::Args),
 }
 
 /// The settings `icc sweep --vary` takes, from the one table of them.
@@ -121,5 +129,6 @@ pub fn run(cli: Cli) -> u8 {
         Command::Run(args) => run::run(args, global),
         Command::ServePlant(args) => serve_plant::run(args, global),
         Command::Design(args) => design::run(args, global),
+        Command::Budget(args) => budget::run(args, global),
     }
 }

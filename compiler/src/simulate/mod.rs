@@ -48,7 +48,7 @@ fn unmodelled(model: &Derived, scenario: &Scenario) -> Vec<String> {
 pub const MAX_SUBSTEPS: usize = 100_000;
 
 /// FNV-1a over the texts (stable across runs and machines, unlike `std`'s hasher).
-fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
+pub(crate) fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for t in texts {
         for b in t.bytes().chain([0xff]) {
@@ -59,7 +59,7 @@ fn content_hash<'a>(texts: impl Iterator<Item = &'a str>) -> u64 {
 }
 
 /// The source tree icc was built from (its runtime is compiled into every runner).
-fn icc_root() -> PathBuf {
+pub(crate) fn icc_root() -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     std::fs::canonicalize(&root).unwrap_or(root)
 }

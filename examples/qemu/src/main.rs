@@ -183,8 +183,6 @@ mod target {
                 let ok = qemu_firmware::run_f32(&mut out, &mut clock)
                     && qemu_firmware::run_f32_spread(&mut out, &mut clock)
                     && ok;
-                #[cfg(feature = "budgets")]
-                qemu_firmware::budgets(&mut out, &mut clock);
                 #[cfg(feature = "casadi")]
                 qemu_firmware::casadi_peer(&mut out, &mut clock);
                 ok
