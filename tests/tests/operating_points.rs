@@ -176,6 +176,9 @@ fn a_motor_at_speed_a_tank_at_a_level_and_a_levitated_ball_hold_their_operating_
         let (_, traces) = simulate("speed_motor.icm", "hold");
         replay_all!(g, &traces, [cc, smh, itc]);
         for (name, trace) in &traces {
+            true_state_obeys_the_motor(name, trace);
+        }
+        for (name, trace) in &traces {
             let before = mean(trace, Column::Output(0), (1.5, 2.0));
             let after = settled(trace, 0, 3.5);
             let tol = 0.01 * omega; // 1 % of the speed; the trigger threshold is 0.2 rad/s
@@ -215,6 +218,51 @@ fn a_motor_at_speed_a_tank_at_a_level_and_a_levitated_ball_hold_their_operating_
             assert!((x - 0.01).abs() < 0.05e-3, "{name}: {x} m");
         }
     }
+}
+
+/// The trace's true state (`x.i`, `x.omega`) against the motor itself: the tachometer's true
+/// output is the state ω exactly; each sample's step of x obeys L di/dt = v − R i − K ω and
+/// J dω/dt = K i − b ω under the held command (trapezoidal rule, error O(h²)); and the Kalman
+/// filter's estimate of the unmeasured current tracks the true one once settled.
+fn true_state_obeys_the_motor(name: &str, trace: &Trace) {
+    let (j, b, k, r, l) = (0.01, 0.1, 0.5, 1.0, 0.5);
+    let t = column(trace, Column::Time);
+    let (i, w) = (
+        column(trace, Column::State(0)),
+        column(trace, Column::State(1)),
+    );
+    let (y, v) = (
+        column(trace, Column::Output(0)),
+        column(trace, Column::Input(0)),
+    );
+    let i_hat = column(trace, Column::Estimate(0));
+    assert!(
+        (w.iter().zip(&y)).all(|(w, y)| w.to_bits() == y.to_bits()),
+        "{name}: y.omega is x.omega"
+    );
+    let h = t[1] - t[0];
+    let (mut worst_i, mut worst_w) = (0.0f64, 0.0f64);
+    for n in 0..t.len() - 1 {
+        let di = |n: usize| (v[n.min(t.len() - 1)] - r * i[n] - k * w[n]) / l;
+        let dw = |n: usize| (k * i[n] - b * w[n]) / j;
+        // The command of row n is held over [t_n, t_n+1]: both ends' rates use it.
+        let di_end = (v[n] - r * i[n + 1] - k * w[n + 1]) / l;
+        worst_i = worst_i.max(((i[n + 1] - i[n]) / h - 0.5 * (di(n) + di_end)).abs());
+        worst_w = worst_w.max(((w[n + 1] - w[n]) / h - 0.5 * (dw(n) + dw(n + 1))).abs());
+    }
+    assert!(
+        worst_i < 1e-2 && worst_w < 1e-2,
+        "{name}: {worst_i} A/s, {worst_w} rad/s²"
+    );
+    let settled: Vec<f64> = (0..t.len())
+        .filter(|&n| t[n] > 1.0)
+        .map(|n| (i_hat[n] - i[n]).abs())
+        .collect();
+    let worst = settled.iter().fold(0.0f64, |a, &e| a.max(e));
+    assert!(
+        worst < 0.1,
+        "{name}: the current's estimate is {worst} A off"
+    );
 }
 
 /// The largest excursion of output 0 above `target` after `from` seconds.

@@ -429,6 +429,7 @@ fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream 
         Column::Output(i) => quote!(row.push(y[#i]);),
         Column::Measured(i) => quote!(row.push(ym[#i]);),
         Column::Input(i) => quote!(row.push(command[#i]);),
+        Column::State(i) => quote!(row.push(x[#i]);),
         Column::Estimate(i) => quote!(row.push(ctrl.filter.x[#i] as f64);),
         Column::ParamEstimate(pi) => {
             let e = c.estimator.as_ref();
@@ -494,6 +495,8 @@ fn controller_fn(
                 let t = rig.tick()?;
                 let ym = rig.read();
                 let y = w::h(&rig.x, &rig.u, &rig.params);
+                // The true state at the sample, as y is (the row's `x.<state>`).
+                let x = rig.x;
                 let r: [f64; g::N_OUTPUTS] = [#(#refs),*];
                 let start = std::time::Instant::now();
                 let report = ctrl.step(t as S, &to_s(&ym), &to_s(&r));

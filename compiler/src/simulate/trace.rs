@@ -20,6 +20,8 @@ pub enum Column {
     Measured(usize),
     /// `u.<input>`: the command.
     Input(usize),
+    /// `x.<state>`: the true state (simulation only).
+    State(usize),
     /// `xhat.<state>`: the state estimate.
     Estimate(usize),
     /// `phat.<param>`: a parameter estimate.
@@ -50,6 +52,7 @@ impl Column {
             Column::Output(i) => format!("y.{}", plant.outputs[i]),
             Column::Measured(i) => format!("ym.{}", plant.outputs[i]),
             Column::Input(i) => format!("u.{}", plant.inputs[i]),
+            Column::State(i) => format!("x.{}", plant.states[i]),
             Column::Estimate(i) => format!("xhat.{}", plant.states[i]),
             Column::ParamEstimate(i) => format!("phat.{}", plant.params[i].name),
             Column::ParamTruth(i) => format!("p.{}", plant.params[i].name),
@@ -72,8 +75,8 @@ pub struct Schema {
 }
 
 impl Schema {
-    /// The trace of controller `c` in scenario `sc`; with `truth`, the true parameters (which
-    /// only a simulation knows).
+    /// The trace of controller `c` in scenario `sc`; with `truth`, the true state and
+    /// parameters (which only a simulation knows).
     pub fn of(model: &Model, sc: &Scenario, c: &ir::Controller, truth: bool) -> Schema {
         let p = model.plant_of(c);
         let (ny, nu, nx) = (p.outputs.len(), p.inputs.len(), p.states.len());
@@ -82,6 +85,9 @@ impl Schema {
         columns.extend((0..ny).map(Column::Output));
         columns.extend((0..ny).map(Column::Measured));
         columns.extend((0..nu).map(Column::Input));
+        if truth {
+            columns.extend((0..nx).map(Column::State));
+        }
         columns.extend((0..nx).map(Column::Estimate));
         columns.extend(estimated(c).into_iter().map(Column::ParamEstimate));
         if truth {
