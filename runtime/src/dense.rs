@@ -5,6 +5,7 @@
 //! zeros and every operation writes only inside), so a product may run its inner loop over the
 //! whole capacity, a fixed trip count the compiler vectorises.
 
+use super::view::{cholesky_in_place, mul_into, solve_in_place, transpose_into, MatMut, MatRef};
 use super::Real;
 use super::{Error, Result};
 
@@ -104,68 +105,51 @@ impl<const S: usize> Mat<S> {
         }
     }
 
+    /// The matrix as a view (row stride `S`).
+    pub fn view(&self) -> MatRef<'_> {
+        let (rows, cols) = self.dims();
+        MatRef::clamped(rows, cols, S, self.d.as_flattened())
+    }
+
+    /// The matrix as a writable view (row stride `S`).
+    pub fn view_mut(&mut self) -> MatMut<'_> {
+        let (rows, cols) = self.dims();
+        MatMut::clamped(rows, cols, S, self.d.as_flattened_mut())
+    }
+
     /// self · o.
     pub fn mul(&self, o: &Self) -> Result<Self> {
-        if self.cols != o.rows {
-            return Err(Error::BadDimensions);
-        }
         let mut out = Self::zeros(self.rows, o.cols)?;
-        let (rows, cols) = self.dims();
-        for i in 0..rows {
-            for k in 0..cols {
-                let a = self.d[i][k];
-                if a == 0.0 {
-                    continue;
-                }
-                // Columns ≥ o.cols of o are zero (the invariant), so this leaves them zero in out.
-                for j in 0..S {
-                    out.d[i][j] += a * o.d[k][j];
-                }
-            }
-        }
+        mul_into(self.view(), o.view(), &mut out.view_mut())?;
         Ok(out)
     }
 
-    fn zip(&self, o: &Self, f: impl Fn(Real, Real) -> Real) -> Result<Self> {
-        if self.rows != o.rows || self.cols != o.cols {
-            return Err(Error::BadDimensions);
-        }
-        Self::from_fn(self.rows, self.cols, |i, j| f(self.at(i, j), o.at(i, j)))
+    /// A copy changed entry by entry by `f` with `o` (same dimensions).
+    fn zip(&self, o: &Self, f: impl Fn(&mut MatMut, MatRef) -> Result<()>) -> Result<Self> {
+        let mut out = *self;
+        f(&mut out.view_mut(), o.view())?;
+        Ok(out)
     }
 
     /// self + o.
     pub fn add(&self, o: &Self) -> Result<Self> {
-        self.zip(o, |a, b| a + b)
+        self.zip(o, |s, o| s.add(o))
     }
 
     /// self − o.
     pub fn sub(&self, o: &Self) -> Result<Self> {
-        self.zip(o, |a, b| a - b)
+        self.zip(o, |s, o| s.sub(o))
     }
 
     /// self += k · o, in place.
     pub fn add_scaled(&mut self, k: Real, o: &Self) -> Result<()> {
-        if self.rows != o.rows || self.cols != o.cols {
-            return Err(Error::BadDimensions);
-        }
-        let (rows, cols) = self.dims();
-        for i in 0..rows {
-            for j in 0..cols {
-                self.d[i][j] += k * o.d[i][j];
-            }
-        }
-        Ok(())
+        self.view_mut().add_scaled(k, o.view())
     }
 
     /// k · self.
     pub fn scale(&self, k: Real) -> Self {
         let mut out = *self;
-        let (rows, cols) = self.dims();
-        for i in 0..rows {
-            for j in 0..cols {
-                out.d[i][j] *= k;
-            }
-        }
+        out.view_mut().scale(k);
         out
     }
 
@@ -176,85 +160,48 @@ impl<const S: usize> Mat<S> {
             cols: self.rows,
             d: [[0.0; S]; S],
         };
-        let (rows, cols) = self.dims();
-        for i in 0..rows {
-            for j in 0..cols {
-                out.d[j][i] = self.d[i][j];
-            }
-        }
+        // The dimensions are swapped, so they fit.
+        let _ = transpose_into(self.view(), &mut out.view_mut());
         out
     }
 
     /// (self + selfᵀ)/2.
     pub fn symmetrize(&self) -> Self {
         let mut out = *self;
-        let (rows, cols) = self.dims();
-        for i in 0..rows.min(cols) {
-            for j in 0..i {
-                let m = 0.5 * (self.d[i][j] + self.d[j][i]);
-                out.d[i][j] = m;
-                out.d[j][i] = m;
-            }
-        }
+        out.view_mut().symmetrize();
         out
     }
 
     /// The `r × c` block at (r0, c0).
     pub fn block(&self, r0: usize, c0: usize, r: usize, c: usize) -> Result<Self> {
-        let fits =
-            |at: usize, len: usize, within: usize| at.checked_add(len).is_some_and(|e| e <= within);
-        if !fits(r0, r, self.rows) || !fits(c0, c, self.cols) {
-            return Err(Error::BadDimensions);
-        }
-        Self::from_fn(r, c, |i, j| self.at(r0 + i, c0 + j))
+        Self::from_view(self.view().block(r0, c0, r, c)?)
+    }
+
+    /// A copy of a view.
+    pub fn from_view(v: MatRef) -> Result<Self> {
+        Self::from_fn(v.rows(), v.cols(), |i, j| v.at(i, j))
     }
 
     /// Writes `b` at (r0, c0).
     pub fn set_block(&mut self, r0: usize, c0: usize, b: &Self) -> Result<()> {
-        let fits =
-            |at: usize, len: usize, within: usize| at.checked_add(len).is_some_and(|e| e <= within);
-        if !fits(r0, b.rows, self.rows) || !fits(c0, b.cols, self.cols) {
-            return Err(Error::BadDimensions);
-        }
-        let (rows, cols) = b.dims();
-        for i in 0..rows {
-            for j in 0..cols {
-                self.set(r0 + i, c0 + j, b.d[i][j]);
-            }
-        }
-        Ok(())
+        self.view_mut()
+            .block_mut(r0, c0, b.rows, b.cols)?
+            .copy_from(b.view())
     }
 
     /// The 1-norm (largest column sum).
     pub fn norm1(&self) -> Real {
-        let mut best = 0.0 as Real;
-        let (rows, cols) = self.dims();
-        for j in 0..cols {
-            let mut s = 0.0;
-            for i in 0..rows {
-                s += super::libm::fabs(self.d[i][j]);
-            }
-            best = best.max(s);
-        }
-        best
+        self.view().norm1()
     }
 
     /// The largest absolute entry.
     pub fn max_abs(&self) -> Real {
-        let mut best = 0.0 as Real;
-        let (rows, cols) = self.dims();
-        for i in 0..rows {
-            for j in 0..cols {
-                best = best.max(super::libm::fabs(self.d[i][j]));
-            }
-        }
-        best
+        self.view().max_abs()
     }
 
     /// Whether every entry is finite.
     pub fn is_finite(&self) -> bool {
-        let (rows, cols) = self.dims();
-        (0..rows).all(|i| (0..cols).all(|j| self.d[i][j].is_finite()))
+        self.view().is_finite()
     }
 
     /// Errors with `NonFinite` unless every entry is finite.
@@ -268,53 +215,9 @@ impl<const S: usize> Mat<S> {
 
     /// Solves self · X = b by LU with partial pivoting.
     pub fn solve(&self, b: &Self) -> Result<Self> {
-        let n = self.rows.min(S);
-        if self.cols != self.rows || b.rows != self.rows {
-            return Err(Error::BadDimensions);
-        }
         let (mut a, mut x) = (*self, *b);
-        let scale = self.max_abs();
-        if !scale.is_finite() || !b.is_finite() {
-            return Err(Error::NonFinite);
-        }
-        for k in 0..n {
-            let (mut p, mut best) = (k, super::libm::fabs(a.d[k][k]));
-            for i in k + 1..n {
-                if super::libm::fabs(a.d[i][k]) > best {
-                    (p, best) = (i, super::libm::fabs(a.d[i][k]));
-                }
-            }
-            let p = p.min(n - 1);
-            if super::libm::fabs(a.d[p][k]) <= super::tol::LU_PIVOT * scale || scale == 0.0 {
-                return Err(Error::Singular);
-            }
-            swap_rows(&mut a.d, k, p);
-            swap_rows(&mut x.d, k, p);
-            for i in k + 1..n {
-                let f = a.d[i][k] / a.d[k][k];
-                if f == 0.0 {
-                    continue;
-                }
-                // Whole rows: the padding is zero (the invariant) and stays zero.
-                for j in 0..S {
-                    a.d[i][j] -= f * a.d[k][j];
-                    x.d[i][j] -= f * x.d[k][j];
-                }
-            }
-        }
-        for k in (0..n).rev() {
-            for i in k + 1..n {
-                let f = a.d[k][i];
-                for j in 0..S {
-                    x.d[k][j] -= f * x.d[i][j];
-                }
-            }
-            let inv = 1.0 / a.d[k][k];
-            for j in 0..S {
-                x.d[k][j] *= inv;
-            }
-        }
-        x.finite()
+        solve_in_place(&mut a.view_mut(), &mut x.view_mut())?;
+        Ok(x)
     }
 
     /// self⁻¹.
@@ -324,33 +227,9 @@ impl<const S: usize> Mat<S> {
 
     /// The lower Cholesky factor L with L Lᵀ = self; `NotPositiveDefinite` if a pivot is ≤ 0.
     pub fn cholesky(&self) -> Result<Self> {
-        let n = self.rows.min(S);
-        if self.cols != self.rows {
-            return Err(Error::BadDimensions);
-        }
-        let mut l = Self::zeros(n, n)?;
-        for j in 0..n {
-            let mut s = self.d[j][j];
-            for k in 0..j {
-                s -= l.d[j][k] * l.d[j][k];
-            }
-            if s.is_nan() {
-                return Err(Error::NonFinite);
-            }
-            if s <= 0.0 {
-                return Err(Error::NotPositiveDefinite);
-            }
-            let r = super::math::sqrt(s);
-            l.d[j][j] = r;
-            for i in j + 1..n {
-                let mut t = self.d[i][j];
-                for k in 0..j {
-                    t -= l.d[i][k] * l.d[j][k];
-                }
-                l.d[i][j] = t / r;
-            }
-        }
-        l.finite()
+        let mut l = *self;
+        cholesky_in_place(&mut l.view_mut())?;
+        Ok(l)
     }
 }
 

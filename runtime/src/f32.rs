@@ -111,3 +111,5 @@ pub mod operating;
 pub mod schur;
 #[path = "sim.rs"]
 pub mod sim;
+#[path = "view.rs"]
+pub mod view;

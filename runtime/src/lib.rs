@@ -83,6 +83,7 @@ pub mod operating;
 pub mod protocol;
 pub mod schur;
 pub mod sim;
+pub mod view;
 
 /// Why a numeric routine could not deliver its result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
