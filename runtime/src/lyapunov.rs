@@ -4,6 +4,7 @@
 //! solvers ([`super::care`]) are one solve each.
 
 use super::dense::Mat;
+use super::view::{MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
@@ -45,8 +46,6 @@ fn frobenius<const S: usize>(m: &Mat<S>) -> Real {
 /// Largest n solved by the direct (Kronecker) Lyapunov method; larger systems use the sign
 /// function.
 pub const DIRECT_LYAPUNOV_MAX: usize = 6;
-/// Unknowns of a symmetric n × n solution for n = `DIRECT_LYAPUNOV_MAX`.
-const SYM_MAX: usize = DIRECT_LYAPUNOV_MAX * (DIRECT_LYAPUNOV_MAX + 1) / 2;
 
 /// Solves Fᵀ X + X F + Q = 0 for Hurwitz F; `NotStabilizable` if F is not Hurwitz. For
 /// n ≤ [`DIRECT_LYAPUNOV_MAX`] by [`lyapunov_direct`], otherwise by [`lyapunov_sign`].
@@ -58,108 +57,123 @@ pub fn lyapunov<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
     }
 }
 
-/// The direct method: the n(n+1)/2 equations of the symmetric solution solved by LU with
-/// partial pivoting, on arrays sized to the unknowns (not [`Mat::solve`]: a `Mat` large enough
-/// for 21 unknowns makes every copy and whole-capacity row operation 2–4× larger than the
-/// system, and measured 40 % slower in the warm-started CARE at events). The same factorisation also solves Fᵀ Y + Y F + I = 0, and F is Hurwitz
-/// exactly when that Y is positive definite (Lyapunov's theorem), which certifies the result.
+/// Entries of [`lyapunov_direct_into`]'s workspace for n states: the n(n+1)/2 equations of the
+/// symmetric unknowns, their two right-hand sides, and the n × n certificate.
+pub const fn lyapunov_direct_work(n: usize) -> usize {
+    let m = n * (n + 1) / 2;
+    m * m + 2 * m + n * n
+}
+
+/// [`lyapunov_direct_into`] on capacity matrices, with a workspace on the stack.
 pub fn lyapunov_direct<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    // lyapunov_direct_work(DIRECT_LYAPUNOV_MAX) = 21² + 2·21 + 6² = 519 ≤ 25 · 21.
+    let mut buf = [[0.0 as Real; 21]; 25];
+    let mut x = Mat::<S>::zeros(f.rows(), f.rows())?;
+    lyapunov_direct_into(
+        f.view(),
+        q.view(),
+        &mut x.view_mut(),
+        Work::new(buf.as_flattened_mut()),
+    )?;
+    Ok(x)
+}
+
+/// The direct method, into `x`: the n(n+1)/2 equations of the symmetric solution solved by LU
+/// with partial pivoting, on matrices of exactly that size from the workspace (at least
+/// [`lyapunov_direct_work`]`(n)` entries). The same factorisation also solves
+/// Fᵀ Y + Y F + I = 0, and F is Hurwitz exactly when that Y is positive definite (Lyapunov's
+/// theorem), which certifies the result.
+pub fn lyapunov_direct_into(f: MatRef, q: MatRef, x: &mut MatMut, mut w: Work) -> Result<()> {
     let n = f.rows();
-    if f.cols() != n || q.rows() != n || q.cols() != n || n > DIRECT_LYAPUNOV_MAX {
+    if f.cols() != n || q.rows() != n || q.cols() != n || x.rows() != n || x.cols() != n {
         return Err(Error::BadDimensions);
     }
-    // Every index is below m ≤ SYM_MAX (n ≤ DIRECT_LYAPUNOV_MAX); the clamps only let the
-    // compiler prove it, so that no bounds check (a panic path) remains.
+    if n > DIRECT_LYAPUNOV_MAX {
+        return Err(Error::BadDimensions);
+    }
     let idx = |i: usize, j: usize| {
         let (a, b) = if i <= j { (i, j) } else { (j, i) };
-        (a * n - a * (a + 1) / 2 + b).min(SYM_MAX - 1)
+        a * n - a * (a + 1) / 2 + b
     };
-    let m = (n * (n + 1) / 2).min(SYM_MAX);
-    let mut a = [[0.0 as Real; SYM_MAX]; SYM_MAX];
+    let m = n * (n + 1) / 2;
+    let mut a = w.mat(m, m)?;
     // Right-hand sides: −Q and −I.
-    let mut rhs = [[0.0 as Real; 2]; SYM_MAX];
+    let mut rhs = w.mat(m, 2)?;
     for i in 0..n {
         for j in i..n {
             let row = idx(i, j);
             for k in 0..n {
-                a[row][idx(k, j)] += f.at(k, i);
-                a[row][idx(i, k)] += f.at(k, j);
+                let (c1, c2) = (idx(k, j), idx(i, k));
+                a.set(row, c1, a.at(row, c1) + f.at(k, i));
+                a.set(row, c2, a.at(row, c2) + f.at(k, j));
             }
-            rhs[row][0] = -0.5 * (q.at(i, j) + q.at(j, i));
-            rhs[row][1] = if i == j { -1.0 } else { 0.0 };
+            rhs.set(row, 0, -0.5 * (q.at(i, j) + q.at(j, i)));
+            rhs.set(row, 1, if i == j { -1.0 } else { 0.0 });
         }
     }
-    eliminate(&mut a, &mut rhs, m)?;
-    let x = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][0])?.finite()?;
-    let certificate = Mat::<S>::from_fn(n, n, |i, j| rhs[idx(i, j)][1])?;
-    match certificate.cholesky() {
-        Ok(_) => Ok(x),
+    eliminate(&mut a, &mut rhs)?;
+    let mut certificate = w.mat(n, n)?;
+    for i in 0..n {
+        for j in 0..n {
+            x.set(i, j, rhs.at(idx(i, j), 0));
+            certificate.set(i, j, rhs.at(idx(i, j), 1));
+        }
+    }
+    if !x.as_ref().is_finite() {
+        return Err(Error::NonFinite);
+    }
+    match super::view::cholesky_in_place(&mut certificate) {
+        Ok(()) => Ok(()),
         Err(Error::NonFinite) => Err(Error::NonFinite),
         Err(_) => Err(Error::NotStabilizable),
     }
 }
 
-/// Solves the first `m` rows and columns of `a` for both right-hand sides of `rhs`, in place, by
-/// Gaussian elimination with partial pivoting; a (numerically) singular operator means
-/// λᵢ + λⱼ = 0 for two eigenvalues of F: `NotStabilizable`.
-fn eliminate(
-    a: &mut [[Real; SYM_MAX]; SYM_MAX],
-    rhs: &mut [[Real; 2]; SYM_MAX],
-    m: usize,
-) -> Result<()> {
-    // As in the caller: the clamp lets the compiler prove every index in bounds.
-    let m = m.min(SYM_MAX);
-    let mut scale = 0.0 as Real;
-    for row in a.iter().take(m) {
-        for v in row.iter().take(m) {
-            scale = scale.max(super::libm::fabs(*v));
-        }
-    }
+/// Solves `a` (m × m) for both right-hand sides of `rhs` (m × 2), in place, by Gaussian
+/// elimination with partial pivoting; a (numerically) singular operator means λᵢ + λⱼ = 0 for
+/// two eigenvalues of F: `NotStabilizable`.
+fn eliminate(a: &mut MatMut, rhs: &mut MatMut) -> Result<()> {
+    let m = a.rows();
+    let scale = a.as_ref().max_abs();
     if !scale.is_finite() {
         return Err(Error::NonFinite);
     }
     for k in 0..m {
-        let (mut p, mut best) = (k, super::libm::fabs(a[k][k]));
+        let (mut p, mut best) = (k, super::libm::fabs(a.at(k, k)));
         for i in k + 1..m {
-            if super::libm::fabs(a[i][k]) > best {
-                (p, best) = (i, super::libm::fabs(a[i][k]));
+            if super::libm::fabs(a.at(i, k)) > best {
+                (p, best) = (i, super::libm::fabs(a.at(i, k)));
             }
         }
-        let p = p.min(m - 1);
         // A (numerically) singular operator means λᵢ + λⱼ = 0 for two eigenvalues of F.
-        if super::libm::fabs(a[p][k]) <= super::tol::PIVOT * scale || scale == 0.0 {
+        if super::libm::fabs(a.at(p, k)) <= super::tol::PIVOT * scale || scale == 0.0 {
             return Err(Error::NotStabilizable);
         }
-        // Only the m columns in use, and only when the pivot moves (a whole-row swap copies all
-        // SYM_MAX entries).
         if p != k {
-            for j in 0..m {
-                let t = a[k][j];
-                a[k][j] = a[p][j];
-                a[p][j] = t;
-            }
-            super::dense::swap_rows(rhs, k, p);
+            a.swap_rows(k, p);
+            rhs.swap_rows(k, p);
         }
+        let pivot = a.at(k, k);
         for i in k + 1..m {
-            let g = a[i][k] / a[k][k];
+            let g = a.at(i, k) / pivot;
             if g == 0.0 {
                 continue;
             }
             for j in k..m {
-                a[i][j] -= g * a[k][j];
+                a.set(i, j, a.at(i, j) - g * a.at(k, j));
             }
             for c in 0..2 {
-                rhs[i][c] -= g * rhs[k][c];
+                rhs.set(i, c, rhs.at(i, c) - g * rhs.at(k, c));
             }
         }
     }
     for k in (0..m).rev() {
         for c in 0..2 {
-            let mut s = rhs[k][c];
+            let mut s = rhs.at(k, c);
             for i in k + 1..m {
-                s -= a[k][i] * rhs[i][c];
+                s -= a.at(k, i) * rhs.at(i, c);
             }
-            rhs[k][c] = s / a[k][k];
+            rhs.set(k, c, s / a.at(k, k));
         }
     }
     Ok(())
