@@ -3,7 +3,8 @@
 //! refinement for redesign at events. Every iteration is capped, so the work is bounded.
 
 pub use super::dare::dare;
-use super::dense::Mat;
+use super::dense::{Mat, Scratch};
+use super::view::{mul_into, mul_tn_into, solve_in_place, transpose_into, MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
@@ -29,20 +30,78 @@ pub fn residual<const S: usize>(
     r: &Mat<S>,
     p: &Mat<S>,
 ) -> Result<Real> {
-    let g = b.mul(&r.solve(&b.transpose())?)?;
-    let (res, atp) = residual_matrix(a, &g, q, p)?;
-    Ok(res.norm1() / (q.norm1() + atp.norm1()).max(Real::MIN_POSITIVE))
+    let mut scratch = Scratch::<S>::new();
+    residual_of(
+        a.view(),
+        b.view(),
+        q.view(),
+        r.view(),
+        p.view(),
+        scratch.work(),
+    )
 }
 
-/// AᵀP + PA − PGP + Q (G = BR⁻¹Bᵀ), with AᵀP.
-fn residual_matrix<const S: usize>(
-    a: &Mat<S>,
-    g: &Mat<S>,
-    q: &Mat<S>,
-    p: &Mat<S>,
-) -> Result<(Mat<S>, Mat<S>)> {
-    let atp = a.transpose().mul(p)?;
-    let res = atp.add(&atp.transpose())?.sub(&p.mul(g)?.mul(p)?)?.add(q)?;
+/// Entries of [`residual_of`]'s workspace for n states and m inputs.
+pub const fn residual_work(n: usize, m: usize) -> usize {
+    // Bᵀ, R's copy and R⁻¹Bᵀ; G; then AᵀP, the residual, PG and PGP.
+    2 * m * n + m * m + n * n + 4 * n * n
+}
+
+/// [`residual`] on views, with a workspace of at least [`residual_work`] entries.
+pub fn residual_of(
+    a: MatRef,
+    b: MatRef,
+    q: MatRef,
+    r: MatRef,
+    p: MatRef,
+    mut w: Work,
+) -> Result<Real> {
+    let (n, m) = (a.rows(), b.cols());
+    let mut bt = w.mat(m, n)?;
+    transpose_into(b, &mut bt)?;
+    let mut rc = w.copy(r)?;
+    solve_in_place(&mut rc, &mut bt)?;
+    let mut g = w.mat(n, n)?;
+    mul_into(b, bt.as_ref(), &mut g)?;
+    let (res, atp) = residual_matrix_into(a, g.as_ref(), q, p, w)?;
+    Ok(res / (q.norm1() + atp).max(Real::MIN_POSITIVE))
+}
+
+/// ‖AᵀP + PA − PGP + Q‖₁ (G = BR⁻¹Bᵀ) and ‖AᵀP‖₁.
+fn residual_matrix_into(
+    a: MatRef,
+    g: MatRef,
+    q: MatRef,
+    p: MatRef,
+    mut w: Work,
+) -> Result<(Real, Real)> {
+    let res = residual_matrix(a, g, q, p, &mut w)?;
+    Ok((res.0.as_ref().norm1(), res.1.as_ref().norm1()))
+}
+
+/// AᵀP + PA − PGP + Q (G = BR⁻¹Bᵀ), with AᵀP, in the workspace.
+fn residual_matrix<'w>(
+    a: MatRef,
+    g: MatRef,
+    q: MatRef,
+    p: MatRef,
+    w: &mut Work<'w>,
+) -> Result<(MatMut<'w>, MatMut<'w>)> {
+    let n = a.rows();
+    let mut atp = w.mat(n, n)?;
+    mul_tn_into(a, p, &mut atp)?;
+    let mut res = w.mat(n, n)?;
+    for i in 0..n {
+        for j in 0..n {
+            res.set(i, j, atp.at(i, j) + atp.at(j, i));
+        }
+    }
+    let mut pg = w.mat(n, n)?;
+    mul_into(p, g, &mut pg)?;
+    let mut pgp = w.mat(n, n)?;
+    mul_into(pg.as_ref(), p, &mut pgp)?;
+    res.sub(pgp.as_ref())?;
+    res.add(q)?;
     Ok((res, atp))
 }
 
@@ -280,31 +339,72 @@ fn newton_kleinman<const S: usize>(
     p0: &Mat<S>,
     line_search: Option<&Mat<S>>,
 ) -> Result<Riccati<S>> {
-    let mut p = *p0;
+    let mut scratch = Scratch::<S>::new();
+    let (mut p, mut k) = (*p0, Mat::<S>::zeros(b.cols(), a.rows())?);
+    newton_kleinman_into(
+        [a.view(), b.view(), q.view(), r.view()],
+        &mut p.view_mut(),
+        &mut k.view_mut(),
+        line_search.map(|g| g.view()),
+        scratch.work(),
+    )?;
+    Ok(Riccati { p, k })
+}
+
+/// Entries of [`newton_kleinman_into`]'s workspace for n states and m inputs.
+pub const fn newton_kleinman_work(n: usize, m: usize) -> usize {
+    let (step, search, accept) = (
+        newton_step_work(n, m),
+        residual_work(n, m) + 2 * n * n,
+        m * n + m * m + residual_work(n, m),
+    );
+    let most = if step > search { step } else { search };
+    2 * n * n + if most > accept { most } else { accept }
+}
+
+/// [`newton_kleinman`] on views: `p` holds the start and receives the solution, `k` the gain;
+/// `abqr` is (A, B, Q, R).
+fn newton_kleinman_into(
+    abqr: [MatRef; 4],
+    p: &mut MatMut,
+    k: &mut MatMut,
+    line_search: Option<MatRef>,
+    mut w: Work,
+) -> Result<()> {
+    let [a, _, q, _] = abqr;
+    let n = a.rows();
+    let (mut next, mut step) = (w.mat(n, n)?, w.mat(n, n)?);
     // The previous plain step's change relative to P (warm starts only): with it the rate of
     // the quadratic convergence is estimated (below).
     let mut previous: Option<Real> = None;
     for _ in 0..MAX_NEWTON_STEPS {
-        let (mut next, step) = newton_step(a, b, q, r, &p)?;
-        let mut change = step.norm1();
+        newton_step_into(abqr, p.as_ref(), &mut next, w.share())?;
+        step.copy_from(next.as_ref())?;
+        step.sub(p.as_ref())?;
+        let mut change = step.as_ref().norm1();
         // Near the solution the optimal t is 1 to first order: the search is skipped there, so
         // a start that is already accurate (the sign function's, usually) costs nothing extra.
-        if let Some(g) = line_search.filter(|_| change > LINE_SEARCH_FROM * p.norm1()) {
-            let (res, _) = residual_matrix(a, g, q, &p)?;
-            let v = step.mul(g)?.mul(&step)?;
-            let t = exact_line_search(&res, &v)?;
+        if let Some(g) = line_search.filter(|_| change > LINE_SEARCH_FROM * p.as_ref().norm1()) {
+            let mut ws = w.share();
+            let (res, _) = residual_matrix(a, g, q, p.as_ref(), &mut ws)?;
+            let (mut sg, mut v) = (ws.mat(n, n)?, ws.mat(n, n)?);
+            mul_into(step.as_ref(), g, &mut sg)?;
+            mul_into(sg.as_ref(), step.as_ref(), &mut v)?;
+            let t = exact_line_search(res.as_ref(), v.as_ref())?;
             if t != 1.0 {
-                next = p.add(&step.scale(t))?.symmetrize();
+                next.copy_from(p.as_ref())?;
+                next.add_scaled(t, step.as_ref())?;
+                next.symmetrize();
                 change *= super::libm::fabs(t);
             }
         }
-        p = next;
-        let norm = p.norm1().max(super::tol::TINY);
+        p.copy_from(next.as_ref())?;
+        let norm = p.as_ref().norm1().max(super::tol::TINY);
         let relative = change / norm;
         if newton_converged(change, norm)
             || line_search.is_none() && quadratic_tail(previous, relative)
         {
-            return accept(a, b, q, r, p, ACCEPTED_RESIDUAL);
+            return accept_into(abqr, p.as_ref(), k, ACCEPTED_RESIDUAL, w.share());
         }
         previous = Some(relative);
     }
@@ -316,29 +416,39 @@ fn newton_kleinman<const S: usize>(
 /// relative): with ‖e_{k+1}‖ ≈ C ‖e_k‖², the rate estimated from the two steps (C ≈ δ_k /
 /// δ_{k−1}², Kelley, *Solving Nonlinear Equations with Newton's Method*, 2003, §1.7) predicts the
 /// next step C·δ_k² = δ_k³ / δ_{k−1}². The iterate is then exact to rounding, and the Lyapunov
-/// solve that would only confirm it is skipped; [`accept`]'s residual check still guards the
-/// result. A warm start at an event (a small parameter change: steps of 1e-6, then 1e-12) ends
-/// after two solves instead of three.
+/// solve that would only confirm it is skipped; [`accept_into`]'s residual check still guards
+/// the result. A warm start at an event (a small parameter change: steps of 1e-6, then 1e-12)
+/// ends after two solves instead of three.
 fn quadratic_tail(previous: Option<Real>, relative: Real) -> bool {
     previous
         .is_some_and(|d| relative < d && relative * relative * relative <= Real::EPSILON * d * d)
 }
 
+/// Entries of [`newton_step_into`]'s workspace for n states and m inputs.
+pub const fn newton_step_work(n: usize, m: usize) -> usize {
+    2 * m * n + m * m + 4 * n * n + super::lyapunov::lyapunov_work(n)
+}
+
 /// One plain Newton–Kleinman step from `p`: the closed loop of p's gain, its Lyapunov
-/// equation. Returns the next iterate and the step (next − p).
-fn newton_step<const S: usize>(
-    a: &Mat<S>,
-    b: &Mat<S>,
-    q: &Mat<S>,
-    r: &Mat<S>,
-    p: &Mat<S>,
-) -> Result<(Mat<S>, Mat<S>)> {
-    let k = r.solve(&b.transpose().mul(p)?)?;
-    let ac = a.sub(&b.mul(&k)?)?;
-    let rhs = q.add(&k.transpose().mul(&r.mul(&k)?)?)?;
-    let next = lyapunov(&ac, &rhs)?;
-    let step = next.sub(p)?;
-    Ok((next, step))
+/// equation, solved into `next`.
+fn newton_step_into(abqr: [MatRef; 4], p: MatRef, next: &mut MatMut, mut w: Work) -> Result<()> {
+    let [a, b, q, r] = abqr;
+    let (n, m) = (a.rows(), b.cols());
+    let mut k = w.mat(m, n)?;
+    mul_tn_into(b, p, &mut k)?;
+    let mut rc = w.copy(r)?;
+    solve_in_place(&mut rc, &mut k)?;
+    let mut bk = w.mat(n, n)?;
+    mul_into(b, k.as_ref(), &mut bk)?;
+    let mut ac = w.copy(a)?;
+    ac.sub(bk.as_ref())?;
+    let mut rk = w.mat(m, n)?;
+    mul_into(r, k.as_ref(), &mut rk)?;
+    let mut ktrk = w.mat(n, n)?;
+    mul_tn_into(k.as_ref(), rk.as_ref(), &mut ktrk)?;
+    let mut rhs = w.copy(q)?;
+    rhs.add(ktrk.as_ref())?;
+    super::lyapunov::lyapunov_into(ac.as_ref(), rhs.as_ref(), next, w.share())
 }
 
 /// Whether a Newton step of 1-norm `change` ends the iteration at an iterate of 1-norm `norm` (at
@@ -347,7 +457,30 @@ fn newton_converged(change: Real, norm: Real) -> bool {
     change <= super::tol::NEWTON_CONVERGED * norm
 }
 
-/// The gain of a converged `p`, if its residual is at most `accepted`.
+/// The gain of a converged `p` into `k`, if its residual is at most `accepted`.
+fn accept_into(
+    abqr: [MatRef; 4],
+    p: MatRef,
+    k: &mut MatMut,
+    accepted: Real,
+    mut w: Work,
+) -> Result<()> {
+    let [a, b, q, r] = abqr;
+    let (n, m) = (a.rows(), b.cols());
+    let mut gain = w.mat(m, n)?;
+    mul_tn_into(b, p, &mut gain)?;
+    let mut rc = w.copy(r)?;
+    solve_in_place(&mut rc, &mut gain)?;
+    if residual_of(a, b, q, r, p, w.share())? > accepted {
+        return Err(Error::NotConverged);
+    }
+    if !gain.as_ref().is_finite() {
+        return Err(Error::NonFinite);
+    }
+    k.copy_from(gain.as_ref())
+}
+
+/// [`accept_into`] on capacity matrices.
 fn accept<const S: usize>(
     a: &Mat<S>,
     b: &Mat<S>,
@@ -356,11 +489,16 @@ fn accept<const S: usize>(
     p: Mat<S>,
     accepted: Real,
 ) -> Result<Riccati<S>> {
-    let k = r.solve(&b.transpose().mul(&p)?)?;
-    if residual(a, b, q, r, &p)? > accepted {
-        return Err(Error::NotConverged);
-    }
-    Ok(Riccati { p, k: k.finite()? })
+    let mut scratch = Scratch::<S>::new();
+    let mut k = Mat::<S>::zeros(b.cols(), a.rows())?;
+    accept_into(
+        [a.view(), b.view(), q.view(), r.view()],
+        p.view(),
+        &mut k.view_mut(),
+        accepted,
+        scratch.work(),
+    )?;
+    Ok(Riccati { p, k })
 }
 
 /// A warm-started CARE solved one Newton–Kleinman step at a time, so that a redesign can be
@@ -415,7 +553,11 @@ impl<const S: usize> NewtonSteps<S> {
         }
         self.steps += 1;
         let q = self.balance.q(q)?;
-        let (next, step) = newton_step(&self.a, &self.b, &q, r, &self.p)?;
+        let mut scratch = Scratch::<S>::new();
+        let mut next = Mat::<S>::zeros(self.p.rows(), self.p.cols())?;
+        let abqr = [self.a.view(), self.b.view(), q.view(), r.view()];
+        newton_step_into(abqr, self.p.view(), &mut next.view_mut(), scratch.work())?;
+        let step = next.sub(&self.p)?;
         self.p = next;
         if newton_converged(step.norm1(), self.p.norm1().max(super::tol::TINY)) {
             // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
@@ -442,7 +584,7 @@ impl<const S: usize> NewtonSteps<S> {
 
 /// The t in [0, 2] minimising f(t) = ‖(1 − t) R − t² V‖_F² = α(1 − t)² − 2β(1 − t)t² + γt⁴
 /// (α = ‖R‖², β = ⟨R, V⟩, γ = ‖V‖²): the best of a grid, refined by Newton steps on f′.
-fn exact_line_search<const S: usize>(res: &Mat<S>, v: &Mat<S>) -> Result<Real> {
+fn exact_line_search(res: MatRef, v: MatRef) -> Result<Real> {
     let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
     for i in 0..res.rows() {
         for j in 0..res.cols() {
@@ -497,11 +639,11 @@ mod tests {
     #[test]
     fn exact_line_search_minimises_the_quartic() {
         // R = V = 1: f(t) = ((1 − t) − t²)², zero at t² + t − 1 = 0, t = (√5 − 1)/2.
-        let t = exact_line_search(&m(&[&[1.0]]), &m(&[&[1.0]])).unwrap();
+        let t = exact_line_search(m(&[&[1.0]]).view(), m(&[&[1.0]]).view()).unwrap();
         assert!((t - (libm::sqrt(5.0) - 1.0) / 2.0).abs() < 1e-12, "{t}");
         // V = 0 (a linear problem): the full Newton step.
         assert_eq!(
-            exact_line_search(&m(&[&[2.0]]), &m(&[&[0.0]])).unwrap(),
+            exact_line_search(m(&[&[2.0]]).view(), m(&[&[0.0]]).view()).unwrap(),
             1.0
         );
     }

@@ -5,7 +5,9 @@
 //! zeros and every operation writes only inside), so a product may run its inner loop over the
 //! whole capacity, a fixed trip count the compiler vectorises.
 
-use super::view::{cholesky_in_place, mul_into, solve_in_place, transpose_into, MatMut, MatRef};
+use super::view::{
+    cholesky_in_place, mul_into, solve_in_place, transpose_into, MatMut, MatRef, Work,
+};
 use super::Real;
 use super::{Error, Result};
 
@@ -230,6 +232,38 @@ impl<const S: usize> Mat<S> {
         let mut l = *self;
         cholesky_in_place(&mut l.view_mut())?;
         Ok(l)
+    }
+}
+
+/// Matrices of a capacity's size that a routine on views works in, for the capacity-`S`
+/// wrappers of routines that take a [`Work`]: [`Scratch::UNITS`] matrices of S × S, on the
+/// caller's stack.
+pub struct Scratch<const S: usize> {
+    buf: [[[Real; S]; S]; SCRATCH_UNITS],
+}
+
+const SCRATCH_UNITS: usize = 32;
+
+impl<const S: usize> Scratch<S> {
+    /// How many S × S matrices it holds.
+    pub const UNITS: usize = SCRATCH_UNITS;
+
+    /// Zeroed scratch.
+    pub fn new() -> Self {
+        Scratch {
+            buf: [[[0.0; S]; S]; SCRATCH_UNITS],
+        }
+    }
+
+    /// The scratch as a workspace.
+    pub fn work(&mut self) -> Work<'_> {
+        Work::new(self.buf.as_flattened_mut().as_flattened_mut())
+    }
+}
+
+impl<const S: usize> Default for Scratch<S> {
+    fn default() -> Self {
+        Self::new()
     }
 }
 

@@ -4,7 +4,8 @@
 //! solvers ([`super::care`]) are one solve each.
 
 use super::dense::Mat;
-use super::view::{MatMut, MatRef, Work};
+use super::dense::Scratch;
+use super::view::{solve_in_place, transpose_into, MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
@@ -14,26 +15,52 @@ const MAX_SIGN_ITERATIONS: usize = 100;
 /// sign(Z) by the scaled Newton iteration Z ← (Z/c + c·Z⁻¹)/2. Fails with `NotConverged` when Z
 /// has eigenvalues on (or numerically near) the imaginary axis.
 pub fn sign<const S: usize>(z: &Mat<S>) -> Result<Mat<S>> {
-    let mut z = z.finite()?;
+    let mut scratch = Scratch::<S>::new();
+    let mut out = *z;
+    sign_in_place(&mut out.view_mut(), scratch.work())?;
+    Ok(out)
+}
+
+/// Entries of [`sign_in_place`]'s workspace for a k × k matrix.
+pub const fn sign_work(k: usize) -> usize {
+    3 * k * k
+}
+
+/// [`sign`] in place.
+pub fn sign_in_place(z: &mut MatMut, mut w: Work) -> Result<()> {
+    if !z.as_ref().is_finite() {
+        return Err(Error::NonFinite);
+    }
+    let k = z.rows();
+    let (mut inv, mut lu, mut next) = (w.mat(k, k)?, w.mat(k, k)?, w.mat(k, k)?);
     for _ in 0..MAX_SIGN_ITERATIONS {
-        let inv = z.inverse()?;
-        let (nz, ni) = (frobenius(&z), frobenius(&inv));
+        lu.copy_from(z.as_ref())?;
+        inv.set_identity();
+        solve_in_place(&mut lu, &mut inv)?;
+        let (nz, ni) = (frobenius(z.as_ref()), frobenius(inv.as_ref()));
         let c = if nz > 0.0 {
             super::math::sqrt(ni / nz)
         } else {
             1.0
         };
-        let next = z.scale(0.5 * c).add(&inv.scale(0.5 / c))?.finite()?;
-        let change = next.sub(&z)?.norm1();
-        z = next;
-        if change <= super::tol::SIGN_CONVERGED * z.norm1() {
-            return Ok(z);
+        next.copy_from(z.as_ref())?;
+        next.scale(0.5 * c);
+        next.add_scaled(0.5 / c, inv.as_ref())?;
+        if !next.as_ref().is_finite() {
+            return Err(Error::NonFinite);
+        }
+        lu.copy_from(next.as_ref())?;
+        lu.sub(z.as_ref())?;
+        let change = lu.as_ref().norm1();
+        z.copy_from(next.as_ref())?;
+        if change <= super::tol::SIGN_CONVERGED * z.as_ref().norm1() {
+            return Ok(());
         }
     }
     Err(Error::NotConverged)
 }
 
-fn frobenius<const S: usize>(m: &Mat<S>) -> Real {
+fn frobenius(m: MatRef) -> Real {
     let mut s = 0.0;
     for i in 0..m.rows() {
         for j in 0..m.cols() {
@@ -54,6 +81,24 @@ pub fn lyapunov<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
         lyapunov_direct(f, q)
     } else {
         lyapunov_sign(f, q)
+    }
+}
+
+/// Entries of [`lyapunov_into`]'s workspace for n states.
+pub const fn lyapunov_work(n: usize) -> usize {
+    if n <= DIRECT_LYAPUNOV_MAX {
+        lyapunov_direct_work(n)
+    } else {
+        5 * n * n + sign_work(2 * n)
+    }
+}
+
+/// [`lyapunov`] on views, into `x`, with a workspace of at least [`lyapunov_work`] entries.
+pub fn lyapunov_into(f: MatRef, q: MatRef, x: &mut MatMut, w: Work) -> Result<()> {
+    if f.rows() <= DIRECT_LYAPUNOV_MAX {
+        lyapunov_direct_into(f, q, x, w)
+    } else {
+        lyapunov_sign_into(f, q, x, w)
     }
 }
 
@@ -181,21 +226,40 @@ fn eliminate(a: &mut MatMut, rhs: &mut MatMut) -> Result<()> {
 
 /// The sign-function method: sign([[Fᵀ, Q], [0, −F]]) = [[−I, 2X], [0, I]].
 pub fn lyapunov_sign<const S: usize>(f: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
+    let mut scratch = Scratch::<S>::new();
+    let mut x = Mat::<S>::zeros(f.rows(), f.rows())?;
+    lyapunov_sign_into(f.view(), q.view(), &mut x.view_mut(), scratch.work())?;
+    Ok(x)
+}
+
+/// [`lyapunov_sign`] into `x`.
+fn lyapunov_sign_into(f: MatRef, q: MatRef, x: &mut MatMut, mut w: Work) -> Result<()> {
     let n = f.rows();
-    let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
-    h.set_block(0, 0, &f.transpose())?;
-    h.set_block(0, n, q)?;
-    h.set_block(n, n, &f.scale(-1.0))?;
-    let w = sign(&h).map_err(|e| {
+    if f.cols() != n || q.rows() != n || q.cols() != n || x.rows() != n || x.cols() != n {
+        return Err(Error::BadDimensions);
+    }
+    let mut h = w.mat(2 * n, 2 * n)?;
+    transpose_into(f, &mut h.block_mut(0, 0, n, n)?)?;
+    h.block_mut(0, n, n, n)?.copy_from(q)?;
+    let mut minus_f = h.block_mut(n, n, n, n)?;
+    minus_f.copy_from(f)?;
+    minus_f.scale(-1.0);
+    sign_in_place(&mut h, w.share()).map_err(|e| {
         if e == Error::NotConverged {
             Error::NotStabilizable
         } else {
             e
         }
     })?;
-    let minus_i = w.block(0, 0, n, n)?.add(&Mat::identity(n)?)?;
-    if minus_i.max_abs() > super::tol::SIGN_SQUARED {
+    let mut minus_i = w.copy(h.as_ref().block(0, 0, n, n)?)?;
+    for i in 0..n {
+        minus_i.set(i, i, minus_i.at(i, i) + 1.0);
+    }
+    if minus_i.as_ref().max_abs() > super::tol::SIGN_SQUARED {
         return Err(Error::NotStabilizable);
     }
-    Ok(w.block(0, n, n, n)?.scale(0.5).symmetrize())
+    x.copy_from(h.as_ref().block(0, n, n, n)?)?;
+    x.scale(0.5);
+    x.symmetrize();
+    Ok(())
 }
