@@ -233,16 +233,63 @@ pub fn care_warm<const S: usize>(
     r: &Mat<S>,
     p0: &Mat<S>,
 ) -> Result<Riccati<S>> {
-    let d = Balance::of(a);
-    let (a, b, q) = (d.a(a)?, d.b(b)?, d.q(q)?);
-    let sol = match newton_kleinman(&a, &b, &q, r, &d.q(p0)?, None) {
-        Ok(sol) => sol,
+    let mut scratch = Scratch::<S>::new();
+    let (mut p, mut k) = (*p0, Mat::<S>::zeros(b.cols(), a.rows())?);
+    care_warm_into::<S>(
+        [a.view(), b.view(), q.view(), r.view()],
+        p0.view(),
+        &mut p.view_mut(),
+        &mut k.view_mut(),
+        scratch.work(),
+    )?;
+    Ok(Riccati { p, k })
+}
+
+/// Entries of [`care_warm_into`]'s workspace for n states and m inputs (the warm path; the
+/// cold fallback works on capacity-`S` matrices of its own).
+pub const fn care_warm_work(n: usize, m: usize) -> usize {
+    2 * n * n + n * m + newton_kleinman_work(n, m)
+}
+
+/// [`care_warm`] on views (`abqr` = (A, B, Q, R)): P into `p` (n × n) and K into `k` (m × n),
+/// with a workspace of at least [`care_warm_work`] entries. `S` is the capacity of the cold
+/// solve it falls back on, which runs in a frame of its own.
+pub fn care_warm_into<const S: usize>(
+    abqr: [MatRef; 4],
+    p0: MatRef,
+    p: &mut MatMut,
+    k: &mut MatMut,
+    mut w: Work,
+) -> Result<()> {
+    let [a, b, q, r] = abqr;
+    let d = Balance::<S>::of_view(a);
+    let (n, m) = (a.rows(), b.cols());
+    let (mut ab, mut bb, mut qb) = (w.mat(n, n)?, w.mat(n, m)?, w.mat(n, n)?);
+    d.balance_a(a, &mut ab)?;
+    d.balance_b(b, &mut bb)?;
+    d.balance_q(q, &mut qb)?;
+    d.balance_q(p0, p)?;
+    let balanced = [ab.as_ref(), bb.as_ref(), qb.as_ref(), r];
+    match newton_kleinman_into(balanced, p, k, None, w.share()) {
+        Ok(()) => {}
         Err(Error::NotStabilizable) | Err(Error::NotConverged) | Err(Error::Singular) => {
-            care_unbalanced(&a, &b, &q, r)?
+            cold_care::<S>(balanced, p, k)?;
         }
         Err(e) => return Err(e),
-    };
-    d.solution(sol)
+    }
+    d.unbalance(p, k);
+    Ok(())
+}
+
+/// The cold solve of [`care_warm_into`]'s fallback, on capacity matrices, in a frame of its own
+/// (only a redesign whose warm start fails pays for its stack).
+#[inline(never)]
+#[cold]
+fn cold_care<const S: usize>(abqr: [MatRef; 4], p: &mut MatMut, k: &mut MatMut) -> Result<()> {
+    let [a, b, q, r] = abqr.map(Mat::<S>::from_view);
+    let sol = care_unbalanced(&a?, &b?, &q?, &r?)?;
+    p.copy_from(sol.p.view())?;
+    k.copy_from(sol.k.view())
 }
 
 /// A diagonal similarity D (powers of two, so exact) that balances A's off-diagonal row and
@@ -258,6 +305,11 @@ pub struct Balance<const S: usize> {
 impl<const S: usize> Balance<S> {
     /// The balancing of `a` (the identity if `a` is not square or not finite).
     pub fn of(a: &Mat<S>) -> Self {
+        Self::of_view(a.view())
+    }
+
+    /// [`Balance::of`] a view.
+    pub fn of_view(a: MatRef) -> Self {
         let n = a.rows().min(S);
         let mut d = [1.0 as Real; S];
         if a.cols() != n || !a.max_abs().is_finite() {
@@ -292,6 +344,53 @@ impl<const S: usize> Balance<S> {
 
     fn at(&self, i: usize) -> Real {
         self.d[i.min(S - 1)]
+    }
+
+    /// Ã = D⁻¹AD into `out`.
+    fn balance_a(&self, a: MatRef, out: &mut MatMut) -> Result<()> {
+        self.each(a, out, |v, i, j| v * self.at(j) / self.at(i))
+    }
+
+    /// B̃ = D⁻¹B into `out`.
+    fn balance_b(&self, b: MatRef, out: &mut MatMut) -> Result<()> {
+        self.each(b, out, |v, i, _| v / self.at(i))
+    }
+
+    /// Q̃ = DQD (also P̃ = DPD) into `out`.
+    fn balance_q(&self, q: MatRef, out: &mut MatMut) -> Result<()> {
+        self.each(q, out, |v, i, j| v * self.at(i) * self.at(j))
+    }
+
+    /// `out` ← f(m(i, j), i, j) (same dimensions).
+    fn each(
+        &self,
+        m: MatRef,
+        out: &mut MatMut,
+        f: impl Fn(Real, usize, usize) -> Real,
+    ) -> Result<()> {
+        if out.rows() != m.rows() || out.cols() != m.cols() {
+            return Err(Error::BadDimensions);
+        }
+        for i in 0..m.rows() {
+            for j in 0..m.cols() {
+                out.set(i, j, f(m.at(i, j), i, j));
+            }
+        }
+        Ok(())
+    }
+
+    /// P = D⁻¹P̃D⁻¹ and K = K̃D⁻¹ of the balanced system's solution, in place.
+    fn unbalance(&self, p: &mut MatMut, k: &mut MatMut) {
+        for i in 0..p.rows() {
+            for j in 0..p.cols() {
+                p.set(i, j, p.at(i, j) / (self.at(i) * self.at(j)));
+            }
+        }
+        for i in 0..k.rows() {
+            for j in 0..k.cols() {
+                k.set(i, j, k.at(i, j) / self.at(j));
+            }
+        }
     }
 
     /// Ã = D⁻¹AD.
