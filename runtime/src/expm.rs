@@ -1,7 +1,8 @@
 //! The matrix exponential by scaling and squaring with the [13/13] Padé approximant
 //! (Higham 2005), and the block exponentials built on it (Van Loan integrals, ZOH discretisation).
 
-use super::dense::Mat;
+use super::dense::{Mat, Scratch};
+use super::view::{mul_into, mul_tn_into, solve_in_place, transpose_into, MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
@@ -59,8 +60,21 @@ const LOW_DEGREES: [(Real, &[Real]); 4] = [
 /// e^A by the Padé degree Higham's algorithm picks for ‖A‖₁ (3, 5, 7, 9, or 13 with scaling and
 /// squaring): the small exponentials of a redesign (A·t_d, A·Δmin) need only degree 5–9.
 pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
+    let mut scratch = Scratch::<S>::new();
+    let mut e = Mat::<S>::zeros(a.rows(), a.rows())?;
+    expm_into(a.view(), &mut e.view_mut(), scratch.work())?;
+    Ok(e)
+}
+
+/// Entries of [`expm_into`]'s workspace for a k × k matrix.
+pub const fn expm_work(k: usize) -> usize {
+    9 * k * k
+}
+
+/// [`expm`] into `e`, with a workspace of at least [`expm_work`] entries.
+pub fn expm_into(a: MatRef, e: &mut MatMut, w: Work) -> Result<()> {
     let n = a.rows();
-    if a.cols() != n {
+    if a.cols() != n || e.rows() != n || e.cols() != n {
         return Err(Error::BadDimensions);
     }
     let norm = a.norm1();
@@ -69,32 +83,44 @@ pub fn expm<const S: usize>(a: &Mat<S>) -> Result<Mat<S>> {
     }
     for (theta, b) in LOW_DEGREES {
         if norm <= theta {
-            return pade_low(a, b);
+            return pade_low(a, b, e, w);
         }
     }
-    expm13(a, norm)
+    expm13(a, norm, e, w)
+}
+
+/// (V − U)⁻¹ (V + U) into `e`, finite, from U and V of a Padé approximant.
+fn pade_quotient(u: MatRef, v: MatRef, e: &mut MatMut, w: &mut Work) -> Result<()> {
+    let mut lhs = w.copy(v)?;
+    lhs.sub(u)?;
+    e.copy_from(v)?;
+    e.add(u)?;
+    solve_in_place(&mut lhs, e)
 }
 
 /// The [m/m] approximant for m ≤ 9 from the even powers A², A⁴, A⁶, A⁸.
-fn pade_low<const S: usize>(a: &Mat<S>, b: &[Real]) -> Result<Mat<S>> {
+fn pade_low(a: MatRef, b: &[Real], e: &mut MatMut, mut w: Work) -> Result<()> {
     let n = a.rows();
     let m = b.len() - 1;
-    let mut power = Mat::<S>::identity(n)?;
-    let a2 = a.mul(a)?;
-    let mut u_inner = Mat::<S>::zeros(n, n)?;
-    let mut v = Mat::<S>::zeros(n, n)?;
+    let (mut power, mut next) = (w.mat(n, n)?, w.mat(n, n)?);
+    power.set_identity();
+    let mut a2 = w.mat(n, n)?;
+    mul_into(a, a, &mut a2)?;
+    let (mut u_inner, mut v) = (w.mat(n, n)?, w.mat(n, n)?);
     for k in 0..=m / 2 {
         if k > 0 {
-            power = power.mul(&a2)?;
+            mul_into(power.as_ref(), a2.as_ref(), &mut next)?;
+            core::mem::swap(&mut power, &mut next);
         }
         let coefficient = |i: usize| b.get(i).copied().unwrap_or(0.0);
-        v.add_scaled(coefficient(2 * k), &power)?;
+        v.add_scaled(coefficient(2 * k), power.as_ref())?;
         if 2 * k < m {
-            u_inner.add_scaled(coefficient(2 * k + 1), &power)?;
+            u_inner.add_scaled(coefficient(2 * k + 1), power.as_ref())?;
         }
     }
-    let u = a.mul(&u_inner)?;
-    v.sub(&u)?.solve(&v.add(&u)?)?.finite()
+    let mut u = w.mat(n, n)?;
+    mul_into(a, u_inner.as_ref(), &mut u)?;
+    pade_quotient(u.as_ref(), v.as_ref(), e, &mut w)
 }
 
 /// The squarings s = max(0, ⌈log₂(norm / θ₁₃)⌉) and the factor 2⁻ˢ, both by exact halvings (no
@@ -114,46 +140,83 @@ fn squarings(norm: Real) -> Option<(i32, Real)> {
     Some((s, factor))
 }
 
-/// The [13/13] approximant with scaling and squaring.
-fn expm13<const S: usize>(a: &Mat<S>, norm: Real) -> Result<Mat<S>> {
+/// The [13/13] approximant with scaling and squaring, into `e`.
+fn expm13(a: MatRef, norm: Real, e: &mut MatMut, mut w: Work) -> Result<()> {
     let n = a.rows();
     let (s, factor) = squarings(norm).ok_or(Error::NonFinite)?;
-    let a = a.scale(factor);
-    let id = Mat::<S>::identity(n)?;
-    let a2 = a.mul(&a)?;
-    let a4 = a2.mul(&a2)?;
-    let a6 = a4.mul(&a2)?;
-    let lin = |c: [Real; 4]| -> Result<Mat<S>> {
-        // c0·A6 + c1·A4 + c2·A2 + c3·I
-        let mut out = id.scale(c[3]);
-        out.add_scaled(c[0], &a6)?;
-        out.add_scaled(c[1], &a4)?;
-        out.add_scaled(c[2], &a2)?;
-        Ok(out)
+    let mut a = w.copy(a)?;
+    a.scale(factor);
+    let (mut a2, mut a4, mut a6) = (w.mat(n, n)?, w.mat(n, n)?, w.mat(n, n)?);
+    mul_into(a.as_ref(), a.as_ref(), &mut a2)?;
+    mul_into(a2.as_ref(), a2.as_ref(), &mut a4)?;
+    mul_into(a4.as_ref(), a2.as_ref(), &mut a6)?;
+    // c0·A6 + c1·A4 + c2·A2 + c3·I into `out`.
+    let lin = |c: [Real; 4], out: &mut MatMut| -> Result<()> {
+        out.set_identity();
+        out.scale(c[3]);
+        out.add_scaled(c[0], a6.as_ref())?;
+        out.add_scaled(c[1], a4.as_ref())?;
+        out.add_scaled(c[2], a2.as_ref())
     };
-    let u_inner = a6
-        .mul(&lin([B[13], B[11], B[9], 0.0])?)?
-        .add(&lin([B[7], B[5], B[3], B[1]])?)?;
-    let u = a.mul(&u_inner)?;
-    let v = a6
-        .mul(&lin([B[12], B[10], B[8], 0.0])?)?
-        .add(&lin([B[6], B[4], B[2], B[0]])?)?;
-    let mut r = v.sub(&u)?.solve(&v.add(&u)?)?;
+    let (mut l, mut u_inner, mut u, mut v) =
+        (w.mat(n, n)?, w.mat(n, n)?, w.mat(n, n)?, w.mat(n, n)?);
+    lin([B[13], B[11], B[9], 0.0], &mut l)?;
+    mul_into(a6.as_ref(), l.as_ref(), &mut u_inner)?;
+    lin([B[7], B[5], B[3], B[1]], &mut l)?;
+    u_inner.add(l.as_ref())?;
+    mul_into(a.as_ref(), u_inner.as_ref(), &mut u)?;
+    lin([B[12], B[10], B[8], 0.0], &mut l)?;
+    mul_into(a6.as_ref(), l.as_ref(), &mut v)?;
+    lin([B[6], B[4], B[2], B[0]], &mut l)?;
+    v.add(l.as_ref())?;
+    pade_quotient(u.as_ref(), v.as_ref(), e, &mut w)?;
     for _ in 0..s {
-        r = r.mul(&r)?;
+        mul_into(e.as_ref(), e.as_ref(), &mut l)?;
+        e.copy_from(l.as_ref())?;
     }
-    r.finite()
+    if e.as_ref().is_finite() {
+        Ok(())
+    } else {
+        Err(Error::NonFinite)
+    }
 }
 
 /// (Φ, Γ) of the zero-order-hold discretisation: Φ = e^{Ah}, Γ = ∫₀ʰ e^{As} ds B, from one
 /// exponential of [[A, B], [0, 0]]·h.
 pub fn zoh<const S: usize>(a: &Mat<S>, b: &Mat<S>, h: Real) -> Result<(Mat<S>, Mat<S>)> {
+    let mut scratch = Scratch::<S>::new();
     let (n, m) = (a.rows(), b.cols());
-    let mut big = Mat::<S>::zeros(n + m, n + m)?;
-    big.set_block(0, 0, &a.scale(h))?;
-    big.set_block(0, n, &b.scale(h))?;
-    let e = expm(&big)?;
-    Ok((e.block(0, 0, n, n)?, e.block(0, n, n, m)?))
+    let (mut phi, mut gamma) = (Mat::<S>::zeros(n, n)?, Mat::<S>::zeros(n, m)?);
+    zoh_into(
+        a.view(),
+        b.view(),
+        h,
+        [&mut phi.view_mut(), &mut gamma.view_mut()],
+        scratch.work(),
+    )?;
+    Ok((phi, gamma))
+}
+
+/// Entries of [`zoh_into`]'s workspace for n states and m inputs.
+pub const fn zoh_work(n: usize, m: usize) -> usize {
+    2 * (n + m) * (n + m) + expm_work(n + m)
+}
+
+/// [`zoh`] into (Φ, Γ), with a workspace of at least [`zoh_work`] entries.
+pub fn zoh_into(a: MatRef, b: MatRef, h: Real, out: [&mut MatMut; 2], mut w: Work) -> Result<()> {
+    let (n, m) = (a.rows(), b.cols());
+    let mut big = w.mat(n + m, n + m)?;
+    let mut ah = big.block_mut(0, 0, n, n)?;
+    ah.copy_from(a)?;
+    ah.scale(h);
+    let mut bh = big.block_mut(0, n, n, m)?;
+    bh.copy_from(b)?;
+    bh.scale(h);
+    let mut e = w.mat(n + m, n + m)?;
+    expm_into(big.as_ref(), &mut e, w.share())?;
+    let [phi, gamma] = out;
+    phi.copy_from(e.as_ref().block(0, 0, n, n)?)?;
+    gamma.copy_from(e.as_ref().block(0, n, n, m)?)
 }
 
 /// ∫₀ᵀ e^{Fᵀs} Q e^{Fs} ds by Van Loan's block exponential: with
@@ -169,15 +232,51 @@ pub fn gramian_and_exp<const S: usize>(
     q: &Mat<S>,
     t: Real,
 ) -> Result<(Mat<S>, Mat<S>)> {
+    let mut scratch = Scratch::<S>::new();
     let n = f.rows();
-    let mut big = Mat::<S>::zeros(2 * n, 2 * n)?;
-    big.set_block(0, 0, &f.transpose().scale(-t))?;
-    big.set_block(0, n, &q.scale(t))?;
-    big.set_block(n, n, &f.scale(t))?;
-    let g = expm(&big)?;
-    let g12 = g.block(0, n, n, n)?;
-    let g22 = g.block(n, n, n, n)?;
-    Ok((g22.transpose().mul(&g12)?.symmetrize(), g22))
+    let (mut g, mut e) = (Mat::<S>::zeros(n, n)?, Mat::<S>::zeros(n, n)?);
+    gramian_and_exp_into(
+        f.view(),
+        q.view(),
+        t,
+        [&mut g.view_mut(), &mut e.view_mut()],
+        scratch.work(),
+    )?;
+    Ok((g, e))
+}
+
+/// Entries of [`gramian_and_exp_into`]'s workspace for n states.
+pub const fn gramian_work(n: usize) -> usize {
+    2 * (2 * n) * (2 * n) + expm_work(2 * n)
+}
+
+/// [`gramian_and_exp`] into (gramian, e^{FT}), with a workspace of at least [`gramian_work`]
+/// entries.
+pub fn gramian_and_exp_into(
+    f: MatRef,
+    q: MatRef,
+    t: Real,
+    out: [&mut MatMut; 2],
+    mut w: Work,
+) -> Result<()> {
+    let n = f.rows();
+    let mut big = w.mat(2 * n, 2 * n)?;
+    let mut ft = big.block_mut(0, 0, n, n)?;
+    transpose_into(f, &mut ft)?;
+    ft.scale(-t);
+    let mut qt = big.block_mut(0, n, n, n)?;
+    qt.copy_from(q)?;
+    qt.scale(t);
+    let mut fs = big.block_mut(n, n, n, n)?;
+    fs.copy_from(f)?;
+    fs.scale(t);
+    let mut g = w.mat(2 * n, 2 * n)?;
+    expm_into(big.as_ref(), &mut g, w.share())?;
+    let [gramian, e] = out;
+    let (g12, g22) = (g.as_ref().block(0, n, n, n)?, g.as_ref().block(n, n, n, n)?);
+    mul_tn_into(g22, g12, gramian)?;
+    gramian.symmetrize();
+    e.copy_from(g22)
 }
 
 #[cfg(test)]
