@@ -2,8 +2,9 @@
 //! gain, hold (system-matched or tapping) and intermittent predictor, thesis §3.2 and §3.6.
 
 use super::care::{care, care_warm, Riccati};
-use super::dense::Mat;
-use super::expm::{expm, gramian_and_exp};
+use super::dense::{Mat, Scratch};
+use super::expm::expm;
+use super::view::{mul_into, mul_tn_into, solve_in_place, MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
@@ -141,26 +142,58 @@ pub fn steady_state<const S: usize>(
     b: &Mat<S>,
     c: &Mat<S>,
 ) -> Result<(Mat<S>, Mat<S>)> {
+    let mut scratch = Scratch::<S>::new();
     let (n, m, p) = (a.rows(), b.cols(), c.rows());
-    // The steady states of the outputs `c` holds jointly; where no constant input can hold them
-    // (a singular system), zero columns: their references are not followed, and the regulator
-    // is designed all the same.
-    let solve = |c: &Mat<S>| -> Result<(Mat<S>, Mat<S>)> {
-        let k = c.rows();
-        let mut big = Mat::<S>::zeros(n + m, n + m)?;
-        big.set_block(0, 0, a)?;
-        big.set_block(0, n, b)?;
-        big.set_block(n, 0, c)?;
-        let mut rhs = Mat::<S>::zeros(n + m, k)?;
-        rhs.set_block(n, 0, &Mat::identity(k)?)?;
-        match big.solve(&rhs) {
-            Ok(sol) => Ok((sol.block(0, 0, n, k)?, sol.block(n, 0, m, k)?)),
-            Err(Error::Singular) => Ok((Mat::zeros(n, k)?, Mat::zeros(m, k)?)),
+    let (mut xs, mut us) = (Mat::<S>::zeros(n, p)?, Mat::<S>::zeros(m, p)?);
+    steady_state_into(
+        [a.view(), b.view(), c.view()],
+        [&mut xs.view_mut(), &mut us.view_mut()],
+        scratch.work(),
+    )?;
+    Ok((xs, us))
+}
+
+/// Entries of [`steady_state_into`]'s workspace for n states, m inputs and p outputs.
+pub const fn steady_state_work(n: usize, m: usize, p: usize) -> usize {
+    (n + m) * (n + m + p)
+}
+
+/// [`steady_state`] of (A, B, C) into (x_ss (n × p), u_ss (m × p)), with a workspace of at
+/// least [`steady_state_work`] entries.
+pub fn steady_state_into(abc: [MatRef; 3], out: [&mut MatMut; 2], mut w: Work) -> Result<()> {
+    let [a, b, c] = abc;
+    let [xs, us] = out;
+    let (n, m, p) = (a.rows(), b.cols(), c.rows());
+    if xs.rows() != n || xs.cols() != p || us.rows() != m || us.cols() != p {
+        return Err(Error::BadDimensions);
+    }
+    xs.fill(0.0);
+    us.fill(0.0);
+    // The steady states of the outputs `rows` holds jointly, into columns `col..` of x_ss and
+    // u_ss; where no constant input can hold them (a singular system), zero columns: their
+    // references are not followed, and the regulator is designed all the same.
+    let mut solve = |rows: MatRef, col: usize, xs: &mut MatMut, us: &mut MatMut| -> Result<()> {
+        let k = rows.rows();
+        let mut w = w.share();
+        let mut big = w.mat(n + m, n + m)?;
+        big.block_mut(0, 0, n, n)?.copy_from(a)?;
+        big.block_mut(0, n, n, m)?.copy_from(b)?;
+        big.block_mut(n, 0, k, n)?.copy_from(rows)?;
+        let mut sol = w.mat(n + m, k)?;
+        sol.block_mut(n, 0, k, k)?.set_identity();
+        match solve_in_place(&mut big, &mut sol) {
+            Ok(()) => {
+                xs.block_mut(0, col, n, k)?
+                    .copy_from(sol.as_ref().block(0, 0, n, k)?)?;
+                us.block_mut(0, col, m, k)?
+                    .copy_from(sol.as_ref().block(n, 0, m, k)?)
+            }
+            Err(Error::Singular) => Ok(()),
             Err(e) => Err(e),
         }
     };
     if m == p {
-        return solve(c);
+        return solve(c, 0, xs, us);
     }
     if m == 0 || (m > 1 && p < m) {
         return Err(Error::BadDimensions);
@@ -168,14 +201,11 @@ pub fn steady_state<const S: usize>(
     // More outputs than inputs: with several inputs (a full-state output of a mechanical plant:
     // positions, then velocities) the first m outputs are tracked together, the rest get zero
     // columns; with one input, each output on its own row.
-    let (mut xs, mut us) = (Mat::<S>::zeros(n, p)?, Mat::<S>::zeros(m, p)?);
     let groups = if m > 1 { 1 } else { p };
     for j in 0..groups {
-        let (x, u) = solve(&c.block(j, 0, m, n)?)?;
-        xs.set_block(0, j, &x)?;
-        us.set_block(0, j, &u)?;
+        solve(c.block(j, 0, m, n)?, j, xs, us)?;
     }
-    Ok((xs, us))
+    Ok(())
 }
 
 /// The Laguerre matrix A_p of (3.39): −p on the diagonal, −2p below it.
@@ -202,6 +232,44 @@ pub fn tapping<const S: usize>(
     r: &Mat<S>,
     spec: HoldSpec,
 ) -> Result<(Mat<S>, Mat<S>, Mat<S>)> {
+    let HoldSpec::Tapping { n: nl, .. } = spec else {
+        return Err(Error::BadDimensions);
+    };
+    let mut scratch = Scratch::<S>::new();
+    let (n, nh) = (a.rows(), b.cols() * nl);
+    let (mut a_h, mut k_h, mut out) = (
+        Mat::<S>::zeros(nh, nh)?,
+        Mat::<S>::zeros(nh, n)?,
+        Mat::<S>::zeros(b.cols(), nh)?,
+    );
+    tapping_into(
+        [a.view(), b.view(), lqr.p.view(), q.view(), r.view()],
+        spec,
+        [
+            &mut a_h.view_mut(),
+            &mut k_h.view_mut(),
+            &mut out.view_mut(),
+        ],
+        scratch.work(),
+    )?;
+    Ok((a_h, k_h, out))
+}
+
+/// Entries of [`tapping_into`]'s workspace for n states and a hold of nh states (the full cost;
+/// the terminal cost needs less).
+pub const fn tapping_work(n: usize, m: usize, nh: usize) -> usize {
+    let k = n + nh;
+    7 * k * k + m * nh + nh * nh + super::expm::gramian_work(k)
+}
+
+/// [`tapping`] of (A, B, P, Q, R) into (A_h, K_h, hold output), with a workspace of at least
+/// [`tapping_work`] entries.
+pub fn tapping_into(
+    abpqr: [MatRef; 5],
+    spec: HoldSpec,
+    out: [&mut MatMut; 3],
+    mut w: Work,
+) -> Result<()> {
     let HoldSpec::Tapping {
         pole,
         n: nl,
@@ -211,43 +279,64 @@ pub fn tapping<const S: usize>(
     else {
         return Err(Error::BadDimensions);
     };
+    let [a, b, p, q, r] = abpqr;
+    let [a_h, k_h, hold] = out;
     let (n, m) = (a.rows(), b.cols());
     let nh = m * nl;
-    let ap = laguerre::<S>(pole, nl)?;
-    let mut a_h = Mat::<S>::zeros(nh, nh)?;
-    let mut out = Mat::<S>::zeros(m, nh)?;
+    if a_h.rows() != nh || a_h.cols() != nh || hold.rows() != m || hold.cols() != nh {
+        return Err(Error::BadDimensions);
+    }
+    a_h.fill(0.0);
+    hold.fill(0.0);
     for k in 0..m {
-        a_h.set_block(k * nl, k * nl, &ap)?;
-        for j in 0..nl {
-            out.set(k, k * nl + j, 1.0);
+        // The Laguerre matrix A_p of (3.39) on the diagonal.
+        for i in 0..nl {
+            for j in 0..=i {
+                let v = if i == j { -pole } else { -2.0 * pole };
+                a_h.set(k * nl + i, k * nl + j, v);
+            }
+            hold.set(k, k * nl + i, 1.0);
         }
     }
     // A_xu = [[A, B·out], [0, A_h]] (3.44); P_xu = blockdiag(P, 0) (3.47).
-    let mut axu = Mat::<S>::zeros(n + nh, n + nh)?;
-    axu.set_block(0, 0, a)?;
-    axu.set_block(0, n, &b.mul(&out)?)?;
-    axu.set_block(n, n, &a_h)?;
-    let mut pxu = Mat::<S>::zeros(n + nh, n + nh)?;
-    pxu.set_block(0, 0, &lqr.p)?;
+    let (mut axu, mut pxu) = (w.mat(n + nh, n + nh)?, w.mat(n + nh, n + nh)?);
+    axu.block_mut(0, 0, n, n)?.copy_from(a)?;
+    mul_into(b, hold.as_ref(), &mut axu.block_mut(0, n, n, nh)?)?;
+    axu.block_mut(n, n, nh, nh)?.copy_from(a_h.as_ref())?;
+    pxu.block_mut(0, 0, n, n)?.copy_from(p)?;
     // J_xx = e^{A_xuᵀτ} P_xu e^{A_xu τ} (+ the running cost's gramian for (3.41)); the full cost's
     // block exponential already contains e^{A_xu τ}.
-    let (running, e) = if full {
-        let mut qx = Mat::<S>::zeros(n + nh, n + nh)?;
-        qx.set_block(0, 0, q)?;
-        qx.set_block(n, n, &out.transpose().mul(r)?.mul(&out)?)?;
-        let (g, e) = gramian_and_exp(&axu, &qx, horizon)?;
-        (Some(g), e)
+    let (mut e, mut running) = (w.mat(n + nh, n + nh)?, w.mat(n + nh, n + nh)?);
+    if full {
+        let mut qx = w.mat(n + nh, n + nh)?;
+        qx.block_mut(0, 0, n, n)?.copy_from(q)?;
+        let mut outr = w.mat(nh, m)?;
+        mul_tn_into(hold.as_ref(), r, &mut outr)?;
+        mul_into(
+            outr.as_ref(),
+            hold.as_ref(),
+            &mut qx.block_mut(n, n, nh, nh)?,
+        )?;
+        super::expm::gramian_and_exp_into(
+            axu.as_ref(),
+            qx.as_ref(),
+            horizon,
+            [&mut running, &mut e],
+            w.share(),
+        )?;
     } else {
-        (None, expm(&axu.scale(horizon))?)
-    };
-    let mut jxx = e.transpose().mul(&pxu)?.mul(&e)?;
-    if let Some(g) = running {
-        jxx = jxx.add(&g)?;
+        axu.scale(horizon);
+        super::expm::expm_into(axu.as_ref(), &mut e, w.share())?;
     }
-    let juu = jxx.block(n, n, nh, nh)?;
-    let jux = jxx.block(n, 0, nh, n)?;
-    let k_h = juu.solve(&jux)?;
-    Ok((a_h, k_h, out))
+    let (mut etp, mut jxx) = (w.mat(n + nh, n + nh)?, w.mat(n + nh, n + nh)?);
+    mul_tn_into(e.as_ref(), pxu.as_ref(), &mut etp)?;
+    mul_into(etp.as_ref(), e.as_ref(), &mut jxx)?;
+    if full {
+        jxx.add(running.as_ref())?;
+    }
+    let mut juu = w.copy(jxx.as_ref().block(n, n, nh, nh)?)?;
+    k_h.copy_from(jxx.as_ref().block(n, 0, nh, n)?)?;
+    solve_in_place(&mut juu, k_h)
 }
 
 /// E = e^{A_ph t_d} with A_ph = [[A, −B·hold_out], [0, A_h]] (3.57), (3.61).
@@ -277,37 +366,131 @@ pub fn design<const S: usize>(pr: &Problem<S>, warm: Option<&Mat<S>>) -> Result<
 
 /// The rest of [`design`] once the LQR is solved: steady state and hold.
 pub fn design_with_lqr<const S: usize>(pr: &Problem<S>, lqr: Riccati<S>) -> Result<Design<S>> {
-    let (x_ss, u_ss) = if pr.integrators == 0 {
-        steady_state(&pr.a, &pr.b, &pr.c)?
+    let mut scratch = Scratch::<S>::new();
+    let (n, m, p) = (pr.a.rows(), pr.b.cols(), pr.c.rows());
+    let nh = pr.hold.states(n, m);
+    let mut d = Design {
+        lqr,
+        x_ss: Mat::zeros(n, p)?,
+        u_ss: Mat::zeros(m, p)?,
+        a_h: Mat::zeros(nh, nh)?,
+        k_h: Mat::zeros(nh, n)?,
+        hold_out: Mat::zeros(m, nh)?,
+    };
+    design_with_lqr_into(
+        pr.view(),
+        [lqr.p.view(), lqr.k.view()],
+        [
+            &mut d.x_ss.view_mut(),
+            &mut d.u_ss.view_mut(),
+            &mut d.a_h.view_mut(),
+            &mut d.k_h.view_mut(),
+            &mut d.hold_out.view_mut(),
+        ],
+        scratch.work(),
+    )?;
+    Ok(d)
+}
+
+/// A [`Problem`] as views.
+#[derive(Clone, Copy, Debug)]
+pub struct ProblemRef<'a> {
+    /// A.
+    pub a: MatRef<'a>,
+    /// B.
+    pub b: MatRef<'a>,
+    /// C.
+    pub c: MatRef<'a>,
+    /// Q_c.
+    pub q: MatRef<'a>,
+    /// R_c.
+    pub r: MatRef<'a>,
+    /// The hold.
+    pub hold: HoldSpec,
+    /// How many of the last states are output integrators.
+    pub integrators: usize,
+}
+
+impl<const S: usize> Problem<S> {
+    /// The problem as views.
+    pub fn view(&self) -> ProblemRef<'_> {
+        ProblemRef {
+            a: self.a.view(),
+            b: self.b.view(),
+            c: self.c.view(),
+            q: self.q.view(),
+            r: self.r.view(),
+            hold: self.hold,
+            integrators: self.integrators,
+        }
+    }
+}
+
+impl HoldSpec {
+    /// The hold's states for n plant states and m inputs.
+    pub const fn states(&self, n: usize, m: usize) -> usize {
+        match self {
+            HoldSpec::SystemMatched => n,
+            HoldSpec::Tapping { n: nl, .. } => m * *nl,
+        }
+    }
+}
+
+/// Entries of [`design_with_lqr_into`]'s workspace for n states, m inputs, p outputs and a hold
+/// of nh states.
+pub const fn design_with_lqr_work(n: usize, m: usize, p: usize, nh: usize) -> usize {
+    let (a, b) = (steady_state_work(n, m, p), n * n + tapping_work(n, m, nh));
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// [`design_with_lqr`] of `pr` and its LQR (P, K) into (x_ss, u_ss, A_h, K_h, hold output), with
+/// a workspace of at least [`design_with_lqr_work`] entries.
+pub fn design_with_lqr_into(
+    pr: ProblemRef,
+    lqr: [MatRef; 2],
+    out: [&mut MatMut; 5],
+    mut w: Work,
+) -> Result<()> {
+    let [p_lqr, k] = lqr;
+    let [x_ss, u_ss, a_h, k_h, hold_out] = out;
+    let (n, m, p) = (pr.a.rows(), pr.b.cols(), pr.c.rows());
+    if pr.integrators == 0 {
+        steady_state_into([pr.a, pr.b, pr.c], [x_ss, u_ss], w.share())?;
     } else {
         // The plant's steady state, the integrators' zero: at [x_ss; 0]·w the law's command is
         // u_ss·w, which holds the reference; the integrators only take up what the model misses.
-        let (n, m, p) = (pr.a.rows(), pr.b.cols(), pr.c.rows());
         let np = n.checked_sub(pr.integrators).ok_or(Error::BadDimensions)?;
-        let (xs, us) = steady_state(
-            &pr.a.block(0, 0, np, np)?,
-            &pr.b.block(0, 0, np, m)?,
-            &pr.c.block(0, 0, p, np)?,
+        x_ss.fill(0.0);
+        steady_state_into(
+            [
+                pr.a.block(0, 0, np, np)?,
+                pr.b.block(0, 0, np, m)?,
+                pr.c.block(0, 0, p, np)?,
+            ],
+            [&mut x_ss.block_mut(0, 0, np, p)?, &mut u_ss.rb()],
+            w.share(),
         )?;
-        let mut x_ss = Mat::<S>::zeros(n, xs.cols())?;
-        x_ss.set_block(0, 0, &xs)?;
-        (x_ss, us)
-    };
-    let (a_h, k_h, hold_out) = match pr.hold {
+    }
+    match pr.hold {
         HoldSpec::SystemMatched => {
-            let a_c = pr.a.sub(&pr.b.mul(&lqr.k)?)?;
-            (a_c, Mat::identity(pr.a.rows())?, lqr.k)
+            let mut bk = w.mat(n, n)?;
+            mul_into(pr.b, k, &mut bk)?;
+            a_h.copy_from(pr.a)?;
+            a_h.sub(bk.as_ref())?;
+            k_h.set_identity();
+            hold_out.copy_from(k)
         }
-        spec => tapping(&pr.a, &pr.b, &lqr, &pr.q, &pr.r, spec)?,
-    };
-    Ok(Design {
-        lqr,
-        x_ss,
-        u_ss,
-        a_h,
-        k_h,
-        hold_out,
-    })
+        spec => tapping_into(
+            [pr.a, pr.b, p_lqr, pr.q, pr.r],
+            spec,
+            [a_h, k_h, hold_out],
+            w.share(),
+        ),
+    }
 }
 
 impl<const S: usize> Design<S> {
