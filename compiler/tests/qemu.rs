@@ -242,8 +242,8 @@ fn icc_budget_without_its_tools_says_how_to_install_them() {
 
 /// `icc budget` on a model it has not seen, on the Cortex-M4F with the text builds: every
 /// controller reported, a continuous controller's every sample an event, an intermittent one's
-/// first sample an event and the rest counted, the steps adding up to the samples, the stack at
-/// least the controller it holds, and each text a plausible firmware.
+/// first sample an event and the rest counted, the steps adding up to the samples, a stack
+/// within the RAM, and each text a plausible firmware.
 #[test]
 fn icc_budget_measures_a_new_model_on_an_emulated_cortex_m4f() {
     if let Some(missing) = missing_tools() {
@@ -286,8 +286,10 @@ fn icc_budget_measures_a_new_model_on_an_emulated_cortex_m4f() {
             assert!(n(&run["quiet"]["max"]) >= n(&run["quiet"]["mean"]));
         }
         assert!(n(&c["new"]) > 0 && n(&run["event"]["mean"]) > 0, "{c}");
-        assert!(n(&c["stack_new"]) >= n(&c["bytes"]), "{c}");
-        assert!(n(&run["stack"]) >= n(&c["bytes"]), "{c}");
+        // The stack below the probe's frame: what new() and step() use themselves.
+        for stack in [n(&c["stack_new"]), n(&run["stack"])] {
+            assert!((64..4 << 20).contains(&stack), "{c}");
+        }
         let text: Vec<u64> = c["text"].as_array().expect("text").iter().map(n).collect();
         assert_eq!(text.len(), 3);
         assert!(text.iter().all(|&t| (1024..4 << 20).contains(&t)), "{c}");

@@ -15,7 +15,8 @@ use nalgebra::{SMatrix, SVector};
 
 use super::care::{NewtonSteps, Riccati};
 use super::control::{
-    redesign, redesign_with_lqr, Continuous, Intermittent, Matrices, Output, Timing,
+    redesign, redesign_into, redesign_with_lqr_into, Continuous, Intermittent, Matrices, Output,
+    Timing,
 };
 use super::dense::Mat;
 use super::design::{
@@ -24,6 +25,7 @@ use super::design::{
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
 pub use super::operating::{trim, OperatingPoint, Rebuild, Rebuilt, Saturation};
+use super::view::Work;
 use super::Result;
 
 /// How often the design is redone from the estimated parameters.
@@ -160,6 +162,7 @@ pub struct Loop<
     const D: usize,
     const S: usize,
     const L: usize,
+    const W: usize,
 > {
     /// The estimation model.
     pub model: Mo,
@@ -211,6 +214,10 @@ pub struct Loop<
     /// emulate the loop's delay t_d themselves (their output is the command issued t_d ago), so
     /// this is already the delayed one.
     last_u: SVector<Real, M>,
+    /// The workspace of its redesigns, [`crate::control::redesign_work`] entries for its
+    /// sizes (the generated crate declares it; 0 for a controller that never redesigns): the
+    /// matrices of a redesign live here, not on the stack.
+    work: [Real; W],
 }
 
 impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: usize>
@@ -277,7 +284,8 @@ impl<
         const D: usize,
         const S: usize,
         const L: usize,
-    > Loop<Mo, N, NA, M, P, H, D, S, L>
+        const W: usize,
+    > Loop<Mo, N, NA, M, P, H, D, S, L, W>
 where
     Mo: Model<NA, M, P>,
 {
@@ -327,6 +335,7 @@ where
             staged: None,
             catch_up: false,
             last_u: op.u,
+            work: [0.0; W],
         }
     }
 
@@ -595,6 +604,9 @@ where
     /// Redesigns now from the current estimate (what the loop does at an event under
     /// `redesign at_events`): A(φ̂), B(φ̂), then LQR warm-started from the last P, steady state,
     /// hold and predictor. On failure the previous design stays and the error is returned.
+    // Never inlined: a redesign's frame is on the stack only while it runs, not in every
+    // sample's.
+    #[inline(never)]
     pub fn redesign_now(&mut self) -> Result<()> {
         let Some(rebuild) = self.rebuild else {
             return Ok(());
@@ -611,6 +623,9 @@ where
     /// One sample's share of a spread redesign (`Policy::Spread`): at an event, complete and
     /// install a solved one (then `Ok(true)`) and start the next; between events, one
     /// Newton–Kleinman step. A failure abandons the redesign in progress.
+    // Never inlined: a redesign's frame is on the stack only while it runs, not in every
+    // sample's.
+    #[inline(never)]
     fn spread(&mut self, event: bool) -> Result<bool> {
         let Some(rebuild) = self.rebuild else {
             return Ok(false);
@@ -619,7 +634,8 @@ where
             let Some((staged, _)) = &mut self.staged else {
                 return Ok(false);
             };
-            return match staged.advance(&self.problem.q, &self.problem.r) {
+            let work = Work::new(&mut self.work);
+            return match staged.advance(&self.problem.q, &self.problem.r, work) {
                 Ok(_) => Ok(false),
                 Err(e) => {
                     self.staged = None;
@@ -661,31 +677,29 @@ where
 
     /// Puts the design for `problem` about `op` in force (its LQR found as `how` says), or keeps
     /// the old one on failure.
+    // Never inlined: a redesign's frame is on the stack only while it runs, not in every
+    // sample's.
+    #[inline(never)]
     fn install(
         &mut self,
         problem: Problem<S>,
         op: OperatingPoint<N, M, P>,
         how: How<S>,
     ) -> Result<()> {
+        let work = Work::new(&mut self.work);
         let result = match &mut self.law {
             Law::Intermittent(ic) => {
-                let next = how.design(
-                    &problem,
-                    &ic.m,
-                    self.sample,
-                    ic.timing.delay_steps + ic.timing.sampling_delay_steps,
-                );
-                ic.set_design(next)
+                let delay = ic.timing.delay_steps + ic.timing.sampling_delay_steps;
+                let mut next = ic.m;
+                how.design(&problem, &ic.m, (self.sample, delay), &mut next, work)
+                    .and_then(|()| ic.set_design(Ok(next)))
             }
             Law::Continuous(cc) => {
                 let fake: Matrices<L, M, P, L> = super::control::matrices_for_continuous(cc);
-                match how.design(&problem, &fake, self.sample, cc.delay_steps) {
-                    Ok(m) => {
-                        cc.set_design(&m);
-                        Ok(())
-                    }
-                    Err(e) => Err(e),
-                }
+                let mut next = fake;
+                let timing = (self.sample, cc.delay_steps);
+                how.design(&problem, &fake, timing, &mut next, work)
+                    .map(|()| cc.set_design(&next))
             }
         };
         match result {
@@ -726,17 +740,22 @@ enum How<const S: usize> {
 }
 
 impl<const S: usize> How<S> {
-    /// The new design's matrices for `problem` (`previous` is the design in force).
+    /// The new design's matrices for `problem` into `out` (`previous` is the design in force;
+    /// `timing` is (sample, delay_steps)).
     fn design<const N: usize, const M: usize, const P: usize, const H: usize>(
         self,
         problem: &Problem<S>,
         previous: &Matrices<N, M, P, H>,
-        sample: Real,
-        delay_steps: usize,
-    ) -> Result<Matrices<N, M, P, H>> {
+        timing: (Real, usize),
+        out: &mut Matrices<N, M, P, H>,
+        work: Work,
+    ) -> Result<()> {
         match self {
-            How::Warm => redesign(problem, previous, sample, delay_steps),
-            How::Solved(lqr) => redesign_with_lqr(problem, lqr, sample, delay_steps),
+            How::Warm => redesign_into(problem, previous, timing, out, work),
+            How::Solved(lqr) => {
+                let lqr = [lqr.p.view(), lqr.k.view()];
+                redesign_with_lqr_into(problem.view(), lqr, timing, out, work)
+            }
         }
     }
 }

@@ -32,7 +32,8 @@ impl<
         const D: usize,
         const S: usize,
         const L: usize,
-    > Controller<M, P> for Loop<Mo, N, NA, M, P, H, D, S, L>
+        const W: usize,
+    > Controller<M, P> for Loop<Mo, N, NA, M, P, H, D, S, L, W>
 where
     Mo: Model<NA, M, P>,
 {

@@ -579,27 +579,6 @@ fn accept_into(
     k.copy_from(gain.as_ref())
 }
 
-/// [`accept_into`] on capacity matrices.
-fn accept<const S: usize>(
-    a: &Mat<S>,
-    b: &Mat<S>,
-    q: &Mat<S>,
-    r: &Mat<S>,
-    p: Mat<S>,
-    accepted: Real,
-) -> Result<Riccati<S>> {
-    let mut scratch = Scratch::<S>::new();
-    let mut k = Mat::<S>::zeros(b.cols(), a.rows())?;
-    accept_into(
-        [a.view(), b.view(), q.view(), r.view()],
-        p.view(),
-        &mut k.view_mut(),
-        accepted,
-        scratch.work(),
-    )?;
-    Ok(Riccati { p, k })
-}
-
 /// A warm-started CARE solved one Newton–Kleinman step at a time, so that a redesign can be
 /// spread over the samples of an open-loop interval (`Policy::Spread`): [`NewtonSteps::advance`]
 /// does one step (one Lyapunov solve) per call. Unlike [`care_warm`] it has no cold fallback
@@ -643,7 +622,7 @@ impl<const S: usize> NewtonSteps<S> {
     }
 
     /// One step, unless already solved; whether solved (converged and accepted) now.
-    pub fn advance(&mut self, q: &Mat<S>, r: &Mat<S>) -> Result<bool> {
+    pub fn advance(&mut self, q: &Mat<S>, r: &Mat<S>, mut w: Work) -> Result<bool> {
         if self.k.is_some() {
             return Ok(true);
         }
@@ -652,10 +631,9 @@ impl<const S: usize> NewtonSteps<S> {
         }
         self.steps += 1;
         let q = self.balance.q(q)?;
-        let mut scratch = Scratch::<S>::new();
         let mut next = Mat::<S>::zeros(self.p.rows(), self.p.cols())?;
         let abqr = [self.a.view(), self.b.view(), q.view(), r.view()];
-        newton_step_into(abqr, self.p.view(), &mut next.view_mut(), scratch.work())?;
+        newton_step_into(abqr, self.p.view(), &mut next.view_mut(), w.share())?;
         let step = next.sub(&self.p)?;
         self.p = next;
         if newton_converged(step.norm1(), self.p.norm1().max(super::tol::TINY)) {
@@ -663,8 +641,11 @@ impl<const S: usize> NewtonSteps<S> {
             // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
             // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding
             // of the residual's own terms.)
-            let accepted = accept(&self.a, &self.b, &q, r, self.p, SCHUR_ACCEPTED_RESIDUAL)?;
-            self.k = Some(accepted.k);
+            let mut k = Mat::<S>::zeros(self.b.cols(), self.a.rows())?;
+            let abqr = [self.a.view(), self.b.view(), q.view(), r.view()];
+            let accepted = SCHUR_ACCEPTED_RESIDUAL;
+            accept_into(abqr, self.p.view(), &mut k.view_mut(), accepted, w.share())?;
+            self.k = Some(k);
         }
         Ok(self.k.is_some())
     }
@@ -762,7 +743,7 @@ mod tests {
         let a2 = m(&[&[0.0, 1.0], &[9.45, -0.5]]);
         let warm = care_warm(&a2, &b, &q, &r, &start.p).unwrap();
         let mut steps = NewtonSteps::new(a2, b, start.p).unwrap();
-        while !steps.advance(&q, &r).unwrap() {}
+        while !steps.advance(&q, &r, Scratch::<16>::new().work()).unwrap() {}
         assert!(steps.steps() > 1 && steps.steps() < 10, "{}", steps.steps());
         let got = steps.solution().unwrap();
         let err = got.p.sub(&warm.p).unwrap().norm1() / warm.p.norm1();
@@ -771,7 +752,10 @@ mod tests {
         let (a, b, q, r) = (1.5, 0.5, 2.0, 0.25);
         let exact = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
         let mut steps = NewtonSteps::new(m(&[&[a]]), m(&[&[b]]), m(&[&[1.2 * exact]])).unwrap();
-        while !steps.advance(&m(&[&[q]]), &m(&[&[r]])).unwrap() {}
+        while !steps
+            .advance(&m(&[&[q]]), &m(&[&[r]]), Scratch::<16>::new().work())
+            .unwrap()
+        {}
         let p = steps.solution().unwrap().p.at(0, 0);
         assert!((p - exact).abs() < 1e-12 * exact, "{p} against {exact}");
     }
@@ -782,7 +766,11 @@ mod tests {
     fn newton_steps_from_a_destabilising_start_fail() {
         let mut steps = NewtonSteps::new(m(&[&[3.0]]), m(&[&[1.0]]), m(&[&[0.1]])).unwrap();
         // k = p·b/r = 0.1 leaves a − bk = 2.9 > 0: the Lyapunov equation has no solution.
-        let r = (0..5).try_for_each(|_| steps.advance(&m(&[&[1.0]]), &m(&[&[1.0]])).map(|_| ()));
+        let r = (0..5).try_for_each(|_| {
+            steps
+                .advance(&m(&[&[1.0]]), &m(&[&[1.0]]), Scratch::<16>::new().work())
+                .map(|_| ())
+        });
         assert!(r.is_err());
     }
 

@@ -11,9 +11,10 @@
 use super::Real;
 use nalgebra::{SMatrix, SVector};
 
-use super::dense::Mat;
-use super::design::{Design, Problem};
-use super::expm::{expm, zoh};
+use super::dense::{Mat, Scratch};
+use super::design::{Design, HoldSpec, Problem};
+use super::expm::{expm_into, zoh_into};
+use super::view::{mul_into, MatMut, MatRef, Work};
 use super::{Error, Result};
 
 /// What the trigger compares (3.62)–(3.64).
@@ -118,33 +119,27 @@ impl<const S: usize> Discrete<S> {
         delay_steps: usize,
         system_matched: bool,
     ) -> Result<Self> {
-        let (phi, gamma) = zoh(a, b, sample)?;
-        let phi_c = phi.sub(&gamma.mul(&d.lqr.k)?)?;
-        let phi_h = if system_matched {
-            phi_c
-        } else {
-            expm(&d.a_h.scale(sample))?
+        let mut scratch = Scratch::<S>::new();
+        let mut w = scratch.work();
+        let held = Held {
+            k: d.lqr.k.view(),
+            a_h: d.a_h.view(),
+            hold_out: d.hold_out.view(),
         };
-        let (n, nh) = (a.rows(), d.a_h.rows());
-        // [x_p; x_h](k+1) = [[Φ, −Γ·hold_out], [0, Φ_h]] [x_p; x_h](k), raised to the delay.
-        let mut step = Mat::<S>::zeros(n + nh, n + nh)?;
-        step.set_block(0, 0, &phi)?;
-        step.set_block(0, n, &gamma.mul(&d.hold_out)?.scale(-1.0))?;
-        step.set_block(n, n, &phi_h)?;
-        let mut e = Mat::<S>::identity(n + nh)?;
-        for _ in 0..delay_steps {
-            e = step.mul(&e)?;
-        }
+        let timing = (sample, delay_steps, system_matched);
+        let [phi, gamma, phi_c, phi_h, e_pp, e_ph] =
+            discretise(a.view(), b.view(), held, timing, &mut w)?;
+        let copy = |m: &MatMut| Mat::<S>::from_view(m.as_ref());
         Ok(Discrete {
             k: d.lqr.k,
-            phi,
-            gamma,
-            phi_c,
-            phi_h,
+            phi: copy(&phi)?,
+            gamma: copy(&gamma)?,
+            phi_c: copy(&phi_c)?,
+            phi_h: copy(&phi_h)?,
             k_h: d.k_h,
             hold_out: d.hold_out,
-            e_pp: e.block(0, 0, n, n)?,
-            e_ph: e.block(0, n, n, nh)?,
+            e_pp: copy(&e_pp)?,
+            e_ph: copy(&e_ph)?,
             x_ss: d.x_ss,
             u_ss: d.u_ss,
             p: d.lqr.p,
@@ -152,7 +147,105 @@ impl<const S: usize> Discrete<S> {
     }
 }
 
+/// What [`discretise`] needs of a design: the gain, the hold's matrix and its output.
+#[derive(Clone, Copy)]
+struct Held<'a> {
+    k: MatRef<'a>,
+    a_h: MatRef<'a>,
+    hold_out: MatRef<'a>,
+}
+
+/// Entries of [`discretise`]'s workspace for n states, m inputs and nh hold states.
+pub const fn discretise_work(n: usize, m: usize, nh: usize) -> usize {
+    let big = (n + nh) * (n + nh);
+    let (zoh, hold) = (
+        super::expm::zoh_work(n, m),
+        nh * nh + super::expm::expm_work(nh),
+    );
+    4 * n * n + n * m + nh * nh + 2 * n * nh + 3 * big + if zoh > hold { zoh } else { hold }
+}
+
+/// Φ, Γ, Φ − Γk, the hold per sample and the predictor blocks E_pp, E_ph of a design (see
+/// [`Discrete::from_design`]), in the workspace. `timing` is (sample, delay_steps,
+/// system_matched).
+fn discretise<'w>(
+    a: MatRef,
+    b: MatRef,
+    d: Held,
+    timing: (Real, usize, bool),
+    w: &mut Work<'w>,
+) -> Result<[MatMut<'w>; 6]> {
+    let (sample, delay_steps, system_matched) = timing;
+    let (n, m, nh) = (a.rows(), b.cols(), d.a_h.rows());
+    let (mut phi, mut gamma) = (w.mat(n, n)?, w.mat(n, m)?);
+    zoh_into(a, b, sample, [&mut phi, &mut gamma], w.share())?;
+    let mut phi_c = w.copy(phi.as_ref())?;
+    let mut gk = w.mat(n, n)?;
+    mul_into(gamma.as_ref(), d.k, &mut gk)?;
+    phi_c.sub(gk.as_ref())?;
+    let mut phi_h = w.mat(nh, nh)?;
+    if system_matched {
+        phi_h.copy_from(phi_c.as_ref())?;
+    } else {
+        let mut inner = w.share();
+        let mut ah = inner.copy(d.a_h)?;
+        ah.scale(sample);
+        expm_into(ah.as_ref(), &mut phi_h, inner.share())?;
+    }
+    // [x_p; x_h](k+1) = [[Φ, −Γ·hold_out], [0, Φ_h]] [x_p; x_h](k), raised to the delay.
+    let mut step = w.mat(n + nh, n + nh)?;
+    step.block_mut(0, 0, n, n)?.copy_from(phi.as_ref())?;
+    let mut gh = w.mat(n, nh)?;
+    mul_into(gamma.as_ref(), d.hold_out, &mut gh)?;
+    gh.scale(-1.0);
+    step.block_mut(0, n, n, nh)?.copy_from(gh.as_ref())?;
+    step.block_mut(n, n, nh, nh)?.copy_from(phi_h.as_ref())?;
+    let (mut e, mut next) = (w.mat(n + nh, n + nh)?, w.mat(n + nh, n + nh)?);
+    e.set_identity();
+    for _ in 0..delay_steps {
+        mul_into(step.as_ref(), e.as_ref(), &mut next)?;
+        core::mem::swap(&mut e, &mut next);
+    }
+    let (mut e_pp, mut e_ph) = (w.mat(n, n)?, w.mat(n, nh)?);
+    e_pp.copy_from(e.as_ref().block(0, 0, n, n)?)?;
+    e_ph.copy_from(e.as_ref().block(0, n, n, nh)?)?;
+    Ok([phi, gamma, phi_c, phi_h, e_pp, e_ph])
+}
+
+/// Copies view `v` into `m`, or `BadDimensions` unless it is R × C.
+fn store<const R: usize, const C: usize>(m: &mut SMatrix<Real, R, C>, v: MatRef) -> Result<()> {
+    if v.rows() != R || v.cols() != C {
+        return Err(Error::BadDimensions);
+    }
+    for i in 0..R {
+        for j in 0..C {
+            if let Some(e) = m.get_mut((i, j)) {
+                *e = v.at(i, j);
+            }
+        }
+    }
+    Ok(())
+}
+
 impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N, M, P, H> {
+    /// All zero.
+    pub fn zeros() -> Self {
+        Matrices {
+            k: SMatrix::zeros(),
+            phi: SMatrix::zeros(),
+            gamma: SMatrix::zeros(),
+            phi_c: SMatrix::zeros(),
+            phi_h: SMatrix::zeros(),
+            k_h: SMatrix::zeros(),
+            hold_out: SMatrix::zeros(),
+            e_pp: SMatrix::zeros(),
+            e_ph: SMatrix::zeros(),
+            x_ss: SMatrix::zeros(),
+            u_ss: SMatrix::zeros(),
+            p: SMatrix::zeros(),
+        }
+    }
+
     /// Discretises a design ([`Discrete::from_design`]) into matrices of these sizes.
     pub fn from_design<const S: usize>(
         d: &Design<S>,
@@ -496,9 +589,55 @@ pub fn redesign<const S: usize, const N: usize, const M: usize, const P: usize, 
     sample: Real,
     delay_steps: usize,
 ) -> Result<Matrices<N, M, P, H>> {
-    let p0 = Mat::<S>::from_matrix(&previous.p)?;
-    let lqr = super::care::care_warm(&problem.a, &problem.b, &problem.q, &problem.r, &p0)?;
-    redesign_with_lqr(problem, lqr, sample, delay_steps)
+    let mut scratch = Scratch::<S>::new();
+    let mut out = *previous;
+    let timing = (sample, delay_steps);
+    redesign_into(problem, previous, timing, &mut out, scratch.work())?;
+    Ok(out)
+}
+
+/// Entries of [`redesign_into`]'s workspace for n (design) states, m inputs, p outputs and the
+/// hold `hold` (a continuous law's is the system-matched one): the previous P, the new P and K,
+/// then the warm-started CARE, or the design and its discretisation.
+pub const fn redesign_work(n: usize, m: usize, p: usize, hold: HoldSpec) -> usize {
+    let (care, rest) = (
+        super::care::care_warm_work(n, m),
+        redesign_with_lqr_work(n, m, p, hold),
+    );
+    2 * n * n + m * n + if care > rest { care } else { rest }
+}
+
+/// [`redesign`] into `out`, with a workspace of at least [`redesign_work`] entries; `timing` is
+/// (sample, delay_steps). `out` is written only once the whole design has succeeded.
+pub fn redesign_into<
+    const S: usize,
+    const N: usize,
+    const M: usize,
+    const P: usize,
+    const H: usize,
+>(
+    problem: &Problem<S>,
+    previous: &Matrices<N, M, P, H>,
+    timing: (Real, usize),
+    out: &mut Matrices<N, M, P, H>,
+    mut w: Work,
+) -> Result<()> {
+    let pr = problem.view();
+    let mut p0 = w.mat(N, N)?;
+    for i in 0..N {
+        for j in 0..N {
+            p0.set(i, j, previous.p.get((i, j)).copied().unwrap_or(0.0));
+        }
+    }
+    let (mut p, mut k) = (w.mat(N, N)?, w.mat(M, N)?);
+    super::care::care_warm_into::<S>(
+        [pr.a, pr.b, pr.q, pr.r],
+        p0.as_ref(),
+        &mut p,
+        &mut k,
+        w.share(),
+    )?;
+    redesign_with_lqr_into(pr, [p.as_ref(), k.as_ref()], timing, out, w.share())
 }
 
 /// The last part of a redesign spread over samples: steady state, hold and predictor for the
@@ -515,16 +654,80 @@ pub fn redesign_with_lqr<
     sample: Real,
     delay_steps: usize,
 ) -> Result<Matrices<N, M, P, H>> {
-    let d = super::design::design_with_lqr(problem, lqr)?;
-    let system_matched = matches!(problem.hold, super::design::HoldSpec::SystemMatched);
-    Matrices::from_design(
-        &d,
-        &problem.a,
-        &problem.b,
-        sample,
-        delay_steps,
-        system_matched,
-    )
+    let mut scratch = Scratch::<S>::new();
+    let mut out = Matrices::<N, M, P, H>::zeros();
+    redesign_with_lqr_into(
+        problem.view(),
+        [lqr.p.view(), lqr.k.view()],
+        (sample, delay_steps),
+        &mut out,
+        scratch.work(),
+    )?;
+    Ok(out)
+}
+
+/// Entries of [`redesign_with_lqr_into`]'s workspace.
+pub const fn redesign_with_lqr_work(n: usize, m: usize, p: usize, hold: HoldSpec) -> usize {
+    let nh = hold.states(n, m);
+    let (design, discrete) = (
+        super::design::design_with_lqr_work(n, m, p, hold),
+        discretise_work(n, m, nh),
+    );
+    n * p + m * p + nh * nh + nh * n + m * nh + if design > discrete { design } else { discrete }
+}
+
+/// [`redesign_with_lqr`] of the problem `pr` and its LQR (P, K) into `out`, with a workspace of
+/// at least [`redesign_with_lqr_work`] entries; `timing` is (sample, delay_steps). `out` is
+/// written only once the whole design has succeeded.
+pub fn redesign_with_lqr_into<const N: usize, const M: usize, const P: usize, const H: usize>(
+    pr: super::design::ProblemRef,
+    lqr: [MatRef; 2],
+    timing: (Real, usize),
+    out: &mut Matrices<N, M, P, H>,
+    mut w: Work,
+) -> Result<()> {
+    let (n, m, p) = (pr.a.rows(), pr.b.cols(), pr.c.rows());
+    let nh = pr.hold.states(n, m);
+    if (n, m, p, nh) != (N, M, P, H) {
+        return Err(Error::BadDimensions);
+    }
+    let (mut x_ss, mut u_ss) = (w.mat(n, p)?, w.mat(m, p)?);
+    let (mut a_h, mut k_h, mut hold_out) = (w.mat(nh, nh)?, w.mat(nh, n)?, w.mat(m, nh)?);
+    super::design::design_with_lqr_into(
+        pr,
+        lqr,
+        [&mut x_ss, &mut u_ss, &mut a_h, &mut k_h, &mut hold_out],
+        w.share(),
+    )?;
+    let system_matched = matches!(pr.hold, super::design::HoldSpec::SystemMatched);
+    let held = Held {
+        k: lqr[1],
+        a_h: a_h.as_ref(),
+        hold_out: hold_out.as_ref(),
+    };
+    let mut inner = w.share();
+    let [phi, gamma, phi_c, phi_h, e_pp, e_ph] = discretise(
+        pr.a,
+        pr.b,
+        held,
+        (timing.0, timing.1, system_matched),
+        &mut inner,
+    )?;
+    let mut next = Matrices::<N, M, P, H>::zeros();
+    store(&mut next.k, lqr[1])?;
+    store(&mut next.phi, phi.as_ref())?;
+    store(&mut next.gamma, gamma.as_ref())?;
+    store(&mut next.phi_c, phi_c.as_ref())?;
+    store(&mut next.phi_h, phi_h.as_ref())?;
+    store(&mut next.k_h, k_h.as_ref())?;
+    store(&mut next.hold_out, hold_out.as_ref())?;
+    store(&mut next.e_pp, e_pp.as_ref())?;
+    store(&mut next.e_ph, e_ph.as_ref())?;
+    store(&mut next.x_ss, x_ss.as_ref())?;
+    store(&mut next.u_ss, u_ss.as_ref())?;
+    store(&mut next.p, lqr[0])?;
+    *out = next;
+    Ok(())
 }
 
 /// The matrices of a continuous controller in the form [`redesign`] takes (the hold blocks are

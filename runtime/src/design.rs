@@ -255,11 +255,16 @@ pub fn tapping<const S: usize>(
     Ok((a_h, k_h, out))
 }
 
-/// Entries of [`tapping_into`]'s workspace for n states and a hold of nh states (the full cost;
-/// the terminal cost needs less).
-pub const fn tapping_work(n: usize, m: usize, nh: usize) -> usize {
+/// Entries of [`tapping_into`]'s workspace for n states, m inputs and a hold of nh states, with
+/// the full cost (3.41) or the terminal one.
+pub const fn tapping_work(n: usize, m: usize, nh: usize, full: bool) -> usize {
     let k = n + nh;
-    7 * k * k + m * nh + nh * nh + super::expm::gramian_work(k)
+    let exponential = if full {
+        super::expm::gramian_work(k)
+    } else {
+        super::expm::expm_work(k)
+    };
+    7 * k * k + m * nh + nh * nh + exponential
 }
 
 /// [`tapping`] of (A, B, P, Q, R) into (A_h, K_h, hold output), with a workspace of at least
@@ -436,14 +441,18 @@ impl HoldSpec {
     }
 }
 
-/// Entries of [`design_with_lqr_into`]'s workspace for n states, m inputs, p outputs and a hold
-/// of nh states.
-pub const fn design_with_lqr_work(n: usize, m: usize, p: usize, nh: usize) -> usize {
-    let (a, b) = (steady_state_work(n, m, p), n * n + tapping_work(n, m, nh));
-    if a > b {
-        a
+/// Entries of [`design_with_lqr_into`]'s workspace for n states, m inputs, p outputs and the
+/// hold `hold`.
+pub const fn design_with_lqr_work(n: usize, m: usize, p: usize, hold: HoldSpec) -> usize {
+    let steady = steady_state_work(n, m, p);
+    let held = match hold {
+        HoldSpec::SystemMatched => n * n,
+        HoldSpec::Tapping { n: nl, full, .. } => tapping_work(n, m, m * nl, full),
+    };
+    if steady > held {
+        steady
     } else {
-        b
+        held
     }
 }
 

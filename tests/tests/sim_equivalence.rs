@@ -120,14 +120,18 @@ fn icc_sim_commands_equal_the_generated_step_on_the_same_measurements() {
 }
 
 /// FNV-1a of a trace's text with its `compute_ns` column (a wall-clock time) removed, and its
-/// `estimator_status` column (added after the digests were pinned, so that they still pin every
-/// other column bit for bit).
+/// `estimator_status` and true-state `x.<state>` columns (added after the digests were pinned,
+/// so that they still pin every other column bit for bit).
 fn digest(path: &Path) -> u64 {
     let text = std::fs::read_to_string(path).expect("trace");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let skip: Vec<usize> = (0..header.len())
-        .filter(|&i| header[i] == "compute_ns" || header[i] == "estimator_status")
+        .filter(|&i| {
+            header[i] == "compute_ns"
+                || header[i] == "estimator_status"
+                || header[i].starts_with("x.")
+        })
         .collect();
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |s: &str| {

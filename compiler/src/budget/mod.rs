@@ -108,7 +108,7 @@ pub struct Run {
     pub quiet: Steps,
     /// The steps with an event (and, for an adaptive controller, its redesign).
     pub event: Steps,
-    /// Peak stack of the loop, bytes.
+    /// Peak stack of the loop's steps, bytes (below the caller's frame: what `step` uses).
     pub stack: u64,
     /// Redesigns done, and failed.
     pub redesigns: u64,
@@ -123,7 +123,7 @@ pub struct Budget {
     pub controller: String,
     /// Instructions of `new()`.
     pub new: u64,
-    /// Peak stack of `new()`, bytes.
+    /// Peak stack of `new()`, bytes (below the caller's frame).
     pub stack_new: u64,
     /// `size_of` the controller on the core, bytes.
     pub bytes: u64,

@@ -198,9 +198,10 @@ extern "C" {
 
 const PAINT: u32 = 0xdead_beef;
 
-/// Paints the free stack below the current frame.
+/// Paints the free stack below the current frame; the stack pointer it painted below (the
+/// caller's frame is not the controller's use).
 #[inline(never)]
-fn paint_stack() {
+fn paint_stack() -> usize {
     let sp = cortex_m::register::msp::read() as usize;
     // SAFETY: the linker's symbols bound the stack; the words lie below the stack pointer
     // (minus a margin), which nothing live occupies.
@@ -211,10 +212,11 @@ fn paint_stack() {
             p += 4;
         }
     }
+    sp
 }
 
-/// Bytes of stack used at the deepest point since `paint_stack`.
-fn stack_used() -> u64 {
+/// Bytes of stack used below `top` (what `paint_stack` returned) at the deepest point since.
+fn stack_used(top: usize) -> u64 {
     // SAFETY: reads within the painted region only.
     unsafe {
         let (end, start) = (
@@ -225,7 +227,7 @@ fn stack_used() -> u64 {
         while p < start && core::ptr::read_volatile(p as *const u32) == PAINT {
             p += 4;
         }
-        (start - p) as u64
+        top.saturating_sub(p) as u64
     }
 }
 
@@ -249,7 +251,7 @@ macro_rules! closed_loop {
         );
         let w = SVector::from($controller::Y_OP);
         let (mut quiet, mut event) = ((0u64, 0u64, 0u64), (0u64, 0u64, 0u64));
-        paint_stack();
+        let top = paint_stack();
         while let Some(t) = rig.tick() {
             let y = rig.read();
             let before = $clock.now();
@@ -259,7 +261,7 @@ macro_rules! closed_loop {
             *b = (b.0 + 1, b.1 + cost, b.2.max(cost));
             rig.write(&report.output.u.into());
         }
-        let stack = stack_used();
+        let stack = stack_used(top);
         let _ = writeln!(
             $out,
             "run {} {} {} {} {} {} {} {} {stack} {} {}",
@@ -274,11 +276,11 @@ macro_rules! closed_loop {
 macro_rules! budget {
     ($out:ident, $clock:ident, $k:literal, $name:ident) => {{
         use plant::$name as controller;
-        paint_stack();
+        let top = paint_stack();
         let start = $clock.now();
         let designed = controller::new();
         let cost_new = $clock.now() - start;
-        let stack_new = stack_used();
+        let stack_new = stack_used(top);
         match designed {
             Ok(ctrl) => {
                 let _ = writeln!(

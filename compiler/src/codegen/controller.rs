@@ -53,6 +53,7 @@ pub fn controller_items(
     let qt = " The trigger weight Q_t (3.65).";
     let qt = matrix_const("QT", qt, &trigger_weights, sp);
     let sizes = sizes(design.capacity, nh, delay_steps + s_steps + 1);
+    let work = workspace(c, &hold_spec, sp);
     let (discrete_consts, matrices) = discrete_design(&design.offline.discrete, sp);
     let op = &design.operating_point;
     let op_consts = operating_consts(op, sp);
@@ -67,11 +68,11 @@ pub fn controller_items(
     let new_doc = new_doc(observer.is_some());
     let policy = policy(c.redesign, sp);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi, sp);
-    let design = quote!(#sizes #integral_consts #qt #estimator_consts);
+    let design = quote!(#sizes #work #integral_consts #qt #estimator_consts);
     let items = quote! {
         #op_consts
         /// The ready controller: estimator, design and law wired together.
-        pub type Controller = #rt::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L>;
+        pub type Controller = #rt::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L, WORK>;
         fn dense<const R: usize, const C: usize>(m: &[[#real; C]; R]) -> #rt::Result<#rt::dense::Mat<S>> {
             #rt::dense::Mat::from_fn(R, C, |i, j| m[i][j])
         }
@@ -233,6 +234,24 @@ fn sizes(cap: usize, nh: usize, dcap: usize) -> TokenStream {
         pub const H: usize = #nh;
         /// Capacity of the delay lines, samples.
         pub const D: usize = #dcap;
+    }
+}
+
+/// `WORK`, the entries of the controller's redesign workspace: what the runtime's
+/// `redesign_work` needs for its sizes (a continuous law's hold is its design states), or none
+/// for a controller that never redesigns.
+fn workspace(c: &ir::Controller, hold_spec: &TokenStream, sp: Spelling) -> TokenStream {
+    let rt = sp.rt();
+    let value = match c.redesign {
+        Redesign::Never => quote!(0),
+        Redesign::AtEvents | Redesign::EverySample | Redesign::Spread => {
+            quote!(#rt::control::redesign_work(L, super::super::N_INPUTS, super::super::N_OUTPUTS, #hold_spec))
+        }
+    };
+    quote! {
+        /// Entries of the redesign workspace the controller keeps (its redesigns' matrices live
+        /// there, not on the stack).
+        pub const WORK: usize = #value;
     }
 }
 

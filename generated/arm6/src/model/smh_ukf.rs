@@ -142,6 +142,14 @@ pub mod design {
     pub const H: usize = 12;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1;
+    /// Entries of the redesign workspace the controller keeps (its redesigns' matrices live
+    /// there, not on the stack).
+    pub const WORK: usize = ic_runtime::control::redesign_work(
+        L,
+        super::super::N_INPUTS,
+        super::super::N_OUTPUTS,
+        ic_runtime::design::HoldSpec::SystemMatched,
+    );
     /// States of the design system: the plant's, then one integrator per integrated output.
     pub const L: usize = 12;
     /// The outputs whose errors the integrators of integral action accumulate.
@@ -196,6 +204,7 @@ pub type Controller = ic_runtime::adaptive::Loop<
     D,
     S,
     L,
+    WORK,
 >;
 fn dense<const R: usize, const C: usize>(
     m: &[[f64; C]; R],

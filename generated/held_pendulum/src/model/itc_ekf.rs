@@ -95,6 +95,19 @@ pub mod design {
     pub const H: usize = 2;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1;
+    /// Entries of the redesign workspace the controller keeps (its redesigns' matrices live
+    /// there, not on the stack).
+    pub const WORK: usize = ic_runtime::control::redesign_work(
+        L,
+        super::super::N_INPUTS,
+        super::super::N_OUTPUTS,
+        ic_runtime::design::HoldSpec::Tapping {
+            pole: 15.0,
+            n: 2,
+            horizon: 0.05,
+            full: true,
+        },
+    );
     /// States of the design system: the plant's, then one integrator per integrated output.
     pub const L: usize = 2;
     /// The outputs whose errors the integrators of integral action accumulate.
@@ -123,6 +136,7 @@ pub type Controller = ic_runtime::adaptive::Loop<
     D,
     S,
     L,
+    WORK,
 >;
 fn dense<const R: usize, const C: usize>(
     m: &[[f64; C]; R],

@@ -115,6 +115,19 @@ pub mod design {
     pub const H: usize = 2;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 4;
+    /// Entries of the redesign workspace the controller keeps (its redesigns' matrices live
+    /// there, not on the stack).
+    pub const WORK: usize = ic_runtime::control::redesign_work(
+        L,
+        super::super::N_INPUTS,
+        super::super::N_OUTPUTS,
+        ic_runtime::design::HoldSpec::Tapping {
+            pole: 15.0,
+            n: 2,
+            horizon: 0.01,
+            full: true,
+        },
+    );
     /// States of the design system: the plant's, then one integrator per integrated output.
     pub const L: usize = 4;
     /// The outputs whose errors the integrators of integral action accumulate.
@@ -148,6 +161,7 @@ pub type Controller = ic_runtime::adaptive::Loop<
     D,
     S,
     L,
+    WORK,
 >;
 fn dense<const R: usize, const C: usize>(
     m: &[[f64; C]; R],

@@ -74,6 +74,9 @@ pub mod design {
     pub const H: usize = 2;
     /// Capacity of the delay lines, samples.
     pub const D: usize = 1;
+    /// Entries of the redesign workspace the controller keeps (its redesigns' matrices live
+    /// there, not on the stack).
+    pub const WORK: usize = 0;
     /// States of the design system: the plant's, then one integrator per integrated output.
     pub const L: usize = 2;
     /// The outputs whose errors the integrators of integral action accumulate.
@@ -120,6 +123,7 @@ pub type Controller = ic_runtime::adaptive::Loop<
     D,
     S,
     L,
+    WORK,
 >;
 fn dense<const R: usize, const C: usize>(
     m: &[[f64; C]; R],
