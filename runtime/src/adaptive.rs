@@ -20,7 +20,7 @@ use super::control::{
 };
 use super::dense::Mat;
 use super::design::{
-    design, luenberger_discrete, observer_gain, with_integrators, HoldSpec, Problem,
+    design, luenberger_discrete, observer_gain, with_integrators, HoldSpec, Problem, ProblemRef,
 };
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
@@ -615,9 +615,8 @@ where
             self.redesign_failures += 1;
             return Err(super::Error::NonFinite);
         };
-        let mut problem = self.problem;
-        (problem.a, problem.b) = self.design_system(next.a, next.b)?;
-        self.install(problem, next.op, How::Warm)
+        let (a, b) = self.design_system(next.a, next.b)?;
+        self.install([&a, &b], next.op, How::Warm)
     }
 
     /// One sample's share of a spread redesign (`Policy::Spread`): at an event, complete and
@@ -655,9 +654,8 @@ where
         if let Some((staged, op)) = self.staged {
             if let Some(lqr) = staged.solution() {
                 self.staged = None;
-                let mut problem = self.problem;
-                (problem.a, problem.b) = staged.plant()?;
-                installed = self.install(problem, op, How::Solved(lqr)).map(|()| true);
+                let (a, b) = staged.plant()?;
+                installed = self.install([&a, &b], op, How::Solved(lqr)).map(|()| true);
             }
         }
         if self.staged.is_none() {
@@ -682,29 +680,35 @@ where
     #[inline(never)]
     fn install(
         &mut self,
-        problem: Problem<S>,
+        ab: [&Mat<S>; 2],
         op: OperatingPoint<N, M, P>,
         how: How<S>,
     ) -> Result<()> {
         let work = Work::new(&mut self.work);
+        // The problem in force with the new (A, B): its weights, hold and delay stay.
+        let problem = ProblemRef {
+            a: ab[0].view(),
+            b: ab[1].view(),
+            ..self.problem.view()
+        };
         let result = match &mut self.law {
             Law::Intermittent(ic) => {
                 let delay = ic.timing.delay_steps + ic.timing.sampling_delay_steps;
                 let mut next = ic.m;
-                how.design(&problem, &ic.m, (self.sample, delay), &mut next, work)
+                how.design(problem, &ic.m, (self.sample, delay), &mut next, work)
                     .and_then(|()| ic.set_design(Ok(next)))
             }
             Law::Continuous(cc) => {
                 let fake: Matrices<L, M, P, L> = super::control::matrices_for_continuous(cc);
                 let mut next = fake;
                 let timing = (self.sample, cc.delay_steps);
-                how.design(&problem, &fake, timing, &mut next, work)
+                how.design(problem, &fake, timing, &mut next, work)
                     .map(|()| cc.set_design(&next))
             }
         };
         match result {
             Ok(()) => {
-                self.problem = problem;
+                (self.problem.a, self.problem.b) = (*ab[0], *ab[1]);
                 self.op = op;
                 self.redesigns += 1;
                 Ok(())
@@ -744,17 +748,17 @@ impl<const S: usize> How<S> {
     /// `timing` is (sample, delay_steps)).
     fn design<const N: usize, const M: usize, const P: usize, const H: usize>(
         self,
-        problem: &Problem<S>,
+        problem: ProblemRef,
         previous: &Matrices<N, M, P, H>,
         timing: (Real, usize),
         out: &mut Matrices<N, M, P, H>,
         work: Work,
     ) -> Result<()> {
         match self {
-            How::Warm => redesign_into(problem, previous, timing, out, work),
+            How::Warm => redesign_into::<S, N, M, P, H>(problem, previous, timing, out, work),
             How::Solved(lqr) => {
                 let lqr = [lqr.p.view(), lqr.k.view()];
-                redesign_with_lqr_into(problem.view(), lqr, timing, out, work)
+                redesign_with_lqr_into(problem, lqr, timing, out, work)
             }
         }
     }

@@ -592,7 +592,7 @@ pub fn redesign<const S: usize, const N: usize, const M: usize, const P: usize, 
     let mut scratch = Scratch::<S>::new();
     let mut out = *previous;
     let timing = (sample, delay_steps);
-    redesign_into(problem, previous, timing, &mut out, scratch.work())?;
+    redesign_into::<S, N, M, P, H>(problem.view(), previous, timing, &mut out, scratch.work())?;
     Ok(out)
 }
 
@@ -607,8 +607,10 @@ pub const fn redesign_work(n: usize, m: usize, p: usize, hold: HoldSpec) -> usiz
     2 * n * n + m * n + if care > rest { care } else { rest }
 }
 
-/// [`redesign`] into `out`, with a workspace of at least [`redesign_work`] entries; `timing` is
-/// (sample, delay_steps). `out` is written only once the whole design has succeeded.
+/// [`redesign`] of the problem `pr` into `out`, with a workspace of at least [`redesign_work`]
+/// entries; `timing` is (sample, delay_steps). A failure may leave `out` partly written (as
+/// [`redesign_with_lqr_into`]). `S` is the capacity of the cold CARE a failed warm start falls
+/// back on.
 pub fn redesign_into<
     const S: usize,
     const N: usize,
@@ -616,13 +618,12 @@ pub fn redesign_into<
     const P: usize,
     const H: usize,
 >(
-    problem: &Problem<S>,
+    pr: super::design::ProblemRef,
     previous: &Matrices<N, M, P, H>,
     timing: (Real, usize),
     out: &mut Matrices<N, M, P, H>,
     mut w: Work,
 ) -> Result<()> {
-    let pr = problem.view();
     let mut p0 = w.mat(N, N)?;
     for i in 0..N {
         for j in 0..N {
@@ -677,8 +678,9 @@ pub const fn redesign_with_lqr_work(n: usize, m: usize, p: usize, hold: HoldSpec
 }
 
 /// [`redesign_with_lqr`] of the problem `pr` and its LQR (P, K) into `out`, with a workspace of
-/// at least [`redesign_with_lqr_work`] entries; `timing` is (sample, delay_steps). `out` is
-/// written only once the whole design has succeeded.
+/// at least [`redesign_with_lqr_work`] entries; `timing` is (sample, delay_steps). Every size
+/// is checked before anything is written; a failure may leave `out` partly written, so a caller
+/// keeping the design in force passes a copy of it.
 pub fn redesign_with_lqr_into<const N: usize, const M: usize, const P: usize, const H: usize>(
     pr: super::design::ProblemRef,
     lqr: [MatRef; 2],
@@ -713,21 +715,18 @@ pub fn redesign_with_lqr_into<const N: usize, const M: usize, const P: usize, co
         (timing.0, timing.1, system_matched),
         &mut inner,
     )?;
-    let mut next = Matrices::<N, M, P, H>::zeros();
-    store(&mut next.k, lqr[1])?;
-    store(&mut next.phi, phi.as_ref())?;
-    store(&mut next.gamma, gamma.as_ref())?;
-    store(&mut next.phi_c, phi_c.as_ref())?;
-    store(&mut next.phi_h, phi_h.as_ref())?;
-    store(&mut next.k_h, k_h.as_ref())?;
-    store(&mut next.hold_out, hold_out.as_ref())?;
-    store(&mut next.e_pp, e_pp.as_ref())?;
-    store(&mut next.e_ph, e_ph.as_ref())?;
-    store(&mut next.x_ss, x_ss.as_ref())?;
-    store(&mut next.u_ss, u_ss.as_ref())?;
-    store(&mut next.p, lqr[0])?;
-    *out = next;
-    Ok(())
+    store(&mut out.k, lqr[1])?;
+    store(&mut out.phi, phi.as_ref())?;
+    store(&mut out.gamma, gamma.as_ref())?;
+    store(&mut out.phi_c, phi_c.as_ref())?;
+    store(&mut out.phi_h, phi_h.as_ref())?;
+    store(&mut out.k_h, k_h.as_ref())?;
+    store(&mut out.hold_out, hold_out.as_ref())?;
+    store(&mut out.e_pp, e_pp.as_ref())?;
+    store(&mut out.e_ph, e_ph.as_ref())?;
+    store(&mut out.x_ss, x_ss.as_ref())?;
+    store(&mut out.u_ss, u_ss.as_ref())?;
+    store(&mut out.p, lqr[0])
 }
 
 /// The matrices of a continuous controller in the form [`redesign`] takes (the hold blocks are

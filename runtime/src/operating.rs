@@ -83,6 +83,21 @@ pub fn trim<const N: usize, const M: usize, const S: usize>(
     if within(x0, u0, &f(x0, u0)) {
         return Some((*x0, *u0));
     }
+    trim_newton::<N, M, S>(f, a, b, free, (x0, u0), within)
+}
+
+/// The chord Newton iteration of [`trim`], in a frame of its own: a redesign whose operating
+/// point does not move returns before it, without its matrices on the stack.
+#[inline(never)]
+fn trim_newton<const N: usize, const M: usize, const S: usize>(
+    f: impl Fn(&SVector<Real, N>, &SVector<Real, M>) -> SVector<Real, N>,
+    a: &SMatrix<Real, N, N>,
+    b: &SMatrix<Real, N, M>,
+    free: &[bool; N],
+    start: (&SVector<Real, N>, &SVector<Real, M>),
+    within: impl Fn(&SVector<Real, N>, &SVector<Real, M>, &SVector<Real, N>) -> bool,
+) -> Option<(SVector<Real, N>, SVector<Real, M>)> {
+    let (x0, u0) = start;
     // The unknowns in order, (whether a state, index): the free states, then the inputs.
     let mut unknowns = [(false, 0usize); S];
     let mut k = 0;
