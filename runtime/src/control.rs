@@ -749,3 +749,124 @@ pub fn matrices_for_continuous<const N: usize, const M: usize, const P: usize, c
         p: cc.p,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dense::rows as m;
+    use crate::design::{design, HoldSpec};
+
+    /// The pendulum on a cart of the Riccati tests, with its LQR weights and a hold.
+    fn pendulum(hold: HoldSpec) -> Problem<16> {
+        Problem {
+            a: m(&[
+                &[0.0, 0.0, 1.0, 0.0],
+                &[0.0, 0.0, 0.0, 1.0],
+                &[0.0, 97.77, -0.645, -0.325],
+                &[0.0, 72.15, -0.325, -0.24],
+            ]),
+            b: m(&[&[0.0], &[0.0], &[268.76], &[135.42]]),
+            c: m(&[&[1.0, 0.0, 0.0, 0.0], &[0.0, 1.0, 0.0, 0.0]]),
+            q: Mat::from_fn(4, 4, |i, j| if i == j && i < 2 { 1.0 } else { 0.0 }).unwrap(),
+            r: m(&[&[1.0]]),
+            hold,
+            delay: 0.003,
+            integrators: 0,
+        }
+    }
+
+    /// Whether two designs are equal bit for bit.
+    fn same<const N: usize, const M: usize, const P: usize, const H: usize>(
+        a: &Matrices<N, M, P, H>,
+        b: &Matrices<N, M, P, H>,
+    ) -> bool {
+        fn bits<const N: usize, const M: usize, const P: usize, const H: usize>(
+            m: &Matrices<N, M, P, H>,
+        ) -> [&[Real]; 12] {
+            [
+                m.k.as_slice(),
+                m.phi.as_slice(),
+                m.gamma.as_slice(),
+                m.phi_c.as_slice(),
+                m.phi_h.as_slice(),
+                m.k_h.as_slice(),
+                m.hold_out.as_slice(),
+                m.e_pp.as_slice(),
+                m.e_ph.as_slice(),
+                m.x_ss.as_slice(),
+                m.u_ss.as_slice(),
+                m.p.as_slice(),
+            ]
+        }
+        bits(a).iter().zip(bits(b).iter()).all(|(x, y)| {
+            x.iter()
+                .zip(y.iter())
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        })
+    }
+
+    /// A redesign in a workspace of exactly `redesign_work` entries succeeds for each hold, and
+    /// gives the capacity wrapper's design bit for bit; one entry fewer is a `BadDimensions`
+    /// error, not a panic, for every size on the way — the declared size is the exact need.
+    #[test]
+    fn a_redesign_needs_exactly_its_declared_workspace() {
+        let holds = [
+            HoldSpec::SystemMatched,
+            HoldSpec::Tapping {
+                pole: 20.0,
+                n: 4,
+                horizon: 0.05,
+                full: true,
+            },
+            HoldSpec::Tapping {
+                pole: 20.0,
+                n: 4,
+                horizon: 0.05,
+                full: false,
+            },
+        ];
+        for hold in holds {
+            let problem = pendulum(hold);
+            let start = design(&problem, None).unwrap();
+            let previous = Matrices::<4, 1, 2, 4>::from_design(
+                &start,
+                &problem.a,
+                &problem.b,
+                1e-3,
+                3,
+                hold == HoldSpec::SystemMatched,
+            )
+            .unwrap();
+            // The plant a redesign sees: the pendulum 5 % heavier.
+            let mut changed = problem;
+            changed.a = problem.a.scale(1.05);
+            let want = redesign(&changed, &previous, 1e-3, 3).unwrap();
+            let need = redesign_work(4, 1, 2, hold);
+            let mut whole = [Real::NAN; 8192];
+            let buf = &mut whole[..need];
+            let mut got = previous;
+            redesign_into::<16, 4, 1, 2, 4>(
+                changed.view(),
+                &previous,
+                (1e-3, 3),
+                &mut got,
+                Work::new(buf),
+            )
+            .unwrap();
+            assert!(same(&got, &want), "{hold:?}");
+            let used = buf.iter().rposition(|v| !v.is_nan()).map_or(0, |i| i + 1);
+            assert!(used <= need, "{hold:?}: {used} of {need}");
+            let mut short = [0.0; 8192];
+            let short = &mut short[..used - 1];
+            let mut out = previous;
+            let r = redesign_into::<16, 4, 1, 2, 4>(
+                changed.view(),
+                &previous,
+                (1e-3, 3),
+                &mut out,
+                Work::new(short),
+            );
+            assert_eq!(r, Err(Error::BadDimensions), "{hold:?}");
+        }
+    }
+}
