@@ -204,9 +204,7 @@ fn eliminate(a: &mut MatMut, rhs: &mut MatMut) -> Result<()> {
             if g == 0.0 {
                 continue;
             }
-            for j in k..m {
-                a.set(i, j, a.at(i, j) - g * a.at(k, j));
-            }
+            super::view::row_update_from(a, i, k, g, k);
             for c in 0..2 {
                 rhs.set(i, c, rhs.at(i, c) - g * rhs.at(k, c));
             }

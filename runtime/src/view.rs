@@ -455,6 +455,12 @@ pub fn solve_in_place(a: &mut MatMut, x: &mut MatMut) -> Result<()> {
 
 /// Row `target` −= f · row `source` (distinct rows).
 fn row_update(m: &mut MatMut, target: usize, source: usize, f: Real) {
+    row_update_from(m, target, source, f, 0);
+}
+
+/// Row `target` −= f · row `source` in the columns from `from` on (distinct rows): the
+/// elimination step of a factorisation.
+pub fn row_update_from(m: &mut MatMut, target: usize, source: usize, f: Real, from: usize) {
     let (stride, cols) = (m.stride, m.cols);
     if target == source || target >= m.rows || source >= m.rows {
         return;
@@ -472,7 +478,7 @@ fn row_update(m: &mut MatMut, target: usize, source: usize, f: Real) {
     } else {
         (high, &*low)
     };
-    for (t, s) in t.iter_mut().zip(s) {
+    for (t, s) in t.iter_mut().zip(s).skip(from) {
         *t -= f * s;
     }
 }
