@@ -450,7 +450,7 @@ fn newton_kleinman<const S: usize>(
     Ok(Riccati { p, k })
 }
 
-/// Entries of [`newton_kleinman_into`]'s workspace for n states and m inputs.
+/// Entries of `newton_kleinman_into`'s workspace for n states and m inputs.
 pub const fn newton_kleinman_work(n: usize, m: usize) -> usize {
     let (step, search, accept) = (
         newton_step_work(n, m),
@@ -523,7 +523,7 @@ fn quadratic_tail(previous: Option<Real>, relative: Real) -> bool {
         .is_some_and(|d| relative < d && relative * relative * relative <= Real::EPSILON * d * d)
 }
 
-/// Entries of [`newton_step_into`]'s workspace for n states and m inputs.
+/// Entries of `newton_step_into`'s workspace for n states and m inputs.
 pub const fn newton_step_work(n: usize, m: usize) -> usize {
     2 * m * n + m * m + 4 * n * n + super::lyapunov::lyapunov_work(n)
 }

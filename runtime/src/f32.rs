@@ -107,6 +107,8 @@ pub mod expm;
 pub mod lyapunov;
 #[path = "operating.rs"]
 pub mod operating;
+#[path = "redesign.rs"]
+pub mod redesign;
 #[path = "schur.rs"]
 pub mod schur;
 #[path = "sim.rs"]

@@ -81,6 +81,7 @@ pub mod lyapunov;
 pub mod math;
 pub mod operating;
 pub mod protocol;
+pub mod redesign;
 pub mod schur;
 pub mod sim;
 pub mod view;
