@@ -7,9 +7,10 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use ic_runtime::control::{redesign, Matrices};
+use ic_runtime::control::Matrices;
 use ic_runtime::dense::Mat;
 use ic_runtime::design::{design, HoldSpec, Problem};
+use ic_runtime::redesign::redesign;
 
 const S: usize = 12;
 type M = Mat<S>;

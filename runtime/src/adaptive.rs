@@ -14,10 +14,7 @@ use super::Real;
 use nalgebra::{SMatrix, SVector};
 
 use super::care::{NewtonSteps, Riccati};
-use super::control::{
-    redesign, redesign_into, redesign_with_lqr_into, Continuous, Intermittent, Matrices, Output,
-    Timing,
-};
+use super::control::{Continuous, Intermittent, Matrices, Output, Timing};
 use super::dense::Mat;
 use super::design::{
     design, luenberger_discrete, observer_gain, with_integrators, HoldSpec, Problem, ProblemRef,
@@ -25,6 +22,7 @@ use super::design::{
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
 pub use super::operating::{trim, OperatingPoint, Rebuild, Rebuilt, Saturation};
+use super::redesign::{redesign, redesign_into, redesign_with_lqr_into};
 use super::view::Work;
 use super::Result;
 
@@ -214,7 +212,7 @@ pub struct Loop<
     /// emulate the loop's delay t_d themselves (their output is the command issued t_d ago), so
     /// this is already the delayed one.
     last_u: SVector<Real, M>,
-    /// The workspace of its redesigns, [`crate::control::redesign_work`] entries for its
+    /// The workspace of its redesigns, [`crate::redesign::redesign_work`] entries for its
     /// sizes (the generated crate declares it; 0 for a controller that never redesigns): the
     /// matrices of a redesign live here, not on the stack.
     work: [Real; W],

@@ -2,6 +2,7 @@
 //! sign function (no reordered Schur form needed), with a warm-started Newton–Kleinman
 //! refinement for redesign at events. Every iteration is capped, so the work is bounded.
 
+use super::balance::{balancing_power_of_two, Balance};
 pub use super::dare::dare;
 use super::dense::{Mat, Scratch};
 use super::view::{mul_into, mul_tn_into, solve_in_place, transpose_into, MatMut, MatRef, Work};
@@ -63,20 +64,9 @@ pub fn residual_of(
     solve_in_place(&mut rc, &mut bt)?;
     let mut g = w.mat(n, n)?;
     mul_into(b, bt.as_ref(), &mut g)?;
-    let (res, atp) = residual_matrix_into(a, g.as_ref(), q, p, w)?;
+    let (res, atp) = residual_matrix(a, g.as_ref(), q, p, &mut w)?;
+    let (res, atp) = (res.as_ref().norm1(), atp.as_ref().norm1());
     Ok(res / (q.norm1() + atp).max(Real::MIN_POSITIVE))
-}
-
-/// ‖AᵀP + PA − PGP + Q‖₁ (G = BR⁻¹Bᵀ) and ‖AᵀP‖₁.
-fn residual_matrix_into(
-    a: MatRef,
-    g: MatRef,
-    q: MatRef,
-    p: MatRef,
-    mut w: Work,
-) -> Result<(Real, Real)> {
-    let res = residual_matrix(a, g, q, p, &mut w)?;
-    Ok((res.0.as_ref().norm1(), res.1.as_ref().norm1()))
 }
 
 /// AᵀP + PA − PGP + Q (G = BR⁻¹Bᵀ), with AᵀP, in the workspace.
@@ -115,7 +105,7 @@ pub use super::schur::hamiltonian;
 pub fn care<const S: usize>(a: &Mat<S>, b: &Mat<S>, q: &Mat<S>, r: &Mat<S>) -> Result<Riccati<S>> {
     let d = Balance::of(a);
     let sol = care_unbalanced(&d.a(a)?, &d.b(b)?, &d.q(q)?, r)?;
-    d.solution(sol)
+    unbalanced(&d, sol)
 }
 
 fn care_unbalanced<const S: usize>(
@@ -161,29 +151,6 @@ pub const ACCEPTED_RESIDUAL: Real = super::tol::ACCEPTED_RESIDUAL;
 /// polish (its closed loop too close to marginal for the Lyapunov steps): the best solution
 /// there is (CAREX 17 ends at 4.7e-7, where scipy's residual is as large in absolute terms).
 pub const SCHUR_ACCEPTED_RESIDUAL: Real = super::tol::SCHUR_ACCEPTED_RESIDUAL;
-
-/// The power of two γ nearest √(q/g) (1 if either is zero or not finite): exact to scale by.
-fn balancing_power_of_two(q: Real, g: Real) -> Real {
-    let mut gamma: Real = 1.0;
-    if !(q > 0.0 && g > 0.0 && q.is_finite() && g.is_finite()) {
-        return gamma;
-    }
-    // Each loop ends within the exponent range (≤ 1100 halvings or doublings of γ²).
-    for _ in 0..1100 {
-        if gamma * gamma * g > 2.0 * q {
-            gamma *= 0.5;
-        } else if 2.0 * gamma * gamma * g < q {
-            gamma *= 2.0;
-        } else {
-            break;
-        }
-    }
-    if gamma.is_finite() && gamma > 0.0 {
-        gamma
-    } else {
-        1.0
-    }
-}
 
 /// The sign-function path of [`care`] (G = B R⁻¹ Bᵀ), on the Hamiltonian of the scaled
 /// equation (`g_s` = γG, `q_s` = Q/γ, solved for P/γ); Newton–Kleinman polishes P itself.
@@ -292,136 +259,13 @@ fn cold_care<const S: usize>(abqr: [MatRef; 4], p: &mut MatMut, k: &mut MatMut) 
     k.copy_from(sol.k.view())
 }
 
-/// A diagonal similarity D (powers of two, so exact) that balances A's off-diagonal row and
-/// column norms (Parlett & Reinsch, as LAPACK's `gebal` without permutations). The Riccati
-/// equation of x = D x̃ has Ã = D⁻¹AD, B̃ = D⁻¹B, Q̃ = DQD and the solution P̃ = DPD, K̃ = KD: a
-/// pendulum's A mixes 1 (kinematics) with 10² (gravity), and its closed loop's Lyapunov
-/// equations are better conditioned balanced (f32 reaches f64's solution where it did not).
-#[derive(Clone, Copy, Debug)]
-pub struct Balance<const S: usize> {
-    d: [Real; S],
-}
-
-impl<const S: usize> Balance<S> {
-    /// The balancing of `a` (the identity if `a` is not square or not finite).
-    pub fn of(a: &Mat<S>) -> Self {
-        Self::of_view(a.view())
-    }
-
-    /// [`Balance::of`] a view.
-    pub fn of_view(a: MatRef) -> Self {
-        let n = a.rows().min(S);
-        let mut d = [1.0 as Real; S];
-        if a.cols() != n || !a.max_abs().is_finite() {
-            return Balance { d };
-        }
-        // A sweep that changes no scale ends the loop; the sweeps are capped all the same.
-        for _ in 0..64 {
-            let mut done = true;
-            for i in 0..n {
-                let (mut c, mut r) = (0.0 as Real, 0.0 as Real);
-                for j in 0..n {
-                    if j != i {
-                        let (di, dj) = (d[i.min(S - 1)], d[j.min(S - 1)]);
-                        c += super::libm::fabs(a.at(j, i) * di / dj);
-                        r += super::libm::fabs(a.at(i, j) * dj / di);
-                    }
-                }
-                // f, the power of two with c·f² within a factor of two of r (1 where either is
-                // zero): c·f + r/f is then within 6 % of its least.
-                let (s0, f) = (c + r, balancing_power_of_two(r, c));
-                if (c * f + r / f) < 0.95 * s0 {
-                    done = false;
-                    d[i.min(S - 1)] *= f;
-                }
-            }
-            if done {
-                break;
-            }
-        }
-        Balance { d }
-    }
-
-    fn at(&self, i: usize) -> Real {
-        self.d[i.min(S - 1)]
-    }
-
-    /// Ã = D⁻¹AD into `out`.
-    fn balance_a(&self, a: MatRef, out: &mut MatMut) -> Result<()> {
-        self.each(a, out, |v, i, j| v * self.at(j) / self.at(i))
-    }
-
-    /// B̃ = D⁻¹B into `out`.
-    fn balance_b(&self, b: MatRef, out: &mut MatMut) -> Result<()> {
-        self.each(b, out, |v, i, _| v / self.at(i))
-    }
-
-    /// Q̃ = DQD (also P̃ = DPD) into `out`.
-    fn balance_q(&self, q: MatRef, out: &mut MatMut) -> Result<()> {
-        self.each(q, out, |v, i, j| v * self.at(i) * self.at(j))
-    }
-
-    /// `out` ← f(m(i, j), i, j) (same dimensions).
-    fn each(
-        &self,
-        m: MatRef,
-        out: &mut MatMut,
-        f: impl Fn(Real, usize, usize) -> Real,
-    ) -> Result<()> {
-        if out.rows() != m.rows() || out.cols() != m.cols() {
-            return Err(Error::BadDimensions);
-        }
-        for i in 0..m.rows() {
-            for j in 0..m.cols() {
-                out.set(i, j, f(m.at(i, j), i, j));
-            }
-        }
-        Ok(())
-    }
-
-    /// P = D⁻¹P̃D⁻¹ and K = K̃D⁻¹ of the balanced system's solution, in place.
-    fn unbalance(&self, p: &mut MatMut, k: &mut MatMut) {
-        for i in 0..p.rows() {
-            for j in 0..p.cols() {
-                p.set(i, j, p.at(i, j) / (self.at(i) * self.at(j)));
-            }
-        }
-        for i in 0..k.rows() {
-            for j in 0..k.cols() {
-                k.set(i, j, k.at(i, j) / self.at(j));
-            }
-        }
-    }
-
-    /// Ã = D⁻¹AD.
-    pub fn a(&self, a: &Mat<S>) -> Result<Mat<S>> {
-        Mat::from_fn(a.rows(), a.cols(), |i, j| {
-            a.at(i, j) * self.at(j) / self.at(i)
-        })
-    }
-
-    /// B̃ = D⁻¹B.
-    pub fn b(&self, b: &Mat<S>) -> Result<Mat<S>> {
-        Mat::from_fn(b.rows(), b.cols(), |i, j| b.at(i, j) / self.at(i))
-    }
-
-    /// Q̃ = DQD (also P̃ = DPD).
-    pub fn q(&self, q: &Mat<S>) -> Result<Mat<S>> {
-        Mat::from_fn(q.rows(), q.cols(), |i, j| {
-            q.at(i, j) * self.at(i) * self.at(j)
-        })
-    }
-
-    /// P = D⁻¹P̃D⁻¹ and K = K̃D⁻¹ of the balanced system's solution.
-    pub fn solution(&self, sol: Riccati<S>) -> Result<Riccati<S>> {
-        let (p, k) = (sol.p, sol.k);
-        Ok(Riccati {
-            p: Mat::from_fn(p.rows(), p.cols(), |i, j| {
-                p.at(i, j) / (self.at(i) * self.at(j))
-            })?,
-            k: Mat::from_fn(k.rows(), k.cols(), |i, j| k.at(i, j) / self.at(j))?,
-        })
-    }
+/// P = D⁻¹P̃D⁻¹ and K = K̃D⁻¹ of the balanced system's solution.
+fn unbalanced<const S: usize>(d: &Balance<S>, sol: Riccati<S>) -> Result<Riccati<S>> {
+    let (p, k) = (sol.p, sol.k);
+    Ok(Riccati {
+        p: Mat::from_fn(p.rows(), p.cols(), |i, j| p.at(i, j) / (d.at(i) * d.at(j)))?,
+        k: Mat::from_fn(k.rows(), k.cols(), |i, j| k.at(i, j) / d.at(j))?,
+    })
 }
 
 /// Newton–Kleinman from `p0`: each step solves the Lyapunov equation of the closed loop. With
@@ -653,7 +497,7 @@ impl<const S: usize> NewtonSteps<S> {
     /// The solution, once solved.
     pub fn solution(&self) -> Option<Riccati<S>> {
         let k = self.k?;
-        self.balance.solution(Riccati { p: self.p, k }).ok()
+        unbalanced(&self.balance, Riccati { p: self.p, k }).ok()
     }
 
     /// Steps taken so far.

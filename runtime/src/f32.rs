@@ -89,6 +89,8 @@ pub mod math {
 pub mod adaptive;
 #[path = "backend.rs"]
 pub mod backend;
+#[path = "balance.rs"]
+pub mod balance;
 #[path = "care.rs"]
 pub mod care;
 #[path = "control.rs"]

@@ -69,6 +69,7 @@ pub mod f32;
 
 pub mod adaptive;
 pub mod backend;
+pub mod balance;
 pub mod capi;
 pub mod care;
 pub mod control;

@@ -7,11 +7,122 @@ use super::Real;
 use nalgebra::SMatrix;
 
 use super::control::Matrices;
-use super::dense::Scratch;
-use super::design::{HoldSpec, Problem};
+use super::dense::{Mat, Scratch};
+use super::design::{Design, HoldSpec, Problem};
 use super::expm::{expm_into, zoh_into};
 use super::view::{mul_into, MatMut, MatRef, Work};
 use super::{Error, Result};
+
+/// The matrices of [`Matrices`] in dense form, before their sizes are fixed: what a design
+/// discretises to. [`Matrices::from_design`] forms them at run time; icc forms them offline with
+/// the same routine (at its own capacity: every operation here reads only the matrices' own
+/// rows and columns, so the numbers do not depend on `S`) and emits them as constants.
+#[derive(Clone, Copy, Debug)]
+pub struct Discrete<const S: usize> {
+    /// State feedback gain k.
+    pub k: Mat<S>,
+    /// Φ = e^{Ah}.
+    pub phi: Mat<S>,
+    /// Γ = ∫ e^{As} ds B.
+    pub gamma: Mat<S>,
+    /// Φ − Γk.
+    pub phi_c: Mat<S>,
+    /// Hold dynamics per sample.
+    pub phi_h: Mat<S>,
+    /// Hold gain K_h.
+    pub k_h: Mat<S>,
+    /// Hold output.
+    pub hold_out: Mat<S>,
+    /// Discrete predictor, state block.
+    pub e_pp: Mat<S>,
+    /// Discrete predictor, hold block.
+    pub e_ph: Mat<S>,
+    /// Steady state per reference.
+    pub x_ss: Mat<S>,
+    /// Steady-state input per reference.
+    pub u_ss: Mat<S>,
+    /// Riccati solution.
+    pub p: Mat<S>,
+}
+
+impl<const S: usize> Discrete<S> {
+    /// Discretises a design: Φ, Γ by ZOH, the hold per sample (Φ − Γk for the system-matched
+    /// hold, so that SMH without disturbance reproduces discrete CC exactly; e^{A_h h} for the
+    /// tapping hold) and the predictor over `delay_steps` samples of the ZOH model.
+    pub fn from_design(
+        d: &Design<S>,
+        a: &Mat<S>,
+        b: &Mat<S>,
+        sample: Real,
+        delay_steps: usize,
+        system_matched: bool,
+    ) -> Result<Self> {
+        let mut scratch = Scratch::<S>::new();
+        let mut w = scratch.work();
+        let held = Held {
+            k: d.lqr.k.view(),
+            a_h: d.a_h.view(),
+            hold_out: d.hold_out.view(),
+        };
+        let timing = (sample, delay_steps, system_matched);
+        let [phi, gamma, phi_c, phi_h, e_pp, e_ph] =
+            discretise(a.view(), b.view(), held, timing, &mut w)?;
+        let copy = |m: &MatMut| Mat::<S>::from_view(m.as_ref());
+        Ok(Discrete {
+            k: d.lqr.k,
+            phi: copy(&phi)?,
+            gamma: copy(&gamma)?,
+            phi_c: copy(&phi_c)?,
+            phi_h: copy(&phi_h)?,
+            k_h: d.k_h,
+            hold_out: d.hold_out,
+            e_pp: copy(&e_pp)?,
+            e_ph: copy(&e_ph)?,
+            x_ss: d.x_ss,
+            u_ss: d.u_ss,
+            p: d.lqr.p,
+        })
+    }
+}
+
+impl<const N: usize, const M: usize, const P: usize, const H: usize> Matrices<N, M, P, H> {
+    /// Discretises a design ([`Discrete::from_design`]) into matrices of these sizes.
+    pub fn from_design<const S: usize>(
+        d: &Design<S>,
+        a: &Mat<S>,
+        b: &Mat<S>,
+        sample: Real,
+        delay_steps: usize,
+        system_matched: bool,
+    ) -> Result<Self> {
+        Self::from_discrete(&Discrete::from_design(
+            d,
+            a,
+            b,
+            sample,
+            delay_steps,
+            system_matched,
+        )?)
+    }
+
+    /// The matrices of a discretised design, or `BadDimensions` if its sizes are not N, M, P, H.
+    pub fn from_discrete<const S: usize>(x: &Discrete<S>) -> Result<Self> {
+        Ok(Matrices {
+            k: x.k.to_matrix()?,
+            phi: x.phi.to_matrix()?,
+            gamma: x.gamma.to_matrix()?,
+            phi_c: x.phi_c.to_matrix()?,
+            phi_h: x.phi_h.to_matrix()?,
+            k_h: x.k_h.to_matrix()?,
+            hold_out: x.hold_out.to_matrix()?,
+            e_pp: x.e_pp.to_matrix()?,
+            e_ph: x.e_ph.to_matrix()?,
+            x_ss: x.x_ss.to_matrix()?,
+            u_ss: x.u_ss.to_matrix()?,
+            p: x.p.to_matrix()?,
+        })
+    }
+}
 
 /// Redesign at an event (adaptive IC, §3.6.3): LQR warm-started from the previous P, steady
 /// state, hold and predictor for the new (A, B). On any failure the caller keeps the old design.
@@ -163,10 +274,10 @@ pub fn redesign_with_lqr_into<const N: usize, const M: usize, const P: usize, co
 
 /// What [`discretise`] needs of a design: the gain, the hold's matrix and its output.
 #[derive(Clone, Copy)]
-pub(crate) struct Held<'a> {
-    pub(crate) k: MatRef<'a>,
-    pub(crate) a_h: MatRef<'a>,
-    pub(crate) hold_out: MatRef<'a>,
+struct Held<'a> {
+    k: MatRef<'a>,
+    a_h: MatRef<'a>,
+    hold_out: MatRef<'a>,
 }
 
 /// Entries of `discretise`'s workspace for n states, m inputs and nh hold states.
@@ -180,9 +291,9 @@ pub const fn discretise_work(n: usize, m: usize, nh: usize) -> usize {
 }
 
 /// Φ, Γ, Φ − Γk, the hold per sample and the predictor blocks E_pp, E_ph of a design (see
-/// [`Discrete::from_design`](super::control::Discrete::from_design)), in the workspace. `timing` is (sample, delay_steps,
+/// [`Discrete::from_design`]), in the workspace. `timing` is (sample, delay_steps,
 /// system_matched).
-pub(crate) fn discretise<'w>(
+fn discretise<'w>(
     a: MatRef,
     b: MatRef,
     d: Held,
@@ -244,7 +355,7 @@ fn store<const R: usize, const C: usize>(m: &mut SMatrix<Real, R, C>, v: MatRef)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dense::{rows as m, Mat};
+    use crate::dense::rows as m;
     use crate::design::{design, HoldSpec};
 
     /// The pendulum on a cart of the Riccati tests, with its LQR weights and a hold.

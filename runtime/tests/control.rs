@@ -230,7 +230,7 @@ fn warm_redesign_after_a_parameter_change_matches_a_cold_design() {
     let m = matrices::<3>(&pr, 2);
     let mut changed = pr;
     changed.a = pr.a.scale(1.01);
-    let warm = ic_runtime::control::redesign(&changed, &m, H, 2).unwrap();
+    let warm = ic_runtime::redesign::redesign(&changed, &m, H, 2).unwrap();
     let cold = matrices::<3>(&changed, 2);
     assert!((warm.k - cold.k).norm() < 1e-8 * cold.k.norm());
     assert!((warm.e_pp - cold.e_pp).norm() < 1e-10);
@@ -245,7 +245,7 @@ fn warm_redesign_after_a_parameter_change_matches_a_cold_design() {
     broken.a.set(0, 0, f64::NAN);
     let before = ic.m.k;
     assert!(ic
-        .set_design(ic_runtime::control::redesign(&broken, &m, H, 2))
+        .set_design(ic_runtime::redesign::redesign(&broken, &m, H, 2))
         .is_err());
     assert_eq!(ic.m.k, before);
 }

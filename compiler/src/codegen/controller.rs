@@ -245,7 +245,7 @@ fn workspace(c: &ir::Controller, hold_spec: &TokenStream, sp: Spelling) -> Token
     let value = match c.redesign {
         Redesign::Never => quote!(0),
         Redesign::AtEvents | Redesign::EverySample | Redesign::Spread => {
-            quote!(#rt::control::redesign_work(L, super::super::N_INPUTS, super::super::N_OUTPUTS, #hold_spec))
+            quote!(#rt::redesign::redesign_work(L, super::super::N_INPUTS, super::super::N_OUTPUTS, #hold_spec))
         }
     };
     quote! {

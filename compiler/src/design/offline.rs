@@ -150,7 +150,7 @@ pub enum Observer {
     },
 }
 
-/// The discretised design of [`ic_runtime::control::Discrete`], in the order of
+/// The discretised design of [`ic_runtime::redesign::Discrete`], in the order of
 /// [`DiscreteDesign::FIELDS`].
 #[derive(Clone, Debug)]
 pub struct DiscreteDesign(pub Vec<ir::Mat>);
@@ -172,7 +172,7 @@ impl DiscreteDesign {
         ("p", "Riccati solution (the warm start of a redesign)"),
     ];
 
-    fn new<const S: usize>(d: &ic_runtime::control::Discrete<S>) -> DiscreteDesign {
+    fn new<const S: usize>(d: &ic_runtime::redesign::Discrete<S>) -> DiscreteDesign {
         DiscreteDesign(
             [
                 &d.k,
@@ -302,7 +302,7 @@ fn design_with<const S: usize>(
     // As the runtime's `Law::designed` discretises it: the predictor spans t_d + Δs; a
     // continuous law's runs the closed loop (the system-matched form).
     let (delay, sampling) = delay_samples(controller);
-    let discrete = ic_runtime::control::Discrete::from_design(
+    let discrete = ic_runtime::redesign::Discrete::from_design(
         &d,
         &problem.a,
         &problem.b,

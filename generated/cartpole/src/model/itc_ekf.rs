@@ -101,7 +101,7 @@ pub mod design {
     pub const D: usize = 1;
     /// Entries of the redesign workspace the controller keeps (its redesigns' matrices live
     /// there, not on the stack).
-    pub const WORK: usize = ic_runtime::control::redesign_work(
+    pub const WORK: usize = ic_runtime::redesign::redesign_work(
         L,
         super::super::N_INPUTS,
         super::super::N_OUTPUTS,
