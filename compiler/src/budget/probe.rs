@@ -51,7 +51,8 @@ pub(super) fn probe_sources(
         .replace("@REAL@", real)
         .replace("@SAMPLES@", &samples.to_string())
         .replace("@RUNS@", &runs)
-        .replace("@FUNCTIONS@", &functions);
+        .replace("@FUNCTIONS@", &functions)
+        .replace("@PANIC@", PANIC);
     let mut files = vec![
         (PathBuf::from("Cargo.toml"), manifest),
         (PathBuf::from("build.rs"), BUILD_RS.to_string()),
@@ -62,11 +63,15 @@ pub(super) fn probe_sources(
         let alone = ALONE
             .replace("@CRATE@", &krate)
             .replace("@REAL@", real)
-            .replace("@CTRL@", name);
+            .replace("@CTRL@", name)
+            .replace("@PANIC@", PANIC);
         files.push((PathBuf::from(format!("src/bin/alone_{k}.rs")), alone));
     }
     files
 }
+
+/// The panic handler both firmwares end with: the run fails (semihosting's exit code).
+const PANIC: &str = "#[panic_handler]\nfn panic(_: &core::panic::PanicInfo) -> ! {\n    debug::exit(debug::EXIT_FAILURE);\n    loop {}\n}\n";
 
 const BUILD_RS: &str = r#"//! Puts memory.x where the linker finds it (cortex-m-rt's link.x includes it).
 fn main() {
@@ -113,12 +118,7 @@ fn main() -> ! {
     loop {}
 }
 
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    debug::exit(debug::EXIT_FAILURE);
-    loop {}
-}
-"#;
+@PANIC@"#;
 
 /// The probe: SysTick calibrated on `nop`s, the stack painted, then per controller `new()` and
 /// the closed loop against the crate's own model at the design parameters, from the operating
@@ -334,9 +334,4 @@ fn main() -> ! {
     loop {}
 }
 
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    debug::exit(debug::EXIT_FAILURE);
-    loop {}
-}
-"#;
+@PANIC@"#;
