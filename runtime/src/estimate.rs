@@ -73,7 +73,7 @@ pub trait Model<const N: usize, const M: usize, const P: usize> {
     ) -> Option<(SVector<Real, N>, SMatrix<Real, N, N>)> {
         None
     }
-    /// `Some(idx)` when the outputs are states, y = x[idx] (H selects rows of the identity):
+    /// `Some(idx)` when the outputs are states, y = x\[idx\] (H selects rows of the identity):
     /// the update then reads P's columns instead of forming P Hᵀ.
     fn output_states(&self) -> Option<[usize; P]> {
         None
