@@ -388,7 +388,7 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
     }
 }
 
-/// The matrices of a continuous controller in the form [`redesign`] takes (the hold blocks are
+/// The matrices of a continuous controller in the form [`redesign`](super::redesign::redesign) takes (the hold blocks are
 /// unused: CC has no hold).
 pub fn matrices_for_continuous<const N: usize, const M: usize, const P: usize, const D: usize>(
     cc: &Continuous<N, M, P, D>,

@@ -223,7 +223,7 @@ impl Frame {
     }
 
     /// Decodes one unauthenticated (version 2) datagram; every malformed input is an error,
-    /// never a panic. A version-3 frame is `Signed`: it needs its key ([`Frame::decode_with`]).
+    /// never a panic. A version-3 frame is `Signed`: it needs its key (`Frame::decode_with`, with the `auth` feature).
     pub fn decode(bytes: &[u8]) -> Result<Frame, FrameError> {
         Self::decode_checked(bytes, None)
     }
