@@ -256,7 +256,9 @@ impl<'a> MatMut<'a> {
     pub fn copy_from(&mut self, a: MatRef) -> Result<()> {
         same(self, &a)?;
         for i in 0..self.rows {
-            self.row_mut(i).copy_from_slice_checked(a.row(i));
+            for (d, v) in self.row_mut(i).iter_mut().zip(a.row(i)) {
+                *d = *v;
+            }
         }
         Ok(())
     }
@@ -322,19 +324,6 @@ impl<'a> MatMut<'a> {
             .and_then(|r| r.get_mut(..cols));
         if let (Some(a), Some(b)) = (a, tail.get_mut(..cols)) {
             a.swap_with_slice(b);
-        }
-    }
-}
-
-/// A slice copy that copies what both have (no length panic).
-trait CopyChecked {
-    fn copy_from_slice_checked(&mut self, from: &[Real]);
-}
-
-impl CopyChecked for [Real] {
-    fn copy_from_slice_checked(&mut self, from: &[Real]) {
-        for (d, s) in self.iter_mut().zip(from) {
-            *d = *s;
         }
     }
 }

@@ -110,7 +110,7 @@ pub struct Run {
     pub event: Steps,
     /// Peak stack of the loop's steps, bytes (below the caller's frame: what `step` uses).
     pub stack: u64,
-    /// Redesigns done, and failed.
+    /// Redesigns done.
     pub redesigns: u64,
     /// Redesigns that failed (the design in force was kept).
     pub redesign_failures: u64,

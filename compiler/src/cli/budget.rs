@@ -57,11 +57,6 @@ pub fn run(args: Args, global: Global) -> u8 {
         eprintln!("error: --samples must be between 1 and 1000000");
         return USER_ERROR;
     }
-    // Before the model is built: a missing tool is the first thing to fix.
-    if let Some(missing) = icc::budget::missing_tools(core) {
-        eprintln!("error: {missing}");
-        return USER_ERROR;
-    }
     let (_, model) = match load(&args.file, global) {
         Ok(loaded) => loaded,
         Err(code) => return code,
