@@ -141,27 +141,32 @@ pub fn lyapunov_direct_into(f: MatRef, q: MatRef, x: &mut MatMut, mut w: Work) -
         a * n - a * (a + 1) / 2 + b
     };
     let m = n * (n + 1) / 2;
-    let mut a = w.mat(m, m)?;
-    // Right-hand sides: −Q and −I.
-    let mut rhs = w.mat(m, 2)?;
+    // The equations with their right-hand sides −Q and −I as two more columns.
+    let mut a = w.mat(m, m + 2)?;
     for i in 0..n {
         for j in i..n {
-            let row = idx(i, j);
+            let row = a.row_mut(idx(i, j));
             for k in 0..n {
                 let (c1, c2) = (idx(k, j), idx(i, k));
-                a.set(row, c1, a.at(row, c1) + f.at(k, i));
-                a.set(row, c2, a.at(row, c2) + f.at(k, j));
+                if let Some(e) = row.get_mut(c1) {
+                    *e += f.at(k, i);
+                }
+                if let Some(e) = row.get_mut(c2) {
+                    *e += f.at(k, j);
+                }
             }
-            rhs.set(row, 0, -0.5 * (q.at(i, j) + q.at(j, i)));
-            rhs.set(row, 1, if i == j { -1.0 } else { 0.0 });
+            if let Some([r0, r1]) = row.get_mut(m..).and_then(|r| r.first_chunk_mut::<2>()) {
+                *r0 = -0.5 * (q.at(i, j) + q.at(j, i));
+                *r1 = if i == j { -1.0 } else { 0.0 };
+            }
         }
     }
-    eliminate(&mut a, &mut rhs)?;
+    eliminate(&mut a)?;
     let mut certificate = w.mat(n, n)?;
     for i in 0..n {
         for j in 0..n {
-            x.set(i, j, rhs.at(idx(i, j), 0));
-            certificate.set(i, j, rhs.at(idx(i, j), 1));
+            x.set(i, j, a.at(idx(i, j), m));
+            certificate.set(i, j, a.at(idx(i, j), m + 1));
         }
     }
     if !x.as_ref().is_finite() {
@@ -174,50 +179,36 @@ pub fn lyapunov_direct_into(f: MatRef, q: MatRef, x: &mut MatMut, mut w: Work) -
     }
 }
 
-/// Solves `a` (m × m) for both right-hand sides of `rhs` (m × 2), in place, by Gaussian
-/// elimination with partial pivoting; a (numerically) singular operator means λᵢ + λⱼ = 0 for
-/// two eigenvalues of F: `NotStabilizable`.
-fn eliminate(a: &mut MatMut, rhs: &mut MatMut) -> Result<()> {
+/// Solves the m equations of `a` (m × (m + 2)) for both right-hand sides in its last two
+/// columns, in place, by Gaussian elimination with partial pivoting; a (numerically) singular
+/// operator means λᵢ + λⱼ = 0 for two eigenvalues of F: `NotStabilizable`.
+fn eliminate(a: &mut MatMut) -> Result<()> {
     let m = a.rows();
-    let scale = a.as_ref().max_abs();
+    let scale = a.as_ref().block(0, 0, m, m)?.max_abs();
     if !scale.is_finite() {
         return Err(Error::NonFinite);
     }
     for k in 0..m {
-        let (mut p, mut best) = (k, super::libm::fabs(a.at(k, k)));
-        for i in k + 1..m {
-            if super::libm::fabs(a.at(i, k)) > best {
-                (p, best) = (i, super::libm::fabs(a.at(i, k)));
-            }
-        }
+        let (p, best) = super::view::pivot_of(a.as_ref(), k);
         // A (numerically) singular operator means λᵢ + λⱼ = 0 for two eigenvalues of F.
-        if super::libm::fabs(a.at(p, k)) <= super::tol::PIVOT * scale || scale == 0.0 {
+        if best <= super::tol::PIVOT * scale || scale == 0.0 {
             return Err(Error::NotStabilizable);
         }
         if p != k {
             a.swap_rows(k, p);
-            rhs.swap_rows(k, p);
         }
-        let pivot = a.at(k, k);
-        for i in k + 1..m {
-            let g = a.at(i, k) / pivot;
-            if g == 0.0 {
-                continue;
-            }
-            super::view::row_update_from(a, i, k, g, k);
-            for c in 0..2 {
-                rhs.set(i, c, rhs.at(i, c) - g * rhs.at(k, c));
-            }
-        }
+        super::view::eliminate_below(a, k, |_, _| {});
     }
     for k in (0..m).rev() {
-        for c in 0..2 {
-            let mut s = rhs.at(k, c);
-            for i in k + 1..m {
-                s -= a.at(k, i) * rhs.at(i, c);
-            }
-            rhs.set(k, c, s / a.at(k, k));
+        let (mut s0, mut s1) = (a.at(k, m), a.at(k, m + 1));
+        let row = a.as_ref().row(k).get(k + 1..m).unwrap_or(&[]);
+        for (f, r) in row.iter().zip(a.as_ref().rows_from(k + 1)) {
+            s0 -= f * r.get(m).copied().unwrap_or(0.0);
+            s1 -= f * r.get(m + 1).copied().unwrap_or(0.0);
         }
+        let d = a.at(k, k);
+        a.set(k, m, s0 / d);
+        a.set(k, m + 1, s1 / d);
     }
     Ok(())
 }

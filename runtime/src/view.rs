@@ -79,20 +79,39 @@ impl<'a> MatRef<'a> {
     /// Row i (empty outside the matrix).
     #[inline]
     pub fn row(&self, i: usize) -> &'a [Real] {
-        if i >= self.rows {
+        if i >= self.rows || self.cols == 0 {
             return &[];
         }
-        let from = i.wrapping_mul(self.stride);
-        self.d
-            .get(from..)
-            .and_then(|r| r.get(..self.cols))
-            .unwrap_or(&[])
+        let from = i * self.stride;
+        // SAFETY: i < rows and cols > 0, so from + cols ≤ (rows − 1)·stride + cols ≤ d.len()
+        // (the invariant every constructor checks with `fits`).
+        unsafe { self.d.get_unchecked(from..from + self.cols) }
     }
 
     /// Entry (i, j), or 0 outside the matrix.
     #[inline]
     pub fn at(&self, i: usize, j: usize) -> Real {
-        self.row(i).get(j).copied().unwrap_or(0.0)
+        if i >= self.rows || j >= self.cols {
+            return 0.0;
+        }
+        // SAFETY: as in `row`, i·stride + j < (rows − 1)·stride + cols ≤ d.len().
+        unsafe { *self.d.get_unchecked(i * self.stride + j) }
+    }
+
+    /// The rows in order, each `cols` long.
+    #[inline]
+    pub fn rows_iter(&self) -> impl Iterator<Item = &'a [Real]> + 'a {
+        self.rows_from(0)
+    }
+
+    /// Rows first, first + 1, …, each `cols` long.
+    #[inline]
+    pub fn rows_from(&self, first: usize) -> impl Iterator<Item = &'a [Real]> + 'a {
+        let (cols, stride) = (self.cols, self.stride.max(1));
+        let rest = self.d.get(first.saturating_mul(stride)..).unwrap_or(&[]);
+        rest.chunks(stride)
+            .take(self.rows.saturating_sub(first))
+            .map(move |r| r.get(..cols).unwrap_or(&[]))
     }
 
     /// The `r × c` block at (r0, c0), without copying.
@@ -198,14 +217,12 @@ impl<'a> MatMut<'a> {
     /// Row i, writable (empty outside the matrix).
     #[inline]
     pub fn row_mut(&mut self, i: usize) -> &mut [Real] {
-        if i >= self.rows {
+        if i >= self.rows || self.cols == 0 {
             return &mut [];
         }
-        let (from, cols) = (i.wrapping_mul(self.stride), self.cols);
-        self.d
-            .get_mut(from..)
-            .and_then(|r| r.get_mut(..cols))
-            .unwrap_or(&mut [])
+        let from = i * self.stride;
+        // SAFETY: as in `MatRef::row`.
+        unsafe { self.d.get_unchecked_mut(from..from + self.cols) }
     }
 
     /// Entry (i, j), or 0 outside the matrix.
@@ -217,8 +234,9 @@ impl<'a> MatMut<'a> {
     /// Sets entry (i, j); ignored outside the matrix.
     #[inline]
     pub fn set(&mut self, i: usize, j: usize, v: Real) {
-        if let Some(e) = self.row_mut(i).get_mut(j) {
-            *e = v;
+        if i < self.rows && j < self.cols {
+            // SAFETY: as in `MatRef::at`.
+            unsafe { *self.d.get_unchecked_mut(i * self.stride + j) = v }
         }
     }
 
@@ -255,6 +273,13 @@ impl<'a> MatMut<'a> {
     /// self = a (same dimensions, or `BadDimensions`).
     pub fn copy_from(&mut self, a: MatRef) -> Result<()> {
         same(self, &a)?;
+        let n = self.rows * self.cols;
+        if self.stride == self.cols && a.stride == a.cols {
+            if let (Some(d), Some(s)) = (self.d.get_mut(..n), a.d.get(..n)) {
+                d.copy_from_slice(s);
+                return Ok(());
+            }
+        }
         for i in 0..self.rows {
             for (d, v) in self.row_mut(i).iter_mut().zip(a.row(i)) {
                 *d = *v;
@@ -336,22 +361,25 @@ fn same(a: &MatMut, b: &MatRef) -> Result<()> {
     Ok(())
 }
 
-/// out = a · b (overwritten).
+/// Columns of an output row summed at once by [`mul_into`] and [`mul_tn_into`]: a block of
+/// accumulators the compiler keeps in registers.
+const BLOCK: usize = 8;
+
+/// out = a · b (overwritten). Entry (i, j) is summed over k in order from 0.0, skipping the
+/// terms whose a(i, k) is zero.
 pub fn mul_into(a: MatRef, b: MatRef, out: &mut MatMut) -> Result<()> {
     if a.cols != b.rows || out.rows != a.rows || out.cols != b.cols {
         return Err(Error::BadDimensions);
     }
     for i in 0..a.rows {
-        let row = out.row_mut(i);
-        row.fill(0.0);
-        for (k, &x) in a.row(i).iter().enumerate() {
-            if x == 0.0 {
-                continue;
+        let ai = a.row(i);
+        for_blocks(out.row_mut(i), |j0, acc| {
+            for (k, &x) in ai.iter().enumerate() {
+                if x != 0.0 {
+                    axpy(acc, x, b, k, j0);
+                }
             }
-            for (o, y) in row.iter_mut().zip(b.row(k)) {
-                *o += x * y;
-            }
-        }
+        });
     }
     Ok(())
 }
@@ -363,19 +391,54 @@ pub fn mul_tn_into(a: MatRef, b: MatRef, out: &mut MatMut) -> Result<()> {
         return Err(Error::BadDimensions);
     }
     for i in 0..a.cols {
-        let row = out.row_mut(i);
-        row.fill(0.0);
-        for k in 0..a.rows {
-            let x = a.at(k, i);
-            if x == 0.0 {
-                continue;
+        for_blocks(out.row_mut(i), |j0, acc| {
+            for (k, ak) in a.rows_iter().enumerate() {
+                let x = ak.get(i).copied().unwrap_or(0.0);
+                if x != 0.0 {
+                    axpy(acc, x, b, k, j0);
+                }
             }
-            for (o, y) in row.iter_mut().zip(b.row(k)) {
-                *o += x * y;
+        });
+    }
+    Ok(())
+}
+
+/// Fills `row` a block of [`BLOCK`] columns at a time: `sum(j0, acc)` adds the block's terms,
+/// starting at column j0, into accumulators that start at 0.0 (kept in registers: they are
+/// only ever indexed by constants).
+#[inline(always)]
+fn for_blocks(row: &mut [Real], mut sum: impl FnMut(usize, &mut [Real; BLOCK])) {
+    for (b, chunk) in row.chunks_mut(BLOCK).enumerate() {
+        let mut acc = [0.0 as Real; BLOCK];
+        sum(b * BLOCK, &mut acc);
+        for (l, s) in acc.into_iter().enumerate() {
+            if let Some(o) = chunk.get_mut(l) {
+                *o = s;
             }
         }
     }
-    Ok(())
+}
+
+/// acc += x · b(k, j0..j0 + BLOCK). Where the storage holds [`BLOCK`] entries from (k, j0) they
+/// are all taken, though some may lie beyond the row (those lanes are never stored); otherwise
+/// the row's own, padded with zeros.
+#[inline(always)]
+fn axpy(acc: &mut [Real; BLOCK], x: Real, b: MatRef, k: usize, j0: usize) {
+    let from = k.wrapping_mul(b.stride).wrapping_add(j0);
+    let wide = b.d.get(from..).and_then(|y| y.get(..BLOCK));
+    let y: [Real; BLOCK] = match wide.and_then(|y| <[Real; BLOCK]>::try_from(y).ok()) {
+        Some(y) => y,
+        None => {
+            let mut y = [0.0; BLOCK];
+            for (d, s) in y.iter_mut().zip(b.row(k).get(j0..).unwrap_or(&[])) {
+                *d = *s;
+            }
+            y
+        }
+    };
+    for (s, y) in acc.iter_mut().zip(y) {
+        *s += x * y;
+    }
 }
 
 /// out = aᵀ.
@@ -404,26 +467,13 @@ pub fn solve_in_place(a: &mut MatMut, x: &mut MatMut) -> Result<()> {
         return Err(Error::NonFinite);
     }
     for k in 0..n {
-        let (mut p, mut best) = (k, super::libm::fabs(a.at(k, k)));
-        for i in k + 1..n {
-            if super::libm::fabs(a.at(i, k)) > best {
-                (p, best) = (i, super::libm::fabs(a.at(i, k)));
-            }
-        }
-        if super::libm::fabs(a.at(p, k)) <= super::tol::LU_PIVOT * scale || scale == 0.0 {
+        let (p, best) = pivot_of(a.as_ref(), k);
+        if best <= super::tol::LU_PIVOT * scale || scale == 0.0 {
             return Err(Error::Singular);
         }
         a.swap_rows(k, p);
         x.swap_rows(k, p);
-        let pivot = a.at(k, k);
-        for i in k + 1..n {
-            let f = a.at(i, k) / pivot;
-            if f == 0.0 {
-                continue;
-            }
-            row_update(a, i, k, f);
-            row_update(x, i, k, f);
-        }
+        eliminate_below(a, k, |i, f| row_update(x, i, k, f));
     }
     for k in (0..n).rev() {
         for i in k + 1..n {
@@ -442,6 +492,55 @@ pub fn solve_in_place(a: &mut MatMut, x: &mut MatMut) -> Result<()> {
     }
 }
 
+/// The row p ≥ k whose |a(p, k)| is largest (the first of equals) and that magnitude: the
+/// partial pivot of column k.
+#[inline]
+pub fn pivot_of(a: MatRef, k: usize) -> (usize, Real) {
+    let (mut p, mut best) = (k, super::libm::fabs(a.at(k, k)));
+    for (i, r) in (k + 1..).zip(a.rows_from(k + 1)) {
+        let v = super::libm::fabs(r.get(k).copied().unwrap_or(0.0));
+        if v > best {
+            (p, best) = (i, v);
+        }
+    }
+    (p, best)
+}
+
+/// One step of Gaussian elimination: for every row i > k, with g = a(i, k) / a(k, k) ≠ 0, row i
+/// −= g · row k in the columns from k on, then `also(i, g)` (to apply the same step to
+/// right-hand sides). The columns before k are left as they are: a factorisation never reads
+/// them again.
+#[inline]
+pub fn eliminate_below(a: &mut MatMut, k: usize, mut also: impl FnMut(usize, Real)) {
+    let (stride, cols, rows) = (a.stride, a.cols, a.rows);
+    if k >= rows || k >= cols {
+        return;
+    }
+    let split = ((k + 1) * stride).min(a.d.len());
+    let (head, tail) = a.d.split_at_mut(split);
+    let Some(pivot) = head.get(k * stride + k..k * stride + cols) else {
+        return;
+    };
+    let p0 = pivot.first().copied().unwrap_or(0.0);
+    for (off, row) in tail
+        .chunks_mut(stride.max(1))
+        .take(rows - k - 1)
+        .enumerate()
+    {
+        let Some(r) = row.get_mut(k..cols) else {
+            continue;
+        };
+        let g = r.first().copied().unwrap_or(0.0) / p0;
+        if g == 0.0 {
+            continue;
+        }
+        for (t, s) in r.iter_mut().zip(pivot) {
+            *t -= g * s;
+        }
+        also(k + 1 + off, g);
+    }
+}
+
 /// Row `target` −= f · row `source` (distinct rows).
 fn row_update(m: &mut MatMut, target: usize, source: usize, f: Real) {
     row_update_from(m, target, source, f, 0);
@@ -449,17 +548,18 @@ fn row_update(m: &mut MatMut, target: usize, source: usize, f: Real) {
 
 /// Row `target` −= f · row `source` in the columns from `from` on (distinct rows): the
 /// elimination step of a factorisation.
+#[inline]
 pub fn row_update_from(m: &mut MatMut, target: usize, source: usize, f: Real, from: usize) {
     let (stride, cols) = (m.stride, m.cols);
-    if target == source || target >= m.rows || source >= m.rows {
+    if target == source || target >= m.rows || source >= m.rows || from >= cols {
         return;
     }
     let (lo, hi) = (target.min(source), target.max(source));
     let (head, tail) = m.d.split_at_mut(hi.wrapping_mul(stride).min(m.d.len()));
     let low = head
-        .get_mut(lo.wrapping_mul(stride)..)
-        .and_then(|r| r.get_mut(..cols));
-    let (Some(low), Some(high)) = (low, tail.get_mut(..cols)) else {
+        .get_mut(lo.wrapping_mul(stride).wrapping_add(from)..)
+        .and_then(|r| r.get_mut(..cols - from));
+    let (Some(low), Some(high)) = (low, tail.get_mut(from..cols)) else {
         return;
     };
     let (t, s) = if target < source {
@@ -467,7 +567,7 @@ pub fn row_update_from(m: &mut MatMut, target: usize, source: usize, f: Real, fr
     } else {
         (high, &*low)
     };
-    for (t, s) in t.iter_mut().zip(s).skip(from) {
+    for (t, s) in t.iter_mut().zip(s) {
         *t -= f * s;
     }
 }
