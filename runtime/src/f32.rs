@@ -107,6 +107,8 @@ pub mod estimate;
 pub mod expm;
 #[path = "lyapunov.rs"]
 pub mod lyapunov;
+#[path = "newton.rs"]
+pub mod newton;
 #[path = "operating.rs"]
 pub mod operating;
 #[path = "redesign.rs"]

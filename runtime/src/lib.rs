@@ -80,6 +80,7 @@ pub mod estimate;
 pub mod expm;
 pub mod lyapunov;
 pub mod math;
+pub mod newton;
 pub mod operating;
 pub mod protocol;
 pub mod redesign;

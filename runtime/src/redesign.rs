@@ -471,4 +471,42 @@ mod tests {
             assert_eq!(r, Err(Error::BadDimensions), "{hold:?}");
         }
     }
+
+    /// A warm start that cannot run (P = 0: no feedback, and the pendulum is unstable) falls
+    /// back on the cold CARE inside the same declared workspace, and finds the cold design's
+    /// gain.
+    #[test]
+    fn a_failed_warm_start_solves_cold_within_the_declared_workspace() {
+        let hold = HoldSpec::SystemMatched;
+        let problem = pendulum(hold);
+        let start = design(&problem, None).unwrap();
+        let mut previous =
+            Matrices::<4, 1, 2, 4>::from_design(&start, &problem.a, &problem.b, 1e-3, 3, true)
+                .unwrap();
+        previous.p.fill(0.0);
+        let mut changed = problem;
+        changed.a = problem.a.scale(1.05);
+        let cold = design(&changed, None).unwrap();
+        let need = redesign_work(4, 1, 2, hold);
+        let mut whole = [Real::NAN; 8192];
+        let buf = &mut whole[..need];
+        let mut got = previous;
+        redesign_into::<16, 4, 1, 2, 4>(
+            changed.view(),
+            &previous,
+            (1e-3, 3),
+            &mut got,
+            Work::new(buf),
+        )
+        .unwrap();
+        let used = buf.iter().rposition(|v| !v.is_nan()).map_or(0, |i| i + 1);
+        assert!(used <= need, "{used} of {need}");
+        for j in 0..4 {
+            let (k, want) = (got.k[(0, j)], cold.lqr.k.at(0, j));
+            assert!(
+                (k - want).abs() <= 1e-9 * want.abs().max(1.0),
+                "{j}: {k} against {want}"
+            );
+        }
+    }
 }

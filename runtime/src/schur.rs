@@ -12,6 +12,7 @@
 //! two S × S complex arrays (S the capacity, at least 2n); every iteration is capped.
 
 use super::dense::Mat;
+use super::view::{MatMut, MatRef};
 use super::Real;
 use super::{Error, Result};
 
@@ -334,11 +335,33 @@ pub fn eigenvalues<const S: usize>(m: &Mat<S>, out: &mut [(Real, Real)]) -> Resu
 pub fn hamiltonian<const S: usize>(a: &Mat<S>, g: &Mat<S>, q: &Mat<S>) -> Result<Mat<S>> {
     let n = a.rows();
     let mut h = Mat::<S>::zeros(2 * n, 2 * n)?;
-    h.set_block(0, 0, a)?;
-    h.set_block(0, n, &g.scale(-1.0))?;
-    h.set_block(n, 0, &q.scale(-1.0))?;
-    h.set_block(n, n, &a.transpose().scale(-1.0))?;
+    hamiltonian_into(a.view(), g.view(), q.view(), [1.0, 1.0], &mut h.view_mut())?;
     Ok(h)
+}
+
+/// The Hamiltonian [[A, −γ_g G], [−γ_q Q, −Aᵀ]] of the scaled CARE into `h` (2n × 2n), with
+/// `[γ_g, γ_q]` = `scales` (each entry scaled, then negated).
+pub fn hamiltonian_into(
+    a: MatRef,
+    g: MatRef,
+    q: MatRef,
+    scales: [Real; 2],
+    h: &mut MatMut,
+) -> Result<()> {
+    let n = a.rows();
+    let square = |m: MatRef| m.rows() == n && m.cols() == n;
+    if !square(a) || !square(g) || !square(q) || h.rows() != 2 * n || h.cols() != 2 * n {
+        return Err(Error::BadDimensions);
+    }
+    for i in 0..n {
+        for j in 0..n {
+            h.set(i, j, a.at(i, j));
+            h.set(i, n + j, -(g.at(i, j) * scales[0]));
+            h.set(n + i, j, -(q.at(i, j) * scales[1]));
+            h.set(n + i, n + j, -a.at(j, i));
+        }
+    }
+    Ok(())
 }
 
 /// The stabilising solution P of Aᵀ P + P A − P G P + Q = 0 (G = B R⁻¹ Bᵀ given), by the
