@@ -648,27 +648,45 @@ where
             self.catch_up = false;
             return self.redesign_now().map(|()| true);
         }
-        let mut installed = Ok(false);
-        if let Some((staged, op)) = self.staged {
-            if let Some(lqr) = staged.solution() {
-                self.staged = None;
-                let (a, b) = staged.plant()?;
-                installed = self.install([&a, &b], op, How::Solved(lqr)).map(|()| true);
-            }
-        }
+        let installed = self.install_staged()?;
         if self.staged.is_none() {
-            let Some(next) = rebuild(&self.filter.x).filter(|r| r.op.is_finite()) else {
-                self.redesign_failures += 1;
-                return Err(super::Error::NonFinite);
-            };
-            let p0 = match &self.law {
-                Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
-                Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
-            };
-            let (a, b) = self.design_system(next.a, next.b)?;
-            self.staged = Some((NewtonSteps::new(a, b, p0)?, next.op));
+            self.stage_next(rebuild)?;
         }
         installed
+    }
+
+    /// Installs the staged spread redesign if it is solved: `Ok` of whether it was installed
+    /// (`Ok(true)`) or of the install's failure; `Err` if the solved plant cannot be read back
+    /// (the redesign is dropped). Never inlined, as [`Self::stage_next`]: the event's two
+    /// halves then share one depth of stack.
+    #[inline(never)]
+    fn install_staged(&mut self) -> Result<Result<bool>> {
+        let Some((staged, op)) = &self.staged else {
+            return Ok(Ok(false));
+        };
+        let Some(lqr) = staged.solution() else {
+            return Ok(Ok(false));
+        };
+        let (plant, op) = (staged.plant(), *op);
+        self.staged = None;
+        let (a, b) = plant?;
+        Ok(self.install([&a, &b], op, How::Solved(lqr)).map(|()| true))
+    }
+
+    /// Starts the next spread redesign from the current estimate and the design in force.
+    #[inline(never)]
+    fn stage_next(&mut self, rebuild: Rebuild<NA, N, M, P, S>) -> Result<()> {
+        let Some(next) = rebuild(&self.filter.x).filter(|r| r.op.is_finite()) else {
+            self.redesign_failures += 1;
+            return Err(super::Error::NonFinite);
+        };
+        let p0 = match &self.law {
+            Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
+            Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
+        };
+        let (a, b) = self.design_system(next.a, next.b)?;
+        self.staged = Some((NewtonSteps::new(a, b, p0)?, next.op));
+        Ok(())
     }
 
     /// Puts the design for `problem` about `op` in force (its LQR found as `how` says), or keeps

@@ -310,19 +310,22 @@ impl<const S: usize> NewtonSteps<S> {
             return Err(Error::NotConverged);
         }
         self.steps += 1;
-        let q = self.balance.q(q)?;
-        let mut next = Mat::<S>::zeros(self.p.rows(), self.p.cols())?;
-        let abqr = [self.a.view(), self.b.view(), q.view(), r.view()];
-        newton_step_into(abqr, self.p.view(), &mut next.view_mut(), w.share())?;
-        let step = next.sub(&self.p)?;
-        self.p = next;
-        if newton_converged(step.norm1(), self.p.norm1().max(super::tol::TINY)) {
+        let n = self.p.rows();
+        let (mut qb, mut next) = (w.mat(n, n)?, w.mat(n, n)?);
+        self.balance.balance_q(q.view(), &mut qb)?;
+        let q = qb.as_ref();
+        let abqr = [self.a.view(), self.b.view(), q, r.view()];
+        newton_step_into(abqr, self.p.view(), &mut next, w.share())?;
+        let mut step = w.copy(next.as_ref())?;
+        step.sub(self.p.view())?;
+        self.p.view_mut().copy_from(next.as_ref())?;
+        if newton_converged(step.as_ref().norm1(), self.p.norm1().max(super::tol::TINY)) {
             // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
             // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
             // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding
             // of the residual's own terms.)
             let mut k = Mat::<S>::zeros(self.b.cols(), self.a.rows())?;
-            let abqr = [self.a.view(), self.b.view(), q.view(), r.view()];
+            let abqr = [self.a.view(), self.b.view(), q, r.view()];
             let accepted = SCHUR_ACCEPTED_RESIDUAL;
             accept_into(abqr, self.p.view(), &mut k.view_mut(), accepted, w.share())?;
             self.k = Some(k);
