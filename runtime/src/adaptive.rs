@@ -18,12 +18,13 @@ use super::control::{Continuous, Intermittent, Matrices, Output, Timing};
 use super::dense::Mat;
 use super::design::{
     design, luenberger_discrete, observer_gain, with_integrators, HoldSpec, Problem, ProblemRef,
+    SizedProblem,
 };
 use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
 use super::expm::zoh;
 pub use super::operating::{trim, OperatingPoint, Rebuild, Rebuilt, Saturation};
-use super::redesign::{redesign, redesign_into, redesign_with_lqr_into};
-use super::view::Work;
+use super::redesign::{redesign_into, redesign_with_lqr_into};
+use super::view::{MatRef, Work};
 use super::Result;
 
 /// How often the design is redone from the estimated parameters.
@@ -187,8 +188,9 @@ pub struct Loop<
     /// disturbs (others, none): the loop subtracts the estimate from that input's command, so
     /// the plant receives what the law asked for (offset-free control).
     pub disturbance_inputs: [usize; NA],
-    /// The design problem (weights, hold, delay); A and B are replaced at redesign.
-    pub problem: Problem<S>,
+    /// The design problem (weights, hold, delay) in storage of its size; A and B are replaced at
+    /// redesign.
+    pub problem: SizedProblem<L, M, P>,
     /// Redesign policy.
     pub policy: Policy,
     /// Redesign is enabled from this time (`adapt from`), s.
@@ -205,7 +207,7 @@ pub struct Loop<
     pub redesign_failures: u64,
     /// A redesign in progress (`Policy::Spread`): the new (A, B) and its LQR, step by step, and
     /// the operating point it was rebuilt with.
-    staged: Option<(NewtonSteps<S>, OperatingPoint<N, M, P>)>,
+    staged: Option<(NewtonSteps<L, M>, OperatingPoint<N, M, P>)>,
     /// The last spread redesign was abandoned: the next event redesigns at once.
     catch_up: bool,
     /// The last command (absolute), which the plant receives over the next sample: the laws
@@ -322,7 +324,7 @@ where
             last_command: op.u,
             disturbance_inputs: [usize::MAX; NA],
             last_w: op.y,
-            problem,
+            problem: SizedProblem::from_problem(&problem),
             policy,
             adapt_from: 0.0,
             rebuild,
@@ -492,7 +494,7 @@ where
         if L == N {
             return Ok((a, b));
         }
-        let c = self.problem.c.block(0, 0, P, N)?;
+        let c = Mat::<S>::from_view(self.problem.view().c.block(0, 0, P, N)?)?;
         let outputs = self.integral_outputs.get(N..).unwrap_or(&[]);
         let (aa, ba, _) = with_integrators(&a, &b, &c, outputs)?;
         Ok((aa, ba))
@@ -575,13 +577,15 @@ where
                 }
                 HoldSpec::SystemMatched => return Err(super::Error::BadDimensions),
             }
-            let next = redesign::<S, L, M, P, H>(
-                &problem,
-                &ic.m,
+            let timing = (
                 sample,
                 ic.timing.delay_steps + ic.timing.sampling_delay_steps,
             );
-            ic.set_design(next)?;
+            let mut next = ic.m;
+            let work = Work::new(&mut self.work);
+            let solved =
+                redesign_into::<S, L, M, P, H>(problem.view(), &ic.m, timing, &mut next, work);
+            ic.set_design(solved.map(|()| next))?;
             self.problem = problem;
         }
         if let Some(q) = threshold {
@@ -632,7 +636,8 @@ where
                 return Ok(false);
             };
             let work = Work::new(&mut self.work);
-            return match staged.advance(&self.problem.q, &self.problem.r, work) {
+            let pr = self.problem.view();
+            return match staged.advance(pr.q, pr.r, work) {
                 Ok(_) => Ok(false),
                 Err(e) => {
                     self.staged = None;
@@ -680,12 +685,16 @@ where
             self.redesign_failures += 1;
             return Err(super::Error::NonFinite);
         };
-        let p0 = match &self.law {
-            Law::Intermittent(ic) => Mat::from_matrix(&ic.m.p)?,
-            Law::Continuous(cc) => Mat::from_matrix(&cc.p)?,
+        let p = match &self.law {
+            Law::Intermittent(ic) => &ic.m.p,
+            Law::Continuous(cc) => &cc.p,
         };
+        let p0: [[Real; L]; L] = core::array::from_fn(|i| {
+            core::array::from_fn(|j| p.get((i, j)).copied().unwrap_or(0.0))
+        });
+        let p0 = MatRef::clamped(L, L, L, p0.as_flattened());
         let (a, b) = self.design_system(next.a, next.b)?;
-        self.staged = Some((NewtonSteps::new(a, b, p0)?, next.op));
+        self.staged = Some((NewtonSteps::new(a.view(), b.view(), p0)?, next.op));
         Ok(())
     }
 
@@ -724,7 +733,7 @@ where
         };
         match result {
             Ok(()) => {
-                (self.problem.a, self.problem.b) = (*ab[0], *ab[1]);
+                self.problem.set_plant(ab[0].view(), ab[1].view())?;
                 self.op = op;
                 self.redesigns += 1;
                 Ok(())

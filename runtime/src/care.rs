@@ -270,21 +270,29 @@ mod tests {
         // The plant changes by 5 %: both solvers start from the old solution.
         let a2 = m(&[&[0.0, 1.0], &[9.45, -0.5]]);
         let warm = care_warm(&a2, &b, &q, &r, &start.p).unwrap();
-        let mut steps = NewtonSteps::new(a2, b, start.p).unwrap();
-        while !steps.advance(&q, &r, Scratch::<16>::new().work()).unwrap() {}
+        let mut steps = NewtonSteps::<2, 1>::new(a2.view(), b.view(), start.p.view()).unwrap();
+        while !steps
+            .advance(q.view(), r.view(), Scratch::<16>::new().work())
+            .unwrap()
+        {}
         assert!(steps.steps() > 1 && steps.steps() < 10, "{}", steps.steps());
-        let got = steps.solution().unwrap();
+        let got = steps.solution::<16>().unwrap();
         let err = got.p.sub(&warm.p).unwrap().norm1() / warm.p.norm1();
         assert!(err < 1e-12, "{err}");
         // A scalar plant against the closed form.
         let (a, b, q, r) = (1.5, 0.5, 2.0, 0.25);
         let exact = r * (a + libm::sqrt(a * a + b * b * q / r)) / (b * b);
-        let mut steps = NewtonSteps::new(m(&[&[a]]), m(&[&[b]]), m(&[&[1.2 * exact]])).unwrap();
+        let (a1, b1, p1) = (m(&[&[a]]), m(&[&[b]]), m(&[&[1.2 * exact]]));
+        let mut steps = NewtonSteps::<1, 1>::new(a1.view(), b1.view(), p1.view()).unwrap();
         while !steps
-            .advance(&m(&[&[q]]), &m(&[&[r]]), Scratch::<16>::new().work())
+            .advance(
+                m(&[&[q]]).view(),
+                m(&[&[r]]).view(),
+                Scratch::<16>::new().work(),
+            )
             .unwrap()
         {}
-        let p = steps.solution().unwrap().p.at(0, 0);
+        let p = steps.solution::<16>().unwrap().p.at(0, 0);
         assert!((p - exact).abs() < 1e-12 * exact, "{p} against {exact}");
     }
 
@@ -292,11 +300,16 @@ mod tests {
     /// fallback), as a spread redesign must: the caller keeps its design.
     #[test]
     fn newton_steps_from_a_destabilising_start_fail() {
-        let mut steps = NewtonSteps::new(m(&[&[3.0]]), m(&[&[1.0]]), m(&[&[0.1]])).unwrap();
+        let (a1, b1, p1) = (m(&[&[3.0]]), m(&[&[1.0]]), m(&[&[0.1]]));
+        let mut steps = NewtonSteps::<1, 1>::new(a1.view(), b1.view(), p1.view()).unwrap();
         // k = p·b/r = 0.1 leaves a − bk = 2.9 > 0: the Lyapunov equation has no solution.
         let r = (0..5).try_for_each(|_| {
             steps
-                .advance(&m(&[&[1.0]]), &m(&[&[1.0]]), Scratch::<16>::new().work())
+                .advance(
+                    m(&[&[1.0]]).view(),
+                    m(&[&[1.0]]).view(),
+                    Scratch::<16>::new().work(),
+                )
                 .map(|_| ())
         });
         assert!(r.is_err());

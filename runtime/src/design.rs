@@ -416,6 +416,99 @@ pub struct ProblemRef<'a> {
     pub integrators: usize,
 }
 
+/// A [`Problem`] in storage of exactly its size, row-major: L (design) states, M inputs, P
+/// outputs. A controller keeps its problem so (45 entries for the pendulum rather than five
+/// capacity matrices); the redesign routines read it as a [`ProblemRef`].
+#[derive(Clone, Copy, Debug)]
+pub struct SizedProblem<const L: usize, const M: usize, const P: usize> {
+    /// A.
+    pub a: [[Real; L]; L],
+    /// B.
+    pub b: [[Real; M]; L],
+    /// C.
+    pub c: [[Real; L]; P],
+    /// Q_c.
+    pub q: [[Real; L]; L],
+    /// R_c.
+    pub r: [[Real; M]; M],
+    /// The hold.
+    pub hold: HoldSpec,
+    /// Delay t_d, s.
+    pub delay: Real,
+    /// How many of the last states are output integrators.
+    pub integrators: usize,
+}
+
+/// The leading R × C entries of `m` (zero beyond it).
+fn leading<const R: usize, const C: usize>(m: MatRef) -> [[Real; C]; R] {
+    let mut out = [[0.0; C]; R];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = m.at(i, j);
+        }
+    }
+    out
+}
+
+/// An R × C array as a view.
+fn rows_view<const R: usize, const C: usize>(d: &[[Real; C]; R]) -> MatRef<'_> {
+    MatRef::clamped(R, C, C, d.as_flattened())
+}
+
+impl<const L: usize, const M: usize, const P: usize> SizedProblem<L, M, P> {
+    /// The leading L × L, L × M, … blocks of a capacity problem (exactly it when its sizes are
+    /// L, M and P, as a generated controller's are).
+    pub fn from_problem<const S: usize>(p: &Problem<S>) -> Self {
+        SizedProblem {
+            a: leading(p.a.view()),
+            b: leading(p.b.view()),
+            c: leading(p.c.view()),
+            q: leading(p.q.view()),
+            r: leading(p.r.view()),
+            hold: p.hold,
+            delay: p.delay,
+            integrators: p.integrators,
+        }
+    }
+
+    /// The same problem in capacity-`S` matrices (for icc's offline design and tests).
+    pub fn to_problem<const S: usize>(&self) -> Result<Problem<S>> {
+        let v = self.view();
+        Ok(Problem {
+            a: Mat::from_view(v.a)?,
+            b: Mat::from_view(v.b)?,
+            c: Mat::from_view(v.c)?,
+            q: Mat::from_view(v.q)?,
+            r: Mat::from_view(v.r)?,
+            hold: self.hold,
+            delay: self.delay,
+            integrators: self.integrators,
+        })
+    }
+
+    /// The problem as views.
+    pub fn view(&self) -> ProblemRef<'_> {
+        ProblemRef {
+            a: rows_view(&self.a),
+            b: rows_view(&self.b),
+            c: rows_view(&self.c),
+            q: rows_view(&self.q),
+            r: rows_view(&self.r),
+            hold: self.hold,
+            integrators: self.integrators,
+        }
+    }
+
+    /// The new (A, B) of a redesign (`BadDimensions` unless L × L and L × M).
+    pub fn set_plant(&mut self, a: MatRef, b: MatRef) -> Result<()> {
+        if (a.rows(), a.cols(), b.rows(), b.cols()) != (L, L, L, M) {
+            return Err(Error::BadDimensions);
+        }
+        (self.a, self.b) = (leading(a), leading(b));
+        Ok(())
+    }
+}
+
 impl<const S: usize> Problem<S> {
     /// The problem as views.
     pub fn view(&self) -> ProblemRef<'_> {

@@ -265,44 +265,58 @@ fn accept_into(
 /// (a Schur solve is not divisible): a start that does not stabilise the new (A, B), or that
 /// does not converge within the step limit, ends in an error and the caller keeps its design.
 #[derive(Clone, Copy, Debug)]
-pub struct NewtonSteps<const S: usize> {
+pub struct NewtonSteps<const N: usize, const M: usize> {
     /// The balancing of the new A ([`Balance`]): a, b and p are of the balanced system.
-    balance: Balance<S>,
-    a: Mat<S>,
-    b: Mat<S>,
-    p: Mat<S>,
-    k: Option<Mat<S>>,
+    balance: Balance<N>,
+    a: [[Real; N]; N],
+    b: [[Real; M]; N],
+    p: [[Real; N]; N],
+    k: Option<[[Real; N]; M]>,
     steps: usize,
 }
 
-impl<const S: usize> NewtonSteps<S> {
-    /// Starts from the previous solution `p0` for the new (A, B).
-    pub fn new(a: Mat<S>, b: Mat<S>, p0: Mat<S>) -> Result<Self> {
-        let balance = Balance::of(&a);
-        Ok(NewtonSteps {
+/// An R × C array as a view.
+fn view<const R: usize, const C: usize>(d: &[[Real; C]; R]) -> MatRef<'_> {
+    MatRef::clamped(R, C, C, d.as_flattened())
+}
+
+/// An R × C array as a writable view.
+fn view_mut<const R: usize, const C: usize>(d: &mut [[Real; C]; R]) -> MatMut<'_> {
+    MatMut::clamped(R, C, C, d.as_flattened_mut())
+}
+
+impl<const N: usize, const M: usize> NewtonSteps<N, M> {
+    /// Starts from the previous solution `p0` (N × N) for the new (A, B) (N × N, N × M).
+    pub fn new(a: MatRef, b: MatRef, p0: MatRef) -> Result<Self> {
+        let square = |m: MatRef| (m.rows(), m.cols()) == (N, N);
+        if !square(a) || !square(p0) || (b.rows(), b.cols()) != (N, M) {
+            return Err(Error::BadDimensions);
+        }
+        let balance = Balance::<N>::of_view(a);
+        let mut steps = NewtonSteps {
             balance,
-            a: balance.a(&a)?,
-            b: balance.b(&b)?,
-            p: balance.q(&p0)?,
+            a: [[0.0; N]; N],
+            b: [[0.0; M]; N],
+            p: [[0.0; N]; N],
             k: None,
             steps: 0,
-        })
+        };
+        balance.balance_a(a, &mut view_mut(&mut steps.a))?;
+        balance.balance_b(b, &mut view_mut(&mut steps.b))?;
+        balance.balance_q(p0, &mut view_mut(&mut steps.p))?;
+        Ok(steps)
     }
 
     /// The new (A, B) the steps solve for.
-    pub fn plant(&self) -> Result<(Mat<S>, Mat<S>)> {
-        let d = &self.balance;
-        let a = Mat::from_fn(self.a.rows(), self.a.cols(), |i, j| {
-            self.a.at(i, j) * d.at(i) / d.at(j)
-        })?;
-        let b = Mat::from_fn(self.b.rows(), self.b.cols(), |i, j| {
-            self.b.at(i, j) * d.at(i)
-        })?;
+    pub fn plant<const S: usize>(&self) -> Result<(Mat<S>, Mat<S>)> {
+        let (d, a, b) = (&self.balance, view(&self.a), view(&self.b));
+        let a = Mat::from_fn(N, N, |i, j| a.at(i, j) * d.at(i) / d.at(j))?;
+        let b = Mat::from_fn(N, M, |i, j| b.at(i, j) * d.at(i))?;
         Ok((a, b))
     }
 
     /// One step, unless already solved; whether solved (converged and accepted) now.
-    pub fn advance(&mut self, q: &Mat<S>, r: &Mat<S>, mut w: Work) -> Result<bool> {
+    pub fn advance(&mut self, q: MatRef, r: MatRef, mut w: Work) -> Result<bool> {
         if self.k.is_some() {
             return Ok(true);
         }
@@ -310,33 +324,44 @@ impl<const S: usize> NewtonSteps<S> {
             return Err(Error::NotConverged);
         }
         self.steps += 1;
-        let n = self.p.rows();
-        let (mut qb, mut next) = (w.mat(n, n)?, w.mat(n, n)?);
-        self.balance.balance_q(q.view(), &mut qb)?;
+        let (mut qb, mut next) = (w.mat(N, N)?, w.mat(N, N)?);
+        self.balance.balance_q(q, &mut qb)?;
         let q = qb.as_ref();
-        let abqr = [self.a.view(), self.b.view(), q, r.view()];
-        newton_step_into(abqr, self.p.view(), &mut next, w.share())?;
+        let abqr = [view(&self.a), view(&self.b), q, r];
+        newton_step_into(abqr, view(&self.p), &mut next, w.share())?;
         let mut step = w.copy(next.as_ref())?;
-        step.sub(self.p.view())?;
-        self.p.view_mut().copy_from(next.as_ref())?;
-        if newton_converged(step.as_ref().norm1(), self.p.norm1().max(super::tol::TINY)) {
+        step.sub(view(&self.p))?;
+        view_mut(&mut self.p).copy_from(next.as_ref())?;
+        let norm = view(&self.p).norm1().max(super::tol::TINY);
+        if newton_converged(step.as_ref().norm1(), norm) {
             // Accepted as a cold solve would be ([`SCHUR_ACCEPTED_RESIDUAL`]): there is no cold
             // fallback here, and a converged Newton iterate refines such a solution. (In f32 a
             // well-converged iterate's residual can exceed [`ACCEPTED_RESIDUAL`]: the rounding
             // of the residual's own terms.)
-            let mut k = Mat::<S>::zeros(self.b.cols(), self.a.rows())?;
-            let abqr = [self.a.view(), self.b.view(), q, r.view()];
+            let mut k = [[0.0; N]; M];
+            let abqr = [view(&self.a), view(&self.b), q, r];
             let accepted = SCHUR_ACCEPTED_RESIDUAL;
-            accept_into(abqr, self.p.view(), &mut k.view_mut(), accepted, w.share())?;
+            accept_into(
+                abqr,
+                view(&self.p),
+                &mut view_mut(&mut k),
+                accepted,
+                w.share(),
+            )?;
             self.k = Some(k);
         }
         Ok(self.k.is_some())
     }
 
     /// The solution, once solved.
-    pub fn solution(&self) -> Option<Riccati<S>> {
-        let k = self.k?;
-        unbalanced(&self.balance, Riccati { p: self.p, k }).ok()
+    pub fn solution<const S: usize>(&self) -> Option<Riccati<S>> {
+        let k = self.k.as_ref()?;
+        let (mut p, mut k) = (
+            Mat::from_view(view(&self.p)).ok()?,
+            Mat::from_view(view(k)).ok()?,
+        );
+        self.balance.unbalance(&mut p.view_mut(), &mut k.view_mut());
+        Some(Riccati { p, k })
     }
 
     /// Steps taken so far.

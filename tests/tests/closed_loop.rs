@@ -405,7 +405,7 @@ fn retune_changes_trigger_and_redesigns_the_tapping_hold() {
     assert_eq!(ic.timing.min_steps, 20);
     // The hold equals a cold design of the same problem with p = 10 and τ1 = 40 ms (the retune
     // warm-starts the Riccati equation, so the two agree to its tolerance).
-    let mut problem = ctrl.problem;
+    let mut problem = ctrl.problem.to_problem::<16>().expect("a capacity of 16");
     assert_eq!(
         problem.hold,
         HoldSpec::Tapping {

@@ -112,7 +112,7 @@ macro_rules! same_design {
         assert_eq!(s_steps, d_steps);
         let f64_design = flat!(d_m);
         // The emitted f64 constants are the runtime's own f64 design, to the bit.
-        let runtime64 = runtime_design!(rt64, d.problem, double::SAMPLE, d_steps, d_m);
+        let runtime64 = runtime_design!(rt64, d.problem.to_problem::<16>().expect("a capacity of 16"), double::SAMPLE, d_steps, d_m);
         assert_eq!(
             worst(&flat!(runtime64), &f64_design).0,
             0.0,
@@ -120,7 +120,7 @@ macro_rules! same_design {
         );
         let (constants, at) = worst(&flat!(s_m), &f64_design);
         assert!(constants <= CONSTANTS, "{name}: {at} differs by {constants:e} in f32");
-        let runtime32 = runtime_design!(rt32, s.problem, single::SAMPLE, s_steps, s_m);
+        let runtime32 = runtime_design!(rt32, s.problem.to_problem::<16>().expect("a capacity of 16"), single::SAMPLE, s_steps, s_m);
         let (redesign, where_) = worst(&flat!(runtime32), &f64_design);
         eprintln!(
             "{name}: f32 constants within {constants:.1e} ({at}), f32 design at an event within {redesign:.1e} ({where_})"
