@@ -30,6 +30,7 @@ mod tol {
     pub const BOUND_MARGIN: Real = 1e-5;
     pub const INNOVATION_GATE: Real = 1e16;
     pub const MEASUREMENT_LIMIT: Real = 1e15;
+    pub const QP_DEPENDENT: Real = 5e-4;
 }
 
 pub use super::{nalgebra, Error, Result, VERSION};
@@ -111,6 +112,8 @@ pub mod lyapunov;
 pub mod newton;
 #[path = "operating.rs"]
 pub mod operating;
+#[path = "qp.rs"]
+pub mod qp;
 #[path = "redesign.rs"]
 pub mod redesign;
 #[path = "schur.rs"]

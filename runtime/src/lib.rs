@@ -59,6 +59,9 @@ mod tol {
     /// A measurement of larger magnitude is corrupt (its square, or its product with a gain,
     /// would overflow): the loop takes it as non-finite.
     pub const MEASUREMENT_LIMIT: Real = 1e150;
+    /// A QP's active constraint depends on the others when its Gram pivot falls below this
+    /// fraction of the Gram matrix's largest entry (≈ 4500 ε).
+    pub const QP_DEPENDENT: Real = 1e-12;
 }
 
 // The f32 instance compiles the numerics' files a second time (clippy's `duplicate_mod` is the
@@ -83,6 +86,7 @@ pub mod math;
 pub mod newton;
 pub mod operating;
 pub mod protocol;
+pub mod qp;
 pub mod redesign;
 pub mod schur;
 pub mod sim;
