@@ -624,8 +624,7 @@ where
     /// One sample's share of a spread redesign (`Policy::Spread`): at an event, complete and
     /// install a solved one (then `Ok(true)`) and start the next; between events, one
     /// Newton–Kleinman step. A failure abandons the redesign in progress.
-    // Never inlined: a redesign's frame is on the stack only while it runs, not in every
-    // sample's.
+    // Never inlined: a redesign's frame is on the stack only while it runs.
     #[inline(never)]
     fn spread(&mut self, event: bool) -> Result<bool> {
         let Some(rebuild) = self.rebuild else {
@@ -660,10 +659,8 @@ where
         installed
     }
 
-    /// Installs the staged spread redesign if it is solved: `Ok` of whether it was installed
-    /// (`Ok(true)`) or of the install's failure; `Err` if the solved plant cannot be read back
-    /// (the redesign is dropped). Never inlined, as [`Self::stage_next`]: the event's two
-    /// halves then share one depth of stack.
+    /// Installs the staged redesign if solved: `Ok` of the install (`Ok(true)`: installed);
+    /// `Err` if its plant cannot be read back. Not inlined, nor [`Self::stage_next`]: one depth.
     #[inline(never)]
     fn install_staged(&mut self) -> Result<Result<bool>> {
         let Some((staged, op)) = &self.staged else {
