@@ -88,12 +88,11 @@ impl<const N: usize> Working<N> {
         }
     }
 
-    /// λ += α p over the working set, then entry j (whose multiplier reached zero) leaves.
-    fn step(&mut self, p: &MatMut, alpha: Real, j: usize) {
-        for (idx, l) in self.lambda.iter_mut().enumerate().take(self.len) {
-            *l += alpha * p.at(idx, 0);
+    /// λ += α p over the working set.
+    fn step(&mut self, p: &[Real], alpha: Real) {
+        for (l, d) in self.lambda.iter_mut().zip(p).take(self.len) {
+            *l += alpha * d;
         }
-        self.remove(j);
     }
 
     fn remove(&mut self, j: usize) {
@@ -168,8 +167,8 @@ pub fn factor(h: MatRef, a: MatRef, r_inv: &mut MatMut, u: &mut MatMut, mut w: W
 
 /// Entries of [`solve`]'s workspace for a working set of N (the variables).
 pub const fn solve_work(n: usize) -> usize {
-    // v, ζ, λ*, the step; M_WW and its factor.
-    4 * n + 2 * n * n
+    // v, ζ, λ*, the step, d_W; M_WW and its Cholesky factor.
+    5 * n + 2 * n * n
 }
 
 /// Options of a solve.
@@ -203,42 +202,43 @@ pub fn solve<const N: usize>(
         return Err(Error::NonFinite);
     }
     // v = R⁻ᵀ f: the linear term in the scaled variables z = Rx (x = R⁻¹z).
-    let mut v = w.mat(n, 1)?;
-    for c in 0..n {
-        v.set(
-            c,
-            0,
-            f.iter()
-                .enumerate()
-                .take(c + 1)
-                .map(|(k, fk)| r_inv.at(k, c) * fk)
-                .sum(),
-        );
+    let v = w.vec(n)?;
+    for (c, vc) in v.iter_mut().enumerate() {
+        *vc = f
+            .iter()
+            .enumerate()
+            .take(c + 1)
+            .map(|(k, fk)| r_inv.at(k, c) * fk)
+            .sum();
     }
     let mut it = Iteration {
         u,
         lo,
         hi,
-        v: v.as_ref(),
-        zeta: w.mat(n, 1)?,
-        target: w.mat(N, 1)?,
-        step: w.mat(N, 1)?,
-        mww: w.mat(N, N)?,
-        chol: w.mat(N, N)?,
+        v,
+        zeta: w.vec(n)?,
+        target: w.vec(N)?,
+        step: w.vec(N)?,
+        dw: w.vec(N)?,
+        g: w.mat(N, N)?,
+        l: w.mat(N, N)?,
+        k: 0,
+        scale: 0.0,
     };
-    it.keep_what_applies(ws);
     let mut iterations = 0;
-    let mut outcome = Outcome::IterationLimit;
-    while iterations < options.max_iterations {
-        iterations += 1;
-        if let Some(end) = it.iterate(ws, options.feasibility)? {
-            outcome = end;
-            break;
-        }
-    }
-    scaled_primal(u, it.v, ws, &mut it.zeta);
+    let outcome = match it.warm_start(ws, &mut iterations, options.max_iterations) {
+        Some(end) => end,
+        None => it.iterate(ws, &mut iterations, options),
+    };
+    it.primal(ws);
     for (i, xi) in x.iter_mut().enumerate() {
-        let s: Real = (i..n).map(|c| r_inv.at(i, c) * it.zeta.at(c, 0)).sum();
+        let s: Real = it
+            .zeta
+            .iter()
+            .enumerate()
+            .skip(i)
+            .map(|(c, z)| r_inv.at(i, c) * z)
+            .sum();
         *xi = -s;
     }
     if x.iter().any(|v| !v.is_finite()) {
@@ -247,124 +247,255 @@ pub fn solve<const N: usize>(
     Ok((outcome, iterations))
 }
 
-/// One solve's state: the problem in the scaled variables and its workspace's vectors.
+/// One solve's state: the problem in the scaled variables, the working set's Gram matrix
+/// M_WW and its Cholesky factor L (kept as constraints enter and leave), and vectors.
 struct Iteration<'a, 'w> {
     u: MatRef<'a>,
     lo: &'a [Real],
     hi: &'a [Real],
     /// R⁻ᵀ f.
-    v: MatRef<'w>,
+    v: &'w mut [Real],
     /// v + Σ_W λ s u: z = −ζ.
-    zeta: MatMut<'w>,
-    /// −d_W, then λ* = −M_WW⁻¹ d_W.
-    target: MatMut<'w>,
+    zeta: &'w mut [Real],
+    /// λ* = −M_WW⁻¹ d_W, or L⁻¹ of a Gram column.
+    target: &'w mut [Real],
     /// A step of the multipliers.
-    step: MatMut<'w>,
-    mww: MatMut<'w>,
-    chol: MatMut<'w>,
+    step: &'w mut [Real],
+    /// d_W: the dual's linear term over the working set.
+    dw: &'w mut [Real],
+    g: MatMut<'w>,
+    l: MatMut<'w>,
+    /// Entries of the working set factored so far.
+    k: usize,
+    /// The largest Gram entry seen (the scale of the dependence test).
+    scale: Real,
+}
+
+/// What adding a constraint to the factor found.
+enum Added {
+    Independent,
+    /// Its Gram column depends on the working set's (L⁻¹ of it is in `target`).
+    Dependent,
 }
 
 impl Iteration<'_, '_> {
-    /// A warm start keeps only what still makes sense (rows inside A with a finite bound), at
-    /// multipliers 0: dual feasible.
-    fn keep_what_applies<const N: usize>(&self, ws: &mut Working<N>) {
-        let mut keep = 0;
-        while keep < ws.len {
-            let (m, lo, hi) = (self.u.rows(), self.lo, self.hi);
-            let ok = ws
-                .set
-                .get(keep)
-                .is_some_and(|a| a.row < m && bound(a, lo, hi).is_finite());
-            if ok {
-                if let Some(l) = ws.lambda.get_mut(keep) {
-                    *l = 0.0;
+    /// Factors a warm start's working set, at multipliers 0 (dual feasible), dropping what no
+    /// longer applies (rows outside A, infinite bounds) and what depends on what came before.
+    fn warm_start<const N: usize>(
+        &mut self,
+        ws: &mut Working<N>,
+        iterations: &mut usize,
+        max: usize,
+    ) -> Option<Outcome> {
+        let start = *ws;
+        ws.clear();
+        for a in start.active() {
+            if *iterations >= max {
+                return Some(Outcome::IterationLimit);
+            }
+            let applies = a.row < self.u.rows() && bound(a, self.lo, self.hi).is_finite();
+            if applies {
+                *iterations += 1;
+                if let Added::Independent = self.add(ws, *a) {
+                    ws.push(*a, 0.0);
+                    self.k += 1;
                 }
-                keep += 1;
-            } else {
-                ws.remove(keep);
             }
         }
+        None
     }
 
-    /// One iteration: adds or removes one constraint; `Some` when the solve has ended.
+    /// The iterations from a factored, dual-feasible working set to the end.
     fn iterate<const N: usize>(
         &mut self,
         ws: &mut Working<N>,
-        feasibility: Real,
-    ) -> Result<Option<Outcome>> {
-        let k = ws.len;
-        match gram(self.u, ws, &mut self.mww, &mut self.chol, k) {
-            None => {}
-            Some(p) if p + 1 < k => {
-                // A warm start's constraint that depends on those before it: dropped.
-                ws.remove(p);
-                return Ok(None);
+        iterations: &mut usize,
+        options: Options,
+    ) -> Outcome {
+        while *iterations < options.max_iterations {
+            *iterations += 1;
+            let k = self.k;
+            for (t, d) in self.target.iter_mut().zip(self.dw.iter()).take(k) {
+                *t = -d;
             }
-            Some(_) => {
-                // The newest constraint depends on the others: move along the null direction
-                // of M_WW (its multiplier up, the others as M_WW p = 0 says; the dual
-                // objective falls along it at the rate of the constraint's violation) until
-                // one reaches 0; none does only if the constraints contradict each other.
-                null_direction(self.u, ws, &mut self.chol, &mut self.step, k)?;
-                return Ok(match blocking(ws, &self.step, k) {
-                    Some((j, alpha)) => {
-                        ws.step(&self.step, alpha, j);
-                        None
-                    }
-                    None => Some(Outcome::Infeasible),
-                });
+            solve_factored(&self.l, self.target, k);
+            if self.target.iter().take(k).all(|&t| t >= 0.0) {
+                for (l, t) in ws.lambda.iter_mut().zip(self.target.iter()).take(k) {
+                    *l = *t;
+                }
+                let Some(a) = self.most_violated(ws, options.feasibility) else {
+                    return Outcome::Solved;
+                };
+                if let Some(end) = self.enter(ws, a, iterations, options.max_iterations) {
+                    return end;
+                }
+                continue;
+            }
+            // Step from λ (dual feasible) towards λ*, up to the first multiplier reaching 0
+            // (some component of the step is negative, so one does).
+            for ((s, t), l) in self
+                .step
+                .iter_mut()
+                .zip(self.target.iter())
+                .zip(ws.multipliers())
+            {
+                *s = t - l;
+            }
+            match blocking(ws, self.step, k) {
+                Some((j, alpha)) => {
+                    ws.step(self.step, alpha);
+                    self.remove(ws, j);
+                }
+                None => return Outcome::Infeasible,
             }
         }
-        for (idx, a) in ws.active().iter().enumerate() {
-            let d = dual_term(self.u, self.v, a, self.lo, self.hi);
-            self.target.set(idx, 0, -d);
-        }
-        solve_factored(&self.chol, &mut self.target, k);
-        if (0..k).all(|idx| self.target.at(idx, 0) >= 0.0) {
-            for (idx, l) in ws.lambda.iter_mut().enumerate().take(k) {
-                *l = self.target.at(idx, 0);
-            }
-            return Ok(self.add_most_violated(ws, feasibility));
-        }
-        // Step from λ (dual feasible) towards λ*, up to the first multiplier reaching 0.
-        for idx in 0..k {
-            let l = ws.lambda.get(idx).copied().unwrap_or(0.0);
-            self.step.set(idx, 0, self.target.at(idx, 0) - l);
-        }
-        // Some component of the step is negative, so a multiplier blocks.
-        let (j, alpha) = blocking(ws, &self.step, k).ok_or(Error::NotConverged)?;
-        ws.step(&self.step, alpha, j);
-        Ok(None)
+        Outcome::IterationLimit
     }
 
-    /// With the working set's multipliers optimal: the end (`Solved`) if every constraint
-    /// holds, else the most violated one joins the working set.
-    fn add_most_violated<const N: usize>(
+    /// Brings the violated constraint `a` into the working set. If it depends on the others it
+    /// first moves along the null direction of M_WW (its multiplier up, the others as
+    /// M_WW p = 0 says; the dual objective falls along it at the rate of the violation) until
+    /// one of theirs reaches 0 and leaves; none does only if the constraints contradict each
+    /// other. `Some` when the solve has ended.
+    fn enter<const N: usize>(
         &mut self,
         ws: &mut Working<N>,
-        feasibility: Real,
+        a: Active,
+        iterations: &mut usize,
+        max: usize,
     ) -> Option<Outcome> {
-        scaled_primal(self.u, self.v, ws, &mut self.zeta);
-        let mut worst: Option<(Active, Real)> = None;
-        for (i, (&lo, &hi)) in self.lo.iter().zip(self.hi).enumerate() {
-            let ax = -dot(self.u.row(i), self.zeta.as_ref());
-            for (upper, slack) in [(true, hi - ax), (false, ax - lo)] {
-                let a = Active { row: i, upper };
-                if slack < -feasibility
-                    && worst.is_none_or(|(_, s)| slack < s)
-                    && !ws.active().contains(&a)
-                {
-                    worst = Some((a, slack));
+        let mut lambda_a = 0.0;
+        loop {
+            match self.add(ws, a) {
+                Added::Independent => {
+                    if !ws.push(a, lambda_a) {
+                        return Some(Outcome::Infeasible);
+                    }
+                    self.k += 1;
+                    return None;
+                }
+                Added::Dependent => {
+                    let k = self.k;
+                    // p_W = −L⁻ᵀ (L⁻¹ M_Wa).
+                    back_substitute(&self.l, self.target, k);
+                    for (s, t) in self.step.iter_mut().zip(self.target.iter()).take(k) {
+                        *s = -t;
+                    }
+                    let Some((j, alpha)) = blocking(ws, self.step, k) else {
+                        return Some(Outcome::Infeasible);
+                    };
+                    ws.step(self.step, alpha);
+                    lambda_a += alpha;
+                    self.remove(ws, j);
+                    if *iterations >= max {
+                        return Some(Outcome::IterationLimit);
+                    }
+                    *iterations += 1;
                 }
             }
         }
-        match worst {
-            None => Some(Outcome::Solved),
-            // More active constraints than variables depend on each other; with no room for
-            // the null-direction step they cannot all hold.
-            Some((a, _)) if !ws.push(a, 0.0) => Some(Outcome::Infeasible),
-            Some(_) => None,
+    }
+
+    /// Extends M_WW and L by constraint `a` (as entry k); `Dependent` (nothing kept but L⁻¹ of
+    /// its Gram column, in `target`) if its pivot is (numerically) zero.
+    fn add<const N: usize>(&mut self, ws: &Working<N>, a: Active) -> Added {
+        let k = self.k;
+        let ua = self.u.row(a.row);
+        for (p, b) in ws.active().iter().enumerate().take(k) {
+            let s = dot(ua, self.u.row(b.row)) * sign(&a) * sign(b);
+            self.g.set(k, p, s);
+            self.g.set(p, k, s);
+            self.target[p] = s;
         }
+        let diag = dot(ua, ua);
+        self.g.set(k, k, diag);
+        self.scale = (0..k)
+            .map(|p| super::libm::fabs(self.target[p]))
+            .fold(self.scale.max(diag), Real::max);
+        forward_substitute(&self.l, self.target, k);
+        let rest = diag - self.target.iter().take(k).map(|y| y * y).sum::<Real>();
+        if rest <= super::tol::QP_DEPENDENT * self.scale.max(super::tol::TINY) {
+            return Added::Dependent;
+        }
+        for p in 0..k {
+            self.l.set(k, p, self.target[p]);
+        }
+        self.l.set(k, k, super::math::sqrt(rest));
+        if let Some(d) = self.dw.get_mut(k) {
+            *d = sign(&a) * bound(&a, self.lo, self.hi) + sign(&a) * dot(ua, self.v);
+        }
+        Added::Independent
+    }
+
+    /// Removes working-set entry j: its row and column leave M_WW and d_W, and L is refactored
+    /// from row j on (the rows before it are unchanged).
+    fn remove<const N: usize>(&mut self, ws: &mut Working<N>, j: usize) {
+        let k = self.k;
+        if j >= k {
+            return;
+        }
+        ws.remove(j);
+        for p in j..k - 1 {
+            self.dw[p] = self.dw[p + 1];
+            for q in 0..k {
+                let below = self.g.at(p + 1, q);
+                self.g.set(p, q, below);
+            }
+        }
+        for p in 0..k - 1 {
+            for q in j..k - 1 {
+                let right = self.g.at(p, q + 1);
+                self.g.set(p, q, right);
+            }
+        }
+        self.k = k - 1;
+        for p in j..self.k {
+            for q in 0..=p {
+                let mut s = self.g.at(p, q);
+                for r in 0..q {
+                    s -= self.l.at(p, r) * self.l.at(q, r);
+                }
+                let v = if p == q {
+                    super::math::sqrt(s.max(0.0))
+                } else {
+                    s / self.l.at(q, q)
+                };
+                self.l.set(p, q, v);
+            }
+        }
+    }
+
+    /// ζ = v + Σ_W λ_k s_k u_k.
+    fn primal<const N: usize>(&mut self, ws: &Working<N>) {
+        self.zeta.copy_from_slice(self.v);
+        for (a, &l) in ws.active().iter().zip(ws.multipliers()) {
+            let k = l * sign(a);
+            for (z, x) in self.zeta.iter_mut().zip(self.u.row(a.row)) {
+                *z += k * x;
+            }
+        }
+    }
+
+    /// With the working set's multipliers optimal: the most violated constraint, if any.
+    fn most_violated<const N: usize>(
+        &mut self,
+        ws: &Working<N>,
+        feasibility: Real,
+    ) -> Option<Active> {
+        self.primal(ws);
+        let mut worst: Option<(Active, Real)> = None;
+        for (i, (&lo, &hi)) in self.lo.iter().zip(self.hi).enumerate() {
+            let ax = -dot(self.u.row(i), self.zeta);
+            for (upper, slack) in [(true, hi - ax), (false, ax - lo)] {
+                if slack < -feasibility && worst.is_none_or(|(_, s)| slack < s) {
+                    let a = Active { row: i, upper };
+                    if !ws.active().contains(&a) {
+                        worst = Some((a, slack));
+                    }
+                }
+            }
+        }
+        worst.map(|(a, _)| a)
     }
 }
 
@@ -387,126 +518,54 @@ fn sign(a: &Active) -> Real {
     }
 }
 
-/// d_a = s·b + s·u_a·v... in the dual's convention: the constraint s a_iᵀx ≤ s b_i gives
-/// d = s b_i + s u_i · v.
-fn dual_term(u: MatRef, v: MatRef, a: &Active, lo: &[Real], hi: &[Real]) -> Real {
-    let s = sign(a);
-    s * bound(a, lo, hi) + s * dot(u.row(a.row), v)
+/// u · v, in four interleaved partial sums (independent additions the processor overlaps).
+#[inline]
+fn dot(u: &[Real], v: &[Real]) -> Real {
+    let n = u.len().min(v.len());
+    let (u, v) = (u.get(..n).unwrap_or(&[]), v.get(..n).unwrap_or(&[]));
+    let mut acc = [0.0 as Real; 4];
+    let (uc, vc) = (u.chunks_exact(4), v.chunks_exact(4));
+    let tail: Real = uc
+        .remainder()
+        .iter()
+        .zip(vc.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (a, b) in uc.zip(vc) {
+        for ((s, x), y) in acc.iter_mut().zip(a).zip(b) {
+            *s += x * y;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// u · v for a column vector v.
-fn dot(u: &[Real], v: MatRef) -> Real {
-    let mut s = 0.0;
-    for (c, x) in u.iter().enumerate() {
-        s += x * v.at(c, 0);
-    }
-    s
-}
-
-/// ζ = v + Σ_W λ_k s_k u_k.
-fn scaled_primal<const N: usize>(u: MatRef, v: MatRef, ws: &Working<N>, zeta: &mut MatMut) {
-    for c in 0..v.rows() {
-        zeta.set(c, 0, v.at(c, 0));
-    }
-    for (a, &l) in ws.active().iter().zip(ws.multipliers()) {
-        let k = l * sign(a);
-        for (c, x) in u.row(a.row).iter().enumerate() {
-            zeta.set(c, 0, zeta.at(c, 0) + k * x);
-        }
-    }
-}
-
-/// M_WW (k × k, M_ab = s_a s_b u_a · u_b) into `mww` and its Cholesky factor into `chol`; the
-/// position of the first constraint that makes M_WW singular (its row depends on those
-/// before it), then `chol` holds the factor of those before it.
-fn gram<const N: usize>(
-    u: MatRef,
-    ws: &Working<N>,
-    mww: &mut MatMut,
-    chol: &mut MatMut,
-    k: usize,
-) -> Option<usize> {
-    let set = ws.active();
-    let mut scale: Real = 0.0;
-    for (p, a) in set.iter().enumerate() {
-        for (q, b) in set.iter().enumerate().take(p + 1) {
-            let mut s = 0.0;
-            for (x, y) in u.row(a.row).iter().zip(u.row(b.row)) {
-                s += x * y;
-            }
-            let s = s * sign(a) * sign(b);
-            mww.set(p, q, s);
-            mww.set(q, p, s);
-            scale = scale.max(super::libm::fabs(s));
-        }
-    }
-    // Cholesky, row by row, stopping at a pivot that is (numerically) zero.
-    for p in 0..k {
-        for q in 0..=p {
-            let mut s = mww.at(p, q);
-            for r in 0..q {
-                s -= chol.at(p, r) * chol.at(q, r);
-            }
-            if p == q {
-                if s <= super::tol::QP_DEPENDENT * scale.max(super::tol::TINY) {
-                    return Some(p);
-                }
-                chol.set(p, p, super::math::sqrt(s));
-            } else {
-                chol.set(p, q, s / chol.at(q, q));
-            }
-        }
-    }
-    None
-}
-
-/// Solves L Lᵀ t = t in place for the leading k entries (L in `chol`).
-fn solve_factored(chol: &MatMut, t: &mut MatMut, k: usize) {
-    for p in 0..k {
-        let mut s = t.at(p, 0);
-        for q in 0..p {
-            s -= chol.at(p, q) * t.at(q, 0);
-        }
-        t.set(p, 0, s / chol.at(p, p));
-    }
-    for p in (0..k).rev() {
-        let mut s = t.at(p, 0);
-        for q in p + 1..k {
-            s -= chol.at(q, p) * t.at(q, 0);
-        }
-        t.set(p, 0, s / chol.at(p, p));
+/// t ← L⁻¹ t over the leading k entries (L lower triangular, in `l`).
+fn forward_substitute(l: &MatMut, t: &mut [Real], k: usize) {
+    for p in 0..k.min(t.len()) {
+        let s = t[p] - (0..p).map(|q| l.at(p, q) * t[q]).sum::<Real>();
+        t[p] = s / l.at(p, p);
     }
 }
 
-/// The null direction of a singular M_WW whose last of k constraints depends on the others:
-/// p = (−M_{W'W'}⁻¹ M_{W'k}, 1), into `step`.
-fn null_direction<const N: usize>(
-    u: MatRef,
-    ws: &Working<N>,
-    chol: &mut MatMut,
-    step: &mut MatMut,
-    k: usize,
-) -> Result<()> {
-    let set = ws.active();
-    let last = set.get(k.wrapping_sub(1)).ok_or(Error::BadDimensions)?;
-    for (p, a) in set.iter().enumerate().take(k - 1) {
-        let mut s = 0.0;
-        for (x, y) in u.row(a.row).iter().zip(u.row(last.row)) {
-            s += x * y;
-        }
-        step.set(p, 0, -s * sign(a) * sign(last));
+/// t ← L⁻ᵀ t over the leading k entries.
+fn back_substitute(l: &MatMut, t: &mut [Real], k: usize) {
+    for p in (0..k.min(t.len())).rev() {
+        let s = t[p] - (p + 1..k).map(|q| l.at(q, p) * t[q]).sum::<Real>();
+        t[p] = s / l.at(p, p);
     }
-    solve_factored(chol, step, k - 1);
-    step.set(k - 1, 0, 1.0);
-    Ok(())
+}
+
+/// t ← (LLᵀ)⁻¹ t over the leading k entries.
+fn solve_factored(l: &MatMut, t: &mut [Real], k: usize) {
+    forward_substitute(l, t, k);
+    back_substitute(l, t, k);
 }
 
 /// The first multiplier the step `p` brings to zero: its index and the step length (≤ 1 when
 /// p is the step towards λ*, unbounded along a null direction), or None when none falls.
-fn blocking<const N: usize>(ws: &Working<N>, p: &MatMut, k: usize) -> Option<(usize, Real)> {
+fn blocking<const N: usize>(ws: &Working<N>, p: &[Real], k: usize) -> Option<(usize, Real)> {
     let mut best: Option<(usize, Real)> = None;
-    for (idx, &l) in ws.multipliers().iter().enumerate().take(k) {
-        let d = p.at(idx, 0);
+    for (idx, (&l, &d)) in ws.multipliers().iter().zip(p).enumerate().take(k) {
         if d < 0.0 {
             let alpha = -l / d;
             if best.is_none_or(|(_, b)| alpha < b) {

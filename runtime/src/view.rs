@@ -649,6 +649,19 @@ impl<'a> Work<'a> {
         MatMut::new(rows, cols, cols, mine)
     }
 
+    /// A zeroed vector of n entries.
+    pub fn vec(&mut self, n: usize) -> Result<&'a mut [Real]> {
+        let free = core::mem::take(&mut self.free);
+        if n > free.len() {
+            self.free = free;
+            return Err(Error::BadDimensions);
+        }
+        let (mine, rest) = free.split_at_mut(n);
+        self.free = rest;
+        mine.fill(0.0);
+        Ok(mine)
+    }
+
     /// A copy of `a` in the workspace.
     pub fn copy(&mut self, a: MatRef) -> Result<MatMut<'a>> {
         let mut m = self.mat(a.rows, a.cols)?;

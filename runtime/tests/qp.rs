@@ -76,7 +76,7 @@ fn run(q: &Qp, ws: &mut Working<NMAX>) -> (Outcome, usize, [Real; NMAX]) {
     let h = MatRef::new(n, n, n, &q.h).unwrap();
     let a = MatRef::new(m, n, n, &q.a).unwrap();
     let (mut r_inv, mut u) = ([0.0; NMAX * NMAX], [0.0; MMAX * NMAX]);
-    let mut buf = [0.0; 4 * NMAX + 2 * NMAX * NMAX];
+    let mut buf = [0.0; ic_runtime::qp::solve_work(NMAX)];
     {
         let mut rv = MatMut::new(n, n, n, &mut r_inv).unwrap();
         let mut uv = MatMut::new(m, n, n, &mut u).unwrap();
