@@ -401,24 +401,28 @@ impl Iteration<'_, '_> {
     fn add<const N: usize>(&mut self, ws: &Working<N>, a: Active) -> Added {
         let k = self.k;
         let ua = self.u.row(a.row);
-        for (p, b) in ws.active().iter().enumerate().take(k) {
+        let column = ws.active().iter().zip(self.target.iter_mut()).take(k);
+        for (p, (b, t)) in column.enumerate() {
             let s = dot(ua, self.u.row(b.row)) * sign(&a) * sign(b);
             self.g.set(k, p, s);
             self.g.set(p, k, s);
-            self.target[p] = s;
+            *t = s;
         }
         let diag = dot(ua, ua);
         self.g.set(k, k, diag);
-        self.scale = (0..k)
-            .map(|p| super::libm::fabs(self.target[p]))
+        self.scale = self
+            .target
+            .iter()
+            .take(k)
+            .map(|t| super::libm::fabs(*t))
             .fold(self.scale.max(diag), Real::max);
         forward_substitute(&self.l, self.target, k);
         let rest = diag - self.target.iter().take(k).map(|y| y * y).sum::<Real>();
         if rest <= super::tol::QP_DEPENDENT * self.scale.max(super::tol::TINY) {
             return Added::Dependent;
         }
-        for p in 0..k {
-            self.l.set(k, p, self.target[p]);
+        for (p, t) in self.target.iter().enumerate().take(k) {
+            self.l.set(k, p, *t);
         }
         self.l.set(k, k, super::math::sqrt(rest));
         if let Some(d) = self.dw.get_mut(k) {
@@ -435,8 +439,10 @@ impl Iteration<'_, '_> {
             return;
         }
         ws.remove(j);
+        if let Some(tail) = self.dw.get_mut(j..k) {
+            tail.rotate_left(1);
+        }
         for p in j..k - 1 {
-            self.dw[p] = self.dw[p + 1];
             for q in 0..k {
                 let below = self.g.at(p + 1, q);
                 self.g.set(p, q, below);
@@ -467,7 +473,9 @@ impl Iteration<'_, '_> {
 
     /// ζ = v + Σ_W λ_k s_k u_k.
     fn primal<const N: usize>(&mut self, ws: &Working<N>) {
-        self.zeta.copy_from_slice(self.v);
+        for (z, v) in self.zeta.iter_mut().zip(self.v.iter()) {
+            *z = *v;
+        }
         for (a, &l) in ws.active().iter().zip(ws.multipliers()) {
             let k = l * sign(a);
             for (z, x) in self.zeta.iter_mut().zip(self.u.row(a.row)) {
@@ -542,16 +550,29 @@ fn dot(u: &[Real], v: &[Real]) -> Real {
 /// t ← L⁻¹ t over the leading k entries (L lower triangular, in `l`).
 fn forward_substitute(l: &MatMut, t: &mut [Real], k: usize) {
     for p in 0..k.min(t.len()) {
-        let s = t[p] - (0..p).map(|q| l.at(p, q) * t[q]).sum::<Real>();
-        t[p] = s / l.at(p, p);
+        let (done, rest) = t.split_at_mut(p);
+        if let Some(tp) = rest.first_mut() {
+            let s = *tp
+                - done
+                    .iter()
+                    .enumerate()
+                    .map(|(q, x)| l.at(p, q) * x)
+                    .sum::<Real>();
+            *tp = s / l.at(p, p);
+        }
     }
 }
 
 /// t ← L⁻ᵀ t over the leading k entries.
 fn back_substitute(l: &MatMut, t: &mut [Real], k: usize) {
-    for p in (0..k.min(t.len())).rev() {
-        let s = t[p] - (p + 1..k).map(|q| l.at(q, p) * t[q]).sum::<Real>();
-        t[p] = s / l.at(p, p);
+    let k = k.min(t.len());
+    for p in (0..k).rev() {
+        let (head, done) = t.split_at_mut(p + 1);
+        let later = done.iter().take(k - p - 1).enumerate();
+        let s: Real = later.map(|(q, x)| l.at(p + 1 + q, p) * x).sum();
+        if let Some(tp) = head.last_mut() {
+            *tp = (*tp - s) / l.at(p, p);
+        }
     }
 }
 
