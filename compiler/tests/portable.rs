@@ -281,6 +281,54 @@ fn one_c_library_of_two_models_links_into_one_program() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
+/// The no-panic probe's QP entry: `qp::factor` and `qp::solve` at sizes given at run time.
+const QP_PROBE: &str = r#"
+fn qp_run(
+    (n, m): (usize, usize),
+    (h, a, f, lo, hi): (&[f64], &[f64], &[f64], &[f64], &[f64]),
+    x: &mut [f64],
+    ws: &mut ic_runtime::qp::Working<20>,
+    buf: &mut [f64],
+    (r_inv, u): (&mut [f64], &mut [f64]),
+) -> ic_runtime::Result<usize> {
+    use ic_runtime::qp;
+    use ic_runtime::view::{MatMut, MatRef, Work};
+    qp::factor(
+        MatRef::new(n, n, n, h)?,
+        MatRef::new(m, n, n, a)?,
+        &mut MatMut::new(n, n, n, r_inv)?,
+        &mut MatMut::new(m, n, n, u)?,
+        Work::new(buf),
+    )?;
+    let factors = qp::Factors {
+        r_inv: MatRef::new(n, n, n, r_inv)?,
+        u: MatRef::new(m, n, n, u)?,
+    };
+    let options = qp::Options { feasibility: 1e-9, max_iterations: 100 };
+    let (f, lo, hi) = (f.get(..n).unwrap_or(&[]), lo.get(..m).unwrap_or(&[]), hi.get(..m).unwrap_or(&[]));
+    let x = x.get_mut(..n).unwrap_or(&mut []);
+    let (_, iterations) = qp::solve(factors, f, (lo, hi), x, ws, options, Work::new(buf))?;
+    Ok(iterations)
+}
+
+#[no_mangle]
+pub extern "C" fn qp_probe(
+    size: &[usize; 2],
+    problem: &[f64; 1320],
+    x: &mut [f64; 20],
+    ws: &mut ic_runtime::qp::Working<20>,
+    buf: &mut [f64; 1000],
+    factors: &mut [f64; 1200],
+) -> usize {
+    let (h, rest) = problem.split_at(400);
+    let (a, rest) = rest.split_at(800);
+    let (f, rest) = rest.split_at(20);
+    let (lo, hi) = rest.split_at(50);
+    let (r_inv, u) = factors.split_at_mut(400);
+    qp_run((size[0], size[1]), (h, a, f, lo, hi), x, ws, buf, (r_inv, u)).unwrap_or(0)
+}
+"#;
+
 /// Builds a `cdylib` probe (no_std, `panic = "abort"`, fat LTO) whose panic handler calls a
 /// symbol that does not exist, linked with `--no-undefined`: it links only if no panic is
 /// reachable from its exported functions. Returns the build's output.
@@ -384,6 +432,9 @@ fn no_controller_step_of_a_checked_in_crate_can_panic() {
         deps.push((package, dir));
     }
     assert!(count >= 30, "{count} controllers found");
+    // The QP solver constrained controllers will call, at sizes known only at run time.
+    body.push_str(QP_PROBE);
+    deps.push(("ic-runtime".into(), root().join("runtime")));
     let build = probe("controllers", &deps, &body);
     assert!(
         build.status.success(),

@@ -213,10 +213,7 @@ pub const fn newton_step_work(n: usize, m: usize) -> usize {
 fn newton_step_into(abqr: [MatRef; 4], p: MatRef, next: &mut MatMut, mut w: Work) -> Result<()> {
     let [a, b, q, r] = abqr;
     let (n, m) = (a.rows(), b.cols());
-    let mut k = w.mat(m, n)?;
-    mul_tn_into(b, p, &mut k)?;
-    let mut rc = w.copy(r)?;
-    solve_in_place(&mut rc, &mut k)?;
+    let k = gain_of(b, r, p, &mut w)?;
     let mut bk = w.mat(n, n)?;
     mul_into(b, k.as_ref(), &mut bk)?;
     let mut ac = w.copy(a)?;
@@ -228,6 +225,15 @@ fn newton_step_into(abqr: [MatRef; 4], p: MatRef, next: &mut MatMut, mut w: Work
     let mut rhs = w.copy(q)?;
     rhs.add(ktrk.as_ref())?;
     super::lyapunov::lyapunov_into(ac.as_ref(), rhs.as_ref(), next, w.share())
+}
+
+/// The gain K = R⁻¹BᵀP of `p`, in the workspace.
+fn gain_of<'w>(b: MatRef, r: MatRef, p: MatRef, w: &mut Work<'w>) -> Result<MatMut<'w>> {
+    let mut k = w.mat(b.cols(), p.rows())?;
+    mul_tn_into(b, p, &mut k)?;
+    let mut rc = w.copy(r)?;
+    solve_in_place(&mut rc, &mut k)?;
+    Ok(k)
 }
 
 /// Whether a Newton step of 1-norm `change` ends the iteration at an iterate of 1-norm `norm` (at
@@ -245,11 +251,7 @@ fn accept_into(
     mut w: Work,
 ) -> Result<()> {
     let [a, b, q, r] = abqr;
-    let (n, m) = (a.rows(), b.cols());
-    let mut gain = w.mat(m, n)?;
-    mul_tn_into(b, p, &mut gain)?;
-    let mut rc = w.copy(r)?;
-    solve_in_place(&mut rc, &mut gain)?;
+    let gain = gain_of(b, r, p, &mut w)?;
     if residual_of(a, b, q, r, p, w.share())? > accepted {
         return Err(Error::NotConverged);
     }

@@ -407,6 +407,28 @@ mod tests {
         })
     }
 
+    /// The redesign of `changed` from `previous` in a workspace of `need` entries (NaN before),
+    /// and how many of them it wrote.
+    fn in_declared_workspace(
+        changed: &Problem<16>,
+        previous: &Matrices<4, 1, 2, 4>,
+        need: usize,
+    ) -> (Matrices<4, 1, 2, 4>, usize) {
+        let mut whole = [Real::NAN; 8192];
+        let buf = &mut whole[..need];
+        let mut got = *previous;
+        redesign_into::<16, 4, 1, 2, 4>(
+            changed.view(),
+            previous,
+            (1e-3, 3),
+            &mut got,
+            Work::new(buf),
+        )
+        .unwrap();
+        let used = buf.iter().rposition(|v| !v.is_nan()).map_or(0, |i| i + 1);
+        (got, used)
+    }
+
     /// A redesign in a workspace of exactly `redesign_work` entries succeeds for each hold, and
     /// gives the capacity wrapper's design bit for bit; one entry fewer is a `BadDimensions`
     /// error, not a panic, for every size on the way — the declared size is the exact need.
@@ -444,19 +466,8 @@ mod tests {
             changed.a = problem.a.scale(1.05);
             let want = redesign(&changed, &previous, 1e-3, 3).unwrap();
             let need = redesign_work(4, 1, 2, hold);
-            let mut whole = [Real::NAN; 8192];
-            let buf = &mut whole[..need];
-            let mut got = previous;
-            redesign_into::<16, 4, 1, 2, 4>(
-                changed.view(),
-                &previous,
-                (1e-3, 3),
-                &mut got,
-                Work::new(buf),
-            )
-            .unwrap();
+            let (got, used) = in_declared_workspace(&changed, &previous, need);
             assert!(same(&got, &want), "{hold:?}");
-            let used = buf.iter().rposition(|v| !v.is_nan()).map_or(0, |i| i + 1);
             assert!(used <= need, "{hold:?}: {used} of {need}");
             let mut short = [0.0; 8192];
             let short = &mut short[..used - 1];
@@ -488,18 +499,7 @@ mod tests {
         changed.a = problem.a.scale(1.05);
         let cold = design(&changed, None).unwrap();
         let need = redesign_work(4, 1, 2, hold);
-        let mut whole = [Real::NAN; 8192];
-        let buf = &mut whole[..need];
-        let mut got = previous;
-        redesign_into::<16, 4, 1, 2, 4>(
-            changed.view(),
-            &previous,
-            (1e-3, 3),
-            &mut got,
-            Work::new(buf),
-        )
-        .unwrap();
-        let used = buf.iter().rposition(|v| !v.is_nan()).map_or(0, |i| i + 1);
+        let (got, used) = in_declared_workspace(&changed, &previous, need);
         assert!(used <= need, "{used} of {need}");
         for j in 0..4 {
             let (k, want) = (got.k[(0, j)], cold.lqr.k.at(0, j));

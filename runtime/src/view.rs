@@ -638,15 +638,7 @@ impl<'a> Work<'a> {
     /// A zeroed `rows × cols` matrix (row stride `cols`).
     pub fn mat(&mut self, rows: usize, cols: usize) -> Result<MatMut<'a>> {
         let n = rows.checked_mul(cols).ok_or(Error::BadDimensions)?;
-        let free = core::mem::take(&mut self.free);
-        if n > free.len() {
-            self.free = free;
-            return Err(Error::BadDimensions);
-        }
-        let (mine, rest) = free.split_at_mut(n);
-        self.free = rest;
-        mine.fill(0.0);
-        MatMut::new(rows, cols, cols, mine)
+        MatMut::new(rows, cols, cols, self.vec(n)?)
     }
 
     /// A zeroed vector of n entries.

@@ -177,6 +177,48 @@ fn the_pendulum_with_a_motor_input_is_solved_in_f32() {
     );
 }
 
+/// `qp::factor` and a cold `qp::solve` of one QP in the runtime `$qp`/`$view` (one precision):
+/// (x, solved, active constraints).
+macro_rules! qp_solve {
+    ($qp:ident, $view:ident, $real:ty, ($h:expr, $a:expr, $lin:expr, $lo:expr, $hi:expr), ($n:expr, $m:expr), $feasibility:expr) => {{
+        let (n, m) = ($n, $m);
+        let (mut r, mut u, mut buf) = (
+            vec![0.0 as $real; n * n],
+            vec![0.0 as $real; m * n],
+            vec![0.0 as $real; 400],
+        );
+        $qp::factor(
+            $view::MatRef::new(n, n, n, $h).unwrap(),
+            $view::MatRef::new(m, n, n, $a).unwrap(),
+            &mut $view::MatMut::new(n, n, n, &mut r).unwrap(),
+            &mut $view::MatMut::new(m, n, n, &mut u).unwrap(),
+            $view::Work::new(&mut buf),
+        )
+        .unwrap();
+        let factors = $qp::Factors {
+            r_inv: $view::MatRef::new(n, n, n, &r).unwrap(),
+            u: $view::MatRef::new(m, n, n, &u).unwrap(),
+        };
+        let (mut x, mut ws) = (vec![0.0 as $real; n], $qp::Working::<6>::default());
+        let options = $qp::Options {
+            feasibility: $feasibility,
+            max_iterations: 100,
+        };
+        let bounds: (&[$real], &[$real]) = ($lo, $hi);
+        let (o, _) = $qp::solve(
+            factors,
+            $lin,
+            bounds,
+            &mut x,
+            &mut ws,
+            options,
+            $view::Work::new(&mut buf),
+        )
+        .unwrap();
+        (x, o == $qp::Outcome::Solved, ws.active().len())
+    }};
+}
+
 /// The QP solver in f32 finds the f64 optimum of the same problem (a strictly convex QP of 6
 /// variables and 12 two-sided rows), to f32's accuracy, with the same active set.
 #[test]
@@ -195,71 +237,27 @@ fn qp_in_f32_agrees_with_f64() {
     let a: Vec<f64> = (0..m * n).map(|_| f()).collect();
     let lin: Vec<f64> = (0..n).map(|_| 3.0 * f()).collect();
     let (lo, hi) = (vec![-0.3; m], vec![0.3; m]);
-    let solve64 = || {
-        let (mut r, mut u, mut buf) = (vec![0.0; n * n], vec![0.0; m * n], vec![0.0; 400]);
-        q64::factor(
-            v64::MatRef::new(n, n, n, &h).unwrap(),
-            v64::MatRef::new(m, n, n, &a).unwrap(),
-            &mut v64::MatMut::new(n, n, n, &mut r).unwrap(),
-            &mut v64::MatMut::new(m, n, n, &mut u).unwrap(),
-            v64::Work::new(&mut buf),
-        )
-        .unwrap();
-        let factors = q64::Factors {
-            r_inv: v64::MatRef::new(n, n, n, &r).unwrap(),
-            u: v64::MatRef::new(m, n, n, &u).unwrap(),
-        };
-        let (mut x, mut ws) = (vec![0.0; n], q64::Working::<6>::default());
-        let options = q64::Options {
-            feasibility: 1e-10,
-            max_iterations: 100,
-        };
-        let (o, _) = q64::solve(
-            factors,
-            &lin,
-            (&lo, &hi),
-            &mut x,
-            &mut ws,
-            options,
-            v64::Work::new(&mut buf),
-        )
-        .unwrap();
-        (x, o == q64::Outcome::Solved, ws.active().len())
-    };
+    let (x64, solved64, active64) = qp_solve!(
+        q64,
+        v64,
+        f64,
+        (&h, &a, &lin, &lo[..], &hi[..]),
+        (n, m),
+        1e-10
+    );
     let s32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
     let (h3, a3, l3, lo3, hi3) = (s32(&h), s32(&a), s32(&lin), s32(&lo), s32(&hi));
-    let (mut r, mut u, mut buf) = (vec![0.0f32; n * n], vec![0.0f32; m * n], vec![0.0f32; 400]);
-    q32::factor(
-        v32::MatRef::new(n, n, n, &h3).unwrap(),
-        v32::MatRef::new(m, n, n, &a3).unwrap(),
-        &mut v32::MatMut::new(n, n, n, &mut r).unwrap(),
-        &mut v32::MatMut::new(m, n, n, &mut u).unwrap(),
-        v32::Work::new(&mut buf),
-    )
-    .unwrap();
-    let factors = q32::Factors {
-        r_inv: v32::MatRef::new(n, n, n, &r).unwrap(),
-        u: v32::MatRef::new(m, n, n, &u).unwrap(),
-    };
-    let (mut x, mut ws) = (vec![0.0f32; n], q32::Working::<6>::default());
-    let options = q32::Options {
-        feasibility: 1e-5,
-        max_iterations: 100,
-    };
-    let (o, _) = q32::solve(
-        factors,
-        &l3,
-        (&lo3, &hi3),
-        &mut x,
-        &mut ws,
-        options,
-        v32::Work::new(&mut buf),
-    )
-    .unwrap();
-    let (x64, solved64, active64) = solve64();
-    assert!(solved64 && o == q32::Outcome::Solved);
+    let (x, solved32, active32) = qp_solve!(
+        q32,
+        v32,
+        f32,
+        (&h3, &a3, &l3, &lo3[..], &hi3[..]),
+        (n, m),
+        1e-5
+    );
+    assert!(solved64 && solved32);
     assert!(active64 > 0, "the problem has active constraints");
-    assert_eq!(ws.active().len(), active64);
+    assert_eq!(active32, active64);
     let err = x
         .iter()
         .zip(&x64)
