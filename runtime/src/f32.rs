@@ -94,6 +94,8 @@ pub mod backend;
 pub mod balance;
 #[path = "care.rs"]
 pub mod care;
+#[path = "constrained.rs"]
+pub mod constrained;
 #[path = "control.rs"]
 pub mod control;
 #[path = "dare.rs"]

@@ -75,6 +75,7 @@ pub mod backend;
 pub mod balance;
 pub mod capi;
 pub mod care;
+pub mod constrained;
 pub mod control;
 pub mod dare;
 pub mod dense;
