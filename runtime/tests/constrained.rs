@@ -56,15 +56,20 @@ impl Built {
     }
 }
 
-/// The event QP with |u| ≤ `u_max` and, if given, |α| ≤ `alpha_max`.
+/// The event QP with |u| ≤ `u_max` and, if given, |α| ≤ `alpha_max`, on the tests' grid.
 fn built(u_max: f64, alpha_max: Option<f64>) -> Built {
+    built_with(u_max, alpha_max, (POINTS, STEP))
+}
+
+/// The same on a grid of `points` steps of `step`.
+fn built_with(u_max: f64, alpha_max: Option<f64>, (points, step): (usize, f64)) -> Built {
     let (a, b, q, r, p, k) = pendulum();
     let c_rows: Vec<f64> = match alpha_max {
         Some(_) => vec![0.0, 1.0, 0.0, 0.0],
         None => vec![],
     };
     let c = c_rows.len() / N;
-    let total = rows(1, c, POINTS);
+    let total = rows(1, c, points);
     let mut out = Built {
         h: vec![0.0; N * N],
         w_hx: vec![0.0; N * N],
@@ -78,8 +83,8 @@ fn built(u_max: f64, alpha_max: Option<f64>) -> Built {
         None => (vec![], vec![]),
     };
     let constraints = Constraints {
-        step: STEP,
-        points: POINTS,
+        step,
+        points,
         u: (&[-u_max], &[u_max]),
         c: MatRef::new(c, N, N, &c_rows).unwrap(),
         y: (&ylo, &yhi),
@@ -110,10 +115,14 @@ fn built(u_max: f64, alpha_max: Option<f64>) -> Built {
     out
 }
 
-/// The event's η by the QP: (η, outcome).
+/// The event's η by the QP: (η, whether x̂ needed no QP, outcome).
 fn event(qp: &Built, x_hat: &[f64; N]) -> ([f64; N], bool, Outcome) {
+    event_of(qp, x_hat, qp.lo.len())
+}
+
+/// [`event`] for a QP of `total` rows (the QP is solved even when x̂ needs none).
+fn event_of(qp: &Built, x_hat: &[f64; N], total: usize) -> ([f64; N], bool, Outcome) {
     let v = qp.view();
-    let total = qp.lo.len();
     let (mut f, mut lo, mut hi) = (vec![0.0; N], vec![0.0; total], vec![0.0; total]);
     let free = v.data(x_hat, &mut f, (&mut lo, &mut hi), 1e-12).unwrap();
     let (mut r_inv, mut u) = (vec![0.0; N * N], vec![0.0; total * N]);
@@ -255,4 +264,62 @@ fn a_small_estimate_needs_no_qp() {
     let qp = built(0.5, Some(0.2));
     let (_, free, _) = event(&qp, &[0.0, 0.001, 0.0, 0.0]);
     assert!(free, "a small deviation satisfies every row as it is");
+}
+
+/// The linearised pendulum on a cart under intermittent control with the system-matched hold,
+/// events every 100 ms, from α = 0.1 rad with |u| ≤ 0.1 on a 400 ms horizon gridded at the 1 ms
+/// sample: the hold starting from the estimate with its command clipped loses the pendulum (|α|
+/// passes 1 rad within 3 s), the hold starting from the event QP's η keeps it up and meets the
+/// limit at every sample. The plant is the
+/// exact ZOH of (A, B) at 1 ms, an independent integration of the same equations.
+#[test]
+fn where_clipping_loses_the_pendulum_the_event_qp_keeps_it_up() {
+    let (u_max, points, step) = (0.1, 400, 0.001);
+    let (a, b, _, _, _, k) = pendulum();
+    let total = rows(1, 0, points);
+    let qp = built_with(u_max, None, (points, step));
+    let dt = 0.001;
+    let (phi, gamma) = ic_runtime::expm::zoh(&a, &b, dt).unwrap();
+    let phi_h = ic_runtime::expm::expm(&a.sub(&b.mul(&k).unwrap()).unwrap().scale(dt)).unwrap();
+    let run = |constrained: bool| -> (bool, f64) {
+        let (mut x, mut xh) = ([0.0, 0.1, 0.0, 0.0], [0.0; N]);
+        let mut peak: f64 = 0.0;
+        for t in 0..3000 {
+            if t % 100 == 0 {
+                xh = x;
+                if constrained {
+                    let (eta, free, outcome) = event_of(&qp, &x, total);
+                    assert!(free || outcome == Outcome::Solved, "{outcome:?}");
+                    if !free {
+                        xh = eta;
+                    }
+                }
+            }
+            let u = -(0..N).map(|s| k.at(0, s) * xh[s]).sum::<f64>();
+            let u = if constrained {
+                u
+            } else {
+                u.clamp(-u_max, u_max)
+            };
+            peak = peak.max(u.abs());
+            let next = |m: &M, v: &[f64; N]| -> [f64; N] {
+                core::array::from_fn(|i| (0..N).map(|j| m.at(i, j) * v[j]).sum::<f64>())
+            };
+            let xn = next(&phi, &x);
+            x = core::array::from_fn(|i| xn[i] + gamma.at(i, 0) * u);
+            xh = next(&phi_h, &xh);
+            if x[1].abs() > 1.0 {
+                return (false, peak);
+            }
+        }
+        (x[1].abs() < 1e-3, peak)
+    };
+    let (clipped_up, _) = run(false);
+    let (constrained_up, peak) = run(true);
+    assert!(
+        !clipped_up,
+        "clipping keeps the pendulum up: not the case this test is about"
+    );
+    assert!(constrained_up, "the event QP loses the pendulum");
+    assert!(peak <= u_max + 1e-9, "the command reaches {peak}");
 }
