@@ -110,8 +110,8 @@ impl Rng {
     }
 }
 
-/// A random strictly convex QP with x = 0 feasible (H = BᵀB + 0.1 I; a third of the lower
-/// bounds infinite).
+/// A random strictly convex QP with x = 0 feasible (H = BᵀB + 0.1 I; about two thirds of the
+/// lower bounds infinite).
 fn random(rng: &mut Rng, n: usize, m: usize) -> Qp {
     let b: Vec<f64> = (0..n * n).map(|_| rng.next()).collect();
     let mut h = vec![0.0; n * n];
@@ -306,11 +306,11 @@ pub fn run(quick: bool) -> serde_json::Value {
             .map(|(q, f)| icc_time(q, f, reps))
             .collect();
         let all_solved = solved.iter().all(|s| s.1 == Outcome::Solved);
-        let active_mpc = solved.first().map(|s| s.2).unwrap_or(0);
+        let first_iterations = solved.first().map(|s| s.2).unwrap_or(0);
         times.sort_by(f64::total_cmp);
         let icc_ns = times[times.len() / 2];
         let mut entry = serde_json::json!({"icc_median_ns": icc_ns, "icc_all_solved": all_solved,
-            "icc_iterations_first": active_mpc});
+            "icc_iterations_first": first_iterations});
         match peers(qps) {
             Err(e) => entry["peers"] = serde_json::json!({ "unavailable": e }),
             Ok(p) => {
