@@ -14,14 +14,14 @@ use super::Real;
 use nalgebra::{SMatrix, SVector};
 
 use super::care::{NewtonSteps, Riccati};
-use super::control::{Continuous, Intermittent, Matrices, Output, Timing};
-use super::dense::Mat;
-use super::design::{
-    design, luenberger_discrete, observer_gain, with_integrators, HoldSpec, Problem, ProblemRef,
-    SizedProblem,
+use super::constrained::Status as QpStatus;
+use super::control::{
+    Continuous, Held, HoldContext, Intermittent, LoopShape, Matrices, Output, Timing,
 };
-use super::estimate::{Filter, Linear, Luenberger, Model, Status, Ukf};
-use super::expm::zoh;
+use super::dense::Mat;
+use super::design::{design, with_integrators, HoldSpec, Problem, ProblemRef, SizedProblem};
+pub use super::estimate::Estimator;
+use super::estimate::{Filter, Model, Status};
 pub use super::operating::{trim, OperatingPoint, Rebuild, Rebuilt, Saturation};
 use super::redesign::{redesign_into, redesign_with_lqr_into};
 use super::view::{MatRef, Work};
@@ -45,62 +45,6 @@ pub enum Policy {
     /// and counted as failed, and the next event redesigns at once (as `AtEvents`, with its cold
     /// fallback): only then does one sample carry a whole redesign.
     Spread,
-}
-
-/// The state estimator of a loop.
-#[derive(Clone, Copy, Debug)]
-pub enum Estimator<const NA: usize, const M: usize, const P: usize> {
-    /// The measured output is the state (full state feedback, P = NA).
-    None,
-    /// The measured outputs are the states in another order: output i is state `order[i]`.
-    Measured([usize; P]),
-    /// Extended Kalman filter on the model.
-    Ekf,
-    /// Unscented Kalman filter on the model.
-    Ukf(Ukf),
-    /// Linear Kalman filter on a discrete model.
-    Kalman(Linear<NA, M, P>),
-    /// Luenberger observer (and the output matrix for its fallback).
-    Luenberger(Luenberger<NA, M, P>, SMatrix<Real, P, NA>),
-}
-
-impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
-    /// A Luenberger observer designed by LQR on the dual (3.12)–(3.15) with weights Q_o, R_o and
-    /// discretised exactly under ZOH: x̂⁺ = e^{(A−LC)h} x̂ + Γ_u u + Γ_y y.
-    pub fn luenberger<const S: usize>(
-        a: &Mat<S>,
-        b: &Mat<S>,
-        c: &Mat<S>,
-        q_o: &Mat<S>,
-        r_o: &Mat<S>,
-        sample: Real,
-        x0: SVector<Real, NA>,
-    ) -> Result<Self> {
-        let l = observer_gain(a, c, q_o, r_o)?;
-        let [phi, gamma_u, gamma_y] = luenberger_discrete(a, b, c, &l, sample)?;
-        let obs = Luenberger {
-            x: x0,
-            phi: phi.to_matrix()?,
-            gamma_u: gamma_u.to_matrix()?,
-            gamma_y: gamma_y.to_matrix()?,
-        };
-        Ok(Estimator::Luenberger(obs, c.to_matrix()?))
-    }
-
-    /// A linear Kalman filter on the ZOH discretisation of (A, B, C) (3.16)–(3.22).
-    pub fn kalman<const S: usize>(
-        a: &Mat<S>,
-        b: &Mat<S>,
-        c: &Mat<S>,
-        sample: Real,
-    ) -> Result<Self> {
-        let (phi, gamma) = zoh(a, b, sample)?;
-        Ok(Estimator::Kalman(Linear {
-            phi: phi.to_matrix()?,
-            gamma: gamma.to_matrix()?,
-            c: c.to_matrix()?,
-        }))
-    }
 }
 
 /// How to build the law from a design.
@@ -143,6 +87,8 @@ pub struct Report<const M: usize> {
     /// Whether a reference entry was not finite: the loop used the last finite one instead (the
     /// operating point's output before any), so a bad reference never enters the law's state.
     pub reference_rejected: bool,
+    /// What the event QP of a loop with limits did at this sample (`None`: nothing to check).
+    pub constraint: Option<QpStatus>,
 }
 
 /// Estimator, law and redesign, for N plant states, NA augmented states, M inputs, P outputs
@@ -374,6 +320,18 @@ where
     /// One sample at time `t`: measurement `y` and reference `w` in, command out (all
     /// absolute).
     pub fn step(&mut self, t: Real, y: &SVector<Real, P>, w: &SVector<Real, P>) -> Report<M> {
+        self.step_shaped(t, y, w, &mut |_, _, _, _| {})
+    }
+
+    /// [`Loop::step`] with a hook on the law's hold (constrained control, `crate::bounded`),
+    /// given the loop's [`HoldContext`] too.
+    pub fn step_shaped(
+        &mut self,
+        t: Real,
+        y: &SVector<Real, P>,
+        w: &SVector<Real, P>,
+        hook: LoopShape<N, M, P, L, H, D>,
+    ) -> Report<M> {
         let reference_rejected = !w.iter().all(|v| v.is_finite());
         for (last, &v) in self.last_w.iter_mut().zip(w.iter()) {
             if v.is_finite() {
@@ -421,10 +379,27 @@ where
         }
         // A redesign may have moved the operating point.
         let (x, dw) = (self.design_state(), w - self.op.y);
+        let mut u_base = self.op.u;
+        for (&j, &d) in self.disturbance_inputs.iter().zip(self.filter.x.iter()) {
+            if let Some(u) = u_base.get_mut(j).filter(|_| d.is_finite()) {
+                *u -= d;
+            }
+        }
+        let context = HoldContext {
+            op: &self.op,
+            problem: &self.problem,
+            w: dw,
+            u_base,
+            redesigned,
+            sample: self.sample,
+        };
+        let mut shape = |held: Held<L, M, P, H, D>, x_p: &SVector<Real, L>, z: &mut [Real]| {
+            hook(&context, held, x_p, z)
+        };
         let mut output = match &mut self.law {
             // The event was decided above (before a redesign changed x_ss), so it is not recomputed.
-            Law::Intermittent(ic) => ic.step_with_event(&x, &dw, event_now),
-            Law::Continuous(cc) => cc.step(&x, &dw),
+            Law::Intermittent(ic) => ic.step_shaped(&x, &dw, event_now, &mut shape),
+            Law::Continuous(cc) => cc.step_shaped(&x, &dw, &mut shape),
         };
         output.u += self.op.u;
         for (&j, &d) in self.disturbance_inputs.iter().zip(self.filter.x.iter()) {
@@ -443,6 +418,7 @@ where
             redesigned,
             redesign_failed: failed,
             reference_rejected,
+            constraint: None,
         }
     }
 

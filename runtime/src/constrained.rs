@@ -1,289 +1,664 @@
-//! The event QP of constrained intermittent control with the system-matched hold (Gawthrop and
-//! Wang, "Constrained intermittent model predictive control", Int. J. Control 82, 2009).
+//! The event QP of constrained intermittent control (Gawthrop and Wang, "Constrained
+//! intermittent model predictive control", Int. J. Control 82, 2009), in the discrete time the
+//! law runs in.
 //!
-//! Between events the hold runs open loop: ẋ_h = A_h x_h, A_h = A − BK, u = −K x_h. At an event
-//! the hold starts from η instead of the estimate x̂, chosen to minimise the cost of the plant
-//! and hold together, ξ = [x; x_h], ξ̇ = Fξ, F = [[A, −BK], [0, A_h]], over a horizon T with the
-//! LQR solution P as terminal weight:
+//! Between events the hold runs open loop: x_h(j+1) = Φ_h x_h(j), u(j) = u_b − K_o x_h(j) (K_o
+//! the hold's output, u_b the command of a zero law output and the reference's steady input),
+//! and the plant's design state follows the ZOH model x(j+1) = Φ x(j) + Γ(u(j) − u_b) from the
+//! predicted state x_p. At an event the law sets the hold's initial state to z₀ = K_h x_p; the
+//! event QP chooses z instead, the closest to z₀ in the metric of the thesis' cost over a
+//! horizon of J samples with the LQR solution P as terminal weight,
 //!
-//! J(η) = ∫₀ᵀ (xᵀQx + uᵀRu) dτ + x(T)ᵀP x(T) = [x̂; η]ᵀ W [x̂; η],
-//! W = ∫₀ᵀ e^{Fᵀτ} diag(Q, KᵀRK) e^{Fτ} dτ + e^{FᵀT} diag(P, 0) e^{FT},
+//! min (z − z₀)ᵀ W (z − z₀) + Σ ρ_i s_i²,  W = Σ_{j<J} h (Z_jᵀ Q Z_j + Ψ_jᵀ K_oᵀ R K_o Ψ_j) + Z_Jᵀ P Z_J,
 //!
-//! subject to bounds on the inputs u(τ_j) and on outputs C_c x(τ_j) at the grid τ_j = jδ,
-//! j = 0…J. Along η = x̂ the plant follows the hold, x = x_h, and J is x̂ᵀPx̂, the cost of the
-//! unconstrained optimum over all inputs: η = x̂ is the QP's unconstrained minimiser, and when
-//! it satisfies the constraints the event uses it as it is, so an inactive constraint changes
-//! nothing, bit for bit. Everything but the terms in x̂ is fixed by the design: [`build`] runs
-//! offline (or at a redesign), [`EventQp::data`] at each event. Signals are deviations from
-//! the operating point, as the law's are.
+//! where x(j) = X_j x_p + Z_j z and x_h(j) = Ψ_j z, subject to each limit at every sample of
+//! the horizon: an input's u(j), a state's or an output's linearisation about the operating
+//! point, both absolute; soft limits (states and outputs) by a slack s_i ≥ 0 per limit with
+//! weight ρ_i, so a disturbance never makes the problem infeasible. The rows are the law's own
+//! discrete trajectory, so a limit that holds in the QP holds at the samples the law runs.
+//!
+//! When z₀ (with no slack) satisfies every row, the event keeps it as it is: an inactive
+//! constraint changes nothing, bit for bit. Otherwise the dual active-set solver of
+//! [`crate::qp`] solves it, warm-started from the last event's working set; a hard problem that
+//! is infeasible falls back to the input limits alone (the closest command the actuator can
+//! give), and reports so. The matrices depend only on the design: they are built when the
+//! law is (and again after each redesign), not at events.
 
+use nalgebra::SVector;
+
+use super::control::{Held, HoldContext};
+use super::qp::{factor, factor_work, solve, solve_work, Factors, Options, Outcome, Working};
 use super::view::{mul_into, MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
-/// The design the event QP is built from (deviation variables, n states, m inputs).
-#[derive(Clone, Copy, Debug)]
-pub struct HoldDesign<'a> {
-    /// A (n × n).
-    pub a: MatRef<'a>,
-    /// B (n × m).
-    pub b: MatRef<'a>,
-    /// The LQR gain K (m × n).
-    pub k: MatRef<'a>,
-    /// The LQR solution P (n × n).
-    pub p: MatRef<'a>,
-    /// Q (n × n).
-    pub q: MatRef<'a>,
-    /// R (m × m).
-    pub r: MatRef<'a>,
+/// What a limit bounds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quantity {
+    /// Input i (hard).
+    Input(usize),
+    /// Plant state i.
+    State(usize),
+    /// Output i, by the design's linearisation y = y_eq + C(x − x_eq).
+    Output(usize),
 }
 
-/// The grid and the constrained outputs: J + 1 points τ_j = jδ over the horizon T = Jδ, and
-/// C_c (c × n) with the outputs' bounds; the inputs' bounds are `u_lo`, `u_hi` (m each).
-#[derive(Clone, Copy, Debug)]
-pub struct Constraints<'a> {
-    /// δ, s.
-    pub step: Real,
-    /// J.
-    pub points: usize,
-    /// The inputs' bounds (deviations; ±∞ for none).
-    pub u: (&'a [Real], &'a [Real]),
-    /// C_c.
-    pub c: MatRef<'a>,
-    /// The outputs' bounds (deviations; ±∞ for none).
-    pub y: (&'a [Real], &'a [Real]),
+/// One limit: absolute bounds (±∞ for none) on a quantity, soft with weight ρ when `soft` is
+/// positive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limit {
+    /// What it bounds.
+    pub quantity: Quantity,
+    /// Lower bound (absolute).
+    pub lo: Real,
+    /// Upper bound (absolute).
+    pub hi: Real,
+    /// ρ > 0 for a soft limit, 0 for a hard one.
+    pub soft: Real,
 }
 
-/// Rows of the event QP's constraint matrix: (J + 1)(m + c).
-pub const fn rows(m: usize, c: usize, points: usize) -> usize {
-    (points + 1) * (m + c)
-}
-
-/// The fixed part of an event QP, as views: the cost's blocks and the constraint rows.
-#[derive(Clone, Copy, Debug)]
-pub struct EventQp<'a> {
-    /// H = W_ηη (n × n).
-    pub h: MatRef<'a>,
-    /// W_ηx (n × n): f = W_ηx x̂.
-    pub w_hx: MatRef<'a>,
-    /// The constraint rows in η (rows × n).
-    pub a: MatRef<'a>,
-    /// The rows' terms in x̂ (rows × n): a row's bound at an event is its bound − offset·x̂.
-    pub offset: MatRef<'a>,
-    /// The rows' bounds.
-    pub lo: &'a [Real],
-    /// The rows' bounds.
-    pub hi: &'a [Real],
-}
-
-/// Entries of [`build`]'s workspace for n states.
-pub const fn build_work(n: usize) -> usize {
-    let big = 2 * n;
-    6 * big * big + super::expm::gramian_work(big)
-}
-
-/// The fixed part of the event QP of `design` and `constraints` into `out` (each of its
-/// matrices and bounds of the sizes [`EventQp`] gives), with a workspace of at least
-/// [`build_work`] entries.
-pub fn build(
-    design: HoldDesign,
-    constraints: Constraints,
-    out: (
-        &mut MatMut,
-        &mut MatMut,
-        &mut MatMut,
-        &mut MatMut,
-        &mut [Real],
-        &mut [Real],
-    ),
-    mut w: Work,
-) -> Result<()> {
-    let HoldDesign { a, b, k, p, q, r } = design;
-    let (n, m, c) = (a.rows(), b.cols(), constraints.c.rows());
-    let (h, w_hx, rows_a, offset, lo, hi) = out;
-    let total = rows(m, c, constraints.points);
-    let sized = |x: &MatMut, r: usize, cc: usize| x.rows() == r && x.cols() == cc;
-    if !sized(h, n, n) || !sized(w_hx, n, n) || !sized(rows_a, total, n) || !sized(offset, total, n)
-    {
-        return Err(Error::BadDimensions);
+impl Limit {
+    fn is_soft(&self) -> bool {
+        self.soft > 0.0 && !matches!(self.quantity, Quantity::Input(_))
     }
-    if lo.len() != total || hi.len() != total || constraints.c.cols() != n {
-        return Err(Error::BadDimensions);
-    }
-    let (u_lo, u_hi) = constraints.u;
-    let (y_lo, y_hi) = constraints.y;
-    if u_lo.len() != m || u_hi.len() != m || y_lo.len() != c || y_hi.len() != c {
-        return Err(Error::BadDimensions);
-    }
-    let horizon = constraints.step * constraints.points as Real;
-    if !(constraints.step > 0.0 && horizon.is_finite()) {
-        return Err(Error::NonFinite);
-    }
-    // F = [[A, −BK], [0, A − BK]] and diag(Q, KᵀRK).
-    let big = 2 * n;
-    let mut bk = w.mat(n, n)?;
-    mul_into(b, k, &mut bk)?;
-    let (mut f, mut qt) = (w.mat(big, big)?, w.mat(big, big)?);
-    let mut rk = w.mat(m, n)?;
-    mul_into(r, k, &mut rk)?;
-    for i in 0..n {
-        for j in 0..n {
-            f.set(i, j, a.at(i, j));
-            f.set(i, n + j, -bk.at(i, j));
-            f.set(n + i, n + j, a.at(i, j) - bk.at(i, j));
-            qt.set(i, j, q.at(i, j));
-            let ktrk: Real = (0..m).map(|s| k.at(s, i) * rk.at(s, j)).sum();
-            qt.set(n + i, n + j, ktrk);
+
+    /// Its rows at one sample: two for a soft limit (each side with its slack), one for a hard.
+    const fn width(&self) -> usize {
+        if self.soft > 0.0 && !matches!(self.quantity, Quantity::Input(_)) {
+            2
+        } else {
+            1
         }
     }
-    cost_blocks(f.as_ref(), qt.as_ref(), (p, horizon), (h, w_hx), w.share())?;
-    grid_rows(
-        f.as_ref(),
-        k,
-        constraints,
-        (rows_a, offset, lo, hi),
-        w.share(),
-    )?;
-    let finite = [h.as_ref(), w_hx.as_ref(), rows_a.as_ref(), offset.as_ref()];
-    if finite.iter().all(|x| x.is_finite()) {
-        Ok(())
+}
+
+/// The limits of a controller and the horizon over which they hold.
+#[derive(Clone, Copy, Debug)]
+pub struct Spec<'a> {
+    /// The limits.
+    pub limits: &'a [Limit],
+    /// J: the rows hold at samples 0…J after an event.
+    pub points: usize,
+}
+
+/// Soft limits among `limits`: one slack variable each.
+pub const fn slacks(limits: &[Limit]) -> usize {
+    let (mut i, mut k) = (0, 0);
+    while i < limits.len() {
+        if limits[i].width() == 2 {
+            k += 1;
+        }
+        i += 1;
+    }
+    k
+}
+
+/// Rows of the QP: (J + 1) × the rows of each limit at a sample, and one s ≥ 0 per slack.
+pub const fn rows(limits: &[Limit], points: usize) -> usize {
+    let (mut i, mut per) = (0, 0);
+    while i < limits.len() {
+        per += limits[i].width();
+        i += 1;
+    }
+    (points + 1) * per + slacks(limits)
+}
+
+/// Entries of the workspace of an [`EventQp`] with L design states, M inputs, H hold states, V
+/// variables and R rows: the larger of building it and solving an event.
+pub const fn work(l: usize, m: usize, h: usize, v: usize, r: usize) -> usize {
+    // Φ, P, Q, X_j, X_{j+1} and Φ_h of a continuous law; Γ, K_o, R; Z_j, Z_{j+1}, ΓK_oΨ, QZ;
+    // Ψ_j, Ψ_{j+1}, Φ_h, W; K_oΨ, RK_oΨ; A and U; the Hessian, R⁻¹ and the factorisation's.
+    let build = 6 * l * l
+        + l * m
+        + m * h
+        + m * m
+        + 4 * l * h
+        + 4 * h * h
+        + 2 * m * h
+        + 2 * r * v
+        + 2 * v * v
+        + factor_work(v);
+    let event = solve_work(v) + 3 * v + 2 * r;
+    if build > event {
+        build
     } else {
-        Err(Error::NonFinite)
+        event
     }
 }
 
-impl EventQp<'_> {
-    /// The event's data for the estimate `x_hat` (n): f = W_ηx x̂ and the rows' bounds less
-    /// their terms in x̂, into `f`, `lo`, `hi`; and whether η = x̂ (the unconstrained hold)
-    /// satisfies every row to `tolerance`, in which case the event needs no QP.
-    pub fn data(
-        &self,
-        x_hat: &[Real],
-        f: &mut [Real],
-        (lo, hi): (&mut [Real], &mut [Real]),
-        tolerance: Real,
-    ) -> Result<bool> {
-        let (n, total) = (self.h.rows(), self.a.rows());
-        if x_hat.len() != n || f.len() != n || lo.len() != total || hi.len() != total {
+/// What an event's QP did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// The law's own hold satisfied every limit: no QP.
+    Inactive,
+    /// Solved to optimality in this many iterations.
+    Solved(usize),
+    /// The iteration bound was reached: the last iterate's hold was used.
+    IterationLimit,
+    /// The hard limits admit no hold: the input limits alone were used (or, if they too are
+    /// infeasible, the law's own hold).
+    Infeasible,
+    /// The QP's matrices could not be built for the design in force (the law's own hold).
+    Failed,
+}
+
+/// Counts over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Events (or samples, for a continuous law) whose hold was checked.
+    pub checked: u64,
+    /// QP solves.
+    pub solves: u64,
+    /// Iterations over all solves.
+    pub iterations: u64,
+    /// The most iterations of one solve.
+    pub max_iterations: u64,
+    /// Solves that hit the iteration bound.
+    pub iteration_limits: u64,
+    /// Infeasible hard problems.
+    pub infeasible: u64,
+    /// Builds that failed.
+    pub failed: u64,
+}
+
+/// The event QP of a law with L design states, H hold states (L for a continuous law), V = H +
+/// slacks variables and R rows, in storage of its size, with a workspace of K entries
+/// ([`work`]).
+#[derive(Clone, Copy, Debug)]
+pub struct EventQp<const L: usize, const H: usize, const V: usize, const R: usize, const K: usize> {
+    parts: Parts<L, H, V, R>,
+    built: bool,
+    /// Why the last build failed (`None` after one that did not).
+    pub build_error: Option<Error>,
+    /// Iteration bound of a solve.
+    pub max_iterations: usize,
+    /// What it did over the run.
+    pub counts: Counts,
+    work: [Real; K],
+}
+
+/// An [`EventQp`]'s matrices and working set.
+#[derive(Clone, Copy, Debug)]
+struct Parts<const L: usize, const H: usize, const V: usize, const R: usize> {
+    spec_points: usize,
+    /// W (H × H), the cost's metric.
+    cost: [[Real; H]; H],
+    /// R⁻¹ of the QP's Hessian (V × V).
+    r_inv: [[Real; V]; V],
+    /// U = A R⁻¹ (R × V).
+    u: [[Real; V]; R],
+    /// Each row's terms in x_p (R × L).
+    offset: [[Real; L]; R],
+    working: Working<V>,
+}
+
+impl<const L: usize, const H: usize, const V: usize, const R: usize, const K: usize>
+    EventQp<L, H, V, R, K>
+{
+    /// Unbuilt: the first event (or sample) builds it from the law in force.
+    pub fn new(points: usize) -> Self {
+        EventQp {
+            parts: Parts {
+                spec_points: points,
+                cost: [[0.0; H]; H],
+                r_inv: [[0.0; V]; V],
+                u: [[0.0; V]; R],
+                offset: [[0.0; L]; R],
+                working: Working::default(),
+            },
+            built: false,
+            build_error: None,
+            // Every iteration adds or drops one row: rows and variables bound the active sets
+            // a solve can pass through in practice (docs/numerics.md).
+            max_iterations: 4 * (V + R),
+            counts: Counts::default(),
+            work: [0.0; K],
+        }
+    }
+
+    /// Whether its matrices are those of the design in force.
+    pub fn is_built(&self) -> bool {
+        self.built
+    }
+
+    /// The hook's work: (re)builds after a redesign, then shapes the hold's initial state `z`
+    /// (z₀ in, z out) for the predicted state `x_p`.
+    pub fn shape<const N: usize, const M: usize, const P: usize, const D: usize>(
+        &mut self,
+        limits: &[Limit],
+        context: &HoldContext<N, M, P, L>,
+        held: Held<L, M, P, H, D>,
+        x_p: &SVector<Real, L>,
+        z: &mut [Real],
+    ) -> Status {
+        self.counts.checked += 1;
+        if !self.built || context.redesigned {
+            let w = Work::new(&mut self.work);
+            let built = self.parts.build(limits, context, held, w);
+            self.build_error = built.err();
+            self.built = built.is_ok();
+            self.parts.working.clear();
+            if !self.built {
+                self.counts.failed += 1;
+                return Status::Failed;
+            }
+        }
+        let w = Work::new(&mut self.work);
+        let options = Options {
+            feasibility: super::tol::QP_FEASIBLE,
+            max_iterations: self.max_iterations,
+        };
+        let status = self
+            .parts
+            .event(limits, (context, held), (x_p, z), options, w);
+        match status {
+            Status::Solved(i) => {
+                self.counts.solves += 1;
+                self.counts.iterations += i as u64;
+                self.counts.max_iterations = self.counts.max_iterations.max(i as u64);
+            }
+            Status::IterationLimit => {
+                self.counts.solves += 1;
+                self.counts.iteration_limits += 1;
+            }
+            Status::Infeasible => {
+                self.counts.solves += 1;
+                self.counts.infeasible += 1;
+            }
+            Status::Failed => self.counts.failed += 1,
+            Status::Inactive => {}
+        }
+        status
+    }
+}
+
+impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H, V, R> {
+    /// W, the rows in z and x_p, and the QP's factors for the law `held`.
+    fn build<const N: usize, const M: usize, const P: usize, const D: usize>(
+        &mut self,
+        limits: &[Limit],
+        context: &HoldContext<N, M, P, L>,
+        held: Held<L, M, P, H, D>,
+        mut w: Work,
+    ) -> Result<()> {
+        if rows(limits, self.spec_points) != R || H + slacks(limits) != V || N > L {
             return Err(Error::BadDimensions);
         }
+        let (phi, gamma, k_o, p, sample_phi_h) = match held {
+            Held::Intermittent(m) => (
+                m.phi.as_slice(),
+                m.gamma.as_slice(),
+                m.hold_out.as_slice(),
+                m.p.as_slice(),
+                Some(m.phi_h.as_slice()),
+            ),
+            Held::Continuous(cc) => (
+                cc.phi.as_slice(),
+                cc.gamma.as_slice(),
+                cc.k.as_slice(),
+                cc.p.as_slice(),
+                None,
+            ),
+        };
+        // nalgebra stores column-major: read each as the transpose's rows and transpose back.
+        let phi = col_major(phi, L, L, &mut w)?;
+        let gamma = col_major(gamma, L, M, &mut w)?;
+        let k_o = col_major(k_o, M, H, &mut w)?;
+        let p_mat = col_major(p, L, L, &mut w)?;
+        let phi_h = match sample_phi_h {
+            Some(s) => col_major(s, H, H, &mut w)?,
+            None => {
+                // A continuous law's future is its closed loop Φ − Γk.
+                let mut c = w.mat(L, L)?;
+                mul_into(gamma.as_ref(), k_o.as_ref(), &mut c)?;
+                c.scale(-1.0);
+                c.add(phi.as_ref())?;
+                c
+            }
+        };
+        let q = rows_of(&context.problem.q, &mut w)?;
+        let r = rows_of(&context.problem.r, &mut w)?;
+        let sample = context.sample;
+        // X_j, Z_j, Ψ_j and their products.
+        let (mut x, mut xn) = (w.mat(L, L)?, w.mat(L, L)?);
+        let (mut zj, mut zn) = (w.mat(L, H)?, w.mat(L, H)?);
+        let (mut psi, mut psin) = (w.mat(H, H)?, w.mat(H, H)?);
+        let (mut kp, mut rkp, mut gk) = (w.mat(M, H)?, w.mat(M, H)?, w.mat(L, H)?);
+        let mut hess = w.mat(V, V)?;
+        let mut a = w.mat(R, V)?;
+        let mut cost = w.mat(H, H)?;
+        let mut qz = w.mat(L, H)?;
+        x.set_identity();
+        zj.fill(0.0);
+        psi.set_identity();
+        cost.fill(0.0);
+        a.fill(0.0);
+        let per: usize = limits.iter().map(Limit::width).sum();
+        for j in 0..=self.spec_points {
+            mul_into(k_o.as_ref(), psi.as_ref(), &mut kp)?;
+            // Rows at sample j.
+            let mut row = j * per;
+            let mut slack = H;
+            for lim in limits {
+                for side in 0..lim.width() {
+                    for col in 0..H {
+                        let v = match lim.quantity {
+                            Quantity::Input(s) => -kp.at(s, col),
+                            Quantity::State(s) => zj.at(s, col),
+                            Quantity::Output(s) => {
+                                (0..L).map(|i| c_at(context, s, i) * zj.at(i, col)).sum()
+                            }
+                        };
+                        a.set(row, col, v);
+                    }
+                    let offset = self.offset.get_mut(row).ok_or(Error::BadDimensions)?;
+                    for (col, o) in offset.iter_mut().enumerate() {
+                        *o = match lim.quantity {
+                            Quantity::Input(_) => 0.0,
+                            Quantity::State(s) => x.at(s, col),
+                            Quantity::Output(s) => {
+                                (0..L).map(|i| c_at(context, s, i) * x.at(i, col)).sum()
+                            }
+                        };
+                    }
+                    if lim.width() == 2 {
+                        // Upper side: row − s ≤ hi; lower side: row + s ≥ lo.
+                        a.set(row, slack, if side == 0 { -1.0 } else { 1.0 });
+                    }
+                    row += 1;
+                }
+                if lim.width() == 2 {
+                    slack += 1;
+                }
+            }
+            // The cost: the terminal weight at J, the stage cost before.
+            if j == self.spec_points {
+                mul_into(p_mat.as_ref(), zj.as_ref(), &mut qz)?;
+                add_tn(&mut cost, zj.as_ref(), qz.as_ref(), 1.0);
+                break;
+            }
+            mul_into(q.as_ref(), zj.as_ref(), &mut qz)?;
+            add_tn(&mut cost, zj.as_ref(), qz.as_ref(), sample);
+            mul_into(r.as_ref(), kp.as_ref(), &mut rkp)?;
+            add_tn(&mut cost, kp.as_ref(), rkp.as_ref(), sample);
+            // Advance: Z ← ΦZ − ΓK_oΨ, X ← ΦX, Ψ ← Φ_hΨ.
+            mul_into(phi.as_ref(), zj.as_ref(), &mut zn)?;
+            mul_into(gamma.as_ref(), kp.as_ref(), &mut gk)?;
+            zn.sub(gk.as_ref())?;
+            zj.copy_from(zn.as_ref())?;
+            mul_into(phi.as_ref(), x.as_ref(), &mut xn)?;
+            x.copy_from(xn.as_ref())?;
+            mul_into(phi_h.as_ref(), psi.as_ref(), &mut psin)?;
+            psi.copy_from(psin.as_ref())?;
+        }
+        // The slack rows s ≥ 0.
+        for (k, row) in (R - (V - H)..R).enumerate() {
+            a.set(row, H + k, 1.0);
+            if let Some(o) = self.offset.get_mut(row) {
+                o.fill(0.0);
+            }
+        }
+        cost.symmetrize();
+        // A tiny ridge keeps W definite where the horizon sees a direction only faintly.
+        let trace: Real = (0..H).map(|i| cost.at(i, i)).sum::<Real>() / H.max(1) as Real;
+        hess.fill(0.0);
+        for i in 0..H {
+            for j in 0..H {
+                hess.set(i, j, cost.at(i, j));
+            }
+            hess.set(i, i, cost.at(i, i) + super::tol::QP_RIDGE * trace);
+        }
+        for (s, lim) in (H..).zip(limits.iter().filter(|l| l.is_soft())) {
+            hess.set(s, s, lim.soft);
+        }
+        for (i, row) in self.cost.iter_mut().enumerate() {
+            for (j, c) in row.iter_mut().enumerate() {
+                *c = hess.at(i, j);
+            }
+        }
+        let (mut r_inv, mut u) = (w.mat(V, V)?, w.mat(R, V)?);
+        factor(hess.as_ref(), a.as_ref(), &mut r_inv, &mut u, w.share())?;
+        for (i, row) in self.r_inv.iter_mut().enumerate() {
+            row.iter_mut()
+                .zip(r_inv.as_ref().row(i))
+                .for_each(|(d, s)| *d = *s);
+        }
+        for (i, row) in self.u.iter_mut().enumerate() {
+            row.iter_mut()
+                .zip(u.as_ref().row(i))
+                .for_each(|(d, s)| *d = *s);
+        }
+        Ok(())
+    }
+
+    /// One event: the rows' bounds less their fixed terms, the no-QP test of z₀, the solve.
+    fn event<const N: usize, const M: usize, const P: usize, const D: usize>(
+        &mut self,
+        limits: &[Limit],
+        (context, held): (&HoldContext<N, M, P, L>, Held<L, M, P, H, D>),
+        (x_p, z): (&SVector<Real, L>, &mut [Real]),
+        options: Options,
+        mut w: Work,
+    ) -> Status {
+        if z.len() != H || !x_p.iter().all(|v| v.is_finite()) || !z.iter().all(|v| v.is_finite()) {
+            return Status::Inactive;
+        }
+        let (x_ss, u_ss) = match held {
+            Held::Intermittent(m) => (m.x_ss, m.u_ss),
+            Held::Continuous(cc) => (cc.x_ss, cc.u_ss),
+        };
+        let xw = x_ss * context.w;
+        let uw = u_ss * context.w;
+        // Each limit's value at a zero law state (absolute), per limit.
+        let base = |lim: &Limit| -> Real {
+            match lim.quantity {
+                Quantity::Input(s) => {
+                    context.u_base.get(s).copied().unwrap_or(0.0)
+                        + uw.get(s).copied().unwrap_or(0.0)
+                }
+                Quantity::State(s) => {
+                    context.op.x.get(s).copied().unwrap_or(0.0) + xw.get(s).copied().unwrap_or(0.0)
+                }
+                Quantity::Output(s) => {
+                    let c: Real = xw
+                        .iter()
+                        .enumerate()
+                        .map(|(i, x)| c_at(context, s, i) * x)
+                        .sum();
+                    context.op.y.get(s).copied().unwrap_or(0.0) + c
+                }
+            }
+        };
+        let (Ok(lo), Ok(hi), Ok(f), Ok(v), Ok(y)) =
+            (w.vec(R), w.vec(R), w.vec(V), w.vec(V), w.vec(V))
+        else {
+            return Status::Failed;
+        };
+        let per: usize = limits.iter().map(Limit::width).sum();
+        let mut row = 0;
+        for _ in 0..=self.spec_points {
+            for lim in limits {
+                let b = base(lim);
+                for side in 0..lim.width() {
+                    let shift: Real = self
+                        .offset
+                        .get(row)
+                        .map_or(0.0, |o| o.iter().zip(x_p.iter()).map(|(a, x)| a * x).sum());
+                    let (l, h) = (lim.lo - b - shift, lim.hi - b - shift);
+                    let (l, h) = match (lim.width(), side) {
+                        (2, 0) => (Real::NEG_INFINITY, h),
+                        (2, _) => (l, Real::INFINITY),
+                        _ => (l, h),
+                    };
+                    if let (Some(a), Some(bb)) = (lo.get_mut(row), hi.get_mut(row)) {
+                        (*a, *bb) = (l, h);
+                    }
+                    row += 1;
+                }
+            }
+        }
+        for r in row..R {
+            if let (Some(a), Some(bb)) = (lo.get_mut(r), hi.get_mut(r)) {
+                (*a, *bb) = (0.0, Real::INFINITY);
+            }
+        }
+        // v₀ = [z₀; 0]; A v₀ = U (R v₀), R v₀ by back substitution in R⁻¹.
+        for (i, vi) in v.iter_mut().enumerate() {
+            *vi = z.get(i).copied().unwrap_or(0.0);
+        }
+        self.apply_r(v, y);
+        let feasible = (0..R).all(|r| {
+            let at: Real = self
+                .u
+                .get(r)
+                .map_or(0.0, |u| u.iter().zip(y.iter()).map(|(a, b)| a * b).sum());
+            let (l, h) = (
+                lo.get(r).copied().unwrap_or(0.0),
+                hi.get(r).copied().unwrap_or(0.0),
+            );
+            let tol = |b: Real| {
+                super::tol::QP_FEASIBLE * (1.0 + if b.is_finite() { b.abs() } else { 0.0 })
+            };
+            at >= l - tol(l) && at <= h + tol(h)
+        });
+        if feasible {
+            return Status::Inactive;
+        }
+        // f = −W z₀ over the hold's variables, 0 over the slacks.
         for (i, fi) in f.iter_mut().enumerate() {
-            *fi = self.w_hx.row(i).iter().zip(x_hat).map(|(w, x)| w * x).sum();
+            *fi = if i < H {
+                let row = self.cost.get(i).map_or(&[][..], |r| &r[..]);
+                -row.iter().zip(z.iter()).map(|(c, z)| c * z).sum::<Real>()
+            } else {
+                0.0
+            };
         }
-        let mut feasible = true;
-        for (i, ((l, h), (l0, h0))) in lo
-            .iter_mut()
-            .zip(hi.iter_mut())
-            .zip(self.lo.iter().zip(self.hi))
-            .enumerate()
-        {
-            let shift: Real = self
-                .offset
-                .row(i)
+        let mut status = self.solve_into(f, (lo, hi), y, options, w.share());
+        if status == Status::Infeasible {
+            // The hard limits on states and outputs admit no hold: keep the input limits.
+            for (i, lim) in limits.iter().enumerate() {
+                if matches!(lim.quantity, Quantity::Input(_)) {
+                    continue;
+                }
+                let first = limits.iter().take(i).map(Limit::width).sum::<usize>();
+                for j in 0..=self.spec_points {
+                    for s in 0..lim.width() {
+                        if let (Some(a), Some(b)) = (
+                            lo.get_mut(j * per + first + s),
+                            hi.get_mut(j * per + first + s),
+                        ) {
+                            (*a, *b) = (Real::NEG_INFINITY, Real::INFINITY);
+                        }
+                    }
+                }
+            }
+            self.working.clear();
+            if self.solve_into(f, (lo, hi), y, options, w.share()) == Status::Infeasible {
+                return Status::Infeasible;
+            }
+            status = Status::Infeasible;
+        }
+        for (zi, yi) in z.iter_mut().zip(y.iter()) {
+            *zi = *yi;
+        }
+        status
+    }
+
+    /// y = R v for R⁻¹ upper triangular: solve R⁻¹ y = v from the bottom.
+    fn apply_r(&self, v: &[Real], y: &mut [Real]) {
+        for i in (0..V).rev() {
+            let (Some(row), Some(&vi)) = (self.r_inv.get(i), v.get(i)) else {
+                continue;
+            };
+            let s: Real = row
                 .iter()
-                .zip(x_hat)
-                .map(|(o, x)| o * x)
+                .zip(y.iter())
+                .skip(i + 1)
+                .map(|(r, y)| r * y)
                 .sum();
-            (*l, *h) = (l0 - shift, h0 - shift);
-            let at: Real = self.a.row(i).iter().zip(x_hat).map(|(a, x)| a * x).sum();
-            feasible &= at >= *l - tolerance && at <= *h + tolerance;
+            let d = row.get(i).copied().unwrap_or(0.0);
+            if let Some(yi) = y.get_mut(i) {
+                *yi = if d != 0.0 { (vi - s) / d } else { 0.0 };
+            }
         }
-        Ok(feasible)
     }
 
-    /// J(η) − x̂ᵀ W_xx x̂ for the event's f: ½-free quadratic ηᵀHη + 2 fᵀη.
-    pub fn cost(&self, eta: &[Real], f: &[Real]) -> Real {
-        let quad: Real = (0..self.h.rows())
-            .map(|i| {
-                let hi: Real = self.h.row(i).iter().zip(eta).map(|(h, e)| h * e).sum();
-                eta.get(i).copied().unwrap_or(0.0) * hi
-            })
-            .sum();
-        quad + 2.0 * f.iter().zip(eta).map(|(a, b)| a * b).sum::<Real>()
+    /// The QP with linear term `f` and bounds into `x`, warm-started.
+    fn solve_into(
+        &mut self,
+        f: &[Real],
+        (lo, hi): (&[Real], &[Real]),
+        x: &mut [Real],
+        options: Options,
+        w: Work,
+    ) -> Status {
+        let (Ok(r_inv), Ok(u)) = (
+            MatRef::new(V, V, V, self.r_inv.as_flattened()),
+            MatRef::new(R, V, V, self.u.as_flattened()),
+        ) else {
+            return Status::Failed;
+        };
+        match solve(
+            Factors { r_inv, u },
+            f,
+            (lo, hi),
+            x,
+            &mut self.working,
+            options,
+            w,
+        ) {
+            Ok((Outcome::Solved, i)) => Status::Solved(i),
+            Ok((Outcome::IterationLimit, _)) => Status::IterationLimit,
+            Ok((Outcome::Infeasible, _)) => Status::Infeasible,
+            Err(_) => Status::Failed,
+        }
     }
 }
 
-/// H = W_ηη and W_ηx of W = ∫₀ᵀ e^{Fᵀτ} Q̃ e^{Fτ} dτ + e^{FᵀT} diag(P, 0) e^{FT}, for P and
-/// the horizon T.
-fn cost_blocks(
-    f: MatRef,
-    qt: MatRef,
-    (p, horizon): (MatRef, Real),
-    (h, w_hx): (&mut MatMut, &mut MatMut),
-    mut w: Work,
-) -> Result<()> {
-    let (big, n) = (f.rows(), p.rows());
-    let (mut wm, mut et) = (w.mat(big, big)?, w.mat(big, big)?);
-    super::expm::gramian_and_exp_into(f, qt, horizon, [&mut wm, &mut et], w.share())?;
-    for i in 0..big {
-        for j in 0..big {
-            let mut s = 0.0;
-            for (s1, s2) in (0..n).flat_map(|s1| (0..n).map(move |s2| (s1, s2))) {
-                s += et.at(s1, i) * p.at(s1, s2) * et.at(s2, j);
-            }
-            wm.set(i, j, wm.at(i, j) + s);
+/// An r × c matrix from nalgebra's column-major storage, as rows in the workspace.
+fn col_major<'w>(s: &[Real], r: usize, c: usize, w: &mut Work<'w>) -> Result<MatMut<'w>> {
+    let mut m = w.mat(r, c)?;
+    for j in 0..c {
+        for i in 0..r {
+            m.set(i, j, s.get(j * r + i).copied().ok_or(Error::BadDimensions)?);
         }
     }
-    wm.symmetrize();
-    for i in 0..n {
-        for j in 0..n {
-            h.set(i, j, wm.at(n + i, n + j));
-            w_hx.set(i, j, wm.at(n + i, j));
-        }
-    }
-    Ok(())
+    Ok(m)
 }
 
-/// The rows at τ_j = jδ: −K e^{A_h τ_j} η for the inputs and C_c [I 0] e^{Fτ_j} [x̂; η] for the
-/// outputs (the x̂ part into `offset`), with their bounds.
-fn grid_rows(
-    f: MatRef,
-    k: MatRef,
-    constraints: Constraints,
-    (rows_a, offset, lo, hi): (&mut MatMut, &mut MatMut, &mut [Real], &mut [Real]),
-    mut w: Work,
-) -> Result<()> {
-    let (big, m, c) = (f.rows(), k.rows(), constraints.c.rows());
-    let n = big / 2;
-    let (u_lo, u_hi) = constraints.u;
-    let (y_lo, y_hi) = constraints.y;
-    let (mut e_step, mut e_j, mut next) = (w.mat(big, big)?, w.mat(big, big)?, w.mat(big, big)?);
-    let mut fd = w.copy(f)?;
-    fd.scale(constraints.step);
-    super::expm::expm_into(fd.as_ref(), &mut e_step, w.share())?;
-    e_j.set_identity();
-    for jp in 0..=constraints.points {
-        if jp > 0 {
-            mul_into(e_j.as_ref(), e_step.as_ref(), &mut next)?;
-            e_j.copy_from(next.as_ref())?;
-        }
-        let base = jp * (m + c);
-        for s in 0..m {
-            let row = base + s;
-            for col in 0..n {
-                let v: Real = (0..n).map(|t| -k.at(s, t) * e_j.at(n + t, n + col)).sum();
-                rows_a.set(row, col, v);
-                offset.set(row, col, 0.0);
-            }
-            if let (Some(l), Some(hh)) = (lo.get_mut(row), hi.get_mut(row)) {
-                let bound = |v: &[Real], inf: Real| v.get(s).copied().unwrap_or(inf);
-                (*l, *hh) = (bound(u_lo, Real::NEG_INFINITY), bound(u_hi, Real::INFINITY));
-            }
-        }
-        for s in 0..c {
-            let row = base + m + s;
-            for col in 0..n {
-                let cc = constraints.c;
-                let eta: Real = (0..n).map(|t| cc.at(s, t) * e_j.at(t, n + col)).sum();
-                let xhat: Real = (0..n).map(|t| cc.at(s, t) * e_j.at(t, col)).sum();
-                rows_a.set(row, col, eta);
-                offset.set(row, col, xhat);
-            }
-            if let (Some(l), Some(hh)) = (lo.get_mut(row), hi.get_mut(row)) {
-                let bound = |v: &[Real], inf: Real| v.get(s).copied().unwrap_or(inf);
-                (*l, *hh) = (bound(y_lo, Real::NEG_INFINITY), bound(y_hi, Real::INFINITY));
-            }
+/// A row-major array as a matrix in the workspace.
+fn rows_of<'w, const C: usize, const RR: usize>(
+    a: &[[Real; C]; RR],
+    w: &mut Work<'w>,
+) -> Result<MatMut<'w>> {
+    let mut m = w.mat(RR, C)?;
+    for (i, row) in a.iter().enumerate() {
+        m.row_mut(i).iter_mut().zip(row).for_each(|(d, s)| *d = *s);
+    }
+    Ok(m)
+}
+
+/// out += k · aᵀ b.
+fn add_tn(out: &mut MatMut, a: MatRef, b: MatRef, k: Real) {
+    for i in 0..out.rows() {
+        for j in 0..out.cols() {
+            let s: Real = (0..a.rows()).map(|t| a.at(t, i) * b.at(t, j)).sum();
+            out.set(i, j, out.at(i, j) + k * s);
         }
     }
-    Ok(())
+}
+
+/// C[s][i] of the design problem (0 outside it).
+fn c_at<const N: usize, const M: usize, const P: usize, const L: usize>(
+    context: &HoldContext<N, M, P, L>,
+    s: usize,
+    i: usize,
+) -> Real {
+    context
+        .problem
+        .c
+        .get(s)
+        .and_then(|r| r.get(i))
+        .copied()
+        .unwrap_or(0.0)
 }

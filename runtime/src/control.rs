@@ -11,7 +11,62 @@
 use super::Real;
 use nalgebra::{SMatrix, SVector};
 
+use super::design::SizedProblem;
+use super::operating::OperatingPoint;
 use super::{Error, Result};
+
+/// The law whose hold a hook shapes (constrained control): an intermittent law's design at an
+/// event, or a continuous law at every sample.
+#[derive(Clone, Copy, Debug)]
+pub enum Held<'a, const N: usize, const M: usize, const P: usize, const H: usize, const D: usize> {
+    /// The intermittent law's design in force.
+    Intermittent(&'a Matrices<N, M, P, H>),
+    /// The continuous law.
+    Continuous(&'a Continuous<N, M, P, D>),
+}
+
+/// A hook that shapes the hold: given the law, the predicted state x_p the hold starts from
+/// (deviation) and the hold's initial state as the law chose it (the H hold states of an
+/// intermittent law, k_h x_p; the N states a continuous law's gain acts on, x_p), it may change
+/// the latter. Without one (or with one that changes nothing) the law is unchanged, bit for
+/// bit.
+pub type Shape<'h, const N: usize, const M: usize, const P: usize, const H: usize, const D: usize> =
+    &'h mut dyn FnMut(Held<'_, N, M, P, H, D>, &SVector<Real, N>, &mut [Real]);
+
+/// A loop's hook on its law's hold: [`Shape`] with the loop's [`HoldContext`] first.
+pub type LoopShape<
+    'h,
+    const N: usize,
+    const M: usize,
+    const P: usize,
+    const L: usize,
+    const H: usize,
+    const D: usize,
+> = &'h mut dyn FnMut(
+    &HoldContext<N, M, P, L>,
+    Held<'_, L, M, P, H, D>,
+    &SVector<Real, L>,
+    &mut [Real],
+);
+
+/// What a loop tells a hook besides the law (constrained control works in absolute limits):
+/// the operating point in force, the design problem, the reference's deviation w̃ and the
+/// absolute command of a zero law output (u_eq less the estimated input disturbances).
+#[derive(Clone, Copy, Debug)]
+pub struct HoldContext<'a, const N: usize, const M: usize, const P: usize, const L: usize> {
+    /// The operating point.
+    pub op: &'a OperatingPoint<N, M, P>,
+    /// The design problem (its Q, R and C).
+    pub problem: &'a SizedProblem<L, M, P>,
+    /// w̃ = w − y_eq.
+    pub w: SVector<Real, P>,
+    /// The command for ũ = 0.
+    pub u_base: SVector<Real, M>,
+    /// Whether the design was redone at this sample (before the law's step).
+    pub redesigned: bool,
+    /// The sample period h, s.
+    pub sample: Real,
+}
 
 /// What the trigger compares (3.62)–(3.64).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -236,6 +291,18 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
         w: &SVector<Real, P>,
         event: bool,
     ) -> Output<M> {
+        self.step_shaped(x_hat, w, event, &mut |_, _, _| {})
+    }
+
+    /// [`Intermittent::step_with_event`] with a hook that may change the hold's initial state
+    /// at an event (after the law set it to k_h x_p).
+    pub fn step_shaped(
+        &mut self,
+        x_hat: &SVector<Real, N>,
+        w: &SVector<Real, P>,
+        event: bool,
+        shape: Shape<'_, N, M, P, H, D>,
+    ) -> Output<M> {
         let x_w = x_hat - self.m.x_ss * w;
         if event {
             // (3.26), (3.59): from the estimate sampled Δs ago, predict Δs + t_d ahead, starting
@@ -245,6 +312,7 @@ impl<const N: usize, const M: usize, const P: usize, const H: usize, const D: us
             let x_p =
                 self.m.e_pp * sampled + self.m.e_ph * self.hold_ago(s + self.timing.delay_steps);
             self.x_h = self.m.k_h * x_p; // (3.33)–(3.34)
+            shape(Held::Intermittent(&self.m), &x_p, self.x_h.as_mut_slice());
             self.x_cl = x_p;
             self.steps_since_event = 0;
             self.started = true;
@@ -355,6 +423,16 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
 
     /// One sample: x̃ and w̃ in, ũ out.
     pub fn step(&mut self, x_hat: &SVector<Real, N>, w: &SVector<Real, P>) -> Output<M> {
+        self.step_shaped::<N>(x_hat, w, &mut |_, _, _| {})
+    }
+
+    /// [`Continuous::step`] with a hook that may change the state the gain acts on (x_p).
+    pub fn step_shaped<const H: usize>(
+        &mut self,
+        x_hat: &SVector<Real, N>,
+        w: &SVector<Real, P>,
+        shape: Shape<'_, N, M, P, H, D>,
+    ) -> Output<M> {
         let d = self.delay_steps;
         let mut x_p = x_hat - self.x_ss * w;
         if !x_p.iter().all(|v| v.is_finite()) {
@@ -367,7 +445,9 @@ impl<const N: usize, const M: usize, const P: usize, const D: usize> Continuous<
             let past = self.line.get(idx).copied().unwrap_or(uw);
             x_p = self.phi * x_p + self.gamma * (past - uw);
         }
-        let u_now = -self.k * x_p + uw;
+        let mut z = x_p;
+        shape(Held::Continuous(self), &x_p, z.as_mut_slice());
+        let u_now = -self.k * z + uw;
         let u_applied = if d == 0 || D == 0 {
             u_now
         } else {

@@ -6,6 +6,10 @@
 use super::Real;
 use nalgebra::{SMatrix, SVector};
 
+use super::dense::Mat;
+use super::design::{luenberger_discrete, observer_gain};
+use super::expm::zoh;
+
 /// A model for estimation: continuous dynamics ẋ = f(x, u) and outputs y = h(x).
 pub trait Model<const N: usize, const M: usize, const P: usize> {
     /// ẋ = f(x, u).
@@ -603,5 +607,61 @@ impl<const N: usize, const M: usize, const P: usize> Luenberger<N, M, P> {
         } else {
             Status::NumericFailure
         }
+    }
+}
+
+/// The state estimator of a loop.
+#[derive(Clone, Copy, Debug)]
+pub enum Estimator<const NA: usize, const M: usize, const P: usize> {
+    /// The measured output is the state (full state feedback, P = NA).
+    None,
+    /// The measured outputs are the states in another order: output i is state `order[i]`.
+    Measured([usize; P]),
+    /// Extended Kalman filter on the model.
+    Ekf,
+    /// Unscented Kalman filter on the model.
+    Ukf(Ukf),
+    /// Linear Kalman filter on a discrete model.
+    Kalman(Linear<NA, M, P>),
+    /// Luenberger observer (and the output matrix for its fallback).
+    Luenberger(Luenberger<NA, M, P>, SMatrix<Real, P, NA>),
+}
+
+impl<const NA: usize, const M: usize, const P: usize> Estimator<NA, M, P> {
+    /// A Luenberger observer designed by LQR on the dual (3.12)–(3.15) with weights Q_o, R_o and
+    /// discretised exactly under ZOH: x̂⁺ = e^{(A−LC)h} x̂ + Γ_u u + Γ_y y.
+    pub fn luenberger<const S: usize>(
+        a: &Mat<S>,
+        b: &Mat<S>,
+        c: &Mat<S>,
+        q_o: &Mat<S>,
+        r_o: &Mat<S>,
+        sample: Real,
+        x0: SVector<Real, NA>,
+    ) -> super::Result<Self> {
+        let l = observer_gain(a, c, q_o, r_o)?;
+        let [phi, gamma_u, gamma_y] = luenberger_discrete(a, b, c, &l, sample)?;
+        let obs = Luenberger {
+            x: x0,
+            phi: phi.to_matrix()?,
+            gamma_u: gamma_u.to_matrix()?,
+            gamma_y: gamma_y.to_matrix()?,
+        };
+        Ok(Estimator::Luenberger(obs, c.to_matrix()?))
+    }
+
+    /// A linear Kalman filter on the ZOH discretisation of (A, B, C) (3.16)–(3.22).
+    pub fn kalman<const S: usize>(
+        a: &Mat<S>,
+        b: &Mat<S>,
+        c: &Mat<S>,
+        sample: Real,
+    ) -> super::Result<Self> {
+        let (phi, gamma) = zoh(a, b, sample)?;
+        Ok(Estimator::Kalman(Linear {
+            phi: phi.to_matrix()?,
+            gamma: gamma.to_matrix()?,
+            c: c.to_matrix()?,
+        }))
     }
 }

@@ -31,6 +31,10 @@ mod tol {
     pub const INNOVATION_GATE: Real = 1e16;
     pub const MEASUREMENT_LIMIT: Real = 1e15;
     pub const QP_DEPENDENT: Real = 5e-4;
+    /// The event QP's ridge on W, relative to its mean diagonal.
+    pub const QP_RIDGE: Real = 1e-6;
+    /// A row of the event QP holds within this fraction of 1 + |bound|.
+    pub const QP_FEASIBLE: Real = 2e-4;
 }
 
 pub use super::{nalgebra, Error, Result, VERSION};
@@ -92,6 +96,8 @@ pub mod adaptive;
 pub mod backend;
 #[path = "balance.rs"]
 pub mod balance;
+#[path = "bounded.rs"]
+pub mod bounded;
 #[path = "care.rs"]
 pub mod care;
 #[path = "constrained.rs"]

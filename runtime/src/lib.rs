@@ -62,6 +62,10 @@ mod tol {
     /// A QP's active constraint depends on the others when its Gram pivot falls below this
     /// fraction of the Gram matrix's largest entry (≈ 4500 ε).
     pub const QP_DEPENDENT: Real = 1e-12;
+    /// The event QP's ridge on W, relative to its mean diagonal.
+    pub const QP_RIDGE: Real = 1e-10;
+    /// A row of the event QP holds within this fraction of 1 + |bound|.
+    pub const QP_FEASIBLE: Real = 1e-9;
 }
 
 // The f32 instance compiles the numerics' files a second time (clippy's `duplicate_mod` is the
@@ -73,6 +77,7 @@ pub mod f32;
 pub mod adaptive;
 pub mod backend;
 pub mod balance;
+pub mod bounded;
 pub mod capi;
 pub mod care;
 pub mod constrained;

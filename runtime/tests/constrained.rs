@@ -1,22 +1,25 @@
 //! The event QP of constrained intermittent control (`ic_runtime::constrained`) against
-//! independent truths: its unconstrained minimiser is the estimate itself (LQR optimality), its
-//! constraint rows are the hold's trajectory as the block exponential integrates it, and a
-//! constrained optimum is feasible and costs no more than a feasible scaled hold.
+//! independent truths: the law's discrete trajectory simulated sample by sample (the rows), the
+//! cost summed along that simulation (the metric), a feasible scaled hold and feasible
+//! perturbations of the optimum (optimality), and a closed loop where clipping loses the
+//! pendulum.
 
-use ic_runtime::care::care;
-use ic_runtime::constrained::{build, build_work, rows, Constraints, EventQp, HoldDesign};
+use ic_runtime::constrained::{rows, slacks, work, EventQp, Limit, Quantity, Status};
+use ic_runtime::control::{Held, HoldContext, Intermittent, Matrices, Timing, Trigger};
 use ic_runtime::dense::Mat;
-use ic_runtime::qp::{factor, solve, Factors, Options, Outcome, Working};
-use ic_runtime::view::{MatMut, MatRef, Work};
+use ic_runtime::design::{design, HoldSpec, Problem, SizedProblem};
+use ic_runtime::operating::OperatingPoint;
+use nalgebra::{SMatrix, SVector};
 
-type M = Mat<16>;
+type Mt = Mat<16>;
 const N: usize = 4;
+const SAMPLE: f64 = 0.01;
 const POINTS: usize = 20;
-const STEP: f64 = 0.01;
 
-/// The pendulum on a cart of the Riccati tests, its LQR weights, and its LQR solution.
-fn pendulum() -> (M, M, M, M, M, M) {
-    let a = M::from_fn(4, 4, |i, j| {
+/// The pendulum on a cart of the Riccati tests (cart position, angle, their rates), both
+/// positions measured, with its LQR weights.
+fn problem() -> Problem<16> {
+    let a = Mt::from_fn(4, 4, |i, j| {
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
@@ -25,301 +28,340 @@ fn pendulum() -> (M, M, M, M, M, M) {
         ][i][j]
     })
     .unwrap();
-    let b = M::from_fn(4, 1, |i, _| [0.0, 0.0, 268.76, 135.42][i]).unwrap();
-    let q = M::from_fn(4, 4, |i, j| if i == j && i < 2 { 1.0 } else { 0.0 }).unwrap();
-    let r = M::from_fn(1, 1, |_, _| 1.0).unwrap();
-    let lqr = care(&a, &b, &q, &r).unwrap();
-    (a, b, q, r, lqr.p, lqr.k)
-}
-
-/// The built QP's storage.
-struct Built {
-    h: Vec<f64>,
-    w_hx: Vec<f64>,
-    a: Vec<f64>,
-    offset: Vec<f64>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-}
-
-impl Built {
-    fn view(&self) -> EventQp<'_> {
-        let total = self.lo.len();
-        EventQp {
-            h: MatRef::new(N, N, N, &self.h).unwrap(),
-            w_hx: MatRef::new(N, N, N, &self.w_hx).unwrap(),
-            a: MatRef::new(total, N, N, &self.a).unwrap(),
-            offset: MatRef::new(total, N, N, &self.offset).unwrap(),
-            lo: &self.lo,
-            hi: &self.hi,
-        }
+    let b = Mt::from_fn(4, 1, |i, _| [0.0, 0.0, 268.76, 135.42][i]).unwrap();
+    let c = Mt::from_fn(2, 4, |i, j| if i == j { 1.0 } else { 0.0 }).unwrap();
+    let q = Mt::from_fn(4, 4, |i, j| if i == j && i < 2 { 1.0 } else { 0.0 }).unwrap();
+    let r = Mt::from_fn(1, 1, |_, _| 1.0).unwrap();
+    Problem {
+        a,
+        b,
+        c,
+        q,
+        r,
+        hold: HoldSpec::SystemMatched,
+        delay: 0.0,
+        integrators: 0,
     }
 }
 
-/// The event QP with |u| ≤ `u_max` and, if given, |α| ≤ `alpha_max`, on the tests' grid.
-fn built(u_max: f64, alpha_max: Option<f64>) -> Built {
-    built_with(u_max, alpha_max, (POINTS, STEP))
+type Law = Matrices<N, 1, 2, N>;
+
+/// The law's discrete matrices at `sample`.
+fn law(sample: f64) -> Law {
+    let pr = problem();
+    let d = design(&pr, None).unwrap();
+    Matrices::from_design(&d, &pr.a, &pr.b, sample, 0, true).unwrap()
 }
 
-/// The same on a grid of `points` steps of `step`.
-fn built_with(u_max: f64, alpha_max: Option<f64>, (points, step): (usize, f64)) -> Built {
-    let (a, b, q, r, p, k) = pendulum();
-    let c_rows: Vec<f64> = match alpha_max {
-        Some(_) => vec![0.0, 1.0, 0.0, 0.0],
-        None => vec![],
-    };
-    let c = c_rows.len() / N;
-    let total = rows(1, c, points);
-    let mut out = Built {
-        h: vec![0.0; N * N],
-        w_hx: vec![0.0; N * N],
-        a: vec![0.0; total * N],
-        offset: vec![0.0; total * N],
-        lo: vec![0.0; total],
-        hi: vec![0.0; total],
-    };
-    let (ylo, yhi) = match alpha_max {
-        Some(v) => (vec![-v], vec![v]),
-        None => (vec![], vec![]),
-    };
-    let constraints = Constraints {
-        step,
-        points,
-        u: (&[-u_max], &[u_max]),
-        c: MatRef::new(c, N, N, &c_rows).unwrap(),
-        y: (&ylo, &yhi),
-    };
-    let design = HoldDesign {
-        a: a.view(),
-        b: b.view(),
-        k: k.view(),
-        p: p.view(),
-        q: q.view(),
-        r: r.view(),
-    };
-    let mut buf = vec![0.0; build_work(N)];
-    build(
-        design,
-        constraints,
-        (
-            &mut MatMut::new(N, N, N, &mut out.h).unwrap(),
-            &mut MatMut::new(N, N, N, &mut out.w_hx).unwrap(),
-            &mut MatMut::new(total, N, N, &mut out.a).unwrap(),
-            &mut MatMut::new(total, N, N, &mut out.offset).unwrap(),
-            &mut out.lo,
-            &mut out.hi,
-        ),
-        Work::new(&mut buf),
-    )
-    .unwrap();
+/// An operating point away from zero: the cart at 0.3 m (a position is free), u_eq = 0.
+fn op() -> OperatingPoint<N, 1, 2> {
+    OperatingPoint::new(&[0.3, 0.0, 0.0, 0.0], &[0.0], &[0.3, 0.0])
+}
+
+fn context<'a>(
+    op: &'a OperatingPoint<N, 1, 2>,
+    sp: &'a SizedProblem<N, 1, 2>,
+    sample: f64,
+) -> HoldContext<'a, N, 1, 2, N> {
+    HoldContext {
+        op,
+        problem: sp,
+        w: SVector::zeros(),
+        u_base: op.u,
+        redesigned: false,
+        sample,
+    }
+}
+
+/// |u| ≤ 0.5 V and, soft, |α| ≤ 0.12 rad.
+const LIMITS: [Limit; 2] = [
+    Limit {
+        quantity: Quantity::Input(0),
+        lo: -0.5,
+        hi: 0.5,
+        soft: 0.0,
+    },
+    Limit {
+        quantity: Quantity::State(1),
+        lo: -0.12,
+        hi: 0.12,
+        soft: 1e4,
+    },
+];
+const V: usize = N + slacks(&LIMITS);
+const R: usize = rows(&LIMITS, POINTS);
+const K: usize = work(N, 1, N, V, R);
+type Qp = EventQp<N, N, V, R, K>;
+
+/// The law's trajectory from x_p with the hold started at z, simulated: (u(j), x(j)) for
+/// j = 0…J, in deviations.
+fn trajectory(m: &Law, x_p: &[f64; N], z: &[f64], points: usize) -> Vec<(f64, [f64; N])> {
+    let mut x = SVector::<f64, N>::from_column_slice(x_p);
+    let mut h = SVector::<f64, N>::from_column_slice(z);
+    let mut out = Vec::new();
+    for _ in 0..=points {
+        let u = -(m.hold_out * h)[0];
+        out.push((u, x.into()));
+        x = m.phi * x + m.gamma * u;
+        h = m.phi_h * h;
+    }
     out
 }
 
-/// The event's η by the QP: (η, whether x̂ needed no QP, outcome).
-fn event(qp: &Built, x_hat: &[f64; N]) -> ([f64; N], bool, Outcome) {
-    event_of(qp, x_hat, qp.lo.len())
+/// The cost of the hold's departure δ = z − z₀, summed along its simulated trajectory: Σ h
+/// (δxᵀQδx + δu²) + δx_Jᵀ P δx_J.
+fn departure_cost(m: &Law, delta: &[f64]) -> f64 {
+    let traj = trajectory(m, &[0.0; N], delta, POINTS);
+    let mut j = 0.0;
+    for (k, (u, x)) in traj.iter().enumerate() {
+        let x = SVector::<f64, N>::from(*x);
+        if k == POINTS {
+            j += (x.transpose() * m.p * x)[0];
+        } else {
+            j += SAMPLE * (x[0] * x[0] + x[1] * x[1] + u * u);
+        }
+    }
+    j
 }
 
-/// [`event`] for a QP of `total` rows (the QP is solved even when x̂ needs none).
-fn event_of(qp: &Built, x_hat: &[f64; N], total: usize) -> ([f64; N], bool, Outcome) {
-    let v = qp.view();
-    let (mut f, mut lo, mut hi) = (vec![0.0; N], vec![0.0; total], vec![0.0; total]);
-    let free = v.data(x_hat, &mut f, (&mut lo, &mut hi), 1e-12).unwrap();
-    let (mut r_inv, mut u) = (vec![0.0; N * N], vec![0.0; total * N]);
-    let mut buf = vec![0.0; 1000];
-    factor(
-        v.h,
-        v.a,
-        &mut MatMut::new(N, N, N, &mut r_inv).unwrap(),
-        &mut MatMut::new(total, N, N, &mut u).unwrap(),
-        Work::new(&mut buf),
-    )
-    .unwrap();
-    let factors = Factors {
-        r_inv: MatRef::new(N, N, N, &r_inv).unwrap(),
-        u: MatRef::new(total, N, N, &u).unwrap(),
-    };
-    let mut eta = [0.0; N];
-    let options = Options {
-        feasibility: 1e-10,
-        max_iterations: 200,
-    };
-    let mut ws = Working::<N>::default();
-    let (outcome, _) = solve(
-        factors,
-        &f,
-        (&lo, &hi),
-        &mut eta,
-        &mut ws,
-        options,
-        Work::new(&mut buf),
-    )
-    .unwrap();
-    (eta, free, outcome)
+/// The QP's hold for x_p: (z, status).
+fn shaped(qp: &mut Qp, m: &Law, x_p: &[f64; N]) -> ([f64; N], Status) {
+    let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
+    let xp = SVector::from(*x_p);
+    let mut z: [f64; N] = (m.k_h * xp).into();
+    let status = qp.shape(
+        &LIMITS,
+        &context(&op, &sp, SAMPLE),
+        Held::<N, 1, 2, N, 1>::Intermittent(m),
+        &xp,
+        &mut z,
+    );
+    (z, status)
 }
 
 #[test]
-fn without_constraints_the_event_qp_is_minimised_by_the_estimate() {
-    let qp = built(f64::INFINITY, None);
-    for x_hat in [
-        [0.1, 0.05, -0.2, 0.3],
-        [-0.4, 0.01, 0.5, -0.1],
-        [0.0, -0.08, 0.0, 0.0],
-    ] {
-        let (eta, free, outcome) = event(&qp, &x_hat);
-        assert!(free && outcome == Outcome::Solved);
-        let scale = x_hat.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-        for i in 0..N {
+fn an_inactive_limit_changes_nothing_bit_for_bit() {
+    let m = law(SAMPLE);
+    let mut qp = Qp::new(POINTS);
+    for x_p in [[0.01, 0.002, -0.01, 0.003], [-0.02, -0.001, 0.0, 0.0]] {
+        let (z, status) = shaped(&mut qp, &m, &x_p);
+        assert_eq!(status, Status::Inactive, "{:?}", qp.build_error);
+        let z0: [f64; N] = (m.k_h * SVector::from(x_p)).into();
+        assert_eq!(z.map(f64::to_bits), z0.map(f64::to_bits));
+    }
+    assert_eq!(qp.counts.solves, 0);
+}
+
+#[test]
+fn the_shaped_hold_meets_the_input_limit_at_every_sample_the_law_runs() {
+    let m = law(SAMPLE);
+    let mut qp = Qp::new(POINTS);
+    let x_p = [0.0, 0.1, 0.0, 0.0];
+    let z0: [f64; N] = (m.k_h * SVector::from(x_p)).into();
+    let free = trajectory(&m, &x_p, &z0, POINTS);
+    assert!(
+        free.iter().any(|(u, _)| u.abs() > 0.5),
+        "the law's own hold is within the limit"
+    );
+    let (z, status) = shaped(&mut qp, &m, &x_p);
+    assert!(matches!(status, Status::Solved(_)), "{status:?}");
+    for (j, (u, _)) in trajectory(&m, &x_p, &z, POINTS).iter().enumerate() {
+        assert!(u.abs() <= 0.5 + 1e-9, "u({j}) = {u}");
+    }
+}
+
+#[test]
+fn the_optimum_costs_no_more_than_a_scaled_hold_or_any_feasible_neighbour() {
+    let m = law(SAMPLE);
+    let mut qp = Qp::new(POINTS);
+    // α within its soft limit all along, so the slack is zero and the cost is the hold's.
+    let x_p = [0.0, 0.08, 0.0, 0.0];
+    let z0: [f64; N] = (m.k_h * SVector::from(x_p)).into();
+    let (z, status) = shaped(&mut qp, &m, &x_p);
+    assert!(matches!(status, Status::Solved(_)), "{status:?}");
+    let feasible = |z: &[f64; N]| {
+        trajectory(&m, &x_p, z, POINTS)
+            .iter()
+            .all(|(u, x)| u.abs() <= 0.5 + 1e-9 && x[1].abs() <= 0.12 + 1e-9)
+    };
+    assert!(feasible(&z));
+    let cost =
+        |z: &[f64; N]| departure_cost(&m, &core::array::from_fn::<f64, N, _>(|i| z[i] - z0[i]));
+    let peak = trajectory(&m, &x_p, &z0, POINTS)
+        .iter()
+        .map(|(u, _)| u.abs())
+        .fold(0.0, f64::max);
+    let scaled = z0.map(|v| v * 0.5 / peak);
+    assert!(feasible(&scaled));
+    assert!(
+        cost(&z) < cost(&scaled),
+        "{} against the scaled hold's {}",
+        cost(&z),
+        cost(&scaled)
+    );
+    // Feasible neighbours (a fixed pseudo-random set) never cost less.
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut tried = 0;
+    for _ in 0..2000 {
+        let scale = 1e-3 * z.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        let n: [f64; N] = core::array::from_fn(|i| z[i] + scale * next());
+        if feasible(&n) {
+            tried += 1;
             assert!(
-                (eta[i] - x_hat[i]).abs() <= 1e-7 * scale,
-                "{i}: {} against {}",
-                eta[i],
-                x_hat[i]
+                cost(&n) >= cost(&z) * (1.0 - 1e-9),
+                "a neighbour costs less"
             );
         }
     }
+    assert!(tried > 10, "only {tried} feasible neighbours");
 }
 
 #[test]
-fn the_rows_are_the_trajectory_of_plant_and_hold() {
-    let qp = built(10.0, Some(0.2));
-    let (a, b, _, _, _, k) = pendulum();
-    let bk = b.mul(&k).unwrap();
-    let f = M::from_fn(8, 8, |i, j| match (i < N, j < N) {
-        (true, true) => a.at(i, j),
-        (true, false) => -bk.at(i, j - N),
-        (false, false) => a.at(i - N, j - N) - bk.at(i - N, j - N),
-        (false, true) => 0.0,
-    })
-    .unwrap();
-    let (x_hat, eta) = ([0.1, 0.05, -0.2, 0.3], [0.08, 0.02, -0.1, 0.25]);
-    let v = qp.view();
-    for j in [0, 7, POINTS] {
-        let e = ic_runtime::expm::expm(&f.scale(STEP * j as f64)).unwrap();
-        let xi: Vec<f64> = (0..8)
-            .map(|r| {
-                (0..8)
-                    .map(|s| e.at(r, s) * if s < N { x_hat[s] } else { eta[s - N] })
-                    .sum()
-            })
-            .collect();
-        let u: f64 = -(0..N).map(|s| k.at(0, s) * xi[N + s]).sum::<f64>();
-        let row_u: f64 = (0..N).map(|s| v.a.at(2 * j, s) * eta[s]).sum();
-        assert!(
-            (row_u - u).abs() <= 1e-9 * (1.0 + u.abs()),
-            "u at {j}: {row_u} against {u}"
-        );
-        let alpha = xi[1];
-        let row_y: f64 = (0..N)
-            .map(|s| v.a.at(2 * j + 1, s) * eta[s] + v.offset.at(2 * j + 1, s) * x_hat[s])
-            .sum();
-        assert!(
-            (row_y - alpha).abs() <= 1e-9 * (1.0 + alpha.abs()),
-            "α at {j}: {row_y} against {alpha}"
-        );
-    }
-}
-
-#[test]
-fn a_binding_input_limit_is_met_at_the_least_cost() {
-    let u_max = 0.5;
-    let qp = built(u_max, None);
-    let x_hat = [0.0, 0.1, 0.0, 0.0];
-    let (eta, free, outcome) = event(&qp, &x_hat);
-    assert!(!free, "the unconstrained hold exceeds the limit");
-    assert_eq!(outcome, Outcome::Solved);
-    let v = qp.view();
-    let u_at = |e: &[f64; N], j: usize| (0..N).map(|s| v.a.at(j, s) * e[s]).sum::<f64>();
-    for j in 0..=POINTS {
-        assert!(
-            u_at(&eta, j).abs() <= u_max + 1e-9,
-            "u({j}) = {}",
-            u_at(&eta, j)
-        );
-    }
-    // The estimate's hold scaled down until it meets the limit is feasible: the optimum costs
-    // no more; the unconstrained hold (infeasible) costs no more than the optimum.
-    let peak = (0..=POINTS)
-        .map(|j| u_at(&x_hat, j).abs())
-        .fold(0.0, f64::max);
-    let scaled = x_hat.map(|x| x * u_max / peak);
-    let mut f = vec![0.0; N];
-    let total = qp.lo.len();
-    let (mut lo, mut hi) = (vec![0.0; total], vec![0.0; total]);
-    v.data(&x_hat, &mut f, (&mut lo, &mut hi), 0.0).unwrap();
-    let (j_opt, j_scaled, j_free) = (v.cost(&eta, &f), v.cost(&scaled, &f), v.cost(&x_hat, &f));
-    assert!(
-        j_opt <= j_scaled + 1e-12 * j_scaled.abs(),
-        "{j_opt} against the scaled hold's {j_scaled}"
+fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_is_solved() {
+    const HARD: [Limit; 2] = [
+        LIMITS[0],
+        Limit {
+            quantity: Quantity::State(1),
+            lo: -0.05,
+            hi: 0.05,
+            soft: 0.0,
+        },
+    ];
+    const RH: usize = rows(&HARD, POINTS);
+    const KH: usize = work(N, 1, N, N, RH);
+    let m = law(SAMPLE);
+    let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
+    // α is already 0.1 at the event: no hold can bring α(0) within 0.05.
+    let x_p = SVector::from([0.0, 0.1, 0.0, 0.0]);
+    let mut hard = EventQp::<N, N, N, RH, KH>::new(POINTS);
+    let mut z: [f64; N] = (m.k_h * x_p).into();
+    let status = hard.shape(
+        &HARD,
+        &context(&op, &sp, SAMPLE),
+        Held::<N, 1, 2, N, 1>::Intermittent(&m),
+        &x_p,
+        &mut z,
     );
-    assert!(
-        j_free <= j_opt + 1e-12 * j_opt.abs(),
-        "{j_free} against {j_opt}"
-    );
-    assert!(j_opt < j_scaled, "the QP improves on scaling");
+    assert_eq!(status, Status::Infeasible);
+    for (j, (u, _)) in trajectory(&m, &x_p.into(), &z, POINTS).iter().enumerate() {
+        assert!(u.abs() <= 0.5 + 1e-9, "the fallback's u({j}) = {u}");
+    }
+    let mut soft = Qp::new(POINTS);
+    let (_, status) = shaped(&mut soft, &m, &[0.0, 0.1, 0.0, 0.0]);
+    assert!(matches!(status, Status::Solved(_)), "{status:?}");
 }
 
+/// Limits in absolute terms: the cart's position is limited to [0.25, 0.35] m about an
+/// operating point at 0.3 m: a deviation of −0.01 m whose trajectory stays within it needs no
+/// QP (read as deviations, the limits would exclude the operating point itself); one of −0.06
+/// m is beyond it at the event.
 #[test]
-fn a_small_estimate_needs_no_qp() {
-    let qp = built(0.5, Some(0.2));
-    let (_, free, _) = event(&qp, &[0.0, 0.001, 0.0, 0.0]);
-    assert!(free, "a small deviation satisfies every row as it is");
+fn limits_are_absolute_about_a_non_zero_operating_point() {
+    const CART: [Limit; 1] = [Limit {
+        quantity: Quantity::Output(0),
+        lo: 0.25,
+        hi: 0.35,
+        soft: 0.0,
+    }];
+    const RC: usize = rows(&CART, POINTS);
+    const KC: usize = work(N, 1, N, N, RC);
+    let m = law(SAMPLE);
+    let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
+    let mut qp = EventQp::<N, N, N, RC, KC>::new(POINTS);
+    let mut run = |x: [f64; N]| {
+        let x_p = SVector::from(x);
+        let mut z: [f64; N] = (m.k_h * x_p).into();
+        qp.shape(
+            &CART,
+            &context(&op, &sp, SAMPLE),
+            Held::<N, 1, 2, N, 1>::Intermittent(&m),
+            &x_p,
+            &mut z,
+        )
+    };
+    let small = [-0.01, 0.0, 0.0, 0.0];
+    let z0: Vec<f64> = (m.k_h * SVector::from(small)).iter().copied().collect();
+    let within = trajectory(&m, &small, &z0, POINTS)
+        .iter()
+        .all(|(_, x)| (0.25..=0.35).contains(&(0.3 + x[0])));
+    assert!(within, "the law's own trajectory leaves the limits");
+    assert_eq!(run(small), Status::Inactive);
+    assert_eq!(run([-0.06, 0.0, 0.0, 0.0]), Status::Infeasible);
 }
 
-/// The linearised pendulum on a cart under intermittent control with the system-matched hold,
-/// events every 100 ms, from α = 0.1 rad with |u| ≤ 0.1 on a 400 ms horizon gridded at the 1 ms
-/// sample: the hold starting from the estimate with its command clipped loses the pendulum (|α|
-/// passes 1 rad within 3 s), the hold starting from the event QP's η keeps it up and meets the
-/// limit at every sample. The plant is the
-/// exact ZOH of (A, B) at 1 ms, an independent integration of the same equations.
+/// The linearised pendulum on a cart under clock-driven intermittent control with the
+/// system-matched hold (an event every 100 ms at a 1 ms sample), from α = 0.1 rad with
+/// |u| ≤ 0.1 on a 400 ms horizon: the law's hold with its command clipped loses the pendulum
+/// (|α| passes 1 rad within 3 s); the same law with its hold shaped by the event QP
+/// (`Intermittent::step_shaped`, as a loop with limits runs it) keeps it up and meets the
+/// limit at every sample. The plant is the exact ZOH of (A, B).
 #[test]
 fn where_clipping_loses_the_pendulum_the_event_qp_keeps_it_up() {
-    let (u_max, points, step) = (0.1, 400, 0.001);
-    let (a, b, _, _, _, k) = pendulum();
-    let total = rows(1, 0, points);
-    let qp = built_with(u_max, None, (points, step));
+    const SLOW: [Limit; 1] = [Limit {
+        quantity: Quantity::Input(0),
+        lo: -0.1,
+        hi: 0.1,
+        soft: 0.0,
+    }];
+    const J: usize = 400;
+    const RS: usize = rows(&SLOW, J);
+    const KS: usize = work(N, 1, N, N, RS);
     let dt = 0.001;
-    let (phi, gamma) = ic_runtime::expm::zoh(&a, &b, dt).unwrap();
-    let phi_h = ic_runtime::expm::expm(&a.sub(&b.mul(&k).unwrap()).unwrap().scale(dt)).unwrap();
-    let run = |constrained: bool| -> (bool, f64) {
-        let (mut x, mut xh) = ([0.0, 0.1, 0.0, 0.0], [0.0; N]);
+    let m = law(dt);
+    let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
+    let timing = Timing {
+        sample: dt,
+        min_steps: 100,
+        threshold: 0.0,
+        delay_steps: 0,
+        sampling_delay_steps: 0,
+        trigger: Trigger::PredictionError,
+    };
+    let run = |constrained: bool| -> (bool, f64, u64) {
+        let mut ic = Intermittent::<N, 1, 2, N, 1>::new(m, timing, SMatrix::identity()).unwrap();
+        let mut qp = Box::new(EventQp::<N, N, N, RS, KS>::new(J));
+        let mut x = SVector::<f64, N>::from([0.0, 0.1, 0.0, 0.0]);
         let mut peak: f64 = 0.0;
-        for t in 0..3000 {
-            if t % 100 == 0 {
-                xh = x;
-                if constrained {
-                    let (eta, free, outcome) = event_of(&qp, &x, total);
-                    assert!(free || outcome == Outcome::Solved, "{outcome:?}");
-                    if !free {
-                        xh = eta;
-                    }
-                }
-            }
-            let u = -(0..N).map(|s| k.at(0, s) * xh[s]).sum::<f64>();
-            let u = if constrained {
-                u
+        for _ in 0..3000 {
+            let ctx = context(&op, &sp, dt);
+            let out = if constrained {
+                ic.step_shaped(
+                    &x,
+                    &SVector::zeros(),
+                    ic.would_trigger(&x, &SVector::zeros()),
+                    &mut |held, x_p, z| {
+                        qp.shape(&SLOW, &ctx, held, x_p, z);
+                    },
+                )
             } else {
-                u.clamp(-u_max, u_max)
+                ic.step(&x, &SVector::zeros())
+            };
+            let u = if constrained {
+                out.u[0]
+            } else {
+                out.u[0].clamp(-0.1, 0.1)
             };
             peak = peak.max(u.abs());
-            let next = |m: &M, v: &[f64; N]| -> [f64; N] {
-                core::array::from_fn(|i| (0..N).map(|j| m.at(i, j) * v[j]).sum::<f64>())
-            };
-            let xn = next(&phi, &x);
-            x = core::array::from_fn(|i| xn[i] + gamma.at(i, 0) * u);
-            xh = next(&phi_h, &xh);
+            x = m.phi * x + m.gamma * u;
             if x[1].abs() > 1.0 {
-                return (false, peak);
+                return (false, peak, qp.counts.solves);
             }
         }
-        (x[1].abs() < 1e-3, peak)
+        (x[1].abs() < 1e-3, peak, qp.counts.solves)
     };
-    let (clipped_up, _) = run(false);
-    let (constrained_up, peak) = run(true);
+    let (clipped_up, _, _) = run(false);
+    let (constrained_up, peak, solves) = run(true);
     assert!(
         !clipped_up,
         "clipping keeps the pendulum up: not the case this test is about"
     );
     assert!(constrained_up, "the event QP loses the pendulum");
-    assert!(peak <= u_max + 1e-9, "the command reaches {peak}");
+    assert!(peak <= 0.1 + 1e-9, "the command reaches {peak}");
+    assert!(solves > 0 && solves <= 30, "{solves} solves in 30 events");
 }
