@@ -6,7 +6,7 @@ mod law;
 mod scenario;
 
 pub use chain::{Chain, Joint, JointKind, Link};
-pub use law::{Hold, HoldCost, Law};
+pub use law::{Hold, HoldCost, Law, Limit, LimitOn, Limits};
 pub use scenario::{ChangeOp, Noise, ParamChange, Pull, Pulse, Scenario, Signal, Stop, Window};
 
 use std::collections::BTreeMap;
@@ -769,6 +769,8 @@ pub struct Controller {
     pub scalar: Option<Scalar>,
     /// Integral action (none when its outputs are empty).
     pub integral: Integral,
+    /// Limits the controller designs for (`constrain`), if any.
+    pub limits: Option<Limits>,
     /// The declaration.
     pub span: Span,
 }

@@ -27,7 +27,7 @@ pub struct Bounded<
     /// The loop.
     pub inner: C,
     /// The limits.
-    pub limits: &'static [Limit],
+    pub limits: &'static [Limit<'static>],
     /// The event QP.
     pub qp: EventQp<L, H, V, R, K>,
 }
@@ -67,16 +67,17 @@ impl<
 where
     Mo: Model<NA, M, P>,
 {
-    /// The loop with `limits` enforced over `points` samples after each event.
+    /// The loop with `limits` enforced at `points` grid points `stride` samples apart after
+    /// each event.
     pub fn new(
         inner: Loop<Mo, N, NA, M, P, H, D, S, L, W>,
-        limits: &'static [Limit],
-        points: usize,
+        limits: &'static [Limit<'static>],
+        (points, stride): (usize, usize),
     ) -> Self {
         Bounded {
             inner,
             limits,
-            qp: EventQp::new(points),
+            qp: EventQp::new(points, stride),
         }
     }
 

@@ -32,23 +32,19 @@ use super::view::{mul_into, MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
-/// What a limit bounds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Quantity {
-    /// Input i (hard).
-    Input(usize),
-    /// Plant state i.
-    State(usize),
-    /// Output i, by the design's linearisation y = y_eq + C(x − x_eq).
-    Output(usize),
-}
-
-/// One limit: absolute bounds (±∞ for none) on a quantity, soft with weight ρ when `soft` is
+/// One limit on an affine function of the plant's absolute state and input, q = c + xᵀx +
+/// uᵀu (a state: x = e_i; an input: u = e_i; an output or an actuator's command: its
+/// linearisation at the design's operating point), with absolute bounds (±∞ for none). A limit
+/// whose quantity involves an input is hard; another is soft with weight ρ when `soft` is
 /// positive.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Limit {
-    /// What it bounds.
-    pub quantity: Quantity,
+pub struct Limit<'a> {
+    /// The coefficients of the plant's N states (empty: none).
+    pub x: &'a [Real],
+    /// The coefficients of its M inputs (empty: none).
+    pub u: &'a [Real],
+    /// c.
+    pub offset: Real,
     /// Lower bound (absolute).
     pub lo: Real,
     /// Upper bound (absolute).
@@ -57,18 +53,38 @@ pub struct Limit {
     pub soft: Real,
 }
 
-impl Limit {
+impl Limit<'_> {
+    /// Whether an input enters it (an input's limit is hard, and kept when the others are
+    /// infeasible).
+    const fn on_input(&self) -> bool {
+        let mut i = 0;
+        while i < self.u.len() {
+            if self.u[i] != 0.0 {
+                return true;
+            }
+            i += 1;
+        }
+        false
+    }
+
     fn is_soft(&self) -> bool {
-        self.soft > 0.0 && !matches!(self.quantity, Quantity::Input(_))
+        self.width() == 2
     }
 
     /// Its rows at one sample: two for a soft limit (each side with its slack), one for a hard.
     const fn width(&self) -> usize {
-        if self.soft > 0.0 && !matches!(self.quantity, Quantity::Input(_)) {
+        if self.soft > 0.0 && !self.on_input() {
             2
         } else {
             1
         }
+    }
+
+    /// qᵀ-weighted sum over a state-like vector (its first N entries) and an input-like one.
+    fn apply(&self, x: impl Iterator<Item = Real>, u: impl Iterator<Item = Real>) -> Real {
+        let sx: Real = self.x.iter().zip(x).map(|(c, v)| c * v).sum();
+        let su: Real = self.u.iter().zip(u).map(|(c, v)| c * v).sum();
+        sx + su
     }
 }
 
@@ -76,7 +92,7 @@ impl Limit {
 #[derive(Clone, Copy, Debug)]
 pub struct Spec<'a> {
     /// The limits.
-    pub limits: &'a [Limit],
+    pub limits: &'a [Limit<'a>],
     /// J: the rows hold at samples 0…J after an event.
     pub points: usize,
 }
@@ -180,7 +196,10 @@ pub struct EventQp<const L: usize, const H: usize, const V: usize, const R: usiz
 /// An [`EventQp`]'s matrices and working set.
 #[derive(Clone, Copy, Debug)]
 struct Parts<const L: usize, const H: usize, const V: usize, const R: usize> {
-    spec_points: usize,
+    /// J: grid points after the event's.
+    points: usize,
+    /// Samples per grid step.
+    stride: usize,
     /// W (H × H), the cost's metric.
     cost: [[Real; H]; H],
     /// R⁻¹ of the QP's Hessian (V × V).
@@ -195,11 +214,14 @@ struct Parts<const L: usize, const H: usize, const V: usize, const R: usize> {
 impl<const L: usize, const H: usize, const V: usize, const R: usize, const K: usize>
     EventQp<L, H, V, R, K>
 {
-    /// Unbuilt: the first event (or sample) builds it from the law in force.
-    pub fn new(points: usize) -> Self {
+    /// Unbuilt, for limits at `points` grid points after the event's, `stride` samples apart
+    /// (the horizon is points × stride samples): the first event (or sample) builds it from
+    /// the law in force.
+    pub fn new(points: usize, stride: usize) -> Self {
         EventQp {
             parts: Parts {
-                spec_points: points,
+                points,
+                stride: stride.max(1),
                 cost: [[0.0; H]; H],
                 r_inv: [[0.0; V]; V],
                 u: [[0.0; V]; R],
@@ -281,114 +303,51 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         held: Held<L, M, P, H, D>,
         mut w: Work,
     ) -> Result<()> {
-        if rows(limits, self.spec_points) != R || H + slacks(limits) != V || N > L {
+        if rows(limits, self.points) != R || H + slacks(limits) != V || N > L {
             return Err(Error::BadDimensions);
         }
-        let (phi, gamma, k_o, p, sample_phi_h) = match held {
-            Held::Intermittent(m) => (
-                m.phi.as_slice(),
-                m.gamma.as_slice(),
-                m.hold_out.as_slice(),
-                m.p.as_slice(),
-                Some(m.phi_h.as_slice()),
-            ),
-            Held::Continuous(cc) => (
-                cc.phi.as_slice(),
-                cc.gamma.as_slice(),
-                cc.k.as_slice(),
-                cc.p.as_slice(),
-                None,
-            ),
-        };
-        // nalgebra stores column-major: read each as the transpose's rows and transpose back.
-        let phi = col_major(phi, L, L, &mut w)?;
-        let gamma = col_major(gamma, L, M, &mut w)?;
-        let k_o = col_major(k_o, M, H, &mut w)?;
-        let p_mat = col_major(p, L, L, &mut w)?;
-        let phi_h = match sample_phi_h {
-            Some(s) => col_major(s, H, H, &mut w)?,
-            None => {
-                // A continuous law's future is its closed loop Φ − Γk.
-                let mut c = w.mat(L, L)?;
-                mul_into(gamma.as_ref(), k_o.as_ref(), &mut c)?;
-                c.scale(-1.0);
-                c.add(phi.as_ref())?;
-                c
-            }
-        };
-        let q = rows_of(&context.problem.q, &mut w)?;
-        let r = rows_of(&context.problem.r, &mut w)?;
-        let sample = context.sample;
+        let law = LawMats::of(held, context, &mut w)?;
         // X_j, Z_j, Ψ_j and their products.
         let (mut x, mut xn) = (w.mat(L, L)?, w.mat(L, L)?);
         let (mut zj, mut zn) = (w.mat(L, H)?, w.mat(L, H)?);
         let (mut psi, mut psin) = (w.mat(H, H)?, w.mat(H, H)?);
         let (mut kp, mut rkp, mut gk) = (w.mat(M, H)?, w.mat(M, H)?, w.mat(L, H)?);
-        let mut hess = w.mat(V, V)?;
-        let mut a = w.mat(R, V)?;
-        let mut cost = w.mat(H, H)?;
-        let mut qz = w.mat(L, H)?;
+        let (mut hess, mut a) = (w.mat(V, V)?, w.mat(R, V)?);
+        let (mut cost, mut qz) = (w.mat(H, H)?, w.mat(L, H)?);
         x.set_identity();
         zj.fill(0.0);
         psi.set_identity();
         cost.fill(0.0);
         a.fill(0.0);
-        let per: usize = limits.iter().map(Limit::width).sum();
-        for j in 0..=self.spec_points {
-            mul_into(k_o.as_ref(), psi.as_ref(), &mut kp)?;
-            // Rows at sample j.
-            let mut row = j * per;
-            let mut slack = H;
-            for lim in limits {
-                for side in 0..lim.width() {
-                    for col in 0..H {
-                        let v = match lim.quantity {
-                            Quantity::Input(s) => -kp.at(s, col),
-                            Quantity::State(s) => zj.at(s, col),
-                            Quantity::Output(s) => {
-                                (0..L).map(|i| c_at(context, s, i) * zj.at(i, col)).sum()
-                            }
-                        };
-                        a.set(row, col, v);
-                    }
-                    let offset = self.offset.get_mut(row).ok_or(Error::BadDimensions)?;
-                    for (col, o) in offset.iter_mut().enumerate() {
-                        *o = match lim.quantity {
-                            Quantity::Input(_) => 0.0,
-                            Quantity::State(s) => x.at(s, col),
-                            Quantity::Output(s) => {
-                                (0..L).map(|i| c_at(context, s, i) * x.at(i, col)).sum()
-                            }
-                        };
-                    }
-                    if lim.width() == 2 {
-                        // Upper side: row − s ≤ hi; lower side: row + s ≥ lo.
-                        a.set(row, slack, if side == 0 { -1.0 } else { 1.0 });
-                    }
-                    row += 1;
-                }
-                if lim.width() == 2 {
-                    slack += 1;
-                }
+        let last = self.points * self.stride;
+        for j in 0..=last {
+            mul_into(law.k_o.as_ref(), psi.as_ref(), &mut kp)?;
+            if j % self.stride == 0 {
+                let at = Trajectory {
+                    x: x.as_ref(),
+                    z: zj.as_ref(),
+                    u: kp.as_ref(),
+                };
+                self.grid_rows::<M>(limits, at, j / self.stride, &mut a)?;
             }
             // The cost: the terminal weight at J, the stage cost before.
-            if j == self.spec_points {
-                mul_into(p_mat.as_ref(), zj.as_ref(), &mut qz)?;
+            if j == last {
+                mul_into(law.p.as_ref(), zj.as_ref(), &mut qz)?;
                 add_tn(&mut cost, zj.as_ref(), qz.as_ref(), 1.0);
                 break;
             }
-            mul_into(q.as_ref(), zj.as_ref(), &mut qz)?;
-            add_tn(&mut cost, zj.as_ref(), qz.as_ref(), sample);
-            mul_into(r.as_ref(), kp.as_ref(), &mut rkp)?;
-            add_tn(&mut cost, kp.as_ref(), rkp.as_ref(), sample);
+            mul_into(law.q.as_ref(), zj.as_ref(), &mut qz)?;
+            add_tn(&mut cost, zj.as_ref(), qz.as_ref(), context.sample);
+            mul_into(law.r.as_ref(), kp.as_ref(), &mut rkp)?;
+            add_tn(&mut cost, kp.as_ref(), rkp.as_ref(), context.sample);
             // Advance: Z ← ΦZ − ΓK_oΨ, X ← ΦX, Ψ ← Φ_hΨ.
-            mul_into(phi.as_ref(), zj.as_ref(), &mut zn)?;
-            mul_into(gamma.as_ref(), kp.as_ref(), &mut gk)?;
+            mul_into(law.phi.as_ref(), zj.as_ref(), &mut zn)?;
+            mul_into(law.gamma.as_ref(), kp.as_ref(), &mut gk)?;
             zn.sub(gk.as_ref())?;
             zj.copy_from(zn.as_ref())?;
-            mul_into(phi.as_ref(), x.as_ref(), &mut xn)?;
+            mul_into(law.phi.as_ref(), x.as_ref(), &mut xn)?;
             x.copy_from(xn.as_ref())?;
-            mul_into(phi_h.as_ref(), psi.as_ref(), &mut psin)?;
+            mul_into(law.phi_h.as_ref(), psi.as_ref(), &mut psin)?;
             psi.copy_from(psin.as_ref())?;
         }
         // The slack rows s ≥ 0.
@@ -398,8 +357,64 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
                 o.fill(0.0);
             }
         }
+        self.hessian(limits, &mut cost, &mut hess);
+        let (mut r_inv, mut u) = (w.mat(V, V)?, w.mat(R, V)?);
+        factor(hess.as_ref(), a.as_ref(), &mut r_inv, &mut u, w.share())?;
+        for (i, row) in self.r_inv.iter_mut().enumerate() {
+            row.iter_mut()
+                .zip(r_inv.as_ref().row(i))
+                .for_each(|(d, s)| *d = *s);
+        }
+        for (i, row) in self.u.iter_mut().enumerate() {
+            row.iter_mut()
+                .zip(u.as_ref().row(i))
+                .for_each(|(d, s)| *d = *s);
+        }
+        Ok(())
+    }
+
+    /// The rows of grid point `g` (sample `at`): each limit's coefficients in z into `a`, in
+    /// x_p into the offsets, and the slacks of the soft ones.
+    fn grid_rows<const M: usize>(
+        &mut self,
+        limits: &[Limit],
+        at: Trajectory,
+        g: usize,
+        a: &mut MatMut,
+    ) -> Result<()> {
+        let per: usize = limits.iter().map(Limit::width).sum();
+        let mut row = g * per;
+        let mut slack = H;
+        for lim in limits {
+            for side in 0..lim.width() {
+                for col in 0..H {
+                    let v = lim.apply(
+                        (0..L).map(|i| at.z.at(i, col)),
+                        (0..M).map(|s| -at.u.at(s, col)),
+                    );
+                    a.set(row, col, v);
+                }
+                let offset = self.offset.get_mut(row).ok_or(Error::BadDimensions)?;
+                for (col, o) in offset.iter_mut().enumerate() {
+                    *o = lim.apply((0..L).map(|i| at.x.at(i, col)), core::iter::empty());
+                }
+                if lim.width() == 2 {
+                    // Upper side: row − s ≤ hi; lower side: row + s ≥ lo.
+                    a.set(row, slack, if side == 0 { -1.0 } else { 1.0 });
+                }
+                row += 1;
+            }
+            if lim.width() == 2 {
+                slack += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// The QP's Hessian from the cost W: W with a tiny ridge (which keeps it definite where
+    /// the horizon sees a direction only faintly) and the slacks' weights; W is kept.
+    fn hessian(&mut self, limits: &[Limit], cost: &mut MatMut, hess: &mut MatMut) {
         cost.symmetrize();
-        // A tiny ridge keeps W definite where the horizon sees a direction only faintly.
         let trace: Real = (0..H).map(|i| cost.at(i, i)).sum::<Real>() / H.max(1) as Real;
         hess.fill(0.0);
         for i in 0..H {
@@ -416,19 +431,6 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
                 *c = hess.at(i, j);
             }
         }
-        let (mut r_inv, mut u) = (w.mat(V, V)?, w.mat(R, V)?);
-        factor(hess.as_ref(), a.as_ref(), &mut r_inv, &mut u, w.share())?;
-        for (i, row) in self.r_inv.iter_mut().enumerate() {
-            row.iter_mut()
-                .zip(r_inv.as_ref().row(i))
-                .for_each(|(d, s)| *d = *s);
-        }
-        for (i, row) in self.u.iter_mut().enumerate() {
-            row.iter_mut()
-                .zip(u.as_ref().row(i))
-                .for_each(|(d, s)| *d = *s);
-        }
-        Ok(())
     }
 
     /// One event: the rows' bounds less their fixed terms, the no-QP test of z₀, the solve.
@@ -449,25 +451,12 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         };
         let xw = x_ss * context.w;
         let uw = u_ss * context.w;
-        // Each limit's value at a zero law state (absolute), per limit.
+        // Each limit's value for a zero law state (absolute): the plant at x_eq + x_ss w̃, the
+        // command at u_b + u_ss w̃.
         let base = |lim: &Limit| -> Real {
-            match lim.quantity {
-                Quantity::Input(s) => {
-                    context.u_base.get(s).copied().unwrap_or(0.0)
-                        + uw.get(s).copied().unwrap_or(0.0)
-                }
-                Quantity::State(s) => {
-                    context.op.x.get(s).copied().unwrap_or(0.0) + xw.get(s).copied().unwrap_or(0.0)
-                }
-                Quantity::Output(s) => {
-                    let c: Real = xw
-                        .iter()
-                        .enumerate()
-                        .map(|(i, x)| c_at(context, s, i) * x)
-                        .sum();
-                    context.op.y.get(s).copied().unwrap_or(0.0) + c
-                }
-            }
+            let x = context.op.x.iter().zip(xw.iter()).map(|(e, s)| e + s);
+            let u = context.u_base.iter().zip(uw.iter()).map(|(b, s)| b + s);
+            lim.offset + lim.apply(x, u)
         };
         let (Ok(lo), Ok(hi), Ok(f), Ok(v), Ok(y)) =
             (w.vec(R), w.vec(R), w.vec(V), w.vec(V), w.vec(V))
@@ -476,7 +465,7 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         };
         let per: usize = limits.iter().map(Limit::width).sum();
         let mut row = 0;
-        for _ in 0..=self.spec_points {
+        for _ in 0..=self.points {
             for lim in limits {
                 let b = base(lim);
                 for side in 0..lim.width() {
@@ -537,11 +526,11 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         if status == Status::Infeasible {
             // The hard limits on states and outputs admit no hold: keep the input limits.
             for (i, lim) in limits.iter().enumerate() {
-                if matches!(lim.quantity, Quantity::Input(_)) {
+                if lim.on_input() {
                     continue;
                 }
                 let first = limits.iter().take(i).map(Limit::width).sum::<usize>();
-                for j in 0..=self.spec_points {
+                for j in 0..=self.points {
                     for s in 0..lim.width() {
                         if let (Some(a), Some(b)) = (
                             lo.get_mut(j * per + first + s),
@@ -615,6 +604,83 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
     }
 }
 
+/// The law's matrices as rows in the workspace: Φ, Γ, the hold's output K_o and dynamics Φ_h
+/// (a continuous law's closed loop Φ − Γk), P, and the weights Q, R.
+struct LawMats<'w> {
+    phi: MatMut<'w>,
+    gamma: MatMut<'w>,
+    k_o: MatMut<'w>,
+    phi_h: MatMut<'w>,
+    p: MatMut<'w>,
+    q: MatMut<'w>,
+    r: MatMut<'w>,
+}
+
+impl<'w> LawMats<'w> {
+    fn of<
+        const N: usize,
+        const L: usize,
+        const M: usize,
+        const P: usize,
+        const H: usize,
+        const D: usize,
+    >(
+        held: Held<L, M, P, H, D>,
+        context: &HoldContext<N, M, P, L>,
+        w: &mut Work<'w>,
+    ) -> Result<Self> {
+        let (phi, gamma, k_o, p, phi_h) = match held {
+            Held::Intermittent(m) => (
+                m.phi.as_slice(),
+                m.gamma.as_slice(),
+                m.hold_out.as_slice(),
+                m.p.as_slice(),
+                Some(m.phi_h.as_slice()),
+            ),
+            Held::Continuous(cc) => (
+                cc.phi.as_slice(),
+                cc.gamma.as_slice(),
+                cc.k.as_slice(),
+                cc.p.as_slice(),
+                None,
+            ),
+        };
+        // nalgebra stores column-major.
+        let phi = col_major(phi, L, L, w)?;
+        let gamma = col_major(gamma, L, M, w)?;
+        let k_o = col_major(k_o, M, H, w)?;
+        let p = col_major(p, L, L, w)?;
+        let phi_h = match phi_h {
+            Some(s) => col_major(s, H, H, w)?,
+            None => {
+                let mut c = w.mat(L, L)?;
+                mul_into(gamma.as_ref(), k_o.as_ref(), &mut c)?;
+                c.scale(-1.0);
+                c.add(phi.as_ref())?;
+                c
+            }
+        };
+        Ok(LawMats {
+            phi,
+            gamma,
+            k_o,
+            phi_h,
+            p,
+            q: rows_of(&context.problem.q, w)?,
+            r: rows_of(&context.problem.r, w)?,
+        })
+    }
+}
+
+/// The law's trajectory at one sample: X_j, Z_j (x = X_j x_p + Z_j z) and K_o Ψ_j (u − u_b =
+/// −K_o Ψ_j z).
+#[derive(Clone, Copy)]
+struct Trajectory<'a> {
+    x: MatRef<'a>,
+    z: MatRef<'a>,
+    u: MatRef<'a>,
+}
+
 /// An r × c matrix from nalgebra's column-major storage, as rows in the workspace.
 fn col_major<'w>(s: &[Real], r: usize, c: usize, w: &mut Work<'w>) -> Result<MatMut<'w>> {
     let mut m = w.mat(r, c)?;
@@ -646,19 +712,4 @@ fn add_tn(out: &mut MatMut, a: MatRef, b: MatRef, k: Real) {
             out.set(i, j, out.at(i, j) + k * s);
         }
     }
-}
-
-/// C[s][i] of the design problem (0 outside it).
-fn c_at<const N: usize, const M: usize, const P: usize, const L: usize>(
-    context: &HoldContext<N, M, P, L>,
-    s: usize,
-    i: usize,
-) -> Real {
-    context
-        .problem
-        .c
-        .get(s)
-        .and_then(|r| r.get(i))
-        .copied()
-        .unwrap_or(0.0)
 }

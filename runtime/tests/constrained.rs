@@ -4,7 +4,7 @@
 //! perturbations of the optimum (optimality), and a closed loop where clipping loses the
 //! pendulum.
 
-use ic_runtime::constrained::{rows, slacks, work, EventQp, Limit, Quantity, Status};
+use ic_runtime::constrained::{rows, slacks, work, EventQp, Limit, Status};
 use ic_runtime::control::{Held, HoldContext, Intermittent, Matrices, Timing, Trigger};
 use ic_runtime::dense::Mat;
 use ic_runtime::design::{design, HoldSpec, Problem, SizedProblem};
@@ -74,15 +74,19 @@ fn context<'a>(
 }
 
 /// |u| ≤ 0.5 V and, soft, |α| ≤ 0.12 rad.
-const LIMITS: [Limit; 2] = [
+const LIMITS: [Limit<'static>; 2] = [
     Limit {
-        quantity: Quantity::Input(0),
+        x: &[],
+        u: &[1.0],
+        offset: 0.0,
         lo: -0.5,
         hi: 0.5,
         soft: 0.0,
     },
     Limit {
-        quantity: Quantity::State(1),
+        x: &[0.0, 1.0, 0.0, 0.0],
+        u: &[],
+        offset: 0.0,
         lo: -0.12,
         hi: 0.12,
         soft: 1e4,
@@ -142,7 +146,7 @@ fn shaped(qp: &mut Qp, m: &Law, x_p: &[f64; N]) -> ([f64; N], Status) {
 #[test]
 fn an_inactive_limit_changes_nothing_bit_for_bit() {
     let m = law(SAMPLE);
-    let mut qp = Qp::new(POINTS);
+    let mut qp = Qp::new(POINTS, 1);
     for x_p in [[0.01, 0.002, -0.01, 0.003], [-0.02, -0.001, 0.0, 0.0]] {
         let (z, status) = shaped(&mut qp, &m, &x_p);
         assert_eq!(status, Status::Inactive, "{:?}", qp.build_error);
@@ -155,7 +159,7 @@ fn an_inactive_limit_changes_nothing_bit_for_bit() {
 #[test]
 fn the_shaped_hold_meets_the_input_limit_at_every_sample_the_law_runs() {
     let m = law(SAMPLE);
-    let mut qp = Qp::new(POINTS);
+    let mut qp = Qp::new(POINTS, 1);
     let x_p = [0.0, 0.1, 0.0, 0.0];
     let z0: [f64; N] = (m.k_h * SVector::from(x_p)).into();
     let free = trajectory(&m, &x_p, &z0, POINTS);
@@ -173,7 +177,7 @@ fn the_shaped_hold_meets_the_input_limit_at_every_sample_the_law_runs() {
 #[test]
 fn the_optimum_costs_no_more_than_a_scaled_hold_or_any_feasible_neighbour() {
     let m = law(SAMPLE);
-    let mut qp = Qp::new(POINTS);
+    let mut qp = Qp::new(POINTS, 1);
     // α within its soft limit all along, so the slack is zero and the cost is the hold's.
     let x_p = [0.0, 0.08, 0.0, 0.0];
     let z0: [f64; N] = (m.k_h * SVector::from(x_p)).into();
@@ -224,10 +228,12 @@ fn the_optimum_costs_no_more_than_a_scaled_hold_or_any_feasible_neighbour() {
 
 #[test]
 fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_is_solved() {
-    const HARD: [Limit; 2] = [
+    const HARD: [Limit<'static>; 2] = [
         LIMITS[0],
         Limit {
-            quantity: Quantity::State(1),
+            x: &[0.0, 1.0, 0.0, 0.0],
+        u: &[],
+        offset: 0.0,
             lo: -0.05,
             hi: 0.05,
             soft: 0.0,
@@ -239,7 +245,7 @@ fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_
     let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
     // α is already 0.1 at the event: no hold can bring α(0) within 0.05.
     let x_p = SVector::from([0.0, 0.1, 0.0, 0.0]);
-    let mut hard = EventQp::<N, N, N, RH, KH>::new(POINTS);
+    let mut hard = EventQp::<N, N, N, RH, KH>::new(POINTS, 1);
     let mut z: [f64; N] = (m.k_h * x_p).into();
     let status = hard.shape(
         &HARD,
@@ -252,7 +258,7 @@ fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_
     for (j, (u, _)) in trajectory(&m, &x_p.into(), &z, POINTS).iter().enumerate() {
         assert!(u.abs() <= 0.5 + 1e-9, "the fallback's u({j}) = {u}");
     }
-    let mut soft = Qp::new(POINTS);
+    let mut soft = Qp::new(POINTS, 1);
     let (_, status) = shaped(&mut soft, &m, &[0.0, 0.1, 0.0, 0.0]);
     assert!(matches!(status, Status::Solved(_)), "{status:?}");
 }
@@ -263,8 +269,10 @@ fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_
 /// m is beyond it at the event.
 #[test]
 fn limits_are_absolute_about_a_non_zero_operating_point() {
-    const CART: [Limit; 1] = [Limit {
-        quantity: Quantity::Output(0),
+    const CART: [Limit<'static>; 1] = [Limit {
+        x: &[1.0, 0.0, 0.0, 0.0],
+        u: &[],
+        offset: 0.0,
         lo: 0.25,
         hi: 0.35,
         soft: 0.0,
@@ -273,7 +281,7 @@ fn limits_are_absolute_about_a_non_zero_operating_point() {
     const KC: usize = work(N, 1, N, N, RC);
     let m = law(SAMPLE);
     let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
-    let mut qp = EventQp::<N, N, N, RC, KC>::new(POINTS);
+    let mut qp = EventQp::<N, N, N, RC, KC>::new(POINTS, 1);
     let mut run = |x: [f64; N]| {
         let x_p = SVector::from(x);
         let mut z: [f64; N] = (m.k_h * x_p).into();
@@ -303,8 +311,10 @@ fn limits_are_absolute_about_a_non_zero_operating_point() {
 /// limit at every sample. The plant is the exact ZOH of (A, B).
 #[test]
 fn where_clipping_loses_the_pendulum_the_event_qp_keeps_it_up() {
-    const SLOW: [Limit; 1] = [Limit {
-        quantity: Quantity::Input(0),
+    const SLOW: [Limit<'static>; 1] = [Limit {
+        x: &[],
+        u: &[1.0],
+        offset: 0.0,
         lo: -0.1,
         hi: 0.1,
         soft: 0.0,
@@ -325,7 +335,7 @@ fn where_clipping_loses_the_pendulum_the_event_qp_keeps_it_up() {
     };
     let run = |constrained: bool| -> (bool, f64, u64) {
         let mut ic = Intermittent::<N, 1, 2, N, 1>::new(m, timing, SMatrix::identity()).unwrap();
-        let mut qp = Box::new(EventQp::<N, N, N, RS, KS>::new(J));
+        let mut qp = Box::new(EventQp::<N, N, N, RS, KS>::new(J, 1));
         let mut x = SVector::<f64, N>::from([0.0, 0.1, 0.0, 0.0]);
         let mut peak: f64 = 0.0;
         for _ in 0..3000 {

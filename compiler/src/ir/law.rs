@@ -101,3 +101,44 @@ pub enum HoldCost {
     /// Terminal plus integral cost (3.41).
     Full,
 }
+
+/// What a `constrain` statement limits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitOn {
+    /// Plant input i (hard).
+    Input(usize),
+    /// Plant state i.
+    State(usize),
+    /// Output i.
+    Output(usize),
+    /// The actuator's physical command (hard), by its map linearised at the operating point.
+    Actuator,
+}
+
+/// One `constrain NAME in (LO, HI) [soft WEIGHT]`, in SI units, absolute.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limit {
+    /// What it limits.
+    pub on: LimitOn,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+    /// The weight ρ of a soft limit (0: hard).
+    pub soft: f64,
+    /// The statement.
+    pub span: crate::diag::Span,
+}
+
+/// A controller's limits and where they hold: at `points` grid points `stride` samples apart
+/// after each event (every sample for a continuous law).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limits {
+    /// The limits.
+    pub limits: Vec<Limit>,
+    /// Grid points after the event's.
+    pub points: usize,
+    /// Samples per grid step.
+    pub stride: usize,
+}
+

@@ -215,6 +215,19 @@ pub enum ControllerStmt {
         weight: Option<Expr>,
         anti_windup: Option<Ident>,
     },
+    /// `constrain NAME in (LO, HI) [soft WEIGHT]`: a limit on an input, state or output that
+    /// the controller designs for.
+    Constrain {
+        name: Ident,
+        lo: Expr,
+        hi: Expr,
+        soft: Option<Expr>,
+    },
+    /// `horizon T [grid T]`: how far ahead the limits hold, and how finely they are checked.
+    Horizon {
+        horizon: Expr,
+        grid: Option<Expr>,
+    },
     Redesign(Ident),
     DesignModel(Ident),
     SafeOutput(Expr),

@@ -407,6 +407,18 @@ impl Ctx {
             }
             Rule::lqr_stmt => ControllerStmt::Lqr(self.assignments(a.collect())?),
             Rule::integral_stmt => self.parse_integral(a)?,
+            Rule::constrain_stmt => {
+                let name = self.ident_arg(&mut a)?;
+                let lo = self.expr_arg(&mut a)?;
+                let hi = self.expr_arg(&mut a)?;
+                let soft = a.next().map(|p| self.parse_expr(p)).transpose()?;
+                ControllerStmt::Constrain { name, lo, hi, soft }
+            }
+            Rule::horizon_stmt => {
+                let horizon = self.expr_arg(&mut a)?;
+                let grid = a.next().map(|p| self.parse_expr(p)).transpose()?;
+                ControllerStmt::Horizon { horizon, grid }
+            }
             Rule::trigger_stmt => {
                 let kind = self.ident_arg(&mut a)?;
                 let mut on = None;

@@ -1,6 +1,7 @@
 //! Checking `controller` blocks: timing, LQR weights, hold, trigger, redesign and estimator.
 
 mod estimator;
+mod limits;
 mod trigger;
 
 use std::collections::BTreeMap;
@@ -20,6 +21,8 @@ const CONTROLLER_STATEMENTS: &[(&str, &str)] = &[
     ("trigger", "trigger prediction_error|closed_loop_error|clock [on (STATES)] [weights Q_t] [threshold q] [min_interval T] [sampling_delay T]"),
     ("delay", "delay T"),
     ("integral", "integral on (OUTPUTS) [weight W | weight (W1, W2, ...)]"),
+    ("constrain", "constrain NAME in (LO, HI) [soft WEIGHT]"),
+    ("horizon", "horizon T [grid T]"),
     ("redesign", "redesign never|at_events|every_sample|spread"),
     ("design_model", "design_model PLANT"),
     ("safe_output", "safe_output VALUE"),
@@ -46,6 +49,8 @@ struct Slots<'a> {
     trigger: Option<(&'a ControllerStmt, Span)>,
     delay: Option<(&'a Expr, Span)>,
     integral: Option<(&'a ControllerStmt, Span)>,
+    constrain: Vec<(&'a ControllerStmt, Span)>,
+    horizon: Option<(&'a ControllerStmt, Span)>,
     redesign: Option<(&'a Ident, Span)>,
     design_model: Option<(&'a Ident, Span)>,
     safe_output: Option<(&'a Expr, Span)>,
@@ -108,6 +113,14 @@ impl Checker {
             .scalar
             .and_then(|(id, _)| self.scalar(id, &block.name.name));
         let integral = self.integral(s.integral.map(|i| i.0), &design, &scope, &mats);
+        let limits = self.limits(
+            &s.constrain,
+            s.horizon,
+            &plant,
+            (law.as_ref(), sample.unwrap_or(0.0)),
+            &scope,
+            block.name.span,
+        );
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
         }
@@ -130,6 +143,7 @@ impl Checker {
             safe_output,
             scalar,
             integral: integral?,
+            limits: limits?,
             span: block.name.span,
         })
     }
@@ -326,6 +340,10 @@ impl Checker {
                 ControllerStmt::Delay(e) => self.once(&mut s.delay, e, span, "`delay`"),
                 ControllerStmt::Integral { .. } => {
                     self.once(&mut s.integral, &stmt.kind, span, "`integral`")
+                }
+                ControllerStmt::Constrain { .. } => s.constrain.push((&stmt.kind, span)),
+                ControllerStmt::Horizon { .. } => {
+                    self.once(&mut s.horizon, &stmt.kind, span, "`horizon`")
                 }
                 ControllerStmt::Redesign(id) => self.once(&mut s.redesign, id, span, "`redesign`"),
                 ControllerStmt::DesignModel(id) => {
