@@ -232,8 +232,8 @@ fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_
         LIMITS[0],
         Limit {
             x: &[0.0, 1.0, 0.0, 0.0],
-        u: &[],
-        offset: 0.0,
+            u: &[],
+            offset: 0.0,
             lo: -0.05,
             hi: 0.05,
             soft: 0.0,

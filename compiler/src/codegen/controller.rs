@@ -48,7 +48,8 @@ pub fn controller_items(
     let (delay_steps, s_steps) = design.delay_samples;
     let (law_spec, trigger_weights) = law_spec(c, (delay_steps, s_steps, design.min_steps), l, sp);
     let (integral_consts, problem) = design_problem(c, &hold_spec, sp);
-    let (saturate, finish) = loop_settings(plant, c, sp);
+    let (limit_consts, wrap) = limits(c, &design.limits, sp);
+    let (saturate, finish) = loop_settings(plant, c, wrap, sp);
     let linear = linear_consts(c, &design.weight, lin, sp);
     let qt = " The trigger weight Q_t (3.65).";
     let qt = matrix_const("QT", qt, &trigger_weights, sp);
@@ -68,11 +69,16 @@ pub fn controller_items(
     let new_doc = new_doc(observer.is_some());
     let policy = policy(c.redesign, sp);
     let (rebuild, rebuild_arg) = rebuild_fn(model, c, has_aug && has_a_of_phi, sp);
-    let design = quote!(#sizes #work #integral_consts #qt #estimator_consts);
+    let design = quote!(#sizes #work #integral_consts #qt #estimator_consts #limit_consts);
+    let looped = quote!(#rt::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L, WORK>);
+    let controller_ty = match wrap {
+        true => quote!(#rt::bounded::Bounded<#looped, L, QP_Z, QP_V, QP_ROWS, QP_WORK>),
+        false => looped,
+    };
     let items = quote! {
         #op_consts
         /// The ready controller: estimator, design and law wired together.
-        pub type Controller = #rt::adaptive::Loop<#model_ty, { super::N_STATES }, #na, { super::N_INPUTS }, { super::N_OUTPUTS }, H, D, S, L, WORK>;
+        pub type Controller = #controller_ty;
         fn dense<const R: usize, const C: usize>(m: &[[#real; C]; R]) -> #rt::Result<#rt::dense::Mat<S>> {
             #rt::dense::Mat::from_fn(R, C, |i, j| m[i][j])
         }
@@ -181,15 +187,65 @@ fn saturation(plant: &ir::Plant, c: &ir::Controller, sp: Spelling) -> (TokenStre
 fn loop_settings(
     plant: &ir::Plant,
     c: &ir::Controller,
+    bounded: bool,
     sp: Spelling,
 ) -> (TokenStream, TokenStream) {
+    let rt = sp.rt();
     let (saturate, mut set) = saturation(plant, c, sp);
     set.extend(disturbance_compensation(plant, c));
+    let done = match bounded {
+        true => quote!(Ok(#rt::bounded::Bounded::new(ctrl, &LIMITS, (QP_POINTS, QP_STRIDE)))),
+        false => quote!(Ok(ctrl)),
+    };
     let finish = match set.is_empty() {
-        true => quote!(Ok(ctrl)),
-        false => quote!(let mut ctrl = ctrl; #set Ok(ctrl)),
+        true => done,
+        false => quote!(let mut ctrl = ctrl; #set #done),
     };
     (saturate, finish)
+}
+
+/// The constants of a controller's limits (`LIMITS`, the event QP's grid and sizes), and
+/// whether it has any: its `Controller` is then the loop wrapped in `bounded::Bounded`.
+fn limits(
+    c: &ir::Controller,
+    limits: &[crate::design::limits::LinearLimit],
+    sp: Spelling,
+) -> (TokenStream, bool) {
+    let Some(spec) = c.limits.as_ref().filter(|_| !limits.is_empty()) else {
+        return (TokenStream::new(), false);
+    };
+    let rt = sp.rt();
+    let vector = |v: &[f64]| v.iter().map(|&e| number(e)).collect::<Vec<_>>();
+    let entries = limits.iter().map(|l| {
+        let (x, u) = (vector(&l.x), vector(&l.u));
+        let (offset, lo, hi, soft) = (number(l.offset), number(l.lo), number(l.hi), number(l.soft));
+        quote!(#rt::constrained::Limit { x: &[#(#x),*], u: &[#(#u),*], offset: #offset, lo: #lo, hi: #hi, soft: #soft })
+    });
+    let k = limits.len();
+    let (points, stride) = (spec.points, spec.stride);
+    // The hold's initial state the QP chooses: the hold states of IC, the design state of CC.
+    let z = match c.law.is_intermittent() {
+        true => quote!(H),
+        false => quote!(L),
+    };
+    let consts = quote! {
+        /// The limits (`constrain`), absolute, each on q = offset + xᵀx + uᵀu (the plant's state
+        /// and input); a soft one with its weight.
+        pub const LIMITS: [#rt::constrained::Limit<'static>; #k] = [#(#entries),*];
+        /// The limits hold at this many grid points after an event's.
+        pub const QP_POINTS: usize = #points;
+        /// Samples per grid step.
+        pub const QP_STRIDE: usize = #stride;
+        /// The event QP's hold variables.
+        pub const QP_Z: usize = #z;
+        /// Its variables: the hold's and one slack per soft limit.
+        pub const QP_V: usize = QP_Z + #rt::constrained::slacks(&LIMITS);
+        /// Its rows.
+        pub const QP_ROWS: usize = #rt::constrained::rows(&LIMITS, QP_POINTS);
+        /// Its workspace, entries.
+        pub const QP_WORK: usize = #rt::constrained::work(L, super::super::N_INPUTS, QP_Z, QP_V, QP_ROWS);
+    };
+    (consts, true)
 }
 
 /// The statement of `new()` that tells the loop which augmented states estimate an input

@@ -7,6 +7,7 @@ mod augment;
 mod equations;
 pub mod fused;
 
+pub mod limits;
 mod linearize;
 
 pub use augment::{augment, Augmented};
@@ -54,6 +55,8 @@ pub struct Design {
     /// The operating point of the *controlled* plant at the design parameters, whatever model
     /// the design uses (u_eq: the RNEA torques of (4.14) for a chain).
     pub operating_point: Equilibrium,
+    /// The limits (`constrain`), affine in the absolute state and input.
+    pub limits: Vec<limits::LinearLimit>,
 }
 
 impl Design {
@@ -65,7 +68,10 @@ impl Design {
         offline: Offline,
     ) -> Design {
         let plant = &model.plants[c.plant];
+        let operating_point = equilibrium(plant, model.dynamics(c.plant), &c.params);
+        let limits = limits::linear(plant, c, &linearization, &operating_point);
         Design {
+            limits,
             linearization,
             offline,
             states: design_states(model, c),
@@ -74,7 +80,7 @@ impl Design {
             min_steps: min_steps(c),
             hold: hold_spec(&c.law),
             weight: design_weight(c),
-            operating_point: equilibrium(plant, model.dynamics(c.plant), &c.params),
+            operating_point,
         }
     }
 }

@@ -101,7 +101,15 @@ fn design_controllers(
         };
         let (found, offline) = crate::design::verify::controller(model, c, &linearization);
         diags.extend(found);
-        designs[ci] = offline.map(|offline| Design::new(model, c, linearization, offline));
+        let design = offline.map(|offline| Design::new(model, c, linearization, offline));
+        if let Some(d) = &design {
+            diags.extend(crate::design::limits::verify(
+                c,
+                &d.limits,
+                &d.operating_point,
+            ));
+        }
+        designs[ci] = design;
     }
     let scenarios = model
         .scenarios

@@ -141,4 +141,3 @@ pub struct Limits {
     /// Samples per grid step.
     pub stride: usize,
 }
-

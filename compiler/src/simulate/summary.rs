@@ -82,6 +82,9 @@ pub struct Summary {
     pub non_finite: bool,
     /// The time between events, s.
     pub open_loop_interval: Intervals,
+    /// What the event QP did, for a controller with limits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp: Option<QpStats>,
     /// `icc sim`: simulated seconds per wall-clock second (`null` when too short to time);
     /// absent from a rig run's summary.
     #[serde(
@@ -107,6 +110,24 @@ pub struct Summary {
     pub stopped: Option<String>,
     /// The scenario's windows by name.
     pub windows: BTreeMap<String, Window>,
+}
+
+/// The event QP of a controller with limits over a run (the trace's `qp` and `qp_iterations`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct QpStats {
+    /// Samples where a hard limit admitted no plan (the input limits alone were kept).
+    pub infeasible: usize,
+    /// Solves that reached the iteration bound.
+    pub iteration_limits: usize,
+    /// The most iterations of a solve.
+    pub iterations_max: usize,
+    /// The median iterations of a solve.
+    pub iterations_median: f64,
+    /// Samples where the QP could not be built for the design in force.
+    pub not_built: usize,
+    /// QP solves (events whose law's plan violated a limit; every such sample of a continuous
+    /// law).
+    pub solves: usize,
 }
 
 /// A field that may be `null` when present: `Some(None)`, where a missing one is `None`.
@@ -438,6 +459,7 @@ pub fn summarize(
             .count(),
         non_finite,
         open_loop_interval: Intervals::between(&event_times),
+        qp: qp_stats(c, trace)?,
         realtime_factor: None,
         redesign_failures: count(Column::RedesignFailed)?,
         redesigns: count(Column::Redesign)?,
@@ -450,6 +472,34 @@ pub fn summarize(
     };
     mark_overflow(&mut summary);
     Ok(summary)
+}
+
+/// The QP statistics of a controller with limits, from its trace.
+fn qp_stats(c: &crate::ir::Controller, trace: &Trace) -> Result<Option<QpStats>, Failure> {
+    if c.limits.is_none() {
+        return Ok(None);
+    }
+    let status = trace.get(Column::Qp)?;
+    let iterations = trace.get(Column::QpIterations)?;
+    let is = |code: f64| status.iter().filter(|&&v| v == code).count();
+    let solved: Vec<f64> = status
+        .iter()
+        .zip(iterations)
+        .filter(|(s, _)| **s == 1.0)
+        .map(|(_, i)| i)
+        .collect();
+    Ok(Some(QpStats {
+        infeasible: is(3.0),
+        iteration_limits: is(2.0),
+        iterations_max: solved.iter().copied().fold(0.0, f64::max) as usize,
+        iterations_median: if solved.is_empty() {
+            0.0
+        } else {
+            median(solved.clone())
+        },
+        not_built: is(4.0),
+        solves: is(1.0) + is(2.0) + is(3.0),
+    }))
 }
 
 /// A metric that overflowed (a reference of 1e300 squares to infinity, written as JSON null)
@@ -514,6 +564,7 @@ mod tests {
                 median: Metric(0.25),
                 min: Metric(0.125),
             },
+            qp: None,
             realtime_factor: Some(None),
             redesign_failures: 0,
             redesigns: 1,

@@ -39,6 +39,12 @@ pub enum Column {
     /// `estimator_status`: 0 corrected, 1 measurement rejected (not finite, or beyond the
     /// innovation gate), 2 covariance repaired, 3 numeric failure (the estimate was kept).
     EstimatorStatus,
+    /// `qp`, for a controller with limits: 0 no QP (no event, or its limits inactive), 1
+    /// solved, 2 the iteration bound reached, 3 infeasible (the input limits alone were
+    /// kept), 4 the QP could not be built for the design in force.
+    Qp,
+    /// `qp_iterations`: the solve's iterations (0 without one).
+    QpIterations,
     /// `compute_ns`: the step's compute time.
     ComputeNs,
 }
@@ -61,6 +67,8 @@ impl Column {
             Column::Redesign => "redesign".into(),
             Column::RedesignFailed => "redesign_failed".into(),
             Column::EstimatorStatus => "estimator_status".into(),
+            Column::Qp => "qp".into(),
+            Column::QpIterations => "qp_iterations".into(),
             Column::ComputeNs => "compute_ns".into(),
         }
     }
@@ -99,8 +107,11 @@ impl Schema {
             Column::Redesign,
             Column::RedesignFailed,
             Column::EstimatorStatus,
-            Column::ComputeNs,
         ]);
+        if c.limits.is_some() {
+            columns.extend([Column::Qp, Column::QpIterations]);
+        }
+        columns.push(Column::ComputeNs);
         let names = columns.iter().map(|col| col.name(p)).collect();
         Schema { columns, names }
     }

@@ -52,9 +52,13 @@ impl Checker {
             if let Some(first) = limits.iter().find(|l| l.on == on) {
                 let first = first.span;
                 self.diags.push(
-                    Diagnostic::error(name.span, format!("`{}` is limited twice", name.name), "second limit")
-                        .with_label(first, "first here")
-                        .with_note("write one `constrain` per quantity, with both bounds"),
+                    Diagnostic::error(
+                        name.span,
+                        format!("`{}` is limited twice", name.name),
+                        "second limit",
+                    )
+                    .with_label(first, "first here")
+                    .with_note("write one `constrain` per quantity, with both bounds"),
                 );
                 continue;
             }
@@ -69,8 +73,12 @@ impl Checker {
             }
             if !(l.is_finite() && h.is_finite() && l < h) {
                 self.diags.push(
-                    Diagnostic::error(span, format!("the limit on `{}` is ({l}, {h})", name.name), "not a range")
-                        .with_note("a limit needs finite bounds LO < HI"),
+                    Diagnostic::error(
+                        span,
+                        format!("the limit on `{}` is ({l}, {h})", name.name),
+                        "not a range",
+                    )
+                    .with_note("a limit needs finite bounds LO < HI"),
                 );
                 continue;
             }
@@ -81,7 +89,13 @@ impl Checker {
                     None => continue,
                 },
             };
-            limits.push(ir::Limit { on, lo: l, hi: h, soft, span });
+            limits.push(ir::Limit {
+                on,
+                lo: l,
+                hi: h,
+                soft,
+                span,
+            });
         }
         let grid = self.grid(horizon, (law, sample), scope, controller)?;
         (self.diags.len() == before).then_some(Some(ir::Limits {
@@ -178,7 +192,9 @@ impl Checker {
                 (total, stride, Some(span))
             }
             _ => {
-                let dmin = law.and_then(|l| l.trigger()).map_or(0.0, |t| t.min_interval);
+                let dmin = law
+                    .and_then(|l| l.trigger())
+                    .map_or(0.0, |t| t.min_interval);
                 let total = DEFAULT_HORIZON_SAMPLES.max(samples(DEFAULT_HORIZON_INTERVALS * dmin));
                 (total, (total / DEFAULT_GRID_POINTS).max(1), None)
             }
