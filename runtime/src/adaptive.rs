@@ -332,24 +332,8 @@ where
         w: &SVector<Real, P>,
         hook: LoopShape<N, M, P, L, H, D>,
     ) -> Report<M> {
-        let reference_rejected = !w.iter().all(|v| v.is_finite());
-        for (last, &v) in self.last_w.iter_mut().zip(w.iter()) {
-            if v.is_finite() {
-                *last = v;
-            }
-        }
-        let w = &{ self.last_w };
-        // A measurement beyond MEASUREMENT_LIMIT is corrupt, not a reading: it goes in as a
-        // non-finite one, which every estimator rejects (prediction only) and the integrators
-        // skip. The Kalman-type filters also gate a finite innovation (estimate::Status).
-        let plausible = y
-            .iter()
-            .all(|v| super::libm::fabs(*v) <= super::tol::MEASUREMENT_LIMIT);
-        let y = &if plausible {
-            *y
-        } else {
-            SVector::from_element(Real::NAN)
-        };
+        let (y, w, reference_rejected) = self.screened(y, w);
+        let (y, w) = (&y, &w);
         let status = self.estimate(y);
         if status != Status::MeasurementRejected {
             self.integrate(y, w);
@@ -420,6 +404,33 @@ where
             reference_rejected,
             constraint: None,
         }
+    }
+
+    /// The measurement and the reference as the loop uses them, and whether the reference was
+    /// rejected: a non-finite reference entry is replaced by the last finite one; a
+    /// measurement beyond MEASUREMENT_LIMIT is corrupt, not a reading, and goes in as a
+    /// non-finite one, which every estimator rejects (prediction only) and the integrators
+    /// skip (the Kalman-type filters also gate a finite innovation, estimate::Status).
+    fn screened(
+        &mut self,
+        y: &SVector<Real, P>,
+        w: &SVector<Real, P>,
+    ) -> (SVector<Real, P>, SVector<Real, P>, bool) {
+        let reference_rejected = !w.iter().all(|v| v.is_finite());
+        for (last, &v) in self.last_w.iter_mut().zip(w.iter()) {
+            if v.is_finite() {
+                *last = v;
+            }
+        }
+        let plausible = y
+            .iter()
+            .all(|v| super::libm::fabs(*v) <= super::tol::MEASUREMENT_LIMIT);
+        let y = if plausible {
+            *y
+        } else {
+            SVector::from_element(Real::NAN)
+        };
+        (y, self.last_w, reference_rejected)
     }
 
     /// The law's state: the estimate's deviation from the operating point, then the integrators.

@@ -158,6 +158,28 @@ pub enum Status {
     Failed,
 }
 
+impl Status {
+    /// Its code in a trace's `qp` column: 0 no QP (inactive), 1 solved, 2 the iteration
+    /// bound, 3 infeasible, 4 not built.
+    pub fn code(&self) -> u8 {
+        match self {
+            Status::Inactive => 0,
+            Status::Solved(_) => 1,
+            Status::IterationLimit => 2,
+            Status::Infeasible => 3,
+            Status::Failed => 4,
+        }
+    }
+
+    /// The iterations of a solve that ended at the optimum (0 otherwise).
+    pub fn iterations(&self) -> usize {
+        match self {
+            Status::Solved(i) => *i,
+            _ => 0,
+        }
+    }
+}
+
 /// Counts over a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Counts {
@@ -322,13 +344,13 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         let last = self.points * self.stride;
         for j in 0..=last {
             mul_into(law.k_o.as_ref(), psi.as_ref(), &mut kp)?;
-            if j % self.stride == 0 {
+            if j % self.stride.max(1) == 0 {
                 let at = Trajectory {
                     x: x.as_ref(),
                     z: zj.as_ref(),
                     u: kp.as_ref(),
                 };
-                self.grid_rows::<M>(limits, at, j / self.stride, &mut a)?;
+                self.grid_rows::<M>(limits, at, j / self.stride.max(1), &mut a)?;
             }
             // The cost: the terminal weight at J, the stage cost before.
             if j == last {
@@ -445,52 +467,12 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         if z.len() != H || !x_p.iter().all(|v| v.is_finite()) || !z.iter().all(|v| v.is_finite()) {
             return Status::Inactive;
         }
-        let (x_ss, u_ss) = match held {
-            Held::Intermittent(m) => (m.x_ss, m.u_ss),
-            Held::Continuous(cc) => (cc.x_ss, cc.u_ss),
-        };
-        let xw = x_ss * context.w;
-        let uw = u_ss * context.w;
-        // Each limit's value for a zero law state (absolute): the plant at x_eq + x_ss w̃, the
-        // command at u_b + u_ss w̃.
-        let base = |lim: &Limit| -> Real {
-            let x = context.op.x.iter().zip(xw.iter()).map(|(e, s)| e + s);
-            let u = context.u_base.iter().zip(uw.iter()).map(|(b, s)| b + s);
-            lim.offset + lim.apply(x, u)
-        };
         let (Ok(lo), Ok(hi), Ok(f), Ok(v), Ok(y)) =
             (w.vec(R), w.vec(R), w.vec(V), w.vec(V), w.vec(V))
         else {
             return Status::Failed;
         };
-        let per: usize = limits.iter().map(Limit::width).sum();
-        let mut row = 0;
-        for _ in 0..=self.points {
-            for lim in limits {
-                let b = base(lim);
-                for side in 0..lim.width() {
-                    let shift: Real = self
-                        .offset
-                        .get(row)
-                        .map_or(0.0, |o| o.iter().zip(x_p.iter()).map(|(a, x)| a * x).sum());
-                    let (l, h) = (lim.lo - b - shift, lim.hi - b - shift);
-                    let (l, h) = match (lim.width(), side) {
-                        (2, 0) => (Real::NEG_INFINITY, h),
-                        (2, _) => (l, Real::INFINITY),
-                        _ => (l, h),
-                    };
-                    if let (Some(a), Some(bb)) = (lo.get_mut(row), hi.get_mut(row)) {
-                        (*a, *bb) = (l, h);
-                    }
-                    row += 1;
-                }
-            }
-        }
-        for r in row..R {
-            if let (Some(a), Some(bb)) = (lo.get_mut(r), hi.get_mut(r)) {
-                (*a, *bb) = (0.0, Real::INFINITY);
-            }
-        }
+        self.bounds(limits, (context, held), x_p, (lo, hi));
         // v₀ = [z₀; 0]; A v₀ = U (R v₀), R v₀ by back substitution in R⁻¹.
         for (i, vi) in v.iter_mut().enumerate() {
             *vi = z.get(i).copied().unwrap_or(0.0);
@@ -525,22 +507,7 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         let mut status = self.solve_into(f, (lo, hi), y, options, w.share());
         if status == Status::Infeasible {
             // The hard limits on states and outputs admit no hold: keep the input limits.
-            for (i, lim) in limits.iter().enumerate() {
-                if lim.on_input() {
-                    continue;
-                }
-                let first = limits.iter().take(i).map(Limit::width).sum::<usize>();
-                for j in 0..=self.points {
-                    for s in 0..lim.width() {
-                        if let (Some(a), Some(b)) = (
-                            lo.get_mut(j * per + first + s),
-                            hi.get_mut(j * per + first + s),
-                        ) {
-                            (*a, *b) = (Real::NEG_INFINITY, Real::INFINITY);
-                        }
-                    }
-                }
-            }
+            self.free_all_but_inputs(limits, (lo, hi));
             self.working.clear();
             if self.solve_into(f, (lo, hi), y, options, w.share()) == Status::Infeasible {
                 return Status::Infeasible;
@@ -551,6 +518,74 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
             *zi = *yi;
         }
         status
+    }
+
+    /// Each row's bounds at an event, less its terms in x_p and the limit's value for a zero
+    /// law state (absolute: the plant at x_eq + x_ss w̃, the command at u_b + u_ss w̃); the
+    /// slack rows' 0 ≤ s.
+    fn bounds<const N: usize, const M: usize, const P: usize, const D: usize>(
+        &self,
+        limits: &[Limit],
+        (context, held): (&HoldContext<N, M, P, L>, Held<L, M, P, H, D>),
+        x_p: &SVector<Real, L>,
+        (lo, hi): (&mut [Real], &mut [Real]),
+    ) {
+        let (x_ss, u_ss) = match held {
+            Held::Intermittent(m) => (m.x_ss, m.u_ss),
+            Held::Continuous(cc) => (cc.x_ss, cc.u_ss),
+        };
+        let (xw, uw) = (x_ss * context.w, u_ss * context.w);
+        let base = |lim: &Limit| -> Real {
+            let x = context.op.x.iter().zip(xw.iter()).map(|(e, s)| e + s);
+            let u = context.u_base.iter().zip(uw.iter()).map(|(b, s)| b + s);
+            lim.offset + lim.apply(x, u)
+        };
+        let mut row = 0;
+        for _ in 0..=self.points {
+            for lim in limits {
+                let b = base(lim);
+                for side in 0..lim.width() {
+                    let shift: Real = self
+                        .offset
+                        .get(row)
+                        .map_or(0.0, |o| o.iter().zip(x_p.iter()).map(|(a, x)| a * x).sum());
+                    let (l, h) = (lim.lo - b - shift, lim.hi - b - shift);
+                    let (l, h) = match (lim.width(), side) {
+                        (2, 0) => (Real::NEG_INFINITY, h),
+                        (2, _) => (l, Real::INFINITY),
+                        _ => (l, h),
+                    };
+                    if let (Some(a), Some(bb)) = (lo.get_mut(row), hi.get_mut(row)) {
+                        (*a, *bb) = (l, h);
+                    }
+                    row += 1;
+                }
+            }
+        }
+        for r in row..R {
+            if let (Some(a), Some(bb)) = (lo.get_mut(r), hi.get_mut(r)) {
+                (*a, *bb) = (0.0, Real::INFINITY);
+            }
+        }
+    }
+
+    /// Frees every row of a limit no input enters (the fallback of an infeasible problem).
+    fn free_all_but_inputs(&self, limits: &[Limit], (lo, hi): (&mut [Real], &mut [Real])) {
+        let per: usize = limits.iter().map(Limit::width).sum();
+        for (i, lim) in limits.iter().enumerate() {
+            if lim.on_input() {
+                continue;
+            }
+            let first = limits.iter().take(i).map(Limit::width).sum::<usize>();
+            for j in 0..=self.points {
+                for s in 0..lim.width() {
+                    let r = j * per + first + s;
+                    if let (Some(a), Some(b)) = (lo.get_mut(r), hi.get_mut(r)) {
+                        (*a, *b) = (Real::NEG_INFINITY, Real::INFINITY);
+                    }
+                }
+            }
+        }
     }
 
     /// y = R v for R⁻¹ upper triangular: solve R⁻¹ y = v from the bottom.

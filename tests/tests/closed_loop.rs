@@ -543,3 +543,8 @@ corrupt_sample_is_rejected!(
     icc_gen_maglev,
     [cc_ekf, smh_ekf, itc_ekf, cc_ukf, smh_ukf, itc_ukf]
 );
+corrupt_sample_is_rejected!(
+    limited_rotpen_controllers_reject_a_corrupt_sample,
+    icc_gen_rotpen_3v,
+    [clip_cc, clip_smh, clip_itc, lim_cc, lim_smh, lim_itc]
+);

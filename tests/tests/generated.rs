@@ -34,7 +34,7 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 /// Every model with a checked-in crate: its path under `models/` and the crate's directory.
-const CRATES: [(&str, &str); 17] = [
+const CRATES: [(&str, &str); 18] = [
     ("rotpen", "rotpen"),
     ("rotpen_f32", "rotpen_f32"),
     ("standing", "standing"),
@@ -52,6 +52,7 @@ const CRATES: [(&str, &str); 17] = [
     ("speed_motor", "speed_motor"),
     ("tank", "tank"),
     ("maglev", "maglev"),
+    ("rotpen_limits", "rotpen_limits"),
 ];
 
 #[test]

@@ -456,17 +456,10 @@ fn trace_row(model: &Model, c: &ir::Controller, schema: &Schema) -> TokenStream 
                 rt::estimate::Status::NumericFailure => 3.0,
             });)
         }
-        Column::Qp => quote!(row.push(match report.constraint {
-            None | Some(rt::constrained::Status::Inactive) => 0.0,
-            Some(rt::constrained::Status::Solved(_)) => 1.0,
-            Some(rt::constrained::Status::IterationLimit) => 2.0,
-            Some(rt::constrained::Status::Infeasible) => 3.0,
-            Some(rt::constrained::Status::Failed) => 4.0,
-        });),
-        Column::QpIterations => quote!(row.push(match report.constraint {
-            Some(rt::constrained::Status::Solved(i)) => i as f64,
-            _ => 0.0,
-        });),
+        Column::Qp => quote!(row.push(report.constraint.map_or(0.0, |s| f64::from(s.code())));),
+        Column::QpIterations => {
+            quote!(row.push(report.constraint.map_or(0.0, |s| s.iterations() as f64));)
+        }
         Column::ComputeNs => quote!(row.push(ns);),
     });
     quote!(#(#pushes)*)

@@ -23,13 +23,14 @@ impl Checker {
     /// when it has none, `None` after a diagnostic.
     pub(super) fn limits(
         &mut self,
-        stmts: &[(&ControllerStmt, Span)],
-        horizon: Option<(&ControllerStmt, Span)>,
+        slots: &super::Slots<'_>,
         plant: &ir::Plant,
-        (law, sample): (Option<&ir::Law>, f64),
+        (law, sample): (Option<&ir::Law>, Option<f64>),
         scope: &Scope,
         controller: Span,
     ) -> Option<Option<ir::Limits>> {
+        let (stmts, horizon) = (&slots.constrain, slots.horizon);
+        let sample = sample.unwrap_or(0.0);
         if stmts.is_empty() {
             if let Some((_, span)) = horizon {
                 self.diags.push(
@@ -42,60 +43,10 @@ impl Checker {
         }
         let before = self.diags.len();
         let mut limits: Vec<ir::Limit> = Vec::new();
-        for &(stmt, span) in stmts {
-            let ControllerStmt::Constrain { name, lo, hi, soft } = stmt else {
-                continue;
-            };
-            let Some(on) = self.limited(plant, name) else {
-                continue;
-            };
-            if let Some(first) = limits.iter().find(|l| l.on == on) {
-                let first = first.span;
-                self.diags.push(
-                    Diagnostic::error(
-                        name.span,
-                        format!("`{}` is limited twice", name.name),
-                        "second limit",
-                    )
-                    .with_label(first, "first here")
-                    .with_note("write one `constrain` per quantity, with both bounds"),
-                );
-                continue;
+        for &(stmt, span) in stmts.iter() {
+            if let Some(limit) = self.limit(stmt, span, plant, &limits, scope) {
+                limits.push(limit);
             }
-            let what = format!("the limit on `{}`", name.name);
-            let want = self.limit_dim(plant, on);
-            let (lo_ok, hi_ok) = (self.slot(lo, want, &what), self.slot(hi, want, &what));
-            let (Some(l), Some(h)) = (self.constant(lo, scope), self.constant(hi, scope)) else {
-                continue;
-            };
-            if !(lo_ok && hi_ok) {
-                continue;
-            }
-            if !(l.is_finite() && h.is_finite() && l < h) {
-                self.diags.push(
-                    Diagnostic::error(
-                        span,
-                        format!("the limit on `{}` is ({l}, {h})", name.name),
-                        "not a range",
-                    )
-                    .with_note("a limit needs finite bounds LO < HI"),
-                );
-                continue;
-            }
-            let soft = match soft {
-                None => 0.0,
-                Some(e) => match self.soft_weight(e, on, &name.name, scope) {
-                    Some(w) => w,
-                    None => continue,
-                },
-            };
-            limits.push(ir::Limit {
-                on,
-                lo: l,
-                hi: h,
-                soft,
-                span,
-            });
         }
         let grid = self.grid(horizon, (law, sample), scope, controller)?;
         (self.diags.len() == before).then_some(Some(ir::Limits {
@@ -103,6 +54,62 @@ impl Checker {
             points: grid.0,
             stride: grid.1,
         }))
+    }
+
+    /// One `constrain NAME in (LO, HI) [soft WEIGHT]`, given the limits before it.
+    fn limit(
+        &mut self,
+        stmt: &ControllerStmt,
+        span: Span,
+        plant: &ir::Plant,
+        earlier: &[ir::Limit],
+        scope: &Scope,
+    ) -> Option<ir::Limit> {
+        let ControllerStmt::Constrain { name, lo, hi, soft } = stmt else {
+            return None;
+        };
+        let on = self.limited(plant, name)?;
+        if let Some(first) = earlier.iter().find(|l| l.on == on) {
+            self.diags.push(
+                Diagnostic::error(
+                    name.span,
+                    format!("`{}` is limited twice", name.name),
+                    "second limit",
+                )
+                .with_label(first.span, "first here")
+                .with_note("write one `constrain` per quantity, with both bounds"),
+            );
+            return None;
+        }
+        let what = format!("the limit on `{}`", name.name);
+        let want = self.limit_dim(plant, on);
+        let (lo_ok, hi_ok) = (self.slot(lo, want, &what), self.slot(hi, want, &what));
+        let (l, h) = (self.constant(lo, scope)?, self.constant(hi, scope)?);
+        if !(lo_ok && hi_ok) {
+            return None;
+        }
+        if !(l.is_finite() && h.is_finite() && l < h) {
+            self.diags.push(
+                Diagnostic::error(
+                    span,
+                    format!("the limit on `{}` is ({l}, {h})", name.name),
+                    "not a range",
+                )
+                .with_note("a limit needs finite bounds LO < HI"),
+            );
+            return None;
+        }
+        let soft = match soft {
+            None => 0.0,
+            Some(e) => self.soft_weight(e, on, &name.name, scope)?,
+        };
+        Some(ir::Limit {
+            on,
+            lo: l,
+            hi: h,
+            soft,
+            span,
+        })
     }
 
     /// What `name` names: a state, an input, an output (a state of the same name wins) or the

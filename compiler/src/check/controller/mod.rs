@@ -90,9 +90,6 @@ impl Checker {
 
         let sample = self.sample(block, s.sample, &scope);
         let (lqr_q, lqr_r) = self.lqr(block, &s, n, m, &scope, &mats).unzip();
-        let delay = s
-            .delay
-            .map_or(Some(0.0), |(e, _)| self.time(e, &scope, "the delay", false));
         self.controlled = plant.name.clone();
         let law = self.law(block, &s, &design, sample.unwrap_or(0.0), &scope, &mats);
         let estimator = s
@@ -106,21 +103,12 @@ impl Checker {
             Some((e, _)) => self.vector(e, m, &scope, &mats, "the safe output")?,
             None => vec![0.0; m],
         };
-        if let (Some(delay), Some((e, _)), Some(law)) = (delay, s.delay, &law) {
-            self.delay_within_interval(delay, e, law);
-        }
+        let delay = self.delay(s.delay, &scope, law.as_ref());
         let scalar = s
             .scalar
             .and_then(|(id, _)| self.scalar(id, &block.name.name));
         let integral = self.integral(s.integral.map(|i| i.0), &design, &scope, &mats);
-        let limits = self.limits(
-            &s.constrain,
-            s.horizon,
-            &plant,
-            (law.as_ref(), sample.unwrap_or(0.0)),
-            &scope,
-            block.name.span,
-        );
+        let limits = self.limits(&s, &plant, (law.as_ref(), sample), &scope, block.name.span);
         if estimator.is_none() && s.estimator.is_none() {
             self.full_state_outputs(block, &plant, &params);
         }
@@ -272,6 +260,23 @@ impl Checker {
             ),
             None => (None, plant.param_values(None)),
         }
+    }
+
+    /// The delay t_d (0 without `delay`), below Δmin for an intermittent law.
+    fn delay(
+        &mut self,
+        given: Option<(&Expr, Span)>,
+        scope: &Scope,
+        law: Option<&ir::Law>,
+    ) -> Option<f64> {
+        let Some((e, _)) = given else {
+            return Some(0.0);
+        };
+        let delay = self.time(e, scope, "the delay", false)?;
+        if let Some(law) = law {
+            self.delay_within_interval(delay, e, law);
+        }
+        Some(delay)
     }
 
     /// The intermittent predictor (3.114) needs the delay t_d below Δmin.
