@@ -112,6 +112,8 @@ fn every_existing_model_still_checks() {
         "speed_motor",
         "tank",
         "maglev",
+        "rotpen_limits",
+        "cartpole_limits",
     ] {
         let out = icc(&["check", &format!("models/{m}.icm")]);
         assert_eq!(
@@ -236,4 +238,42 @@ fn an_operating_point_given_by_an_output_is_trimmed_to_its_state() {
     let (rc, err) = check_text("blind", &tank.replace("C = [gain]", "C = [0*gain]"));
     assert_eq!(rc, 1, "{err}");
     assert!(err.contains("the error of output `level`"), "{err}");
+}
+
+#[test]
+fn limit_statements_are_checked_against_units_ranges_and_the_operating_point() {
+    // A pendulum held at q = 0.5 rad by u_eq = m g l sin 0.5 ≈ 2.35 N·m: limits are absolute.
+    let plant = "plant p { param m = 1 kg; param l = 0.5 m; const g = 9.81 m/s^2; coord q : rad; input tau; kinetic = 1/2*m*l^2*q'^2; potential = -m*g*l*cos(q); force q = tau; output q, q_dot; equilibrium q = 0.5; actuator torque for tau = tau limit (-5 N.m, 5 N.m) }\n";
+    let controller = |limits: &str| {
+        format!("{plant}controller c for p {{ sample 1 ms; lqr Q = diag(10, 1), R = 1; hold system_matched; trigger prediction_error on (q) threshold 0.01 min_interval 10 ms\n {limits} }}\n")
+    };
+    for ok in [
+        "constrain tau in (0 N.m, 4 N.m)",
+        "constrain q in (0.4 rad, 0.6 rad) soft 1e3; horizon 200 ms grid 10 ms",
+        "constrain torque in (-4 N.m, 4 N.m); constrain q_dot in (-1 rad/s, 1 rad/s) soft 10",
+    ] {
+        let (rc, err) = check_text("limits-ok", &controller(ok));
+        assert_eq!(rc, 0, "{ok}: {err}");
+    }
+    for (name, limits, expect) in [
+        ("op", "constrain tau in (-2 N.m, 2 N.m)", "violates this limit"),
+        ("op-act", "constrain torque in (-1 N.m, 1 N.m)", "violates this limit"),
+        ("op-state", "constrain q in (-0.2, 0.2)", "violates this limit"),
+        ("units", "constrain q in (1 N.m, 2 N.m)", "the limit on `q` must be dimensionless"),
+        ("units-u", "constrain tau in (0 m, 4 m)", "the limit on `tau` must be"),
+        ("soft-u", "constrain tau in (0 N.m, 4 N.m) soft 10", "cannot be soft"),
+        ("unknown", "constrain z in (0, 1)", "unknown input, state, output or actuator `z`"),
+        ("range", "constrain q in (0.6, 0.4)", "not a range"),
+        ("twice", "constrain q in (0.4, 0.6); constrain q in (0.3, 0.7)", "limited twice"),
+        ("weight", "constrain q in (0.4, 0.6) soft -1", "must be positive"),
+        ("alone", "horizon 100 ms", "without limits"),
+        ("grid", "constrain q in (0.4, 0.6); horizon 10 ms grid 20 ms", "shorter than its grid"),
+        ("fine", "constrain q in (0.4, 0.6); horizon 10 s grid 1 ms", "grid points"),
+    ] {
+        let (rc, err) = check_text(name, &controller(limits));
+        assert_eq!(rc, 1, "{limits}: {err}");
+        assert!(err.contains(expect), "{limits}: {err}");
+        // Every diagnostic points into the controller's line (line 3 of the file).
+        assert!(err.contains(".icm:3:"), "{limits}: no position on line 3: {err}");
+    }
 }

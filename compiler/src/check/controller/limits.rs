@@ -183,7 +183,7 @@ impl Checker {
         scope: &Scope,
         controller: Span,
     ) -> Option<(usize, usize)> {
-        if !(sample > 0.0) {
+        if sample.is_nan() || sample <= 0.0 {
             return None;
         }
         let samples = |t: f64| (t / sample).round().max(0.0) as usize;
