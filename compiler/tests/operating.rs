@@ -256,24 +256,71 @@ fn limit_statements_are_checked_against_units_ranges_and_the_operating_point() {
         assert_eq!(rc, 0, "{ok}: {err}");
     }
     for (name, limits, expect) in [
-        ("op", "constrain tau in (-2 N.m, 2 N.m)", "violates this limit"),
-        ("op-act", "constrain torque in (-1 N.m, 1 N.m)", "violates this limit"),
-        ("op-state", "constrain q in (-0.2, 0.2)", "violates this limit"),
-        ("units", "constrain q in (1 N.m, 2 N.m)", "the limit on `q` must be dimensionless"),
-        ("units-u", "constrain tau in (0 m, 4 m)", "the limit on `tau` must be"),
-        ("soft-u", "constrain tau in (0 N.m, 4 N.m) soft 10", "cannot be soft"),
-        ("unknown", "constrain z in (0, 1)", "unknown input, state, output or actuator `z`"),
+        (
+            "op",
+            "constrain tau in (-2 N.m, 2 N.m)",
+            "violates this limit",
+        ),
+        (
+            "op-act",
+            "constrain torque in (-1 N.m, 1 N.m)",
+            "violates this limit",
+        ),
+        (
+            "op-state",
+            "constrain q in (-0.2, 0.2)",
+            "violates this limit",
+        ),
+        (
+            "units",
+            "constrain q in (1 N.m, 2 N.m)",
+            "the limit on `q` must be dimensionless",
+        ),
+        (
+            "units-u",
+            "constrain tau in (0 m, 4 m)",
+            "the limit on `tau` must be",
+        ),
+        (
+            "soft-u",
+            "constrain tau in (0 N.m, 4 N.m) soft 10",
+            "cannot be soft",
+        ),
+        (
+            "unknown",
+            "constrain z in (0, 1)",
+            "unknown input, state, output or actuator `z`",
+        ),
         ("range", "constrain q in (0.6, 0.4)", "not a range"),
-        ("twice", "constrain q in (0.4, 0.6); constrain q in (0.3, 0.7)", "limited twice"),
-        ("weight", "constrain q in (0.4, 0.6) soft -1", "must be positive"),
+        (
+            "twice",
+            "constrain q in (0.4, 0.6); constrain q in (0.3, 0.7)",
+            "limited twice",
+        ),
+        (
+            "weight",
+            "constrain q in (0.4, 0.6) soft -1",
+            "must be positive",
+        ),
         ("alone", "horizon 100 ms", "without limits"),
-        ("grid", "constrain q in (0.4, 0.6); horizon 10 ms grid 20 ms", "shorter than its grid"),
-        ("fine", "constrain q in (0.4, 0.6); horizon 10 s grid 1 ms", "grid points"),
+        (
+            "grid",
+            "constrain q in (0.4, 0.6); horizon 10 ms grid 20 ms",
+            "shorter than its grid",
+        ),
+        (
+            "fine",
+            "constrain q in (0.4, 0.6); horizon 10 s grid 1 ms",
+            "grid points",
+        ),
     ] {
         let (rc, err) = check_text(name, &controller(limits));
         assert_eq!(rc, 1, "{limits}: {err}");
         assert!(err.contains(expect), "{limits}: {err}");
         // Every diagnostic points into the controller's line (line 3 of the file).
-        assert!(err.contains(".icm:3:"), "{limits}: no position on line 3: {err}");
+        assert!(
+            err.contains(".icm:3:"),
+            "{limits}: no position on line 3: {err}"
+        );
     }
 }

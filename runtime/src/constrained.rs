@@ -24,11 +24,11 @@
 //! give), and reports so. The matrices depend only on the design: they are built when the
 //! law is (and again after each redesign), not at events.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use super::control::{Held, HoldContext};
 use super::qp::{factor, factor_work, solve, solve_work, Factors, Options, Outcome, Working};
-use super::view::{mul_into, MatMut, MatRef, Work};
+use super::view::{MatMut, MatRef, Work};
 use super::Real;
 use super::{Error, Result};
 
@@ -119,21 +119,12 @@ pub const fn rows(limits: &[Limit], points: usize) -> usize {
     (points + 1) * per + slacks(limits)
 }
 
-/// Entries of the workspace of an [`EventQp`] with L design states, M inputs, H hold states, V
-/// variables and R rows: the larger of building it and solving an event.
-pub const fn work(l: usize, m: usize, h: usize, v: usize, r: usize) -> usize {
-    // Φ, P, Q, X_j, X_{j+1} and Φ_h of a continuous law; Γ, K_o, R; Z_j, Z_{j+1}, ΓK_oΨ, QZ;
-    // Ψ_j, Ψ_{j+1}, Φ_h, W; K_oΨ, RK_oΨ; A and U; the Hessian, R⁻¹ and the factorisation's.
-    let build = 6 * l * l
-        + l * m
-        + m * h
-        + m * m
-        + 4 * l * h
-        + 4 * h * h
-        + 2 * m * h
-        + 2 * r * v
-        + 2 * v * v
-        + factor_work(v);
+/// Entries of the workspace of an [`EventQp`] with V variables and R rows: the larger of
+/// building it and solving an event.
+pub const fn work(v: usize, r: usize) -> usize {
+    // The rows A and U = AR⁻¹, the Hessian and R⁻¹, and the factorisation's (the recursion
+    // itself runs on fixed-size matrices of the law's sizes).
+    let build = 2 * r * v + 2 * v * v + factor_work(v);
     let event = solve_work(v) + 3 * v + 2 * r;
     if build > event {
         build
@@ -317,7 +308,8 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize, const K: us
 }
 
 impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H, V, R> {
-    /// W, the rows in z and x_p, and the QP's factors for the law `held`.
+    /// W, the rows in z and x_p, and the QP's factors for the law `held`. The recursion runs
+    /// on fixed-size matrices of the law's own sizes.
     fn build<const N: usize, const M: usize, const P: usize, const D: usize>(
         &mut self,
         limits: &[Limit],
@@ -328,49 +320,38 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
         if rows(limits, self.points) != R || H + slacks(limits) != V || N > L {
             return Err(Error::BadDimensions);
         }
-        let law = LawMats::of(held, context, &mut w)?;
-        // X_j, Z_j, Ψ_j and their products.
-        let (mut x, mut xn) = (w.mat(L, L)?, w.mat(L, L)?);
-        let (mut zj, mut zn) = (w.mat(L, H)?, w.mat(L, H)?);
-        let (mut psi, mut psin) = (w.mat(H, H)?, w.mat(H, H)?);
-        let (mut kp, mut rkp, mut gk) = (w.mat(M, H)?, w.mat(M, H)?, w.mat(L, H)?);
-        let (mut hess, mut a) = (w.mat(V, V)?, w.mat(R, V)?);
-        let (mut cost, mut qz) = (w.mat(H, H)?, w.mat(L, H)?);
-        x.set_identity();
-        zj.fill(0.0);
-        psi.set_identity();
-        cost.fill(0.0);
+        let law = LawMats::of(held);
+        let q = SMatrix::<Real, L, L>::from_fn(|i, j| cell(&context.problem.q, i, j));
+        let r = SMatrix::<Real, M, M>::from_fn(|i, j| cell(&context.problem.r, i, j));
+        let h = context.sample;
+        // X_j, Z_j, Ψ_j: x(j) = X_j x_p + Z_j z, u(j) − u_b = −K_o Ψ_j z.
+        let mut x = SMatrix::<Real, L, L>::identity();
+        let mut zj = SMatrix::<Real, L, H>::zeros();
+        let mut psi = SMatrix::<Real, H, H>::identity();
+        let mut cost = SMatrix::<Real, H, H>::zeros();
+        let mut a = w.mat(R, V)?;
         a.fill(0.0);
-        let last = self.points * self.stride;
+        let (stride, last) = (self.stride.max(1), self.points * self.stride.max(1));
         for j in 0..=last {
-            mul_into(law.k_o.as_ref(), psi.as_ref(), &mut kp)?;
-            if j % self.stride.max(1) == 0 {
+            let kp = law.k_o * psi;
+            if j % stride == 0 {
                 let at = Trajectory {
-                    x: x.as_ref(),
-                    z: zj.as_ref(),
-                    u: kp.as_ref(),
+                    x: &x,
+                    z: &zj,
+                    u: &kp,
                 };
-                self.grid_rows::<M>(limits, at, j / self.stride.max(1), &mut a)?;
+                self.grid_rows(limits, at, j / stride, &mut a)?;
             }
             // The cost: the terminal weight at J, the stage cost before.
             if j == last {
-                mul_into(law.p.as_ref(), zj.as_ref(), &mut qz)?;
-                add_tn(&mut cost, zj.as_ref(), qz.as_ref(), 1.0);
+                cost += zj.transpose() * (law.p * zj);
                 break;
             }
-            mul_into(law.q.as_ref(), zj.as_ref(), &mut qz)?;
-            add_tn(&mut cost, zj.as_ref(), qz.as_ref(), context.sample);
-            mul_into(law.r.as_ref(), kp.as_ref(), &mut rkp)?;
-            add_tn(&mut cost, kp.as_ref(), rkp.as_ref(), context.sample);
+            cost += (zj.transpose() * (q * zj) + kp.transpose() * (r * kp)) * h;
             // Advance: Z ← ΦZ − ΓK_oΨ, X ← ΦX, Ψ ← Φ_hΨ.
-            mul_into(law.phi.as_ref(), zj.as_ref(), &mut zn)?;
-            mul_into(law.gamma.as_ref(), kp.as_ref(), &mut gk)?;
-            zn.sub(gk.as_ref())?;
-            zj.copy_from(zn.as_ref())?;
-            mul_into(law.phi.as_ref(), x.as_ref(), &mut xn)?;
-            x.copy_from(xn.as_ref())?;
-            mul_into(law.phi_h.as_ref(), psi.as_ref(), &mut psin)?;
-            psi.copy_from(psin.as_ref())?;
+            zj = law.phi * zj - law.gamma * kp;
+            x = law.phi * x;
+            psi = law.phi_h * psi;
         }
         // The slack rows s ≥ 0.
         for (k, row) in (R - (V - H)..R).enumerate() {
@@ -379,7 +360,8 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
                 o.fill(0.0);
             }
         }
-        self.hessian(limits, &mut cost, &mut hess);
+        let mut hess = w.mat(V, V)?;
+        self.hessian(limits, &cost, &mut hess);
         let (mut r_inv, mut u) = (w.mat(V, V)?, w.mat(R, V)?);
         factor(hess.as_ref(), a.as_ref(), &mut r_inv, &mut u, w.share())?;
         for (i, row) in self.r_inv.iter_mut().enumerate() {
@@ -400,7 +382,7 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
     fn grid_rows<const M: usize>(
         &mut self,
         limits: &[Limit],
-        at: Trajectory,
+        at: Trajectory<L, H, M>,
         g: usize,
         a: &mut MatMut,
     ) -> Result<()> {
@@ -411,14 +393,14 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
             for side in 0..lim.width() {
                 for col in 0..H {
                     let v = lim.apply(
-                        (0..L).map(|i| at.z.at(i, col)),
-                        (0..M).map(|s| -at.u.at(s, col)),
+                        at.z.column(col).iter().copied(),
+                        at.u.column(col).iter().map(|u| -u),
                     );
                     a.set(row, col, v);
                 }
                 let offset = self.offset.get_mut(row).ok_or(Error::BadDimensions)?;
                 for (col, o) in offset.iter_mut().enumerate() {
-                    *o = lim.apply((0..L).map(|i| at.x.at(i, col)), core::iter::empty());
+                    *o = lim.apply(at.x.column(col).iter().copied(), core::iter::empty());
                 }
                 if lim.width() == 2 {
                     // Upper side: row − s ≤ hi; lower side: row + s ≥ lo.
@@ -435,15 +417,15 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
 
     /// The QP's Hessian from the cost W: W with a tiny ridge (which keeps it definite where
     /// the horizon sees a direction only faintly) and the slacks' weights; W is kept.
-    fn hessian(&mut self, limits: &[Limit], cost: &mut MatMut, hess: &mut MatMut) {
-        cost.symmetrize();
-        let trace: Real = (0..H).map(|i| cost.at(i, i)).sum::<Real>() / H.max(1) as Real;
+    fn hessian(&mut self, limits: &[Limit], cost: &SMatrix<Real, H, H>, hess: &mut MatMut) {
+        let cost = (cost + cost.transpose()) * 0.5;
+        let trace = cost.trace() / H.max(1) as Real;
         hess.fill(0.0);
         for i in 0..H {
             for j in 0..H {
-                hess.set(i, j, cost.at(i, j));
+                hess.set(i, j, cost[(i, j)]);
             }
-            hess.set(i, i, cost.at(i, i) + super::tol::QP_RIDGE * trace);
+            hess.set(i, i, cost[(i, i)] + super::tol::QP_RIDGE * trace);
         }
         for (s, lim) in (H..).zip(limits.iter().filter(|l| l.is_soft())) {
             hess.set(s, s, lim.soft);
@@ -639,112 +621,53 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize> Parts<L, H,
     }
 }
 
-/// The law's matrices as rows in the workspace: Φ, Γ, the hold's output K_o and dynamics Φ_h
-/// (a continuous law's closed loop Φ − Γk), P, and the weights Q, R.
-struct LawMats<'w> {
-    phi: MatMut<'w>,
-    gamma: MatMut<'w>,
-    k_o: MatMut<'w>,
-    phi_h: MatMut<'w>,
-    p: MatMut<'w>,
-    q: MatMut<'w>,
-    r: MatMut<'w>,
+/// The law's matrices: Φ, Γ, the hold's output K_o and dynamics Φ_h (a continuous law's
+/// closed loop Φ − Γk, its hold the L design states), and P.
+struct LawMats<const L: usize, const M: usize, const H: usize> {
+    phi: SMatrix<Real, L, L>,
+    gamma: SMatrix<Real, L, M>,
+    k_o: SMatrix<Real, M, H>,
+    phi_h: SMatrix<Real, H, H>,
+    p: SMatrix<Real, L, L>,
 }
 
-impl<'w> LawMats<'w> {
-    fn of<
-        const N: usize,
-        const L: usize,
-        const M: usize,
-        const P: usize,
-        const H: usize,
-        const D: usize,
-    >(
-        held: Held<L, M, P, H, D>,
-        context: &HoldContext<N, M, P, L>,
-        w: &mut Work<'w>,
-    ) -> Result<Self> {
-        let (phi, gamma, k_o, p, phi_h) = match held {
-            Held::Intermittent(m) => (
-                m.phi.as_slice(),
-                m.gamma.as_slice(),
-                m.hold_out.as_slice(),
-                m.p.as_slice(),
-                Some(m.phi_h.as_slice()),
-            ),
-            Held::Continuous(cc) => (
-                cc.phi.as_slice(),
-                cc.gamma.as_slice(),
-                cc.k.as_slice(),
-                cc.p.as_slice(),
-                None,
-            ),
-        };
-        // nalgebra stores column-major.
-        let phi = col_major(phi, L, L, w)?;
-        let gamma = col_major(gamma, L, M, w)?;
-        let k_o = col_major(k_o, M, H, w)?;
-        let p = col_major(p, L, L, w)?;
-        let phi_h = match phi_h {
-            Some(s) => col_major(s, H, H, w)?,
-            None => {
-                let mut c = w.mat(L, L)?;
-                mul_into(gamma.as_ref(), k_o.as_ref(), &mut c)?;
-                c.scale(-1.0);
-                c.add(phi.as_ref())?;
-                c
+impl<const L: usize, const M: usize, const H: usize> LawMats<L, M, H> {
+    fn of<const P: usize, const D: usize>(held: Held<L, M, P, H, D>) -> Self {
+        match held {
+            Held::Intermittent(m) => LawMats {
+                phi: m.phi,
+                gamma: m.gamma,
+                k_o: m.hold_out,
+                phi_h: m.phi_h,
+                p: m.p,
+            },
+            Held::Continuous(cc) => {
+                let closed = cc.phi - cc.gamma * cc.k;
+                let at = |m: &SMatrix<Real, L, L>, i: usize, j: usize| {
+                    m.get((i, j)).copied().unwrap_or(0.0)
+                };
+                LawMats {
+                    phi: cc.phi,
+                    gamma: cc.gamma,
+                    k_o: SMatrix::from_fn(|i, j| cc.k.get((i, j)).copied().unwrap_or(0.0)),
+                    phi_h: SMatrix::from_fn(|i, j| at(&closed, i, j)),
+                    p: cc.p,
+                }
             }
-        };
-        Ok(LawMats {
-            phi,
-            gamma,
-            k_o,
-            phi_h,
-            p,
-            q: rows_of(&context.problem.q, w)?,
-            r: rows_of(&context.problem.r, w)?,
-        })
+        }
     }
 }
 
 /// The law's trajectory at one sample: X_j, Z_j (x = X_j x_p + Z_j z) and K_o Ψ_j (u − u_b =
 /// −K_o Ψ_j z).
 #[derive(Clone, Copy)]
-struct Trajectory<'a> {
-    x: MatRef<'a>,
-    z: MatRef<'a>,
-    u: MatRef<'a>,
+struct Trajectory<'a, const L: usize, const H: usize, const M: usize> {
+    x: &'a SMatrix<Real, L, L>,
+    z: &'a SMatrix<Real, L, H>,
+    u: &'a SMatrix<Real, M, H>,
 }
 
-/// An r × c matrix from nalgebra's column-major storage, as rows in the workspace.
-fn col_major<'w>(s: &[Real], r: usize, c: usize, w: &mut Work<'w>) -> Result<MatMut<'w>> {
-    let mut m = w.mat(r, c)?;
-    for j in 0..c {
-        for i in 0..r {
-            m.set(i, j, s.get(j * r + i).copied().ok_or(Error::BadDimensions)?);
-        }
-    }
-    Ok(m)
-}
-
-/// A row-major array as a matrix in the workspace.
-fn rows_of<'w, const C: usize, const RR: usize>(
-    a: &[[Real; C]; RR],
-    w: &mut Work<'w>,
-) -> Result<MatMut<'w>> {
-    let mut m = w.mat(RR, C)?;
-    for (i, row) in a.iter().enumerate() {
-        m.row_mut(i).iter_mut().zip(row).for_each(|(d, s)| *d = *s);
-    }
-    Ok(m)
-}
-
-/// out += k · aᵀ b.
-fn add_tn(out: &mut MatMut, a: MatRef, b: MatRef, k: Real) {
-    for i in 0..out.rows() {
-        for j in 0..out.cols() {
-            let s: Real = (0..a.rows()).map(|t| a.at(t, i) * b.at(t, j)).sum();
-            out.set(i, j, out.at(i, j) + k * s);
-        }
-    }
+/// Entry (i, j) of a row-major array (0 outside it).
+fn cell<const C: usize, const RR: usize>(a: &[[Real; C]; RR], i: usize, j: usize) -> Real {
+    a.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0)
 }

@@ -94,7 +94,7 @@ const LIMITS: [Limit<'static>; 2] = [
 ];
 const V: usize = N + slacks(&LIMITS);
 const R: usize = rows(&LIMITS, POINTS);
-const K: usize = work(N, 1, N, V, R);
+const K: usize = work(V, R);
 type Qp = EventQp<N, N, V, R, K>;
 
 /// The law's trajectory from x_p with the hold started at z, simulated: (u(j), x(j)) for
@@ -240,7 +240,7 @@ fn an_infeasible_hard_state_limit_falls_back_to_the_input_limits_and_a_soft_one_
         },
     ];
     const RH: usize = rows(&HARD, POINTS);
-    const KH: usize = work(N, 1, N, N, RH);
+    const KH: usize = work(N, RH);
     let m = law(SAMPLE);
     let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
     // α is already 0.1 at the event: no hold can bring α(0) within 0.05.
@@ -278,7 +278,7 @@ fn limits_are_absolute_about_a_non_zero_operating_point() {
         soft: 0.0,
     }];
     const RC: usize = rows(&CART, POINTS);
-    const KC: usize = work(N, 1, N, N, RC);
+    const KC: usize = work(N, RC);
     let m = law(SAMPLE);
     let (op, sp) = (op(), SizedProblem::from_problem(&problem()));
     let mut qp = EventQp::<N, N, N, RC, KC>::new(POINTS, 1);
@@ -321,7 +321,7 @@ fn where_clipping_loses_the_pendulum_the_event_qp_keeps_it_up() {
     }];
     const J: usize = 400;
     const RS: usize = rows(&SLOW, J);
-    const KS: usize = work(N, 1, N, N, RS);
+    const KS: usize = work(N, RS);
     let dt = 0.001;
     let m = law(dt);
     let (op, sp) = (op(), SizedProblem::from_problem(&problem()));

@@ -86,6 +86,9 @@ pub struct Request {
     pub controllers: Vec<ControllerId>,
     /// Samples of the closed loop.
     pub samples: u32,
+    /// The closed loop's start: (state, displacement from the operating point, SI); empty:
+    /// the first state displaced by 0.01.
+    pub displace: Vec<(usize, f64)>,
     /// Whether to build the controller-alone firmwares for their text (three builds each).
     pub text: bool,
 }
@@ -211,7 +214,7 @@ pub fn measure(
         &generated.package,
         &names,
         scalar,
-        request.samples,
+        (request.samples, &request.displace),
         &runtime,
     );
     let key = crate::simulate::content_hash(

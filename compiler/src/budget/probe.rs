@@ -8,13 +8,25 @@ use std::path::{Path, PathBuf};
 
 use crate::ir::Scalar;
 
+/// The statements that displace the closed loop's start from the operating point.
+fn displacement(displace: &[(usize, f64)]) -> String {
+    if displace.is_empty() {
+        return "x0[0] += 0.01;".into();
+    }
+    displace
+        .iter()
+        .map(|(i, v)| format!("x0[{i}] += {v:?};"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The probe crate: its manifest, build script, memory map, the probe (`src/bin/probe.rs`) and
 /// one controller-alone firmware per controller (`src/bin/alone_K.rs`).
 pub(super) fn probe_sources(
     package: &str,
     names: &[&str],
     scalar: Scalar,
-    samples: u32,
+    (samples, displace): (u32, &[(usize, f64)]),
     runtime: &Path,
 ) -> Vec<(PathBuf, String)> {
     let krate = package.replace('-', "_");
@@ -50,6 +62,7 @@ pub(super) fn probe_sources(
         .replace("@RT@", rt)
         .replace("@REAL@", real)
         .replace("@SAMPLES@", &samples.to_string())
+        .replace("@DISPLACE@", &displacement(displace))
         .replace("@RUNS@", &runs)
         .replace("@FUNCTIONS@", &functions)
         .replace("@PANIC@", PANIC);
@@ -237,7 +250,7 @@ macro_rules! closed_loop {
     ($out:ident, $clock:ident, $k:literal, $tag:literal, $ctrl:ident, $controller:ident) => {{
         let mut ctrl = $ctrl;
         let mut x0 = $controller::X_OP;
-        x0[0] += 0.01;
+        @DISPLACE@
         ctrl.set_state(&x0);
         let no_change = |_: @REAL@, _: &mut plant::Params| {};
         let mut rig = rt::sim::Rig::new(

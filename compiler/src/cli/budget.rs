@@ -23,6 +23,10 @@ pub struct Args {
     /// Samples of the closed loop against the crate's own model.
     #[arg(long, default_value_t = 1000)]
     samples: u32,
+    /// Start the closed loop with STATE displaced by VALUE (SI: rad, m, …) from the operating
+    /// point (repeatable; default: the first state by 0.01), e.g. to make limits bind.
+    #[arg(long, value_name = "STATE=VALUE")]
+    displace: Vec<String>,
     /// Skip the three controller-alone builds that measure each controller's text.
     #[arg(long)]
     no_text: bool,
@@ -68,11 +72,15 @@ pub fn run(args: Args, global: Global) -> u8 {
         };
         controllers.push(ci);
     }
+    let Some(displace) = displacements(&model, &args.displace) else {
+        return USER_ERROR;
+    };
     let request = icc::budget::Request {
         core,
         scalar,
         controllers,
         samples: args.samples,
+        displace,
         text: !args.no_text,
     };
     let quiet = args.json;
@@ -104,4 +112,29 @@ pub fn run(args: Args, global: Global) -> u8 {
         );
     }
     0
+}
+
+/// `--displace STATE=VALUE` as (state, value) of the model's crate plant, or `None` after a
+/// message.
+fn displacements(model: &icc::Designed, given: &[String]) -> Option<Vec<(usize, f64)>> {
+    let plant = icc::codegen::main_plant(model).map(|p| &model.plants[p])?;
+    let mut out = Vec::new();
+    for g in given {
+        let parsed = g.split_once('=').and_then(|(name, v)| {
+            let i = plant.states.iter().position(|s| s == name.trim())?;
+            let v: f64 = v.trim().parse().ok().filter(|v: &f64| v.is_finite())?;
+            Some((i, v))
+        });
+        match parsed {
+            Some(d) => out.push(d),
+            None => {
+                eprintln!(
+                    "error: --displace {g}: expected STATE=VALUE with a finite VALUE (SI) and STATE one of {}",
+                    plant.states.join(", ")
+                );
+                return None;
+            }
+        }
+    }
+    Some(out)
 }

@@ -243,7 +243,7 @@ fn limits(
         /// Its rows.
         pub const QP_ROWS: usize = #rt::constrained::rows(&LIMITS, QP_POINTS);
         /// Its workspace, entries.
-        pub const QP_WORK: usize = #rt::constrained::work(L, super::super::N_INPUTS, QP_Z, QP_V, QP_ROWS);
+        pub const QP_WORK: usize = #rt::constrained::work(QP_V, QP_ROWS);
     };
     (consts, true)
 }

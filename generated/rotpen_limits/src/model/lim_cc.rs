@@ -163,13 +163,7 @@ pub mod design {
     /// Its rows.
     pub const QP_ROWS: usize = ic_runtime::constrained::rows(&LIMITS, QP_POINTS);
     /// Its workspace, entries.
-    pub const QP_WORK: usize = ic_runtime::constrained::work(
-        L,
-        super::super::N_INPUTS,
-        QP_Z,
-        QP_V,
-        QP_ROWS,
-    );
+    pub const QP_WORK: usize = ic_runtime::constrained::work(QP_V, QP_ROWS);
 }
 use design::*;
 /// The operating point's state x_eq at the design parameters (absolute, SI): the law,
