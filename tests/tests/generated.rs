@@ -52,7 +52,7 @@ const CRATES: [(&str, &str); 18] = [
     ("speed_motor", "speed_motor"),
     ("tank", "tank"),
     ("maglev", "maglev"),
-    ("rotpen_limits", "rotpen_limits"),
+    ("rotpen_limits", "rotpen_3v"),
 ];
 
 #[test]
