@@ -60,15 +60,27 @@ fn factored(q: &Qp) -> Result<Factored, String> {
     Ok(Factored { r_inv, u })
 }
 
-/// A cold solve of `q`: x, the outcome and the iterations.
+/// A cold solve of `q`: x, the outcome and the iterations, with a working set of the event
+/// QP's size (as its controller keeps) for a problem that small, else of `N`.
 fn icc_solve(q: &Qp, fq: &Factored, buf: &mut [f64]) -> (Vec<f64>, Outcome, usize) {
+    if q.n <= EVENT_V {
+        icc_solve_in::<EVENT_V>(q, fq, buf)
+    } else {
+        icc_solve_in::<N>(q, fq, buf)
+    }
+}
+
+/// The variables of the event QP of `rotpen_event` (the hold's four and one slack).
+const EVENT_V: usize = icc_gen_rotpen_3v::lim_smh::design::QP_V;
+
+fn icc_solve_in<const W: usize>(q: &Qp, fq: &Factored, buf: &mut [f64]) -> (Vec<f64>, Outcome, usize) {
     let (n, m) = (q.n, q.m);
     let factors = Factors {
         r_inv: MatRef::clamped(n, n, n, &fq.r_inv),
         u: MatRef::clamped(m, n, n, &fq.u),
     };
     let mut x = vec![0.0; n];
-    let mut ws = Working::<N>::default();
+    let mut ws = Working::<W>::default();
     let r = solve(
         factors,
         &q.f,
@@ -223,6 +235,60 @@ fn rotpen_mpc() -> Result<Qp, String> {
     })
 }
 
+/// The event QP of constrained SMH on the ±3 V rotary pendulum (`models/rotpen_limits.icm`,
+/// controller `lim_smh`: |V_m| ≤ 3 V, soft |α| ≤ 10°, 50 ms horizon on a 5 ms grid) at the
+/// first event whose plan needs it, in the closed loop with the crate's own model from
+/// α = 0.1 rad: the problem the controller solves, exported in textbook form.
+fn rotpen_event() -> Result<Qp, String> {
+    use icc_gen_rotpen_3v as g;
+    let mut ctrl = g::lim_smh::new().map_err(|e| format!("{e:?}"))?;
+    let p = g::Params::REALTIME;
+    let mut x = g::lim_smh::X_OP;
+    x[g::state::ALPHA] += 0.1;
+    let (v, r) = (g::lim_smh::design::QP_V, g::lim_smh::design::QP_ROWS);
+    let mut found: Option<Qp> = None;
+    for k in 0..2000 {
+        let t = k as f64 * g::lim_smh::SAMPLE;
+        let y = nalgebra::SVector::from(g::h(&x, &g::lim_smh::U_OP, &p));
+        let w = nalgebra::SVector::from(g::lim_smh::Y_OP);
+        let ic_runtime::bounded::Bounded { inner, limits, qp } = &mut ctrl;
+        let report = inner.step_shaped(t, &y, &w, &mut |ctx, held, x_p, z| {
+            let z0 = z.to_vec();
+            let status = qp.shape(limits, ctx, held, x_p, z);
+            if found.is_none() && matches!(status, ic_runtime::constrained::Status::Solved(_)) {
+                let mut q = Qp {
+                    n: v,
+                    m: r,
+                    h: vec![0.0; v * v],
+                    f: vec![0.0; v],
+                    a: vec![0.0; r * v],
+                    lo: vec![0.0; r],
+                    hi: vec![0.0; r],
+                };
+                let out = (&mut q.h[..], &mut q.f[..], &mut q.a[..]);
+                if qp.export(limits, ctx, held, x_p, &z0, out, (&mut q.lo, &mut q.hi)) {
+                    found = Some(q);
+                }
+            }
+        });
+        if let Some(q) = found.take() {
+            return Ok(q);
+        }
+        let u: [f64; 1] = report.output.u.into();
+        let f = |x: &[f64; 4], u: &[f64; 1]| g::f(x, u, &p);
+        let dt = g::lim_smh::SAMPLE / 4.0;
+        for _ in 0..4 {
+            let k1 = f(&x, &u);
+            let add = |a: &[f64; 4], b: &[f64; 4], s: f64| core::array::from_fn(|i| a[i] + s * b[i]);
+            let k2 = f(&add(&x, &k1, dt / 2.0), &u);
+            let k3 = f(&add(&x, &k2, dt / 2.0), &u);
+            let k4 = f(&add(&x, &k3, dt), &u);
+            x = core::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        }
+    }
+    Err("no event of the closed loop needed its QP".into())
+}
+
 /// The JSON the peers' script reads.
 fn problems_json(qps: &[Qp]) -> serde_json::Value {
     let bound = |v: &[f64]| -> Vec<serde_json::Value> {
@@ -273,9 +339,14 @@ pub fn run(quick: bool) -> serde_json::Value {
         Ok(q) => q,
         Err(e) => return serde_json::json!({ "unavailable": e }),
     };
+    let event = match rotpen_event() {
+        Ok(q) => q,
+        Err(e) => return serde_json::json!({ "unavailable": e }),
+    };
     let mut rng = Rng(0x1CC0_9E37);
     let count = if quick { 5 } else { 50 };
     let sets: Vec<(&str, Vec<Qp>)> = vec![
+        ("rotpen_event", vec![event]),
         ("rotpen_mpc", vec![mpc]),
         (
             "random_10x30",
@@ -384,7 +455,7 @@ pub fn print(r: &serde_json::Value) {
     let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
     println!("\n| QPs | icc median ns | peer | peer median ns | icc / peer | largest difference |");
     println!("|---|---|---|---|---|---|");
-    for set in ["rotpen_mpc", "random_10x30", "random_20x60"] {
+    for set in ["rotpen_event", "rotpen_mpc", "random_10x30", "random_20x60"] {
         let e = &r[set];
         let icc = num(&e["icc_median_ns"]);
         if let Some(why) = e.get("peers").and_then(|p| p.get("unavailable")) {

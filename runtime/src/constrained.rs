@@ -256,6 +256,70 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize, const K: us
         self.built
     }
 
+    /// The QP an event with these arguments solves (`z0` the law's hold), written out in the
+    /// textbook form min ½vᵀHv + fᵀv subject to lo ≤ Av ≤ hi for other solvers (benchmarks):
+    /// H (V × V) and A (R × V) row-major, rebuilt from R⁻¹ and U (H = RᵀR, A = UR). `false`
+    /// when it is not built or a slice has the wrong length.
+    #[allow(clippy::too_many_arguments)]
+    pub fn export<const N: usize, const M: usize, const P: usize, const D: usize>(
+        &mut self,
+        limits: &[Limit],
+        context: &HoldContext<N, M, P, L>,
+        held: Held<L, M, P, H, D>,
+        x_p: &SVector<Real, L>,
+        z0: &[Real],
+        (h, f, a): (&mut [Real], &mut [Real], &mut [Real]),
+        (lo, hi): (&mut [Real], &mut [Real]),
+    ) -> bool {
+        if !self.built || h.len() != V * V || f.len() != V || a.len() != R * V {
+            return false;
+        }
+        if lo.len() != R || hi.len() != R || z0.len() != H {
+            return false;
+        }
+        self.parts.bounds(limits, (context, held), x_p, (lo, hi));
+        // R = (R⁻¹)⁻¹, upper triangular, column by column: R⁻¹ r_j = e_j.
+        let mut r = [[0.0; V]; V];
+        for j in 0..V {
+            let mut e = [0.0; V];
+            if let Some(ej) = e.get_mut(j) {
+                *ej = 1.0;
+            }
+            let mut col = [0.0; V];
+            self.parts.apply_r(&e, &mut col);
+            for (i, c) in col.iter().enumerate() {
+                if let Some(ri) = r.get_mut(i).and_then(|row| row.get_mut(j)) {
+                    *ri = *c;
+                }
+            }
+        }
+        for i in 0..V {
+            for j in 0..V {
+                let v: Real = (0..V).map(|k| r[k][i] * r[k][j]).sum();
+                if let Some(x) = h.get_mut(i * V + j) {
+                    *x = v;
+                }
+            }
+        }
+        for (i, row) in self.parts.u.iter().enumerate() {
+            for j in 0..V {
+                let v: Real = (0..V).map(|k| row[k] * r[k][j]).sum();
+                if let Some(x) = a.get_mut(i * V + j) {
+                    *x = v;
+                }
+            }
+        }
+        for (i, fi) in f.iter_mut().enumerate() {
+            *fi = if i < H {
+                let row = self.parts.cost.get(i).map_or(&[][..], |r| &r[..]);
+                -row.iter().zip(z0).map(|(c, z)| c * z).sum::<Real>()
+            } else {
+                0.0
+            };
+        }
+        true
+    }
+
     /// The hook's work: (re)builds after a redesign, then shapes the hold's initial state `z`
     /// (z₀ in, z out) for the predicted state `x_p`.
     pub fn shape<const N: usize, const M: usize, const P: usize, const D: usize>(
