@@ -73,7 +73,11 @@ fn icc_solve(q: &Qp, fq: &Factored, buf: &mut [f64]) -> (Vec<f64>, Outcome, usiz
 /// The variables of the event QP of `rotpen_event` (the hold's four and one slack).
 const EVENT_V: usize = icc_gen_rotpen_3v::lim_smh::design::QP_V;
 
-fn icc_solve_in<const W: usize>(q: &Qp, fq: &Factored, buf: &mut [f64]) -> (Vec<f64>, Outcome, usize) {
+fn icc_solve_in<const W: usize>(
+    q: &Qp,
+    fq: &Factored,
+    buf: &mut [f64],
+) -> (Vec<f64>, Outcome, usize) {
     let (n, m) = (q.n, q.m);
     let factors = Factors {
         r_inv: MatRef::clamped(n, n, n, &fq.r_inv),
@@ -279,11 +283,14 @@ fn rotpen_event() -> Result<Qp, String> {
         let dt = g::lim_smh::SAMPLE / 4.0;
         for _ in 0..4 {
             let k1 = f(&x, &u);
-            let add = |a: &[f64; 4], b: &[f64; 4], s: f64| core::array::from_fn(|i| a[i] + s * b[i]);
+            let add =
+                |a: &[f64; 4], b: &[f64; 4], s: f64| core::array::from_fn(|i| a[i] + s * b[i]);
             let k2 = f(&add(&x, &k1, dt / 2.0), &u);
             let k3 = f(&add(&x, &k2, dt / 2.0), &u);
             let k4 = f(&add(&x, &k3, dt), &u);
-            x = core::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            x = core::array::from_fn(|i| {
+                x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            });
         }
     }
     Err("no event of the closed loop needed its QP".into())

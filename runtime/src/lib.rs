@@ -63,7 +63,7 @@ mod tol {
     /// fraction of the Gram matrix's largest entry (≈ 4500 ε).
     pub const QP_DEPENDENT: Real = 1e-12;
     /// The event QP's ridge on W, relative to its mean diagonal.
-    pub const QP_RIDGE: Real = 1e-10;
+    pub const QP_RIDGE: Real = 1e-6;
     /// A row of the event QP holds within this fraction of 1 + |bound|.
     pub const QP_FEASIBLE: Real = 1e-9;
 }

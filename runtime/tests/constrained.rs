@@ -375,3 +375,77 @@ fn where_clipping_loses_the_pendulum_the_event_qp_keeps_it_up() {
     assert!(peak <= 0.1 + 1e-9, "the command reaches {peak}");
     assert!(solves > 0 && solves <= 30, "{solves} solves in 30 events");
 }
+
+/// The event of `the_shaped_hold_meets_the_input_limit_at_every_sample_the_law_runs` in one
+/// precision of the runtime: the shaped hold z and the status.
+macro_rules! event_in {
+    ($($rt:ident)::+, $real:ty) => {{
+        use $($rt)::+ as rt;
+        type Mr = rt::dense::Mat<16>;
+        let pr = problem();
+        let cast = |m: &Mt| Mr::from_fn(m.rows(), m.cols(), |i, j| m.at(i, j) as $real).unwrap();
+        let p = rt::design::Problem {
+            a: cast(&pr.a),
+            b: cast(&pr.b),
+            c: cast(&pr.c),
+            q: cast(&pr.q),
+            r: cast(&pr.r),
+            hold: rt::design::HoldSpec::SystemMatched,
+            delay: 0.0,
+            integrators: 0,
+        };
+        let d = rt::design::design(&p, None).unwrap();
+        let m: rt::control::Matrices<N, 1, 2, N> =
+            rt::control::Matrices::from_design(&d, &p.a, &p.b, SAMPLE as $real, 0, true).unwrap();
+        let op = rt::operating::OperatingPoint::<N, 1, 2>::new(&[0.3, 0.0, 0.0, 0.0], &[0.0], &[0.3, 0.0]);
+        let sp = rt::design::SizedProblem::from_problem(&p);
+        let ctx = rt::control::HoldContext {
+            op: &op,
+            problem: &sp,
+            w: nalgebra::SVector::zeros(),
+            u_base: op.u,
+            redesigned: false,
+            sample: SAMPLE as $real,
+        };
+        const L2: [rt::constrained::Limit<'static>; 1] = [rt::constrained::Limit {
+            x: &[],
+            u: &[1.0],
+            offset: 0.0,
+            lo: -0.5,
+            hi: 0.5,
+            soft: 0.0,
+        }];
+        const R2: usize = rt::constrained::rows(&L2, POINTS);
+        const K2: usize = rt::constrained::work(N, R2);
+        let mut qp = rt::constrained::EventQp::<N, N, N, R2, K2>::new(POINTS, 1);
+        let x_p = nalgebra::SVector::<$real, N>::from([0.0, 0.1, 0.0, 0.0]);
+        let mut z: [$real; N] = (m.k_h * x_p).into();
+        let status = qp.shape(&L2, &ctx, rt::control::Held::<N, 1, 2, N, 1>::Intermittent(&m), &x_p, &mut z);
+        (z.map(f64::from), matches!(status, rt::constrained::Status::Solved(_)))
+    }};
+}
+
+#[test]
+fn the_event_qp_in_f32_plans_the_commands_of_f64_and_meets_the_limit() {
+    let (z64, solved64) = event_in!(ic_runtime, f64);
+    let (z32, solved32) = event_in!(ic_runtime::f32, f32);
+    assert!(solved64 && solved32);
+    // The plans' costs, not z: along directions the horizon barely sees, rounding moves z
+    // between the precisions while the plans cost the same.
+    let m = law(SAMPLE);
+    let z0: [f64; N] = (m.k_h * SVector::from([0.0, 0.1, 0.0, 0.0])).into();
+    let cost =
+        |z: &[f64; N]| departure_cost(&m, &core::array::from_fn::<f64, N, _>(|i| z[i] - z0[i]));
+    let (c64, c32) = (cost(&z64), cost(&z32));
+    assert!(
+        (c32 - c64).abs() <= 1e-2 * c64,
+        "the f32 plan costs {c32}, the f64 one {c64}"
+    );
+    // The f32 hold, run by the f64 law, meets the limit to f32's accuracy.
+    for (j, (u, _)) in trajectory(&law(SAMPLE), &[0.0, 0.1, 0.0, 0.0], &z32, POINTS)
+        .iter()
+        .enumerate()
+    {
+        assert!(u.abs() <= 0.5 * (1.0 + 1e-3), "u({j}) = {u}");
+    }
+}
