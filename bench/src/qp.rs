@@ -339,31 +339,27 @@ fn peers(qps: &[Qp]) -> Result<serde_json::Value, String> {
     serde_json::from_str(&text).map_err(|e| e.to_string())
 }
 
+/// The problem sets: the rotpen event QP, the rotpen condensed MPC and two random families.
+fn problem_sets(quick: bool) -> Result<Vec<(&'static str, Vec<Qp>)>, String> {
+    let (event, mpc) = (rotpen_event()?, rotpen_mpc()?);
+    let mut rng = Rng(0x1CC0_9E37);
+    let count = if quick { 5 } else { 50 };
+    let mut random_set = |n, m| (0..count).map(|_| random(&mut rng, n, m)).collect();
+    Ok(vec![
+        ("rotpen_event", vec![event]),
+        ("rotpen_mpc", vec![mpc]),
+        ("random_10x30", random_set(10, 30)),
+        ("random_20x60", random_set(20, 60)),
+    ])
+}
+
 /// The comparison: per problem set and peer, the peer's median solve time, icc's over it and
 /// the largest solution difference; and icc's iterations over 10,000 random QPs.
 pub fn run(quick: bool) -> serde_json::Value {
-    let mpc = match rotpen_mpc() {
-        Ok(q) => q,
+    let sets = match problem_sets(quick) {
+        Ok(sets) => sets,
         Err(e) => return serde_json::json!({ "unavailable": e }),
     };
-    let event = match rotpen_event() {
-        Ok(q) => q,
-        Err(e) => return serde_json::json!({ "unavailable": e }),
-    };
-    let mut rng = Rng(0x1CC0_9E37);
-    let count = if quick { 5 } else { 50 };
-    let sets: Vec<(&str, Vec<Qp>)> = vec![
-        ("rotpen_event", vec![event]),
-        ("rotpen_mpc", vec![mpc]),
-        (
-            "random_10x30",
-            (0..count).map(|_| random(&mut rng, 10, 30)).collect(),
-        ),
-        (
-            "random_20x60",
-            (0..count).map(|_| random(&mut rng, 20, 60)).collect(),
-        ),
-    ];
     let mut out = serde_json::json!({});
     let mut buf = vec![0.0; ic_runtime::qp::solve_work(N)];
     for (name, qps) in &sets {
