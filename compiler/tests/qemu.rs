@@ -296,3 +296,74 @@ fn icc_budget_measures_a_new_model_on_an_emulated_cortex_m4f() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `icc budget` of controllers with limits on the Cortex-M4F: the held mass of [`HELD_MASS`]
+/// (held at 0.05 m by f_eq = 1 N) with its force limited to (0.6 N, 1.4 N) and the position
+/// softly to (0, 0.1 m), started 4 cm off so that the limits bind. Both laws run on the target;
+/// each event step of the constrained ones costs more than its unconstrained twin's (its QP),
+/// and the steps without events cost the same to within 5 %.
+#[test]
+fn icc_budget_runs_constrained_controllers_on_an_emulated_cortex_m4f() {
+    if let Some(missing) = missing_tools() {
+        eprintln!("SKIPPED: {missing}run scripts/setup-embedded");
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("icc-budget-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let model = dir.join("held_mass_limits.icm");
+    let limited = |name: &str, law: &str| {
+        format!(
+            "controller {name} for held_mass {{\n    sample 2 ms\n    lqr Q = diag(100, 1), R = 0.1\n    {law}\n    estimator kalman {{ Q = 1e-6 * I; R = 1e-6 }}\n    constrain f in (0.6 N, 1.4 N)\n    constrain x in (0 m, 0.1 m) soft 1e4\n    horizon 100 ms grid 10 ms\n}}\n"
+        )
+    };
+    let smh = "hold system_matched\n    trigger prediction_error on (x) threshold 1 mm min_interval 20 ms";
+    let text = format!(
+        "{HELD_MASS}\n{}\n{}",
+        limited("lim_cc", "continuous"),
+        limited("lim_smh", smh)
+    );
+    std::fs::write(&model, text).expect("model");
+    let out = Command::new(env!("CARGO_BIN_EXE_icc"))
+        .args([
+            "budget",
+            "--core",
+            "cortex-m4f",
+            "--json",
+            "--no-text",
+            "--samples",
+            "300",
+        ])
+        .args(["--displace", "x=0.04"])
+        .arg(&model)
+        .output()
+        .expect("icc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let n = |v: &serde_json::Value| v.as_u64().unwrap_or_else(|| panic!("a count: {v}"));
+    let by = |name: &str| {
+        json["controllers"]
+            .as_array()
+            .expect("controllers")
+            .iter()
+            .find(|c| c["controller"] == name)
+            .unwrap_or_else(|| panic!("no {name}: {json}"))
+            .clone()
+    };
+    for (twin, limited) in [("cc", "lim_cc"), ("smh", "lim_smh")] {
+        let (a, b) = (by(twin), by(limited));
+        let (ea, eb) = (n(&a["run"]["event"]["max"]), n(&b["run"]["event"]["max"]));
+        assert!(
+            eb > ea,
+            "{limited}'s worst event {eb} against {twin}'s {ea}: no QP ran"
+        );
+        if twin == "smh" {
+            let (qa, qb) = (n(&a["run"]["quiet"]["mean"]), n(&b["run"]["quiet"]["mean"]));
+            assert!(
+                (qb as f64) <= 1.05 * qa as f64,
+                "steps without events: {qb} against {qa}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
