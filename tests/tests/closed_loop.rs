@@ -1,30 +1,10 @@
 //! The generated controllers in closed loop with the generated nonlinear plants (RK4 with ten
 //! sub-steps per sample, zero-order hold on the command): they must keep the plants balanced.
 
-use ic_runtime::estimate::Model;
+mod common;
 
-/// Integrates ẋ = f(x, u) over one sample with `sub` RK4 sub-steps.
-fn advance<const N: usize, const M: usize>(
-    f: impl Fn(&[f64; N], &[f64; M]) -> [f64; N],
-    x: &mut [f64; N],
-    u: &[f64; M],
-    h: f64,
-    sub: usize,
-) {
-    let dt = h / sub as f64;
-    let add = |a: &[f64; N], b: &[f64; N], k: f64| -> [f64; N] {
-        core::array::from_fn(|i| a[i] + k * b[i])
-    };
-    for _ in 0..sub {
-        let k1 = f(x, u);
-        let k2 = f(&add(x, &k1, dt / 2.0), u);
-        let k3 = f(&add(x, &k2, dt / 2.0), u);
-        let k4 = f(&add(x, &k3, dt), u);
-        for i in 0..N {
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-    }
-}
+use common::advance;
+use ic_runtime::estimate::Model;
 
 #[derive(Debug, Default)]
 struct Run {

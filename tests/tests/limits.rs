@@ -4,8 +4,9 @@
 //! and QP solves counted; on the cart-pole (`models/cartpole_limits.icm`) the unconstrained
 //! controllers reach the end stop where the constrained ones never do.
 
-use std::path::Path;
+mod common;
 
+use common::{advance, simulate};
 use icc::simulate::{Column, Trace};
 
 /// The closed loop of a generated controller on the crate's own model, from α = `alpha0` off
@@ -32,28 +33,6 @@ macro_rules! run {
         }
         (commands, peak, statuses, x)
     }};
-}
-
-fn advance<const N: usize, const M: usize>(
-    f: impl Fn(&[f64; N], &[f64; M]) -> [f64; N],
-    x: &mut [f64; N],
-    u: &[f64; M],
-    h: f64,
-    sub: usize,
-) {
-    let dt = h / sub as f64;
-    let add = |a: &[f64; N], b: &[f64; N], k: f64| -> [f64; N] {
-        core::array::from_fn(|i| a[i] + k * b[i])
-    };
-    for _ in 0..sub {
-        let k1 = f(x, u);
-        let k2 = f(&add(x, &k1, dt / 2.0), u);
-        let k3 = f(&add(x, &k2, dt / 2.0), u);
-        let k4 = f(&add(x, &k3, dt), u);
-        for i in 0..N {
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-    }
 }
 
 #[test]
@@ -98,29 +77,6 @@ fn the_generated_constrained_controller_plans_within_its_voltage() {
         "the pendulum is not caught: α = {}",
         x[1]
     );
-}
-
-fn simulate(model: &str, scenario: &str) -> (icc::Designed, Vec<(String, Trace)>) {
-    let source = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(model);
-    let model = icc::load(&source).1.expect("valid model");
-    let sc = model.scenario(scenario).expect("the scenario");
-    let out = std::env::temp_dir().join(format!("icc-limits-{}-{scenario}", std::process::id()));
-    let outcome = icc::simulate::run(&model, sc, &source, &out, true).expect("icc sim runs");
-    let mut traces = Vec::new();
-    for &ci in &sc.controllers {
-        let name = model.controllers[ci].name.clone();
-        let path = outcome
-            .traces
-            .iter()
-            .find(|p| p.to_string_lossy().contains(&format!("trace.{name}.")))
-            .unwrap_or_else(|| panic!("no trace for {name}"));
-        let trace = icc::simulate::read_trace(&model, sc, ci, path, true).expect("reads");
-        traces.push((name, trace));
-    }
-    let _ = std::fs::remove_dir_all(&out);
-    (model, traces)
 }
 
 fn column(trace: &Trace, c: Column) -> Vec<f64> {

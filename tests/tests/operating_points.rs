@@ -7,37 +7,10 @@
 //! controller must hold its plant at the operating point — the closed forms below — from a start
 //! 10 % away.
 
-use std::path::Path;
+mod common;
 
+use common::simulate;
 use icc::simulate::{Column, Trace};
-
-/// `model`'s scenario `scenario` simulated by `icc sim`'s runner: each controller's trace.
-fn simulate(model: &str, scenario: &str) -> (icc::Designed, Vec<(String, Trace)>) {
-    let source = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(model);
-    let model = icc::load(&source).1.expect("valid model");
-    let sc = model.scenario(scenario).expect("the scenario");
-    let out = std::env::temp_dir().join(format!(
-        "icc-operating-{}-{scenario}-{}",
-        std::process::id(),
-        source.file_stem().unwrap().to_string_lossy()
-    ));
-    let outcome = icc::simulate::run(&model, sc, &source, &out, true).expect("icc sim runs");
-    let mut traces = Vec::new();
-    for &ci in &sc.controllers {
-        let name = model.controllers[ci].name.clone();
-        let path = outcome
-            .traces
-            .iter()
-            .find(|p| p.to_string_lossy().contains(&format!("trace.{name}.")))
-            .unwrap_or_else(|| panic!("no trace for {name}"));
-        let trace = icc::simulate::read_trace(&model, sc, ci, path, true).expect("reads");
-        traces.push((name, trace));
-    }
-    let _ = std::fs::remove_dir_all(&out);
-    (model, traces)
-}
 
 fn column(trace: &Trace, c: Column) -> Vec<f64> {
     trace.get(c).unwrap_or_else(|e| panic!("{e}"))
