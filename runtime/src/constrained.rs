@@ -88,15 +88,6 @@ impl Limit<'_> {
     }
 }
 
-/// The limits of a controller and the horizon over which they hold.
-#[derive(Clone, Copy, Debug)]
-pub struct Spec<'a> {
-    /// The limits.
-    pub limits: &'a [Limit<'a>],
-    /// J: the rows hold at samples 0…J after an event.
-    pub points: usize,
-}
-
 /// Soft limits among `limits`: one slack variable each.
 pub const fn slacks(limits: &[Limit]) -> usize {
     let (mut i, mut k) = (0, 0);
