@@ -228,7 +228,13 @@ pub fn measure(
     let dir = crate::simulate::scratch_dir()
         .join("budget")
         .join(format!("{}-{key:016x}", model.plants[plant].name));
-    crate::codegen::write(&generated, &dir.join("model"))
+    // The probes of every model share one target directory (their dependencies build once),
+    // so each probe's binaries and its model crate's directory are named by its key (cargo
+    // hashes a path dependency by its path relative to the probe): two `icc budget` runs at
+    // once never build against, or run, each other's model.
+    let bins = Bins(format!("{key:016x}"));
+    let probe = bins.rename(probe, names.len());
+    crate::codegen::write(&generated, &dir.join(bins.model()))
         .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
     let probe_crate = crate::codegen::Generated {
         package: "icc-budget-probe".into(),
@@ -249,29 +255,66 @@ pub fn measure(
         request.core.name(),
         names.len()
     ));
-    let elf = build(&dir, &target, request.core, "release", Some("probe"))?;
+    let elf = build(&dir, &target, request.core, "release", Some(&bins.probe()))?;
     progress("running it under qemu-system-arm -icount…");
     let report = emulate(&elf, request.core)?;
     let mut budgets = parse_report(&report, &names)?;
     if request.text {
         for (k, name) in names.iter().enumerate() {
             progress(&format!("text of `{name}` alone at opt-level 3, s, z…"));
-            budgets[k].text = Some(text_alone(&dir, &target, request.core, k)?);
+            budgets[k].text = Some(text_alone(&dir, &target, request.core, &bins.alone(k))?);
         }
     }
     Ok(budgets)
 }
 
 /// The text of controller `k`'s controller-alone firmware at opt-level 3, "s" and "z".
-fn text_alone(dir: &Path, target: &Path, core: Core, k: usize) -> Result<[u64; 3], Failure> {
+fn text_alone(dir: &Path, target: &Path, core: Core, bin: &str) -> Result<[u64; 3], Failure> {
     let mut text = [0; 3];
     for (slot, profile) in text.iter_mut().zip(["release", "release-s", "release-z"]) {
-        let elf = build(dir, target, core, profile, Some(&format!("alone_{k}")))?;
+        let elf = build(dir, target, core, profile, Some(bin))?;
         *slot = elf_sizes(&std::fs::read(&elf).map_err(|e| e.to_string())?)
             .ok_or_else(|| Failure::bug(format!("{} is not an ELF", elf.display())))?
             .0;
     }
     Ok(text)
+}
+
+/// The names of a probe's binaries, `probe-KEY` and `alone_K-KEY`, and its model's directory.
+struct Bins(String);
+
+impl Bins {
+    fn probe(&self) -> String {
+        format!("probe-{}", self.0)
+    }
+
+    fn model(&self) -> String {
+        format!("model-{}", self.0)
+    }
+
+    fn alone(&self, k: usize) -> String {
+        format!("alone_{k}-{}", self.0)
+    }
+
+    /// The probe crate's files with its manifest's binaries so named.
+    fn rename(
+        &self,
+        mut files: Vec<(PathBuf, String)>,
+        controllers: usize,
+    ) -> Vec<(PathBuf, String)> {
+        for (path, text) in files.iter_mut() {
+            if path.as_path() != Path::new("Cargo.toml") {
+                continue;
+            }
+            *text = text.replace("name = \"probe\"", &format!("name = \"{}\"", self.probe()));
+            *text = text.replace("path = \"model\"", &format!("path = \"{}\"", self.model()));
+            for k in 0..controllers {
+                let from = format!("name = \"alone_{k}\"");
+                *text = text.replace(&from, &format!("name = \"{}\"", self.alone(k)));
+            }
+        }
+        files
+    }
 }
 
 /// The names of the requested controllers (all of the crate's plant when none is), refusing one
