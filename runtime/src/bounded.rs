@@ -95,6 +95,21 @@ where
         report
     }
 
+    /// [`Loop::retune`], after which the event QP is rebuilt from the retuned hold at the next
+    /// event.
+    pub fn retune(
+        &mut self,
+        threshold: Option<Real>,
+        min_interval: Option<Real>,
+        hold: (Option<Real>, Option<Real>),
+    ) -> super::Result<()> {
+        let result = self.inner.retune(threshold, min_interval, hold);
+        if result.is_ok() {
+            self.qp.invalidate();
+        }
+        result
+    }
+
     /// The firmware entry: measurement and reference as arrays, the command as an array.
     pub fn step_array(&mut self, t: Real, y: &[Real; P], w: &[Real; P]) -> [Real; M] {
         self.step(t, &SVector::from(*y), &SVector::from(*w))

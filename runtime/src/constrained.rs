@@ -247,6 +247,11 @@ impl<const L: usize, const H: usize, const V: usize, const R: usize, const K: us
         self.built
     }
 
+    /// Marks its matrices stale (the law changed outside a redesign): the next event rebuilds.
+    pub fn invalidate(&mut self) {
+        self.built = false;
+    }
+
     /// The QP an event with these arguments solves (`z0` the law's hold), written out in the
     /// textbook form min ½vᵀHv + fᵀv subject to lo ≤ Av ≤ hi for other solvers (benchmarks):
     /// H (V × V) and A (R × V) row-major, rebuilt from R⁻¹ and U (H = RᵀR, A = UR). `false`

@@ -169,3 +169,23 @@ fn on_the_cart_pole_the_constrained_controllers_never_reach_the_end_stop() {
     }
     eprintln!("{report}");
 }
+
+#[test]
+fn a_retuned_hold_rebuilds_the_event_qp() {
+    use icc_gen_rotpen_3v as g;
+    let mut ctrl = g::lim_itc::new().expect("design");
+    let p = g::Params::REALTIME;
+    let mut x = g::lim_itc::X_OP;
+    x[g::state::ALPHA] += 0.02;
+    let w = nalgebra::SVector::from(g::lim_itc::Y_OP);
+    let y = nalgebra::SVector::from(g::h(&x, &g::lim_itc::U_OP, &p));
+    ctrl.step(0.0, &y, &w);
+    assert!(ctrl.qp.is_built(), "the first event builds the QP");
+    // A new Laguerre pole changes the hold: its QP must be rebuilt, not reused.
+    ctrl.retune(None, None, (Some(20.0), None))
+        .expect("retunes");
+    assert!(
+        !ctrl.qp.is_built(),
+        "the QP of the old hold is still in force"
+    );
+}
