@@ -363,21 +363,24 @@ where
         }
         // A redesign may have moved the operating point.
         let (x, dw) = (self.design_state(), w - self.op.y);
-        let mut u_base = self.op.u;
-        for (&j, &d) in self.disturbance_inputs.iter().zip(self.filter.x.iter()) {
-            if let Some(u) = u_base.get_mut(j).filter(|_| d.is_finite()) {
-                *u -= d;
-            }
-        }
-        let context = HoldContext {
-            op: &self.op,
-            problem: &self.problem,
-            w: dw,
-            u_base,
-            redesigned,
-            sample: self.sample,
-        };
+        // The hook's context is formed only when the law calls it (at events for IC).
+        let (op, problem, sample) = (&self.op, &self.problem, self.sample);
+        let (inputs, estimate) = (&self.disturbance_inputs, &self.filter.x);
         let mut shape = |held: Held<L, M, P, H, D>, x_p: &SVector<Real, L>, z: &mut [Real]| {
+            let mut u_base = op.u;
+            for (&j, &d) in inputs.iter().zip(estimate.iter()) {
+                if let Some(u) = u_base.get_mut(j).filter(|_| d.is_finite()) {
+                    *u -= d;
+                }
+            }
+            let context = HoldContext {
+                op,
+                problem,
+                w: dw,
+                u_base,
+                redesigned,
+                sample,
+            };
             hook(&context, held, x_p, z)
         };
         let mut output = match &mut self.law {

@@ -495,7 +495,7 @@ fn qp_stats(c: &crate::ir::Controller, trace: &Trace) -> Result<Option<QpStats>,
         iterations_median: if solved.is_empty() {
             0.0
         } else {
-            median(solved.clone())
+            median(solved)
         },
         not_built: is(4.0),
         solves: is(1.0) + is(2.0) + is(3.0),
