@@ -367,17 +367,11 @@ where
         let (op, problem, sample) = (&self.op, &self.problem, self.sample);
         let (inputs, estimate) = (&self.disturbance_inputs, &self.filter.x);
         let mut shape = |held: Held<L, M, P, H, D>, x_p: &SVector<Real, L>, z: &mut [Real]| {
-            let mut u_base = op.u;
-            for (&j, &d) in inputs.iter().zip(estimate.iter()) {
-                if let Some(u) = u_base.get_mut(j).filter(|_| d.is_finite()) {
-                    *u -= d;
-                }
-            }
             let context = HoldContext {
                 op,
                 problem,
                 w: dw,
-                u_base,
+                u_base: less_disturbances(op.u, inputs, estimate.as_slice()),
                 redesigned,
                 sample,
             };
@@ -388,12 +382,8 @@ where
             Law::Intermittent(ic) => ic.step_shaped(&x, &dw, event_now, &mut shape),
             Law::Continuous(cc) => cc.step_shaped(&x, &dw, &mut shape),
         };
-        output.u += self.op.u;
-        for (&j, &d) in self.disturbance_inputs.iter().zip(self.filter.x.iter()) {
-            if let Some(u) = output.u.get_mut(j).filter(|_| d.is_finite()) {
-                *u -= d;
-            }
-        }
+        let (inputs, estimate) = (&self.disturbance_inputs, self.filter.x.as_slice());
+        output.u = less_disturbances(output.u + self.op.u, inputs, estimate);
         self.last_command = output.u;
         self.last_u = match self.saturation {
             Some(saturate) => saturate(&self.state(), &output.u),
@@ -787,4 +777,19 @@ impl<const N: usize, const M: usize, const P: usize> Model<N, M, P> for NoModel 
     fn h(&self, _x: &SVector<Real, N>) -> SVector<Real, P> {
         SVector::zeros()
     }
+}
+
+/// The command `u` less each estimated input disturbance (`inputs[k]`: the input the augmented
+/// state k disturbs) whose estimate is finite.
+fn less_disturbances<const M: usize>(
+    mut u: SVector<Real, M>,
+    inputs: &[usize],
+    estimate: &[Real],
+) -> SVector<Real, M> {
+    for (&j, &d) in inputs.iter().zip(estimate) {
+        if let Some(v) = u.get_mut(j).filter(|_| d.is_finite()) {
+            *v -= d;
+        }
+    }
+    u
 }
